@@ -1,0 +1,29 @@
+"""Shared numerical checkers for the test-suite (float64, seeded)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+
+__all__ = ["assert_close", "autograd_jacobian", "finite_difference_jacobian"]
+
+
+def assert_close(actual: torch.Tensor, expected: torch.Tensor, atol: float = 1e-10, rtol: float = 0.0) -> None:
+    """`torch.testing.assert_close` with float64 defaults that do not hide errors."""
+    torch.testing.assert_close(actual, expected, atol=atol, rtol=rtol)
+
+
+def autograd_jacobian(f: Callable[[torch.Tensor], torch.Tensor], x: torch.Tensor) -> torch.Tensor:
+    """Jacobian of f at an unbatched x by reverse-mode autograd: (*f.shape, *x.shape)."""
+    return torch.autograd.functional.jacobian(f, x)
+
+
+def finite_difference_jacobian(f: Callable[[torch.Tensor], torch.Tensor], x: torch.Tensor, eps: float = 1e-6) -> torch.Tensor:
+    """Central-difference Jacobian of f at an unbatched 1-D x: (*f.shape, n)."""
+    columns = []
+    for i in range(x.shape[-1]):
+        step = torch.zeros_like(x)
+        step[i] = eps
+        columns.append((f(x + step) - f(x - step)) / (2 * eps))
+    return torch.stack(columns, dim=-1)
