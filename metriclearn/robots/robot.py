@@ -1,0 +1,173 @@
+"""`Robot`: a float64 pytorch-kinematics serial chain with the queries the project needs."""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Sequence
+
+import pytorch_kinematics as pk
+import torch
+
+from metriclearn.errors import MetricLearnError
+from metriclearn.robots.collision import capsules_collide
+from metriclearn.robots.inverse_kinematics import damped_least_squares
+from metriclearn.robots.urdf_writer import JointSpec, origins_from_urdf, serial_chain_urdf
+
+__all__ = ["Robot", "wrap_angle"]
+
+
+def wrap_angle(x: torch.Tensor) -> torch.Tensor:
+    """Wrap angles to (-pi, pi]."""
+    return math.pi - torch.remainder(math.pi - x, 2 * math.pi)
+
+
+def _exact_chain(urdf: str) -> pk.SerialChain:
+    """Build the chain and restore its joint origins at float64 precision.
+
+    pytorch-kinematics 0.10 converts URDF origins through float32 (about 2e-7 m of error);
+    the project needs 1e-12 m, so the static offsets are replaced by exactly parsed ones.
+    """
+    chain = pk.build_serial_chain_from_urdf(urdf, "end_effector").to(dtype=torch.float64)
+    origins = origins_from_urdf(urdf)
+    for name, idx in chain.frame_to_idx.items():
+        if name in origins:
+            chain._static_offsets[idx] = origins[name]
+            chain.joint_offsets[idx] = origins[name].unsqueeze(0)
+    return chain
+
+
+class Robot:
+    """A serial arm of revolute joints about z, its end effector a fixed frame.
+
+    Args:
+        name: registry name.
+        joints: the joint table (origins, limits, continuity).
+        end_effector: (xyz, rpy) of the fixed end-effector frame in the last joint's frame.
+        workspace_dim: 2 for a planar arm (x, y), 3 otherwise.
+        capsules: (start point, end point, radius) in `points` indices, for `self_collision`.
+        collision_pairs: pairs of capsule indices that must stay apart.
+        point_frames: chain frame indices returned by `points` (drops duplicates).
+
+    >>> robot = load("planar3")                      # doctest: +SKIP
+    >>> robot.end_effector(torch.full((3,), math.pi, dtype=torch.float64))  # doctest: +SKIP
+    tensor([2.4000, 0.0000], dtype=torch.float64)
+    """
+
+    def __init__(
+        self,
+        name: str,
+        joints: Sequence[JointSpec],
+        end_effector: tuple[tuple[float, float, float], tuple[float, float, float]],
+        workspace_dim: int,
+        capsules: Sequence[tuple[int, int, float]],
+        collision_pairs: Sequence[tuple[int, int]],
+        point_frames: Sequence[int],
+    ):
+        self.name = name
+        self.urdf = serial_chain_urdf(name, list(joints), end_effector)
+        self.chain = _exact_chain(self.urdf)
+        self.dof = len(joints)
+        self.workspace_dim = workspace_dim
+        self.joint_names = tuple(spec.name for spec in joints)
+        self.lower, self.upper = (torch.tensor(x, dtype=torch.float64) for x in self.chain.get_joint_limits())
+        self.continuous = torch.tensor([spec.continuous for spec in joints])
+        self.capsules = tuple(capsules)
+        self.collision_pairs = tuple(collision_pairs)
+        self.point_frames = torch.tensor(point_frames)
+        self._chains = {torch.device("cpu"): self.chain}
+        straight = torch.where(self.continuous, 0.0, (self.lower + self.upper) / 2)
+        self.reach = float(self.end_effector(straight).norm())
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, dof={self.dof}, joints={self.joint_names})"
+
+    # -- input handling -------------------------------------------------------------------
+    def _check(self, q: torch.Tensor, what: str = "q", last: int | None = None) -> torch.Tensor:
+        q = torch.as_tensor(q, dtype=torch.float64) if not torch.is_tensor(q) else q
+        size = self.dof if last is None else last
+        if q.dtype != torch.float64:
+            raise MetricLearnError(f"{self.name}: {what} has dtype {q.dtype}; expected torch.float64 (use .double())")
+        if q.ndim == 0 or q.shape[-1] != size:
+            raise MetricLearnError(
+                f"{self.name}: {what} has shape {tuple(q.shape)}; expected (..., {size})"
+                + (f" with joints {self.joint_names}" if last is None else "")
+            )
+        return q
+
+    def _chain_on(self, device: torch.device) -> pk.SerialChain:
+        if device not in self._chains:
+            self._chains[device] = copy.deepcopy(self.chain).to(device=device)
+        return self._chains[device]
+
+    def _frames(self, q: torch.Tensor) -> torch.Tensor:
+        """All frame transforms: (..., num_frames, 4, 4)."""
+        q = self._check(q)
+        flat = q.reshape(-1, self.dof)
+        # Plain autograd (not pk's analytic backward) so higher derivatives and our checks are exact.
+        frames = self._chain_on(q.device).forward_kinematics_tensor(flat, analytical_grad=False)
+        return frames.transpose(0, 1).reshape(*q.shape[:-1], -1, 4, 4)
+
+    # -- kinematics -----------------------------------------------------------------------
+    def end_effector(self, q: torch.Tensor) -> torch.Tensor:
+        """End-effector position: (..., dof) -> (..., workspace_dim)."""
+        return self._frames(q)[..., -1, : self.workspace_dim, 3]
+
+    def points(self, q: torch.Tensor) -> torch.Tensor:
+        """Joint and link points in chain order, base first, end effector last: (..., P, workspace_dim)."""
+        frames = self._frames(q)
+        return frames[..., self.point_frames.to(frames.device), : self.workspace_dim, 3]
+
+    def jacobian(self, q: torch.Tensor) -> torch.Tensor:
+        """Position Jacobian d end_effector / d q: (..., workspace_dim, dof)."""
+        q = self._check(q)
+        jac = self._chain_on(q.device).jacobian_tensor(q.reshape(-1, self.dof))
+        return jac[:, : self.workspace_dim].reshape(*q.shape[:-1], self.workspace_dim, self.dof)
+
+    # -- joint space ----------------------------------------------------------------------
+    def wrap(self, dq: torch.Tensor) -> torch.Tensor:
+        """Wrap the continuous joints' entries of a difference to (-pi, pi]."""
+        dq = self._check(dq, "dq")
+        return torch.where(self.continuous.to(dq.device), wrap_angle(dq), dq)
+
+    def within_limits(self, q: torch.Tensor, tol: float = 0.0) -> torch.Tensor:
+        """Whether every limited joint lies in [lower - tol, upper + tol]: bool (...)."""
+        q = self._check(q)
+        lower, upper, free = (x.to(q.device) for x in (self.lower, self.upper, self.continuous))
+        return (free | ((q >= lower - tol) & (q <= upper + tol))).all(-1)
+
+    def sample(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
+        """n configurations drawn uniformly within the limits (continuous joints in (-pi, pi)): (n, dof)."""
+        u = torch.rand(n, self.dof, generator=generator, dtype=torch.float64)
+        return self.lower + u * (self.upper - self.lower)
+
+    # -- task-space queries ---------------------------------------------------------------
+    def self_collision(self, q: torch.Tensor) -> torch.Tensor:
+        """Whether any pair of non-adjacent link capsules overlaps: bool (...)."""
+        return capsules_collide(self.points(q), self.capsules, self.collision_pairs)
+
+    def is_contraction(self, q_start: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        """Whether the start's end effector is farther from the base than the target: bool (...)."""
+        target = self._check(target, "target", self.workspace_dim)
+        return self.end_effector(q_start).norm(dim=-1) > target.norm(dim=-1)
+
+    def task(self, q_start: torch.Tensor, target: torch.Tensor) -> str | list[str]:
+        """"contraction" or "expansion" (a list of them for batched input)."""
+        contraction = self.is_contraction(q_start, target)
+        labels = ["contraction" if c else "expansion" for c in contraction.reshape(-1).tolist()]
+        return labels[0] if contraction.ndim == 0 else labels
+
+    def inverse_kinematics(
+        self, target: torch.Tensor, q0: torch.Tensor, max_iter: int = 200, tol: float = 1e-12
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Position IK from seeds, within the joint limits.
+
+        Args:
+            target: (..., workspace_dim) end-effector positions.
+            q0: (..., dof) seeds, broadcast against target.
+        Returns:
+            q (..., dof) and converged (...) — whether |end_effector(q) - target| <= tol.
+        """
+        target = self._check(target, "target", self.workspace_dim)
+        q0 = self._check(q0, "q0")
+        return damped_least_squares(self, target, q0, max_iter, tol)

@@ -1,0 +1,312 @@
+"""Robots: kinematics against independent references, limits, collisions, tasks, bad input."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import pytorch_kinematics as pk
+import torch
+from scipy.spatial.transform import Rotation
+
+from checks import assert_close, autograd_jacobian, finite_difference_jacobian
+from metriclearn import MetricLearnError, robots
+from metriclearn.robots.collision import segment_distance
+from metriclearn.robots.jaco7 import JACO7_END_EFFECTOR, JACO7_JOINTS
+
+PI = math.pi
+
+
+@pytest.fixture(scope="module")
+def planar():
+    return robots.load("planar3")
+
+
+@pytest.fixture(scope="module")
+def jaco():
+    return robots.load("jaco7")
+
+
+def gen(seed: int = 0) -> torch.Generator:
+    return torch.Generator().manual_seed(seed)
+
+
+def planar_closed_form(q: np.ndarray, lengths=(1.0, 0.9, 0.5)) -> np.ndarray:
+    theta1 = q[..., 0]
+    theta2 = theta1 + q[..., 1] - PI
+    theta3 = theta2 + q[..., 2] - PI
+    x = sum(l * np.cos(t) for l, t in zip(lengths, (theta1, theta2, theta3)))
+    y = sum(l * np.sin(t) for l, t in zip(lengths, (theta1, theta2, theta3)))
+    return np.stack([x, y], axis=-1)
+
+
+def jaco_reference(q: np.ndarray) -> np.ndarray:
+    """Forward kinematics from the published table with SciPy rotations and NumPy products."""
+
+    def transform(xyz, rpy, angle=0.0):
+        t = np.eye(4)
+        t[:3, :3] = Rotation.from_euler("xyz", rpy).as_matrix() @ Rotation.from_euler("z", angle).as_matrix()
+        t[:3, 3] = xyz
+        return t
+
+    out = []
+    for row in np.atleast_2d(q):
+        t = np.eye(4)
+        for spec, angle in zip(JACO7_JOINTS, row):
+            t = t @ transform(spec.xyz, spec.rpy, angle)
+        t = t @ transform(*JACO7_END_EFFECTOR)
+        out.append(t[:3, 3])
+    return np.array(out)
+
+
+# -- forward kinematics ---------------------------------------------------------------------
+def test_planar_fk_matches_closed_form(planar):
+    q = planar.sample(500, gen())
+    assert_close(planar.end_effector(q), torch.from_numpy(planar_closed_form(q.numpy())), atol=1e-12)
+
+
+def test_planar_link_lengths_are_configurable():
+    arm = robots.load("planar3", link_lengths=(2.0, 1.0, 0.25))
+    q = arm.sample(50, gen(1))
+    expected = planar_closed_form(q.numpy(), (2.0, 1.0, 0.25))
+    assert_close(arm.end_effector(q), torch.from_numpy(expected), atol=1e-12)
+    assert arm.reach == pytest.approx(3.25)
+
+
+def test_planar_points_are_shoulder_elbow_wrist_tip(planar):
+    q = torch.tensor([0.0, PI / 2, PI], dtype=torch.float64)  # elbow bent 90 degrees to the right
+    expected = torch.tensor([[0, 0], [1, 0], [1, -0.9], [1, -1.4]], dtype=torch.float64)
+    assert_close(planar.points(q), expected, atol=1e-12)
+
+
+def test_jaco_sanity_pose_is_straight_up(jaco):
+    q = torch.tensor([0, PI, 0, PI, 0, PI, 0], dtype=torch.float64)
+    assert_close(jaco.end_effector(q), torch.tensor([0.0, -0.0098, 1.2603], dtype=torch.float64), atol=1e-12)
+    points = jaco.points(q)
+    assert torch.all(points[1:, 2].diff() >= -1e-12), "heights rise monotonically along a straight-up arm"
+
+
+def test_jaco_fk_matches_independent_reference_to_1e9(jaco):
+    q = jaco.sample(300, gen(2))
+    assert_close(jaco.end_effector(q), torch.from_numpy(jaco_reference(q.numpy())), atol=1e-12)
+
+
+def test_jaco_fk_is_more_precise_than_plain_pytorch_kinematics(jaco):
+    """pytorch-kinematics parses origins in float32; the Robot restores float64 precision."""
+    plain = pk.build_serial_chain_from_urdf(jaco.urdf, "end_effector").to(dtype=torch.float64)
+    q = jaco.sample(300, gen(3))
+    reference = torch.from_numpy(jaco_reference(q.numpy()))
+    plain_error = (plain.forward_kinematics(q).get_matrix()[:, :3, 3] - reference).abs().max()
+    ours = (jaco.end_effector(q) - reference).abs().max()
+    assert plain_error > 1e-9 > 1e-12 > ours
+
+
+def test_jaco_invariances(jaco):
+    q = jaco.sample(100, gen(4))
+    turned = q.clone()
+    turned[:, 0] = turned[:, 0] + 1.3  # joint 1 rotates about the vertical: height and radius stay
+    a, b = jaco.end_effector(q), jaco.end_effector(turned)
+    assert_close(a[:, 2], b[:, 2], atol=1e-12)
+    assert_close(a[:, :2].norm(dim=-1), b[:, :2].norm(dim=-1), atol=1e-12)
+    shoulder = jaco.points(q)[:, 2]
+    pitched = q.clone()
+    pitched[:, 1] = jaco.lower[1] + torch.rand(100, generator=gen(5), dtype=torch.float64) * (jaco.upper[1] - jaco.lower[1])
+    assert_close((jaco.end_effector(pitched) - shoulder).norm(dim=-1), (a - shoulder).norm(dim=-1), atol=1e-12)
+
+
+# -- Jacobians --------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["planar3", "jaco7"])
+def test_jacobian_matches_autograd_and_finite_differences(name):
+    robot = robots.load(name)
+    for q in robot.sample(5, gen(6)):
+        analytic = robot.jacobian(q)
+        assert analytic.shape == (robot.workspace_dim, robot.dof)
+        assert_close(analytic, autograd_jacobian(robot.end_effector, q), atol=1e-12)
+        assert_close(analytic, finite_difference_jacobian(robot.end_effector, q), atol=1e-8)
+
+
+# -- limits and continuous joints ---------------------------------------------------------------
+def test_limits_and_continuous_joints(planar, jaco):
+    assert planar.continuous.tolist() == [True, False, False]
+    assert jaco.continuous.tolist() == [True, False, True, False, True, False, True]
+    for robot in (planar, jaco):
+        lower, upper = robot.chain.get_joint_limits()  # what pytorch-kinematics itself reads
+        assert np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))
+        assert np.all(np.array(upper) > np.array(lower)), "a continuous joint must not read as (0, 0)"
+        assert_close(robot.lower[robot.continuous], torch.full((int(robot.continuous.sum()),), -PI, dtype=torch.float64))
+    assert_close(jaco.lower[~jaco.continuous], torch.tensor([0.820305, 0.523599, 1.13446], dtype=torch.float64))
+    assert_close(jaco.upper[~jaco.continuous], torch.tensor([5.46288, 5.75959, 5.14872], dtype=torch.float64))
+    assert 0 < planar.lower[1] < PI < planar.upper[1] < 2 * PI
+    assert planar.upper[2] - planar.lower[2] < planar.upper[1] - planar.lower[1]
+
+
+def test_pseudo_inverse_ik_on_the_chain_stays_finite(jaco):
+    """No +-inf limits reach pytorch-kinematics' IK clamp (which would turn them into NaN)."""
+    goal = pk.Transform3d(pos=jaco.end_effector(jaco.sample(4, gen(7))), dtype=torch.float64)
+    ik = pk.PseudoInverseIK(jaco.chain, retry_configs=jaco.sample(3, gen(8)), joint_limits=torch.stack([jaco.lower, jaco.upper], -1), max_iterations=5)
+    assert torch.isfinite(ik.solve(goal).solutions).all()
+
+
+def test_wrap_only_touches_continuous_joints(jaco):
+    dq = torch.full((7,), 3 * PI / 2, dtype=torch.float64)
+    wrapped = jaco.wrap(dq)
+    assert_close(wrapped[jaco.continuous], torch.full((4,), -PI / 2, dtype=torch.float64), atol=1e-15)
+    assert_close(wrapped[~jaco.continuous], dq[~jaco.continuous])
+    assert jaco.wrap(torch.full((7,), PI, dtype=torch.float64))[0] == pytest.approx(PI), "(-pi, pi] keeps pi"
+    assert jaco.wrap(torch.full((7,), -PI, dtype=torch.float64))[0] == pytest.approx(PI)
+
+
+def test_within_limits(planar):
+    assert planar.within_limits(torch.tensor([3.0, PI, PI], dtype=torch.float64))
+    assert not planar.within_limits(torch.tensor([0.0, 0.05, PI], dtype=torch.float64))
+    assert not planar.within_limits(torch.tensor([0.0, PI, 0.5], dtype=torch.float64))
+    assert planar.within_limits(planar.sample(100, gen(9))).all()
+
+
+# -- inverse kinematics -------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["planar3", "jaco7"])
+def test_inverse_kinematics_reaches_reachable_targets(name):
+    robot = robots.load(name)
+    target = robot.end_effector(robot.sample(200, gen(10)))
+    seeds = robot.sample(200 * 8, gen(11)).reshape(200, 8, robot.dof)
+    q, converged = robot.inverse_kinematics(target[:, None], seeds)  # a local method: 8 seeds a target
+    assert converged.shape == (200, 8) and converged.any(-1).all()
+    assert ((robot.end_effector(q[converged]) - target[:, None].expand(200, 8, -1)[converged]).norm(dim=-1) <= 1e-12).all()
+    assert robot.within_limits(q).all()
+
+
+def test_inverse_kinematics_reports_unreachable_targets(planar):
+    target = torch.tensor([[5.0, 0.0], [1.0, 1.0]], dtype=torch.float64)
+    q, converged = planar.inverse_kinematics(target, planar.sample(2, gen(12)))
+    assert converged.tolist() == [False, True]
+    assert torch.isfinite(q).all()
+
+
+def test_planar_ik_curve_solves_the_constraint_on_both_branches(planar):
+    target = planar.end_effector(planar.sample(30, gen(13)))
+    phi = torch.linspace(-PI, PI, 721, dtype=torch.float64)
+    q, valid = planar.ik_curve(target[:, None], phi)
+    assert q.shape == (30, 721, 2, 3) and valid.shape == (30, 721, 2)
+    error = (planar.end_effector(q) - target[:, None, None]).norm(dim=-1)
+    assert error[valid].max() < 1e-12
+    assert (q[..., 0, 1] <= PI).all() and (q[..., 1, 1] >= PI).all()
+    assert valid.any(-1).any(-1).all(), "every reachable target has a solution curve"
+    assert planar.within_limits(q[valid]).all()
+
+
+# -- collisions ---------------------------------------------------------------------------------
+def test_segment_distance_matches_dense_sampling():
+    g = gen(14)
+    a0, a1, b0, b1 = (torch.rand(200, 3, generator=g, dtype=torch.float64) for _ in range(4))
+    s = torch.linspace(0, 1, 401, dtype=torch.float64)[:, None]
+    dense = []
+    for i in range(200):
+        pa = a0[i] + s * (a1[i] - a0[i])
+        pb = b0[i] + s * (b1[i] - b0[i])
+        dense.append(torch.cdist(pa, pb).min())
+    # Dense sampling over-estimates by at most half a sampling step of each segment.
+    diff = torch.stack(dense) - segment_distance(a0, a1, b0, b1)
+    assert (diff >= -1e-12).all() and (diff < 5e-3).all()
+    parallel = segment_distance(*(torch.tensor(p, dtype=torch.float64) for p in ([0, 0, 0], [1, 0, 0], [2, 1, 0], [3, 1, 0])))
+    assert float(parallel) == pytest.approx(math.sqrt(2))
+
+
+def test_planar_self_collision(planar):
+    crossing = torch.tensor([0.0, 0.4, 1.17], dtype=torch.float64)  # the hand folds back across the upper arm
+    straight = torch.tensor([0.0, PI, PI], dtype=torch.float64)
+    bent = torch.tensor([0.0, PI / 2, PI], dtype=torch.float64)
+    assert planar.self_collision(torch.stack([crossing, straight, bent])).tolist() == [True, False, False]
+
+
+def test_planar_self_collision_honours_the_clearance(planar):
+    """The hand's tip stops `gap` below the upper arm (a geometric query: limits do not matter)."""
+    l1, l2, l3 = planar.link_lengths
+    theta2 = 0.5 - PI  # elbow at 0.5 rad: the forearm points back and down
+
+    def configuration(gap: float) -> torch.Tensor:
+        wrist_y = l2 * math.sin(theta2)
+        theta3 = math.asin((-gap - wrist_y) / l3)
+        return torch.tensor([0.0, PI + theta2, PI + math.remainder(theta3 - theta2, 2 * PI)], dtype=torch.float64)
+
+    for gap, collides in [(0.03, True), (0.2, False)]:
+        q = configuration(gap)
+        tip = planar.end_effector(q)
+        assert float(tip[1]) == pytest.approx(-gap) and 0 < float(tip[0]) < l1
+        assert bool(planar.self_collision(q)) is collides
+
+
+def test_jaco_self_collision(jaco):
+    straight = torch.tensor([0, PI, 0, PI, 0, PI, 0], dtype=torch.float64)
+    # Shoulder pitched forward, elbow folded back, wrist folded: the hand reaches the base column.
+    folded = torch.tensor([0.8216709600999597, 2.1259620263297916, -0.03374582290689743, 0.9565850236963995, 3.0845836707099386, 1.4397911591949182, 2.6518618018189715], dtype=torch.float64)
+    assert jaco.self_collision(torch.stack([straight, folded])).tolist() == [False, True]
+
+
+def test_jaco_collision_matches_dense_capsule_reference(jaco):
+    q = jaco.sample(300, gen(15))
+    points = jaco.points(q)
+    s = torch.linspace(0, 1, 201, dtype=torch.float64)[:, None]
+    expected = []
+    for p in points:
+        hit = False
+        for i, j in jaco.collision_pairs:
+            (a0, a1, ra), (b0, b1, rb) = jaco.capsules[i], jaco.capsules[j]
+            pa = p[a0] + s * (p[a1] - p[a0])
+            pb = p[b0] + s * (p[b1] - p[b0])
+            hit |= bool(torch.cdist(pa, pb).min() < ra + rb - 3e-3)  # margin for the sampling error
+        expected.append(hit)
+    got = jaco.self_collision(q)
+    assert got[torch.tensor(expected)].all(), "every dense-sampled overlap is reported"
+    assert 0 < got.float().mean() < 0.2
+
+
+# -- tasks and shapes ---------------------------------------------------------------------------
+def test_contraction_and_expansion(planar, jaco):
+    straight = torch.tensor([0.0, PI, PI], dtype=torch.float64)
+    near, far = torch.tensor([1.0, 0.0], dtype=torch.float64), torch.tensor([0.0, 2.5], dtype=torch.float64)
+    assert planar.task(straight, near) == "contraction"
+    folded = torch.tensor([0.0, 0.5, PI], dtype=torch.float64)
+    assert planar.task(folded, torch.tensor([2.0, 0.0], dtype=torch.float64)) == "expansion"
+    assert planar.task(torch.stack([straight, straight]), torch.stack([near, far])) == ["contraction", "expansion"]
+    up = torch.tensor([0, PI, 0, PI, 0, PI, 0], dtype=torch.float64)
+    assert jaco.task(up, torch.tensor([0.3, 0.0, 0.5], dtype=torch.float64)) == "contraction"
+
+
+@pytest.mark.parametrize("name", ["planar3", "jaco7"])
+def test_batch_shapes(name):
+    robot = robots.load(name)
+    q = robot.sample(24, gen(16)).reshape(2, 3, 4, robot.dof)
+    k = robot.workspace_dim
+    assert robot.end_effector(q).shape == (2, 3, 4, k)
+    assert robot.points(q).shape[:3] == (2, 3, 4) and robot.points(q).shape[-1] == k
+    assert robot.jacobian(q).shape == (2, 3, 4, k, robot.dof)
+    assert robot.self_collision(q).shape == (2, 3, 4)
+    assert robot.wrap(q).shape == q.shape
+    assert_close(robot.end_effector(q).reshape(24, k), robot.end_effector(q.reshape(24, robot.dof)))
+
+
+def test_shipped_urdfs_match_the_joint_tables():
+    urdf_dir = Path(robots.__file__).parent / "urdf"
+    for name in robots.ROBOTS:
+        assert (urdf_dir / f"{name}.urdf").read_text() == robots.load(name).urdf
+
+
+# -- bad input ----------------------------------------------------------------------------------
+def test_unknown_robot_lists_known_names():
+    with pytest.raises(MetricLearnError, match=r"unknown robot 'ur5'.*\['jaco7', 'planar3'\]"):
+        robots.load("ur5")
+
+
+def test_wrong_dof_and_dtype(planar):
+    with pytest.raises(MetricLearnError, match=r"shape \(4,\); expected \(\.\.\., 3\)"):
+        planar.end_effector(torch.zeros(4, dtype=torch.float64))
+    with pytest.raises(MetricLearnError, match="torch.float32; expected torch.float64"):
+        planar.end_effector(torch.zeros(3))
+    with pytest.raises(MetricLearnError, match=r"target has shape \(3,\); expected \(\.\.\., 2\)"):
+        planar.task(torch.zeros(3, dtype=torch.float64), torch.zeros(3, dtype=torch.float64))
+    with pytest.raises(MetricLearnError, match="link_lengths"):
+        robots.load("planar3", link_lengths=(1.0, -1.0, 1.0))
+    with pytest.raises(MetricLearnError, match="bad options"):
+        robots.load("jaco7", link_lengths=(1.0, 1.0, 1.0))
