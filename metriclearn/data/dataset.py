@@ -1,0 +1,122 @@
+"""`PreferenceDataset`: one item per question, the answer frequencies for one criterion.
+
+Counts are built from the raw responses, so a participant listed twice (a bootstrap resample)
+counts twice.
+
+>>> data = load_dataset("datasets/planar3_sim")                              # doctest: +SKIP
+>>> ds = PreferenceDataset(data, "naturalness", task="contraction")          # doctest: +SKIP
+>>> len(ds), ds[0]["choices"].shape, ds.batch()["probs"].shape               # doctest: +SKIP
+(18, torch.Size([4, 3]), torch.Size([18, 4]))
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Sequence
+
+import torch
+from torch.utils.data import Dataset
+
+from metriclearn.data.format import TASKS
+from metriclearn.data.io import PreferenceData
+from metriclearn.errors import MetricLearnError
+
+__all__ = ["PreferenceDataset", "collate_questions"]
+
+
+def collate_questions(items: Sequence[dict[str, torch.Tensor]]) -> dict[str, torch.Tensor]:
+    """Stack a list of dataset items into one batch: each (...) entry becomes (n, ...)."""
+    return {key: torch.stack([item[key] for item in items]) for key in items[0]}
+
+
+class PreferenceDataset(Dataset):
+    """Questions of one criterion (and optionally one task) with their answer counts.
+
+    Args:
+        data: a validated dataset (`load_dataset`).
+        criterion: one of `data.criteria`.
+        task: "contraction", "expansion" or None (both).
+        questions: question ids to use, in this order (None: every question of the task).
+        participants: participant ids whose answers count, repeats counting again (None: all).
+
+    Items: start (d,), choices (m, d), probs (m,), counts (m,) float64; question_id int64 ().
+    """
+
+    def __init__(
+        self,
+        data: PreferenceData,
+        criterion: str,
+        task: str | None = None,
+        questions: Sequence[int] | None = None,
+        participants: Sequence | None = None,
+    ):
+        if criterion not in data.criteria:
+            raise MetricLearnError(f"unknown criterion {criterion!r}; {data.path} has criteria {list(data.criteria)}")
+        if task is not None and task not in TASKS:
+            raise MetricLearnError(f"unknown task {task!r}; expected one of {list(TASKS)} or None")
+        self.data, self.criterion, self.task = data, criterion, task
+        table = data.questions
+        row_of = {qid: row for row, qid in enumerate(table["question_id"].tolist())}
+        tasks = table["task"].tolist()
+        if questions is None:
+            rows = [row for row in range(len(table)) if task is None or tasks[row] == task]
+        else:
+            rows = []
+            for qid in questions:
+                if int(qid) not in row_of:
+                    raise MetricLearnError(f"unknown question id {qid!r}; {data.path} has ids {sorted(row_of)}")
+                row = row_of[int(qid)]
+                if task is not None and tasks[row] != task:
+                    raise MetricLearnError(f"question {qid} is a {tasks[row]} question, but task={task!r} was asked for")
+                rows.append(row)
+        self.question_ids = [int(table["question_id"][row]) for row in rows]
+        self.participants = None if participants is None else tuple(str(p) for p in participants)
+        counts = self._counts(row_of)[torch.tensor(rows, dtype=torch.long)]
+        empty = (counts.sum(-1) == 0).nonzero().flatten().tolist()
+        if empty:
+            missing = [self.question_ids[i] for i in empty]
+            raise MetricLearnError(
+                f"questions {missing} have no answers for criterion {criterion!r} from the selected participants; "
+                "leave them out with questions=[...]"
+            )
+        _, starts, choices = data.tensors()
+        index = torch.tensor(rows, dtype=torch.long)
+        self.tensors = {
+            "start": starts[index],
+            "choices": choices[index],
+            "probs": counts / counts.sum(-1, keepdim=True),
+            "counts": counts,
+            "question_id": torch.tensor(self.question_ids, dtype=torch.int64),
+        }
+
+    def _counts(self, row_of: dict[int, int]) -> torch.Tensor:
+        """Answer counts of this criterion for every question in the file: (n_questions, m)."""
+        answers = self.data.responses[self.data.responses["criterion"] == self.criterion]
+        people = answers["participant_id"].tolist()
+        if self.participants is None:
+            weights = torch.ones(len(answers), dtype=torch.float64)
+        else:
+            known = set(self.data.responses["participant_id"].tolist())
+            unknown = sorted(set(self.participants) - known)
+            if unknown:
+                raise MetricLearnError(f"unknown participants {unknown}; {self.data.path} has {sorted(known)}")
+            times = Counter(self.participants)
+            weights = torch.tensor([float(times[p]) for p in people], dtype=torch.float64)
+        rows = torch.tensor([row_of[q] for q in answers["question_id"].tolist()], dtype=torch.long)
+        choice = torch.tensor(answers["choice"].tolist(), dtype=torch.long)
+        counts = torch.zeros(len(row_of), self.data.m, dtype=torch.float64)
+        return counts.index_put_((rows, choice), weights, accumulate=True)
+
+    @property
+    def robot_name(self) -> str:
+        return self.data.robot
+
+    def __len__(self) -> int:
+        return len(self.question_ids)
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        return {key: value[i] for key, value in self.tensors.items()}
+
+    def batch(self) -> dict[str, torch.Tensor]:
+        """The whole selection stacked: start (n, d), choices (n, m, d), probs (n, m), counts (n, m), question_id (n,)."""
+        return dict(self.tensors)
