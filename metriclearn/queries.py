@@ -1,0 +1,226 @@
+"""The paper's question generator: a start, an end-effector target and m feasible choices.
+
+Protocol (paper, "Data: Queries"): sample the feasible set of "end effector at the target";
+keep the configurations whose elbow stays on the start's side of pi (no flip), that respect
+the joint limits (the wrist's among them) and do not self-collide; sort them by the wrist
+joint and pick m at evenly spaced positions of that order. The feasible set is the analytic
+curve for planar3 (`robot.ik_curve` on a dense grid of hand angles) and, for jaco7, IK from many
+random seeds, deduplicated. The jaco7 sort key is joint_6 (index 5), the wrist pitch: it
+is the limited bending joint nearest the hand, the counterpart of the planar wrist (the wrist
+rolls are continuous, so their order would depend on the wrap point).
+
+jaco7 also keeps every link point above the base plane z = 0, for starts, targets and choices:
+the arm is table-mounted (the paper's bookshelf scenes); planar3 has no such plane.
+
+>>> from metriclearn import robots
+>>> table = generate(robots.load("planar3"), n_contraction=1, n_expansion=1, m=4, seed=0, progress=False)
+>>> list(table["task"])
+['contraction', 'expansion']
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import pandas as pd
+import torch
+from tqdm.auto import tqdm
+
+from metriclearn.data.format import questions_frame
+from metriclearn.errors import MetricLearnError
+from metriclearn.robots import Robot
+
+__all__ = ["QuerySettings", "QUERY_SETTINGS", "Question", "feasible_set", "admissible", "spread_choices", "target_distances", "make_question", "generate"]
+
+
+@dataclass(frozen=True)
+class QuerySettings:
+    """Per-robot generator settings.
+
+    elbow, wrist: joint indices of the no-flip joint and of the sort key.
+    sampler: "curve" (planar3's analytic curve) or "ik" (IK from random seeds).
+    samples: grid points of the hand angle ("curve") or IK seeds ("ik").
+    ik_iterations: IK iteration cap; seeds that have not converged by then are discarded.
+    duplicate_tol: two IK solutions closer than this (max wrapped joint difference, rad) are one.
+    min_gap: the target is at least this fraction of the reach nearer/farther than the start's end effector.
+    reach_margin: targets stay within (1 - reach_margin) * reach of the base.
+    start_band: the start's end effector lies within these fractions of the reach from the base.
+    contraction_within: contraction targets lie within this fraction of the reach (bring an object close).
+    expansion_beyond: expansion targets lie beyond this fraction of the reach (reach for a far object).
+    floor: whether link points must stay above the base plane (z >= 0).
+    """
+
+    elbow: int
+    wrist: int
+    sampler: str
+    samples: int
+    ik_iterations: int = 100
+    duplicate_tol: float = 1e-3
+    min_gap: float = 0.1
+    reach_margin: float = 0.05
+    start_band: tuple[float, float] = (0.0, 1.0)
+    contraction_within: float = 1.0
+    expansion_beyond: float = 0.0
+    floor: bool = False
+
+
+QUERY_SETTINGS = {
+    "planar3": QuerySettings(
+        elbow=1, wrist=2, sampler="curve", samples=3600, start_band=(0.4, 0.95), contraction_within=0.6, expansion_beyond=0.75
+    ),
+    "jaco7": QuerySettings(
+        elbow=3, wrist=5, sampler="ik", samples=256, start_band=(0.3, 0.9), contraction_within=0.5, expansion_beyond=0.65, floor=True
+    ),
+}
+
+
+@dataclass(frozen=True)
+class Question:
+    """start (d,), target (workspace_dim,), task label, choices (m, d) sorted by the wrist."""
+
+    start: torch.Tensor
+    target: torch.Tensor
+    task: str
+    choices: torch.Tensor
+
+
+def _settings(robot: Robot) -> QuerySettings:
+    if robot.name not in QUERY_SETTINGS:
+        raise MetricLearnError(f"no question settings for robot {robot.name!r}; expected one of {sorted(QUERY_SETTINGS)}")
+    return QUERY_SETTINGS[robot.name]
+
+
+def _curve_set(robot: Robot, target: torch.Tensor, settings: QuerySettings, generator: torch.Generator) -> torch.Tensor:
+    phi = torch.linspace(-math.pi, math.pi, settings.samples + 1, dtype=torch.float64)[1:]
+    q, valid = robot.ik_curve(target, phi)
+    return q[valid]
+
+
+def _ik_set(robot: Robot, target: torch.Tensor, settings: QuerySettings, generator: torch.Generator) -> torch.Tensor:
+    seeds = robot.sample(settings.samples, generator)
+    q, converged = robot.inverse_kinematics(target.expand(settings.samples, -1), seeds, max_iter=settings.ik_iterations)
+    q = robot.wrap(q[converged])
+    gap = robot.wrap(q[:, None, :] - q[None, :, :]).abs().amax(-1)
+    # A solution is a duplicate when an earlier one lies within the tolerance.
+    earlier_twin = (torch.tril(gap < settings.duplicate_tol, diagonal=-1)).any(-1)
+    return q[~earlier_twin]
+
+
+SAMPLERS = {"curve": _curve_set, "ik": _ik_set}
+
+
+def feasible_set(robot: Robot, target: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
+    """Configurations with end_effector(q) = target, within the joint limits: (N, d)."""
+    settings = _settings(robot)
+    return SAMPLERS[settings.sampler](robot, target, settings, generator or torch.Generator())
+
+
+def _above_floor(robot: Robot, q: torch.Tensor) -> torch.Tensor:
+    if not _settings(robot).floor:
+        return torch.ones(q.shape[:-1], dtype=torch.bool)
+    return (robot.points(q)[..., 1:, 2] >= 0).all(-1)
+
+
+def admissible(robot: Robot, q_start: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+    """The paper's filters on candidate goals q (..., d) for a start (d,): bool (...).
+
+    The elbow stays on the start's side of pi, every limited joint is within its limits,
+    no self-collision (and, where the settings say so, the arm stays above the base plane).
+    """
+    elbow = _settings(robot).elbow
+    same_side = (q[..., elbow] < math.pi) == (q_start[elbow] < math.pi)
+    return same_side & robot.within_limits(q) & ~robot.self_collision(q) & _above_floor(robot, q)
+
+
+def spread_choices(candidates: torch.Tensor, m: int, wrist: int) -> torch.Tensor:
+    """Sort candidates (N, d) by the wrist joint and take m at evenly spaced ranks: (m, d)."""
+    order = candidates[:, wrist].argsort(stable=True)
+    ranks = torch.linspace(0, candidates.shape[0] - 1, m, dtype=torch.float64).round().long()
+    return candidates[order[ranks]]
+
+
+def make_question(
+    robot: Robot, q_start: torch.Tensor, target: torch.Tensor, m: int = 4, generator: torch.Generator | None = None
+) -> Question:
+    """The question for a given start (d,) and target (workspace_dim,).
+
+    Raises MetricLearnError when fewer than m configurations pass the filters.
+    """
+    if m < 2:
+        raise MetricLearnError(f"m={m!r}; a question needs at least 2 choices")
+    candidates = feasible_set(robot, target, generator)
+    candidates = candidates[admissible(robot, q_start, candidates)]
+    if candidates.shape[0] < m:
+        raise MetricLearnError(
+            f"target {target.tolist()} from start {q_start.tolist()} leaves {candidates.shape[0]} admissible "
+            f"configurations (elbow on the start's side, within limits, collision-free); m={m} are needed"
+        )
+    choices = spread_choices(candidates, m, _settings(robot).wrist)
+    return Question(q_start, target, robot.task(q_start, target), choices)
+
+
+def _valid_pose(robot: Robot, q: torch.Tensor) -> bool:
+    return bool(~robot.self_collision(q) & _above_floor(robot, q))
+
+
+def target_distances(settings: QuerySettings, task: str, r_start: float, reach: float) -> tuple[float, float]:
+    """The interval of target distances from the base allowed for a start at distance r_start.
+
+    Contraction: nearer than the start by min_gap * reach, within contraction_within * reach;
+    expansion: farther by min_gap * reach, beyond expansion_beyond * reach; both within
+    (1 - reach_margin) * reach. The interval is empty (low > high) when the start allows none.
+    """
+    gap, top = settings.min_gap * reach, (1 - settings.reach_margin) * reach
+    if task == "contraction":
+        return 0.0, min(r_start - gap, settings.contraction_within * reach, top)
+    return max(r_start + gap, settings.expansion_beyond * reach), top
+
+
+def _sample_question(robot: Robot, task: str, m: int, generator: torch.Generator, max_attempts: int) -> Question:
+    """Rejection-sample a start and a target (the end effector of another valid pose) for `task`."""
+    settings = _settings(robot)
+    low_start, high_start = (f * robot.reach for f in settings.start_band)
+    for _ in range(max_attempts):
+        start, goal = robot.sample(2, generator)
+        if not (_valid_pose(robot, start) and _valid_pose(robot, goal)):
+            continue
+        target = robot.end_effector(goal)
+        r_start, r_target = robot.end_effector(start).norm().item(), target.norm().item()
+        low, high = target_distances(settings, task, r_start, robot.reach)
+        if not (low_start <= r_start <= high_start and low <= r_target <= high):
+            continue
+        try:
+            return make_question(robot, start, target, m, generator)
+        except MetricLearnError:
+            continue  # too few admissible choices for this target: draw another
+    raise MetricLearnError(f"{robot.name}: no {task} question with m={m} choices found in {max_attempts} attempts")
+
+
+def generate(
+    robot: Robot,
+    n_contraction: int,
+    n_expansion: int,
+    m: int = 4,
+    seed: int = 0,
+    max_attempts: int = 1000,
+    progress: bool = True,
+) -> pd.DataFrame:
+    """Questions in the questions.csv schema: ids 0.. with the contraction questions first.
+
+    Deterministic for a seed (one torch.Generator drives every draw).
+    """
+    if n_contraction < 0 or n_expansion < 0 or n_contraction + n_expansion == 0:
+        raise MetricLearnError(
+            f"n_contraction={n_contraction}, n_expansion={n_expansion}; expected counts >= 0, at least one question"
+        )
+    if m < 2:
+        raise MetricLearnError(f"m={m!r}; a question needs at least 2 choices")
+    generator = torch.Generator().manual_seed(seed)
+    tasks = ["contraction"] * n_contraction + ["expansion"] * n_expansion
+    questions = [
+        _sample_question(robot, task, m, generator, max_attempts)
+        for task in tqdm(tasks, desc=f"{robot.name} questions", disable=not progress)
+    ]
+    targets, starts, choices = (torch.stack([getattr(q, name) for q in questions]) for name in ("target", "start", "choices"))
+    return questions_frame(robot.name, robot.joint_names, range(len(questions)), tasks, targets, starts, choices)
