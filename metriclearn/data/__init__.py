@@ -1,8 +1,8 @@
 """Preference data: the on-disk format, its validation, PyTorch Datasets and a LightningDataModule.
 
 >>> from metriclearn.data import load_dataset, PreferenceDataset
->>> data = load_dataset("datasets/planar3_sim")                         # doctest: +SKIP
->>> PreferenceDataset(data, "closeness", "expansion").batch()["choices"].shape  # doctest: +SKIP
+>>> data = load_dataset("datasets/planar3_sim")
+>>> PreferenceDataset(data, "closeness", "expansion").batch()["choices"].shape
 torch.Size([18, 4, 3])
 """
 

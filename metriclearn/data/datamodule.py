@@ -3,8 +3,8 @@
 The paper fits the metric on all questions of a (criterion, task) at once, so every loader
 yields a single batch holding its whole split.
 
->>> dm = PreferenceDataModule("datasets/planar3_sim", "naturalness", "contraction", folds=6, fold=0)  # doctest: +SKIP
->>> len(dm.train_questions), len(dm.val_questions)                                               # doctest: +SKIP
+>>> dm = PreferenceDataModule("datasets/planar3_sim", "naturalness", "contraction", folds=6, fold=0)
+>>> len(dm.train_questions), len(dm.val_questions)
 (15, 3)
 """
 

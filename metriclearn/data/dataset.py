@@ -3,9 +3,10 @@
 Counts are built from the raw responses, so a participant listed twice (a bootstrap resample)
 counts twice.
 
->>> data = load_dataset("datasets/planar3_sim")                              # doctest: +SKIP
->>> ds = PreferenceDataset(data, "naturalness", task="contraction")          # doctest: +SKIP
->>> len(ds), ds[0]["choices"].shape, ds.batch()["probs"].shape               # doctest: +SKIP
+>>> from metriclearn.data import load_dataset
+>>> data = load_dataset("datasets/planar3_sim")
+>>> ds = PreferenceDataset(data, "naturalness", task="contraction")
+>>> len(ds), ds[0]["choices"].shape, ds.batch()["probs"].shape
 (18, torch.Size([4, 3]), torch.Size([18, 4]))
 """
 
@@ -67,7 +68,7 @@ class PreferenceDataset(Dataset):
                     raise MetricLearnError(f"unknown question id {qid!r}; {data.path} has ids {sorted(row_of)}")
                 row = row_of[int(qid)]
                 if task is not None and tasks[row] != task:
-                    raise MetricLearnError(f"question {qid} is a {tasks[row]} question, but task={task!r} was asked for")
+                    raise MetricLearnError(f"question {qid} has task {tasks[row]!r}, but task={task!r} was asked for")
                 rows.append(row)
         self.question_ids = [int(table["question_id"][row]) for row in rows]
         self.participants = None if participants is None else tuple(str(p) for p in participants)

@@ -3,8 +3,8 @@
 Both directions go through the same validation (`metriclearn.data.validate`), so the writer
 cannot produce a folder the loader rejects.
 
->>> data = load_dataset("datasets/planar3_sim")                       # doctest: +SKIP
->>> data.robot, data.dof, data.m, data.criteria[0], len(data.questions)  # doctest: +SKIP
+>>> data = load_dataset("datasets/planar3_sim")
+>>> data.robot, data.dof, data.m, data.criteria[0], len(data.questions)
 ('planar3', 3, 4, 'naturalness', 36)
 """
 
@@ -55,7 +55,7 @@ def read_table(source: Path | io.StringIO, label: str) -> pd.DataFrame:
     except pd.errors.EmptyDataError:
         raise MetricLearnError(f"{label}: the file is empty; expected a header line and data rows") from None
     except pd.errors.ParserError as exc:
-        raise MetricLearnError(f"{label}: not a valid CSV table ({exc}); every line needs as many fields as the header") from None
+        raise MetricLearnError(f"{label}: not a valid CSV table ({str(exc).strip()}); every line needs as many fields as the header") from None
     table = raw.iloc[1:].reset_index(drop=True)
     table.columns = list(raw.iloc[0])
     return table

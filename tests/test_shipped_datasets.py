@@ -1,0 +1,82 @@
+"""The shipped simulated datasets load, match their metadata and regenerate from it."""
+
+from __future__ import annotations
+
+import importlib.util
+import shlex
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import torch
+
+from metriclearn import ground_truth, robots
+from metriclearn.data import load_dataset
+from metriclearn.queries import generate
+from metriclearn.simulate import ParticipantVariation, simulate_responses
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = {"planar3": (ROOT / "datasets/planar3_sim", 23), "jaco7": (ROOT / "datasets/jaco7_sim", 20)}
+
+
+def make_dataset_script():
+    spec = importlib.util.spec_from_file_location("make_dataset", ROOT / "scripts/make_dataset.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def recorded_args(data) -> list[str]:
+    words = shlex.split(data.metadata["created"]["command"])
+    assert words[:2] == ["python", "scripts/make_dataset.py"]
+    return words[2:]
+
+
+@pytest.mark.parametrize("robot_name", list(SHIPPED))
+def test_shipped_dataset_matches_its_metadata(robot_name):
+    folder, participants = SHIPPED[robot_name]
+    data = load_dataset(folder)
+    meta = data.metadata
+    assert (data.robot, data.m, data.criteria) == (robot_name, 4, ground_truth.CRITERIA)
+    assert data.questions["task"].value_counts().to_dict() == {"contraction": 18, "expansion": 18}
+    assert meta["questions"]["n_contraction"] == meta["questions"]["n_expansion"] == 18
+    assert data.responses["participant_id"].nunique() == participants == meta["ground_truth"]["participants"]
+    assert len(data.responses) == participants * 36 * 4  # everyone answered everything once
+    assert meta["simulated"] is True
+    args = recorded_args(data)
+    assert args[args.index("--robot") + 1] == robot_name and int(args[args.index("--seed") + 1]) == meta["created"]["seed"]
+    # the recorded ground truth is the one the code defines now
+    recorded = meta["ground_truth"]["populations"]
+    for criterion, per_task in ground_truth.describe(robot_name).items():
+        for task, entry in per_task.items():
+            for key in ("costs", "correlations", "metric"):
+                torch.testing.assert_close(torch.tensor(recorded[criterion][task][key]), torch.tensor(entry[key]))
+    readme = (folder / "README.md").read_text()
+    assert "simulated, not the paper's human data" in readme and meta["created"]["command"] in readme
+
+
+@pytest.mark.parametrize("robot_name", list(SHIPPED))
+def test_shipped_answers_regenerate_from_the_recorded_seed(robot_name):
+    data = load_dataset(SHIPPED[robot_name][0])
+    truth = data.metadata["ground_truth"]
+    variation = ParticipantVariation(**truth["variation"])
+    sim = simulate_responses(
+        robots.load(robot_name), data.questions, ground_truth.populations(robot_name),
+        truth["participants"], truth["beta"], truth["lapse"], variation, seed=truth["seed"],
+    )
+    pd.testing.assert_frame_equal(sim.responses, data.responses, check_dtype=False)
+
+
+def test_jaco7_first_question_regenerates():
+    data = load_dataset(SHIPPED["jaco7"][0])
+    first = generate(robots.load("jaco7"), 1, 0, m=4, seed=data.metadata["questions"]["seed"], progress=False)
+    pd.testing.assert_frame_equal(first, data.questions.iloc[:1], check_dtype=False)
+
+
+def test_planar3_regenerates_byte_for_byte(tmp_path):
+    data = load_dataset(SHIPPED["planar3"][0])
+    args = recorded_args(data)
+    args[args.index("--out") + 1] = str(tmp_path / "again")
+    make_dataset_script().main(args)
+    for name in ("questions.csv", "responses.csv"):
+        assert (tmp_path / "again" / name).read_bytes() == (SHIPPED["planar3"][0] / name).read_bytes()

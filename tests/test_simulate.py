@@ -1,0 +1,123 @@
+"""Simulated participants: metrics, choice probabilities and answer frequencies (chi-square)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+import scipy.special
+import scipy.stats
+import torch
+
+from metriclearn import ground_truth, robots
+from metriclearn.correlation import nearest_correlation
+from metriclearn.data.format import question_tensors
+from metriclearn.errors import MetricLearnError
+from metriclearn.queries import generate
+from metriclearn.simulate import ParticipantVariation, choice_probabilities, metric_from, participant_metrics, simulate_responses
+
+
+@pytest.fixture(scope="module")
+def planar3():
+    return robots.load("planar3")
+
+
+@pytest.fixture(scope="module")
+def questions(planar3):
+    return generate(planar3, 3, 3, m=4, seed=4, progress=False)
+
+
+CORRELATIONS = torch.tensor([[1.0, 0.5, 0.9], [0.5, 1.0, 0.4], [0.9, 0.4, 1.0]], dtype=torch.float64)
+
+
+def test_metric_from_is_the_scaled_covariance_form():
+    costs = torch.tensor([1.0, 4.0, 0.25], dtype=torch.float64)
+    m = metric_from(costs, CORRELATIONS)
+    reference = np.diag(np.sqrt(costs.numpy())) @ CORRELATIONS.numpy() @ np.diag(np.sqrt(costs.numpy()))
+    np.testing.assert_allclose(m.numpy(), reference / np.linalg.norm(reference), atol=1e-15)
+    assert torch.linalg.eigvalsh(m).min() > 0
+    with pytest.raises(MetricLearnError, match="positive"):
+        metric_from(torch.tensor([1.0, 0.0, 1.0]), CORRELATIONS)
+
+
+def test_choice_probabilities_match_a_scipy_reference(planar3, questions):
+    _, starts, choices = question_tensors(questions, planar3.joint_names, 4, 2)
+    metric = metric_from(torch.tensor([2.0, 1.0, 0.5]), CORRELATIONS)
+    ours = choice_probabilities(metric, starts, choices, beta=2.5, lapse=0.2, robot=planar3)
+    # independent: wrap the shoulder (continuous) with complex exponentials, scipy softmax
+    diff = (choices - starts[:, None]).numpy()
+    diff[..., 0] = np.angle(np.exp(1j * diff[..., 0]))
+    squared = np.einsum("nmi,ij,nmj->nm", diff, metric.numpy(), diff)
+    reference = 0.8 * scipy.special.softmax(-2.5 * squared, axis=-1) + 0.2 / 4
+    np.testing.assert_allclose(ours.numpy(), reference, atol=1e-14)
+
+
+def test_participant_metrics_without_variation_are_the_population(planar3):
+    g = torch.Generator().manual_seed(0)
+    costs = torch.tensor([1.0, 4.0, 0.5], dtype=torch.float64)
+    metrics = participant_metrics(costs, CORRELATIONS, ParticipantVariation(), 5, g)
+    torch.testing.assert_close(metrics, metric_from(costs, CORRELATIONS).expand(5, 3, 3), atol=1e-15, rtol=0)
+
+
+def test_participant_metrics_vary_around_the_population():
+    g = torch.Generator().manual_seed(1)
+    costs = torch.tensor([1.0, 4.0, 0.5], dtype=torch.float64)
+    n, sd, df = 4000, 0.3, 60
+    metrics = participant_metrics(costs, CORRELATIONS, ParticipantVariation(sd, df), n, g)
+    assert torch.linalg.eigvalsh(metrics).min() > 0
+    torch.testing.assert_close(torch.linalg.matrix_norm(metrics), torch.ones(n, dtype=torch.float64), atol=1e-12, rtol=0)
+    diag = metrics.diagonal(dim1=-2, dim2=-1)
+    correlations = metrics / (diag[:, :, None] * diag[:, None, :]).sqrt()
+    # Wishart around C: the mean correlation is C up to O(1/df) bias and sampling noise
+    torch.testing.assert_close(correlations.mean(0), CORRELATIONS, atol=0.02, rtol=0)
+    # cost ratios are log-normal: log(c0/c1) has mean log(1/4) and sd sqrt(2) * sd
+    log_ratio = (diag[:, 0] / diag[:, 1]).log()
+    assert abs(log_ratio.mean().item() - math.log(0.25)) < 0.03
+    assert abs(log_ratio.std().item() - math.sqrt(2) * sd) < 0.02
+
+
+@pytest.mark.parametrize("lapse", [0.0, 0.3, 1.0])
+def test_answer_frequencies_match_the_softmax_probabilities(planar3, questions, lapse):
+    population = (torch.tensor([1.0, 3.0, 0.5], dtype=torch.float64), CORRELATIONS)
+    n = 3000
+    sim = simulate_responses(
+        planar3, questions, {"naturalness": {"contraction": population, "expansion": population}},
+        n, beta=1.0, lapse=lapse, variation=ParticipantVariation(), seed=7,
+    )
+    _, starts, choices = question_tensors(questions, planar3.joint_names, 4, 2)
+    probs = choice_probabilities(metric_from(*population), starts, choices, 1.0, lapse, planar3)
+    counts = pd.crosstab(sim.responses.question_id, sim.responses.choice).reindex(columns=range(4), fill_value=0)
+    p_values = [scipy.stats.chisquare(counts.loc[q].to_numpy(), n * probs[q].numpy()).pvalue for q in range(len(questions))]
+    # one p-value per question, seeded: a wrong distribution would give p ~ 0 with n = 3000
+    assert min(p_values) > 1e-3, p_values
+
+
+def test_responses_schema_and_coverage(planar3, questions):
+    pops = ground_truth.populations("planar3")
+    sim = simulate_responses(planar3, questions, pops, 5, 1.0, 0.05, ParticipantVariation(0.2, 30), seed=0)
+    r = sim.responses
+    assert list(r.columns) == ["participant_id", "question_id", "criterion", "choice"]
+    assert len(r) == 5 * len(questions) * 4 and not r.duplicated(["participant_id", "question_id", "criterion"]).any()
+    assert sim.participants == ("p01", "p02", "p03", "p04", "p05") and r.choice.between(0, 3).all()
+    assert set(sim.metrics) == {(c, t) for c in ground_truth.CRITERIA for t in ("contraction", "expansion")}
+    again = simulate_responses(planar3, questions, pops, 5, 1.0, 0.05, ParticipantVariation(0.2, 30), seed=0)
+    pd.testing.assert_frame_equal(r, again.responses)
+
+
+def test_ground_truth_correlations_are_valid_and_repairs_are_nearest():
+    record = ground_truth.describe("planar3")
+    for criterion, per_task in ground_truth.populations("planar3").items():
+        for task, (costs, correlations) in per_task.items():
+            assert torch.linalg.eigvalsh(correlations).min() >= ground_truth.EIGENVALUE_FLOOR - 1e-9
+            stated = torch.tensor(record[criterion][task]["stated_correlations"], dtype=torch.float64)
+            if record[criterion][task]["repaired"]:
+                assert torch.linalg.eigvalsh(stated).min() < ground_truth.EIGENVALUE_FLOOR
+                torch.testing.assert_close(correlations, nearest_correlation(stated, ground_truth.EIGENVALUE_FLOOR))
+            else:
+                torch.testing.assert_close(correlations, stated, atol=0, rtol=0)
+    # the paper's expansion similarity correlations are not positive definite; contraction's are
+    assert record["similarity"]["expansion"]["repaired"] and not record["similarity"]["contraction"]["repaired"]
+    jaco = ground_truth.populations("jaco7")["naturalness"]["expansion"]
+    assert jaco[0].argmax().item() == 3 and torch.equal(jaco[1], torch.eye(7, dtype=torch.float64))
