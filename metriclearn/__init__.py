@@ -8,5 +8,6 @@
 
 from metriclearn import robots
 from metriclearn.errors import MetricLearnError
+from metriclearn import data, queries, simulate
 
-__all__ = ["MetricLearnError", "robots"]
+__all__ = ["MetricLearnError", "robots", "data", "queries", "simulate"]
