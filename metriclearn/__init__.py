@@ -9,5 +9,8 @@
 from metriclearn import robots
 from metriclearn.errors import MetricLearnError
 from metriclearn import data, queries, simulate
+from metriclearn import metrics
+from metriclearn.checkpoint import load_metric
+from metriclearn.learner import MetricLearner
 
-__all__ = ["MetricLearnError", "robots", "data", "queries", "simulate"]
+__all__ = ["MetricLearnError", "robots", "data", "queries", "simulate", "metrics", "MetricLearner", "load_metric"]

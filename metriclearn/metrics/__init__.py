@@ -1,0 +1,45 @@
+"""Learnable configuration-space metrics: SPD matrices M as nn.Modules, by family name.
+
+Every family takes `dof`, `continuous` and `normalization` ("frobenius": ||M||_F = 1, the
+paper's model; "free": a learned positive scale, the convex model) plus its own options, and
+offers `matrix()`, `sq_dist(a, b)`, `costs()`, `correlations()` and `log_prior()`.
+
+>>> import torch
+>>> from metriclearn.metrics import METRICS, build_metric
+>>> sorted(METRICS)
+['diagonal', 'euclidean', 'full']
+>>> build_metric("full", dof=3, continuous=[True, False, False]).matrix().shape
+torch.Size([3, 3])
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+
+from metriclearn.errors import MetricLearnError
+from metriclearn.metrics.base import NORMALIZATIONS, Metric
+from metriclearn.metrics.diagonal import Diagonal
+from metriclearn.metrics.euclidean import Euclidean
+from metriclearn.metrics.full import Full
+
+__all__ = ["METRICS", "NORMALIZATIONS", "Diagonal", "Euclidean", "Full", "Metric", "build_metric"]
+
+METRICS: dict[str, type[Metric]] = {"euclidean": Euclidean, "diagonal": Diagonal, "full": Full}
+
+
+def build_metric(
+    family: str,
+    dof: int,
+    continuous: Sequence[bool] | torch.Tensor | None = None,
+    normalization: str = "frobenius",
+    **options,
+) -> Metric:
+    """The metric of the family registered as `family`; `options` go to its constructor."""
+    if family not in METRICS:
+        raise MetricLearnError(f"unknown metric family {family!r}; expected one of {sorted(METRICS)}")
+    try:
+        return METRICS[family](dof, continuous, normalization, **options)
+    except TypeError as exc:
+        raise MetricLearnError(f"metric family {family!r}: bad options {options!r} ({exc})") from None

@@ -1,0 +1,186 @@
+"""Hydra entry point: ``metriclearn-train`` / ``python -m metriclearn.train`` fits one metric per run.
+
+Each run loads the configured dataset (its robot comes from metadata.yaml), fits a
+`MetricLearner` to one (criterion, task) and writes into its Hydra output directory:
+``metrics.json`` (learned and Euclidean KL, M, costs, correlations, overrides, ...),
+``metric.ckpt`` (load with `metriclearn.load_metric`) and, with the TensorBoard logger,
+``tensorboard/``. The configs are the checkout's top-level ``conf/`` directory, found from
+the installed package, so the command works from any working directory.
+
+    metriclearn-train                                    # planar3, naturalness, contraction, full
+    metriclearn-train -m metric=diagonal,full criterion=naturalness,similarity,closeness,predictability \\
+        task=contraction,expansion hydra/launcher=joblib
+
+>>> from hydra import compose, initialize_config_dir
+>>> with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+...     cfg = compose("config", overrides=["metric=diagonal"])
+>>> cfg.metric.family, cfg.dataset.robot
+('diagonal', 'planar3')
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import warnings
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import hydra
+import lightning as L
+import torch
+from hydra.core.hydra_config import HydraConfig
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from metriclearn import robots
+from metriclearn.data import TASKS, PreferenceDataModule, collate_questions, load_dataset
+from metriclearn.errors import MetricLearnError
+from metriclearn.learner import MetricLearner
+
+__all__ = ["CHECKPOINT_FILE", "CONFIG_DIR", "METRICS_FILE", "PROJECT_ROOT", "main", "run"]
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+CONFIG_DIR = PROJECT_ROOT / "conf"
+METRICS_FILE = "metrics.json"
+CHECKPOINT_FILE = "metric.ckpt"
+
+# paths/default.yaml: ${metriclearn_root:} is the checkout holding datasets/
+OmegaConf.register_new_resolver("metriclearn_root", lambda: str(PROJECT_ROOT), replace=True)
+
+
+def _check_choices(cfg: DictConfig, criteria: Sequence[str], path: str, robot: str) -> None:
+    if cfg.criterion not in criteria:
+        raise MetricLearnError(f"criterion={cfg.criterion!r}: not a criterion of {path}; expected one of {list(criteria)}")
+    if cfg.task is not None and cfg.task not in TASKS:
+        raise MetricLearnError(f"task={cfg.task!r}: expected one of {list(TASKS)} or null (both)")
+    expected = cfg.dataset.get("robot")
+    if expected is not None and expected != robot:
+        raise MetricLearnError(
+            f"dataset.robot={expected!r}, but {path}/metadata.yaml says robot {robot!r}; "
+            "fix the dataset config or choose the matching dataset"
+        )
+
+
+@contextlib.contextmanager
+def _quiet_lightning() -> Iterator[None]:
+    """Hide Lightning's per-run banner (accelerator lines, tips), a deprecation raised inside Lightning
+    itself (torch 2.13's pytree LeafSpec) and its no-optimiser notice for parameter-free metrics,
+    so a 48-run sweep prints results, not boilerplate."""
+    banner = logging.getLogger("lightning.pytorch.utilities.rank_zero")
+    level = banner.level
+    banner.setLevel(logging.WARNING)
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=r"`isinstance\(treespec, LeafSpec\)` is deprecated")
+            # by design for a parameter-free metric (the Frobenius-normalised Euclidean): nothing to optimise
+            warnings.filterwarnings("ignore", message=r"`LightningModule.configure_optimizers` returned `None`")
+            yield
+    finally:
+        banner.setLevel(level)
+
+
+def _full_batch(dataset) -> dict[str, torch.Tensor]:
+    return collate_questions([dataset[i] for i in range(len(dataset))])
+
+
+def run(cfg: DictConfig, output_dir: str | Path, overrides: Sequence[str] = ()) -> dict[str, Any]:
+    """Fit the configured metric, write metrics.json and the checkpoint into output_dir, return the record.
+
+    `cfg.threads` applies for the duration of the call (torch's thread count is restored after).
+    """
+    threads = torch.get_num_threads()
+    try:
+        if cfg.threads is not None:
+            torch.set_num_threads(int(cfg.threads))
+        return _fit_and_record(cfg, Path(output_dir), overrides)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str]) -> dict[str, Any]:
+    output_dir.mkdir(parents=True, exist_ok=True)
+    L.seed_everything(cfg.seed, workers=True, verbose=False)
+    data = load_dataset(cfg.dataset.path)  # validate the plain keys against the dataset before any work
+    _check_choices(cfg, data.criteria, str(cfg.dataset.path), data.robot)
+    datamodule = PreferenceDataModule(
+        cfg.dataset.path, cfg.criterion, cfg.task, val_fraction=cfg.val_fraction, folds=cfg.folds, fold=cfg.fold, seed=cfg.seed
+    )
+    robot = robots.load(datamodule.robot_name)
+    opt = cfg.optimizer
+    learner = MetricLearner(
+        metric=cfg.metric.family, dof=robot.dof, continuous=robot.continuous.tolist(),
+        normalization=cfg.metric.normalization, metric_options=OmegaConf.to_container(cfg.metric.options, resolve=True),
+        optimizer=opt.name, lr=opt.lr, max_iter=opt.max_iter, tolerance_grad=opt.tolerance_grad,
+        tolerance_change=opt.tolerance_change, history_size=opt.history_size,
+        joint_names=list(robot.joint_names), robot=robot.name, criterion=cfg.criterion, task=cfg.task,
+    )
+    logger = instantiate(cfg.logger, save_dir=str(output_dir)) if cfg.get("logger") else False
+    trainer_args = OmegaConf.to_container(cfg.trainer, resolve=True)
+    if datamodule.val_dataset is None:
+        trainer_args.setdefault("limit_val_batches", 0)  # no validation questions: skip the (empty) loop
+    with _quiet_lightning():
+        trainer = L.Trainer(**trainer_args, logger=logger, default_root_dir=str(output_dir))
+        trainer.fit(learner, datamodule=datamodule)
+        trainer.save_checkpoint(output_dir / CHECKPOINT_FILE, weights_only=True)
+
+    train = learner.evaluate(_full_batch(datamodule.train_dataset))
+    val = learner.evaluate(_full_batch(datamodule.val_dataset)) if datamodule.val_dataset is not None else None
+    with torch.no_grad():
+        matrix = learner.metric.matrix()
+        eigenvalues = torch.linalg.eigvalsh(matrix)
+        record: dict[str, Any] = {
+            "robot": robot.name, "criterion": cfg.criterion, "task": cfg.task, "metric": cfg.metric.family,
+            "normalization": cfg.metric.normalization, "metric_options": learner.hparams.metric_options,
+            "dataset": str(cfg.dataset.path), "seed": cfg.seed,
+            "n_questions": len(datamodule.train_questions) + len(datamodule.val_questions),
+            "n_train": len(datamodule.train_questions), "n_val": len(datamodule.val_questions),
+            "kl_learned": train["kl"], "kl_euclidean": train["kl_euclidean"],
+            "kl_learned_mean": train["kl_mean"], "kl_euclidean_mean": train["kl_euclidean_mean"],
+            "val_kl_learned": val and val["kl"], "val_kl_euclidean": val and val["kl_euclidean"],
+            "val_kl_learned_mean": val and val["kl_mean"], "val_kl_euclidean_mean": val and val["kl_euclidean_mean"],
+            "joint_names": list(robot.joint_names), "matrix": matrix.tolist(), "costs": learner.metric.costs().tolist(),
+            "correlations": learner.metric.correlations().tolist(), "eigenvalues": eigenvalues.tolist(),
+            "condition_number": (eigenvalues[-1] / eigenvalues[0]).item(),
+            "converged": learner.converged, "iterations": learner.iterations, "epochs": trainer.current_epoch,
+            "overrides": list(overrides), "checkpoint": CHECKPOINT_FILE,
+        }
+    (output_dir / METRICS_FILE).write_text(json.dumps(record, indent=2) + "\n")
+    _report(record)
+    return record
+
+
+def _report(record: dict[str, Any]) -> None:
+    names = record["joint_names"]
+    width = max(len(n) for n in names)
+
+    def rows(matrix: list[list[float]]) -> str:
+        return "\n".join(f"  {name:>{width}}  " + " ".join(f"{x:8.4f}" for x in row) for name, row in zip(names, matrix))
+
+    print(f"{record['robot']} {record['criterion']} {record['task']} {record['metric']}: "
+          f"KL Euclidean {record['kl_euclidean']:.4f} -> learned {record['kl_learned']:.4f} "
+          f"({record['n_train']} questions{'' if record['converged'] else ', NOT converged'})")
+    print(f"M =\n{rows(record['matrix'])}")
+    print("costs = " + " ".join(f"{n}={c:.4f}" for n, c in zip(names, record["costs"])))
+    print(f"correlations =\n{rows(record['correlations'])}")
+
+
+def _task(cfg: DictConfig) -> None:
+    hydra_cfg = HydraConfig.get()
+    run(cfg, hydra_cfg.runtime.output_dir, list(hydra_cfg.overrides.task))
+
+
+def main() -> None:
+    """Console script ``metriclearn-train``: Hydra's command line over the checkout's conf/ directory."""
+    if not (CONFIG_DIR / "config.yaml").is_file():
+        raise MetricLearnError(
+            f"metriclearn-train: no Hydra configs at {CONFIG_DIR}/config.yaml; they live in the source checkout's "
+            "top-level conf/ directory, so install metriclearn editable from a checkout (pip install -e .)"
+        )
+    hydra.main(version_base="1.3", config_path=str(CONFIG_DIR), config_name="config")(_task)()
+
+
+if __name__ == "__main__":
+    main()

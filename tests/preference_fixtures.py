@@ -1,0 +1,101 @@
+"""A small simulated planar3 preference dataset for the learning tests (independent of the shipped ones).
+
+Questions: a random start, a random reachable target, m choices on the analytic IK curve on
+the start's elbow branch, spread over the hand angle. Answers: each participant picks by
+softmax(-beta * ||q_s - q_j||^2_M) with one ground-truth M per criterion (||M||_F = 1).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime
+import math
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import torch
+
+from metriclearn import robots
+from metriclearn.data import questions_frame, write_dataset
+
+__all__ = ["GROUND_TRUTH", "planar3_dataset", "single_thread", "write_planar3_dataset"]
+
+# shoulder/wrist correlated, expensive elbow (contraction-like) and a cheap-shoulder metric
+GROUND_TRUTH = {
+    "naturalness": [[1.0, 0.4, 0.8], [0.4, 3.0, 0.5], [0.8, 0.5, 1.0]],
+    "closeness": [[0.3, 0.0, 0.0], [0.0, 1.0, 0.2], [0.0, 0.2, 1.5]],
+}
+
+
+@contextlib.contextmanager
+def single_thread():
+    """One torch thread while fitting (as metriclearn-train runs): tiny tensors gain nothing from
+    more, and on a busy machine OpenMP's waits make each op many times slower."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _question(robot, task: str, m: int, g: torch.Generator) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    phi = torch.linspace(-math.pi, math.pi, 181, dtype=torch.float64)[:-1]
+    while True:
+        start = robot.sample(1, g)[0]
+        if bool(robot.self_collision(start)):
+            continue
+        radius = float(robot.end_effector(start).norm())
+        low, high = (0.3, 0.9 * radius) if task == "contraction" else (1.1 * radius, 0.97 * robot.reach)
+        if low >= high:
+            continue
+        r = low + (high - low) * torch.rand((), generator=g, dtype=torch.float64)
+        angle = 2 * math.pi * torch.rand((), generator=g, dtype=torch.float64)
+        target = torch.stack([r * torch.cos(angle), r * torch.sin(angle)])
+        if robot.task(start, target) != task:
+            continue
+        branch = 0 if float(start[1]) < math.pi else 1
+        q, valid = robot.ik_curve(target.expand(len(phi), 2), phi)
+        q, valid = q[:, branch], valid[:, branch]
+        candidates = q[valid & ~robot.self_collision(q)]
+        if len(candidates) < 2 * m:
+            continue
+        candidates = candidates[torch.argsort(candidates[:, 2])]
+        picks = torch.linspace(0, len(candidates) - 1, m).round().long()
+        return start, target, candidates[picks]
+
+
+def write_planar3_dataset(
+    path: str | Path, n_per_task: int = 18, m: int = 4, participants: int = 23, beta: float = 4.0, seed: int = 0
+):
+    """Write a valid dataset folder (questions.csv, responses.csv, metadata.yaml); returns the PreferenceData."""
+    robot = robots.load("planar3")
+    g = torch.Generator().manual_seed(seed)
+    tasks = ["contraction"] * n_per_task + ["expansion"] * n_per_task
+    starts, targets, choices = (torch.stack(x) for x in zip(*(_question(robot, t, m, g) for t in tasks)))
+    questions = questions_frame(robot.name, robot.joint_names, list(range(len(tasks))), tasks, targets, starts, choices)
+    rows = []
+    diff = robot.wrap(starts[:, None, :] - choices)
+    for criterion, matrix in GROUND_TRUTH.items():
+        metric = torch.tensor(matrix, dtype=torch.float64)
+        metric = metric / torch.linalg.matrix_norm(metric)
+        probs = torch.softmax(-beta * torch.einsum("nmi,ij,nmj->nm", diff, metric, diff), dim=-1)
+        picks = torch.multinomial(probs, participants, replacement=True, generator=g)  # (n, participants)
+        for question, answers in enumerate(picks.tolist()):
+            rows += [(f"p{p:02d}", question, criterion, choice) for p, choice in enumerate(answers)]
+    responses = pd.DataFrame(rows, columns=["participant_id", "question_id", "criterion", "choice"])
+    metadata = {
+        "robot": robot.name, "dof": robot.dof, "m": m, "criteria": list(GROUND_TRUTH), "joint_names": list(robot.joint_names),
+        "created": {"command": "tests/preference_fixtures.py", "seed": seed, "date": datetime.date(2024, 1, 1).isoformat()},
+        "simulated": True, "ground_truth": {"metrics": GROUND_TRUTH, "beta": beta, "lapse": 0.0},
+    }
+    return write_dataset(path, questions, responses, metadata)
+
+
+@pytest.fixture(scope="session")
+def planar3_dataset(tmp_path_factory) -> Path:
+    """A simulated planar3 dataset folder (18 questions per task, criteria naturalness and closeness)."""
+    path = tmp_path_factory.mktemp("data") / "planar3_fixture"
+    write_planar3_dataset(path)
+    return path

@@ -1,0 +1,141 @@
+"""MetricLearner under Lightning: L-BFGS convergence, Adam, MAP prior, the Euclidean baseline, checkpoints."""
+
+from __future__ import annotations
+
+import warnings
+
+import lightning as L
+import pytest
+import torch
+from preference_fixtures import planar3_dataset, single_thread  # noqa: F401  (planar3_dataset: a pytest fixture)
+
+import metriclearn
+from metriclearn.checkpoint import load_metric
+from metriclearn.data import PreferenceDataModule
+from metriclearn.errors import MetricLearnError
+from metriclearn.learner import MetricLearner
+from metriclearn.metrics import Full
+from metriclearn.objective import kl_divergence
+
+CONTINUOUS = [True, False, False]  # planar3: the shoulder is continuous
+
+
+def _fit(learner: MetricLearner, datamodule, max_epochs: int = 50, **trainer_args) -> L.Trainer:
+    trainer = L.Trainer(accelerator="cpu", max_epochs=max_epochs, logger=False, enable_checkpointing=False,
+                        enable_progress_bar=False, enable_model_summary=False, num_sanity_val_steps=0,
+                        limit_val_batches=0, deterministic=True, **trainer_args)
+    with warnings.catch_warnings(), single_thread():
+        warnings.filterwarnings("ignore", message=".*LeafSpec.*")
+        warnings.filterwarnings("ignore", message=".*configure_optimizers. returned .None.")
+        trainer.fit(learner, datamodule=datamodule)
+    return trainer
+
+
+@pytest.fixture(scope="module")
+def datamodule(planar3_dataset):  # noqa: F811
+    return PreferenceDataModule(planar3_dataset, "naturalness", "contraction")
+
+
+@pytest.fixture(scope="module")
+def batch(datamodule):
+    return datamodule.train_dataset.batch()
+
+
+def test_public_names():
+    assert metriclearn.MetricLearner is MetricLearner and metriclearn.load_metric is load_metric
+
+
+@pytest.mark.parametrize("family", ["diagonal", "full"])
+def test_lbfgs_converges_to_a_stationary_point_below_euclidean(family, datamodule, batch):
+    learner = MetricLearner(metric=family, dof=3, continuous=CONTINUOUS)
+    trainer = _fit(learner, datamodule)
+    assert learner.converged
+    # several L-BFGS iterations (closure calls) inside each Lightning step, and it stopped early
+    assert learner.iterations > trainer.current_epoch and trainer.current_epoch < 50
+    assert learner._max_abs_grad(batch) < 1e-4
+    values = learner.evaluate(batch)
+    assert values["kl"] < values["kl_euclidean"]
+    assert values["kl"] == pytest.approx(kl_divergence(learner.metric, batch).sum().item(), rel=1e-14)
+    assert values["kl_mean"] == pytest.approx(values["kl"] / batch["probs"].shape[0], rel=1e-14)
+    euclidean = torch.eye(3, dtype=torch.float64) / 3**0.5
+    assert values["kl_euclidean"] == pytest.approx(kl_divergence(euclidean, batch, continuous=CONTINUOUS).sum().item(), rel=1e-14)
+    assert abs(torch.linalg.matrix_norm(learner.metric.matrix()).item() - 1.0) < 1e-14
+
+
+def test_exhausted_budget_warns_and_reports_not_converged(datamodule):
+    learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS, max_iter=2)
+    with pytest.warns(RuntimeWarning, match="lbfgs did not converge within 1 epochs x 2 iterations"):
+        _fit(learner, datamodule, max_epochs=1)
+    assert not learner.converged and learner.iterations == 2
+
+
+def test_adam_option_improves_on_euclidean(datamodule, batch):
+    learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS, optimizer="adam", lr=0.05, max_iter=200)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # Adam does not reach tolerance_change in 400 steps
+        _fit(learner, datamodule, max_epochs=2)
+    assert isinstance(learner.optimizers().optimizer, torch.optim.Adam)
+    lbfgs = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS)
+    _fit(lbfgs, datamodule)
+    adam_kl, best_kl, euclidean_kl = learner.evaluate(batch)["kl"], lbfgs.evaluate(batch)["kl"], lbfgs.evaluate(batch)["kl_euclidean"]
+    assert best_kl <= adam_kl < best_kl + 0.1 * (euclidean_kl - best_kl)
+
+
+def test_frobenius_euclidean_has_nothing_to_fit(datamodule, batch):
+    learner = MetricLearner(metric="euclidean", dof=3, continuous=CONTINUOUS)
+    _fit(learner, datamodule)
+    values = learner.evaluate(batch)
+    assert learner.converged and learner.iterations == 0 and values["kl"] == values["kl_euclidean"]
+
+
+def test_free_euclidean_learns_only_a_scale(datamodule, batch):
+    learner = MetricLearner(metric="euclidean", dof=3, continuous=CONTINUOUS, normalization="free")
+    _fit(learner, datamodule)
+    m = learner.metric.matrix().detach()
+    assert torch.equal(m, torch.diag(m.diagonal())) and torch.allclose(m.diagonal(), m[0, 0].expand(3), rtol=0, atol=0)
+    values = learner.evaluate(batch)
+    assert learner.converged and values["kl"] < values["kl_euclidean"]
+
+
+def test_lkj_prior_is_a_map_term_that_shrinks_correlations(datamodule, batch):
+    ml = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS)
+    _fit(ml, datamodule)
+    map_ = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS, metric_options={"lkj_eta": 500.0})
+    _fit(map_, datamodule)
+    assert map_.loss(batch).item() == pytest.approx(
+        kl_divergence(map_.metric, batch).sum().item() - map_.metric.log_prior().item(), rel=1e-14)
+
+    def strongest(learner):
+        r = learner.metric.correlations().detach()
+        return (r - torch.eye(3, dtype=torch.float64)).abs().max().item()
+
+    assert strongest(map_) < 0.5 * strongest(ml)
+    assert map_.evaluate(batch)["kl"] > ml.evaluate(batch)["kl"]  # the prior costs fit
+
+
+def test_bad_arguments_are_errors():
+    with pytest.raises(MetricLearnError, match=r"unknown optimizer 'sgd'.*\['lbfgs', 'adam'\]"):
+        MetricLearner(optimizer="sgd")
+    with pytest.raises(MetricLearnError, match="unknown metric family 'cholesky'"):
+        MetricLearner(metric="cholesky")
+    with pytest.raises(MetricLearnError, match="metric_options must hold primitives"):
+        MetricLearner(metric_options={"lkj_eta": [1.0]})
+
+
+def test_checkpoint_round_trip_gives_the_same_metric(datamodule, tmp_path):
+    learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS, metric_options={"lkj_eta": 2.0},
+                            joint_names=["shoulder", "elbow", "wrist"], robot="planar3")
+    trainer = _fit(learner, datamodule)
+    path = tmp_path / "metric.ckpt"
+    trainer.save_checkpoint(path, weights_only=True)
+    loaded = MetricLearner.load_from_checkpoint(path, weights_only=True)
+    assert torch.equal(loaded.metric.matrix(), learner.metric.matrix())
+    assert isinstance(loaded.metric, Full) and loaded.metric.lkj_eta == 2.0
+    assert loaded.hparams.joint_names == ["shoulder", "elbow", "wrist"] and loaded.hparams.robot == "planar3"
+    metric = load_metric(path)
+    assert torch.equal(metric.matrix(), learner.metric.matrix().detach()) and not metric.matrix().requires_grad
+    with pytest.raises(MetricLearnError, match="does not exist"):
+        load_metric(tmp_path / "missing.ckpt")
+    (tmp_path / "junk.ckpt").write_text("not a checkpoint")
+    with pytest.raises(MetricLearnError, match="is not a MetricLearner checkpoint"):
+        load_metric(tmp_path / "junk.ckpt")

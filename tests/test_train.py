@@ -1,0 +1,164 @@
+"""The Hydra entry point: config groups, a run's files, TensorBoard contents, determinism, errors, a sweep."""
+
+from __future__ import annotations
+
+import glob
+import importlib.util
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from hydra.errors import MissingConfigException
+from preference_fixtures import planar3_dataset  # noqa: F401  (pytest fixture)
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+from tensorboard.plugins.hparams import plugin_data_pb2
+
+from metriclearn.checkpoint import load_metric
+from metriclearn.data import PreferenceDataset, load_dataset
+from metriclearn.errors import MetricLearnError
+from metriclearn.objective import kl_divergence
+from metriclearn.train import CONFIG_DIR, PROJECT_ROOT, run
+
+REPO = Path(__file__).resolve().parents[1]
+GROUPS = {
+    "dataset": ["jaco7_sim", "planar3_sim"],
+    "metric": ["diagonal", "euclidean", "full"],
+    "trainer": ["default"],
+    "logger": ["none", "tensorboard"],
+    "paths": ["default"],
+}
+
+
+def _compose(*overrides: str, return_hydra_config: bool = False):
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        return compose("config", overrides=list(overrides), return_hydra_config=return_hydra_config)
+
+
+def _run(dataset: Path, output: Path, *overrides: str):
+    cfg = _compose(f"dataset.path={dataset}", "trainer.enable_progress_bar=false", *overrides)
+    return run(cfg, output, overrides)
+
+
+def test_config_dir_is_the_top_level_conf_and_every_group_option_composes():
+    assert CONFIG_DIR == REPO / "conf" and PROJECT_ROOT == REPO
+    assert {g: sorted(p.stem for p in (CONFIG_DIR / g).glob("*.yaml")) for g in GROUPS} == GROUPS
+    for group, options in GROUPS.items():
+        for option in options:
+            cfg = _compose(f"{group}={option}")
+            if group == "dataset":
+                assert cfg.dataset.path == str(REPO / "datasets" / option) and cfg.dataset.robot == option.split("_")[0]
+            if group == "metric":
+                assert cfg.metric.family == option and cfg.metric.normalization == "frobenius"
+            if group == "logger":
+                assert (cfg.logger or {}).get("default_hp_metric", False) is False
+                assert bool(cfg.logger) == (option == "tensorboard")
+    cfg = _compose()
+    assert (cfg.criterion, cfg.task, cfg.seed, cfg.metric.family, cfg.dataset.robot) == ("naturalness", "contraction", 0, "full", "planar3")
+    assert cfg.trainer.accelerator == "cpu" and cfg.trainer.deterministic is True and cfg.threads == 1
+    launcher = _compose("hydra/launcher=joblib", return_hydra_config=True).hydra
+    assert launcher.launcher._target_.endswith("JoblibLauncher")
+    assert launcher.job.env_set.OMP_NUM_THREADS == "1"
+
+
+def test_unknown_choices_list_the_options(planar3_dataset, tmp_path):  # noqa: F811
+    with pytest.raises(MissingConfigException, match=r"(?s)metric/cholesky.*Available options in 'metric'.*diagonal.*euclidean.*full"):
+        _compose("metric=cholesky")
+    with pytest.raises(MetricLearnError, match=r"criterion='beauty'.*\['naturalness', 'closeness'\]"):
+        _run(planar3_dataset, tmp_path, "criterion=beauty")
+    with pytest.raises(MetricLearnError, match=r"task='sideways'.*\['contraction', 'expansion'\]"):
+        _run(planar3_dataset, tmp_path, "task=sideways")
+    with pytest.raises(MetricLearnError, match=r"unknown metric family 'cholesky'.*\['diagonal', 'euclidean', 'full'\]"):
+        _run(planar3_dataset, tmp_path, "metric.family=cholesky")
+    with pytest.raises(MetricLearnError, match=r"dataset.robot='jaco7'.*says robot 'planar3'"):
+        _run(planar3_dataset, tmp_path, "dataset=jaco7_sim")
+    assert not (tmp_path / "metrics.json").exists()
+
+
+def test_a_run_writes_metrics_checkpoint_and_tensorboard(planar3_dataset, tmp_path, capsys):  # noqa: F811
+    record = _run(planar3_dataset, tmp_path, "val_fraction=0.25")
+    assert "KL Euclidean" in capsys.readouterr().out
+    on_disk = json.loads((tmp_path / "metrics.json").read_text())
+    assert on_disk == record
+    assert (record["robot"], record["criterion"], record["task"], record["metric"]) == ("planar3", "naturalness", "contraction", "full")
+    assert (record["n_questions"], record["n_train"], record["n_val"]) == (18, 14, 4) and record["converged"]
+    assert record["overrides"][-1] == "val_fraction=0.25"
+
+    # the record's KLs follow from its matrix on the training questions (recomputed here)
+    train_ids = [q for q in range(18) if q not in _val_ids(record, planar3_dataset)]
+    batch = PreferenceDataset(load_dataset(planar3_dataset), "naturalness", "contraction", train_ids).batch()
+    matrix = torch.tensor(record["matrix"], dtype=torch.float64)
+    assert kl_divergence(matrix, batch, continuous=[True, False, False]).sum().item() == pytest.approx(record["kl_learned"], rel=1e-12)
+    assert record["kl_learned"] < record["kl_euclidean"]
+    assert record["costs"] == torch.diagonal(matrix).tolist()
+
+    # the checkpoint holds the same matrix, bit for bit
+    assert torch.equal(load_metric(tmp_path / record["checkpoint"]).matrix(), matrix)
+
+    events = glob.glob(str(tmp_path / "tensorboard" / "events.out.tfevents.*"))
+    assert len(events) == 1
+    ea = EventAccumulator(events[0], size_guidance={"images": 0, "scalars": 0})
+    ea.Reload()
+    scalars = set(ea.Tags()["scalars"])
+    assert {"train/kl", "train/kl_mean", "train/kl_euclidean", "val/kl", "val/kl_euclidean", "metric/condition_number",
+            "metric/eigenvalue_0", "metric/eigenvalue_2", "hp/train_kl", "hp/val_kl", "hp/train_kl_euclidean"} <= scalars
+    assert ea.Scalars("train/kl")[-1].value == pytest.approx(record["kl_learned"], rel=1e-6)
+    assert ea.Scalars("train/kl_euclidean")[-1].value == pytest.approx(record["kl_euclidean"], rel=1e-6)
+    assert ea.Scalars("metric/condition_number")[-1].value == pytest.approx(record["condition_number"], rel=1e-6)
+    image = ea.Images("metric/heatmap")[-1]
+    assert image.encoded_image_string.startswith(b"\x89PNG") and image.width > 100
+    experiment = plugin_data_pb2.HParamsPluginData.FromString(ea.PluginTagToContent("hparams")["_hparams_/experiment"]).experiment
+    assert "hp/train_kl" in {m.name.tag for m in experiment.metric_infos}
+    assert {"metric", "normalization", "criterion", "task"} <= {h.name for h in experiment.hparam_infos}
+
+
+def _val_ids(record, dataset) -> list[int]:
+    from metriclearn.data import split_questions
+
+    return split_questions(range(18), val_fraction=0.25, seed=record["seed"])[1]
+
+
+def test_same_config_and_seed_give_the_same_metric_bit_for_bit(planar3_dataset, tmp_path):  # noqa: F811
+    overrides = ("logger=none", "val_fraction=0.25", "seed=3", "criterion=closeness", "task=expansion")
+    first = _run(planar3_dataset, tmp_path / "a", *overrides)
+    second = _run(planar3_dataset, tmp_path / "b", *overrides)
+    assert first["matrix"] == second["matrix"] and first["kl_learned"] == second["kl_learned"]
+    a, b = (torch.load(tmp_path / d / "metric.ckpt", weights_only=True)["state_dict"] for d in ("a", "b"))
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    other_seed = _run(planar3_dataset, tmp_path / "c", *overrides[:-3], "seed=4", *overrides[-2:])
+    assert other_seed["matrix"] != first["matrix"]  # the seed picks another validation split
+
+
+def test_two_job_joblib_sweep_from_another_directory_and_its_summary(planar3_dataset, tmp_path, capsys):  # noqa: F811
+    script = shutil.which("metriclearn-train")
+    command = [script] if script else [sys.executable, "-m", "metriclearn.train"]
+    sweep = tmp_path / "sweep"
+    env = {**os.environ, "HYDRA_FULL_ERROR": "1"}
+    result = subprocess.run(
+        [*command, "-m", "metric=diagonal,full", f"dataset.path={planar3_dataset}", "task=expansion", "hydra/launcher=joblib",
+         "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}", "trainer.enable_progress_bar=false", "logger=none"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    records = [json.loads(p.read_text()) for p in sorted(sweep.glob("*/metrics.json"))]
+    assert sorted(r["metric"] for r in records) == ["diagonal", "full"]
+    assert all(r["task"] == "expansion" and r["kl_learned"] < r["kl_euclidean"] for r in records)
+    assert not (tmp_path / "outputs").exists()
+
+    spec = importlib.util.spec_from_file_location("summarize_sweep", REPO / "scripts" / "summarize_sweep.py")
+    summarize = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(summarize)
+    tables = summarize.main([str(sweep)])
+    printed = capsys.readouterr().out
+    table = tables["planar3"]
+    assert list(table.columns) == ["questions", "Euclidean", "diagonal", "full"]
+    row = table.loc[("naturalness", "expansion")]
+    by_metric = {r["metric"]: r for r in records}
+    assert row["full"] == by_metric["full"]["kl_learned"] and row["Euclidean"] == by_metric["full"]["kl_euclidean"]
+    assert f"| naturalness | expansion | 18 | {row['Euclidean']:.4f} | {row['diagonal']:.4f} | {row['full']:.4f} |" in printed
+    assert (sweep / "kl_table_planar3.csv").read_text().startswith("criterion,task,questions,Euclidean,diagonal,full")
