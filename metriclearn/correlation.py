@@ -10,8 +10,10 @@ diagonal whose eigenvalues are at least a floor, so a metric built from it is SP
 >>> bool(torch.linalg.eigvalsh(c).min() < 0)
 True
 >>> fixed = nearest_correlation(c, eigenvalue_floor=1e-2)
->>> bool(torch.linalg.eigvalsh(fixed).min() >= 1e-2 - 1e-9), bool(torch.allclose(fixed.diagonal(), torch.ones(3, dtype=torch.float64)))
-(True, True)
+>>> bool(torch.linalg.eigvalsh(fixed).min() >= 1e-2 - 1e-9)
+True
+>>> fixed.diagonal()
+tensor([1., 1., 1.], dtype=torch.float64)
 """
 
 from __future__ import annotations
@@ -82,4 +84,5 @@ def nearest_correlation(
         raise MetricLearnError(f"nearest_correlation did not converge in {max_iter} iterations for {a.tolist()}")
     x = _project_psd(y, eigenvalue_floor)
     scale = x.diagonal().rsqrt()
-    return x * scale[:, None] * scale[None, :]
+    # The rescaled diagonal is 1 up to rounding; write it exactly.
+    return (x * scale[:, None] * scale[None, :]).fill_diagonal_(1.0)

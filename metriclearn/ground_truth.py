@@ -29,7 +29,17 @@ from metriclearn.correlation import nearest_correlation
 from metriclearn.errors import MetricLearnError
 from metriclearn.simulate import metric_from
 
-__all__ = ["CRITERIA", "EXPENSIVE", "CHEAP", "VERY_CHEAP", "EIGENVALUE_FLOOR", "StatedMetric", "PAPER_METRICS", "populations", "describe"]
+__all__ = [
+    "CRITERIA",
+    "EXPENSIVE",
+    "CHEAP",
+    "VERY_CHEAP",
+    "EIGENVALUE_FLOOR",
+    "StatedMetric",
+    "PAPER_METRICS",
+    "populations",
+    "describe",
+]
 
 CRITERIA = ("naturalness", "similarity", "closeness", "predictability")
 EXPENSIVE, CHEAP, VERY_CHEAP = 2.0, 0.5, 0.1
@@ -79,7 +89,8 @@ _JACO_CONTRACTION = StatedMetric(
 _JACO_EXPANSION = StatedMetric(
     (VERY_CHEAP, 1.0, VERY_CHEAP, EXPENSIVE, VERY_CHEAP, 1.0, 1.0),
     (),
-    "expansion, all criteria (diagonal): expensive elbow (3); very cheap shoulder roll (0), shoulder yaw (2), wrist roll (4)",
+    "expansion, all criteria (diagonal): expensive elbow (3); very cheap shoulder roll (0), shoulder yaw (2), "
+    "wrist roll (4)",
 )
 
 #: robot -> criterion -> task -> StatedMetric
@@ -112,7 +123,8 @@ PAPER_METRICS: dict[str, dict[str, dict[str, StatedMetric]]] = {
 
 def _stated(robot_name: str) -> dict[str, dict[str, StatedMetric]]:
     if robot_name not in PAPER_METRICS:
-        raise MetricLearnError(f"no paper ground truth for robot {robot_name!r}; expected one of {sorted(PAPER_METRICS)}")
+        known = sorted(PAPER_METRICS)
+        raise MetricLearnError(f"no paper ground truth for robot {robot_name!r}; expected one of {known}")
     return PAPER_METRICS[robot_name]
 
 

@@ -31,7 +31,18 @@ from metriclearn.data.format import questions_frame
 from metriclearn.errors import MetricLearnError
 from metriclearn.robots import Robot
 
-__all__ = ["QuerySettings", "QUERY_SETTINGS", "Question", "feasible_set", "admissible", "spread_choices", "target_distances", "make_question", "generate"]
+__all__ = [
+    "QuerySettings",
+    "QUERY_SETTINGS",
+    "SAMPLERS",
+    "Question",
+    "feasible_set",
+    "admissible",
+    "spread_choices",
+    "target_distances",
+    "make_question",
+    "generate",
+]
 
 
 @dataclass(frozen=True)
@@ -67,10 +78,12 @@ class QuerySettings:
 
 QUERY_SETTINGS = {
     "planar3": QuerySettings(
-        elbow=1, wrist=2, sampler="curve", samples=3600, start_band=(0.4, 0.95), contraction_within=0.6, expansion_beyond=0.75
+        elbow=1, wrist=2, sampler="curve", samples=3600,
+        start_band=(0.4, 0.95), contraction_within=0.6, expansion_beyond=0.75,
     ),
     "jaco7": QuerySettings(
-        elbow=3, wrist=5, sampler="ik", samples=256, start_band=(0.3, 0.9), contraction_within=0.5, expansion_beyond=0.65, floor=True
+        elbow=3, wrist=5, sampler="ik", samples=256,
+        start_band=(0.3, 0.9), contraction_within=0.5, expansion_beyond=0.65, floor=True,
     ),
 }
 
@@ -87,7 +100,8 @@ class Question:
 
 def _settings(robot: Robot) -> QuerySettings:
     if robot.name not in QUERY_SETTINGS:
-        raise MetricLearnError(f"no question settings for robot {robot.name!r}; expected one of {sorted(QUERY_SETTINGS)}")
+        known = sorted(QUERY_SETTINGS)
+        raise MetricLearnError(f"no question settings for robot {robot.name!r}; expected one of {known}")
     return QUERY_SETTINGS[robot.name]
 
 
@@ -223,5 +237,5 @@ def generate(
         _sample_question(robot, task, m, generator, max_attempts)
         for task in tqdm(tasks, desc=f"{robot.name} questions", disable=not progress)
     ]
-    targets, starts, choices = (torch.stack([getattr(q, name) for q in questions]) for name in ("target", "start", "choices"))
+    targets, starts, choices = (torch.stack([getattr(q, k) for q in questions]) for k in ("target", "start", "choices"))
     return questions_frame(robot.name, robot.joint_names, range(len(questions)), tasks, targets, starts, choices)

@@ -27,7 +27,14 @@ from metriclearn.data.format import choice_count, question_tensors
 from metriclearn.errors import MetricLearnError
 from metriclearn.robots import Robot
 
-__all__ = ["metric_from", "ParticipantVariation", "participant_metrics", "choice_probabilities", "Simulation", "simulate_responses"]
+__all__ = [
+    "metric_from",
+    "ParticipantVariation",
+    "participant_metrics",
+    "choice_probabilities",
+    "Simulation",
+    "simulate_responses",
+]
 
 
 def metric_from(costs: torch.Tensor, correlations: torch.Tensor) -> torch.Tensor:
@@ -136,7 +143,8 @@ def simulate_responses(
     for criterion in populations:
         for task in sorted(set(tasks)):
             rows = torch.tensor([i for i, t in enumerate(tasks) if t == task])
-            probs = choice_probabilities(metrics[criterion, task][:, None], starts[rows], choices[rows], beta, lapse, robot)
+            personal = metrics[criterion, task][:, None]  # (P, 1, d, d) against (n, m, d)
+            probs = choice_probabilities(personal, starts[rows], choices[rows], beta, lapse, robot)
             drawn = torch.multinomial(probs.reshape(-1, m), 1, generator=generator).reshape(n_participants, len(rows))
             for k, row in enumerate(rows.tolist()):
                 picks[criterion, row] = drawn[:, k]

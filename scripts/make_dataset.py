@@ -58,7 +58,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     return args
 
 
-def kl_table(data: PreferenceData, robot: robots.Robot, beta: float, lapse: float) -> dict[tuple[str, str], tuple[float, float]]:
+def kl_table(
+    data: PreferenceData, robot: robots.Robot, beta: float, lapse: float
+) -> dict[tuple[str, str], tuple[float, float]]:
     """Per (criterion, task): sum over questions of KL(answer frequencies || model), for the
     Euclidean metric in the paper's model (I/sqrt(d), beta = 1, no lapse) and for the
     population metric with the simulation's beta and lapse."""
@@ -74,7 +76,8 @@ def kl_table(data: PreferenceData, robot: robots.Robot, beta: float, lapse: floa
                 return torch.where(f > 0, f * (f.log() - p.log()), 0.0).sum().item()
 
             p_euclid = choice_probabilities(euclidean, batch["start"], batch["choices"], 1.0, 0.0, robot)
-            p_truth = choice_probabilities(metric_from(*truth[criterion][task]), batch["start"], batch["choices"], beta, lapse, robot)
+            metric = metric_from(*truth[criterion][task])
+            p_truth = choice_probabilities(metric, batch["start"], batch["choices"], beta, lapse, robot)
             table[criterion, task] = (kl(p_euclid), kl(p_truth))
     return table
 
@@ -137,8 +140,9 @@ def main(argv: list[str] | None = None) -> PreferenceData:
     robot = robots.load(args.robot)
     questions = generate(robot, args.contraction, args.expansion, m=args.m, seed=args.seed)
     variation = ParticipantVariation(args.cost_log_sd, args.correlation_df)
+    populations = ground_truth.populations(args.robot)
     simulation = simulate_responses(
-        robot, questions, ground_truth.populations(args.robot), args.participants, args.beta, args.lapse, variation, seed=args.seed + 1
+        robot, questions, populations, args.participants, args.beta, args.lapse, variation, seed=args.seed + 1
     )
     metadata = {
         "robot": robot.name,
@@ -153,7 +157,10 @@ def main(argv: list[str] | None = None) -> PreferenceData:
             "seed": args.seed,
             "n_contraction": args.contraction,
             "n_expansion": args.expansion,
-            "settings": {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(QUERY_SETTINGS[robot.name]).items()},
+            "settings": {
+                k: list(v) if isinstance(v, tuple) else v
+                for k, v in dataclasses.asdict(QUERY_SETTINGS[robot.name]).items()
+            },
         },
         "ground_truth": {
             "simulator": "metriclearn.simulate.simulate_responses",

@@ -3,7 +3,7 @@ dof: 7
 m: 4
 criteria: [naturalness, similarity, closeness, predictability]
 joint_names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7]
-created: {command: python scripts/make_dataset.py --robot jaco7 --out datasets/jaco7_sim --seed 0, seed: 0, date: '2026-12-13'}
+created: {command: python scripts/make_dataset.py --robot jaco7 --out datasets/jaco7_sim --seed 0 --overwrite, seed: 0, date: '2026-12-13'}
 simulated: true
 questions:
   generator: metriclearn.queries.generate

@@ -3,7 +3,8 @@ dof: 3
 m: 4
 criteria: [naturalness, similarity, closeness, predictability]
 joint_names: [shoulder, elbow, wrist]
-created: {command: python scripts/make_dataset.py --robot planar3 --out datasets/planar3_sim --seed 0, seed: 0, date: '2026-12-13'}
+created: {command: python scripts/make_dataset.py --robot planar3 --out datasets/planar3_sim --seed 0 --overwrite, seed: 0,
+  date: '2026-12-13'}
 simulated: true
 questions:
   generator: metriclearn.queries.generate
@@ -98,14 +99,14 @@ ground_truth:
         - [0.4, 0.0, 1.0]
         correlations:
         - [1.0, 0.924979132147286, 0.38203260717580406]
-        - [0.924979132147286, 1.0000000000000002, 0.016592551517600102]
+        - [0.924979132147286, 1.0, 0.016592551517600102]
         - [0.382032607175804, 0.01659255151760009, 1.0]
         repaired: true
         stated_min_eigenvalue: -0.04923781860929832
         metric:
-        - [0.06725423019368197, 0.1967213703633898, 0.0812493767644867]
-        - [0.1967213703633898, 0.6725423019368199, 0.011159192792652043]
-        - [0.08124937676448668, 0.011159192792652034, 0.6725423019368197]
+        - [0.06725423019368199, 0.19672137036338982, 0.0812493767644867]
+        - [0.19672137036338982, 0.6725423019368197, 0.011159192792652045]
+        - [0.0812493767644867, 0.011159192792652036, 0.6725423019368197]
     closeness:
       contraction:
         paper: 'contraction, all criteria: expensive elbow; shoulder-wrist ~.99; shoulder-elbow and elbow-wrist ~.50'
@@ -134,14 +135,14 @@ ground_truth:
         - [0.4, 0.0, 1.0]
         correlations:
         - [1.0, 0.924979132147286, 0.38203260717580406]
-        - [0.924979132147286, 1.0000000000000002, 0.016592551517600102]
+        - [0.924979132147286, 1.0, 0.016592551517600102]
         - [0.382032607175804, 0.01659255151760009, 1.0]
         repaired: true
         stated_min_eigenvalue: -0.04923781860929832
         metric:
-        - [0.06725423019368197, 0.1967213703633898, 0.0812493767644867]
-        - [0.1967213703633898, 0.6725423019368199, 0.011159192792652043]
-        - [0.08124937676448668, 0.011159192792652034, 0.6725423019368197]
+        - [0.06725423019368199, 0.19672137036338982, 0.0812493767644867]
+        - [0.19672137036338982, 0.6725423019368197, 0.011159192792652045]
+        - [0.0812493767644867, 0.011159192792652036, 0.6725423019368197]
     predictability:
       contraction:
         paper: 'contraction, all criteria: expensive elbow; shoulder-wrist ~.99; shoulder-elbow and elbow-wrist ~.50'

@@ -26,7 +26,11 @@ __all__ = ["PreferenceDataModule", "split_questions"]
 
 
 def split_questions(
-    question_ids: Sequence[int], val_fraction: float = 0.0, folds: int | None = None, fold: int | None = None, seed: int = 0
+    question_ids: Sequence[int],
+    val_fraction: float = 0.0,
+    folds: int | None = None,
+    fold: int | None = None,
+    seed: int = 0,
 ) -> tuple[list[int], list[int]]:
     """Split question ids into (train, val), each sorted, from a seeded permutation.
 
@@ -46,8 +50,10 @@ def split_questions(
             raise MetricLearnError(f"fold={fold!r} given without folds; set folds=k as well")
         n_val = round(val_fraction * n)
         if val_fraction > 0 and not 1 <= n_val <= n - 1:
-            raise MetricLearnError(f"val_fraction={val_fraction!r} of {n} questions gives {n_val} validation questions; "
-                                   "expected at least 1 and fewer than all")
+            raise MetricLearnError(
+                f"val_fraction={val_fraction!r} of {n} questions gives {n_val} validation questions; "
+                "expected at least 1 and fewer than all"
+            )
     else:
         if val_fraction != 0.0:
             raise MetricLearnError(f"folds={folds!r} and val_fraction={val_fraction!r} both given; use one of them")
@@ -92,10 +98,13 @@ class PreferenceDataModule(L.LightningDataModule):
         self.robot_name = self.data.robot
         every = PreferenceDataset(self.data, criterion, task)
         if not len(every):
-            raise MetricLearnError(f"{path} has no {task} questions; expected task in {sorted(set(self.data.questions['task']))}")
+            present = sorted(set(self.data.questions["task"]))
+            raise MetricLearnError(f"{path} has no {task} questions; expected task in {present}")
         self.train_questions, self.val_questions = split_questions(every.question_ids, val_fraction, folds, fold, seed)
         self.train_dataset = PreferenceDataset(self.data, criterion, task, self.train_questions)
-        self.val_dataset = PreferenceDataset(self.data, criterion, task, self.val_questions) if self.val_questions else None
+        self.val_dataset = None
+        if self.val_questions:
+            self.val_dataset = PreferenceDataset(self.data, criterion, task, self.val_questions)
 
     @staticmethod
     def _loader(dataset: PreferenceDataset) -> DataLoader:

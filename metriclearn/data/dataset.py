@@ -119,5 +119,8 @@ class PreferenceDataset(Dataset):
         return {key: value[i] for key, value in self.tensors.items()}
 
     def batch(self) -> dict[str, torch.Tensor]:
-        """The whole selection stacked: start (n, d), choices (n, m, d), probs (n, m), counts (n, m), question_id (n,)."""
+        """The whole selection stacked.
+
+        Returns start (n, d), choices (n, m, d), probs (n, m), counts (n, m), question_id (n,).
+        """
         return dict(self.tensors)

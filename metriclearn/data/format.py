@@ -123,7 +123,8 @@ def question_tensors(
     """
 
     def block(names: list[str]) -> torch.Tensor:
-        return torch.tensor(questions[names].to_numpy(dtype="float64"), dtype=torch.float64).reshape(len(questions), len(names))
+        values = torch.tensor(questions[names].to_numpy(dtype="float64"), dtype=torch.float64)
+        return values.reshape(len(questions), len(names))
 
     targets = block(target_columns(workspace_dim))
     starts = block(start_columns(joint_names))

@@ -51,11 +51,15 @@ def read_table(source: Path | io.StringIO, label: str) -> pd.DataFrame:
     """A CSV as text cells with its header as columns; blank lines are kept as (empty) rows so
     that row numbers match the file and nothing is skipped unnoticed."""
     try:
-        raw = pd.read_csv(source, header=None, dtype=str, keep_default_na=False, na_filter=False, skip_blank_lines=False)
+        raw = pd.read_csv(
+            source, header=None, dtype=str, keep_default_na=False, na_filter=False, skip_blank_lines=False
+        )
     except pd.errors.EmptyDataError:
         raise MetricLearnError(f"{label}: the file is empty; expected a header line and data rows") from None
     except pd.errors.ParserError as exc:
-        raise MetricLearnError(f"{label}: not a valid CSV table ({str(exc).strip()}); every line needs as many fields as the header") from None
+        raise MetricLearnError(
+            f"{label}: not a valid CSV table ({str(exc).strip()}); every line needs as many fields as the header"
+        ) from None
     table = raw.iloc[1:].reset_index(drop=True)
     table.columns = list(raw.iloc[0])
     return table
@@ -66,8 +70,6 @@ def _assemble(folder: Path, metadata: Any, questions_raw: pd.DataFrame, response
     robot = validate_metadata(meta_label, metadata)
     m = metadata["m"]
     questions_label = str(folder / fmt.QUESTIONS_FILE)
-    if len(questions_raw) == 0:
-        raise MetricLearnError(f"{questions_label}: no data rows; a dataset needs at least one question")
     questions = validate_questions(questions_label, questions_raw, robot, m)
     responses = validate_responses(str(folder / fmt.RESPONSES_FILE), responses_raw, questions, metadata["criteria"], m)
     return PreferenceData(
@@ -111,7 +113,11 @@ def load_dataset(path: str | Path) -> PreferenceData:
 
 
 def write_dataset(
-    path: str | Path, questions: pd.DataFrame, responses: pd.DataFrame, metadata: dict[str, Any], overwrite: bool = False
+    path: str | Path,
+    questions: pd.DataFrame,
+    responses: pd.DataFrame,
+    metadata: dict[str, Any],
+    overwrite: bool = False,
 ) -> PreferenceData:
     """Validate, then write a dataset folder; returns what `load_dataset(path)` will return.
 

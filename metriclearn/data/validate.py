@@ -26,7 +26,15 @@ from metriclearn import robots
 from metriclearn.data import format as fmt
 from metriclearn.errors import MetricLearnError
 
-__all__ = ["location", "check_header", "parse_cells", "first_failure", "validate_metadata", "validate_questions", "validate_responses"]
+__all__ = [
+    "location",
+    "check_header",
+    "parse_cells",
+    "first_failure",
+    "validate_metadata",
+    "validate_questions",
+    "validate_responses",
+]
 
 _INTEGER = re.compile(r"[+-]?\d+")
 _NAN = re.compile(r"[+-]?nan", re.IGNORECASE)
@@ -137,7 +145,9 @@ def _is_int(value: object) -> bool:
 def validate_metadata(file: str, metadata: object) -> robots.Robot:
     """Check metadata.yaml's content and return the robot it names."""
     if not isinstance(metadata, Mapping):
-        raise MetricLearnError(f"{file}: expected a mapping with keys {list(fmt.METADATA_KEYS)}, got {type(metadata).__name__}")
+        raise MetricLearnError(
+            f"{file}: expected a mapping with keys {list(fmt.METADATA_KEYS)}, got {type(metadata).__name__}"
+        )
     for key in fmt.METADATA_KEYS:
         if key not in metadata:
             _key(file, key, f"missing; metadata needs the keys {list(fmt.METADATA_KEYS)}")
@@ -148,7 +158,8 @@ def validate_metadata(file: str, metadata: object) -> robots.Robot:
     if metadata["dof"] != robot.dof or not _is_int(metadata["dof"]):
         _key(file, "dof", f"dof {metadata['dof']!r} does not match robot {name!r}, which has dof {robot.dof}")
     if metadata["joint_names"] != list(robot.joint_names):
-        _key(file, "joint_names", f"{metadata['joint_names']!r} does not match robot {name!r}'s joints {list(robot.joint_names)}")
+        joints = list(robot.joint_names)
+        _key(file, "joint_names", f"{metadata['joint_names']!r} does not match robot {name!r}'s joints {joints}")
     if not _is_int(metadata["m"]) or metadata["m"] < 2:
         _key(file, "m", f"{metadata['m']!r}; expected the number of choices per question, an integer >= 2")
     criteria = metadata["criteria"]
@@ -158,7 +169,7 @@ def validate_metadata(file: str, metadata: object) -> robots.Robot:
         or not all(isinstance(c, str) and c for c in criteria)
         or len(set(criteria)) != len(criteria)
     ):
-        _key(file, "criteria", f"{criteria!r}; expected a non-empty list of distinct names, e.g. [naturalness, similarity]")
+        _key(file, "criteria", f"{criteria!r}; expected a non-empty list of distinct names, e.g. [naturalness]")
     created = metadata["created"]
     if not isinstance(created, Mapping) or any(k not in created for k in fmt.CREATED_KEYS):
         _key(file, "created", f"{created!r}; expected a mapping with keys {list(fmt.CREATED_KEYS)}")
@@ -171,21 +182,60 @@ def validate_metadata(file: str, metadata: object) -> robots.Robot:
     if not isinstance(metadata["simulated"], bool):
         _key(file, "simulated", f"{metadata['simulated']!r}; expected true or false")
     if metadata["simulated"] and not isinstance(metadata.get("ground_truth"), Mapping):
-        _key(file, "ground_truth", "simulated data must record its ground truth (population metrics, beta, lapse) as a mapping")
+        _key(file, "ground_truth", "simulated data must record its ground truth (metrics, beta, lapse) as a mapping")
     if not metadata["simulated"] and "ground_truth" in metadata:
         _key(file, "ground_truth", "present, but simulated is false; human data has no ground truth")
     return robot
 
 
-def validate_questions(file: str, raw: pd.DataFrame, robot: robots.Robot, m: int) -> pd.DataFrame:
-    """Check questions.csv (raw text, header as columns) and return it typed, in the writer's column order."""
+def _constraint_checks(
+    table: pd.DataFrame, robot: robots.Robot, m: int, position: Mapping[str, int]
+) -> list[Check]:
+    """The task label agrees with the geometry; every choice is within the limits and reaches the target."""
     names = robot.joint_names
-    expected = fmt.question_columns(names, m, robot.workspace_dim)
-    context = f"robot {robot.name!r} has dof={robot.dof} joints {list(names)}, workspace_dim={robot.workspace_dim}, m={m} choices"
+    targets, starts, choices = fmt.question_tensors(table, names, m, robot.workspace_dim)
+    geometric = np.array(robot.task(starts, targets), dtype=object)
+
+    def label_message(r: int) -> str:
+        side = "farther from" if geometric[r] == "contraction" else "no farther from"
+        return (f"task {table['task'][r]!r} disagrees with the geometry: the start's end effector is {side} "
+                f"the base than the target, so the task is {geometric[r]!r}")
+
+    contradicted = (table["task"].isin(fmt.TASKS) & (table["task"] != geometric)).to_numpy()
+    checks: list[Check] = [("task", position["task"], contradicted, label_message)]
+    lower, upper, tol = robot.lower, robot.upper, fmt.LIMIT_TOLERANCE
+    outside = ~robot.continuous & ((choices < lower - tol) | (choices > upper + tol))
+    reached = robot.end_effector(choices)
+    miss = (reached - targets[:, None, :]).norm(dim=-1)
+    for j in range(m):
+        columns = fmt.choice_columns(names, j)
+        for k, column in enumerate(columns):
+
+            def limit_message(r: int, j: int = j, k: int = k) -> str:
+                return (f"choice {j} has {names[k]} = {choices[r, j, k].item()!r}, outside the joint limits "
+                        f"[{lower[k].item():.6g}, {upper[k].item():.6g}]")
+
+            checks.append((column, position[column], outside[:, j, k].numpy(), limit_message))
+
+        def miss_message(r: int, j: int = j, columns: list[str] = columns) -> str:
+            return (f"choice {j} (columns {columns}) does not satisfy the question's constraint: its end effector "
+                    f"{reached[r, j].tolist()} is {miss[r, j].item():.3g} m from the target {targets[r].tolist()}; "
+                    f"the tolerance is {fmt.TARGET_TOLERANCE:g} m")
+
+        checks.append((columns[0], position[columns[0]], (miss[:, j] > fmt.TARGET_TOLERANCE).numpy(), miss_message))
+    return checks
+
+
+def validate_questions(file: str, raw: pd.DataFrame, robot: robots.Robot, m: int) -> pd.DataFrame:
+    """Check questions.csv (raw text, header as columns); return it typed, in the writer's column order."""
+    expected = fmt.question_columns(robot.joint_names, m, robot.workspace_dim)
+    context = (f"robot {robot.name!r} has dof={robot.dof} joints {list(robot.joint_names)}, "
+               f"workspace_dim={robot.workspace_dim}, m={m} choices")
     check_header(file, list(raw.columns), expected, context)
+    if len(raw) == 0:
+        raise MetricLearnError(f"{file}: no data rows; a dataset needs at least one question")
     kinds = {c: "int" if c == "question_id" else "str" if c in ("robot", "task") else "float" for c in expected}
     table = parse_cells(file, raw, kinds)[expected]
-    targets, starts, choices = fmt.question_tensors(table, names, m, robot.workspace_dim)
     position = {c: i for i, c in enumerate(raw.columns)}
     ids = table["question_id"]
     first_use = ids.groupby(ids).transform(lambda s: s.index[0]).to_numpy()
@@ -196,36 +246,19 @@ def validate_questions(file: str, raw: pd.DataFrame, robot: robots.Robot, m: int
          lambda r: f"robot {table['robot'][r]!r} does not match metadata.yaml's robot {robot.name!r}"),
         ("task", position["task"], ~table["task"].isin(fmt.TASKS).to_numpy(),
          lambda r: f"unknown task {table['task'][r]!r}; expected one of {list(fmt.TASKS)}"),
+        *_constraint_checks(table, robot, m, position),
     ]
-    if len(table):
-        geometric = np.array(robot.task(starts, targets), dtype=object)
-        checks.append(("task", position["task"], (table["task"].isin(fmt.TASKS) & (table["task"] != geometric)).to_numpy(),
-                       lambda r: f"task {table['task'][r]!r} disagrees with the geometry: the start's end effector is "
-                       f"{'farther from' if geometric[r] == 'contraction' else 'no farther from'} the base than the target, "
-                       f"so the task is {geometric[r]!r}"))
-        lower, upper, free = robot.lower, robot.upper, robot.continuous
-        tol = fmt.LIMIT_TOLERANCE
-        outside = ~free & ((choices < lower - tol) | (choices > upper + tol))
-        reached = robot.end_effector(choices)
-        miss = (reached - targets[:, None, :]).norm(dim=-1)
-        for j in range(m):
-            columns = fmt.choice_columns(names, j)
-            for k, column in enumerate(columns):
-                checks.append((column, position[column], outside[:, j, k].numpy(),
-                               lambda r, j=j, k=k, column=column: f"choice {j} has {names[k]} = {choices[r, j, k].item()!r}, outside "
-                               f"the joint limits [{lower[k].item():.6g}, {upper[k].item():.6g}]"))
-            checks.append((columns[0], position[columns[0]], (miss[:, j] > fmt.TARGET_TOLERANCE).numpy(),
-                           lambda r, j=j: f"choice {j} (columns {fmt.choice_columns(names, j)}) does not satisfy the question's "
-                           f"constraint: its end effector {reached[r, j].tolist()} is {miss[r, j].item():.3g} m from the target "
-                           f"{targets[r].tolist()}; the tolerance is {fmt.TARGET_TOLERANCE:g} m"))
     first_failure(file, checks)
     return table
 
 
-def validate_responses(file: str, raw: pd.DataFrame, questions: pd.DataFrame, criteria: Sequence[str], m: int) -> pd.DataFrame:
+def validate_responses(
+    file: str, raw: pd.DataFrame, questions: pd.DataFrame, criteria: Sequence[str], m: int
+) -> pd.DataFrame:
     """Check responses.csv (raw text) against the validated questions and return it typed."""
     expected = list(fmt.RESPONSE_COLUMNS)
-    check_header(file, list(raw.columns), expected, "one row per answer: who, which question, which criterion, which choice (0-based)")
+    context = "one row per answer: who, which question, which criterion, which choice (0-based)"
+    check_header(file, list(raw.columns), expected, context)
     kinds = {"participant_id": "str", "question_id": "int", "criterion": "str", "choice": "int"}
     table = parse_cells(file, raw, kinds)[expected]
     position = {c: i for i, c in enumerate(raw.columns)}
