@@ -48,7 +48,8 @@ def check_correlation(correlations: torch.Tensor, eigenvalue_floor: float = 0.0,
 def _project_psd(a: torch.Tensor, floor: float) -> torch.Tensor:
     """Nearest symmetric matrix with eigenvalues >= floor (Frobenius)."""
     values, vectors = torch.linalg.eigh((a + a.T) / 2)
-    return (vectors * values.clamp_min(floor)) @ vectors.T
+    x = (vectors * values.clamp_min(floor)) @ vectors.T
+    return (x + x.T) / 2  # exactly symmetric, not just up to rounding
 
 
 def nearest_correlation(

@@ -45,6 +45,7 @@ def metric_from(costs: torch.Tensor, correlations: torch.Tensor) -> torch.Tensor
         raise MetricLearnError(f"joint costs must be positive, got {costs.tolist()}")
     root = costs.sqrt()
     metric = root[..., :, None] * correlations * root[..., None, :]
+    metric = (metric + metric.transpose(-1, -2)) / 2  # exactly symmetric despite rounding
     return metric / torch.linalg.matrix_norm(metric)[..., None, None]
 
 
