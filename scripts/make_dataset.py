@@ -129,7 +129,7 @@ For comparison, the paper's tables (human data; ranges over the 4 criteria):
 The Euclidean metric's excess KL over the truth, averaged over the criteria, is
 {gap[larger]:.2f} for {larger} and {gap[smaller]:.2f} for {smaller} questions; in the paper the
 Euclidean metric's excess over the learned metric was larger for {paper_larger} questions. The
-simulated questions and arm are not the paper's, so the absolute numbers differ.
+questions and the participants here are simulated, so the absolute numbers need not match.
 """
 
 
