@@ -287,6 +287,17 @@ def test_batch_shapes(name):
     assert_close(robot.end_effector(q).reshape(24, k), robot.end_effector(q.reshape(24, robot.dof)))
 
 
+@pytest.mark.parametrize("name", ["planar3", "jaco7"])
+def test_empty_batches(name):
+    robot = robots.load(name)
+    q = torch.zeros(0, robot.dof, dtype=torch.float64)
+    k = robot.workspace_dim
+    assert robot.end_effector(q).shape == (0, k)
+    assert robot.points(q).shape == (0, len(robot.point_frames), k)
+    assert robot.jacobian(q).shape == (0, k, robot.dof)
+    assert robot.self_collision(q).shape == (0,) and robot.within_limits(q).shape == (0,)
+
+
 def test_shipped_urdfs_match_the_joint_tables():
     urdf_dir = Path(robots.__file__).parent / "urdf"
     for name in robots.ROBOTS:

@@ -106,7 +106,7 @@ class Robot:
         flat = q.reshape(-1, self.dof)
         # Plain autograd (not pk's analytic backward) so higher derivatives and our checks are exact.
         frames = self._chain_on(q.device).forward_kinematics_tensor(flat, analytical_grad=False)
-        return frames.transpose(0, 1).reshape(*q.shape[:-1], -1, 4, 4)
+        return frames.transpose(0, 1).reshape(*q.shape[:-1], frames.shape[0], 4, 4)
 
     # -- kinematics -----------------------------------------------------------------------
     def end_effector(self, q: torch.Tensor) -> torch.Tensor:
