@@ -164,8 +164,7 @@ def make_question(
     if m < 2:
         raise MetricLearnError(f"m={m!r}; a question needs at least 2 choices")
     candidates = feasible_set(robot, target, generator)
-    if candidates.shape[0]:  # the robot's kinematics reject empty batches
-        candidates = candidates[admissible(robot, q_start, candidates)]
+    candidates = candidates[admissible(robot, q_start, candidates)]
     if candidates.shape[0] < m:
         raise MetricLearnError(
             f"target {target.tolist()} from start {q_start.tolist()} leaves {candidates.shape[0]} admissible "
