@@ -69,7 +69,7 @@ class MetricLearner(L.LightningModule):
         metric_options: Mapping[str, str | int | float | bool | None] | None = None,
         optimizer: str = "lbfgs",
         lr: float = 1.0,
-        max_iter: int = 100,
+        max_iter: int = 20,
         tolerance_grad: float = 1e-9,
         tolerance_change: float = 1e-10,
         history_size: int = 20,

@@ -103,7 +103,7 @@ def test_from_matrix_rejects_what_the_family_cannot_represent():
         Full.from_matrix(full)
     with pytest.raises(MetricLearnError, match="positive-definite"):
         Full.from_matrix(torch.tensor([[1.0, 2.0], [2.0, 1.0]], dtype=torch.float64), normalization="free")
-    with pytest.raises(MetricLearnError, match="outside the representable range"):
+    with pytest.raises(MetricLearnError, match="differ by more than the representable ratio"):
         Diagonal.from_matrix(torch.diag(torch.tensor([1.0, 10 * MAX_COST_RATIO], dtype=torch.float64)), normalization="free")
 
 

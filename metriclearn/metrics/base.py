@@ -7,14 +7,14 @@ the `normalization` and provides distances, joint costs and correlations:
 - ``"free"`` (the convex model over the whole PSD cone): M = exp(tau) S / ||S||_F with a
   learned log-scale tau.
 
-Raw parameters pass through `bounded` so that any real value, however extreme, gives a
-finite SPD matrix: log joint-cost spreads stay within `MAX_COST_RATIO`, the free scale within
-exp(+-`LOG_SCALE_LIMIT`).
+Any real parameter values, however extreme, give a finite SPD matrix: joint costs are a
+softmax plus a floor (`relative_costs`), so they differ by less than `MAX_COST_RATIO`, and the
+free scale passes through `bounded` into exp(+-`LOG_SCALE_LIMIT`).
 
 >>> import torch
 >>> from metriclearn.metrics import Diagonal
 >>> metric = Diagonal(3, continuous=[True, False, False])
->>> float(torch.linalg.matrix_norm(metric.matrix().detach()))
+>>> round(float(torch.linalg.matrix_norm(metric.matrix().detach())), 12)
 1.0
 >>> metric.sq_dist(torch.zeros(3, dtype=torch.float64), torch.ones(3, dtype=torch.float64)).shape
 torch.Size([])
@@ -22,7 +22,6 @@ torch.Size([])
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import torch
@@ -32,14 +31,14 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.robots.robot import wrap_angle
 
 __all__ = [
-    "LOG_COST_LIMIT",
+    "COST_FLOOR",
     "LOG_SCALE_LIMIT",
     "MAX_COST_RATIO",
     "NORMALIZATIONS",
     "Metric",
     "bounded",
-    "log_costs",
-    "raw_log_costs",
+    "raw_from_costs",
+    "relative_costs",
     "unbounded",
     "wrapped_difference",
 ]
@@ -47,8 +46,8 @@ __all__ = [
 NORMALIZATIONS = ("frobenius", "free")
 # Largest ratio between two joint costs M_ii / M_jj; keeps cond(M) far from float64's limit.
 MAX_COST_RATIO = 1e6
-# Each log joint cost lies in (-LOG_COST_LIMIT, LOG_COST_LIMIT), so two costs differ by a factor < MAX_COST_RATIO.
-LOG_COST_LIMIT = math.log(MAX_COST_RATIO) / 2
+# relative_costs = softmax + COST_FLOOR, so max/min < (1 + COST_FLOOR) / COST_FLOOR = MAX_COST_RATIO.
+COST_FLOOR = 1.0 / (MAX_COST_RATIO - 1.0)
 # The free model's scale exp(tau) stays in [exp(-20), exp(20)].
 LOG_SCALE_LIMIT = 20.0
 
@@ -69,16 +68,22 @@ def unbounded(y: torch.Tensor, limit: float, name: str) -> torch.Tensor:
     return limit * torch.atanh(y / limit)
 
 
-def log_costs(raw: torch.Tensor) -> torch.Tensor:
-    """Log joint costs (up to a common offset) from unconstrained raw values: (d,) in (-LOG_COST_LIMIT, LOG_COST_LIMIT)."""
-    return bounded(raw, LOG_COST_LIMIT)
+def relative_costs(raw: torch.Tensor) -> torch.Tensor:
+    """Joint costs up to a common scale from unconstrained raw values: softmax(raw) + COST_FLOOR, (d,).
+
+    The floor keeps every cost positive and within MAX_COST_RATIO of the largest; a joint whose
+    cost heads for 0 reaches the floor while its raw value is still moderate, and the loss is
+    then flat in it, so optimisers stop instead of chasing an ever-smaller cost.
+    """
+    return torch.softmax(raw, dim=-1) + COST_FLOOR
 
 
-def raw_log_costs(costs: torch.Tensor) -> torch.Tensor:
-    """Raw values whose `log_costs` are proportional to `costs` (d,): the inverse used by `from_matrix`."""
-    logs = torch.log(costs)
-    centred = logs - (logs.max() + logs.min()) / 2  # mid-range centring reaches every ratio < MAX_COST_RATIO
-    return unbounded(centred, LOG_COST_LIMIT, f"log joint costs (costs {costs.tolist()}, max ratio {MAX_COST_RATIO:g})")
+def raw_from_costs(costs: torch.Tensor) -> torch.Tensor:
+    """Raw values whose `relative_costs` are proportional to `costs` (d,): the inverse used by `from_matrix`."""
+    shares = costs * ((1 + len(costs) * COST_FLOOR) / costs.sum()) - COST_FLOOR  # = softmax(raw), sums to 1
+    if not bool((shares > 0).all()):
+        raise MetricLearnError(f"joint costs {costs.tolist()} differ by more than the representable ratio {MAX_COST_RATIO:g}")
+    return torch.log(shares)
 
 
 def wrapped_difference(a: torch.Tensor, b: torch.Tensor, continuous: torch.Tensor) -> torch.Tensor:

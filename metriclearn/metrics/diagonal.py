@@ -14,29 +14,29 @@ import torch
 from torch import nn
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.metrics.base import Metric, log_costs, raw_log_costs
+from metriclearn.metrics.base import Metric, raw_from_costs, relative_costs
 
 __all__ = ["Diagonal"]
 
 
 class Diagonal(Metric):
-    """M = diag(c) up to scale, log c = `log_costs`(raw), so every c_i > 0 and c_max / c_min < MAX_COST_RATIO.
+    """M = diag(c) up to scale, c = `relative_costs`(raw), so every c_i > 0 and c_max / c_min < MAX_COST_RATIO.
 
     Args:
         dof, continuous, normalization: see `Metric`.
 
-    Parameters: ``raw_log_costs`` (d,), zero at initialisation (the Euclidean metric).
+    Parameters: ``raw_costs`` (d,), zero at initialisation (the Euclidean metric).
     """
 
     def __init__(self, dof: int, continuous: Sequence[bool] | torch.Tensor | None = None, normalization: str = "frobenius"):
         super().__init__(dof, continuous, normalization)
-        self.raw_log_costs = nn.Parameter(torch.zeros(dof, dtype=torch.float64))
+        self.raw_costs = nn.Parameter(torch.zeros(dof, dtype=torch.float64))
 
     def shape(self) -> torch.Tensor:
-        return torch.diag(torch.exp(log_costs(self.raw_log_costs)))
+        return torch.diag(relative_costs(self.raw_costs))
 
     def _set_shape_(self, shape: torch.Tensor) -> None:
         off_diagonal = shape - torch.diag(shape.diagonal())
         if float(off_diagonal.abs().max()) > 1e-12:
             raise MetricLearnError(f"Diagonal.from_matrix expects a diagonal matrix, got {shape.tolist()} (scaled)")
-        self.raw_log_costs.copy_(raw_log_costs(shape.diagonal()))
+        self.raw_costs.copy_(raw_from_costs(shape.diagonal()))

@@ -20,7 +20,7 @@ from torch.distributions import LKJCholesky
 from torch.distributions.transforms import CorrCholeskyTransform
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.metrics.base import Metric, log_costs, raw_log_costs
+from metriclearn.metrics.base import Metric, raw_from_costs, relative_costs
 
 __all__ = ["CORRELATION_FLOOR", "Full"]
 
@@ -38,7 +38,7 @@ class Full(Metric):
         lkj_eta: concentration of an LKJ prior on R (eta > 0; 1 is uniform over correlation
             matrices, > 1 favours weak correlations); None for no prior (maximum likelihood).
 
-    Parameters: ``raw_log_costs`` (d,) and ``raw_correlations`` (d(d-1)/2,), zero at
+    Parameters: ``raw_costs`` (d,) and ``raw_correlations`` (d(d-1)/2,), zero at
     initialisation (the Euclidean metric).
     """
 
@@ -55,7 +55,7 @@ class Full(Metric):
         if lkj_eta is not None and not (isinstance(lkj_eta, (int, float)) and not isinstance(lkj_eta, bool) and lkj_eta > 0):
             raise MetricLearnError(f"lkj_eta must be a positive number or None, got {lkj_eta!r}")
         self.lkj_eta = None if lkj_eta is None else float(lkj_eta)
-        self.raw_log_costs = nn.Parameter(torch.zeros(dof, dtype=torch.float64))
+        self.raw_costs = nn.Parameter(torch.zeros(dof, dtype=torch.float64))
         self.raw_correlations = nn.Parameter(torch.zeros(dof * (dof - 1) // 2, dtype=torch.float64))
         self._transform = CorrCholeskyTransform()
 
@@ -67,7 +67,7 @@ class Full(Metric):
         return torch.where(eye, torch.ones_like(r), (r + r.T) / 2)
 
     def shape(self) -> torch.Tensor:
-        s = torch.exp(log_costs(self.raw_log_costs) / 2)
+        s = relative_costs(self.raw_costs).sqrt()
         return s[:, None] * self.correlation_matrix() * s[None, :]
 
     def log_prior(self) -> torch.Tensor:
@@ -89,7 +89,7 @@ class Full(Metric):
         factor = torch.linalg.cholesky((r - CORRELATION_FLOOR * eye) / (1 - CORRELATION_FLOOR))
         # the factor's rows have unit norm only up to rounding; renormalise before inverting the transform
         factor = factor / factor.norm(dim=-1, keepdim=True)
-        self.raw_log_costs.copy_(raw_log_costs(shape.diagonal()))
+        self.raw_costs.copy_(raw_from_costs(shape.diagonal()))
         self.raw_correlations.copy_(self._transform.inv(factor))
 
     def extra_repr(self) -> str:
