@@ -36,7 +36,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from metriclearn import robots
-from metriclearn.data import TASKS, PreferenceDataModule, collate_questions, load_dataset
+from metriclearn.data import TASKS, PreferenceDataModule, load_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.learner import MetricLearner
 
@@ -82,10 +82,6 @@ def _quiet_lightning() -> Iterator[None]:
         banner.setLevel(level)
 
 
-def _full_batch(dataset) -> dict[str, torch.Tensor]:
-    return collate_questions([dataset[i] for i in range(len(dataset))])
-
-
 def run(cfg: DictConfig, output_dir: str | Path, overrides: Sequence[str] = ()) -> dict[str, Any]:
     """Fit the configured metric, write metrics.json and the checkpoint into output_dir, return the record.
 
@@ -126,8 +122,8 @@ def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str])
         trainer.fit(learner, datamodule=datamodule)
         trainer.save_checkpoint(output_dir / CHECKPOINT_FILE, weights_only=True)
 
-    train = learner.evaluate(_full_batch(datamodule.train_dataset))
-    val = learner.evaluate(_full_batch(datamodule.val_dataset)) if datamodule.val_dataset is not None else None
+    train = learner.evaluate(datamodule.train_dataset.batch())
+    val = learner.evaluate(datamodule.val_dataset.batch()) if datamodule.val_dataset is not None else None
     with torch.no_grad():
         matrix = learner.metric.matrix()
         eigenvalues = torch.linalg.eigvalsh(matrix)
