@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping, Sequence
-from pathlib import PurePath
 
 import lightning as L
 import torch
@@ -193,15 +192,6 @@ class MetricLearner(L.LightningModule):
         values = {f"metric/eigenvalue_{k}": v for k, v in enumerate(eigenvalues.tolist())}
         values["metric/condition_number"] = (eigenvalues[-1] / eigenvalues[0]).item()
         return values
-
-    def on_save_checkpoint(self, checkpoint: dict) -> None:
-        # a datamodule built from a pathlib.Path stores it in its hparams; keep the checkpoint
-        # loadable with weights_only=True (plain types only) by storing paths as text
-        data_hparams = checkpoint.get("datamodule_hyper_parameters")
-        if data_hparams:
-            checkpoint["datamodule_hyper_parameters"] = {
-                k: str(v) if isinstance(v, PurePath) else v for k, v in dict(data_hparams).items()
-            }
 
     # ----------------------------------------------------------------- end of fit
     def on_train_end(self) -> None:

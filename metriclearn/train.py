@@ -36,7 +36,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from metriclearn import robots
-from metriclearn.data import TASKS, PreferenceDataModule, load_dataset
+from metriclearn.data import PreferenceDataModule
 from metriclearn.errors import MetricLearnError
 from metriclearn.learner import MetricLearner
 
@@ -51,15 +51,11 @@ CHECKPOINT_FILE = "metric.ckpt"
 OmegaConf.register_new_resolver("metriclearn_root", lambda: str(PROJECT_ROOT), replace=True)
 
 
-def _check_choices(cfg: DictConfig, criteria: Sequence[str], path: str, robot: str) -> None:
-    if cfg.criterion not in criteria:
-        raise MetricLearnError(f"criterion={cfg.criterion!r}: not a criterion of {path}; expected one of {list(criteria)}")
-    if cfg.task is not None and cfg.task not in TASKS:
-        raise MetricLearnError(f"task={cfg.task!r}: expected one of {list(TASKS)} or null (both)")
+def _check_robot(cfg: DictConfig, datamodule: PreferenceDataModule) -> None:
     expected = cfg.dataset.get("robot")
-    if expected is not None and expected != robot:
+    if expected is not None and expected != datamodule.robot_name:
         raise MetricLearnError(
-            f"dataset.robot={expected!r}, but {path}/metadata.yaml says robot {robot!r}; "
+            f"dataset.robot={expected!r}, but {cfg.dataset.path}/metadata.yaml says robot {datamodule.robot_name!r}; "
             "fix the dataset config or choose the matching dataset"
         )
 
@@ -99,11 +95,11 @@ def run(cfg: DictConfig, output_dir: str | Path, overrides: Sequence[str] = ()) 
 def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str]) -> dict[str, Any]:
     output_dir.mkdir(parents=True, exist_ok=True)
     L.seed_everything(cfg.seed, workers=True, verbose=False)
-    data = load_dataset(cfg.dataset.path)  # validate the plain keys against the dataset before any work
-    _check_choices(cfg, data.criteria, str(cfg.dataset.path), data.robot)
+    # The data module validates criterion and task against the dataset before any work.
     datamodule = PreferenceDataModule(
         cfg.dataset.path, cfg.criterion, cfg.task, val_fraction=cfg.val_fraction, folds=cfg.folds, fold=cfg.fold, seed=cfg.seed
     )
+    _check_robot(cfg, datamodule)
     robot = robots.load(datamodule.robot_name)
     opt = cfg.optimizer
     learner = MetricLearner(

@@ -69,9 +69,9 @@ def test_config_dir_is_the_top_level_conf_and_every_group_option_composes():
 def test_unknown_choices_list_the_options(planar3_dataset, tmp_path):  # noqa: F811
     with pytest.raises(MissingConfigException, match=r"(?s)metric/cholesky.*Available options in 'metric'.*diagonal.*euclidean.*full"):
         _compose("metric=cholesky")
-    with pytest.raises(MetricLearnError, match=r"criterion='beauty'.*\['naturalness', 'closeness'\]"):
+    with pytest.raises(MetricLearnError, match=r"unknown criterion 'beauty'.*\['naturalness', 'closeness'\]"):
         _run(planar3_dataset, tmp_path, "criterion=beauty")
-    with pytest.raises(MetricLearnError, match=r"task='sideways'.*\['contraction', 'expansion'\]"):
+    with pytest.raises(MetricLearnError, match=r"unknown task 'sideways'.*\['contraction', 'expansion'\]"):
         _run(planar3_dataset, tmp_path, "task=sideways")
     with pytest.raises(MetricLearnError, match=r"unknown metric family 'cholesky'.*\['diagonal', 'euclidean', 'full'\]"):
         _run(planar3_dataset, tmp_path, "metric.family=cholesky")

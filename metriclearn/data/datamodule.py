@@ -92,6 +92,7 @@ class PreferenceDataModule(L.LightningDataModule):
         fold: int | None = None,
         seed: int = 0,
     ):
+        path = str(path)  # plain types in hparams keep checkpoints loadable with weights_only=True
         super().__init__()
         self.save_hyperparameters()
         self.data = load_dataset(path)

@@ -86,9 +86,14 @@ def _assemble(folder: Path, metadata: Any, questions_raw: pd.DataFrame, response
     )
 
 
+def _parse_yaml(text: str) -> Any:
+    # libyaml's safe loader is ~10x faster than the pure-Python one on the metadata files.
+    return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+
+
 def _read_metadata(path: Path) -> Any:
     try:
-        return yaml.safe_load(path.read_text())
+        return _parse_yaml(path.read_text())
     except yaml.YAMLError as exc:
         raise MetricLearnError(f"{path}: not valid YAML ({exc})") from None
 
@@ -137,7 +142,7 @@ def write_dataset(
     }
     data = _assemble(
         folder,
-        yaml.safe_load(meta_text),
+        _parse_yaml(meta_text),
         read_table(io.StringIO(texts[fmt.QUESTIONS_FILE]), str(folder / fmt.QUESTIONS_FILE)),
         read_table(io.StringIO(texts[fmt.RESPONSES_FILE]), str(folder / fmt.RESPONSES_FILE)),
     )
