@@ -152,16 +152,18 @@ def test_costs_and_correlations(family, normalization):
         np.testing.assert_allclose(r, metric.correlation_matrix().detach().numpy(), atol=1e-14)
 
 
-@pytest.mark.parametrize("family", FAMILIES)
-@pytest.mark.parametrize("normalization", NORMALIZATIONS)
+# The Frobenius-normalised Euclidean metric has no parameters to push to extremes.
+PARAMETERISED = [(f, n) for f in FAMILIES for n in NORMALIZATIONS if (f, n) != ("euclidean", "frobenius")]
+
+
+@pytest.mark.parametrize(("family", "normalization"), PARAMETERISED)
 @pytest.mark.parametrize("scale", [50.0, 1e3, 1e8, 1e300])
 @pytest.mark.parametrize("dof", [3, 7])
 def test_extreme_parameters_stay_spd_and_finite(family, normalization, scale, dof):
     metric = build_metric(family, dof, continuous=[True] + [False] * (dof - 1), normalization=normalization,
                           **({"lkj_eta": 2.0} if family == "full" else {}))
     k = _parameter_vector(metric).numel()
-    if k == 0:
-        pytest.skip("no parameters")
+    assert k > 0
     g = torch.Generator().manual_seed(int(math.log10(scale)) + dof)
     for signs in (torch.randn(k, generator=g, dtype=torch.float64).sign(), torch.ones(k, dtype=torch.float64),
                   -torch.ones(k, dtype=torch.float64)):
