@@ -20,6 +20,7 @@ from metriclearn import robots
 from metriclearn.data import load_dataset, write_dataset
 from metriclearn.data.format import TARGET_TOLERANCE, question_tensors
 from metriclearn.errors import MetricLearnError
+from metriclearn.queries import generate
 from data_fixtures import small_dataset
 
 
@@ -270,3 +271,14 @@ def test_missing_file_and_folder_are_named(valid_folder, tmp_path):
     (folder / "responses.csv").unlink()
     with pytest.raises(MetricLearnError, match=r"responses\.csv: missing"):
         load_dataset(folder)
+
+
+def test_robot_options_build_the_robot_the_questions_were_made_for(tmp_path):
+    _, responses, metadata = small_dataset()
+    questions = generate(robots.load("planar3", link_lengths=(1.2, 0.8, 0.4)), 2, 2, m=4, seed=5, progress=False)
+    with pytest.raises(MetricLearnError, match="does not satisfy the question's constraint"):
+        write_dataset(tmp_path / "default_arm", questions, responses, metadata)
+    data = write_dataset(tmp_path / "long_arm", questions, responses, {**metadata, "robot_options": {"link_lengths": [1.2, 0.8, 0.4]}})
+    assert data.metadata["robot_options"] == {"link_lengths": [1.2, 0.8, 0.4]}
+    with pytest.raises(MetricLearnError, match=r"metadata.yaml.*robot_options.*link_lengths"):
+        write_dataset(tmp_path / "bad", questions, responses, {**metadata, "robot_options": {"link_lengths": [1.0, -1.0, 1.0]}})

@@ -154,7 +154,13 @@ def validate_metadata(file: str, metadata: object) -> robots.Robot:
     name = metadata["robot"]
     if not isinstance(name, str) or name not in robots.ROBOTS:
         _key(file, "robot", f"unknown robot {name!r}; expected one of {sorted(robots.ROBOTS)}")
-    robot = robots.load(name)
+    options = metadata.get("robot_options", {})
+    if not isinstance(options, Mapping):
+        _key(file, "robot_options", f"{options!r}; expected a mapping of robots.load options, e.g. {{link_lengths: [1.0, 0.9, 0.5]}}")
+    try:
+        robot = robots.load(name, **options)
+    except MetricLearnError as exc:
+        _key(file, "robot_options", str(exc))
     if metadata["dof"] != robot.dof or not _is_int(metadata["dof"]):
         _key(file, "dof", f"dof {metadata['dof']!r} does not match robot {name!r}, which has dof {robot.dof}")
     if metadata["joint_names"] != list(robot.joint_names):
