@@ -8,20 +8,9 @@ import pandas as pd
 import pytest
 import torch
 
-from metriclearn import robots
 from metriclearn.data.format import question_tensors
 from metriclearn.errors import MetricLearnError
 from metriclearn.queries import QUERY_SETTINGS, admissible, feasible_set, generate, make_question, spread_choices, target_distances
-
-
-@pytest.fixture(scope="module")
-def planar3():
-    return robots.load("planar3")
-
-
-@pytest.fixture(scope="module")
-def jaco7():
-    return robots.load("jaco7")
 
 
 @pytest.fixture(scope="module")

@@ -19,16 +19,6 @@ from metriclearn.robots.jaco7 import JACO7_END_EFFECTOR, JACO7_JOINTS
 PI = math.pi
 
 
-@pytest.fixture(scope="module")
-def planar():
-    return robots.load("planar3")
-
-
-@pytest.fixture(scope="module")
-def jaco():
-    return robots.load("jaco7")
-
-
 def gen(seed: int = 0) -> torch.Generator:
     return torch.Generator().manual_seed(seed)
 
@@ -62,9 +52,9 @@ def jaco_reference(q: np.ndarray) -> np.ndarray:
 
 
 # -- forward kinematics ---------------------------------------------------------------------
-def test_planar_fk_matches_closed_form(planar):
-    q = planar.sample(500, gen())
-    assert_close(planar.end_effector(q), torch.from_numpy(planar_closed_form(q.numpy())), atol=1e-12)
+def test_planar_fk_matches_closed_form(planar3):
+    q = planar3.sample(500, gen())
+    assert_close(planar3.end_effector(q), torch.from_numpy(planar_closed_form(q.numpy())), atol=1e-12)
 
 
 def test_planar_link_lengths_are_configurable():
@@ -75,45 +65,45 @@ def test_planar_link_lengths_are_configurable():
     assert arm.reach == pytest.approx(3.25)
 
 
-def test_planar_points_are_shoulder_elbow_wrist_tip(planar):
+def test_planar_points_are_shoulder_elbow_wrist_tip(planar3):
     q = torch.tensor([0.0, PI / 2, PI], dtype=torch.float64)  # elbow bent 90 degrees to the right
     expected = torch.tensor([[0, 0], [1, 0], [1, -0.9], [1, -1.4]], dtype=torch.float64)
-    assert_close(planar.points(q), expected, atol=1e-12)
+    assert_close(planar3.points(q), expected, atol=1e-12)
 
 
-def test_jaco_sanity_pose_is_straight_up(jaco):
+def test_jaco_sanity_pose_is_straight_up(jaco7):
     q = torch.tensor([0, PI, 0, PI, 0, PI, 0], dtype=torch.float64)
-    assert_close(jaco.end_effector(q), torch.tensor([0.0, -0.0098, 1.2603], dtype=torch.float64), atol=1e-12)
-    points = jaco.points(q)
+    assert_close(jaco7.end_effector(q), torch.tensor([0.0, -0.0098, 1.2603], dtype=torch.float64), atol=1e-12)
+    points = jaco7.points(q)
     assert torch.all(points[1:, 2].diff() >= -1e-12), "heights rise monotonically along a straight-up arm"
 
 
-def test_jaco_fk_matches_independent_reference_to_1e9(jaco):
-    q = jaco.sample(300, gen(2))
-    assert_close(jaco.end_effector(q), torch.from_numpy(jaco_reference(q.numpy())), atol=1e-12)
+def test_jaco_fk_matches_independent_reference_to_1e9(jaco7):
+    q = jaco7.sample(300, gen(2))
+    assert_close(jaco7.end_effector(q), torch.from_numpy(jaco_reference(q.numpy())), atol=1e-12)
 
 
-def test_jaco_fk_is_more_precise_than_plain_pytorch_kinematics(jaco):
+def test_jaco_fk_is_more_precise_than_plain_pytorch_kinematics(jaco7):
     """pytorch-kinematics parses origins in float32; the Robot restores float64 precision."""
-    plain = pk.build_serial_chain_from_urdf(jaco.urdf, "end_effector").to(dtype=torch.float64)
-    q = jaco.sample(300, gen(3))
+    plain = pk.build_serial_chain_from_urdf(jaco7.urdf, "end_effector").to(dtype=torch.float64)
+    q = jaco7.sample(300, gen(3))
     reference = torch.from_numpy(jaco_reference(q.numpy()))
     plain_error = (plain.forward_kinematics(q).get_matrix()[:, :3, 3] - reference).abs().max()
-    ours = (jaco.end_effector(q) - reference).abs().max()
+    ours = (jaco7.end_effector(q) - reference).abs().max()
     assert plain_error > 1e-9 > 1e-12 > ours
 
 
-def test_jaco_invariances(jaco):
-    q = jaco.sample(100, gen(4))
+def test_jaco_invariances(jaco7):
+    q = jaco7.sample(100, gen(4))
     turned = q.clone()
     turned[:, 0] = turned[:, 0] + 1.3  # joint 1 rotates about the vertical: height and radius stay
-    a, b = jaco.end_effector(q), jaco.end_effector(turned)
+    a, b = jaco7.end_effector(q), jaco7.end_effector(turned)
     assert_close(a[:, 2], b[:, 2], atol=1e-12)
     assert_close(a[:, :2].norm(dim=-1), b[:, :2].norm(dim=-1), atol=1e-12)
-    shoulder = jaco.points(q)[:, 2]
+    shoulder = jaco7.points(q)[:, 2]
     pitched = q.clone()
-    pitched[:, 1] = jaco.lower[1] + torch.rand(100, generator=gen(5), dtype=torch.float64) * (jaco.upper[1] - jaco.lower[1])
-    assert_close((jaco.end_effector(pitched) - shoulder).norm(dim=-1), (a - shoulder).norm(dim=-1), atol=1e-12)
+    pitched[:, 1] = jaco7.lower[1] + torch.rand(100, generator=gen(5), dtype=torch.float64) * (jaco7.upper[1] - jaco7.lower[1])
+    assert_close((jaco7.end_effector(pitched) - shoulder).norm(dim=-1), (a - shoulder).norm(dim=-1), atol=1e-12)
 
 
 # -- Jacobians --------------------------------------------------------------------------------
@@ -128,41 +118,41 @@ def test_jacobian_matches_autograd_and_finite_differences(name):
 
 
 # -- limits and continuous joints ---------------------------------------------------------------
-def test_limits_and_continuous_joints(planar, jaco):
-    assert planar.continuous.tolist() == [True, False, False]
-    assert jaco.continuous.tolist() == [True, False, True, False, True, False, True]
-    for robot in (planar, jaco):
+def test_limits_and_continuous_joints(planar3, jaco7):
+    assert planar3.continuous.tolist() == [True, False, False]
+    assert jaco7.continuous.tolist() == [True, False, True, False, True, False, True]
+    for robot in (planar3, jaco7):
         lower, upper = robot.chain.get_joint_limits()  # what pytorch-kinematics itself reads
         assert np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))
         assert np.all(np.array(upper) > np.array(lower)), "a continuous joint must not read as (0, 0)"
         assert_close(robot.lower[robot.continuous], torch.full((int(robot.continuous.sum()),), -PI, dtype=torch.float64))
-    assert_close(jaco.lower[~jaco.continuous], torch.tensor([0.820305, 0.523599, 1.13446], dtype=torch.float64))
-    assert_close(jaco.upper[~jaco.continuous], torch.tensor([5.46288, 5.75959, 5.14872], dtype=torch.float64))
-    assert 0 < planar.lower[1] < PI < planar.upper[1] < 2 * PI
-    assert planar.upper[2] - planar.lower[2] < planar.upper[1] - planar.lower[1]
+    assert_close(jaco7.lower[~jaco7.continuous], torch.tensor([0.820305, 0.523599, 1.13446], dtype=torch.float64))
+    assert_close(jaco7.upper[~jaco7.continuous], torch.tensor([5.46288, 5.75959, 5.14872], dtype=torch.float64))
+    assert 0 < planar3.lower[1] < PI < planar3.upper[1] < 2 * PI
+    assert planar3.upper[2] - planar3.lower[2] < planar3.upper[1] - planar3.lower[1]
 
 
-def test_pseudo_inverse_ik_on_the_chain_stays_finite(jaco):
+def test_pseudo_inverse_ik_on_the_chain_stays_finite(jaco7):
     """No +-inf limits reach pytorch-kinematics' IK clamp (which would turn them into NaN)."""
-    goal = pk.Transform3d(pos=jaco.end_effector(jaco.sample(4, gen(7))), dtype=torch.float64)
-    ik = pk.PseudoInverseIK(jaco.chain, retry_configs=jaco.sample(3, gen(8)), joint_limits=torch.stack([jaco.lower, jaco.upper], -1), max_iterations=5)
+    goal = pk.Transform3d(pos=jaco7.end_effector(jaco7.sample(4, gen(7))), dtype=torch.float64)
+    ik = pk.PseudoInverseIK(jaco7.chain, retry_configs=jaco7.sample(3, gen(8)), joint_limits=torch.stack([jaco7.lower, jaco7.upper], -1), max_iterations=5)
     assert torch.isfinite(ik.solve(goal).solutions).all()
 
 
-def test_wrap_only_touches_continuous_joints(jaco):
+def test_wrap_only_touches_continuous_joints(jaco7):
     dq = torch.full((7,), 3 * PI / 2, dtype=torch.float64)
-    wrapped = jaco.wrap(dq)
-    assert_close(wrapped[jaco.continuous], torch.full((4,), -PI / 2, dtype=torch.float64), atol=1e-15)
-    assert_close(wrapped[~jaco.continuous], dq[~jaco.continuous])
-    assert jaco.wrap(torch.full((7,), PI, dtype=torch.float64))[0] == pytest.approx(PI), "(-pi, pi] keeps pi"
-    assert jaco.wrap(torch.full((7,), -PI, dtype=torch.float64))[0] == pytest.approx(PI)
+    wrapped = jaco7.wrap(dq)
+    assert_close(wrapped[jaco7.continuous], torch.full((4,), -PI / 2, dtype=torch.float64), atol=1e-15)
+    assert_close(wrapped[~jaco7.continuous], dq[~jaco7.continuous])
+    assert jaco7.wrap(torch.full((7,), PI, dtype=torch.float64))[0] == pytest.approx(PI), "(-pi, pi] keeps pi"
+    assert jaco7.wrap(torch.full((7,), -PI, dtype=torch.float64))[0] == pytest.approx(PI)
 
 
-def test_within_limits(planar):
-    assert planar.within_limits(torch.tensor([3.0, PI, PI], dtype=torch.float64))
-    assert not planar.within_limits(torch.tensor([0.0, 0.05, PI], dtype=torch.float64))
-    assert not planar.within_limits(torch.tensor([0.0, PI, 0.5], dtype=torch.float64))
-    assert planar.within_limits(planar.sample(100, gen(9))).all()
+def test_within_limits(planar3):
+    assert planar3.within_limits(torch.tensor([3.0, PI, PI], dtype=torch.float64))
+    assert not planar3.within_limits(torch.tensor([0.0, 0.05, PI], dtype=torch.float64))
+    assert not planar3.within_limits(torch.tensor([0.0, PI, 0.5], dtype=torch.float64))
+    assert planar3.within_limits(planar3.sample(100, gen(9))).all()
 
 
 # -- inverse kinematics -------------------------------------------------------------------------
@@ -177,23 +167,23 @@ def test_inverse_kinematics_reaches_reachable_targets(name):
     assert robot.within_limits(q).all()
 
 
-def test_inverse_kinematics_reports_unreachable_targets(planar):
+def test_inverse_kinematics_reports_unreachable_targets(planar3):
     target = torch.tensor([[5.0, 0.0], [1.0, 1.0]], dtype=torch.float64)
-    q, converged = planar.inverse_kinematics(target, planar.sample(2, gen(12)))
+    q, converged = planar3.inverse_kinematics(target, planar3.sample(2, gen(12)))
     assert converged.tolist() == [False, True]
     assert torch.isfinite(q).all()
 
 
-def test_planar_ik_curve_solves_the_constraint_on_both_branches(planar):
-    target = planar.end_effector(planar.sample(30, gen(13)))
+def test_planar_ik_curve_solves_the_constraint_on_both_branches(planar3):
+    target = planar3.end_effector(planar3.sample(30, gen(13)))
     phi = torch.linspace(-PI, PI, 721, dtype=torch.float64)
-    q, valid = planar.ik_curve(target[:, None], phi)
+    q, valid = planar3.ik_curve(target[:, None], phi)
     assert q.shape == (30, 721, 2, 3) and valid.shape == (30, 721, 2)
-    error = (planar.end_effector(q) - target[:, None, None]).norm(dim=-1)
+    error = (planar3.end_effector(q) - target[:, None, None]).norm(dim=-1)
     assert error[valid].max() < 1e-12
     assert (q[..., 0, 1] <= PI).all() and (q[..., 1, 1] >= PI).all()
     assert valid.any(-1).any(-1).all(), "every reachable target has a solution curve"
-    assert planar.within_limits(q[valid]).all()
+    assert planar3.within_limits(q[valid]).all()
 
 
 # -- collisions ---------------------------------------------------------------------------------
@@ -213,16 +203,16 @@ def test_segment_distance_matches_dense_sampling():
     assert float(parallel) == pytest.approx(math.sqrt(2))
 
 
-def test_planar_self_collision(planar):
+def test_planar_self_collision(planar3):
     crossing = torch.tensor([0.0, 0.4, 1.17], dtype=torch.float64)  # the hand folds back across the upper arm
     straight = torch.tensor([0.0, PI, PI], dtype=torch.float64)
     bent = torch.tensor([0.0, PI / 2, PI], dtype=torch.float64)
-    assert planar.self_collision(torch.stack([crossing, straight, bent])).tolist() == [True, False, False]
+    assert planar3.self_collision(torch.stack([crossing, straight, bent])).tolist() == [True, False, False]
 
 
-def test_planar_self_collision_honours_the_clearance(planar):
+def test_planar_self_collision_honours_the_clearance(planar3):
     """The hand's tip stops `gap` below the upper arm (a geometric query: limits do not matter)."""
-    l1, l2, l3 = planar.link_lengths
+    l1, l2, l3 = planar3.link_lengths
     theta2 = 0.5 - PI  # elbow at 0.5 rad: the forearm points back and down
 
     def configuration(gap: float) -> torch.Tensor:
@@ -232,46 +222,46 @@ def test_planar_self_collision_honours_the_clearance(planar):
 
     for gap, collides in [(0.03, True), (0.2, False)]:
         q = configuration(gap)
-        tip = planar.end_effector(q)
+        tip = planar3.end_effector(q)
         assert float(tip[1]) == pytest.approx(-gap) and 0 < float(tip[0]) < l1
-        assert bool(planar.self_collision(q)) is collides
+        assert bool(planar3.self_collision(q)) is collides
 
 
-def test_jaco_self_collision(jaco):
+def test_jaco_self_collision(jaco7):
     straight = torch.tensor([0, PI, 0, PI, 0, PI, 0], dtype=torch.float64)
     # Shoulder pitched forward, elbow folded back, wrist folded: the hand reaches the base column.
     folded = torch.tensor([0.8216709600999597, 2.1259620263297916, -0.03374582290689743, 0.9565850236963995, 3.0845836707099386, 1.4397911591949182, 2.6518618018189715], dtype=torch.float64)
-    assert jaco.self_collision(torch.stack([straight, folded])).tolist() == [False, True]
+    assert jaco7.self_collision(torch.stack([straight, folded])).tolist() == [False, True]
 
 
-def test_jaco_collision_matches_dense_capsule_reference(jaco):
-    q = jaco.sample(300, gen(15))
-    points = jaco.points(q)
+def test_jaco_collision_matches_dense_capsule_reference(jaco7):
+    q = jaco7.sample(300, gen(15))
+    points = jaco7.points(q)
     s = torch.linspace(0, 1, 201, dtype=torch.float64)[:, None]
     expected = []
     for p in points:
         hit = False
-        for i, j in jaco.collision_pairs:
-            (a0, a1, ra), (b0, b1, rb) = jaco.capsules[i], jaco.capsules[j]
+        for i, j in jaco7.collision_pairs:
+            (a0, a1, ra), (b0, b1, rb) = jaco7.capsules[i], jaco7.capsules[j]
             pa = p[a0] + s * (p[a1] - p[a0])
             pb = p[b0] + s * (p[b1] - p[b0])
             hit |= bool(torch.cdist(pa, pb).min() < ra + rb - 3e-3)  # margin for the sampling error
         expected.append(hit)
-    got = jaco.self_collision(q)
+    got = jaco7.self_collision(q)
     assert got[torch.tensor(expected)].all(), "every dense-sampled overlap is reported"
     assert 0 < got.float().mean() < 0.2
 
 
 # -- tasks and shapes ---------------------------------------------------------------------------
-def test_contraction_and_expansion(planar, jaco):
+def test_contraction_and_expansion(planar3, jaco7):
     straight = torch.tensor([0.0, PI, PI], dtype=torch.float64)
     near, far = torch.tensor([1.0, 0.0], dtype=torch.float64), torch.tensor([0.0, 2.5], dtype=torch.float64)
-    assert planar.task(straight, near) == "contraction"
+    assert planar3.task(straight, near) == "contraction"
     folded = torch.tensor([0.0, 0.5, PI], dtype=torch.float64)
-    assert planar.task(folded, torch.tensor([2.0, 0.0], dtype=torch.float64)) == "expansion"
-    assert planar.task(torch.stack([straight, straight]), torch.stack([near, far])) == ["contraction", "expansion"]
+    assert planar3.task(folded, torch.tensor([2.0, 0.0], dtype=torch.float64)) == "expansion"
+    assert planar3.task(torch.stack([straight, straight]), torch.stack([near, far])) == ["contraction", "expansion"]
     up = torch.tensor([0, PI, 0, PI, 0, PI, 0], dtype=torch.float64)
-    assert jaco.task(up, torch.tensor([0.3, 0.0, 0.5], dtype=torch.float64)) == "contraction"
+    assert jaco7.task(up, torch.tensor([0.3, 0.0, 0.5], dtype=torch.float64)) == "contraction"
 
 
 @pytest.mark.parametrize("name", ["planar3", "jaco7"])
@@ -310,13 +300,13 @@ def test_unknown_robot_lists_known_names():
         robots.load("ur5")
 
 
-def test_wrong_dof_and_dtype(planar):
+def test_wrong_dof_and_dtype(planar3):
     with pytest.raises(MetricLearnError, match=r"shape \(4,\); expected \(\.\.\., 3\)"):
-        planar.end_effector(torch.zeros(4, dtype=torch.float64))
+        planar3.end_effector(torch.zeros(4, dtype=torch.float64))
     with pytest.raises(MetricLearnError, match="torch.float32; expected torch.float64"):
-        planar.end_effector(torch.zeros(3))
+        planar3.end_effector(torch.zeros(3))
     with pytest.raises(MetricLearnError, match=r"target has shape \(3,\); expected \(\.\.\., 2\)"):
-        planar.task(torch.zeros(3, dtype=torch.float64), torch.zeros(3, dtype=torch.float64))
+        planar3.task(torch.zeros(3, dtype=torch.float64), torch.zeros(3, dtype=torch.float64))
     with pytest.raises(MetricLearnError, match="link_lengths"):
         robots.load("planar3", link_lengths=(1.0, -1.0, 1.0))
     with pytest.raises(MetricLearnError, match="bad options"):

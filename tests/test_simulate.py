@@ -11,17 +11,12 @@ import scipy.special
 import scipy.stats
 import torch
 
-from metriclearn import ground_truth, robots
+from metriclearn import ground_truth
 from metriclearn.correlation import nearest_correlation
 from metriclearn.data.format import question_tensors
 from metriclearn.errors import MetricLearnError
 from metriclearn.queries import generate
 from metriclearn.simulate import ParticipantVariation, choice_probabilities, metric_from, participant_metrics, simulate_responses
-
-
-@pytest.fixture(scope="module")
-def planar3():
-    return robots.load("planar3")
 
 
 @pytest.fixture(scope="module")
