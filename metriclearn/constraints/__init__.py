@@ -1,0 +1,22 @@
+"""Task constraints c(q) = 0 for the projection solver, by name.
+
+>>> from metriclearn import constraints
+>>> sorted(constraints.CONSTRAINTS)
+['end_effector_height', 'end_effector_position', 'joint_value']
+"""
+
+from __future__ import annotations
+
+from metriclearn.constraints.base import Constraint, Linearization
+from metriclearn.constraints.end_effector_height import EndEffectorHeight
+from metriclearn.constraints.end_effector_position import EndEffectorPosition
+from metriclearn.constraints.joint_value import JointValue
+from metriclearn.constraints.kinematics import kinematics
+
+__all__ = ["CONSTRAINTS", "Constraint", "Linearization", "EndEffectorPosition", "EndEffectorHeight", "JointValue", "kinematics"]
+
+CONSTRAINTS: dict[str, type[Constraint]] = {
+    "end_effector_position": EndEffectorPosition,
+    "end_effector_height": EndEffectorHeight,
+    "joint_value": JointValue,
+}

@@ -1,0 +1,141 @@
+"""`Constraint`: a batched task constraint c(q) = 0 with its first and second derivatives."""
+
+from __future__ import annotations
+
+import dataclasses
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import ClassVar
+
+import torch
+
+from metriclearn.constraints.kinematics import EndEffectorState
+from metriclearn.errors import MetricLearnError
+from metriclearn.robots import Robot
+
+__all__ = ["Constraint", "Linearization", "as_parameter"]
+
+
+@dataclass(frozen=True)
+class Linearization:
+    """c, dc/dq and what the constraint's curvature needs, at a batch of configurations.
+
+    residual (..., r); jacobian (..., r, dof). For a constraint of the end-effector position,
+    `state` holds the kinematics and `selector` (r, k) maps residual weights to workspace
+    weights, so `hessian(weights)` = sum_k w_k d2 c_k / dq dq; for a linear constraint both are
+    None and the curvature is zero.
+    """
+
+    residual: torch.Tensor
+    jacobian: torch.Tensor
+    state: EndEffectorState | None = None
+    selector: torch.Tensor | None = None
+
+    def hessian(self, weights: torch.Tensor) -> torch.Tensor | None:
+        """sum_k w_k d2 c_k / dq dq: weights (..., r) -> (..., dof, dof); None if c is linear."""
+        if self.state is None:
+            return None
+        return self.state.weighted_hessian(weights @ self.selector.to(weights))
+
+    def take(self, index: torch.Tensor) -> Linearization:
+        """Rows `index` of a flat linearization."""
+        state = None if self.state is None else self.state.take(index)
+        return Linearization(self.residual[index], self.jacobian[index], state, self.selector)
+
+    def owned(self) -> Linearization:
+        """A copy whose tensors may be written in place (see `put_`)."""
+        state = None if self.state is None else self.state.owned()
+        return Linearization(self.residual.clone(), self.jacobian.expand(*self.residual.shape, -1).clone(), state, self.selector)
+
+    def put_(self, index: torch.Tensor, part: Linearization) -> None:
+        """Write `part` into rows `index` of an owned linearization, in place."""
+        self.residual[index] = part.residual
+        self.jacobian[index] = part.jacobian
+        if self.state is not None:
+            self.state.put_(index, part.state)
+
+    def merge(self, mask: torch.Tensor, other: Linearization) -> Linearization:
+        """`other` where mask (N,) is True, else self (flat, same constraint)."""
+        state = None if self.state is None else self.state.merge(mask, other.state)
+        residual = torch.where(mask[:, None], other.residual, self.residual)
+        jacobian = torch.where(mask[:, None, None], other.jacobian, self.jacobian)
+        return Linearization(residual, jacobian, state, self.selector)
+
+
+def as_parameter(value, what: str, example: str) -> torch.Tensor:
+    """A float64 tensor from a number, sequence or float64 tensor; `what`/`example` name it in errors."""
+    if torch.is_tensor(value):
+        if value.dtype != torch.float64:
+            raise MetricLearnError(f"{what} has dtype {value.dtype}; expected torch.float64 (use .double()), e.g. {example}")
+        tensor = value
+    else:
+        try:
+            tensor = torch.as_tensor(value, dtype=torch.float64)
+        except (TypeError, ValueError, RuntimeError) as exc:
+            raise MetricLearnError(f"{what} = {value!r} is not numeric ({exc}); expected e.g. {example}") from None
+    if not torch.isfinite(tensor).all():
+        raise MetricLearnError(f"{what} = {value!r} holds non-finite numbers; expected finite values, e.g. {example}")
+    return tensor
+
+
+class Constraint(ABC):
+    """A task constraint c(q) = 0 whose parameters may carry leading batch dimensions.
+
+    Subclasses are frozen dataclasses; `event_dims` maps each tensor field to its number of
+    trailing non-batch dimensions (a 3-D target: 1, a height: 0), so the solver can broadcast,
+    flatten and index the parameters alongside the problems.
+    """
+
+    name: ClassVar[str]
+    event_dims: ClassVar[dict[str, int]]
+
+    @abstractmethod
+    def check(self, robot: Robot) -> None:
+        """Raise MetricLearnError if the parameters do not fit `robot`."""
+
+    @abstractmethod
+    def size(self, robot: Robot) -> int:
+        """r, the number of residual entries."""
+
+    @abstractmethod
+    def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False) -> Linearization:
+        """c, dc/dq (and the curvature if `second_order`) at q (..., dof), batch shapes broadcast."""
+
+    def residual(self, robot: Robot, q: torch.Tensor) -> torch.Tensor:
+        """c(q): q (..., dof) -> (..., r)."""
+        return self.linearize(robot, self._checked(robot, q)).residual
+
+    def jacobian(self, robot: Robot, q: torch.Tensor) -> torch.Tensor:
+        """dc/dq: q (..., dof) -> (..., r, dof)."""
+        return self.linearize(robot, self._checked(robot, q)).jacobian
+
+    @property
+    def batch_shape(self) -> torch.Size:
+        """The parameters' broadcast batch shape."""
+        shapes = [getattr(self, f).shape[: getattr(self, f).ndim - n] for f, n in self.event_dims.items()]
+        return torch.broadcast_shapes(*shapes)
+
+    def map(self, fn: Callable[[torch.Tensor, int], torch.Tensor]) -> Constraint:
+        """The same constraint with fn(parameter, event_dims) applied to every tensor field."""
+        return dataclasses.replace(self, **{f: fn(getattr(self, f), n) for f, n in self.event_dims.items()})
+
+    def flatten_to(self, shape: torch.Size) -> Constraint:
+        """Parameters broadcast to batch `shape` and flattened to one batch dimension."""
+
+        def flat(x: torch.Tensor, n: int) -> torch.Tensor:
+            event = x.shape[x.ndim - n :]
+            return x.expand(*shape, *event).reshape(-1, *event)
+
+        return self.map(flat)
+
+    def take(self, index: torch.Tensor) -> Constraint:
+        """Rows `index` of a flattened constraint."""
+        return self.map(lambda x, n: x[index])
+
+    def _checked(self, robot: Robot, q: torch.Tensor) -> torch.Tensor:
+        self.check(robot)
+        if not torch.is_tensor(q) or q.dtype != torch.float64 or q.ndim == 0 or q.shape[-1] != robot.dof:
+            shape = tuple(q.shape) if torch.is_tensor(q) else type(q).__name__
+            raise MetricLearnError(f"{self.name}: q is {shape}; expected a float64 tensor (..., {robot.dof}) with joints {robot.joint_names}")
+        return q

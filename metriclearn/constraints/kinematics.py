@@ -1,0 +1,197 @@
+"""Batched end-effector kinematics to second order, read from a robot's URDF.
+
+The projection solver evaluates positions, Jacobians and Lagrangian Hessians of millions of
+configurations; pytorch-kinematics' general path costs about 9 microseconds a configuration,
+these closed forms for serial chains of revolute joints about z cost a fraction of that. The
+same numbers come from `Robot.end_effector`/`Robot.jacobian` (tests/test_constraints.py).
+
+For a revolute joint i with world axis z_i through origin o_i and end effector p:
+    dp/dq_i = z_i x (p - o_i),    d2p/dq_i dq_j = z_i x (z_j x (p - o_j))  for i <= j.
+"""
+
+from __future__ import annotations
+
+import weakref
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+
+import torch
+
+from metriclearn.errors import MetricLearnError
+from metriclearn.robots import Robot
+from metriclearn.robots.urdf_writer import origins_from_urdf
+
+__all__ = ["EndEffectorState", "ChainKinematics", "PlanarKinematics", "kinematics"]
+
+
+@dataclass(frozen=True)
+class EndEffectorState:
+    """Position, Jacobian and what the second derivatives need, at a batch of configurations.
+
+    position (..., k), jacobian (..., k, dof); `axes` (..., dof, 3) world joint axes (None for
+    a planar chain, whose axes are all z) and `lever` (..., dof, k) = p - o_i.
+    """
+
+    position: torch.Tensor
+    jacobian: torch.Tensor
+    axes: torch.Tensor | None
+    lever: torch.Tensor
+
+    def take(self, index: torch.Tensor) -> EndEffectorState:
+        """Rows `index` of a flat state."""
+        return EndEffectorState(*(None if x is None else x[index] for x in self._fields()))
+
+    def merge(self, mask: torch.Tensor, other: EndEffectorState) -> EndEffectorState:
+        """`other` where mask (N,) is True, else self."""
+        return EndEffectorState(*(None if a is None else _where(mask, b, a) for a, b in zip(self._fields(), other._fields())))
+
+    def owned(self) -> EndEffectorState:
+        """A copy whose tensors may be written in place (see `put_`)."""
+        return EndEffectorState(*(None if x is None else x.clone() for x in self._fields()))
+
+    def put_(self, index: torch.Tensor, part: EndEffectorState) -> None:
+        """Write `part` into rows `index`, in place."""
+        for mine, theirs in zip(self._fields(), part._fields()):
+            if mine is not None:
+                mine[index] = theirs
+
+    def _fields(self) -> tuple:
+        return (self.position, self.jacobian, self.axes, self.lever)
+
+    def weighted_hessian(self, weights: torch.Tensor) -> torch.Tensor:
+        """sum_k w_k d2 p_k / dq dq: weights (..., k) -> (..., dof, dof), symmetric.
+
+        >>> state = kinematics(robot)(q, second_order=True)           # doctest: +SKIP
+        >>> state.weighted_hessian(torch.tensor([1.0, 0.0]))           # doctest: +SKIP
+        """
+        if self.axes is None:
+            # Planar: z x (z x v) = -v, so entry (i, j) is -w . lever_max(i, j).
+            s = -(self.lever * weights.unsqueeze(-2)).sum(-1)
+            dof = s.shape[-1]
+            upper = torch.arange(dof, device=s.device)
+            index = torch.maximum(upper[:, None], upper[None, :])
+            return s[..., index]
+        # w . (z_i x W_j) = W_j . (w x z_i) with W_j = z_j x lever_j, the Jacobian's column j.
+        u = torch.linalg.cross(weights.unsqueeze(-2).expand_as(self.axes), self.axes)
+        g = u @ self.jacobian
+        upper = torch.triu(g)
+        return upper + torch.triu(g, 1).transpose(-1, -2)
+
+
+def _where(mask: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    return torch.where(mask.view(-1, *([1] * (a.ndim - 1))), a, b)
+
+
+def _serial_joints(robot: Robot) -> tuple[list[torch.Tensor], torch.Tensor]:
+    """The joint origins in chain order and the fixed end-effector origin, all (4, 4)."""
+    root = ET.fromstring(robot.urdf)
+    origins = origins_from_urdf(robot.urdf)
+    moving, fixed = [], []
+    parent = "base_link"
+    for joint in root.iter("joint"):
+        kind = joint.get("type")
+        axis = joint.find("axis")
+        if joint.find("parent").get("link") != parent:
+            raise MetricLearnError(f"{robot.name}: joint {joint.get('name')!r} breaks the serial chain")
+        parent = joint.find("child").get("link")
+        if kind == "fixed":
+            fixed.append(origins[parent])
+        elif kind in ("revolute", "continuous") and not fixed:
+            if axis is not None and [float(v) for v in axis.get("xyz").split()] != [0.0, 0.0, 1.0]:
+                raise MetricLearnError(f"{robot.name}: joint {joint.get('name')!r} turns about {axis.get('xyz')}; expected '0 0 1'")
+            moving.append(origins[parent])
+        else:
+            raise MetricLearnError(f"{robot.name}: joint {joint.get('name')!r} of type {kind!r}; expected revolute joints then fixed ones")
+    tip = torch.eye(4, dtype=torch.float64)
+    for origin in fixed:
+        tip = tip @ origin
+    return moving, tip
+
+
+class ChainKinematics:
+    """Serial chain of revolute joints about their local z axes, in 3-D.
+
+    >>> kin = ChainKinematics(robots.load("jaco7"))                    # doctest: +SKIP
+    >>> kin(torch.zeros(5, 7, dtype=torch.float64)).position.shape      # doctest: +SKIP
+    torch.Size([5, 3])
+    """
+
+    def __init__(self, robot: Robot):
+        if robot.workspace_dim != 3:
+            raise MetricLearnError(f"{robot.name}: ChainKinematics is 3-D; this workspace has {robot.workspace_dim} dimensions")
+        moving, tip = _serial_joints(robot)
+        self.rotations = [m[:3, :3] for m in moving]
+        self.offsets = [m[:3, 3] for m in moving]
+        self.tip = tip[:3, 3]
+
+    def __call__(self, q: torch.Tensor, second_order: bool = False) -> EndEffectorState:
+        """q (..., dof) -> EndEffectorState (axes kept only for second_order)."""
+        rotation = None
+        position = torch.zeros(3, dtype=q.dtype, device=q.device)
+        axes, origins = [], []
+        cos, sin = torch.cos(q).unsqueeze(-1), torch.sin(q).unsqueeze(-1)
+        for i, (r, t) in enumerate(zip(self.rotations, self.offsets)):
+            r, t = r.to(q.device), t.to(q.device)
+            if rotation is None:
+                frame, position = r.expand(*q.shape[:-1], 3, 3), t.expand(*q.shape[:-1], 3)
+            else:
+                frame, position = rotation @ r, position + rotation @ t
+            x, y, z = frame[..., 0], frame[..., 1], frame[..., 2]
+            c, s = cos[..., i, :], sin[..., i, :]
+            rotation = torch.stack([x * c + y * s, y * c - x * s, z], dim=-1)
+            axes.append(z)
+            origins.append(position)
+        tip = position + rotation @ self.tip.to(q.device)
+        axes = torch.stack(axes, dim=-2)
+        lever = tip.unsqueeze(-2) - torch.stack(origins, dim=-2)
+        columns = torch.linalg.cross(axes, lever)
+        return EndEffectorState(tip, columns.transpose(-1, -2), axes if second_order else None, lever)
+
+
+class PlanarKinematics:
+    """Serial chain of revolute joints about z whose origins all lie in the x-y plane.
+
+    The joint angles add up: the frame after joint i points along theta_i = sum (yaw_k + q_k).
+
+    >>> kin = PlanarKinematics(robots.load("planar3"))                 # doctest: +SKIP
+    >>> kin(torch.full((3,), math.pi, dtype=torch.float64)).position   # doctest: +SKIP
+    tensor([2.4000, 0.0000], dtype=torch.float64)
+    """
+
+    def __init__(self, robot: Robot):
+        moving, tip = _serial_joints(robot)
+        if not all(_is_planar(m) for m in moving + [tip]):
+            raise MetricLearnError(f"{robot.name}: joint origins leave the x-y plane; use ChainKinematics")
+        self.yaw = torch.tensor([float(torch.atan2(m[1, 0], m[0, 0])) for m in moving], dtype=torch.float64)
+        # Link vectors in the frame they hang from: joint 1's origin from the base, then each
+        # joint's origin (and finally the tip) from the previous joint frame.
+        self.links = torch.stack([m[:2, 3] for m in moving] + [tip[:2, 3]])
+
+    def __call__(self, q: torch.Tensor, second_order: bool = False) -> EndEffectorState:
+        """q (..., dof) -> EndEffectorState (planar states need no axes for second order)."""
+        theta = torch.cumsum(q + self.yaw.to(q.device), dim=-1)
+        c, s = torch.cos(theta), torch.sin(theta)
+        links = self.links.to(q.device)
+        # The first link hangs from the unrotated base; link i + 1 from the frame after joint i.
+        lx = torch.cat([links[0, 0].expand(*q.shape[:-1], 1), c * links[1:, 0] - s * links[1:, 1]], dim=-1)
+        ly = torch.cat([links[0, 1].expand(*q.shape[:-1], 1), s * links[1:, 0] + c * links[1:, 1]], dim=-1)
+        # lever_i = p - o_i = sum of the links after joint i's origin.
+        lever_x = lx.flip(-1).cumsum(-1).flip(-1)[..., 1:]
+        lever_y = ly.flip(-1).cumsum(-1).flip(-1)[..., 1:]
+        position = torch.stack([lx.sum(-1), ly.sum(-1)], dim=-1)
+        jacobian = torch.stack([-lever_y, lever_x], dim=-2)
+        return EndEffectorState(position, jacobian, None, torch.stack([lever_x, lever_y], dim=-1))
+
+
+def _is_planar(origin: torch.Tensor) -> bool:
+    return bool(origin[2, 3] == 0 and torch.allclose(origin[2, :3], torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64), atol=1e-15))
+
+
+_CACHE: weakref.WeakKeyDictionary[Robot, ChainKinematics | PlanarKinematics] = weakref.WeakKeyDictionary()
+
+
+def kinematics(robot: Robot) -> ChainKinematics | PlanarKinematics:
+    """The robot's closed-form kinematics (planar for 2-D workspaces), built once per robot."""
+    if robot not in _CACHE:
+        _CACHE[robot] = PlanarKinematics(robot) if robot.workspace_dim == 2 else ChainKinematics(robot)
+    return _CACHE[robot]
