@@ -125,7 +125,7 @@ class Constraint(ABC):
 
         def flat(x: torch.Tensor, n: int) -> torch.Tensor:
             event = x.shape[x.ndim - n :]
-            return x.expand(*shape, *event).reshape(-1, *event)
+            return x.expand(torch.Size(shape) + event).reshape(-1, *event)
 
         return self.map(flat)
 

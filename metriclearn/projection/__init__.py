@@ -1,0 +1,81 @@
+"""The projection: the M-nearest configuration under a task constraint (the paper's eq. (1)).
+
+    q* = argmin_q ||wrap(q_s - q)||^2_M  s.t.  c(q) = 0,  lower <= q <= upper (limited joints).
+
+>>> import torch, metriclearn
+>>> arm = metriclearn.robots.load("planar3")
+>>> q_start = torch.tensor([0.3, 2.0, 3.5], dtype=torch.float64)
+>>> result = metriclearn.project(arm, torch.eye(3, dtype=torch.float64), q_start,
+...                              metriclearn.constraints.EndEffectorPosition([1.0, 0.8]))
+>>> bool(result.feasible), float((arm.end_effector(result.q) - torch.tensor([1.0, 0.8])).norm()) < 1e-9
+(True, True)
+"""
+
+from __future__ import annotations
+
+import torch
+from tqdm.auto import tqdm
+
+from metriclearn.constraints.base import Constraint
+from metriclearn.errors import MetricLearnError
+from metriclearn.projection.inputs import batch_shape, check_constraint, check_metric, check_start
+from metriclearn.projection.methods import METHODS, choose_method
+from metriclearn.projection.problem import Problem
+from metriclearn.projection.result import FEASIBILITY_TOL, Projection, select
+from metriclearn.robots import Robot
+
+__all__ = ["project", "Projection", "METHODS", "DEFAULTS", "FEASIBILITY_TOL"]
+
+#: project()'s options and their defaults.
+DEFAULTS = {
+    "method": "auto",  # "curve" (planar3 + EndEffectorPosition), "multistart", or "auto"
+    "samples": 32,  # curve: points per arc (four arcs per problem)
+    "keep": 3,  # curve: sampled local minima refined per problem
+    "n_starts": 16,  # multistart: starts per problem (q_start + random configurations)
+    "max_iter": 60,  # SQP iterations per start
+    "tol": 1e-11,  # SQP: stop when the step's largest entry is below this (radians)
+    "distinct_tol": 1e-6,  # minima closer than this (max wrapped joint difference) are one
+    "seed": 0,  # random starts are drawn from torch.Generator().manual_seed(seed)
+    "chunk_size": 4096,  # problems solved together (memory ~ chunk_size * starts)
+    "progress": False,  # a tqdm bar over chunks
+}
+
+
+def project(robot: Robot, M: torch.Tensor, q_start: torch.Tensor, constraint: Constraint, **options) -> Projection:
+    """The global M-nearest configurations to q_start satisfying `constraint`, batched.
+
+    Args:
+        robot: a `metriclearn.robots.Robot`.
+        M: (..., d, d) symmetric positive-definite metrics.
+        q_start: (..., d) start configurations.
+        constraint: a `metriclearn.constraints.Constraint` whose parameters may be batched.
+        options: see `DEFAULTS`.
+    Returns:
+        A `Projection` with the broadcast batch shape of M, q_start and the constraint.
+
+    Every start is refined by a batched active-set SQP (`metriclearn.projection.sqp`); the
+    global minimum is the best of the refined starts: on the planar arm's position task those
+    come from the sampled analytic solution curve, elsewhere from multi-start.
+    """
+    unknown = sorted(set(options) - set(DEFAULTS))
+    if unknown:
+        raise MetricLearnError(f"unknown project() options {unknown}; expected some of {sorted(DEFAULTS)}")
+    options = {**DEFAULTS, **options}
+    metric = check_metric(robot, M)
+    start = check_start(robot, q_start)
+    constraint = check_constraint(robot, constraint)
+    shape = batch_shape(metric, start, constraint)
+    if shape.numel() == 0:
+        raise MetricLearnError(f"the batch shape {tuple(shape)} holds no problems; expected at least one")
+    problem = Problem.build(robot, metric, start, constraint, shape)
+    method = METHODS[choose_method(options["method"], problem)]
+    generator = torch.Generator().manual_seed(int(options["seed"]))
+    size = int(options["chunk_size"])
+    if size < 1:
+        raise MetricLearnError(f"chunk_size = {size}; expected a positive number of problems")
+    parts = []
+    for begin in tqdm(range(0, len(problem), size), disable=not options["progress"], desc="project", unit="chunk"):
+        chunk = problem.take(torch.arange(begin, min(begin + size, len(problem)), device=start.device))
+        found, present = method(chunk, options, generator)
+        parts.append(select(chunk, found, present, options["distinct_tol"]))
+    return Projection.cat(parts).reshape(shape)

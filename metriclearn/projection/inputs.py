@@ -1,0 +1,76 @@
+"""Validation of `project`'s inputs: the metric, the start and the constraint."""
+
+from __future__ import annotations
+
+import torch
+
+from metriclearn.constraints.base import Constraint, as_parameter
+from metriclearn.errors import MetricLearnError
+from metriclearn.robots import Robot
+
+__all__ = ["check_metric", "check_start", "check_constraint", "batch_shape"]
+
+#: Relative asymmetry |M - M^T| / |M| above which a metric is rejected (round-off is far below).
+SYMMETRY_TOL = 1e-10
+
+
+def check_metric(robot: Robot, metric) -> torch.Tensor:
+    """A (..., d, d) symmetric positive-definite float64 metric, or MetricLearnError."""
+    d = robot.dof
+    expected = f"a symmetric positive-definite (..., {d}, {d}) float64 tensor for {robot.name}'s joints {robot.joint_names}"
+    metric = as_parameter(metric, "M", expected)
+    if metric.ndim < 2 or metric.shape[-2:] != (d, d):
+        raise MetricLearnError(f"M has shape {tuple(metric.shape)}; expected {expected}")
+    scale = metric.abs().amax(dim=(-1, -2))
+    asymmetry = (metric - metric.transpose(-1, -2)).abs().amax(dim=(-1, -2))
+    bad = asymmetry > SYMMETRY_TOL * scale
+    if bad.any():
+        where = _first(bad)
+        raise MetricLearnError(f"{_label(where)} is not symmetric (max |M - M^T| = {float(asymmetry[where]):.3g}); expected {expected}")
+    _, info = torch.linalg.cholesky_ex(metric)
+    if (info != 0).any():
+        where = _first(info != 0)
+        smallest = float(torch.linalg.eigvalsh(metric[where]).min())
+        raise MetricLearnError(f"{_label(where)} is not positive definite (smallest eigenvalue {smallest:.3g}); expected {expected}")
+    return metric
+
+
+def check_start(robot: Robot, q_start) -> torch.Tensor:
+    """A (..., d) float64 start configuration, or MetricLearnError."""
+    d = robot.dof
+    q_start = as_parameter(q_start, "q_start", f"a (..., {d}) tensor with joints {robot.joint_names}")
+    if q_start.ndim == 0 or q_start.shape[-1] != d:
+        raise MetricLearnError(f"q_start has shape {tuple(q_start.shape)}; expected (..., {d}) with joints {robot.joint_names}")
+    return q_start
+
+
+def check_constraint(robot: Robot, constraint) -> Constraint:
+    """The constraint, checked against the robot."""
+    if not isinstance(constraint, Constraint):
+        raise MetricLearnError(
+            f"constraint = {constraint!r}; expected a metriclearn.constraints.Constraint, "
+            "e.g. EndEffectorPosition(target), EndEffectorHeight(z) or JointValue(joint, value)"
+        )
+    constraint.check(robot)
+    return constraint
+
+
+def batch_shape(metric: torch.Tensor, q_start: torch.Tensor, constraint: Constraint) -> torch.Size:
+    """The problems' batch shape: M's, q_start's and the constraint's batch shapes broadcast."""
+    shapes = {"M": metric.shape[:-2], "q_start": q_start.shape[:-1], "constraint": constraint.batch_shape}
+    try:
+        return torch.broadcast_shapes(*shapes.values())
+    except RuntimeError:
+        listed = ", ".join(f"{k} {tuple(v)}" for k, v in shapes.items())
+        raise MetricLearnError(f"batch shapes do not broadcast: {listed}; expected shapes that broadcast (e.g. M (B, d, d) with q_start (B, d))") from None
+
+
+def _first(mask: torch.Tensor) -> tuple[int, ...]:
+    """The batch index of the first True entry (an empty tuple for an unbatched mask)."""
+    if mask.ndim == 0:
+        return ()
+    return tuple(int(i) for i in mask.nonzero()[0])
+
+
+def _label(where: tuple[int, ...]) -> str:
+    return "M" if not where else f"M[{', '.join(map(str, where))}]"

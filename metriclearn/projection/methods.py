@@ -1,0 +1,103 @@
+"""The global strategies: which starts each problem's local refinements run from.
+
+`curve` samples the planar arm's analytic solution curve (global up to the sampling
+resolution); `multistart` refines q_start, then starts drawn in the metric ellipsoid that the
+first minimum defines and uniformly within the limits (any robot, any constraint). Each
+returns the refinements of K starts per problem (problem-major) and which starts exist (N, K).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+
+from metriclearn.errors import MetricLearnError
+from metriclearn.projection import planar_curve
+from metriclearn.projection.problem import Problem
+from metriclearn.projection.seeds import ellipsoid_seeds, uniform_seeds
+from metriclearn.projection.sqp import Refinement, refine
+
+__all__ = ["METHODS", "curve", "multistart", "choose_method", "refine_starts"]
+
+Method = Callable[[Problem, dict, torch.Generator], tuple[Refinement, torch.Tensor]]
+
+
+def refine_starts(problem: Problem, starts: torch.Tensor, present: torch.Tensor, options: dict) -> Refinement:
+    """Refine starts (N, K, d) where present (N, K); absent ones come back infeasible at +inf."""
+    n, k, d = starts.shape
+    rows = present.flatten().nonzero().squeeze(-1)
+    owners = torch.arange(n, device=starts.device).repeat_interleave(k)[rows]
+    found = refine(problem.take(owners), starts.reshape(n * k, d)[rows], max_iter=options["max_iter"], tol=options["tol"])
+
+    def spread(x: torch.Tensor, fill) -> torch.Tensor:
+        out = torch.full((n * k, *x.shape[1:]), fill, dtype=x.dtype, device=x.device)
+        out[rows] = x
+        return out
+
+    return Refinement(spread(found.q, 0.0), spread(found.cost, torch.inf), spread(found.feasible, False), spread(found.converged, False), spread(found.iterations, 0))
+
+
+def curve(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
+    """The lowest sampled local minima on the solution curve, refined along it (Brent).
+
+    A problem without any (an unreachable target) gets q_start's refinement instead, which
+    reports how close the restoration gets.
+    """
+    if not planar_curve.applies(problem):
+        raise MetricLearnError(
+            f"method 'curve' needs the planar arm and an EndEffectorPosition; got {problem.robot.name} and "
+            f"{problem.constraint.name} (use method='multistart' or 'auto')"
+        )
+    arcs = planar_curve.Curve.of(problem)
+    present, side, branch, s, lo, hi = planar_curve.curve_candidates(arcs, options["samples"], options["keep"])
+    q, cost, converged, iterations = planar_curve.refine_on_curve(arcs, present, side, branch, s, lo, hi)
+    n, k = present.shape
+    present = present & torch.isfinite(cost)  # dropped: an arc end that another arc continues downhill
+    empty = ~present.any(-1)
+    fallback = refine_starts(problem, problem.q_start.unsqueeze(1), empty.unsqueeze(-1), options)
+    found = Refinement(
+        torch.cat([q, fallback.q.view(n, 1, -1)], 1).flatten(0, 1),
+        torch.cat([torch.where(present, cost, torch.inf), fallback.cost.view(n, 1)], 1).flatten(),
+        torch.cat([present, fallback.feasible.view(n, 1)], 1).flatten(),
+        torch.cat([converged & present, fallback.converged.view(n, 1)], 1).flatten(),
+        torch.cat([iterations, fallback.iterations.view(n, 1)], 1).flatten(),
+    )
+    return found, torch.cat([present, empty.unsqueeze(-1)], 1)
+
+
+def multistart(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
+    """q_start's local minimum, then n_starts - 1 more: ~3/4 in its metric ellipsoid, the rest uniform."""
+    n, d = problem.q_start.shape
+    more = int(options["n_starts"]) - 1
+    if more < 0:
+        raise MetricLearnError(f"n_starts = {options['n_starts']}; expected at least 1 (q_start itself)")
+    present = torch.ones(n, 1, dtype=torch.bool, device=problem.q_start.device)
+    first = refine_starts(problem, problem.q_start.unsqueeze(1), present, options)
+    if more == 0:
+        return first, present
+    # Where q_start reached no minimum, the ellipsoid of the cheapest radius seen elsewhere stands in.
+    radius2 = torch.where(first.feasible, first.cost, torch.nan)
+    fallback = radius2.nanmedian() if torch.isfinite(radius2).any() else torch.tensor(1.0, dtype=radius2.dtype)
+    radius2 = torch.where(first.feasible, first.cost, fallback)
+    n_uniform = more // 4
+    seeds = torch.cat([ellipsoid_seeds(problem, radius2, more - n_uniform, generator), uniform_seeds(problem, n_uniform, generator)], dim=1)
+    rest = refine_starts(problem, seeds, torch.ones(n, more, dtype=torch.bool, device=seeds.device), options)
+    joined = Refinement(*(torch.cat([a.reshape(n, 1, *a.shape[1:]), b.reshape(n, more, *b.shape[1:])], 1).flatten(0, 1) for a, b in zip(_fields(first), _fields(rest))))
+    return joined, torch.ones(n, more + 1, dtype=torch.bool, device=seeds.device)
+
+
+def _fields(found: Refinement) -> tuple[torch.Tensor, ...]:
+    return (found.q, found.cost, found.feasible, found.converged, found.iterations)
+
+
+METHODS: dict[str, Method] = {"curve": curve, "multistart": multistart}
+
+
+def choose_method(method: str, problem: Problem) -> str:
+    """'auto' -> 'curve' where the planar curve applies, else 'multistart'; others checked."""
+    if method == "auto":
+        return "curve" if planar_curve.applies(problem) else "multistart"
+    if method not in METHODS:
+        raise MetricLearnError(f"unknown projection method {method!r}; expected 'auto' or one of {sorted(METHODS)}")
+    return method

@@ -1,0 +1,116 @@
+"""Restoration: Levenberg-Marquardt onto c(q) = 0 moving only the free entries of z."""
+
+from __future__ import annotations
+
+import torch
+
+from metriclearn.constraints.base import Linearization
+from metriclearn.projection.problem import Problem
+
+__all__ = ["restore"]
+
+
+def restore(
+    problem: Problem,
+    z: torch.Tensor,
+    active: torch.Tensor,
+    *,
+    weighted: bool,
+    fix_clamped: bool,
+    wrap: bool = False,
+    max_iter: int,
+    damping: float,
+    tol: float,
+    lin: Linearization | None = None,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, Linearization]:
+    """Drive the residual to `tol` from z (N, d) without moving the `active` entries.
+
+    Each step is the damped minimum-norm correction dz = -W A^T (A W A^T + mu I)^-1 c, with W
+    the inverse metric on the free entries (`weighted`, so a start lands near its M-closest
+    point) or the identity. The damping mu (relative to the trace of A W A^T) falls tenfold
+    after an accepted step and rises tenfold after a rejected one: Gauss-Newton near a solution,
+    short gradient-like steps near a singularity (a straight arm) or an unreachable target.
+    Entries on a bound that the residual's descent direction pushes outward are held; entries
+    a step pushes out of the box are clamped (projected LM), and with `fix_clamped` join the
+    active set. With `wrap`, periodic entries wrap around instead of stopping at +-pi (a
+    search for any feasible point, not yet a descent within one sheet of the cost).
+
+    Args:
+        lin: the linearization at z, if the caller has it.
+    Returns:
+        z (N, d), active (N, d), feasible (N,) (|c|_inf <= tol), and the linearization at z.
+    """
+    z, active = z.clone(), active.clone()
+    lin = (problem.linearize(z) if lin is None else lin).owned()
+    norm = lin.residual.norm(dim=-1)
+    mu = torch.full_like(norm, damping)
+    eye = torch.eye(lin.residual.shape[-1], dtype=z.dtype, device=z.device)
+    todo = torch.arange(len(problem), device=z.device)
+    for _ in range(max_iter):
+        todo = todo[lin.residual[todo].abs().amax(-1) > tol]
+        if len(todo) == 0:
+            break
+        sub = problem.take(todo)
+        x, residual, jacobian = z[todo], lin.residual[todo], lin.jacobian[todo]
+        # An entry on a bound stays there when the residual's descent direction points out.
+        descent = -(jacobian.transpose(-1, -2) @ residual.unsqueeze(-1)).squeeze(-1)
+        outward = sub.box.at_bound(x) & torch.where(sub.box.at_upper(x), descent > 0, descent < 0)
+        free = ~(active[todo] | outward)
+        jac = jacobian * free.unsqueeze(-2)
+        if weighted:
+            wjt = (sub.metric_inverse * (free.unsqueeze(-1) & free.unsqueeze(-2))) @ jac.transpose(-1, -2)
+        else:
+            wjt = jac.transpose(-1, -2)
+        system = jac @ wjt
+        scale = system.diagonal(dim1=-2, dim2=-1).mean(-1) + 1e-300
+        system = system + (mu[todo] * scale)[:, None, None] * eye
+        step = -(wjt @ torch.linalg.solve(system, residual.unsqueeze(-1))).squeeze(-1)
+        trial = sub.box.wrap(x + step) if wrap else x + step
+        trial, clamped = sub.box.clamp(trial)
+        trial_lin = sub.linearize(trial)
+        trial_norm = trial_lin.residual.norm(dim=-1)
+        better = trial_norm < norm[todo]
+        z[todo] = torch.where(better.unsqueeze(-1), trial, x)
+        if fix_clamped:
+            active[todo] = active[todo] | (clamped & better.unsqueeze(-1))
+        lin.put_(todo, lin.take(todo).merge(better, trial_lin))
+        norm[todo] = torch.where(better, trial_norm, norm[todo])
+        mu[todo] = torch.where(better, mu[todo] * 0.1, mu[todo] * 10).clamp(1e-15, 1e8)
+    return z, active, lin.residual.abs().amax(-1) <= tol, lin
+
+
+
+def retract(problem: Problem, z: torch.Tensor, active: torch.Tensor, *, max_iter: int, tol: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, Linearization]:
+    """Newton's method back onto c = 0 from a point near it (a trial step of the SQP).
+
+    Plain minimum-norm Newton corrections dz = -A^T (A A^T)^-1 c on the free entries (a
+    trace-relative 1e-12 regularises a singular A), quadratically convergent near the
+    constraint; entries a correction pushes out of the box are clamped and join the active set.
+    Rows that do not reach `tol` within `max_iter` corrections are reported infeasible (the
+    line search then shortens the step).
+
+    Returns:
+        z (N, d), active (N, d), feasible (N,), and the linearization at z.
+    """
+    z, active = z.clone(), active.clone()
+    lin = problem.linearize(z).owned()
+    eye = torch.eye(lin.residual.shape[-1], dtype=z.dtype, device=z.device)
+    todo = torch.arange(len(problem), device=z.device)
+    part = lin
+    for _ in range(max_iter):
+        far = part.residual.abs().amax(-1) > tol
+        if not far.any():
+            break
+        keep = far.nonzero().squeeze(-1)
+        todo, part = todo[keep], part.take(keep)
+        jac = part.jacobian * (~active[todo]).unsqueeze(-2)
+        system = jac @ jac.transpose(-1, -2)
+        system = system + (1e-12 * system.diagonal(dim1=-2, dim2=-1).mean(-1) + 1e-300)[:, None, None] * eye
+        step = -(jac.transpose(-1, -2) @ torch.linalg.solve(system, part.residual.unsqueeze(-1))).squeeze(-1)
+        sub = problem.take(todo)
+        trial, clamped = sub.box.clamp(z[todo] + step)
+        z[todo] = trial
+        active[todo] = active[todo] | clamped
+        part = sub.linearize(trial)
+        lin.put_(todo, part)
+    return z, active, lin.residual.abs().amax(-1) <= tol, lin

@@ -1,0 +1,117 @@
+"""`Projection`, the solver's answer, and the choice of the winner among local minima."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from metriclearn.projection.problem import Problem
+from metriclearn.projection.sqp import Refinement
+
+__all__ = ["Projection", "select", "FEASIBILITY_TOL"]
+
+#: |c(q)|_inf at or below which a problem counts as solved (metres or radians).
+FEASIBILITY_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Projection:
+    """The M-nearest configurations under a constraint, for a batch of problems.
+
+    Attributes (batch shape (...) of the broadcast inputs):
+        q: (..., d) the best local minimum found (the global one, see `project`); continuous
+            joints in (-pi, pi], limited joints within their limits.
+        cost: (...) ||wrap(q - q_start)||^2_M at q.
+        residual: (..., r) c(q).
+        feasible: (...) bool, |c(q)|_inf <= FEASIBILITY_TOL. Where False (an unreachable
+            target, a joint value outside the limits) q is the closest point the restoration
+            reached and cost is its (finite) cost.
+        runner_up_q: (..., d) the best local minimum farther than `distinct_tol` (max wrapped
+            joint difference) from q; equal to q where there is none.
+        runner_up_cost: (...) its cost; +inf where there is none.
+        n_candidates: (...) int, the number of distinct feasible local minima found.
+        converged: (...) bool, whether q's last SQP step was below tolerance (a KKT point).
+
+    >>> result = metriclearn.project(robot, M, q_start, constraint)   # doctest: +SKIP
+    >>> result.q.shape, bool(result.feasible.all())                   # doctest: +SKIP
+    (torch.Size([100, 3]), True)
+    """
+
+    q: torch.Tensor
+    cost: torch.Tensor
+    residual: torch.Tensor
+    feasible: torch.Tensor
+    runner_up_q: torch.Tensor
+    runner_up_cost: torch.Tensor
+    n_candidates: torch.Tensor
+    converged: torch.Tensor
+
+    @property
+    def has_runner_up(self) -> torch.Tensor:
+        """(...) bool, whether a distinct second local minimum was found."""
+        return torch.isfinite(self.runner_up_cost)
+
+    def reshape(self, shape: torch.Size) -> Projection:
+        """The same answers with batch shape `shape` (from a flat batch)."""
+        fields = {}
+        for name, value in self.__dict__.items():
+            event = value.shape[1:] if name in ("q", "residual", "runner_up_q") else ()
+            fields[name] = value.reshape(torch.Size(shape) + event)
+        return Projection(**fields)
+
+    @staticmethod
+    def cat(parts: list[Projection]) -> Projection:
+        """Flat projections joined along the batch dimension."""
+        return Projection(**{name: torch.cat([getattr(p, name) for p in parts]) for name in parts[0].__dict__})
+
+
+def select(problem: Problem, found: Refinement, present: torch.Tensor, distinct_tol: float) -> Projection:
+    """The winner and runner-up among K local minima per problem.
+
+    Args:
+        problem: N problems.
+        found: refinements of N * K starts, problem-major.
+        present: (N, K) which starts exist.
+    """
+    n, k = present.shape
+    d = problem.robot.dof
+    q = found.q.reshape(n, k, d)
+    cost = found.cost.reshape(n, k)
+    flat = problem.take(torch.arange(n, device=q.device).repeat_interleave(k))
+    res = flat.constraint.linearize(problem.robot, q.reshape(n * k, d)).residual.reshape(n, k, -1)
+    feasible = present & (res.abs().amax(-1) <= FEASIBILITY_TOL)
+    # Feasible minima rank by cost; with none, the start closest to feasibility stands in.
+    score = torch.where(feasible, cost, torch.inf)
+    fallback = torch.where(present, res.norm(dim=-1), torch.inf)
+    winner = torch.where(feasible.any(-1), score.argmin(-1), fallback.argmin(-1))
+    rows = torch.arange(n, device=q.device)
+
+    def pick(x: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+        return x[rows, index]
+
+    best_q = pick(q, winner)
+    distance = problem.robot.wrap(q - best_q.unsqueeze(1)).abs().amax(-1)
+    distinct = feasible & (distance > distinct_tol)
+    runner = torch.where(distinct, cost, torch.inf).argmin(-1)
+    has_runner = distinct.any(-1)
+    runner_q = torch.where(has_runner.unsqueeze(-1), pick(q, runner), best_q)
+    runner_cost = torch.where(has_runner, pick(cost, runner), math.inf)
+    # Distinct minima: a feasible start counts unless a cheaper (or equal, earlier) one lies within tol.
+    order = score.argsort(dim=-1, stable=True)
+    rank = order.argsort(-1)
+    pairwise = problem.robot.wrap(q.unsqueeze(2) - q.unsqueeze(1)).abs().amax(-1)
+    earlier = rank.unsqueeze(2) > rank.unsqueeze(1)
+    duplicate = (earlier & (pairwise <= distinct_tol) & feasible.unsqueeze(1)).any(-1)
+    converged = pick(found.converged.reshape(n, k), winner)
+    return Projection(
+        q=best_q,
+        cost=pick(cost, winner),
+        residual=pick(res, winner),
+        feasible=pick(feasible, winner),
+        runner_up_q=runner_q,
+        runner_up_cost=runner_cost,
+        n_candidates=(feasible & ~duplicate).sum(-1),
+        converged=converged,
+    )

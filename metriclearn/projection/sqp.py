@@ -1,0 +1,234 @@
+"""Batched SQP: from many starts to local minima of z^T M z on c(q_s + z) = 0 within the box.
+
+z = q - q_s with continuous joints lifted into [-pi, pi] (`Box`), so the cost is one smooth
+quadratic. A feasible-path active-set SQP: starts are first restored onto the constraint
+(M-weighted Levenberg-Marquardt), and every accepted iterate satisfies c = 0 (to 1e-12) and the
+box. An iteration solves the equality-QP of the current active set,
+
+    [H  A^T] [dz ]   [-g]      H = 2M + sum_k lambda_k d2c_k/dq2 (Newton),  g = 2M z,
+    [A  -dI] [lam] = [ 0],     rows/columns of entries held on a bound removed,
+
+with H's eigenvalues made positive where the Newton model does not curve upwards along dz
+(with H = 2M this is the M-weighted minimum-norm step dz = -z + M^-1 A^T (A M^-1 A^T)^-1 A z,
+always a descent direction), caps the step at MAX_STEP, stops at the first bound it would
+cross (which becomes active), retracts the trial point onto c = 0 by Newton's method and
+backtracks until the cost falls (Armijo). Once a face is solved, the bound whose multiplier
+has the wrong sign is released. A continuous joint's difference that converges onto +-pi is
+flipped to the other side when that is cheaper (a correlated M's wrapped cost jumps there).
+The tiny d regularises a rank-deficient A (a straight arm); one step of iterative refinement
+removes its bias. Newton steps with retraction converge quadratically: minima to ~1e-11.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from metriclearn.projection.problem import Problem
+from metriclearn.projection.restoration import restore, retract
+
+__all__ = ["Refinement", "refine", "RESIDUAL_TOL"]
+
+#: Restoration drives |c|_inf below this (metres / radians).
+RESIDUAL_TOL = 1e-12
+#: Newton corrections allowed to bring a trial step back onto the constraint.
+RETRACT_ITER = 6
+#: Relative regularisation of the KKT matrix's constraint block.
+KKT_REGULARISATION = 1e-13
+#: A bound is released once the step on the current face is this short.
+FACE_TOL = 1e-6
+#: Relative round-off of the cost z^T M z (with a condition number up to ~1e3 and more).
+COST_ROUNDOFF = 1e-14
+#: The longest SQP step, radians (the largest entry).
+MAX_STEP = 1.0
+#: Armijo sufficient-decrease fraction.
+ARMIJO = 1e-4
+
+
+@dataclass(frozen=True)
+class Refinement:
+    """Local solutions from N starts.
+
+    q (N, d); cost (N,); feasible (N,): the restoration reached the constraint; converged (N,):
+    the last step was shorter than `tol`; iterations (N,).
+    """
+
+    q: torch.Tensor
+    cost: torch.Tensor
+    feasible: torch.Tensor
+    converged: torch.Tensor
+    iterations: torch.Tensor
+
+
+def kkt_step(
+    hessian: torch.Tensor, gradient: torch.Tensor, jacobian: torch.Tensor, residual: torch.Tensor, free: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Solve the equality-QP with the non-free joints held: (dq (N, d), lam (N, r), ok (N,))."""
+    n, d = gradient.shape
+    r = residual.shape[-1]
+    pair = free.unsqueeze(-1) & free.unsqueeze(-2)
+    h = torch.where(pair, hessian, 0.0) + torch.diag_embed((~free).to(gradient.dtype))
+    a = jacobian * free.unsqueeze(-2)
+    scale_h = h.diagonal(dim1=-2, dim2=-1).mean(-1)
+    scale_a = (a * a).sum((-1, -2)) / r
+    delta = KKT_REGULARISATION * scale_a / scale_h.abs().clamp_min(1e-300)
+    lower = torch.cat([a, -delta[:, None, None] * torch.eye(r, dtype=a.dtype, device=a.device)], dim=-1)
+    system = torch.cat([torch.cat([h, a.transpose(-1, -2)], dim=-1), lower], dim=-2)
+    rhs = torch.cat([-gradient * free, -residual], dim=-1).unsqueeze(-1)
+    factors, pivots, info = torch.linalg.lu_factor_ex(system)
+    solution = torch.linalg.lu_solve(factors, pivots, rhs)
+    # One step of iterative refinement against the unregularised system removes the O(d) bias.
+    correction = torch.cat([torch.zeros_like(gradient), -delta[:, None] * solution[:, d:, 0]], dim=-1).unsqueeze(-1)
+    solution = (solution + torch.linalg.lu_solve(factors, pivots, correction)).squeeze(-1)
+    ok = (info == 0) & torch.isfinite(solution).all(-1)
+    solution = torch.where(ok.unsqueeze(-1), solution, 0.0)
+    return solution[:, :d], solution[:, d:], ok
+
+
+def refine(problem: Problem, q0: torch.Tensor, *, max_iter: int = 60, tol: float = 1e-11, max_backtracks: int = 10) -> Refinement:
+    """Local minima from starts q0 (N, d), one per row of `problem`.
+
+    Starts are first restored onto the constraint (M-weighted LM); those that cannot be are
+    reported infeasible, their q the closest point reached.
+    """
+    n = len(problem)
+    z, _, feasible, lin_all = restore(
+        problem, problem.box.clamp(problem.lift(q0))[0], torch.zeros_like(q0, dtype=torch.bool),
+        weighted=True, fix_clamped=False, wrap=True, max_iter=100, damping=1e-3, tol=RESIDUAL_TOL,
+    )
+    active = problem.box.at_bound(z)
+    multiplier = torch.zeros(n, problem.constraint.size(problem.robot), dtype=z.dtype, device=z.device)
+    curved = torch.zeros(n, dtype=torch.bool, device=z.device)  # has a multiplier estimate
+    converged = torch.zeros_like(feasible)
+    iterations = torch.zeros(n, dtype=torch.long, device=z.device)
+    live = feasible.nonzero().squeeze(-1)
+    for _ in range(max_iter):
+        if len(live) == 0:
+            break
+        iterations[live] += 1
+        sub = problem.take(live)
+        x, act, lin = z[live], active[live], lin_all.take(live)
+        # Iterates are feasible: the tangential step alone decides convergence (restoration keeps c ~ 0).
+        residual = torch.zeros_like(lin.residual)
+        metric2 = 2 * sub.metric
+        gradient = _mv(metric2, x)
+        hessian = metric2
+        if lin.state is not None:
+            hessian = metric2 + torch.where(curved[live][:, None, None], lin.hessian(multiplier[live]), 0.0)
+        dz, lam = _step(hessian, metric2, gradient, lin.jacobian, residual, ~act)
+
+        # Once the current face is nearly solved, release the bound whose multiplier has the
+        # wrong sign the most, unless the new step would push that entry straight back out.
+        face_solved = dz.abs().amax(-1) <= FACE_TOL
+        stationarity = gradient + _mv(lin.jacobian.transpose(-1, -2), lam)
+        wrong = torch.where(sub.box.at_upper(x), stationarity, -stationarity).clamp_min(0.0) * act
+        release = face_solved & (wrong.amax(-1) > 1e-10 * gradient.abs().amax(-1).clamp_min(1e-300))
+        if release.any():
+            rows = release.nonzero().squeeze(-1)
+            joint = wrong[rows].argmax(-1)
+            freed = act[rows].clone()
+            freed[torch.arange(len(rows)), joint] = False
+            dz_r, lam_r = _step(hessian[rows], metric2[rows], gradient[rows], lin.jacobian[rows], residual[rows], ~freed)
+            upper = sub.box.at_upper(x)[rows].gather(-1, joint[:, None]).squeeze(-1)
+            move = dz_r.gather(-1, joint[:, None]).squeeze(-1)
+            inward = torch.where(upper, move < 0, move > 0)
+            keep = rows[inward]
+            act[keep], dz[keep], lam[keep] = freed[inward], dz_r[inward], lam_r[inward]
+
+        slope = (gradient * dz).sum(-1)
+        base_cost = sub.cost(x)
+        # A step that predicts no decrease above the cost's round-off is converged (an
+        # ill-conditioned M leaves steps of ~1e-8 that are round-off).
+        done = (dz.abs().amax(-1) <= tol) | (slope >= -COST_ROUNDOFF * base_cost)
+        # Steps longer than MAX_STEP radians rarely survive the manifold's curvature: shorten them.
+        dz = dz * (MAX_STEP / dz.abs().amax(-1).clamp_min(MAX_STEP)).unsqueeze(-1)
+        alpha_max, blocking = sub.box.step_to_boundary(x, dz, ~act)
+        alpha = alpha_max.clone()
+        accepted = done.clone()
+        new_x, new_act = x.clone(), act.clone()
+        pending = (~done).nonzero().squeeze(-1)
+        for _ in range(max_backtracks):
+            if len(pending) == 0:
+                break
+            part = sub.take(pending)
+            a = alpha[pending]
+            reach = blocking[pending] & (a == alpha_max[pending]).unsqueeze(-1)  # the full step hits the limit
+            trial = part.box.clamp(part.box.snap(x[pending] + a.unsqueeze(-1) * dz[pending], reach))[0]
+            trial, trial_act, restored, trial_lin = retract(part, trial, act[pending] | reach, max_iter=RETRACT_ITER, tol=RESIDUAL_TOL)
+            f0 = base_cost[pending]
+            good = restored & (part.cost(trial) <= f0 + ARMIJO * a * slope[pending] + COST_ROUNDOFF * f0)
+            rows = pending[good]
+            new_x[rows], new_act[rows] = trial[good], trial_act[good]
+            lin.put_(rows, trial_lin.take(good.nonzero().squeeze(-1)))
+            accepted[rows] = True
+            alpha[pending] = torch.where(good, a, a / 2)
+            pending = pending[~good]
+        z[live], active[live] = new_x, new_act
+        lin_all.put_(live, lin)
+        multiplier[live], curved[live] = lam, True
+        # A step that no backtracking makes pay, or pays only when shrunk a thousandfold while
+        # already tiny, is below round-off: the start has converged.
+        finished = done | ~accepted | ((alpha < 1e-3) & (dz.abs().amax(-1) <= 1e3 * tol))
+        # On a periodic bound, the same configuration seen from the other side of the half-turn
+        # may cost less (a correlated M): continue from there, so minima are minima of the
+        # wrapped cost and not of one sheet of it.
+        flip = _cheaper_across(sub, new_x, new_act) & finished.unsqueeze(-1)
+        if flip.any():
+            rows, joints = flip.nonzero().unbind(-1)
+            opposite = torch.where(sub.box.at_upper(new_x), sub.box.lower, sub.box.upper)
+            z[live[rows], joints] = opposite[rows, joints]
+            finished[rows] = False
+        converged[live[finished]] = (done | (dz.abs().amax(-1) <= 1e3 * tol))[finished]
+        live = live[~finished]
+    return Refinement(problem.configuration(z), problem.cost(z), feasible, converged, iterations)
+
+
+def _step(
+    hessian: torch.Tensor, metric2: torch.Tensor, gradient: torch.Tensor, jacobian: torch.Tensor, residual: torch.Tensor, free: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The Newton step where its model curves upwards along it, else a step of a positive model.
+
+    Where the Newton model is not convex along its step (a saddle of the Lagrangian, typically
+    near a singular arm where the constraint curvature dominates), its Hessian's eigenvalues
+    are replaced by their absolute values (floored at 1e-3 of the metric's scale): a descent
+    direction that keeps the curvature's scale, which plain H = 2M would lose.
+    """
+    dz, lam, ok = kkt_step(hessian, gradient, jacobian, residual, free)
+    curvature = (dz * _mv(hessian, dz)).sum(-1)
+    gauss_scale = (dz * _mv(metric2, dz)).sum(-1)
+    modify = ~ok | ((curvature <= 1e-3 * gauss_scale) & (gauss_scale > 0))
+    if modify.any():
+        rows = modify.nonzero().squeeze(-1)
+        values, vectors = torch.linalg.eigh(hessian[rows])
+        floor = 1e-3 * metric2[rows].diagonal(dim1=-2, dim2=-1).mean(-1, keepdim=True)
+        positive = vectors @ torch.diag_embed(torch.maximum(values.abs(), floor)) @ vectors.transpose(-1, -2)
+        dz[rows], lam[rows], ok_mod = kkt_step(positive, gradient[rows], jacobian[rows], residual[rows], free[rows])
+        bad = rows[~ok_mod]
+        if len(bad):
+            dz[bad], lam[bad], _ = kkt_step(metric2[bad], gradient[bad], jacobian[bad], residual[bad], free[bad])
+    return dz, lam
+
+
+def _cheaper_across(problem: Problem, z: torch.Tensor, active: torch.Tensor) -> torch.Tensor:
+    """For each entry on a periodic bound, whether flipping it to the opposite bound lowers the cost.
+
+    Only the cheapest flip per row is marked: bool (N, d).
+    """
+    candidates = active & problem.box.periodic
+    if not candidates.any():
+        return candidates
+    base = problem.cost(z)
+    # z^T M z changes by -4 z_i (M z)_i + 4 M_ii z_i^2 when z_i becomes -z_i.
+    mz = (problem.metric @ z.unsqueeze(-1)).squeeze(-1)
+    change = -4 * z * mz + 4 * problem.metric.diagonal(dim1=-2, dim2=-1) * z * z
+    change = torch.where(candidates, change, torch.inf)
+    best, index = change.min(-1)
+    mark = torch.zeros_like(candidates)
+    rows = (best < -1e-12 * base.clamp_min(1e-300)).nonzero().squeeze(-1)
+    mark[rows, index[rows]] = True
+    return mark
+
+
+def _mv(matrix: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
+    return (matrix @ vector.unsqueeze(-1)).squeeze(-1)
