@@ -5,9 +5,10 @@
 >>> import torch, metriclearn
 >>> arm = metriclearn.robots.load("planar3")
 >>> q_start = torch.tensor([0.3, 2.0, 3.5], dtype=torch.float64)
+>>> target = torch.tensor([1.0, 0.8], dtype=torch.float64)
 >>> result = metriclearn.project(arm, torch.eye(3, dtype=torch.float64), q_start,
-...                              metriclearn.constraints.EndEffectorPosition([1.0, 0.8]))
->>> bool(result.feasible), float((arm.end_effector(result.q) - torch.tensor([1.0, 0.8])).norm()) < 1e-9
+...                              metriclearn.constraints.EndEffectorPosition(target))
+>>> bool(result.feasible), float((arm.end_effector(result.q) - target).norm()) < 1e-12
 (True, True)
 """
 
