@@ -12,5 +12,7 @@ from metriclearn import data, queries, simulate
 from metriclearn import metrics
 from metriclearn.checkpoint import load_metric
 from metriclearn.learner import MetricLearner
+from metriclearn import constraints
+from metriclearn.projection import Projection, project
 
-__all__ = ["MetricLearnError", "robots", "data", "queries", "simulate", "metrics", "MetricLearner", "load_metric"]
+__all__ = ["MetricLearnError", "robots", "data", "queries", "simulate", "metrics", "MetricLearner", "load_metric", "constraints", "project", "Projection"]
