@@ -23,12 +23,18 @@ __all__ = ["METHODS", "curve", "multistart", "choose_method", "refine_starts"]
 Method = Callable[[Problem, dict, torch.Generator], tuple[Refinement, torch.Tensor]]
 
 
-def refine_starts(problem: Problem, starts: torch.Tensor, present: torch.Tensor, options: dict) -> Refinement:
-    """Refine starts (N, K, d) where present (N, K); absent ones come back infeasible at +inf."""
+def refine_starts(problem: Problem, starts: torch.Tensor, present: torch.Tensor, options: dict, merge: bool = False) -> Refinement:
+    """Refine starts (N, K, d) where present (N, K); absent ones come back infeasible at +inf.
+
+    With `merge` (every start present), starts of a problem heading for the same minimum are
+    merged (see `refine`), and the starts are restored onto the constraint in the Euclidean
+    metric (they are samples, not the start whose M-closest point matters).
+    """
     n, k, d = starts.shape
     rows = present.flatten().nonzero().squeeze(-1)
     owners = torch.arange(n, device=starts.device).repeat_interleave(k)[rows]
-    found = refine(problem.take(owners), starts.reshape(n * k, d)[rows], max_iter=options["max_iter"], tol=options["tol"])
+    group = k if merge and len(rows) == n * k else None
+    found = refine(problem.take(owners), starts.reshape(n * k, d)[rows], max_iter=options["max_iter"], tol=options["tol"], group=group, weighted=not merge)
 
     def spread(x: torch.Tensor, fill) -> torch.Tensor:
         out = torch.full((n * k, *x.shape[1:]), fill, dtype=x.dtype, device=x.device)
@@ -82,7 +88,7 @@ def multistart(problem: Problem, options: dict, generator: torch.Generator) -> t
     radius2 = torch.where(first.feasible, first.cost, fallback)
     n_uniform = more // 4
     seeds = torch.cat([ellipsoid_seeds(problem, radius2, more - n_uniform, generator), uniform_seeds(problem, n_uniform, generator)], dim=1)
-    rest = refine_starts(problem, seeds, torch.ones(n, more, dtype=torch.bool, device=seeds.device), options)
+    rest = refine_starts(problem, seeds, torch.ones(n, more, dtype=torch.bool, device=seeds.device), options, merge=True)
     joined = Refinement(*(torch.cat([a.reshape(n, 1, *a.shape[1:]), b.reshape(n, more, *b.shape[1:])], 1).flatten(0, 1) for a, b in zip(_fields(first), _fields(rest))))
     return joined, torch.ones(n, more + 1, dtype=torch.bool, device=seeds.device)
 

@@ -86,8 +86,9 @@ def retract(problem: Problem, z: torch.Tensor, active: torch.Tensor, *, max_iter
     Plain minimum-norm Newton corrections dz = -A^T (A A^T)^-1 c on the free entries (a
     trace-relative 1e-12 regularises a singular A), quadratically convergent near the
     constraint; entries a correction pushes out of the box are clamped and join the active set.
-    Rows that do not reach `tol` within `max_iter` corrections are reported infeasible (the
-    line search then shortens the step).
+    Rows that do not reach `tol` within `max_iter` corrections, or whose residual does not
+    halve from one correction to the next, are reported infeasible (the line search then
+    shortens the step).
 
     Returns:
         z (N, d), active (N, d), feasible (N,), and the linearization at z.
@@ -97,12 +98,15 @@ def retract(problem: Problem, z: torch.Tensor, active: torch.Tensor, *, max_iter
     eye = torch.eye(lin.residual.shape[-1], dtype=z.dtype, device=z.device)
     todo = torch.arange(len(problem), device=z.device)
     part = lin
+    previous = torch.full((len(problem),), torch.inf, dtype=z.dtype, device=z.device)
     for _ in range(max_iter):
-        far = part.residual.abs().amax(-1) > tol
+        norm = part.residual.abs().amax(-1)
+        # Newton near the constraint at least halves the residual; slower rows have failed.
+        far = (norm > tol) & (norm < 0.5 * previous)
         if not far.any():
             break
         keep = far.nonzero().squeeze(-1)
-        todo, part = todo[keep], part.take(keep)
+        todo, part, previous = todo[keep], part.take(keep), norm[keep]
         jac = part.jacobian * (~active[todo]).unsqueeze(-2)
         system = jac @ jac.transpose(-1, -2)
         system = system + (1e-12 * system.diagonal(dim1=-2, dim2=-1).mean(-1) + 1e-300)[:, None, None] * eye

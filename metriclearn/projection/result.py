@@ -81,7 +81,8 @@ def select(problem: Problem, found: Refinement, present: torch.Tensor, distinct_
     cost = found.cost.reshape(n, k)
     flat = problem.take(torch.arange(n, device=q.device).repeat_interleave(k))
     res = flat.constraint.linearize(problem.robot, q.reshape(n * k, d)).residual.reshape(n, k, -1)
-    feasible = present & (res.abs().amax(-1) <= FEASIBILITY_TOL)
+    # Refinements reported infeasible include starts merged into a cheaper one: not minima.
+    feasible = present & found.feasible.reshape(n, k) & (res.abs().amax(-1) <= FEASIBILITY_TOL)
     # Feasible minima rank by cost; with none, the start closest to feasibility stands in.
     score = torch.where(feasible, cost, torch.inf)
     fallback = torch.where(present, res.norm(dim=-1), torch.inf)

@@ -32,6 +32,8 @@ __all__ = ["Refinement", "refine", "RESIDUAL_TOL"]
 
 #: Restoration drives |c|_inf below this (metres / radians).
 RESIDUAL_TOL = 1e-12
+#: LM iterations allowed to bring a start onto the constraint.
+RESTORE_ITER = 50
 #: Newton corrections allowed to bring a trial step back onto the constraint.
 RETRACT_ITER = 6
 #: Relative regularisation of the KKT matrix's constraint block.
@@ -42,6 +44,14 @@ FACE_TOL = 1e-6
 COST_ROUNDOFF = 1e-14
 #: The longest SQP step, radians (the largest entry).
 MAX_STEP = 1.0
+#: Step-length fractions tried together in each backtracking round.
+BACKTRACKING = ((1.0,), (0.5, 0.25, 0.125, 0.0625), (2.0**-5, 2.0**-7, 2.0**-9, 2.0**-11))
+#: Running starts closer than this (radians, largest entry of z) to a cheaper start of the same
+#: problem are merged into it, every MERGE_EVERY iterations.
+MERGE_TOL = 1e-2
+MERGE_EVERY = 2
+#: The working set is compacted when fewer than this fraction of its rows still iterate.
+COMPACT = 2 / 3
 #: Armijo sufficient-decrease fraction.
 ARMIJO = 1e-4
 
@@ -86,36 +96,55 @@ def kkt_step(
     return solution[:, :d], solution[:, d:], ok
 
 
-def refine(problem: Problem, q0: torch.Tensor, *, max_iter: int = 60, tol: float = 1e-11, max_backtracks: int = 10) -> Refinement:
+def refine(
+    problem: Problem, q0: torch.Tensor, *, max_iter: int = 60, tol: float = 1e-11, group: int | None = None, weighted: bool = True
+) -> Refinement:
     """Local minima from starts q0 (N, d), one per row of `problem`.
 
-    Starts are first restored onto the constraint (M-weighted LM); those that cannot be are
-    reported infeasible, their q the closest point reached.
+    Starts are first restored onto the constraint by LM, M-weighted (`weighted`: a start lands
+    near its M-closest point) or Euclidean (faster for a start far from it under an
+    ill-conditioned M); those that cannot be are reported infeasible, their q the closest
+    point reached. With `group`, consecutive blocks of
+    that many rows are starts of one problem: every MERGE_EVERY iterations a running start
+    within MERGE_TOL of a cheaper start of its problem is stopped (it is heading for the same
+    minimum) and reported infeasible, so that it neither costs iterations nor counts twice.
     """
     n = len(problem)
     z, _, feasible, lin_all = restore(
         problem, problem.box.clamp(problem.lift(q0))[0], torch.zeros_like(q0, dtype=torch.bool),
-        weighted=True, fix_clamped=False, wrap=True, max_iter=100, damping=1e-3, tol=RESIDUAL_TOL,
+        weighted=weighted, fix_clamped=False, wrap=True, max_iter=RESTORE_ITER, damping=1e-3, tol=RESIDUAL_TOL,
     )
     active = problem.box.at_bound(z)
     multiplier = torch.zeros(n, problem.constraint.size(problem.robot), dtype=z.dtype, device=z.device)
     curved = torch.zeros(n, dtype=torch.bool, device=z.device)  # has a multiplier estimate
     converged = torch.zeros_like(feasible)
     iterations = torch.zeros(n, dtype=torch.long, device=z.device)
-    live = feasible.nonzero().squeeze(-1)
-    for _ in range(max_iter):
-        if len(live) == 0:
+    # The working set: rows still iterating plus a few finished ones, compacted (gathered
+    # afresh) only when the finished ones make up more than a third of it; finished rows in
+    # it are carried along as already done.
+    working = feasible.nonzero().squeeze(-1)
+    alive = torch.ones(len(working), dtype=torch.bool, device=z.device)
+    sub, lin = problem.take(working), lin_all.take(working)
+    for iteration in range(max_iter):
+        if group is not None and iteration % MERGE_EVERY == MERGE_EVERY - 1 and alive.any():
+            running = alive.nonzero().squeeze(-1)
+            merged = _merged(problem.cost(z), z, feasible, working[running], group)
+            feasible[working[running[merged]]] = False
+            alive[running[merged]] = False
+        if not alive.any():
             break
-        iterations[live] += 1
-        sub = problem.take(live)
-        x, act, lin = z[live], active[live], lin_all.take(live)
+        if alive.sum() < COMPACT * len(working):
+            keep = alive.nonzero().squeeze(-1)
+            working, alive, sub, lin = working[keep], alive[keep], sub.take(keep), lin.take(keep)
+        iterations[working[alive]] += 1
+        x, act = z[working], active[working]
         # Iterates are feasible: the tangential step alone decides convergence (restoration keeps c ~ 0).
         residual = torch.zeros_like(lin.residual)
         metric2 = 2 * sub.metric
         gradient = _mv(metric2, x)
         hessian = metric2
         if lin.state is not None:
-            hessian = metric2 + torch.where(curved[live][:, None, None], lin.hessian(multiplier[live]), 0.0)
+            hessian = metric2 + torch.where(curved[working][:, None, None], lin.hessian(multiplier[working]), 0.0)
         dz, lam = _step(hessian, metric2, gradient, lin.jacobian, residual, ~act)
 
         # Once the current face is nearly solved, release the bound whose multiplier has the
@@ -141,35 +170,40 @@ def refine(problem: Problem, q0: torch.Tensor, *, max_iter: int = 60, tol: float
         # A step that predicts no decrease above the cost's round-off is converged (an
         # ill-conditioned M leaves steps of ~1e-8 that are round-off).
         done = (dz.abs().amax(-1) <= tol) | (slope >= -COST_ROUNDOFF * base_cost)
+        done_or_dead = done | ~alive
         # Steps longer than MAX_STEP radians rarely survive the manifold's curvature: shorten them.
         dz = dz * (MAX_STEP / dz.abs().amax(-1).clamp_min(MAX_STEP)).unsqueeze(-1)
         alpha_max, blocking = sub.box.step_to_boundary(x, dz, ~act)
-        alpha = alpha_max.clone()
+        alpha = torch.zeros_like(alpha_max)
         accepted = done.clone()
         new_x, new_act = x.clone(), act.clone()
-        pending = (~done).nonzero().squeeze(-1)
-        for _ in range(max_backtracks):
+        pending = (~done_or_dead).nonzero().squeeze(-1)
+        # Backtracking in rounds that each try several step lengths at once: stragglers cost a
+        # few batched calls, not one call per halving.
+        for fractions in BACKTRACKING:
             if len(pending) == 0:
                 break
-            part = sub.take(pending)
-            a = alpha[pending]
-            reach = blocking[pending] & (a == alpha_max[pending]).unsqueeze(-1)  # the full step hits the limit
-            trial = part.box.clamp(part.box.snap(x[pending] + a.unsqueeze(-1) * dz[pending], reach))[0]
-            trial, trial_act, restored, trial_lin = retract(part, trial, act[pending] | reach, max_iter=RETRACT_ITER, tol=RESIDUAL_TOL)
-            f0 = base_cost[pending]
-            good = restored & (part.cost(trial) <= f0 + ARMIJO * a * slope[pending] + COST_ROUNDOFF * f0)
-            rows = pending[good]
-            new_x[rows], new_act[rows] = trial[good], trial_act[good]
-            lin.put_(rows, trial_lin.take(good.nonzero().squeeze(-1)))
-            accepted[rows] = True
-            alpha[pending] = torch.where(good, a, a / 2)
-            pending = pending[~good]
-        z[live], active[live] = new_x, new_act
-        lin_all.put_(live, lin)
-        multiplier[live], curved[live] = lam, True
+            f = torch.tensor(fractions, dtype=x.dtype, device=x.device)
+            rows = pending.repeat_interleave(len(f))  # pending-major, longest step first
+            a = alpha_max[rows] * f.repeat(len(pending))
+            reach = blocking[rows] & (f == 1.0).repeat(len(pending)).unsqueeze(-1)  # the full step hits the limit
+            part = sub.take(rows)
+            trial = part.box.clamp(part.box.snap(x[rows] + a.unsqueeze(-1) * dz[rows], reach))[0]
+            trial, trial_act, restored, trial_lin = retract(part, trial, act[rows] | reach, max_iter=RETRACT_ITER, tol=RESIDUAL_TOL)
+            f0 = base_cost[rows]
+            good = (restored & (part.cost(trial) <= f0 + ARMIJO * a * slope[rows] + COST_ROUNDOFF * f0)).view(len(pending), len(f))
+            passed = good.any(-1)
+            pick = (torch.arange(len(pending), device=x.device) * len(f) + good.to(torch.int8).argmax(-1))[passed]
+            winners = pending[passed]
+            new_x[winners], new_act[winners], alpha[winners] = trial[pick], trial_act[pick], a[pick]
+            lin.put_(winners, trial_lin.take(pick))
+            accepted[winners] = True
+            pending = pending[~passed]
+        z[working], active[working] = new_x, new_act
+        multiplier[working], curved[working] = lam, True
         # A step that no backtracking makes pay, or pays only when shrunk a thousandfold while
         # already tiny, is below round-off: the start has converged.
-        finished = done | ~accepted | ((alpha < 1e-3) & (dz.abs().amax(-1) <= 1e3 * tol))
+        finished = alive & (done | ~accepted | ((alpha < 1e-3) & (dz.abs().amax(-1) <= 1e3 * tol)))
         # On a periodic bound, the same configuration seen from the other side of the half-turn
         # may cost less (a correlated M): continue from there, so minima are minima of the
         # wrapped cost and not of one sheet of it.
@@ -177,11 +211,23 @@ def refine(problem: Problem, q0: torch.Tensor, *, max_iter: int = 60, tol: float
         if flip.any():
             rows, joints = flip.nonzero().unbind(-1)
             opposite = torch.where(sub.box.at_upper(new_x), sub.box.lower, sub.box.upper)
-            z[live[rows], joints] = opposite[rows, joints]
+            z[working[rows], joints] = opposite[rows, joints]
             finished[rows] = False
-        converged[live[finished]] = (done | (dz.abs().amax(-1) <= 1e3 * tol))[finished]
-        live = live[~finished]
+        converged[working[finished]] = (done | (dz.abs().amax(-1) <= 1e3 * tol))[finished]
+        alive = alive & ~finished
     return Refinement(problem.configuration(z), problem.cost(z), feasible, converged, iterations)
+
+
+def _merged(cost: torch.Tensor, z: torch.Tensor, feasible: torch.Tensor, live: torch.Tensor, group: int) -> torch.Tensor:
+    """Which running starts lie within MERGE_TOL of a cheaper feasible start of the same problem: bool (len(live),)."""
+    n, d = z.shape
+    blocks = z.view(n // group, group, d)
+    score = torch.where(feasible, cost, torch.inf).view(n // group, group)
+    mine = live % group
+    gap = (blocks[live // group] - z[live].unsqueeze(1)).abs().amax(-1)  # (live, group)
+    others = score[live // group]
+    cheaper = (others < cost[live].unsqueeze(-1)) | ((others == cost[live].unsqueeze(-1)) & (torch.arange(group, device=z.device) < mine.unsqueeze(-1)))
+    return ((gap <= MERGE_TOL) & cheaper & torch.isfinite(others)).any(-1)
 
 
 def _step(

@@ -1,0 +1,215 @@
+"""Benchmark the projection solver against SciPy's SLSQP and pytorch-kinematics' IK.
+
+    python scripts/bench_projection.py                    # both robots, defaults below
+    python scripts/bench_projection.py --robots planar3 --planar 2000
+
+One seeded set of random problems per robot, all methods in this process:
+- metriclearn.project (the global solver);
+- scipy.optimize.minimize(method="SLSQP") seeded at q_start, what most users would write:
+  analytic gradients, the limited joints' limits as bounds, NumPy forward kinematics (so that
+  its time is SLSQP's, not the per-call overhead of a torch model), ftol 1e-10;
+- pytorch-kinematics' PseudoInverseIK (position only) from many random retries, keeping the
+  converged, within-limits solution that is cheapest under the metric.
+
+Metrics: random eigenvectors and eigenvalues log-uniform up to a condition number of 1e3 (a
+third of them exactly 1e3), ||M||_F = 1; starts uniform within the limits; targets half from
+uniform configurations (interior), half from nearly straight arms (near the boundary).
+Per method: the feasible rate (|end effector - target| <= 1e-8 m, within limits), the rate at
+the best known optimum (1e-6 relative; the best over all methods and, for planar3, a ten
+times denser curve search, for jaco7 a 512-start search on a subset), problems per second,
+and the ratio to SLSQP's problems per second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+import pytorch_kinematics as pk
+import torch
+from scipy.optimize import minimize
+from tqdm import tqdm
+
+import metriclearn
+from metriclearn.constraints import EndEffectorPosition
+from metriclearn.robots.urdf_writer import origins_from_urdf
+
+FEASIBLE_TOL = 1e-8
+OPTIMUM_RTOL = 1e-6
+
+
+def random_metrics(n: int, d: int, g: torch.Generator, max_condition: float = 1e3) -> torch.Tensor:
+    """SPD metrics: random axes, eigenvalues log-uniform up to `max_condition` (a third exactly), ||M||_F = 1."""
+    axes, _ = torch.linalg.qr(torch.randn(n, d, d, generator=g, dtype=torch.float64))
+    condition = torch.exp(torch.rand(n, generator=g, dtype=torch.float64) * math.log(max_condition))
+    condition[: n // 3] = max_condition
+    logs = torch.rand(n, d, generator=g, dtype=torch.float64)
+    logs = (logs - logs.amin(-1, keepdim=True)) / (logs.amax(-1, keepdim=True) - logs.amin(-1, keepdim=True))
+    m = axes @ torch.diag_embed(torch.exp(logs * torch.log(condition)[:, None])) @ axes.mT
+    m = (m + m.mT) / 2
+    return m / torch.linalg.matrix_norm(m)[:, None, None]
+
+
+def random_problems(robot, n: int, seed: int):
+    """(M, q_start, target): half the targets interior, half from nearly straight arms."""
+    g = torch.Generator().manual_seed(seed)
+    metric, q_start = random_metrics(n, robot.dof, g), robot.sample(n, g)
+    q = robot.sample(n, g)
+    straight = (~robot.continuous) & (torch.arange(robot.dof) > 0)
+    jitter = (torch.rand(n, robot.dof, generator=g, dtype=torch.float64) - 0.5) * 0.4
+    near_boundary = (torch.arange(n) % 2 == 1)[:, None] & straight
+    q = torch.where(near_boundary, math.pi + jitter, q)
+    return metric, q_start, robot.end_effector(q)
+
+
+def wrapped_cost(robot, metric, q_start, q) -> torch.Tensor:
+    e = robot.wrap(q - q_start)
+    return torch.einsum("...i,...ij,...j->...", e, metric, e)
+
+
+def feasible(robot, q, target) -> torch.Tensor:
+    return ((robot.end_effector(q) - target).norm(dim=-1) <= FEASIBLE_TOL) & robot.within_limits(q) & torch.isfinite(q).all(-1)
+
+
+class NumpyChain:
+    """Position and Jacobian of the robot's serial chain in NumPy, from its URDF origins."""
+
+    def __init__(self, robot):
+        origins = origins_from_urdf(robot.urdf)
+        names = [f"{joint}_link" for joint in robot.joint_names]
+        self.origins = [origins[name].numpy() for name in names]
+        self.tip = origins["end_effector"].numpy()[:3, 3]
+        self.k = robot.workspace_dim
+
+    def __call__(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        frame = np.eye(4)
+        axes, points = [], []
+        for origin, angle in zip(self.origins, q):
+            frame = frame @ origin
+            axes.append(frame[:3, 2].copy())
+            points.append(frame[:3, 3].copy())
+            c, s = math.cos(angle), math.sin(angle)
+            x, y = frame[:3, 0].copy(), frame[:3, 1].copy()
+            frame[:3, 0], frame[:3, 1] = x * c + y * s, y * c - x * s
+        tip = frame[:3, 3] + frame[:3, :3] @ self.tip
+        jac = np.cross(np.array(axes), tip - np.array(points)).T
+        return tip[: self.k], jac[: self.k]
+
+
+def run_slsqp(robot, metric, q_start, target) -> torch.Tensor:
+    chain = NumpyChain(robot)
+    periodic = robot.continuous.numpy()
+    bounds = [(None, None) if p else (float(lo), float(hi)) for p, lo, hi in zip(periodic, robot.lower, robot.upper)]
+    out = []
+    for m, q0, t in tqdm(zip(metric.numpy(), q_start.numpy(), target.numpy()), total=len(q_start), desc=f"{robot.name} SLSQP", leave=False):
+
+        def wrap(e, q0=q0):
+            return np.where(periodic, (e + math.pi) % (2 * math.pi) - math.pi, e)
+
+        result = minimize(
+            lambda q, m=m, q0=q0: float(wrap(q - q0) @ m @ wrap(q - q0)),
+            q0,
+            jac=lambda q, m=m, q0=q0: 2 * m @ wrap(q - q0),
+            method="SLSQP",
+            bounds=bounds,
+            constraints={"type": "eq", "fun": lambda q, t=t: chain(q)[0] - t, "jac": lambda q: chain(q)[1]},
+            options={"ftol": 1e-10, "maxiter": 200},
+        )
+        out.append(result.x)
+    return torch.from_numpy(np.array(out))
+
+
+def run_pk_ik(robot, metric, q_start, target, retries: int, seed: int) -> torch.Tensor:
+    """The cheapest converged, within-limits IK solution per problem (NaN where none)."""
+    g = torch.Generator().manual_seed(seed)
+    position = torch.zeros(len(target), 3, dtype=torch.float64)
+    position[:, : robot.workspace_dim] = target
+    ik = pk.PseudoInverseIK(
+        robot.chain,
+        retry_configs=robot.sample(retries, g),
+        joint_limits=torch.stack([robot.lower, robot.upper], -1),
+        max_iterations=60,
+        pos_tolerance=1e-10,
+        rot_tolerance=1e9,
+        orientation_weight=0.0,
+        early_stopping_no_improvement=None,
+    )
+    solutions = ik.solve(pk.Transform3d(pos=position, dtype=torch.float64)).solutions  # (n, retries, d)
+    ok = feasible(robot, solutions, target[:, None])
+    cost = torch.where(ok, wrapped_cost(robot, metric[:, None], q_start[:, None], solutions), torch.inf)
+    best = solutions[torch.arange(len(target)), cost.argmin(-1)]
+    return torch.where(ok.any(-1, keepdim=True), best, torch.nan)
+
+
+def timed(fn):
+    start = time.perf_counter()
+    value = fn()
+    return value, time.perf_counter() - start
+
+
+def bench(robot_name: str, n: int, n_slsqp: int, n_ik: int, n_reference: int, retries: int, seed: int) -> list[str]:
+    robot = metriclearn.robots.load(robot_name)
+    metric, q_start, target = random_problems(robot, n, seed)
+    ours, t_ours = timed(lambda: metriclearn.project(robot, metric, q_start, EndEffectorPosition(target), progress=True))
+    rows = {"metriclearn.project": (ours.q, slice(None), t_ours / n)}
+    sub = slice(0, n_slsqp)
+    slsqp, t_slsqp = timed(lambda: run_slsqp(robot, metric[sub], q_start[sub], target[sub]))
+    rows["SLSQP from q_start"] = (slsqp, sub, t_slsqp / n_slsqp)
+    ik_sub = slice(0, n_ik)
+    ik, t_ik = timed(lambda: run_pk_ik(robot, metric[ik_sub], q_start[ik_sub], target[ik_sub], retries, seed + 1))
+    rows[f"pytorch-kinematics IK, {retries} retries"] = (ik, ik_sub, t_ik / n_ik)
+
+    # The best known optimum: every method, plus a reference search.
+    best = torch.where(ours.feasible, ours.cost, torch.inf)
+    extra = []
+    if robot_name == "planar3":
+        dense = metriclearn.project(robot, metric, q_start, EndEffectorPosition(target), samples=320, keep=8)
+        best = torch.minimum(best, torch.where(dense.feasible, dense.cost, torch.inf))
+    else:
+        ref = slice(0, n_reference)
+        reference = metriclearn.project(robot, metric[ref], q_start[ref], EndEffectorPosition(target[ref]), n_starts=512, progress=True)
+        best[ref] = torch.minimum(best[ref], torch.where(reference.feasible, reference.cost, torch.inf))
+        agree = (ours.cost[ref] <= reference.cost[ref] * (1 + OPTIMUM_RTOL) + 1e-12)[reference.feasible].float().mean()
+        extra.append(f"- agreement with a 512-start search on the first {n_reference} problems: {100 * float(agree):.2f}%")
+    residual = (robot.end_effector(ours.q) - target).norm(dim=-1)[ours.feasible].max()
+    extra.append(f"- metriclearn.project: largest end-effector residual {float(residual):.1e} m; infeasible {int((~ours.feasible).sum())} of {n}")
+    for q, where, _ in rows.values():
+        ok = feasible(robot, q, target[where])
+        cost = torch.where(ok, wrapped_cost(robot, metric[where], q_start[where], q), torch.inf)
+        best[where] = torch.minimum(best[where], cost)
+
+    lines = [f"### {robot_name} ({n} problems; SLSQP on {n_slsqp}, IK on {n_ik})", "", "| method | feasible | at best known optimum | problems/s | vs SLSQP |", "|---|---|---|---|---|"]
+    slsqp_rate = 1 / rows["SLSQP from q_start"][2]
+    for name, (q, where, seconds) in rows.items():
+        ok = feasible(robot, q, target[where])
+        cost = torch.where(ok, wrapped_cost(robot, metric[where], q_start[where], q), torch.inf)
+        at_best = cost <= best[where] * (1 + OPTIMUM_RTOL) + 1e-12
+        rate = 1 / seconds
+        lines.append(f"| {name} | {100 * float(ok.double().mean()):.2f}% | {100 * float(at_best.double().mean()):.2f}% | {rate:,.0f} | {rate / slsqp_rate:,.1f}x |")
+    return lines + [""] + extra + [""]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robots", nargs="+", default=["planar3", "jaco7"], choices=["planar3", "jaco7"])
+    parser.add_argument("--planar", type=int, default=20000, help="planar3 problems for metriclearn.project")
+    parser.add_argument("--jaco", type=int, default=2000, help="jaco7 problems for metriclearn.project")
+    parser.add_argument("--slsqp", type=int, default=300, help="problems for SLSQP (a subset)")
+    parser.add_argument("--ik", type=int, default=200, help="problems for pytorch-kinematics IK (a subset)")
+    parser.add_argument("--reference", type=int, default=200, help="jaco7 problems for the 512-start reference")
+    parser.add_argument("--retries", type=int, default=64, help="IK retries per problem")
+    parser.add_argument("--threads", type=int, default=2, help="torch threads")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, seed {args.seed}\n")
+    for name in args.robots:
+        n = args.planar if name == "planar3" else args.jaco
+        lines = bench(name, n, min(args.slsqp, n), min(args.ik, n), min(args.reference, n), args.retries, args.seed)
+        print("\n".join(lines), flush=True)
+
+
+if __name__ == "__main__":
+    main()
