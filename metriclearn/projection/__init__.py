@@ -54,9 +54,10 @@ def project(robot: Robot, M: torch.Tensor, q_start: torch.Tensor, constraint: Co
     Returns:
         A `Projection` with the broadcast batch shape of M, q_start and the constraint.
 
-    Every start is refined by a batched active-set SQP (`metriclearn.projection.sqp`); the
-    global minimum is the best of the refined starts: on the planar arm's position task those
-    come from the sampled analytic solution curve, elsewhere from multi-start.
+    The global minimum is the best of several refined local minima: on the planar arm's
+    position task, the lowest sampled minima of its analytic solution curve refined along it
+    (`planar_curve`); elsewhere q_start and starts in its metric ellipsoid and within the
+    limits, refined by a batched active-set SQP (`sqp`). See docs/projection.md.
     """
     unknown = sorted(set(options) - set(DEFAULTS))
     if unknown:
