@@ -7,40 +7,37 @@ import torch
 from metriclearn.constraints.base import Linearization
 from metriclearn.projection.problem import Problem
 
-__all__ = ["restore"]
+__all__ = ["restore", "retract"]
 
 
 def restore(
     problem: Problem,
     z: torch.Tensor,
-    active: torch.Tensor,
     *,
     weighted: bool,
-    fix_clamped: bool,
-    wrap: bool = False,
     max_iter: int,
     damping: float,
     tol: float,
     lin: Linearization | None = None,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, Linearization]:
-    """Drive the residual to `tol` from z (N, d) without moving the `active` entries.
+) -> tuple[torch.Tensor, torch.Tensor, Linearization]:
+    """Drive the residual to `tol` from starts z (N, d): a start onto the constraint.
 
     Each step is the damped minimum-norm correction dz = -W A^T (A W A^T + mu I)^-1 c, with W
-    the inverse metric on the free entries (`weighted`, so a start lands near its M-closest
-    point) or the identity. The damping mu (relative to the trace of A W A^T) falls tenfold
+    the inverse metric on the entries free to move (`weighted`: a start lands near its
+    M-closest point) or the identity. The damping mu (relative to the trace of A W A^T) falls tenfold
     after an accepted step and rises tenfold after a rejected one: Gauss-Newton near a solution,
     short gradient-like steps near a singularity (a straight arm) or an unreachable target.
     Entries on a bound that the residual's descent direction pushes outward are held; entries
-    a step pushes out of the box are clamped (projected LM), and with `fix_clamped` join the
-    active set. With `wrap`, periodic entries wrap around instead of stopping at +-pi (a
-    search for any feasible point, not yet a descent within one sheet of the cost).
+    a step pushes out of the box are clamped (projected LM), except periodic ones, which wrap
+    around (this is a search for any feasible point, not yet a descent within one sheet of
+    the cost).
 
     Args:
         lin: the linearization at z, if the caller has it.
     Returns:
-        z (N, d), active (N, d), feasible (N,) (|c|_inf <= tol), and the linearization at z.
+        z (N, d), feasible (N,) (|c|_inf <= tol), and the linearization at z.
     """
-    z, active = z.clone(), active.clone()
+    z = z.clone()
     lin = (problem.linearize(z) if lin is None else lin).owned()
     norm = lin.residual.norm(dim=-1)
     mu = torch.full_like(norm, damping)
@@ -55,7 +52,7 @@ def restore(
         # An entry on a bound stays there when the residual's descent direction points out.
         descent = -(jacobian.transpose(-1, -2) @ residual.unsqueeze(-1)).squeeze(-1)
         outward = sub.box.at_bound(x) & torch.where(sub.box.at_upper(x), descent > 0, descent < 0)
-        free = ~(active[todo] | outward)
+        free = ~outward
         jac = jacobian * free.unsqueeze(-2)
         if weighted:
             wjt = (sub.metric_inverse * (free.unsqueeze(-1) & free.unsqueeze(-2))) @ jac.transpose(-1, -2)
@@ -65,19 +62,15 @@ def restore(
         scale = system.diagonal(dim1=-2, dim2=-1).mean(-1) + 1e-300
         system = system + (mu[todo] * scale)[:, None, None] * eye
         step = -(wjt @ torch.linalg.solve(system, residual.unsqueeze(-1))).squeeze(-1)
-        trial = sub.box.wrap(x + step) if wrap else x + step
-        trial, clamped = sub.box.clamp(trial)
+        trial, _ = sub.box.clamp(sub.box.wrap(x + step))
         trial_lin = sub.linearize(trial)
         trial_norm = trial_lin.residual.norm(dim=-1)
         better = trial_norm < norm[todo]
         z[todo] = torch.where(better.unsqueeze(-1), trial, x)
-        if fix_clamped:
-            active[todo] = active[todo] | (clamped & better.unsqueeze(-1))
         lin.put_(todo, lin.take(todo).merge(better, trial_lin))
         norm[todo] = torch.where(better, trial_norm, norm[todo])
         mu[todo] = torch.where(better, mu[todo] * 0.1, mu[todo] * 10).clamp(1e-15, 1e8)
-    return z, active, lin.residual.abs().amax(-1) <= tol, lin
-
+    return z, lin.residual.abs().amax(-1) <= tol, lin
 
 
 def retract(problem: Problem, z: torch.Tensor, active: torch.Tensor, *, max_iter: int, tol: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, Linearization]:

@@ -110,9 +110,8 @@ def refine(
     minimum) and reported infeasible, so that it neither costs iterations nor counts twice.
     """
     n = len(problem)
-    z, _, feasible, lin_all = restore(
-        problem, problem.box.clamp(problem.lift(q0))[0], torch.zeros_like(q0, dtype=torch.bool),
-        weighted=weighted, fix_clamped=False, wrap=True, max_iter=RESTORE_ITER, damping=1e-3, tol=RESIDUAL_TOL,
+    z, feasible, lin_all = restore(
+        problem, problem.box.clamp(problem.lift(q0))[0], weighted=weighted, max_iter=RESTORE_ITER, damping=1e-3, tol=RESIDUAL_TOL
     )
     active = problem.box.at_bound(z)
     multiplier = torch.zeros(n, problem.constraint.size(problem.robot), dtype=z.dtype, device=z.device)
