@@ -33,7 +33,7 @@ __all__ = ["Refinement", "refine", "RESIDUAL_TOL"]
 #: Restoration drives |c|_inf below this (metres / radians).
 RESIDUAL_TOL = 1e-12
 #: LM iterations allowed to bring a start onto the constraint.
-RESTORE_ITER = 50
+RESTORE_ITER = 200
 #: Newton corrections allowed to bring a trial step back onto the constraint.
 RETRACT_ITER = 6
 #: Relative regularisation of the KKT matrix's constraint block.
