@@ -16,16 +16,6 @@ from metriclearn.constraints import EndEffectorHeight, EndEffectorPosition, Join
 PI = math.pi
 
 
-@pytest.fixture(scope="module")
-def planar():
-    return robots.load("planar3")
-
-
-@pytest.fixture(scope="module")
-def jaco():
-    return robots.load("jaco7")
-
-
 def gen(seed: int = 0) -> torch.Generator:
     return torch.Generator().manual_seed(seed)
 
@@ -93,36 +83,36 @@ def kkt_residual(robot, M, q_start, q, constraint):
     return worst_residual, worst_sign
 
 
-# -- global optimality on the planar arm ---------------------------------------------------------
-def test_planar_solution_is_the_brute_force_global_minimum(planar):
+# -- global optimality on the planar3 arm ---------------------------------------------------------
+def test_planar_solution_is_the_brute_force_global_minimum(planar3):
     n = 40
-    M, q_start = metrics(n, 3, 1), planar.sample(n, gen(2))
-    target = planar.end_effector(planar.sample(n, gen(3)))
-    result = project(planar, M, q_start, EndEffectorPosition(target))
-    reference = planar_reference(planar, M, q_start, target)
+    M, q_start = metrics(n, 3, 1), planar3.sample(n, gen(2))
+    target = planar3.end_effector(planar3.sample(n, gen(3)))
+    result = project(planar3, M, q_start, EndEffectorPosition(target))
+    reference = planar_reference(planar3, M, q_start, target)
     assert result.feasible.all()
     assert (result.cost <= reference * (1 + 1e-9) + 1e-12).all(), "never worse than brute force"
     assert (result.cost >= reference * (1 - 1e-6)).all(), "and no better than brute force can be wrong by"
-    assert_close(result.cost, wrapped_cost(planar, M, q_start, result.q), atol=1e-12, rtol=1e-12)
-    assert (planar.end_effector(result.q) - target).norm(dim=-1).max() < 1e-12
-    assert planar.within_limits(result.q).all()
+    assert_close(result.cost, wrapped_cost(planar3, M, q_start, result.q), atol=1e-12, rtol=1e-12)
+    assert (planar3.end_effector(result.q) - target).norm(dim=-1).max() < 1e-12
+    assert planar3.within_limits(result.q).all()
 
 
-def test_planar_sampling_resolution_is_fine_enough(planar):
+def test_planar_sampling_resolution_is_fine_enough(planar3):
     """The default samples and a ten times denser curve find the same minima."""
     n = 400
-    M, q_start = metrics(n, 3, 4, condition=1e3), planar.sample(n, gen(5))
-    target = planar.end_effector(planar.sample(n, gen(6)))
-    default = project(planar, M, q_start, EndEffectorPosition(target))
-    dense = project(planar, M, q_start, EndEffectorPosition(target), samples=320, keep=6)
+    M, q_start = metrics(n, 3, 4, condition=1e3), planar3.sample(n, gen(5))
+    target = planar3.end_effector(planar3.sample(n, gen(6)))
+    default = project(planar3, M, q_start, EndEffectorPosition(target))
+    dense = project(planar3, M, q_start, EndEffectorPosition(target), samples=320, keep=6)
     assert_close(default.cost, dense.cost, atol=1e-10, rtol=1e-9)
 
 
-def test_planar_beats_or_matches_slsqp(planar):
+def test_planar_beats_or_matches_slsqp(planar3):
     n = 20
-    M, q_start = metrics(n, 3, 7), planar.sample(n, gen(8))
-    target = planar.end_effector(planar.sample(n, gen(9)))
-    result = project(planar, M, q_start, EndEffectorPosition(target))
+    M, q_start = metrics(n, 3, 7), planar3.sample(n, gen(8))
+    target = planar3.end_effector(planar3.sample(n, gen(9)))
+    result = project(planar3, M, q_start, EndEffectorPosition(target))
     for i in range(n):
         m, q0, t = M[i].numpy(), q_start[i].numpy(), target[i]
 
@@ -132,9 +122,9 @@ def test_planar_beats_or_matches_slsqp(planar):
             return float(e @ m @ e)
 
         def residual(q, t=t):
-            return (planar.end_effector(torch.from_numpy(q)) - t).numpy()
+            return (planar3.end_effector(torch.from_numpy(q)) - t).numpy()
 
-        bounds = [(None, None)] + [(float(lo), float(hi)) for lo, hi in zip(planar.lower[1:], planar.upper[1:])]
+        bounds = [(None, None)] + [(float(lo), float(hi)) for lo, hi in zip(planar3.lower[1:], planar3.upper[1:])]
         local = minimize(cost, q0, method="SLSQP", bounds=bounds, constraints={"type": "eq", "fun": residual}, options={"ftol": 1e-12})
         if local.success and np.abs(residual(local.x)).max() < 1e-8:
             assert float(result.cost[i]) <= local.fun + 1e-8
@@ -156,29 +146,29 @@ def test_kkt_conditions_hold_at_solutions(name):
         assert stationarity < 1e-6 and sign > -1e-6
 
 
-def test_limits_are_constraints_not_a_clamp(planar):
+def test_limits_are_constraints_not_a_clamp(planar3):
     """A metric that couples elbow and wrist pushes the wrist onto its limit; the answer is the
     bound-constrained optimum of the (convex) quadratic, not the clamped unconstrained one."""
     M = torch.tensor([[1.0, 0.0, 0.0], [0.0, 1.0, 0.95], [0.0, 0.95, 1.0]], dtype=torch.float64)
     q_start = torch.tensor([0.2, PI - 0.5, PI / 3 + 0.1], dtype=torch.float64)
-    result = project(planar, M, q_start, JointValue("elbow", PI + 0.5))
+    result = project(planar3, M, q_start, JointValue("elbow", PI + 0.5))
     m = M.numpy()
     # The reference: the same convex QP in z = q - q_start, elbow move fixed, wrist boxed.
-    wrist = (float(planar.lower[2] - q_start[2]), float(planar.upper[2] - q_start[2]))
+    wrist = (float(planar3.lower[2] - q_start[2]), float(planar3.upper[2] - q_start[2]))
     reference = minimize(
         lambda z: float(z @ m @ z), np.zeros(3), jac=lambda z: 2 * m @ z, method="L-BFGS-B",
         bounds=[(None, None), (1.0, 1.0), wrist], options={"ftol": 1e-15, "gtol": 1e-12},
     )
-    assert float(q_start[2]) - 0.95 * 1.0 < float(planar.lower[2]), "the unconstrained minimiser leaves the limits"
-    assert float(result.q[2]) == pytest.approx(float(planar.lower[2]), abs=1e-12), "the wrist sits on its lower limit"
+    assert float(q_start[2]) - 0.95 * 1.0 < float(planar3.lower[2]), "the unconstrained minimiser leaves the limits"
+    assert float(result.q[2]) == pytest.approx(float(planar3.lower[2]), abs=1e-12), "the wrist sits on its lower limit"
     assert_close(result.q - q_start, torch.from_numpy(reference.x), atol=1e-7)
-    stationarity, sign = kkt_residual(planar, M[None], q_start[None], result.q[None], JointValue("elbow", PI + 0.5))
+    stationarity, sign = kkt_residual(planar3, M[None], q_start[None], result.q[None], JointValue("elbow", PI + 0.5))
     assert stationarity < 1e-9 and sign > -1e-9
 
 
 # -- closed forms and invariances ----------------------------------------------------------------
-def test_joint_value_with_a_diagonal_metric_moves_only_that_joint(planar, jaco):
-    for robot, joint, value in ((planar, "elbow", PI / 2), (jaco, "joint_4", 2.0)):
+def test_joint_value_with_a_diagonal_metric_moves_only_that_joint(planar3, jaco7):
+    for robot, joint, value in ((planar3, "elbow", PI / 2), (jaco7, "joint_4", 2.0)):
         q_start = robot.sample(5, gen(13))
         q_start[:, robot.joint_names.index(joint)] = 3.0
         M = torch.diag_embed(torch.rand(5, robot.dof, generator=gen(14), dtype=torch.float64) + 0.1)
@@ -188,17 +178,17 @@ def test_joint_value_with_a_diagonal_metric_moves_only_that_joint(planar, jaco):
         assert_close(result.q, expected, atol=1e-12)
 
 
-def test_height_with_a_cheap_shoulder_moves_mostly_the_shoulder(planar):
+def test_height_with_a_cheap_shoulder_moves_mostly_the_shoulder(planar3):
     q_start = torch.tensor([0.3, PI - 0.4, PI + 0.2], dtype=torch.float64)
     M = torch.diag(torch.tensor([1e-4, 1.0, 1.0], dtype=torch.float64))
-    radius = float(planar.end_effector(q_start).norm())
-    result = project(planar, M, q_start, EndEffectorHeight(0.5 * radius))
+    radius = float(planar3.end_effector(q_start).norm())
+    result = project(planar3, M, q_start, EndEffectorHeight(0.5 * radius))
     move = (result.q - q_start).abs()
     assert move[0] > 0.1 and move[1:].max() < 0.01 * move[0]
 
 
-def test_scale_invariance(planar, jaco):
-    for robot in (planar, jaco):
+def test_scale_invariance(planar3, jaco7):
+    for robot in (planar3, jaco7):
         n = 6
         M, q_start = metrics(n, robot.dof, 15), robot.sample(n, gen(16))
         target = EndEffectorPosition(robot.end_effector(robot.sample(n, gen(17))))
@@ -208,17 +198,17 @@ def test_scale_invariance(planar, jaco):
         assert_close(3 * a.cost, b.cost, atol=1e-8, rtol=1e-8)
 
 
-def test_determinism(jaco):
-    M, q_start = metrics(4, 7, 18), jaco.sample(4, gen(19))
-    target = EndEffectorPosition(jaco.end_effector(jaco.sample(4, gen(20))))
-    a = project(jaco, M, q_start, target, n_starts=5, seed=3)
-    b = project(jaco, M, q_start, target, n_starts=5, seed=3)
+def test_determinism(jaco7):
+    M, q_start = metrics(4, 7, 18), jaco7.sample(4, gen(19))
+    target = EndEffectorPosition(jaco7.end_effector(jaco7.sample(4, gen(20))))
+    a = project(jaco7, M, q_start, target, n_starts=5, seed=3)
+    b = project(jaco7, M, q_start, target, n_starts=5, seed=3)
     assert torch.equal(a.q, b.q) and torch.equal(a.runner_up_q, b.runner_up_q)
 
 
 # -- unreachable targets and singular starts -----------------------------------------------------
-def test_unreachable_targets_are_reported_per_problem(planar, jaco):
-    for robot, far in ((planar, [5.0, 0.0]), (jaco, [2.0, 0.0, 0.3])):
+def test_unreachable_targets_are_reported_per_problem(planar3, jaco7):
+    for robot, far in ((planar3, [5.0, 0.0]), (jaco7, [2.0, 0.0, 0.3])):
         target = robot.end_effector(robot.sample(3, gen(21)))
         target[1] = torch.tensor(far, dtype=torch.float64)
         result = project(robot, torch.eye(robot.dof, dtype=torch.float64), robot.sample(3, gen(22)), EndEffectorPosition(target), n_starts=4)
@@ -229,76 +219,76 @@ def test_unreachable_targets_are_reported_per_problem(planar, jaco):
         assert robot.within_limits(result.q).all()
 
 
-def test_joint_value_outside_the_limits_is_infeasible(planar):
-    result = project(planar, torch.eye(3, dtype=torch.float64), torch.full((3,), PI, dtype=torch.float64), JointValue("wrist", 0.2))
+def test_joint_value_outside_the_limits_is_infeasible(planar3):
+    result = project(planar3, torch.eye(3, dtype=torch.float64), torch.full((3,), PI, dtype=torch.float64), JointValue("wrist", 0.2))
     assert not bool(result.feasible) and torch.isfinite(result.q).all()
 
 
-def test_straight_arm_starts(planar, jaco):
+def test_straight_arm_starts(planar3, jaco7):
     n = 8
     M = metrics(n, 3, 23)
     straight = torch.tensor([0.0, PI, PI], dtype=torch.float64).expand(n, 3)
-    target = planar.end_effector(planar.sample(n, gen(24)))
-    result = project(planar, M, straight, EndEffectorPosition(target))
-    reference = planar_reference(planar, M, straight, target)
+    target = planar3.end_effector(planar3.sample(n, gen(24)))
+    result = project(planar3, M, straight, EndEffectorPosition(target))
+    reference = planar_reference(planar3, M, straight, target)
     assert (result.cost <= reference * (1 + 1e-9) + 1e-12).all() and (result.cost >= reference * (1 - 1e-6)).all()
     up = torch.tensor([0, PI, 0, PI, 0, PI, 0], dtype=torch.float64).expand(4, 7)
-    goal = jaco.end_effector(jaco.sample(4, gen(25)))
-    answer = project(jaco, metrics(4, 7, 26), up, EndEffectorPosition(goal), n_starts=6)
-    assert answer.feasible.all() and (jaco.end_effector(answer.q) - goal).norm(dim=-1).max() < 1e-10
+    goal = jaco7.end_effector(jaco7.sample(4, gen(25)))
+    answer = project(jaco7, metrics(4, 7, 26), up, EndEffectorPosition(goal), n_starts=6)
+    assert answer.feasible.all() and (jaco7.end_effector(answer.q) - goal).norm(dim=-1).max() < 1e-10
 
 
 # -- batching and the runner-up ------------------------------------------------------------------
-def test_batches_of_metrics_broadcast_against_problems(planar):
+def test_batches_of_metrics_broadcast_against_problems(planar3):
     b = 5
-    M, q_start = metrics(b, 3, 27), planar.sample(b, gen(28))
-    target = planar.end_effector(planar.sample(b, gen(29)))
-    batched = project(planar, M, q_start, EndEffectorPosition(target))
-    one_by_one = [project(planar, M[i], q_start[i], EndEffectorPosition(target[i])) for i in range(b)]
+    M, q_start = metrics(b, 3, 27), planar3.sample(b, gen(28))
+    target = planar3.end_effector(planar3.sample(b, gen(29)))
+    batched = project(planar3, M, q_start, EndEffectorPosition(target))
+    one_by_one = [project(planar3, M[i], q_start[i], EndEffectorPosition(target[i])) for i in range(b)]
     assert_close(batched.q, torch.stack([r.q for r in one_by_one]), atol=1e-12)
     # One metric for a (2, 5) batch of problems: the same as that metric repeated.
-    grid_start = planar.sample(10, gen(30)).reshape(2, 5, 3)
-    single = project(planar, M[0], grid_start, EndEffectorPosition(target))
+    grid_start = planar3.sample(10, gen(30)).reshape(2, 5, 3)
+    single = project(planar3, M[0], grid_start, EndEffectorPosition(target))
     assert single.q.shape == (2, 5, 3) and single.cost.shape == (2, 5) and single.residual.shape == (2, 5, 2)
-    repeated = project(planar, M[0].expand(2, 5, 3, 3), grid_start, EndEffectorPosition(target.expand(2, 5, 2)))
+    repeated = project(planar3, M[0].expand(2, 5, 3, 3), grid_start, EndEffectorPosition(target.expand(2, 5, 2)))
     assert_close(single.q, repeated.q, atol=1e-12)
 
 
-def test_runner_up_is_a_distinct_feasible_minimum(planar):
+def test_runner_up_is_a_distinct_feasible_minimum(planar3):
     n = 60
-    M, q_start = metrics(n, 3, 31), planar.sample(n, gen(32))
-    target = EndEffectorPosition(planar.end_effector(planar.sample(n, gen(33))))
-    result = project(planar, M, q_start, target)
+    M, q_start = metrics(n, 3, 31), planar3.sample(n, gen(32))
+    target = EndEffectorPosition(planar3.end_effector(planar3.sample(n, gen(33))))
+    result = project(planar3, M, q_start, target)
     has = result.has_runner_up
     assert has.any()
     assert (result.runner_up_cost[has] >= result.cost[has] - 1e-12).all()
-    assert (planar.wrap(result.runner_up_q[has] - result.q[has]).abs().amax(-1) > 1e-6).all()
-    assert target.residual(planar, result.runner_up_q).abs().max() < 1e-12
+    assert (planar3.wrap(result.runner_up_q[has] - result.q[has]).abs().amax(-1) > 1e-6).all()
+    assert target.residual(planar3, result.runner_up_q).abs().max() < 1e-12
     assert torch.equal(result.runner_up_q[~has], result.q[~has]) and torch.isinf(result.runner_up_cost[~has]).all()
     assert (result.n_candidates >= 1).all() and (result.n_candidates[has] >= 2).all()
 
 
 # -- bad input ------------------------------------------------------------------------------------
-def test_bad_input_messages(planar):
+def test_bad_input_messages(planar3):
     eye, q = torch.eye(3, dtype=torch.float64), torch.zeros(3, dtype=torch.float64)
     target = EndEffectorPosition([1.0, 0.5])
     with pytest.raises(MetricLearnError, match=r"M has shape \(2, 2\); expected a symmetric positive-definite \(\.\.\., 3, 3\)"):
-        project(planar, torch.eye(2, dtype=torch.float64), q, target)
+        project(planar3, torch.eye(2, dtype=torch.float64), q, target)
     asymmetric = eye.clone()
     asymmetric[0, 1] = 0.5
     with pytest.raises(MetricLearnError, match=r"M is not symmetric"):
-        project(planar, asymmetric, q, target)
+        project(planar3, asymmetric, q, target)
     with pytest.raises(MetricLearnError, match=r"M\[1\] is not positive definite \(smallest eigenvalue -1"):
-        project(planar, torch.stack([eye, -eye]), q, target)
+        project(planar3, torch.stack([eye, -eye]), q, target)
     with pytest.raises(MetricLearnError, match=r"q_start has shape \(7,\); expected \(\.\.\., 3\)"):
-        project(planar, eye, torch.zeros(7, dtype=torch.float64), target)
+        project(planar3, eye, torch.zeros(7, dtype=torch.float64), target)
     with pytest.raises(MetricLearnError, match=r"unknown project\(\) options \['n_start'\]"):
-        project(planar, eye, q, target, n_start=3)
+        project(planar3, eye, q, target, n_start=3)
     with pytest.raises(MetricLearnError, match=r"unknown projection method 'newton'"):
-        project(planar, eye, q, target, method="newton")
+        project(planar3, eye, q, target, method="newton")
     with pytest.raises(MetricLearnError, match="expected a metriclearn.constraints.Constraint"):
-        project(planar, eye, q, [1.0, 0.5])
+        project(planar3, eye, q, [1.0, 0.5])
     with pytest.raises(MetricLearnError, match="method 'curve' needs the planar arm and an EndEffectorPosition"):
-        project(planar, eye, q, EndEffectorHeight(0.3), method="curve")
+        project(planar3, eye, q, EndEffectorHeight(0.3), method="curve")
     with pytest.raises(MetricLearnError, match=r"batch shapes do not broadcast"):
-        project(planar, eye.expand(4, 3, 3), q.expand(5, 3), target)
+        project(planar3, eye.expand(4, 3, 3), q.expand(5, 3), target)
