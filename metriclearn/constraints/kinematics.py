@@ -111,6 +111,10 @@ def _serial_joints(robot: Robot) -> tuple[list[torch.Tensor], torch.Tensor]:
 class ChainKinematics:
     """Serial chain of revolute joints about their local z axes, in 3-D.
 
+    A frame is kept as its three world columns; a fixed joint origin combines them with
+    constant coefficients (zero terms skipped, unit ones added without a product) and a joint
+    angle rotates the first two. Batched 3x3 products would cost several times more.
+
     >>> kin = ChainKinematics(robots.load("jaco7"))                    # doctest: +SKIP
     >>> kin(torch.zeros(5, 7, dtype=torch.float64)).position.shape      # doctest: +SKIP
     torch.Size([5, 3])
@@ -120,32 +124,53 @@ class ChainKinematics:
         if robot.workspace_dim != 3:
             raise MetricLearnError(f"{robot.name}: ChainKinematics is 3-D; this workspace has {robot.workspace_dim} dimensions")
         moving, tip = _serial_joints(robot)
-        self.rotations = [m[:3, :3] for m in moving]
-        self.offsets = [m[:3, 3] for m in moving]
-        self.tip = tip[:3, 3]
+        # Per joint: each new column and the offset as coefficients of the parent frame's columns.
+        self.rotations = [[_coefficients(m[:3, k]) for k in range(3)] for m in moving]
+        self.offsets = [_coefficients(m[:3, 3]) for m in moving]
+        self.tip = _coefficients(tip[:3, 3])
 
     def __call__(self, q: torch.Tensor, second_order: bool = False) -> EndEffectorState:
         """q (..., dof) -> EndEffectorState (axes kept only for second_order)."""
-        rotation = None
+        batch = q.shape[:-1]
+        eye = torch.eye(3, dtype=q.dtype, device=q.device)
+        columns = (eye[0], eye[1], eye[2])  # the base frame; broadcasting batches it
         position = torch.zeros(3, dtype=q.dtype, device=q.device)
         axes, origins = [], []
         cos, sin = torch.cos(q).unsqueeze(-1), torch.sin(q).unsqueeze(-1)
-        for i, (r, t) in enumerate(zip(self.rotations, self.offsets)):
-            r, t = r.to(q.device), t.to(q.device)
-            if rotation is None:
-                frame, position = r.expand(*q.shape[:-1], 3, 3), t.expand(*q.shape[:-1], 3)
-            else:
-                frame, position = rotation @ r, position + rotation @ t
-            x, y, z = frame[..., 0], frame[..., 1], frame[..., 2]
+        for i, (rotation, offset) in enumerate(zip(self.rotations, self.offsets)):
+            position = position + _combine(columns, offset)
+            x, y, z = (_combine(columns, column) for column in rotation)
             c, s = cos[..., i, :], sin[..., i, :]
-            rotation = torch.stack([x * c + y * s, y * c - x * s, z], dim=-1)
-            axes.append(z)
-            origins.append(position)
-        tip = position + rotation @ self.tip.to(q.device)
+            columns = (x * c + y * s, y * c - x * s, z)
+            axes.append(z.expand(*batch, 3))
+            origins.append(position.expand(*batch, 3))
+        tip = (position + _combine(columns, self.tip)).expand(*batch, 3)
         axes = torch.stack(axes, dim=-2)
         lever = tip.unsqueeze(-2) - torch.stack(origins, dim=-2)
-        columns = torch.linalg.cross(axes, lever)
-        return EndEffectorState(tip, columns.transpose(-1, -2), axes if second_order else None, lever)
+        return EndEffectorState(tip, _cross(axes, lever).transpose(-1, -2), axes if second_order else None, lever)
+
+
+def _cross(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """a x b along the last dimension; componentwise, ~10x faster than torch.linalg.cross on (N, 7, 3)."""
+    ax, ay, az = a.unbind(-1)
+    bx, by, bz = b.unbind(-1)
+    return torch.stack([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx], dim=-1)
+
+
+def _coefficients(vector: torch.Tensor) -> tuple[float, float, float]:
+    """Python floats, with the ~6e-17 that cos(pi/2) leaves in a URDF's rpy made exactly zero."""
+    return tuple(0.0 if abs(v) < 1e-15 else v for v in vector.tolist())
+
+
+def _combine(columns: tuple[torch.Tensor, ...], coefficients: tuple[float, ...]) -> torch.Tensor:
+    """sum_k coefficients[k] * columns[k], skipping zeros and multiplying only by non-units."""
+    total = None
+    for column, a in zip(columns, coefficients):
+        if a == 0.0:
+            continue
+        term = column if a == 1.0 else -column if a == -1.0 else a * column
+        total = term if total is None else total + term
+    return torch.zeros_like(columns[0]) if total is None else total
 
 
 class PlanarKinematics:

@@ -2,8 +2,8 @@
 
 z = q - q_s with continuous joints lifted into [-pi, pi] (`Box`), so the cost is one smooth
 quadratic. A feasible-path active-set SQP: starts are first restored onto the constraint
-(M-weighted Levenberg-Marquardt), and every accepted iterate satisfies c = 0 (to 1e-12) and the
-box. An iteration solves the equality-QP of the current active set,
+(M-weighted Levenberg-Marquardt), and every accepted iterate satisfies c = 0 (to 1e-10; the
+minima found are polished to 1e-12) and the box. An iteration solves the equality-QP of the current active set,
 
     [H  A^T] [dz ]   [-g]      H = 2M + sum_k lambda_k d2c_k/dq2 (Newton),  g = 2M z,
     [A  -dI] [lam] = [ 0],     rows/columns of entries held on a bound removed,
@@ -30,8 +30,10 @@ from metriclearn.projection.restoration import restore, retract
 
 __all__ = ["Refinement", "refine", "RESIDUAL_TOL"]
 
-#: Restoration drives |c|_inf below this (metres / radians).
-RESIDUAL_TOL = 1e-12
+#: Restoration and retraction keep iterates within this of c = 0 (metres / radians)...
+RESIDUAL_TOL = 1e-10
+#: ... and the minima found are polished to this by a last Newton retraction.
+POLISH_TOL = 1e-12
 #: LM iterations allowed to bring a start onto the constraint.
 RESTORE_ITER = 200
 #: Newton corrections allowed to bring a trial step back onto the constraint.
@@ -214,6 +216,9 @@ def refine(
             finished[rows] = False
         converged[working[finished]] = (done | (dz.abs().amax(-1) <= 1e3 * tol))[finished]
         alive = alive & ~finished
+    rows = feasible.nonzero().squeeze(-1)
+    polished, _, ok, _ = retract(problem.take(rows), z[rows], active[rows], max_iter=RETRACT_ITER, tol=POLISH_TOL)
+    z[rows[ok]] = polished[ok]
     return Refinement(problem.configuration(z), problem.cost(z), feasible, converged, iterations)
 
 
