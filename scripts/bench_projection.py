@@ -17,7 +17,8 @@ uniform configurations (interior), half from nearly straight arms (near the boun
 Per method: the feasible rate (|end effector - target| <= 1e-8 m, within limits), the rate at
 the best known optimum (1e-6 relative; the best over all methods and, for planar3, a ten
 times denser curve search, for jaco7 a 512-start search on a subset), problems per second,
-and the ratio to SLSQP's problems per second.
+and the ratio to SLSQP's problems per second. For jaco7, project also runs with other numbers of
+starts (--starts), the trade-off between agreement with the reference and speed.
 """
 
 from __future__ import annotations
@@ -149,11 +150,16 @@ def timed(fn):
     return value, time.perf_counter() - start
 
 
-def bench(robot_name: str, n: int, n_slsqp: int, n_ik: int, n_reference: int, retries: int, seed: int) -> list[str]:
+def bench(robot_name: str, n: int, n_slsqp: int, n_ik: int, n_reference: int, retries: int, seed: int, starts: list[int]) -> list[str]:
     robot = metriclearn.robots.load(robot_name)
     metric, q_start, target = random_problems(robot, n, seed)
     ours, t_ours = timed(lambda: metriclearn.project(robot, metric, q_start, EndEffectorPosition(target), progress=True))
     rows = {"metriclearn.project": (ours.q, slice(None), t_ours / n)}
+    variants = {}  # the multi-start trade-off: fewer or more starts than the default
+    for k in starts if robot_name == "jaco7" else []:
+        variant, t_variant = timed(lambda k=k: metriclearn.project(robot, metric, q_start, EndEffectorPosition(target), n_starts=k))
+        variants[k] = variant
+        rows[f"metriclearn.project, n_starts={k}"] = (variant.q, slice(None), t_variant / n)
     sub = slice(0, n_slsqp)
     slsqp, t_slsqp = timed(lambda: run_slsqp(robot, metric[sub], q_start[sub], target[sub]))
     rows["SLSQP from q_start"] = (slsqp, sub, t_slsqp / n_slsqp)
@@ -171,8 +177,9 @@ def bench(robot_name: str, n: int, n_slsqp: int, n_ik: int, n_reference: int, re
         ref = slice(0, n_reference)
         reference = metriclearn.project(robot, metric[ref], q_start[ref], EndEffectorPosition(target[ref]), n_starts=512, progress=True)
         best[ref] = torch.minimum(best[ref], torch.where(reference.feasible, reference.cost, torch.inf))
-        agree = (ours.cost[ref] <= reference.cost[ref] * (1 + OPTIMUM_RTOL) + 1e-12)[reference.feasible].float().mean()
-        extra.append(f"- agreement with a 512-start search on the first {n_reference} problems: {100 * float(agree):.2f}%")
+        for label, result in [("metriclearn.project", ours)] + [(f"n_starts={k}", v) for k, v in variants.items()]:
+            agree = (result.cost[ref] <= reference.cost[ref] * (1 + OPTIMUM_RTOL) + 1e-12)[reference.feasible].float().mean()
+            extra.append(f"- {label}: agreement with a 512-start search on the first {n_reference} problems: {100 * float(agree):.2f}%")
     residual = (robot.end_effector(ours.q) - target).norm(dim=-1)[ours.feasible].max()
     extra.append(f"- metriclearn.project: largest end-effector residual {float(residual):.1e} m; infeasible {int((~ours.feasible).sum())} of {n}")
     for q, where, _ in rows.values():
@@ -199,6 +206,7 @@ def main() -> None:
     parser.add_argument("--slsqp", type=int, default=300, help="problems for SLSQP (a subset)")
     parser.add_argument("--ik", type=int, default=200, help="problems for pytorch-kinematics IK (a subset)")
     parser.add_argument("--reference", type=int, default=200, help="jaco7 problems for the 512-start reference")
+    parser.add_argument("--starts", type=int, nargs="*", default=[16, 32], help="jaco7: also run project with these n_starts")
     parser.add_argument("--retries", type=int, default=64, help="IK retries per problem")
     parser.add_argument("--threads", type=int, default=2, help="torch threads")
     parser.add_argument("--seed", type=int, default=0)
@@ -207,7 +215,7 @@ def main() -> None:
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, seed {args.seed}\n")
     for name in args.robots:
         n = args.planar if name == "planar3" else args.jaco
-        lines = bench(name, n, min(args.slsqp, n), min(args.ik, n), min(args.reference, n), args.retries, args.seed)
+        lines = bench(name, n, min(args.slsqp, n), min(args.ik, n), min(args.reference, n), args.retries, args.seed, args.starts)
         print("\n".join(lines), flush=True)
 
 
