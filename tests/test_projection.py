@@ -188,13 +188,16 @@ def test_height_with_a_cheap_shoulder_moves_mostly_the_shoulder(planar3):
 
 
 def test_scale_invariance(planar3, jaco7):
+    """M and 3M: the same minima, costs to 1e-8 relative. q only to 1e-7: a run may stop with
+    steps of up to 1e3 * tol = 1e-8 rad once the line search stalls at the cost's round-off, and
+    q's error can be a few such steps where convergence is linear."""
     for robot in (planar3, jaco7):
         n = 6
         M, q_start = metrics(n, robot.dof, 15), robot.sample(n, gen(16))
         target = EndEffectorPosition(robot.end_effector(robot.sample(n, gen(17))))
         a = project(robot, M, q_start, target, n_starts=6)
         b = project(robot, 3 * M, q_start, target, n_starts=6)
-        assert_close(a.q, b.q, atol=1e-8)
+        assert_close(a.q, b.q, atol=1e-7)
         assert_close(3 * a.cost, b.cost, atol=1e-8, rtol=1e-8)
 
 

@@ -32,7 +32,8 @@ DEFAULTS = {
     "method": "auto",  # "curve" (planar3 + EndEffectorPosition), "multistart", or "auto"
     "samples": 32,  # curve: points per arc (four arcs per problem)
     "keep": 3,  # curve: sampled local minima refined per problem
-    "n_starts": 48,  # multistart: starts per problem (q_start, its metric ellipsoid, uniform draws)
+    "n_starts": 24,  # multistart: starts per problem (q_start, reach table, its metric ellipsoid, uniform)
+    "table_starts": 8,  # multistart, position tasks: of those, from the reach table near the target
     "max_iter": 60,  # SQP iterations per start
     "tol": 1e-11,  # SQP: stop when the step's largest entry is below this (radians)
     "distinct_tol": 1e-6,  # minima closer than this (max wrapped joint difference) are one

@@ -15,7 +15,7 @@ import torch
 from metriclearn.errors import MetricLearnError
 from metriclearn.projection import planar_curve
 from metriclearn.projection.problem import Problem
-from metriclearn.projection.seeds import ellipsoid_seeds, uniform_seeds
+from metriclearn.projection.seeds import ellipsoid_seeds, has_table_seeds, table_seeds, uniform_seeds
 from metriclearn.projection.sqp import Refinement, refine
 
 __all__ = ["METHODS", "curve", "multistart", "choose_method", "refine_starts"]
@@ -73,7 +73,11 @@ def curve(problem: Problem, options: dict, generator: torch.Generator) -> tuple[
 
 
 def multistart(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
-    """q_start's local minimum, then n_starts - 1 more: ~3/4 in its metric ellipsoid, the rest uniform."""
+    """q_start's local minimum, then n_starts - 1 more.
+
+    For a position task up to `table_starts` of them come from the reach table; of the others
+    ~3/4 are drawn in the metric ellipsoid of q_start's minimum and the rest uniformly.
+    """
     n, d = problem.q_start.shape
     more = int(options["n_starts"]) - 1
     if more < 0:
@@ -86,8 +90,16 @@ def multistart(problem: Problem, options: dict, generator: torch.Generator) -> t
     radius2 = torch.where(first.feasible, first.cost, torch.nan)
     fallback = radius2.nanmedian() if torch.isfinite(radius2).any() else torch.tensor(1.0, dtype=radius2.dtype)
     radius2 = torch.where(first.feasible, first.cost, fallback)
-    n_uniform = more // 4
-    seeds = torch.cat([ellipsoid_seeds(problem, radius2, more - n_uniform, generator), uniform_seeds(problem, n_uniform, generator)], dim=1)
+    n_table = min(int(options["table_starts"]), more) if has_table_seeds(problem) else 0
+    n_uniform = (more - n_table) // 4
+    seeds = torch.cat(
+        [
+            table_seeds(problem, n_table, generator),
+            ellipsoid_seeds(problem, radius2, more - n_table - n_uniform, generator),
+            uniform_seeds(problem, n_uniform, generator),
+        ],
+        dim=1,
+    )
     rest = refine_starts(problem, seeds, torch.ones(n, more, dtype=torch.bool, device=seeds.device), options, merge=True)
     joined = Refinement(*(torch.cat([a.reshape(n, 1, *a.shape[1:]), b.reshape(n, more, *b.shape[1:])], 1).flatten(0, 1) for a, b in zip(_fields(first), _fields(rest))))
     return joined, torch.ones(n, more + 1, dtype=torch.bool, device=seeds.device)

@@ -1,19 +1,52 @@
-"""Starts for the multi-start search: q_start, the metric's ellipsoid around it, and uniform draws.
+"""Starts for the multi-start search: q_start, a reach table, the metric's ellipsoid, uniform draws.
 
 Every configuration that beats a known local minimum of cost f lies in the ellipsoid
 {q : ||wrap(q - q_start)||^2_M <= f}. Drawing starts inside it (rather than uniformly over the
 joint box) concentrates them where the global minimum must be: along the metric's cheap
 directions, which for an ill-conditioned M are long. A few uniform draws keep the search
-global where the first minimum is poor or missing.
+global where the first minimum is poor or missing. For a position task, the cheapest (under M,
+from q_start) of the reach table's configurations near the target come first (`reach_table`).
 """
 
 from __future__ import annotations
 
 import torch
 
+from metriclearn.constraints import EndEffectorPosition
 from metriclearn.projection.problem import Problem
+from metriclearn.projection.reach_table import reach_table
 
-__all__ = ["uniform_seeds", "ellipsoid_seeds"]
+__all__ = ["uniform_seeds", "ellipsoid_seeds", "table_seeds", "has_table_seeds"]
+
+
+def has_table_seeds(problem: Problem) -> bool:
+    """Whether the constraint is an end-effector position, which the reach table is keyed by."""
+    return isinstance(problem.constraint, EndEffectorPosition)
+
+
+def table_seeds(problem: Problem, count: int, generator: torch.Generator) -> torch.Tensor:
+    """The count table configurations within a cell of each target cheapest under M: (N, count, d).
+
+    Where fewer lie near the target (an unreachable or barely reachable one), uniform draws
+    fill the remaining places.
+    """
+    n, d = problem.q_start.shape
+    device = problem.q_start.device
+    if count == 0:
+        return problem.q_start.new_zeros(n, 0, d)
+    table = reach_table(problem.robot)
+    index, valid = table.near(problem.constraint.target.cpu())
+    candidates = table.q[index].to(device)  # (N, C, d)
+    z = problem.robot.wrap(candidates - problem.q_start.unsqueeze(1))
+    cost = torch.einsum("nci,nij,ncj->nc", z, problem.metric, z)
+    cost = torch.where(valid.to(device), cost, torch.inf)
+    cheapest, chosen = cost.topk(min(count, cost.shape[-1]), dim=-1, largest=False)
+    seeds = candidates.gather(1, chosen.unsqueeze(-1).expand(-1, -1, d))
+    found = torch.isfinite(cheapest)
+    if count > seeds.shape[1]:
+        seeds = torch.cat([seeds, seeds.new_zeros(n, count - seeds.shape[1], d)], 1)
+        found = torch.cat([found, found.new_zeros(n, count - found.shape[1])], 1)
+    return torch.where(found.unsqueeze(-1), seeds, uniform_seeds(problem, count, generator))
 
 
 def uniform_seeds(problem: Problem, count: int, generator: torch.Generator) -> torch.Tensor:
