@@ -206,7 +206,7 @@ def main() -> None:
     parser.add_argument("--slsqp", type=int, default=300, help="problems for SLSQP (a subset)")
     parser.add_argument("--ik", type=int, default=200, help="problems for pytorch-kinematics IK (a subset)")
     parser.add_argument("--reference", type=int, default=200, help="jaco7 problems for the 512-start reference")
-    parser.add_argument("--starts", type=int, nargs="*", default=[16, 32], help="jaco7: also run project with these n_starts")
+    parser.add_argument("--starts", type=int, nargs="*", default=[16, 48], help="jaco7: also run project with these n_starts")
     parser.add_argument("--retries", type=int, default=64, help="IK retries per problem")
     parser.add_argument("--threads", type=int, default=2, help="torch threads")
     parser.add_argument("--seed", type=int, default=0)
