@@ -3,7 +3,8 @@
 z = q - q_s with continuous joints lifted into [-pi, pi] (`Box`), so the cost is one smooth
 quadratic. A feasible-path active-set SQP: starts are first restored onto the constraint
 (M-weighted Levenberg-Marquardt), and every accepted iterate satisfies c = 0 (to 1e-10; the
-minima found are polished to 1e-12) and the box. An iteration solves the equality-QP of the current active set,
+minima found are polished to 1e-12) and the box. An iteration solves the equality-QP of the
+current active set,
 
     [H  A^T] [dz ]   [-g]      H = 2M + sum_k lambda_k d2c_k/dq2 (Newton),  g = 2M z,
     [A  -dI] [lam] = [ 0],     rows/columns of entries held on a bound removed,
