@@ -34,7 +34,7 @@ DEFAULTS = {
     "keep": 3,  # curve: sampled local minima refined per problem
     "n_starts": 24,  # multistart: starts per problem (q_start, reach table, its metric ellipsoid, uniform)
     "table_starts": 8,  # multistart, position tasks: of those, from the reach table near the target
-    "max_iter": 60,  # SQP iterations per start
+    "max_iter": 25,  # SQP iterations per start
     "tol": 1e-11,  # SQP: stop when the step's largest entry is below this (radians)
     "distinct_tol": 1e-6,  # minima closer than this (max wrapped joint difference) are one
     "seed": 0,  # random starts are drawn from torch.Generator().manual_seed(seed)

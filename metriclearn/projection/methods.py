@@ -18,7 +18,10 @@ from metriclearn.projection.problem import Problem
 from metriclearn.projection.seeds import ellipsoid_seeds, has_table_seeds, table_seeds, uniform_seeds
 from metriclearn.projection.sqp import Refinement, refine
 
-__all__ = ["METHODS", "curve", "multistart", "choose_method", "refine_starts"]
+__all__ = ["METHODS", "curve", "multistart", "choose_method", "refine_starts", "FIRST_ITER"]
+
+#: SQP iterations q_start runs alone before the other starts join it.
+FIRST_ITER = 10
 
 Method = Callable[[Problem, dict, torch.Generator], tuple[Refinement, torch.Tensor]]
 
@@ -75,38 +78,38 @@ def curve(problem: Problem, options: dict, generator: torch.Generator) -> tuple[
 def multistart(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
     """q_start's local minimum, then n_starts - 1 more.
 
-    For a position task up to `table_starts` of them come from the reach table; of the others
-    ~3/4 are drawn in the metric ellipsoid of q_start's minimum and the rest uniformly.
+    q_start is refined alone for FIRST_ITER iterations (its cost so far bounds the ellipsoid
+    the other starts are drawn in), then continues alongside them. For a position task up to
+    `table_starts` of them come from the reach table; of the others ~3/4 are drawn in the
+    metric ellipsoid and the rest uniformly.
     """
     n, d = problem.q_start.shape
     more = int(options["n_starts"]) - 1
     if more < 0:
         raise MetricLearnError(f"n_starts = {options['n_starts']}; expected at least 1 (q_start itself)")
     present = torch.ones(n, 1, dtype=torch.bool, device=problem.q_start.device)
-    first = refine_starts(problem, problem.q_start.unsqueeze(1), present, options)
     if more == 0:
-        return first, present
-    # Where q_start reached no minimum, the ellipsoid of the cheapest radius seen elsewhere stands in.
+        return refine_starts(problem, problem.q_start.unsqueeze(1), present, options), present
+    first = refine_starts(problem, problem.q_start.unsqueeze(1), present, {**options, "max_iter": min(FIRST_ITER, int(options["max_iter"]))})
+    # Where q_start reached no feasible point, the ellipsoid of the cheapest radius seen elsewhere stands in.
     radius2 = torch.where(first.feasible, first.cost, torch.nan)
     fallback = radius2.nanmedian() if torch.isfinite(radius2).any() else torch.tensor(1.0, dtype=radius2.dtype)
     radius2 = torch.where(first.feasible, first.cost, fallback)
     n_table = min(int(options["table_starts"]), more) if has_table_seeds(problem) else 0
     n_uniform = (more - n_table) // 4
+    # q_start's iterate goes first: it keeps its place if it is already converged, and the
+    # M-weighted restoration it needed has been done (the others are restored Euclidean).
     seeds = torch.cat(
         [
+            first.q.view(n, 1, d),
             table_seeds(problem, n_table, generator),
             ellipsoid_seeds(problem, radius2, more - n_table - n_uniform, generator),
             uniform_seeds(problem, n_uniform, generator),
         ],
         dim=1,
     )
-    rest = refine_starts(problem, seeds, torch.ones(n, more, dtype=torch.bool, device=seeds.device), options, merge=True)
-    joined = Refinement(*(torch.cat([a.reshape(n, 1, *a.shape[1:]), b.reshape(n, more, *b.shape[1:])], 1).flatten(0, 1) for a, b in zip(_fields(first), _fields(rest))))
-    return joined, torch.ones(n, more + 1, dtype=torch.bool, device=seeds.device)
-
-
-def _fields(found: Refinement) -> tuple[torch.Tensor, ...]:
-    return (found.q, found.cost, found.feasible, found.converged, found.iterations)
+    every = torch.ones(n, more + 1, dtype=torch.bool, device=seeds.device)
+    return refine_starts(problem, seeds, every, options, merge=True), every
 
 
 METHODS: dict[str, Method] = {"curve": curve, "multistart": multistart}
