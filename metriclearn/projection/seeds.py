@@ -1,6 +1,6 @@
 """Starts for the multi-start search: q_start, a reach table, the metric's ellipsoid, uniform draws.
 
-Every configuration that beats a known local minimum of cost f lies in the ellipsoid
+Every configuration cheaper than a known feasible point of cost f lies in the ellipsoid
 {q : ||wrap(q - q_start)||^2_M <= f}. Drawing starts inside it (rather than uniformly over the
 joint box) concentrates them where the global minimum must be: along the metric's cheap
 directions, which for an ill-conditioned M are long. A few uniform draws keep the search
