@@ -209,6 +209,18 @@ def test_determinism(jaco7):
     assert torch.equal(a.q, b.q) and torch.equal(a.runner_up_q, b.runner_up_q)
 
 
+
+def test_multistart_keeps_q_starts_own_minimum(jaco7):
+    """q_start's refinement, begun alone, continues among the other starts: no answer costs more
+    than q_start's local minimum on its own (n_starts=1)."""
+    n = 48
+    M, q_start = metrics(n, 7, 40), jaco7.sample(n, gen(41))
+    target = EndEffectorPosition(jaco7.end_effector(jaco7.sample(n, gen(42))))
+    alone = project(jaco7, M, q_start, target, n_starts=1)
+    joined = project(jaco7, M, q_start, target, n_starts=4, table_starts=1)
+    assert bool(alone.feasible.all() and joined.feasible.all())
+    assert bool((joined.cost <= alone.cost * (1 + 1e-9) + 1e-12).all())
+
 # -- unreachable targets and singular starts -----------------------------------------------------
 def test_unreachable_targets_are_reported_per_problem(planar3, jaco7):
     for robot, far in ((planar3, [5.0, 0.0]), (jaco7, [2.0, 0.0, 0.3])):
