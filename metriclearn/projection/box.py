@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import torch
 
-from metriclearn.robots import Robot
+from metriclearn.robots import Robot, wrap_angle
 
 __all__ = ["Box", "PERIODIC_MARGIN"]
 
@@ -47,7 +47,7 @@ class Box:
 
     def wrap(self, z: torch.Tensor) -> torch.Tensor:
         """z with the periodic entries wrapped back into (-pi, pi] (the same configuration)."""
-        return torch.where(self.periodic, math.pi - torch.remainder(math.pi - z, 2 * math.pi), z)
+        return torch.where(self.periodic, wrap_angle(z), z)
 
     def clamp(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """z clamped into the box, and which entries were moved: ((N, d), bool (N, d))."""

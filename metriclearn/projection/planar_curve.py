@@ -26,7 +26,7 @@ import torch
 from metriclearn.constraints.end_effector_position import EndEffectorPosition
 from metriclearn.errors import MetricLearnError
 from metriclearn.projection.problem import Problem
-from metriclearn.robots import PlanarArm
+from metriclearn.robots import PlanarArm, wrap_angle
 
 __all__ = ["applies", "reachable_arcs", "Curve", "lifted_cost", "curve_candidates", "refine_on_curve", "LIMIT", "JUNCTION", "CONTINUATION"]
 
@@ -132,7 +132,7 @@ class Curve:
         sign = torch.tensor([-1.0, 1.0], dtype=s.dtype, device=s.device)  # elbow = pi + sign * bend
         shoulder = toward.unsqueeze(-1) - sign * offset.unsqueeze(-1)
         beta = sign * bend.unsqueeze(-1)
-        q = torch.stack([_wrap(shoulder), math.pi + beta, math.pi + _wrap(phi.unsqueeze(-1) - shoulder - beta)], dim=-1)
+        q = torch.stack([wrap_angle(shoulder), math.pi + beta, math.pi + wrap_angle(phi.unsqueeze(-1) - shoulder - beta)], dim=-1)
         return q, reachable.unsqueeze(-1) & arm.within_limits(q)
 
     def configurations(self, s: torch.Tensor, side: torch.Tensor, branch: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -169,10 +169,6 @@ class Curve:
         return torch.minimum(limits, (math.pi - z[..., self.problem.box.periodic].abs()).amin(-1))
 
 
-def _wrap(x: torch.Tensor) -> torch.Tensor:
-    return math.pi - torch.remainder(math.pi - x, 2 * math.pi)
-
-
 def lifted_cost(problem: Problem, q: torch.Tensor, anchor: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """The cost z^T M z of configurations q (N, ..., 3), and z.
 
@@ -182,7 +178,7 @@ def lifted_cost(problem: Problem, q: torch.Tensor, anchor: torch.Tensor | None =
     shape = (q.shape[0],) + (1,) * (q.ndim - 2)
     z = problem.robot.wrap(q - problem.q_start.view(*shape, 3))
     if anchor is not None:
-        z = torch.where(problem.box.periodic, anchor + _wrap(z - anchor), z)
+        z = torch.where(problem.box.periodic, anchor + wrap_angle(z - anchor), z)
     metric = problem.metric.view(*shape, 3, 3)
     return (z * (metric @ z.unsqueeze(-1)).squeeze(-1)).sum(-1), z
 
