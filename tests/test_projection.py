@@ -12,6 +12,8 @@ from scipy.optimize import minimize, minimize_scalar
 from checks import assert_close
 from metriclearn import MetricLearnError, project, robots
 from metriclearn.constraints import EndEffectorHeight, EndEffectorPosition, JointValue
+from metriclearn.projection.problem import Problem
+from metriclearn.projection.sqp import refine
 
 PI = math.pi
 
@@ -220,6 +222,17 @@ def test_multistart_keeps_q_starts_own_minimum(jaco7):
     joined = project(jaco7, M, q_start, target, n_starts=4, table_starts=1)
     assert bool(alone.feasible.all() and joined.feasible.all())
     assert bool((joined.cost <= alone.cost * (1 + 1e-9) + 1e-12).all())
+
+def test_restoration_budget_leaves_unrestored_starts_infeasible(jaco7):
+    """A start that LM has not brought onto the constraint within `restore_iter` iterations is
+    reported infeasible (sampled starts get a smaller budget than q_start)."""
+    n = 6
+    M, q_start = metrics(n, 7, 43), jaco7.sample(n, gen(44))
+    target = EndEffectorPosition(jaco7.end_effector(jaco7.sample(n, gen(45))))
+    problem = Problem.build(jaco7, M, q_start, target, torch.Size([n]))
+    assert bool(refine(problem, q_start, restore_iter=200).feasible.all())
+    assert not bool(refine(problem, q_start, restore_iter=1).feasible.any())
+
 
 # -- unreachable targets and singular starts -----------------------------------------------------
 def test_unreachable_targets_are_reported_per_problem(planar3, jaco7):

@@ -55,13 +55,6 @@ class Linearization:
         if self.state is not None:
             self.state.put_(index, part.state)
 
-    def merge(self, mask: torch.Tensor, other: Linearization) -> Linearization:
-        """`other` where mask (N,) is True, else self (flat, same constraint)."""
-        state = None if self.state is None else self.state.merge(mask, other.state)
-        residual = torch.where(mask[:, None], other.residual, self.residual)
-        jacobian = torch.where(mask[:, None, None], other.jacobian, self.jacobian)
-        return Linearization(residual, jacobian, state, self.selector)
-
 
 def as_parameter(value, what: str, example: str) -> torch.Tensor:
     """A float64 tensor from a number, sequence or float64 tensor; `what`/`example` name it in errors."""

@@ -41,10 +41,6 @@ class EndEffectorState:
         """Rows `index` of a flat state."""
         return EndEffectorState(*(None if x is None else x[index] for x in self._fields()))
 
-    def merge(self, mask: torch.Tensor, other: EndEffectorState) -> EndEffectorState:
-        """`other` where mask (N,) is True, else self."""
-        return EndEffectorState(*(None if a is None else _where(mask, b, a) for a, b in zip(self._fields(), other._fields())))
-
     def owned(self) -> EndEffectorState:
         """A copy whose tensors may be written in place (see `put_`)."""
         return EndEffectorState(*(None if x is None else x.clone() for x in self._fields()))
@@ -76,10 +72,6 @@ class EndEffectorState:
         g = u @ self.jacobian
         upper = torch.triu(g)
         return upper + torch.triu(g, 1).transpose(-1, -2)
-
-
-def _where(mask: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    return torch.where(mask.view(-1, *([1] * (a.ndim - 1))), a, b)
 
 
 def _serial_joints(robot: Robot) -> tuple[list[torch.Tensor], torch.Tensor]:

@@ -16,7 +16,7 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.projection import planar_curve
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.seeds import ellipsoid_seeds, has_table_seeds, table_seeds, uniform_seeds
-from metriclearn.projection.sqp import Refinement, refine
+from metriclearn.projection.sqp import SAMPLE_RESTORE_ITER, RESTORE_ITER, Refinement, refine
 
 __all__ = ["METHODS", "curve", "multistart", "choose_method", "refine_starts", "FIRST_ITER"]
 
@@ -31,13 +31,22 @@ def refine_starts(problem: Problem, starts: torch.Tensor, present: torch.Tensor,
 
     With `merge` (every start present), starts of a problem heading for the same minimum are
     merged (see `refine`), and the starts are restored onto the constraint in the Euclidean
-    metric (they are samples, not the start whose M-closest point matters).
+    metric and with fewer LM iterations (they are samples, not the start whose M-closest point
+    matters).
     """
     n, k, d = starts.shape
     rows = present.flatten().nonzero().squeeze(-1)
     owners = torch.arange(n, device=starts.device).repeat_interleave(k)[rows]
     group = k if merge and len(rows) == n * k else None
-    found = refine(problem.take(owners), starts.reshape(n * k, d)[rows], max_iter=options["max_iter"], tol=options["tol"], group=group, weighted=not merge)
+    found = refine(
+        problem.take(owners),
+        starts.reshape(n * k, d)[rows],
+        max_iter=options["max_iter"],
+        tol=options["tol"],
+        group=group,
+        weighted=not merge,
+        restore_iter=SAMPLE_RESTORE_ITER if merge else RESTORE_ITER,
+    )
 
     def spread(x: torch.Tensor, fill) -> torch.Tensor:
         out = torch.full((n * k, *x.shape[1:]), fill, dtype=x.dtype, device=x.device)

@@ -66,8 +66,9 @@ def restore(
         trial_lin = sub.linearize(trial)
         trial_norm = trial_lin.residual.norm(dim=-1)
         better = trial_norm < norm[todo]
-        z[todo] = torch.where(better.unsqueeze(-1), trial, x)
-        lin.put_(todo, lin.take(todo).merge(better, trial_lin))
+        accepted = better.nonzero().squeeze(-1)
+        z[todo[accepted]] = trial[accepted]
+        lin.put_(todo[accepted], trial_lin.take(accepted))
         norm[todo] = torch.where(better, trial_norm, norm[todo])
         mu[todo] = torch.where(better, mu[todo] * 0.1, mu[todo] * 10).clamp(1e-15, 1e8)
     return z, lin.residual.abs().amax(-1) <= tol, lin

@@ -35,8 +35,11 @@ __all__ = ["Refinement", "refine", "RESIDUAL_TOL"]
 RESIDUAL_TOL = 1e-10
 #: ... and the minima found are polished to this by a last Newton retraction.
 POLISH_TOL = 1e-12
-#: LM iterations allowed to bring a start onto the constraint.
+#: LM iterations allowed to bring a start onto the constraint...
 RESTORE_ITER = 200
+#: ... and a sampled start, one of many: 98% of jaco7's are restored within 40, the last 2%
+#: took up to 200 iterations of a shrinking batch (each a fixed ~1 ms) and changed no answer.
+SAMPLE_RESTORE_ITER = 40
 #: Newton corrections allowed to bring a trial step back onto the constraint.
 RETRACT_ITER = 6
 #: Relative regularisation of the KKT matrix's constraint block.
@@ -47,8 +50,11 @@ FACE_TOL = 1e-6
 COST_ROUNDOFF = 1e-14
 #: The longest SQP step, radians (the largest entry).
 MAX_STEP = 1.0
-#: Step-length fractions tried together in each backtracking round.
-BACKTRACKING = ((1.0,), (0.5, 0.25, 0.125, 0.0625), (2.0**-5, 2.0**-7, 2.0**-9, 2.0**-11))
+#: Step-length fractions tried together in each backtracking round. 89% of jaco7's steps pass
+#: at full length and 70% of the others at one half: one length per round first (trying four
+#: at once cost four trial retractions for every rejected step, a fifth of all of them), then
+#: several at once, so that stragglers cost a few batched calls, not one call per halving.
+BACKTRACKING = ((1.0,), (0.5,), (0.25,), (0.125, 0.0625), (2.0**-5, 2.0**-7, 2.0**-9, 2.0**-11))
 #: Running starts closer than this (radians, largest entry of z) to a cheaper start of the same
 #: problem are merged into it, every MERGE_EVERY iterations.
 MERGE_TOL = 1e-2
@@ -100,21 +106,28 @@ def kkt_step(
 
 
 def refine(
-    problem: Problem, q0: torch.Tensor, *, max_iter: int = 60, tol: float = 1e-11, group: int | None = None, weighted: bool = True
+    problem: Problem,
+    q0: torch.Tensor,
+    *,
+    max_iter: int = 60,
+    tol: float = 1e-11,
+    group: int | None = None,
+    weighted: bool = True,
+    restore_iter: int = RESTORE_ITER,
 ) -> Refinement:
     """Local minima from starts q0 (N, d), one per row of `problem`.
 
     Starts are first restored onto the constraint by LM, M-weighted (`weighted`: a start lands
     near its M-closest point) or Euclidean (faster for a start far from it under an
     ill-conditioned M); those that cannot be are reported infeasible, their q the closest
-    point reached. With `group`, consecutive blocks of
+    point reached (after at most `restore_iter` LM iterations). With `group`, consecutive blocks of
     that many rows are starts of one problem: every MERGE_EVERY iterations a running start
     within MERGE_TOL of a cheaper start of its problem is stopped (it is heading for the same
     minimum) and reported infeasible, so that it neither costs iterations nor counts twice.
     """
     n = len(problem)
     z, feasible, lin_all = restore(
-        problem, problem.box.clamp(problem.lift(q0))[0], weighted=weighted, max_iter=RESTORE_ITER, damping=1e-3, tol=RESIDUAL_TOL
+        problem, problem.box.clamp(problem.lift(q0))[0], weighted=weighted, max_iter=restore_iter, damping=1e-3, tol=RESIDUAL_TOL
     )
     active = problem.box.at_bound(z)
     multiplier = torch.zeros(n, problem.constraint.size(problem.robot), dtype=z.dtype, device=z.device)
@@ -180,8 +193,6 @@ def refine(
         accepted = done.clone()
         new_x, new_act = x.clone(), act.clone()
         pending = (~done_or_dead).nonzero().squeeze(-1)
-        # Backtracking in rounds that each try several step lengths at once: stragglers cost a
-        # few batched calls, not one call per halving.
         for fractions in BACKTRACKING:
             if len(pending) == 0:
                 break
