@@ -68,7 +68,7 @@ class EndEffectorState:
             index = torch.maximum(upper[:, None], upper[None, :])
             return s[..., index]
         # w . (z_i x W_j) = W_j . (w x z_i) with W_j = z_j x lever_j, the Jacobian's column j.
-        u = torch.linalg.cross(weights.unsqueeze(-2).expand_as(self.axes), self.axes)
+        u = _cross(weights.unsqueeze(-2).expand_as(self.axes), self.axes)
         g = u @ self.jacobian
         upper = torch.triu(g)
         return upper + torch.triu(g, 1).transpose(-1, -2)

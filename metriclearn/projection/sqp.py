@@ -143,7 +143,7 @@ def refine(
     for iteration in range(max_iter):
         if group is not None and iteration % MERGE_EVERY == MERGE_EVERY - 1 and alive.any():
             running = alive.nonzero().squeeze(-1)
-            merged = _merged(problem.cost(z), z, feasible, working[running], group)
+            merged = _merged(problem, z, feasible, working[running], group)
             feasible[working[running[merged]]] = False
             alive[running[merged]] = False
         if not alive.any():
@@ -234,15 +234,21 @@ def refine(
     return Refinement(problem.configuration(z), problem.cost(z), feasible, converged, iterations)
 
 
-def _merged(cost: torch.Tensor, z: torch.Tensor, feasible: torch.Tensor, live: torch.Tensor, group: int) -> torch.Tensor:
-    """Which running starts lie within MERGE_TOL of a cheaper feasible start of the same problem: bool (len(live),)."""
-    n, d = z.shape
-    blocks = z.view(n // group, group, d)
-    score = torch.where(feasible, cost, torch.inf).view(n // group, group)
+def _merged(problem: Problem, z: torch.Tensor, feasible: torch.Tensor, live: torch.Tensor, group: int) -> torch.Tensor:
+    """Which running starts lie within MERGE_TOL of a cheaper feasible start of the same problem: bool (len(live),).
+
+    Only the problems with running starts are costed (late on, a few of them).
+    """
+    d = z.shape[-1]
+    blocks, owner = torch.unique(live // group, return_inverse=True)
+    rows = (blocks.unsqueeze(-1) * group + torch.arange(group, device=z.device)).flatten()
+    cost = problem.take(rows).cost(z[rows]).view(-1, group)
+    score = torch.where(feasible[rows].view(-1, group), cost, torch.inf)
     mine = live % group
-    gap = (blocks[live // group] - z[live].unsqueeze(1)).abs().amax(-1)  # (live, group)
-    others = score[live // group]
-    cheaper = (others < cost[live].unsqueeze(-1)) | ((others == cost[live].unsqueeze(-1)) & (torch.arange(group, device=z.device) < mine.unsqueeze(-1)))
+    own_cost = cost[owner, mine]
+    gap = (z[rows].view(-1, group, d)[owner] - z[live].unsqueeze(1)).abs().amax(-1)  # (live, group)
+    others = score[owner]
+    cheaper = (others < own_cost.unsqueeze(-1)) | ((others == own_cost.unsqueeze(-1)) & (torch.arange(group, device=z.device) < mine.unsqueeze(-1)))
     return ((gap <= MERGE_TOL) & cheaper & torch.isfinite(others)).any(-1)
 
 
