@@ -12,8 +12,6 @@ from scipy.optimize import minimize, minimize_scalar
 from checks import assert_close
 from metriclearn import MetricLearnError, project, robots
 from metriclearn.constraints import EndEffectorHeight, EndEffectorPosition, JointValue
-from metriclearn.projection.problem import Problem
-from metriclearn.projection.sqp import refine
 
 PI = math.pi
 
@@ -223,17 +221,6 @@ def test_multistart_keeps_q_starts_own_minimum(jaco7):
     assert bool(alone.feasible.all() and joined.feasible.all())
     assert bool((joined.cost <= alone.cost * (1 + 1e-9) + 1e-12).all())
 
-def test_restoration_budget_leaves_unrestored_starts_infeasible(jaco7):
-    """A start that LM has not brought onto the constraint within `restore_iter` iterations is
-    reported infeasible (sampled starts get a smaller budget than q_start)."""
-    n = 6
-    M, q_start = metrics(n, 7, 43), jaco7.sample(n, gen(44))
-    target = EndEffectorPosition(jaco7.end_effector(jaco7.sample(n, gen(45))))
-    problem = Problem.build(jaco7, M, q_start, target, torch.Size([n]))
-    assert bool(refine(problem, q_start, restore_iter=200).feasible.all())
-    assert not bool(refine(problem, q_start, restore_iter=1).feasible.any())
-
-
 # -- unreachable targets and singular starts -----------------------------------------------------
 def test_unreachable_targets_are_reported_per_problem(planar3, jaco7):
     for robot, far in ((planar3, [5.0, 0.0]), (jaco7, [2.0, 0.0, 0.3])):
@@ -264,6 +251,25 @@ def test_straight_arm_starts(planar3, jaco7):
     goal = jaco7.end_effector(jaco7.sample(4, gen(25)))
     answer = project(jaco7, metrics(4, 7, 26), up, EndEffectorPosition(goal), n_starts=6)
     assert answer.feasible.all() and (jaco7.end_effector(answer.q) - goal).norm(dim=-1).max() < 1e-10
+
+
+def test_targets_at_the_edge_of_the_workspace_are_reached(jaco7):
+    """Targets of all-but-straight arms are reachable: none may come back infeasible.
+
+    Restoration from most starts stalls ~1e-5 m away at the straight-arm singularity; with 4
+    starts, about a third of such problems have no start that converges, and the retry from
+    uniform starts (`methods.retry_nearly_reached`) must find a feasible minimum for each.
+    """
+    n = 24
+    M, q_start = metrics(n, 7, 46), jaco7.sample(n, gen(47))
+    limited = (~jaco7.continuous) & (torch.arange(7) > 0)
+    jitter = (torch.rand(n, 7, generator=gen(48), dtype=torch.float64) - 0.5) * 2e-3
+    edge = torch.where(limited, PI + jitter, jaco7.sample(n, gen(49)))
+    target = jaco7.end_effector(edge)
+    result = project(jaco7, M, q_start, EndEffectorPosition(target), n_starts=4)
+    assert bool(result.feasible.all())
+    assert (jaco7.end_effector(result.q) - target).norm(dim=-1).max() < 1e-9 and jaco7.within_limits(result.q).all()
+    assert bool((result.cost <= wrapped_cost(jaco7, M, q_start, edge) * (1 + 1e-9)).all())
 
 
 # -- batching and the runner-up ------------------------------------------------------------------

@@ -8,6 +8,7 @@ returns the refinements of K starts per problem (problem-major) and which starts
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import torch
@@ -16,12 +17,16 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.projection import planar_curve
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.seeds import ellipsoid_seeds, has_table_seeds, table_seeds, uniform_seeds
-from metriclearn.projection.sqp import SAMPLE_RESTORE_ITER, RESTORE_ITER, Refinement, refine
+from metriclearn.projection.sqp import Refinement, refine
 
-__all__ = ["METHODS", "curve", "multistart", "choose_method", "refine_starts", "FIRST_ITER"]
+__all__ = ["METHODS", "curve", "multistart", "choose_method", "refine_starts", "retry_nearly_reached", "side_by_side", "FIRST_ITER"]
 
 #: SQP iterations q_start runs alone before the other starts join it.
 FIRST_ITER = 10
+#: Multistart: a problem none of whose starts reached the constraint, but one came within this
+#: of it (metres or radians), is searched again from this many uniform starts.
+RETRY_RESIDUAL = 1e-3
+RETRY_STARTS = 128
 
 Method = Callable[[Problem, dict, torch.Generator], tuple[Refinement, torch.Tensor]]
 
@@ -29,24 +34,16 @@ Method = Callable[[Problem, dict, torch.Generator], tuple[Refinement, torch.Tens
 def refine_starts(problem: Problem, starts: torch.Tensor, present: torch.Tensor, options: dict, merge: bool = False) -> Refinement:
     """Refine starts (N, K, d) where present (N, K); absent ones come back infeasible at +inf.
 
-    With `merge` (every start present), starts of a problem heading for the same minimum are
-    merged (see `refine`), and the starts are restored onto the constraint in the Euclidean
-    metric and with fewer LM iterations (they are samples, not the start whose M-closest point
+    With `merge` (each problem's starts all present or all absent), starts of a problem heading
+    for the same minimum are merged (see `refine`), and the starts are restored onto the
+    constraint in the Euclidean metric (they are samples, not the start whose M-closest point
     matters).
     """
     n, k, d = starts.shape
     rows = present.flatten().nonzero().squeeze(-1)
     owners = torch.arange(n, device=starts.device).repeat_interleave(k)[rows]
-    group = k if merge and len(rows) == n * k else None
-    found = refine(
-        problem.take(owners),
-        starts.reshape(n * k, d)[rows],
-        max_iter=options["max_iter"],
-        tol=options["tol"],
-        group=group,
-        weighted=not merge,
-        restore_iter=SAMPLE_RESTORE_ITER if merge else RESTORE_ITER,
-    )
+    group = k if merge and bool((present.all(-1) | ~present.any(-1)).all()) else None
+    found = refine(problem.take(owners), starts.reshape(n * k, d)[rows], max_iter=options["max_iter"], tol=options["tol"], group=group, weighted=not merge)
 
     def spread(x: torch.Tensor, fill) -> torch.Tensor:
         out = torch.full((n * k, *x.shape[1:]), fill, dtype=x.dtype, device=x.device)
@@ -74,14 +71,8 @@ def curve(problem: Problem, options: dict, generator: torch.Generator) -> tuple[
     present = present & torch.isfinite(cost)  # dropped: an arc end that another arc continues downhill
     empty = ~present.any(-1)
     fallback = refine_starts(problem, problem.q_start.unsqueeze(1), empty.unsqueeze(-1), options)
-    found = Refinement(
-        torch.cat([q, fallback.q.view(n, 1, -1)], 1).flatten(0, 1),
-        torch.cat([torch.where(present, cost, torch.inf), fallback.cost.view(n, 1)], 1).flatten(),
-        torch.cat([present, fallback.feasible.view(n, 1)], 1).flatten(),
-        torch.cat([converged & present, fallback.converged.view(n, 1)], 1).flatten(),
-        torch.cat([iterations, fallback.iterations.view(n, 1)], 1).flatten(),
-    )
-    return found, torch.cat([present, empty.unsqueeze(-1)], 1)
+    on_curve = Refinement(q.flatten(0, 1), torch.where(present, cost, torch.inf).flatten(), present.flatten(), (converged & present).flatten(), iterations.flatten())
+    return side_by_side(n, on_curve, fallback), torch.cat([present, empty.unsqueeze(-1)], 1)
 
 
 def multistart(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
@@ -118,7 +109,53 @@ def multistart(problem: Problem, options: dict, generator: torch.Generator) -> t
         dim=1,
     )
     every = torch.ones(n, more + 1, dtype=torch.bool, device=seeds.device)
-    return refine_starts(problem, seeds, every, options, merge=True), every
+    found = refine_starts(problem, seeds, every, options, merge=True)
+    return retry_nearly_reached(problem, found, options, generator), every
+
+
+def retry_nearly_reached(problem: Problem, found: Refinement, options: dict, generator: torch.Generator) -> Refinement:
+    """`found` (N * K refinements) with the problems none of whose starts reached the constraint,
+    but one came within RETRY_RESIDUAL of it, searched again from RETRY_STARTS uniform starts.
+
+    Such a target lies at the edge of the workspace (an arm all but straight): restoration
+    from most starts stalls at the straight-arm singularity ~1e-5 m away, from 8-25% of uniform
+    starts it converges. Where the retry finds feasible minima, its K cheapest refinements
+    take the problem's K places (winner and runner-up are among them). A target farther than
+    RETRY_RESIDUAL from every start's closest point is taken as unreachable and not retried.
+    """
+    n, d = problem.q_start.shape
+    k = len(found.cost) // n
+    missed = ~found.feasible.view(n, k).any(-1)
+    if not missed.any():
+        return found
+    rows = missed.nonzero().squeeze(-1)
+    closest = problem.take(rows.repeat_interleave(k)).constraint.linearize(problem.robot, found.q.view(n, k, d)[rows].flatten(0, 1))
+    rows = rows[closest.residual.norm(dim=-1).view(-1, k).amin(-1) <= RETRY_RESIDUAL]
+    if len(rows) == 0:
+        return found
+    sub = problem.take(rows)
+    every = torch.ones(len(rows), RETRY_STARTS, dtype=torch.bool, device=rows.device)
+    again = refine_starts(sub, uniform_seeds(sub, RETRY_STARTS, generator), every, options, merge=True)
+    cost = torch.where(again.feasible, again.cost, torch.inf).view(len(rows), RETRY_STARTS)
+    solved = torch.isfinite(cost).any(-1)
+    cheapest = cost.argsort(-1)[solved, : min(k, RETRY_STARTS)]
+    rows, picked = rows[solved], torch.arange(len(cheapest), device=rows.device).unsqueeze(-1)
+
+    def place(mine: torch.Tensor, theirs: torch.Tensor) -> torch.Tensor:
+        out = mine.clone().view(n, k, *mine.shape[1:])
+        out[rows, : cheapest.shape[1]] = theirs.view(-1, RETRY_STARTS, *theirs.shape[1:])[solved][picked, cheapest]
+        return out.flatten(0, 1)
+
+    return Refinement(*(place(getattr(found, f.name), getattr(again, f.name)) for f in dataclasses.fields(Refinement)))
+
+
+def side_by_side(n: int, *parts: Refinement) -> Refinement:
+    """Refinements of n problems' starts, each problem-major, joined into one problem-major over all their starts."""
+
+    def join(name: str) -> torch.Tensor:
+        return torch.cat([getattr(p, name).reshape(n, -1, *getattr(p, name).shape[1:]) for p in parts], 1).flatten(0, 1)
+
+    return Refinement(*(join(f.name) for f in dataclasses.fields(Refinement)))
 
 
 METHODS: dict[str, Method] = {"curve": curve, "multistart": multistart}

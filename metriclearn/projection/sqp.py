@@ -35,11 +35,9 @@ __all__ = ["Refinement", "refine", "RESIDUAL_TOL"]
 RESIDUAL_TOL = 1e-10
 #: ... and the minima found are polished to this by a last Newton retraction.
 POLISH_TOL = 1e-12
-#: LM iterations allowed to bring a start onto the constraint...
+#: LM iterations allowed to bring a start onto the constraint (98% of jaco7's sampled starts
+#: need at most 40; near a straight arm, convergence is linear and some need all 200).
 RESTORE_ITER = 200
-#: ... and a sampled start, one of many: 98% of jaco7's are restored within 40, the last 2%
-#: took up to 200 iterations of a shrinking batch (each a fixed ~1 ms) and changed no answer.
-SAMPLE_RESTORE_ITER = 40
 #: Newton corrections allowed to bring a trial step back onto the constraint.
 RETRACT_ITER = 6
 #: Relative regularisation of the KKT matrix's constraint block.
@@ -113,21 +111,20 @@ def refine(
     tol: float = 1e-11,
     group: int | None = None,
     weighted: bool = True,
-    restore_iter: int = RESTORE_ITER,
 ) -> Refinement:
     """Local minima from starts q0 (N, d), one per row of `problem`.
 
     Starts are first restored onto the constraint by LM, M-weighted (`weighted`: a start lands
     near its M-closest point) or Euclidean (faster for a start far from it under an
     ill-conditioned M); those that cannot be are reported infeasible, their q the closest
-    point reached (after at most `restore_iter` LM iterations). With `group`, consecutive blocks of
+    point reached. With `group`, consecutive blocks of
     that many rows are starts of one problem: every MERGE_EVERY iterations a running start
     within MERGE_TOL of a cheaper start of its problem is stopped (it is heading for the same
     minimum) and reported infeasible, so that it neither costs iterations nor counts twice.
     """
     n = len(problem)
     z, feasible, lin_all = restore(
-        problem, problem.box.clamp(problem.lift(q0))[0], weighted=weighted, max_iter=restore_iter, damping=1e-3, tol=RESIDUAL_TOL
+        problem, problem.box.clamp(problem.lift(q0))[0], weighted=weighted, max_iter=RESTORE_ITER, damping=1e-3, tol=RESIDUAL_TOL
     )
     active = problem.box.at_bound(z)
     multiplier = torch.zeros(n, problem.constraint.size(problem.robot), dtype=z.dtype, device=z.device)
