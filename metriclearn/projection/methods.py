@@ -19,7 +19,7 @@ from metriclearn.projection.problem import Problem
 from metriclearn.projection.seeds import ellipsoid_seeds, has_table_seeds, table_seeds, uniform_seeds
 from metriclearn.projection.sqp import Refinement, refine
 
-__all__ = ["METHODS", "curve", "multistart", "choose_method", "refine_starts", "retry_nearly_reached", "side_by_side", "FIRST_ITER"]
+__all__ = ["METHODS", "curve", "multistart", "choose_method", "refine_starts", "retry_nearly_reached", "FIRST_ITER"]
 
 #: SQP iterations q_start runs alone before the other starts join it.
 FIRST_ITER = 10
@@ -34,15 +34,14 @@ Method = Callable[[Problem, dict, torch.Generator], tuple[Refinement, torch.Tens
 def refine_starts(problem: Problem, starts: torch.Tensor, present: torch.Tensor, options: dict, merge: bool = False) -> Refinement:
     """Refine starts (N, K, d) where present (N, K); absent ones come back infeasible at +inf.
 
-    With `merge` (each problem's starts all present or all absent), starts of a problem heading
-    for the same minimum are merged (see `refine`), and the starts are restored onto the
-    constraint in the Euclidean metric (they are samples, not the start whose M-closest point
-    matters).
+    With `merge` (every start present), starts of a problem heading for the same minimum are
+    merged (see `refine`), and the starts are restored onto the constraint in the Euclidean
+    metric (they are samples, not the start whose M-closest point matters).
     """
     n, k, d = starts.shape
     rows = present.flatten().nonzero().squeeze(-1)
     owners = torch.arange(n, device=starts.device).repeat_interleave(k)[rows]
-    group = k if merge and bool((present.all(-1) | ~present.any(-1)).all()) else None
+    group = k if merge and len(rows) == n * k else None
     found = refine(problem.take(owners), starts.reshape(n * k, d)[rows], max_iter=options["max_iter"], tol=options["tol"], group=group, weighted=not merge)
 
     def spread(x: torch.Tensor, fill) -> torch.Tensor:
@@ -71,8 +70,14 @@ def curve(problem: Problem, options: dict, generator: torch.Generator) -> tuple[
     present = present & torch.isfinite(cost)  # dropped: an arc end that another arc continues downhill
     empty = ~present.any(-1)
     fallback = refine_starts(problem, problem.q_start.unsqueeze(1), empty.unsqueeze(-1), options)
-    on_curve = Refinement(q.flatten(0, 1), torch.where(present, cost, torch.inf).flatten(), present.flatten(), (converged & present).flatten(), iterations.flatten())
-    return side_by_side(n, on_curve, fallback), torch.cat([present, empty.unsqueeze(-1)], 1)
+    found = Refinement(
+        torch.cat([q, fallback.q.view(n, 1, -1)], 1).flatten(0, 1),
+        torch.cat([torch.where(present, cost, torch.inf), fallback.cost.view(n, 1)], 1).flatten(),
+        torch.cat([present, fallback.feasible.view(n, 1)], 1).flatten(),
+        torch.cat([converged & present, fallback.converged.view(n, 1)], 1).flatten(),
+        torch.cat([iterations, fallback.iterations.view(n, 1)], 1).flatten(),
+    )
+    return found, torch.cat([present, empty.unsqueeze(-1)], 1)
 
 
 def multistart(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
@@ -147,15 +152,6 @@ def retry_nearly_reached(problem: Problem, found: Refinement, options: dict, gen
         return out.flatten(0, 1)
 
     return Refinement(*(place(getattr(found, f.name), getattr(again, f.name)) for f in dataclasses.fields(Refinement)))
-
-
-def side_by_side(n: int, *parts: Refinement) -> Refinement:
-    """Refinements of n problems' starts, each problem-major, joined into one problem-major over all their starts."""
-
-    def join(name: str) -> torch.Tensor:
-        return torch.cat([getattr(p, name).reshape(n, -1, *getattr(p, name).shape[1:]) for p in parts], 1).flatten(0, 1)
-
-    return Refinement(*(join(f.name) for f in dataclasses.fields(Refinement)))
 
 
 METHODS: dict[str, Method] = {"curve": curve, "multistart": multistart}

@@ -104,13 +104,7 @@ def kkt_step(
 
 
 def refine(
-    problem: Problem,
-    q0: torch.Tensor,
-    *,
-    max_iter: int = 60,
-    tol: float = 1e-11,
-    group: int | None = None,
-    weighted: bool = True,
+    problem: Problem, q0: torch.Tensor, *, max_iter: int = 60, tol: float = 1e-11, group: int | None = None, weighted: bool = True
 ) -> Refinement:
     """Local minima from starts q0 (N, d), one per row of `problem`.
 
