@@ -17,7 +17,9 @@ uniform configurations (interior), half from nearly straight arms (near the boun
 Per method: the feasible rate (|end effector - target| <= 1e-8 m, within limits), the rate at
 the best known optimum (1e-6 relative; the best over all methods and, for planar3, a ten
 times denser curve search, for jaco7 a 512-start search on a subset), problems per second,
-and the ratio to SLSQP's problems per second. For jaco7, project also runs with other numbers of
+and the ratio to SLSQP's problems per second. metriclearn.project and SLSQP alternate for
+--rounds rounds (SLSQP on a third of its problems each), and the ratio of each round is printed:
+the machine's speed drifts within a run. For jaco7, project also runs with other numbers of
 starts (--starts), the trade-off between agreement with the reference and speed.
 """
 
@@ -25,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import statistics
 import time
 
 import numpy as np
@@ -150,19 +153,29 @@ def timed(fn):
     return value, time.perf_counter() - start
 
 
-def bench(robot_name: str, n: int, n_slsqp: int, n_ik: int, n_reference: int, retries: int, seed: int, starts: list[int]) -> list[str]:
+def bench(robot_name: str, n: int, n_slsqp: int, n_ik: int, n_reference: int, retries: int, seed: int, starts: list[int], rounds: int) -> list[str]:
     robot = metriclearn.robots.load(robot_name)
     metric, q_start, target = random_problems(robot, n, seed)
-    ours, t_ours = timed(lambda: metriclearn.project(robot, metric, q_start, EndEffectorPosition(target), progress=True))
-    rows = {"metriclearn.project": (ours.q, slice(None), t_ours / n)}
+    # Our solver (all n problems) and SLSQP (a slice of its n_slsqp) take turns for `rounds`
+    # rounds, and each round's ratio compares rates measured within a minute or two of each
+    # other: this machine's speed drifts by up to 2x within one run. Ours is deterministic, so
+    # every round returns the same answers.
+    sub = slice(0, n_slsqp)
+    seconds, slsqp_parts, slsqp_seconds, ratios = [], [], 0.0, []
+    for i, part in enumerate(c for c in torch.arange(n_slsqp).tensor_split(rounds) if len(c)):
+        ours, t_ours = timed(lambda i=i: metriclearn.project(robot, metric, q_start, EndEffectorPosition(target), progress=i == 0))
+        got, t_slsqp = timed(lambda part=part: run_slsqp(robot, metric[part], q_start[part], target[part]))
+        seconds.append(t_ours / n)
+        slsqp_parts.append(got)
+        slsqp_seconds += t_slsqp
+        ratios.append((t_slsqp / len(part)) / (t_ours / n))
+    rows = {"metriclearn.project": (ours.q, slice(None), statistics.median(seconds))}
     variants = {}  # the multi-start trade-off: fewer or more starts than the default
     for k in starts if robot_name == "jaco7" else []:
         variant, t_variant = timed(lambda k=k: metriclearn.project(robot, metric, q_start, EndEffectorPosition(target), n_starts=k))
         variants[k] = variant
         rows[f"metriclearn.project, n_starts={k}"] = (variant.q, slice(None), t_variant / n)
-    sub = slice(0, n_slsqp)
-    slsqp, t_slsqp = timed(lambda: run_slsqp(robot, metric[sub], q_start[sub], target[sub]))
-    rows["SLSQP from q_start"] = (slsqp, sub, t_slsqp / n_slsqp)
+    rows["SLSQP from q_start"] = (torch.cat(slsqp_parts), sub, slsqp_seconds / n_slsqp)
     ik_sub = slice(0, n_ik)
     ik, t_ik = timed(lambda: run_pk_ik(robot, metric[ik_sub], q_start[ik_sub], target[ik_sub], retries, seed + 1))
     rows[f"pytorch-kinematics IK, {retries} retries"] = (ik, ik_sub, t_ik / n_ik)
@@ -182,6 +195,10 @@ def bench(robot_name: str, n: int, n_slsqp: int, n_ik: int, n_reference: int, re
             extra.append(f"- {label}: agreement with a 512-start search on the first {n_reference} problems: {100 * float(agree):.2f}%")
     residual = (robot.end_effector(ours.q) - target).norm(dim=-1)[ours.feasible].max()
     extra.append(f"- metriclearn.project: largest end-effector residual {float(residual):.1e} m; infeasible {int((~ours.feasible).sum())} of {n}")
+    extra.append(
+        f"- metriclearn.project vs SLSQP in {len(ratios)} alternating rounds: {', '.join(f'{r:,.1f}x' for r in ratios)} "
+        f"(median {statistics.median(ratios):,.1f}x); the table's problems/s are medians over rounds and its ratios against SLSQP's overall rate"
+    )
     for q, where, _ in rows.values():
         ok = feasible(robot, q, target[where])
         cost = torch.where(ok, wrapped_cost(robot, metric[where], q_start[where], q), torch.inf)
@@ -208,14 +225,17 @@ def main() -> None:
     parser.add_argument("--reference", type=int, default=200, help="jaco7 problems for the 512-start reference")
     parser.add_argument("--starts", type=int, nargs="*", default=[16, 48], help="jaco7: also run project with these n_starts")
     parser.add_argument("--retries", type=int, default=64, help="IK retries per problem")
+    parser.add_argument("--rounds", type=int, default=3, help="alternating timing rounds of metriclearn.project and SLSQP")
     parser.add_argument("--threads", type=int, default=2, help="torch threads")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
+    if args.rounds < 1:
+        parser.error(f"--rounds {args.rounds}: expected at least 1")
     torch.set_num_threads(args.threads)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, seed {args.seed}\n")
     for name in args.robots:
         n = args.planar if name == "planar3" else args.jaco
-        lines = bench(name, n, min(args.slsqp, n), min(args.ik, n), min(args.reference, n), args.retries, args.seed, args.starts)
+        lines = bench(name, n, min(args.slsqp, n), min(args.ik, n), min(args.reference, n), args.retries, args.seed, args.starts, args.rounds)
         print("\n".join(lines), flush=True)
 
 
