@@ -86,7 +86,8 @@ def multistart(problem: Problem, options: dict, generator: torch.Generator) -> t
     q_start is refined alone for FIRST_ITER iterations (its cost so far bounds the ellipsoid
     the other starts are drawn in), then continues alongside them. For a position task up to
     `table_starts` of them come from the reach table; of the others ~3/4 are drawn in the
-    metric ellipsoid and the rest uniformly.
+    metric ellipsoid and the rest uniformly. A problem that no start reached but one nearly
+    did (a target at the edge of the workspace) is searched again (`retry_nearly_reached`).
     """
     n, d = problem.q_start.shape
     more = int(options["n_starts"]) - 1
