@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import weakref
 import xml.etree.ElementTree as ET
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import torch
@@ -124,22 +125,30 @@ class ChainKinematics:
     def __call__(self, q: torch.Tensor, second_order: bool = False) -> EndEffectorState:
         """q (..., dof) -> EndEffectorState (axes kept only for second_order)."""
         batch = q.shape[:-1]
+        *joints, (tip, _) = self.frames(q)
+        axes = torch.stack([z.expand(*batch, 3) for _, (_, _, z) in joints], dim=-2)
+        origins = torch.stack([origin.expand(*batch, 3) for origin, _ in joints], dim=-2)
+        tip = tip.expand(*batch, 3)
+        lever = tip.unsqueeze(-2) - origins
+        return EndEffectorState(tip, _cross(axes, lever).transpose(-1, -2), axes if second_order else None, lever)
+
+    def frames(self, q: torch.Tensor) -> Iterator[tuple[torch.Tensor, tuple[torch.Tensor, ...]]]:
+        """Each joint's world origin and frame columns (x, y, z) before its rotation, then the tip's.
+
+        Lazy: a caller that needs only the first joints' frames stops early. Tensors (..., 3),
+        or (3,) where the frame does not depend on q yet (broadcasting batches them).
+        """
         eye = torch.eye(3, dtype=q.dtype, device=q.device)
-        columns = (eye[0], eye[1], eye[2])  # the base frame; broadcasting batches it
+        columns = (eye[0], eye[1], eye[2])  # the base frame
         position = torch.zeros(3, dtype=q.dtype, device=q.device)
-        axes, origins = [], []
         cos, sin = torch.cos(q).unsqueeze(-1), torch.sin(q).unsqueeze(-1)
         for i, (rotation, offset) in enumerate(zip(self.rotations, self.offsets)):
             position = position + _combine(columns, offset)
             x, y, z = (_combine(columns, column) for column in rotation)
+            yield position, (x, y, z)
             c, s = cos[..., i, :], sin[..., i, :]
             columns = (x * c + y * s, y * c - x * s, z)
-            axes.append(z.expand(*batch, 3))
-            origins.append(position.expand(*batch, 3))
-        tip = (position + _combine(columns, self.tip)).expand(*batch, 3)
-        axes = torch.stack(axes, dim=-2)
-        lever = tip.unsqueeze(-2) - torch.stack(origins, dim=-2)
-        return EndEffectorState(tip, _cross(axes, lever).transpose(-1, -2), axes if second_order else None, lever)
+        yield position + _combine(columns, self.tip), columns
 
 
 def _cross(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
