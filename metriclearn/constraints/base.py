@@ -41,19 +41,26 @@ class Linearization:
     def take(self, index: torch.Tensor) -> Linearization:
         """Rows `index` of a flat linearization."""
         state = None if self.state is None else self.state.take(index)
-        return Linearization(self.residual[index], self.jacobian[index], state, self.selector)
+        jacobian = state.jacobian if self._shared() else self.jacobian[index]
+        return Linearization(self.residual[index], jacobian, state, self.selector)
 
     def owned(self) -> Linearization:
         """A copy whose tensors may be written in place (see `put_`)."""
         state = None if self.state is None else self.state.owned()
-        return Linearization(self.residual.clone(), self.jacobian.expand(*self.residual.shape, -1).clone(), state, self.selector)
+        jacobian = state.jacobian if self._shared() else self.jacobian.expand(*self.residual.shape, -1).clone()
+        return Linearization(self.residual.clone(), jacobian, state, self.selector)
 
     def put_(self, index: torch.Tensor, part: Linearization) -> None:
         """Write `part` into rows `index` of an owned linearization, in place."""
         self.residual[index] = part.residual
-        self.jacobian[index] = part.jacobian
+        if not self._shared():
+            self.jacobian[index] = part.jacobian
         if self.state is not None:
             self.state.put_(index, part.state)
+
+    def _shared(self) -> bool:
+        # A position constraint's Jacobian is the state's: gathered and written once, not twice.
+        return self.state is not None and self.jacobian is self.state.jacobian
 
 
 def as_parameter(value, what: str, example: str) -> torch.Tensor:

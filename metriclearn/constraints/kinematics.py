@@ -29,14 +29,16 @@ __all__ = ["EndEffectorState", "ChainKinematics", "PlanarKinematics", "kinematic
 class EndEffectorState:
     """Position, Jacobian and what the second derivatives need, at a batch of configurations.
 
-    position (..., k), jacobian (..., k, dof); `axes` (..., dof, 3) world joint axes (None for
-    a planar chain, whose axes are all z) and `lever` (..., dof, k) = p - o_i.
+    position (..., k), jacobian (..., k, dof); for a 3-D chain `axes` (..., dof, 3), the world
+    joint axes (None unless second order was asked for); for a planar chain, whose axes are all
+    z, `lever` (..., dof, k) = p - o_i instead. The solver gathers and scatters states row by
+    row, so they carry only what `weighted_hessian` reads.
     """
 
     position: torch.Tensor
     jacobian: torch.Tensor
     axes: torch.Tensor | None
-    lever: torch.Tensor
+    lever: torch.Tensor | None
 
     def take(self, index: torch.Tensor) -> EndEffectorState:
         """Rows `index` of a flat state."""
@@ -130,7 +132,7 @@ class ChainKinematics:
         origins = torch.stack([origin.expand(*batch, 3) for origin, _ in joints], dim=-2)
         tip = tip.expand(*batch, 3)
         lever = tip.unsqueeze(-2) - origins
-        return EndEffectorState(tip, _cross(axes, lever).transpose(-1, -2), axes if second_order else None, lever)
+        return EndEffectorState(tip, _cross(axes, lever).transpose(-1, -2), axes if second_order else None, None)
 
     def frames(self, q: torch.Tensor) -> Iterator[tuple[torch.Tensor, tuple[torch.Tensor, ...]]]:
         """Each joint's world origin and frame columns (x, y, z) before its rotation, then the tip's.
