@@ -1,7 +1,7 @@
 """Restoration: onto c(q) = 0 moving only the free entries of z.
 
 Levenberg-Marquardt from starts, Newton from trial points; for a position task of a robot with
-a closed-form subchain IK (jaco7's shoulder and elbow), that IK first (`place`).
+a closed-form subchain IK (jaco7: joints 2-4 and 4-6), that IK first (`place`).
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 z = q - q_s with continuous joints lifted into [-pi, pi] (`Box`), so the cost is one smooth
 quadratic. A feasible-path active-set SQP: starts are first restored onto the constraint
-(M-weighted Levenberg-Marquardt), and every accepted iterate satisfies c = 0 (to 1e-10; the
+(`restoration`), and every accepted iterate satisfies c = 0 (to 1e-10; the
 minima found are polished to 1e-12) and the box. An iteration solves the equality-QP of the
 current active set,
 
@@ -12,8 +12,9 @@ current active set,
 with H's eigenvalues made positive where the Newton model does not curve upwards along dz
 (with H = 2M this is the M-weighted minimum-norm step dz = -z + M^-1 A^T (A M^-1 A^T)^-1 A z,
 always a descent direction), caps the step at MAX_STEP, stops at the first bound it would
-cross (which becomes active), retracts the trial point onto c = 0 by Newton's method and
-backtracks until the cost falls (Armijo). Once a face is solved, the bound whose multiplier
+cross (which becomes active), retracts the trial point onto c = 0 (by the robot's closed-form
+subchain IK where it applies, else by Newton's method; `restoration`) and backtracks until the
+cost falls (Armijo). Once a face is solved, the bound whose multiplier
 has the wrong sign is released. A continuous joint's difference that converges onto +-pi is
 flipped to the other side when that is cheaper (a correlated M's wrapped cost jumps there).
 The tiny d regularises a rank-deficient A (a straight arm); one step of iterative refinement
