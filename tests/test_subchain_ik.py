@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from checks import assert_close
-from metriclearn import robots
+from metriclearn import MetricLearnError, robots
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.constraints.subchain_ik import SubchainIK, subchain_iks
 from metriclearn.projection.problem import Problem
@@ -36,7 +36,7 @@ def test_jaco_has_the_shoulder_and_wrist_triples_and_the_planar_arm_none():
     assert [ik.joints for ik in subchain_iks(JACO)] == [(1, 2, 3), (3, 4, 5)]
     assert subchain_iks(robots.load("planar3")) == []
     # Joint 7 does not move the end effector: no distance equation for it.
-    with pytest.raises(ValueError, match="does not change the end effector's distance"):
+    with pytest.raises(MetricLearnError, match="does not change the end effector's distance"):
         SubchainIK(JACO, 4)
 
 

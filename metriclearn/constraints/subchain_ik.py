@@ -1,4 +1,4 @@
-"""Closed-form position IK of three consecutive joints, the others held (the Jaco's shoulder and elbow).
+"""Closed-form position IK of three consecutive joints, the others held (jaco7's joints 2-4 and 4-6).
 
 Where joint a + 1's axis meets joint a's axis at a right angle, at a point P (jaco7: joints 2
 and 3 at the shoulder, joints 4 and 5 at the wrist), the end effector's distance from P
@@ -23,6 +23,7 @@ import weakref
 import torch
 
 from metriclearn.constraints.kinematics import ChainKinematics, _coefficients, _combine, _serial_joints, kinematics
+from metriclearn.errors import MetricLearnError
 from metriclearn.robots import Robot, wrap_angle
 
 __all__ = ["SubchainIK", "subchain_iks"]
@@ -40,7 +41,7 @@ LEVER_FRACTION = 0.1
 class SubchainIK:
     """Position IK of joints (a, a + 1, a + 2) of a serial chain with the others held.
 
-    `joints` = (a, a + 1, a + 2), 0-based. Raises ValueError if the chain lacks the structure
+    `joints` = (a, a + 1, a + 2), 0-based. Raises MetricLearnError if the chain lacks the structure
     (`subchain_iks` finds the triples that have it).
 
     >>> from metriclearn import robots
@@ -55,20 +56,20 @@ class SubchainIK:
     def __init__(self, robot: Robot, a: int):
         moving, tip = _serial_joints(robot)
         if not 0 <= a <= len(moving) - 3:
-            raise ValueError(f"{robot.name}: joint {a} has no two joints after it")
+            raise MetricLearnError(f"{robot.name}: joint {a} has no two joints after it")
         inner, outer = moving[a + 1], moving[a + 2]
         k, offset = inner[:3, 2], inner[:3, 3]
         # In joint a's frame: joint a + 1's axis k must be perpendicular to e_z and meet it at
         # P = mu e_z; joint a + 1's origin then lies at mu e_z + lam k.
         if abs(float(k[2])) > GEOMETRY_TOL or abs(float(offset[0] * k[1] - offset[1] * k[0])) > GEOMETRY_TOL:
-            raise ValueError(f"{robot.name}: joint {a + 1}'s axis does not meet joint {a}'s axis at a right angle")
+            raise MetricLearnError(f"{robot.name}: joint {a + 1}'s axis does not meet joint {a}'s axis at a right angle")
         e_z = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64)
         self.mu = float(offset[2])
         # w = h + R_outer Rz(q_{a+2}) s: the end effector from P in joint a + 1's rotated frame.
         h = outer[:3, 3] + float(offset @ k) * e_z
         g = outer[:3, :3].T @ h
         if float(g[:2].norm()) <= GEOMETRY_TOL:
-            raise ValueError(f"{robot.name}: joint {a + 2} does not change the end effector's distance from joint {a}'s axis")
+            raise MetricLearnError(f"{robot.name}: joint {a + 2} does not change the end effector's distance from joint {a}'s axis")
         self.robot, self.joints = robot, (a, a + 1, a + 2)
         self.kinematics = kinematics(robot)
         self.k, self.m = _coefficients(k), _coefficients(torch.linalg.cross(e_z, k))
@@ -112,7 +113,7 @@ class SubchainIK:
         x = self._shoulder_vector(elbow, s)
         # The side of joint a + 1's rotation that q's value of it puts the end effector on.
         cos, sin = torch.cos(q[:, b]), torch.sin(q[:, b])
-        side = torch.where(_dot(self.m, x) * cos - x[2] * sin >= 0, 1.0, -1.0)
+        side = torch.where(_combine(x, self.m) * cos - x[2] * sin >= 0, 1.0, -1.0)
         outer, inner, meets = self._shoulder(d, s, elbow, side, x)
         moved = q.clone()
         for joint, value in zip(self.joints, (outer, inner, elbow)):
@@ -141,7 +142,7 @@ class SubchainIK:
         c = kx k + d_z e_z + side gamma m is where joint a + 1 must turn x to; joint a then turns c onto d.
         """
         x = self._shoulder_vector(elbow, s) if x is None else x
-        kx, xm, xz = _dot(self.k, x), _dot(self.m, x), x[2]
+        kx, xm, xz = _combine(x, self.k), _combine(x, self.m), x[2]
         gamma2 = d[0] * d[0] + d[1] * d[1] - kx * kx
         sg = side * gamma2.clamp_min(0.0).sqrt()
         inner = torch.atan2(d[2] * xm - sg * xz, d[2] * xz + sg * xm)
@@ -169,10 +170,6 @@ def _turn(x: torch.Tensor) -> torch.Tensor:
 
 def _rows(matrix: torch.Tensor) -> list[tuple[float, float, float]]:
     return [_coefficients(row) for row in matrix]
-
-
-def _dot(coefficients: tuple[float, ...], v: list[torch.Tensor]) -> torch.Tensor:
-    return _combine(v, coefficients)
 
 
 def _rotate_z(angle: torch.Tensor, v: list[torch.Tensor]) -> list[torch.Tensor]:
@@ -204,7 +201,7 @@ def subchain_iks(robot: Robot) -> list[SubchainIK]:
             for a in range(robot.dof - 2):
                 try:
                     found.append(SubchainIK(robot, a))
-                except ValueError:
+                except MetricLearnError:
                     continue
         longest = max((ik.lever for ik in found), default=0.0)
         _CACHE[robot] = sorted((ik for ik in found if ik.lever >= LEVER_FRACTION * longest), key=lambda ik: -ik.lever)

@@ -19,8 +19,8 @@ __all__ = ["restore", "retract", "place"]
 def place(problem: Problem, z: torch.Tensor, held: torch.Tensor) -> torch.Tensor:
     """z (N, d) with rows put exactly onto a position constraint by the robot's subchain IKs.
 
-    Each IK in turn (longest lever first) moves its joints to the solution nearest their
-    current values, for the rows not yet placed; a row keeps its z where the constraint is not
+    Each IK in turn (longest lever first) moves its joints to the solution on their own
+    branches (`SubchainIK.nearest`), for the rows not yet placed; a row keeps its z where the constraint is not
     a position, the robot has no such IK, or for every IK one of its joints is `held` (bool
     (N, d)), no branch reaches the target or the solution leaves the box.
     """
@@ -111,9 +111,10 @@ def retract(problem: Problem, z: torch.Tensor, active: torch.Tensor, *, max_iter
     """Newton's method back onto c = 0 from a point near it (a trial step of the SQP).
 
     Rows the subchain IK can place (`place`; jaco7 position tasks: 75% of trial points) are
-    exact at once. For the others, plain minimum-norm Newton corrections dz = -A^T (A A^T)^-1 c on the free entries (a
-    trace-relative 1e-12 regularises a singular A), quadratically convergent near the
-    constraint; entries a correction pushes out of the box are clamped and join the active set.
+    exact at once. For the others, plain minimum-norm Newton corrections dz = -A^T (A A^T)^-1 c
+    on the free entries (a trace-relative 1e-12 regularises a singular A), quadratically
+    convergent near the constraint; entries a correction pushes out of the box are clamped and
+    join the active set.
     Rows that do not reach `tol` within `max_iter` corrections, or whose residual does not
     halve from one correction to the next, are reported infeasible (the line search then
     shortens the step).
