@@ -147,12 +147,12 @@ def retry_nearly_reached(problem: Problem, found: Refinement, options: dict, gen
     cheapest = cost.argsort(-1)[solved, : min(k, RETRY_STARTS)]
     rows, picked = rows[solved], torch.arange(len(cheapest), device=rows.device).unsqueeze(-1)
 
-    def place(mine: torch.Tensor, theirs: torch.Tensor) -> torch.Tensor:
+    def substitute(mine: torch.Tensor, theirs: torch.Tensor) -> torch.Tensor:
         out = mine.clone().view(n, k, *mine.shape[1:])
         out[rows, : cheapest.shape[1]] = theirs.view(-1, RETRY_STARTS, *theirs.shape[1:])[solved][picked, cheapest]
         return out.flatten(0, 1)
 
-    return Refinement(*(place(getattr(found, f.name), getattr(again, f.name)) for f in dataclasses.fields(Refinement)))
+    return Refinement(*(substitute(getattr(found, f.name), getattr(again, f.name)) for f in dataclasses.fields(Refinement)))
 
 
 METHODS: dict[str, Method] = {"curve": curve, "multistart": multistart}
