@@ -22,7 +22,7 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.robots import Robot
 from metriclearn.robots.urdf_writer import origins_from_urdf
 
-__all__ = ["EndEffectorState", "ChainKinematics", "PlanarKinematics", "kinematics"]
+__all__ = ["EndEffectorState", "ChainKinematics", "PlanarKinematics", "kinematics", "serial_joints", "coefficients", "combine"]
 
 
 @dataclass(frozen=True)
@@ -77,7 +77,7 @@ class EndEffectorState:
         return upper + torch.triu(g, 1).transpose(-1, -2)
 
 
-def _serial_joints(robot: Robot) -> tuple[list[torch.Tensor], torch.Tensor]:
+def serial_joints(robot: Robot) -> tuple[list[torch.Tensor], torch.Tensor]:
     """The joint origins in chain order and the fixed end-effector origin, all (4, 4)."""
     root = ET.fromstring(robot.urdf)
     origins = origins_from_urdf(robot.urdf)
@@ -118,11 +118,11 @@ class ChainKinematics:
     def __init__(self, robot: Robot):
         if robot.workspace_dim != 3:
             raise MetricLearnError(f"{robot.name}: ChainKinematics is 3-D; this workspace has {robot.workspace_dim} dimensions")
-        moving, tip = _serial_joints(robot)
+        moving, tip = serial_joints(robot)
         # Per joint: each new column and the offset as coefficients of the parent frame's columns.
-        self.rotations = [[_coefficients(m[:3, k]) for k in range(3)] for m in moving]
-        self.offsets = [_coefficients(m[:3, 3]) for m in moving]
-        self.tip = _coefficients(tip[:3, 3])
+        self.rotations = [[coefficients(m[:3, k]) for k in range(3)] for m in moving]
+        self.offsets = [coefficients(m[:3, 3]) for m in moving]
+        self.tip = coefficients(tip[:3, 3])
 
     def __call__(self, q: torch.Tensor, second_order: bool = False) -> EndEffectorState:
         """q (..., dof) -> EndEffectorState (axes kept only for second_order)."""
@@ -145,12 +145,12 @@ class ChainKinematics:
         position = torch.zeros(3, dtype=q.dtype, device=q.device)
         cos, sin = torch.cos(q).unsqueeze(-1), torch.sin(q).unsqueeze(-1)
         for i, (rotation, offset) in enumerate(zip(self.rotations, self.offsets)):
-            position = position + _combine(columns, offset)
-            x, y, z = (_combine(columns, column) for column in rotation)
+            position = position + combine(columns, offset)
+            x, y, z = (combine(columns, column) for column in rotation)
             yield position, (x, y, z)
             c, s = cos[..., i, :], sin[..., i, :]
             columns = (x * c + y * s, y * c - x * s, z)
-        yield position + _combine(columns, self.tip), columns
+        yield position + combine(columns, self.tip), columns
 
 
 def _cross(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -160,15 +160,15 @@ def _cross(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return torch.stack([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx], dim=-1)
 
 
-def _coefficients(vector: torch.Tensor) -> tuple[float, float, float]:
-    """Python floats, with the ~6e-17 that cos(pi/2) leaves in a URDF's rpy made exactly zero."""
+def coefficients(vector: torch.Tensor) -> tuple[float, float, float]:
+    """A constant vector's entries as Python floats (for `combine`), with the ~6e-17 that cos(pi/2) leaves in a URDF's rpy made exactly zero."""
     return tuple(0.0 if abs(v) < 1e-15 else v for v in vector.tolist())
 
 
-def _combine(columns: tuple[torch.Tensor, ...], coefficients: tuple[float, ...]) -> torch.Tensor:
-    """sum_k coefficients[k] * columns[k], skipping zeros and multiplying only by non-units."""
+def combine(columns: tuple[torch.Tensor, ...], weights: tuple[float, ...]) -> torch.Tensor:
+    """sum_k weights[k] * columns[k], skipping zeros and multiplying only by non-units (URDF frames are mostly axis-aligned)."""
     total = None
-    for column, a in zip(columns, coefficients):
+    for column, a in zip(columns, weights):
         if a == 0.0:
             continue
         term = column if a == 1.0 else -column if a == -1.0 else a * column
@@ -187,7 +187,7 @@ class PlanarKinematics:
     """
 
     def __init__(self, robot: Robot):
-        moving, tip = _serial_joints(robot)
+        moving, tip = serial_joints(robot)
         if not all(_is_planar(m) for m in moving + [tip]):
             raise MetricLearnError(f"{robot.name}: joint origins leave the x-y plane; use ChainKinematics")
         self.yaw = torch.tensor([float(torch.atan2(m[1, 0], m[0, 0])) for m in moving], dtype=torch.float64)

@@ -22,7 +22,7 @@ import weakref
 
 import torch
 
-from metriclearn.constraints.kinematics import ChainKinematics, _coefficients, _combine, _serial_joints, kinematics
+from metriclearn.constraints.kinematics import ChainKinematics, coefficients, combine, kinematics, serial_joints
 from metriclearn.errors import MetricLearnError
 from metriclearn.robots import Robot, wrap_angle
 
@@ -54,7 +54,7 @@ class SubchainIK:
     """
 
     def __init__(self, robot: Robot, a: int):
-        moving, tip = _serial_joints(robot)
+        moving, tip = serial_joints(robot)
         if not 0 <= a <= len(moving) - 3:
             raise MetricLearnError(f"{robot.name}: joint {a} has no two joints after it")
         inner, outer = moving[a + 1], moving[a + 2]
@@ -72,15 +72,15 @@ class SubchainIK:
             raise MetricLearnError(f"{robot.name}: joint {a + 2} does not change the end effector's distance from joint {a}'s axis")
         self.robot, self.joints = robot, (a, a + 1, a + 2)
         self.kinematics = kinematics(robot)
-        self.k, self.m = _coefficients(k), _coefficients(torch.linalg.cross(e_z, k))
+        self.k, self.m = coefficients(k), coefficients(torch.linalg.cross(e_z, k))
         self.inner = _rows(inner[:3, :3])
-        self.h, self.h2, self.g = _coefficients(h), float(h @ h), _coefficients(g)
+        self.h, self.h2, self.g = coefficients(h), float(h @ h), coefficients(g)
         #: How strongly joint a + 2 changes that distance (metres): the better conditioned, the larger.
         self.lever = float(g[:2].norm())
         self.outer = _rows(outer[:3, :3])
         # The end effector in joint a + 2's rotated frame, built backwards from the tip.
-        self.suffix = [(_coefficients(m[:3, 3]), _rows(m[:3, :3])) for m in moving[a + 3 :]]
-        self.tip = _coefficients(tip[:3, 3])
+        self.suffix = [(coefficients(m[:3, 3]), _rows(m[:3, :3])) for m in moving[a + 3 :]]
+        self.tip = coefficients(tip[:3, 3])
 
     def solve(self, q: torch.Tensor, target: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The values of `joints` that put the end effector at target, the other joints as in q.
@@ -113,7 +113,7 @@ class SubchainIK:
         x = self._shoulder_vector(elbow, s)
         # The side of joint a + 1's rotation that q's value of it puts the end effector on.
         cos, sin = torch.cos(q[:, b]), torch.sin(q[:, b])
-        side = torch.where(_combine(x, self.m) * cos - x[2] * sin >= 0, 1.0, -1.0)
+        side = torch.where(combine(x, self.m) * cos - x[2] * sin >= 0, 1.0, -1.0)
         outer, inner, meets = self._shoulder(d, s, elbow, side, x)
         moved = q.clone()
         for joint, value in zip(self.joints, (outer, inner, elbow)):
@@ -142,7 +142,7 @@ class SubchainIK:
         c = kx k + d_z e_z + side gamma m is where joint a + 1 must turn x to; joint a then turns c onto d.
         """
         x = self._shoulder_vector(elbow, s) if x is None else x
-        kx, xm, xz = _combine(x, self.k), _combine(x, self.m), x[2]
+        kx, xm, xz = combine(x, self.k), combine(x, self.m), x[2]
         gamma2 = d[0] * d[0] + d[1] * d[1] - kx * kx
         sg = side * gamma2.clamp_min(0.0).sqrt()
         inner = torch.atan2(d[2] * xm - sg * xz, d[2] * xz + sg * xm)
@@ -160,7 +160,7 @@ class SubchainIK:
     def _shoulder_vector(self, elbow: torch.Tensor, s: list[torch.Tensor]) -> list[torch.Tensor]:
         """x = R_inner w: the end effector from P in joint a's rotated frame, joint a + 1 at zero."""
         w = _transform(self.h, self.outer, _rotate_z(elbow, s))
-        return [_combine(w, row) for row in self.inner]
+        return [combine(w, row) for row in self.inner]
 
 
 def _turn(x: torch.Tensor) -> torch.Tensor:
@@ -169,7 +169,7 @@ def _turn(x: torch.Tensor) -> torch.Tensor:
 
 
 def _rows(matrix: torch.Tensor) -> list[tuple[float, float, float]]:
-    return [_coefficients(row) for row in matrix]
+    return [coefficients(row) for row in matrix]
 
 
 def _rotate_z(angle: torch.Tensor, v: list[torch.Tensor]) -> list[torch.Tensor]:
@@ -179,7 +179,7 @@ def _rotate_z(angle: torch.Tensor, v: list[torch.Tensor]) -> list[torch.Tensor]:
 
 def _transform(offset: tuple[float, ...], rows: list[tuple[float, ...]], v: list[torch.Tensor]) -> list[torch.Tensor]:
     """offset + R v with R given by its rows of coefficients."""
-    return [_combine(v, row) + o if o else _combine(v, row) for o, row in zip(offset, rows)]
+    return [combine(v, row) + o if o else combine(v, row) for o, row in zip(offset, rows)]
 
 
 _CACHE: weakref.WeakKeyDictionary[Robot, list[SubchainIK]] = weakref.WeakKeyDictionary()
