@@ -49,7 +49,7 @@ def refine_starts(problem: Problem, starts: torch.Tensor, present: torch.Tensor,
         out[rows] = x
         return out
 
-    return Refinement(spread(found.q, 0.0), spread(found.cost, torch.inf), spread(found.feasible, False), spread(found.converged, False), spread(found.iterations, 0))
+    return Refinement(spread(found.q, 0.0), spread(found.cost, torch.inf), spread(found.feasible, False), spread(found.converged, False))
 
 
 def curve(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
@@ -65,7 +65,7 @@ def curve(problem: Problem, options: dict, generator: torch.Generator) -> tuple[
         )
     arcs = planar_curve.Curve.of(problem)
     present, side, branch, s, lo, hi = planar_curve.curve_candidates(arcs, options["samples"], options["keep"])
-    q, cost, converged, iterations = planar_curve.refine_on_curve(arcs, present, side, branch, s, lo, hi)
+    q, cost, converged = planar_curve.refine_on_curve(arcs, present, side, branch, s, lo, hi)
     n, k = present.shape
     present = present & torch.isfinite(cost)  # dropped: an arc end that another arc continues downhill
     empty = ~present.any(-1)
@@ -75,7 +75,6 @@ def curve(problem: Problem, options: dict, generator: torch.Generator) -> tuple[
         torch.cat([torch.where(present, cost, torch.inf), fallback.cost.view(n, 1)], 1).flatten(),
         torch.cat([present, fallback.feasible.view(n, 1)], 1).flatten(),
         torch.cat([converged & present, fallback.converged.view(n, 1)], 1).flatten(),
-        torch.cat([iterations, fallback.iterations.view(n, 1)], 1).flatten(),
     )
     return found, torch.cat([present, empty.unsqueeze(-1)], 1)
 

@@ -226,8 +226,7 @@ def refine_on_curve(curve: Curve, present, side, branch, s, lo, hi, max_iter: in
     curvature) until the step is below S_TOL. Values alone would locate a minimum to ~sqrt(eps);
     the derivative's root locates it to ~1e-10.
 
-    Returns q (N, K, 3), cost (N, K) (+inf where not present or dropped), converged (N, K),
-    iterations (N, K).
+    Returns q (N, K, 3), cost (N, K) (+inf where not present or dropped) and converged (N, K).
     """
     n, k = present.shape
     rows = present.flatten().nonzero().squeeze(-1)
@@ -261,13 +260,11 @@ def refine_on_curve(curve: Curve, present, side, branch, s, lo, hi, max_iter: in
         x = torch.where(rises, end, x)
         dropped = dropped | (rises & falls)
         done = done | rises
-    iterations = torch.zeros_like(x, dtype=torch.long)
     offsets = torch.tensor([-FD_STEP, 0.0, FD_STEP], dtype=x.dtype, device=x.device)
     todo = (~done).nonzero().squeeze(-1)
     for _ in range(max_iter):
         if len(todo) == 0:
             break
-        iterations[todo] += 1
         xt, at, bt = x[todo], a[todo], b[todo]
         # Differences centred inside the arc: past its end the map folds back on itself.
         f = cost(xt.clamp(FD_STEP, 1 - FD_STEP)[:, None] + offsets, todo)
@@ -295,7 +292,7 @@ def refine_on_curve(curve: Curve, present, side, branch, s, lo, hi, max_iter: in
         out[rows] = values
         return out.view(n, k, *values.shape[1:])
 
-    return spread(q, 0.0), spread(final, torch.inf), spread(done & torch.isfinite(final), False), spread(iterations, 0)
+    return spread(q, 0.0), spread(final, torch.inf), spread(done & torch.isfinite(final), False)
 
 
 def _crossing(curve: Curve, side, branch, anchor, inside, outside, f_outside, cost, max_iter: int = 60):

@@ -69,14 +69,13 @@ class Refinement:
     """Local solutions from N starts.
 
     q (N, d); cost (N,); feasible (N,): the restoration reached the constraint; converged (N,):
-    the last step was shorter than `tol`; iterations (N,).
+    the last step was shorter than `tol`.
     """
 
     q: torch.Tensor
     cost: torch.Tensor
     feasible: torch.Tensor
     converged: torch.Tensor
-    iterations: torch.Tensor
 
 
 def kkt_step(
@@ -125,7 +124,6 @@ def refine(
     multiplier = torch.zeros(n, problem.constraint.size(problem.robot), dtype=z.dtype, device=z.device)
     curved = torch.zeros(n, dtype=torch.bool, device=z.device)  # has a multiplier estimate
     converged = torch.zeros_like(feasible)
-    iterations = torch.zeros(n, dtype=torch.long, device=z.device)
     # The working set: rows still iterating plus a few finished ones, compacted (gathered
     # afresh) only when the finished ones make up more than a third of it; finished rows in
     # it are carried along as already done.
@@ -143,7 +141,6 @@ def refine(
         if alive.sum() < COMPACT * len(working):
             keep = alive.nonzero().squeeze(-1)
             working, alive, sub, lin = working[keep], alive[keep], sub.take(keep), lin.take(keep)
-        iterations[working[alive]] += 1
         x, act = z[working], active[working]
         # Iterates are feasible: the tangential step alone decides convergence (restoration keeps c ~ 0).
         residual = torch.zeros_like(lin.residual)
@@ -223,7 +220,7 @@ def refine(
     rows = feasible.nonzero().squeeze(-1)
     polished, _, ok, _ = retract(problem.take(rows), z[rows], active[rows], max_iter=RETRACT_ITER, tol=POLISH_TOL)
     z[rows[ok]] = polished[ok]
-    return Refinement(problem.configuration(z), problem.cost(z), feasible, converged, iterations)
+    return Refinement(problem.configuration(z), problem.cost(z), feasible, converged)
 
 
 def _merged(problem: Problem, z: torch.Tensor, feasible: torch.Tensor, live: torch.Tensor, group: int) -> torch.Tensor:
