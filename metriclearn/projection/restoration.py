@@ -20,9 +20,9 @@ def place(problem: Problem, z: torch.Tensor, held: torch.Tensor) -> torch.Tensor
     """z (N, d) with rows put exactly onto a position constraint by the robot's subchain IKs.
 
     Each IK in turn (longest lever first) moves its joints to the solution on their own
-    branches (`SubchainIK.nearest`), for the rows not yet placed; a row keeps its z where the constraint is not
-    a position, the robot has no such IK, or for every IK one of its joints is `held` (bool
-    (N, d)), no branch reaches the target or the solution leaves the box.
+    branches (`SubchainIK.nearest`), for the rows not yet placed. A row keeps its z where the
+    constraint is not a position, the robot has no such IK, or for every IK one of its joints
+    is `held` (bool (N, d)), no branch reaches the target or the solution leaves the box.
     """
     iks = subchain_iks(problem.robot) if isinstance(problem.constraint, EndEffectorPosition) else []
     z = z.clone()

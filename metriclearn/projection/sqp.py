@@ -111,10 +111,10 @@ def refine(
     Starts are first restored onto the constraint by LM, M-weighted (`weighted`: a start lands
     near its M-closest point) or Euclidean (faster for a start far from it under an
     ill-conditioned M); those that cannot be are reported infeasible, their q the closest
-    point reached. With `group`, consecutive blocks of
-    that many rows are starts of one problem: every MERGE_EVERY iterations a running start
-    within MERGE_TOL of a cheaper start of its problem is stopped (it is heading for the same
-    minimum) and reported infeasible, so that it neither costs iterations nor counts twice.
+    point reached. With `group`, consecutive blocks of that many rows are starts of one
+    problem: every MERGE_EVERY iterations a running start within MERGE_TOL of a cheaper start
+    of its problem is stopped (it is heading for the same minimum) and reported infeasible, so
+    that it neither costs iterations nor counts twice.
     """
     n = len(problem)
     z, feasible, lin_all = restore(
