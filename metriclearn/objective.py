@@ -1,11 +1,12 @@
-"""The paper's learning objective: per question KL(f || softmax(-d)), d the squared M-distances.
+"""The paper's learning objective on a batch of questions: per question KL(f || softmax(-d)).
 
 For question i with start q_s, choices q_1..q_m and answer frequencies f,
 
     KL_i = sum_j f_j log f_j + sum_j f_j d_j + logsumexp_j(-d_j),   d_j = ||q_s - q_j||_M^2,
 
-with 0 log 0 = 0. It is convex in M (linear d, convex log-sum-exp); the training loss is the
-sum over questions (the paper's Tables I and II report that sum).
+with 0 log 0 = 0 (the choice model, `metriclearn.choice_model`). It is convex in M (linear d,
+convex log-sum-exp); the training loss is the sum over questions (the paper's Tables I and II
+report that sum).
 
 >>> import torch
 >>> batch = {"start": torch.zeros(1, 2, dtype=torch.float64),
@@ -22,10 +23,11 @@ from collections.abc import Mapping, Sequence
 
 import torch
 
+from metriclearn import choice_model
 from metriclearn.errors import MetricLearnError
-from metriclearn.metrics.base import Metric, wrapped_difference
+from metriclearn.metrics.base import Metric
 
-__all__ = ["choice_log_probs", "kl_divergence"]
+__all__ = ["kl_divergence"]
 
 
 def _check_batch(batch: Mapping[str, torch.Tensor], dof: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -44,27 +46,6 @@ def _check_batch(batch: Mapping[str, torch.Tensor], dof: int) -> tuple[torch.Ten
     return start, choices, probs
 
 
-def choice_log_probs(
-    metric_or_matrix: Metric | torch.Tensor,
-    start: torch.Tensor,
-    choices: torch.Tensor,
-    continuous: Sequence[bool] | torch.Tensor | None = None,
-) -> torch.Tensor:
-    """The model's log sigma_j = log softmax_j(-||start - choice_j||_M^2): (n, d), (n, m, d) -> (n, m).
-
-    `continuous` (d,) marks wrapped joints when a bare matrix is given (a `Metric` knows its own).
-    """
-    if isinstance(metric_or_matrix, Metric):
-        d = metric_or_matrix.sq_dist(start[..., None, :], choices)
-    else:
-        matrix = torch.as_tensor(metric_or_matrix)
-        dof = matrix.shape[-1]
-        mask = torch.zeros(dof, dtype=torch.bool) if continuous is None else torch.as_tensor(continuous, dtype=torch.bool)
-        diff = wrapped_difference(start[..., None, :].to(matrix.dtype), choices.to(matrix.dtype), mask.to(matrix.device))
-        d = torch.einsum("...i,ij,...j->...", diff, matrix, diff)
-    return torch.log_softmax(-d, dim=-1)
-
-
 def kl_divergence(
     metric_or_matrix: Metric | torch.Tensor,
     batch: Mapping[str, torch.Tensor],
@@ -75,11 +56,11 @@ def kl_divergence(
     `metric_or_matrix` is a `Metric` or an M (d, d); for a bare matrix `continuous` (d,)
     marks the joints whose differences wrap to (-pi, pi].
     """
-    is_metric = isinstance(metric_or_matrix, Metric)
-    dof = metric_or_matrix.dof if is_metric else torch.as_tensor(metric_or_matrix).shape[-1]
-    start, choices, probs = _check_batch(batch, dof)
-    log_sigma = choice_log_probs(metric_or_matrix, start, choices, continuous)
-    probs = probs.to(log_sigma.dtype)
-    # 0 log 0 = 0 on both terms: an unchosen answer contributes nothing, however unlikely the model finds it
-    cross = torch.where(probs > 0, probs * log_sigma, torch.zeros_like(log_sigma))
-    return (torch.xlogy(probs, probs) - cross).sum(-1)
+    if isinstance(metric_or_matrix, Metric):
+        matrix, continuous = metric_or_matrix.matrix(), metric_or_matrix.continuous
+    else:
+        matrix = torch.as_tensor(metric_or_matrix)
+    start, choices, probs = _check_batch(batch, matrix.shape[-1])
+    dtype = matrix.dtype
+    log_sigma = choice_model.choice_log_probabilities(matrix, start.to(dtype), choices.to(dtype), continuous)
+    return choice_model.kl_divergence(probs, log_sigma)

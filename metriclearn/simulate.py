@@ -6,8 +6,8 @@ A participant answering criterion c on a task-t question picks choice j with pro
 
 where M_p is the population metric of (c, t) perturbed per participant: costs (the diagonal)
 jittered log-normally, correlations resampled from a Wishart distribution around the
-population's (kept SPD), and M_p scaled to ||M_p||_F = 1 as in the paper's model. Continuous
-joints' differences are wrapped to (-pi, pi].
+population's (kept SPD), and M_p scaled to ||M_p||_F = 1 as in the paper's model; the
+probabilities are `metriclearn.choice_model.choice_probabilities`.
 
 >>> import torch
 >>> metric_from(torch.tensor([1.0, 4.0]), torch.eye(2)).diagonal()
@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import pandas as pd
 import torch
 
+from metriclearn.choice_model import choice_probabilities
 from metriclearn.correlation import check_correlation
 from metriclearn.data.format import choice_count, question_tensors
 from metriclearn.errors import MetricLearnError
@@ -31,7 +32,6 @@ __all__ = [
     "metric_from",
     "ParticipantVariation",
     "participant_metrics",
-    "choice_probabilities",
     "Simulation",
     "simulate_responses",
 ]
@@ -86,20 +86,6 @@ def participant_metrics(
     return metric_from(jittered, personal)
 
 
-def choice_probabilities(
-    metric: torch.Tensor, start: torch.Tensor, choices: torch.Tensor, beta: float, lapse: float, robot: Robot
-) -> torch.Tensor:
-    """Answer probabilities: metric (..., d, d), start (..., d), choices (..., m, d) -> (..., m).
-
-    The batch shapes broadcast, e.g. metrics (P, 1, d, d) against questions (n, ...) give (P, n, m).
-    """
-    if not 0.0 <= lapse <= 1.0:
-        raise MetricLearnError(f"lapse={lapse!r}; expected a probability in [0, 1]")
-    diff = robot.wrap(choices - start.unsqueeze(-2))
-    squared = torch.einsum("...mi,...ij,...mj->...m", diff, metric, diff)
-    return (1 - lapse) * torch.softmax(-beta * squared, dim=-1) + lapse / choices.shape[-2]
-
-
 @dataclass(frozen=True)
 class Simulation:
     """The answers and the metrics that produced them: metrics[(criterion, task)] is (P, d, d)."""
@@ -145,7 +131,7 @@ def simulate_responses(
         for task in sorted(set(tasks)):
             rows = torch.tensor([i for i, t in enumerate(tasks) if t == task])
             personal = metrics[criterion, task][:, None]  # (P, 1, d, d) against (n, m, d)
-            probs = choice_probabilities(personal, starts[rows], choices[rows], beta, lapse, robot)
+            probs = choice_probabilities(personal, starts[rows], choices[rows], robot.continuous, beta, lapse)
             drawn = torch.multinomial(probs.reshape(-1, m), 1, generator=generator).reshape(n_participants, len(rows))
             for k, row in enumerate(rows.tolist()):
                 picks[criterion, row] = drawn[:, k]

@@ -21,9 +21,10 @@ from pathlib import Path
 import torch
 
 from metriclearn import ground_truth, robots
+from metriclearn.choice_model import choice_probabilities, kl_divergence
 from metriclearn.data import TASKS, PreferenceData, PreferenceDataset, write_dataset
 from metriclearn.queries import QUERY_SETTINGS, generate
-from metriclearn.simulate import ParticipantVariation, choice_probabilities, metric_from, simulate_responses
+from metriclearn.simulate import ParticipantVariation, metric_from, simulate_responses
 
 #: Per-robot defaults: the paper's participant counts; jaco7's metrics stay diagonal, as in the paper.
 DEFAULTS = {
@@ -70,15 +71,12 @@ def kl_table(
     for criterion in data.criteria:
         for task in TASKS:
             batch = PreferenceDataset(data, criterion, task).batch()
-            f = batch["probs"]
 
-            def kl(p: torch.Tensor) -> float:
-                return torch.where(f > 0, f * (f.log() - p.log()), 0.0).sum().item()
+            def kl(metric: torch.Tensor, beta: float, lapse: float) -> float:
+                p = choice_probabilities(metric, batch["start"], batch["choices"], robot.continuous, beta, lapse)
+                return kl_divergence(batch["probs"], p.log()).sum().item()
 
-            p_euclid = choice_probabilities(euclidean, batch["start"], batch["choices"], 1.0, 0.0, robot)
-            metric = metric_from(*truth[criterion][task])
-            p_truth = choice_probabilities(metric, batch["start"], batch["choices"], beta, lapse, robot)
-            table[criterion, task] = (kl(p_euclid), kl(p_truth))
+            table[criterion, task] = (kl(euclidean, 1.0, 0.0), kl(metric_from(*truth[criterion][task]), beta, lapse))
     return table
 
 

@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-import scipy.special
 import scipy.stats
 import torch
 
@@ -16,7 +15,8 @@ from metriclearn.correlation import nearest_correlation
 from metriclearn.data.format import question_tensors
 from metriclearn.errors import MetricLearnError
 from metriclearn.queries import generate
-from metriclearn.simulate import ParticipantVariation, choice_probabilities, metric_from, participant_metrics, simulate_responses
+from metriclearn.choice_model import choice_probabilities
+from metriclearn.simulate import ParticipantVariation, metric_from, participant_metrics, simulate_responses
 
 
 @pytest.fixture(scope="module")
@@ -35,18 +35,6 @@ def test_metric_from_is_the_scaled_covariance_form():
     assert torch.linalg.eigvalsh(m).min() > 0
     with pytest.raises(MetricLearnError, match="positive"):
         metric_from(torch.tensor([1.0, 0.0, 1.0]), CORRELATIONS)
-
-
-def test_choice_probabilities_match_a_scipy_reference(planar3, questions):
-    _, starts, choices = question_tensors(questions, planar3.joint_names, 4, 2)
-    metric = metric_from(torch.tensor([2.0, 1.0, 0.5]), CORRELATIONS)
-    ours = choice_probabilities(metric, starts, choices, beta=2.5, lapse=0.2, robot=planar3)
-    # independent: wrap the shoulder (continuous) with complex exponentials, scipy softmax
-    diff = (choices - starts[:, None]).numpy()
-    diff[..., 0] = np.angle(np.exp(1j * diff[..., 0]))
-    squared = np.einsum("nmi,ij,nmj->nm", diff, metric.numpy(), diff)
-    reference = 0.8 * scipy.special.softmax(-2.5 * squared, axis=-1) + 0.2 / 4
-    np.testing.assert_allclose(ours.numpy(), reference, atol=1e-14)
 
 
 def test_participant_metrics_without_variation_are_the_population(planar3):
@@ -82,7 +70,7 @@ def test_answer_frequencies_match_the_softmax_probabilities(planar3, questions, 
         n, beta=1.0, lapse=lapse, variation=ParticipantVariation(), seed=7,
     )
     _, starts, choices = question_tensors(questions, planar3.joint_names, 4, 2)
-    probs = choice_probabilities(metric_from(*population), starts, choices, 1.0, lapse, planar3)
+    probs = choice_probabilities(metric_from(*population), starts, choices, planar3.continuous, 1.0, lapse)
     counts = pd.crosstab(sim.responses.question_id, sim.responses.choice).reindex(columns=range(4), fill_value=0)
     p_values = [scipy.stats.chisquare(counts.loc[q].to_numpy(), n * probs[q].numpy()).pvalue for q in range(len(questions))]
     # one p-value per question, seeded: a wrong distribution would give p ~ 0 with n = 3000

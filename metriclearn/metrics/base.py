@@ -27,8 +27,8 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+from metriclearn.choice_model import squared_distance
 from metriclearn.errors import MetricLearnError
-from metriclearn.robots.robot import wrap_angle
 
 __all__ = [
     "COST_FLOOR",
@@ -40,7 +40,6 @@ __all__ = [
     "raw_from_costs",
     "relative_costs",
     "unbounded",
-    "wrapped_difference",
 ]
 
 NORMALIZATIONS = ("frobenius", "free")
@@ -84,12 +83,6 @@ def raw_from_costs(costs: torch.Tensor) -> torch.Tensor:
     if not bool((shares > 0).all()):
         raise MetricLearnError(f"joint costs {costs.tolist()} differ by more than the representable ratio {MAX_COST_RATIO:g}")
     return torch.log(shares)
-
-
-def wrapped_difference(a: torch.Tensor, b: torch.Tensor, continuous: torch.Tensor) -> torch.Tensor:
-    """a - b with the continuous joints' entries wrapped to (-pi, pi]: broadcast shape (..., d)."""
-    diff = a - b
-    return torch.where(continuous, wrap_angle(diff), diff)
 
 
 def _continuous_mask(dof: int, continuous: Sequence[bool] | torch.Tensor | None) -> torch.Tensor:
@@ -198,8 +191,7 @@ class Metric(nn.Module):
                 f"sq_dist expects configurations with {self.dof} joints in the last dimension, "
                 f"got shapes {tuple(a.shape)} and {tuple(b.shape)}"
             )
-        diff = wrapped_difference(a, b, self.continuous)
-        return torch.einsum("...i,ij,...j->...", diff, matrix, diff)
+        return squared_distance(a, b, matrix, self.continuous)
 
     def costs(self) -> torch.Tensor:
         """Joint costs, the diagonal of M: (d,)."""
