@@ -38,7 +38,7 @@ from tqdm import tqdm
 
 import metriclearn
 from metriclearn.constraints import EndEffectorPosition
-from metriclearn.robots.urdf_writer import origins_from_urdf
+from metriclearn.robots.kinematics import serial_joints
 
 FEASIBLE_TOL = 1e-8
 OPTIMUM_RTOL = 1e-6
@@ -78,13 +78,12 @@ def feasible(robot, q, target) -> torch.Tensor:
 
 
 class NumpyChain:
-    """Position and Jacobian of the robot's serial chain in NumPy, from its URDF origins."""
+    """Position and Jacobian of the robot's serial chain in NumPy, from its joint table."""
 
     def __init__(self, robot):
-        origins = origins_from_urdf(robot.urdf)
-        names = [f"{joint}_link" for joint in robot.joint_names]
-        self.origins = [origins[name].numpy() for name in names]
-        self.tip = origins["end_effector"].numpy()[:3, 3]
+        moving, tip = serial_joints(robot)
+        self.origins = [origin.numpy() for origin in moving]
+        self.tip = tip.numpy()[:3, 3]
         self.k = robot.workspace_dim
 
     def __call__(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

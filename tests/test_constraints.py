@@ -10,7 +10,7 @@ import torch
 from checks import assert_close, autograd_jacobian, finite_difference_jacobian
 from metriclearn import MetricLearnError, constraints, robots
 from metriclearn.constraints import EndEffectorHeight, EndEffectorPosition, JointValue
-from metriclearn.constraints.kinematics import kinematics
+from metriclearn.robots.kinematics import kinematics
 
 PI = math.pi
 

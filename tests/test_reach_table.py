@@ -66,3 +66,9 @@ def test_out_of_reach_targets_get_uniform_draws_and_other_tasks_no_table(jaco7):
     assert seeds.shape == (2, 4, 7) and jaco7.within_limits(seeds).all()
     joint = Problem.build(jaco7, metric, q_start, JointValue("joint_2", 2.0), torch.Size([2]))
     assert not has_table_seeds(joint)
+
+
+def test_a_second_load_of_the_robot_reuses_its_table():
+    from metriclearn import robots
+
+    assert reach_table(robots.load("jaco7")) is reach_table(robots.load("jaco7"))

@@ -311,3 +311,15 @@ def test_wrong_dof_and_dtype(planar3):
         robots.load("planar3", link_lengths=(1.0, -1.0, 1.0))
     with pytest.raises(MetricLearnError, match="bad options"):
         robots.load("jaco7", link_lengths=(1.0, 1.0, 1.0))
+
+
+def test_equal_robots_share_their_closed_form_kinematics_and_subchain_iks():
+    from metriclearn.robots.subchain_ik import subchain_iks
+
+    first, second = robots.load("jaco7"), robots.load("jaco7")
+    assert first is not second and first.key == second.key
+    assert first.kinematics is second.kinematics
+    assert subchain_iks(first) is subchain_iks(second)
+    longer = robots.load("planar3", link_lengths=(1.0, 0.9, 0.6))
+    assert longer.key != robots.load("planar3").key and longer.kinematics is not robots.load("planar3").kinematics
+

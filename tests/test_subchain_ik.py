@@ -10,7 +10,7 @@ import torch
 from checks import assert_close
 from metriclearn import MetricLearnError, robots
 from metriclearn.constraints import EndEffectorPosition
-from metriclearn.constraints.subchain_ik import SubchainIK, subchain_iks
+from metriclearn.robots.subchain_ik import SubchainIK, subchain_iks
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.restoration import place
 
@@ -41,17 +41,25 @@ def test_jaco_has_the_shoulder_and_wrist_triples_and_the_planar_arm_none():
 
 
 @pytest.mark.parametrize("a", [1, 3])
-def test_every_valid_solution_reaches_the_target_and_one_is_the_original(a):
+def test_nearest_reaches_targets_of_its_joints_from_every_branch(a):
+    """Targets reachable by moving the triple alone, from configurations on all four branch combinations."""
     ik = SubchainIK(JACO, a)
     q = JACO.sample(N, gen(1))
-    target = JACO.end_effector(q)
-    solutions, valid = ik.solve(q, target)
-    assert valid.all()  # the configuration the target came from is a solution
-    for branch in range(4):
-        reached = JACO.end_effector(with_joints(q, ik.joints, solutions[:, branch]))
-        assert_close(reached, target, atol=1e-12)
-    gap = turn(solutions - q[:, None, list(ik.joints)]).abs().amax(-1).amin(-1)
-    assert gap.max() < 1e-9
+    source = with_joints(q, ik.joints, JACO.sample(N, gen(8))[:, list(ik.joints)])
+    target = JACO.end_effector(source)
+    moved, found = ik.nearest(q, target)
+    assert found.float().mean() > 0.5  # q's branch of the equations need not reach the target
+    error = (JACO.end_effector(moved[found]) - target[found]).norm(dim=-1)
+    # exact but for round-off, which grows near the branch points of the equations
+    assert error.max() < 1e-10 and (error < 1e-12).float().mean() > 0.999
+    others = [j for j in range(JACO.dof) if j not in ik.joints]
+    assert torch.equal(moved[:, others], q[:, others])
+    # From the source configuration's own branches, the source itself is found (to round-off,
+    # which is amplified near a branch point).
+    back, found_back = ik.nearest(source, target)
+    assert found_back.all()
+    gap = turn(back - source).abs().amax(-1)
+    assert (gap < 1e-9).float().mean() > 0.999 and gap.max() < 1e-6
 
 
 @pytest.mark.parametrize("a", [1, 3])
@@ -76,8 +84,6 @@ def test_unreachable_targets_are_not_found():
     ik = SubchainIK(JACO, 1)
     q = JACO.sample(100, gen(4))
     far = torch.tensor([[2.0, 0.0, 0.5]], dtype=torch.float64).expand(100, 3)  # 2 m away; the arm reaches ~1.1 m
-    solutions, valid = ik.solve(q, far)
-    assert not valid.any()
     assert not ik.nearest(q, far)[1].any()
 
 

@@ -11,9 +11,8 @@ from metriclearn.constraints.base import Constraint, Linearization
 from metriclearn.constraints.end_effector_height import EndEffectorHeight
 from metriclearn.constraints.end_effector_position import EndEffectorPosition
 from metriclearn.constraints.joint_value import JointValue
-from metriclearn.constraints.kinematics import kinematics
 
-__all__ = ["CONSTRAINTS", "Constraint", "Linearization", "EndEffectorPosition", "EndEffectorHeight", "JointValue", "kinematics"]
+__all__ = ["CONSTRAINTS", "Constraint", "Linearization", "EndEffectorPosition", "EndEffectorHeight", "JointValue"]
 
 CONSTRAINTS: dict[str, type[Constraint]] = {
     "end_effector_position": EndEffectorPosition,

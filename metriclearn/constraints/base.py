@@ -10,7 +10,7 @@ from typing import ClassVar
 
 import torch
 
-from metriclearn.constraints.kinematics import EndEffectorState
+from metriclearn.robots.kinematics import EndEffectorState
 from metriclearn.errors import MetricLearnError
 from metriclearn.robots import Robot
 

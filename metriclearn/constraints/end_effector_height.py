@@ -8,7 +8,6 @@ from typing import ClassVar
 import torch
 
 from metriclearn.constraints.base import Constraint, Linearization, as_parameter
-from metriclearn.constraints.kinematics import kinematics
 from metriclearn.robots import Robot
 
 __all__ = ["EndEffectorHeight"]
@@ -44,7 +43,7 @@ class EndEffectorHeight(Constraint):
         return 1
 
     def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False) -> Linearization:
-        state = kinematics(robot)(q, second_order)
+        state = robot.kinematics(q, second_order)
         up = robot.workspace_dim - 1
         residual = state.position[..., up : up + 1] - self.height.unsqueeze(-1)
         selector = torch.eye(robot.workspace_dim, dtype=q.dtype, device=q.device)[up : up + 1] if second_order else None

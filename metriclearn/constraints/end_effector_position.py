@@ -8,7 +8,6 @@ from typing import ClassVar
 import torch
 
 from metriclearn.constraints.base import Constraint, Linearization, as_parameter
-from metriclearn.constraints.kinematics import kinematics
 from metriclearn.errors import MetricLearnError
 from metriclearn.robots import Robot
 
@@ -51,6 +50,6 @@ class EndEffectorPosition(Constraint):
         return robot.workspace_dim
 
     def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False) -> Linearization:
-        state = kinematics(robot)(q, second_order)
+        state = robot.kinematics(q, second_order)
         selector = torch.eye(robot.workspace_dim, dtype=q.dtype, device=q.device) if second_order else None
         return Linearization(state.position - self.target, state.jacobian, state if second_order else None, selector)

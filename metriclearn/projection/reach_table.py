@@ -12,12 +12,11 @@ from __future__ import annotations
 
 import itertools
 import math
-import weakref
 
 import torch
 
-from metriclearn.constraints.kinematics import kinematics
 from metriclearn.robots import Robot
+from metriclearn.robots.cache import RobotCache
 
 __all__ = ["ReachTable", "reach_table", "TABLE_SIZE", "CELL"]
 
@@ -40,7 +39,7 @@ class ReachTable:
 
     def __init__(self, robot: Robot, size: int = TABLE_SIZE, cell: float = CELL, seed: int = 0):
         q = robot.sample(size, torch.Generator().manual_seed(seed))
-        position = kinematics(robot)(q).position
+        position = robot.kinematics(q).position
         self.cell = cell
         self.dim = position.shape[-1]
         # Cells are numbered within a cube of half-width `span` cells around the base.
@@ -75,11 +74,5 @@ class ReachTable:
         return index, valid
 
 
-_CACHE: weakref.WeakKeyDictionary[Robot, ReachTable] = weakref.WeakKeyDictionary()
-
-
-def reach_table(robot: Robot) -> ReachTable:
-    """The robot's table, built on first use."""
-    if robot not in _CACHE:
-        _CACHE[robot] = ReachTable(robot)
-    return _CACHE[robot]
+#: The robot's table, built on first use, once per robot definition (`Robot.key`).
+reach_table: RobotCache[ReachTable] = RobotCache(ReachTable)

@@ -6,12 +6,15 @@ a closed-form subchain IK (jaco7: joints 2-4 and 4-6), that IK first (`place`).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.constraints.base import Linearization
-from metriclearn.constraints.subchain_ik import subchain_iks
+from metriclearn.robots.subchain_ik import subchain_iks
 from metriclearn.projection.problem import Problem
+from metriclearn.robots.least_squares import damped_step, levenberg_marquardt
 
 __all__ = ["restore", "retract", "place"]
 
@@ -40,71 +43,57 @@ def place(problem: Problem, z: torch.Tensor, held: torch.Tensor) -> torch.Tensor
     return z
 
 
-def restore(
-    problem: Problem,
-    z: torch.Tensor,
-    *,
-    weighted: bool,
-    max_iter: int,
-    damping: float,
-    tol: float,
-    lin: Linearization | None = None,
-) -> tuple[torch.Tensor, torch.Tensor, Linearization]:
+@dataclass(frozen=True)
+class _Restoration:
+    """The `least_squares.LeastSquares` of putting starts z onto c(q_start + z) = 0 within the box."""
+
+    problem: Problem
+    weighted: bool
+
+    def take(self, index: torch.Tensor) -> _Restoration:
+        return _Restoration(self.problem.take(index), self.weighted)
+
+    def linearize(self, z: torch.Tensor) -> Linearization:
+        return self.problem.linearize(z)
+
+    def project(self, z: torch.Tensor) -> torch.Tensor:
+        box = self.problem.box
+        return box.clamp(box.wrap(z))[0]
+
+    def free(self, z: torch.Tensor, residual: torch.Tensor, jacobian: torch.Tensor) -> torch.Tensor:
+        # An entry on a bound stays there when the residual's descent direction points out.
+        box = self.problem.box
+        descent = -(jacobian.transpose(-1, -2) @ residual.unsqueeze(-1)).squeeze(-1)
+        return ~(box.at_bound(z) & torch.where(box.at_upper(z), descent > 0, descent < 0))
+
+    def weight(self, free: torch.Tensor) -> torch.Tensor | None:
+        if not self.weighted:
+            return None
+        return self.problem.metric_inverse * (free.unsqueeze(-1) & free.unsqueeze(-2))
+
+
+def restore(problem: Problem, z: torch.Tensor, *, weighted: bool, max_iter: int, damping: float, tol: float) -> tuple[torch.Tensor, torch.Tensor, Linearization]:
     """Drive the residual to `tol` from starts z (N, d): a start onto the constraint.
 
-    Each step is the damped minimum-norm correction dz = -W A^T (A W A^T + mu I)^-1 c, with W
-    the inverse metric on the entries free to move (`weighted`: a start lands near its
-    M-closest point) or the identity. The damping mu (relative to the trace of A W A^T) falls tenfold
-    after an accepted step and rises tenfold after a rejected one: Gauss-Newton near a solution,
-    short gradient-like steps near a singularity (a straight arm) or an unreachable target.
-    Entries on a bound that the residual's descent direction pushes outward are held; entries
-    a step pushes out of the box are clamped (projected LM), except periodic ones, which wrap
-    around (this is a search for any feasible point, not yet a descent within one sheet of
-    the cost). Euclidean restorations (of samples) first try `place`.
+    Levenberg-Marquardt (`robots.least_squares`) with the damping relative to the trace of
+    A W A^T, W the inverse metric on the entries free to move (`weighted`: a start lands near
+    its M-closest point) or the identity. Entries on a bound that the residual's descent
+    direction pushes outward are held; entries a step pushes out of the box are clamped
+    (projected LM), except periodic ones, which wrap around (this is a search for any feasible
+    point, not yet a descent within one sheet of the cost). Euclidean restorations (of
+    samples) first try `place`.
 
-    Args:
-        lin: the linearization at z, if the caller has it.
     Returns:
         z (N, d), feasible (N,) (|c|_inf <= tol), and the linearization at z.
     """
     z = z.clone()
-    if not weighted and lin is None:
+    if not weighted:
         # Samples land anywhere nearby: the closed form, where it applies, is exact in one step.
         z = place(problem, z, torch.zeros_like(z, dtype=torch.bool))
-    lin = (problem.linearize(z) if lin is None else lin).owned()
-    norm = lin.residual.norm(dim=-1)
-    mu = torch.full_like(norm, damping)
-    eye = torch.eye(lin.residual.shape[-1], dtype=z.dtype, device=z.device)
-    todo = torch.arange(len(problem), device=z.device)
-    for _ in range(max_iter):
-        todo = todo[lin.residual[todo].abs().amax(-1) > tol]
-        if len(todo) == 0:
-            break
-        sub = problem.take(todo)
-        x, residual, jacobian = z[todo], lin.residual[todo], lin.jacobian[todo]
-        # An entry on a bound stays there when the residual's descent direction points out.
-        descent = -(jacobian.transpose(-1, -2) @ residual.unsqueeze(-1)).squeeze(-1)
-        outward = sub.box.at_bound(x) & torch.where(sub.box.at_upper(x), descent > 0, descent < 0)
-        free = ~outward
-        jac = jacobian * free.unsqueeze(-2)
-        if weighted:
-            wjt = (sub.metric_inverse * (free.unsqueeze(-1) & free.unsqueeze(-2))) @ jac.transpose(-1, -2)
-        else:
-            wjt = jac.transpose(-1, -2)
-        system = jac @ wjt
-        scale = system.diagonal(dim1=-2, dim2=-1).mean(-1) + 1e-300
-        system = system + (mu[todo] * scale)[:, None, None] * eye
-        step = -(wjt @ torch.linalg.solve(system, residual.unsqueeze(-1))).squeeze(-1)
-        trial, _ = sub.box.clamp(sub.box.wrap(x + step))
-        trial_lin = sub.linearize(trial)
-        trial_norm = trial_lin.residual.norm(dim=-1)
-        better = trial_norm < norm[todo]
-        accepted = better.nonzero().squeeze(-1)
-        z[todo[accepted]] = trial[accepted]
-        lin.put_(todo[accepted], trial_lin.take(accepted))
-        norm[todo] = torch.where(better, trial_norm, norm[todo])
-        mu[todo] = torch.where(better, mu[todo] * 0.1, mu[todo] * 10).clamp(1e-15, 1e8)
-    return z, lin.residual.abs().amax(-1) <= tol, lin
+    z, lin, feasible = levenberg_marquardt(
+        _Restoration(problem, weighted), z, problem.linearize(z).owned(), max_iter=max_iter, damping=damping, tol=tol
+    )
+    return z, feasible, lin
 
 
 def retract(problem: Problem, z: torch.Tensor, active: torch.Tensor, *, max_iter: int, tol: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, Linearization]:
@@ -124,7 +113,6 @@ def retract(problem: Problem, z: torch.Tensor, active: torch.Tensor, *, max_iter
     """
     z, active = place(problem, z, active), active.clone()
     lin = problem.linearize(z).owned()
-    eye = torch.eye(lin.residual.shape[-1], dtype=z.dtype, device=z.device)
     todo = torch.arange(len(problem), device=z.device)
     part = lin
     previous = torch.full((len(problem),), torch.inf, dtype=z.dtype, device=z.device)
@@ -136,10 +124,8 @@ def retract(problem: Problem, z: torch.Tensor, active: torch.Tensor, *, max_iter
             break
         keep = far.nonzero().squeeze(-1)
         todo, part, previous = todo[keep], part.take(keep), norm[keep]
-        jac = part.jacobian * (~active[todo]).unsqueeze(-2)
-        system = jac @ jac.transpose(-1, -2)
-        system = system + (1e-12 * system.diagonal(dim1=-2, dim2=-1).mean(-1) + 1e-300)[:, None, None] * eye
-        step = -(jac.transpose(-1, -2) @ torch.linalg.solve(system, part.residual.unsqueeze(-1))).squeeze(-1)
+        # A fixed, trace-relative 1e-12 damping only regularises a singular A.
+        step = damped_step(part.jacobian * (~active[todo]).unsqueeze(-2), part.residual, 1e-12, relative=True)
         sub = problem.take(todo)
         trial, clamped = sub.box.clamp(z[todo] + step)
         z[todo] = trial

@@ -1,10 +1,27 @@
-"""Batched position inverse kinematics (Levenberg-Marquardt on the end-effector error)."""
+"""Batched position inverse kinematics within the joint limits, by damped least squares.
+
+end_effector(q) = target is solved from seeds by `least_squares.levenberg_marquardt` on
+pytorch-kinematics' forward kinematics and Jacobian (the robot's reference kinematics), each
+iterate projected onto the limit box (continuous joints wrapped): a target reachable only
+outside the limits is reported as not converged.
+
+>>> import torch
+>>> from metriclearn import robots
+>>> arm = robots.load("planar3")
+>>> target = torch.tensor([1.0, 0.8], dtype=torch.float64)
+>>> q, converged = damped_least_squares(arm, target, arm.sample(4, torch.Generator().manual_seed(0)))
+>>> bool(converged.all()), float((arm.end_effector(q) - target).norm(dim=-1).max()) <= 1e-12
+(True, True)
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import torch
+
+from metriclearn.robots.least_squares import levenberg_marquardt
 
 if TYPE_CHECKING:
     from metriclearn.robots.robot import Robot
@@ -12,15 +29,52 @@ if TYPE_CHECKING:
 __all__ = ["damped_least_squares"]
 
 
+@dataclass
+class _Evaluation:
+    """end_effector(q) - target (N, k) and the position Jacobian (N, k, d)."""
+
+    residual: torch.Tensor
+    jacobian: torch.Tensor
+
+    def take(self, index: torch.Tensor) -> _Evaluation:
+        return _Evaluation(self.residual[index], self.jacobian[index])
+
+    def put_(self, index: torch.Tensor, part: _Evaluation) -> None:
+        self.residual[index], self.jacobian[index] = part.residual, part.jacobian
+
+
+@dataclass(frozen=True)
+class _PositionIK:
+    """The `least_squares.LeastSquares` of end_effector(q) = target for N (target, seed) rows."""
+
+    robot: Robot
+    target: torch.Tensor
+
+    def take(self, index: torch.Tensor) -> _PositionIK:
+        return _PositionIK(self.robot, self.target[index])
+
+    def linearize(self, q: torch.Tensor) -> _Evaluation:
+        return _Evaluation(self.robot.end_effector(q) - self.target, self.robot.jacobian(q))
+
+    def project(self, q: torch.Tensor) -> torch.Tensor:
+        robot = self.robot
+        lower, upper, free = (x.to(q.device) for x in (robot.lower, robot.upper, robot.continuous))
+        return torch.where(free, robot.wrap(q), torch.minimum(torch.maximum(q, lower), upper))
+
+    def free(self, q: torch.Tensor, residual: torch.Tensor, jacobian: torch.Tensor) -> None:
+        return None
+
+    def weight(self, free: None) -> None:
+        return None
+
+
 def damped_least_squares(
     robot: Robot, target: torch.Tensor, q0: torch.Tensor, max_iter: int = 200, tol: float = 1e-12
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Solve end_effector(q) = target from seeds q0, keeping q inside the joint limits.
 
-    Each problem has its own damping, lowered after an accepted step and raised after a
-    rejected one, so near a solution the step becomes Gauss-Newton (quadratic convergence to
-    `tol`). Iterates are projected onto the limit box (continuous joints wrapped): a projected
-    method, so a target reachable only outside the limits is reported as not converged.
+    The damping starts at 1e-2 (absolute) for every row, so near a solution the steps become
+    Gauss-Newton and converge quadratically to |end_effector(q) - target| <= tol.
 
     Args:
         target: (..., workspace_dim); q0: (..., dof); the batch shapes broadcast.
@@ -28,30 +82,9 @@ def damped_least_squares(
         q (..., dof), converged bool (...).
     """
     shape = torch.broadcast_shapes(target.shape[:-1], q0.shape[:-1])
-    target = target.expand(*shape, target.shape[-1])
-    q = _project(robot, q0.expand(*shape, robot.dof).clone())
-    err = robot.end_effector(q) - target
-    cost = (err * err).sum(-1)
-    damping = torch.full(shape, 1e-2, dtype=q.dtype, device=q.device)
-    eye = torch.eye(target.shape[-1], dtype=q.dtype, device=q.device)
-    for _ in range(max_iter):
-        active = cost > tol * tol
-        if not active.any():
-            break
-        jac = robot.jacobian(q)
-        system = jac @ jac.transpose(-1, -2) + damping[..., None, None] * eye
-        step = -(jac.transpose(-1, -2) @ torch.linalg.solve(system, err.unsqueeze(-1))).squeeze(-1)
-        q_new = _project(robot, q + step)
-        err_new = robot.end_effector(q_new) - target
-        cost_new = (err_new * err_new).sum(-1)
-        accept = active & (cost_new < cost)
-        q = torch.where(accept.unsqueeze(-1), q_new, q)
-        err = torch.where(accept.unsqueeze(-1), err_new, err)
-        cost = torch.where(accept, cost_new, cost)
-        damping = torch.where(accept, damping * 0.1, damping * 10).clamp(1e-15, 1e6)
-    return q, cost <= tol * tol
-
-
-def _project(robot: Robot, q: torch.Tensor) -> torch.Tensor:
-    lower, upper, free = (x.to(q.device) for x in (robot.lower, robot.upper, robot.continuous))
-    return torch.where(free, robot.wrap(q), torch.minimum(torch.maximum(q, lower), upper))
+    problem = _PositionIK(robot, target.expand(*shape, target.shape[-1]).reshape(-1, target.shape[-1]))
+    q = problem.project(q0.expand(*shape, robot.dof).reshape(-1, robot.dof).clone())
+    q, _, converged = levenberg_marquardt(
+        problem, q, problem.linearize(q), max_iter=max_iter, damping=1e-2, tol=tol, norm=2, relative=False, max_damping=1e6
+    )
+    return q.reshape(*shape, robot.dof), converged.reshape(shape)

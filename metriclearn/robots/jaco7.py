@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from metriclearn.robots.robot import Robot
-from metriclearn.robots.urdf_writer import JointSpec
+from metriclearn.robots.joints import JointSpec
 
 __all__ = ["jaco7", "JACO7_JOINTS", "JACO7_END_EFFECTOR"]
 

@@ -9,7 +9,7 @@ import torch
 
 from metriclearn.errors import MetricLearnError
 from metriclearn.robots.robot import Robot, wrap_angle
-from metriclearn.robots.urdf_writer import JointSpec
+from metriclearn.robots.joints import JointSpec
 
 __all__ = ["PlanarArm", "planar3", "DEFAULT_LINK_LENGTHS", "ELBOW_LIMITS", "WRIST_LIMITS"]
 

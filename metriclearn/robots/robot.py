@@ -4,15 +4,19 @@ from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Sequence
+from collections.abc import Hashable, Sequence
+from functools import cached_property
 
 import pytorch_kinematics as pk
 import torch
 
 from metriclearn.errors import MetricLearnError
+from metriclearn.robots.chain import serial_chain
 from metriclearn.robots.collision import capsules_collide
 from metriclearn.robots.inverse_kinematics import damped_least_squares
-from metriclearn.robots.urdf_writer import JointSpec, origins_from_urdf, serial_chain_urdf
+from metriclearn.robots.joints import JointSpec
+from metriclearn.robots.kinematics import ChainKinematics, PlanarKinematics, kinematics
+from metriclearn.robots.urdf_writer import serial_chain_urdf
 
 __all__ = ["Robot", "wrap_angle"]
 
@@ -22,23 +26,12 @@ def wrap_angle(x: torch.Tensor) -> torch.Tensor:
     return math.pi - torch.remainder(math.pi - x, 2 * math.pi)
 
 
-def _exact_chain(urdf: str) -> pk.SerialChain:
-    """Build the chain and restore its joint origins at float64 precision.
-
-    pytorch-kinematics 0.10 converts URDF origins through float32 (about 2e-7 m of error);
-    the project needs 1e-12 m, so the static offsets are replaced by exactly parsed ones.
-    """
-    chain = pk.build_serial_chain_from_urdf(urdf, "end_effector").to(dtype=torch.float64)
-    origins = origins_from_urdf(urdf)
-    for name, idx in chain.frame_to_idx.items():
-        if name in origins:
-            chain._static_offsets[idx] = origins[name]
-            chain.joint_offsets[idx] = origins[name].unsqueeze(0)
-    return chain
-
-
 class Robot:
     """A serial arm of revolute joints about z, its end effector a fixed frame.
+
+    Built from its joint table: `chain` is the float64 pytorch-kinematics `SerialChain` (the
+    reference kinematics of `end_effector`, `points` and `jacobian`), `kinematics` the closed-form
+    evaluator to second order that the constraints and the projection use, `urdf` the URDF text.
 
     Args:
         name: registry name.
@@ -49,8 +42,9 @@ class Robot:
         collision_pairs: pairs of capsule indices that must stay apart.
         point_frames: chain frame indices returned by `points` (drops duplicates).
 
-    >>> robot = load("planar3")                      # doctest: +SKIP
-    >>> robot.end_effector(torch.full((3,), math.pi, dtype=torch.float64))  # doctest: +SKIP
+    >>> from metriclearn import robots
+    >>> robot = robots.load("planar3")
+    >>> robot.end_effector(torch.full((3,), math.pi, dtype=torch.float64))
     tensor([2.4000, 0.0000], dtype=torch.float64)
     """
 
@@ -65,8 +59,10 @@ class Robot:
         point_frames: Sequence[int],
     ):
         self.name = name
-        self.urdf = serial_chain_urdf(name, list(joints), end_effector)
-        self.chain = _exact_chain(self.urdf)
+        self.joints = tuple(joints)
+        self.end_effector_origin = (tuple(map(float, end_effector[0])), tuple(map(float, end_effector[1])))
+        self.urdf = serial_chain_urdf(name, self.joints, self.end_effector_origin)
+        self.chain = serial_chain(self.joints, self.end_effector_origin)
         self.dof = len(joints)
         self.workspace_dim = workspace_dim
         self.joint_names = tuple(spec.name for spec in joints)
@@ -81,6 +77,16 @@ class Robot:
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, dof={self.dof}, joints={self.joint_names})"
+
+    @cached_property
+    def key(self) -> Hashable:
+        """What the robot is kinematically (name, joint table, end effector, workspace): equal robots share caches."""
+        return (type(self).__name__, self.name, self.joints, self.end_effector_origin, self.workspace_dim)
+
+    @cached_property
+    def kinematics(self) -> ChainKinematics | PlanarKinematics:
+        """The closed-form batched kinematics to second order (`robots.kinematics`), built once per `key`."""
+        return kinematics(self)
 
     # -- input handling -------------------------------------------------------------------
     def _check(self, q: torch.Tensor, what: str = "q", last: int | None = None) -> torch.Tensor:

@@ -1,9 +1,9 @@
-"""Batched end-effector kinematics to second order, read from a robot's URDF.
+"""Closed-form batched end-effector kinematics to second order, from a robot's joint table.
 
 The projection solver evaluates positions, Jacobians and Lagrangian Hessians of millions of
-configurations; pytorch-kinematics' general path costs about 9 microseconds a configuration,
-these closed forms for serial chains of revolute joints about z cost a fraction of that. The
-same numbers come from `Robot.end_effector`/`Robot.jacobian` (tests/test_constraints.py).
+configurations; pytorch-kinematics' general path (`Robot.end_effector`, `Robot.jacobian`, the
+reference these closed forms are tested against) is several times slower per configuration.
+`kinematics(robot)` (= `Robot.kinematics`) is built once per robot definition.
 
 For a revolute joint i with world axis z_i through origin o_i and end effector p:
     dp/dq_i = z_i x (p - o_i),    d2p/dq_i dq_j = z_i x (z_j x (p - o_j))  for i <= j.
@@ -11,16 +11,18 @@ For a revolute joint i with world axis z_i through origin o_i and end effector p
 
 from __future__ import annotations
 
-import weakref
-import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import torch
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.robots import Robot
-from metriclearn.robots.urdf_writer import origins_from_urdf
+from metriclearn.robots.cache import RobotCache
+from metriclearn.robots.joints import origin_matrix
+
+if TYPE_CHECKING:
+    from metriclearn.robots.robot import Robot
 
 __all__ = ["EndEffectorState", "ChainKinematics", "PlanarKinematics", "kinematics", "serial_joints", "coefficients", "combine"]
 
@@ -60,8 +62,11 @@ class EndEffectorState:
     def weighted_hessian(self, weights: torch.Tensor) -> torch.Tensor:
         """sum_k w_k d2 p_k / dq dq: weights (..., k) -> (..., dof, dof), symmetric.
 
-        >>> state = kinematics(robot)(q, second_order=True)           # doctest: +SKIP
-        >>> state.weighted_hessian(torch.tensor([1.0, 0.0]))           # doctest: +SKIP
+        >>> from metriclearn import robots
+        >>> q = torch.tensor([0.0, 3.0, 3.0], dtype=torch.float64)
+        >>> state = kinematics(robots.load("planar3"))(q, second_order=True)
+        >>> state.weighted_hessian(torch.tensor([1.0, 0.0], dtype=torch.float64)).shape   # d2 x / dq2
+        torch.Size([3, 3])
         """
         if self.axes is None:
             # Planar: z x (z x v) = -v, so entry (i, j) is -w . lever_max(i, j).
@@ -78,29 +83,8 @@ class EndEffectorState:
 
 
 def serial_joints(robot: Robot) -> tuple[list[torch.Tensor], torch.Tensor]:
-    """The joint origins in chain order and the fixed end-effector origin, all (4, 4)."""
-    root = ET.fromstring(robot.urdf)
-    origins = origins_from_urdf(robot.urdf)
-    moving, fixed = [], []
-    parent = "base_link"
-    for joint in root.iter("joint"):
-        kind = joint.get("type")
-        axis = joint.find("axis")
-        if joint.find("parent").get("link") != parent:
-            raise MetricLearnError(f"{robot.name}: joint {joint.get('name')!r} breaks the serial chain")
-        parent = joint.find("child").get("link")
-        if kind == "fixed":
-            fixed.append(origins[parent])
-        elif kind in ("revolute", "continuous") and not fixed:
-            if axis is not None and [float(v) for v in axis.get("xyz").split()] != [0.0, 0.0, 1.0]:
-                raise MetricLearnError(f"{robot.name}: joint {joint.get('name')!r} turns about {axis.get('xyz')}; expected '0 0 1'")
-            moving.append(origins[parent])
-        else:
-            raise MetricLearnError(f"{robot.name}: joint {joint.get('name')!r} of type {kind!r}; expected revolute joints then fixed ones")
-    tip = torch.eye(4, dtype=torch.float64)
-    for origin in fixed:
-        tip = tip @ origin
-    return moving, tip
+    """The joint origins in chain order and the fixed end-effector origin, all (4, 4), from the joint table."""
+    return [origin_matrix(spec.xyz, spec.rpy) for spec in robot.joints], origin_matrix(*robot.end_effector_origin)
 
 
 class ChainKinematics:
@@ -110,8 +94,9 @@ class ChainKinematics:
     constant coefficients (zero terms skipped, unit ones added without a product) and a joint
     angle rotates the first two. Batched 3x3 products would cost several times more.
 
-    >>> kin = ChainKinematics(robots.load("jaco7"))                    # doctest: +SKIP
-    >>> kin(torch.zeros(5, 7, dtype=torch.float64)).position.shape      # doctest: +SKIP
+    >>> from metriclearn import robots
+    >>> kin = ChainKinematics(robots.load("jaco7"))
+    >>> kin(torch.zeros(5, 7, dtype=torch.float64)).position.shape
     torch.Size([5, 3])
     """
 
@@ -181,8 +166,10 @@ class PlanarKinematics:
 
     The joint angles add up: the frame after joint i points along theta_i = sum (yaw_k + q_k).
 
-    >>> kin = PlanarKinematics(robots.load("planar3"))                 # doctest: +SKIP
-    >>> kin(torch.full((3,), math.pi, dtype=torch.float64)).position   # doctest: +SKIP
+    >>> import math
+    >>> from metriclearn import robots
+    >>> kin = PlanarKinematics(robots.load("planar3"))
+    >>> kin(torch.full((3,), math.pi, dtype=torch.float64)).position
     tensor([2.4000, 0.0000], dtype=torch.float64)
     """
 
@@ -215,11 +202,9 @@ def _is_planar(origin: torch.Tensor) -> bool:
     return bool(origin[2, 3] == 0 and torch.allclose(origin[2, :3], torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64), atol=1e-15))
 
 
-_CACHE: weakref.WeakKeyDictionary[Robot, ChainKinematics | PlanarKinematics] = weakref.WeakKeyDictionary()
+def _build(robot: Robot) -> ChainKinematics | PlanarKinematics:
+    return PlanarKinematics(robot) if robot.workspace_dim == 2 else ChainKinematics(robot)
 
 
-def kinematics(robot: Robot) -> ChainKinematics | PlanarKinematics:
-    """The robot's closed-form kinematics (planar for 2-D workspaces), built once per robot."""
-    if robot not in _CACHE:
-        _CACHE[robot] = PlanarKinematics(robot) if robot.workspace_dim == 2 else ChainKinematics(robot)
-    return _CACHE[robot]
+#: The robot's closed-form kinematics (planar for 2-D workspaces), built once per robot definition.
+kinematics: RobotCache[ChainKinematics | PlanarKinematics] = RobotCache(_build)

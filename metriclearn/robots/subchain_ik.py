@@ -9,22 +9,29 @@ IK is then solved in closed form, with up to four solutions:
 - joints a + 1 and a from rotating the resulting vector onto t - P about two perpendicular
   intersecting axes (Paden-Kahan subproblem 2: two solutions).
 
-The projection solver uses it to put starts and trial points exactly onto an
-`EndEffectorPosition` constraint in one evaluation, where Newton's method needs several
-evaluations of the kinematics (`projection.restoration.place`).
+The projection solver uses it to put starts and trial points exactly onto a position target
+in one evaluation, where Newton's method needs several evaluations of the kinematics
+(`EndEffectorPosition.place`). `subchain_iks(robot)` is built once per robot definition.
+
+>>> from metriclearn import robots
+>>> [ik.joints for ik in subchain_iks(robots.load("jaco7"))], subchain_iks(robots.load("planar3"))
+([(1, 2, 3), (3, 4, 5)], [])
 """
 
 from __future__ import annotations
 
 import itertools
 import math
-import weakref
+from typing import TYPE_CHECKING
 
 import torch
 
-from metriclearn.constraints.kinematics import ChainKinematics, coefficients, combine, kinematics, serial_joints
 from metriclearn.errors import MetricLearnError
-from metriclearn.robots import Robot, wrap_angle
+from metriclearn.robots.cache import RobotCache
+from metriclearn.robots.kinematics import ChainKinematics, coefficients, combine, kinematics, serial_joints
+
+if TYPE_CHECKING:
+    from metriclearn.robots.robot import Robot
 
 __all__ = ["SubchainIK", "subchain_iks"]
 
@@ -48,9 +55,9 @@ class SubchainIK:
     >>> arm = robots.load("jaco7")
     >>> ik = SubchainIK(arm, 1)
     >>> q = torch.tensor([[0.3, 2.5, -0.4, 2.0, 0.7, 3.5, 0.0]], dtype=torch.float64)
-    >>> solutions, valid = ik.solve(q, arm.end_effector(q))      # (N, 4, 3), (N, 4)
-    >>> bool(valid.all()), bool(((solutions - torch.tensor([2.5, -0.4, 2.0], dtype=torch.float64)).abs() < 1e-9).all(-1).any())
-    (True, True)
+    >>> moved, found = ik.nearest(q + 0.01, arm.end_effector(q))   # joints 2-4 back onto the target
+    >>> bool(found), (moved - (q + 0.01)).abs().amax(-1) > 0.0, float((arm.end_effector(moved) - arm.end_effector(q)).norm()) < 1e-12
+    (True, tensor([True]), True)
     """
 
     def __init__(self, robot: Robot, a: int):
@@ -81,22 +88,6 @@ class SubchainIK:
         # The end effector in joint a + 2's rotated frame, built backwards from the tip.
         self.suffix = [(coefficients(m[:3, 3]), _rows(m[:3, :3])) for m in moving[a + 3 :]]
         self.tip = coefficients(tip[:3, 3])
-
-    def solve(self, q: torch.Tensor, target: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """The values of `joints` that put the end effector at target, the other joints as in q.
-
-        q (N, dof), target (N, 3) -> solutions (N, 4, 3) and valid (N, 4): a solution is
-        invalid where that branch does not reach the target (its entries are then NaN or
-        meaningless). Angles in (-pi, pi] before any joint limit is applied.
-        """
-        d, s, phase, spread, reach = self._distance_equation(q, target)
-        solutions, valid = [], []
-        for elbow in (phase + spread, phase - spread):
-            for side in (1.0, -1.0):
-                outer, inner, meets = self._shoulder(d, s, elbow, torch.full_like(elbow, side))
-                solutions.append(torch.stack([outer, inner, wrap_angle(elbow)], dim=-1))
-                valid.append(reach & meets)
-        return torch.stack(solutions, dim=1), torch.stack(valid, dim=1)
 
     def nearest(self, q: torch.Tensor, target: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """q (N, dof) with `joints` moved to the solution on q's branches: found (N,) where it exists.
@@ -182,27 +173,19 @@ def _transform(offset: tuple[float, ...], rows: list[tuple[float, ...]], v: list
     return [combine(v, row) + o if o else combine(v, row) for o, row in zip(offset, rows)]
 
 
-_CACHE: weakref.WeakKeyDictionary[Robot, list[SubchainIK]] = weakref.WeakKeyDictionary()
+def _find(robot: Robot) -> list[SubchainIK]:
+    found = []
+    if isinstance(kinematics(robot), ChainKinematics):
+        for a in range(robot.dof - 2):
+            try:
+                found.append(SubchainIK(robot, a))
+            except MetricLearnError:
+                continue
+    longest = max((ik.lever for ik in found), default=0.0)
+    return sorted((ik for ik in found if ik.lever >= LEVER_FRACTION * longest), key=lambda ik: -ik.lever)
 
 
-def subchain_iks(robot: Robot) -> list[SubchainIK]:
-    """The closed-form IKs of the robot's joint triples that have the structure, longest lever first.
-
-    Triples whose lever is below LEVER_FRACTION of the longest are left out. Planar chains
-    (parallel axes) and chains without such a triple get none.
-
-    >>> from metriclearn import robots
-    >>> [ik.joints for ik in subchain_iks(robots.load("jaco7"))], subchain_iks(robots.load("planar3"))
-    ([(1, 2, 3), (3, 4, 5)], [])
-    """
-    if robot not in _CACHE:
-        found = []
-        if isinstance(kinematics(robot), ChainKinematics):
-            for a in range(robot.dof - 2):
-                try:
-                    found.append(SubchainIK(robot, a))
-                except MetricLearnError:
-                    continue
-        longest = max((ik.lever for ik in found), default=0.0)
-        _CACHE[robot] = sorted((ik for ik in found if ik.lever >= LEVER_FRACTION * longest), key=lambda ik: -ik.lever)
-    return _CACHE[robot]
+#: The closed-form IKs of the robot's joint triples that have the structure, longest lever first.
+#: Triples whose lever is below LEVER_FRACTION of the longest are left out; planar chains
+#: (parallel axes) and chains without such a triple get none. Built once per robot definition.
+subchain_iks: RobotCache[list[SubchainIK]] = RobotCache(_find)
