@@ -186,6 +186,27 @@ def test_planar_ik_curve_solves_the_constraint_on_both_branches(planar3):
     assert planar3.within_limits(q[valid]).all()
 
 
+def test_planar_hand_angle_arcs_are_where_the_ik_curve_reaches_with_the_elbow_in_limits(planar3):
+    """psi in [psi_lo, psi_hi] exactly where the two-link wrist IK has a solution with the elbow within its limits."""
+    g = gen(20)
+    target = planar3.end_effector(planar3.sample(40, g))
+    target = torch.cat([target, torch.tensor([[2.4, 0.0], [5.0, 0.0]], dtype=torch.float64)])  # full reach, beyond it
+    psi_lo, psi_hi, reachable, _, _ = planar3.hand_angle_arcs(target)
+    phi = torch.linspace(-PI, PI, 20001, dtype=torch.float64)
+    heading = torch.atan2(target[:, 1], target[:, 0])
+    psi = robots.wrap_angle(phi - heading[:, None]).abs()
+    q, _ = planar3.ik_curve(target[:, None], phi)
+    l1, l2, l3 = planar3.link_lengths
+    wrist = target[:, None] - l3 * torch.stack([torch.cos(phi), torch.sin(phi)], -1)
+    cos_bend = ((wrist * wrist).sum(-1) - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+    elbow_ok = (cos_bend.abs() <= 1) & ((q[..., 0, 1] >= planar3.lower[1]) | (q[..., 1, 1] <= planar3.upper[1]))
+    inside = reachable[:, None] & (psi >= psi_lo[:, None]) & (psi <= psi_hi[:, None])
+    margin = 1e-9  # grid points within round-off of an arc end may fall either way
+    near_end = ((psi - psi_lo[:, None]).abs() < margin) | ((psi - psi_hi[:, None]).abs() < margin)
+    assert torch.equal(inside[~near_end], elbow_ok[~near_end])
+    assert reachable[:-1].all() and not reachable[-1]
+
+
 # -- collisions ---------------------------------------------------------------------------------
 def test_segment_distance_matches_dense_sampling():
     g = gen(14)

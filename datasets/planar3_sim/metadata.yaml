@@ -4,7 +4,7 @@ m: 4
 criteria: [naturalness, similarity, closeness, predictability]
 joint_names: [shoulder, elbow, wrist]
 created: {command: python scripts/make_dataset.py --robot planar3 --out datasets/planar3_sim --seed 0 --overwrite, seed: 0,
-  date: '2026-12-13'}
+  date: '2026-12-15'}
 simulated: true
 questions:
   generator: metriclearn.queries.generate

@@ -1,7 +1,7 @@
 """The planar arm's end-effector position task, solved on its analytic solution curve.
 
 For a planar 3-link arm the configurations that put the end effector at a target form a curve,
-parameterised by the hand's absolute angle phi (`PlanarArm.ik_curve`): the wrist sits at
+parameterised by the hand's absolute angle phi (`PlanarArm.ik_curve`, `PlanarArm.hand_angle_arcs`): the wrist sits at
 target - l3 (cos phi, sin phi), and two-link inverse kinematics gives two elbow branches. The
 wrist point is reachable with the elbow within its limits for phi = heading +- psi,
 psi in [psi_lo, psi_hi]: each problem's curve is four arcs, two sides times two branches.
@@ -27,11 +27,9 @@ from metriclearn.constraints.end_effector_position import EndEffectorPosition
 from metriclearn.errors import MetricLearnError
 from metriclearn.projection.problem import Problem
 from metriclearn.robots import PlanarArm, wrap_angle
+from metriclearn.robots.planar3 import CONTINUATION, JUNCTION
 
-__all__ = ["applies", "reachable_arcs", "Curve", "lifted_cost", "curve_candidates", "refine_on_curve", "LIMIT", "JUNCTION", "CONTINUATION"]
-
-#: Arc end types.
-LIMIT, JUNCTION, CONTINUATION = 0, 1, 2
+__all__ = ["applies", "Curve", "lifted_cost", "curve_candidates", "refine_on_curve"]
 #: The arcs stop this fraction of their length short of their ends, where round-off could
 #: put the wrist a hair out of reach.
 END_MARGIN = 1e-12
@@ -44,30 +42,6 @@ FD_STEP = 1e-6
 def applies(problem: Problem) -> bool:
     """Whether the curve method fits: a planar 3-link arm and an end-effector position."""
     return isinstance(problem.robot, PlanarArm) and isinstance(problem.constraint, EndEffectorPosition)
-
-
-def reachable_arcs(arm: PlanarArm, target: torch.Tensor) -> tuple[torch.Tensor, ...]:
-    """Where the wrist point is reachable with the elbow within its limits.
-
-    Returns psi_lo, psi_hi, reachable and the end types lo_end, hi_end (N,): the hand angle
-    reaches atan2(target) +- psi for psi in [psi_lo, psi_hi].
-    """
-    l1, l2, l3 = arm.link_lengths
-    lower, upper = float(arm.lower[1]), float(arm.upper[1])
-    # The elbow bend |elbow - pi| allowed by the limits, and the wrist distances it gives.
-    bend_min = 0.0 if lower <= math.pi <= upper else min(abs(lower - math.pi), abs(upper - math.pi))
-    bend_max = min(math.pi, max(abs(lower - math.pi), abs(upper - math.pi)))
-    wrist_far2 = l1 * l1 + l2 * l2 + 2 * l1 * l2 * math.cos(bend_min)
-    wrist_near2 = l1 * l1 + l2 * l2 + 2 * l1 * l2 * math.cos(bend_max)
-    r = target.norm(dim=-1)
-    # |target - l3 u(phi)|^2 = r^2 + l3^2 - 2 l3 r cos(psi) must lie in [near^2, far^2].
-    denominator = (2 * l3 * r).clamp_min(1e-300)
-    cos_min = (r * r + l3 * l3 - wrist_far2) / denominator
-    cos_max = (r * r + l3 * l3 - wrist_near2) / denominator
-    reachable = (cos_min <= 1.0) & (cos_max >= -1.0)
-    lo_end = torch.where(cos_max >= 1.0, CONTINUATION, JUNCTION if bend_max == math.pi else LIMIT)
-    hi_end = torch.where(cos_min <= -1.0, CONTINUATION, JUNCTION if bend_min == 0.0 else LIMIT)
-    return torch.acos(cos_max.clamp(-1.0, 1.0)), torch.acos(cos_min.clamp(-1.0, 1.0)), reachable, lo_end, hi_end
 
 
 @dataclass(frozen=True)
@@ -89,7 +63,7 @@ class Curve:
     @staticmethod
     def of(problem: Problem) -> Curve:
         target = problem.constraint.target
-        return Curve(problem, *reachable_arcs(problem.robot, target), torch.atan2(target[:, 1], target[:, 0]))
+        return Curve(problem, *problem.robot.hand_angle_arcs(target), torch.atan2(target[:, 1], target[:, 0]))
 
     def take(self, index: torch.Tensor) -> Curve:
         """The arcs of problems `index`."""
@@ -111,29 +85,11 @@ class Curve:
         return self.heading.view(shape) + side * psi
 
     def branches(self, s: torch.Tensor, side: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Both branches' configurations at arc points (s, side) (N, ...): q (N, ..., 2, 3), valid (N, ..., 2).
-
-        The closed form of `PlanarArm.ik_curve` (tested against it), arranged for speed: the
-        wrist point, its bend and its direction are shared by the two branches.
-        """
-        problem, arm = self.problem, self.problem.robot
-        l1, l2, l3 = arm.link_lengths
+        """Both branches' configurations at arc points (s, side) (N, ...): q (N, ..., 2, 3), valid (N, ..., 2)."""
         shape = (-1,) + (1,) * (s.ndim - 1)
-        phi = self.phi(s, side)
-        target = problem.constraint.target
-        wx = target[:, 0].view(shape) - l3 * torch.cos(phi)
-        wy = target[:, 1].view(shape) - l3 * torch.sin(phi)
-        cos_bend = (wx * wx + wy * wy - (l1 * l1 + l2 * l2)) / (2 * l1 * l2)
-        reachable = (cos_bend.abs() <= 1.0) & self.reachable.view(shape)
-        cos_bend = cos_bend.clamp(-1.0, 1.0)  # feeds acos only; `reachable` reports
-        bend = torch.acos(cos_bend)
-        toward = torch.atan2(wy, wx)
-        offset = torch.atan2(l2 * torch.sin(bend), l1 + l2 * cos_bend)
-        sign = torch.tensor([-1.0, 1.0], dtype=s.dtype, device=s.device)  # elbow = pi + sign * bend
-        shoulder = toward.unsqueeze(-1) - sign * offset.unsqueeze(-1)
-        beta = sign * bend.unsqueeze(-1)
-        q = torch.stack([wrap_angle(shoulder), math.pi + beta, math.pi + wrap_angle(phi.unsqueeze(-1) - shoulder - beta)], dim=-1)
-        return q, reachable.unsqueeze(-1) & arm.within_limits(q)
+        target = self.problem.constraint.target.view(*shape, 2)
+        q, valid = self.problem.robot.ik_curve(target, self.phi(s, side))
+        return q, valid & self.reachable.view(shape).unsqueeze(-1)
 
     def configurations(self, s: torch.Tensor, side: torch.Tensor, branch: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """q (N, ..., 3) and valid (N, ...) at arc points (s, side, branch) of equal shapes."""

@@ -11,7 +11,7 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.robots.robot import Robot, wrap_angle
 from metriclearn.robots.joints import JointSpec
 
-__all__ = ["PlanarArm", "planar3", "DEFAULT_LINK_LENGTHS", "ELBOW_LIMITS", "WRIST_LIMITS"]
+__all__ = ["PlanarArm", "planar3", "DEFAULT_LINK_LENGTHS", "ELBOW_LIMITS", "WRIST_LIMITS", "LIMIT", "JUNCTION", "CONTINUATION"]
 
 DEFAULT_LINK_LENGTHS = (1.0, 0.9, 0.5)
 #: The elbow may fold to within 10 degrees of either side; the wrist bends at most 120 degrees.
@@ -19,6 +19,8 @@ ELBOW_LIMITS = (math.pi / 18, 2 * math.pi - math.pi / 18)
 WRIST_LIMITS = (math.pi / 3, 5 * math.pi / 3)
 #: Half the clearance kept between the upper arm and the hand.
 LINK_RADIUS = 0.025
+#: How an arc of the solution curve ends (`PlanarArm.hand_angle_arcs`).
+LIMIT, JUNCTION, CONTINUATION = 0, 1, 2
 
 
 class PlanarArm(Robot):
@@ -60,7 +62,8 @@ class PlanarArm(Robot):
         """The solution set of end_effector(q) = target, parameterised by the hand's angle.
 
         For a hand angle phi (the third link's absolute direction) the wrist point is fixed,
-        and two-link inverse kinematics gives the two elbow branches.
+        and two-link inverse kinematics gives the two elbow branches (the wrist point, its bend
+        and its direction are shared by them).
 
         Args:
             target: (..., 2); phi: (...,); the batch shapes broadcast.
@@ -68,25 +71,63 @@ class PlanarArm(Robot):
             q (..., 2, 3) with branch 0 elbow < pi and branch 1 elbow > pi, and valid (..., 2):
             the wrist point is reachable and q lies within the joint limits. Entries that are
             not valid hold finite but meaningless numbers.
+
+        >>> arm = planar3()
+        >>> q, valid = arm.ik_curve(torch.tensor([1.9, 0.0], dtype=torch.float64), torch.tensor(0.0, dtype=torch.float64))
+        >>> q.round(decimals=4), valid
+        (tensor([[0.0000, 3.1416, 3.1416],
+                [0.0000, 3.1416, 3.1416]], dtype=torch.float64), tensor([True, True]))
         """
         target = self._check(target, "target", 2)
         l1, l2, l3 = self.link_lengths
-        target, phi = torch.broadcast_tensors(target, phi.unsqueeze(-1))
-        phi = phi[..., 0]
         wx = target[..., 0] - l3 * torch.cos(phi)
         wy = target[..., 1] - l3 * torch.sin(phi)
-        cos_bend = (wx * wx + wy * wy - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+        cos_bend = (wx * wx + wy * wy - (l1 * l1 + l2 * l2)) / (2 * l1 * l2)
         reachable = cos_bend.abs() <= 1.0
-        bend = torch.acos(cos_bend.clamp(-1.0, 1.0))  # the clamp only feeds acos; `reachable` reports
-        branches = []
-        for beta in (-bend, bend):  # elbow = pi + beta: beta < 0 is the elbow < pi branch
-            theta1 = torch.atan2(wy, wx) - torch.atan2(l2 * torch.sin(beta), l1 + l2 * torch.cos(beta))
-            theta2 = theta1 + beta
-            q = torch.stack([wrap_angle(theta1), math.pi + beta, math.pi + wrap_angle(phi - theta2)], dim=-1)
-            branches.append(q)
-        q = torch.stack(branches, dim=-2)
-        valid = reachable.unsqueeze(-1) & self.within_limits(q)
-        return q, valid
+        cos_bend = cos_bend.clamp(-1.0, 1.0)  # feeds acos only; `reachable` reports
+        bend = torch.acos(cos_bend)
+        toward = torch.atan2(wy, wx)
+        offset = torch.atan2(l2 * torch.sin(bend), l1 + l2 * cos_bend)
+        sign = torch.tensor([-1.0, 1.0], dtype=bend.dtype, device=bend.device)  # elbow = pi + sign * bend
+        shoulder = toward.unsqueeze(-1) - sign * offset.unsqueeze(-1)
+        beta = sign * bend.unsqueeze(-1)
+        q = torch.stack([wrap_angle(shoulder), math.pi + beta, math.pi + wrap_angle(phi.unsqueeze(-1) - shoulder - beta)], dim=-1)
+        return q, reachable.unsqueeze(-1) & self.within_limits(q)
+
+    def hand_angle_arcs(self, target: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """Where the wrist point of `ik_curve` is reachable with the elbow within its limits.
+
+        |target - l3 u(phi)|^2 = r^2 + l3^2 - 2 l3 r cos(psi), psi = phi - atan2(target), must lie
+        between the squared wrist distances that the elbow's limits allow, so the hand angle
+        reaches atan2(target) +- psi for psi in [psi_lo, psi_hi]: four arcs, two sides times two
+        elbow branches. An arc ends where the branches meet (the elbow straight, JUNCTION), at an
+        elbow limit (LIMIT), or where psi reaches 0 or pi and the arc goes on as the other
+        side's (CONTINUATION).
+
+        Args:
+            target: (N, 2).
+        Returns:
+            psi_lo, psi_hi, reachable and the end types lo_end, hi_end, each (N,).
+
+        >>> psi_lo, psi_hi, reachable, lo_end, hi_end = planar3().hand_angle_arcs(torch.tensor([[1.9, 0.0]], dtype=torch.float64))
+        >>> bool(reachable), lo_end.item() == CONTINUATION, hi_end.item() == JUNCTION
+        (True, True, True)
+        """
+        l1, l2, l3 = self.link_lengths
+        lower, upper = float(self.lower[1]), float(self.upper[1])
+        # The elbow bend |elbow - pi| allowed by the limits, and the wrist distances it gives.
+        bend_min = 0.0 if lower <= math.pi <= upper else min(abs(lower - math.pi), abs(upper - math.pi))
+        bend_max = min(math.pi, max(abs(lower - math.pi), abs(upper - math.pi)))
+        wrist_far2 = l1 * l1 + l2 * l2 + 2 * l1 * l2 * math.cos(bend_min)
+        wrist_near2 = l1 * l1 + l2 * l2 + 2 * l1 * l2 * math.cos(bend_max)
+        r = target.norm(dim=-1)
+        denominator = (2 * l3 * r).clamp_min(1e-300)
+        cos_min = (r * r + l3 * l3 - wrist_far2) / denominator
+        cos_max = (r * r + l3 * l3 - wrist_near2) / denominator
+        reachable = (cos_min <= 1.0) & (cos_max >= -1.0)
+        lo_end = torch.where(cos_max >= 1.0, CONTINUATION, JUNCTION if bend_max == math.pi else LIMIT)
+        hi_end = torch.where(cos_min <= -1.0, CONTINUATION, JUNCTION if bend_min == 0.0 else LIMIT)
+        return torch.acos(cos_max.clamp(-1.0, 1.0)), torch.acos(cos_min.clamp(-1.0, 1.0)), reachable, lo_end, hi_end
 
 
 def planar3(link_lengths: Sequence[float] = DEFAULT_LINK_LENGTHS) -> PlanarArm:
