@@ -37,6 +37,7 @@ from scipy.optimize import minimize
 from tqdm import tqdm
 
 import metriclearn
+from metriclearn.choice_model import squared_distance
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.robots.kinematics import serial_joints
 
@@ -69,8 +70,7 @@ def random_problems(robot, n: int, seed: int):
 
 
 def wrapped_cost(robot, metric, q_start, q) -> torch.Tensor:
-    e = robot.wrap(q - q_start)
-    return torch.einsum("...i,...ij,...j->...", e, metric, e)
+    return squared_distance(q, q_start, metric, robot.continuous)
 
 
 def feasible(robot, q, target) -> torch.Tensor:

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import torch
 
+from metriclearn.choice_model import squared_norm
 from metriclearn.constraints.end_effector_position import EndEffectorPosition
 from metriclearn.errors import MetricLearnError
 from metriclearn.projection.problem import Problem
@@ -136,7 +137,7 @@ def lifted_cost(problem: Problem, q: torch.Tensor, anchor: torch.Tensor | None =
     if anchor is not None:
         z = torch.where(problem.box.periodic, anchor + wrap_angle(z - anchor), z)
     metric = problem.metric.view(*shape, 3, 3)
-    return (z * (metric @ z.unsqueeze(-1)).squeeze(-1)).sum(-1), z
+    return squared_norm(z, metric), z
 
 
 def curve_candidates(curve: Curve, samples: int, keep: int) -> tuple[torch.Tensor, ...]:

@@ -6,6 +6,7 @@ from functools import cached_property
 
 import torch
 
+from metriclearn.choice_model import squared_norm
 from metriclearn.constraints.base import Constraint, Linearization
 from metriclearn.projection.box import Box
 from metriclearn.robots import Robot
@@ -97,7 +98,7 @@ class Problem:
 
     def cost(self, z: torch.Tensor) -> torch.Tensor:
         """z^T M z: (N, d) -> (N,)."""
-        return (z * (self.metric @ z.unsqueeze(-1)).squeeze(-1)).sum(-1)
+        return squared_norm(z, self.metric)
 
     def linearize(self, z: torch.Tensor) -> Linearization:
         """The constraint's residual, Jacobian and curvature at q_start + z (derivatives in z = in q)."""

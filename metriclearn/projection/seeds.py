@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import torch
 
+from metriclearn.choice_model import squared_distance
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.reach_table import reach_table
@@ -37,8 +38,7 @@ def table_seeds(problem: Problem, count: int, generator: torch.Generator) -> tor
     table = reach_table(problem.robot)
     index, valid = table.near(problem.constraint.target.cpu())
     candidates = table.q[index].to(device)  # (N, C, d)
-    z = problem.robot.wrap(candidates - problem.q_start.unsqueeze(1))
-    cost = torch.einsum("nci,nij,ncj->nc", z, problem.metric, z)
+    cost = squared_distance(candidates, problem.q_start.unsqueeze(1), problem.metric.unsqueeze(1), problem.robot.continuous)
     cost = torch.where(valid.to(device), cost, torch.inf)
     cheapest, chosen = cost.topk(min(count, cost.shape[-1]), dim=-1, largest=False)
     seeds = candidates.gather(1, chosen.unsqueeze(-1).expand(-1, -1, d))
