@@ -7,12 +7,12 @@
 
 from __future__ import annotations
 
-from metriclearn.constraints.base import Constraint, Linearization
+from metriclearn.constraints.base import Constraint, Linearization, Placement
 from metriclearn.constraints.end_effector_height import EndEffectorHeight
 from metriclearn.constraints.end_effector_position import EndEffectorPosition
 from metriclearn.constraints.joint_value import JointValue
 
-__all__ = ["CONSTRAINTS", "Constraint", "Linearization", "EndEffectorPosition", "EndEffectorHeight", "JointValue"]
+__all__ = ["CONSTRAINTS", "Constraint", "Linearization", "Placement", "EndEffectorPosition", "EndEffectorHeight", "JointValue"]
 
 CONSTRAINTS: dict[str, type[Constraint]] = {
     "end_effector_position": EndEffectorPosition,

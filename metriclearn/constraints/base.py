@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -14,7 +14,7 @@ from metriclearn.robots.kinematics import EndEffectorState
 from metriclearn.errors import MetricLearnError
 from metriclearn.robots import Robot
 
-__all__ = ["Constraint", "Linearization", "as_parameter"]
+__all__ = ["Constraint", "Linearization", "Placement", "as_parameter"]
 
 
 @dataclass(frozen=True)
@@ -63,6 +63,19 @@ class Linearization:
         return self.state is not None and self.jacobian is self.state.jacobian
 
 
+@dataclass(frozen=True)
+class Placement:
+    """A closed form that puts configurations exactly onto a constraint by moving `joints` only.
+
+    place(q, constraint) -> (moved, found): q (N, d) with `joints` moved to the solution on q's
+    own branches, and found (N,) where that solution exists; `constraint` holds the N rows'
+    parameters.
+    """
+
+    joints: tuple[int, ...]
+    place: Callable[[torch.Tensor, Constraint], tuple[torch.Tensor, torch.Tensor]]
+
+
 def as_parameter(value, what: str, example: str) -> torch.Tensor:
     """A float64 tensor from a number, sequence or float64 tensor; `what`/`example` name it in errors."""
     if torch.is_tensor(value):
@@ -101,6 +114,18 @@ class Constraint(ABC):
     @abstractmethod
     def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False) -> Linearization:
         """c, dc/dq (and the curvature if `second_order`) at q (..., dof), batch shapes broadcast."""
+
+    def position_target(self) -> torch.Tensor | None:
+        """The end-effector point (..., workspace_dim) this constraint fixes, or None if it fixes none.
+
+        A position target gets starts from the robot's reach table and, on the planar arm, the
+        solution-curve method.
+        """
+        return None
+
+    def placements(self, robot: Robot) -> Sequence[Placement]:
+        """Closed forms that put q exactly onto the constraint, to try in turn (none by default)."""
+        return ()
 
     def residual(self, robot: Robot, q: torch.Tensor) -> torch.Tensor:
         """c(q): q (..., dof) -> (..., r)."""

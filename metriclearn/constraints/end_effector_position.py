@@ -7,9 +7,10 @@ from typing import ClassVar
 
 import torch
 
-from metriclearn.constraints.base import Constraint, Linearization, as_parameter
+from metriclearn.constraints.base import Constraint, Linearization, Placement, as_parameter
 from metriclearn.errors import MetricLearnError
 from metriclearn.robots import Robot
+from metriclearn.robots.subchain_ik import SubchainIK, subchain_iks
 
 __all__ = ["EndEffectorPosition"]
 
@@ -49,7 +50,21 @@ class EndEffectorPosition(Constraint):
     def size(self, robot: Robot) -> int:
         return robot.workspace_dim
 
+    def position_target(self) -> torch.Tensor:
+        return self.target
+
+    def placements(self, robot: Robot) -> list[Placement]:
+        """The robot's closed-form subchain IKs, longest lever first (jaco7: joints 2-4, then 4-6)."""
+        return [Placement(ik.joints, _nearest_on(ik)) for ik in subchain_iks(robot)]
+
     def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False) -> Linearization:
         state = robot.kinematics(q, second_order)
         selector = torch.eye(robot.workspace_dim, dtype=q.dtype, device=q.device) if second_order else None
         return Linearization(state.position - self.target, state.jacobian, state if second_order else None, selector)
+
+
+def _nearest_on(ik: SubchainIK):
+    def place(q: torch.Tensor, constraint: EndEffectorPosition) -> tuple[torch.Tensor, torch.Tensor]:
+        return ik.nearest(q, constraint.target)
+
+    return place

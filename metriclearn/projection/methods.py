@@ -64,17 +64,17 @@ def curve(problem: Problem, options: dict, generator: torch.Generator) -> tuple[
             f"{problem.constraint.name} (use method='multistart' or 'auto')"
         )
     arcs = planar_curve.Curve.of(problem)
-    present, side, branch, s, lo, hi = planar_curve.curve_candidates(arcs, options["samples"], options["keep"])
-    q, cost, converged = planar_curve.refine_on_curve(arcs, present, side, branch, s, lo, hi)
-    n, k = present.shape
-    present = present & torch.isfinite(cost)  # dropped: an arc end that another arc continues downhill
+    candidates = planar_curve.curve_candidates(arcs, options["samples"], options["keep"])
+    minima = planar_curve.refine_on_curve(arcs, candidates)
+    n, k = candidates.present.shape
+    present = candidates.present & torch.isfinite(minima.cost)  # dropped: an arc end that another arc continues downhill
     empty = ~present.any(-1)
     fallback = refine_starts(problem, problem.q_start.unsqueeze(1), empty.unsqueeze(-1), options)
     found = Refinement(
-        torch.cat([q, fallback.q.view(n, 1, -1)], 1).flatten(0, 1),
-        torch.cat([torch.where(present, cost, torch.inf), fallback.cost.view(n, 1)], 1).flatten(),
+        torch.cat([minima.q, fallback.q.view(n, 1, -1)], 1).flatten(0, 1),
+        torch.cat([torch.where(present, minima.cost, torch.inf), fallback.cost.view(n, 1)], 1).flatten(),
         torch.cat([present, fallback.feasible.view(n, 1)], 1).flatten(),
-        torch.cat([converged & present, fallback.converged.view(n, 1)], 1).flatten(),
+        torch.cat([minima.converged & present, fallback.converged.view(n, 1)], 1).flatten(),
     )
     return found, torch.cat([present, empty.unsqueeze(-1)], 1)
 

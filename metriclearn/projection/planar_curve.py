@@ -24,13 +24,12 @@ from dataclasses import dataclass
 import torch
 
 from metriclearn.choice_model import squared_norm
-from metriclearn.constraints.end_effector_position import EndEffectorPosition
 from metriclearn.errors import MetricLearnError
 from metriclearn.projection.problem import Problem
 from metriclearn.robots import PlanarArm, wrap_angle
 from metriclearn.robots.planar3 import CONTINUATION, JUNCTION
 
-__all__ = ["applies", "Curve", "lifted_cost", "curve_candidates", "refine_on_curve"]
+__all__ = ["applies", "Curve", "Candidates", "CurveMinima", "lifted_cost", "curve_candidates", "refine_on_curve"]
 #: The arcs stop this fraction of their length short of their ends, where round-off could
 #: put the wrist a hair out of reach.
 END_MARGIN = 1e-12
@@ -41,8 +40,8 @@ FD_STEP = 1e-6
 
 
 def applies(problem: Problem) -> bool:
-    """Whether the curve method fits: a planar 3-link arm and an end-effector position."""
-    return isinstance(problem.robot, PlanarArm) and isinstance(problem.constraint, EndEffectorPosition)
+    """Whether the curve method fits: a planar 3-link arm (its analytic `ik_curve`) and a position target."""
+    return isinstance(problem.robot, PlanarArm) and problem.constraint.position_target() is not None
 
 
 @dataclass(frozen=True)
@@ -63,7 +62,7 @@ class Curve:
 
     @staticmethod
     def of(problem: Problem) -> Curve:
-        target = problem.constraint.target
+        target = problem.constraint.position_target()
         return Curve(problem, *problem.robot.hand_angle_arcs(target), torch.atan2(target[:, 1], target[:, 0]))
 
     def take(self, index: torch.Tensor) -> Curve:
@@ -88,7 +87,7 @@ class Curve:
     def branches(self, s: torch.Tensor, side: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Both branches' configurations at arc points (s, side) (N, ...): q (N, ..., 2, 3), valid (N, ..., 2)."""
         shape = (-1,) + (1,) * (s.ndim - 1)
-        target = self.problem.constraint.target.view(*shape, 2)
+        target = self.problem.constraint.position_target().view(*shape, 2)
         q, valid = self.problem.robot.ik_curve(target, self.phi(s, side))
         return q, valid & self.reachable.view(shape).unsqueeze(-1)
 
@@ -140,16 +139,33 @@ def lifted_cost(problem: Problem, q: torch.Tensor, anchor: torch.Tensor | None =
     return squared_norm(z, metric), z
 
 
-def curve_candidates(curve: Curve, samples: int, keep: int) -> tuple[torch.Tensor, ...]:
-    """The `keep` lowest local minima of the cost sampled along each problem's arcs.
+@dataclass(frozen=True)
+class Candidates:
+    """K sampled local minima per problem, (N, K) each: which exist (present), the arc point
+    (side +-1, branch 0 or 1, s) and its bracket [lo, hi], the neighbouring samples (the arc's
+    end at its ends)."""
 
-    Args:
-        samples: points per arc (four arcs per problem).
-        keep: candidates kept per problem.
-    Returns:
-        present (N, keep), side (N, keep) +-1, branch (N, keep), s (N, keep) of the sample,
-        and its bracket lo, hi (N, keep): the neighbouring samples (the arc's end at its ends).
-    """
+    present: torch.Tensor
+    side: torch.Tensor
+    branch: torch.Tensor
+    s: torch.Tensor
+    lo: torch.Tensor
+    hi: torch.Tensor
+
+
+@dataclass(frozen=True)
+class CurveMinima:
+    """The refined candidates: q (N, K, 3), cost (N, K) (+inf where not present or dropped) and
+    converged (N, K)."""
+
+    q: torch.Tensor
+    cost: torch.Tensor
+    converged: torch.Tensor
+
+
+def curve_candidates(curve: Curve, samples: int, keep: int) -> Candidates:
+    """The `keep` lowest local minima of the cost sampled at `samples` points along each of a
+    problem's four arcs."""
     if samples < 3:
         raise MetricLearnError(f"samples = {samples}; expected at least 3 points per arc")
     problem = curve.problem
@@ -167,14 +183,13 @@ def curve_candidates(curve: Curve, samples: int, keep: int) -> tuple[torch.Tenso
     k, branch = rest // 2, rest % 2
     step = 1.0 / (samples - 1)
     centre = k.to(dtype) * step
-    return torch.isfinite(best), sides[side_index], branch, centre, (centre - step).clamp_min(0.0), (centre + step).clamp_max(1.0)
+    return Candidates(torch.isfinite(best), sides[side_index], branch, centre, (centre - step).clamp_min(0.0), (centre + step).clamp_max(1.0))
 
 
-def refine_on_curve(curve: Curve, present, side, branch, s, lo, hi, max_iter: int = 60):
-    """The local minimum of the cost along each candidate's arc inside [lo, hi].
+def refine_on_curve(curve: Curve, candidates: Candidates, max_iter: int = 60) -> CurveMinima:
+    """The local minimum of the cost along each candidate's arc inside its bracket [lo, hi].
 
-    All arguments (N, K) as `curve_candidates` returns them; the search runs in the sheet of
-    the candidate's sample. A neighbour beyond a joint limit or the sheet is first replaced by
+    The search runs in the sheet of the candidate's sample. A neighbour beyond a joint limit or the sheet is first replaced by
     the exact crossing (`_crossing`); an end of the bracket with the lowest cost is the answer
     if the cost rises into the bracket (and, at an arc end, along the arc that continues it;
     where it falls there the candidate is dropped, the other arc's candidate covering it);
@@ -183,12 +198,11 @@ def refine_on_curve(curve: Curve, present, side, branch, s, lo, hi, max_iter: in
     curvature) until the step is below S_TOL. Values alone would locate a minimum to ~sqrt(eps);
     the derivative's root locates it to ~1e-10.
 
-    Returns q (N, K, 3), cost (N, K) (+inf where not present or dropped) and converged (N, K).
     """
-    n, k = present.shape
-    rows = present.flatten().nonzero().squeeze(-1)
+    n, k = candidates.present.shape
+    rows = candidates.present.flatten().nonzero().squeeze(-1)
     arcs = curve.take(rows // k)
-    side, branch, x, a, b = (t.flatten()[rows] for t in (side, branch, s, lo, hi))
+    side, branch, x, a, b = (t.flatten()[rows] for t in (candidates.side, candidates.branch, candidates.s, candidates.lo, candidates.hi))
     start = x.clone()
     anchor = lifted_cost(arcs.problem, arcs.configurations(x, side, branch)[0])[1]
 
@@ -249,7 +263,7 @@ def refine_on_curve(curve: Curve, present, side, branch, s, lo, hi, max_iter: in
         out[rows] = values
         return out.view(n, k, *values.shape[1:])
 
-    return spread(q, 0.0), spread(final, torch.inf), spread(done & torch.isfinite(final), False)
+    return CurveMinima(spread(q, 0.0), spread(final, torch.inf), spread(done & torch.isfinite(final), False))
 
 
 def _crossing(curve: Curve, side, branch, anchor, inside, outside, f_outside, cost, max_iter: int = 60):

@@ -1,7 +1,8 @@
 """Restoration: onto c(q) = 0 moving only the free entries of z.
 
-Levenberg-Marquardt from starts, Newton from trial points; for a position task of a robot with
-a closed-form subchain IK (jaco7: joints 2-4 and 4-6), that IK first (`place`).
+Levenberg-Marquardt from starts, Newton from trial points (both `robots.least_squares`); where
+the constraint declares closed-form placements (a jaco7 position target: its subchain IKs of
+joints 2-4 and 4-6), those first (`place`).
 """
 
 from __future__ import annotations
@@ -10,9 +11,7 @@ from dataclasses import dataclass
 
 import torch
 
-from metriclearn.constraints import EndEffectorPosition
 from metriclearn.constraints.base import Linearization
-from metriclearn.robots.subchain_ik import subchain_iks
 from metriclearn.projection.problem import Problem
 from metriclearn.robots.least_squares import damped_step, levenberg_marquardt
 
@@ -20,24 +19,24 @@ __all__ = ["restore", "retract", "place"]
 
 
 def place(problem: Problem, z: torch.Tensor, held: torch.Tensor) -> torch.Tensor:
-    """z (N, d) with rows put exactly onto a position constraint by the robot's subchain IKs.
+    """z (N, d) with rows put exactly onto the constraint by its closed-form placements.
 
-    Each IK in turn (longest lever first) moves its joints to the solution on their own
-    branches (`SubchainIK.nearest`), for the rows not yet placed. A row keeps its z where the
-    constraint is not a position, the robot has no such IK, or for every IK one of its joints
-    is `held` (bool (N, d)), no branch reaches the target or the solution leaves the box.
+    Each placement the constraint declares in turn (`Constraint.placements`; a position target
+    of jaco7: the subchain IKs, longest lever first) moves its joints to the solution on their
+    own branches, for the rows not yet placed. A row keeps its z where the constraint has no
+    placement, or for every placement one of its joints is `held` (bool (N, d)), no branch
+    reaches the target or the solution leaves the box.
     """
-    iks = subchain_iks(problem.robot) if isinstance(problem.constraint, EndEffectorPosition) else []
     z = z.clone()
     todo = torch.arange(len(z), device=z.device)
-    for ik in iks:
+    for placement in problem.constraint.placements(problem.robot):
         if len(todo) == 0:
             break
         part = problem.take(todo)
         q = part.q_start + z[todo]
-        moved, found = ik.nearest(q, part.constraint.target)
+        moved, found = placement.place(q, part.constraint)
         placed = z[todo] + (moved - q)
-        ok = found & ~held[todo][:, list(ik.joints)].any(-1) & ((placed >= part.box.lower) & (placed <= part.box.upper)).all(-1)
+        ok = found & ~held[todo][:, list(placement.joints)].any(-1) & ((placed >= part.box.lower) & (placed <= part.box.upper)).all(-1)
         z[todo[ok]] = placed[ok]
         todo = todo[~ok]
     return z

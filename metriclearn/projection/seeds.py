@@ -13,7 +13,6 @@ from __future__ import annotations
 import torch
 
 from metriclearn.choice_model import squared_distance
-from metriclearn.constraints import EndEffectorPosition
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.reach_table import reach_table
 
@@ -21,8 +20,8 @@ __all__ = ["uniform_seeds", "ellipsoid_seeds", "table_seeds", "has_table_seeds"]
 
 
 def has_table_seeds(problem: Problem) -> bool:
-    """Whether the constraint is an end-effector position, which the reach table is keyed by."""
-    return isinstance(problem.constraint, EndEffectorPosition)
+    """Whether the constraint fixes an end-effector position, which the reach table is keyed by."""
+    return problem.constraint.position_target() is not None
 
 
 def table_seeds(problem: Problem, count: int, generator: torch.Generator) -> torch.Tensor:
@@ -36,7 +35,7 @@ def table_seeds(problem: Problem, count: int, generator: torch.Generator) -> tor
     if count == 0:
         return problem.q_start.new_zeros(n, 0, d)
     table = reach_table(problem.robot)
-    index, valid = table.near(problem.constraint.target.cpu())
+    index, valid = table.near(problem.constraint.position_target().cpu())
     candidates = table.q[index].to(device)  # (N, C, d)
     cost = squared_distance(candidates, problem.q_start.unsqueeze(1), problem.metric.unsqueeze(1), problem.robot.continuous)
     cost = torch.where(valid.to(device), cost, torch.inf)

@@ -25,6 +25,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from metriclearn.constraints.base import Linearization
+from metriclearn.projection.box import Box
+
 import torch
 
 from metriclearn.projection.problem import Problem
@@ -78,12 +81,10 @@ class Refinement:
     converged: torch.Tensor
 
 
-def kkt_step(
-    hessian: torch.Tensor, gradient: torch.Tensor, jacobian: torch.Tensor, residual: torch.Tensor, free: torch.Tensor
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Solve the equality-QP with the non-free joints held: (dq (N, d), lam (N, r), ok (N,))."""
+def kkt_step(hessian: torch.Tensor, gradient: torch.Tensor, jacobian: torch.Tensor, free: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Solve the tangential equality-QP (c = 0 already) with the non-free joints held: (dq (N, d), lam (N, r), ok (N,))."""
     n, d = gradient.shape
-    r = residual.shape[-1]
+    r = jacobian.shape[-2]
     pair = free.unsqueeze(-1) & free.unsqueeze(-2)
     h = torch.where(pair, hessian, 0.0) + torch.diag_embed((~free).to(gradient.dtype))
     a = jacobian * free.unsqueeze(-2)
@@ -92,7 +93,7 @@ def kkt_step(
     delta = KKT_REGULARISATION * scale_a / scale_h.abs().clamp_min(1e-300)
     lower = torch.cat([a, -delta[:, None, None] * torch.eye(r, dtype=a.dtype, device=a.device)], dim=-1)
     system = torch.cat([torch.cat([h, a.transpose(-1, -2)], dim=-1), lower], dim=-2)
-    rhs = torch.cat([-gradient * free, -residual], dim=-1).unsqueeze(-1)
+    rhs = torch.cat([-gradient * free, gradient.new_zeros(n, r)], dim=-1).unsqueeze(-1)
     factors, pivots, info = torch.linalg.lu_factor_ex(system)
     solution = torch.linalg.lu_solve(factors, pivots, rhs)
     # One step of iterative refinement against the unregularised system removes the O(d) bias.
@@ -101,6 +102,44 @@ def kkt_step(
     ok = (info == 0) & torch.isfinite(solution).all(-1)
     solution = torch.where(ok.unsqueeze(-1), solution, 0.0)
     return solution[:, :d], solution[:, d:], ok
+
+
+@dataclass
+class _Starts:
+    """Every start's SQP iterate, (N, ...) each.
+
+    z (N, d); active (N, d): the entries held on a bound; multiplier (N, r), with curved (N,)
+    where it is an estimate (the Lagrangian's curvature is then used); feasible (N,): restored
+    and not merged away; converged (N,).
+    """
+
+    z: torch.Tensor
+    active: torch.Tensor
+    multiplier: torch.Tensor
+    curved: torch.Tensor
+    feasible: torch.Tensor
+    converged: torch.Tensor
+
+
+@dataclass
+class _WorkingSet:
+    """The starts still iterating plus a few finished ones, with their problems and linearizations.
+
+    rows (W,) index the starts; alive (W,) marks those still iterating. Finished rows are
+    carried along as done until they make up more than a third of the set (`compacted`):
+    gathering the set afresh costs more than carrying them.
+    """
+
+    rows: torch.Tensor
+    alive: torch.Tensor
+    problem: Problem
+    lin: Linearization
+
+    def compacted(self) -> _WorkingSet:
+        if self.alive.sum() >= COMPACT * len(self.rows):
+            return self
+        keep = self.alive.nonzero().squeeze(-1)
+        return _WorkingSet(self.rows[keep], self.alive[keep], self.problem.take(keep), self.lin.take(keep))
 
 
 def refine(
@@ -114,113 +153,154 @@ def refine(
     point reached. With `group`, consecutive blocks of that many rows are starts of one
     problem: every MERGE_EVERY iterations a running start within MERGE_TOL of a cheaper start
     of its problem is stopped (it is heading for the same minimum) and reported infeasible, so
-    that it neither costs iterations nor counts twice.
+    that it neither costs iterations nor counts twice. Each iteration: the Newton step on the
+    active face (`_newton_step`), a bound released where its multiplier has the wrong sign
+    (`_release_bound`), the backtracking line search (`_line_search`) and the half-turn flip
+    of finished starts (`_flip_half_turns`); at the end the minima are polished (`_polish`).
     """
-    n = len(problem)
-    z, feasible, lin_all = restore(
+    z, feasible, lin = restore(
         problem, problem.box.clamp(problem.lift(q0))[0], weighted=weighted, max_iter=RESTORE_ITER, damping=1e-3, tol=RESIDUAL_TOL
     )
-    active = problem.box.at_bound(z)
-    multiplier = torch.zeros(n, problem.constraint.size(problem.robot), dtype=z.dtype, device=z.device)
-    curved = torch.zeros(n, dtype=torch.bool, device=z.device)  # has a multiplier estimate
-    converged = torch.zeros_like(feasible)
-    # The working set: rows still iterating plus a few finished ones, compacted (gathered
-    # afresh) only when the finished ones make up more than a third of it; finished rows in
-    # it are carried along as already done.
-    working = feasible.nonzero().squeeze(-1)
-    alive = torch.ones(len(working), dtype=torch.bool, device=z.device)
-    sub, lin = problem.take(working), lin_all.take(working)
-    for iteration in range(max_iter):
-        if group is not None and iteration % MERGE_EVERY == MERGE_EVERY - 1 and alive.any():
-            running = alive.nonzero().squeeze(-1)
-            merged = _merged(problem, z, feasible, working[running], group)
-            feasible[working[running[merged]]] = False
-            alive[running[merged]] = False
-        if not alive.any():
-            break
-        if alive.sum() < COMPACT * len(working):
-            keep = alive.nonzero().squeeze(-1)
-            working, alive, sub, lin = working[keep], alive[keep], sub.take(keep), lin.take(keep)
-        x, act = z[working], active[working]
-        # Iterates are feasible: the tangential step alone decides convergence (restoration keeps c ~ 0).
-        residual = torch.zeros_like(lin.residual)
-        metric2 = 2 * sub.metric
-        gradient = _mv(metric2, x)
-        hessian = metric2
-        if lin.state is not None:
-            hessian = metric2 + torch.where(curved[working][:, None, None], lin.hessian(multiplier[working]), 0.0)
-        dz, lam = _step(hessian, metric2, gradient, lin.jacobian, residual, ~act)
-
-        # Once the current face is nearly solved, release the bound whose multiplier has the
-        # wrong sign the most, unless the new step would push that entry straight back out.
-        face_solved = dz.abs().amax(-1) <= FACE_TOL
-        stationarity = gradient + _mv(lin.jacobian.transpose(-1, -2), lam)
-        wrong = torch.where(sub.box.at_upper(x), stationarity, -stationarity).clamp_min(0.0) * act
-        release = face_solved & (wrong.amax(-1) > 1e-10 * gradient.abs().amax(-1).clamp_min(1e-300))
-        if release.any():
-            rows = release.nonzero().squeeze(-1)
-            joint = wrong[rows].argmax(-1)
-            freed = act[rows].clone()
-            freed[torch.arange(len(rows)), joint] = False
-            dz_r, lam_r = _step(hessian[rows], metric2[rows], gradient[rows], lin.jacobian[rows], residual[rows], ~freed)
-            upper = sub.box.at_upper(x)[rows].gather(-1, joint[:, None]).squeeze(-1)
-            move = dz_r.gather(-1, joint[:, None]).squeeze(-1)
-            inward = torch.where(upper, move < 0, move > 0)
-            keep = rows[inward]
-            act[keep], dz[keep], lam[keep] = freed[inward], dz_r[inward], lam_r[inward]
-
-        slope = (gradient * dz).sum(-1)
-        base_cost = sub.cost(x)
-        # A step that predicts no decrease above the cost's round-off is converged (an
-        # ill-conditioned M leaves steps of ~1e-8 that are round-off).
-        done = (dz.abs().amax(-1) <= tol) | (slope >= -COST_ROUNDOFF * base_cost)
-        done_or_dead = done | ~alive
-        # Steps longer than MAX_STEP radians rarely survive the manifold's curvature: shorten them.
-        dz = dz * (MAX_STEP / dz.abs().amax(-1).clamp_min(MAX_STEP)).unsqueeze(-1)
-        alpha_max, blocking = sub.box.step_to_boundary(x, dz, ~act)
-        alpha = torch.zeros_like(alpha_max)
-        accepted = done.clone()
-        new_x, new_act = x.clone(), act.clone()
-        pending = (~done_or_dead).nonzero().squeeze(-1)
-        for fractions in BACKTRACKING:
-            if len(pending) == 0:
-                break
-            f = torch.tensor(fractions, dtype=x.dtype, device=x.device)
-            rows = pending.repeat_interleave(len(f))  # pending-major, longest step first
-            a = alpha_max[rows] * f.repeat(len(pending))
-            reach = blocking[rows] & (f == 1.0).repeat(len(pending)).unsqueeze(-1)  # the full step hits the limit
-            part = sub.take(rows)
-            trial = part.box.clamp(part.box.snap(x[rows] + a.unsqueeze(-1) * dz[rows], reach))[0]
-            trial, trial_act, restored, trial_lin = retract(part, trial, act[rows] | reach, max_iter=RETRACT_ITER, tol=RESIDUAL_TOL)
-            f0 = base_cost[rows]
-            good = (restored & (part.cost(trial) <= f0 + ARMIJO * a * slope[rows] + COST_ROUNDOFF * f0)).view(len(pending), len(f))
-            passed = good.any(-1)
-            pick = (torch.arange(len(pending), device=x.device) * len(f) + good.to(torch.int8).argmax(-1))[passed]
-            winners = pending[passed]
-            new_x[winners], new_act[winners], alpha[winners] = trial[pick], trial_act[pick], a[pick]
-            lin.put_(winners, trial_lin.take(pick))
-            accepted[winners] = True
-            pending = pending[~passed]
-        z[working], active[working] = new_x, new_act
-        multiplier[working], curved[working] = lam, True
-        # A step that no backtracking makes pay, or pays only when shrunk a thousandfold while
-        # already tiny, is below round-off: the start has converged.
-        finished = alive & (done | ~accepted | ((alpha < 1e-3) & (dz.abs().amax(-1) <= 1e3 * tol)))
-        # On a periodic bound, the same configuration seen from the other side of the half-turn
-        # may cost less (a correlated M): continue from there, so minima are minima of the
-        # wrapped cost and not of one sheet of it.
-        flip = _cheaper_across(sub, new_x, new_act) & finished.unsqueeze(-1)
-        if flip.any():
-            rows, joints = flip.nonzero().unbind(-1)
-            opposite = torch.where(sub.box.at_upper(new_x), sub.box.lower, sub.box.upper)
-            z[working[rows], joints] = opposite[rows, joints]
-            finished[rows] = False
-        converged[working[finished]] = (done | (dz.abs().amax(-1) <= 1e3 * tol))[finished]
-        alive = alive & ~finished
+    n, r = len(problem), problem.constraint.size(problem.robot)
+    starts = _Starts(
+        z, problem.box.at_bound(z), z.new_zeros(n, r), torch.zeros_like(feasible), feasible, torch.zeros_like(feasible)
+    )
     rows = feasible.nonzero().squeeze(-1)
-    polished, _, ok, _ = retract(problem.take(rows), z[rows], active[rows], max_iter=RETRACT_ITER, tol=POLISH_TOL)
-    z[rows[ok]] = polished[ok]
-    return Refinement(problem.configuration(z), problem.cost(z), feasible, converged)
+    work = _WorkingSet(rows, torch.ones_like(rows, dtype=torch.bool), problem.take(rows), lin.take(rows))
+    for iteration in range(max_iter):
+        if group is not None and iteration % MERGE_EVERY == MERGE_EVERY - 1 and work.alive.any():
+            _merge_duplicates(problem, starts, work, group)
+        if not work.alive.any():
+            break
+        work = work.compacted()
+        _iterate(starts, work, tol)
+    _polish(problem, starts)
+    return Refinement(problem.configuration(starts.z), problem.cost(starts.z), starts.feasible, starts.converged)
+
+
+def _iterate(starts: _Starts, work: _WorkingSet, tol: float) -> None:
+    """One SQP iteration of the working set's rows, written into `starts` and `work` in place."""
+    sub, lin = work.problem, work.lin
+    x, act = starts.z[work.rows], starts.active[work.rows]
+    metric2 = 2 * sub.metric
+    gradient = _mv(metric2, x)
+    hessian = metric2
+    if lin.state is not None:
+        hessian = metric2 + torch.where(starts.curved[work.rows][:, None, None], lin.hessian(starts.multiplier[work.rows]), 0.0)
+    # Iterates are feasible: the tangential step alone decides convergence (restoration keeps c ~ 0).
+    dz, lam = _step(hessian, metric2, gradient, lin.jacobian, ~act)
+    _release_bound(sub.box, x, act, dz, lam, hessian, metric2, gradient, lin.jacobian)
+
+    slope = (gradient * dz).sum(-1)
+    base_cost = sub.cost(x)
+    # A step that predicts no decrease above the cost's round-off is converged (an
+    # ill-conditioned M leaves steps of ~1e-8 that are round-off).
+    done = (dz.abs().amax(-1) <= tol) | (slope >= -COST_ROUNDOFF * base_cost)
+    # Steps longer than MAX_STEP radians rarely survive the manifold's curvature: shorten them.
+    dz = dz * (MAX_STEP / dz.abs().amax(-1).clamp_min(MAX_STEP)).unsqueeze(-1)
+    pending = (~(done | ~work.alive)).nonzero().squeeze(-1)
+    new_x, new_act, alpha, passed = _line_search(sub, lin, x, act, dz, slope, base_cost, pending)
+    accepted = done | passed
+    starts.z[work.rows], starts.active[work.rows] = new_x, new_act
+    starts.multiplier[work.rows], starts.curved[work.rows] = lam, True
+    # A step that no backtracking makes pay, or pays only when shrunk a thousandfold while
+    # already tiny, is below round-off: the start has converged.
+    finished = work.alive & (done | ~accepted | ((alpha < 1e-3) & (dz.abs().amax(-1) <= 1e3 * tol)))
+    finished = finished & ~_flip_half_turns(starts, work, new_x, new_act, finished)
+    starts.converged[work.rows[finished]] = (done | (dz.abs().amax(-1) <= 1e3 * tol))[finished]
+    work.alive = work.alive & ~finished
+
+
+def _release_bound(
+    box: Box, x: torch.Tensor, act: torch.Tensor, dz: torch.Tensor, lam: torch.Tensor,
+    hessian: torch.Tensor, metric2: torch.Tensor, gradient: torch.Tensor, jacobian: torch.Tensor,
+) -> None:
+    """Once the current face is nearly solved, release the bound whose multiplier has the wrong sign
+    the most, unless the new step would push that entry straight back out; act, dz and lam in place."""
+    face_solved = dz.abs().amax(-1) <= FACE_TOL
+    stationarity = gradient + _mv(jacobian.transpose(-1, -2), lam)
+    wrong = torch.where(box.at_upper(x), stationarity, -stationarity).clamp_min(0.0) * act
+    release = face_solved & (wrong.amax(-1) > 1e-10 * gradient.abs().amax(-1).clamp_min(1e-300))
+    if not release.any():
+        return
+    rows = release.nonzero().squeeze(-1)
+    joint = wrong[rows].argmax(-1)
+    freed = act[rows].clone()
+    freed[torch.arange(len(rows)), joint] = False
+    dz_r, lam_r = _step(hessian[rows], metric2[rows], gradient[rows], jacobian[rows], ~freed)
+    upper = box.at_upper(x)[rows].gather(-1, joint[:, None]).squeeze(-1)
+    move = dz_r.gather(-1, joint[:, None]).squeeze(-1)
+    inward = torch.where(upper, move < 0, move > 0)
+    keep = rows[inward]
+    act[keep], dz[keep], lam[keep] = freed[inward], dz_r[inward], lam_r[inward]
+
+
+def _line_search(
+    sub: Problem, lin: Linearization, x: torch.Tensor, act: torch.Tensor, dz: torch.Tensor,
+    slope: torch.Tensor, base_cost: torch.Tensor, pending: torch.Tensor,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Batched Armijo backtracking along dz for the `pending` rows, each trial retracted onto c = 0.
+
+    A step stops at the first bound it would cross, which becomes active. Accepted rows' `lin`
+    is updated in place. Returns the new x and active set, the step length alpha (0 where none
+    passed) and which rows passed (W,).
+    """
+    alpha_max, blocking = sub.box.step_to_boundary(x, dz, ~act)
+    alpha = torch.zeros_like(alpha_max)
+    passed_rows = torch.zeros_like(alpha_max, dtype=torch.bool)
+    new_x, new_act = x.clone(), act.clone()
+    for fractions in BACKTRACKING:
+        if len(pending) == 0:
+            break
+        f = torch.tensor(fractions, dtype=x.dtype, device=x.device)
+        rows = pending.repeat_interleave(len(f))  # pending-major, longest step first
+        a = alpha_max[rows] * f.repeat(len(pending))
+        reach = blocking[rows] & (f == 1.0).repeat(len(pending)).unsqueeze(-1)  # the full step hits the limit
+        part = sub.take(rows)
+        trial = part.box.clamp(part.box.snap(x[rows] + a.unsqueeze(-1) * dz[rows], reach))[0]
+        trial, trial_act, restored, trial_lin = retract(part, trial, act[rows] | reach, max_iter=RETRACT_ITER, tol=RESIDUAL_TOL)
+        f0 = base_cost[rows]
+        good = (restored & (part.cost(trial) <= f0 + ARMIJO * a * slope[rows] + COST_ROUNDOFF * f0)).view(len(pending), len(f))
+        passed = good.any(-1)
+        pick = (torch.arange(len(pending), device=x.device) * len(f) + good.to(torch.int8).argmax(-1))[passed]
+        winners = pending[passed]
+        new_x[winners], new_act[winners], alpha[winners] = trial[pick], trial_act[pick], a[pick]
+        lin.put_(winners, trial_lin.take(pick))
+        passed_rows[winners] = True
+        pending = pending[~passed]
+    return new_x, new_act, alpha, passed_rows
+
+
+def _flip_half_turns(starts: _Starts, work: _WorkingSet, new_x: torch.Tensor, new_act: torch.Tensor, finished: torch.Tensor) -> torch.Tensor:
+    """Finished rows with a periodic entry on +-pi that is cheaper from the other side: flipped there, to go on.
+
+    The same configuration seen from the other side of the half-turn may cost less (a
+    correlated M), so minima are minima of the wrapped cost and not of one sheet of it.
+    Returns which working rows were flipped (W,).
+    """
+    box = work.problem.box
+    flip = _cheaper_across(work.problem, new_x, new_act) & finished.unsqueeze(-1)
+    flipped = flip.any(-1)
+    if flipped.any():
+        rows, joints = flip.nonzero().unbind(-1)
+        opposite = torch.where(box.at_upper(new_x), box.lower, box.upper)
+        starts.z[work.rows[rows], joints] = opposite[rows, joints]
+    return flipped
+
+
+def _merge_duplicates(problem: Problem, starts: _Starts, work: _WorkingSet, group: int) -> None:
+    """Stop the running starts heading for a cheaper start's minimum (reported infeasible)."""
+    running = work.alive.nonzero().squeeze(-1)
+    merged = _merged(problem, starts.z, starts.feasible, work.rows[running], group)
+    starts.feasible[work.rows[running[merged]]] = False
+    work.alive[running[merged]] = False
+
+
+def _polish(problem: Problem, starts: _Starts) -> None:
+    """A last Newton retraction of every feasible start to POLISH_TOL, where it converges."""
+    rows = starts.feasible.nonzero().squeeze(-1)
+    polished, _, ok, _ = retract(problem.take(rows), starts.z[rows], starts.active[rows], max_iter=RETRACT_ITER, tol=POLISH_TOL)
+    starts.z[rows[ok]] = polished[ok]
 
 
 def _merged(problem: Problem, z: torch.Tensor, feasible: torch.Tensor, live: torch.Tensor, group: int) -> torch.Tensor:
@@ -241,9 +321,7 @@ def _merged(problem: Problem, z: torch.Tensor, feasible: torch.Tensor, live: tor
     return ((gap <= MERGE_TOL) & cheaper & torch.isfinite(others)).any(-1)
 
 
-def _step(
-    hessian: torch.Tensor, metric2: torch.Tensor, gradient: torch.Tensor, jacobian: torch.Tensor, residual: torch.Tensor, free: torch.Tensor
-) -> tuple[torch.Tensor, torch.Tensor]:
+def _step(hessian: torch.Tensor, metric2: torch.Tensor, gradient: torch.Tensor, jacobian: torch.Tensor, free: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """The Newton step where its model curves upwards along it, else a step of a positive model.
 
     Where the Newton model is not convex along its step (a saddle of the Lagrangian, typically
@@ -251,7 +329,7 @@ def _step(
     are replaced by their absolute values (floored at 1e-3 of the metric's scale): a descent
     direction that keeps the curvature's scale, which plain H = 2M would lose.
     """
-    dz, lam, ok = kkt_step(hessian, gradient, jacobian, residual, free)
+    dz, lam, ok = kkt_step(hessian, gradient, jacobian, free)
     curvature = (dz * _mv(hessian, dz)).sum(-1)
     gauss_scale = (dz * _mv(metric2, dz)).sum(-1)
     modify = ~ok | ((curvature <= 1e-3 * gauss_scale) & (gauss_scale > 0))
@@ -260,10 +338,10 @@ def _step(
         values, vectors = torch.linalg.eigh(hessian[rows])
         floor = 1e-3 * metric2[rows].diagonal(dim1=-2, dim2=-1).mean(-1, keepdim=True)
         positive = vectors @ torch.diag_embed(torch.maximum(values.abs(), floor)) @ vectors.transpose(-1, -2)
-        dz[rows], lam[rows], ok_mod = kkt_step(positive, gradient[rows], jacobian[rows], residual[rows], free[rows])
+        dz[rows], lam[rows], ok_mod = kkt_step(positive, gradient[rows], jacobian[rows], free[rows])
         bad = rows[~ok_mod]
         if len(bad):
-            dz[bad], lam[bad], _ = kkt_step(metric2[bad], gradient[bad], jacobian[bad], residual[bad], free[bad])
+            dz[bad], lam[bad], _ = kkt_step(metric2[bad], gradient[bad], jacobian[bad], free[bad])
     return dz, lam
 
 
