@@ -2,34 +2,26 @@
 
 z = q - q_s with continuous joints lifted into [-pi, pi] (`Box`), so the cost is one smooth
 quadratic. A feasible-path active-set SQP: starts are first restored onto the constraint
-(`restoration`), and every accepted iterate satisfies c = 0 (to 1e-10; the
-minima found are polished to 1e-12) and the box. An iteration solves the equality-QP of the
-current active set,
-
-    [H  A^T] [dz ]   [-g]      H = 2M + sum_k lambda_k d2c_k/dq2 (Newton),  g = 2M z,
-    [A  -dI] [lam] = [ 0],     rows/columns of entries held on a bound removed,
-
-with H's eigenvalues made positive where the Newton model does not curve upwards along dz
-(with H = 2M this is the M-weighted minimum-norm step dz = -z + M^-1 A^T (A M^-1 A^T)^-1 A z,
-always a descent direction), caps the step at MAX_STEP, stops at the first bound it would
-cross (which becomes active), retracts the trial point onto c = 0 (by the robot's closed-form
-subchain IK where it applies, else by Newton's method; `restoration`) and backtracks until the
-cost falls (Armijo). Once a face is solved, the bound whose multiplier
-has the wrong sign is released. A continuous joint's difference that converges onto +-pi is
-flipped to the other side when that is cheaper (a correlated M's wrapped cost jumps there).
-The tiny d regularises a rank-deficient A (a straight arm); one step of iterative refinement
-removes its bias. Newton steps with retraction converge quadratically: minima to ~1e-11.
+(`restoration`), and every accepted iterate satisfies c = 0 (to 1e-10; the minima found are
+polished to 1e-12) and the box. An iteration takes the Newton step of the current active set
+(`kkt`), capped at MAX_STEP; stops it at the first bound it would cross (which becomes
+active); retracts the trial point onto c = 0 (by the constraint's closed-form placement where
+it has one, else by Newton's method; `restoration`) and backtracks until the cost falls
+(Armijo). Once a face is solved, the bound whose multiplier has the wrong sign is released. A
+continuous joint's difference that converges onto +-pi is flipped to the other side when that
+is cheaper (a correlated M's wrapped cost jumps there). Newton steps with retraction converge
+quadratically: minima to ~1e-11.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from metriclearn.constraints.base import Linearization
-from metriclearn.projection.box import Box
-
 import torch
 
+from metriclearn.constraints.base import Linearization
+from metriclearn.projection.box import Box
+from metriclearn.projection.kkt import matvec, newton_step
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.restoration import restore, retract
 
@@ -44,8 +36,6 @@ POLISH_TOL = 1e-12
 RESTORE_ITER = 200
 #: Newton corrections allowed to bring a trial step back onto the constraint.
 RETRACT_ITER = 6
-#: Relative regularisation of the KKT matrix's constraint block.
-KKT_REGULARISATION = 1e-13
 #: A bound is released once the step on the current face is this short.
 FACE_TOL = 1e-6
 #: Relative round-off of the cost z^T M z (with a condition number up to ~1e3 and more).
@@ -79,29 +69,6 @@ class Refinement:
     cost: torch.Tensor
     feasible: torch.Tensor
     converged: torch.Tensor
-
-
-def kkt_step(hessian: torch.Tensor, gradient: torch.Tensor, jacobian: torch.Tensor, free: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Solve the tangential equality-QP (c = 0 already) with the non-free joints held: (dq (N, d), lam (N, r), ok (N,))."""
-    n, d = gradient.shape
-    r = jacobian.shape[-2]
-    pair = free.unsqueeze(-1) & free.unsqueeze(-2)
-    h = torch.where(pair, hessian, 0.0) + torch.diag_embed((~free).to(gradient.dtype))
-    a = jacobian * free.unsqueeze(-2)
-    scale_h = h.diagonal(dim1=-2, dim2=-1).mean(-1)
-    scale_a = (a * a).sum((-1, -2)) / r
-    delta = KKT_REGULARISATION * scale_a / scale_h.abs().clamp_min(1e-300)
-    lower = torch.cat([a, -delta[:, None, None] * torch.eye(r, dtype=a.dtype, device=a.device)], dim=-1)
-    system = torch.cat([torch.cat([h, a.transpose(-1, -2)], dim=-1), lower], dim=-2)
-    rhs = torch.cat([-gradient * free, gradient.new_zeros(n, r)], dim=-1).unsqueeze(-1)
-    factors, pivots, info = torch.linalg.lu_factor_ex(system)
-    solution = torch.linalg.lu_solve(factors, pivots, rhs)
-    # One step of iterative refinement against the unregularised system removes the O(d) bias.
-    correction = torch.cat([torch.zeros_like(gradient), -delta[:, None] * solution[:, d:, 0]], dim=-1).unsqueeze(-1)
-    solution = (solution + torch.linalg.lu_solve(factors, pivots, correction)).squeeze(-1)
-    ok = (info == 0) & torch.isfinite(solution).all(-1)
-    solution = torch.where(ok.unsqueeze(-1), solution, 0.0)
-    return solution[:, :d], solution[:, d:], ok
 
 
 @dataclass
@@ -154,7 +121,7 @@ def refine(
     problem: every MERGE_EVERY iterations a running start within MERGE_TOL of a cheaper start
     of its problem is stopped (it is heading for the same minimum) and reported infeasible, so
     that it neither costs iterations nor counts twice. Each iteration: the Newton step on the
-    active face (`_newton_step`), a bound released where its multiplier has the wrong sign
+    active face (`kkt.newton_step`), a bound released where its multiplier has the wrong sign
     (`_release_bound`), the backtracking line search (`_line_search`) and the half-turn flip
     of finished starts (`_flip_half_turns`); at the end the minima are polished (`_polish`).
     """
@@ -183,12 +150,12 @@ def _iterate(starts: _Starts, work: _WorkingSet, tol: float) -> None:
     sub, lin = work.problem, work.lin
     x, act = starts.z[work.rows], starts.active[work.rows]
     metric2 = 2 * sub.metric
-    gradient = _mv(metric2, x)
+    gradient = matvec(metric2, x)
     hessian = metric2
     if lin.state is not None:
         hessian = metric2 + torch.where(starts.curved[work.rows][:, None, None], lin.hessian(starts.multiplier[work.rows]), 0.0)
     # Iterates are feasible: the tangential step alone decides convergence (restoration keeps c ~ 0).
-    dz, lam = _step(hessian, metric2, gradient, lin.jacobian, ~act)
+    dz, lam = newton_step(hessian, metric2, gradient, lin.jacobian, ~act)
     _release_bound(sub.box, x, act, dz, lam, hessian, metric2, gradient, lin.jacobian)
 
     slope = (gradient * dz).sum(-1)
@@ -218,7 +185,7 @@ def _release_bound(
     """Once the current face is nearly solved, release the bound whose multiplier has the wrong sign
     the most, unless the new step would push that entry straight back out; act, dz and lam in place."""
     face_solved = dz.abs().amax(-1) <= FACE_TOL
-    stationarity = gradient + _mv(jacobian.transpose(-1, -2), lam)
+    stationarity = gradient + matvec(jacobian.transpose(-1, -2), lam)
     wrong = torch.where(box.at_upper(x), stationarity, -stationarity).clamp_min(0.0) * act
     release = face_solved & (wrong.amax(-1) > 1e-10 * gradient.abs().amax(-1).clamp_min(1e-300))
     if not release.any():
@@ -227,7 +194,7 @@ def _release_bound(
     joint = wrong[rows].argmax(-1)
     freed = act[rows].clone()
     freed[torch.arange(len(rows)), joint] = False
-    dz_r, lam_r = _step(hessian[rows], metric2[rows], gradient[rows], jacobian[rows], ~freed)
+    dz_r, lam_r = newton_step(hessian[rows], metric2[rows], gradient[rows], jacobian[rows], ~freed)
     upper = box.at_upper(x)[rows].gather(-1, joint[:, None]).squeeze(-1)
     move = dz_r.gather(-1, joint[:, None]).squeeze(-1)
     inward = torch.where(upper, move < 0, move > 0)
@@ -321,30 +288,6 @@ def _merged(problem: Problem, z: torch.Tensor, feasible: torch.Tensor, live: tor
     return ((gap <= MERGE_TOL) & cheaper & torch.isfinite(others)).any(-1)
 
 
-def _step(hessian: torch.Tensor, metric2: torch.Tensor, gradient: torch.Tensor, jacobian: torch.Tensor, free: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """The Newton step where its model curves upwards along it, else a step of a positive model.
-
-    Where the Newton model is not convex along its step (a saddle of the Lagrangian, typically
-    near a singular arm where the constraint curvature dominates), its Hessian's eigenvalues
-    are replaced by their absolute values (floored at 1e-3 of the metric's scale): a descent
-    direction that keeps the curvature's scale, which plain H = 2M would lose.
-    """
-    dz, lam, ok = kkt_step(hessian, gradient, jacobian, free)
-    curvature = (dz * _mv(hessian, dz)).sum(-1)
-    gauss_scale = (dz * _mv(metric2, dz)).sum(-1)
-    modify = ~ok | ((curvature <= 1e-3 * gauss_scale) & (gauss_scale > 0))
-    if modify.any():
-        rows = modify.nonzero().squeeze(-1)
-        values, vectors = torch.linalg.eigh(hessian[rows])
-        floor = 1e-3 * metric2[rows].diagonal(dim1=-2, dim2=-1).mean(-1, keepdim=True)
-        positive = vectors @ torch.diag_embed(torch.maximum(values.abs(), floor)) @ vectors.transpose(-1, -2)
-        dz[rows], lam[rows], ok_mod = kkt_step(positive, gradient[rows], jacobian[rows], free[rows])
-        bad = rows[~ok_mod]
-        if len(bad):
-            dz[bad], lam[bad], _ = kkt_step(metric2[bad], gradient[bad], jacobian[bad], free[bad])
-    return dz, lam
-
-
 def _cheaper_across(problem: Problem, z: torch.Tensor, active: torch.Tensor) -> torch.Tensor:
     """For each entry on a periodic bound, whether flipping it to the opposite bound lowers the cost.
 
@@ -363,7 +306,3 @@ def _cheaper_across(problem: Problem, z: torch.Tensor, active: torch.Tensor) -> 
     rows = (best < -1e-12 * base.clamp_min(1e-300)).nonzero().squeeze(-1)
     mark[rows, index[rows]] = True
     return mark
-
-
-def _mv(matrix: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
-    return (matrix @ vector.unsqueeze(-1)).squeeze(-1)
