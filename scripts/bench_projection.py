@@ -17,7 +17,10 @@ uniform configurations (interior), half from nearly straight arms (near the boun
 Per method: the feasible rate (|end effector - target| <= 1e-8 m, within limits), the rate at
 the best known optimum (1e-6 relative; the best over all methods and, for planar3, a ten
 times denser curve search, for jaco7 a 512-start search on a subset), problems per second,
-and the ratio to SLSQP's problems per second. metriclearn.project and SLSQP alternate for
+and the ratio to SLSQP's problems per second; for metriclearn.project also the
+quality-matched ratio: if one SLSQP start reaches the best known optimum with rate p, it takes
+k = ceil(ln(1 - r) / ln(1 - p)) independent starts to match our rate r, and the ratio is k times
+SLSQP's time per start over our time per problem. metriclearn.project and SLSQP alternate for
 --rounds rounds (SLSQP on a third of its problems each), and the ratio of each round is printed:
 the machine's speed drifts within a run. For jaco7, project also runs with other numbers of
 starts (--starts), the trade-off between agreement with the reference and speed.
@@ -203,15 +206,41 @@ def bench(robot_name: str, n: int, n_slsqp: int, n_ik: int, n_reference: int, re
         cost = torch.where(ok, wrapped_cost(robot, metric[where], q_start[where], q), torch.inf)
         best[where] = torch.minimum(best[where], cost)
 
-    lines = [f"### {robot_name} ({n} problems; SLSQP on {n_slsqp}, IK on {n_ik})", "", "| method | feasible | at best known optimum | problems/s | vs SLSQP |", "|---|---|---|---|---|"]
-    slsqp_rate = 1 / rows["SLSQP from q_start"][2]
+    lines = [f"### {robot_name} ({n} problems; SLSQP on {n_slsqp}, IK on {n_ik})", "",
+             "| method | feasible | at best known optimum | problems/s | vs SLSQP | SLSQP starts to match (k) | vs k x SLSQP |",
+             "|---|---|---|---|---|---|---|"]
+    summary = {}
     for name, (q, where, seconds) in rows.items():
         ok = feasible(robot, q, target[where])
         cost = torch.where(ok, wrapped_cost(robot, metric[where], q_start[where], q), torch.inf)
         at_best = cost <= best[where] * (1 + OPTIMUM_RTOL) + 1e-12
-        rate = 1 / seconds
-        lines.append(f"| {name} | {100 * float(ok.double().mean()):.2f}% | {100 * float(at_best.double().mean()):.2f}% | {rate:,.0f} | {rate / slsqp_rate:,.1f}x |")
+        summary[name] = (float(ok.double().mean()), float(at_best.double().mean()), len(at_best), 1 / seconds)
+    _, p_slsqp, _, slsqp_rate = summary["SLSQP from q_start"]
+    for name, (ok, at_best, count, rate) in summary.items():
+        matched = "| | "
+        if name.startswith("metriclearn.project"):
+            k = starts_to_match(p_slsqp, at_best, count)
+            matched = f"| {k:,.0f} | {rate / (k * slsqp_rate):,.1f}x " if math.isfinite(k) else "| inf (SLSQP never reaches it) | inf "
+        lines.append(f"| {name} | {100 * ok:.2f}% | {100 * at_best:.2f}% | {rate:,.0f} | {rate / slsqp_rate:,.1f}x {matched}|")
     return lines + [""] + extra + [""]
+
+
+def starts_to_match(p: float, r: float, n: int) -> float:
+    """k = ceil(ln(1 - r) / ln(1 - p)): how many independent starts of a method that reaches the best
+    known optimum with rate p it takes to reach it with rate r (the quality-matched comparison).
+
+    A measured r = 1 on n problems counts as 1 - 1/(2n) (the rate is only known to that); p = 0
+    never matches (inf); p >= r takes one start.
+
+    >>> starts_to_match(0.5, 0.99, 1000), starts_to_match(0.5, 1.0, 1000), starts_to_match(0.0, 0.9, 10)
+    (7, 11, inf)
+    """
+    r = min(r, 1 - 1 / (2 * n))
+    if p >= r:
+        return 1
+    if p <= 0:
+        return math.inf
+    return math.ceil(math.log(1 - r) / math.log(1 - p))
 
 
 def main() -> None:
