@@ -1,8 +1,20 @@
-"""Task constraints c(q) = 0 for the projection solver, by name.
+"""Task constraints c(q) = 0 for the projection (`metriclearn.project`), by name in `CONSTRAINTS`.
 
->>> from metriclearn import constraints
+`EndEffectorPosition(target)` (the paper's reaching tasks), `EndEffectorHeight(height)` and
+`JointValue(joint, value)`: frozen dataclasses whose tensor parameters may carry batch
+dimensions. Each offers `residual(robot, q)`, `jacobian(robot, q)` and `linearize` (with the
+curvature, a `Linearization`), computed with the robot's closed-form kinematics, and declares
+what the solver may exploit: a position target (`position_target`) and closed-form placements
+onto the constraint (`placements`: jaco7's subchain IKs for a position target).
+
+>>> import torch
+>>> from metriclearn import constraints, robots
 >>> sorted(constraints.CONSTRAINTS)
 ['end_effector_height', 'end_effector_position', 'joint_value']
+>>> c = constraints.EndEffectorPosition([2.4, 0.0])
+>>> straight = torch.tensor([0.0, 3.141592653589793, 3.141592653589793], dtype=torch.float64)
+>>> bool(c.residual(robots.load("planar3"), straight).abs().max() < 1e-15)
+True
 """
 
 from __future__ import annotations

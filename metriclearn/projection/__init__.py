@@ -2,6 +2,14 @@
 
     q* = argmin_q ||wrap(q_s - q)||^2_M  s.t.  c(q) = 0,  lower <= q <= upper (limited joints).
 
+`project(robot, M, q_start, constraint, **options)` solves batches of such problems globally
+and returns a `Projection` (the winner, its cost and residual, the runner-up). Inside:
+`inputs` (validation), `problem` (the flat batch in the lifted difference z = q - q_start) and
+`box` (its bounds); `methods` (the global strategies: `curve` for planar3 position targets,
+`planar_curve`; `multistart` elsewhere, with starts from `seeds` and the `reach_table`); `sqp`
+(the local active-set SQP, its Newton step in `kkt`), `restoration` (onto c = 0) and `result`
+(winner and runner-up). See docs/projection.md.
+
 >>> import torch, metriclearn
 >>> arm = metriclearn.robots.load("planar3")
 >>> q_start = torch.tensor([0.3, 2.0, 3.5], dtype=torch.float64)

@@ -24,8 +24,9 @@ class Box:
     the cost z^T M z is one smooth quadratic over the box (the wrapped cost jumps at a
     half-turn for a correlated M).
 
-    >>> box = Box.around(robots.load("planar3"), torch.zeros(1, 3, dtype=torch.float64))  # doctest: +SKIP
-    >>> box.upper                                                                          # doctest: +SKIP
+    >>> from metriclearn import robots
+    >>> box = Box.around(robots.load("planar3"), torch.zeros(1, 3, dtype=torch.float64))
+    >>> box.upper    # pi for the continuous shoulder, the elbow's and wrist's upper limits
     tensor([[3.1416, 6.1087, 5.2360]], dtype=torch.float64)
     """
 

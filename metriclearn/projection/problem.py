@@ -24,9 +24,13 @@ class Problem:
     `take` selects rows without copying: each field is gathered from the full batch the first
     time it is used (the solver's inner loops touch few of them).
 
-    >>> problem = Problem.build(robot, M, q_start, constraint, torch.Size([2]))   # doctest: +SKIP
-    >>> problem.cost(torch.zeros(2, robot.dof, dtype=torch.float64))             # doctest: +SKIP
-    tensor([0., 0.], dtype=torch.float64)
+    >>> from metriclearn import robots
+    >>> from metriclearn.constraints import EndEffectorHeight
+    >>> arm = robots.load("planar3")
+    >>> problem = Problem.build(arm, torch.eye(3, dtype=torch.float64), torch.zeros(2, 3, dtype=torch.float64),
+    ...                         EndEffectorHeight(0.5), torch.Size([2]))
+    >>> problem.cost(torch.tensor([[0.0, 0.0, 0.0], [1.0, 2.0, 0.0]], dtype=torch.float64))
+    tensor([0., 5.], dtype=torch.float64)
     """
 
     def __init__(self, robot: Robot, full: dict, index: torch.Tensor | None = None):

@@ -31,10 +31,13 @@ PER_CELL = 16
 class ReachTable:
     """TABLE_SIZE configurations uniform within the limits (seed 0), sorted by workspace cell.
 
-    >>> table = ReachTable(robots.load("jaco7"))                                  # doctest: +SKIP
-    >>> index, valid = table.near(torch.tensor([[0.3, 0.2, 0.5]], dtype=torch.float64))  # doctest: +SKIP
-    >>> table.q[index[valid]].shape[-1]                                           # doctest: +SKIP
-    7
+    >>> from metriclearn import robots
+    >>> arm = robots.load("jaco7")
+    >>> target = torch.tensor([[0.3, 0.2, 0.5]], dtype=torch.float64)
+    >>> index, valid = reach_table(arm).near(target)
+    >>> near = reach_table(arm).q[index[valid]]               # configurations within CELL of the target
+    >>> bool(valid.any()), bool(((arm.end_effector(near) - target).norm(dim=-1) <= CELL).all())
+    (True, True)
     """
 
     def __init__(self, robot: Robot, size: int = TABLE_SIZE, cell: float = CELL, seed: int = 0):

@@ -34,9 +34,14 @@ class Projection:
         n_candidates: (...) int, the number of distinct feasible local minima found.
         converged: (...) bool, whether q's last SQP step was below tolerance (a KKT point).
 
-    >>> result = metriclearn.project(robot, M, q_start, constraint)   # doctest: +SKIP
-    >>> result.q.shape, bool(result.feasible.all())                   # doctest: +SKIP
-    (torch.Size([100, 3]), True)
+    >>> import metriclearn
+    >>> arm = metriclearn.robots.load("planar3")
+    >>> q_start = arm.sample(100, torch.Generator().manual_seed(0))
+    >>> target = torch.tensor([1.0, 0.8], dtype=torch.float64)
+    >>> result = metriclearn.project(arm, torch.eye(3, dtype=torch.float64), q_start,
+    ...                              metriclearn.constraints.EndEffectorPosition(target))
+    >>> result.q.shape, bool(result.feasible.all()), bool((result.runner_up_cost >= result.cost).all())
+    (torch.Size([100, 3]), True, True)
     """
 
     q: torch.Tensor

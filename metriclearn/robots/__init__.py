@@ -1,8 +1,27 @@
-"""Robots: float64 pytorch-kinematics chains behind one `Robot` API, by name.
+"""Robots and their kinematics: the one kinematics layer of metriclearn.
 
+`load(name)` returns a `Robot` from the registry `ROBOTS` (`planar3`, the paper's planar arm,
+a `PlanarArm`; `jaco7`, the Kinova Jaco2). A robot is defined by its joint table (`joints`),
+from which come:
+
+- `Robot.chain`, the float64 pytorch-kinematics `SerialChain` (`chain`): the reference
+  kinematics of `end_effector`, `points` and `jacobian`;
+- `Robot.kinematics`, the closed-form batched evaluator to second order (`kinematics`) that the
+  constraints and the projection use, checked against the chain;
+- `Robot.urdf`, the URDF text (`urdf_writer`; the files under `urdf/`).
+
+Solvers of the robot's geometry live here too: the damped least-squares solver
+(`least_squares`) behind `Robot.inverse_kinematics` and the projection's restoration,
+planar3's analytic solution curve (`PlanarArm.ik_curve`, `PlanarArm.hand_angle_arcs`), the
+jaco7 closed-form subchain IK (`subchain_ik`) and capsule self-collision (`collision`). What is
+built per robot is cached by the robot's definition (`Robot.key`, `cache.RobotCache`).
+
+>>> import torch
 >>> from metriclearn import robots
->>> robots.load("jaco7").dof
-7
+>>> arm = robots.load("jaco7")
+>>> q = torch.tensor([0.0, 3.14159265358979, 0.0, 3.14159265358979, 0.0, 3.14159265358979, 0.0], dtype=torch.float64)
+>>> arm.end_effector(q).round(decimals=4), arm.kinematics(q).position.round(decimals=4)
+(tensor([ 0.0000, -0.0098,  1.2603], dtype=torch.float64), tensor([ 0.0000, -0.0098,  1.2603], dtype=torch.float64))
 """
 
 from __future__ import annotations

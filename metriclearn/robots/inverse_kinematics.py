@@ -10,8 +10,10 @@ outside the limits is reported as not converged.
 >>> arm = robots.load("planar3")
 >>> target = torch.tensor([1.0, 0.8], dtype=torch.float64)
 >>> q, converged = damped_least_squares(arm, target, arm.sample(4, torch.Generator().manual_seed(0)))
->>> bool(converged.all()), float((arm.end_effector(q) - target).norm(dim=-1).max()) <= 1e-12
-(True, True)
+>>> converged                            # seeds 1 and 3 stall with the elbow on a limit
+tensor([ True, False,  True, False])
+>>> float((arm.end_effector(q[converged]) - target).norm(dim=-1).max()) <= 1e-12
+True
 """
 
 from __future__ import annotations

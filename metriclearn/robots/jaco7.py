@@ -34,7 +34,7 @@ def jaco7() -> Robot:
 
     >>> import torch
     >>> arm = jaco7()
-    >>> arm.end_effector(torch.tensor([0, PI, 0, PI, 0, PI, 0], dtype=torch.float64)).round(decimals=4)
+    >>> arm.end_effector(torch.tensor([0, PI, 0, PI, 0, PI, 0], dtype=torch.float64)).round(decimals=4) + 0.0  # + 0.0: no -0.0
     tensor([ 0.0000, -0.0098,  1.2603], dtype=torch.float64)
     """
     return Robot(

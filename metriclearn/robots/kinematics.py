@@ -169,7 +169,7 @@ class PlanarKinematics:
     >>> import math
     >>> from metriclearn import robots
     >>> kin = PlanarKinematics(robots.load("planar3"))
-    >>> kin(torch.full((3,), math.pi, dtype=torch.float64)).position
+    >>> kin(torch.tensor([0.0, math.pi, math.pi], dtype=torch.float64)).position   # straight along x
     tensor([2.4000, 0.0000], dtype=torch.float64)
     """
 

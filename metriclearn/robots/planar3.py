@@ -73,10 +73,13 @@ class PlanarArm(Robot):
             not valid hold finite but meaningless numbers.
 
         >>> arm = planar3()
-        >>> q, valid = arm.ik_curve(torch.tensor([1.9, 0.0], dtype=torch.float64), torch.tensor(0.0, dtype=torch.float64))
-        >>> q.round(decimals=4), valid
-        (tensor([[0.0000, 3.1416, 3.1416],
-                [0.0000, 3.1416, 3.1416]], dtype=torch.float64), tensor([True, True]))
+        >>> target = torch.tensor([1.9, 0.0], dtype=torch.float64)
+        >>> q, valid = arm.ik_curve(target, torch.tensor(0.0, dtype=torch.float64))   # the hand along +x
+        >>> q.round(decimals=4), valid                                                # elbow bent right, left
+        (tensor([[ 0.6953,  1.6542,  3.9337],
+                [-0.6953,  4.6290,  2.3495]], dtype=torch.float64), tensor([True, True]))
+        >>> bool((arm.end_effector(q) - target).norm(dim=-1).max() < 1e-12)
+        True
         """
         target = self._check(target, "target", 2)
         l1, l2, l3 = self.link_lengths

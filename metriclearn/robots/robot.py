@@ -44,7 +44,7 @@ class Robot:
 
     >>> from metriclearn import robots
     >>> robot = robots.load("planar3")
-    >>> robot.end_effector(torch.full((3,), math.pi, dtype=torch.float64))
+    >>> robot.end_effector(torch.tensor([0.0, math.pi, math.pi], dtype=torch.float64))   # straight along x
     tensor([2.4000, 0.0000], dtype=torch.float64)
     """
 
