@@ -6,7 +6,12 @@ from collections.abc import Callable
 
 import torch
 
-__all__ = ["assert_close", "autograd_jacobian", "finite_difference_jacobian"]
+__all__ = ["assert_close", "autograd_jacobian", "finite_difference_jacobian", "gen"]
+
+
+def gen(seed: int = 0) -> torch.Generator:
+    """A CPU generator seeded with `seed`: every random draw of the tests is reproducible."""
+    return torch.Generator().manual_seed(seed)
 
 
 def assert_close(actual: torch.Tensor, expected: torch.Tensor, atol: float = 1e-10, rtol: float = 0.0) -> None:

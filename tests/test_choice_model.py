@@ -7,6 +7,7 @@ import pytest
 import scipy.special
 import torch
 
+from checks import gen
 from metriclearn.choice_model import choice_log_probabilities, choice_probabilities, kl_divergence, squared_distance
 from metriclearn.errors import MetricLearnError
 
@@ -36,7 +37,7 @@ def test_squared_distance_wraps_only_the_continuous_joints():
 
 
 def test_choice_probabilities_match_a_scipy_reference():
-    g = torch.Generator().manual_seed(0)
+    g = gen(0)
     metric, start, choices = spd(g), torch.randn(5, 3, generator=g, dtype=torch.float64), 3 * torch.randn(5, 4, 3, generator=g, dtype=torch.float64)
     ours = choice_probabilities(metric, start, choices, CONTINUOUS, beta=2.5, lapse=0.2)
     squared = reference_distances(metric.numpy(), start.numpy(), choices.numpy())
@@ -47,7 +48,7 @@ def test_choice_probabilities_match_a_scipy_reference():
 
 
 def test_batched_metrics_broadcast_against_the_questions():
-    g = torch.Generator().manual_seed(1)
+    g = gen(1)
     metrics = spd(g, 6, 1)  # (P, 1, d, d): one metric per participant
     start, choices = torch.randn(5, 3, generator=g, dtype=torch.float64), torch.randn(5, 4, 3, generator=g, dtype=torch.float64)
     probs = choice_probabilities(metrics, start, choices, CONTINUOUS)
@@ -58,7 +59,7 @@ def test_batched_metrics_broadcast_against_the_questions():
 
 
 def test_kl_divergence_matches_scipy_and_ignores_unchosen_answers():
-    g = torch.Generator().manual_seed(2)
+    g = gen(2)
     log_sigma = torch.log_softmax(torch.randn(7, 4, generator=g, dtype=torch.float64), -1)
     f = torch.rand(7, 4, generator=g, dtype=torch.float64)
     f[f < 0.3] = 0.0

@@ -7,7 +7,7 @@ import math
 import pytest
 import torch
 
-from checks import assert_close, autograd_jacobian, finite_difference_jacobian
+from checks import assert_close, autograd_jacobian, finite_difference_jacobian, gen
 from metriclearn import MetricLearnError, constraints, robots
 from metriclearn.constraints import EndEffectorHeight, EndEffectorPosition, JointValue
 from metriclearn.robots.kinematics import kinematics
@@ -18,10 +18,6 @@ PI = math.pi
 @pytest.fixture(scope="module", params=["planar3", "jaco7"])
 def robot(request):
     return robots.load(request.param)
-
-
-def gen(seed: int = 0) -> torch.Generator:
-    return torch.Generator().manual_seed(seed)
 
 
 def examples(robot):

@@ -9,15 +9,11 @@ import pytest
 import torch
 from scipy.optimize import minimize, minimize_scalar
 
-from checks import assert_close
+from checks import assert_close, gen
 from metriclearn import MetricLearnError, project, robots
 from metriclearn.constraints import EndEffectorHeight, EndEffectorPosition, JointValue
 
 PI = math.pi
-
-
-def gen(seed: int = 0) -> torch.Generator:
-    return torch.Generator().manual_seed(seed)
 
 
 def metrics(n: int, d: int, seed: int, condition: float = 30.0) -> torch.Tensor:
@@ -113,6 +109,7 @@ def test_planar_beats_or_matches_slsqp(planar3):
     M, q_start = metrics(n, 3, 7), planar3.sample(n, gen(8))
     target = planar3.end_effector(planar3.sample(n, gen(9)))
     result = project(planar3, M, q_start, EndEffectorPosition(target))
+    compared = 0
     for i in range(n):
         m, q0, t = M[i].numpy(), q_start[i].numpy(), target[i]
 
@@ -127,7 +124,11 @@ def test_planar_beats_or_matches_slsqp(planar3):
         bounds = [(None, None)] + [(float(lo), float(hi)) for lo, hi in zip(planar3.lower[1:], planar3.upper[1:])]
         local = minimize(cost, q0, method="SLSQP", bounds=bounds, constraints={"type": "eq", "fun": residual}, options={"ftol": 1e-12})
         if local.success and np.abs(residual(local.x)).max() < 1e-8:
+            compared += 1
             assert float(result.cost[i]) <= local.fun + 1e-8
+    # SLSQP from q_start reaches a feasible point on about 60% of planar3 problems (the benchmark):
+    # the comparison must have been made, not skipped for every problem.
+    assert compared >= n // 3, f"SLSQP succeeded on only {compared} of {n} problems"
 
 
 # -- KKT conditions and limits -------------------------------------------------------------------

@@ -11,16 +11,12 @@ import pytorch_kinematics as pk
 import torch
 from scipy.spatial.transform import Rotation
 
-from checks import assert_close, autograd_jacobian, finite_difference_jacobian
+from checks import assert_close, autograd_jacobian, finite_difference_jacobian, gen
 from metriclearn import MetricLearnError, robots
 from metriclearn.robots.collision import segment_distance
 from metriclearn.robots.jaco7 import JACO7_END_EFFECTOR, JACO7_JOINTS
 
 PI = math.pi
-
-
-def gen(seed: int = 0) -> torch.Generator:
-    return torch.Generator().manual_seed(seed)
 
 
 def planar_closed_form(q: np.ndarray, lengths=(1.0, 0.9, 0.5)) -> np.ndarray:

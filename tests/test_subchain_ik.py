@@ -7,7 +7,7 @@ import math
 import pytest
 import torch
 
-from checks import assert_close
+from checks import assert_close, gen
 from metriclearn import MetricLearnError, robots
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.robots.subchain_ik import SubchainIK, subchain_iks
@@ -16,10 +16,6 @@ from metriclearn.projection.restoration import place
 
 JACO = robots.load("jaco7")
 N = 2000
-
-
-def gen(seed: int = 0) -> torch.Generator:
-    return torch.Generator().manual_seed(seed)
 
 
 def with_joints(q: torch.Tensor, joints: tuple[int, ...], values: torch.Tensor) -> torch.Tensor:
