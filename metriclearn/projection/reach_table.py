@@ -5,7 +5,7 @@ them little, and choosing the cheapest of them under each problem's metric puts 
 the global minimum is likely to be: near the constraint and near q_start in the metric.
 Random starts land ~2 rad (largest joint) from where they were drawn and need ~15 restoration
 iterations. With 8 table starts of 24, jaco7 agrees with a 512-start search about as often as
-with 48 random starts, at twice the speed (docs/projection.md).
+with 48 random starts (docs/projection.md).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from metriclearn.robots.cache import RobotCache
 
 __all__ = ["ReachTable", "reach_table", "TABLE_SIZE", "CELL"]
 
-#: Configurations in a robot's table (built once per robot: ~0.2 s and 18 MB for jaco7).
+#: Configurations in a robot's table (built once per robot definition; ~18 MB for jaco7).
 TABLE_SIZE = 200_000
 #: Edge of a workspace cell and the largest target distance of a table start (metres).
 CELL = 0.1

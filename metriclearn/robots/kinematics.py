@@ -139,7 +139,7 @@ class ChainKinematics:
 
 
 def _cross(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """a x b along the last dimension; componentwise, ~10x faster than torch.linalg.cross on (N, 7, 3)."""
+    """a x b along the last dimension, componentwise (cheaper than torch.linalg.cross on (N, 7, 3))."""
     ax, ay, az = a.unbind(-1)
     bx, by, bz = b.unbind(-1)
     return torch.stack([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx], dim=-1)

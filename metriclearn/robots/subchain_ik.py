@@ -118,7 +118,7 @@ class SubchainIK:
         origin, frame = next(itertools.islice(self.kinematics.frames(q), a, None))
         to_target = target - origin
         ones = to_target.new_ones(3)
-        d = [(column * to_target) @ ones for column in frame]  # @ ones: torch's sum over 3 entries is ~20x slower
+        d = [(column * to_target) @ ones for column in frame]  # @ ones: cheaper than torch's sum over 3 entries
         d[2] = d[2] - self.mu
         s = self._suffix(q)
         gx, gy, gz = self.g
