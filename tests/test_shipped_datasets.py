@@ -12,7 +12,6 @@ import torch
 
 from metriclearn import ground_truth, robots
 from metriclearn.data import load_dataset
-from metriclearn.queries import generate
 from metriclearn.simulate import ParticipantVariation, simulate_responses
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -67,16 +66,12 @@ def test_shipped_answers_regenerate_from_the_recorded_seed(robot_name):
     pd.testing.assert_frame_equal(sim.responses, data.responses, check_dtype=False)
 
 
-def test_jaco7_first_question_regenerates():
-    data = load_dataset(SHIPPED["jaco7"][0])
-    first = generate(robots.load("jaco7"), 1, 0, m=4, seed=data.metadata["questions"]["seed"], progress=False)
-    pd.testing.assert_frame_equal(first, data.questions.iloc[:1], check_dtype=False)
-
-
-def test_planar3_regenerates_byte_for_byte(tmp_path):
-    data = load_dataset(SHIPPED["planar3"][0])
+@pytest.mark.parametrize("robot_name", list(SHIPPED))
+def test_shipped_dataset_regenerates_byte_for_byte(robot_name, tmp_path):
+    """The recorded command rebuilds the questions (the generator, robots' IK and curve) and answers exactly."""
+    data = load_dataset(SHIPPED[robot_name][0])
     args = recorded_args(data)
     args[args.index("--out") + 1] = str(tmp_path / "again")
     make_dataset_script().main(args)
     for name in ("questions.csv", "responses.csv"):
-        assert (tmp_path / "again" / name).read_bytes() == (SHIPPED["planar3"][0] / name).read_bytes()
+        assert (tmp_path / "again" / name).read_bytes() == (SHIPPED[robot_name][0] / name).read_bytes()
