@@ -1,0 +1,178 @@
+"""Check that a change keeps the benchmarks' answers and speed: an earlier revision against this tree.
+
+    python scripts/compare_revisions.py BASE [--rounds 2] [--skip-training]
+
+BASE (a commit) is checked out into a temporary git worktree. The two trees then take turns
+(base, this tree, base, this tree, ...) running the same work in fresh processes, each with its
+own package on the path:
+
+- projection: the benchmark's problem sets (`bench_projection.random_problems`, seed 0: 20,000
+  planar3 and 2,000 jaco7 problems) through `metriclearn.project` with its defaults, timed;
+- training: the paper's 48-run grid through `metriclearn-train -m` on joblib, timed; every
+  run's metrics.json is kept.
+
+Alternating keeps the comparison fair on a machine whose speed drifts. The report gives each
+round's seconds and the median ratio, and compares the answers: per projection field, whether
+they are bit-identical or how many entries differ by more than 1e-12 (and the largest
+difference); per training run, the largest difference of M, the KLs and the other numbers of
+metrics.json (keys that exist in only one revision are listed, not compared).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+PROJECTION_SIZES = {"planar3": 20000, "jaco7": 2000}
+GRID = ["dataset=planar3_sim,jaco7_sim", "metric=euclidean,diagonal,full",
+        "criterion=naturalness,similarity,closeness,predictability", "task=contraction,expansion"]
+#: Runs one tree's projections (argv: its root, the problems file, the output file).
+PROJECTION_RUNNER = """
+import sys, time, torch
+root, problems, out = sys.argv[1:4]
+sys.path.insert(0, root)
+import metriclearn
+from metriclearn.constraints import EndEffectorPosition
+assert metriclearn.__file__.startswith(root), metriclearn.__file__
+torch.set_num_threads(2)
+answers = {}
+for name, (M, q_start, target) in torch.load(problems).items():
+    robot = metriclearn.robots.load(name)
+    start = time.perf_counter()
+    result = metriclearn.project(robot, M, q_start, EndEffectorPosition(target))
+    answers[name + " seconds"] = time.perf_counter() - start
+    answers[name] = dict(vars(result))
+torch.save(answers, out)
+"""
+
+
+def write_problems(path: Path) -> None:
+    """The benchmark's problem sets, made by this tree's bench_projection, for both trees to solve."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import bench_projection
+
+    from metriclearn import robots
+
+    torch.save({name: bench_projection.random_problems(robots.load(name), n, 0) for name, n in PROJECTION_SIZES.items()}, path)
+
+
+def run_projections(tree: Path, problems: Path, out: Path) -> dict:
+    environment = {**os.environ, "PYTHONPATH": str(tree)}
+    subprocess.run([sys.executable, "-c", PROJECTION_RUNNER, str(tree), str(problems), str(out)], check=True, env=environment, cwd=tree)
+    return torch.load(out)
+
+
+def run_grid(tree: Path, sweep: Path) -> float:
+    environment = {**os.environ, "PYTHONPATH": str(tree)}
+    command = [sys.executable, "-m", "metriclearn.train", "-m", *GRID, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
+               f"hydra.sweep.dir={sweep}", "trainer.enable_progress_bar=false"]
+    start = time.perf_counter()
+    subprocess.run(command, check=True, env=environment, cwd=tree, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - start
+
+
+def compare_tensors(label: str, old: torch.Tensor, new: torch.Tensor) -> str:
+    if torch.equal(old, new):
+        return f"{label}: bit-identical"
+    if not old.is_floating_point():
+        return f"{label}: {int((old != new).sum())} of {old.numel()} differ"
+    both = torch.isfinite(old) & torch.isfinite(new)
+    gap = (old - new).abs()[both]
+    worst = float(gap.max()) if gap.numel() else 0.0
+    finite = int((torch.isfinite(old) != torch.isfinite(new)).sum())
+    return f"{label}: {int((gap > 1e-12).sum())} of {old.numel()} differ by > 1e-12 (largest {worst:.2e})" + (
+        f", {finite} finite in one only" if finite else "")
+
+
+def compare_projections(old: dict, new: dict) -> list[str]:
+    lines = []
+    for name in PROJECTION_SIZES:
+        lines.append(f"projection {name}:")
+        lines += [f"  {compare_tensors(key, old[name][key], new[name][key])}" for key in old[name] if key in new[name]]
+    return lines
+
+
+def _numbers(value) -> torch.Tensor | None:
+    try:
+        return torch.tensor(value, dtype=torch.float64)
+    except (TypeError, ValueError, RuntimeError):
+        return None
+
+
+def compare_grids(old: Path, new: Path) -> list[str]:
+    def records(sweep: Path) -> dict:
+        found = {}
+        for file in sweep.rglob("metrics.json"):
+            record = json.loads(file.read_text())
+            found[tuple(sorted(record["overrides"]))] = record
+        return found
+
+    before, after = records(old), records(new)
+    lines = [f"training: {len(before)} runs before, {len(after)} after"]
+    worst: dict[str, float] = {}
+    only = set()
+    for key in sorted(set(before) & set(after)):
+        a, b = before[key], after[key]
+        only |= set(a) ^ set(b)
+        for field in set(a) & set(b):
+            x, y = _numbers(a[field]), _numbers(b[field])
+            if x is not None and y is not None and x.shape == y.shape:
+                worst[field] = max(worst.get(field, 0.0), float((x - y).abs().max()) if x.numel() else 0.0)
+            elif a[field] != b[field] and field not in ("dataset", "checkpoint"):
+                worst[field] = float("nan")
+    lines += [f"  {field}: largest difference {gap:.3g}" for field, gap in sorted(worst.items()) if gap != 0.0]
+    lines.append(f"  every other shared number bit-identical; keys in one revision only: {sorted(only) or 'none'}")
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("base", help="the earlier revision (a commit or ref)")
+    parser.add_argument("--rounds", type=int, default=2, help="alternating rounds of base and this tree")
+    parser.add_argument("--skip-training", action="store_true", help="only the projection problem sets")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix="metriclearn-compare-") as tmp:
+        work = Path(tmp)
+        base = work / "base"
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(base), args.base], check=True,
+                       stdout=subprocess.DEVNULL)
+        try:
+            trees = {"base": base, "this tree": ROOT}
+            seconds = {(label, what): [] for label in trees for what in ("planar3", "jaco7", "grid")}
+            answers, sweeps = {}, {}
+            problems = work / "problems.pt"
+            write_problems(problems)
+            for round_ in range(args.rounds):
+                for label, tree in trees.items():
+                    answers[label] = run_projections(tree, problems, work / f"{label}-{round_}.pt")
+                    for name in PROJECTION_SIZES:
+                        seconds[label, name].append(answers[label][name + " seconds"])
+                    if not args.skip_training:
+                        sweeps[label] = work / f"grid-{label.replace(' ', '-')}-{round_}"
+                        seconds[label, "grid"].append(run_grid(tree, sweeps[label]))
+                    print(f"round {round_ + 1} {label}: " + ", ".join(
+                        f"{what} {seconds[label, what][-1]:.2f} s" for what in ("planar3", "jaco7", "grid") if seconds[label, what]), flush=True)
+            for what in ("planar3", "jaco7", "grid"):
+                if seconds["base", what]:
+                    ratio = statistics.median(seconds["this tree", what]) / statistics.median(seconds["base", what])
+                    print(f"{what}: median {statistics.median(seconds['base', what]):.2f} s before, "
+                          f"{statistics.median(seconds['this tree', what]):.2f} s after (ratio {ratio:.2f})")
+            print("\n".join(compare_projections(answers["base"], answers["this tree"])))
+            if sweeps:
+                print("\n".join(compare_grids(sweeps["base"], sweeps["this tree"])))
+        finally:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)], check=True)
+
+
+if __name__ == "__main__":
+    main()
