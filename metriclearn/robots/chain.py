@@ -14,23 +14,27 @@ URDF: `base_link`, one `<joint>_link` per joint, `end_effector`) without that lo
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
-import pytorch_kinematics as pk
 import torch
 
 from metriclearn.robots.joints import JointSpec, origin_matrix
 
+if TYPE_CHECKING:
+    import pytorch_kinematics as pk
+
 __all__ = ["serial_chain"]
-
-
-def _offset(xyz: Sequence[float], rpy: Sequence[float]) -> pk.Transform3d:
-    return pk.Transform3d(matrix=origin_matrix(tuple(xyz), tuple(rpy)), dtype=torch.float64)
 
 
 def serial_chain(
     joints: Sequence[JointSpec], end_effector: tuple[tuple[float, float, float], tuple[float, float, float]]
 ) -> pk.SerialChain:
     """base_link -> one revolute frame per joint -> the fixed `end_effector` frame, float64."""
+    import pytorch_kinematics as pk  # on first use: it imports matplotlib's pyplot (see Robot.chain)
+
+    def _offset(xyz: Sequence[float], rpy: Sequence[float]) -> pk.Transform3d:
+        return pk.Transform3d(matrix=origin_matrix(tuple(xyz), tuple(rpy)), dtype=torch.float64)
+
     root = pk.Frame("base_link", link=pk.Link("base_link"), joint=pk.Joint(dtype=torch.float64))
     parent = root
     for spec in joints:

@@ -6,8 +6,8 @@ import copy
 import math
 from collections.abc import Hashable, Sequence
 from functools import cached_property
+from typing import TYPE_CHECKING
 
-import pytorch_kinematics as pk
 import torch
 
 from metriclearn.errors import MetricLearnError
@@ -17,6 +17,9 @@ from metriclearn.robots.inverse_kinematics import damped_least_squares
 from metriclearn.robots.joints import JointSpec
 from metriclearn.robots.kinematics import ChainKinematics, PlanarKinematics, kinematics
 from metriclearn.robots.urdf_writer import serial_chain_urdf
+
+if TYPE_CHECKING:
+    import pytorch_kinematics as pk
 
 __all__ = ["Robot", "wrap_angle"]
 
@@ -62,18 +65,18 @@ class Robot:
         self.joints = tuple(joints)
         self.end_effector_origin = (tuple(map(float, end_effector[0])), tuple(map(float, end_effector[1])))
         self.urdf = serial_chain_urdf(name, self.joints, self.end_effector_origin)
-        self.chain = serial_chain(self.joints, self.end_effector_origin)
         self.dof = len(joints)
         self.workspace_dim = workspace_dim
         self.joint_names = tuple(spec.name for spec in joints)
-        self.lower, self.upper = (torch.tensor(x, dtype=torch.float64) for x in self.chain.get_joint_limits())
+        self.lower = torch.tensor([spec.lower for spec in self.joints], dtype=torch.float64)
+        self.upper = torch.tensor([spec.upper for spec in self.joints], dtype=torch.float64)
         self.continuous = torch.tensor([spec.continuous for spec in joints])
         self.capsules = tuple(capsules)
         self.collision_pairs = tuple(collision_pairs)
         self.point_frames = torch.tensor(point_frames)
-        self._chains = {torch.device("cpu"): self.chain}
+        self._chains: dict[torch.device, pk.SerialChain] = {}
         straight = torch.where(self.continuous, 0.0, (self.lower + self.upper) / 2)
-        self.reach = float(self.end_effector(straight).norm())
+        self.reach = float(self.kinematics(straight).position.norm())
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, dof={self.dof}, joints={self.joint_names})"
@@ -101,9 +104,18 @@ class Robot:
             )
         return q
 
+    @cached_property
+    def chain(self) -> pk.SerialChain:
+        """The float64 pytorch-kinematics `SerialChain` (`robots.chain`), built on first use.
+
+        Built lazily because pytorch-kinematics imports matplotlib's pyplot at import time, and
+        loading a robot or projecting goals needs only the closed-form kinematics.
+        """
+        return serial_chain(self.joints, self.end_effector_origin)
+
     def _chain_on(self, device: torch.device) -> pk.SerialChain:
         if device not in self._chains:
-            self._chains[device] = copy.deepcopy(self.chain).to(device=device)
+            self._chains[device] = self.chain if device == torch.device("cpu") else copy.deepcopy(self.chain).to(device=device)
         return self._chains[device]
 
     def _frames(self, q: torch.Tensor) -> torch.Tensor:
