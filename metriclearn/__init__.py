@@ -1,18 +1,39 @@
 """metriclearn: learn robot configuration-space metrics from human preferences.
 
+Inside: `robots` (the planar 3-DOF arm and the Jaco2 7-DOF, on pytorch-kinematics chains),
+`constraints` and `project` / `Projection` (a robot's goal: the M-nearest configuration that
+meets a task constraint), `queries` (multiple-choice questions), `simulate` (simulated
+participants), `data` (preference datasets), `metrics` (learnable SPD metrics), `load_metric`
+(a trained metric from a checkpoint) and `MetricLearnError`, the one exception type. These load
+without Lightning, Hydra or matplotlib. `MetricLearner` (the LightningModule that fits a metric)
+and `plots` (figures) are imported on first use; `metriclearn-train` (`metriclearn.train`) is
+the Hydra entry point.
+
 >>> import metriclearn
 >>> robot = metriclearn.robots.load("planar3")
 >>> robot.dof
 3
 """
 
-from metriclearn import robots
-from metriclearn.errors import MetricLearnError
-from metriclearn import data, queries, simulate
-from metriclearn import metrics
+from metriclearn import constraints, data, metrics, queries, robots, simulate
 from metriclearn.checkpoint import load_metric
-from metriclearn.learner import MetricLearner
-from metriclearn import constraints
+from metriclearn.errors import MetricLearnError
+from metriclearn.lazy_imports import lazy_exports
 from metriclearn.projection import Projection, project
 
-__all__ = ["MetricLearnError", "robots", "data", "queries", "simulate", "metrics", "MetricLearner", "load_metric", "constraints", "project", "Projection"]
+__all__ = [
+    "MetricLearnError",
+    "MetricLearner",
+    "Projection",
+    "constraints",
+    "data",
+    "load_metric",
+    "metrics",
+    "plots",
+    "project",
+    "queries",
+    "robots",
+    "simulate",
+]
+
+__getattr__, __dir__ = lazy_exports(globals(), {"MetricLearner": "metriclearn.learner:MetricLearner", "plots": "metriclearn.plots"})

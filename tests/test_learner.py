@@ -137,5 +137,8 @@ def test_checkpoint_round_trip_gives_the_same_metric(datamodule, tmp_path):
     with pytest.raises(MetricLearnError, match="does not exist"):
         load_metric(tmp_path / "missing.ckpt")
     (tmp_path / "junk.ckpt").write_text("not a checkpoint")
-    with pytest.raises(MetricLearnError, match="is not a MetricLearner checkpoint"):
+    with pytest.raises(MetricLearnError, match=r"junk.ckpt' is not a metric.ckpt written by metriclearn-train.*not a torch file"):
         load_metric(tmp_path / "junk.ckpt")
+    torch.save({"hyper_parameters": {"metric": "cholesky"}, "state_dict": {}}, tmp_path / "other.ckpt")
+    with pytest.raises(MetricLearnError, match=r"other.ckpt' is not a metric.ckpt.*\(KeyError: 'dof'\)"):
+        load_metric(tmp_path / "other.ckpt")

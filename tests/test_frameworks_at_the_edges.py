@@ -1,0 +1,80 @@
+"""The core loads without Lightning, Hydra or metriclearn's figures, and load_metric without Lightning."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import lightning as L
+import torch
+from preference_fixtures import planar3_dataset  # noqa: F401  (pytest fixture)
+
+import metriclearn
+from metriclearn.data import PreferenceDataModule
+from metriclearn.learner import MetricLearner
+
+REPO = Path(__file__).resolve().parents[1]
+FRAMEWORKS = ("lightning", "pytorch_lightning", "hydra", "omegaconf", "metriclearn.plots", "metriclearn.learner")
+
+USE_THE_CORE = """
+import json, sys, torch, metriclearn
+from metriclearn import data, queries, robots, simulate
+from metriclearn.constraints import EndEffectorPosition
+robot = robots.load("planar3")
+metric = torch.eye(3, dtype=torch.float64) / 3**0.5
+goal = metriclearn.project(robot, metric, torch.tensor([0.3, 2.0, 3.5], dtype=torch.float64),
+                           EndEffectorPosition(torch.tensor([0.6, 0.9], dtype=torch.float64)))
+assert bool(goal.feasible)
+assert data.load_dataset("datasets/planar3_sim").robot == "planar3"
+questions = queries.generate(robot, n_contraction=1, n_expansion=1, m=4, seed=0, progress=False)
+population = (torch.ones(3, dtype=torch.float64), torch.eye(3, dtype=torch.float64))
+simulation = simulate.simulate_responses(robot, questions, {"naturalness": {"contraction": population, "expansion": population}},
+                                         n_participants=2, beta=1.0, lapse=0.0, variation=simulate.ParticipantVariation())
+assert len(simulation.responses) == 4
+print(json.dumps(sorted(sys.modules)))
+"""
+
+
+def _modules_after(code: str) -> set[str]:
+    result = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    return set(json.loads(result.stdout.splitlines()[-1]))
+
+
+def _under(modules: set[str], package: str) -> set[str]:
+    return {m for m in modules if m == package or m.startswith(package + ".")}
+
+
+def test_robots_projection_data_queries_and_simulation_import_no_framework():
+    loaded = _modules_after(USE_THE_CORE)
+    assert {"metriclearn.projection", "metriclearn.queries", "metriclearn.simulate", "metriclearn.data.io"} <= loaded
+    assert not set().union(*(_under(loaded, f) for f in FRAMEWORKS))
+    # matplotlib only as far as pytorch-kinematics itself imports it (its ik module imports pyplot)
+    kinematics = _modules_after("import json, sys, pytorch_kinematics; print(json.dumps(sorted(sys.modules)))")
+    assert _under(loaded, "matplotlib") <= _under(kinematics, "matplotlib")
+
+
+def test_the_lightning_parts_load_on_first_use():
+    assert set(metriclearn.__all__) <= set(dir(metriclearn)) and "PreferenceDataModule" in dir(metriclearn.data)
+    assert metriclearn.MetricLearner is MetricLearner and metriclearn.data.PreferenceDataModule is PreferenceDataModule
+    assert metriclearn.plots.metric_heatmap.__module__ == "metriclearn.plots.metric_heatmap"
+
+
+def test_load_metric_needs_no_lightning_and_gives_the_lightning_routes_matrix(planar3_dataset, tmp_path):  # noqa: F811
+    learner = MetricLearner(metric="full", dof=3, continuous=[True, False, False], metric_options={"lkj_eta": 2.0})
+    trainer = L.Trainer(accelerator="cpu", max_epochs=3, logger=False, enable_checkpointing=False, enable_progress_bar=False,
+                        enable_model_summary=False, limit_val_batches=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Lightning's notices; not converged within 3 epochs on purpose (any fit will do)
+        trainer.fit(learner, datamodule=PreferenceDataModule(planar3_dataset, "naturalness", "contraction"))
+    checkpoint, matrix_file = tmp_path / "metric.ckpt", tmp_path / "matrix.pt"
+    trainer.save_checkpoint(checkpoint, weights_only=True)
+    loaded = _modules_after(f"import json, sys, torch, metriclearn\n"
+                            f"torch.save(metriclearn.load_metric({str(checkpoint)!r}).matrix(), {str(matrix_file)!r})\n"
+                            f"print(json.dumps(sorted(sys.modules)))")
+    assert not _under(loaded, "lightning") and "metriclearn.checkpoint" in loaded
+    expected = MetricLearner.load_from_checkpoint(checkpoint, weights_only=True).metric.matrix()
+    assert torch.equal(torch.load(matrix_file, weights_only=True), expected)
