@@ -2,15 +2,18 @@
 
 The loss is sum_i KL(f_i || softmax(-d_i)) - log_prior (the paper's objective, plus an
 optional MAP term). The default optimiser is full-batch L-BFGS with a strong-Wolfe line
-search, run under manual optimisation: each epoch is one `LBFGS.step` of up to `max_iter`
-iterations whose closure Lightning may call many times; training stops at the first epoch
-whose step ends on L-BFGS's own tolerance tests rather than its iteration/evaluation budget,
-and a fit that never gets there warns. Adam (`max_iter` steps per epoch) is the alternative.
+search, run under manual optimisation: each epoch is what one `LBFGS.step` of up to `max_iter`
+iterations runs, taken one iteration at a time (`metriclearn.optimizer_iterations`, the same
+iterates bit for bit); training stops at the first epoch that ends on L-BFGS's own tolerance
+tests rather than its iteration/evaluation budget, and a fit that never gets there warns.
+Adam (`max_iter` steps per epoch) is the alternative.
 
-Logged per epoch: train (and validation) KL, summed and per-question mean, for the learned
-metric and the fixed Euclidean baseline I/sqrt(d) on the same questions, M's eigenvalues
-and condition number; at the end, with a TensorBoard logger, the metric heat-map image and
-the hparams with ``hp/`` metrics.
+Logged to the logger at every optimiser iteration, from the initial metric (step 0): train KL,
+summed and per-question mean, for the learned metric and the fixed Euclidean baseline
+I/sqrt(d) on the same questions, the loss, the largest |gradient|, M's eigenvalues and
+condition number, and the epoch. Validation KL is logged once per epoch at the iteration
+reached. The epoch's last values also go to ``trainer.callback_metrics`` (progress bar,
+callbacks such as `metriclearn.tensorboard_summary.TensorBoardSummary`).
 
 >>> import torch
 >>> learner = MetricLearner(metric="diagonal", dof=3)
@@ -21,16 +24,15 @@ torch.Size([3, 3])
 from __future__ import annotations
 
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import lightning as L
 import torch
-from lightning.pytorch.loggers import TensorBoardLogger
 
 from metriclearn.errors import MetricLearnError
 from metriclearn.metrics import Euclidean, build_metric
 from metriclearn.objective import kl_divergence
-from metriclearn.plots.metric_heatmap import metric_heatmap
+from metriclearn.optimizer_iterations import MemoisedClosure, lbfgs_iterations
 
 __all__ = ["OPTIMIZERS", "MetricLearner"]
 
@@ -49,7 +51,7 @@ class MetricLearner(L.LightningModule):
         metric_options: the family's own options (e.g. {"lkj_eta": 2.0} for "full"), primitives.
         optimizer: "lbfgs" (default) or "adam".
         lr: learning rate (L-BFGS: initial step length; 1 suits the strong-Wolfe search).
-        max_iter: L-BFGS iterations per step (= per epoch) or Adam steps per epoch.
+        max_iter: L-BFGS iterations per epoch (what one `LBFGS.step` may run) or Adam steps per epoch.
         tolerance_grad, tolerance_change: L-BFGS tolerances (max |gradient|; change in loss or
             step); Adam stops when the loss changes by less than tolerance_change.
         history_size: L-BFGS memory.
@@ -78,8 +80,8 @@ class MetricLearner(L.LightningModule):
         task: str | None = None,
     ):
         super().__init__()
-        options = dict(metric_options or {})
-        bad = {k: v for k, v in options.items() if not isinstance(v, _PRIMITIVES)}
+        metric_options = dict(metric_options or {})
+        bad = {k: v for k, v in metric_options.items() if not isinstance(v, _PRIMITIVES)}
         if bad:
             raise MetricLearnError(f"metric_options must hold primitives (str, int, float, bool, None), got {bad!r}")
         if optimizer not in OPTIMIZERS:
@@ -88,29 +90,32 @@ class MetricLearner(L.LightningModule):
             raise MetricLearnError(f"max_iter must be a positive int, got {max_iter!r}")
         continuous = None if continuous is None else [bool(c) for c in continuous]
         joint_names = None if joint_names is None else [str(n) for n in joint_names]
-        self.save_hyperparameters(
-            {"metric": metric, "dof": dof, "continuous": continuous, "normalization": normalization,
-             "metric_options": options, "optimizer": optimizer, "lr": lr, "max_iter": max_iter,
-             "tolerance_grad": tolerance_grad, "tolerance_change": tolerance_change, "history_size": history_size,
-             "joint_names": joint_names, "robot": robot, "criterion": criterion, "task": task}
-        )
+        # saves the arguments as they are now (plain lists and dicts), so checkpoints load with weights_only=True
+        self.save_hyperparameters()
         self.automatic_optimization = False  # L-BFGS needs its closure; see the module docstring
-        self.metric = build_metric(metric, dof, continuous, normalization, **options)
+        self.metric = build_metric(metric, dof, continuous, normalization, **metric_options)
         self.euclidean = Euclidean(dof, continuous)  # the fixed baseline I / sqrt(d), never trained
         self.converged = False
         self.iterations = 0
 
     # ----------------------------------------------------------------- objective
+    def _loss_and_kl(self, batch: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        kl = kl_divergence(self.metric, batch)
+        return kl.sum() - self.metric.log_prior(), kl
+
     def loss(self, batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
         """Summed KL minus the log prior (the training objective): ()."""
-        return kl_divergence(self.metric, batch).sum() - self.metric.log_prior()
+        return self._loss_and_kl(batch)[0]
+
+    @staticmethod
+    def _kl_values(learned: torch.Tensor, euclidean: torch.Tensor) -> dict[str, float]:
+        return {"kl": learned.sum().item(), "kl_mean": learned.mean().item(),
+                "kl_euclidean": euclidean.sum().item(), "kl_euclidean_mean": euclidean.mean().item()}
 
     @torch.no_grad()
     def evaluate(self, batch: Mapping[str, torch.Tensor]) -> dict[str, float]:
         """KL of the learned and the Euclidean metric on a batch, summed and per-question mean."""
-        learned, euclidean = kl_divergence(self.metric, batch), kl_divergence(self.euclidean, batch)
-        return {"kl": learned.sum().item(), "kl_mean": learned.mean().item(),
-                "kl_euclidean": euclidean.sum().item(), "kl_euclidean_mean": euclidean.mean().item()}
+        return self._kl_values(kl_divergence(self.metric, batch), kl_divergence(self.euclidean, batch))
 
     def _trainable(self) -> list[torch.nn.Parameter]:
         return [p for p in self.metric.parameters() if p.requires_grad]
@@ -121,94 +126,85 @@ class MetricLearner(L.LightningModule):
         if not params:  # e.g. the Frobenius-normalised Euclidean metric: nothing to fit
             return None
         if h.optimizer == "lbfgs":
-            return torch.optim.LBFGS(params, lr=h.lr, max_iter=h.max_iter, max_eval=2 * h.max_iter,
-                                     tolerance_grad=h.tolerance_grad, tolerance_change=h.tolerance_change,
-                                     history_size=h.history_size, line_search_fn="strong_wolfe")
+            # one iteration per call; lbfgs_iterations makes max_iter of them one LBFGS.step(max_iter)
+            return torch.optim.LBFGS(params, lr=h.lr, max_iter=1, tolerance_grad=h.tolerance_grad,
+                                     tolerance_change=h.tolerance_change, history_size=h.history_size,
+                                     line_search_fn="strong_wolfe")
         return torch.optim.Adam(params, lr=h.lr)
 
-    def _lbfgs_step(self, optimizer, batch: Mapping[str, torch.Tensor]) -> bool:
-        """One L-BFGS step; True when it ended on a tolerance test (converged), not on its budget."""
-        lbfgs = optimizer.optimizer
-        state = lbfgs.state[lbfgs.param_groups[0]["params"][0]]
-        iters, evals = state.get("n_iter", 0), state.get("func_evals", 0)
-
-        def closure() -> torch.Tensor:
+    def _closure(self, optimizer, batch: Mapping[str, torch.Tensor]) -> MemoisedClosure:
+        def objective() -> tuple[torch.Tensor, torch.Tensor]:
+            if optimizer is None:  # nothing to fit: the loss alone
+                with torch.no_grad():
+                    return self._loss_and_kl(batch)
             optimizer.zero_grad()
-            loss = self.loss(batch)
+            loss, kl = self._loss_and_kl(batch)
             self.manual_backward(loss)
-            return loss
+            return loss, kl.detach()
 
-        optimizer.step(closure=closure)
-        iters, evals = state["n_iter"] - iters, state["func_evals"] - evals
-        self.iterations += iters
-        return iters < self.hparams.max_iter and evals < 2 * self.hparams.max_iter
+        return MemoisedClosure(self._trainable(), objective)
 
-    def _adam_step(self, optimizer, batch: Mapping[str, torch.Tensor]) -> bool:
+    def _adam_epoch(self, optimizer, closure: MemoisedClosure, on_iteration: Callable[[], None]) -> bool:
         """`max_iter` Adam steps; True when the loss changed by less than tolerance_change."""
         previous = None
         for _ in range(self.hparams.max_iter):
-            optimizer.zero_grad()
-            loss = self.loss(batch)
-            self.manual_backward(loss)
+            loss = float(closure())
             optimizer.step()
-            self.iterations += 1
-            if previous is not None and abs(previous - loss.item()) < self.hparams.tolerance_change:
+            closure()  # the new point (which the next step starts from), for on_iteration
+            on_iteration()
+            if previous is not None and abs(previous - loss) < self.hparams.tolerance_change:
                 return True
-            previous = loss.item()
+            previous = loss
         return False
-
-    def _max_abs_grad(self, batch: Mapping[str, torch.Tensor]) -> float:
-        params = self._trainable()
-        if not params:
-            return 0.0
-        with torch.enable_grad():
-            grads = torch.autograd.grad(self.loss(batch), params)
-        return max(g.abs().max().item() for g in grads)
 
     def training_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> None:
         optimizer = self.optimizers() if self._trainable() else None
+        closure = self._closure(optimizer, batch)
+        with torch.no_grad():
+            euclidean = kl_divergence(self.euclidean, batch)  # the baseline's per-question KL, fixed
+
+        def on_iteration() -> None:
+            self.iterations += 1
+            self._log_iteration(closure, euclidean)
+
+        if self.current_epoch == 0:
+            closure()
+            self._log_iteration(closure, euclidean)  # iteration 0: the initial metric
         if optimizer is None:
             self.converged = True
         elif self.hparams.optimizer == "lbfgs":
-            self.converged = self._lbfgs_step(optimizer, batch)
+            self.converged = lbfgs_iterations(optimizer, closure, self.hparams.max_iter, 2 * self.hparams.max_iter, on_iteration)
         else:
-            self.converged = self._adam_step(optimizer, batch)
-        n = batch["probs"].shape[0]
-        values = {f"train/{k}": v for k, v in self.evaluate(batch).items()}
-        values["train/loss"] = self.loss(batch).item()
-        values["train/max_abs_grad"] = self._max_abs_grad(batch)
-        values.update(self._spectrum())
-        self.log_dict(values, on_step=False, on_epoch=True, batch_size=n)
+            self.converged = self._adam_epoch(optimizer, closure, on_iteration)
+        closure()  # the point reached (a memo hit): the epoch's values for callback_metrics, not the logger
+        self.log_dict(self._values(closure, euclidean), on_step=False, on_epoch=True, batch_size=batch["probs"].shape[0], logger=False)
         if self.converged:
             self.trainer.should_stop = True
 
     def validation_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> None:
         values = {f"val/{k}": v for k, v in self.evaluate(batch).items()}
-        self.log_dict(values, on_step=False, on_epoch=True, batch_size=batch["probs"].shape[0])
+        self.log_dict(values, on_step=False, on_epoch=True, batch_size=batch["probs"].shape[0], logger=False)
+        if self.logger is not None and not self.trainer.sanity_checking:
+            self.logger.log_metrics(values, step=self.iterations)  # on the training scalars' iteration axis
 
-    @torch.no_grad()
-    def _spectrum(self) -> dict[str, float]:
-        eigenvalues = torch.linalg.eigvalsh(self.metric.matrix())
-        values = {f"metric/eigenvalue_{k}": v for k, v in enumerate(eigenvalues.tolist())}
+    # ----------------------------------------------------------------- logging
+    def _values(self, closure: MemoisedClosure, euclidean: torch.Tensor) -> dict[str, float]:
+        """The train and metric scalars at the closure's (current) point, from its memo: no new evaluation."""
+        values = {f"train/{k}": v for k, v in self._kl_values(closure.extras, euclidean).items()}
+        values["train/loss"] = closure.loss.item()
+        values["train/max_abs_grad"] = closure.max_abs_grad()
+        with torch.no_grad():
+            eigenvalues = torch.linalg.eigvalsh(self.metric.matrix())
+        values.update({f"metric/eigenvalue_{k}": v for k, v in enumerate(eigenvalues.tolist())})
         values["metric/condition_number"] = (eigenvalues[-1] / eigenvalues[0]).item()
         return values
 
-    # ----------------------------------------------------------------- end of fit
+    def _log_iteration(self, closure: MemoisedClosure, euclidean: torch.Tensor) -> None:
+        if self.logger is not None:
+            self.logger.log_metrics({**self._values(closure, euclidean), "epoch": self.current_epoch}, step=self.iterations)
+
     def on_train_end(self) -> None:
         if not self.converged:
             budget = f"{self.trainer.max_epochs} epochs x {self.hparams.max_iter} iterations"
             warnings.warn(f"{self.hparams.optimizer} did not converge within {budget}; the KL may be above the optimum "
-                          "(raise trainer.max_epochs or optim.max_iter)", RuntimeWarning, stacklevel=2)
-        if not isinstance(self.logger, TensorBoardLogger):
-            return
-        h = self.hparams
-        title = " ".join(str(x) for x in (h.robot, h.criterion, h.task, h.metric) if x is not None)
-        with torch.no_grad():
-            figure = metric_heatmap(self.metric.matrix(), h.joint_names, title=title or None)
-        self.logger.experiment.add_figure("metric/heatmap", figure, global_step=self.global_step)
-        logged = self.trainer.callback_metrics
-        hp = {f"hp/{key.replace('/', '_')}": float(logged[key]) for key in
-              ("train/kl", "train/kl_mean", "train/kl_euclidean", "val/kl", "val/kl_mean", "val/kl_euclidean",
-               "metric/condition_number") if key in logged}
-        hp["hp/converged"] = float(self.converged)
-        self.logger.log_hyperparams(dict(h), metrics=hp)
+                          "(raise trainer.max_epochs or optimizer.max_iter)", RuntimeWarning, stacklevel=2)

@@ -39,6 +39,7 @@ from metriclearn import robots
 from metriclearn.data import PreferenceDataModule
 from metriclearn.errors import MetricLearnError
 from metriclearn.learner import MetricLearner
+from metriclearn.tensorboard_summary import TensorBoardSummary
 
 __all__ = ["CHECKPOINT_FILE", "CONFIG_DIR", "METRICS_FILE", "PROJECT_ROOT", "main", "run"]
 
@@ -114,7 +115,7 @@ def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str])
     if datamodule.val_dataset is None:
         trainer_args.setdefault("limit_val_batches", 0)  # no validation questions: skip the (empty) loop
     with _quiet_lightning():
-        trainer = L.Trainer(**trainer_args, logger=logger, default_root_dir=str(output_dir))
+        trainer = L.Trainer(**trainer_args, logger=logger, callbacks=[TensorBoardSummary()], default_root_dir=str(output_dir))
         trainer.fit(learner, datamodule=datamodule)
         trainer.save_checkpoint(output_dir / CHECKPOINT_FILE, weights_only=True)
 

@@ -31,6 +31,11 @@ def _fit(learner: MetricLearner, datamodule, max_epochs: int = 50, **trainer_arg
     return trainer
 
 
+def _max_abs_grad(learner: MetricLearner, batch) -> float:
+    grads = torch.autograd.grad(learner.loss(batch), [p for p in learner.metric.parameters() if p.requires_grad])
+    return max(g.abs().max().item() for g in grads)
+
+
 @pytest.fixture(scope="module")
 def datamodule(planar3_dataset):  # noqa: F811
     return PreferenceDataModule(planar3_dataset, "naturalness", "contraction")
@@ -52,7 +57,7 @@ def test_lbfgs_converges_to_a_stationary_point_below_euclidean(family, datamodul
     assert learner.converged
     # several L-BFGS iterations (closure calls) inside each Lightning step, and it stopped early
     assert learner.iterations > trainer.current_epoch and trainer.current_epoch < 50
-    assert learner._max_abs_grad(batch) < 1e-4
+    assert _max_abs_grad(learner, batch) < 1e-4
     values = learner.evaluate(batch)
     assert values["kl"] < values["kl_euclidean"]
     assert values["kl"] == pytest.approx(kl_divergence(learner.metric, batch).sum().item(), rel=1e-14)
@@ -74,7 +79,15 @@ def test_adam_option_improves_on_euclidean(datamodule, batch):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # Adam does not reach tolerance_change in 400 steps
         _fit(learner, datamodule, max_epochs=2)
-    assert isinstance(learner.optimizers().optimizer, torch.optim.Adam)
+    assert isinstance(learner.optimizers().optimizer, torch.optim.Adam) and learner.iterations == 400
+    # the same 400 steps as a plain loop, bit for bit
+    metric = Full(3, CONTINUOUS)
+    adam = torch.optim.Adam(metric.parameters(), lr=0.05)
+    for _ in range(400):
+        adam.zero_grad()
+        (kl_divergence(metric, batch).sum() - metric.log_prior()).backward()
+        adam.step()
+    assert torch.equal(learner.metric.matrix(), metric.matrix())
     lbfgs = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS)
     _fit(lbfgs, datamodule)
     adam_kl, best_kl, euclidean_kl = learner.evaluate(batch)["kl"], lbfgs.evaluate(batch)["kl"], lbfgs.evaluate(batch)["kl_euclidean"]

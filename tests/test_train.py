@@ -23,6 +23,7 @@ from metriclearn.checkpoint import load_metric
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.objective import kl_divergence
+from metriclearn.tensorboard_summary import RUN_CHOICES
 from metriclearn.train import CONFIG_DIR, PROJECT_ROOT, run
 
 REPO = Path(__file__).resolve().parents[1]
@@ -105,16 +106,34 @@ def test_a_run_writes_metrics_checkpoint_and_tensorboard(planar3_dataset, tmp_pa
     ea = EventAccumulator(events[0], size_guidance={"images": 0, "scalars": 0})
     ea.Reload()
     scalars = set(ea.Tags()["scalars"])
-    assert {"train/kl", "train/kl_mean", "train/kl_euclidean", "val/kl", "val/kl_euclidean", "metric/condition_number",
-            "metric/eigenvalue_0", "metric/eigenvalue_2", "hp/train_kl", "hp/val_kl", "hp/train_kl_euclidean"} <= scalars
-    assert ea.Scalars("train/kl")[-1].value == pytest.approx(record["kl_learned"], rel=1e-6)
+    assert {"train/kl", "train/kl_mean", "train/kl_euclidean", "train/loss", "train/max_abs_grad", "val/kl", "val/kl_euclidean",
+            "metric/condition_number", "metric/eigenvalue_0", "metric/eigenvalue_2", "epoch",
+            "hp/train_kl", "hp/val_kl", "hp/train_kl_euclidean", "hp/converged"} <= scalars
+
+    # every L-BFGS iteration once, from the initial (Euclidean) metric at step 0 down to the optimum
+    iterations, epochs = record["iterations"], record["epochs"]
+    kl = ea.Scalars("train/kl")
+    assert [e.step for e in kl] == list(range(iterations + 1)) and iterations > 3 * epochs
+    assert kl[0].value == pytest.approx(record["kl_euclidean"], rel=1e-6)
+    assert kl[-1].value == pytest.approx(record["kl_learned"], rel=1e-6) and min(e.value for e in kl) == kl[-1].value
+    for tag in ("train/kl_euclidean", "train/loss", "train/max_abs_grad", "metric/condition_number", "epoch"):
+        assert [e.step for e in ea.Scalars(tag)] == list(range(iterations + 1)), tag
     assert ea.Scalars("train/kl_euclidean")[-1].value == pytest.approx(record["kl_euclidean"], rel=1e-6)
     assert ea.Scalars("metric/condition_number")[-1].value == pytest.approx(record["condition_number"], rel=1e-6)
+    assert ea.Scalars("train/max_abs_grad")[-1].value < 1e-4 < ea.Scalars("train/max_abs_grad")[0].value
+    epoch = [e.value for e in ea.Scalars("epoch")]
+    assert epoch[0] == 0 and epoch[-1] == epochs - 1 and set(epoch) == set(range(epochs)) and epoch == sorted(epoch)
+    # validation once per epoch, at the iteration each epoch ended on
+    val = ea.Scalars("val/kl")
+    assert len(val) == epochs and val[-1].step == iterations and val[-1].value == pytest.approx(record["val_kl_learned"], rel=1e-6)
+
     image = ea.Images("metric/heatmap")[-1]
-    assert image.encoded_image_string.startswith(b"\x89PNG") and image.width > 100
+    assert image.encoded_image_string.startswith(b"\x89PNG") and image.width > 100 and image.step == iterations
     experiment = plugin_data_pb2.HParamsPluginData.FromString(ea.PluginTagToContent("hparams")["_hparams_/experiment"]).experiment
     assert "hp/train_kl" in {m.name.tag for m in experiment.metric_infos}
-    assert {"metric", "normalization", "criterion", "task"} <= {h.name for h in experiment.hparam_infos}
+    names = [h.name for h in experiment.hparam_infos]
+    assert names[: len(RUN_CHOICES)] == list(RUN_CHOICES) == ["robot", "criterion", "task", "metric", "normalization"]
+    assert {"optimizer", "lr", "max_iter", "tolerance_grad", "history_size"} <= set(names[len(RUN_CHOICES):])
 
 
 def _val_ids(record, dataset) -> list[int]:
