@@ -8,6 +8,8 @@
 defaults:
   - dataset: planar3_sim
   - metric: full
+  - model: default        # the MetricLearner, from the keys below and the metric group
+  - data: default         # the PreferenceDataModule, from the dataset group and the keys below
   - trainer: default
   - logger: tensorboard
   - paths: default

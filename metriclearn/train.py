@@ -4,7 +4,9 @@ Each run loads the configured dataset (its robot comes from metadata.yaml), fits
 `MetricLearner` to one (criterion, task) and writes into its Hydra output directory:
 ``metrics.json`` (learned and Euclidean KL, M, costs, correlations, overrides, ...),
 ``metric.ckpt`` (load with `metriclearn.load_metric`) and, with the TensorBoard logger,
-``tensorboard/``. The configs are the checkout's top-level ``conf/`` directory, found from
+``tensorboard/``. The learner and the data module are built from their config groups
+(``model``, ``data``: Hydra's ``instantiate`` of a ``_target_``), the robot's dof, joints and
+name added from the dataset. The configs are the checkout's top-level ``conf/`` directory, found from
 the installed package, so the command works from any working directory.
 
     metriclearn-train                                    # planar3, naturalness, contraction, full
@@ -14,8 +16,8 @@ the installed package, so the command works from any working directory.
 >>> from hydra import compose, initialize_config_dir
 >>> with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
 ...     cfg = compose("config", overrides=["metric=diagonal"])
->>> cfg.metric.family, cfg.dataset.robot
-('diagonal', 'planar3')
+>>> cfg.model._target_, cfg.model.metric, cfg.data.path.endswith("planar3_sim")
+('metriclearn.MetricLearner', 'diagonal', True)
 """
 
 from __future__ import annotations
@@ -32,13 +34,13 @@ import hydra
 import lightning as L
 import torch
 from hydra.core.hydra_config import HydraConfig
+from hydra.errors import InstantiationException
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from metriclearn import robots
-from metriclearn.data import PreferenceDataModule
+from metriclearn.data.datamodule import PreferenceDataModule
 from metriclearn.errors import MetricLearnError
-from metriclearn.learner import MetricLearner
 from metriclearn.tensorboard_summary import TensorBoardSummary
 
 __all__ = ["CHECKPOINT_FILE", "CONFIG_DIR", "METRICS_FILE", "PROJECT_ROOT", "main", "run"]
@@ -50,6 +52,17 @@ CHECKPOINT_FILE = "metric.ckpt"
 
 # paths/default.yaml: ${metriclearn_root:} is the checkout holding datasets/
 OmegaConf.register_new_resolver("metriclearn_root", lambda: str(PROJECT_ROOT), replace=True)
+
+
+def _instantiate(node: DictConfig, **arguments: Any) -> Any:
+    """Hydra's instantiate with plain containers (primitives in hyper-parameters); the target's own
+    MetricLearnError comes through as itself, not wrapped in Hydra's InstantiationException."""
+    try:
+        return instantiate(node, **arguments, _convert_="all")
+    except InstantiationException as exc:
+        if isinstance(exc.__cause__, MetricLearnError):
+            raise exc.__cause__ from None
+        raise
 
 
 def _check_robot(cfg: DictConfig, datamodule: PreferenceDataModule) -> None:
@@ -97,19 +110,11 @@ def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str])
     output_dir.mkdir(parents=True, exist_ok=True)
     L.seed_everything(cfg.seed, workers=True, verbose=False)
     # The data module validates criterion and task against the dataset before any work.
-    datamodule = PreferenceDataModule(
-        cfg.dataset.path, cfg.criterion, cfg.task, val_fraction=cfg.val_fraction, folds=cfg.folds, fold=cfg.fold, seed=cfg.seed
-    )
+    datamodule: PreferenceDataModule = _instantiate(cfg.data)
     _check_robot(cfg, datamodule)
     robot = robots.load(datamodule.robot_name)
-    opt = cfg.optimizer
-    learner = MetricLearner(
-        metric=cfg.metric.family, dof=robot.dof, continuous=robot.continuous.tolist(),
-        normalization=cfg.metric.normalization, metric_options=OmegaConf.to_container(cfg.metric.options, resolve=True),
-        optimizer=opt.name, lr=opt.lr, max_iter=opt.max_iter, tolerance_grad=opt.tolerance_grad,
-        tolerance_change=opt.tolerance_change, history_size=opt.history_size,
-        joint_names=list(robot.joint_names), robot=robot.name, criterion=cfg.criterion, task=cfg.task,
-    )
+    learner = _instantiate(cfg.model, dof=robot.dof, continuous=robot.continuous.tolist(),
+                           joint_names=list(robot.joint_names), robot=robot.name)
     logger = instantiate(cfg.logger, save_dir=str(output_dir)) if cfg.get("logger") else False
     trainer_args = OmegaConf.to_container(cfg.trainer, resolve=True)
     if datamodule.val_dataset is None:

@@ -20,16 +20,19 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from tensorboard.plugins.hparams import plugin_data_pb2
 
 from metriclearn.checkpoint import load_metric
-from metriclearn.data import PreferenceDataset, load_dataset
+from metriclearn.data import PreferenceDataModule, PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
+from metriclearn.learner import MetricLearner
 from metriclearn.objective import kl_divergence
 from metriclearn.tensorboard_summary import RUN_CHOICES
-from metriclearn.train import CONFIG_DIR, PROJECT_ROOT, run
+from metriclearn.train import CONFIG_DIR, PROJECT_ROOT, _instantiate, run
 
 REPO = Path(__file__).resolve().parents[1]
 GROUPS = {
     "dataset": ["jaco7_sim", "planar3_sim"],
     "metric": ["diagonal", "euclidean", "full"],
+    "model": ["default"],
+    "data": ["default"],
     "trainer": ["default"],
     "logger": ["none", "tensorboard"],
     "paths": ["default"],
@@ -65,6 +68,24 @@ def test_config_dir_is_the_top_level_conf_and_every_group_option_composes():
     launcher = _compose("hydra/launcher=joblib", return_hydra_config=True).hydra
     assert launcher.launcher._target_.endswith("JoblibLauncher")
     assert launcher.job.env_set.OMP_NUM_THREADS == "1"
+
+
+def test_model_and_data_groups_take_the_documented_keys(tmp_path):
+    cfg = _compose("metric=full", "metric.normalization=free", "metric.options.lkj_eta=2.0", "criterion=closeness",
+                   "task=expansion", "optimizer.name=adam", "optimizer.lr=0.05", "optimizer.max_iter=7", "seed=3",
+                   "folds=6", "fold=1", "dataset=jaco7_sim")
+    learner = _instantiate(cfg.model, dof=7, continuous=[True] * 7, joint_names=[f"j{i}" for i in range(7)], robot="jaco7")
+    assert isinstance(learner, MetricLearner)
+    assert dict(learner.hparams) == {
+        "metric": "full", "dof": 7, "continuous": [True] * 7, "normalization": "free", "metric_options": {"lkj_eta": 2.0},
+        "optimizer": "adam", "lr": 0.05, "max_iter": 7, "tolerance_grad": 1e-9, "tolerance_change": 1e-10, "history_size": 20,
+        "joint_names": [f"j{i}" for i in range(7)], "robot": "jaco7", "criterion": "closeness", "task": "expansion"}
+    datamodule = _instantiate(cfg.data)
+    assert isinstance(datamodule, PreferenceDataModule) and datamodule.robot_name == "jaco7"
+    assert dict(datamodule.hparams) == {"path": str(REPO / "datasets" / "jaco7_sim"), "criterion": "closeness", "task": "expansion",
+                                        "val_fraction": 0.0, "folds": 6, "fold": 1, "seed": 3}
+    with pytest.raises(MetricLearnError, match="unknown optimizer 'sgd'"):  # the target's own error, not Hydra's wrapper
+        _instantiate(_compose("optimizer.name=sgd").model)
 
 
 def test_unknown_choices_list_the_options(planar3_dataset, tmp_path):  # noqa: F811
