@@ -6,15 +6,17 @@ Each run loads the configured dataset (its robot comes from metadata.yaml), fits
 ``metric.ckpt`` (load with `metriclearn.load_metric`) and, with the TensorBoard logger,
 ``tensorboard/``. The learner and the data module are built from their config groups
 (``model``, ``data``: Hydra's ``instantiate`` of a ``_target_``), the robot's dof, joints and
-name added from the dataset. The configs are the checkout's top-level ``conf/`` directory, found from
-the installed package, so the command works from any working directory.
+name added from the dataset. The configs (the repository's top-level ``conf/``) and the shipped
+datasets (``datasets/``) are installed as the packages ``metriclearn.conf`` and
+``metriclearn.datasets`` and found through importlib.resources, so the command works from any
+working directory, in an editable install or not.
 
     metriclearn-train                                    # planar3, naturalness, contraction, full
     metriclearn-train -m metric=diagonal,full criterion=naturalness,similarity,closeness,predictability \\
         task=contraction,expansion hydra/launcher=joblib
 
->>> from hydra import compose, initialize_config_dir
->>> with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+>>> from hydra import compose, initialize_config_module
+>>> with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
 ...     cfg = compose("config", overrides=["metric=diagonal"])
 >>> cfg.model._target_, cfg.model.metric, cfg.data.path.endswith("planar3_sim")
 ('metriclearn.MetricLearner', 'diagonal', True)
@@ -27,6 +29,7 @@ import json
 import logging
 import warnings
 from collections.abc import Iterator, Sequence
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -43,15 +46,15 @@ from metriclearn.data.datamodule import PreferenceDataModule
 from metriclearn.errors import MetricLearnError
 from metriclearn.tensorboard_summary import TensorBoardSummary
 
-__all__ = ["CHECKPOINT_FILE", "CONFIG_DIR", "METRICS_FILE", "PROJECT_ROOT", "main", "run"]
+__all__ = ["CHECKPOINT_FILE", "CONFIG_PACKAGE", "DATASETS_PACKAGE", "METRICS_FILE", "main", "run"]
 
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
-CONFIG_DIR = PROJECT_ROOT / "conf"
+CONFIG_PACKAGE = "metriclearn.conf"
+DATASETS_PACKAGE = "metriclearn.datasets"
 METRICS_FILE = "metrics.json"
 CHECKPOINT_FILE = "metric.ckpt"
 
-# paths/default.yaml: ${metriclearn_root:} is the checkout holding datasets/
-OmegaConf.register_new_resolver("metriclearn_root", lambda: str(PROJECT_ROOT), replace=True)
+# paths/default.yaml: ${metriclearn_datasets:} is the folder of the shipped datasets
+OmegaConf.register_new_resolver("metriclearn_datasets", lambda: str(resources.files(DATASETS_PACKAGE)), replace=True)
 
 
 def _instantiate(node: DictConfig, **arguments: Any) -> Any:
@@ -171,13 +174,8 @@ def _task(cfg: DictConfig) -> None:
 
 
 def main() -> None:
-    """Console script ``metriclearn-train``: Hydra's command line over the checkout's conf/ directory."""
-    if not (CONFIG_DIR / "config.yaml").is_file():
-        raise MetricLearnError(
-            f"metriclearn-train: no Hydra configs at {CONFIG_DIR}/config.yaml; they live in the source checkout's "
-            "top-level conf/ directory, so install metriclearn editable from a checkout (pip install -e .)"
-        )
-    hydra.main(version_base="1.3", config_path=str(CONFIG_DIR), config_name="config")(_task)()
+    """Console script ``metriclearn-train``: Hydra's command line over the installed configs (metriclearn.conf)."""
+    hydra.main(version_base="1.3", config_path=f"pkg://{CONFIG_PACKAGE}", config_name="config")(_task)()
 
 
 if __name__ == "__main__":

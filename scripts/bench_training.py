@@ -23,19 +23,19 @@ import subprocess
 import sys
 import tempfile
 import time
+from importlib import resources
 from pathlib import Path
 
 import torch
-from hydra import compose, initialize_config_dir
+from hydra import compose, initialize_config_module
 from tqdm.auto import tqdm
 
 from metriclearn import robots
 from metriclearn.data import PreferenceDataModule
 from metriclearn.metrics import build_metric
 from metriclearn.objective import kl_divergence
-from metriclearn.train import CONFIG_DIR, PROJECT_ROOT, run
+from metriclearn.train import CONFIG_PACKAGE, DATASETS_PACKAGE, run
 
-REPO = Path(__file__).resolve().parents[1]
 DATASETS = ("planar3_sim", "jaco7_sim")
 FAMILIES = ("euclidean", "diagonal", "full")
 CRITERIA = ("naturalness", "similarity", "closeness", "predictability")
@@ -43,7 +43,7 @@ TASKS = ("contraction", "expansion")
 
 
 def _config(*overrides: str):
-    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+    with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
         return compose("config", overrides=["trainer.enable_progress_bar=false", *overrides])
 
 
@@ -113,7 +113,7 @@ def main() -> None:
     parser.add_argument("--skip-grid", action="store_true", help="only time single fits")
     parser.add_argument("--out", type=Path, default=None, help="keep the grid's sweep directory here")
     args = parser.parse_args()
-    print(f"torch {torch.__version__}, {os.cpu_count()} CPUs, one torch thread per fit, datasets in {PROJECT_ROOT / 'datasets'}")
+    print(f"torch {torch.__version__}, {os.cpu_count()} CPUs, one torch thread per fit, datasets in {resources.files(DATASETS_PACKAGE)}")
     torch.set_num_threads(1)  # as metriclearn-train runs (conf: threads=1), for the bare loop too
     with tempfile.TemporaryDirectory() as tmp:
         fits = time_fits(args.repeats, Path(tmp))

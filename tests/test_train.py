@@ -9,11 +9,12 @@ import os
 import shutil
 import subprocess
 import sys
+from importlib import resources
 from pathlib import Path
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
+from hydra import compose, initialize_config_module
 from hydra.errors import MissingConfigException
 from preference_fixtures import planar3_dataset  # noqa: F401  (pytest fixture)
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
@@ -25,7 +26,7 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.learner import MetricLearner
 from metriclearn.objective import kl_divergence
 from metriclearn.tensorboard_summary import RUN_CHOICES
-from metriclearn.train import CONFIG_DIR, PROJECT_ROOT, _instantiate, run
+from metriclearn.train import CONFIG_PACKAGE, DATASETS_PACKAGE, _instantiate, run
 
 REPO = Path(__file__).resolve().parents[1]
 GROUPS = {
@@ -40,7 +41,7 @@ GROUPS = {
 
 
 def _compose(*overrides: str, return_hydra_config: bool = False):
-    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+    with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
         return compose("config", overrides=list(overrides), return_hydra_config=return_hydra_config)
 
 
@@ -49,9 +50,10 @@ def _run(dataset: Path, output: Path, *overrides: str):
     return run(cfg, output, overrides)
 
 
-def test_config_dir_is_the_top_level_conf_and_every_group_option_composes():
-    assert CONFIG_DIR == REPO / "conf" and PROJECT_ROOT == REPO
-    assert {g: sorted(p.stem for p in (CONFIG_DIR / g).glob("*.yaml")) for g in GROUPS} == GROUPS
+def test_configs_and_datasets_are_the_top_level_folders_and_every_group_option_composes():
+    config_dir = Path(str(resources.files(CONFIG_PACKAGE)))
+    assert config_dir == REPO / "conf" and Path(str(resources.files(DATASETS_PACKAGE))) == REPO / "datasets"
+    assert {g: sorted(p.stem for p in (config_dir / g).glob("*.yaml")) for g in GROUPS} == GROUPS
     for group, options in GROUPS.items():
         for option in options:
             cfg = _compose(f"{group}={option}")

@@ -1,3 +1,3 @@
-# root: the source checkout holding datasets/ (resolved from the installed package).
-root: ${metriclearn_root:}
-datasets: ${paths.root}/datasets
+# datasets: the folder of the shipped datasets, the installed package metriclearn.datasets
+# (the repository's top-level datasets/ in an editable install).
+datasets: ${metriclearn_datasets:}
