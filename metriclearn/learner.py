@@ -30,6 +30,7 @@ import lightning as L
 import torch
 
 from metriclearn.errors import MetricLearnError
+from metriclearn.iterate_scalars import Iterate, iterate_scalars
 from metriclearn.metrics import Euclidean, build_metric
 from metriclearn.objective import kl_divergence
 from metriclearn.optimizer_iterations import MemoisedClosure, lbfgs_iterations
@@ -99,23 +100,23 @@ class MetricLearner(L.LightningModule):
         self.iterations = 0
 
     # ----------------------------------------------------------------- objective
-    def _loss_and_kl(self, batch: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
-        kl = kl_divergence(self.metric, batch)
-        return kl.sum() - self.metric.log_prior(), kl
+    def _objective_terms(self, batch: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The loss (), the per-question KL (n,) and M (d, d): kl_divergence(self.metric, batch)'s own
+        computation, with the matrix kept for the logged spectrum."""
+        matrix = self.metric.matrix()
+        kl = kl_divergence(matrix, batch, self.metric.continuous)
+        return kl.sum() - self.metric.log_prior(), kl, matrix
 
     def loss(self, batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
         """Summed KL minus the log prior (the training objective): ()."""
-        return self._loss_and_kl(batch)[0]
-
-    @staticmethod
-    def _kl_values(learned: torch.Tensor, euclidean: torch.Tensor) -> dict[str, float]:
-        return {"kl": learned.sum().item(), "kl_mean": learned.mean().item(),
-                "kl_euclidean": euclidean.sum().item(), "kl_euclidean_mean": euclidean.mean().item()}
+        return self._objective_terms(batch)[0]
 
     @torch.no_grad()
     def evaluate(self, batch: Mapping[str, torch.Tensor]) -> dict[str, float]:
         """KL of the learned and the Euclidean metric on a batch, summed and per-question mean."""
-        return self._kl_values(kl_divergence(self.metric, batch), kl_divergence(self.euclidean, batch))
+        learned, euclidean = kl_divergence(self.metric, batch), kl_divergence(self.euclidean, batch)
+        return {"kl": learned.sum().item(), "kl_mean": learned.mean().item(),
+                "kl_euclidean": euclidean.sum().item(), "kl_euclidean_mean": euclidean.mean().item()}
 
     def _trainable(self) -> list[torch.nn.Parameter]:
         return [p for p in self.metric.parameters() if p.requires_grad]
@@ -133,14 +134,16 @@ class MetricLearner(L.LightningModule):
         return torch.optim.Adam(params, lr=h.lr)
 
     def _closure(self, optimizer, batch: Mapping[str, torch.Tensor]) -> MemoisedClosure:
-        def objective() -> tuple[torch.Tensor, torch.Tensor]:
-            if optimizer is None:  # nothing to fit: the loss alone
+        """The closure of `optimizer` (None: nothing to fit, the loss alone); extras: (KL (n,), M (d, d))."""
+        def objective() -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+            if optimizer is None:
                 with torch.no_grad():
-                    return self._loss_and_kl(batch)
+                    loss, kl, matrix = self._objective_terms(batch)
+                return loss, (kl, matrix)
             optimizer.zero_grad()
-            loss, kl = self._loss_and_kl(batch)
+            loss, kl, matrix = self._objective_terms(batch)
             self.manual_backward(loss)
-            return loss, kl.detach()
+            return loss, (kl.detach(), matrix.detach())
 
         return MemoisedClosure(self._trainable(), objective)
 
@@ -160,24 +163,29 @@ class MetricLearner(L.LightningModule):
     def training_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> None:
         optimizer = self.optimizers() if self._trainable() else None
         closure = self._closure(optimizer, batch)
-        with torch.no_grad():
-            euclidean = kl_divergence(self.euclidean, batch)  # the baseline's per-question KL, fixed
+        iterates: list[Iterate] = []  # this epoch's, logged at its end: together they cost less than one by one
 
         def on_iteration() -> None:
             self.iterations += 1
-            self._log_iteration(closure, euclidean)
+            iterates.append(Iterate.of(self.iterations, closure))
 
         if self.current_epoch == 0:
             closure()
-            self._log_iteration(closure, euclidean)  # iteration 0: the initial metric
+            iterates.append(Iterate.of(0, closure))  # iteration 0: the initial metric
         if optimizer is None:
             self.converged = True
         elif self.hparams.optimizer == "lbfgs":
             self.converged = lbfgs_iterations(optimizer, closure, self.hparams.max_iter, 2 * self.hparams.max_iter, on_iteration)
         else:
             self.converged = self._adam_epoch(optimizer, closure, on_iteration)
+        with torch.no_grad():
+            euclidean = kl_divergence(self.euclidean, batch)  # the baseline's per-question KL, fixed
+        if self.logger is not None and iterates:
+            for iterate, values in zip(iterates, iterate_scalars(iterates, euclidean)):
+                self.logger.log_metrics({**values, "epoch": self.current_epoch}, step=iterate.step)
         closure()  # the point reached (a memo hit): the epoch's values for callback_metrics, not the logger
-        self.log_dict(self._values(closure, euclidean), on_step=False, on_epoch=True, batch_size=batch["probs"].shape[0], logger=False)
+        [values] = iterate_scalars([Iterate.of(self.iterations, closure)], euclidean)
+        self.log_dict(values, on_step=False, on_epoch=True, batch_size=batch["probs"].shape[0], logger=False)
         if self.converged:
             self.trainer.should_stop = True
 
@@ -186,22 +194,6 @@ class MetricLearner(L.LightningModule):
         self.log_dict(values, on_step=False, on_epoch=True, batch_size=batch["probs"].shape[0], logger=False)
         if self.logger is not None and not self.trainer.sanity_checking:
             self.logger.log_metrics(values, step=self.iterations)  # on the training scalars' iteration axis
-
-    # ----------------------------------------------------------------- logging
-    def _values(self, closure: MemoisedClosure, euclidean: torch.Tensor) -> dict[str, float]:
-        """The train and metric scalars at the closure's (current) point, from its memo: no new evaluation."""
-        values = {f"train/{k}": v for k, v in self._kl_values(closure.extras, euclidean).items()}
-        values["train/loss"] = closure.loss.item()
-        values["train/max_abs_grad"] = closure.max_abs_grad()
-        with torch.no_grad():
-            eigenvalues = torch.linalg.eigvalsh(self.metric.matrix())
-        values.update({f"metric/eigenvalue_{k}": v for k, v in enumerate(eigenvalues.tolist())})
-        values["metric/condition_number"] = (eigenvalues[-1] / eigenvalues[0]).item()
-        return values
-
-    def _log_iteration(self, closure: MemoisedClosure, euclidean: torch.Tensor) -> None:
-        if self.logger is not None:
-            self.logger.log_metrics({**self._values(closure, euclidean), "epoch": self.current_epoch}, step=self.iterations)
 
     def on_train_end(self) -> None:
         if not self.converged:
