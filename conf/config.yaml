@@ -27,7 +27,7 @@ threads: 1                # torch intra-op threads per run (torch.set_num_thread
 optimizer:
   name: lbfgs             # lbfgs (full batch, strong-Wolfe line search) | adam
   lr: 1.0
-  max_iter: 20            # L-BFGS iterations (Adam steps) per epoch (one logged point); see trainer.max_epochs
+  max_iter: 20            # L-BFGS iterations (Adam steps) per epoch, each logged; see trainer.max_epochs
   tolerance_grad: 1.0e-9
   tolerance_change: 1.0e-10
   history_size: 20         # L-BFGS memory (the problems have 3 to 28 parameters)

@@ -8,12 +8,13 @@ iterates bit for bit); training stops at the first epoch that ends on L-BFGS's o
 tests rather than its iteration/evaluation budget, and a fit that never gets there warns.
 Adam (`max_iter` steps per epoch) is the alternative.
 
-Logged to the logger at every optimiser iteration, from the initial metric (step 0): train KL,
+Logged for every optimiser iteration, from the initial metric (step 0), with the iteration as
+the step (`metriclearn.iterate_scalars`; an epoch's iterates are written at its end): train KL,
 summed and per-question mean, for the learned metric and the fixed Euclidean baseline
 I/sqrt(d) on the same questions, the loss, the largest |gradient|, M's eigenvalues and
 condition number, and the epoch. Validation KL is logged once per epoch at the iteration
 reached. The epoch's last values also go to ``trainer.callback_metrics`` (progress bar,
-callbacks such as `metriclearn.tensorboard_summary.TensorBoardSummary`).
+callbacks such as `metriclearn.tensorboard_summary.TensorBoardSummary`), not to the logger.
 
 >>> import torch
 >>> learner = MetricLearner(metric="diagonal", dof=3)

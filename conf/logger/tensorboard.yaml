@@ -4,3 +4,4 @@ _target_: metriclearn.tensorboard_logger.TensorBoardLogger
 name: tensorboard
 version: ""
 default_hp_metric: false
+max_queue: 1000           # events the writer thread may hold: an epoch's iterations are queued without waiting for it

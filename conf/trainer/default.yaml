@@ -2,7 +2,7 @@
 accelerator: cpu
 devices: 1
 deterministic: true
-max_epochs: 250           # each epoch is one L-BFGS step of optimizer.max_iter iterations; stops when converged
+max_epochs: 250           # each epoch runs what one L-BFGS step of optimizer.max_iter iterations runs; stops when converged
 num_sanity_val_steps: 0
 enable_checkpointing: false
 enable_model_summary: false
