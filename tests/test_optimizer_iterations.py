@@ -24,22 +24,22 @@ def _lbfgs(metric, max_iter: int, max_eval: int | None, tolerance_grad: float, t
                              tolerance_change=tolerance_change, history_size=20, line_search_fn="strong_wolfe")
 
 
+def _backward(lbfgs: torch.optim.LBFGS, metric, batch) -> torch.Tensor:
+    lbfgs.zero_grad()
+    loss = kl_divergence(metric, batch).sum()
+    loss.backward()
+    return loss
+
+
 def _single_steps(batch, family, epochs, max_iter, max_eval, tolerance_grad, tolerance_change, lr):
     """The reference: one LBFGS.step(max_iter, max_eval) per epoch, converged as the learner judged it before."""
     metric = build_metric(family, 3, CONTINUOUS)
     lbfgs = _lbfgs(metric, max_iter, max_eval, tolerance_grad, tolerance_change, lr)
     state = lbfgs.state[next(metric.parameters())]
-
-    def closure():
-        lbfgs.zero_grad()
-        loss = kl_divergence(metric, batch).sum()
-        loss.backward()
-        return loss
-
     trace = []
     for _ in range(epochs):
         iters, evals = state.get("n_iter", 0), state.get("func_evals", 0)
-        lbfgs.step(closure)
+        lbfgs.step(lambda: _backward(lbfgs, metric, batch))
         iters, evals = state["n_iter"] - iters, state["func_evals"] - evals
         trace.append((iters, iters < max_iter and evals < max_eval))
     return metric, trace
@@ -48,16 +48,9 @@ def _single_steps(batch, family, epochs, max_iter, max_eval, tolerance_grad, tol
 def _one_at_a_time(batch, family, epochs, max_iter, max_eval, tolerance_grad, tolerance_change, lr):
     metric = build_metric(family, 3, CONTINUOUS)
     lbfgs = _lbfgs(metric, 1, None, tolerance_grad, tolerance_change, lr)
-
-    def objective():
-        lbfgs.zero_grad()
-        loss = kl_divergence(metric, batch).sum()
-        loss.backward()
-        return loss, None
-
     trace, points = [], []
     for _ in range(epochs):
-        closure = MemoisedClosure(list(metric.parameters()), objective)
+        closure = MemoisedClosure(list(metric.parameters()), lambda: (_backward(lbfgs, metric, batch), None))
         points.clear()
         converged = lbfgs_iterations(lbfgs, closure, max_iter, max_eval, lambda: points.append(metric.matrix().detach()))
         trace.append((len(points), converged))

@@ -3,6 +3,8 @@
 Every family takes `dof`, `continuous` and `normalization` ("frobenius": ||M||_F = 1, the
 paper's model; "free": a learned positive scale, the convex model) plus its own options, and
 offers `matrix()`, `sq_dist(a, b)`, `costs()`, `correlations()` and `log_prior()`.
+`build_metric(family, dof, ...)` builds one by name, as `MetricLearner` does from its arguments
+and `metriclearn.load_metric` from a checkpoint's stored hyper-parameters.
 
 >>> import torch
 >>> from metriclearn.metrics import METRICS, build_metric

@@ -1,5 +1,11 @@
 """Figures in the paper's style (matplotlib, no pyplot state): metric heat-maps.
 
+Inside: `metric_heatmap` (M as the paper's tiles: joint costs on the diagonal, correlations
+off it), also a command line (``python -m metriclearn.plots.metric_heatmap RUN/metrics.json``).
+`metriclearn.plots` is imported on first use, so ``import metriclearn`` needs no matplotlib; a
+`metriclearn-train` run logs the heat-map to TensorBoard at its end
+(`metriclearn.tensorboard_summary.TensorBoardSummary`).
+
 >>> from metriclearn.plots import metric_heatmap
 >>> metric_heatmap([[1.0, 0.5], [0.5, 2.0]]).axes[0].get_title() != ""
 True
