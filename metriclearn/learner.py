@@ -164,13 +164,15 @@ class MetricLearner(L.LightningModule):
     def training_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> None:
         optimizer = self.optimizers() if self._trainable() else None
         closure = self._closure(optimizer, batch)
+        record = self.logger is not None
         iterates: list[Iterate] = []  # this epoch's, logged at its end: together they cost less than one by one
 
         def on_iteration() -> None:
             self.iterations += 1
-            iterates.append(Iterate.of(self.iterations, closure))
+            if record:
+                iterates.append(Iterate.of(self.iterations, closure))
 
-        if self.current_epoch == 0:
+        if record and self.current_epoch == 0:
             closure()
             iterates.append(Iterate.of(0, closure))  # iteration 0: the initial metric
         if optimizer is None:
@@ -181,7 +183,7 @@ class MetricLearner(L.LightningModule):
             self.converged = self._adam_epoch(optimizer, closure, on_iteration)
         with torch.no_grad():
             euclidean = kl_divergence(self.euclidean, batch)  # the baseline's per-question KL, fixed
-        if self.logger is not None and iterates:
+        if iterates:
             for iterate, values in zip(iterates, iterate_scalars(iterates, euclidean)):
                 self.logger.log_metrics({**values, "epoch": self.current_epoch}, step=iterate.step)
         closure()  # the point reached (a memo hit): the epoch's values for callback_metrics, not the logger
