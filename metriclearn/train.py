@@ -4,18 +4,22 @@ Each run loads the configured dataset (its robot comes from metadata.yaml), fits
 `MetricLearner` to one (criterion, task) and writes into its Hydra output directory:
 ``metrics.json`` (learned and Euclidean KL, M, costs, correlations, overrides, ...),
 ``metric.ckpt`` (load with `metriclearn.load_metric`) and, with the TensorBoard logger,
-``tensorboard/``. The configs are the checkout's top-level ``conf/`` directory, found from
-the installed package, so the command works from any working directory.
+``tensorboard/``. The learner and the data module are built from their config groups
+(``model``, ``data``: Hydra's ``instantiate`` of a ``_target_``), the robot's dof, joints and
+name added from the dataset. The configs (the repository's top-level ``conf/``) and the shipped
+datasets (``datasets/``) are installed as the packages ``metriclearn.conf`` and
+``metriclearn.datasets`` and found through importlib.resources, so the command works from any
+working directory, in an editable install or not.
 
     metriclearn-train                                    # planar3, naturalness, contraction, full
     metriclearn-train -m metric=diagonal,full criterion=naturalness,similarity,closeness,predictability \\
         task=contraction,expansion hydra/launcher=joblib
 
->>> from hydra import compose, initialize_config_dir
->>> with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+>>> from hydra import compose, initialize_config_module
+>>> with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
 ...     cfg = compose("config", overrides=["metric=diagonal"])
->>> cfg.metric.family, cfg.dataset.robot
-('diagonal', 'planar3')
+>>> cfg.model._target_, cfg.model.metric, cfg.data.path.endswith("planar3_sim")
+('metriclearn.MetricLearner', 'diagonal', True)
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ import json
 import logging
 import warnings
 from collections.abc import Iterator, Sequence
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -32,23 +37,35 @@ import hydra
 import lightning as L
 import torch
 from hydra.core.hydra_config import HydraConfig
+from hydra.errors import InstantiationException
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from metriclearn import robots
-from metriclearn.data import PreferenceDataModule
+from metriclearn.data.datamodule import PreferenceDataModule
 from metriclearn.errors import MetricLearnError
-from metriclearn.learner import MetricLearner
+from metriclearn.tensorboard_summary import TensorBoardSummary
 
-__all__ = ["CHECKPOINT_FILE", "CONFIG_DIR", "METRICS_FILE", "PROJECT_ROOT", "main", "run"]
+__all__ = ["CHECKPOINT_FILE", "CONFIG_PACKAGE", "DATASETS_PACKAGE", "METRICS_FILE", "main", "run"]
 
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
-CONFIG_DIR = PROJECT_ROOT / "conf"
+CONFIG_PACKAGE = "metriclearn.conf"
+DATASETS_PACKAGE = "metriclearn.datasets"
 METRICS_FILE = "metrics.json"
 CHECKPOINT_FILE = "metric.ckpt"
 
-# paths/default.yaml: ${metriclearn_root:} is the checkout holding datasets/
-OmegaConf.register_new_resolver("metriclearn_root", lambda: str(PROJECT_ROOT), replace=True)
+# paths/default.yaml: ${metriclearn_datasets:} is the folder of the shipped datasets
+OmegaConf.register_new_resolver("metriclearn_datasets", lambda: str(resources.files(DATASETS_PACKAGE)), replace=True)
+
+
+def _instantiate(node: DictConfig, **arguments: Any) -> Any:
+    """Hydra's instantiate with plain containers (primitives in hyper-parameters); the target's own
+    MetricLearnError comes through as itself, not wrapped in Hydra's InstantiationException."""
+    try:
+        return instantiate(node, **arguments, _convert_="all")
+    except InstantiationException as exc:
+        if isinstance(exc.__cause__, MetricLearnError):
+            raise exc.__cause__ from None
+        raise
 
 
 def _check_robot(cfg: DictConfig, datamodule: PreferenceDataModule) -> None:
@@ -96,25 +113,17 @@ def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str])
     output_dir.mkdir(parents=True, exist_ok=True)
     L.seed_everything(cfg.seed, workers=True, verbose=False)
     # The data module validates criterion and task against the dataset before any work.
-    datamodule = PreferenceDataModule(
-        cfg.dataset.path, cfg.criterion, cfg.task, val_fraction=cfg.val_fraction, folds=cfg.folds, fold=cfg.fold, seed=cfg.seed
-    )
+    datamodule: PreferenceDataModule = _instantiate(cfg.data)
     _check_robot(cfg, datamodule)
     robot = robots.load(datamodule.robot_name)
-    opt = cfg.optimizer
-    learner = MetricLearner(
-        metric=cfg.metric.family, dof=robot.dof, continuous=robot.continuous.tolist(),
-        normalization=cfg.metric.normalization, metric_options=OmegaConf.to_container(cfg.metric.options, resolve=True),
-        optimizer=opt.name, lr=opt.lr, max_iter=opt.max_iter, tolerance_grad=opt.tolerance_grad,
-        tolerance_change=opt.tolerance_change, history_size=opt.history_size,
-        joint_names=list(robot.joint_names), robot=robot.name, criterion=cfg.criterion, task=cfg.task,
-    )
+    learner = _instantiate(cfg.model, dof=robot.dof, continuous=robot.continuous.tolist(),
+                           joint_names=list(robot.joint_names), robot=robot.name)
     logger = instantiate(cfg.logger, save_dir=str(output_dir)) if cfg.get("logger") else False
     trainer_args = OmegaConf.to_container(cfg.trainer, resolve=True)
     if datamodule.val_dataset is None:
         trainer_args.setdefault("limit_val_batches", 0)  # no validation questions: skip the (empty) loop
     with _quiet_lightning():
-        trainer = L.Trainer(**trainer_args, logger=logger, default_root_dir=str(output_dir))
+        trainer = L.Trainer(**trainer_args, logger=logger, callbacks=[TensorBoardSummary()], default_root_dir=str(output_dir))
         trainer.fit(learner, datamodule=datamodule)
         trainer.save_checkpoint(output_dir / CHECKPOINT_FILE, weights_only=True)
 
@@ -165,13 +174,8 @@ def _task(cfg: DictConfig) -> None:
 
 
 def main() -> None:
-    """Console script ``metriclearn-train``: Hydra's command line over the checkout's conf/ directory."""
-    if not (CONFIG_DIR / "config.yaml").is_file():
-        raise MetricLearnError(
-            f"metriclearn-train: no Hydra configs at {CONFIG_DIR}/config.yaml; they live in the source checkout's "
-            "top-level conf/ directory, so install metriclearn editable from a checkout (pip install -e .)"
-        )
-    hydra.main(version_base="1.3", config_path=str(CONFIG_DIR), config_name="config")(_task)()
+    """Console script ``metriclearn-train``: Hydra's command line over the installed configs (metriclearn.conf)."""
+    hydra.main(version_base="1.3", config_path=f"pkg://{CONFIG_PACKAGE}", config_name="config")(_task)()
 
 
 if __name__ == "__main__":

@@ -9,26 +9,31 @@ import os
 import shutil
 import subprocess
 import sys
+from importlib import resources
 from pathlib import Path
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
+from hydra import compose, initialize_config_module
 from hydra.errors import MissingConfigException
 from preference_fixtures import planar3_dataset  # noqa: F401  (pytest fixture)
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 from tensorboard.plugins.hparams import plugin_data_pb2
 
 from metriclearn.checkpoint import load_metric
-from metriclearn.data import PreferenceDataset, load_dataset
+from metriclearn.data import PreferenceDataModule, PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
+from metriclearn.learner import MetricLearner
 from metriclearn.objective import kl_divergence
-from metriclearn.train import CONFIG_DIR, PROJECT_ROOT, run
+from metriclearn.tensorboard_summary import RUN_CHOICES
+from metriclearn.train import CONFIG_PACKAGE, DATASETS_PACKAGE, _instantiate, run
 
 REPO = Path(__file__).resolve().parents[1]
 GROUPS = {
     "dataset": ["jaco7_sim", "planar3_sim"],
     "metric": ["diagonal", "euclidean", "full"],
+    "model": ["default"],
+    "data": ["default"],
     "trainer": ["default"],
     "logger": ["none", "tensorboard"],
     "paths": ["default"],
@@ -36,7 +41,7 @@ GROUPS = {
 
 
 def _compose(*overrides: str, return_hydra_config: bool = False):
-    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+    with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
         return compose("config", overrides=list(overrides), return_hydra_config=return_hydra_config)
 
 
@@ -45,9 +50,10 @@ def _run(dataset: Path, output: Path, *overrides: str):
     return run(cfg, output, overrides)
 
 
-def test_config_dir_is_the_top_level_conf_and_every_group_option_composes():
-    assert CONFIG_DIR == REPO / "conf" and PROJECT_ROOT == REPO
-    assert {g: sorted(p.stem for p in (CONFIG_DIR / g).glob("*.yaml")) for g in GROUPS} == GROUPS
+def test_configs_and_datasets_are_the_top_level_folders_and_every_group_option_composes():
+    config_dir = Path(str(resources.files(CONFIG_PACKAGE)))
+    assert config_dir == REPO / "conf" and Path(str(resources.files(DATASETS_PACKAGE))) == REPO / "datasets"
+    assert {g: sorted(p.stem for p in (config_dir / g).glob("*.yaml")) for g in GROUPS} == GROUPS
     for group, options in GROUPS.items():
         for option in options:
             cfg = _compose(f"{group}={option}")
@@ -64,6 +70,24 @@ def test_config_dir_is_the_top_level_conf_and_every_group_option_composes():
     launcher = _compose("hydra/launcher=joblib", return_hydra_config=True).hydra
     assert launcher.launcher._target_.endswith("JoblibLauncher")
     assert launcher.job.env_set.OMP_NUM_THREADS == "1"
+
+
+def test_model_and_data_groups_take_the_documented_keys(tmp_path):
+    cfg = _compose("metric=full", "metric.normalization=free", "metric.options.lkj_eta=2.0", "criterion=closeness",
+                   "task=expansion", "optimizer.name=adam", "optimizer.lr=0.05", "optimizer.max_iter=7", "seed=3",
+                   "folds=6", "fold=1", "dataset=jaco7_sim")
+    learner = _instantiate(cfg.model, dof=7, continuous=[True] * 7, joint_names=[f"j{i}" for i in range(7)], robot="jaco7")
+    assert isinstance(learner, MetricLearner)
+    assert dict(learner.hparams) == {
+        "metric": "full", "dof": 7, "continuous": [True] * 7, "normalization": "free", "metric_options": {"lkj_eta": 2.0},
+        "optimizer": "adam", "lr": 0.05, "max_iter": 7, "tolerance_grad": 1e-9, "tolerance_change": 1e-10, "history_size": 20,
+        "joint_names": [f"j{i}" for i in range(7)], "robot": "jaco7", "criterion": "closeness", "task": "expansion"}
+    datamodule = _instantiate(cfg.data)
+    assert isinstance(datamodule, PreferenceDataModule) and datamodule.robot_name == "jaco7"
+    assert dict(datamodule.hparams) == {"path": str(REPO / "datasets" / "jaco7_sim"), "criterion": "closeness", "task": "expansion",
+                                        "val_fraction": 0.0, "folds": 6, "fold": 1, "seed": 3}
+    with pytest.raises(MetricLearnError, match="unknown optimizer 'sgd'"):  # the target's own error, not Hydra's wrapper
+        _instantiate(_compose("optimizer.name=sgd").model)
 
 
 def test_unknown_choices_list_the_options(planar3_dataset, tmp_path):  # noqa: F811
@@ -105,16 +129,34 @@ def test_a_run_writes_metrics_checkpoint_and_tensorboard(planar3_dataset, tmp_pa
     ea = EventAccumulator(events[0], size_guidance={"images": 0, "scalars": 0})
     ea.Reload()
     scalars = set(ea.Tags()["scalars"])
-    assert {"train/kl", "train/kl_mean", "train/kl_euclidean", "val/kl", "val/kl_euclidean", "metric/condition_number",
-            "metric/eigenvalue_0", "metric/eigenvalue_2", "hp/train_kl", "hp/val_kl", "hp/train_kl_euclidean"} <= scalars
-    assert ea.Scalars("train/kl")[-1].value == pytest.approx(record["kl_learned"], rel=1e-6)
+    assert {"train/kl", "train/kl_mean", "train/kl_euclidean", "train/loss", "train/max_abs_grad", "val/kl", "val/kl_euclidean",
+            "metric/condition_number", "metric/eigenvalue_0", "metric/eigenvalue_2", "epoch",
+            "hp/train_kl", "hp/val_kl", "hp/train_kl_euclidean", "hp/converged"} <= scalars
+
+    # every L-BFGS iteration once, from the initial (Euclidean) metric at step 0 down to the optimum
+    iterations, epochs = record["iterations"], record["epochs"]
+    kl = ea.Scalars("train/kl")
+    assert [e.step for e in kl] == list(range(iterations + 1)) and iterations > 3 * epochs
+    assert kl[0].value == pytest.approx(record["kl_euclidean"], rel=1e-6)
+    assert kl[-1].value == pytest.approx(record["kl_learned"], rel=1e-6) and min(e.value for e in kl) == kl[-1].value
+    for tag in ("train/kl_euclidean", "train/loss", "train/max_abs_grad", "metric/condition_number", "epoch"):
+        assert [e.step for e in ea.Scalars(tag)] == list(range(iterations + 1)), tag
     assert ea.Scalars("train/kl_euclidean")[-1].value == pytest.approx(record["kl_euclidean"], rel=1e-6)
     assert ea.Scalars("metric/condition_number")[-1].value == pytest.approx(record["condition_number"], rel=1e-6)
+    assert ea.Scalars("train/max_abs_grad")[-1].value < 1e-4 < ea.Scalars("train/max_abs_grad")[0].value
+    epoch = [e.value for e in ea.Scalars("epoch")]
+    assert epoch[0] == 0 and epoch[-1] == epochs - 1 and set(epoch) == set(range(epochs)) and epoch == sorted(epoch)
+    # validation once per epoch, at the iteration each epoch ended on
+    val = ea.Scalars("val/kl")
+    assert len(val) == epochs and val[-1].step == iterations and val[-1].value == pytest.approx(record["val_kl_learned"], rel=1e-6)
+
     image = ea.Images("metric/heatmap")[-1]
-    assert image.encoded_image_string.startswith(b"\x89PNG") and image.width > 100
+    assert image.encoded_image_string.startswith(b"\x89PNG") and image.width > 100 and image.step == iterations
     experiment = plugin_data_pb2.HParamsPluginData.FromString(ea.PluginTagToContent("hparams")["_hparams_/experiment"]).experiment
     assert "hp/train_kl" in {m.name.tag for m in experiment.metric_infos}
-    assert {"metric", "normalization", "criterion", "task"} <= {h.name for h in experiment.hparam_infos}
+    names = [h.name for h in experiment.hparam_infos]
+    assert names[: len(RUN_CHOICES)] == list(RUN_CHOICES) == ["robot", "criterion", "task", "metric", "normalization"]
+    assert {"optimizer", "lr", "max_iter", "tolerance_grad", "history_size"} <= set(names[len(RUN_CHOICES):])
 
 
 def _val_ids(record, dataset) -> list[int]:

@@ -1,5 +1,7 @@
-# TensorBoard event files in <run dir>/tensorboard (the run passes save_dir).
-_target_: lightning.pytorch.loggers.TensorBoardLogger
+# TensorBoard event files in <run dir>/tensorboard (the run passes save_dir). Lightning's
+# TensorBoardLogger, writing each iteration's scalars as one event (metriclearn/tensorboard_logger.py).
+_target_: metriclearn.tensorboard_logger.TensorBoardLogger
 name: tensorboard
 version: ""
 default_hp_metric: false
+max_queue: 1000           # events the writer thread may hold: an epoch's iterations are queued without waiting for it
