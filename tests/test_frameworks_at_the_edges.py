@@ -38,6 +38,19 @@ print(json.dumps(sorted(sys.modules)))
 """
 
 
+IMPORT_AND_PROJECT = """
+import json, sys, torch, metriclearn
+from metriclearn.constraints import EndEffectorHeight, EndEffectorPosition
+for name, target in (("planar3", [0.6, 0.9]), ("jaco7", [0.3, 0.2, 0.5])):
+    robot = metriclearn.robots.load(name)
+    metric = torch.eye(robot.dof, dtype=torch.float64)
+    start = robot.sample(2, torch.Generator().manual_seed(0))
+    for constraint in (EndEffectorPosition(torch.tensor(target, dtype=torch.float64)), EndEffectorHeight(0.4)):
+        assert bool(metriclearn.project(robot, metric, start, constraint).feasible.all())
+print(json.dumps(sorted(sys.modules)))
+"""
+
+
 def _modules_after(code: str) -> set[str]:
     result = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-3000:]
@@ -46,6 +59,13 @@ def _modules_after(code: str) -> set[str]:
 
 def _under(modules: set[str], package: str) -> set[str]:
     return {m for m in modules if m == package or m.startswith(package + ".")}
+
+
+def test_import_and_projection_load_neither_frameworks_nor_matplotlib_nor_the_kinematics_chain():
+    """Goals come from the closed-form kinematics: pytorch-kinematics (which imports pyplot) stays unloaded."""
+    loaded = _modules_after(IMPORT_AND_PROJECT)
+    assert "metriclearn.projection.sqp" in loaded and "metriclearn.projection.planar_curve" in loaded
+    assert not set().union(*(_under(loaded, f) for f in (*FRAMEWORKS, "matplotlib", "pytorch_kinematics")))
 
 
 def test_robots_projection_data_queries_and_simulation_import_no_framework():
