@@ -21,7 +21,7 @@ from metriclearn.data import load_dataset, write_dataset
 from metriclearn.data.format import TARGET_TOLERANCE, question_tensors
 from metriclearn.errors import MetricLearnError
 from metriclearn.queries import generate
-from data_fixtures import small_dataset
+from simulated_datasets import small_dataset
 
 
 @pytest.fixture(scope="module")

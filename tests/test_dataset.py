@@ -9,7 +9,7 @@ import torch
 
 from metriclearn.data import PreferenceDataModule, PreferenceDataset, load_dataset, split_questions, write_dataset
 from metriclearn.errors import MetricLearnError
-from data_fixtures import small_dataset
+from simulated_datasets import small_dataset
 
 
 @pytest.fixture(scope="module")

@@ -16,7 +16,7 @@ import cvxpy as cp
 import lightning as L
 import numpy as np
 import pytest
-from preference_fixtures import planar3_dataset, single_thread  # noqa: F401  (planar3_dataset: a pytest fixture)
+from simulated_datasets import single_thread
 
 from metriclearn.data import PreferenceDataModule, load_dataset
 from metriclearn.learner import MetricLearner
@@ -26,7 +26,7 @@ CONTINUOUS = np.array([True, False, False])
 
 
 @pytest.fixture(scope="module")
-def dataset(planar3_dataset):  # noqa: F811
+def dataset(planar3_dataset):
     """The shipped planar3_sim when present, else the simulated test dataset."""
     return SHIPPED if (SHIPPED / "metadata.yaml").is_file() else planar3_dataset
 
@@ -82,7 +82,7 @@ def test_free_model_reaches_the_convex_optimum(dataset, case, family):
 
 
 @pytest.mark.parametrize("case", [0, 1])
-def test_frobenius_model_reaches_the_optimum_on_the_active_ball(planar3_dataset, case):  # noqa: F811
+def test_frobenius_model_reaches_the_optimum_on_the_active_ball(planar3_dataset, case):
     """On the simulated test data (beta = 4): the free optimum lies outside the unit ball. (The
     shipped data use beta = 1 and lapses, so their free optimum lies inside it and the sphere
     problem is a different, non-convex one.)"""

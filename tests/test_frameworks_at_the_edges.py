@@ -10,7 +10,6 @@ from pathlib import Path
 
 import lightning as L
 import torch
-from preference_fixtures import planar3_dataset  # noqa: F401  (pytest fixture)
 
 import metriclearn
 from metriclearn.data import PreferenceDataModule
@@ -83,7 +82,7 @@ def test_the_lightning_parts_load_on_first_use():
     assert metriclearn.plots.metric_heatmap.__module__ == "metriclearn.plots.metric_heatmap"
 
 
-def test_load_metric_needs_no_lightning_and_gives_the_lightning_routes_matrix(planar3_dataset, tmp_path):  # noqa: F811
+def test_load_metric_needs_no_lightning_and_gives_the_lightning_routes_matrix(planar3_dataset, tmp_path):
     learner = MetricLearner(metric="full", dof=3, continuous=[True, False, False], metric_options={"lkj_eta": 2.0})
     trainer = L.Trainer(accelerator="cpu", max_epochs=3, logger=False, enable_checkpointing=False, enable_progress_bar=False,
                         enable_model_summary=False, limit_val_batches=0)

@@ -7,7 +7,7 @@ import warnings
 import lightning as L
 import pytest
 import torch
-from preference_fixtures import planar3_dataset, single_thread  # noqa: F401  (planar3_dataset: a pytest fixture)
+from simulated_datasets import single_thread
 
 import metriclearn
 from metriclearn.checkpoint import load_metric
@@ -37,7 +37,7 @@ def _max_abs_grad(learner: MetricLearner, batch) -> float:
 
 
 @pytest.fixture(scope="module")
-def datamodule(planar3_dataset):  # noqa: F811
+def datamodule(planar3_dataset):
     return PreferenceDataModule(planar3_dataset, "naturalness", "contraction")
 
 

@@ -16,7 +16,6 @@ import pytest
 import torch
 from hydra import compose, initialize_config_module
 from hydra.errors import MissingConfigException
-from preference_fixtures import planar3_dataset  # noqa: F401  (pytest fixture)
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 from tensorboard.plugins.hparams import plugin_data_pb2
 
@@ -90,7 +89,7 @@ def test_model_and_data_groups_take_the_documented_keys(tmp_path):
         _instantiate(_compose("optimizer.name=sgd").model)
 
 
-def test_unknown_choices_list_the_options(planar3_dataset, tmp_path):  # noqa: F811
+def test_unknown_choices_list_the_options(planar3_dataset, tmp_path):
     with pytest.raises(MissingConfigException, match=r"(?s)metric/cholesky.*Available options in 'metric'.*diagonal.*euclidean.*full"):
         _compose("metric=cholesky")
     with pytest.raises(MetricLearnError, match=r"unknown criterion 'beauty'.*\['naturalness', 'closeness'\]"):
@@ -104,7 +103,7 @@ def test_unknown_choices_list_the_options(planar3_dataset, tmp_path):  # noqa: F
     assert not (tmp_path / "metrics.json").exists()
 
 
-def test_a_run_writes_metrics_checkpoint_and_tensorboard(planar3_dataset, tmp_path, capsys):  # noqa: F811
+def test_a_run_writes_metrics_checkpoint_and_tensorboard(planar3_dataset, tmp_path, capsys):
     record = _run(planar3_dataset, tmp_path, "val_fraction=0.25")
     assert "KL Euclidean" in capsys.readouterr().out
     on_disk = json.loads((tmp_path / "metrics.json").read_text())
@@ -165,7 +164,7 @@ def _val_ids(record, dataset) -> list[int]:
     return split_questions(range(18), val_fraction=0.25, seed=record["seed"])[1]
 
 
-def test_same_config_and_seed_give_the_same_metric_bit_for_bit(planar3_dataset, tmp_path):  # noqa: F811
+def test_same_config_and_seed_give_the_same_metric_bit_for_bit(planar3_dataset, tmp_path):
     overrides = ("logger=none", "val_fraction=0.25", "seed=3", "criterion=closeness", "task=expansion")
     first = _run(planar3_dataset, tmp_path / "a", *overrides)
     second = _run(planar3_dataset, tmp_path / "b", *overrides)
@@ -176,7 +175,7 @@ def test_same_config_and_seed_give_the_same_metric_bit_for_bit(planar3_dataset, 
     assert other_seed["matrix"] != first["matrix"]  # the seed picks another validation split
 
 
-def test_two_job_joblib_sweep_from_another_directory_and_its_summary(planar3_dataset, tmp_path, capsys):  # noqa: F811
+def test_two_job_joblib_sweep_from_another_directory_and_its_summary(planar3_dataset, tmp_path, capsys):
     script = shutil.which("metriclearn-train")
     command = [script] if script else [sys.executable, "-m", "metriclearn.train"]
     sweep = tmp_path / "sweep"

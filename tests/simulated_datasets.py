@@ -1,8 +1,10 @@
-"""A small simulated planar3 preference dataset for the learning tests (independent of the shipped ones).
+"""Simulated planar3 datasets for the tests, independent of the shipped ones.
 
-Questions: a random start, a random reachable target, m choices on the analytic IK curve on
-the start's elbow branch, spread over the hand angle. Answers: each participant picks by
-softmax(-beta * ||q_s - q_j||^2_M) with one ground-truth M per criterion (||M||_F = 1).
+`write_planar3_dataset`, for the learning tests: questions with a random start, a random
+reachable target and m choices on the analytic IK curve on the start's elbow branch, spread
+over the hand angle; each participant picks by softmax(-beta * ||q_s - q_j||^2_M) with one
+ground-truth M per criterion (||M||_F = 1). `small_dataset`, for the format tests: 2 + 2
+questions from the library's own generator and simulator.
 """
 
 from __future__ import annotations
@@ -13,13 +15,14 @@ import math
 from pathlib import Path
 
 import pandas as pd
-import pytest
 import torch
 
 from metriclearn import robots
 from metriclearn.data import questions_frame, write_dataset
+from metriclearn.queries import generate
+from metriclearn.simulate import ParticipantVariation, simulate_responses
 
-__all__ = ["GROUND_TRUTH", "planar3_dataset", "single_thread", "write_planar3_dataset"]
+__all__ = ["GROUND_TRUTH", "single_thread", "small_dataset", "write_planar3_dataset"]
 
 # shoulder/wrist correlated, expensive elbow (contraction-like) and a cheap-shoulder metric
 GROUND_TRUTH = {
@@ -93,9 +96,21 @@ def write_planar3_dataset(
     return write_dataset(path, questions, responses, metadata)
 
 
-@pytest.fixture(scope="session")
-def planar3_dataset(tmp_path_factory) -> Path:
-    """A simulated planar3 dataset folder (18 questions per task, criteria naturalness and closeness)."""
-    path = tmp_path_factory.mktemp("data") / "planar3_fixture"
-    write_planar3_dataset(path)
-    return path
+def small_dataset() -> tuple[pd.DataFrame, pd.DataFrame, dict]:
+    """2 + 2 planar3 questions, 3 simulated participants, 2 criteria (Euclidean populations)."""
+    robot = robots.load("planar3")
+    questions = generate(robot, 2, 2, m=4, seed=5, progress=False)
+    identity = (torch.ones(3, dtype=torch.float64), torch.eye(3, dtype=torch.float64))
+    populations = {c: {"contraction": identity, "expansion": identity} for c in ("naturalness", "closeness")}
+    responses = simulate_responses(robot, questions, populations, 3, 1.0, 0.1, ParticipantVariation(), seed=0).responses
+    metadata = {
+        "robot": "planar3",
+        "dof": 3,
+        "m": 4,
+        "criteria": ["naturalness", "closeness"],
+        "joint_names": ["shoulder", "elbow", "wrist"],
+        "created": {"command": "pytest", "seed": 5, "date": datetime.date(2024, 1, 1).isoformat()},
+        "simulated": True,
+        "ground_truth": {"beta": 1.0, "lapse": 0.1},
+    }
+    return questions, responses, metadata
