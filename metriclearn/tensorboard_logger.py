@@ -2,9 +2,9 @@
 
 `MetricLearner` logs about 15 scalars at every optimiser iteration. Lightning's logger writes
 each scalar as an event of its own, which tensorboard's writer frames and checksums in pure
-Python (~65 us each, ~0.1 s of a 100-iteration fit); one event per call holding all of them
-costs about an eighth of that. TensorBoard reads both forms alike: the same tags, steps and
-float32 values. Everything else (hparams, images, the run folder) is Lightning's.
+Python, one by one; one event per call holding all of them does that work once. TensorBoard
+reads both forms alike: the same tags, steps and float32 values. Everything else (hparams,
+images, the run folder) is Lightning's.
 
 >>> import tempfile
 >>> from tensorboard.backend.event_processing.event_accumulator import EventAccumulator

@@ -87,7 +87,7 @@ def _assemble(folder: Path, metadata: Any, questions_raw: pd.DataFrame, response
 
 
 def _parse_yaml(text: str) -> Any:
-    # libyaml's safe loader is ~10x faster than the pure-Python one on the metadata files.
+    # libyaml's safe loader, where PyYAML has it: much faster than the pure-Python one on the metadata files.
     return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
 
 

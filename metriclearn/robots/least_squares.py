@@ -27,6 +27,8 @@ from typing import Protocol
 
 import torch
 
+from metriclearn.errors import MetricLearnError
+
 __all__ = ["Linearized", "LeastSquares", "damped_step", "levenberg_marquardt"]
 
 #: Added to the damping so that an all-zero A (every entry held) still gives a solvable system.
@@ -107,11 +109,13 @@ def levenberg_marquardt(
     Returns:
         x (N, d), its linearisation, solved (N,) bool.
     """
+    if norm not in (2, math.inf):
+        raise MetricLearnError(f"levenberg_marquardt: norm={norm!r}; expected 2 or math.inf")
     size = lin.residual.norm(dim=-1)
     mu = torch.full_like(size, damping)
     todo = torch.arange(len(x), device=x.device)
     for _ in range(max_iter):
-        todo = todo[torch.linalg.vector_norm(lin.residual[todo], norm, dim=-1) > tol]
+        todo = todo[_norm(lin.residual[todo], norm) > tol]
         if len(todo) == 0:
             break
         sub = problem.take(todo)
@@ -129,4 +133,9 @@ def levenberg_marquardt(
         lin.put_(todo[accepted], trial_lin.take(accepted))
         size[todo] = torch.where(better, trial_size, size[todo])
         mu[todo] = torch.where(better, mu[todo] * 0.1, mu[todo] * 10).clamp(1e-15, max_damping)
-    return x, lin, torch.linalg.vector_norm(lin.residual, norm, dim=-1) <= tol
+    return x, lin, _norm(lin.residual, norm) <= tol
+
+
+def _norm(residual: torch.Tensor, order: float) -> torch.Tensor:
+    # abs().amax() rather than vector_norm(ord=inf), which torch computes many times slower
+    return residual.abs().amax(-1) if order == math.inf else residual.norm(dim=-1)
