@@ -59,6 +59,10 @@ def wrapped_difference(a: torch.Tensor, b: torch.Tensor, continuous: Sequence[bo
 
 def squared_norm(z: torch.Tensor, M: torch.Tensor) -> torch.Tensor:
     """z^T M z: z (..., d), M (..., d, d), batch shapes broadcast -> (...)."""
+    if M.ndim > 2 and M.shape[:-2] == z.shape[:-1]:
+        # one matrix per vector (the projection's per-problem costs): a batched matvec and a dot
+        # take about half of einsum's time on small batches
+        return (z * (M @ z.unsqueeze(-1)).squeeze(-1)).sum(-1)
     return torch.einsum("...i,...ij,...j->...", z, M, z)
 
 

@@ -8,7 +8,7 @@ import scipy.special
 import torch
 
 from checks import gen
-from metriclearn.choice_model import choice_log_probabilities, choice_probabilities, kl_divergence, squared_distance
+from metriclearn.choice_model import choice_log_probabilities, choice_probabilities, kl_divergence, squared_distance, squared_norm
 from metriclearn.errors import MetricLearnError
 
 CONTINUOUS = torch.tensor([True, False, False])
@@ -34,6 +34,15 @@ def test_squared_distance_wraps_only_the_continuous_joints():
     expected = (6 - 2 * np.pi) ** 2 + 36 + 36
     assert squared_distance(a, b, eye, CONTINUOUS).item() == pytest.approx(expected, rel=1e-14)
     assert squared_distance(a, b, eye).item() == pytest.approx(3 * 36, rel=1e-14)
+
+
+@pytest.mark.parametrize("z_shape, M_shape", [((5, 7), (7, 7)), ((5, 7), (5, 7, 7)), ((5, 4, 7), (5, 1, 7, 7)), ((5, 4, 7), (5, 4, 7, 7))])
+def test_squared_norm_matches_numpy_for_shared_broadcast_and_per_vector_metrics(z_shape, M_shape):
+    g = gen(3)
+    z = torch.randn(*z_shape, generator=g, dtype=torch.float64)
+    M = spd(g, *M_shape[:-2], d=7)
+    reference = np.einsum("...i,...ij,...j->...", z.numpy(), np.broadcast_to(M.numpy(), z_shape[:-1] + (7, 7)), z.numpy())
+    np.testing.assert_allclose(squared_norm(z, M).numpy(), reference, rtol=1e-13)
 
 
 def test_choice_probabilities_match_a_scipy_reference():

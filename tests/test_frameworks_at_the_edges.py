@@ -61,10 +61,11 @@ def _under(modules: set[str], package: str) -> set[str]:
 
 
 def test_import_and_projection_load_neither_frameworks_nor_matplotlib_nor_the_kinematics_chain():
-    """Goals come from the closed-form kinematics: pytorch-kinematics (which imports pyplot) stays unloaded."""
+    """Goals come from the closed-form kinematics: pytorch-kinematics (which imports pyplot) stays unloaded, and
+    so does SymPy (torch's symbolic shapes, behind torch.broadcast_shapes: 0.6 s on a first call)."""
     loaded = _modules_after(IMPORT_AND_PROJECT)
     assert "metriclearn.projection.sqp" in loaded and "metriclearn.projection.planar_curve" in loaded
-    assert not set().union(*(_under(loaded, f) for f in (*FRAMEWORKS, "matplotlib", "pytorch_kinematics")))
+    assert not set().union(*(_under(loaded, f) for f in (*FRAMEWORKS, "matplotlib", "pytorch_kinematics", "sympy")))
 
 
 def test_robots_projection_data_queries_and_simulation_import_no_framework():

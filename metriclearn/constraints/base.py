@@ -12,6 +12,7 @@ import torch
 
 from metriclearn.robots.kinematics import EndEffectorState
 from metriclearn.errors import MetricLearnError
+from metriclearn.shapes import broadcast_shapes
 from metriclearn.robots import Robot
 
 __all__ = ["Constraint", "Linearization", "Placement", "as_parameter"]
@@ -139,7 +140,7 @@ class Constraint(ABC):
     def batch_shape(self) -> torch.Size:
         """The parameters' broadcast batch shape."""
         shapes = [getattr(self, f).shape[: getattr(self, f).ndim - n] for f, n in self.event_dims.items()]
-        return torch.broadcast_shapes(*shapes)
+        return broadcast_shapes(*shapes)
 
     def map(self, fn: Callable[[torch.Tensor, int], torch.Tensor]) -> Constraint:
         """The same constraint with fn(parameter, event_dims) applied to every tensor field."""

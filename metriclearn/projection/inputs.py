@@ -6,6 +6,7 @@ import torch
 
 from metriclearn.constraints.base import Constraint, as_parameter
 from metriclearn.errors import MetricLearnError
+from metriclearn.shapes import broadcast_shapes
 from metriclearn.robots import Robot
 
 __all__ = ["check_metric", "check_start", "check_constraint", "batch_shape"]
@@ -59,7 +60,7 @@ def batch_shape(metric: torch.Tensor, q_start: torch.Tensor, constraint: Constra
     """The problems' batch shape: M's, q_start's and the constraint's batch shapes broadcast."""
     shapes = {"M": metric.shape[:-2], "q_start": q_start.shape[:-1], "constraint": constraint.batch_shape}
     try:
-        return torch.broadcast_shapes(*shapes.values())
+        return broadcast_shapes(*shapes.values())
     except RuntimeError:
         listed = ", ".join(f"{k} {tuple(v)}" for k, v in shapes.items())
         raise MetricLearnError(f"batch shapes do not broadcast: {listed}; expected shapes that broadcast (e.g. M (B, d, d) with q_start (B, d))") from None

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING
 import torch
 
 from metriclearn.robots.least_squares import levenberg_marquardt
+from metriclearn.shapes import broadcast_shapes
 
 if TYPE_CHECKING:
     from metriclearn.robots.robot import Robot
@@ -83,7 +84,7 @@ def damped_least_squares(
     Returns:
         q (..., dof), converged bool (...).
     """
-    shape = torch.broadcast_shapes(target.shape[:-1], q0.shape[:-1])
+    shape = broadcast_shapes(target.shape[:-1], q0.shape[:-1])
     problem = _PositionIK(robot, target.expand(*shape, target.shape[-1]).reshape(-1, target.shape[-1]))
     q = problem.project(q0.expand(*shape, robot.dof).reshape(-1, robot.dof).clone())
     q, _, converged = levenberg_marquardt(
