@@ -1,6 +1,6 @@
 """Check that a change keeps the benchmarks' answers and speed: an earlier revision against this tree.
 
-    python scripts/compare_revisions.py BASE [--rounds 2] [--skip-training]
+    python scripts/compare_revisions.py BASE [--rounds 4] [--skip-training]
 
 BASE (a commit) is checked out into a temporary git worktree. The two trees then take turns
 (base, this tree, base, this tree, ...) running the same work in fresh processes, each with its
@@ -11,8 +11,10 @@ own package on the path:
 - training: the paper's 48-run grid through `metriclearn-train -m` on joblib, timed; every
   run's metrics.json is kept.
 
-Alternating keeps the comparison fair on a machine whose speed drifts. The report gives each
-round's seconds and the median ratio, and compares the answers: per projection field, whether
+Alternating, in the order base, this tree, this tree, base, base, ..., keeps the comparison fair
+on a machine whose speed drifts. The report gives each
+round's seconds, the ratios of the medians and of the fastest runs (a busy machine only
+slows a run down), and compares the answers: per projection field, whether
 they are bit-identical or how many entries differ by more than 1e-12 (and the largest
 difference); per training run, the largest difference of M, the KLs and the other numbers of
 metrics.json (keys that exist in only one revision are listed, not compared).
@@ -119,18 +121,22 @@ def compare_grids(old: Path, new: Path) -> list[str]:
 
     before, after = records(old), records(new)
     lines = [f"training: {len(before)} runs before, {len(after)} after"]
-    worst: dict[str, float] = {}
+    worst: dict[str, tuple[float, float]] = {}  # field -> largest absolute and relative difference
     only = set()
     for key in sorted(set(before) & set(after)):
         a, b = before[key], after[key]
         only |= set(a) ^ set(b)
         for field in set(a) & set(b):
             x, y = _numbers(a[field]), _numbers(b[field])
-            if x is not None and y is not None and x.shape == y.shape:
-                worst[field] = max(worst.get(field, 0.0), float((x - y).abs().max()) if x.numel() else 0.0)
+            if x is not None and y is not None and x.shape == y.shape and x.numel():
+                gap = (x - y).abs()
+                relative = gap / torch.maximum(x.abs(), y.abs()).clamp_min(1e-300)
+                old_gap, old_relative = worst.get(field, (0.0, 0.0))
+                worst[field] = (max(old_gap, float(gap.max())), max(old_relative, float(relative.max())))
             elif a[field] != b[field] and field not in ("dataset", "checkpoint"):
-                worst[field] = float("nan")
-    lines += [f"  {field}: largest difference {gap:.3g}" for field, gap in sorted(worst.items()) if gap != 0.0]
+                worst[field] = (float("nan"), float("nan"))
+    lines += [f"  {field}: largest difference {gap:.3g} (relative {relative:.3g})"
+              for field, (gap, relative) in sorted(worst.items()) if gap != 0.0]
     lines.append(f"  every other shared number bit-identical; keys in one revision only: {sorted(only) or 'none'}")
     return lines
 
@@ -138,7 +144,7 @@ def compare_grids(old: Path, new: Path) -> list[str]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("base", help="the earlier revision (a commit or ref)")
-    parser.add_argument("--rounds", type=int, default=2, help="alternating rounds of base and this tree")
+    parser.add_argument("--rounds", type=int, default=4, help="alternating rounds of base and this tree")
     parser.add_argument("--skip-training", action="store_true", help="only the projection problem sets")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="metriclearn-compare-") as tmp:
@@ -153,7 +159,8 @@ def main() -> None:
             problems = work / "problems.pt"
             write_problems(problems)
             for round_ in range(args.rounds):
-                for label, tree in trees.items():
+                # base first in even rounds, this tree first in odd ones: a drift of the machine's speed cancels
+                for label, tree in list(trees.items())[:: 1 if round_ % 2 == 0 else -1]:
                     answers[label] = run_projections(tree, problems, work / f"{label}-{round_}.pt")
                     for name in PROJECTION_SIZES:
                         seconds[label, name].append(answers[label][name + " seconds"])
@@ -164,9 +171,10 @@ def main() -> None:
                         f"{what} {seconds[label, what][-1]:.2f} s" for what in ("planar3", "jaco7", "grid") if seconds[label, what]), flush=True)
             for what in ("planar3", "jaco7", "grid"):
                 if seconds["base", what]:
-                    ratio = statistics.median(seconds["this tree", what]) / statistics.median(seconds["base", what])
-                    print(f"{what}: median {statistics.median(seconds['base', what]):.2f} s before, "
-                          f"{statistics.median(seconds['this tree', what]):.2f} s after (ratio {ratio:.2f})")
+                    before, after = seconds["base", what], seconds["this tree", what]
+                    print(f"{what}: median {statistics.median(before):.2f} s before, {statistics.median(after):.2f} s after "
+                          f"(ratio {statistics.median(after) / statistics.median(before):.2f}); "
+                          f"fastest {min(before):.2f} s and {min(after):.2f} s (ratio {min(after) / min(before):.2f})")
             print("\n".join(compare_projections(answers["base"], answers["this tree"])))
             if sweeps:
                 print("\n".join(compare_grids(sweeps["base"], sweeps["this tree"])))
