@@ -67,11 +67,17 @@ def test_shipped_answers_regenerate_from_the_recorded_seed(robot_name):
 
 
 @pytest.mark.parametrize("robot_name", list(SHIPPED))
-def test_shipped_dataset_regenerates_byte_for_byte(robot_name, tmp_path):
-    """The recorded command rebuilds the questions (the generator, robots' IK and curve) and answers exactly."""
+def test_shipped_dataset_regenerates_from_its_recorded_command(robot_name, tmp_path):
+    """The recorded command rebuilds the questions (the generator, robots' IK and curve) and the answers.
+
+    Byte for byte on the platform that built them. Elsewhere torch's vectorised kernels (AVX2
+    against AVX-512) may round in the last bit: jaco7's configurations, the end of long IK
+    iterations, then agree to ~5e-14 rad, so they are compared to 1e-12 and the answers exactly.
+    """
     data = load_dataset(SHIPPED[robot_name][0])
     args = recorded_args(data)
     args[args.index("--out") + 1] = str(tmp_path / "again")
     make_dataset_script().main(args)
-    for name in ("questions.csv", "responses.csv"):
-        assert (tmp_path / "again" / name).read_bytes() == (SHIPPED[robot_name][0] / name).read_bytes()
+    again = load_dataset(tmp_path / "again")
+    pd.testing.assert_frame_equal(again.questions, data.questions, check_exact=False, rtol=0, atol=1e-12)
+    pd.testing.assert_frame_equal(again.responses, data.responses, check_exact=True)
