@@ -26,10 +26,12 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 
 import lightning as L
 import torch
 
+from metriclearn.checkpoint import add_checksum, read_checkpoint, reading_checkpoint, verify_checkpoint
 from metriclearn.errors import MetricLearnError
 from metriclearn.iterate_scalars import Iterate, iterate_scalars
 from metriclearn.metrics import Euclidean, build_metric
@@ -121,6 +123,24 @@ class MetricLearner(L.LightningModule):
 
     def _trainable(self) -> list[torch.nn.Parameter]:
         return [p for p in self.metric.parameters() if p.requires_grad]
+
+    # ----------------------------------------------------------------- checkpoints
+    def on_save_checkpoint(self, checkpoint: dict[str, object]) -> None:
+        add_checksum(checkpoint)  # of the hyper-parameters and state dict: loading refuses any other content
+
+    def on_load_checkpoint(self, checkpoint: dict[str, object]) -> None:
+        # the Trainer's ckpt_path routes; load_from_checkpoint (no Trainer) verifies the file itself, before
+        # Lightning merges its keyword overrides into these hyper-parameters
+        if self._trainer is not None:
+            verify_checkpoint(checkpoint, self._trainer.ckpt_path)
+
+    @classmethod
+    def load_from_checkpoint(cls, checkpoint_path: str | Path, *args, **kwargs) -> MetricLearner:
+        """Lightning's `load_from_checkpoint` of a checkpoint file whose checksum `read_checkpoint` has verified;
+        a damaged file raises MetricLearnError naming it, as `metriclearn.load_metric` does."""
+        read_checkpoint(checkpoint_path)
+        with reading_checkpoint(checkpoint_path, keep=(MetricLearnError,)):  # the learner's own argument errors pass
+            return super().load_from_checkpoint(checkpoint_path, *args, **kwargs)
 
     # ----------------------------------------------------------------- optimisation
     def configure_optimizers(self):

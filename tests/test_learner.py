@@ -10,7 +10,7 @@ import torch
 from simulated_datasets import single_thread
 
 import metriclearn
-from metriclearn.checkpoint import load_metric
+from metriclearn.checkpoint import add_checksum, load_metric
 from metriclearn.data import PreferenceDataModule
 from metriclearn.errors import MetricLearnError
 from metriclearn.learner import MetricLearner
@@ -150,8 +150,10 @@ def test_checkpoint_round_trip_gives_the_same_metric(datamodule, tmp_path):
     with pytest.raises(MetricLearnError, match="does not exist"):
         load_metric(tmp_path / "missing.ckpt")
     (tmp_path / "junk.ckpt").write_text("not a checkpoint")
-    with pytest.raises(MetricLearnError, match=r"junk.ckpt' is not a metric.ckpt written by metriclearn-train.*not a torch file"):
+    with pytest.raises(MetricLearnError, match=r"junk.ckpt' is damaged or not a metriclearn checkpoint \(not a torch file.*written by metriclearn-train"):
         load_metric(tmp_path / "junk.ckpt")
-    torch.save({"hyper_parameters": {"metric": "cholesky"}, "state_dict": {}}, tmp_path / "other.ckpt")
-    with pytest.raises(MetricLearnError, match=r"other.ckpt' is not a metric.ckpt.*\(KeyError: 'dof'\)"):
+    other = {"hyper_parameters": {"metric": "cholesky"}, "state_dict": {}}
+    add_checksum(other)  # intact, but not a metric's checkpoint
+    torch.save(other, tmp_path / "other.ckpt")
+    with pytest.raises(MetricLearnError, match=r"other.ckpt' is damaged or not a metriclearn checkpoint \(KeyError: 'dof'\)"):
         load_metric(tmp_path / "other.ckpt")
