@@ -6,6 +6,7 @@ names the file, the line (header = line 1, data row r = line r + 1) and the colu
 
 from __future__ import annotations
 
+import codecs
 import math
 import shutil
 from collections.abc import Callable
@@ -22,6 +23,8 @@ from metriclearn.data.format import TARGET_TOLERANCE, question_tensors
 from metriclearn.errors import MetricLearnError
 from metriclearn.queries import generate
 from simulated_datasets import small_dataset
+
+JACO7_SIM = Path(__file__).resolve().parents[1] / "datasets" / "jaco7_sim"
 
 
 @pytest.fixture(scope="module")
@@ -133,6 +136,25 @@ def outside_limit_choice(folder: Path) -> None:
     table.to_csv(folder / "questions.csv", index=False, lineterminator="\n")
 
 
+def latin1_participant(folder: Path) -> None:
+    """Data row 3 of responses.csv names participant 'José' in latin-1, as a spreadsheet export writes it."""
+    lines = (folder / "responses.csv").read_bytes().split(b"\n")
+    lines[3] = b",".join([b"Jos\xe9", *lines[3].split(b",")[1:]])
+    (folder / "responses.csv").write_bytes(b"\n".join(lines))
+
+
+def start_outside_limit(folder: Path) -> None:
+    """Data row 2's start gets the wrist 0.01 rad beyond its upper limit; its task label follows the new start, so
+    that the limit is the row's only problem."""
+    robot = robots.load("planar3")
+    table = pd.read_csv(folder / "questions.csv", dtype=str, keep_default_na=False)
+    table.loc[1, "start_wrist"] = repr(float(robot.upper[2]) + 0.01)
+    start = torch.tensor([[float(table.loc[1, f"start_{joint}"]) for joint in robot.joint_names]], dtype=torch.float64)
+    target = torch.tensor([[float(table.loc[1, "target_x"]), float(table.loc[1, "target_y"])]], dtype=torch.float64)
+    table.loc[1, "task"] = robot.task(start, target)[0]
+    table.to_csv(folder / "questions.csv", index=False, lineterminator="\n")
+
+
 BAD_INPUTS = {
     "missing column": (
         edit_table("questions.csv", lambda t: t.drop(columns=["start_elbow"])),
@@ -238,6 +260,71 @@ BAD_INPUTS = {
         outside_limit_choice,
         ["questions.csv, line 3 (data row 2), column 'choice1_wrist'", "outside the joint limits"],
     ),
+    "not UTF-8 (a latin-1 export)": (
+        latin1_participant,
+        ["responses.csv, line 4 (data row 3), byte 4 of the line", "byte 0xe9 after 'Jos'", "save it as UTF-8"],
+    ),
+    "question_id beyond int64": (
+        set_cell("questions.csv", 1, "question_id", str(2**63)),
+        ["questions.csv, line 3 (data row 2), column 'question_id'", "outside the 64-bit integer range"],
+    ),
+    "choice of 5000 digits": (
+        set_cell("responses.csv", 0, "choice", "9" * 5000),
+        ["responses.csv, line 2 (data row 1), column 'choice'", "outside the 64-bit integer range"],
+    ),
+    "m = 3e6": (
+        edit_metadata(lambda m: m.update(m=3_000_000)),
+        ["questions.csv, line 1 (header)", "j = 0..3, 4 choices per question", "m is 3000000"],
+    ),
+    "m = 1e30": (
+        edit_metadata(lambda m: m.update(m=10**30)),
+        ["questions.csv, line 1 (header)", "4 choices per question", f"m is {10**30}"],
+    ),
+    "m below the choices": (
+        edit_metadata(lambda m: m.update(m=3)),
+        ["questions.csv, line 1 (header)", "4 choices per question", "m is 3"],
+    ),
+    "dof as text": (
+        edit_metadata(lambda m: m.update(dof="3")),
+        ["metadata.yaml, key 'dof'", "must be an integer, not text ('3')"],
+    ),
+    "dof as a decimal number": (
+        edit_metadata(lambda m: m.update(dof=3.0)),
+        ["metadata.yaml, key 'dof'", "must be an integer, not a decimal number (3.0)"],
+    ),
+    "m as text": (
+        edit_metadata(lambda m: m.update(m="4")),
+        ["metadata.yaml, key 'm'", "must be an integer", "not text ('4')"],
+    ),
+    "robot as a list": (
+        edit_metadata(lambda m: m.update(robot=["planar3"])),
+        ["metadata.yaml, key 'robot'", "not a list (['planar3'])"],
+    ),
+    "joint names as text": (
+        edit_metadata(lambda m: m.update(joint_names="shoulder, elbow, wrist")),
+        ["metadata.yaml, key 'joint_names'", "not text ('shoulder, elbow, wrist')"],
+    ),
+    "criteria as text": (
+        edit_metadata(lambda m: m.update(criteria="naturalness")),
+        ["metadata.yaml, key 'criteria'", "not text ('naturalness')"],
+    ),
+    "simulated as text": (
+        edit_metadata(lambda m: m.update(simulated="true")),
+        ["metadata.yaml, key 'simulated'", "must be true or false, not text ('true')"],
+    ),
+    "seed as text": (
+        edit_metadata(lambda m: m["created"].update(seed="5")),
+        ["metadata.yaml, key 'created.seed'", "must be an integer or null, not text ('5')"],
+    ),
+    "robot options as a list": (
+        edit_metadata(lambda m: m.update(robot_options=[1.0, 0.9, 0.5])),
+        ["metadata.yaml, key 'robot_options'", "must be a mapping", "not a list"],
+    ),
+    "start outside the joint limits": (
+        start_outside_limit,
+        ["questions.csv, line 3 (data row 2), column 'start_wrist'", "the start has wrist = ",
+         "outside the joint limits [1.0472, 5.23599] of the limited joint 'wrist'"],
+    ),
 }
 
 
@@ -251,6 +338,61 @@ def test_bad_input_is_reported_with_file_line_and_column(case, valid_folder, tmp
         load_dataset(folder)
     for text in expected:
         assert text in str(info.value), f"{text!r} not in {info.value}"
+
+
+#: Inputs that make long messages unless every quoted value and list is bounded: (edit, base folder; None: the
+#: small planar3 dataset).
+LONG_INPUTS: dict[str, tuple[Callable[[Path], None], Path | None]] = {
+    "a 100 kB cell": (set_cell("questions.csv", 0, "start_shoulder", "x" * 100_000), None),
+    "a 100 kB column name": (edit_table("questions.csv", lambda t: t.assign(**{"c" * 100_000: "1"})), None),
+    "a 100 kB criterion": (set_cell("responses.csv", 0, "criterion", "z" * 100_000), None),
+    "5000 criteria, one twice": (edit_metadata(lambda m: m.update(criteria=[f"c{i}" for i in range(5000)] + ["c0"])), None),
+    "jaco7's 41 columns, one missing": (edit_table("questions.csv", lambda t: t.drop(columns=["choice3_joint_7"])), JACO7_SIM),
+}
+
+
+@pytest.mark.parametrize("case", [*BAD_INPUTS, *LONG_INPUTS])
+def test_every_data_error_message_is_under_1_kb(case, valid_folder, tmp_path):
+    edit, base = (BAD_INPUTS[case][0], None) if case in BAD_INPUTS else LONG_INPUTS[case]
+    folder = tmp_path / "ds"
+    shutil.copytree(base or valid_folder, folder)
+    edit(folder)
+    with pytest.raises(MetricLearnError) as info:
+        load_dataset(folder)
+    message = str(info.value)
+    assert len(message.encode()) < 1024 and "\n" not in message, message[:2000]
+    assert str(folder) in message  # the file is named
+
+
+def test_a_byte_order_mark_is_accepted_and_latin1_metadata_is_located(valid_folder, tmp_path):
+    folder = tmp_path / "ds"
+    shutil.copytree(valid_folder, folder)
+    for name in ("questions.csv", "responses.csv", "metadata.yaml"):  # as Excel's "CSV UTF-8" writes them
+        (folder / name).write_bytes(codecs.BOM_UTF8 + (folder / name).read_bytes())
+    assert list(load_dataset(folder).questions.columns) == list(load_dataset(valid_folder).questions.columns)
+    lines = (folder / "metadata.yaml").read_bytes().split(b"\n")
+    row = next(i for i, line in enumerate(lines) if b"command: pytest" in line)
+    lines[row] = lines[row].replace(b"pytest", b"pyt\xe9st")
+    (folder / "metadata.yaml").write_bytes(b"\n".join(lines))
+    column = lines[row].index(b"\xe9") + 1
+    offset = sum(len(line) + 1 for line in lines[:row]) + column - 1
+    with pytest.raises(MetricLearnError, match=rf"metadata\.yaml, line {row + 1}, byte {column} of the line "
+                                               rf"\(byte {offset} of the file\): byte 0xe9 after '.*pyt' is not UTF-8"):
+        load_dataset(folder)
+
+
+def test_the_64_bit_bounds_are_ids_and_a_continuous_start_may_be_any_angle(valid_folder, tmp_path):
+    folder = tmp_path / "ds"
+    shutil.copytree(valid_folder, folder)
+    low, high = str(-(2**63)), str(2**63 - 1)
+    set_cell("questions.csv", 0, "question_id", low)(folder)
+    set_cell("questions.csv", 1, "question_id", high)(folder)
+    set_cell("questions.csv", 0, "start_shoulder", "100.0")(folder)  # the shoulder is continuous
+    edit_table("responses.csv", lambda t: t.assign(question_id=t.question_id.replace({"0": low, "1": high})))(folder)
+    data = load_dataset(folder)
+    assert data.questions["question_id"].tolist() == [-(2**63), 2**63 - 1, 2, 3]
+    assert data.questions["start_shoulder"][0] == 100.0
+    assert set(data.responses["question_id"]) == {-(2**63), 2**63 - 1, 2, 3}
 
 
 def test_first_problem_in_reading_order_is_reported(valid_folder, tmp_path):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import lightning as L
+import numpy as np
 import pandas as pd
 import pytest
 import torch
@@ -81,11 +82,22 @@ def test_repeated_participants_count_again(data):
         ({"criterion": "closeness", "questions": [7]}, r"unknown question id 7.*\[0, 1, 2, 3\]"),
         ({"criterion": "closeness", "task": "contraction", "questions": [2]}, "question 2 has task 'expansion', but task='contraction'"),
         ({"criterion": "closeness", "participants": ["p9"]}, r"unknown participants \['p9'\]"),
+        ({"criterion": "closeness", "questions": [2.7]}, r"question id 2\.7 is not an integer"),  # not truncated to 2
+        ({"criterion": "closeness", "questions": [1, "2"]}, "question id '2' is not an integer"),
     ],
 )
 def test_bad_selection_lists_the_choices(data, kwargs, message):
     with pytest.raises(MetricLearnError, match=message):
         PreferenceDataset(data, **kwargs)
+
+
+def test_selections_take_integer_scalars_and_their_messages_stay_short(data):
+    assert PreferenceDataset(data, "naturalness", questions=[np.int64(3), torch.tensor(0)]).question_ids == [3, 0]
+    for kwargs in ({"criterion": "x" * 100_000}, {"criterion": "closeness", "questions": [10**40]},
+                   {"criterion": "closeness", "participants": [f"q{i}" for i in range(10_000)]}):
+        with pytest.raises(MetricLearnError) as info:
+            PreferenceDataset(data, **kwargs)
+        assert len(str(info.value)) < 1024, str(info.value)[:2000]
 
 
 def test_questions_without_answers_are_refused_not_dropped(tmp_path):

@@ -12,6 +12,7 @@ counts twice.
 
 from __future__ import annotations
 
+import operator
 from collections import Counter
 from collections.abc import Sequence
 
@@ -20,9 +21,18 @@ from torch.utils.data import Dataset
 
 from metriclearn.data.format import TASKS
 from metriclearn.data.io import PreferenceData
+from metriclearn.data.validate import listing, shown
 from metriclearn.errors import MetricLearnError
 
 __all__ = ["PreferenceDataset", "collate_questions"]
+
+
+def _question_id(qid: object) -> int:
+    """A question id as an int: ints and integer scalars (numpy, 0-d tensors) only, so 2.7 is refused, not truncated."""
+    try:
+        return operator.index(qid)
+    except TypeError:
+        raise MetricLearnError(f"question id {shown(qid)} is not an integer") from None
 
 
 def collate_questions(items: Sequence[dict[str, torch.Tensor]]) -> dict[str, torch.Tensor]:
@@ -52,9 +62,11 @@ class PreferenceDataset(Dataset):
         participants: Sequence | None = None,
     ):
         if criterion not in data.criteria:
-            raise MetricLearnError(f"unknown criterion {criterion!r}; {data.path} has criteria {list(data.criteria)}")
+            raise MetricLearnError(
+                f"unknown criterion {shown(criterion)}; {data.path} has criteria {listing(data.criteria)}"
+            )
         if task is not None and task not in TASKS:
-            raise MetricLearnError(f"unknown task {task!r}; expected one of {list(TASKS)} or None")
+            raise MetricLearnError(f"unknown task {shown(task)}; expected one of {list(TASKS)} or None")
         self.data, self.criterion, self.task = data, criterion, task
         table = data.questions
         row_of = {qid: row for row, qid in enumerate(table["question_id"].tolist())}
@@ -64,9 +76,12 @@ class PreferenceDataset(Dataset):
         else:
             rows = []
             for qid in questions:
-                if int(qid) not in row_of:
-                    raise MetricLearnError(f"unknown question id {qid!r}; {data.path} has ids {sorted(row_of)}")
-                row = row_of[int(qid)]
+                key = _question_id(qid)
+                if key not in row_of:
+                    raise MetricLearnError(
+                        f"unknown question id {shown(qid)}; {data.path} has ids {listing(sorted(row_of))}"
+                    )
+                row = row_of[key]
                 if task is not None and tasks[row] != task:
                     raise MetricLearnError(f"question {qid} has task {tasks[row]!r}, but task={task!r} was asked for")
                 rows.append(row)
@@ -77,7 +92,7 @@ class PreferenceDataset(Dataset):
         if empty:
             missing = [self.question_ids[i] for i in empty]
             raise MetricLearnError(
-                f"questions {missing} have no answers for criterion {criterion!r} from the selected participants; "
+                f"questions {listing(missing)} have no answers for criterion {criterion!r} from the selected participants; "
                 "leave them out with questions=[...]"
             )
         _, starts, choices = data.tensors()
@@ -100,7 +115,9 @@ class PreferenceDataset(Dataset):
             known = set(self.data.responses["participant_id"].tolist())
             unknown = sorted(set(self.participants) - known)
             if unknown:
-                raise MetricLearnError(f"unknown participants {unknown}; {self.data.path} has {sorted(known)}")
+                raise MetricLearnError(
+                    f"unknown participants {listing(unknown)}; {self.data.path} has {listing(sorted(known))}"
+                )
             times = Counter(self.participants)
             weights = torch.tensor([float(times[p]) for p in people], dtype=torch.float64)
         rows = torch.tensor([row_of[q] for q in answers["question_id"].tolist()], dtype=torch.long)

@@ -1,7 +1,8 @@
 """Reading and writing preference datasets: `load_dataset`, `write_dataset`, `PreferenceData`.
 
 Both directions go through the same validation (`metriclearn.data.validate`), so the writer
-cannot produce a folder the loader rejects.
+cannot produce a folder the loader rejects. Files are UTF-8 both ways (a leading byte-order mark, as
+Excel's "CSV UTF-8" writes, is allowed).
 
 >>> data = load_dataset("datasets/planar3_sim")
 >>> data.robot, data.dof, data.m, data.criteria[0], len(data.questions)
@@ -10,6 +11,7 @@ cannot produce a folder the loader rejects.
 
 from __future__ import annotations
 
+import codecs
 import io
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,10 +22,10 @@ import torch
 import yaml
 
 from metriclearn.data import format as fmt
-from metriclearn.data.validate import validate_metadata, validate_questions, validate_responses
+from metriclearn.data.validate import location, validate_metadata, validate_questions, validate_responses
 from metriclearn.errors import MetricLearnError
 
-__all__ = ["PreferenceData", "load_dataset", "write_dataset", "read_table"]
+__all__ = ["PreferenceData", "load_dataset", "write_dataset", "read_table", "read_text"]
 
 
 @dataclass(frozen=True)
@@ -47,12 +49,32 @@ class PreferenceData:
         return fmt.question_tensors(self.questions, self.joint_names, self.m, self.workspace_dim)
 
 
-def read_table(source: Path | io.StringIO, label: str) -> pd.DataFrame:
-    """A CSV as text cells with its header as columns; blank lines are kept as (empty) rows so
+def read_text(path: Path, table: bool) -> str:
+    """A dataset file's text, UTF-8 (with or without a byte-order mark); another encoding raises, naming the
+    line (as `location` does for a table) and the position of the first byte that is not UTF-8."""
+    data = path.read_bytes()
+    start = len(codecs.BOM_UTF8) if data.startswith(codecs.BOM_UTF8) else 0
+    try:
+        return data[start:].decode("utf-8")
+    except UnicodeDecodeError as exc:
+        offset = start + exc.start
+    line_start = data.rfind(b"\n", 0, offset) + 1
+    line = data.count(b"\n", 0, offset) + 1
+    where = location(str(path), line - 2) if table else f"{path}, line {line}"
+    before = data[line_start:offset].decode("utf-8", errors="replace")[-30:]
+    raise MetricLearnError(
+        f"{where}, byte {offset - line_start + 1} of the line (byte {offset} of the file): byte 0x{data[offset]:02x} "
+        f"after {before!r} is not UTF-8; the file is in another encoding, such as a latin-1 or Windows-1252 "
+        "export from a spreadsheet: save it as UTF-8 (in Excel: 'CSV UTF-8')"
+    )
+
+
+def read_table(text: str, label: str) -> pd.DataFrame:
+    """A CSV's text as text cells with its header as columns; blank lines are kept as (empty) rows so
     that row numbers match the file and nothing is skipped unnoticed."""
     try:
         raw = pd.read_csv(
-            source, header=None, dtype=str, keep_default_na=False, na_filter=False, skip_blank_lines=False
+            io.StringIO(text), header=None, dtype=str, keep_default_na=False, na_filter=False, skip_blank_lines=False
         )
     except pd.errors.EmptyDataError:
         raise MetricLearnError(f"{label}: the file is empty; expected a header line and data rows") from None
@@ -92,10 +114,11 @@ def _parse_yaml(text: str) -> Any:
 
 
 def _read_metadata(path: Path) -> Any:
+    text = read_text(path, table=False)
     try:
-        return _parse_yaml(path.read_text())
+        return _parse_yaml(text)
     except yaml.YAMLError as exc:
-        raise MetricLearnError(f"{path}: not valid YAML ({exc})") from None
+        raise MetricLearnError(f"{path}: not valid YAML ({str(exc)[:400]})") from None
 
 
 def load_dataset(path: str | Path) -> PreferenceData:
@@ -112,8 +135,8 @@ def load_dataset(path: str | Path) -> PreferenceData:
             raise MetricLearnError(f"{folder / name}: missing; a dataset folder needs "
                                    f"{fmt.QUESTIONS_FILE}, {fmt.RESPONSES_FILE} and {fmt.METADATA_FILE}")
     metadata = _read_metadata(folder / fmt.METADATA_FILE)
-    questions = read_table(folder / fmt.QUESTIONS_FILE, str(folder / fmt.QUESTIONS_FILE))
-    responses = read_table(folder / fmt.RESPONSES_FILE, str(folder / fmt.RESPONSES_FILE))
+    questions, responses = (read_table(read_text(folder / name, table=True), str(folder / name))
+                            for name in (fmt.QUESTIONS_FILE, fmt.RESPONSES_FILE))
     return _assemble(folder, metadata, questions, responses)
 
 
@@ -143,13 +166,13 @@ def write_dataset(
     data = _assemble(
         folder,
         _parse_yaml(meta_text),
-        read_table(io.StringIO(texts[fmt.QUESTIONS_FILE]), str(folder / fmt.QUESTIONS_FILE)),
-        read_table(io.StringIO(texts[fmt.RESPONSES_FILE]), str(folder / fmt.RESPONSES_FILE)),
+        read_table(texts[fmt.QUESTIONS_FILE], str(folder / fmt.QUESTIONS_FILE)),
+        read_table(texts[fmt.RESPONSES_FILE], str(folder / fmt.RESPONSES_FILE)),
     )
     existing = [name for name in texts if (folder / name).exists()]
     if existing and not overwrite:
         raise MetricLearnError(f"{folder}: already holds {existing}; pass overwrite=True to replace them")
     folder.mkdir(parents=True, exist_ok=True)
     for name, text in texts.items():
-        (folder / name).write_text(text)
+        (folder / name).write_text(text, encoding="utf-8")
     return data

@@ -1,20 +1,25 @@
 """Validation of a preference dataset: every problem raises, naming file, line and column.
 
 Checks run in passes, and the first problem of the first failing pass is reported:
-metadata.yaml (keys, robot, dof, joint names, m, criteria); then for questions.csv and
-responses.csv in turn the header (missing, extra or repeated columns), the cell values
-(parse, NaN, inf, empty) in reading order, and the row meanings (ids, labels, constraint) in
-row order. Rows are named as `line L (data row r)`: L counts lines as an editor does (the
-header is line 1) and r counts data rows from 1, so r = L - 1.
+metadata.yaml (keys and their types, robot, dof, joint names, m, criteria); then for
+questions.csv and responses.csv in turn the header (the number of choices against m; missing,
+extra or repeated columns), the cell values (parse, NaN, inf, empty, 64-bit range) in reading
+order, and the row meanings (ids, labels, joint limits, constraint) in row order. Rows are named
+as `line L (data row r)`: L counts lines as an editor does (the header is line 1) and r counts
+data rows from 1, so r = L - 1. Every message stays short (under 1 KB) whatever the files hold:
+quoted values are cut (`shown`) and lists of expected items abbreviated (`listing`).
 
 >>> location("questions.csv", 0, "task")
 "questions.csv, line 2 (data row 1), column 'task'"
+>>> listing(range(100))
+'[0, 1, 2, 3, 4, 5, ..., 98, 99] (100 items)'
 """
 
 from __future__ import annotations
 
 import datetime
 import re
+import reprlib
 from collections.abc import Callable, Mapping, Sequence
 from typing import NoReturn
 
@@ -28,6 +33,8 @@ from metriclearn.errors import MetricLearnError
 
 __all__ = [
     "location",
+    "shown",
+    "listing",
     "check_header",
     "parse_cells",
     "first_failure",
@@ -38,9 +45,31 @@ __all__ = [
 
 _INTEGER = re.compile(r"[+-]?\d+")
 _NAN = re.compile(r"[+-]?nan", re.IGNORECASE)
+_INT64 = (-(2**63), 2**63 - 1)
+_CHOICE = re.compile(r"choice(\d{1,9})_(.+)")  # a choice column; more digits than any m can be is not one
 
 #: One row-level check: (column label, column position, failing rows, message for a failing row).
 Check = tuple[str, int, np.ndarray, Callable[[int], str]]
+
+_SHOWN = reprlib.Repr()  # reprlib never builds the whole repr of a huge value, only what is shown
+_SHOWN.maxlevel, _SHOWN.maxdict, _SHOWN.maxlist, _SHOWN.maxtuple, _SHOWN.maxset = 3, 6, 6, 6, 6
+_SHOWN.maxstring = _SHOWN.maxlong = _SHOWN.maxother = 60
+
+
+def shown(value: object, limit: int = 80) -> str:
+    """`repr(value)`, cut to about `limit` characters with '...' (long text, lists, huge numbers)."""
+    text = _SHOWN.repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def listing(items: Sequence[object], limit: int = 8) -> str:
+    """`[a, b, c]` with every item `shown`; of more than `limit` items, the first limit - 2, '...', the last 2
+    and the count."""
+    items = list(items)
+    if len(items) <= limit:
+        return "[" + ", ".join(map(shown, items)) + "]"
+    head, tail = ", ".join(map(shown, items[: limit - 2])), ", ".join(map(shown, items[-2:]))
+    return f"[{head}, ..., {tail}] ({len(items)} items)"
 
 
 def location(file: str, row: int | None = None, column: str | None = None) -> str:
@@ -49,7 +78,7 @@ def location(file: str, row: int | None = None, column: str | None = None) -> st
     if row is not None:
         parts.append("line 1 (header)" if row < 0 else f"line {row + 2} (data row {row + 1})")
     if column is not None:
-        parts.append(f"column {column!r}")
+        parts.append(f"column {shown(column)}")
     return ", ".join(parts)
 
 
@@ -62,14 +91,25 @@ def check_header(file: str, header: Sequence[str], expected: Sequence[str], cont
     seen: set[str] = set()
     for name in header:
         if name in seen:
-            _fail(file, -1, name, f"column {name!r} appears twice")
+            _fail(file, -1, name, f"column {shown(name)} appears twice")
         seen.add(name)
+    columns = f"expected the columns {listing(expected, 20)} ({context})"  # planar3's 20 in full
     for name in expected:
         if name not in seen:
-            _fail(file, -1, name, f"missing column {name!r}; expected the columns {list(expected)} ({context})")
+            _fail(file, -1, name, f"missing column {shown(name)}; {columns}")
+    known = set(expected)
     for name in header:
-        if name not in expected:
-            _fail(file, -1, name, f"unexpected column {name!r}; expected the columns {list(expected)} ({context})")
+        if name not in known:
+            _fail(file, -1, name, f"unexpected column {shown(name)}; {columns}")
+
+
+def _integer_problem(v: str) -> str | None:
+    if not _INTEGER.fullmatch(v):
+        return "empty cell; expected an integer" if v == "" else f"value {shown(v)} is not an integer"
+    # more than 19 digits cannot be int64 (and int() of thousands of digits is refused by Python itself)
+    if len(v.lstrip("+-").lstrip("0")) > 19 or not _INT64[0] <= int(v) <= _INT64[1]:
+        return f"value {shown(v)} is outside the 64-bit integer range {_INT64[0]}..{_INT64[1]}"
+    return None
 
 
 def _cell_problems(text: pd.Series, kind: str) -> tuple[np.ndarray, list[str | None], pd.Series]:
@@ -82,9 +122,7 @@ def _cell_problems(text: pd.Series, kind: str) -> tuple[np.ndarray, list[str | N
             if v == "":
                 reasons[i] = "empty cell; expected a non-empty text"
     elif kind == "int":
-        for i, v in enumerate(values):
-            if not _INTEGER.fullmatch(v):
-                reasons[i] = "empty cell; expected an integer" if v == "" else f"value {v!r} is not an integer"
+        reasons = [_integer_problem(v) for v in values]
         parsed = pd.Series([int(v) if r is None else 0 for v, r in zip(values, reasons)], dtype="int64")
     else:
         parsed = pd.to_numeric(text, errors="coerce").astype("float64")
@@ -93,11 +131,11 @@ def _cell_problems(text: pd.Series, kind: str) -> tuple[np.ndarray, list[str | N
             if v == "":
                 reasons[i] = "empty cell; expected a finite number"
             elif _NAN.fullmatch(v.strip()):
-                reasons[i] = f"value {v!r} is NaN; expected a finite number"
+                reasons[i] = f"value {shown(v)} is NaN; expected a finite number"
             elif np.isnan(numbers[i]):
-                reasons[i] = f"value {v!r} is not a number"
+                reasons[i] = f"value {shown(v)} is not a number"
             elif np.isinf(numbers[i]):
-                reasons[i] = f"value {v!r} is infinite; expected a finite number"
+                reasons[i] = f"value {shown(v)} is infinite; expected a finite number"
     return np.array([r is not None for r in reasons]), reasons, parsed
 
 
@@ -106,7 +144,7 @@ def parse_cells(file: str, raw: pd.DataFrame, kinds: Mapping[str, str]) -> pd.Da
 
     Args:
         raw: the data rows as text, columns as in the file.
-        kinds: column -> "str", "int" or "float".
+        kinds: column -> "str", "int" (int64) or "float".
     """
     parsed, bad, reasons = {}, [], []
     for name in raw.columns:
@@ -142,62 +180,95 @@ def _is_int(value: object) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
+def _kind(value: object) -> str:
+    """What a YAML value is, in the words of the messages: 'text', 'an integer', 'a list', ..."""
+    kinds = ((bool, "a boolean"), (int, "an integer"), (float, "a decimal number"), (str, "text"), (list, "a list"),
+             (Mapping, "a mapping"), (datetime.date, "a date"), (type(None), "null"))
+    return next((name for kind, name in kinds if isinstance(value, kind)), type(value).__name__)
+
+
+def _typed(file: str, key: str, value: object, ok: bool, expected: str) -> None:
+    """Raise unless `ok`: the key's value must be `expected` (e.g. 'an integer'), not what it is."""
+    if not ok:
+        _key(file, key, f"must be {expected}, not {_kind(value)} ({shown(value)})")
+
+
 def validate_metadata(file: str, metadata: object) -> robots.Robot:
-    """Check metadata.yaml's content and return the robot it names."""
+    """Check metadata.yaml's content and return the robot it names; every key's type is checked before its value."""
     if not isinstance(metadata, Mapping):
         raise MetricLearnError(
-            f"{file}: expected a mapping with keys {list(fmt.METADATA_KEYS)}, got {type(metadata).__name__}"
+            f"{file}: expected a mapping with keys {list(fmt.METADATA_KEYS)}, got {_kind(metadata)} ({shown(metadata)})"
         )
     for key in fmt.METADATA_KEYS:
         if key not in metadata:
             _key(file, key, f"missing; metadata needs the keys {list(fmt.METADATA_KEYS)}")
     name = metadata["robot"]
-    if not isinstance(name, str) or name not in robots.ROBOTS:
-        _key(file, "robot", f"unknown robot {name!r}; expected one of {sorted(robots.ROBOTS)}")
+    _typed(file, "robot", name, isinstance(name, str), f"a robot's name as text, one of {sorted(robots.ROBOTS)}")
+    if name not in robots.ROBOTS:
+        _key(file, "robot", f"unknown robot {shown(name)}; expected one of {sorted(robots.ROBOTS)}")
     options = metadata.get("robot_options", {})
-    if not isinstance(options, Mapping):
-        _key(file, "robot_options", f"{options!r}; expected a mapping of robots.load options, e.g. {{link_lengths: [1.0, 0.9, 0.5]}}")
+    _typed(file, "robot_options", options, isinstance(options, Mapping),
+           "a mapping of robots.load options, e.g. {link_lengths: [1.0, 0.9, 0.5]}")
     try:
         robot = robots.load(name, **options)
-    except MetricLearnError as exc:
-        _key(file, "robot_options", str(exc))
-    if metadata["dof"] != robot.dof or not _is_int(metadata["dof"]):
-        _key(file, "dof", f"dof {metadata['dof']!r} does not match robot {name!r}, which has dof {robot.dof}")
-    if metadata["joint_names"] != list(robot.joint_names):
-        joints = list(robot.joint_names)
-        _key(file, "joint_names", f"{metadata['joint_names']!r} does not match robot {name!r}'s joints {joints}")
-    if not _is_int(metadata["m"]) or metadata["m"] < 2:
-        _key(file, "m", f"{metadata['m']!r}; expected the number of choices per question, an integer >= 2")
-    criteria = metadata["criteria"]
-    if (
-        not isinstance(criteria, list)
-        or not criteria
-        or not all(isinstance(c, str) and c for c in criteria)
-        or len(set(criteria)) != len(criteria)
-    ):
-        _key(file, "criteria", f"{criteria!r}; expected a non-empty list of distinct names, e.g. [naturalness]")
+    except (MetricLearnError, TypeError) as exc:  # TypeError: an option name that is not text
+        _key(file, "robot_options", f"{shown(dict(options))} cannot build robot {name!r}: {shown(str(exc), 300)}")
+    dof, joint_names, m, criteria = (metadata[key] for key in ("dof", "joint_names", "m", "criteria"))
+    _typed(file, "dof", dof, _is_int(dof), "an integer")
+    if dof != robot.dof:
+        _key(file, "dof", f"dof {dof} does not match robot {name!r}, which has dof {robot.dof}")
+    joints = list(robot.joint_names)
+    _typed(file, "joint_names", joint_names, isinstance(joint_names, list) and all(isinstance(j, str) for j in joint_names),
+           f"a list of joint names as text, {joints}")
+    if joint_names != joints:
+        _key(file, "joint_names", f"{shown(joint_names)} does not match robot {name!r}'s joints {joints}")
+    _typed(file, "m", m, _is_int(m), "an integer, the number of choices per question")
+    if m < 2:
+        _key(file, "m", f"{m}; expected the number of choices per question, an integer >= 2")
+    _typed(file, "criteria", criteria, isinstance(criteria, list) and all(isinstance(c, str) for c in criteria),
+           "a list of criterion names as text, e.g. [naturalness]")
+    if not criteria or not all(criteria) or len(set(criteria)) != len(criteria):
+        _key(file, "criteria", f"{shown(criteria)}; expected a non-empty list of distinct names, e.g. [naturalness]")
     created = metadata["created"]
-    if not isinstance(created, Mapping) or any(k not in created for k in fmt.CREATED_KEYS):
-        _key(file, "created", f"{created!r}; expected a mapping with keys {list(fmt.CREATED_KEYS)}")
-    if not isinstance(created["command"], str):
-        _key(file, "created.command", f"{created['command']!r}; expected the command line as text")
-    if created["seed"] is not None and not _is_int(created["seed"]):
-        _key(file, "created.seed", f"{created['seed']!r}; expected an integer or null")
-    if not isinstance(created["date"], (str, datetime.date)):
-        _key(file, "created.date", f"{created['date']!r}; expected an ISO date")
-    if not isinstance(metadata["simulated"], bool):
-        _key(file, "simulated", f"{metadata['simulated']!r}; expected true or false")
-    if metadata["simulated"] and not isinstance(metadata.get("ground_truth"), Mapping):
+    _typed(file, "created", created, isinstance(created, Mapping), f"a mapping with keys {list(fmt.CREATED_KEYS)}")
+    for key in fmt.CREATED_KEYS:
+        if key not in created:
+            _key(file, f"created.{key}", f"missing; created needs the keys {list(fmt.CREATED_KEYS)}")
+    command, seed, date = (created[key] for key in fmt.CREATED_KEYS)
+    _typed(file, "created.command", command, isinstance(command, str), "the command line as text")
+    _typed(file, "created.seed", seed, seed is None or _is_int(seed), "an integer or null")
+    _typed(file, "created.date", date, isinstance(date, (str, datetime.date)), "an ISO date, e.g. 2024-01-01")
+    simulated = metadata["simulated"]
+    _typed(file, "simulated", simulated, isinstance(simulated, bool), "true or false")
+    if simulated and not isinstance(metadata.get("ground_truth"), Mapping):
         _key(file, "ground_truth", "simulated data must record its ground truth (metrics, beta, lapse) as a mapping")
-    if not metadata["simulated"] and "ground_truth" in metadata:
+    if not simulated and "ground_truth" in metadata:
         _key(file, "ground_truth", "present, but simulated is false; human data has no ground truth")
     return robot
+
+
+def _limit_checks(
+    robot: robots.Robot, columns: Sequence[str], values: torch.Tensor, what: str, position: Mapping[str, int]
+) -> list[Check]:
+    """One check per joint column: a limited joint's value (n, d) within the robot's limits (+- LIMIT_TOLERANCE)."""
+    names, lower, upper, tol = robot.joint_names, robot.lower, robot.upper, fmt.LIMIT_TOLERANCE
+    outside = ~robot.continuous & ((values < lower - tol) | (values > upper + tol))
+    checks: list[Check] = []
+    for k, column in enumerate(columns):
+
+        def message(r: int, k: int = k) -> str:
+            return (f"{what} has {names[k]} = {values[r, k].item()!r}, outside the joint limits "
+                    f"[{lower[k].item():.6g}, {upper[k].item():.6g}] of the limited joint {names[k]!r}")
+
+        checks.append((column, position[column], outside[:, k].numpy(), message))
+    return checks
 
 
 def _constraint_checks(
     table: pd.DataFrame, robot: robots.Robot, m: int, position: Mapping[str, int]
 ) -> list[Check]:
-    """The task label agrees with the geometry; every choice is within the limits and reaches the target."""
+    """The task label agrees with the geometry; the start and every choice are within the limits; every choice
+    reaches the target."""
     names = robot.joint_names
     targets, starts, choices = fmt.question_tensors(table, names, m, robot.workspace_dim)
     geometric = np.array(robot.task(starts, targets), dtype=object)
@@ -209,19 +280,12 @@ def _constraint_checks(
 
     contradicted = (table["task"].isin(fmt.TASKS) & (table["task"] != geometric)).to_numpy()
     checks: list[Check] = [("task", position["task"], contradicted, label_message)]
-    lower, upper, tol = robot.lower, robot.upper, fmt.LIMIT_TOLERANCE
-    outside = ~robot.continuous & ((choices < lower - tol) | (choices > upper + tol))
+    checks += _limit_checks(robot, fmt.start_columns(names), starts, "the start", position)
     reached = robot.end_effector(choices)
     miss = (reached - targets[:, None, :]).norm(dim=-1)
     for j in range(m):
         columns = fmt.choice_columns(names, j)
-        for k, column in enumerate(columns):
-
-            def limit_message(r: int, j: int = j, k: int = k) -> str:
-                return (f"choice {j} has {names[k]} = {choices[r, j, k].item()!r}, outside the joint limits "
-                        f"[{lower[k].item():.6g}, {upper[k].item():.6g}]")
-
-            checks.append((column, position[column], outside[:, j, k].numpy(), limit_message))
+        checks += _limit_checks(robot, columns, choices[:, j], f"choice {j}", position)
 
         def miss_message(r: int, j: int = j, columns: list[str] = columns) -> str:
             return (f"choice {j} (columns {columns}) does not satisfy the question's constraint: its end effector "
@@ -232,8 +296,24 @@ def _constraint_checks(
     return checks
 
 
+def _check_choice_count(file: str, header: Sequence[str], robot: robots.Robot, m: int) -> None:
+    """metadata.yaml's m against the header's choice<j>_<joint> columns, before any list of size m is built: the
+    expected header then has at most dof + 6 more names than the file's."""
+    joints = set(robot.joint_names)
+    found = [int(match[1]) for column in header if (match := _CHOICE.fullmatch(column)) and match[2] in joints]
+    count = max(found) + 1 if found else 0
+    if count != m:
+        columns = f"choice<j>_<joint> columns for j = 0..{count - 1}" if count else "no choice<j>_<joint> columns"
+        _fail(file, -1, None, f"the header has {columns}, {count} choices per question, but metadata.yaml's m is "
+                              f"{shown(m)}; m must be the number of choices per question")
+    if m * robot.dof > len(header):
+        _fail(file, -1, None, f"the header has {len(found)} choice<j>_<joint> columns, but m = {m} choices of "
+                              f"{robot.dof} joints need {m * robot.dof}")
+
+
 def validate_questions(file: str, raw: pd.DataFrame, robot: robots.Robot, m: int) -> pd.DataFrame:
     """Check questions.csv (raw text, header as columns); return it typed, in the writer's column order."""
+    _check_choice_count(file, list(raw.columns), robot, m)
     expected = fmt.question_columns(robot.joint_names, m, robot.workspace_dim)
     context = (f"robot {robot.name!r} has dof={robot.dof} joints {list(robot.joint_names)}, "
                f"workspace_dim={robot.workspace_dim}, m={m} choices")
@@ -249,9 +329,9 @@ def validate_questions(file: str, raw: pd.DataFrame, robot: robots.Robot, m: int
         ("question_id", position["question_id"], ids.duplicated().to_numpy(),
          lambda r: f"question_id {ids[r]} is already used on line {first_use[r] + 2}; ids must be unique"),
         ("robot", position["robot"], (table["robot"] != robot.name).to_numpy(),
-         lambda r: f"robot {table['robot'][r]!r} does not match metadata.yaml's robot {robot.name!r}"),
+         lambda r: f"robot {shown(table['robot'][r])} does not match metadata.yaml's robot {robot.name!r}"),
         ("task", position["task"], ~table["task"].isin(fmt.TASKS).to_numpy(),
-         lambda r: f"unknown task {table['task'][r]!r}; expected one of {list(fmt.TASKS)}"),
+         lambda r: f"unknown task {shown(table['task'][r])}; expected one of {list(fmt.TASKS)}"),
         *_constraint_checks(table, robot, m, position),
     ]
     first_failure(file, checks)
@@ -276,14 +356,14 @@ def validate_responses(
     def duplicate_message(r: int) -> str:
         same = (table[keys] == table.loc[r, keys]).all(axis=1).to_numpy() & (first == 0)
         earlier = int(np.flatnonzero(same)[0])
-        return (f"participant {table['participant_id'][r]!r} answers question {table['question_id'][r]} for criterion "
-                f"{table['criterion'][r]!r} a second time (first on line {earlier + 2}); each may answer once")
+        return (f"participant {shown(table['participant_id'][r])} answers question {table['question_id'][r]} for criterion "
+                f"{shown(table['criterion'][r])} a second time (first on line {earlier + 2}); each may answer once")
 
     checks: list[Check] = [
         ("question_id", position["question_id"], ~table["question_id"].isin(known_ids).to_numpy(),
-         lambda r: f"unknown question_id {table['question_id'][r]}; questions.csv has ids {sorted(known_ids)}"),
+         lambda r: f"unknown question_id {table['question_id'][r]}; questions.csv has ids {listing(sorted(known_ids))}"),
         ("criterion", position["criterion"], ~table["criterion"].isin(list(criteria)).to_numpy(),
-         lambda r: f"unknown criterion {table['criterion'][r]!r}; metadata.yaml lists {list(criteria)}"),
+         lambda r: f"unknown criterion {shown(table['criterion'][r])}; metadata.yaml lists {listing(criteria)}"),
         ("choice", position["choice"], ((table["choice"] < 0) | (table["choice"] >= m)).to_numpy(),
          lambda r: f"choice {table['choice'][r]} is out of range; expected a 0-based index in 0..{m - 1}"),
         ("criterion", max(position[k] for k in keys), repeated, duplicate_message),
