@@ -15,8 +15,9 @@ Anything else raises `MetricLearnError` naming the file and saying it is "damage
 metriclearn checkpoint": a file truncated anywhere, a flipped bit, `torch.save` of a tensor or
 of any other object, a text, empty or zip file renamed ``.ckpt``. The checksum is what catches
 a flipped bit that torch would load without complaint: torch's zip reader does not check the
-archive's CRC-32s, and the archive stores tensors uncompressed, so a flip in a tensor's bytes,
-or in a hyper-parameter such as ``continuous``, would otherwise load as a different M.
+archive's CRC-32s, and the archive stores tensors uncompressed, so a flip in a tensor's bytes
+(the parameters or the continuous mask) would otherwise load as a different M, and one in a
+hyper-parameter (``lkj_eta``, a label such as ``criterion``) as a different learner.
 Lightning's own bookkeeping in the file (epoch, loop state, its version, which Lightning
 rewrites on loading) is not covered: `load_metric` does not read it, and a damaged version
 string fails Lightning's loading, which `load_from_checkpoint` reports the same way.
