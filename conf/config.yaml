@@ -5,6 +5,8 @@
 # hydra/launcher=joblib is the joblib plugin's own config (loky processes, n_jobs=-1: one per core;
 # set hydra.launcher.n_jobs=N to change); every job runs with `threads` torch threads and the
 # BLAS/OpenMP thread counts below.
+# Every numeric key is checked against its range before the run writes anything (metriclearn/run_config.py);
+# a bad value, like any metriclearn error, ends the command with one line on stderr and exit code 2.
 defaults:
   - dataset: planar3_sim
   - metric: full
@@ -17,20 +19,23 @@ defaults:
 
 criterion: naturalness    # one of the dataset's criteria (metadata.yaml)
 task: contraction         # contraction | expansion | null (both)
-seed: 0                   # seeds the question split and Lightning
-val_fraction: 0.0         # share of questions held out for validation (seeded split); 0: none
-folds: null               # k-fold cross-validation instead of val_fraction: folds=k fold=i
+seed: 0                   # seeds the question split and Lightning: an integer in 0..4294967295
+val_fraction: 0.0         # share of questions held out for validation (seeded split), in [0, 1); 0: none
+folds: null               # k-fold cross-validation instead of val_fraction: folds=k (>= 2) fold=i (0..k-1)
 fold: null
-threads: 1                # torch intra-op threads per run (torch.set_num_threads); the problems are tiny, so
-                          # one thread is fastest and parallel sweep jobs never oversubscribe the cores
+threads: 1                # torch intra-op threads per run (torch.set_num_threads), >= 1 or null; the problems are
+                          # tiny, so one thread is fastest and parallel sweep jobs never oversubscribe the cores
+overwrite: false          # a run folder that already holds a run (metrics.json, metric.ckpt, tensorboard/ or the
+                          # stale lock of a killed run) is refused; true replaces that run. A running one is always refused.
 
 optimizer:
   name: lbfgs             # lbfgs (full batch, strong-Wolfe line search) | adam
-  lr: 1.0
-  max_iter: 20            # L-BFGS iterations (Adam steps) per epoch, each logged; see trainer.max_epochs
-  tolerance_grad: 1.0e-9
+  lr: 1.0                 # > 0
+  max_iter: 20            # L-BFGS iterations (Adam steps) per epoch, each logged, >= 1; see trainer.max_epochs
+  tolerance_grad: 1.0e-9  # >= 0
   tolerance_change: 1.0e-10
-  history_size: 20         # L-BFGS memory (the problems have 3 to 28 parameters)
+  history_size: 20         # L-BFGS memory (the problems have 3 to 28 parameters), >= 1
+  gradient_tolerance: 1.0e-2  # > 0: a fit that stops further from stationary (gradient norm, projected gradient in M) is not converged
 
 hydra:
   job:
@@ -38,3 +43,6 @@ hydra:
       OMP_NUM_THREADS: "1"
       MKL_NUM_THREADS: "1"
       OPENBLAS_NUM_THREADS: "1"
+  callbacks:
+    run_directory:        # claims the run folder before Hydra writes .hydra/ into it (metriclearn/run_directory.py)
+      _target_: metriclearn.train.RunDirectoryCallback

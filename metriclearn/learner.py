@@ -6,7 +6,10 @@ search, run under manual optimisation: each epoch is what one `LBFGS.step` of up
 iterations runs, taken one iteration at a time (`metriclearn.optimizer_iterations`, the same
 iterates bit for bit); training stops at the first epoch that ends on L-BFGS's own tolerance
 tests rather than its iteration/evaluation budget, and a fit that never gets there warns.
-Adam (`max_iter` steps per epoch) is the alternative.
+Adam (`max_iter` steps per epoch) is the alternative. Stopping is not enough to be converged:
+the gradient norm at the final parameters must be within `gradient_tolerance` too (an Adam step
+too large can stall far from the optimum). After the fit, whether the training answers identify
+M at all is checked (`metriclearn.fit_checks`); every doubt is a warning.
 
 Logged for every optimiser iteration, from the initial metric (step 0), with the iteration as
 the step (`metriclearn.iterate_scalars`; an epoch's iterates are written at its end): train KL,
@@ -24,6 +27,7 @@ torch.Size([3, 3])
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 
@@ -31,14 +35,18 @@ import lightning as L
 import torch
 
 from metriclearn.errors import MetricLearnError
+from metriclearn.fit_checks import hessian_condition_number, identifiability_warnings, stationarity_residual
 from metriclearn.iterate_scalars import Iterate, iterate_scalars
 from metriclearn.metrics import Euclidean, build_metric
 from metriclearn.objective import kl_divergence
 from metriclearn.optimizer_iterations import MemoisedClosure, lbfgs_iterations
 
-__all__ = ["OPTIMIZERS", "MetricLearner"]
+__all__ = ["GRADIENT_TOLERANCE", "OPTIMIZERS", "MetricLearner"]
 
 OPTIMIZERS = ("lbfgs", "adam")
+# the default gradient_tolerance: an order of magnitude above what the L-BFGS fits of the paper's
+# grid reach, orders below a fit stalled far from the optimum (docs/training.md, "Convergence")
+GRADIENT_TOLERANCE = 1e-2
 _PRIMITIVES = (str, int, float, bool, type(None))
 
 
@@ -57,10 +65,21 @@ class MetricLearner(L.LightningModule):
         tolerance_grad, tolerance_change: L-BFGS tolerances (max |gradient|; change in loss or
             step); Adam stops when the loss changes by less than tolerance_change.
         history_size: L-BFGS memory.
+        gradient_tolerance: how far from stationary the point reached may be and still count as
+            converged, for both the loss's gradient norm in the parameters and the KL's projected
+            gradient in M (`metriclearn.fit_checks.stationarity_residual`, which a saturated
+            parameterisation cannot hide); an optimiser that stops on its own tests (or Adam's loss
+            change) further away is reported as not converged.
         joint_names, robot, criterion, task: descriptive, stored with the checkpoint and used in
             figure labels and hparams.
 
-    After `fit`: `converged` (bool) and `iterations` (optimiser iterations in all).
+    After `fit`: `converged` (bool: the optimiser stopped on its tolerance tests, within
+    `gradient_tolerance` of stationary), `iterations` (optimiser iterations in all),
+    `gradient_norm` (of the loss in the parameters, at the final ones), `stationarity_residual`
+    (the KL's projected gradient in M; None with a MAP prior, whose optimum is not the KL's),
+    `hessian_condition_number` (of the KL's Hessian in M's free entries at the fit,
+    `metriclearn.fit_checks`; None when nothing is free) and `fit_warnings` (why the fit may not
+    be trusted: not converged, data that do not identify M; each also raised as a RuntimeWarning).
     """
 
     def __init__(
@@ -76,6 +95,7 @@ class MetricLearner(L.LightningModule):
         tolerance_grad: float = 1e-9,
         tolerance_change: float = 1e-10,
         history_size: int = 20,
+        gradient_tolerance: float = GRADIENT_TOLERANCE,
         joint_names: Sequence[str] | None = None,
         robot: str | None = None,
         criterion: str | None = None,
@@ -90,6 +110,8 @@ class MetricLearner(L.LightningModule):
             raise MetricLearnError(f"unknown optimizer {optimizer!r}; expected one of {list(OPTIMIZERS)}")
         if not isinstance(max_iter, int) or max_iter < 1:
             raise MetricLearnError(f"max_iter must be a positive int, got {max_iter!r}")
+        if not isinstance(gradient_tolerance, (int, float)) or not gradient_tolerance > 0 or not math.isfinite(gradient_tolerance):
+            raise MetricLearnError(f"gradient_tolerance must be a finite number > 0, got {gradient_tolerance!r}")
         continuous = None if continuous is None else [bool(c) for c in continuous]
         joint_names = None if joint_names is None else [str(n) for n in joint_names]
         # saves the arguments as they are now (plain lists and dicts), so checkpoints load with weights_only=True
@@ -99,6 +121,13 @@ class MetricLearner(L.LightningModule):
         self.euclidean = Euclidean(dof, continuous)  # the fixed baseline I / sqrt(d), never trained
         self.converged = False
         self.iterations = 0
+        self.gradient_norm: float | None = None
+        self.hessian_condition_number: float | None = None
+        self.fit_warnings: list[str] = []
+        self.stationarity_residual: float | None = None
+        self._stopped = False  # the optimiser's own verdict: it ended on its tolerance tests
+        # a MAP prior (lkj_eta) moves the optimum off the KL's stationary points in M
+        self._map = bool(self.metric.log_prior().requires_grad)
 
     # ----------------------------------------------------------------- objective
     def _objective_terms(self, batch: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -176,11 +205,11 @@ class MetricLearner(L.LightningModule):
             closure()
             iterates.append(Iterate.of(0, closure))  # iteration 0: the initial metric
         if optimizer is None:
-            self.converged = True
+            self._stopped = True
         elif self.hparams.optimizer == "lbfgs":
-            self.converged = lbfgs_iterations(optimizer, closure, self.hparams.max_iter, 2 * self.hparams.max_iter, on_iteration)
+            self._stopped = lbfgs_iterations(optimizer, closure, self.hparams.max_iter, 2 * self.hparams.max_iter, on_iteration)
         else:
-            self.converged = self._adam_epoch(optimizer, closure, on_iteration)
+            self._stopped = self._adam_epoch(optimizer, closure, on_iteration)
         with torch.no_grad():
             euclidean = kl_divergence(self.euclidean, batch)  # the baseline's per-question KL, fixed
         if iterates:
@@ -189,8 +218,37 @@ class MetricLearner(L.LightningModule):
         closure()  # the point reached (a memo hit): the epoch's values for callback_metrics, not the logger
         [values] = iterate_scalars([Iterate.of(self.iterations, closure)], euclidean)
         self.log_dict(values, on_step=False, on_epoch=True, batch_size=batch["probs"].shape[0], logger=False)
-        if self.converged:
+        if self._stopped or self.current_epoch + 1 == self.trainer.max_epochs:  # the last epoch
+            self._check_fit(batch, closure.gradient_norm())
+        if self._stopped:
             self.trainer.should_stop = True
+
+    def _check_fit(self, batch: Mapping[str, torch.Tensor], gradient_norm: float) -> None:
+        """`converged`, `gradient_norm`, `stationarity_residual`, `hessian_condition_number` and `fit_warnings`
+        at the point reached (in the last training step: callbacks read them in their on_train_end, which
+        runs before the module's)."""
+        h = self.hparams
+        with torch.no_grad():
+            matrix = self.metric.matrix()
+        self.gradient_norm = gradient_norm
+        self.stationarity_residual = None
+        if not self._map:
+            self.stationarity_residual = stationarity_residual(matrix, batch, self.metric.continuous, h.metric, h.normalization)
+        self.hessian_condition_number = hessian_condition_number(matrix, batch, self.metric.continuous, h.metric, h.normalization)
+        stationary = gradient_norm <= h.gradient_tolerance and (self.stationarity_residual or 0.0) <= h.gradient_tolerance
+        self.converged = self._stopped and stationary
+        self.fit_warnings = []
+        if not self._stopped:
+            budget = f"{self.trainer.max_epochs} epochs x {h.max_iter} iterations"
+            self.fit_warnings.append(f"{h.optimizer} did not converge within {budget}; the KL may be above the optimum "
+                                     "(raise trainer.max_epochs or optimizer.max_iter)")
+        elif not stationary:
+            residual = "n/a" if self.stationarity_residual is None else f"{self.stationarity_residual:.3g}"
+            self.fit_warnings.append(f"{h.optimizer} stopped away from a stationary point: gradient norm {gradient_norm:.3g}, "
+                                     f"projected gradient in M {residual}, above gradient_tolerance {h.gradient_tolerance:g}; "
+                                     f"the KL may be far above the optimum (lower optimizer.lr={h.lr:g}, or use lbfgs)")
+        # at a point that is not a minimum the Hessian says nothing about the data
+        self.fit_warnings += identifiability_warnings(batch, self.hessian_condition_number if self.converged else None)
 
     def validation_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> None:
         values = {f"val/{k}": v for k, v in self.evaluate(batch).items()}
@@ -199,7 +257,5 @@ class MetricLearner(L.LightningModule):
             self.logger.log_metrics(values, step=self.iterations)  # on the training scalars' iteration axis
 
     def on_train_end(self) -> None:
-        if not self.converged:
-            budget = f"{self.trainer.max_epochs} epochs x {self.hparams.max_iter} iterations"
-            warnings.warn(f"{self.hparams.optimizer} did not converge within {budget}; the KL may be above the optimum "
-                          "(raise trainer.max_epochs or optimizer.max_iter)", RuntimeWarning, stacklevel=2)
+        for message in self.fit_warnings:
+            warnings.warn(message, RuntimeWarning, stacklevel=2)

@@ -37,6 +37,7 @@ False
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -86,6 +87,10 @@ class MemoisedClosure:
     def max_abs_grad(self) -> float:
         """Largest |gradient| over all parameters at the current point (0 without any)."""
         return max((grad.abs().max().item() for grad in self.grads if grad is not None), default=0.0)
+
+    def gradient_norm(self) -> float:
+        """Euclidean norm of the gradient over all parameters at the current point (0 without any)."""
+        return math.sqrt(sum(grad.square().sum().item() for grad in self.grads if grad is not None))
 
 
 def lbfgs_iterations(

@@ -2,14 +2,22 @@
 
 Each run loads the configured dataset (its robot comes from metadata.yaml), fits a
 `MetricLearner` to one (criterion, task) and writes into its Hydra output directory:
-``metrics.json`` (learned and Euclidean KL, M, costs, correlations, overrides, ...),
-``metric.ckpt`` (load with `metriclearn.load_metric`) and, with the TensorBoard logger,
-``tensorboard/``. The learner and the data module are built from their config groups
+``metric.ckpt`` (load with `metriclearn.load_metric`), with the TensorBoard logger
+``tensorboard/``, and last ``metrics.json`` (learned and Euclidean KL, M, costs, correlations,
+overrides, the checkpoint's SHA-256, ...). The learner and the data module are built from their config groups
 (``model``, ``data``: Hydra's ``instantiate`` of a ``_target_``), the robot's dof, joints and
 name added from the dataset. The configs (the repository's top-level ``conf/``) and the shipped
 datasets (``datasets/``) are installed as the packages ``metriclearn.conf`` and
 ``metriclearn.datasets`` and found through importlib.resources, so the command works from any
 working directory, in an editable install or not.
+
+Runs cannot mix (`metriclearn.run_directory`): a run claims its folder before it writes into it
+and refuses one that holds a finished, killed or running run unless ``overwrite=true``; for
+the command line, `RunDirectoryCallback` (conf/config.yaml's ``hydra.callbacks``) claims it
+before Hydra writes ``.hydra/`` there. The checkpoint and metrics.json are written atomically.
+On the command line a `MetricLearnError` (a bad config value, dataset or folder) ends the
+command with its message alone, one line on stderr, and exit code 2 (``HYDRA_FULL_ERROR=1``:
+the traceback instead).
 
     metriclearn-train                                    # planar3, naturalness, contraction, full
     metriclearn-train -m metric=diagonal,full criterion=naturalness,similarity,closeness,predictability \\
@@ -27,6 +35,8 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import os
+import sys
 import warnings
 from collections.abc import Iterator, Sequence
 from importlib import resources
@@ -38,21 +48,22 @@ import lightning as L
 import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.errors import InstantiationException
+from hydra.experimental.callback import Callback
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from metriclearn import robots
 from metriclearn.data.datamodule import PreferenceDataModule
 from metriclearn.errors import MetricLearnError
+from metriclearn.run_config import check_run_config
+from metriclearn.run_directory import (CHECKPOINT_FILE, LOCK_FILE, METRICS_FILE, claim, file_sha256, hold, take_held,
+                                       write_atomic)
 from metriclearn.tensorboard_summary import TensorBoardSummary
 
-__all__ = ["CHECKPOINT_FILE", "CONFIG_PACKAGE", "DATASETS_PACKAGE", "METRICS_FILE", "main", "run"]
+__all__ = ["CHECKPOINT_FILE", "CONFIG_PACKAGE", "DATASETS_PACKAGE", "METRICS_FILE", "RunDirectoryCallback", "main", "run"]
 
 CONFIG_PACKAGE = "metriclearn.conf"
 DATASETS_PACKAGE = "metriclearn.datasets"
-METRICS_FILE = "metrics.json"
-CHECKPOINT_FILE = "metric.ckpt"
-
 # paths/default.yaml: ${metriclearn_datasets:} is the folder of the shipped datasets
 OmegaConf.register_new_resolver("metriclearn_datasets", lambda: str(resources.files(DATASETS_PACKAGE)), replace=True)
 
@@ -96,21 +107,27 @@ def _quiet_lightning() -> Iterator[None]:
 
 
 def run(cfg: DictConfig, output_dir: str | Path, overrides: Sequence[str] = ()) -> dict[str, Any]:
-    """Fit the configured metric, write metrics.json and the checkpoint into output_dir, return the record.
+    """Fit the configured metric, write the checkpoint and then metrics.json into output_dir, return the record.
 
-    `cfg.threads` applies for the duration of the call (torch's thread count is restored after).
+    The config's keys are checked first (`metriclearn.run_config`), then output_dir is claimed
+    (`metriclearn.run_directory.claim`, or the claim the command line took for it): a folder
+    that holds a finished, killed or running run is a MetricLearnError naming it, unless
+    ``cfg.overwrite`` (a running one always). `cfg.threads` applies for the duration of the
+    call (torch's thread count is restored after).
     """
+    check_run_config(cfg)
+    run_claim = take_held(output_dir) or claim(output_dir, overwrite=cfg.overwrite)
     threads = torch.get_num_threads()
     try:
         if cfg.threads is not None:
-            torch.set_num_threads(int(cfg.threads))
-        return _fit_and_record(cfg, Path(output_dir), overrides)
+            torch.set_num_threads(cfg.threads)
+        return _fit_and_record(cfg, run_claim.folder, overrides)
     finally:
         torch.set_num_threads(threads)
+        run_claim.release()
 
 
 def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str]) -> dict[str, Any]:
-    output_dir.mkdir(parents=True, exist_ok=True)
     L.seed_everything(cfg.seed, workers=True, verbose=False)
     # The data module validates criterion and task against the dataset before any work.
     datamodule: PreferenceDataModule = _instantiate(cfg.data)
@@ -125,7 +142,7 @@ def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str])
     with _quiet_lightning():
         trainer = L.Trainer(**trainer_args, logger=logger, callbacks=[TensorBoardSummary()], default_root_dir=str(output_dir))
         trainer.fit(learner, datamodule=datamodule)
-        trainer.save_checkpoint(output_dir / CHECKPOINT_FILE, weights_only=True)
+        write_atomic(output_dir / CHECKPOINT_FILE, lambda path: trainer.save_checkpoint(path, weights_only=True))
 
     train = learner.evaluate(datamodule.train_dataset.batch())
     val = learner.evaluate(datamodule.val_dataset.batch()) if datamodule.val_dataset is not None else None
@@ -145,10 +162,15 @@ def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str])
             "joint_names": list(robot.joint_names), "matrix": matrix.tolist(), "costs": learner.metric.costs().tolist(),
             "correlations": learner.metric.correlations().tolist(), "eigenvalues": eigenvalues.tolist(),
             "condition_number": (eigenvalues[-1] / eigenvalues[0]).item(),
-            "converged": learner.converged, "iterations": learner.iterations, "epochs": trainer.current_epoch,
+            "converged": learner.converged, "gradient_norm": learner.gradient_norm,
+            "stationarity_residual": learner.stationarity_residual,
+            "iterations": learner.iterations, "epochs": trainer.current_epoch,
+            "hessian_condition_number": learner.hessian_condition_number, "warnings": list(learner.fit_warnings),
             "overrides": list(overrides), "checkpoint": CHECKPOINT_FILE,
+            "checkpoint_sha256": file_sha256(output_dir / CHECKPOINT_FILE),
         }
-    (output_dir / METRICS_FILE).write_text(json.dumps(record, indent=2) + "\n")
+    # last: a folder with metrics.json holds a finished run, its checkpoint complete (and checksummed)
+    write_atomic(output_dir / METRICS_FILE, lambda path: path.write_text(json.dumps(record, indent=2) + "\n"))
     _report(record)
     return record
 
@@ -166,11 +188,58 @@ def _report(record: dict[str, Any]) -> None:
     print(f"M =\n{rows(record['matrix'])}")
     print("costs = " + " ".join(f"{n}={c:.4f}" for n, c in zip(names, record["costs"])))
     print(f"correlations =\n{rows(record['correlations'])}")
+    for message in record["warnings"]:
+        print(f"WARNING: {message}")
+
+
+@contextlib.contextmanager
+def _command_line_errors() -> Iterator[None]:
+    """A MetricLearnError ends the command with its message alone: one line on stderr, exit code 2.
+
+    Hydra would print a traceback and exit with 1; SystemExit passes through its job runner and
+    its error report (both catch Exception). With HYDRA_FULL_ERROR=1 the error goes on as usual.
+    """
+    try:
+        yield
+    except MetricLearnError as exc:
+        if os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        print(" ".join(str(exc).splitlines()), file=sys.stderr, flush=True)
+        raise SystemExit(2) from None
+
+
+class RunDirectoryCallback(Callback):
+    """Hydra callback (conf/config.yaml ``hydra.callbacks``): what must happen before Hydra writes into a run folder.
+
+    A single run's config is checked and its folder claimed before Hydra writes ``.hydra/`` and
+    its log there, so a refused run changes nothing in a folder that holds another; `run` takes
+    the claim over. A sweep (``-m``) into a folder that already holds runs is refused before its
+    first job, unless ``overwrite=true``; each job still claims its own folder.
+    """
+
+    def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        with _command_line_errors():
+            check_run_config(config)
+            hold(claim(str(OmegaConf.select(config, "hydra.run.dir")), overwrite=config.overwrite))
+
+    def on_run_end(self, config: DictConfig, **kwargs: Any) -> None:
+        left = take_held(str(OmegaConf.select(config, "hydra.run.dir")))  # the job never ran to take it
+        if left is not None:
+            left.release()
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        with _command_line_errors():
+            sweep = Path(str(OmegaConf.select(config, "hydra.sweep.dir")))
+            held = sorted({str(p.parent) for name in (METRICS_FILE, CHECKPOINT_FILE, LOCK_FILE) for p in sweep.rglob(name)})
+            if held and not config.overwrite:
+                raise MetricLearnError(f"sweep directory {str(sweep)!r} already holds {len(held)} run(s) (e.g. {held[0]!r}); "
+                                       "pass overwrite=true to replace them, or choose another hydra.sweep.dir")
 
 
 def _task(cfg: DictConfig) -> None:
-    hydra_cfg = HydraConfig.get()
-    run(cfg, hydra_cfg.runtime.output_dir, list(hydra_cfg.overrides.task))
+    with _command_line_errors():
+        hydra_cfg = HydraConfig.get()
+        run(cfg, hydra_cfg.runtime.output_dir, list(hydra_cfg.overrides.task))
 
 
 def main() -> None:

@@ -1,37 +1,60 @@
-"""Summarise a `metriclearn-train -m` sweep in the layout of the paper's Tables I and II.
+"""Summarise a `metriclearn-train -m` sweep in the layout of the paper's Tables I and II, reporting every job.
 
-Reads every ``metrics.json`` under SWEEP_DIR (never the logs) and prints, per robot, a
-markdown table with one row per (criterion, task) and the summed KL divergence of the
-Euclidean metric and of each learned metric family; each table is also saved as
-``kl_table_<robot>.csv``.
+A job is a folder under SWEEP_DIR with ``.hydra/`` (Hydra's record of it) or a ``metrics.json``.
+Each is checked, from its files only (never the logs):
 
-    python scripts/summarize_sweep.py multirun/2024-01-01/12-00-00 [--out DIR]
+- complete: it has ``metrics.json``, which a run writes last; without one it is running (its
+  lock is held), killed (a stale lock) or ended without a result;
+- current: the overrides recorded in ``metrics.json`` are those of ``.hydra/overrides.yaml``
+  (otherwise the file is stale, from an earlier run in that folder);
+- intact: the checkpoint is there with the SHA-256 that ``metrics.json`` records;
+- converged (``converged: false`` runs are marked ``*`` in the table).
+
+Per robot it prints a markdown table with one row per (criterion, task) and the summed KL
+divergence of the Euclidean metric and of each learned metric family, from the complete,
+current and intact jobs, and saves it as ``kl_table_<robot>.csv``; then every job that has a
+problem, with the problem. ``--strict`` exits with code 1 when any job has one.
+
+    python scripts/summarize_sweep.py multirun/2024-01-01/12-00-00 [--out DIR] [--strict]
 
 >>> records = pd.DataFrame({"robot": ["planar3"] * 2, "criterion": ["naturalness"] * 2, "task": ["contraction"] * 2,
 ...                         "column": ["diagonal", "full"], "kl_euclidean": [8.5, 8.5], "kl_learned": [3.0, 2.1],
-...                         "n_questions": [18, 18], "file": ["a", "b"]})
->>> print(to_markdown(kl_tables(records)["planar3"]))
+...                         "n_questions": [18, 18], "converged": [True, False], "file": ["a", "b"]})
+>>> print(to_markdown(kl_tables(records)["planar3"], marked={("naturalness", "contraction", "full")}))
 | criterion | task | questions | Euclidean | diagonal | full |
 |---|---|---:|---:|---:|---:|
-| naturalness | contraction | 18 | 8.5000 | 3.0000 | 2.1000 |
+| naturalness | contraction | 18 | 8.5000 | 3.0000 | 2.1000* |
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-from collections.abc import Sequence
+import sys
+from collections.abc import Collection, Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 import pandas as pd
+import yaml
 
 from metriclearn.errors import MetricLearnError
+from metriclearn.run_directory import CHECKPOINT_FILE, METRICS_FILE, file_sha256, lock_state
 
-__all__ = ["column_label", "kl_tables", "load_records", "main", "to_markdown"]
+__all__ = ["Job", "column_label", "find_jobs", "inspect_job", "kl_tables", "load_jobs", "main", "records_frame", "to_markdown"]
 
 PAPER_CRITERIA = ("naturalness", "similarity", "closeness", "predictability")
 PAPER_TASKS = ("contraction", "expansion")
 _REQUIRED = ("robot", "criterion", "task", "metric", "normalization", "kl_euclidean", "kl_learned", "n_questions")
+
+
+class Job(NamedTuple):
+    """One job folder: its metrics.json record (None when missing or unreadable), its problems, whether it is tabled."""
+
+    folder: Path
+    record: dict | None
+    problems: list[str]
+    tabled: bool
 
 
 def column_label(record: dict) -> str:
@@ -42,26 +65,73 @@ def column_label(record: dict) -> str:
     return record["metric"] + (f" ({', '.join(extras)})" if extras else "")
 
 
-def load_records(sweep_dir: str | Path) -> pd.DataFrame:
-    """One row per metrics.json under `sweep_dir`: robot, criterion, task, column, KLs, n_questions, file."""
+def find_jobs(root: Path) -> list[Path]:
+    """The job folders under `root` (itself included): those with .hydra/ or a metrics.json, sorted."""
+    return sorted({p.parent for p in root.rglob(".hydra") if p.is_dir()} | {p.parent for p in root.rglob(METRICS_FILE)})
+
+
+def _incomplete(folder: Path) -> str:
+    state = lock_state(folder)
+    if state is None:
+        return f"incomplete: no {METRICS_FILE} (the run failed or was stopped before its end)"
+    status, pid = state
+    if status == "running":
+        return f"running (pid {pid}): no {METRICS_FILE} yet"
+    return f"killed: no {METRICS_FILE}, and the lock of its run (pid {pid}) is stale"
+
+
+def inspect_job(folder: Path) -> Job:
+    """Check one job folder (see the module docstring)."""
+    file = folder / METRICS_FILE
+    if not file.is_file():
+        return Job(folder, None, [_incomplete(folder)], False)
+    try:
+        record = json.loads(file.read_text())
+    except ValueError as exc:
+        return Job(folder, None, [f"{METRICS_FILE} is not valid JSON ({exc})"], False)
+    missing = [key for key in _REQUIRED if key not in record] if isinstance(record, dict) else list(_REQUIRED)
+    if missing:
+        return Job(folder, None, [f"{METRICS_FILE} lacks the keys {missing}; expected a metrics.json written by metriclearn-train"], False)
+    problems = []
+    overrides = folder / ".hydra" / "overrides.yaml"
+    if overrides.is_file():
+        expected = yaml.safe_load(overrides.read_text()) or []
+        if record.get("overrides") != expected:
+            problems.append(f"stale: {METRICS_FILE} is of a run with overrides {record.get('overrides')}, "
+                            f".hydra/overrides.yaml of one with {expected}")
+    checkpoint = folder / record.get("checkpoint", CHECKPOINT_FILE)
+    if not checkpoint.is_file():
+        problems.append(f"checkpoint {checkpoint.name} is missing")
+    elif "checkpoint_sha256" not in record:
+        problems.append(f"{METRICS_FILE} records no checkpoint_sha256, so checkpoint {checkpoint.name} cannot be verified")
+    elif file_sha256(checkpoint) != record["checkpoint_sha256"]:
+        problems.append(f"checkpoint {checkpoint.name}'s SHA-256 is not the one {METRICS_FILE} records (replaced or damaged)")
+    tabled = not problems
+    if record.get("converged") is False:
+        problems.append(f"not converged (gradient norm {record.get('gradient_norm')})")
+    return Job(folder, record, problems, tabled)
+
+
+def load_jobs(sweep_dir: str | Path) -> list[Job]:
+    """Every job under `sweep_dir`, inspected."""
     root = Path(sweep_dir)
     if not root.is_dir():
         raise MetricLearnError(f"sweep directory {str(root)!r} does not exist")
-    rows = []
-    for file in sorted(root.rglob("metrics.json")):
-        try:
-            record = json.loads(file.read_text())
-        except ValueError as exc:
-            raise MetricLearnError(f"{file}: not valid JSON ({exc})") from None
-        missing = [key for key in _REQUIRED if key not in record]
-        if missing:
-            raise MetricLearnError(f"{file}: missing keys {missing}; expected a metrics.json written by metriclearn-train")
-        rows.append({"robot": record["robot"], "criterion": record["criterion"], "task": record["task"] or "both",
-                     "column": column_label(record), "kl_euclidean": record["kl_euclidean"],
-                     "kl_learned": record["kl_learned"], "n_questions": record["n_questions"], "file": str(file)})
-    if not rows:
-        raise MetricLearnError(f"no metrics.json under {str(root)!r}; expected the output of metriclearn-train -m")
-    return pd.DataFrame(rows)
+    folders = find_jobs(root)
+    if not folders:
+        raise MetricLearnError(f"no jobs (folders with .hydra/ or {METRICS_FILE}) under {str(root)!r}; "
+                               "expected the output of metriclearn-train -m")
+    return [inspect_job(folder) for folder in folders]
+
+
+def records_frame(jobs: Sequence[Job]) -> pd.DataFrame:
+    """One row per tabled job: robot, criterion, task, column, KLs, n_questions, converged, file."""
+    rows = [{"robot": r["robot"], "criterion": r["criterion"], "task": r["task"] or "both", "column": column_label(r),
+             "kl_euclidean": r["kl_euclidean"], "kl_learned": r["kl_learned"], "n_questions": r["n_questions"],
+             "converged": r.get("converged", True), "file": str(job.folder / METRICS_FILE)}
+            for job in jobs if job.tabled for r in [job.record]]
+    return pd.DataFrame(rows, columns=["robot", "criterion", "task", "column", "kl_euclidean", "kl_learned", "n_questions",
+                                       "converged", "file"])
 
 
 def _order(values: Sequence[str], preferred: Sequence[str]) -> list[str]:
@@ -98,13 +168,17 @@ def kl_tables(records: pd.DataFrame) -> dict[str, pd.DataFrame]:
     return tables
 
 
-def to_markdown(table: pd.DataFrame) -> str:
-    """A (criterion, task)-indexed table as a GitHub markdown table, KLs to 4 decimals (no `tabulate` needed)."""
+def to_markdown(table: pd.DataFrame, marked: Collection[tuple[str, str, str]] = ()) -> str:
+    """A (criterion, task)-indexed table as a GitHub markdown table, KLs to 4 decimals (no `tabulate` needed).
+
+    `marked` (criterion, task, column) cells get a ``*`` (not converged).
+    """
     columns = list(table.columns)
     lines = ["| criterion | task | " + " | ".join(columns) + " |",
              "|---|---|" + "---:|" * len(columns)]
     for (criterion, task), row in table.iterrows():
-        cells = [str(int(row[c])) if c == "questions" else ("n/a" if pd.isna(row[c]) else f"{row[c]:.4f}") for c in columns]
+        cells = [str(int(row[c])) if c == "questions" else ("n/a" if pd.isna(row[c]) else
+                 f"{row[c]:.4f}" + ("*" if (criterion, task, c) in marked else "")) for c in columns]
         lines.append(f"| {criterion} | {task} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -113,14 +187,28 @@ def main(argv: Sequence[str] | None = None) -> dict[str, pd.DataFrame]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("sweep_dir", type=Path, help="a metriclearn-train -m output directory")
     parser.add_argument("--out", type=Path, default=None, help="where to write kl_table_<robot>.csv (default: SWEEP_DIR)")
+    parser.add_argument("--strict", action="store_true",
+                        help="exit with code 1 when any job is incomplete, stale, damaged or not converged")
     args = parser.parse_args(argv)
-    tables = kl_tables(load_records(args.sweep_dir))
+    jobs = load_jobs(args.sweep_dir)
+    records = records_frame(jobs)
+    tables = kl_tables(records) if len(records) else {}
     out = args.out or args.sweep_dir
     out.mkdir(parents=True, exist_ok=True)
     for robot, table in tables.items():
         csv = out / f"kl_table_{robot}.csv"
         table.to_csv(csv)
-        print(f"## {robot}: summed KL divergence, Euclidean vs learned\n\n{to_markdown(table)}\n\n(saved {csv})\n")
+        unconverged = records[(records.robot == robot) & ~records.converged.astype(bool)]
+        marked = set(zip(unconverged.criterion, unconverged.task, unconverged.column))
+        note = "\n\n\\* not converged" if marked else ""
+        print(f"## {robot}: summed KL divergence, Euclidean vs learned\n\n{to_markdown(table, marked)}{note}\n\n(saved {csv})\n")
+    flagged = [job for job in jobs if job.problems]
+    print(f"## jobs: {len(jobs)} found, {len(records)} in the tables, {len(flagged)} with problems")
+    for job in flagged:
+        print(f"- {job.folder}: {'; '.join(job.problems)}{'' if job.tabled else ' (not in the tables)'}")
+    if args.strict and flagged:
+        print(f"--strict: {len(flagged)} of {len(jobs)} jobs have problems", file=sys.stderr)
+        raise SystemExit(1)
     return tables
 
 

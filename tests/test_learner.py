@@ -8,11 +8,13 @@ import lightning as L
 import pytest
 import torch
 from simulated_datasets import single_thread
+from torch.utils.data import DataLoader
 
 import metriclearn
 from metriclearn.checkpoint import load_metric
 from metriclearn.data import PreferenceDataModule
 from metriclearn.errors import MetricLearnError
+from metriclearn.fit_checks import MAX_CONDITION_NUMBER, WARN_CONDITION_NUMBER
 from metriclearn.learner import MetricLearner
 from metriclearn.metrics import Full
 from metriclearn.objective import kl_divergence
@@ -20,14 +22,15 @@ from metriclearn.objective import kl_divergence
 CONTINUOUS = [True, False, False]  # planar3: the shoulder is continuous
 
 
-def _fit(learner: MetricLearner, datamodule, max_epochs: int = 50, **trainer_args) -> L.Trainer:
+def _fit(learner: MetricLearner, data, max_epochs: int = 50, **trainer_args) -> L.Trainer:
+    """Fit on a data module or a DataLoader of training batches."""
     trainer = L.Trainer(accelerator="cpu", max_epochs=max_epochs, logger=False, enable_checkpointing=False,
                         enable_progress_bar=False, enable_model_summary=False, num_sanity_val_steps=0,
                         limit_val_batches=0, deterministic=True, **trainer_args)
     with warnings.catch_warnings(), single_thread():
         warnings.filterwarnings("ignore", message=".*LeafSpec.*")
         warnings.filterwarnings("ignore", message=".*configure_optimizers. returned .None.")
-        trainer.fit(learner, datamodule=datamodule)
+        trainer.fit(learner, **({"datamodule": data} if isinstance(data, L.LightningDataModule) else {"train_dataloaders": data}))
     return trainer
 
 
@@ -155,3 +158,93 @@ def test_checkpoint_round_trip_gives_the_same_metric(datamodule, tmp_path):
     torch.save({"hyper_parameters": {"metric": "cholesky"}, "state_dict": {}}, tmp_path / "other.ckpt")
     with pytest.raises(MetricLearnError, match=r"other.ckpt' is not a metric.ckpt.*\(KeyError: 'dof'\)"):
         load_metric(tmp_path / "other.ckpt")
+
+
+# ----------------------------------------------------------------- convergence at a stationary point, identifiability
+
+def test_a_fit_that_stops_far_from_a_stationary_point_is_not_converged(datamodule, batch):
+    learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS, optimizer="adam", lr=1e6)
+    with pytest.warns(RuntimeWarning, match=r"adam stopped away from a stationary point: gradient norm 0, projected gradient "
+                                            r"in M \S+, above gradient_tolerance 0.01; the KL may be far above the optimum"):
+        _fit(learner, datamodule)
+    # the huge steps saturate the parameterisation: its gradient vanishes, the KL's gradient in M does not
+    grads = torch.autograd.grad(learner.loss(batch), [p for p in learner.metric.parameters() if p.requires_grad])
+    assert learner.gradient_norm == torch.cat([g.reshape(-1) for g in grads]).norm().item() == 0.0
+    assert not learner.converged and learner.stationarity_residual > 1.0
+    assert learner.hessian_condition_number is not None and not any("identify" in w for w in learner.fit_warnings)
+    lbfgs = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS)
+    _fit(lbfgs, datamodule)
+    assert lbfgs.converged and lbfgs.stationarity_residual < 1e-3 and lbfgs.fit_warnings == []
+    assert learner.evaluate(batch)["kl"] > 5 * lbfgs.evaluate(batch)["kl"]  # far from the optimum indeed
+
+
+def test_stationarity_residual_of_an_interior_point_is_the_kl_gradient_in_m(datamodule, batch):
+    learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS, normalization="free", max_iter=3)
+    with pytest.warns(RuntimeWarning, match="did not converge"):
+        _fit(learner, datamodule, max_epochs=1)
+    matrix = learner.metric.matrix().detach().requires_grad_(True)
+    [gradient] = torch.autograd.grad(kl_divergence(matrix, batch, CONTINUOUS).sum(), matrix)
+    # M well inside the PSD cone: the projection does nothing, the residual is the whole gradient
+    assert learner.stationarity_residual == pytest.approx(torch.linalg.matrix_norm(gradient).item(), rel=1e-9)
+    assert learner.stationarity_residual > 1e-2
+
+
+def _fisher_condition_number(matrix: torch.Tensor, batch, frobenius: bool) -> float:
+    """Reference: the Hessian of the summed KL in M's 6 free entries, from the Fisher formula (free), or (Frobenius)
+    on the 5 directions tangent to the sphere from second differences of the KL along them, in numpy."""
+    import numpy as np
+
+    m0 = matrix.detach().numpy()
+    delta = (batch["start"][:, None, :] - batch["choices"]).numpy()
+    delta[..., 0] = np.mod(delta[..., 0] + np.pi, 2 * np.pi) - np.pi  # the shoulder wraps
+    basis = []
+    for i in range(3):
+        for j in range(i, 3):
+            b = np.zeros((3, 3))
+            b[i, j] = b[j, i] = 1.0 if i == j else 2**-0.5
+            basis.append(b)
+    basis = np.array(basis)
+    if not frobenius:
+        phi = np.einsum("nmi,aij,nmj->nma", delta, basis, delta)
+        logits = -np.einsum("nmi,ij,nmj->nm", delta, m0, delta)
+        sigma = np.exp(logits - logits.max(-1, keepdims=True))
+        sigma /= sigma.sum(-1, keepdims=True)
+        hessian = sum(p.T @ (np.diag(s) - np.outer(s, s)) @ p for p, s in zip(phi, sigma))
+    else:
+        coordinates = np.einsum("aij,ij->a", basis, m0)
+        tangent = np.linalg.svd(np.eye(6) - np.outer(coordinates, coordinates) / (coordinates @ coordinates))[0][:, :5]
+        directions = np.einsum("ak,aij->kij", tangent, basis)
+
+        def second(w: np.ndarray, t: float = 1e-4) -> float:
+            kl = [kl_divergence(torch.tensor(m0 + s * t * w), batch, CONTINUOUS).sum().item() for s in (1, 0, -1)]
+            return (kl[0] - 2 * kl[1] + kl[2]) / t**2
+
+        hessian = np.array([[(second(a + b) - second(a - b)) / 4 for b in directions] for a in directions])
+    eigenvalues = np.linalg.eigvalsh((hessian + hessian.T) / 2)
+    return eigenvalues[-1] / eigenvalues[0]
+
+
+@pytest.mark.parametrize("normalization", ["free", "frobenius"])
+def test_hessian_condition_number_matches_an_independent_reference(normalization, datamodule, batch):
+    learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS, normalization=normalization)
+    _fit(learner, datamodule)
+    reference = _fisher_condition_number(learner.metric.matrix(), batch, frobenius=normalization == "frobenius")
+    assert learner.hessian_condition_number == pytest.approx(reference, rel=1e-8 if normalization == "free" else 1e-4)
+    assert learner.hessian_condition_number < WARN_CONDITION_NUMBER and learner.fit_warnings == []
+
+
+def test_answers_that_cannot_identify_m_warn_with_the_condition_number(datamodule, batch):
+    one = {key: value[:1] for key, value in batch.items()}  # one question: 3 frequencies for 5 directions of a full M
+    learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS)
+    assert learner.hparams.normalization == "frobenius"
+    with pytest.warns(RuntimeWarning, match=r"the data do not identify M: the Hessian of the KL .* condition number 4.5e\+15 "
+                                            r"\(> 6.71e\+07\); 1 question\(s\) of 4 choices give at most 3"):
+        _fit(learner, DataLoader([one], batch_size=None))
+    assert learner.hessian_condition_number == MAX_CONDITION_NUMBER and len(learner.fit_warnings) == 1
+
+    unanimous = {**batch, "probs": torch.nn.functional.one_hot(batch["probs"].argmax(-1), 4).to(torch.float64)}
+    learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS)
+    with pytest.warns(RuntimeWarning, match=r"every one of the 18 question\(s\) was answered unanimously.*"
+                                            r"\(Hessian condition number \S+\)"):
+        _fit(learner, DataLoader([unanimous], batch_size=None))
+    assert any("unanimously" in w for w in learner.fit_warnings)

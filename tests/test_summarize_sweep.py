@@ -1,7 +1,8 @@
-"""scripts/summarize_sweep.py on hand-written metrics.json files: layout, order, CSV, conflicts."""
+"""scripts/summarize_sweep.py on hand-written job folders: layout, order, CSV, conflicts, and every job reported."""
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import json
 from pathlib import Path
@@ -10,19 +11,27 @@ import pandas as pd
 import pytest
 
 from metriclearn.errors import MetricLearnError
+from metriclearn.run_directory import LOCK_FILE, claim
 
 _SPEC = importlib.util.spec_from_file_location("summarize_sweep", Path(__file__).resolve().parents[1] / "scripts" / "summarize_sweep.py")
 summarize = importlib.util.module_from_spec(_SPEC)
 _SPEC.loader.exec_module(summarize)
 
 
-def _write(root: Path, name: str, **fields) -> None:
+def _write(root: Path, name: str, overrides: list[str] | None = None, checkpoint: bytes = b"weights", **fields) -> Path:
+    """A finished job folder as metriclearn-train leaves it: .hydra/overrides.yaml, metric.ckpt and, last, metrics.json."""
+    folder = root / name
+    (folder / ".hydra").mkdir(parents=True)
+    overrides = [f"job={name}"] if overrides is None else overrides
+    (folder / ".hydra" / "overrides.yaml").write_text("".join(f"- {o}\n" for o in overrides))
+    (folder / "metric.ckpt").write_bytes(checkpoint)
     record = {"robot": "planar3", "criterion": "naturalness", "task": "contraction", "metric": "full",
               "normalization": "frobenius", "metric_options": {"lkj_eta": None}, "kl_euclidean": 8.5,
-              "kl_learned": 2.0, "n_questions": 18, **fields}
-    (root / name).mkdir(parents=True)
-    (root / name / "metrics.json").write_text(json.dumps(record))
-    (root / name / "events.out.tfevents.x").write_text("not read")
+              "kl_learned": 2.0, "n_questions": 18, "converged": True, "gradient_norm": 1e-7, "overrides": overrides,
+              "checkpoint": "metric.ckpt", "checkpoint_sha256": hashlib.sha256(checkpoint).hexdigest(), **fields}
+    (folder / "metrics.json").write_text(json.dumps(record))
+    (folder / "events.out.tfevents.x").write_text("not read")
+    return folder
 
 
 def test_tables_follow_the_papers_layout_per_robot(tmp_path, capsys):
@@ -32,7 +41,7 @@ def test_tables_follow_the_papers_layout_per_robot(tmp_path, capsys):
     _write(tmp_path, "3", metric="diagonal", kl_learned=3.0)
     _write(tmp_path, "4", normalization="free", kl_learned=1.5)
     _write(tmp_path, "5", robot="jaco7", metric="diagonal", metric_options={}, kl_euclidean=5.1, kl_learned=3.5)
-    tables = summarize.main([str(tmp_path), "--out", str(tmp_path / "out")])
+    tables = summarize.main([str(tmp_path), "--out", str(tmp_path / "out"), "--strict"])
     planar = tables["planar3"]
     assert list(planar.index) == [("naturalness", "contraction"), ("naturalness", "expansion"), ("closeness", "expansion")]
     assert list(planar.columns) == ["questions", "Euclidean", "diagonal", "full", "full (free)"]
@@ -40,6 +49,7 @@ def test_tables_follow_the_papers_layout_per_robot(tmp_path, capsys):
     assert pd.isna(planar.loc[("closeness", "expansion"), "full"])
     printed = capsys.readouterr().out
     assert "| closeness | expansion | 18 | 2.7000 | 1.9000 | n/a | n/a |" in printed
+    assert "## jobs: 6 found, 6 in the tables, 0 with problems" in printed and "*" not in printed
     assert tables["jaco7"].loc[("naturalness", "contraction"), "diagonal"] == 3.5
     csv = pd.read_csv(tmp_path / "out" / "kl_table_planar3.csv", index_col=[0, 1])
     assert csv.loc[("naturalness", "contraction"), "full"] == 2.1
@@ -49,13 +59,55 @@ def test_conflicting_runs_are_errors(tmp_path):
     _write(tmp_path / "dup", "a")
     _write(tmp_path / "dup", "b")
     with pytest.raises(MetricLearnError, match=r"all fit full to planar3 naturalness contraction"):
-        summarize.kl_tables(summarize.load_records(tmp_path / "dup"))
+        summarize.kl_tables(summarize.records_frame(summarize.load_jobs(tmp_path / "dup")))
     _write(tmp_path / "split", "a")
     _write(tmp_path / "split", "b", metric="diagonal", kl_euclidean=7.0)
     with pytest.raises(MetricLearnError, match="disagree on the Euclidean KL"):
-        summarize.kl_tables(summarize.load_records(tmp_path / "split"))
-    (tmp_path / "empty").mkdir()
-    with pytest.raises(MetricLearnError, match="no metrics.json"):
-        summarize.load_records(tmp_path / "empty")
+        summarize.kl_tables(summarize.records_frame(summarize.load_jobs(tmp_path / "split")))
+    (tmp_path / "empty" / "notes").mkdir(parents=True)
+    with pytest.raises(MetricLearnError, match=r"no jobs \(folders with .hydra/ or metrics.json\)"):
+        summarize.load_jobs(tmp_path / "empty")
     with pytest.raises(MetricLearnError, match="does not exist"):
-        summarize.load_records(tmp_path / "missing")
+        summarize.load_jobs(tmp_path / "missing")
+
+
+def test_every_job_is_reported_and_only_trustworthy_ones_are_tabled(tmp_path, capsys):
+    sweep = tmp_path / "sweep"
+    _write(sweep, "ok", metric="diagonal", kl_learned=3.0)
+    _write(sweep, "unconverged", kl_learned=2.5, converged=False, gradient_norm=12.5)
+    # an earlier run's metrics.json under a folder Hydra has since given another job (its overrides differ)
+    stale = _write(sweep, "stale", criterion="closeness", overrides=["metric=full"])
+    (stale / ".hydra" / "overrides.yaml").write_text("- metric=diagonal\n")
+    (_write(sweep, "replaced", criterion="similarity") / "metric.ckpt").write_bytes(b"other weights")
+    (_write(sweep, "no_checkpoint", criterion="predictability") / "metric.ckpt").unlink()
+    (sweep / "killed" / ".hydra").mkdir(parents=True)
+    (sweep / "killed" / LOCK_FILE).write_text("4242\n")  # nobody holds its flock: the run died
+    (sweep / "failed" / ".hydra").mkdir(parents=True)
+    (sweep / "torn" / ".hydra").mkdir(parents=True)
+    (sweep / "torn" / "metrics.json").write_text('{"robot": "planar3", "crit')
+    (sweep / "running" / ".hydra").mkdir(parents=True)
+    with claim(sweep / "running"):
+        tables = summarize.main([str(sweep)])
+        printed = capsys.readouterr().out
+        with pytest.raises(SystemExit, match="1"):
+            summarize.main([str(sweep), "--strict"])
+    table = tables["planar3"]
+    assert list(table.index) == [("naturalness", "contraction")]  # the stale, replaced and unverifiable ones are out
+    assert table.loc[("naturalness", "contraction")].tolist() == [18, 8.5, 3.0, 2.5]
+    assert "| naturalness | contraction | 18 | 8.5000 | 3.0000 | 2.5000* |" in printed and "\\* not converged" in printed
+    assert "## jobs: 9 found, 2 in the tables, 8 with problems" in printed
+    expected = {
+        "unconverged": "not converged (gradient norm 12.5)",
+        "stale": "stale: metrics.json is of a run with overrides ['metric=full'], .hydra/overrides.yaml of one with "
+                 "['metric=diagonal'] (not in the tables)",
+        "replaced": "checkpoint metric.ckpt's SHA-256 is not the one metrics.json records (replaced or damaged) (not in the tables)",
+        "no_checkpoint": "checkpoint metric.ckpt is missing (not in the tables)",
+        "killed": "killed: no metrics.json, and the lock of its run (pid 4242) is stale (not in the tables)",
+        "failed": "incomplete: no metrics.json (the run failed or was stopped before its end) (not in the tables)",
+        "torn": "metrics.json is not valid JSON",
+        "running": "running (pid ",
+    }
+    lines = {line.split(": ", 1)[0].removeprefix(f"- {sweep}/"): line.split(": ", 1)[1] for line in printed.splitlines()
+             if line.startswith("- ")}
+    assert sorted(lines) == sorted(expected)
+    assert all(lines[job].startswith(text) for job, text in expected.items()), lines

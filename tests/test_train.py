@@ -6,6 +6,7 @@ import glob
 import importlib.util
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -24,8 +25,10 @@ from metriclearn.data import PreferenceDataModule, PreferenceDataset, load_datas
 from metriclearn.errors import MetricLearnError
 from metriclearn.learner import MetricLearner
 from metriclearn.objective import kl_divergence
+from metriclearn.run_config import MAX_SEED
+from metriclearn.run_directory import LOCK_FILE, claim, file_sha256, write_atomic
 from metriclearn.tensorboard_summary import RUN_CHOICES
-from metriclearn.train import CONFIG_PACKAGE, DATASETS_PACKAGE, _instantiate, run
+from metriclearn.train import CONFIG_PACKAGE, DATASETS_PACKAGE, _command_line_errors, _instantiate, run
 
 REPO = Path(__file__).resolve().parents[1]
 GROUPS = {
@@ -80,6 +83,7 @@ def test_model_and_data_groups_take_the_documented_keys(tmp_path):
     assert dict(learner.hparams) == {
         "metric": "full", "dof": 7, "continuous": [True] * 7, "normalization": "free", "metric_options": {"lkj_eta": 2.0},
         "optimizer": "adam", "lr": 0.05, "max_iter": 7, "tolerance_grad": 1e-9, "tolerance_change": 1e-10, "history_size": 20,
+        "gradient_tolerance": 1e-2,
         "joint_names": [f"j{i}" for i in range(7)], "robot": "jaco7", "criterion": "closeness", "task": "expansion"}
     datamodule = _instantiate(cfg.data)
     assert isinstance(datamodule, PreferenceDataModule) and datamodule.robot_name == "jaco7"
@@ -101,6 +105,7 @@ def test_unknown_choices_list_the_options(planar3_dataset, tmp_path):
     with pytest.raises(MetricLearnError, match=r"dataset.robot='jaco7'.*says robot 'planar3'"):
         _run(planar3_dataset, tmp_path, "dataset=jaco7_sim")
     assert not (tmp_path / "metrics.json").exists()
+    assert os.listdir(tmp_path) == []  # each failed run gave its claim on the folder back: no lock left
 
 
 def test_a_run_writes_metrics_checkpoint_and_tensorboard(planar3_dataset, tmp_path, capsys):
@@ -111,6 +116,10 @@ def test_a_run_writes_metrics_checkpoint_and_tensorboard(planar3_dataset, tmp_pa
     assert (record["robot"], record["criterion"], record["task"], record["metric"]) == ("planar3", "naturalness", "contraction", "full")
     assert (record["n_questions"], record["n_train"], record["n_val"]) == (18, 14, 4) and record["converged"]
     assert record["overrides"][-1] == "val_fraction=0.25"
+    # the checkpoint is the one metrics.json records; the fit ended at a stationary point of well-identified data
+    assert record["checkpoint_sha256"] == file_sha256(tmp_path / "metric.ckpt")
+    assert record["gradient_norm"] < 1e-4 and record["warnings"] == [] and 1 < record["hessian_condition_number"] < 1e6
+    assert sorted(os.listdir(tmp_path)) == ["metric.ckpt", "metrics.json", "tensorboard"]
 
     # the record's KLs follow from its matrix on the training questions (recomputed here)
     train_ids = [q for q in range(18) if q not in _val_ids(record, planar3_dataset)]
@@ -203,3 +212,116 @@ def test_two_job_joblib_sweep_from_another_directory_and_its_summary(planar3_dat
     assert row["full"] == by_metric["full"]["kl_learned"] and row["Euclidean"] == by_metric["full"]["kl_euclidean"]
     assert f"| naturalness | expansion | 18 | {row['Euclidean']:.4f} | {row['diagonal']:.4f} | {row['full']:.4f} |" in printed
     assert (sweep / "kl_table_planar3.csv").read_text().startswith("criterion,task,questions,Euclidean,diagonal,full")
+
+
+# ----------------------------------------------------------------- config values, CLI errors, run folders
+
+@pytest.mark.parametrize("override, message", [
+    ("seed=-1", r"seed=-1; expected an integer in 0\.\.4294967295 \(the seeds Lightning's seed_everything accepts\)"),
+    ("seed=4294967296", r"seed=4294967296; expected an integer in 0\.\.4294967295"),
+    ("seed=abc", r"seed='abc'; expected an integer in 0\.\.4294967295"),
+    ("seed=1.5", r"seed=1\.5; expected an integer"),
+    ("seed=true", r"seed=True; expected an integer"),
+    ("optimizer.lr=-0.5", r"optimizer\.lr=-0\.5; expected a finite number > 0"),
+    ("optimizer.lr=0", r"optimizer\.lr=0; expected a finite number > 0"),
+    ("optimizer.lr=nan", r"optimizer\.lr=nan; expected a finite number > 0"),
+    ("threads=0", r"threads=0; expected an integer >= 1 \(torch threads\), or null"),
+    ("threads=-2", r"threads=-2; expected an integer >= 1"),
+    ("optimizer.max_iter=0", r"optimizer\.max_iter=0; expected an integer >= 1"),
+    ("optimizer.tolerance_grad=-1e-9", r"optimizer\.tolerance_grad=-1e-09; expected a finite number >= 0"),
+    ("optimizer.tolerance_change=inf", r"optimizer\.tolerance_change=inf; expected a finite number >= 0"),
+    ("optimizer.history_size=0", r"optimizer\.history_size=0; expected an integer >= 1"),
+    ("optimizer.gradient_tolerance=0", r"optimizer\.gradient_tolerance=0; expected a finite number > 0"),
+    ("val_fraction=1.0", r"val_fraction=1\.0; expected a number in \[0, 1\)"),
+    ("folds=1", r"folds=1; expected an integer >= 2, or null"),
+    ("fold=-1", r"fold=-1; expected an integer in 0\.\.folds-1, or null"),
+    ("trainer.max_epochs=0", r"trainer\.max_epochs=0; expected an integer >= 1, or -1 for no limit"),
+    ("overwrite=maybe", r"overwrite='maybe'; expected true or false"),
+])
+def test_bad_config_values_name_the_key_and_its_range_before_anything_is_written(override, message, planar3_dataset, tmp_path):
+    with pytest.raises(MetricLearnError, match=f"^{message}$"):
+        _run(planar3_dataset, tmp_path / "run", override)
+    assert not (tmp_path / "run").exists()
+
+
+def test_seed_range_is_lightnings():
+    from lightning.fabric.utilities.seed import max_seed_value, min_seed_value
+
+    assert (min_seed_value, max_seed_value) == (0, MAX_SEED)
+
+
+def _command() -> list[str]:
+    script = shutil.which("metriclearn-train")
+    return [script] if script else [sys.executable, "-m", "metriclearn.train"]
+
+
+def test_command_line_errors_are_their_message_alone_on_one_line_with_exit_code_2(planar3_dataset, tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    result = subprocess.run([*_command(), "seed=-1", f"hydra.run.dir={tmp_path / 'run'}"],
+                            cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert (result.returncode, result.stderr) == (2, "seed=-1; expected an integer in 0..4294967295 "
+                                                     "(the seeds Lightning's seed_everything accepts)\n")
+    assert not (tmp_path / "run").exists()  # refused before Hydra made the folder
+    # a sweep's bad job, refused by the dataset after its folder was claimed: the same one line; the job before it ran
+    sweep = tmp_path / "sweep"
+    result = subprocess.run([*_command(), "-m", "criterion=closeness,beauty", f"dataset.path={planar3_dataset}", "logger=none",
+                             "trainer.enable_progress_bar=false", f"hydra.sweep.dir={sweep}"],
+                            cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
+    assert result.stderr.startswith("unknown criterion 'beauty'") and "naturalness" in result.stderr
+    assert (sweep / "0" / "metrics.json").exists() and sorted(os.listdir(sweep / "1")) == [".hydra", "train.log"]
+    # a second sweep into that folder is refused before its first job
+    result = subprocess.run([*_command(), "-m", "criterion=closeness", f"hydra.sweep.dir={sweep}"],
+                            cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert (result.returncode, result.stderr) == (2, f"sweep directory '{sweep}' already holds 1 run(s) (e.g. '{sweep / '0'}'); "
+                                                     "pass overwrite=true to replace them, or choose another hydra.sweep.dir\n")
+
+
+def test_hydra_full_error_keeps_the_traceback(monkeypatch, capsys):
+    with pytest.raises(SystemExit, match="2"), _command_line_errors():
+        raise MetricLearnError("bad\nvalue")
+    assert capsys.readouterr().err == "bad value\n"
+    monkeypatch.setenv("HYDRA_FULL_ERROR", "1")
+    with pytest.raises(MetricLearnError, match="bad"), _command_line_errors():
+        raise MetricLearnError("bad")
+
+
+def test_a_folder_that_holds_a_run_is_refused_unless_overwrite(planar3_dataset, tmp_path):
+    first = _run(planar3_dataset, tmp_path, "logger=none")
+    with pytest.raises(MetricLearnError, match=rf"^run directory '{re.escape(str(tmp_path))}' already holds a run "
+                                               r"\(metrics.json, metric.ckpt\); pass overwrite=true to replace it"):
+        _run(planar3_dataset, tmp_path, "logger=none", "seed=3")
+    assert json.loads((tmp_path / "metrics.json").read_text()) == first
+    assert file_sha256(tmp_path / "metric.ckpt") == first["checkpoint_sha256"]
+    second = _run(planar3_dataset, tmp_path, "logger=none", "val_fraction=0.25", "overwrite=true")
+    assert second["n_val"] == 4 and json.loads((tmp_path / "metrics.json").read_text()) == second
+    assert file_sha256(tmp_path / "metric.ckpt") == second["checkpoint_sha256"] != first["checkpoint_sha256"]
+    assert sorted(os.listdir(tmp_path)) == ["metric.ckpt", "metrics.json"]  # no lock, no temporary left
+    # a running run's folder: refused even with overwrite=true
+    with claim(tmp_path / "busy"):
+        with pytest.raises(MetricLearnError, match=rf"is in use by a running metriclearn-train \(pid {os.getpid()}, "):
+            _run(planar3_dataset, tmp_path / "busy", "overwrite=true")
+    assert not (tmp_path / "busy" / LOCK_FILE).exists()
+
+
+def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path):
+    target = tmp_path / "metrics.json"
+    target.write_text("old")
+
+    def torn(path: Path) -> None:
+        path.write_text("half")
+        raise OSError("disk full")
+
+    with pytest.raises(OSError, match="disk full"):
+        write_atomic(target, torn)
+    assert target.read_text() == "old" and os.listdir(tmp_path) == ["metrics.json"]
+    write_atomic(target, lambda path: path.write_text("new"))
+    assert target.read_text() == "new" and os.listdir(tmp_path) == ["metrics.json"]
+
+
+def test_docs_list_every_metrics_json_key(planar3_dataset, tmp_path):
+    record = _run(planar3_dataset, tmp_path, "logger=none")
+    table = (REPO / "docs" / "training.md").read_text().split("### metrics.json", 1)[1].split("###", 1)[0]
+    documented = {key for line in table.splitlines() if line.startswith("| `")
+                  for key in re.findall(r"`([a-z_0-9]+)`", line.split(" | ")[0])}
+    assert documented == set(record)

@@ -12,5 +12,6 @@ max_iter: ${optimizer.max_iter}
 tolerance_grad: ${optimizer.tolerance_grad}
 tolerance_change: ${optimizer.tolerance_change}
 history_size: ${optimizer.history_size}
+gradient_tolerance: ${optimizer.gradient_tolerance}
 criterion: ${criterion}
 task: ${task}

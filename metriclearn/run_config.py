@@ -1,0 +1,70 @@
+"""`check_run_config`: the numeric and flag keys of a `metriclearn-train` config, each against its valid range.
+
+Hydra passes a command line's values through as typed (``seed=abc`` is text, ``seed=1.5`` a
+float, ``optimizer.lr=nan`` a NaN), so a run checks them all before it writes or fits anything,
+and a bad one is one `MetricLearnError` naming the key, the value and the range.
+
+>>> check_run_config({"seed": -1})
+Traceback (most recent call last):
+    ...
+metriclearn.errors.MetricLearnError: seed=-1; expected an integer in 0..4294967295 (the seeds Lightning's seed_everything accepts)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+
+from metriclearn.errors import MetricLearnError
+
+__all__ = ["MAX_SEED", "RUN_CONFIG_RANGES", "check_run_config"]
+
+# Lightning's seed_everything takes numpy's uint32 seeds (lightning.fabric.utilities.seed.max_seed_value)
+MAX_SEED = int(np.iinfo(np.uint32).max)
+
+
+def _integer(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+# key (dotted) -> (valid(value), the expected form); keys missing from the config are not checked
+RUN_CONFIG_RANGES: dict[str, tuple[Callable[[Any], bool], str]] = {
+    "seed": (lambda v: _integer(v) and 0 <= v <= MAX_SEED,
+             f"an integer in 0..{MAX_SEED} (the seeds Lightning's seed_everything accepts)"),
+    "threads": (lambda v: v is None or (_integer(v) and v >= 1), "an integer >= 1 (torch threads), or null for torch's default"),
+    "overwrite": (lambda v: isinstance(v, bool), "true or false"),
+    "val_fraction": (lambda v: _number(v) and 0 <= v < 1, "a number in [0, 1)"),
+    "folds": (lambda v: v is None or (_integer(v) and v >= 2), "an integer >= 2, or null for no cross-validation"),
+    "fold": (lambda v: v is None or (_integer(v) and v >= 0), "an integer in 0..folds-1, or null"),
+    "optimizer.lr": (lambda v: _number(v) and v > 0, "a finite number > 0"),
+    "optimizer.max_iter": (lambda v: _integer(v) and v >= 1, "an integer >= 1"),
+    "optimizer.tolerance_grad": (lambda v: _number(v) and v >= 0, "a finite number >= 0"),
+    "optimizer.tolerance_change": (lambda v: _number(v) and v >= 0, "a finite number >= 0"),
+    "optimizer.history_size": (lambda v: _integer(v) and v >= 1, "an integer >= 1"),
+    "optimizer.gradient_tolerance": (lambda v: _number(v) and v > 0, "a finite number > 0"),
+    "trainer.max_epochs": (lambda v: _integer(v) and (v >= 1 or v == -1), "an integer >= 1, or -1 for no limit"),
+}
+
+
+def _lookup(cfg: Mapping[str, Any], key: str) -> tuple[bool, Any]:
+    node: Any = cfg
+    for part in key.split("."):
+        if not isinstance(node, Mapping) or part not in node:
+            return False, None
+        node = node[part]
+    return True, node
+
+
+def check_run_config(cfg: Mapping[str, Any]) -> None:
+    """MetricLearnError for the first key of `RUN_CONFIG_RANGES` whose value in `cfg` (a DictConfig or dict) is out of range."""
+    for key, (valid, expected) in RUN_CONFIG_RANGES.items():
+        present, value = _lookup(cfg, key)
+        if present and not valid(value):
+            raise MetricLearnError(f"{key}={value!r}; expected {expected}")
