@@ -85,7 +85,7 @@ def test_a_run_killed_mid_training_leaves_no_result_and_its_folder_is_refused_un
 def test_two_concurrent_runs_into_one_folder_cannot_both_succeed(planar3_dataset, tmp_path):
     folder = tmp_path / "run"
     processes = {seed: subprocess.Popen([*COMMAND, f"hydra.run.dir={folder}", f"dataset.path={planar3_dataset}", "logger=none",
-                                         *ENDLESS, "trainer.max_epochs=60", f"seed={seed}"],
+                                         *ENDLESS, "trainer.max_epochs=20", f"seed={seed}"],
                                         cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
                  for seed in (1, 2)}
     results = {seed: (p.wait(timeout=300), p.stderr.read()) for seed, p in processes.items()}

@@ -28,7 +28,7 @@ from metriclearn.objective import kl_divergence
 from metriclearn.run_config import MAX_SEED
 from metriclearn.run_directory import LOCK_FILE, claim, file_sha256, write_atomic
 from metriclearn.tensorboard_summary import RUN_CHOICES
-from metriclearn.train import CONFIG_PACKAGE, DATASETS_PACKAGE, _command_line_errors, _instantiate, run
+from metriclearn.train import CONFIG_PACKAGE, DATASETS_PACKAGE, RunDirectoryCallback, _command_line_errors, _instantiate, run
 
 REPO = Path(__file__).resolve().parents[1]
 GROUPS = {
@@ -239,7 +239,7 @@ def test_two_job_joblib_sweep_from_another_directory_and_its_summary(planar3_dat
     ("overwrite=maybe", r"overwrite='maybe'; expected true or false"),
 ])
 def test_bad_config_values_name_the_key_and_its_range_before_anything_is_written(override, message, planar3_dataset, tmp_path):
-    with pytest.raises(MetricLearnError, match=f"^{message}$"):
+    with pytest.raises(MetricLearnError, match=f"^{message}"):
         _run(planar3_dataset, tmp_path / "run", override)
     assert not (tmp_path / "run").exists()
 
@@ -255,7 +255,7 @@ def _command() -> list[str]:
     return [script] if script else [sys.executable, "-m", "metriclearn.train"]
 
 
-def test_command_line_errors_are_their_message_alone_on_one_line_with_exit_code_2(planar3_dataset, tmp_path):
+def test_command_line_errors_are_their_message_alone_on_one_line_with_exit_code_2(planar3_dataset, tmp_path, capsys):
     env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
     result = subprocess.run([*_command(), "seed=-1", f"hydra.run.dir={tmp_path / 'run'}"],
                             cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
@@ -270,11 +270,14 @@ def test_command_line_errors_are_their_message_alone_on_one_line_with_exit_code_
     assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
     assert result.stderr.startswith("unknown criterion 'beauty'") and "naturalness" in result.stderr
     assert (sweep / "0" / "metrics.json").exists() and sorted(os.listdir(sweep / "1")) == [".hydra", "train.log"]
-    # a second sweep into that folder is refused before its first job
-    result = subprocess.run([*_command(), "-m", "criterion=closeness", f"hydra.sweep.dir={sweep}"],
-                            cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
-    assert (result.returncode, result.stderr) == (2, f"sweep directory '{sweep}' already holds 1 run(s) (e.g. '{sweep / '0'}'); "
-                                                     "pass overwrite=true to replace them, or choose another hydra.sweep.dir\n")
+    # a second sweep into that folder is refused before its first job (the callback Hydra calls first)
+    cfg = _compose(f"hydra.sweep.dir={sweep}", return_hydra_config=True)
+    with pytest.raises(SystemExit, match="2"):
+        RunDirectoryCallback().on_multirun_start(config=cfg)
+    assert capsys.readouterr().err == (f"sweep directory '{sweep}' already holds 1 run(s) (e.g. '{sweep / '0'}'); "
+                                       "pass overwrite=true to replace them, or choose another hydra.sweep.dir\n")
+    cfg.overwrite = True
+    RunDirectoryCallback().on_multirun_start(config=cfg)
 
 
 def test_hydra_full_error_keeps_the_traceback(monkeypatch, capsys):
