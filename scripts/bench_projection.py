@@ -2,6 +2,7 @@
 
     python scripts/bench_projection.py                    # both robots, defaults below
     python scripts/bench_projection.py --robots planar3 --planar 2000
+    python scripts/bench_projection.py --load             # quiet, then with one core busy
 
 One seeded set of random problems per robot, all methods in this process:
 - metriclearn.project (the global solver);
@@ -23,13 +24,21 @@ k = ceil(ln(1 - r) / ln(1 - p)) independent starts to match our rate r, and the 
 SLSQP's time per start over our time per problem. metriclearn.project and SLSQP alternate for
 --rounds rounds (SLSQP on a third of its problems each), and the ratio of each round is printed:
 the machine's speed drifts within a run. For jaco7, project also runs with other numbers of
-starts (--starts), the trade-off between agreement with the reference and speed.
+starts (--starts), the trade-off between agreement with the reference and speed. project also
+runs with a fraction of the targets (--unreachable, 0.3) moved beyond the robot's reach: its
+rate against the all-reachable one, and how far above the least possible residual
+(|target| - reach bound) those answers are. project runs on --threads torch threads (1, its
+default). With --load every timing is repeated while another process spins on one core (a
+shared machine), and the table gives quiet and loaded rates and ratios side by side.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import multiprocessing
+import os
 import statistics
 import time
 
@@ -155,32 +164,83 @@ def timed(fn):
     return value, time.perf_counter() - start
 
 
-def bench(robot_name: str, n: int, n_slsqp: int, n_ik: int, n_reference: int, retries: int, seed: int, starts: list[int], rounds: int) -> list[str]:
-    robot = metriclearn.robots.load(robot_name)
-    metric, q_start, target = random_problems(robot, n, seed)
+def spin() -> None:
+    """Busy-loop forever on one core (the last one this process may use), as another user's job would."""
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {max(os.sched_getaffinity(0))})
+    while True:
+        pass
+
+
+@contextlib.contextmanager
+def busy_core():
+    """A second process spinning on one core for the duration of the block, killed at its end."""
+    process = multiprocessing.get_context("fork").Process(target=spin, daemon=True)
+    process.start()
+    try:
+        time.sleep(0.5)  # let it start spinning before anything is timed
+        yield
+    finally:
+        process.kill()
+        process.join()
+
+
+def beyond_reach_targets(robot, target: torch.Tensor, fraction: float, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """`target` with a `fraction` of its rows (every k-th) moved 1.05-1.5 times the robot's reach
+    bound from the base, in their own direction; and which rows moved."""
+    g = torch.Generator().manual_seed(seed)
+    moved = torch.rand(len(target), generator=g, dtype=torch.float64) < fraction
+    scale = robot.reach_bound * (1.05 + 0.45 * torch.rand(len(target), generator=g, dtype=torch.float64))
+    far = target / target.norm(dim=-1, keepdim=True) * scale[:, None]
+    return torch.where(moved[:, None], far, target), moved
+
+
+def timings(robot, metric, q_start, target, n_slsqp: int, starts: list[int], rounds: int, threads: int, unreachable: float, seed: int) -> dict:
+    """Every timed run: project and SLSQP alternating for `rounds` rounds, project with other
+    n_starts (jaco7), and project with a fraction of the targets beyond reach. Answers are
+    deterministic, so a second call (under load) times the same work."""
+    n = len(target)
     # Our solver (all n problems) and SLSQP (a slice of its n_slsqp) take turns for `rounds`
     # rounds, and each round's ratio compares rates measured within a minute or two of each
-    # other: this machine's speed drifts by up to 2x within one run. Ours is deterministic, so
-    # every round returns the same answers.
-    sub = slice(0, n_slsqp)
+    # other: this machine's speed drifts by up to 2x within one run.
     seconds, slsqp_parts, slsqp_seconds, ratios = [], [], 0.0, []
     for i, part in enumerate(c for c in torch.arange(n_slsqp).tensor_split(rounds) if len(c)):
-        ours, t_ours = timed(lambda i=i: metriclearn.project(robot, metric, q_start, EndEffectorPosition(target), progress=i == 0))
+        ours, t_ours = timed(lambda i=i: metriclearn.project(robot, metric, q_start, EndEffectorPosition(target), progress=i == 0, threads=threads))
         got, t_slsqp = timed(lambda part=part: run_slsqp(robot, metric[part], q_start[part], target[part]))
         seconds.append(t_ours / n)
         slsqp_parts.append(got)
         slsqp_seconds += t_slsqp
         ratios.append((t_slsqp / len(part)) / (t_ours / n))
-    rows = {"metriclearn.project": (ours.q, slice(None), statistics.median(seconds))}
     variants = {}  # the multi-start trade-off: fewer or more starts than the default
-    for k in starts if robot_name == "jaco7" else []:
-        variant, t_variant = timed(lambda k=k: metriclearn.project(robot, metric, q_start, EndEffectorPosition(target), n_starts=k))
-        variants[k] = variant
-        rows[f"metriclearn.project, n_starts={k}"] = (variant.q, slice(None), t_variant / n)
-    rows["SLSQP from q_start"] = (torch.cat(slsqp_parts), sub, slsqp_seconds / n_slsqp)
+    for k in starts if robot.name == "jaco7" else []:
+        variants[k] = timed(lambda k=k: metriclearn.project(robot, metric, q_start, EndEffectorPosition(target), n_starts=k, threads=threads))
+    mixed = None
+    if unreachable > 0:
+        far, moved = beyond_reach_targets(robot, target, unreachable, seed + 2)
+        answer, t_mixed = timed(lambda: metriclearn.project(robot, metric, q_start, EndEffectorPosition(far), threads=threads))
+        mixed = (far, moved, answer, t_mixed)
+    return {"ours": ours, "seconds": statistics.median(seconds), "ratios": ratios, "slsqp": torch.cat(slsqp_parts),
+            "slsqp_seconds": slsqp_seconds / n_slsqp, "variants": variants, "mixed": mixed}
+
+
+def bench(robot_name: str, n: int, n_slsqp: int, n_ik: int, n_reference: int, retries: int, seed: int, starts: list[int], rounds: int,
+          threads: int, unreachable: float, load: bool) -> list[str]:
+    robot = metriclearn.robots.load(robot_name)
+    metric, q_start, target = random_problems(robot, n, seed)
+    runs = {"quiet": timings(robot, metric, q_start, target, n_slsqp, starts, rounds, threads, unreachable, seed)}
+    if load:
+        with busy_core():
+            runs["loaded"] = timings(robot, metric, q_start, target, n_slsqp, starts, rounds, threads, unreachable, seed)
+    quiet = runs["quiet"]
+    ours = quiet["ours"]
+    sub = slice(0, n_slsqp)
+    rows = {"metriclearn.project": (ours.q, slice(None), {k: r["seconds"] for k, r in runs.items()})}
+    for k, (variant, _) in quiet["variants"].items():
+        rows[f"metriclearn.project, n_starts={k}"] = (variant.q, slice(None), {name: r["variants"][k][1] / n for name, r in runs.items()})
+    rows["SLSQP from q_start"] = (quiet["slsqp"], sub, {k: r["slsqp_seconds"] for k, r in runs.items()})
     ik_sub = slice(0, n_ik)
     ik, t_ik = timed(lambda: run_pk_ik(robot, metric[ik_sub], q_start[ik_sub], target[ik_sub], retries, seed + 1))
-    rows[f"pytorch-kinematics IK, {retries} retries"] = (ik, ik_sub, t_ik / n_ik)
+    rows[f"pytorch-kinematics IK, {retries} retries"] = (ik, ik_sub, {"quiet": t_ik / n_ik})
 
     # The best known optimum: every method, plus a reference search.
     best = torch.where(ours.feasible, ours.cost, torch.inf)
@@ -192,36 +252,55 @@ def bench(robot_name: str, n: int, n_slsqp: int, n_ik: int, n_reference: int, re
         ref = slice(0, n_reference)
         reference = metriclearn.project(robot, metric[ref], q_start[ref], EndEffectorPosition(target[ref]), n_starts=512, progress=True)
         best[ref] = torch.minimum(best[ref], torch.where(reference.feasible, reference.cost, torch.inf))
-        for label, result in [("metriclearn.project", ours)] + [(f"n_starts={k}", v) for k, v in variants.items()]:
+        for label, result in [("metriclearn.project", ours)] + [(f"n_starts={k}", v) for k, (v, _) in quiet["variants"].items()]:
             agree = (result.cost[ref] <= reference.cost[ref] * (1 + OPTIMUM_RTOL) + 1e-12)[reference.feasible].float().mean()
             extra.append(f"- {label}: agreement with a 512-start search on the first {n_reference} problems: {100 * float(agree):.2f}%")
     residual = (robot.end_effector(ours.q) - target).norm(dim=-1)[ours.feasible].max()
     extra.append(f"- metriclearn.project: largest end-effector residual {float(residual):.1e} m; infeasible {int((~ours.feasible).sum())} of {n}")
-    extra.append(
-        f"- metriclearn.project vs SLSQP in {len(ratios)} alternating rounds: {', '.join(f'{r:,.1f}x' for r in ratios)} "
-        f"(median {statistics.median(ratios):,.1f}x); the table's problems/s are medians over rounds and its ratios against SLSQP's overall rate"
-    )
+    for name, run in runs.items():
+        ratios = run["ratios"]
+        extra.append(
+            f"- {name}: metriclearn.project vs SLSQP in {len(ratios)} alternating rounds: {', '.join(f'{r:,.1f}x' for r in ratios)} "
+            f"(median {statistics.median(ratios):,.1f}x); the table's problems/s are medians over rounds and its ratios against SLSQP's overall rate"
+        )
+        if run["mixed"] is not None:
+            far, moved, answer, t_mixed = run["mixed"]
+            # |target| - reach_bound bounds every configuration's residual from below (planar3: the stretched arm's, exactly).
+            excess = ((robot.end_effector(answer.q) - far).norm(dim=-1) - (far.norm(dim=-1) - robot.reach_bound))[moved]
+            extra.append(
+                f"- {name}: {100 * float(moved.double().mean()):.0f}% of the targets moved beyond reach: {n / t_mixed:,.0f} problems/s against "
+                f"{1 / run['seconds']:,.0f}/s with all reachable ({run['seconds'] * n / t_mixed:.2f}x); feasible among them "
+                f"{int(answer.feasible[moved].sum())}, residual above |target| - reach bound at most {float(excess.max()):.1e} m; "
+                f"feasible among the others {int(answer.feasible[~moved].sum())} of {int((~moved).sum())}"
+            )
     for q, where, _ in rows.values():
         ok = feasible(robot, q, target[where])
         cost = torch.where(ok, wrapped_cost(robot, metric[where], q_start[where], q), torch.inf)
         best[where] = torch.minimum(best[where], cost)
 
-    lines = [f"### {robot_name} ({n} problems; SLSQP on {n_slsqp}, IK on {n_ik})", "",
-             "| method | feasible | at best known optimum | problems/s | vs SLSQP | SLSQP starts to match (k) | vs k x SLSQP |",
-             "|---|---|---|---|---|---|---|"]
+    names = list(runs)
+    header = " | ".join(f"{name}: problems/s | vs SLSQP | vs k x SLSQP" for name in names)
+    lines = [f"### {robot_name} ({n} problems; SLSQP on {n_slsqp}, IK on {n_ik}; project on {threads} torch thread(s))", "",
+             f"| method | feasible | at best known optimum | SLSQP starts to match (k) | {header} |",
+             "|---|---|---|---|" + "---|---|---|" * len(names)]
     summary = {}
     for name, (q, where, seconds) in rows.items():
         ok = feasible(robot, q, target[where])
         cost = torch.where(ok, wrapped_cost(robot, metric[where], q_start[where], q), torch.inf)
         at_best = cost <= best[where] * (1 + OPTIMUM_RTOL) + 1e-12
-        summary[name] = (float(ok.double().mean()), float(at_best.double().mean()), len(at_best), 1 / seconds)
-    _, p_slsqp, _, slsqp_rate = summary["SLSQP from q_start"]
-    for name, (ok, at_best, count, rate) in summary.items():
-        matched = "| | "
-        if name.startswith("metriclearn.project"):
-            k = starts_to_match(p_slsqp, at_best, count)
-            matched = f"| {k:,.0f} | {rate / (k * slsqp_rate):,.1f}x " if math.isfinite(k) else "| inf (SLSQP never reaches it) | inf "
-        lines.append(f"| {name} | {100 * ok:.2f}% | {100 * at_best:.2f}% | {rate:,.0f} | {rate / slsqp_rate:,.1f}x {matched}|")
+        summary[name] = (float(ok.double().mean()), float(at_best.double().mean()), len(at_best), {k: 1 / t for k, t in seconds.items()})
+    _, p_slsqp, _, slsqp_rates = summary["SLSQP from q_start"]
+    for name, (ok, at_best, count, rates) in summary.items():
+        k = starts_to_match(p_slsqp, at_best, count) if name.startswith("metriclearn.project") else None
+        cells = [f"{100 * ok:.2f}%", f"{100 * at_best:.2f}%", "" if k is None else "inf (SLSQP never reaches it)" if math.isinf(k) else f"{k:,.0f}"]
+        for run in names:
+            if run not in rates:
+                cells += ["", "", ""]
+                continue
+            rate, slsqp_rate = rates[run], slsqp_rates[run]
+            matched = "" if k is None else "inf" if math.isinf(k) else f"{rate / (k * slsqp_rate):,.1f}x"
+            cells += [f"{rate:,.0f}", f"{rate / slsqp_rate:,.1f}x", matched]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return lines + [""] + extra + [""]
 
 
@@ -254,16 +333,23 @@ def main() -> None:
     parser.add_argument("--starts", type=int, nargs="*", default=[16, 48], help="jaco7: also run project with these n_starts")
     parser.add_argument("--retries", type=int, default=64, help="IK retries per problem")
     parser.add_argument("--rounds", type=int, default=3, help="alternating timing rounds of metriclearn.project and SLSQP")
-    parser.add_argument("--threads", type=int, default=2, help="torch threads")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (metriclearn.project's `threads` option; its default is 1)")
+    parser.add_argument("--unreachable", type=float, default=0.3, help="also time project with this fraction of the targets beyond reach (0: not)")
+    parser.add_argument("--load", action="store_true", help="repeat the timings with another process spinning on one core, side by side")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     if args.rounds < 1:
         parser.error(f"--rounds {args.rounds}: expected at least 1")
+    if args.threads < 1:
+        parser.error(f"--threads {args.threads}: expected at least 1")
+    if not 0 <= args.unreachable < 1:
+        parser.error(f"--unreachable {args.unreachable}: expected a fraction in [0, 1)")
     torch.set_num_threads(args.threads)
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, seed {args.seed}\n")
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, seed {args.seed}, {os.cpu_count()} cores{', loaded: one busy' if args.load else ''}\n")
     for name in args.robots:
         n = args.planar if name == "planar3" else args.jaco
-        lines = bench(name, n, min(args.slsqp, n), min(args.ik, n), min(args.reference, n), args.retries, args.seed, args.starts, args.rounds)
+        lines = bench(name, n, min(args.slsqp, n), min(args.ik, n), min(args.reference, n), args.retries, args.seed, args.starts, args.rounds,
+                      args.threads, args.unreachable, args.load)
         print("\n".join(lines), flush=True)
 
 

@@ -4,6 +4,9 @@
 resolution); `multistart` refines q_start, then starts drawn in the metric ellipsoid that the
 first minimum defines and uniformly within the limits (any robot, any constraint). Each
 returns the refinements of K starts per problem (problem-major) and which starts exist (N, K).
+A position target beyond the robot's reach (`beyond_reach`) skips the search: the planar arm
+stretched toward it is its closest configuration in closed form; elsewhere a few
+restorations, which end at the closest points they reach, stand in (`closest_starts`).
 """
 
 from __future__ import annotations
@@ -16,10 +19,15 @@ import torch
 from metriclearn.errors import MetricLearnError
 from metriclearn.projection import planar_curve
 from metriclearn.projection.problem import Problem
+from metriclearn.projection.result import FEASIBILITY_TOL
 from metriclearn.projection.seeds import ellipsoid_seeds, has_table_seeds, table_seeds, uniform_seeds
-from metriclearn.projection.sqp import Refinement, refine
+from metriclearn.projection.restoration import closest, restore
+from metriclearn.projection.sqp import RESIDUAL_TOL, Refinement, refine
 
-__all__ = ["METHODS", "curve", "multistart", "choose_method", "refine_starts", "retry_nearly_reached", "FIRST_ITER"]
+__all__ = [
+    "METHODS", "curve", "multistart", "search", "choose_method", "refine_starts", "retry_nearly_reached", "beyond_reach", "closest_starts",
+    "FIRST_ITER", "CLOSEST_STARTS",
+]
 
 #: SQP iterations q_start runs alone before the other starts join it.
 FIRST_ITER = 10
@@ -27,6 +35,13 @@ FIRST_ITER = 10
 #: of it (metres or radians), is searched again from this many uniform starts.
 RETRY_RESIDUAL = 1e-3
 RETRY_STARTS = 128
+#: Restorations (q_start's, M-weighted, and uniform ones) that look for the closest point to
+#: a target beyond reach, instead of the full search.
+CLOSEST_STARTS = 4
+#: LM iterations of those restorations (they cannot converge: they only bring the starts near
+#: the closest point), then Newton iterations that take each to it (`restoration.closest`).
+CLOSEST_RESTORE_ITER = 30
+CLOSEST_ITER = 20
 
 Method = Callable[[Problem, dict, torch.Generator], tuple[Refinement, torch.Tensor]]
 
@@ -52,11 +67,22 @@ def refine_starts(problem: Problem, starts: torch.Tensor, present: torch.Tensor,
     return Refinement(spread(found.q, 0.0), spread(found.cost, torch.inf), spread(found.feasible, False), spread(found.converged, False))
 
 
+def beyond_reach(problem: Problem) -> torch.Tensor:
+    """(N,) bool: position targets farther from the base than the end effector can be
+    (`Robot.reach_bound`, the sum of the chain's translations; planar3's exact reach)."""
+    target = problem.constraint.position_target()
+    if target is None:
+        return torch.zeros(len(problem), dtype=torch.bool, device=problem.q_start.device)
+    return target.norm(dim=-1) > problem.robot.reach_bound
+
+
 def curve(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
     """The lowest sampled local minima on the solution curve, refined along it (Brent).
 
-    A problem without any (an unreachable target) gets q_start's refinement instead, which
-    reports how close the restoration gets.
+    A target beyond the arm's reach gets the arm stretched toward it (`PlanarArm.stretched`),
+    the closest configuration, exact (feasible where it is within FEASIBILITY_TOL). Another
+    problem without minima (a target inside the arm's reach that the joint limits keep it
+    from) gets q_start's refinement instead, which reports how close the restoration gets.
     """
     if not planar_curve.applies(problem):
         raise MetricLearnError(
@@ -68,18 +94,71 @@ def curve(problem: Problem, options: dict, generator: torch.Generator) -> tuple[
     minima = planar_curve.refine_on_curve(arcs, candidates)
     n, k = candidates.present.shape
     present = candidates.present & torch.isfinite(minima.cost)  # dropped: an arc end that another arc continues downhill
-    empty = ~present.any(-1)
+    beyond = beyond_reach(problem)
+    empty = ~present.any(-1) & ~beyond
     fallback = refine_starts(problem, problem.q_start.unsqueeze(1), empty.unsqueeze(-1), options)
-    found = Refinement(
-        torch.cat([minima.q, fallback.q.view(n, 1, -1)], 1).flatten(0, 1),
-        torch.cat([torch.where(present, minima.cost, torch.inf), fallback.cost.view(n, 1)], 1).flatten(),
-        torch.cat([present, fallback.feasible.view(n, 1)], 1).flatten(),
-        torch.cat([minima.converged & present, fallback.converged.view(n, 1)], 1).flatten(),
+    stretched = problem.robot.stretched(problem.constraint.position_target())
+    stretched_cost = problem.cost(problem.lift(stretched))
+    reached = problem.constraint.linearize(problem.robot, stretched).residual.abs().amax(-1) <= FEASIBILITY_TOL
+    last = Refinement(
+        torch.where(beyond.unsqueeze(-1), stretched, fallback.q),
+        torch.where(beyond, stretched_cost, fallback.cost),
+        torch.where(beyond, reached, fallback.feasible),
+        beyond | fallback.converged,
     )
-    return found, torch.cat([present, empty.unsqueeze(-1)], 1)
+    found = Refinement(
+        torch.cat([minima.q, last.q.view(n, 1, -1)], 1).flatten(0, 1),
+        torch.cat([torch.where(present, minima.cost, torch.inf), last.cost.view(n, 1)], 1).flatten(),
+        torch.cat([present, last.feasible.view(n, 1)], 1).flatten(),
+        torch.cat([minima.converged & present, last.converged.view(n, 1)], 1).flatten(),
+    )
+    return found, torch.cat([present, (empty | beyond).unsqueeze(-1)], 1)
+
+
+def closest_starts(problem: Problem, count: int, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
+    """Restorations of q_start (M-weighted) and count - 1 uniform starts (Euclidean), for
+    problems that no configuration solves: each ends at the closest point it reaches, and
+    `select` takes the closest of them, the cheapest where several are as close. No SQP runs
+    (there is no feasible point to descend from). Returns N * count refinements and (N, count)."""
+    n, d = problem.q_start.shape
+    starts = torch.cat([problem.q_start.unsqueeze(1), uniform_seeds(problem, count - 1, generator)], 1)
+    weighted = torch.zeros(n, count, dtype=torch.bool, device=starts.device)
+    weighted[:, 0] = True
+    flat = problem.take(torch.arange(n, device=starts.device).repeat_interleave(count))
+    z = flat.box.clamp(flat.lift(starts.flatten(0, 1)))[0]
+    feasible = torch.zeros(n * count, dtype=torch.bool, device=z.device)
+    for kind in (True, False):
+        rows = (weighted.flatten() == kind).nonzero().squeeze(-1)
+        if len(rows):
+            z[rows], feasible[rows], _ = restore(flat.take(rows), z[rows], weighted=kind, max_iter=CLOSEST_RESTORE_ITER, damping=1e-3, tol=RESIDUAL_TOL)
+    z = closest(flat, z, max_iter=CLOSEST_ITER)
+    found = Refinement(flat.configuration(z), flat.cost(z), feasible, torch.zeros_like(feasible))
+    return found, torch.ones(n, count, dtype=torch.bool, device=z.device)
 
 
 def multistart(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
+    """`search` for the problems within reach, `closest_starts` for those beyond it (`beyond_reach`)."""
+    beyond = beyond_reach(problem)
+    if not beyond.any():
+        return search(problem, options, generator)
+    parts = [(beyond.nonzero().squeeze(-1), min(options["n_starts"], CLOSEST_STARTS), closest_starts)]
+    within = (~beyond).nonzero().squeeze(-1)
+    if len(within):
+        parts.append((within, options["n_starts"], lambda sub, _, g: search(sub, options, g)))
+    n, d, k = len(problem), problem.robot.dof, options["n_starts"]
+    q, cost = problem.q_start.new_zeros(n, k, d), problem.q_start.new_full((n, k), torch.inf)
+    feasible, converged, present = (torch.zeros(n, k, dtype=torch.bool, device=beyond.device) for _ in range(3))
+    for rows, width, method in parts:
+        part, part_present = method(problem.take(rows), width, generator)
+        q[rows, :width] = part.q.view(len(rows), width, d)
+        cost[rows, :width] = part.cost.view(len(rows), width)
+        feasible[rows, :width] = part.feasible.view(len(rows), width)
+        converged[rows, :width] = part.converged.view(len(rows), width)
+        present[rows, :width] = part_present
+    return Refinement(q.flatten(0, 1), cost.flatten(), feasible.flatten(), converged.flatten()), present
+
+
+def search(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
     """q_start's local minimum, then n_starts - 1 more.
 
     q_start is refined alone for FIRST_ITER iterations (its cost so far bounds the ellipsoid
@@ -89,9 +168,7 @@ def multistart(problem: Problem, options: dict, generator: torch.Generator) -> t
     did (a target at the edge of the workspace) is searched again (`retry_nearly_reached`).
     """
     n, d = problem.q_start.shape
-    more = int(options["n_starts"]) - 1
-    if more < 0:
-        raise MetricLearnError(f"n_starts = {options['n_starts']}; expected at least 1 (q_start itself)")
+    more = options["n_starts"] - 1
     present = torch.ones(n, 1, dtype=torch.bool, device=problem.q_start.device)
     if more == 0:
         return refine_starts(problem, problem.q_start.unsqueeze(1), present, options), present

@@ -24,7 +24,6 @@ from dataclasses import dataclass
 import torch
 
 from metriclearn.choice_model import squared_norm
-from metriclearn.errors import MetricLearnError
 from metriclearn.projection.problem import Problem
 from metriclearn.robots import PlanarArm, wrap_angle
 from metriclearn.robots.planar3 import CONTINUATION, JUNCTION
@@ -164,10 +163,8 @@ class CurveMinima:
 
 
 def curve_candidates(curve: Curve, samples: int, keep: int) -> Candidates:
-    """The `keep` lowest local minima of the cost sampled at `samples` points along each of a
-    problem's four arcs."""
-    if samples < 3:
-        raise MetricLearnError(f"samples = {samples}; expected at least 3 points per arc")
+    """The `keep` (>= 1) lowest local minima of the cost sampled at `samples` (>= 3, both checked
+    by `inputs.check_options`) points along each of a problem's four arcs."""
     problem = curve.problem
     dtype, device = problem.q_start.dtype, problem.q_start.device
     s = torch.linspace(0.0, 1.0, samples, dtype=dtype, device=device)

@@ -2,7 +2,8 @@
 
 Levenberg-Marquardt from starts, Newton from trial points (both `robots.least_squares`); where
 the constraint declares closed-form placements (a jaco7 position target: its subchain IKs of
-joints 2-4 and 4-6), those first (`place`).
+joints 2-4 and 4-6), those first (`place`). Where c = 0 cannot be reached, Newton's method on
+|c|^2 finds the closest point (`closest`).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from metriclearn.constraints.base import Linearization
 from metriclearn.projection.problem import Problem
 from metriclearn.robots.least_squares import damped_step, levenberg_marquardt
 
-__all__ = ["restore", "retract", "place"]
+__all__ = ["restore", "retract", "place", "closest"]
 
 
 def place(problem: Problem, z: torch.Tensor, held: torch.Tensor) -> torch.Tensor:
@@ -132,3 +133,48 @@ def retract(problem: Problem, z: torch.Tensor, active: torch.Tensor, *, max_iter
         part = sub.linearize(trial)
         lin.put_(todo, part)
     return z, active, lin.residual.abs().amax(-1) <= tol, lin
+
+
+def closest(problem: Problem, z: torch.Tensor, *, max_iter: int) -> torch.Tensor:
+    """Newton's method on f(z) = |c(q_start + z)|^2 / 2 within the box, from z (N, d): the closest point.
+
+    Where c = 0 is out of reach, LM's Gauss-Newton model J^T J misses the curvature that a
+    residual of ~1 m brings (sum_k c_k d2c_k/dq2) and converges slowly, some 1e-5 m short near
+    a stretched arm; Newton with the full Hessian, its eigenvalues made positive (|lambda|,
+    floored), converges quadratically. Entries on a bound that the gradient pushes outward are
+    held; a step is halved until f falls (up to 10 times), and rows stop when none does.
+    """
+    z = z.clone()
+    todo = torch.arange(len(z), device=z.device)
+    for _ in range(max_iter):
+        if len(todo) == 0:
+            break
+        sub = problem.take(todo)
+        box, x = sub.box, z[todo]
+        lin = sub.linearize(x)
+        gradient = (lin.jacobian.transpose(-1, -2) @ lin.residual.unsqueeze(-1)).squeeze(-1)
+        hessian = lin.jacobian.transpose(-1, -2) @ lin.jacobian
+        curvature = lin.hessian(lin.residual)
+        if curvature is not None:
+            hessian = hessian + curvature
+        free = ~(box.at_bound(x) & torch.where(box.at_upper(x), gradient < 0, gradient > 0))
+        pair = free.unsqueeze(-1) & free.unsqueeze(-2)
+        values, vectors = torch.linalg.eigh(torch.where(pair, hessian, 0.0) + torch.diag_embed((~free).to(x.dtype)))
+        floor = 1e-12 * values.abs().amax(-1, keepdim=True).clamp_min(1e-300)
+        inverse = vectors @ torch.diag_embed(1 / torch.maximum(values.abs(), floor)) @ vectors.transpose(-1, -2)
+        step = -(inverse @ (gradient * free).unsqueeze(-1)).squeeze(-1) * free
+        size = lin.residual.square().sum(-1)
+        better = torch.zeros_like(size, dtype=torch.bool)
+        for _ in range(10):
+            pending = (~better).nonzero().squeeze(-1)
+            if len(pending) == 0:
+                break
+            part = sub.take(pending)
+            trial = part.box.clamp(part.box.wrap(x[pending] + step[pending]))[0]
+            lower = part.linearize(trial).residual.square().sum(-1) < size[pending]
+            x[pending[lower]] = trial[lower]
+            better[pending[lower]] = True
+            step = step / 2
+        z[todo] = x
+        todo = todo[better]
+    return z

@@ -14,6 +14,9 @@ __all__ = ["Projection", "select", "FEASIBILITY_TOL"]
 
 #: |c(q)|_inf at or below which a problem counts as solved (metres or radians).
 FEASIBILITY_TOL = 1e-9
+#: Unsolved problems: points whose residual |c|_2 is within this of the least one are as close,
+#: and the cheapest of them is the answer.
+CLOSEST_RTOL, CLOSEST_ATOL = 1e-9, 1e-12
 
 
 @dataclass(frozen=True)
@@ -26,8 +29,11 @@ class Projection:
         cost: (...) ||wrap(q - q_start)||^2_M at q.
         residual: (..., r) c(q).
         feasible: (...) bool, |c(q)|_inf <= FEASIBILITY_TOL. Where False (an unreachable
-            target, a joint value outside the limits) q is the closest point the restoration
-            reached and cost is its (finite) cost.
+            target, a joint value outside the limits) q is the configuration found closest to
+            the constraint: the least residual |c(q)|_2, then the least cost among those as
+            close (to CLOSEST_RTOL); cost is its (finite) cost. A position target beyond the
+            robot's reach gets it without a search; on the planar arm it is the arm
+            stretched toward the target, exact (residual |target| - full reach).
         runner_up_q: (..., d) the best local minimum farther than `distinct_tol` (max wrapped
             joint difference) from q; equal to q where there is none.
         runner_up_cost: (...) its cost; +inf where there is none.
@@ -88,10 +94,13 @@ def select(problem: Problem, found: Refinement, present: torch.Tensor, distinct_
     res = flat.constraint.linearize(problem.robot, q.reshape(n * k, d)).residual.reshape(n, k, -1)
     # Refinements reported infeasible include starts merged into a cheaper one: not minima.
     feasible = present & found.feasible.reshape(n, k) & (res.abs().amax(-1) <= FEASIBILITY_TOL)
-    # Feasible minima rank by cost; with none, the start closest to feasibility stands in.
+    # Feasible minima rank by cost; with none, the closest point stands in: least residual,
+    # then least cost among those as close (to round-off).
     score = torch.where(feasible, cost, torch.inf)
-    fallback = torch.where(present, res.norm(dim=-1), torch.inf)
-    winner = torch.where(feasible.any(-1), score.argmin(-1), fallback.argmin(-1))
+    distance = torch.where(present, res.norm(dim=-1), torch.inf)
+    closest = distance <= distance.amin(-1, keepdim=True) * (1 + CLOSEST_RTOL) + CLOSEST_ATOL
+    fallback = torch.where(closest, cost, torch.inf).argmin(-1)
+    winner = torch.where(feasible.any(-1), score.argmin(-1), fallback)
     rows = torch.arange(n, device=q.device)
 
     def pick(x: torch.Tensor, index: torch.Tensor) -> torch.Tensor:

@@ -11,7 +11,7 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.robots.robot import Robot, wrap_angle
 from metriclearn.robots.joints import JointSpec
 
-__all__ = ["PlanarArm", "planar3", "DEFAULT_LINK_LENGTHS", "ELBOW_LIMITS", "WRIST_LIMITS", "LIMIT", "JUNCTION", "CONTINUATION"]
+__all__ = ["PlanarArm", "planar3", "DEFAULT_LINK_LENGTHS", "ELBOW_LIMITS", "WRIST_LIMITS", "LIMIT", "JUNCTION", "CONTINUATION", "COS_ROUNDOFF"]
 
 DEFAULT_LINK_LENGTHS = (1.0, 0.9, 0.5)
 #: The elbow may fold to within 10 degrees of either side; the wrist bends at most 120 degrees.
@@ -21,6 +21,11 @@ WRIST_LIMITS = (math.pi / 3, 5 * math.pi / 3)
 LINK_RADIUS = 0.025
 #: How an arc of the solution curve ends (`PlanarArm.hand_angle_arcs`).
 LIMIT, JUNCTION, CONTINUATION = 0, 1, 2
+#: How far past +-1 a cosine of the reachability tests may lie from round-off alone. A target
+#: at full reach (the arm straight) computes cosines of 1 + a few 1e-16; read as out of reach,
+#: it had no solution curve at all. Clamping such a cosine moves the wrist by at most
+#: l1 l2 COS_ROUNDOFF / |wrist| (< 1e-13 m).
+COS_ROUNDOFF = 1e-13
 
 
 class PlanarArm(Robot):
@@ -86,7 +91,7 @@ class PlanarArm(Robot):
         wx = target[..., 0] - l3 * torch.cos(phi)
         wy = target[..., 1] - l3 * torch.sin(phi)
         cos_bend = (wx * wx + wy * wy - (l1 * l1 + l2 * l2)) / (2 * l1 * l2)
-        reachable = cos_bend.abs() <= 1.0
+        reachable = cos_bend.abs() <= 1.0 + COS_ROUNDOFF
         cos_bend = cos_bend.clamp(-1.0, 1.0)  # feeds acos only; `reachable` reports
         bend = torch.acos(cos_bend)
         toward = torch.atan2(wy, wx)
@@ -127,10 +132,31 @@ class PlanarArm(Robot):
         denominator = (2 * l3 * r).clamp_min(1e-300)
         cos_min = (r * r + l3 * l3 - wrist_far2) / denominator
         cos_max = (r * r + l3 * l3 - wrist_near2) / denominator
-        reachable = (cos_min <= 1.0) & (cos_max >= -1.0)
+        reachable = (cos_min <= 1.0 + COS_ROUNDOFF) & (cos_max >= -1.0 - COS_ROUNDOFF)
         lo_end = torch.where(cos_max >= 1.0, CONTINUATION, JUNCTION if bend_max == math.pi else LIMIT)
         hi_end = torch.where(cos_min <= -1.0, CONTINUATION, JUNCTION if bend_min == 0.0 else LIMIT)
         return torch.acos(cos_max.clamp(-1.0, 1.0)), torch.acos(cos_min.clamp(-1.0, 1.0)), reachable, lo_end, hi_end
+
+    @property
+    def full_reach(self) -> float:
+        """l1 + l2 + l3: the largest distance of the end effector from the base (the elbow and
+        wrist straight, both within their limits), exact."""
+        return sum(self.link_lengths)
+
+    def stretched(self, target: torch.Tensor) -> torch.Tensor:
+        """The arm straight and pointing at `target` (..., 2): q (..., 3).
+
+        For a target beyond `full_reach` it is the one configuration that comes closest: every
+        other end-effector position lies inside the circle of radius full_reach, and of its
+        points the one toward the target is nearest to it (residual |target| - full_reach).
+
+        >>> q = planar3().stretched(torch.tensor([3.0, 3.0], dtype=torch.float64))
+        >>> q / math.pi
+        tensor([0.2500, 1.0000, 1.0000], dtype=torch.float64)
+        """
+        target = self._check(target, "target", 2)
+        heading = torch.atan2(target[..., 1], target[..., 0])
+        return torch.stack([heading, torch.full_like(heading, math.pi), torch.full_like(heading, math.pi)], dim=-1)
 
 
 def planar3(link_lengths: Sequence[float] = DEFAULT_LINK_LENGTHS) -> PlanarArm:

@@ -77,6 +77,9 @@ class Robot:
         self._chains: dict[torch.device, pk.SerialChain] = {}
         straight = torch.where(self.continuous, 0.0, (self.lower + self.upper) / 2)
         self.reach = float(self.kinematics(straight).position.norm())
+        # Rotations keep lengths: the end effector is never farther from the base than the sum
+        # of the chain's translations (planar3: l1 + l2 + l3, its reach exactly).
+        self.reach_bound = sum(math.hypot(*spec.xyz) for spec in self.joints) + math.hypot(*self.end_effector_origin[0])
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, dof={self.dof}, joints={self.joint_names})"

@@ -1,0 +1,40 @@
+"""The torch thread count for the duration of a call: `project`'s `threads` option.
+
+The solver's work is many small batched operations (rows of 3 to 10 doubles), each a few
+microseconds. With more intra-op threads than idle cores, OpenMP's workers wait for each other
+at every operation, so on a shared machine (another process busy on one of two cores) torch's
+default of one thread per core makes a solve several times slower than one thread, while on an
+idle machine more threads gain nothing (`scripts/bench_projection.py --load` measures both).
+One thread is therefore `project`'s default; `threads=None` leaves torch's setting alone.
+
+>>> before = torch.get_num_threads()
+>>> with torch_threads(1):
+...     torch.get_num_threads()
+1
+>>> torch.get_num_threads() == before
+True
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import torch
+
+__all__ = ["torch_threads"]
+
+
+@contextmanager
+def torch_threads(count: int | None) -> Iterator[None]:
+    """Run the body with `count` torch intra-op threads (None: unchanged), restoring the previous
+    count afterwards, also when the body raises."""
+    if count is None:
+        yield
+        return
+    previous = torch.get_num_threads()
+    torch.set_num_threads(count)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
