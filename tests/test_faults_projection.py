@@ -85,6 +85,16 @@ def test_jaco7_targets_of_straight_arms_are_solved(jaco7):
 
 
 # -- beyond reach -------------------------------------------------------------------------------
+def test_the_reach_bound_bounds_every_end_effector(planar3, jaco7):
+    """`Robot.reach_bound` (what `beyond_reach` tests targets against) is never exceeded, and is
+    planar3's full reach exactly."""
+    assert planar3.reach_bound == planar3.full_reach == FULL_REACH
+    for robot in (planar3, jaco7):
+        q = robot.sample(20000, gen(75))
+        assert float(robot.end_effector(q).norm(dim=-1).max()) <= robot.reach_bound
+        assert robot.reach <= robot.reach_bound <= robot.reach * (1 + 1e-3)
+
+
 def test_planar3_beyond_reach_gives_the_stretched_arm(planar3):
     """The closest configuration to a target beyond reach is the straight arm toward it: residual
     |target| - 2.4, the least possible. It used to be a folded arm for 12-19% of such targets."""
