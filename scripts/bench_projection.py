@@ -269,8 +269,8 @@ def bench(robot_name: str, n: int, n_slsqp: int, n_ik: int, n_reference: int, re
             excess = ((robot.end_effector(answer.q) - far).norm(dim=-1) - (far.norm(dim=-1) - robot.reach_bound))[moved]
             extra.append(
                 f"- {name}: {100 * float(moved.double().mean()):.0f}% of the targets moved beyond reach: {n / t_mixed:,.0f} problems/s against "
-                f"{1 / run['seconds']:,.0f}/s with all reachable ({run['seconds'] * n / t_mixed:.2f}x); feasible among them "
-                f"{int(answer.feasible[moved].sum())}, residual above |target| - reach bound at most {float(excess.max()):.1e} m; "
+                f"{1 / run['seconds']:,.0f}/s with all reachable ({run['seconds'] * n / t_mixed:.2f}x its rate); feasible among them "
+                f"{int(answer.feasible[moved].sum())}, residual above its lower bound |target| - reach bound (exact for planar3) at most {float(excess.max()):.1e} m; "
                 f"feasible among the others {int(answer.feasible[~moved].sum())} of {int((~moved).sum())}"
             )
     for q, where, _ in rows.values():
