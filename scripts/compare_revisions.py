@@ -76,7 +76,9 @@ def run_projections(tree: Path, problems: Path, out: Path) -> dict:
 
 def run_grid(tree: Path, sweep: Path) -> float:
     environment = {**os.environ, "PYTHONPATH": str(tree)}
-    command = [sys.executable, "-m", "metriclearn.train", "-m", *GRID, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
+    # its own configs: an editable install would otherwise supply this tree's as metriclearn.conf
+    command = [sys.executable, "-m", "metriclearn.train", f"--config-path={tree / 'conf'}", "-m", *GRID,
+               "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
                f"hydra.sweep.dir={sweep}", "trainer.enable_progress_bar=false"]
     start = time.perf_counter()
     subprocess.run(command, check=True, env=environment, cwd=tree, stdout=subprocess.DEVNULL)

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import torch
 
-__all__ = ["assert_close", "autograd_jacobian", "finite_difference_jacobian", "gen"]
+__all__ = ["assert_close", "autograd_jacobian", "finite_difference_jacobian", "gen", "random_metrics"]
 
 
 def gen(seed: int = 0) -> torch.Generator:
@@ -32,3 +33,12 @@ def finite_difference_jacobian(f: Callable[[torch.Tensor], torch.Tensor], x: tor
         step[i] = eps
         columns.append((f(x + step) - f(x - step)) / (2 * eps))
     return torch.stack(columns, dim=-1)
+
+
+def random_metrics(n: int, d: int, seed: int, condition: float = 30.0) -> torch.Tensor:
+    """(n, d, d) random SPD metrics: eigenvalues log-uniform in [1, condition], random axes."""
+    g = gen(seed)
+    axes, _ = torch.linalg.qr(torch.randn(n, d, d, generator=g, dtype=torch.float64))
+    eig = torch.exp(torch.rand(n, d, generator=g, dtype=torch.float64) * math.log(condition))
+    m = axes @ torch.diag_embed(eig) @ axes.mT
+    return (m + m.mT) / 2

@@ -13,7 +13,7 @@ import pytest
 import torch
 from scipy.optimize import minimize
 
-from checks import gen
+from checks import gen, random_metrics
 from metriclearn import MetricLearnError, project
 from metriclearn.constraints import EndEffectorPosition, JointValue
 from metriclearn.projection import DEFAULTS
@@ -25,13 +25,8 @@ PI = math.pi
 FULL_REACH = 1.0 + 0.9 + 0.5  # planar3's link lengths, straight
 
 
-def metrics(n: int, d: int, seed: int, condition: float = 100.0) -> torch.Tensor:
-    """Random SPD metrics, eigenvalues log-uniform in [1, condition], random axes."""
-    g = gen(seed)
-    axes, _ = torch.linalg.qr(torch.randn(n, d, d, generator=g, dtype=torch.float64))
-    eig = torch.exp(torch.rand(n, d, generator=g, dtype=torch.float64) * math.log(condition))
-    m = axes @ torch.diag_embed(eig) @ axes.mT
-    return (m + m.mT) / 2
+def metrics(n: int, d: int, seed: int) -> torch.Tensor:
+    return random_metrics(n, d, seed, condition=100.0)
 
 
 def wrapped_cost(robot, M, q_start, q) -> torch.Tensor:
@@ -88,7 +83,7 @@ def test_jaco7_targets_of_straight_arms_are_solved(jaco7):
 def test_the_reach_bound_bounds_every_end_effector(planar3, jaco7):
     """`Robot.reach_bound` (what `beyond_reach` tests targets against) is never exceeded, and is
     planar3's full reach exactly."""
-    assert planar3.reach_bound == planar3.full_reach == FULL_REACH
+    assert planar3.reach_bound == planar3.reach == FULL_REACH
     for robot in (planar3, jaco7):
         q = robot.sample(20000, gen(75))
         assert float(robot.end_effector(q).norm(dim=-1).max()) <= robot.reach_bound

@@ -10,19 +10,13 @@ import torch
 from scipy.optimize import minimize, minimize_scalar
 
 from checks import assert_close, gen
+from checks import random_metrics as metrics
 from metriclearn import MetricLearnError, project, robots
 from metriclearn.constraints import EndEffectorHeight, EndEffectorPosition, JointValue
 
 PI = math.pi
 
 
-def metrics(n: int, d: int, seed: int, condition: float = 30.0) -> torch.Tensor:
-    """Random SPD metrics with eigenvalues log-uniform in [1, condition] and random axes."""
-    g = gen(seed)
-    q, _ = torch.linalg.qr(torch.randn(n, d, d, generator=g, dtype=torch.float64))
-    eig = torch.exp(torch.rand(n, d, generator=g, dtype=torch.float64) * math.log(condition))
-    m = q @ torch.diag_embed(eig) @ q.mT
-    return (m + m.mT) / 2
 
 
 def wrapped_cost(robot, M, q_start, q):

@@ -137,18 +137,12 @@ class PlanarArm(Robot):
         hi_end = torch.where(cos_min <= -1.0, CONTINUATION, JUNCTION if bend_min == 0.0 else LIMIT)
         return torch.acos(cos_max.clamp(-1.0, 1.0)), torch.acos(cos_min.clamp(-1.0, 1.0)), reachable, lo_end, hi_end
 
-    @property
-    def full_reach(self) -> float:
-        """l1 + l2 + l3: the largest distance of the end effector from the base (the elbow and
-        wrist straight, both within their limits), exact."""
-        return sum(self.link_lengths)
-
     def stretched(self, target: torch.Tensor) -> torch.Tensor:
         """The arm straight and pointing at `target` (..., 2): q (..., 3).
 
-        For a target beyond `full_reach` it is the one configuration that comes closest: every
-        other end-effector position lies inside the circle of radius full_reach, and of its
-        points the one toward the target is nearest to it (residual |target| - full_reach).
+        For a target beyond `reach` (l1 + l2 + l3) it is the one configuration that comes
+        closest: every other end-effector position lies inside the circle of radius `reach`, and
+        of its points the one toward the target is nearest to it (residual |target| - reach).
 
         >>> q = planar3().stretched(torch.tensor([3.0, 3.0], dtype=torch.float64))
         >>> q / math.pi
