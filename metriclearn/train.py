@@ -59,6 +59,7 @@ from metriclearn.run_config import check_run_config
 from metriclearn.run_directory import (CHECKPOINT_FILE, LOCK_FILE, METRICS_FILE, claim, file_sha256, hold, take_held,
                                        write_atomic)
 from metriclearn.tensorboard_summary import TensorBoardSummary
+from metriclearn.threads import torch_threads
 
 __all__ = ["CHECKPOINT_FILE", "CONFIG_PACKAGE", "DATASETS_PACKAGE", "METRICS_FILE", "RunDirectoryCallback", "main", "run"]
 
@@ -117,13 +118,10 @@ def run(cfg: DictConfig, output_dir: str | Path, overrides: Sequence[str] = ()) 
     """
     check_run_config(cfg)
     run_claim = take_held(output_dir) or claim(output_dir, overwrite=cfg.overwrite)
-    threads = torch.get_num_threads()
     try:
-        if cfg.threads is not None:
-            torch.set_num_threads(cfg.threads)
-        return _fit_and_record(cfg, run_claim.folder, overrides)
+        with torch_threads(cfg.threads):
+            return _fit_and_record(cfg, run_claim.folder, overrides)
     finally:
-        torch.set_num_threads(threads)
         run_claim.release()
 
 

@@ -9,7 +9,6 @@ questions from the library's own generator and simulator.
 
 from __future__ import annotations
 
-import contextlib
 import datetime
 import math
 from pathlib import Path
@@ -20,6 +19,7 @@ import torch
 from metriclearn import robots
 from metriclearn.data import questions_frame, write_dataset
 from metriclearn.queries import generate
+from metriclearn.threads import torch_threads
 from metriclearn.simulate import ParticipantVariation, simulate_responses
 
 __all__ = ["GROUND_TRUTH", "single_thread", "small_dataset", "write_planar3_dataset"]
@@ -31,16 +31,10 @@ GROUND_TRUTH = {
 }
 
 
-@contextlib.contextmanager
 def single_thread():
     """One torch thread while fitting (as metriclearn-train runs): tiny tensors gain nothing from
     more, and on a busy machine OpenMP's waits make each op many times slower."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(threads)
+    return torch_threads(1)
 
 
 def _question(robot, task: str, m: int, g: torch.Generator) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

@@ -4,9 +4,8 @@
 
 `project(robot, M, q_start, constraint, **options)` solves batches of such problems globally
 and returns a `Projection` (the winner, its cost and residual, the runner-up). Inside:
-`inputs` (validation of the inputs and options), `threads` (torch's thread count during the
-call), `problem` (the flat batch in the lifted difference z = q - q_start) and `box` (its
-bounds); `methods` (the global strategies: `curve` for planar3 position targets,
+`inputs` (validation of the inputs and options), `problem` (the flat batch in the lifted
+difference z = q - q_start) and `box` (its bounds); `methods` (the global strategies: `curve` for planar3 position targets,
 `planar_curve`; `multistart` elsewhere, with starts from `seeds` and the `reach_table`); `sqp`
 (the local active-set SQP, its Newton step in `kkt`), `restoration` (onto c = 0) and `result`
 (winner and runner-up). See docs/projection.md.
@@ -32,8 +31,8 @@ from metriclearn.projection.inputs import batch_shape, check_constraint, check_m
 from metriclearn.projection.methods import METHODS, choose_method
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.result import FEASIBILITY_TOL, Projection, select
-from metriclearn.projection.threads import torch_threads
 from metriclearn.robots import Robot
+from metriclearn.threads import torch_threads
 
 __all__ = ["project", "Projection", "METHODS", "DEFAULTS", "FEASIBILITY_TOL"]
 
@@ -78,7 +77,7 @@ def project(robot: Robot, M: torch.Tensor, q_start: torch.Tensor, constraint: Co
     search (`methods.beyond_reach`) and costs no more than a reachable one; on the planar arm
     its answer is the arm stretched toward it, exact.
 
-    The solve runs on `threads` torch threads (default 1, see `threads.torch_threads`).
+    The solve runs on `threads` torch threads (default 1, see `metriclearn.threads`).
     """
     options = check_options(options, DEFAULTS)
     metric = check_metric(robot, M)

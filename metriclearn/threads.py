@@ -1,4 +1,4 @@
-"""The torch thread count for the duration of a call: `project`'s `threads` option.
+"""The torch thread count for the duration of a call: `project`'s `threads` option and `metriclearn-train`'s `threads`.
 
 The solver's work is many small batched operations (rows of 3 to 10 doubles), each a few
 microseconds. With more intra-op threads than idle cores, OpenMP's workers wait for each other
