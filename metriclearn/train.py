@@ -41,10 +41,9 @@ import warnings
 from collections.abc import Iterator, Sequence
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import hydra
-import lightning as L
 import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.errors import InstantiationException
@@ -53,13 +52,14 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from metriclearn import robots
-from metriclearn.data.datamodule import PreferenceDataModule
 from metriclearn.errors import MetricLearnError
 from metriclearn.run_config import check_run_config
 from metriclearn.run_directory import (CHECKPOINT_FILE, LOCK_FILE, METRICS_FILE, claim, file_sha256, hold, take_held,
                                        write_atomic)
-from metriclearn.tensorboard_summary import TensorBoardSummary
 from metriclearn.threads import torch_threads
+
+if TYPE_CHECKING:
+    from metriclearn.data.datamodule import PreferenceDataModule
 
 __all__ = ["CHECKPOINT_FILE", "CONFIG_PACKAGE", "DATASETS_PACKAGE", "METRICS_FILE", "RunDirectoryCallback", "main", "run"]
 
@@ -126,6 +126,11 @@ def run(cfg: DictConfig, output_dir: str | Path, overrides: Sequence[str] = ()) 
 
 
 def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str]) -> dict[str, Any]:
+    # Lightning (3 s to import) only once a run starts: a bad config key or folder is reported without it
+    import lightning as L
+
+    from metriclearn.tensorboard_summary import TensorBoardSummary
+
     L.seed_everything(cfg.seed, workers=True, verbose=False)
     # The data module validates criterion and task against the dataset before any work.
     datamodule: PreferenceDataModule = _instantiate(cfg.data)

@@ -98,3 +98,9 @@ def test_load_metric_needs_no_lightning_and_gives_the_lightning_routes_matrix(pl
     assert not _under(loaded, "lightning") and "metriclearn.checkpoint" in loaded
     expected = MetricLearner.load_from_checkpoint(checkpoint, weights_only=True).metric.matrix()
     assert torch.equal(torch.load(matrix_file, weights_only=True), expected)
+
+
+def test_the_command_line_module_reports_config_errors_before_importing_lightning():
+    """metriclearn.train (Hydra's app and its run-folder callback) imports Lightning only once a run starts."""
+    loaded = _modules_after("import json, sys, metriclearn.train; print(json.dumps(sorted(sys.modules)))")
+    assert "hydra" in loaded and not _under(loaded, "lightning")
