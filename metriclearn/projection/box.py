@@ -63,6 +63,10 @@ class Box:
         """Whether the nearer bound is the upper one: bool (N, d)."""
         return z - self.lower > self.upper - z
 
+    def pushed_out(self, z: torch.Tensor, descent: torch.Tensor) -> torch.Tensor:
+        """Entries on a bound that the descent direction (N, d) points out of the box: held there, bool (N, d)."""
+        return self.at_bound(z) & torch.where(self.at_upper(z), descent > 0, descent < 0)
+
     def step_to_boundary(self, z: torch.Tensor, dz: torch.Tensor, free: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The largest alpha <= 1 keeping z + alpha dz in the box along the free entries.
 

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import torch
 
-__all__ = ["KKT_REGULARISATION", "kkt_step", "newton_step", "matvec"]
+__all__ = ["KKT_REGULARISATION", "kkt_step", "newton_step", "matvec", "on_free"]
 
 #: Relative regularisation of the KKT matrix's constraint block.
 KKT_REGULARISATION = 1e-13
@@ -33,8 +33,7 @@ def kkt_step(hessian: torch.Tensor, gradient: torch.Tensor, jacobian: torch.Tens
     """Solve the tangential equality-QP (c = 0 already) with the non-free joints held: (dq (N, d), lam (N, r), ok (N,))."""
     n, d = gradient.shape
     r = jacobian.shape[-2]
-    pair = free.unsqueeze(-1) & free.unsqueeze(-2)
-    h = torch.where(pair, hessian, 0.0) + torch.diag_embed((~free).to(gradient.dtype))
+    h = on_free(hessian, free)
     a = jacobian * free.unsqueeze(-2)
     scale_h = h.diagonal(dim1=-2, dim2=-1).mean(-1)
     scale_a = (a * a).sum((-1, -2)) / r
@@ -74,6 +73,12 @@ def newton_step(hessian: torch.Tensor, metric2: torch.Tensor, gradient: torch.Te
         if len(bad):
             dz[bad], lam[bad], _ = kkt_step(metric2[bad], gradient[bad], jacobian[bad], free[bad])
     return dz, lam
+
+
+def on_free(hessian: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
+    """H (N, d, d) on the free entries (bool (N, d)), the identity on the held ones: their step is zero."""
+    pair = free.unsqueeze(-1) & free.unsqueeze(-2)
+    return torch.where(pair, hessian, 0.0) + torch.diag_embed((~free).to(hessian.dtype))
 
 
 def matvec(matrix: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:

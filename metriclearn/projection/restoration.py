@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import torch
 
 from metriclearn.constraints.base import Linearization
+from metriclearn.projection.kkt import matvec, on_free
 from metriclearn.projection.problem import Problem
 from metriclearn.robots.least_squares import damped_step, levenberg_marquardt
 
@@ -62,9 +63,7 @@ class _Restoration:
 
     def free(self, z: torch.Tensor, residual: torch.Tensor, jacobian: torch.Tensor) -> torch.Tensor:
         # An entry on a bound stays there when the residual's descent direction points out.
-        box = self.problem.box
-        descent = -(jacobian.transpose(-1, -2) @ residual.unsqueeze(-1)).squeeze(-1)
-        return ~(box.at_bound(z) & torch.where(box.at_upper(z), descent > 0, descent < 0))
+        return ~self.problem.box.pushed_out(z, -matvec(jacobian.transpose(-1, -2), residual))
 
     def weight(self, free: torch.Tensor) -> torch.Tensor | None:
         if not self.weighted:
@@ -152,17 +151,16 @@ def closest(problem: Problem, z: torch.Tensor, *, max_iter: int) -> torch.Tensor
         sub = problem.take(todo)
         box, x = sub.box, z[todo]
         lin = sub.linearize(x)
-        gradient = (lin.jacobian.transpose(-1, -2) @ lin.residual.unsqueeze(-1)).squeeze(-1)
+        gradient = matvec(lin.jacobian.transpose(-1, -2), lin.residual)
         hessian = lin.jacobian.transpose(-1, -2) @ lin.jacobian
         curvature = lin.hessian(lin.residual)
         if curvature is not None:
             hessian = hessian + curvature
-        free = ~(box.at_bound(x) & torch.where(box.at_upper(x), gradient < 0, gradient > 0))
-        pair = free.unsqueeze(-1) & free.unsqueeze(-2)
-        values, vectors = torch.linalg.eigh(torch.where(pair, hessian, 0.0) + torch.diag_embed((~free).to(x.dtype)))
+        free = ~box.pushed_out(x, -gradient)
+        values, vectors = torch.linalg.eigh(on_free(hessian, free))
         floor = 1e-12 * values.abs().amax(-1, keepdim=True).clamp_min(1e-300)
         inverse = vectors @ torch.diag_embed(1 / torch.maximum(values.abs(), floor)) @ vectors.transpose(-1, -2)
-        step = -(inverse @ (gradient * free).unsqueeze(-1)).squeeze(-1) * free
+        step = -matvec(inverse, gradient * free) * free
         size = lin.residual.square().sum(-1)
         better = torch.zeros_like(size, dtype=torch.bool)
         for _ in range(10):
