@@ -49,6 +49,7 @@ __all__ = [
     "file_sha256",
     "hold",
     "lock_state",
+    "runs_under",
     "take_held",
     "write_atomic",
 ]
@@ -134,9 +135,17 @@ class RunClaim:
         self.release()
 
 
+# what makes a folder hold a run, besides its lock file
+_RUN_MARKS = (*RUN_FILES, *(_TEMPORARY.format(name) for name in (METRICS_FILE, CHECKPOINT_FILE)))
+
+
 def _present(folder: Path) -> list[str]:
-    names = [*RUN_FILES, *(_TEMPORARY.format(name) for name in (METRICS_FILE, CHECKPOINT_FILE))]
-    return [name for name in names if (folder / name).exists()]
+    return [name for name in _RUN_MARKS if (folder / name).exists()]
+
+
+def runs_under(root: str | Path) -> list[Path]:
+    """The folders under `root` (itself included) that hold a run, as `claim` sees one: results or a lock file."""
+    return sorted({mark.parent for name in (*_RUN_MARKS, LOCK_FILE) for mark in Path(root).rglob(name)})
 
 
 def claim(folder: str | Path, overwrite: bool = False) -> RunClaim:

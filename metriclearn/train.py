@@ -54,7 +54,7 @@ from omegaconf import DictConfig, OmegaConf
 from metriclearn import robots
 from metriclearn.errors import MetricLearnError
 from metriclearn.run_config import check_run_config
-from metriclearn.run_directory import (CHECKPOINT_FILE, LOCK_FILE, METRICS_FILE, claim, file_sha256, hold, take_held,
+from metriclearn.run_directory import (CHECKPOINT_FILE, METRICS_FILE, claim, file_sha256, hold, runs_under, take_held,
                                        write_atomic)
 from metriclearn.threads import torch_threads
 
@@ -233,9 +233,9 @@ class RunDirectoryCallback(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         with _command_line_errors():
             sweep = Path(str(OmegaConf.select(config, "hydra.sweep.dir")))
-            held = sorted({str(p.parent) for name in (METRICS_FILE, CHECKPOINT_FILE, LOCK_FILE) for p in sweep.rglob(name)})
+            held = runs_under(sweep)
             if held and not config.overwrite:
-                raise MetricLearnError(f"sweep directory {str(sweep)!r} already holds {len(held)} run(s) (e.g. {held[0]!r}); "
+                raise MetricLearnError(f"sweep directory {str(sweep)!r} already holds {len(held)} run(s) (e.g. {str(held[0])!r}); "
                                        "pass overwrite=true to replace them, or choose another hydra.sweep.dir")
 
 
