@@ -186,7 +186,7 @@ def busy_core():
 
 
 def beyond_reach_targets(robot, target: torch.Tensor, fraction: float, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """`target` with a `fraction` of its rows (every k-th) moved 1.05-1.5 times the robot's reach
+    """`target` with a seeded random `fraction` of its rows moved 1.05-1.5 times the robot's reach
     bound from the base, in their own direction; and which rows moved."""
     g = torch.Generator().manual_seed(seed)
     moved = torch.rand(len(target), generator=g, dtype=torch.float64) < fraction
