@@ -37,7 +37,7 @@ import torch
 
 from metriclearn.checkpoint import add_checksum, read_checkpoint, reading_checkpoint, verify_checkpoint
 from metriclearn.errors import MetricLearnError
-from metriclearn.fit_checks import hessian_condition_number, identifiability_warnings, stationarity_residual
+from metriclearn.fit_checks import GRADIENT_TOLERANCE, hessian_condition_number, identifiability_warnings, stationarity_residual
 from metriclearn.iterate_scalars import Iterate, iterate_scalars
 from metriclearn.metrics import Euclidean, build_metric
 from metriclearn.objective import kl_divergence
@@ -46,9 +46,6 @@ from metriclearn.optimizer_iterations import MemoisedClosure, lbfgs_iterations
 __all__ = ["GRADIENT_TOLERANCE", "OPTIMIZERS", "MetricLearner"]
 
 OPTIMIZERS = ("lbfgs", "adam")
-# the default gradient_tolerance: an order of magnitude above what the L-BFGS fits of the paper's
-# grid reach, orders below a fit stalled far from the optimum (docs/training.md, "Convergence")
-GRADIENT_TOLERANCE = 1e-2
 _PRIMITIVES = (str, int, float, bool, type(None))
 
 

@@ -1,0 +1,93 @@
+"""`fit_batched` reaches the single Lightning fit's optimum, and B problems at once are B problems alone."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from metriclearn import MetricLearnError, robots
+from metriclearn.batched_fit import fit_batched
+from metriclearn.data import PreferenceDataModule, PreferenceDataset, load_dataset
+from metriclearn.metrics import Euclidean
+from metriclearn.objective import kl_divergence
+from tests.checks import gen
+
+
+def _lightning_fit(path: str, family: str, criterion: str, task: str):
+    import lightning as L
+
+    from metriclearn import MetricLearner
+
+    datamodule = PreferenceDataModule(path, criterion, task)
+    robot = robots.load(datamodule.robot_name)
+    learner = MetricLearner(metric=family, dof=robot.dof, continuous=robot.continuous.tolist())
+    trainer = L.Trainer(max_epochs=250, logger=False, enable_progress_bar=False, enable_checkpointing=False,
+                        enable_model_summary=False, limit_val_batches=0)
+    trainer.fit(learner, datamodule=datamodule)
+    batch = datamodule.train_dataset.batch()
+    return robot, batch, learner.evaluate(batch)["kl"], learner.metric.matrix().detach()
+
+
+@pytest.mark.parametrize("dataset, family, criterion, task", [
+    ("planar3_sim", "full", "naturalness", "contraction"),   # the paper's 3-DOF model; a 0.99 correlation
+    ("planar3_sim", "full", "similarity", "expansion"),
+    ("jaco7_sim", "diagonal", "naturalness", "expansion"),   # the paper's 7-DOF model
+])
+def test_batched_fit_reaches_the_lightning_optimum(dataset, family, criterion, task):
+    robot, batch, kl, matrix = _lightning_fit(f"datasets/{dataset}", family, criterion, task)
+    fit = fit_batched(family, robot.dof, batch["start"], batch["choices"], batch["probs"][None],
+                      continuous=robot.continuous.tolist())
+    assert bool(fit.converged.all())
+    assert abs(fit.kl.item() - kl) <= 1e-6 * kl
+    assert (fit.matrices[0] - matrix).abs().max().item() <= 1e-5
+
+
+def test_problems_fitted_together_are_the_problems_fitted_alone():
+    data = load_dataset("datasets/planar3_sim")
+    batch = PreferenceDataset(data, "closeness", "contraction").batch()
+    noise = torch.rand(4, *batch["probs"].shape, generator=gen(3), dtype=torch.float64)
+    probs = batch["probs"] + 0.3 * noise
+    probs = probs / probs.sum(-1, keepdim=True)
+    weights = (torch.rand(4, len(probs[0]), generator=gen(4), dtype=torch.float64) > 0.3).double()
+    together = fit_batched("full", 3, batch["start"], batch["choices"], probs, weights, continuous=[True, False, False])
+    for b in range(4):
+        keep = weights[b] > 0
+        alone = fit_batched("full", 3, batch["start"][keep], batch["choices"][keep], probs[b : b + 1, keep],
+                            continuous=[True, False, False])
+        assert abs(together.kl[b].item() - alone.kl.item()) <= 1e-9 * alone.kl.item()
+        assert (together.matrices[b] - alone.matrices[0]).abs().max().item() <= 1e-6
+        # the reported KL is the objective's own, on the kept questions
+        direct = kl_divergence(together.matrices[b], {k: batch[k][keep] for k in ("start", "choices")} | {"probs": probs[b, keep]},
+                               [True, False, False]).sum()
+        assert abs(direct.item() - together.kl[b].item()) <= 1e-12 * direct.item()
+
+
+def test_per_problem_questions_and_the_fair_euclidean():
+    data = load_dataset("datasets/jaco7_sim")
+    robot = robots.load("jaco7")
+    batches = [PreferenceDataset(data, c, "contraction").batch() for c in ("naturalness", "predictability")]
+    stacked = {k: torch.stack([b[k] for b in batches]) for k in ("start", "choices", "probs")}
+    fair = fit_batched("euclidean", 7, stacked["start"], stacked["choices"], stacked["probs"],
+                       continuous=robot.continuous.tolist(), normalization="free")
+    paper = torch.stack([kl_divergence(Euclidean(7, robot.continuous), b).sum() for b in batches])
+    assert bool(fair.converged.all()) and fair.parameters.shape == (2, 1)
+    assert bool((fair.kl <= paper + 1e-12).all())  # I/sqrt(d) is one of the fair Euclidean's metrics
+    # its optimum: the derivative of the KL in the scale vanishes (central difference around it)
+    for b, batch in enumerate(batches):
+        eye = fair.matrices[b]
+        h = 1e-5
+        up, down = (kl_divergence(eye * (1 + s), batch, robot.continuous).sum() for s in (h, -h))
+        assert abs((up - down).item() / (2 * h)) <= 1e-6
+
+
+def test_nothing_to_fit_and_bad_shapes():
+    batch = PreferenceDataset(load_dataset("datasets/planar3_sim"), "naturalness", "expansion").batch()
+    fixed = fit_batched("euclidean", 3, batch["start"], batch["choices"], batch["probs"][None], continuous=[True, False, False])
+    assert fixed.parameters.shape == (1, 0) and bool(fixed.converged.all())
+    assert abs(fixed.kl.item() - kl_divergence(Euclidean(3, [True, False, False]), batch).sum().item()) <= 1e-12
+    with pytest.raises(MetricLearnError, match=r"probs must be \(B, n, m\)"):
+        fit_batched("full", 3, batch["start"], batch["choices"], batch["probs"])
+    with pytest.raises(MetricLearnError, match=r"expected start \(n, 3\)"):
+        fit_batched("full", 3, batch["start"][:, :2], batch["choices"], batch["probs"][None])
+    with pytest.raises(MetricLearnError, match=r"weights must be \(B, n\)"):
+        fit_batched("full", 3, batch["start"], batch["choices"], batch["probs"][None], weights=torch.ones(2, 18))
