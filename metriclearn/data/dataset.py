@@ -51,6 +51,9 @@ class PreferenceDataset(Dataset):
         participants: participant ids whose answers count, repeats counting again (None: all).
 
     Items: start (d,), choices (m, d), probs (m,), counts (m,) float64; question_id int64 ().
+    Attributes: `participant_ids` (every participant of the file, sorted) and `participant_counts`
+    (P, n, m), each one's own answer counts on the selected questions (a resample of participants
+    weights these: `counts` is their weighted sum).
     """
 
     def __init__(
@@ -87,7 +90,10 @@ class PreferenceDataset(Dataset):
                 rows.append(row)
         self.question_ids = [int(table["question_id"][row]) for row in rows]
         self.participants = None if participants is None else tuple(str(p) for p in participants)
-        counts = self._counts(row_of)[torch.tensor(rows, dtype=torch.long)]
+        index = torch.tensor(rows, dtype=torch.long)
+        self.participant_ids, per_participant = self._participant_counts(row_of)
+        self.participant_counts = per_participant[:, index]
+        counts = torch.einsum("p,pnm->nm", self._weights(), self.participant_counts)
         empty = (counts.sum(-1) == 0).nonzero().flatten().tolist()
         if empty:
             missing = [self.question_ids[i] for i in empty]
@@ -96,7 +102,6 @@ class PreferenceDataset(Dataset):
                 "leave them out with questions=[...]"
             )
         _, starts, choices = data.tensors()
-        index = torch.tensor(rows, dtype=torch.long)
         self.tensors = {
             "start": starts[index],
             "choices": choices[index],
@@ -105,25 +110,29 @@ class PreferenceDataset(Dataset):
             "question_id": torch.tensor(self.question_ids, dtype=torch.int64),
         }
 
-    def _counts(self, row_of: dict[int, int]) -> torch.Tensor:
-        """Answer counts of this criterion for every question in the file: (n_questions, m)."""
+    def _participant_counts(self, row_of: dict[int, int]) -> tuple[tuple[str, ...], torch.Tensor]:
+        """Every participant of the file (sorted) and their answer counts of this criterion for every
+        question in the file: (P,), (P, n_questions, m)."""
         answers = self.data.responses[self.data.responses["criterion"] == self.criterion]
-        people = answers["participant_id"].tolist()
-        if self.participants is None:
-            weights = torch.ones(len(answers), dtype=torch.float64)
-        else:
-            known = set(self.data.responses["participant_id"].tolist())
-            unknown = sorted(set(self.participants) - known)
-            if unknown:
-                raise MetricLearnError(
-                    f"unknown participants {listing(unknown)}; {self.data.path} has {listing(sorted(known))}"
-                )
-            times = Counter(self.participants)
-            weights = torch.tensor([float(times[p]) for p in people], dtype=torch.float64)
+        everyone = tuple(sorted(set(self.data.responses["participant_id"].tolist())))
+        person = {p: k for k, p in enumerate(everyone)}
+        people = torch.tensor([person[p] for p in answers["participant_id"].tolist()], dtype=torch.long)
         rows = torch.tensor([row_of[q] for q in answers["question_id"].tolist()], dtype=torch.long)
         choice = torch.tensor(answers["choice"].tolist(), dtype=torch.long)
-        counts = torch.zeros(len(row_of), self.data.m, dtype=torch.float64)
-        return counts.index_put_((rows, choice), weights, accumulate=True)
+        counts = torch.zeros(len(everyone), len(row_of), self.data.m, dtype=torch.float64)
+        return everyone, counts.index_put_((people, rows, choice), torch.ones(len(answers), dtype=torch.float64), accumulate=True)
+
+    def _weights(self) -> torch.Tensor:
+        """How many times each of `participant_ids` counts: (P,)."""
+        if self.participants is None:
+            return torch.ones(len(self.participant_ids), dtype=torch.float64)
+        unknown = sorted(set(self.participants) - set(self.participant_ids))
+        if unknown:
+            raise MetricLearnError(
+                f"unknown participants {listing(unknown)}; {self.data.path} has {listing(list(self.participant_ids))}"
+            )
+        times = Counter(self.participants)
+        return torch.tensor([float(times[p]) for p in self.participant_ids], dtype=torch.float64)
 
     @property
     def robot_name(self) -> str:
