@@ -1,4 +1,4 @@
-"""`check_run_config`: the numeric and flag keys of a `metriclearn-train` config, each against its valid range.
+"""`check_run_config`: the numeric and flag keys of a `metriclearn-train` / `metriclearn-evaluate` config, each against its valid range.
 
 Hydra passes a command line's values through as typed (``seed=abc`` is text, ``seed=1.5`` a
 float, ``optimizer.lr=nan`` a NaN), so a run checks them all before it writes or fits anything,
@@ -50,6 +50,13 @@ RUN_CONFIG_RANGES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "optimizer.history_size": (lambda v: _integer(v) and v >= 1, "an integer >= 1"),
     "optimizer.gradient_tolerance": (lambda v: _number(v) and v > 0, "a finite number > 0"),
     "trainer.max_epochs": (lambda v: _integer(v) and (v >= 1 or v == -1), "an integer >= 1, or -1 for no limit"),
+    # metriclearn-evaluate (conf/evaluate.yaml, conf/evaluation/); evaluation.folds is checked against the questions
+    "resume": (lambda v: isinstance(v, bool), "true or false"),
+    "progress": (lambda v: isinstance(v, bool), "true or false"),
+    "evaluation.replicates": (lambda v: _integer(v) and v >= 1, "an integer >= 1"),
+    "evaluation.chunk": (lambda v: _integer(v) and v >= 1, "an integer >= 1 (replicates fitted as one batch)"),
+    "evaluation.confidence": (lambda v: _number(v) and 0 < v < 1, "a number in (0, 1)"),
+    "evaluation.paper_claims": (lambda v: isinstance(v, bool), "true or false"),
 }
 
 

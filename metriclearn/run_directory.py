@@ -41,6 +41,9 @@ from metriclearn.errors import MetricLearnError
 
 __all__ = [
     "CHECKPOINT_FILE",
+    "append_text",
+    "complete_lines",
+    "EVALUATION_FILES",
     "LOCK_FILE",
     "METRICS_FILE",
     "RUN_FILES",
@@ -57,8 +60,11 @@ __all__ = [
 METRICS_FILE = "metrics.json"
 CHECKPOINT_FILE = "metric.ckpt"
 LOCK_FILE = ".metriclearn.lock"
+# what a metriclearn-evaluate run leaves besides metrics.json (metriclearn/evaluate.py)
+EVALUATION_FILES = ("cv.json", "bootstrap.json", "replicates.csv", "intervals.csv", "claims.csv", "intervals.png",
+                    "recovery.csv", "recovery.png")
 # what a run leaves in its folder (the TensorBoard logger's folder is conf/logger/tensorboard.yaml's name)
-RUN_FILES = (METRICS_FILE, CHECKPOINT_FILE, "tensorboard")
+RUN_FILES = (METRICS_FILE, CHECKPOINT_FILE, "tensorboard", *EVALUATION_FILES)
 _TEMPORARY = ".{}.tmp"  # write_atomic's temporary of a file, in the same folder
 
 
@@ -148,23 +154,29 @@ def runs_under(root: str | Path) -> list[Path]:
     return sorted({mark.parent for name in (*_RUN_MARKS, LOCK_FILE) for mark in Path(root).rglob(name)})
 
 
-def claim(folder: str | Path, overwrite: bool = False) -> RunClaim:
+def claim(folder: str | Path, overwrite: bool = False, resume: bool = False) -> RunClaim:
     """Claim `folder` (created if missing) for a new run; MetricLearnError naming it if it is in use or holds a run.
 
     With `overwrite`, a finished or killed run's results are removed instead (a running one is
-    still refused).
+    still refused). With `resume`, an unfinished run's files (no metrics.json: killed, or ended
+    by an error) are kept for the new run to go on from; a finished one is still refused.
     """
+    if overwrite and resume:
+        raise MetricLearnError("overwrite=true and resume=true both given; use one of them")
     folder = Path(os.path.abspath(folder))
     folder.mkdir(parents=True, exist_ok=True)
     fd, killed = _acquire(folder)
     run = RunClaim(folder, fd)
     try:
         present = _present(folder)
-        if (killed is not None or present) and not overwrite:
-            held = (f"an incomplete run: its metriclearn-train (pid {killed}) ended without writing {METRICS_FILE} "
+        if resume and METRICS_FILE not in present:
+            present = []  # an unfinished run's files stay: the resumed run goes on from them
+        elif (killed is not None or present) and not overwrite:
+            held = (f"an incomplete run: its process (pid {killed}) ended without writing {METRICS_FILE} "
                     f"(stale lock file {LOCK_FILE})" if killed is not None else f"a run ({', '.join(present)})")
-            raise MetricLearnError(f"run directory {str(folder)!r} already holds {held}; pass overwrite=true to replace it, "
-                                   "or choose another output directory (hydra.run.dir)")
+            resumable = ", resume=true to go on from it (metriclearn-evaluate)" if METRICS_FILE not in present else ""
+            raise MetricLearnError(f"run directory {str(folder)!r} already holds {held}; pass overwrite=true to replace it"
+                                   f"{resumable}, or choose another output directory (hydra.run.dir)")
         for name in present:  # metrics.json first: a run killed while this removes never looks finished
             path = folder / name
             shutil.rmtree(path) if path.is_dir() else path.unlink()
@@ -235,3 +247,24 @@ def file_sha256(path: str | Path) -> str:
         for block in iter(lambda: file.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
+
+
+def append_text(path: Path, text: str) -> None:
+    """Append `text` (whole lines) to `path` in one write and fsync it, so rows a run has appended survive its kill."""
+    with open(path, "a", encoding="utf-8") as file:
+        file.write(text)
+        file.flush()
+        os.fsync(file.fileno())
+
+
+def complete_lines(path: Path) -> tuple[str, bool]:
+    """The text of `path` up to its last newline, and whether anything after it (a row cut by a kill) was left out;
+    ("", False) for a missing file. The cut tail is also removed from the file, so appending goes on after it."""
+    if not path.exists():
+        return "", False
+    text = path.read_text(encoding="utf-8")
+    keep = text[: text.rfind("\n") + 1]
+    if keep != text:
+        with open(path, "r+", encoding="utf-8") as file:
+            file.truncate(len(keep.encode("utf-8")))
+    return keep, keep != text

@@ -61,7 +61,8 @@ from metriclearn.threads import torch_threads
 if TYPE_CHECKING:
     from metriclearn.data.datamodule import PreferenceDataModule
 
-__all__ = ["CHECKPOINT_FILE", "CONFIG_PACKAGE", "DATASETS_PACKAGE", "METRICS_FILE", "RunDirectoryCallback", "main", "run"]
+__all__ = ["CHECKPOINT_FILE", "CONFIG_PACKAGE", "DATASETS_PACKAGE", "METRICS_FILE", "RunDirectoryCallback", "check_dataset_robot",
+           "command_line_errors", "main", "run"]
 
 CONFIG_PACKAGE = "metriclearn.conf"
 DATASETS_PACKAGE = "metriclearn.datasets"
@@ -80,11 +81,12 @@ def _instantiate(node: DictConfig, **arguments: Any) -> Any:
         raise
 
 
-def _check_robot(cfg: DictConfig, datamodule: PreferenceDataModule) -> None:
+def check_dataset_robot(cfg: DictConfig, robot_name: str) -> None:
+    """MetricLearnError when the dataset config's ``robot`` is not the robot its metadata.yaml names."""
     expected = cfg.dataset.get("robot")
-    if expected is not None and expected != datamodule.robot_name:
+    if expected is not None and expected != robot_name:
         raise MetricLearnError(
-            f"dataset.robot={expected!r}, but {cfg.dataset.path}/metadata.yaml says robot {datamodule.robot_name!r}; "
+            f"dataset.robot={expected!r}, but {cfg.dataset.path}/metadata.yaml says robot {robot_name!r}; "
             "fix the dataset config or choose the matching dataset"
         )
 
@@ -134,7 +136,7 @@ def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str])
     L.seed_everything(cfg.seed, workers=True, verbose=False)
     # The data module validates criterion and task against the dataset before any work.
     datamodule: PreferenceDataModule = _instantiate(cfg.data)
-    _check_robot(cfg, datamodule)
+    check_dataset_robot(cfg, datamodule.robot_name)
     robot = robots.load(datamodule.robot_name)
     learner = _instantiate(cfg.model, dof=robot.dof, continuous=robot.continuous.tolist(),
                            joint_names=list(robot.joint_names), robot=robot.name)
@@ -196,7 +198,7 @@ def _report(record: dict[str, Any]) -> None:
 
 
 @contextlib.contextmanager
-def _command_line_errors() -> Iterator[None]:
+def command_line_errors() -> Iterator[None]:
     """A MetricLearnError ends the command with its message alone: one line on stderr, exit code 2.
 
     Hydra would print a traceback and exit with 1; SystemExit passes through its job runner and
@@ -221,9 +223,10 @@ class RunDirectoryCallback(Callback):
     """
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
-        with _command_line_errors():
+        with command_line_errors():
             check_run_config(config)
-            hold(claim(str(OmegaConf.select(config, "hydra.run.dir")), overwrite=config.overwrite))
+            hold(claim(str(OmegaConf.select(config, "hydra.run.dir")), overwrite=config.overwrite,
+                       resume=bool(config.get("resume", False))))
 
     def on_run_end(self, config: DictConfig, **kwargs: Any) -> None:
         left = take_held(str(OmegaConf.select(config, "hydra.run.dir")))  # the job never ran to take it
@@ -231,7 +234,7 @@ class RunDirectoryCallback(Callback):
             left.release()
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
-        with _command_line_errors():
+        with command_line_errors():
             sweep = Path(str(OmegaConf.select(config, "hydra.sweep.dir")))
             held = runs_under(sweep)
             if held and not config.overwrite:
@@ -240,7 +243,7 @@ class RunDirectoryCallback(Callback):
 
 
 def _task(cfg: DictConfig) -> None:
-    with _command_line_errors():
+    with command_line_errors():
         hydra_cfg = HydraConfig.get()
         run(cfg, hydra_cfg.runtime.output_dir, list(hydra_cfg.overrides.task))
 

@@ -71,7 +71,7 @@ def test_a_run_killed_mid_training_leaves_no_result_and_its_folder_is_refused_un
 
     with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
         cfg = compose("config", overrides=[f"dataset.path={planar3_dataset}", "logger=none", "trainer.enable_progress_bar=false"])
-    refusal = (rf"run directory '{re.escape(str(folder))}' already holds an incomplete run: its metriclearn-train \(pid {process.pid}\) "
+    refusal = (rf"run directory '{re.escape(str(folder))}' already holds an incomplete run: its process \(pid {process.pid}\) "
                r"ended without writing metrics.json \(stale lock file .metriclearn.lock\); pass overwrite=true")
     with pytest.raises(MetricLearnError, match=refusal):
         run(cfg, folder)

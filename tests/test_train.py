@@ -28,7 +28,7 @@ from metriclearn.objective import kl_divergence
 from metriclearn.run_config import MAX_SEED
 from metriclearn.run_directory import LOCK_FILE, claim, file_sha256, write_atomic
 from metriclearn.tensorboard_summary import RUN_CHOICES
-from metriclearn.train import CONFIG_PACKAGE, DATASETS_PACKAGE, RunDirectoryCallback, _command_line_errors, _instantiate, run
+from metriclearn.train import CONFIG_PACKAGE, DATASETS_PACKAGE, RunDirectoryCallback, command_line_errors, _instantiate, run
 
 REPO = Path(__file__).resolve().parents[1]
 GROUPS = {
@@ -255,7 +255,7 @@ def _command() -> list[str]:
     return [script] if script else [sys.executable, "-m", "metriclearn.train"]
 
 
-def test_command_line_errors_are_their_message_alone_on_one_line_with_exit_code_2(planar3_dataset, tmp_path, capsys):
+def testcommand_line_errors_are_their_message_alone_on_one_line_with_exit_code_2(planar3_dataset, tmp_path, capsys):
     env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
     result = subprocess.run([*_command(), "seed=-1", f"hydra.run.dir={tmp_path / 'run'}"],
                             cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
@@ -281,11 +281,11 @@ def test_command_line_errors_are_their_message_alone_on_one_line_with_exit_code_
 
 
 def test_hydra_full_error_keeps_the_traceback(monkeypatch, capsys):
-    with pytest.raises(SystemExit, match="2"), _command_line_errors():
+    with pytest.raises(SystemExit, match="2"), command_line_errors():
         raise MetricLearnError("bad\nvalue")
     assert capsys.readouterr().err == "bad value\n"
     monkeypatch.setenv("HYDRA_FULL_ERROR", "1")
-    with pytest.raises(MetricLearnError, match="bad"), _command_line_errors():
+    with pytest.raises(MetricLearnError, match="bad"), command_line_errors():
         raise MetricLearnError("bad")
 
 

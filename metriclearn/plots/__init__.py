@@ -1,7 +1,8 @@
-"""Figures in the paper's style (matplotlib, no pyplot state): metric heat-maps.
+"""Figures in the paper's style (matplotlib, no pyplot state): metric heat-maps, bootstrap intervals.
 
 Inside: `metric_heatmap` (M as the paper's tiles: joint costs on the diagonal, correlations
-off it), also a command line (``python -m metriclearn.plots.metric_heatmap RUN/metrics.json``).
+off it; also a command line, ``python -m metriclearn.plots.metric_heatmap RUN/metrics.json``) and
+`interval_figure` (a bootstrap's 95% intervals per quantity, `metriclearn-evaluate evaluation=bootstrap`).
 `metriclearn.plots` is imported on first use, so ``import metriclearn`` needs no matplotlib; a
 `metriclearn-train` run logs the heat-map to TensorBoard at its end
 (`metriclearn.tensorboard_summary.TensorBoardSummary`).
@@ -11,6 +12,7 @@ off it), also a command line (``python -m metriclearn.plots.metric_heatmap RUN/m
 True
 """
 
+from metriclearn.plots.intervals import interval_figure
 from metriclearn.plots.metric_heatmap import metric_heatmap
 
-__all__ = ["metric_heatmap"]
+__all__ = ["interval_figure", "metric_heatmap"]

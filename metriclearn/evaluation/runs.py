@@ -1,0 +1,158 @@
+"""The evaluations of `metriclearn-evaluate`, each writing its files into a run folder and returning its summary.
+
+`EVALUATIONS` maps ``evaluation.name`` to its runner ``(data, settings, folder, seed, progress, writer) -> summary``
+(writer: a TensorBoard ``SummaryWriter`` or None):
+
+- ``cv``: `cross_validate` on the data as collected; writes ``cv.json``;
+- ``bootstrap``: `bootstrap_rows` in chunks, each appended to ``replicates.csv`` as it ends
+  (``bootstrap.json`` records what is being bootstrapped, so a resumed run can check it goes
+  on with the same), then ``intervals.csv``, ``claims.csv`` and ``intervals.png``.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import pandas as pd
+import torch
+from tqdm import tqdm
+
+from metriclearn.errors import MetricLearnError
+from metriclearn.evaluation.bootstrap import bootstrap_rows, claim_probabilities, percentile_intervals, quantity_rows
+from metriclearn.evaluation.claims import Claim, paper_claims
+from metriclearn.evaluation.heldout import CrossValidation, cross_validate, fold_masks, parse_folds
+from metriclearn.evaluation.quantities import matrix_quantities
+from metriclearn.evaluation.setup import EvaluationData
+from metriclearn.run_directory import append_text, complete_lines, write_atomic
+
+if TYPE_CHECKING:
+    from torch.utils.tensorboard import SummaryWriter
+
+__all__ = ["EVALUATIONS", "GAPS", "claims_of", "run_bootstrap", "run_cv"]
+
+GAPS = ("kl_gap_heldout", "kl_gap_heldout_fair")  # the evaluation's own quantities, beside the metric's
+
+
+def _write_json(path: Path, record: Mapping[str, Any]) -> None:
+    write_atomic(path, lambda p: p.write_text(json.dumps(record, indent=2) + "\n"))
+
+
+def _kl_summary(result: CrossValidation, b: int = 0) -> dict[str, Any]:
+    n = int(result.answered[b].sum())
+    summary: dict[str, Any] = {}
+    for split, table in (("train", result.train), ("heldout", result.heldout)):
+        for name, kl in table.items():
+            summary[f"kl_{split}_{name}"] = kl[b].sum().item()
+            summary[f"kl_{split}_{name}_mean"] = kl[b].sum().item() / n
+    for gap, baseline in zip(GAPS, ("euclidean", "fair_euclidean")):
+        # paired by question: the standard error of the summed gap from the per-question differences
+        difference = result.heldout[baseline][b] - result.heldout["learned"][b]
+        summary[gap] = difference.sum().item()
+        summary[f"{gap}_se"] = (difference.std() * n**0.5).item() if n > 1 else None
+    return summary
+
+
+def run_cv(data: EvaluationData, settings: Mapping[str, Any], folder: Path, seed: int, progress: bool,
+           writer: SummaryWriter | None) -> dict[str, Any]:
+    """Held-out KL of the learned metric and the baselines on the data as collected; writes cv.json."""
+    n = len(data.question_ids)
+    k = parse_folds(settings["folds"], n)
+    masks = fold_masks(n, k, seed)
+    result = cross_validate(data.model, data.start, data.choices, data.counts[None], masks, data.truth)
+    summary = {"folds": settings["folds"], "n_folds": k, **_kl_summary(result),
+               "fair_euclidean_scale": result.fair_scale[0].item(), "converged": bool(result.converged[0])}
+    per_question = {name: kl[0].tolist() for name, kl in result.heldout.items()}
+    record = {**summary, "question_ids": data.question_ids,
+              "fold_questions": [[data.question_ids[i] for i in mask.nonzero().flatten().tolist()] for mask in masks],
+              "heldout_kl_per_question": per_question, "matrix": result.matrices[0].tolist()}
+    _write_json(folder / "cv.json", record)
+    if writer is not None:
+        for split in ("train", "heldout"):
+            writer.add_scalars(f"cv/kl_{split}", {name: summary[f"kl_{split}_{name}"] for name in result.heldout}, 0)
+    return summary
+
+
+def claims_of(data: EvaluationData, settings: Mapping[str, Any]) -> list[Claim]:
+    """The claims a bootstrap checks (the paper's, when asked, then the config's), each checked against the quantities."""
+    texts = paper_claims(data.robot.name, data.task, data.criterion) if settings.get("paper_claims", True) else []
+    extra = settings.get("claims") or []
+    if not isinstance(extra, (list, tuple)):
+        raise MetricLearnError(f"evaluation.claims={extra!r}; expected a list of claims, e.g. ['cost[elbow] is largest']")
+    names = list(matrix_quantities(torch.eye(data.robot.dof, dtype=torch.float64)[None], data.joint_names)) + list(GAPS)
+    claims = [Claim.parse(text) for text in [*texts, *[t for t in extra if t not in texts]]]
+    for claim in claims:
+        claim.check(names)
+    return claims
+
+
+def _bootstrap_identity(data: EvaluationData, settings: Mapping[str, Any], seed: int, k: int) -> dict[str, Any]:
+    return {"dataset": str(data.path), "dataset_sha256": data.dataset_sha256, "criterion": data.criterion, "task": data.task,
+            "metric": data.model.family, "normalization": data.model.normalization, "metric_options": dict(data.model.options),
+            "seed": seed, "folds": settings["folds"], "n_folds": k}
+
+
+def _finished_replicates(folder: Path, identity: dict[str, Any]) -> pd.DataFrame | None:
+    """The rows an interrupted bootstrap of the same data and model appended; None when there are none."""
+    recorded = folder / "bootstrap.json"
+    if not recorded.exists():
+        return None
+    earlier = json.loads(recorded.read_text())
+    if earlier != identity:
+        changed = sorted(key for key in identity if earlier.get(key) != identity[key])
+        raise MetricLearnError(f"cannot resume the bootstrap in {str(folder)!r}: it was of other {', '.join(changed)} "
+                               f"({', '.join(f'{key}={earlier.get(key)!r}' for key in changed)}); use overwrite=true or another folder")
+    text, cut = complete_lines(folder / "replicates.csv")
+    if cut:
+        print(f"resuming: the last row of {folder / 'replicates.csv'} was cut by the interruption; its replicates run again")
+    return pd.read_csv(io.StringIO(text)) if text.strip() else None
+
+
+def run_bootstrap(data: EvaluationData, settings: Mapping[str, Any], folder: Path, seed: int, progress: bool,
+                  writer: SummaryWriter | None) -> dict[str, Any]:
+    """The participant bootstrap; writes bootstrap.json, replicates.csv (appended), intervals.csv, claims.csv, intervals.png."""
+    claims = claims_of(data, settings)
+    n = len(data.question_ids)
+    k = parse_folds(settings["folds"], n)
+    masks = fold_masks(n, k, seed)
+    total, chunk = settings["replicates"], settings["chunk"]
+    identity = _bootstrap_identity(data, settings, seed, k)
+    done = _finished_replicates(folder, identity)
+    finished = set() if done is None else set(done["replicate"].tolist())
+    _write_json(folder / "bootstrap.json", identity)
+    todo = [r for r in range(total) if r not in finished]
+    fit = lambda replicates: bootstrap_rows(data.model, data.start, data.choices, data.participant_counts, data.participant_ids,  # noqa: E731
+                                            data.joint_names, replicates, seed, masks)
+    with tqdm(total=total, initial=total - len(todo), desc="bootstrap replicates", disable=not progress) as bar:
+        for start in range(0, len(todo), chunk):
+            rows = fit(todo[start : start + chunk])
+            header = not (folder / "replicates.csv").exists() or (folder / "replicates.csv").stat().st_size == 0
+            append_text(folder / "replicates.csv", rows.to_csv(index=False, header=header))
+            bar.update(len(rows))
+    replicates = pd.read_csv(folder / "replicates.csv")
+    replicates = replicates[replicates["replicate"] < total].sort_values("replicate")
+    # the estimates: the same fits on the data as collected
+    observed = quantity_rows(cross_validate(data.model, data.start, data.choices, data.counts[None], masks), data.joint_names)
+    names = [*matrix_quantities(torch.eye(data.robot.dof, dtype=torch.float64)[None], data.joint_names), *GAPS]
+    intervals = percentile_intervals({name: float(observed[name].iloc[0]) for name in names}, replicates, settings["confidence"])
+    probabilities = claim_probabilities(claims, replicates)
+    write_atomic(folder / "intervals.csv", lambda p: intervals.to_csv(p, index=False))
+    write_atomic(folder / "claims.csv", lambda p: probabilities.to_csv(p, index=False))
+    from metriclearn.plots import interval_figure
+
+    title = f"{data.robot.name} {data.criterion} {data.task or 'both tasks'} {data.model.family}: {total} participant bootstrap replicates"
+    figure = interval_figure(intervals, title)
+    write_atomic(folder / "intervals.png", lambda p: figure.savefig(p, format="png", dpi=120, metadata={"Software": None}))
+    if writer is not None:
+        writer.add_figure("bootstrap/intervals", figure, 0)
+        for row in probabilities.itertuples():
+            writer.add_scalar(f"claims/{row.claim}", row.probability, 0)
+    return {"replicates": total, "n_folds": k, "confidence": settings["confidence"],
+            "converged_share": float(replicates["converged"].mean()),
+            "intervals": intervals.to_dict(orient="records"), "claims": probabilities.to_dict(orient="records")}
+
+
+EVALUATIONS: dict[str, Callable[..., dict[str, Any]]] = {"cv": run_cv, "bootstrap": run_bootstrap}

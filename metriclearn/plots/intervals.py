@@ -1,0 +1,49 @@
+"""Bootstrap intervals as a figure: one row per quantity, the estimate as a dot, its 95% interval as a bar.
+
+Panels group the quantities of `intervals.csv` by kind (M's entries, the joint costs, the
+correlations, the held-out KL gaps), each with a zero line, so "which entries are surely not
+zero" reads at a glance.
+
+>>> import pandas as pd
+>>> table = pd.DataFrame({"quantity": ["cost[a]", "cost[b]", "corr[a,b]"], "estimate": [0.6, 0.8, 0.3],
+...                       "lower": [0.5, 0.7, -0.1], "upper": [0.7, 0.9, 0.6]})
+>>> [axes.get_title() for axes in interval_figure(table).axes]
+['joint costs', 'correlations']
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+from matplotlib.figure import Figure
+
+from metriclearn.errors import MetricLearnError
+
+__all__ = ["interval_figure"]
+
+_PANELS = (("M[", "entries of M (||M||_F = 1)"), ("cost[", "joint costs"), ("corr[", "correlations"),
+           ("kl_", "held-out KL gaps (baseline - learned)"))
+
+
+def interval_figure(table: pd.DataFrame, title: str | None = None) -> Figure:
+    """The figure of an intervals table (columns quantity, estimate, lower, upper), one panel per kind present."""
+    missing = [c for c in ("quantity", "estimate", "lower", "upper") if c not in table.columns]
+    if missing:
+        raise MetricLearnError(f"an intervals table needs the columns quantity, estimate, lower, upper; {missing} missing")
+    panels = [(label, table[table["quantity"].str.startswith(prefix)]) for prefix, label in _PANELS]
+    panels = [(label, rows) for label, rows in panels if len(rows)]
+    if not panels:
+        raise MetricLearnError(f"no quantity of a known kind in {table['quantity'].tolist()}; expected M[..], cost[..], corr[..], kl_..")
+    heights = [max(1.2, 0.32 * len(rows) + 0.6) for _, rows in panels]
+    figure = Figure(figsize=(6.4, sum(heights) + 0.6), layout="constrained")
+    axes_list = figure.subplots(len(panels), 1, gridspec_kw={"height_ratios": heights}, squeeze=False)[:, 0]
+    for axes, (label, rows) in zip(axes_list, panels):
+        y = range(len(rows))[::-1]
+        estimate = rows["estimate"].to_numpy()
+        errors = [estimate - rows["lower"].to_numpy(), rows["upper"].to_numpy() - estimate]
+        axes.errorbar(estimate, list(y), xerr=errors, fmt="o", color="tab:orange", ecolor="0.3", capsize=3)
+        axes.axvline(0.0, color="0.6", linewidth=0.8, linestyle="--")
+        axes.set_yticks(list(y), rows["quantity"].tolist())
+        axes.set_title(label, fontsize=10)
+    if title:
+        figure.suptitle(title, fontsize=11)
+    return figure
