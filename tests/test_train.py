@@ -255,7 +255,7 @@ def _command() -> list[str]:
     return [script] if script else [sys.executable, "-m", "metriclearn.train"]
 
 
-def testcommand_line_errors_are_their_message_alone_on_one_line_with_exit_code_2(planar3_dataset, tmp_path, capsys):
+def test_command_line_errors_are_their_message_alone_on_one_line_with_exit_code_2(planar3_dataset, tmp_path, capsys):
     env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
     result = subprocess.run([*_command(), "seed=-1", f"hydra.run.dir={tmp_path / 'run'}"],
                             cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)

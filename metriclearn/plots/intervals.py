@@ -37,12 +37,12 @@ def interval_figure(table: pd.DataFrame, title: str | None = None) -> Figure:
     figure = Figure(figsize=(6.4, sum(heights) + 0.6), layout="constrained")
     axes_list = figure.subplots(len(panels), 1, gridspec_kw={"height_ratios": heights}, squeeze=False)[:, 0]
     for axes, (label, rows) in zip(axes_list, panels):
-        y = range(len(rows))[::-1]
-        estimate = rows["estimate"].to_numpy()
-        errors = [estimate - rows["lower"].to_numpy(), rows["upper"].to_numpy() - estimate]
-        axes.errorbar(estimate, list(y), xerr=errors, fmt="o", color="tab:orange", ecolor="0.3", capsize=3)
+        y = list(range(len(rows)))[::-1]
+        # a percentile interval need not contain the estimate (few replicates, skewed quantities): drawn apart
+        axes.hlines(y, rows["lower"], rows["upper"], color="0.3", linewidth=2)
+        axes.plot(rows["estimate"], y, "o", color="tab:orange")
         axes.axvline(0.0, color="0.6", linewidth=0.8, linestyle="--")
-        axes.set_yticks(list(y), rows["quantity"].tolist())
+        axes.set_yticks(y, rows["quantity"].tolist())
         axes.set_title(label, fontsize=10)
     if title:
         figure.suptitle(title, fontsize=11)

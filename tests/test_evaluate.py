@@ -1,0 +1,129 @@
+"""`metriclearn-evaluate`: its files, its config errors, and a bootstrap interrupted and resumed."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from hydra import compose, initialize_config_module
+
+from metriclearn import MetricLearnError
+from metriclearn.evaluate import run
+from metriclearn.train import CONFIG_PACKAGE
+
+_SCRIPT = shutil.which("metriclearn-evaluate")
+COMMAND = [_SCRIPT] if _SCRIPT else [sys.executable, "-m", "metriclearn.evaluate"]
+
+
+def _compose(*overrides: str):
+    with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
+        return compose("evaluate", overrides=["logger=none", "progress=false", *overrides])
+
+
+def test_cv_writes_cv_json_and_metrics_json(tmp_path):
+    record = run(_compose("evaluation=cv", "evaluation.folds=loqo"), tmp_path, ["evaluation.folds=loqo"])
+    cv = json.loads((tmp_path / "cv.json").read_text())
+    assert cv["n_folds"] == 18 and sorted(q for fold in cv["fold_questions"] for q in fold) == cv["question_ids"]
+    assert all(len(fold) == 1 for fold in cv["fold_questions"])
+    assert set(cv["heldout_kl_per_question"]) == {"learned", "fair_euclidean", "euclidean", "chance", "truth"}
+    for method, per_question in cv["heldout_kl_per_question"].items():
+        assert abs(sum(per_question) - cv[f"kl_heldout_{method}"]) <= 1e-9 * max(1.0, cv[f"kl_heldout_{method}"])
+    assert json.loads((tmp_path / "metrics.json").read_text()) == record
+    assert record["evaluation"] == "cv" and record["overrides"] == ["evaluation.folds=loqo"]
+    # the paper's training KL beside the held-out one: more on held-out questions, never less than the training fit's
+    assert record["kl_heldout_learned"] > record["kl_train_learned"]
+    assert record["kl_gap_heldout"] == pytest.approx(record["kl_heldout_euclidean"] - record["kl_heldout_learned"], rel=1e-12)
+
+
+def test_bootstrap_writes_intervals_claims_and_a_figure(tmp_path):
+    record = run(_compose("evaluation=bootstrap", "evaluation.replicates=12", "evaluation.chunk=5", "evaluation.folds=3",
+                          "dataset=jaco7_sim", "metric=diagonal", "task=expansion", "+evaluation.claims=['cost[joint_7] < 0.5']"),
+                 tmp_path)
+    intervals = pd.read_csv(tmp_path / "intervals.csv")
+    assert list(intervals.columns) == ["quantity", "estimate", "lower", "upper"]
+    assert {"M[joint_4,joint_5]", "cost[joint_4]", "corr[joint_1,joint_2]", "kl_gap_heldout"} <= set(intervals["quantity"])
+    assert (intervals["lower"] <= intervals["upper"]).all()
+    claims = pd.read_csv(tmp_path / "claims.csv")
+    assert list(claims.columns) == ["claim", "probability"]
+    assert claims["claim"].tolist()[-1] == "cost[joint_7] < 0.5" and "cost[joint_4] is largest" in claims["claim"].tolist()
+    assert claims["probability"].between(0, 1).all()
+    replicates = pd.read_csv(tmp_path / "replicates.csv")
+    assert replicates["replicate"].tolist() == list(range(12))
+    assert (tmp_path / "intervals.png").read_bytes().startswith(b"\x89PNG")
+    assert record["replicates"] == 12 and record["claims"] == claims.to_dict(orient="records")
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["evaluation=bootstrap", "evaluation.replicates=0"], r"^evaluation.replicates=0; expected an integer >= 1$"),
+    (["evaluation=cv", "evaluation.folds=19"], r"^evaluation.folds=19; expected an integer in 2..18 \(the number of questions\) or 'loqo'$"),
+    (["evaluation=cv", "evaluation.folds=1"], r"^evaluation.folds=1; expected an integer in 2..18"),
+    (["evaluation=cv", "evaluation.folds=half"], r"^evaluation.folds='half'; expected an integer in 2..18 or 'loqo'"),
+    (["evaluation=bootstrap", "+evaluation.claims=['cost[elbw] is largest']"],
+     r"^claim 'cost\[elbw\] is largest' names unknown quantity 'cost\[elbw\]'; the quantities are M\[shoulder,shoulder\], "),
+    (["evaluation=bootstrap", "+evaluation.claims=['the elbow is expensive']"], r"^claim 'the elbow is expensive' is not understood"),
+    (["evaluation=bootstrap", "evaluation.confidence=95"], r"^evaluation.confidence=95; expected a number in \(0, 1\)$"),
+    (["evaluation=cv", "resume=true", "overwrite=true"], r"^overwrite=true and resume=true both given; use one of them$"),
+])
+def test_a_malformed_evaluation_config_is_one_clear_error(tmp_path, overrides, message):
+    with pytest.raises(MetricLearnError, match=message):
+        run(_compose(*overrides), tmp_path / "run")
+    assert not (tmp_path / "run" / "metrics.json").exists()
+
+
+def test_the_command_line_reports_a_bad_key_in_one_line(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    result = subprocess.run([*COMMAND, "evaluation=bootstrap", "evaluation.replicates=0", f"hydra.run.dir={tmp_path / 'run'}"],
+                            cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert (result.returncode, result.stderr) == (2, "evaluation.replicates=0; expected an integer >= 1\n")
+
+
+def _bootstrap_command(folder: Path, *extra: str) -> list[str]:
+    return [*COMMAND, "evaluation=bootstrap", "evaluation.replicates=30", "evaluation.chunk=3", "evaluation.folds=3",
+            "logger=none", "progress=false", f"hydra.run.dir={folder}", *extra]
+
+
+def test_an_interrupted_bootstrap_loses_no_finished_replicate_and_resumes_to_the_same_result(tmp_path):
+    whole = tmp_path / "whole"
+    subprocess.run(_bootstrap_command(whole), cwd=tmp_path, check=True, capture_output=True, timeout=300)
+    expected = pd.read_csv(whole / "replicates.csv")
+
+    folder = tmp_path / "interrupted"
+    process = subprocess.Popen(_bootstrap_command(folder), cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    rows = folder / "replicates.csv"
+    deadline = time.monotonic() + 240
+    try:
+        while not (rows.exists() and rows.read_text().count("\n") >= 1 + 6):  # two chunks appended
+            assert process.poll() is None and time.monotonic() < deadline, "the bootstrap ended or stalled before two chunks"
+            time.sleep(0.05)
+    finally:
+        process.send_signal(signal.SIGKILL)
+        process.wait()
+    kept = pd.read_csv(rows)
+    assert 6 <= len(kept) < 30 and not (folder / "metrics.json").exists()
+    pd.testing.assert_frame_equal(kept, expected.iloc[: len(kept)])  # what was appended is the finished replicates
+
+    refused = subprocess.run(_bootstrap_command(folder), cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 2 and "resume=true to go on from it" in refused.stderr
+    subprocess.run(_bootstrap_command(folder, "resume=true"), cwd=tmp_path, check=True, capture_output=True, timeout=300)
+    pd.testing.assert_frame_equal(pd.read_csv(rows), expected)
+    for name in ("intervals.csv", "claims.csv"):
+        assert (folder / name).read_text() == (whole / name).read_text()
+    # a finished evaluation is not resumed
+    again = subprocess.run(_bootstrap_command(folder, "resume=true"), cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert again.returncode == 2 and "already holds a run (metrics.json" in again.stderr
+
+
+def test_resuming_with_other_settings_is_refused(tmp_path):
+    folder = tmp_path / "run"
+    run(_compose("evaluation=bootstrap", "evaluation.replicates=3", "evaluation.folds=3"), folder)
+    (folder / "metrics.json").unlink()  # as if it had been interrupted at its very end
+    with pytest.raises(MetricLearnError, match=r"cannot resume the bootstrap in .*: it was of other seed \(seed=0\)"):
+        run(_compose("evaluation=bootstrap", "evaluation.replicates=3", "evaluation.folds=3", "seed=1", "resume=true"), folder)
