@@ -1,4 +1,5 @@
-"""Summarise a `metriclearn-train -m` sweep in the layout of the paper's Tables I and II, reporting every job.
+"""Summarise a `metriclearn-train -m` or `metriclearn-evaluate -m evaluation=cv` sweep in the layout of the paper's
+Tables I and II, reporting every job.
 
 A job is a folder under SWEEP_DIR with ``.hydra/`` (Hydra's record of it) or a ``metrics.json``.
 Each is checked, from its files only (never the logs):
@@ -7,13 +8,17 @@ Each is checked, from its files only (never the logs):
   lock is held), killed (a stale lock) or ended without a result;
 - current: the overrides recorded in ``metrics.json`` are those of ``.hydra/overrides.yaml``
   (otherwise the file is stale, from an earlier run in that folder);
-- intact: the checkpoint is there with the SHA-256 that ``metrics.json`` records;
+- intact: the checkpoint is there with the SHA-256 that ``metrics.json`` records (training jobs);
 - converged (``converged: false`` runs are marked ``*`` in the table).
 
 Per robot it prints a markdown table with one row per (criterion, task) and the summed KL
 divergence of the Euclidean metric and of each learned metric family, from the complete,
-current and intact jobs, and saves it as ``kl_table_<robot>.csv``; then every job that has a
-problem, with the problem. ``--strict`` exits with code 1 when any job has one.
+current and intact jobs, and saves it as ``kl_table_<robot>.csv``. Jobs of
+``metriclearn-evaluate evaluation=cv`` add, beside those training columns, the held-out KL of
+each family and of the baselines on the same held-out questions (``held-out Euclidean``, ``fair
+Euclidean``, ``chance``, ``truth``). Then every job that has a problem, with the problem.
+Evaluations without a KL table (bootstrap, recovery) are counted, not tabled. ``--strict`` exits
+with code 1 when any job has a problem.
 
     python scripts/summarize_sweep.py multirun/2024-01-01/12-00-00 [--out DIR] [--strict]
 
@@ -46,6 +51,12 @@ __all__ = ["Job", "column_label", "find_jobs", "inspect_job", "kl_tables", "load
 PAPER_CRITERIA = ("naturalness", "similarity", "closeness", "predictability")
 PAPER_TASKS = ("contraction", "expansion")
 _REQUIRED = ("robot", "criterion", "task", "metric", "normalization", "kl_euclidean", "kl_learned", "n_questions")
+# a metriclearn-evaluate evaluation=cv job: the training KL and the held-out KL of every method
+_REQUIRED_CV = ("robot", "criterion", "task", "metric", "normalization", "n_questions", "kl_train_euclidean", "kl_train_learned",
+                *(f"kl_heldout_{m}" for m in ("learned", "euclidean", "fair_euclidean", "chance")))
+# held-out columns of the table: the record's key -> the column
+_HELDOUT = {"kl_heldout_euclidean": "held-out Euclidean", "kl_heldout_fair_euclidean": "held-out fair Euclidean",
+            "kl_heldout_chance": "held-out chance", "kl_heldout_truth": "held-out truth"}
 
 
 class Job(NamedTuple):
@@ -89,9 +100,12 @@ def inspect_job(folder: Path) -> Job:
         record = json.loads(file.read_text())
     except ValueError as exc:
         return Job(folder, None, [f"{METRICS_FILE} is not valid JSON ({exc})"], False)
-    missing = [key for key in _REQUIRED if key not in record] if isinstance(record, dict) else list(_REQUIRED)
+    evaluation = record.get("evaluation") if isinstance(record, dict) else None
+    required = _REQUIRED_CV if evaluation == "cv" else _REQUIRED if evaluation is None else ()
+    missing = [key for key in required if key not in record] if isinstance(record, dict) else list(_REQUIRED)
     if missing:
-        return Job(folder, None, [f"{METRICS_FILE} lacks the keys {missing}; expected a metrics.json written by metriclearn-train"], False)
+        writer = f"metriclearn-evaluate evaluation={evaluation}" if evaluation else "metriclearn-train"
+        return Job(folder, None, [f"{METRICS_FILE} lacks the keys {missing}; expected a metrics.json written by {writer}"], False)
     problems = []
     overrides = folder / ".hydra" / "overrides.yaml"
     if overrides.is_file():
@@ -99,6 +113,10 @@ def inspect_job(folder: Path) -> Job:
         if record.get("overrides") != expected:
             problems.append(f"stale: {METRICS_FILE} is of a run with overrides {record.get('overrides')}, "
                             f".hydra/overrides.yaml of one with {expected}")
+    if evaluation is not None:  # no checkpoint: an evaluation's fits are batched, its record is its result
+        if record.get("converged") is False:
+            problems.append("not every fit converged")
+        return Job(folder, record, problems, evaluation == "cv" and not problems)
     checkpoint = folder / record.get("checkpoint", CHECKPOINT_FILE)
     if not checkpoint.is_file():
         problems.append(f"checkpoint {checkpoint.name} is missing")
@@ -125,13 +143,16 @@ def load_jobs(sweep_dir: str | Path) -> list[Job]:
 
 
 def records_frame(jobs: Sequence[Job]) -> pd.DataFrame:
-    """One row per tabled job: robot, criterion, task, column, KLs, n_questions, converged, file."""
+    """One row per tabled job: robot, criterion, task, column, KLs (training; held-out from cv jobs, else NaN),
+    n_questions, converged, file."""
     rows = [{"robot": r["robot"], "criterion": r["criterion"], "task": r["task"] or "both", "column": column_label(r),
-             "kl_euclidean": r["kl_euclidean"], "kl_learned": r["kl_learned"], "n_questions": r["n_questions"],
-             "converged": r.get("converged", True), "file": str(job.folder / METRICS_FILE)}
+             "kl_euclidean": r.get("kl_euclidean", r.get("kl_train_euclidean")),
+             "kl_learned": r.get("kl_learned", r.get("kl_train_learned")),
+             "kl_heldout_learned": r.get("kl_heldout_learned"), **{key: r.get(key) for key in _HELDOUT},
+             "n_questions": r["n_questions"], "converged": r.get("converged", True), "file": str(job.folder / METRICS_FILE)}
             for job in jobs if job.tabled for r in [job.record]]
-    return pd.DataFrame(rows, columns=["robot", "criterion", "task", "column", "kl_euclidean", "kl_learned", "n_questions",
-                                       "converged", "file"])
+    return pd.DataFrame(rows, columns=["robot", "criterion", "task", "column", "kl_euclidean", "kl_learned", "kl_heldout_learned",
+                                       *_HELDOUT, "n_questions", "converged", "file"]).astype({"kl_heldout_learned": float, **{k: float for k in _HELDOUT}})
 
 
 def _order(values: Sequence[str], preferred: Sequence[str]) -> list[str]:
@@ -160,8 +181,13 @@ def kl_tables(records: pd.DataFrame) -> dict[str, pd.DataFrame]:
             raise MetricLearnError(f"runs {files} disagree on the Euclidean KL of {robot} {criterion} {task}, so they used "
                                    "different questions (another dataset or split); summarise them separately")
         learned = group.pivot(index=keys, columns="column", values="kl_learned")
-        table = pd.concat([baseline[["questions"]], baseline[["euclidean_max"]].rename(columns={"euclidean_max": "Euclidean"}),
-                           learned[_order(learned.columns, ("euclidean", "diagonal", "full"))]], axis=1)
+        families = _order(learned.columns, ("euclidean", "diagonal", "full"))
+        parts = [baseline[["questions"]], baseline[["euclidean_max"]].rename(columns={"euclidean_max": "Euclidean"}), learned[families]]
+        if "kl_heldout_learned" in group and group["kl_heldout_learned"].notna().any():  # cv jobs: the held-out KL beside the training KL
+            heldout = group.pivot(index=keys, columns="column", values="kl_heldout_learned")[families]
+            present = [key for key in _HELDOUT if key in group and group[key].notna().any()]
+            parts += [group.groupby(keys)[present].first().rename(columns=_HELDOUT), heldout.add_prefix("held-out ")]
+        table = pd.concat(parts, axis=1)
         index = [(c, t) for c in _order(group.criterion, PAPER_CRITERIA) for t in _order(group.task, PAPER_TASKS)
                  if (c, t) in table.index]
         tables[robot] = table.loc[index]
@@ -185,7 +211,7 @@ def to_markdown(table: pd.DataFrame, marked: Collection[tuple[str, str, str]] = 
 
 def main(argv: Sequence[str] | None = None) -> dict[str, pd.DataFrame]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("sweep_dir", type=Path, help="a metriclearn-train -m output directory")
+    parser.add_argument("sweep_dir", type=Path, help="a metriclearn-train -m or metriclearn-evaluate -m output directory")
     parser.add_argument("--out", type=Path, default=None, help="where to write kl_table_<robot>.csv (default: SWEEP_DIR)")
     parser.add_argument("--strict", action="store_true",
                         help="exit with code 1 when any job is incomplete, stale, damaged or not converged")
@@ -201,7 +227,9 @@ def main(argv: Sequence[str] | None = None) -> dict[str, pd.DataFrame]:
         unconverged = records[(records.robot == robot) & ~records.converged.astype(bool)]
         marked = set(zip(unconverged.criterion, unconverged.task, unconverged.column))
         note = "\n\n\\* not converged" if marked else ""
-        print(f"## {robot}: summed KL divergence, Euclidean vs learned\n\n{to_markdown(table, marked)}{note}\n\n(saved {csv})\n")
+        heldout = " (training; held-out: each question scored by the fold that did not see it)" if any(
+            c.startswith("held-out") for c in table.columns) else ""
+        print(f"## {robot}: summed KL divergence, Euclidean vs learned{heldout}\n\n{to_markdown(table, marked)}{note}\n\n(saved {csv})\n")
     flagged = [job for job in jobs if job.problems]
     print(f"## jobs: {len(jobs)} found, {len(records)} in the tables, {len(flagged)} with problems")
     for job in flagged:

@@ -127,3 +127,24 @@ def test_resuming_with_other_settings_is_refused(tmp_path):
     (folder / "metrics.json").unlink()  # as if it had been interrupted at its very end
     with pytest.raises(MetricLearnError, match=r"cannot resume the bootstrap in .*: it was of other seed \(seed=0\)"):
         run(_compose("evaluation=bootstrap", "evaluation.replicates=3", "evaluation.folds=3", "seed=1", "resume=true"), folder)
+
+
+def test_a_cv_sweep_is_summarised_with_training_and_held_out_columns_side_by_side(tmp_path, capsys):
+    import importlib.util
+
+    sweep = tmp_path / "sweep"
+    subprocess.run([*COMMAND, "-m", "evaluation=cv", "evaluation.folds=3", "criterion=naturalness,closeness", "task=contraction",
+                    "logger=none", "progress=false", f"hydra.sweep.dir={sweep}"], cwd=tmp_path, check=True, capture_output=True,
+                   timeout=300)
+    spec = importlib.util.spec_from_file_location("summarize_sweep", Path(__file__).resolve().parents[1] / "scripts" / "summarize_sweep.py")
+    summarize = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(summarize)
+    table = summarize.main([str(sweep), "--strict"])["planar3"]
+    assert list(table.columns) == ["questions", "Euclidean", "full", "held-out Euclidean", "held-out fair Euclidean",
+                                   "held-out chance", "held-out truth", "held-out full"]
+    for job in ("0", "1"):
+        cv = json.loads((sweep / job / "cv.json").read_text())
+        row = table.loc[(json.loads((sweep / job / "metrics.json").read_text())["criterion"], "contraction")]
+        assert row["full"] == cv["kl_train_learned"] and row["held-out full"] == cv["kl_heldout_learned"]
+        assert row["held-out fair Euclidean"] == cv["kl_heldout_fair_euclidean"] and row["Euclidean"] == cv["kl_train_euclidean"]
+    assert "## jobs: 2 found, 2 in the tables, 0 with problems" in capsys.readouterr().out
