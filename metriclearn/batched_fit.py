@@ -99,7 +99,7 @@ def fit_batched(
     continuous: Sequence[bool] | None = None,
     normalization: str = "frobenius",
     options: Mapping[str, object] | None = None,
-    max_iter: int = 200,
+    max_iter: int = 1000,
     tolerance_grad: float = 1e-9,
     tolerance_change: float = 1e-14,
     gradient_tolerance: float = GRADIENT_TOLERANCE,
