@@ -122,6 +122,8 @@ def test_quantities_are_the_metrics_costs_and_correlations():
         torch.testing.assert_close(torch.stack([values[f"cost[{j}]"][0] for j in "abc"]), normalised.diagonal())
         assert abs(values["corr[a,c]"][0].item() - metric.correlations()[0, 2].item()) <= 1e-12
         assert abs(values["M[b,c]"][0].item() - normalised[1, 2].item()) <= 1e-15
+    # a diagonal family's structural zeros are not quantities
+    assert list(matrix_quantities(torch.eye(2, dtype=torch.float64)[None], ["a", "b"], diagonal=True)) == ["M[a,a]", "M[b,b]", "cost[a]", "cost[b]"]
 
 
 def test_claims():
@@ -141,11 +143,11 @@ def test_claims():
         Claim.parse("kl_gap_heldout is largest").holds(values)
 
 
-@pytest.mark.parametrize("robot, dataset", [("planar3", "planar3_sim"), ("jaco7", "jaco7_sim")])
-def test_the_papers_claims_name_real_quantities(robot, dataset):
+@pytest.mark.parametrize("robot, dataset, family", [("planar3", "planar3_sim", "full"), ("jaco7", "jaco7_sim", "diagonal")])
+def test_the_papers_claims_name_real_quantities(robot, dataset, family):
     for criterion in ("naturalness", "similarity", "closeness", "predictability"):
         for task in ("contraction", "expansion", None):
-            data = EvaluationData.load(f"datasets/{dataset}", criterion, task, "diagonal")
+            data = EvaluationData.load(f"datasets/{dataset}", criterion, task, family)
             claims = claims_of(data, {"paper_claims": True, "claims": []})
             assert claims and [c.text for c in claims] == paper_claims(robot, task, criterion)
     assert set(GAPS) <= {q for c in claims_of(data, {"claims": ["kl_gap_heldout_fair > kl_gap_heldout"]}) for q in c.quantities()}

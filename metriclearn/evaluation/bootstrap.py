@@ -53,9 +53,11 @@ def resample_participants(n_participants: int, replicates: Sequence[int], seed: 
     return weights
 
 
-def quantity_rows(result: CrossValidation, joint_names: Sequence[str]) -> pd.DataFrame:
-    """One row per replicate of a `cross_validate` result: the quantities of its M, its summed KLs, the gaps."""
-    rows = pd.DataFrame({name: values.numpy() for name, values in matrix_quantities(result.matrices, joint_names).items()})
+def quantity_rows(result: CrossValidation, joint_names: Sequence[str], diagonal: bool = False) -> pd.DataFrame:
+    """One row per replicate of a `cross_validate` result: the quantities of its M (`matrix_quantities`), its summed
+    KLs, the gaps."""
+    quantities = matrix_quantities(result.matrices, joint_names, diagonal)
+    rows = pd.DataFrame({name: values.numpy() for name, values in quantities.items()})
     for name in result.train:
         rows[f"kl_train_{name}"] = result.train[name].sum(-1).numpy()
         rows[f"kl_heldout_{name}"] = result.heldout[name].sum(-1).numpy()
@@ -84,7 +86,7 @@ def bootstrap_rows(
     weights = resample_participants(len(participant_ids), replicates, seed)
     counts = torch.einsum("bp,pnm->bnm", weights, participant_counts)
     drawn = [";".join(f"{p}*{int(w)}" if w > 1 else p for p, w in zip(participant_ids, row.tolist()) if w > 0) for row in weights]
-    rows = quantity_rows(cross_validate(model, start, choices, counts, masks), joint_names)
+    rows = quantity_rows(cross_validate(model, start, choices, counts, masks), joint_names, model.diagonal)
     rows.insert(0, "participants", drawn)
     rows.insert(0, "replicate", list(replicates))
     return rows

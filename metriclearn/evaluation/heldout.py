@@ -51,6 +51,11 @@ class Model:
     normalization: str = "frobenius"
     options: Mapping[str, object] = field(default_factory=dict)
 
+    @property
+    def diagonal(self) -> bool:
+        """Whether the family holds M's off-diagonal entries at zero (no correlations to report)."""
+        return self.family in ("diagonal", "euclidean")
+
     def fit(self, start: torch.Tensor, choices: torch.Tensor, probs: torch.Tensor, weights: torch.Tensor | None = None,
             family: str | None = None, normalization: str | None = None) -> BatchedFit:
         """`fit_batched` of this model (or of another `family`/`normalization`, e.g. the fair Euclidean's)."""

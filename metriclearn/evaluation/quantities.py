@@ -6,6 +6,8 @@ For M normalised to ||M||_F = 1 (so that metrics of any scale compare), with joi
 - ``cost[a]``: the joint costs, the diagonal of M;
 - ``corr[a,b]``: the correlations M_ab / sqrt(M_aa M_bb), a before b.
 
+Families without correlations (diagonal, Euclidean) leave out the entries they hold at zero.
+
 >>> import torch
 >>> values = matrix_quantities(torch.eye(2, dtype=torch.float64)[None] * 3, ["shoulder", "elbow"])
 >>> {name: round(v.item(), 4) for name, v in values.items()}
@@ -30,8 +32,12 @@ def normalised(matrices: torch.Tensor) -> torch.Tensor:
     return matrices / torch.linalg.matrix_norm(matrices)[..., None, None]
 
 
-def matrix_quantities(matrices: torch.Tensor, joint_names: Sequence[str]) -> dict[str, torch.Tensor]:
-    """The named quantities of B metrics (B, d, d) with d `joint_names`: name -> (B,), in a fixed order."""
+def matrix_quantities(matrices: torch.Tensor, joint_names: Sequence[str], diagonal: bool = False) -> dict[str, torch.Tensor]:
+    """The named quantities of B metrics (B, d, d) with d `joint_names`: name -> (B,), in a fixed order.
+
+    `diagonal` leaves out what a diagonal family has zero by construction (the off-diagonal
+    entries and the correlations).
+    """
     matrices = torch.as_tensor(matrices, dtype=torch.float64)
     names = [str(n) for n in joint_names]
     if matrices.ndim != 3 or matrices.shape[-2:] != (len(names), len(names)):
@@ -42,11 +48,11 @@ def matrix_quantities(matrices: torch.Tensor, joint_names: Sequence[str]) -> dic
     correlations = m / (costs[:, :, None] * costs[:, None, :]).sqrt()
     values: dict[str, torch.Tensor] = {}
     for i in range(d):
-        for j in range(i, d):
+        for j in range(i, i + 1 if diagonal else d):
             values[f"M[{names[i]},{names[j]}]"] = m[:, i, j]
     for i in range(d):
         values[f"cost[{names[i]}]"] = costs[:, i]
     for i in range(d):
-        for j in range(i + 1, d):
+        for j in range(i + 1, i + 1 if diagonal else d):
             values[f"corr[{names[i]},{names[j]}]"] = correlations[:, i, j]
     return values

@@ -32,7 +32,7 @@ from metriclearn.run_directory import append_text, complete_lines, write_atomic
 if TYPE_CHECKING:
     from torch.utils.tensorboard import SummaryWriter
 
-__all__ = ["EVALUATIONS", "GAPS", "claims_of", "run_bootstrap", "run_cv"]
+__all__ = ["EVALUATIONS", "GAPS", "claims_of", "quantity_names", "run_bootstrap", "run_cv"]
 
 GAPS = ("kl_gap_heldout", "kl_gap_heldout_fair")  # the evaluation's own quantities, beside the metric's
 
@@ -76,13 +76,19 @@ def run_cv(data: EvaluationData, settings: Mapping[str, Any], folder: Path, seed
     return summary
 
 
+def quantity_names(data: EvaluationData) -> list[str]:
+    """The quantities a bootstrap reports (and claims may name): the model's entries, costs, correlations; the gaps."""
+    eye = torch.eye(data.robot.dof, dtype=torch.float64)[None]
+    return [*matrix_quantities(eye, data.joint_names, data.model.diagonal), *GAPS]
+
+
 def claims_of(data: EvaluationData, settings: Mapping[str, Any]) -> list[Claim]:
     """The claims a bootstrap checks (the paper's, when asked, then the config's), each checked against the quantities."""
     texts = paper_claims(data.robot.name, data.task, data.criterion) if settings.get("paper_claims", True) else []
     extra = settings.get("claims") or []
     if not isinstance(extra, (list, tuple)):
         raise MetricLearnError(f"evaluation.claims={extra!r}; expected a list of claims, e.g. ['cost[elbow] is largest']")
-    names = list(matrix_quantities(torch.eye(data.robot.dof, dtype=torch.float64)[None], data.joint_names)) + list(GAPS)
+    names = quantity_names(data)
     claims = [Claim.parse(text) for text in [*texts, *[t for t in extra if t not in texts]]]
     for claim in claims:
         claim.check(names)
@@ -135,8 +141,9 @@ def run_bootstrap(data: EvaluationData, settings: Mapping[str, Any], folder: Pat
     replicates = pd.read_csv(folder / "replicates.csv")
     replicates = replicates[replicates["replicate"] < total].sort_values("replicate")
     # the estimates: the same fits on the data as collected
-    observed = quantity_rows(cross_validate(data.model, data.start, data.choices, data.counts[None], masks), data.joint_names)
-    names = [*matrix_quantities(torch.eye(data.robot.dof, dtype=torch.float64)[None], data.joint_names), *GAPS]
+    observed = quantity_rows(cross_validate(data.model, data.start, data.choices, data.counts[None], masks), data.joint_names,
+                             data.model.diagonal)
+    names = quantity_names(data)
     intervals = percentile_intervals({name: float(observed[name].iloc[0]) for name in names}, replicates, settings["confidence"])
     probabilities = claim_probabilities(claims, replicates)
     write_atomic(folder / "intervals.csv", lambda p: intervals.to_csv(p, index=False))
