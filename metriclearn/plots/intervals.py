@@ -1,14 +1,14 @@
 """Bootstrap intervals as a figure: one row per quantity, the estimate as a dot, its 95% interval as a bar.
 
-Panels group the quantities of `intervals.csv` by kind (M's entries, the joint costs, the
-correlations, the held-out KL gaps), each with a zero line, so "which entries are surely not
+Panels group the quantities of `intervals.csv` by kind (M's off-diagonal entries, the joint costs,
+which are its diagonal, the correlations, the held-out KL gaps), each with a zero line, so "which entries are surely not
 zero" reads at a glance.
 
 >>> import pandas as pd
 >>> table = pd.DataFrame({"quantity": ["cost[a]", "cost[b]", "corr[a,b]"], "estimate": [0.6, 0.8, 0.3],
 ...                       "lower": [0.5, 0.7, -0.1], "upper": [0.7, 0.9, 0.6]})
 >>> [axes.get_title() for axes in interval_figure(table).axes]
-['joint costs', 'correlations']
+["joint costs (M's diagonal)", 'correlations']
 """
 
 from __future__ import annotations
@@ -20,8 +20,16 @@ from metriclearn.errors import MetricLearnError
 
 __all__ = ["interval_figure"]
 
-_PANELS = (("M[", "entries of M (||M||_F = 1)"), ("cost[", "joint costs"), ("corr[", "correlations"),
-           ("kl_", "held-out KL gaps (baseline - learned)"))
+_PANELS = (("M[", "entries of M off the diagonal (||M||_F = 1)"), ("cost[", "joint costs (M's diagonal)"),
+           ("corr[", "correlations"), ("kl_", "held-out KL gaps (baseline - learned)"))
+
+
+def _diagonal_entry(name: str) -> bool:
+    """M[a,a]: the same number as cost[a], which has its own panel."""
+    if not name.startswith("M["):
+        return False
+    first, second = name[2:-1].split(",")
+    return first == second
 
 
 def interval_figure(table: pd.DataFrame, title: str | None = None) -> Figure:
@@ -29,7 +37,8 @@ def interval_figure(table: pd.DataFrame, title: str | None = None) -> Figure:
     missing = [c for c in ("quantity", "estimate", "lower", "upper") if c not in table.columns]
     if missing:
         raise MetricLearnError(f"an intervals table needs the columns quantity, estimate, lower, upper; {missing} missing")
-    panels = [(label, table[table["quantity"].str.startswith(prefix)]) for prefix, label in _PANELS]
+    shown = table[~table["quantity"].map(_diagonal_entry)]
+    panels = [(label, shown[shown["quantity"].str.startswith(prefix)]) for prefix, label in _PANELS]
     panels = [(label, rows) for label, rows in panels if len(rows)]
     if not panels:
         raise MetricLearnError(f"no quantity of a known kind in {table['quantity'].tolist()}; expected M[..], cost[..], corr[..], kl_..")
