@@ -151,3 +151,16 @@ def test_the_papers_claims_name_real_quantities(robot, dataset, family):
             claims = claims_of(data, {"paper_claims": True, "claims": []})
             assert claims and [c.text for c in claims] == paper_claims(robot, task, criterion)
     assert set(GAPS) <= {q for c in claims_of(data, {"claims": ["kl_gap_heldout_fair > kl_gap_heldout"]}) for q in c.quantities()}
+
+
+def test_the_interval_figure_has_a_panel_per_kind_and_refuses_other_tables():
+    import pandas as pd
+
+    from metriclearn.plots import interval_figure
+
+    names = ["M[a,a]", "M[a,b]", "M[b,b]", "cost[a]", "cost[b]", "corr[a,b]", "kl_gap_heldout"]
+    table = pd.DataFrame({"quantity": names, "estimate": 0.5, "lower": 0.4, "upper": 0.6})
+    figure = interval_figure(table, "title")
+    assert [len(axes.get_yticklabels()) for axes in figure.axes] == [1, 2, 1, 1]  # M[a,a] and M[b,b] are the costs
+    with pytest.raises(MetricLearnError, match=r"needs the columns quantity, estimate, lower, upper; \['lower'\] missing"):
+        interval_figure(table.drop(columns="lower"))
