@@ -15,9 +15,9 @@ Runs cannot mix (`metriclearn.run_directory`): a run claims its folder before it
 and refuses one that holds a finished, killed or running run unless ``overwrite=true``; for
 the command line, `RunDirectoryCallback` (conf/config.yaml's ``hydra.callbacks``) claims it
 before Hydra writes ``.hydra/`` there. The checkpoint and metrics.json are written atomically.
-On the command line a `MetricLearnError` (a bad config value, dataset or folder) ends the
-command with its message alone, one line on stderr, and exit code 2 (``HYDRA_FULL_ERROR=1``:
-the traceback instead).
+On the command line a `MetricLearnError` (a bad config value, dataset or folder, a ``trainer``
+value Lightning refuses) ends the command with its message alone, one line on stderr, and exit
+code 2 (``HYDRA_FULL_ERROR=1``: the traceback instead).
 
     metriclearn-train                                    # planar3, naturalness, contraction, full
     metriclearn-train -m metric=diagonal,full criterion=naturalness,similarity,closeness,predictability \\
@@ -143,7 +143,7 @@ def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str])
     if datamodule.val_dataset is None:
         trainer_args.setdefault("limit_val_batches", 0)  # no validation questions: skip the (empty) loop
     with _quiet_lightning():
-        trainer = L.Trainer(**trainer_args, logger=logger, callbacks=[TensorBoardSummary()], default_root_dir=str(output_dir))
+        trainer = _trainer(L, trainer_args, logger=logger, callbacks=[TensorBoardSummary()], default_root_dir=str(output_dir))
         trainer.fit(learner, datamodule=datamodule)
         write_atomic(output_dir / CHECKPOINT_FILE, lambda path: trainer.save_checkpoint(path, weights_only=True))
 
@@ -176,6 +176,32 @@ def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str])
     write_atomic(output_dir / METRICS_FILE, lambda path: path.write_text(json.dumps(record, indent=2) + "\n"))
     _report(record)
     return record
+
+
+# the trainer keys that choose the hardware: named when Lightning's refusal names no key
+_HARDWARE_KEYS = ("accelerator", "devices", "strategy")
+
+
+def _trainer(L: Any, trainer_args: dict[str, Any], **fixed: Any) -> Any:
+    """``L.Trainer(**trainer_args, **fixed)``; a ``trainer`` value that Lightning refuses is a MetricLearnError.
+
+    The Trainer checks its arguments when it is built: an unknown accelerator or strategy, an
+    accelerator or devices this machine lacks, a strategy's missing package. Its message says
+    what it accepts; the error names the ``trainer`` keys it mentions (the hardware keys when it
+    names none), e.g. ``trainer.accelerator='nonsense'; expected values lightning.Trainer accepts
+    on this machine (You selected an invalid accelerator name: ...)``.
+    """
+    from lightning.fabric.utilities.exceptions import MisconfigurationException
+
+    try:
+        return L.Trainer(**trainer_args, **fixed)
+    except MetricLearnError:
+        raise
+    except (ValueError, TypeError, ImportError, MisconfigurationException) as exc:
+        reason = " ".join(str(exc).split())
+        named = [key for key in trainer_args if key in reason.lower()] or [key for key in _HARDWARE_KEYS if key in trainer_args]
+        values = ", ".join(f"trainer.{key}={trainer_args[key]!r}" for key in named)
+        raise MetricLearnError(f"{values}; expected values lightning.Trainer accepts on this machine ({reason})") from exc
 
 
 def _report(record: dict[str, Any]) -> None:

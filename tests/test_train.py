@@ -244,6 +244,46 @@ def test_bad_config_values_name_the_key_and_its_range_before_anything_is_written
     assert not (tmp_path / "run").exists()
 
 
+@pytest.mark.filterwarnings("ignore:It is recommended to use `self.log:UserWarning")  # DDP's hint for multi-device logging
+def test_trainer_accelerator_devices_and_strategy_reach_lightnings_trainer(planar3_dataset, tmp_path, monkeypatch):
+    import lightning
+    import torch.distributed
+
+    built = []
+
+    class Recorded(lightning.Trainer):
+        def __init__(self, **arguments):
+            super().__init__(**arguments)
+            built.append((type(self.accelerator).__name__, self.num_devices, type(self.strategy).__name__))
+
+    monkeypatch.setattr(lightning, "Trainer", Recorded)
+    environment = dict(os.environ)  # DDP sets MASTER_PORT, LOCAL_RANK, OMP_NUM_THREADS, ... in this process
+    try:
+        single = _run(planar3_dataset, tmp_path / "auto", "logger=none")
+        ddp = _run(planar3_dataset, tmp_path / "ddp", "logger=none", "trainer.strategy=ddp", "trainer.accelerator=cpu",
+                   "trainer.devices=1")
+    finally:
+        if torch.distributed.is_initialized():  # a DDP fit leaves its (one-process) group behind
+            torch.distributed.destroy_process_group()
+        os.environ.clear()
+        os.environ.update(environment)
+    assert built == [("CPUAccelerator", 1, "SingleDeviceStrategy"), ("CPUAccelerator", 1, "DDPStrategy")]
+    assert ddp["converged"] and ddp["kl_learned"] == pytest.approx(single["kl_learned"], rel=1e-9)  # DDP over one process
+
+
+@pytest.mark.parametrize("override, message", [
+    ("trainer.accelerator=nonsense", r"trainer\.accelerator='nonsense'; expected values lightning\.Trainer accepts on this "
+                                     r"machine \(You selected an invalid accelerator name: .*Available names are: .*cpu"),
+    ("trainer.strategy=nonsense", r"trainer\.strategy='nonsense'; expected values lightning\.Trainer accepts .*ddp"),
+    ("trainer.devices=0", r"trainer\.accelerator='cpu', trainer\.devices=0; expected values lightning\.Trainer accepts"),
+    ("+trainer.no_such_option=1", r"trainer\.no_such_option=1; expected .*unexpected keyword argument 'no_such_option'"),
+])
+def test_a_trainer_value_lightning_refuses_names_the_key(override, message, planar3_dataset, tmp_path):
+    with pytest.raises(MetricLearnError, match=f"^{message}"):
+        _run(planar3_dataset, tmp_path, override)
+    assert os.listdir(tmp_path) == []  # the run gave its folder back: nothing written, no lock
+
+
 def test_seed_range_is_lightnings():
     from lightning.fabric.utilities.seed import max_seed_value, min_seed_value
 

@@ -1,6 +1,10 @@
 # lightning.Trainer arguments: CPU, deterministic, full batch; one checkpoint saved by the run at the end.
-accelerator: cpu
-devices: 1
+# accelerator, devices and strategy go to the Trainer as written; a value Lightning refuses on this machine ends
+# the run with one error naming the key (metriclearn/train.py). The fits are tested on the CPU only.
+# A sweep runs in parallel through its launcher's jobs (hydra/launcher=...), one device each.
+accelerator: cpu          # Lightning's accelerator: cpu | gpu | cuda | mps | auto
+devices: 1                # devices one run uses; one is enough: a fit is one full batch of a few dozen questions
+strategy: auto            # Lightning's strategy: auto (one device as here, DDP for devices > 1) | ddp | ...
 deterministic: true
 max_epochs: 250           # each epoch runs what one L-BFGS step of optimizer.max_iter iterations runs; stops when converged
 num_sanity_val_steps: 0
