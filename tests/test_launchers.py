@@ -1,28 +1,136 @@
-"""Sweeps through Hydra's launchers: the cluster config (SLURM) composes without a cluster."""
+"""Sweeps through Hydra's launchers: one grid, the same fits through basic, joblib, submitit_local and cluster (SLURM).
+
+The cluster launcher runs against tests/fake_slurm.py's sbatch, srun and sacct: the submitit
+plugin's SLURM code path as on a cluster, with the batch script it writes, but no scheduler.
+"""
 
 from __future__ import annotations
 
+import importlib.util
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from fake_slurm import install as install_fake_slurm
 from hydra import compose, initialize_config_module
 
-from metriclearn.train import CONFIG_PACKAGE
+from metriclearn.run_directory import runs_under
+from metriclearn.train import CONFIG_PACKAGE, RunDirectoryCallback
+
+REPO = Path(__file__).resolve().parents[1]
+# a corner of the paper's grid (Tables I/II) on the shipped planar3 data: two jobs, so each launcher runs several
+GRID = ("criterion=naturalness,similarity",)
+# each launcher's own keys; submitit_local kills a stuck job (the subprocess timeout bounds the rest)
+LAUNCHERS = {
+    "basic": (),
+    "joblib": ("hydra.launcher.n_jobs=2",),
+    "submitit_local": ("hydra.launcher.timeout_min=5",),
+    "cluster": ("hydra.launcher.partition=cpu", "hydra.launcher.account=my_lab"),
+}
 
 
-def _hydra_config(*overrides: str):
+def _config(*overrides: str):
+    """The composed config with its hydra node, as the command line's callbacks get it."""
     with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
-        return compose("config", overrides=list(overrides), return_hydra_config=True).hydra
+        return compose("config", overrides=list(overrides), return_hydra_config=True)
+
+
+def _command() -> list[str]:
+    script = shutil.which("metriclearn-train")
+    return [script] if script else [sys.executable, "-m", "metriclearn.train"]
+
+
+def _sweep(launcher: str, sweep: Path, cwd: Path, path: str) -> list[dict]:
+    """The grid through `launcher` into `sweep` (the console script, as a user runs it); the jobs' metrics.json records."""
+    result = subprocess.run(
+        [*_command(), "-m", *GRID, f"hydra/launcher={launcher}", *LAUNCHERS[launcher], f"hydra.sweep.dir={sweep}",
+         "logger=none", "trainer.enable_progress_bar=false"],
+        cwd=cwd, env={**os.environ, "HYDRA_FULL_ERROR": "1", "PATH": path}, capture_output=True, text=True, timeout=240,
+    )
+    # submitit's jobs write their output and errors to .submitit/<job id>/ logs, not to the sweep's stderr
+    job_errors = "".join(p.read_text()[-2000:] for p in sorted(sweep.glob(".submitit/*/*.err")))
+    assert result.returncode == 0, f"{launcher}: {result.stderr[-3000:]}\n{job_errors}"
+    return [json.loads((sweep / job / "metrics.json").read_text()) for job in ("0", "1")]
+
+
+def _summarize():
+    spec = importlib.util.spec_from_file_location("summarize_sweep", REPO / "scripts" / "summarize_sweep.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_grid_runs_unchanged_through_the_basic_joblib_submitit_and_cluster_launchers(tmp_path, capsys):
+    slurm = install_fake_slurm(tmp_path / "slurm")
+    sweeps = {launcher: tmp_path / launcher for launcher in LAUNCHERS}
+    records = {launcher: _sweep(launcher, sweep, cwd=tmp_path, path=f"{slurm}{os.pathsep}{os.environ['PATH']}")
+               for launcher, sweep in sweeps.items()}
+
+    # the same jobs in the same folders, and the same fits bit for bit: each job is one deterministic single-thread run
+    basic = records["basic"]
+    assert [(r["criterion"], r["task"], r["metric"], r["converged"]) for r in basic] == [
+        ("naturalness", "contraction", "full", True), ("similarity", "contraction", "full", True)]
+    for launcher, jobs in records.items():
+        assert [r["overrides"][0] for r in jobs] == ["criterion=naturalness", "criterion=similarity"], launcher
+        for key in ("kl_euclidean", "kl_learned", "matrix", "iterations", "checkpoint_sha256"):
+            assert [r[key] for r in jobs] == [r[key] for r in basic], (launcher, key)
+    assert not (tmp_path / "outputs").exists() and not (tmp_path / "multirun").exists()  # all under hydra.sweep.dir
+    assert sorted(os.listdir(sweeps["joblib"])) == sorted(os.listdir(sweeps["basic"])) == ["0", "1", "multirun.yaml"]
+
+    # the cluster config's requests reach sbatch: one array of both jobs, one CPU and 2 GB each, no GPU asked for
+    [script] = (tmp_path / "slurm").glob("sbatch_*.sh")
+    requests = set(re.findall(r"^#SBATCH (\S+)$", script.read_text(), re.M))
+    assert {"--array=0-1%2", "--partition=cpu", "--account=my_lab", "--time=10", "--cpus-per-task=1", "--mem=2GB",
+            "--nodes=1", "--ntasks-per-node=1"} <= requests and not any("gpu" in r for r in requests)
+
+    # submitit keeps its pickles, batch scripts and job logs in the sweep folder, beside the job folders ...
+    for launcher in ("submitit_local", "cluster"):
+        sweep = sweeps[launcher]
+        assert sorted(os.listdir(sweep)) == [".submitit", "0", "1", "multirun.yaml"], launcher
+        logs = sorted(sweep.glob(".submitit/*/*_log.out"))
+        assert len(logs) == 2 and "KL Euclidean" in "".join(p.read_text() for p in logs), launcher
+
+        # ... which the summary does not take for jobs: two jobs, both tabled, with the KLs of their metrics.json
+        tables = _summarize().main([str(sweep)])
+        printed = capsys.readouterr().out
+        assert "## jobs: 2 found, 2 in the tables, 0 with problems" in printed, launcher
+        table = tables["planar3"]
+        assert list(table.columns) == ["questions", "Euclidean", "full"]
+        assert list(table.index) == [("naturalness", "contraction"), ("similarity", "contraction")]
+        assert list(table["full"]) == [r["kl_learned"] for r in basic]
+        assert list(table["Euclidean"]) == [r["kl_euclidean"] for r in basic]
+        for (criterion, task), row in table.iterrows():
+            assert f"| {criterion} | {task} | 18 | {row['Euclidean']:.4f} | {row['full']:.4f} |" in printed
+        assert (sweep / "kl_table_planar3.csv").read_text().startswith("criterion,task,questions,Euclidean,full")
+
+        # ... nor the run folders' rules for runs: the two jobs hold runs, .submitit/ none
+        assert runs_under(sweep) == [sweep / "0", sweep / "1"], launcher
+        cfg = _config(f"hydra.sweep.dir={sweep}")
+        with pytest.raises(SystemExit, match="2"):
+            RunDirectoryCallback().on_multirun_start(config=cfg)
+        assert capsys.readouterr().err.startswith(f"sweep directory '{sweep}' already holds 2 run(s) (e.g. '{sweep / '0'}')")
+        for job in ("0", "1"):
+            shutil.rmtree(sweep / job)
+        assert runs_under(sweep) == []  # submitit's files alone do not refuse the next sweep into the folder
+        RunDirectoryCallback().on_multirun_start(config=cfg)
 
 
 def test_the_cluster_launcher_is_the_plugins_slurm_launcher_with_the_keys_a_cluster_user_sets():
-    hydra = _hydra_config("hydra/launcher=cluster")
+    hydra = _config("hydra/launcher=cluster").hydra
     launcher = hydra.launcher
     assert launcher._target_ == "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher"
     assert {k: launcher[k] for k in ("partition", "account", "timeout_min", "cpus_per_task", "gpus_per_node", "mem_gb",
                                      "nodes", "tasks_per_node", "array_parallelism", "max_num_timeout", "setup")} == {
-        "partition": None, "account": None, "timeout_min": 10, "cpus_per_task": 1, "gpus_per_node": 0, "mem_gb": 2,
+        "partition": None, "account": None, "timeout_min": 10, "cpus_per_task": 1, "gpus_per_node": None, "mem_gb": 2,
         "nodes": 1, "tasks_per_node": 1, "array_parallelism": 48, "max_num_timeout": 0, "setup": None}
     assert launcher.submitit_folder == f"{hydra.sweep.dir}/.submitit/%j"  # a key it does not set keeps the plugin's value
     # (a key of cluster.yaml that the plugin's schema lacks, a misspelling, fails the composition); each takes an override
-    launcher = _hydra_config("hydra/launcher=cluster", "hydra.launcher.partition=gpu", "hydra.launcher.gpus_per_node=1",
-                             "hydra.launcher.setup=[module load python/3.11]").launcher
+    launcher = _config("hydra/launcher=cluster", "hydra.launcher.partition=gpu", "hydra.launcher.gpus_per_node=1",
+                       "hydra.launcher.setup=[module load python/3.11]").hydra.launcher
     assert (launcher.partition, launcher.gpus_per_node, list(launcher.setup)) == ("gpu", 1, ["module load python/3.11"])
-    assert _hydra_config("hydra/launcher=submitit_local").launcher._target_.endswith(".LocalLauncher")
+    assert _config("hydra/launcher=submitit_local").hydra.launcher._target_.endswith(".LocalLauncher")

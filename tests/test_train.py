@@ -1,9 +1,8 @@
-"""The Hydra entry point: config groups, a run's files, TensorBoard contents, determinism, errors, a sweep."""
+"""The Hydra entry point: config groups, a run's files, TensorBoard contents, determinism, errors, trainer options."""
 
 from __future__ import annotations
 
 import glob
-import importlib.util
 import json
 import os
 import re
@@ -182,36 +181,6 @@ def test_same_config_and_seed_give_the_same_metric_bit_for_bit(planar3_dataset, 
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
     other_seed = _run(planar3_dataset, tmp_path / "c", *overrides[:-3], "seed=4", *overrides[-2:])
     assert other_seed["matrix"] != first["matrix"]  # the seed picks another validation split
-
-
-def test_two_job_joblib_sweep_from_another_directory_and_its_summary(planar3_dataset, tmp_path, capsys):
-    script = shutil.which("metriclearn-train")
-    command = [script] if script else [sys.executable, "-m", "metriclearn.train"]
-    sweep = tmp_path / "sweep"
-    env = {**os.environ, "HYDRA_FULL_ERROR": "1"}
-    result = subprocess.run(
-        [*command, "-m", "metric=diagonal,full", f"dataset.path={planar3_dataset}", "task=expansion", "hydra/launcher=joblib",
-         "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}", "trainer.enable_progress_bar=false", "logger=none"],
-        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300,
-    )
-    assert result.returncode == 0, result.stderr[-3000:]
-    records = [json.loads(p.read_text()) for p in sorted(sweep.glob("*/metrics.json"))]
-    assert sorted(r["metric"] for r in records) == ["diagonal", "full"]
-    assert all(r["task"] == "expansion" and r["kl_learned"] < r["kl_euclidean"] for r in records)
-    assert not (tmp_path / "outputs").exists()
-
-    spec = importlib.util.spec_from_file_location("summarize_sweep", REPO / "scripts" / "summarize_sweep.py")
-    summarize = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(summarize)
-    tables = summarize.main([str(sweep)])
-    printed = capsys.readouterr().out
-    table = tables["planar3"]
-    assert list(table.columns) == ["questions", "Euclidean", "diagonal", "full"]
-    row = table.loc[("naturalness", "expansion")]
-    by_metric = {r["metric"]: r for r in records}
-    assert row["full"] == by_metric["full"]["kl_learned"] and row["Euclidean"] == by_metric["full"]["kl_euclidean"]
-    assert f"| naturalness | expansion | 18 | {row['Euclidean']:.4f} | {row['diagonal']:.4f} | {row['full']:.4f} |" in printed
-    assert (sweep / "kl_table_planar3.csv").read_text().startswith("criterion,task,questions,Euclidean,diagonal,full")
 
 
 # ----------------------------------------------------------------- config values, CLI errors, run folders

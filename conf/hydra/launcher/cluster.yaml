@@ -14,7 +14,7 @@ partition: null           # the cluster's partition (sbatch --partition); null: 
 account: null             # the allocation to charge (sbatch --account), where the cluster needs one
 timeout_min: 10           # a run takes seconds (one fit plus ~5 s of imports); the margin is for a slow shared file system
 cpus_per_task: 1          # one run uses one thread (threads: 1, hydra.job.env_set)
-gpus_per_node: 0          # CPU fits (trainer.accelerator=cpu, the tested setting); a GPU run needs 1 here too
+gpus_per_node: null       # null: no GPU asked for (CPU fits, trainer.accelerator=cpu, the tested setting)
 mem_gb: 2                 # one run peaks at about 0.5 GB
 nodes: 1                  # one node, one task: a run is one process; a second task would run the same job
 tasks_per_node: 1         # into the same folder, which the first one holds (metriclearn/run_directory.py)
