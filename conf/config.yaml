@@ -5,6 +5,7 @@
 # hydra/launcher=joblib is the joblib plugin's own config (loky processes, n_jobs=-1: one per core;
 # set hydra.launcher.n_jobs=N to change); every job runs with `threads` torch threads and the
 # BLAS/OpenMP thread counts below.
+# hydra/launcher=submitit_local: each job a submitit process here; hydra/launcher=cluster: a SLURM task (hydra/launcher/cluster.yaml)
 # Every numeric key is checked against its range before the run writes anything (metriclearn/run_config.py);
 # a bad value, like any metriclearn error, ends the command with one line on stderr and exit code 2.
 defaults:
