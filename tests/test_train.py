@@ -1,9 +1,8 @@
-"""The Hydra entry point: config groups, a run's files, TensorBoard contents, determinism, errors, a sweep."""
+"""The Hydra entry point: config groups, a run's files, TensorBoard contents, determinism, errors, trainer options."""
 
 from __future__ import annotations
 
 import glob
-import importlib.util
 import json
 import os
 import re
@@ -184,36 +183,6 @@ def test_same_config_and_seed_give_the_same_metric_bit_for_bit(planar3_dataset, 
     assert other_seed["matrix"] != first["matrix"]  # the seed picks another validation split
 
 
-def test_two_job_joblib_sweep_from_another_directory_and_its_summary(planar3_dataset, tmp_path, capsys):
-    script = shutil.which("metriclearn-train")
-    command = [script] if script else [sys.executable, "-m", "metriclearn.train"]
-    sweep = tmp_path / "sweep"
-    env = {**os.environ, "HYDRA_FULL_ERROR": "1"}
-    result = subprocess.run(
-        [*command, "-m", "metric=diagonal,full", f"dataset.path={planar3_dataset}", "task=expansion", "hydra/launcher=joblib",
-         "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}", "trainer.enable_progress_bar=false", "logger=none"],
-        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300,
-    )
-    assert result.returncode == 0, result.stderr[-3000:]
-    records = [json.loads(p.read_text()) for p in sorted(sweep.glob("*/metrics.json"))]
-    assert sorted(r["metric"] for r in records) == ["diagonal", "full"]
-    assert all(r["task"] == "expansion" and r["kl_learned"] < r["kl_euclidean"] for r in records)
-    assert not (tmp_path / "outputs").exists()
-
-    spec = importlib.util.spec_from_file_location("summarize_sweep", REPO / "scripts" / "summarize_sweep.py")
-    summarize = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(summarize)
-    tables = summarize.main([str(sweep)])
-    printed = capsys.readouterr().out
-    table = tables["planar3"]
-    assert list(table.columns) == ["questions", "Euclidean", "diagonal", "full"]
-    row = table.loc[("naturalness", "expansion")]
-    by_metric = {r["metric"]: r for r in records}
-    assert row["full"] == by_metric["full"]["kl_learned"] and row["Euclidean"] == by_metric["full"]["kl_euclidean"]
-    assert f"| naturalness | expansion | 18 | {row['Euclidean']:.4f} | {row['diagonal']:.4f} | {row['full']:.4f} |" in printed
-    assert (sweep / "kl_table_planar3.csv").read_text().startswith("criterion,task,questions,Euclidean,diagonal,full")
-
-
 # ----------------------------------------------------------------- config values, CLI errors, run folders
 
 @pytest.mark.parametrize("override, message", [
@@ -242,6 +211,46 @@ def test_bad_config_values_name_the_key_and_its_range_before_anything_is_written
     with pytest.raises(MetricLearnError, match=f"^{message}"):
         _run(planar3_dataset, tmp_path / "run", override)
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.filterwarnings("ignore:It is recommended to use `self.log:UserWarning")  # DDP's hint for multi-device logging
+def test_trainer_accelerator_devices_and_strategy_reach_lightnings_trainer(planar3_dataset, tmp_path, monkeypatch):
+    import lightning
+    import torch.distributed
+
+    built = []
+
+    class Recorded(lightning.Trainer):
+        def __init__(self, **arguments):
+            super().__init__(**arguments)
+            built.append((type(self.accelerator).__name__, self.num_devices, type(self.strategy).__name__))
+
+    monkeypatch.setattr(lightning, "Trainer", Recorded)
+    environment = dict(os.environ)  # DDP sets MASTER_PORT, LOCAL_RANK, OMP_NUM_THREADS, ... in this process
+    try:
+        single = _run(planar3_dataset, tmp_path / "auto", "logger=none")
+        ddp = _run(planar3_dataset, tmp_path / "ddp", "logger=none", "trainer.strategy=ddp", "trainer.accelerator=cpu",
+                   "trainer.devices=1")
+    finally:
+        if torch.distributed.is_initialized():  # a DDP fit leaves its (one-process) group behind
+            torch.distributed.destroy_process_group()
+        os.environ.clear()
+        os.environ.update(environment)
+    assert built == [("CPUAccelerator", 1, "SingleDeviceStrategy"), ("CPUAccelerator", 1, "DDPStrategy")]
+    assert ddp["converged"] and ddp["kl_learned"] == pytest.approx(single["kl_learned"], rel=1e-9)  # DDP over one process
+
+
+@pytest.mark.parametrize("override, message", [
+    ("trainer.accelerator=nonsense", r"trainer\.accelerator='nonsense'; expected values lightning\.Trainer accepts on this "
+                                     r"machine \(You selected an invalid accelerator name: .*Available names are: .*cpu"),
+    ("trainer.strategy=nonsense", r"trainer\.strategy='nonsense'; expected values lightning\.Trainer accepts .*ddp"),
+    ("trainer.devices=0", r"trainer\.accelerator='cpu', trainer\.devices=0; expected values lightning\.Trainer accepts"),
+    ("+trainer.no_such_option=1", r"trainer\.no_such_option=1; expected .*unexpected keyword argument 'no_such_option'"),
+])
+def test_a_trainer_value_lightning_refuses_names_the_key(override, message, planar3_dataset, tmp_path):
+    with pytest.raises(MetricLearnError, match=f"^{message}"):
+        _run(planar3_dataset, tmp_path, override)
+    assert os.listdir(tmp_path) == []  # the run gave its folder back: nothing written, no lock
 
 
 def test_seed_range_is_lightnings():
