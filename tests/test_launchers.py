@@ -134,3 +134,22 @@ def test_the_cluster_launcher_is_the_plugins_slurm_launcher_with_the_keys_a_clus
                        "hydra.launcher.setup=[module load python/3.11]").hydra.launcher
     assert (launcher.partition, launcher.gpus_per_node, list(launcher.setup)) == ("gpu", 1, ["module load python/3.11"])
     assert _config("hydra/launcher=submitit_local").hydra.launcher._target_.endswith(".LocalLauncher")
+
+
+def test_an_evaluation_sweeps_through_submitit_local_as_a_training_does(tmp_path):
+    from metriclearn.evaluate import run
+
+    sweep = tmp_path / "sweep"
+    script = shutil.which("metriclearn-evaluate")
+    command = [script] if script else [sys.executable, "-m", "metriclearn.evaluate"]
+    result = subprocess.run([*command, "-m", "evaluation=cv", "evaluation.folds=3", *GRID, "hydra/launcher=submitit_local",
+                             *LAUNCHERS["submitit_local"], f"hydra.sweep.dir={sweep}", "logger=none", "progress=false"],
+                            cwd=tmp_path, capture_output=True, text=True, timeout=240)
+    assert result.returncode == 0, result.stderr[-3000:]
+    records = [json.loads((sweep / job / "metrics.json").read_text()) for job in ("0", "1")]
+    assert [r["criterion"] for r in records] == ["naturalness", "similarity"] and all((sweep / j / "cv.json").exists() for j in "01")
+    with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
+        cfg = compose("evaluate", overrides=["evaluation=cv", "evaluation.folds=3", "criterion=similarity", "logger=none",
+                                             "progress=false"])
+    direct = run(cfg, tmp_path / "direct")
+    assert {k: v for k, v in direct.items() if k.startswith("kl_")} == {k: v for k, v in records[1].items() if k.startswith("kl_")}
