@@ -1,7 +1,9 @@
-"""Figures in the paper's style (matplotlib, no pyplot state): metric heat-maps.
+"""Figures in the paper's style (matplotlib, no pyplot state): metric heat-maps and power curves.
 
 Inside: `metric_heatmap` (M as the paper's tiles: joint costs on the diagonal, correlations
-off it), also a command line (``python -m metriclearn.plots.metric_heatmap RUN/metrics.json``).
+off it), also a command line (``python -m metriclearn.plots.metric_heatmap RUN/metrics.json``);
+`recovery_figure` (alignment of a recovered metric against participants, `scripts/power.py`)
+and `save_png` (a PNG without the Software metadata entry).
 `metriclearn.plots` is imported on first use, so ``import metriclearn`` needs no matplotlib; a
 `metriclearn-train` run logs the heat-map to TensorBoard at its end
 (`metriclearn.tensorboard_summary.TensorBoardSummary`).
@@ -12,5 +14,6 @@ True
 """
 
 from metriclearn.plots.metric_heatmap import metric_heatmap
+from metriclearn.plots.recovery import recovery_figure, save_png
 
-__all__ = ["metric_heatmap"]
+__all__ = ["metric_heatmap", "recovery_figure", "save_png"]
