@@ -20,11 +20,13 @@ and prints the table and the participants needed for alignment 0.95 and 0.99 per
 ``--at-questions`` (default 36), read from the 2.5% percentile (97.5% of studies reach it) and
 from the mean.
 
-Time on one thread (this machine, two cores shared with other work), the default grid above
-(8 participant counts x 4 question counts x 2 families, 50 replicates): planar3 naturalness
-contraction about 1.5 minutes (10 s of it generating the 200 questions), jaco7 naturalness
-expansion about 5 minutes (45 s of it generating the questions; the 28-parameter full fits
-dominate).
+Time on one thread (the shared two-core development machine, other work running), the grid
+above (8 participant counts x 4 question counts x 2 families): with the default 20 replicates,
+planar3 naturalness contraction 47 s of CPU (1.8 min wall) and jaco7 naturalness expansion
+3.4 min of CPU (5.5 min wall); with 50 replicates 53 s and 4.8 min of CPU. Generating the 200
+questions takes 9 s (planar3) and 40 s (jaco7, IK); jaco7's 28-parameter full fits take the
+rest. 20 replicates put the 2.5% percentile near the smallest of 20 studies, so its
+"participants needed" comes out up to one grid step more cautious than with 50.
 """
 
 from __future__ import annotations
@@ -81,7 +83,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--families", default="full,diagonal", help="comma-separated metric families")
     parser.add_argument("--participants", type=_ints, default=[5, 10, 20, 50, 100, 200, 500, 1000])
     parser.add_argument("--questions", type=_ints, default=[18, 36, 72, 200])
-    parser.add_argument("--replicates", type=int, default=50)
+    parser.add_argument("--replicates", type=int, default=20, help="studies per cell (the numbers in docs/evaluation.md: 50)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--beta", type=float, help="default: the dataset's simulation")
     parser.add_argument("--lapse", type=float, help="default: the dataset's simulation")
