@@ -261,7 +261,7 @@ def _pool(robot: robots.Robot, pool, needed: int, task: str, m: int, seed: int) 
         raise MetricLearnError(f"pool start {tuple(start.shape)}, choices {tuple(choices.shape)}; expected (n, {d}) and (n, m, {d})")
     if needed > start.shape[0]:
         raise MetricLearnError(f"questions={needed} but the pool holds {start.shape[0]} questions; expected at most that many")
-    return start, choices
+    return start[:needed], choices[:needed]  # no answers simulated to questions no cell asks
 
 
 def _frequencies(planted, variation, start, choices, continuous, n, replicates, beta, lapse, generator) -> torch.Tensor:
