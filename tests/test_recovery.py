@@ -119,6 +119,13 @@ def test_the_table_is_deterministic_given_a_seed():
         (n, q, f) for n in (20, 40) for q in (4, 6) for f in ("full", "diagonal")]
 
 
+def test_questions_beyond_the_largest_q_do_not_change_the_table(pool):
+    kwargs = dict(families=["diagonal"], participants=[15], questions=[3, 5], replicates=2, seed=1)
+    short = (pool[0][:5], pool[1][:5])
+    pd.testing.assert_frame_equal(recovery_table("planar3", DIAGONAL, pool=pool, **kwargs),
+                                  recovery_table("planar3", DIAGONAL, pool=short, **kwargs), check_exact=True)
+
+
 @pytest.mark.parametrize(("change", "message"), [
     ({"participants": [0, 10]}, r"participants=\[0, 10\]; expected a non-empty list of integers >= 1"),
     ({"participants": []}, r"participants=\[\]; expected a non-empty list"),
