@@ -2,7 +2,7 @@
 
 Over the same ``conf/`` as `metriclearn-train` (conf/evaluate.yaml adds the ``evaluation``
 group): the dataset, metric, criterion and task select what is evaluated, and
-``evaluation=cv|bootstrap`` how (`metriclearn.evaluation.runs.EVALUATIONS`). Each run claims
+``evaluation=cv|bootstrap|recovery`` how (`metriclearn.evaluation.runs.EVALUATIONS`). Each run claims
 its run directory as a training run does (`metriclearn.run_directory`; ``resume=true`` goes on
 from an interrupted bootstrap's appended replicates), writes its evaluation's files there, and
 last ``metrics.json``: what was evaluated, the evaluation's summary (held-out and training KL
@@ -12,6 +12,7 @@ command with its message on one line, exit code 2.
 
     metriclearn-evaluate evaluation=cv evaluation.folds=loqo
     metriclearn-evaluate evaluation=bootstrap dataset=jaco7_sim metric=diagonal task=expansion
+    metriclearn-evaluate evaluation=recovery evaluation.replicates=50
     metriclearn-evaluate -m evaluation=cv metric=diagonal,full criterion=naturalness,similarity,closeness,predictability \\
         task=contraction,expansion hydra/launcher=joblib
 
@@ -101,6 +102,13 @@ def _report(record: dict[str, Any]) -> None:
             print(f"  {m:>15}  {record[f'kl_train_{m}']:9.4f} / {record[f'kl_heldout_{m}']:9.4f}")
         print(f"  held-out gap Euclidean - learned {record['kl_gap_heldout']:.4f} (se {record['kl_gap_heldout_se']:.4f}), "
               f"fair Euclidean - learned {record['kl_gap_heldout_fair']:.4f} (se {record['kl_gap_heldout_fair_se']:.4f})")
+    elif record["evaluation"] == "recovery":
+        print(f"{head}: recovery of the planted metric, {record['cells']} cells (recovery.csv, recovery.png)")
+        for row in record["participants_needed"] or []:
+            reached = (f"{row['participants']} participants" if row["participants"] is not None
+                       else f"not reached with up to {row['largest_in_grid']} participants")
+            print(f"  {row['family']:>8}: alignment {row['threshold']:g} at {record['at_questions']} questions "
+                  f"in 97.5% of studies: {reached}")
     elif record["evaluation"] == "bootstrap":
         print(f"{head}: {record['replicates']} participant bootstrap replicates, {record['confidence']:.0%} intervals")
         for row in record["intervals"]:

@@ -47,7 +47,7 @@ import torch
 from metriclearn import robots
 from metriclearn.data import load_dataset
 from metriclearn.errors import MetricLearnError
-from metriclearn.evaluation.recovery import participants_needed, planted_claims, recovery_table
+from metriclearn.evaluation.recovery import participants_needed, planted_claims, recorded_simulation, recovery_table
 from metriclearn.evaluation.claims import paper_claims
 from metriclearn.plots.recovery import recovery_figure, save_png
 
@@ -117,16 +117,8 @@ def read_matrix(path: Path) -> torch.Tensor:
 
 def simulation_settings(args: argparse.Namespace, metadata: dict[str, Any]) -> dict[str, Any]:
     """beta, lapse, cost_log_sd, correlation_df: given on the command line, else the dataset's recorded ones."""
-    recorded = metadata.get("ground_truth") or {}
-    variation = recorded.get("variation") or {}
-    settings = {"beta": recorded.get("beta", 1.0), "lapse": recorded.get("lapse", 0.05),
-                "cost_log_sd": variation.get("cost_log_sd", 0.25), "correlation_df": variation.get("correlation_df")}
-    for key in ("beta", "lapse", "cost_log_sd"):
-        if getattr(args, key) is not None:
-            settings[key] = getattr(args, key)
-    if args.correlation_df is not None:
-        settings["correlation_df"] = None if args.correlation_df == "none" else args.correlation_df
-    return settings
+    return recorded_simulation(metadata, beta=args.beta, lapse=args.lapse, cost_log_sd=args.cost_log_sd,
+                               correlation_df=args.correlation_df)
 
 
 def planted_metric(args: argparse.Namespace, metadata: dict[str, Any], dataset: Path) -> torch.Tensor:

@@ -148,3 +148,19 @@ def test_a_cv_sweep_is_summarised_with_training_and_held_out_columns_side_by_sid
         assert row["full"] == cv["kl_train_learned"] and row["held-out full"] == cv["kl_heldout_learned"]
         assert row["held-out fair Euclidean"] == cv["kl_heldout_fair_euclidean"] and row["Euclidean"] == cv["kl_train_euclidean"]
     assert "## jobs: 2 found, 2 in the tables, 0 with problems" in capsys.readouterr().out
+
+
+def test_recovery_writes_its_table_and_figure_and_names_the_participants_needed(tmp_path):
+    record = run(_compose("evaluation=recovery", "evaluation.participants=[5,200]", "evaluation.questions=[18,36]",
+                          "evaluation.replicates=4", "evaluation.families=[full]"), tmp_path)
+    table = pd.read_csv(tmp_path / "recovery.csv")
+    assert sorted(zip(table["participants"], table["questions"])) == [(5, 18), (5, 36), (200, 18), (200, 36)]
+    assert (tmp_path / "recovery.png").read_bytes().startswith(b"\x89PNG")
+    assert record["simulation"] == {"beta": 1.0, "lapse": 0.05, "cost_log_sd": 0.25, "correlation_df": 50}  # the dataset's
+    assert [(r["family"], r["threshold"]) for r in record["participants_needed"]] == [("full", 0.95), ("full", 0.99)]
+    more = table[table["questions"] == 36].set_index("participants")["alignment_mean"]
+    assert more[200] > more[5]
+    with pytest.raises(MetricLearnError, match=r"^evaluation=recovery plants one task's metric; set task=contraction"):
+        run(_compose("evaluation=recovery", "task=null"), tmp_path / "both")
+    with pytest.raises(MetricLearnError, match=r"^evaluation.at_questions=50; expected one of evaluation.questions="):
+        run(_compose("evaluation=recovery", "evaluation.at_questions=50"), tmp_path / "at")

@@ -28,7 +28,8 @@ d(d+1)/2 (full) or d (diagonal) `entries` (`metriclearn.evaluation.directions`).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -47,7 +48,7 @@ from metriclearn.evaluation.quantities import matrix_quantities, normalised
 from metriclearn.simulate import ParticipantVariation, participant_metrics
 from metriclearn.threads import torch_threads
 
-__all__ = ["alignment", "participants_needed", "planted_claims", "recovery_table", "scaled_error"]
+__all__ = ["alignment", "participants_needed", "planted_claims", "recorded_simulation", "recovery_table", "scaled_error"]
 
 _CHUNK = 2_000_000  # answers simulated per chunk of replicates: bounds memory whatever N and Q
 
@@ -162,6 +163,22 @@ def _grid(robot, planted, families, participants, questions, replicates, seed, t
             rows.append(cell)
     bar.close()
     return pd.concat(rows, ignore_index=True)
+
+
+def recorded_simulation(metadata: Mapping[str, Any], **overrides: Any) -> dict[str, Any]:
+    """The simulation settings a dataset's metadata.yaml records (``ground_truth``: beta, lapse, variation), each
+    replaced by a given override that is not None (``correlation_df="none"``: no correlation variation)."""
+    recorded = metadata.get("ground_truth") or {}
+    variation = recorded.get("variation") or {}
+    settings = {"beta": recorded.get("beta", 1.0), "lapse": recorded.get("lapse", 0.05),
+                "cost_log_sd": variation.get("cost_log_sd", 0.25), "correlation_df": variation.get("correlation_df")}
+    unknown = sorted(set(overrides) - set(settings))
+    if unknown:
+        raise MetricLearnError(f"unknown simulation settings {unknown}; expected {sorted(settings)}")
+    for key, value in overrides.items():
+        if value is not None:
+            settings[key] = None if key == "correlation_df" and value == "none" else value
+    return settings
 
 
 def participants_needed(table: pd.DataFrame, questions: int, thresholds: Sequence[float] = (0.95, 0.99),

@@ -6,7 +6,10 @@
 - ``cv``: `cross_validate` on the data as collected; writes ``cv.json``;
 - ``bootstrap``: `bootstrap_rows` in chunks, each appended to ``replicates.csv`` as it ends
   (``bootstrap.json`` records what is being bootstrapped, so a resumed run can check it goes
-  on with the same), then ``intervals.csv``, ``claims.csv`` and ``intervals.png``.
+  on with the same), then ``intervals.csv``, ``claims.csv`` and ``intervals.png``;
+- ``recovery``: `recovery_table` of a planted metric (the dataset's ground truth or a given
+  matrix) over a grid of participants and questions, simulated with the dataset's recorded
+  settings; each cell appended to ``recovery.csv`` as it is fitted, then ``recovery.png``.
 """
 
 from __future__ import annotations
@@ -26,13 +29,14 @@ from metriclearn.evaluation.bootstrap import bootstrap_rows, claim_probabilities
 from metriclearn.evaluation.claims import Claim, paper_claims
 from metriclearn.evaluation.heldout import CrossValidation, cross_validate, fold_masks, parse_folds
 from metriclearn.evaluation.quantities import matrix_quantities
+from metriclearn.evaluation.recovery import participants_needed, recorded_simulation, recovery_table
 from metriclearn.evaluation.setup import EvaluationData
 from metriclearn.run_directory import append_text, complete_lines, write_atomic
 
 if TYPE_CHECKING:
     from torch.utils.tensorboard import SummaryWriter
 
-__all__ = ["EVALUATIONS", "GAPS", "claims_of", "quantity_names", "run_bootstrap", "run_cv"]
+__all__ = ["EVALUATIONS", "GAPS", "claims_of", "quantity_names", "run_bootstrap", "run_cv", "run_recovery"]
 
 GAPS = ("kl_gap_heldout", "kl_gap_heldout_fair")  # the evaluation's own quantities, beside the metric's
 
@@ -162,4 +166,54 @@ def run_bootstrap(data: EvaluationData, settings: Mapping[str, Any], folder: Pat
             "intervals": intervals.to_dict(orient="records"), "claims": probabilities.to_dict(orient="records")}
 
 
-EVALUATIONS: dict[str, Callable[..., dict[str, Any]]] = {"cv": run_cv, "bootstrap": run_bootstrap}
+def _planted(data: EvaluationData, planted: Any) -> torch.Tensor:
+    if planted == "ground_truth":
+        if data.truth is None:
+            raise MetricLearnError(f"evaluation.planted=ground_truth, but {data.path} is not simulated (no ground truth); "
+                                   f"give a {data.robot.dof} x {data.robot.dof} matrix, e.g. a run's metrics.json 'matrix'")
+        return data.truth[0]
+    try:
+        return torch.tensor(planted, dtype=torch.float64)
+    except (TypeError, ValueError):
+        raise MetricLearnError(f"evaluation.planted={planted!r}; expected ground_truth or a {data.robot.dof} x {data.robot.dof} "
+                               "matrix (a list of rows)") from None
+
+
+def run_recovery(data: EvaluationData, settings: Mapping[str, Any], folder: Path, seed: int, progress: bool,
+                 writer: SummaryWriter | None) -> dict[str, Any]:
+    """Recovery of a planted metric over a grid of participants and questions; writes recovery.csv (a cell appended as
+    it is fitted), recovery.png. The model's family, or `settings["families"]`, is fitted."""
+    if data.task is None:
+        raise MetricLearnError("evaluation=recovery plants one task's metric; set task=contraction or task=expansion")
+    table_file = folder / "recovery.csv"
+    if table_file.exists():
+        raise MetricLearnError(f"{table_file} is of an interrupted recovery: a recovery starts over (resume=true is for "
+                               "bootstraps); pass overwrite=true")
+    simulation = recorded_simulation(data.metadata, **(settings.get("simulation") or {}))
+    families = settings.get("families") or [data.model.family]
+    at = settings["at_questions"]
+    if at not in settings["questions"]:
+        raise MetricLearnError(f"evaluation.at_questions={at!r}; expected one of evaluation.questions={settings['questions']}")
+
+    def append(rows: pd.DataFrame) -> None:
+        header = not table_file.exists()
+        append_text(table_file, rows.to_csv(index=False, header=header))
+
+    table = recovery_table(data.robot, _planted(data, settings["planted"]), families, settings["participants"],
+                           settings["questions"], settings["replicates"], seed, data.task, data.criterion,
+                           settings.get("claims") or (), m=data.choices.shape[1], normalization=data.model.normalization,
+                           threads=None, progress=progress, on_cell=append, **simulation)
+    from metriclearn.plots import recovery_figure
+
+    title = f"{data.robot.name} {data.criterion} {data.task}: recovery of the planted metric"
+    figure = recovery_figure(table, title=title)
+    write_atomic(folder / "recovery.png", lambda p: figure.savefig(p, format="png", dpi=120, metadata={"Software": None}))
+    if writer is not None:
+        writer.add_figure("recovery/alignment", figure, 0)
+    needed = participants_needed(table, at)
+    return {"simulation": simulation, "families": list(families), "at_questions": at,
+            "participants_needed": needed.to_dict(orient="records"),
+            "converged_share": float(table["converged"].mean()), "cells": len(table)}
+
+
+EVALUATIONS: dict[str, Callable[..., dict[str, Any]]] = {"cv": run_cv, "bootstrap": run_bootstrap, "recovery": run_recovery}

@@ -65,6 +65,7 @@ class EvaluationData:
     participant_counts: torch.Tensor
     truth: torch.Tensor | None
     dataset_sha256: str
+    metadata: dict
 
     @classmethod
     def load(cls, path: str | Path, criterion: str, task: str | None, family: str, normalization: str = "frobenius",
@@ -81,7 +82,8 @@ class EvaluationData:
         digest = hashlib.sha256("".join(file_sha256(data.path / name) for name in ("questions.csv", "responses.csv")).encode()).hexdigest()
         batch = selection.batch()
         return cls(data.path, criterion, task, robot, model, selection.question_ids, selection.participant_ids,
-                   batch["start"], batch["choices"], batch["counts"], selection.participant_counts, truth, digest)
+                   batch["start"], batch["choices"], batch["counts"], selection.participant_counts, truth, digest,
+                   data.metadata)
 
     @property
     def joint_names(self) -> list[str]:
