@@ -131,7 +131,7 @@ def test_questions_beyond_the_largest_q_do_not_change_the_table(pool):
     ({"participants": []}, r"participants=\[\]; expected a non-empty list"),
     ({"participants": [2.5]}, r"participants=\[2.5\]; expected a non-empty list of integers"),
     ({"questions": [19]}, r"questions=19 but the pool holds 18 questions; expected at most"),
-    ({"families": ["cholesky"]}, r"unknown metric family 'cholesky'; expected one of \['euclidean', 'diagonal', 'full'\]"),
+    ({"families": ["cholesky"]}, r"unknown metric family 'cholesky'; expected one of \['diagonal', 'euclidean', 'full'\]"),
     ({"planted": -DIAGONAL}, r"planted metric .* is not positive definite .*expected an SPD \(d, d\) matrix"),
     ({"planted": DIAGONAL + torch.triu(torch.ones(3, 3), 1)}, r"is not a finite symmetric matrix; expected an SPD"),
     ({"planted": torch.eye(2)}, r"planted metric has shape \(2, 2\); expected \(3, 3\)"),

@@ -22,17 +22,16 @@ import torch
 
 from metriclearn.choice_model import wrapped_difference
 from metriclearn.errors import MetricLearnError
+from metriclearn.metrics import METRICS
 
-__all__ = ["FAMILIES", "constrained_directions"]
-
-FAMILIES = ("euclidean", "diagonal", "full")
+__all__ = ["constrained_directions"]
 
 
 def constrained_directions(start: torch.Tensor, choices: torch.Tensor, family: str,
                            continuous: Sequence[bool] | torch.Tensor | None = None) -> tuple[int, int]:
     """(rank, entries) for questions start (n, d), choices (n, m, d) and a family's M; `continuous` (d,) wraps joints."""
-    if family not in FAMILIES:
-        raise MetricLearnError(f"unknown metric family {family!r}; expected one of {list(FAMILIES)}")
+    if family not in METRICS:
+        raise MetricLearnError(f"unknown metric family {family!r}; expected one of {sorted(METRICS)}")
     start, choices = (torch.as_tensor(x, dtype=torch.float64) for x in (start, choices))
     diff = wrapped_difference(start[:, None, :], choices, continuous)  # (n, m, d)
     outer = diff[..., :, None] * diff[..., None, :]

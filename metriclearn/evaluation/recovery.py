@@ -41,9 +41,10 @@ from metriclearn.batched_fit import fit_batched
 from metriclearn.choice_model import choice_probabilities
 from metriclearn.data.format import question_tensors
 from metriclearn.errors import MetricLearnError
+from metriclearn.metrics import METRICS
 from metriclearn.metrics import NORMALIZATIONS
 from metriclearn.evaluation.claims import Claim, paper_claims
-from metriclearn.evaluation.directions import FAMILIES, constrained_directions
+from metriclearn.evaluation.directions import constrained_directions
 from metriclearn.evaluation.quantities import matrix_quantities, normalised
 from metriclearn.simulate import ParticipantVariation, participant_metrics
 from metriclearn.threads import torch_threads
@@ -217,8 +218,8 @@ def _robot(robot: str | robots.Robot) -> robots.Robot:
 
 
 def _family(family: str) -> str:
-    if family not in FAMILIES:
-        raise MetricLearnError(f"unknown metric family {family!r}; expected one of {list(FAMILIES)}")
+    if family not in METRICS:
+        raise MetricLearnError(f"unknown metric family {family!r}; expected one of {sorted(METRICS)}")
     return family
 
 
