@@ -49,7 +49,8 @@ def test_bootstrap_writes_intervals_claims_and_a_figure(tmp_path):
                  tmp_path)
     intervals = pd.read_csv(tmp_path / "intervals.csv")
     assert list(intervals.columns) == ["quantity", "estimate", "lower", "upper"]
-    assert {"M[joint_4,joint_5]", "cost[joint_4]", "corr[joint_1,joint_2]", "kl_gap_heldout"} <= set(intervals["quantity"])
+    assert {"M[joint_4,joint_4]", "cost[joint_4]", "kl_gap_heldout", "kl_gap_heldout_fair"} <= set(intervals["quantity"])
+    assert not any(q.startswith("corr[") or q == "M[joint_4,joint_5]" for q in intervals["quantity"])  # zero in a diagonal M
     assert (intervals["lower"] <= intervals["upper"]).all()
     claims = pd.read_csv(tmp_path / "claims.csv")
     assert list(claims.columns) == ["claim", "probability"]
