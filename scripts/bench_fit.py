@@ -139,6 +139,9 @@ def report_agreement(fit, results, kl, matrices, batches, continuous) -> None:
           f"over {high:g}: {int((relative > high).sum())}")
     print(f"  M, max |difference|:     max {difference.max().item():.2e}; over {low:g}: {int((difference > low).sum())}, "
           f"over {high:g}: {int((difference > high).sum())}")
+    saturated = [int((x.abs().amax(-1) > SATURATED).sum()) for x in (fit.parameters, torch.from_numpy(np.stack([r.x for r in results])))]
+    print(f"  optima with a raw parameter beyond {SATURATED:g} (on a tanh plateau: M barely moves with it, so M is "
+          f"determined there only up to that flat direction): {saturated[0]} (fit_batched), {saturated[1]} (scipy)")
     messages = collections.Counter(result.message for result in results)
     print("  scipy stopped by: " + "; ".join(f"{message!r} {count}" for message, count in messages.most_common()))
     apart = ((relative > low) | (difference > high)).nonzero().flatten().tolist()
