@@ -71,6 +71,7 @@ SCALING_CASES = (("planar3", "full"), ("jaco7", "diagonal"), ("jaco7", "full"))
 ANSWERS_PER_QUESTION = 20
 CHOICES = 4
 ROUNDS = 4  # chunks of the SciPy loop (1 with --quick), the batched fit timed between them
+DRIFT = 1.5  # rounds whose ratios differ by more than this say the load changed within the run
 SINGLES = 10  # single fits timed against the B problems at once (of the same problems)
 
 
@@ -196,9 +197,13 @@ def bootstrap(replicates: int, seed: int, rounds: int) -> float:
     seconds, cpu = (sum(x[k] for x in loop) for k in (0, 1))
     batched_wall, batched_cpu = (float(np.median([x[k] for x in batched])) for k in (0, 1))
     print("  round   fit_batched s (all replicates)   scipy s (its chunk)   fits   ratio (scipy per replicate / batched)")
+    ratios = []
     for k, (chunk, (chunk_seconds, _)) in enumerate(zip(chunks, loop)):
+        ratios.append(chunk_seconds * replicates / len(chunk) / ((batched[k][0] + batched[k + 1][0]) / 2))
         print(f"  {k + 1:5d}   {batched[k][0]:8.2f} before, {batched[k + 1][0]:8.2f} after   {chunk_seconds:10.2f}   {len(chunk):5d}   "
-              f"{chunk_seconds * replicates / len(chunk) / ((batched[k][0] + batched[k + 1][0]) / 2):6.1f}x")
+              f"{ratios[-1]:6.1f}x")
+    if max(ratios) > DRIFT * min(ratios):
+        print(f"  the rounds' ratios differ by more than {DRIFT:g}x: the machine's load changed during the run, rerun it on a quiet one")
     iterations = np.array([result.nit for result in results])
     evaluations = np.array([result.nfev for result in results])
     print("  method                    wall s   CPU s   per fit   iterations mean / max   converged")
