@@ -12,8 +12,9 @@ project's machine has 2 cores):
    jac=True)`, one fit per replicate, minimising the same objective (the summed KL minus the
    family's log prior, value and gradient by torch autograd, float64) in the same parameters
    (the family's raw parameters, from 0), with tolerances tight enough to reach the optimum
-   (gtol 1e-9, ftol 1e-15). Printed: the seconds of each, iterations, and how closely they agree
-   at the optima (KL, relative, and M); where they disagree, which one is lower and why.
+   (gtol 1e-9, ftol 1e-15). The loop runs in 4 rounds with the batched fit timed between them
+   (the machine's speed drifts). Printed: the seconds of each, iterations, and how closely they
+   agree at the optima (KL, relative, and M); where they disagree, which one is lower and why.
 2. How one fit's time grows with the number of questions (1e2 to 1e5, simulated: starts
    uniform within the joint limits, choices the start plus N(0, 1) rad per joint, 20 answers
    per question from the paper's naturalness/contraction population metric) and with the
