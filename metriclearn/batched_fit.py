@@ -5,15 +5,24 @@ parameters theta_b of one metric family, the objective `MetricLearner` minimises
 same parameterisation (the family's own module, called through `torch.func.functional_call`
 under `vmap` with a leading batch dimension in its parameters) and the same starting point
 (theta = 0, the Euclidean metric). The problems are independent, so one batched evaluation
-of the summed objective gives every problem's value, gradient and (by one double-backward pass
-per parameter) its own P x P Hessian; the families have 1 to 28 parameters, so each problem
-takes Levenberg-Marquardt steps of its Newton model (the Hessian's eigenvalues taken in
+of the summed objective gives every problem's value, gradient and its own P x P Hessian (see
+below); the families have 1 to 28 parameters, so each problem takes Levenberg-Marquardt
+steps of its Newton model (the Hessian's eigenvalues taken in
 absolute value: the objective is convex in M, not in theta) with its own damping, raised when
 a step does not deliver the decrease the model predicted and lowered when it does, so that
 steps stay where the model holds rather than jump onto the plateaus of saturated parameters
 (tanh partial correlations); it stops by its own tests: max |gradient| <= tolerance_grad, or a change in the objective below
 tolerance_change. `converged` also asks, as the learner does, that the final gradient norm be
 within `gradient_tolerance`.
+
+The Hessian is split at M. The distances d_ij = wrap(q_s - q_j)^T M wrap(q_s - q_j) are linear
+in M's coordinates in an orthonormal basis of the family's matrices (`fit_checks.family_basis`),
+so the KL's Hessian in them is that of the log-sum-exp in the distances, diag(sigma_i) -
+sigma_i sigma_i^T per question (the Fisher information, `fit_checks`), in closed form; the
+KL's second-order model in M, taken through the parameterisation, has the loss's gradient and
+Hessian in theta, and its double-backward passes (one per parameter) run through the
+parameterisation's small graph alone. The questions' graph runs once forward and once backward
+per step, not once per parameter.
 
 >>> import torch
 >>> from metriclearn.data import PreferenceDataset, load_dataset
@@ -35,7 +44,7 @@ from torch.func import functional_call, vmap
 
 from metriclearn import choice_model
 from metriclearn.errors import MetricLearnError
-from metriclearn.fit_checks import GRADIENT_TOLERANCE
+from metriclearn.fit_checks import GRADIENT_TOLERANCE, family_basis
 from metriclearn.metrics import Metric, build_metric
 
 __all__ = ["ACCEPT_RATIO", "BatchedFit", "GRADIENT_TOLERANCE", "fit_batched"]
@@ -119,26 +128,47 @@ def fit_batched(
     theta = torch.zeros(b, sum(sizes), dtype=torch.float64)
     shared = start.ndim == 2
 
-    def terms(theta: torch.Tensor, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """(loss, KL, M) of the problems `rows` at parameters theta (len(rows), P)."""
-        def one(t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-            return functional_call(objective, dict(zip(names, torch.split(t, sizes))), ())
+    # M in coordinates of an orthonormal basis of the family's matrices (1, d or d(d+1)/2 of them): the distances
+    # are linear in them, with derivatives wrap(q_s - q_j)^T basis_k wrap(q_s - q_j), (n, m, k) or (B, n, m, k)
+    basis = family_basis(family, dof)
+    difference = choice_model.wrapped_difference(start.unsqueeze(-2), choices, metric.continuous)
+    features = (difference[..., :, None] * difference[..., None, :]).flatten(-2) @ basis.flatten(1).mT
 
-        matrices, log_prior = vmap(one)(theta) if sizes else objective()
-        matrices = matrices.expand(len(rows), dof, dof)
+    def one(t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return functional_call(objective, dict(zip(names, torch.split(t, sizes))), ())
+
+    def kl_of(matrices: torch.Tensor, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(KL, log sigma) of the problems `rows` at their M (len(rows), d, d)."""
         s, c = (start, choices) if shared else (start[rows], choices[rows])
         log_sigma = choice_model.choice_log_probabilities(matrices[:, None], s, c, metric.continuous)
-        kl = (choice_model.kl_divergence(probs[rows], log_sigma) * weights[rows]).sum(-1)
+        return (choice_model.kl_divergence(probs[rows], log_sigma) * weights[rows]).sum(-1), log_sigma
+
+    def terms(theta: torch.Tensor, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(loss, KL, M) of the problems `rows` at parameters theta (len(rows), P)."""
+        matrices, log_prior = vmap(one)(theta) if sizes else objective()
+        matrices = matrices.expand(len(rows), dof, dof)
+        kl = kl_of(matrices, rows)[0]
         return kl - log_prior, kl, matrices
 
     def derivatives(theta: torch.Tensor, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         theta = theta.detach().requires_grad_(True)
-        loss = terms(theta, rows)[0]
-        # the problems are independent: the summed loss's gradient row b is problem b's own
-        [gradient] = torch.autograd.grad(loss.sum(), theta, create_graph=True)
+        matrices, log_prior = vmap(one)(theta)
+        at = matrices.detach().requires_grad_(True)
+        kl, log_sigma = kl_of(at, rows)
+        [kl_gradient] = torch.autograd.grad(kl.sum(), at)  # dKL/dM (len(rows), d, d); the problems are independent
+        # the KL's Hessian in M's coordinates in closed form: the distances are linear in them (derivatives
+        # `features`), and the log-sum-exp's Hessian in the distances is diag(sigma) - sigma sigma^T per question
+        sigma, phi, w = log_sigma.detach().exp(), features if shared else features[rows], weights[rows][..., None]
+        mean = (sigma[..., None] * phi).sum(-2)  # (len(rows), n, k)
+        kl_hessian = ((w * sigma)[..., None] * phi).flatten(-3, -2).mT @ phi.flatten(-3, -2) - (w * mean).mT @ mean
+        # the KL to second order in M at the current M, through the parameterisation: at theta its gradient and
+        # Hessian in theta are the loss's own, and its graph is the parameterisation's alone, not the questions'
+        shift = torch.einsum("kab,rab->rk", basis, matrices - at)  # zero, but it carries M's derivatives in theta
+        model = (kl_gradient * matrices).sum() + 0.5 * (shift[:, None, :] @ kl_hessian @ shift[..., None]).sum() - log_prior.sum()
+        [gradient] = torch.autograd.grad(model, theta, create_graph=True)
         hessian = torch.stack([torch.autograd.grad(gradient[:, k].sum(), theta, retain_graph=True)[0]
                                for k in range(theta.shape[1])], dim=1)
-        return loss.detach(), gradient.detach(), (hessian + hessian.mT) / 2
+        return (kl - log_prior).detach(), gradient.detach(), (hessian + hessian.mT) / 2
 
     iterations = torch.zeros(b, dtype=torch.long)
     stopped = torch.zeros(b, dtype=torch.bool)
@@ -162,10 +192,11 @@ def fit_batched(
         mu = torch.where(damping[active].isnan(), scale, damping[active])
         along = (vectors.mT @ gradient[..., None])[..., 0]  # the gradient in the Hessian's eigenbasis
         accepted = torch.zeros(len(active), dtype=torch.bool)
+        negligible = torch.zeros(len(active), dtype=torch.bool)  # steps too short to show a decrease: the problem is flat
         new_loss = loss.clone()
         with torch.no_grad():
             for _ in range(_RETRIES):
-                trying = (~accepted).nonzero().flatten()
+                trying = (~accepted & ~negligible).nonzero().flatten()
                 if not len(trying):
                     break
                 # the Levenberg-Marquardt step of the (|eigenvalue|-modified) Newton model, its largest entry capped
@@ -183,9 +214,12 @@ def fit_batched(
                 # a model that predicted well earns a longer step next time, a poor one a shorter one
                 mu[trying[ok]] *= torch.where(ratio[ok] > 0.75, 1 / 3, torch.where(ratio[ok] < 0.25, 2.0, 1.0))
                 mu[trying[~ok]] *= 4
+                # more damping only shortens the step: once its model predicts a change below tolerance_change, stop
+                negligible[trying[~ok & (predicted <= tolerance_change * loss[trying].abs().clamp(min=1.0))]] = True
         damping[active] = mu.clamp(min=1e-12 * scale)
         iterations[active] += 1
-        # no decrease at any damping, or a change below tolerance_change: the problem has stopped
+        # no decrease at any damping (or none the model expects above tolerance_change), or a change below
+        # tolerance_change: the problem has stopped
         flat = ~accepted | ((loss - new_loss).abs() <= tolerance_change * loss.abs().clamp(min=1.0))
         stopped[active[flat]] = True
 

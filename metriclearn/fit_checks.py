@@ -40,6 +40,7 @@ __all__ = [
     "MAX_CONDITION_NUMBER",
     "STATIONARITY_STEP",
     "WARN_CONDITION_NUMBER",
+    "family_basis",
     "hessian_condition_number",
     "identifiability_warnings",
     "stationarity_residual",
@@ -58,7 +59,7 @@ STATIONARITY_STEP = 1e-2
 WARN_CONDITION_NUMBER = MAX_CONDITION_NUMBER**0.5
 
 
-def _family_basis(family: str, dof: int) -> torch.Tensor:
+def family_basis(family: str, dof: int) -> torch.Tensor:
     """A Frobenius-orthonormal basis of the family's matrices: (k, d, d)."""
     eye = torch.eye(dof, dtype=torch.float64)
     if family == "euclidean":
@@ -85,7 +86,7 @@ def hessian_condition_number(
     (the Euclidean family with ||M||_F = 1).
     """
     matrix = matrix.detach().to(torch.float64)
-    basis = _family_basis(family, matrix.shape[-1])
+    basis = family_basis(family, matrix.shape[-1])
     if normalization == "frobenius":
         along = torch.einsum("kij,ij->k", basis, matrix)
         along = along / along.norm()
@@ -134,7 +135,7 @@ def _project_feasible(x: torch.Tensor, family: str, normalization: str) -> torch
         eigenvalues, vectors = torch.linalg.eigh((x + x.T) / 2)
         projected = (vectors * eigenvalues.clamp(min=0)) @ vectors.T
     else:
-        basis = _family_basis(family, x.shape[-1])
+        basis = family_basis(family, x.shape[-1])
         coordinates = torch.einsum("kij,ij->k", basis, x).clamp(min=0)  # the diagonal's (or the scale's) coordinates
         projected = torch.einsum("k,kij->ij", coordinates, basis)
     if normalization == "frobenius":

@@ -6,8 +6,8 @@ All in one run, on the same data and the same torch thread count (--threads, def
 project's machine has 2 cores):
 
 1. --replicates participant-bootstrap replicates of planar3_sim (naturalness, contraction;
-   family full, normalization frobenius): replicate b counts participant p w_bp times (w
-   multinomial, seeded), so its answer counts are sum_p w_bp * participant_counts[p]. They are
+   family full, normalization frobenius): replicate b counts participant p w_bp times (w drawn as
+   `metriclearn-evaluate evaluation=bootstrap` draws them, `resample_participants`), so its answer counts are sum_p w_bp * participant_counts[p]. They are
    fitted by one `fit_batched` call and by a loop of `scipy.optimize.minimize(method="L-BFGS-B",
    jac=True)`, one fit per replicate, minimising the same objective (the summed KL minus the
    family's log prior, value and gradient by torch autograd, float64) in the same parameters
@@ -58,6 +58,7 @@ from metriclearn import ground_truth, robots  # noqa: E402
 from metriclearn.batched_fit import fit_batched  # noqa: E402
 from metriclearn.choice_model import choice_probabilities  # noqa: E402
 from metriclearn.data import PreferenceDataset, load_dataset  # noqa: E402
+from metriclearn.evaluation.bootstrap import resample_participants  # noqa: E402
 from metriclearn.fit_checks import stationarity_residual  # noqa: E402
 from metriclearn.metrics import build_metric  # noqa: E402
 from metriclearn.objective import kl_divergence  # noqa: E402
@@ -81,9 +82,7 @@ def bootstrap_problems(replicates: int, seed: int) -> tuple[dict[str, torch.Tens
     dataset = PreferenceDataset(load_dataset(DATASET), CRITERION, TASK)
     per_participant = dataset.participant_counts
     people = per_participant.shape[0]
-    g = torch.Generator().manual_seed(seed)
-    drawn = torch.multinomial(torch.ones(replicates, people), people, replacement=True, generator=g)
-    weights = F.one_hot(drawn, people).sum(1).to(torch.float64)  # (B, P): how often each participant is drawn
+    weights = resample_participants(people, range(replicates), seed)  # (B, P): metriclearn-evaluate's own resampling
     counts = torch.einsum("bp,pnm->bnm", weights, per_participant)
     if not bool((counts.sum(-1) > 0).all()):  # every participant of planar3_sim answers every question
         raise SystemExit(f"a replicate has a question without answers in {DATASET}; frequencies undefined")
