@@ -7,7 +7,9 @@ participants), `data` (preference datasets), `metrics` (learnable SPD metrics), 
 (a trained metric from a checkpoint) and `MetricLearnError`, the one exception type. These load
 without Lightning, Hydra or matplotlib. `MetricLearner` (the LightningModule that fits a metric)
 and `plots` (figures) are imported on first use; `metriclearn-train` (`metriclearn.train`) is
-the Hydra entry point.
+the Hydra entry point. `metriclearn.evaluation` (held-out KL, participant bootstrap, recovery and
+power; every fit batched by `metriclearn.batched_fit.fit_batched`) is behind
+`metriclearn-evaluate` (`metriclearn.evaluate`).
 
 >>> import metriclearn
 >>> robot = metriclearn.robots.load("planar3")
