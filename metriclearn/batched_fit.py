@@ -122,8 +122,8 @@ def fit_batched(
     metric = build_metric(family, dof, continuous, normalization, **dict(options or {}))
     start, choices, probs, weights = _check(start, choices, probs, weights, dof)
     objective = _Objective(metric)
-    names = tuple(name for name, p in objective.named_parameters() if p.requires_grad)
-    sizes = [dict(objective.named_parameters())[name].numel() for name in names]
+    free = [(name, p.numel()) for name, p in objective.named_parameters() if p.requires_grad]
+    names, sizes = tuple(name for name, _ in free), [size for _, size in free]
     b = probs.shape[0]
     theta = torch.zeros(b, sum(sizes), dtype=torch.float64)
     shared = start.ndim == 2
@@ -223,11 +223,11 @@ def fit_batched(
         flat = ~accepted | ((loss - new_loss).abs() <= tolerance_change * loss.abs().clamp(min=1.0))
         stopped[active[flat]] = True
 
-    rows = torch.arange(b)
-    loss, gradient, _ = derivatives(theta, rows) if sizes else (terms(theta, rows)[0], torch.zeros(b, 0, dtype=torch.float64), None)
-    with torch.no_grad():
-        _, kl, matrices = terms(theta, rows)
-    gradient_norm = gradient.norm(dim=-1) if sizes else torch.zeros(b, dtype=torch.float64)
+    # the fits' values and gradient norms: one pass with a gradient, no Hessian
+    final = theta.detach().requires_grad_(bool(sizes))
+    loss, kl, matrices = terms(final, torch.arange(b))
+    gradient_norm = (torch.autograd.grad(loss.sum(), final)[0].norm(dim=-1) if sizes
+                     else torch.zeros(b, dtype=torch.float64))
     return BatchedFit(
         parameters=theta, parameter_names=names, matrices=matrices.detach().clone(), kl=kl.detach(), loss=loss.detach(),
         gradient_norm=gradient_norm, iterations=iterations, stopped=stopped,
