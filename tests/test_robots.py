@@ -340,3 +340,43 @@ def test_equal_robots_share_their_closed_form_kinematics_and_subchain_iks():
     longer = robots.load("planar3", link_lengths=(1.0, 0.9, 0.6))
     assert longer.key != robots.load("planar3").key and longer.kinematics is not robots.load("planar3").kinematics
 
+
+
+SHOULDER_LIMITS = (-PI / 3, PI / 3)
+
+
+def test_planar_shoulder_limits_make_a_limited_joint_with_its_own_caches(planar3):
+    limited = robots.load("planar3", shoulder_limits=SHOULDER_LIMITS)
+    assert not bool(limited.continuous[0]) and bool(planar3.continuous[0])
+    assert (limited.lower[0].item(), limited.upper[0].item()) == SHOULDER_LIMITS
+    assert limited.key != planar3.key  # the projection's caches tell them apart
+    q = limited.sample(500, gen(3))
+    assert limited.within_limits(q).all()
+    np.testing.assert_allclose(limited.end_effector(q).numpy(), planar_closed_form(q.numpy()), atol=1e-12)
+    for bad in [(1.0, -1.0), (-4.0, 1.0), (0.0,), "wide"]:
+        with pytest.raises(MetricLearnError, match=r"shoulder_limits=.*expected \[lower, upper\] with -pi <= lower < upper <= pi"):
+            robots.load("planar3", shoulder_limits=bad)
+
+
+def test_projection_on_the_shoulder_limited_arm_matches_a_dense_curve_reference():
+    """The global solver against 2e5 points of the analytic solution curve, limits included."""
+    from metriclearn import project
+    from metriclearn.choice_model import squared_distance
+    from metriclearn.constraints import EndEffectorPosition
+
+    arm = robots.load("planar3", shoulder_limits=SHOULDER_LIMITS)
+    g = gen(11)
+    start, targets = arm.sample(60, g), arm.end_effector(arm.sample(60, g))
+    M = torch.tensor([[1.0, 0.2, 0.1], [0.2, 2.0, 0.3], [0.1, 0.3, 0.5]], dtype=torch.float64)
+    result = project(arm, M, start, EndEffectorPosition(targets))
+    assert result.feasible.all() and arm.within_limits(result.q).all()
+    phi = torch.linspace(-PI, PI, 200_001, dtype=torch.float64)
+    for i in range(len(start)):
+        q, valid = arm.ik_curve(targets[i], phi)
+        cost = torch.where(valid, squared_distance(start[i], q, M, arm.continuous), torch.inf)
+        assert result.cost[i] <= cost.min() + 1e-12  # never worse; it cannot be better than the feasible optimum
+    # a target the shoulder cannot turn to: behind the base, within reach of the free arm
+    behind = torch.tensor([-2.2, 0.0], dtype=torch.float64)
+    free = project(robots.load("planar3"), M, start[0], EndEffectorPosition(behind))
+    blocked = project(arm, M, start[0], EndEffectorPosition(behind))
+    assert bool(free.feasible) and not bool(blocked.feasible) and arm.within_limits(blocked.q)

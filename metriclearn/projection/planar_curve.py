@@ -121,7 +121,10 @@ class Curve:
         lower, upper = arm.lower[limited].to(q), arm.upper[limited].to(q)
         _, z = lifted_cost(self.problem, q, anchor)
         limits = torch.minimum(q[..., limited] - lower, upper - q[..., limited]).amin(-1)
-        return torch.minimum(limits, (math.pi - z[..., self.problem.box.periodic].abs()).amin(-1))
+        periodic = self.problem.box.periodic
+        if not periodic.any():  # a limited shoulder (`planar3(shoulder_limits=...)`): no sheet edge
+            return limits
+        return torch.minimum(limits, (math.pi - z[..., periodic].abs()).amin(-1))
 
 
 def lifted_cost(problem: Problem, q: torch.Tensor, anchor: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:

@@ -39,7 +39,7 @@ ROBOTS: dict[str, Callable[..., Robot]] = {"planar3": planar3, "jaco7": jaco7}
 
 
 def load(name: str, **options) -> Robot:
-    """The robot registered under `name`; options go to its factory (planar3: link_lengths)."""
+    """The robot registered under `name`; options go to its factory (planar3: link_lengths, shoulder_limits)."""
     if name not in ROBOTS:
         raise MetricLearnError(f"unknown robot {name!r}; expected one of {sorted(ROBOTS)}")
     try:

@@ -32,22 +32,28 @@ class PlanarArm(Robot):
     """Three revolute joints about z in the x-y plane.
 
     q = (shoulder, elbow, wrist): the shoulder is the first link's absolute angle (a full turn,
-    continuous); the elbow and wrist are relative, pi meaning straight, elbow < pi the paper's
-    "left arm" branch. Link lengths default to `DEFAULT_LINK_LENGTHS`.
+    continuous, its differences wrapped to (-pi, pi]); the elbow and wrist are relative, pi
+    meaning straight, elbow < pi the paper's "left arm" branch. Link lengths default to
+    `DEFAULT_LINK_LENGTHS`. `shoulder_limits=(lower, upper)`, within [-pi, pi], makes the shoulder
+    a limited joint instead: the paper's arm appears to be one ("avoids joint limits in all 3
+    joints"); ``robots.load("planar3", shoulder_limits=...)`` or a dataset's
+    ``robot_options: {shoulder_limits: [lower, upper]}`` builds it.
 
     >>> arm = planar3()
     >>> arm.end_effector(torch.tensor([0.0, math.pi, math.pi], dtype=torch.float64))
     tensor([2.4000, 0.0000], dtype=torch.float64)
     """
 
-    def __init__(self, link_lengths: Sequence[float] = DEFAULT_LINK_LENGTHS):
+    def __init__(self, link_lengths: Sequence[float] = DEFAULT_LINK_LENGTHS, shoulder_limits: Sequence[float] | None = None):
         lengths = tuple(float(x) for x in link_lengths)
         if len(lengths) != 3 or not all(math.isfinite(x) and x > 0 for x in lengths):
             raise MetricLearnError(f"planar3: link_lengths={tuple(link_lengths)!r}; expected three positive lengths")
         self.link_lengths = lengths
+        self.shoulder_limits = None if shoulder_limits is None else _shoulder_limits(shoulder_limits)
         l1, l2, l3 = lengths
+        shoulder = (-math.pi, math.pi, True) if self.shoulder_limits is None else (*self.shoulder_limits, False)
         joints = [
-            JointSpec("shoulder", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), -math.pi, math.pi, continuous=True),
+            JointSpec("shoulder", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), shoulder[0], shoulder[1], continuous=shoulder[2]),
             # The yaw of -pi makes q = pi the straight configuration, as in the paper.
             JointSpec("elbow", (l1, 0.0, 0.0), (0.0, 0.0, -math.pi), *ELBOW_LIMITS),
             JointSpec("wrist", (l2, 0.0, 0.0), (0.0, 0.0, -math.pi), *WRIST_LIMITS),
@@ -153,6 +159,22 @@ class PlanarArm(Robot):
         return torch.stack([heading, torch.full_like(heading, math.pi), torch.full_like(heading, math.pi)], dim=-1)
 
 
-def planar3(link_lengths: Sequence[float] = DEFAULT_LINK_LENGTHS) -> PlanarArm:
-    """The planar 3-DOF arm (see `PlanarArm`)."""
-    return PlanarArm(link_lengths)
+def _shoulder_limits(limits: Sequence[float]) -> tuple[float, float]:
+    try:
+        lower, upper = (float(x) for x in limits)
+    except (TypeError, ValueError):
+        lower = upper = math.nan
+    if not -math.pi <= lower < upper <= math.pi:
+        raise MetricLearnError(f"planar3: shoulder_limits={limits!r}; expected [lower, upper] with "
+                               f"-pi <= lower < upper <= pi (radians)")
+    return lower, upper
+
+
+def planar3(link_lengths: Sequence[float] = DEFAULT_LINK_LENGTHS, shoulder_limits: Sequence[float] | None = None) -> PlanarArm:
+    """The planar 3-DOF arm (see `PlanarArm`); `shoulder_limits` makes its shoulder a limited joint.
+
+    >>> arm = planar3(shoulder_limits=(-math.pi / 2, math.pi / 2))
+    >>> bool(arm.continuous[0]), arm.lower[0].item() == -math.pi / 2
+    (False, True)
+    """
+    return PlanarArm(link_lengths, shoulder_limits)
