@@ -6,8 +6,11 @@ A participant answering criterion c on a task-t question picks choice j with pro
 
 where M_p is the population metric of (c, t) perturbed per participant: costs (the diagonal)
 jittered log-normally, correlations resampled from a Wishart distribution around the
-population's (kept SPD), and M_p scaled to ||M_p||_F = 1 as in the paper's model; the
-probabilities are `metriclearn.choice_model.choice_probabilities`.
+population's (kept SPD), and M_p scaled to ||M_p||_F = 1 as in the paper's model; a share of
+participants (`ParticipantVariation.euclidean_share`, chosen anew per criterion and task) judge
+by the Euclidean metric I/sqrt(d) instead. beta and the variation may differ per criterion and
+task (the calibrated datasets, `metriclearn.calibration`). The probabilities are
+`metriclearn.choice_model.choice_probabilities`.
 
 >>> import torch
 >>> metric_from(torch.tensor([1.0, 4.0]), torch.eye(2)).diagonal()
@@ -34,6 +37,7 @@ __all__ = [
     "participant_metrics",
     "Simulation",
     "simulate_responses",
+    "per_cell",
 ]
 
 
@@ -56,16 +60,27 @@ class ParticipantVariation:
     cost_log_sd: standard deviation of log(cost) around the population's log cost.
     correlation_df: Wishart degrees of freedom for the correlations (larger: closer to the
         population; must be >= d), or None to give everyone the population correlations.
+    euclidean_share: the share of participants, round(share * n) of a study's n chosen at random, who
+        judge by the Euclidean metric I/sqrt(d) rather than by their own (people differ in what
+        they look at: some judge by how far each joint turns).
     """
 
     cost_log_sd: float = 0.0
     correlation_df: int | None = None
+    euclidean_share: float = 0.0
 
 
 def participant_metrics(
-    costs: torch.Tensor, correlations: torch.Tensor, variation: ParticipantVariation, n: int, generator: torch.Generator
+    costs: torch.Tensor, correlations: torch.Tensor, variation: ParticipantVariation, n: int, generator: torch.Generator,
+    studies: int = 1,
 ) -> torch.Tensor:
-    """n participants' metrics around a population (costs (d,), correlations (d, d)): (n, d, d), each ||.||_F = 1."""
+    """n participants' metrics around a population (costs (d,), correlations (d, d)): (n, d, d), each ||.||_F = 1.
+
+    The n participants are `studies` consecutive studies of n // studies people, each with its own
+    round(euclidean_share * n // studies) Euclidean-minded participants.
+    """
+    if not 0.0 <= variation.euclidean_share <= 1.0:
+        raise MetricLearnError(f"euclidean_share={variation.euclidean_share!r}; expected a probability in [0, 1]")
     costs = torch.as_tensor(costs, dtype=torch.float64)
     correlations = torch.as_tensor(correlations, dtype=torch.float64)
     check_correlation(correlations)
@@ -83,7 +98,27 @@ def participant_metrics(
         w = x.transpose(-1, -2) @ x / df
         scale = w.diagonal(dim1=-2, dim2=-1).rsqrt()
         personal = w * scale[..., :, None] * scale[..., None, :]
-    return metric_from(jittered, personal)
+    metrics = metric_from(jittered, personal)
+    if variation.euclidean_share > 0:  # no draw otherwise: data simulated without a share regenerate unchanged
+        if studies < 1 or n % studies:
+            raise MetricLearnError(f"{n} participants do not split into studies={studies} equal studies")
+        size = n // studies
+        # a fixed count per study, not one coin per person: a study of 23 would otherwise swing by +-2.4 people
+        ranks = torch.rand(studies, size, generator=generator, dtype=torch.float64).argsort(-1).argsort(-1)
+        euclidean = (ranks < round(variation.euclidean_share * size)).reshape(n)
+        metrics = torch.where(euclidean[:, None, None], torch.eye(d, dtype=torch.float64) / d**0.5, metrics)
+    return metrics
+
+
+def per_cell(value, criterion: str, task: str, name: str):
+    """A setting that is one value for every (criterion, task) or a mapping criterion -> task -> value."""
+    if not isinstance(value, Mapping):
+        return value
+    try:
+        return value[criterion][task]
+    except (KeyError, TypeError):
+        raise MetricLearnError(f"{name} has no value for criterion {criterion!r}, task {task!r}; expected one value "
+                               f"or a mapping criterion -> task -> value covering every cell") from None
 
 
 @dataclass(frozen=True)
@@ -100,9 +135,9 @@ def simulate_responses(
     questions: pd.DataFrame,
     populations: Mapping[str, Mapping[str, tuple[torch.Tensor, torch.Tensor]]],
     n_participants: int,
-    beta: float,
+    beta: float | Mapping[str, Mapping[str, float]],
     lapse: float,
-    variation: ParticipantVariation,
+    variation: ParticipantVariation | Mapping[str, Mapping[str, ParticipantVariation]],
     seed: int = 0,
 ) -> Simulation:
     """Every participant answers every question for every criterion.
@@ -111,6 +146,7 @@ def simulate_responses(
         questions: a questions DataFrame (questions.csv schema), m from its choice columns.
         populations: criterion -> task -> (costs (d,), correlations (d, d)).
         n_participants: participants "p01", "p02", ...
+        beta, variation: one for every (criterion, task), or a mapping criterion -> task -> value.
     Returns:
         responses in the responses.csv schema, rows ordered by participant, question, criterion.
     """
@@ -126,12 +162,14 @@ def simulate_responses(
             if task not in per_task:
                 raise MetricLearnError(f"no population metric for criterion {criterion!r}, task {task!r}; "
                                        f"populations[{criterion!r}] has {sorted(per_task)}")
-            metrics[criterion, task] = participant_metrics(*per_task[task], variation, n_participants, generator)
+            metrics[criterion, task] = participant_metrics(
+                *per_task[task], per_cell(variation, criterion, task, "variation"), n_participants, generator)
     for criterion in populations:
         for task in sorted(set(tasks)):
             rows = torch.tensor([i for i, t in enumerate(tasks) if t == task])
             personal = metrics[criterion, task][:, None]  # (P, 1, d, d) against (n, m, d)
-            probs = choice_probabilities(personal, starts[rows], choices[rows], robot.continuous, beta, lapse)
+            rationality = per_cell(beta, criterion, task, "beta")
+            probs = choice_probabilities(personal, starts[rows], choices[rows], robot.continuous, rationality, lapse)
             drawn = torch.multinomial(probs.reshape(-1, m), 1, generator=generator).reshape(n_participants, len(rows))
             for k, row in enumerate(rows.tolist()):
                 picks[criterion, row] = drawn[:, k]

@@ -104,3 +104,35 @@ def test_ground_truth_correlations_are_valid_and_repairs_are_nearest():
     assert record["similarity"]["expansion"]["repaired"] and not record["similarity"]["contraction"]["repaired"]
     jaco = ground_truth.populations("jaco7")["naturalness"]["expansion"]
     assert jaco[0].argmax().item() == 3 and torch.equal(jaco[1], torch.eye(7, dtype=torch.float64))
+
+
+@pytest.mark.parametrize("share, n, expected", [(0.5, 10, 5), (0.3, 23, 7), (0.0, 8, 0), (1.0, 4, 4)])
+def test_a_fixed_share_of_participants_judge_by_the_euclidean_metric(share, n, expected):
+    costs = torch.tensor([1.0, 2.0, 0.5], dtype=torch.float64)
+    metrics = participant_metrics(costs, CORRELATIONS, ParticipantVariation(0.2, 30, share), n, torch.Generator().manual_seed(1))
+    euclidean = torch.eye(3, dtype=torch.float64) / 3**0.5
+    is_euclidean = [torch.allclose(m, euclidean, atol=1e-15, rtol=0) for m in metrics]
+    assert sum(is_euclidean) == expected  # round(share * n), not a coin per person
+    assert all(torch.linalg.matrix_norm(m) == pytest.approx(1.0) for m in metrics)
+    with pytest.raises(MetricLearnError, match=r"euclidean_share=1.5; expected a probability in \[0, 1\]"):
+        participant_metrics(costs, CORRELATIONS, ParticipantVariation(euclidean_share=1.5), n, torch.Generator())
+
+
+def test_beta_and_variation_per_cell(planar3, questions):
+    """A per-cell beta is that cell's: the per-cell run equals two single-cell runs with the same generator stream."""
+    pops = {"closeness": ground_truth.populations("planar3")["closeness"]}
+    beta = {"closeness": {"contraction": 4.0, "expansion": 0.25}}
+    sim = simulate_responses(planar3, questions, pops, 400, beta, 0.0, ParticipantVariation(), seed=3)
+    _, starts, choices = question_tensors(questions, planar3.joint_names, 4, 2)
+    for task, b in beta["closeness"].items():
+        rows = [i for i, t in enumerate(questions["task"]) if t == task]
+        ids = questions["question_id"].iloc[rows].tolist()
+        counts = sim.responses[sim.responses.question_id.isin(ids)].groupby(["question_id", "choice"]).size().unstack(fill_value=0)
+        counts = counts.reindex(columns=range(4), fill_value=0).loc[ids].to_numpy()
+        metric = metric_from(*pops["closeness"][task])
+        probs = choice_probabilities(metric, starts[rows], choices[rows], planar3.continuous, b).numpy()
+        other = choice_probabilities(metric, starts[rows], choices[rows], planar3.continuous, 4.25 - b).numpy()
+        assert np.abs(counts / 400 - probs).max() < 0.1  # 4 standard errors of a frequency of 400 answers
+        assert np.abs(counts / 400 - other).max() > 0.1  # the other cell's beta does not explain them
+    with pytest.raises(MetricLearnError, match="beta has no value for criterion 'closeness', task 'expansion'"):
+        simulate_responses(planar3, questions, pops, 5, {"closeness": {"contraction": 1.0}}, 0.0, ParticipantVariation())
