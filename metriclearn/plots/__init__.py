@@ -1,21 +1,31 @@
-"""Figures in the paper's style (matplotlib, no pyplot state): metric heat-maps, bootstrap intervals, power curves.
+"""Figures in the paper's style (matplotlib, no pyplot state): metric tiles, arm drawings, KL bars, intervals, power curves.
 
 Inside: `metric_heatmap` (M as the paper's tiles: joint costs on the diagonal, correlations
-off it; also a command line, ``python -m metriclearn.plots.metric_heatmap RUN/metrics.json``),
-`interval_figure` (a bootstrap's 95% intervals per quantity, `metriclearn-evaluate evaluation=bootstrap`),
-`recovery_figure` (alignment of a recovered metric against participants, `scripts/power.py`)
-and `save_png` (a PNG without the Software metadata entry).
+off it; also a command line, ``python -m metriclearn.plots.metric_heatmap RUN/metrics.json``)
+and `metric_grid` (several metrics' tiles), `arm_figure` / `examples_figure` (arms drawn as in
+the paper: start black, Euclidean's solution gray, the metric's orange, the target red;
+planar3 in its plane, jaco7 from the front and the side), `solution_curve_figure` (planar3's
+C-space solution curve of a target, with projections from many starts), `kl_bars_figure`
+(Tables I/II as bars with intervals, the paper's numbers beside them), `interval_figure` (a
+bootstrap's 95% intervals per quantity, `metriclearn-evaluate evaluation=bootstrap`),
+`recovery_figure` (alignment of a recovered metric against participants, `scripts/power.py`),
+`save_figure` (PNG and PDF with the same bytes on every run), `png_bytes` and `save_png`.
 `metriclearn.plots` is imported on first use, so ``import metriclearn`` needs no matplotlib; a
-`metriclearn-train` run logs the heat-map to TensorBoard at its end
-(`metriclearn.tensorboard_summary.TensorBoardSummary`).
+`metriclearn-train` run logs the tiles and example solutions to TensorBoard at its end
+(`metriclearn.tensorboard_summary.TensorBoardSummary`); `scripts/report.py` puts them all in one HTML file.
 
 >>> from metriclearn.plots import metric_heatmap
 >>> metric_heatmap([[1.0, 0.5], [0.5, 2.0]]).axes[0].get_title() != ""
 True
 """
 
+from metriclearn.plots.arm_drawing import ArmPanel, arm_figure, examples_figure
+from metriclearn.plots.files import png_bytes, save_figure
 from metriclearn.plots.intervals import interval_figure
-from metriclearn.plots.metric_heatmap import metric_heatmap
+from metriclearn.plots.kl_bars import kl_bars_figure, with_paper_bars
+from metriclearn.plots.metric_heatmap import metric_grid, metric_heatmap
 from metriclearn.plots.recovery import recovery_figure, save_png
+from metriclearn.plots.solution_curve import solution_curve_figure
 
-__all__ = ["interval_figure", "metric_heatmap", "recovery_figure", "save_png"]
+__all__ = ["ArmPanel", "arm_figure", "examples_figure", "interval_figure", "kl_bars_figure", "metric_grid", "metric_heatmap",
+           "png_bytes", "recovery_figure", "save_figure", "save_png", "solution_curve_figure", "with_paper_bars"]

@@ -26,7 +26,7 @@ from matplotlib.figure import Figure
 
 from metriclearn.errors import MetricLearnError
 
-__all__ = ["main", "metric_heatmap", "tile_colors"]
+__all__ = ["main", "metric_grid", "metric_heatmap", "tile_colors"]
 
 _COST = np.array([0.16, 0.40, 0.75])  # blue
 _POSITIVE = np.array([0.10, 0.60, 0.20])  # green
@@ -80,6 +80,26 @@ def metric_heatmap(
     ax.grid(which="minor", color="white", linewidth=2)
     ax.tick_params(which="minor", length=0)
     ax.set_title(title if title is not None else "costs (diagonal), correlations (green +, red -)", fontsize=9)
+    return figure
+
+
+def metric_grid(
+    matrices: Sequence[tuple[str, torch.Tensor | np.ndarray | Sequence[Sequence[float]]]],
+    joint_names: Sequence[str] | None = None,
+    columns: int = 4,
+) -> Figure:
+    """Several metrics' tiles in a grid, `columns` per row: `matrices` are (title, M) pairs of one size d."""
+    if not matrices:
+        raise MetricLearnError("metric_grid: no matrices; expected at least one (title, M) pair")
+    d = len(matrices[0][1])
+    columns = min(columns, len(matrices))
+    rows = -(-len(matrices) // columns)
+    figure = Figure(figsize=(columns * (1.0 + 0.9 * d), rows * (1.0 + 0.9 * d)), layout="constrained")
+    axes = figure.subplots(rows, columns, squeeze=False).flatten()
+    for ax, (title, matrix) in zip(axes, matrices):
+        metric_heatmap(matrix, joint_names, title=title, ax=ax)
+    for ax in axes[len(matrices):]:
+        ax.set_axis_off()
     return figure
 
 
