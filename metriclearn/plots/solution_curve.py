@@ -38,7 +38,7 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.projection import project
 from metriclearn.robots import PlanarArm
 
-__all__ = ["curve_points", "solution_curve_figure"]
+__all__ = ["curve_points", "seam_segments", "solution_curve_figure"]
 
 #: Consecutive samples farther apart than this (rad, largest joint difference) are not joined:
 #: the curve leaves the joint limits, or the shoulder wraps, in between.
@@ -85,7 +85,7 @@ def solution_curve_figure(arm: PlanarArm, target: torch.Tensor, M: torch.Tensor,
     pieces = np.stack([xyz[:-1], xyz[1:]], axis=1)[joined]
     middle = ((s[:-1] + s[1:]) / 2 / s[-1]).numpy()[joined]
     ax.add_collection3d(Line3DCollection(pieces, colors=colours(middle), linewidths=2.5))
-    ax.add_collection3d(Line3DCollection(_seam_split(arm, starts, solved.q), colors="0.55", linewidths=0.6))
+    ax.add_collection3d(Line3DCollection(seam_segments(arm, starts, solved.q), colors="0.55", linewidths=0.6))
     start_xyz = starts.numpy()
     ax.scatter(start_xyz[:, 0], start_xyz[:, 1], start_xyz[:, 2], color="black", s=6, depthshade=False, label="starts")
     ax.scatter(ends[:, 0], ends[:, 1], ends[:, 2], c=colours(position), s=22, edgecolors="black", linewidths=0.4,
@@ -105,7 +105,7 @@ def solution_curve_figure(arm: PlanarArm, target: torch.Tensor, M: torch.Tensor,
     return figure
 
 
-def _seam_split(arm: PlanarArm, starts: torch.Tensor, ends: torch.Tensor) -> list[np.ndarray]:
+def seam_segments(arm: PlanarArm, starts: torch.Tensor, ends: torch.Tensor) -> list[np.ndarray]:
     """The segments start -> start + wrap(end - start) (n of each), cut in two where the shoulder crosses +-pi."""
     delta = arm.wrap(ends - starts)
     continuous = arm.continuous.numpy()
