@@ -41,7 +41,7 @@ import yaml
 from metriclearn.errors import MetricLearnError
 from metriclearn.run_directory import CHECKPOINT_FILE, METRICS_FILE, file_sha256, lock_state
 
-__all__ = ["PAPER_CRITERIA", "PAPER_TASKS", "Job", "column_label", "find_jobs", "inspect_job", "kl_tables", "load_jobs", "records_frame",
+__all__ = ["PAPER_CRITERIA", "PAPER_TASKS", "Job", "column_label", "find_jobs", "formatted_cells", "inspect_job", "kl_tables", "load_jobs", "records_frame",
            "to_markdown"]
 
 PAPER_CRITERIA = ("naturalness", "similarity", "closeness", "predictability")
@@ -190,16 +190,19 @@ def kl_tables(records: pd.DataFrame) -> dict[str, pd.DataFrame]:
     return tables
 
 
-def to_markdown(table: pd.DataFrame, marked: Collection[tuple[str, str, str]] = ()) -> str:
-    """A (criterion, task)-indexed table as a GitHub markdown table, KLs to 4 decimals (no `tabulate` needed).
+def formatted_cells(table: pd.DataFrame, marked: Collection[tuple[str, str, str]] = ()) -> pd.DataFrame:
+    """A (criterion, task)-indexed table as text: criterion and task columns, questions as an integer, KLs to 4
+    decimals, missing ones n/a, `marked` (criterion, task, column) cells with a ``*`` (not converged)."""
+    rows = [{"criterion": criterion, "task": task,
+             **{c: str(int(row[c])) if c == "questions" else ("n/a" if pd.isna(row[c]) else
+                f"{row[c]:.4f}" + ("*" if (criterion, task, c) in marked else "")) for c in table.columns}}
+            for (criterion, task), row in table.iterrows()]
+    return pd.DataFrame(rows, columns=["criterion", "task", *table.columns])
 
-    `marked` (criterion, task, column) cells get a ``*`` (not converged).
-    """
-    columns = list(table.columns)
-    lines = ["| criterion | task | " + " | ".join(columns) + " |",
-             "|---|---|" + "---:|" * len(columns)]
-    for (criterion, task), row in table.iterrows():
-        cells = [str(int(row[c])) if c == "questions" else ("n/a" if pd.isna(row[c]) else
-                 f"{row[c]:.4f}" + ("*" if (criterion, task, c) in marked else "")) for c in columns]
-        lines.append(f"| {criterion} | {task} | " + " | ".join(cells) + " |")
+
+def to_markdown(table: pd.DataFrame, marked: Collection[tuple[str, str, str]] = ()) -> str:
+    """A (criterion, task)-indexed table as a GitHub markdown table (`formatted_cells`; no `tabulate` needed)."""
+    cells = formatted_cells(table, marked)
+    lines = ["| " + " | ".join(cells.columns) + " |", "|---|---|" + "---:|" * (len(cells.columns) - 2)]
+    lines += ["| " + " | ".join(row) + " |" for row in cells.itertuples(index=False)]
     return "\n".join(lines)

@@ -4,7 +4,7 @@ The input is a long table, one row per bar: robot, criterion, task, bar (its lab
 ``Euclidean``, ``full``, ``held-out full``), kl, and lower/upper (a 95% interval, NaN where the
 bar has none). One panel per robot; in each cell the bars keep the table's order, then come the
 paper's two numbers (`metriclearn.paper_tables.PAPER_KL`, hatched, no interval: the paper gives
-none). Euclidean bars are gray, learned ones orange (held-out ones lighter), as in the arm drawings.
+none). Euclidean bars are gray, learned ones orange (diagonal darker), as in the arm drawings; held-out bars are paler.
 
 >>> import pandas as pd
 >>> bars = pd.DataFrame({"robot": ["planar3"] * 2, "criterion": ["closeness"] * 2, "task": ["contraction"] * 2,
@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
@@ -41,11 +42,13 @@ def with_paper_bars(bars: pd.DataFrame) -> pd.DataFrame:
 
 
 def _style(label: str) -> dict:
-    euclidean = "euclidean" in label.lower()
-    colour = "#999999" if euclidean else "#ff7f0e"
+    """Gray for a Euclidean bar, orange for a learned one (darker for diagonal), paler held out, hatched the paper's."""
+    family = label.removeprefix("paper ").removeprefix("held-out ")
+    colour = np.asarray(to_rgb("#999999" if "euclidean" in family.lower() else "#b35900" if family.startswith("diagonal")
+                               else "#ff7f0e"))
     if label.startswith("held-out"):
-        colour = "#cccccc" if euclidean else "#ffbb78"
-    return {"color": colour, "hatch": "///" if label.startswith("paper") else None, "edgecolor": "black", "linewidth": 0.5}
+        colour = (colour + 1.0) / 2
+    return {"color": tuple(colour), "hatch": "///" if label.startswith("paper") else None, "edgecolor": "black", "linewidth": 0.5}
 
 
 def kl_bars_figure(bars: pd.DataFrame, paper: bool = True, title: str | None = None) -> Figure:
