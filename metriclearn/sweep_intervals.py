@@ -11,8 +11,9 @@ From the jobs of `metriclearn.sweep_summary.load_jobs`:
 - cv jobs add ``held-out <family>`` and ``held-out fair Euclidean`` bars, with a normal interval
   of +-1.96 standard errors of the summed held-out KL (from ``cv.json``'s per-question KLs).
 
->>> bootstrap_interval(pd.Series([1.0, 2.0, 3.0, 4.0, 5.0]), 0.5)
-(2.0, 4.0)
+>>> bars, notes = sweep_bars([])
+>>> list(bars.columns), notes
+(['robot', 'criterion', 'task', 'bar', 'kl', 'lower', 'upper'], [])
 """
 
 from __future__ import annotations
@@ -25,18 +26,12 @@ import numpy as np
 import pandas as pd
 
 from metriclearn.errors import MetricLearnError
+from metriclearn.evaluation.bootstrap import percentile_intervals
 from metriclearn.sweep_summary import Job, column_label
 
-__all__ = ["NORMAL_95", "bootstrap_interval", "learned_matrices", "sweep_bars"]
+__all__ = ["NORMAL_95", "learned_matrices", "sweep_bars"]
 
 NORMAL_95 = 1.959963984540054  # the standard normal's 97.5% quantile
-
-
-def bootstrap_interval(values: pd.Series, confidence: float) -> tuple[float, float]:
-    """The central `confidence` percentile interval of `values`."""
-    tail = (1 - confidence) / 2 * 100
-    lower, upper = np.percentile(values.to_numpy(dtype=np.float64), [tail, 100 - tail])
-    return float(lower), float(upper)
 
 
 def _cell(record: dict) -> tuple[str, str, str]:
@@ -82,10 +77,14 @@ def sweep_bars(jobs: Sequence[Job]) -> tuple[pd.DataFrame, list[str]]:
             continue
         cell, confidence = _cell(r), float(r.get("confidence", 0.95))
         replicates = _read(job, "replicates.csv", "the replicates.csv of metriclearn-evaluate evaluation=bootstrap")
-        for key, label in (("kl_train_euclidean", "Euclidean"), ("kl_train_learned", column_label(r))):
-            if key not in replicates:
-                raise MetricLearnError(f"{job.folder / 'replicates.csv'} has no column {key!r}; expected a bootstrap's replicates")
-            lower, upper = bootstrap_interval(replicates[key], confidence)
+        keys = {"kl_train_euclidean": "Euclidean", "kl_train_learned": column_label(r)}
+        missing = [key for key in keys if key not in replicates]
+        if missing:
+            raise MetricLearnError(f"{job.folder / 'replicates.csv'} has no columns {missing}; expected a bootstrap's replicates")
+        # the estimates are the training jobs' (below); percentile_intervals is asked for the bounds only
+        intervals = percentile_intervals(dict.fromkeys(keys, math.nan), replicates, confidence).set_index("quantity")
+        for key, label in keys.items():
+            lower, upper = intervals.loc[key, "lower"], intervals.loc[key, "upper"]
             bar = bars.get((*cell, label))
             if bar is None:
                 put(cell, label, float(replicates[key].median()), lower, upper)

@@ -143,8 +143,11 @@ def build_report(sweep_dir: str | Path, effects_dir: str | Path | None = None, e
     page.section("Learned metrics")
     page.paragraph("Joint costs on the diagonal (blue, darker = more expensive), correlations off it (green positive, "
                    "red negative); Euclidean runs have nothing learned and are left out.", note=True)
-    for robot, found in learned_matrices(jobs).items():
+    matrices = learned_matrices(jobs)
+    for robot, found in matrices.items():
         page.image(png_bytes(metric_grid([(title, m) for title, m, _ in found], found[0][2]), dpi=80), f"{robot}: learned metrics")
+    if not matrices:
+        page.paragraph("No learned metric in the sweep.", note=True)
 
     page.section("Example solutions")
     _examples(page, jobs, examples)

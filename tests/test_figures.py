@@ -116,6 +116,21 @@ def test_jaco7_is_drawn_from_the_front_and_the_side():
         arm_figure(robot, [])
 
 
+def test_panels_with_their_own_metric_have_its_tiles_below_them(planar3):
+    starts = planar3.sample(3, torch.Generator().manual_seed(1))
+    target = torch.tensor([1.2, 0.5], dtype=torch.float64)
+    panels = [ArmPanel(starts[0], target, starts[1], starts[2], matrix=M, title=name)
+              for name, M in (("correlated", PLANAR_M), ("Euclidean", torch.eye(3, dtype=torch.float64)))]
+    figure = arm_figure(planar3, panels)
+    figure.canvas.draw()
+    arms, tiles = figure.axes[0::2], figure.axes[1::2]
+    assert [ax.get_title() for ax in arms] == ["correlated", "Euclidean"] and [len(ax.texts) for ax in tiles] == [9, 9]
+    for arm, tile in zip(arms, tiles):  # each metric's tiles under its own panel
+        above, below = arm.get_position(), tile.get_position()
+        assert below.y1 <= above.y0 and below.x0 < above.x1 and above.x0 < below.x1
+    assert tiles[0].texts[1].get_text() == f"{PLANAR_M[0, 1] / math.sqrt(PLANAR_M[0, 0] * PLANAR_M[1, 1]):.2f}"
+
+
 def test_solution_curve_lies_on_the_target_and_every_start_is_joined_to_its_projection(planar3):
     target = torch.tensor([1.0, 0.8], dtype=torch.float64)
     s, q = curve_points(planar3, target, samples=800)

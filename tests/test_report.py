@@ -144,7 +144,8 @@ def test_bootstrap_intervals_are_the_replicates_percentiles_on_the_training_bars
     assert full["replicates"] == len(replicates) == 20
     for bar, key in (("Euclidean", "kl_train_euclidean"), ("full", "kl_train_learned")):
         row = bars.loc[("contraction", bar)]
-        assert (row["lower"], row["upper"]) == tuple(np.percentile(replicates[key], [2.5, 97.5]))
+        assert [row["lower"], row["upper"]] == pytest.approx(np.percentile(replicates[key], [2.5, 97.5]), rel=1e-12)
+        assert row["lower"] < row["upper"]
     assert bars.loc[("expansion", "full"), ["lower", "upper"]].isna().all()  # no bootstrap of that cell
     assert bars.loc[("contraction", "diagonal"), ["lower", "upper"]].isna().all()
     # the bar is the training run's KL on the data as collected, inside its interval

@@ -91,8 +91,8 @@ def solution_curve_figure(arm: PlanarArm, target: torch.Tensor, M: torch.Tensor,
     ax.scatter(ends[:, 0], ends[:, 1], ends[:, 2], c=colours(position), s=22, edgecolors="black", linewidths=0.4,
                depthshade=False, label="solutions")
     ax.set_xlim(-math.pi, math.pi)  # the shoulder is continuous: its seam at +-pi is the box's side
-    ax.set_ylim(*arm.lower[1:2].tolist(), *arm.upper[1:2].tolist())
-    ax.set_zlim(*arm.lower[2:3].tolist(), *arm.upper[2:3].tolist())
+    ax.set_ylim(float(arm.lower[1]), float(arm.upper[1]))
+    ax.set_zlim(float(arm.lower[2]), float(arm.upper[2]))
     names = list(arm.joint_names)
     ax.set_xlabel(f"{names[0]} (rad)")
     ax.set_ylabel(f"{names[1]} (rad)")
