@@ -39,7 +39,9 @@ __all__ = [
     "feasible_set",
     "admissible",
     "spread_choices",
+    "valid_pose",
     "target_distances",
+    "fits_task",
     "make_question",
     "generate",
 ]
@@ -174,35 +176,48 @@ def make_question(
     return Question(q_start, target, robot.task(q_start, target), choices)
 
 
-def _valid_pose(robot: Robot, q: torch.Tensor) -> bool:
-    return bool(~robot.self_collision(q) & _above_floor(robot, q))
+def valid_pose(robot: Robot, q: torch.Tensor) -> torch.Tensor:
+    """Whether configurations q (..., d) may be a start or give a target: no self-collision
+    (and, where the settings say so, above the base plane): bool (...)."""
+    return ~robot.self_collision(q) & _above_floor(robot, q)
 
 
-def target_distances(settings: QuerySettings, task: str, r_start: float, reach: float) -> tuple[float, float]:
-    """The interval of target distances from the base allowed for a start at distance r_start.
+def target_distances(
+    settings: QuerySettings, task: str, r_start: float | torch.Tensor, reach: float
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The interval of target distances from the base allowed for a start at distance r_start (float or (...)).
 
     Contraction: nearer than the start by min_gap * reach, within contraction_within * reach;
     expansion: farther by min_gap * reach, beyond expansion_beyond * reach; both within
     (1 - reach_margin) * reach. The interval is empty (low > high) when the start allows none.
+    Returns (low, high), tensors of r_start's shape.
     """
+    r_start = torch.as_tensor(r_start, dtype=torch.float64)
     gap, top = settings.min_gap * reach, (1 - settings.reach_margin) * reach
     if task == "contraction":
-        return 0.0, min(r_start - gap, settings.contraction_within * reach, top)
-    return max(r_start + gap, settings.expansion_beyond * reach), top
+        return torch.zeros_like(r_start), (r_start - gap).clamp(max=min(settings.contraction_within * reach, top))
+    return (r_start + gap).clamp(min=settings.expansion_beyond * reach), torch.full_like(r_start, top)
+
+
+def fits_task(robot: Robot, task: str, q_start: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Whether starts (..., d) and targets (..., workspace_dim) make `task` questions: bool (...).
+
+    The start's end effector lies in the settings' start band and the target's distance from the
+    base in `target_distances` (pose validity is `valid_pose`'s).
+    """
+    settings = _settings(robot)
+    r_start, r_target = robot.end_effector(q_start).norm(dim=-1), target.norm(dim=-1)
+    low_start, high_start = (f * robot.reach for f in settings.start_band)
+    low, high = target_distances(settings, task, r_start, robot.reach)
+    return (low_start <= r_start) & (r_start <= high_start) & (low <= r_target) & (r_target <= high)
 
 
 def _sample_question(robot: Robot, task: str, m: int, generator: torch.Generator, max_attempts: int) -> Question:
     """Rejection-sample a start and a target (the end effector of another valid pose) for `task`."""
-    settings = _settings(robot)
-    low_start, high_start = (f * robot.reach for f in settings.start_band)
     for _ in range(max_attempts):
         start, goal = robot.sample(2, generator)
-        if not (_valid_pose(robot, start) and _valid_pose(robot, goal)):
-            continue
         target = robot.end_effector(goal)
-        r_start, r_target = robot.end_effector(start).norm().item(), target.norm().item()
-        low, high = target_distances(settings, task, r_start, robot.reach)
-        if not (low_start <= r_start <= high_start and low <= r_target <= high):
+        if not bool(valid_pose(robot, start) & valid_pose(robot, goal) & fits_task(robot, task, start, target)):
             continue
         try:
             return make_question(robot, start, target, m, generator)
