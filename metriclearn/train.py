@@ -35,8 +35,6 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
-import os
-import sys
 import warnings
 from collections.abc import Iterator, Sequence
 from importlib import resources
@@ -52,6 +50,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from metriclearn import robots
+from metriclearn.command_line import command_line_errors
 from metriclearn.errors import MetricLearnError
 from metriclearn.run_config import check_run_config
 from metriclearn.run_directory import (CHECKPOINT_FILE, METRICS_FILE, claim, file_sha256, hold, runs_under, take_held,
@@ -221,22 +220,6 @@ def _report(record: dict[str, Any]) -> None:
     print(f"correlations =\n{rows(record['correlations'])}")
     for message in record["warnings"]:
         print(f"WARNING: {message}")
-
-
-@contextlib.contextmanager
-def command_line_errors() -> Iterator[None]:
-    """A MetricLearnError ends the command with its message alone: one line on stderr, exit code 2.
-
-    Hydra would print a traceback and exit with 1; SystemExit passes through its job runner and
-    its error report (both catch Exception). With HYDRA_FULL_ERROR=1 the error goes on as usual.
-    """
-    try:
-        yield
-    except MetricLearnError as exc:
-        if os.environ.get("HYDRA_FULL_ERROR") == "1":
-            raise
-        print(" ".join(str(exc).splitlines()), file=sys.stderr, flush=True)
-        raise SystemExit(2) from None
 
 
 class RunDirectoryCallback(Callback):
