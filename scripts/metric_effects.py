@@ -33,9 +33,10 @@ starts each; `metriclearn.analysis.effects`), and writes
 Bad input (an unknown metric, a bad factor, a missing checkpoint or one for another robot, a
 count out of range) is one line on stderr and exit code 2.
 
-Times (the shared two-core machine, other work running, one torch thread): planar3 with the
-defaults (13 metrics, 200 starts, 5 targets, 5 draws) about 1 minute; jaco7 with its defaults
-(60 starts, 3 targets, 4 draws, the projection's 16 starts) about 8 minutes (docs/analysis.md).
+Times (the shared two-core machine, one torch thread): planar3 with the defaults (13 metrics,
+200 starts, 5 targets, 5 draws) 50 s lightly loaded, 196 s with both cores busy; jaco7 with its
+defaults (50 starts, 2 targets, 4 draws, the projection's 16 starts) 297 s with both cores busy
+(docs/analysis.md).
 """
 
 from __future__ import annotations

@@ -244,14 +244,20 @@ def test_claim_verdicts_follow_their_rules():
     verdicts = judge_claims(table).set_index("claim")["verdict"]
     assert list(judge_claims(table).columns) == list(COLUMNS)
     # expensive shoulder: expansion 0.1 of contraction; cheap wrist: 0.8, more than BARELY
-    assert verdicts["expansion_barely_depends_on_metric"] == "partly: 1 of 2 cases hold (not: cheap_wrist:10)"
+    assert verdicts["expansion_barely_depends_on_metric"] == (
+        "partly: 1 of 2 cases hold, 1 more in direction only (not: cheap_wrist:10)")
     assert verdicts["expensive_shoulder_ill_conditions_contraction"] == "holds"
-    assert verdicts["cheap_wrist_and_expensive_elbow_collapse"].startswith("partly: 1 of 2 cases hold")
+    # cheap wrist: 0.2 of Euclidean's distinct solutions on contraction; on expansion fewer, but 0.94 of them
+    assert verdicts["cheap_wrist_and_expensive_elbow_collapse"] == (
+        "partly: 1 of 2 cases hold, 1 more in direction only (not: cheap_wrist:10 expansion)")
     assert verdicts["expensive_wrist_keeps_starts_apart"] == "not measured (needs expensive_wrist)"
     both = table.copy()
     both.loc[(both["metric"] == "expensive_shoulder:10") & (both["task"] == "expansion"), "near_tie_share"] += 0.3
     assert judge_claims(both).set_index("claim")["verdict"]["expensive_shoulder_ill_conditions_contraction"] == (
         "partly: 1 of 2 cases hold (not: expensive_shoulder:10 expansion)")
+    wrist = synthetic([("expensive_wrist:10", "expensive_wrist", task, 1.0, 0.02, 0.2) for task in ("contraction", "expansion")])
+    assert judge_claims(pd.concat([table, wrist])).set_index("claim")["verdict"]["expensive_wrist_keeps_starts_apart"] == (
+        "does not hold")
 
 
 # -- the script -----------------------------------------------------------------------------------------------------

@@ -3,18 +3,19 @@
 Every comparison is over the R draws of `effects.measure_effects`: a difference "is above 0"
 when the Student-t interval (`intervals.mean_interval`, the table's confidence) of its per-draw
 values lies above 0. A claim's verdict is "holds" when its rule holds for every case it covers
-(metric, task), "does not hold" when for none, "partly" otherwise (the cases are listed), and
-"not measured" when no metric of the family it speaks of was measured.
+(metric, task), "does not hold" when it holds for none and none shows even the claimed direction
+(a difference of the claimed sign, above 0, without the claimed size), "partly" otherwise (with the
+counts and the cases that fail), and "not measured" when no metric the claim speaks of was measured.
 
 - expansion_barely_depends_on_metric: for every non-Euclidean metric, the joint distance between
-  its and Euclidean's solutions is larger on contraction than on expansion (difference above 0)
-  and the expansion distance is at most `BARELY` times the contraction one.
+  its and Euclidean's solutions is larger on contraction than on expansion (difference above 0:
+  the direction) and the expansion distance is at most `BARELY` times the contraction one (the size).
 - expensive_shoulder_ill_conditions_contraction: a task is ill-conditioned for a metric when its
   near-tie share or its jump share exceeds Euclidean's on that task (difference above 0). Holds:
   contraction ill-conditioned, expansion not; partly: both; does not hold: contraction not.
 - cheap_wrist_and_expensive_elbow_collapse: a (metric, task) collapses when its distinct solutions
-  per start are fewer than Euclidean's (difference above 0) and at most `COLLAPSE_RATIO` times them;
-  the cases are cheap_wrist and expensive_elbow on both tasks.
+  per start are fewer than Euclidean's (difference above 0: the direction) and at most
+  `COLLAPSE_RATIO` times them (the size); the cases are cheap_wrist and expensive_elbow on both tasks.
 - expensive_wrist_keeps_starts_apart: the same collapse rule must fail for expensive_wrist on both tasks.
 
 >>> [claim.name for claim in CLAIMS]
@@ -39,11 +40,17 @@ COLUMNS = ("robot", "claim", "paper", "measurement", "rule", "verdict")
 
 @dataclass(frozen=True)
 class _Case:
-    """One checked case of a claim: its label (metric, task), what was measured (text), whether the rule holds for it."""
+    """One checked case of a claim: its label (metric, task), what was measured (text), whether the rule holds for it
+    and whether at least its direction does (None: the rule has no separate direction)."""
 
     label: str
     text: str
     holds: bool
+    direction: bool | None = None
+
+    @property
+    def leans(self) -> bool:
+        return self.holds or bool(self.direction)
 
 
 class _Measured:
@@ -94,7 +101,7 @@ def _expansion_cases(m: _Measured) -> list[_Case]:
         ratio = expansion.mean() / contraction.mean()
         cases.append(_Case(metric, f"{metric}: contraction {m.describe(metric, 'contraction', 'joint_distance_to_euclidean')} "
                            f"vs expansion {m.describe(metric, 'expansion', 'joint_distance_to_euclidean')} rad "
-                           f"(difference {difference}, ratio {ratio:.2f})", larger and ratio <= BARELY))
+                           f"(difference {difference}, ratio {ratio:.2f})", larger and ratio <= BARELY, larger))
     return cases
 
 
@@ -119,11 +126,12 @@ def _shoulder_cases(m: _Measured) -> list[_Case]:
     return cases
 
 
-def _collapsed(m: _Measured, metric: str, task: str) -> tuple[bool, str]:
+def _collapsed(m: _Measured, metric: str, task: str) -> tuple[bool, bool, str]:
+    """Whether (metric, task) collapses, whether it has fewer distinct solutions than Euclidean at all, and the numbers."""
     values, baseline = (m.values(name, task, "distinct_per_start") for name in (metric, "euclidean"))
     fewer, difference = m.above_zero(baseline - values)
     ratio = values.mean() / baseline.mean()
-    return fewer and ratio <= COLLAPSE_RATIO, (
+    return fewer and ratio <= COLLAPSE_RATIO, fewer, (
         f"{metric} {task}: distinct per start {m.describe(metric, task, 'distinct_per_start')} vs Euclidean "
         f"{m.describe('euclidean', task, 'distinct_per_start')} (Euclidean minus metric {difference}, ratio {ratio:.2f})")
 
@@ -134,9 +142,10 @@ def _collapse_cases(families: tuple[str, ...], expected: bool) -> Callable[[_Mea
         for family in families:
             for metric in m.metrics(family):
                 for task in ("contraction", "expansion"):
-                    collapsed, text = _collapsed(m, metric, task)
-                    found.append(_Case(f"{metric} {task}", text + (" -> collapses" if collapsed else " -> no collapse"),
-                                       collapsed == expected))
+                    collapsed, fewer, text = _collapsed(m, metric, task)
+                    verdict = " -> collapses" if collapsed else " -> fewer, no collapse" if fewer else " -> no collapse"
+                    found.append(_Case(f"{metric} {task}", text + verdict, collapsed == expected,
+                                       fewer if expected else None))
         return found
     return cases
 
@@ -147,7 +156,7 @@ CLAIMS = (
           "orange) changes the projection point onto the manifold significantly. On the other hand, in the expansion "
           "task, the two metrics return nearly identical solutions.",
           f"per non-Euclidean metric: joint distance to Euclidean's solution, contraction minus expansion, above 0 "
-          f"(95% t-interval over draws) and expansion <= {BARELY} x contraction",
+          f"(95% t-interval over draws; the direction) and expansion <= {BARELY} x contraction (the size)",
           "a non-Euclidean metric", _expansion_cases),
     Claim("expensive_shoulder_ill_conditions_contraction",
           "For contraction tasks, when we minimize just over this one dimension, we unfortunately experience "
@@ -162,8 +171,8 @@ CLAIMS = (
           "optimization in both contraction and expansion tasks for the 3DOF robot. We notice that an expensive elbow "
           "metric behaves identically to a cheap wrist metric for these tasks.",
           f"collapse = Euclidean's distinct solutions per start minus the metric's above 0 (95% t-interval over "
-          f"draws) and the metric's at most {COLLAPSE_RATIO} x Euclidean's; cases: cheap_wrist and expensive_elbow, "
-          "each task",
+          f"draws; the direction) and the metric's at most {COLLAPSE_RATIO} x Euclidean's (the size); cases: "
+          "cheap_wrist and expensive_elbow, each task",
           "cheap_wrist or expensive_elbow", _collapse_cases(("cheap_wrist", "expensive_elbow"), expected=True)),
     Claim("expensive_wrist_keeps_starts_apart",
           "In general, such a metric is more well-behaved, in the sense that different starting configurations "
@@ -174,13 +183,15 @@ CLAIMS = (
 
 
 def _verdict(cases: list[_Case]) -> str:
-    held = [c for c in cases if c.holds]
-    if len(held) == len(cases):
+    held = sum(c.holds for c in cases)
+    leaning = sum(c.leans and not c.holds for c in cases)
+    if held == len(cases):
         return "holds"
-    if not held:
+    if held + leaning == 0:
         return "does not hold"
     failing = ", ".join(c.label for c in cases if not c.holds)
-    return f"partly: {len(held)} of {len(cases)} cases hold (not: {failing})"
+    direction = f", {leaning} more in direction only" if leaning else ""
+    return f"partly: {held} of {len(cases)} cases hold{direction} (not: {failing})"
 
 
 def judge_claims(per_draw: pd.DataFrame, confidence: float = 0.95) -> pd.DataFrame:
