@@ -14,8 +14,10 @@ Inside:
   Student-t intervals over the draws (`summarize`, from `intervals`);
 - `claims`: the paper's claims next to the measurement, judged by stated rules (`judge_claims`).
 
-`scripts/metric_effects.py` writes the tables (docs/analysis.md). Nothing here imports
-matplotlib, Lightning or Hydra; `import metriclearn` does not import this package.
+`scripts/metric_effects.py` writes the tables (docs/analysis.md). Importing this package loads
+neither matplotlib, Lightning nor Hydra (link points come from the robot's pytorch-kinematics
+chain, which loads matplotlib on first use, as everywhere in metriclearn); `import metriclearn`
+does not import it.
 
 >>> from metriclearn import robots
 >>> from metriclearn.analysis import EffectSettings, measure_effects, named_metric, summarize

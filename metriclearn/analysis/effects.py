@@ -180,10 +180,11 @@ def measure_effects(robot: Robot, metrics: Sequence[NamedMetric], settings: Effe
             generator = torch.Generator().manual_seed(seed)
             for task in TASKS:
                 draw = draw_task(robot, task, settings.n_starts, settings.n_targets, settings.perturbation, generator)
-                baseline = None
+                baseline: _Solved | None = None
                 for metric in metrics:
                     solved = _solve(robot, metric.matrix, draw, settings)
-                    baseline = baseline or solved  # the first metric is Euclidean
+                    if baseline is None:  # the first metric is Euclidean
+                        baseline = solved
                     rows.append({"robot": robot.name, "metric": metric.name, "family": metric.family, "task": task,
                                  "draw": index, **_quantities(robot, draw, solved, baseline, settings)})
                     bar.update()
