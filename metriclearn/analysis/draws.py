@@ -21,6 +21,7 @@ A draw holds, for one task:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -48,8 +49,9 @@ class TaskDraw:
     collapse_starts: torch.Tensor
 
 
-def _accepted(robot: Robot, n: int, what: str, candidates) -> tuple[torch.Tensor, ...]:
-    """The first n accepted rows of batches from `candidates()` -> (tensors..., accepted mask)."""
+def _accepted(robot: Robot, n: int, what: str,
+              candidates: Callable[[], tuple[torch.Tensor, ...]]) -> tuple[torch.Tensor, ...]:
+    """The first n accepted rows of the batches `candidates()` returns as (tensors..., accepted mask)."""
     kept: list[tuple[torch.Tensor, ...]] = []
     count = 0
     for _ in range(MAX_BATCHES):
