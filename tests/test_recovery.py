@@ -20,7 +20,7 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.directions import constrained_directions
 from metriclearn.evaluation.recovery import alignment, participants_needed, planted_claims, recovery_table, scaled_error
 from metriclearn.ground_truth import populations
-from metriclearn.plots.recovery import recovery_figure, save_png
+from metriclearn.plots import recovery_figure, save_png
 from metriclearn.simulate import metric_from
 
 REPO = Path(__file__).resolve().parents[1]

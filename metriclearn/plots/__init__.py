@@ -20,11 +20,11 @@ True
 """
 
 from metriclearn.plots.arm_drawing import ArmPanel, arm_figure, examples_figure
-from metriclearn.plots.files import png_bytes, save_figure
+from metriclearn.plots.files import png_bytes, save_figure, save_png
 from metriclearn.plots.intervals import interval_figure
 from metriclearn.plots.kl_bars import kl_bars_figure, with_paper_bars
 from metriclearn.plots.metric_heatmap import metric_grid, metric_heatmap
-from metriclearn.plots.recovery import recovery_figure, save_png
+from metriclearn.plots.recovery import recovery_figure
 from metriclearn.plots.solution_curve import solution_curve_figure
 
 __all__ = ["ArmPanel", "arm_figure", "examples_figure", "interval_figure", "kl_bars_figure", "metric_grid", "metric_heatmap",

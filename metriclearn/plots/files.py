@@ -23,7 +23,7 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-__all__ = ["PDF_METADATA", "PNG_METADATA", "png_bytes", "save_figure"]
+__all__ = ["PDF_METADATA", "PNG_METADATA", "png_bytes", "save_figure", "save_png"]
 
 PNG_METADATA = {"Software": None}
 PDF_METADATA = {"CreationDate": None, "Producer": None, "Creator": None}
@@ -36,10 +36,17 @@ def png_bytes(figure: Figure, dpi: int = 150) -> bytes:
     return buffer.getvalue()
 
 
+def save_png(figure: Figure, path: str | Path, dpi: int = 150) -> Path:
+    """Write `figure` as a PNG at `path` (`png_bytes`); returns the path."""
+    path = Path(path)
+    path.write_bytes(png_bytes(figure, dpi))
+    return path
+
+
 def save_figure(figure: Figure, path_stem: str | Path, dpi: int = 150) -> tuple[Path, Path]:
     """Write `figure` as ``<path_stem>.png`` (at `dpi`) and ``<path_stem>.pdf``; returns both paths."""
     stem = Path(path_stem)
     png, pdf = stem.with_name(stem.name + ".png"), stem.with_name(stem.name + ".pdf")
-    png.write_bytes(png_bytes(figure, dpi))
+    save_png(figure, png, dpi)
     figure.savefig(pdf, format="pdf", metadata=PDF_METADATA)
     return png, pdf

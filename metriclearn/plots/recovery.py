@@ -3,9 +3,8 @@
 One line per (family, questions) of a `metriclearn.evaluation.recovery.recovery_table`: the
 mean alignment over the replicates, with its 95% percentile band, against the participants on
 a log axis; dotted lines at the thresholds (0.95 and 0.99) a study designer asks about. Colour
-is the number of questions, the line style the family. `save_png` writes the figure without
-the Software metadata entry, so the PNG's bytes depend only on the table and the matplotlib
-renderer, not on the matplotlib version.
+is the number of questions, the line style the family (`metriclearn.plots.save_png` writes it
+with bytes that depend only on the table and the renderer).
 
 >>> import pandas as pd
 >>> table = pd.DataFrame({"family": ["full"] * 2, "questions": [36] * 2, "participants": [10, 100],
@@ -17,7 +16,6 @@ renderer, not on the matplotlib version.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from pathlib import Path
 
 import pandas as pd
 from matplotlib import colormaps
@@ -25,7 +23,7 @@ from matplotlib.figure import Figure
 
 from metriclearn.errors import MetricLearnError
 
-__all__ = ["recovery_figure", "save_png"]
+__all__ = ["recovery_figure"]
 
 _STYLES = ("-", "--", ":", "-.")
 _COLUMNS = ("family", "questions", "participants", "alignment_mean", "alignment_low", "alignment_high")
@@ -62,10 +60,3 @@ def recovery_figure(table: pd.DataFrame, thresholds: Sequence[float] = (0.95, 0.
     ax.legend(fontsize=7, loc="lower right")
     ax.grid(True, which="both", linewidth=0.3, alpha=0.5)
     return figure
-
-
-def save_png(figure: Figure, path: str | Path, dpi: int = 150) -> Path:
-    """Write `figure` as a PNG at `path` with no Software entry (matplotlib writes no date into PNGs)."""
-    path = Path(path)
-    figure.savefig(path, format="png", dpi=dpi, metadata={"Software": None})
-    return path
