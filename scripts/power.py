@@ -49,7 +49,7 @@ from metriclearn.data import load_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.recovery import participants_needed, planted_claims, recorded_simulation, recovery_table
 from metriclearn.evaluation.claims import paper_claims
-from metriclearn.plots.recovery import recovery_figure, save_png
+from metriclearn.plots import recovery_figure, save_png
 
 TABLE, FIGURE, SETTINGS = "power.csv", "power.png", "settings.json"
 
@@ -87,6 +87,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--beta", type=float, help="default: the dataset's simulation")
     parser.add_argument("--lapse", type=float, help="default: the dataset's simulation")
+    parser.add_argument("--euclidean-share", type=float, help="share of Euclidean-minded participants; default: the dataset's")
     parser.add_argument("--cost-log-sd", type=float, help="default: the dataset's simulation")
     parser.add_argument("--correlation-df", type=_df, help="an integer or none; default: the dataset's")
     parser.add_argument("--claim", action="append", default=[], help="a further claim to check (repeatable)")
@@ -116,9 +117,10 @@ def read_matrix(path: Path) -> torch.Tensor:
 
 
 def simulation_settings(args: argparse.Namespace, metadata: dict[str, Any]) -> dict[str, Any]:
-    """beta, lapse, cost_log_sd, correlation_df: given on the command line, else the dataset's recorded ones."""
-    return recorded_simulation(metadata, beta=args.beta, lapse=args.lapse, cost_log_sd=args.cost_log_sd,
-                               correlation_df=args.correlation_df)
+    """beta, lapse, cost_log_sd, correlation_df, euclidean_share: given on the command line, else the dataset's recorded ones."""
+    return recorded_simulation(metadata, args.criterion, args.task, beta=args.beta, lapse=args.lapse,
+                               cost_log_sd=args.cost_log_sd, correlation_df=args.correlation_df,
+                               euclidean_share=args.euclidean_share)
 
 
 def planted_metric(args: argparse.Namespace, metadata: dict[str, Any], dataset: Path) -> torch.Tensor:

@@ -12,6 +12,8 @@ import torch
 
 from metriclearn import ground_truth, robots
 from metriclearn.data import load_dataset
+from metriclearn.evaluation.recovery import recorded_simulation
+from metriclearn.paper_tables import PAPER_KL
 from metriclearn.simulate import ParticipantVariation, simulate_responses
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -54,16 +56,58 @@ def test_shipped_dataset_matches_its_metadata(robot_name):
     assert "simulated, not the paper's human data" in readme and meta["created"]["command"] in readme
 
 
+def recorded_settings(data) -> tuple[dict, float, dict]:
+    """beta and variation per criterion -> task, and the lapse, as metadata.yaml records them."""
+    beta, variation, lapse = {}, {}, None
+    for criterion in data.criteria:
+        for task in ("contraction", "expansion"):
+            cell = recorded_simulation(data.metadata, criterion, task)
+            beta.setdefault(criterion, {})[task] = cell["beta"]
+            variation.setdefault(criterion, {})[task] = ParticipantVariation(
+                cell["cost_log_sd"], cell["correlation_df"], cell["euclidean_share"])
+            lapse = cell["lapse"]
+    return beta, lapse, variation
+
+
 @pytest.mark.parametrize("robot_name", list(SHIPPED))
 def test_shipped_answers_regenerate_from_the_recorded_seed(robot_name):
     data = load_dataset(SHIPPED[robot_name][0])
     truth = data.metadata["ground_truth"]
-    variation = ParticipantVariation(**truth["variation"])
+    beta, lapse, variation = recorded_settings(data)
     sim = simulate_responses(
         robots.load(robot_name), data.questions, ground_truth.populations(robot_name),
-        truth["participants"], truth["beta"], truth["lapse"], variation, seed=truth["seed"],
+        truth["participants"], beta, lapse, variation, seed=truth["seed"],
     )
     pd.testing.assert_frame_equal(sim.responses, data.responses, check_dtype=False)
+
+
+def readme_table(folder: Path) -> dict[tuple[str, str], list[float]]:
+    rows = {}
+    for line in (folder / "README.md").read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 9 and cells[1] in ("contraction", "expansion"):
+            rows[cells[0], cells[1]] = [float(x) for x in cells[2:]]
+    return rows
+
+
+@pytest.mark.parametrize("robot_name", list(SHIPPED))
+def test_calibrated_datasets_reproduce_their_readme_table_within_the_target(robot_name):
+    """The README's table, recomputed from the files; every cell within the calibration's tolerance of the paper."""
+    folder = SHIPPED[robot_name][0]
+    data = load_dataset(folder)
+    beta, lapse, variation = recorded_settings(data)
+    table = make_dataset_script().kl_table(data, robots.load(robot_name), beta, lapse, variation)
+    shown = readme_table(folder)
+    assert set(shown) == set(table) and len(shown) == 8
+    tolerance = data.metadata["ground_truth"]["calibration"]["tolerance"]
+    assert tolerance == 0.3
+    for (criterion, task), (euclidean, learned, truth) in table.items():
+        paper_e, e, ratio_e, paper_l, l, ratio_l, shown_truth = shown[criterion, task]
+        assert (paper_e, paper_l) == tuple(round(x, 2) for x in PAPER_KL[robot_name][criterion][task])
+        assert (e, l, shown_truth) == (round(euclidean, 2), round(learned, 2), round(truth, 2))
+        assert ratio_e == round(euclidean / PAPER_KL[robot_name][criterion][task][0], 2)
+        assert abs(euclidean / PAPER_KL[robot_name][criterion][task][0] - 1) <= tolerance
+        assert abs(learned / PAPER_KL[robot_name][criterion][task][1] - 1) <= tolerance
 
 
 @pytest.mark.parametrize("robot_name", list(SHIPPED))

@@ -10,8 +10,9 @@ questions: [18, 36, 72, 200]
 replicates: 20            # simulated studies per cell (docs/evaluation.md's numbers: 50)
 at_questions: 36          # where "participants needed" is read (one of questions)
 claims: []                # more claims (true of the planted metric) whose recovery is reported
-simulation:               # null: as the dataset's metadata.yaml records it
+simulation:               # null: as the dataset's metadata.yaml records it (beta and euclidean_share for the criterion and task)
   beta: null
   lapse: null
   cost_log_sd: null
   correlation_df: null    # an integer, none (no correlation variation) or null
+  euclidean_share: null   # share of participants judging by the Euclidean metric, in [0, 1]

@@ -3,7 +3,8 @@ dof: 7
 m: 4
 criteria: [naturalness, similarity, closeness, predictability]
 joint_names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7]
-created: {command: python scripts/make_dataset.py --robot jaco7 --out datasets/jaco7_sim --seed 0 --overwrite, seed: 0, date: '2026-12-13'}
+created: {command: python scripts/make_dataset.py --robot jaco7 --out datasets/jaco7_sim --seed 0 --calibrate --overwrite,
+  seed: 0, date: '2026-12-17'}
 simulated: true
 questions:
   generator: metriclearn.queries.generate
@@ -25,12 +26,23 @@ questions:
     floor: true
 ground_truth:
   simulator: metriclearn.simulate.simulate_responses
-  seed: 1
+  seed: 4
   participants: 20
-  beta: 1.0
+  beta:
+    naturalness: {contraction: 0.5, expansion: 0.35}
+    similarity: {contraction: 4.0, expansion: 5.0}
+    closeness: {contraction: 0.5, expansion: 4.0}
+    predictability: {contraction: 0.5, expansion: 6.0}
   lapse: 0.05
   normalisation: every metric scaled to unit Frobenius norm
-  variation: {cost_log_sd: 0.25, correlation_df: null}
+  variation:
+    cost_log_sd: 0.25
+    correlation_df: null
+    euclidean_share:
+      naturalness: {contraction: 0.5, expansion: 0.4}
+      similarity: {contraction: 0.4, expansion: 0.1}
+      closeness: {contraction: 0.1, expansion: 0.1}
+      predictability: {contraction: 0.4, expansion: 0.1}
   cost_levels: {neutral: 1.0, expensive: 2.0, cheap: 0.5, very_cheap: 0.1}
   eigenvalue_floor: 0.005
   populations:
@@ -57,13 +69,13 @@ ground_truth:
         repaired: false
         stated_min_eigenvalue: 1.0
         metric:
-        - [0.27735009811261463, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        - [0.2773500981126145, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         - [0.0, 0.5547001962252291, 0.0, 0.0, 0.0, 0.0, 0.0]
         - [0.0, 0.0, 0.5547001962252291, 0.0, 0.0, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.27735009811261463, 0.0, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.27735009811261463, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.27735009811261463, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.27735009811261463]
+        - [0.0, 0.0, 0.0, 0.2773500981126145, 0.0, 0.0, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.2773500981126145, 0.0, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.2773500981126145, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.2773500981126145]
       expansion:
         paper: 'expansion, all criteria (diagonal): expensive elbow (3); very cheap shoulder roll (0), shoulder yaw (2), wrist
           roll (4)'
@@ -87,13 +99,13 @@ ground_truth:
         repaired: false
         stated_min_eigenvalue: 1.0
         metric:
-        - [0.03771571432023572, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-        - [0.0, 0.37715714320235716, 0.0, 0.0, 0.0, 0.0, 0.0]
-        - [0.0, 0.0, 0.03771571432023572, 0.0, 0.0, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.7543142864047141, 0.0, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.03771571432023572, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.37715714320235716, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.37715714320235716]
+        - [0.03771571432023571, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        - [0.0, 0.3771571432023571, 0.0, 0.0, 0.0, 0.0, 0.0]
+        - [0.0, 0.0, 0.03771571432023571, 0.0, 0.0, 0.0, 0.0]
+        - [0.0, 0.0, 0.0, 0.7543142864047143, 0.0, 0.0, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.03771571432023571, 0.0, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.3771571432023571, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.3771571432023571]
     similarity:
       contraction:
         paper: 'contraction, all criteria (diagonal): expensive shoulder pitch (1) and shoulder yaw (2)'
@@ -117,13 +129,13 @@ ground_truth:
         repaired: false
         stated_min_eigenvalue: 1.0
         metric:
-        - [0.27735009811261463, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        - [0.2773500981126145, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         - [0.0, 0.5547001962252291, 0.0, 0.0, 0.0, 0.0, 0.0]
         - [0.0, 0.0, 0.5547001962252291, 0.0, 0.0, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.27735009811261463, 0.0, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.27735009811261463, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.27735009811261463, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.27735009811261463]
+        - [0.0, 0.0, 0.0, 0.2773500981126145, 0.0, 0.0, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.2773500981126145, 0.0, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.2773500981126145, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.2773500981126145]
       expansion:
         paper: 'expansion, all criteria (diagonal): expensive elbow (3); very cheap shoulder roll (0), shoulder yaw (2), wrist
           roll (4)'
@@ -147,13 +159,13 @@ ground_truth:
         repaired: false
         stated_min_eigenvalue: 1.0
         metric:
-        - [0.03771571432023572, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-        - [0.0, 0.37715714320235716, 0.0, 0.0, 0.0, 0.0, 0.0]
-        - [0.0, 0.0, 0.03771571432023572, 0.0, 0.0, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.7543142864047141, 0.0, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.03771571432023572, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.37715714320235716, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.37715714320235716]
+        - [0.03771571432023571, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        - [0.0, 0.3771571432023571, 0.0, 0.0, 0.0, 0.0, 0.0]
+        - [0.0, 0.0, 0.03771571432023571, 0.0, 0.0, 0.0, 0.0]
+        - [0.0, 0.0, 0.0, 0.7543142864047143, 0.0, 0.0, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.03771571432023571, 0.0, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.3771571432023571, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.3771571432023571]
     closeness:
       contraction:
         paper: 'contraction, all criteria (diagonal): expensive shoulder pitch (1) and shoulder yaw (2)'
@@ -177,13 +189,13 @@ ground_truth:
         repaired: false
         stated_min_eigenvalue: 1.0
         metric:
-        - [0.27735009811261463, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        - [0.2773500981126145, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         - [0.0, 0.5547001962252291, 0.0, 0.0, 0.0, 0.0, 0.0]
         - [0.0, 0.0, 0.5547001962252291, 0.0, 0.0, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.27735009811261463, 0.0, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.27735009811261463, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.27735009811261463, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.27735009811261463]
+        - [0.0, 0.0, 0.0, 0.2773500981126145, 0.0, 0.0, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.2773500981126145, 0.0, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.2773500981126145, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.2773500981126145]
       expansion:
         paper: 'expansion, all criteria (diagonal): expensive elbow (3); very cheap shoulder roll (0), shoulder yaw (2), wrist
           roll (4)'
@@ -207,13 +219,13 @@ ground_truth:
         repaired: false
         stated_min_eigenvalue: 1.0
         metric:
-        - [0.03771571432023572, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-        - [0.0, 0.37715714320235716, 0.0, 0.0, 0.0, 0.0, 0.0]
-        - [0.0, 0.0, 0.03771571432023572, 0.0, 0.0, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.7543142864047141, 0.0, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.03771571432023572, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.37715714320235716, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.37715714320235716]
+        - [0.03771571432023571, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        - [0.0, 0.3771571432023571, 0.0, 0.0, 0.0, 0.0, 0.0]
+        - [0.0, 0.0, 0.03771571432023571, 0.0, 0.0, 0.0, 0.0]
+        - [0.0, 0.0, 0.0, 0.7543142864047143, 0.0, 0.0, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.03771571432023571, 0.0, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.3771571432023571, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.3771571432023571]
     predictability:
       contraction:
         paper: 'contraction, all criteria (diagonal): expensive shoulder pitch (1) and shoulder yaw (2)'
@@ -237,13 +249,13 @@ ground_truth:
         repaired: false
         stated_min_eigenvalue: 1.0
         metric:
-        - [0.27735009811261463, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        - [0.2773500981126145, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         - [0.0, 0.5547001962252291, 0.0, 0.0, 0.0, 0.0, 0.0]
         - [0.0, 0.0, 0.5547001962252291, 0.0, 0.0, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.27735009811261463, 0.0, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.27735009811261463, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.27735009811261463, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.27735009811261463]
+        - [0.0, 0.0, 0.0, 0.2773500981126145, 0.0, 0.0, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.2773500981126145, 0.0, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.2773500981126145, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.2773500981126145]
       expansion:
         paper: 'expansion, all criteria (diagonal): expensive elbow (3); very cheap shoulder roll (0), shoulder yaw (2), wrist
           roll (4)'
@@ -267,10 +279,42 @@ ground_truth:
         repaired: false
         stated_min_eigenvalue: 1.0
         metric:
-        - [0.03771571432023572, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-        - [0.0, 0.37715714320235716, 0.0, 0.0, 0.0, 0.0, 0.0]
-        - [0.0, 0.0, 0.03771571432023572, 0.0, 0.0, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.7543142864047141, 0.0, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.03771571432023572, 0.0, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.37715714320235716, 0.0]
-        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.37715714320235716]
+        - [0.03771571432023571, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        - [0.0, 0.3771571432023571, 0.0, 0.0, 0.0, 0.0, 0.0]
+        - [0.0, 0.0, 0.03771571432023571, 0.0, 0.0, 0.0, 0.0]
+        - [0.0, 0.0, 0.0, 0.7543142864047143, 0.0, 0.0, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.03771571432023571, 0.0, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.3771571432023571, 0.0]
+        - [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.3771571432023571]
+  calibration:
+    procedure: metriclearn.calibration.calibrate
+    targets: metriclearn.paper_tables.PAPER_KL
+    tolerance: 0.3
+    studies: 16
+    seed: 0
+    prior_weight: 0.005
+    grid:
+      betas: [0.25, 0.35, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0]
+      shares: [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
+    cells:
+      naturalness:
+        contraction: {beta: 0.5, euclidean_share: 0.5, target_euclidean: 5.0758441747, target_learned: 3.5453962573, euclidean: 4.953325925198536,
+          learned: 3.185625051102811, euclidean_se: 0.20137633739223199, learned_se: 0.09938207567504494}
+        expansion: {beta: 0.35, euclidean_share: 0.4, target_euclidean: 11.26325615, target_learned: 2.2152094803, euclidean: 11.825494142745132,
+          learned: 2.1891670429984007, euclidean_se: 0.3716208054703548, learned_se: 0.09577853315535259}
+      similarity:
+        contraction: {beta: 4.0, euclidean_share: 0.4, target_euclidean: 4.7339982443, target_learned: 2.6521939985, euclidean: 4.596720029618572,
+          learned: 2.6469418671661273, euclidean_se: 0.15908012808469532, learned_se: 0.12139523835937055}
+        expansion: {beta: 5.0, euclidean_share: 0.1, target_euclidean: 12.05742235, target_learned: 2.7618380878, euclidean: 11.561724685248187,
+          learned: 2.807855150544488, euclidean_se: 0.2790516375973824, learned_se: 0.1208231335393052}
+      closeness:
+        contraction: {beta: 0.5, euclidean_share: 0.1, target_euclidean: 5.6072539842, target_learned: 2.790643385, euclidean: 5.80973338161434,
+          learned: 2.938520085760185, euclidean_se: 0.29312697181450537, learned_se: 0.12013917677699731}
+        expansion: {beta: 4.0, euclidean_share: 0.1, target_euclidean: 11.556934461, target_learned: 2.4291169369, euclidean: 11.336137901784594,
+          learned: 2.446763197765251, euclidean_se: 0.19145466340215458, learned_se: 0.10108652010333954}
+      predictability:
+        contraction: {beta: 0.5, euclidean_share: 0.4, target_euclidean: 4.8851149143, target_learned: 2.92711599519, euclidean: 4.817398968329936,
+          learned: 2.900614966819596, euclidean_se: 0.14862067951156288, learned_se: 0.10380479335855072}
+        expansion: {beta: 6.0, euclidean_share: 0.1, target_euclidean: 11.49834256, target_learned: 3.2229499891, euclidean: 11.719253580467683,
+          learned: 2.981704930636954, euclidean_se: 0.17351435217592856, learned_se: 0.06890533325642233}
+    answer_seeds_tried: 4

@@ -3,8 +3,8 @@ dof: 3
 m: 4
 criteria: [naturalness, similarity, closeness, predictability]
 joint_names: [shoulder, elbow, wrist]
-created: {command: python scripts/make_dataset.py --robot planar3 --out datasets/planar3_sim --seed 0 --overwrite, seed: 0,
-  date: '2026-12-15'}
+created: {command: python scripts/make_dataset.py --robot planar3 --out datasets/planar3_sim --seed 0 --calibrate --overwrite,
+  seed: 0, date: '2026-12-17'}
 simulated: true
 questions:
   generator: metriclearn.queries.generate
@@ -26,12 +26,23 @@ questions:
     floor: false
 ground_truth:
   simulator: metriclearn.simulate.simulate_responses
-  seed: 1
+  seed: 9
   participants: 23
-  beta: 1.0
+  beta:
+    naturalness: {contraction: 1.5, expansion: 2.5}
+    similarity: {contraction: 2.0, expansion: 2.0}
+    closeness: {contraction: 0.35, expansion: 2.5}
+    predictability: {contraction: 0.75, expansion: 1.5}
   lapse: 0.05
   normalisation: every metric scaled to unit Frobenius norm
-  variation: {cost_log_sd: 0.25, correlation_df: 50}
+  variation:
+    cost_log_sd: 0.25
+    correlation_df: 50
+    euclidean_share:
+      naturalness: {contraction: 0.6, expansion: 0.5}
+      similarity: {contraction: 0.5, expansion: 0.4}
+      closeness: {contraction: 0.5, expansion: 0.5}
+      predictability: {contraction: 0.7, expansion: 0.8}
   cost_levels: {neutral: 1.0, expensive: 2.0, cheap: 0.5, very_cheap: 0.1}
   eigenvalue_floor: 0.005
   populations:
@@ -48,11 +59,11 @@ ground_truth:
         - [0.5, 1.0, 0.5]
         - [0.99, 0.5, 1.0]
         repaired: false
-        stated_min_eigenvalue: 0.010000000000000184
+        stated_min_eigenvalue: 0.010000000000000075
         metric:
-        - [0.3168589439635109, 0.22405310795620678, 0.3136903545238757]
-        - [0.22405310795620678, 0.6337178879270216, 0.22405310795620678]
-        - [0.3136903545238757, 0.22405310795620678, 0.3168589439635109]
+        - [0.3168589439635108, 0.22405310795620675, 0.31369035452387567]
+        - [0.22405310795620675, 0.6337178879270217, 0.22405310795620675]
+        - [0.31369035452387567, 0.22405310795620675, 0.3168589439635108]
       expansion:
         paper: 'expansion naturalness: shoulder-elbow ~.3, elbow-wrist ~.3, shoulder-wrist ~-.25; expensive elbow, neutral
           shoulder, cheap wrist'
@@ -66,11 +77,11 @@ ground_truth:
         - [0.3, 1.0, 0.3]
         - [-0.25, 0.3, 1.0]
         repaired: false
-        stated_min_eigenvalue: 0.4327048496761465
+        stated_min_eigenvalue: 0.43270484967614636
         metric:
-        - [0.4133607997745561, 0.17537413475836997, -0.07307255614932082]
-        - [0.17537413475836997, 0.826721599549112, 0.1240082399323668]
-        - [-0.07307255614932082, 0.1240082399323668, 0.206680399887278]
+        - [0.413360799774556, 0.17537413475836994, -0.07307255614932082]
+        - [0.17537413475836994, 0.8267215995491122, 0.12400823993236681]
+        - [-0.07307255614932082, 0.12400823993236681, 0.20668039988727804]
     similarity:
       contraction:
         paper: 'contraction, all criteria: expensive elbow; shoulder-wrist ~.99; shoulder-elbow and elbow-wrist ~.50'
@@ -84,11 +95,11 @@ ground_truth:
         - [0.5, 1.0, 0.5]
         - [0.99, 0.5, 1.0]
         repaired: false
-        stated_min_eigenvalue: 0.010000000000000184
+        stated_min_eigenvalue: 0.010000000000000075
         metric:
-        - [0.3168589439635109, 0.22405310795620678, 0.3136903545238757]
-        - [0.22405310795620678, 0.6337178879270216, 0.22405310795620678]
-        - [0.3136903545238757, 0.22405310795620678, 0.3168589439635109]
+        - [0.3168589439635108, 0.22405310795620675, 0.31369035452387567]
+        - [0.22405310795620675, 0.6337178879270217, 0.22405310795620675]
+        - [0.31369035452387567, 0.22405310795620675, 0.3168589439635108]
       expansion:
         paper: 'expansion similarity/closeness: shoulder-elbow ~.97, shoulder-wrist ~.4, elbow-wrist negligible, cheap shoulder
           (by an order of magnitude)'
@@ -98,15 +109,15 @@ ground_truth:
         - [0.97, 1.0, 0.0]
         - [0.4, 0.0, 1.0]
         correlations:
-        - [1.0, 0.924979132147286, 0.38203260717580406]
-        - [0.924979132147286, 1.0, 0.016592551517600095]
-        - [0.38203260717580406, 0.016592551517600095, 1.0]
+        - [1.0, 0.9249791321472862, 0.382032607175804]
+        - [0.9249791321472862, 1.0, 0.016592551517600085]
+        - [0.382032607175804, 0.016592551517600085, 1.0]
         repaired: true
         stated_min_eigenvalue: -0.04923781860929832
         metric:
-        - [0.06725423019368199, 0.19672137036338982, 0.0812493767644867]
-        - [0.19672137036338982, 0.6725423019368197, 0.011159192792652041]
-        - [0.0812493767644867, 0.011159192792652041, 0.6725423019368197]
+        - [0.06725423019368199, 0.19672137036338988, 0.0812493767644867]
+        - [0.19672137036338988, 0.6725423019368197, 0.011159192792652034]
+        - [0.0812493767644867, 0.011159192792652034, 0.6725423019368197]
     closeness:
       contraction:
         paper: 'contraction, all criteria: expensive elbow; shoulder-wrist ~.99; shoulder-elbow and elbow-wrist ~.50'
@@ -120,11 +131,11 @@ ground_truth:
         - [0.5, 1.0, 0.5]
         - [0.99, 0.5, 1.0]
         repaired: false
-        stated_min_eigenvalue: 0.010000000000000184
+        stated_min_eigenvalue: 0.010000000000000075
         metric:
-        - [0.3168589439635109, 0.22405310795620678, 0.3136903545238757]
-        - [0.22405310795620678, 0.6337178879270216, 0.22405310795620678]
-        - [0.3136903545238757, 0.22405310795620678, 0.3168589439635109]
+        - [0.3168589439635108, 0.22405310795620675, 0.31369035452387567]
+        - [0.22405310795620675, 0.6337178879270217, 0.22405310795620675]
+        - [0.31369035452387567, 0.22405310795620675, 0.3168589439635108]
       expansion:
         paper: 'expansion similarity/closeness: shoulder-elbow ~.97, shoulder-wrist ~.4, elbow-wrist negligible, cheap shoulder
           (by an order of magnitude)'
@@ -134,15 +145,15 @@ ground_truth:
         - [0.97, 1.0, 0.0]
         - [0.4, 0.0, 1.0]
         correlations:
-        - [1.0, 0.924979132147286, 0.38203260717580406]
-        - [0.924979132147286, 1.0, 0.016592551517600095]
-        - [0.38203260717580406, 0.016592551517600095, 1.0]
+        - [1.0, 0.9249791321472862, 0.382032607175804]
+        - [0.9249791321472862, 1.0, 0.016592551517600085]
+        - [0.382032607175804, 0.016592551517600085, 1.0]
         repaired: true
         stated_min_eigenvalue: -0.04923781860929832
         metric:
-        - [0.06725423019368199, 0.19672137036338982, 0.0812493767644867]
-        - [0.19672137036338982, 0.6725423019368197, 0.011159192792652041]
-        - [0.0812493767644867, 0.011159192792652041, 0.6725423019368197]
+        - [0.06725423019368199, 0.19672137036338988, 0.0812493767644867]
+        - [0.19672137036338988, 0.6725423019368197, 0.011159192792652034]
+        - [0.0812493767644867, 0.011159192792652034, 0.6725423019368197]
     predictability:
       contraction:
         paper: 'contraction, all criteria: expensive elbow; shoulder-wrist ~.99; shoulder-elbow and elbow-wrist ~.50'
@@ -156,11 +167,11 @@ ground_truth:
         - [0.5, 1.0, 0.5]
         - [0.99, 0.5, 1.0]
         repaired: false
-        stated_min_eigenvalue: 0.010000000000000184
+        stated_min_eigenvalue: 0.010000000000000075
         metric:
-        - [0.3168589439635109, 0.22405310795620678, 0.3136903545238757]
-        - [0.22405310795620678, 0.6337178879270216, 0.22405310795620678]
-        - [0.3136903545238757, 0.22405310795620678, 0.3168589439635109]
+        - [0.3168589439635108, 0.22405310795620675, 0.31369035452387567]
+        - [0.22405310795620675, 0.6337178879270217, 0.22405310795620675]
+        - [0.31369035452387567, 0.22405310795620675, 0.3168589439635108]
       expansion:
         paper: 'expansion predictability: shoulder-elbow ~.70, shoulder-wrist ~-.65 (elbow-wrist not stated: 0); expensive
           elbow, neutral shoulder, cheap wrist'
@@ -176,6 +187,38 @@ ground_truth:
         repaired: false
         stated_min_eigenvalue: 0.04475134127286012
         metric:
-        - [0.3619650123430411, 0.35832708069205144, -0.1663661446070239]
-        - [0.35832708069205144, 0.7239300246860821, 0.0]
-        - [-0.1663661446070239, 0.0, 0.18098250617152054]
+        - [0.36196501234304096, 0.3583270806920513, -0.16636614460702384]
+        - [0.3583270806920513, 0.7239300246860821, 0.0]
+        - [-0.16636614460702384, 0.0, 0.18098250617152054]
+  calibration:
+    procedure: metriclearn.calibration.calibrate
+    targets: metriclearn.paper_tables.PAPER_KL
+    tolerance: 0.3
+    studies: 16
+    seed: 0
+    prior_weight: 0.005
+    grid:
+      betas: [0.25, 0.35, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0]
+      shares: [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
+    cells:
+      naturalness:
+        contraction: {beta: 1.5, euclidean_share: 0.6, target_euclidean: 8.531006144, target_learned: 2.090473224, euclidean: 8.886439664414668,
+          learned: 2.207788516034489, euclidean_se: 0.16445142129091433, learned_se: 0.10146451501016164}
+        expansion: {beta: 2.5, euclidean_share: 0.5, target_euclidean: 3.840278556, target_learned: 1.900694689, euclidean: 3.636421513793151,
+          learned: 1.7947302890293502, euclidean_se: 0.14223825235266, learned_se: 0.06524973828537964}
+      similarity:
+        contraction: {beta: 2.0, euclidean_share: 0.5, target_euclidean: 12.0261777, target_learned: 2.520342637, euclidean: 11.846302859070144,
+          learned: 2.5080895455641583, euclidean_se: 0.2147015306829635, learned_se: 0.0869392625256895}
+        expansion: {beta: 2.0, euclidean_share: 0.4, target_euclidean: 2.666917419, target_learned: 1.664360558, euclidean: 2.774378220218513,
+          learned: 1.66967712226534, euclidean_se: 0.10714053579531824, learned_se: 0.08678772961695479}
+      closeness:
+        contraction: {beta: 0.35, euclidean_share: 0.5, target_euclidean: 13.22421051, target_learned: 2.141058327, euclidean: 13.427893307794898,
+          learned: 2.057081087670885, euclidean_se: 0.45548902399665325, learned_se: 0.12064716058218425}
+        expansion: {beta: 2.5, euclidean_share: 0.5, target_euclidean: 2.699116968, target_learned: 1.968807375, euclidean: 2.9037676546081643,
+          learned: 2.0708048140408155, euclidean_se: 0.0986327452223908, learned_se: 0.1078079662226554}
+      predictability:
+        contraction: {beta: 0.75, euclidean_share: 0.7, target_euclidean: 6.767907939, target_learned: 1.594664342, euclidean: 7.093147795418337,
+          learned: 1.8672602336445117, euclidean_se: 0.15628749548740103, learned_se: 0.05515364288088818}
+        expansion: {beta: 1.5, euclidean_share: 0.8, target_euclidean: 2.320071361, target_learned: 1.66843745, euclidean: 2.578604278430193,
+          learned: 1.5790292814443325, euclidean_se: 0.12561309823109687, learned_se: 0.0817545337072628}
+    answer_seeds_tried: 9

@@ -152,11 +152,11 @@ def run_bootstrap(data: EvaluationData, settings: Mapping[str, Any], folder: Pat
     probabilities = claim_probabilities(claims, replicates)
     write_atomic(folder / "intervals.csv", lambda p: intervals.to_csv(p, index=False))
     write_atomic(folder / "claims.csv", lambda p: probabilities.to_csv(p, index=False))
-    from metriclearn.plots import interval_figure
+    from metriclearn.plots import interval_figure, save_png
 
     title = f"{data.robot.name} {data.criterion} {data.task or 'both tasks'} {data.model.family}: {total} participant bootstrap replicates"
     figure = interval_figure(intervals, title)
-    write_atomic(folder / "intervals.png", lambda p: figure.savefig(p, format="png", dpi=120, metadata={"Software": None}))
+    write_atomic(folder / "intervals.png", lambda p: save_png(figure, p, dpi=120))
     if writer is not None:
         writer.add_figure("bootstrap/intervals", figure, 0)
         for row in probabilities.itertuples():
@@ -189,7 +189,7 @@ def run_recovery(data: EvaluationData, settings: Mapping[str, Any], folder: Path
     if table_file.exists():
         raise MetricLearnError(f"{table_file} is of an interrupted recovery: a recovery starts over (resume=true is for "
                                "bootstraps); pass overwrite=true")
-    simulation = recorded_simulation(data.metadata, **(settings.get("simulation") or {}))
+    simulation = recorded_simulation(data.metadata, data.criterion, data.task, **(settings.get("simulation") or {}))
     families = settings.get("families") or [data.model.family]
     at = settings["at_questions"]
     if at not in settings["questions"]:
@@ -203,11 +203,11 @@ def run_recovery(data: EvaluationData, settings: Mapping[str, Any], folder: Path
                            settings["questions"], settings["replicates"], seed, data.task, data.criterion,
                            settings.get("claims") or (), m=data.choices.shape[1], normalization=data.model.normalization,
                            threads=None, progress=progress, on_cell=append, **simulation)
-    from metriclearn.plots import recovery_figure
+    from metriclearn.plots import recovery_figure, save_png
 
     title = f"{data.robot.name} {data.criterion} {data.task}: recovery of the planted metric"
     figure = recovery_figure(table, title=title)
-    write_atomic(folder / "recovery.png", lambda p: figure.savefig(p, format="png", dpi=120, metadata={"Software": None}))
+    write_atomic(folder / "recovery.png", lambda p: save_png(figure, p, dpi=120))
     if writer is not None:
         writer.add_figure("recovery/alignment", figure, 0)
     needed = participants_needed(table, at)
