@@ -12,7 +12,10 @@ Inside:
   near ties, jumps under a perturbed start, distinct solutions (collapse);
 - `effects`: all of them per (metric, task, draw) (`measure_effects`) and their means with
   Student-t intervals over the draws (`summarize`, from `intervals`);
-- `claims`: the paper's claims next to the measurement, judged by stated rules (`judge_claims`).
+- `claims`: the paper's claims next to the measurement, judged by stated rules (`judge_claims`);
+- `start_dependence`: the 7-DOF experiment behind the paper's Fig. "constantproblems": the best
+  constant metric of one band of shoulder-yaw starts against another's, and the held-out KL a
+  band loses with another's or one pooled metric (`start_dependence`, `scripts/start_dependence.py`).
 
 `scripts/metric_effects.py` writes the tables (docs/analysis.md). Importing this package loads
 neither matplotlib, Lightning nor Hydra (link points come from the robot's pytorch-kinematics
@@ -34,6 +37,7 @@ from metriclearn.analysis.effects import EffectSettings, measure_effects, quanti
 from metriclearn.analysis.families import (FAMILIES, JOINT_ROLES, NamedMetric, family_names, from_checkpoint,
                                            from_matrix, named_metric)
 from metriclearn.analysis.intervals import mean_interval
+from metriclearn.analysis.start_dependence import REGIONS, StartDependence, start_dependence
 
 __all__ = [
     "CLAIMS",
@@ -41,6 +45,8 @@ __all__ = [
     "FAMILIES",
     "JOINT_ROLES",
     "NamedMetric",
+    "REGIONS",
+    "StartDependence",
     "TASKS",
     "TaskDraw",
     "draw_task",
@@ -52,5 +58,6 @@ __all__ = [
     "measure_effects",
     "named_metric",
     "quantity_names",
+    "start_dependence",
     "summarize",
 ]
