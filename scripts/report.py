@@ -66,9 +66,10 @@ def _read_csv(path: Path, expected: str) -> pd.DataFrame:
 def effects_tables(folder: str | Path) -> tuple[pd.DataFrame, pd.DataFrame]:
     """`folder`/effects.csv and `folder`/claims.csv, checked: the Section III table and its claims."""
     folder = Path(folder)
-    expected = "a CSV with the columns robot, metric, task, then quantities (with <name>_lo, <name>_hi intervals)"
+    expected = ("a CSV with the columns robot, metric, task (and descriptors such as family, draws), then quantities "
+                "(with <name>_lo, <name>_hi intervals), as scripts/metric_effects.py writes it")
     effects = _read_csv(folder / "effects.csv", expected)
-    if tuple(effects.columns[:3]) != EFFECTS_KEYS or len(effects.columns) < 4:
+    if any(key not in effects.columns for key in EFFECTS_KEYS) or len(effects.columns) <= len(EFFECTS_KEYS):
         raise MetricLearnError(f"{folder / 'effects.csv'} has the columns {list(effects.columns)}; expected {expected}")
     orphans = [c for c in effects.columns if c.endswith(("_lo", "_hi")) and c[:-3] not in effects.columns]
     if orphans:

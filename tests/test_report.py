@@ -215,3 +215,21 @@ def test_errors_are_one_line_naming_the_path_and_the_expected_form(sweeps, tmp_p
     assert f"{bad / 'claims.csv'}: expected a CSV with the columns claim, paper" in _fails(
         capsys, str(sweeps["train"]), "--effects", str(bad), "--out", out)
     assert not Path(out).exists()
+
+
+def test_the_report_takes_what_metric_effects_writes(sweeps, tmp_path):
+    """The Section III table as scripts/metric_effects.py writes it (descriptor columns family and draws included)."""
+    effects = tmp_path / "effects"
+    subprocess.run([sys.executable, str(REPO / "scripts" / "metric_effects.py"), "--robot", "planar3", "--out", str(effects),
+                    "--metrics", "cheap_wrist:10", "--starts", "8", "--targets", "1", "--draws", "2", "--no-progress"],
+                   check=True, capture_output=True, timeout=300)
+    out = tmp_path / "report.html"
+    report.main([str(sweeps["train"]), "--effects", str(effects), "--out", str(out)])
+    page = _parse(out)
+    _self_contained(page)
+    written = pd.read_csv(effects / "effects.csv")
+    table = page.tables[1]
+    assert table["header"] == list(written.columns) and len(table["rows"]) == len(written)
+    assert {"family", "draws"} <= set(written.columns)
+    assert [row[written.columns.get_loc("metric")] for row in table["rows"]] == written["metric"].tolist()
+    assert len(page.tables[2]["rows"]) == len(pd.read_csv(effects / "claims.csv"))
