@@ -7,7 +7,7 @@ import torch
 
 from metriclearn import ground_truth
 from metriclearn.batched_fit import fit_batched
-from metriclearn.calibration import calibrate, euclidean_kl, within
+from metriclearn.calibration import calibrate, euclidean_kl
 from metriclearn.data import PreferenceData, PreferenceDataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.queries import generate
@@ -47,8 +47,10 @@ def test_calibration_recovers_the_settings_that_produced_a_table(planar3, questi
     for task, (beta, share) in PLANTED.items():
         cell = cells["closeness", task]
         assert (cell.beta, cell.euclidean_share) == (beta, share)
-        # its own expectation there agrees with the independent studies within the simulation noise
-        assert within(cell.euclidean, table[task][0], 0.15) and within(cell.learned, table[task][1], 0.15)
+        # its own expectation there agrees with the independent studies' within the simulation noise: four standard
+        # errors of a difference of two means of STUDIES studies
+        assert abs(cell.euclidean - table[task][0]) <= 4 * 2**0.5 * cell.euclidean_se
+        assert abs(cell.learned - table[task][1]) <= 4 * 2**0.5 * cell.learned_se
         assert cell.target_euclidean == table[task][0] and cell.euclidean_se > 0
 
 

@@ -16,6 +16,7 @@ import pytest
 from hydra import compose, initialize_config_module
 
 from metriclearn import MetricLearnError
+from metriclearn.data import load_dataset
 from metriclearn.evaluate import run
 from metriclearn.train import CONFIG_PACKAGE
 
@@ -157,7 +158,10 @@ def test_recovery_writes_its_table_and_figure_and_names_the_participants_needed(
     table = pd.read_csv(tmp_path / "recovery.csv")
     assert sorted(zip(table["participants"], table["questions"])) == [(5, 18), (5, 36), (200, 18), (200, 36)]
     assert (tmp_path / "recovery.png").read_bytes().startswith(b"\x89PNG")
-    assert record["simulation"] == {"beta": 1.0, "lapse": 0.05, "cost_log_sd": 0.25, "correlation_df": 50}  # the dataset's
+    recorded = load_dataset("datasets/planar3_sim").metadata["ground_truth"]  # the dataset's, for naturalness contraction
+    assert record["simulation"] == {"beta": recorded["beta"]["naturalness"]["contraction"], "lapse": 0.05, "cost_log_sd": 0.25,
+                                    "correlation_df": 50,
+                                    "euclidean_share": recorded["variation"]["euclidean_share"]["naturalness"]["contraction"]}
     assert [(r["family"], r["threshold"]) for r in record["participants_needed"]] == [("full", 0.95), ("full", 0.99)]
     more = table[table["questions"] == 36].set_index("participants")["alignment_mean"]
     assert more[200] > more[5]
