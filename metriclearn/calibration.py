@@ -48,7 +48,7 @@ from metriclearn.choice_model import choice_probabilities, kl_divergence
 from metriclearn.data.format import choice_count, question_tensors
 from metriclearn.errors import MetricLearnError
 from metriclearn.robots import Robot
-from metriclearn.simulate import ParticipantVariation, participant_metrics
+from metriclearn.simulate import ParticipantVariation, study_frequencies
 
 __all__ = ["BETAS", "SHARES", "PRIOR_WEIGHT", "CellCalibration", "calibrate", "euclidean_kl", "within"]
 
@@ -88,15 +88,6 @@ def euclidean_kl(probs: torch.Tensor, start: torch.Tensor, choices: torch.Tensor
 def within(value: float, target: float, tolerance: float) -> bool:
     """|value / target - 1| <= tolerance."""
     return abs(value / target - 1.0) <= tolerance
-
-
-def _study_frequencies(robot, start, choices, population, beta, variation, participants, lapse, studies, generator):
-    """Answer frequencies (studies, n, m) of `studies` studies of `participants` people each."""
-    metrics = participant_metrics(*population, variation, participants * studies, generator, studies=studies)
-    probs = choice_probabilities(metrics[:, None], start, choices, robot.continuous, beta, lapse)  # (S P, n, m)
-    m = choices.shape[-2]
-    picks = torch.multinomial(probs.reshape(-1, m), 1, generator=generator).reshape(studies, participants, -1)
-    return torch.nn.functional.one_hot(picks, m).sum(1).to(torch.float64) / participants
 
 
 def calibrate(
@@ -151,9 +142,9 @@ def calibrate(
             if criterion not in populations or task not in populations[criterion]:
                 raise MetricLearnError(f"no population metric for criterion {criterion!r}, task {task!r} to calibrate")
             for beta, share in grid:
-                frequencies.append(_study_frequencies(robot, start, choice, populations[criterion][task], beta,
-                                                      replace(variation, euclidean_share=share), participants, lapse,
-                                                      studies, generator))
+                frequencies.append(study_frequencies(*populations[criterion][task], replace(variation, euclidean_share=share),
+                                                     start, choice, robot.continuous, participants, studies, beta, lapse,
+                                                     generator))
                 bar.update()
         probs = torch.cat(frequencies)  # (criteria * grid * studies, n, m)
         learned = fit_batched(family, robot.dof, start, choice, probs, continuous=robot.continuous.tolist()).kl

@@ -37,6 +37,7 @@ __all__ = [
     "participant_metrics",
     "Simulation",
     "simulate_responses",
+    "study_frequencies",
     "per_cell",
 ]
 
@@ -109,6 +110,20 @@ def participant_metrics(
         metrics = torch.where(euclidean[:, None, None], torch.eye(d, dtype=torch.float64) / d**0.5, metrics)
     return metrics
 
+
+
+def study_frequencies(
+    costs: torch.Tensor, correlations: torch.Tensor, variation: ParticipantVariation, start: torch.Tensor,
+    choices: torch.Tensor, continuous, participants: int, studies: int, beta: float, lapse: float,
+    generator: torch.Generator,
+) -> torch.Tensor:
+    """Answer frequencies (studies, n, m) of `studies` studies of `participants` new people each, answering the
+    questions start (n, d), choices (n, m, d); each study has its own Euclidean-minded count (`participant_metrics`)."""
+    metrics = participant_metrics(costs, correlations, variation, participants * studies, generator, studies=studies)
+    probs = choice_probabilities(metrics[:, None], start, choices, continuous, beta, lapse)  # (S P, n, m)
+    m = choices.shape[-2]
+    picks = torch.multinomial(probs.reshape(-1, m), 1, generator=generator).reshape(studies, participants, -1)
+    return torch.nn.functional.one_hot(picks, m).sum(1).to(torch.float64) / participants
 
 def per_cell(value, criterion: str, task: str, name: str):
     """A setting that is one value for every (criterion, task) or a mapping criterion -> task -> value."""

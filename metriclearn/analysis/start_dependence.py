@@ -106,13 +106,11 @@ def summarize(heldout: pd.DataFrame, metrics: Mapping[str, torch.Tensor]) -> dic
     kl = heldout.set_index(["fit", "eval_region"])["kl"]
     names = [r for r in metrics if r != "pooled"]
     for name in names:
-        m = metrics[name]
-        row[f"corr_pitch_elbow[{name}]"] = float(m[PITCH, ELBOW] / (m[PITCH, PITCH] * m[ELBOW, ELBOW]).sqrt())
         row[f"kl_own[{name}]"] = float(kl[name, name])
         row[f"kl_pooled[{name}]"] = float(kl["pooled", name])
         row[f"kl_worst_other[{name}]"] = max(float(kl[other, name]) for other in names if other != name)
-    pooled = metrics["pooled"]
-    row["corr_pitch_elbow[pooled]"] = float(pooled[PITCH, ELBOW] / (pooled[PITCH, PITCH] * pooled[ELBOW, ELBOW]).sqrt())
+    for name, m in metrics.items():
+        row[f"corr_pitch_elbow[{name}]"] = float(m[PITCH, ELBOW] / (m[PITCH, PITCH] * m[ELBOW, ELBOW]).sqrt())
     for i, a in enumerate(names):
         for b in names[i + 1:]:
             row[f"alignment[{a} | {b}]"] = float(alignment(metrics[a], metrics[b][None])[0])

@@ -38,7 +38,6 @@ from tqdm.auto import tqdm
 
 from metriclearn import queries, robots
 from metriclearn.batched_fit import fit_batched
-from metriclearn.choice_model import choice_probabilities
 from metriclearn.data.format import question_tensors
 from metriclearn.errors import MetricLearnError
 from metriclearn.metrics import METRICS
@@ -46,7 +45,7 @@ from metriclearn.metrics import NORMALIZATIONS
 from metriclearn.evaluation.claims import Claim, paper_claims
 from metriclearn.evaluation.directions import constrained_directions
 from metriclearn.evaluation.quantities import matrix_quantities, normalised
-from metriclearn.simulate import ParticipantVariation, participant_metrics, per_cell
+from metriclearn.simulate import ParticipantVariation, per_cell, study_frequencies
 from metriclearn.threads import torch_threads
 
 __all__ = ["alignment", "participants_needed", "planted_claims", "recorded_simulation", "recovery_table", "scaled_error"]
@@ -292,15 +291,12 @@ def _frequencies(planted, variation, start, choices, continuous, n, replicates, 
     costs = planted.diagonal()
     correlations = planted / (costs[:, None] * costs[None, :]).sqrt()
     correlations.fill_diagonal_(1.0)
-    q, m = choices.shape[:2]
-    chunk = max(1, _CHUNK // (n * q))
+    chunk = max(1, _CHUNK // (n * choices.shape[0]))
     out = []
     for first in range(0, replicates, chunk):
         r = min(chunk, replicates - first)
-        personal = participant_metrics(costs, correlations, variation, r * n, generator)
-        probs = choice_probabilities(personal[:, None], start, choices, continuous, beta, lapse)  # (r n, Q, m)
-        picks = torch.multinomial(probs.reshape(-1, m), 1, generator=generator).reshape(r, n, q)
-        out.append(torch.nn.functional.one_hot(picks, m).sum(1).to(torch.float64) / n)
+        # each of the r studies its own Euclidean-minded count, as in a dataset's simulation
+        out.append(study_frequencies(costs, correlations, variation, start, choices, continuous, n, r, beta, lapse, generator))
     return torch.cat(out)
 
 
