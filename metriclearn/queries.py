@@ -1,16 +1,20 @@
 """The paper's question generator: a start, an end-effector target and m feasible choices.
 
 Protocol (paper, "Data: Queries"): sample the feasible set of "end effector at the target";
-keep the configurations whose elbow stays on the start's side of pi (no flip), that respect
-the joint limits (the wrist's among them) and do not self-collide; sort them by the wrist
+keep the configurations whose elbow stays on the start's side of pi (no flip,
+`robots.branch.same_branch`), that respect the joint limits (the wrist's among them) and do not
+collide (`metriclearn.clearance.Clearance` of the robot in the scene); sort them by the wrist
 joint and pick m at evenly spaced positions of that order. The feasible set is the analytic
 curve for planar3 (`robot.ik_curve` on a dense grid of hand angles) and, for jaco7, IK from many
 random seeds, deduplicated. The jaco7 sort key is joint_6 (index 5), the wrist pitch: it
 is the limited bending joint nearest the hand, the counterpart of the planar wrist (the wrist
 rolls are continuous, so their order would depend on the wrap point).
 
-jaco7 also keeps every link point above the base plane z = 0, for starts, targets and choices:
-the arm is table-mounted (the paper's bookshelf scenes); planar3 has no such plane.
+The scene is the robot's default (`scene.ROBOT_SCENES`: jaco7 table-mounted, every link point
+above the base plane z = 0; planar3 in free space) unless one is given (`scene=`, e.g. the
+bookshelf, stored with a dataset in metadata.yaml). The projection's collision-free goals
+(`project(..., collision_free=True, scene=...)`) are judged by the same `Clearance` and
+`same_branch`: a question's choices and a robot's goal pass or fail by one rule.
 
 >>> from metriclearn import robots
 >>> table = generate(robots.load("planar3"), n_contraction=1, n_expansion=1, m=4, seed=0, progress=False)
@@ -29,7 +33,10 @@ from tqdm.auto import tqdm
 
 from metriclearn.data.format import questions_frame
 from metriclearn.errors import MetricLearnError
+from metriclearn.clearance import Clearance
 from metriclearn.robots import Robot
+from metriclearn.robots.branch import same_branch
+from metriclearn.scene import Scene, robot_scene
 
 __all__ = [
     "QuerySettings",
@@ -37,6 +44,7 @@ __all__ = [
     "SAMPLERS",
     "Question",
     "feasible_set",
+    "collision_rule",
     "admissible",
     "spread_choices",
     "valid_pose",
@@ -51,7 +59,7 @@ __all__ = [
 class QuerySettings:
     """Per-robot generator settings.
 
-    elbow, wrist: joint indices of the no-flip joint and of the sort key.
+    wrist: the joint index of the sort key (the no-flip elbow is `robots.branch.ELBOWS`').
     sampler: "curve" (planar3's analytic curve) or "ik" (IK from random seeds).
     samples: grid points of the hand angle ("curve") or IK seeds ("ik").
     ik_iterations: IK iteration cap; seeds that have not converged by then are discarded.
@@ -61,10 +69,8 @@ class QuerySettings:
     start_band: the start's end effector lies within these fractions of the reach from the base.
     contraction_within: contraction targets lie within this fraction of the reach (bring an object close).
     expansion_beyond: expansion targets lie beyond this fraction of the reach (reach for a far object).
-    floor: whether link points must stay above the base plane (z >= 0).
     """
 
-    elbow: int
     wrist: int
     sampler: str
     samples: int
@@ -75,17 +81,16 @@ class QuerySettings:
     start_band: tuple[float, float] = (0.0, 1.0)
     contraction_within: float = 1.0
     expansion_beyond: float = 0.0
-    floor: bool = False
 
 
 QUERY_SETTINGS = {
     "planar3": QuerySettings(
-        elbow=1, wrist=2, sampler="curve", samples=3600,
+        wrist=2, sampler="curve", samples=3600,
         start_band=(0.4, 0.95), contraction_within=0.6, expansion_beyond=0.75,
     ),
     "jaco7": QuerySettings(
-        elbow=3, wrist=5, sampler="ik", samples=256,
-        start_band=(0.3, 0.9), contraction_within=0.5, expansion_beyond=0.65, floor=True,
+        wrist=5, sampler="ik", samples=256,
+        start_band=(0.3, 0.9), contraction_within=0.5, expansion_beyond=0.65,
     ),
 }
 
@@ -132,21 +137,19 @@ def feasible_set(robot: Robot, target: torch.Tensor, generator: torch.Generator 
     return SAMPLERS[settings.sampler](robot, target, settings, generator or torch.Generator())
 
 
-def _above_floor(robot: Robot, q: torch.Tensor) -> torch.Tensor:
-    if not _settings(robot).floor:
-        return torch.ones(q.shape[:-1], dtype=torch.bool)
-    return (robot.points(q)[..., 1:, 2] >= 0).all(-1)
+def collision_rule(robot: Robot, scene: Scene | None = None) -> Clearance:
+    """The robot's collision constraints in `scene` (default: the robot's own, `robot_scene`)."""
+    return Clearance(robot, robot_scene(robot) if scene is None else scene)
 
 
-def admissible(robot: Robot, q_start: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+def admissible(robot: Robot, q_start: torch.Tensor, q: torch.Tensor, scene: Scene | None = None) -> torch.Tensor:
     """The paper's filters on candidate goals q (..., d) for a start (d,): bool (...).
 
-    The elbow stays on the start's side of pi, every limited joint is within its limits,
-    no self-collision (and, where the settings say so, the arm stays above the base plane).
+    The elbow stays on the start's side of pi (`same_branch`), every limited joint is within its
+    limits, and q does not collide (`collision_rule`: self-collision, the scene's base plane
+    and obstacles).
     """
-    elbow = _settings(robot).elbow
-    same_side = (q[..., elbow] < math.pi) == (q_start[elbow] < math.pi)
-    return same_side & robot.within_limits(q) & ~robot.self_collision(q) & _above_floor(robot, q)
+    return same_branch(robot, q_start, q) & robot.within_limits(q) & ~collision_rule(robot, scene).collides(q)
 
 
 def spread_choices(candidates: torch.Tensor, m: int, wrist: int) -> torch.Tensor:
@@ -157,7 +160,8 @@ def spread_choices(candidates: torch.Tensor, m: int, wrist: int) -> torch.Tensor
 
 
 def make_question(
-    robot: Robot, q_start: torch.Tensor, target: torch.Tensor, m: int = 4, generator: torch.Generator | None = None
+    robot: Robot, q_start: torch.Tensor, target: torch.Tensor, m: int = 4, generator: torch.Generator | None = None,
+    scene: Scene | None = None,
 ) -> Question:
     """The question for a given start (d,) and target (workspace_dim,).
 
@@ -166,7 +170,7 @@ def make_question(
     if m < 2:
         raise MetricLearnError(f"m={m!r}; a question needs at least 2 choices")
     candidates = feasible_set(robot, target, generator)
-    candidates = candidates[admissible(robot, q_start, candidates)]
+    candidates = candidates[admissible(robot, q_start, candidates, scene)]
     if candidates.shape[0] < m:
         raise MetricLearnError(
             f"target {target.tolist()} from start {q_start.tolist()} leaves {candidates.shape[0]} admissible "
@@ -176,10 +180,10 @@ def make_question(
     return Question(q_start, target, robot.task(q_start, target), choices)
 
 
-def valid_pose(robot: Robot, q: torch.Tensor) -> torch.Tensor:
-    """Whether configurations q (..., d) may be a start or give a target: no self-collision
-    (and, where the settings say so, above the base plane): bool (...)."""
-    return ~robot.self_collision(q) & _above_floor(robot, q)
+def valid_pose(robot: Robot, q: torch.Tensor, scene: Scene | None = None) -> torch.Tensor:
+    """Whether configurations q (..., d) may be a start or give a target: no collision
+    (`collision_rule`): bool (...)."""
+    return ~collision_rule(robot, scene).collides(q)
 
 
 def target_distances(
@@ -212,15 +216,15 @@ def fits_task(robot: Robot, task: str, q_start: torch.Tensor, target: torch.Tens
     return (low_start <= r_start) & (r_start <= high_start) & (low <= r_target) & (r_target <= high)
 
 
-def _sample_question(robot: Robot, task: str, m: int, generator: torch.Generator, max_attempts: int) -> Question:
+def _sample_question(robot: Robot, task: str, m: int, generator: torch.Generator, max_attempts: int, scene: Scene | None) -> Question:
     """Rejection-sample a start and a target (the end effector of another valid pose) for `task`."""
     for _ in range(max_attempts):
         start, goal = robot.sample(2, generator)
         target = robot.end_effector(goal)
-        if not bool(valid_pose(robot, start) & valid_pose(robot, goal) & fits_task(robot, task, start, target)):
+        if not bool(valid_pose(robot, start, scene) & valid_pose(robot, goal, scene) & fits_task(robot, task, start, target)):
             continue
         try:
-            return make_question(robot, start, target, m, generator)
+            return make_question(robot, start, target, m, generator, scene)
         except MetricLearnError:
             continue  # too few admissible choices for this target: draw another
     raise MetricLearnError(f"{robot.name}: no {task} question with m={m} choices found in {max_attempts} attempts")
@@ -234,10 +238,12 @@ def generate(
     seed: int = 0,
     max_attempts: int = 1000,
     progress: bool = True,
+    scene: Scene | None = None,
 ) -> pd.DataFrame:
     """Questions in the questions.csv schema: ids 0.. with the contraction questions first.
 
-    Deterministic for a seed (one torch.Generator drives every draw).
+    Deterministic for a seed (one torch.Generator drives every draw). `scene`: what starts,
+    targets and choices must stay clear of (default: the robot's own, `robot_scene`).
     """
     if n_contraction < 0 or n_expansion < 0 or n_contraction + n_expansion == 0:
         raise MetricLearnError(
@@ -248,7 +254,7 @@ def generate(
     generator = torch.Generator().manual_seed(seed)
     tasks = ["contraction"] * n_contraction + ["expansion"] * n_expansion
     questions = [
-        _sample_question(robot, task, m, generator, max_attempts)
+        _sample_question(robot, task, m, generator, max_attempts, scene)
         for task in tqdm(tasks, desc=f"{robot.name} questions", disable=not progress)
     ]
     targets, starts, choices = (torch.stack([getattr(q, k) for q in questions]) for k in ("target", "start", "choices"))

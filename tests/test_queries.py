@@ -29,7 +29,7 @@ def check_invariants(robot, table: pd.DataFrame, m: int, tol: float) -> None:
     # every choice satisfies the constraint
     assert ((robot.end_effector(choices) - targets[:, None]).norm(dim=-1) <= tol).all()
     # the elbow does not flip: all choices on the start's side of pi
-    elbow = settings.elbow
+    elbow = robot.joint_names.index({"planar3": "elbow", "jaco7": "joint_4"}[robot.name])
     assert ((choices[..., elbow] < math.pi) == (starts[:, None, elbow] < math.pi)).all()
     assert robot.within_limits(choices).all() and robot.within_limits(starts).all()
     assert not robot.self_collision(choices).any() and not robot.self_collision(starts).any()

@@ -30,6 +30,7 @@ import torch
 from metriclearn import robots
 from metriclearn.data import format as fmt
 from metriclearn.errors import MetricLearnError
+from metriclearn.scene import SCENES, Scene
 
 __all__ = [
     "location",
@@ -213,6 +214,11 @@ def validate_metadata(file: str, metadata: object) -> robots.Robot:
         robot = robots.load(name, **options)
     except (MetricLearnError, TypeError) as exc:  # TypeError: an option name that is not text
         _key(file, "robot_options", f"{shown(dict(options))} cannot build robot {name!r}: {shown(str(exc), 300)}")
+    if "scene" in metadata:
+        try:
+            Scene.from_dict(metadata["scene"], "scene").check(robot.workspace_dim, "scene")
+        except MetricLearnError as exc:
+            _key(file, "scene", f"{shown(str(exc), 300)} (a name in {sorted(SCENES)} or a mapping: see datasets/README.md)")
     dof, joint_names, m, criteria = (metadata[key] for key in ("dof", "joint_names", "m", "criteria"))
     _typed(file, "dof", dof, _is_int(dof), "an integer")
     if dof != robot.dof:

@@ -25,16 +25,20 @@ from __future__ import annotations
 import torch
 from tqdm.auto import tqdm
 
+from collections.abc import Sequence
+
+from metriclearn.clearance import Clearance
 from metriclearn.constraints.base import Constraint
 from metriclearn.errors import MetricLearnError
 from metriclearn.projection.inputs import batch_shape, check_constraint, check_metric, check_options, check_start
 from metriclearn.projection.methods import METHODS, choose_method
 from metriclearn.projection.problem import Problem
-from metriclearn.projection.result import FEASIBILITY_TOL, Projection, select
+from metriclearn.projection.result import FEASIBILITY_TOL, STATUS, Projection, select
 from metriclearn.robots import Robot
+from metriclearn.scene import SCENES, Box, Scene, Sphere, robot_scene
 from metriclearn.threads import torch_threads
 
-__all__ = ["project", "Projection", "METHODS", "DEFAULTS", "FEASIBILITY_TOL"]
+__all__ = ["project", "Projection", "METHODS", "DEFAULTS", "FEASIBILITY_TOL", "STATUS", "goal_set", "collision_rule"]
 
 #: project()'s options and their defaults (checked by `inputs.check_options`).
 DEFAULTS = {
@@ -50,20 +54,33 @@ DEFAULTS = {
     "chunk_size": 4096,  # problems solved together (memory ~ chunk_size * starts)
     "progress": False,  # a tqdm bar over chunks
     "threads": 1,  # torch intra-op threads during the call (restored after); None: torch's own setting
+    "collision_free": False,  # no self-collision, and the robot's default scene (jaco7: above the table, z >= 0)
+    "obstacles": (),  # metriclearn.scene.Sphere / Box obstacles in the base frame
+    "scene": None,  # a metriclearn.scene.Scene (its base plane and obstacles), or a name in SCENES
+    "keep_branch": False,  # the elbow stays on the start's side of pi (metriclearn.robots.branch)
 }
 
 
-def project(robot: Robot, M: torch.Tensor, q_start: torch.Tensor, constraint: Constraint, **options) -> Projection:
+def project(robot: Robot, M: torch.Tensor, q_start: torch.Tensor, constraint: Constraint | Sequence[Constraint], **options) -> Projection:
     """The global M-nearest configurations to q_start satisfying `constraint`, batched.
 
     Args:
         robot: a `metriclearn.robots.Robot`.
         M: (..., d, d) symmetric positive-definite metrics.
         q_start: (..., d) start configurations.
-        constraint: a `metriclearn.constraints.Constraint` whose parameters may be batched.
+        constraint: a `metriclearn.constraints.Constraint` whose parameters may be batched, or
+            a goal set: a sequence of such constraints (alternative tasks, e.g. grasp points),
+            of which each problem takes the one whose goal is M-nearest (`Projection.goal`).
         options: see `DEFAULTS`; a value out of its range raises MetricLearnError naming it.
     Returns:
-        A `Projection` with the broadcast batch shape of M, q_start and the constraint.
+        A `Projection` with the broadcast batch shape of M, q_start and the constraint(s).
+
+    Collision constraints (`collision_free`, `obstacles`, `scene`) and `keep_branch` are
+    constraints of the optimisation: the same multistart search, each minimum that collides
+    refined again with its clearances as inequality constraints (`projection.contacts`); the
+    branch is a bound of the elbow. A problem without a collision-free goal comes back with
+    feasible=False and `Projection.reasons` saying so, never a colliding goal marked feasible;
+    `clearance` reports each goal's distance to the nearest collision.
 
     The global minimum is the best of several refined local minima: on the planar arm's
     position task, the lowest sampled minima of its analytic solution curve refined along it
@@ -82,13 +99,20 @@ def project(robot: Robot, M: torch.Tensor, q_start: torch.Tensor, constraint: Co
     options = check_options(options, DEFAULTS)
     metric = check_metric(robot, M)
     start = check_start(robot, q_start)
+    clearance = collision_rule(robot, options)
+    if isinstance(constraint, (list, tuple)):
+        return goal_set(robot, metric, start, [check_constraint(robot, c) for c in constraint], clearance, options)
     constraint = check_constraint(robot, constraint)
+    return _project(robot, metric, start, constraint, clearance, options)
+
+
+def _project(robot: Robot, metric: torch.Tensor, start: torch.Tensor, constraint: Constraint, clearance, options: dict) -> Projection:
     shape = batch_shape(metric, start, constraint)
     if shape.numel() == 0:
         raise MetricLearnError(f"the batch shape {tuple(shape)} holds no problems; expected at least one")
     with torch_threads(options["threads"]):
-        problem = Problem.build(robot, metric, start, constraint, shape)
-        method = METHODS[choose_method(options["method"], problem)]
+        problem = Problem.build(robot, metric, start, constraint, shape, clearance, options["keep_branch"])
+        method = choose_method(options["method"], problem, options["keep_branch"])
         generator = torch.Generator().manual_seed(options["seed"])
         size = options["chunk_size"]
         parts = []
@@ -97,3 +121,55 @@ def project(robot: Robot, M: torch.Tensor, q_start: torch.Tensor, constraint: Co
             found, present = method(chunk, options, generator)
             parts.append(select(chunk, found, present, options["distinct_tol"]))
         return Projection.cat(parts).reshape(shape)
+
+
+def goal_set(robot: Robot, metric: torch.Tensor, start: torch.Tensor, constraints: list[Constraint], clearance, options: dict) -> Projection:
+    """Each problem's M-nearest goal over alternative constraints; `goal` says which was chosen.
+
+    Every constraint is solved as its own projection (the same options); a problem takes the
+    cheapest feasible goal, or where none is feasible the first constraint's answer.
+    """
+    if not constraints:
+        raise MetricLearnError("constraint = []; a goal set needs at least one constraint")
+    sizes = {c.size(robot) for c in constraints}
+    if len(sizes) > 1:
+        names = [f"{c.name} ({c.size(robot)})" for c in constraints]
+        raise MetricLearnError(f"goal set of constraints with residuals of different sizes {names}; expected one size, e.g. several EndEffectorPosition")
+    answers = [_project(robot, metric, start, c, clearance, options) for c in constraints]
+    shape = torch.broadcast_shapes(*(a.cost.shape for a in answers))
+    answers = [a.expand(shape) for a in answers]
+    score = torch.stack([torch.where(a.feasible, a.cost, torch.inf) for a in answers])
+    chosen = torch.where(torch.isfinite(score).any(0), score.argmin(0), 0)
+    fields = {}
+    for name in answers[0].__dict__:
+        stacked = torch.stack([getattr(a, name) for a in answers])
+        index = chosen.reshape(1, *shape, *([1] * (stacked.ndim - 1 - len(shape)))).expand(1, *stacked.shape[1:])
+        fields[name] = stacked.gather(0, index).squeeze(0)
+    fields["goal"] = chosen
+    return Projection(**fields)
+
+
+def collision_rule(robot: Robot, options: dict) -> Clearance | None:
+    """The collision constraints the options ask for (None: none).
+
+    collision_free: the robot's own capsules and its default scene (`scene.ROBOT_SCENES`: jaco7
+    above its table); `scene` and `obstacles` add their base plane and obstacles.
+    """
+    scene = options["scene"]
+    if isinstance(scene, str) or isinstance(scene, dict):
+        scene = Scene.from_dict(scene, "project(): scene")
+    if scene is not None and not isinstance(scene, Scene):
+        raise MetricLearnError(f"project(): scene = {scene!r}; expected a metriclearn.scene.Scene, a name in {sorted(SCENES)} or None")
+    obstacles = tuple(options["obstacles"])
+    for i, o in enumerate(obstacles):
+        if not isinstance(o, (Sphere, Box)):
+            raise MetricLearnError(f"project(): obstacles[{i}] = {o!r}; expected a metriclearn.scene.Sphere or Box")
+    if not options["collision_free"] and scene is None and not obstacles:
+        return None
+    default = robot_scene(robot) if options["collision_free"] else Scene()
+    floor = default.floor or (scene is not None and scene.floor)
+    combined = Scene(default.obstacles + (scene.obstacles if scene else ()) + obstacles, floor)
+    try:
+        return Clearance(robot, combined, self_collision=options["collision_free"])
+    except MetricLearnError as exc:
+        raise MetricLearnError(f"project(): {exc}") from None

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import torch
 
 from metriclearn.robots import Robot, wrap_angle
+from metriclearn.robots.branch import branch_bounds
 
 __all__ = ["Box", "PERIODIC_MARGIN"]
 
@@ -35,12 +36,16 @@ class Box:
     periodic: torch.Tensor
 
     @staticmethod
-    def around(robot: Robot, q_start: torch.Tensor) -> Box:
-        """The box of z for starts q_start (N, d); `periodic` (d,) marks the continuous joints."""
+    def around(robot: Robot, q_start: torch.Tensor, keep_branch: bool = False) -> Box:
+        """The box of z for starts q_start (N, d); `periodic` (d,) marks the continuous joints.
+
+        With `keep_branch` the elbow's bounds are those of the start's branch (`branch_bounds`).
+        """
         periodic = robot.continuous.to(q_start.device)
+        limits = branch_bounds(robot, q_start) if keep_branch else (robot.lower.to(q_start.device), robot.upper.to(q_start.device))
         # -pi itself wraps to +pi, the other sheet: the lower bound stays a hair inside.
-        lower = torch.where(periodic, -math.pi + PERIODIC_MARGIN, robot.lower.to(q_start.device) - q_start)
-        upper = torch.where(periodic, math.pi, robot.upper.to(q_start.device) - q_start)
+        lower = torch.where(periodic, -math.pi + PERIODIC_MARGIN, limits[0] - q_start)
+        upper = torch.where(periodic, math.pi, limits[1] - q_start)
         return Box(lower, upper, periodic)
 
     def take(self, index: torch.Tensor) -> Box:

@@ -96,8 +96,11 @@ def check_options(options: dict, defaults: dict) -> dict:
             if not _real(value) or not math.isfinite(value) or value <= 0:
                 raise MetricLearnError(f"project(): {name} = {value!r}; expected a finite number > 0")
             checked[name] = float(value)
-    if "progress" in checked and not isinstance(checked["progress"], bool):
-        raise MetricLearnError(f"project(): progress = {checked['progress']!r}; expected True or False")
+    for name in ("progress", "collision_free", "keep_branch"):
+        if name in checked and not isinstance(checked[name], bool):
+            raise MetricLearnError(f"project(): {name} = {checked[name]!r}; expected True or False")
+    if "obstacles" in checked and not isinstance(checked["obstacles"], (list, tuple)):
+        raise MetricLearnError(f"project(): obstacles = {checked['obstacles']!r}; expected a list of metriclearn.scene.Sphere / Box")
     if checked.get("threads") is not None:
         checked["threads"] = _integer("threads", checked["threads"], 1, None, "None (leave torch's setting) or ")
     return checked

@@ -18,6 +18,7 @@ import torch
 
 from metriclearn.errors import MetricLearnError
 from metriclearn.projection import planar_curve
+from metriclearn.projection.contacts import refine_clear
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.result import FEASIBILITY_TOL
 from metriclearn.projection.seeds import ellipsoid_seeds, has_table_seeds, table_seeds, uniform_seeds
@@ -25,7 +26,7 @@ from metriclearn.projection.restoration import closest, restore
 from metriclearn.projection.sqp import RESIDUAL_TOL, Refinement, refine
 
 __all__ = [
-    "METHODS", "curve", "multistart", "search", "choose_method", "refine_starts", "retry_nearly_reached", "beyond_reach", "closest_starts",
+    "METHODS", "curve", "multistart", "collision_free", "search", "choose_method", "refine_starts", "retry_nearly_reached", "beyond_reach", "closest_starts",
     "FIRST_ITER", "CLOSEST_STARTS",
 ]
 
@@ -231,13 +232,45 @@ def retry_nearly_reached(problem: Problem, found: Refinement, options: dict, gen
     return Refinement(*(substitute(getattr(found, f.name), getattr(again, f.name)) for f in dataclasses.fields(Refinement)))
 
 
+def collision_free(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
+    """`multistart`, then every feasible minimum that collides refined again with the clearances
+    as constraints (`contacts.refine_clear`), in its place.
+
+    A minimum that does not collide is a minimum of the constrained problem too (its
+    clearances are inactive); one that does is pushed out to contact and slides along it to a
+    KKT point of the constrained problem, or is dropped. The search is multistart's, global in
+    the same sense: the constrained minima near each of its local minima.
+    """
+    found, present = multistart(problem, options, generator)
+    n, k = present.shape
+    candidate = present.flatten() & found.feasible
+    rows = candidate.nonzero().squeeze(-1)
+    colliding = rows[problem.clearance.collides(found.q[rows])]
+    if len(colliding) == 0:
+        return found, present
+    owners = torch.arange(n, device=present.device).repeat_interleave(k)[colliding]
+    again = refine_clear(problem.take(owners), found.q[colliding], max_iter=options["max_iter"], tol=options["tol"])
+    q, cost, feasible, converged = found.q.clone(), found.cost.clone(), found.feasible.clone(), found.converged.clone()
+    q[colliding], cost[colliding], feasible[colliding], converged[colliding] = again.q, again.cost, again.feasible, again.converged
+    return Refinement(q, cost, feasible, converged), present
+
+
 METHODS: dict[str, Method] = {"curve": curve, "multistart": multistart}
 
 
-def choose_method(method: str, problem: Problem) -> str:
-    """'auto' -> 'curve' where the planar curve applies, else 'multistart'; others checked."""
-    if method == "auto":
-        return "curve" if planar_curve.applies(problem) else "multistart"
-    if method not in METHODS:
+def choose_method(method: str, problem: Problem, keep_branch: bool = False) -> Method:
+    """The method's function: 'auto' -> 'curve' where the planar curve applies, else 'multistart'.
+
+    With collision constraints or `keep_branch` (bounds the curve method does not know), the
+    search is multistart, followed by the collision-free refinement where there are clearances.
+    """
+    if method != "auto" and method not in METHODS:
         raise MetricLearnError(f"unknown projection method {method!r}; expected 'auto' or one of {sorted(METHODS)}")
-    return method
+    constrained = problem.clearance is not None or keep_branch
+    if method == "curve" and constrained:
+        raise MetricLearnError("method 'curve' takes no collision constraints or keep_branch; use method='multistart' or 'auto'")
+    if method == "auto":
+        method = "curve" if planar_curve.applies(problem) and not constrained else "multistart"
+    if method == "multistart" and problem.clearance is not None:
+        return collision_free
+    return METHODS[method]

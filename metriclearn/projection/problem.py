@@ -7,6 +7,7 @@ from functools import cached_property
 import torch
 
 from metriclearn.choice_model import squared_norm
+from metriclearn.clearance import Clearance
 from metriclearn.constraints.base import Constraint, Linearization
 from metriclearn.projection.box import Box
 from metriclearn.robots import Robot
@@ -33,14 +34,22 @@ class Problem:
     tensor([0., 5.], dtype=torch.float64)
     """
 
-    def __init__(self, robot: Robot, full: dict, index: torch.Tensor | None = None):
+    def __init__(self, robot: Robot, full: dict, index: torch.Tensor | None = None, clearance: Clearance | None = None):
         self.robot = robot
         self._full = full
         self._index = index
+        self.clearance = clearance
 
     @staticmethod
-    def build(robot: Robot, metric: torch.Tensor, q_start: torch.Tensor, constraint: Constraint, shape: torch.Size) -> Problem:
-        """Broadcast validated inputs to batch `shape` and flatten them."""
+    def build(
+        robot: Robot, metric: torch.Tensor, q_start: torch.Tensor, constraint: Constraint, shape: torch.Size,
+        clearance: Clearance | None = None, keep_branch: bool = False,
+    ) -> Problem:
+        """Broadcast validated inputs to batch `shape` and flatten them.
+
+        `clearance`: the collision constraints h(q) >= 0 every goal must meet (None: none);
+        `keep_branch`: the elbow's bounds are the start's branch (`Box.around`).
+        """
         d = robot.dof
         metric = metric.expand(*shape, d, d).reshape(-1, d, d)
         q_start = q_start.expand(*shape, d).reshape(-1, d)
@@ -49,9 +58,9 @@ class Problem:
             "metric": metric,
             "metric_inverse": torch.cholesky_inverse(torch.linalg.cholesky(metric)),
             "q_start": q_start,
-            "box": Box.around(robot, q_start),
+            "box": Box.around(robot, q_start, keep_branch),
         }
-        return Problem(robot, full)
+        return Problem(robot, full, clearance=clearance)
 
     def _get(self, name: str):
         value = self._full[name]
@@ -84,7 +93,12 @@ class Problem:
 
     def take(self, index: torch.Tensor) -> Problem:
         """Problems `index` (a long tensor; repeats make one row per start)."""
-        return Problem(self.robot, self._full, index if self._index is None else self._index[index])
+        return Problem(self.robot, self._full, index if self._index is None else self._index[index], self.clearance)
+
+    def replace_constraint(self, constraint: Constraint) -> Problem:
+        """These rows with another constraint (flat, one row per problem), the rest shared."""
+        full = {name: self._get(name) for name in ("metric", "metric_inverse", "q_start", "box")}
+        return Problem(self.robot, {**full, "constraint": constraint}, clearance=self.clearance)
 
     def lift(self, q: torch.Tensor) -> torch.Tensor:
         """z = wrap(q - q_start) for configurations q (N, d)."""

@@ -10,7 +10,15 @@ import torch
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.sqp import Refinement
 
-__all__ = ["Projection", "select", "FEASIBILITY_TOL"]
+__all__ = ["Projection", "select", "FEASIBILITY_TOL", "STATUS", "FEASIBLE", "UNREACHABLE", "COLLIDING"]
+
+#: Projection.status codes and their reasons.
+FEASIBLE, UNREACHABLE, COLLIDING = 0, 1, 2
+STATUS = (
+    "feasible",
+    "no configuration within the joint limits meets the task constraint; q is the closest found",
+    "every goal found on the task constraint collides; q is the least costly of them, in collision",
+)
 
 #: |c(q)|_inf at or below which a problem counts as solved (metres or radians).
 FEASIBILITY_TOL = 1e-9
@@ -39,6 +47,10 @@ class Projection:
         runner_up_cost: (...) its cost; +inf where there is none.
         n_candidates: (...) int, the number of distinct feasible local minima found.
         converged: (...) bool, whether q's last SQP step was below tolerance (a KKT point).
+        clearance: (...) metres, the signed distance to the nearest collision at q (negative:
+            in collision) under the collision constraints asked for; NaN where none were.
+        status: (...) int, why the problem is (in)feasible: an index of STATUS (`reasons`).
+        goal: (...) int, the index of the chosen constraint of a goal set (0 for one constraint).
 
     >>> import metriclearn
     >>> arm = metriclearn.robots.load("planar3")
@@ -58,6 +70,17 @@ class Projection:
     runner_up_cost: torch.Tensor
     n_candidates: torch.Tensor
     converged: torch.Tensor
+    clearance: torch.Tensor
+    status: torch.Tensor
+    goal: torch.Tensor
+
+    @property
+    def reasons(self) -> list[str] | str:
+        """STATUS's text for each problem: nested lists of the batch shape (a string unbatched)."""
+        texts = [STATUS[i] for i in self.status.reshape(-1).tolist()]
+        if self.status.ndim == 0:
+            return texts[0]
+        return _nested(texts, list(self.status.shape))
 
     @property
     def has_runner_up(self) -> torch.Tensor:
@@ -70,6 +93,14 @@ class Projection:
         for name, value in self.__dict__.items():
             event = value.shape[1:] if name in ("q", "residual", "runner_up_q") else ()
             fields[name] = value.reshape(torch.Size(shape) + event)
+        return Projection(**fields)
+
+    def expand(self, shape: torch.Size) -> Projection:
+        """The answers broadcast to batch `shape`."""
+        fields = {}
+        for name, value in self.__dict__.items():
+            event = value.shape[self.cost.ndim :]
+            fields[name] = value.expand(*shape, *event)
         return Projection(**fields)
 
     @staticmethod
@@ -120,13 +151,33 @@ def select(problem: Problem, found: Refinement, present: torch.Tensor, distinct_
     earlier = rank.unsqueeze(2) > rank.unsqueeze(1)
     duplicate = (earlier & (pairwise <= distinct_tol) & feasible.unsqueeze(1)).any(-1)
     converged = pick(found.converged.reshape(n, k), winner)
+    residual = pick(res, winner)
+    chosen = pick(feasible, winner)
+    if problem.clearance is not None:
+        clearance = problem.clearance(best_q)
+        # The collision-free refinement marks colliding minima infeasible; this holds it for the answer.
+        chosen = chosen & (clearance >= 0)
+    else:
+        clearance = torch.full((n,), math.nan, dtype=best_q.dtype, device=best_q.device)
+    reached = residual.abs().amax(-1) <= FEASIBILITY_TOL
+    status = torch.where(chosen, FEASIBLE, torch.where(reached & (problem.clearance is not None), COLLIDING, UNREACHABLE))
     return Projection(
         q=best_q,
         cost=pick(cost, winner),
-        residual=pick(res, winner),
-        feasible=pick(feasible, winner),
+        residual=residual,
+        feasible=chosen,
         runner_up_q=runner_q,
         runner_up_cost=runner_cost,
         n_candidates=(feasible & ~duplicate).sum(-1),
         converged=converged,
+        clearance=clearance,
+        status=status,
+        goal=torch.zeros(n, dtype=torch.long, device=best_q.device),
     )
+
+
+def _nested(flat: list, shape: list[int]) -> list:
+    if len(shape) == 1:
+        return flat
+    step = len(flat) // shape[0]
+    return [_nested(flat[i * step : (i + 1) * step], shape[1:]) for i in range(shape[0])]

@@ -1,0 +1,198 @@
+"""`Clearance`: a robot's collision constraints in a scene, h_k(q) >= 0, with their Jacobians.
+
+One definition of "in collision", shared by the question filters (`metriclearn.queries`) and
+the projection's collision-free goals (`project(..., collision_free=True, obstacles=[...])`).
+Each inequality is a signed distance in metres (negative: collision):
+
+- self-collision: for each non-adjacent capsule pair of the robot (`Robot.collision_pairs`),
+  the distance between their segments minus the radii;
+- the base plane (`Scene.floor`): each link point's height (z for jaco7, y for planar3), the
+  points after the base (`Robot.points`);
+- obstacles: for each obstacle and capsule, the signed distance from the capsule's segment to
+  the obstacle's surface minus the radius.
+
+A configuration collides when any h_k < 0; its clearance is min_k h_k. The Jacobian of a
+distance between closest points is the unit normal times the closest points' Jacobians (the
+closest points' own motion along the surfaces does not change the distance to first order);
+it is checked against finite differences in the tests.
+
+>>> import torch
+>>> from metriclearn import robots, scene
+>>> arm = robots.load("jaco7")
+>>> rule = Clearance(arm, scene.SCENES["table"]())
+>>> q = torch.tensor([0.0, 3.14159, 0.0, 3.14159, 0.0, 3.14159, 0.0], dtype=torch.float64)  # straight up
+>>> bool(rule.collides(q)), len(rule.names)
+(False, 11)
+"""
+
+from __future__ import annotations
+
+import torch
+
+from metriclearn.robots import Robot
+from metriclearn.robots.collision import segment_closest
+from metriclearn.robots.link_points import link_points
+from metriclearn.scene import Box, Scene, Sphere, boxes_segment_clearance, pack_boxes
+
+__all__ = ["Clearance", "NEAR", "SELF", "FLOOR", "SPHERE", "BOX"]
+
+#: Box pairs whose bounding boxes lie farther apart than this (metres) are not measured exactly.
+NEAR = 0.05
+#: The kinds of inequality.
+SELF, FLOOR, SPHERE, BOX = 0, 1, 2, 3
+
+
+class Clearance:
+    """The inequality constraints h(q) >= 0 of `robot` in `scene`, in `names`' order.
+
+    Args:
+        robot: the robot, its capsules and collision pairs.
+        scene: the base plane and obstacles (checked against the robot's workspace).
+        self_collision: whether the robot's own capsule pairs count.
+    """
+
+    def __init__(self, robot: Robot, scene: Scene, self_collision: bool = True):
+        scene.check(robot.workspace_dim)
+        self.robot, self.scene, self.self_collision = robot, scene, self_collision
+        caps = robot.capsules
+        pairs = robot.collision_pairs if self_collision else ()
+        floor = range(1, len(robot.point_frames)) if scene.floor else ()
+        spheres = [o for o in scene.obstacles if isinstance(o, Sphere)]
+        boxes = [o for o in scene.obstacles if isinstance(o, Box)]
+        # Each inequality: (kind, first, second): capsule pair, (point, -), (sphere or box, capsule).
+        table, names = [], []
+        for i, j in pairs:
+            table.append((SELF, i, j))
+            names.append(f"self: capsules {i}-{j}")
+        for p in floor:
+            table.append((FLOOR, p, 0))
+            names.append(f"floor: point {p}")
+        count = {SPHERE: 0, BOX: 0}
+        for o in scene.obstacles:
+            kind = SPHERE if isinstance(o, Sphere) else BOX
+            number, count[kind] = count[kind], count[kind] + 1
+            for c in range(len(caps)):
+                table.append((kind, number, c))
+                names.append(f"{o.name}: capsule {c}")
+        self.names = tuple(names)
+        self._table = torch.tensor(table, dtype=torch.long).reshape(-1, 3)
+        self._ends = torch.tensor([(i0, i1) for i0, i1, _ in caps], dtype=torch.long)
+        self._radii = torch.tensor([r for _, _, r in caps], dtype=torch.float64)
+        self._spheres = (torch.tensor([o.center for o in spheres], dtype=torch.float64).reshape(-1, robot.workspace_dim),
+                         torch.tensor([o.radius for o in spheres], dtype=torch.float64))
+        self._boxes = pack_boxes(boxes, torch.zeros((), dtype=torch.float64)) if boxes else None
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def linearize(self, q: torch.Tensor, jacobian: bool = True) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """h(q) (..., K) and dh/dq (..., K, dof) (None unless `jacobian`).
+
+        A box pair whose bounding boxes lie more than NEAR apart gets that separation (a lower
+        bound of its clearance, above NEAR) and a zero Jacobian instead of the exact distance: it
+        is not near contact, and the exact distance costs most of the evaluation.
+        """
+        batch, k = q.shape[:-1], len(self.names)
+        flat = q.reshape(-1, self.robot.dof)
+        index = torch.arange(k, device=q.device).expand(len(flat), k)
+        values, rows = self._evaluate(flat, index, jacobian, near=NEAR)
+        return values.reshape(*batch, k), (rows.reshape(*batch, k, self.robot.dof) if jacobian else None)
+
+    def selected(self, q: torch.Tensor, index: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """h and dh/dq of inequalities `index` (N, S) (-1: none, zeros) at q (N, d): (N, S), (N, S, d), exact."""
+        return self._evaluate(q, index, True, near=None)
+
+    def values(self, q: torch.Tensor) -> torch.Tensor:
+        """h(q): (..., dof) -> (..., K)."""
+        return self.linearize(q, jacobian=False)[0]
+
+    def __call__(self, q: torch.Tensor) -> torch.Tensor:
+        """The clearance min_k h_k(q), metres, exact: (...); +inf where there are no constraints."""
+        flat = q.reshape(-1, self.robot.dof)
+        if not self.names:
+            return q.new_full(q.shape[:-1], torch.inf)
+        index = torch.arange(len(self.names), device=q.device).expand(len(flat), -1)
+        values, _ = self._evaluate(flat, index, False, near=None)
+        return values.amin(-1).reshape(q.shape[:-1])
+
+    def collides(self, q: torch.Tensor) -> torch.Tensor:
+        """Whether any h_k(q) < 0: bool (...)."""
+        return (self.values(q) < 0).any(-1)
+
+    def nearest(self, q: torch.Tensor) -> list[str]:
+        """The name of each configuration's nearest collision (its least h_k), for messages."""
+        values = self.values(q.reshape(-1, self.robot.dof))
+        return [self.names[i] for i in values.argmin(-1).tolist()] if values.shape[-1] else ["none"] * len(values)
+
+    def _evaluate(self, q: torch.Tensor, index: torch.Tensor, jacobian: bool, near: float | None) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Inequalities index (N, S) at q (N, d), each kind batched over the entries that have it."""
+        n, width, d = len(q), index.shape[-1], self.robot.dof
+        values = q.new_zeros(n, width)
+        rows_out = q.new_zeros(n, width, d) if jacobian else None
+        if width == 0 or n == 0:
+            return values, rows_out
+        points, point_jac = link_points(self.robot, q)
+        row, slot = (index >= 0).nonzero().unbind(-1)
+        kind, first, second = self._table.to(q.device)[index[row, slot]].unbind(-1)
+        ends, radii = self._ends.to(q.device), self._radii.to(q.device)
+
+        def segment(r: torch.Tensor, cap: torch.Tensor):
+            return points[r, ends[cap, 0]], points[r, ends[cap, 1]]
+
+        def along(r: torch.Tensor, cap: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+            # d/dq of the segment's point at parameter s (held fixed: the envelope argument).
+            w = s[:, None, None]
+            return (1 - w) * point_jac[r, ends[cap, 0]] + w * point_jac[r, ends[cap, 1]]
+
+        def put(mask: torch.Tensor, h: torch.Tensor, normal: torch.Tensor | None = None, motion: torch.Tensor | None = None, grad=None):
+            values[row[mask], slot[mask]] = h
+            if jacobian:
+                rows_out[row[mask], slot[mask]] = grad if grad is not None else (normal.unsqueeze(-1) * motion).sum(-2)
+
+        m = kind == SELF
+        if m.any():
+            r, a, b = row[m], first[m], second[m]
+            (pa0, pa1), (pb0, pb1) = segment(r, a), segment(r, b)
+            distance, s, t = segment_closest(pa0, pa1, pb0, pb1)
+            gap = pa0 + s[:, None] * (pa1 - pa0) - pb0 - t[:, None] * (pb1 - pb0)
+            normal = gap / distance.clamp_min(1e-300)[:, None]
+            put(m, distance - radii[a] - radii[b], normal, along(r, a, s) - along(r, b, t))
+        m = kind == FLOOR
+        if m.any():
+            up = self.robot.workspace_dim - 1
+            r, p = row[m], first[m]
+            put(m, points[r, p, up], grad=point_jac[r, p, up])
+        m = kind == SPHERE
+        if m.any():
+            r, o, c = row[m], first[m], second[m]
+            centers, sphere_radii = (x.to(q.device) for x in self._spheres)
+            a, b = segment(r, c)
+            u = b - a
+            s = (((centers[o] - a) * u).sum(-1) / (u * u).sum(-1).clamp_min(1e-300)).clamp(0, 1)
+            offset = a + s[:, None] * u - centers[o]
+            distance = offset.norm(dim=-1)
+            put(m, distance - sphere_radii[o] - radii[c], offset / distance.clamp_min(1e-300)[:, None], along(r, c, s))
+        m = kind == BOX
+        if m.any():
+            self._boxes_into(m, row, first, second, segment, along, put, near, q)
+        return values, rows_out
+
+    def _boxes_into(self, m, row, first, second, segment, along, put, near, q) -> None:
+        centers, half, rotation = (x.to(q.device) for x in self._boxes)
+        r, o, c = row[m], first[m], second[m]
+        a, b = segment(r, c)
+        radius = self._radii.to(q.device)[c]
+        h = q.new_empty(len(r))
+        normal = q.new_zeros(len(r), a.shape[-1])
+        s = q.new_zeros(len(r))
+        exact = torch.ones(len(r), dtype=torch.bool, device=q.device)
+        if near is not None:
+            extent = (rotation[o].abs() @ half[o].unsqueeze(-1)).squeeze(-1)  # the box's own bounding box
+            low, high = torch.minimum(a, b) - radius[:, None], torch.maximum(a, b) + radius[:, None]
+            gap = torch.maximum(centers[o] - extent - high, low - centers[o] - extent).clamp_min(0).norm(dim=-1)
+            exact = gap <= near
+            h[~exact] = gap[~exact]
+        e = exact.nonzero().squeeze(-1)
+        distance, s_e, n_e = boxes_segment_clearance(a[e], b[e], o[e], centers, half, rotation)
+        h[e], s[e], normal[e] = distance - radius[e], s_e, n_e
+        put(m, h, normal, along(r, c, s))

@@ -1,0 +1,65 @@
+"""The robot's link points (`Robot.points`) and their Jacobians, in closed form.
+
+The collision constraints of the projection (`metriclearn.clearance`) need every capsule end
+and its derivative in q at each SQP iterate. For a revolute joint i with world axis z_i
+through origin o_i, a point p carried by the links after joint i moves as
+
+    dp/dq_i = z_i x (p - o_i),
+
+and not at all with the joints after it. Point frame f of the chain (`Robot.point_frames`) is
+the base for f = 0, joint f's origin for 1 <= f <= dof (moved by joints 1 .. f - 1) and the end
+effector for f = dof + 1 (moved by every joint). Checked against autograd through the
+pytorch-kinematics chain in the tests.
+
+>>> import torch
+>>> from metriclearn import robots
+>>> arm = robots.load("jaco7")
+>>> points, jacobian = link_points(arm, torch.zeros(7, dtype=torch.float64))
+>>> points.shape, jacobian.shape
+(torch.Size([9, 3]), torch.Size([9, 3, 7]))
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import torch
+
+from metriclearn.robots.kinematics import ChainKinematics, _cross
+
+if TYPE_CHECKING:
+    from metriclearn.robots.robot import Robot
+
+__all__ = ["link_points"]
+
+
+def link_points(robot: Robot, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Link points (..., P, k) in `Robot.points`' order and d point / dq (..., P, k, dof)."""
+    kin, dof, batch = robot.kinematics, robot.dof, q.shape[:-1]
+    if isinstance(kin, ChainKinematics):
+        *joints, (tip, _) = kin.frames(q)
+        origins = torch.stack([o.expand(*batch, 3) for o, _ in joints], dim=-2)  # (..., dof, 3)
+        axes = torch.stack([z.expand(*batch, 3) for _, (_, _, z) in joints], dim=-2)
+        tip = tip.expand(*batch, 3)
+    else:
+        theta = torch.cumsum(q + kin.yaw.to(q.device), dim=-1)
+        c, s = torch.cos(theta), torch.sin(theta)
+        links = kin.links.to(q.device)
+        lx = torch.cat([links[0, 0].expand(*batch, 1), c * links[1:, 0] - s * links[1:, 1]], dim=-1)
+        ly = torch.cat([links[0, 1].expand(*batch, 1), s * links[1:, 0] + c * links[1:, 1]], dim=-1)
+        chain = torch.stack([lx.cumsum(-1), ly.cumsum(-1)], dim=-1)  # o_1 .. o_dof, tip
+        origins, tip, axes = chain[..., :dof, :], chain[..., dof, :], None
+    base = torch.zeros_like(tip)
+    every = torch.cat([base.unsqueeze(-2), origins, tip.unsqueeze(-2)], dim=-2)  # frame f -> row f
+    frames = robot.point_frames.to(q.device)
+    points = every[..., frames, :]
+    lever = points.unsqueeze(-2) - origins.unsqueeze(-3)  # (..., P, dof, k)
+    if axes is None:
+        columns = torch.stack([-lever[..., 1], lever[..., 0]], dim=-1)  # z x v in the plane
+    else:
+        columns = _cross(axes.unsqueeze(-3).expand_as(lever), lever)
+    # Joint i (0-based) moves frame f when i < f - 1 for a joint origin, every joint for the tip.
+    moved_by = torch.where(frames == dof + 1, dof, (frames - 1).clamp_min(0))
+    mask = torch.arange(dof, device=q.device) < moved_by.unsqueeze(-1)  # (P, dof)
+    jacobian = (columns * mask.unsqueeze(-1).to(columns.dtype)).transpose(-1, -2)
+    return points, jacobian
