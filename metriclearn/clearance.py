@@ -98,9 +98,11 @@ class Clearance:
         values, rows = self._evaluate(flat, index, jacobian, near=NEAR)
         return values.reshape(*batch, k), (rows.reshape(*batch, k, self.robot.dof) if jacobian else None)
 
-    def selected(self, q: torch.Tensor, index: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """h and dh/dq of inequalities `index` (N, S) (-1: none, zeros) at q (N, d): (N, S), (N, S, d), exact."""
-        return self._evaluate(q, index, True, near=None)
+    def selected(self, q: torch.Tensor, index: torch.Tensor, second_order: bool = False):
+        """h and dh/dq of inequalities `index` (N, S) (-1: none, zeros) at q (N, d): (N, S), (N, S, d), exact;
+        with `second_order` also d2h/dq2 (N, S, d, d) of the contact's closest points held on their
+        links (the rotation of the normal is included for spheres and capsule pairs, not for box edges)."""
+        return self._evaluate(q, index, True, near=None, second_order=second_order)
 
     def values(self, q: torch.Tensor) -> torch.Tensor:
         """h(q): (..., dof) -> (..., K)."""
@@ -124,14 +126,16 @@ class Clearance:
         values = self.values(q.reshape(-1, self.robot.dof))
         return [self.names[i] for i in values.argmin(-1).tolist()] if values.shape[-1] else ["none"] * len(values)
 
-    def _evaluate(self, q: torch.Tensor, index: torch.Tensor, jacobian: bool, near: float | None) -> tuple[torch.Tensor, torch.Tensor | None]:
+    def _evaluate(self, q: torch.Tensor, index: torch.Tensor, jacobian: bool, near: float | None, second_order: bool = False):
         """Inequalities index (N, S) at q (N, d), each kind batched over the entries that have it."""
         n, width, d = len(q), index.shape[-1], self.robot.dof
         values = q.new_zeros(n, width)
         rows_out = q.new_zeros(n, width, d) if jacobian else None
+        curvature = q.new_zeros(n, width, d, d) if second_order else None
         if width == 0 or n == 0:
-            return values, rows_out
-        points, point_jac = link_points(self.robot, q)
+            return (values, rows_out, curvature) if second_order else (values, rows_out)
+        links = link_points(self.robot, q)
+        points, point_jac = links.points, links.jacobian
         row, slot = (index >= 0).nonzero().unbind(-1)
         kind, first, second = self._table.to(q.device)[index[row, slot]].unbind(-1)
         ends, radii = self._ends.to(q.device), self._radii.to(q.device)
@@ -149,6 +153,19 @@ class Clearance:
             if jacobian:
                 rows_out[row[mask], slot[mask]] = grad if grad is not None else (normal.unsqueeze(-1) * motion).sum(-2)
 
+        def bend(mask: torch.Tensor, terms, turning=None) -> None:
+            """d2h/dq2 = sum of c * w . d2p/dq2 over (c, point, w) terms, plus the normal's turning
+            J^T (I - n n^T) J / distance for a distance between points (turning = (J, n, distance))."""
+            if not second_order:
+                return
+            r = row[mask]
+            total = sum(c[:, None, None] * links.curvature(r, p, w) for c, p, w in terms)
+            if turning is not None:
+                motion, normal, distance = turning
+                tangent = motion - normal.unsqueeze(-1) * (normal.unsqueeze(-1) * motion).sum(-2, keepdim=True)
+                total = total + tangent.transpose(-1, -2) @ tangent / distance.clamp_min(1e-9)[:, None, None]
+            curvature[r, slot[mask]] = total
+
         m = kind == SELF
         if m.any():
             r, a, b = row[m], first[m], second[m]
@@ -156,12 +173,18 @@ class Clearance:
             distance, s, t = segment_closest(pa0, pa1, pb0, pb1)
             gap = pa0 + s[:, None] * (pa1 - pa0) - pb0 - t[:, None] * (pb1 - pb0)
             normal = gap / distance.clamp_min(1e-300)[:, None]
-            put(m, distance - radii[a] - radii[b], normal, along(r, a, s) - along(r, b, t))
+            relative = along(r, a, s) - along(r, b, t)
+            put(m, distance - radii[a] - radii[b], normal, relative)
+            bend(m, [(1 - s, ends[a, 0], normal), (s, ends[a, 1], normal), (t - 1, ends[b, 0], normal), (-t, ends[b, 1], normal)],
+                 (relative, normal, distance))
         m = kind == FLOOR
         if m.any():
             up = self.robot.workspace_dim - 1
             r, p = row[m], first[m]
             put(m, points[r, p, up], grad=point_jac[r, p, up])
+            axis = torch.zeros_like(points[r, p])
+            axis[:, up] = 1.0
+            bend(m, [(torch.ones_like(axis[:, 0]), p, axis)])
         m = kind == SPHERE
         if m.any():
             r, o, c = row[m], first[m], second[m]
@@ -171,13 +194,15 @@ class Clearance:
             s = (((centers[o] - a) * u).sum(-1) / (u * u).sum(-1).clamp_min(1e-300)).clamp(0, 1)
             offset = a + s[:, None] * u - centers[o]
             distance = offset.norm(dim=-1)
-            put(m, distance - sphere_radii[o] - radii[c], offset / distance.clamp_min(1e-300)[:, None], along(r, c, s))
+            normal, motion = offset / distance.clamp_min(1e-300)[:, None], along(r, c, s)
+            put(m, distance - sphere_radii[o] - radii[c], normal, motion)
+            bend(m, [(1 - s, ends[c, 0], normal), (s, ends[c, 1], normal)], (motion, normal, distance))
         m = kind == BOX
         if m.any():
-            self._boxes_into(m, row, first, second, segment, along, put, near, q)
-        return values, rows_out
+            self._boxes_into(m, row, first, second, segment, along, put, bend, near, q)
+        return (values, rows_out, curvature) if second_order else (values, rows_out)
 
-    def _boxes_into(self, m, row, first, second, segment, along, put, near, q) -> None:
+    def _boxes_into(self, m, row, first, second, segment, along, put, bend, near, q) -> None:
         centers, half, rotation = (x.to(q.device) for x in self._boxes)
         r, o, c = row[m], first[m], second[m]
         a, b = segment(r, c)
@@ -196,3 +221,5 @@ class Clearance:
         distance, s_e, n_e = boxes_segment_clearance(a[e], b[e], o[e], centers, half, rotation)
         h[e], s[e], normal[e] = distance - radius[e], s_e, n_e
         put(m, h, normal, along(r, c, s))
+        ends = self._ends.to(q.device)
+        bend(m, [(1 - s, ends[c, 0], normal), (s, ends[c, 1], normal)])

@@ -117,6 +117,14 @@ def _box_local(local: torch.Tensor, half: torch.Tensor) -> tuple[torch.Tensor, t
     return out_norm + inside, gradient
 
 
+def _face_pairs(k: int, like: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Axis pairs i < j with the four sign combinations: index tensors i, j and signs si, sj."""
+    pairs = [(i, j, si, sj) for i in range(k) for j in range(i + 1, k) for si in (1.0, -1.0) for sj in (1.0, -1.0)]
+    i, j, si, sj = zip(*pairs)
+    index = torch.tensor([i, j], device=like.device)
+    return index[0], index[1], like.new_tensor(si), like.new_tensor(sj)
+
+
 def boxes_segment_clearance(
     a: torch.Tensor, b: torch.Tensor, index: torch.Tensor, centers: torch.Tensor, half: torch.Tensor, rotation: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -131,22 +139,20 @@ def boxes_segment_clearance(
     between two of them (for the outside pieces, linear least squares): the least F over all of
     them, a fixed number of batched evaluations.
     """
+    if len(a) == 0:
+        return a.new_zeros(0), a.new_zeros(0), a.new_zeros(0, a.shape[-1])
     rot = rotation[index]
     la = ((a - centers[index]).unsqueeze(-2) @ rot).squeeze(-2)
     lu = ((b - a).unsqueeze(-2) @ rot).squeeze(-2)
     e = half[index]
     k = la.shape[-1]
     safe = torch.where(lu == 0, 1.0, lu)
-    crossings = [(-la) / safe, (e - la) / safe, (-e - la) / safe]
-    for i in range(k):
-        for j in range(i + 1, k):
-            for si in (1.0, -1.0):
-                for sj in (1.0, -1.0):
-                    # si p_i - e_i = sj p_j - e_j  <=>  s (si u_i - sj u_j) = sj a_j - si a_i + e_i - e_j
-                    slope = si * lu[:, i] - sj * lu[:, j]
-                    value = sj * la[:, j] - si * la[:, i] + e[:, i] - e[:, j]
-                    crossings.append((value / torch.where(slope == 0, 1.0, slope)).unsqueeze(-1))
-    points = torch.cat([c.reshape(len(la), -1) for c in crossings] + [torch.zeros_like(la[:, :1]), torch.ones_like(la[:, :1])], -1)
+    i, j, si, sj = _face_pairs(k, la)
+    # si p_i - e_i = sj p_j - e_j  <=>  s (si u_i - sj u_j) = sj a_j - si a_i + e_i - e_j
+    slope = si * lu[:, i] - sj * lu[:, j]
+    value = sj * la[:, j] - si * la[:, i] + e[:, i] - e[:, j]
+    points = torch.cat([-la / safe, (e - la) / safe, (-e - la) / safe, value / torch.where(slope == 0, 1.0, slope),
+                        torch.zeros_like(la[:, :1]), torch.ones_like(la[:, :1])], -1)
     points = torch.where(torch.isfinite(points), points, 0.0).clamp(0, 1).sort(-1).values  # (M, C)
     left, right = points[:, :-1], points[:, 1:]
     mid = (left + right) / 2
@@ -162,6 +168,7 @@ def boxes_segment_clearance(
     s = candidates.gather(-1, depth.argmin(-1, keepdim=True)).squeeze(-1)
     distance, gradient = _box_local(la + s.unsqueeze(-1) * lu, e)
     return distance, s, (gradient.unsqueeze(-2) @ rot.transpose(-1, -2)).squeeze(-2)
+
 
 Obstacle = Sphere | Box
 

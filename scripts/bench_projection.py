@@ -3,6 +3,7 @@
     python scripts/bench_projection.py                    # both robots, defaults below
     python scripts/bench_projection.py --robots planar3 --planar 2000
     python scripts/bench_projection.py --load             # quiet, then with one core busy
+    python scripts/bench_projection.py --collision        # jaco7 in the bookshelf, collision-free goals
 
 One seeded set of random problems per robot, all methods in this process:
 - metriclearn.project (the global solver);
@@ -30,6 +31,14 @@ rate against the all-reachable one, and how far above the least possible residua
 (|target| - reach bound) those answers are. project runs on --threads torch threads (1, its
 default). With --load every timing is repeated while another process spins on one core (a
 shared machine), and the table gives quiet and loaded rates and ratios side by side.
+
+--collision N (10,000 by default) benchmarks goals clear of the jaco7 bookshelf scene instead:
+starts clear of it, targets inside its compartments, the same random metrics. It reports how
+many unconstrained optima collide; the collision-free projection's rate against the
+unconstrained one in the same run, its answers judged afresh (colliding answers marked
+feasible: the target is 0); its agreement with a 512-start collision-free reference on
+--reference problems; and SLSQP from q_start with the same constraints (the target, the
+limits, every clearance >= 0 with its Jacobian) on --slsqp problems, raw and quality-matched.
 """
 
 from __future__ import annotations
@@ -51,7 +60,9 @@ from tqdm import tqdm
 import metriclearn
 from metriclearn.choice_model import squared_distance
 from metriclearn.constraints import EndEffectorPosition
+from metriclearn.clearance import Clearance
 from metriclearn.robots.kinematics import serial_joints
+from metriclearn.scene import SCENES
 
 FEASIBLE_TOL = 1e-8
 OPTIMUM_RTOL = 1e-6
@@ -322,6 +333,89 @@ def starts_to_match(p: float, r: float, n: int) -> float:
     return math.ceil(math.log(1 - r) / math.log(1 - p))
 
 
+def shelf_problems(n: int, seed: int):
+    """jaco7 in the bookshelf: starts uniform within the limits and clear of the scene, targets
+    uniform inside the compartments at least 4 cm from every board, random metrics."""
+    robot, shelf = metriclearn.robots.load("jaco7"), SCENES["bookshelf"]()
+    rule = Clearance(robot, shelf)
+    g = torch.Generator().manual_seed(seed)
+    starts = torch.cat([q[~rule.collides(q)] for q in (robot.sample(n, g) for _ in range(4))])[:n]
+    low, high = torch.tensor([0.62, -0.26, 0.1], dtype=torch.float64), torch.tensor([0.9, 0.26, 0.72], dtype=torch.float64)
+    points = low + torch.rand(8 * n, 3, generator=g, dtype=torch.float64) * (high - low)
+    room = torch.stack([o.signed_distance(points) for o in shelf.obstacles], -1).amin(-1)
+    targets = points[room > 0.04][:n]
+    if len(starts) < n or len(targets) < n:
+        raise SystemExit(f"bench: found {len(starts)} starts and {len(targets)} targets for {n} problems")
+    return robot, shelf, rule, random_metrics(n, 7, g), starts, targets
+
+
+def run_slsqp_clear(robot, rule, metric, q_start, target) -> torch.Tensor:
+    """SLSQP from q_start with the same constraints: the target, the limits, every clearance >= 0 (exact, with Jacobians)."""
+    chain, periodic = NumpyChain(robot), robot.continuous.numpy()
+    bounds = [(None, None) if p else (float(lo), float(hi)) for p, lo, hi in zip(periodic, robot.lower, robot.upper)]
+    every = torch.arange(len(rule))[None]
+
+    def clearance(q):
+        h, dh = rule.selected(torch.from_numpy(q)[None], every)
+        return h[0].numpy(), dh[0].numpy()
+
+    out = []
+    for m, q0, t in tqdm(zip(metric.numpy(), q_start.numpy(), target.numpy()), total=len(q_start), desc="jaco7 SLSQP, collision-free", leave=False):
+
+        def wrap(e, q0=q0):
+            return np.where(periodic, (e + math.pi) % (2 * math.pi) - math.pi, e)
+
+        result = minimize(
+            lambda q, m=m, q0=q0: float(wrap(q - q0) @ m @ wrap(q - q0)), q0, jac=lambda q, m=m, q0=q0: 2 * m @ wrap(q - q0),
+            method="SLSQP", bounds=bounds, options={"ftol": 1e-10, "maxiter": 200},
+            constraints=[{"type": "eq", "fun": lambda q, t=t: chain(q)[0] - t, "jac": lambda q: chain(q)[1]},
+                         {"type": "ineq", "fun": lambda q: clearance(q)[0], "jac": lambda q: clearance(q)[1]}],
+        )
+        out.append(result.x)
+    return torch.from_numpy(np.array(out))
+
+
+def collision_bench(n: int, n_reference: int, n_slsqp: int, seed: int) -> list[str]:
+    """The collision-free projection in the bookshelf against the unconstrained one, a 512-start
+    reference and SLSQP with the same constraints."""
+    robot, shelf, rule, metric, q_start, target = shelf_problems(n, seed)
+    task = EndEffectorPosition(target)
+    free, t_free = timed(lambda: metriclearn.project(robot, metric, q_start, task, progress=True))
+    clear, t_clear = timed(lambda: metriclearn.project(robot, metric, q_start, task, collision_free=True, scene=shelf, progress=True))
+    hits = rule.collides(free.q) & free.feasible
+    # Judged afresh: the target within FEASIBLE_TOL, the limits, and the scene's rule.
+    wrong = clear.feasible & (~feasible(robot, clear.q, target) | rule.collides(clear.q))
+    sub = slice(0, n_reference)
+    ref = metriclearn.project(robot, metric[sub], q_start[sub], EndEffectorPosition(target[sub]), collision_free=True, scene=shelf, n_starts=512, progress=True)
+    agree = (clear.cost[sub] <= ref.cost * (1 + OPTIMUM_RTOL)) & clear.feasible[sub] | ~ref.feasible
+    few = slice(0, n_slsqp)
+    sq, t_sq = timed(lambda: run_slsqp_clear(robot, rule, metric[few], q_start[few], target[few]))
+    sq_ok = feasible(robot, sq, target[few]) & (rule(sq) >= -1e-9)
+    sq_cost = torch.where(sq_ok, wrapped_cost(robot, metric[few], q_start[few], sq), torch.inf)
+    best = torch.minimum(torch.where(clear.feasible[few], clear.cost[few], torch.inf), sq_cost)
+    best[: min(n_slsqp, n_reference)] = torch.minimum(best[: min(n_slsqp, n_reference)], torch.where(ref.feasible, ref.cost, torch.inf)[: min(n_slsqp, n_reference)])
+    at_best = lambda cost: (cost <= best * (1 + OPTIMUM_RTOL)).double().mean().item()  # noqa: E731
+    ours_rate, sq_rate = at_best(torch.where(clear.feasible[few], clear.cost[few], torch.inf)), at_best(sq_cost)
+    k = starts_to_match(sq_rate, ours_rate, n_slsqp)
+    per_ours, per_sq = t_clear / n, t_sq / n_slsqp
+    matched = "inf" if math.isinf(k) else f"{k * per_sq / per_ours:,.1f}x"
+    reasons = {text: int(count) for text, count in zip(metriclearn.projection.STATUS, torch.bincount(clear.status.flatten(), minlength=3).tolist())}
+    return [
+        f"jaco7 in the bookshelf: {n:,} problems (targets inside the compartments), {n_reference} with the 512-start reference, {n_slsqp} with SLSQP\n",
+        "| | problems per s | feasible | colliding answers marked feasible | at best known optimum |",
+        "|---|---:|---:|---:|---:|",
+        f"| unconstrained project | {n / t_free:,.0f} | {free.feasible.double().mean():.2%} | {int(hits.sum()):,} collide ({hits.double().mean():.1%}) | |",
+        f"| project(collision_free=True, scene=bookshelf) | {n / t_clear:,.0f} | {clear.feasible.double().mean():.2%} | {int(wrong.sum())} | {ours_rate:.2%} |",
+        f"| SLSQP from q_start, same constraints | {1 / per_sq:,.1f} | {sq_ok.double().mean():.2%} | {int((~sq_ok).sum())} infeasible answers | {sq_rate:.2%} |",
+        "",
+        f"collision-free / unconstrained time: {t_clear / t_free:.2f}x; agreement with the 512-start reference: {agree.double().mean():.2%} "
+        f"({int((~agree).sum())} of {len(agree)} worse)",
+        f"vs SLSQP from q_start: {per_sq / per_ours:,.1f}x faster; SLSQP starts to match our rate: k = {k}, vs k x SLSQP: {matched}",
+        f"status of the collision-free answers: {reasons}",
+        "",
+    ]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", nargs="+", default=["planar3", "jaco7"], choices=["planar3", "jaco7"])
@@ -336,6 +430,8 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1, help="torch threads (metriclearn.project's `threads` option; its default is 1)")
     parser.add_argument("--unreachable", type=float, default=0.3, help="also time project with this fraction of the targets beyond reach (0: not)")
     parser.add_argument("--load", action="store_true", help="repeat the timings with another process spinning on one core, side by side")
+    parser.add_argument("--collision", type=int, nargs="?", const=10_000, default=0, metavar="N",
+                        help="instead: jaco7 in the bookshelf scene, N problems (10,000), collision-free against unconstrained")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     if args.rounds < 1:
@@ -346,6 +442,9 @@ def main() -> None:
         parser.error(f"--unreachable {args.unreachable}: expected a fraction in [0, 1)")
     torch.set_num_threads(args.threads)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, seed {args.seed}, {os.cpu_count()} cores{', loaded: one busy' if args.load else ''}\n")
+    if args.collision:
+        print("\n".join(collision_bench(args.collision, min(args.reference, args.collision), min(args.slsqp, args.collision), args.seed)), flush=True)
+        return
     for name in args.robots:
         n = args.planar if name == "planar3" else args.jaco
         lines = bench(name, n, min(args.slsqp, n), min(args.ik, n), min(args.reference, n), args.retries, args.seed, args.starts, args.rounds,

@@ -21,10 +21,15 @@ from metriclearn.scene import SCENES, Box, Scene, Sphere, boxes_segment_clearanc
 def test_link_points_and_jacobians_match_the_chain_and_autograd(name, planar3, jaco7):
     robot = {"planar3": planar3, "jaco7": jaco7}[name]
     q = robot.sample(6, gen(1))
-    points, jacobian = link_points(robot, q)
-    assert_close(points, robot.points(q), atol=1e-14)
+    links = link_points(robot, q)
+    assert_close(links.points, robot.points(q), atol=1e-14)
+    w = torch.randn(links.points.shape[-1], generator=gen(2), dtype=torch.float64)
     for row in range(len(q)):
-        assert_close(jacobian[row], autograd_jacobian(robot.points, q[row]), atol=1e-13)
+        assert_close(links.jacobian[row], autograd_jacobian(robot.points, q[row]), atol=1e-13)
+        for p in range(links.points.shape[-2]):
+            hessian = torch.autograd.functional.hessian(lambda x: robot.points(x)[p] @ w, q[row])
+            curvature = links.curvature(torch.tensor([row]), torch.tensor([p]), w[None])[0]
+            assert_close(curvature, hessian, atol=1e-12)
 
 
 def scene_with_everything(dim: int) -> Scene:

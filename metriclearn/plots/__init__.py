@@ -4,7 +4,8 @@ Inside: `metric_heatmap` (M as the paper's tiles: joint costs on the diagonal, c
 off it; also a command line, ``python -m metriclearn.plots.metric_heatmap RUN/metrics.json``)
 and `metric_grid` (several metrics' tiles), `arm_figure` / `examples_figure` (arms drawn as in
 the paper: start black, Euclidean's solution gray, the metric's orange, the target red;
-planar3 in its plane, jaco7 from the front and the side), `solution_curve_figure` (planar3's
+planar3 in its plane, jaco7 from the front and the side), `scene_figure` / `draw_scene` (an arm's
+goals in its scene: the bookshelf, the table, obstacles), `solution_curve_figure` (planar3's
 C-space solution curve of a target, with projections from many starts), `kl_bars_figure`
 (Tables I/II as bars with intervals, the paper's numbers beside them), `interval_figure` (a
 bootstrap's 95% intervals per quantity, `metriclearn-evaluate evaluation=bootstrap`),
@@ -25,7 +26,9 @@ from metriclearn.plots.intervals import interval_figure
 from metriclearn.plots.kl_bars import kl_bars_figure, with_paper_bars
 from metriclearn.plots.metric_heatmap import metric_grid, metric_heatmap
 from metriclearn.plots.recovery import recovery_figure
+from metriclearn.plots.scene_drawing import draw_scene, scene_figure
 from metriclearn.plots.solution_curve import solution_curve_figure
 
 __all__ = ["ArmPanel", "arm_figure", "examples_figure", "interval_figure", "kl_bars_figure", "metric_grid", "metric_heatmap",
-           "png_bytes", "recovery_figure", "save_figure", "save_png", "solution_curve_figure", "with_paper_bars"]
+           "png_bytes", "recovery_figure", "save_figure", "save_png", "scene_figure", "draw_scene", "solution_curve_figure",
+           "with_paper_bars"]

@@ -30,7 +30,9 @@ from matplotlib.lines import Line2D
 
 from metriclearn.errors import MetricLearnError
 from metriclearn.plots.metric_heatmap import metric_heatmap
+from metriclearn.plots.scene_drawing import draw_scene
 from metriclearn.robots import Robot
+from metriclearn.scene import Scene
 from metriclearn.solution_examples import QuestionSolutions
 
 __all__ = ["ARM_STYLES", "ArmPanel", "VIEWS", "arm_figure", "draw_arm", "examples_figure"]
@@ -72,8 +74,9 @@ def draw_arm(ax: Axes, robot: Robot, q: torch.Tensor, view: tuple[int, int] = (0
     return points
 
 
-def _draw_panel(ax: Axes, robot: Robot, panel: ArmPanel, view: tuple[int, int]) -> None:
-    drawn = [draw_arm(ax, robot, q, view, **ARM_STYLES[key]) for key, q in panel.configurations().items()]
+def _draw_panel(ax: Axes, robot: Robot, panel: ArmPanel, view: tuple[int, int], scene: Scene | None = None) -> None:
+    drawn = [draw_scene(ax, scene, view, robot.workspace_dim - 1)] if scene is not None else []
+    drawn += [draw_arm(ax, robot, q, view, **ARM_STYLES[key]) for key, q in panel.configurations().items()]
     target = np.asarray(torch.as_tensor(panel.target, dtype=torch.float64))[list(view)]
     ax.plot(target[0], target[1], **TARGET_STYLE)
     ax.plot(0.0, 0.0, marker="s", color="black", markersize=6, linestyle="none")  # the base
@@ -88,9 +91,10 @@ def _draw_panel(ax: Axes, robot: Robot, panel: ArmPanel, view: tuple[int, int]) 
 
 
 def arm_figure(robot: Robot, panels: Sequence[ArmPanel], title: str | None = None, matrix: torch.Tensor | None = None,
-               panel_size: float = 2.4) -> Figure:
+               panel_size: float = 2.4, scene: Scene | None = None) -> Figure:
     """Panels side by side (two views each for a 3-D arm), the tiles of the panels that have a matrix below them and,
-    with `matrix` (d, d), the tiles of the metric all panels share at the row's right end."""
+    with `matrix` (d, d), the tiles of the metric all panels share at the row's right end; `scene` drawn behind
+    every panel (`scene_drawing.draw_scene`)."""
     if not panels:
         raise MetricLearnError("arm_figure: no panels; expected at least one ArmPanel")
     views = VIEWS[robot.workspace_dim]
@@ -104,7 +108,7 @@ def arm_figure(robot: Robot, panels: Sequence[ArmPanel], title: str | None = Non
     for p, panel in enumerate(panels):
         for v, (name, view) in enumerate(views):
             ax = figure.add_subplot(grid[0, p * len(views) + v])
-            _draw_panel(ax, robot, panel, view)
+            _draw_panel(ax, robot, panel, view, scene)
             ax.set_title("\n".join(x for x in (panel.title if v == 0 else "", name) if x), fontsize=8)
         if panel.matrix is not None:
             metric_heatmap(panel.matrix, robot.joint_names, title="", ax=figure.add_subplot(grid[1, p * len(views):(p + 1) * len(views)]))

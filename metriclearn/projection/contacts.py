@@ -5,8 +5,10 @@ appended to the task constraint as equalities h_k(q) = CONTACT_MARGIN (`Contacts
 `Constraint`: the SQP's restoration, retraction and Newton steps then keep them, as they keep
 c = 0). Each round refines every row on its current contacts, then
 
-- adds the most violated inactive clearance where the minimum found collides (the step
-  passed into an obstacle: the next round's restoration pushes the arm back out to contact);
+- where the path met an obstacle (every SQP trial point must stay clear: the refinement's
+  `guard`), holds that contact, the nearest clearance;
+- adds the most violated inactive clearance where the point found collides (a restoration
+  or a half-turn flip landed in an obstacle: the next round pushes the arm out to contact);
 - releases the contact whose multiplier has the wrong sign (the obstacle holds the arm back
   from no descent: the minimum lies off it);
 
@@ -40,13 +42,16 @@ from metriclearn.projection.problem import Problem
 from metriclearn.projection.sqp import Refinement, refine
 from metriclearn.robots import Robot
 
-__all__ = ["Contacts", "refine_clear", "CONTACT_MARGIN", "ROUNDS", "slots"]
+__all__ = ["Contacts", "ContactLinearization", "refine_clear", "CONTACT_MARGIN", "ROUNDS", "slots"]
 
 #: Active contacts are held at this clearance (metres): a goal's clearance is then positive
 #: beyond the restoration's 1e-10, never a round-off collision.
 CONTACT_MARGIN = 1e-7
 #: Active-set rounds (each one SQP refinement) before a row still in collision is given up.
 ROUNDS = 6
+#: LM iterations that push a start onto its contacts (from a point on the task constraint, a
+#: push that needs more does not succeed).
+PUSH_ITER = 30
 #: A multiplier of an active contact above this (relative to the gradient) has the wrong sign.
 RELEASE_TOL = 1e-9
 
@@ -101,12 +106,43 @@ class Contacts(Constraint):
     def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False) -> Linearization:
         lin = self.task.linearize(robot, q, second_order)
         index = self.slots.expand(*q.shape[:-1], -1)
-        h, rows = self.clearance.selected(q, index)
+        h, rows, *curvature = self.clearance.selected(q, index, second_order)
         values = torch.where(index >= 0, h - CONTACT_MARGIN, 0.0)
         selector = lin.selector
         if selector is not None:
             selector = torch.cat([selector, selector.new_zeros(self.slots.shape[-1], selector.shape[-1])])
-        return Linearization(torch.cat([lin.residual, values], -1), torch.cat([lin.jacobian, rows], -2), lin.state, selector)
+        return ContactLinearization(
+            torch.cat([lin.residual, values], -1), torch.cat([lin.jacobian, rows], -2), lin.state, selector,
+            curvature[0] if second_order else None,
+        )
+
+
+@dataclass(frozen=True)
+class ContactLinearization(Linearization):
+    """A `Linearization` of `Contacts`: the task's, plus the contacts' curvature (N, S, d, d) where asked for."""
+
+    contacts: torch.Tensor | None = None
+
+    def hessian(self, weights: torch.Tensor) -> torch.Tensor | None:
+        task = super().hessian(weights)
+        if self.contacts is None:
+            return task
+        width = self.contacts.shape[-3]
+        bend = (weights[..., -width:, None, None] * self.contacts).sum(-3)
+        return bend if task is None else task + bend
+
+    def take(self, index: torch.Tensor) -> ContactLinearization:
+        part = super().take(index)
+        return ContactLinearization(*part.__dict__.values(), None if self.contacts is None else self.contacts[index])
+
+    def owned(self) -> ContactLinearization:
+        part = super().owned()
+        return ContactLinearization(*part.__dict__.values(), None if self.contacts is None else self.contacts.clone())
+
+    def put_(self, index: torch.Tensor, part: ContactLinearization) -> None:
+        super().put_(index, part)
+        if self.contacts is not None:
+            self.contacts[index] = part.contacts
 
 
 def _with_contacts(problem: Problem, held: torch.Tensor) -> Problem:
@@ -127,47 +163,52 @@ def _multipliers(problem: Problem, z: torch.Tensor, lin: Linearization, free: to
 def refine_clear(problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: float) -> Refinement:
     """Collision-free local minima from configurations q0 (N, d), one per row of `problem`.
 
-    Rows whose q0 is collision-free keep the plain SQP's path until a minimum collides; those
-    that collide start by being pushed out to contact. Returns a Refinement whose `feasible`
-    means: on the constraint and collision-free (every h_k >= 0).
+    A collision-free q0 follows the SQP's path with every trial point required to stay clear
+    (its `guard`): where the path meets an obstacle the start stops short of it, and the next
+    round holds that contact (the nearest clearance). A colliding q0 is first
+    pushed out to contact with its deepest collision. Returns a Refinement whose `feasible`
+    means on the constraint and collision-free (every h_k >= 0), `converged` a KKT point.
     """
     clearance = problem.clearance
     n, d = q0.shape
     r = problem.constraint.size(problem.robot)
-    width = slots(problem.robot, problem.constraint)
-    held = torch.full((n, width), -1, dtype=torch.long, device=q0.device)
+    held = torch.full((n, slots(problem.robot, problem.constraint)), -1, dtype=torch.long, device=q0.device)
     q = q0.clone()
     cost = torch.full((n,), torch.inf, dtype=q0.dtype, device=q0.device)
     feasible = torch.zeros(n, dtype=torch.bool, device=q0.device)
     converged = torch.zeros_like(feasible)
     todo = torch.arange(n, device=q0.device)
     held = _hold_worst(held, clearance.values(q))
+
+    def clear(part: Problem, z: torch.Tensor) -> torch.Tensor:
+        return (clearance.values(part.q_start + z) >= 0).all(-1)
+
     for _ in range(ROUNDS):
         if len(todo) == 0:
             break
         sub = _with_contacts(problem.take(todo), held[todo])
-        found = refine(sub, q[todo], max_iter=max_iter, tol=tol, weighted=True)
+        found = refine(sub, q[todo], max_iter=max_iter, tol=tol, weighted=True, guard=clear, restore_iter=PUSH_ITER)
         q[todo], cost[todo], converged[todo] = found.q, found.cost, found.converged
-        alive = found.feasible
         h = clearance.values(found.q)
         in_slot = torch.zeros_like(h, dtype=torch.bool).scatter_(-1, held[todo].clamp_min(0), held[todo] >= 0)
         violated = (h < 0) & ~in_slot
+        collides = violated.any(-1)
+        feasible[todo] = found.feasible & ~collides
         z = sub.lift(found.q)
-        lin = sub.constraint.linearize(sub.robot, found.q)
-        lam = _multipliers(sub, z, lin, ~sub.box.at_bound(z))[:, r:]
+        lam = _multipliers(sub, z, sub.constraint.linearize(sub.robot, found.q), ~sub.box.at_bound(z))[:, r:]
         scale = 2 * (sub.metric @ z.unsqueeze(-1)).squeeze(-1).abs().amax(-1, keepdim=True).clamp_min(1e-300)
         wrong = (held[todo] >= 0) & (lam > RELEASE_TOL * scale)
-        collides, release = violated.any(-1), wrong.any(-1) & ~violated.any(-1)
-        done = alive & ~collides & ~release
-        feasible[todo[done]] = True
-        # Release the most wrongly signed contact; hold the most violated new one.
+        release = found.feasible & ~collides & found.converged & wrong.any(-1)
+        blocked = found.feasible & ~collides & ~found.converged
         rows = release.nonzero().squeeze(-1)
-        if len(rows):
+        if len(rows):  # release the most wrongly signed contact
             worst = torch.where(wrong[rows], lam[rows], -torch.inf).argmax(-1)
             held[todo[rows], worst] = -1
-        keep = alive & ~done
-        held[todo] = _hold_worst(held[todo], torch.where(violated, h, torch.inf))
-        todo = todo[keep]
+        # Hold the deepest new collision, or where the path stopped short of an obstacle, the nearest.
+        nearest = torch.where(in_slot, torch.inf, h)
+        stopped = blocked.unsqueeze(-1) & (nearest <= nearest.amin(-1, keepdim=True)) & torch.isfinite(nearest)
+        held[todo] = _hold_worst(held[todo], torch.where(violated, h, torch.where(stopped, -1.0, torch.inf)))
+        todo = todo[found.feasible & (collides | release | (blocked & stopped.any(-1)))]
     return Refinement(q, cost, feasible, converged & feasible)
 
 

@@ -36,6 +36,9 @@ FIRST_ITER = 10
 #: of it (metres or radians), is searched again from this many uniform starts.
 RETRY_RESIDUAL = 1e-3
 RETRY_STARTS = 128
+#: Collision-free search: how many of a problem's starts merged on their way to a minimum are
+#: refined again with the clearances, the cheapest first.
+CLEAR_RESTARTS = 8
 #: Restorations (q_start's, M-weighted, and uniform ones) that look for the closest point to
 #: a target beyond reach, instead of the full search.
 CLOSEST_STARTS = 4
@@ -233,26 +236,60 @@ def retry_nearly_reached(problem: Problem, found: Refinement, options: dict, gen
 
 
 def collision_free(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
-    """`multistart`, then every feasible minimum that collides refined again with the clearances
-    as constraints (`contacts.refine_clear`), in its place.
+    """`multistart`, then the collision-free refinement (`contacts.refine_clear`) of q_start, of
+    every minimum that collides and of the CLEAR_RESTARTS cheapest starts that stopped short of
+    a minimum (merged into another), in place of the start's refinement.
 
     A minimum that does not collide is a minimum of the constrained problem too (its
     clearances are inactive); one that does is pushed out to contact and slides along it to a
-    KKT point of the constrained problem, or is dropped. The search is multistart's, global in
-    the same sense: the constrained minima near each of its local minima.
+    KKT point of the constrained problem, or is dropped. Starts merged on their way to a
+    minimum stopped on the constraint: from there (where clear) and from q_start the
+    refinement follows the descent path until it meets an obstacle, then slides along it.
+    The search is multistart's, global in the same sense.
     """
     found, present = multistart(problem, options, generator)
     n, k = present.shape
-    candidate = present.flatten() & found.feasible
-    rows = candidate.nonzero().squeeze(-1)
-    colliding = rows[problem.clearance.collides(found.q[rows])]
-    if len(colliding) == 0:
+    d = problem.robot.dof
+    owners = torch.arange(n, device=present.device).repeat_interleave(k)
+    on = present.flatten() & (problem.take(owners).constraint.linearize(problem.robot, found.q).residual.abs().amax(-1) <= FEASIBILITY_TOL)
+    rows = on.nonzero().squeeze(-1)
+    colliding = torch.zeros_like(on)
+    colliding[rows] = problem.clearance.collides(found.q[rows])
+    # Where the cheapest minimum is clear it is the constrained optimum (nothing feasible costs
+    # less); elsewhere the colliding minima cheaper than the best clear one are refined again (a
+    # minimum pushed out of collision costs more than it did).
+    minima = torch.where(found.feasible, found.cost, torch.inf).view(n, k)
+    clear_best = torch.where(found.feasible & ~colliding, found.cost, torch.inf).view(n, k).amin(-1)
+    touched = minima.amin(-1) < clear_best
+    hits = colliding
+    colliding = colliding & (found.cost.view(n, k) < clear_best[:, None]).flatten()
+    if not touched.any():
         return found, present
-    owners = torch.arange(n, device=present.device).repeat_interleave(k)[colliding]
-    again = refine_clear(problem.take(owners), found.q[colliding], max_iter=options["max_iter"], tol=options["tol"])
-    q, cost, feasible, converged = found.q.clone(), found.cost.clone(), found.feasible.clone(), found.converged.clone()
-    q[colliding], cost[colliding], feasible[colliding], converged[colliding] = again.q, again.cost, again.feasible, again.converged
-    return Refinement(q, cost, feasible, converged), present
+    # Of the points that stopped short of a minimum, the CLEAR_RESTARTS cheapest per problem.
+    stopped = (on & ~found.feasible & touched.repeat_interleave(k)).view(n, k)
+    rank = torch.where(stopped, found.cost.view(n, k), torch.inf).argsort(-1).argsort(-1)
+    again_rows = ((colliding & found.feasible) | (stopped & (rank < CLEAR_RESTARTS)).flatten()).nonzero().squeeze(-1)
+    problems = touched.nonzero().squeeze(-1)
+    # One refinement for all: those points, and q_start of every touched problem (an extra start).
+    again = refine_clear(
+        problem.take(torch.cat([owners[again_rows], problems])),
+        torch.cat([found.q[again_rows], problem.q_start[problems]]),
+        max_iter=options["max_iter"], tol=options["tol"],
+    )
+    fields = []
+    for name, fill in (("q", 0.0), ("cost", torch.inf), ("feasible", False), ("converged", False)):
+        value, new = getattr(found, name).clone(), getattr(again, name)
+        value[again_rows] = new[: len(again_rows)]
+        if name == "feasible":  # a point that collides and was not refined again is no goal
+            redone = torch.zeros_like(hits)
+            redone[again_rows] = True
+            value = value & (~hits | redone)
+        tail = torch.full((n, 1, *value.shape[1:]), fill, dtype=value.dtype, device=value.device)
+        tail[problems, 0] = new[len(again_rows) :]
+        fields.append(torch.cat([value.view(n, k, *value.shape[1:]), tail], 1).flatten(0, 1))
+    extra_present = torch.zeros(n, 1, dtype=torch.bool, device=present.device)
+    extra_present[problems] = True
+    return Refinement(*fields), torch.cat([present, extra_present], 1)
 
 
 METHODS: dict[str, Method] = {"curve": curve, "multistart": multistart}

@@ -15,6 +15,7 @@ quadratically: minima to ~1e-11.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -110,7 +111,8 @@ class _WorkingSet:
 
 
 def refine(
-    problem: Problem, q0: torch.Tensor, *, max_iter: int = 60, tol: float = 1e-11, group: int | None = None, weighted: bool = True
+    problem: Problem, q0: torch.Tensor, *, max_iter: int = 60, tol: float = 1e-11, group: int | None = None, weighted: bool = True,
+    guard: Callable[[Problem, torch.Tensor], torch.Tensor] | None = None, restore_iter: int = RESTORE_ITER,
 ) -> Refinement:
     """Local minima from starts q0 (N, d), one per row of `problem`.
 
@@ -124,9 +126,13 @@ def refine(
     active face (`kkt.newton_step`), a bound released where its multiplier has the wrong sign
     (`_release_bound`), the backtracking line search (`_line_search`) and the half-turn flip
     of finished starts (`_flip_half_turns`); at the end the minima are polished (`_polish`).
+    `guard(sub, z)` (bool (len(sub),)), where given, must hold at every accepted trial point
+    besides the decrease (the collision-free refinement's clearances: `contacts`); a start
+    whose step it refuses stops there, unconverged. `restore_iter` caps the LM iterations of the
+    first restoration.
     """
     z, feasible, lin = restore(
-        problem, problem.box.clamp(problem.lift(q0))[0], weighted=weighted, max_iter=RESTORE_ITER, damping=1e-3, tol=RESIDUAL_TOL
+        problem, problem.box.clamp(problem.lift(q0))[0], weighted=weighted, max_iter=restore_iter, damping=1e-3, tol=RESIDUAL_TOL
     )
     n, r = len(problem), problem.constraint.size(problem.robot)
     starts = _Starts(
@@ -140,12 +146,12 @@ def refine(
         if not work.alive.any():
             break
         work = work.compacted()
-        _iterate(starts, work, tol)
+        _iterate(starts, work, tol, guard)
     _polish(problem, starts)
     return Refinement(problem.configuration(starts.z), problem.cost(starts.z), starts.feasible, starts.converged)
 
 
-def _iterate(starts: _Starts, work: _WorkingSet, tol: float) -> None:
+def _iterate(starts: _Starts, work: _WorkingSet, tol: float, guard: Callable[[Problem, torch.Tensor], torch.Tensor] | None = None) -> None:
     """One SQP iteration of the working set's rows, written into `starts` and `work` in place."""
     sub, lin = work.problem, work.lin
     x, act = starts.z[work.rows], starts.active[work.rows]
@@ -166,7 +172,7 @@ def _iterate(starts: _Starts, work: _WorkingSet, tol: float) -> None:
     # Steps longer than MAX_STEP radians rarely survive the manifold's curvature: shorten them.
     dz = dz * (MAX_STEP / dz.abs().amax(-1).clamp_min(MAX_STEP)).unsqueeze(-1)
     pending = (~(done | ~work.alive)).nonzero().squeeze(-1)
-    new_x, new_act, alpha, passed = _line_search(sub, lin, x, act, dz, slope, base_cost, pending)
+    new_x, new_act, alpha, passed = _line_search(sub, lin, x, act, dz, slope, base_cost, pending, guard)
     accepted = done | passed
     starts.z[work.rows], starts.active[work.rows] = new_x, new_act
     starts.multiplier[work.rows], starts.curved[work.rows] = lam, True
@@ -205,6 +211,7 @@ def _release_bound(
 def _line_search(
     sub: Problem, lin: Linearization, x: torch.Tensor, act: torch.Tensor, dz: torch.Tensor,
     slope: torch.Tensor, base_cost: torch.Tensor, pending: torch.Tensor,
+    guard: Callable[[Problem, torch.Tensor], torch.Tensor] | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """Batched Armijo backtracking along dz for the `pending` rows, each trial retracted onto c = 0.
 
@@ -227,14 +234,22 @@ def _line_search(
         trial = part.box.clamp(part.box.snap(x[rows] + a.unsqueeze(-1) * dz[rows], reach))[0]
         trial, trial_act, restored, trial_lin = retract(part, trial, act[rows] | reach, max_iter=RETRACT_ITER, tol=RESIDUAL_TOL)
         f0 = base_cost[rows]
-        good = (restored & (part.cost(trial) <= f0 + ARMIJO * a * slope[rows] + COST_ROUNDOFF * f0)).view(len(pending), len(f))
-        passed = good.any(-1)
+        good = restored & (part.cost(trial) <= f0 + ARMIJO * a * slope[rows] + COST_ROUNDOFF * f0)
+        refused = torch.zeros(len(pending), dtype=torch.bool, device=x.device)
+        if guard is not None:
+            allowed = guard(part, trial)
+            # A step the guard refuses (it would collide) stops the row: shorter ones would only
+            # creep toward the obstacle; the caller holds the contact instead.
+            refused = (good & ~allowed).view(len(pending), len(f)).any(-1)
+            good = good & allowed
+        good = good.view(len(pending), len(f))
+        passed = good.any(-1) & ~refused
         pick = (torch.arange(len(pending), device=x.device) * len(f) + good.to(torch.int8).argmax(-1))[passed]
         winners = pending[passed]
         new_x[winners], new_act[winners], alpha[winners] = trial[pick], trial_act[pick], a[pick]
         lin.put_(winners, trial_lin.take(pick))
         passed_rows[winners] = True
-        pending = pending[~passed]
+        pending = pending[~passed & ~refused]
     return new_x, new_act, alpha, passed_rows
 
 

@@ -14,27 +14,51 @@ pytorch-kinematics chain in the tests.
 >>> import torch
 >>> from metriclearn import robots
 >>> arm = robots.load("jaco7")
->>> points, jacobian = link_points(arm, torch.zeros(7, dtype=torch.float64))
->>> points.shape, jacobian.shape
+>>> links = link_points(arm, torch.zeros(7, dtype=torch.float64))
+>>> links.points.shape, links.jacobian.shape
 (torch.Size([9, 3]), torch.Size([9, 3, 7]))
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import torch
 
-from metriclearn.robots.kinematics import ChainKinematics, _cross
+from metriclearn.robots.kinematics import ChainKinematics, EndEffectorState, _cross
 
 if TYPE_CHECKING:
     from metriclearn.robots.robot import Robot
 
-__all__ = ["link_points"]
+__all__ = ["LinkPoints", "link_points"]
 
 
-def link_points(robot: Robot, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Link points (..., P, k) in `Robot.points`' order and d point / dq (..., P, k, dof)."""
+@dataclass(frozen=True)
+class LinkPoints:
+    """points (..., P, k), jacobian (..., P, k, dof); for second derivatives the world joint
+    axes (..., dof, 3) of a 3-D chain, or for a planar one lever (..., P, dof, k) = p - o_i
+    (zero for joints that do not move the point)."""
+
+    points: torch.Tensor
+    jacobian: torch.Tensor
+    axes: torch.Tensor | None
+    lever: torch.Tensor | None
+
+    def curvature(self, rows: torch.Tensor, point: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+        """sum_k w_k d2 p_k / dq2 of point `point` (M,) of configurations `rows` (M,) of a flat
+        batch, weights (M, k): (M, dof, dof) (`EndEffectorState.weighted_hessian`)."""
+        state = EndEffectorState(
+            self.points[rows, point],
+            self.jacobian[rows, point],
+            None if self.axes is None else self.axes[rows],
+            None if self.lever is None else self.lever[rows, point],
+        )
+        return state.weighted_hessian(weights)
+
+
+def link_points(robot: Robot, q: torch.Tensor) -> LinkPoints:
+    """Link points in `Robot.points`' order, their Jacobians and what their curvature needs."""
     kin, dof, batch = robot.kinematics, robot.dof, q.shape[:-1]
     if isinstance(kin, ChainKinematics):
         *joints, (tip, _) = kin.frames(q)
@@ -60,6 +84,6 @@ def link_points(robot: Robot, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tens
         columns = _cross(axes.unsqueeze(-3).expand_as(lever), lever)
     # Joint i (0-based) moves frame f when i < f - 1 for a joint origin, every joint for the tip.
     moved_by = torch.where(frames == dof + 1, dof, (frames - 1).clamp_min(0))
-    mask = torch.arange(dof, device=q.device) < moved_by.unsqueeze(-1)  # (P, dof)
-    jacobian = (columns * mask.unsqueeze(-1).to(columns.dtype)).transpose(-1, -2)
-    return points, jacobian
+    mask = (torch.arange(dof, device=q.device) < moved_by.unsqueeze(-1)).unsqueeze(-1).to(columns.dtype)  # (P, dof, 1)
+    jacobian = (columns * mask).transpose(-1, -2)
+    return LinkPoints(points, jacobian, axes, lever * mask if axes is None else None)

@@ -1,0 +1,94 @@
+"""Scenes drawn behind the arms: obstacles as the shapes they project to, the base plane, the books.
+
+`draw_scene(ax, scene, view)` draws a `metriclearn.scene.Scene` in one of `arm_drawing.VIEWS`'
+orthographic projections: a box as the convex outline of its projected corners, a sphere as a
+disc, the base plane as the table's edge (a hatched band below z = 0) and the scene's targets
+(the bookshelf's books) as small rectangles. `arm_figure(..., scene=...)` and `scene_figure`
+put it behind the arms, translucent gray (overlapping boards show darker) so that the paper's colours stay readable; the survey's
+stimuli reuse it.
+
+>>> import torch
+>>> from metriclearn import robots
+>>> from metriclearn.scene import SCENES
+>>> arm = robots.load("jaco7")
+>>> start = torch.tensor([0.0, 3.6, 0.0, 2.0, 0.0, 3.0, 0.0], dtype=torch.float64)
+>>> figure = scene_figure(arm, SCENES["bookshelf"](), start, torch.tensor([0.68, 0.0, 0.58], dtype=torch.float64))
+>>> [axes.get_title() for axes in figure.axes]
+['front (x-z)', 'side (y-z)']
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import torch
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, Polygon, Rectangle
+
+from metriclearn.robots import Robot
+from metriclearn.scene import Box, Scene, Sphere
+
+__all__ = ["OBSTACLE_STYLE", "draw_scene", "scene_figure"]
+
+OBSTACLE_STYLE = {"facecolor": (0.55, 0.55, 0.55, 0.25), "edgecolor": "#6f6f6f", "linewidth": 0.8, "zorder": 0}
+BOOK_STYLE = {"facecolor": "#8c564b", "edgecolor": "#5a3a30", "linewidth": 0.6, "zorder": 0.5}
+#: A book's size (width, height) in the drawing, metres.
+BOOK_SIZE = (0.04, 0.2)
+
+
+def _hull(points: np.ndarray) -> np.ndarray:
+    """The convex hull of 2-D points (n, 2), counter-clockwise (Andrew's monotone chain)."""
+    pts = sorted(map(tuple, np.round(points, 12)))
+    if len(pts) <= 2:
+        return np.array(pts)
+
+    def half(sequence):
+        out = []
+        for p in sequence:
+            while len(out) >= 2 and np.cross(np.subtract(out[-1], out[-2]), np.subtract(p, out[-2])) <= 0:
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = half(pts), half(reversed(pts))
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def draw_scene(ax: Axes, scene: Scene, view: tuple[int, int] = (0, 1), up: int = 2) -> np.ndarray:
+    """Draw `scene` projected onto workspace axes `view` on `ax`; returns the points (n, 2) drawn (for the limits).
+
+    `up` is the workspace's vertical axis (2 for jaco7, 1 for planar3): the base plane shows as the
+    line at 0 where it is the view's vertical axis.
+    """
+    drawn = []
+    for obstacle in scene.obstacles:
+        if isinstance(obstacle, Sphere):
+            center = np.asarray(obstacle.center)[list(view)]
+            ax.add_patch(Circle(center, obstacle.radius, **OBSTACLE_STYLE))
+            drawn += [center - obstacle.radius, center + obstacle.radius]
+        elif isinstance(obstacle, Box):
+            k = len(obstacle.center)
+            corners = np.array(list(itertools.product((-1.0, 1.0), repeat=k))) * np.asarray(obstacle.half_extents)
+            world = np.asarray(obstacle.center) + corners @ np.asarray(obstacle.matrix()).T
+            outline = _hull(world[:, list(view)])
+            ax.add_patch(Polygon(outline, closed=True, **OBSTACLE_STYLE))
+            drawn += list(outline)
+    for target in scene.targets:
+        point = np.asarray(target)[list(view)]
+        width, height = BOOK_SIZE
+        ax.add_patch(Rectangle((point[0] - width / 2, point[1] - 0.02), width, height, **BOOK_STYLE))
+        drawn.append(point)
+    if scene.floor and view[1] == up:
+        ax.axhline(0.0, color="#8c8c8c", linewidth=1.0, zorder=0)
+    return np.array(drawn).reshape(-1, 2)
+
+
+def scene_figure(robot: Robot, scene: Scene, start: torch.Tensor, target: torch.Tensor, euclidean: torch.Tensor | None = None,
+                 metric: torch.Tensor | None = None, title: str | None = None) -> Figure:
+    """One problem in its scene: the start, the target, the Euclidean and the metric's goals (jaco7: front and side)."""
+    from metriclearn.plots.arm_drawing import ArmPanel, arm_figure
+
+    panel = ArmPanel(start=start, target=target, euclidean=euclidean, metric=metric)
+    return arm_figure(robot, [panel], title=title, scene=scene, panel_size=3.2)
