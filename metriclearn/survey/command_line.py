@@ -1,0 +1,157 @@
+"""`metriclearn-survey`: render a dataset's pictures, build or serve its survey, turn the answers into a dataset.
+
+    metriclearn-survey render DATASET_DIR                       # DATASET_DIR/stimuli/*.png + manifest.json
+    metriclearn-survey build DATASET_DIR --out site/            # static files for any web host
+    metriclearn-survey import answers-*.json --dataset DATASET_DIR --out collected/
+    metriclearn-survey serve DATASET_DIR --db answers.sqlite --port 8000
+    metriclearn-survey status --db answers.sqlite               # answers per question and criterion, live
+    metriclearn-survey export --db answers.sqlite --out collected/ [--exclude-inattentive]
+
+``build`` and ``serve`` take ``--config FILE`` (`metriclearn.survey.config`: consent,
+instructions, prompts, attention checks). A problem (a missing file, answers of another survey,
+a folder that holds a dataset) is one line on stderr and exit code 2.
+
+>>> parse_args(["export", "--db", "a.sqlite", "--out", "x"]).exclude_inattentive
+False
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import shlex
+import sys
+from pathlib import Path
+
+from metriclearn.command_line import command_line_errors
+from metriclearn.data import load_dataset
+from metriclearn.data.format import METADATA_FILE, QUESTIONS_FILE
+from metriclearn.errors import MetricLearnError
+from metriclearn.survey.answers import SurveyKey, read_answers_file
+from metriclearn.survey.collected import write_collected
+from metriclearn.survey.site import build_site
+from metriclearn.survey.stimuli import render_stimuli
+from metriclearn.survey.store import AnswerStore, Participant
+
+__all__ = ["main", "parse_args"]
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="metriclearn-survey", description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    render = commands.add_parser("render", help="draw every question's start and choices into DATASET_DIR/stimuli/")
+    render.add_argument("dataset", type=Path)
+    build = commands.add_parser("build", help="write the static survey (answers come back as downloaded JSON files)")
+    build.add_argument("dataset", type=Path)
+    build.add_argument("--out", type=Path, required=True)
+    serve = commands.add_parser("serve", help="serve the survey, storing each answer in SQLite as it arrives")
+    serve.add_argument("dataset", type=Path)
+    serve.add_argument("--db", type=Path, required=True)
+    serve.add_argument("--host", default="127.0.0.1", help="address to listen on (0.0.0.0: every network interface)")
+    serve.add_argument("--port", type=int, default=8000, help="0 picks a free port")
+    serve.add_argument("--quiet", action="store_true", help="no line per request on stderr")
+    for sub in (build, serve):
+        sub.add_argument("--config", type=Path, help="survey config (YAML): consent, instructions, prompts, attention checks")
+    imported = commands.add_parser("import", help="answers files of a static survey -> a dataset folder")
+    imported.add_argument("files", type=Path, nargs="+")
+    imported.add_argument("--dataset", type=Path, required=True, help="the dataset the survey was built from")
+    export = commands.add_parser("export", help="a served survey's answers -> a dataset folder")
+    export.add_argument("--db", type=Path, required=True)
+    for sub in (imported, export):
+        sub.add_argument("--out", type=Path, required=True)
+        sub.add_argument("--exclude-inattentive", action="store_true",
+                         help="leave out of responses.csv every participant who failed an attention check")
+    for sub in (build, imported, export):
+        sub.add_argument("--overwrite", action="store_true", help="replace what --out holds")
+    status = commands.add_parser("status", help="answers per question and criterion, participants, attention checks")
+    status.add_argument("--db", type=Path, required=True)
+    return parser.parse_args(argv)
+
+
+def _command(argv: list[str]) -> str:
+    return shlex.join(["metriclearn-survey", *argv])
+
+
+def _import(args: argparse.Namespace, argv: list[str]) -> str:
+    data = load_dataset(args.dataset)
+    questions = (args.dataset / QUESTIONS_FILE).read_bytes()
+    key = SurveyKey(hashlib.sha256(questions).hexdigest(), data.m, data.criteria,
+                    frozenset(data.questions["question_id"].tolist()))
+    files, owners = [], {}
+    for path in args.files:
+        record = read_answers_file(path, key)
+        if record.participant_id in owners:
+            raise MetricLearnError(f"{path}: participant {record.participant_id!r} is also the participant of "
+                                   f"{owners[record.participant_id]}; each participant's answers are imported once")
+        owners[record.participant_id] = path
+        files.append(record)
+    written = write_collected(
+        args.out, questions.decode("utf-8-sig"), (args.dataset / METADATA_FILE).read_bytes().decode("utf-8-sig"),
+        [Participant(f.participant_id, f.started, f.finished, f.user_agent) for f in files],
+        [a for f in files for a in f.answers], [c for f in files for c in f.attention],
+        [str(path) for path in args.files], _command(argv), args.exclude_inattentive, args.overwrite)
+    return f"imported {len(written.responses)} answers of {len(files)} participants into {args.out}"
+
+
+def _export(args: argparse.Namespace, argv: list[str]) -> str:
+    store = AnswerStore.open(args.db)
+    try:
+        written = write_collected(args.out, store.questions_text, store.metadata_text, store.participants(),
+                                  store.answers(), store.attention(), str(args.db), _command(argv),
+                                  args.exclude_inattentive, args.overwrite)
+    finally:
+        store.close()
+    participants = written.responses["participant_id"].nunique()
+    return f"exported {len(written.responses)} answers of {participants} participants into {args.out}"
+
+
+def _status(args: argparse.Namespace) -> str:
+    store = AnswerStore.open(args.db)
+    try:
+        counts, participants, checks = store.counts(), store.participants(), store.attention()
+    finally:
+        store.close()
+    finished = sum(p.finished is not None for p in participants)
+    passed = sum(c.passed for c in checks)
+    return "\n".join([
+        f"{args.db}: survey of {store.dataset}",
+        f"participants: {len(participants)} started, {finished} finished; attention checks: {passed} of {len(checks)} passed",
+        f"answers per question and criterion ({int(counts['answers'].sum())} in all):",
+        counts.to_string(),
+    ])
+
+
+def _serve(args: argparse.Namespace) -> None:
+    from metriclearn.survey.server import make_server  # http.server only for this command
+
+    server = make_server(args.dataset, args.db, args.host, args.port, args.config, args.quiet)
+    host, port = server.server_address[:2]
+    print(f"metriclearn-survey: serving the survey of {args.dataset} at http://{host}:{port}/?participant=ID; answers "
+          f"in {args.db} (Ctrl-C stops)", flush=True)
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.server_close()
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if argv is None else argv
+    args = parse_args(argv)
+    with command_line_errors():
+        if args.command == "render":
+            manifest = render_stimuli(args.dataset)
+            print(f"rendered {len(manifest['sha256'])} pictures of {len(manifest['questions'])} questions into "
+                  f"{args.dataset / 'stimuli'}")
+        elif args.command == "build":
+            written = build_site(args.dataset, args.out, args.config, args.overwrite)
+            print(f"wrote {len(written)} files into {args.out}; open {args.out / 'index.html'}?participant=ID")
+        elif args.command == "serve":
+            _serve(args)
+        elif args.command == "import":
+            print(_import(args, argv))
+        elif args.command == "export":
+            print(_export(args, argv))
+        else:
+            print(_status(args))

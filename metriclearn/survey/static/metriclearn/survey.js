@@ -1,0 +1,243 @@
+/* metriclearn survey: consent, instructions, then each question (start picture, m choices in a random order, one
+ * row of letter buttons per prompt) with attention checks among them, on jsPsych 8. The page records what it showed
+ * (choice_order) and what was clicked (position); the server or `metriclearn-survey import` maps them back to the
+ * dataset's choice index, so nothing here decides which choice was meant. */
+(function () {
+  "use strict";
+
+  const definition = JSON.parse(document.getElementById("survey-definition").textContent);
+  const config = definition.config;
+  const server = definition.mode === "server";
+  const LETTERS = "ABCDEFGHIJKLMNOPQRSTUVWXYZ";
+  const START_PICTURE = -1;
+  const collected = { answers: [], attention: [] };
+
+  function shuffled(items) {
+    const copy = items.slice();
+    for (let i = copy.length - 1; i > 0; i--) {
+      const j = Math.floor(Math.random() * (i + 1));
+      [copy[i], copy[j]] = [copy[j], copy[i]];
+    }
+    return copy;
+  }
+
+  function element(tag, attributes, children) {
+    const node = document.createElement(tag);
+    Object.entries(attributes || {}).forEach(([key, value]) => node.setAttribute(key, value));
+    (children || []).forEach((child) => node.append(child));
+    return node;
+  }
+
+  function html(tag, attributes, markup) {
+    const node = element(tag, attributes);
+    node.innerHTML = markup;
+    return node;
+  }
+
+  async function post(path, body) {
+    const response = await fetch(path, {
+      method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body),
+    });
+    const reply = await response.json().catch(() => ({ error: `HTTP ${response.status}` }));
+    if (!response.ok) throw new Error(reply.error || `HTTP ${response.status}`);
+    return reply;
+  }
+
+  /* One question or attention check: the start, the pictures in display order, one row of buttons per prompt. */
+  class QuestionPlugin {
+    constructor(jsPsych) { this.jsPsych = jsPsych; }
+
+    trial(display, trial) {
+      const page = trial.page;
+      const onset = performance.now();
+      const chosen = {};
+      display.innerHTML = "";
+      const root = element("div", { class: "ml-page", "data-kind": page.kind });
+      root.append(html("p", { class: "ml-label" }, page.label));
+      root.append(element("figure", { class: "ml-start" }, [
+        element("img", { src: page.start, alt: "start" }), html("figcaption", {}, "Start"),
+      ]));
+      const row = element("div", { class: "ml-choices" });
+      page.pictures.forEach((src, position) => row.append(element("figure", { class: "ml-choice" }, [
+        element("img", { src: src, alt: `choice ${LETTERS[position]}` }), html("figcaption", {}, LETTERS[position]),
+      ])));
+      root.append(row);
+      const next = element("button", { class: "jspsych-btn ml-next", disabled: "" }, ["Next"]);
+      const status = element("p", { class: "ml-status", role: "status" });
+      page.prompts.forEach((prompt) => {
+        const buttons = element("div", { class: "ml-options" });
+        page.pictures.forEach((_, position) => {
+          const button = element("button", {
+            class: "jspsych-btn ml-option", type: "button", "data-prompt": prompt.criterion, "data-position": position,
+          }, [LETTERS[position]]);
+          button.addEventListener("click", () => {
+            chosen[prompt.criterion] = { position: position, rt_ms: performance.now() - onset };
+            buttons.querySelectorAll("button").forEach((b) => b.classList.toggle("ml-selected", b === button));
+            if (Object.keys(chosen).length === page.prompts.length) next.removeAttribute("disabled");
+          });
+          buttons.append(button);
+        });
+        root.append(element("fieldset", { class: "ml-prompt" }, [html("legend", {}, prompt.text), buttons]));
+      });
+      root.append(next, status);
+      display.append(root);
+
+      next.addEventListener("click", async () => {
+        next.setAttribute("disabled", "");
+        const entries = { answers: [], attention: [] };
+        if (page.kind === "check") {
+          const answer = chosen.attention;
+          entries.attention.push({ check_index: page.check_index, question_id: page.question_id, position: answer.position,
+                                   choice_order: page.choice_order, rt_ms: answer.rt_ms });
+        } else {
+          page.prompts.forEach((prompt) => entries.answers.push({
+            question_id: page.question_id, criterion: prompt.criterion, position: chosen[prompt.criterion].position,
+            choice_order: page.choice_order, question_position: page.question_position,
+            rt_ms: chosen[prompt.criterion].rt_ms,
+          }));
+        }
+        if (server) {
+          status.textContent = "Saving...";
+          try {
+            await post("api/answers", { participant_id: trial.participant_id, token: trial.token, ...entries });
+          } catch (error) {
+            status.textContent = `Your answers could not be saved (${error.message}). Click Next to try again.`;
+            next.removeAttribute("disabled");
+            return;
+          }
+        }
+        collected.answers.push(...entries.answers);
+        collected.attention.push(...entries.attention);
+        display.innerHTML = "";
+        this.jsPsych.finishTrial({ metriclearn_kind: page.kind, question_id: page.question_id, ...entries });
+      });
+    }
+  }
+  QuestionPlugin.info = {
+    name: "metriclearn-question",
+    version: "1.0.0",
+    parameters: {
+      page: { type: jsPsychModule.ParameterType.COMPLEX, default: undefined },
+      participant_id: { type: jsPsychModule.ParameterType.STRING, default: undefined },
+      token: { type: jsPsychModule.ParameterType.STRING, default: null },
+    },
+    data: {
+      answers: { type: jsPsychModule.ParameterType.COMPLEX },
+      attention: { type: jsPsychModule.ParameterType.COMPLEX },
+    },
+  };
+
+  /* The pages of one participant: the questions not yet answered, in a random order, each with its choices shuffled,
+   * and the attention checks spread evenly among them. */
+  function pages(answered, checksDone) {
+    const criteria = definition.criteria.map((c) => c.criterion);
+    const done = new Set(answered.map(([q, c]) => `${q}/${c}`));
+    const open = definition.questions.filter((q) => criteria.some((c) => !done.has(`${q.question_id}/${c}`)));
+    const order = shuffled(open);
+    const indices = [...Array(definition.m).keys()];
+    const questionPages = order.map((question, k) => {
+      const choiceOrder = shuffled(indices);
+      return {
+        kind: "question", question_id: question.question_id, question_position: k, choice_order: choiceOrder,
+        start: question.start, pictures: choiceOrder.map((j) => question.choices[j]),
+        prompts: definition.criteria.filter((c) => !done.has(`${question.question_id}/${c.criterion}`))
+          .map((c) => ({ criterion: c.criterion, text: c.prompt })),
+      };
+    });
+    const checks = [];
+    for (let index = 0; index < config.attention_checks; index++) {
+      if (checksDone.includes(index)) continue;
+      const question = definition.questions[Math.floor(Math.random() * definition.questions.length)];
+      const choiceOrder = shuffled([START_PICTURE, ...shuffled(indices).slice(0, definition.m - 1)]);
+      checks.push({
+        kind: "check", check_index: index, question_id: question.question_id, choice_order: choiceOrder,
+        start: question.start, pictures: choiceOrder.map((j) => (j === START_PICTURE ? question.start : question.choices[j])),
+        prompts: [{ criterion: "attention", text: config.attention_prompt }],
+      });
+    }
+    const all = questionPages.slice();
+    checks.forEach((check, i) => all.splice(Math.round(((i + 1) * questionPages.length) / (checks.length + 1)) + i, 0, check));
+    all.forEach((page, k) => { page.label = `Question ${k + 1} of ${all.length}`; });
+    return all;
+  }
+
+  function askParticipantId() {
+    return new Promise((resolve) => {
+      const input = element("input", { type: "text", id: "ml-participant", autocomplete: "off" });
+      const button = element("button", { class: "jspsych-btn", id: "ml-participant-start" }, ["Start"]);
+      const form = element("div", { class: "ml-page" }, [html("p", {}, config.participant_question), input, button]);
+      document.body.append(form);
+      button.addEventListener("click", () => {
+        if (!input.value.trim()) return;
+        form.remove();
+        resolve(input.value.trim());
+      });
+    });
+  }
+
+  function download(result) {
+    const blob = new Blob([JSON.stringify(result, null, 1)], { type: "application/json" });
+    const link = element("a", { href: URL.createObjectURL(blob), download: `answers-${result.participant_id}.json`,
+                                class: "jspsych-btn", id: "ml-download" }, ["Download your answers"]);
+    return link;
+  }
+
+  function finish(container, result, note) {
+    container.innerHTML = "";
+    const page = element("div", { class: "ml-page ml-done" }, [html("div", {}, config.completion)]);
+    if (note) page.append(html("p", { class: "ml-status" }, note));
+    if (!server) page.append(html("p", {}, "Please download your answers and send the file as you were told:"), download(result));
+    if (config.completion_url) page.append(element("p", {}, [element("a", { href: config.completion_url }, ["Continue"])]));
+    container.append(page);
+    window.metriclearnAnswers = result;
+    document.body.dataset.surveyDone = "true";
+  }
+
+  async function main() {
+    const parameter = new URLSearchParams(window.location.search).get(config.participant_parameter);
+    const participantId = (parameter && parameter.trim()) || (await askParticipantId());
+    const started = new Date().toISOString();
+    let session = { token: null, answered: [], attention: [] };
+    if (server) {
+      const key = `metriclearn-token:${definition.questions_sha256}:${participantId}`;
+      try {
+        session = await post("api/session", { participant_id: participantId, token: localStorage.getItem(key) });
+      } catch (error) {
+        document.body.append(html("div", { class: "ml-page ml-status", id: "ml-error" }, ""));
+        document.getElementById("ml-error").textContent = `The survey cannot start: ${error.message}`;
+        return;
+      }
+      localStorage.setItem(key, session.token);
+    }
+    let declined = false;
+    const jsPsych = initJsPsych({ show_progress_bar: true, auto_update_progress_bar: true,
+                                  message_progress_bar: config.progress_label });
+    const timeline = [
+      {
+        type: jsPsychHtmlButtonResponse, stimulus: config.consent, choices: [config.consent_button, config.decline_button],
+        on_finish: (data) => { if (data.response !== 0) { declined = true; jsPsych.abortExperiment(config.declined); } },
+      },
+      { type: jsPsychInstructions, pages: config.instructions, show_clickable_nav: true },
+      ...pages(session.answered, session.attention).map((page) => ({
+        type: QuestionPlugin, page: page, participant_id: participantId, token: session.token,
+      })),
+    ];
+    await jsPsych.run(timeline);
+    if (declined) return;
+    const result = {
+      format: "metriclearn-survey-answers", version: 1, questions_sha256: definition.questions_sha256,
+      participant_id: participantId, started: started, finished: new Date().toISOString(),
+      user_agent: navigator.userAgent, answers: collected.answers, attention: collected.attention,
+    };
+    let note = "";
+    try {
+      if (server) await post("api/finish", { participant_id: participantId, token: session.token });
+      else if (config.submit_url) await post(config.submit_url, result);
+    } catch (error) {
+      note = `Your answers could not be sent (${error.message}).`;
+    }
+    finish(jsPsych.getDisplayElement(), result, note);
+  }
+
+  main();
+})();

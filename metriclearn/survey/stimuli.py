@@ -1,0 +1,178 @@
+"""The survey's pictures: each question's start and its m choices, with the target as a red dot, as PNG files.
+
+`render_stimuli(dataset_dir)` writes ``DATASET_DIR/stimuli/q<id>_start.png`` and
+``q<id>_choice<j>.png`` (j the dataset's 0-based choice index) and ``manifest.json`` (the
+SHA-256 of questions.csv they were drawn from, the view, and each file's SHA-256, so that a
+survey built from stale pictures is refused). Every arm is drawn in the paper's style (black
+links and joints, `metriclearn.plots.arm_drawing`); all pictures of one question share their
+axis limits, so that the choices compare with the start at one scale. planar3 is drawn in its
+plane; a 3-D arm from the fixed camera `CAMERA` (an orthographic view from azimuth and elevation,
+computed here, so that no 3-D renderer enters the bytes), with its shadow on the base plane as a
+depth cue. `draw_background` is where a dataset's scene goes behind the arm; it draws nothing yet.
+The bytes depend only on the dataset (`metriclearn.plots.files.save_png`).
+
+>>> import shutil, tempfile
+>>> from metriclearn.data import load_dataset, write_dataset
+>>> data = load_dataset("datasets/planar3_sim")
+>>> folder = tempfile.mkdtemp()
+>>> _ = write_dataset(folder, data.questions.head(1), data.responses.head(0), data.metadata)
+>>> manifest = render_stimuli(folder)
+>>> manifest["questions"]["0"]
+{'start': 'q0_start.png', 'choices': ['q0_choice0.png', 'q0_choice1.png', 'q0_choice2.png', 'q0_choice3.png']}
+>>> shutil.rmtree(folder)
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from metriclearn import robots
+from metriclearn.data import load_dataset
+from metriclearn.data.format import QUESTIONS_FILE
+from metriclearn.errors import MetricLearnError
+from metriclearn.plots.arm_drawing import ARM_STYLES, TARGET_STYLE
+from metriclearn.plots.files import png_bytes
+from metriclearn.robots import Robot
+
+__all__ = ["CAMERA", "Camera", "MANIFEST", "STIMULI", "draw_background", "file_sha256", "read_manifest", "render_stimuli"]
+
+STIMULI = "stimuli"
+MANIFEST = "manifest.json"
+FORMAT = "metriclearn-stimuli"
+#: Picture size (inches) and resolution: 300 x 300 pixels, four choices side by side fit a laptop screen.
+SIZE, DPI = 3.0, 100
+SHADOW_STYLE = {"color": "#bbbbbb", "linewidth": 2.0}
+
+
+@dataclass(frozen=True)
+class Camera:
+    """An orthographic view of 3-D points: from `azimuth` (about z, from the x axis) and `elevation` (degrees)."""
+
+    azimuth: float
+    elevation: float
+
+    def axes(self) -> np.ndarray:
+        """(3, 2): a 3-D point's coordinates on the picture's horizontal and vertical axes."""
+        a, e = math.radians(self.azimuth), math.radians(self.elevation)
+        right = [-math.sin(a), math.cos(a), 0.0]
+        up = [-math.cos(a) * math.sin(e), -math.sin(a) * math.sin(e), math.cos(e)]
+        return np.array([right, up], dtype=np.float64).T
+
+
+#: jaco7's camera: in front of the table-mounted arm, to its right and a little above, so that the shoulder's
+#: yaw and the elbow's bend are both visible.
+CAMERA = Camera(azimuth=30.0, elevation=20.0)
+
+
+def draw_background(ax: Axes, robot: Robot, metadata: dict[str, Any], camera: Camera | None) -> np.ndarray:
+    """Draw what stands behind the arm (a dataset's scene, under metadata's ``scene`` key, once scenes exist);
+    returns the drawn points (n, 2) for the axis limits. Datasets have no scene yet: nothing is drawn."""
+    return np.zeros((0, 2))
+
+
+def _picture_points(robot: Robot, q: torch.Tensor, camera: Camera | None) -> np.ndarray:
+    points = robot.points(q).detach().numpy()
+    return points if camera is None else points @ camera.axes()
+
+
+def _shadow_points(robot: Robot, q: torch.Tensor, camera: Camera) -> np.ndarray:
+    """The arm's shadow on the base plane z = 0 (straight down), in picture coordinates."""
+    points = robot.points(q).detach().numpy()
+    return np.column_stack([points[:, :2], np.zeros(len(points))]) @ camera.axes()
+
+
+def _draw(robot: Robot, metadata: dict[str, Any], camera: Camera | None, q: torch.Tensor, target: np.ndarray,
+          limits: tuple[np.ndarray, float]) -> Figure:
+    figure = Figure(figsize=(SIZE, SIZE))
+    ax = figure.add_axes((0.0, 0.0, 1.0, 1.0))
+    draw_background(ax, robot, metadata, camera)
+    if camera is not None:
+        shadow = _shadow_points(robot, q, camera)
+        ax.plot(shadow[:, 0], shadow[:, 1], **SHADOW_STYLE)
+    points = _picture_points(robot, q, camera)
+    style = {key: value for key, value in ARM_STYLES["start"].items() if key != "label"}
+    ax.plot(points[:, 0], points[:, 1], solid_capstyle="round", marker="o", markersize=style["linewidth"] + 1.5, **style)
+    target_style = {key: value for key, value in TARGET_STYLE.items() if key != "label"}
+    ax.plot(target[0], target[1], **target_style)
+    ax.plot(0.0, 0.0, marker="s", color="black", markersize=6, linestyle="none")  # the base
+    middle, half = limits
+    ax.set_xlim(middle[0] - half, middle[0] + half)
+    ax.set_ylim(middle[1] - half, middle[1] + half)
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+    return figure
+
+
+def file_sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def render_stimuli(dataset_dir: str | Path) -> dict[str, Any]:
+    """Draw every question of the dataset into DATASET_DIR/stimuli/ and write its manifest; returns the manifest."""
+    data = load_dataset(dataset_dir)
+    robot = robots.load(data.robot, **data.metadata.get("robot_options", {}))
+    camera = None if robot.workspace_dim == 2 else CAMERA
+    folder = Path(dataset_dir) / STIMULI
+    folder.mkdir(exist_ok=True)
+    targets, starts, choices = data.tensors()
+    images, hashes = {}, {}
+    for i, question_id in enumerate(data.questions["question_id"].tolist()):
+        configurations = [starts[i], *choices[i]]
+        target = targets[i].numpy() if camera is None else targets[i].numpy() @ camera.axes()
+        drawn = [_picture_points(robot, q, camera) for q in configurations]
+        if camera is not None:
+            drawn += [_shadow_points(robot, q, camera) for q in configurations]
+        extent = np.vstack([*drawn, target[None], np.zeros((1, 2))])
+        low, high = extent.min(0), extent.max(0)
+        limits = ((low + high) / 2, (high - low).max() / 2 * 1.1 + 0.05)
+        names = [f"q{question_id}_start.png", *(f"q{question_id}_choice{j}.png" for j in range(data.m))]
+        for name, q in zip(names, configurations):
+            payload = png_bytes(_draw(robot, data.metadata, camera, q, target, limits), dpi=DPI)
+            (folder / name).write_bytes(payload)
+            hashes[name] = hashlib.sha256(payload).hexdigest()
+        images[str(question_id)] = {"start": names[0], "choices": names[1:]}
+    manifest = {
+        "format": FORMAT,
+        "version": 1,
+        "questions_sha256": file_sha256(Path(dataset_dir) / QUESTIONS_FILE),
+        "robot": data.robot,
+        "m": data.m,
+        "view": "plane" if camera is None else {"camera": asdict(camera), "projection": "orthographic"},
+        "pixels": int(SIZE * DPI),
+        "questions": images,
+        "sha256": hashes,
+    }
+    (folder / MANIFEST).write_text(json.dumps(manifest, indent=1) + "\n", encoding="utf-8")
+    return manifest
+
+
+def read_manifest(dataset_dir: str | Path) -> dict[str, Any]:
+    """The stimuli manifest of a dataset folder, checked against its questions.csv and the pictures' bytes."""
+    folder = Path(dataset_dir)
+    path = folder / STIMULI / MANIFEST
+    render = f"run `metriclearn-survey render {folder}` first"
+    if not path.is_file():
+        raise MetricLearnError(f"{path}: missing; the survey needs the question pictures: {render}")
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise MetricLearnError(f"{path}: not valid JSON ({exc}); {render}") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        raise MetricLearnError(f"{path}: not a stimuli manifest (expected 'format': {FORMAT!r}); {render}")
+    if manifest["questions_sha256"] != file_sha256(folder / QUESTIONS_FILE):
+        raise MetricLearnError(f"{path}: the pictures were drawn from another {QUESTIONS_FILE} (its SHA-256 differs); {render}")
+    for name, digest in manifest["sha256"].items():
+        picture = folder / STIMULI / name
+        if not picture.is_file() or file_sha256(picture) != digest:
+            raise MetricLearnError(f"{picture}: missing or changed since it was rendered; {render}")
+    return manifest
