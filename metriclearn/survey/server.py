@@ -45,6 +45,8 @@ class SurveyServer(ThreadingHTTPServer):
     """A ThreadingHTTPServer holding the site's files and the answer store."""
 
     daemon_threads = True  # a stalled browser never keeps the server from stopping
+    # socketserver's default backlog of 5 resets connections when a class of participants starts at once
+    request_queue_size = 128
 
     def __init__(self, address: tuple[str, int], files: dict[str, bytes], store: AnswerStore, quiet: bool):
         super().__init__(address, SurveyHandler)

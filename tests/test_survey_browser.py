@@ -1,0 +1,128 @@
+"""A real headless Chromium completes the survey as a participant would: against `metriclearn-survey serve` (answers
+exported from SQLite) and as a static build opened from disk (the answers file imported); both folders load and train
+with `metriclearn-train dataset.path=...`.
+
+Needs Debian's `chromium` and `chromium-driver` (.ci/run installs them); skipped only where they are missing.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+import subprocess
+
+import pytest
+from survey_helpers import SURVEY, TRAIN, Server, small_dataset
+
+from metriclearn.data import PreferenceDataset, load_dataset
+
+CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
+pytestmark = pytest.mark.skipif(CHROMIUM is None or DRIVER is None,
+                                reason="needs Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)")
+CRITERIA = ("naturalness", "similarity", "closeness", "predictability")
+
+
+@pytest.fixture(scope="module")
+def browser():
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for argument in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--window-size=1300,1000"):
+        options.add_argument(argument)
+    driver = webdriver.Chrome(service=Service(DRIVER), options=options)
+    yield driver
+    driver.quit()
+
+
+def complete_survey(driver, url: str) -> dict:
+    """Agree, read the instructions, answer every prompt of every page (the attention checks by the start picture, the
+    questions by the letter of the page's number), as a participant clicks; returns what the page recorded."""
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    wait = WebDriverWait(driver, 20)
+
+    def click_button(text: str) -> None:
+        button = wait.until(lambda d: next((b for b in d.find_elements(By.TAG_NAME, "button")
+                                            if b.text.strip() == text and b.is_displayed() and b.is_enabled()), False))
+        button.click()
+
+    driver.get(url)
+    click_button("I agree")
+    click_button("Next >")
+    click_button("Next >")
+    pages = 0
+    while not driver.find_elements(By.CSS_SELECTOR, "body[data-survey-done='true']"):
+        page = wait.until(lambda d: d.find_elements(By.CSS_SELECTOR, ".ml-page") or d.find_elements(
+            By.CSS_SELECTOR, "body[data-survey-done='true']"))[0]
+        if page.get_attribute("data-kind") is None:
+            break
+        label = page.find_element(By.CSS_SELECTOR, ".ml-label").text
+        assert label == f"Question {pages + 1} of 6", label  # 4 questions and the 2 default attention checks
+        assert driver.find_element(By.ID, "jspsych-progressbar-inner").value_of_css_property("width") != "0px"
+        if page.get_attribute("data-kind") == "check":
+            start = page.find_element(By.CSS_SELECTOR, ".ml-start img").get_attribute("src")
+            pictures = [img.get_attribute("src") for img in page.find_elements(By.CSS_SELECTOR, ".ml-choice img")]
+            page.find_elements(By.CSS_SELECTOR, ".ml-option")[pictures.index(start)].click()
+        else:
+            for prompt in page.find_elements(By.CSS_SELECTOR, ".ml-prompt"):
+                prompt.find_elements(By.CSS_SELECTOR, ".ml-option")[pages % 4].click()
+        page.find_element(By.CSS_SELECTOR, ".ml-next").click()
+        wait.until(lambda d, shown=page: shown not in d.find_elements(By.CSS_SELECTOR, ".ml-page"))
+        pages += 1
+    assert pages == 6
+    return driver.execute_script("return window.metriclearnAnswers")
+
+
+def check_collected(folder, recorded: dict, participant: str) -> None:
+    """The folder is a valid dataset of the participant's answers, each the choice shown at the clicked position."""
+    data = load_dataset(folder)
+    assert data.metadata["simulated"] is False and "ground_truth" not in data.metadata
+    expected = sorted((participant, a["question_id"], a["criterion"], a["choice_order"][a["position"]])
+                      for a in recorded["answers"])
+    assert sorted(data.responses.itertuples(index=False, name=None)) == expected and len(expected) == 16
+    assert PreferenceDataset(data, "naturalness", "contraction").batch()["counts"].sum().item() == 2
+    with open(folder / "attention.csv", newline="") as file:
+        checks = list(csv.DictReader(file))
+    assert len(checks) == 2 and all(c["clicked"] == "start" and c["passed"] == "True" for c in checks), checks
+
+
+def test_a_participant_completes_the_served_and_the_static_survey_and_both_train(browser, tmp_path):
+    dataset = small_dataset(tmp_path / "small")
+    db = tmp_path / "answers.sqlite"
+    server = Server(dataset, db)
+    try:
+        served = complete_survey(browser, f"{server.url}/?participant=alice")
+    finally:
+        server.stop()
+    served_out = tmp_path / "served"
+    result = subprocess.run([*SURVEY, "export", "--db", str(db), "--out", str(served_out), "--exclude-inattentive"],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    check_collected(served_out, served, "alice")
+    assert "finished" in (served_out / "participants.csv").read_text().splitlines()[0]
+    assert (served_out / "participants.csv").read_text().splitlines()[1].split(",")[2] != ""  # reached the end
+
+    site = tmp_path / "site"
+    result = subprocess.run([*SURVEY, "build", str(dataset), "--out", str(site)], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    static = complete_survey(browser, f"{(site / 'index.html').as_uri()}?participant=bob")
+    assert {a["question_position"] for a in static["answers"]} == {0, 1, 2, 3}
+    answers_file = tmp_path / "answers-bob.json"
+    answers_file.write_text(json.dumps(static))
+    imported = tmp_path / "imported"
+    result = subprocess.run([*SURVEY, "import", str(answers_file), "--dataset", str(dataset), "--out", str(imported)],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    check_collected(imported, static, "bob")
+
+    runs = tmp_path / "runs"
+    result = subprocess.run([*TRAIN, "-m", f"dataset.path={served_out},{imported}", "logger=none", "task=contraction",
+                             "trainer.enable_progress_bar=false", f"hydra.sweep.dir={runs}"],
+                            capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-3000:]
+    fits = [json.loads(path.read_text()) for path in sorted(runs.glob("*/metrics.json"))]
+    assert len(fits) == 2 and all(fit["n_questions"] == 2 for fit in fits), fits
