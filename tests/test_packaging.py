@@ -28,10 +28,15 @@ def test_wheel_holds_every_module_the_configs_and_the_datasets(tmp_path):
 
     modules = {f"metriclearn/{name}" for name in _files(REPO / "metriclearn", "*.py")}
     urdfs = {f"metriclearn/{name}" for name in _files(REPO / "metriclearn", "*.urdf")}
+    # the survey's page: the vendored jsPsych build, its license and versions, the survey's script and style
+    survey_static = {f"metriclearn/survey/static/{name}" for name in _files(REPO / "metriclearn" / "survey" / "static", "*")}
+    assert {"metriclearn/survey/static/jspsych/jspsych.js", "metriclearn/survey/static/jspsych/LICENSE.md",
+            "metriclearn/survey/static/metriclearn/survey.js"} <= survey_static
     configs = {f"metriclearn/conf/{name}" for name in _files(REPO / "conf", "*") if name.endswith((".yaml", ".py"))}
     datasets = {f"metriclearn/datasets/{name}" for name in _files(REPO / "datasets", "*")}
     assert {"metriclearn/conf/config.yaml", "metriclearn/conf/model/default.yaml", "metriclearn/datasets/planar3_sim/responses.csv",
             "metriclearn/datasets/jaco7_sim/metadata.yaml"} <= configs | datasets
-    assert modules | urdfs | configs | datasets == {n for n in names if not n.startswith("metriclearn-")}
+    assert modules | urdfs | survey_static | configs | datasets == {n for n in names if not n.startswith("metriclearn-")}
     entry_points = next(n for n in names if n.endswith(".dist-info/entry_points.txt"))
     assert "metriclearn-train = metriclearn.train:main" in zipfile.ZipFile(wheel).read(entry_points).decode()
+    assert "metriclearn-survey = metriclearn.survey.command_line:main" in zipfile.ZipFile(wheel).read(entry_points).decode()

@@ -14,9 +14,10 @@ server answers 200, so that an acknowledged answer survives a killed server (and
 >>> folder = Path(tempfile.mkdtemp())
 >>> store = AnswerStore.create(folder / "answers.sqlite", "datasets/planar3_sim")
 >>> token, answered, checks = store.start_session("p01", None, "doctest")
->>> store.key.m, answered, store.counts()["answers"].sum()
+>>> store.key.m, answered, int(store.counts()["answers"].sum())
 (4, [], 0)
 >>> store.close()
+>>> import shutil; shutil.rmtree(folder)
 """
 
 from __future__ import annotations
