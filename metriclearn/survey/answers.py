@@ -22,7 +22,6 @@ at once in the answers file a static build offers for download (`read_answers_fi
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -30,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from metriclearn.errors import MetricLearnError
+from metriclearn.survey.json_file import read_json_file
 
 __all__ = ["ANSWERS_FORMAT", "Answer", "AttentionResult", "ParticipantFile", "SubmissionError", "SurveyKey",
            "check_participant_id", "parse_entries", "read_answers_file"]
@@ -205,12 +205,7 @@ def parse_entries(payload: Mapping[str, Any], key: SurveyKey, participant_id: st
 def read_answers_file(path: str | Path, key: SurveyKey) -> ParticipantFile:
     """A static build's downloaded answers file, checked against the survey it must come from."""
     path = Path(path)
-    if not path.is_file():
-        raise MetricLearnError(f"answers file {str(path)!r} does not exist; expected the JSON file the survey page saved")
-    try:
-        payload = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise MetricLearnError(f"{path}: not a UTF-8 JSON file ({exc}); expected the file the survey page saved") from None
+    payload = read_json_file(path, "answers file", "expected the JSON file the survey page saved")
     _keys(str(path), payload, FILE_KEYS)
     if payload["format"] != ANSWERS_FORMAT or payload["version"] != 1:
         raise MetricLearnError(f"{path}: format {payload['format']!r} version {payload['version']!r}; expected "

@@ -40,6 +40,7 @@ from metriclearn import robots
 from metriclearn.data import load_dataset
 from metriclearn.data.format import QUESTIONS_FILE
 from metriclearn.errors import MetricLearnError
+from metriclearn.survey.json_file import read_json_file
 from metriclearn.plots.arm_drawing import ARM_STYLES, TARGET_STYLE
 from metriclearn.plots.files import png_bytes
 from metriclearn.robots import Robot
@@ -161,12 +162,7 @@ def read_manifest(dataset_dir: str | Path) -> dict[str, Any]:
     folder = Path(dataset_dir)
     path = folder / STIMULI / MANIFEST
     render = f"run `metriclearn-survey render {folder}` first"
-    if not path.is_file():
-        raise MetricLearnError(f"{path}: missing; the survey needs the question pictures: {render}")
-    try:
-        manifest = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise MetricLearnError(f"{path}: not valid JSON ({exc}); {render}") from None
+    manifest = read_json_file(path, "stimuli manifest", f"the survey needs the question pictures: {render}")
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
         raise MetricLearnError(f"{path}: not a stimuli manifest (expected 'format': {FORMAT!r}); {render}")
     if manifest["questions_sha256"] != file_sha256(folder / QUESTIONS_FILE):
