@@ -380,6 +380,8 @@ def collision_bench(n: int, n_reference: int, n_slsqp: int, seed: int) -> list[s
     reference and SLSQP with the same constraints."""
     robot, shelf, rule, metric, q_start, target = shelf_problems(n, seed)
     task = EndEffectorPosition(target)
+    warm = slice(0, 8)  # the reach table and the caches are built once, before any timing
+    metriclearn.project(robot, metric[warm], q_start[warm], EndEffectorPosition(target[warm]), collision_free=True, scene=shelf)
     free, t_free = timed(lambda: metriclearn.project(robot, metric, q_start, task, progress=True))
     clear, t_clear = timed(lambda: metriclearn.project(robot, metric, q_start, task, collision_free=True, scene=shelf, progress=True))
     hits = rule.collides(free.q) & free.feasible

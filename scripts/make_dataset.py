@@ -14,6 +14,9 @@ datasets:
 
     python scripts/make_dataset.py --robot planar3 --out datasets/planar3_sim --seed 0 --calibrate
     python scripts/make_dataset.py --robot jaco7 --out datasets/jaco7_sim --seed 0 --calibrate
+
+`--scene bookshelf` generates questions whose starts, targets and choices are clear of the
+paper's bookshelf (`metriclearn.scene`) and stores the scene in metadata.yaml.
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ from metriclearn.data import TASKS, PreferenceData, PreferenceDataset, write_dat
 from metriclearn.errors import MetricLearnError
 from metriclearn.paper_tables import PAPER_FAMILY, PAPER_KL
 from metriclearn.queries import QUERY_SETTINGS, generate
+from metriclearn.scene import SCENES
 from metriclearn.simulate import ParticipantVariation, metric_from, per_cell, simulate_responses
 
 #: Per-robot defaults: the paper's participant counts; jaco7's metrics stay diagonal, as in the paper.
@@ -72,6 +76,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--tolerance", type=float, default=0.3, help="--calibrate: largest relative miss per cell")
     parser.add_argument("--studies", type=int, default=16, help="--calibrate: simulated studies per grid point")
     parser.add_argument("--answer-seeds", type=int, default=50, help="--calibrate: answer seeds to try at most")
+    parser.add_argument("--scene", choices=sorted(SCENES),
+                        help="what starts, targets and choices stay clear of, stored in metadata.yaml (default: the robot's own)")
     parser.add_argument("--overwrite", action="store_true")
     args = parser.parse_args(argv)
     for key, value in DEFAULTS[args.robot].items():
@@ -231,7 +237,8 @@ def main(argv: list[str] | None = None) -> PreferenceData:
     args = parse_args(argv)
     command = shlex.join(["python", "scripts/make_dataset.py", *argv])
     robot = robots.load(args.robot)
-    questions = generate(robot, args.contraction, args.expansion, m=args.m, seed=args.seed)
+    scene = SCENES[args.scene]() if args.scene else None
+    questions = generate(robot, args.contraction, args.expansion, m=args.m, seed=args.seed, scene=scene)
     populations = ground_truth.populations(args.robot)
     if args.calibrate:
         beta, variation, calibration = _calibrated(args, robot, questions, populations)
@@ -242,7 +249,7 @@ def main(argv: list[str] | None = None) -> PreferenceData:
         seeds, shares = range(args.seed + 1, args.seed + 2), 0.0
 
     def metadata_for(answer_seed: int, tried: int) -> dict:
-        return {
+        return ({"scene": scene.to_dict()} if scene is not None else {}) | {
             "robot": robot.name,
             "dof": robot.dof,
             "m": args.m,

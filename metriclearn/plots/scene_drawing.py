@@ -30,7 +30,7 @@ from matplotlib.patches import Circle, Polygon, Rectangle
 from metriclearn.robots import Robot
 from metriclearn.scene import Box, Scene, Sphere
 
-__all__ = ["OBSTACLE_STYLE", "draw_scene", "scene_figure"]
+__all__ = ["OBSTACLE_STYLE", "draw_scene", "projection", "scene_figure"]
 
 OBSTACLE_STYLE = {"facecolor": (0.55, 0.55, 0.55, 0.25), "edgecolor": "#6f6f6f", "linewidth": 0.8, "zorder": 0}
 BOOK_STYLE = {"facecolor": "#8c564b", "edgecolor": "#5a3a30", "linewidth": 0.6, "zorder": 0.5}
@@ -56,31 +56,41 @@ def _hull(points: np.ndarray) -> np.ndarray:
     return np.array(lower[:-1] + upper[:-1])
 
 
-def draw_scene(ax: Axes, scene: Scene, view: tuple[int, int] = (0, 1), up: int = 2) -> np.ndarray:
-    """Draw `scene` projected onto workspace axes `view` on `ax`; returns the points (n, 2) drawn (for the limits).
+def projection(view: tuple[int, int] | np.ndarray, k: int) -> np.ndarray:
+    """The (k, 2) matrix taking a workspace point to the drawing: two workspace axes (an `arm_drawing.VIEWS`
+    view) or any orthonormal pair of columns (a camera's, as the survey's jaco7 pictures use)."""
+    if isinstance(view, tuple):
+        return np.eye(k)[:, list(view)]
+    return np.asarray(view, dtype=np.float64)
 
-    `up` is the workspace's vertical axis (2 for jaco7, 1 for planar3): the base plane shows as the
-    line at 0 where it is the view's vertical axis.
+
+def draw_scene(ax: Axes, scene: Scene, view: tuple[int, int] | np.ndarray = (0, 1), up: int = 2) -> np.ndarray:
+    """Draw `scene` projected onto `view` on `ax`; returns the points (n, 2) drawn (for the limits).
+
+    `view`: two workspace axes, or a (k, 2) orthonormal projection (`projection`). `up` is the
+    workspace's vertical axis (2 for jaco7, 1 for planar3): the base plane shows as the line at 0
+    where it is the view's vertical axis.
     """
     drawn = []
     for obstacle in scene.obstacles:
+        to_picture = projection(view, len(obstacle.center))
         if isinstance(obstacle, Sphere):
-            center = np.asarray(obstacle.center)[list(view)]
+            center = np.asarray(obstacle.center) @ to_picture
             ax.add_patch(Circle(center, obstacle.radius, **OBSTACLE_STYLE))
             drawn += [center - obstacle.radius, center + obstacle.radius]
         elif isinstance(obstacle, Box):
             k = len(obstacle.center)
             corners = np.array(list(itertools.product((-1.0, 1.0), repeat=k))) * np.asarray(obstacle.half_extents)
             world = np.asarray(obstacle.center) + corners @ np.asarray(obstacle.matrix()).T
-            outline = _hull(world[:, list(view)])
+            outline = _hull(world @ to_picture)
             ax.add_patch(Polygon(outline, closed=True, **OBSTACLE_STYLE))
             drawn += list(outline)
     for target in scene.targets:
-        point = np.asarray(target)[list(view)]
+        point = np.asarray(target) @ projection(view, len(target))
         width, height = BOOK_SIZE
         ax.add_patch(Rectangle((point[0] - width / 2, point[1] - 0.02), width, height, **BOOK_STYLE))
         drawn.append(point)
-    if scene.floor and view[1] == up:
+    if scene.floor and isinstance(view, tuple) and view[1] == up:
         ax.axhline(0.0, color="#8c8c8c", linewidth=1.0, zorder=0)
     return np.array(drawn).reshape(-1, 2)
 

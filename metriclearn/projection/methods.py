@@ -38,7 +38,7 @@ RETRY_RESIDUAL = 1e-3
 RETRY_STARTS = 128
 #: Collision-free search: how many of a problem's starts merged on their way to a minimum are
 #: refined again with the clearances, the cheapest first.
-CLEAR_RESTARTS = 8
+CLEAR_RESTARTS = 4
 #: Restorations (q_start's, M-weighted, and uniform ones) that look for the closest point to
 #: a target beyond reach, instead of the full search.
 CLOSEST_STARTS = 4

@@ -8,7 +8,8 @@ links and joints, `metriclearn.plots.arm_drawing`); all pictures of one question
 axis limits, so that the choices compare with the start at one scale. planar3 is drawn in its
 plane; a 3-D arm from the fixed camera `CAMERA` (an orthographic view from azimuth and elevation,
 computed here, so that no 3-D renderer enters the bytes), with its shadow on the base plane as a
-depth cue. `draw_background` is where a dataset's scene goes behind the arm; it draws nothing yet.
+depth cue. `draw_background` draws a dataset's scene (metadata.yaml's `scene`: the bookshelf and its books) behind
+the arm, through the same camera.
 The bytes depend only on the dataset (`metriclearn.plots.files.save_png`).
 
 >>> import shutil, tempfile
@@ -43,7 +44,9 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.survey.json_file import read_json_file
 from metriclearn.plots.arm_drawing import ARM_STYLES, TARGET_STYLE
 from metriclearn.plots.files import png_bytes
+from metriclearn.plots.scene_drawing import draw_scene
 from metriclearn.robots import Robot
+from metriclearn.scene import dataset_scene
 
 __all__ = ["CAMERA", "Camera", "MANIFEST", "STIMULI", "draw_background", "file_sha256", "read_manifest", "render_stimuli"]
 
@@ -76,9 +79,13 @@ CAMERA = Camera(azimuth=30.0, elevation=20.0)
 
 
 def draw_background(ax: Axes, robot: Robot, metadata: dict[str, Any], camera: Camera | None) -> np.ndarray:
-    """Draw what stands behind the arm (a dataset's scene, under metadata's ``scene`` key, once scenes exist);
-    returns the drawn points (n, 2) for the axis limits. Datasets have no scene yet: nothing is drawn."""
-    return np.zeros((0, 2))
+    """Draw what stands behind the arm: the dataset's scene (metadata's ``scene`` key: a bookshelf, obstacles),
+    by `plots.scene_drawing.draw_scene` through the camera; returns the drawn points (n, 2) for the axis limits.
+    A dataset without a scene key (the robot's default scene) gets nothing drawn."""
+    if "scene" not in metadata:
+        return np.zeros((0, 2))
+    view = (0, 1) if camera is None else camera.axes()
+    return draw_scene(ax, dataset_scene(metadata, robot), view, robot.workspace_dim - 1)
 
 
 def _picture_points(robot: Robot, q: torch.Tensor, camera: Camera | None) -> np.ndarray:
@@ -127,13 +134,15 @@ def render_stimuli(dataset_dir: str | Path) -> dict[str, Any]:
     folder.mkdir(exist_ok=True)
     targets, starts, choices = data.tensors()
     images, hashes = {}, {}
+    # The scene is the same behind every picture: its extent joins each question's.
+    background = draw_background(Figure().add_subplot(), robot, data.metadata, camera)
     for i, question_id in enumerate(data.questions["question_id"].tolist()):
         configurations = [starts[i], *choices[i]]
         target = targets[i].numpy() if camera is None else targets[i].numpy() @ camera.axes()
         drawn = [_picture_points(robot, q, camera) for q in configurations]
         if camera is not None:
             drawn += [_shadow_points(robot, q, camera) for q in configurations]
-        extent = np.vstack([*drawn, target[None], np.zeros((1, 2))])
+        extent = np.vstack([*drawn, background, target[None], np.zeros((1, 2))])
         low, high = extent.min(0), extent.max(0)
         limits = ((low + high) / 2, (high - low).max() / 2 * 1.1 + 0.05)
         names = [f"q{question_id}_start.png", *(f"q{question_id}_choice{j}.png" for j in range(data.m))]

@@ -1,0 +1,72 @@
+"""Scenes in the figures and the survey's pictures: the shelf where its boxes project, the books, fixed bytes."""
+
+from __future__ import annotations
+
+import io
+import itertools
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+from matplotlib.image import imread
+from matplotlib.patches import Polygon, Rectangle
+
+from metriclearn.data import load_dataset, write_dataset
+from metriclearn.plots import png_bytes, scene_figure
+from metriclearn.scene import SCENES
+from metriclearn.survey import render_stimuli
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_the_shelf_is_drawn_where_its_boxes_project(jaco7):
+    shelf = SCENES["bookshelf"]()
+    start = torch.tensor([0.0, 3.6, 0.0, 2.0, 0.0, 3.0, 0.0], dtype=torch.float64)
+    figure = scene_figure(jaco7, shelf, start, torch.tensor(shelf.targets[0], dtype=torch.float64))
+    for ax, axes in zip(figure.axes, ((0, 2), (1, 2))):
+        polygons = [p for p in ax.patches if isinstance(p, Polygon)]
+        assert len(polygons) == len(shelf.obstacles)
+        for patch, box in zip(polygons, shelf.obstacles):
+            corners = np.array(list(itertools.product((-1.0, 1.0), repeat=3))) * box.half_extents + box.center
+            projected = corners[:, list(axes)]
+            drawn = patch.get_xy()
+            # An axis-aligned box projects to the rectangle spanned by its corners.
+            np.testing.assert_allclose(drawn.min(0), projected.min(0), atol=1e-12)
+            np.testing.assert_allclose(drawn.max(0), projected.max(0), atol=1e-12)
+        books = [p for p in ax.patches if isinstance(p, Rectangle) and p.get_facecolor()[:3] != (1.0, 1.0, 1.0)]
+        assert len(books) == len(shelf.targets)
+    assert png_bytes(figure, dpi=60) == png_bytes(scene_figure(jaco7, shelf, start, torch.tensor(shelf.targets[0], dtype=torch.float64)), dpi=60)
+
+
+def test_goal_figure_script_draws_both_goals_in_the_shelf(tmp_path):
+    out = tmp_path / "shelf"
+    run = subprocess.run([sys.executable, str(REPO / "scripts" / "goal_figure.py"), "--out", str(out), "--candidates", "4"],
+                         capture_output=True, text=True, cwd=REPO, timeout=600)
+    assert run.returncode == 0, run.stderr
+    lines = run.stdout.splitlines()
+    assert lines[0].startswith("Euclidean: goal") and lines[1].startswith("metric: goal") and "clearance" in lines[1]
+    clearance = [float(line.split("clearance ")[1].split()[0]) for line in lines[:2]]
+    assert min(clearance) >= 0
+    pixels = imread(io.BytesIO(out.with_suffix(".png").read_bytes()))
+    orange = (np.abs(pixels[..., :3] - np.array([1.0, 0.498, 0.055])).max(-1) < 0.03).sum()
+    assert orange > 100 and out.with_suffix(".pdf").stat().st_size > 1000
+    bad = subprocess.run([sys.executable, str(REPO / "scripts" / "goal_figure.py"), "--book", "9"], capture_output=True, text=True, cwd=REPO)
+    assert bad.returncode != 0 and "--book 9: expected 0..5" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_survey_pictures_show_the_datasets_scene(tmp_path):
+    data = load_dataset(REPO / "datasets" / "jaco7_sim")
+    plain, shelf = tmp_path / "plain", tmp_path / "shelf"
+    write_dataset(plain, data.questions.iloc[:1], data.responses.head(0), data.metadata)
+    write_dataset(shelf, data.questions.iloc[:1], data.responses.head(0), {**data.metadata, "scene": "bookshelf"})
+    render_stimuli(plain)
+    render_stimuli(shelf)
+    first = (shelf / "stimuli" / "q0_start.png").read_bytes()
+    assert first != (plain / "stimuli" / "q0_start.png").read_bytes()
+    render_stimuli(shelf)
+    assert (shelf / "stimuli" / "q0_start.png").read_bytes() == first  # deterministic
+    pixels = imread(io.BytesIO(first))
+    brown = (np.abs(pixels[..., :3] - np.array([0x8C, 0x56, 0x4B]) / 255).max(-1) < 0.03).sum()
+    assert brown > 20  # the books
