@@ -22,7 +22,7 @@ from metriclearn.data import load_dataset
 from metriclearn.projection import collision_rule, DEFAULTS
 from metriclearn.projection.contacts import CONTACT_MARGIN
 from metriclearn.projection.result import COLLIDING, FEASIBLE
-from metriclearn.robots.branch import elbow_index, same_branch
+from metriclearn.robots.branch import BRANCH_GAP, elbow_index, same_branch
 from metriclearn.scene import SCENES, Box, Scene, Sphere, dataset_scene
 
 DATASETS = Path(__file__).resolve().parents[1] / "datasets"
@@ -34,13 +34,38 @@ def wrapped_cost(robot, M, q_start, q):
 
 
 def curve_reference(robot, M, q_start, target, keep=lambda q: torch.ones(q.shape[:-1], dtype=torch.bool), samples=400_000):
-    """The least cost over planar3's solution curve sampled at `samples` hand angles, of the points `keep` accepts."""
-    phi = torch.linspace(-math.pi, math.pi, samples, dtype=torch.float64)
-    q, valid = robot.ik_curve(target, phi)
-    q, valid = q.reshape(-1, 3), valid.reshape(-1)
-    ok = valid & keep(q)
-    cost = torch.where(ok, wrapped_cost(robot, M, q_start, q), torch.inf)
-    return float(cost.min()), q[cost.argmin()]
+    """The least cost over planar3's solution curve sampled at `samples` hand angles, then again at
+    `samples` angles within three steps of the best one (a minimum at the straight elbow, where
+    q(hand angle) has a square-root singularity, needs the finer step), of the points `keep` accepts."""
+
+    def best(phi):
+        q, valid = robot.ik_curve(target, phi)
+        q, valid = q.reshape(-1, 3), valid.reshape(-1)
+        cost = torch.where(valid & keep(q), wrapped_cost(robot, M, q_start, q), torch.inf)
+        i = int(cost.argmin())
+        return float(cost[i]), q[i], float(phi[i // 2])
+
+    step = 2 * math.pi / samples
+    cost, q, phi = best(torch.linspace(-math.pi, math.pi, samples, dtype=torch.float64))
+    if math.isfinite(cost):
+        finer = best(torch.linspace(phi - 3 * step, phi + 3 * step, samples, dtype=torch.float64))
+        if finer[0] < cost:
+            cost, q = finer[0], finer[1]
+    # The straight elbow in closed form (sampling cannot resolve a square root): a two-link arm
+    # of lengths l1 + l2 and l3, elbow at pi (the upper branch) or a hair below (the lower one).
+    (l1, l2, l3), r = robot.link_lengths, float(target.norm())
+    bend = (r * r - (l1 + l2) ** 2 - l3 * l3) / (2 * (l1 + l2) * l3)
+    if abs(bend) <= 1:
+        for w in (math.acos(bend), -math.acos(bend)):
+            shoulder = math.atan2(float(target[1]), float(target[0])) - math.atan2(l3 * math.sin(w), l1 + l2 + l3 * math.cos(w))
+            for elbow in (math.pi, math.pi - BRANCH_GAP):
+                straight = torch.tensor([shoulder, elbow, math.pi + w], dtype=torch.float64)
+                straight[0] = robot.wrap(straight)[0]
+                if robot.within_limits(straight) and keep(straight[None])[0]:
+                    c = float(wrapped_cost(robot, M, q_start, straight))
+                    if c < cost:
+                        cost, q = c, straight
+    return cost, q
 
 
 def sphere_clearance(robot, q, center, radius):
@@ -94,8 +119,9 @@ def test_unconstrained_optimum_collides_and_the_goal_is_a_kkt_point(planar3, blo
     rule = collision_rule(planar3, {**DEFAULTS, "obstacles": [ball]})
     residual, mu, n_active = kkt_residual(planar3, M, start, goal.q, target, rule)
     assert n_active == 1 and residual < 1e-6 and float(mu.min()) > 0  # stationary, the contact pushes back
-    # The global collision-free optimum: the dense curve, the ball's distance computed here.
-    reference, _ = curve_reference(planar3, M, start, target, keep=lambda q: sphere_clearance(planar3, q, ball.center, ball.radius) >= 0)
+    # The global collision-free optimum: the dense curve, the ball's distance computed here (with the
+    # goal's contact margin, so that the costs compare).
+    reference, _ = curve_reference(planar3, M, start, target, keep=lambda q: sphere_clearance(planar3, q, ball.center, ball.radius) >= CONTACT_MARGIN)
     assert float(goal.cost) <= reference + 1e-9 and reference - float(goal.cost) < 1e-4
 
 
@@ -115,7 +141,7 @@ def test_jaco7_goal_in_the_bookshelf_is_a_kkt_point_that_slsqp_cannot_improve(ja
     assert (goal.cost[~hit] - free.cost[~hit]).abs().max() < 1e-9  # where they do not, nothing changes
     for i in hit.nonzero().squeeze(-1)[:4].tolist():
         residual, mu, _ = kkt_residual(jaco7, M[i], starts[i], goal.q[i], target[i], rule)
-        assert residual < 1e-5 and float(mu.min(initial=1.0)) > -1e-8
+        assert residual < 1e-5 and (mu > -1e-8).all()  # stationary, no contact pulling the arm in
         # SLSQP from the answer, with the same constraints, finds nothing cheaper nearby.
         q0, Mi, si, ti = (x.numpy() for x in (goal.q[i], M[i], starts[i], target[i]))
 
@@ -125,11 +151,12 @@ def test_jaco7_goal_in_the_bookshelf_is_a_kkt_point_that_slsqp_cannot_improve(ja
 
         constraints = [
             {"type": "eq", "fun": lambda x: (jaco7.end_effector(torch.from_numpy(x)) - torch.from_numpy(ti)).numpy()},
-            {"type": "ineq", "fun": lambda x: rule.selected(torch.from_numpy(x)[None], torch.arange(len(rule))[None])[0][0].numpy()},
+            # The same margin as the goal's contacts (CONTACT_MARGIN), so that costs compare.
+            {"type": "ineq", "fun": lambda x: rule.selected(torch.from_numpy(x)[None], torch.arange(len(rule))[None])[0][0].numpy() - CONTACT_MARGIN},
         ]
         bounds = [(lo, hi) if not c else (None, None) for lo, hi, c in zip(jaco7.lower.tolist(), jaco7.upper.tolist(), jaco7.continuous.tolist())]
         better = minimize(cost, q0, method="SLSQP", bounds=bounds, constraints=constraints, options={"ftol": 1e-12, "maxiter": 200})
-        feasible = np.abs(constraints[0]["fun"](better.x)).max() < 1e-8 and constraints[1]["fun"](better.x).min() >= -1e-9
+        feasible = np.abs(constraints[0]["fun"](better.x)).max() < 1e-8 and constraints[1]["fun"](better.x).min() >= -1e-12
         assert not feasible or better.fun >= float(goal.cost[i]) - 1e-7
 
 
@@ -148,7 +175,7 @@ def test_keep_branch_never_flips_the_elbow_and_finds_the_branch_optimum(planar3,
         reference, _ = curve_reference(planar3, M, starts[i], targets[i], keep=lambda q, s=starts[i]: same_branch(planar3, s, q))
         assert bool(kept.feasible[i]) == math.isfinite(reference)
         if math.isfinite(reference):
-            assert float(kept.cost[i]) <= reference + 1e-9 and reference - float(kept.cost[i]) < 1e-5
+            assert abs(float(kept.cost[i]) - reference) <= 1e-8 * max(1.0, reference)  # the bound lies 1e-9 rad inside pi
     starts7 = jaco7.sample(60, gen(11))
     targets7 = jaco7.end_effector(jaco7.sample(60, gen(12)))
     kept7 = metriclearn.project(jaco7, random_metrics(60, 7, seed=13), starts7, EndEffectorPosition(targets7), keep_branch=True)
@@ -215,7 +242,7 @@ def test_queries_and_projection_agree_on_every_shipped_choice(name):
     assert queries.admissible(robot, starts, goal.q, scene).all()  # the goal would be an admissible choice
 
 
-def test_a_dataset_stores_its_scene(tmp_path, planar3_dataset):
+def test_a_dataset_stores_its_scene(tmp_path, planar3, planar3_dataset):
     folder = tmp_path / "with_scene"
     folder.mkdir()
     for file in ("questions.csv", "responses.csv"):

@@ -218,7 +218,7 @@ def validate_metadata(file: str, metadata: object) -> robots.Robot:
         try:
             Scene.from_dict(metadata["scene"], "scene").check(robot.workspace_dim, "scene")
         except MetricLearnError as exc:
-            _key(file, "scene", f"{shown(str(exc), 300)} (a name in {sorted(SCENES)} or a mapping: see datasets/README.md)")
+            _key(file, "scene", f"{exc} (a name in {sorted(SCENES)} or a mapping: see datasets/README.md)")
     dof, joint_names, m, criteria = (metadata[key] for key in ("dof", "joint_names", "m", "criteria"))
     _typed(file, "dof", dof, _is_int(dof), "an integer")
     if dof != robot.dof:

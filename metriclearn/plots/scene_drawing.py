@@ -38,6 +38,11 @@ BOOK_STYLE = {"facecolor": "#8c564b", "edgecolor": "#5a3a30", "linewidth": 0.6, 
 BOOK_SIZE = (0.04, 0.2)
 
 
+def _turn(o, a, b) -> float:
+    """The z component of (a - o) x (b - o): > 0 for a counter-clockwise turn."""
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
 def _hull(points: np.ndarray) -> np.ndarray:
     """The convex hull of 2-D points (n, 2), counter-clockwise (Andrew's monotone chain)."""
     pts = sorted(map(tuple, np.round(points, 12)))
@@ -47,7 +52,7 @@ def _hull(points: np.ndarray) -> np.ndarray:
     def half(sequence):
         out = []
         for p in sequence:
-            while len(out) >= 2 and np.cross(np.subtract(out[-1], out[-2]), np.subtract(p, out[-2])) <= 0:
+            while len(out) >= 2 and _turn(out[-2], out[-1], p) <= 0:
                 out.pop()
             out.append(p)
         return out

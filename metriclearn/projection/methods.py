@@ -39,6 +39,8 @@ RETRY_STARTS = 128
 #: Collision-free search: how many of a problem's starts merged on their way to a minimum are
 #: refined again with the clearances, the cheapest first.
 CLEAR_RESTARTS = 4
+#: ... and a problem on whose constraint every point found collides is searched once more from this many starts.
+RETRY_CLEAR_STARTS = 96
 #: Restorations (q_start's, M-weighted, and uniform ones) that look for the closest point to
 #: a target beyond reach, instead of the full search.
 CLOSEST_STARTS = 4
@@ -245,7 +247,8 @@ def collision_free(problem: Problem, options: dict, generator: torch.Generator) 
     KKT point of the constrained problem, or is dropped. Starts merged on their way to a
     minimum stopped on the constraint: from there (where clear) and from q_start the
     refinement follows the descent path until it meets an obstacle, then slides along it.
-    The search is multistart's, global in the same sense.
+    The search is multistart's, global in the same sense. A problem left without a clear goal
+    is searched once more with RETRY_CLEAR_STARTS starts (`_retry_without_goal`).
     """
     found, present = multistart(problem, options, generator)
     n, k = present.shape
@@ -289,7 +292,35 @@ def collision_free(problem: Problem, options: dict, generator: torch.Generator) 
         fields.append(torch.cat([value.view(n, k, *value.shape[1:]), tail], 1).flatten(0, 1))
     extra_present = torch.zeros(n, 1, dtype=torch.bool, device=present.device)
     extra_present[problems] = True
-    return Refinement(*fields), torch.cat([present, extra_present], 1)
+    joined, present = Refinement(*fields), torch.cat([present, extra_present], 1)
+    return _retry_without_goal(problem, joined, present, options, generator)
+
+
+def _retry_without_goal(problem: Problem, found: Refinement, present: torch.Tensor, options: dict, generator: torch.Generator
+                        ) -> tuple[Refinement, torch.Tensor]:
+    """Problems on whose constraint every point found collides, searched once more from
+    RETRY_CLEAR_STARTS starts: their places go to the retry's K + 1 cheapest refinements."""
+    n, k = present.shape
+    d = problem.robot.dof
+    owners = torch.arange(n, device=present.device).repeat_interleave(k)
+    none = ~(found.feasible & present.flatten()).view(n, k).any(-1)
+    reached = (problem.take(owners).constraint.linearize(problem.robot, found.q).residual.abs().amax(-1) <= FEASIBILITY_TOL).view(n, k).any(-1)
+    rows = (none & reached).nonzero().squeeze(-1)
+    if len(rows) == 0 or options["n_starts"] >= RETRY_CLEAR_STARTS:
+        return found, present
+    again, again_present = collision_free(problem.take(rows), {**options, "n_starts": RETRY_CLEAR_STARTS}, generator)
+    width = again_present.shape[1]
+    cost = torch.where(again.feasible & again_present.flatten(), again.cost, torch.inf).view(len(rows), width)
+    order = cost.argsort(-1)[:, :k]
+    picked = (torch.arange(len(rows), device=rows.device)[:, None] * width + order).flatten()
+    out = []
+    for name in ("q", "cost", "feasible", "converged"):
+        value = getattr(found, name).clone().view(n, k, *getattr(found, name).shape[1:])
+        value[rows] = getattr(again, name)[picked].view(len(rows), k, *value.shape[2:])
+        out.append(value.flatten(0, 1))
+    present = present.clone()
+    present[rows] = again_present.flatten()[picked].view(len(rows), k)
+    return Refinement(*out), present
 
 
 METHODS: dict[str, Method] = {"curve": curve, "multistart": multistart}
