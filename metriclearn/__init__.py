@@ -2,7 +2,8 @@
 
 Inside: `robots` (the planar 3-DOF arm and the Jaco2 7-DOF, on pytorch-kinematics chains),
 `constraints` and `project` / `Projection` (a robot's goal: the M-nearest configuration that
-meets a task constraint), `queries` (multiple-choice questions), `simulate` (simulated
+meets a task constraint, optionally collision-free in a `scene` with the rule of `clearance`),
+`queries` (multiple-choice questions), `simulate` (simulated
 participants), `data` (preference datasets), `metrics` (learnable SPD metrics), `load_metric`
 (a trained metric from a checkpoint) and `MetricLearnError`, the one exception type. These load
 without Lightning, Hydra or matplotlib. `MetricLearner` (the LightningModule that fits a metric)
@@ -17,7 +18,7 @@ power; every fit batched by `metriclearn.batched_fit.fit_batched`) is behind
 3
 """
 
-from metriclearn import constraints, data, metrics, queries, robots, simulate
+from metriclearn import clearance, constraints, data, metrics, queries, robots, scene, simulate
 from metriclearn.checkpoint import load_metric
 from metriclearn.errors import MetricLearnError
 from metriclearn.lazy_imports import lazy_exports
@@ -27,6 +28,7 @@ __all__ = [
     "MetricLearnError",
     "MetricLearner",
     "Projection",
+    "clearance",
     "constraints",
     "data",
     "load_metric",
@@ -35,6 +37,7 @@ __all__ = [
     "project",
     "queries",
     "robots",
+    "scene",
     "simulate",
 ]
 

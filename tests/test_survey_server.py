@@ -172,7 +172,11 @@ def test_a_server_killed_mid_survey_keeps_every_acknowledged_answer(dataset, tmp
     try:
         status, session = post(f"{restarted.url}/api/session", {"participant_id": "k0", "token": tokens["k0"]})
         assert status == 200  # the participant's token survived too: they continue where they were
-        assert len(session["answered"]) == sum(1 for a in acknowledged if a[0] == "k0")
+        # Every answer it was told was stored, and at most the one in flight at the kill besides
+        # (committed before its 200 could be sent: stored, never acknowledged).
+        mine = {(q, c) for name, q, c, _ in acknowledged if name == "k0"}
+        answered = {tuple(a) for a in session["answered"]}
+        assert mine <= answered and len(answered - mine) <= 1
     finally:
         restarted.stop()
     code, _, stderr = export(db, tmp_path / "collected")

@@ -17,14 +17,13 @@ tensor([[0.2832, 0.5000, 0.0000]], dtype=torch.float64)
 
 from __future__ import annotations
 
-import math
 
 import torch
 
 from metriclearn.choice_model import wrapped_difference
 from metriclearn.projection import Projection
-from metriclearn.queries import QUERY_SETTINGS
 from metriclearn.robots import Robot
+from metriclearn.robots.branch import same_branch
 
 __all__ = ["displacement", "joint_distance", "largest_joint_difference", "workspace_distance", "branch_changed",
            "near_tie", "jumped", "distinct_count"]
@@ -51,9 +50,8 @@ def workspace_distance(robot: Robot, a: torch.Tensor, b: torch.Tensor) -> torch.
 
 
 def branch_changed(robot: Robot, starts: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
-    """Whether the elbow (the question generator's no-flip joint) crossed pi from the start: bool (...)."""
-    elbow = QUERY_SETTINGS[robot.name].elbow
-    return (q[..., elbow] < math.pi) != (starts[..., elbow] < math.pi)
+    """Whether the elbow crossed pi from the start (the question filters' rule, `robots.branch`): bool (...)."""
+    return ~same_branch(robot, starts, q)
 
 
 def near_tie(result: Projection, tolerance: float) -> torch.Tensor:

@@ -252,7 +252,6 @@ def collision_free(problem: Problem, options: dict, generator: torch.Generator) 
     """
     found, present = multistart(problem, options, generator)
     n, k = present.shape
-    d = problem.robot.dof
     owners = torch.arange(n, device=present.device).repeat_interleave(k)
     on = present.flatten() & (problem.take(owners).constraint.linearize(problem.robot, found.q).residual.abs().amax(-1) <= FEASIBILITY_TOL)
     rows = on.nonzero().squeeze(-1)
@@ -299,9 +298,8 @@ def collision_free(problem: Problem, options: dict, generator: torch.Generator) 
 def _retry_without_goal(problem: Problem, found: Refinement, present: torch.Tensor, options: dict, generator: torch.Generator
                         ) -> tuple[Refinement, torch.Tensor]:
     """Problems on whose constraint every point found collides, searched once more from
-    RETRY_CLEAR_STARTS starts: their places go to the retry's K + 1 cheapest refinements."""
+    RETRY_CLEAR_STARTS starts: their K places go to the retry's K cheapest refinements."""
     n, k = present.shape
-    d = problem.robot.dof
     owners = torch.arange(n, device=present.device).repeat_interleave(k)
     none = ~(found.feasible & present.flatten()).view(n, k).any(-1)
     reached = (problem.take(owners).constraint.linearize(problem.robot, found.q).residual.abs().amax(-1) <= FEASIBILITY_TOL).view(n, k).any(-1)
