@@ -195,6 +195,8 @@ def test_a_goal_set_takes_the_cheaper_constraint(planar3):
     assert torch.equal(both.goal, expected) and 0 < int(expected.sum()) < 40
     assert torch.equal(both.cost, torch.minimum(first.cost, second.cost))
     assert torch.equal(both.q, torch.where(expected.bool()[:, None], second.q, first.q))
+    one = metriclearn.project(planar3, M[0], starts[0], [EndEffectorPosition(a[0]), EndEffectorPosition(b[0])])  # unbatched
+    assert one.goal.shape == () and int(one.goal) == int(expected[0]) and torch.equal(one.q, both.q[0])
     with pytest.raises(MetricLearnError, match=r"a goal set needs at least one constraint"):
         metriclearn.project(planar3, M, starts, [])
 

@@ -100,7 +100,7 @@ class Projection:
         fields = {}
         for name, value in self.__dict__.items():
             event = value.shape[self.cost.ndim :]
-            fields[name] = value.expand(*shape, *event)
+            fields[name] = value.expand(torch.Size(shape) + event)
         return Projection(**fields)
 
     @staticmethod
