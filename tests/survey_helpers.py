@@ -61,9 +61,11 @@ def get(url: str) -> tuple[int, bytes]:
 class Server:
     """`metriclearn-survey serve DATASET --db DB --port 0 --quiet` in its own process; `url` once it listens."""
 
-    def __init__(self, dataset: Path, db: Path, *extra: str):
+    def __init__(self, dataset: Path, db: Path, *extra: str, ignore_sigint: bool = False):
+        # ignore_sigint: started as a background job of a script is, with SIGINT ignored from the start.
+        ignore = (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if ignore_sigint else None
         self.process = subprocess.Popen([*SURVEY, "serve", str(dataset), "--db", str(db), "--port", "0", "--quiet", *extra],
-                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=ignore)
         line = self.process.stdout.readline()
         found = re.search(r"at (http://[\d.]+:\d+)/", line)
         assert found, f"the server did not start: {line!r} {self.process.stderr.read() if self.process.poll() is not None else ''}"

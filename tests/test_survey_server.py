@@ -183,3 +183,11 @@ def test_a_server_killed_mid_survey_keeps_every_acknowledged_answer(dataset, tmp
     assert code == 0, stderr
     stored = set(load_dataset(tmp_path / "collected").responses.itertuples(index=False, name=None))
     assert set(acknowledged) <= stored
+
+
+def test_ctrl_c_stops_a_server_started_with_sigint_ignored(dataset, tmp_path):
+    # A background job of a shell script inherits SIGINT ignored; the server must still stop on Ctrl-C.
+    server = Server(dataset, tmp_path / "answers.sqlite", ignore_sigint=True)
+    assert server.alive()
+    server.stop()
+    assert server.process.returncode is not None

@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import shlex
+import signal
 import sys
 from pathlib import Path
 
@@ -128,6 +129,10 @@ def _serve(args: argparse.Namespace) -> None:
     host, port = server.server_address[:2]
     print(f"metriclearn-survey: serving the survey of {args.dataset} at http://{host}:{port}/?participant=ID; answers "
           f"in {args.db} (Ctrl-C stops)", flush=True)
+    # Ctrl-C and SIGTERM stop the server even where the shell that started it ignores SIGINT (a background job
+    # of a script): Python installs no KeyboardInterrupt handler for a signal ignored at start-up.
+    for stop in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(stop, signal.default_int_handler)
     try:
         server.serve_forever()
     except KeyboardInterrupt:
