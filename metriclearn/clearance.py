@@ -32,7 +32,7 @@ import torch
 from metriclearn.robots import Robot
 from metriclearn.robots.collision import segment_closest
 from metriclearn.robots.link_points import link_points
-from metriclearn.scene import Box, Scene, Sphere, boxes_segment_clearance, pack_boxes
+from metriclearn.scene import Box, Scene, Sphere, boxes_segment_clearance, pack_boxes, spheres_segment_clearance
 
 __all__ = ["Clearance", "NEAR", "SELF", "FLOOR", "SPHERE", "BOX"]
 
@@ -189,14 +189,11 @@ class Clearance:
         if m.any():
             r, o, c = row[m], first[m], second[m]
             centers, sphere_radii = (x.to(q.device) for x in self._spheres)
-            a, b = segment(r, c)
-            u = b - a
-            s = (((centers[o] - a) * u).sum(-1) / (u * u).sum(-1).clamp_min(1e-300)).clamp(0, 1)
-            offset = a + s[:, None] * u - centers[o]
-            distance = offset.norm(dim=-1)
-            normal, motion = offset / distance.clamp_min(1e-300)[:, None], along(r, c, s)
-            put(m, distance - sphere_radii[o] - radii[c], normal, motion)
-            bend(m, [(1 - s, ends[c, 0], normal), (s, ends[c, 1], normal)], (motion, normal, distance))
+            surface, s, normal = spheres_segment_clearance(*segment(r, c), o, centers, sphere_radii)
+            motion = along(r, c, s)
+            put(m, surface - radii[c], normal, motion)
+            # The normal turns about the sphere's centre: its distance from the segment's point.
+            bend(m, [(1 - s, ends[c, 0], normal), (s, ends[c, 1], normal)], (motion, normal, surface + sphere_radii[o]))
         m = kind == BOX
         if m.any():
             self._boxes_into(m, row, first, second, segment, along, put, bend, near, q)

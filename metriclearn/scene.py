@@ -26,7 +26,7 @@ import torch
 
 from metriclearn.errors import MetricLearnError
 
-__all__ = ["Sphere", "Box", "Scene", "pack_boxes", "boxes_segment_clearance", "SCENES", "ROBOT_SCENES", "robot_scene", "dataset_scene", "bookshelf", "table", "BOOKSHELF_BOOKS"]
+__all__ = ["Sphere", "Box", "Scene", "pack_boxes", "boxes_segment_clearance", "spheres_segment_clearance", "SCENES", "ROBOT_SCENES", "robot_scene", "dataset_scene", "bookshelf", "table", "BOOKSHELF_BOOKS"]
 
 @dataclass(frozen=True)
 class Sphere:
@@ -35,17 +35,6 @@ class Sphere:
     center: tuple[float, ...]
     radius: float
     name: str = "sphere"
-
-    def segment_clearance(self, a: torch.Tensor, b: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Signed distance from segments [a, b] (..., k) to the surface, the nearest point's
-        parameter s in [0, 1] and the unit normal there (pointing away from the sphere)."""
-        center = a.new_tensor(self.center)
-        u = b - a
-        s = (((center - a) * u).sum(-1) / (u * u).sum(-1).clamp_min(1e-300)).clamp(0, 1)
-        offset = a + s.unsqueeze(-1) * u - center
-        distance = offset.norm(dim=-1)
-        normal = offset / distance.clamp_min(1e-300).unsqueeze(-1)
-        return distance - self.radius, s, normal
 
 
 @dataclass(frozen=True)
@@ -71,12 +60,6 @@ class Box:
         local = (p - p.new_tensor(self.center)) @ p.new_tensor(self.matrix())
         return _box_local(local, p.new_tensor(self.half_extents))[0]
 
-    def segment_clearance(self, a: torch.Tensor, b: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """As `Sphere.segment_clearance` (`boxes_segment_clearance` for one box)."""
-        index = torch.zeros(a.shape[:-1], dtype=torch.long, device=a.device)
-        packed = pack_boxes([self], a)
-        return boxes_segment_clearance(a, b, index, *packed)
-
     @staticmethod
     def oriented(center, half_extents, *, rpy=None, angle=None, name: str = "box") -> Box:
         """A box rotated by roll-pitch-yaw (3-D, radians, fixed axes x, y, z) or an angle (2-D)."""
@@ -94,6 +77,19 @@ class Box:
         else:
             rotation = None
         return Box(tuple(map(float, center)), tuple(map(float, half_extents)), rotation, name)
+
+
+def spheres_segment_clearance(
+    a: torch.Tensor, b: torch.Tensor, index: torch.Tensor, centers: torch.Tensor, radii: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Signed distance from segments [a, b] (M, k) to the surfaces of spheres `index` (M,) of
+    centers (S, k) and radii (S,), the nearest point's parameter s (M,) and the unit normal there
+    (M, k), pointing away from the sphere."""
+    u = b - a
+    s = (((centers[index] - a) * u).sum(-1) / (u * u).sum(-1).clamp_min(1e-300)).clamp(0, 1)
+    offset = a + s.unsqueeze(-1) * u - centers[index]
+    distance = offset.norm(dim=-1)
+    return distance - radii[index], s, offset / distance.clamp_min(1e-300).unsqueeze(-1)
 
 
 def pack_boxes(boxes, like: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

@@ -184,18 +184,24 @@ class PlanarKinematics:
 
     def __call__(self, q: torch.Tensor, second_order: bool = False) -> EndEffectorState:
         """q (..., dof) -> EndEffectorState (planar states need no axes for second order)."""
-        theta = torch.cumsum(q + self.yaw.to(q.device), dim=-1)
-        c, s = torch.cos(theta), torch.sin(theta)
-        links = self.links.to(q.device)
-        # The first link hangs from the unrotated base; link i + 1 from the frame after joint i.
-        lx = torch.cat([links[0, 0].expand(*q.shape[:-1], 1), c * links[1:, 0] - s * links[1:, 1]], dim=-1)
-        ly = torch.cat([links[0, 1].expand(*q.shape[:-1], 1), s * links[1:, 0] + c * links[1:, 1]], dim=-1)
+        lx, ly = self.link_vectors(q)
         # lever_i = p - o_i = sum of the links after joint i's origin.
         lever_x = lx.flip(-1).cumsum(-1).flip(-1)[..., 1:]
         lever_y = ly.flip(-1).cumsum(-1).flip(-1)[..., 1:]
         position = torch.stack([lx.sum(-1), ly.sum(-1)], dim=-1)
         jacobian = torch.stack([-lever_y, lever_x], dim=-2)
         return EndEffectorState(position, jacobian, None, torch.stack([lever_x, lever_y], dim=-1))
+
+    def link_vectors(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The links in the world frame, base to joint 1's origin first, the last ending at the tip:
+        x and y components (..., dof + 1) each (their running sums are the joint origins and the tip)."""
+        theta = torch.cumsum(q + self.yaw.to(q.device), dim=-1)
+        c, s = torch.cos(theta), torch.sin(theta)
+        links = self.links.to(q.device)
+        # The first link hangs from the unrotated base; link i + 1 from the frame after joint i.
+        lx = torch.cat([links[0, 0].expand(*q.shape[:-1], 1), c * links[1:, 0] - s * links[1:, 1]], dim=-1)
+        ly = torch.cat([links[0, 1].expand(*q.shape[:-1], 1), s * links[1:, 0] + c * links[1:, 1]], dim=-1)
+        return lx, ly
 
 
 def _is_planar(origin: torch.Tensor) -> bool:

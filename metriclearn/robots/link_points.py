@@ -66,11 +66,7 @@ def link_points(robot: Robot, q: torch.Tensor) -> LinkPoints:
         axes = torch.stack([z.expand(*batch, 3) for _, (_, _, z) in joints], dim=-2)
         tip = tip.expand(*batch, 3)
     else:
-        theta = torch.cumsum(q + kin.yaw.to(q.device), dim=-1)
-        c, s = torch.cos(theta), torch.sin(theta)
-        links = kin.links.to(q.device)
-        lx = torch.cat([links[0, 0].expand(*batch, 1), c * links[1:, 0] - s * links[1:, 1]], dim=-1)
-        ly = torch.cat([links[0, 1].expand(*batch, 1), s * links[1:, 0] + c * links[1:, 1]], dim=-1)
+        lx, ly = kin.link_vectors(q)
         chain = torch.stack([lx.cumsum(-1), ly.cumsum(-1)], dim=-1)  # o_1 .. o_dof, tip
         origins, tip, axes = chain[..., :dof, :], chain[..., dof, :], None
     base = torch.zeros_like(tip)
