@@ -8,13 +8,18 @@ Each inequality is a signed distance in metres (negative: collision):
   the distance between their segments minus the radii;
 - the base plane (`Scene.floor`): each link point's height (z for jaco7, y for planar3), the
   points after the base (`Robot.points`);
-- obstacles: for each obstacle and capsule, the signed distance from the capsule's segment to
-  the obstacle's surface minus the radius.
+- obstacles: for each obstacle and capsule, the signed distance between the capsule's segment
+  and the obstacle minus the radius: their distance where they are apart; where the segment
+  meets a box, minus the penetration depth (the shortest translation that separates them,
+  `scene.boxes_segment_clearance`), which tells a push out of collision which way to go.
 
 A configuration collides when any h_k < 0; its clearance is min_k h_k. The Jacobian of a
 distance between closest points is the unit normal times the closest points' Jacobians (the
 closest points' own motion along the surfaces does not change the distance to first order);
-it is checked against finite differences in the tests.
+it is checked against finite differences in the tests. So are the obstacles' second
+derivatives, which the collision-free Newton steps use: the points' curvature, the normal's
+turning (about a sphere's centre, a box's edge or corner) and the nearest point sliding along
+the segment.
 
 >>> import torch
 >>> from metriclearn import robots, scene
@@ -100,8 +105,9 @@ class Clearance:
 
     def selected(self, q: torch.Tensor, index: torch.Tensor, second_order: bool = False):
         """h and dh/dq of inequalities `index` (N, S) (-1: none, zeros) at q (N, d): (N, S), (N, S, d), exact;
-        with `second_order` also d2h/dq2 (N, S, d, d) of the contact's closest points held on their
-        links (the rotation of the normal is included for spheres and capsule pairs, not for box edges)."""
+        with `second_order` also d2h/dq2 (N, S, d, d): exact for the obstacles and the floor where
+        h is twice differentiable; for a capsule pair the closest points are held on their links
+        (the normal's turning included, their sliding along the segments not)."""
         return self._evaluate(q, index, True, near=None, second_order=second_order)
 
     def values(self, q: torch.Tensor) -> torch.Tensor:
@@ -120,6 +126,18 @@ class Clearance:
     def collides(self, q: torch.Tensor) -> torch.Tensor:
         """Whether any h_k(q) < 0: bool (...)."""
         return (self.values(q) < 0).any(-1)
+
+    def twins(self, h: torch.Tensor, held: torch.Tensor, tol: float = 1e-9) -> torch.Tensor:
+        """Which inequalities measure a contact already held: bool (N, K) from h (N, K) and held (N, S)
+        (indices, -1 none). An obstacle touching two capsules at their shared end gives two equal
+        clearances with equal gradients; holding both would make the contacts' Jacobian singular."""
+        kind, first, _ = self._table.to(h.device).unbind(-1)
+        obstacle = torch.where((kind == SPHERE) | (kind == BOX), kind * len(self._table) + first, -1)
+        index = held.clamp_min(0)
+        same = (obstacle[None, :, None] == obstacle[index][:, None, :]) & (obstacle >= 0)[None, :, None] & (held >= 0)[:, None, :]
+        close = (h.unsqueeze(-1) - h.gather(-1, index).unsqueeze(-2)).abs() <= tol
+        mine = (torch.arange(len(self._table), device=h.device)[None, :, None] == held[:, None, :]).any(-1)
+        return (same & close).any(-1) & ~mine
 
     def nearest(self, q: torch.Tensor) -> list[str]:
         """The name of each configuration's nearest collision (its least h_k), for messages."""
@@ -148,23 +166,45 @@ class Clearance:
             w = s[:, None, None]
             return (1 - w) * point_jac[r, ends[cap, 0]] + w * point_jac[r, ends[cap, 1]]
 
+        def by_ends(r: torch.Tensor, cap: torch.Tensor, grad_a: torch.Tensor, grad_b: torch.Tensor) -> torch.Tensor:
+            # d/dq of a function of the segment's ends with gradients grad_a, grad_b (M, k).
+            return (grad_a.unsqueeze(-1) * point_jac[r, ends[cap, 0]] + grad_b.unsqueeze(-1) * point_jac[r, ends[cap, 1]]).sum(-2)
+
         def put(mask: torch.Tensor, h: torch.Tensor, normal: torch.Tensor | None = None, motion: torch.Tensor | None = None, grad=None):
             values[row[mask], slot[mask]] = h
             if jacobian:
                 rows_out[row[mask], slot[mask]] = grad if grad is not None else (normal.unsqueeze(-1) * motion).sum(-2)
 
-        def bend(mask: torch.Tensor, terms, turning=None) -> None:
+        def bend(mask: torch.Tensor, terms, turning=None, sliding=None) -> None:
             """d2h/dq2 = sum of c * w . d2p/dq2 over (c, point, w) terms, plus the normal's turning
-            J^T (I - n n^T) J / distance for a distance between points (turning = (J, n, distance))."""
+            J^T T J for turning = (J, T), T the distance's Hessian in the moving point ((I - n n^T) /
+            distance between points; at a box's edge or corner only the clamped directions turn).
+
+            With sliding = (capsule, s, n): h = min over s of d(p(s, q)), and where the nearest
+            point is inside the segment it slides along it as q moves: minus F_qs F_sq / F_ss, with
+            F_ss = u^T T u and F_qs = (J_b - J_a)^T n + J^T T u (u = b - a). Without it the Newton
+            steps along an edge contact converge only linearly."""
             if not second_order:
                 return
             r = row[mask]
             total = sum(c[:, None, None] * links.curvature(r, p, w) for c, p, w in terms)
             if turning is not None:
-                motion, normal, distance = turning
-                tangent = motion - normal.unsqueeze(-1) * (normal.unsqueeze(-1) * motion).sum(-2, keepdim=True)
-                total = total + tangent.transpose(-1, -2) @ tangent / distance.clamp_min(1e-9)[:, None, None]
+                motion, hessian = turning
+                total = total + motion.transpose(-1, -2) @ hessian @ motion
+                if sliding is not None:
+                    cap, s, normal = sliding
+                    a, b = segment(r, cap)
+                    u = b - a
+                    tu = (hessian @ u.unsqueeze(-1)).squeeze(-1)
+                    f_ss = (u * tu).sum(-1)
+                    f_qs = ((point_jac[r, ends[cap, 1]] - point_jac[r, ends[cap, 0]]) * normal.unsqueeze(-1)).sum(-2) + (motion * tu.unsqueeze(-1)).sum(-2)
+                    inside = (s > 0) & (s < 1) & (f_ss > 1e-12 * (u * u).sum(-1))
+                    total = total - torch.where(inside[:, None, None], f_qs.unsqueeze(-1) * f_qs.unsqueeze(-2) / f_ss.clamp_min(1e-300)[:, None, None], 0.0)
             curvature[r, slot[mask]] = total
+
+        def between_points(normal: torch.Tensor, distance: torch.Tensor) -> torch.Tensor:
+            eye = torch.eye(normal.shape[-1], dtype=normal.dtype, device=normal.device)
+            return (eye - normal.unsqueeze(-1) * normal.unsqueeze(-2)) / distance.clamp_min(1e-9)[:, None, None]
 
         m = kind == SELF
         if m.any():
@@ -176,7 +216,7 @@ class Clearance:
             relative = along(r, a, s) - along(r, b, t)
             put(m, distance - radii[a] - radii[b], normal, relative)
             bend(m, [(1 - s, ends[a, 0], normal), (s, ends[a, 1], normal), (t - 1, ends[b, 0], normal), (-t, ends[b, 1], normal)],
-                 (relative, normal, distance))
+                 (relative, between_points(normal, distance)))
         m = kind == FLOOR
         if m.any():
             up = self.robot.workspace_dim - 1
@@ -193,20 +233,20 @@ class Clearance:
             motion = along(r, c, s)
             put(m, surface - radii[c], normal, motion)
             # The normal turns about the sphere's centre: its distance from the segment's point.
-            bend(m, [(1 - s, ends[c, 0], normal), (s, ends[c, 1], normal)], (motion, normal, surface + sphere_radii[o]))
+            bend(m, [(1 - s, ends[c, 0], normal), (s, ends[c, 1], normal)], (motion, between_points(normal, surface + sphere_radii[o])), (c, s, normal))
         m = kind == BOX
         if m.any():
-            self._boxes_into(m, row, first, second, segment, along, put, bend, near, q)
+            self._boxes_into(m, row, first, second, segment, along, by_ends, put, bend, near, q)
         return (values, rows_out, curvature) if second_order else (values, rows_out)
 
-    def _boxes_into(self, m, row, first, second, segment, along, put, bend, near, q) -> None:
+    def _boxes_into(self, m, row, first, second, segment, along, by_ends, put, bend, near, q) -> None:
         centers, half, rotation = (x.to(q.device) for x in self._boxes)
         r, o, c = row[m], first[m], second[m]
         a, b = segment(r, c)
         radius = self._radii.to(q.device)[c]
         h = q.new_empty(len(r))
-        normal = q.new_zeros(len(r), a.shape[-1])
-        s = q.new_zeros(len(r))
+        k = a.shape[-1]
+        grad_a, grad_b, s, turning = q.new_zeros(len(r), k), q.new_zeros(len(r), k), q.new_zeros(len(r)), q.new_zeros(len(r), k, k)
         exact = torch.ones(len(r), dtype=torch.bool, device=q.device)
         if near is not None:
             extent = (rotation[o].abs() @ half[o].unsqueeze(-1)).squeeze(-1)  # the box's own bounding box
@@ -215,8 +255,9 @@ class Clearance:
             exact = gap <= near
             h[~exact] = gap[~exact]
         e = exact.nonzero().squeeze(-1)
-        distance, s_e, n_e = boxes_segment_clearance(a[e], b[e], o[e], centers, half, rotation)
-        h[e], s[e], normal[e] = distance - radius[e], s_e, n_e
-        put(m, h, normal, along(r, c, s))
+        distance, grad_a[e], grad_b[e], s[e], turning[e] = boxes_segment_clearance(a[e], b[e], o[e], centers, half, rotation)
+        h[e] = distance - radius[e]
         ends = self._ends.to(q.device)
-        bend(m, [(1 - s, ends[c, 0], normal), (s, ends[c, 1], normal)])
+        put(m, h, grad=by_ends(r, c, grad_a, grad_b))
+        one = torch.ones_like(h)
+        bend(m, [(one, ends[c, 0], grad_a), (one, ends[c, 1], grad_b)], (along(r, c, s), turning), (c, s, grad_a + grad_b))

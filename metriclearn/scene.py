@@ -113,57 +113,127 @@ def _box_local(local: torch.Tensor, half: torch.Tensor) -> tuple[torch.Tensor, t
     return out_norm + inside, gradient
 
 
-def _face_pairs(k: int, like: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Axis pairs i < j with the four sign combinations: index tensors i, j and signs si, sj."""
-    pairs = [(i, j, si, sj) for i in range(k) for j in range(i + 1, k) for si in (1.0, -1.0) for sj in (1.0, -1.0)]
-    i, j, si, sj = zip(*pairs)
-    index = torch.tensor([i, j], device=like.device)
-    return index[0], index[1], like.new_tensor(si), like.new_tensor(sj)
-
-
 def boxes_segment_clearance(
     a: torch.Tensor, b: torch.Tensor, index: torch.Tensor, centers: torch.Tensor, half: torch.Tensor, rotation: torch.Tensor
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Signed distance from segments [a, b] (M, k) to boxes `index` (M,) of the packed boxes,
-    the nearest point's parameter s (M,) and the unit normal there (M, k), base frame. Exact.
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Signed distance between segments [a, b] (M, k) and boxes `index` (M,) of the packed boxes,
+    its gradients with respect to a and to b (M, k) each, base frame, exact; and for the
+    curvature, the parameter s (M,) of the segment's nearest point and the distance's Hessian
+    in that point (M, k, k), which is not zero where the nearest box point is on an edge or a
+    corner: (C - n n^T) / distance, C the clamped coordinates (zero where they intersect).
 
-    Along the segment p(s) = a + s u (box coordinates) the signed distance F(s) is convex and
-    smooth between the parameters where a coordinate crosses 0 or a face (+-e_i) and where two
-    faces' depths are equal inside (+-p_i - e_i = +-p_j - e_j): outside the box F is the distance to
-    the faces the point is beyond (a quadratic under the root), inside the largest depth (linear).
-    Its minimum is therefore at one of those parameters or at the stationary point of the piece
-    between two of them (for the outside pieces, linear least squares): the least F over all of
-    them, a fixed number of batched evaluations.
+    In box coordinates (p(s) = a + s u, half extents e):
+
+    - apart (or touching): the distance, min over s of |p(s) - box|. Its square D(s) is convex
+      and continuously differentiable, and D'(s) = 2 (p - nearest box point) . u is linear
+      between the parameters where a coordinate crosses a face (+-e_i), so its root is found
+      exactly by linear interpolation between the two of those that bracket it. The gradients
+      are the unit normal n there, weighted 1 - s and s.
+    - intersecting: minus the penetration depth, the shortest translation that separates the
+      two. It is the least overlap over the face normals of their Minkowski difference, the
+      box's axes and u x each axis (in 2-D, u's perpendicular): the separating-axis test. (The
+      least signed distance along a segment that pierces a thin box is minus its half
+      thickness wherever it pierces: it would give no direction out.) Along a box axis the
+      gradient moves the end deepest against the translation; an axis u x e_i turns with u,
+      and its turning enters both ends' gradients.
+
+    Either way the two gradients sum to the unit direction that separates the segment from the box.
+
+    >>> centers, half, rotation = pack_boxes([Box((0.0, 0.0), (1.0, 0.1))], torch.zeros((), dtype=torch.float64))
+    >>> a, b = torch.tensor([[0.5, 0.3], [0.5, 0.3]], dtype=torch.float64), torch.tensor([[0.5, 0.6], [0.5, -0.2]], dtype=torch.float64)
+    >>> boxes_segment_clearance(a, b, torch.tensor([0, 0]), centers, half, rotation)[0]    # 0.2 above; pierced: 0.3 up and out
+    tensor([ 0.2000, -0.3000], dtype=torch.float64)
     """
     if len(a) == 0:
-        return a.new_zeros(0), a.new_zeros(0), a.new_zeros(0, a.shape[-1])
+        k = a.shape[-1]
+        return a.new_zeros(0), a.new_zeros(0, k), a.new_zeros(0, k), a.new_zeros(0), a.new_zeros(0, k, k)
     rot = rotation[index]
     la = ((a - centers[index]).unsqueeze(-2) @ rot).squeeze(-2)
     lu = ((b - a).unsqueeze(-2) @ rot).squeeze(-2)
     e = half[index]
-    k = la.shape[-1]
+    depth, grad_a, grad_b = _penetration(la, lu, e)
+    s = _nearest_parameter(la, lu, e).unsqueeze(-1)
+    nearest = la + s * lu
+    distance, normal = _box_local(nearest, e)
+    clamped = torch.diag_embed((nearest.abs() > e).to(la.dtype))
+    turning = (clamped - normal.unsqueeze(-1) * normal.unsqueeze(-2)) / distance.clamp_min(1e-9)[:, None, None]
+    inside = depth > 0
+    distance = torch.where(inside, -depth, distance)
+    grad_a = torch.where(inside.unsqueeze(-1), grad_a, (1 - s) * normal)
+    grad_b = torch.where(inside.unsqueeze(-1), grad_b, s * normal)
+    turning = torch.where(inside[:, None, None] | (distance <= 0)[:, None, None], 0.0, turning)
+    to_base = rot.transpose(-1, -2)
+    return (distance, (grad_a.unsqueeze(-2) @ to_base).squeeze(-2), (grad_b.unsqueeze(-2) @ to_base).squeeze(-2),
+            s.squeeze(-1), rot @ turning @ to_base)
+
+
+def _penetration(la: torch.Tensor, lu: torch.Tensor, e: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The least overlap of segments and boxes (box coordinates) over the separating axes (M,),
+    positive where they intersect, and the gradients of minus it with respect to a and b (M, k).
+
+    With m the separating direction and v = e * sign(m) the box's corner farthest along it, the
+    overlap is m . (v - p) for the segment's end p deepest against m (both ends, on an axis
+    u x e_i, which is perpendicular to u); m's turning with u adds (dm/du)^T (v - a)."""
+    m, k = la.shape
+    eye = torch.eye(k, dtype=la.dtype, device=la.device).expand(m, k, k)
+    if k == 3:
+        extra = torch.linalg.cross(lu.unsqueeze(1).expand(m, k, k), eye)
+    else:
+        extra = torch.stack([-lu[:, 1], lu[:, 0]], -1).unsqueeze(1)
+    length = extra.norm(dim=-1, keepdim=True)
+    # An axis parallel to u adds nothing (the box's own axes cover it).
+    usable = torch.cat([torch.ones(m, k, dtype=torch.bool, device=la.device), length.squeeze(-1) > 1e-12 * lu.norm(dim=-1, keepdim=True)], -1)
+    axes = torch.cat([eye, extra / length.clamp_min(1e-300)], 1)  # (M, A, k)
+    reach = (axes.abs() * e.unsqueeze(1)).sum(-1)
+    pa = (axes * la.unsqueeze(1)).sum(-1)
+    pb = pa + (axes * lu.unsqueeze(1)).sum(-1)
+    up, down = reach - torch.minimum(pa, pb), reach + torch.maximum(pa, pb)  # translations along +n and -n
+    overlap = torch.where(usable, torch.minimum(up, down), torch.inf)
+    depth, best = overlap.min(-1)
+    pick = best.unsqueeze(-1)
+    sign = torch.where(up.gather(-1, pick) <= down.gather(-1, pick), 1.0, -1.0).to(la.dtype)  # (M, 1)
+    direction = sign * axes.gather(1, pick.unsqueeze(-1).expand(m, 1, k)).squeeze(1)
+    # Along a box axis the end deepest against the direction moves (both, half each, where level).
+    ends = torch.stack([pa.gather(-1, pick), pb.gather(-1, pick)], -1).squeeze(1) * sign
+    s = torch.where(ends[:, 0] == ends[:, 1], 0.5, (ends[:, 1] < ends[:, 0]).to(la.dtype)).unsqueeze(-1)
+    grad_a, grad_b = (1 - s) * direction, s * direction
+    turning = best >= k
+    if turning.any():  # the axis u x e_i (2-D: u's perpendicular) turns with u
+        rows = turning.nonzero().squeeze(-1)
+        n, w = direction[rows], e[rows] * torch.sign(direction[rows]) - la[rows]
+        w_perp = w - (n * w).sum(-1, keepdim=True) * n
+        scale = length.squeeze(-1)[rows].gather(-1, best[rows, None] - k).clamp_min(1e-300)
+        if k == 3:
+            axis = torch.nn.functional.one_hot(best[rows] - k, k).to(la.dtype)
+            turn = torch.linalg.cross(axis, w_perp) * sign[rows]
+        else:
+            u = lu[rows]
+            rotated = torch.stack([w[:, 1], -w[:, 0]], -1) * sign[rows]
+            unit = u / u.norm(dim=-1, keepdim=True)
+            turn = rotated - (unit * rotated).sum(-1, keepdim=True) * unit
+        turn = turn / scale
+        grad_a[rows], grad_b[rows] = direction[rows] + turn, -turn
+    return depth, grad_a, grad_b
+
+
+def _nearest_parameter(la: torch.Tensor, lu: torch.Tensor, e: torch.Tensor) -> torch.Tensor:
+    """argmin over s in [0, 1] of the squared distance from a + s u to the box (box coordinates): (M,).
+
+    D'(s) is nondecreasing and linear between the face crossings: evaluated at them (sorted),
+    its root lies between the last negative and the first nonnegative value."""
     safe = torch.where(lu == 0, 1.0, lu)
-    i, j, si, sj = _face_pairs(k, la)
-    # si p_i - e_i = sj p_j - e_j  <=>  s (si u_i - sj u_j) = sj a_j - si a_i + e_i - e_j
-    slope = si * lu[:, i] - sj * lu[:, j]
-    value = sj * la[:, j] - si * la[:, i] + e[:, i] - e[:, j]
-    points = torch.cat([-la / safe, (e - la) / safe, (-e - la) / safe, value / torch.where(slope == 0, 1.0, slope),
-                        torch.zeros_like(la[:, :1]), torch.ones_like(la[:, :1])], -1)
-    points = torch.where(torch.isfinite(points), points, 0.0).clamp(0, 1).sort(-1).values  # (M, C)
-    left, right = points[:, :-1], points[:, 1:]
-    mid = (left + right) / 2
-    at_mid = la.unsqueeze(1) + mid.unsqueeze(-1) * lu.unsqueeze(1)  # (M, C - 1, k)
-    beyond = at_mid.abs() > e.unsqueeze(1)
-    sign = torch.where(at_mid >= 0, 1.0, -1.0).to(la.dtype)
-    u2 = (lu.unsqueeze(1) ** 2 * beyond).sum(-1)
-    numerator = ((sign * e.unsqueeze(1) - la.unsqueeze(1)) * lu.unsqueeze(1) * beyond).sum(-1)
-    stationary = torch.where(u2 > 0, numerator / torch.where(u2 > 0, u2, 1.0), mid)
-    stationary = torch.minimum(torch.maximum(stationary, left), right)
-    candidates = torch.cat([points, stationary], -1)  # (M, 2C - 1)
-    depth = _box_local(la.unsqueeze(1) + candidates.unsqueeze(-1) * lu.unsqueeze(1), e.unsqueeze(1))[0]
-    s = candidates.gather(-1, depth.argmin(-1, keepdim=True)).squeeze(-1)
-    distance, gradient = _box_local(la + s.unsqueeze(-1) * lu, e)
-    return distance, s, (gradient.unsqueeze(-2) @ rot.transpose(-1, -2)).squeeze(-2)
+    cross = torch.cat([torch.zeros_like(la[:, :1]), torch.ones_like(la[:, :1]), (e - la) / safe, (-e - la) / safe], -1)
+    cross = torch.where(torch.cat([torch.ones_like(la[:, :2], dtype=torch.bool), lu != 0, lu != 0], -1), cross, 0.0)
+    t = cross.clamp(0, 1).sort(-1).values  # (M, 2k + 2)
+    p = la.unsqueeze(1) + t.unsqueeze(-1) * lu.unsqueeze(1)
+    slope = ((p - p.clamp(-e.unsqueeze(1), e.unsqueeze(1))) * lu.unsqueeze(1)).sum(-1)  # D'/2
+    rising = slope >= 0
+    first = torch.where(rising.any(-1), rising.to(torch.int8).argmax(-1), t.shape[-1])
+    right = first.clamp(1, t.shape[-1] - 1).unsqueeze(-1)
+    t0, t1 = t.gather(-1, right - 1).squeeze(-1), t.gather(-1, right).squeeze(-1)
+    g0, g1 = slope.gather(-1, right - 1).squeeze(-1), slope.gather(-1, right).squeeze(-1)
+    root = torch.where(g1 > g0, t0 - g0 * (t1 - t0) / torch.where(g1 > g0, g1 - g0, 1.0), t0).clamp(0, 1)
+    return torch.where(first == 0, 0.0, torch.where(first == t.shape[-1], 1.0, root)).to(la.dtype)
 
 
 Obstacle = Sphere | Box

@@ -382,8 +382,12 @@ def collision_bench(n: int, n_reference: int, n_slsqp: int, seed: int) -> list[s
     task = EndEffectorPosition(target)
     warm = slice(0, 8)  # the reach table and the caches are built once, before any timing
     metriclearn.project(robot, metric[warm], q_start[warm], EndEffectorPosition(target[warm]), collision_free=True, scene=shelf)
-    free, t_free = timed(lambda: metriclearn.project(robot, metric, q_start, task, progress=True))
+    # The unconstrained solve is timed before and after the collision-free one and the ratio taken
+    # against their mean: the machine's speed drifts within a run.
+    free, t_before = timed(lambda: metriclearn.project(robot, metric, q_start, task, progress=True))
     clear, t_clear = timed(lambda: metriclearn.project(robot, metric, q_start, task, collision_free=True, scene=shelf, progress=True))
+    _, t_after = timed(lambda: metriclearn.project(robot, metric, q_start, task, progress=True))
+    t_free = (t_before + t_after) / 2
     hits = rule.collides(free.q) & free.feasible
     # Judged afresh: the target within FEASIBLE_TOL, the limits, and the scene's rule.
     wrong = clear.feasible & (~feasible(robot, clear.q, target) | rule.collides(clear.q))
@@ -410,7 +414,8 @@ def collision_bench(n: int, n_reference: int, n_slsqp: int, seed: int) -> list[s
         f"| project(collision_free=True, scene=bookshelf) | {n / t_clear:,.0f} | {clear.feasible.double().mean():.2%} | {int(wrong.sum())} | {ours_rate:.2%} |",
         f"| SLSQP from q_start, same constraints | {1 / per_sq:,.1f} | {sq_ok.double().mean():.2%} | {int((~sq_ok).sum())} infeasible answers | {sq_rate:.2%} |",
         "",
-        f"collision-free / unconstrained time: {t_clear / t_free:.2f}x; agreement with the 512-start reference: {agree.double().mean():.2%} "
+        f"collision-free / unconstrained time: {t_clear / t_free:.2f}x (unconstrained {t_before:.1f} s before, {t_after:.1f} s after, "
+        f"collision-free {t_clear:.1f} s); agreement with the 512-start reference: {agree.double().mean():.2%} "
         f"({int((~agree).sum())} of {len(agree)} worse)",
         f"vs SLSQP from q_start: {per_sq / per_ours:,.1f}x faster; SLSQP starts to match our rate: k = {k}, vs k x SLSQP: {matched}",
         f"status of the collision-free answers: {reasons}",

@@ -2,7 +2,8 @@
 
 Every distance is checked against an independent computation: autograd through the
 pytorch-kinematics chain for the link points, finite differences for the clearances'
-Jacobians, dense sampling along the segment for boxes, closed forms for spheres.
+Jacobians, dense sampling along the segment for boxes (and, where a segment pierces a box,
+sampled separating directions), closed forms for spheres.
 """
 
 import math
@@ -57,6 +58,29 @@ def test_clearance_jacobian_matches_finite_differences(name, planar3, jaco7):
         assert_close(dh[..., i][smooth], fd[smooth], atol=1e-7)
 
 
+@pytest.mark.parametrize("name", ["planar3", "jaco7"])
+def test_obstacle_clearance_curvature_matches_finite_differences(name, planar3, jaco7):
+    """d2h/dq2 of the obstacles' and the floor's clearances (what the contacts' Newton steps use):
+    the points' curvature, the normal's turning at a sphere and at a box's edge or corner, and
+    the nearest point sliding along the segment, against central differences of the exact
+    Jacobian, wherever h is twice differentiable (one-sided differences agree)."""
+    robot = {"planar3": planar3, "jaco7": jaco7}[name]
+    rule = Clearance(robot, scene_with_everything(robot.workspace_dim), self_collision=False)
+    q = robot.sample(600, gen(11))
+    every = torch.arange(len(rule)).expand(len(q), -1)
+    h, dh, d2h = rule.selected(q, every, second_order=True)
+    eps, checked, turned = 1e-6, 0, 0
+    for i in range(robot.dof):
+        step = torch.zeros(robot.dof, dtype=torch.float64)
+        step[i] = eps
+        forward = (rule.selected(q + step, every)[1] - dh) / eps
+        backward = (dh - rule.selected(q - step, every)[1]) / eps
+        smooth = ((forward - backward).abs().amax(-1) < 1e-4) & (h > 1e-3)
+        assert_close(d2h[..., i, :][smooth], ((forward + backward) / 2)[smooth], atol=2e-5)
+        checked += int(smooth.sum())
+    assert checked > 0.5 * robot.dof * h.numel()
+
+
 def test_self_collision_and_floor_are_the_robots_rules(jaco7):
     rule = Clearance(jaco7, SCENES["table"]())
     q = jaco7.sample(3000, gen(3))
@@ -78,25 +102,98 @@ def test_exact_clearance_and_the_pruned_one_agree_near_contact(jaco7):
     assert_close(rule(q), exact.amin(-1), atol=0.0)
 
 
-@pytest.mark.parametrize("dim", [2, 3])
-def test_segment_box_distance_is_the_least_along_the_segment(dim):
-    g = gen(5)
+def random_boxes_and_segments(dim: int, seed: int, count: int = 300):
+    """Four oriented boxes and `count` segments, a third of them through a point of a box (pierced,
+    off its centre: through the centre, pushing either way out is as short, a kink)."""
+    g = gen(seed)
     boxes = [
         Box.oriented(torch.randn(dim, generator=g).tolist(), (torch.rand(dim, generator=g) * 0.5 + 0.01).tolist(),
                      **({"angle": 0.3 * i} if dim == 2 else {"rpy": (0.1 * i, 0.5, -0.3)}))
         for i in range(4)
     ]
-    a = torch.randn(300, dim, generator=g, dtype=torch.float64) * 0.8
-    b = a + torch.randn(300, dim, generator=g, dtype=torch.float64) * 0.7
-    index = torch.randint(0, len(boxes), (300,), generator=g)
-    distance, s, normal = boxes_segment_clearance(a, b, index, *pack_boxes(boxes, a))
+    index = torch.randint(0, len(boxes), (count,), generator=g)
+    a = torch.randn(count, dim, generator=g, dtype=torch.float64) * 0.8
+    b = a + torch.randn(count, dim, generator=g, dtype=torch.float64) * 0.7
+    through = torch.arange(count) % 3 == 0
+    inner = [torch.tensor(boxes[i].center, dtype=torch.float64)
+             + torch.tensor(boxes[i].matrix(), dtype=torch.float64) @ (torch.tensor(boxes[i].half_extents, dtype=torch.float64) * (torch.rand(dim, generator=g, dtype=torch.float64) - 0.5))
+             for i in index.tolist()]
+    inner = torch.stack(inner)
+    a[through], b[through] = inner[through] + (a - b)[through] / 2, inner[through] + (b - a)[through] / 2
+    return boxes, index, a, b
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_segment_box_distance_is_the_least_along_a_segment_apart(dim):
+    boxes, index, a, b = random_boxes_and_segments(dim, 5)
+    distance, grad_a, grad_b, *_ = boxes_segment_clearance(a, b, index, *pack_boxes(boxes, a))
+    normal = grad_a + grad_b
+    s = grad_b.norm(dim=-1) / normal.norm(dim=-1)  # the nearest point's parameter: the gradients are (1 - s) n and s n
     grid = torch.linspace(0, 1, 4001, dtype=torch.float64)
+    apart = 0
     for j, i in enumerate(index.tolist()):
         sampled = boxes[i].signed_distance(a[j] + grid[:, None] * (b[j] - a[j]))
+        if sampled.min() <= 0:
+            continue
+        apart += 1
         assert float(distance[j]) <= float(sampled.min()) + 1e-12  # nothing along the segment is nearer
         assert float(distance[j]) >= float(sampled.min()) - 1e-3 * float((b[j] - a[j]).norm())  # within the grid's step
         assert_close(boxes[i].signed_distance(a[j] + s[j] * (b[j] - a[j])), distance[j], atol=1e-14)
-    assert_close(normal.norm(dim=-1), torch.ones(300, dtype=torch.float64), atol=1e-12)
+    assert apart > 100
+    assert_close(normal.norm(dim=-1), torch.ones(len(a), dtype=torch.float64), atol=1e-12)  # pierced ones too
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_segment_box_penetration_is_the_shortest_separating_translation(dim):
+    """Where a segment meets a box its clearance is minus the penetration depth: the translation
+    along the normal by that much leaves them touching, and no direction (20,000 sampled)
+    separates them with less."""
+    boxes, index, a, b = random_boxes_and_segments(dim, 6)
+    distance, grad_a, grad_b, *_ = boxes_segment_clearance(a, b, index, *pack_boxes(boxes, a))
+    normal = grad_a + grad_b  # a translation's derivative
+    grid = torch.linspace(0, 1, 4001, dtype=torch.float64)
+    directions = torch.randn(20000, dim, generator=gen(7), dtype=torch.float64)
+    directions = directions / directions.norm(dim=-1, keepdim=True)
+    met = 0
+    for j, i in enumerate(index.tolist()):
+        box = boxes[i]
+        if boxes[i].signed_distance(a[j] + grid[:, None] * (b[j] - a[j])).min() > 0:
+            continue
+        met += 1
+        depth = -float(distance[j])
+        assert depth >= 0
+        rotation, center = torch.tensor(box.matrix(), dtype=torch.float64), torch.tensor(box.center, dtype=torch.float64)
+        reach = ((directions @ rotation).abs() * torch.tensor(box.half_extents, dtype=torch.float64)).sum(-1)
+        needed = reach + directions @ center - torch.minimum(directions @ a[j], directions @ b[j])  # to separate along each direction
+        assert depth <= float(needed.min()) + 1e-12
+        moved = a[j] + (depth + 1e-9) * normal[j] + grid[:, None] * (b[j] - a[j])
+        assert 0 < float(box.signed_distance(moved).min()) < 1e-3 * float((b[j] - a[j]).norm()) + 1e-8
+    assert met > 90
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_segment_box_clearance_gradient_matches_finite_differences(dim):
+    """d distance / da and / db, apart and pierced alike (a pierced segment's separating axis
+    turning with it included), wherever the distance is differentiable (one-sided differences agree)."""
+    boxes, index, a, b = random_boxes_and_segments(dim, 8)
+    packed = pack_boxes(boxes, a)
+    distance, grad_a, grad_b, *_ = boxes_segment_clearance(a, b, index, *packed)
+    eps, checked, pierced = 1e-6, 0, 0
+    for which, grad in ((0, grad_a), (1, grad_b)):
+        for k in range(dim):
+            step = torch.zeros(dim, dtype=torch.float64)
+            step[k] = eps
+
+            def moved(sign: float, which=which, step=step) -> torch.Tensor:
+                ends = (a + sign * step, b) if which == 0 else (a, b + sign * step)
+                return boxes_segment_clearance(*ends, index, *packed)[0]
+
+            forward, backward = (moved(1.0) - distance) / eps, (distance - moved(-1.0)) / eps
+            smooth = (forward - backward).abs() < 1e-5
+            assert_close(grad[:, k][smooth], ((forward + backward) / 2)[smooth], atol=1e-6)
+            checked += int(smooth.sum())
+            pierced += int((smooth & (distance < 0)).sum())
+    assert checked > 0.9 * 2 * dim * len(a) and pierced > 0.2 * 2 * dim * len(a)
 
 
 def test_sphere_clearance_is_the_point_segment_distance(planar3):

@@ -90,7 +90,9 @@ def kkt_residual(robot, M, q_start, q, target, rule, active_tol=1e-6):
     eps = 1e-7
     G = torch.stack([(rule.values(q + eps * e) - rule.values(q - eps * e)) / (2 * eps) for e in torch.eye(robot.dof, dtype=torch.float64)], -1)[active]
     basis = torch.cat([A.T, -G.T], 1)
-    coef = torch.linalg.lstsq(basis, -gradient.unsqueeze(-1)).solution.squeeze(-1)
+    # Minimum-norm multipliers: two capsules touching an obstacle at their shared end are one contact
+    # twice (equal gradients), and only the sum of their multipliers is determined.
+    coef = torch.linalg.lstsq(basis, -gradient.unsqueeze(-1), rcond=1e-9, driver="gelsd").solution.squeeze(-1)
     residual = (gradient + basis @ coef).norm() / gradient.norm()
     return float(residual), coef[A.shape[0]:], len(active)
 

@@ -3,19 +3,23 @@
 An active-set method around the equality SQP (`sqp.refine`). The contacts held active are
 appended to the task constraint as equalities h_k(q) = CONTACT_MARGIN (`Contacts`, a
 `Constraint`: the SQP's restoration, retraction and Newton steps then keep them, as they keep
-c = 0). Each round refines every row on its current contacts, then
+c = 0). Each row runs on its current contacts until it stops, and then, inside the same SQP
+loop (`refine`'s `revise`: the rows whose contacts change are restored and go on in the same
+batch as the others, not one refinement per round):
 
 - where the path met an obstacle (every SQP trial point must stay clear: the refinement's
-  `guard`), holds that contact, the nearest clearance;
+  `guard`), holds that contact, the nearest clearance (not a twin of a held one: an
+  obstacle touching two capsules at their shared end is one contact, `Clearance.twins`);
 - adds the most violated inactive clearance where the point found collides (a restoration
-  or a half-turn flip landed in an obstacle: the next round pushes the arm out to contact);
+  or a half-turn flip landed in an obstacle: the next run pushes the arm out to contact);
 - releases the contact whose multiplier has the wrong sign (the obstacle holds the arm back
   from no descent: the minimum lies off it);
 
 and stops a row when neither applies: a KKT point of the constrained problem (first order:
 stationarity with the contacts' multipliers of the right sign, c = 0, every h_k >= 0). At most
 dof - r contacts are held at once (the feasible manifold's dimension). A row that still
-collides after ROUNDS rounds, or whose restoration fails, is reported infeasible.
+collides after ROUNDS runs, or whose push fails, is reported at the cheapest clear point it
+stopped at (unconverged), or infeasible where it has none.
 
 >>> import torch, metriclearn
 >>> from metriclearn.constraints import EndEffectorPosition
@@ -47,7 +51,7 @@ __all__ = ["Contacts", "ContactLinearization", "refine_clear", "CONTACT_MARGIN",
 #: Active contacts are held at this clearance (metres): a goal's clearance is then positive
 #: beyond the restoration's 1e-10, never a round-off collision.
 CONTACT_MARGIN = 1e-7
-#: Active-set rounds (each one SQP refinement) before a row still in collision is given up.
+#: Runs of the SQP per row (each up to max_iter iterations, the active set changed between them).
 ROUNDS = 6
 #: LM iterations that push a start onto its contacts (from a point on the task constraint, a
 #: push that needs more does not succeed).
@@ -106,43 +110,48 @@ class Contacts(Constraint):
     def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False) -> Linearization:
         lin = self.task.linearize(robot, q, second_order)
         index = self.slots.expand(*q.shape[:-1], -1)
-        h, rows, *curvature = self.clearance.selected(q, index, second_order)
+        h, rows = self.clearance.selected(q, index)
         values = torch.where(index >= 0, h - CONTACT_MARGIN, 0.0)
         selector = lin.selector
         if selector is not None:
             selector = torch.cat([selector, selector.new_zeros(self.slots.shape[-1], selector.shape[-1])])
         return ContactLinearization(
             torch.cat([lin.residual, values], -1), torch.cat([lin.jacobian, rows], -2), lin.state, selector,
-            curvature[0] if second_order else None,
+            *((q, index, self.clearance) if second_order else ()),
         )
 
 
 @dataclass(frozen=True)
 class ContactLinearization(Linearization):
-    """A `Linearization` of `Contacts`: the task's, plus the contacts' curvature (N, S, d, d) where asked for."""
+    """A `Linearization` of `Contacts`: the task's, and where the curvature was asked for, the
+    configurations q (N, d) and contacts (N, S) that `hessian` computes the contacts' from (once
+    per SQP iteration, not at every trial point and correction that linearizes)."""
 
+    q: torch.Tensor | None = None
     contacts: torch.Tensor | None = None
+    clearance: Clearance | None = None
 
     def hessian(self, weights: torch.Tensor) -> torch.Tensor | None:
         task = super().hessian(weights)
-        if self.contacts is None:
+        if self.q is None:
             return task
-        width = self.contacts.shape[-3]
-        bend = (weights[..., -width:, None, None] * self.contacts).sum(-3)
+        curvature = self.clearance.selected(self.q, self.contacts, second_order=True)[2]
+        bend = (weights[..., -self.contacts.shape[-1]:, None, None] * curvature).sum(-3)
         return bend if task is None else task + bend
 
+    def _task(self, part: Linearization, q: torch.Tensor | None, contacts: torch.Tensor | None) -> ContactLinearization:
+        return ContactLinearization(part.residual, part.jacobian, part.state, part.selector, q, contacts, self.clearance)
+
     def take(self, index: torch.Tensor) -> ContactLinearization:
-        part = super().take(index)
-        return ContactLinearization(*part.__dict__.values(), None if self.contacts is None else self.contacts[index])
+        return self._task(super().take(index), *((None, None) if self.q is None else (self.q[index], self.contacts[index])))
 
     def owned(self) -> ContactLinearization:
-        part = super().owned()
-        return ContactLinearization(*part.__dict__.values(), None if self.contacts is None else self.contacts.clone())
+        return self._task(super().owned(), *((None, None) if self.q is None else (self.q.clone(), self.contacts.clone())))
 
     def put_(self, index: torch.Tensor, part: ContactLinearization) -> None:
         super().put_(index, part)
-        if self.contacts is not None:
-            self.contacts[index] = part.contacts
+        if self.q is not None:
+            self.q[index], self.contacts[index] = part.q, part.contacts
 
 
 def _with_contacts(problem: Problem, held: torch.Tensor) -> Problem:
@@ -164,52 +173,62 @@ def refine_clear(problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: floa
     """Collision-free local minima from configurations q0 (N, d), one per row of `problem`.
 
     A collision-free q0 follows the SQP's path with every trial point required to stay clear
-    (its `guard`): where the path meets an obstacle the start stops short of it, and the next
-    round holds that contact (the nearest clearance). A colliding q0 is first
-    pushed out to contact with its deepest collision. Returns a Refinement whose `feasible`
-    means on the constraint and collision-free (every h_k >= 0), `converged` a KKT point.
+    (its `guard`): where the path meets an obstacle the start stops short of it and goes on
+    holding that contact (the nearest clearance). A colliding q0 is first pushed out to
+    contact with its deepest collision. The changes of the active set are made as rows finish,
+    inside one SQP loop (`refine`'s `revise`), up to ROUNDS runs per row of up to `max_iter`
+    iterations each. Returns a Refinement whose `feasible` means on the constraint and
+    collision-free (every h_k >= 0), `converged` a KKT point. A row whose last run fails (its
+    push finds no contact) keeps the cheapest clear point it stopped at, unconverged.
     """
     clearance = problem.clearance
     n, d = q0.shape
     r = problem.constraint.size(problem.robot)
-    held = torch.full((n, slots(problem.robot, problem.constraint)), -1, dtype=torch.long, device=q0.device)
-    q = q0.clone()
-    cost = torch.full((n,), torch.inf, dtype=q0.dtype, device=q0.device)
-    feasible = torch.zeros(n, dtype=torch.bool, device=q0.device)
-    converged = torch.zeros_like(feasible)
-    todo = torch.arange(n, device=q0.device)
-    held = _hold_worst(held, clearance.values(q))
+    held = _hold_worst(torch.full((n, slots(problem.robot, problem.constraint)), -1, dtype=torch.long, device=q0.device), clearance.values(q0))
+    sub = _with_contacts(problem, held)
+    held = sub.constraint.slots  # revised in place as rows finish
+    runs = torch.ones(n, dtype=torch.long, device=q0.device)
+    fallback = torch.full((n,), torch.inf, dtype=q0.dtype, device=q0.device)
+    fallback_z = q0.new_zeros(n, d)
 
     def clear(part: Problem, z: torch.Tensor) -> torch.Tensor:
         return (clearance.values(part.q_start + z) >= 0).all(-1)
 
-    for _ in range(ROUNDS):
-        if len(todo) == 0:
-            break
-        sub = _with_contacts(problem.take(todo), held[todo])
-        found = refine(sub, q[todo], max_iter=max_iter, tol=tol, weighted=True, guard=clear, restore_iter=PUSH_ITER)
-        q[todo], cost[todo], converged[todo] = found.q, found.cost, found.converged
-        h = clearance.values(found.q)
-        in_slot = torch.zeros_like(h, dtype=torch.bool).scatter_(-1, held[todo].clamp_min(0), held[todo] >= 0)
+    def revise(rows: torch.Tensor, z: torch.Tensor, converged: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        part = sub.take(rows)
+        q = part.q_start + z
+        h = clearance.values(q)
+        in_slot = torch.zeros_like(h, dtype=torch.bool).scatter_(-1, held[rows].clamp_min(0), held[rows] >= 0)
         violated = (h < 0) & ~in_slot
         collides = violated.any(-1)
-        feasible[todo] = found.feasible & ~collides
-        z = sub.lift(found.q)
-        lam = _multipliers(sub, z, sub.constraint.linearize(sub.robot, found.q), ~sub.box.at_bound(z))[:, r:]
-        scale = 2 * (sub.metric @ z.unsqueeze(-1)).squeeze(-1).abs().amax(-1, keepdim=True).clamp_min(1e-300)
-        wrong = (held[todo] >= 0) & (lam > RELEASE_TOL * scale)
-        release = found.feasible & ~collides & found.converged & wrong.any(-1)
-        blocked = found.feasible & ~collides & ~found.converged
-        rows = release.nonzero().squeeze(-1)
-        if len(rows):  # release the most wrongly signed contact
-            worst = torch.where(wrong[rows], lam[rows], -torch.inf).argmax(-1)
-            held[todo[rows], worst] = -1
-        # Hold the deepest new collision, or where the path stopped short of an obstacle, the nearest.
-        nearest = torch.where(in_slot, torch.inf, h)
+        lam = _multipliers(part, z, part.constraint.linearize(part.robot, q), ~part.box.at_bound(z))[:, r:]
+        scale = 2 * (part.metric @ z.unsqueeze(-1)).squeeze(-1).abs().amax(-1, keepdim=True).clamp_min(1e-300)
+        wrong = (held[rows] >= 0) & (lam > RELEASE_TOL * scale)
+        release = ~collides & converged & wrong.any(-1)
+        blocked = ~collides & ~converged
+        # Where the path stopped short of an obstacle: hold the nearest clearance not yet held
+        # (nor a twin of a held one, the same contact measured twice).
+        nearest = torch.where(in_slot | clearance.twins(h, held[rows]), torch.inf, h)
         stopped = blocked.unsqueeze(-1) & (nearest <= nearest.amin(-1, keepdim=True)) & torch.isfinite(nearest)
-        held[todo] = _hold_worst(held[todo], torch.where(violated, h, torch.where(stopped, -1.0, torch.inf)))
-        todo = todo[found.feasible & (collides | release | (blocked & stopped.any(-1)))]
-    return Refinement(q, cost, feasible, converged & feasible)
+        again = (collides | release | (blocked & stopped.any(-1))) & (runs[rows] < ROUNDS)
+        cost = part.cost(z)
+        keep = ~collides & (cost < fallback[rows])
+        fallback[rows[keep]], fallback_z[rows[keep]] = cost[keep], z[keep]
+        slots_now = held[rows]
+        mine = release.nonzero().squeeze(-1)
+        if len(mine):  # release the most wrongly signed contact
+            worst = torch.where(wrong[mine], lam[mine], -torch.inf).argmax(-1)
+            slots_now[mine, worst] = -1
+        # Hold the deepest new collision, or the nearest clearance where the path stopped.
+        slots_now = _hold_worst(slots_now, torch.where(violated, h, torch.where(stopped, -1.0, torch.inf)))
+        held[rows[again]] = slots_now[again]
+        runs[rows[again]] += 1
+        return again, ~collides
+
+    found = refine(sub, q0, max_iter=max_iter, tol=tol, weighted=True, guard=clear, restore_iter=PUSH_ITER, revise=revise)
+    lost = torch.isfinite(fallback) & (~found.feasible | (fallback < found.cost))
+    q = torch.where(lost[:, None], sub.configuration(fallback_z), found.q)
+    return Refinement(q, torch.where(lost, fallback, found.cost), found.feasible | lost, found.converged & found.feasible & ~lost)
 
 
 def _hold_worst(held: torch.Tensor, h: torch.Tensor) -> torch.Tensor:

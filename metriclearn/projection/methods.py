@@ -39,7 +39,7 @@ RETRY_STARTS = 128
 #: Collision-free search: how many of a problem's starts merged on their way to a minimum are
 #: refined again with the clearances, the cheapest first.
 CLEAR_RESTARTS = 4
-#: ... and a problem on whose constraint every point found collides is searched once more from this many starts.
+#: ... and a problem without a collision-free KKT point found is searched once more from this many starts.
 RETRY_CLEAR_STARTS = 96
 #: Restorations (q_start's, M-weighted, and uniform ones) that look for the closest point to
 #: a target beyond reach, instead of the full search.
@@ -247,14 +247,15 @@ def collision_free(problem: Problem, options: dict, generator: torch.Generator) 
     KKT point of the constrained problem, or is dropped. Starts merged on their way to a
     minimum stopped on the constraint: from there (where clear) and from q_start the
     refinement follows the descent path until it meets an obstacle, then slides along it.
-    The search is multistart's, global in the same sense. A problem left without a clear goal
-    is searched once more with RETRY_CLEAR_STARTS starts (`_retry_without_goal`).
+    The search is multistart's, global in the same sense. A problem left without a
+    collision-free KKT point is searched once more with RETRY_CLEAR_STARTS starts
+    (`_retry_without_goal`).
     """
     found, present = multistart(problem, options, generator)
     n, k = present.shape
     owners = torch.arange(n, device=present.device).repeat_interleave(k)
     on = present.flatten() & (problem.take(owners).constraint.linearize(problem.robot, found.q).residual.abs().amax(-1) <= FEASIBILITY_TOL)
-    rows = on.nonzero().squeeze(-1)
+    rows = (on & found.feasible).nonzero().squeeze(-1)  # the minima (the stopped starts are pushed out if they collide)
     colliding = torch.zeros_like(on)
     colliding[rows] = problem.clearance.collides(found.q[rows])
     # Where the cheapest minimum is clear it is the constrained optimum (nothing feasible costs
@@ -297,11 +298,12 @@ def collision_free(problem: Problem, options: dict, generator: torch.Generator) 
 
 def _retry_without_goal(problem: Problem, found: Refinement, present: torch.Tensor, options: dict, generator: torch.Generator
                         ) -> tuple[Refinement, torch.Tensor]:
-    """Problems on whose constraint every point found collides, searched once more from
+    """Problems on whose constraint no collision-free KKT point was found (every point found
+    collides, or only a clear point a refinement stopped at), searched once more from
     RETRY_CLEAR_STARTS starts: their K places go to the retry's K cheapest refinements."""
     n, k = present.shape
     owners = torch.arange(n, device=present.device).repeat_interleave(k)
-    none = ~(found.feasible & present.flatten()).view(n, k).any(-1)
+    none = ~(found.feasible & found.converged & present.flatten()).view(n, k).any(-1)
     reached = (problem.take(owners).constraint.linearize(problem.robot, found.q).residual.abs().amax(-1) <= FEASIBILITY_TOL).view(n, k).any(-1)
     rows = (none & reached).nonzero().squeeze(-1)
     if len(rows) == 0 or options["n_starts"] >= RETRY_CLEAR_STARTS:

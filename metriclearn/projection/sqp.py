@@ -15,6 +15,7 @@ quadratically: minima to ~1e-11.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -26,7 +27,7 @@ from metriclearn.projection.kkt import matvec, newton_step
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.restoration import restore, retract
 
-__all__ = ["Refinement", "refine", "RESIDUAL_TOL"]
+__all__ = ["Refinement", "refine", "Revise", "RESIDUAL_TOL"]
 
 #: Restoration and retraction keep iterates within this of c = 0 (metres / radians)...
 RESIDUAL_TOL = 1e-10
@@ -72,6 +73,10 @@ class Refinement:
     converged: torch.Tensor
 
 
+#: `refine`'s `revise(rows, z, converged) -> (start again, valid)`.
+Revise = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
+
+
 @dataclass
 class _Starts:
     """Every start's SQP iterate, (N, ...) each.
@@ -113,6 +118,7 @@ class _WorkingSet:
 def refine(
     problem: Problem, q0: torch.Tensor, *, max_iter: int = 60, tol: float = 1e-11, group: int | None = None, weighted: bool = True,
     guard: Callable[[Problem, torch.Tensor], torch.Tensor] | None = None, restore_iter: int = RESTORE_ITER,
+    revise: Revise | None = None,
 ) -> Refinement:
     """Local minima from starts q0 (N, d), one per row of `problem`.
 
@@ -130,6 +136,14 @@ def refine(
     besides the decrease (the collision-free refinement's clearances: `contacts`); a start
     whose step it refuses stops there, unconverged. `restore_iter` caps the LM iterations of the
     first restoration.
+
+    `revise(rows, z, converged)`, where given, is shown the starts that have just finished (rows
+    of `problem`, their z and whether they converged) and returns two bools (len(rows),):
+    which to start again, after it has changed their rows of `problem`'s constraint in place
+    (the collision-free refinement's active contacts), and which of the others are valid
+    answers (the rest are reported infeasible). A start begun again is restored onto its new
+    constraint (`restore_iter` LM iterations) and iterates up to `max_iter` more times, in the
+    same batch as the others: one loop, not one refinement per change of the constraint.
     """
     z, feasible, lin = restore(
         problem, problem.box.clamp(problem.lift(q0))[0], weighted=weighted, max_iter=restore_iter, damping=1e-3, tol=RESIDUAL_TOL
@@ -140,13 +154,18 @@ def refine(
     )
     rows = feasible.nonzero().squeeze(-1)
     work = _WorkingSet(rows, torch.ones_like(rows, dtype=torch.bool), problem.take(rows), lin.take(rows))
-    for iteration in range(max_iter):
+    begun = torch.zeros(n, dtype=torch.long, device=z.device)  # the iteration each start's current run began
+    for iteration in itertools.count():
         if group is not None and iteration % MERGE_EVERY == MERGE_EVERY - 1 and work.alive.any():
             _merge_duplicates(problem, starts, work, group)
         if not work.alive.any():
             break
         work = work.compacted()
+        running = work.alive.clone()
         _iterate(starts, work, tol, guard)
+        work.alive = work.alive & (iteration + 1 - begun[work.rows] < max_iter)
+        if revise is not None:
+            work = _revised(problem, starts, work, running & ~work.alive, revise, restore_iter, begun, iteration + 1)
     _polish(problem, starts)
     return Refinement(problem.configuration(starts.z), problem.cost(starts.z), starts.feasible, starts.converged)
 
@@ -182,6 +201,30 @@ def _iterate(starts: _Starts, work: _WorkingSet, tol: float, guard: Callable[[Pr
     finished = finished & ~_flip_half_turns(starts, work, new_x, new_act, finished)
     starts.converged[work.rows[finished]] = (done | (dz.abs().amax(-1) <= 1e3 * tol))[finished]
     work.alive = work.alive & ~finished
+
+
+def _revised(
+    problem: Problem, starts: _Starts, work: _WorkingSet, finished: torch.Tensor, revise: Revise,
+    restore_iter: int, begun: torch.Tensor, iteration: int,
+) -> _WorkingSet:
+    """The working set after `revise` has seen the rows that finished (W,): those it starts again
+    are restored onto their new constraint and join the rows still iterating."""
+    done = work.rows[finished]
+    if len(done) == 0:
+        return work
+    again, valid = revise(done, starts.z[done], starts.converged[done])
+    starts.feasible[done[~again & ~valid]] = False
+    rows = done[again]
+    if len(rows) == 0:
+        return work
+    sub = problem.take(rows)
+    z, feasible, _ = restore(sub, starts.z[rows], weighted=True, max_iter=restore_iter, damping=1e-3, tol=RESIDUAL_TOL)
+    starts.z[rows], starts.feasible[rows], starts.converged[rows] = z, feasible, False
+    starts.active[rows], starts.multiplier[rows], starts.curved[rows] = sub.box.at_bound(z), 0.0, False
+    begun[rows] = iteration
+    rows = torch.cat([work.rows[work.alive], rows[feasible]])
+    part = problem.take(rows)
+    return _WorkingSet(rows, torch.ones_like(rows, dtype=torch.bool), part, part.linearize(starts.z[rows]).owned())
 
 
 def _release_bound(
