@@ -161,7 +161,7 @@ def boxes_segment_clearance(
     distance = torch.where(inside, -depth, distance)
     grad_a = torch.where(inside.unsqueeze(-1), grad_a, (1 - s) * normal)
     grad_b = torch.where(inside.unsqueeze(-1), grad_b, s * normal)
-    turning = torch.where(inside[:, None, None] | (distance <= 0)[:, None, None], 0.0, turning)
+    turning = torch.where((distance <= 0)[:, None, None], 0.0, turning)  # pierced or touching: no turning
     to_base = rot.transpose(-1, -2)
     return (distance, (grad_a.unsqueeze(-2) @ to_base).squeeze(-2), (grad_b.unsqueeze(-2) @ to_base).squeeze(-2),
             s.squeeze(-1), rot @ turning @ to_base)

@@ -208,23 +208,29 @@ def _revised(
     restore_iter: int, begun: torch.Tensor, iteration: int,
 ) -> _WorkingSet:
     """The working set after `revise` has seen the rows that finished (W,): those it starts again
-    are restored onto their new constraint and join the rows still iterating."""
-    done = work.rows[finished]
-    if len(done) == 0:
+    are restored onto their new constraint and join the rows still iterating, with the
+    restoration's linearization in place of their old one (the others keep theirs)."""
+    positions = finished.nonzero().squeeze(-1)
+    if len(positions) == 0:
         return work
+    done = work.rows[positions]
     again, valid = revise(done, starts.z[done], starts.converged[done])
     starts.feasible[done[~again & ~valid]] = False
     rows = done[again]
     if len(rows) == 0:
         return work
     sub = problem.take(rows)
-    z, feasible, _ = restore(sub, starts.z[rows], weighted=True, max_iter=restore_iter, damping=1e-3, tol=RESIDUAL_TOL)
+    z, feasible, lin = restore(sub, starts.z[rows], weighted=True, max_iter=restore_iter, damping=1e-3, tol=RESIDUAL_TOL)
     starts.z[rows], starts.feasible[rows], starts.converged[rows] = z, feasible, False
     starts.active[rows], starts.multiplier[rows], starts.curved[rows] = sub.box.at_bound(z), 0.0, False
     begun[rows] = iteration
-    rows = torch.cat([work.rows[work.alive], rows[feasible]])
-    part = problem.take(rows)
-    return _WorkingSet(rows, torch.ones_like(rows, dtype=torch.bool), part, part.linearize(starts.z[rows]).owned())
+    alive, back = work.alive.nonzero().squeeze(-1), feasible.nonzero().squeeze(-1)
+    order = torch.cat([alive, positions[again][back]])
+    merged = work.lin.take(order).owned()
+    merged.put_(torch.arange(len(alive), len(order), device=order.device), lin.take(back))
+    rows = work.rows[order]
+    # A fresh take: the restarted rows' constraint (their contacts) has changed.
+    return _WorkingSet(rows, torch.ones_like(rows, dtype=torch.bool), problem.take(rows), merged)
 
 
 def _release_bound(
