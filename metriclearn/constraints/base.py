@@ -128,6 +128,11 @@ class Constraint(ABC):
         """Closed forms that put q exactly onto the constraint, to try in turn (none by default)."""
         return ()
 
+    def restoring(self) -> Constraint:
+        """The constraint a restoration drives starts onto: this one, or a relaxation of it that
+        the SQP's iterations then hold (the collision-free contacts: `projection.contacts`)."""
+        return self
+
     def residual(self, robot: Robot, q: torch.Tensor) -> torch.Tensor:
         """c(q): q (..., dof) -> (..., r)."""
         return self.linearize(robot, self._checked(robot, q)).residual

@@ -8,18 +8,25 @@ loop (`refine`'s `revise`: the rows whose contacts change are restored and go on
 batch as the others, not one refinement per round):
 
 - where the path met an obstacle (every SQP trial point must stay clear: the refinement's
-  `guard`), holds that contact, the nearest clearance (not a twin of a held one: an
-  obstacle touching two capsules at their shared end is one contact, `Clearance.twins`);
+  `guard`), holds that contact: the clearance the refused trial point violates most, the
+  obstacle the step ran into (not a twin of a held one: an obstacle touching two capsules at
+  their shared end is one contact, `Clearance.twins`);
 - adds the most violated inactive clearance where the point found collides (a restoration
   or a half-turn flip landed in an obstacle: the next run pushes the arm out to contact);
 - releases the contact whose multiplier has the wrong sign (the obstacle holds the arm back
-  from no descent: the minimum lies off it);
+  from no descent: the minimum lies off it), and the contacts a push lifted off their
+  obstacle by more than LIFT_OFF;
+- runs a row that stopped short for another reason (its iterations spent) again on the same
+  contacts;
 
-and stops a row when neither applies: a KKT point of the constrained problem (first order:
+and stops a row when none applies: a KKT point of the constrained problem (first order:
 stationarity with the contacts' multipliers of the right sign, c = 0, every h_k >= 0). At most
-dof - r contacts are held at once (the feasible manifold's dimension). A row that still
-collides after ROUNDS runs, or whose push fails, is reported at the cheapest clear point it
-stopped at (unconverged), or infeasible where it has none.
+dof - r contacts are held at once (the feasible manifold's dimension). A push (the
+restoration onto the new contacts, `Contacts.restoring`) brings the contact just added onto
+its margin and keeps the others at or beyond theirs, one-sided: an arm pushed out of a board
+may leave the side it rested on (held at equality, the two demands often have no common
+solution). A row that still collides after ROUNDS runs, or whose push fails, is reported at
+the cheapest clear point it stopped at (unconverged), or infeasible where it has none.
 
 >>> import torch, metriclearn
 >>> from metriclearn.constraints import EndEffectorPosition
@@ -46,11 +53,14 @@ from metriclearn.projection.problem import Problem
 from metriclearn.projection.sqp import Refinement, refine
 from metriclearn.robots import Robot
 
-__all__ = ["Contacts", "ContactLinearization", "refine_clear", "CONTACT_MARGIN", "ROUNDS", "slots"]
+__all__ = ["Contacts", "ContactLinearization", "refine_clear", "CONTACT_MARGIN", "LIFT_OFF", "ROUNDS", "slots"]
 
 #: Active contacts are held at this clearance (metres): a goal's clearance is then positive
 #: beyond the restoration's 1e-10, never a round-off collision.
 CONTACT_MARGIN = 1e-7
+#: A held contact farther than this (metres) above its margin has lifted off: its row is no
+#: constraint of the iterations, and the next revision releases it.
+LIFT_OFF = 1e-6
 #: Runs of the SQP per row (each up to max_iter iterations, the active set changed between them).
 ROUNDS = 6
 #: LM iterations that push a start onto its contacts (from a point on the task constraint, a
@@ -70,14 +80,19 @@ class Contacts(Constraint):
     """The task constraint with the active contacts appended: c(q) = 0, h_slots(q) = CONTACT_MARGIN.
 
     slots (..., S) long: the indices of `clearance`'s inequalities held active, -1 for an empty
-    slot (a zero row, which the KKT regularisation gives a zero multiplier).
+    slot (a zero row, which the KKT regularisation gives a zero multiplier); a contact lifted
+    off by more than LIFT_OFF is a zero row too. fresh (..., S) bool: the contacts just added.
+    `pushing` (the form restorations drive onto, `restoring`): the fresh contacts are
+    equalities, the others one-sided, h >= CONTACT_MARGIN (a zero row where they hold).
     """
 
     task: Constraint
     slots: torch.Tensor
     clearance: Clearance
+    fresh: torch.Tensor
+    pushing: bool = False
     name: ClassVar[str] = "contacts"
-    event_dims: ClassVar[dict[str, int]] = {"slots": 1}
+    event_dims: ClassVar[dict[str, int]] = {"slots": 1, "fresh": 1}
 
     def check(self, robot: Robot) -> None:
         self.task.check(robot)
@@ -90,7 +105,10 @@ class Contacts(Constraint):
         return torch.broadcast_shapes(self.task.batch_shape, self.slots.shape[:-1])
 
     def map(self, fn) -> Contacts:
-        return Contacts(self.task.map(fn), fn(self.slots, 1), self.clearance)
+        return Contacts(self.task.map(fn), fn(self.slots, 1), self.clearance, fn(self.fresh, 1), self.pushing)
+
+    def restoring(self) -> Contacts:
+        return Contacts(self.task, self.slots, self.clearance, self.fresh, pushing=True)
 
     def position_target(self) -> torch.Tensor | None:
         return self.task.position_target()
@@ -111,7 +129,13 @@ class Contacts(Constraint):
         lin = self.task.linearize(robot, q, second_order)
         index = self.slots.expand(*q.shape[:-1], -1)
         h, rows = self.clearance.selected(q, index)
-        values = torch.where(index >= 0, h - CONTACT_MARGIN, 0.0)
+        above = h - CONTACT_MARGIN
+        if self.pushing:
+            held = (index >= 0) & (self.fresh.expand_as(index) | (above < 0))
+        else:
+            held = (index >= 0) & (above <= LIFT_OFF)
+        values = torch.where(held, above, 0.0)
+        rows = rows * held.unsqueeze(-1)
         selector = lin.selector
         if selector is not None:
             selector = torch.cat([selector, selector.new_zeros(self.slots.shape[-1], selector.shape[-1])])
@@ -155,8 +179,8 @@ class ContactLinearization(Linearization):
 
 
 def _with_contacts(problem: Problem, held: torch.Tensor) -> Problem:
-    """The same rows with the task constraint extended by the contacts `held` (N, S)."""
-    return problem.replace_constraint(Contacts(problem.constraint, held, problem.clearance))
+    """The same rows with the task constraint extended by the contacts `held` (N, S), all fresh."""
+    return problem.replace_constraint(Contacts(problem.constraint, held, problem.clearance, held >= 0))
 
 
 def _multipliers(problem: Problem, z: torch.Tensor, lin: Linearization, free: torch.Tensor) -> torch.Tensor:
@@ -169,24 +193,26 @@ def _multipliers(problem: Problem, z: torch.Tensor, lin: Linearization, free: to
     return -torch.linalg.solve(gram, (a @ gradient.unsqueeze(-1))).squeeze(-1)
 
 
-def refine_clear(problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: float) -> Refinement:
+def refine_clear(problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: float, owners: torch.Tensor | None = None) -> Refinement:
     """Collision-free local minima from configurations q0 (N, d), one per row of `problem`.
 
     A collision-free q0 follows the SQP's path with every trial point required to stay clear
     (its `guard`): where the path meets an obstacle the start stops short of it and goes on
-    holding that contact (the nearest clearance). A colliding q0 is first pushed out to
-    contact with its deepest collision. The changes of the active set are made as rows finish,
+    holding that contact (the clearance its refused step violated most). A colliding q0 is
+    first pushed out to contact with its deepest collision. The changes of the active set are made as rows finish,
     inside one SQP loop (`refine`'s `revise`), up to ROUNDS runs per row of up to `max_iter`
     iterations each. Returns a Refinement whose `feasible` means on the constraint and
     collision-free (every h_k >= 0), `converged` a KKT point. A row whose last run fails (its
-    push finds no contact) keeps the cheapest clear point it stopped at, unconverged.
+    push finds no contact) keeps the cheapest clear point it stopped at, unconverged. With
+    `owners` (N,) long, the rows of one problem that head for the same point are merged
+    (`refine`'s `group`): several starts often end on one contact.
     """
     clearance = problem.clearance
     n, d = q0.shape
     r = problem.constraint.size(problem.robot)
     held = _hold_worst(torch.full((n, slots(problem.robot, problem.constraint)), -1, dtype=torch.long, device=q0.device), clearance.values(q0))
     sub = _with_contacts(problem, held)
-    held = sub.constraint.slots  # revised in place as rows finish
+    held, fresh = sub.constraint.slots, sub.constraint.fresh  # revised in place as rows finish
     runs = torch.ones(n, dtype=torch.long, device=q0.device)
     fallback = torch.full((n,), torch.inf, dtype=q0.dtype, device=q0.device)
     fallback_z = q0.new_zeros(n, d)
@@ -194,7 +220,7 @@ def refine_clear(problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: floa
     def clear(part: Problem, z: torch.Tensor) -> torch.Tensor:
         return (clearance.values(part.q_start + z) >= 0).all(-1)
 
-    def revise(rows: torch.Tensor, z: torch.Tensor, converged: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def revise(rows: torch.Tensor, z: torch.Tensor, converged: torch.Tensor, refused: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         part = sub.take(rows)
         q = part.q_start + z
         h = clearance.values(q)
@@ -205,27 +231,33 @@ def refine_clear(problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: floa
         scale = 2 * (part.metric @ z.unsqueeze(-1)).squeeze(-1).abs().amax(-1, keepdim=True).clamp_min(1e-300)
         wrong = (held[rows] >= 0) & (lam > RELEASE_TOL * scale)
         release = ~collides & converged & wrong.any(-1)
-        blocked = ~collides & ~converged
-        # Where the path stopped short of an obstacle: hold the nearest clearance not yet held
-        # (nor a twin of a held one, the same contact measured twice).
-        nearest = torch.where(in_slot | clearance.twins(h, held[rows]), torch.inf, h)
-        stopped = blocked.unsqueeze(-1) & (nearest <= nearest.amin(-1, keepdim=True)) & torch.isfinite(nearest)
-        again = (collides | release | (blocked & stopped.any(-1))) & (runs[rows] < ROUNDS)
+        stuck = ~collides & ~converged
+        # Where the guard refused a step: hold the clearance it would have violated most, not
+        # one held already (nor a twin of a held one, the same contact measured twice).
+        beyond = torch.full_like(h, torch.inf)
+        hit = (stuck & torch.isfinite(refused).all(-1)).nonzero().squeeze(-1)
+        beyond[hit] = clearance.values(part.q_start[hit] + refused[hit])
+        beyond = torch.where((beyond < 0) & ~in_slot & ~clearance.twins(h, held[rows]), beyond, torch.inf)
+        stopped = (beyond <= beyond.amin(-1, keepdim=True)) & torch.isfinite(beyond)
+        again = (collides | release | stuck) & (runs[rows] < ROUNDS)
         cost = part.cost(z)
         keep = ~collides & (cost < fallback[rows])
         fallback[rows[keep]], fallback_z[rows[keep]] = cost[keep], z[keep]
         slots_now = held[rows]
+        lifted = (slots_now >= 0) & (h.gather(-1, slots_now.clamp_min(0)) - CONTACT_MARGIN > LIFT_OFF)
+        slots_now[lifted] = -1
         mine = release.nonzero().squeeze(-1)
         if len(mine):  # release the most wrongly signed contact
             worst = torch.where(wrong[mine], lam[mine], -torch.inf).argmax(-1)
             slots_now[mine, worst] = -1
-        # Hold the deepest new collision, or the nearest clearance where the path stopped.
+        # Hold the deepest new collision, or the clearance the refused step ran into.
+        kept = slots_now.clone()
         slots_now = _hold_worst(slots_now, torch.where(violated, h, torch.where(stopped, -1.0, torch.inf)))
-        held[rows[again]] = slots_now[again]
+        held[rows[again]], fresh[rows[again]] = slots_now[again], (slots_now != kept)[again]
         runs[rows[again]] += 1
         return again, ~collides
 
-    found = refine(sub, q0, max_iter=max_iter, tol=tol, weighted=True, guard=clear, restore_iter=PUSH_ITER, revise=revise)
+    found = refine(sub, q0, max_iter=max_iter, tol=tol, group=owners, weighted=True, guard=clear, restore_iter=PUSH_ITER, revise=revise)
     lost = torch.isfinite(fallback) & (~found.feasible | (fallback < found.cost))
     q = torch.where(lost[:, None], sub.configuration(fallback_z), found.q)
     return Refinement(q, torch.where(lost, fallback, found.cost), found.feasible | lost, found.converged & found.feasible & ~lost)

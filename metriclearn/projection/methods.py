@@ -274,10 +274,10 @@ def collision_free(problem: Problem, options: dict, generator: torch.Generator) 
     again_rows = ((colliding & found.feasible) | (stopped & (rank < CLEAR_RESTARTS)).flatten()).nonzero().squeeze(-1)
     problems = touched.nonzero().squeeze(-1)
     # One refinement for all: those points, and q_start of every touched problem (an extra start).
+    rows_of = torch.cat([owners[again_rows], problems])
     again = refine_clear(
-        problem.take(torch.cat([owners[again_rows], problems])),
-        torch.cat([found.q[again_rows], problem.q_start[problems]]),
-        max_iter=options["max_iter"], tol=options["tol"],
+        problem.take(rows_of), torch.cat([found.q[again_rows], problem.q_start[problems]]),
+        max_iter=options["max_iter"], tol=options["tol"], owners=rows_of,
     )
     fields = []
     for name, fill in (("q", 0.0), ("cost", torch.inf), ("feasible", False), ("converged", False)):

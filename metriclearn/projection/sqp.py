@@ -73,8 +73,8 @@ class Refinement:
     converged: torch.Tensor
 
 
-#: `refine`'s `revise(rows, z, converged) -> (start again, valid)`.
-Revise = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
+#: `refine`'s `revise(rows, z, converged, refused) -> (start again, valid)`.
+Revise = Callable[[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
 
 
 @dataclass
@@ -83,7 +83,8 @@ class _Starts:
 
     z (N, d); active (N, d): the entries held on a bound; multiplier (N, r), with curved (N,)
     where it is an estimate (the Lagrangian's curvature is then used); feasible (N,): restored
-    and not merged away; converged (N,).
+    and not merged away; converged (N,); refused (N, d): the last trial point the guard refused
+    in the current run (NaN where none).
     """
 
     z: torch.Tensor
@@ -92,6 +93,7 @@ class _Starts:
     curved: torch.Tensor
     feasible: torch.Tensor
     converged: torch.Tensor
+    refused: torch.Tensor
 
 
 @dataclass
@@ -116,7 +118,7 @@ class _WorkingSet:
 
 
 def refine(
-    problem: Problem, q0: torch.Tensor, *, max_iter: int = 60, tol: float = 1e-11, group: int | None = None, weighted: bool = True,
+    problem: Problem, q0: torch.Tensor, *, max_iter: int = 60, tol: float = 1e-11, group: int | torch.Tensor | None = None, weighted: bool = True,
     guard: Callable[[Problem, torch.Tensor], torch.Tensor] | None = None, restore_iter: int = RESTORE_ITER,
     revise: Revise | None = None,
 ) -> Refinement:
@@ -125,9 +127,9 @@ def refine(
     Starts are first restored onto the constraint by LM, M-weighted (`weighted`: a start lands
     near its M-closest point) or Euclidean (faster for a start far from it under an
     ill-conditioned M); those that cannot be are reported infeasible, their q the closest
-    point reached. With `group`, consecutive blocks of that many rows are starts of one
-    problem: every MERGE_EVERY iterations a running start within MERGE_TOL of a cheaper start
-    of its problem is stopped (it is heading for the same minimum) and reported infeasible, so
+    point reached. With `group`, rows are grouped into problems (an int: consecutive blocks of
+    that many rows; a long tensor (N,): each row's problem): every MERGE_EVERY iterations a
+    running start within MERGE_TOL of a cheaper start of its problem is stopped (it is heading for the same minimum) and reported infeasible, so
     that it neither costs iterations nor counts twice. Each iteration: the Newton step on the
     active face (`kkt.newton_step`), a bound released where its multiplier has the wrong sign
     (`_release_bound`), the backtracking line search (`_line_search`) and the half-turn flip
@@ -135,29 +137,30 @@ def refine(
     `guard(sub, z)` (bool (len(sub),)), where given, must hold at every accepted trial point
     besides the decrease (the collision-free refinement's clearances: `contacts`); a start
     whose step it refuses stops there, unconverged. `restore_iter` caps the LM iterations of the
-    first restoration.
+    first restoration. Restorations drive onto `Constraint.restoring()` (the constraint itself,
+    or the relaxation the contacts are pushed onto), the iterations onto the constraint.
 
-    `revise(rows, z, converged)`, where given, is shown the starts that have just finished (rows
-    of `problem`, their z and whether they converged) and returns two bools (len(rows),):
+    `revise(rows, z, converged, refused)`, where given, is shown the starts that have just
+    finished (rows of `problem`, their z, whether they converged and the trial point the guard
+    refused them, NaN where it refused none) and returns two bools (len(rows),):
     which to start again, after it has changed their rows of `problem`'s constraint in place
     (the collision-free refinement's active contacts), and which of the others are valid
     answers (the rest are reported infeasible). A start begun again is restored onto its new
     constraint (`restore_iter` LM iterations) and iterates up to `max_iter` more times, in the
     same batch as the others: one loop, not one refinement per change of the constraint.
     """
-    z, feasible, lin = restore(
-        problem, problem.box.clamp(problem.lift(q0))[0], weighted=weighted, max_iter=restore_iter, damping=1e-3, tol=RESIDUAL_TOL
-    )
+    z, feasible, lin = _restore(problem, problem.box.clamp(problem.lift(q0))[0], weighted, restore_iter)
     n, r = len(problem), problem.constraint.size(problem.robot)
     starts = _Starts(
-        z, problem.box.at_bound(z), z.new_zeros(n, r), torch.zeros_like(feasible), feasible, torch.zeros_like(feasible)
+        z, problem.box.at_bound(z), z.new_zeros(n, r), torch.zeros_like(feasible), feasible, torch.zeros_like(feasible), torch.full_like(z, torch.nan)
     )
     rows = feasible.nonzero().squeeze(-1)
     work = _WorkingSet(rows, torch.ones_like(rows, dtype=torch.bool), problem.take(rows), lin.take(rows))
-    begun = torch.zeros(n, dtype=torch.long, device=z.device)  # the iteration each start's current run began
+    begun = torch.zeros(n, dtype=torch.long, device=z.device)
+    blocks = None if group is None else _Blocks.of(group, n, z.device)  # the iteration each start's current run began
     for iteration in itertools.count():
-        if group is not None and iteration % MERGE_EVERY == MERGE_EVERY - 1 and work.alive.any():
-            _merge_duplicates(problem, starts, work, group)
+        if blocks is not None and iteration % MERGE_EVERY == MERGE_EVERY - 1 and work.alive.any():
+            _merge_duplicates(problem, starts, work, blocks)
         if not work.alive.any():
             break
         work = work.compacted()
@@ -191,7 +194,8 @@ def _iterate(starts: _Starts, work: _WorkingSet, tol: float, guard: Callable[[Pr
     # Steps longer than MAX_STEP radians rarely survive the manifold's curvature: shorten them.
     dz = dz * (MAX_STEP / dz.abs().amax(-1).clamp_min(MAX_STEP)).unsqueeze(-1)
     pending = (~(done | ~work.alive)).nonzero().squeeze(-1)
-    new_x, new_act, alpha, passed = _line_search(sub, lin, x, act, dz, slope, base_cost, pending, guard)
+    new_x, new_act, alpha, passed, refused, refused_at = _line_search(sub, lin, x, act, dz, slope, base_cost, pending, guard)
+    starts.refused[work.rows[refused]] = refused_at
     accepted = done | passed
     starts.z[work.rows], starts.active[work.rows] = new_x, new_act
     starts.multiplier[work.rows], starts.curved[work.rows] = lam, True
@@ -214,15 +218,16 @@ def _revised(
     if len(positions) == 0:
         return work
     done = work.rows[positions]
-    again, valid = revise(done, starts.z[done], starts.converged[done])
+    again, valid = revise(done, starts.z[done], starts.converged[done], starts.refused[done])
     starts.feasible[done[~again & ~valid]] = False
     rows = done[again]
     if len(rows) == 0:
         return work
     sub = problem.take(rows)
-    z, feasible, lin = restore(sub, starts.z[rows], weighted=True, max_iter=restore_iter, damping=1e-3, tol=RESIDUAL_TOL)
+    z, feasible, lin = _restore(sub, starts.z[rows], True, restore_iter)
     starts.z[rows], starts.feasible[rows], starts.converged[rows] = z, feasible, False
     starts.active[rows], starts.multiplier[rows], starts.curved[rows] = sub.box.at_bound(z), 0.0, False
+    starts.refused[rows] = torch.nan
     begun[rows] = iteration
     alive, back = work.alive.nonzero().squeeze(-1), feasible.nonzero().squeeze(-1)
     order = torch.cat([alive, positions[again][back]])
@@ -231,6 +236,15 @@ def _revised(
     rows = work.rows[order]
     # A fresh take: the restarted rows' constraint (their contacts) has changed.
     return _WorkingSet(rows, torch.ones_like(rows, dtype=torch.bool), problem.take(rows), merged)
+
+
+def _restore(problem: Problem, z: torch.Tensor, weighted: bool, max_iter: int) -> tuple[torch.Tensor, torch.Tensor, Linearization]:
+    """`restoration.restore` onto the constraint's `restoring()` form; the linearization returned
+    is the constraint's own (the one the iterations use)."""
+    relaxed = problem.constraint.restoring()
+    onto = problem if relaxed is problem.constraint else problem.replace_constraint(relaxed)
+    z, feasible, lin = restore(onto, z, weighted=weighted, max_iter=max_iter, damping=1e-3, tol=RESIDUAL_TOL)
+    return z, feasible, (lin if onto is problem else problem.linearize(z).owned())
 
 
 def _release_bound(
@@ -266,11 +280,13 @@ def _line_search(
 
     A step stops at the first bound it would cross, which becomes active. Accepted rows' `lin`
     is updated in place. Returns the new x and active set, the step length alpha (0 where none
-    passed) and which rows passed (W,).
+    passed), which rows passed (W,), and the rows the guard refused with the longest of their
+    refused trial points, (R,) and (R, d).
     """
     alpha_max, blocking = sub.box.step_to_boundary(x, dz, ~act)
     alpha = torch.zeros_like(alpha_max)
     passed_rows = torch.zeros_like(alpha_max, dtype=torch.bool)
+    refused_rows, refused_at = [pending.new_zeros(0)], [x.new_zeros(0, x.shape[-1])]
     new_x, new_act = x.clone(), act.clone()
     for fractions in BACKTRACKING:
         if len(pending) == 0:
@@ -289,8 +305,12 @@ def _line_search(
             allowed = guard(part, trial)
             # A step the guard refuses (it would collide) stops the row: shorter ones would only
             # creep toward the obstacle; the caller holds the contact instead.
-            refused = (good & ~allowed).view(len(pending), len(f)).any(-1)
+            collided = (good & ~allowed).view(len(pending), len(f))
+            refused = collided.any(-1)
             good = good & allowed
+            longest = torch.arange(len(pending), device=x.device) * len(f) + collided.to(torch.int8).argmax(-1)
+            refused_rows.append(pending[refused])
+            refused_at.append(trial[longest[refused]])
         good = good.view(len(pending), len(f))
         passed = good.any(-1) & ~refused
         pick = (torch.arange(len(pending), device=x.device) * len(f) + good.to(torch.int8).argmax(-1))[passed]
@@ -299,7 +319,7 @@ def _line_search(
         lin.put_(winners, trial_lin.take(pick))
         passed_rows[winners] = True
         pending = pending[~passed & ~refused]
-    return new_x, new_act, alpha, passed_rows
+    return new_x, new_act, alpha, passed_rows, torch.cat(refused_rows), torch.cat(refused_at)
 
 
 def _flip_half_turns(starts: _Starts, work: _WorkingSet, new_x: torch.Tensor, new_act: torch.Tensor, finished: torch.Tensor) -> torch.Tensor:
@@ -319,10 +339,36 @@ def _flip_half_turns(starts: _Starts, work: _WorkingSet, new_x: torch.Tensor, ne
     return flipped
 
 
-def _merge_duplicates(problem: Problem, starts: _Starts, work: _WorkingSet, group: int) -> None:
+@dataclass(frozen=True)
+class _Blocks:
+    """Rows grouped by problem: table (B, W) of each problem's rows (-1 pads), and each row's
+    problem block (N,) and place in it, position (N,)."""
+
+    table: torch.Tensor
+    block: torch.Tensor
+    position: torch.Tensor
+
+    @staticmethod
+    def of(group: int | torch.Tensor, n: int, device: torch.device) -> _Blocks:
+        rows = torch.arange(n, device=device)
+        if isinstance(group, int):
+            return _Blocks(rows.view(-1, group), rows // group, rows % group)
+        owners, order = torch.unique(group, return_inverse=True)[1].sort(stable=True)
+        counts = torch.bincount(owners)
+        first = counts.cumsum(0) - counts
+        place = torch.empty_like(order)
+        place[order] = torch.arange(n, device=device) - first[owners]
+        block = torch.empty_like(order)
+        block[order] = owners
+        table = torch.full((len(counts), int(counts.max())), -1, dtype=torch.long, device=device)
+        table[block, place] = rows
+        return _Blocks(table, block, place)
+
+
+def _merge_duplicates(problem: Problem, starts: _Starts, work: _WorkingSet, blocks: _Blocks) -> None:
     """Stop the running starts heading for a cheaper start's minimum (reported infeasible)."""
     running = work.alive.nonzero().squeeze(-1)
-    merged = _merged(problem, starts.z, starts.feasible, work.rows[running], group)
+    merged = _merged(problem, starts.z, starts.feasible, work.rows[running], blocks)
     starts.feasible[work.rows[running[merged]]] = False
     work.alive[running[merged]] = False
 
@@ -334,21 +380,22 @@ def _polish(problem: Problem, starts: _Starts) -> None:
     starts.z[rows[ok]] = polished[ok]
 
 
-def _merged(problem: Problem, z: torch.Tensor, feasible: torch.Tensor, live: torch.Tensor, group: int) -> torch.Tensor:
+def _merged(problem: Problem, z: torch.Tensor, feasible: torch.Tensor, live: torch.Tensor, blocks: _Blocks) -> torch.Tensor:
     """Which running starts lie within MERGE_TOL of a cheaper feasible start of the same problem: bool (len(live),).
 
     Only the problems with running starts are costed (late on, a few of them).
     """
-    d = z.shape[-1]
-    blocks, owner = torch.unique(live // group, return_inverse=True)
-    rows = (blocks.unsqueeze(-1) * group + torch.arange(group, device=z.device)).flatten()
-    cost = problem.take(rows).cost(z[rows]).view(-1, group)
-    score = torch.where(feasible[rows].view(-1, group), cost, torch.inf)
-    mine = live % group
+    d, width = z.shape[-1], blocks.table.shape[-1]
+    used, owner = torch.unique(blocks.block[live], return_inverse=True)
+    table = blocks.table[used]
+    rows = table.clamp_min(0).flatten()
+    cost = problem.take(rows).cost(z[rows]).view(-1, width)
+    score = torch.where(feasible[rows].view(-1, width) & (table >= 0), cost, torch.inf)
+    mine = blocks.position[live]
     own_cost = cost[owner, mine]
-    gap = (z[rows].view(-1, group, d)[owner] - z[live].unsqueeze(1)).abs().amax(-1)  # (live, group)
+    gap = (z[rows].view(-1, width, d)[owner] - z[live].unsqueeze(1)).abs().amax(-1)  # (live, width)
     others = score[owner]
-    cheaper = (others < own_cost.unsqueeze(-1)) | ((others == own_cost.unsqueeze(-1)) & (torch.arange(group, device=z.device) < mine.unsqueeze(-1)))
+    cheaper = (others < own_cost.unsqueeze(-1)) | ((others == own_cost.unsqueeze(-1)) & (torch.arange(width, device=z.device) < mine.unsqueeze(-1)))
     return ((gap <= MERGE_TOL) & cheaper & torch.isfinite(others)).any(-1)
 
 

@@ -1,0 +1,108 @@
+"""The collision-free refinement's moving parts: which contacts are constraints when, and what
+the SQP hands its revision.
+
+The rows are compared with `Clearance.selected` (itself checked against finite differences in
+test_clearance); the refused trial points with the guard that refused them.
+"""
+
+import torch
+from checks import assert_close, gen
+
+from metriclearn.clearance import Clearance
+from metriclearn.constraints import EndEffectorPosition
+from metriclearn.projection.contacts import CONTACT_MARGIN, LIFT_OFF, Contacts
+from metriclearn.projection.problem import Problem
+from metriclearn.projection.restoration import restore
+from metriclearn.projection.sqp import RESIDUAL_TOL, refine
+from metriclearn.scene import Scene, Sphere
+
+
+def two_balls(planar3):
+    """A planar3 configuration, a ball its forearm pierces and one clear of it by 2 cm; the
+    clearance rule and the indices of the forearm's two clearances."""
+    q = torch.tensor([[0.3, 1.9, 2.4]], dtype=torch.float64)
+    a, b = planar3.points(q)[0, 1], planar3.points(q)[0, 2]
+    forearm = next(c for c, (i0, i1, _) in enumerate(planar3.capsules) if (i0, i1) == (1, 2))
+    radius = planar3.capsules[forearm][2]
+    normal = torch.stack([-(b - a)[1], (b - a)[0]]) / (b - a).norm()
+    middle = (a + b) / 2
+    pierced = Sphere(tuple(middle.tolist()), 0.1, "pierced")
+    apart = Sphere(tuple((middle + (0.1 + radius + 0.02) * normal).tolist()), 0.1, "apart")
+    rule = Clearance(planar3, Scene(obstacles=(pierced, apart), floor=False), self_collision=False)
+    return q, rule, rule.names.index(f"pierced: capsule {forearm}"), rule.names.index(f"apart: capsule {forearm}")
+
+
+def test_a_push_holds_the_fresh_contact_exactly_and_the_others_one_sided(planar3):
+    q, rule, inside, outside = two_balls(planar3)
+    h = rule.values(q)[0]
+    assert h[inside] < 0 and abs(float(h[outside]) - 0.02) < 1e-12
+    task = EndEffectorPosition(planar3.end_effector(q))
+    slots = torch.tensor([[inside, outside]])
+    exact, rows = rule.selected(q, slots)
+    r = task.size(planar3)
+
+    def linearized(fresh, pushing):
+        contacts = Contacts(task, slots, rule, torch.tensor([fresh]), pushing)
+        lin = contacts.linearize(planar3, q)
+        return lin.residual[0, r:], lin.jacobian[0, r:]
+
+    # The iterations: a contact at or below its margin is an equality, one lifted off is no row.
+    residual, jacobian = linearized([False, False], pushing=False)
+    assert_close(residual[0], exact[0, 0] - CONTACT_MARGIN, atol=0)
+    assert_close(jacobian[0], rows[0, 0], atol=0)
+    assert float(residual[1]) == 0 and not jacobian[1].any() and exact[0, 1] - CONTACT_MARGIN > LIFT_OFF
+    # A push: old contacts one-sided (the violated one pushed, the clear one free to stay off) ...
+    residual, jacobian = linearized([False, False], pushing=True)
+    assert_close(jacobian[0], rows[0, 0], atol=0)
+    assert float(residual[1]) == 0 and not jacobian[1].any()
+    # ... the fresh one brought onto its margin from either side.
+    residual, jacobian = linearized([False, True], pushing=True)
+    assert_close(residual[1], exact[0, 1] - CONTACT_MARGIN, atol=0)
+    assert_close(jacobian[1], rows[0, 1], atol=0)
+    # The restoration form is the pushing one of the same contacts.
+    relaxed = Contacts(task, slots, rule, torch.tensor([[False, True]])).restoring()
+    assert relaxed.pushing and relaxed.slots is slots
+
+
+def test_refine_hands_revise_the_trial_point_its_guard_refused(planar3):
+    starts = planar3.sample(24, gen(4))
+    target = planar3.end_effector(planar3.sample(24, gen(5)))
+    problem = Problem.build(planar3, torch.eye(3, dtype=torch.float64), starts, EndEffectorPosition(target), torch.Size([24]))
+    free = refine(problem, starts, max_iter=60)
+    # The guard keeps each row's cost above the midpoint between its restored start's and its minimum's.
+    restored = restore(problem, problem.lift(starts), weighted=True, max_iter=200, damping=1e-3, tol=RESIDUAL_TOL)[0]
+    floor = free.cost + 0.5 * (problem.cost(restored) - free.cost)
+
+    def guard(part, z):
+        # part's rows are rows of `problem`, found by their start (the starts are distinct).
+        row = (part.q_start.unsqueeze(1) == starts.unsqueeze(0)).all(-1).to(torch.int8).argmax(-1)
+        return part.cost(z) >= floor[row]
+
+    seen = []
+
+    def revise(rows, z, converged, refused):
+        seen.append((rows.clone(), z.clone(), converged.clone(), refused.clone()))
+        return torch.zeros_like(converged), torch.ones_like(converged)
+
+    refine(problem, starts, max_iter=60, guard=guard, revise=revise)
+    rows, z, converged, refused = (torch.cat(x) for x in zip(*seen))
+    hit = torch.isfinite(refused).all(-1)
+    assert hit.sum() >= 20 and (hit | converged).all()  # a row stops where refused, or at its minimum
+    assert (problem.take(rows[hit]).cost(refused[hit]) < floor[rows[hit]]).all()  # what the guard refused ...
+    assert (problem.take(rows).cost(z) >= floor[rows]).all()  # ... and where the rows stopped, allowed
+    assert not converged[hit].any()
+
+
+def test_refine_merges_rows_of_one_problem_given_by_owners(planar3):
+    # Six rows: problems 7, 3, 7, 3, 7, 9 (unsorted, unequal blocks); the rows of a problem start
+    # from one configuration, so all but one of them are merged away, and lone ones never are.
+    owners = torch.tensor([7, 3, 7, 3, 7, 9])
+    starts = planar3.sample(3, gen(6))[torch.tensor([0, 1, 0, 1, 0, 2])]
+    target = planar3.end_effector(planar3.sample(3, gen(7)))[torch.tensor([0, 1, 0, 1, 0, 2])]
+    problem = Problem.build(planar3, torch.eye(3, dtype=torch.float64), starts, EndEffectorPosition(target), torch.Size([6]))
+    alone = refine(problem, starts, max_iter=60)
+    merged = refine(problem, starts, max_iter=60, group=owners)
+    assert alone.feasible.all()
+    kept = merged.feasible
+    assert [int(kept[owners == o].sum()) for o in (7, 3, 9)] == [1, 1, 1]
+    assert_close(merged.cost[kept], alone.cost[kept], atol=1e-12)
