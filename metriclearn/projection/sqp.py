@@ -129,11 +129,12 @@ def refine(
     ill-conditioned M); those that cannot be are reported infeasible, their q the closest
     point reached. With `group`, rows are grouped into problems (an int: consecutive blocks of
     that many rows; a long tensor (N,): each row's problem): every MERGE_EVERY iterations a
-    running start within MERGE_TOL of a cheaper start of its problem is stopped (it is heading for the same minimum) and reported infeasible, so
-    that it neither costs iterations nor counts twice. Each iteration: the Newton step on the
-    active face (`kkt.newton_step`), a bound released where its multiplier has the wrong sign
-    (`_release_bound`), the backtracking line search (`_line_search`) and the half-turn flip
-    of finished starts (`_flip_half_turns`); at the end the minima are polished (`_polish`).
+    running start within MERGE_TOL of a cheaper start of its problem is stopped (it is heading
+    for the same minimum) and reported infeasible, so that it neither costs iterations nor
+    counts twice. Each iteration: the Newton step on the active face (`kkt.newton_step`), a
+    bound released where its multiplier has the wrong sign (`_release_bound`), the
+    backtracking line search (`_line_search`) and the half-turn flip of finished starts
+    (`_flip_half_turns`); at the end the minima are polished (`_polish`).
     `guard(sub, z)` (bool (len(sub),)), where given, must hold at every accepted trial point
     besides the decrease (the collision-free refinement's clearances: `contacts`); a start
     whose step it refuses stops there, unconverged. `restore_iter` caps the LM iterations of the
@@ -156,8 +157,8 @@ def refine(
     )
     rows = feasible.nonzero().squeeze(-1)
     work = _WorkingSet(rows, torch.ones_like(rows, dtype=torch.bool), problem.take(rows), lin.take(rows))
-    begun = torch.zeros(n, dtype=torch.long, device=z.device)
-    blocks = None if group is None else _Blocks.of(group, n, z.device)  # the iteration each start's current run began
+    begun = torch.zeros(n, dtype=torch.long, device=z.device)  # the iteration each start's current run began
+    blocks = None if group is None else _Blocks.of(group, n, z.device)
     for iteration in itertools.count():
         if blocks is not None and iteration % MERGE_EVERY == MERGE_EVERY - 1 and work.alive.any():
             _merge_duplicates(problem, starts, work, blocks)
