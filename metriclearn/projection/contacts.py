@@ -201,9 +201,10 @@ def refine_clear(problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: floa
     holding that contact (the clearance its refused step violated most). A colliding q0 is
     first pushed out to contact with its deepest collision. The changes of the active set are
     made as rows finish, inside one SQP loop (`refine`'s `revise`), up to ROUNDS runs per row
-    of up to `max_iter` iterations each. Returns a Refinement whose `feasible` means on the constraint and
-    collision-free (every h_k >= 0), `converged` a KKT point. A row whose last run fails (its
-    push finds no contact) keeps the cheapest clear point it stopped at, unconverged. With
+    of up to `max_iter` iterations each. Returns a Refinement whose `feasible` means on the
+    constraint and collision-free (every h_k >= 0), `converged` a KKT point. A row whose last
+    run fails (its push finds no contact) keeps the cheapest clear point it stopped at,
+    unconverged. With
     `owners` (N,) long, the rows of one problem that head for the same point are merged
     (`refine`'s `group`): several starts often end on one contact.
     """

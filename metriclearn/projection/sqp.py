@@ -354,13 +354,11 @@ class _Blocks:
         rows = torch.arange(n, device=device)
         if isinstance(group, int):
             return _Blocks(rows.view(-1, group), rows // group, rows % group)
-        owners, order = torch.unique(group, return_inverse=True)[1].sort(stable=True)
-        counts = torch.bincount(owners)
-        first = counts.cumsum(0) - counts
+        block = torch.unique(group, return_inverse=True)[1]
+        ordered, order = block.sort(stable=True)
+        counts = torch.bincount(block)
         place = torch.empty_like(order)
-        place[order] = torch.arange(n, device=device) - first[owners]
-        block = torch.empty_like(order)
-        block[order] = owners
+        place[order] = rows - (counts.cumsum(0) - counts)[ordered]
         table = torch.full((len(counts), int(counts.max())), -1, dtype=torch.long, device=device)
         table[block, place] = rows
         return _Blocks(table, block, place)
