@@ -113,6 +113,10 @@ def _box_local(local: torch.Tensor, half: torch.Tensor) -> tuple[torch.Tensor, t
     return out_norm + inside, gradient
 
 
+#: Segments this close to a box (metres) are tested for overlap too (`boxes_segment_clearance`).
+GRAZING = 1e-9
+
+
 def boxes_segment_clearance(
     a: torch.Tensor, b: torch.Tensor, index: torch.Tensor, centers: torch.Tensor, half: torch.Tensor, rotation: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -151,16 +155,19 @@ def boxes_segment_clearance(
     la = ((a - centers[index]).unsqueeze(-2) @ rot).squeeze(-2)
     lu = ((b - a).unsqueeze(-2) @ rot).squeeze(-2)
     e = half[index]
-    depth, grad_a, grad_b = _penetration(la, lu, e)
     s = _nearest_parameter(la, lu, e).unsqueeze(-1)
     nearest = la + s * lu
     distance, normal = _box_local(nearest, e)
     clamped = torch.diag_embed((nearest.abs() > e).to(la.dtype))
     turning = (clamped - normal.unsqueeze(-1) * normal.unsqueeze(-2)) / distance.clamp_min(1e-9)[:, None, None]
-    inside = depth > 0
-    distance = torch.where(inside, -depth, distance)
-    grad_a = torch.where(inside.unsqueeze(-1), grad_a, (1 - s) * normal)
-    grad_b = torch.where(inside.unsqueeze(-1), grad_b, s * normal)
+    grad_a, grad_b = (1 - s) * normal, s * normal
+    # Only a segment that meets its box can overlap it (elsewhere an axis separates them; the
+    # margin covers round-off of a segment grazing it).
+    meets = (distance <= GRAZING).nonzero().squeeze(-1)
+    if len(meets):
+        depth, pierced_a, pierced_b = _penetration(la[meets], lu[meets], e[meets])
+        inside = meets[depth > 0]
+        distance[inside], grad_a[inside], grad_b[inside] = -depth[depth > 0], pierced_a[depth > 0], pierced_b[depth > 0]
     turning = torch.where((distance <= 0)[:, None, None], 0.0, turning)  # pierced or touching: no turning
     to_base = rot.transpose(-1, -2)
     return (distance, (grad_a.unsqueeze(-2) @ to_base).squeeze(-2), (grad_b.unsqueeze(-2) @ to_base).squeeze(-2),
