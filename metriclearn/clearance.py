@@ -32,6 +32,8 @@ the segment.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 
 from metriclearn.robots import Robot
@@ -152,7 +154,7 @@ class Clearance:
         curvature = q.new_zeros(n, width, d, d) if second_order else None
         if width == 0 or n == 0:
             return (values, rows_out, curvature) if second_order else (values, rows_out)
-        links = link_points(self.robot, q)
+        links = link_points(self.robot, q, jacobian=jacobian)
         points, point_jac = links.points, links.jacobian
         row, slot = (index >= 0).nonzero().unbind(-1)
         kind, first, second = self._table.to(q.device)[index[row, slot]].unbind(-1)
@@ -170,14 +172,15 @@ class Clearance:
             # d/dq of a function of the segment's ends with gradients grad_a, grad_b (M, k).
             return (grad_a.unsqueeze(-1) * point_jac[r, ends[cap, 0]] + grad_b.unsqueeze(-1) * point_jac[r, ends[cap, 1]]).sum(-2)
 
-        def put(mask: torch.Tensor, h: torch.Tensor, normal: torch.Tensor | None = None, motion: torch.Tensor | None = None, grad=None):
+        def put(mask: torch.Tensor, h: torch.Tensor, gradient: Callable[[], torch.Tensor]):
+            # gradient() (M, d), built only where the Jacobian is asked for.
             values[row[mask], slot[mask]] = h
             if jacobian:
-                rows_out[row[mask], slot[mask]] = grad if grad is not None else (normal.unsqueeze(-1) * motion).sum(-2)
+                rows_out[row[mask], slot[mask]] = gradient()
 
-        def bend(mask: torch.Tensor, terms, turning=None, sliding=None) -> None:
+        def bend(mask: torch.Tensor, terms, turning: Callable | None = None, sliding=None) -> None:
             """d2h/dq2 = sum of c * w . d2p/dq2 over (c, point, w) terms, plus the normal's turning
-            J^T T J for turning = (J, T), T the distance's Hessian in the moving point ((I - n n^T) /
+            J^T T J for turning() = (J, T), T the distance's Hessian in the moving point ((I - n n^T) /
             distance between points; at a box's edge or corner only the clamped directions turn).
 
             With sliding = (capsule, s, n): h = min over s of d(p(s, q)), and where the nearest
@@ -189,7 +192,7 @@ class Clearance:
             r = row[mask]
             total = sum(c[:, None, None] * links.curvature(r, p, w) for c, p, w in terms)
             if turning is not None:
-                motion, hessian = turning
+                motion, hessian = turning()
                 total = total + motion.transpose(-1, -2) @ hessian @ motion
                 if sliding is not None:
                     cap, s, normal = sliding
@@ -213,15 +216,17 @@ class Clearance:
             distance, s, t = segment_closest(pa0, pa1, pb0, pb1)
             gap = pa0 + s[:, None] * (pa1 - pa0) - pb0 - t[:, None] * (pb1 - pb0)
             normal = gap / distance.clamp_min(1e-300)[:, None]
-            relative = along(r, a, s) - along(r, b, t)
-            put(m, distance - radii[a] - radii[b], normal, relative)
+            def relative() -> torch.Tensor:
+                return along(r, a, s) - along(r, b, t)
+
+            put(m, distance - radii[a] - radii[b], lambda: (normal.unsqueeze(-1) * relative()).sum(-2))
             bend(m, [(1 - s, ends[a, 0], normal), (s, ends[a, 1], normal), (t - 1, ends[b, 0], normal), (-t, ends[b, 1], normal)],
-                 (relative, between_points(normal, distance)))
+                 lambda: (relative(), between_points(normal, distance)))
         m = kind == FLOOR
         if m.any():
             up = self.robot.workspace_dim - 1
             r, p = row[m], first[m]
-            put(m, points[r, p, up], grad=point_jac[r, p, up])
+            put(m, points[r, p, up], lambda: point_jac[r, p, up])
             axis = torch.zeros_like(points[r, p])
             axis[:, up] = 1.0
             bend(m, [(torch.ones_like(axis[:, 0]), p, axis)])
@@ -230,10 +235,10 @@ class Clearance:
             r, o, c = row[m], first[m], second[m]
             centers, sphere_radii = (x.to(q.device) for x in self._spheres)
             surface, s, normal = spheres_segment_clearance(*segment(r, c), o, centers, sphere_radii)
-            motion = along(r, c, s)
-            put(m, surface - radii[c], normal, motion)
+            put(m, surface - radii[c], lambda: (normal.unsqueeze(-1) * along(r, c, s)).sum(-2))
             # The normal turns about the sphere's centre: its distance from the segment's point.
-            bend(m, [(1 - s, ends[c, 0], normal), (s, ends[c, 1], normal)], (motion, between_points(normal, surface + sphere_radii[o])), (c, s, normal))
+            bend(m, [(1 - s, ends[c, 0], normal), (s, ends[c, 1], normal)],
+                 lambda: (along(r, c, s), between_points(normal, surface + sphere_radii[o])), (c, s, normal))
         m = kind == BOX
         if m.any():
             self._boxes_into(m, row, first, second, segment, along, by_ends, put, bend, near, q)
@@ -258,6 +263,6 @@ class Clearance:
         distance, grad_a[e], grad_b[e], s[e], turning[e] = boxes_segment_clearance(a[e], b[e], o[e], centers, half, rotation)
         h[e] = distance - radius[e]
         ends = self._ends.to(q.device)
-        put(m, h, grad=by_ends(r, c, grad_a, grad_b))
+        put(m, h, lambda: by_ends(r, c, grad_a, grad_b))
         one = torch.ones_like(h)
-        bend(m, [(one, ends[c, 0], grad_a), (one, ends[c, 1], grad_b)], (along(r, c, s), turning), (c, s, grad_a + grad_b))
+        bend(m, [(one, ends[c, 0], grad_a), (one, ends[c, 1], grad_b)], lambda: (along(r, c, s), turning), (c, s, grad_a + grad_b))

@@ -41,7 +41,7 @@ class LinkPoints:
     (zero for joints that do not move the point)."""
 
     points: torch.Tensor
-    jacobian: torch.Tensor
+    jacobian: torch.Tensor | None
     axes: torch.Tensor | None
     lever: torch.Tensor | None
 
@@ -57,8 +57,9 @@ class LinkPoints:
         return state.weighted_hessian(weights)
 
 
-def link_points(robot: Robot, q: torch.Tensor) -> LinkPoints:
-    """Link points in `Robot.points`' order, their Jacobians and what their curvature needs."""
+def link_points(robot: Robot, q: torch.Tensor, jacobian: bool = True) -> LinkPoints:
+    """Link points in `Robot.points`' order, their Jacobians and what their curvature needs
+    (without `jacobian`: the points only, the other fields None)."""
     kin, dof, batch = robot.kinematics, robot.dof, q.shape[:-1]
     if isinstance(kin, ChainKinematics):
         *joints, (tip, _) = kin.frames(q)
@@ -73,6 +74,8 @@ def link_points(robot: Robot, q: torch.Tensor) -> LinkPoints:
     every = torch.cat([base.unsqueeze(-2), origins, tip.unsqueeze(-2)], dim=-2)  # frame f -> row f
     frames = robot.point_frames.to(q.device)
     points = every[..., frames, :]
+    if not jacobian:
+        return LinkPoints(points, None, None, None)
     lever = points.unsqueeze(-2) - origins.unsqueeze(-3)  # (..., P, dof, k)
     if axes is None:
         columns = torch.stack([-lever[..., 1], lever[..., 0]], dim=-1)  # z x v in the plane
