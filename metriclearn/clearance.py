@@ -38,7 +38,7 @@ import torch
 
 from metriclearn.robots import Robot
 from metriclearn.robots.collision import segment_closest
-from metriclearn.robots.link_points import link_points
+from metriclearn.robots.link_points import LinkPoints, link_points
 from metriclearn.scene import Box, Scene, Sphere, boxes_segment_clearance, pack_boxes, spheres_segment_clearance
 
 __all__ = ["Clearance", "NEAR", "SELF", "FLOOR", "SPHERE", "BOX"]
@@ -105,12 +105,13 @@ class Clearance:
         values, rows = self._evaluate(flat, index, jacobian, near=NEAR)
         return values.reshape(*batch, k), (rows.reshape(*batch, k, self.robot.dof) if jacobian else None)
 
-    def selected(self, q: torch.Tensor, index: torch.Tensor, second_order: bool = False):
+    def selected(self, q: torch.Tensor, index: torch.Tensor, second_order: bool = False, links: LinkPoints | None = None):
         """h and dh/dq of inequalities `index` (N, S) (-1: none, zeros) at q (N, d): (N, S), (N, S, d), exact;
         with `second_order` also d2h/dq2 (N, S, d, d): exact for the obstacles and the floor where
         h is twice differentiable; for a capsule pair the closest points are held on their links
-        (the normal's turning included, their sliding along the segments not)."""
-        return self._evaluate(q, index, True, near=None, second_order=second_order)
+        (the normal's turning included, their sliding along the segments not). `links`: q's
+        `link_points`, where the caller has them."""
+        return self._evaluate(q, index, True, near=None, second_order=second_order, links=links)
 
     def values(self, q: torch.Tensor) -> torch.Tensor:
         """h(q): (..., dof) -> (..., K)."""
@@ -146,7 +147,8 @@ class Clearance:
         values = self.values(q.reshape(-1, self.robot.dof))
         return [self.names[i] for i in values.argmin(-1).tolist()] if values.shape[-1] else ["none"] * len(values)
 
-    def _evaluate(self, q: torch.Tensor, index: torch.Tensor, jacobian: bool, near: float | None, second_order: bool = False):
+    def _evaluate(self, q: torch.Tensor, index: torch.Tensor, jacobian: bool, near: float | None, second_order: bool = False,
+                  links: LinkPoints | None = None):
         """Inequalities index (N, S) at q (N, d), each kind batched over the entries that have it."""
         n, width, d = len(q), index.shape[-1], self.robot.dof
         values = q.new_zeros(n, width)
@@ -154,7 +156,7 @@ class Clearance:
         curvature = q.new_zeros(n, width, d, d) if second_order else None
         if width == 0 or n == 0:
             return (values, rows_out, curvature) if second_order else (values, rows_out)
-        links = link_points(self.robot, q, jacobian=jacobian)
+        links = link_points(self.robot, q, jacobian=jacobian) if links is None else links
         points, point_jac = links.points, links.jacobian
         row, slot = (index >= 0).nonzero().unbind(-1)
         kind, first, second = self._table.to(q.device)[index[row, slot]].unbind(-1)

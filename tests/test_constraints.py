@@ -11,6 +11,7 @@ from checks import assert_close, autograd_jacobian, finite_difference_jacobian, 
 from metriclearn import MetricLearnError, constraints, robots
 from metriclearn.constraints import EndEffectorHeight, EndEffectorPosition, JointValue
 from metriclearn.robots.kinematics import kinematics
+from metriclearn.robots.link_points import link_points
 
 PI = math.pi
 
@@ -88,6 +89,21 @@ def test_curvature_matches_autograd_hessian(robot):
             reference = torch.autograd.functional.hessian(lambda x: (c.residual(robot, x) * weights).sum(), q)  # noqa: B023
             assert_close(hessian, reference, atol=1e-12)
     assert examples(robot)[2].linearize(robot, robot.sample(2, gen(8)), second_order=True).hessian(torch.ones(2, 1)) is None
+
+
+def test_end_effector_state_from_the_link_points_gives_the_same_linearization(robot):
+    """The collision-free contacts hand the task the end effector's state from the clearances'
+    link points: residual, Jacobian and curvature as the task's own kinematics give them."""
+    q = robot.sample(4, gen(9))
+    state = link_points(robot, q).state(robot.end_effector_point)
+    for c in examples(robot):
+        for second_order in (False, True):
+            own, given = c.linearize(robot, q, second_order), c.linearize(robot, q, second_order, kinematics=state)
+            assert_close(given.residual, own.residual, atol=1e-14)
+            assert_close(given.jacobian, own.jacobian, atol=1e-14)
+            if second_order and own.state is not None:
+                weights = torch.randn(4, c.size(robot), generator=gen(10), dtype=torch.float64)
+                assert_close(given.hessian(weights), own.hessian(weights), atol=1e-13)
 
 
 def test_batched_targets_broadcast_against_configurations(robot):

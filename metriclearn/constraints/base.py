@@ -113,8 +113,11 @@ class Constraint(ABC):
         """r, the number of residual entries."""
 
     @abstractmethod
-    def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False) -> Linearization:
-        """c, dc/dq (and the curvature if `second_order`) at q (..., dof), batch shapes broadcast."""
+    def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False, kinematics: EndEffectorState | None = None) -> Linearization:
+        """c, dc/dq (and the curvature if `second_order`) at q (..., dof), batch shapes broadcast.
+
+        `kinematics`: the end effector's state at q where the caller has it already (with the
+        axes or levers second order needs), so that it is not computed twice."""
 
     def position_target(self) -> torch.Tensor | None:
         """The end-effector point (..., workspace_dim) this constraint fixes, or None if it fixes none.

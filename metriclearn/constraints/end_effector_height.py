@@ -9,6 +9,7 @@ import torch
 
 from metriclearn.constraints.base import Constraint, Linearization, as_parameter
 from metriclearn.robots import Robot
+from metriclearn.robots.kinematics import EndEffectorState
 
 __all__ = ["EndEffectorHeight"]
 
@@ -42,8 +43,8 @@ class EndEffectorHeight(Constraint):
     def size(self, robot: Robot) -> int:
         return 1
 
-    def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False) -> Linearization:
-        state = robot.kinematics(q, second_order)
+    def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False, kinematics: EndEffectorState | None = None) -> Linearization:
+        state = robot.kinematics(q, second_order) if kinematics is None else kinematics
         up = robot.workspace_dim - 1
         residual = state.position[..., up : up + 1] - self.height.unsqueeze(-1)
         selector = torch.eye(robot.workspace_dim, dtype=q.dtype, device=q.device)[up : up + 1] if second_order else None

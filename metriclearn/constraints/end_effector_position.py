@@ -10,6 +10,7 @@ import torch
 from metriclearn.constraints.base import Constraint, Linearization, Placement, as_parameter
 from metriclearn.errors import MetricLearnError
 from metriclearn.robots import Robot
+from metriclearn.robots.kinematics import EndEffectorState
 from metriclearn.robots.subchain_ik import SubchainIK, subchain_iks
 
 __all__ = ["EndEffectorPosition"]
@@ -57,8 +58,8 @@ class EndEffectorPosition(Constraint):
         """The robot's closed-form subchain IKs, longest lever first (jaco7: joints 2-4, then 4-6)."""
         return [Placement(ik.joints, _nearest_on(ik)) for ik in subchain_iks(robot)]
 
-    def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False) -> Linearization:
-        state = robot.kinematics(q, second_order)
+    def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False, kinematics: EndEffectorState | None = None) -> Linearization:
+        state = robot.kinematics(q, second_order) if kinematics is None else kinematics
         selector = torch.eye(robot.workspace_dim, dtype=q.dtype, device=q.device) if second_order else None
         return Linearization(state.position - self.target, state.jacobian, state if second_order else None, selector)
 

@@ -10,6 +10,7 @@ import torch
 from metriclearn.constraints.base import Constraint, Linearization, as_parameter
 from metriclearn.errors import MetricLearnError
 from metriclearn.robots import Robot, wrap_angle
+from metriclearn.robots.kinematics import EndEffectorState
 
 __all__ = ["JointValue"]
 
@@ -54,7 +55,7 @@ class JointValue(Constraint):
     def size(self, robot: Robot) -> int:
         return 1
 
-    def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False) -> Linearization:
+    def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False, kinematics: EndEffectorState | None = None) -> Linearization:
         j = self.index(robot)
         difference = q[..., j] - self.value
         if bool(robot.continuous[j]):

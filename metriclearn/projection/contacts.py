@@ -52,6 +52,8 @@ from metriclearn.constraints.base import Constraint, Linearization, Placement
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.sqp import Refinement, refine
 from metriclearn.robots import Robot
+from metriclearn.robots.kinematics import EndEffectorState
+from metriclearn.robots.link_points import link_points
 
 __all__ = ["Contacts", "ContactLinearization", "refine_clear", "CONTACT_MARGIN", "LIFT_OFF", "ROUNDS", "slots"]
 
@@ -125,10 +127,13 @@ class Contacts(Constraint):
 
         return [free_rows(p) for p in self.task.placements(robot)]
 
-    def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False) -> Linearization:
-        lin = self.task.linearize(robot, q, second_order)
+    def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False, kinematics: EndEffectorState | None = None) -> Linearization:
+        # The clearances' link points include the end effector's: the task takes its state from them.
+        links = link_points(robot, q)
+        point = robot.end_effector_point
+        lin = self.task.linearize(robot, q, second_order, kinematics=None if point is None else links.state(point))
         index = self.slots.expand(*q.shape[:-1], -1)
-        h, rows = self.clearance.selected(q, index)
+        h, rows = self.clearance.selected(q, index, links=links)
         above = h - CONTACT_MARGIN
         if self.pushing:
             held = (index >= 0) & (self.fresh.expand_as(index) | (above < 0))

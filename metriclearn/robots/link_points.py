@@ -45,6 +45,12 @@ class LinkPoints:
     axes: torch.Tensor | None
     lever: torch.Tensor | None
 
+    def state(self, point: int) -> EndEffectorState:
+        """Point `point`'s position, Jacobian and curvature data as an `EndEffectorState` (e.g. the
+        end effector's, `Robot.end_effector_point`: a task constraint then need not compute it again)."""
+        lever = None if self.lever is None else self.lever[..., point, :, :]
+        return EndEffectorState(self.points[..., point, :], self.jacobian[..., point, :, :], self.axes, lever)
+
     def curvature(self, rows: torch.Tensor, point: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
         """sum_k w_k d2 p_k / dq2 of point `point` (M,) of configurations `rows` (M,) of a flat
         batch, weights (M, k): (M, dof, dof) (`EndEffectorState.weighted_hessian`)."""

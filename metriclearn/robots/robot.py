@@ -74,6 +74,8 @@ class Robot:
         self.capsules = tuple(capsules)
         self.collision_pairs = tuple(collision_pairs)
         self.point_frames = torch.tensor(point_frames)
+        #: Which of `points` is the end effector (frame dof + 1), None where it is not one of them.
+        self.end_effector_point = next((i for i, f in enumerate(point_frames) if f == self.dof + 1), None)
         self._chains: dict[torch.device, pk.SerialChain] = {}
         straight = torch.where(self.continuous, 0.0, (self.lower + self.upper) / 2)
         self.reach = float(self.kinematics(straight).position.norm())
