@@ -104,7 +104,7 @@ def retract(problem: Problem, z: torch.Tensor, active: torch.Tensor, *, max_iter
     convergent near the constraint; entries a correction pushes out of the box are clamped and
     join the active set.
     Rows that do not reach `tol` within `max_iter` corrections, or whose residual does not
-    halve from one correction to the next, are reported infeasible (the line search then
+    fall from one correction to the next, are reported infeasible (the line search then
     shortens the step).
 
     Returns:
@@ -117,8 +117,9 @@ def retract(problem: Problem, z: torch.Tensor, active: torch.Tensor, *, max_iter
     previous = torch.full((len(problem),), torch.inf, dtype=z.dtype, device=z.device)
     for _ in range(max_iter):
         norm = part.residual.abs().amax(-1)
-        # Newton near the constraint at least halves the residual; slower rows have failed.
-        far = (norm > tol) & (norm < 0.5 * previous)
+        # A row whose residual stops falling has failed. (Not "halving": a collision contact
+        # whose row joins between two corrections, `contacts.LIFT_OFF`, slows one of them.)
+        far = (norm > tol) & (norm < previous)
         if not far.any():
             break
         keep = far.nonzero().squeeze(-1)
