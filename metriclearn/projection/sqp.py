@@ -303,7 +303,9 @@ def _line_search(
         good = restored & (part.cost(trial) <= f0 + ARMIJO * a * slope[rows] + COST_ROUNDOFF * f0)
         refused = torch.zeros(len(pending), dtype=torch.bool, device=x.device)
         if guard is not None:
-            allowed = guard(part, trial)
+            allowed = torch.ones_like(good)  # asked only where the step would pass otherwise
+            check = good.nonzero().squeeze(-1)
+            allowed[check] = guard(part.take(check), trial[check])
             # A step the guard refuses (it would collide) stops the row: shorter ones would only
             # creep toward the obstacle; the caller holds the contact instead.
             collided = (good & ~allowed).view(len(pending), len(f))
