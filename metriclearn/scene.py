@@ -165,9 +165,10 @@ def boxes_segment_clearance(
     # margin covers round-off of a segment grazing it).
     meets = (distance <= GRAZING).nonzero().squeeze(-1)
     if len(meets):
-        depth, pierced_a, pierced_b = _penetration(la[meets], lu[meets], e[meets])
-        inside = meets[depth > 0]
-        distance[inside], grad_a[inside], grad_b[inside] = -depth[depth > 0], pierced_a[depth > 0], pierced_b[depth > 0]
+        depth, depth_a, depth_b = _penetration(la[meets], lu[meets], e[meets])
+        pierced = depth > 0
+        inside = meets[pierced]
+        distance[inside], grad_a[inside], grad_b[inside] = -depth[pierced], depth_a[pierced], depth_b[pierced]
     turning = torch.where((distance <= 0)[:, None, None], 0.0, turning)  # pierced or touching: no turning
     to_base = rot.transpose(-1, -2)
     return (distance, (grad_a.unsqueeze(-2) @ to_base).squeeze(-2), (grad_b.unsqueeze(-2) @ to_base).squeeze(-2),
