@@ -218,6 +218,7 @@ class Clearance:
             distance, s, t = segment_closest(pa0, pa1, pb0, pb1)
             gap = pa0 + s[:, None] * (pa1 - pa0) - pb0 - t[:, None] * (pb1 - pb0)
             normal = gap / distance.clamp_min(1e-300)[:, None]
+
             def relative() -> torch.Tensor:
                 return along(r, a, s) - along(r, b, t)
 

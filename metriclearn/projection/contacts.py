@@ -209,9 +209,8 @@ def refine_clear(problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: floa
     of up to `max_iter` iterations each. Returns a Refinement whose `feasible` means on the
     constraint and collision-free (every h_k >= 0), `converged` a KKT point. A row whose last
     run fails (its push finds no contact) keeps the cheapest clear point it stopped at,
-    unconverged. With
-    `owners` (N,) long, the rows of one problem that head for the same point are merged
-    (`refine`'s `group`): several starts often end on one contact.
+    unconverged. With `owners` (N,) long, the rows of one problem that head for the same point
+    are merged (`refine`'s `group`): several starts often end on one contact.
     """
     clearance = problem.clearance
     n, d = q0.shape
