@@ -5,6 +5,8 @@ The rows are compared with `Clearance.selected` (itself checked against finite d
 test_clearance); the refused trial points with the guard that refused them.
 """
 
+import math
+
 import torch
 from checks import assert_close, gen
 
@@ -106,3 +108,26 @@ def test_refine_merges_rows_of_one_problem_given_by_owners(planar3):
     kept = merged.feasible
     assert [int(kept[owners == o].sum()) for o in (7, 3, 9)] == [1, 1, 1]
     assert_close(merged.cost[kept], alone.cost[kept], atol=1e-12)
+
+
+def test_a_push_keeps_a_periodic_joint_on_its_sheet(planar3):
+    """A point on the task constraint with the shoulder (continuous) half a turn from the start,
+    and a target the least move reaches by turning it on across +pi: a restoration that may wrap
+    (of a sample) crosses to the cost's other sheet; a push (wrap=False, what the collision-free
+    refinement's restorations onto contacts use) stays on its own, reaching the target with the
+    elbow and wrist, at a fraction of the cost."""
+    q_start = torch.tensor([[0.2, 1.0, 1.2]], dtype=torch.float64)
+    z0 = torch.tensor([[math.pi - 1e-3, 0.5, 0.0]], dtype=torch.float64)
+    target = planar3.end_effector(q_start + torch.tensor([[math.pi + 0.05, 0.5, 0.0]], dtype=torch.float64))
+    # Correlated shoulder and elbow: z = (+pi, 0.5, 0) costs pi^2 - pi/2 + 1/4, its twin (-pi, 0.5, 0) pi^2 + pi/2 + 1/4.
+    metric = torch.tensor([[1.0, -0.5, 0.0], [-0.5, 1.0, 0.0], [0.0, 0.0, 1.0]], dtype=torch.float64)
+    problem = Problem.build(planar3, metric, q_start, EndEffectorPosition(target), torch.Size([1]))
+    runs = {}
+    for wrap in (True, False):
+        z, feasible, _ = restore(problem, z0.clone(), weighted=True, max_iter=60, damping=1e-3, tol=RESIDUAL_TOL, wrap=wrap)
+        assert bool(feasible[0])
+        assert_close(planar3.end_effector(problem.configuration(z)), target, atol=1e-9)
+        runs[wrap] = z
+    assert float(runs[True][0, 0]) < 0  # wrapped: the same shoulder angle seen from -pi
+    assert float(runs[False][0, 0]) <= math.pi and float(runs[False][0, 0]) > 3.0
+    assert float(problem.cost(runs[False])) < float(problem.cost(runs[True])) - 1.0

@@ -50,16 +50,17 @@ class _Restoration:
 
     problem: Problem
     weighted: bool
+    wrap: bool = True
 
     def take(self, index: torch.Tensor) -> _Restoration:
-        return _Restoration(self.problem.take(index), self.weighted)
+        return _Restoration(self.problem.take(index), self.weighted, self.wrap)
 
     def linearize(self, z: torch.Tensor) -> Linearization:
         return self.problem.linearize(z)
 
     def project(self, z: torch.Tensor) -> torch.Tensor:
         box = self.problem.box
-        return box.clamp(box.wrap(z))[0]
+        return box.clamp(box.wrap(z) if self.wrap else z)[0]
 
     def free(self, z: torch.Tensor, residual: torch.Tensor, jacobian: torch.Tensor) -> torch.Tensor:
         # An entry on a bound stays there when the residual's descent direction points out.
@@ -71,7 +72,8 @@ class _Restoration:
         return self.problem.metric_inverse * (free.unsqueeze(-1) & free.unsqueeze(-2))
 
 
-def restore(problem: Problem, z: torch.Tensor, *, weighted: bool, max_iter: int, damping: float, tol: float) -> tuple[torch.Tensor, torch.Tensor, Linearization]:
+def restore(problem: Problem, z: torch.Tensor, *, weighted: bool, max_iter: int, damping: float, tol: float, wrap: bool = True
+            ) -> tuple[torch.Tensor, torch.Tensor, Linearization]:
     """Drive the residual to `tol` from starts z (N, d): a start onto the constraint.
 
     Levenberg-Marquardt (`robots.least_squares`) with the damping relative to the trace of
@@ -79,8 +81,10 @@ def restore(problem: Problem, z: torch.Tensor, *, weighted: bool, max_iter: int,
     its M-closest point) or the identity. Entries on a bound that the residual's descent
     direction pushes outward are held; entries a step pushes out of the box are clamped
     (projected LM), except periodic ones, which wrap around (this is a search for any feasible
-    point, not yet a descent within one sheet of the cost). Euclidean restorations (of
-    samples) first try `place`.
+    point, not yet a descent within one sheet of the cost), unless `wrap` is False: they are
+    clamped at +-pi too (a push from a point on the task constraint, where crossing the
+    half-turn would move it to the other sheet of a correlated M's cost, far costlier).
+    Euclidean restorations (of samples) first try `place`.
 
     Returns:
         z (N, d), feasible (N,) (|c|_inf <= tol), and the linearization at z.
@@ -90,7 +94,7 @@ def restore(problem: Problem, z: torch.Tensor, *, weighted: bool, max_iter: int,
         # Samples land anywhere nearby: the closed form, where it applies, is exact in one step.
         z = place(problem, z, torch.zeros_like(z, dtype=torch.bool))
     z, lin, feasible = levenberg_marquardt(
-        _Restoration(problem, weighted), z, problem.linearize(z).owned(), max_iter=max_iter, damping=damping, tol=tol
+        _Restoration(problem, weighted, wrap), z, problem.linearize(z).owned(), max_iter=max_iter, damping=damping, tol=tol
     )
     return z, feasible, lin
 

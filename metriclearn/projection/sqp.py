@@ -241,10 +241,11 @@ def _revised(
 
 def _restore(problem: Problem, z: torch.Tensor, weighted: bool, max_iter: int) -> tuple[torch.Tensor, torch.Tensor, Linearization]:
     """`restoration.restore` onto the constraint's `restoring()` form; the linearization returned
-    is the constraint's own (the one the iterations use)."""
+    is the constraint's own (the one the iterations use). A push onto that relaxation (the
+    collision-free refinement's contacts) keeps the periodic entries on their sheet."""
     relaxed = problem.constraint.restoring()
     onto = problem if relaxed is problem.constraint else problem.replace_constraint(relaxed)
-    z, feasible, lin = restore(onto, z, weighted=weighted, max_iter=max_iter, damping=1e-3, tol=RESIDUAL_TOL)
+    z, feasible, lin = restore(onto, z, weighted=weighted, max_iter=max_iter, damping=1e-3, tol=RESIDUAL_TOL, wrap=onto is problem)
     return z, feasible, (lin if onto is problem else problem.linearize(z).owned())
 
 
