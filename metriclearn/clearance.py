@@ -13,10 +13,15 @@ Each inequality is a signed distance in metres (negative: collision):
   meets a box, minus the penetration depth (the shortest translation that separates them,
   `scene.boxes_segment_clearance`), which tells a push out of collision which way to go.
 
-A configuration collides when any h_k < 0; its clearance is min_k h_k. The Jacobian of a
-distance between closest points is the unit normal times the closest points' Jacobians (the
-closest points' own motion along the surfaces does not change the distance to first order);
-it is checked against finite differences in the tests. So are the obstacles' second
+A configuration collides when any h_k < 0; its clearance is min_k h_k. Beyond those K, the
+end rows (`contact_names`): each capsule end's signed distance to each box minus the capsule's
+radius. Never below their capsule's own, they decide nothing; a contact holds one in place of
+its capsule's where that distance is met at the end (`ends_of`), smooth where the capsule's is
+not (lying flat on a face, the nearest point jumps from end to end).
+
+The Jacobian of a distance between closest points is the unit normal times the closest
+points' Jacobians (the closest points' own motion along the surfaces does not change the
+distance to first order); it is checked against finite differences in the tests. So are the obstacles' second
 derivatives, which the collision-free Newton steps use: the points' curvature, the normal's
 turning (about a sphere's centre, a box's edge or corner) and the nearest point sliding along
 the segment.
@@ -39,14 +44,16 @@ import torch
 from metriclearn.robots import Robot
 from metriclearn.robots.collision import segment_closest
 from metriclearn.robots.link_points import LinkPoints, link_points
-from metriclearn.scene import Box, Scene, Sphere, boxes_segment_clearance, pack_boxes, spheres_segment_clearance
+from metriclearn.scene import GRAZING, Box, Scene, Sphere, boxes_point_clearance, boxes_segment_clearance, pack_boxes, spheres_segment_clearance
 
-__all__ = ["Clearance", "NEAR", "SELF", "FLOOR", "SPHERE", "BOX"]
+__all__ = ["Clearance", "NEAR", "END_TIE", "SELF", "FLOOR", "SPHERE", "BOX", "BOX_END"]
 
+#: Where a segment meets a box, an end this close (metres) to its depth is where it is met (`Clearance.ends_of`).
+END_TIE = 1e-12
 #: Box pairs whose bounding boxes lie farther apart than this (metres) are not measured exactly.
 NEAR = 0.05
-#: The kinds of inequality.
-SELF, FLOOR, SPHERE, BOX = 0, 1, 2, 3
+#: The kinds of inequality (BOX_END: the end rows, which contacts hold, `Clearance.ends_of`).
+SELF, FLOOR, SPHERE, BOX, BOX_END = 0, 1, 2, 3, 4
 
 
 class Clearance:
@@ -82,6 +89,21 @@ class Clearance:
                 table.append((kind, number, c))
                 names.append(f"{o.name}: capsule {c}")
         self.names = tuple(names)
+        # The end rows, after the K inequalities: a capsule end's distance to a box minus the
+        # capsule's radius, (BOX_END, box, 2 * capsule + end). Never below its capsule's row, they
+        # are no constraints of their own; a contact holds them (`ends_of`) where the capsule's
+        # nearest point is an end: smooth where the capsule's own distance has a kink (lying flat).
+        ends = [(row, e) for row, (kind, _, _) in enumerate(table) if kind == BOX for e in (0, 1)]
+        end_names = [f"{names[row]} end {e}" for row, e in ends]
+        # Two capsules of one radius sharing an end measure it with one row (the first).
+        first_row = {}
+        self._box_ends = torch.full((len(table) + len(ends), 2), -1, dtype=torch.long)
+        for j, (row, e) in enumerate(ends):
+            _, box, c = table[row]
+            self._box_ends[row, e] = first_row.setdefault((box, caps[c][e], caps[c][2]), len(table) + j)
+        table = table + [(BOX_END, table[row][1], 2 * table[row][2] + e) for row, e in ends]
+        #: Every inequality a contact can hold: `names`, then the end rows.
+        self.contact_names = self.names + tuple(end_names)
         self._table = torch.tensor(table, dtype=torch.long).reshape(-1, 3)
         self._ends = torch.tensor([(i0, i1) for i0, i1, _ in caps], dtype=torch.long)
         self._radii = torch.tensor([r for _, _, r in caps], dtype=torch.float64)
@@ -106,7 +128,8 @@ class Clearance:
         return values.reshape(*batch, k), (rows.reshape(*batch, k, self.robot.dof) if jacobian else None)
 
     def selected(self, q: torch.Tensor, index: torch.Tensor, second_order: bool = False, links: LinkPoints | None = None):
-        """h and dh/dq of inequalities `index` (N, S) (-1: none, zeros) at q (N, d): (N, S), (N, S, d), exact;
+        """h and dh/dq of inequalities `index` (N, S) (-1: none, zeros; end rows too, `contact_names`)
+        at q (N, d): (N, S), (N, S, d), exact;
         with `second_order` also d2h/dq2 (N, S, d, d): exact for the obstacles and the floor where
         h is twice differentiable; for a capsule pair the closest points are held on their links
         (the normal's turning included, their sliding along the segments not). `links`: q's
@@ -116,6 +139,40 @@ class Clearance:
     def values(self, q: torch.Tensor) -> torch.Tensor:
         """h(q): (..., dof) -> (..., K)."""
         return self.linearize(q, jacobian=False)[0]
+
+    def values_of(self, q: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+        """h of inequalities `index` (N, S) (end rows too; -1: zero) at q (N, d), exact: (N, S)."""
+        return self._evaluate(q, index, False, near=None)[0]
+
+    def end_rows(self, index: torch.Tensor) -> torch.Tensor:
+        """The two end rows of each capsule-box inequality of `index` (...): (..., 2), -1 elsewhere."""
+        table = self._box_ends.to(index.device)
+        return torch.where((index >= 0).unsqueeze(-1), table[index.clamp_min(0)], -1)
+
+    def ends_of(self, q: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+        """`index` (N, S) with each capsule-box inequality met at an end of the capsule at q (N, d)
+        replaced by that end's row: the same value and gradient there, smooth where the capsule's
+        own distance has a kink (a capsule lying flat on a face, its nearest point jumping between
+        its ends; an end dipped into a board, the separating axis switching). Apart, the nearest
+        point is the end (an edge under the capsule's inside keeps its row); where the segment
+        meets the box, the end is as deep as the segment (to END_TIE)."""
+        ends = self.end_rows(index)  # (N, S, 2)
+        r, slot = (ends[..., 0] >= 0).nonzero().unbind(-1)
+        if len(r) == 0:
+            return index
+        _, box, capsule = self._table.to(q.device)[index[r, slot]].unbind(-1)
+        points = link_points(self.robot, q, jacobian=False).points
+        tips = self._ends.to(q.device)[capsule]
+        centers, half, rotation = (x.to(q.device) for x in self._boxes)
+        a, b = points[r, tips[:, 0]], points[r, tips[:, 1]]
+        distance, _, _, s, _ = boxes_segment_clearance(a, b, box, centers, half, rotation)
+        depth = torch.stack([boxes_point_clearance(p, box, centers, half, rotation)[0] for p in (a, b)], -1)
+        apart = distance > GRAZING
+        tie = torch.where(apart[:, None], torch.stack([s == 0, s == 1], -1), (depth - distance[:, None]).abs() <= END_TIE)
+        out = index.clone()
+        pick = torch.where(tie[:, 0], ends[r, slot, 0], ends[r, slot, 1])
+        out[r[tie.any(-1)], slot[tie.any(-1)]] = pick[tie.any(-1)]
+        return out
 
     def __call__(self, q: torch.Tensor) -> torch.Tensor:
         """The clearance min_k h_k(q), metres, exact: (...); +inf where there are no constraints."""
@@ -130,16 +187,19 @@ class Clearance:
         """Whether any h_k(q) < 0: bool (...)."""
         return (self.values(q) < 0).any(-1)
 
-    def twins(self, h: torch.Tensor, held: torch.Tensor, tol: float = 1e-9) -> torch.Tensor:
-        """Which inequalities measure a contact already held: bool (N, K) from h (N, K) and held (N, S)
-        (indices, -1 none). An obstacle touching two capsules at their shared end gives two equal
-        clearances with equal gradients; holding both would make the contacts' Jacobian singular."""
+    def twins(self, h: torch.Tensor, held: torch.Tensor, held_h: torch.Tensor, tol: float = 1e-9) -> torch.Tensor:
+        """Which inequalities measure a contact already held: bool (N, K) from h (N, K), held (N, S)
+        (indices, end rows too, -1 none) and their values held_h (N, S). An obstacle touching two
+        capsules at their shared end gives two equal clearances with equal gradients; holding both
+        would make the contacts' Jacobian singular."""
         kind, first, _ = self._table.to(h.device).unbind(-1)
-        obstacle = torch.where((kind == SPHERE) | (kind == BOX), kind * len(self._table) + first, -1)
+        box = (kind == BOX) | (kind == BOX_END)
+        obstacle = torch.where(box, BOX * len(self._table) + first, torch.where(kind == SPHERE, SPHERE * len(self._table) + first, -1))
         index = held.clamp_min(0)
-        same = (obstacle[None, :, None] == obstacle[index][:, None, :]) & (obstacle >= 0)[None, :, None] & (held >= 0)[:, None, :]
-        close = (h.unsqueeze(-1) - h.gather(-1, index).unsqueeze(-2)).abs() <= tol
-        mine = (torch.arange(len(self._table), device=h.device)[None, :, None] == held[:, None, :]).any(-1)
+        k = h.shape[-1]
+        same = (obstacle[:k][None, :, None] == obstacle[index][:, None, :]) & (obstacle[:k] >= 0)[None, :, None] & (held >= 0)[:, None, :]
+        close = (h.unsqueeze(-1) - held_h.unsqueeze(-2)).abs() <= tol
+        mine = (torch.arange(k, device=h.device)[None, :, None] == held[:, None, :]).any(-1)
         return (same & close).any(-1) & ~mine
 
     def nearest(self, q: torch.Tensor) -> list[str]:
@@ -245,6 +305,14 @@ class Clearance:
         m = kind == BOX
         if m.any():
             self._boxes_into(m, row, first, second, segment, along, by_ends, put, bend, near, q)
+        m = kind == BOX_END
+        if m.any():
+            r, o, c = row[m], first[m], second[m] // 2
+            p = ends[c, second[m] % 2]
+            centers, half, rotation = (x.to(q.device) for x in self._boxes)
+            distance, normal, turning = boxes_point_clearance(points[r, p], o, centers, half, rotation)
+            put(m, distance - radii[c], lambda: (normal.unsqueeze(-1) * point_jac[r, p]).sum(-2))
+            bend(m, [(torch.ones_like(distance), p, normal)], lambda: (point_jac[r, p], turning))
         return (values, rows_out, curvature) if second_order else (values, rows_out)
 
     def _boxes_into(self, m, row, first, second, segment, along, by_ends, put, bend, near, q) -> None:

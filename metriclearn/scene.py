@@ -26,7 +26,7 @@ import torch
 
 from metriclearn.errors import MetricLearnError
 
-__all__ = ["Sphere", "Box", "Scene", "pack_boxes", "boxes_segment_clearance", "spheres_segment_clearance", "SCENES", "ROBOT_SCENES", "robot_scene", "dataset_scene", "bookshelf", "table", "BOOKSHELF_BOOKS"]
+__all__ = ["Sphere", "Box", "Scene", "pack_boxes", "boxes_segment_clearance", "boxes_point_clearance", "spheres_segment_clearance", "SCENES", "ROBOT_SCENES", "robot_scene", "dataset_scene", "bookshelf", "table", "BOOKSHELF_BOOKS"]
 
 @dataclass(frozen=True)
 class Sphere:
@@ -111,6 +111,26 @@ def _box_local(local: torch.Tensor, half: torch.Tensor) -> tuple[torch.Tensor, t
     face = torch.nn.functional.one_hot(excess.argmax(-1), excess.shape[-1]).to(local.dtype)
     gradient = torch.where((out_norm > 0).unsqueeze(-1), outside * sign / out_norm.clamp_min(1e-300).unsqueeze(-1), face * sign)
     return out_norm + inside, gradient
+
+
+def boxes_point_clearance(p: torch.Tensor, index: torch.Tensor, centers: torch.Tensor, half: torch.Tensor, rotation: torch.Tensor
+                          ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Signed distance from points p (M, k) to boxes `index` (M,) of the packed boxes, its unit
+    gradient (M, k) and Hessian (M, k, k), base frame: (C - n n^T) / distance outside (C the
+    clamped coordinates: zero off a face, where the normal does not turn), zero inside.
+
+    >>> centers, half, rotation = pack_boxes([Box((0.0, 0.0), (1.0, 0.1))], torch.zeros((), dtype=torch.float64))
+    >>> boxes_point_clearance(torch.tensor([[0.5, 0.3], [0.5, 0.05]], dtype=torch.float64), torch.tensor([0, 0]), centers, half, rotation)[0]
+    tensor([ 0.2000, -0.0500], dtype=torch.float64)
+    """
+    rot, e = rotation[index], half[index]
+    local = ((p - centers[index]).unsqueeze(-2) @ rot).squeeze(-2)
+    distance, normal = _box_local(local, e)
+    clamped = torch.diag_embed((local.abs() > e).to(p.dtype))
+    turning = (clamped - normal.unsqueeze(-1) * normal.unsqueeze(-2)) / distance.clamp_min(1e-9)[:, None, None]
+    turning = torch.where((distance <= 0)[:, None, None], 0.0, turning)
+    to_base = rot.transpose(-1, -2)
+    return distance, (normal.unsqueeze(-2) @ to_base).squeeze(-2), rot @ turning @ to_base
 
 
 #: Segments this close to a box (metres) are tested for overlap too (`boxes_segment_clearance`).

@@ -67,7 +67,7 @@ def test_obstacle_clearance_curvature_matches_finite_differences(name, planar3, 
     robot = {"planar3": planar3, "jaco7": jaco7}[name]
     rule = Clearance(robot, scene_with_everything(robot.workspace_dim), self_collision=False)
     q = robot.sample(600, gen(11))
-    every = torch.arange(len(rule)).expand(len(q), -1)
+    every = torch.arange(len(rule.contact_names)).expand(len(q), -1)  # the end rows too
     h, dh, d2h = rule.selected(q, every, second_order=True)
     eps, checked, turned = 1e-6, 0, 0
     for i in range(robot.dof):
@@ -79,6 +79,78 @@ def test_obstacle_clearance_curvature_matches_finite_differences(name, planar3, 
         assert_close(d2h[..., i, :][smooth], ((forward + backward) / 2)[smooth], atol=2e-5)
         checked += int(smooth.sum())
     assert checked > 0.5 * robot.dof * h.numel()
+
+
+@pytest.mark.parametrize("name", ["planar3", "jaco7"])
+def test_end_rows_are_the_capsule_ends_distances_to_each_box(name, planar3, jaco7):
+    """An end row is the end's signed distance to its box (the box's own `signed_distance`) minus
+    the capsule's radius, never below the capsule's row, with the finite differences' Jacobian;
+    two capsules of one radius that share an end share its row."""
+    robot = {"planar3": planar3, "jaco7": jaco7}[name]
+    scene = scene_with_everything(robot.workspace_dim)
+    rule = Clearance(robot, scene)
+    q = robot.sample(300, gen(12))
+    k = len(rule)
+    rows = torch.arange(k).expand(len(q), -1)
+    ends = rule.end_rows(rows)  # (N, K, 2)
+    boxes = [o for o in scene.obstacles if isinstance(o, Box)]
+    is_box = [n.split(": capsule ")[0] in {b.name for b in boxes} for n in rule.names]
+    assert ((ends[0] >= 0).all(-1) == torch.tensor(is_box)).all() and (ends[0] >= k).all(-1).sum() == sum(is_box)
+    points = robot.points(q)
+    h, dh = rule.selected(q, ends.flatten(1))
+    h, dh = h.view(len(q), k, 2), dh.view(len(q), k, 2, robot.dof)
+    for row in torch.tensor(is_box).nonzero().flatten().tolist():
+        box = boxes[[b.name for b in boxes].index(rule.names[row].split(": capsule ")[0])]
+        start, end, radius = robot.capsules[int(rule.names[row].rsplit(" ", 1)[1])]
+        for e, p in enumerate((start, end)):
+            assert_close(h[:, row, e], box.signed_distance(points[:, p]) - radius, atol=1e-14)
+    values = rule.values(q)
+    box_rows = torch.tensor(is_box)
+    assert (h[:, box_rows] >= values[:, box_rows, None] - 1e-15).all()
+    eps = 1e-6
+    for i in range(robot.dof):
+        step = torch.zeros(robot.dof, dtype=torch.float64)
+        step[i] = eps
+        fd = ((rule.values_of(q + step, ends.flatten(1)) - rule.values_of(q - step, ends.flatten(1))) / (2 * eps)).view(len(q), k, 2)
+        smooth = (h > 1e-4)[:, box_rows]  # outside the box, where its distance is smooth
+        assert_close(dh[..., i][:, box_rows][smooth], fd[:, box_rows][smooth], atol=1e-7)
+    if name == "jaco7":  # the forearm and the hand (radius 0.04 both) share the wrist
+        forearm, hand = rule.names.index("shelf bottom: capsule 2"), rule.names.index("shelf bottom: capsule 3")
+        assert ends[0, forearm, 1] == ends[0, hand, 0] and ends[0, forearm, 0] != ends[0, hand, 1]
+
+
+@pytest.mark.parametrize("name", ["planar3", "jaco7"])
+def test_ends_of_holds_an_end_where_the_capsule_is_nearest_or_deepest_there(name, planar3, jaco7):
+    """`ends_of` replaces a capsule-box row by an end row only where that end is where the
+    capsule's distance is met: the same value and gradient (apart: the nearest point, found by
+    sampling along the segment, is the end; meeting the box: the end is as deep as the segment)."""
+    robot = {"planar3": planar3, "jaco7": jaco7}[name]
+    scene = scene_with_everything(robot.workspace_dim)
+    rule = Clearance(robot, scene)
+    q = robot.sample(400, gen(13))
+    k = len(rule)
+    rows = torch.arange(k).expand(len(q), -1)
+    mapped = rule.ends_of(q, rows)
+    h, dh = rule.selected(q, rows)
+    hm, dhm = rule.selected(q, mapped)
+    changed = mapped != rows
+    assert changed.sum() > 100 and (mapped[changed] >= k).all()
+    assert_close(hm[changed], h[changed], atol=1e-12)
+    assert_close(dhm[changed], dh[changed], atol=1e-9)
+    # Apart and nearest inside the segment (sampled): the row is kept.
+    boxes = {b.name: b for b in scene.obstacles if isinstance(b, Box)}
+    points, grid, inside = robot.points(q), torch.linspace(0, 1, 2001, dtype=torch.float64), 0
+    for row, name_ in enumerate(rule.names):
+        if name_.split(": capsule ")[0] not in boxes:
+            continue
+        start, end, _ = robot.capsules[int(name_.rsplit(" ", 1)[1])]
+        a, b = points[:, start], points[:, end]
+        along = boxes[name_.split(": capsule ")[0]].signed_distance(a[:, None] + grid[None, :, None] * (b - a)[:, None])
+        nearest = along.argmin(-1)
+        interior = (along.amin(-1) > 1e-6) & (nearest > 20) & (nearest < len(grid) - 21) & (along[:, [0, -1]].amin(-1) > along.amin(-1) + 1e-6)
+        assert not changed[interior, row].any()
+        inside += int(interior.sum())
+    assert inside > 20
 
 
 def test_self_collision_and_floor_are_the_robots_rules(jaco7):

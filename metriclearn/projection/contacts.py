@@ -215,7 +215,7 @@ def refine_clear(problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: floa
     clearance = problem.clearance
     n, d = q0.shape
     r = problem.constraint.size(problem.robot)
-    held = _hold_worst(torch.full((n, slots(problem.robot, problem.constraint)), -1, dtype=torch.long, device=q0.device), clearance.values(q0))
+    held = clearance.ends_of(q0, _hold_worst(torch.full((n, slots(problem.robot, problem.constraint)), -1, dtype=torch.long, device=q0.device), clearance.values(q0)))
     sub = _with_contacts(problem, held)
     held, fresh = sub.constraint.slots, sub.constraint.fresh  # revised in place as rows finish
     runs = torch.ones(n, dtype=torch.long, device=q0.device)
@@ -229,7 +229,8 @@ def refine_clear(problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: floa
         part = sub.take(rows)
         q = part.q_start + z
         h = clearance.values(q)
-        in_slot = torch.zeros_like(h, dtype=torch.bool).scatter_(-1, held[rows].clamp_min(0), held[rows] >= 0)
+        held_h = clearance.values_of(q, held[rows])
+        in_slot = (torch.arange(h.shape[-1], device=h.device)[None, :, None] == held[rows][:, None, :]).any(-1)
         violated = (h < 0) & ~in_slot
         collides = violated.any(-1)
         lam = _multipliers(part, z, part.constraint.linearize(part.robot, q), ~part.box.at_bound(z))[:, r:]
@@ -242,14 +243,17 @@ def refine_clear(problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: floa
         beyond = torch.full_like(h, torch.inf)
         hit = (stuck & torch.isfinite(refused).all(-1)).nonzero().squeeze(-1)
         beyond[hit] = clearance.values(part.q_start[hit] + refused[hit])
-        beyond = torch.where((beyond < 0) & ~in_slot & ~clearance.twins(h, held[rows]), beyond, torch.inf)
+        # Twins where the step ran into them: there a held end's distance equals its capsule's.
+        twin = torch.zeros_like(in_slot)
+        twin[hit] = clearance.twins(beyond[hit], held[rows][hit], clearance.values_of(part.q_start[hit] + refused[hit], held[rows][hit]))
+        beyond = torch.where((beyond < 0) & ~in_slot & ~twin, beyond, torch.inf)
         stopped = (beyond <= beyond.amin(-1, keepdim=True)) & torch.isfinite(beyond)
         again = (collides | release | stuck) & (runs[rows] < ROUNDS)
         cost = part.cost(z)
         keep = ~collides & (cost < fallback[rows])
         fallback[rows[keep]], fallback_z[rows[keep]] = cost[keep], z[keep]
         slots_now = held[rows]
-        lifted = (slots_now >= 0) & (h.gather(-1, slots_now.clamp_min(0)) - CONTACT_MARGIN > LIFT_OFF)
+        lifted = (slots_now >= 0) & (held_h - CONTACT_MARGIN > LIFT_OFF)
         slots_now[lifted] = -1
         mine = release.nonzero().squeeze(-1)
         if len(mine):  # release the most wrongly signed contact
@@ -258,6 +262,11 @@ def refine_clear(problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: floa
         # Hold the deepest new collision, or the clearance the refused step ran into.
         kept = slots_now.clone()
         slots_now = _hold_worst(slots_now, torch.where(violated, h, torch.where(stopped, -1.0, torch.inf)))
+        added = slots_now != kept
+        new = added.any(-1).nonzero().squeeze(-1)
+        if len(new):  # held as an end row where it is met at a capsule end, where it was measured
+            at = torch.where(collides[new, None], q[new], part.q_start[new] + refused[new])
+            slots_now[new] = _distinct(torch.where(added[new], clearance.ends_of(at, torch.where(added[new], slots_now[new], -1)), slots_now[new]))
         held[rows[again]], fresh[rows[again]] = slots_now[again], (slots_now != kept)[again]
         runs[rows[again]] += 1
         return again, ~collides
@@ -266,6 +275,12 @@ def refine_clear(problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: floa
     lost = torch.isfinite(fallback) & (~found.feasible | (fallback < found.cost))
     q = torch.where(lost[:, None], sub.configuration(fallback_z), found.q)
     return Refinement(q, torch.where(lost, fallback, found.cost), found.feasible | lost, found.converged & found.feasible & ~lost)
+
+
+def _distinct(held: torch.Tensor) -> torch.Tensor:
+    """Contacts (m, S) with each index held in one slot only (the others emptied)."""
+    repeated = (held.unsqueeze(-1) == held.unsqueeze(-2)).tril(-1).any(-1) & (held >= 0)
+    return torch.where(repeated, -1, held)
 
 
 def _hold_worst(held: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
