@@ -19,7 +19,8 @@ import metriclearn
 from metriclearn import MetricLearnError, queries
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.data import load_dataset
-from metriclearn.projection import collision_rule, DEFAULTS
+from metriclearn.projection import collision_rule, DEFAULTS, methods
+from metriclearn.projection.problem import Problem
 from metriclearn.projection.contacts import CONTACT_MARGIN
 from metriclearn.projection.result import COLLIDING, FEASIBLE
 from metriclearn.robots.branch import BRANCH_GAP, elbow_index, same_branch
@@ -261,3 +262,30 @@ def test_a_dataset_stores_its_scene(tmp_path, planar3, planar3_dataset):
     (folder / "metadata.yaml").write_text(yaml.safe_dump(metadata))
     with pytest.raises(MetricLearnError, match=r"metadata.yaml.*'scene'.*is 3-D; expected 2-D"):
         load_dataset(folder)
+
+
+def test_problems_whose_cheapest_minimum_collides_get_more_starts(jaco7):
+    """The collision-free search's extra starts (`methods._search_touched`): TOUCHED_STARTS more
+    places for exactly the problems whose cheapest minimum collides, refined onto the target."""
+    shelf = SCENES["bookshelf"]()
+    rule = collision_rule(jaco7, {**DEFAULTS, "collision_free": True, "scene": shelf})
+    starts = jaco7.sample(400, gen(31))
+    starts = starts[~rule.collides(starts)][:12]
+    books = torch.tensor(shelf.targets, dtype=torch.float64)
+    target = books[torch.arange(len(starts)) % len(books)]
+    problem = Problem.build(jaco7, random_metrics(len(starts), 7, 32), starts, EndEffectorPosition(target), torch.Size([len(starts)]), rule)
+    options = dict(DEFAULTS)
+    found, present = methods.multistart(problem, options, gen(33))
+    n, k = present.shape
+    cost = torch.where(found.feasible, found.cost, torch.inf).view(n, k)
+    cheapest = found.q.view(n, k, -1)[torch.arange(n), cost.argmin(-1)]
+    touched = torch.isfinite(cost.amin(-1)) & rule.collides(cheapest)
+    assert 0 < int(touched.sum()) < n
+    more, wider = methods._search_touched(problem, found, present, options, gen(34))
+    assert wider.shape == (n, k + methods.TOUCHED_STARTS)
+    assert torch.equal(wider[:, :k], present) and torch.equal(wider[:, k:].any(-1), touched) and wider[touched, k:].all()
+    extra = torch.where(more.feasible, more.cost, torch.inf).view(n, -1)[:, k:]
+    assert torch.isfinite(extra[touched]).any(-1).all() and torch.isinf(extra[~touched]).all()
+    reached = (jaco7.end_effector(more.q.view(n, -1, 7)[:, k:]) - target[:, None]).norm(dim=-1)
+    assert (reached[torch.isfinite(extra)] < 1e-9).all()
+    assert torch.equal(more.q.view(n, -1, 7)[:, :k], found.q.view(n, k, 7))

@@ -27,7 +27,7 @@ from metriclearn.projection.sqp import RESIDUAL_TOL, Refinement, refine
 
 __all__ = [
     "METHODS", "curve", "multistart", "collision_free", "search", "choose_method", "refine_starts", "retry_nearly_reached", "beyond_reach", "closest_starts",
-    "FIRST_ITER", "CLOSEST_STARTS",
+    "FIRST_ITER", "CLOSEST_STARTS", "TOUCHED_STARTS",
 ]
 
 #: SQP iterations q_start runs alone before the other starts join it.
@@ -39,6 +39,8 @@ RETRY_STARTS = 128
 #: Collision-free search: how many of a problem's starts merged on their way to a minimum are
 #: refined again with the clearances, the cheapest first.
 CLEAR_RESTARTS = 4
+#: ... where the cheapest minimum collides, the search goes on from this many more starts ...
+TOUCHED_STARTS = 16
 #: ... and a problem without a collision-free KKT point found is searched once more from this many starts.
 RETRY_CLEAR_STARTS = 96
 #: Restorations (q_start's, M-weighted, and uniform ones) that look for the closest point to
@@ -247,11 +249,12 @@ def collision_free(problem: Problem, options: dict, generator: torch.Generator) 
     KKT point of the constrained problem, or is dropped. Starts merged on their way to a
     minimum stopped on the constraint: from there (where clear) and from q_start the
     refinement follows the descent path until it meets an obstacle, then slides along it.
-    The search is multistart's, global in the same sense. A problem left without a
+    The search is multistart's, global in the same sense, with TOUCHED_STARTS more starts
+    where the cheapest minimum collides (`_search_touched`). A problem left without a
     collision-free KKT point is searched once more with RETRY_CLEAR_STARTS starts
     (`_retry_without_goal`).
     """
-    found, present = multistart(problem, options, generator)
+    found, present = _search_touched(problem, *multistart(problem, options, generator), options, generator)
     n, k = present.shape
     owners = torch.arange(n, device=present.device).repeat_interleave(k)
     on = present.flatten() & (problem.take(owners).constraint.linearize(problem.robot, found.q).residual.abs().amax(-1) <= FEASIBILITY_TOL)
@@ -279,21 +282,61 @@ def collision_free(problem: Problem, options: dict, generator: torch.Generator) 
         problem.take(rows_of), torch.cat([found.q[again_rows], problem.q_start[problems]]),
         max_iter=options["max_iter"], tol=options["tol"], owners=rows_of,
     )
+    fields = {}
+    for name in ("q", "cost", "feasible", "converged"):
+        value = getattr(found, name).clone()
+        value[again_rows] = getattr(again, name)[: len(again_rows)]
+        fields[name] = value
+    redone = torch.zeros_like(hits)
+    redone[again_rows] = True
+    fields["feasible"] = fields["feasible"] & (~hits | redone)  # a point that collides and was not refined again is no goal
+    tail = Refinement(*(getattr(again, name)[len(again_rows):] for name in ("q", "cost", "feasible", "converged")))
+    joined, present = _widened(Refinement(**fields), present, problems, tail, torch.ones(len(problems), 1, dtype=torch.bool, device=present.device))
+    return _retry_without_goal(problem, joined, present, options, generator)
+
+
+def _search_touched(problem: Problem, found: Refinement, present: torch.Tensor, options: dict, generator: torch.Generator
+                    ) -> tuple[Refinement, torch.Tensor]:
+    """`found` (N * K refinements) with the problems whose cheapest minimum collides searched
+    from E = min(TOUCHED_STARTS, n_starts - 1) more starts (3/4 in the metric ellipsoid of
+    q_start's minimum, or of the cheapest one where q_start found none, the rest uniform):
+    K + E places each (a single start stays a local solve).
+
+    There the goal is the cheapest clear minimum, or a colliding one pushed out to contact:
+    often in a basin other than the global one, which 24 starts find less often (for four
+    goals they missed in the bookshelf, 3-12% of the ellipsoid's starts descend into the goal's basin).
+    """
+    n, k = present.shape
+    minima = torch.where(found.feasible, found.cost, torch.inf).view(n, k)
+    cheapest = minima.argmin(-1)
+    touched = torch.isfinite(minima.amin(-1)) & problem.clearance.collides(found.q.view(n, k, -1)[torch.arange(n), cheapest])
+    rows = touched.nonzero().squeeze(-1)
+    count = min(TOUCHED_STARTS, int(options["n_starts"]) - 1)
+    if len(rows) == 0 or count <= 0:
+        return found, present
+    sub = problem.take(rows)
+    radius2 = torch.where(torch.isfinite(minima[rows, 0]), minima[rows, 0], minima[rows].amin(-1))
+    n_uniform = count // 4
+    seeds = torch.cat([ellipsoid_seeds(sub, radius2, count - n_uniform, generator), uniform_seeds(sub, n_uniform, generator)], 1)
+    every = torch.ones(len(rows), count, dtype=torch.bool, device=seeds.device)
+    return _widened(found, present, rows, refine_starts(sub, seeds, every, options, merge=True), every)
+
+
+def _widened(found: Refinement, present: torch.Tensor, rows: torch.Tensor, extra: Refinement, extra_present: torch.Tensor
+             ) -> tuple[Refinement, torch.Tensor]:
+    """`found` (N * K) and `present` (N, K) with the refinements `extra` (R * E) of problems `rows`
+    (R,) as E more places each, absent (+inf, infeasible) in the other problems."""
+    n, k = present.shape
+    width = extra_present.shape[1]
     fields = []
     for name, fill in (("q", 0.0), ("cost", torch.inf), ("feasible", False), ("converged", False)):
-        value, new = getattr(found, name).clone(), getattr(again, name)
-        value[again_rows] = new[: len(again_rows)]
-        if name == "feasible":  # a point that collides and was not refined again is no goal
-            redone = torch.zeros_like(hits)
-            redone[again_rows] = True
-            value = value & (~hits | redone)
-        tail = torch.full((n, 1, *value.shape[1:]), fill, dtype=value.dtype, device=value.device)
-        tail[problems, 0] = new[len(again_rows) :]
+        value, new = getattr(found, name), getattr(extra, name)
+        tail = torch.full((n, width, *new.shape[1:]), fill, dtype=new.dtype, device=new.device)
+        tail[rows] = new.view(len(rows), width, *new.shape[1:])
         fields.append(torch.cat([value.view(n, k, *value.shape[1:]), tail], 1).flatten(0, 1))
-    extra_present = torch.zeros(n, 1, dtype=torch.bool, device=present.device)
-    extra_present[problems] = True
-    joined, present = Refinement(*fields), torch.cat([present, extra_present], 1)
-    return _retry_without_goal(problem, joined, present, options, generator)
+    more = torch.zeros(n, width, dtype=torch.bool, device=present.device)
+    more[rows] = extra_present
+    return Refinement(*fields), torch.cat([present, more], 1)
 
 
 def _retry_without_goal(problem: Problem, found: Refinement, present: torch.Tensor, options: dict, generator: torch.Generator
