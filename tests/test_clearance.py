@@ -81,17 +81,22 @@ def test_obstacle_clearance_curvature_matches_finite_differences(name, planar3, 
     assert checked > 0.5 * robot.dof * h.numel()
 
 
+def every_row_everywhere(robot, count: int, seed: int):
+    """The robot in `scene_with_everything`: the scene, its rule, `count` sampled configurations
+    and every inequality's index for each (N, K)."""
+    scene = scene_with_everything(robot.workspace_dim)
+    rule = Clearance(robot, scene)
+    q = robot.sample(count, gen(seed))
+    return robot, scene, rule, q, torch.arange(len(rule)).expand(len(q), -1)
+
+
 @pytest.mark.parametrize("name", ["planar3", "jaco7"])
 def test_end_rows_are_the_capsule_ends_distances_to_each_box(name, planar3, jaco7):
     """An end row is the end's signed distance to its box (the box's own `signed_distance`) minus
     the capsule's radius, never below the capsule's row, with the finite differences' Jacobian;
     two capsules of one radius that share an end share its row."""
-    robot = {"planar3": planar3, "jaco7": jaco7}[name]
-    scene = scene_with_everything(robot.workspace_dim)
-    rule = Clearance(robot, scene)
-    q = robot.sample(300, gen(12))
+    robot, scene, rule, q, rows = every_row_everywhere({"planar3": planar3, "jaco7": jaco7}[name], 300, 12)
     k = len(rule)
-    rows = torch.arange(k).expand(len(q), -1)
     ends = rule.end_rows(rows)  # (N, K, 2)
     boxes = [o for o in scene.obstacles if isinstance(o, Box)]
     is_box = [n.split(": capsule ")[0] in {b.name for b in boxes} for n in rule.names]
@@ -124,12 +129,8 @@ def test_ends_of_holds_an_end_where_the_capsule_is_nearest_or_deepest_there(name
     """`ends_of` replaces a capsule-box row by an end row only where that end is where the
     capsule's distance is met: the same value and gradient (apart: the nearest point, found by
     sampling along the segment, is the end; meeting the box: the end is as deep as the segment)."""
-    robot = {"planar3": planar3, "jaco7": jaco7}[name]
-    scene = scene_with_everything(robot.workspace_dim)
-    rule = Clearance(robot, scene)
-    q = robot.sample(400, gen(13))
+    robot, scene, rule, q, rows = every_row_everywhere({"planar3": planar3, "jaco7": jaco7}[name], 400, 13)
     k = len(rule)
-    rows = torch.arange(k).expand(len(q), -1)
     mapped = rule.ends_of(q, rows)
     h, dh = rule.selected(q, rows)
     hm, dhm = rule.selected(q, mapped)

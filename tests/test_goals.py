@@ -128,13 +128,19 @@ def test_unconstrained_optimum_collides_and_the_goal_is_a_kkt_point(planar3, blo
     assert float(goal.cost) <= reference + 1e-9 and reference - float(goal.cost) < 1e-4
 
 
-def test_jaco7_goal_in_the_bookshelf_is_a_kkt_point_that_slsqp_cannot_improve(jaco7):
+def bookshelf_problems(jaco7, count: int, seed: int):
+    """The bookshelf, its collision rule (collision_free=True), up to `count` starts clear of it
+    (of 400 sampled) and a book for each to reach."""
     shelf = SCENES["bookshelf"]()
     rule = collision_rule(jaco7, {**DEFAULTS, "collision_free": True, "scene": shelf})
-    starts = jaco7.sample(400, gen(7))
-    starts = starts[~rule.collides(starts)][:24]
+    starts = jaco7.sample(400, gen(seed))
+    starts = starts[~rule.collides(starts)][:count]
     books = torch.tensor(shelf.targets, dtype=torch.float64)
-    target = books[torch.arange(len(starts)) % len(books)]
+    return shelf, rule, starts, books[torch.arange(len(starts)) % len(books)]
+
+
+def test_jaco7_goal_in_the_bookshelf_is_a_kkt_point_that_slsqp_cannot_improve(jaco7):
+    shelf, rule, starts, target = bookshelf_problems(jaco7, 24, 7)
     M = random_metrics(len(starts), 7, seed=8)
     free = metriclearn.project(jaco7, M, starts, EndEffectorPosition(target))
     goal = metriclearn.project(jaco7, M, starts, EndEffectorPosition(target), collision_free=True, scene=shelf)
@@ -267,12 +273,7 @@ def test_a_dataset_stores_its_scene(tmp_path, planar3, planar3_dataset):
 def test_problems_whose_cheapest_minimum_collides_get_more_starts(jaco7):
     """The collision-free search's extra starts (`methods._search_touched`): TOUCHED_STARTS more
     places for exactly the problems whose cheapest minimum collides, refined onto the target."""
-    shelf = SCENES["bookshelf"]()
-    rule = collision_rule(jaco7, {**DEFAULTS, "collision_free": True, "scene": shelf})
-    starts = jaco7.sample(400, gen(31))
-    starts = starts[~rule.collides(starts)][:12]
-    books = torch.tensor(shelf.targets, dtype=torch.float64)
-    target = books[torch.arange(len(starts)) % len(books)]
+    shelf, rule, starts, target = bookshelf_problems(jaco7, 12, 31)
     problem = Problem.build(jaco7, random_metrics(len(starts), 7, 32), starts, EndEffectorPosition(target), torch.Size([len(starts)]), rule)
     options = dict(DEFAULTS)
     found, present = methods.multistart(problem, options, gen(33))
