@@ -14,10 +14,11 @@ Each inequality is a signed distance in metres (negative: collision):
   `scene.boxes_segment_clearance`), which tells a push out of collision which way to go.
 
 A configuration collides when any h_k < 0; its clearance is min_k h_k. Beyond those K, the
-end rows (`contact_names`): each capsule end's signed distance to each box minus the capsule's
-radius. Never below their capsule's own, they decide nothing; a contact holds one in place of
-its capsule's where that distance is met at the end (`ends_of`), smooth where the capsule's is
-not (lying flat on a face, the nearest point jumps from end to end).
+end and edge rows (`contact_names`): each capsule end's signed distance to each box, and each
+capsule's distance to each box edge (a corner in 2-D), minus the capsule's radius. Never below
+their capsule's own, they decide nothing; a contact holds one in place of its capsule's where
+that distance is met at the end or the edge (`pieces`), smooth where the capsule's is not
+(lying flat on a face, its nearest point jumps from end to end; see `box_pieces`).
 
 The Jacobian of a distance between closest points is the unit normal times the closest
 points' Jacobians (the closest points' own motion along the surfaces does not change the
@@ -44,16 +45,15 @@ import torch
 from metriclearn.robots import Robot
 from metriclearn.robots.collision import segment_closest
 from metriclearn.robots.link_points import LinkPoints, link_points
-from metriclearn.scene import GRAZING, Box, Scene, Sphere, boxes_point_clearance, boxes_segment_clearance, pack_boxes, spheres_segment_clearance
+from metriclearn.box_pieces import BOX_EDGE, BOX_END, piece_rows
+from metriclearn.scene import Box, Scene, Sphere, boxes_point_clearance, boxes_segment_clearance, pack_boxes, spheres_segment_clearance
 
-__all__ = ["Clearance", "NEAR", "END_TIE", "SELF", "FLOOR", "SPHERE", "BOX", "BOX_END"]
+__all__ = ["Clearance", "NEAR", "SELF", "FLOOR", "SPHERE", "BOX"]
 
-#: Where a segment meets a box, an end this close (metres) to its depth is where it is met (`Clearance.ends_of`).
-END_TIE = 1e-12
 #: Box pairs whose bounding boxes lie farther apart than this (metres) are not measured exactly.
 NEAR = 0.05
-#: The kinds of inequality (BOX_END: the end rows, which contacts hold, `Clearance.ends_of`).
-SELF, FLOOR, SPHERE, BOX, BOX_END = 0, 1, 2, 3, 4
+#: The kinds of inequality (and of the contacts' pieces, `box_pieces.BOX_END` and `BOX_EDGE`).
+SELF, FLOOR, SPHERE, BOX = 0, 1, 2, 3
 
 
 class Clearance:
@@ -89,21 +89,10 @@ class Clearance:
                 table.append((kind, number, c))
                 names.append(f"{o.name}: capsule {c}")
         self.names = tuple(names)
-        # The end rows, after the K inequalities: a capsule end's distance to a box minus the
-        # capsule's radius, (BOX_END, box, 2 * capsule + end). Never below its capsule's row, they
-        # are no constraints of their own; a contact holds them (`ends_of`) where the capsule's
-        # nearest point is an end: smooth where the capsule's own distance has a kink (lying flat).
-        ends = [(row, e) for row, (kind, _, _) in enumerate(table) if kind == BOX for e in (0, 1)]
-        end_names = [f"{names[row]} end {e}" for row, e in ends]
-        # Two capsules of one radius sharing an end measure it with one row (the first).
-        first_row = {}
-        self._box_ends = torch.full((len(table) + len(ends), 2), -1, dtype=torch.long)
-        for j, (row, e) in enumerate(ends):
-            _, box, c = table[row]
-            self._box_ends[row, e] = first_row.setdefault((box, caps[c][e], caps[c][2]), len(table) + j)
-        table = table + [(BOX_END, table[row][1], 2 * table[row][2] + e) for row, e in ends]
-        #: Every inequality a contact can hold: `names`, then the end rows.
-        self.contact_names = self.names + tuple(end_names)
+        self._pieces = piece_rows(table, names, caps, boxes, robot.workspace_dim, BOX)
+        #: Every inequality a contact can hold: `names`, then the end and edge rows (`box_pieces`).
+        self.contact_names = self.names + tuple(self._pieces.names)
+        table = table + self._pieces.rows
         self._table = torch.tensor(table, dtype=torch.long).reshape(-1, 3)
         self._ends = torch.tensor([(i0, i1) for i0, i1, _ in caps], dtype=torch.long)
         self._radii = torch.tensor([r for _, _, r in caps], dtype=torch.float64)
@@ -146,32 +135,22 @@ class Clearance:
 
     def end_rows(self, index: torch.Tensor) -> torch.Tensor:
         """The two end rows of each capsule-box inequality of `index` (...): (..., 2), -1 elsewhere."""
-        table = self._box_ends.to(index.device)
+        table = self._pieces.ends.to(index.device)
         return torch.where((index >= 0).unsqueeze(-1), table[index.clamp_min(0)], -1)
 
-    def ends_of(self, q: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
-        """`index` (N, S) with each capsule-box inequality met at an end of the capsule at q (N, d)
-        replaced by that end's row: the same value and gradient there, smooth where the capsule's
-        own distance has a kink (a capsule lying flat on a face, its nearest point jumping between
-        its ends; an end dipped into a board, the separating axis switching). Apart, the nearest
-        point is the end (an edge under the capsule's inside keeps its row); where the segment
-        meets the box, the end is as deep as the segment (to END_TIE)."""
-        ends = self.end_rows(index)  # (N, S, 2)
-        r, slot = (ends[..., 0] >= 0).nonzero().unbind(-1)
+    def pieces(self, q: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+        """`index` (N, S) with each capsule-box inequality replaced by the smooth piece of it met at
+        q (N, d): an end's or an edge's row, with the same value and gradient there
+        (`box_pieces.PieceRows.pieces`); other rows kept."""
+        kind, box, capsule = self._table.to(q.device)[index.clamp_min(0)].unbind(-1)
+        r, slot = ((kind == BOX) & (index >= 0)).nonzero().unbind(-1)
         if len(r) == 0:
             return index
-        _, box, capsule = self._table.to(q.device)[index[r, slot]].unbind(-1)
         points = link_points(self.robot, q, jacobian=False).points
-        tips = self._ends.to(q.device)[capsule]
-        centers, half, rotation = (x.to(q.device) for x in self._boxes)
-        a, b = points[r, tips[:, 0]], points[r, tips[:, 1]]
-        distance, _, _, s, _ = boxes_segment_clearance(a, b, box, centers, half, rotation)
-        depth = torch.stack([boxes_point_clearance(p, box, centers, half, rotation)[0] for p in (a, b)], -1)
-        apart = distance > GRAZING
-        tie = torch.where(apart[:, None], torch.stack([s == 0, s == 1], -1), (depth - distance[:, None]).abs() <= END_TIE)
+        tips = self._ends.to(q.device)[capsule[r, slot]]
         out = index.clone()
-        pick = torch.where(tie[:, 0], ends[r, slot, 0], ends[r, slot, 1])
-        out[r[tie.any(-1)], slot[tie.any(-1)]] = pick[tie.any(-1)]
+        out[r, slot] = self._pieces.pieces(index[r, slot], box[r, slot], points[r, tips[:, 0]], points[r, tips[:, 1]],
+                                           tuple(x.to(q.device) for x in self._boxes))
         return out
 
     def __call__(self, q: torch.Tensor) -> torch.Tensor:
@@ -193,7 +172,7 @@ class Clearance:
         capsules at their shared end gives two equal clearances with equal gradients; holding both
         would make the contacts' Jacobian singular."""
         kind, first, _ = self._table.to(h.device).unbind(-1)
-        box = (kind == BOX) | (kind == BOX_END)
+        box = (kind == BOX) | (kind == BOX_END) | (kind == BOX_EDGE)
         obstacle = torch.where(box, BOX * len(self._table) + first, torch.where(kind == SPHERE, SPHERE * len(self._table) + first, -1))
         index = held.clamp_min(0)
         k = h.shape[-1]
@@ -313,6 +292,25 @@ class Clearance:
             distance, normal, turning = boxes_point_clearance(points[r, p], o, centers, half, rotation)
             put(m, distance - radii[c], lambda: (normal.unsqueeze(-1) * point_jac[r, p]).sum(-2))
             bend(m, [(torch.ones_like(distance), p, normal)], lambda: (point_jac[r, p], turning))
+        m = kind == BOX_EDGE
+        if m.any():
+            per = self._pieces.edges.shape[1]
+            r, o, c, f = row[m], first[m], second[m] // per, second[m] % per
+            edge = self._pieces.edges.to(q.device)[o, f]  # (M, 2, k)
+            a, b = segment(r, c)
+            distance, s, t = segment_closest(a, b, edge[:, 0], edge[:, 1])
+            u = edge[:, 1] - edge[:, 0]
+            normal = (a + s[:, None] * (b - a) - edge[:, 0] - t[:, None] * u) / distance.clamp_min(1e-300)[:, None]
+            put(m, distance - radii[c], lambda: (normal.unsqueeze(-1) * along(r, c, s)).sum(-2))
+
+            def turning():
+                # The distance to a line: (I - n n^T - e e^T) / distance, e along the edge (inside it).
+                unit = u / u.norm(dim=-1, keepdim=True).clamp_min(1e-300)
+                inside = ((t > 0) & (t < 1))[:, None, None]
+                along_edge = torch.where(inside, unit.unsqueeze(-1) * unit.unsqueeze(-2), 0.0) / distance.clamp_min(1e-9)[:, None, None]
+                return along(r, c, s), between_points(normal, distance) - along_edge
+
+            bend(m, [(1 - s, ends[c, 0], normal), (s, ends[c, 1], normal)], turning, (c, s, normal))
         return (values, rows_out, curvature) if second_order else (values, rows_out)
 
     def _boxes_into(self, m, row, first, second, segment, along, by_ends, put, bend, near, q) -> None:

@@ -13,6 +13,7 @@ import torch
 from checks import assert_close, autograd_jacobian, gen
 
 from metriclearn import MetricLearnError
+from metriclearn.box_pieces import BOX_EDGE, BOX_END
 from metriclearn.clearance import Clearance
 from metriclearn.robots.link_points import link_points
 from metriclearn.scene import SCENES, Box, Scene, Sphere, boxes_segment_clearance, pack_boxes
@@ -125,20 +126,48 @@ def test_end_rows_are_the_capsule_ends_distances_to_each_box(name, planar3, jaco
 
 
 @pytest.mark.parametrize("name", ["planar3", "jaco7"])
-def test_ends_of_holds_an_end_where_the_capsule_is_nearest_or_deepest_there(name, planar3, jaco7):
-    """`ends_of` replaces a capsule-box row by an end row only where that end is where the
-    capsule's distance is met: the same value and gradient (apart: the nearest point, found by
-    sampling along the segment, is the end; meeting the box: the end is as deep as the segment)."""
+def test_edge_rows_are_the_capsules_distances_to_each_box_edge(name, planar3, jaco7):
+    """An edge row is the capsule's distance to one edge of its box (a corner in 2-D) minus its
+    radius: never below the capsule's row (the edge is on the box), the edges on the boxes'
+    surfaces, and the Jacobian that of finite differences."""
+    robot, scene, rule, q, rows = every_row_everywhere({"planar3": planar3, "jaco7": jaco7}[name], 200, 14)
+    k, dim = len(rule), robot.workspace_dim
+    boxes = [o for o in scene.obstacles if isinstance(o, Box)]
+    for b, box in enumerate(boxes):
+        edges = rule._pieces.edges[b]  # (F, 2, k)
+        assert len(edges) == (12 if dim == 3 else 4)
+        assert_close(box.signed_distance(edges.reshape(-1, dim)), torch.zeros(2 * len(edges), dtype=torch.float64), atol=1e-12)
+        middle = box.signed_distance(edges.mean(1))
+        assert_close(middle, torch.zeros_like(middle), atol=1e-12)  # along the surface: an edge, not a diagonal
+    edge_rows = torch.tensor([i for i, n in enumerate(rule.contact_names) if " edge " in n])
+    owner = torch.tensor([rule.names.index(rule.contact_names[i].rsplit(" edge ", 1)[0]) for i in edge_rows.tolist()])
+    index = edge_rows.expand(len(q), -1)
+    h, dh = rule.selected(q, index)
+    assert (h >= rule.values_of(q, owner.expand(len(q), -1)) - 1e-15).all()
+    eps = 1e-6
+    for i in range(robot.dof):
+        step = torch.zeros(robot.dof, dtype=torch.float64)
+        step[i] = eps
+        fd = (rule.values_of(q + step, index) - rule.values_of(q - step, index)) / (2 * eps)
+        smooth = h > 1e-4
+        assert_close(dh[..., i][smooth], fd[smooth], atol=1e-7)
+
+
+@pytest.mark.parametrize("name", ["planar3", "jaco7"])
+def test_pieces_hold_the_end_or_edge_where_the_capsules_distance_is_met(name, planar3, jaco7):
+    """`pieces` replaces a capsule-box row by an end's or an edge's row only where that piece is
+    where the capsule's distance is met: the same value and gradient. Where sampling along the
+    segment finds the nearest point inside it (apart), never by an end's row."""
     robot, scene, rule, q, rows = every_row_everywhere({"planar3": planar3, "jaco7": jaco7}[name], 400, 13)
     k = len(rule)
-    mapped = rule.ends_of(q, rows)
+    mapped = rule.pieces(q, rows)
     h, dh = rule.selected(q, rows)
     hm, dhm = rule.selected(q, mapped)
     changed = mapped != rows
-    assert changed.sum() > 100 and (mapped[changed] >= k).all()
+    kind = rule._table[:, 0]
+    assert (kind[mapped[changed]] == BOX_END).sum() > 100 and (kind[mapped[changed]] == BOX_EDGE).sum() > 20
     assert_close(hm[changed], h[changed], atol=1e-12)
     assert_close(dhm[changed], dh[changed], atol=1e-9)
-    # Apart and nearest inside the segment (sampled): the row is kept.
     boxes = {b.name: b for b in scene.obstacles if isinstance(b, Box)}
     points, grid, inside = robot.points(q), torch.linspace(0, 1, 2001, dtype=torch.float64), 0
     for row, name_ in enumerate(rule.names):
@@ -149,7 +178,7 @@ def test_ends_of_holds_an_end_where_the_capsule_is_nearest_or_deepest_there(name
         along = boxes[name_.split(": capsule ")[0]].signed_distance(a[:, None] + grid[None, :, None] * (b - a)[:, None])
         nearest = along.argmin(-1)
         interior = (along.amin(-1) > 1e-6) & (nearest > 20) & (nearest < len(grid) - 21) & (along[:, [0, -1]].amin(-1) > along.amin(-1) + 1e-6)
-        assert not changed[interior, row].any()
+        assert (kind[mapped[interior, row]] != BOX_END).all()
         inside += int(interior.sum())
     assert inside > 20
 

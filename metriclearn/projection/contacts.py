@@ -215,7 +215,7 @@ def refine_clear(problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: floa
     clearance = problem.clearance
     n, d = q0.shape
     r = problem.constraint.size(problem.robot)
-    held = clearance.ends_of(q0, _hold_worst(torch.full((n, slots(problem.robot, problem.constraint)), -1, dtype=torch.long, device=q0.device), clearance.values(q0)))
+    held = clearance.pieces(q0, _hold_worst(torch.full((n, slots(problem.robot, problem.constraint)), -1, dtype=torch.long, device=q0.device), clearance.values(q0)))
     sub = _with_contacts(problem, held)
     held, fresh = sub.constraint.slots, sub.constraint.fresh  # revised in place as rows finish
     runs = torch.ones(n, dtype=torch.long, device=q0.device)
@@ -264,9 +264,9 @@ def refine_clear(problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: floa
         slots_now = _hold_worst(slots_now, torch.where(violated, h, torch.where(stopped, -1.0, torch.inf)))
         added = slots_now != kept
         new = added.any(-1).nonzero().squeeze(-1)
-        if len(new):  # held as an end row where it is met at a capsule end, where it was measured
+        if len(new):  # held as the smooth piece met where it was measured (`Clearance.pieces`)
             at = torch.where(collides[new, None], q[new], part.q_start[new] + refused[new])
-            slots_now[new] = _distinct(torch.where(added[new], clearance.ends_of(at, torch.where(added[new], slots_now[new], -1)), slots_now[new]))
+            slots_now[new] = _distinct(torch.where(added[new], clearance.pieces(at, torch.where(added[new], slots_now[new], -1)), slots_now[new]))
         held[rows[again]], fresh[rows[again]] = slots_now[again], (slots_now != kept)[again]
         runs[rows[again]] += 1
         return again, ~collides
