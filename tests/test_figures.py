@@ -182,7 +182,7 @@ def test_saving_twice_gives_the_same_bytes_and_no_dates(tmp_path, planar3):
                 "grid": metric_grid([("a", PLANAR_M), ("b", torch.eye(3, dtype=torch.float64))])}
 
     first = {name: save_figure(figure, tmp_path / f"first_{name}") for name, figure in figures().items()}
-    second = {name: save_figure(figure, tmp_path / f"second_{name}", dpi=150) for name, figure in figures().items()}
+    second = {name: save_figure(figure, tmp_path / "not" / "yet" / f"second_{name}", dpi=150) for name, figure in figures().items()}  # folders made
     for name in first:
         for a, b in zip(first[name], second[name]):
             assert a.read_bytes() == b.read_bytes(), a

@@ -37,14 +37,16 @@ def png_bytes(figure: Figure, dpi: int = 150) -> bytes:
 
 
 def save_png(figure: Figure, path: str | Path, dpi: int = 150) -> Path:
-    """Write `figure` as a PNG at `path` (`png_bytes`); returns the path."""
+    """Write `figure` as a PNG at `path` (`png_bytes`), its folder made where missing; returns the path."""
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_bytes(png_bytes(figure, dpi))
     return path
 
 
 def save_figure(figure: Figure, path_stem: str | Path, dpi: int = 150) -> tuple[Path, Path]:
-    """Write `figure` as ``<path_stem>.png`` (at `dpi`) and ``<path_stem>.pdf``; returns both paths."""
+    """Write `figure` as ``<path_stem>.png`` (at `dpi`) and ``<path_stem>.pdf``, the folder made
+    where missing; returns both paths."""
     stem = Path(path_stem)
     png, pdf = stem.with_name(stem.name + ".png"), stem.with_name(stem.name + ".pdf")
     save_png(figure, png, dpi)
