@@ -22,10 +22,10 @@ that distance is met at the end or the edge (`pieces`), smooth where the capsule
 
 The Jacobian of a distance between closest points is the unit normal times the closest
 points' Jacobians (the closest points' own motion along the surfaces does not change the
-distance to first order); it is checked against finite differences in the tests. So are the obstacles' second
-derivatives, which the collision-free Newton steps use: the points' curvature, the normal's
-turning (about a sphere's centre, a box's edge or corner) and the nearest point sliding along
-the segment.
+distance to first order); it is checked against finite differences in the tests. So are the
+obstacles' second derivatives, which the collision-free Newton steps use: the points'
+curvature, the normal's turning (about a sphere's centre, a box's edge or corner) and the
+nearest point sliding along the segment.
 
 >>> import torch
 >>> from metriclearn import robots, scene
@@ -117,8 +117,8 @@ class Clearance:
         return values.reshape(*batch, k), (rows.reshape(*batch, k, self.robot.dof) if jacobian else None)
 
     def selected(self, q: torch.Tensor, index: torch.Tensor, second_order: bool = False, links: LinkPoints | None = None):
-        """h and dh/dq of inequalities `index` (N, S) (-1: none, zeros; end rows too, `contact_names`)
-        at q (N, d): (N, S), (N, S, d), exact;
+        """h and dh/dq of inequalities `index` (N, S) (-1: none, zeros; the end and edge rows too,
+        `contact_names`) at q (N, d): (N, S), (N, S, d), exact;
         with `second_order` also d2h/dq2 (N, S, d, d): exact for the obstacles and the floor where
         h is twice differentiable; for a capsule pair the closest points are held on their links
         (the normal's turning included, their sliding along the segments not). `links`: q's
@@ -130,13 +130,8 @@ class Clearance:
         return self.linearize(q, jacobian=False)[0]
 
     def values_of(self, q: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
-        """h of inequalities `index` (N, S) (end rows too; -1: zero) at q (N, d), exact: (N, S)."""
+        """h of inequalities `index` (N, S) (the end and edge rows too; -1: zero) at q (N, d), exact: (N, S)."""
         return self._evaluate(q, index, False, near=None)[0]
-
-    def end_rows(self, index: torch.Tensor) -> torch.Tensor:
-        """The two end rows of each capsule-box inequality of `index` (...): (..., 2), -1 elsewhere."""
-        table = self._pieces.ends.to(index.device)
-        return torch.where((index >= 0).unsqueeze(-1), table[index.clamp_min(0)], -1)
 
     def pieces(self, q: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
         """`index` (N, S) with each capsule-box inequality replaced by the smooth piece of it met at

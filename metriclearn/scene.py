@@ -126,11 +126,16 @@ def boxes_point_clearance(p: torch.Tensor, index: torch.Tensor, centers: torch.T
     rot, e = rotation[index], half[index]
     local = ((p - centers[index]).unsqueeze(-2) @ rot).squeeze(-2)
     distance, normal = _box_local(local, e)
-    clamped = torch.diag_embed((local.abs() > e).to(p.dtype))
-    turning = (clamped - normal.unsqueeze(-1) * normal.unsqueeze(-2)) / distance.clamp_min(1e-9)[:, None, None]
-    turning = torch.where((distance <= 0)[:, None, None], 0.0, turning)
     to_base = rot.transpose(-1, -2)
-    return distance, (normal.unsqueeze(-2) @ to_base).squeeze(-2), rot @ turning @ to_base
+    return distance, (normal.unsqueeze(-2) @ to_base).squeeze(-2), rot @ _turning(local, e, distance, normal) @ to_base
+
+
+def _turning(nearest: torch.Tensor, e: torch.Tensor, distance: torch.Tensor, normal: torch.Tensor) -> torch.Tensor:
+    """The box distance's Hessian in box coordinates at points `nearest` (M, k) of half extents e:
+    (C - n n^T) / distance, C the clamped coordinates; zero where distance <= 0 (inside or touching)."""
+    clamped = torch.diag_embed((nearest.abs() > e).to(nearest.dtype))
+    turning = (clamped - normal.unsqueeze(-1) * normal.unsqueeze(-2)) / distance.clamp_min(1e-9)[:, None, None]
+    return torch.where((distance <= 0)[:, None, None], 0.0, turning)
 
 
 #: Segments this close to a box (metres) are tested for overlap too (`boxes_segment_clearance`).
@@ -178,8 +183,6 @@ def boxes_segment_clearance(
     s = _nearest_parameter(la, lu, e).unsqueeze(-1)
     nearest = la + s * lu
     distance, normal = _box_local(nearest, e)
-    clamped = torch.diag_embed((nearest.abs() > e).to(la.dtype))
-    turning = (clamped - normal.unsqueeze(-1) * normal.unsqueeze(-2)) / distance.clamp_min(1e-9)[:, None, None]
     grad_a, grad_b = (1 - s) * normal, s * normal
     # Only a segment that meets its box can overlap it (elsewhere an axis separates them; the
     # margin covers round-off of a segment grazing it).
@@ -189,7 +192,7 @@ def boxes_segment_clearance(
         pierced = depth > 0
         inside = meets[pierced]
         distance[inside], grad_a[inside], grad_b[inside] = -depth[pierced], depth_a[pierced], depth_b[pierced]
-    turning = torch.where((distance <= 0)[:, None, None], 0.0, turning)  # pierced or touching: no turning
+    turning = _turning(nearest, e, distance, normal)  # pierced or touching: no turning
     to_base = rot.transpose(-1, -2)
     return (distance, (grad_a.unsqueeze(-2) @ to_base).squeeze(-2), (grad_b.unsqueeze(-2) @ to_base).squeeze(-2),
             s.squeeze(-1), rot @ turning @ to_base)

@@ -98,7 +98,7 @@ def test_end_rows_are_the_capsule_ends_distances_to_each_box(name, planar3, jaco
     two capsules of one radius that share an end share its row."""
     robot, scene, rule, q, rows = every_row_everywhere({"planar3": planar3, "jaco7": jaco7}[name], 300, 12)
     k = len(rule)
-    ends = rule.end_rows(rows)  # (N, K, 2)
+    ends = rule._pieces.ends[rows]  # (N, K, 2): each row's two end rows, -1 where it has none
     boxes = [o for o in scene.obstacles if isinstance(o, Box)]
     is_box = [n.split(": capsule ")[0] in {b.name for b in boxes} for n in rule.names]
     assert ((ends[0] >= 0).all(-1) == torch.tensor(is_box)).all() and (ends[0] >= k).all(-1).sum() == sum(is_box)
