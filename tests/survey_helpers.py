@@ -86,10 +86,20 @@ class Server:
         _, stderr = self.process.communicate(timeout=10)
         return stderr
 
-    def session(self, participant_id: str) -> str:
+    def start(self, participant_id: str) -> dict:
+        """A new participant's session: the reply with its token and the plan the server dealt."""
         status, reply = post(f"{self.url}/api/session", {"participant_id": participant_id, "token": None})
         assert status == 200, reply
-        return reply["token"]
+        return reply
+
+    def session(self, participant_id: str) -> str:
+        return self.start(participant_id)["token"]
+
+
+def dealt(plan: list[dict], question_id: int) -> tuple[tuple[int, ...], int]:
+    """The choice order and question position a plan dealt for a question."""
+    page = next(p for p in plan if p["kind"] == "question" and p["question_id"] == question_id)
+    return tuple(page["choice_order"]), page["question_position"]
 
 
 def survey_command(*args: str) -> tuple[int, str, str]:

@@ -126,3 +126,24 @@ def test_a_participant_completes_the_served_and_the_static_survey_and_both_train
     assert result.returncode == 0, result.stderr[-3000:]
     fits = [json.loads(path.read_text()) for path in sorted(runs.glob("*/metrics.json"))]
     assert len(fits) == 2 and all(fit["n_questions"] == 2 for fit in fits), fits
+
+
+def test_html_comment_and_script_openers_in_the_survey_texts_leave_the_page_working(browser, tmp_path):
+    # "<!--<script>" inside a script element's text puts HTML's parser in a state where the next "</script>" no longer
+    # ends it: the page's own scripts would be swallowed and the page stay blank.
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    dataset = small_dataset(tmp_path / "small")
+    config = tmp_path / "survey.yaml"
+    config.write_text("title: 'Arms <!--<script>'\nconsent_button: 'I agree <!--<script>'\n"
+                      "prompts: {closeness: 'Which is <!--<script> closest? </script><script>window.hacked=1</script>'}\n")
+    site = tmp_path / "site"
+    result = subprocess.run([*SURVEY, "build", str(dataset), "--out", str(site), "--config", str(config)],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    browser.get(f"{(site / 'index.html').as_uri()}?participant=carol")
+    button = WebDriverWait(browser, 20).until(lambda d: next((b for b in d.find_elements(By.TAG_NAME, "button")
+                                                              if b.text.startswith("I agree")), False))
+    assert button.is_displayed()  # texts are HTML: the button shows "I agree", its comment hidden
+    assert browser.execute_script("return window.hacked === undefined && typeof initJsPsych === 'function'")

@@ -35,7 +35,7 @@ def test_pictures_are_deterministic_and_stale_ones_are_refused(dataset, tmp_path
     assert len({before[f"q0_choice{j}.png"] for j in range(4)}) == 4  # the choices differ, so do their pictures
 
     (copy / "stimuli" / "q1_choice2.png").write_bytes(before["q1_choice0.png"])
-    with pytest.raises(MetricLearnError, match=r"q1_choice2.png: missing or changed .* `metriclearn-survey render"):
+    with pytest.raises(MetricLearnError, match=r"q1_choice2.png: missing, a link, or changed .* `metriclearn-survey render"):
         site_files(copy, load_config(None, CRITERIA), "static")
     write_dataset(copy, data.questions.iloc[:3], data.responses, data.metadata, overwrite=True)
     with pytest.raises(MetricLearnError, match="drawn from another questions.csv"):
@@ -121,7 +121,7 @@ def test_import_refuses_answers_of_another_survey_and_a_participant_twice(datase
     (tmp_path / "broken.json").write_text("{")
     for files, message in [(["a.json", "again.json"], "participant 'ann' is also the participant of"),
                            (["other.json"], "answers to another questions.csv"),
-                           (["broken.json"], "broken.json: not a UTF-8 JSON file"),
+                           (["broken.json"], "broken.json: not valid JSON"),
                            (["missing.json"], "answers file .*missing.json' does not exist")]:
         code, _, stderr = survey_command("import", *(tmp_path / f for f in files), "--dataset", dataset, "--out",
                                          tmp_path / "out")

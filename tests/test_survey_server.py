@@ -10,7 +10,7 @@ import urllib.error
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
-from survey_helpers import Server, entry, get, post, small_dataset, survey_command, wait_until
+from survey_helpers import Server, dealt, entry, get, post, small_dataset, survey_command, wait_until
 
 from metriclearn.data import PreferenceDataset, load_dataset
 
@@ -34,7 +34,8 @@ def export(db, out, *extra) -> tuple[int, str, str]:
 def test_bad_posts_are_refused_with_a_message_and_the_server_stays_up(dataset, tmp_path):
     server = Server(dataset, tmp_path / "answers.sqlite")
     try:
-        token = server.session("p01")
+        started = server.start("p01")
+        token, plan = started["token"], started["plan"]
         answers = f"{server.url}/api/answers"
 
         def body(answers_list, attention=(), participant="p01", key=token):
@@ -71,9 +72,10 @@ def test_bad_posts_are_refused_with_a_message_and_the_server_stays_up(dataset, t
         assert "answers[0].position: 4 is out of range; expected an integer in 0..3" in refused["position out of range"][1][1]["error"]
         assert server.alive()
 
-        # the display order is undone: position 0 of order (2, 0, 3, 1) is the dataset's choice 2
-        assert post(answers, body(page(0, 0, order=(2, 0, 3, 1))))[0] == 200
-        status, reply = post(answers, body([entry(0, "closeness", 3)]))
+        # the display order is undone: position 0 of the order the server dealt is that order's first choice
+        order, question_position = dealt(plan, 0)
+        assert post(answers, body(page(0, 0, order, question_position)))[0] == 200
+        status, reply = post(answers, body([entry(0, "closeness", 3, order, question_position)]))
         assert status == 409 and "cannot be changed" in reply["error"]
         status, session = post(f"{server.url}/api/session", {"participant_id": "p01", "token": token})
         assert status == 200 and sorted(map(tuple, session["answered"])) == sorted((0, c) for c in CRITERIA)
@@ -89,7 +91,7 @@ def test_bad_posts_are_refused_with_a_message_and_the_server_stays_up(dataset, t
     code, _, stderr = export(tmp_path / "answers.sqlite", out)
     assert code == 0, stderr
     data = load_dataset(out)
-    assert data.responses[["participant_id", "question_id", "choice"]].drop_duplicates().values.tolist() == [["p01", 0, 2]]
+    assert data.responses[["participant_id", "question_id", "choice"]].drop_duplicates().values.tolist() == [["p01", 0, order[0]]]
     assert data.metadata["simulated"] is False and "ground_truth" not in data.metadata
     assert data.metadata["created"]["command"].startswith("metriclearn-survey export --db")
     code, _, stderr = export(tmp_path / "answers.sqlite", out)
@@ -103,14 +105,15 @@ def test_twenty_four_simultaneous_participants_lose_no_answer(dataset, tmp_path)
     tokens = {}
 
     def participant(name: str) -> list[tuple]:
-        tokens[name] = server.session(name)
+        session = server.start(name)
+        tokens[name] = session["token"]
         start.wait(timeout=30)  # every client has its session: now all post at once
         sent = []
         for k, question_id in enumerate(QUESTIONS):
-            order = tuple((k + j + len(name)) % 4 for j in range(4))
+            order, question_position = dealt(session["plan"], question_id)
             position = (int(name[1:]) + k) % 4
-            status, reply = post(f"{server.url}/api/answers", {"participant_id": name, "token": tokens[name],
-                                                               "answers": page(question_id, position, order, k), "attention": []})
+            status, reply = post(f"{server.url}/api/answers", {"participant_id": name, "token": tokens[name], "attention": [],
+                                                               "answers": page(question_id, position, order, question_position)})
             assert status == 200, reply
             sent += [(name, question_id, c, order[position]) for c in CRITERIA]
         return sent
@@ -141,22 +144,25 @@ def test_twenty_four_simultaneous_participants_lose_no_answer(dataset, tmp_path)
 def test_a_server_killed_mid_survey_keeps_every_acknowledged_answer(dataset, tmp_path):
     db = tmp_path / "answers.sqlite"
     server = Server(dataset, db)
-    tokens = {f"k{n}": server.session(f"k{n}") for n in range(4)}
+    sessions = {f"k{n}": server.start(f"k{n}") for n in range(4)}
+    tokens = {name: session["token"] for name, session in sessions.items()}
     acknowledged, lock, stop = [], threading.Lock(), threading.Event()
 
     def keep_answering(name: str) -> None:
         for k, question_id in enumerate(QUESTIONS):
+            order, question_position = dealt(sessions[name]["plan"], question_id)
             for criterion in CRITERIA:  # one post per answer, so that many are in flight when the kill comes
                 if stop.is_set():
                     return
                 try:
                     status, _ = post(f"{server.url}/api/answers", {"participant_id": name, "token": tokens[name], "attention": [],
-                                                                   "answers": [entry(question_id, criterion, k % 4, question_position=k)]})
+                                                                   "answers": [entry(question_id, criterion, k % 4, order,
+                                                                                     question_position)]})
                 except (OSError, urllib.error.URLError):
                     return  # the server is gone: this answer was never acknowledged
                 if status == 200:
                     with lock:
-                        acknowledged.append((name, question_id, criterion, k % 4))
+                        acknowledged.append((name, question_id, criterion, order[k % 4]))
 
     threads = [threading.Thread(target=keep_answering, args=(name,)) for name in tokens]
     for thread in threads:

@@ -4,9 +4,12 @@ Inside: `render_stimuli` (each question's start and choices as deterministic PNG
 DATASET_DIR/stimuli/, `metriclearn.survey.stimuli`), the survey's texts (`load_config`,
 `metriclearn.survey.config`), the site (`build_site`, `site_files`: index.html, the vendored
 jsPsych and the survey's script, `metriclearn.survey.site`), what the page sends back, checked
-(`metriclearn.survey.answers`), the SQLite answer store (`AnswerStore`,
-`metriclearn.survey.store`), the server (`metriclearn.survey.server`, imported on first use) and
-the collected answers as a dataset folder (`write_collected`, `metriclearn.survey.collected`).
+(`metriclearn.survey.answers`), each participant's plan dealt by the server
+(`metriclearn.survey.plan`), the invited ids (`metriclearn.survey.participants`), the SQLite
+answer store (`AnswerStore`, `metriclearn.survey.store`), the WSGI app
+(`metriclearn.survey.app`) and its waitress server (`metriclearn.survey.server`, imported on
+first use) and the collected answers as a dataset folder (`write_collected`,
+`metriclearn.survey.collected`).
 The command line is `metriclearn-survey` (`metriclearn.survey.command_line`); docs/survey.md
 walks through a study.
 

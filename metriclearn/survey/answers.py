@@ -15,7 +15,7 @@ at once in the answers file a static build offers for download (`read_answers_fi
 >>> key = SurveyKey(questions_sha256="abc", m=3, criteria=("closeness",), question_ids=frozenset({7}))
 >>> entry = {"question_id": 7, "criterion": "closeness", "position": 0, "choice_order": [2, 0, 1],
 ...          "question_position": 0, "rt_ms": 1500.0}
->>> answers, checks = parse_entries({"answers": [entry], "attention": []}, key, "p01", "post")
+>>> answers, checks = parse_entries({"answers": [entry], "attention": []}, key, "p01", "post", attention_checks=2)
 >>> answers[0].choice
 2
 """
@@ -165,9 +165,11 @@ def _answer(where: str, entry: Any, key: SurveyKey, participant_id: str) -> Answ
                   _rt(f"{where}.rt_ms", entry["rt_ms"]))
 
 
-def _check(where: str, entry: Any, key: SurveyKey, participant_id: str) -> AttentionResult:
+def _check(where: str, entry: Any, key: SurveyKey, participant_id: str, attention_checks: int) -> AttentionResult:
     _keys(where, entry, CHECK_KEYS)
-    index = _integer(f"{where}.check_index", entry["check_index"], 0, 1000)
+    if attention_checks == 0:
+        raise SubmissionError(f"{where}: this survey has no attention checks", 422)
+    index = _integer(f"{where}.check_index", entry["check_index"], 0, attention_checks - 1)
     question_id = _question(f"{where}.question_id", entry["question_id"], key)
     order = _order(f"{where}.choice_order", entry["choice_order"], [START_PICTURE, *range(key.m)])
     shown = [j for j in order if j != START_PICTURE]
@@ -187,27 +189,31 @@ def _distinct(where: str, items: list, identity, name: str) -> None:
         seen.add(identity(item))
 
 
-def parse_entries(payload: Mapping[str, Any], key: SurveyKey, participant_id: str,
-                  where: str) -> tuple[list[Answer], list[AttentionResult]]:
-    """The ``answers`` and ``attention`` lists of a submission, checked entry by entry (no repeats within it)."""
+def parse_entries(payload: Mapping[str, Any], key: SurveyKey, participant_id: str, where: str,
+                  attention_checks: int) -> tuple[list[Answer], list[AttentionResult]]:
+    """The ``answers`` and ``attention`` lists of a submission, checked entry by entry (no repeats within it); a
+    check's index is one of the survey config's `attention_checks`."""
     lists = {}
     for name in ("answers", "attention"):
         if not isinstance(payload.get(name), list):
             raise SubmissionError(f"{where}: {name!r} is {payload.get(name)!r}; expected a list (possibly empty)")
         lists[name] = payload[name]
     answers = [_answer(f"{where}: answers[{k}]", e, key, participant_id) for k, e in enumerate(lists["answers"])]
-    checks = [_check(f"{where}: attention[{k}]", e, key, participant_id) for k, e in enumerate(lists["attention"])]
+    checks = [_check(f"{where}: attention[{k}]", e, key, participant_id, attention_checks)
+              for k, e in enumerate(lists["attention"])]
     _distinct(f"{where}: answers", answers, lambda a: (a.question_id, a.criterion), "answer to (question, criterion)")
     _distinct(f"{where}: attention", checks, lambda c: c.check_index, "attention check")
     return answers, checks
 
 
-def read_answers_file(path: str | Path, key: SurveyKey) -> ParticipantFile:
-    """A static build's downloaded answers file, checked against the survey it must come from."""
+def read_answers_file(path: str | Path, key: SurveyKey, attention_checks: int) -> ParticipantFile:
+    """A static build's downloaded answers file, checked against the survey it must come from (its config's number
+    of `attention_checks`)."""
     path = Path(path)
     payload = read_json_file(path, "answers file", "expected the JSON file the survey page saved")
     _keys(str(path), payload, FILE_KEYS)
-    if payload["format"] != ANSWERS_FORMAT or payload["version"] != 1:
+    # `type(...) is int`: JSON's true and 1.0 equal 1 in Python, and neither is this format's version
+    if payload["format"] != ANSWERS_FORMAT or type(payload["version"]) is not int or payload["version"] != 1:
         raise MetricLearnError(f"{path}: format {payload['format']!r} version {payload['version']!r}; expected "
                                f"{ANSWERS_FORMAT!r} version 1")
     if payload["questions_sha256"] != key.questions_sha256:
@@ -217,5 +223,5 @@ def read_answers_file(path: str | Path, key: SurveyKey) -> ParticipantFile:
     for name in ("started", "finished", "user_agent"):
         if not isinstance(payload[name], str):
             raise MetricLearnError(f"{path}: {name!r} is {payload[name]!r}; expected text")
-    answers, checks = parse_entries(payload, key, participant_id, str(path))
+    answers, checks = parse_entries(payload, key, participant_id, str(path), attention_checks)
     return ParticipantFile(path, participant_id, payload["started"], payload["finished"], payload["user_agent"], answers, checks)

@@ -3,8 +3,9 @@
     metriclearn-survey render DATASET_DIR                       # DATASET_DIR/stimuli/*.png + manifest.json
     metriclearn-survey build DATASET_DIR --out site/            # static files for any web host
     metriclearn-survey import answers-*.json --dataset DATASET_DIR --out collected/
-    metriclearn-survey serve DATASET_DIR --db answers.sqlite --port 8000
+    metriclearn-survey serve DATASET_DIR --db answers.sqlite --port 8000 [--invited ids.txt]
     metriclearn-survey status --db answers.sqlite               # answers per question and criterion, live
+    metriclearn-survey reissue --db answers.sqlite --participant ID   # a new token for a lost browser
     metriclearn-survey export --db answers.sqlite --out collected/ [--exclude-inattentive]
 
 ``build`` and ``serve`` take ``--config FILE`` (`metriclearn.survey.config`: consent,
@@ -20,9 +21,9 @@ from __future__ import annotations
 import argparse
 import hashlib
 import shlex
-import signal
 import sys
 from pathlib import Path
+from urllib.parse import urlencode
 
 from metriclearn.command_line import command_line_errors
 from metriclearn.data import load_dataset
@@ -30,6 +31,8 @@ from metriclearn.data.format import METADATA_FILE, QUESTIONS_FILE
 from metriclearn.errors import MetricLearnError
 from metriclearn.survey.answers import SurveyKey, read_answers_file
 from metriclearn.survey.collected import write_collected
+from metriclearn.survey.config import load_config
+from metriclearn.survey.server import ServerLimits, make_server, serve_until_stopped
 from metriclearn.survey.site import build_site
 from metriclearn.survey.stimuli import render_stimuli
 from metriclearn.survey.store import AnswerStore, Participant
@@ -50,10 +53,17 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     serve.add_argument("--db", type=Path, required=True)
     serve.add_argument("--host", default="127.0.0.1", help="address to listen on (0.0.0.0: every network interface)")
     serve.add_argument("--port", type=int, default=8000, help="0 picks a free port")
-    serve.add_argument("--quiet", action="store_true", help="no line per request on stderr")
-    for sub in (build, serve):
-        sub.add_argument("--config", type=Path, help="survey config (YAML): consent, instructions, prompts, attention checks")
+    serve.add_argument("--quiet", action="store_true", help="no warnings from the server stack on stderr")
+    serve.add_argument("--invited", type=Path, help="text file of the participant ids that may take the survey, one per line")
+    defaults = ServerLimits()
+    serve.add_argument("--max-connections", type=int, default=defaults.connections, help="open connections at most")
+    serve.add_argument("--idle-timeout", type=int, default=defaults.idle_timeout,
+                       help="seconds before an idle connection is closed")
+    serve.add_argument("--request-timeout", type=int, default=defaults.request_timeout,
+                       help="seconds a client has to send a whole request")
     imported = commands.add_parser("import", help="answers files of a static survey -> a dataset folder")
+    for sub in (build, serve, imported):
+        sub.add_argument("--config", type=Path, help="survey config (YAML): consent, instructions, prompts, attention checks")
     imported.add_argument("files", type=Path, nargs="+")
     imported.add_argument("--dataset", type=Path, required=True, help="the dataset the survey was built from")
     export = commands.add_parser("export", help="a served survey's answers -> a dataset folder")
@@ -66,6 +76,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         sub.add_argument("--overwrite", action="store_true", help="replace what --out holds")
     status = commands.add_parser("status", help="answers per question and criterion, participants, attention checks")
     status.add_argument("--db", type=Path, required=True)
+    reissue = commands.add_parser("reissue", help="a new session token for a participant whose browser lost theirs")
+    reissue.add_argument("--db", type=Path, required=True)
+    reissue.add_argument("--participant", required=True)
     return parser.parse_args(argv)
 
 
@@ -75,12 +88,13 @@ def _command(argv: list[str]) -> str:
 
 def _import(args: argparse.Namespace, argv: list[str]) -> str:
     data = load_dataset(args.dataset)
+    attention_checks = load_config(args.config, data.criteria)["attention_checks"]
     questions = (args.dataset / QUESTIONS_FILE).read_bytes()
     key = SurveyKey(hashlib.sha256(questions).hexdigest(), data.m, data.criteria,
                     frozenset(data.questions["question_id"].tolist()))
     files, owners = [], {}
     for path in args.files:
-        record = read_answers_file(path, key)
+        record = read_answers_file(path, key, attention_checks)
         if record.participant_id in owners:
             raise MetricLearnError(f"{path}: participant {record.participant_id!r} is also the participant of "
                                    f"{owners[record.participant_id]}; each participant's answers are imported once")
@@ -122,23 +136,24 @@ def _status(args: argparse.Namespace) -> str:
     ])
 
 
-def _serve(args: argparse.Namespace) -> None:
-    from metriclearn.survey.server import make_server  # http.server only for this command
-
-    server = make_server(args.dataset, args.db, args.host, args.port, args.config, args.quiet)
-    host, port = server.server_address[:2]
-    print(f"metriclearn-survey: serving the survey of {args.dataset} at http://{host}:{port}/?participant=ID; answers "
-          f"in {args.db} (Ctrl-C stops)", flush=True)
-    # Ctrl-C and SIGTERM stop the server even where the shell that started it ignores SIGINT (a background job
-    # of a script): Python installs no KeyboardInterrupt handler for a signal ignored at start-up.
-    for stop in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(stop, signal.default_int_handler)
+def _reissue(args: argparse.Namespace) -> str:
+    store = AnswerStore.open(args.db)
     try:
-        server.serve_forever()
-    except KeyboardInterrupt:
-        pass
+        token = store.reissue(args.participant)
     finally:
-        server.server_close()
+        store.close()
+    link = urlencode({"participant": args.participant, "token": token})
+    return (f"new token for participant {args.participant!r} (the old one no longer works); send them the survey's "
+            f"address with ?{link} (the page keeps the token and drops it from the address)")
+
+
+def _serve(args: argparse.Namespace) -> None:
+    limits = ServerLimits(connections=args.max_connections, idle_timeout=args.idle_timeout,
+                          request_timeout=args.request_timeout)
+    server = make_server(args.dataset, args.db, args.host, args.port, args.config, args.quiet, limits, args.invited)
+    print(f"metriclearn-survey: serving the survey of {args.dataset} at http://{server.effective_host}:"
+          f"{server.effective_port}/?participant=ID; answers in {args.db} (Ctrl-C stops)", flush=True)
+    serve_until_stopped(server)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -158,5 +173,7 @@ def main(argv: list[str] | None = None) -> None:
             print(_import(args, argv))
         elif args.command == "export":
             print(_export(args, argv))
+        elif args.command == "reissue":
+            print(_reissue(args))
         else:
             print(_status(args))

@@ -16,7 +16,24 @@ from typing import Any
 
 from metriclearn.errors import MetricLearnError
 
-__all__ = ["read_json_file"]
+__all__ = ["parse_json", "read_json_file"]
+
+
+def parse_json(text: str, where: str, hint: str) -> Any:
+    """`text` parsed as JSON; anything Python's parser refuses or cannot hold raises, naming `where` and the `hint`:
+    malformed JSON, nesting too deep for the parser, an integer of more digits than Python converts, a lone UTF-16
+    surrogate (``"\\ud800"``, which no UTF-8 text, SQLite included, can store)."""
+    try:
+        value = json.loads(text)
+        json.dumps(value, ensure_ascii=False).encode("utf-8")
+    except RecursionError:
+        raise MetricLearnError(f"{where}: JSON nested too deeply; {hint}") from None
+    except UnicodeEncodeError:
+        raise MetricLearnError(f"{where}: the JSON holds a lone surrogate (a '\\ud800'-style escape that is no "
+                               f"character); {hint}") from None
+    except ValueError as exc:  # JSONDecodeError, and the integer-digit limit of int()
+        raise MetricLearnError(f"{where}: not valid JSON ({str(exc)[:200]}); {hint}") from None
+    return value
 
 
 def read_json_file(path: str | Path, what: str, hint: str) -> Any:
@@ -25,6 +42,7 @@ def read_json_file(path: str | Path, what: str, hint: str) -> Any:
     if not path.is_file():
         raise MetricLearnError(f"{what} {str(path)!r} does not exist; {hint}")
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
         raise MetricLearnError(f"{path}: not a UTF-8 JSON file ({exc}); {hint}") from None
+    return parse_json(text, str(path), hint)

@@ -1,149 +1,150 @@
-"""The survey served from this machine: the site, and each answer stored in SQLite as it arrives.
+"""The survey served from this machine: a WSGI app (`metriclearn.survey.app`) under waitress, with its limits.
 
-`make_server(dataset_dir, db, host, port)` returns a `ThreadingHTTPServer` (the standard
-library's; one thread per connection) that serves the survey's site in ``server`` mode and
-three JSON endpoints:
+`make_server(dataset_dir, db, limits)` returns a `SurveyServer`: waitress's TCP server (an
+event loop that buffers every request whole before one of a few worker threads sees it, so a
+slow client holds a socket, not a thread), with
 
-- ``POST /api/session`` ``{participant_id, token}``: a new participant gets a token (token
-  null); a returning one must send the token they were given (the page keeps it in the
-  browser's localStorage) and gets back what they already answered; anybody else is 409.
-- ``POST /api/answers`` ``{participant_id, token, answers: [...], attention: [...]}``: one
-  page's entries (`metriclearn.survey.answers`), stored in one transaction and committed before
-  the 200, so an acknowledged answer survives a killed server.
-- ``POST /api/finish`` ``{participant_id, token}``: the participant reached the end.
+- at most `ServerLimits.connections` open connections (past that, new ones wait in the
+  listen backlog until one closes);
+- request headers of at most 16 KiB and bodies of at most `MAX_BODY` (64 KiB), refused with
+  431/413 before the rest is read;
+- idle connections closed after `ServerLimits.idle_timeout` seconds, and a request not
+  received whole within `ServerLimits.request_timeout` seconds of its first byte dropped, so
+  that clients trickling bytes cannot hold connections forever;
+- every refusal waitress itself makes (a malformed request line, a bad ``Content-Length``)
+  answered as JSON ``{"error": ...}``, as the app answers its own.
 
-``GET /api/status`` gives the answers per question and criterion. A malformed body is 400, a
-question, criterion, choice or position the survey does not have 422, a wrong token 403, an
-answer given before 409, a body over 64 KiB 413; each with ``{"error": "..."}`` naming the
-entry and key, and the server goes on.
+`serve_until_stopped(server)` runs it until SIGINT or SIGTERM, then stops the workers and
+closes the answer store.
 """
 
 from __future__ import annotations
 
 import json
-import sys
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+import logging
+import signal
+import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+
+from waitress.channel import HTTPChannel
+from waitress.parser import HTTPRequestParser
+from waitress.server import TcpWSGIServer
+from waitress.task import ErrorTask
 
 from metriclearn.data import load_dataset
 from metriclearn.errors import MetricLearnError
-from metriclearn.survey.answers import SubmissionError, check_participant_id, parse_entries
+from metriclearn.survey.app import MAX_BODY, SurveyApp
 from metriclearn.survey.config import load_config
+from metriclearn.survey.participants import load_invited
 from metriclearn.survey.site import site_files
 from metriclearn.survey.store import AnswerStore
 
-__all__ = ["MAX_BODY", "SurveyServer", "make_server"]
+__all__ = ["ServerLimits", "SurveyServer", "make_server", "serve_until_stopped"]
 
-MAX_BODY = 64 * 1024
-CONTENT_TYPES = {".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8",
-                 ".css": "text/css; charset=utf-8", ".png": "image/png", ".json": "application/json",
-                 ".md": "text/markdown; charset=utf-8"}
+MAX_HEADERS = 16 * 1024
 
 
-class SurveyServer(ThreadingHTTPServer):
-    """A ThreadingHTTPServer holding the site's files and the answer store."""
+@dataclass(frozen=True)
+class ServerLimits:
+    """How much the server gives any client: open connections, worker threads and the two timeouts (seconds)."""
 
-    daemon_threads = True  # a stalled browser never keeps the server from stopping
-    # socketserver's default backlog of 5 resets connections when a class of participants starts at once
-    request_queue_size = 128
+    connections: int = 500
+    threads: int = 8
+    idle_timeout: int = 60
+    request_timeout: int = 30
 
-    def __init__(self, address: tuple[str, int], files: dict[str, bytes], store: AnswerStore, quiet: bool):
-        super().__init__(address, SurveyHandler)
-        self.files, self.store, self.quiet = files, store, quiet
+    def __post_init__(self) -> None:
+        for name, low in (("connections", 1), ("threads", 1), ("idle_timeout", 1), ("request_timeout", 1)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise MetricLearnError(f"server limit {name}={value!r}; expected an integer >= {low}")
 
-    def server_close(self) -> None:
-        super().server_close()
+
+class _JsonErrorTask(ErrorTask):
+    """waitress's own refusals (a bad request line or Content-Length, oversized headers or body) as JSON."""
+
+    def execute(self) -> None:
+        error = self.request.error
+        body = json.dumps({"error": f"{error.reason}: {error.body}"}).encode()
+        self.status = f"{error.code} {error.reason}"
+        self.response_headers.append(("Content-Type", "application/json"))
+        self.set_close_on_finish()
+        self.content_length = len(body)
+        self.write(body)
+
+
+class _TimedParser(HTTPRequestParser):
+    """A request parser that remembers when the request's first byte arrived (for the request timeout)."""
+
+    def __init__(self, adj) -> None:
+        super().__init__(adj)
+        self.began = time.monotonic()
+
+
+class _SurveyChannel(HTTPChannel):
+    error_task_class = _JsonErrorTask
+    parser_class = _TimedParser
+
+
+class SurveyServer(TcpWSGIServer):
+    """waitress's TCP server with JSON refusals and a deadline for receiving each request; `store` is the app's."""
+
+    channel_class = _SurveyChannel
+
+    def __init__(self, app: SurveyApp, host: str, port: int, limits: ServerLimits, quiet: bool):
+        self.app, self.limits = app, limits
+        super().__init__(app, map={}, host=host, port=port, threads=limits.threads, connection_limit=limits.connections,
+                         channel_timeout=limits.idle_timeout, cleanup_interval=1, max_request_header_size=MAX_HEADERS,
+                         max_request_body_size=MAX_BODY, asyncore_use_poll=True, ident="metriclearn-survey",
+                         clear_untrusted_proxy_headers=True, log_socket_errors=not quiet)
+
+    @property
+    def store(self) -> AnswerStore:
+        return self.app.store
+
+    def maintenance(self, now: float) -> None:
+        super().maintenance(now)
+        deadline = time.monotonic() - self.limits.request_timeout
+        for channel in list(self.active_channels.values()):
+            request = channel.request
+            if isinstance(request, _TimedParser) and not request.completed and request.began < deadline:
+                channel.will_close = True
+
+    def close(self) -> None:
+        super().close()
         self.store.close()
 
 
-class SurveyHandler(BaseHTTPRequestHandler):
-    server: SurveyServer
-    timeout = 60  # seconds a connection may idle mid-request before its thread gives up
-
-    def log_message(self, format: str, *args: Any) -> None:
-        if not self.server.quiet:
-            sys.stderr.write(f"{self.address_string()} {format % args}\n")
-
-    def _send(self, status: int, body: bytes, content_type: str) -> None:
-        self.send_response(status)
-        self.send_header("Content-Type", content_type)
-        self.send_header("Content-Length", str(len(body)))
-        self.send_header("Cache-Control", "no-store")
-        self.end_headers()
-        self.wfile.write(body)
-
-    def _json(self, status: int, payload: dict[str, Any]) -> None:
-        self._send(status, json.dumps(payload).encode(), "application/json")
-
-    def do_GET(self) -> None:
-        path = self.path.split("?", 1)[0].lstrip("/") or "index.html"
-        if path == "api/status":
-            counts = self.server.store.counts()
-            self._json(200, {"answers": {str(q): {c: int(n) for c, n in row.items()} for q, row in counts.iterrows()}})
-        elif path in self.server.files:
-            self._send(200, self.server.files[path], CONTENT_TYPES.get(Path(path).suffix, "application/octet-stream"))
-        else:
-            self._json(404, {"error": f"no such page: /{path}"})
-
-    def _body(self) -> dict[str, Any]:
-        length = self.headers.get("Content-Length")
-        if length is None or not length.isdigit():
-            raise SubmissionError("the request has no Content-Length; expected a JSON body", 411)
-        if int(length) > MAX_BODY:
-            raise SubmissionError(f"the body has {length} bytes; at most {MAX_BODY} are accepted", 413)
-        raw = self.rfile.read(int(length))
-        try:
-            payload = json.loads(raw.decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise SubmissionError(f"the body is not UTF-8 JSON ({exc}); expected a JSON object") from None
-        if not isinstance(payload, dict):
-            raise SubmissionError(f"the body is a JSON {type(payload).__name__}; expected an object")
-        return payload
-
-    def do_POST(self) -> None:
-        store = self.server.store
-        try:
-            path = self.path.split("?", 1)[0]
-            handlers = {"/api/session": self._session, "/api/answers": self._answers, "/api/finish": self._finish}
-            if path not in handlers:
-                raise SubmissionError(f"no such endpoint: POST {path}; expected one of {sorted(handlers)}", 404)
-            payload = self._body()
-            participant_id = check_participant_id("participant_id", payload.get("participant_id"))
-            status, reply = handlers[path](store, payload, participant_id)
-        except SubmissionError as exc:
-            self._json(exc.status, {"error": str(exc)})
-            return
-        self._json(status, reply)
-
-    def _session(self, store: AnswerStore, payload: dict[str, Any], participant_id: str) -> tuple[int, dict[str, Any]]:
-        token = payload.get("token")
-        if token is not None and not isinstance(token, str):
-            raise SubmissionError(f"token: {str(token)[:60]!r} is not text or null")
-        token, answered, attention = store.start_session(participant_id, token, self.headers.get("User-Agent", ""))
-        return 200, {"participant_id": participant_id, "token": token, "answered": answered, "attention": attention}
-
-    def _answers(self, store: AnswerStore, payload: dict[str, Any], participant_id: str) -> tuple[int, dict[str, Any]]:
-        unknown = sorted(set(payload) - {"participant_id", "token", "answers", "attention"})
-        if unknown:
-            raise SubmissionError(f"unknown keys {unknown}; expected participant_id, token, answers, attention")
-        answers, checks = parse_entries(payload, store.key, participant_id, "body")
-        store.add(participant_id, payload.get("token"), answers, checks)
-        return 200, {"stored": {"answers": len(answers), "attention": len(checks)}}
-
-    def _finish(self, store: AnswerStore, payload: dict[str, Any], participant_id: str) -> tuple[int, dict[str, Any]]:
-        store.finish(participant_id, payload.get("token"))
-        return 200, {"finished": participant_id}
-
-
 def make_server(dataset_dir: str | Path, db: str | Path, host: str = "127.0.0.1", port: int = 8000,
-                config_path: str | Path | None = None, quiet: bool = False) -> SurveyServer:
-    """The survey server of a dataset (its stimuli rendered), storing into `db`; port 0 picks a free port."""
+                config_path: str | Path | None = None, quiet: bool = False, limits: ServerLimits = ServerLimits(),
+                invited: str | Path | None = None) -> SurveyServer:
+    """The survey server of a dataset (its stimuli rendered), storing into `db`; port 0 picks a free port.
+
+    Everything a wrong argument can break (the dataset, the config, the database, the address) fails here, with a
+    `MetricLearnError`, before anything is served."""
     config = load_config(config_path, load_dataset(dataset_dir).criteria)
     files = site_files(dataset_dir, config, "server")
+    allowed = None if invited is None else load_invited(invited)
+    if not 0 <= port <= 65535:
+        raise MetricLearnError(f"--port {port}: expected a port number in 0..65535 (0 picks a free one)")
     store = AnswerStore.create(db, dataset_dir)
+    logging.getLogger("waitress").setLevel(logging.ERROR if quiet else logging.INFO)
     try:
-        return SurveyServer((host, port), files, store, quiet)
-    except OSError as exc:
+        return SurveyServer(SurveyApp(files, store, config["attention_checks"], allowed), host, port, limits, quiet)
+    except (OSError, ValueError) as exc:  # waitress raises ValueError for a host it cannot resolve
         store.close()
-        raise MetricLearnError(f"cannot listen on {host}:{port} ({exc.strerror}); choose another --port or --host") from None
+        reason = getattr(exc, "strerror", None) or str(exc)
+        raise MetricLearnError(f"cannot listen on {host}:{port} ({reason}); choose another --port or --host") from None
+
+
+def serve_until_stopped(server: SurveyServer) -> None:
+    """Serve until SIGINT (Ctrl-C) or SIGTERM, then stop the worker threads and close the answer store."""
+    # Both stop the server even where the shell that started it ignores SIGINT (a background job of a script):
+    # Python installs no KeyboardInterrupt handler for a signal ignored at start-up.
+    for stop in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(stop, signal.default_int_handler)
+    try:
+        server.run()  # waitress's loop returns after stopping its workers on KeyboardInterrupt
+    finally:
+        server.close()

@@ -96,8 +96,11 @@ def static_names() -> list[str]:
 def site_files(dataset_dir: str | Path, config: dict[str, Any], mode: str) -> dict[str, bytes]:
     """Every file of the site by URL path (index.html, static/..., stimuli/...)."""
     definition = survey_definition(dataset_dir, config, mode)
-    # "</" would end the script element early; JSON allows "<\/" for it
-    embedded = json.dumps(definition, ensure_ascii=False).replace("</", "<\\/")
+    # "</script", "<!--" and "<script" change how HTML parses a script element's text (a criterion or prompt holding
+    # "<!--<script>" would swallow the page's scripts): JSON's \u escapes keep every <, > and & out of the markup.
+    embedded = json.dumps(definition, ensure_ascii=False)
+    for character, escape in (("&", "\\u0026"), ("<", "\\u003c"), (">", "\\u003e")):
+        embedded = embedded.replace(character, escape)
     page = PAGE.format(title=html.escape(config["title"]), definition=embedded,
                        styles="\n".join(f'<link rel="stylesheet" href="{name}">' for name in STYLES),
                        scripts="\n".join(f'<script src="{name}"></script>' for name in SCRIPTS))
@@ -117,10 +120,16 @@ def build_site(dataset_dir: str | Path, out: str | Path, config_path: str | Path
     if out.exists() and any(out.iterdir()) and not overwrite:
         raise MetricLearnError(f"{out}: already holds files; choose a new folder or pass --overwrite")
     config = load_config(config_path, load_dataset(dataset_dir).criteria)
+    files = site_files(dataset_dir, config, "static")
+    out.mkdir(parents=True, exist_ok=True)
+    root = out.resolve()
     written = []
-    for name, payload in site_files(dataset_dir, config, "static").items():
+    for name, payload in files.items():
         path = out / name
         path.parent.mkdir(parents=True, exist_ok=True)
+        # A link inside an --overwrite folder could lead a write elsewhere: every file lands under `out` or nowhere.
+        if not path.resolve().is_relative_to(root):
+            raise MetricLearnError(f"{path}: leads outside {out} (a link?); the site is written only inside --out")
         path.write_bytes(payload)
         written.append(path)
     return written

@@ -28,6 +28,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -166,18 +167,54 @@ def render_stimuli(dataset_dir: str | Path) -> dict[str, Any]:
     return manifest
 
 
+#: A picture's name in a manifest: a plain file name inside stimuli/ (no folder, no "..", no hidden file).
+PICTURE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*\.png")
+SHA256 = re.compile(r"[0-9a-f]{64}")
+
+
+def _picture(path: Path, folder: Path, name: Any, hashes: dict[str, Any], render: str) -> str:
+    """`name` checked as one of the manifest's pictures: a plain PNG file name in `folder`, listed in ``sha256``, a
+    regular file (not a link) whose bytes have that digest."""
+    if not isinstance(name, str) or not PICTURE_NAME.fullmatch(name):
+        raise MetricLearnError(f"{path}: picture name {str(name)[:80]!r} is not a plain file name; expected a name like "
+                               f"'q0_start.png' (letters, digits, '_' and '-', ending .png) inside {folder}")
+    if name not in hashes:
+        raise MetricLearnError(f"{path}: picture {name!r} is not listed under 'sha256'; every picture needs its digest")
+    picture = folder / name
+    if picture.is_symlink() or not picture.is_file() or file_sha256(picture) != hashes[name]:
+        raise MetricLearnError(f"{picture}: missing, a link, or changed since it was rendered; {render}")
+    return name
+
+
+def _checked_questions(path: Path, manifest: dict[str, Any], render: str) -> dict[str, dict[str, Any]]:
+    """The manifest's ``questions``, every picture name checked (`_picture`)."""
+    hashes, questions = manifest.get("sha256"), manifest.get("questions")
+    if not isinstance(hashes, dict) or not all(isinstance(d, str) and SHA256.fullmatch(d) for d in hashes.values()):
+        raise MetricLearnError(f"{path}: 'sha256' must map each picture's name to its SHA-256 (64 hex digits); {render}")
+    if not isinstance(questions, dict):
+        raise MetricLearnError(f"{path}: 'questions' must map each question id to its pictures; {render}")
+    folder = path.parent
+    checked = {}
+    for question_id, pictures in questions.items():
+        where = f"{path}: questions[{str(question_id)[:40]!r}]"
+        if not isinstance(pictures, dict) or set(pictures) != {"start", "choices"} or not isinstance(pictures["choices"], list):
+            raise MetricLearnError(f"{where}: expected {{'start': NAME, 'choices': [NAME, ...]}}; {render}")
+        checked[question_id] = {"start": _picture(path, folder, pictures["start"], hashes, render),
+                                "choices": [_picture(path, folder, name, hashes, render) for name in pictures["choices"]]}
+    return checked
+
+
 def read_manifest(dataset_dir: str | Path) -> dict[str, Any]:
-    """The stimuli manifest of a dataset folder, checked against its questions.csv and the pictures' bytes."""
+    """The stimuli manifest of a dataset folder, checked against its questions.csv and the pictures' bytes.
+
+    Every picture name is a plain file name inside stimuli/, listed under ``sha256`` and matching its digest, so a
+    crafted manifest can neither publish a file outside stimuli/ nor make ``build`` write outside its folder."""
     folder = Path(dataset_dir)
     path = folder / STIMULI / MANIFEST
     render = f"run `metriclearn-survey render {folder}` first"
     manifest = read_json_file(path, "stimuli manifest", f"the survey needs the question pictures: {render}")
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
         raise MetricLearnError(f"{path}: not a stimuli manifest (expected 'format': {FORMAT!r}); {render}")
-    if manifest["questions_sha256"] != file_sha256(folder / QUESTIONS_FILE):
+    if manifest.get("questions_sha256") != file_sha256(folder / QUESTIONS_FILE):
         raise MetricLearnError(f"{path}: the pictures were drawn from another {QUESTIONS_FILE} (its SHA-256 differs); {render}")
-    for name, digest in manifest["sha256"].items():
-        picture = folder / STIMULI / name
-        if not picture.is_file() or file_sha256(picture) != digest:
-            raise MetricLearnError(f"{picture}: missing or changed since it was rendered; {render}")
-    return manifest
+    return {**manifest, "questions": _checked_questions(path, manifest, render)}

@@ -2,19 +2,24 @@
 
 `AnswerStore.create(path, dataset_dir)` makes the file for a dataset's survey (or reopens one made
 for the same questions.csv) and keeps that dataset's questions.csv and metadata.yaml text inside
-it, so that `export` needs nothing but the file. Each participant gets a random session token on
-their first visit; answers and attention checks are accepted only with it, and a
+it, so that `export` needs nothing but the file. It refuses, without writing a byte, a file that
+is not a metriclearn survey store (another program's SQLite database, any other file), unless it
+is new or empty, and a store it cannot write (a read-only file or folder) before anything is
+served. Each participant gets a random session token on their first visit and the plan dealt
+for them (`metriclearn.survey.plan`); answers and attention checks are accepted only with the
+token, only as the plan showed them, and only until the participant finishes; a
 (participant, question, criterion) or (participant, check) is stored at most once (primary
-keys): nobody can overwrite anybody's answers, their own included. Every write is one
-``BEGIN IMMEDIATE`` transaction in WAL mode with ``synchronous=FULL``, committed before the
-server answers 200, so that an acknowledged answer survives a killed server (and a power cut).
+keys): nobody can overwrite anybody's answers, their own included. A participant whose browser
+lost its token gets a new one from `reissue`. Every write is one ``BEGIN IMMEDIATE``
+transaction in WAL mode with ``synchronous=FULL``, committed before the server answers 200, so
+that an acknowledged answer survives a killed server (and a power cut).
 
 >>> import tempfile
 >>> from pathlib import Path
 >>> folder = Path(tempfile.mkdtemp())
 >>> store = AnswerStore.create(folder / "answers.sqlite", "datasets/planar3_sim")
->>> token, answered, checks = store.start_session("p01", None, "doctest")
->>> store.key.m, answered, int(store.counts()["answers"].sum())
+>>> session = store.start_session("p01", None, "doctest", plan=[])
+>>> store.key.m, session.answered, int(store.counts()["answers"].sum())
 (4, [], 0)
 >>> store.close()
 >>> import shutil; shutil.rmtree(folder)
@@ -32,6 +37,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 import yaml
@@ -40,19 +46,24 @@ from metriclearn.data import load_dataset
 from metriclearn.data.format import METADATA_FILE, QUESTIONS_FILE
 from metriclearn.errors import MetricLearnError
 from metriclearn.survey.answers import Answer, AttentionResult, SubmissionError, SurveyKey
+from metriclearn.survey.plan import check_against_plan
 
-__all__ = ["AnswerStore", "Participant", "now"]
+__all__ = ["AnswerStore", "Participant", "Session", "now"]
 
+#: The survey table's record of what the file is: a store of this format and version, nothing else.
+STORE_FORMAT, STORE_VERSION = "metriclearn-survey-store", "2"
+TABLES = {"survey", "participants", "answers", "attention"}
+SQLITE_HEADER = b"SQLite format 3\x00"
 SCHEMA = """
-CREATE TABLE IF NOT EXISTS survey (key TEXT PRIMARY KEY, value TEXT NOT NULL);
-CREATE TABLE IF NOT EXISTS participants (
+CREATE TABLE survey (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE participants (
     participant_id TEXT PRIMARY KEY, token_sha256 TEXT NOT NULL, started TEXT NOT NULL, finished TEXT,
-    user_agent TEXT NOT NULL);
-CREATE TABLE IF NOT EXISTS answers (
+    user_agent TEXT NOT NULL, plan TEXT NOT NULL);
+CREATE TABLE answers (
     participant_id TEXT NOT NULL REFERENCES participants, question_id INTEGER NOT NULL, criterion TEXT NOT NULL,
     choice INTEGER NOT NULL, position INTEGER NOT NULL, choice_order TEXT NOT NULL, question_position INTEGER NOT NULL,
     rt_ms REAL NOT NULL, received TEXT NOT NULL, PRIMARY KEY (participant_id, question_id, criterion));
-CREATE TABLE IF NOT EXISTS attention (
+CREATE TABLE attention (
     participant_id TEXT NOT NULL REFERENCES participants, check_index INTEGER NOT NULL, question_id INTEGER NOT NULL,
     position INTEGER NOT NULL, choice_order TEXT NOT NULL, passed INTEGER NOT NULL, rt_ms REAL NOT NULL,
     received TEXT NOT NULL, PRIMARY KEY (participant_id, check_index));
@@ -76,6 +87,48 @@ class Participant:
     user_agent: str
 
 
+@dataclass(frozen=True)
+class Session:
+    """A started or resumed session: its token, the plan dealt, what was answered ((question, criterion), checks)."""
+
+    token: str
+    plan: list[dict[str, Any]]
+    answered: list[tuple[int, str]]
+    attention: list[int]
+
+
+def _is_new(path: Path) -> bool:
+    """No file there yet, or an empty one (SQLite's own empty database); a folder or a missing parent raises."""
+    if path.is_dir():
+        raise MetricLearnError(f"--db {str(path)!r} is a folder; expected an SQLite file (made if missing)")
+    if not path.parent.is_dir():
+        raise MetricLearnError(f"--db {str(path)!r}: folder {str(path.parent)!r} does not exist; create it first")
+    return not path.exists() or path.stat().st_size == 0
+
+
+def _stored_record(path: Path, connection: sqlite3.Connection) -> dict[str, str]:
+    """The survey table of an existing file, read without writing to it; anything but a store of this version raises."""
+    with path.open("rb") as file:
+        header = file.read(len(SQLITE_HEADER))
+    if header != SQLITE_HEADER:
+        raise MetricLearnError(f"{path}: not an SQLite database; expected a metriclearn survey store (or a new file)")
+    try:
+        tables = {row[0] for row in connection.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+    except sqlite3.DatabaseError as exc:
+        raise MetricLearnError(f"{path}: not a readable SQLite database ({exc})") from None
+    try:
+        record = dict(connection.execute("SELECT key, value FROM survey")) if "survey" in tables else {}
+    except sqlite3.DatabaseError:  # a "survey" table of another program's making
+        record = {}
+    if not TABLES <= tables or record.get("format") != STORE_FORMAT:
+        raise MetricLearnError(f"{path}: not a metriclearn survey store (tables {sorted(tables)[:8]}); it is left as it "
+                               "is: choose a new --db file")
+    if record.get("version") != STORE_VERSION:
+        raise MetricLearnError(f"{path}: a metriclearn survey store of version {record.get('version')!r}; this metriclearn "
+                               f"reads version {STORE_VERSION}: export it with the metriclearn that made it")
+    return record
+
+
 class AnswerStore:
     """One SQLite answers file; safe to share between the server's threads (one connection behind a lock)."""
 
@@ -93,52 +146,80 @@ class AnswerStore:
     @staticmethod
     def _connect(path: Path) -> sqlite3.Connection:
         # autocommit mode: every write below opens and commits its own transaction explicitly
-        connection = sqlite3.connect(path, isolation_level=None, check_same_thread=False, timeout=30.0)
-        connection.execute("PRAGMA journal_mode=WAL")
-        connection.execute("PRAGMA synchronous=FULL")
-        connection.execute("PRAGMA foreign_keys=ON")
-        return connection
+        try:
+            return sqlite3.connect(path, isolation_level=None, check_same_thread=False, timeout=30.0)
+        except sqlite3.Error as exc:
+            raise MetricLearnError(f"--db {str(path)!r}: cannot open it ({exc})") from None
+
+    @classmethod
+    def _ready(cls, path: Path, connection: sqlite3.Connection, serving: bool) -> AnswerStore:
+        """The store once its file is known to be one: for serving, WAL, full sync and a write that must succeed (so a
+        read-only file or folder fails here, not at the first answer)."""
+        try:
+            connection.execute("PRAGMA foreign_keys=ON")
+            if not serving:
+                return cls(path, connection)
+            connection.execute("PRAGMA journal_mode=WAL")
+            connection.execute("PRAGMA synchronous=FULL")
+            connection.execute("BEGIN IMMEDIATE")
+            connection.execute("INSERT OR REPLACE INTO survey VALUES ('opened', ?)", (now(),))
+            connection.execute("COMMIT")
+        except sqlite3.Error as exc:
+            connection.close()
+            raise MetricLearnError(f"{path}: cannot write to it ({exc}); the file and its folder must be writable, with "
+                                   "free space") from None
+        return cls(path, connection)
 
     @classmethod
     def create(cls, path: str | Path, dataset_dir: str | Path) -> AnswerStore:
         """The answers file of `dataset_dir`'s survey: made if missing, reopened if it was made for the same questions."""
         path, folder = Path(path), Path(dataset_dir)
         data = load_dataset(folder)
-        questions_text = (folder / QUESTIONS_FILE).read_bytes().decode("utf-8-sig")
-        metadata_text = (folder / METADATA_FILE).read_bytes().decode("utf-8-sig")
-        connection = cls._connect(path)
-        connection.executescript(SCHEMA)
-        record = {"questions.csv": questions_text, "metadata.yaml": metadata_text, "dataset": str(folder.resolve()),
+        record = {"format": STORE_FORMAT, "version": STORE_VERSION,
+                  "questions.csv": (folder / QUESTIONS_FILE).read_bytes().decode("utf-8-sig"),
+                  "metadata.yaml": (folder / METADATA_FILE).read_bytes().decode("utf-8-sig"),
+                  "dataset": str(folder.resolve()),
                   "questions_sha256": hashlib.sha256((folder / QUESTIONS_FILE).read_bytes()).hexdigest(),
                   "question_ids": json.dumps(data.questions["question_id"].tolist())}
-        stored = dict(connection.execute("SELECT key, value FROM survey"))
-        if stored and stored["questions_sha256"] != record["questions_sha256"]:
+        new = _is_new(path)
+        connection = cls._connect(path)
+        if new:
+            try:  # one transaction: a file is a store with its record, or not a store at all
+                connection.execute("BEGIN IMMEDIATE")
+                for statement in SCHEMA.split(";")[:-1]:
+                    connection.execute(statement)
+                connection.executemany("INSERT INTO survey VALUES (?, ?)", record.items())
+                connection.execute("COMMIT")
+            except sqlite3.Error as exc:
+                connection.close()
+                raise MetricLearnError(f"{path}: cannot make the answers database ({exc}); the folder must be writable, "
+                                       "with free space") from None
+            return cls._ready(path, connection, serving=True)
+        try:
+            stored = _stored_record(path, connection)
+        except MetricLearnError:
+            connection.close()
+            raise
+        if stored["questions_sha256"] != record["questions_sha256"]:
             connection.close()
             raise MetricLearnError(f"{path}: holds the answers of another survey (questions.csv from {stored['dataset']}, "
                                    f"SHA-256 {stored['questions_sha256'][:16]}...); use a new --db for {folder}")
-        if not stored:
-            connection.execute("BEGIN IMMEDIATE")
-            connection.executemany("INSERT INTO survey VALUES (?, ?)", record.items())
-            connection.execute("COMMIT")
-        return cls(path, connection)
+        return cls._ready(path, connection, serving=True)
 
     @classmethod
     def open(cls, path: str | Path) -> AnswerStore:
-        """An existing answers file (for export and status)."""
+        """An existing answers file (for export, status and reissue)."""
         path = Path(path)
         if not path.is_file():
             raise MetricLearnError(f"answers database {str(path)!r} does not exist; expected the --db file of "
                                    "`metriclearn-survey serve`")
+        connection = cls._connect(path)
         try:
-            connection = cls._connect(path)
-            tables = {row[0] for row in connection.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
-        except sqlite3.DatabaseError as exc:
-            raise MetricLearnError(f"{path}: not an SQLite database ({exc})") from None
-        if not {"survey", "participants", "answers", "attention"} <= tables:
+            _stored_record(path, connection)
+        except MetricLearnError:
             connection.close()
-            raise MetricLearnError(f"{path}: not a metriclearn-survey answers database (tables {sorted(tables)}; expected "
-                                   "survey, participants, answers, attention)")
-        return cls(path, connection)
+            raise
+        return cls._ready(path, connection, serving=False)
 
     def close(self) -> None:
         self._connection.close()
@@ -158,37 +239,59 @@ class AnswerStore:
         with self._lock:
             return self._connection.execute(sql, parameters).fetchall()
 
-    def start_session(self, participant_id: str, token: str | None,
-                      user_agent: str) -> tuple[str, list[tuple[int, str]], list[int]]:
-        """A new participant's token, or a returning one's (with the token they were given); returns the token and
-        what they already answered: (question_id, criterion) pairs and check indices."""
+    def start_session(self, participant_id: str, token: str | None, user_agent: str,
+                      plan: list[dict[str, Any]]) -> Session:
+        """A new participant's token and `plan` (stored), or a returning one's session (with the token they were given:
+        the plan dealt at their first visit and what they already answered)."""
         with self._transaction() as db:
-            row = db.execute("SELECT token_sha256 FROM participants WHERE participant_id = ?", (participant_id,)).fetchone()
+            row = db.execute("SELECT token_sha256, plan FROM participants WHERE participant_id = ?",
+                             (participant_id,)).fetchone()
             if row is None:
                 token = secrets.token_urlsafe(24)
-                db.execute("INSERT INTO participants VALUES (?, ?, ?, NULL, ?)",
-                           (participant_id, _digest(token), now(), user_agent[:500]))
+                db.execute("INSERT INTO participants VALUES (?, ?, ?, NULL, ?, ?)",
+                           (participant_id, _digest(token), now(), user_agent[:500], json.dumps(plan)))
             elif token is None or not secrets.compare_digest(row[0], _digest(token)):
                 raise SubmissionError(f"participant {participant_id!r} already has a session; it continues only in the "
-                                      "browser that started it (with its token). A new participant needs a new id", 409)
+                                      "browser that started it (with its token), or with the new token the researcher "
+                                      "gives (`metriclearn-survey reissue`). A new participant needs a new id", 409)
+            else:
+                plan = json.loads(row[1])
             answered = db.execute("SELECT question_id, criterion FROM answers WHERE participant_id = ?",
                                   (participant_id,)).fetchall()
             checks = db.execute("SELECT check_index FROM attention WHERE participant_id = ?", (participant_id,)).fetchall()
-        return token, [tuple(r) for r in answered], [r[0] for r in checks]
+        return Session(token, plan, [tuple(r) for r in answered], [r[0] for r in checks])
 
-    def _authorise(self, db: sqlite3.Connection, participant_id: str, token: str) -> None:
-        row = db.execute("SELECT token_sha256 FROM participants WHERE participant_id = ?", (participant_id,)).fetchone()
+    def reissue(self, participant_id: str) -> str:
+        """A new token for a participant whose browser lost theirs (the old one stops working); returns it."""
+        token = secrets.token_urlsafe(24)
+        with self._transaction() as db:
+            updated = db.execute("UPDATE participants SET token_sha256 = ? WHERE participant_id = ?",
+                                 (_digest(token), participant_id)).rowcount
+            if not updated:
+                raise MetricLearnError(f"{self.path}: participant {participant_id!r} has no session; a new participant "
+                                       "needs no token (the page gets one)")
+        return token
+
+    def _authorise(self, db: sqlite3.Connection, participant_id: str, token: str | None) -> list[dict[str, Any]]:
+        """The participant's plan, once their token is checked and they have not finished."""
+        row = db.execute("SELECT token_sha256, finished, plan FROM participants WHERE participant_id = ?",
+                         (participant_id,)).fetchone()
         if row is None:
             raise SubmissionError(f"participant {participant_id!r} has no session; start one at /api/session first", 403)
         if not isinstance(token, str) or not secrets.compare_digest(row[0], _digest(token)):
             raise SubmissionError(f"the token is not participant {participant_id!r}'s; answers are accepted only with "
                                   "the token their session was given", 403)
+        if row[1] is not None:
+            raise SubmissionError(f"participant {participant_id!r} finished the survey at {row[1]}; nothing is accepted "
+                                  "after that", 409)
+        return json.loads(row[2])
 
-    def add(self, participant_id: str, token: str, answers: list[Answer], checks: list[AttentionResult]) -> None:
-        """Store one page's answers and checks in one transaction: all of them, or none (409 for a repeat)."""
+    def add(self, participant_id: str, token: str | None, answers: list[Answer], checks: list[AttentionResult]) -> None:
+        """Store one page's answers and checks in one transaction: all of them, or none (422 for what the plan did not
+        show, 409 for a repeat)."""
         received = now()
         with self._transaction() as db:
-            self._authorise(db, participant_id, token)
+            check_against_plan(self._authorise(db, participant_id, token), answers, checks, "body")
             try:
                 db.executemany("INSERT INTO answers VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)", [
                     (a.participant_id, a.question_id, a.criterion, a.choice, a.position, json.dumps(a.choice_order),
@@ -200,12 +303,11 @@ class AnswerStore:
                 raise SubmissionError(f"participant {participant_id!r} has already answered a question, criterion or "
                                       "attention check of this submission; answers cannot be changed", 409) from None
 
-    def finish(self, participant_id: str, token: str) -> None:
-        """Record that the participant reached the end of the survey."""
+    def finish(self, participant_id: str, token: str | None) -> None:
+        """Record that the participant reached the end of the survey (a second finish is refused, 409)."""
         with self._transaction() as db:
             self._authorise(db, participant_id, token)
-            db.execute("UPDATE participants SET finished = ? WHERE participant_id = ? AND finished IS NULL",
-                       (now(), participant_id))
+            db.execute("UPDATE participants SET finished = ? WHERE participant_id = ?", (now(), participant_id))
 
     def participants(self) -> list[Participant]:
         return [Participant(*row) for row in self._read(

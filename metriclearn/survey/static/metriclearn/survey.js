@@ -1,7 +1,9 @@
 /* metriclearn survey: consent, instructions, then each question (start picture, m choices in a random order, one
- * row of letter buttons per prompt) with attention checks among them, on jsPsych 8. The page records what it showed
- * (choice_order) and what was clicked (position); the server or `metriclearn-survey import` maps them back to the
- * dataset's choice index, so nothing here decides which choice was meant. */
+ * row of letter buttons per prompt) with attention checks among them, on jsPsych 8. A served survey shows the plan the
+ * server dealt (question order, choice orders, checks) and the server refuses answers that do not match it; a static
+ * one deals its own. The page records what it showed (choice_order) and what was clicked (position); the server or
+ * `metriclearn-survey import` maps them back to the dataset's choice index, so nothing here decides which choice was
+ * meant. */
 (function () {
   "use strict";
 
@@ -127,38 +129,41 @@
     },
   };
 
-  /* The pages of one participant: the questions not yet answered, in a random order, each with its choices shuffled,
-   * and the attention checks spread evenly among them. */
-  function pages(answered, checksDone) {
-    const criteria = definition.criteria.map((c) => c.criterion);
-    const done = new Set(answered.map(([q, c]) => `${q}/${c}`));
-    const open = definition.questions.filter((q) => criteria.some((c) => !done.has(`${q.question_id}/${c}`)));
-    const order = shuffled(open);
+  /* A static survey's plan, dealt here as the server deals a served one (metriclearn.survey.plan): every question in
+   * a random order with its choices shuffled, and the attention checks spread evenly among them. */
+  function dealPlan() {
     const indices = [...Array(definition.m).keys()];
-    const questionPages = order.map((question, k) => {
-      const choiceOrder = shuffled(indices);
-      return {
-        kind: "question", question_id: question.question_id, question_position: k, choice_order: choiceOrder,
-        start: question.start, pictures: choiceOrder.map((j) => question.choices[j]),
-        prompts: definition.criteria.filter((c) => !done.has(`${question.question_id}/${c.criterion}`))
-          .map((c) => ({ criterion: c.criterion, text: c.prompt })),
-      };
-    });
-    const checks = [];
+    const questions = shuffled(definition.questions).map((question, k) => ({
+      kind: "question", question_id: question.question_id, question_position: k, choice_order: shuffled(indices),
+    }));
+    const plan = questions.slice();
     for (let index = 0; index < config.attention_checks; index++) {
-      if (checksDone.includes(index)) continue;
       const question = definition.questions[Math.floor(Math.random() * definition.questions.length)];
-      const choiceOrder = shuffled([START_PICTURE, ...shuffled(indices).slice(0, definition.m - 1)]);
-      checks.push({
-        kind: "check", check_index: index, question_id: question.question_id, choice_order: choiceOrder,
-        start: question.start, pictures: choiceOrder.map((j) => (j === START_PICTURE ? question.start : question.choices[j])),
-        prompts: [{ criterion: "attention", text: config.attention_prompt }],
-      });
+      const check = { kind: "check", check_index: index, question_id: question.question_id,
+                      choice_order: shuffled([START_PICTURE, ...shuffled(indices).slice(0, definition.m - 1)]) };
+      plan.splice(Math.round(((index + 1) * questions.length) / (config.attention_checks + 1)) + index, 0, check);
     }
-    const all = questionPages.slice();
-    checks.forEach((check, i) => all.splice(Math.round(((i + 1) * questionPages.length) / (checks.length + 1)) + i, 0, check));
-    all.forEach((page, k) => { page.label = `Question ${k + 1} of ${all.length}`; });
-    return all;
+    return plan;
+  }
+
+  /* The pages of one participant: the plan's pages in its order, less what was answered already. */
+  function pages(plan, answered, checksDone) {
+    const byId = new Map(definition.questions.map((q) => [q.question_id, q]));
+    const done = new Set(answered.map(([q, c]) => `${q}/${c}`));
+    const open = plan.map((step) => {
+      const question = byId.get(step.question_id);
+      if (step.kind === "check") {
+        if (checksDone.includes(step.check_index)) return null;
+        return { ...step, start: question.start, prompts: [{ criterion: "attention", text: config.attention_prompt }],
+                 pictures: step.choice_order.map((j) => (j === START_PICTURE ? question.start : question.choices[j])) };
+      }
+      const prompts = definition.criteria.filter((c) => !done.has(`${step.question_id}/${c.criterion}`))
+        .map((c) => ({ criterion: c.criterion, text: c.prompt }));
+      if (prompts.length === 0) return null;
+      return { ...step, start: question.start, prompts: prompts, pictures: step.choice_order.map((j) => question.choices[j]) };
+    }).filter((page) => page !== null);
+    open.forEach((page, k) => { page.label = `Question ${k + 1} of ${open.length}`; });
+    return open;
   }
 
   function askParticipantId() {
@@ -197,9 +202,17 @@
     const parameter = new URLSearchParams(window.location.search).get(config.participant_parameter);
     const participantId = (parameter && parameter.trim()) || (await askParticipantId());
     const started = new Date().toISOString();
-    let session = { token: null, answered: [], attention: [] };
+    let session = { token: null, answered: [], attention: [], plan: null };
     if (server) {
       const key = `metriclearn-token:${definition.questions_sha256}:${participantId}`;
+      // A token in the address is one the researcher reissued for a lost browser: keep it, then drop it from the address.
+      const reissued = new URLSearchParams(window.location.search).get("token");
+      if (reissued) {
+        localStorage.setItem(key, reissued);
+        const address = new URL(window.location.href);
+        address.searchParams.delete("token");
+        window.history.replaceState(null, "", address.toString());
+      }
       try {
         session = await post("api/session", { participant_id: participantId, token: localStorage.getItem(key) });
       } catch (error) {
@@ -218,7 +231,7 @@
         on_finish: (data) => { if (data.response !== 0) { declined = true; jsPsych.abortExperiment(config.declined); } },
       },
       { type: jsPsychInstructions, pages: config.instructions, show_clickable_nav: true },
-      ...pages(session.answered, session.attention).map((page) => ({
+      ...pages(session.plan || dealPlan(), session.answered, session.attention).map((page) => ({
         type: QuestionPlugin, page: page, participant_id: participantId, token: session.token,
       })),
     ];
