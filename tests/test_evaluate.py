@@ -169,3 +169,44 @@ def test_recovery_writes_its_table_and_figure_and_names_the_participants_needed(
         run(_compose("evaluation=recovery", "task=null"), tmp_path / "both")
     with pytest.raises(MetricLearnError, match=r"^evaluation.at_questions=50; expected one of evaluation.questions="):
         run(_compose("evaluation=recovery", "evaluation.at_questions=50"), tmp_path / "at")
+
+
+def _first_participants(tmp_path: Path, count: int) -> Path:
+    from metriclearn.data import write_dataset
+
+    data = load_dataset(Path(__file__).resolve().parents[1] / "datasets" / "planar3_sim")
+    kept = sorted(data.responses["participant_id"].unique())[:count]
+    folder = tmp_path / f"first_{count}"
+    write_dataset(folder, data.questions, data.responses[data.responses["participant_id"].isin(kept)], data.metadata)
+    return folder
+
+
+def test_a_bootstrap_refuses_one_participant_and_warns_under_ten(tmp_path):
+    one = _first_participants(tmp_path, 1)
+    with pytest.raises(MetricLearnError, match=r"has 1 participant\(s\) .*needs at least 2 .*zero-width intervals"):
+        run(_compose("evaluation=bootstrap", "evaluation.replicates=4", "evaluation.folds=3", f"dataset.path={one}"),
+            tmp_path / "one")
+    assert not (tmp_path / "one" / "replicates.csv").exists()
+    three = _first_participants(tmp_path, 3)
+    with pytest.warns(RuntimeWarning, match="only 3 participants"):
+        record = run(_compose("evaluation=bootstrap", "evaluation.replicates=4", "evaluation.folds=3",
+                              f"dataset.path={three}"), tmp_path / "three")
+    assert record["replicates"] == 4
+
+
+def test_resuming_checks_the_files_it_resumes(tmp_path):
+    folder = tmp_path / "run"
+    settings = ("evaluation=bootstrap", "evaluation.replicates=3", "evaluation.folds=3")
+    run(_compose(*settings), folder)
+    (folder / "metrics.json").unlink()  # as if it had been interrupted at its very end
+    original = (folder / "replicates.csv").read_text()
+    for bad, message in [("abc", "is not a number"), ("nan", "is not a finite number")]:
+        table = pd.read_csv(folder / "replicates.csv", dtype=str)
+        table.loc[1, "kl_gap_heldout"] = bad
+        table.to_csv(folder / "replicates.csv", index=False)
+        with pytest.raises(MetricLearnError, match=rf"replicates.csv, line 3, column 'kl_gap_heldout': '{bad}' {message}"):
+            run(_compose(*settings, "resume=true"), folder)
+        (folder / "replicates.csv").write_text(original)
+    (folder / "bootstrap.json").write_text("{broken")
+    with pytest.raises(MetricLearnError, match=r"bootstrap.json is not the JSON record a bootstrap writes"):
+        run(_compose(*settings, "resume=true"), folder)

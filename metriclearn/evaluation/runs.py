@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import io
 import json
+import math
+import warnings
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -110,7 +112,13 @@ def _finished_replicates(folder: Path, identity: dict[str, Any]) -> pd.DataFrame
     recorded = folder / "bootstrap.json"
     if not recorded.exists():
         return None
-    earlier = json.loads(recorded.read_text())
+    try:
+        earlier = json.loads(recorded.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise MetricLearnError(f"cannot resume the bootstrap: {recorded} is not the JSON record a bootstrap writes "
+                               f"({str(exc)[:200]}); use overwrite=true or another folder") from None
+    if not isinstance(earlier, dict):
+        earlier = {}
     if earlier != identity:
         changed = sorted(key for key in identity if earlier.get(key) != identity[key])
         raise MetricLearnError(f"cannot resume the bootstrap in {str(folder)!r}: it was of other {', '.join(changed)} "
@@ -118,12 +126,79 @@ def _finished_replicates(folder: Path, identity: dict[str, Any]) -> pd.DataFrame
     text, cut = complete_lines(folder / "replicates.csv")
     if cut:
         print(f"resuming: the last row of {folder / 'replicates.csv'} was cut by the interruption; its replicates run again")
-    return pd.read_csv(io.StringIO(text)) if text.strip() else None
+    return _checked_replicates(folder / "replicates.csv", text) if text.strip() else None
+
+
+def _checked_replicates(path: Path, text: str) -> pd.DataFrame:
+    """The rows of an interrupted bootstrap's replicates.csv, every cell checked (a replicate number, the drawn
+    participants, a converged flag, finite numbers elsewhere); a bad cell raises naming its line and column."""
+    table = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False)
+    missing = [name for name in ("replicate", "participants", "converged") if name not in table.columns]
+    if missing:
+        raise MetricLearnError(f"cannot resume the bootstrap: {path} has no column {missing[0]!r}; use overwrite=true")
+    rows = pd.DataFrame(index=table.index)
+    for column in table.columns:
+        for line, cell in zip(range(2, len(table) + 2), table[column]):
+            try:
+                _parse_cell(column, cell)
+            except ValueError as exc:
+                raise MetricLearnError(f"cannot resume the bootstrap: {path}, line {line}, column {column!r}: "
+                                       f"{cell[:40]!r} is not {exc}; use overwrite=true or mend the file") from None
+        rows[column] = [_parse_cell(column, cell) for cell in table[column]]
+    repeated = rows["replicate"][rows["replicate"].duplicated()]
+    if len(repeated):
+        raise MetricLearnError(f"cannot resume the bootstrap: {path}, line {int(repeated.index[0]) + 2}: replicate "
+                               f"{int(repeated.iloc[0])} is there twice; use overwrite=true")
+    return rows
+
+
+def _parse_cell(column: str, cell: str) -> Any:
+    """One replicates.csv cell by its column: ValueError names the form expected."""
+    if column == "participants":
+        if not cell:
+            raise ValueError("the participants drawn")
+        return cell
+    if column == "converged":
+        if cell not in ("True", "False"):
+            raise ValueError("True or False")
+        return cell == "True"
+    if column == "replicate":
+        if not cell.isascii() or not cell.isdigit():
+            raise ValueError("a replicate number (an integer >= 0)")
+        return int(cell)
+    try:
+        value = float(cell)
+    except ValueError:
+        raise ValueError("a number") from None
+    if not math.isfinite(value):
+        raise ValueError("a finite number")
+    return value
+
+
+#: Below this many participants a bootstrap's intervals rest on few distinct resamples (10 participants give 92,378).
+FEW_PARTICIPANTS = 10
+
+
+def _check_participants(data: EvaluationData) -> None:
+    count = len(data.participant_ids)
+    if count < 2:
+        raise MetricLearnError(f"evaluation=bootstrap on {data.path}: it has {count} participant(s) "
+                               f"({', '.join(map(str, data.participant_ids)) or 'none'}); a participant bootstrap needs at "
+                               "least 2 (with one, every replicate redraws the same answers: zero-width intervals and "
+                               "P = 1 for every claim); use evaluation=cv")
+    if count < FEW_PARTICIPANTS:
+        warnings.warn(f"evaluation=bootstrap on {data.path}: only {count} participants; the replicates resample so few "
+                      f"that the intervals and claim probabilities are unreliable (at least {FEW_PARTICIPANTS} advised)",
+                      RuntimeWarning, stacklevel=3)
 
 
 def run_bootstrap(data: EvaluationData, settings: Mapping[str, Any], folder: Path, seed: int, progress: bool,
                   writer: SummaryWriter | None) -> dict[str, Any]:
-    """The participant bootstrap; writes bootstrap.json, replicates.csv (appended), intervals.csv, claims.csv, intervals.png."""
+    """The participant bootstrap; writes bootstrap.json, replicates.csv (appended), intervals.csv, claims.csv, intervals.png.
+
+    Refuses fewer than 2 participants (every replicate would redraw the same answers: zero-width intervals and P = 1
+    for every claim) and warns under `FEW_PARTICIPANTS`, where the replicates take few distinct values."""
+    _check_participants(data)
     claims = claims_of(data, settings)
     n = len(data.question_ids)
     k = parse_folds(settings["folds"], n)
