@@ -154,6 +154,9 @@ def read_checkpoint(path: str | Path) -> dict:
     if not isinstance(path, (str, os.PathLike)):
         raise MetricLearnError(f"expected the path of a checkpoint file, got a {type(path).__name__}")
     file = Path(path)
+    if file.is_dir():
+        raise MetricLearnError(f"checkpoint {str(file)!r} is a folder; expected {_EXPECTED} (a run folder holds it as "
+                               "metric.ckpt)")
     if not file.is_file():
         raise MetricLearnError(f"checkpoint {str(file)!r} does not exist; expected {_EXPECTED}")
     try:

@@ -220,6 +220,14 @@ BAD_INPUTS = {
         set_cell("responses.csv", 6, "choice", "1.5"),
         ["responses.csv, line 8 (data row 7), column 'choice'", "'1.5' is not an integer"],
     ),
+    "full-width digit choice": (
+        set_cell("responses.csv", 6, "choice", "\uff12"),
+        ["responses.csv, line 8 (data row 7), column 'choice'", "'\uff12' is not an integer written in ASCII digits"],
+    ),
+    "plus-signed choice": (
+        set_cell("responses.csv", 6, "choice", "+2"),
+        ["responses.csv, line 8 (data row 7), column 'choice'", "'+2' is not an integer written in ASCII digits"],
+    ),
     "choice out of range": (
         set_cell("responses.csv", 7, "choice", "4"),
         ["responses.csv, line 9 (data row 8), column 'choice'", "out of range", "0..3"],

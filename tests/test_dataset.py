@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import lightning as L
 import numpy as np
 import pandas as pd
@@ -172,3 +174,16 @@ def test_datamodule_without_validation_trains_under_lightning(folder):
     trainer = L.Trainer(max_epochs=2, logger=False, enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False)
     trainer.fit(Probe(), dm)
     assert seen == [[2, 3], [2, 3]]  # one full batch per epoch
+
+
+def test_question_selections_that_are_not_a_set_of_questions_are_refused(tmp_path):
+    repo = Path(__file__).resolve().parents[1]
+    data = load_dataset(repo / "datasets" / "planar3_sim")
+    with pytest.raises(MetricLearnError, match="questions: id 0 is listed twice"):
+        PreferenceDataset(data, "closeness", questions=[0, 0])
+    with pytest.raises(MetricLearnError, match=r"questions=\[\] selects no question"):
+        PreferenceDataset(data, "closeness", questions=[])
+    with pytest.raises(MetricLearnError, match=r"expects the PreferenceData that load_dataset returns, got 'datasets/planar3_sim'"):
+        PreferenceDataset("datasets/planar3_sim", "closeness")
+    with pytest.raises(MetricLearnError, match=r"dataset folder .*questions.csv' is a file; expected the folder"):
+        load_dataset(repo / "datasets" / "planar3_sim" / "questions.csv")

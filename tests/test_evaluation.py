@@ -164,3 +164,10 @@ def test_the_interval_figure_has_a_panel_per_kind_and_refuses_other_tables():
     assert [len(axes.get_yticklabels()) for axes in figure.axes] == [1, 2, 1, 1]  # M[a,a] and M[b,b] are the costs
     with pytest.raises(MetricLearnError, match=r"needs the columns quantity, estimate, lower, upper; \['lower'\] missing"):
         interval_figure(table.drop(columns="lower"))
+
+
+def test_folds_of_one_question_say_that_two_are_needed():
+    from metriclearn.evaluation.heldout import parse_folds
+
+    with pytest.raises(MetricLearnError, match=r"needs at least 2 questions, and the selection has 1"):
+        parse_folds(2, 1)

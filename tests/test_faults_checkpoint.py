@@ -248,3 +248,10 @@ def test_the_trainers_ckpt_path_route_verifies_the_checksum_too(saved, datamodul
         with pytest.raises(MetricLearnError, match=rf"tampered\.ckpt' is {DAMAGED} \(its content does not match"):
             _trainer().validate(MetricLearner(**HPARAMS), datamodule=datamodule, ckpt_path=tmp_path / "tampered.ckpt",
                                 verbose=False)
+
+
+def test_a_folder_given_as_a_checkpoint_is_named_a_folder(tmp_path):
+    from metriclearn.checkpoint import read_checkpoint
+
+    with pytest.raises(MetricLearnError, match=r"checkpoint .* is a folder; expected .*metric.ckpt"):
+        read_checkpoint(tmp_path)

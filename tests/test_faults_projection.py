@@ -223,7 +223,7 @@ def test_threads_apply_during_the_call_and_are_restored(planar3, monkeypatch):
     seen = []
     original = Problem.build
     monkeypatch.setattr(Problem, "build", staticmethod(lambda *args: seen.append(torch.get_num_threads()) or original(*args)))
-    eye, q = torch.eye(3, dtype=torch.float64), torch.zeros(3, dtype=torch.float64)
+    eye, q = torch.eye(3, dtype=torch.float64), torch.tensor([0.0, 2.0, 3.0], dtype=torch.float64)
     before = torch.get_num_threads()
     torch.set_num_threads(2)
     try:

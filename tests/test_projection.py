@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -299,7 +300,7 @@ def test_runner_up_is_a_distinct_feasible_minimum(planar3):
 
 # -- bad input ------------------------------------------------------------------------------------
 def test_bad_input_messages(planar3):
-    eye, q = torch.eye(3, dtype=torch.float64), torch.zeros(3, dtype=torch.float64)
+    eye, q = torch.eye(3, dtype=torch.float64), torch.tensor([0.0, 2.0, 3.0], dtype=torch.float64)
     target = EndEffectorPosition([1.0, 0.5])
     with pytest.raises(MetricLearnError, match=r"M has shape \(2, 2\); expected a symmetric positive-definite \(\.\.\., 3, 3\)"):
         project(planar3, torch.eye(2, dtype=torch.float64), q, target)
@@ -321,3 +322,20 @@ def test_bad_input_messages(planar3):
         project(planar3, eye, q, EndEffectorHeight(0.3), method="curve")
     with pytest.raises(MetricLearnError, match=r"batch shapes do not broadcast"):
         project(planar3, eye.expand(4, 3, 3), q.expand(5, 3), target)
+
+
+def test_a_start_outside_the_limits_is_refused_and_continuous_joints_are_wrapped(planar3):
+    eye = torch.eye(3, dtype=torch.float64) / 3**0.5
+    target = EndEffectorPosition([1.0, 0.5])
+    for elbow in (64.8, 1e300, 0.1):
+        with pytest.raises(MetricLearnError, match=re.escape(f"q_start[1] = {elbow:.6g} (elbow) is outside its limits "
+                                                             "[0.174533, 6.10865]")):
+            project(planar3, eye, torch.tensor([0.0, elbow, 3.0], dtype=torch.float64), target)
+    batch = torch.tensor([[0.0, 2.0, 3.0], [0.0, 2.0, 6.2]], dtype=torch.float64)
+    with pytest.raises(MetricLearnError, match=r"q_start\[1, 2\] = 6.2 \(wrist\)"):
+        project(planar3, eye, batch, target)
+    # the shoulder is continuous: ten turns further is the same start, and the same answer
+    start = torch.tensor([0.3, 2.0, 3.0], dtype=torch.float64)
+    turned = start + torch.tensor([20 * math.pi, 0.0, 0.0], dtype=torch.float64)
+    same, far = project(planar3, eye, start, target), project(planar3, eye, turned, target)
+    assert torch.allclose(same.q, far.q, atol=1e-9) and abs(float(same.cost) - float(far.cost)) < 1e-9

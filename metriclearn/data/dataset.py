@@ -64,6 +64,9 @@ class PreferenceDataset(Dataset):
         questions: Sequence[int] | None = None,
         participants: Sequence | None = None,
     ):
+        if not isinstance(data, PreferenceData):
+            raise MetricLearnError(f"PreferenceDataset expects the PreferenceData that load_dataset returns, got "
+                                   f"{shown(data)}; e.g. PreferenceDataset(load_dataset(path), criterion)")
         if criterion not in data.criteria:
             raise MetricLearnError(
                 f"unknown criterion {shown(criterion)}; {data.path} has criteria {listing(data.criteria)}"
@@ -77,6 +80,9 @@ class PreferenceDataset(Dataset):
         if questions is None:
             rows = [row for row in range(len(table)) if task is None or tasks[row] == task]
         else:
+            if len(questions) == 0:
+                raise MetricLearnError("questions=[] selects no question; expected question ids, or None for every "
+                                       "question of the task")
             rows = []
             for qid in questions:
                 key = _question_id(qid)
@@ -85,6 +91,8 @@ class PreferenceDataset(Dataset):
                         f"unknown question id {shown(qid)}; {data.path} has ids {listing(sorted(row_of))}"
                     )
                 row = row_of[key]
+                if row in rows:
+                    raise MetricLearnError(f"questions: id {key} is listed twice; each question is selected once")
                 if task is not None and tasks[row] != task:
                     raise MetricLearnError(f"question {qid} has task {tasks[row]!r}, but task={task!r} was asked for")
                 rows.append(row)

@@ -127,6 +127,9 @@ def load_dataset(path: str | Path) -> PreferenceData:
     Raises MetricLearnError for the first problem, naming the file, line and column.
     """
     folder = Path(path)
+    if folder.is_file():
+        raise MetricLearnError(f"dataset folder {str(path)!r} is a file; expected the folder that holds "
+                               f"{fmt.QUESTIONS_FILE}, {fmt.RESPONSES_FILE} and {fmt.METADATA_FILE}")
     if not folder.is_dir():
         raise MetricLearnError(f"dataset folder {str(path)!r} does not exist; expected a folder with "
                                f"{fmt.QUESTIONS_FILE}, {fmt.RESPONSES_FILE} and {fmt.METADATA_FILE}")

@@ -44,7 +44,8 @@ __all__ = [
     "validate_responses",
 ]
 
-_INTEGER = re.compile(r"[+-]?\d+")
+#: An integer cell: ASCII digits, an optional minus (not "+2", a full-width "２" or a padded " 2").
+_INTEGER = re.compile(r"-?[0-9]+")
 _NAN = re.compile(r"[+-]?nan", re.IGNORECASE)
 _INT64 = (-(2**63), 2**63 - 1)
 _CHOICE = re.compile(r"choice(\d{1,9})_(.+)")  # a choice column; more digits than any m can be is not one
@@ -106,9 +107,10 @@ def check_header(file: str, header: Sequence[str], expected: Sequence[str], cont
 
 def _integer_problem(v: str) -> str | None:
     if not _INTEGER.fullmatch(v):
-        return "empty cell; expected an integer" if v == "" else f"value {shown(v)} is not an integer"
+        return ("empty cell; expected an integer" if v == "" else
+                f"value {shown(v)} is not an integer written in ASCII digits (e.g. 2 or -1)")
     # more than 19 digits cannot be int64 (and int() of thousands of digits is refused by Python itself)
-    if len(v.lstrip("+-").lstrip("0")) > 19 or not _INT64[0] <= int(v) <= _INT64[1]:
+    if len(v.lstrip("-").lstrip("0")) > 19 or not _INT64[0] <= int(v) <= _INT64[1]:
         return f"value {shown(v)} is outside the 64-bit integer range {_INT64[0]}..{_INT64[1]}"
     return None
 

@@ -66,6 +66,9 @@ class Model:
 
 def parse_folds(folds: int | str, n: int) -> int:
     """The number of folds of `folds` (an int >= 2, or "loqo": n) for n questions; MetricLearnError otherwise."""
+    if n < 2:
+        raise MetricLearnError(f"evaluation.folds={folds!r}: held-out evaluation needs at least 2 questions, and the "
+                               f"selection has {n}; select more questions (task, criterion or dataset)")
     if folds == "loqo":
         k = n
     elif isinstance(folds, int) and not isinstance(folds, bool):
