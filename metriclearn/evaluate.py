@@ -26,6 +26,7 @@ command with its message on one line, exit code 2.
 from __future__ import annotations
 
 import json
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -34,6 +35,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
+from metriclearn.config_overrides import check_overrides
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.runs import EVALUATIONS
 from metriclearn.evaluation.setup import EvaluationData
@@ -127,6 +129,8 @@ def _task(cfg: DictConfig) -> None:
 
 def main() -> None:
     """Console script ``metriclearn-evaluate``: Hydra's command line over the installed configs (metriclearn.conf)."""
+    with command_line_errors():  # a wrong override: one line and exit 2, before Hydra starts
+        check_overrides("evaluate", sys.argv[1:])
     hydra.main(version_base="1.3", config_path=f"pkg://{CONFIG_PACKAGE}", config_name="evaluate")(_task)()
 
 

@@ -35,6 +35,7 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import sys
 import warnings
 from collections.abc import Iterator, Sequence
 from importlib import resources
@@ -51,6 +52,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from metriclearn import robots
 from metriclearn.command_line import command_line_errors
+from metriclearn.config_overrides import CONFIG_PACKAGE, check_overrides
 from metriclearn.errors import MetricLearnError
 from metriclearn.run_config import check_run_config
 from metriclearn.run_directory import (CHECKPOINT_FILE, METRICS_FILE, claim, file_sha256, hold, runs_under, take_held,
@@ -63,7 +65,6 @@ if TYPE_CHECKING:
 __all__ = ["CHECKPOINT_FILE", "CONFIG_PACKAGE", "DATASETS_PACKAGE", "METRICS_FILE", "RunDirectoryCallback", "check_dataset_robot",
            "command_line_errors", "main", "run"]
 
-CONFIG_PACKAGE = "metriclearn.conf"
 DATASETS_PACKAGE = "metriclearn.datasets"
 # paths/default.yaml: ${metriclearn_datasets:} is the folder of the shipped datasets
 OmegaConf.register_new_resolver("metriclearn_datasets", lambda: str(resources.files(DATASETS_PACKAGE)), replace=True)
@@ -259,6 +260,8 @@ def _task(cfg: DictConfig) -> None:
 
 def main() -> None:
     """Console script ``metriclearn-train``: Hydra's command line over the installed configs (metriclearn.conf)."""
+    with command_line_errors():  # a wrong override: one line and exit 2, before Hydra starts
+        check_overrides("config", sys.argv[1:])
     hydra.main(version_base="1.3", config_path=f"pkg://{CONFIG_PACKAGE}", config_name="config")(_task)()
 
 

@@ -337,3 +337,24 @@ def test_docs_list_every_metrics_json_key(planar3_dataset, tmp_path):
     documented = {key for line in table.splitlines() if line.startswith("| `")
                   for key in re.findall(r"`([a-z_0-9]+)`", line.split(" | ")[0])}
     assert documented == set(record)
+
+
+@pytest.mark.parametrize("command, overrides, message", [
+    ("metriclearn-train", ["metric=nosuch"],
+     "metric=nosuch: group 'metric' has no choice 'nosuch'; expected one of diagonal, euclidean, full"),
+    ("metriclearn-train", ["-m", "criterion=naturalness", "metric=full,cholesky"],
+     "metric=cholesky: group 'metric' has no choice 'cholesky'; expected one of diagonal, euclidean, full"),
+    ("metriclearn-train", ["nosuchkey=1"], "nosuchkey=1: Could not override 'nosuchkey'"),
+    ("metriclearn-train", ["criterion=["], "cannot parse the overrides 'criterion=['"),
+    ("metriclearn-evaluate", ["evaluation=nosuch"],
+     "evaluation=nosuch: group 'evaluation' has no choice 'nosuch'; expected one of bootstrap, cv, recovery"),
+    ("metriclearn-evaluate", ["hydra/launcher=nosuch"], "group 'hydra/launcher' has no choice 'nosuch'"),
+])
+def test_a_wrong_override_is_one_line_and_exit_2(tmp_path, command, overrides, message):
+    script = shutil.which(command)
+    args = [script] if script else [sys.executable, "-m", command.replace("metriclearn-", "metriclearn.")]
+    result = subprocess.run([*args, *overrides], capture_output=True, text=True, timeout=120, cwd=tmp_path,
+                            env={k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"})
+    assert result.returncode == 2 and result.stderr.strip().splitlines() == [result.stderr.strip()], result.stderr
+    assert message in result.stderr, result.stderr
+    assert not (tmp_path / "outputs").exists() and not (tmp_path / "multirun").exists()

@@ -1,0 +1,80 @@
+"""The command line's overrides checked before Hydra runs, so that a wrong one is one line and exit code 2.
+
+Hydra reports a bad override (``metric=nosuch``, ``nosuchkey=1``, ``criterion=[``) over several
+lines with exit code 1, after its job machinery has started. `check_overrides` composes the config
+with the overrides first, every value of a sweep (``criterion=a,b``) in turn, and turns the first
+failure into one `MetricLearnError` naming the override, and for a config group its choices.
+Command lines that use Hydra's own flags (``--cfg``, ``--help``, ``-cd``, ...) are left to Hydra.
+
+>>> check_overrides("config", ["metric=nosuch"])  # doctest: +ELLIPSIS
+Traceback (most recent call last):
+  ...
+metriclearn.errors.MetricLearnError: metric=nosuch: group 'metric' has no choice 'nosuch'; expected one of diagonal, euclidean, full...
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from hydra import compose, initialize_config_module
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.errors import HydraException, MissingConfigException, OverrideParseException
+from omegaconf.errors import OmegaConfBaseException
+
+from metriclearn.errors import MetricLearnError
+
+__all__ = ["check_overrides"]
+
+CONFIG_PACKAGE = "metriclearn.conf"
+#: Hydra's flags that need no config check (a multirun composes the same config as a run).
+MULTIRUN_FLAGS = ("-m", "--multirun")
+
+
+def _first_line(exc: Exception) -> str:
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    return lines[0] if lines else type(exc).__name__
+
+
+def _variants(overrides: Sequence[str]) -> list[list[str]]:
+    """Override lists that together try every value of each sweep once (the other overrides at their first value)."""
+    values = []
+    for override in OverridesParser.create().parse_overrides(list(overrides)):
+        if not override.is_sweep_override():
+            values.append([override.input_line])
+            continue
+        try:
+            values.append([f"{override.get_key_element()}={v}" for v in override.sweep_string_iterator()])
+        except HydraException:  # a glob() sweep expands against the config repository: Hydra checks it
+            pass
+    base = [choices[0] for choices in values]
+    return [base, *([*base[:k], value, *base[k + 1:]] for k, choices in enumerate(values) for value in choices[1:])]
+
+
+def check_overrides(config_name: str, argv: Sequence[str]) -> None:
+    """Compose `config_name` with the overrides in `argv` (each sweep value in turn); MetricLearnError for the first
+    that Hydra would refuse."""
+    if any(a.startswith("-") and a not in MULTIRUN_FLAGS for a in argv):
+        return
+    overrides = [a for a in argv if a not in MULTIRUN_FLAGS]
+    try:
+        variants = _variants(overrides)
+    except OverrideParseException as exc:
+        raise MetricLearnError(f"cannot parse the overrides {' '.join(overrides)!r}: {_first_line(exc)}; expected "
+                               "key=value (e.g. metric=diagonal criterion=closeness)") from None
+    with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
+        for variant in variants:
+            try:
+                compose(config_name, overrides=variant, return_hydra_config=True)
+            except MissingConfigException as exc:
+                group = (exc.missing_cfg_file or "").rpartition("/")[0] or "config"
+                choice = (exc.missing_cfg_file or "").rpartition("/")[2]
+                options = ", ".join(sorted(exc.options or [])) or "none"
+                raise MetricLearnError(f"{_override_of(variant, group) or ' '.join(variant)}: group {group!r} has no choice "
+                                       f"{choice!r}; expected one of {options}") from None
+            except (HydraException, OmegaConfBaseException) as exc:
+                raise MetricLearnError(f"{' '.join(variant)}: {_first_line(exc)} (check the spelling; a new key "
+                                       "takes a leading +)") from None
+
+
+def _override_of(variant: Sequence[str], group: str) -> str | None:
+    return next((o for o in variant if o.lstrip("+~").split("=", 1)[0] == group), None)
