@@ -19,6 +19,7 @@ tensor([0.2425, 0.9701], dtype=torch.float64)
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -32,6 +33,7 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.robots import Robot
 
 __all__ = [
+    "check_settings",
     "metric_from",
     "ParticipantVariation",
     "participant_metrics",
@@ -136,6 +138,18 @@ def per_cell(value, criterion: str, task: str, name: str):
                                f"or a mapping criterion -> task -> value covering every cell") from None
 
 
+def check_settings(n_participants: int, beta, lapse: float) -> None:
+    """The simulation's settings, or MetricLearnError naming the one out of range (NaN included)."""
+    if isinstance(n_participants, bool) or not isinstance(n_participants, int) or n_participants < 1:
+        raise MetricLearnError(f"participants={n_participants!r}; expected an integer >= 1")
+    betas = [v for per_task in beta.values() for v in per_task.values()] if isinstance(beta, Mapping) else [beta]
+    for value in betas:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+            raise MetricLearnError(f"beta={value!r}; expected a finite rationality > 0 (1 is the paper's model)")
+    if isinstance(lapse, bool) or not isinstance(lapse, (int, float)) or not 0 <= lapse <= 1:
+        raise MetricLearnError(f"lapse={lapse!r}; expected a probability of a random answer in [0, 1]")
+
+
 @dataclass(frozen=True)
 class Simulation:
     """The answers and the metrics that produced them: metrics[(criterion, task)] is (P, d, d)."""
@@ -165,6 +179,7 @@ def simulate_responses(
     Returns:
         responses in the responses.csv schema, rows ordered by participant, question, criterion.
     """
+    check_settings(n_participants, beta, lapse)
     m = choice_count(list(questions.columns), robot.joint_names)
     _, starts, choices = question_tensors(questions, robot.joint_names, m, robot.workspace_dim)
     tasks = questions["task"].tolist()

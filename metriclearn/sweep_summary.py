@@ -31,6 +31,7 @@ a KL table (bootstrap, recovery) are inspected, not tabled.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import NamedTuple
@@ -87,6 +88,42 @@ def _incomplete(folder: Path) -> str:
     return f"killed: no {METRICS_FILE}, and the lock of its run (pid {pid}) is stale"
 
 
+_TEXT_KEYS = ("robot", "criterion", "metric", "normalization")
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _value_problem(record: dict, required: Sequence[str]) -> str | None:
+    """What is wrong with a record's values (text keys, the tabled KLs, n_questions, converged, matrix), or None; a
+    record that is not tabled (a bootstrap, a recovery) has nothing `required`."""
+    if not required:
+        return None
+    for key in _TEXT_KEYS:
+        if not isinstance(record[key], str):
+            return f"{key!r} is {record[key]!r}; expected text"
+    if record["task"] is not None and not isinstance(record["task"], str):
+        return f"'task' is {record['task']!r}; expected text or null"
+    for key in [k for k in required if k.startswith("kl_")] + [k for k in _HELDOUT if k in record]:
+        value = record[key]
+        if value is None and key not in required:
+            continue  # a baseline the job has not (the truth of a dataset that is not simulated)
+        if not _is_number(value):
+            return f"{key!r} is {str(value)[:40]!r}; expected a number"
+        if not math.isfinite(value):
+            return f"{key!r} is {value}; a KL divergence is a finite number (the fit failed)"
+    if isinstance(record["n_questions"], bool) or not isinstance(record["n_questions"], int) or record["n_questions"] < 1:
+        return f"'n_questions' is {record['n_questions']!r}; expected an integer >= 1"
+    if "converged" in record and not isinstance(record["converged"], bool):
+        return f"'converged' is {record['converged']!r}; expected true or false"
+    matrix = record.get("matrix")
+    if matrix is not None and not (isinstance(matrix, list) and all(isinstance(row, list) and len(row) == len(matrix)
+                                                                    and all(_is_number(v) for v in row) for row in matrix)):
+        return f"'matrix' is not a square list of lists of numbers ({str(matrix)[:60]})"
+    return None
+
+
 def inspect_job(folder: Path) -> Job:
     """Check one job folder (see the module docstring)."""
     file = folder / METRICS_FILE
@@ -102,6 +139,9 @@ def inspect_job(folder: Path) -> Job:
     if missing:
         writer = f"metriclearn-evaluate evaluation={evaluation}" if evaluation else "metriclearn-train"
         return Job(folder, None, [f"{METRICS_FILE} lacks the keys {missing}; expected a metrics.json written by {writer}"], False)
+    wrong = _value_problem(record, required)
+    if wrong:
+        return Job(folder, None, [f"{METRICS_FILE}: {wrong}"], False)
     problems = []
     overrides = folder / ".hydra" / "overrides.yaml"
     if overrides.is_file():

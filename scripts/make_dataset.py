@@ -35,12 +35,13 @@ from metriclearn import ground_truth, robots
 from metriclearn.batched_fit import fit_batched
 from metriclearn.calibration import BETAS, PRIOR_WEIGHT, SHARES, calibrate, euclidean_kl, within
 from metriclearn.choice_model import choice_probabilities, kl_divergence
+from metriclearn.command_line import command_line_errors
 from metriclearn.data import TASKS, PreferenceData, PreferenceDataset, write_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.paper_tables import PAPER_FAMILY, PAPER_KL
 from metriclearn.queries import QUERY_SETTINGS, generate
 from metriclearn.scene import SCENES
-from metriclearn.simulate import ParticipantVariation, metric_from, per_cell, simulate_responses
+from metriclearn.simulate import ParticipantVariation, check_settings, metric_from, per_cell, simulate_responses
 
 #: Per-robot defaults: the paper's participant counts; jaco7's metrics stay diagonal, as in the paper.
 DEFAULTS = {
@@ -235,7 +236,13 @@ def _answers_within(table: dict, robot_name: str, tolerance: float) -> bool:
 def main(argv: list[str] | None = None) -> PreferenceData:
     argv = sys.argv[1:] if argv is None else argv
     args = parse_args(argv)
-    command = shlex.join(["python", "scripts/make_dataset.py", *argv])
+    with command_line_errors():
+        return make_dataset(args, shlex.join(["python", "scripts/make_dataset.py", *argv]))
+
+
+def make_dataset(args: argparse.Namespace, command: str) -> PreferenceData:
+    """Generate the questions, simulate (and with --calibrate, calibrate) the answers, write the folder and README."""
+    check_settings(args.participants, args.beta, args.lapse)  # before the questions are generated
     robot = robots.load(args.robot)
     scene = SCENES[args.scene]() if args.scene else None
     questions = generate(robot, args.contraction, args.expansion, m=args.m, seed=args.seed, scene=scene)

@@ -22,9 +22,11 @@ from pathlib import Path
 
 import pandas as pd
 
+from metriclearn.command_line import command_line_errors
 from metriclearn.sweep_summary import Job, column_label, find_jobs, inspect_job, kl_tables, load_jobs, records_frame, to_markdown
 
-__all__ = ["Job", "column_label", "find_jobs", "inspect_job", "kl_tables", "load_jobs", "main", "records_frame", "to_markdown"]
+__all__ = ["Job", "column_label", "find_jobs", "inspect_job", "kl_tables", "load_jobs", "main", "records_frame", "summarize",
+           "to_markdown"]
 
 
 def main(argv: Sequence[str] | None = None) -> dict[str, pd.DataFrame]:
@@ -34,10 +36,16 @@ def main(argv: Sequence[str] | None = None) -> dict[str, pd.DataFrame]:
     parser.add_argument("--strict", action="store_true",
                         help="exit with code 1 when any job is incomplete, stale, damaged or not converged")
     args = parser.parse_args(argv)
-    jobs = load_jobs(args.sweep_dir)
+    with command_line_errors():
+        return summarize(args.sweep_dir, args.out, args.strict)
+
+
+def summarize(sweep_dir: Path, out: Path | None, strict: bool) -> dict[str, pd.DataFrame]:
+    """Print the tables and the jobs with problems, write the CSVs; SystemExit(1) under `strict` when a job has one."""
+    jobs = load_jobs(sweep_dir)
     records = records_frame(jobs)
     tables = kl_tables(records) if len(records) else {}
-    out = args.out or args.sweep_dir
+    out = out or sweep_dir
     out.mkdir(parents=True, exist_ok=True)
     for robot, table in tables.items():
         csv = out / f"kl_table_{robot}.csv"
@@ -52,7 +60,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, pd.DataFrame]:
     print(f"## jobs: {len(jobs)} found, {len(records)} in the tables, {len(flagged)} with problems")
     for job in flagged:
         print(f"- {job.folder}: {'; '.join(job.problems)}{'' if job.tabled else ' (not in the tables)'}")
-    if args.strict and flagged:
+    if strict and flagged:
         print(f"--strict: {len(flagged)} of {len(jobs)} jobs have problems", file=sys.stderr)
         raise SystemExit(1)
     return tables

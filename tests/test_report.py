@@ -215,6 +215,14 @@ def test_errors_are_one_line_naming_the_path_and_the_expected_form(sweeps, tmp_p
     assert f"{bad / 'claims.csv'}: expected a CSV with the columns claim, paper" in _fails(
         capsys, str(sweeps["train"]), "--effects", str(bad), "--out", out)
     assert not Path(out).exists()
+    # an output that cannot be written; a metrics.json value of the wrong type
+    assert "/etc/hostname: a file stands where a folder is needed" in _fails(capsys, str(sweeps["train"]), "--out",
+                                                                               "/etc/hostname/report.html")
+    typed = tmp_path / "typed"
+    shutil.copytree(sweeps["train"], typed)
+    record = json.loads((typed / "2" / "metrics.json").read_text())
+    (typed / "2" / "metrics.json").write_text(json.dumps({**record, "robot": 5}))
+    assert "metrics.json: 'robot' is 5; expected text" in _fails(capsys, str(typed), "--out", out)
 
 
 def test_the_report_takes_what_metric_effects_writes(sweeps, tmp_path):

@@ -125,3 +125,18 @@ def test_shipped_dataset_regenerates_from_its_recorded_command(robot_name, tmp_p
     again = load_dataset(tmp_path / "again")
     pd.testing.assert_frame_equal(again.questions, data.questions, check_exact=False, rtol=0, atol=1e-12)
     pd.testing.assert_frame_equal(again.responses, data.responses, check_exact=True)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--beta", "nan"], "beta=nan; expected a finite rationality > 0"),
+    (["--lapse", "1.5"], "lapse=1.5; expected a probability of a random answer in [0, 1]"),
+    (["--participants", "0"], "participants=0; expected an integer >= 1"),
+])
+def test_make_dataset_refuses_settings_out_of_range_in_one_line(tmp_path, args, message):
+    import subprocess
+    import sys
+
+    result = subprocess.run([sys.executable, str(ROOT / "scripts" / "make_dataset.py"), "--robot", "planar3", "--out",
+                             str(tmp_path / "out"), *args], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2, result.stderr
+    assert len(result.stderr.splitlines()) == 1 and message in result.stderr and not (tmp_path / "out").exists()

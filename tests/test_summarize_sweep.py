@@ -5,6 +5,8 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pandas as pd
@@ -111,3 +113,32 @@ def test_every_job_is_reported_and_only_trustworthy_ones_are_tabled(tmp_path, ca
              if line.startswith("- ")}
     assert sorted(lines) == sorted(expected)
     assert all(lines[job].startswith(text) for job, text in expected.items()), lines
+
+
+def test_metrics_json_values_of_the_wrong_type_or_nan_are_flagged_not_tabled(tmp_path, capsys):
+    sweep = tmp_path / "sweep"
+    _write(sweep, "ok", metric="diagonal", kl_learned=3.0)
+    cases = {"text_kl": ({"kl_learned": "abc"}, "'kl_learned' is 'abc'; expected a number"),
+             "nan_kl": ({"kl_learned": float("nan"), "criterion": "closeness"}, "'kl_learned' is nan; a KL divergence is a finite number"),
+             "ragged": ({"matrix": [[1.0, 0.0], [0.0]], "criterion": "similarity"}, "'matrix' is not a square list of lists"),
+             "robot_number": ({"robot": 5}, "'robot' is 5; expected text"),
+             "bool_questions": ({"n_questions": True, "criterion": "predictability"}, "'n_questions' is True")}
+    for name, (fields, _) in cases.items():
+        _write(sweep, name, **fields)
+    jobs = {job.folder.name: job for job in summarize.load_jobs(sweep)}
+    for name, (_, message) in cases.items():
+        assert not jobs[name].tabled and message in jobs[name].problems[0], (name, jobs[name].problems)
+    tables = summarize.main([str(sweep)])
+    assert list(tables) == ["planar3"] and list(tables["planar3"].index) == [("naturalness", "contraction")]
+    printed = capsys.readouterr().out
+    assert "n/a" not in printed and "'kl_learned' is nan" in printed
+
+
+def test_the_command_line_is_one_line_and_exit_2_for_a_missing_sweep_or_an_unwritable_out(tmp_path):
+    _write(tmp_path / "sweep", "ok")
+    script = Path(__file__).resolve().parents[1] / "scripts" / "summarize_sweep.py"
+    for args, message in [([str(tmp_path / "missing")], "does not exist"),
+                          ([str(tmp_path / "sweep"), "--out", "/proc/x"], "/proc/x: No such file or directory"),
+                          ([str(tmp_path / "sweep"), "--out", "/etc/hostname/x"], "a file stands where a folder is needed")]:
+        result = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=120)
+        assert result.returncode == 2 and len(result.stderr.splitlines()) == 1 and message in result.stderr, result.stderr

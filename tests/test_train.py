@@ -358,3 +358,11 @@ def test_a_wrong_override_is_one_line_and_exit_2(tmp_path, command, overrides, m
     assert result.returncode == 2 and result.stderr.strip().splitlines() == [result.stderr.strip()], result.stderr
     assert message in result.stderr, result.stderr
     assert not (tmp_path / "outputs").exists() and not (tmp_path / "multirun").exists()
+
+
+def test_a_run_directory_that_cannot_be_made_is_one_line_and_exit_2(tmp_path):
+    script = shutil.which("metriclearn-train")
+    args = [script] if script else [sys.executable, "-m", "metriclearn.train"]
+    result = subprocess.run([*args, "hydra.run.dir=/proc/x", "trainer.enable_progress_bar=false"], capture_output=True,
+                            text=True, timeout=120, cwd=tmp_path, env={k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"})
+    assert result.returncode == 2 and len(result.stderr.splitlines()) == 1 and "/proc/x" in result.stderr, result.stderr
