@@ -216,3 +216,14 @@ def test_power_script_reads_planted_matrices_and_names_a_bad_file(tmp_path):
     (tmp_path / "bad.json").write_text("{}")
     with pytest.raises(MetricLearnError, match=r"--planted '.*bad.json': expected 'ground_truth', a metrics.json"):
         power.read_matrix(tmp_path / "bad.json")
+
+
+def test_a_study_too_large_for_memory_is_refused_naming_what_it_needs(pool):
+    from metriclearn.evaluation.recovery import available_memory
+
+    available = available_memory()
+    assert available is not None and available > 0
+    # 10^9 participants x 18 questions x 4 choices x 40 bytes: about 2,900 GB
+    with pytest.raises(MetricLearnError, match=r"participants=1000000000: simulating one study needs about 2880\.0 GB of "
+                                               r"memory \(1,000,000,000 participants x 18 questions x 4 choices\)"):
+        recovery_table("planar3", TRUTH, ["full"], [10**9], [18], replicates=3, seed=0, pool=pool)

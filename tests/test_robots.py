@@ -380,3 +380,18 @@ def test_projection_on_the_shoulder_limited_arm_matches_a_dense_curve_reference(
     free = project(robots.load("planar3"), M, start[0], EndEffectorPosition(behind))
     blocked = project(arm, M, start[0], EndEffectorPosition(behind))
     assert bool(free.feasible) and not bool(blocked.feasible) and arm.within_limits(blocked.q)
+
+
+def test_forward_kinematics_in_chunks_gives_the_chain_answer_and_its_gradient(monkeypatch):
+    import metriclearn.robots.robot as robot_module
+
+    robot = robots.load("jaco7")
+    q = torch.rand(4, 5, 7, dtype=torch.float64, generator=torch.Generator().manual_seed(3), requires_grad=True)
+    whole = robot.chain.forward_kinematics_tensor(q.reshape(-1, 7), analytical_grad=False)[-1, :, :3, 3].reshape(4, 5, 3)
+    monkeypatch.setattr(robot_module, "FK_CHUNK", 3)  # 20 configurations in 7 calls
+    chunked = robot.end_effector(q)
+    torch.testing.assert_close(chunked, whole, rtol=0, atol=0)
+    (grad_whole,) = torch.autograd.grad(whole.sum(), q)
+    (grad_chunked,) = torch.autograd.grad(chunked.sum(), q)
+    torch.testing.assert_close(grad_chunked, grad_whole, rtol=0, atol=0)
+    assert robot.points(q).shape == (4, 5, len(robot.point_frames), 3)

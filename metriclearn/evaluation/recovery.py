@@ -28,7 +28,9 @@ d(d+1)/2 (full) or d (diagonal) `entries` (`metriclearn.evaluation.directions`).
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -142,6 +144,7 @@ def _grid(robot, planted, families, participants, questions, replicates, seed, t
     """The table of `recovery_table`, its inputs checked."""
     d, continuous = robot.dof, robot.continuous
     start, choices = pool
+    _check_memory(max(participants), *choices.shape)
     directions = {(f, q): constrained_directions(start[:q], choices[:q], f, continuous) for f in families for q in questions}
 
     cells = [(n, q) for n in participants for q in questions]
@@ -284,6 +287,36 @@ def _pool(robot: robots.Robot, pool, needed: int, task: str, m: int, seed: int) 
     if needed > start.shape[0]:
         raise MetricLearnError(f"questions={needed} but the pool holds {start.shape[0]} questions; expected at most that many")
     return start[:needed], choices[:needed]  # no answers simulated to questions no cell asks
+
+
+#: Bytes a simulated answer takes at its peak per (participant, question, choice): the choice's difference to the
+#: start (d float64s), its cost and probability; measured 36-42 B for planar3 (d = 3) at 50,000-200,000 participants.
+def _answer_bytes(d: int) -> int:
+    return 8 * (d + 2)
+
+
+def available_memory() -> int | None:
+    """Bytes of memory the system can give now (Linux's MemAvailable), else its physical memory, else None."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def _check_memory(n: int, questions: int, m: int, d: int) -> None:
+    """Refuse a study size whose simulation (one chunk of replicates) cannot fit in memory, naming what it needs."""
+    answers = max(1, _CHUNK // (n * questions)) * n * questions  # one chunk of studies, as `_frequencies` draws them
+    need, available = answers * m * _answer_bytes(d), available_memory()
+    if available is not None and need > available:
+        raise MetricLearnError(f"participants={n}: simulating one study needs about {need / 1e9:.1f} GB of memory ({n:,} "
+                               f"participants x {questions} questions x {m} choices), and {available / 1e9:.1f} GB is "
+                               "available; use fewer participants")
 
 
 def _frequencies(planted, variation, start, choices, continuous, n, replicates, beta, lapse, generator) -> torch.Tensor:

@@ -24,6 +24,10 @@ if TYPE_CHECKING:
 __all__ = ["Robot", "wrap_angle"]
 
 
+#: Configurations per pytorch-kinematics forward-kinematics call in `Robot.end_effector` and `Robot.points`.
+FK_CHUNK = 16384
+
+
 def wrap_angle(x: torch.Tensor) -> torch.Tensor:
     """Wrap angles to (-pi, pi]."""
     return math.pi - torch.remainder(math.pi - x, 2 * math.pi)
@@ -123,23 +127,29 @@ class Robot:
             self._chains[device] = self.chain if device == torch.device("cpu") else copy.deepcopy(self.chain).to(device=device)
         return self._chains[device]
 
-    def _frames(self, q: torch.Tensor) -> torch.Tensor:
-        """All frame transforms: (..., num_frames, 4, 4)."""
+    def _frame_positions(self, q: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
+        """The origins of chain frames `frames` (F,): (..., dof) -> (..., F, workspace_dim).
+
+        pytorch-kinematics builds every frame's 4 x 4 transform (about 3.5 KB per configuration for jaco7), so the
+        configurations go through it `FK_CHUNK` at a time and only the positions asked for are kept: the memory
+        beyond the result is bounded whatever the batch."""
         q = self._check(q)
         flat = q.reshape(-1, self.dof)
+        chain, index = self._chain_on(q.device), frames.to(q.device)
         # Plain autograd (not pk's analytic backward) so higher derivatives and our checks are exact.
-        frames = self._chain_on(q.device).forward_kinematics_tensor(flat, analytical_grad=False)
-        return frames.transpose(0, 1).reshape(*q.shape[:-1], frames.shape[0], 4, 4)
+        parts = [chain.forward_kinematics_tensor(part, analytical_grad=False)[index, :, : self.workspace_dim, 3].transpose(0, 1)
+                 for part in flat.split(FK_CHUNK)]
+        positions = torch.cat(parts) if parts else flat.new_zeros(0, len(index), self.workspace_dim)
+        return positions.reshape(*q.shape[:-1], len(index), self.workspace_dim)
 
     # -- kinematics -----------------------------------------------------------------------
     def end_effector(self, q: torch.Tensor) -> torch.Tensor:
         """End-effector position: (..., dof) -> (..., workspace_dim)."""
-        return self._frames(q)[..., -1, : self.workspace_dim, 3]
+        return self._frame_positions(q, torch.tensor([-1]))[..., 0, :]
 
     def points(self, q: torch.Tensor) -> torch.Tensor:
         """Joint and link points in chain order, base first, end effector last: (..., P, workspace_dim)."""
-        frames = self._frames(q)
-        return frames[..., self.point_frames.to(frames.device), : self.workspace_dim, 3]
+        return self._frame_positions(q, self.point_frames)
 
     def jacobian(self, q: torch.Tensor) -> torch.Tensor:
         """Position Jacobian d end_effector / d q: (..., workspace_dim, dof)."""
