@@ -4,6 +4,7 @@ wrong command-line arguments."""
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -317,3 +318,49 @@ def test_operator_mistakes_are_one_line_and_exit_2_before_serving(dataset, tmp_p
                         (tmp_path / "missing" / "a.sqlite", "does not exist; create it first"),
                         (schema, "not a metriclearn survey store")]:
         assert message in serve_fails(dataset, "--db", db)
+
+
+@contextlib.contextmanager
+def small_filesystem(folder: Path, size: str):
+    """A tmpfs of `size` mounted at `folder` (root only: where it cannot be mounted, the test is skipped)."""
+    folder.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(folder)], capture_output=True)
+    if mounted.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here ({mounted.stderr.decode().strip()}); needs root")
+    try:
+        yield folder
+    finally:
+        subprocess.run(["umount", "-l", str(folder)], check=True)
+
+
+def test_a_read_only_database_is_refused_before_serving(dataset, tmp_path):
+    with small_filesystem(tmp_path / "ro", "4m") as folder:
+        db = folder / "answers.sqlite"
+        server = Server(dataset, db)
+        server.stop()
+        subprocess.run(["mount", "-o", "remount,ro", str(folder)], check=True)
+        assert "cannot open it (unable to open database file); the file and its folder must be writable" in \
+            serve_fails(dataset, "--db", db)
+        assert "new.sqlite': cannot open or make it" in serve_fails(dataset, "--db", folder / "new.sqlite")
+
+
+def test_a_full_disk_is_a_503_with_json_and_the_server_goes_on(dataset, tmp_path):
+    with small_filesystem(tmp_path / "full", "2m") as folder:
+        server = Server(dataset, folder / "answers.sqlite")
+        try:
+            session = server.start("p01")
+            order, position = dealt(session["plan"], 0)
+            filler = folder / "filler"
+            with open(filler, "wb", buffering=0) as file:  # every byte the file system has left
+                with contextlib.suppress(OSError):
+                    while True:
+                        file.write(b"\0" * 4096)
+            body = {"participant_id": "p01", "token": session["token"], "attention": [],
+                    "answers": [entry(0, c, 0, order, position) for c in CRITERIA]}
+            status, reply = post(f"{server.url}/api/answers", body)
+            assert status == 503 and "could not be stored" in reply["error"], (status, reply)
+            filler.unlink()
+            assert post(f"{server.url}/api/answers", body)[0] == 200  # space again: the same answers are stored
+        finally:
+            stderr = server.stop()
+        assert "Traceback" not in stderr

@@ -114,6 +114,9 @@ def _stored_record(path: Path, connection: sqlite3.Connection) -> dict[str, str]
         raise MetricLearnError(f"{path}: not an SQLite database; expected a metriclearn survey store (or a new file)")
     try:
         tables = {row[0] for row in connection.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+    except sqlite3.OperationalError as exc:  # a WAL database in a read-only folder cannot even be read
+        raise MetricLearnError(f"{path}: cannot open it ({exc}); the file and its folder must be writable (a read-only "
+                               "folder or file system?)") from None
     except sqlite3.DatabaseError as exc:
         raise MetricLearnError(f"{path}: not a readable SQLite database ({exc})") from None
     try:
@@ -149,7 +152,8 @@ class AnswerStore:
         try:
             return sqlite3.connect(path, isolation_level=None, check_same_thread=False, timeout=30.0)
         except sqlite3.Error as exc:
-            raise MetricLearnError(f"--db {str(path)!r}: cannot open it ({exc})") from None
+            raise MetricLearnError(f"--db {str(path)!r}: cannot open or make it ({exc}); its folder must be writable (a "
+                                   "read-only folder or file system?)") from None
 
     @classmethod
     def _ready(cls, path: Path, connection: sqlite3.Connection, serving: bool) -> AnswerStore:
