@@ -147,3 +147,42 @@ def test_html_comment_and_script_openers_in_the_survey_texts_leave_the_page_work
                                                               if b.text.startswith("I agree")), False))
     assert button.is_displayed()  # texts are HTML: the button shows "I agree", its comment hidden
     assert browser.execute_script("return window.hacked === undefined && typeof initJsPsych === 'function'")
+
+
+#: JATOS's jatos.js as a component page meets it (JATOS itself, a Java server, is not installable here): the calls the
+#: survey makes, with the result data kept on the window instead of sent to JATOS.
+JATOS_STAND_IN = """window.jatos = {
+  urlQueryParameters: Object.fromEntries(new URLSearchParams(window.location.search)),
+  workerId: "41",
+  onLoad(callback) { setTimeout(callback, 0); },
+  submitResultData(data) { window.jatosResult = data; return Promise.resolve(); },
+  endStudyWithoutRedirect(successful, message) { window.jatosEnded = [successful, message]; return Promise.resolve(); },
+};
+"""
+
+
+def test_the_jatos_study_submits_the_answers_file_that_import_reads(browser, tmp_path):
+    import zipfile
+
+    dataset = small_dataset(tmp_path / "small")
+    archive = tmp_path / "study.jzip"
+    result = subprocess.run([*SURVEY, "build", str(dataset), "--jatos", "--out", str(archive)], capture_output=True,
+                            text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    with zipfile.ZipFile(archive) as jzip:
+        jzip.extractall(tmp_path / "jatos")
+    [assets] = [path for path in (tmp_path / "jatos").iterdir() if path.is_dir()]
+    (assets / "jatos.js").write_text(JATOS_STAND_IN)
+    recorded = complete_survey(browser, f"{(assets / 'index.html').as_uri()}?participant=erin")
+    submitted = browser.execute_script("return window.jatosResult")
+    assert browser.execute_script("return window.jatosEnded") == [True, "finished"]
+    assert "\n" not in submitted and json.loads(submitted) == recorded
+
+    results = tmp_path / "jatos_results.zip"
+    with zipfile.ZipFile(results, "w") as out:
+        out.writestr("study_result_1/comp-result_1/data.txt", submitted)
+    imported = tmp_path / "imported"
+    result = subprocess.run([*SURVEY, "import", str(results), "--dataset", str(dataset), "--out", str(imported)],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    check_collected(imported, recorded, "erin")

@@ -32,7 +32,7 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.survey.json_file import read_json_file
 
 __all__ = ["ANSWERS_FORMAT", "Answer", "AttentionResult", "ParticipantFile", "SubmissionError", "SurveyKey",
-           "check_participant_id", "parse_entries", "read_answers_file"]
+           "answers_record", "check_participant_id", "parse_entries", "read_answers_file"]
 
 ANSWERS_FORMAT = "metriclearn-survey-answers"
 #: Marks the start picture in an attention check's choice_order.
@@ -206,22 +206,28 @@ def parse_entries(payload: Mapping[str, Any], key: SurveyKey, participant_id: st
     return answers, checks
 
 
-def read_answers_file(path: str | Path, key: SurveyKey, attention_checks: int) -> ParticipantFile:
-    """A static build's downloaded answers file, checked against the survey it must come from (its config's number
-    of `attention_checks`)."""
-    path = Path(path)
-    payload = read_json_file(path, "answers file", "expected the JSON file the survey page saved")
-    _keys(str(path), payload, FILE_KEYS)
+def answers_record(payload: Any, where: str, source: Path, key: SurveyKey, attention_checks: int) -> ParticipantFile:
+    """One participant's answers file (parsed JSON, from `source`; `where` names it in errors), checked against the
+    survey it must come from (its config's number of `attention_checks`)."""
+    _keys(where, payload, FILE_KEYS)
     # `type(...) is int`: JSON's true and 1.0 equal 1 in Python, and neither is this format's version
     if payload["format"] != ANSWERS_FORMAT or type(payload["version"]) is not int or payload["version"] != 1:
-        raise MetricLearnError(f"{path}: format {payload['format']!r} version {payload['version']!r}; expected "
-                               f"{ANSWERS_FORMAT!r} version 1")
+        raise MetricLearnError(f"{where}: format {str(payload['format'])[:60]!r} version {str(payload['version'])[:20]!r}; "
+                               f"expected {ANSWERS_FORMAT!r} version 1")
     if payload["questions_sha256"] != key.questions_sha256:
-        raise MetricLearnError(f"{path}: answers to another questions.csv (SHA-256 {str(payload['questions_sha256'])[:16]}..., "
+        raise MetricLearnError(f"{where}: answers to another questions.csv (SHA-256 {str(payload['questions_sha256'])[:16]}..., "
                                f"the dataset's is {key.questions_sha256[:16]}...); import it with the dataset it was built from")
-    participant_id = check_participant_id(f"{path}: participant_id", payload["participant_id"])
+    participant_id = check_participant_id(f"{where}: participant_id", payload["participant_id"])
     for name in ("started", "finished", "user_agent"):
         if not isinstance(payload[name], str):
-            raise MetricLearnError(f"{path}: {name!r} is {payload[name]!r}; expected text")
-    answers, checks = parse_entries(payload, key, participant_id, str(path), attention_checks)
-    return ParticipantFile(path, participant_id, payload["started"], payload["finished"], payload["user_agent"], answers, checks)
+            raise MetricLearnError(f"{where}: {name!r} is {str(payload[name])[:60]!r}; expected text")
+    answers, checks = parse_entries(payload, key, participant_id, where, attention_checks)
+    return ParticipantFile(source, participant_id, payload["started"], payload["finished"], payload["user_agent"], answers,
+                           checks)
+
+
+def read_answers_file(path: str | Path, key: SurveyKey, attention_checks: int) -> ParticipantFile:
+    """A static build's downloaded answers file, checked as `answers_record` checks it."""
+    path = Path(path)
+    payload = read_json_file(path, "answers file", "expected the JSON file the survey page saved")
+    return answers_record(payload, str(path), path, key, attention_checks)

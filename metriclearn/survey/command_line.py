@@ -2,7 +2,8 @@
 
     metriclearn-survey render DATASET_DIR                       # DATASET_DIR/stimuli/*.png + manifest.json
     metriclearn-survey build DATASET_DIR --out site/            # static files for any web host
-    metriclearn-survey import answers-*.json --dataset DATASET_DIR --out collected/
+    metriclearn-survey build DATASET_DIR --jatos --out study.jzip   # a JATOS study archive
+    metriclearn-survey import answers-*.json --dataset DATASET_DIR --out collected/   # or JATOS's .zip / .txt export
     metriclearn-survey serve DATASET_DIR --db answers.sqlite --port 8000 [--invited ids.txt]
     metriclearn-survey status --db answers.sqlite               # answers per question and criterion, live
     metriclearn-survey reissue --db answers.sqlite --participant ID   # a new token for a lost browser
@@ -29,9 +30,11 @@ from metriclearn.command_line import command_line_errors
 from metriclearn.data import load_dataset
 from metriclearn.data.format import METADATA_FILE, QUESTIONS_FILE
 from metriclearn.errors import MetricLearnError
-from metriclearn.survey.answers import SurveyKey, read_answers_file
+from metriclearn.survey.answers import ParticipantFile, SurveyKey, answers_record, read_answers_file
 from metriclearn.survey.collected import write_collected
 from metriclearn.survey.config import load_config
+from metriclearn.survey.jatos import ARCHIVES, TEXT_EXPORTS, build_jatos, jatos_results
+from metriclearn.survey.json_file import parse_json
 from metriclearn.survey.server import ServerLimits, make_server, serve_until_stopped
 from metriclearn.survey.site import build_site
 from metriclearn.survey.stimuli import render_stimuli
@@ -47,7 +50,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     render.add_argument("dataset", type=Path)
     build = commands.add_parser("build", help="write the static survey (answers come back as downloaded JSON files)")
     build.add_argument("dataset", type=Path)
-    build.add_argument("--out", type=Path, required=True)
+    build.add_argument("--out", type=Path, required=True, help="the site's folder (with --jatos: the .jzip file)")
+    build.add_argument("--jatos", action="store_true", help="write a JATOS study archive (.jzip) instead of a folder")
     serve = commands.add_parser("serve", help="serve the survey, storing each answer in SQLite as it arrives")
     serve.add_argument("dataset", type=Path)
     serve.add_argument("--db", type=Path, required=True)
@@ -64,7 +68,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     imported = commands.add_parser("import", help="answers files of a static survey -> a dataset folder")
     for sub in (build, serve, imported):
         sub.add_argument("--config", type=Path, help="survey config (YAML): consent, instructions, prompts, attention checks")
-    imported.add_argument("files", type=Path, nargs="+")
+    imported.add_argument("files", type=Path, nargs="+",
+                          help="answers files (.json) of a static build, or JATOS exports (.zip, .jrzip, .txt)")
     imported.add_argument("--dataset", type=Path, required=True, help="the dataset the survey was built from")
     export = commands.add_parser("export", help="a served survey's answers -> a dataset folder")
     export.add_argument("--db", type=Path, required=True)
@@ -94,18 +99,27 @@ def _import(args: argparse.Namespace, argv: list[str]) -> str:
                     frozenset(data.questions["question_id"].tolist()))
     files, owners = [], {}
     for path in args.files:
-        record = read_answers_file(path, key, attention_checks)
-        if record.participant_id in owners:
-            raise MetricLearnError(f"{path}: participant {record.participant_id!r} is also the participant of "
-                                   f"{owners[record.participant_id]}; each participant's answers are imported once")
-        owners[record.participant_id] = path
-        files.append(record)
+        for where, record in _records(path, key, attention_checks):
+            if record.participant_id in owners:
+                raise MetricLearnError(f"{where}: participant {record.participant_id!r} is also the participant of "
+                                       f"{owners[record.participant_id]}; each participant's answers are imported once")
+            owners[record.participant_id] = where
+            files.append(record)
     written = write_collected(
         args.out, questions.decode("utf-8-sig"), (args.dataset / METADATA_FILE).read_bytes().decode("utf-8-sig"),
         [Participant(f.participant_id, f.started, f.finished, f.user_agent) for f in files],
         [a for f in files for a in f.answers], [c for f in files for c in f.attention],
         [str(path) for path in args.files], _command(argv), args.exclude_inattentive, args.overwrite)
     return f"imported {len(written.responses)} answers of {len(files)} participants into {args.out}"
+
+
+def _records(path: Path, key: SurveyKey, attention_checks: int) -> list[tuple[str, ParticipantFile]]:
+    """The participants' answers in one file: a static build's answers file, or every result of a JATOS export."""
+    if path.suffix not in (*ARCHIVES, *TEXT_EXPORTS):
+        return [(str(path), read_answers_file(path, key, attention_checks))]
+    hint = "expected the answers the survey page submitted to JATOS"
+    return [(where, answers_record(parse_json(text, where, hint), where, path, key, attention_checks))
+            for where, text in jatos_results(path)]
 
 
 def _export(args: argparse.Namespace, argv: list[str]) -> str:
@@ -164,6 +178,9 @@ def main(argv: list[str] | None = None) -> None:
             manifest = render_stimuli(args.dataset)
             print(f"rendered {len(manifest['sha256'])} pictures of {len(manifest['questions'])} questions into "
                   f"{args.dataset / 'stimuli'}")
+        elif args.command == "build" and args.jatos:
+            archive = build_jatos(args.dataset, args.out, args.config, args.overwrite)
+            print(f"wrote the JATOS study archive {archive}; import it in JATOS (Study > Import study)")
         elif args.command == "build":
             written = build_site(args.dataset, args.out, args.config, args.overwrite)
             print(f"wrote {len(written)} files into {args.out}; open {args.out / 'index.html'}?participant=ID")

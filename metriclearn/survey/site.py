@@ -6,7 +6,8 @@ a university web space, even ``file://``: the survey definition is embedded in i
 fetched). In ``static`` mode the page keeps the answers and, at the end, offers them as a JSON
 file (and POSTs them to the config's ``submit_url`` where one is set); ``metriclearn-survey
 import`` reads those files. In ``server`` mode (`metriclearn.survey.server`) the page posts each
-question's answers as it is answered.
+question's answers as it is answered. In ``jatos`` mode (`metriclearn.survey.jatos`) the page
+loads JATOS's jatos.js and hands JATOS the same answers file as the component's result data.
 
 The definition holds what the page needs: the questions (their ids, tasks and pictures), m,
 the criteria with their prompts, the config's texts and the SHA-256 of questions.csv, which
@@ -41,7 +42,9 @@ from metriclearn.survey.stimuli import STIMULI, read_manifest
 __all__ = ["DEFINITION_FORMAT", "MODES", "build_site", "load_config", "site_files", "survey_definition"]
 
 DEFINITION_FORMAT = "metriclearn-survey"
-MODES = ("static", "server")
+MODES = ("static", "server", "jatos")
+#: JATOS serves its own jatos.js beside every component's page; the survey's script needs it loaded first.
+JATOS_SCRIPT = "jatos.js"
 #: The page's scripts in load order: jsPsych, its two plugins, then the survey.
 SCRIPTS = ("static/jspsych/jspsych.js", "static/jspsych/plugin-html-button-response.js",
            "static/jspsych/plugin-instructions.js", "static/metriclearn/survey.js")
@@ -103,7 +106,8 @@ def site_files(dataset_dir: str | Path, config: dict[str, Any], mode: str) -> di
         embedded = embedded.replace(character, escape)
     page = PAGE.format(title=html.escape(config["title"]), definition=embedded,
                        styles="\n".join(f'<link rel="stylesheet" href="{name}">' for name in STYLES),
-                       scripts="\n".join(f'<script src="{name}"></script>' for name in SCRIPTS))
+                       scripts="\n".join(f'<script src="{name}"></script>'
+                                         for name in ((JATOS_SCRIPT,) if mode == "jatos" else ()) + SCRIPTS))
     files = {"index.html": page.encode()}
     files.update({name: _static_file(name) for name in static_names()})
     folder = Path(dataset_dir)

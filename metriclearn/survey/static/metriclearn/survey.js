@@ -10,6 +10,9 @@
   const definition = JSON.parse(document.getElementById("survey-definition").textContent);
   const config = definition.config;
   const server = definition.mode === "server";
+  // A JATOS study (metriclearn-survey build --jatos): jatos.js is loaded before this script, and the answers go to
+  // JATOS as the component's result data at the end.
+  const onJatos = definition.mode === "jatos";
   const LETTERS = "ABCDEFGHIJKLMNOPQRSTUVWXYZ";
   const START_PICTURE = -1;
   const collected = { answers: [], attention: [] };
@@ -191,16 +194,32 @@
     container.innerHTML = "";
     const page = element("div", { class: "ml-page ml-done" }, [html("div", {}, config.completion)]);
     if (note) page.append(html("p", { class: "ml-status" }, note));
-    if (!server) page.append(html("p", {}, "Please download your answers and send the file as you were told:"), download(result));
+    if (definition.mode === "static") {
+      page.append(html("p", {}, "Please download your answers and send the file as you were told:"), download(result));
+    }
     if (config.completion_url) page.append(element("p", {}, [element("a", { href: config.completion_url }, ["Continue"])]));
     container.append(page);
     window.metriclearnAnswers = result;
     document.body.dataset.surveyDone = "true";
   }
 
+  /* JATOS: wait for jatos.js; the participant id is the study link's parameter, else JATOS's worker id. */
+  function jatosParticipant() {
+    return new Promise((resolve) => jatos.onLoad(() => {
+      const parameter = jatos.urlQueryParameters[config.participant_parameter];
+      resolve((parameter && String(parameter).trim()) || `jatos-worker-${jatos.workerId}`);
+    }));
+  }
+
+  function endJatosStudy(successful, message) {
+    // endStudyWithoutRedirect from JATOS 3.9.7 on, endStudyAjax before it: our own end page stays on screen
+    return (jatos.endStudyWithoutRedirect || jatos.endStudyAjax)(successful, message);
+  }
+
   async function main() {
     const parameter = new URLSearchParams(window.location.search).get(config.participant_parameter);
-    const participantId = (parameter && parameter.trim()) || (await askParticipantId());
+    const participantId = onJatos ? await jatosParticipant()
+      : (parameter && parameter.trim()) || (await askParticipantId());
     const started = new Date().toISOString();
     let session = { token: null, answered: [], attention: [], plan: null };
     if (server) {
@@ -236,7 +255,10 @@
       })),
     ];
     await jsPsych.run(timeline);
-    if (declined) return;
+    if (declined) {
+      if (onJatos) await endJatosStudy(false, "declined");
+      return;
+    }
     const result = {
       format: "metriclearn-survey-answers", version: 1, questions_sha256: definition.questions_sha256,
       participant_id: participantId, started: started, finished: new Date().toISOString(),
@@ -245,7 +267,10 @@
     let note = "";
     try {
       if (server) await post("api/finish", { participant_id: participantId, token: session.token });
-      else if (config.submit_url) await post(config.submit_url, result);
+      else if (onJatos) {
+        await jatos.submitResultData(JSON.stringify(result));  // one line of JSON: JATOS's plain-text export stays one per line
+        await endJatosStudy(true, "finished");
+      } else if (config.submit_url) await post(config.submit_url, result);
     } catch (error) {
       note = `Your answers could not be sent (${error.message}).`;
     }
