@@ -133,7 +133,8 @@ def test_no_ill_conditioning_for_euclidean_expansions(planar3):
     starts, targets = draw_pairs(planar3, "expansion", 200, torch.Generator().manual_seed(5))
     result = project(planar3, "euclidean", starts, targets)
     assert near_tie(result, 0.05).double().mean() < 0.05
-    perturbed = project(planar3, "euclidean", starts + 1e-3, targets)
+    moved = torch.where(starts + 1e-3 > planar3.upper, starts - 1e-3, starts + 1e-3)  # a start the arm can hold
+    perturbed = project(planar3, "euclidean", moved, targets)
     assert jumped(planar3, result.q, perturbed.q, 0.1).double().mean() < 0.02
 
 

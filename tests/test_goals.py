@@ -220,7 +220,7 @@ def test_an_obstacle_enclosing_the_workspace_gives_infeasible_goals(planar3, jac
 
 
 def test_project_rejects_bad_collision_options(planar3):
-    args = (planar3, torch.eye(3, dtype=torch.float64), torch.zeros(3, dtype=torch.float64), EndEffectorPosition([1.0, 0.5]))
+    args = (planar3, torch.eye(3, dtype=torch.float64), torch.tensor([0.0, 2.0, 3.0], dtype=torch.float64), EndEffectorPosition([1.0, 0.5]))
     with pytest.raises(MetricLearnError, match=r"project\(\): collision_free = 'yes'; expected True or False"):
         metriclearn.project(*args, collision_free="yes")
     with pytest.raises(MetricLearnError, match=r"project\(\): obstacles\[0\] = 1; expected a metriclearn.scene.Sphere or Box"):

@@ -324,7 +324,7 @@ def test_bad_input_messages(planar3):
         project(planar3, eye.expand(4, 3, 3), q.expand(5, 3), target)
 
 
-def test_a_start_outside_the_limits_is_refused_and_continuous_joints_are_wrapped(planar3):
+def test_a_start_outside_the_limits_is_refused_and_a_continuous_joint_may_turn(planar3):
     eye = torch.eye(3, dtype=torch.float64) / 3**0.5
     target = EndEffectorPosition([1.0, 0.5])
     for elbow in (64.8, 1e300, 0.1):
@@ -334,8 +334,9 @@ def test_a_start_outside_the_limits_is_refused_and_continuous_joints_are_wrapped
     batch = torch.tensor([[0.0, 2.0, 3.0], [0.0, 2.0, 6.2]], dtype=torch.float64)
     with pytest.raises(MetricLearnError, match=r"q_start\[1, 2\] = 6.2 \(wrist\)"):
         project(planar3, eye, batch, target)
-    # the shoulder is continuous: ten turns further is the same start, and the same answer
+    # the shoulder is continuous: ten turns further is the same start, with the same answer
     start = torch.tensor([0.3, 2.0, 3.0], dtype=torch.float64)
     turned = start + torch.tensor([20 * math.pi, 0.0, 0.0], dtype=torch.float64)
     same, far = project(planar3, eye, start, target), project(planar3, eye, turned, target)
-    assert torch.allclose(same.q, far.q, atol=1e-9) and abs(float(same.cost) - float(far.cost)) < 1e-9
+    assert torch.allclose(planar3.wrap(same.q - far.q), torch.zeros(3, dtype=torch.float64), atol=1e-9)
+    assert abs(float(same.cost) - float(far.cost)) < 1e-9

@@ -83,6 +83,14 @@ def draw_starts_for(robot: Robot, task: str, target: torch.Tensor, n: int, gener
     return starts
 
 
+def _within_limits(robot: Robot, q: torch.Tensor) -> torch.Tensor:
+    """q (..., d) with each limited joint that left its limits reflected back at the limit it crossed (a start the robot
+    can hold, no farther from where it was than the perturbation took it); continuous joints as they are."""
+    above, below = 2 * robot.upper - q, 2 * robot.lower - q
+    reflected = torch.where(q > robot.upper, above, torch.where(q < robot.lower, below, q))
+    return torch.where(robot.continuous, q, reflected)
+
+
 def draw_task(robot: Robot, task: str, n_starts: int, n_targets: int, perturbation: float,
               generator: torch.Generator) -> TaskDraw:
     """One draw for `task`: n_starts problems (and their perturbed starts), n_targets collapse targets of n_starts starts each."""
@@ -93,7 +101,7 @@ def draw_task(robot: Robot, task: str, n_starts: int, n_targets: int, perturbati
                                "1 <= n_targets <= n_starts")
     starts, targets = draw_pairs(robot, task, n_starts, generator)
     direction = torch.randn(starts.shape, generator=generator, dtype=torch.float64)
-    perturbed = starts + perturbation * direction / direction.norm(dim=-1, keepdim=True)
+    perturbed = _within_limits(robot, starts + perturbation * direction / direction.norm(dim=-1, keepdim=True))
     collapse_targets = targets[:n_targets]
     collapse_starts = torch.stack([draw_starts_for(robot, task, t, n_starts, generator) for t in collapse_targets])
     return TaskDraw(task, starts, targets, perturbed, collapse_targets, collapse_starts)

@@ -12,7 +12,6 @@ from metriclearn.data.format import LIMIT_TOLERANCE
 from metriclearn.errors import MetricLearnError
 from metriclearn.shapes import broadcast_shapes
 from metriclearn.robots import Robot
-from metriclearn.robots.robot import wrap_angle
 
 __all__ = ["check_metric", "check_start", "check_constraint", "check_options", "batch_shape", "INTEGER_OPTIONS", "POSITIVE_OPTIONS"]
 
@@ -48,7 +47,7 @@ def check_start(robot: Robot, q_start) -> torch.Tensor:
     if q_start.ndim == 0 or q_start.shape[-1] != d:
         raise MetricLearnError(f"q_start has shape {tuple(q_start.shape)}; expected (..., {d}) with joints {robot.joint_names}")
     # A limited joint outside its limits is no configuration of the robot (its distances would be measured from an
-    # angle the robot cannot hold); a continuous joint is the same configuration at any turn, so it is wrapped.
+    # angle the robot cannot hold); a continuous joint may take any angle (its differences are wrapped).
     low, high = robot.lower - LIMIT_TOLERANCE, robot.upper + LIMIT_TOLERANCE  # load_dataset's tolerance
     outside = ~robot.continuous & ~((low <= q_start) & (q_start <= high))  # NaN is outside too
     if outside.any():
@@ -58,7 +57,7 @@ def check_start(robot: Robot, q_start) -> torch.Tensor:
         raise MetricLearnError(f"{where} = {float(q_start[index]):.6g} ({robot.joint_names[j]}) is outside its limits "
                                f"[{float(robot.lower[j]):.6g}, {float(robot.upper[j]):.6g}]; expected a start the robot "
                                "can hold (continuous joints may take any angle)")
-    return torch.where(robot.continuous, wrap_angle(q_start), q_start)
+    return q_start
 
 
 def check_constraint(robot: Robot, constraint) -> Constraint:
