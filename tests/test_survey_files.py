@@ -139,3 +139,14 @@ def test_the_vendored_jspsych_files_are_the_recorded_versions():
     assert vendor.check(vendor.TARGET) == []
     record = json.loads((vendor.TARGET / vendor.VERSIONS).read_text())
     assert {entry["version"] for entry in record.values()} == {"8.3.0", "2.1.0"}
+
+
+def test_build_draws_the_pictures_of_a_dataset_that_has_none(tmp_path):
+    data = load_dataset(REPO / "datasets" / "planar3_sim")
+    write_dataset(tmp_path / "bare", data.questions.iloc[[0, 18]], data.responses.head(0), data.metadata)
+    code, stdout, stderr = survey_command("build", tmp_path / "bare", "--out", tmp_path / "site")
+    assert code == 0, stderr
+    assert "rendering question pictures" in stderr and "2/2" in stderr  # the progress bar
+    assert (tmp_path / "site" / "stimuli" / "q18_choice3.png").read_bytes() == (tmp_path / "bare" / "stimuli" / "q18_choice3.png").read_bytes()
+    code, _, stderr = survey_command("build", tmp_path / "missing", "--out", tmp_path / "site2")
+    assert code == 2 and "does not exist" in stderr and not (tmp_path / "missing").exists()

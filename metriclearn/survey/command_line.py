@@ -9,9 +9,10 @@
     metriclearn-survey reissue --db answers.sqlite --participant ID   # a new token for a lost browser
     metriclearn-survey export --db answers.sqlite --out collected/ [--exclude-inattentive]
 
-``build`` and ``serve`` take ``--config FILE`` (`metriclearn.survey.config`: consent,
-instructions, prompts, attention checks). A problem (a missing file, answers of another survey,
-a folder that holds a dataset) is one line on stderr and exit code 2.
+``build`` and ``serve`` draw the pictures first where the dataset has none (with a progress bar),
+and take ``--config FILE`` (`metriclearn.survey.config`: consent, instructions, prompts,
+attention checks). A problem (a missing file, answers of another survey, a folder that holds a
+dataset) is one line on stderr and exit code 2.
 
 >>> parse_args(["export", "--db", "a.sqlite", "--out", "x"]).exclude_inattentive
 False
@@ -37,7 +38,7 @@ from metriclearn.survey.jatos import ARCHIVES, TEXT_EXPORTS, build_jatos, jatos_
 from metriclearn.survey.json_file import parse_json
 from metriclearn.survey.server import ServerLimits, make_server, serve_until_stopped
 from metriclearn.survey.site import build_site
-from metriclearn.survey.stimuli import render_stimuli
+from metriclearn.survey.stimuli import ensure_stimuli, render_stimuli
 from metriclearn.survey.store import AnswerStore, Participant
 
 __all__ = ["main", "parse_args"]
@@ -174,8 +175,10 @@ def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     args = parse_args(argv)
     with command_line_errors():
+        if args.command in ("build", "serve"):
+            ensure_stimuli(args.dataset)  # a dataset without pictures gets them drawn first
         if args.command == "render":
-            manifest = render_stimuli(args.dataset)
+            manifest = render_stimuli(args.dataset, progress=True)
             print(f"rendered {len(manifest['sha256'])} pictures of {len(manifest['questions'])} questions into "
                   f"{args.dataset / 'stimuli'}")
         elif args.command == "build" and args.jatos:

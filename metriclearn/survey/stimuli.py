@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from tqdm.auto import tqdm
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
@@ -49,7 +50,8 @@ from metriclearn.plots.scene_drawing import draw_scene
 from metriclearn.robots import Robot
 from metriclearn.scene import dataset_scene
 
-__all__ = ["CAMERA", "Camera", "MANIFEST", "STIMULI", "draw_background", "file_sha256", "read_manifest", "render_stimuli"]
+__all__ = ["CAMERA", "Camera", "MANIFEST", "STIMULI", "draw_background", "ensure_stimuli", "file_sha256", "read_manifest",
+           "render_stimuli"]
 
 STIMULI = "stimuli"
 MANIFEST = "manifest.json"
@@ -126,8 +128,9 @@ def file_sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def render_stimuli(dataset_dir: str | Path) -> dict[str, Any]:
-    """Draw every question of the dataset into DATASET_DIR/stimuli/ and write its manifest; returns the manifest."""
+def render_stimuli(dataset_dir: str | Path, progress: bool = False) -> dict[str, Any]:
+    """Draw every question of the dataset into DATASET_DIR/stimuli/ and write its manifest; returns the manifest.
+    `progress`: a bar counting the questions drawn (on stderr)."""
     data = load_dataset(dataset_dir)
     robot = robots.load(data.robot, **data.metadata.get("robot_options", {}))
     camera = None if robot.workspace_dim == 2 else CAMERA
@@ -137,7 +140,8 @@ def render_stimuli(dataset_dir: str | Path) -> dict[str, Any]:
     images, hashes = {}, {}
     # The scene is the same behind every picture: its extent joins each question's.
     background = draw_background(Figure().add_subplot(), robot, data.metadata, camera)
-    for i, question_id in enumerate(data.questions["question_id"].tolist()):
+    ids = data.questions["question_id"].tolist()
+    for i, question_id in enumerate(tqdm(ids, desc="rendering question pictures", unit="question", disable=not progress)):
         configurations = [starts[i], *choices[i]]
         target = targets[i].numpy() if camera is None else targets[i].numpy() @ camera.axes()
         drawn = [_picture_points(robot, q, camera) for q in configurations]
@@ -202,6 +206,14 @@ def _checked_questions(path: Path, manifest: dict[str, Any], render: str) -> dic
         checked[question_id] = {"start": _picture(path, folder, pictures["start"], hashes, render),
                                 "choices": [_picture(path, folder, name, hashes, render) for name in pictures["choices"]]}
     return checked
+
+
+def ensure_stimuli(dataset_dir: str | Path, progress: bool = True) -> None:
+    """Render the dataset's pictures where it has none yet (no stimuli/manifest.json), with a progress bar; pictures
+    already there are left to `read_manifest` to check (a stale or changed set is refused, never redrawn silently)."""
+    if not (Path(dataset_dir) / STIMULI / MANIFEST).exists():
+        load_dataset(dataset_dir)  # a folder that is no dataset fails here, before a stimuli/ folder is made in it
+        render_stimuli(dataset_dir, progress)
 
 
 def read_manifest(dataset_dir: str | Path) -> dict[str, Any]:
