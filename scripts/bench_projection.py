@@ -60,6 +60,7 @@ from tqdm import tqdm
 import metriclearn
 from metriclearn.choice_model import squared_distance
 from metriclearn.constraints import EndEffectorPosition
+from metriclearn.projection.quality_matched import quality_matched_ratio, starts_to_match
 from metriclearn.clearance import Clearance
 from metriclearn.robots.kinematics import serial_joints
 from metriclearn.scene import SCENES
@@ -309,28 +310,11 @@ def bench(robot_name: str, n: int, n_slsqp: int, n_ik: int, n_reference: int, re
                 cells += ["", "", ""]
                 continue
             rate, slsqp_rate = rates[run], slsqp_rates[run]
-            matched = "" if k is None else "inf" if math.isinf(k) else f"{rate / (k * slsqp_rate):,.1f}x"
+            matched = "" if k is None else "inf" if math.isinf(k) else \
+                f"{quality_matched_ratio(k, seconds_per_problem=1 / rate, seconds_per_start=1 / slsqp_rate):,.1f}x"
             cells += [f"{rate:,.0f}", f"{rate / slsqp_rate:,.1f}x", matched]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return lines + [""] + extra + [""]
-
-
-def starts_to_match(p: float, r: float, n: int) -> float:
-    """k = ceil(ln(1 - r) / ln(1 - p)): how many independent starts of a method that reaches the best
-    known optimum with rate p it takes to reach it with rate r (the quality-matched comparison).
-
-    A measured r = 1 on n problems counts as 1 - 1/(2n) (the rate is only known to that); p = 0
-    never matches (inf); p >= r takes one start.
-
-    >>> starts_to_match(0.5, 0.99, 1000), starts_to_match(0.5, 1.0, 1000), starts_to_match(0.0, 0.9, 10)
-    (7, 11, inf)
-    """
-    r = min(r, 1 - 1 / (2 * n))
-    if p >= r:
-        return 1
-    if p <= 0:
-        return math.inf
-    return math.ceil(math.log(1 - r) / math.log(1 - p))
 
 
 def shelf_problems(n: int, seed: int):
@@ -404,7 +388,7 @@ def collision_bench(n: int, n_reference: int, n_slsqp: int, seed: int) -> list[s
     ours_rate, sq_rate = at_best(torch.where(clear.feasible[few], clear.cost[few], torch.inf)), at_best(sq_cost)
     k = starts_to_match(sq_rate, ours_rate, n_slsqp)
     per_ours, per_sq = t_clear / n, t_sq / n_slsqp
-    matched = "inf" if math.isinf(k) else f"{k * per_sq / per_ours:,.1f}x"
+    matched = "inf" if math.isinf(k) else f"{quality_matched_ratio(k, per_ours, per_sq):,.1f}x"
     reasons = {text: int(count) for text, count in zip(metriclearn.projection.STATUS, torch.bincount(clear.status.flatten(), minlength=3).tolist())}
     return [
         f"jaco7 in the bookshelf: {n:,} problems (targets inside the compartments), {n_reference} with the 512-start reference, {n_slsqp} with SLSQP\n",

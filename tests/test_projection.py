@@ -340,3 +340,14 @@ def test_a_start_outside_the_limits_is_refused_and_a_continuous_joint_may_turn(p
     same, far = project(planar3, eye, start, target), project(planar3, eye, turned, target)
     assert torch.allclose(planar3.wrap(same.q - far.q), torch.zeros(3, dtype=torch.float64), atol=1e-9)
     assert abs(float(same.cost) - float(far.cost)) < 1e-9
+
+
+def test_the_quality_matched_ratio_on_a_constructed_case():
+    from metriclearn.projection.quality_matched import quality_matched_ratio, starts_to_match
+
+    # one SLSQP start reaches the optimum half the time: 7 starts reach it 99.2% of the time (6 reach 98.4%)
+    k = starts_to_match(0.5, 0.99, 10_000)
+    assert k == 7 and 1 - 0.5**7 >= 0.99 > 1 - 0.5**6
+    # ours: 100 problems/s; SLSQP: 1,000 starts/s. Seven starts take 7 ms against our 10 ms: 0.7x (not 1 / 70)
+    assert quality_matched_ratio(k, seconds_per_problem=1 / 100, seconds_per_start=1 / 1000) == pytest.approx(0.7)
+    assert math.isinf(starts_to_match(0.0, 0.9, 100)) and starts_to_match(0.95, 0.9, 100) == 1
