@@ -166,9 +166,9 @@ def _serve(args: argparse.Namespace) -> None:
     limits = ServerLimits(connections=args.max_connections, idle_timeout=args.idle_timeout,
                           request_timeout=args.request_timeout)
     server = make_server(args.dataset, args.db, args.host, args.port, args.config, args.quiet, limits, args.invited)
-    print(f"metriclearn-survey: serving the survey of {args.dataset} at http://{server.effective_host}:"
-          f"{server.effective_port}/?participant=ID; answers in {args.db} (Ctrl-C stops)", flush=True)
-    serve_until_stopped(server)
+    serve_until_stopped(server, lambda: print(
+        f"metriclearn-survey: serving the survey of {args.dataset} at http://{server.effective_host}:"
+        f"{server.effective_port}/?participant=ID; answers in {args.db} (Ctrl-C stops)", flush=True))
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -24,6 +24,7 @@ import json
 import logging
 import signal
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -138,13 +139,19 @@ def make_server(dataset_dir: str | Path, db: str | Path, host: str = "127.0.0.1"
         raise MetricLearnError(f"cannot listen on {host}:{port} ({reason}); choose another --port or --host") from None
 
 
-def serve_until_stopped(server: SurveyServer) -> None:
-    """Serve until SIGINT (Ctrl-C) or SIGTERM, then stop the worker threads and close the answer store."""
+def serve_until_stopped(server: SurveyServer, ready: Callable[[], None] = lambda: None) -> None:
+    """Serve until SIGINT (Ctrl-C) or SIGTERM, then stop the worker threads and close the answer store.
+
+    `ready` (announcing the address) runs once both signals stop the server, so a stop sent as soon as it is
+    announced is never lost."""
     # Both stop the server even where the shell that started it ignores SIGINT (a background job of a script):
     # Python installs no KeyboardInterrupt handler for a signal ignored at start-up.
     for stop in (signal.SIGINT, signal.SIGTERM):
         signal.signal(stop, signal.default_int_handler)
     try:
+        ready()
         server.run()  # waitress's loop returns after stopping its workers on KeyboardInterrupt
+    except KeyboardInterrupt:  # a stop that came before the loop began
+        pass
     finally:
         server.close()
