@@ -39,7 +39,12 @@ optimizer:
   gradient_tolerance: 1.0e-2  # > 0: a fit that stops further from stationary (gradient norm, projected gradient in M) is not converged
 
 hydra:
+  sweep:                  # a sweep's job folders (and TensorBoard's runs) named by what they override:
+    subdir: ${metriclearn_job_folder:${hydra.job.num},${hydra.job.override_dirname}}   # 3-criterion=closeness,metric=full
   job:
+    config:
+      override_dirname:   # keys that change how a job shows or runs, not what it computes, stay out of its name
+        exclude_keys: [logger, trainer.enable_progress_bar, progress, overwrite, resume, threads]
     env_set:              # one BLAS/OpenMP thread per job (set while the job runs)
       OMP_NUM_THREADS: "1"
       MKL_NUM_THREADS: "1"

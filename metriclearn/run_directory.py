@@ -32,6 +32,7 @@ import contextlib
 import fcntl
 import hashlib
 import os
+import re
 import shutil
 import tempfile
 from collections.abc import Callable
@@ -44,6 +45,7 @@ __all__ = [
     "append_text",
     "complete_lines",
     "EVALUATION_FILES",
+    "job_folder_name",
     "LOCK_FILE",
     "METRICS_FILE",
     "RUN_FILES",
@@ -147,6 +149,23 @@ _RUN_MARKS = (*RUN_FILES, *(_TEMPORARY.format(name) for name in (METRICS_FILE, C
 
 def _present(folder: Path) -> list[str]:
     return [name for name in _RUN_MARKS if (folder / name).exists()]
+
+
+#: Characters a job folder's name keeps from its overrides; a "/" (a path in a value) would nest folders.
+_UNSAFE_IN_NAME = re.compile(r"[/\\\0]")
+JOB_NAME_LENGTH = 120
+
+
+def job_folder_name(number: int | str, overrides: str) -> str:
+    """A sweep job's folder: its number, then what it overrides (Hydra's ``override_dirname``), so that TensorBoard's
+    runs and a sweep's folders read ``3-criterion=closeness,metric=full``; the number keeps names unique and in
+    launch order, "/" in a value becomes "_", and a long name is cut to JOB_NAME_LENGTH characters.
+
+    >>> job_folder_name(3, "criterion=closeness,dataset.path=/data/x,metric=full")
+    '3-criterion=closeness,dataset.path=_data_x,metric=full'
+    """
+    name = _UNSAFE_IN_NAME.sub("_", str(overrides))[:JOB_NAME_LENGTH]
+    return f"{number}-{name}" if name else str(number)
 
 
 def runs_under(root: str | Path) -> list[Path]:

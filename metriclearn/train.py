@@ -55,8 +55,8 @@ from metriclearn.command_line import command_line_errors
 from metriclearn.config_overrides import CONFIG_PACKAGE, check_overrides
 from metriclearn.errors import MetricLearnError
 from metriclearn.run_config import check_run_config
-from metriclearn.run_directory import (CHECKPOINT_FILE, METRICS_FILE, claim, file_sha256, hold, runs_under, take_held,
-                                       write_atomic)
+from metriclearn.run_directory import (CHECKPOINT_FILE, METRICS_FILE, claim, file_sha256, hold, job_folder_name, runs_under,
+                                       take_held, write_atomic)
 from metriclearn.threads import torch_threads
 
 if TYPE_CHECKING:
@@ -68,6 +68,8 @@ __all__ = ["CHECKPOINT_FILE", "CONFIG_PACKAGE", "DATASETS_PACKAGE", "METRICS_FIL
 DATASETS_PACKAGE = "metriclearn.datasets"
 # paths/default.yaml: ${metriclearn_datasets:} is the folder of the shipped datasets
 OmegaConf.register_new_resolver("metriclearn_datasets", lambda: str(resources.files(DATASETS_PACKAGE)), replace=True)
+# config.yaml's hydra.sweep.subdir: ${metriclearn_job_folder:${hydra.job.num},${hydra.job.override_dirname}}
+OmegaConf.register_new_resolver("metriclearn_job_folder", job_folder_name, replace=True)
 
 
 def _instantiate(node: DictConfig, **arguments: Any) -> Any:

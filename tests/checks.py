@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from pathlib import Path
 
 import torch
 
-__all__ = ["assert_close", "autograd_jacobian", "finite_difference_jacobian", "gen", "random_metrics"]
+__all__ = ["assert_close", "autograd_jacobian", "finite_difference_jacobian", "gen", "job_folder", "random_metrics"]
 
 
 def gen(seed: int = 0) -> torch.Generator:
@@ -42,3 +43,9 @@ def random_metrics(n: int, d: int, seed: int, condition: float = 30.0) -> torch.
     eig = torch.exp(torch.rand(n, d, generator=g, dtype=torch.float64) * math.log(condition))
     m = axes @ torch.diag_embed(eig) @ axes.mT
     return (m + m.mT) / 2
+
+
+def job_folder(sweep: Path, number: int) -> Path:
+    """A sweep's job folder by its number (named by the number, then the job's overrides: ``1-criterion=closeness``)."""
+    [folder] = [path for path in sweep.iterdir() if path.name == str(number) or path.name.startswith(f"{number}-")]
+    return folder

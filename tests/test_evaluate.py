@@ -15,6 +15,7 @@ import pandas as pd
 import pytest
 from hydra import compose, initialize_config_module
 
+from checks import job_folder
 from metriclearn import MetricLearnError
 from metriclearn.data import load_dataset
 from metriclearn.evaluate import run
@@ -144,9 +145,9 @@ def test_a_cv_sweep_is_summarised_with_training_and_held_out_columns_side_by_sid
     table = summarize.main([str(sweep), "--strict"])["planar3"]
     assert list(table.columns) == ["questions", "Euclidean", "full", "held-out Euclidean", "held-out fair Euclidean",
                                    "held-out chance", "held-out truth", "held-out full"]
-    for job in ("0", "1"):
-        cv = json.loads((sweep / job / "cv.json").read_text())
-        row = table.loc[(json.loads((sweep / job / "metrics.json").read_text())["criterion"], "contraction")]
+    for job in (job_folder(sweep, 0), job_folder(sweep, 1)):
+        cv = json.loads((job / "cv.json").read_text())
+        row = table.loc[(json.loads((job / "metrics.json").read_text())["criterion"], "contraction")]
         assert row["full"] == cv["kl_train_learned"] and row["held-out full"] == cv["kl_heldout_learned"]
         assert row["held-out fair Euclidean"] == cv["kl_heldout_fair_euclidean"] and row["Euclidean"] == cv["kl_train_euclidean"]
     assert "## jobs: 2 found, 2 in the tables, 0 with problems" in capsys.readouterr().out

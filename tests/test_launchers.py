@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from checks import job_folder
 from fake_slurm import install as install_fake_slurm
 from hydra import compose, initialize_config_module
 
@@ -25,6 +26,8 @@ from metriclearn.train import CONFIG_PACKAGE, RunDirectoryCallback
 REPO = Path(__file__).resolve().parents[1]
 # a corner of the paper's grid (Tables I/II) on the shipped planar3 data: two jobs, so each launcher runs several
 GRID = ("criterion=naturalness,similarity",)
+#: its jobs' folders: the job number, then what the job overrides
+JOBS = ("0-criterion=naturalness", "1-criterion=similarity")
 # each launcher's own keys; submitit_local kills a stuck job (the subprocess timeout bounds the rest)
 LAUNCHERS = {
     "basic": (),
@@ -55,7 +58,7 @@ def _sweep(launcher: str, sweep: Path, cwd: Path, path: str) -> list[dict]:
     # submitit's jobs write their output and errors to .submitit/<job id>/ logs, not to the sweep's stderr
     job_errors = "".join(p.read_text()[-2000:] for p in sorted(sweep.glob(".submitit/*/*.err")))
     assert result.returncode == 0, f"{launcher}: {result.stderr[-3000:]}\n{job_errors}"
-    return [json.loads((sweep / job / "metrics.json").read_text()) for job in ("0", "1")]
+    return [json.loads((sweep / job / "metrics.json").read_text()) for job in JOBS]
 
 
 def _summarize():
@@ -80,7 +83,7 @@ def test_the_grid_runs_unchanged_through_the_basic_joblib_submitit_and_cluster_l
         for key in ("kl_euclidean", "kl_learned", "matrix", "iterations", "checkpoint_sha256"):
             assert [r[key] for r in jobs] == [r[key] for r in basic], (launcher, key)
     assert not (tmp_path / "outputs").exists() and not (tmp_path / "multirun").exists()  # all under hydra.sweep.dir
-    assert sorted(os.listdir(sweeps["joblib"])) == sorted(os.listdir(sweeps["basic"])) == ["0", "1", "multirun.yaml"]
+    assert sorted(os.listdir(sweeps["joblib"])) == sorted(os.listdir(sweeps["basic"])) == [*JOBS, "multirun.yaml"]
 
     # the cluster config's requests reach sbatch: one array of both jobs, one CPU and 2 GB each, no GPU asked for
     [script] = (tmp_path / "slurm").glob("sbatch_*.sh")
@@ -91,7 +94,7 @@ def test_the_grid_runs_unchanged_through_the_basic_joblib_submitit_and_cluster_l
     # submitit keeps its pickles, batch scripts and job logs in the sweep folder, beside the job folders ...
     for launcher in ("submitit_local", "cluster"):
         sweep = sweeps[launcher]
-        assert sorted(os.listdir(sweep)) == [".submitit", "0", "1", "multirun.yaml"], launcher
+        assert sorted(os.listdir(sweep)) == [".submitit", *JOBS, "multirun.yaml"], launcher
         logs = sorted(sweep.glob(".submitit/*/*_log.out"))
         assert len(logs) == 2 and "KL Euclidean" in "".join(p.read_text() for p in logs), launcher
 
@@ -109,12 +112,12 @@ def test_the_grid_runs_unchanged_through_the_basic_joblib_submitit_and_cluster_l
         assert (sweep / "kl_table_planar3.csv").read_text().startswith("criterion,task,questions,Euclidean,full")
 
         # ... nor the run folders' rules for runs: the two jobs hold runs, .submitit/ none
-        assert runs_under(sweep) == [sweep / "0", sweep / "1"], launcher
+        assert runs_under(sweep) == [sweep / job for job in JOBS], launcher
         cfg = _config(f"hydra.sweep.dir={sweep}")
         with pytest.raises(SystemExit, match="2"):
             RunDirectoryCallback().on_multirun_start(config=cfg)
-        assert capsys.readouterr().err.startswith(f"sweep directory '{sweep}' already holds 2 run(s) (e.g. '{sweep / '0'}')")
-        for job in ("0", "1"):
+        assert capsys.readouterr().err.startswith(f"sweep directory '{sweep}' already holds 2 run(s) (e.g. '{sweep / JOBS[0]}')")
+        for job in JOBS:
             shutil.rmtree(sweep / job)
         assert runs_under(sweep) == []  # submitit's files alone do not refuse the next sweep into the folder
         RunDirectoryCallback().on_multirun_start(config=cfg)
@@ -146,8 +149,10 @@ def test_an_evaluation_sweeps_through_submitit_local_as_a_training_does(tmp_path
                              *LAUNCHERS["submitit_local"], f"hydra.sweep.dir={sweep}", "logger=none", "progress=false"],
                             cwd=tmp_path, capture_output=True, text=True, timeout=240)
     assert result.returncode == 0, result.stderr[-3000:]
-    records = [json.loads((sweep / job / "metrics.json").read_text()) for job in ("0", "1")]
-    assert [r["criterion"] for r in records] == ["naturalness", "similarity"] and all((sweep / j / "cv.json").exists() for j in "01")
+    jobs = [job_folder(sweep, n) for n in (0, 1)]
+    assert [job.name for job in jobs] == [f"{n}-criterion={c},evaluation.folds=3,evaluation=cv" for n, c in enumerate(["naturalness", "similarity"])]
+    records = [json.loads((job / "metrics.json").read_text()) for job in jobs]
+    assert [r["criterion"] for r in records] == ["naturalness", "similarity"] and all((job / "cv.json").exists() for job in jobs)
     with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
         cfg = compose("evaluate", overrides=["evaluation=cv", "evaluation.folds=3", "criterion=similarity", "logger=none",
                                              "progress=false"])

@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from checks import job_folder
 from metriclearn.paper_tables import PAPER_KL
 from metriclearn.sweep_intervals import NORMAL_95, sweep_bars
 from metriclearn.sweep_summary import load_jobs
@@ -120,7 +121,7 @@ def test_report_of_a_training_sweep_with_a_bootstrap_and_the_effects(sweeps, tmp
     sweep, effects, claims = page.tables
     assert sweep["caption"] == "planar3"
     assert sweep["header"] == ["criterion", "task", "questions", "Euclidean", "diagonal", "full", "paper Euclidean", "paper full"]
-    records = {(r["metric"], r["task"]): r for r in (json.loads(p.read_text()) for p in sweeps["train"].glob("[0-9]/metrics.json"))}
+    records = {(r["metric"], r["task"]): r for r in (json.loads(p.read_text()) for p in sweeps["train"].glob("[0-9]-*/metrics.json"))}
     for row in sweep["rows"]:
         task = row[1]
         assert row[:3] == ["closeness", task, "18"]
@@ -149,7 +150,7 @@ def test_bootstrap_intervals_are_the_replicates_percentiles_on_the_training_bars
     assert bars.loc[("expansion", "full"), ["lower", "upper"]].isna().all()  # no bootstrap of that cell
     assert bars.loc[("contraction", "diagonal"), ["lower", "upper"]].isna().all()
     # the bar is the training run's KL on the data as collected, inside its interval
-    training = [json.loads(p.read_text()) for p in sweeps["train"].glob("[0-9]/metrics.json")]
+    training = [json.loads(p.read_text()) for p in sweeps["train"].glob("[0-9]-*/metrics.json")]
     full_contraction = next(r for r in training if (r["metric"], r["task"]) == ("full", "contraction"))
     assert bars.loc[("contraction", "full"), "kl"] == full_contraction["kl_learned"]
     assert len(notes) == 1
@@ -161,7 +162,7 @@ def test_report_of_a_cv_sweep_has_held_out_bars_with_standard_error_intervals(sw
     _self_contained(page)
     [table] = page.tables
     assert table["header"][-4:] == ["held-out truth", "held-out full", "paper Euclidean", "paper full"]
-    cv = json.loads((sweeps["cv"] / "0" / "cv.json").read_text())
+    cv = json.loads((job_folder(sweeps["cv"], 0) / "cv.json").read_text())
     bars = sweep_bars(load_jobs(sweeps["cv"]))[0].set_index("bar")
     kl = np.asarray(cv["heldout_kl_per_question"]["learned"])
     half = NORMAL_95 * np.std(kl, ddof=1) * np.sqrt(len(kl))
@@ -195,9 +196,9 @@ def test_errors_are_one_line_naming_the_path_and_the_expected_form(sweeps, tmp_p
     assert "no jobs (folders with .hydra/ or metrics.json)" in _fails(capsys, str(tmp_path / "empty"), "--out", out)
     broken = tmp_path / "broken"
     shutil.copytree(sweeps["train"], broken)
-    (broken / "2" / "metrics.json").unlink()
+    (job_folder(broken, 2) / "metrics.json").unlink()
     err = _fails(capsys, str(broken), "--out", out)
-    assert f"job '{broken / '2'}' has no readable metrics.json" in err and "expected every job of the sweep finished" in err
+    assert f"job '{job_folder(broken, 2)}' has no readable metrics.json" in err and "expected every job of the sweep finished" in err
     bad = tmp_path / "bad_effects"
     shutil.copytree(sweeps["effects"], bad)
     effects = pd.read_csv(bad / "effects.csv")
@@ -220,8 +221,8 @@ def test_errors_are_one_line_naming_the_path_and_the_expected_form(sweeps, tmp_p
                                                                                "/etc/hostname/report.html")
     typed = tmp_path / "typed"
     shutil.copytree(sweeps["train"], typed)
-    record = json.loads((typed / "2" / "metrics.json").read_text())
-    (typed / "2" / "metrics.json").write_text(json.dumps({**record, "robot": 5}))
+    record = json.loads((job_folder(typed, 2) / "metrics.json").read_text())
+    (job_folder(typed, 2) / "metrics.json").write_text(json.dumps({**record, "robot": 5}))
     assert "metrics.json: 'robot' is 5; expected text" in _fails(capsys, str(typed), "--out", out)
 
 

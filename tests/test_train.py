@@ -19,6 +19,7 @@ from hydra.errors import MissingConfigException
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 from tensorboard.plugins.hparams import plugin_data_pb2
 
+from checks import job_folder
 from metriclearn.checkpoint import load_metric
 from metriclearn.data import PreferenceDataModule, PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
@@ -278,12 +279,12 @@ def test_command_line_errors_are_their_message_alone_on_one_line_with_exit_code_
                             cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
     assert result.stderr.startswith("unknown criterion 'beauty'") and "naturalness" in result.stderr
-    assert (sweep / "0" / "metrics.json").exists() and sorted(os.listdir(sweep / "1")) == [".hydra", "train.log"]
+    assert (job_folder(sweep, 0) / "metrics.json").exists() and sorted(os.listdir(job_folder(sweep, 1))) == [".hydra", "train.log"]
     # a second sweep into that folder is refused before its first job (the callback Hydra calls first)
     cfg = _compose(f"hydra.sweep.dir={sweep}", return_hydra_config=True)
     with pytest.raises(SystemExit, match="2"):
         RunDirectoryCallback().on_multirun_start(config=cfg)
-    assert capsys.readouterr().err == (f"sweep directory '{sweep}' already holds 1 run(s) (e.g. '{sweep / '0'}'); "
+    assert capsys.readouterr().err == (f"sweep directory '{sweep}' already holds 1 run(s) (e.g. '{job_folder(sweep, 0)}'); "
                                        "pass overwrite=true to replace them, or choose another hydra.sweep.dir\n")
     cfg.overwrite = True
     RunDirectoryCallback().on_multirun_start(config=cfg)
