@@ -289,7 +289,7 @@ def _constraint_checks(
     contradicted = (table["task"].isin(fmt.TASKS) & (table["task"] != geometric)).to_numpy()
     checks: list[Check] = [("task", position["task"], contradicted, label_message)]
     checks += _limit_checks(robot, fmt.start_columns(names), starts, "the start", position)
-    reached = robot.end_effector(choices)
+    reached = robot.kinematics(choices).position  # closed form: validation loads no pytorch-kinematics (matplotlib)
     miss = (reached - targets[:, None, :]).norm(dim=-1)
     for j in range(m):
         columns = fmt.choice_columns(names, j)

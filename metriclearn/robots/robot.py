@@ -180,9 +180,11 @@ class Robot:
         return capsules_collide(self.points(q), self.capsules, self.collision_pairs)
 
     def is_contraction(self, q_start: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-        """Whether the start's end effector is farther from the base than the target: bool (...)."""
+        """Whether the start's end effector is farther from the base than the target: bool (...). The closed-form
+        kinematics (not the pytorch-kinematics chain, which imports matplotlib), so that validating a dataset does
+        not load plotting."""
         target = self._check(target, "target", self.workspace_dim)
-        return self.end_effector(q_start).norm(dim=-1) > target.norm(dim=-1)
+        return self.kinematics(self._check(q_start)).position.norm(dim=-1) > target.norm(dim=-1)
 
     def task(self, q_start: torch.Tensor, target: torch.Tensor) -> str | list[str]:
         """"contraction" or "expansion" (a list of them for batched input)."""
