@@ -130,7 +130,7 @@ class Robot:
     def _frame_positions(self, q: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
         """The origins of chain frames `frames` (F,): (..., dof) -> (..., F, workspace_dim).
 
-        pytorch-kinematics builds every frame's 4 x 4 transform (about 3.5 KB per configuration for jaco7), so the
+        pytorch-kinematics builds every frame's 4 x 4 transform of every configuration it is given, so the
         configurations go through it `FK_CHUNK` at a time and only the positions asked for are kept: the memory
         beyond the result is bounded whatever the batch."""
         q = self._check(q)
