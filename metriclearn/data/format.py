@@ -15,6 +15,8 @@ from collections.abc import Sequence
 import pandas as pd
 import torch
 
+from metriclearn.robots.robot import LIMIT_TOLERANCE  # re-exported: the dataset checks' slack on the limits
+
 __all__ = [
     "QUESTIONS_FILE",
     "RESPONSES_FILE",
@@ -41,8 +43,6 @@ METADATA_FILE = "metadata.yaml"
 TASKS = ("contraction", "expansion")
 #: A choice satisfies its question when its end effector is within this distance (m) of the target.
 TARGET_TOLERANCE = 1e-6
-#: Slack (rad) on the joint limits when checking choices: limits are stored as decimal text.
-LIMIT_TOLERANCE = 1e-9
 
 RESPONSE_COLUMNS = ("participant_id", "question_id", "criterion", "choice")
 METADATA_KEYS = ("robot", "dof", "m", "criteria", "joint_names", "created", "simulated")

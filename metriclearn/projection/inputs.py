@@ -8,10 +8,10 @@ import numbers
 import torch
 
 from metriclearn.constraints.base import Constraint, as_parameter
-from metriclearn.data.format import LIMIT_TOLERANCE
 from metriclearn.errors import MetricLearnError
 from metriclearn.shapes import broadcast_shapes
 from metriclearn.robots import Robot
+from metriclearn.robots.robot import LIMIT_TOLERANCE
 
 __all__ = ["check_metric", "check_start", "check_constraint", "check_options", "batch_shape", "INTEGER_OPTIONS", "POSITIVE_OPTIONS"]
 
@@ -48,7 +48,7 @@ def check_start(robot: Robot, q_start) -> torch.Tensor:
         raise MetricLearnError(f"q_start has shape {tuple(q_start.shape)}; expected (..., {d}) with joints {robot.joint_names}")
     # A limited joint outside its limits is no configuration of the robot (its distances would be measured from an
     # angle the robot cannot hold); a continuous joint may take any angle (its differences are wrapped).
-    low, high = robot.lower - LIMIT_TOLERANCE, robot.upper + LIMIT_TOLERANCE  # load_dataset's tolerance
+    low, high = robot.lower - LIMIT_TOLERANCE, robot.upper + LIMIT_TOLERANCE  # the tolerance load_dataset checks with
     outside = ~robot.continuous & ~((low <= q_start) & (q_start <= high))  # NaN is outside too
     if outside.any():
         index = tuple(int(i) for i in outside.nonzero()[0])

@@ -24,6 +24,9 @@ if TYPE_CHECKING:
 __all__ = ["Robot", "wrap_angle"]
 
 
+#: Slack (rad) on a limited joint's limits where a configuration is judged within them: limits are written as decimal
+#: text in datasets (`load_dataset`), and a start of `project` may come from one.
+LIMIT_TOLERANCE = 1e-9
 #: Configurations per pytorch-kinematics forward-kinematics call in `Robot.end_effector` and `Robot.points`.
 FK_CHUNK = 16384
 
