@@ -107,7 +107,16 @@ def _is_new(path: Path) -> bool:
 
 
 def _stored_record(path: Path, connection: sqlite3.Connection) -> dict[str, str]:
-    """The survey table of an existing file, read without writing to it; anything but a store of this version raises."""
+    """The survey table of an existing file, read without writing to it; anything but a store of this version raises,
+    with `connection` closed."""
+    try:
+        return _read_record(path, connection)
+    except MetricLearnError:
+        connection.close()
+        raise
+
+
+def _read_record(path: Path, connection: sqlite3.Connection) -> dict[str, str]:
     with path.open("rb") as file:
         header = file.read(len(SQLITE_HEADER))
     if header != SQLITE_HEADER:
@@ -199,11 +208,7 @@ class AnswerStore:
                 raise MetricLearnError(f"{path}: cannot make the answers database ({exc}); the folder must be writable, "
                                        "with free space") from None
             return cls._ready(path, connection, serving=True)
-        try:
-            stored = _stored_record(path, connection)
-        except MetricLearnError:
-            connection.close()
-            raise
+        stored = _stored_record(path, connection)
         if stored["questions_sha256"] != record["questions_sha256"]:
             connection.close()
             raise MetricLearnError(f"{path}: holds the answers of another survey (questions.csv from {stored['dataset']}, "
@@ -218,11 +223,7 @@ class AnswerStore:
             raise MetricLearnError(f"answers database {str(path)!r} does not exist; expected the --db file of "
                                    "`metriclearn-survey serve`")
         connection = cls._connect(path)
-        try:
-            _stored_record(path, connection)
-        except MetricLearnError:
-            connection.close()
-            raise
+        _stored_record(path, connection)
         return cls._ready(path, connection, serving=False)
 
     def close(self) -> None:
