@@ -6,7 +6,7 @@
 # set hydra.launcher.n_jobs=N to change); every job runs with `threads` torch threads and the
 # BLAS/OpenMP thread counts below.
 # hydra/launcher=submitit_local: each job a submitit process here; hydra/launcher=cluster: a SLURM task (hydra/launcher/cluster.yaml)
-# Every numeric key is checked against its range before the run writes anything (metriclearn/run_config.py);
+# Every numeric key is checked against its range before the run writes anything (metriclearn/cli/run_config.py);
 # a bad value, like any metriclearn error, ends the command with one line on stderr and exit code 2.
 defaults:
   - dataset: planar3_sim
@@ -50,5 +50,5 @@ hydra:
       MKL_NUM_THREADS: "1"
       OPENBLAS_NUM_THREADS: "1"
   callbacks:
-    run_directory:        # claims the run folder before Hydra writes .hydra/ into it (metriclearn/run_directory.py)
-      _target_: metriclearn.train.RunDirectoryCallback
+    run_directory:        # claims the run folder before Hydra writes .hydra/ into it (metriclearn/learning/run_directory.py)
+      _target_: metriclearn.cli.train.RunDirectoryCallback

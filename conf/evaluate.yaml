@@ -5,8 +5,8 @@
 #   metriclearn-evaluate evaluation=recovery dataset=jaco7_sim metric=diagonal task=expansion
 #   metriclearn-evaluate -m evaluation=cv criterion=naturalness,similarity,closeness,predictability task=contraction,expansion
 # Each run writes its files (cv.json; bootstrap.json, replicates.csv, intervals.csv, claims.csv, intervals.png;
-# recovery.csv, recovery.png) and last metrics.json into its run directory (metriclearn/evaluate.py); the fits
-# are batched (metriclearn/batched_fit.py), not Lightning runs. The optimizer and trainer keys are not used.
+# recovery.csv, recovery.png) and last metrics.json into its run directory (metriclearn/cli/evaluate.py); the fits
+# are batched (metriclearn/learning/batched_fit.py), not Lightning runs. The optimizer and trainer keys are not used.
 defaults:
   - config
   - evaluation: cv

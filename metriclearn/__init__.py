@@ -1,16 +1,17 @@
 """metriclearn: learn robot configuration-space metrics from human preferences.
 
-Inside: `robots` (the planar 3-DOF arm and the Jaco2 7-DOF, on pytorch-kinematics chains),
-`constraints` and `project` / `Projection` (a robot's goal: the M-nearest configuration that
-meets a task constraint, optionally collision-free in a `scene` with the rule of `clearance`),
-`queries` (multiple-choice questions), `simulate` (simulated
-participants), `data` (preference datasets), `metrics` (learnable SPD metrics), `load_metric`
-(a trained metric from a checkpoint) and `MetricLearnError`, the one exception type. These load
-without Lightning, Hydra or matplotlib. `MetricLearner` (the LightningModule that fits a metric)
-and `plots` (figures) are imported on first use; `metriclearn-train` (`metriclearn.train`) is
-the Hydra entry point. `metriclearn.evaluation` (held-out KL, participant bootstrap, recovery and
-power; every fit batched by `metriclearn.batched_fit.fit_batched`) is behind
-`metriclearn-evaluate` (`metriclearn.evaluate`).
+The package follows the study, each part importing only the ones before it:
+`geometry` (scenes, capsule distances), `robots` (the planar 3-DOF arm and the Jaco2 7-DOF),
+`model` (the choice model and the metric families), `constraints` (task constraints and the
+collision rule), `projection` (`project`: a robot's goal, the M-nearest configuration that meets
+a constraint), `data` (preference datasets), `questions` (the paper's question generator),
+`learning` (the fit, checkpoints; its Lightning edge in `learning.lightning`), `simulation`
+(simulated participants), `evaluation` (held-out KL, bootstrap, power), `analysis` (the paper's
+Section III effects), `plots`, `reports`, `survey` (the browser study) and `cli` (the Hydra
+entry points). `MetricLearnError` is the one exception type.
+
+`import metriclearn` loads neither Lightning, Hydra nor matplotlib; `MetricLearner` and `plots`
+are imported on first use.
 
 >>> import metriclearn
 >>> robot = metriclearn.robots.load("planar3")
@@ -18,27 +19,28 @@ power; every fit batched by `metriclearn.batched_fit.fit_batched`) is behind
 3
 """
 
-from metriclearn import clearance, constraints, data, metrics, queries, robots, scene, simulate
-from metriclearn.checkpoint import load_metric
+from importlib import import_module
+
+from metriclearn import constraints, data, geometry, model, questions, robots
+from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
-from metriclearn.lazy_imports import lazy_exports
+from metriclearn.learning.checkpoint import load_metric
 from metriclearn.projection import Projection, project
 
-__all__ = [
-    "MetricLearnError",
-    "MetricLearner",
-    "Projection",
-    "clearance",
-    "constraints",
-    "data",
-    "load_metric",
-    "metrics",
-    "plots",
-    "project",
-    "queries",
-    "robots",
-    "scene",
-    "simulate",
-]
+__all__ = ["MetricLearnError", "MetricLearner", "PreferenceDataset", "Projection", "constraints", "data", "geometry",
+           "load_dataset", "load_metric", "model", "plots", "project", "questions", "robots"]
 
-__getattr__, __dir__ = lazy_exports(globals(), {"MetricLearner": "metriclearn.learner:MetricLearner", "plots": "metriclearn.plots"})
+# Lightning and matplotlib stay out of `import metriclearn` (PEP 562): these load when first looked up.
+_ON_FIRST_USE = {"MetricLearner": ("metriclearn.learning.lightning", "MetricLearner"), "plots": ("metriclearn.plots", None)}
+
+
+def __getattr__(name: str):
+    if name not in _ON_FIRST_USE:
+        raise AttributeError(f"module 'metriclearn' has no attribute {name!r}")
+    module_name, attribute = _ON_FIRST_USE[name]
+    value = import_module(module_name)
+    return getattr(value, attribute) if attribute else value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -28,7 +28,7 @@ Takes about 3 minutes on an idle 2-core machine (the SciPy loop is about half of
 a smoke test (8 replicates, 100 questions, B = 2), about 10 s with torch's import. Timings are only
 meaningful on a quiet machine: with 2 torch threads and another process busy on one of the two
 cores, these small operations run several times slower (torch's threads wait for each other at
-every operation, `metriclearn.threads`), so on a shared machine compare with --threads 1 as well.
+every operation, `metriclearn.projection.threads`), so on a shared machine compare with --threads 1 as well.
 SciPy's OpenBLAS runs on one thread (OPENBLAS_NUM_THREADS=1 unless set otherwise): its spinning
 workers beside 2 torch threads made the SciPy loop 7x slower.
 """
@@ -54,15 +54,16 @@ import torch.nn.functional as F  # noqa: E402
 from scipy.optimize import minimize  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from metriclearn import ground_truth, robots  # noqa: E402
-from metriclearn.batched_fit import fit_batched  # noqa: E402
-from metriclearn.choice_model import choice_probabilities  # noqa: E402
+from metriclearn import robots  # noqa: E402
+from metriclearn.simulation import ground_truth
+from metriclearn.learning.batched_fit import fit_batched  # noqa: E402
+from metriclearn.model.choice_model import choice_probabilities  # noqa: E402
 from metriclearn.data import PreferenceDataset, load_dataset  # noqa: E402
 from metriclearn.evaluation.bootstrap import resample_participants  # noqa: E402
-from metriclearn.fit_checks import stationarity_residual  # noqa: E402
-from metriclearn.metrics import build_metric  # noqa: E402
-from metriclearn.objective import kl_divergence  # noqa: E402
-from metriclearn.simulate import metric_from  # noqa: E402
+from metriclearn.learning.fit_checks import stationarity_residual  # noqa: E402
+from metriclearn.model.metrics import build_metric  # noqa: E402
+from metriclearn.model.objective import kl_divergence  # noqa: E402
+from metriclearn.simulation.simulate import metric_from  # noqa: E402
 
 DATASET = Path(__file__).resolve().parents[1] / "datasets" / "planar3_sim"  # the repository's, wherever the run starts
 CRITERION, TASK, FAMILY, NORMALIZATION = "naturalness", "contraction", "full", "frobenius"

@@ -58,12 +58,12 @@ from scipy.optimize import minimize
 from tqdm import tqdm
 
 import metriclearn
-from metriclearn.choice_model import squared_distance
+from metriclearn.model.choice_model import squared_distance
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.projection.quality_matched import quality_matched_ratio, starts_to_match
-from metriclearn.clearance import Clearance
+from metriclearn.constraints.clearance import Clearance
 from metriclearn.robots.kinematics import serial_joints
-from metriclearn.scene import SCENES
+from metriclearn.geometry.scene import SCENES
 
 FEASIBLE_TOL = 1e-8
 OPTIMUM_RTOL = 1e-6

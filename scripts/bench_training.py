@@ -31,10 +31,10 @@ from hydra import compose, initialize_config_module
 from tqdm.auto import tqdm
 
 from metriclearn import robots
-from metriclearn.data import PreferenceDataModule
-from metriclearn.metrics import build_metric
-from metriclearn.objective import kl_divergence
-from metriclearn.train import CONFIG_PACKAGE, DATASETS_PACKAGE, run
+from metriclearn.learning.lightning import PreferenceDataModule
+from metriclearn.model.metrics import build_metric
+from metriclearn.model.objective import kl_divergence
+from metriclearn.cli.train import CONFIG_PACKAGE, DATASETS_PACKAGE, run
 
 DATASETS = ("planar3_sim", "jaco7_sim")
 FAMILIES = ("euclidean", "diagonal", "full")
@@ -76,7 +76,7 @@ def bare_lbfgs_fit(dataset: str, family: str, cfg) -> float:
 
 
 def time_fits(repeats: int, work: Path) -> dict[tuple[str, str], tuple[float, float]]:
-    """Median wall seconds of `metriclearn.train.run` (TensorBoard, figure, checkpoint included) and of the bare loop."""
+    """Median wall seconds of `metriclearn.cli.train.run` (TensorBoard, figure, checkpoint included) and of the bare loop."""
     results = {}
     cases = [(d, f) for d in DATASETS for f in FAMILIES]
     for dataset, family in tqdm(cases, desc="single fits"):
@@ -96,7 +96,7 @@ def time_fits(repeats: int, work: Path) -> dict[tuple[str, str], tuple[float, fl
 def time_grid(jobs: int, out: Path) -> float:
     """Wall seconds of the 48-run sweep through the console script on the joblib launcher."""
     script = shutil.which("metriclearn-train")
-    command = [script] if script else [sys.executable, "-m", "metriclearn.train"]
+    command = [script] if script else [sys.executable, "-m", "metriclearn.cli.train"]
     command += ["-m", f"dataset={','.join(DATASETS)}", f"metric={','.join(FAMILIES)}", f"criterion={','.join(CRITERIA)}",
                 f"task={','.join(TASKS)}", "hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}",
                 f"hydra.sweep.dir={out}", "trainer.enable_progress_bar=false"]

@@ -9,7 +9,9 @@ own package on the path:
 - projection: the benchmark's problem sets (`bench_projection.random_problems`, seed 0: 20,000
   planar3 and 2,000 jaco7 problems) through `metriclearn.project` with its defaults, timed;
 - training: the paper's 48-run grid through `metriclearn-train -m` on joblib, timed; every
-  run's metrics.json is kept.
+  run's metrics.json is kept;
+- evaluation: `metriclearn-evaluate` on the planar3 full naturalness contraction cell, cross-validated
+  and with a 20-replicate participant bootstrap; every number of its JSON and CSV files is kept.
 
 Alternating, in the order base, this tree, this tree, base, base, ..., keeps the comparison fair
 on a machine whose speed drifts. The report gives each
@@ -32,10 +34,13 @@ import tempfile
 import time
 from pathlib import Path
 
+import pandas as pd
 import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 PROJECTION_SIZES = {"planar3": 20000, "jaco7": 2000}
+#: The evaluations compared (their first word names the run folder).
+EVALUATIONS = (["evaluation=cv"], ["evaluation=bootstrap", "evaluation.replicates=20", "evaluation.chunk=20"])
 GRID = ["dataset=planar3_sim,jaco7_sim", "metric=euclidean,diagonal,full",
         "criterion=naturalness,similarity,closeness,predictability", "task=contraction,expansion"]
 #: Runs one tree's projections (argv: its root, the problems file, the output file).
@@ -74,15 +79,46 @@ def run_projections(tree: Path, problems: Path, out: Path) -> dict:
     return torch.load(out)
 
 
+def entry_point(tree: Path, name: str) -> str:
+    """The module of a command line in `tree`: metriclearn.cli.NAME since the package layout, metriclearn.NAME before."""
+    return f"metriclearn.cli.{name}" if (tree / "metriclearn" / "cli" / f"{name}.py").exists() else f"metriclearn.{name}"
+
+
 def run_grid(tree: Path, sweep: Path) -> float:
     environment = {**os.environ, "PYTHONPATH": str(tree)}
     # its own configs: an editable install would otherwise supply this tree's as metriclearn.conf
-    command = [sys.executable, "-m", "metriclearn.train", f"--config-path={tree / 'conf'}", "-m", *GRID,
+    command = [sys.executable, "-m", entry_point(tree, "train"), f"--config-path={tree / 'conf'}", "-m", *GRID,
                "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
                f"hydra.sweep.dir={sweep}", "trainer.enable_progress_bar=false"]
     start = time.perf_counter()
     subprocess.run(command, check=True, env=environment, cwd=tree, stdout=subprocess.DEVNULL)
     return time.perf_counter() - start
+
+
+def run_evaluations(tree: Path, folder: Path) -> dict[str, torch.Tensor]:
+    """Every number of the evaluations' JSON and CSV files, keyed by file and field."""
+    environment = {**os.environ, "PYTHONPATH": str(tree)}
+    for evaluation in EVALUATIONS:
+        subprocess.run([sys.executable, "-m", entry_point(tree, "evaluate"), f"--config-path={tree / 'conf'}", *evaluation,
+                        "progress=false", f"hydra.run.dir={folder / evaluation[0]}"], check=True, env=environment, cwd=tree,
+                       stdout=subprocess.DEVNULL)
+    numbers = {}
+    for file in sorted(folder.rglob("*.json")):
+        flat = pd.json_normalize(json.loads(file.read_text())).iloc[0].to_dict()
+        numbers |= {f"{file.relative_to(folder)} {key}": n for key, value in flat.items() if (n := _numbers(value)) is not None}
+    for file in sorted(folder.rglob("*.csv")):
+        frame = pd.read_csv(file).select_dtypes("number")
+        numbers |= {f"{file.relative_to(folder)} {column}": torch.tensor(frame[column].to_numpy(), dtype=torch.float64)
+                    for column in frame}
+    return numbers
+
+
+def compare_evaluations(old: dict, new: dict) -> list[str]:
+    shared = [key for key in old if key in new and old[key].shape == new[key].shape]
+    lines = [f"evaluation: {len(shared)} numeric fields in both, {len(set(old) ^ set(new))} in one only"]
+    lines += [f"  {compare_tensors(key, old[key], new[key])}" for key in shared if not torch.equal(old[key], new[key])]
+    lines.append("  every other shared field bit-identical")
+    return lines
 
 
 def compare_tensors(label: str, old: torch.Tensor, new: torch.Tensor) -> str:
@@ -157,7 +193,7 @@ def main() -> None:
         try:
             trees = {"base": base, "this tree": ROOT}
             seconds = {(label, what): [] for label in trees for what in ("planar3", "jaco7", "grid")}
-            answers, sweeps = {}, {}
+            answers, sweeps, evaluations = {}, {}, {}
             problems = work / "problems.pt"
             write_problems(problems)
             for round_ in range(args.rounds):
@@ -169,6 +205,7 @@ def main() -> None:
                     if not args.skip_training:
                         sweeps[label] = work / f"grid-{label.replace(' ', '-')}-{round_}"
                         seconds[label, "grid"].append(run_grid(tree, sweeps[label]))
+                        evaluations[label] = run_evaluations(tree, work / f"evaluate-{label.replace(' ', '-')}-{round_}")
                     print(f"round {round_ + 1} {label}: " + ", ".join(
                         f"{what} {seconds[label, what][-1]:.2f} s" for what in ("planar3", "jaco7", "grid") if seconds[label, what]), flush=True)
             for what in ("planar3", "jaco7", "grid"):
@@ -180,6 +217,7 @@ def main() -> None:
             print("\n".join(compare_projections(answers["base"], answers["this tree"])))
             if sweeps:
                 print("\n".join(compare_grids(sweeps["base"], sweeps["this tree"])))
+                print("\n".join(compare_evaluations(evaluations["base"], evaluations["this tree"])))
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)], check=True)
 

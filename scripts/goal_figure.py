@@ -4,7 +4,7 @@
     python scripts/goal_figure.py --checkpoint outputs/.../metric.ckpt --out goal   # a trained metric
 
 The metric is a trained checkpoint's (`--checkpoint`) or the paper's population metric of
-`--criterion` and `--task` (`metriclearn.ground_truth`, as the shipped jaco7 data simulate it).
+`--criterion` and `--task` (`metriclearn.simulation.ground_truth`, as the shipped jaco7 data simulate it).
 Both goals are `project(..., collision_free=True, scene=bookshelf)` from the same start; of
 `--candidates` seeded starts clear of the scene, the figure shows the one whose two goals lie
 farthest apart (largest joint difference), so that the metric's effect is visible. Writes
@@ -19,13 +19,13 @@ import argparse
 import torch
 
 import metriclearn
-from metriclearn import ground_truth
-from metriclearn.command_line import command_line_errors
+from metriclearn.simulation import ground_truth
+from metriclearn.errors import command_line_errors
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.plots import save_figure, scene_figure
-from metriclearn.queries import valid_pose
-from metriclearn.scene import SCENES
-from metriclearn.simulate import metric_from
+from metriclearn.questions.generator import valid_pose
+from metriclearn.geometry.scene import SCENES
+from metriclearn.simulation.simulate import metric_from
 
 
 def main() -> None:

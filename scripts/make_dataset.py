@@ -1,14 +1,14 @@
 """Build a simulated preference dataset folder, deterministically from a seed.
 
-Questions come from the paper's generator (`metriclearn.queries.generate`), answers from
-Boltzmann-rational simulated participants (`metriclearn.simulate`) whose population metrics
-follow the paper's findings (`metriclearn.ground_truth`). The folder gets questions.csv,
+Questions come from the paper's generator (`metriclearn.questions.generator.generate`), answers from
+Boltzmann-rational simulated participants (`metriclearn.simulation.simulate`) whose population metrics
+follow the paper's findings (`metriclearn.simulation.ground_truth`). The folder gets questions.csv,
 responses.csv, metadata.yaml (with the command, seeds and the full ground truth) and a README
 with the KL table of the paper's model on the data, next to the paper's Tables I/II.
 
 With --calibrate, beta and the share of Euclidean-minded participants are chosen per
 (criterion, task) so that the expected Euclidean and learned KL match the paper's tables
-(`metriclearn.calibration`), and the answers' seed is the first of seed + 1, seed + 2, ... whose
+(`metriclearn.simulation.calibration`), and the answers' seed is the first of seed + 1, seed + 2, ... whose
 study lies within --tolerance of every cell (how many were tried is recorded). The shipped
 datasets:
 
@@ -16,7 +16,7 @@ datasets:
     python scripts/make_dataset.py --robot jaco7 --out datasets/jaco7_sim --seed 0 --calibrate
 
 `--scene bookshelf` generates questions whose starts, targets and choices are clear of the
-paper's bookshelf (`metriclearn.scene`) and stores the scene in metadata.yaml.
+paper's bookshelf (`metriclearn.geometry.scene`) and stores the scene in metadata.yaml.
 """
 
 from __future__ import annotations
@@ -31,17 +31,18 @@ from pathlib import Path
 import torch
 from tqdm.auto import tqdm
 
-from metriclearn import ground_truth, robots
-from metriclearn.batched_fit import fit_batched
-from metriclearn.calibration import BETAS, PRIOR_WEIGHT, SHARES, calibrate, euclidean_kl, within
-from metriclearn.choice_model import choice_probabilities, kl_divergence
-from metriclearn.command_line import command_line_errors
+from metriclearn import robots
+from metriclearn.simulation import ground_truth
+from metriclearn.learning.batched_fit import fit_batched
+from metriclearn.simulation.calibration import BETAS, PRIOR_WEIGHT, SHARES, calibrate, euclidean_kl, within
+from metriclearn.model.choice_model import choice_probabilities, kl_divergence
+from metriclearn.errors import command_line_errors
 from metriclearn.data import TASKS, PreferenceData, PreferenceDataset, write_dataset
 from metriclearn.errors import MetricLearnError
-from metriclearn.paper_tables import PAPER_FAMILY, PAPER_KL
-from metriclearn.queries import QUERY_SETTINGS, generate
-from metriclearn.scene import SCENES
-from metriclearn.simulate import ParticipantVariation, check_settings, metric_from, per_cell, simulate_responses
+from metriclearn.simulation.paper_tables import PAPER_FAMILY, PAPER_KL
+from metriclearn.questions.generator import QUERY_SETTINGS, generate
+from metriclearn.geometry.scene import SCENES
+from metriclearn.simulation.simulate import ParticipantVariation, check_settings, metric_from, per_cell, simulate_responses
 
 #: Per-robot defaults: the paper's participant counts; jaco7's metrics stay diagonal, as in the paper.
 DEFAULTS = {
@@ -132,7 +133,7 @@ def _calibration_text(args: argparse.Namespace, metadata: dict, table: dict) -> 
         for (c, t) in table)
     return f"""### Calibration
 
-`--calibrate` (`metriclearn.calibration.calibrate`) chose, per criterion and task, how decisive the
+`--calibrate` (`metriclearn.simulation.calibration.calibrate`) chose, per criterion and task, how decisive the
 participants are (beta) and the share of them who judge by the Euclidean metric I/sqrt(d) rather
 than their own (`euclidean_share`): on these questions, for every point of the grid beta in
 {list(calibration["grid"]["betas"])} x share in {list(calibration["grid"]["shares"])},
@@ -176,10 +177,10 @@ def readme(args: argparse.Namespace, command: str, data: PreferenceData, table: 
 participants answered {len(data.questions)} questions ({args.contraction} contraction,
 {args.expansion} expansion; m = {data.m} choices) for the criteria {", ".join(data.criteria)}.
 Each is a Boltzmann-rational chooser (lapse = {args.lapse}) with their own metric around a
-population metric that follows the paper's findings (`metriclearn.ground_truth`), or, in a share
+population metric that follows the paper's findings (`metriclearn.simulation.ground_truth`), or, in a share
 of participants per cell, the Euclidean metric; the exact population metrics, beta, the
 per-participant variation and the seeds are in `metadata.yaml` under `ground_truth`. The
-questions come from the paper's generator (`metriclearn.queries`). The format is described in
+questions come from the paper's generator (`metriclearn.questions.generator`). The format is described in
 `datasets/README.md`.
 
 Robot: {CONVENTIONS[args.robot]}
@@ -194,7 +195,7 @@ Regenerate (deterministic; the files come out identical apart from `created.date
 
 KL(answer frequencies || model), summed over a task's questions. "Euclidean" is the paper's model
 with M = I / sqrt(d), beta = 1; "learned" is the paper's learned model (Frobenius-normalised,
-{PAPER_FAMILY[args.robot]}), fitted by `metriclearn.batched_fit.fit_batched` (the optimum of
+{PAPER_FAMILY[args.robot]}), fitted by `metriclearn.learning.batched_fit.fit_batched` (the optimum of
 `metriclearn-train metric={PAPER_FAMILY[args.robot]}`); "truth" is the simulation's own answer
 probabilities at the population metric (the participants' own metrics vary around it, and the
 answer frequencies of {n_people} people are noisy, so it is not 0). "ratio" is this dataset's
@@ -222,7 +223,7 @@ def _calibrated(args: argparse.Namespace, robot: robots.Robot, questions, popula
         beta.setdefault(criterion, {})[task] = cell.beta
         variation.setdefault(criterion, {})[task] = dataclasses.replace(shared, euclidean_share=cell.euclidean_share)
         record.setdefault(criterion, {})[task] = cell.record()
-    calibration = {"procedure": "metriclearn.calibration.calibrate", "targets": "metriclearn.paper_tables.PAPER_KL",
+    calibration = {"procedure": "metriclearn.simulation.calibration.calibrate", "targets": "metriclearn.simulation.paper_tables.PAPER_KL",
                    "tolerance": args.tolerance, "studies": args.studies, "seed": args.seed, "prior_weight": PRIOR_WEIGHT,
                    "grid": {"betas": list(BETAS), "shares": list(SHARES)}, "cells": record}
     return beta, variation, calibration
@@ -265,7 +266,7 @@ def make_dataset(args: argparse.Namespace, command: str) -> PreferenceData:
             "created": {"command": command, "seed": args.seed, "date": datetime.date.today().isoformat()},
             "simulated": True,
             "questions": {
-                "generator": "metriclearn.queries.generate",
+                "generator": "metriclearn.questions.generator.generate",
                 "seed": args.seed,
                 "n_contraction": args.contraction,
                 "n_expansion": args.expansion,
@@ -275,7 +276,7 @@ def make_dataset(args: argparse.Namespace, command: str) -> PreferenceData:
                 },
             },
             "ground_truth": {
-                "simulator": "metriclearn.simulate.simulate_responses",
+                "simulator": "metriclearn.simulation.simulate.simulate_responses",
                 "seed": answer_seed,
                 "participants": args.participants,
                 "beta": beta,

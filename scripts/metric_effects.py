@@ -26,7 +26,7 @@ starts each; `metriclearn.analysis.effects`), and writes
 - DIR/effects_draws.csv: the same quantities per draw (column ``draw``), without intervals;
 - DIR/claims.csv: columns ``robot``, ``claim``, ``paper`` (the paper's sentence), ``measurement``
   (the numbers), ``rule`` and ``verdict`` (holds / partly: ... / does not hold / not measured),
-  computed by `metriclearn.analysis.claims`;
+  computed by `metriclearn.analysis.paper_claims`;
 - DIR/effects.json: the command, the settings (counts, seeds of every draw, tolerances, the
   projection options), the metric matrices, the joint roles and the running time.
 
@@ -51,10 +51,10 @@ from pathlib import Path
 import pandas as pd
 
 from metriclearn import robots
-from metriclearn.analysis.claims import BARELY, COLLAPSE_RATIO, judge_claims
+from metriclearn.analysis.paper_claims import BARELY, COLLAPSE_RATIO, judge_claims
 from metriclearn.analysis.effects import EffectSettings, measure_effects, summarize
 from metriclearn.analysis.families import JOINT_ROLES, family_names, from_checkpoint, named_metric
-from metriclearn.command_line import command_line_errors
+from metriclearn.errors import command_line_errors
 
 EFFECTS, DRAWS, CLAIMS, RECORD = "effects.csv", "effects_draws.csv", "claims.csv", "effects.json"
 #: Per robot: --starts, --targets, --draws and the projection's own starts (jaco7's multistart is ~60x slower).

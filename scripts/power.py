@@ -48,7 +48,7 @@ from metriclearn import robots
 from metriclearn.data import load_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.recovery import participants_needed, planted_claims, recorded_simulation, recovery_table
-from metriclearn.evaluation.claims import paper_claims
+from metriclearn.evaluation.fit_claims import paper_claims
 from metriclearn.plots import recovery_figure, save_png
 
 TABLE, FIGURE, SETTINGS = "power.csv", "power.png", "settings.json"

@@ -2,15 +2,15 @@
 
     python scripts/report.py SWEEP_DIR [--effects DIR] [--out report.html] [--examples N]
 
-The page (`metriclearn.html_report`: images as data URIs, inline style, no script, no link
-outside itself) holds, from the sweep's job folders (`metriclearn.sweep_summary`):
+The page (`metriclearn.reports.html_report`: images as data URIs, inline style, no script, no link
+outside itself) holds, from the sweep's job folders (`metriclearn.reports.sweep_summary`):
 
 - per robot, the sweep's KL table (Tables I/II; training and, from cv jobs, held-out columns)
-  with the paper's Euclidean and learned KL (`metriclearn.paper_tables`) as the last columns;
+  with the paper's Euclidean and learned KL (`metriclearn.simulation.paper_tables`) as the last columns;
 - the tiles of every learned metric in the sweep (`metric_grid`);
 - example solutions: for the first N learned metrics, the first 3 questions of their (criterion,
   task) in their dataset, learned vs Euclidean vs the participants' favourite (`examples_figure`);
-- the KL bars with their intervals (`metriclearn.sweep_intervals`: bootstrap and cv jobs), or a
+- the KL bars with their intervals (`metriclearn.reports.kl_intervals`: bootstrap and cv jobs), or a
   line saying the sweep has none;
 - with ``--effects DIR``: ``DIR/effects.csv`` (robot, metric, task, then quantities, with
   ``<name>_lo``/``<name>_hi`` interval columns) and ``DIR/claims.csv`` (claim, paper,
@@ -38,13 +38,13 @@ import torch
 from metriclearn import robots
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
-from metriclearn.html_report import HtmlReport
-from metriclearn.paper_tables import PAPER_FAMILY, PAPER_KL
+from metriclearn.reports.html_report import HtmlReport
+from metriclearn.simulation.paper_tables import PAPER_FAMILY, PAPER_KL
 from metriclearn.plots import examples_figure, kl_bars_figure, metric_grid, png_bytes
-from metriclearn.solution_examples import question_solutions
-from metriclearn.sweep_intervals import learned_matrices, sweep_bars
-from metriclearn.sweep_summary import Job, column_label, formatted_cells, kl_tables, load_jobs, records_frame
-from metriclearn.train import command_line_errors
+from metriclearn.analysis.solution_examples import question_solutions
+from metriclearn.reports.kl_intervals import learned_matrices, sweep_bars
+from metriclearn.reports.sweep_summary import Job, column_label, formatted_cells, kl_tables, load_jobs, records_frame
+from metriclearn.cli.train import command_line_errors
 
 __all__ = ["CLAIMS_COLUMNS", "EFFECTS_KEYS", "build_report", "effects_tables", "main", "with_paper_columns"]
 

@@ -27,9 +27,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from metriclearn.analysis.intervals import mean_interval
+from metriclearn.analysis.t_intervals import mean_interval
 from metriclearn.analysis.start_dependence import REGIONS, start_dependence
-from metriclearn.command_line import command_line_errors
+from metriclearn.errors import command_line_errors
 from metriclearn.errors import MetricLearnError
 
 

@@ -2,7 +2,7 @@
 Tables I and II, reporting every job.
 
 Each job folder (``.hydra/`` or a ``metrics.json``) under SWEEP_DIR is checked from its files
-(complete, current, intact, converged: `metriclearn.sweep_summary`). Per robot it prints a
+(complete, current, intact, converged: `metriclearn.reports.sweep_summary`). Per robot it prints a
 markdown table with one row per (criterion, task) and the summed KL divergence of the Euclidean
 metric and of each learned metric family (not-converged runs marked ``*``), from the complete,
 current and intact jobs, and saves it as ``kl_table_<robot>.csv``; cv jobs add the held-out
@@ -22,8 +22,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from metriclearn.command_line import command_line_errors
-from metriclearn.sweep_summary import Job, column_label, find_jobs, inspect_job, kl_tables, load_jobs, records_frame, to_markdown
+from metriclearn.errors import command_line_errors
+from metriclearn.reports.sweep_summary import Job, column_label, find_jobs, inspect_job, kl_tables, load_jobs, records_frame, to_markdown
 
 __all__ = ["Job", "column_label", "find_jobs", "inspect_job", "kl_tables", "load_jobs", "main", "records_frame", "summarize",
            "to_markdown"]

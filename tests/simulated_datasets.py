@@ -18,9 +18,9 @@ import torch
 
 from metriclearn import robots
 from metriclearn.data import questions_frame, write_dataset
-from metriclearn.queries import generate
-from metriclearn.threads import torch_threads
-from metriclearn.simulate import ParticipantVariation, simulate_responses
+from metriclearn.questions.generator import generate
+from metriclearn.projection.threads import torch_threads
+from metriclearn.simulation.simulate import ParticipantVariation, simulate_responses
 
 __all__ = ["GROUND_TRUTH", "single_thread", "small_dataset", "write_planar3_dataset"]
 

@@ -24,7 +24,7 @@ REPO = Path(__file__).resolve().parents[1]
 _SURVEY = shutil.which("metriclearn-survey")
 SURVEY = [_SURVEY] if _SURVEY else [sys.executable, "-m", "metriclearn.survey"]
 _TRAIN = shutil.which("metriclearn-train")
-TRAIN = [_TRAIN] if _TRAIN else [sys.executable, "-m", "metriclearn.train"]
+TRAIN = [_TRAIN] if _TRAIN else [sys.executable, "-m", "metriclearn.cli.train"]
 #: Two contraction and two expansion questions of the shipped planar3 dataset.
 QUESTION_ROWS = [0, 1, 18, 19]
 

@@ -19,16 +19,16 @@ from scipy import stats
 import metriclearn
 from metriclearn.analysis import (EffectSettings, draw_task, from_checkpoint, from_matrix, measure_effects,
                                   named_metric, quantity_names, summarize)
-from metriclearn.analysis.claims import COLUMNS, judge_claims
+from metriclearn.analysis.paper_claims import COLUMNS, judge_claims
 from metriclearn.analysis.draws import draw_pairs
 from metriclearn.analysis.effects import KEYS, draw_seeds
-from metriclearn.analysis.intervals import mean_interval, t_quantile
+from metriclearn.analysis.t_intervals import mean_interval, t_quantile
 from metriclearn.analysis.measures import distinct_count, jumped, near_tie
-from metriclearn.checkpoint import add_checksum
+from metriclearn.learning.checkpoint import add_checksum
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.errors import MetricLearnError
-from metriclearn.metrics import Diagonal
-from metriclearn.queries import fits_task, valid_pose
+from metriclearn.model.metrics import Diagonal
+from metriclearn.questions.generator import fits_task, valid_pose
 
 REPO = Path(__file__).resolve().parents[1]
 _SPEC = importlib.util.spec_from_file_location("metric_effects", REPO / "scripts" / "metric_effects.py")
@@ -304,7 +304,7 @@ def test_importing_the_analysis_loads_no_framework_nor_matplotlib():
     code = "import json, sys, metriclearn.analysis; print(json.dumps(sorted(sys.modules)))"
     result = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=120)
     loaded = set(json.loads(result.stdout.splitlines()[-1]))
-    heavy = ("lightning", "pytorch_lightning", "hydra", "omegaconf", "matplotlib", "metriclearn.plots", "metriclearn.learner")
+    heavy = ("lightning", "pytorch_lightning", "hydra", "omegaconf", "matplotlib", "metriclearn.plots", "metriclearn.learning.lightning.learner")
     assert not {m for m in loaded if m.split(".")[0] in heavy or m.startswith(heavy)}
     assert "metriclearn.analysis" not in set(json.loads(subprocess.run(
         [sys.executable, "-c", "import json, sys, metriclearn; print(json.dumps(sorted(sys.modules)))"], cwd=REPO,

@@ -6,10 +6,11 @@ import pytest
 import torch
 
 from metriclearn import MetricLearnError, robots
-from metriclearn.batched_fit import fit_batched
-from metriclearn.data import PreferenceDataModule, PreferenceDataset, load_dataset
-from metriclearn.metrics import Euclidean
-from metriclearn.objective import kl_divergence
+from metriclearn.learning.batched_fit import fit_batched
+from metriclearn.data import PreferenceDataset, load_dataset
+from metriclearn.learning.lightning import PreferenceDataModule
+from metriclearn.model.metrics import Euclidean
+from metriclearn.model.objective import kl_divergence
 from tests.checks import gen
 
 

@@ -5,13 +5,13 @@ from __future__ import annotations
 import pytest
 import torch
 
-from metriclearn import ground_truth
-from metriclearn.batched_fit import fit_batched
-from metriclearn.calibration import calibrate, euclidean_kl
+from metriclearn.simulation import ground_truth
+from metriclearn.learning.batched_fit import fit_batched
+from metriclearn.simulation.calibration import calibrate, euclidean_kl
 from metriclearn.data import PreferenceData, PreferenceDataset
 from metriclearn.errors import MetricLearnError
-from metriclearn.queries import generate
-from metriclearn.simulate import ParticipantVariation, simulate_responses
+from metriclearn.questions.generator import generate
+from metriclearn.simulation.simulate import ParticipantVariation, simulate_responses
 
 PARTICIPANTS, STUDIES = 23, 12
 PLANTED = {"contraction": (2.0, 0.0), "expansion": (0.5, 0.6)}  # (beta, euclidean_share) per task

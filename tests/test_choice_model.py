@@ -8,7 +8,7 @@ import scipy.special
 import torch
 
 from checks import gen
-from metriclearn.choice_model import choice_log_probabilities, choice_probabilities, kl_divergence, squared_distance, squared_norm
+from metriclearn.model.choice_model import choice_log_probabilities, choice_probabilities, kl_divergence, squared_distance, squared_norm
 from metriclearn.errors import MetricLearnError
 
 CONTINUOUS = torch.tensor([True, False, False])

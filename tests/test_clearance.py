@@ -13,10 +13,10 @@ import torch
 from checks import assert_close, autograd_jacobian, gen
 
 from metriclearn import MetricLearnError
-from metriclearn.box_pieces import BOX_EDGE, BOX_END
-from metriclearn.clearance import Clearance
+from metriclearn.geometry.box_pieces import BOX_EDGE, BOX_END
+from metriclearn.constraints.clearance import Clearance
 from metriclearn.robots.link_points import link_points
-from metriclearn.scene import SCENES, Box, Scene, Sphere, boxes_segment_clearance, pack_boxes
+from metriclearn.geometry.scene import SCENES, Box, Scene, Sphere, boxes_segment_clearance, pack_boxes
 
 
 @pytest.mark.parametrize("name", ["planar3", "jaco7"])

@@ -10,13 +10,13 @@ import math
 import torch
 from checks import assert_close, gen
 
-from metriclearn.clearance import Clearance
+from metriclearn.constraints.clearance import Clearance
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.projection.contacts import CONTACT_MARGIN, LIFT_OFF, Contacts
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.restoration import restore
 from metriclearn.projection.sqp import RESIDUAL_TOL, refine
-from metriclearn.scene import Scene, Sphere
+from metriclearn.geometry.scene import Scene, Sphere
 
 
 def two_balls(planar3):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from metriclearn.correlation import check_correlation, nearest_correlation
+from metriclearn.simulation.correlation import check_correlation, nearest_correlation
 from metriclearn.errors import MetricLearnError
 
 

@@ -21,7 +21,7 @@ from metriclearn import robots
 from metriclearn.data import load_dataset, write_dataset
 from metriclearn.data.format import TARGET_TOLERANCE, question_tensors
 from metriclearn.errors import MetricLearnError
-from metriclearn.queries import generate
+from metriclearn.questions.generator import generate
 from simulated_datasets import small_dataset
 
 JACO7_SIM = Path(__file__).resolve().parents[1] / "datasets" / "jaco7_sim"

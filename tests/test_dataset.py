@@ -10,7 +10,8 @@ import pandas as pd
 import pytest
 import torch
 
-from metriclearn.data import PreferenceDataModule, PreferenceDataset, load_dataset, split_questions, write_dataset
+from metriclearn.data import PreferenceDataset, load_dataset, split_questions, write_dataset
+from metriclearn.learning.lightning import PreferenceDataModule
 from metriclearn.errors import MetricLearnError
 from simulated_datasets import small_dataset
 

@@ -18,11 +18,11 @@ from hydra import compose, initialize_config_module
 from checks import job_folder
 from metriclearn import MetricLearnError
 from metriclearn.data import load_dataset
-from metriclearn.evaluate import run
-from metriclearn.train import CONFIG_PACKAGE
+from metriclearn.cli.evaluate import run
+from metriclearn.cli.train import CONFIG_PACKAGE
 
 _SCRIPT = shutil.which("metriclearn-evaluate")
-COMMAND = [_SCRIPT] if _SCRIPT else [sys.executable, "-m", "metriclearn.evaluate"]
+COMMAND = [_SCRIPT] if _SCRIPT else [sys.executable, "-m", "metriclearn.cli.evaluate"]
 
 
 def _compose(*overrides: str):

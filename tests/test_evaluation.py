@@ -6,13 +6,13 @@ import pytest
 import torch
 
 from metriclearn import MetricLearnError
-from metriclearn.batched_fit import fit_batched
+from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.evaluation import (Claim, EvaluationData, bootstrap_rows, cross_validate, fold_masks, matrix_quantities,
                                     paper_claims, parse_folds, resample_participants)
-from metriclearn.evaluation.runs import GAPS, claims_of
-from metriclearn.metrics import Full
-from metriclearn.objective import kl_divergence
+from metriclearn.cli.evaluation_runs import GAPS, claims_of
+from metriclearn.model.metrics import Full
+from metriclearn.model.objective import kl_divergence
 from tests.checks import gen
 
 

@@ -18,8 +18,9 @@ import numpy as np
 import pytest
 from simulated_datasets import single_thread
 
-from metriclearn.data import PreferenceDataModule, load_dataset
-from metriclearn.learner import MetricLearner
+from metriclearn.data import load_dataset
+from metriclearn.learning.lightning import PreferenceDataModule
+from metriclearn.learning.lightning.learner import MetricLearner
 
 SHIPPED = Path(__file__).resolve().parents[1] / "datasets" / "planar3_sim"
 CONTINUOUS = np.array([True, False, False])

@@ -24,11 +24,11 @@ import pytest
 import torch
 from simulated_datasets import single_thread
 
-from metriclearn.checkpoint import CHECKSUM_KEY, DAMAGED, add_checksum, load_metric
-from metriclearn.data import PreferenceDataModule
+from metriclearn.learning.checkpoint import CHECKSUM_KEY, DAMAGED, add_checksum, load_metric
+from metriclearn.learning.lightning import PreferenceDataModule
 from metriclearn.errors import MetricLearnError
-from metriclearn.learner import MetricLearner
-from metriclearn.metrics import Metric
+from metriclearn.learning.lightning.learner import MetricLearner
+from metriclearn.model.metrics import Metric
 
 HPARAMS = dict(metric="full", dof=3, continuous=[True, False, False], normalization="free", metric_options={"lkj_eta": 2.0},
                joint_names=["shoulder", "elbow", "wrist"], robot="planar3", criterion="naturalness", task="contraction")
@@ -251,7 +251,7 @@ def test_the_trainers_ckpt_path_route_verifies_the_checksum_too(saved, datamodul
 
 
 def test_a_folder_given_as_a_checkpoint_is_named_a_folder(tmp_path):
-    from metriclearn.checkpoint import read_checkpoint
+    from metriclearn.learning.checkpoint import read_checkpoint
 
     with pytest.raises(MetricLearnError, match=r"checkpoint .* is a folder; expected .*metric.ckpt"):
         read_checkpoint(tmp_path)

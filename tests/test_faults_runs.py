@@ -23,12 +23,12 @@ import yaml
 from hydra import compose, initialize_config_module
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.run_directory import LOCK_FILE, file_sha256, lock_state
-from metriclearn.train import CONFIG_PACKAGE, run
+from metriclearn.learning.run_directory import LOCK_FILE, file_sha256, lock_state
+from metriclearn.cli.train import CONFIG_PACKAGE, run
 
 REPO = Path(__file__).resolve().parents[1]
 _SCRIPT = shutil.which("metriclearn-train")
-COMMAND = [_SCRIPT] if _SCRIPT else [sys.executable, "-m", "metriclearn.train"]
+COMMAND = [_SCRIPT] if _SCRIPT else [sys.executable, "-m", "metriclearn.cli.train"]
 # Adam that never meets its loss-change test: the run trains until it is killed or reaches max_epochs
 ENDLESS = ["optimizer.name=adam", "optimizer.lr=0.01", "optimizer.tolerance_change=0", "trainer.enable_progress_bar=false"]
 

@@ -17,14 +17,14 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
-from metriclearn.paper_tables import PAPER_KL
+from metriclearn.simulation.paper_tables import PAPER_KL
 from metriclearn.plots import (ArmPanel, arm_figure, examples_figure, kl_bars_figure, metric_grid, png_bytes, save_figure,
                                solution_curve_figure)
 from metriclearn.plots.solution_curve import curve_points, seam_segments
 from metriclearn.projection import project
-from metriclearn.solution_examples import question_solutions
-from metriclearn.tensorboard_summary import EXAMPLE_QUESTIONS
-from metriclearn.train import CONFIG_PACKAGE, run
+from metriclearn.analysis.solution_examples import question_solutions
+from metriclearn.cli.tensorboard_summary import EXAMPLE_QUESTIONS
+from metriclearn.cli.train import CONFIG_PACKAGE, run
 
 ORANGE, GRAY, RED, BLUE, BLACK = (1.0, 0.498, 0.055), (0.6, 0.6, 0.6), (1.0, 0.0, 0.0), (0.122, 0.467, 0.706), (0.0, 0.0, 0.0)
 # a metric with correlated shoulder and wrist and an expensive elbow (symmetric positive definite)

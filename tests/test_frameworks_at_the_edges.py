@@ -12,15 +12,16 @@ import lightning as L
 import torch
 
 import metriclearn
-from metriclearn.data import PreferenceDataModule
-from metriclearn.learner import MetricLearner
+from metriclearn.learning.lightning import PreferenceDataModule
+from metriclearn.learning.lightning.learner import MetricLearner
 
 REPO = Path(__file__).resolve().parents[1]
-FRAMEWORKS = ("lightning", "pytorch_lightning", "hydra", "omegaconf", "metriclearn.plots", "metriclearn.learner")
+FRAMEWORKS = ("lightning", "pytorch_lightning", "hydra", "omegaconf", "metriclearn.plots", "metriclearn.learning.lightning.learner")
 
 USE_THE_CORE = """
 import json, sys, torch, metriclearn
-from metriclearn import data, queries, robots, simulate
+from metriclearn import data, questions, robots
+from metriclearn.simulation import simulate
 from metriclearn.constraints import EndEffectorPosition
 robot = robots.load("planar3")
 metric = torch.eye(3, dtype=torch.float64) / 3**0.5
@@ -28,9 +29,9 @@ goal = metriclearn.project(robot, metric, torch.tensor([0.3, 2.0, 3.5], dtype=to
                            EndEffectorPosition(torch.tensor([0.6, 0.9], dtype=torch.float64)))
 assert bool(goal.feasible)
 assert data.load_dataset("datasets/planar3_sim").robot == "planar3"
-questions = queries.generate(robot, n_contraction=1, n_expansion=1, m=4, seed=0, progress=False)
+table = questions.generate(robot, n_contraction=1, n_expansion=1, m=4, seed=0, progress=False)
 population = (torch.ones(3, dtype=torch.float64), torch.eye(3, dtype=torch.float64))
-simulation = simulate.simulate_responses(robot, questions, {"naturalness": {"contraction": population, "expansion": population}},
+simulation = simulate.simulate_responses(robot, table, {"naturalness": {"contraction": population, "expansion": population}},
                                          n_participants=2, beta=1.0, lapse=0.0, variation=simulate.ParticipantVariation())
 assert len(simulation.responses) == 4
 print(json.dumps(sorted(sys.modules)))
@@ -70,7 +71,7 @@ def test_import_and_projection_load_neither_frameworks_nor_matplotlib_nor_the_ki
 
 def test_robots_projection_data_queries_and_simulation_import_no_framework():
     loaded = _modules_after(USE_THE_CORE)
-    assert {"metriclearn.projection", "metriclearn.queries", "metriclearn.simulate", "metriclearn.data.io"} <= loaded
+    assert {"metriclearn.projection", "metriclearn.questions.generator", "metriclearn.simulation.simulate", "metriclearn.data.io"} <= loaded
     assert not set().union(*(_under(loaded, f) for f in FRAMEWORKS))
     # matplotlib only as far as pytorch-kinematics itself imports it (its ik module imports pyplot)
     kinematics = _modules_after("import json, sys, pytorch_kinematics; print(json.dumps(sorted(sys.modules)))")
@@ -78,8 +79,8 @@ def test_robots_projection_data_queries_and_simulation_import_no_framework():
 
 
 def test_the_lightning_parts_load_on_first_use():
-    assert set(metriclearn.__all__) <= set(dir(metriclearn)) and "PreferenceDataModule" in dir(metriclearn.data)
-    assert metriclearn.MetricLearner is MetricLearner and metriclearn.data.PreferenceDataModule is PreferenceDataModule
+    assert set(metriclearn.__all__) <= set(dir(metriclearn))
+    assert metriclearn.MetricLearner is MetricLearner
     assert metriclearn.plots.metric_heatmap.__module__ == "metriclearn.plots.metric_heatmap"
 
 
@@ -95,12 +96,12 @@ def test_load_metric_needs_no_lightning_and_gives_the_lightning_routes_matrix(pl
     loaded = _modules_after(f"import json, sys, torch, metriclearn\n"
                             f"torch.save(metriclearn.load_metric({str(checkpoint)!r}).matrix(), {str(matrix_file)!r})\n"
                             f"print(json.dumps(sorted(sys.modules)))")
-    assert not _under(loaded, "lightning") and "metriclearn.checkpoint" in loaded
+    assert not _under(loaded, "lightning") and "metriclearn.learning.checkpoint" in loaded
     expected = MetricLearner.load_from_checkpoint(checkpoint, weights_only=True).metric.matrix()
     assert torch.equal(torch.load(matrix_file, weights_only=True), expected)
 
 
 def test_the_command_line_module_reports_config_errors_before_importing_lightning():
-    """metriclearn.train (Hydra's app and its run-folder callback) imports Lightning only once a run starts."""
-    loaded = _modules_after("import json, sys, metriclearn.train; print(json.dumps(sorted(sys.modules)))")
+    """metriclearn.cli.train (Hydra's app and its run-folder callback) imports Lightning only once a run starts."""
+    loaded = _modules_after("import json, sys, metriclearn.cli.train; print(json.dumps(sorted(sys.modules)))")
     assert "hydra" in loaded and not _under(loaded, "lightning")

@@ -16,7 +16,7 @@ from checks import gen, random_metrics
 from scipy.optimize import minimize
 
 import metriclearn
-from metriclearn import MetricLearnError, queries
+from metriclearn import MetricLearnError, questions
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.data import load_dataset
 from metriclearn.projection import collision_rule, DEFAULTS, methods
@@ -24,7 +24,7 @@ from metriclearn.projection.problem import Problem
 from metriclearn.projection.contacts import CONTACT_MARGIN
 from metriclearn.projection.result import COLLIDING, FEASIBLE
 from metriclearn.robots.branch import BRANCH_GAP, elbow_index, same_branch
-from metriclearn.scene import SCENES, Box, Scene, Sphere, dataset_scene
+from metriclearn.geometry.scene import SCENES, Box, Scene, Sphere, dataset_scene
 
 DATASETS = Path(__file__).resolve().parents[1] / "datasets"
 
@@ -223,7 +223,7 @@ def test_project_rejects_bad_collision_options(planar3):
     args = (planar3, torch.eye(3, dtype=torch.float64), torch.tensor([0.0, 2.0, 3.0], dtype=torch.float64), EndEffectorPosition([1.0, 0.5]))
     with pytest.raises(MetricLearnError, match=r"project\(\): collision_free = 'yes'; expected True or False"):
         metriclearn.project(*args, collision_free="yes")
-    with pytest.raises(MetricLearnError, match=r"project\(\): obstacles\[0\] = 1; expected a metriclearn.scene.Sphere or Box"):
+    with pytest.raises(MetricLearnError, match=r"project\(\): obstacles\[0\] = 1; expected a metriclearn.geometry.scene.Sphere or Box"):
         metriclearn.project(*args, obstacles=[1])
     with pytest.raises(MetricLearnError, match=r"unknown scene 'kitchen'"):
         metriclearn.project(*args, scene="kitchen")
@@ -242,15 +242,15 @@ def test_queries_and_projection_agree_on_every_shipped_choice(name):
     choices = torch.stack(
         [torch.tensor(data.questions[[f"choice{c}_{j}" for j in robot.joint_names]].to_numpy()) for c in range(data.m)], 1
     )
-    by_queries = ~queries.admissible(robot, starts[:, None], choices, scene)
+    by_queries = ~questions.admissible(robot, starts[:, None], choices, scene)
     by_projection = collision_rule(robot, {**DEFAULTS, "collision_free": True, "scene": scene}).collides(choices)
-    assert torch.equal(by_projection, ~queries.valid_pose(robot, choices, scene))
+    assert torch.equal(by_projection, ~questions.valid_pose(robot, choices, scene))
     assert not by_queries.any() and not by_projection.any()  # every shipped choice passed the filters
     targets = torch.tensor(data.questions[[c for c in ("target_x", "target_y", "target_z")[: robot.workspace_dim]]].to_numpy())
     goal = metriclearn.project(robot, torch.eye(robot.dof, dtype=torch.float64), starts, EndEffectorPosition(targets),
                                collision_free=True, scene=scene, keep_branch=True)
     assert goal.feasible.all()
-    assert queries.admissible(robot, starts, goal.q, scene).all()  # the goal would be an admissible choice
+    assert questions.admissible(robot, starts, goal.q, scene).all()  # the goal would be an admissible choice
 
 
 def test_a_dataset_stores_its_scene(tmp_path, planar3, planar3_dataset):

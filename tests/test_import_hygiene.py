@@ -13,9 +13,10 @@ HEAVY = ("lightning", "hydra", "matplotlib", "pytorch_kinematics")
 PROGRAM = """
 import json, sys
 import pandas as pd
-from metriclearn import ground_truth, robots
+from metriclearn import robots
+from metriclearn.simulation import ground_truth
 from metriclearn.data import PreferenceDataset, load_dataset
-from metriclearn.simulate import ParticipantVariation, simulate_responses
+from metriclearn.simulation.simulate import ParticipantVariation, simulate_responses
 for name in ("planar3_sim", "jaco7_sim"):
     data = load_dataset(f"{REPO}/datasets/{name}")
     PreferenceDataset(data, data.criteria[0], "contraction").batch()

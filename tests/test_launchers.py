@@ -20,8 +20,8 @@ from checks import job_folder
 from fake_slurm import install as install_fake_slurm
 from hydra import compose, initialize_config_module
 
-from metriclearn.run_directory import runs_under
-from metriclearn.train import CONFIG_PACKAGE, RunDirectoryCallback
+from metriclearn.learning.run_directory import runs_under
+from metriclearn.cli.train import CONFIG_PACKAGE, RunDirectoryCallback
 
 REPO = Path(__file__).resolve().parents[1]
 # a corner of the paper's grid (Tables I/II) on the shipped planar3 data: two jobs, so each launcher runs several
@@ -45,7 +45,7 @@ def _config(*overrides: str):
 
 def _command() -> list[str]:
     script = shutil.which("metriclearn-train")
-    return [script] if script else [sys.executable, "-m", "metriclearn.train"]
+    return [script] if script else [sys.executable, "-m", "metriclearn.cli.train"]
 
 
 def _sweep(launcher: str, sweep: Path, cwd: Path, path: str) -> list[dict]:
@@ -140,11 +140,11 @@ def test_the_cluster_launcher_is_the_plugins_slurm_launcher_with_the_keys_a_clus
 
 
 def test_an_evaluation_sweeps_through_submitit_local_as_a_training_does(tmp_path):
-    from metriclearn.evaluate import run
+    from metriclearn.cli.evaluate import run
 
     sweep = tmp_path / "sweep"
     script = shutil.which("metriclearn-evaluate")
-    command = [script] if script else [sys.executable, "-m", "metriclearn.evaluate"]
+    command = [script] if script else [sys.executable, "-m", "metriclearn.cli.evaluate"]
     result = subprocess.run([*command, "-m", "evaluation=cv", "evaluation.folds=3", *GRID, "hydra/launcher=submitit_local",
                              *LAUNCHERS["submitit_local"], f"hydra.sweep.dir={sweep}", "logger=none", "progress=false"],
                             cwd=tmp_path, capture_output=True, text=True, timeout=240)

@@ -11,13 +11,13 @@ from simulated_datasets import single_thread
 from torch.utils.data import DataLoader
 
 import metriclearn
-from metriclearn.checkpoint import add_checksum, load_metric
-from metriclearn.data import PreferenceDataModule
+from metriclearn.learning.checkpoint import add_checksum, load_metric
+from metriclearn.learning.lightning import PreferenceDataModule
 from metriclearn.errors import MetricLearnError
-from metriclearn.fit_checks import MAX_CONDITION_NUMBER, WARN_CONDITION_NUMBER
-from metriclearn.learner import MetricLearner
-from metriclearn.metrics import Full
-from metriclearn.objective import kl_divergence
+from metriclearn.learning.fit_checks import MAX_CONDITION_NUMBER, WARN_CONDITION_NUMBER
+from metriclearn.learning.lightning.learner import MetricLearner
+from metriclearn.model.metrics import Full
+from metriclearn.model.objective import kl_divergence
 
 CONTINUOUS = [True, False, False]  # planar3: the shoulder is continuous
 

@@ -9,11 +9,11 @@ import pytest
 import torch
 from checks import assert_close, autograd_jacobian, finite_difference_jacobian
 
-import metriclearn.metrics as metrics
+import metriclearn.model.metrics as metrics
 from metriclearn.errors import MetricLearnError
-from metriclearn.metrics import METRICS, Diagonal, Euclidean, Full, build_metric
-from metriclearn.metrics.base import MAX_COST_RATIO
-from metriclearn.objective import kl_divergence
+from metriclearn.model.metrics import METRICS, Diagonal, Euclidean, Full, build_metric
+from metriclearn.model.metrics.metric import MAX_COST_RATIO
+from metriclearn.model.objective import kl_divergence
 
 FAMILIES = sorted(METRICS)
 NORMALIZATIONS = ["frobenius", "free"]

@@ -10,8 +10,8 @@ import torch
 from scipy.special import rel_entr, softmax
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.metrics import Full
-from metriclearn.objective import kl_divergence
+from metriclearn.model.metrics import Full
+from metriclearn.model.objective import kl_divergence
 
 
 def _batch(seed: int = 0, n: int = 7, m: int = 4, d: int = 3) -> dict[str, torch.Tensor]:

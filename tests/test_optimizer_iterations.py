@@ -7,9 +7,9 @@ import torch
 
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
-from metriclearn.metrics import build_metric
-from metriclearn.objective import kl_divergence
-from metriclearn.optimizer_iterations import MemoisedClosure, lbfgs_iterations
+from metriclearn.model.metrics import build_metric
+from metriclearn.model.objective import kl_divergence
+from metriclearn.learning.lightning.optimizer_iterations import MemoisedClosure, lbfgs_iterations
 
 CONTINUOUS = [True, False, False]
 

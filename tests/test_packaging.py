@@ -38,5 +38,5 @@ def test_wheel_holds_every_module_the_configs_and_the_datasets(tmp_path):
             "metriclearn/datasets/jaco7_sim/metadata.yaml"} <= configs | datasets
     assert modules | urdfs | survey_static | configs | datasets == {n for n in names if not n.startswith("metriclearn-")}
     entry_points = next(n for n in names if n.endswith(".dist-info/entry_points.txt"))
-    assert "metriclearn-train = metriclearn.train:main" in zipfile.ZipFile(wheel).read(entry_points).decode()
+    assert "metriclearn-train = metriclearn.cli.train:main" in zipfile.ZipFile(wheel).read(entry_points).decode()
     assert "metriclearn-survey = metriclearn.survey.command_line:main" in zipfile.ZipFile(wheel).read(entry_points).decode()

@@ -24,7 +24,7 @@ def readme_block() -> list[str]:
 def test_the_quickstart_prints_what_the_readme_shows(tmp_path):
     expected = readme_block()
     script = shutil.which("metriclearn-train")
-    command = [script] if script else [sys.executable, "-m", "metriclearn.train"]
+    command = [script] if script else [sys.executable, "-m", "metriclearn.cli.train"]
     result = subprocess.run(command, capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-3000:]
     lines = result.stdout.splitlines()

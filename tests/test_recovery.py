@@ -1,7 +1,7 @@
 """Recovery and power: a planted metric is recovered from many simulated participants, and less so from few.
 
 The shipped planar3 contraction questions (18) are the pool unless a test needs the generator;
-planar3's population metrics come from `metriclearn.ground_truth`.
+planar3's population metrics come from `metriclearn.simulation.ground_truth`.
 """
 
 from __future__ import annotations
@@ -19,9 +19,9 @@ from metriclearn.data import load_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.directions import constrained_directions
 from metriclearn.evaluation.recovery import alignment, participants_needed, planted_claims, recovery_table, scaled_error
-from metriclearn.ground_truth import populations
+from metriclearn.simulation.ground_truth import populations
 from metriclearn.plots import recovery_figure, save_png
-from metriclearn.simulate import metric_from
+from metriclearn.simulation.simulate import metric_from
 
 REPO = Path(__file__).resolve().parents[1]
 _SPEC = importlib.util.spec_from_file_location("power", REPO / "scripts" / "power.py")

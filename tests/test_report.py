@@ -16,9 +16,9 @@ import pandas as pd
 import pytest
 
 from checks import job_folder
-from metriclearn.paper_tables import PAPER_KL
-from metriclearn.sweep_intervals import NORMAL_95, sweep_bars
-from metriclearn.sweep_summary import load_jobs
+from metriclearn.simulation.paper_tables import PAPER_KL
+from metriclearn.reports.kl_intervals import NORMAL_95, sweep_bars
+from metriclearn.reports.sweep_summary import load_jobs
 
 REPO = Path(__file__).resolve().parents[1]
 _SPEC = importlib.util.spec_from_file_location("report", REPO / "scripts" / "report.py")
@@ -36,11 +36,11 @@ def _hydra(module: str, *overrides: str, cwd: Path, multirun: bool = False) -> N
 def sweeps(tmp_path_factory) -> dict[str, Path]:
     """A training sweep (diagonal, full x contraction, expansion) with a bootstrap job inside, and a cv sweep."""
     root = tmp_path_factory.mktemp("sweeps")
-    _hydra("metriclearn.train", "metric=diagonal,full", "criterion=closeness", "task=contraction,expansion",
+    _hydra("metriclearn.cli.train", "metric=diagonal,full", "criterion=closeness", "task=contraction,expansion",
            "trainer.enable_progress_bar=false", f"hydra.sweep.dir={root / 'train'}", cwd=root, multirun=True)
-    _hydra("metriclearn.evaluate", "evaluation=bootstrap", "evaluation.replicates=20", "evaluation.folds=3", "metric=full",
+    _hydra("metriclearn.cli.evaluate", "evaluation=bootstrap", "evaluation.replicates=20", "evaluation.folds=3", "metric=full",
            "criterion=closeness", "task=contraction", "progress=false", f"hydra.run.dir={root / 'train' / 'bootstrap'}", cwd=root)
-    _hydra("metriclearn.evaluate", "evaluation=cv", "evaluation.folds=3", "metric=full", "criterion=closeness",
+    _hydra("metriclearn.cli.evaluate", "evaluation=cv", "evaluation.folds=3", "metric=full", "criterion=closeness",
            "task=contraction", "progress=false", f"hydra.sweep.dir={root / 'cv'}", cwd=root, multirun=True)
     effects = root / "effects"
     effects.mkdir()

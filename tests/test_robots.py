@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from checks import assert_close, autograd_jacobian, finite_difference_jacobian, gen
 from metriclearn import MetricLearnError, robots
-from metriclearn.robots.collision import segment_distance
+from metriclearn.geometry.capsules import segment_distance
 from metriclearn.robots.jaco7 import JACO7_END_EFFECTOR, JACO7_JOINTS
 
 PI = math.pi
@@ -361,7 +361,7 @@ def test_planar_shoulder_limits_make_a_limited_joint_with_its_own_caches(planar3
 def test_projection_on_the_shoulder_limited_arm_matches_a_dense_curve_reference():
     """The global solver against 2e5 points of the analytic solution curve, limits included."""
     from metriclearn import project
-    from metriclearn.choice_model import squared_distance
+    from metriclearn.model.choice_model import squared_distance
     from metriclearn.constraints import EndEffectorPosition
 
     arm = robots.load("planar3", shoulder_limits=SHOULDER_LIMITS)

@@ -15,7 +15,7 @@ from matplotlib.patches import Polygon, Rectangle
 
 from metriclearn.data import load_dataset, write_dataset
 from metriclearn.plots import png_bytes, scene_figure
-from metriclearn.scene import SCENES
+from metriclearn.geometry.scene import SCENES
 from metriclearn.survey import render_stimuli
 
 REPO = Path(__file__).resolve().parents[1]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from metriclearn.shapes import broadcast_shapes
+from metriclearn.geometry.shapes import broadcast_shapes
 
 
 @pytest.mark.parametrize("shapes", [(), ((),), ((3,), ()), ((4, 1), (3,)), ((2, 1, 5), (1, 3, 1), (5,)), ((0,), (1,)), ((2, 0), (0,))])

@@ -10,11 +10,12 @@ import pandas as pd
 import pytest
 import torch
 
-from metriclearn import ground_truth, robots
+from metriclearn import robots
+from metriclearn.simulation import ground_truth
 from metriclearn.data import load_dataset
 from metriclearn.evaluation.recovery import recorded_simulation
-from metriclearn.paper_tables import PAPER_KL
-from metriclearn.simulate import ParticipantVariation, simulate_responses
+from metriclearn.simulation.paper_tables import PAPER_KL
+from metriclearn.simulation.simulate import ParticipantVariation, simulate_responses
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = {"planar3": (ROOT / "datasets/planar3_sim", 23), "jaco7": (ROOT / "datasets/jaco7_sim", 20)}

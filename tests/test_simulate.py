@@ -10,13 +10,13 @@ import pytest
 import scipy.stats
 import torch
 
-from metriclearn import ground_truth
-from metriclearn.correlation import nearest_correlation
+from metriclearn.simulation import ground_truth
+from metriclearn.simulation.correlation import nearest_correlation
 from metriclearn.data.format import question_tensors
 from metriclearn.errors import MetricLearnError
-from metriclearn.queries import generate
-from metriclearn.choice_model import choice_probabilities
-from metriclearn.simulate import ParticipantVariation, metric_from, participant_metrics, simulate_responses
+from metriclearn.questions.generator import generate
+from metriclearn.model.choice_model import choice_probabilities
+from metriclearn.simulation.simulate import ParticipantVariation, metric_from, participant_metrics, simulate_responses
 
 
 @pytest.fixture(scope="module")

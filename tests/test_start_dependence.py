@@ -11,7 +11,7 @@ import torch
 from checks import gen
 from metriclearn import MetricLearnError, robots
 from metriclearn.analysis.start_dependence import REGIONS, region_questions, start_dependence, visual_probabilities
-from metriclearn.queries import admissible
+from metriclearn.questions.generator import admissible
 
 
 def test_region_questions_hold_the_band_and_the_filters(jaco7):

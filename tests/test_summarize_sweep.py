@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.run_directory import LOCK_FILE, claim
+from metriclearn.learning.run_directory import LOCK_FILE, claim
 
 _SPEC = importlib.util.spec_from_file_location("summarize_sweep", Path(__file__).resolve().parents[1] / "scripts" / "summarize_sweep.py")
 summarize = importlib.util.module_from_spec(_SPEC)

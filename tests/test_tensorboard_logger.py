@@ -8,7 +8,7 @@ import pytest
 import torch
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from metriclearn.tensorboard_logger import TensorBoardLogger
+from metriclearn.learning.lightning.tensorboard_logger import TensorBoardLogger
 
 
 def test_one_event_per_call_with_every_scalar_prefix_and_step(tmp_path):

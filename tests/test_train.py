@@ -20,15 +20,16 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from tensorboard.plugins.hparams import plugin_data_pb2
 
 from checks import job_folder
-from metriclearn.checkpoint import load_metric
-from metriclearn.data import PreferenceDataModule, PreferenceDataset, load_dataset
+from metriclearn.learning.checkpoint import load_metric
+from metriclearn.data import PreferenceDataset, load_dataset
+from metriclearn.learning.lightning import PreferenceDataModule
 from metriclearn.errors import MetricLearnError
-from metriclearn.learner import MetricLearner
-from metriclearn.objective import kl_divergence
-from metriclearn.run_config import MAX_SEED
-from metriclearn.run_directory import LOCK_FILE, claim, file_sha256, write_atomic
-from metriclearn.tensorboard_summary import RUN_CHOICES
-from metriclearn.train import CONFIG_PACKAGE, DATASETS_PACKAGE, RunDirectoryCallback, command_line_errors, _instantiate, run
+from metriclearn.learning.lightning.learner import MetricLearner
+from metriclearn.model.objective import kl_divergence
+from metriclearn.cli.run_config import MAX_SEED
+from metriclearn.learning.run_directory import LOCK_FILE, claim, file_sha256, write_atomic
+from metriclearn.cli.tensorboard_summary import RUN_CHOICES
+from metriclearn.cli.train import CONFIG_PACKAGE, DATASETS_PACKAGE, RunDirectoryCallback, command_line_errors, _instantiate, run
 
 REPO = Path(__file__).resolve().parents[1]
 GROUPS = {
@@ -262,7 +263,7 @@ def test_seed_range_is_lightnings():
 
 def _command() -> list[str]:
     script = shutil.which("metriclearn-train")
-    return [script] if script else [sys.executable, "-m", "metriclearn.train"]
+    return [script] if script else [sys.executable, "-m", "metriclearn.cli.train"]
 
 
 def test_command_line_errors_are_their_message_alone_on_one_line_with_exit_code_2(planar3_dataset, tmp_path, capsys):
@@ -363,7 +364,7 @@ def test_a_wrong_override_is_one_line_and_exit_2(tmp_path, command, overrides, m
 
 def test_a_run_directory_that_cannot_be_made_is_one_line_and_exit_2(tmp_path):
     script = shutil.which("metriclearn-train")
-    args = [script] if script else [sys.executable, "-m", "metriclearn.train"]
+    args = [script] if script else [sys.executable, "-m", "metriclearn.cli.train"]
     result = subprocess.run([*args, "hydra.run.dir=/proc/x", "trainer.enable_progress_bar=false"], capture_output=True,
                             text=True, timeout=120, cwd=tmp_path, env={k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"})
     assert result.returncode == 2 and len(result.stderr.splitlines()) == 1 and "/proc/x" in result.stderr, result.stderr

@@ -6,5 +6,5 @@ replicates: 1000          # >= 1; replicate r is seeded by (seed, r)
 folds: 6                  # folds of each replicate's held-out KL: an integer in 2..n, or loqo
 chunk: 50                 # replicates fitted as one batch; each chunk's rows are appended to replicates.csv as it ends
 confidence: 0.95          # of the percentile intervals, in (0, 1)
-paper_claims: true        # check the paper's claims of this robot, task and criterion (metriclearn/evaluation/claims.py)
+paper_claims: true        # check the paper's claims of this robot, task and criterion (metriclearn/evaluation/fit_claims.py)
 claims: []                # more claims, e.g. ["cost[elbow] is largest", "corr[shoulder,wrist] > 0.5", "kl_gap_heldout > 0"]

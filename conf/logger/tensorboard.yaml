@@ -1,6 +1,6 @@
 # TensorBoard event files in <run dir>/tensorboard (the run passes save_dir). Lightning's
-# TensorBoardLogger, writing each iteration's scalars as one event (metriclearn/tensorboard_logger.py).
-_target_: metriclearn.tensorboard_logger.TensorBoardLogger
+# TensorBoardLogger, writing each iteration's scalars as one event (metriclearn/learning/lightning/tensorboard_logger.py).
+_target_: metriclearn.learning.lightning.TensorBoardLogger
 name: tensorboard
 version: ""
 default_hp_metric: false

@@ -2,7 +2,7 @@
 # the run adds the robot's dof, continuous joints, joint names and name from the dataset.
 # Change the choices through their own keys: metric=..., metric.normalization=..., metric.options.*,
 # optimizer.*, criterion=..., task=...
-_target_: metriclearn.MetricLearner
+_target_: metriclearn.learning.lightning.MetricLearner
 metric: ${metric.family}
 normalization: ${metric.normalization}
 metric_options: ${metric.options}

@@ -7,7 +7,7 @@ created: {command: python scripts/make_dataset.py --robot jaco7 --out datasets/j
   seed: 0, date: '2026-12-17'}
 simulated: true
 questions:
-  generator: metriclearn.queries.generate
+  generator: metriclearn.questions.generator.generate
   seed: 0
   n_contraction: 18
   n_expansion: 18
@@ -25,7 +25,7 @@ questions:
     expansion_beyond: 0.65
     floor: true
 ground_truth:
-  simulator: metriclearn.simulate.simulate_responses
+  simulator: metriclearn.simulation.simulate.simulate_responses
   seed: 4
   participants: 20
   beta:
@@ -287,8 +287,8 @@ ground_truth:
         - [0.0, 0.0, 0.0, 0.0, 0.0, 0.3771571432023571, 0.0]
         - [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.3771571432023571]
   calibration:
-    procedure: metriclearn.calibration.calibrate
-    targets: metriclearn.paper_tables.PAPER_KL
+    procedure: metriclearn.simulation.calibration.calibrate
+    targets: metriclearn.simulation.paper_tables.PAPER_KL
     tolerance: 0.3
     studies: 16
     seed: 0

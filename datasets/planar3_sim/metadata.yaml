@@ -7,7 +7,7 @@ created: {command: python scripts/make_dataset.py --robot planar3 --out datasets
   seed: 0, date: '2026-12-17'}
 simulated: true
 questions:
-  generator: metriclearn.queries.generate
+  generator: metriclearn.questions.generator.generate
   seed: 0
   n_contraction: 18
   n_expansion: 18
@@ -25,7 +25,7 @@ questions:
     expansion_beyond: 0.75
     floor: false
 ground_truth:
-  simulator: metriclearn.simulate.simulate_responses
+  simulator: metriclearn.simulation.simulate.simulate_responses
   seed: 9
   participants: 23
   beta:
@@ -191,8 +191,8 @@ ground_truth:
         - [0.3583270806920513, 0.7239300246860821, 0.0]
         - [-0.16636614460702384, 0.0, 0.18098250617152054]
   calibration:
-    procedure: metriclearn.calibration.calibrate
-    targets: metriclearn.paper_tables.PAPER_KL
+    procedure: metriclearn.simulation.calibration.calibrate
+    targets: metriclearn.simulation.paper_tables.PAPER_KL
     tolerance: 0.3
     studies: 16
     seed: 0

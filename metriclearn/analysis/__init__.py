@@ -6,7 +6,7 @@ Inside:
   ``positive_shoulder_wrist:0.9``, ``euclidean``; `named_metric`, `FAMILIES`), the joints behind
   the paper's shoulder/elbow/wrist (`JOINT_ROLES`), learned metrics (`from_checkpoint`) and given
   matrices (`from_matrix`);
-- `draws`: seeded contraction and expansion problems as `metriclearn.queries` defines the tasks
+- `draws`: seeded contraction and expansion problems as `metriclearn.questions.generator` defines the tasks
   (`draw_task`);
 - `measures`: per problem, displacement, distances between solutions, elbow-branch changes,
   near ties, jumps under a perturbed start, distinct solutions (collapse);
@@ -31,12 +31,12 @@ does not import it.
 [['euclidean', 'contraction'], ['cheap_shoulder:10', 'contraction'], ['euclidean', 'expansion'], ['cheap_shoulder:10', 'expansion']]
 """
 
-from metriclearn.analysis.claims import CLAIMS, judge_claims
+from metriclearn.analysis.paper_claims import CLAIMS, judge_claims
 from metriclearn.analysis.draws import TASKS, TaskDraw, draw_task
 from metriclearn.analysis.effects import EffectSettings, measure_effects, quantity_names, summarize
 from metriclearn.analysis.families import (FAMILIES, JOINT_ROLES, NamedMetric, family_names, from_checkpoint,
                                            from_matrix, named_metric)
-from metriclearn.analysis.intervals import mean_interval
+from metriclearn.analysis.t_intervals import mean_interval
 from metriclearn.analysis.start_dependence import REGIONS, StartDependence, start_dependence
 
 __all__ = [

@@ -1,6 +1,6 @@
 """One seeded draw of contraction or expansion problems, as the question generator defines the tasks.
 
-Starts and targets follow `metriclearn.queries`: a start is a uniform configuration within the
+Starts and targets follow `metriclearn.questions.generator`: a start is a uniform configuration within the
 limits that is a `valid_pose` with its end effector in the start band; a target is the end
 effector of another valid uniform configuration at a distance the task allows (`fits_task`).
 They are drawn in batches and rejected together (the generator's distribution, not its random
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import torch
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.queries import fits_task, valid_pose
+from metriclearn.questions.generator import fits_task, valid_pose
 from metriclearn.robots import Robot
 
 __all__ = ["TASKS", "TaskDraw", "draw_task", "draw_pairs", "draw_starts_for"]

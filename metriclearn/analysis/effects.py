@@ -23,7 +23,7 @@ with N starts each; every metric and the Euclidean one project them all
 - ``feasible_share``: the share of the N problems solved (targets come from reachable poses, so 1).
 
 `summarize` gives each quantity's mean over the R draws and its Student-t interval
-(``_lo``/``_hi``, `intervals.mean_interval`).
+(``_lo``/``_hi``, `t_intervals.mean_interval`).
 
 >>> from metriclearn import robots
 >>> from metriclearn.analysis.families import named_metric
@@ -50,7 +50,7 @@ from tqdm.auto import tqdm
 
 from metriclearn.analysis.draws import TASKS, TaskDraw, draw_task
 from metriclearn.analysis.families import NamedMetric, named_metric
-from metriclearn.analysis.intervals import mean_interval
+from metriclearn.analysis.t_intervals import mean_interval
 from metriclearn.analysis.measures import (branch_changed, displacement, distinct_count, joint_distance, jumped,
                                            near_tie, workspace_distance)
 from metriclearn.constraints import EndEffectorPosition

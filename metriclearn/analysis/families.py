@@ -11,16 +11,16 @@ A metric is named ``FAMILY[:VALUE]`` on a command line:
   the same direction;
 
 where <joint> is shoulder, elbow or wrist and <a>_<b> one of shoulder_elbow, shoulder_wrist,
-elbow_wrist. Every matrix comes from `metriclearn.simulate.metric_from` (unit Frobenius norm).
+elbow_wrist. Every matrix comes from `metriclearn.simulation.simulate.metric_from` (unit Frobenius norm).
 
 The joints behind the paper's names (`JOINT_ROLES`): planar3 shoulder, elbow, wrist are its
-joints 0, 1, 2. jaco7 follows the paper's loose names as `metriclearn.ground_truth` records them:
+joints 0, 1, 2. jaco7 follows the paper's loose names as `metriclearn.simulation.ground_truth` records them:
 shoulder = joint_2 (index 1, the shoulder pitch), elbow = joint_4 (index 3), wrist = joint_6
 (index 5, the wrist pitch, the question generator's wrist too); the rotations joint_1, joint_3,
 joint_5 and joint_7 keep cost 1 and no correlation.
 
 A learned metric comes from a checkpoint (`from_checkpoint`, through
-`metriclearn.checkpoint.load_metric`), any other through `from_matrix`.
+`metriclearn.learning.checkpoint.load_metric`), any other through `from_matrix`.
 
 >>> from metriclearn import robots
 >>> metric = named_metric(robots.load("planar3"), "cheap_elbow:10")
@@ -36,10 +36,10 @@ from pathlib import Path
 
 import torch
 
-from metriclearn.checkpoint import load_metric
+from metriclearn.learning.checkpoint import load_metric
 from metriclearn.errors import MetricLearnError
 from metriclearn.robots import Robot
-from metriclearn.simulate import metric_from
+from metriclearn.simulation.simulate import metric_from
 
 __all__ = ["JOINT_ROLES", "FAMILIES", "Family", "NamedMetric", "family_names", "named_metric", "from_matrix",
            "from_checkpoint"]

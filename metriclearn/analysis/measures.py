@@ -1,6 +1,6 @@
 """What a metric does to the robot's choices, per problem: displacement, distances, branch, ill-conditioning, collapse.
 
-Every joint difference is wrapped for the continuous joints (`metriclearn.choice_model.wrapped_difference`);
+Every joint difference is wrapped for the continuous joints (`metriclearn.model.choice_model.wrapped_difference`);
 "distance" between two configurations, where a tolerance applies, is the largest wrapped joint
 difference (radians), as the projection's `distinct_tol` measures it.
 
@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import torch
 
-from metriclearn.choice_model import wrapped_difference
+from metriclearn.model.choice_model import wrapped_difference
 from metriclearn.projection import Projection
 from metriclearn.robots import Robot
 from metriclearn.robots.branch import same_branch

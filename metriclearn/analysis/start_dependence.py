@@ -14,7 +14,7 @@ sampling noise). That preference is a metric in joint space only locally (J^T J 
 the best constant metric depends on where the starts are. A question asks which of m
 configurations near the start looks most like it: its choices move every joint but the hand's
 rotation (joint_7, which moves no link point, so its cost could not be identified) from the
-start by Gaussian steps and pass the question filters (`queries.admissible`). (With a task
+start by Gaussian steps and pass the question filters (`questions.admissible`). (With a task
 constraint such as the paper's "elbow at 90 degrees" every choice would share the elbow's
 change, and the elbow's cost would not be identified either.)
 
@@ -39,11 +39,11 @@ import pandas as pd
 import torch
 
 from metriclearn import robots
-from metriclearn.batched_fit import fit_batched
-from metriclearn.choice_model import choice_log_probabilities, kl_divergence
+from metriclearn.learning.batched_fit import fit_batched
+from metriclearn.model.choice_model import choice_log_probabilities, kl_divergence
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.recovery import alignment
-from metriclearn.queries import admissible
+from metriclearn.questions.generator import admissible
 from metriclearn.robots import Robot
 
 __all__ = ["REGIONS", "StartDependence", "region_questions", "start_dependence", "visual_probabilities"]

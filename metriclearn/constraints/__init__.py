@@ -19,7 +19,7 @@ True
 
 from __future__ import annotations
 
-from metriclearn.constraints.base import Constraint, Linearization, Placement
+from metriclearn.constraints.constraint import Constraint, Linearization, Placement
 from metriclearn.constraints.end_effector_height import EndEffectorHeight
 from metriclearn.constraints.end_effector_position import EndEffectorPosition
 from metriclearn.constraints.joint_value import JointValue

@@ -7,7 +7,7 @@ from typing import ClassVar
 
 import torch
 
-from metriclearn.constraints.base import Constraint, Linearization, as_parameter
+from metriclearn.constraints.constraint import Constraint, Linearization, as_parameter
 from metriclearn.errors import MetricLearnError
 from metriclearn.robots import Robot, wrap_angle
 from metriclearn.robots.kinematics import EndEffectorState

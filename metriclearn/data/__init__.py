@@ -1,11 +1,11 @@
-"""Preference data: the on-disk format, its validation, PyTorch Datasets and a LightningDataModule.
+"""Preference data: the on-disk format, its validation and PyTorch Datasets.
 
 Inside: `load_dataset` / `write_dataset` (a dataset folder of questions.csv, responses.csv and
 metadata.yaml, validated both ways, as a `PreferenceData`), the format's names (`TASKS`,
 `TARGET_TOLERANCE`, `question_columns`, `questions_frame`), `PreferenceDataset` (one item per
 question: start, choices, answer frequencies for one criterion) with `collate_questions`,
-`split_questions` (seeded train/validation splits by question) and `PreferenceDataModule`
-(full-batch loaders for Lightning; imported on first use, so the rest needs no Lightning).
+and `split_questions` (seeded train/validation splits by question). The LightningDataModule over
+them is `metriclearn.learning.lightning.PreferenceDataModule`: this package needs no Lightning.
 
 >>> from metriclearn.data import load_dataset, PreferenceDataset
 >>> data = load_dataset("datasets/planar3_sim")
@@ -17,11 +17,9 @@ from metriclearn.data.dataset import PreferenceDataset, collate_questions
 from metriclearn.data.format import TARGET_TOLERANCE, TASKS, question_columns, questions_frame
 from metriclearn.data.io import PreferenceData, load_dataset, write_dataset
 from metriclearn.data.split import split_questions
-from metriclearn.lazy_imports import lazy_exports
 
 __all__ = [
     "PreferenceData",
-    "PreferenceDataModule",
     "PreferenceDataset",
     "TARGET_TOLERANCE",
     "TASKS",
@@ -32,5 +30,3 @@ __all__ = [
     "split_questions",
     "write_dataset",
 ]
-
-__getattr__, __dir__ = lazy_exports(globals(), {"PreferenceDataModule": "metriclearn.data.datamodule:PreferenceDataModule"})

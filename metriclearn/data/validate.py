@@ -30,7 +30,7 @@ import torch
 from metriclearn import robots
 from metriclearn.data import format as fmt
 from metriclearn.errors import MetricLearnError
-from metriclearn.scene import SCENES, Scene
+from metriclearn.geometry.scene import SCENES, Scene
 
 __all__ = [
     "location",

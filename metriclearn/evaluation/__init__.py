@@ -6,8 +6,8 @@ truth, all on the same held-out questions), `bootstrap_rows` / `percentile_inter
 `claim_probabilities` (participants resampled with replacement), `Claim` and `paper_claims`
 (qualitative claims, the paper's per robot, task and criterion), `matrix_quantities` (the
 named entries, costs and correlations of M) and `EvaluationData` (one criterion and task of a
-dataset, with its model). Every fit is batched (`metriclearn.batched_fit.fit_batched`). The
-command line is ``metriclearn-evaluate`` (`metriclearn.evaluate`).
+dataset, with its model). Every fit is batched (`metriclearn.learning.batched_fit.fit_batched`). The
+command line is ``metriclearn-evaluate`` (`metriclearn.cli.evaluate`).
 
 >>> from metriclearn.evaluation import EvaluationData, cross_validate, fold_masks
 >>> data = EvaluationData.load("datasets/jaco7_sim", "naturalness", "expansion", "diagonal")
@@ -18,7 +18,7 @@ True
 
 from metriclearn.evaluation.bootstrap import (bootstrap_rows, claim_probabilities, percentile_intervals, quantity_rows,
                                               replicate_generator, resample_participants)
-from metriclearn.evaluation.claims import PAPER_CLAIMS, Claim, paper_claims
+from metriclearn.evaluation.fit_claims import PAPER_CLAIMS, Claim, paper_claims
 from metriclearn.evaluation.heldout import CrossValidation, Model, cross_validate, fold_masks, parse_folds
 from metriclearn.evaluation.quantities import matrix_quantities
 from metriclearn.evaluation.setup import EvaluationData

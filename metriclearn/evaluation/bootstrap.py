@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from metriclearn.evaluation.claims import Claim
+from metriclearn.evaluation.fit_claims import Claim
 from metriclearn.evaluation.heldout import CrossValidation, Model, cross_validate
 from metriclearn.evaluation.quantities import matrix_quantities
 

@@ -1,7 +1,7 @@
 """How many directions of a metric M a set of multiple-choice questions can constrain.
 
 A person's answer to a question depends on M only through the choices' distances
-d_j = D_j^T M D_j, D_j = wrap(q_s - q_j) (`metriclearn.choice_model.wrapped_difference`), and a
+d_j = D_j^T M D_j, D_j = wrap(q_s - q_j) (`metriclearn.model.choice_model.wrapped_difference`), and a
 softmax sees only their differences d_j - d_1, j = 2..m: each is linear in M's free entries, so
 one m-way question constrains at most m - 1 directions, and a set of questions the rank of the
 rows vec(D_j D_j^T - D_1 D_1^T) over the family's entries (d(d+1)/2 for full, the d costs for
@@ -20,9 +20,9 @@ from collections.abc import Sequence
 
 import torch
 
-from metriclearn.choice_model import wrapped_difference
+from metriclearn.model.choice_model import wrapped_difference
 from metriclearn.errors import MetricLearnError
-from metriclearn.metrics import METRICS
+from metriclearn.model.metrics import METRICS
 
 __all__ = ["constrained_directions"]
 

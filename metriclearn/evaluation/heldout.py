@@ -32,18 +32,18 @@ from dataclasses import dataclass, field
 
 import torch
 
-from metriclearn import choice_model
-from metriclearn.batched_fit import BatchedFit, fit_batched
+from metriclearn.model import choice_model
+from metriclearn.learning.batched_fit import BatchedFit, fit_batched
 from metriclearn.data import split_questions
 from metriclearn.errors import MetricLearnError
-from metriclearn.metrics import Euclidean
+from metriclearn.model.metrics import Euclidean
 
 __all__ = ["CrossValidation", "Model", "cross_validate", "fold_masks", "parse_folds"]
 
 
 @dataclass(frozen=True)
 class Model:
-    """The metric model being evaluated: a family of `metriclearn.metrics` with its options."""
+    """The metric model being evaluated: a family of `metriclearn.model.metrics` with its options."""
 
     family: str
     dof: int

@@ -24,7 +24,7 @@ from metriclearn import robots
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.heldout import Model
-from metriclearn.run_directory import file_sha256
+from metriclearn.learning.run_directory import file_sha256
 
 __all__ = ["EvaluationData", "ground_truth_metrics"]
 

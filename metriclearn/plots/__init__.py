@@ -13,7 +13,7 @@ bootstrap's 95% intervals per quantity, `metriclearn-evaluate evaluation=bootstr
 `save_figure` (PNG and PDF with the same bytes on every run), `png_bytes` and `save_png`.
 `metriclearn.plots` is imported on first use, so ``import metriclearn`` needs no matplotlib; a
 `metriclearn-train` run logs the tiles and example solutions to TensorBoard at its end
-(`metriclearn.tensorboard_summary.TensorBoardSummary`); `scripts/report.py` puts them all in one HTML file.
+(`metriclearn.cli.tensorboard_summary.TensorBoardSummary`); `scripts/report.py` puts them all in one HTML file.
 
 >>> from metriclearn.plots import metric_heatmap
 >>> metric_heatmap([[1.0, 0.5], [0.5, 2.0]]).axes[0].get_title() != ""
@@ -22,10 +22,10 @@ True
 
 from metriclearn.plots.arm_drawing import ArmPanel, arm_figure, examples_figure
 from metriclearn.plots.files import png_bytes, save_figure, save_png
-from metriclearn.plots.intervals import interval_figure
+from metriclearn.plots.interval_chart import interval_figure
 from metriclearn.plots.kl_bars import kl_bars_figure, with_paper_bars
 from metriclearn.plots.metric_heatmap import metric_grid, metric_heatmap
-from metriclearn.plots.recovery import recovery_figure
+from metriclearn.plots.power_curve import recovery_figure
 from metriclearn.plots.scene_drawing import draw_scene, scene_figure
 from metriclearn.plots.solution_curve import solution_curve_figure
 

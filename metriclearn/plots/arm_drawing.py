@@ -6,7 +6,7 @@ A figure is a row of panels, as in the paper's Fig. "Intuitive"; each panel show
 The link points are the robot's own (`Robot.points`). A planar arm is drawn in its plane; a
 3-D arm (jaco7) from two fixed viewpoints, orthographic projections of its link points onto
 the x-z plane (front) and the y-z plane (side), so that no 3-D renderer or view angle enters
-the bytes. `examples_figure` draws `metriclearn.solution_examples.QuestionSolutions`.
+the bytes. `examples_figure` draws `metriclearn.analysis.solution_examples.QuestionSolutions`.
 
 >>> import torch
 >>> from metriclearn import robots
@@ -32,8 +32,8 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.plots.metric_heatmap import metric_heatmap
 from metriclearn.plots.scene_drawing import draw_scene
 from metriclearn.robots import Robot
-from metriclearn.scene import Scene
-from metriclearn.solution_examples import QuestionSolutions
+from metriclearn.geometry.scene import Scene
+from metriclearn.analysis.solution_examples import QuestionSolutions
 
 __all__ = ["ARM_STYLES", "ArmPanel", "VIEWS", "arm_figure", "draw_arm", "examples_figure"]
 

@@ -3,7 +3,7 @@
 The input is a long table, one row per bar: robot, criterion, task, bar (its label, e.g.
 ``Euclidean``, ``full``, ``held-out full``), kl, and lower/upper (a 95% interval, NaN where the
 bar has none). One panel per robot; in each cell the bars keep the table's order, then come the
-paper's two numbers (`metriclearn.paper_tables.PAPER_KL`, hatched, no interval: the paper gives
+paper's two numbers (`metriclearn.simulation.paper_tables.PAPER_KL`, hatched, no interval: the paper gives
 none). Euclidean bars are gray, learned ones orange (diagonal darker), as in the arm drawings; held-out bars are paler.
 
 >>> import pandas as pd
@@ -25,7 +25,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.paper_tables import PAPER_FAMILY, PAPER_KL
+from metriclearn.simulation.paper_tables import PAPER_FAMILY, PAPER_KL
 
 __all__ = ["BAR_COLUMNS", "kl_bars_figure", "with_paper_bars"]
 

@@ -1,6 +1,6 @@
 """Scenes drawn behind the arms: obstacles as the shapes they project to, the base plane, the books.
 
-`draw_scene(ax, scene, view)` draws a `metriclearn.scene.Scene` in one of `arm_drawing.VIEWS`'
+`draw_scene(ax, scene, view)` draws a `metriclearn.geometry.scene.Scene` in one of `arm_drawing.VIEWS`'
 orthographic projections: a box as the convex outline of its projected corners, a sphere as a
 disc, the base plane as the table's edge (a hatched band below z = 0) and the scene's targets
 (the bookshelf's books) as small rectangles. `arm_figure(..., scene=...)` and `scene_figure`
@@ -9,7 +9,7 @@ stimuli reuse it.
 
 >>> import torch
 >>> from metriclearn import robots
->>> from metriclearn.scene import SCENES
+>>> from metriclearn.geometry.scene import SCENES
 >>> arm = robots.load("jaco7")
 >>> start = torch.tensor([0.0, 3.6, 0.0, 2.0, 0.0, 3.0, 0.0], dtype=torch.float64)
 >>> figure = scene_figure(arm, SCENES["bookshelf"](), start, torch.tensor([0.68, 0.0, 0.58], dtype=torch.float64))
@@ -28,7 +28,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon, Rectangle
 
 from metriclearn.robots import Robot
-from metriclearn.scene import Box, Scene, Sphere
+from metriclearn.geometry.scene import Box, Scene, Sphere
 
 __all__ = ["OBSTACLE_STYLE", "draw_scene", "projection", "scene_figure"]
 

@@ -27,16 +27,16 @@ from tqdm.auto import tqdm
 
 from collections.abc import Sequence
 
-from metriclearn.clearance import Clearance
-from metriclearn.constraints.base import Constraint
+from metriclearn.constraints.clearance import Clearance
+from metriclearn.constraints.constraint import Constraint
 from metriclearn.errors import MetricLearnError
 from metriclearn.projection.inputs import batch_shape, check_constraint, check_metric, check_options, check_start
 from metriclearn.projection.methods import METHODS, choose_method
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.result import FEASIBILITY_TOL, STATUS, Projection, select
 from metriclearn.robots import Robot
-from metriclearn.scene import SCENES, Box, Scene, Sphere, robot_scene
-from metriclearn.threads import torch_threads
+from metriclearn.geometry.scene import SCENES, Box, Scene, Sphere, robot_scene
+from metriclearn.projection.threads import torch_threads
 
 __all__ = ["project", "Projection", "METHODS", "DEFAULTS", "FEASIBILITY_TOL", "STATUS", "goal_set", "collision_rule"]
 
@@ -55,8 +55,8 @@ DEFAULTS = {
     "progress": False,  # a tqdm bar over chunks
     "threads": 1,  # torch intra-op threads during the call (restored after); None: torch's own setting
     "collision_free": False,  # no self-collision, and the robot's default scene (jaco7: above the table, z >= 0)
-    "obstacles": (),  # metriclearn.scene.Sphere / Box obstacles in the base frame
-    "scene": None,  # a metriclearn.scene.Scene (its base plane and obstacles), or a name in SCENES
+    "obstacles": (),  # metriclearn.geometry.scene.Sphere / Box obstacles in the base frame
+    "scene": None,  # a metriclearn.geometry.scene.Scene (its base plane and obstacles), or a name in SCENES
     "keep_branch": False,  # the elbow stays on the start's side of pi (metriclearn.robots.branch)
 }
 
@@ -94,7 +94,7 @@ def project(robot: Robot, M: torch.Tensor, q_start: torch.Tensor, constraint: Co
     search (`methods.beyond_reach`) and costs no more than a reachable one; on the planar arm
     its answer is the arm stretched toward it, exact.
 
-    The solve runs on `threads` torch threads (default 1, see `metriclearn.threads`).
+    The solve runs on `threads` torch threads (default 1, see `metriclearn.projection.threads`).
     """
     options = check_options(options, DEFAULTS)
     metric = check_metric(robot, M)
@@ -159,11 +159,11 @@ def collision_rule(robot: Robot, options: dict) -> Clearance | None:
     if isinstance(scene, str) or isinstance(scene, dict):
         scene = Scene.from_dict(scene, "project(): scene")
     if scene is not None and not isinstance(scene, Scene):
-        raise MetricLearnError(f"project(): scene = {scene!r}; expected a metriclearn.scene.Scene, a name in {sorted(SCENES)} or None")
+        raise MetricLearnError(f"project(): scene = {scene!r}; expected a metriclearn.geometry.scene.Scene, a name in {sorted(SCENES)} or None")
     obstacles = tuple(options["obstacles"])
     for i, o in enumerate(obstacles):
         if not isinstance(o, (Sphere, Box)):
-            raise MetricLearnError(f"project(): obstacles[{i}] = {o!r}; expected a metriclearn.scene.Sphere or Box")
+            raise MetricLearnError(f"project(): obstacles[{i}] = {o!r}; expected a metriclearn.geometry.scene.Sphere or Box")
     if not options["collision_free"] and scene is None and not obstacles:
         return None
     default = robot_scene(robot) if options["collision_free"] else Scene()

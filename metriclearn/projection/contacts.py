@@ -30,7 +30,7 @@ the cheapest clear point it stopped at (unconverged), or infeasible where it has
 
 >>> import torch, metriclearn
 >>> from metriclearn.constraints import EndEffectorPosition
->>> from metriclearn.scene import Scene, Sphere
+>>> from metriclearn.geometry.scene import Scene, Sphere
 >>> arm = metriclearn.robots.load("planar3")
 >>> start = torch.tensor([0.0, 2.0, 2.5], dtype=torch.float64)
 >>> wall = Sphere((0.8, 0.9), 0.25)                                 # in the way of the elbow
@@ -47,8 +47,8 @@ from typing import ClassVar
 
 import torch
 
-from metriclearn.clearance import Clearance
-from metriclearn.constraints.base import Constraint, Linearization, Placement
+from metriclearn.constraints.clearance import Clearance
+from metriclearn.constraints.constraint import Constraint, Linearization, Placement
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.sqp import Refinement, refine
 from metriclearn.robots import Robot

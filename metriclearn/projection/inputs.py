@@ -7,9 +7,9 @@ import numbers
 
 import torch
 
-from metriclearn.constraints.base import Constraint, as_parameter
+from metriclearn.constraints.constraint import Constraint, as_parameter
 from metriclearn.errors import MetricLearnError
-from metriclearn.shapes import broadcast_shapes
+from metriclearn.geometry.shapes import broadcast_shapes
 from metriclearn.robots import Robot
 from metriclearn.robots.robot import LIMIT_TOLERANCE
 
@@ -112,7 +112,7 @@ def check_options(options: dict, defaults: dict) -> dict:
         if name in checked and not isinstance(checked[name], bool):
             raise MetricLearnError(f"project(): {name} = {checked[name]!r}; expected True or False")
     if "obstacles" in checked and not isinstance(checked["obstacles"], (list, tuple)):
-        raise MetricLearnError(f"project(): obstacles = {checked['obstacles']!r}; expected a list of metriclearn.scene.Sphere / Box")
+        raise MetricLearnError(f"project(): obstacles = {checked['obstacles']!r}; expected a list of metriclearn.geometry.scene.Sphere / Box")
     if checked.get("threads") is not None:
         checked["threads"] = _integer("threads", checked["threads"], 1, None, "None (leave torch's setting) or ")
     return checked

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import torch
 
-from metriclearn.choice_model import squared_norm
+from metriclearn.model.choice_model import squared_norm
 from metriclearn.projection.problem import Problem
 from metriclearn.robots import PlanarArm, wrap_angle
 from metriclearn.robots.planar3 import CONTINUATION, JUNCTION

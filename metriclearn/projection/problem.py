@@ -6,9 +6,9 @@ from functools import cached_property
 
 import torch
 
-from metriclearn.choice_model import squared_norm
-from metriclearn.clearance import Clearance
-from metriclearn.constraints.base import Constraint, Linearization
+from metriclearn.model.choice_model import squared_norm
+from metriclearn.constraints.clearance import Clearance
+from metriclearn.constraints.constraint import Constraint, Linearization
 from metriclearn.projection.box import Box
 from metriclearn.robots import Robot
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import torch
 
-from metriclearn.constraints.base import Linearization
+from metriclearn.constraints.constraint import Linearization
 from metriclearn.projection.kkt import matvec, on_free
 from metriclearn.projection.problem import Problem
 from metriclearn.robots.least_squares import damped_step, levenberg_marquardt

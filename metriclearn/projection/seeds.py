@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import torch
 
-from metriclearn.choice_model import squared_distance
+from metriclearn.model.choice_model import squared_distance
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.reach_table import reach_table
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import torch
 
-from metriclearn.constraints.base import Linearization
+from metriclearn.constraints.constraint import Linearization
 from metriclearn.projection.box import Box
 from metriclearn.projection.kkt import matvec, newton_step
 from metriclearn.projection.problem import Problem

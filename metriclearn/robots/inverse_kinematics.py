@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 import torch
 
 from metriclearn.robots.least_squares import levenberg_marquardt
-from metriclearn.shapes import broadcast_shapes
+from metriclearn.geometry.shapes import broadcast_shapes
 
 if TYPE_CHECKING:
     from metriclearn.robots.robot import Robot

@@ -1,6 +1,6 @@
 """The robot's link points (`Robot.points`) and their Jacobians, in closed form.
 
-The collision constraints of the projection (`metriclearn.clearance`) need every capsule end
+The collision constraints of the projection (`metriclearn.constraints.clearance`) need every capsule end
 and its derivative in q at each SQP iterate. For a revolute joint i with world axis z_i
 through origin o_i, a point p carried by the links after joint i moves as
 

@@ -12,7 +12,7 @@ import torch
 
 from metriclearn.errors import MetricLearnError
 from metriclearn.robots.chain import serial_chain
-from metriclearn.robots.collision import capsules_collide
+from metriclearn.geometry.capsules import capsules_collide
 from metriclearn.robots.inverse_kinematics import damped_least_squares
 from metriclearn.robots.joints import JointSpec
 from metriclearn.robots.kinematics import ChainKinematics, PlanarKinematics, kinematics

@@ -7,8 +7,7 @@ jsPsych and the survey's script, `metriclearn.survey.site`), what the page sends
 (`metriclearn.survey.answers`), each participant's plan dealt by the server
 (`metriclearn.survey.plan`), the invited ids (`metriclearn.survey.participants`), the SQLite
 answer store (`AnswerStore`, `metriclearn.survey.store`), the WSGI app
-(`metriclearn.survey.app`) and its waitress server (`metriclearn.survey.server`, imported on
-first use) and the collected answers as a dataset folder (`write_collected`,
+(`metriclearn.survey.app`) and its waitress server (`make_server`, `metriclearn.survey.server`) and the collected answers as a dataset folder (`write_collected`,
 `metriclearn.survey.collected`).
 The command line is `metriclearn-survey` (`metriclearn.survey.command_line`); docs/survey.md
 walks through a study.
@@ -18,10 +17,10 @@ walks through a study.
 ['closeness', 'naturalness', 'predictability', 'similarity']
 """
 
-from metriclearn.lazy_imports import lazy_exports
 from metriclearn.survey.answers import Answer, AttentionResult, SubmissionError, SurveyKey, read_answers_file
 from metriclearn.survey.collected import write_collected
 from metriclearn.survey.config import PAPER_PROMPTS, load_config
+from metriclearn.survey.server import make_server
 from metriclearn.survey.site import build_site, site_files
 from metriclearn.survey.stimuli import read_manifest, render_stimuli
 from metriclearn.survey.store import AnswerStore
@@ -29,5 +28,3 @@ from metriclearn.survey.store import AnswerStore
 __all__ = ["Answer", "AnswerStore", "AttentionResult", "PAPER_PROMPTS", "SubmissionError", "SurveyKey", "build_site",
            "load_config", "make_server", "read_answers_file", "read_manifest", "render_stimuli", "site_files",
            "write_collected"]
-
-__getattr__, __dir__ = lazy_exports(globals(), {"make_server": "metriclearn.survey.server:make_server"})

@@ -27,7 +27,7 @@ import sys
 from pathlib import Path
 from urllib.parse import urlencode
 
-from metriclearn.command_line import command_line_errors
+from metriclearn.errors import command_line_errors
 from metriclearn.data import load_dataset
 from metriclearn.data.format import METADATA_FILE, QUESTIONS_FILE
 from metriclearn.errors import MetricLearnError

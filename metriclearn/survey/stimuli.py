@@ -48,7 +48,7 @@ from metriclearn.plots.arm_drawing import ARM_STYLES, TARGET_STYLE
 from metriclearn.plots.files import png_bytes
 from metriclearn.plots.scene_drawing import draw_scene
 from metriclearn.robots import Robot
-from metriclearn.scene import dataset_scene
+from metriclearn.geometry.scene import dataset_scene
 
 __all__ = ["CAMERA", "Camera", "MANIFEST", "STIMULI", "draw_background", "ensure_stimuli", "file_sha256", "read_manifest",
            "render_stimuli"]

@@ -17,7 +17,7 @@ cpus_per_task: 1          # one run uses one thread (threads: 1, hydra.job.env_s
 gpus_per_node: null       # null: no GPU asked for (CPU fits, trainer.accelerator=cpu, the tested setting)
 mem_gb: 2                 # one run peaks at about 0.5 GB
 nodes: 1                  # one node, one task: a run is one process; a second task would run the same job
-tasks_per_node: 1         # into the same folder, which the first one holds (metriclearn/run_directory.py)
+tasks_per_node: 1         # into the same folder, which the first one holds (metriclearn/learning/run_directory.py)
 array_parallelism: 48     # array tasks running at once: the paper's 48-run grid all at once
 max_num_timeout: 0        # no requeue on timeout: a run cannot resume, and its folder then holds a killed run
                           # (stale lock), refused until rerun with overwrite=true

@@ -1,0 +1,138 @@
+"""Hydra entry point: ``metriclearn-evaluate`` / ``python -m metriclearn.cli.evaluate`` measures a metric model honestly.
+
+Over the same ``conf/`` as `metriclearn-train` (conf/evaluate.yaml adds the ``evaluation``
+group): the dataset, metric, criterion and task select what is evaluated, and
+``evaluation=cv|bootstrap|recovery`` how (`metriclearn.cli.evaluation_runs.EVALUATIONS`). Each run claims
+its run directory as a training run does (`metriclearn.learning.run_directory`; ``resume=true`` goes on
+from an interrupted bootstrap's appended replicates), writes its evaluation's files there, and
+last ``metrics.json``: what was evaluated, the evaluation's summary (held-out and training KL
+per method; intervals and claim probabilities) and the overrides. With the TensorBoard logger
+(the default) the summary and figures also go to ``tensorboard/``. A `MetricLearnError` ends the
+command with its message on one line, exit code 2.
+
+    metriclearn-evaluate evaluation=cv evaluation.folds=loqo
+    metriclearn-evaluate evaluation=bootstrap dataset=jaco7_sim metric=diagonal task=expansion
+    metriclearn-evaluate evaluation=recovery evaluation.replicates=50
+    metriclearn-evaluate -m evaluation=cv metric=diagonal,full criterion=naturalness,similarity,closeness,predictability \\
+        task=contraction,expansion hydra/launcher=joblib
+
+>>> from hydra import compose, initialize_config_module
+>>> with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
+...     cfg = compose("evaluate", overrides=["evaluation=bootstrap"])
+>>> cfg.evaluation.name, cfg.evaluation.replicates, cfg.metric.family
+('bootstrap', 1000, 'full')
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+from metriclearn.cli.config_overrides import check_overrides
+from metriclearn.errors import MetricLearnError
+from metriclearn.cli.evaluation_runs import EVALUATIONS
+from metriclearn.evaluation.setup import EvaluationData
+from metriclearn.cli.run_config import check_run_config
+from metriclearn.learning.run_directory import METRICS_FILE, claim, take_held, write_atomic
+from metriclearn.projection.threads import torch_threads
+from metriclearn.cli.train import CONFIG_PACKAGE, check_dataset_robot, command_line_errors
+
+__all__ = ["main", "run"]
+
+
+def _settings(cfg: DictConfig) -> dict[str, Any]:
+    if "evaluation" not in cfg or not isinstance(cfg.evaluation, DictConfig) or "name" not in cfg.evaluation:
+        raise MetricLearnError(f"no evaluation chosen; expected evaluation=one of {sorted(EVALUATIONS)} (conf/evaluation/)")
+    settings = OmegaConf.to_container(cfg.evaluation, resolve=True)
+    if settings["name"] not in EVALUATIONS:
+        raise MetricLearnError(f"evaluation.name={settings['name']!r}; expected one of {sorted(EVALUATIONS)}")
+    return settings
+
+
+def run(cfg: DictConfig, output_dir: str | Path, overrides: Sequence[str] = ()) -> dict[str, Any]:
+    """Run the configured evaluation, write its files and then metrics.json into output_dir, return the record."""
+    check_run_config(cfg)
+    settings = _settings(cfg)
+    run_claim = take_held(output_dir) or claim(output_dir, overwrite=cfg.overwrite, resume=cfg.resume)
+    try:
+        with torch_threads(cfg.threads):
+            return _evaluate(cfg, settings, run_claim.folder, overrides)
+    finally:
+        run_claim.release()
+
+
+def _evaluate(cfg: DictConfig, settings: dict[str, Any], folder: Path, overrides: Sequence[str]) -> dict[str, Any]:
+    options = OmegaConf.to_container(cfg.metric.options, resolve=True) or {}
+    data = EvaluationData.load(cfg.dataset.path, cfg.criterion, cfg.task, cfg.metric.family, cfg.metric.normalization, options)
+    check_dataset_robot(cfg, data.robot.name)
+    writer = None
+    if cfg.get("logger"):
+        from torch.utils.tensorboard import SummaryWriter
+
+        writer = SummaryWriter(str(folder / "tensorboard"))
+    try:
+        summary = EVALUATIONS[settings["name"]](data, settings, folder, cfg.seed, cfg.progress, writer)
+    finally:
+        if writer is not None:
+            writer.close()
+    record: dict[str, Any] = {
+        "evaluation": settings["name"], "robot": data.robot.name, "criterion": data.criterion, "task": data.task,
+        "metric": data.model.family, "normalization": data.model.normalization, "metric_options": options,
+        "dataset": str(cfg.dataset.path), "seed": cfg.seed, "n_questions": len(data.question_ids),
+        "n_participants": len(data.participant_ids), "joint_names": data.joint_names, "settings": settings, **summary,
+        "overrides": list(overrides),
+    }
+    # last: a folder with metrics.json holds a finished evaluation
+    write_atomic(folder / METRICS_FILE, lambda path: path.write_text(json.dumps(record, indent=2) + "\n"))
+    _report(record)
+    return record
+
+
+def _report(record: dict[str, Any]) -> None:
+    head = f"{record['robot']} {record['criterion']} {record['task']} {record['metric']} {record['evaluation']}"
+    if record["evaluation"] == "cv":
+        methods = [m for m in ("learned", "fair_euclidean", "euclidean", "chance", "truth") if f"kl_heldout_{m}" in record]
+        print(f"{head} ({record['n_folds']} folds, {record['n_questions']} questions): summed KL train / held-out")
+        for m in methods:
+            print(f"  {m:>15}  {record[f'kl_train_{m}']:9.4f} / {record[f'kl_heldout_{m}']:9.4f}")
+        print(f"  held-out gap Euclidean - learned {record['kl_gap_heldout']:.4f} (se {record['kl_gap_heldout_se']:.4f}), "
+              f"fair Euclidean - learned {record['kl_gap_heldout_fair']:.4f} (se {record['kl_gap_heldout_fair_se']:.4f})")
+    elif record["evaluation"] == "recovery":
+        print(f"{head}: recovery of the planted metric, {record['cells']} cells (recovery.csv, recovery.png)")
+        for row in record["participants_needed"] or []:
+            reached = (f"{row['participants']} participants" if row["participants"] is not None
+                       else f"not reached with up to {row['largest_in_grid']} participants")
+            print(f"  {row['family']:>8}: alignment {row['threshold']:g} at {record['at_questions']} questions "
+                  f"in 97.5% of studies: {reached}")
+    elif record["evaluation"] == "bootstrap":
+        print(f"{head}: {record['replicates']} participant bootstrap replicates, {record['confidence']:.0%} intervals")
+        for row in record["intervals"]:
+            print(f"  {row['quantity']:>28}  {row['estimate']:9.4f}  [{row['lower']:9.4f}, {row['upper']:9.4f}]")
+        for row in record["claims"]:
+            print(f"  P({row['claim']}) = {row['probability']:.3f}")
+    if record.get("converged") is False or record.get("converged_share", 1.0) < 1.0:
+        print("WARNING: not every fit converged (metrics.json: converged / converged_share)")
+
+
+def _task(cfg: DictConfig) -> None:
+    with command_line_errors():
+        hydra_cfg = HydraConfig.get()
+        run(cfg, hydra_cfg.runtime.output_dir, list(hydra_cfg.overrides.task))
+
+
+def main() -> None:
+    """Console script ``metriclearn-evaluate``: Hydra's command line over the installed configs (metriclearn.conf)."""
+    with command_line_errors():  # a wrong override: one line and exit 2, before Hydra starts
+        check_overrides("evaluate", sys.argv[1:])
+    hydra.main(version_base="1.3", config_path=f"pkg://{CONFIG_PACKAGE}", config_name="evaluate")(_task)()
+
+
+if __name__ == "__main__":
+    main()

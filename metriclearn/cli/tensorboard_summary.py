@@ -1,0 +1,73 @@
+"""`TensorBoardSummary`: the end-of-fit TensorBoard entries of a `MetricLearner` run, as a Lightning Callback.
+
+At the end of training, with a `TensorBoardLogger`, it writes the learned metric as a heat-map
+image in the paper's style (``metric/heatmap``), the arm drawing of the first `EXAMPLE_QUESTIONS`
+questions of the fitted (criterion, task) (``examples/solutions``: the start black, the
+learned metric's solution orange, Euclidean's gray, the participants' favourite dashed blue,
+the target red; `metriclearn.analysis.solution_examples`; drawn when the Trainer's datamodule is a
+`PreferenceDataModule`, as `metriclearn-train`'s is) and the run's hyper-parameters with ``hp/``
+metrics (the final train and validation KL, learned and Euclidean, the condition number and
+whether the fit converged) for TensorBoard's hparams view. There the run's choices (robot,
+criterion, task, metric, normalization) come first, then the metric's options and the solver's
+settings. `metriclearn-train` adds it to its Trainer; with any other logger it does nothing.
+
+>>> hparams_order({"lr": 1.0, "task": "expansion", "robot": "planar3", "metric": "full"})
+['robot', 'task', 'metric', 'lr']
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import lightning as L
+import torch
+from lightning.pytorch.loggers import TensorBoardLogger
+
+from metriclearn import robots
+from metriclearn.data import PreferenceDataset
+from metriclearn.plots.arm_drawing import examples_figure
+from metriclearn.plots.metric_heatmap import metric_heatmap
+from metriclearn.analysis.solution_examples import question_solutions
+
+__all__ = ["EXAMPLE_QUESTIONS", "RUN_CHOICES", "TensorBoardSummary", "hparams_order"]
+
+RUN_CHOICES = ("robot", "criterion", "task", "metric", "normalization")
+# callback_metrics logged by MetricLearner, reported as hp/<name with _ for />
+_HP_METRICS = ("train/kl", "train/kl_mean", "train/kl_euclidean", "val/kl", "val/kl_mean", "val/kl_euclidean",
+              "metric/condition_number")
+#: Questions drawn in ``examples/solutions``: two projections each, a second or so for jaco7.
+EXAMPLE_QUESTIONS = 4
+
+
+def hparams_order(hparams: Mapping[str, Any]) -> list[str]:
+    """The keys of `hparams` as the hparams view lists them: RUN_CHOICES first, the rest in their own order."""
+    return [k for k in RUN_CHOICES if k in hparams] + [k for k in hparams if k not in RUN_CHOICES]
+
+
+class TensorBoardSummary(L.Callback):
+    """Heat-map and hparams of a fitted `MetricLearner`, written when training ends."""
+
+    def on_train_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        logger = trainer.logger
+        if not isinstance(logger, TensorBoardLogger):
+            return
+        h = pl_module.hparams
+        title = " ".join(str(x) for x in (h.robot, h.criterion, h.task, h.metric) if x is not None)
+        with torch.no_grad():
+            figure = metric_heatmap(pl_module.metric.matrix(), h.joint_names, title=title or None)
+        step = pl_module.iterations  # the last iteration, on the training scalars' axis
+        logger.experiment.add_figure("metric/heatmap", figure, global_step=step)
+        fitted = getattr(trainer.datamodule, "train_dataset", None)
+        if isinstance(fitted, PreferenceDataset):
+            # every question of the (criterion, task), the held-out ones too, in the dataset's order
+            questions = PreferenceDataset(fitted.data, fitted.criterion, fitted.task, participants=fitted.participants)
+            robot = robots.load(fitted.robot_name)
+            matrix = pl_module.metric.matrix().detach()
+            examples = question_solutions(robot, questions, matrix, EXAMPLE_QUESTIONS)
+            drawing = examples_figure(robot, examples, matrix, title=f"{title}: learned (orange) vs Euclidean (gray)")
+            logger.experiment.add_figure("examples/solutions", drawing, global_step=step)
+        logged = trainer.callback_metrics
+        hp = {f"hp/{key.replace('/', '_')}": float(logged[key]) for key in _HP_METRICS if key in logged}
+        hp["hp/converged"] = float(pl_module.converged)
+        logger.log_hyperparams({k: h[k] for k in hparams_order(h)}, metrics=hp, step=step)

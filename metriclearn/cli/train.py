@@ -1,0 +1,271 @@
+"""Hydra entry point: ``metriclearn-train`` / ``python -m metriclearn.cli.train`` fits one metric per run.
+
+Each run loads the configured dataset (its robot comes from metadata.yaml), fits a
+`MetricLearner` to one (criterion, task) and writes into its Hydra output directory:
+``metric.ckpt`` (load with `metriclearn.load_metric`), with the TensorBoard logger
+``tensorboard/``, and last ``metrics.json`` (learned and Euclidean KL, M, costs, correlations,
+overrides, the checkpoint's SHA-256, ...). The learner and the data module are built from their config groups
+(``model``, ``data``: Hydra's ``instantiate`` of a ``_target_``), the robot's dof, joints and
+name added from the dataset. The configs (the repository's top-level ``conf/``) and the shipped
+datasets (``datasets/``) are installed as the packages ``metriclearn.conf`` and
+``metriclearn.datasets`` and found through importlib.resources, so the command works from any
+working directory, in an editable install or not.
+
+Runs cannot mix (`metriclearn.learning.run_directory`): a run claims its folder before it writes into it
+and refuses one that holds a finished, killed or running run unless ``overwrite=true``; for
+the command line, `RunDirectoryCallback` (conf/config.yaml's ``hydra.callbacks``) claims it
+before Hydra writes ``.hydra/`` there. The checkpoint and metrics.json are written atomically.
+On the command line a `MetricLearnError` (a bad config value, dataset or folder, a ``trainer``
+value Lightning refuses) ends the command with its message alone, one line on stderr, and exit
+code 2 (``HYDRA_FULL_ERROR=1``: the traceback instead).
+
+    metriclearn-train                                    # planar3, naturalness, contraction, full
+    metriclearn-train -m metric=diagonal,full criterion=naturalness,similarity,closeness,predictability \\
+        task=contraction,expansion hydra/launcher=joblib
+
+>>> from hydra import compose, initialize_config_module
+>>> with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
+...     cfg = compose("config", overrides=["metric=diagonal"])
+>>> cfg.model._target_, cfg.model.metric, cfg.data.path.endswith("planar3_sim")
+('metriclearn.learning.lightning.MetricLearner', 'diagonal', True)
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import sys
+import warnings
+from collections.abc import Iterator, Sequence
+from importlib import resources
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import hydra
+import torch
+from hydra.core.hydra_config import HydraConfig
+from hydra.errors import InstantiationException
+from hydra.experimental.callback import Callback
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from metriclearn import robots
+from metriclearn.errors import command_line_errors
+from metriclearn.cli.config_overrides import CONFIG_PACKAGE, check_overrides
+from metriclearn.errors import MetricLearnError
+from metriclearn.cli.run_config import check_run_config
+from metriclearn.learning.run_directory import (CHECKPOINT_FILE, METRICS_FILE, claim, file_sha256, hold, job_folder_name, runs_under,
+                                       take_held, write_atomic)
+from metriclearn.projection.threads import torch_threads
+
+if TYPE_CHECKING:
+    from metriclearn.learning.lightning.datamodule import PreferenceDataModule
+
+__all__ = ["CHECKPOINT_FILE", "CONFIG_PACKAGE", "DATASETS_PACKAGE", "METRICS_FILE", "RunDirectoryCallback", "check_dataset_robot",
+           "command_line_errors", "main", "run"]
+
+DATASETS_PACKAGE = "metriclearn.datasets"
+# paths/default.yaml: ${metriclearn_datasets:} is the folder of the shipped datasets
+OmegaConf.register_new_resolver("metriclearn_datasets", lambda: str(resources.files(DATASETS_PACKAGE)), replace=True)
+# config.yaml's hydra.sweep.subdir: ${metriclearn_job_folder:${hydra.job.num},${hydra.job.override_dirname}}
+OmegaConf.register_new_resolver("metriclearn_job_folder", job_folder_name, replace=True)
+
+
+def _instantiate(node: DictConfig, **arguments: Any) -> Any:
+    """Hydra's instantiate with plain containers (primitives in hyper-parameters); the target's own
+    MetricLearnError comes through as itself, not wrapped in Hydra's InstantiationException."""
+    try:
+        return instantiate(node, **arguments, _convert_="all")
+    except InstantiationException as exc:
+        if isinstance(exc.__cause__, MetricLearnError):
+            raise exc.__cause__ from None
+        raise
+
+
+def check_dataset_robot(cfg: DictConfig, robot_name: str) -> None:
+    """MetricLearnError when the dataset config's ``robot`` is not the robot its metadata.yaml names."""
+    expected = cfg.dataset.get("robot")
+    if expected is not None and expected != robot_name:
+        raise MetricLearnError(
+            f"dataset.robot={expected!r}, but {cfg.dataset.path}/metadata.yaml says robot {robot_name!r}; "
+            "fix the dataset config or choose the matching dataset"
+        )
+
+
+@contextlib.contextmanager
+def _quiet_lightning() -> Iterator[None]:
+    """Hide Lightning's per-run banner (accelerator lines, tips), a deprecation raised inside Lightning
+    itself (torch 2.13's pytree LeafSpec) and its no-optimiser notice for parameter-free metrics,
+    so a 48-run sweep prints results, not boilerplate."""
+    banner = logging.getLogger("lightning.pytorch.utilities.rank_zero")
+    level = banner.level
+    banner.setLevel(logging.WARNING)
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=r"`isinstance\(treespec, LeafSpec\)` is deprecated")
+            # by design for a parameter-free metric (the Frobenius-normalised Euclidean): nothing to optimise
+            warnings.filterwarnings("ignore", message=r"`LightningModule.configure_optimizers` returned `None`")
+            yield
+    finally:
+        banner.setLevel(level)
+
+
+def run(cfg: DictConfig, output_dir: str | Path, overrides: Sequence[str] = ()) -> dict[str, Any]:
+    """Fit the configured metric, write the checkpoint and then metrics.json into output_dir, return the record.
+
+    The config's keys are checked first (`metriclearn.cli.run_config`), then output_dir is claimed
+    (`metriclearn.learning.run_directory.claim`, or the claim the command line took for it): a folder
+    that holds a finished, killed or running run is a MetricLearnError naming it, unless
+    ``cfg.overwrite`` (a running one always). `cfg.threads` applies for the duration of the
+    call (torch's thread count is restored after).
+    """
+    check_run_config(cfg)
+    run_claim = take_held(output_dir) or claim(output_dir, overwrite=cfg.overwrite)
+    try:
+        with torch_threads(cfg.threads):
+            return _fit_and_record(cfg, run_claim.folder, overrides)
+    finally:
+        run_claim.release()
+
+
+def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str]) -> dict[str, Any]:
+    # Lightning (3 s to import) only once a run starts: a bad config key or folder is reported without it
+    import lightning as L
+
+    from metriclearn.cli.tensorboard_summary import TensorBoardSummary
+
+    L.seed_everything(cfg.seed, workers=True, verbose=False)
+    # The data module validates criterion and task against the dataset before any work.
+    datamodule: PreferenceDataModule = _instantiate(cfg.data)
+    check_dataset_robot(cfg, datamodule.robot_name)
+    robot = robots.load(datamodule.robot_name)
+    learner = _instantiate(cfg.model, dof=robot.dof, continuous=robot.continuous.tolist(),
+                           joint_names=list(robot.joint_names), robot=robot.name)
+    logger = instantiate(cfg.logger, save_dir=str(output_dir)) if cfg.get("logger") else False
+    trainer_args = OmegaConf.to_container(cfg.trainer, resolve=True)
+    if datamodule.val_dataset is None:
+        trainer_args.setdefault("limit_val_batches", 0)  # no validation questions: skip the (empty) loop
+    with _quiet_lightning():
+        trainer = _trainer(L, trainer_args, logger=logger, callbacks=[TensorBoardSummary()], default_root_dir=str(output_dir))
+        trainer.fit(learner, datamodule=datamodule)
+        write_atomic(output_dir / CHECKPOINT_FILE, lambda path: trainer.save_checkpoint(path, weights_only=True))
+
+    train = learner.evaluate(datamodule.train_dataset.batch())
+    val = learner.evaluate(datamodule.val_dataset.batch()) if datamodule.val_dataset is not None else None
+    with torch.no_grad():
+        matrix = learner.metric.matrix()
+        eigenvalues = torch.linalg.eigvalsh(matrix)
+        record: dict[str, Any] = {
+            "robot": robot.name, "criterion": cfg.criterion, "task": cfg.task, "metric": cfg.metric.family,
+            "normalization": cfg.metric.normalization, "metric_options": learner.hparams.metric_options,
+            "dataset": str(cfg.dataset.path), "seed": cfg.seed,
+            "n_questions": len(datamodule.train_questions) + len(datamodule.val_questions),
+            "n_train": len(datamodule.train_questions), "n_val": len(datamodule.val_questions),
+            "kl_learned": train["kl"], "kl_euclidean": train["kl_euclidean"],
+            "kl_learned_mean": train["kl_mean"], "kl_euclidean_mean": train["kl_euclidean_mean"],
+            "val_kl_learned": val and val["kl"], "val_kl_euclidean": val and val["kl_euclidean"],
+            "val_kl_learned_mean": val and val["kl_mean"], "val_kl_euclidean_mean": val and val["kl_euclidean_mean"],
+            "joint_names": list(robot.joint_names), "matrix": matrix.tolist(), "costs": learner.metric.costs().tolist(),
+            "correlations": learner.metric.correlations().tolist(), "eigenvalues": eigenvalues.tolist(),
+            "condition_number": (eigenvalues[-1] / eigenvalues[0]).item(),
+            "converged": learner.converged, "gradient_norm": learner.gradient_norm,
+            "stationarity_residual": learner.stationarity_residual,
+            "iterations": learner.iterations, "epochs": trainer.current_epoch,
+            "hessian_condition_number": learner.hessian_condition_number, "warnings": list(learner.fit_warnings),
+            "overrides": list(overrides), "checkpoint": CHECKPOINT_FILE,
+            "checkpoint_sha256": file_sha256(output_dir / CHECKPOINT_FILE),
+        }
+    # last: a folder with metrics.json holds a finished run, its checkpoint complete (and checksummed)
+    write_atomic(output_dir / METRICS_FILE, lambda path: path.write_text(json.dumps(record, indent=2) + "\n"))
+    _report(record)
+    return record
+
+
+# the trainer keys that choose the hardware: named when Lightning's refusal names no key
+_HARDWARE_KEYS = ("accelerator", "devices", "strategy")
+
+
+def _trainer(L: Any, trainer_args: dict[str, Any], **fixed: Any) -> Any:
+    """``L.Trainer(**trainer_args, **fixed)``; a ``trainer`` value that Lightning refuses is a MetricLearnError.
+
+    The Trainer checks its arguments when it is built: an unknown accelerator or strategy, an
+    accelerator or devices this machine lacks, a strategy's missing package. Its message says
+    what it accepts; the error names the ``trainer`` keys it mentions (the hardware keys when it
+    names none), e.g. ``trainer.accelerator='nonsense'; expected values lightning.Trainer accepts
+    on this machine (You selected an invalid accelerator name: ...)``.
+    """
+    from lightning.fabric.utilities.exceptions import MisconfigurationException
+
+    try:
+        return L.Trainer(**trainer_args, **fixed)
+    except MetricLearnError:
+        raise
+    except (ValueError, TypeError, ImportError, MisconfigurationException) as exc:
+        reason = " ".join(str(exc).split())
+        named = [key for key in trainer_args if key in reason.lower()] or [key for key in _HARDWARE_KEYS if key in trainer_args]
+        values = ", ".join(f"trainer.{key}={trainer_args[key]!r}" for key in named)
+        raise MetricLearnError(f"{values}; expected values lightning.Trainer accepts on this machine ({reason})") from exc
+
+
+def _report(record: dict[str, Any]) -> None:
+    names = record["joint_names"]
+    width = max(len(n) for n in names)
+
+    def rows(matrix: list[list[float]]) -> str:
+        return "\n".join(f"  {name:>{width}}  " + " ".join(f"{x:8.4f}" for x in row) for name, row in zip(names, matrix))
+
+    print(f"{record['robot']} {record['criterion']} {record['task']} {record['metric']}: "
+          f"KL Euclidean {record['kl_euclidean']:.4f} -> learned {record['kl_learned']:.4f} "
+          f"({record['n_train']} questions{'' if record['converged'] else ', NOT converged'})")
+    print(f"M =\n{rows(record['matrix'])}")
+    print("costs = " + " ".join(f"{n}={c:.4f}" for n, c in zip(names, record["costs"])))
+    print(f"correlations =\n{rows(record['correlations'])}")
+    for message in record["warnings"]:
+        print(f"WARNING: {message}")
+
+
+class RunDirectoryCallback(Callback):
+    """Hydra callback (conf/config.yaml ``hydra.callbacks``): what must happen before Hydra writes into a run folder.
+
+    A single run's config is checked and its folder claimed before Hydra writes ``.hydra/`` and
+    its log there, so a refused run changes nothing in a folder that holds another; `run` takes
+    the claim over. A sweep (``-m``) into a folder that already holds runs is refused before its
+    first job, unless ``overwrite=true``; each job still claims its own folder.
+    """
+
+    def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        with command_line_errors():
+            check_run_config(config)
+            hold(claim(str(OmegaConf.select(config, "hydra.run.dir")), overwrite=config.overwrite,
+                       resume=bool(config.get("resume", False))))
+
+    def on_run_end(self, config: DictConfig, **kwargs: Any) -> None:
+        left = take_held(str(OmegaConf.select(config, "hydra.run.dir")))  # the job never ran to take it
+        if left is not None:
+            left.release()
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        with command_line_errors():
+            sweep = Path(str(OmegaConf.select(config, "hydra.sweep.dir")))
+            held = runs_under(sweep)
+            if held and not config.overwrite:
+                raise MetricLearnError(f"sweep directory {str(sweep)!r} already holds {len(held)} run(s) (e.g. {str(held[0])!r}); "
+                                       "pass overwrite=true to replace them, or choose another hydra.sweep.dir")
+
+
+def _task(cfg: DictConfig) -> None:
+    with command_line_errors():
+        hydra_cfg = HydraConfig.get()
+        run(cfg, hydra_cfg.runtime.output_dir, list(hydra_cfg.overrides.task))
+
+
+def main() -> None:
+    """Console script ``metriclearn-train``: Hydra's command line over the installed configs (metriclearn.conf)."""
+    with command_line_errors():  # a wrong override: one line and exit 2, before Hydra starts
+        check_overrides("config", sys.argv[1:])
+    hydra.main(version_base="1.3", config_path=f"pkg://{CONFIG_PACKAGE}", config_name="config")(_task)()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,333 @@
+"""`Clearance`: a robot's collision constraints in a scene, h_k(q) >= 0, with their Jacobians.
+
+One definition of "in collision", shared by the question filters (`metriclearn.questions.generator`) and
+the projection's collision-free goals (`project(..., collision_free=True, obstacles=[...])`).
+Each inequality is a signed distance in metres (negative: collision):
+
+- self-collision: for each non-adjacent capsule pair of the robot (`Robot.collision_pairs`),
+  the distance between their segments minus the radii;
+- the base plane (`Scene.floor`): each link point's height (z for jaco7, y for planar3), the
+  points after the base (`Robot.points`);
+- obstacles: for each obstacle and capsule, the signed distance between the capsule's segment
+  and the obstacle minus the radius: their distance where they are apart; where the segment
+  meets a box, minus the penetration depth (the shortest translation that separates them,
+  `scene.boxes_segment_clearance`), which tells a push out of collision which way to go.
+
+A configuration collides when any h_k < 0; its clearance is min_k h_k. Beyond those K, the
+end and edge rows (`contact_names`): each capsule end's signed distance to each box, and each
+capsule's distance to each box edge (a corner in 2-D), minus the capsule's radius. Never below
+their capsule's own, they decide nothing; a contact holds one in place of its capsule's where
+that distance is met at the end or the edge (`pieces`), smooth where the capsule's is not
+(lying flat on a face, its nearest point jumps from end to end; see `box_pieces`).
+
+The Jacobian of a distance between closest points is the unit normal times the closest
+points' Jacobians (the closest points' own motion along the surfaces does not change the
+distance to first order); it is checked against finite differences in the tests. So are the
+obstacles' second derivatives, which the collision-free Newton steps use: the points'
+curvature, the normal's turning (about a sphere's centre, a box's edge or corner) and the
+nearest point sliding along the segment.
+
+>>> import torch
+>>> from metriclearn import robots
+>>> from metriclearn.geometry import scene
+>>> arm = robots.load("jaco7")
+>>> rule = Clearance(arm, scene.SCENES["table"]())
+>>> q = torch.tensor([0.0, 3.14159, 0.0, 3.14159, 0.0, 3.14159, 0.0], dtype=torch.float64)  # straight up
+>>> bool(rule.collides(q)), len(rule.names)
+(False, 11)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+
+from metriclearn.robots import Robot
+from metriclearn.geometry.capsules import segment_closest
+from metriclearn.robots.link_points import LinkPoints, link_points
+from metriclearn.geometry.box_pieces import BOX_EDGE, BOX_END, piece_rows
+from metriclearn.geometry.scene import Box, Scene, Sphere, boxes_point_clearance, boxes_segment_clearance, pack_boxes, spheres_segment_clearance
+
+__all__ = ["Clearance", "NEAR", "SELF", "FLOOR", "SPHERE", "BOX"]
+
+#: Box pairs whose bounding boxes lie farther apart than this (metres) are not measured exactly.
+NEAR = 0.05
+#: The kinds of inequality (and of the contacts' pieces, `box_pieces.BOX_END` and `BOX_EDGE`).
+SELF, FLOOR, SPHERE, BOX = 0, 1, 2, 3
+
+
+class Clearance:
+    """The inequality constraints h(q) >= 0 of `robot` in `scene`, in `names`' order.
+
+    Args:
+        robot: the robot, its capsules and collision pairs.
+        scene: the base plane and obstacles (checked against the robot's workspace).
+        self_collision: whether the robot's own capsule pairs count.
+    """
+
+    def __init__(self, robot: Robot, scene: Scene, self_collision: bool = True):
+        scene.check(robot.workspace_dim)
+        self.robot, self.scene, self.self_collision = robot, scene, self_collision
+        caps = robot.capsules
+        pairs = robot.collision_pairs if self_collision else ()
+        floor = range(1, len(robot.point_frames)) if scene.floor else ()
+        spheres = [o for o in scene.obstacles if isinstance(o, Sphere)]
+        boxes = [o for o in scene.obstacles if isinstance(o, Box)]
+        # Each inequality: (kind, first, second): capsule pair, (point, -), (sphere or box, capsule).
+        table, names = [], []
+        for i, j in pairs:
+            table.append((SELF, i, j))
+            names.append(f"self: capsules {i}-{j}")
+        for p in floor:
+            table.append((FLOOR, p, 0))
+            names.append(f"floor: point {p}")
+        count = {SPHERE: 0, BOX: 0}
+        for o in scene.obstacles:
+            kind = SPHERE if isinstance(o, Sphere) else BOX
+            number, count[kind] = count[kind], count[kind] + 1
+            for c in range(len(caps)):
+                table.append((kind, number, c))
+                names.append(f"{o.name}: capsule {c}")
+        self.names = tuple(names)
+        self._pieces = piece_rows(table, names, caps, boxes, robot.workspace_dim, BOX)
+        #: Every inequality a contact can hold: `names`, then the end and edge rows (`box_pieces`).
+        self.contact_names = self.names + tuple(self._pieces.names)
+        table = table + self._pieces.rows
+        self._table = torch.tensor(table, dtype=torch.long).reshape(-1, 3)
+        self._ends = torch.tensor([(i0, i1) for i0, i1, _ in caps], dtype=torch.long)
+        self._radii = torch.tensor([r for _, _, r in caps], dtype=torch.float64)
+        self._spheres = (torch.tensor([o.center for o in spheres], dtype=torch.float64).reshape(-1, robot.workspace_dim),
+                         torch.tensor([o.radius for o in spheres], dtype=torch.float64))
+        self._boxes = pack_boxes(boxes, torch.zeros((), dtype=torch.float64)) if boxes else None
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def linearize(self, q: torch.Tensor, jacobian: bool = True) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """h(q) (..., K) and dh/dq (..., K, dof) (None unless `jacobian`).
+
+        A box pair whose bounding boxes lie more than NEAR apart gets that separation (a lower
+        bound of its clearance, above NEAR) and a zero Jacobian instead of the exact distance: it
+        is not near contact, and the exact distance costs most of the evaluation.
+        """
+        batch, k = q.shape[:-1], len(self.names)
+        flat = q.reshape(-1, self.robot.dof)
+        index = torch.arange(k, device=q.device).expand(len(flat), k)
+        values, rows = self._evaluate(flat, index, jacobian, near=NEAR)
+        return values.reshape(*batch, k), (rows.reshape(*batch, k, self.robot.dof) if jacobian else None)
+
+    def selected(self, q: torch.Tensor, index: torch.Tensor, second_order: bool = False, links: LinkPoints | None = None):
+        """h and dh/dq of inequalities `index` (N, S) (-1: none, zeros; the end and edge rows too,
+        `contact_names`) at q (N, d): (N, S), (N, S, d), exact;
+        with `second_order` also d2h/dq2 (N, S, d, d): exact for the obstacles and the floor where
+        h is twice differentiable; for a capsule pair the closest points are held on their links
+        (the normal's turning included, their sliding along the segments not). `links`: q's
+        `link_points`, where the caller has them."""
+        return self._evaluate(q, index, True, near=None, second_order=second_order, links=links)
+
+    def values(self, q: torch.Tensor) -> torch.Tensor:
+        """h(q): (..., dof) -> (..., K)."""
+        return self.linearize(q, jacobian=False)[0]
+
+    def values_of(self, q: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+        """h of inequalities `index` (N, S) (the end and edge rows too; -1: zero) at q (N, d), exact: (N, S)."""
+        return self._evaluate(q, index, False, near=None)[0]
+
+    def pieces(self, q: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+        """`index` (N, S) with each capsule-box inequality replaced by the smooth piece of it met at
+        q (N, d): an end's or an edge's row, with the same value and gradient there
+        (`box_pieces.PieceRows.pieces`); other rows kept."""
+        kind, box, capsule = self._table.to(q.device)[index.clamp_min(0)].unbind(-1)
+        r, slot = ((kind == BOX) & (index >= 0)).nonzero().unbind(-1)
+        if len(r) == 0:
+            return index
+        points = link_points(self.robot, q, jacobian=False).points
+        tips = self._ends.to(q.device)[capsule[r, slot]]
+        out = index.clone()
+        out[r, slot] = self._pieces.pieces(index[r, slot], box[r, slot], points[r, tips[:, 0]], points[r, tips[:, 1]],
+                                           tuple(x.to(q.device) for x in self._boxes))
+        return out
+
+    def __call__(self, q: torch.Tensor) -> torch.Tensor:
+        """The clearance min_k h_k(q), metres, exact: (...); +inf where there are no constraints."""
+        flat = q.reshape(-1, self.robot.dof)
+        if not self.names:
+            return q.new_full(q.shape[:-1], torch.inf)
+        index = torch.arange(len(self.names), device=q.device).expand(len(flat), -1)
+        values, _ = self._evaluate(flat, index, False, near=None)
+        return values.amin(-1).reshape(q.shape[:-1])
+
+    def collides(self, q: torch.Tensor) -> torch.Tensor:
+        """Whether any h_k(q) < 0: bool (...)."""
+        return (self.values(q) < 0).any(-1)
+
+    def twins(self, h: torch.Tensor, held: torch.Tensor, held_h: torch.Tensor, tol: float = 1e-9) -> torch.Tensor:
+        """Which inequalities measure a contact already held: bool (N, K) from h (N, K), held (N, S)
+        (indices, end rows too, -1 none) and their values held_h (N, S). An obstacle touching two
+        capsules at their shared end gives two equal clearances with equal gradients; holding both
+        would make the contacts' Jacobian singular."""
+        kind, first, _ = self._table.to(h.device).unbind(-1)
+        box = (kind == BOX) | (kind == BOX_END) | (kind == BOX_EDGE)
+        obstacle = torch.where(box, BOX * len(self._table) + first, torch.where(kind == SPHERE, SPHERE * len(self._table) + first, -1))
+        index = held.clamp_min(0)
+        k = h.shape[-1]
+        same = (obstacle[:k][None, :, None] == obstacle[index][:, None, :]) & (obstacle[:k] >= 0)[None, :, None] & (held >= 0)[:, None, :]
+        close = (h.unsqueeze(-1) - held_h.unsqueeze(-2)).abs() <= tol
+        mine = (torch.arange(k, device=h.device)[None, :, None] == held[:, None, :]).any(-1)
+        return (same & close).any(-1) & ~mine
+
+    def nearest(self, q: torch.Tensor) -> list[str]:
+        """The name of each configuration's nearest collision (its least h_k), for messages."""
+        values = self.values(q.reshape(-1, self.robot.dof))
+        return [self.names[i] for i in values.argmin(-1).tolist()] if values.shape[-1] else ["none"] * len(values)
+
+    def _evaluate(self, q: torch.Tensor, index: torch.Tensor, jacobian: bool, near: float | None, second_order: bool = False,
+                  links: LinkPoints | None = None):
+        """Inequalities index (N, S) at q (N, d), each kind batched over the entries that have it."""
+        n, width, d = len(q), index.shape[-1], self.robot.dof
+        values = q.new_zeros(n, width)
+        rows_out = q.new_zeros(n, width, d) if jacobian else None
+        curvature = q.new_zeros(n, width, d, d) if second_order else None
+        if width == 0 or n == 0:
+            return (values, rows_out, curvature) if second_order else (values, rows_out)
+        links = link_points(self.robot, q, jacobian=jacobian) if links is None else links
+        points, point_jac = links.points, links.jacobian
+        row, slot = (index >= 0).nonzero().unbind(-1)
+        kind, first, second = self._table.to(q.device)[index[row, slot]].unbind(-1)
+        ends, radii = self._ends.to(q.device), self._radii.to(q.device)
+
+        def segment(r: torch.Tensor, cap: torch.Tensor):
+            return points[r, ends[cap, 0]], points[r, ends[cap, 1]]
+
+        def along(r: torch.Tensor, cap: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+            # d/dq of the segment's point at parameter s (held fixed: the envelope argument).
+            w = s[:, None, None]
+            return (1 - w) * point_jac[r, ends[cap, 0]] + w * point_jac[r, ends[cap, 1]]
+
+        def by_ends(r: torch.Tensor, cap: torch.Tensor, grad_a: torch.Tensor, grad_b: torch.Tensor) -> torch.Tensor:
+            # d/dq of a function of the segment's ends with gradients grad_a, grad_b (M, k).
+            return (grad_a.unsqueeze(-1) * point_jac[r, ends[cap, 0]] + grad_b.unsqueeze(-1) * point_jac[r, ends[cap, 1]]).sum(-2)
+
+        def put(mask: torch.Tensor, h: torch.Tensor, gradient: Callable[[], torch.Tensor]):
+            # gradient() (M, d), built only where the Jacobian is asked for.
+            values[row[mask], slot[mask]] = h
+            if jacobian:
+                rows_out[row[mask], slot[mask]] = gradient()
+
+        def bend(mask: torch.Tensor, terms, turning: Callable | None = None, sliding=None) -> None:
+            """d2h/dq2 = sum of c * w . d2p/dq2 over (c, point, w) terms, plus the normal's turning
+            J^T T J for turning() = (J, T), T the distance's Hessian in the moving point ((I - n n^T) /
+            distance between points; at a box's edge or corner only the clamped directions turn).
+
+            With sliding = (capsule, s, n): h = min over s of d(p(s, q)), and where the nearest
+            point is inside the segment it slides along it as q moves: minus F_qs F_sq / F_ss, with
+            F_ss = u^T T u and F_qs = (J_b - J_a)^T n + J^T T u (u = b - a). Without it the Newton
+            steps along an edge contact converge only linearly."""
+            if not second_order:
+                return
+            r = row[mask]
+            total = sum(c[:, None, None] * links.curvature(r, p, w) for c, p, w in terms)
+            if turning is not None:
+                motion, hessian = turning()
+                total = total + motion.transpose(-1, -2) @ hessian @ motion
+                if sliding is not None:
+                    cap, s, normal = sliding
+                    a, b = segment(r, cap)
+                    u = b - a
+                    tu = (hessian @ u.unsqueeze(-1)).squeeze(-1)
+                    f_ss = (u * tu).sum(-1)
+                    f_qs = ((point_jac[r, ends[cap, 1]] - point_jac[r, ends[cap, 0]]) * normal.unsqueeze(-1)).sum(-2) + (motion * tu.unsqueeze(-1)).sum(-2)
+                    inside = (s > 0) & (s < 1) & (f_ss > 1e-12 * (u * u).sum(-1))
+                    total = total - torch.where(inside[:, None, None], f_qs.unsqueeze(-1) * f_qs.unsqueeze(-2) / f_ss.clamp_min(1e-300)[:, None, None], 0.0)
+            curvature[r, slot[mask]] = total
+
+        def between_points(normal: torch.Tensor, distance: torch.Tensor) -> torch.Tensor:
+            eye = torch.eye(normal.shape[-1], dtype=normal.dtype, device=normal.device)
+            return (eye - normal.unsqueeze(-1) * normal.unsqueeze(-2)) / distance.clamp_min(1e-9)[:, None, None]
+
+        m = kind == SELF
+        if m.any():
+            r, a, b = row[m], first[m], second[m]
+            (pa0, pa1), (pb0, pb1) = segment(r, a), segment(r, b)
+            distance, s, t = segment_closest(pa0, pa1, pb0, pb1)
+            gap = pa0 + s[:, None] * (pa1 - pa0) - pb0 - t[:, None] * (pb1 - pb0)
+            normal = gap / distance.clamp_min(1e-300)[:, None]
+
+            def relative() -> torch.Tensor:
+                return along(r, a, s) - along(r, b, t)
+
+            put(m, distance - radii[a] - radii[b], lambda: (normal.unsqueeze(-1) * relative()).sum(-2))
+            bend(m, [(1 - s, ends[a, 0], normal), (s, ends[a, 1], normal), (t - 1, ends[b, 0], normal), (-t, ends[b, 1], normal)],
+                 lambda: (relative(), between_points(normal, distance)))
+        m = kind == FLOOR
+        if m.any():
+            up = self.robot.workspace_dim - 1
+            r, p = row[m], first[m]
+            put(m, points[r, p, up], lambda: point_jac[r, p, up])
+            axis = torch.zeros_like(points[r, p])
+            axis[:, up] = 1.0
+            bend(m, [(torch.ones_like(axis[:, 0]), p, axis)])
+        m = kind == SPHERE
+        if m.any():
+            r, o, c = row[m], first[m], second[m]
+            centers, sphere_radii = (x.to(q.device) for x in self._spheres)
+            surface, s, normal = spheres_segment_clearance(*segment(r, c), o, centers, sphere_radii)
+            put(m, surface - radii[c], lambda: (normal.unsqueeze(-1) * along(r, c, s)).sum(-2))
+            # The normal turns about the sphere's centre: its distance from the segment's point.
+            bend(m, [(1 - s, ends[c, 0], normal), (s, ends[c, 1], normal)],
+                 lambda: (along(r, c, s), between_points(normal, surface + sphere_radii[o])), (c, s, normal))
+        m = kind == BOX
+        if m.any():
+            self._boxes_into(m, row, first, second, segment, along, by_ends, put, bend, near, q)
+        m = kind == BOX_END
+        if m.any():
+            r, o, c = row[m], first[m], second[m] // 2
+            p = ends[c, second[m] % 2]
+            centers, half, rotation = (x.to(q.device) for x in self._boxes)
+            distance, normal, turning = boxes_point_clearance(points[r, p], o, centers, half, rotation)
+            put(m, distance - radii[c], lambda: (normal.unsqueeze(-1) * point_jac[r, p]).sum(-2))
+            bend(m, [(torch.ones_like(distance), p, normal)], lambda: (point_jac[r, p], turning))
+        m = kind == BOX_EDGE
+        if m.any():
+            per = self._pieces.edges.shape[1]
+            r, o, c, f = row[m], first[m], second[m] // per, second[m] % per
+            edge = self._pieces.edges.to(q.device)[o, f]  # (M, 2, k)
+            a, b = segment(r, c)
+            distance, s, t = segment_closest(a, b, edge[:, 0], edge[:, 1])
+            u = edge[:, 1] - edge[:, 0]
+            normal = (a + s[:, None] * (b - a) - edge[:, 0] - t[:, None] * u) / distance.clamp_min(1e-300)[:, None]
+            put(m, distance - radii[c], lambda: (normal.unsqueeze(-1) * along(r, c, s)).sum(-2))
+
+            def turning():
+                # The distance to a line: (I - n n^T - e e^T) / distance, e along the edge (inside it).
+                unit = u / u.norm(dim=-1, keepdim=True).clamp_min(1e-300)
+                inside = ((t > 0) & (t < 1))[:, None, None]
+                along_edge = torch.where(inside, unit.unsqueeze(-1) * unit.unsqueeze(-2), 0.0) / distance.clamp_min(1e-9)[:, None, None]
+                return along(r, c, s), between_points(normal, distance) - along_edge
+
+            bend(m, [(1 - s, ends[c, 0], normal), (s, ends[c, 1], normal)], turning, (c, s, normal))
+        return (values, rows_out, curvature) if second_order else (values, rows_out)
+
+    def _boxes_into(self, m, row, first, second, segment, along, by_ends, put, bend, near, q) -> None:
+        centers, half, rotation = (x.to(q.device) for x in self._boxes)
+        r, o, c = row[m], first[m], second[m]
+        a, b = segment(r, c)
+        radius = self._radii.to(q.device)[c]
+        h = q.new_empty(len(r))
+        k = a.shape[-1]
+        grad_a, grad_b, s, turning = q.new_zeros(len(r), k), q.new_zeros(len(r), k), q.new_zeros(len(r)), q.new_zeros(len(r), k, k)
+        exact = torch.ones(len(r), dtype=torch.bool, device=q.device)
+        if near is not None:
+            extent = (rotation[o].abs() @ half[o].unsqueeze(-1)).squeeze(-1)  # the box's own bounding box
+            low, high = torch.minimum(a, b) - radius[:, None], torch.maximum(a, b) + radius[:, None]
+            gap = torch.maximum(centers[o] - extent - high, low - centers[o] - extent).clamp_min(0).norm(dim=-1)
+            exact = gap <= near
+            h[~exact] = gap[~exact]
+        e = exact.nonzero().squeeze(-1)
+        distance, grad_a[e], grad_b[e], s[e], turning[e] = boxes_segment_clearance(a[e], b[e], o[e], centers, half, rotation)
+        h[e] = distance - radius[e]
+        ends = self._ends.to(q.device)
+        put(m, h, lambda: by_ends(r, c, grad_a, grad_b))
+        one = torch.ones_like(h)
+        bend(m, [(one, ends[c, 0], grad_a), (one, ends[c, 1], grad_b)], lambda: (along(r, c, s), turning), (c, s, grad_a + grad_b))

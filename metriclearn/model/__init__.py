@@ -1,0 +1,17 @@
+"""The paper's choice model and what it is fitted with: the metric families and the KL objective.
+
+`metriclearn.model.choice_model`: P(choice j | start) = softmax_j(-beta ||q_s - q_j||^2_M), with
+continuous joints' differences wrapped; `metriclearn.model.metrics`: the learnable SPD metric
+families by name (`METRICS`, `build_metric`); `metriclearn.model.objective`: the KL of the
+observed answer frequencies from the model's, summed over questions.
+
+>>> from metriclearn.model import METRICS
+>>> sorted(METRICS)
+['diagonal', 'euclidean', 'full']
+"""
+
+from metriclearn.model.choice_model import choice_probabilities, squared_distance, wrapped_difference
+from metriclearn.model.metrics import METRICS, NORMALIZATIONS, Diagonal, Euclidean, Full, Metric, build_metric
+
+__all__ = ["METRICS", "NORMALIZATIONS", "Diagonal", "Euclidean", "Full", "Metric", "build_metric", "choice_probabilities",
+           "squared_distance", "wrapped_difference"]

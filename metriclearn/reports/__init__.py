@@ -1,0 +1,17 @@
+"""What a sweep's jobs add up to: KL tables, intervals, and the self-contained HTML report.
+
+`load_jobs` and `kl_tables` (`metriclearn.reports.sweep_summary`) read each job's metrics.json
+(never a log); `sweep_bars` (`metriclearn.reports.kl_intervals`) gives the KL bars with 95%
+intervals; `HtmlReport` (`metriclearn.reports.html_report`) assembles tables and figures into
+one HTML file.
+
+>>> from metriclearn.reports import PAPER_CRITERIA
+>>> PAPER_CRITERIA[0]
+'naturalness'
+"""
+
+from metriclearn.reports.html_report import HtmlReport
+from metriclearn.reports.kl_intervals import sweep_bars
+from metriclearn.reports.sweep_summary import PAPER_CRITERIA, PAPER_TASKS, Job, kl_tables, load_jobs, records_frame
+
+__all__ = ["PAPER_CRITERIA", "PAPER_TASKS", "HtmlReport", "Job", "kl_tables", "load_jobs", "records_frame", "sweep_bars"]

@@ -1,0 +1,109 @@
+"""A sweep's KL as bars with 95% intervals, and its learned matrices, for `metriclearn.plots.kl_bars_figure` and the report.
+
+From the jobs of `metriclearn.reports.sweep_summary.load_jobs`:
+
+- training and cv jobs (the tabled ones) give the training KL of the Euclidean metric and of
+  each learned family (bars ``Euclidean`` and the family's column label);
+- bootstrap jobs (``metriclearn-evaluate evaluation=bootstrap``) give those bars their interval:
+  the replicates' percentiles of ``kl_train_euclidean`` and ``kl_train_learned`` in
+  ``replicates.csv`` at the run's confidence. A bootstrap whose cell no training or cv job has
+  gives the bars itself, at the replicates' median (a note says so);
+- cv jobs add ``held-out <family>`` and ``held-out fair Euclidean`` bars, with a normal interval
+  of +-1.96 standard errors of the summed held-out KL (from ``cv.json``'s per-question KLs).
+
+>>> bars, notes = sweep_bars([])
+>>> list(bars.columns), notes
+(['robot', 'criterion', 'task', 'bar', 'kl', 'lower', 'upper'], [])
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+
+from metriclearn.errors import MetricLearnError
+from metriclearn.evaluation.bootstrap import percentile_intervals
+from metriclearn.reports.sweep_summary import Job, column_label
+
+__all__ = ["NORMAL_95", "learned_matrices", "sweep_bars"]
+
+NORMAL_95 = 1.959963984540054  # the standard normal's 97.5% quantile
+
+
+def _cell(record: dict) -> tuple[str, str, str]:
+    return record["robot"], record["criterion"], record["task"] or "both"
+
+
+def _read(job: Job, name: str, expected: str):
+    path = job.folder / name
+    try:
+        return pd.read_csv(path) if name.endswith(".csv") else json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise MetricLearnError(f"{path}: expected {expected} ({exc})") from None
+
+
+def sweep_bars(jobs: Sequence[Job]) -> tuple[pd.DataFrame, list[str]]:
+    """The bars (columns of `metriclearn.plots.kl_bars.BAR_COLUMNS`) and notes on where their intervals come from."""
+    bars: dict[tuple[str, str, str, str], dict] = {}
+    notes = []
+
+    def put(cell, label, kl, lower=math.nan, upper=math.nan):
+        bars.setdefault((*cell, label), {"robot": cell[0], "criterion": cell[1], "task": cell[2], "bar": label, "kl": kl,
+                                         "lower": lower, "upper": upper})
+
+    for job in jobs:
+        if not job.tabled:
+            continue
+        r, cell = job.record, _cell(job.record)
+        put(cell, "Euclidean", r.get("kl_euclidean", r.get("kl_train_euclidean")))
+        put(cell, column_label(r), r.get("kl_learned", r.get("kl_train_learned")))
+    for job in jobs:
+        if not job.tabled or job.record.get("evaluation") != "cv":
+            continue
+        r, cell = job.record, _cell(job.record)
+        per_question = _read(job, "cv.json", "the cv.json of metriclearn-evaluate evaluation=cv")["heldout_kl_per_question"]
+        for method, label in (("learned", f"held-out {column_label(r)}"), ("fair_euclidean", "held-out fair Euclidean")):
+            kl = np.asarray(per_question[method], dtype=np.float64)
+            se = kl.std(ddof=1) * math.sqrt(len(kl)) if len(kl) > 1 else math.nan
+            put(cell, label, float(kl.sum()), kl.sum() - NORMAL_95 * se, kl.sum() + NORMAL_95 * se)
+        notes.append(f"{job.folder}: held-out bars of {' '.join(cell)} {column_label(r)}, +-1.96 standard errors over questions")
+    for job in jobs:
+        r = job.record
+        if r is None or r.get("evaluation") != "bootstrap" or job.problems:
+            continue
+        cell, confidence = _cell(r), float(r.get("confidence", 0.95))
+        replicates = _read(job, "replicates.csv", "the replicates.csv of metriclearn-evaluate evaluation=bootstrap")
+        keys = {"kl_train_euclidean": "Euclidean", "kl_train_learned": column_label(r)}
+        missing = [key for key in keys if key not in replicates]
+        if missing:
+            raise MetricLearnError(f"{job.folder / 'replicates.csv'} has no columns {missing}; expected a bootstrap's replicates")
+        # the estimates are the training jobs' (below); percentile_intervals is asked for the bounds only
+        intervals = percentile_intervals(dict.fromkeys(keys, math.nan), replicates, confidence).set_index("quantity")
+        for key, label in keys.items():
+            lower, upper = intervals.loc[key, "lower"], intervals.loc[key, "upper"]
+            bar = bars.get((*cell, label))
+            if bar is None:
+                put(cell, label, float(replicates[key].median()), lower, upper)
+                notes.append(f"{job.folder}: no training job of {' '.join(cell)} {label}; its bar is the bootstrap replicates' median")
+            else:
+                bar.update(lower=lower, upper=upper)
+        notes.append(f"{job.folder}: {confidence:.0%} bootstrap intervals ({len(replicates)} replicates) on the training bars "
+                     f"of {' '.join(cell)} {column_label(r)}")
+    return pd.DataFrame(list(bars.values()), columns=["robot", "criterion", "task", "bar", "kl", "lower", "upper"]), notes
+
+
+def learned_matrices(jobs: Sequence[Job]) -> dict[str, list[tuple[str, list[list[float]], list[str]]]]:
+    """Per robot, (title, M, joint names) of every tabled job's learned metric (cv jobs' from cv.json), Euclidean left out."""
+    found: dict[str, list] = {}
+    for job in jobs:
+        r = job.record
+        if not job.tabled or r["metric"] == "euclidean":
+            continue
+        matrix = r.get("matrix") or _read(job, "cv.json", "the cv.json of metriclearn-evaluate evaluation=cv")["matrix"]
+        title = f"{r['criterion']} {r['task'] or 'both'}\n{column_label(r)}" + (" (cv)" if r.get("evaluation") == "cv" else "")
+        found.setdefault(r["robot"], []).append((title, matrix, r["joint_names"]))
+    return found

@@ -1,0 +1,248 @@
+"""Reading a `metriclearn-train -m` or `metriclearn-evaluate -m` sweep: its jobs, checked, and the KL tables of
+the paper's Tables I and II (used by `scripts/summarize_sweep.py` and `scripts/report.py`).
+
+A job is a folder under the sweep directory with ``.hydra/`` (Hydra's record of it) or a
+``metrics.json``. Each is checked, from its files only (never the logs):
+
+- complete: it has ``metrics.json``, which a run writes last; without one it is running (its
+  lock is held), killed (a stale lock) or ended without a result;
+- current: the overrides recorded in ``metrics.json`` are those of ``.hydra/overrides.yaml``
+  (otherwise the file is stale, from an earlier run in that folder);
+- intact: the checkpoint is there with the SHA-256 that ``metrics.json`` records (training jobs);
+- converged (``converged: false`` runs are marked ``*`` in the tables).
+
+`kl_tables` makes per robot a table with one row per (criterion, task) and the summed KL
+divergence of the Euclidean metric and of each learned metric family, from the complete,
+current and intact jobs. Jobs of ``metriclearn-evaluate evaluation=cv`` add, beside those
+training columns, the held-out KL of each family and of the baselines on the same held-out
+questions (``held-out Euclidean``, ``fair Euclidean``, ``chance``, ``truth``). Evaluations without
+a KL table (bootstrap, recovery) are inspected, not tabled.
+
+>>> records = pd.DataFrame({"robot": ["planar3"] * 2, "criterion": ["naturalness"] * 2, "task": ["contraction"] * 2,
+...                         "column": ["diagonal", "full"], "kl_euclidean": [8.5, 8.5], "kl_learned": [3.0, 2.1],
+...                         "n_questions": [18, 18], "converged": [True, False], "file": ["a", "b"]})
+>>> print(to_markdown(kl_tables(records)["planar3"], marked={("naturalness", "contraction", "full")}))
+| criterion | task | questions | Euclidean | diagonal | full |
+|---|---|---:|---:|---:|---:|
+| naturalness | contraction | 18 | 8.5000 | 3.0000 | 2.1000* |
+"""
+
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Collection, Sequence
+from pathlib import Path
+from typing import NamedTuple
+
+import pandas as pd
+import yaml
+
+from metriclearn.errors import MetricLearnError
+from metriclearn.learning.run_directory import CHECKPOINT_FILE, METRICS_FILE, file_sha256, lock_state
+
+__all__ = ["PAPER_CRITERIA", "PAPER_TASKS", "Job", "column_label", "find_jobs", "formatted_cells", "inspect_job", "kl_tables", "load_jobs", "records_frame",
+           "to_markdown"]
+
+PAPER_CRITERIA = ("naturalness", "similarity", "closeness", "predictability")
+PAPER_TASKS = ("contraction", "expansion")
+_REQUIRED = ("robot", "criterion", "task", "metric", "normalization", "kl_euclidean", "kl_learned", "n_questions")
+# a metriclearn-evaluate evaluation=cv job: the training KL and the held-out KL of every method
+_REQUIRED_CV = ("robot", "criterion", "task", "metric", "normalization", "n_questions", "kl_train_euclidean", "kl_train_learned",
+                *(f"kl_heldout_{m}" for m in ("learned", "euclidean", "fair_euclidean", "chance")))
+# held-out columns of the table: the record's key -> the column
+_HELDOUT = {"kl_heldout_euclidean": "held-out Euclidean", "kl_heldout_fair_euclidean": "held-out fair Euclidean",
+            "kl_heldout_chance": "held-out chance", "kl_heldout_truth": "held-out truth"}
+
+
+class Job(NamedTuple):
+    """One job folder: its metrics.json record (None when missing or unreadable), its problems, whether it is tabled."""
+
+    folder: Path
+    record: dict | None
+    problems: list[str]
+    tabled: bool
+
+
+def column_label(record: dict) -> str:
+    """The table column of a run: its metric family, plus its normalisation and options when not the defaults."""
+    extras = [f"{k}={v}" for k, v in sorted((record.get("metric_options") or {}).items()) if v is not None]
+    if record["normalization"] != "frobenius":
+        extras.insert(0, record["normalization"])
+    return record["metric"] + (f" ({', '.join(extras)})" if extras else "")
+
+
+def find_jobs(root: Path) -> list[Path]:
+    """The job folders under `root` (itself included): those with .hydra/ or a metrics.json, sorted."""
+    return sorted({p.parent for p in root.rglob(".hydra") if p.is_dir()} | {p.parent for p in root.rglob(METRICS_FILE)})
+
+
+def _incomplete(folder: Path) -> str:
+    state = lock_state(folder)
+    if state is None:
+        return f"incomplete: no {METRICS_FILE} (the run failed or was stopped before its end)"
+    status, pid = state
+    if status == "running":
+        return f"running (pid {pid}): no {METRICS_FILE} yet"
+    return f"killed: no {METRICS_FILE}, and the lock of its run (pid {pid}) is stale"
+
+
+_TEXT_KEYS = ("robot", "criterion", "metric", "normalization")
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _value_problem(record: dict, required: Sequence[str]) -> str | None:
+    """What is wrong with a record's values (text keys, the tabled KLs, n_questions, converged, matrix), or None; a
+    record that is not tabled (a bootstrap, a recovery) has nothing `required`."""
+    if not required:
+        return None
+    for key in _TEXT_KEYS:
+        if not isinstance(record[key], str):
+            return f"{key!r} is {record[key]!r}; expected text"
+    if record["task"] is not None and not isinstance(record["task"], str):
+        return f"'task' is {record['task']!r}; expected text or null"
+    for key in [k for k in required if k.startswith("kl_")] + [k for k in _HELDOUT if k in record]:
+        value = record[key]
+        if value is None and key not in required:
+            continue  # a baseline the job has not (the truth of a dataset that is not simulated)
+        if not _is_number(value):
+            return f"{key!r} is {str(value)[:40]!r}; expected a number"
+        if not math.isfinite(value):
+            return f"{key!r} is {value}; a KL divergence is a finite number (the fit failed)"
+    if isinstance(record["n_questions"], bool) or not isinstance(record["n_questions"], int) or record["n_questions"] < 1:
+        return f"'n_questions' is {record['n_questions']!r}; expected an integer >= 1"
+    if "converged" in record and not isinstance(record["converged"], bool):
+        return f"'converged' is {record['converged']!r}; expected true or false"
+    matrix = record.get("matrix")
+    if matrix is not None and not (isinstance(matrix, list) and all(isinstance(row, list) and len(row) == len(matrix)
+                                                                    and all(_is_number(v) for v in row) for row in matrix)):
+        return f"'matrix' is not a square list of lists of numbers ({str(matrix)[:60]})"
+    return None
+
+
+def inspect_job(folder: Path) -> Job:
+    """Check one job folder (see the module docstring)."""
+    file = folder / METRICS_FILE
+    if not file.is_file():
+        return Job(folder, None, [_incomplete(folder)], False)
+    try:
+        record = json.loads(file.read_text())
+    except ValueError as exc:
+        return Job(folder, None, [f"{METRICS_FILE} is not valid JSON ({exc})"], False)
+    evaluation = record.get("evaluation") if isinstance(record, dict) else None
+    required = _REQUIRED_CV if evaluation == "cv" else _REQUIRED if evaluation is None else ()
+    missing = [key for key in required if key not in record] if isinstance(record, dict) else list(_REQUIRED)
+    if missing:
+        writer = f"metriclearn-evaluate evaluation={evaluation}" if evaluation else "metriclearn-train"
+        return Job(folder, None, [f"{METRICS_FILE} lacks the keys {missing}; expected a metrics.json written by {writer}"], False)
+    wrong = _value_problem(record, required)
+    if wrong:
+        return Job(folder, None, [f"{METRICS_FILE}: {wrong}"], False)
+    problems = []
+    overrides = folder / ".hydra" / "overrides.yaml"
+    if overrides.is_file():
+        expected = yaml.safe_load(overrides.read_text()) or []
+        if record.get("overrides") != expected:
+            problems.append(f"stale: {METRICS_FILE} is of a run with overrides {record.get('overrides')}, "
+                            f".hydra/overrides.yaml of one with {expected}")
+    if evaluation is not None:  # no checkpoint: an evaluation's fits are batched, its record is its result
+        if record.get("converged") is False:
+            problems.append("not every fit converged")
+        return Job(folder, record, problems, evaluation == "cv" and not problems)
+    checkpoint = folder / record.get("checkpoint", CHECKPOINT_FILE)
+    if not checkpoint.is_file():
+        problems.append(f"checkpoint {checkpoint.name} is missing")
+    elif "checkpoint_sha256" not in record:
+        problems.append(f"{METRICS_FILE} records no checkpoint_sha256, so checkpoint {checkpoint.name} cannot be verified")
+    elif file_sha256(checkpoint) != record["checkpoint_sha256"]:
+        problems.append(f"checkpoint {checkpoint.name}'s SHA-256 is not the one {METRICS_FILE} records (replaced or damaged)")
+    tabled = not problems
+    if record.get("converged") is False:
+        problems.append(f"not converged (gradient norm {record.get('gradient_norm')})")
+    return Job(folder, record, problems, tabled)
+
+
+def load_jobs(sweep_dir: str | Path) -> list[Job]:
+    """Every job under `sweep_dir`, inspected."""
+    root = Path(sweep_dir)
+    if not root.is_dir():
+        raise MetricLearnError(f"sweep directory {str(root)!r} does not exist")
+    folders = find_jobs(root)
+    if not folders:
+        raise MetricLearnError(f"no jobs (folders with .hydra/ or {METRICS_FILE}) under {str(root)!r}; "
+                               "expected the output of metriclearn-train -m")
+    return [inspect_job(folder) for folder in folders]
+
+
+def records_frame(jobs: Sequence[Job]) -> pd.DataFrame:
+    """One row per tabled job: robot, criterion, task, column, KLs (training; held-out from cv jobs, else NaN),
+    n_questions, converged, file."""
+    rows = [{"robot": r["robot"], "criterion": r["criterion"], "task": r["task"] or "both", "column": column_label(r),
+             "kl_euclidean": r.get("kl_euclidean", r.get("kl_train_euclidean")),
+             "kl_learned": r.get("kl_learned", r.get("kl_train_learned")),
+             "kl_heldout_learned": r.get("kl_heldout_learned"), **{key: r.get(key) for key in _HELDOUT},
+             "n_questions": r["n_questions"], "converged": r.get("converged", True), "file": str(job.folder / METRICS_FILE)}
+            for job in jobs if job.tabled for r in [job.record]]
+    return pd.DataFrame(rows, columns=["robot", "criterion", "task", "column", "kl_euclidean", "kl_learned", "kl_heldout_learned",
+                                       *_HELDOUT, "n_questions", "converged", "file"]).astype({"kl_heldout_learned": float, **{k: float for k in _HELDOUT}})
+
+
+def _order(values: Sequence[str], preferred: Sequence[str]) -> list[str]:
+    present = set(values)
+    return [v for v in preferred if v in present] + sorted(present - set(preferred))
+
+
+def kl_tables(records: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    """Per robot, a table indexed by (criterion, task) with columns questions, Euclidean and one per family."""
+    duplicated = records[records.duplicated(["robot", "criterion", "task", "column"], keep=False)]
+    if len(duplicated):
+        first = duplicated.iloc[0]
+        files = duplicated[(duplicated[["robot", "criterion", "task", "column"]] == first[["robot", "criterion", "task", "column"]])
+                           .all(axis=1)]["file"].tolist()
+        raise MetricLearnError(f"runs {files} all fit {first['column']} to {first['robot']} {first['criterion']} {first['task']}; "
+                               "summarise sweeps that differ in other keys separately")
+    tables = {}
+    for robot, group in records.groupby("robot", sort=True):
+        keys = ["criterion", "task"]
+        baseline = group.groupby(keys).agg(euclidean_min=("kl_euclidean", "min"), euclidean_max=("kl_euclidean", "max"),
+                                           questions=("n_questions", "first"))
+        spread = baseline["euclidean_max"] - baseline["euclidean_min"]
+        if (spread > 1e-9 * baseline["euclidean_max"].abs()).any():
+            criterion, task = spread.idxmax()
+            files = group[(group.criterion == criterion) & (group.task == task)]["file"].tolist()
+            raise MetricLearnError(f"runs {files} disagree on the Euclidean KL of {robot} {criterion} {task}, so they used "
+                                   "different questions (another dataset or split); summarise them separately")
+        learned = group.pivot(index=keys, columns="column", values="kl_learned")
+        families = _order(learned.columns, ("euclidean", "diagonal", "full"))
+        parts = [baseline[["questions"]], baseline[["euclidean_max"]].rename(columns={"euclidean_max": "Euclidean"}), learned[families]]
+        if "kl_heldout_learned" in group and group["kl_heldout_learned"].notna().any():  # cv jobs: the held-out KL beside the training KL
+            heldout = group.pivot(index=keys, columns="column", values="kl_heldout_learned")[families]
+            present = [key for key in _HELDOUT if key in group and group[key].notna().any()]
+            parts += [group.groupby(keys)[present].first().rename(columns=_HELDOUT), heldout.add_prefix("held-out ")]
+        table = pd.concat(parts, axis=1)
+        index = [(c, t) for c in _order(group.criterion, PAPER_CRITERIA) for t in _order(group.task, PAPER_TASKS)
+                 if (c, t) in table.index]
+        tables[robot] = table.loc[index]
+    return tables
+
+
+def formatted_cells(table: pd.DataFrame, marked: Collection[tuple[str, str, str]] = ()) -> pd.DataFrame:
+    """A (criterion, task)-indexed table as text: criterion and task columns, questions as an integer, KLs to 4
+    decimals, missing ones n/a, `marked` (criterion, task, column) cells with a ``*`` (not converged)."""
+    rows = [{"criterion": criterion, "task": task,
+             **{c: str(int(row[c])) if c == "questions" else ("n/a" if pd.isna(row[c]) else
+                f"{row[c]:.4f}" + ("*" if (criterion, task, c) in marked else "")) for c in table.columns}}
+            for (criterion, task), row in table.iterrows()]
+    return pd.DataFrame(rows, columns=["criterion", "task", *table.columns])
+
+
+def to_markdown(table: pd.DataFrame, marked: Collection[tuple[str, str, str]] = ()) -> str:
+    """A (criterion, task)-indexed table as a GitHub markdown table (`formatted_cells`; no `tabulate` needed)."""
+    cells = formatted_cells(table, marked)
+    lines = ["| " + " | ".join(cells.columns) + " |", "|---|---|" + "---:|" * (len(cells.columns) - 2)]
+    lines += ["| " + " | ".join(row) + " |" for row in cells.itertuples(index=False)]
+    return "\n".join(lines)
