@@ -27,11 +27,28 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.learning.checkpoint import load_metric
 from metriclearn.projection import Projection, project
 
-__all__ = ["MetricLearnError", "MetricLearner", "PreferenceDataset", "Projection", "constraints", "data", "geometry",
-           "load_dataset", "load_metric", "model", "plots", "project", "questions", "robots"]
+__all__ = [
+    "MetricLearnError",
+    "MetricLearner",
+    "PreferenceDataset",
+    "Projection",
+    "constraints",
+    "data",
+    "geometry",
+    "load_dataset",
+    "load_metric",
+    "model",
+    "plots",
+    "project",
+    "questions",
+    "robots",
+]
 
 # Lightning and matplotlib stay out of `import metriclearn` (PEP 562): these load when first looked up.
-_ON_FIRST_USE = {"MetricLearner": ("metriclearn.learning.lightning", "MetricLearner"), "plots": ("metriclearn.plots", None)}
+_ON_FIRST_USE = {
+    "MetricLearner": ("metriclearn.learning.lightning", "MetricLearner"),
+    "plots": ("metriclearn.plots", None),
+}
 
 
 def __getattr__(name: str):

@@ -26,7 +26,6 @@ class MetricLearnError(ValueError):
     """
 
 
-
 @contextlib.contextmanager
 def command_line_errors() -> Iterator[None]:
     """A MetricLearnError, or an OSError about a file the command was given (unwritable, missing), ends the command

@@ -55,14 +55,14 @@ from scipy.optimize import minimize  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from metriclearn import robots  # noqa: E402
-from metriclearn.simulation import ground_truth
-from metriclearn.learning.batched_fit import fit_batched  # noqa: E402
-from metriclearn.model.choice_model import choice_probabilities  # noqa: E402
 from metriclearn.data import PreferenceDataset, load_dataset  # noqa: E402
 from metriclearn.evaluation.bootstrap import resample_participants  # noqa: E402
+from metriclearn.learning.batched_fit import fit_batched  # noqa: E402
 from metriclearn.learning.fit_checks import stationarity_residual  # noqa: E402
+from metriclearn.model.choice_model import choice_probabilities  # noqa: E402
 from metriclearn.model.metrics import build_metric  # noqa: E402
 from metriclearn.model.objective import kl_divergence  # noqa: E402
+from metriclearn.simulation import ground_truth
 from metriclearn.simulation.simulate import metric_from  # noqa: E402
 
 DATASET = Path(__file__).resolve().parents[1] / "datasets" / "planar3_sim"  # the repository's, wherever the run starts
@@ -114,13 +114,18 @@ def scipy_fits(objective: ScipyObjective, batches: list[dict[str, torch.Tensor]]
     """One L-BFGS-B fit per replicate, from 0."""
     results = []
     for batch in batches:
-        results.append(minimize(objective, np.zeros(objective.size), args=(batch,), jac=True, method="L-BFGS-B",
-                                options=SCIPY_OPTIONS))
+        results.append(
+            minimize(
+                objective, np.zeros(objective.size), args=(batch,), jac=True, method="L-BFGS-B", options=SCIPY_OPTIONS
+            )
+        )
         progress.update()
     return results
 
 
-def optima(objective: ScipyObjective, results: list, batches: list[dict[str, torch.Tensor]]) -> tuple[torch.Tensor, torch.Tensor]:
+def optima(
+    objective: ScipyObjective, results: list, batches: list[dict[str, torch.Tensor]]
+) -> tuple[torch.Tensor, torch.Tensor]:
     """The KL (B,) and M (B, d, d) where the SciPy fits stopped."""
     kl, matrices = [], []
     with torch.no_grad():
@@ -137,32 +142,52 @@ def report_agreement(fit, results, kl, matrices, batches, continuous) -> None:
     difference = (fit.matrices - matrices).abs().amax((-2, -1))
     low, high = AGREEMENT
     print("\nagreement at the optima (fit_batched vs scipy), over the replicates:")
-    print(f"  KL, relative difference: max {relative.max().item():.2e}; over {low:g}: {int((relative > low).sum())}, "
-          f"over {high:g}: {int((relative > high).sum())}")
-    print(f"  M, max |difference|:     max {difference.max().item():.2e}; over {low:g}: {int((difference > low).sum())}, "
-          f"over {high:g}: {int((difference > high).sum())}")
-    saturated = [int((x.abs().amax(-1) > SATURATED).sum()) for x in (fit.parameters, torch.from_numpy(np.stack([r.x for r in results])))]
-    print(f"  optima with a raw parameter beyond {SATURATED:g} (on a tanh plateau: M barely moves with it, so M is "
-          f"determined there only up to that flat direction): {saturated[0]} (fit_batched), {saturated[1]} (scipy)")
+    print(
+        f"  KL, relative difference: max {relative.max().item():.2e}; over {low:g}: {int((relative > low).sum())}, "
+        f"over {high:g}: {int((relative > high).sum())}"
+    )
+    print(
+        f"  M, max |difference|:     max {difference.max().item():.2e}; over {low:g}: {int((difference > low).sum())}, "
+        f"over {high:g}: {int((difference > high).sum())}"
+    )
+    saturated = [
+        int((x.abs().amax(-1) > SATURATED).sum())
+        for x in (fit.parameters, torch.from_numpy(np.stack([r.x for r in results])))
+    ]
+    print(
+        f"  optima with a raw parameter beyond {SATURATED:g} (on a tanh plateau: M barely moves with it, so M is "
+        f"determined there only up to that flat direction): {saturated[0]} (fit_batched), {saturated[1]} (scipy)"
+    )
     messages = collections.Counter(result.message for result in results)
     print("  scipy stopped by: " + "; ".join(f"{message!r} {count}" for message, count in messages.most_common()))
     apart = ((relative > low) | (difference > high)).nonzero().flatten().tolist()
     if not apart:
         print(f"  both reach the same optimum on every replicate (KL within {low:g}, M within {high:g})")
         return
-    print(f"  replicates apart (KL over {low:g} relative or M over {high:g}): {len(apart)}; at each, the stationarity "
-          "residual in M (fit_checks; 0 at an optimum) and the largest |raw parameter|:")
+    print(
+        f"  replicates apart (KL over {low:g} relative or M over {high:g}): {len(apart)}; at each, the stationarity "
+        "residual in M (fit_checks; 0 at an optimum) and the largest |raw parameter|:"
+    )
     for b in apart:
-        residuals = [stationarity_residual(m, batches[b], continuous, FAMILY, NORMALIZATION) for m in (fit.matrices[b], matrices[b])]
+        residuals = [
+            stationarity_residual(m, batches[b], continuous, FAMILY, NORMALIZATION)
+            for m in (fit.matrices[b], matrices[b])
+        ]
         lower = "fit_batched" if fit.kl[b] < kl[b] else "scipy"
-        print(f"    #{b}: KL {fit.kl[b].item():.10g} (batched) vs {kl[b].item():.10g} (scipy), lower: {lower}; |dM| {difference[b].item():.1e}; "
-              f"residual {residuals[0]:.1e} vs {residuals[1]:.1e}; |theta| {fit.parameters[b].abs().max().item():.1f} vs "
-              f"{np.abs(results[b].x).max():.1f}; scipy: {results[b].message}")
+        print(
+            f"    #{b}: KL {fit.kl[b].item():.10g} (batched) vs {kl[b].item():.10g} (scipy), lower: {lower}; |dM| {difference[b].item():.1e}; "
+            f"residual {residuals[0]:.1e} vs {residuals[1]:.1e}; |theta| {fit.parameters[b].abs().max().item():.1f} vs "
+            f"{np.abs(results[b].x).max():.1f}; scipy: {results[b].message}"
+        )
     higher = [b for b in apart if bool(fit.kl[b] < kl[b])]
     stalled = [b for b in higher if np.abs(results[b].x).max() > SATURATED]
     print(f"  scipy ends higher on {len(higher)} of them, fit_batched on {len(apart) - len(higher)}", end="")
-    print(f"; on {len(stalled)} of scipy's, with a raw parameter beyond {SATURATED:g} (a tanh plateau, where the loss "
-          "is flat in it): scipy stopped early there" if stalled else "")
+    print(
+        f"; on {len(stalled)} of scipy's, with a raw parameter beyond {SATURATED:g} (a tanh plateau, where the loss "
+        "is flat in it): scipy stopped early there"
+        if stalled
+        else ""
+    )
 
 
 def timed_batched(questions: dict[str, torch.Tensor], probs: torch.Tensor, continuous: list[bool]):
@@ -181,8 +206,10 @@ def bootstrap(replicates: int, seed: int, rounds: int) -> float:
     """
     questions, probs, continuous, people = bootstrap_problems(replicates, seed)
     n, m = probs.shape[1:]
-    print(f"\n{replicates} participant-bootstrap replicates of {DATASET.name} ({CRITERION}, {TASK}: {n} questions x {m} choices, "
-          f"{people} participants), family {FAMILY}, normalization {NORMALIZATION}, seed {seed}")
+    print(
+        f"\n{replicates} participant-bootstrap replicates of {DATASET.name} ({CRITERION}, {TASK}: {n} questions x {m} choices, "
+        f"{people} participants), family {FAMILY}, normalization {NORMALIZATION}, seed {seed}"
+    )
     timed_batched(questions, probs[:2], continuous)  # first-call costs (vmap, lazy imports) are not the fit's
     objective = ScipyObjective(continuous)
     batches = [{"start": questions["start"], "choices": questions["choices"], "probs": p} for p in probs]
@@ -197,25 +224,37 @@ def bootstrap(replicates: int, seed: int, rounds: int) -> float:
     fit = batched[-1][2]
     seconds, cpu = (sum(x[k] for x in loop) for k in (0, 1))
     batched_wall, batched_cpu = (float(np.median([x[k] for x in batched])) for k in (0, 1))
-    print("  round   fit_batched s (all replicates)   scipy s (its chunk)   fits   ratio (scipy per replicate / batched)")
+    print(
+        "  round   fit_batched s (all replicates)   scipy s (its chunk)   fits   ratio (scipy per replicate / batched)"
+    )
     ratios = []
     for k, (chunk, (chunk_seconds, _)) in enumerate(zip(chunks, loop)):
         ratios.append(chunk_seconds * replicates / len(chunk) / ((batched[k][0] + batched[k + 1][0]) / 2))
-        print(f"  {k + 1:5d}   {batched[k][0]:8.2f} before, {batched[k + 1][0]:8.2f} after   {chunk_seconds:10.2f}   {len(chunk):5d}   "
-              f"{ratios[-1]:6.1f}x")
+        print(
+            f"  {k + 1:5d}   {batched[k][0]:8.2f} before, {batched[k + 1][0]:8.2f} after   {chunk_seconds:10.2f}   {len(chunk):5d}   "
+            f"{ratios[-1]:6.1f}x"
+        )
     if max(ratios) > DRIFT * min(ratios):
-        print(f"  the rounds' ratios differ by more than {DRIFT:g}x: the machine's load changed during the run, rerun it on a quiet one")
+        print(
+            f"  the rounds' ratios differ by more than {DRIFT:g}x: the machine's load changed during the run, rerun it on a quiet one"
+        )
     iterations = np.array([result.nit for result in results])
     evaluations = np.array([result.nfev for result in results])
     print("  method                    wall s   CPU s   per fit   iterations mean / max   converged")
-    print(f"  fit_batched, one call   {batched_wall:8.2f} {batched_cpu:7.2f}  {1e3 * batched_wall / replicates:6.2f} ms   "
-          f"{fit.iterations.double().mean().item():6.1f} / {fit.iterations.max().item():3d}          "
-          f"{int(fit.converged.sum())}/{replicates} (median of {len(batched)} timings)")
-    print(f"  scipy L-BFGS-B loop     {seconds:8.2f} {cpu:7.2f}  {1e3 * seconds / replicates:6.2f} ms   "
-          f"{iterations.mean():6.1f} / {iterations.max():3d}          {sum(r.success for r in results)}/{replicates} "
-          f"(its own tests; {evaluations.mean():.1f} evaluations per fit)")
-    print(f"  CPU seconds, scipy loop / fit_batched: {cpu / batched_cpu:.1f}x (with one thread, less sensitive to other "
-          "processes than wall time)")
+    print(
+        f"  fit_batched, one call   {batched_wall:8.2f} {batched_cpu:7.2f}  {1e3 * batched_wall / replicates:6.2f} ms   "
+        f"{fit.iterations.double().mean().item():6.1f} / {fit.iterations.max().item():3d}          "
+        f"{int(fit.converged.sum())}/{replicates} (median of {len(batched)} timings)"
+    )
+    print(
+        f"  scipy L-BFGS-B loop     {seconds:8.2f} {cpu:7.2f}  {1e3 * seconds / replicates:6.2f} ms   "
+        f"{iterations.mean():6.1f} / {iterations.max():3d}          {sum(r.success for r in results)}/{replicates} "
+        f"(its own tests; {evaluations.mean():.1f} evaluations per fit)"
+    )
+    print(
+        f"  CPU seconds, scipy loop / fit_batched: {cpu / batched_cpu:.1f}x (with one thread, less sensitive to other "
+        "processes than wall time)"
+    )
     kl, matrices = optima(objective, results, batches)
     report_agreement(fit, results, kl, matrices, batches, continuous)
     return seconds / batched_wall
@@ -234,7 +273,9 @@ def simulated_problems(robot_name: str, questions: int, problems: int, seed: int
     return robot, start, choices, counts / ANSWERS_PER_QUESTION
 
 
-def timed_fit(robot, family: str, start: torch.Tensor, choices: torch.Tensor, probs: torch.Tensor) -> tuple[float, object]:
+def timed_fit(
+    robot, family: str, start: torch.Tensor, choices: torch.Tensor, probs: torch.Tensor
+) -> tuple[float, object]:
     begin = time.perf_counter()
     fit = fit_batched(family, robot.dof, start, choices, probs, continuous=robot.continuous.tolist())
     return time.perf_counter() - begin, fit
@@ -243,8 +284,10 @@ def timed_fit(robot, family: str, start: torch.Tensor, choices: torch.Tensor, pr
 def scaling(sizes: list[int], problems: int, seed: int) -> dict[tuple[str, str], tuple[float, float]]:
     """Part 2: seconds by questions and dof; returns per case the seconds per problem of B problems at once
     and of single fits (B = 1) of the first `SINGLES` of the same problems."""
-    print(f"\nfit_batched by questions and dof (simulated: {ANSWERS_PER_QUESTION} answers per question from the "
-          f"{CRITERION}/{TASK} population metric, {CHOICES} choices)")
+    print(
+        f"\nfit_batched by questions and dof (simulated: {ANSWERS_PER_QUESTION} answers per question from the "
+        f"{CRITERION}/{TASK} population metric, {CHOICES} choices)"
+    )
     print("  robot    family     d   P   questions     B    seconds   iterations mean / max   converged")
     per_problem = {}
     for robot_name, family in SCALING_CASES:
@@ -253,9 +296,11 @@ def scaling(sizes: list[int], problems: int, seed: int) -> dict[tuple[str, str],
             robot, start, choices, probs = simulated_problems(robot_name, questions, count, seed)
             seconds, fit = timed_fit(robot, family, start, choices, probs)
             d, p = fit.matrices.shape[-1], fit.parameters.shape[-1]
-            print(f"  {robot_name:8s} {family:9s} {d:2d}  {p:2d}  {questions:10,d}  {count:4d}  {seconds:9.3f}   "
-                  f"{fit.iterations.double().mean().item():6.1f} / {fit.iterations.max().item():3d}          "
-                  f"{fit.converged.double().mean().item():6.1%}")
+            print(
+                f"  {robot_name:8s} {family:9s} {d:2d}  {p:2d}  {questions:10,d}  {count:4d}  {seconds:9.3f}   "
+                f"{fit.iterations.double().mean().item():6.1f} / {fit.iterations.max().item():3d}          "
+                f"{fit.converged.double().mean().item():6.1%}"
+            )
         singles = [timed_fit(robot, family, start, choices, probs[b : b + 1])[0] for b in range(min(SINGLES, problems))]
         per_problem[(robot_name, family)] = (seconds / problems, float(np.mean(singles)))
     return per_problem
@@ -263,23 +308,31 @@ def scaling(sizes: list[int], problems: int, seed: int) -> dict[tuple[str, str],
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--replicates", type=int, default=None, help="bootstrap replicates (default 1000; 8 with --quick)")
+    parser.add_argument(
+        "--replicates", type=int, default=None, help="bootstrap replicates (default 1000; 8 with --quick)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the replicates and the simulated questions")
-    parser.add_argument("--threads", type=int, default=2, help="torch threads for every fit (default 2, the machine's cores)")
+    parser.add_argument(
+        "--threads", type=int, default=2, help="torch threads for every fit (default 2, the machine's cores)"
+    )
     parser.add_argument("--quick", action="store_true", help="a smoke test: 8 replicates, 100 questions, B = 2")
     args = parser.parse_args()
     if args.replicates is None:
         args.replicates = 8 if args.quick else 1000
     sizes, problems = ([100], 2) if args.quick else ([100, 1_000, 10_000, 100_000], 100)
     torch.set_num_threads(args.threads)
-    print(f"torch {torch.__version__}, {os.cpu_count()} CPUs, {torch.get_num_threads()} torch threads, OPENBLAS_NUM_THREADS="
-          f"{os.environ.get('OPENBLAS_NUM_THREADS')}; load average {os.getloadavg()[0]:.2f} at start (timings need a quiet machine)")
+    print(
+        f"torch {torch.__version__}, {os.cpu_count()} CPUs, {torch.get_num_threads()} torch threads, OPENBLAS_NUM_THREADS="
+        f"{os.environ.get('OPENBLAS_NUM_THREADS')}; load average {os.getloadavg()[0]:.2f} at start (timings need a quiet machine)"
+    )
     ratio = bootstrap(args.replicates, args.seed, 1 if args.quick else ROUNDS)
     per_problem = scaling(sizes, problems, args.seed)
     print("\nratios measured in this run:")
     for (robot_name, family), (together, alone) in per_problem.items():
-        print(f"  {robot_name} {family}, {sizes[0]} questions: B = {problems} at once {1e3 * together:.1f} ms per problem, "
-              f"single fits of {min(SINGLES, problems)} of them {1e3 * alone:.1f} ms each: {alone / together:.1f}x")
+        print(
+            f"  {robot_name} {family}, {sizes[0]} questions: B = {problems} at once {1e3 * together:.1f} ms per problem, "
+            f"single fits of {min(SINGLES, problems)} of them {1e3 * alone:.1f} ms each: {alone / together:.1f}x"
+        )
     print(f"batched vs scipy loop: {ratio:.1f}x")
 
 

@@ -37,8 +37,9 @@ print(json.dumps({{"peak_mb": (resource.getrusage(resource.RUSAGE_SELF).ru_maxrs
 
 
 def measure(robot: str, n: int, way: str) -> dict:
-    result = subprocess.run([sys.executable, "-c", PROGRAM.format(way=way), robot, str(n)], capture_output=True, text=True,
-                            check=True)
+    result = subprocess.run(
+        [sys.executable, "-c", PROGRAM.format(way=way), robot, str(n)], capture_output=True, text=True, check=True
+    )
     return json.loads(result.stdout.strip().splitlines()[-1])
 
 
@@ -55,8 +56,10 @@ def main() -> None:
     print("| way | peak memory above the configurations | seconds |\n|---|---:|---:|")
     for name, row in rows.items():
         print(f"| {name} | {row['peak_mb']:,.0f} MB | {row['seconds']:.2f} |")
-    print(f"\nchunked / one call: memory {chunked['peak_mb'] / whole['peak_mb']:.3f}x, time "
-          f"{chunked['seconds'] / whole['seconds']:.2f}x")
+    print(
+        f"\nchunked / one call: memory {chunked['peak_mb'] / whole['peak_mb']:.3f}x, time "
+        f"{chunked['seconds'] / whole['seconds']:.2f}x"
+    )
 
 
 if __name__ == "__main__":

@@ -58,12 +58,12 @@ from scipy.optimize import minimize
 from tqdm import tqdm
 
 import metriclearn
-from metriclearn.model.choice_model import squared_distance
 from metriclearn.constraints import EndEffectorPosition
-from metriclearn.projection.quality_matched import quality_matched_ratio, starts_to_match
 from metriclearn.constraints.clearance import Clearance
-from metriclearn.robots.kinematics import serial_joints
 from metriclearn.geometry.scene import SCENES
+from metriclearn.model.choice_model import squared_distance
+from metriclearn.projection.quality_matched import quality_matched_ratio, starts_to_match
+from metriclearn.robots.kinematics import serial_joints
 
 FEASIBLE_TOL = 1e-8
 OPTIMUM_RTOL = 1e-6
@@ -98,7 +98,11 @@ def wrapped_cost(robot, metric, q_start, q) -> torch.Tensor:
 
 
 def feasible(robot, q, target) -> torch.Tensor:
-    return ((robot.end_effector(q) - target).norm(dim=-1) <= FEASIBLE_TOL) & robot.within_limits(q) & torch.isfinite(q).all(-1)
+    return (
+        ((robot.end_effector(q) - target).norm(dim=-1) <= FEASIBLE_TOL)
+        & robot.within_limits(q)
+        & torch.isfinite(q).all(-1)
+    )
 
 
 class NumpyChain:
@@ -130,7 +134,12 @@ def run_slsqp(robot, metric, q_start, target) -> torch.Tensor:
     periodic = robot.continuous.numpy()
     bounds = [(None, None) if p else (float(lo), float(hi)) for p, lo, hi in zip(periodic, robot.lower, robot.upper)]
     out = []
-    for m, q0, t in tqdm(zip(metric.numpy(), q_start.numpy(), target.numpy()), total=len(q_start), desc=f"{robot.name} SLSQP", leave=False):
+    for m, q0, t in tqdm(
+        zip(metric.numpy(), q_start.numpy(), target.numpy()),
+        total=len(q_start),
+        desc=f"{robot.name} SLSQP",
+        leave=False,
+    ):
 
         def wrap(e, q0=q0):
             return np.where(periodic, (e + math.pi) % (2 * math.pi) - math.pi, e)
@@ -207,7 +216,18 @@ def beyond_reach_targets(robot, target: torch.Tensor, fraction: float, seed: int
     return torch.where(moved[:, None], far, target), moved
 
 
-def timings(robot, metric, q_start, target, n_slsqp: int, starts: list[int], rounds: int, threads: int, unreachable: float, seed: int) -> dict:
+def timings(
+    robot,
+    metric,
+    q_start,
+    target,
+    n_slsqp: int,
+    starts: list[int],
+    rounds: int,
+    threads: int,
+    unreachable: float,
+    seed: int,
+) -> dict:
     """Every timed run: project and SLSQP alternating for `rounds` rounds, project with other
     n_starts (jaco7), and project with a fraction of the targets beyond reach. Answers are
     deterministic, so a second call (under load) times the same work."""
@@ -217,7 +237,11 @@ def timings(robot, metric, q_start, target, n_slsqp: int, starts: list[int], rou
     # other: this machine's speed drifts by up to 2x within one run.
     seconds, slsqp_parts, slsqp_seconds, ratios = [], [], 0.0, []
     for i, part in enumerate(c for c in torch.arange(n_slsqp).tensor_split(rounds) if len(c)):
-        ours, t_ours = timed(lambda i=i: metriclearn.project(robot, metric, q_start, EndEffectorPosition(target), progress=i == 0, threads=threads))
+        ours, t_ours = timed(
+            lambda i=i: metriclearn.project(
+                robot, metric, q_start, EndEffectorPosition(target), progress=i == 0, threads=threads
+            )
+        )
         got, t_slsqp = timed(lambda part=part: run_slsqp(robot, metric[part], q_start[part], target[part]))
         seconds.append(t_ours / n)
         slsqp_parts.append(got)
@@ -225,30 +249,61 @@ def timings(robot, metric, q_start, target, n_slsqp: int, starts: list[int], rou
         ratios.append((t_slsqp / len(part)) / (t_ours / n))
     variants = {}  # the multi-start trade-off: fewer or more starts than the default
     for k in starts if robot.name == "jaco7" else []:
-        variants[k] = timed(lambda k=k: metriclearn.project(robot, metric, q_start, EndEffectorPosition(target), n_starts=k, threads=threads))
+        variants[k] = timed(
+            lambda k=k: metriclearn.project(
+                robot, metric, q_start, EndEffectorPosition(target), n_starts=k, threads=threads
+            )
+        )
     mixed = None
     if unreachable > 0:
         far, moved = beyond_reach_targets(robot, target, unreachable, seed + 2)
-        answer, t_mixed = timed(lambda: metriclearn.project(robot, metric, q_start, EndEffectorPosition(far), threads=threads))
+        answer, t_mixed = timed(
+            lambda: metriclearn.project(robot, metric, q_start, EndEffectorPosition(far), threads=threads)
+        )
         mixed = (far, moved, answer, t_mixed)
-    return {"ours": ours, "seconds": statistics.median(seconds), "ratios": ratios, "slsqp": torch.cat(slsqp_parts),
-            "slsqp_seconds": slsqp_seconds / n_slsqp, "variants": variants, "mixed": mixed}
+    return {
+        "ours": ours,
+        "seconds": statistics.median(seconds),
+        "ratios": ratios,
+        "slsqp": torch.cat(slsqp_parts),
+        "slsqp_seconds": slsqp_seconds / n_slsqp,
+        "variants": variants,
+        "mixed": mixed,
+    }
 
 
-def bench(robot_name: str, n: int, n_slsqp: int, n_ik: int, n_reference: int, retries: int, seed: int, starts: list[int], rounds: int,
-          threads: int, unreachable: float, load: bool) -> list[str]:
+def bench(
+    robot_name: str,
+    n: int,
+    n_slsqp: int,
+    n_ik: int,
+    n_reference: int,
+    retries: int,
+    seed: int,
+    starts: list[int],
+    rounds: int,
+    threads: int,
+    unreachable: float,
+    load: bool,
+) -> list[str]:
     robot = metriclearn.robots.load(robot_name)
     metric, q_start, target = random_problems(robot, n, seed)
     runs = {"quiet": timings(robot, metric, q_start, target, n_slsqp, starts, rounds, threads, unreachable, seed)}
     if load:
         with busy_core():
-            runs["loaded"] = timings(robot, metric, q_start, target, n_slsqp, starts, rounds, threads, unreachable, seed)
+            runs["loaded"] = timings(
+                robot, metric, q_start, target, n_slsqp, starts, rounds, threads, unreachable, seed
+            )
     quiet = runs["quiet"]
     ours = quiet["ours"]
     sub = slice(0, n_slsqp)
     rows = {"metriclearn.project": (ours.q, slice(None), {k: r["seconds"] for k, r in runs.items()})}
     for k, (variant, _) in quiet["variants"].items():
-        rows[f"metriclearn.project, n_starts={k}"] = (variant.q, slice(None), {name: r["variants"][k][1] / n for name, r in runs.items()})
+        rows[f"metriclearn.project, n_starts={k}"] = (
+            variant.q,
+            slice(None),
+            {name: r["variants"][k][1] / n for name, r in runs.items()},
+        )
     rows["SLSQP from q_start"] = (quiet["slsqp"], sub, {k: r["slsqp_seconds"] for k, r in runs.items()})
     ik_sub = slice(0, n_ik)
     ik, t_ik = timed(lambda: run_pk_ik(robot, metric[ik_sub], q_start[ik_sub], target[ik_sub], retries, seed + 1))
@@ -262,13 +317,25 @@ def bench(robot_name: str, n: int, n_slsqp: int, n_ik: int, n_reference: int, re
         best = torch.minimum(best, torch.where(dense.feasible, dense.cost, torch.inf))
     else:
         ref = slice(0, n_reference)
-        reference = metriclearn.project(robot, metric[ref], q_start[ref], EndEffectorPosition(target[ref]), n_starts=512, progress=True)
+        reference = metriclearn.project(
+            robot, metric[ref], q_start[ref], EndEffectorPosition(target[ref]), n_starts=512, progress=True
+        )
         best[ref] = torch.minimum(best[ref], torch.where(reference.feasible, reference.cost, torch.inf))
-        for label, result in [("metriclearn.project", ours)] + [(f"n_starts={k}", v) for k, (v, _) in quiet["variants"].items()]:
-            agree = (result.cost[ref] <= reference.cost[ref] * (1 + OPTIMUM_RTOL) + 1e-12)[reference.feasible].float().mean()
-            extra.append(f"- {label}: agreement with a 512-start search on the first {n_reference} problems: {100 * float(agree):.2f}%")
+        for label, result in [("metriclearn.project", ours)] + [
+            (f"n_starts={k}", v) for k, (v, _) in quiet["variants"].items()
+        ]:
+            agree = (
+                (result.cost[ref] <= reference.cost[ref] * (1 + OPTIMUM_RTOL) + 1e-12)[reference.feasible]
+                .float()
+                .mean()
+            )
+            extra.append(
+                f"- {label}: agreement with a 512-start search on the first {n_reference} problems: {100 * float(agree):.2f}%"
+            )
     residual = (robot.end_effector(ours.q) - target).norm(dim=-1)[ours.feasible].max()
-    extra.append(f"- metriclearn.project: largest end-effector residual {float(residual):.1e} m; infeasible {int((~ours.feasible).sum())} of {n}")
+    extra.append(
+        f"- metriclearn.project: largest end-effector residual {float(residual):.1e} m; infeasible {int((~ours.feasible).sum())} of {n}"
+    )
     for name, run in runs.items():
         ratios = run["ratios"]
         extra.append(
@@ -292,26 +359,43 @@ def bench(robot_name: str, n: int, n_slsqp: int, n_ik: int, n_reference: int, re
 
     names = list(runs)
     header = " | ".join(f"{name}: problems/s | vs SLSQP | vs k x SLSQP" for name in names)
-    lines = [f"### {robot_name} ({n} problems; SLSQP on {n_slsqp}, IK on {n_ik}; project on {threads} torch thread(s))", "",
-             f"| method | feasible | at best known optimum | SLSQP starts to match (k) | {header} |",
-             "|---|---|---|---|" + "---|---|---|" * len(names)]
+    lines = [
+        f"### {robot_name} ({n} problems; SLSQP on {n_slsqp}, IK on {n_ik}; project on {threads} torch thread(s))",
+        "",
+        f"| method | feasible | at best known optimum | SLSQP starts to match (k) | {header} |",
+        "|---|---|---|---|" + "---|---|---|" * len(names),
+    ]
     summary = {}
     for name, (q, where, seconds) in rows.items():
         ok = feasible(robot, q, target[where])
         cost = torch.where(ok, wrapped_cost(robot, metric[where], q_start[where], q), torch.inf)
         at_best = cost <= best[where] * (1 + OPTIMUM_RTOL) + 1e-12
-        summary[name] = (float(ok.double().mean()), float(at_best.double().mean()), len(at_best), {k: 1 / t for k, t in seconds.items()})
+        summary[name] = (
+            float(ok.double().mean()),
+            float(at_best.double().mean()),
+            len(at_best),
+            {k: 1 / t for k, t in seconds.items()},
+        )
     _, p_slsqp, _, slsqp_rates = summary["SLSQP from q_start"]
     for name, (ok, at_best, count, rates) in summary.items():
         k = starts_to_match(p_slsqp, at_best, count) if name.startswith("metriclearn.project") else None
-        cells = [f"{100 * ok:.2f}%", f"{100 * at_best:.2f}%", "" if k is None else "inf (SLSQP never reaches it)" if math.isinf(k) else f"{k:,.0f}"]
+        cells = [
+            f"{100 * ok:.2f}%",
+            f"{100 * at_best:.2f}%",
+            "" if k is None else "inf (SLSQP never reaches it)" if math.isinf(k) else f"{k:,.0f}",
+        ]
         for run in names:
             if run not in rates:
                 cells += ["", "", ""]
                 continue
             rate, slsqp_rate = rates[run], slsqp_rates[run]
-            matched = "" if k is None else "inf" if math.isinf(k) else \
-                f"{quality_matched_ratio(k, seconds_per_problem=1 / rate, seconds_per_start=1 / slsqp_rate):,.1f}x"
+            matched = (
+                ""
+                if k is None
+                else "inf"
+                if math.isinf(k)
+                else f"{quality_matched_ratio(k, seconds_per_problem=1 / rate, seconds_per_start=1 / slsqp_rate):,.1f}x"
+            )
             cells += [f"{rate:,.0f}", f"{rate / slsqp_rate:,.1f}x", matched]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return lines + [""] + extra + [""]
@@ -324,7 +408,10 @@ def shelf_problems(n: int, seed: int):
     rule = Clearance(robot, shelf)
     g = torch.Generator().manual_seed(seed)
     starts = torch.cat([q[~rule.collides(q)] for q in (robot.sample(n, g) for _ in range(4))])[:n]
-    low, high = torch.tensor([0.62, -0.26, 0.1], dtype=torch.float64), torch.tensor([0.9, 0.26, 0.72], dtype=torch.float64)
+    low, high = (
+        torch.tensor([0.62, -0.26, 0.1], dtype=torch.float64),
+        torch.tensor([0.9, 0.26, 0.72], dtype=torch.float64),
+    )
     points = low + torch.rand(8 * n, 3, generator=g, dtype=torch.float64) * (high - low)
     room = torch.stack([o.signed_distance(points) for o in shelf.obstacles], -1).amin(-1)
     targets = points[room > 0.04][:n]
@@ -344,16 +431,27 @@ def run_slsqp_clear(robot, rule, metric, q_start, target) -> torch.Tensor:
         return h[0].numpy(), dh[0].numpy()
 
     out = []
-    for m, q0, t in tqdm(zip(metric.numpy(), q_start.numpy(), target.numpy()), total=len(q_start), desc="jaco7 SLSQP, collision-free", leave=False):
+    for m, q0, t in tqdm(
+        zip(metric.numpy(), q_start.numpy(), target.numpy()),
+        total=len(q_start),
+        desc="jaco7 SLSQP, collision-free",
+        leave=False,
+    ):
 
         def wrap(e, q0=q0):
             return np.where(periodic, (e + math.pi) % (2 * math.pi) - math.pi, e)
 
         result = minimize(
-            lambda q, m=m, q0=q0: float(wrap(q - q0) @ m @ wrap(q - q0)), q0, jac=lambda q, m=m, q0=q0: 2 * m @ wrap(q - q0),
-            method="SLSQP", bounds=bounds, options={"ftol": 1e-10, "maxiter": 200},
-            constraints=[{"type": "eq", "fun": lambda q, t=t: chain(q)[0] - t, "jac": lambda q: chain(q)[1]},
-                         {"type": "ineq", "fun": lambda q: clearance(q)[0], "jac": lambda q: clearance(q)[1]}],
+            lambda q, m=m, q0=q0: float(wrap(q - q0) @ m @ wrap(q - q0)),
+            q0,
+            jac=lambda q, m=m, q0=q0: 2 * m @ wrap(q - q0),
+            method="SLSQP",
+            bounds=bounds,
+            options={"ftol": 1e-10, "maxiter": 200},
+            constraints=[
+                {"type": "eq", "fun": lambda q, t=t: chain(q)[0] - t, "jac": lambda q: chain(q)[1]},
+                {"type": "ineq", "fun": lambda q: clearance(q)[0], "jac": lambda q: clearance(q)[1]},
+            ],
         )
         out.append(result.x)
     return torch.from_numpy(np.array(out))
@@ -365,31 +463,51 @@ def collision_bench(n: int, n_reference: int, n_slsqp: int, seed: int) -> list[s
     robot, shelf, rule, metric, q_start, target = shelf_problems(n, seed)
     task = EndEffectorPosition(target)
     warm = slice(0, 8)  # the reach table and the caches are built once, before any timing
-    metriclearn.project(robot, metric[warm], q_start[warm], EndEffectorPosition(target[warm]), collision_free=True, scene=shelf)
+    metriclearn.project(
+        robot, metric[warm], q_start[warm], EndEffectorPosition(target[warm]), collision_free=True, scene=shelf
+    )
     # The unconstrained solve is timed before and after the collision-free one and the ratio taken
     # against their mean: the machine's speed drifts within a run.
     free, t_before = timed(lambda: metriclearn.project(robot, metric, q_start, task, progress=True))
-    clear, t_clear = timed(lambda: metriclearn.project(robot, metric, q_start, task, collision_free=True, scene=shelf, progress=True))
+    clear, t_clear = timed(
+        lambda: metriclearn.project(robot, metric, q_start, task, collision_free=True, scene=shelf, progress=True)
+    )
     _, t_after = timed(lambda: metriclearn.project(robot, metric, q_start, task, progress=True))
     t_free = (t_before + t_after) / 2
     hits = rule.collides(free.q) & free.feasible
     # Judged afresh: the target within FEASIBLE_TOL, the limits, and the scene's rule.
     wrong = clear.feasible & (~feasible(robot, clear.q, target) | rule.collides(clear.q))
     sub = slice(0, n_reference)
-    ref = metriclearn.project(robot, metric[sub], q_start[sub], EndEffectorPosition(target[sub]), collision_free=True, scene=shelf, n_starts=512, progress=True)
+    ref = metriclearn.project(
+        robot,
+        metric[sub],
+        q_start[sub],
+        EndEffectorPosition(target[sub]),
+        collision_free=True,
+        scene=shelf,
+        n_starts=512,
+        progress=True,
+    )
     agree = (clear.cost[sub] <= ref.cost * (1 + OPTIMUM_RTOL)) & clear.feasible[sub] | ~ref.feasible
     few = slice(0, n_slsqp)
     sq, t_sq = timed(lambda: run_slsqp_clear(robot, rule, metric[few], q_start[few], target[few]))
     sq_ok = feasible(robot, sq, target[few]) & (rule(sq) >= -1e-9)
     sq_cost = torch.where(sq_ok, wrapped_cost(robot, metric[few], q_start[few], sq), torch.inf)
     best = torch.minimum(torch.where(clear.feasible[few], clear.cost[few], torch.inf), sq_cost)
-    best[: min(n_slsqp, n_reference)] = torch.minimum(best[: min(n_slsqp, n_reference)], torch.where(ref.feasible, ref.cost, torch.inf)[: min(n_slsqp, n_reference)])
+    best[: min(n_slsqp, n_reference)] = torch.minimum(
+        best[: min(n_slsqp, n_reference)], torch.where(ref.feasible, ref.cost, torch.inf)[: min(n_slsqp, n_reference)]
+    )
     at_best = lambda cost: (cost <= best * (1 + OPTIMUM_RTOL)).double().mean().item()  # noqa: E731
     ours_rate, sq_rate = at_best(torch.where(clear.feasible[few], clear.cost[few], torch.inf)), at_best(sq_cost)
     k = starts_to_match(sq_rate, ours_rate, n_slsqp)
     per_ours, per_sq = t_clear / n, t_sq / n_slsqp
     matched = "inf" if math.isinf(k) else f"{quality_matched_ratio(k, per_ours, per_sq):,.1f}x"
-    reasons = {text: int(count) for text, count in zip(metriclearn.projection.STATUS, torch.bincount(clear.status.flatten(), minlength=3).tolist())}
+    reasons = {
+        text: int(count)
+        for text, count in zip(
+            metriclearn.projection.STATUS, torch.bincount(clear.status.flatten(), minlength=3).tolist()
+        )
+    }
     return [
         f"jaco7 in the bookshelf: {n:,} problems (targets inside the compartments), {n_reference} with the 512-start reference, {n_slsqp} with SLSQP\n",
         "| | problems per s | feasible | colliding answers marked feasible | at best known optimum |",
@@ -415,14 +533,37 @@ def main() -> None:
     parser.add_argument("--slsqp", type=int, default=300, help="problems for SLSQP (a subset)")
     parser.add_argument("--ik", type=int, default=200, help="problems for pytorch-kinematics IK (a subset)")
     parser.add_argument("--reference", type=int, default=200, help="jaco7 problems for the 512-start reference")
-    parser.add_argument("--starts", type=int, nargs="*", default=[16, 48], help="jaco7: also run project with these n_starts")
+    parser.add_argument(
+        "--starts", type=int, nargs="*", default=[16, 48], help="jaco7: also run project with these n_starts"
+    )
     parser.add_argument("--retries", type=int, default=64, help="IK retries per problem")
-    parser.add_argument("--rounds", type=int, default=3, help="alternating timing rounds of metriclearn.project and SLSQP")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (metriclearn.project's `threads` option; its default is 1)")
-    parser.add_argument("--unreachable", type=float, default=0.3, help="also time project with this fraction of the targets beyond reach (0: not)")
-    parser.add_argument("--load", action="store_true", help="repeat the timings with another process spinning on one core, side by side")
-    parser.add_argument("--collision", type=int, nargs="?", const=10_000, default=0, metavar="N",
-                        help="instead: jaco7 in the bookshelf scene, N problems (10,000), collision-free against unconstrained")
+    parser.add_argument(
+        "--rounds", type=int, default=3, help="alternating timing rounds of metriclearn.project and SLSQP"
+    )
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch threads (metriclearn.project's `threads` option; its default is 1)",
+    )
+    parser.add_argument(
+        "--unreachable",
+        type=float,
+        default=0.3,
+        help="also time project with this fraction of the targets beyond reach (0: not)",
+    )
+    parser.add_argument(
+        "--load", action="store_true", help="repeat the timings with another process spinning on one core, side by side"
+    )
+    parser.add_argument(
+        "--collision",
+        type=int,
+        nargs="?",
+        const=10_000,
+        default=0,
+        metavar="N",
+        help="instead: jaco7 in the bookshelf scene, N problems (10,000), collision-free against unconstrained",
+    )
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     if args.rounds < 1:
@@ -432,14 +573,35 @@ def main() -> None:
     if not 0 <= args.unreachable < 1:
         parser.error(f"--unreachable {args.unreachable}: expected a fraction in [0, 1)")
     torch.set_num_threads(args.threads)
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, seed {args.seed}, {os.cpu_count()} cores{', loaded: one busy' if args.load else ''}\n")
+    print(
+        f"torch {torch.__version__}, {torch.get_num_threads()} threads, seed {args.seed}, {os.cpu_count()} cores{', loaded: one busy' if args.load else ''}\n"
+    )
     if args.collision:
-        print("\n".join(collision_bench(args.collision, min(args.reference, args.collision), min(args.slsqp, args.collision), args.seed)), flush=True)
+        print(
+            "\n".join(
+                collision_bench(
+                    args.collision, min(args.reference, args.collision), min(args.slsqp, args.collision), args.seed
+                )
+            ),
+            flush=True,
+        )
         return
     for name in args.robots:
         n = args.planar if name == "planar3" else args.jaco
-        lines = bench(name, n, min(args.slsqp, n), min(args.ik, n), min(args.reference, n), args.retries, args.seed, args.starts, args.rounds,
-                      args.threads, args.unreachable, args.load)
+        lines = bench(
+            name,
+            n,
+            min(args.slsqp, n),
+            min(args.ik, n),
+            min(args.reference, n),
+            args.retries,
+            args.seed,
+            args.starts,
+            args.rounds,
+            args.threads,
+            args.unreachable,
+            args.load,
+        )
         print("\n".join(lines), flush=True)
 
 

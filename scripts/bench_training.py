@@ -31,10 +31,10 @@ from hydra import compose, initialize_config_module
 from tqdm.auto import tqdm
 
 from metriclearn import robots
+from metriclearn.cli.train import CONFIG_PACKAGE, DATASETS_PACKAGE, run
 from metriclearn.learning.lightning import PreferenceDataModule
 from metriclearn.model.metrics import build_metric
 from metriclearn.model.objective import kl_divergence
-from metriclearn.cli.train import CONFIG_PACKAGE, DATASETS_PACKAGE, run
 
 DATASETS = ("planar3_sim", "jaco7_sim")
 FAMILIES = ("euclidean", "diagonal", "full")
@@ -57,9 +57,16 @@ def bare_lbfgs_fit(dataset: str, family: str, cfg) -> float:
     params = list(metric.parameters())
     if params:
         opt = cfg.optimizer
-        lbfgs = torch.optim.LBFGS(params, lr=opt.lr, max_iter=opt.max_iter, max_eval=2 * opt.max_iter,
-                                  tolerance_grad=opt.tolerance_grad, tolerance_change=opt.tolerance_change,
-                                  history_size=opt.history_size, line_search_fn="strong_wolfe")
+        lbfgs = torch.optim.LBFGS(
+            params,
+            lr=opt.lr,
+            max_iter=opt.max_iter,
+            max_eval=2 * opt.max_iter,
+            tolerance_grad=opt.tolerance_grad,
+            tolerance_change=opt.tolerance_change,
+            history_size=opt.history_size,
+            line_search_fn="strong_wolfe",
+        )
 
         def closure():
             lbfgs.zero_grad()
@@ -97,10 +104,18 @@ def time_grid(jobs: int, out: Path) -> float:
     """Wall seconds of the 48-run sweep through the console script on the joblib launcher."""
     script = shutil.which("metriclearn-train")
     command = [script] if script else [sys.executable, "-m", "metriclearn.cli.train"]
-    command += ["-m", f"dataset={','.join(DATASETS)}", f"metric={','.join(FAMILIES)}", f"criterion={','.join(CRITERIA)}",
-                f"task={','.join(TASKS)}", "hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}",
-                f"hydra.sweep.dir={out}", "trainer.enable_progress_bar=false"]
-    print("$ metriclearn-train " + " ".join(command[command.index("-m", 1 if script else 3):]), flush=True)
+    command += [
+        "-m",
+        f"dataset={','.join(DATASETS)}",
+        f"metric={','.join(FAMILIES)}",
+        f"criterion={','.join(CRITERIA)}",
+        f"task={','.join(TASKS)}",
+        "hydra/launcher=joblib",
+        f"hydra.launcher.n_jobs={jobs}",
+        f"hydra.sweep.dir={out}",
+        "trainer.enable_progress_bar=false",
+    ]
+    print("$ metriclearn-train " + " ".join(command[command.index("-m", 1 if script else 3) :]), flush=True)
     start = time.perf_counter()
     subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
     return time.perf_counter() - start
@@ -113,7 +128,9 @@ def main() -> None:
     parser.add_argument("--skip-grid", action="store_true", help="only time single fits")
     parser.add_argument("--out", type=Path, default=None, help="keep the grid's sweep directory here")
     args = parser.parse_args()
-    print(f"torch {torch.__version__}, {os.cpu_count()} CPUs, one torch thread per fit, datasets in {resources.files(DATASETS_PACKAGE)}")
+    print(
+        f"torch {torch.__version__}, {os.cpu_count()} CPUs, one torch thread per fit, datasets in {resources.files(DATASETS_PACKAGE)}"
+    )
     torch.set_num_threads(1)  # as metriclearn-train runs (conf: threads=1), for the bare loop too
     with tempfile.TemporaryDirectory() as tmp:
         fits = time_fits(args.repeats, Path(tmp))
@@ -128,8 +145,10 @@ def main() -> None:
     wall = time_grid(args.jobs, sweep)
     n = len(DATASETS) * len(FAMILIES) * len(CRITERIA) * len(TASKS)
     ideal = sum(fits[(d, f)][0] for d in DATASETS for f in FAMILIES) * len(CRITERIA) * len(TASKS) / args.jobs
-    print(f"\ngrid: {n} runs in {wall:.1f} s wall on {args.jobs} jobs (target <= 180 s: {'meets' if wall <= 180 else 'MISSES'}); "
-          f"ideal {ideal:.1f} s, ratio {wall / ideal:.2f}x")
+    print(
+        f"\ngrid: {n} runs in {wall:.1f} s wall on {args.jobs} jobs (target <= 180 s: {'meets' if wall <= 180 else 'MISSES'}); "
+        f"ideal {ideal:.1f} s, ratio {wall / ideal:.2f}x"
+    )
     print(f"sweep directory: {sweep}  (python scripts/summarize_sweep.py {sweep})")
 
 

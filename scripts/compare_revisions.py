@@ -41,8 +41,12 @@ ROOT = Path(__file__).resolve().parents[1]
 PROJECTION_SIZES = {"planar3": 20000, "jaco7": 2000}
 #: The evaluations compared (their first word names the run folder).
 EVALUATIONS = (["evaluation=cv"], ["evaluation=bootstrap", "evaluation.replicates=20", "evaluation.chunk=20"])
-GRID = ["dataset=planar3_sim,jaco7_sim", "metric=euclidean,diagonal,full",
-        "criterion=naturalness,similarity,closeness,predictability", "task=contraction,expansion"]
+GRID = [
+    "dataset=planar3_sim,jaco7_sim",
+    "metric=euclidean,diagonal,full",
+    "criterion=naturalness,similarity,closeness,predictability",
+    "task=contraction,expansion",
+]
 #: Runs one tree's projections (argv: its root, the problems file, the output file).
 PROJECTION_RUNNER = """
 import sys, time, torch
@@ -70,26 +74,44 @@ def write_problems(path: Path) -> None:
 
     from metriclearn import robots
 
-    torch.save({name: bench_projection.random_problems(robots.load(name), n, 0) for name, n in PROJECTION_SIZES.items()}, path)
+    torch.save(
+        {name: bench_projection.random_problems(robots.load(name), n, 0) for name, n in PROJECTION_SIZES.items()}, path
+    )
 
 
 def run_projections(tree: Path, problems: Path, out: Path) -> dict:
     environment = {**os.environ, "PYTHONPATH": str(tree)}
-    subprocess.run([sys.executable, "-c", PROJECTION_RUNNER, str(tree), str(problems), str(out)], check=True, env=environment, cwd=tree)
+    subprocess.run(
+        [sys.executable, "-c", PROJECTION_RUNNER, str(tree), str(problems), str(out)],
+        check=True,
+        env=environment,
+        cwd=tree,
+    )
     return torch.load(out)
 
 
 def entry_point(tree: Path, name: str) -> str:
     """The module of a command line in `tree`: metriclearn.cli.NAME since the package layout, metriclearn.NAME before."""
-    return f"metriclearn.cli.{name}" if (tree / "metriclearn" / "cli" / f"{name}.py").exists() else f"metriclearn.{name}"
+    return (
+        f"metriclearn.cli.{name}" if (tree / "metriclearn" / "cli" / f"{name}.py").exists() else f"metriclearn.{name}"
+    )
 
 
 def run_grid(tree: Path, sweep: Path) -> float:
     environment = {**os.environ, "PYTHONPATH": str(tree)}
     # its own configs: an editable install would otherwise supply this tree's as metriclearn.conf
-    command = [sys.executable, "-m", entry_point(tree, "train"), f"--config-path={tree / 'conf'}", "-m", *GRID,
-               "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
-               f"hydra.sweep.dir={sweep}", "trainer.enable_progress_bar=false"]
+    command = [
+        sys.executable,
+        "-m",
+        entry_point(tree, "train"),
+        f"--config-path={tree / 'conf'}",
+        "-m",
+        *GRID,
+        "hydra/launcher=joblib",
+        "hydra.launcher.n_jobs=2",
+        f"hydra.sweep.dir={sweep}",
+        "trainer.enable_progress_bar=false",
+    ]
     start = time.perf_counter()
     subprocess.run(command, check=True, env=environment, cwd=tree, stdout=subprocess.DEVNULL)
     return time.perf_counter() - start
@@ -99,17 +121,33 @@ def run_evaluations(tree: Path, folder: Path) -> dict[str, torch.Tensor]:
     """Every number of the evaluations' JSON and CSV files, keyed by file and field."""
     environment = {**os.environ, "PYTHONPATH": str(tree)}
     for evaluation in EVALUATIONS:
-        subprocess.run([sys.executable, "-m", entry_point(tree, "evaluate"), f"--config-path={tree / 'conf'}", *evaluation,
-                        "progress=false", f"hydra.run.dir={folder / evaluation[0]}"], check=True, env=environment, cwd=tree,
-                       stdout=subprocess.DEVNULL)
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                entry_point(tree, "evaluate"),
+                f"--config-path={tree / 'conf'}",
+                *evaluation,
+                "progress=false",
+                f"hydra.run.dir={folder / evaluation[0]}",
+            ],
+            check=True,
+            env=environment,
+            cwd=tree,
+            stdout=subprocess.DEVNULL,
+        )
     numbers = {}
     for file in sorted(folder.rglob("*.json")):
         flat = pd.json_normalize(json.loads(file.read_text())).iloc[0].to_dict()
-        numbers |= {f"{file.relative_to(folder)} {key}": n for key, value in flat.items() if (n := _numbers(value)) is not None}
+        numbers |= {
+            f"{file.relative_to(folder)} {key}": n for key, value in flat.items() if (n := _numbers(value)) is not None
+        }
     for file in sorted(folder.rglob("*.csv")):
         frame = pd.read_csv(file).select_dtypes("number")
-        numbers |= {f"{file.relative_to(folder)} {column}": torch.tensor(frame[column].to_numpy(), dtype=torch.float64)
-                    for column in frame}
+        numbers |= {
+            f"{file.relative_to(folder)} {column}": torch.tensor(frame[column].to_numpy(), dtype=torch.float64)
+            for column in frame
+        }
     return numbers
 
 
@@ -131,7 +169,8 @@ def compare_tensors(label: str, old: torch.Tensor, new: torch.Tensor) -> str:
     worst = float(gap.max()) if gap.numel() else 0.0
     finite = int((torch.isfinite(old) != torch.isfinite(new)).sum())
     return f"{label}: {int((gap > 1e-12).sum())} of {old.numel()} differ by > 1e-12 (largest {worst:.2e})" + (
-        f", {finite} finite in one only" if finite else "")
+        f", {finite} finite in one only" if finite else ""
+    )
 
 
 def compare_projections(old: dict, new: dict) -> list[str]:
@@ -173,8 +212,11 @@ def compare_grids(old: Path, new: Path) -> list[str]:
                 worst[field] = (max(old_gap, float(gap.max())), max(old_relative, float(relative.max())))
             elif a[field] != b[field] and field not in ("dataset", "checkpoint"):
                 worst[field] = (float("nan"), float("nan"))
-    lines += [f"  {field}: largest difference {gap:.3g} (relative {relative:.3g})"
-              for field, (gap, relative) in sorted(worst.items()) if gap != 0.0]
+    lines += [
+        f"  {field}: largest difference {gap:.3g} (relative {relative:.3g})"
+        for field, (gap, relative) in sorted(worst.items())
+        if gap != 0.0
+    ]
     lines.append(f"  every other shared number bit-identical; keys in one revision only: {sorted(only) or 'none'}")
     return lines
 
@@ -188,8 +230,11 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="metriclearn-compare-") as tmp:
         work = Path(tmp)
         base = work / "base"
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(base), args.base], check=True,
-                       stdout=subprocess.DEVNULL)
+        subprocess.run(
+            ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(base), args.base],
+            check=True,
+            stdout=subprocess.DEVNULL,
+        )
         try:
             trees = {"base": base, "this tree": ROOT}
             seconds = {(label, what): [] for label in trees for what in ("planar3", "jaco7", "grid")}
@@ -205,15 +250,26 @@ def main() -> None:
                     if not args.skip_training:
                         sweeps[label] = work / f"grid-{label.replace(' ', '-')}-{round_}"
                         seconds[label, "grid"].append(run_grid(tree, sweeps[label]))
-                        evaluations[label] = run_evaluations(tree, work / f"evaluate-{label.replace(' ', '-')}-{round_}")
-                    print(f"round {round_ + 1} {label}: " + ", ".join(
-                        f"{what} {seconds[label, what][-1]:.2f} s" for what in ("planar3", "jaco7", "grid") if seconds[label, what]), flush=True)
+                        evaluations[label] = run_evaluations(
+                            tree, work / f"evaluate-{label.replace(' ', '-')}-{round_}"
+                        )
+                    print(
+                        f"round {round_ + 1} {label}: "
+                        + ", ".join(
+                            f"{what} {seconds[label, what][-1]:.2f} s"
+                            for what in ("planar3", "jaco7", "grid")
+                            if seconds[label, what]
+                        ),
+                        flush=True,
+                    )
             for what in ("planar3", "jaco7", "grid"):
                 if seconds["base", what]:
                     before, after = seconds["base", what], seconds["this tree", what]
-                    print(f"{what}: median {statistics.median(before):.2f} s before, {statistics.median(after):.2f} s after "
-                          f"(ratio {statistics.median(after) / statistics.median(before):.2f}); "
-                          f"fastest {min(before):.2f} s and {min(after):.2f} s (ratio {min(after) / min(before):.2f})")
+                    print(
+                        f"{what}: median {statistics.median(before):.2f} s before, {statistics.median(after):.2f} s after "
+                        f"(ratio {statistics.median(after) / statistics.median(before):.2f}); "
+                        f"fastest {min(before):.2f} s and {min(after):.2f} s (ratio {min(after) / min(before):.2f})"
+                    )
             print("\n".join(compare_projections(answers["base"], answers["this tree"])))
             if sweeps:
                 print("\n".join(compare_grids(sweeps["base"], sweeps["this tree"])))

@@ -19,12 +19,12 @@ import argparse
 import torch
 
 import metriclearn
-from metriclearn.simulation import ground_truth
-from metriclearn.errors import command_line_errors
 from metriclearn.constraints import EndEffectorPosition
+from metriclearn.errors import command_line_errors
+from metriclearn.geometry.scene import SCENES
 from metriclearn.plots import save_figure, scene_figure
 from metriclearn.questions.generator import valid_pose
-from metriclearn.geometry.scene import SCENES
+from metriclearn.simulation import ground_truth
 from metriclearn.simulation.simulate import metric_from
 
 
@@ -47,26 +47,44 @@ def main() -> None:
     else:
         per_task = ground_truth.populations("jaco7").get(args.criterion)
         if per_task is None:
-            raise metriclearn.MetricLearnError(f"--criterion {args.criterion!r}: expected one of {sorted(ground_truth.populations('jaco7'))}")
+            raise metriclearn.MetricLearnError(
+                f"--criterion {args.criterion!r}: expected one of {sorted(ground_truth.populations('jaco7'))}"
+            )
         metric, label = metric_from(*per_task[args.task]), f"the paper's {args.criterion} {args.task} metric"
     if metric.shape != (robot.dof, robot.dof):
-        raise metriclearn.MetricLearnError(f"{label}: a {tuple(metric.shape)} metric; expected jaco7's ({robot.dof}, {robot.dof})")
+        raise metriclearn.MetricLearnError(
+            f"{label}: a {tuple(metric.shape)} metric; expected jaco7's ({robot.dof}, {robot.dof})"
+        )
     q = robot.sample(8 * args.candidates, torch.Generator().manual_seed(args.seed))
     starts = q[valid_pose(robot, q, shelf)][: args.candidates]
     target = torch.tensor(shelf.targets[args.book], dtype=torch.float64)
     task = EndEffectorPosition(target)
     euclidean_metric = torch.eye(robot.dof, dtype=torch.float64) / robot.dof**0.5
-    goals = [metriclearn.project(robot, m, starts, task, collision_free=True, scene=shelf) for m in (euclidean_metric, metric)]
+    goals = [
+        metriclearn.project(robot, m, starts, task, collision_free=True, scene=shelf)
+        for m in (euclidean_metric, metric)
+    ]
     both = goals[0].feasible & goals[1].feasible
     if not both.any():
-        raise metriclearn.MetricLearnError(f"no start of {len(starts)} has collision-free goals for book {args.book}; try more --candidates")
+        raise metriclearn.MetricLearnError(
+            f"no start of {len(starts)} has collision-free goals for book {args.book}; try more --candidates"
+        )
     apart = torch.where(both, robot.wrap(goals[0].q - goals[1].q).abs().amax(-1), -1.0)
     i = int(apart.argmax())
-    figure = scene_figure(robot, shelf, starts[i], target, goals[0].q[i], goals[1].q[i],
-                          title=f"reach for the book: Euclidean (gray) and {label} (orange)")
+    figure = scene_figure(
+        robot,
+        shelf,
+        starts[i],
+        target,
+        goals[0].q[i],
+        goals[1].q[i],
+        title=f"reach for the book: Euclidean (gray) and {label} (orange)",
+    )
     png, pdf = save_figure(figure, args.out)
     for name, goal in zip(("Euclidean", "metric"), goals):
-        print(f"{name}: goal {[round(x, 3) for x in goal.q[i].tolist()]}, cost {float(goal.cost[i]):.4f}, clearance {float(goal.clearance[i]):.4f} m")
+        print(
+            f"{name}: goal {[round(x, 3) for x in goal.q[i].tolist()]}, cost {float(goal.cost[i]):.4f}, clearance {float(goal.clearance[i]):.4f} m"
+        )
     print(f"wrote {png} and {pdf}")
 
 

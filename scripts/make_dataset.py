@@ -32,17 +32,22 @@ import torch
 from tqdm.auto import tqdm
 
 from metriclearn import robots
-from metriclearn.simulation import ground_truth
-from metriclearn.learning.batched_fit import fit_batched
-from metriclearn.simulation.calibration import BETAS, PRIOR_WEIGHT, SHARES, calibrate, euclidean_kl, within
-from metriclearn.model.choice_model import choice_probabilities, kl_divergence
-from metriclearn.errors import command_line_errors
 from metriclearn.data import TASKS, PreferenceData, PreferenceDataset, write_dataset
-from metriclearn.errors import MetricLearnError
-from metriclearn.simulation.paper_tables import PAPER_FAMILY, PAPER_KL
-from metriclearn.questions.generator import QUERY_SETTINGS, generate
+from metriclearn.errors import MetricLearnError, command_line_errors
 from metriclearn.geometry.scene import SCENES
-from metriclearn.simulation.simulate import ParticipantVariation, check_settings, metric_from, per_cell, simulate_responses
+from metriclearn.learning.batched_fit import fit_batched
+from metriclearn.model.choice_model import choice_probabilities, kl_divergence
+from metriclearn.questions.generator import QUERY_SETTINGS, generate
+from metriclearn.simulation import ground_truth
+from metriclearn.simulation.calibration import BETAS, PRIOR_WEIGHT, SHARES, calibrate, euclidean_kl, within
+from metriclearn.simulation.paper_tables import PAPER_FAMILY, PAPER_KL
+from metriclearn.simulation.simulate import (
+    ParticipantVariation,
+    check_settings,
+    metric_from,
+    per_cell,
+    simulate_responses,
+)
 
 #: Per-robot defaults: the paper's participant counts; jaco7's metrics stay diagonal, as in the paper.
 DEFAULTS = {
@@ -52,11 +57,11 @@ DEFAULTS = {
 #: Robot conventions the README states.
 CONVENTIONS = {
     "planar3": "the default `planar3` (no `robot_options`): the shoulder is continuous (a full turn), the elbow "
-               "and wrist limited, pi meaning straight; differences of the continuous shoulder are wrapped to "
-               "(-pi, pi] in every distance. The paper's arm appears to have a limited shoulder; "
-               "`robot_options: {shoulder_limits: [lower, upper]}` builds that variant (docs/robots.md).",
+    "and wrist limited, pi meaning straight; differences of the continuous shoulder are wrapped to "
+    "(-pi, pi] in every distance. The paper's arm appears to have a limited shoulder; "
+    "`robot_options: {shoulder_limits: [lower, upper]}` builds that variant (docs/robots.md).",
     "jaco7": "the default `jaco7` (Kinova Jaco2, table-mounted): joints 1, 3, 5 and 7 are continuous and their "
-             "differences wrapped to (-pi, pi] in every distance; joints 2, 4 and 6 are limited.",
+    "differences wrapped to (-pi, pi] in every distance; joints 2, 4 and 6 are limited.",
 }
 
 
@@ -64,22 +69,32 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robot", required=True, choices=sorted(DEFAULTS))
     parser.add_argument("--out", required=True, type=Path, help="dataset folder to write")
-    parser.add_argument("--seed", type=int, default=0, help="questions use seed, answers seed + 1 (or later, --calibrate)")
+    parser.add_argument(
+        "--seed", type=int, default=0, help="questions use seed, answers seed + 1 (or later, --calibrate)"
+    )
     parser.add_argument("--contraction", type=int, default=18, help="number of contraction questions")
     parser.add_argument("--expansion", type=int, default=18, help="number of expansion questions")
     parser.add_argument("--m", type=int, default=4, help="choices per question")
     parser.add_argument("--participants", type=int, help="default: 23 (planar3), 20 (jaco7)")
-    parser.add_argument("--beta", type=float, default=1.0, help="rationality; 1 matches the paper's model (not with --calibrate)")
+    parser.add_argument(
+        "--beta", type=float, default=1.0, help="rationality; 1 matches the paper's model (not with --calibrate)"
+    )
     parser.add_argument("--lapse", type=float, default=0.05, help="probability of a uniformly random answer")
     parser.add_argument("--cost-log-sd", type=float, help="per-participant sd of log joint costs")
     parser.add_argument("--correlation-df", type=int, help="Wishart dof of per-participant correlations")
-    parser.add_argument("--calibrate", action="store_true",
-                        help="choose beta and the Euclidean-minded share per cell to match the paper's Tables I/II")
+    parser.add_argument(
+        "--calibrate",
+        action="store_true",
+        help="choose beta and the Euclidean-minded share per cell to match the paper's Tables I/II",
+    )
     parser.add_argument("--tolerance", type=float, default=0.3, help="--calibrate: largest relative miss per cell")
     parser.add_argument("--studies", type=int, default=16, help="--calibrate: simulated studies per grid point")
     parser.add_argument("--answer-seeds", type=int, default=50, help="--calibrate: answer seeds to try at most")
-    parser.add_argument("--scene", choices=sorted(SCENES),
-                        help="what starts, targets and choices stay clear of, stored in metadata.yaml (default: the robot's own)")
+    parser.add_argument(
+        "--scene",
+        choices=sorted(SCENES),
+        help="what starts, targets and choices stay clear of, stored in metadata.yaml (default: the robot's own)",
+    )
     parser.add_argument("--overwrite", action="store_true")
     args = parser.parse_args(argv)
     for key, value in DEFAULTS[args.robot].items():
@@ -103,34 +118,54 @@ def kl_table(
         batches = {c: PreferenceDataset(data, c, task).batch() for c in data.criteria}
         first = next(iter(batches.values()))
         probs = torch.stack([b["probs"] for b in batches.values()])
-        learned = fit_batched(PAPER_FAMILY[data.robot], data.dof, first["start"], first["choices"], probs,
-                              continuous=robot.continuous.tolist()).kl
+        learned = fit_batched(
+            PAPER_FAMILY[data.robot],
+            data.dof,
+            first["start"],
+            first["choices"],
+            probs,
+            continuous=robot.continuous.tolist(),
+        ).kl
         for k, (criterion, batch) in enumerate(batches.items()):
-            b, share = per_cell(beta, criterion, task, "beta"), per_cell(variation, criterion, task, "variation").euclidean_share
+            b, share = (
+                per_cell(beta, criterion, task, "beta"),
+                per_cell(variation, criterion, task, "variation").euclidean_share,
+            )
 
-            def model(metric: torch.Tensor) -> torch.Tensor:
+            def model(metric: torch.Tensor, batch: dict = batch, b: float = b) -> torch.Tensor:
                 return choice_probabilities(metric, batch["start"], batch["choices"], robot.continuous, b, lapse)
 
             mixture = (1 - share) * model(metric_from(*truth[criterion][task])) + share * model(euclidean)
-            table[criterion, task] = (euclidean_kl(batch["probs"], batch["start"], batch["choices"], robot.continuous).item(),
-                                      learned[k].item(), kl_divergence(batch["probs"], mixture.log()).sum().item())
+            table[criterion, task] = (
+                euclidean_kl(batch["probs"], batch["start"], batch["choices"], robot.continuous).item(),
+                learned[k].item(),
+                kl_divergence(batch["probs"], mixture.log()).sum().item(),
+            )
     return table
 
 
 def _calibration_text(args: argparse.Namespace, metadata: dict, table: dict) -> str:
     calibration = metadata["ground_truth"].get("calibration")
     if calibration is None:
-        return ("The simulation is not calibrated (no `--calibrate`): one beta for every cell, no Euclidean-minded "
-                "participants.")
+        return (
+            "The simulation is not calibrated (no `--calibrate`): one beta for every cell, no Euclidean-minded "
+            "participants."
+        )
     cells = calibration["cells"]
-    misses = {(c, t): max(abs(cells[c][t]["euclidean"] / cells[c][t]["target_euclidean"] - 1),
-                          abs(cells[c][t]["learned"] / cells[c][t]["target_learned"] - 1)) for (c, t) in table}
+    misses = {
+        (c, t): max(
+            abs(cells[c][t]["euclidean"] / cells[c][t]["target_euclidean"] - 1),
+            abs(cells[c][t]["learned"] / cells[c][t]["target_learned"] - 1),
+        )
+        for (c, t) in table
+    }
     worst = max(misses, key=misses.get)
     rows = "\n".join(
         f"| {c} | {t} | {cells[c][t]['beta']:g} | {cells[c][t]['euclidean_share']:g} | "
         f"{cells[c][t]['euclidean']:.2f} ± {cells[c][t]['euclidean_se']:.2f} | "
         f"{cells[c][t]['learned']:.2f} ± {cells[c][t]['learned_se']:.2f} |"
-        for (c, t) in table)
+        for (c, t) in table
+    )
     return f"""### Calibration
 
 `--calibrate` (`metriclearn.simulation.calibration.calibrate`) chose, per criterion and task, how decisive the
@@ -159,18 +194,26 @@ paper's table: {calibration["answer_seeds_tried"]} seed(s) tried, seed {metadata
 def readme(args: argparse.Namespace, command: str, data: PreferenceData, table: dict) -> str:
     paper = PAPER_KL[args.robot]
     rows = "\n".join(
-        f"| {c} | {t} | {paper[c][t][0]:.2f} | {e:.2f} | {e / paper[c][t][0]:.2f} | {paper[c][t][1]:.2f} | {l:.2f} | "
-        f"{l / paper[c][t][1]:.2f} | {g:.2f} |"
-        for (c, t), (e, l, g) in table.items())
-    ratios = [r for (c, t), (e, l, _) in table.items() for r in (e / paper[c][t][0], l / paper[c][t][1])]
+        f"| {c} | {t} | {paper[c][t][0]:.2f} | {e:.2f} | {e / paper[c][t][0]:.2f} | {paper[c][t][1]:.2f} | {learned:.2f} | "
+        f"{learned / paper[c][t][1]:.2f} | {g:.2f} |"
+        for (c, t), (e, learned, g) in table.items()
+    )
+    ratios = [r for (c, t), (e, learned, _) in table.items() for r in (e / paper[c][t][0], learned / paper[c][t][1])]
     worst = max(abs(r - 1) for r in ratios)
     n_people = data.responses["participant_id"].nunique()
-    repaired = [f"{c} {t}" for c, per_task in data.metadata["ground_truth"]["populations"].items()
-                for t, entry in per_task.items() if entry["repaired"]]
-    repaired_text = (f"The paper's stated correlations are not positive definite for {', '.join(repaired)}; the "
-                     "nearest valid correlation matrix is used, and `metadata.yaml` records both (`stated_correlations`, "
-                     "`correlations`, `stated_min_eigenvalue`)." if repaired else
-                     "Every stated correlation matrix is positive definite and used as stated.")
+    repaired = [
+        f"{c} {t}"
+        for c, per_task in data.metadata["ground_truth"]["populations"].items()
+        for t, entry in per_task.items()
+        if entry["repaired"]
+    ]
+    repaired_text = (
+        f"The paper's stated correlations are not positive definite for {', '.join(repaired)}; the "
+        "nearest valid correlation matrix is used, and `metadata.yaml` records both (`stated_correlations`, "
+        "`correlations`, `stated_min_eigenvalue`)."
+        if repaired
+        else "Every stated correlation matrix is positive definite and used as stated."
+    )
     return f"""# {args.out.name}: simulated preference data for {args.robot}
 
 **The answers in this folder are simulated, not the paper's human data.** {n_people} simulated
@@ -215,23 +258,42 @@ recomputes this table from the files.
 def _calibrated(args: argparse.Namespace, robot: robots.Robot, questions, populations) -> tuple[dict, dict, dict]:
     """beta and variation per criterion -> task, and the calibration record."""
     shared = ParticipantVariation(args.cost_log_sd, args.correlation_df)
-    cells = calibrate(robot, questions, populations, PAPER_KL[args.robot], family=PAPER_FAMILY[args.robot],
-                      participants=args.participants, lapse=args.lapse, variation=shared, studies=args.studies,
-                      seed=args.seed)
+    cells = calibrate(
+        robot,
+        questions,
+        populations,
+        PAPER_KL[args.robot],
+        family=PAPER_FAMILY[args.robot],
+        participants=args.participants,
+        lapse=args.lapse,
+        variation=shared,
+        studies=args.studies,
+        seed=args.seed,
+    )
     beta, variation, record = {}, {}, {}
     for (criterion, task), cell in cells.items():
         beta.setdefault(criterion, {})[task] = cell.beta
         variation.setdefault(criterion, {})[task] = dataclasses.replace(shared, euclidean_share=cell.euclidean_share)
         record.setdefault(criterion, {})[task] = cell.record()
-    calibration = {"procedure": "metriclearn.simulation.calibration.calibrate", "targets": "metriclearn.simulation.paper_tables.PAPER_KL",
-                   "tolerance": args.tolerance, "studies": args.studies, "seed": args.seed, "prior_weight": PRIOR_WEIGHT,
-                   "grid": {"betas": list(BETAS), "shares": list(SHARES)}, "cells": record}
+    calibration = {
+        "procedure": "metriclearn.simulation.calibration.calibrate",
+        "targets": "metriclearn.simulation.paper_tables.PAPER_KL",
+        "tolerance": args.tolerance,
+        "studies": args.studies,
+        "seed": args.seed,
+        "prior_weight": PRIOR_WEIGHT,
+        "grid": {"betas": list(BETAS), "shares": list(SHARES)},
+        "cells": record,
+    }
     return beta, variation, calibration
 
 
 def _answers_within(table: dict, robot_name: str, tolerance: float) -> bool:
     paper = PAPER_KL[robot_name]
-    return all(within(e, paper[c][t][0], tolerance) and within(l, paper[c][t][1], tolerance) for (c, t), (e, l, _) in table.items())
+    return all(
+        within(e, paper[c][t][0], tolerance) and within(learned, paper[c][t][1], tolerance)
+        for (c, t), (e, learned, _) in table.items()
+    )
 
 
 def main(argv: list[str] | None = None) -> PreferenceData:
@@ -282,18 +344,27 @@ def make_dataset(args: argparse.Namespace, command: str) -> PreferenceData:
                 "beta": beta,
                 "lapse": args.lapse,
                 "normalisation": "every metric scaled to unit Frobenius norm",
-                "variation": {"cost_log_sd": args.cost_log_sd, "correlation_df": args.correlation_df,
-                              "euclidean_share": shares},
-                "cost_levels": {"neutral": 1.0, "expensive": ground_truth.EXPENSIVE, "cheap": ground_truth.CHEAP,
-                                "very_cheap": ground_truth.VERY_CHEAP},
+                "variation": {
+                    "cost_log_sd": args.cost_log_sd,
+                    "correlation_df": args.correlation_df,
+                    "euclidean_share": shares,
+                },
+                "cost_levels": {
+                    "neutral": 1.0,
+                    "expensive": ground_truth.EXPENSIVE,
+                    "cheap": ground_truth.CHEAP,
+                    "very_cheap": ground_truth.VERY_CHEAP,
+                },
                 "eigenvalue_floor": ground_truth.EIGENVALUE_FLOOR,
                 "populations": ground_truth.describe(robot.name),
-            } | ({"calibration": calibration | {"answer_seeds_tried": tried}} if calibration else {}),
+            }
+            | ({"calibration": calibration | {"answer_seeds_tried": tried}} if calibration else {}),
         }
 
     def answers(answer_seed: int):
-        return simulate_responses(robot, questions, populations, args.participants, beta, args.lapse, variation,
-                                  seed=answer_seed).responses
+        return simulate_responses(
+            robot, questions, populations, args.participants, beta, args.lapse, variation, seed=answer_seed
+        ).responses
 
     # The first seed's files are written (and validated); later seeds are scored in memory on the same questions.
     data = write_dataset(args.out, questions, answers(seeds[0]), metadata_for(seeds[0], 1), overwrite=args.overwrite)
@@ -303,8 +374,10 @@ def make_dataset(args: argparse.Namespace, command: str) -> PreferenceData:
         if calibration is None or _answers_within(table, args.robot, args.tolerance):
             break
     else:
-        raise MetricLearnError(f"no answer seed in {seeds.start}..{seeds.stop - 1} gives a study within "
-                               f"±{args.tolerance:.0%} of every cell of the paper's table; raise --answer-seeds or --tolerance")
+        raise MetricLearnError(
+            f"no answer seed in {seeds.start}..{seeds.stop - 1} gives a study within "
+            f"±{args.tolerance:.0%} of every cell of the paper's table; raise --answer-seeds or --tolerance"
+        )
     if calibration is not None:
         data = write_dataset(args.out, questions, candidate.responses, metadata_for(answer_seed, tried), overwrite=True)
     (args.out / "README.md").write_text(readme(args, command, data, table))

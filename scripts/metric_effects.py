@@ -51,26 +51,36 @@ from pathlib import Path
 import pandas as pd
 
 from metriclearn import robots
-from metriclearn.analysis.paper_claims import BARELY, COLLAPSE_RATIO, judge_claims
 from metriclearn.analysis.effects import EffectSettings, measure_effects, summarize
 from metriclearn.analysis.families import JOINT_ROLES, family_names, from_checkpoint, named_metric
+from metriclearn.analysis.paper_claims import BARELY, COLLAPSE_RATIO, judge_claims
 from metriclearn.errors import command_line_errors
 
 EFFECTS, DRAWS, CLAIMS, RECORD = "effects.csv", "effects_draws.csv", "claims.csv", "effects.json"
 #: Per robot: --starts, --targets, --draws and the projection's own starts (jaco7's multistart is ~60x slower).
-DEFAULTS = {"planar3": {"starts": 200, "targets": 5, "draws": 5, "projection_starts": None},
-            "jaco7": {"starts": 50, "targets": 2, "draws": 4, "projection_starts": 16}}
+DEFAULTS = {
+    "planar3": {"starts": 200, "targets": 5, "draws": 5, "projection_starts": None},
+    "jaco7": {"starts": 50, "targets": 2, "draws": 4, "projection_starts": 16},
+}
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robot", default="planar3", choices=sorted(JOINT_ROLES))
     parser.add_argument("--out", type=Path, required=True, help="folder for effects.csv, claims.csv, effects.json")
-    parser.add_argument("--metrics", nargs="+", default=None, metavar="NAME[:VALUE]",
-                        help=f"metric families (default: all at their default value): {', '.join(family_names())}")
+    parser.add_argument(
+        "--metrics",
+        nargs="+",
+        default=None,
+        metavar="NAME[:VALUE]",
+        help=f"metric families (default: all at their default value): {', '.join(family_names())}",
+    )
     parser.add_argument("--checkpoint", type=Path, action="append", default=[], help="a learned metric (repeatable)")
-    parser.add_argument("--starts", type=int, help="problems per draw and task, and starts per collapse target "
-                        "(default: planar3 200, jaco7 50)")
+    parser.add_argument(
+        "--starts",
+        type=int,
+        help="problems per draw and task, and starts per collapse target (default: planar3 200, jaco7 50)",
+    )
     parser.add_argument("--targets", type=int, help="collapse targets per draw and task (default: planar3 5, jaco7 2)")
     parser.add_argument("--draws", type=int, help="independent seeded draws, >= 2 (default: planar3 5, jaco7 4)")
     parser.add_argument("--seed", type=int, default=0)
@@ -78,8 +88,12 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--perturbation", type=float, default=EffectSettings.perturbation)
     parser.add_argument("--jump-threshold", type=float, default=EffectSettings.jump_threshold)
     parser.add_argument("--distinct-tolerance", type=float, default=EffectSettings.distinct_tolerance)
-    parser.add_argument("--projection-starts", type=int, help="metriclearn.project's n_starts for multistart robots "
-                        "(default: jaco7 16; project's own default 24 elsewhere)")
+    parser.add_argument(
+        "--projection-starts",
+        type=int,
+        help="metriclearn.project's n_starts for multistart robots "
+        "(default: jaco7 16; project's own default 24 elsewhere)",
+    )
     parser.add_argument("--threads", type=int, default=1, help="torch threads of the projection")
     parser.add_argument("--no-progress", action="store_true")
     return parser.parse_args(argv)
@@ -91,10 +105,15 @@ def settings_from(args: argparse.Namespace) -> EffectSettings:
     return EffectSettings(
         n_starts=args.starts if args.starts is not None else defaults["starts"],
         n_targets=args.targets if args.targets is not None else defaults["targets"],
-        draws=args.draws if args.draws is not None else defaults["draws"], seed=args.seed,
-        tie_tolerance=args.tie_tolerance, perturbation=args.perturbation, jump_threshold=args.jump_threshold,
-        distinct_tolerance=args.distinct_tolerance, threads=args.threads,
-        projection={} if starts is None else {"n_starts": starts})
+        draws=args.draws if args.draws is not None else defaults["draws"],
+        seed=args.seed,
+        tie_tolerance=args.tie_tolerance,
+        perturbation=args.perturbation,
+        jump_threshold=args.jump_threshold,
+        distinct_tolerance=args.distinct_tolerance,
+        threads=args.threads,
+        projection={} if starts is None else {"n_starts": starts},
+    )
 
 
 def main(argv: list[str] | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -116,12 +135,22 @@ def main(argv: list[str] | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     per_draw.to_csv(args.out / DRAWS, index=False)
     claims.to_csv(args.out / CLAIMS, index=False)
     measured = {m.name: m for m in [named_metric(robot, "euclidean"), *metrics]}
-    (args.out / RECORD).write_text(json.dumps({
-        "command": shlex.join(["python", "scripts/metric_effects.py", *argv]), "robot": robot.name,
-        "joint_names": list(robot.joint_names), "joint_roles": JOINT_ROLES[robot.name],
-        "settings": settings.record(), "claim_rules": {"barely": BARELY, "collapse_ratio": COLLAPSE_RATIO},
-        "metrics": {name: {"family": m.family, "matrix": m.matrix.tolist()} for name, m in measured.items()},
-        "seconds": round(seconds, 1)}, indent=2) + "\n")
+    (args.out / RECORD).write_text(
+        json.dumps(
+            {
+                "command": shlex.join(["python", "scripts/metric_effects.py", *argv]),
+                "robot": robot.name,
+                "joint_names": list(robot.joint_names),
+                "joint_roles": JOINT_ROLES[robot.name],
+                "settings": settings.record(),
+                "claim_rules": {"barely": BARELY, "collapse_ratio": COLLAPSE_RATIO},
+                "metrics": {name: {"family": m.family, "matrix": m.matrix.tolist()} for name, m in measured.items()},
+                "seconds": round(seconds, 1),
+            },
+            indent=2,
+        )
+        + "\n"
+    )
     for _, row in claims.iterrows():
         print(f"{row['claim']}: {row['verdict']}")
     print(f"wrote {args.out / EFFECTS}, {args.out / DRAWS}, {args.out / CLAIMS}, {args.out / RECORD} ({seconds:.0f} s)")

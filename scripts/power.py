@@ -47,8 +47,8 @@ import torch
 from metriclearn import robots
 from metriclearn.data import load_dataset
 from metriclearn.errors import MetricLearnError
-from metriclearn.evaluation.recovery import participants_needed, planted_claims, recorded_simulation, recovery_table
 from metriclearn.evaluation.fit_claims import paper_claims
+from metriclearn.evaluation.recovery import participants_needed, planted_claims, recorded_simulation, recovery_table
 from metriclearn.plots import recovery_figure, save_png
 
 TABLE, FIGURE, SETTINGS = "power.csv", "power.png", "settings.json"
@@ -76,22 +76,35 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--robot", default="planar3", choices=sorted(robots.ROBOTS))
     parser.add_argument("--criterion", default="naturalness")
     parser.add_argument("--task", default="contraction", choices=["contraction", "expansion"])
-    parser.add_argument("--planted", default="ground_truth",
-                        help="'ground_truth' (the dataset's population metric) or a metrics.json / .json / .npy / text matrix")
-    parser.add_argument("--dataset", type=Path, help="dataset whose metadata.yaml gives the ground truth and the simulation "
-                        "settings (default: the shipped <robot>_sim)")
+    parser.add_argument(
+        "--planted",
+        default="ground_truth",
+        help="'ground_truth' (the dataset's population metric) or a metrics.json / .json / .npy / text matrix",
+    )
+    parser.add_argument(
+        "--dataset",
+        type=Path,
+        help="dataset whose metadata.yaml gives the ground truth and the simulation "
+        "settings (default: the shipped <robot>_sim)",
+    )
     parser.add_argument("--families", default="full,diagonal", help="comma-separated metric families")
     parser.add_argument("--participants", type=_ints, default=[5, 10, 20, 50, 100, 200, 500, 1000])
     parser.add_argument("--questions", type=_ints, default=[18, 36, 72, 200])
-    parser.add_argument("--replicates", type=int, default=20, help="studies per cell (the numbers in docs/evaluation.md: 50)")
+    parser.add_argument(
+        "--replicates", type=int, default=20, help="studies per cell (the numbers in docs/evaluation.md: 50)"
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--beta", type=float, help="default: the dataset's simulation")
     parser.add_argument("--lapse", type=float, help="default: the dataset's simulation")
-    parser.add_argument("--euclidean-share", type=float, help="share of Euclidean-minded participants; default: the dataset's")
+    parser.add_argument(
+        "--euclidean-share", type=float, help="share of Euclidean-minded participants; default: the dataset's"
+    )
     parser.add_argument("--cost-log-sd", type=float, help="default: the dataset's simulation")
     parser.add_argument("--correlation-df", type=_df, help="an integer or none; default: the dataset's")
     parser.add_argument("--claim", action="append", default=[], help="a further claim to check (repeatable)")
-    parser.add_argument("--at-questions", type=int, default=36, help="questions at which to answer 'participants needed'")
+    parser.add_argument(
+        "--at-questions", type=int, default=36, help="questions at which to answer 'participants needed'"
+    )
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
     parser.add_argument("--out", type=Path, required=True, help="folder for power.csv, power.png, settings.json")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing power.csv")
@@ -112,25 +125,38 @@ def read_matrix(path: Path) -> torch.Tensor:
             values = np.loadtxt(path, delimiter="," if "," in text else None, ndmin=2)
         return torch.tensor(np.asarray(values, dtype=np.float64), dtype=torch.float64)
     except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise MetricLearnError(f"--planted {str(path)!r}: expected 'ground_truth', a metrics.json with a 'matrix' key, "
-                               f"a JSON list of rows, a .npy or a text matrix ({type(exc).__name__}: {exc})") from None
+        raise MetricLearnError(
+            f"--planted {str(path)!r}: expected 'ground_truth', a metrics.json with a 'matrix' key, "
+            f"a JSON list of rows, a .npy or a text matrix ({type(exc).__name__}: {exc})"
+        ) from None
 
 
 def simulation_settings(args: argparse.Namespace, metadata: dict[str, Any]) -> dict[str, Any]:
     """beta, lapse, cost_log_sd, correlation_df, euclidean_share: given on the command line, else the dataset's recorded ones."""
-    return recorded_simulation(metadata, args.criterion, args.task, beta=args.beta, lapse=args.lapse,
-                               cost_log_sd=args.cost_log_sd, correlation_df=args.correlation_df,
-                               euclidean_share=args.euclidean_share)
+    return recorded_simulation(
+        metadata,
+        args.criterion,
+        args.task,
+        beta=args.beta,
+        lapse=args.lapse,
+        cost_log_sd=args.cost_log_sd,
+        correlation_df=args.correlation_df,
+        euclidean_share=args.euclidean_share,
+    )
 
 
 def planted_metric(args: argparse.Namespace, metadata: dict[str, Any], dataset: Path) -> torch.Tensor:
     if args.planted != "ground_truth":
         return read_matrix(Path(args.planted))
     try:
-        return torch.tensor(metadata["ground_truth"]["populations"][args.criterion][args.task]["metric"], dtype=torch.float64)
+        return torch.tensor(
+            metadata["ground_truth"]["populations"][args.criterion][args.task]["metric"], dtype=torch.float64
+        )
     except (KeyError, TypeError):
-        raise MetricLearnError(f"{dataset}/metadata.yaml has no ground_truth.populations.{args.criterion}.{args.task}.metric; "
-                               "expected a simulated dataset of that criterion and task, or --planted FILE") from None
+        raise MetricLearnError(
+            f"{dataset}/metadata.yaml has no ground_truth.populations.{args.criterion}.{args.task}.metric; "
+            "expected a simulated dataset of that criterion and task, or --planted FILE"
+        ) from None
 
 
 class CellWriter:
@@ -154,12 +180,17 @@ def answer(table: pd.DataFrame, at: int) -> str:
     used = min(grid, key=lambda q: (abs(q - at), q))
     low, mean = (participants_needed(table, used, statistic=s) for s in ("low", "mean"))
     largest = int(table["participants"].max())
-    lines = [f"participants needed for alignment 0.95 and 0.99 at {used} questions"
-             + ("" if used == at else f" (nearest in the grid to {at})") + ":",
-             f"{'family':<10} {'alignment':>9}  {'2.5% percentile >= it':>22}  {'mean >= it':>12}"]
+    lines = [
+        f"participants needed for alignment 0.95 and 0.99 at {used} questions"
+        + ("" if used == at else f" (nearest in the grid to {at})")
+        + ":",
+        f"{'family':<10} {'alignment':>9}  {'2.5% percentile >= it':>22}  {'mean >= it':>12}",
+    ]
     for (_, a), (_, b) in zip(low.iterrows(), mean.iterrows()):
         fmt = lambda n: f"{n}" if n is not None and not pd.isna(n) else f"not reached (<= {largest})"  # noqa: E731
-        lines.append(f"{a['family']:<10} {a['threshold']:>9g}  {fmt(a['participants']):>22}  {fmt(b['participants']):>12}")
+        lines.append(
+            f"{a['family']:<10} {a['threshold']:>9g}  {fmt(a['participants']):>22}  {fmt(b['participants']):>12}"
+        )
     return "\n".join(lines)
 
 
@@ -170,7 +201,9 @@ def main(argv: list[str] | None = None) -> pd.DataFrame:
     dataset = args.dataset or Path(str(resources.files("metriclearn.datasets") / f"{args.robot}_sim"))
     metadata = load_dataset(dataset).metadata
     if metadata.get("robot") != robot.name:
-        raise MetricLearnError(f"--dataset {str(dataset)!r} is for robot {metadata.get('robot')!r}; expected {robot.name!r}")
+        raise MetricLearnError(
+            f"--dataset {str(dataset)!r} is for robot {metadata.get('robot')!r}; expected {robot.name!r}"
+        )
     planted = planted_metric(args, metadata, dataset)
     settings = simulation_settings(args, metadata)
     families = [f.strip() for f in args.families.split(",") if f.strip()]
@@ -179,21 +212,54 @@ def main(argv: list[str] | None = None) -> pd.DataFrame:
         raise MetricLearnError(f"{args.out / TABLE} exists; expected a new folder, or --overwrite to replace it")
     kept = planted_claims(planted, robot, args.task, args.criterion, args.claim)
     dropped = [c for c in paper_claims(robot.name, args.task, args.criterion) if c not in kept]
-    (args.out / SETTINGS).write_text(json.dumps({
-        "command": shlex.join(["python", "scripts/power.py", *argv]), "robot": robot.name, "criterion": args.criterion,
-        "task": args.task, "dataset": str(dataset), "planted": planted.tolist(), "families": families,
-        "participants": args.participants, "questions": args.questions, "replicates": args.replicates, "seed": args.seed,
-        "simulation": settings, "claims": kept, "paper_claims_not_checked": dropped}, indent=2) + "\n")
-    table = recovery_table(robot, planted, families, args.participants, args.questions, args.replicates, args.seed,
-                           task=args.task, criterion=args.criterion, claims=args.claim, threads=args.threads,
-                           progress=not args.no_progress,
-                           on_cell=CellWriter(args.out / TABLE), **settings)
-    save_png(recovery_figure(table, title=f"{robot.name} {args.criterion} {args.task}: recovery of the planted metric"),
-             args.out / FIGURE)
+    (args.out / SETTINGS).write_text(
+        json.dumps(
+            {
+                "command": shlex.join(["python", "scripts/power.py", *argv]),
+                "robot": robot.name,
+                "criterion": args.criterion,
+                "task": args.task,
+                "dataset": str(dataset),
+                "planted": planted.tolist(),
+                "families": families,
+                "participants": args.participants,
+                "questions": args.questions,
+                "replicates": args.replicates,
+                "seed": args.seed,
+                "simulation": settings,
+                "claims": kept,
+                "paper_claims_not_checked": dropped,
+            },
+            indent=2,
+        )
+        + "\n"
+    )
+    table = recovery_table(
+        robot,
+        planted,
+        families,
+        args.participants,
+        args.questions,
+        args.replicates,
+        args.seed,
+        task=args.task,
+        criterion=args.criterion,
+        claims=args.claim,
+        threads=args.threads,
+        progress=not args.no_progress,
+        on_cell=CellWriter(args.out / TABLE),
+        **settings,
+    )
+    save_png(
+        recovery_figure(table, title=f"{robot.name} {args.criterion} {args.task}: recovery of the planted metric"),
+        args.out / FIGURE,
+    )
     with pd.option_context("display.width", 250, "display.max_columns", None, "display.float_format", "{:.4f}".format):
         print(table.to_string(index=False))
-    print(f"\nsimulation: {settings}; paper claims not checked (about the evaluation, or false of the planted metric): "
-          f"{dropped or 'none'}")
+    print(
+        f"\nsimulation: {settings}; paper claims not checked (about the evaluation, or false of the planted metric): "
+        f"{dropped or 'none'}"
+    )
     print(answer(table, args.at_questions))
     print(f"\nwrote {args.out / TABLE}, {args.out / FIGURE}, {args.out / SETTINGS}")
     return table

@@ -36,15 +36,15 @@ import pandas as pd
 import torch
 
 from metriclearn import robots
+from metriclearn.analysis.solution_examples import question_solutions
+from metriclearn.cli.train import command_line_errors
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
-from metriclearn.reports.html_report import HtmlReport
-from metriclearn.simulation.paper_tables import PAPER_FAMILY, PAPER_KL
 from metriclearn.plots import examples_figure, kl_bars_figure, metric_grid, png_bytes
-from metriclearn.analysis.solution_examples import question_solutions
+from metriclearn.reports.html_report import HtmlReport
 from metriclearn.reports.kl_intervals import learned_matrices, sweep_bars
 from metriclearn.reports.sweep_summary import Job, column_label, formatted_cells, kl_tables, load_jobs, records_frame
-from metriclearn.cli.train import command_line_errors
+from metriclearn.simulation.paper_tables import PAPER_FAMILY, PAPER_KL
 
 __all__ = ["CLAIMS_COLUMNS", "EFFECTS_KEYS", "build_report", "effects_tables", "main", "with_paper_columns"]
 
@@ -66,19 +66,25 @@ def _read_csv(path: Path, expected: str) -> pd.DataFrame:
 def effects_tables(folder: str | Path) -> tuple[pd.DataFrame, pd.DataFrame]:
     """`folder`/effects.csv and `folder`/claims.csv, checked: the Section III table and its claims."""
     folder = Path(folder)
-    expected = ("a CSV with the columns robot, metric, task (and descriptors such as family, draws), then quantities "
-                "(with <name>_lo, <name>_hi intervals), as scripts/metric_effects.py writes it")
+    expected = (
+        "a CSV with the columns robot, metric, task (and descriptors such as family, draws), then quantities "
+        "(with <name>_lo, <name>_hi intervals), as scripts/metric_effects.py writes it"
+    )
     effects = _read_csv(folder / "effects.csv", expected)
     if any(key not in effects.columns for key in EFFECTS_KEYS) or len(effects.columns) <= len(EFFECTS_KEYS):
         raise MetricLearnError(f"{folder / 'effects.csv'} has the columns {list(effects.columns)}; expected {expected}")
     orphans = [c for c in effects.columns if c.endswith(("_lo", "_hi")) and c[:-3] not in effects.columns]
     if orphans:
-        raise MetricLearnError(f"{folder / 'effects.csv'}: interval columns {orphans} without their quantity; expected {expected}")
+        raise MetricLearnError(
+            f"{folder / 'effects.csv'}: interval columns {orphans} without their quantity; expected {expected}"
+        )
     claims = _read_csv(folder / "claims.csv", f"a CSV with the columns {', '.join(CLAIMS_COLUMNS)}")
     missing = [c for c in CLAIMS_COLUMNS if c not in claims.columns]
     if missing:
-        raise MetricLearnError(f"{folder / 'claims.csv'} lacks the columns {missing}; expected a CSV with the columns "
-                               f"{', '.join(CLAIMS_COLUMNS)}")
+        raise MetricLearnError(
+            f"{folder / 'claims.csv'} lacks the columns {missing}; expected a CSV with the columns "
+            f"{', '.join(CLAIMS_COLUMNS)}"
+        )
     return effects, claims
 
 
@@ -87,8 +93,12 @@ def with_paper_columns(robot: str, cells: pd.DataFrame) -> pd.DataFrame:
     paper = PAPER_KL.get(robot, {})
     values = [paper.get(c, {}).get(t) for c, t in zip(cells["criterion"], cells["task"])]
     family = PAPER_FAMILY.get(robot, "learned")
-    return cells.assign(**{"paper Euclidean": [f"{v[0]:.4f}" if v else "n/a" for v in values],
-                           f"paper {family}": [f"{v[1]:.4f}" if v else "n/a" for v in values]})
+    return cells.assign(
+        **{
+            "paper Euclidean": [f"{v[0]:.4f}" if v else "n/a" for v in values],
+            f"paper {family}": [f"{v[1]:.4f}" if v else "n/a" for v in values],
+        }
+    )
 
 
 def _examples(page: HtmlReport, jobs: Sequence[Job], count: int) -> None:
@@ -103,18 +113,26 @@ def _examples(page: HtmlReport, jobs: Sequence[Job], count: int) -> None:
         if path not in datasets:
             datasets[path] = load_dataset(path) if path.is_dir() else None
         if datasets[path] is None:
-            page.paragraph(f"{job.folder}: its dataset {str(path)!r} is not on this machine; no example solutions.", note=True)
+            page.paragraph(
+                f"{job.folder}: its dataset {str(path)!r} is not on this machine; no example solutions.", note=True
+            )
             continue
         robot = robots.load(r["robot"])
         [(_, matrix, _)] = learned_matrices([job])[r["robot"]]  # metrics.json's, or a cv job's cv.json's
         M = torch.tensor(matrix, dtype=torch.float64)
-        solutions = question_solutions(robot, PreferenceDataset(datasets[path], r["criterion"], r["task"]), M, EXAMPLE_QUESTIONS)
+        solutions = question_solutions(
+            robot, PreferenceDataset(datasets[path], r["criterion"], r["task"]), M, EXAMPLE_QUESTIONS
+        )
         name = f"{r['robot']} {r['criterion']} {r['task'] or 'both'} {column_label(r)}"
-        page.image(png_bytes(examples_figure(robot, solutions, M, title=name), dpi=90),
-                   f"{name} ({job.folder.name}): start black, learned orange, Euclidean gray, favourite dashed blue, target red")
+        page.image(
+            png_bytes(examples_figure(robot, solutions, M, title=name), dpi=90),
+            f"{name} ({job.folder.name}): start black, learned orange, Euclidean gray, favourite dashed blue, target red",
+        )
     if len(candidates) > count:
-        page.paragraph(f"The first {count} of the sweep's {len(candidates)} learned metrics are shown (--examples N for more).",
-                       note=True)
+        page.paragraph(
+            f"The first {count} of the sweep's {len(candidates)} learned metrics are shown (--examples N for more).",
+            note=True,
+        )
 
 
 def build_report(sweep_dir: str | Path, effects_dir: str | Path | None = None, examples: int = 4) -> str:
@@ -124,15 +142,19 @@ def build_report(sweep_dir: str | Path, effects_dir: str | Path | None = None, e
     unreadable = [job for job in jobs if job.record is None]
     if unreadable:
         job = unreadable[0]
-        raise MetricLearnError(f"job {str(job.folder)!r} has no readable metrics.json ({'; '.join(job.problems)}); expected "
-                               "every job of the sweep finished, with the metrics.json that metriclearn-train or metriclearn-evaluate writes")
+        raise MetricLearnError(
+            f"job {str(job.folder)!r} has no readable metrics.json ({'; '.join(job.problems)}); expected "
+            "every job of the sweep finished, with the metrics.json that metriclearn-train or metriclearn-evaluate writes"
+        )
     effects = effects_tables(effects_dir) if effects_dir is not None else None
     page = HtmlReport(f"metriclearn report: {sweep_dir}")
     records = records_frame(jobs)
     page.section("KL tables beside the paper's")
-    page.paragraph("Summed KL divergence over the questions of each (criterion, task): the sweep's Euclidean metric and "
-                   "learned families (training; held-out columns from cv jobs), then the paper's Tables I/II "
-                   "(23 and 20 participants; learned full for planar3, diagonal for jaco7). * not converged.")
+    page.paragraph(
+        "Summed KL divergence over the questions of each (criterion, task): the sweep's Euclidean metric and "
+        "learned families (training; held-out columns from cv jobs), then the paper's Tables I/II "
+        "(23 and 20 participants; learned full for planar3, diagonal for jaco7). * not converged."
+    )
     tables = kl_tables(records) if len(records) else {}
     for robot, table in tables.items():
         unconverged = records[(records.robot == robot) & ~records.converged.astype(bool)]
@@ -142,11 +164,17 @@ def build_report(sweep_dir: str | Path, effects_dir: str | Path | None = None, e
         page.paragraph("No job of the sweep has a KL table (bootstrap or recovery evaluations only).", note=True)
 
     page.section("Learned metrics")
-    page.paragraph("Joint costs on the diagonal (blue, darker = more expensive), correlations off it (green positive, "
-                   "red negative); Euclidean runs have nothing learned and are left out.", note=True)
+    page.paragraph(
+        "Joint costs on the diagonal (blue, darker = more expensive), correlations off it (green positive, "
+        "red negative); Euclidean runs have nothing learned and are left out.",
+        note=True,
+    )
     matrices = learned_matrices(jobs)
     for robot, found in matrices.items():
-        page.image(png_bytes(metric_grid([(title, m) for title, m, _ in found], found[0][2]), dpi=80), f"{robot}: learned metrics")
+        page.image(
+            png_bytes(metric_grid([(title, m) for title, m, _ in found], found[0][2]), dpi=80),
+            f"{robot}: learned metrics",
+        )
     if not matrices:
         page.paragraph("No learned metric in the sweep.", note=True)
 
@@ -158,9 +186,13 @@ def build_report(sweep_dir: str | Path, effects_dir: str | Path | None = None, e
     if bars.empty:
         page.paragraph("No KL to draw (no training or cv job).", note=True)
     else:
-        page.image(png_bytes(kl_bars_figure(bars), dpi=100), "summed KL per cell; hatched: the paper's; bars: 95% intervals")
+        page.image(
+            png_bytes(kl_bars_figure(bars), dpi=100), "summed KL per cell; hatched: the paper's; bars: 95% intervals"
+        )
         intervals = bars["lower"].notna().any()
-        page.paragraph("Intervals:" if intervals else "Intervals: none (the sweep has no cv or bootstrap jobs).", note=True)
+        page.paragraph(
+            "Intervals:" if intervals else "Intervals: none (the sweep has no cv or bootstrap jobs).", note=True
+        )
         page.items(notes)
 
     if effects is not None:
@@ -171,14 +203,20 @@ def build_report(sweep_dir: str | Path, effects_dir: str | Path | None = None, e
     page.section("Jobs")
     flagged = [job for job in jobs if job.problems]
     page.paragraph(f"{len(jobs)} jobs found, {len(records)} in the tables, {len(flagged)} with problems.")
-    page.items(f"{job.folder}: {'; '.join(job.problems)}{'' if job.tabled else ' (not in the tables)'}" for job in flagged)
+    page.items(
+        f"{job.folder}: {'; '.join(job.problems)}{'' if job.tabled else ' (not in the tables)'}" for job in flagged
+    )
     return page.render()
 
 
 def main(argv: Sequence[str] | None = None) -> Path:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("sweep_dir", type=Path, help="a metriclearn-train -m or metriclearn-evaluate -m output directory")
-    parser.add_argument("--effects", type=Path, default=None, help="a folder with effects.csv and claims.csv (Section III)")
+    parser.add_argument(
+        "sweep_dir", type=Path, help="a metriclearn-train -m or metriclearn-evaluate -m output directory"
+    )
+    parser.add_argument(
+        "--effects", type=Path, default=None, help="a folder with effects.csv and claims.csv (Section III)"
+    )
     parser.add_argument("--out", type=Path, default=Path("report.html"), help="the HTML file to write")
     parser.add_argument("--examples", type=int, default=4, help="learned metrics whose example solutions are drawn")
     args = parser.parse_args(argv)

@@ -27,10 +27,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from metriclearn.analysis.t_intervals import mean_interval
 from metriclearn.analysis.start_dependence import REGIONS, start_dependence
-from metriclearn.errors import command_line_errors
-from metriclearn.errors import MetricLearnError
+from metriclearn.analysis.t_intervals import mean_interval
+from metriclearn.errors import MetricLearnError, command_line_errors
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -78,8 +77,16 @@ def main(argv: list[str] | None = None) -> pd.DataFrame:
 
 
 def run(args: argparse.Namespace) -> pd.DataFrame:
-    result = start_dependence("jaco7", REGIONS, args.questions, beta=args.beta, step=args.step, draws=args.draws,
-                              seed=args.seed, family=args.family)
+    result = start_dependence(
+        "jaco7",
+        REGIONS,
+        args.questions,
+        beta=args.beta,
+        step=args.step,
+        draws=args.draws,
+        seed=args.seed,
+        family=args.family,
+    )
     try:
         args.out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -87,8 +94,11 @@ def run(args: argparse.Namespace) -> pd.DataFrame:
     result.heldout.to_csv(args.out / "heldout.csv", index=False)
     table = summary_table(result.summary)
     table.to_csv(args.out / "summary.csv", index=False)
-    record = {"settings": vars(args) | {"out": str(args.out)}, "regions": REGIONS,
-              "metrics": [{fit: m.tolist() for fit, m in draw.items()} for draw in result.metrics]}
+    record = {
+        "settings": vars(args) | {"out": str(args.out)},
+        "regions": REGIONS,
+        "metrics": [{fit: m.tolist() for fit, m in draw.items()} for draw in result.metrics],
+    }
     (args.out / "metrics.json").write_text(json.dumps(record, indent=1))
     figure(result, args.out)
     print(table.to_string(index=False))

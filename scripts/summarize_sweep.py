@@ -23,18 +23,44 @@ from pathlib import Path
 import pandas as pd
 
 from metriclearn.errors import command_line_errors
-from metriclearn.reports.sweep_summary import Job, column_label, find_jobs, inspect_job, kl_tables, load_jobs, records_frame, to_markdown
+from metriclearn.reports.sweep_summary import (
+    Job,
+    column_label,
+    find_jobs,
+    inspect_job,
+    kl_tables,
+    load_jobs,
+    records_frame,
+    to_markdown,
+)
 
-__all__ = ["Job", "column_label", "find_jobs", "inspect_job", "kl_tables", "load_jobs", "main", "records_frame", "summarize",
-           "to_markdown"]
+__all__ = [
+    "Job",
+    "column_label",
+    "find_jobs",
+    "inspect_job",
+    "kl_tables",
+    "load_jobs",
+    "main",
+    "records_frame",
+    "summarize",
+    "to_markdown",
+]
 
 
 def main(argv: Sequence[str] | None = None) -> dict[str, pd.DataFrame]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("sweep_dir", type=Path, help="a metriclearn-train -m or metriclearn-evaluate -m output directory")
-    parser.add_argument("--out", type=Path, default=None, help="where to write kl_table_<robot>.csv (default: SWEEP_DIR)")
-    parser.add_argument("--strict", action="store_true",
-                        help="exit with code 1 when any job is incomplete, stale, damaged or not converged")
+    parser.add_argument(
+        "sweep_dir", type=Path, help="a metriclearn-train -m or metriclearn-evaluate -m output directory"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, help="where to write kl_table_<robot>.csv (default: SWEEP_DIR)"
+    )
+    parser.add_argument(
+        "--strict",
+        action="store_true",
+        help="exit with code 1 when any job is incomplete, stale, damaged or not converged",
+    )
     args = parser.parse_args(argv)
     with command_line_errors():
         return summarize(args.sweep_dir, args.out, args.strict)
@@ -53,9 +79,14 @@ def summarize(sweep_dir: Path, out: Path | None, strict: bool) -> dict[str, pd.D
         unconverged = records[(records.robot == robot) & ~records.converged.astype(bool)]
         marked = set(zip(unconverged.criterion, unconverged.task, unconverged.column))
         note = "\n\n\\* not converged" if marked else ""
-        heldout = " (training; held-out: each question scored by the fold that did not see it)" if any(
-            c.startswith("held-out") for c in table.columns) else ""
-        print(f"## {robot}: summed KL divergence, Euclidean vs learned{heldout}\n\n{to_markdown(table, marked)}{note}\n\n(saved {csv})\n")
+        heldout = (
+            " (training; held-out: each question scored by the fold that did not see it)"
+            if any(c.startswith("held-out") for c in table.columns)
+            else ""
+        )
+        print(
+            f"## {robot}: summed KL divergence, Euclidean vs learned{heldout}\n\n{to_markdown(table, marked)}{note}\n\n(saved {csv})\n"
+        )
     flagged = [job for job in jobs if job.problems]
     print(f"## jobs: {len(jobs)} found, {len(records)} in the tables, {len(flagged)} with problems")
     for job in flagged:

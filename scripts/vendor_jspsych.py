@@ -27,7 +27,10 @@ VERSIONS = "VERSIONS.json"
 #: package -> (version, {file in the tarball: vendored name})
 PACKAGES = {
     "jspsych": ("8.3.0", {"package/dist/index.browser.min.js": "jspsych.js", "package/css/jspsych.css": "jspsych.css"}),
-    "@jspsych/plugin-html-button-response": ("2.1.0", {"package/dist/index.browser.min.js": "plugin-html-button-response.js"}),
+    "@jspsych/plugin-html-button-response": (
+        "2.1.0",
+        {"package/dist/index.browser.min.js": "plugin-html-button-response.js"},
+    ),
     "@jspsych/plugin-instructions": ("2.1.0", {"package/dist/index.browser.min.js": "plugin-instructions.js"}),
 }
 LICENSE = """# Vendored third-party files
@@ -74,23 +77,36 @@ def fetch(target: Path) -> dict:
     record = {}
     with tempfile.TemporaryDirectory() as folder:
         for package, (version, files) in PACKAGES.items():
-            result = subprocess.run(["npm", "pack", "--json", f"{package}@{version}"], cwd=folder, capture_output=True,
-                                    text=True, check=True)
+            result = subprocess.run(
+                ["npm", "pack", "--json", f"{package}@{version}"],
+                cwd=folder,
+                capture_output=True,
+                text=True,
+                check=True,
+            )
             [packed] = json.loads(result.stdout)
             with tarfile.open(Path(folder) / packed["filename"]) as tar:
                 for member, name in files.items():
                     data = tar.extractfile(member).read()
                     (target / name).write_bytes(data)
-                    record[name] = {"package": package, "version": version, "integrity": packed["integrity"],
-                                    "source": member, "sha256": sha256(data)}
+                    record[name] = {
+                        "package": package,
+                        "version": version,
+                        "integrity": packed["integrity"],
+                        "source": member,
+                        "sha256": sha256(data),
+                    }
     return record
 
 
 def check(target: Path) -> list[str]:
     """The vendored files whose bytes differ from VERSIONS.json (or are missing)."""
     record = json.loads((target / VERSIONS).read_text())
-    return [name for name, entry in record.items()
-            if not (target / name).is_file() or sha256((target / name).read_bytes()) != entry["sha256"]]
+    return [
+        name
+        for name, entry in record.items()
+        if not (target / name).is_file() or sha256((target / name).read_bytes()) != entry["sha256"]
+    ]
 
 
 def main(argv: list[str]) -> int:

@@ -26,7 +26,9 @@ def autograd_jacobian(f: Callable[[torch.Tensor], torch.Tensor], x: torch.Tensor
     return torch.autograd.functional.jacobian(f, x)
 
 
-def finite_difference_jacobian(f: Callable[[torch.Tensor], torch.Tensor], x: torch.Tensor, eps: float = 1e-6) -> torch.Tensor:
+def finite_difference_jacobian(
+    f: Callable[[torch.Tensor], torch.Tensor], x: torch.Tensor, eps: float = 1e-6
+) -> torch.Tensor:
     """Central-difference Jacobian of f at an unbatched 1-D x: (*f.shape, n)."""
     columns = []
     for i in range(x.shape[-1]):

@@ -3,9 +3,10 @@
 from pathlib import Path
 
 import pytest
-from simulated_datasets import write_planar3_dataset
 
 from metriclearn import robots
+
+from simulated_datasets import write_planar3_dataset
 
 
 @pytest.fixture(scope="session")

@@ -24,7 +24,7 @@ from pathlib import Path
 
 __all__ = ["install"]
 
-_SBATCH = '''
+_SBATCH = """
 import os, re, shutil, subprocess, sys
 from pathlib import Path
 
@@ -50,9 +50,9 @@ shutil.copy(sys.argv[-1], copy)
 with open(record / f"sbatch_{job_id}.log", "w") as log:
     subprocess.Popen([sys.executable, __file__, "--run", job_id, str(copy)], stdout=log, stderr=log, start_new_session=True)
 print(f"Submitted batch job {job_id}")
-'''
+"""
 
-_SRUN = '''
+_SRUN = """
 import os, sys
 
 args, files = sys.argv[1:], {}
@@ -71,10 +71,10 @@ for flag, fd in (("--output", 1), ("--error", 2)):
         os.dup2(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644), fd)
 os.environ.update(SLURM_PROCID="0", SLURM_LOCALID="0", SLURM_NODEID="0", SLURM_STEP_ID="0")
 os.execvp(args[0], args)
-'''
+"""
 
-_SACCT = '''
-'''
+_SACCT = """
+"""
 
 
 def install(folder: Path) -> Path:

@@ -18,8 +18,8 @@ import torch
 
 from metriclearn import robots
 from metriclearn.data import questions_frame, write_dataset
-from metriclearn.questions.generator import generate
 from metriclearn.projection.threads import torch_threads
+from metriclearn.questions.generator import generate
 from metriclearn.simulation.simulate import ParticipantVariation, simulate_responses
 
 __all__ = ["GROUND_TRUTH", "single_thread", "small_dataset", "write_planar3_dataset"]
@@ -83,9 +83,18 @@ def write_planar3_dataset(
             rows += [(f"p{p:02d}", question, criterion, choice) for p, choice in enumerate(answers)]
     responses = pd.DataFrame(rows, columns=["participant_id", "question_id", "criterion", "choice"])
     metadata = {
-        "robot": robot.name, "dof": robot.dof, "m": m, "criteria": list(GROUND_TRUTH), "joint_names": list(robot.joint_names),
-        "created": {"command": "tests/preference_fixtures.py", "seed": seed, "date": datetime.date(2024, 1, 1).isoformat()},
-        "simulated": True, "ground_truth": {"metrics": GROUND_TRUTH, "beta": beta, "lapse": 0.0},
+        "robot": robot.name,
+        "dof": robot.dof,
+        "m": m,
+        "criteria": list(GROUND_TRUTH),
+        "joint_names": list(robot.joint_names),
+        "created": {
+            "command": "tests/preference_fixtures.py",
+            "seed": seed,
+            "date": datetime.date(2024, 1, 1).isoformat(),
+        },
+        "simulated": True,
+        "ground_truth": {"metrics": GROUND_TRUTH, "beta": beta, "lapse": 0.0},
     }
     return write_dataset(path, questions, responses, metadata)
 

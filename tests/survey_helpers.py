@@ -38,8 +38,14 @@ def small_dataset(folder: Path) -> Path:
 
 
 def entry(question_id: int, criterion: str, position: int, order=(0, 1, 2, 3), question_position: int = 0) -> dict:
-    return {"question_id": question_id, "criterion": criterion, "position": position, "choice_order": list(order),
-            "question_position": question_position, "rt_ms": 1234.5}
+    return {
+        "question_id": question_id,
+        "criterion": criterion,
+        "position": position,
+        "choice_order": list(order),
+        "question_position": question_position,
+        "rt_ms": 1234.5,
+    }
 
 
 def post(url: str, payload, raw: bytes | None = None) -> tuple[int, dict]:
@@ -64,11 +70,18 @@ class Server:
     def __init__(self, dataset: Path, db: Path, *extra: str, ignore_sigint: bool = False):
         # ignore_sigint: started as a background job of a script is, with SIGINT ignored from the start.
         ignore = (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if ignore_sigint else None
-        self.process = subprocess.Popen([*SURVEY, "serve", str(dataset), "--db", str(db), "--port", "0", "--quiet", *extra],
-                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=ignore)
+        self.process = subprocess.Popen(
+            [*SURVEY, "serve", str(dataset), "--db", str(db), "--port", "0", "--quiet", *extra],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            preexec_fn=ignore,
+        )
         line = self.process.stdout.readline()
         found = re.search(r"at (http://[\d.]+:\d+)/", line)
-        assert found, f"the server did not start: {line!r} {self.process.stderr.read() if self.process.poll() is not None else ''}"
+        assert found, (
+            f"the server did not start: {line!r} {self.process.stderr.read() if self.process.poll() is not None else ''}"
+        )
         self.url = found.group(1)
 
     def alive(self) -> bool:

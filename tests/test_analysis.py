@@ -17,16 +17,24 @@ import torch
 from scipy import stats
 
 import metriclearn
-from metriclearn.analysis import (EffectSettings, draw_task, from_checkpoint, from_matrix, measure_effects,
-                                  named_metric, quantity_names, summarize)
-from metriclearn.analysis.paper_claims import COLUMNS, judge_claims
+from metriclearn.analysis import (
+    EffectSettings,
+    draw_task,
+    from_checkpoint,
+    from_matrix,
+    measure_effects,
+    named_metric,
+    quantity_names,
+    summarize,
+)
 from metriclearn.analysis.draws import draw_pairs
 from metriclearn.analysis.effects import KEYS, draw_seeds
-from metriclearn.analysis.t_intervals import mean_interval, t_quantile
 from metriclearn.analysis.measures import distinct_count, jumped, near_tie
-from metriclearn.learning.checkpoint import add_checksum
+from metriclearn.analysis.paper_claims import COLUMNS, judge_claims
+from metriclearn.analysis.t_intervals import mean_interval, t_quantile
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.errors import MetricLearnError
+from metriclearn.learning.checkpoint import add_checksum
 from metriclearn.model.metrics import Diagonal
 from metriclearn.questions.generator import fits_task, valid_pose
 
@@ -57,17 +65,24 @@ def test_cost_and_correlation_families_put_their_value_on_the_named_joints(plana
     assert named_metric(planar3, "expensive_wrist").name == "expensive_wrist:10"  # the default factor
 
 
-@pytest.mark.parametrize("spec, words", [
-    ("cheap_knee:10", "unknown family 'cheap_knee'"), ("cheap_elbow:0.5", "factor 0.5 is out of range"),
-    ("cheap_elbow:ten", "factor 'ten' is not a number"), ("expensive_wrist:inf", "out of range"),
-    ("positive_elbow_wrist:1", "strength 1 is out of range"), ("euclidean:2", "takes no value")])
+@pytest.mark.parametrize(
+    "spec, words",
+    [
+        ("cheap_knee:10", "unknown family 'cheap_knee'"),
+        ("cheap_elbow:0.5", "factor 0.5 is out of range"),
+        ("cheap_elbow:ten", "factor 'ten' is not a number"),
+        ("expensive_wrist:inf", "out of range"),
+        ("positive_elbow_wrist:1", "strength 1 is out of range"),
+        ("euclidean:2", "takes no value"),
+    ],
+)
 def test_bad_metric_names_are_refused_quoting_them(planar3, spec, words):
     with pytest.raises(MetricLearnError, match=f"metric '{spec}'.*{words}"):
         named_metric(planar3, spec)
 
 
 def test_given_matrices_must_be_spd_of_the_robots_size(planar3):
-    assert from_matrix(planar3, 3 * torch.eye(3), "three").matrix.diagonal().tolist() == pytest.approx([3 ** -0.5] * 3)
+    assert from_matrix(planar3, 3 * torch.eye(3), "three").matrix.diagonal().tolist() == pytest.approx([3**-0.5] * 3)
     with pytest.raises(MetricLearnError, match=r"shape \(2, 2\)"):
         from_matrix(planar3, torch.eye(2), "small")
     with pytest.raises(MetricLearnError, match="not symmetric positive definite"):
@@ -77,9 +92,16 @@ def test_given_matrices_must_be_spd_of_the_robots_size(planar3):
 def write_checkpoint(folder: Path, dof: int, continuous: list[bool]) -> tuple[Path, torch.Tensor]:
     costs = torch.arange(1.0, dof + 1, dtype=torch.float64)
     trained = Diagonal.from_matrix(torch.diag(costs / costs.norm()), continuous)
-    checkpoint = {"hyper_parameters": {"metric": "diagonal", "dof": dof, "continuous": continuous,
-                                       "normalization": "frobenius", "metric_options": {}},
-                  "state_dict": {f"metric.{k}": v for k, v in trained.state_dict().items()}}
+    checkpoint = {
+        "hyper_parameters": {
+            "metric": "diagonal",
+            "dof": dof,
+            "continuous": continuous,
+            "normalization": "frobenius",
+            "metric_options": {},
+        },
+        "state_dict": {f"metric.{k}": v for k, v in trained.state_dict().items()},
+    }
     add_checksum(checkpoint)
     path = folder / "metric.ckpt"
     torch.save(checkpoint, path)
@@ -144,15 +166,19 @@ def test_cheap_wrist_and_expensive_elbow_collapse_where_an_expensive_wrist_keeps
     wrist = torch.linspace(2.0, 3.1, 30, dtype=torch.float64)  # starts that differ in the wrist alone
     starts = torch.stack([torch.full_like(wrist, 0.3), torch.full_like(wrist, math.pi - 0.3), wrist], -1)
     assert set(planar3.task(starts, target.expand(30, -1))) == {"contraction"}
-    counts = {name: distinct_count(planar3, project(planar3, name, starts, target).q, 1e-3)
-              for name in ("cheap_wrist:1000", "expensive_elbow:1000", "expensive_wrist:1000", "euclidean")}
+    counts = {
+        name: distinct_count(planar3, project(planar3, name, starts, target).q, 1e-3)
+        for name in ("cheap_wrist:1000", "expensive_elbow:1000", "expensive_wrist:1000", "euclidean")
+    }
     assert counts["cheap_wrist:1000"] <= 2 and counts["expensive_elbow:1000"] <= 2
     assert counts["expensive_wrist:1000"] == 30 and counts["euclidean"] == 30
 
 
 def test_distinct_count_against_a_direct_count(planar3):
-    q = torch.tensor([[0.0, 1.0, 2.0], [0.0005, 1.0, 2.0], [math.pi - 1e-4, 1.0, 2.0], [-math.pi + 1e-4, 1.0, 2.0],
-                      [0.0, 1.5, 2.0]], dtype=torch.float64)
+    q = torch.tensor(
+        [[0.0, 1.0, 2.0], [0.0005, 1.0, 2.0], [math.pi - 1e-4, 1.0, 2.0], [-math.pi + 1e-4, 1.0, 2.0], [0.0, 1.5, 2.0]],
+        dtype=torch.float64,
+    )
     assert distinct_count(planar3, q, 1e-3) == 3  # rows 0-1 within 5e-4, rows 2-3 across the shoulder's wrap
     assert distinct_count(planar3, q, 1e-5) == 5
 
@@ -170,8 +196,12 @@ def test_displacement_and_distances_match_an_independent_computation(planar3):
     generator = torch.Generator().manual_seed(draw_seeds(SMALL.seed, SMALL.draws)[0])
     draw = draw_task(planar3, "contraction", SMALL.n_starts, SMALL.n_targets, SMALL.perturbation, generator)
     starts = draw.starts.numpy()
-    q = {name: project(planar3, name, draw.starts, draw.targets).q.numpy() for name in ("euclidean", "cheap_shoulder:10")}
-    row = per_draw[(per_draw["draw"] == 0) & (per_draw["task"] == "contraction") & (per_draw["metric"] == "cheap_shoulder:10")]
+    q = {
+        name: project(planar3, name, draw.starts, draw.targets).q.numpy() for name in ("euclidean", "cheap_shoulder:10")
+    }
+    row = per_draw[
+        (per_draw["draw"] == 0) & (per_draw["task"] == "contraction") & (per_draw["metric"] == "cheap_shoulder:10")
+    ]
     row = row.iloc[0]
     difference = q["cheap_shoulder:10"] - starts
     difference[:, 0] = (difference[:, 0] + np.pi) % (2 * np.pi) - np.pi  # the shoulder is continuous
@@ -202,8 +232,11 @@ def test_summary_means_and_t_intervals_over_draws(planar3):
     values = per_draw[per_draw["task"] == "expansion"]["euclidean_displacement_elbow"].to_numpy()
     row = table[table["task"] == "expansion"].iloc[0]
     low, high = stats.t.interval(0.95, 2, loc=values.mean(), scale=stats.sem(values))
-    assert (row["euclidean_displacement_elbow"], row["euclidean_displacement_elbow_lo"],
-            row["euclidean_displacement_elbow_hi"]) == pytest.approx((values.mean(), low, high), rel=1e-9)
+    assert (
+        row["euclidean_displacement_elbow"],
+        row["euclidean_displacement_elbow_lo"],
+        row["euclidean_displacement_elbow_hi"],
+    ) == pytest.approx((values.mean(), low, high), rel=1e-9)
 
 
 @pytest.mark.parametrize("df", [1, 2, 3, 4, 7, 10, 31])
@@ -229,49 +262,91 @@ def synthetic(rows: list[tuple[str, str, str, float, float, float]]) -> pd.DataF
     out = []
     for metric, family, task, distance, tie, distinct in rows:
         for draw, jitter in enumerate((-0.01, 0.0, 0.01)):
-            out.append({"robot": "planar3", "metric": metric, "family": family, "task": task, "draw": draw,
-                        "joint_distance_to_euclidean": distance + jitter if distance else 0.0,
-                        "near_tie_share": tie + jitter, "jump_share": 0.0, "distinct_per_start": distinct + jitter})
+            out.append(
+                {
+                    "robot": "planar3",
+                    "metric": metric,
+                    "family": family,
+                    "task": task,
+                    "draw": draw,
+                    "joint_distance_to_euclidean": distance + jitter if distance else 0.0,
+                    "near_tie_share": tie + jitter,
+                    "jump_share": 0.0,
+                    "distinct_per_start": distinct + jitter,
+                }
+            )
     return pd.DataFrame(out)
 
 
 def test_claim_verdicts_follow_their_rules():
-    table = synthetic([
-        ("euclidean", "euclidean", "contraction", 0, 0.02, 0.9), ("euclidean", "euclidean", "expansion", 0, 0.02, 0.9),
-        ("expensive_shoulder:10", "expensive_shoulder", "contraction", 1.0, 0.30, 0.9),
-        ("expensive_shoulder:10", "expensive_shoulder", "expansion", 0.1, 0.02, 0.9),
-        ("cheap_wrist:10", "cheap_wrist", "contraction", 1.0, 0.02, 0.2),
-        ("cheap_wrist:10", "cheap_wrist", "expansion", 0.8, 0.02, 0.85)])
+    table = synthetic(
+        [
+            ("euclidean", "euclidean", "contraction", 0, 0.02, 0.9),
+            ("euclidean", "euclidean", "expansion", 0, 0.02, 0.9),
+            ("expensive_shoulder:10", "expensive_shoulder", "contraction", 1.0, 0.30, 0.9),
+            ("expensive_shoulder:10", "expensive_shoulder", "expansion", 0.1, 0.02, 0.9),
+            ("cheap_wrist:10", "cheap_wrist", "contraction", 1.0, 0.02, 0.2),
+            ("cheap_wrist:10", "cheap_wrist", "expansion", 0.8, 0.02, 0.85),
+        ]
+    )
     verdicts = judge_claims(table).set_index("claim")["verdict"]
     assert list(judge_claims(table).columns) == list(COLUMNS)
     # expensive shoulder: expansion 0.1 of contraction; cheap wrist: 0.8, more than BARELY
     assert verdicts["expansion_barely_depends_on_metric"] == (
-        "partly: 1 of 2 cases hold, 1 more in direction only (not: cheap_wrist:10)")
+        "partly: 1 of 2 cases hold, 1 more in direction only (not: cheap_wrist:10)"
+    )
     assert verdicts["expensive_shoulder_ill_conditions_contraction"] == "holds"
     # cheap wrist: 0.2 of Euclidean's distinct solutions on contraction; on expansion fewer, but 0.94 of them
     assert verdicts["cheap_wrist_and_expensive_elbow_collapse"] == (
-        "partly: 1 of 2 cases hold, 1 more in direction only (not: cheap_wrist:10 expansion)")
+        "partly: 1 of 2 cases hold, 1 more in direction only (not: cheap_wrist:10 expansion)"
+    )
     assert verdicts["expensive_wrist_keeps_starts_apart"] == "not measured (needs expensive_wrist)"
     both = table.copy()
     both.loc[(both["metric"] == "expensive_shoulder:10") & (both["task"] == "expansion"), "near_tie_share"] += 0.3
     assert judge_claims(both).set_index("claim")["verdict"]["expensive_shoulder_ill_conditions_contraction"] == (
-        "partly: 1 of 2 cases hold (not: expensive_shoulder:10 expansion)")
-    wrist = synthetic([("expensive_wrist:10", "expensive_wrist", task, 1.0, 0.02, 0.2) for task in ("contraction", "expansion")])
-    assert judge_claims(pd.concat([table, wrist])).set_index("claim")["verdict"]["expensive_wrist_keeps_starts_apart"] == (
-        "does not hold")
+        "partly: 1 of 2 cases hold (not: expensive_shoulder:10 expansion)"
+    )
+    wrist = synthetic(
+        [("expensive_wrist:10", "expensive_wrist", task, 1.0, 0.02, 0.2) for task in ("contraction", "expansion")]
+    )
+    assert judge_claims(pd.concat([table, wrist])).set_index("claim")["verdict"][
+        "expensive_wrist_keeps_starts_apart"
+    ] == ("does not hold")
 
 
 # -- the script -----------------------------------------------------------------------------------------------------
 def test_script_writes_the_tables_end_to_end(planar3, tmp_path):
     checkpoint, _ = write_checkpoint(tmp_path, 3, [True, False, False])
     out = tmp_path / "out"
-    effects, claims = metric_effects.main(["--robot", "planar3", "--out", str(out), "--metrics", "cheap_wrist",
-                                           "expensive_shoulder:50", "--checkpoint", str(checkpoint), "--starts", "10",
-                                           "--targets", "2", "--draws", "2", "--seed", "1", "--no-progress"])
+    effects, claims = metric_effects.main(
+        [
+            "--robot",
+            "planar3",
+            "--out",
+            str(out),
+            "--metrics",
+            "cheap_wrist",
+            "expensive_shoulder:50",
+            "--checkpoint",
+            str(checkpoint),
+            "--starts",
+            "10",
+            "--targets",
+            "2",
+            "--draws",
+            "2",
+            "--seed",
+            "1",
+            "--no-progress",
+        ]
+    )
     table = pd.read_csv(out / "effects.csv")
     quantities = quantity_names(planar3)
     assert list(table.columns) == [*KEYS, "draws"] + [f"{q}{s}" for q in quantities for s in ("", "_lo", "_hi")]
-    assert table["metric"].tolist() == ["euclidean", "cheap_wrist:10", "expensive_shoulder:50", f"learned:{checkpoint}"] * 2
+    assert (
+        table["metric"].tolist()
+        == ["euclidean", "cheap_wrist:10", "expensive_shoulder:50", f"learned:{checkpoint}"] * 2
+    )
     assert not table.isna().any().any() and (table["draws"] == 2).all()
     assert (table[[f"{q}_lo" for q in quantities]].to_numpy() <= table[quantities].to_numpy() + 1e-12).all()
     assert list(pd.read_csv(out / "claims.csv").columns) == list(COLUMNS)
@@ -279,12 +354,22 @@ def test_script_writes_the_tables_end_to_end(planar3, tmp_path):
     record = json.loads((out / "effects.json").read_text())
     assert record["settings"]["draw_seeds"] == draw_seeds(1, 2) and record["settings"]["n_starts"] == 10
     assert np.allclose(record["metrics"]["cheap_wrist:10"]["matrix"], named_metric(planar3, "cheap_wrist").matrix)
-    assert record["settings"]["tie_tolerance"] == 0.05 and record["joint_roles"] == {"shoulder": 0, "elbow": 1, "wrist": 2}
+    assert record["settings"]["tie_tolerance"] == 0.05 and record["joint_roles"] == {
+        "shoulder": 0,
+        "elbow": 1,
+        "wrist": 2,
+    }
 
 
-@pytest.mark.parametrize("arguments, words", [
-    (["--metrics", "cheap_knee"], "unknown family 'cheap_knee'"), (["--metrics", "cheap_wrist:0"], "factor 0 is out"),
-    (["--checkpoint", "missing.ckpt"], "'missing.ckpt' does not exist"), (["--draws", "1"], "draws=1")])
+@pytest.mark.parametrize(
+    "arguments, words",
+    [
+        (["--metrics", "cheap_knee"], "unknown family 'cheap_knee'"),
+        (["--metrics", "cheap_wrist:0"], "factor 0 is out"),
+        (["--checkpoint", "missing.ckpt"], "'missing.ckpt' does not exist"),
+        (["--draws", "1"], "draws=1"),
+    ],
+)
 def test_script_refuses_bad_input_with_one_error(tmp_path, arguments, words):
     with pytest.raises(MetricLearnError, match=words):
         metric_effects.main(["--robot", "planar3", "--out", str(tmp_path), "--no-progress", *arguments])
@@ -293,9 +378,21 @@ def test_script_refuses_bad_input_with_one_error(tmp_path, arguments, words):
 
 def test_script_reports_a_checkpoint_for_another_robot_on_one_line_with_exit_code_2(tmp_path):
     checkpoint, _ = write_checkpoint(tmp_path, 3, [True, False, False])
-    result = subprocess.run([sys.executable, str(REPO / "scripts" / "metric_effects.py"), "--robot", "jaco7",
-                             "--checkpoint", str(checkpoint), "--out", str(tmp_path / "out")],
-                            capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "scripts" / "metric_effects.py"),
+            "--robot",
+            "jaco7",
+            "--checkpoint",
+            str(checkpoint),
+            "--out",
+            str(tmp_path / "out"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1 and "expected jaco7's 7 joints" in result.stderr
 
@@ -304,8 +401,24 @@ def test_importing_the_analysis_loads_no_framework_nor_matplotlib():
     code = "import json, sys, metriclearn.analysis; print(json.dumps(sorted(sys.modules)))"
     result = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=120)
     loaded = set(json.loads(result.stdout.splitlines()[-1]))
-    heavy = ("lightning", "pytorch_lightning", "hydra", "omegaconf", "matplotlib", "metriclearn.plots", "metriclearn.learning.lightning.learner")
+    heavy = (
+        "lightning",
+        "pytorch_lightning",
+        "hydra",
+        "omegaconf",
+        "matplotlib",
+        "metriclearn.plots",
+        "metriclearn.learning.lightning.learner",
+    )
     assert not {m for m in loaded if m.split(".")[0] in heavy or m.startswith(heavy)}
-    assert "metriclearn.analysis" not in set(json.loads(subprocess.run(
-        [sys.executable, "-c", "import json, sys, metriclearn; print(json.dumps(sorted(sys.modules)))"], cwd=REPO,
-        capture_output=True, text=True, timeout=120).stdout.splitlines()[-1]))
+    assert "metriclearn.analysis" not in set(
+        json.loads(
+            subprocess.run(
+                [sys.executable, "-c", "import json, sys, metriclearn; print(json.dumps(sorted(sys.modules)))"],
+                cwd=REPO,
+                capture_output=True,
+                text=True,
+                timeout=120,
+            ).stdout.splitlines()[-1]
+        )
+    )

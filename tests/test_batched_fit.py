@@ -6,8 +6,8 @@ import pytest
 import torch
 
 from metriclearn import MetricLearnError, robots
-from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.data import PreferenceDataset, load_dataset
+from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.learning.lightning import PreferenceDataModule
 from metriclearn.model.metrics import Euclidean
 from metriclearn.model.objective import kl_divergence
@@ -22,22 +22,32 @@ def _lightning_fit(path: str, family: str, criterion: str, task: str):
     datamodule = PreferenceDataModule(path, criterion, task)
     robot = robots.load(datamodule.robot_name)
     learner = MetricLearner(metric=family, dof=robot.dof, continuous=robot.continuous.tolist())
-    trainer = L.Trainer(max_epochs=250, logger=False, enable_progress_bar=False, enable_checkpointing=False,
-                        enable_model_summary=False, limit_val_batches=0)
+    trainer = L.Trainer(
+        max_epochs=250,
+        logger=False,
+        enable_progress_bar=False,
+        enable_checkpointing=False,
+        enable_model_summary=False,
+        limit_val_batches=0,
+    )
     trainer.fit(learner, datamodule=datamodule)
     batch = datamodule.train_dataset.batch()
     return robot, batch, learner.evaluate(batch)["kl"], learner.metric.matrix().detach()
 
 
-@pytest.mark.parametrize("dataset, family, criterion, task", [
-    ("planar3_sim", "full", "naturalness", "contraction"),   # the paper's 3-DOF model; a 0.99 correlation
-    ("planar3_sim", "full", "similarity", "expansion"),
-    ("jaco7_sim", "diagonal", "naturalness", "expansion"),   # the paper's 7-DOF model
-])
+@pytest.mark.parametrize(
+    "dataset, family, criterion, task",
+    [
+        ("planar3_sim", "full", "naturalness", "contraction"),  # the paper's 3-DOF model; a 0.99 correlation
+        ("planar3_sim", "full", "similarity", "expansion"),
+        ("jaco7_sim", "diagonal", "naturalness", "expansion"),  # the paper's 7-DOF model
+    ],
+)
 def test_batched_fit_reaches_the_lightning_optimum(dataset, family, criterion, task):
     robot, batch, kl, matrix = _lightning_fit(f"datasets/{dataset}", family, criterion, task)
-    fit = fit_batched(family, robot.dof, batch["start"], batch["choices"], batch["probs"][None],
-                      continuous=robot.continuous.tolist())
+    fit = fit_batched(
+        family, robot.dof, batch["start"], batch["choices"], batch["probs"][None], continuous=robot.continuous.tolist()
+    )
     assert bool(fit.converged.all())
     assert abs(fit.kl.item() - kl) <= 1e-6 * kl
     assert (fit.matrices[0] - matrix).abs().max().item() <= 1e-5
@@ -53,13 +63,22 @@ def test_problems_fitted_together_are_the_problems_fitted_alone():
     together = fit_batched("full", 3, batch["start"], batch["choices"], probs, weights, continuous=[True, False, False])
     for b in range(4):
         keep = weights[b] > 0
-        alone = fit_batched("full", 3, batch["start"][keep], batch["choices"][keep], probs[b : b + 1, keep],
-                            continuous=[True, False, False])
+        alone = fit_batched(
+            "full",
+            3,
+            batch["start"][keep],
+            batch["choices"][keep],
+            probs[b : b + 1, keep],
+            continuous=[True, False, False],
+        )
         assert abs(together.kl[b].item() - alone.kl.item()) <= 1e-9 * alone.kl.item()
         assert (together.matrices[b] - alone.matrices[0]).abs().max().item() <= 1e-6
         # the reported KL is the objective's own, on the kept questions
-        direct = kl_divergence(together.matrices[b], {k: batch[k][keep] for k in ("start", "choices")} | {"probs": probs[b, keep]},
-                               [True, False, False]).sum()
+        direct = kl_divergence(
+            together.matrices[b],
+            {k: batch[k][keep] for k in ("start", "choices")} | {"probs": probs[b, keep]},
+            [True, False, False],
+        ).sum()
         assert abs(direct.item() - together.kl[b].item()) <= 1e-12 * direct.item()
 
 
@@ -68,8 +87,15 @@ def test_per_problem_questions_and_the_fair_euclidean():
     robot = robots.load("jaco7")
     batches = [PreferenceDataset(data, c, "contraction").batch() for c in ("naturalness", "predictability")]
     stacked = {k: torch.stack([b[k] for b in batches]) for k in ("start", "choices", "probs")}
-    fair = fit_batched("euclidean", 7, stacked["start"], stacked["choices"], stacked["probs"],
-                       continuous=robot.continuous.tolist(), normalization="free")
+    fair = fit_batched(
+        "euclidean",
+        7,
+        stacked["start"],
+        stacked["choices"],
+        stacked["probs"],
+        continuous=robot.continuous.tolist(),
+        normalization="free",
+    )
     paper = torch.stack([kl_divergence(Euclidean(7, robot.continuous), b).sum() for b in batches])
     assert bool(fair.converged.all()) and fair.parameters.shape == (2, 1)
     assert bool((fair.kl <= paper + 1e-12).all())  # I/sqrt(d) is one of the fair Euclidean's metrics
@@ -83,7 +109,9 @@ def test_per_problem_questions_and_the_fair_euclidean():
 
 def test_nothing_to_fit_and_bad_shapes():
     batch = PreferenceDataset(load_dataset("datasets/planar3_sim"), "naturalness", "expansion").batch()
-    fixed = fit_batched("euclidean", 3, batch["start"], batch["choices"], batch["probs"][None], continuous=[True, False, False])
+    fixed = fit_batched(
+        "euclidean", 3, batch["start"], batch["choices"], batch["probs"][None], continuous=[True, False, False]
+    )
     assert fixed.parameters.shape == (1, 0) and bool(fixed.converged.all())
     assert abs(fixed.kl.item() - kl_divergence(Euclidean(3, [True, False, False]), batch).sum().item()) <= 1e-12
     with pytest.raises(MetricLearnError, match=r"probs must be \(B, n, m\)"):

@@ -12,8 +12,13 @@ REPO = Path(__file__).resolve().parents[1]
 
 def test_quick_run_reports_the_ratio_and_agreeing_optima():
     # one thread: the smoke test should not slow down (or be slowed by) whatever else runs on the machine
-    result = subprocess.run([sys.executable, str(REPO / "scripts" / "bench_fit.py"), "--quick", "--threads", "1"],
-                            cwd=REPO, capture_output=True, text=True, timeout=180)
+    result = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "bench_fit.py"), "--quick", "--threads", "1"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     assert result.returncode == 0, result.stderr
     lines = result.stdout.strip().splitlines()
     assert re.fullmatch(r"batched vs scipy loop: \d+\.\dx", lines[-1]), lines[-1]

@@ -5,12 +5,12 @@ from __future__ import annotations
 import pytest
 import torch
 
-from metriclearn.simulation import ground_truth
-from metriclearn.learning.batched_fit import fit_batched
-from metriclearn.simulation.calibration import calibrate, euclidean_kl
 from metriclearn.data import PreferenceData, PreferenceDataset
 from metriclearn.errors import MetricLearnError
+from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.questions.generator import generate
+from metriclearn.simulation import ground_truth
+from metriclearn.simulation.calibration import calibrate, euclidean_kl
 from metriclearn.simulation.simulate import ParticipantVariation, simulate_responses
 
 PARTICIPANTS, STUDIES = 23, 12
@@ -29,21 +29,42 @@ def studied_table(planar3, questions) -> dict[str, tuple[float, float]]:
     variation = {"closeness": {t: ParticipantVariation(0.25, 50, s) for t, (_, s) in PLANTED.items()}}
     sums = {t: torch.zeros(2, dtype=torch.float64) for t in PLANTED}
     for study in range(STUDIES):
-        responses = simulate_responses(planar3, questions, pops, PARTICIPANTS, beta, 0.05, variation, seed=100 + study).responses
+        responses = simulate_responses(
+            planar3, questions, pops, PARTICIPANTS, beta, 0.05, variation, seed=100 + study
+        ).responses
         data = PreferenceData(None, "planar3", 3, 4, ("closeness",), planar3.joint_names, 2, questions, responses, {})
         for task in PLANTED:
             batch = PreferenceDataset(data, "closeness", task).batch()
-            learned = fit_batched("full", 3, batch["start"], batch["choices"], batch["probs"][None],
-                                  continuous=planar3.continuous.tolist()).kl[0]
-            sums[task] += torch.stack([euclidean_kl(batch["probs"], batch["start"], batch["choices"], planar3.continuous), learned])
+            learned = fit_batched(
+                "full",
+                3,
+                batch["start"],
+                batch["choices"],
+                batch["probs"][None],
+                continuous=planar3.continuous.tolist(),
+            ).kl[0]
+            sums[task] += torch.stack(
+                [euclidean_kl(batch["probs"], batch["start"], batch["choices"], planar3.continuous), learned]
+            )
     return {t: tuple((v / STUDIES).tolist()) for t, v in sums.items()}
 
 
 def test_calibration_recovers_the_settings_that_produced_a_table(planar3, questions):
     table = studied_table(planar3, questions)
-    cells = calibrate(planar3, questions, {"closeness": ground_truth.populations("planar3")["closeness"]},
-                      {"closeness": table}, family="full", participants=PARTICIPANTS, variation=ParticipantVariation(0.25, 50),
-                      betas=(0.5, 2.0, 6.0), shares=(0.0, 0.6), studies=STUDIES, seed=7, progress=False)
+    cells = calibrate(
+        planar3,
+        questions,
+        {"closeness": ground_truth.populations("planar3")["closeness"]},
+        {"closeness": table},
+        family="full",
+        participants=PARTICIPANTS,
+        variation=ParticipantVariation(0.25, 50),
+        betas=(0.5, 2.0, 6.0),
+        shares=(0.0, 0.6),
+        studies=STUDIES,
+        seed=7,
+        progress=False,
+    )
     for task, (beta, share) in PLANTED.items():
         cell = cells["closeness", task]
         assert (cell.beta, cell.euclidean_share) == (beta, share)

@@ -7,9 +7,16 @@ import pytest
 import scipy.special
 import torch
 
-from checks import gen
-from metriclearn.model.choice_model import choice_log_probabilities, choice_probabilities, kl_divergence, squared_distance, squared_norm
 from metriclearn.errors import MetricLearnError
+from metriclearn.model.choice_model import (
+    choice_log_probabilities,
+    choice_probabilities,
+    kl_divergence,
+    squared_distance,
+    squared_norm,
+)
+
+from checks import gen
 
 CONTINUOUS = torch.tensor([True, False, False])
 
@@ -36,30 +43,44 @@ def test_squared_distance_wraps_only_the_continuous_joints():
     assert squared_distance(a, b, eye).item() == pytest.approx(3 * 36, rel=1e-14)
 
 
-@pytest.mark.parametrize("z_shape, M_shape", [((5, 7), (7, 7)), ((5, 7), (5, 7, 7)), ((5, 4, 7), (5, 1, 7, 7)), ((5, 4, 7), (5, 4, 7, 7))])
+@pytest.mark.parametrize(
+    "z_shape, M_shape", [((5, 7), (7, 7)), ((5, 7), (5, 7, 7)), ((5, 4, 7), (5, 1, 7, 7)), ((5, 4, 7), (5, 4, 7, 7))]
+)
 def test_squared_norm_matches_numpy_for_shared_broadcast_and_per_vector_metrics(z_shape, M_shape):
     g = gen(3)
     z = torch.randn(*z_shape, generator=g, dtype=torch.float64)
     M = spd(g, *M_shape[:-2], d=7)
-    reference = np.einsum("...i,...ij,...j->...", z.numpy(), np.broadcast_to(M.numpy(), z_shape[:-1] + (7, 7)), z.numpy())
+    reference = np.einsum(
+        "...i,...ij,...j->...", z.numpy(), np.broadcast_to(M.numpy(), z_shape[:-1] + (7, 7)), z.numpy()
+    )
     np.testing.assert_allclose(squared_norm(z, M).numpy(), reference, rtol=1e-13)
 
 
 def test_choice_probabilities_match_a_scipy_reference():
     g = gen(0)
-    metric, start, choices = spd(g), torch.randn(5, 3, generator=g, dtype=torch.float64), 3 * torch.randn(5, 4, 3, generator=g, dtype=torch.float64)
+    metric, start, choices = (
+        spd(g),
+        torch.randn(5, 3, generator=g, dtype=torch.float64),
+        3 * torch.randn(5, 4, 3, generator=g, dtype=torch.float64),
+    )
     ours = choice_probabilities(metric, start, choices, CONTINUOUS, beta=2.5, lapse=0.2)
     squared = reference_distances(metric.numpy(), start.numpy(), choices.numpy())
     reference = 0.8 * scipy.special.softmax(-2.5 * squared, axis=-1) + 0.2 / 4
     np.testing.assert_allclose(ours.numpy(), reference, atol=1e-14)
-    np.testing.assert_allclose(choice_log_probabilities(metric, start, choices, CONTINUOUS, beta=2.5).exp().numpy(),
-                               scipy.special.softmax(-2.5 * squared, axis=-1), atol=1e-14)
+    np.testing.assert_allclose(
+        choice_log_probabilities(metric, start, choices, CONTINUOUS, beta=2.5).exp().numpy(),
+        scipy.special.softmax(-2.5 * squared, axis=-1),
+        atol=1e-14,
+    )
 
 
 def test_batched_metrics_broadcast_against_the_questions():
     g = gen(1)
     metrics = spd(g, 6, 1)  # (P, 1, d, d): one metric per participant
-    start, choices = torch.randn(5, 3, generator=g, dtype=torch.float64), torch.randn(5, 4, 3, generator=g, dtype=torch.float64)
+    start, choices = (
+        torch.randn(5, 3, generator=g, dtype=torch.float64),
+        torch.randn(5, 4, 3, generator=g, dtype=torch.float64),
+    )
     probs = choice_probabilities(metrics, start, choices, CONTINUOUS)
     assert probs.shape == (6, 5, 4)
     for p in range(6):
@@ -80,6 +101,10 @@ def test_kl_divergence_matches_scipy_and_ignores_unchosen_answers():
 
 
 def test_a_lapse_outside_zero_one_is_refused():
-    eye, start, choices = torch.eye(2, dtype=torch.float64), torch.zeros(2, dtype=torch.float64), torch.ones(3, 2, dtype=torch.float64)
+    eye, start, choices = (
+        torch.eye(2, dtype=torch.float64),
+        torch.zeros(2, dtype=torch.float64),
+        torch.ones(3, 2, dtype=torch.float64),
+    )
     with pytest.raises(MetricLearnError, match=r"lapse=1.5; expected a probability in \[0, 1\]"):
         choice_probabilities(eye, start, choices, lapse=1.5)

@@ -10,13 +10,14 @@ import math
 
 import pytest
 import torch
-from checks import assert_close, autograd_jacobian, gen
 
 from metriclearn import MetricLearnError
-from metriclearn.geometry.box_pieces import BOX_EDGE, BOX_END
 from metriclearn.constraints.clearance import Clearance
-from metriclearn.robots.link_points import link_points
+from metriclearn.geometry.box_pieces import BOX_EDGE, BOX_END
 from metriclearn.geometry.scene import SCENES, Box, Scene, Sphere, boxes_segment_clearance, pack_boxes
+from metriclearn.robots.link_points import link_points
+
+from checks import assert_close, autograd_jacobian, gen
 
 
 @pytest.mark.parametrize("name", ["planar3", "jaco7"])
@@ -29,14 +30,17 @@ def test_link_points_and_jacobians_match_the_chain_and_autograd(name, planar3, j
     for row in range(len(q)):
         assert_close(links.jacobian[row], autograd_jacobian(robot.points, q[row]), atol=1e-13)
         for p in range(links.points.shape[-2]):
-            hessian = torch.autograd.functional.hessian(lambda x: robot.points(x)[p] @ w, q[row])
+            hessian = torch.autograd.functional.hessian(lambda x, p=p: robot.points(x)[p] @ w, q[row])
             curvature = links.curvature(torch.tensor([row]), torch.tensor([p]), w[None])[0]
             assert_close(curvature, hessian, atol=1e-12)
 
 
 def scene_with_everything(dim: int) -> Scene:
     if dim == 3:
-        extra = (Sphere((0.3, 0.3, 0.5), 0.1, "ball"), Box.oriented((-0.3, 0.2, 0.4), (0.1, 0.2, 0.05), rpy=(0.3, -0.2, 0.9), name="tilted"))
+        extra = (
+            Sphere((0.3, 0.3, 0.5), 0.1, "ball"),
+            Box.oriented((-0.3, 0.2, 0.4), (0.1, 0.2, 0.05), rpy=(0.3, -0.2, 0.9), name="tilted"),
+        )
         return Scene(SCENES["bookshelf"]().obstacles + extra, floor=True)
     return Scene((Sphere((0.5, 0.5), 0.3), Box.oriented((1.0, -0.5), (0.3, 0.1), angle=0.4)), floor=True)
 
@@ -70,7 +74,7 @@ def test_obstacle_clearance_curvature_matches_finite_differences(name, planar3, 
     q = robot.sample(600, gen(11))
     every = torch.arange(len(rule.contact_names)).expand(len(q), -1)  # the end rows too
     h, dh, d2h = rule.selected(q, every, second_order=True)
-    eps, checked, turned = 1e-6, 0, 0
+    eps, checked = 1e-6, 0
     for i in range(robot.dof):
         step = torch.zeros(robot.dof, dtype=torch.float64)
         step[i] = eps
@@ -117,7 +121,9 @@ def test_end_rows_are_the_capsule_ends_distances_to_each_box(name, planar3, jaco
     for i in range(robot.dof):
         step = torch.zeros(robot.dof, dtype=torch.float64)
         step[i] = eps
-        fd = ((rule.values_of(q + step, ends.flatten(1)) - rule.values_of(q - step, ends.flatten(1))) / (2 * eps)).view(len(q), k, 2)
+        fd = ((rule.values_of(q + step, ends.flatten(1)) - rule.values_of(q - step, ends.flatten(1))) / (2 * eps)).view(
+            len(q), k, 2
+        )
         smooth = (h > 1e-4)[:, box_rows]  # outside the box, where its distance is smooth
         assert_close(dh[..., i][:, box_rows][smooth], fd[:, box_rows][smooth], atol=1e-7)
     if name == "jaco7":  # the forearm and the hand (radius 0.04 both) share the wrist
@@ -131,12 +137,14 @@ def test_edge_rows_are_the_capsules_distances_to_each_box_edge(name, planar3, ja
     radius: never below the capsule's row (the edge is on the box), the edges on the boxes'
     surfaces, and the Jacobian that of finite differences."""
     robot, scene, rule, q, rows = every_row_everywhere({"planar3": planar3, "jaco7": jaco7}[name], 200, 14)
-    k, dim = len(rule), robot.workspace_dim
+    dim = robot.workspace_dim
     boxes = [o for o in scene.obstacles if isinstance(o, Box)]
     for b, box in enumerate(boxes):
         edges = rule._pieces.edges[b]  # (F, 2, k)
         assert len(edges) == (12 if dim == 3 else 4)
-        assert_close(box.signed_distance(edges.reshape(-1, dim)), torch.zeros(2 * len(edges), dtype=torch.float64), atol=1e-12)
+        assert_close(
+            box.signed_distance(edges.reshape(-1, dim)), torch.zeros(2 * len(edges), dtype=torch.float64), atol=1e-12
+        )
         middle = box.signed_distance(edges.mean(1))
         assert_close(middle, torch.zeros_like(middle), atol=1e-12)  # along the surface: an edge, not a diagonal
     edge_rows = torch.tensor([i for i, n in enumerate(rule.contact_names) if " edge " in n])
@@ -159,7 +167,6 @@ def test_pieces_hold_the_end_or_edge_where_the_capsules_distance_is_met(name, pl
     where the capsule's distance is met: the same value and gradient. Where sampling along the
     segment finds the nearest point inside it (apart), never by an end's row."""
     robot, scene, rule, q, rows = every_row_everywhere({"planar3": planar3, "jaco7": jaco7}[name], 400, 13)
-    k = len(rule)
     mapped = rule.pieces(q, rows)
     h, dh = rule.selected(q, rows)
     hm, dhm = rule.selected(q, mapped)
@@ -177,7 +184,12 @@ def test_pieces_hold_the_end_or_edge_where_the_capsules_distance_is_met(name, pl
         a, b = points[:, start], points[:, end]
         along = boxes[name_.split(": capsule ")[0]].signed_distance(a[:, None] + grid[None, :, None] * (b - a)[:, None])
         nearest = along.argmin(-1)
-        interior = (along.amin(-1) > 1e-6) & (nearest > 20) & (nearest < len(grid) - 21) & (along[:, [0, -1]].amin(-1) > along.amin(-1) + 1e-6)
+        interior = (
+            (along.amin(-1) > 1e-6)
+            & (nearest > 20)
+            & (nearest < len(grid) - 21)
+            & (along[:, [0, -1]].amin(-1) > along.amin(-1) + 1e-6)
+        )
         assert (kind[mapped[interior, row]] != BOX_END).all()
         inside += int(interior.sum())
     assert inside > 20
@@ -209,17 +221,26 @@ def random_boxes_and_segments(dim: int, seed: int, count: int = 300):
     off its centre: through the centre, pushing either way out is as short, a kink)."""
     g = gen(seed)
     boxes = [
-        Box.oriented(torch.randn(dim, generator=g).tolist(), (torch.rand(dim, generator=g) * 0.5 + 0.01).tolist(),
-                     **({"angle": 0.3 * i} if dim == 2 else {"rpy": (0.1 * i, 0.5, -0.3)}))
+        Box.oriented(
+            torch.randn(dim, generator=g).tolist(),
+            (torch.rand(dim, generator=g) * 0.5 + 0.01).tolist(),
+            **({"angle": 0.3 * i} if dim == 2 else {"rpy": (0.1 * i, 0.5, -0.3)}),
+        )
         for i in range(4)
     ]
     index = torch.randint(0, len(boxes), (count,), generator=g)
     a = torch.randn(count, dim, generator=g, dtype=torch.float64) * 0.8
     b = a + torch.randn(count, dim, generator=g, dtype=torch.float64) * 0.7
     through = torch.arange(count) % 3 == 0
-    inner = [torch.tensor(boxes[i].center, dtype=torch.float64)
-             + torch.tensor(boxes[i].matrix(), dtype=torch.float64) @ (torch.tensor(boxes[i].half_extents, dtype=torch.float64) * (torch.rand(dim, generator=g, dtype=torch.float64) - 0.5))
-             for i in index.tolist()]
+    inner = [
+        torch.tensor(boxes[i].center, dtype=torch.float64)
+        + torch.tensor(boxes[i].matrix(), dtype=torch.float64)
+        @ (
+            torch.tensor(boxes[i].half_extents, dtype=torch.float64)
+            * (torch.rand(dim, generator=g, dtype=torch.float64) - 0.5)
+        )
+        for i in index.tolist()
+    ]
     inner = torch.stack(inner)
     a[through], b[through] = inner[through] + (a - b)[through] / 2, inner[through] + (b - a)[through] / 2
     return boxes, index, a, b
@@ -264,9 +285,14 @@ def test_segment_box_penetration_is_the_shortest_separating_translation(dim):
         met += 1
         depth = -float(distance[j])
         assert depth >= 0
-        rotation, center = torch.tensor(box.matrix(), dtype=torch.float64), torch.tensor(box.center, dtype=torch.float64)
+        rotation, center = (
+            torch.tensor(box.matrix(), dtype=torch.float64),
+            torch.tensor(box.center, dtype=torch.float64),
+        )
         reach = ((directions @ rotation).abs() * torch.tensor(box.half_extents, dtype=torch.float64)).sum(-1)
-        needed = reach + directions @ center - torch.minimum(directions @ a[j], directions @ b[j])  # to separate along each direction
+        needed = (
+            reach + directions @ center - torch.minimum(directions @ a[j], directions @ b[j])
+        )  # to separate along each direction
         assert depth <= float(needed.min()) + 1e-12
         moved = a[j] + (depth + 1e-9) * normal[j] + grid[:, None] * (b[j] - a[j])
         assert 0 < float(box.signed_distance(moved).min()) < 1e-3 * float((b[j] - a[j]).norm()) + 1e-8
@@ -315,14 +341,30 @@ def test_scene_yaml_round_trip_and_errors():
     scene = scene_with_everything(3)
     assert Scene.from_dict(scene.to_dict()) == scene
     assert Scene.from_dict("bookshelf") == SCENES["bookshelf"]()
-    with pytest.raises(MetricLearnError, match=r"scene: unknown scene 'kitchen'; expected one of \['bookshelf', 'table'\]"):
+    with pytest.raises(
+        MetricLearnError, match=r"scene: unknown scene 'kitchen'; expected one of \['bookshelf', 'table'\]"
+    ):
         Scene.from_dict("kitchen")
     with pytest.raises(MetricLearnError, match=r"scene.obstacles\[0\] = \{'cone': 1\}; expected \{sphere"):
         Scene.from_dict({"obstacles": [{"cone": 1}]})
-    with pytest.raises(MetricLearnError, match=r"scene.obstacles\[0\].box.half_extents = None; expected a list of numbers"):
+    with pytest.raises(
+        MetricLearnError, match=r"scene.obstacles\[0\].box.half_extents = None; expected a list of numbers"
+    ):
         Scene.from_dict({"obstacles": [{"box": {"center": [0, 0, 0]}}]})
     with pytest.raises(MetricLearnError, match=r"rotation .* expected a 3x3 rotation matrix"):
-        Scene.from_dict({"obstacles": [{"box": {"center": [0, 0, 0], "half_extents": [1, 1, 1], "rotation": [[2, 0, 0], [0, 1, 0], [0, 0, 1]]}}]})
+        Scene.from_dict(
+            {
+                "obstacles": [
+                    {
+                        "box": {
+                            "center": [0, 0, 0],
+                            "half_extents": [1, 1, 1],
+                            "rotation": [[2, 0, 0], [0, 1, 0], [0, 0, 1]],
+                        }
+                    }
+                ]
+            }
+        )
     with pytest.raises(MetricLearnError, match=r"obstacles\[0\] \('ball'\) is 3-D; expected 2-D"):
         Scene((Sphere((0.0, 0.0, 0.0), 1.0, "ball"),)).check(2)
     with pytest.raises(MetricLearnError, match=r"sizes \(-1.0,\); expected finite values, sizes > 0"):

@@ -7,11 +7,12 @@ import math
 import pytest
 import torch
 
-from checks import assert_close, autograd_jacobian, finite_difference_jacobian, gen
 from metriclearn import MetricLearnError, constraints, robots
 from metriclearn.constraints import EndEffectorHeight, EndEffectorPosition, JointValue
 from metriclearn.robots.kinematics import kinematics
 from metriclearn.robots.link_points import link_points
+
+from checks import assert_close, autograd_jacobian, finite_difference_jacobian, gen
 
 PI = math.pi
 
@@ -67,7 +68,9 @@ def test_height_is_z_for_jaco_and_y_for_the_planar_arm():
     for name, axis in (("planar3", 1), ("jaco7", 2)):
         robot = robots.load(name)
         q = robot.sample(5, gen(4))
-        assert_close(EndEffectorHeight(0.25).residual(robot, q)[:, 0], robot.end_effector(q)[:, axis] - 0.25, atol=1e-12)
+        assert_close(
+            EndEffectorHeight(0.25).residual(robot, q)[:, 0], robot.end_effector(q)[:, axis] - 0.25, atol=1e-12
+        )
 
 
 def test_jacobians_match_autograd_and_finite_differences(robot):
@@ -88,7 +91,10 @@ def test_curvature_matches_autograd_hessian(robot):
             hessian = lin.hessian(weights[None])[0]
             reference = torch.autograd.functional.hessian(lambda x: (c.residual(robot, x) * weights).sum(), q)  # noqa: B023
             assert_close(hessian, reference, atol=1e-12)
-    assert examples(robot)[2].linearize(robot, robot.sample(2, gen(8)), second_order=True).hessian(torch.ones(2, 1)) is None
+    assert (
+        examples(robot)[2].linearize(robot, robot.sample(2, gen(8)), second_order=True).hessian(torch.ones(2, 1))
+        is None
+    )
 
 
 def test_end_effector_state_from_the_link_points_gives_the_same_linearization(robot):
@@ -121,11 +127,15 @@ def test_batched_targets_broadcast_against_configurations(robot):
 def test_bad_input_names_the_expected_form():
     planar, jaco = robots.load("planar3"), robots.load("jaco7")
     q = torch.zeros(3, dtype=torch.float64)
-    with pytest.raises(MetricLearnError, match=r"target has shape \(3,\); expected \(\.\.\., 2\) for planar3's \(x, y\) workspace"):
+    with pytest.raises(
+        MetricLearnError, match=r"target has shape \(3,\); expected \(\.\.\., 2\) for planar3's \(x, y\) workspace"
+    ):
         EndEffectorPosition([1.0, 0.0, 0.0]).residual(planar, q)
     with pytest.raises(MetricLearnError, match=r"expected \(\.\.\., 3\) for jaco7's \(x, y, z\) workspace"):
         EndEffectorPosition([1.0, 0.0]).jacobian(jaco, torch.zeros(7, dtype=torch.float64))
-    with pytest.raises(MetricLearnError, match=r"unknown joint 'knee' for planar3; expected one of \['shoulder', 'elbow', 'wrist'\]"):
+    with pytest.raises(
+        MetricLearnError, match=r"unknown joint 'knee' for planar3; expected one of \['shoulder', 'elbow', 'wrist'\]"
+    ):
         JointValue("knee", 1.0).residual(planar, q)
     with pytest.raises(MetricLearnError, match=r"joint index 3 out of range for planar3; expected 0\.\.2"):
         JointValue(3, 1.0).residual(planar, q)

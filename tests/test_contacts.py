@@ -8,15 +8,16 @@ test_clearance); the refused trial points with the guard that refused them.
 import math
 
 import torch
-from checks import assert_close, gen
 
-from metriclearn.constraints.clearance import Clearance
 from metriclearn.constraints import EndEffectorPosition
+from metriclearn.constraints.clearance import Clearance
+from metriclearn.geometry.scene import Scene, Sphere
 from metriclearn.projection.contacts import CONTACT_MARGIN, LIFT_OFF, Contacts
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.restoration import restore
 from metriclearn.projection.sqp import RESIDUAL_TOL, refine
-from metriclearn.geometry.scene import Scene, Sphere
+
+from checks import assert_close, gen
 
 
 def two_balls(planar3):
@@ -69,7 +70,9 @@ def test_a_push_holds_the_fresh_contact_exactly_and_the_others_one_sided(planar3
 def test_refine_hands_revise_the_trial_point_its_guard_refused(planar3):
     starts = planar3.sample(24, gen(4))
     target = planar3.end_effector(planar3.sample(24, gen(5)))
-    problem = Problem.build(planar3, torch.eye(3, dtype=torch.float64), starts, EndEffectorPosition(target), torch.Size([24]))
+    problem = Problem.build(
+        planar3, torch.eye(3, dtype=torch.float64), starts, EndEffectorPosition(target), torch.Size([24])
+    )
     free = refine(problem, starts, max_iter=60)
     # The guard keeps each row's cost above the midpoint between its restored start's and its minimum's.
     restored = restore(problem, problem.lift(starts), weighted=True, max_iter=200, damping=1e-3, tol=RESIDUAL_TOL)[0]
@@ -101,7 +104,9 @@ def test_refine_merges_rows_of_one_problem_given_by_owners(planar3):
     owners = torch.tensor([7, 3, 7, 3, 7, 9])
     starts = planar3.sample(3, gen(6))[torch.tensor([0, 1, 0, 1, 0, 2])]
     target = planar3.end_effector(planar3.sample(3, gen(7)))[torch.tensor([0, 1, 0, 1, 0, 2])]
-    problem = Problem.build(planar3, torch.eye(3, dtype=torch.float64), starts, EndEffectorPosition(target), torch.Size([6]))
+    problem = Problem.build(
+        planar3, torch.eye(3, dtype=torch.float64), starts, EndEffectorPosition(target), torch.Size([6])
+    )
     alone = refine(problem, starts, max_iter=60)
     merged = refine(problem, starts, max_iter=60, group=owners)
     assert alone.feasible.all()
@@ -124,7 +129,9 @@ def test_a_push_keeps_a_periodic_joint_on_its_sheet(planar3):
     problem = Problem.build(planar3, metric, q_start, EndEffectorPosition(target), torch.Size([1]))
     runs = {}
     for wrap in (True, False):
-        z, feasible, _ = restore(problem, z0.clone(), weighted=True, max_iter=60, damping=1e-3, tol=RESIDUAL_TOL, wrap=wrap)
+        z, feasible, _ = restore(
+            problem, z0.clone(), weighted=True, max_iter=60, damping=1e-3, tol=RESIDUAL_TOL, wrap=wrap
+        )
         assert bool(feasible[0])
         assert_close(planar3.end_effector(problem.configuration(z)), target, atol=1e-9)
         runs[wrap] = z

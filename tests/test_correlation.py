@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import torch
 
-from metriclearn.simulation.correlation import check_correlation, nearest_correlation
 from metriclearn.errors import MetricLearnError
+from metriclearn.simulation.correlation import check_correlation, nearest_correlation
 
 
 def cvxpy_nearest(a: np.ndarray, floor: float) -> np.ndarray:

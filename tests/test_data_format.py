@@ -22,6 +22,7 @@ from metriclearn.data import load_dataset, write_dataset
 from metriclearn.data.format import TARGET_TOLERANCE, question_tensors
 from metriclearn.errors import MetricLearnError
 from metriclearn.questions.generator import generate
+
 from simulated_datasets import small_dataset
 
 JACO7_SIM = Path(__file__).resolve().parents[1] / "datasets" / "jaco7_sim"
@@ -129,7 +130,11 @@ def outside_limit_choice(folder: Path) -> None:
     q, _ = robot.ik_curve(target, phi)
     reaches = (robot.end_effector(q) - target).norm(dim=-1) < 1e-9
     wrist, elbow = q[..., 2], q[..., 1]
-    bad_wrist = ((wrist > robot.upper[2] + 0.05) | (wrist < robot.lower[2] - 0.05)) & (elbow > robot.lower[1]) & (elbow < robot.upper[1])
+    bad_wrist = (
+        ((wrist > robot.upper[2] + 0.05) | (wrist < robot.lower[2] - 0.05))
+        & (elbow > robot.lower[1])
+        & (elbow < robot.upper[1])
+    )
     config = q[reaches & bad_wrist][0]
     for k, joint in enumerate(robot.joint_names):
         table.loc[1, f"choice1_{joint}"] = repr(config[k].item())
@@ -330,8 +335,11 @@ BAD_INPUTS = {
     ),
     "start outside the joint limits": (
         start_outside_limit,
-        ["questions.csv, line 3 (data row 2), column 'start_wrist'", "the start has wrist = ",
-         "outside the joint limits [1.0472, 5.23599] of the limited joint 'wrist'"],
+        [
+            "questions.csv, line 3 (data row 2), column 'start_wrist'",
+            "the start has wrist = ",
+            "outside the joint limits [1.0472, 5.23599] of the limited joint 'wrist'",
+        ],
     ),
 }
 
@@ -354,8 +362,14 @@ LONG_INPUTS: dict[str, tuple[Callable[[Path], None], Path | None]] = {
     "a 100 kB cell": (set_cell("questions.csv", 0, "start_shoulder", "x" * 100_000), None),
     "a 100 kB column name": (edit_table("questions.csv", lambda t: t.assign(**{"c" * 100_000: "1"})), None),
     "a 100 kB criterion": (set_cell("responses.csv", 0, "criterion", "z" * 100_000), None),
-    "5000 criteria, one twice": (edit_metadata(lambda m: m.update(criteria=[f"c{i}" for i in range(5000)] + ["c0"])), None),
-    "jaco7's 41 columns, one missing": (edit_table("questions.csv", lambda t: t.drop(columns=["choice3_joint_7"])), JACO7_SIM),
+    "5000 criteria, one twice": (
+        edit_metadata(lambda m: m.update(criteria=[f"c{i}" for i in range(5000)] + ["c0"])),
+        None,
+    ),
+    "jaco7's 41 columns, one missing": (
+        edit_table("questions.csv", lambda t: t.drop(columns=["choice3_joint_7"])),
+        JACO7_SIM,
+    ),
 }
 
 
@@ -384,8 +398,11 @@ def test_a_byte_order_mark_is_accepted_and_latin1_metadata_is_located(valid_fold
     (folder / "metadata.yaml").write_bytes(b"\n".join(lines))
     column = lines[row].index(b"\xe9") + 1
     offset = sum(len(line) + 1 for line in lines[:row]) + column - 1
-    with pytest.raises(MetricLearnError, match=rf"metadata\.yaml, line {row + 1}, byte {column} of the line "
-                                               rf"\(byte {offset} of the file\): byte 0xe9 after '.*pyt' is not UTF-8"):
+    with pytest.raises(
+        MetricLearnError,
+        match=rf"metadata\.yaml, line {row + 1}, byte {column} of the line "
+        rf"\(byte {offset} of the file\): byte 0xe9 after '.*pyt' is not UTF-8",
+    ):
         load_dataset(folder)
 
 
@@ -428,7 +445,11 @@ def test_robot_options_build_the_robot_the_questions_were_made_for(tmp_path):
     questions = generate(robots.load("planar3", link_lengths=(1.2, 0.8, 0.4)), 2, 2, m=4, seed=5, progress=False)
     with pytest.raises(MetricLearnError, match="does not satisfy the question's constraint"):
         write_dataset(tmp_path / "default_arm", questions, responses, metadata)
-    data = write_dataset(tmp_path / "long_arm", questions, responses, {**metadata, "robot_options": {"link_lengths": [1.2, 0.8, 0.4]}})
+    data = write_dataset(
+        tmp_path / "long_arm", questions, responses, {**metadata, "robot_options": {"link_lengths": [1.2, 0.8, 0.4]}}
+    )
     assert data.metadata["robot_options"] == {"link_lengths": [1.2, 0.8, 0.4]}
     with pytest.raises(MetricLearnError, match=r"metadata.yaml.*robot_options.*link_lengths"):
-        write_dataset(tmp_path / "bad", questions, responses, {**metadata, "robot_options": {"link_lengths": [1.0, -1.0, 1.0]}})
+        write_dataset(
+            tmp_path / "bad", questions, responses, {**metadata, "robot_options": {"link_lengths": [1.0, -1.0, 1.0]}}
+        )

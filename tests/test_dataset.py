@@ -11,8 +11,9 @@ import pytest
 import torch
 
 from metriclearn.data import PreferenceDataset, load_dataset, split_questions, write_dataset
-from metriclearn.learning.lightning import PreferenceDataModule
 from metriclearn.errors import MetricLearnError
+from metriclearn.learning.lightning import PreferenceDataModule
+
 from simulated_datasets import small_dataset
 
 
@@ -30,7 +31,10 @@ def data(folder):
 
 def crosstab_counts(responses: pd.DataFrame, criterion: str, question_ids: list[int], m: int) -> torch.Tensor:
     """Answer counts by pandas, independently of the dataset's index_put."""
-    table = pd.crosstab(responses.loc[responses.criterion == criterion, "question_id"], responses.loc[responses.criterion == criterion, "choice"])
+    table = pd.crosstab(
+        responses.loc[responses.criterion == criterion, "question_id"],
+        responses.loc[responses.criterion == criterion, "choice"],
+    )
     table = table.reindex(index=question_ids, columns=range(m), fill_value=0)
     return torch.tensor(table.to_numpy(), dtype=torch.float64)
 
@@ -59,8 +63,13 @@ def test_start_and_choices_come_from_the_question_rows(data):
     ds = PreferenceDataset(data, "naturalness", questions=[3, 0])
     row = data.questions.set_index("question_id").loc[3]
     assert ds.question_ids == [3, 0]
-    torch.testing.assert_close(ds[0]["start"], torch.tensor([row.start_shoulder, row.start_elbow, row.start_wrist], dtype=torch.float64))
-    torch.testing.assert_close(ds[0]["choices"][2], torch.tensor([row.choice2_shoulder, row.choice2_elbow, row.choice2_wrist], dtype=torch.float64))
+    torch.testing.assert_close(
+        ds[0]["start"], torch.tensor([row.start_shoulder, row.start_elbow, row.start_wrist], dtype=torch.float64)
+    )
+    torch.testing.assert_close(
+        ds[0]["choices"][2],
+        torch.tensor([row.choice2_shoulder, row.choice2_elbow, row.choice2_wrist], dtype=torch.float64),
+    )
 
 
 def test_task_selects_its_questions(data):
@@ -83,7 +92,10 @@ def test_repeated_participants_count_again(data):
         ({"criterion": "beauty"}, r"unknown criterion 'beauty'.*\['naturalness', 'closeness'\]"),
         ({"criterion": "closeness", "task": "reach"}, r"unknown task 'reach'.*\['contraction', 'expansion'\]"),
         ({"criterion": "closeness", "questions": [7]}, r"unknown question id 7.*\[0, 1, 2, 3\]"),
-        ({"criterion": "closeness", "task": "contraction", "questions": [2]}, "question 2 has task 'expansion', but task='contraction'"),
+        (
+            {"criterion": "closeness", "task": "contraction", "questions": [2]},
+            "question 2 has task 'expansion', but task='contraction'",
+        ),
         ({"criterion": "closeness", "participants": ["p9"]}, r"unknown participants \['p9'\]"),
         ({"criterion": "closeness", "questions": [2.7]}, r"question id 2\.7 is not an integer"),  # not truncated to 2
         ({"criterion": "closeness", "questions": [1, "2"]}, "question id '2' is not an integer"),
@@ -96,8 +108,11 @@ def test_bad_selection_lists_the_choices(data, kwargs, message):
 
 def test_selections_take_integer_scalars_and_their_messages_stay_short(data):
     assert PreferenceDataset(data, "naturalness", questions=[np.int64(3), torch.tensor(0)]).question_ids == [3, 0]
-    for kwargs in ({"criterion": "x" * 100_000}, {"criterion": "closeness", "questions": [10**40]},
-                   {"criterion": "closeness", "participants": [f"q{i}" for i in range(10_000)]}):
+    for kwargs in (
+        {"criterion": "x" * 100_000},
+        {"criterion": "closeness", "questions": [10**40]},
+        {"criterion": "closeness", "participants": [f"q{i}" for i in range(10_000)]},
+    ):
         with pytest.raises(MetricLearnError) as info:
             PreferenceDataset(data, **kwargs)
         assert len(str(info.value)) < 1024, str(info.value)[:2000]
@@ -150,7 +165,10 @@ def test_datamodule_full_batches(folder):
     assert dm.robot_name == "planar3" and dm.data.m == 4
     (train,) = list(dm.train_dataloader())
     (val,) = list(dm.val_dataloader())
-    assert train["choices"].shape == (len(dm.train_questions), 4, 3) and val["probs"].shape == (len(dm.val_questions), 4)
+    assert train["choices"].shape == (len(dm.train_questions), 4, 3) and val["probs"].shape == (
+        len(dm.val_questions),
+        4,
+    )
     assert sorted(train["question_id"].tolist() + val["question_id"].tolist()) == [0, 1, 2, 3]
     torch.testing.assert_close(train["counts"], dm.train_dataset.batch()["counts"], atol=0, rtol=0)
 
@@ -172,7 +190,9 @@ def test_datamodule_without_validation_trains_under_lightning(folder):
         def configure_optimizers(self):
             return torch.optim.SGD(self.parameters(), lr=0.1)
 
-    trainer = L.Trainer(max_epochs=2, logger=False, enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False)
+    trainer = L.Trainer(
+        max_epochs=2, logger=False, enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False
+    )
     trainer.fit(Probe(), dm)
     assert seen == [[2, 3], [2, 3]]  # one full batch per epoch
 
@@ -184,7 +204,9 @@ def test_question_selections_that_are_not_a_set_of_questions_are_refused(tmp_pat
         PreferenceDataset(data, "closeness", questions=[0, 0])
     with pytest.raises(MetricLearnError, match=r"questions=\[\] selects no question"):
         PreferenceDataset(data, "closeness", questions=[])
-    with pytest.raises(MetricLearnError, match=r"expects the PreferenceData that load_dataset returns, got 'datasets/planar3_sim'"):
+    with pytest.raises(
+        MetricLearnError, match=r"expects the PreferenceData that load_dataset returns, got 'datasets/planar3_sim'"
+    ):
         PreferenceDataset("datasets/planar3_sim", "closeness")
     with pytest.raises(MetricLearnError, match=r"dataset folder .*questions.csv' is a file; expected the folder"):
         load_dataset(repo / "datasets" / "planar3_sim" / "questions.csv")

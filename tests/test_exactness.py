@@ -16,11 +16,12 @@ import cvxpy as cp
 import lightning as L
 import numpy as np
 import pytest
-from simulated_datasets import single_thread
 
 from metriclearn.data import load_dataset
 from metriclearn.learning.lightning import PreferenceDataModule
 from metriclearn.learning.lightning.learner import MetricLearner
+
+from simulated_datasets import single_thread
 
 SHIPPED = Path(__file__).resolve().parents[1] / "datasets" / "planar3_sim"
 CONTINUOUS = np.array([True, False, False])
@@ -57,8 +58,16 @@ def _cvxpy_optimum(batch, family: str, ball: bool) -> tuple[float, np.ndarray]:
 def _learned_optimum(dataset, criterion, task, family, normalization):
     datamodule = PreferenceDataModule(dataset, criterion, task)
     learner = MetricLearner(metric=family, dof=3, continuous=CONTINUOUS.tolist(), normalization=normalization)
-    trainer = L.Trainer(accelerator="cpu", max_epochs=50, logger=False, enable_checkpointing=False, enable_progress_bar=False,
-                        enable_model_summary=False, limit_val_batches=0, deterministic=True)
+    trainer = L.Trainer(
+        accelerator="cpu",
+        max_epochs=50,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        limit_val_batches=0,
+        deterministic=True,
+    )
     with warnings.catch_warnings(), single_thread():
         warnings.filterwarnings("ignore", message=".*LeafSpec.*")
         trainer.fit(learner, datamodule=datamodule)

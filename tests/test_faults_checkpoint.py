@@ -22,21 +22,37 @@ from pathlib import Path
 import lightning as L
 import pytest
 import torch
-from simulated_datasets import single_thread
 
+from metriclearn.errors import MetricLearnError
 from metriclearn.learning.checkpoint import CHECKSUM_KEY, DAMAGED, add_checksum, load_metric
 from metriclearn.learning.lightning import PreferenceDataModule
-from metriclearn.errors import MetricLearnError
 from metriclearn.learning.lightning.learner import MetricLearner
 from metriclearn.model.metrics import Metric
 
-HPARAMS = dict(metric="full", dof=3, continuous=[True, False, False], normalization="free", metric_options={"lkj_eta": 2.0},
-               joint_names=["shoulder", "elbow", "wrist"], robot="planar3", criterion="naturalness", task="contraction")
+from simulated_datasets import single_thread
+
+HPARAMS = dict(
+    metric="full",
+    dof=3,
+    continuous=[True, False, False],
+    normalization="free",
+    metric_options={"lkj_eta": 2.0},
+    joint_names=["shoulder", "elbow", "wrist"],
+    robot="planar3",
+    criterion="naturalness",
+    task="contraction",
+)
 
 
 def _trainer(**arguments) -> L.Trainer:
-    return L.Trainer(accelerator="cpu", logger=False, enable_checkpointing=False, enable_progress_bar=False,
-                     enable_model_summary=False, **arguments)
+    return L.Trainer(
+        accelerator="cpu",
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        **arguments,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -76,9 +92,13 @@ LOADERS: dict[str, Callable[[Path], Metric]] = {"load_metric": load_metric, "loa
 def _same_metric(metric: Metric, reference: Metric) -> bool:
     """The same family, options and tensors, bit for bit (dtype and shape included)."""
     ours, theirs = metric.state_dict(), reference.state_dict()
-    return (type(metric) is type(reference) and metric.normalization == reference.normalization
-            and getattr(metric, "lkj_eta", None) == getattr(reference, "lkj_eta", None) and ours.keys() == theirs.keys()
-            and all(ours[k].dtype == theirs[k].dtype and torch.equal(ours[k], theirs[k]) for k in ours))
+    return (
+        type(metric) is type(reference)
+        and metric.normalization == reference.normalization
+        and getattr(metric, "lkj_eta", None) == getattr(reference, "lkj_eta", None)
+        and ours.keys() == theirs.keys()
+        and all(ours[k].dtype == theirs[k].dtype and torch.equal(ours[k], theirs[k]) for k in ours)
+    )
 
 
 def _refused(load: Callable[[Path], Metric], path: Path) -> str:
@@ -119,7 +139,7 @@ def _write(path: Path, data: bytes) -> None:
 
 
 def _flipped(data: bytes, position: int, bit: int) -> bytes:
-    return data[:position] + bytes([data[position] ^ (1 << bit)]) + data[position + 1:]
+    return data[:position] + bytes([data[position] ^ (1 << bit)]) + data[position + 1 :]
 
 
 def test_the_saved_checkpoint_carries_a_plain_checksum_and_loads_both_ways(saved):
@@ -129,7 +149,9 @@ def test_the_saved_checkpoint_carries_a_plain_checksum_and_loads_both_ways(saved
     for load in LOADERS.values():
         assert _same_metric(load(path), learner.metric)
     assert torch.equal(load_metric(path).matrix(), learner.metric.matrix().detach())
-    overridden = MetricLearner.load_from_checkpoint(path, weights_only=True, lr=0.5)  # verified before Lightning's override
+    overridden = MetricLearner.load_from_checkpoint(
+        path, weights_only=True, lr=0.5
+    )  # verified before Lightning's override
     assert overridden.hparams.lr == 0.5 and _same_metric(overridden.metric, learner.metric)
 
 
@@ -168,8 +190,10 @@ def test_truncations_are_refused(saved, tmp_path):
     rng = random.Random(0)
     ends = range(len(data) - 256, len(data))
     target = tmp_path / "metric.ckpt"
-    for sizes, load in (([0, *ends, *rng.sample(range(1, ends.start), 1000)], load_metric),
-                        ([*ends[-64:], *rng.sample(range(ends.start), 100)], _from_lightning)):
+    for sizes, load in (
+        ([0, *ends, *rng.sample(range(1, ends.start), 1000)], load_metric),
+        ([*ends[-64:], *rng.sample(range(ends.start), 100)], _from_lightning),
+    ):
         for size in sizes:
             _write(target, data[:size])
             _refused(load, target)
@@ -246,8 +270,9 @@ def test_the_trainers_ckpt_path_route_verifies_the_checksum_too(saved, datamodul
         warnings.simplefilter("ignore")
         _trainer().validate(MetricLearner(**HPARAMS), datamodule=datamodule, ckpt_path=path, verbose=False)
         with pytest.raises(MetricLearnError, match=rf"tampered\.ckpt' is {DAMAGED} \(its content does not match"):
-            _trainer().validate(MetricLearner(**HPARAMS), datamodule=datamodule, ckpt_path=tmp_path / "tampered.ckpt",
-                                verbose=False)
+            _trainer().validate(
+                MetricLearner(**HPARAMS), datamodule=datamodule, ckpt_path=tmp_path / "tampered.ckpt", verbose=False
+            )
 
 
 def test_a_folder_given_as_a_checkpoint_is_named_a_folder(tmp_path):

@@ -13,13 +13,14 @@ import pytest
 import torch
 from scipy.optimize import minimize
 
-from checks import gen, random_metrics
 from metriclearn import MetricLearnError, project
 from metriclearn.constraints import EndEffectorPosition, JointValue
 from metriclearn.projection import DEFAULTS
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.result import select
 from metriclearn.projection.sqp import Refinement
+
+from checks import gen, random_metrics
 
 PI = math.pi
 FULL_REACH = 1.0 + 0.9 + 0.5  # planar3's link lengths, straight
@@ -96,7 +97,12 @@ def test_planar3_beyond_reach_gives_the_stretched_arm(planar3):
     n = 600
     g = gen(66)
     angle = (torch.rand(n, generator=g, dtype=torch.float64) * 2 - 1) * PI
-    distance = FULL_REACH + torch.cat([torch.tensor([1e-8, 1e-6, 1e-3], dtype=torch.float64), 2.0 * torch.rand(n - 3, generator=g, dtype=torch.float64)])
+    distance = FULL_REACH + torch.cat(
+        [
+            torch.tensor([1e-8, 1e-6, 1e-3], dtype=torch.float64),
+            2.0 * torch.rand(n - 3, generator=g, dtype=torch.float64),
+        ]
+    )
     target = distance[:, None] * torch.stack([torch.cos(angle), torch.sin(angle)], -1)
     M, q_start = metrics(n, 3, 67), planar3.sample(n, gen(68))
     result = project(planar3, M, q_start, EndEffectorPosition(target))
@@ -114,7 +120,9 @@ def test_planar3_beyond_reach_gives_the_stretched_arm(planar3):
 def test_planar3_just_beyond_reach_within_tolerance_is_feasible(planar3):
     """5e-10 m beyond reach, the straight arm meets the target to FEASIBILITY_TOL (1e-9): feasible."""
     target = torch.tensor([[FULL_REACH + 5e-10, 0.0], [0.0, -(FULL_REACH + 5e-10)]], dtype=torch.float64)
-    result = project(planar3, torch.eye(3, dtype=torch.float64), planar3.sample(2, gen(69)), EndEffectorPosition(target))
+    result = project(
+        planar3, torch.eye(3, dtype=torch.float64), planar3.sample(2, gen(69)), EndEffectorPosition(target)
+    )
     assert result.feasible.all() and result.residual.norm(dim=-1).max() <= 1e-9
 
 
@@ -125,7 +133,9 @@ def test_targets_beyond_reach_skip_the_search(planar3, jaco7, monkeypatch):
 
     refined = []
     original = methods.refine
-    monkeypatch.setattr(methods, "refine", lambda problem, q0, **kwargs: refined.append(len(q0)) or original(problem, q0, **kwargs))
+    monkeypatch.setattr(
+        methods, "refine", lambda problem, q0, **kwargs: refined.append(len(q0)) or original(problem, q0, **kwargs)
+    )
     far = torch.tensor([[3.0, 1.0], [-2.5, 0.2]], dtype=torch.float64)
     project(planar3, torch.eye(3, dtype=torch.float64), planar3.sample(2, gen(70)), EndEffectorPosition(far))
     far = torch.tensor([[2.0, 0.0, 0.5], [0.0, -1.5, 1.0]], dtype=torch.float64)
@@ -136,7 +146,9 @@ def test_targets_beyond_reach_skip_the_search(planar3, jaco7, monkeypatch):
 def closest_reach(robot, target: np.ndarray, seeds: torch.Tensor) -> float:
     """min |end_effector(q) - target| over the limits by SciPy's L-BFGS-B from several seeds
     (positions and Jacobians of the closed-form kinematics, checked against pytorch-kinematics)."""
-    bounds = [(None, None) if c else (float(lo), float(hi)) for c, lo, hi in zip(robot.continuous, robot.lower, robot.upper)]
+    bounds = [
+        (None, None) if c else (float(lo), float(hi)) for c, lo, hi in zip(robot.continuous, robot.lower, robot.upper)
+    ]
     goal = torch.from_numpy(target)
 
     def distance2(q: np.ndarray) -> tuple[float, np.ndarray]:
@@ -144,7 +156,17 @@ def closest_reach(robot, target: np.ndarray, seeds: torch.Tensor) -> float:
         error = state.position - goal
         return float(error.square().sum()), (2 * state.jacobian.T @ error).numpy()
 
-    found = [minimize(distance2, seed.numpy(), jac=True, method="L-BFGS-B", bounds=bounds, options={"ftol": 1e-15, "gtol": 1e-12, "maxiter": 500}) for seed in seeds]
+    found = [
+        minimize(
+            distance2,
+            seed.numpy(),
+            jac=True,
+            method="L-BFGS-B",
+            bounds=bounds,
+            options={"ftol": 1e-15, "gtol": 1e-12, "maxiter": 500},
+        )
+        for seed in seeds
+    ]
     return min(math.sqrt(f.fun) for f in found)
 
 
@@ -164,15 +186,29 @@ def test_jaco7_beyond_reach_gives_the_closest_configuration(jaco7):
 def test_the_closest_then_cheapest_candidate_wins(planar3):
     """With no feasible candidate, select takes the least residual, then the least cost among
     candidates as close: a wrist value below its limit (pi/3), three candidates."""
-    problem = Problem.build(planar3, torch.eye(3, dtype=torch.float64), torch.tensor([[0.0, PI, PI]], dtype=torch.float64),
-                            JointValue("wrist", 0.2), torch.Size([1]))
+    problem = Problem.build(
+        planar3,
+        torch.eye(3, dtype=torch.float64),
+        torch.tensor([[0.0, PI, PI]], dtype=torch.float64),
+        JointValue("wrist", 0.2),
+        torch.Size([1]),
+    )
     q = torch.tensor([[1.0, 2.0, PI / 3], [0.2, PI, PI / 3], [0.0, PI, PI / 3 + 0.1]], dtype=torch.float64)
-    found = Refinement(q, wrapped_cost(planar3, torch.eye(3, dtype=torch.float64), problem.q_start, q),
-                       torch.zeros(3, dtype=torch.bool), torch.zeros(3, dtype=torch.bool))
+    found = Refinement(
+        q,
+        wrapped_cost(planar3, torch.eye(3, dtype=torch.float64), problem.q_start, q),
+        torch.zeros(3, dtype=torch.bool),
+        torch.zeros(3, dtype=torch.bool),
+    )
     result = select(problem, found, torch.ones(1, 3, dtype=torch.bool), 1e-6)
     assert not bool(result.feasible[0])
     assert torch.equal(result.q[0], q[1])  # as close as q[0] and cheaper; q[2] cheapest but farther
-    answer = project(planar3, torch.eye(3, dtype=torch.float64), torch.tensor([0.0, PI, PI], dtype=torch.float64), JointValue("wrist", 0.2))
+    answer = project(
+        planar3,
+        torch.eye(3, dtype=torch.float64),
+        torch.tensor([0.0, PI, PI], dtype=torch.float64),
+        JointValue("wrist", 0.2),
+    )
     assert not bool(answer.feasible) and abs(float(answer.residual.abs().max()) - (PI / 3 - 0.2)) <= 1e-12
 
 
@@ -213,7 +249,9 @@ def test_every_numeric_option_is_checked():
     """Each numeric default has a range check (a new option without one would pass anything)."""
     from metriclearn.projection.inputs import INTEGER_OPTIONS, POSITIVE_OPTIONS
 
-    numeric = {name for name, value in DEFAULTS.items() if isinstance(value, (int, float)) and not isinstance(value, bool)}
+    numeric = {
+        name for name, value in DEFAULTS.items() if isinstance(value, (int, float)) and not isinstance(value, bool)
+    }
     assert numeric == set(INTEGER_OPTIONS) | set(POSITIVE_OPTIONS) | {"threads"}
 
 
@@ -222,7 +260,9 @@ def test_threads_apply_during_the_call_and_are_restored(planar3, monkeypatch):
     is restored after the call, also when it raises."""
     seen = []
     original = Problem.build
-    monkeypatch.setattr(Problem, "build", staticmethod(lambda *args: seen.append(torch.get_num_threads()) or original(*args)))
+    monkeypatch.setattr(
+        Problem, "build", staticmethod(lambda *args: seen.append(torch.get_num_threads()) or original(*args))
+    )
     eye, q = torch.eye(3, dtype=torch.float64), torch.tensor([0.0, 2.0, 3.0], dtype=torch.float64)
     before = torch.get_num_threads()
     torch.set_num_threads(2)

@@ -22,15 +22,20 @@ import pytest
 import yaml
 from hydra import compose, initialize_config_module
 
+from metriclearn.cli.train import CONFIG_PACKAGE, run
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.run_directory import LOCK_FILE, file_sha256, lock_state
-from metriclearn.cli.train import CONFIG_PACKAGE, run
 
 REPO = Path(__file__).resolve().parents[1]
 _SCRIPT = shutil.which("metriclearn-train")
 COMMAND = [_SCRIPT] if _SCRIPT else [sys.executable, "-m", "metriclearn.cli.train"]
 # Adam that never meets its loss-change test: the run trains until it is killed or reaches max_epochs
-ENDLESS = ["optimizer.name=adam", "optimizer.lr=0.01", "optimizer.tolerance_change=0", "trainer.enable_progress_bar=false"]
+ENDLESS = [
+    "optimizer.name=adam",
+    "optimizer.lr=0.01",
+    "optimizer.tolerance_change=0",
+    "trainer.enable_progress_bar=false",
+]
 
 _SPEC = importlib.util.spec_from_file_location("summarize_sweep", REPO / "scripts" / "summarize_sweep.py")
 summarize = importlib.util.module_from_spec(_SPEC)
@@ -45,12 +50,24 @@ def _wait_for(condition, process: subprocess.Popen, timeout: float = 120.0) -> N
         time.sleep(0.05)
 
 
-def test_a_run_killed_mid_training_leaves_no_result_and_its_folder_is_refused_until_overwrite(planar3_dataset, tmp_path, capsys):
+def test_a_run_killed_mid_training_leaves_no_result_and_its_folder_is_refused_until_overwrite(
+    planar3_dataset, tmp_path, capsys
+):
     sweep = tmp_path / "sweep"
     folder = sweep / "0"
     with open(tmp_path / "stderr.txt", "w") as stderr:
-        process = subprocess.Popen([*COMMAND, f"hydra.run.dir={folder}", f"dataset.path={planar3_dataset}", *ENDLESS,
-                                    "trainer.max_epochs=1000000"], cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=stderr)
+        process = subprocess.Popen(
+            [
+                *COMMAND,
+                f"hydra.run.dir={folder}",
+                f"dataset.path={planar3_dataset}",
+                *ENDLESS,
+                "trainer.max_epochs=1000000",
+            ],
+            cwd=tmp_path,
+            stdout=subprocess.DEVNULL,
+            stderr=stderr,
+        )
     try:
         # the TensorBoard event file appears when the fit starts; its iterations are then being written
         _wait_for(lambda: any((folder / "tensorboard").glob("events.out.tfevents.*")), process)
@@ -65,39 +82,69 @@ def test_a_run_killed_mid_training_leaves_no_result_and_its_folder_is_refused_un
 
     # the summary reports the job as killed, tables nothing, and --strict fails
     assert summarize.main([str(sweep)]) == {}
-    assert f"- {folder}: killed: no metrics.json, and the lock of its run (pid {process.pid}) is stale" in capsys.readouterr().out
+    assert (
+        f"- {folder}: killed: no metrics.json, and the lock of its run (pid {process.pid}) is stale"
+        in capsys.readouterr().out
+    )
     with pytest.raises(SystemExit, match="1"):
         summarize.main([str(sweep), "--strict"])
 
     with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
-        cfg = compose("config", overrides=[f"dataset.path={planar3_dataset}", "logger=none", "trainer.enable_progress_bar=false"])
-    refusal = (rf"run directory '{re.escape(str(folder))}' already holds an incomplete run: its process \(pid {process.pid}\) "
-               r"ended without writing metrics.json \(stale lock file .metriclearn.lock\); pass overwrite=true")
+        cfg = compose(
+            "config", overrides=[f"dataset.path={planar3_dataset}", "logger=none", "trainer.enable_progress_bar=false"]
+        )
+    refusal = (
+        rf"run directory '{re.escape(str(folder))}' already holds an incomplete run: its process \(pid {process.pid}\) "
+        r"ended without writing metrics.json \(stale lock file .metriclearn.lock\); pass overwrite=true"
+    )
     with pytest.raises(MetricLearnError, match=refusal):
         run(cfg, folder)
     assert lock_state(folder) == ("stale", str(process.pid))  # the refusal leaves the killed run's mark
     cfg.overwrite = True
     record = run(cfg, folder)
-    assert not (folder / "tensorboard").exists() and not (folder / LOCK_FILE).exists()  # nothing of the killed run is left
+    assert (
+        not (folder / "tensorboard").exists() and not (folder / LOCK_FILE).exists()
+    )  # nothing of the killed run is left
     assert json.loads((folder / "metrics.json").read_text()) == record and record["converged"]
 
 
 def test_two_concurrent_runs_into_one_folder_cannot_both_succeed(planar3_dataset, tmp_path):
     folder = tmp_path / "run"
-    processes = {seed: subprocess.Popen([*COMMAND, f"hydra.run.dir={folder}", f"dataset.path={planar3_dataset}", "logger=none",
-                                         *ENDLESS, "trainer.max_epochs=20", f"seed={seed}"],
-                                        cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-                 for seed in (1, 2)}
+    processes = {
+        seed: subprocess.Popen(
+            [
+                *COMMAND,
+                f"hydra.run.dir={folder}",
+                f"dataset.path={planar3_dataset}",
+                "logger=none",
+                *ENDLESS,
+                "trainer.max_epochs=20",
+                f"seed={seed}",
+            ],
+            cwd=tmp_path,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for seed in (1, 2)
+    }
     results = {seed: (p.wait(timeout=300), p.stderr.read()) for seed, p in processes.items()}
     [winner] = [seed for seed, (code, _) in results.items() if code == 0]
     [(code, stderr)] = [result for seed, result in results.items() if seed != winner]
     # the loser is refused, whether it found the winner running or finished, in one line naming the folder
     assert code == 2 and stderr.count("\n") == 1, stderr
     assert stderr.startswith(f"run directory '{folder}' ")
-    assert ("is in use by a running metriclearn-train" in stderr) or ("already holds a run (metrics.json" in stderr), stderr
+    assert ("is in use by a running metriclearn-train" in stderr) or ("already holds a run (metrics.json" in stderr), (
+        stderr
+    )
 
     # the folder holds the winner's run alone: its metrics, checkpoint and Hydra record (the loser wrote nothing)
     record = json.loads((folder / "metrics.json").read_text())
     assert record["seed"] == winner and record["checkpoint_sha256"] == file_sha256(folder / "metric.ckpt")
     assert f"seed={winner}" in yaml.safe_load((folder / ".hydra" / "overrides.yaml").read_text())
-    assert not (folder / LOCK_FILE).exists() and sorted(os.listdir(folder)) == [".hydra", "metric.ckpt", "metrics.json", "train.log"]
+    assert not (folder / LOCK_FILE).exists() and sorted(os.listdir(folder)) == [
+        ".hydra",
+        "metric.ckpt",
+        "metrics.json",
+        "train.log",
+    ]

@@ -14,19 +14,33 @@ from hydra import compose, initialize_config_module
 from matplotlib.image import imread
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from metriclearn.constraints import EndEffectorPosition
-from metriclearn.data import PreferenceDataset, load_dataset
-from metriclearn.errors import MetricLearnError
-from metriclearn.simulation.paper_tables import PAPER_KL
-from metriclearn.plots import (ArmPanel, arm_figure, examples_figure, kl_bars_figure, metric_grid, png_bytes, save_figure,
-                               solution_curve_figure)
-from metriclearn.plots.solution_curve import curve_points, seam_segments
-from metriclearn.projection import project
 from metriclearn.analysis.solution_examples import question_solutions
 from metriclearn.cli.tensorboard_summary import EXAMPLE_QUESTIONS
 from metriclearn.cli.train import CONFIG_PACKAGE, run
+from metriclearn.constraints import EndEffectorPosition
+from metriclearn.data import PreferenceDataset, load_dataset
+from metriclearn.errors import MetricLearnError
+from metriclearn.plots import (
+    ArmPanel,
+    arm_figure,
+    examples_figure,
+    kl_bars_figure,
+    metric_grid,
+    png_bytes,
+    save_figure,
+    solution_curve_figure,
+)
+from metriclearn.plots.solution_curve import curve_points, seam_segments
+from metriclearn.projection import project
+from metriclearn.simulation.paper_tables import PAPER_KL
 
-ORANGE, GRAY, RED, BLUE, BLACK = (1.0, 0.498, 0.055), (0.6, 0.6, 0.6), (1.0, 0.0, 0.0), (0.122, 0.467, 0.706), (0.0, 0.0, 0.0)
+ORANGE, GRAY, RED, BLUE, BLACK = (
+    (1.0, 0.498, 0.055),
+    (0.6, 0.6, 0.6),
+    (1.0, 0.0, 0.0),
+    (0.122, 0.467, 0.706),
+    (0.0, 0.0, 0.0),
+)
 # a metric with correlated shoulder and wrist and an expensive elbow (symmetric positive definite)
 PLANAR_M = torch.tensor([[0.3, 0.2, 0.2], [0.2, 0.72, 0.1], [0.2, 0.1, 0.26]], dtype=torch.float64)
 JACO_M = torch.diag(torch.tensor([0.1, 0.5, 0.1, 0.8, 0.1, 0.3, 0.1], dtype=torch.float64))
@@ -59,14 +73,22 @@ def test_question_solutions_are_the_projections_and_the_most_chosen_choice():
     robot, dataset, examples = _examples("planar3", "closeness", "contraction", PLANAR_M, 3)
     questions = dataset.data.questions.set_index("question_id")
     assert examples.question_ids == questions[questions.task == "contraction"].index[:3].tolist()
-    target = torch.tensor(questions.loc[examples.question_ids, ["target_x", "target_y"]].to_numpy(), dtype=torch.float64)
+    target = torch.tensor(
+        questions.loc[examples.question_ids, ["target_x", "target_y"]].to_numpy(), dtype=torch.float64
+    )
     assert torch.equal(examples.targets, target)
     for solution in (examples.learned, examples.euclidean):
         assert (robot.end_effector(solution) - target).abs().max() < 1e-9
+
     # each is optimal for its own metric: no better under M than the other and vice versa
-    cost = lambda q, M: torch.einsum("ni,ij,nj->n", robot.wrap(q - examples.starts), M, robot.wrap(q - examples.starts))
+    def cost(q: torch.Tensor, M: torch.Tensor) -> torch.Tensor:
+        return torch.einsum("ni,ij,nj->n", robot.wrap(q - examples.starts), M, robot.wrap(q - examples.starts))
+
     assert (cost(examples.learned, PLANAR_M) <= cost(examples.euclidean, PLANAR_M) + 1e-12).all()
-    assert (cost(examples.euclidean, torch.eye(3, dtype=torch.float64)) <= cost(examples.learned, torch.eye(3, dtype=torch.float64)) + 1e-12).all()
+    assert (
+        cost(examples.euclidean, torch.eye(3, dtype=torch.float64))
+        <= cost(examples.learned, torch.eye(3, dtype=torch.float64)) + 1e-12
+    ).all()
     assert not torch.allclose(examples.learned, examples.euclidean)  # this metric changes the answer
     # the favourite, from responses.csv directly
     answers = dataset.data.responses
@@ -88,7 +110,11 @@ def test_planar_arm_drawing_draws_the_robots_link_points_in_the_papers_colours()
     for i, ax in enumerate(figure.axes[:4]):
         lines = [line for line in ax.get_lines() if len(line.get_xydata()) == 4]
         drawn = dict(zip(["start", "euclidean", "favourite", "metric"], lines))
-        for key, q in [("start", examples.starts[i]), ("euclidean", examples.euclidean[i]), ("metric", examples.learned[i])]:
+        for key, q in [
+            ("start", examples.starts[i]),
+            ("euclidean", examples.euclidean[i]),
+            ("metric", examples.learned[i]),
+        ]:
             np.testing.assert_allclose(drawn[key].get_xydata(), _planar_points(q), atol=1e-12)
         assert drawn["metric"].get_color() == "#ff7f0e" and drawn["euclidean"].get_color() == "#999999"
         target = [line for line in ax.get_lines() if line.get_color() == "red"]
@@ -107,7 +133,10 @@ def test_jaco7_is_drawn_from_the_front_and_the_side():
     points = robot.points(examples.learned[0]).numpy()
     front, side = figure.axes[0], figure.axes[1]
     assert "front" in front.get_title() and "side" in side.get_title()
-    orange = lambda ax: next(line for line in ax.get_lines() if line.get_color() == "#ff7f0e").get_xydata()
+
+    def orange(ax):
+        return next(line for line in ax.get_lines() if line.get_color() == "#ff7f0e").get_xydata()
+
     np.testing.assert_allclose(orange(front), points[:, [0, 2]], atol=1e-12)
     np.testing.assert_allclose(orange(side), points[:, [1, 2]], atol=1e-12)
     pixels = _pixels(png_bytes(figure, dpi=80))
@@ -119,8 +148,10 @@ def test_jaco7_is_drawn_from_the_front_and_the_side():
 def test_panels_with_their_own_metric_have_its_tiles_below_them(planar3):
     starts = planar3.sample(3, torch.Generator().manual_seed(1))
     target = torch.tensor([1.2, 0.5], dtype=torch.float64)
-    panels = [ArmPanel(starts[0], target, starts[1], starts[2], matrix=M, title=name)
-              for name, M in (("correlated", PLANAR_M), ("Euclidean", torch.eye(3, dtype=torch.float64)))]
+    panels = [
+        ArmPanel(starts[0], target, starts[1], starts[2], matrix=M, title=name)
+        for name, M in (("correlated", PLANAR_M), ("Euclidean", torch.eye(3, dtype=torch.float64)))
+    ]
     figure = arm_figure(planar3, panels)
     figure.canvas.draw()
     arms, tiles = figure.axes[0::2], figure.axes[1::2]
@@ -155,16 +186,34 @@ def test_solution_curve_lies_on_the_target_and_every_start_is_joined_to_its_proj
 
 
 def test_kl_bars_put_the_papers_numbers_beside_the_sweeps_with_error_bars_where_given():
-    bars = pd.DataFrame({"robot": ["planar3"] * 4, "criterion": ["closeness"] * 4, "task": ["contraction"] * 2 + ["expansion"] * 2,
-                         "bar": ["Euclidean", "full"] * 2, "kl": [26.7, 1.26, 3.97, 1.17],
-                         "lower": [20.0, 1.0, np.nan, 0.9], "upper": [30.0, 1.5, np.nan, 1.4]})
+    bars = pd.DataFrame(
+        {
+            "robot": ["planar3"] * 4,
+            "criterion": ["closeness"] * 4,
+            "task": ["contraction"] * 2 + ["expansion"] * 2,
+            "bar": ["Euclidean", "full"] * 2,
+            "kl": [26.7, 1.26, 3.97, 1.17],
+            "lower": [20.0, 1.0, np.nan, 0.9],
+            "upper": [30.0, 1.5, np.nan, 1.4],
+        }
+    )
     figure = kl_bars_figure(bars)
     [ax] = figure.axes
     heights = [patch.get_height() for patch in ax.patches]
     paper = PAPER_KL["planar3"]["closeness"]
     # bar by bar: Euclidean, full, paper Euclidean, paper full, each over the two cells
-    assert heights == pytest.approx([26.7, 3.97, 1.26, 1.17, paper["contraction"][0], paper["expansion"][0],
-                                     paper["contraction"][1], paper["expansion"][1]])
+    assert heights == pytest.approx(
+        [
+            26.7,
+            3.97,
+            1.26,
+            1.17,
+            paper["contraction"][0],
+            paper["expansion"][0],
+            paper["contraction"][1],
+            paper["expansion"][1],
+        ]
+    )
     caps = [c for c in ax.containers if type(c).__name__ == "ErrorbarContainer"]
     assert [len(c.lines[2][0].get_segments()) for c in caps] == [1, 2]  # Euclidean one interval, full two
     assert _count(_pixels(png_bytes(figure, dpi=60)), ORANGE) > 50
@@ -178,11 +227,17 @@ def test_saving_twice_gives_the_same_bytes_and_no_dates(tmp_path, planar3):
     def figures():
         target = torch.tensor([1.2, 0.5], dtype=torch.float64)
         panel = ArmPanel(starts[0], target, starts[1], starts[2], matrix=PLANAR_M, title="one")
-        return {"arm": arm_figure(planar3, [panel, panel]), "curve": solution_curve_figure(planar3, target, PLANAR_M, starts),
-                "grid": metric_grid([("a", PLANAR_M), ("b", torch.eye(3, dtype=torch.float64))])}
+        return {
+            "arm": arm_figure(planar3, [panel, panel]),
+            "curve": solution_curve_figure(planar3, target, PLANAR_M, starts),
+            "grid": metric_grid([("a", PLANAR_M), ("b", torch.eye(3, dtype=torch.float64))]),
+        }
 
     first = {name: save_figure(figure, tmp_path / f"first_{name}") for name, figure in figures().items()}
-    second = {name: save_figure(figure, tmp_path / "not" / "yet" / f"second_{name}", dpi=150) for name, figure in figures().items()}  # folders made
+    second = {
+        name: save_figure(figure, tmp_path / "not" / "yet" / f"second_{name}", dpi=150)
+        for name, figure in figures().items()
+    }  # folders made
     for name in first:
         for a, b in zip(first[name], second[name]):
             assert a.read_bytes() == b.read_bytes(), a
@@ -193,8 +248,10 @@ def test_saving_twice_gives_the_same_bytes_and_no_dates(tmp_path, planar3):
 
 @pytest.mark.parametrize("robot", ["planar3", "jaco7"])
 def test_a_training_run_logs_the_solution_drawing(robot, planar3_dataset, tmp_path):
-    choices = {"planar3": [f"dataset.path={planar3_dataset}"],  # full metric, naturalness contraction
-               "jaco7": ["dataset=jaco7_sim", "metric=diagonal", "criterion=closeness", "task=expansion"]}[robot]
+    choices = {
+        "planar3": [f"dataset.path={planar3_dataset}"],  # full metric, naturalness contraction
+        "jaco7": ["dataset=jaco7_sim", "metric=diagonal", "criterion=closeness", "task=expansion"],
+    }[robot]
     overrides = [*choices, "trainer.enable_progress_bar=false"]
     with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
         cfg = compose("config", overrides=overrides)
@@ -207,6 +264,8 @@ def test_a_training_run_logs_the_solution_drawing(robot, planar3_dataset, tmp_pa
     assert image.step == record["iterations"]
     pixels = _pixels(image.encoded_image_string)
     views = 1 if robot == "planar3" else 2
-    assert pixels.shape[:2] == (image.height, image.width) and image.width > EXAMPLE_QUESTIONS * views * image.height / 3
+    assert (
+        pixels.shape[:2] == (image.height, image.width) and image.width > EXAMPLE_QUESTIONS * views * image.height / 3
+    )
     for colour in (ORANGE, GRAY, RED, BLUE, BLACK):
         assert _count(pixels, colour) > 20, colour

@@ -16,7 +16,14 @@ from metriclearn.learning.lightning import PreferenceDataModule
 from metriclearn.learning.lightning.learner import MetricLearner
 
 REPO = Path(__file__).resolve().parents[1]
-FRAMEWORKS = ("lightning", "pytorch_lightning", "hydra", "omegaconf", "metriclearn.plots", "metriclearn.learning.lightning.learner")
+FRAMEWORKS = (
+    "lightning",
+    "pytorch_lightning",
+    "hydra",
+    "omegaconf",
+    "metriclearn.plots",
+    "metriclearn.learning.lightning.learner",
+)
 
 USE_THE_CORE = """
 import json, sys, torch, metriclearn
@@ -71,7 +78,12 @@ def test_import_and_projection_load_neither_frameworks_nor_matplotlib_nor_the_ki
 
 def test_robots_projection_data_queries_and_simulation_import_no_framework():
     loaded = _modules_after(USE_THE_CORE)
-    assert {"metriclearn.projection", "metriclearn.questions.generator", "metriclearn.simulation.simulate", "metriclearn.data.io"} <= loaded
+    assert {
+        "metriclearn.projection",
+        "metriclearn.questions.generator",
+        "metriclearn.simulation.simulate",
+        "metriclearn.data.io",
+    } <= loaded
     assert not set().union(*(_under(loaded, f) for f in FRAMEWORKS))
     # matplotlib only as far as pytorch-kinematics itself imports it (its ik module imports pyplot)
     kinematics = _modules_after("import json, sys, pytorch_kinematics; print(json.dumps(sorted(sys.modules)))")
@@ -86,16 +98,27 @@ def test_the_lightning_parts_load_on_first_use():
 
 def test_load_metric_needs_no_lightning_and_gives_the_lightning_routes_matrix(planar3_dataset, tmp_path):
     learner = MetricLearner(metric="full", dof=3, continuous=[True, False, False], metric_options={"lkj_eta": 2.0})
-    trainer = L.Trainer(accelerator="cpu", max_epochs=3, logger=False, enable_checkpointing=False, enable_progress_bar=False,
-                        enable_model_summary=False, limit_val_batches=0)
+    trainer = L.Trainer(
+        accelerator="cpu",
+        max_epochs=3,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        limit_val_batches=0,
+    )
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # Lightning's notices; not converged within 3 epochs on purpose (any fit will do)
+        warnings.simplefilter(
+            "ignore"
+        )  # Lightning's notices; not converged within 3 epochs on purpose (any fit will do)
         trainer.fit(learner, datamodule=PreferenceDataModule(planar3_dataset, "naturalness", "contraction"))
     checkpoint, matrix_file = tmp_path / "metric.ckpt", tmp_path / "matrix.pt"
     trainer.save_checkpoint(checkpoint, weights_only=True)
-    loaded = _modules_after(f"import json, sys, torch, metriclearn\n"
-                            f"torch.save(metriclearn.load_metric({str(checkpoint)!r}).matrix(), {str(matrix_file)!r})\n"
-                            f"print(json.dumps(sorted(sys.modules)))")
+    loaded = _modules_after(
+        f"import json, sys, torch, metriclearn\n"
+        f"torch.save(metriclearn.load_metric({str(checkpoint)!r}).matrix(), {str(matrix_file)!r})\n"
+        f"print(json.dumps(sorted(sys.modules)))"
+    )
     assert not _under(loaded, "lightning") and "metriclearn.learning.checkpoint" in loaded
     expected = MetricLearner.load_from_checkpoint(checkpoint, weights_only=True).metric.matrix()
     assert torch.equal(torch.load(matrix_file, weights_only=True), expected)

@@ -12,19 +12,20 @@ import numpy as np
 import pytest
 import torch
 import yaml
-from checks import gen, random_metrics
 from scipy.optimize import minimize
 
 import metriclearn
 from metriclearn import MetricLearnError, questions
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.data import load_dataset
-from metriclearn.projection import collision_rule, DEFAULTS, methods
-from metriclearn.projection.problem import Problem
+from metriclearn.geometry.scene import SCENES, Box, Scene, Sphere, dataset_scene
+from metriclearn.projection import DEFAULTS, collision_rule, methods
 from metriclearn.projection.contacts import CONTACT_MARGIN
+from metriclearn.projection.problem import Problem
 from metriclearn.projection.result import COLLIDING, FEASIBLE
 from metriclearn.robots.branch import BRANCH_GAP, elbow_index, same_branch
-from metriclearn.geometry.scene import SCENES, Box, Scene, Sphere, dataset_scene
+
+from checks import gen, random_metrics
 
 DATASETS = Path(__file__).resolve().parents[1] / "datasets"
 
@@ -34,7 +35,9 @@ def wrapped_cost(robot, M, q_start, q):
     return (z @ M * z).sum(-1)
 
 
-def curve_reference(robot, M, q_start, target, keep=lambda q: torch.ones(q.shape[:-1], dtype=torch.bool), samples=400_000):
+def curve_reference(
+    robot, M, q_start, target, keep=lambda q: torch.ones(q.shape[:-1], dtype=torch.bool), samples=400_000
+):
     """The least cost over planar3's solution curve sampled at `samples` hand angles, then again at
     `samples` angles within three steps of the best one (a minimum at the straight elbow, where
     q(hand angle) has a square-root singularity, needs the finer step), of the points `keep` accepts."""
@@ -58,7 +61,9 @@ def curve_reference(robot, M, q_start, target, keep=lambda q: torch.ones(q.shape
     bend = (r * r - (l1 + l2) ** 2 - l3 * l3) / (2 * (l1 + l2) * l3)
     if abs(bend) <= 1:
         for w in (math.acos(bend), -math.acos(bend)):
-            shoulder = math.atan2(float(target[1]), float(target[0])) - math.atan2(l3 * math.sin(w), l1 + l2 + l3 * math.cos(w))
+            shoulder = math.atan2(float(target[1]), float(target[0])) - math.atan2(
+                l3 * math.sin(w), l1 + l2 + l3 * math.cos(w)
+            )
             for elbow in (math.pi, math.pi - BRANCH_GAP):
                 straight = torch.tensor([shoulder, elbow, math.pi + w], dtype=torch.float64)
                 straight[0] = robot.wrap(straight)[0]
@@ -89,13 +94,19 @@ def kkt_residual(robot, M, q_start, q, target, rule, active_tol=1e-6):
     h = rule.values(q)
     active = (h < active_tol).nonzero().squeeze(-1)
     eps = 1e-7
-    G = torch.stack([(rule.values(q + eps * e) - rule.values(q - eps * e)) / (2 * eps) for e in torch.eye(robot.dof, dtype=torch.float64)], -1)[active]
+    G = torch.stack(
+        [
+            (rule.values(q + eps * e) - rule.values(q - eps * e)) / (2 * eps)
+            for e in torch.eye(robot.dof, dtype=torch.float64)
+        ],
+        -1,
+    )[active]
     basis = torch.cat([A.T, -G.T], 1)
     # Minimum-norm multipliers: two capsules touching an obstacle at their shared end are one contact
     # twice (equal gradients), and only the sum of their multipliers is determined.
     coef = torch.linalg.lstsq(basis, -gradient.unsqueeze(-1), rcond=1e-9, driver="gelsd").solution.squeeze(-1)
     residual = (gradient + basis @ coef).norm() / gradient.norm()
-    return float(residual), coef[A.shape[0]:], len(active)
+    return float(residual), coef[A.shape[0] :], len(active)
 
 
 @pytest.fixture(scope="module")
@@ -124,7 +135,13 @@ def test_unconstrained_optimum_collides_and_the_goal_is_a_kkt_point(planar3, blo
     assert n_active == 1 and residual < 1e-6 and float(mu.min()) > 0  # stationary, the contact pushes back
     # The global collision-free optimum: the dense curve, the ball's distance computed here (with the
     # goal's contact margin, so that the costs compare).
-    reference, _ = curve_reference(planar3, M, start, target, keep=lambda q: sphere_clearance(planar3, q, ball.center, ball.radius) >= CONTACT_MARGIN)
+    reference, _ = curve_reference(
+        planar3,
+        M,
+        start,
+        target,
+        keep=lambda q: sphere_clearance(planar3, q, ball.center, ball.radius) >= CONTACT_MARGIN,
+    )
     assert float(goal.cost) <= reference + 1e-9 and reference - float(goal.cost) < 1e-4
 
 
@@ -154,18 +171,34 @@ def test_jaco7_goal_in_the_bookshelf_is_a_kkt_point_that_slsqp_cannot_improve(ja
         # SLSQP from the answer, with the same constraints, finds nothing cheaper nearby.
         q0, Mi, si, ti = (x.numpy() for x in (goal.q[i], M[i], starts[i], target[i]))
 
-        def cost(x):
+        def cost(x, Mi=Mi, si=si):
             z = jaco7.wrap(torch.from_numpy(x - si)).numpy()
             return float(z @ Mi @ z)
 
         constraints = [
-            {"type": "eq", "fun": lambda x: (jaco7.end_effector(torch.from_numpy(x)) - torch.from_numpy(ti)).numpy()},
+            {
+                "type": "eq",
+                "fun": lambda x, ti=ti: (jaco7.end_effector(torch.from_numpy(x)) - torch.from_numpy(ti)).numpy(),
+            },
             # The same margin as the goal's contacts (CONTACT_MARGIN), so that costs compare.
-            {"type": "ineq", "fun": lambda x: rule.selected(torch.from_numpy(x)[None], torch.arange(len(rule))[None])[0][0].numpy() - CONTACT_MARGIN},
+            {
+                "type": "ineq",
+                "fun": lambda x: (
+                    rule.selected(torch.from_numpy(x)[None], torch.arange(len(rule))[None])[0][0].numpy()
+                    - CONTACT_MARGIN
+                ),
+            },
         ]
-        bounds = [(lo, hi) if not c else (None, None) for lo, hi, c in zip(jaco7.lower.tolist(), jaco7.upper.tolist(), jaco7.continuous.tolist())]
-        better = minimize(cost, q0, method="SLSQP", bounds=bounds, constraints=constraints, options={"ftol": 1e-12, "maxiter": 200})
-        feasible = np.abs(constraints[0]["fun"](better.x)).max() < 1e-8 and constraints[1]["fun"](better.x).min() >= -1e-12
+        bounds = [
+            (lo, hi) if not c else (None, None)
+            for lo, hi, c in zip(jaco7.lower.tolist(), jaco7.upper.tolist(), jaco7.continuous.tolist())
+        ]
+        better = minimize(
+            cost, q0, method="SLSQP", bounds=bounds, constraints=constraints, options={"ftol": 1e-12, "maxiter": 200}
+        )
+        feasible = (
+            np.abs(constraints[0]["fun"](better.x)).max() < 1e-8 and constraints[1]["fun"](better.x).min() >= -1e-12
+        )
         assert not feasible or better.fun >= float(goal.cost[i]) - 1e-7
 
 
@@ -181,13 +214,19 @@ def test_keep_branch_never_flips_the_elbow_and_finds_the_branch_optimum(planar3,
     assert same_branch(planar3, starts, kept.q)[kept.feasible].all()
     assert (kept.cost[~flipped & kept.feasible] - free.cost[~flipped & kept.feasible]).abs().max() < 1e-9
     for i in flipped.nonzero().squeeze(-1)[:8].tolist():
-        reference, _ = curve_reference(planar3, M, starts[i], targets[i], keep=lambda q, s=starts[i]: same_branch(planar3, s, q))
+        reference, _ = curve_reference(
+            planar3, M, starts[i], targets[i], keep=lambda q, s=starts[i]: same_branch(planar3, s, q)
+        )
         assert bool(kept.feasible[i]) == math.isfinite(reference)
         if math.isfinite(reference):
-            assert abs(float(kept.cost[i]) - reference) <= 1e-8 * max(1.0, reference)  # the bound lies 1e-9 rad inside pi
+            assert abs(float(kept.cost[i]) - reference) <= 1e-8 * max(
+                1.0, reference
+            )  # the bound lies 1e-9 rad inside pi
     starts7 = jaco7.sample(60, gen(11))
     targets7 = jaco7.end_effector(jaco7.sample(60, gen(12)))
-    kept7 = metriclearn.project(jaco7, random_metrics(60, 7, seed=13), starts7, EndEffectorPosition(targets7), keep_branch=True)
+    kept7 = metriclearn.project(
+        jaco7, random_metrics(60, 7, seed=13), starts7, EndEffectorPosition(targets7), keep_branch=True
+    )
     assert kept7.feasible.float().mean() > 0.9
     assert same_branch(jaco7, starts7, kept7.q)[kept7.feasible].all()
     assert elbow_index(jaco7) == 3 and elbow_index(planar3) == 1
@@ -204,26 +243,40 @@ def test_a_goal_set_takes_the_cheaper_constraint(planar3):
     assert torch.equal(both.goal, expected) and 0 < int(expected.sum()) < 40
     assert torch.equal(both.cost, torch.minimum(first.cost, second.cost))
     assert torch.equal(both.q, torch.where(expected.bool()[:, None], second.q, first.q))
-    one = metriclearn.project(planar3, M[0], starts[0], [EndEffectorPosition(a[0]), EndEffectorPosition(b[0])])  # unbatched
+    one = metriclearn.project(
+        planar3, M[0], starts[0], [EndEffectorPosition(a[0]), EndEffectorPosition(b[0])]
+    )  # unbatched
     assert one.goal.shape == () and int(one.goal) == int(expected[0]) and torch.equal(one.q, both.q[0])
     with pytest.raises(MetricLearnError, match=r"a goal set needs at least one constraint"):
         metriclearn.project(planar3, M, starts, [])
 
 
 def test_an_obstacle_enclosing_the_workspace_gives_infeasible_goals(planar3, jaco7):
-    for robot, cage in ((planar3, Sphere((0.0, 0.0), 5.0, "cage")), (jaco7, Box((0.0, 0.0, 0.5), (3.0, 3.0, 3.0), name="cage"))):
+    for robot, cage in (
+        (planar3, Sphere((0.0, 0.0), 5.0, "cage")),
+        (jaco7, Box((0.0, 0.0, 0.5), (3.0, 3.0, 3.0), name="cage")),
+    ):
         starts = robot.sample(5, gen(18))
         targets = robot.end_effector(robot.sample(5, gen(19)))
-        goal = metriclearn.project(robot, torch.eye(robot.dof, dtype=torch.float64), starts, EndEffectorPosition(targets), obstacles=[cage])
+        goal = metriclearn.project(
+            robot, torch.eye(robot.dof, dtype=torch.float64), starts, EndEffectorPosition(targets), obstacles=[cage]
+        )
         assert not goal.feasible.any() and (goal.status == COLLIDING).all()
         assert (goal.clearance < 0).all() and all("collides" in text for text in goal.reasons)
 
 
 def test_project_rejects_bad_collision_options(planar3):
-    args = (planar3, torch.eye(3, dtype=torch.float64), torch.tensor([0.0, 2.0, 3.0], dtype=torch.float64), EndEffectorPosition([1.0, 0.5]))
+    args = (
+        planar3,
+        torch.eye(3, dtype=torch.float64),
+        torch.tensor([0.0, 2.0, 3.0], dtype=torch.float64),
+        EndEffectorPosition([1.0, 0.5]),
+    )
     with pytest.raises(MetricLearnError, match=r"project\(\): collision_free = 'yes'; expected True or False"):
         metriclearn.project(*args, collision_free="yes")
-    with pytest.raises(MetricLearnError, match=r"project\(\): obstacles\[0\] = 1; expected a metriclearn.geometry.scene.Sphere or Box"):
+    with pytest.raises(
+        MetricLearnError, match=r"project\(\): obstacles\[0\] = 1; expected a metriclearn.geometry.scene.Sphere or Box"
+    ):
         metriclearn.project(*args, obstacles=[1])
     with pytest.raises(MetricLearnError, match=r"unknown scene 'kitchen'"):
         metriclearn.project(*args, scene="kitchen")
@@ -240,15 +293,25 @@ def test_queries_and_projection_agree_on_every_shipped_choice(name):
     scene = dataset_scene(data.metadata, robot)
     starts = torch.tensor(data.questions[[f"start_{j}" for j in robot.joint_names]].to_numpy())
     choices = torch.stack(
-        [torch.tensor(data.questions[[f"choice{c}_{j}" for j in robot.joint_names]].to_numpy()) for c in range(data.m)], 1
+        [torch.tensor(data.questions[[f"choice{c}_{j}" for j in robot.joint_names]].to_numpy()) for c in range(data.m)],
+        1,
     )
     by_queries = ~questions.admissible(robot, starts[:, None], choices, scene)
     by_projection = collision_rule(robot, {**DEFAULTS, "collision_free": True, "scene": scene}).collides(choices)
     assert torch.equal(by_projection, ~questions.valid_pose(robot, choices, scene))
     assert not by_queries.any() and not by_projection.any()  # every shipped choice passed the filters
-    targets = torch.tensor(data.questions[[c for c in ("target_x", "target_y", "target_z")[: robot.workspace_dim]]].to_numpy())
-    goal = metriclearn.project(robot, torch.eye(robot.dof, dtype=torch.float64), starts, EndEffectorPosition(targets),
-                               collision_free=True, scene=scene, keep_branch=True)
+    targets = torch.tensor(
+        data.questions[[c for c in ("target_x", "target_y", "target_z")[: robot.workspace_dim]]].to_numpy()
+    )
+    goal = metriclearn.project(
+        robot,
+        torch.eye(robot.dof, dtype=torch.float64),
+        starts,
+        EndEffectorPosition(targets),
+        collision_free=True,
+        scene=scene,
+        keep_branch=True,
+    )
     assert goal.feasible.all()
     assert questions.admissible(robot, starts, goal.q, scene).all()  # the goal would be an admissible choice
 
@@ -274,7 +337,9 @@ def test_problems_whose_cheapest_minimum_collides_get_more_starts(jaco7):
     """The collision-free search's extra starts (`methods._search_touched`): TOUCHED_STARTS more
     places for exactly the problems whose cheapest minimum collides, refined onto the target."""
     shelf, rule, starts, target = bookshelf_problems(jaco7, 12, 31)
-    problem = Problem.build(jaco7, random_metrics(len(starts), 7, 32), starts, EndEffectorPosition(target), torch.Size([len(starts)]), rule)
+    problem = Problem.build(
+        jaco7, random_metrics(len(starts), 7, 32), starts, EndEffectorPosition(target), torch.Size([len(starts)]), rule
+    )
     options = dict(DEFAULTS)
     found, present = methods.multistart(problem, options, gen(33))
     n, k = present.shape
@@ -284,7 +349,9 @@ def test_problems_whose_cheapest_minimum_collides_get_more_starts(jaco7):
     assert 0 < int(touched.sum()) < n
     more, wider = methods._search_touched(problem, found, present, options, gen(34))
     assert wider.shape == (n, k + methods.TOUCHED_STARTS)
-    assert torch.equal(wider[:, :k], present) and torch.equal(wider[:, k:].any(-1), touched) and wider[touched, k:].all()
+    assert (
+        torch.equal(wider[:, :k], present) and torch.equal(wider[:, k:].any(-1), touched) and wider[touched, k:].all()
+    )
     extra = torch.where(more.feasible, more.cost, torch.inf).view(n, -1)[:, k:]
     assert torch.isfinite(extra[touched]).any(-1).all() and torch.isinf(extra[~touched]).all()
     reached = (jaco7.end_effector(more.q.view(n, -1, 7)[:, k:]) - target[:, None]).norm(dim=-1)

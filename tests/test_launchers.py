@@ -16,12 +16,13 @@ import sys
 from pathlib import Path
 
 import pytest
-from checks import job_folder
-from fake_slurm import install as install_fake_slurm
 from hydra import compose, initialize_config_module
 
-from metriclearn.learning.run_directory import runs_under
 from metriclearn.cli.train import CONFIG_PACKAGE, RunDirectoryCallback
+from metriclearn.learning.run_directory import runs_under
+
+from checks import job_folder
+from fake_slurm import install as install_fake_slurm
 
 REPO = Path(__file__).resolve().parents[1]
 # a corner of the paper's grid (Tables I/II) on the shipped planar3 data: two jobs, so each launcher runs several
@@ -51,9 +52,21 @@ def _command() -> list[str]:
 def _sweep(launcher: str, sweep: Path, cwd: Path, path: str) -> list[dict]:
     """The grid through `launcher` into `sweep` (the console script, as a user runs it); the jobs' metrics.json records."""
     result = subprocess.run(
-        [*_command(), "-m", *GRID, f"hydra/launcher={launcher}", *LAUNCHERS[launcher], f"hydra.sweep.dir={sweep}",
-         "logger=none", "trainer.enable_progress_bar=false"],
-        cwd=cwd, env={**os.environ, "HYDRA_FULL_ERROR": "1", "PATH": path}, capture_output=True, text=True, timeout=240,
+        [
+            *_command(),
+            "-m",
+            *GRID,
+            f"hydra/launcher={launcher}",
+            *LAUNCHERS[launcher],
+            f"hydra.sweep.dir={sweep}",
+            "logger=none",
+            "trainer.enable_progress_bar=false",
+        ],
+        cwd=cwd,
+        env={**os.environ, "HYDRA_FULL_ERROR": "1", "PATH": path},
+        capture_output=True,
+        text=True,
+        timeout=240,
     )
     # submitit's jobs write their output and errors to .submitit/<job id>/ logs, not to the sweep's stderr
     job_errors = "".join(p.read_text()[-2000:] for p in sorted(sweep.glob(".submitit/*/*.err")))
@@ -71,13 +84,17 @@ def _summarize():
 def test_the_grid_runs_unchanged_through_the_basic_joblib_submitit_and_cluster_launchers(tmp_path, capsys):
     slurm = install_fake_slurm(tmp_path / "slurm")
     sweeps = {launcher: tmp_path / launcher for launcher in LAUNCHERS}
-    records = {launcher: _sweep(launcher, sweep, cwd=tmp_path, path=f"{slurm}{os.pathsep}{os.environ['PATH']}")
-               for launcher, sweep in sweeps.items()}
+    records = {
+        launcher: _sweep(launcher, sweep, cwd=tmp_path, path=f"{slurm}{os.pathsep}{os.environ['PATH']}")
+        for launcher, sweep in sweeps.items()
+    }
 
     # the same jobs in the same folders, and the same fits bit for bit: each job is one deterministic single-thread run
     basic = records["basic"]
     assert [(r["criterion"], r["task"], r["metric"], r["converged"]) for r in basic] == [
-        ("naturalness", "contraction", "full", True), ("similarity", "contraction", "full", True)]
+        ("naturalness", "contraction", "full", True),
+        ("similarity", "contraction", "full", True),
+    ]
     for launcher, jobs in records.items():
         assert [r["overrides"][0] for r in jobs] == ["criterion=naturalness", "criterion=similarity"], launcher
         for key in ("kl_euclidean", "kl_learned", "matrix", "iterations", "checkpoint_sha256"):
@@ -88,8 +105,16 @@ def test_the_grid_runs_unchanged_through_the_basic_joblib_submitit_and_cluster_l
     # the cluster config's requests reach sbatch: one array of both jobs, one CPU and 2 GB each, no GPU asked for
     [script] = (tmp_path / "slurm").glob("sbatch_*.sh")
     requests = set(re.findall(r"^#SBATCH (\S+)$", script.read_text(), re.M))
-    assert {"--array=0-1%2", "--partition=cpu", "--account=my_lab", "--time=10", "--cpus-per-task=1", "--mem=2GB",
-            "--nodes=1", "--ntasks-per-node=1"} <= requests and not any("gpu" in r for r in requests)
+    assert {
+        "--array=0-1%2",
+        "--partition=cpu",
+        "--account=my_lab",
+        "--time=10",
+        "--cpus-per-task=1",
+        "--mem=2GB",
+        "--nodes=1",
+        "--ntasks-per-node=1",
+    } <= requests and not any("gpu" in r for r in requests)
 
     # submitit keeps its pickles, batch scripts and job logs in the sweep folder, beside the job folders ...
     for launcher in ("submitit_local", "cluster"):
@@ -116,7 +141,9 @@ def test_the_grid_runs_unchanged_through_the_basic_joblib_submitit_and_cluster_l
         cfg = _config(f"hydra.sweep.dir={sweep}")
         with pytest.raises(SystemExit, match="2"):
             RunDirectoryCallback().on_multirun_start(config=cfg)
-        assert capsys.readouterr().err.startswith(f"sweep directory '{sweep}' already holds 2 run(s) (e.g. '{sweep / JOBS[0]}')")
+        assert capsys.readouterr().err.startswith(
+            f"sweep directory '{sweep}' already holds 2 run(s) (e.g. '{sweep / JOBS[0]}')"
+        )
         for job in JOBS:
             shutil.rmtree(sweep / job)
         assert runs_under(sweep) == []  # submitit's files alone do not refuse the next sweep into the folder
@@ -127,14 +154,44 @@ def test_the_cluster_launcher_is_the_plugins_slurm_launcher_with_the_keys_a_clus
     hydra = _config("hydra/launcher=cluster").hydra
     launcher = hydra.launcher
     assert launcher._target_ == "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher"
-    assert {k: launcher[k] for k in ("partition", "account", "timeout_min", "cpus_per_task", "gpus_per_node", "mem_gb",
-                                     "nodes", "tasks_per_node", "array_parallelism", "max_num_timeout", "setup")} == {
-        "partition": None, "account": None, "timeout_min": 10, "cpus_per_task": 1, "gpus_per_node": None, "mem_gb": 2,
-        "nodes": 1, "tasks_per_node": 1, "array_parallelism": 48, "max_num_timeout": 0, "setup": None}
-    assert launcher.submitit_folder == f"{hydra.sweep.dir}/.submitit/%j"  # a key it does not set keeps the plugin's value
+    assert {
+        k: launcher[k]
+        for k in (
+            "partition",
+            "account",
+            "timeout_min",
+            "cpus_per_task",
+            "gpus_per_node",
+            "mem_gb",
+            "nodes",
+            "tasks_per_node",
+            "array_parallelism",
+            "max_num_timeout",
+            "setup",
+        )
+    } == {
+        "partition": None,
+        "account": None,
+        "timeout_min": 10,
+        "cpus_per_task": 1,
+        "gpus_per_node": None,
+        "mem_gb": 2,
+        "nodes": 1,
+        "tasks_per_node": 1,
+        "array_parallelism": 48,
+        "max_num_timeout": 0,
+        "setup": None,
+    }
+    assert (
+        launcher.submitit_folder == f"{hydra.sweep.dir}/.submitit/%j"
+    )  # a key it does not set keeps the plugin's value
     # (a key of cluster.yaml that the plugin's schema lacks, a misspelling, fails the composition); each takes an override
-    launcher = _config("hydra/launcher=cluster", "hydra.launcher.partition=gpu", "hydra.launcher.gpus_per_node=1",
-                       "hydra.launcher.setup=[module load python/3.11]").hydra.launcher
+    launcher = _config(
+        "hydra/launcher=cluster",
+        "hydra.launcher.partition=gpu",
+        "hydra.launcher.gpus_per_node=1",
+        "hydra.launcher.setup=[module load python/3.11]",
+    ).hydra.launcher
     assert (launcher.partition, launcher.gpus_per_node, list(launcher.setup)) == ("gpu", 1, ["module load python/3.11"])
     assert _config("hydra/launcher=submitit_local").hydra.launcher._target_.endswith(".LocalLauncher")
 
@@ -145,16 +202,39 @@ def test_an_evaluation_sweeps_through_submitit_local_as_a_training_does(tmp_path
     sweep = tmp_path / "sweep"
     script = shutil.which("metriclearn-evaluate")
     command = [script] if script else [sys.executable, "-m", "metriclearn.cli.evaluate"]
-    result = subprocess.run([*command, "-m", "evaluation=cv", "evaluation.folds=3", *GRID, "hydra/launcher=submitit_local",
-                             *LAUNCHERS["submitit_local"], f"hydra.sweep.dir={sweep}", "logger=none", "progress=false"],
-                            cwd=tmp_path, capture_output=True, text=True, timeout=240)
+    result = subprocess.run(
+        [
+            *command,
+            "-m",
+            "evaluation=cv",
+            "evaluation.folds=3",
+            *GRID,
+            "hydra/launcher=submitit_local",
+            *LAUNCHERS["submitit_local"],
+            f"hydra.sweep.dir={sweep}",
+            "logger=none",
+            "progress=false",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     jobs = [job_folder(sweep, n) for n in (0, 1)]
-    assert [job.name for job in jobs] == [f"{n}-criterion={c},evaluation.folds=3,evaluation=cv" for n, c in enumerate(["naturalness", "similarity"])]
+    assert [job.name for job in jobs] == [
+        f"{n}-criterion={c},evaluation.folds=3,evaluation=cv" for n, c in enumerate(["naturalness", "similarity"])
+    ]
     records = [json.loads((job / "metrics.json").read_text()) for job in jobs]
-    assert [r["criterion"] for r in records] == ["naturalness", "similarity"] and all((job / "cv.json").exists() for job in jobs)
+    assert [r["criterion"] for r in records] == ["naturalness", "similarity"] and all(
+        (job / "cv.json").exists() for job in jobs
+    )
     with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
-        cfg = compose("evaluate", overrides=["evaluation=cv", "evaluation.folds=3", "criterion=similarity", "logger=none",
-                                             "progress=false"])
+        cfg = compose(
+            "evaluate",
+            overrides=["evaluation=cv", "evaluation.folds=3", "criterion=similarity", "logger=none", "progress=false"],
+        )
     direct = run(cfg, tmp_path / "direct")
-    assert {k: v for k, v in direct.items() if k.startswith("kl_")} == {k: v for k, v in records[1].items() if k.startswith("kl_")}
+    assert {k: v for k, v in direct.items() if k.startswith("kl_")} == {
+        k: v for k, v in records[1].items() if k.startswith("kl_")
+    }

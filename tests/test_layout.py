@@ -14,8 +14,24 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "metriclearn"
 #: The study's order: a part may import itself and the parts before it, never one after it.
-ORDER = ("errors", "geometry", "robots", "model", "constraints", "projection", "data", "questions", "learning",
-         "simulation", "evaluation", "analysis", "plots", "reports", "survey", "cli")
+ORDER = (
+    "errors",
+    "geometry",
+    "robots",
+    "model",
+    "constraints",
+    "projection",
+    "data",
+    "questions",
+    "learning",
+    "simulation",
+    "evaluation",
+    "analysis",
+    "plots",
+    "reports",
+    "survey",
+    "cli",
+)
 #: The frameworks stay at the edges: the parts that may import them.
 FRAMEWORKS = ("lightning", "hydra", "omegaconf", "matplotlib")
 EDGES = ("learning.lightning", "plots", "survey", "cli")
@@ -80,6 +96,9 @@ def test_imports_run_one_way_along_the_study(path):
 
 @pytest.mark.parametrize("framework", FRAMEWORKS)
 def test_frameworks_are_imported_only_at_the_edges(framework):
-    outside = [dotted_name(path) for path in modules()
-               if any(name.split(".")[0] == framework for name in imported(path)) and part_of(dotted_name(path)) not in EDGES]
+    outside = [
+        dotted_name(path)
+        for path in modules()
+        if any(name.split(".")[0] == framework for name in imported(path)) and part_of(dotted_name(path)) not in EDGES
+    ]
     assert outside == []

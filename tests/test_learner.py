@@ -7,30 +7,43 @@ import warnings
 import lightning as L
 import pytest
 import torch
-from simulated_datasets import single_thread
 from torch.utils.data import DataLoader
 
 import metriclearn
-from metriclearn.learning.checkpoint import add_checksum, load_metric
-from metriclearn.learning.lightning import PreferenceDataModule
 from metriclearn.errors import MetricLearnError
+from metriclearn.learning.checkpoint import add_checksum, load_metric
 from metriclearn.learning.fit_checks import MAX_CONDITION_NUMBER, WARN_CONDITION_NUMBER
+from metriclearn.learning.lightning import PreferenceDataModule
 from metriclearn.learning.lightning.learner import MetricLearner
 from metriclearn.model.metrics import Full
 from metriclearn.model.objective import kl_divergence
+
+from simulated_datasets import single_thread
 
 CONTINUOUS = [True, False, False]  # planar3: the shoulder is continuous
 
 
 def _fit(learner: MetricLearner, data, max_epochs: int = 50, **trainer_args) -> L.Trainer:
     """Fit on a data module or a DataLoader of training batches."""
-    trainer = L.Trainer(accelerator="cpu", max_epochs=max_epochs, logger=False, enable_checkpointing=False,
-                        enable_progress_bar=False, enable_model_summary=False, num_sanity_val_steps=0,
-                        limit_val_batches=0, deterministic=True, **trainer_args)
+    trainer = L.Trainer(
+        accelerator="cpu",
+        max_epochs=max_epochs,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        num_sanity_val_steps=0,
+        limit_val_batches=0,
+        deterministic=True,
+        **trainer_args,
+    )
     with warnings.catch_warnings(), single_thread():
         warnings.filterwarnings("ignore", message=".*LeafSpec.*")
         warnings.filterwarnings("ignore", message=".*configure_optimizers. returned .None.")
-        trainer.fit(learner, **({"datamodule": data} if isinstance(data, L.LightningDataModule) else {"train_dataloaders": data}))
+        trainer.fit(
+            learner,
+            **({"datamodule": data} if isinstance(data, L.LightningDataModule) else {"train_dataloaders": data}),
+        )
     return trainer
 
 
@@ -66,7 +79,9 @@ def test_lbfgs_converges_to_a_stationary_point_below_euclidean(family, datamodul
     assert values["kl"] == pytest.approx(kl_divergence(learner.metric, batch).sum().item(), rel=1e-14)
     assert values["kl_mean"] == pytest.approx(values["kl"] / batch["probs"].shape[0], rel=1e-14)
     euclidean = torch.eye(3, dtype=torch.float64) / 3**0.5
-    assert values["kl_euclidean"] == pytest.approx(kl_divergence(euclidean, batch, continuous=CONTINUOUS).sum().item(), rel=1e-14)
+    assert values["kl_euclidean"] == pytest.approx(
+        kl_divergence(euclidean, batch, continuous=CONTINUOUS).sum().item(), rel=1e-14
+    )
     assert abs(torch.linalg.matrix_norm(learner.metric.matrix()).item() - 1.0) < 1e-14
 
 
@@ -93,7 +108,11 @@ def test_adam_option_improves_on_euclidean(datamodule, batch):
     assert torch.equal(learner.metric.matrix(), metric.matrix())
     lbfgs = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS)
     _fit(lbfgs, datamodule)
-    adam_kl, best_kl, euclidean_kl = learner.evaluate(batch)["kl"], lbfgs.evaluate(batch)["kl"], lbfgs.evaluate(batch)["kl_euclidean"]
+    adam_kl, best_kl, euclidean_kl = (
+        learner.evaluate(batch)["kl"],
+        lbfgs.evaluate(batch)["kl"],
+        lbfgs.evaluate(batch)["kl_euclidean"],
+    )
     assert best_kl <= adam_kl < best_kl + 0.1 * (euclidean_kl - best_kl)
 
 
@@ -119,7 +138,8 @@ def test_lkj_prior_is_a_map_term_that_shrinks_correlations(datamodule, batch):
     map_ = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS, metric_options={"lkj_eta": 500.0})
     _fit(map_, datamodule)
     assert map_.loss(batch).item() == pytest.approx(
-        kl_divergence(map_.metric, batch).sum().item() - map_.metric.log_prior().item(), rel=1e-14)
+        kl_divergence(map_.metric, batch).sum().item() - map_.metric.log_prior().item(), rel=1e-14
+    )
 
     def strongest(learner):
         r = learner.metric.correlations().detach()
@@ -139,8 +159,14 @@ def test_bad_arguments_are_errors():
 
 
 def test_checkpoint_round_trip_gives_the_same_metric(datamodule, tmp_path):
-    learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS, metric_options={"lkj_eta": 2.0},
-                            joint_names=["shoulder", "elbow", "wrist"], robot="planar3")
+    learner = MetricLearner(
+        metric="full",
+        dof=3,
+        continuous=CONTINUOUS,
+        metric_options={"lkj_eta": 2.0},
+        joint_names=["shoulder", "elbow", "wrist"],
+        robot="planar3",
+    )
     trainer = _fit(learner, datamodule)
     path = tmp_path / "metric.ckpt"
     trainer.save_checkpoint(path, weights_only=True)
@@ -153,21 +179,30 @@ def test_checkpoint_round_trip_gives_the_same_metric(datamodule, tmp_path):
     with pytest.raises(MetricLearnError, match="does not exist"):
         load_metric(tmp_path / "missing.ckpt")
     (tmp_path / "junk.ckpt").write_text("not a checkpoint")
-    with pytest.raises(MetricLearnError, match=r"junk.ckpt' is damaged or not a metriclearn checkpoint \(not a torch file.*written by metriclearn-train"):
+    with pytest.raises(
+        MetricLearnError,
+        match=r"junk.ckpt' is damaged or not a metriclearn checkpoint \(not a torch file.*written by metriclearn-train",
+    ):
         load_metric(tmp_path / "junk.ckpt")
     other = {"hyper_parameters": {"metric": "cholesky"}, "state_dict": {}}
     add_checksum(other)  # intact, but not a metric's checkpoint
     torch.save(other, tmp_path / "other.ckpt")
-    with pytest.raises(MetricLearnError, match=r"other.ckpt' is damaged or not a metriclearn checkpoint \(KeyError: 'dof'\)"):
+    with pytest.raises(
+        MetricLearnError, match=r"other.ckpt' is damaged or not a metriclearn checkpoint \(KeyError: 'dof'\)"
+    ):
         load_metric(tmp_path / "other.ckpt")
 
 
 # ----------------------------------------------------------------- convergence at a stationary point, identifiability
 
+
 def test_a_fit_that_stops_far_from_a_stationary_point_is_not_converged(datamodule, batch):
     learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS, optimizer="adam", lr=1e6)
-    with pytest.warns(RuntimeWarning, match=r"adam stopped away from a stationary point: gradient norm 0, projected gradient "
-                                            r"in M \S+, above gradient_tolerance 0.01; the KL may be far above the optimum"):
+    with pytest.warns(
+        RuntimeWarning,
+        match=r"adam stopped away from a stationary point: gradient norm 0, projected gradient "
+        r"in M \S+, above gradient_tolerance 0.01; the KL may be far above the optimum",
+    ):
         _fit(learner, datamodule)
     # the huge steps saturate the parameterisation: its gradient vanishes, the KL's gradient in M does not
     grads = torch.autograd.grad(learner.loss(batch), [p for p in learner.metric.parameters() if p.requires_grad])
@@ -239,14 +274,20 @@ def test_answers_that_cannot_identify_m_warn_with_the_condition_number(datamodul
     one = {key: value[:1] for key, value in batch.items()}  # one question: 3 frequencies for 5 directions of a full M
     learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS)
     assert learner.hparams.normalization == "frobenius"
-    with pytest.warns(RuntimeWarning, match=r"the data do not identify M: the Hessian of the KL .* condition number 4.5e\+15 "
-                                            r"\(> 6.71e\+07\); 1 question\(s\) of 4 choices give at most 3"):
+    with pytest.warns(
+        RuntimeWarning,
+        match=r"the data do not identify M: the Hessian of the KL .* condition number 4.5e\+15 "
+        r"\(> 6.71e\+07\); 1 question\(s\) of 4 choices give at most 3",
+    ):
         _fit(learner, DataLoader([one], batch_size=None))
     assert learner.hessian_condition_number == MAX_CONDITION_NUMBER and len(learner.fit_warnings) == 1
 
     unanimous = {**batch, "probs": torch.nn.functional.one_hot(batch["probs"].argmax(-1), 4).to(torch.float64)}
     learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS)
-    with pytest.warns(RuntimeWarning, match=r"every one of the 18 question\(s\) was answered unanimously.*"
-                                            r"\(Hessian condition number \S+\)"):
+    with pytest.warns(
+        RuntimeWarning,
+        match=r"every one of the 18 question\(s\) was answered unanimously.*"
+        r"\(Hessian condition number \S+\)",
+    ):
         _fit(learner, DataLoader([unanimous], batch_size=None))
     assert any("unanimously" in w for w in learner.fit_warnings)

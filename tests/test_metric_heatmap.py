@@ -37,7 +37,12 @@ def test_numbers_are_costs_on_the_diagonal_and_correlations_off_it():
 
 
 def test_standalone_command_renders_a_metrics_json(tmp_path, capsys):
-    record = {"matrix": [[0.5, 0.1], [0.1, 0.8]], "joint_names": ["a", "b"], "robot": "planar3", "criterion": "closeness"}
+    record = {
+        "matrix": [[0.5, 0.1], [0.1, 0.8]],
+        "joint_names": ["a", "b"],
+        "robot": "planar3",
+        "criterion": "closeness",
+    }
     (tmp_path / "metrics.json").write_text(json.dumps(record))
     main([str(tmp_path / "metrics.json"), "-o", str(tmp_path / "m.png")])
     assert (tmp_path / "m.png").read_bytes().startswith(b"\x89PNG")

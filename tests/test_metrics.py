@@ -7,13 +7,14 @@ import math
 import numpy as np
 import pytest
 import torch
-from checks import assert_close, autograd_jacobian, finite_difference_jacobian
 
 import metriclearn.model.metrics as metrics
 from metriclearn.errors import MetricLearnError
 from metriclearn.model.metrics import METRICS, Diagonal, Euclidean, Full, build_metric
 from metriclearn.model.metrics.metric import MAX_COST_RATIO
 from metriclearn.model.objective import kl_divergence
+
+from checks import assert_close, autograd_jacobian, finite_difference_jacobian
 
 FAMILIES = sorted(METRICS)
 NORMALIZATIONS = ["frobenius", "free"]
@@ -26,7 +27,7 @@ def _parameter_vector(metric: torch.nn.Module) -> torch.Tensor:
 def _set_parameters(metric: torch.nn.Module, vector: torch.Tensor) -> None:
     offset = 0
     for p in metric.parameters():
-        p.data = vector[offset:offset + p.numel()].reshape(p.shape)
+        p.data = vector[offset : offset + p.numel()].reshape(p.shape)
         offset += p.numel()
 
 
@@ -37,7 +38,7 @@ def _as_function(metric: torch.nn.Module, output):
     def f(theta: torch.Tensor) -> torch.Tensor:
         offset = 0
         for name, p in saved.items():
-            metric._parameters[name] = theta[offset:offset + p.numel()].reshape(p.shape)
+            metric._parameters[name] = theta[offset : offset + p.numel()].reshape(p.shape)
             offset += p.numel()
         try:
             return output(metric)
@@ -59,7 +60,9 @@ def _random_batch(dof: int, n: int = 5, m: int = 4, seed: int = 0) -> dict[str, 
 def test_registry_and_public_names():
     assert METRICS == {"euclidean": Euclidean, "diagonal": Diagonal, "full": Full}
     assert (metrics.Euclidean, metrics.Diagonal, metrics.Full) == (Euclidean, Diagonal, Full)
-    with pytest.raises(MetricLearnError, match=r"unknown metric family 'cholesky'.*\['diagonal', 'euclidean', 'full'\]"):
+    with pytest.raises(
+        MetricLearnError, match=r"unknown metric family 'cholesky'.*\['diagonal', 'euclidean', 'full'\]"
+    ):
         build_metric("cholesky", 3)
     with pytest.raises(MetricLearnError, match="bad options"):
         build_metric("diagonal", 3, lkj_eta=2.0)
@@ -104,16 +107,22 @@ def test_from_matrix_rejects_what_the_family_cannot_represent():
     with pytest.raises(MetricLearnError, match="positive-definite"):
         Full.from_matrix(torch.tensor([[1.0, 2.0], [2.0, 1.0]], dtype=torch.float64), normalization="free")
     with pytest.raises(MetricLearnError, match="differ by more than the representable ratio"):
-        Diagonal.from_matrix(torch.diag(torch.tensor([1.0, 10 * MAX_COST_RATIO], dtype=torch.float64)), normalization="free")
+        Diagonal.from_matrix(
+            torch.diag(torch.tensor([1.0, 10 * MAX_COST_RATIO], dtype=torch.float64)), normalization="free"
+        )
 
 
 @pytest.mark.parametrize("family", FAMILIES)
 def test_sq_dist_wraps_only_continuous_joints(family):
     continuous = [True, False, True]
     metric = METRICS[family].from_matrix(
-        {"euclidean": torch.eye(3), "diagonal": torch.diag(torch.tensor([1.0, 2.0, 0.5])),
-         "full": torch.tensor([[1.0, 0.3, -0.2], [0.3, 2.0, 0.4], [-0.2, 0.4, 0.5]])}[family].double(),
-        continuous=continuous, normalization="free",
+        {
+            "euclidean": torch.eye(3),
+            "diagonal": torch.diag(torch.tensor([1.0, 2.0, 0.5])),
+            "full": torch.tensor([[1.0, 0.3, -0.2], [0.3, 2.0, 0.4], [-0.2, 0.4, 0.5]]),
+        }[family].double(),
+        continuous=continuous,
+        normalization="free",
     )
     g = torch.Generator().manual_seed(2)
     a = (torch.rand(6, 3, generator=g, dtype=torch.float64) * 2 - 1) * 3 * math.pi
@@ -126,8 +135,10 @@ def test_sq_dist_wraps_only_continuous_joints(family):
     # broadcasting: (n, 1, d) against (1, k, d)
     assert metric.sq_dist(a[:, None, :], b[None, :4, :]).shape == (6, 4)
     # the wrap point: a difference of exactly -pi is +pi, 2*pi + 0.1 is 0.1
-    edge = metric.sq_dist(torch.tensor([math.pi, 0.0, 2 * math.pi + 0.1], dtype=torch.float64),
-                          torch.tensor([2 * math.pi, 0.0, 0.0], dtype=torch.float64))
+    edge = metric.sq_dist(
+        torch.tensor([math.pi, 0.0, 2 * math.pi + 0.1], dtype=torch.float64),
+        torch.tensor([2 * math.pi, 0.0, 0.0], dtype=torch.float64),
+    )
     d = np.array([math.pi, 0.0, 0.1])
     np.testing.assert_allclose(edge.item(), d @ m @ d, rtol=1e-12)
     with pytest.raises(MetricLearnError, match="3 joints in the last dimension"):
@@ -139,8 +150,13 @@ def test_sq_dist_wraps_only_continuous_joints(family):
 def test_costs_and_correlations(family, normalization):
     metric = build_metric(family, 3, normalization=normalization)
     with torch.no_grad():
-        _set_parameters(metric, 0.8 * torch.randn(_parameter_vector(metric).numel(), generator=torch.Generator().manual_seed(3),
-                                                  dtype=torch.float64))
+        _set_parameters(
+            metric,
+            0.8
+            * torch.randn(
+                _parameter_vector(metric).numel(), generator=torch.Generator().manual_seed(3), dtype=torch.float64
+            ),
+        )
     m = metric.matrix().detach().numpy()
     np.testing.assert_array_equal(metric.costs().detach().numpy(), np.diag(m))
     r = metric.correlations().detach().numpy()
@@ -160,13 +176,21 @@ PARAMETERISED = [(f, n) for f in FAMILIES for n in NORMALIZATIONS if (f, n) != (
 @pytest.mark.parametrize("scale", [50.0, 1e3, 1e8, 1e300])
 @pytest.mark.parametrize("dof", [3, 7])
 def test_extreme_parameters_stay_spd_and_finite(family, normalization, scale, dof):
-    metric = build_metric(family, dof, continuous=[True] + [False] * (dof - 1), normalization=normalization,
-                          **({"lkj_eta": 2.0} if family == "full" else {}))
+    metric = build_metric(
+        family,
+        dof,
+        continuous=[True] + [False] * (dof - 1),
+        normalization=normalization,
+        **({"lkj_eta": 2.0} if family == "full" else {}),
+    )
     k = _parameter_vector(metric).numel()
     assert k > 0
     g = torch.Generator().manual_seed(int(math.log10(scale)) + dof)
-    for signs in (torch.randn(k, generator=g, dtype=torch.float64).sign(), torch.ones(k, dtype=torch.float64),
-                  -torch.ones(k, dtype=torch.float64)):
+    for signs in (
+        torch.randn(k, generator=g, dtype=torch.float64).sign(),
+        torch.ones(k, dtype=torch.float64),
+        -torch.ones(k, dtype=torch.float64),
+    ):
         _set_parameters(metric, scale * signs)
         m = metric.matrix()
         assert torch.isfinite(m).all()
@@ -182,15 +206,22 @@ def test_extreme_parameters_stay_spd_and_finite(family, normalization, scale, do
 @pytest.mark.parametrize("family", ["diagonal", "full"])
 @pytest.mark.parametrize("normalization", NORMALIZATIONS)
 def test_gradients_match_finite_differences(family, normalization):
-    metric = build_metric(family, 4, continuous=[True, False, False, True], normalization=normalization,
-                          **({"lkj_eta": 1.5} if family == "full" else {}))
-    theta = 0.7 * torch.randn(_parameter_vector(metric).numel(), generator=torch.Generator().manual_seed(4), dtype=torch.float64)
+    metric = build_metric(
+        family,
+        4,
+        continuous=[True, False, False, True],
+        normalization=normalization,
+        **({"lkj_eta": 1.5} if family == "full" else {}),
+    )
+    theta = 0.7 * torch.randn(
+        _parameter_vector(metric).numel(), generator=torch.Generator().manual_seed(4), dtype=torch.float64
+    )
     batch = _random_batch(4)
     outputs = {
         "matrix": lambda mt: mt.matrix().reshape(-1),
         "loss": lambda mt: (kl_divergence(mt, batch).sum() - mt.log_prior()).reshape(1),
     }
-    for name, output in outputs.items():
+    for output in outputs.values():
         f = _as_function(metric, output)
         assert_close(autograd_jacobian(f, theta), finite_difference_jacobian(f, theta, eps=1e-6), atol=1e-7, rtol=1e-6)
 
@@ -198,10 +229,16 @@ def test_gradients_match_finite_differences(family, normalization):
 def test_lkj_prior_follows_the_lkj_density():
     """LKJ(eta): log p(R) = (eta - 1) log det R + terms independent of eta, so differences of
     differences between two R and two eta are (eta1 - eta2) (log det R_a - log det R_b)."""
-    a = Full.from_matrix(torch.tensor([[1.0, 0.6, 0.2], [0.6, 1.0, -0.3], [0.2, -0.3, 1.0]], dtype=torch.float64),
-                         normalization="free", lkj_eta=1.0)
-    b = Full.from_matrix(torch.tensor([[1.0, -0.1, 0.5], [-0.1, 1.0, 0.1], [0.5, 0.1, 1.0]], dtype=torch.float64),
-                         normalization="free", lkj_eta=1.0)
+    a = Full.from_matrix(
+        torch.tensor([[1.0, 0.6, 0.2], [0.6, 1.0, -0.3], [0.2, -0.3, 1.0]], dtype=torch.float64),
+        normalization="free",
+        lkj_eta=1.0,
+    )
+    b = Full.from_matrix(
+        torch.tensor([[1.0, -0.1, 0.5], [-0.1, 1.0, 0.1], [0.5, 0.1, 1.0]], dtype=torch.float64),
+        normalization="free",
+        lkj_eta=1.0,
+    )
 
     def prior(metric, eta):
         metric.lkj_eta = eta

@@ -38,8 +38,9 @@ def test_kl_matches_scipy_for_a_metric_and_a_bare_matrix():
     metric = Full.from_matrix(torch.tensor(m), continuous=continuous.tolist(), normalization="free")
     expected = _reference(m, batch, continuous)
     np.testing.assert_allclose(kl_divergence(metric, batch).detach().numpy(), expected, rtol=1e-11, atol=1e-13)
-    np.testing.assert_allclose(kl_divergence(torch.tensor(m), batch, continuous=continuous).numpy(), expected,
-                               rtol=1e-11, atol=1e-13)
+    np.testing.assert_allclose(
+        kl_divergence(torch.tensor(m), batch, continuous=continuous).numpy(), expected, rtol=1e-11, atol=1e-13
+    )
 
 
 def test_kl_is_zero_when_the_answers_follow_the_model_and_positive_otherwise():

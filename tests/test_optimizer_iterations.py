@@ -7,9 +7,9 @@ import torch
 
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
+from metriclearn.learning.lightning.optimizer_iterations import MemoisedClosure, lbfgs_iterations
 from metriclearn.model.metrics import build_metric
 from metriclearn.model.objective import kl_divergence
-from metriclearn.learning.lightning.optimizer_iterations import MemoisedClosure, lbfgs_iterations
 
 CONTINUOUS = [True, False, False]
 
@@ -19,9 +19,19 @@ def batch():
     return PreferenceDataset(load_dataset("datasets/planar3_sim"), "naturalness", "contraction").batch()
 
 
-def _lbfgs(metric, max_iter: int, max_eval: int | None, tolerance_grad: float, tolerance_change: float, lr: float = 1.0):
-    return torch.optim.LBFGS(list(metric.parameters()), lr=lr, max_iter=max_iter, max_eval=max_eval, tolerance_grad=tolerance_grad,
-                             tolerance_change=tolerance_change, history_size=20, line_search_fn="strong_wolfe")
+def _lbfgs(
+    metric, max_iter: int, max_eval: int | None, tolerance_grad: float, tolerance_change: float, lr: float = 1.0
+):
+    return torch.optim.LBFGS(
+        list(metric.parameters()),
+        lr=lr,
+        max_iter=max_iter,
+        max_eval=max_eval,
+        tolerance_grad=tolerance_grad,
+        tolerance_change=tolerance_change,
+        history_size=20,
+        line_search_fn="strong_wolfe",
+    )
 
 
 def _backward(lbfgs: torch.optim.LBFGS, metric, batch) -> torch.Tensor:
@@ -52,7 +62,9 @@ def _one_at_a_time(batch, family, epochs, max_iter, max_eval, tolerance_grad, to
     for _ in range(epochs):
         closure = MemoisedClosure(list(metric.parameters()), lambda: (_backward(lbfgs, metric, batch), None))
         points.clear()
-        converged = lbfgs_iterations(lbfgs, closure, max_iter, max_eval, lambda: points.append(metric.matrix().detach()))
+        converged = lbfgs_iterations(
+            lbfgs, closure, max_iter, max_eval, lambda: points.append(metric.matrix().detach())
+        )
         trace.append((len(points), converged))
     return metric, trace
 
@@ -60,19 +72,21 @@ def _one_at_a_time(batch, family, epochs, max_iter, max_eval, tolerance_grad, to
 @pytest.mark.parametrize(
     "family, max_iter, max_eval, tolerance_grad, tolerance_change, lr",
     [
-        ("full", 20, 40, 1e-9, 1e-10, 1.0),    # the learner's defaults: ends on the tolerance tests after a few epochs
+        ("full", 20, 40, 1e-9, 1e-10, 1.0),  # the learner's defaults: ends on the tolerance tests after a few epochs
         ("diagonal", 20, 40, 1e-9, 1e-10, 1.0),
-        ("full", 3, 6, 1e-9, 1e-10, 1.0),      # every epoch ends on its iteration budget
-        ("full", 20, 12, 1e-9, 1e-10, 1.0),    # on its evaluation budget (line searches share max_eval)
-        ("full", 20, 8, 1e-9, 1e-10, 10.0),    # long line searches cut short by what is left of max_eval
+        ("full", 3, 6, 1e-9, 1e-10, 1.0),  # every epoch ends on its iteration budget
+        ("full", 20, 12, 1e-9, 1e-10, 1.0),  # on its evaluation budget (line searches share max_eval)
+        ("full", 20, 8, 1e-9, 1e-10, 10.0),  # long line searches cut short by what is left of max_eval
         ("full", 20, 40, 1e-9, 1e-10, 100.0),  # long line searches (zoom phases)
-        ("full", 20, 40, 1e-2, 1e-10, 1.0),    # on the gradient test
-        ("full", 20, 40, 1e-12, 1e-3, 1.0),    # on the step / loss-change tests
-        ("full", 20, 40, 1e-12, 1e1, 1.0),     # no descent direction (gtd > -tolerance_change)
-        ("full", 1, 2, 1e-12, 1e1, 1.0),       # no descent direction in an epoch's last iteration: not converged
+        ("full", 20, 40, 1e-2, 1e-10, 1.0),  # on the gradient test
+        ("full", 20, 40, 1e-12, 1e-3, 1.0),  # on the step / loss-change tests
+        ("full", 20, 40, 1e-12, 1e1, 1.0),  # no descent direction (gtd > -tolerance_change)
+        ("full", 1, 2, 1e-12, 1e1, 1.0),  # no descent direction in an epoch's last iteration: not converged
     ],
 )
-def test_iterations_one_at_a_time_are_the_single_step_bit_for_bit(batch, family, max_iter, max_eval, tolerance_grad, tolerance_change, lr):
+def test_iterations_one_at_a_time_are_the_single_step_bit_for_bit(
+    batch, family, max_iter, max_eval, tolerance_grad, tolerance_change, lr
+):
     args = (batch, family, 8, max_iter, max_eval, tolerance_grad, tolerance_change, lr)
     reference, expected = _single_steps(*args)
     metric, trace = _one_at_a_time(*args)

@@ -10,14 +10,13 @@ import pytest
 import torch
 from scipy.optimize import minimize, minimize_scalar
 
-from checks import assert_close, gen
-from checks import random_metrics as metrics
 from metriclearn import MetricLearnError, project, robots
 from metriclearn.constraints import EndEffectorHeight, EndEffectorPosition, JointValue
 
+from checks import assert_close, gen
+from checks import random_metrics as metrics
+
 PI = math.pi
-
-
 
 
 def wrapped_cost(robot, M, q_start, q):
@@ -41,7 +40,9 @@ def planar_reference(robot, M, q_start, target, grid: int = 20000) -> torch.Tens
             return float(wrapped_cost(robot, M[i], q_start[i], qq[branch])) if ok[branch] else 1e6
 
         step = 2 * PI / grid
-        refined = minimize_scalar(along, bounds=(float(phi[k]) - step, float(phi[k]) + step), method="bounded", options={"xatol": 1e-13})
+        refined = minimize_scalar(
+            along, bounds=(float(phi[k]) - step, float(phi[k]) + step), method="bounded", options={"xatol": 1e-13}
+        )
         best.append(min(float(cost.min()), refined.fun))
     return torch.tensor(best, dtype=torch.float64)
 
@@ -117,7 +118,14 @@ def test_planar_beats_or_matches_slsqp(planar3):
             return (planar3.end_effector(torch.from_numpy(q)) - t).numpy()
 
         bounds = [(None, None)] + [(float(lo), float(hi)) for lo, hi in zip(planar3.lower[1:], planar3.upper[1:])]
-        local = minimize(cost, q0, method="SLSQP", bounds=bounds, constraints={"type": "eq", "fun": residual}, options={"ftol": 1e-12})
+        local = minimize(
+            cost,
+            q0,
+            method="SLSQP",
+            bounds=bounds,
+            constraints={"type": "eq", "fun": residual},
+            options={"ftol": 1e-12},
+        )
         if local.success and np.abs(residual(local.x)).max() < 1e-8:
             compared += 1
             assert float(result.cost[i]) <= local.fun + 1e-8
@@ -152,8 +160,12 @@ def test_limits_are_constraints_not_a_clamp(planar3):
     # The reference: the same convex QP in z = q - q_start, elbow move fixed, wrist boxed.
     wrist = (float(planar3.lower[2] - q_start[2]), float(planar3.upper[2] - q_start[2]))
     reference = minimize(
-        lambda z: float(z @ m @ z), np.zeros(3), jac=lambda z: 2 * m @ z, method="L-BFGS-B",
-        bounds=[(None, None), (1.0, 1.0), wrist], options={"ftol": 1e-15, "gtol": 1e-12},
+        lambda z: float(z @ m @ z),
+        np.zeros(3),
+        jac=lambda z: 2 * m @ z,
+        method="L-BFGS-B",
+        bounds=[(None, None), (1.0, 1.0), wrist],
+        options={"ftol": 1e-15, "gtol": 1e-12},
     )
     assert float(q_start[2]) - 0.95 * 1.0 < float(planar3.lower[2]), "the unconstrained minimiser leaves the limits"
     assert float(result.q[2]) == pytest.approx(float(planar3.lower[2]), abs=1e-12), "the wrist sits on its lower limit"
@@ -205,7 +217,6 @@ def test_determinism(jaco7):
     assert torch.equal(a.q, b.q) and torch.equal(a.runner_up_q, b.runner_up_q)
 
 
-
 def test_multistart_keeps_q_starts_own_minimum(jaco7):
     """q_start's refinement, begun alone, continues among the other starts: no answer costs more
     than q_start's local minimum on its own (n_starts=1)."""
@@ -217,12 +228,19 @@ def test_multistart_keeps_q_starts_own_minimum(jaco7):
     assert bool(alone.feasible.all() and joined.feasible.all())
     assert bool((joined.cost <= alone.cost * (1 + 1e-9) + 1e-12).all())
 
+
 # -- unreachable targets and singular starts -----------------------------------------------------
 def test_unreachable_targets_are_reported_per_problem(planar3, jaco7):
     for robot, far in ((planar3, [5.0, 0.0]), (jaco7, [2.0, 0.0, 0.3])):
         target = robot.end_effector(robot.sample(3, gen(21)))
         target[1] = torch.tensor(far, dtype=torch.float64)
-        result = project(robot, torch.eye(robot.dof, dtype=torch.float64), robot.sample(3, gen(22)), EndEffectorPosition(target), n_starts=4)
+        result = project(
+            robot,
+            torch.eye(robot.dof, dtype=torch.float64),
+            robot.sample(3, gen(22)),
+            EndEffectorPosition(target),
+            n_starts=4,
+        )
         assert result.feasible.tolist() == [True, False, True]
         for value in (result.q, result.cost, result.residual, result.runner_up_q):
             assert torch.isfinite(value).all()
@@ -231,7 +249,9 @@ def test_unreachable_targets_are_reported_per_problem(planar3, jaco7):
 
 
 def test_joint_value_outside_the_limits_is_infeasible(planar3):
-    result = project(planar3, torch.eye(3, dtype=torch.float64), torch.full((3,), PI, dtype=torch.float64), JointValue("wrist", 0.2))
+    result = project(
+        planar3, torch.eye(3, dtype=torch.float64), torch.full((3,), PI, dtype=torch.float64), JointValue("wrist", 0.2)
+    )
     assert not bool(result.feasible) and torch.isfinite(result.q).all()
 
 
@@ -302,7 +322,9 @@ def test_runner_up_is_a_distinct_feasible_minimum(planar3):
 def test_bad_input_messages(planar3):
     eye, q = torch.eye(3, dtype=torch.float64), torch.tensor([0.0, 2.0, 3.0], dtype=torch.float64)
     target = EndEffectorPosition([1.0, 0.5])
-    with pytest.raises(MetricLearnError, match=r"M has shape \(2, 2\); expected a symmetric positive-definite \(\.\.\., 3, 3\)"):
+    with pytest.raises(
+        MetricLearnError, match=r"M has shape \(2, 2\); expected a symmetric positive-definite \(\.\.\., 3, 3\)"
+    ):
         project(planar3, torch.eye(2, dtype=torch.float64), q, target)
     asymmetric = eye.clone()
     asymmetric[0, 1] = 0.5
@@ -328,8 +350,10 @@ def test_a_start_outside_the_limits_is_refused_and_a_continuous_joint_may_turn(p
     eye = torch.eye(3, dtype=torch.float64) / 3**0.5
     target = EndEffectorPosition([1.0, 0.5])
     for elbow in (64.8, 1e300, 0.1):
-        with pytest.raises(MetricLearnError, match=re.escape(f"q_start[1] = {elbow:.6g} (elbow) is outside its limits "
-                                                             "[0.174533, 6.10865]")):
+        with pytest.raises(
+            MetricLearnError,
+            match=re.escape(f"q_start[1] = {elbow:.6g} (elbow) is outside its limits [0.174533, 6.10865]"),
+        ):
             project(planar3, eye, torch.tensor([0.0, elbow, 3.0], dtype=torch.float64), target)
     batch = torch.tensor([[0.0, 2.0, 3.0], [0.0, 2.0, 6.2]], dtype=torch.float64)
     with pytest.raises(MetricLearnError, match=r"q_start\[1, 2\] = 6.2 \(wrist\)"):

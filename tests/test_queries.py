@@ -10,7 +10,15 @@ import torch
 
 from metriclearn.data.format import question_tensors
 from metriclearn.errors import MetricLearnError
-from metriclearn.questions.generator import QUERY_SETTINGS, admissible, feasible_set, generate, make_question, spread_choices, target_distances
+from metriclearn.questions.generator import (
+    QUERY_SETTINGS,
+    admissible,
+    feasible_set,
+    generate,
+    make_question,
+    spread_choices,
+    target_distances,
+)
 
 
 @pytest.fixture(scope="module")

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import torch
 
-from checks import gen
 from metriclearn.constraints import EndEffectorPosition, JointValue
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.reach_table import CELL, ReachTable, reach_table
 from metriclearn.projection.seeds import has_table_seeds, table_seeds
+
+from checks import gen
 
 
 def test_near_finds_exactly_the_rows_within_a_cell(planar3, jaco7):

@@ -19,8 +19,8 @@ from metriclearn.data import load_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.directions import constrained_directions
 from metriclearn.evaluation.recovery import alignment, participants_needed, planted_claims, recovery_table, scaled_error
-from metriclearn.simulation.ground_truth import populations
 from metriclearn.plots import recovery_figure, save_png
+from metriclearn.simulation.ground_truth import populations
 from metriclearn.simulation.simulate import metric_from
 
 REPO = Path(__file__).resolve().parents[1]
@@ -46,33 +46,49 @@ def test_alignment_and_scaled_error_are_scale_free_and_related():
     a, e = alignment(DIAGONAL, fitted), scaled_error(DIAGONAL, fitted)
     assert a[0].item() == pytest.approx(1.0, abs=1e-15) and e[0].item() == pytest.approx(0.0, abs=1e-7)
     assert a[1].item() == pytest.approx(4 / math.sqrt(6) / math.sqrt(3), abs=1e-15)
-    torch.testing.assert_close(e, (2 - 2 * a).clamp(min=0).sqrt(), atol=1e-7, rtol=0)  # unit matrices: |a-b|^2 = 2 - 2<a,b>
+    torch.testing.assert_close(
+        e, (2 - 2 * a).clamp(min=0).sqrt(), atol=1e-7, rtol=0
+    )  # unit matrices: |a-b|^2 = 2 - 2<a,b>
 
 
 def test_many_participants_recover_a_planted_diagonal_metric_with_the_shipped_lapses(pool):
-    table = recovery_table("planar3", DIAGONAL, ["diagonal"], [2000], [18], replicates=3, seed=0, pool=pool,
-                           criterion="naturalness")
+    table = recovery_table(
+        "planar3", DIAGONAL, ["diagonal"], [2000], [18], replicates=3, seed=0, pool=pool, criterion="naturalness"
+    )
     row = table.iloc[0]
     assert row["alignment_low"] > 0.99 and row["converged"] == 1.0 and row["claim:cost[elbow] is largest"] == 1.0
 
 
 def test_many_participants_recover_the_full_ground_truth_under_the_papers_model(pool):
-    table = recovery_table("planar3", TRUTH, ["full"], [2000], [18], replicates=3, seed=0, pool=pool,
-                           criterion="naturalness", correlation_df=50, **PAPER_MODEL)
+    table = recovery_table(
+        "planar3",
+        TRUTH,
+        ["full"],
+        [2000],
+        [18],
+        replicates=3,
+        seed=0,
+        pool=pool,
+        criterion="naturalness",
+        correlation_df=50,
+        **PAPER_MODEL,
+    )
     assert table.iloc[0]["alignment_low"] > 0.99
 
 
 def test_lapses_the_fit_does_not_model_cap_the_full_truths_recovery(pool):
     # 5% uniformly random answers flatten the frequencies; with ||M||_F = 1 and beta = 1 the fit can only
     # flatten its own by bending M, so even 2000 participants stop short of 0.99 (docs/evaluation.md)
-    table = recovery_table("planar3", TRUTH, ["full"], [2000], [18], replicates=3, seed=0, pool=pool, lapse=0.05,
-                           cost_log_sd=0.0)
+    table = recovery_table(
+        "planar3", TRUTH, ["full"], [2000], [18], replicates=3, seed=0, pool=pool, lapse=0.05, cost_log_sd=0.0
+    )
     assert 0.97 < table.iloc[0]["alignment_mean"] < 0.99
 
 
 def test_more_participants_align_better_on_average(pool):
-    table = recovery_table("planar3", DIAGONAL, ["diagonal"], [5, 40, 400], [18], replicates=8, seed=0, pool=pool,
-                           **PAPER_MODEL)
+    table = recovery_table(
+        "planar3", DIAGONAL, ["diagonal"], [5, 40, 400], [18], replicates=8, seed=0, pool=pool, **PAPER_MODEL
+    )
     shortfall = 1 - table["alignment_mean"].to_numpy()
     assert shortfall[0] > shortfall[1] > 2 * shortfall[2]  # about 10x per 10x participants over seeds 0-7
 
@@ -101,8 +117,19 @@ def test_directions_use_wrapped_differences_of_continuous_joints(jaco7):
 def test_the_papers_claims_true_of_the_planted_metric_are_recovered(pool):
     kept = planted_claims(TRUTH, "planar3", "contraction", "naturalness", ["cost[elbow] > cost[wrist]"])
     assert "kl_gap_heldout > 0" not in kept and len(kept) == 7  # six of the paper's about M, one given
-    table = recovery_table("planar3", TRUTH, ["full", "diagonal"], [1000], [18], replicates=2, seed=0, pool=pool,
-                           task="contraction", criterion="naturalness", claims=["cost[elbow] > cost[wrist]"])
+    table = recovery_table(
+        "planar3",
+        TRUTH,
+        ["full", "diagonal"],
+        [1000],
+        [18],
+        replicates=2,
+        seed=0,
+        pool=pool,
+        task="contraction",
+        criterion="naturalness",
+        claims=["cost[elbow] > cost[wrist]"],
+    )
     full, diagonal = table.set_index("family").loc["full"], table.set_index("family").loc["diagonal"]
     assert all(full[f"claim:{c}"] == 1.0 for c in kept)
     assert diagonal["claim:cost[elbow] is largest"] == 1.0 and diagonal["claim:corr[shoulder,elbow] > 0"] == 0.0
@@ -111,56 +138,92 @@ def test_the_papers_claims_true_of_the_planted_metric_are_recovered(pool):
 
 
 def test_the_table_is_deterministic_given_a_seed():
-    kwargs = dict(families=["full", "diagonal"], participants=[20, 40], questions=[4, 6], replicates=2, criterion="naturalness")
+    kwargs = dict(
+        families=["full", "diagonal"], participants=[20, 40], questions=[4, 6], replicates=2, criterion="naturalness"
+    )
     first = recovery_table("planar3", TRUTH, seed=4, **kwargs)  # questions from queries.generate, seed 4
     pd.testing.assert_frame_equal(first, recovery_table("planar3", TRUTH, seed=4, **kwargs), check_exact=True)
     assert not first["alignment_mean"].equals(recovery_table("planar3", TRUTH, seed=5, **kwargs)["alignment_mean"])
     assert list(first[["participants", "questions", "family"]].itertuples(index=False, name=None)) == [
-        (n, q, f) for n in (20, 40) for q in (4, 6) for f in ("full", "diagonal")]
+        (n, q, f) for n in (20, 40) for q in (4, 6) for f in ("full", "diagonal")
+    ]
 
 
 def test_questions_beyond_the_largest_q_do_not_change_the_table(pool):
     kwargs = dict(families=["diagonal"], participants=[15], questions=[3, 5], replicates=2, seed=1)
     short = (pool[0][:5], pool[1][:5])
-    pd.testing.assert_frame_equal(recovery_table("planar3", DIAGONAL, pool=pool, **kwargs),
-                                  recovery_table("planar3", DIAGONAL, pool=short, **kwargs), check_exact=True)
+    pd.testing.assert_frame_equal(
+        recovery_table("planar3", DIAGONAL, pool=pool, **kwargs),
+        recovery_table("planar3", DIAGONAL, pool=short, **kwargs),
+        check_exact=True,
+    )
 
 
-@pytest.mark.parametrize(("change", "message"), [
-    ({"participants": [0, 10]}, r"participants=\[0, 10\]; expected a non-empty list of integers >= 1"),
-    ({"participants": []}, r"participants=\[\]; expected a non-empty list"),
-    ({"participants": [2.5]}, r"participants=\[2.5\]; expected a non-empty list of integers"),
-    ({"questions": [19]}, r"questions=19 but the pool holds 18 questions; expected at most"),
-    ({"families": ["cholesky"]}, r"unknown metric family 'cholesky'; expected one of \['diagonal', 'euclidean', 'full'\]"),
-    ({"planted": -DIAGONAL}, r"planted metric .* is not positive definite .*expected an SPD \(d, d\) matrix"),
-    ({"planted": DIAGONAL + torch.triu(torch.ones(3, 3), 1)}, r"is not a finite symmetric matrix; expected an SPD"),
-    ({"planted": torch.eye(2)}, r"planted metric has shape \(2, 2\); expected \(3, 3\)"),
-    ({"replicates": 0}, r"replicates=0; expected an integer >= 1"),
-    ({"normalization": "unit"}, r"unknown normalization 'unit'; expected one of \['frobenius', 'free'\]"),
-    ({"seed": -1}, r"seed=-1; expected an integer >= 0"),
-    ({"lapse": 1.5}, r"lapse=1.5; expected a probability in \[0, 1\]"),
-    ({"beta": 0.0}, r"beta=0.0; expected a positive"),
-    ({"correlation_df": 2}, r"correlation_df=2; expected None or an integer >= d = 3"),
-    ({"claims": ["cost[elbow] is smallest"]}, r"claim 'cost\[elbow\] is smallest' is false for the planted metric"),
-    ({"claims": ["cost[knee] > 0"]}, r"unknown quantity 'cost\[knee\]'"),
-    ({"pool": (torch.zeros(4, 3), torch.zeros(4, 2))}, r"pool start \(4, 3\), choices \(4, 2\); expected \(n, 3\) and \(n, m, 3\)"),
-    ({"pool": None, "task": "reach"}, r"task='reach'; expected 'contraction' or 'expansion'"),
-])
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"participants": [0, 10]}, r"participants=\[0, 10\]; expected a non-empty list of integers >= 1"),
+        ({"participants": []}, r"participants=\[\]; expected a non-empty list"),
+        ({"participants": [2.5]}, r"participants=\[2.5\]; expected a non-empty list of integers"),
+        ({"questions": [19]}, r"questions=19 but the pool holds 18 questions; expected at most"),
+        (
+            {"families": ["cholesky"]},
+            r"unknown metric family 'cholesky'; expected one of \['diagonal', 'euclidean', 'full'\]",
+        ),
+        ({"planted": -DIAGONAL}, r"planted metric .* is not positive definite .*expected an SPD \(d, d\) matrix"),
+        ({"planted": DIAGONAL + torch.triu(torch.ones(3, 3), 1)}, r"is not a finite symmetric matrix; expected an SPD"),
+        ({"planted": torch.eye(2)}, r"planted metric has shape \(2, 2\); expected \(3, 3\)"),
+        ({"replicates": 0}, r"replicates=0; expected an integer >= 1"),
+        ({"normalization": "unit"}, r"unknown normalization 'unit'; expected one of \['frobenius', 'free'\]"),
+        ({"seed": -1}, r"seed=-1; expected an integer >= 0"),
+        ({"lapse": 1.5}, r"lapse=1.5; expected a probability in \[0, 1\]"),
+        ({"beta": 0.0}, r"beta=0.0; expected a positive"),
+        ({"correlation_df": 2}, r"correlation_df=2; expected None or an integer >= d = 3"),
+        ({"claims": ["cost[elbow] is smallest"]}, r"claim 'cost\[elbow\] is smallest' is false for the planted metric"),
+        ({"claims": ["cost[knee] > 0"]}, r"unknown quantity 'cost\[knee\]'"),
+        (
+            {"pool": (torch.zeros(4, 3), torch.zeros(4, 2))},
+            r"pool start \(4, 3\), choices \(4, 2\); expected \(n, 3\) and \(n, m, 3\)",
+        ),
+        ({"pool": None, "task": "reach"}, r"task='reach'; expected 'contraction' or 'expansion'"),
+    ],
+)
 def test_every_bad_input_is_one_clear_error(pool, change, message):
-    kwargs = dict(robot="planar3", planted=DIAGONAL, families=["diagonal"], participants=[10], questions=[2], replicates=1,
-                  pool=pool) | change
+    kwargs = (
+        dict(
+            robot="planar3",
+            planted=DIAGONAL,
+            families=["diagonal"],
+            participants=[10],
+            questions=[2],
+            replicates=1,
+            pool=pool,
+        )
+        | change
+    )
     with pytest.raises(MetricLearnError, match=message):
         recovery_table(**kwargs)
 
 
 def _table(family: str, low: list[float], mean: list[float]) -> pd.DataFrame:
-    return pd.DataFrame({"family": family, "participants": [5, 50, 500, 5000][:len(low)], "questions": 36,
-                         "alignment_low": low, "alignment_mean": mean})
+    return pd.DataFrame(
+        {
+            "family": family,
+            "participants": [5, 50, 500, 5000][: len(low)],
+            "questions": 36,
+            "alignment_low": low,
+            "alignment_mean": mean,
+        }
+    )
 
 
 def test_participants_needed_reads_the_lower_bound_and_needs_every_larger_n_to_reach():
-    table = pd.concat([_table("full", [0.90, 0.96, 0.94, 0.995], [0.95, 0.98, 0.99, 0.999]),
-                       _table("diagonal", [0.6, 0.7, 0.7, 0.7], [0.6, 0.7, 0.7, 0.7])])
+    table = pd.concat(
+        [
+            _table("full", [0.90, 0.96, 0.94, 0.995], [0.95, 0.98, 0.99, 0.999]),
+            _table("diagonal", [0.6, 0.7, 0.7, 0.7], [0.6, 0.7, 0.7, 0.7]),
+        ]
+    )
     low = participants_needed(table, 36)
     assert low["participants"].tolist() == [5000, 5000, None, None]  # the dip at 500 does not count 50 as reached
     assert low["largest_in_grid"].tolist() == [5000] * 4 and low["statistic"].eq("low").all()
@@ -172,14 +235,27 @@ def test_participants_needed_reads_the_lower_bound_and_needs_every_larger_n_to_r
 
 
 def test_figure_has_a_line_per_family_and_questions_and_a_deterministic_png(tmp_path):
-    table = pd.concat([_table(f, [0.9, 0.95, 0.97], [0.93, 0.97, 0.99]).assign(questions=q, alignment_high=1.0)
-                       for f in ("full", "diagonal") for q in (18, 36)])
+    table = pd.concat(
+        [
+            _table(f, [0.9, 0.95, 0.97], [0.93, 0.97, 0.99]).assign(questions=q, alignment_high=1.0)
+            for f in ("full", "diagonal")
+            for q in (18, 36)
+        ]
+    )
     figure = recovery_figure(table)
     ax = figure.axes[0]
     assert ax.get_xscale() == "log" and len(ax.get_lines()) == 4 + 2 and len(ax.collections) == 4
     assert sorted(line.get_ydata()[0] for line in ax.get_lines()[4:]) == [0.95, 0.99]
-    first, second = save_png(figure, tmp_path / "a.png").read_bytes(), save_png(recovery_figure(table), tmp_path / "b.png").read_bytes()
-    assert first == second and first.startswith(b"\x89PNG") and b"Software" not in first and b"matplotlib" not in first.lower()
+    first, second = (
+        save_png(figure, tmp_path / "a.png").read_bytes(),
+        save_png(recovery_figure(table), tmp_path / "b.png").read_bytes(),
+    )
+    assert (
+        first == second
+        and first.startswith(b"\x89PNG")
+        and b"Software" not in first
+        and b"matplotlib" not in first.lower()
+    )
     with pytest.raises(MetricLearnError, match=r"missing \['alignment_high'\]"):
         recovery_figure(table.drop(columns="alignment_high"))
 
@@ -187,8 +263,23 @@ def test_figure_has_a_line_per_family_and_questions_and_a_deterministic_png(tmp_
 def test_power_script_appends_each_cell_and_writes_table_figure_and_answer(tmp_path, capsys):
     np.save(tmp_path / "planted.npy", DIAGONAL.numpy())
     out = tmp_path / "run"
-    argv = ["--planted", str(tmp_path / "planted.npy"), "--families", "diagonal", "--participants", "20,40", "--questions", "3",
-            "--replicates", "2", "--out", str(out), "--no-progress", "--at-questions", "36"]
+    argv = [
+        "--planted",
+        str(tmp_path / "planted.npy"),
+        "--families",
+        "diagonal",
+        "--participants",
+        "20,40",
+        "--questions",
+        "3",
+        "--replicates",
+        "2",
+        "--out",
+        str(out),
+        "--no-progress",
+        "--at-questions",
+        "36",
+    ]
     table = power.main(argv)
     pd.testing.assert_frame_equal(pd.read_csv(out / "power.csv"), table, check_dtype=False)
     assert (out / "power.png").read_bytes().startswith(b"\x89PNG") and (out / "settings.json").exists()
@@ -212,7 +303,9 @@ def test_power_script_reads_planted_matrices_and_names_a_bad_file(tmp_path):
     (tmp_path / "metrics.json").write_text('{"matrix": [[1.0, 0.0], [0.0, 2.0]]}')
     (tmp_path / "m.csv").write_text("1,0\n0,2\n")
     for name in ("metrics.json", "m.csv"):
-        torch.testing.assert_close(power.read_matrix(tmp_path / name), torch.tensor([[1.0, 0.0], [0.0, 2.0]], dtype=torch.float64))
+        torch.testing.assert_close(
+            power.read_matrix(tmp_path / name), torch.tensor([[1.0, 0.0], [0.0, 2.0]], dtype=torch.float64)
+        )
     (tmp_path / "bad.json").write_text("{}")
     with pytest.raises(MetricLearnError, match=r"--planted '.*bad.json': expected 'ground_truth', a metrics.json"):
         power.read_matrix(tmp_path / "bad.json")
@@ -224,6 +317,9 @@ def test_a_study_too_large_for_memory_is_refused_naming_what_it_needs(pool):
     available = available_memory()
     assert available is not None and available > 0
     # 10^9 participants x 18 questions x 4 choices x 40 bytes: about 2,900 GB
-    with pytest.raises(MetricLearnError, match=r"participants=1000000000: simulating one study needs about 2880\.0 GB of "
-                                               r"memory \(1,000,000,000 participants x 18 questions x 4 choices\)"):
+    with pytest.raises(
+        MetricLearnError,
+        match=r"participants=1000000000: simulating one study needs about 2880\.0 GB of "
+        r"memory \(1,000,000,000 participants x 18 questions x 4 choices\)",
+    ):
         recovery_table("planar3", TRUTH, ["full"], [10**9], [18], replicates=3, seed=0, pool=pool)

@@ -15,10 +15,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from checks import job_folder
-from metriclearn.simulation.paper_tables import PAPER_KL
 from metriclearn.reports.kl_intervals import NORMAL_95, sweep_bars
 from metriclearn.reports.sweep_summary import load_jobs
+from metriclearn.simulation.paper_tables import PAPER_KL
+
+from checks import job_folder
 
 REPO = Path(__file__).resolve().parents[1]
 _SPEC = importlib.util.spec_from_file_location("report", REPO / "scripts" / "report.py")
@@ -28,28 +29,82 @@ DATASET = REPO / "datasets" / "planar3_sim"
 
 
 def _hydra(module: str, *overrides: str, cwd: Path, multirun: bool = False) -> None:
-    subprocess.run([sys.executable, "-m", module, *(["-m"] if multirun else []), f"dataset.path={DATASET}", "logger=none", *overrides],
-                   cwd=cwd, check=True, capture_output=True, timeout=300)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            module,
+            *(["-m"] if multirun else []),
+            f"dataset.path={DATASET}",
+            "logger=none",
+            *overrides,
+        ],
+        cwd=cwd,
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
 
 
 @pytest.fixture(scope="module")
 def sweeps(tmp_path_factory) -> dict[str, Path]:
     """A training sweep (diagonal, full x contraction, expansion) with a bootstrap job inside, and a cv sweep."""
     root = tmp_path_factory.mktemp("sweeps")
-    _hydra("metriclearn.cli.train", "metric=diagonal,full", "criterion=closeness", "task=contraction,expansion",
-           "trainer.enable_progress_bar=false", f"hydra.sweep.dir={root / 'train'}", cwd=root, multirun=True)
-    _hydra("metriclearn.cli.evaluate", "evaluation=bootstrap", "evaluation.replicates=20", "evaluation.folds=3", "metric=full",
-           "criterion=closeness", "task=contraction", "progress=false", f"hydra.run.dir={root / 'train' / 'bootstrap'}", cwd=root)
-    _hydra("metriclearn.cli.evaluate", "evaluation=cv", "evaluation.folds=3", "metric=full", "criterion=closeness",
-           "task=contraction", "progress=false", f"hydra.sweep.dir={root / 'cv'}", cwd=root, multirun=True)
+    _hydra(
+        "metriclearn.cli.train",
+        "metric=diagonal,full",
+        "criterion=closeness",
+        "task=contraction,expansion",
+        "trainer.enable_progress_bar=false",
+        f"hydra.sweep.dir={root / 'train'}",
+        cwd=root,
+        multirun=True,
+    )
+    _hydra(
+        "metriclearn.cli.evaluate",
+        "evaluation=bootstrap",
+        "evaluation.replicates=20",
+        "evaluation.folds=3",
+        "metric=full",
+        "criterion=closeness",
+        "task=contraction",
+        "progress=false",
+        f"hydra.run.dir={root / 'train' / 'bootstrap'}",
+        cwd=root,
+    )
+    _hydra(
+        "metriclearn.cli.evaluate",
+        "evaluation=cv",
+        "evaluation.folds=3",
+        "metric=full",
+        "criterion=closeness",
+        "task=contraction",
+        "progress=false",
+        f"hydra.sweep.dir={root / 'cv'}",
+        cwd=root,
+        multirun=True,
+    )
     effects = root / "effects"
     effects.mkdir()
-    pd.DataFrame({"robot": ["planar3", "jaco7"], "metric": ["full", "diagonal"], "task": ["contraction", "expansion"],
-                  "shoulder_wrist": [0.63, np.nan], "shoulder_wrist_lo": [0.38, np.nan], "shoulder_wrist_hi": [0.75, np.nan],
-                  "elbow_cost": [0.72, 0.86]}).to_csv(effects / "effects.csv", index=False)
-    pd.DataFrame({"claim": ["elbow most expensive", "wrist roll cheap <b>"], "paper": ["Sec. III-A", "Sec. IV"],
-                  "measurement": ["0.72 [0.60, 0.81]", "0.03 [0.00, 0.07]"], "verdict": ["holds", "holds"]}
-                 ).to_csv(effects / "claims.csv", index=False)
+    pd.DataFrame(
+        {
+            "robot": ["planar3", "jaco7"],
+            "metric": ["full", "diagonal"],
+            "task": ["contraction", "expansion"],
+            "shoulder_wrist": [0.63, np.nan],
+            "shoulder_wrist_lo": [0.38, np.nan],
+            "shoulder_wrist_hi": [0.75, np.nan],
+            "elbow_cost": [0.72, 0.86],
+        }
+    ).to_csv(effects / "effects.csv", index=False)
+    pd.DataFrame(
+        {
+            "claim": ["elbow most expensive", "wrist roll cheap <b>"],
+            "paper": ["Sec. III-A", "Sec. IV"],
+            "measurement": ["0.72 [0.60, 0.81]", "0.03 [0.00, 0.07]"],
+            "verdict": ["holds", "holds"],
+        }
+    ).to_csv(effects / "claims.csv", index=False)
     return {"train": root / "train", "cv": root / "cv", "effects": effects, "root": root}
 
 
@@ -64,7 +119,9 @@ class _Page(HTMLParser):
     def handle_starttag(self, tag, attrs):
         attrs = dict(attrs)
         self.tags.add(tag)
-        self.references += [(tag, key, value) for key, value in attrs.items() if key in ("src", "href", "action", "srcset", "data")]
+        self.references += [
+            (tag, key, value) for key, value in attrs.items() if key in ("src", "href", "action", "srcset", "data")
+        ]
         if "id" in attrs:
             self.ids.add(attrs["id"])
         if tag == "table":
@@ -113,26 +170,46 @@ def _self_contained(page: _Page) -> list[str]:
 
 
 def test_report_of_a_training_sweep_with_a_bootstrap_and_the_effects(sweeps, tmp_path, capsys):
-    out = report.main([str(sweeps["train"]), "--effects", str(sweeps["effects"]), "--out", str(tmp_path / "r" / "report.html")])
+    out = report.main(
+        [str(sweeps["train"]), "--effects", str(sweeps["effects"]), "--out", str(tmp_path / "r" / "report.html")]
+    )
     assert "wrote" in capsys.readouterr().out
     page = _parse(out)
     pngs = _self_contained(page)
     assert len(pngs) == 1 + 4 + 1  # the tiles, four learned metrics' examples, the bars
     sweep, effects, claims = page.tables
     assert sweep["caption"] == "planar3"
-    assert sweep["header"] == ["criterion", "task", "questions", "Euclidean", "diagonal", "full", "paper Euclidean", "paper full"]
-    records = {(r["metric"], r["task"]): r for r in (json.loads(p.read_text()) for p in sweeps["train"].glob("[0-9]-*/metrics.json"))}
+    assert sweep["header"] == [
+        "criterion",
+        "task",
+        "questions",
+        "Euclidean",
+        "diagonal",
+        "full",
+        "paper Euclidean",
+        "paper full",
+    ]
+    records = {
+        (r["metric"], r["task"]): r
+        for r in (json.loads(p.read_text()) for p in sweeps["train"].glob("[0-9]-*/metrics.json"))
+    }
     for row in sweep["rows"]:
         task = row[1]
         assert row[:3] == ["closeness", task, "18"]
-        assert row[3:6] == [f"{records[('full', task)]['kl_euclidean']:.4f}", f"{records[('diagonal', task)]['kl_learned']:.4f}",
-                            f"{records[('full', task)]['kl_learned']:.4f}"]
+        assert row[3:6] == [
+            f"{records[('full', task)]['kl_euclidean']:.4f}",
+            f"{records[('diagonal', task)]['kl_learned']:.4f}",
+            f"{records[('full', task)]['kl_learned']:.4f}",
+        ]
         assert row[6:] == [f"{x:.4f}" for x in PAPER_KL["planar3"]["closeness"][task]]
     assert [r[1] for r in sweep["rows"]] == ["contraction", "expansion"]
     written = pd.read_csv(sweeps["effects"] / "effects.csv")
     assert effects["header"] == list(written.columns) and len(effects["rows"]) == 2
     assert effects["rows"][0][:4] == ["planar3", "full", "contraction", "0.6300"] and effects["rows"][1][3] == "n/a"
-    assert claims["header"] == ["claim", "paper", "measurement", "verdict"] and claims["rows"][1][0] == "wrist roll cheap <b>"
+    assert (
+        claims["header"] == ["claim", "paper", "measurement", "verdict"]
+        and claims["rows"][1][0] == "wrist roll cheap <b>"
+    )
     text = out.read_text()
     assert "bootstrap intervals (20 replicates)" in text and "5 jobs found, 4 in the tables, 0 with problems." in text
 
@@ -167,7 +244,9 @@ def test_report_of_a_cv_sweep_has_held_out_bars_with_standard_error_intervals(sw
     kl = np.asarray(cv["heldout_kl_per_question"]["learned"])
     half = NORMAL_95 * np.std(kl, ddof=1) * np.sqrt(len(kl))
     assert bars.loc["held-out full", "kl"] == pytest.approx(cv["kl_heldout_learned"], rel=1e-12)
-    assert bars.loc["held-out full", ["lower", "upper"]].tolist() == pytest.approx([kl.sum() - half, kl.sum() + half], rel=1e-12)
+    assert bars.loc["held-out full", ["lower", "upper"]].tolist() == pytest.approx(
+        [kl.sum() - half, kl.sum() + half], rel=1e-12
+    )
     assert "+-1.96 standard errors" in out.read_text()
 
 
@@ -191,34 +270,46 @@ def _fails(capsys, *argv: str) -> str:
 
 def test_errors_are_one_line_naming_the_path_and_the_expected_form(sweeps, tmp_path, capsys):
     out = str(tmp_path / "never.html")
-    assert f"sweep directory '{tmp_path / 'missing'}' does not exist" in _fails(capsys, str(tmp_path / "missing"), "--out", out)
+    assert f"sweep directory '{tmp_path / 'missing'}' does not exist" in _fails(
+        capsys, str(tmp_path / "missing"), "--out", out
+    )
     (tmp_path / "empty" / "notes").mkdir(parents=True)
     assert "no jobs (folders with .hydra/ or metrics.json)" in _fails(capsys, str(tmp_path / "empty"), "--out", out)
     broken = tmp_path / "broken"
     shutil.copytree(sweeps["train"], broken)
     (job_folder(broken, 2) / "metrics.json").unlink()
     err = _fails(capsys, str(broken), "--out", out)
-    assert f"job '{job_folder(broken, 2)}' has no readable metrics.json" in err and "expected every job of the sweep finished" in err
+    assert (
+        f"job '{job_folder(broken, 2)}' has no readable metrics.json" in err
+        and "expected every job of the sweep finished" in err
+    )
     bad = tmp_path / "bad_effects"
     shutil.copytree(sweeps["effects"], bad)
     effects = pd.read_csv(bad / "effects.csv")
     effects.rename(columns={"metric": "family"}).to_csv(bad / "effects.csv", index=False)
     err = _fails(capsys, str(sweeps["train"]), "--effects", str(bad), "--out", out)
-    assert f"{bad / 'effects.csv'} has the columns ['robot', 'family'," in err and "expected a CSV with the columns robot, metric, task" in err
+    assert (
+        f"{bad / 'effects.csv'} has the columns ['robot', 'family'," in err
+        and "expected a CSV with the columns robot, metric, task" in err
+    )
     effects.drop(columns="shoulder_wrist").to_csv(bad / "effects.csv", index=False)
     assert "interval columns ['shoulder_wrist_lo', 'shoulder_wrist_hi'] without their quantity" in _fails(
-        capsys, str(sweeps["train"]), "--effects", str(bad), "--out", out)
+        capsys, str(sweeps["train"]), "--effects", str(bad), "--out", out
+    )
     effects.to_csv(bad / "effects.csv", index=False)
     (bad / "claims.csv").write_text("claim,verdict\nx,holds\n")
     assert f"{bad / 'claims.csv'} lacks the columns ['paper', 'measurement']" in _fails(
-        capsys, str(sweeps["train"]), "--effects", str(bad), "--out", out)
+        capsys, str(sweeps["train"]), "--effects", str(bad), "--out", out
+    )
     (bad / "claims.csv").unlink()
     assert f"{bad / 'claims.csv'}: expected a CSV with the columns claim, paper" in _fails(
-        capsys, str(sweeps["train"]), "--effects", str(bad), "--out", out)
+        capsys, str(sweeps["train"]), "--effects", str(bad), "--out", out
+    )
     assert not Path(out).exists()
     # an output that cannot be written; a metrics.json value of the wrong type
-    assert "/etc/hostname: a file stands where a folder is needed" in _fails(capsys, str(sweeps["train"]), "--out",
-                                                                               "/etc/hostname/report.html")
+    assert "/etc/hostname: a file stands where a folder is needed" in _fails(
+        capsys, str(sweeps["train"]), "--out", "/etc/hostname/report.html"
+    )
     typed = tmp_path / "typed"
     shutil.copytree(sweeps["train"], typed)
     record = json.loads((job_folder(typed, 2) / "metrics.json").read_text())
@@ -229,9 +320,28 @@ def test_errors_are_one_line_naming_the_path_and_the_expected_form(sweeps, tmp_p
 def test_the_report_takes_what_metric_effects_writes(sweeps, tmp_path):
     """The Section III table as scripts/metric_effects.py writes it (descriptor columns family and draws included)."""
     effects = tmp_path / "effects"
-    subprocess.run([sys.executable, str(REPO / "scripts" / "metric_effects.py"), "--robot", "planar3", "--out", str(effects),
-                    "--metrics", "cheap_wrist:10", "--starts", "8", "--targets", "1", "--draws", "2", "--no-progress"],
-                   check=True, capture_output=True, timeout=300)
+    subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "scripts" / "metric_effects.py"),
+            "--robot",
+            "planar3",
+            "--out",
+            str(effects),
+            "--metrics",
+            "cheap_wrist:10",
+            "--starts",
+            "8",
+            "--targets",
+            "1",
+            "--draws",
+            "2",
+            "--no-progress",
+        ],
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
     out = tmp_path / "report.html"
     report.main([str(sweeps["train"]), "--effects", str(effects), "--out", str(out)])
     page = _parse(out)

@@ -11,10 +11,11 @@ import pytorch_kinematics as pk
 import torch
 from scipy.spatial.transform import Rotation
 
-from checks import assert_close, autograd_jacobian, finite_difference_jacobian, gen
 from metriclearn import MetricLearnError, robots
 from metriclearn.geometry.capsules import segment_distance
 from metriclearn.robots.jaco7 import JACO7_END_EFFECTOR, JACO7_JOINTS
+
+from checks import assert_close, autograd_jacobian, finite_difference_jacobian, gen
 
 PI = math.pi
 
@@ -23,8 +24,8 @@ def planar_closed_form(q: np.ndarray, lengths=(1.0, 0.9, 0.5)) -> np.ndarray:
     theta1 = q[..., 0]
     theta2 = theta1 + q[..., 1] - PI
     theta3 = theta2 + q[..., 2] - PI
-    x = sum(l * np.cos(t) for l, t in zip(lengths, (theta1, theta2, theta3)))
-    y = sum(l * np.sin(t) for l, t in zip(lengths, (theta1, theta2, theta3)))
+    x = sum(length * np.cos(t) for length, t in zip(lengths, (theta1, theta2, theta3)))
+    y = sum(length * np.sin(t) for length, t in zip(lengths, (theta1, theta2, theta3)))
     return np.stack([x, y], axis=-1)
 
 
@@ -98,7 +99,9 @@ def test_jaco_invariances(jaco7):
     assert_close(a[:, :2].norm(dim=-1), b[:, :2].norm(dim=-1), atol=1e-12)
     shoulder = jaco7.points(q)[:, 2]
     pitched = q.clone()
-    pitched[:, 1] = jaco7.lower[1] + torch.rand(100, generator=gen(5), dtype=torch.float64) * (jaco7.upper[1] - jaco7.lower[1])
+    pitched[:, 1] = jaco7.lower[1] + torch.rand(100, generator=gen(5), dtype=torch.float64) * (
+        jaco7.upper[1] - jaco7.lower[1]
+    )
     assert_close((jaco7.end_effector(pitched) - shoulder).norm(dim=-1), (a - shoulder).norm(dim=-1), atol=1e-12)
 
 
@@ -121,7 +124,9 @@ def test_limits_and_continuous_joints(planar3, jaco7):
         lower, upper = robot.chain.get_joint_limits()  # what pytorch-kinematics itself reads
         assert np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))
         assert np.all(np.array(upper) > np.array(lower)), "a continuous joint must not read as (0, 0)"
-        assert_close(robot.lower[robot.continuous], torch.full((int(robot.continuous.sum()),), -PI, dtype=torch.float64))
+        assert_close(
+            robot.lower[robot.continuous], torch.full((int(robot.continuous.sum()),), -PI, dtype=torch.float64)
+        )
     assert_close(jaco7.lower[~jaco7.continuous], torch.tensor([0.820305, 0.523599, 1.13446], dtype=torch.float64))
     assert_close(jaco7.upper[~jaco7.continuous], torch.tensor([5.46288, 5.75959, 5.14872], dtype=torch.float64))
     assert 0 < planar3.lower[1] < PI < planar3.upper[1] < 2 * PI
@@ -131,7 +136,12 @@ def test_limits_and_continuous_joints(planar3, jaco7):
 def test_pseudo_inverse_ik_on_the_chain_stays_finite(jaco7):
     """No +-inf limits reach pytorch-kinematics' IK clamp (which would turn them into NaN)."""
     goal = pk.Transform3d(pos=jaco7.end_effector(jaco7.sample(4, gen(7))), dtype=torch.float64)
-    ik = pk.PseudoInverseIK(jaco7.chain, retry_configs=jaco7.sample(3, gen(8)), joint_limits=torch.stack([jaco7.lower, jaco7.upper], -1), max_iterations=5)
+    ik = pk.PseudoInverseIK(
+        jaco7.chain,
+        retry_configs=jaco7.sample(3, gen(8)),
+        joint_limits=torch.stack([jaco7.lower, jaco7.upper], -1),
+        max_iterations=5,
+    )
     assert torch.isfinite(ik.solve(goal).solutions).all()
 
 
@@ -159,7 +169,9 @@ def test_inverse_kinematics_reaches_reachable_targets(name):
     seeds = robot.sample(200 * 8, gen(11)).reshape(200, 8, robot.dof)
     q, converged = robot.inverse_kinematics(target[:, None], seeds)  # a local method: 8 seeds a target
     assert converged.shape == (200, 8) and converged.any(-1).all()
-    assert ((robot.end_effector(q[converged]) - target[:, None].expand(200, 8, -1)[converged]).norm(dim=-1) <= 1e-12).all()
+    assert (
+        (robot.end_effector(q[converged]) - target[:, None].expand(200, 8, -1)[converged]).norm(dim=-1) <= 1e-12
+    ).all()
     assert robot.within_limits(q).all()
 
 
@@ -216,7 +228,9 @@ def test_segment_distance_matches_dense_sampling():
     # Dense sampling over-estimates by at most half a sampling step of each segment.
     diff = torch.stack(dense) - segment_distance(a0, a1, b0, b1)
     assert (diff >= -1e-12).all() and (diff < 5e-3).all()
-    parallel = segment_distance(*(torch.tensor(p, dtype=torch.float64) for p in ([0, 0, 0], [1, 0, 0], [2, 1, 0], [3, 1, 0])))
+    parallel = segment_distance(
+        *(torch.tensor(p, dtype=torch.float64) for p in ([0, 0, 0], [1, 0, 0], [2, 1, 0], [3, 1, 0]))
+    )
     assert float(parallel) == pytest.approx(math.sqrt(2))
 
 
@@ -247,7 +261,18 @@ def test_planar_self_collision_honours_the_clearance(planar3):
 def test_jaco_self_collision(jaco7):
     straight = torch.tensor([0, PI, 0, PI, 0, PI, 0], dtype=torch.float64)
     # Shoulder pitched forward, elbow folded back, wrist folded: the hand reaches the base column.
-    folded = torch.tensor([0.8216709600999597, 2.1259620263297916, -0.03374582290689743, 0.9565850236963995, 3.0845836707099386, 1.4397911591949182, 2.6518618018189715], dtype=torch.float64)
+    folded = torch.tensor(
+        [
+            0.8216709600999597,
+            2.1259620263297916,
+            -0.03374582290689743,
+            0.9565850236963995,
+            3.0845836707099386,
+            1.4397911591949182,
+            2.6518618018189715,
+        ],
+        dtype=torch.float64,
+    )
     assert jaco7.self_collision(torch.stack([straight, folded])).tolist() == [False, True]
 
 
@@ -341,7 +366,6 @@ def test_equal_robots_share_their_closed_form_kinematics_and_subchain_iks():
     assert longer.key != robots.load("planar3").key and longer.kinematics is not robots.load("planar3").kinematics
 
 
-
 SHOULDER_LIMITS = (-PI / 3, PI / 3)
 
 
@@ -354,15 +378,17 @@ def test_planar_shoulder_limits_make_a_limited_joint_with_its_own_caches(planar3
     assert limited.within_limits(q).all()
     np.testing.assert_allclose(limited.end_effector(q).numpy(), planar_closed_form(q.numpy()), atol=1e-12)
     for bad in [(1.0, -1.0), (-4.0, 1.0), (0.0,), "wide"]:
-        with pytest.raises(MetricLearnError, match=r"shoulder_limits=.*expected \[lower, upper\] with -pi <= lower < upper <= pi"):
+        with pytest.raises(
+            MetricLearnError, match=r"shoulder_limits=.*expected \[lower, upper\] with -pi <= lower < upper <= pi"
+        ):
             robots.load("planar3", shoulder_limits=bad)
 
 
 def test_projection_on_the_shoulder_limited_arm_matches_a_dense_curve_reference():
     """The global solver against 2e5 points of the analytic solution curve, limits included."""
     from metriclearn import project
-    from metriclearn.model.choice_model import squared_distance
     from metriclearn.constraints import EndEffectorPosition
+    from metriclearn.model.choice_model import squared_distance
 
     arm = robots.load("planar3", shoulder_limits=SHOULDER_LIMITS)
     g = gen(11)
@@ -387,7 +413,9 @@ def test_forward_kinematics_in_chunks_gives_the_chain_answer_and_its_gradient(mo
 
     robot = robots.load("jaco7")
     q = torch.rand(4, 5, 7, dtype=torch.float64, generator=torch.Generator().manual_seed(3), requires_grad=True)
-    whole = robot.chain.forward_kinematics_tensor(q.reshape(-1, 7), analytical_grad=False)[-1, :, :3, 3].reshape(4, 5, 3)
+    whole = robot.chain.forward_kinematics_tensor(q.reshape(-1, 7), analytical_grad=False)[-1, :, :3, 3].reshape(
+        4, 5, 3
+    )
     monkeypatch.setattr(robot_module, "FK_CHUNK", 3)  # 20 configurations in 7 calls
     chunked = robot.end_effector(q)
     torch.testing.assert_close(chunked, whole, rtol=0, atol=0)

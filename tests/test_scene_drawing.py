@@ -14,8 +14,8 @@ from matplotlib.image import imread
 from matplotlib.patches import Polygon, Rectangle
 
 from metriclearn.data import load_dataset, write_dataset
-from metriclearn.plots import png_bytes, scene_figure
 from metriclearn.geometry.scene import SCENES
+from metriclearn.plots import png_bytes, scene_figure
 from metriclearn.survey import render_stimuli
 
 REPO = Path(__file__).resolve().parents[1]
@@ -37,13 +37,20 @@ def test_the_shelf_is_drawn_where_its_boxes_project(jaco7):
             np.testing.assert_allclose(drawn.max(0), projected.max(0), atol=1e-12)
         books = [p for p in ax.patches if isinstance(p, Rectangle) and p.get_facecolor()[:3] != (1.0, 1.0, 1.0)]
         assert len(books) == len(shelf.targets)
-    assert png_bytes(figure, dpi=60) == png_bytes(scene_figure(jaco7, shelf, start, torch.tensor(shelf.targets[0], dtype=torch.float64)), dpi=60)
+    assert png_bytes(figure, dpi=60) == png_bytes(
+        scene_figure(jaco7, shelf, start, torch.tensor(shelf.targets[0], dtype=torch.float64)), dpi=60
+    )
 
 
 def test_goal_figure_script_draws_both_goals_in_the_shelf(tmp_path):
     out = tmp_path / "shelf"
-    run = subprocess.run([sys.executable, str(REPO / "scripts" / "goal_figure.py"), "--out", str(out), "--candidates", "4"],
-                         capture_output=True, text=True, cwd=REPO, timeout=600)
+    run = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "goal_figure.py"), "--out", str(out), "--candidates", "4"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=600,
+    )
     assert run.returncode == 0, run.stderr
     lines = run.stdout.splitlines()
     assert lines[0].startswith("Euclidean: goal") and lines[1].startswith("metric: goal") and "clearance" in lines[1]
@@ -52,7 +59,12 @@ def test_goal_figure_script_draws_both_goals_in_the_shelf(tmp_path):
     pixels = imread(io.BytesIO(out.with_suffix(".png").read_bytes()))
     orange = (np.abs(pixels[..., :3] - np.array([1.0, 0.498, 0.055])).max(-1) < 0.03).sum()
     assert orange > 100 and out.with_suffix(".pdf").stat().st_size > 1000
-    bad = subprocess.run([sys.executable, str(REPO / "scripts" / "goal_figure.py"), "--book", "9"], capture_output=True, text=True, cwd=REPO)
+    bad = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "goal_figure.py"), "--book", "9"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
     assert bad.returncode != 0 and "--book 9: expected 0..5" in bad.stderr and "Traceback" not in bad.stderr
 
 

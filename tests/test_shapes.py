@@ -8,7 +8,9 @@ import torch
 from metriclearn.geometry.shapes import broadcast_shapes
 
 
-@pytest.mark.parametrize("shapes", [(), ((),), ((3,), ()), ((4, 1), (3,)), ((2, 1, 5), (1, 3, 1), (5,)), ((0,), (1,)), ((2, 0), (0,))])
+@pytest.mark.parametrize(
+    "shapes", [(), ((),), ((3,), ()), ((4, 1), (3,)), ((2, 1, 5), (1, 3, 1), (5,)), ((0,), (1,)), ((2, 0), (0,))]
+)
 def test_broadcast_shapes_matches_torch(shapes):
     assert broadcast_shapes(*shapes) == torch.broadcast_shapes(*shapes)
 

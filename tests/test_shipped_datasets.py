@@ -11,9 +11,9 @@ import pytest
 import torch
 
 from metriclearn import robots
-from metriclearn.simulation import ground_truth
 from metriclearn.data import load_dataset
 from metriclearn.evaluation.recovery import recorded_simulation
+from metriclearn.simulation import ground_truth
 from metriclearn.simulation.paper_tables import PAPER_KL
 from metriclearn.simulation.simulate import ParticipantVariation, simulate_responses
 
@@ -46,7 +46,9 @@ def test_shipped_dataset_matches_its_metadata(robot_name):
     assert len(data.responses) == participants * 36 * 4  # everyone answered everything once
     assert meta["simulated"] is True
     args = recorded_args(data)
-    assert args[args.index("--robot") + 1] == robot_name and int(args[args.index("--seed") + 1]) == meta["created"]["seed"]
+    assert (
+        args[args.index("--robot") + 1] == robot_name and int(args[args.index("--seed") + 1]) == meta["created"]["seed"]
+    )
     # the recorded ground truth is the one the code defines now
     recorded = meta["ground_truth"]["populations"]
     for criterion, per_task in ground_truth.describe(robot_name).items():
@@ -65,7 +67,8 @@ def recorded_settings(data) -> tuple[dict, float, dict]:
             cell = recorded_simulation(data.metadata, criterion, task)
             beta.setdefault(criterion, {})[task] = cell["beta"]
             variation.setdefault(criterion, {})[task] = ParticipantVariation(
-                cell["cost_log_sd"], cell["correlation_df"], cell["euclidean_share"])
+                cell["cost_log_sd"], cell["correlation_df"], cell["euclidean_share"]
+            )
             lapse = cell["lapse"]
     return beta, lapse, variation
 
@@ -76,8 +79,14 @@ def test_shipped_answers_regenerate_from_the_recorded_seed(robot_name):
     truth = data.metadata["ground_truth"]
     beta, lapse, variation = recorded_settings(data)
     sim = simulate_responses(
-        robots.load(robot_name), data.questions, ground_truth.populations(robot_name),
-        truth["participants"], beta, lapse, variation, seed=truth["seed"],
+        robots.load(robot_name),
+        data.questions,
+        ground_truth.populations(robot_name),
+        truth["participants"],
+        beta,
+        lapse,
+        variation,
+        seed=truth["seed"],
     )
     pd.testing.assert_frame_equal(sim.responses, data.responses, check_dtype=False)
 
@@ -103,9 +112,9 @@ def test_calibrated_datasets_reproduce_their_readme_table_within_the_target(robo
     tolerance = data.metadata["ground_truth"]["calibration"]["tolerance"]
     assert tolerance == 0.3
     for (criterion, task), (euclidean, learned, truth) in table.items():
-        paper_e, e, ratio_e, paper_l, l, ratio_l, shown_truth = shown[criterion, task]
+        paper_e, e, ratio_e, paper_l, shown_learned, ratio_l, shown_truth = shown[criterion, task]
         assert (paper_e, paper_l) == tuple(round(x, 2) for x in PAPER_KL[robot_name][criterion][task])
-        assert (e, l, shown_truth) == (round(euclidean, 2), round(learned, 2), round(truth, 2))
+        assert (e, shown_learned, shown_truth) == (round(euclidean, 2), round(learned, 2), round(truth, 2))
         assert ratio_e == round(euclidean / PAPER_KL[robot_name][criterion][task][0], 2)
         assert abs(euclidean / PAPER_KL[robot_name][criterion][task][0] - 1) <= tolerance
         assert abs(learned / PAPER_KL[robot_name][criterion][task][1] - 1) <= tolerance
@@ -128,16 +137,31 @@ def test_shipped_dataset_regenerates_from_its_recorded_command(robot_name, tmp_p
     pd.testing.assert_frame_equal(again.responses, data.responses, check_exact=True)
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--beta", "nan"], "beta=nan; expected a finite rationality > 0"),
-    (["--lapse", "1.5"], "lapse=1.5; expected a probability of a random answer in [0, 1]"),
-    (["--participants", "0"], "participants=0; expected an integer >= 1"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--beta", "nan"], "beta=nan; expected a finite rationality > 0"),
+        (["--lapse", "1.5"], "lapse=1.5; expected a probability of a random answer in [0, 1]"),
+        (["--participants", "0"], "participants=0; expected an integer >= 1"),
+    ],
+)
 def test_make_dataset_refuses_settings_out_of_range_in_one_line(tmp_path, args, message):
     import subprocess
     import sys
 
-    result = subprocess.run([sys.executable, str(ROOT / "scripts" / "make_dataset.py"), "--robot", "planar3", "--out",
-                             str(tmp_path / "out"), *args], capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "scripts" / "make_dataset.py"),
+            "--robot",
+            "planar3",
+            "--out",
+            str(tmp_path / "out"),
+            *args,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 2, result.stderr
     assert len(result.stderr.splitlines()) == 1 and message in result.stderr and not (tmp_path / "out").exists()

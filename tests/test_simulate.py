@@ -10,12 +10,12 @@ import pytest
 import scipy.stats
 import torch
 
-from metriclearn.simulation import ground_truth
-from metriclearn.simulation.correlation import nearest_correlation
 from metriclearn.data.format import question_tensors
 from metriclearn.errors import MetricLearnError
-from metriclearn.questions.generator import generate
 from metriclearn.model.choice_model import choice_probabilities
+from metriclearn.questions.generator import generate
+from metriclearn.simulation import ground_truth
+from metriclearn.simulation.correlation import nearest_correlation
 from metriclearn.simulation.simulate import ParticipantVariation, metric_from, participant_metrics, simulate_responses
 
 
@@ -50,7 +50,9 @@ def test_participant_metrics_vary_around_the_population():
     n, sd, df = 4000, 0.3, 60
     metrics = participant_metrics(costs, CORRELATIONS, ParticipantVariation(sd, df), n, g)
     assert torch.linalg.eigvalsh(metrics).min() > 0
-    torch.testing.assert_close(torch.linalg.matrix_norm(metrics), torch.ones(n, dtype=torch.float64), atol=1e-12, rtol=0)
+    torch.testing.assert_close(
+        torch.linalg.matrix_norm(metrics), torch.ones(n, dtype=torch.float64), atol=1e-12, rtol=0
+    )
     diag = metrics.diagonal(dim1=-2, dim2=-1)
     correlations = metrics / (diag[:, :, None] * diag[:, None, :]).sqrt()
     # Wishart around C: the mean correlation is C up to O(1/df) bias and sampling noise
@@ -66,13 +68,21 @@ def test_answer_frequencies_match_the_softmax_probabilities(planar3, questions, 
     population = (torch.tensor([1.0, 3.0, 0.5], dtype=torch.float64), CORRELATIONS)
     n = 3000
     sim = simulate_responses(
-        planar3, questions, {"naturalness": {"contraction": population, "expansion": population}},
-        n, beta=1.0, lapse=lapse, variation=ParticipantVariation(), seed=7,
+        planar3,
+        questions,
+        {"naturalness": {"contraction": population, "expansion": population}},
+        n,
+        beta=1.0,
+        lapse=lapse,
+        variation=ParticipantVariation(),
+        seed=7,
     )
     _, starts, choices = question_tensors(questions, planar3.joint_names, 4, 2)
     probs = choice_probabilities(metric_from(*population), starts, choices, planar3.continuous, 1.0, lapse)
     counts = pd.crosstab(sim.responses.question_id, sim.responses.choice).reindex(columns=range(4), fill_value=0)
-    p_values = [scipy.stats.chisquare(counts.loc[q].to_numpy(), n * probs[q].numpy()).pvalue for q in range(len(questions))]
+    p_values = [
+        scipy.stats.chisquare(counts.loc[q].to_numpy(), n * probs[q].numpy()).pvalue for q in range(len(questions))
+    ]
     # one p-value per question, seeded: a wrong distribution would give p ~ 0 with n = 3000
     assert min(p_values) > 1e-3, p_values
 
@@ -92,7 +102,7 @@ def test_responses_schema_and_coverage(planar3, questions):
 def test_ground_truth_correlations_are_valid_and_repairs_are_nearest():
     record = ground_truth.describe("planar3")
     for criterion, per_task in ground_truth.populations("planar3").items():
-        for task, (costs, correlations) in per_task.items():
+        for task, (_costs, correlations) in per_task.items():
             assert torch.linalg.eigvalsh(correlations).min() >= ground_truth.EIGENVALUE_FLOOR - 1e-9
             stated = torch.tensor(record[criterion][task]["stated_correlations"], dtype=torch.float64)
             if record[criterion][task]["repaired"]:
@@ -109,7 +119,9 @@ def test_ground_truth_correlations_are_valid_and_repairs_are_nearest():
 @pytest.mark.parametrize("share, n, expected", [(0.5, 10, 5), (0.3, 23, 7), (0.0, 8, 0), (1.0, 4, 4)])
 def test_a_fixed_share_of_participants_judge_by_the_euclidean_metric(share, n, expected):
     costs = torch.tensor([1.0, 2.0, 0.5], dtype=torch.float64)
-    metrics = participant_metrics(costs, CORRELATIONS, ParticipantVariation(0.2, 30, share), n, torch.Generator().manual_seed(1))
+    metrics = participant_metrics(
+        costs, CORRELATIONS, ParticipantVariation(0.2, 30, share), n, torch.Generator().manual_seed(1)
+    )
     euclidean = torch.eye(3, dtype=torch.float64) / 3**0.5
     is_euclidean = [torch.allclose(m, euclidean, atol=1e-15, rtol=0) for m in metrics]
     assert sum(is_euclidean) == expected  # round(share * n), not a coin per person
@@ -127,7 +139,12 @@ def test_beta_and_variation_per_cell(planar3, questions):
     for task, b in beta["closeness"].items():
         rows = [i for i, t in enumerate(questions["task"]) if t == task]
         ids = questions["question_id"].iloc[rows].tolist()
-        counts = sim.responses[sim.responses.question_id.isin(ids)].groupby(["question_id", "choice"]).size().unstack(fill_value=0)
+        counts = (
+            sim.responses[sim.responses.question_id.isin(ids)]
+            .groupby(["question_id", "choice"])
+            .size()
+            .unstack(fill_value=0)
+        )
         counts = counts.reindex(columns=range(4), fill_value=0).loc[ids].to_numpy()
         metric = metric_from(*pops["closeness"][task])
         probs = choice_probabilities(metric, starts[rows], choices[rows], planar3.continuous, b).numpy()
@@ -135,4 +152,6 @@ def test_beta_and_variation_per_cell(planar3, questions):
         assert np.abs(counts / 400 - probs).max() < 0.1  # 4 standard errors of a frequency of 400 answers
         assert np.abs(counts / 400 - other).max() > 0.1  # the other cell's beta does not explain them
     with pytest.raises(MetricLearnError, match="beta has no value for criterion 'closeness', task 'expansion'"):
-        simulate_responses(planar3, questions, pops, 5, {"closeness": {"contraction": 1.0}}, 0.0, ParticipantVariation())
+        simulate_responses(
+            planar3, questions, pops, 5, {"closeness": {"contraction": 1.0}}, 0.0, ParticipantVariation()
+        )

@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 import torch
 
-from checks import gen
 from metriclearn import MetricLearnError, robots
 from metriclearn.analysis.start_dependence import REGIONS, region_questions, start_dependence, visual_probabilities
 from metriclearn.questions.generator import admissible
+
+from checks import gen
 
 
 def test_region_questions_hold_the_band_and_the_filters(jaco7):
@@ -26,6 +27,7 @@ def test_region_questions_hold_the_band_and_the_filters(jaco7):
 
 def test_visual_probabilities_are_the_softmax_of_link_point_displacements(planar3):
     """Against the planar arm's link points written out in NumPy."""
+
     def points(q):
         a1, a2 = q[..., 0], q[..., 0] + q[..., 1] - math.pi
         a3 = a2 + q[..., 2] - math.pi
@@ -69,8 +71,14 @@ def test_the_script_writes_its_tables_and_figures(tmp_path, capsys):
     spec.loader.exec_module(script)
     out = tmp_path / "sd"
     table = script.main(["--out", str(out), "--questions", "8", "--draws", "2", "--family", "diagonal"])
-    assert {"heldout.csv", "summary.csv", "metrics.json", "start_dependence.png", "start_dependence.pdf",
-            "start_dependence_metrics.png"} <= {p.name for p in out.iterdir()}
+    assert {
+        "heldout.csv",
+        "summary.csv",
+        "metrics.json",
+        "start_dependence.png",
+        "start_dependence.pdf",
+        "start_dependence_metrics.png",
+    } <= {p.name for p in out.iterdir()}
     summary = pd.read_csv(out / "summary.csv")
     assert list(summary.columns) == ["quantity", "mean", "lower", "upper"] and summary.equals(table)
     assert (summary["lower"] <= summary["mean"]).all() and (summary["mean"] <= summary["upper"]).all()

@@ -7,12 +7,13 @@ import math
 import pytest
 import torch
 
-from checks import assert_close, gen
 from metriclearn import MetricLearnError, robots
 from metriclearn.constraints import EndEffectorPosition
-from metriclearn.robots.subchain_ik import SubchainIK, subchain_iks
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.restoration import place
+from metriclearn.robots.subchain_ik import SubchainIK, subchain_iks
+
+from checks import assert_close, gen
 
 JACO = robots.load("jaco7")
 N = 2000
@@ -63,7 +64,9 @@ def test_nearest_undoes_a_small_displacement_of_its_joints(a):
     ik = SubchainIK(JACO, a)
     q = JACO.sample(N, gen(2))
     target = JACO.end_effector(q)
-    shaken = with_joints(q, ik.joints, q[:, list(ik.joints)] + 1e-3 * torch.randn(N, 3, generator=gen(3), dtype=torch.float64))
+    shaken = with_joints(
+        q, ik.joints, q[:, list(ik.joints)] + 1e-3 * torch.randn(N, 3, generator=gen(3), dtype=torch.float64)
+    )
     moved, found = ik.nearest(shaken, target)
     assert found.all()
     assert_close(JACO.end_effector(moved), target, atol=1e-12)
@@ -86,7 +89,9 @@ def test_unreachable_targets_are_not_found():
 def test_place_puts_free_rows_on_the_constraint_and_leaves_held_rows_alone():
     q_start = JACO.sample(N, gen(5))
     target = JACO.end_effector(JACO.sample(N, gen(6)))
-    problem = Problem.build(JACO, torch.eye(7, dtype=torch.float64), q_start, EndEffectorPosition(target), torch.Size([N]))
+    problem = Problem.build(
+        JACO, torch.eye(7, dtype=torch.float64), q_start, EndEffectorPosition(target), torch.Size([N])
+    )
     z = problem.lift(JACO.sample(N, gen(7)))
     held = torch.zeros(N, 7, dtype=torch.bool)
     held[: N // 2, 1] = True  # joint 2 on a bound: only the wrist triple (3, 4, 5) may move

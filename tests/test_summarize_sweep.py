@@ -15,7 +15,9 @@ import pytest
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.run_directory import LOCK_FILE, claim
 
-_SPEC = importlib.util.spec_from_file_location("summarize_sweep", Path(__file__).resolve().parents[1] / "scripts" / "summarize_sweep.py")
+_SPEC = importlib.util.spec_from_file_location(
+    "summarize_sweep", Path(__file__).resolve().parents[1] / "scripts" / "summarize_sweep.py"
+)
 summarize = importlib.util.module_from_spec(_SPEC)
 _SPEC.loader.exec_module(summarize)
 
@@ -27,10 +29,23 @@ def _write(root: Path, name: str, overrides: list[str] | None = None, checkpoint
     overrides = [f"job={name}"] if overrides is None else overrides
     (folder / ".hydra" / "overrides.yaml").write_text("".join(f"- {o}\n" for o in overrides))
     (folder / "metric.ckpt").write_bytes(checkpoint)
-    record = {"robot": "planar3", "criterion": "naturalness", "task": "contraction", "metric": "full",
-              "normalization": "frobenius", "metric_options": {"lkj_eta": None}, "kl_euclidean": 8.5,
-              "kl_learned": 2.0, "n_questions": 18, "converged": True, "gradient_norm": 1e-7, "overrides": overrides,
-              "checkpoint": "metric.ckpt", "checkpoint_sha256": hashlib.sha256(checkpoint).hexdigest(), **fields}
+    record = {
+        "robot": "planar3",
+        "criterion": "naturalness",
+        "task": "contraction",
+        "metric": "full",
+        "normalization": "frobenius",
+        "metric_options": {"lkj_eta": None},
+        "kl_euclidean": 8.5,
+        "kl_learned": 2.0,
+        "n_questions": 18,
+        "converged": True,
+        "gradient_norm": 1e-7,
+        "overrides": overrides,
+        "checkpoint": "metric.ckpt",
+        "checkpoint_sha256": hashlib.sha256(checkpoint).hexdigest(),
+        **fields,
+    }
     (folder / "metrics.json").write_text(json.dumps(record))
     (folder / "events.out.tfevents.x").write_text("not read")
     return folder
@@ -45,7 +60,11 @@ def test_tables_follow_the_papers_layout_per_robot(tmp_path, capsys):
     _write(tmp_path, "5", robot="jaco7", metric="diagonal", metric_options={}, kl_euclidean=5.1, kl_learned=3.5)
     tables = summarize.main([str(tmp_path), "--out", str(tmp_path / "out"), "--strict"])
     planar = tables["planar3"]
-    assert list(planar.index) == [("naturalness", "contraction"), ("naturalness", "expansion"), ("closeness", "expansion")]
+    assert list(planar.index) == [
+        ("naturalness", "contraction"),
+        ("naturalness", "expansion"),
+        ("closeness", "expansion"),
+    ]
     assert list(planar.columns) == ["questions", "Euclidean", "diagonal", "full", "full (free)"]
     assert planar.loc[("naturalness", "contraction")].tolist() == [18, 8.5, 3.0, 2.1, 1.5]
     assert pd.isna(planar.loc[("closeness", "expansion"), "full"])
@@ -96,12 +115,14 @@ def test_every_job_is_reported_and_only_trustworthy_ones_are_tabled(tmp_path, ca
     table = tables["planar3"]
     assert list(table.index) == [("naturalness", "contraction")]  # the stale, replaced and unverifiable ones are out
     assert table.loc[("naturalness", "contraction")].tolist() == [18, 8.5, 3.0, 2.5]
-    assert "| naturalness | contraction | 18 | 8.5000 | 3.0000 | 2.5000* |" in printed and "\\* not converged" in printed
+    assert (
+        "| naturalness | contraction | 18 | 8.5000 | 3.0000 | 2.5000* |" in printed and "\\* not converged" in printed
+    )
     assert "## jobs: 9 found, 2 in the tables, 8 with problems" in printed
     expected = {
         "unconverged": "not converged (gradient norm 12.5)",
         "stale": "stale: metrics.json is of a run with overrides ['metric=full'], .hydra/overrides.yaml of one with "
-                 "['metric=diagonal'] (not in the tables)",
+        "['metric=diagonal'] (not in the tables)",
         "replaced": "checkpoint metric.ckpt's SHA-256 is not the one metrics.json records (replaced or damaged) (not in the tables)",
         "no_checkpoint": "checkpoint metric.ckpt is missing (not in the tables)",
         "killed": "killed: no metrics.json, and the lock of its run (pid 4242) is stale (not in the tables)",
@@ -109,8 +130,11 @@ def test_every_job_is_reported_and_only_trustworthy_ones_are_tabled(tmp_path, ca
         "torn": "metrics.json is not valid JSON",
         "running": "running (pid ",
     }
-    lines = {line.split(": ", 1)[0].removeprefix(f"- {sweep}/"): line.split(": ", 1)[1] for line in printed.splitlines()
-             if line.startswith("- ")}
+    lines = {
+        line.split(": ", 1)[0].removeprefix(f"- {sweep}/"): line.split(": ", 1)[1]
+        for line in printed.splitlines()
+        if line.startswith("- ")
+    }
     assert sorted(lines) == sorted(expected)
     assert all(lines[job].startswith(text) for job, text in expected.items()), lines
 
@@ -118,11 +142,19 @@ def test_every_job_is_reported_and_only_trustworthy_ones_are_tabled(tmp_path, ca
 def test_metrics_json_values_of_the_wrong_type_or_nan_are_flagged_not_tabled(tmp_path, capsys):
     sweep = tmp_path / "sweep"
     _write(sweep, "ok", metric="diagonal", kl_learned=3.0)
-    cases = {"text_kl": ({"kl_learned": "abc"}, "'kl_learned' is 'abc'; expected a number"),
-             "nan_kl": ({"kl_learned": float("nan"), "criterion": "closeness"}, "'kl_learned' is nan; a KL divergence is a finite number"),
-             "ragged": ({"matrix": [[1.0, 0.0], [0.0]], "criterion": "similarity"}, "'matrix' is not a square list of lists"),
-             "robot_number": ({"robot": 5}, "'robot' is 5; expected text"),
-             "bool_questions": ({"n_questions": True, "criterion": "predictability"}, "'n_questions' is True")}
+    cases = {
+        "text_kl": ({"kl_learned": "abc"}, "'kl_learned' is 'abc'; expected a number"),
+        "nan_kl": (
+            {"kl_learned": float("nan"), "criterion": "closeness"},
+            "'kl_learned' is nan; a KL divergence is a finite number",
+        ),
+        "ragged": (
+            {"matrix": [[1.0, 0.0], [0.0]], "criterion": "similarity"},
+            "'matrix' is not a square list of lists",
+        ),
+        "robot_number": ({"robot": 5}, "'robot' is 5; expected text"),
+        "bool_questions": ({"n_questions": True, "criterion": "predictability"}, "'n_questions' is True"),
+    }
     for name, (fields, _) in cases.items():
         _write(sweep, name, **fields)
     jobs = {job.folder.name: job for job in summarize.load_jobs(sweep)}
@@ -137,8 +169,12 @@ def test_metrics_json_values_of_the_wrong_type_or_nan_are_flagged_not_tabled(tmp
 def test_the_command_line_is_one_line_and_exit_2_for_a_missing_sweep_or_an_unwritable_out(tmp_path):
     _write(tmp_path / "sweep", "ok")
     script = Path(__file__).resolve().parents[1] / "scripts" / "summarize_sweep.py"
-    for args, message in [([str(tmp_path / "missing")], "does not exist"),
-                          ([str(tmp_path / "sweep"), "--out", "/proc/x"], "/proc/x: No such file or directory"),
-                          ([str(tmp_path / "sweep"), "--out", "/etc/hostname/x"], "a file stands where a folder is needed")]:
+    for args, message in [
+        ([str(tmp_path / "missing")], "does not exist"),
+        ([str(tmp_path / "sweep"), "--out", "/proc/x"], "/proc/x: No such file or directory"),
+        ([str(tmp_path / "sweep"), "--out", "/etc/hostname/x"], "a file stands where a folder is needed"),
+    ]:
         result = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=120)
-        assert result.returncode == 2 and len(result.stderr.splitlines()) == 1 and message in result.stderr, result.stderr
+        assert result.returncode == 2 and len(result.stderr.splitlines()) == 1 and message in result.stderr, (
+            result.stderr
+        )

@@ -13,13 +13,16 @@ import shutil
 import subprocess
 
 import pytest
-from survey_helpers import SURVEY, TRAIN, Server, small_dataset
 
 from metriclearn.data import PreferenceDataset, load_dataset
 
+from survey_helpers import SURVEY, TRAIN, Server, small_dataset
+
 CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
-pytestmark = pytest.mark.skipif(CHROMIUM is None or DRIVER is None,
-                                reason="needs Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)")
+pytestmark = pytest.mark.skipif(
+    CHROMIUM is None or DRIVER is None,
+    reason="needs Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)",
+)
 CRITERIA = ("naturalness", "similarity", "closeness", "predictability")
 
 
@@ -30,7 +33,13 @@ def browser():
 
     options = webdriver.ChromeOptions()
     options.binary_location = CHROMIUM
-    for argument in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--window-size=1300,1000"):
+    for argument in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        "--window-size=1300,1000",
+    ):
         options.add_argument(argument)
     driver = webdriver.Chrome(service=Service(DRIVER), options=options)
     yield driver
@@ -46,8 +55,16 @@ def complete_survey(driver, url: str) -> dict:
     wait = WebDriverWait(driver, 20)
 
     def click_button(text: str) -> None:
-        button = wait.until(lambda d: next((b for b in d.find_elements(By.TAG_NAME, "button")
-                                            if b.text.strip() == text and b.is_displayed() and b.is_enabled()), False))
+        button = wait.until(
+            lambda d: next(
+                (
+                    b
+                    for b in d.find_elements(By.TAG_NAME, "button")
+                    if b.text.strip() == text and b.is_displayed() and b.is_enabled()
+                ),
+                False,
+            )
+        )
         button.click()
 
     driver.get(url)
@@ -56,8 +73,12 @@ def complete_survey(driver, url: str) -> dict:
     click_button("Next >")
     pages = 0
     while not driver.find_elements(By.CSS_SELECTOR, "body[data-survey-done='true']"):
-        page = wait.until(lambda d: d.find_elements(By.CSS_SELECTOR, ".ml-page") or d.find_elements(
-            By.CSS_SELECTOR, "body[data-survey-done='true']"))[0]
+        page = wait.until(
+            lambda d: (
+                d.find_elements(By.CSS_SELECTOR, ".ml-page")
+                or d.find_elements(By.CSS_SELECTOR, "body[data-survey-done='true']")
+            )
+        )[0]
         if page.get_attribute("data-kind") is None:
             break
         label = page.find_element(By.CSS_SELECTOR, ".ml-label").text
@@ -81,8 +102,9 @@ def check_collected(folder, recorded: dict, participant: str) -> None:
     """The folder is a valid dataset of the participant's answers, each the choice shown at the clicked position."""
     data = load_dataset(folder)
     assert data.metadata["simulated"] is False and "ground_truth" not in data.metadata
-    expected = sorted((participant, a["question_id"], a["criterion"], a["choice_order"][a["position"]])
-                      for a in recorded["answers"])
+    expected = sorted(
+        (participant, a["question_id"], a["criterion"], a["choice_order"][a["position"]]) for a in recorded["answers"]
+    )
     assert sorted(data.responses.itertuples(index=False, name=None)) == expected and len(expected) == 16
     assert PreferenceDataset(data, "naturalness", "contraction").batch()["counts"].sum().item() == 2
     with open(folder / "attention.csv", newline="") as file:
@@ -99,30 +121,52 @@ def test_a_participant_completes_the_served_and_the_static_survey_and_both_train
     finally:
         server.stop()
     served_out = tmp_path / "served"
-    result = subprocess.run([*SURVEY, "export", "--db", str(db), "--out", str(served_out), "--exclude-inattentive"],
-                            capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [*SURVEY, "export", "--db", str(db), "--out", str(served_out), "--exclude-inattentive"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 0, result.stderr
     check_collected(served_out, served, "alice")
     assert "finished" in (served_out / "participants.csv").read_text().splitlines()[0]
     assert (served_out / "participants.csv").read_text().splitlines()[1].split(",")[2] != ""  # reached the end
 
     site = tmp_path / "site"
-    result = subprocess.run([*SURVEY, "build", str(dataset), "--out", str(site)], capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [*SURVEY, "build", str(dataset), "--out", str(site)], capture_output=True, text=True, timeout=120
+    )
     assert result.returncode == 0, result.stderr
     static = complete_survey(browser, f"{(site / 'index.html').as_uri()}?participant=bob")
     assert {a["question_position"] for a in static["answers"]} == {0, 1, 2, 3}
     answers_file = tmp_path / "answers-bob.json"
     answers_file.write_text(json.dumps(static))
     imported = tmp_path / "imported"
-    result = subprocess.run([*SURVEY, "import", str(answers_file), "--dataset", str(dataset), "--out", str(imported)],
-                            capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [*SURVEY, "import", str(answers_file), "--dataset", str(dataset), "--out", str(imported)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 0, result.stderr
     check_collected(imported, static, "bob")
 
     runs = tmp_path / "runs"
-    result = subprocess.run([*TRAIN, "-m", f"dataset.path={served_out},{imported}", "logger=none", "task=contraction",
-                             "trainer.enable_progress_bar=false", f"hydra.sweep.dir={runs}"],
-                            capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    result = subprocess.run(
+        [
+            *TRAIN,
+            "-m",
+            f"dataset.path={served_out},{imported}",
+            "logger=none",
+            "task=contraction",
+            "trainer.enable_progress_bar=false",
+            f"hydra.sweep.dir={runs}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     fits = [json.loads(path.read_text()) for path in sorted(runs.glob("*/metrics.json"))]
     assert len(fits) == 2 and all(fit["n_questions"] == 2 for fit in fits), fits
@@ -136,15 +180,22 @@ def test_html_comment_and_script_openers_in_the_survey_texts_leave_the_page_work
 
     dataset = small_dataset(tmp_path / "small")
     config = tmp_path / "survey.yaml"
-    config.write_text("title: 'Arms <!--<script>'\nconsent_button: 'I agree <!--<script>'\n"
-                      "prompts: {closeness: 'Which is <!--<script> closest? </script><script>window.hacked=1</script>'}\n")
+    config.write_text(
+        "title: 'Arms <!--<script>'\nconsent_button: 'I agree <!--<script>'\n"
+        "prompts: {closeness: 'Which is <!--<script> closest? </script><script>window.hacked=1</script>'}\n"
+    )
     site = tmp_path / "site"
-    result = subprocess.run([*SURVEY, "build", str(dataset), "--out", str(site), "--config", str(config)],
-                            capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [*SURVEY, "build", str(dataset), "--out", str(site), "--config", str(config)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 0, result.stderr
     browser.get(f"{(site / 'index.html').as_uri()}?participant=carol")
-    button = WebDriverWait(browser, 20).until(lambda d: next((b for b in d.find_elements(By.TAG_NAME, "button")
-                                                              if b.text.startswith("I agree")), False))
+    button = WebDriverWait(browser, 20).until(
+        lambda d: next((b for b in d.find_elements(By.TAG_NAME, "button") if b.text.startswith("I agree")), False)
+    )
     assert button.is_displayed()  # texts are HTML: the button shows "I agree", its comment hidden
     assert browser.execute_script("return window.hacked === undefined && typeof initJsPsych === 'function'")
 
@@ -166,8 +217,9 @@ def test_the_jatos_study_submits_the_answers_file_that_import_reads(browser, tmp
 
     dataset = small_dataset(tmp_path / "small")
     archive = tmp_path / "study.jzip"
-    result = subprocess.run([*SURVEY, "build", str(dataset), "--jatos", "--out", str(archive)], capture_output=True,
-                            text=True, timeout=120)
+    result = subprocess.run(
+        [*SURVEY, "build", str(dataset), "--jatos", "--out", str(archive)], capture_output=True, text=True, timeout=120
+    )
     assert result.returncode == 0, result.stderr
     with zipfile.ZipFile(archive) as jzip:
         jzip.extractall(tmp_path / "jatos")
@@ -182,7 +234,11 @@ def test_the_jatos_study_submits_the_answers_file_that_import_reads(browser, tmp
     with zipfile.ZipFile(results, "w") as out:
         out.writestr("study_result_1/comp-result_1/data.txt", submitted)
     imported = tmp_path / "imported"
-    result = subprocess.run([*SURVEY, "import", str(results), "--dataset", str(dataset), "--out", str(imported)],
-                            capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [*SURVEY, "import", str(results), "--dataset", str(dataset), "--out", str(imported)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 0, result.stderr
     check_collected(imported, recorded, "erin")

@@ -8,13 +8,14 @@ import json
 import re
 
 import pytest
-from survey_helpers import REPO, small_dataset, survey_command
 
 from metriclearn.data import load_dataset, write_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.survey import load_config, render_stimuli, site_files
 from metriclearn.survey.answers import ANSWERS_FORMAT
 from metriclearn.survey.stimuli import file_sha256
+
+from survey_helpers import REPO, small_dataset, survey_command
 
 CRITERIA = ("naturalness", "similarity", "closeness", "predictability")
 
@@ -35,7 +36,9 @@ def test_pictures_are_deterministic_and_stale_ones_are_refused(dataset, tmp_path
     assert len({before[f"q0_choice{j}.png"] for j in range(4)}) == 4  # the choices differ, so do their pictures
 
     (copy / "stimuli" / "q1_choice2.png").write_bytes(before["q1_choice0.png"])
-    with pytest.raises(MetricLearnError, match=r"q1_choice2.png: missing, a link, or changed .* `metriclearn-survey render"):
+    with pytest.raises(
+        MetricLearnError, match=r"q1_choice2.png: missing, a link, or changed .* `metriclearn-survey render"
+    ):
         site_files(copy, load_config(None, CRITERIA), "static")
     write_dataset(copy, data.questions.iloc[:3], data.responses, data.metadata, overwrite=True)
     with pytest.raises(MetricLearnError, match="drawn from another questions.csv"):
@@ -56,10 +59,12 @@ def test_the_config_is_checked_key_by_key(tmp_path):
     loaded = load_config(config, CRITERIA)
     assert loaded["consent"] == "<p>Agree?</p>" and loaded["prompts"]["closeness"] == "Which is nearest?"
     assert loaded["prompts"]["naturalness"].startswith("In which answer choice does the robot look most <b>natural")
-    for text, message in [("colour: red\n", r"unknown keys \['colour'\]"),
-                          ("attention_checks: -1\n", "'attention_checks' is -1; expected an integer in 0..20"),
-                          ("instructions: []\n", "'instructions' is \\[\\]; expected a non-empty list"),
-                          ("prompts: {beauty: 'Which?'}\n", r"prompts for \['beauty'\], which are not criteria")]:
+    for text, message in [
+        ("colour: red\n", r"unknown keys \['colour'\]"),
+        ("attention_checks: -1\n", "'attention_checks' is -1; expected an integer in 0..20"),
+        ("instructions: []\n", "'instructions' is \\[\\]; expected a non-empty list"),
+        ("prompts: {beauty: 'Which?'}\n", r"prompts for \['beauty'\], which are not criteria"),
+    ]:
         config.write_text(text)
         with pytest.raises(MetricLearnError, match=message):
             load_config(config, CRITERIA)
@@ -79,21 +84,45 @@ def test_the_page_embeds_the_survey_and_nothing_ends_its_script_early(dataset, t
 
 
 def answers_file(path, participant: str, sha: str, choice_position: int, check_position: int) -> None:
-    answers = [{"question_id": q, "criterion": c, "position": choice_position, "choice_order": [3, 2, 1, 0],
-                "question_position": k, "rt_ms": 900.0 + k} for k, q in enumerate((0, 1, 18, 19)) for c in CRITERIA]
-    attention = [{"check_index": 0, "question_id": 1, "position": check_position, "choice_order": [2, -1, 0, 3],
-                  "rt_ms": 700.0}]
-    path.write_text(json.dumps({"format": ANSWERS_FORMAT, "version": 1, "questions_sha256": sha, "participant_id": participant,
-                                "started": "2026-01-01T10:00:00Z", "finished": "2026-01-01T10:15:00Z", "user_agent": "test",
-                                "answers": answers, "attention": attention}))
+    answers = [
+        {
+            "question_id": q,
+            "criterion": c,
+            "position": choice_position,
+            "choice_order": [3, 2, 1, 0],
+            "question_position": k,
+            "rt_ms": 900.0 + k,
+        }
+        for k, q in enumerate((0, 1, 18, 19))
+        for c in CRITERIA
+    ]
+    attention = [
+        {"check_index": 0, "question_id": 1, "position": check_position, "choice_order": [2, -1, 0, 3], "rt_ms": 700.0}
+    ]
+    path.write_text(
+        json.dumps(
+            {
+                "format": ANSWERS_FORMAT,
+                "version": 1,
+                "questions_sha256": sha,
+                "participant_id": participant,
+                "started": "2026-01-01T10:00:00Z",
+                "finished": "2026-01-01T10:15:00Z",
+                "user_agent": "test",
+                "answers": answers,
+                "attention": attention,
+            }
+        )
+    )
 
 
 def test_answers_files_import_into_a_dataset_with_exclusions(dataset, tmp_path):
     sha = file_sha256(dataset / "questions.csv")
     answers_file(tmp_path / "a.json", "ann", sha, choice_position=0, check_position=1)  # passes: -1 is at position 1
     answers_file(tmp_path / "b.json", "ben", sha, choice_position=1, check_position=0)  # fails
-    code, stdout, stderr = survey_command("import", tmp_path / "a.json", tmp_path / "b.json", "--dataset", dataset,
-                                          "--out", tmp_path / "all")
+    code, stdout, stderr = survey_command(
+        "import", tmp_path / "a.json", tmp_path / "b.json", "--dataset", dataset, "--out", tmp_path / "all"
+    )
     assert code == 0, stderr
     assert stdout.strip() == f"imported 32 answers of 2 participants into {tmp_path / 'all'}"
     data = load_dataset(tmp_path / "all")
@@ -101,8 +130,16 @@ def test_answers_files_import_into_a_dataset_with_exclusions(dataset, tmp_path):
     assert data.metadata["survey"]["failed_attention"] == ["ben"] and data.metadata["survey"]["excluded"] == []
     assert (tmp_path / "all" / "questions.csv").read_bytes() == (dataset / "questions.csv").read_bytes()
 
-    code, _, stderr = survey_command("import", tmp_path / "a.json", tmp_path / "b.json", "--dataset", dataset,
-                                     "--out", tmp_path / "attentive", "--exclude-inattentive")
+    code, _, stderr = survey_command(
+        "import",
+        tmp_path / "a.json",
+        tmp_path / "b.json",
+        "--dataset",
+        dataset,
+        "--out",
+        tmp_path / "attentive",
+        "--exclude-inattentive",
+    )
     assert code == 0, stderr
     assert set(load_dataset(tmp_path / "attentive").responses["participant_id"]) == {"ann"}
     with open(tmp_path / "attentive" / "participants.csv", newline="") as file:
@@ -119,12 +156,15 @@ def test_import_refuses_answers_of_another_survey_and_a_participant_twice(datase
     answers_file(tmp_path / "again.json", "ann", sha, 2, 1)
     answers_file(tmp_path / "other.json", "cat", "0" * 64, 0, 1)
     (tmp_path / "broken.json").write_text("{")
-    for files, message in [(["a.json", "again.json"], "participant 'ann' is also the participant of"),
-                           (["other.json"], "answers to another questions.csv"),
-                           (["broken.json"], "broken.json: not valid JSON"),
-                           (["missing.json"], "answers file .*missing.json' does not exist")]:
-        code, _, stderr = survey_command("import", *(tmp_path / f for f in files), "--dataset", dataset, "--out",
-                                         tmp_path / "out")
+    for files, message in [
+        (["a.json", "again.json"], "participant 'ann' is also the participant of"),
+        (["other.json"], "answers to another questions.csv"),
+        (["broken.json"], "broken.json: not valid JSON"),
+        (["missing.json"], "answers file .*missing.json' does not exist"),
+    ]:
+        code, _, stderr = survey_command(
+            "import", *(tmp_path / f for f in files), "--dataset", dataset, "--out", tmp_path / "out"
+        )
         assert code == 2 and len(stderr.splitlines()) == 1, stderr
         assert re.search(message, stderr), stderr
     assert not (tmp_path / "out").exists()
@@ -147,6 +187,8 @@ def test_build_draws_the_pictures_of_a_dataset_that_has_none(tmp_path):
     code, stdout, stderr = survey_command("build", tmp_path / "bare", "--out", tmp_path / "site")
     assert code == 0, stderr
     assert "rendering question pictures" in stderr and "2/2" in stderr  # the progress bar
-    assert (tmp_path / "site" / "stimuli" / "q18_choice3.png").read_bytes() == (tmp_path / "bare" / "stimuli" / "q18_choice3.png").read_bytes()
+    assert (tmp_path / "site" / "stimuli" / "q18_choice3.png").read_bytes() == (
+        tmp_path / "bare" / "stimuli" / "q18_choice3.png"
+    ).read_bytes()
     code, _, stderr = survey_command("build", tmp_path / "missing", "--out", tmp_path / "site2")
     assert code == 2 and "does not exist" in stderr and not (tmp_path / "missing").exists()

@@ -11,6 +11,7 @@ import uuid
 import zipfile
 
 import pytest
+
 from survey_helpers import small_dataset, survey_command
 
 CRITERIA = ("naturalness", "similarity", "closeness", "predictability")
@@ -53,8 +54,10 @@ def test_the_archive_is_a_study_jatos_imports_and_its_bytes_repeat(dataset, tmp_
     again = tmp_path / "again.jzip"
     assert survey_command("build", dataset, "--jatos", "--out", again)[0] == 0
     assert again.read_bytes() == (tmp_path / "study.jzip").read_bytes()
-    for args, message in [(["--out", str(tmp_path / "study.jzip")], "already exists"),
-                          (["--out", str(tmp_path / "study.zip")], "a JATOS study archive is a .jzip file")]:
+    for args, message in [
+        (["--out", str(tmp_path / "study.jzip")], "already exists"),
+        (["--out", str(tmp_path / "study.zip")], "a JATOS study archive is a .jzip file"),
+    ]:
         code, _, stderr = survey_command("build", dataset, "--jatos", *args)
         assert code == 2 and message in stderr and len(stderr.splitlines()) == 1, stderr
     config = tmp_path / "survey.yaml"
@@ -64,11 +67,27 @@ def test_the_archive_is_a_study_jatos_imports_and_its_bytes_repeat(dataset, tmp_
 
 
 def answers(participant: str, sha: str, position: int) -> dict:
-    return {"format": "metriclearn-survey-answers", "version": 1, "questions_sha256": sha, "participant_id": participant,
-            "started": "2026-12-21T10:00:00Z", "finished": "2026-12-21T10:10:00Z", "user_agent": "test",
-            "answers": [{"question_id": 0, "criterion": c, "position": position, "choice_order": [3, 2, 1, 0],
-                         "question_position": 0, "rt_ms": 800.0} for c in CRITERIA],
-            "attention": []}
+    return {
+        "format": "metriclearn-survey-answers",
+        "version": 1,
+        "questions_sha256": sha,
+        "participant_id": participant,
+        "started": "2026-12-21T10:00:00Z",
+        "finished": "2026-12-21T10:10:00Z",
+        "user_agent": "test",
+        "answers": [
+            {
+                "question_id": 0,
+                "criterion": c,
+                "position": position,
+                "choice_order": [3, 2, 1, 0],
+                "question_position": 0,
+                "rt_ms": 800.0,
+            }
+            for c in CRITERIA
+        ],
+        "attention": [],
+    }
 
 
 def test_jatos_results_archives_and_text_exports_import_and_bad_ones_are_refused(dataset, tmp_path):
@@ -95,13 +114,17 @@ def test_jatos_results_archives_and_text_exports_import_and_bad_ones_are_refused
     broken.write_text(json.dumps(answers("eve", sha, 0)) + "\n{not json\n")
     twice = tmp_path / "twice.txt"
     twice.write_text(json.dumps(answers("fay", sha, 0)) + "\n" + json.dumps(answers("fay", sha, 1)) + "\n")
-    for path, message in [(empty, "no study_result_<id>/comp-result_<id>/data.txt in it"),
-                          (broken, "broken.txt, line 2: not valid JSON"),
-                          (twice, "twice.txt, line 2: participant 'fay' is also the participant of"),
-                          (tmp_path / "fake.zip", "does not exist")]:
+    for path, message in [
+        (empty, "no study_result_<id>/comp-result_<id>/data.txt in it"),
+        (broken, "broken.txt, line 2: not valid JSON"),
+        (twice, "twice.txt, line 2: participant 'fay' is also the participant of"),
+        (tmp_path / "fake.zip", "does not exist"),
+    ]:
         code, _, stderr = survey_command("import", path, "--dataset", dataset, "--out", tmp_path / "never")
         assert code == 2 and message in stderr and len(stderr.splitlines()) == 1, stderr
     (tmp_path / "notzip.zip").write_text("plain")
-    code, _, stderr = survey_command("import", tmp_path / "notzip.zip", "--dataset", dataset, "--out", tmp_path / "never")
+    code, _, stderr = survey_command(
+        "import", tmp_path / "notzip.zip", "--dataset", dataset, "--out", tmp_path / "never"
+    )
     assert code == 2 and "not a zip file" in stderr
     assert not (tmp_path / "never").exists()

@@ -17,10 +17,11 @@ import urllib.parse
 from pathlib import Path
 
 import pytest
-from survey_helpers import SURVEY, Server, dealt, entry, get, post, small_dataset, survey_command
 
 from metriclearn.data import load_dataset, write_dataset
 from metriclearn.survey import render_stimuli
+
+from survey_helpers import SURVEY, Server, dealt, entry, get, post, small_dataset, survey_command
 
 CRITERIA = ("naturalness", "similarity", "closeness", "predictability")
 
@@ -39,8 +40,9 @@ def copy_of(dataset: Path, folder: Path) -> Path:
 
 def serve_fails(*args) -> str:
     """`metriclearn-survey serve ARGS` as a process that must exit 2 before serving, with one line on stderr."""
-    done = subprocess.run([*SURVEY, "serve", *map(str, args), "--port", "0", "--quiet"], capture_output=True, text=True,
-                          timeout=60)
+    done = subprocess.run(
+        [*SURVEY, "serve", *map(str, args), "--port", "0", "--quiet"], capture_output=True, text=True, timeout=60
+    )
     assert done.returncode == 2 and "serving" not in done.stdout, (done.stdout, done.stderr)
     assert len(done.stderr.splitlines()) == 1, done.stderr
     return done.stderr
@@ -66,8 +68,11 @@ def test_a_crafted_manifest_publishes_nothing_and_build_writes_only_under_out(da
     secret.write_text("the operator's secret\n")
     digest = hashlib.sha256(secret.read_bytes()).hexdigest()
     escape = os.path.relpath(secret, evil / "stimuli")
-    for name, message in [(escape, "is not a plain file name"), ("/etc/passwd", "is not a plain file name"),
-                          ("q0_link.png", "a link")]:
+    for name, message in [
+        (escape, "is not a plain file name"),
+        ("/etc/passwd", "is not a plain file name"),
+        ("q0_link.png", "a link"),
+    ]:
         manifest["questions"]["0"]["start"] = name
         manifest["sha256"][name] = digest
         manifest_path.write_text(json.dumps(manifest))
@@ -97,7 +102,9 @@ def test_a_crafted_manifest_publishes_nothing_and_build_writes_only_under_out(da
     server = Server(dataset, tmp_path / "answers.sqlite")
     try:
         for path in ("/stimuli/../../../../../etc/passwd", "/stimuli/..%2f..%2fquestions.csv", "/../questions.csv"):
-            status, reply = raw_request(server.url, f"GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n".encode())
+            status, reply = raw_request(
+                server.url, f"GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n".encode()
+            )
             assert status == 404 and "no such page" in reply["error"], (path, status, reply)
     finally:
         server.stop()
@@ -132,7 +139,7 @@ def test_a_connection_flood_with_slow_clients_leaves_the_survey_answering(datase
             if stop.is_set():
                 return n
             with socket.create_connection((address.hostname, address.port), timeout=10) as connection:
-                connection.sendall(b"POST /api/answers HTTP/1.1\r\nContent-Length: 100\r\n\r\n{\"par")
+                connection.sendall(b'POST /api/answers HTTP/1.1\r\nContent-Length: 100\r\n\r\n{"par')
         return 3000
 
     slow = [SlowClient(server.url) for _ in range(200)]
@@ -190,8 +197,9 @@ def test_the_server_deals_orders_and_checks_and_refuses_what_it_did_not_deal(dat
             "a client-chosen order": post(answers, body([entry(0, "closeness", 0, other, question_position)])),
             "another question position": post(answers, body([entry(0, "closeness", 0, order, question_position + 1)])),
             "a forged check_index": post(answers, body(attention=[{**_check(check), "check_index": 1000}])),
-            "a check shown elsewhere": post(answers, body(attention=[{**_check(check), "choice_order": forged_order,
-                                                                      "position": 0}])),
+            "a check shown elsewhere": post(
+                answers, body(attention=[{**_check(check), "choice_order": forged_order, "position": 0}])
+            ),
         }
         for name, (status, reply) in refused.items():
             assert status == 422 and isinstance(reply["error"], str), (name, status, reply)
@@ -215,8 +223,13 @@ def test_the_server_deals_orders_and_checks_and_refuses_what_it_did_not_deal(dat
 
 
 def _check(page: dict) -> dict:
-    return {"check_index": page["check_index"], "question_id": page["question_id"], "position": 0,
-            "choice_order": page["choice_order"], "rt_ms": 900.0}
+    return {
+        "check_index": page["check_index"],
+        "question_id": page["question_id"],
+        "position": 0,
+        "choice_order": page["choice_order"],
+        "rt_ms": 900.0,
+    }
 
 
 def test_invited_ids_and_a_reissued_token(dataset, tmp_path):
@@ -240,7 +253,9 @@ def test_invited_ids_and_a_reissued_token(dataset, tmp_path):
     code, _, stderr = survey_command("reissue", "--db", db, "--participant", "p09")
     assert code == 2 and "'p09' has no session" in stderr
     invited.write_text("p01\np01\n")
-    assert "invited.txt:2: participant id 'p01' is listed again" in serve_fails(dataset, "--db", db, "--invited", invited)
+    assert "invited.txt:2: participant id 'p01' is listed again" in serve_fails(
+        dataset, "--db", db, "--invited", invited
+    )
 
 
 def test_a_foreign_database_is_refused_and_left_byte_identical(dataset, tmp_path):
@@ -257,7 +272,10 @@ def test_a_foreign_database_is_refused_and_left_byte_identical(dataset, tmp_path
         for command in (["status", "--db", path], ["export", "--db", path, "--out", tmp_path / "out"]):
             code, _, stderr = survey_command(*command)
             assert code == 2 and len(stderr.splitlines()) == 1 and str(path) in stderr, stderr
-        assert path.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["notes.sqlite", "notes.txt"]
+        assert path.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == [
+            "notes.sqlite",
+            "notes.txt",
+        ]
 
 
 def test_malformed_posts_get_a_json_4xx_and_import_refuses_the_same(dataset, tmp_path):
@@ -273,16 +291,29 @@ def test_malformed_posts_get_a_json_4xx_and_import_refuses_the_same(dataset, tmp
             status, reply = post(url, None, raw=data)
             assert 400 <= status < 500 and isinstance(reply["error"], str), (name, status, reply)
         for length in ("\u00b2".encode(), b"-1", b"1e3", b"99999999999999999999"):
-            status, reply = raw_request(server.url, b"POST /api/session HTTP/1.1\r\nHost: x\r\nContent-Length: " + length +
-                                        b"\r\nConnection: close\r\n\r\n{}")
+            status, reply = raw_request(
+                server.url,
+                b"POST /api/session HTTP/1.1\r\nHost: x\r\nContent-Length: "
+                + length
+                + b"\r\nConnection: close\r\n\r\n{}",
+            )
             assert 400 <= status < 500 and isinstance(reply["error"], str), (length, status, reply)
         assert get(f"{server.url}/api/status")[0] == 200
     finally:
         server.stop()
 
     sha = hashlib.sha256((dataset / "questions.csv").read_bytes()).hexdigest()
-    valid = {"format": "metriclearn-survey-answers", "version": 1, "questions_sha256": sha, "participant_id": "ann",
-             "started": "s", "finished": "f", "user_agent": "u", "answers": [], "attention": []}
+    valid = {
+        "format": "metriclearn-survey-answers",
+        "version": 1,
+        "questions_sha256": sha,
+        "participant_id": "ann",
+        "started": "s",
+        "finished": "f",
+        "user_agent": "u",
+        "answers": [],
+        "attention": [],
+    }
     files = {name: data for name, data in bodies.items()}
     files["version true"] = json.dumps({**valid, "version": True}).encode()
     files["version 1.0"] = json.dumps({**valid, "version": 1.0}).encode()
@@ -298,25 +329,40 @@ def test_operator_mistakes_are_one_line_and_exit_2_before_serving(dataset, tmp_p
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         port = taken.getsockname()[1]
-        done = subprocess.run([*SURVEY, "serve", str(dataset), "--db", str(tmp_path / "a.sqlite"), "--port", str(port)],
-                              capture_output=True, text=True, timeout=60)
-        assert done.returncode == 2 and len(done.stderr.splitlines()) == 1 and f"cannot listen on 127.0.0.1:{port}" \
-            in done.stderr, done.stderr
+        done = subprocess.run(
+            [*SURVEY, "serve", str(dataset), "--db", str(tmp_path / "a.sqlite"), "--port", str(port)],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert (
+            done.returncode == 2
+            and len(done.stderr.splitlines()) == 1
+            and f"cannot listen on 127.0.0.1:{port}" in done.stderr
+        ), done.stderr
     (tmp_path / "folder.sqlite").mkdir()
     schema = tmp_path / "schema.sqlite"
     with sqlite3.connect(schema) as connection:  # the store's tables, but not made by metriclearn
         for table in ("survey", "participants", "answers", "attention"):
             connection.execute(f"CREATE TABLE {table} (x)")
     connection.close()
-    for args, message in [(["--port", "99999"], "--port 99999: expected a port number in 0..65535"),
-                          (["--host", "999.1.1.1"], "cannot listen on 999.1.1.1"),
-                          (["--max-connections", "0"], "connections=0; expected an integer >= 1")]:
-        done = subprocess.run([*SURVEY, "serve", str(dataset), "--db", str(tmp_path / "b.sqlite"), *args],
-                              capture_output=True, text=True, timeout=60)
+    for args, message in [
+        (["--port", "99999"], "--port 99999: expected a port number in 0..65535"),
+        (["--host", "999.1.1.1"], "cannot listen on 999.1.1.1"),
+        (["--max-connections", "0"], "connections=0; expected an integer >= 1"),
+    ]:
+        done = subprocess.run(
+            [*SURVEY, "serve", str(dataset), "--db", str(tmp_path / "b.sqlite"), *args],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         assert done.returncode == 2 and len(done.stderr.splitlines()) == 1 and message in done.stderr, done.stderr
-    for db, message in [(tmp_path / "folder.sqlite", "is a folder"),
-                        (tmp_path / "missing" / "a.sqlite", "does not exist; create it first"),
-                        (schema, "not a metriclearn survey store")]:
+    for db, message in [
+        (tmp_path / "folder.sqlite", "is a folder"),
+        (tmp_path / "missing" / "a.sqlite", "does not exist; create it first"),
+        (schema, "not a metriclearn survey store"),
+    ]:
         assert message in serve_fails(dataset, "--db", db)
 
 
@@ -339,8 +385,9 @@ def test_a_read_only_database_is_refused_before_serving(dataset, tmp_path):
         server = Server(dataset, db)
         server.stop()
         subprocess.run(["mount", "-o", "remount,ro", str(folder)], check=True)
-        assert "cannot open it (unable to open database file); the file and its folder must be writable" in \
-            serve_fails(dataset, "--db", db)
+        assert "cannot open it (unable to open database file); the file and its folder must be writable" in serve_fails(
+            dataset, "--db", db
+        )
         assert "new.sqlite': cannot open or make it" in serve_fails(dataset, "--db", folder / "new.sqlite")
 
 
@@ -355,8 +402,12 @@ def test_a_full_disk_is_a_503_with_json_and_the_server_goes_on(dataset, tmp_path
                 with contextlib.suppress(OSError):
                     while True:
                         file.write(b"\0" * 4096)
-            body = {"participant_id": "p01", "token": session["token"], "attention": [],
-                    "answers": [entry(0, c, 0, order, position) for c in CRITERIA]}
+            body = {
+                "participant_id": "p01",
+                "token": session["token"],
+                "attention": [],
+                "answers": [entry(0, c, 0, order, position) for c in CRITERIA],
+            }
             status, reply = post(f"{server.url}/api/answers", body)
             assert status == 503 and "could not be stored" in reply["error"], (status, reply)
             filler.unlink()

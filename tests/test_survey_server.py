@@ -10,9 +10,10 @@ import urllib.error
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
-from survey_helpers import Server, dealt, entry, get, post, small_dataset, survey_command, wait_until
 
 from metriclearn.data import PreferenceDataset, load_dataset
+
+from survey_helpers import Server, dealt, entry, get, post, small_dataset, survey_command, wait_until
 
 CRITERIA = ("naturalness", "similarity", "closeness", "predictability")
 QUESTIONS = (0, 1, 18, 19)
@@ -44,7 +45,10 @@ def test_bad_posts_are_refused_with_a_message_and_the_server_stays_up(dataset, t
         refused = {
             "not JSON": (400, post(answers, None, raw=b"{not json")),
             "a list": (400, post(answers, [1, 2])),
-            "missing key": (400, post(answers, body([{k: v for k, v in entry(0, "closeness", 1).items() if k != "rt_ms"}]))),
+            "missing key": (
+                400,
+                post(answers, body([{k: v for k, v in entry(0, "closeness", 1).items() if k != "rt_ms"}])),
+            ),
             "bool position": (400, post(answers, body([{**entry(0, "closeness", 1), "position": True}]))),
             "unknown question": (422, post(answers, body([entry(99, "closeness", 1)]))),
             "unknown criterion": (422, post(answers, body([entry(0, "beauty", 1)]))),
@@ -53,8 +57,24 @@ def test_bad_posts_are_refused_with_a_message_and_the_server_stays_up(dataset, t
             "order not a permutation": (422, post(answers, body([entry(0, "closeness", 0, order=(0, 0, 1, 2))]))),
             "negative response time": (400, post(answers, body([{**entry(0, "closeness", 1), "rt_ms": -1}]))),
             "repeat within a post": (409, post(answers, body([entry(0, "closeness", 1), entry(0, "closeness", 2)]))),
-            "check without the start": (422, post(answers, body([], [{"check_index": 0, "question_id": 0, "position": 0,
-                                                                     "choice_order": [0, 1, 2, 3], "rt_ms": 5.0}]))),
+            "check without the start": (
+                422,
+                post(
+                    answers,
+                    body(
+                        [],
+                        [
+                            {
+                                "check_index": 0,
+                                "question_id": 0,
+                                "position": 0,
+                                "choice_order": [0, 1, 2, 3],
+                                "rt_ms": 5.0,
+                            }
+                        ],
+                    ),
+                ),
+            ),
             "wrong token": (403, post(answers, body([entry(0, "closeness", 1)], key="forged"))),
             "no session": (403, post(answers, body([entry(0, "closeness", 1)], participant="p99"))),
             "someone else's id": (409, post(f"{server.url}/api/session", {"participant_id": "p01", "token": None})),
@@ -69,7 +89,10 @@ def test_bad_posts_are_refused_with_a_message_and_the_server_stays_up(dataset, t
             assert isinstance(reply["error"], str) and len(reply["error"]) > 20, (name, reply)
         assert "'beauty' is not a criterion" in refused["unknown criterion"][1][1]["error"]
         assert "question 99 is not a question" in refused["unknown question"][1][1]["error"]
-        assert "answers[0].position: 4 is out of range; expected an integer in 0..3" in refused["position out of range"][1][1]["error"]
+        assert (
+            "answers[0].position: 4 is out of range; expected an integer in 0..3"
+            in refused["position out of range"][1][1]["error"]
+        )
         assert server.alive()
 
         # the display order is undone: position 0 of the order the server dealt is that order's first choice
@@ -91,7 +114,9 @@ def test_bad_posts_are_refused_with_a_message_and_the_server_stays_up(dataset, t
     code, _, stderr = export(tmp_path / "answers.sqlite", out)
     assert code == 0, stderr
     data = load_dataset(out)
-    assert data.responses[["participant_id", "question_id", "choice"]].drop_duplicates().values.tolist() == [["p01", 0, order[0]]]
+    assert data.responses[["participant_id", "question_id", "choice"]].drop_duplicates().values.tolist() == [
+        ["p01", 0, order[0]]
+    ]
     assert data.metadata["simulated"] is False and "ground_truth" not in data.metadata
     assert data.metadata["created"]["command"].startswith("metriclearn-survey export --db")
     code, _, stderr = export(tmp_path / "answers.sqlite", out)
@@ -112,8 +137,15 @@ def test_twenty_four_simultaneous_participants_lose_no_answer(dataset, tmp_path)
         for k, question_id in enumerate(QUESTIONS):
             order, question_position = dealt(session["plan"], question_id)
             position = (int(name[1:]) + k) % 4
-            status, reply = post(f"{server.url}/api/answers", {"participant_id": name, "token": tokens[name], "attention": [],
-                                                               "answers": page(question_id, position, order, question_position)})
+            status, reply = post(
+                f"{server.url}/api/answers",
+                {
+                    "participant_id": name,
+                    "token": tokens[name],
+                    "attention": [],
+                    "answers": page(question_id, position, order, question_position),
+                },
+            )
             assert status == 200, reply
             sent += [(name, question_id, c, order[position]) for c in CRITERIA]
         return sent
@@ -155,9 +187,15 @@ def test_a_server_killed_mid_survey_keeps_every_acknowledged_answer(dataset, tmp
                 if stop.is_set():
                     return
                 try:
-                    status, _ = post(f"{server.url}/api/answers", {"participant_id": name, "token": tokens[name], "attention": [],
-                                                                   "answers": [entry(question_id, criterion, k % 4, order,
-                                                                                     question_position)]})
+                    status, _ = post(
+                        f"{server.url}/api/answers",
+                        {
+                            "participant_id": name,
+                            "token": tokens[name],
+                            "attention": [],
+                            "answers": [entry(question_id, criterion, k % 4, order, question_position)],
+                        },
+                    )
                 except (OSError, urllib.error.URLError):
                     return  # the server is gone: this answer was never acknowledged
                 if status == 200:

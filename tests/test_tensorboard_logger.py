@@ -24,6 +24,8 @@ def test_one_event_per_call_with_every_scalar_prefix_and_step(tmp_path):
     assert [(e.step, e.value) for e in accumulator.Scalars("fit-train/kl")] == [(0, 2.5), (7, 1.25)]
     assert [e.value for e in accumulator.Scalars("fit-epoch")] == [0.0, 1.0]
     # one event per call: both tags of a call share its wall time
-    assert [e.wall_time for e in accumulator.Scalars("fit-epoch")] == [e.wall_time for e in accumulator.Scalars("fit-train/kl")]
+    assert [e.wall_time for e in accumulator.Scalars("fit-epoch")] == [
+        e.wall_time for e in accumulator.Scalars("fit-train/kl")
+    ]
     with pytest.raises(ValueError, match="high"):  # a value that is not a number is an error, not dropped
         logger.log_metrics({"train/kl": "high"}, step=9)

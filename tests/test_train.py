@@ -19,17 +19,25 @@ from hydra.errors import MissingConfigException
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 from tensorboard.plugins.hparams import plugin_data_pb2
 
-from checks import job_folder
-from metriclearn.learning.checkpoint import load_metric
-from metriclearn.data import PreferenceDataset, load_dataset
-from metriclearn.learning.lightning import PreferenceDataModule
-from metriclearn.errors import MetricLearnError
-from metriclearn.learning.lightning.learner import MetricLearner
-from metriclearn.model.objective import kl_divergence
 from metriclearn.cli.run_config import MAX_SEED
-from metriclearn.learning.run_directory import LOCK_FILE, claim, file_sha256, write_atomic
 from metriclearn.cli.tensorboard_summary import RUN_CHOICES
-from metriclearn.cli.train import CONFIG_PACKAGE, DATASETS_PACKAGE, RunDirectoryCallback, command_line_errors, _instantiate, run
+from metriclearn.cli.train import (
+    CONFIG_PACKAGE,
+    DATASETS_PACKAGE,
+    RunDirectoryCallback,
+    _instantiate,
+    command_line_errors,
+    run,
+)
+from metriclearn.data import PreferenceDataset, load_dataset
+from metriclearn.errors import MetricLearnError
+from metriclearn.learning.checkpoint import load_metric
+from metriclearn.learning.lightning import PreferenceDataModule
+from metriclearn.learning.lightning.learner import MetricLearner
+from metriclearn.learning.run_directory import LOCK_FILE, claim, file_sha256, write_atomic
+from metriclearn.model.objective import kl_divergence
+
+from checks import job_folder
 
 REPO = Path(__file__).resolve().parents[1]
 GROUPS = {
@@ -68,7 +76,13 @@ def test_configs_and_datasets_are_the_top_level_folders_and_every_group_option_c
                 assert (cfg.logger or {}).get("default_hp_metric", False) is False
                 assert bool(cfg.logger) == (option == "tensorboard")
     cfg = _compose()
-    assert (cfg.criterion, cfg.task, cfg.seed, cfg.metric.family, cfg.dataset.robot) == ("naturalness", "contraction", 0, "full", "planar3")
+    assert (cfg.criterion, cfg.task, cfg.seed, cfg.metric.family, cfg.dataset.robot) == (
+        "naturalness",
+        "contraction",
+        0,
+        "full",
+        "planar3",
+    )
     assert cfg.trainer.accelerator == "cpu" and cfg.trainer.deterministic is True and cfg.threads == 1
     launcher = _compose("hydra/launcher=joblib", return_hydra_config=True).hydra
     assert launcher.launcher._target_.endswith("JoblibLauncher")
@@ -76,32 +90,71 @@ def test_configs_and_datasets_are_the_top_level_folders_and_every_group_option_c
 
 
 def test_model_and_data_groups_take_the_documented_keys(tmp_path):
-    cfg = _compose("metric=full", "metric.normalization=free", "metric.options.lkj_eta=2.0", "criterion=closeness",
-                   "task=expansion", "optimizer.name=adam", "optimizer.lr=0.05", "optimizer.max_iter=7", "seed=3",
-                   "folds=6", "fold=1", "dataset=jaco7_sim")
-    learner = _instantiate(cfg.model, dof=7, continuous=[True] * 7, joint_names=[f"j{i}" for i in range(7)], robot="jaco7")
+    cfg = _compose(
+        "metric=full",
+        "metric.normalization=free",
+        "metric.options.lkj_eta=2.0",
+        "criterion=closeness",
+        "task=expansion",
+        "optimizer.name=adam",
+        "optimizer.lr=0.05",
+        "optimizer.max_iter=7",
+        "seed=3",
+        "folds=6",
+        "fold=1",
+        "dataset=jaco7_sim",
+    )
+    learner = _instantiate(
+        cfg.model, dof=7, continuous=[True] * 7, joint_names=[f"j{i}" for i in range(7)], robot="jaco7"
+    )
     assert isinstance(learner, MetricLearner)
     assert dict(learner.hparams) == {
-        "metric": "full", "dof": 7, "continuous": [True] * 7, "normalization": "free", "metric_options": {"lkj_eta": 2.0},
-        "optimizer": "adam", "lr": 0.05, "max_iter": 7, "tolerance_grad": 1e-9, "tolerance_change": 1e-10, "history_size": 20,
+        "metric": "full",
+        "dof": 7,
+        "continuous": [True] * 7,
+        "normalization": "free",
+        "metric_options": {"lkj_eta": 2.0},
+        "optimizer": "adam",
+        "lr": 0.05,
+        "max_iter": 7,
+        "tolerance_grad": 1e-9,
+        "tolerance_change": 1e-10,
+        "history_size": 20,
         "gradient_tolerance": 1e-2,
-        "joint_names": [f"j{i}" for i in range(7)], "robot": "jaco7", "criterion": "closeness", "task": "expansion"}
+        "joint_names": [f"j{i}" for i in range(7)],
+        "robot": "jaco7",
+        "criterion": "closeness",
+        "task": "expansion",
+    }
     datamodule = _instantiate(cfg.data)
     assert isinstance(datamodule, PreferenceDataModule) and datamodule.robot_name == "jaco7"
-    assert dict(datamodule.hparams) == {"path": str(REPO / "datasets" / "jaco7_sim"), "criterion": "closeness", "task": "expansion",
-                                        "val_fraction": 0.0, "folds": 6, "fold": 1, "seed": 3}
-    with pytest.raises(MetricLearnError, match="unknown optimizer 'sgd'"):  # the target's own error, not Hydra's wrapper
+    assert dict(datamodule.hparams) == {
+        "path": str(REPO / "datasets" / "jaco7_sim"),
+        "criterion": "closeness",
+        "task": "expansion",
+        "val_fraction": 0.0,
+        "folds": 6,
+        "fold": 1,
+        "seed": 3,
+    }
+    with pytest.raises(
+        MetricLearnError, match="unknown optimizer 'sgd'"
+    ):  # the target's own error, not Hydra's wrapper
         _instantiate(_compose("optimizer.name=sgd").model)
 
 
 def test_unknown_choices_list_the_options(planar3_dataset, tmp_path):
-    with pytest.raises(MissingConfigException, match=r"(?s)metric/cholesky.*Available options in 'metric'.*diagonal.*euclidean.*full"):
+    with pytest.raises(
+        MissingConfigException, match=r"(?s)metric/cholesky.*Available options in 'metric'.*diagonal.*euclidean.*full"
+    ):
         _compose("metric=cholesky")
     with pytest.raises(MetricLearnError, match=r"unknown criterion 'beauty'.*\['naturalness', 'closeness'\]"):
         _run(planar3_dataset, tmp_path, "criterion=beauty")
     with pytest.raises(MetricLearnError, match=r"unknown task 'sideways'.*\['contraction', 'expansion'\]"):
         _run(planar3_dataset, tmp_path, "task=sideways")
-    with pytest.raises(MetricLearnError, match=r"unknown metric family 'cholesky'.*\['diagonal', 'euclidean', 'full'\]"):
+    with pytest.raises(
+        MetricLearnError, match=r"unknown metric family 'cholesky'.*\['diagonal', 'euclidean', 'full'\]"
+    ):
         _run(planar3_dataset, tmp_path, "metric.family=cholesky")
     with pytest.raises(MetricLearnError, match=r"dataset.robot='jaco7'.*says robot 'planar3'"):
         _run(planar3_dataset, tmp_path, "dataset=jaco7_sim")
@@ -114,7 +167,12 @@ def test_a_run_writes_metrics_checkpoint_and_tensorboard(planar3_dataset, tmp_pa
     assert "KL Euclidean" in capsys.readouterr().out
     on_disk = json.loads((tmp_path / "metrics.json").read_text())
     assert on_disk == record
-    assert (record["robot"], record["criterion"], record["task"], record["metric"]) == ("planar3", "naturalness", "contraction", "full")
+    assert (record["robot"], record["criterion"], record["task"], record["metric"]) == (
+        "planar3",
+        "naturalness",
+        "contraction",
+        "full",
+    )
     assert (record["n_questions"], record["n_train"], record["n_val"]) == (18, 14, 4) and record["converged"]
     assert record["overrides"][-1] == "val_fraction=0.25"
     # the checkpoint is the one metrics.json records; the fit ended at a stationary point of well-identified data
@@ -126,7 +184,9 @@ def test_a_run_writes_metrics_checkpoint_and_tensorboard(planar3_dataset, tmp_pa
     train_ids = [q for q in range(18) if q not in _val_ids(record, planar3_dataset)]
     batch = PreferenceDataset(load_dataset(planar3_dataset), "naturalness", "contraction", train_ids).batch()
     matrix = torch.tensor(record["matrix"], dtype=torch.float64)
-    assert kl_divergence(matrix, batch, continuous=[True, False, False]).sum().item() == pytest.approx(record["kl_learned"], rel=1e-12)
+    assert kl_divergence(matrix, batch, continuous=[True, False, False]).sum().item() == pytest.approx(
+        record["kl_learned"], rel=1e-12
+    )
     assert record["kl_learned"] < record["kl_euclidean"]
     assert record["costs"] == torch.diagonal(matrix).tolist()
 
@@ -138,9 +198,23 @@ def test_a_run_writes_metrics_checkpoint_and_tensorboard(planar3_dataset, tmp_pa
     ea = EventAccumulator(events[0], size_guidance={"images": 0, "scalars": 0})
     ea.Reload()
     scalars = set(ea.Tags()["scalars"])
-    assert {"train/kl", "train/kl_mean", "train/kl_euclidean", "train/loss", "train/max_abs_grad", "val/kl", "val/kl_euclidean",
-            "metric/condition_number", "metric/eigenvalue_0", "metric/eigenvalue_2", "epoch",
-            "hp/train_kl", "hp/val_kl", "hp/train_kl_euclidean", "hp/converged"} <= scalars
+    assert {
+        "train/kl",
+        "train/kl_mean",
+        "train/kl_euclidean",
+        "train/loss",
+        "train/max_abs_grad",
+        "val/kl",
+        "val/kl_euclidean",
+        "metric/condition_number",
+        "metric/eigenvalue_0",
+        "metric/eigenvalue_2",
+        "epoch",
+        "hp/train_kl",
+        "hp/val_kl",
+        "hp/train_kl_euclidean",
+        "hp/converged",
+    } <= scalars
 
     # every L-BFGS iteration once, from the initial (Euclidean) metric at step 0 down to the optimum
     iterations, epochs = record["iterations"], record["epochs"]
@@ -157,15 +231,21 @@ def test_a_run_writes_metrics_checkpoint_and_tensorboard(planar3_dataset, tmp_pa
     assert epoch[0] == 0 and epoch[-1] == epochs - 1 and set(epoch) == set(range(epochs)) and epoch == sorted(epoch)
     # validation once per epoch, at the iteration each epoch ended on
     val = ea.Scalars("val/kl")
-    assert len(val) == epochs and val[-1].step == iterations and val[-1].value == pytest.approx(record["val_kl_learned"], rel=1e-6)
+    assert (
+        len(val) == epochs
+        and val[-1].step == iterations
+        and val[-1].value == pytest.approx(record["val_kl_learned"], rel=1e-6)
+    )
 
     image = ea.Images("metric/heatmap")[-1]
     assert image.encoded_image_string.startswith(b"\x89PNG") and image.width > 100 and image.step == iterations
-    experiment = plugin_data_pb2.HParamsPluginData.FromString(ea.PluginTagToContent("hparams")["_hparams_/experiment"]).experiment
+    experiment = plugin_data_pb2.HParamsPluginData.FromString(
+        ea.PluginTagToContent("hparams")["_hparams_/experiment"]
+    ).experiment
     assert "hp/train_kl" in {m.name.tag for m in experiment.metric_infos}
     names = [h.name for h in experiment.hparam_infos]
     assert names[: len(RUN_CHOICES)] == list(RUN_CHOICES) == ["robot", "criterion", "task", "metric", "normalization"]
-    assert {"optimizer", "lr", "max_iter", "tolerance_grad", "history_size"} <= set(names[len(RUN_CHOICES):])
+    assert {"optimizer", "lr", "max_iter", "tolerance_grad", "history_size"} <= set(names[len(RUN_CHOICES) :])
 
 
 def _val_ids(record, dataset) -> list[int]:
@@ -187,35 +267,46 @@ def test_same_config_and_seed_give_the_same_metric_bit_for_bit(planar3_dataset, 
 
 # ----------------------------------------------------------------- config values, CLI errors, run folders
 
-@pytest.mark.parametrize("override, message", [
-    ("seed=-1", r"seed=-1; expected an integer in 0\.\.4294967295 \(the seeds Lightning's seed_everything accepts\)"),
-    ("seed=4294967296", r"seed=4294967296; expected an integer in 0\.\.4294967295"),
-    ("seed=abc", r"seed='abc'; expected an integer in 0\.\.4294967295"),
-    ("seed=1.5", r"seed=1\.5; expected an integer"),
-    ("seed=true", r"seed=True; expected an integer"),
-    ("optimizer.lr=-0.5", r"optimizer\.lr=-0\.5; expected a finite number > 0"),
-    ("optimizer.lr=0", r"optimizer\.lr=0; expected a finite number > 0"),
-    ("optimizer.lr=nan", r"optimizer\.lr=nan; expected a finite number > 0"),
-    ("threads=0", r"threads=0; expected an integer >= 1 \(torch threads\), or null"),
-    ("threads=-2", r"threads=-2; expected an integer >= 1"),
-    ("optimizer.max_iter=0", r"optimizer\.max_iter=0; expected an integer >= 1"),
-    ("optimizer.tolerance_grad=-1e-9", r"optimizer\.tolerance_grad=-1e-09; expected a finite number >= 0"),
-    ("optimizer.tolerance_change=inf", r"optimizer\.tolerance_change=inf; expected a finite number >= 0"),
-    ("optimizer.history_size=0", r"optimizer\.history_size=0; expected an integer >= 1"),
-    ("optimizer.gradient_tolerance=0", r"optimizer\.gradient_tolerance=0; expected a finite number > 0"),
-    ("val_fraction=1.0", r"val_fraction=1\.0; expected a number in \[0, 1\)"),
-    ("folds=1", r"folds=1; expected an integer >= 2, or null"),
-    ("fold=-1", r"fold=-1; expected an integer in 0\.\.folds-1, or null"),
-    ("trainer.max_epochs=0", r"trainer\.max_epochs=0; expected an integer >= 1, or -1 for no limit"),
-    ("overwrite=maybe", r"overwrite='maybe'; expected true or false"),
-])
-def test_bad_config_values_name_the_key_and_its_range_before_anything_is_written(override, message, planar3_dataset, tmp_path):
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        (
+            "seed=-1",
+            r"seed=-1; expected an integer in 0\.\.4294967295 \(the seeds Lightning's seed_everything accepts\)",
+        ),
+        ("seed=4294967296", r"seed=4294967296; expected an integer in 0\.\.4294967295"),
+        ("seed=abc", r"seed='abc'; expected an integer in 0\.\.4294967295"),
+        ("seed=1.5", r"seed=1\.5; expected an integer"),
+        ("seed=true", r"seed=True; expected an integer"),
+        ("optimizer.lr=-0.5", r"optimizer\.lr=-0\.5; expected a finite number > 0"),
+        ("optimizer.lr=0", r"optimizer\.lr=0; expected a finite number > 0"),
+        ("optimizer.lr=nan", r"optimizer\.lr=nan; expected a finite number > 0"),
+        ("threads=0", r"threads=0; expected an integer >= 1 \(torch threads\), or null"),
+        ("threads=-2", r"threads=-2; expected an integer >= 1"),
+        ("optimizer.max_iter=0", r"optimizer\.max_iter=0; expected an integer >= 1"),
+        ("optimizer.tolerance_grad=-1e-9", r"optimizer\.tolerance_grad=-1e-09; expected a finite number >= 0"),
+        ("optimizer.tolerance_change=inf", r"optimizer\.tolerance_change=inf; expected a finite number >= 0"),
+        ("optimizer.history_size=0", r"optimizer\.history_size=0; expected an integer >= 1"),
+        ("optimizer.gradient_tolerance=0", r"optimizer\.gradient_tolerance=0; expected a finite number > 0"),
+        ("val_fraction=1.0", r"val_fraction=1\.0; expected a number in \[0, 1\)"),
+        ("folds=1", r"folds=1; expected an integer >= 2, or null"),
+        ("fold=-1", r"fold=-1; expected an integer in 0\.\.folds-1, or null"),
+        ("trainer.max_epochs=0", r"trainer\.max_epochs=0; expected an integer >= 1, or -1 for no limit"),
+        ("overwrite=maybe", r"overwrite='maybe'; expected true or false"),
+    ],
+)
+def test_bad_config_values_name_the_key_and_its_range_before_anything_is_written(
+    override, message, planar3_dataset, tmp_path
+):
     with pytest.raises(MetricLearnError, match=f"^{message}"):
         _run(planar3_dataset, tmp_path / "run", override)
     assert not (tmp_path / "run").exists()
 
 
-@pytest.mark.filterwarnings("ignore:It is recommended to use `self.log:UserWarning")  # DDP's hint for multi-device logging
+@pytest.mark.filterwarnings(
+    "ignore:It is recommended to use `self.log:UserWarning"
+)  # DDP's hint for multi-device logging
 def test_trainer_accelerator_devices_and_strategy_reach_lightnings_trainer(planar3_dataset, tmp_path, monkeypatch):
     import lightning
     import torch.distributed
@@ -231,24 +322,47 @@ def test_trainer_accelerator_devices_and_strategy_reach_lightnings_trainer(plana
     environment = dict(os.environ)  # DDP sets MASTER_PORT, LOCAL_RANK, OMP_NUM_THREADS, ... in this process
     try:
         single = _run(planar3_dataset, tmp_path / "auto", "logger=none")
-        ddp = _run(planar3_dataset, tmp_path / "ddp", "logger=none", "trainer.strategy=ddp", "trainer.accelerator=cpu",
-                   "trainer.devices=1")
+        ddp = _run(
+            planar3_dataset,
+            tmp_path / "ddp",
+            "logger=none",
+            "trainer.strategy=ddp",
+            "trainer.accelerator=cpu",
+            "trainer.devices=1",
+        )
     finally:
         if torch.distributed.is_initialized():  # a DDP fit leaves its (one-process) group behind
             torch.distributed.destroy_process_group()
         os.environ.clear()
         os.environ.update(environment)
     assert built == [("CPUAccelerator", 1, "SingleDeviceStrategy"), ("CPUAccelerator", 1, "DDPStrategy")]
-    assert ddp["converged"] and ddp["kl_learned"] == pytest.approx(single["kl_learned"], rel=1e-9)  # DDP over one process
+    assert ddp["converged"] and ddp["kl_learned"] == pytest.approx(
+        single["kl_learned"], rel=1e-9
+    )  # DDP over one process
 
 
-@pytest.mark.parametrize("override, message", [
-    ("trainer.accelerator=nonsense", r"trainer\.accelerator='nonsense'; expected values lightning\.Trainer accepts on this "
-                                     r"machine \(You selected an invalid accelerator name: .*Available names are: .*cpu"),
-    ("trainer.strategy=nonsense", r"trainer\.strategy='nonsense'; expected values lightning\.Trainer accepts .*ddp"),
-    ("trainer.devices=0", r"trainer\.accelerator='cpu', trainer\.devices=0; expected values lightning\.Trainer accepts"),
-    ("+trainer.no_such_option=1", r"trainer\.no_such_option=1; expected .*unexpected keyword argument 'no_such_option'"),
-])
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        (
+            "trainer.accelerator=nonsense",
+            r"trainer\.accelerator='nonsense'; expected values lightning\.Trainer accepts on this "
+            r"machine \(You selected an invalid accelerator name: .*Available names are: .*cpu",
+        ),
+        (
+            "trainer.strategy=nonsense",
+            r"trainer\.strategy='nonsense'; expected values lightning\.Trainer accepts .*ddp",
+        ),
+        (
+            "trainer.devices=0",
+            r"trainer\.accelerator='cpu', trainer\.devices=0; expected values lightning\.Trainer accepts",
+        ),
+        (
+            "+trainer.no_such_option=1",
+            r"trainer\.no_such_option=1; expected .*unexpected keyword argument 'no_such_option'",
+        ),
+    ],
+)
 def test_a_trainer_value_lightning_refuses_names_the_key(override, message, planar3_dataset, tmp_path):
     with pytest.raises(MetricLearnError, match=f"^{message}"):
         _run(planar3_dataset, tmp_path, override)
@@ -268,25 +382,51 @@ def _command() -> list[str]:
 
 def test_command_line_errors_are_their_message_alone_on_one_line_with_exit_code_2(planar3_dataset, tmp_path, capsys):
     env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
-    result = subprocess.run([*_command(), "seed=-1", f"hydra.run.dir={tmp_path / 'run'}"],
-                            cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
-    assert (result.returncode, result.stderr) == (2, "seed=-1; expected an integer in 0..4294967295 "
-                                                     "(the seeds Lightning's seed_everything accepts)\n")
+    result = subprocess.run(
+        [*_command(), "seed=-1", f"hydra.run.dir={tmp_path / 'run'}"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert (result.returncode, result.stderr) == (
+        2,
+        "seed=-1; expected an integer in 0..4294967295 (the seeds Lightning's seed_everything accepts)\n",
+    )
     assert not (tmp_path / "run").exists()  # refused before Hydra made the folder
     # a sweep's bad job, refused by the dataset after its folder was claimed: the same one line; the job before it ran
     sweep = tmp_path / "sweep"
-    result = subprocess.run([*_command(), "-m", "criterion=closeness,beauty", f"dataset.path={planar3_dataset}", "logger=none",
-                             "trainer.enable_progress_bar=false", f"hydra.sweep.dir={sweep}"],
-                            cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [
+            *_command(),
+            "-m",
+            "criterion=closeness,beauty",
+            f"dataset.path={planar3_dataset}",
+            "logger=none",
+            "trainer.enable_progress_bar=false",
+            f"hydra.sweep.dir={sweep}",
+        ],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
     assert result.stderr.startswith("unknown criterion 'beauty'") and "naturalness" in result.stderr
-    assert (job_folder(sweep, 0) / "metrics.json").exists() and sorted(os.listdir(job_folder(sweep, 1))) == [".hydra", "train.log"]
+    assert (job_folder(sweep, 0) / "metrics.json").exists() and sorted(os.listdir(job_folder(sweep, 1))) == [
+        ".hydra",
+        "train.log",
+    ]
     # a second sweep into that folder is refused before its first job (the callback Hydra calls first)
     cfg = _compose(f"hydra.sweep.dir={sweep}", return_hydra_config=True)
     with pytest.raises(SystemExit, match="2"):
         RunDirectoryCallback().on_multirun_start(config=cfg)
-    assert capsys.readouterr().err == (f"sweep directory '{sweep}' already holds 1 run(s) (e.g. '{job_folder(sweep, 0)}'); "
-                                       "pass overwrite=true to replace them, or choose another hydra.sweep.dir\n")
+    assert capsys.readouterr().err == (
+        f"sweep directory '{sweep}' already holds 1 run(s) (e.g. '{job_folder(sweep, 0)}'); "
+        "pass overwrite=true to replace them, or choose another hydra.sweep.dir\n"
+    )
     cfg.overwrite = True
     RunDirectoryCallback().on_multirun_start(config=cfg)
 
@@ -302,8 +442,11 @@ def test_hydra_full_error_keeps_the_traceback(monkeypatch, capsys):
 
 def test_a_folder_that_holds_a_run_is_refused_unless_overwrite(planar3_dataset, tmp_path):
     first = _run(planar3_dataset, tmp_path, "logger=none")
-    with pytest.raises(MetricLearnError, match=rf"^run directory '{re.escape(str(tmp_path))}' already holds a run "
-                                               r"\(metrics.json, metric.ckpt\); pass overwrite=true to replace it"):
+    with pytest.raises(
+        MetricLearnError,
+        match=rf"^run directory '{re.escape(str(tmp_path))}' already holds a run "
+        r"\(metrics.json, metric.ckpt\); pass overwrite=true to replace it",
+    ):
         _run(planar3_dataset, tmp_path, "logger=none", "seed=3")
     assert json.loads((tmp_path / "metrics.json").read_text()) == first
     assert file_sha256(tmp_path / "metric.ckpt") == first["checkpoint_sha256"]
@@ -336,27 +479,49 @@ def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path):
 def test_docs_list_every_metrics_json_key(planar3_dataset, tmp_path):
     record = _run(planar3_dataset, tmp_path, "logger=none")
     table = (REPO / "docs" / "training.md").read_text().split("### metrics.json", 1)[1].split("###", 1)[0]
-    documented = {key for line in table.splitlines() if line.startswith("| `")
-                  for key in re.findall(r"`([a-z_0-9]+)`", line.split(" | ")[0])}
+    documented = {
+        key
+        for line in table.splitlines()
+        if line.startswith("| `")
+        for key in re.findall(r"`([a-z_0-9]+)`", line.split(" | ")[0])
+    }
     assert documented == set(record)
 
 
-@pytest.mark.parametrize("command, overrides, message", [
-    ("metriclearn-train", ["metric=nosuch"],
-     "metric=nosuch: group 'metric' has no choice 'nosuch'; expected one of diagonal, euclidean, full"),
-    ("metriclearn-train", ["-m", "criterion=naturalness", "metric=full,cholesky"],
-     "metric=cholesky: group 'metric' has no choice 'cholesky'; expected one of diagonal, euclidean, full"),
-    ("metriclearn-train", ["nosuchkey=1"], "nosuchkey=1: Could not override 'nosuchkey'"),
-    ("metriclearn-train", ["criterion=["], "cannot parse the overrides 'criterion=['"),
-    ("metriclearn-evaluate", ["evaluation=nosuch"],
-     "evaluation=nosuch: group 'evaluation' has no choice 'nosuch'; expected one of bootstrap, cv, recovery"),
-    ("metriclearn-evaluate", ["hydra/launcher=nosuch"], "group 'hydra/launcher' has no choice 'nosuch'"),
-])
+@pytest.mark.parametrize(
+    "command, overrides, message",
+    [
+        (
+            "metriclearn-train",
+            ["metric=nosuch"],
+            "metric=nosuch: group 'metric' has no choice 'nosuch'; expected one of diagonal, euclidean, full",
+        ),
+        (
+            "metriclearn-train",
+            ["-m", "criterion=naturalness", "metric=full,cholesky"],
+            "metric=cholesky: group 'metric' has no choice 'cholesky'; expected one of diagonal, euclidean, full",
+        ),
+        ("metriclearn-train", ["nosuchkey=1"], "nosuchkey=1: Could not override 'nosuchkey'"),
+        ("metriclearn-train", ["criterion=["], "cannot parse the overrides 'criterion=['"),
+        (
+            "metriclearn-evaluate",
+            ["evaluation=nosuch"],
+            "evaluation=nosuch: group 'evaluation' has no choice 'nosuch'; expected one of bootstrap, cv, recovery",
+        ),
+        ("metriclearn-evaluate", ["hydra/launcher=nosuch"], "group 'hydra/launcher' has no choice 'nosuch'"),
+    ],
+)
 def test_a_wrong_override_is_one_line_and_exit_2(tmp_path, command, overrides, message):
     script = shutil.which(command)
     args = [script] if script else [sys.executable, "-m", command.replace("metriclearn-", "metriclearn.")]
-    result = subprocess.run([*args, *overrides], capture_output=True, text=True, timeout=120, cwd=tmp_path,
-                            env={k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"})
+    result = subprocess.run(
+        [*args, *overrides],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+        env={k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"},
+    )
     assert result.returncode == 2 and result.stderr.strip().splitlines() == [result.stderr.strip()], result.stderr
     assert message in result.stderr, result.stderr
     assert not (tmp_path / "outputs").exists() and not (tmp_path / "multirun").exists()
@@ -365,6 +530,12 @@ def test_a_wrong_override_is_one_line_and_exit_2(tmp_path, command, overrides, m
 def test_a_run_directory_that_cannot_be_made_is_one_line_and_exit_2(tmp_path):
     script = shutil.which("metriclearn-train")
     args = [script] if script else [sys.executable, "-m", "metriclearn.cli.train"]
-    result = subprocess.run([*args, "hydra.run.dir=/proc/x", "trainer.enable_progress_bar=false"], capture_output=True,
-                            text=True, timeout=120, cwd=tmp_path, env={k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"})
+    result = subprocess.run(
+        [*args, "hydra.run.dir=/proc/x", "trainer.enable_progress_bar=false"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+        env={k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"},
+    )
     assert result.returncode == 2 and len(result.stderr.splitlines()) == 1 and "/proc/x" in result.stderr, result.stderr

@@ -31,13 +31,20 @@ does not import it.
 [['euclidean', 'contraction'], ['cheap_shoulder:10', 'contraction'], ['euclidean', 'expansion'], ['cheap_shoulder:10', 'expansion']]
 """
 
-from metriclearn.analysis.paper_claims import CLAIMS, judge_claims
 from metriclearn.analysis.draws import TASKS, TaskDraw, draw_task
 from metriclearn.analysis.effects import EffectSettings, measure_effects, quantity_names, summarize
-from metriclearn.analysis.families import (FAMILIES, JOINT_ROLES, NamedMetric, family_names, from_checkpoint,
-                                           from_matrix, named_metric)
-from metriclearn.analysis.t_intervals import mean_interval
+from metriclearn.analysis.families import (
+    FAMILIES,
+    JOINT_ROLES,
+    NamedMetric,
+    family_names,
+    from_checkpoint,
+    from_matrix,
+    named_metric,
+)
+from metriclearn.analysis.paper_claims import CLAIMS, judge_claims
 from metriclearn.analysis.start_dependence import REGIONS, StartDependence, start_dependence
+from metriclearn.analysis.t_intervals import mean_interval
 
 __all__ = [
     "CLAIMS",

@@ -49,8 +49,9 @@ class TaskDraw:
     collapse_starts: torch.Tensor
 
 
-def _accepted(robot: Robot, n: int, what: str,
-              candidates: Callable[[], tuple[torch.Tensor, ...]]) -> tuple[torch.Tensor, ...]:
+def _accepted(
+    robot: Robot, n: int, what: str, candidates: Callable[[], tuple[torch.Tensor, ...]]
+) -> tuple[torch.Tensor, ...]:
     """The first n accepted rows of the batches `candidates()` returns as (tensors..., accepted mask)."""
     kept: list[tuple[torch.Tensor, ...]] = []
     count = 0
@@ -65,6 +66,7 @@ def _accepted(robot: Robot, n: int, what: str,
 
 def draw_pairs(robot: Robot, task: str, n: int, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
     """n starts (n, d) and targets (n, w) that make `task` problems."""
+
     def candidates() -> tuple[torch.Tensor, ...]:
         start, goal = robot.sample(BATCH, generator), robot.sample(BATCH, generator)
         target = robot.end_effector(goal)
@@ -75,6 +77,7 @@ def draw_pairs(robot: Robot, task: str, n: int, generator: torch.Generator) -> t
 
 def draw_starts_for(robot: Robot, task: str, target: torch.Tensor, n: int, generator: torch.Generator) -> torch.Tensor:
     """n starts (n, d) that make `task` problems with the one target (w,)."""
+
     def candidates() -> tuple[torch.Tensor, ...]:
         start = robot.sample(BATCH, generator)
         return start, valid_pose(robot, start) & fits_task(robot, task, start, target.expand(BATCH, -1))
@@ -91,14 +94,16 @@ def _within_limits(robot: Robot, q: torch.Tensor) -> torch.Tensor:
     return torch.where(robot.continuous, q, reflected)
 
 
-def draw_task(robot: Robot, task: str, n_starts: int, n_targets: int, perturbation: float,
-              generator: torch.Generator) -> TaskDraw:
+def draw_task(
+    robot: Robot, task: str, n_starts: int, n_targets: int, perturbation: float, generator: torch.Generator
+) -> TaskDraw:
     """One draw for `task`: n_starts problems (and their perturbed starts), n_targets collapse targets of n_starts starts each."""
     if task not in TASKS:
         raise MetricLearnError(f"task {task!r}; expected one of {TASKS}")
     if n_starts < 1 or not 1 <= n_targets <= n_starts:
-        raise MetricLearnError(f"n_starts={n_starts}, n_targets={n_targets}; expected n_starts >= 1 and "
-                               "1 <= n_targets <= n_starts")
+        raise MetricLearnError(
+            f"n_starts={n_starts}, n_targets={n_targets}; expected n_starts >= 1 and 1 <= n_targets <= n_starts"
+        )
     starts, targets = draw_pairs(robot, task, n_starts, generator)
     direction = torch.randn(starts.shape, generator=generator, dtype=torch.float64)
     perturbed = _within_limits(robot, starts + perturbation * direction / direction.norm(dim=-1, keepdim=True))

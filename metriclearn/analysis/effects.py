@@ -50,9 +50,16 @@ from tqdm.auto import tqdm
 
 from metriclearn.analysis.draws import TASKS, TaskDraw, draw_task
 from metriclearn.analysis.families import NamedMetric, named_metric
+from metriclearn.analysis.measures import (
+    branch_changed,
+    displacement,
+    distinct_count,
+    joint_distance,
+    jumped,
+    near_tie,
+    workspace_distance,
+)
 from metriclearn.analysis.t_intervals import mean_interval
-from metriclearn.analysis.measures import (branch_changed, displacement, distinct_count, joint_distance, jumped,
-                                           near_tie, workspace_distance)
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.errors import MetricLearnError
 from metriclearn.projection import Projection, project
@@ -94,8 +101,10 @@ class EffectSettings:
     def check(self) -> None:
         """MetricLearnError naming the first setting out of range."""
         if self.n_starts < 1 or not 1 <= self.n_targets <= self.n_starts:
-            raise MetricLearnError(f"n_starts={self.n_starts}, n_targets={self.n_targets}; expected n_starts >= 1 and "
-                                   "1 <= n_targets <= n_starts")
+            raise MetricLearnError(
+                f"n_starts={self.n_starts}, n_targets={self.n_targets}; expected n_starts >= 1 and "
+                "1 <= n_targets <= n_starts"
+            )
         if self.draws < 2:
             raise MetricLearnError(f"draws={self.draws}; expected at least 2 (the intervals need them)")
         for name in ("tie_tolerance", "perturbation", "jump_threshold", "distinct_tolerance"):
@@ -117,9 +126,20 @@ def draw_seeds(seed: int, draws: int) -> list[int]:
 def quantity_names(robot: Robot) -> list[str]:
     """The measured quantities, in table order (see the module docstring)."""
     joints = list(robot.joint_names)
-    return ([f"displacement_{j}" for j in joints] + [f"euclidean_displacement_{j}" for j in joints]
-            + ["joint_distance_to_euclidean", "workspace_distance_to_euclidean", "branch_change_share",
-               "euclidean_branch_change_share", "near_tie_share", "jump_share", "distinct_per_start", "feasible_share"])
+    return (
+        [f"displacement_{j}" for j in joints]
+        + [f"euclidean_displacement_{j}" for j in joints]
+        + [
+            "joint_distance_to_euclidean",
+            "workspace_distance_to_euclidean",
+            "branch_change_share",
+            "euclidean_branch_change_share",
+            "near_tie_share",
+            "jump_share",
+            "distinct_per_start",
+            "feasible_share",
+        ]
+    )
 
 
 @dataclass(frozen=True)
@@ -136,13 +156,16 @@ def _solve(robot: Robot, metric: torch.Tensor, draw: TaskDraw, settings: EffectS
     t = draw.collapse_targets.shape[0]
     starts = torch.cat([draw.starts, draw.perturbed, draw.collapse_starts.reshape(-1, d)])
     targets = torch.cat([draw.targets, draw.targets, draw.collapse_targets.repeat_interleave(n, 0)])
-    result = project(robot, metric, starts, EndEffectorPosition(targets), threads=settings.threads, **settings.projection)
+    result = project(
+        robot, metric, starts, EndEffectorPosition(targets), threads=settings.threads, **settings.projection
+    )
     first = Projection(**{k: v[:n] for k, v in result.__dict__.items()})
-    return _Solved(first, result.q[n:2 * n], result.q[2 * n:].reshape(t, n, d))
+    return _Solved(first, result.q[n : 2 * n], result.q[2 * n :].reshape(t, n, d))
 
 
-def _quantities(robot: Robot, draw: TaskDraw, solved: _Solved, euclidean: _Solved,
-                settings: EffectSettings) -> dict[str, float]:
+def _quantities(
+    robot: Robot, draw: TaskDraw, solved: _Solved, euclidean: _Solved, settings: EffectSettings
+) -> dict[str, float]:
     q, q_e = solved.result.q, euclidean.result.q
     values = {}
     for prefix, answer in (("", q), ("euclidean_", q_e)):
@@ -155,14 +178,16 @@ def _quantities(robot: Robot, draw: TaskDraw, solved: _Solved, euclidean: _Solve
     values["near_tie_share"] = near_tie(solved.result, settings.tie_tolerance).double().mean().item()
     values["jump_share"] = jumped(robot, q, solved.perturbed_q, settings.jump_threshold).double().mean().item()
     n = draw.starts.shape[0]
-    values["distinct_per_start"] = float(np.mean([distinct_count(robot, c, settings.distinct_tolerance) / n
-                                                  for c in solved.collapse_q]))
+    values["distinct_per_start"] = float(
+        np.mean([distinct_count(robot, c, settings.distinct_tolerance) / n for c in solved.collapse_q])
+    )
     values["feasible_share"] = solved.result.feasible.double().mean().item()
     return {name: values[name] for name in quantity_names(robot)}
 
 
-def measure_effects(robot: Robot, metrics: Sequence[NamedMetric], settings: EffectSettings = EffectSettings(),
-                    progress: bool = True) -> pd.DataFrame:
+def measure_effects(
+    robot: Robot, metrics: Sequence[NamedMetric], settings: EffectSettings = EffectSettings(), progress: bool = True
+) -> pd.DataFrame:
     """Every quantity per (metric, task, draw): one row each, columns KEYS, "draw" and `quantity_names(robot)`.
 
     Euclidean is always measured (first), the baseline of the comparisons; names must be unique.
@@ -174,8 +199,9 @@ def measure_effects(robot: Robot, metrics: Sequence[NamedMetric], settings: Effe
     if len(set(names)) != len(names):
         raise MetricLearnError(f"metrics {names}: a name is given twice; expected each metric once")
     rows = []
-    with tqdm(total=settings.draws * len(TASKS) * len(metrics), desc=f"{robot.name} effects",
-              disable=not progress) as bar:
+    with tqdm(
+        total=settings.draws * len(TASKS) * len(metrics), desc=f"{robot.name} effects", disable=not progress
+    ) as bar:
         for index, seed in enumerate(draw_seeds(settings.seed, settings.draws)):
             generator = torch.Generator().manual_seed(seed)
             for task in TASKS:
@@ -185,8 +211,16 @@ def measure_effects(robot: Robot, metrics: Sequence[NamedMetric], settings: Effe
                     solved = _solve(robot, metric.matrix, draw, settings)
                     if baseline is None:  # the first metric is Euclidean
                         baseline = solved
-                    rows.append({"robot": robot.name, "metric": metric.name, "family": metric.family, "task": task,
-                                 "draw": index, **_quantities(robot, draw, solved, baseline, settings)})
+                    rows.append(
+                        {
+                            "robot": robot.name,
+                            "metric": metric.name,
+                            "family": metric.family,
+                            "task": task,
+                            "draw": index,
+                            **_quantities(robot, draw, solved, baseline, settings),
+                        }
+                    )
                     bar.update()
     return pd.DataFrame(rows)
 

@@ -36,13 +36,21 @@ from pathlib import Path
 
 import torch
 
-from metriclearn.learning.checkpoint import load_metric
 from metriclearn.errors import MetricLearnError
+from metriclearn.learning.checkpoint import load_metric
 from metriclearn.robots import Robot
 from metriclearn.simulation.simulate import metric_from
 
-__all__ = ["JOINT_ROLES", "FAMILIES", "Family", "NamedMetric", "family_names", "named_metric", "from_matrix",
-           "from_checkpoint"]
+__all__ = [
+    "JOINT_ROLES",
+    "FAMILIES",
+    "Family",
+    "NamedMetric",
+    "family_names",
+    "named_metric",
+    "from_matrix",
+    "from_checkpoint",
+]
 
 #: The paper's joint names -> joint index, per robot.
 JOINT_ROLES: dict[str, dict[str, int]] = {
@@ -75,8 +83,9 @@ class Family:
 
 def _roles(robot: Robot) -> dict[str, int]:
     if robot.name not in JOINT_ROLES:
-        raise MetricLearnError(f"no shoulder/elbow/wrist joints known for robot {robot.name!r}; expected one of "
-                               f"{sorted(JOINT_ROLES)}")
+        raise MetricLearnError(
+            f"no shoulder/elbow/wrist joints known for robot {robot.name!r}; expected one of {sorted(JOINT_ROLES)}"
+        )
     return JOINT_ROLES[robot.name]
 
 
@@ -85,6 +94,7 @@ def _cost_family(joint: str, cheap: bool) -> Callable[[Robot, float | None], tor
         costs = torch.ones(robot.dof, dtype=torch.float64)
         costs[_roles(robot)[joint]] = 1 / factor if cheap else factor
         return metric_from(costs, torch.eye(robot.dof, dtype=torch.float64))
+
     return build
 
 
@@ -94,23 +104,40 @@ def _correlation_family(a: str, b: str, sign: float) -> Callable[[Robot, float |
         correlations = torch.eye(robot.dof, dtype=torch.float64)
         correlations[roles[a], roles[b]] = correlations[roles[b], roles[a]] = sign * strength
         return metric_from(torch.ones(robot.dof, dtype=torch.float64), correlations)
+
     return build
 
 
 def _families() -> dict[str, Family]:
-    families = {"euclidean": Family("euclidean", None, None, lambda _: True, "no value",
-                                    lambda robot, _: metric_from(torch.ones(robot.dof, dtype=torch.float64),
-                                                                 torch.eye(robot.dof, dtype=torch.float64)))}
+    families = {
+        "euclidean": Family(
+            "euclidean",
+            None,
+            None,
+            lambda _: True,
+            "no value",
+            lambda robot, _: metric_from(
+                torch.ones(robot.dof, dtype=torch.float64), torch.eye(robot.dof, dtype=torch.float64)
+            ),
+        )
+    }
     for joint in ("shoulder", "elbow", "wrist"):
         for kind in ("cheap", "expensive"):
             name = f"{kind}_{joint}"
-            families[name] = Family(name, "factor", 10.0, lambda f: 1 < f < float("inf"), "a factor > 1",
-                                    _cost_family(joint, kind == "cheap"))
+            families[name] = Family(
+                name,
+                "factor",
+                10.0,
+                lambda f: 1 < f < float("inf"),
+                "a factor > 1",
+                _cost_family(joint, kind == "cheap"),
+            )
     for a, b in _PAIRS:
         for sign_name, sign in (("positive", 1.0), ("negative", -1.0)):
             name = f"{sign_name}_{a}_{b}"
-            families[name] = Family(name, "strength", 0.9, lambda s: 0 < s < 1, "a strength in (0, 1)",
-                                    _correlation_family(a, b, sign))
+            families[name] = Family(
+                name, "strength", 0.9, lambda s: 0 < s < 1, "a strength in (0, 1)", _correlation_family(a, b, sign)
+            )
     return families
 
 
@@ -127,8 +154,10 @@ def named_metric(robot: Robot, spec: str) -> NamedMetric:
     """The metric ``FAMILY[:VALUE]`` for `robot`; MetricLearnError quoting `spec` for an unknown family or a bad value."""
     name, _, text = str(spec).partition(":")
     if name not in FAMILIES:
-        raise MetricLearnError(f"metric {spec!r}: unknown family {name!r}; expected one of {', '.join(FAMILIES)}, "
-                               "optionally with ':VALUE' (e.g. cheap_elbow:10, positive_shoulder_wrist:0.9)")
+        raise MetricLearnError(
+            f"metric {spec!r}: unknown family {name!r}; expected one of {', '.join(FAMILIES)}, "
+            "optionally with ':VALUE' (e.g. cheap_elbow:10, positive_shoulder_wrist:0.9)"
+        )
     family = FAMILIES[name]
     if family.parameter is None:
         if text:
@@ -137,10 +166,13 @@ def named_metric(robot: Robot, spec: str) -> NamedMetric:
     try:
         value = float(text) if text else family.default
     except ValueError:
-        raise MetricLearnError(f"metric {spec!r}: {family.parameter} {text!r} is not a number; expected "
-                               f"{family.expected}") from None
+        raise MetricLearnError(
+            f"metric {spec!r}: {family.parameter} {text!r} is not a number; expected {family.expected}"
+        ) from None
     if not family.valid(value):
-        raise MetricLearnError(f"metric {spec!r}: {family.parameter} {value:g} is out of range; expected {family.expected}")
+        raise MetricLearnError(
+            f"metric {spec!r}: {family.parameter} {value:g} is out of range; expected {family.expected}"
+        )
     return NamedMetric(f"{name}:{value:g}", name, family.build(robot, value))
 
 
@@ -149,8 +181,10 @@ def from_matrix(robot: Robot, matrix: torch.Tensor, name: str) -> NamedMetric:
     m = torch.as_tensor(matrix, dtype=torch.float64)
     d = robot.dof
     if m.shape != (d, d) or not torch.isfinite(m).all():
-        raise MetricLearnError(f"metric {name!r} has shape {tuple(m.shape)}; expected a finite ({d}, {d}) matrix for "
-                               f"{robot.name}'s joints {robot.joint_names}")
+        raise MetricLearnError(
+            f"metric {name!r} has shape {tuple(m.shape)}; expected a finite ({d}, {d}) matrix for "
+            f"{robot.name}'s joints {robot.joint_names}"
+        )
     if not torch.allclose(m, m.T, rtol=1e-9, atol=1e-12) or torch.linalg.eigvalsh((m + m.T) / 2).min() <= 0:
         raise MetricLearnError(f"metric {name!r} is not symmetric positive definite: {m.tolist()}")
     m = (m + m.T) / 2
@@ -162,7 +196,9 @@ def from_checkpoint(robot: Robot, path: str | Path) -> NamedMetric:
     metric = load_metric(path)
     continuous = [bool(c) for c in robot.continuous.tolist()]
     if metric.dof != robot.dof or [bool(c) for c in metric.continuous.tolist()] != continuous:
-        raise MetricLearnError(f"checkpoint {str(path)!r} holds a metric of {metric.dof} joints with continuous joints "
-                               f"{[bool(c) for c in metric.continuous.tolist()]}; expected {robot.name}'s {robot.dof} "
-                               f"joints {robot.joint_names} with continuous {continuous}")
+        raise MetricLearnError(
+            f"checkpoint {str(path)!r} holds a metric of {metric.dof} joints with continuous joints "
+            f"{[bool(c) for c in metric.continuous.tolist()]}; expected {robot.name}'s {robot.dof} "
+            f"joints {robot.joint_names} with continuous {continuous}"
+        )
     return from_matrix(robot, metric.matrix(), f"learned:{path}")

@@ -17,7 +17,6 @@ tensor([[0.2832, 0.5000, 0.0000]], dtype=torch.float64)
 
 from __future__ import annotations
 
-
 import torch
 
 from metriclearn.model.choice_model import wrapped_difference
@@ -25,8 +24,16 @@ from metriclearn.projection import Projection
 from metriclearn.robots import Robot
 from metriclearn.robots.branch import same_branch
 
-__all__ = ["displacement", "joint_distance", "largest_joint_difference", "workspace_distance", "branch_changed",
-           "near_tie", "jumped", "distinct_count"]
+__all__ = [
+    "displacement",
+    "joint_distance",
+    "largest_joint_difference",
+    "workspace_distance",
+    "branch_changed",
+    "near_tie",
+    "jumped",
+    "distinct_count",
+]
 
 
 def displacement(robot: Robot, starts: torch.Tensor, q: torch.Tensor) -> torch.Tensor:

@@ -99,9 +99,16 @@ def _expansion_cases(m: _Measured) -> list[_Case]:
         expansion = m.values(metric, "expansion", "joint_distance_to_euclidean")
         larger, difference = m.above_zero(contraction - expansion)
         ratio = expansion.mean() / contraction.mean()
-        cases.append(_Case(metric, f"{metric}: contraction {m.describe(metric, 'contraction', 'joint_distance_to_euclidean')} "
-                           f"vs expansion {m.describe(metric, 'expansion', 'joint_distance_to_euclidean')} rad "
-                           f"(difference {difference}, ratio {ratio:.2f})", larger and ratio <= BARELY, larger))
+        cases.append(
+            _Case(
+                metric,
+                f"{metric}: contraction {m.describe(metric, 'contraction', 'joint_distance_to_euclidean')} "
+                f"vs expansion {m.describe(metric, 'expansion', 'joint_distance_to_euclidean')} rad "
+                f"(difference {difference}, ratio {ratio:.2f})",
+                larger and ratio <= BARELY,
+                larger,
+            )
+        )
     return cases
 
 
@@ -110,8 +117,10 @@ def _ill_conditioned(m: _Measured, metric: str, task: str) -> tuple[bool, str]:
     for quantity in ("near_tie_share", "jump_share"):
         above, difference = m.above_zero(m.values(metric, task, quantity) - m.values("euclidean", task, quantity))
         verdicts.append(above)
-        texts.append(f"{quantity} {m.describe(metric, task, quantity)} vs Euclidean "
-                     f"{m.describe('euclidean', task, quantity)} (difference {difference})")
+        texts.append(
+            f"{quantity} {m.describe(metric, task, quantity)} vs Euclidean "
+            f"{m.describe('euclidean', task, quantity)} (difference {difference})"
+        )
     return any(verdicts), f"{metric} {task}: " + "; ".join(texts) + (" -> ill-conditioned" if any(verdicts) else "")
 
 
@@ -121,8 +130,10 @@ def _shoulder_cases(m: _Measured) -> list[_Case]:
         contraction, text_c = _ill_conditioned(m, metric, "contraction")
         expansion, text_e = _ill_conditioned(m, metric, "expansion")
         # partly (both ill-conditioned) is one case that holds and one that does not
-        cases += [_Case(f"{metric} contraction", text_c, contraction),
-                  _Case(f"{metric} expansion", text_e, contraction and not expansion)]
+        cases += [
+            _Case(f"{metric} contraction", text_c, contraction),
+            _Case(f"{metric} expansion", text_e, contraction and not expansion),
+        ]
     return cases
 
 
@@ -131,9 +142,14 @@ def _collapsed(m: _Measured, metric: str, task: str) -> tuple[bool, bool, str]:
     values, baseline = (m.values(name, task, "distinct_per_start") for name in (metric, "euclidean"))
     fewer, difference = m.above_zero(baseline - values)
     ratio = values.mean() / baseline.mean()
-    return fewer and ratio <= COLLAPSE_RATIO, fewer, (
-        f"{metric} {task}: distinct per start {m.describe(metric, task, 'distinct_per_start')} vs Euclidean "
-        f"{m.describe('euclidean', task, 'distinct_per_start')} (Euclidean minus metric {difference}, ratio {ratio:.2f})")
+    return (
+        fewer and ratio <= COLLAPSE_RATIO,
+        fewer,
+        (
+            f"{metric} {task}: distinct per start {m.describe(metric, task, 'distinct_per_start')} vs Euclidean "
+            f"{m.describe('euclidean', task, 'distinct_per_start')} (Euclidean minus metric {difference}, ratio {ratio:.2f})"
+        ),
+    )
 
 
 def _collapse_cases(families: tuple[str, ...], expected: bool) -> Callable[[_Measured], list[_Case]]:
@@ -144,41 +160,55 @@ def _collapse_cases(families: tuple[str, ...], expected: bool) -> Callable[[_Mea
                 for task in ("contraction", "expansion"):
                     collapsed, fewer, text = _collapsed(m, metric, task)
                     verdict = " -> collapses" if collapsed else " -> fewer, no collapse" if fewer else " -> no collapse"
-                    found.append(_Case(f"{metric} {task}", text + verdict, collapsed == expected,
-                                       fewer if expected else None))
+                    found.append(
+                        _Case(f"{metric} {task}", text + verdict, collapsed == expected, fewer if expected else None)
+                    )
         return found
+
     return cases
 
 
 CLAIMS = (
-    Claim("expansion_barely_depends_on_metric",
-          "We notice that in the contraction task, the choice of a metric (Euclidean in gray vs. non-Euclidean in "
-          "orange) changes the projection point onto the manifold significantly. On the other hand, in the expansion "
-          "task, the two metrics return nearly identical solutions.",
-          f"per non-Euclidean metric: joint distance to Euclidean's solution, contraction minus expansion, above 0 "
-          f"(95% t-interval over draws; the direction) and expansion <= {BARELY} x contraction (the size)",
-          "a non-Euclidean metric", _expansion_cases),
-    Claim("expensive_shoulder_ill_conditions_contraction",
-          "For contraction tasks, when we minimize just over this one dimension, we unfortunately experience "
-          "ill-conditioned behavior. [...] Note that ill-conditioning only appears in contraction tasks, and not in "
-          "expansion tasks.",
-          "ill-conditioned = near-tie share or jump share minus Euclidean's above 0 (95% t-interval over draws); "
-          "holds: contraction ill-conditioned and expansion not; partly: both; does not hold: contraction not",
-          "expensive_shoulder", _shoulder_cases),
-    Claim("cheap_wrist_and_expensive_elbow_collapse",
-          "With this metric, the shape of the manifold is such that many starting points end up being projected to "
-          "the same two configurations [...] in general, expensive elbow metrics leads to a singularity in the "
-          "optimization in both contraction and expansion tasks for the 3DOF robot. We notice that an expensive elbow "
-          "metric behaves identically to a cheap wrist metric for these tasks.",
-          f"collapse = Euclidean's distinct solutions per start minus the metric's above 0 (95% t-interval over "
-          f"draws; the direction) and the metric's at most {COLLAPSE_RATIO} x Euclidean's (the size); cases: "
-          "cheap_wrist and expensive_elbow, each task",
-          "cheap_wrist or expensive_elbow", _collapse_cases(("cheap_wrist", "expensive_elbow"), expected=True)),
-    Claim("expensive_wrist_keeps_starts_apart",
-          "In general, such a metric is more well-behaved, in the sense that different starting configurations "
-          "project to different solutions if they have a different wrist value.",
-          "no collapse (the rule above) for expensive_wrist, on either task",
-          "expensive_wrist", _collapse_cases(("expensive_wrist",), expected=False)),
+    Claim(
+        "expansion_barely_depends_on_metric",
+        "We notice that in the contraction task, the choice of a metric (Euclidean in gray vs. non-Euclidean in "
+        "orange) changes the projection point onto the manifold significantly. On the other hand, in the expansion "
+        "task, the two metrics return nearly identical solutions.",
+        f"per non-Euclidean metric: joint distance to Euclidean's solution, contraction minus expansion, above 0 "
+        f"(95% t-interval over draws; the direction) and expansion <= {BARELY} x contraction (the size)",
+        "a non-Euclidean metric",
+        _expansion_cases,
+    ),
+    Claim(
+        "expensive_shoulder_ill_conditions_contraction",
+        "For contraction tasks, when we minimize just over this one dimension, we unfortunately experience "
+        "ill-conditioned behavior. [...] Note that ill-conditioning only appears in contraction tasks, and not in "
+        "expansion tasks.",
+        "ill-conditioned = near-tie share or jump share minus Euclidean's above 0 (95% t-interval over draws); "
+        "holds: contraction ill-conditioned and expansion not; partly: both; does not hold: contraction not",
+        "expensive_shoulder",
+        _shoulder_cases,
+    ),
+    Claim(
+        "cheap_wrist_and_expensive_elbow_collapse",
+        "With this metric, the shape of the manifold is such that many starting points end up being projected to "
+        "the same two configurations [...] in general, expensive elbow metrics leads to a singularity in the "
+        "optimization in both contraction and expansion tasks for the 3DOF robot. We notice that an expensive elbow "
+        "metric behaves identically to a cheap wrist metric for these tasks.",
+        f"collapse = Euclidean's distinct solutions per start minus the metric's above 0 (95% t-interval over "
+        f"draws; the direction) and the metric's at most {COLLAPSE_RATIO} x Euclidean's (the size); cases: "
+        "cheap_wrist and expensive_elbow, each task",
+        "cheap_wrist or expensive_elbow",
+        _collapse_cases(("cheap_wrist", "expensive_elbow"), expected=True),
+    ),
+    Claim(
+        "expensive_wrist_keeps_starts_apart",
+        "In general, such a metric is more well-behaved, in the sense that different starting configurations "
+        "project to different solutions if they have a different wrist value.",
+        "no collapse (the rule above) for expensive_wrist, on either task",
+        "expensive_wrist",
+        _collapse_cases(("expensive_wrist",), expected=False),
+    ),
 )
 
 
@@ -205,6 +235,14 @@ def judge_claims(per_draw: pd.DataFrame, confidence: float = 0.95) -> pd.DataFra
                 measurement, verdict = f"no {claim.needs} metric measured", f"not measured (needs {claim.needs})"
             else:
                 measurement, verdict = " | ".join(c.text for c in cases), _verdict(cases)
-            rows.append({"robot": robot, "claim": claim.name, "paper": claim.paper, "measurement": measurement,
-                         "rule": claim.rule, "verdict": verdict})
+            rows.append(
+                {
+                    "robot": robot,
+                    "claim": claim.name,
+                    "paper": claim.paper,
+                    "measurement": measurement,
+                    "rule": claim.rule,
+                    "verdict": verdict,
+                }
+            )
     return pd.DataFrame(rows, columns=list(COLUMNS))

@@ -52,7 +52,9 @@ def question_solutions(robot: Robot, dataset: PreferenceDataset, M: torch.Tensor
         raise MetricLearnError(f"question_solutions: count={count!r}; expected at least 1")
     M = torch.as_tensor(M, dtype=torch.float64).detach()
     if M.shape != (robot.dof, robot.dof):
-        raise MetricLearnError(f"question_solutions: M of shape {tuple(M.shape)} for {robot.name}; expected ({robot.dof}, {robot.dof})")
+        raise MetricLearnError(
+            f"question_solutions: M of shape {tuple(M.shape)} for {robot.name}; expected ({robot.dof}, {robot.dof})"
+        )
     n = min(count, len(dataset))
     batch = dataset.batch()
     ids = batch["question_id"][:n].tolist()
@@ -63,5 +65,12 @@ def question_solutions(robot: Robot, dataset: PreferenceDataset, M: torch.Tensor
     metrics = torch.stack([M.expand(n, -1, -1), euclidean.expand(n, -1, -1)])  # (2, n, d, d): one call for both
     solved = project(robot, metrics, starts.expand(2, -1, -1), EndEffectorPosition(targets.expand(2, -1, -1)))
     best = counts.argmax(-1)  # argmax returns the first of equal maxima
-    return QuestionSolutions(ids, targets, starts, solved.q[0], solved.q[1], choices[torch.arange(n), best],
-                             counts[torch.arange(n), best] / counts.sum(-1))
+    return QuestionSolutions(
+        ids,
+        targets,
+        starts,
+        solved.q[0],
+        solved.q[1],
+        choices[torch.arange(n), best],
+        counts[torch.arange(n), best] / counts.sum(-1),
+    )

@@ -39,10 +39,10 @@ import pandas as pd
 import torch
 
 from metriclearn import robots
-from metriclearn.learning.batched_fit import fit_batched
-from metriclearn.model.choice_model import choice_log_probabilities, kl_divergence
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.recovery import alignment
+from metriclearn.learning.batched_fit import fit_batched
+from metriclearn.model.choice_model import choice_log_probabilities, kl_divergence
 from metriclearn.questions.generator import admissible
 from metriclearn.robots import Robot
 
@@ -58,8 +58,15 @@ ELBOW, PITCH, HAND = 3, 1, 6  # joint_4 (the paper's joint 3), joint_2 (its join
 _CANDIDATES = 64
 
 
-def region_questions(robot: Robot, region: tuple[int, float, float], n: int, m: int, step: float,
-                     generator: torch.Generator, max_attempts: int = 200) -> tuple[torch.Tensor, torch.Tensor]:
+def region_questions(
+    robot: Robot,
+    region: tuple[int, float, float],
+    n: int,
+    m: int,
+    step: float,
+    generator: torch.Generator,
+    max_attempts: int = 200,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """n questions with starts in `region`: start (n, d), choices (n, m, d) (the hand's rotation that of the start)."""
     joint, centre, half = region
     starts, choices = [], []
@@ -112,16 +119,24 @@ def summarize(heldout: pd.DataFrame, metrics: Mapping[str, torch.Tensor]) -> dic
     for name, m in metrics.items():
         row[f"corr_pitch_elbow[{name}]"] = float(m[PITCH, ELBOW] / (m[PITCH, PITCH] * m[ELBOW, ELBOW]).sqrt())
     for i, a in enumerate(names):
-        for b in names[i + 1:]:
+        for b in names[i + 1 :]:
             row[f"alignment[{a} | {b}]"] = float(alignment(metrics[a], metrics[b][None])[0])
     row["kl_lost_pooled"] = sum(row[f"kl_pooled[{n}]"] - row[f"kl_own[{n}]"] for n in names)
     row["kl_own_total"] = sum(row[f"kl_own[{n}]"] for n in names)
     return row
 
 
-def start_dependence(robot: Robot | str = "jaco7", regions: Mapping[str, tuple[int, float, float]] = REGIONS,
-                     questions: int = 150, m: int = 4, beta: float = 2.0, step: float = 0.6, draws: int = 3,
-                     seed: int = 0, family: str = "full") -> StartDependence:
+def start_dependence(
+    robot: Robot | str = "jaco7",
+    regions: Mapping[str, tuple[int, float, float]] = REGIONS,
+    questions: int = 150,
+    m: int = 4,
+    beta: float = 2.0,
+    step: float = 0.6,
+    draws: int = 3,
+    seed: int = 0,
+    family: str = "full",
+) -> StartDependence:
     """Fit a constant metric of `family` per region and one for all, on half of each region's `questions`; score the rest.
 
     Every draw makes new questions from a generator seeded by (seed, draw). beta is in 1/m^2, step
@@ -129,8 +144,10 @@ def start_dependence(robot: Robot | str = "jaco7", regions: Mapping[str, tuple[i
     """
     robot = robots.load(robot) if isinstance(robot, str) else robot
     if questions < 2 or draws < 1 or m < 2 or not beta > 0 or not step > 0:
-        raise MetricLearnError(f"questions={questions}, draws={draws}, m={m}, beta={beta}, step={step}; expected "
-                               "questions >= 2 (half train, half held out), draws >= 1, m >= 2, beta > 0, step > 0")
+        raise MetricLearnError(
+            f"questions={questions}, draws={draws}, m={m}, beta={beta}, step={step}; expected "
+            "questions >= 2 (half train, half held out), draws >= 1, m >= 2, beta > 0, step > 0"
+        )
     names = list(regions)
     rows, all_metrics, summaries = [], [], []
     for draw in range(draws):
@@ -143,8 +160,16 @@ def start_dependence(robot: Robot | str = "jaco7", regions: Mapping[str, tuple[i
         train = (torch.arange(len(start)) % questions) < questions // 2
         fits = names + ["pooled"]
         weights = torch.stack([((region == k) & train).double() for k in range(len(names))] + [train.double()])
-        fit = fit_batched(family, robot.dof, start, choices, probs.expand(len(fits), -1, -1), weights,
-                          robot.continuous.tolist(), normalization="free")
+        fit = fit_batched(
+            family,
+            robot.dof,
+            start,
+            choices,
+            probs.expand(len(fits), -1, -1),
+            weights,
+            robot.continuous.tolist(),
+            normalization="free",
+        )
         metrics = dict(zip(fits, fit.matrices))
         heldout = []
         for f, name in enumerate(fits):
@@ -152,11 +177,11 @@ def start_dependence(robot: Robot | str = "jaco7", regions: Mapping[str, tuple[i
             per_question = kl_divergence(probs, logp)
             for k, target in enumerate(names):
                 kl = float(per_question[(region == k) & ~train].sum())
-                heldout.append({"draw": draw, "fit": name, "eval_region": target, "kl": kl,
-                                "converged": bool(fit.converged[f])})
+                heldout.append(
+                    {"draw": draw, "fit": name, "eval_region": target, "kl": kl, "converged": bool(fit.converged[f])}
+                )
         table = pd.DataFrame(heldout)
         rows.append(table)
         all_metrics.append(metrics)
         summaries.append({"draw": draw} | summarize(table, metrics))
     return StartDependence(pd.concat(rows, ignore_index=True), all_metrics, pd.DataFrame(summaries))
-

@@ -47,7 +47,7 @@ def _variants(overrides: Sequence[str]) -> list[list[str]]:
         except HydraException:  # a glob() sweep expands against the config repository: Hydra checks it
             pass
     base = [choices[0] for choices in values]
-    return [base, *([*base[:k], value, *base[k + 1:]] for k, choices in enumerate(values) for value in choices[1:])]
+    return [base, *([*base[:k], value, *base[k + 1 :]] for k, choices in enumerate(values) for value in choices[1:])]
 
 
 def check_overrides(config_name: str, argv: Sequence[str]) -> None:
@@ -59,8 +59,10 @@ def check_overrides(config_name: str, argv: Sequence[str]) -> None:
     try:
         variants = _variants(overrides)
     except OverrideParseException as exc:
-        raise MetricLearnError(f"cannot parse the overrides {' '.join(overrides)!r}: {_first_line(exc)}; expected "
-                               "key=value (e.g. metric=diagonal criterion=closeness)") from None
+        raise MetricLearnError(
+            f"cannot parse the overrides {' '.join(overrides)!r}: {_first_line(exc)}; expected "
+            "key=value (e.g. metric=diagonal criterion=closeness)"
+        ) from None
     with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
         for variant in variants:
             try:
@@ -69,11 +71,14 @@ def check_overrides(config_name: str, argv: Sequence[str]) -> None:
                 group = (exc.missing_cfg_file or "").rpartition("/")[0] or "config"
                 choice = (exc.missing_cfg_file or "").rpartition("/")[2]
                 options = ", ".join(sorted(exc.options or [])) or "none"
-                raise MetricLearnError(f"{_override_of(variant, group) or ' '.join(variant)}: group {group!r} has no choice "
-                                       f"{choice!r}; expected one of {options}") from None
+                raise MetricLearnError(
+                    f"{_override_of(variant, group) or ' '.join(variant)}: group {group!r} has no choice "
+                    f"{choice!r}; expected one of {options}"
+                ) from None
             except (HydraException, OmegaConfBaseException) as exc:
-                raise MetricLearnError(f"{' '.join(variant)}: {_first_line(exc)} (check the spelling; a new key "
-                                       "takes a leading +)") from None
+                raise MetricLearnError(
+                    f"{' '.join(variant)}: {_first_line(exc)} (check the spelling; a new key takes a leading +)"
+                ) from None
 
 
 def _override_of(variant: Sequence[str], group: str) -> str | None:

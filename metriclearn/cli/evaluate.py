@@ -36,20 +36,22 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from metriclearn.cli.config_overrides import check_overrides
-from metriclearn.errors import MetricLearnError
 from metriclearn.cli.evaluation_runs import EVALUATIONS
-from metriclearn.evaluation.setup import EvaluationData
 from metriclearn.cli.run_config import check_run_config
+from metriclearn.cli.train import CONFIG_PACKAGE, check_dataset_robot, command_line_errors
+from metriclearn.errors import MetricLearnError
+from metriclearn.evaluation.setup import EvaluationData
 from metriclearn.learning.run_directory import METRICS_FILE, claim, take_held, write_atomic
 from metriclearn.projection.threads import torch_threads
-from metriclearn.cli.train import CONFIG_PACKAGE, check_dataset_robot, command_line_errors
 
 __all__ = ["main", "run"]
 
 
 def _settings(cfg: DictConfig) -> dict[str, Any]:
     if "evaluation" not in cfg or not isinstance(cfg.evaluation, DictConfig) or "name" not in cfg.evaluation:
-        raise MetricLearnError(f"no evaluation chosen; expected evaluation=one of {sorted(EVALUATIONS)} (conf/evaluation/)")
+        raise MetricLearnError(
+            f"no evaluation chosen; expected evaluation=one of {sorted(EVALUATIONS)} (conf/evaluation/)"
+        )
     settings = OmegaConf.to_container(cfg.evaluation, resolve=True)
     if settings["name"] not in EVALUATIONS:
         raise MetricLearnError(f"evaluation.name={settings['name']!r}; expected one of {sorted(EVALUATIONS)}")
@@ -70,7 +72,9 @@ def run(cfg: DictConfig, output_dir: str | Path, overrides: Sequence[str] = ()) 
 
 def _evaluate(cfg: DictConfig, settings: dict[str, Any], folder: Path, overrides: Sequence[str]) -> dict[str, Any]:
     options = OmegaConf.to_container(cfg.metric.options, resolve=True) or {}
-    data = EvaluationData.load(cfg.dataset.path, cfg.criterion, cfg.task, cfg.metric.family, cfg.metric.normalization, options)
+    data = EvaluationData.load(
+        cfg.dataset.path, cfg.criterion, cfg.task, cfg.metric.family, cfg.metric.normalization, options
+    )
     check_dataset_robot(cfg, data.robot.name)
     writer = None
     if cfg.get("logger"):
@@ -83,10 +87,20 @@ def _evaluate(cfg: DictConfig, settings: dict[str, Any], folder: Path, overrides
         if writer is not None:
             writer.close()
     record: dict[str, Any] = {
-        "evaluation": settings["name"], "robot": data.robot.name, "criterion": data.criterion, "task": data.task,
-        "metric": data.model.family, "normalization": data.model.normalization, "metric_options": options,
-        "dataset": str(cfg.dataset.path), "seed": cfg.seed, "n_questions": len(data.question_ids),
-        "n_participants": len(data.participant_ids), "joint_names": data.joint_names, "settings": settings, **summary,
+        "evaluation": settings["name"],
+        "robot": data.robot.name,
+        "criterion": data.criterion,
+        "task": data.task,
+        "metric": data.model.family,
+        "normalization": data.model.normalization,
+        "metric_options": options,
+        "dataset": str(cfg.dataset.path),
+        "seed": cfg.seed,
+        "n_questions": len(data.question_ids),
+        "n_participants": len(data.participant_ids),
+        "joint_names": data.joint_names,
+        "settings": settings,
+        **summary,
         "overrides": list(overrides),
     }
     # last: a folder with metrics.json holds a finished evaluation
@@ -98,19 +112,28 @@ def _evaluate(cfg: DictConfig, settings: dict[str, Any], folder: Path, overrides
 def _report(record: dict[str, Any]) -> None:
     head = f"{record['robot']} {record['criterion']} {record['task']} {record['metric']} {record['evaluation']}"
     if record["evaluation"] == "cv":
-        methods = [m for m in ("learned", "fair_euclidean", "euclidean", "chance", "truth") if f"kl_heldout_{m}" in record]
+        methods = [
+            m for m in ("learned", "fair_euclidean", "euclidean", "chance", "truth") if f"kl_heldout_{m}" in record
+        ]
         print(f"{head} ({record['n_folds']} folds, {record['n_questions']} questions): summed KL train / held-out")
         for m in methods:
             print(f"  {m:>15}  {record[f'kl_train_{m}']:9.4f} / {record[f'kl_heldout_{m}']:9.4f}")
-        print(f"  held-out gap Euclidean - learned {record['kl_gap_heldout']:.4f} (se {record['kl_gap_heldout_se']:.4f}), "
-              f"fair Euclidean - learned {record['kl_gap_heldout_fair']:.4f} (se {record['kl_gap_heldout_fair_se']:.4f})")
+        print(
+            f"  held-out gap Euclidean - learned {record['kl_gap_heldout']:.4f} (se {record['kl_gap_heldout_se']:.4f}), "
+            f"fair Euclidean - learned {record['kl_gap_heldout_fair']:.4f} (se {record['kl_gap_heldout_fair_se']:.4f})"
+        )
     elif record["evaluation"] == "recovery":
         print(f"{head}: recovery of the planted metric, {record['cells']} cells (recovery.csv, recovery.png)")
         for row in record["participants_needed"] or []:
-            reached = (f"{row['participants']} participants" if row["participants"] is not None
-                       else f"not reached with up to {row['largest_in_grid']} participants")
-            print(f"  {row['family']:>8}: alignment {row['threshold']:g} at {record['at_questions']} questions "
-                  f"in 97.5% of studies: {reached}")
+            reached = (
+                f"{row['participants']} participants"
+                if row["participants"] is not None
+                else f"not reached with up to {row['largest_in_grid']} participants"
+            )
+            print(
+                f"  {row['family']:>8}: alignment {row['threshold']:g} at {record['at_questions']} questions "
+                f"in 97.5% of studies: {reached}"
+            )
     elif record["evaluation"] == "bootstrap":
         print(f"{head}: {record['replicates']} participant bootstrap replicates, {record['confidence']:.0%} intervals")
         for row in record["intervals"]:

@@ -62,19 +62,34 @@ def _kl_summary(result: CrossValidation, b: int = 0) -> dict[str, Any]:
     return summary
 
 
-def run_cv(data: EvaluationData, settings: Mapping[str, Any], folder: Path, seed: int, progress: bool,
-           writer: SummaryWriter | None) -> dict[str, Any]:
+def run_cv(
+    data: EvaluationData,
+    settings: Mapping[str, Any],
+    folder: Path,
+    seed: int,
+    progress: bool,
+    writer: SummaryWriter | None,
+) -> dict[str, Any]:
     """Held-out KL of the learned metric and the baselines on the data as collected; writes cv.json."""
     n = len(data.question_ids)
     k = parse_folds(settings["folds"], n)
     masks = fold_masks(n, k, seed)
     result = cross_validate(data.model, data.start, data.choices, data.counts[None], masks, data.truth)
-    summary = {"folds": settings["folds"], "n_folds": k, **_kl_summary(result),
-               "fair_euclidean_scale": result.fair_scale[0].item(), "converged": bool(result.converged[0])}
+    summary = {
+        "folds": settings["folds"],
+        "n_folds": k,
+        **_kl_summary(result),
+        "fair_euclidean_scale": result.fair_scale[0].item(),
+        "converged": bool(result.converged[0]),
+    }
     per_question = {name: kl[0].tolist() for name, kl in result.heldout.items()}
-    record = {**summary, "question_ids": data.question_ids,
-              "fold_questions": [[data.question_ids[i] for i in mask.nonzero().flatten().tolist()] for mask in masks],
-              "heldout_kl_per_question": per_question, "matrix": result.matrices[0].tolist()}
+    record = {
+        **summary,
+        "question_ids": data.question_ids,
+        "fold_questions": [[data.question_ids[i] for i in mask.nonzero().flatten().tolist()] for mask in masks],
+        "heldout_kl_per_question": per_question,
+        "matrix": result.matrices[0].tolist(),
+    }
     _write_json(folder / "cv.json", record)
     if writer is not None:
         for split in ("train", "heldout"):
@@ -93,7 +108,9 @@ def claims_of(data: EvaluationData, settings: Mapping[str, Any]) -> list[Claim]:
     texts = paper_claims(data.robot.name, data.task, data.criterion) if settings.get("paper_claims", True) else []
     extra = settings.get("claims") or []
     if not isinstance(extra, (list, tuple)):
-        raise MetricLearnError(f"evaluation.claims={extra!r}; expected a list of claims, e.g. ['cost[elbow] is largest']")
+        raise MetricLearnError(
+            f"evaluation.claims={extra!r}; expected a list of claims, e.g. ['cost[elbow] is largest']"
+        )
     names = quantity_names(data)
     claims = [Claim.parse(text) for text in [*texts, *[t for t in extra if t not in texts]]]
     for claim in claims:
@@ -102,9 +119,18 @@ def claims_of(data: EvaluationData, settings: Mapping[str, Any]) -> list[Claim]:
 
 
 def _bootstrap_identity(data: EvaluationData, settings: Mapping[str, Any], seed: int, k: int) -> dict[str, Any]:
-    return {"dataset": str(data.path), "dataset_sha256": data.dataset_sha256, "criterion": data.criterion, "task": data.task,
-            "metric": data.model.family, "normalization": data.model.normalization, "metric_options": dict(data.model.options),
-            "seed": seed, "folds": settings["folds"], "n_folds": k}
+    return {
+        "dataset": str(data.path),
+        "dataset_sha256": data.dataset_sha256,
+        "criterion": data.criterion,
+        "task": data.task,
+        "metric": data.model.family,
+        "normalization": data.model.normalization,
+        "metric_options": dict(data.model.options),
+        "seed": seed,
+        "folds": settings["folds"],
+        "n_folds": k,
+    }
 
 
 def _finished_replicates(folder: Path, identity: dict[str, Any]) -> pd.DataFrame | None:
@@ -115,17 +141,23 @@ def _finished_replicates(folder: Path, identity: dict[str, Any]) -> pd.DataFrame
     try:
         earlier = json.loads(recorded.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, ValueError) as exc:
-        raise MetricLearnError(f"cannot resume the bootstrap: {recorded} is not the JSON record a bootstrap writes "
-                               f"({str(exc)[:200]}); use overwrite=true or another folder") from None
+        raise MetricLearnError(
+            f"cannot resume the bootstrap: {recorded} is not the JSON record a bootstrap writes "
+            f"({str(exc)[:200]}); use overwrite=true or another folder"
+        ) from None
     if not isinstance(earlier, dict):
         earlier = {}
     if earlier != identity:
         changed = sorted(key for key in identity if earlier.get(key) != identity[key])
-        raise MetricLearnError(f"cannot resume the bootstrap in {str(folder)!r}: it was of other {', '.join(changed)} "
-                               f"({', '.join(f'{key}={earlier.get(key)!r}' for key in changed)}); use overwrite=true or another folder")
+        raise MetricLearnError(
+            f"cannot resume the bootstrap in {str(folder)!r}: it was of other {', '.join(changed)} "
+            f"({', '.join(f'{key}={earlier.get(key)!r}' for key in changed)}); use overwrite=true or another folder"
+        )
     text, cut = complete_lines(folder / "replicates.csv")
     if cut:
-        print(f"resuming: the last row of {folder / 'replicates.csv'} was cut by the interruption; its replicates run again")
+        print(
+            f"resuming: the last row of {folder / 'replicates.csv'} was cut by the interruption; its replicates run again"
+        )
     return _checked_replicates(folder / "replicates.csv", text) if text.strip() else None
 
 
@@ -142,13 +174,17 @@ def _checked_replicates(path: Path, text: str) -> pd.DataFrame:
             try:
                 _parse_cell(column, cell)
             except ValueError as exc:
-                raise MetricLearnError(f"cannot resume the bootstrap: {path}, line {line}, column {column!r}: "
-                                       f"{cell[:40]!r} is not {exc}; use overwrite=true or mend the file") from None
+                raise MetricLearnError(
+                    f"cannot resume the bootstrap: {path}, line {line}, column {column!r}: "
+                    f"{cell[:40]!r} is not {exc}; use overwrite=true or mend the file"
+                ) from None
         rows[column] = [_parse_cell(column, cell) for cell in table[column]]
     repeated = rows["replicate"][rows["replicate"].duplicated()]
     if len(repeated):
-        raise MetricLearnError(f"cannot resume the bootstrap: {path}, line {int(repeated.index[0]) + 2}: replicate "
-                               f"{int(repeated.iloc[0])} is there twice; use overwrite=true")
+        raise MetricLearnError(
+            f"cannot resume the bootstrap: {path}, line {int(repeated.index[0]) + 2}: replicate "
+            f"{int(repeated.iloc[0])} is there twice; use overwrite=true"
+        )
     return rows
 
 
@@ -182,18 +218,29 @@ FEW_PARTICIPANTS = 10
 def _check_participants(data: EvaluationData) -> None:
     count = len(data.participant_ids)
     if count < 2:
-        raise MetricLearnError(f"evaluation=bootstrap on {data.path}: it has {count} participant(s) "
-                               f"({', '.join(map(str, data.participant_ids)) or 'none'}); a participant bootstrap needs at "
-                               "least 2 (with one, every replicate redraws the same answers: zero-width intervals and "
-                               "P = 1 for every claim); use evaluation=cv")
+        raise MetricLearnError(
+            f"evaluation=bootstrap on {data.path}: it has {count} participant(s) "
+            f"({', '.join(map(str, data.participant_ids)) or 'none'}); a participant bootstrap needs at "
+            "least 2 (with one, every replicate redraws the same answers: zero-width intervals and "
+            "P = 1 for every claim); use evaluation=cv"
+        )
     if count < FEW_PARTICIPANTS:
-        warnings.warn(f"evaluation=bootstrap on {data.path}: only {count} participants; the replicates resample so few "
-                      f"that the intervals and claim probabilities are unreliable (at least {FEW_PARTICIPANTS} advised)",
-                      RuntimeWarning, stacklevel=3)
+        warnings.warn(
+            f"evaluation=bootstrap on {data.path}: only {count} participants; the replicates resample so few "
+            f"that the intervals and claim probabilities are unreliable (at least {FEW_PARTICIPANTS} advised)",
+            RuntimeWarning,
+            stacklevel=3,
+        )
 
 
-def run_bootstrap(data: EvaluationData, settings: Mapping[str, Any], folder: Path, seed: int, progress: bool,
-                  writer: SummaryWriter | None) -> dict[str, Any]:
+def run_bootstrap(
+    data: EvaluationData,
+    settings: Mapping[str, Any],
+    folder: Path,
+    seed: int,
+    progress: bool,
+    writer: SummaryWriter | None,
+) -> dict[str, Any]:
     """The participant bootstrap; writes bootstrap.json, replicates.csv (appended), intervals.csv, claims.csv, intervals.png.
 
     Refuses fewer than 2 participants (every replicate would redraw the same answers: zero-width intervals and P = 1
@@ -209,8 +256,20 @@ def run_bootstrap(data: EvaluationData, settings: Mapping[str, Any], folder: Pat
     finished = set() if done is None else set(done["replicate"].tolist())
     _write_json(folder / "bootstrap.json", identity)
     todo = [r for r in range(total) if r not in finished]
-    fit = lambda replicates: bootstrap_rows(data.model, data.start, data.choices, data.participant_counts, data.participant_ids,  # noqa: E731
-                                            data.joint_names, replicates, seed, masks)
+
+    def fit(replicates: list[int]) -> pd.DataFrame:
+        return bootstrap_rows(
+            data.model,
+            data.start,
+            data.choices,
+            data.participant_counts,
+            data.participant_ids,
+            data.joint_names,
+            replicates,
+            seed,
+            masks,
+        )
+
     with tqdm(total=total, initial=total - len(todo), desc="bootstrap replicates", disable=not progress) as bar:
         for start in range(0, len(todo), chunk):
             rows = fit(todo[start : start + chunk])
@@ -220,10 +279,15 @@ def run_bootstrap(data: EvaluationData, settings: Mapping[str, Any], folder: Pat
     replicates = pd.read_csv(folder / "replicates.csv")
     replicates = replicates[replicates["replicate"] < total].sort_values("replicate")
     # the estimates: the same fits on the data as collected
-    observed = quantity_rows(cross_validate(data.model, data.start, data.choices, data.counts[None], masks), data.joint_names,
-                             data.model.diagonal)
+    observed = quantity_rows(
+        cross_validate(data.model, data.start, data.choices, data.counts[None], masks),
+        data.joint_names,
+        data.model.diagonal,
+    )
     names = quantity_names(data)
-    intervals = percentile_intervals({name: float(observed[name].iloc[0]) for name in names}, replicates, settings["confidence"])
+    intervals = percentile_intervals(
+        {name: float(observed[name].iloc[0]) for name in names}, replicates, settings["confidence"]
+    )
     probabilities = claim_probabilities(claims, replicates)
     write_atomic(folder / "intervals.csv", lambda p: intervals.to_csv(p, index=False))
     write_atomic(folder / "claims.csv", lambda p: probabilities.to_csv(p, index=False))
@@ -236,48 +300,81 @@ def run_bootstrap(data: EvaluationData, settings: Mapping[str, Any], folder: Pat
         writer.add_figure("bootstrap/intervals", figure, 0)
         for row in probabilities.itertuples():
             writer.add_scalar(f"claims/{row.claim}", row.probability, 0)
-    return {"replicates": total, "n_folds": k, "confidence": settings["confidence"],
-            "converged_share": float(replicates["converged"].mean()),
-            "intervals": intervals.to_dict(orient="records"), "claims": probabilities.to_dict(orient="records")}
+    return {
+        "replicates": total,
+        "n_folds": k,
+        "confidence": settings["confidence"],
+        "converged_share": float(replicates["converged"].mean()),
+        "intervals": intervals.to_dict(orient="records"),
+        "claims": probabilities.to_dict(orient="records"),
+    }
 
 
 def _planted(data: EvaluationData, planted: Any) -> torch.Tensor:
     if planted == "ground_truth":
         if data.truth is None:
-            raise MetricLearnError(f"evaluation.planted=ground_truth, but {data.path} is not simulated (no ground truth); "
-                                   f"give a {data.robot.dof} x {data.robot.dof} matrix, e.g. a run's metrics.json 'matrix'")
+            raise MetricLearnError(
+                f"evaluation.planted=ground_truth, but {data.path} is not simulated (no ground truth); "
+                f"give a {data.robot.dof} x {data.robot.dof} matrix, e.g. a run's metrics.json 'matrix'"
+            )
         return data.truth[0]
     try:
         return torch.tensor(planted, dtype=torch.float64)
     except (TypeError, ValueError):
-        raise MetricLearnError(f"evaluation.planted={planted!r}; expected ground_truth or a {data.robot.dof} x {data.robot.dof} "
-                               "matrix (a list of rows)") from None
+        raise MetricLearnError(
+            f"evaluation.planted={planted!r}; expected ground_truth or a {data.robot.dof} x {data.robot.dof} "
+            "matrix (a list of rows)"
+        ) from None
 
 
-def run_recovery(data: EvaluationData, settings: Mapping[str, Any], folder: Path, seed: int, progress: bool,
-                 writer: SummaryWriter | None) -> dict[str, Any]:
+def run_recovery(
+    data: EvaluationData,
+    settings: Mapping[str, Any],
+    folder: Path,
+    seed: int,
+    progress: bool,
+    writer: SummaryWriter | None,
+) -> dict[str, Any]:
     """Recovery of a planted metric over a grid of participants and questions; writes recovery.csv (a cell appended as
     it is fitted), recovery.png. The model's family, or `settings["families"]`, is fitted."""
     if data.task is None:
         raise MetricLearnError("evaluation=recovery plants one task's metric; set task=contraction or task=expansion")
     table_file = folder / "recovery.csv"
     if table_file.exists():
-        raise MetricLearnError(f"{table_file} is of an interrupted recovery: a recovery starts over (resume=true is for "
-                               "bootstraps); pass overwrite=true")
+        raise MetricLearnError(
+            f"{table_file} is of an interrupted recovery: a recovery starts over (resume=true is for "
+            "bootstraps); pass overwrite=true"
+        )
     simulation = recorded_simulation(data.metadata, data.criterion, data.task, **(settings.get("simulation") or {}))
     families = settings.get("families") or [data.model.family]
     at = settings["at_questions"]
     if at not in settings["questions"]:
-        raise MetricLearnError(f"evaluation.at_questions={at!r}; expected one of evaluation.questions={settings['questions']}")
+        raise MetricLearnError(
+            f"evaluation.at_questions={at!r}; expected one of evaluation.questions={settings['questions']}"
+        )
 
     def append(rows: pd.DataFrame) -> None:
         header = not table_file.exists()
         append_text(table_file, rows.to_csv(index=False, header=header))
 
-    table = recovery_table(data.robot, _planted(data, settings["planted"]), families, settings["participants"],
-                           settings["questions"], settings["replicates"], seed, data.task, data.criterion,
-                           settings.get("claims") or (), m=data.choices.shape[1], normalization=data.model.normalization,
-                           threads=None, progress=progress, on_cell=append, **simulation)
+    table = recovery_table(
+        data.robot,
+        _planted(data, settings["planted"]),
+        families,
+        settings["participants"],
+        settings["questions"],
+        settings["replicates"],
+        seed,
+        data.task,
+        data.criterion,
+        settings.get("claims") or (),
+        m=data.choices.shape[1],
+        normalization=data.model.normalization,
+        threads=None,
+        progress=progress,
+        on_cell=append,
+        **simulation,
+    )
     from metriclearn.plots import recovery_figure, save_png
 
     title = f"{data.robot.name} {data.criterion} {data.task}: recovery of the planted metric"
@@ -286,9 +383,18 @@ def run_recovery(data: EvaluationData, settings: Mapping[str, Any], folder: Path
     if writer is not None:
         writer.add_figure("recovery/alignment", figure, 0)
     needed = participants_needed(table, at)
-    return {"simulation": simulation, "families": list(families), "at_questions": at,
-            "participants_needed": needed.to_dict(orient="records"),
-            "converged_share": float(table["converged"].mean()), "cells": len(table)}
+    return {
+        "simulation": simulation,
+        "families": list(families),
+        "at_questions": at,
+        "participants_needed": needed.to_dict(orient="records"),
+        "converged_share": float(table["converged"].mean()),
+        "cells": len(table),
+    }
 
 
-EVALUATIONS: dict[str, Callable[..., dict[str, Any]]] = {"cv": run_cv, "bootstrap": run_bootstrap, "recovery": run_recovery}
+EVALUATIONS: dict[str, Callable[..., dict[str, Any]]] = {
+    "cv": run_cv,
+    "bootstrap": run_bootstrap,
+    "recovery": run_recovery,
+}

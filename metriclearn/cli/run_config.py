@@ -36,9 +36,14 @@ def _number(value: Any) -> bool:
 
 # key (dotted) -> (valid(value), the expected form); keys missing from the config are not checked
 RUN_CONFIG_RANGES: dict[str, tuple[Callable[[Any], bool], str]] = {
-    "seed": (lambda v: _integer(v) and 0 <= v <= MAX_SEED,
-             f"an integer in 0..{MAX_SEED} (the seeds Lightning's seed_everything accepts)"),
-    "threads": (lambda v: v is None or (_integer(v) and v >= 1), "an integer >= 1 (torch threads), or null for torch's default"),
+    "seed": (
+        lambda v: _integer(v) and 0 <= v <= MAX_SEED,
+        f"an integer in 0..{MAX_SEED} (the seeds Lightning's seed_everything accepts)",
+    ),
+    "threads": (
+        lambda v: v is None or (_integer(v) and v >= 1),
+        "an integer >= 1 (torch threads), or null for torch's default",
+    ),
     "overwrite": (lambda v: isinstance(v, bool), "true or false"),
     "val_fraction": (lambda v: _number(v) and 0 <= v < 1, "a number in [0, 1)"),
     "folds": (lambda v: v is None or (_integer(v) and v >= 2), "an integer >= 2, or null for no cross-validation"),

@@ -25,17 +25,24 @@ import torch
 from lightning.pytorch.loggers import TensorBoardLogger
 
 from metriclearn import robots
+from metriclearn.analysis.solution_examples import question_solutions
 from metriclearn.data import PreferenceDataset
 from metriclearn.plots.arm_drawing import examples_figure
 from metriclearn.plots.metric_heatmap import metric_heatmap
-from metriclearn.analysis.solution_examples import question_solutions
 
 __all__ = ["EXAMPLE_QUESTIONS", "RUN_CHOICES", "TensorBoardSummary", "hparams_order"]
 
 RUN_CHOICES = ("robot", "criterion", "task", "metric", "normalization")
 # callback_metrics logged by MetricLearner, reported as hp/<name with _ for />
-_HP_METRICS = ("train/kl", "train/kl_mean", "train/kl_euclidean", "val/kl", "val/kl_mean", "val/kl_euclidean",
-              "metric/condition_number")
+_HP_METRICS = (
+    "train/kl",
+    "train/kl_mean",
+    "train/kl_euclidean",
+    "val/kl",
+    "val/kl_mean",
+    "val/kl_euclidean",
+    "metric/condition_number",
+)
 #: Questions drawn in ``examples/solutions``: two projections each, a second or so for jaco7.
 EXAMPLE_QUESTIONS = 4
 

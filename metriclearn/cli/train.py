@@ -51,19 +51,36 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from metriclearn import robots
-from metriclearn.errors import command_line_errors
 from metriclearn.cli.config_overrides import CONFIG_PACKAGE, check_overrides
-from metriclearn.errors import MetricLearnError
 from metriclearn.cli.run_config import check_run_config
-from metriclearn.learning.run_directory import (CHECKPOINT_FILE, METRICS_FILE, claim, file_sha256, hold, job_folder_name, runs_under,
-                                       take_held, write_atomic)
+from metriclearn.errors import MetricLearnError, command_line_errors
+from metriclearn.learning.run_directory import (
+    CHECKPOINT_FILE,
+    METRICS_FILE,
+    claim,
+    file_sha256,
+    hold,
+    job_folder_name,
+    runs_under,
+    take_held,
+    write_atomic,
+)
 from metriclearn.projection.threads import torch_threads
 
 if TYPE_CHECKING:
     from metriclearn.learning.lightning.datamodule import PreferenceDataModule
 
-__all__ = ["CHECKPOINT_FILE", "CONFIG_PACKAGE", "DATASETS_PACKAGE", "METRICS_FILE", "RunDirectoryCallback", "check_dataset_robot",
-           "command_line_errors", "main", "run"]
+__all__ = [
+    "CHECKPOINT_FILE",
+    "CONFIG_PACKAGE",
+    "DATASETS_PACKAGE",
+    "METRICS_FILE",
+    "RunDirectoryCallback",
+    "check_dataset_robot",
+    "command_line_errors",
+    "main",
+    "run",
+]
 
 DATASETS_PACKAGE = "metriclearn.datasets"
 # paths/default.yaml: ${metriclearn_datasets:} is the folder of the shipped datasets
@@ -140,14 +157,21 @@ def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str])
     datamodule: PreferenceDataModule = _instantiate(cfg.data)
     check_dataset_robot(cfg, datamodule.robot_name)
     robot = robots.load(datamodule.robot_name)
-    learner = _instantiate(cfg.model, dof=robot.dof, continuous=robot.continuous.tolist(),
-                           joint_names=list(robot.joint_names), robot=robot.name)
+    learner = _instantiate(
+        cfg.model,
+        dof=robot.dof,
+        continuous=robot.continuous.tolist(),
+        joint_names=list(robot.joint_names),
+        robot=robot.name,
+    )
     logger = instantiate(cfg.logger, save_dir=str(output_dir)) if cfg.get("logger") else False
     trainer_args = OmegaConf.to_container(cfg.trainer, resolve=True)
     if datamodule.val_dataset is None:
         trainer_args.setdefault("limit_val_batches", 0)  # no validation questions: skip the (empty) loop
     with _quiet_lightning():
-        trainer = _trainer(L, trainer_args, logger=logger, callbacks=[TensorBoardSummary()], default_root_dir=str(output_dir))
+        trainer = _trainer(
+            L, trainer_args, logger=logger, callbacks=[TensorBoardSummary()], default_root_dir=str(output_dir)
+        )
         trainer.fit(learner, datamodule=datamodule)
         write_atomic(output_dir / CHECKPOINT_FILE, lambda path: trainer.save_checkpoint(path, weights_only=True))
 
@@ -157,23 +181,40 @@ def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str])
         matrix = learner.metric.matrix()
         eigenvalues = torch.linalg.eigvalsh(matrix)
         record: dict[str, Any] = {
-            "robot": robot.name, "criterion": cfg.criterion, "task": cfg.task, "metric": cfg.metric.family,
-            "normalization": cfg.metric.normalization, "metric_options": learner.hparams.metric_options,
-            "dataset": str(cfg.dataset.path), "seed": cfg.seed,
+            "robot": robot.name,
+            "criterion": cfg.criterion,
+            "task": cfg.task,
+            "metric": cfg.metric.family,
+            "normalization": cfg.metric.normalization,
+            "metric_options": learner.hparams.metric_options,
+            "dataset": str(cfg.dataset.path),
+            "seed": cfg.seed,
             "n_questions": len(datamodule.train_questions) + len(datamodule.val_questions),
-            "n_train": len(datamodule.train_questions), "n_val": len(datamodule.val_questions),
-            "kl_learned": train["kl"], "kl_euclidean": train["kl_euclidean"],
-            "kl_learned_mean": train["kl_mean"], "kl_euclidean_mean": train["kl_euclidean_mean"],
-            "val_kl_learned": val and val["kl"], "val_kl_euclidean": val and val["kl_euclidean"],
-            "val_kl_learned_mean": val and val["kl_mean"], "val_kl_euclidean_mean": val and val["kl_euclidean_mean"],
-            "joint_names": list(robot.joint_names), "matrix": matrix.tolist(), "costs": learner.metric.costs().tolist(),
-            "correlations": learner.metric.correlations().tolist(), "eigenvalues": eigenvalues.tolist(),
+            "n_train": len(datamodule.train_questions),
+            "n_val": len(datamodule.val_questions),
+            "kl_learned": train["kl"],
+            "kl_euclidean": train["kl_euclidean"],
+            "kl_learned_mean": train["kl_mean"],
+            "kl_euclidean_mean": train["kl_euclidean_mean"],
+            "val_kl_learned": val and val["kl"],
+            "val_kl_euclidean": val and val["kl_euclidean"],
+            "val_kl_learned_mean": val and val["kl_mean"],
+            "val_kl_euclidean_mean": val and val["kl_euclidean_mean"],
+            "joint_names": list(robot.joint_names),
+            "matrix": matrix.tolist(),
+            "costs": learner.metric.costs().tolist(),
+            "correlations": learner.metric.correlations().tolist(),
+            "eigenvalues": eigenvalues.tolist(),
             "condition_number": (eigenvalues[-1] / eigenvalues[0]).item(),
-            "converged": learner.converged, "gradient_norm": learner.gradient_norm,
+            "converged": learner.converged,
+            "gradient_norm": learner.gradient_norm,
             "stationarity_residual": learner.stationarity_residual,
-            "iterations": learner.iterations, "epochs": trainer.current_epoch,
-            "hessian_condition_number": learner.hessian_condition_number, "warnings": list(learner.fit_warnings),
-            "overrides": list(overrides), "checkpoint": CHECKPOINT_FILE,
+            "iterations": learner.iterations,
+            "epochs": trainer.current_epoch,
+            "hessian_condition_number": learner.hessian_condition_number,
+            "warnings": list(learner.fit_warnings),
+            "overrides": list(overrides),
+            "checkpoint": CHECKPOINT_FILE,
             "checkpoint_sha256": file_sha256(output_dir / CHECKPOINT_FILE),
         }
     # last: a folder with metrics.json holds a finished run, its checkpoint complete (and checksummed)
@@ -203,9 +244,13 @@ def _trainer(L: Any, trainer_args: dict[str, Any], **fixed: Any) -> Any:
         raise
     except (ValueError, TypeError, ImportError, MisconfigurationException) as exc:
         reason = " ".join(str(exc).split())
-        named = [key for key in trainer_args if key in reason.lower()] or [key for key in _HARDWARE_KEYS if key in trainer_args]
+        named = [key for key in trainer_args if key in reason.lower()] or [
+            key for key in _HARDWARE_KEYS if key in trainer_args
+        ]
         values = ", ".join(f"trainer.{key}={trainer_args[key]!r}" for key in named)
-        raise MetricLearnError(f"{values}; expected values lightning.Trainer accepts on this machine ({reason})") from exc
+        raise MetricLearnError(
+            f"{values}; expected values lightning.Trainer accepts on this machine ({reason})"
+        ) from exc
 
 
 def _report(record: dict[str, Any]) -> None:
@@ -213,11 +258,15 @@ def _report(record: dict[str, Any]) -> None:
     width = max(len(n) for n in names)
 
     def rows(matrix: list[list[float]]) -> str:
-        return "\n".join(f"  {name:>{width}}  " + " ".join(f"{x:8.4f}" for x in row) for name, row in zip(names, matrix))
+        return "\n".join(
+            f"  {name:>{width}}  " + " ".join(f"{x:8.4f}" for x in row) for name, row in zip(names, matrix)
+        )
 
-    print(f"{record['robot']} {record['criterion']} {record['task']} {record['metric']}: "
-          f"KL Euclidean {record['kl_euclidean']:.4f} -> learned {record['kl_learned']:.4f} "
-          f"({record['n_train']} questions{'' if record['converged'] else ', NOT converged'})")
+    print(
+        f"{record['robot']} {record['criterion']} {record['task']} {record['metric']}: "
+        f"KL Euclidean {record['kl_euclidean']:.4f} -> learned {record['kl_learned']:.4f} "
+        f"({record['n_train']} questions{'' if record['converged'] else ', NOT converged'})"
+    )
     print(f"M =\n{rows(record['matrix'])}")
     print("costs = " + " ".join(f"{n}={c:.4f}" for n, c in zip(names, record["costs"])))
     print(f"correlations =\n{rows(record['correlations'])}")
@@ -237,8 +286,13 @@ class RunDirectoryCallback(Callback):
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
         with command_line_errors():
             check_run_config(config)
-            hold(claim(str(OmegaConf.select(config, "hydra.run.dir")), overwrite=config.overwrite,
-                       resume=bool(config.get("resume", False))))
+            hold(
+                claim(
+                    str(OmegaConf.select(config, "hydra.run.dir")),
+                    overwrite=config.overwrite,
+                    resume=bool(config.get("resume", False)),
+                )
+            )
 
     def on_run_end(self, config: DictConfig, **kwargs: Any) -> None:
         left = take_held(str(OmegaConf.select(config, "hydra.run.dir")))  # the job never ran to take it
@@ -250,8 +304,10 @@ class RunDirectoryCallback(Callback):
             sweep = Path(str(OmegaConf.select(config, "hydra.sweep.dir")))
             held = runs_under(sweep)
             if held and not config.overwrite:
-                raise MetricLearnError(f"sweep directory {str(sweep)!r} already holds {len(held)} run(s) (e.g. {str(held[0])!r}); "
-                                       "pass overwrite=true to replace them, or choose another hydra.sweep.dir")
+                raise MetricLearnError(
+                    f"sweep directory {str(sweep)!r} already holds {len(held)} run(s) (e.g. {str(held[0])!r}); "
+                    "pass overwrite=true to replace them, or choose another hydra.sweep.dir"
+                )
 
 
 def _task(cfg: DictConfig) -> None:

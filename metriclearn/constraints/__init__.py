@@ -24,7 +24,15 @@ from metriclearn.constraints.end_effector_height import EndEffectorHeight
 from metriclearn.constraints.end_effector_position import EndEffectorPosition
 from metriclearn.constraints.joint_value import JointValue
 
-__all__ = ["CONSTRAINTS", "Constraint", "Linearization", "Placement", "EndEffectorPosition", "EndEffectorHeight", "JointValue"]
+__all__ = [
+    "CONSTRAINTS",
+    "Constraint",
+    "Linearization",
+    "Placement",
+    "EndEffectorPosition",
+    "EndEffectorHeight",
+    "JointValue",
+]
 
 CONSTRAINTS: dict[str, type[Constraint]] = {
     "end_effector_position": EndEffectorPosition,

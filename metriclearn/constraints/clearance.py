@@ -43,11 +43,19 @@ from collections.abc import Callable
 
 import torch
 
-from metriclearn.robots import Robot
-from metriclearn.geometry.capsules import segment_closest
-from metriclearn.robots.link_points import LinkPoints, link_points
 from metriclearn.geometry.box_pieces import BOX_EDGE, BOX_END, piece_rows
-from metriclearn.geometry.scene import Box, Scene, Sphere, boxes_point_clearance, boxes_segment_clearance, pack_boxes, spheres_segment_clearance
+from metriclearn.geometry.capsules import segment_closest
+from metriclearn.geometry.scene import (
+    Box,
+    Scene,
+    Sphere,
+    boxes_point_clearance,
+    boxes_segment_clearance,
+    pack_boxes,
+    spheres_segment_clearance,
+)
+from metriclearn.robots import Robot
+from metriclearn.robots.link_points import LinkPoints, link_points
 
 __all__ = ["Clearance", "NEAR", "SELF", "FLOOR", "SPHERE", "BOX"]
 
@@ -97,8 +105,10 @@ class Clearance:
         self._table = torch.tensor(table, dtype=torch.long).reshape(-1, 3)
         self._ends = torch.tensor([(i0, i1) for i0, i1, _ in caps], dtype=torch.long)
         self._radii = torch.tensor([r for _, _, r in caps], dtype=torch.float64)
-        self._spheres = (torch.tensor([o.center for o in spheres], dtype=torch.float64).reshape(-1, robot.workspace_dim),
-                         torch.tensor([o.radius for o in spheres], dtype=torch.float64))
+        self._spheres = (
+            torch.tensor([o.center for o in spheres], dtype=torch.float64).reshape(-1, robot.workspace_dim),
+            torch.tensor([o.radius for o in spheres], dtype=torch.float64),
+        )
         self._boxes = pack_boxes(boxes, torch.zeros((), dtype=torch.float64)) if boxes else None
 
     def __len__(self) -> int:
@@ -117,7 +127,9 @@ class Clearance:
         values, rows = self._evaluate(flat, index, jacobian, near=NEAR)
         return values.reshape(*batch, k), (rows.reshape(*batch, k, self.robot.dof) if jacobian else None)
 
-    def selected(self, q: torch.Tensor, index: torch.Tensor, second_order: bool = False, links: LinkPoints | None = None):
+    def selected(
+        self, q: torch.Tensor, index: torch.Tensor, second_order: bool = False, links: LinkPoints | None = None
+    ):
         """h and dh/dq of inequalities `index` (N, S) (-1: none, zeros; the end and edge rows too,
         `contact_names`) at q (N, d): (N, S), (N, S, d), exact;
         with `second_order` also d2h/dq2 (N, S, d, d): exact for the obstacles and the floor where
@@ -145,8 +157,13 @@ class Clearance:
         points = link_points(self.robot, q, jacobian=False).points
         tips = self._ends.to(q.device)[capsule[r, slot]]
         out = index.clone()
-        out[r, slot] = self._pieces.pieces(index[r, slot], box[r, slot], points[r, tips[:, 0]], points[r, tips[:, 1]],
-                                           tuple(x.to(q.device) for x in self._boxes))
+        out[r, slot] = self._pieces.pieces(
+            index[r, slot],
+            box[r, slot],
+            points[r, tips[:, 0]],
+            points[r, tips[:, 1]],
+            tuple(x.to(q.device) for x in self._boxes),
+        )
         return out
 
     def __call__(self, q: torch.Tensor) -> torch.Tensor:
@@ -169,10 +186,16 @@ class Clearance:
         would make the contacts' Jacobian singular."""
         kind, first, _ = self._table.to(h.device).unbind(-1)
         box = (kind == BOX) | (kind == BOX_END) | (kind == BOX_EDGE)
-        obstacle = torch.where(box, BOX * len(self._table) + first, torch.where(kind == SPHERE, SPHERE * len(self._table) + first, -1))
+        obstacle = torch.where(
+            box, BOX * len(self._table) + first, torch.where(kind == SPHERE, SPHERE * len(self._table) + first, -1)
+        )
         index = held.clamp_min(0)
         k = h.shape[-1]
-        same = (obstacle[:k][None, :, None] == obstacle[index][:, None, :]) & (obstacle[:k] >= 0)[None, :, None] & (held >= 0)[:, None, :]
+        same = (
+            (obstacle[:k][None, :, None] == obstacle[index][:, None, :])
+            & (obstacle[:k] >= 0)[None, :, None]
+            & (held >= 0)[:, None, :]
+        )
         close = (h.unsqueeze(-1) - held_h.unsqueeze(-2)).abs() <= tol
         mine = (torch.arange(k, device=h.device)[None, :, None] == held[:, None, :]).any(-1)
         return (same & close).any(-1) & ~mine
@@ -182,8 +205,15 @@ class Clearance:
         values = self.values(q.reshape(-1, self.robot.dof))
         return [self.names[i] for i in values.argmin(-1).tolist()] if values.shape[-1] else ["none"] * len(values)
 
-    def _evaluate(self, q: torch.Tensor, index: torch.Tensor, jacobian: bool, near: float | None, second_order: bool = False,
-                  links: LinkPoints | None = None):
+    def _evaluate(
+        self,
+        q: torch.Tensor,
+        index: torch.Tensor,
+        jacobian: bool,
+        near: float | None,
+        second_order: bool = False,
+        links: LinkPoints | None = None,
+    ):
         """Inequalities index (N, S) at q (N, d), each kind batched over the entries that have it."""
         n, width, d = len(q), index.shape[-1], self.robot.dof
         values = q.new_zeros(n, width)
@@ -207,7 +237,9 @@ class Clearance:
 
         def by_ends(r: torch.Tensor, cap: torch.Tensor, grad_a: torch.Tensor, grad_b: torch.Tensor) -> torch.Tensor:
             # d/dq of a function of the segment's ends with gradients grad_a, grad_b (M, k).
-            return (grad_a.unsqueeze(-1) * point_jac[r, ends[cap, 0]] + grad_b.unsqueeze(-1) * point_jac[r, ends[cap, 1]]).sum(-2)
+            return (
+                grad_a.unsqueeze(-1) * point_jac[r, ends[cap, 0]] + grad_b.unsqueeze(-1) * point_jac[r, ends[cap, 1]]
+            ).sum(-2)
 
         def put(mask: torch.Tensor, h: torch.Tensor, gradient: Callable[[], torch.Tensor]):
             # gradient() (M, d), built only where the Jacobian is asked for.
@@ -237,9 +269,15 @@ class Clearance:
                     u = b - a
                     tu = (hessian @ u.unsqueeze(-1)).squeeze(-1)
                     f_ss = (u * tu).sum(-1)
-                    f_qs = ((point_jac[r, ends[cap, 1]] - point_jac[r, ends[cap, 0]]) * normal.unsqueeze(-1)).sum(-2) + (motion * tu.unsqueeze(-1)).sum(-2)
+                    f_qs = ((point_jac[r, ends[cap, 1]] - point_jac[r, ends[cap, 0]]) * normal.unsqueeze(-1)).sum(
+                        -2
+                    ) + (motion * tu.unsqueeze(-1)).sum(-2)
                     inside = (s > 0) & (s < 1) & (f_ss > 1e-12 * (u * u).sum(-1))
-                    total = total - torch.where(inside[:, None, None], f_qs.unsqueeze(-1) * f_qs.unsqueeze(-2) / f_ss.clamp_min(1e-300)[:, None, None], 0.0)
+                    total = total - torch.where(
+                        inside[:, None, None],
+                        f_qs.unsqueeze(-1) * f_qs.unsqueeze(-2) / f_ss.clamp_min(1e-300)[:, None, None],
+                        0.0,
+                    )
             curvature[r, slot[mask]] = total
 
         def between_points(normal: torch.Tensor, distance: torch.Tensor) -> torch.Tensor:
@@ -258,8 +296,16 @@ class Clearance:
                 return along(r, a, s) - along(r, b, t)
 
             put(m, distance - radii[a] - radii[b], lambda: (normal.unsqueeze(-1) * relative()).sum(-2))
-            bend(m, [(1 - s, ends[a, 0], normal), (s, ends[a, 1], normal), (t - 1, ends[b, 0], normal), (-t, ends[b, 1], normal)],
-                 lambda: (relative(), between_points(normal, distance)))
+            bend(
+                m,
+                [
+                    (1 - s, ends[a, 0], normal),
+                    (s, ends[a, 1], normal),
+                    (t - 1, ends[b, 0], normal),
+                    (-t, ends[b, 1], normal),
+                ],
+                lambda: (relative(), between_points(normal, distance)),
+            )
         m = kind == FLOOR
         if m.any():
             up = self.robot.workspace_dim - 1
@@ -275,8 +321,12 @@ class Clearance:
             surface, s, normal = spheres_segment_clearance(*segment(r, c), o, centers, sphere_radii)
             put(m, surface - radii[c], lambda: (normal.unsqueeze(-1) * along(r, c, s)).sum(-2))
             # The normal turns about the sphere's centre: its distance from the segment's point.
-            bend(m, [(1 - s, ends[c, 0], normal), (s, ends[c, 1], normal)],
-                 lambda: (along(r, c, s), between_points(normal, surface + sphere_radii[o])), (c, s, normal))
+            bend(
+                m,
+                [(1 - s, ends[c, 0], normal), (s, ends[c, 1], normal)],
+                lambda: (along(r, c, s), between_points(normal, surface + sphere_radii[o])),
+                (c, s, normal),
+            )
         m = kind == BOX
         if m.any():
             self._boxes_into(m, row, first, second, segment, along, by_ends, put, bend, near, q)
@@ -303,7 +353,10 @@ class Clearance:
                 # The distance to a line: (I - n n^T - e e^T) / distance, e along the edge (inside it).
                 unit = u / u.norm(dim=-1, keepdim=True).clamp_min(1e-300)
                 inside = ((t > 0) & (t < 1))[:, None, None]
-                along_edge = torch.where(inside, unit.unsqueeze(-1) * unit.unsqueeze(-2), 0.0) / distance.clamp_min(1e-9)[:, None, None]
+                along_edge = (
+                    torch.where(inside, unit.unsqueeze(-1) * unit.unsqueeze(-2), 0.0)
+                    / distance.clamp_min(1e-9)[:, None, None]
+                )
                 return along(r, c, s), between_points(normal, distance) - along_edge
 
             bend(m, [(1 - s, ends[c, 0], normal), (s, ends[c, 1], normal)], turning, (c, s, normal))
@@ -316,7 +369,12 @@ class Clearance:
         radius = self._radii.to(q.device)[c]
         h = q.new_empty(len(r))
         k = a.shape[-1]
-        grad_a, grad_b, s, turning = q.new_zeros(len(r), k), q.new_zeros(len(r), k), q.new_zeros(len(r)), q.new_zeros(len(r), k, k)
+        grad_a, grad_b, s, turning = (
+            q.new_zeros(len(r), k),
+            q.new_zeros(len(r), k),
+            q.new_zeros(len(r)),
+            q.new_zeros(len(r), k, k),
+        )
         exact = torch.ones(len(r), dtype=torch.bool, device=q.device)
         if near is not None:
             extent = (rotation[o].abs() @ half[o].unsqueeze(-1)).squeeze(-1)  # the box's own bounding box
@@ -325,9 +383,16 @@ class Clearance:
             exact = gap <= near
             h[~exact] = gap[~exact]
         e = exact.nonzero().squeeze(-1)
-        distance, grad_a[e], grad_b[e], s[e], turning[e] = boxes_segment_clearance(a[e], b[e], o[e], centers, half, rotation)
+        distance, grad_a[e], grad_b[e], s[e], turning[e] = boxes_segment_clearance(
+            a[e], b[e], o[e], centers, half, rotation
+        )
         h[e] = distance - radius[e]
         ends = self._ends.to(q.device)
         put(m, h, lambda: by_ends(r, c, grad_a, grad_b))
         one = torch.ones_like(h)
-        bend(m, [(one, ends[c, 0], grad_a), (one, ends[c, 1], grad_b)], lambda: (along(r, c, s), turning), (c, s, grad_a + grad_b))
+        bend(
+            m,
+            [(one, ends[c, 0], grad_a), (one, ends[c, 1], grad_b)],
+            lambda: (along(r, c, s), turning),
+            (c, s, grad_a + grad_b),
+        )

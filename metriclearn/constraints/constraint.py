@@ -10,10 +10,10 @@ from typing import ClassVar
 
 import torch
 
-from metriclearn.robots.kinematics import EndEffectorState
 from metriclearn.errors import MetricLearnError
 from metriclearn.geometry.shapes import broadcast_shapes
 from metriclearn.robots import Robot
+from metriclearn.robots.kinematics import EndEffectorState
 
 __all__ = ["Constraint", "Linearization", "Placement", "as_parameter"]
 
@@ -81,7 +81,9 @@ def as_parameter(value, what: str, example: str) -> torch.Tensor:
     """A float64 tensor from a number, sequence or float64 tensor; `what`/`example` name it in errors."""
     if torch.is_tensor(value):
         if value.dtype != torch.float64:
-            raise MetricLearnError(f"{what} has dtype {value.dtype}; expected torch.float64 (use .double()), e.g. {example}")
+            raise MetricLearnError(
+                f"{what} has dtype {value.dtype}; expected torch.float64 (use .double()), e.g. {example}"
+            )
         tensor = value
     else:
         try:
@@ -113,7 +115,9 @@ class Constraint(ABC):
         """r, the number of residual entries."""
 
     @abstractmethod
-    def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False, kinematics: EndEffectorState | None = None) -> Linearization:
+    def linearize(
+        self, robot: Robot, q: torch.Tensor, second_order: bool = False, kinematics: EndEffectorState | None = None
+    ) -> Linearization:
         """c, dc/dq (and the curvature if `second_order`) at q (..., dof), batch shapes broadcast.
 
         `kinematics`: the end effector's state at q where the caller has it already (with the
@@ -171,5 +175,7 @@ class Constraint(ABC):
         self.check(robot)
         if not torch.is_tensor(q) or q.dtype != torch.float64 or q.ndim == 0 or q.shape[-1] != robot.dof:
             shape = tuple(q.shape) if torch.is_tensor(q) else type(q).__name__
-            raise MetricLearnError(f"{self.name}: q is {shape}; expected a float64 tensor (..., {robot.dof}) with joints {robot.joint_names}")
+            raise MetricLearnError(
+                f"{self.name}: q is {shape}; expected a float64 tensor (..., {robot.dof}) with joints {robot.joint_names}"
+            )
         return q

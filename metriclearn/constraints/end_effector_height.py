@@ -35,7 +35,9 @@ class EndEffectorHeight(Constraint):
     event_dims: ClassVar[dict[str, int]] = {"height": 0}
 
     def __post_init__(self):
-        object.__setattr__(self, "height", as_parameter(self.height, f"{self.name}: height", "0.5 or a (...,) tensor of heights"))
+        object.__setattr__(
+            self, "height", as_parameter(self.height, f"{self.name}: height", "0.5 or a (...,) tensor of heights")
+        )
 
     def check(self, robot: Robot) -> None:
         """Every robot has an up axis; nothing to check."""
@@ -43,7 +45,9 @@ class EndEffectorHeight(Constraint):
     def size(self, robot: Robot) -> int:
         return 1
 
-    def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False, kinematics: EndEffectorState | None = None) -> Linearization:
+    def linearize(
+        self, robot: Robot, q: torch.Tensor, second_order: bool = False, kinematics: EndEffectorState | None = None
+    ) -> Linearization:
         state = robot.kinematics(q, second_order) if kinematics is None else kinematics
         up = robot.workspace_dim - 1
         residual = state.position[..., up : up + 1] - self.height.unsqueeze(-1)

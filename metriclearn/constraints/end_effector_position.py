@@ -37,7 +37,9 @@ class EndEffectorPosition(Constraint):
     def __post_init__(self):
         target = as_parameter(self.target, f"{self.name}: target", "[1.0, 0.5] (planar3) or [0.3, 0.2, 0.5] (jaco7)")
         if target.ndim == 0:
-            raise MetricLearnError(f"{self.name}: target = {self.target!r} is a scalar; expected a point (..., 2) or (..., 3)")
+            raise MetricLearnError(
+                f"{self.name}: target = {self.target!r} is a scalar; expected a point (..., 2) or (..., 3)"
+            )
         object.__setattr__(self, "target", target)
 
     def check(self, robot: Robot) -> None:
@@ -58,7 +60,9 @@ class EndEffectorPosition(Constraint):
         """The robot's closed-form subchain IKs, longest lever first (jaco7: joints 2-4, then 4-6)."""
         return [Placement(ik.joints, _nearest_on(ik)) for ik in subchain_iks(robot)]
 
-    def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False, kinematics: EndEffectorState | None = None) -> Linearization:
+    def linearize(
+        self, robot: Robot, q: torch.Tensor, second_order: bool = False, kinematics: EndEffectorState | None = None
+    ) -> Linearization:
         state = robot.kinematics(q, second_order) if kinematics is None else kinematics
         selector = torch.eye(robot.workspace_dim, dtype=q.dtype, device=q.device) if second_order else None
         return Linearization(state.position - self.target, state.jacobian, state if second_order else None, selector)

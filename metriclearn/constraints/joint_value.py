@@ -37,16 +37,22 @@ class JointValue(Constraint):
     def __post_init__(self):
         if isinstance(self.joint, bool) or not isinstance(self.joint, (int, str)):
             raise MetricLearnError(f"{self.name}: joint = {self.joint!r}; expected a joint index (int) or name (str)")
-        object.__setattr__(self, "value", as_parameter(self.value, f"{self.name}: value", "1.5708 or a (...,) tensor of angles"))
+        object.__setattr__(
+            self, "value", as_parameter(self.value, f"{self.name}: value", "1.5708 or a (...,) tensor of angles")
+        )
 
     def index(self, robot: Robot) -> int:
         """The joint's index in `robot`."""
         if isinstance(self.joint, str):
             if self.joint not in robot.joint_names:
-                raise MetricLearnError(f"{self.name}: unknown joint {self.joint!r} for {robot.name}; expected one of {list(robot.joint_names)} or an index 0..{robot.dof - 1}")
+                raise MetricLearnError(
+                    f"{self.name}: unknown joint {self.joint!r} for {robot.name}; expected one of {list(robot.joint_names)} or an index 0..{robot.dof - 1}"
+                )
             return robot.joint_names.index(self.joint)
         if not 0 <= self.joint < robot.dof:
-            raise MetricLearnError(f"{self.name}: joint index {self.joint} out of range for {robot.name}; expected 0..{robot.dof - 1} or one of {list(robot.joint_names)}")
+            raise MetricLearnError(
+                f"{self.name}: joint index {self.joint} out of range for {robot.name}; expected 0..{robot.dof - 1} or one of {list(robot.joint_names)}"
+            )
         return self.joint
 
     def check(self, robot: Robot) -> None:
@@ -55,7 +61,9 @@ class JointValue(Constraint):
     def size(self, robot: Robot) -> int:
         return 1
 
-    def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False, kinematics: EndEffectorState | None = None) -> Linearization:
+    def linearize(
+        self, robot: Robot, q: torch.Tensor, second_order: bool = False, kinematics: EndEffectorState | None = None
+    ) -> Linearization:
         j = self.index(robot)
         difference = q[..., j] - self.value
         if bool(robot.continuous[j]):

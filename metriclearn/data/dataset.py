@@ -65,8 +65,10 @@ class PreferenceDataset(Dataset):
         participants: Sequence | None = None,
     ):
         if not isinstance(data, PreferenceData):
-            raise MetricLearnError(f"PreferenceDataset expects the PreferenceData that load_dataset returns, got "
-                                   f"{shown(data)}; e.g. PreferenceDataset(load_dataset(path), criterion)")
+            raise MetricLearnError(
+                f"PreferenceDataset expects the PreferenceData that load_dataset returns, got "
+                f"{shown(data)}; e.g. PreferenceDataset(load_dataset(path), criterion)"
+            )
         if criterion not in data.criteria:
             raise MetricLearnError(
                 f"unknown criterion {shown(criterion)}; {data.path} has criteria {listing(data.criteria)}"
@@ -81,8 +83,9 @@ class PreferenceDataset(Dataset):
             rows = [row for row in range(len(table)) if task is None or tasks[row] == task]
         else:
             if len(questions) == 0:
-                raise MetricLearnError("questions=[] selects no question; expected question ids, or None for every "
-                                       "question of the task")
+                raise MetricLearnError(
+                    "questions=[] selects no question; expected question ids, or None for every question of the task"
+                )
             rows = []
             for qid in questions:
                 key = _question_id(qid)
@@ -128,7 +131,9 @@ class PreferenceDataset(Dataset):
         rows = torch.tensor([row_of[q] for q in answers["question_id"].tolist()], dtype=torch.long)
         choice = torch.tensor(answers["choice"].tolist(), dtype=torch.long)
         counts = torch.zeros(len(everyone), len(row_of), self.data.m, dtype=torch.float64)
-        return everyone, counts.index_put_((people, rows, choice), torch.ones(len(answers), dtype=torch.float64), accumulate=True)
+        return everyone, counts.index_put_(
+            (people, rows, choice), torch.ones(len(answers), dtype=torch.float64), accumulate=True
+        )
 
     def _weights(self) -> torch.Tensor:
         """How many times each of `participant_ids` counts: (P,)."""

@@ -128,18 +128,26 @@ def load_dataset(path: str | Path) -> PreferenceData:
     """
     folder = Path(path)
     if folder.is_file():
-        raise MetricLearnError(f"dataset folder {str(path)!r} is a file; expected the folder that holds "
-                               f"{fmt.QUESTIONS_FILE}, {fmt.RESPONSES_FILE} and {fmt.METADATA_FILE}")
+        raise MetricLearnError(
+            f"dataset folder {str(path)!r} is a file; expected the folder that holds "
+            f"{fmt.QUESTIONS_FILE}, {fmt.RESPONSES_FILE} and {fmt.METADATA_FILE}"
+        )
     if not folder.is_dir():
-        raise MetricLearnError(f"dataset folder {str(path)!r} does not exist; expected a folder with "
-                               f"{fmt.QUESTIONS_FILE}, {fmt.RESPONSES_FILE} and {fmt.METADATA_FILE}")
+        raise MetricLearnError(
+            f"dataset folder {str(path)!r} does not exist; expected a folder with "
+            f"{fmt.QUESTIONS_FILE}, {fmt.RESPONSES_FILE} and {fmt.METADATA_FILE}"
+        )
     for name in (fmt.METADATA_FILE, fmt.QUESTIONS_FILE, fmt.RESPONSES_FILE):
         if not (folder / name).is_file():
-            raise MetricLearnError(f"{folder / name}: missing; a dataset folder needs "
-                                   f"{fmt.QUESTIONS_FILE}, {fmt.RESPONSES_FILE} and {fmt.METADATA_FILE}")
+            raise MetricLearnError(
+                f"{folder / name}: missing; a dataset folder needs "
+                f"{fmt.QUESTIONS_FILE}, {fmt.RESPONSES_FILE} and {fmt.METADATA_FILE}"
+            )
     metadata = _read_metadata(folder / fmt.METADATA_FILE)
-    questions, responses = (read_table(read_text(folder / name, table=True), str(folder / name))
-                            for name in (fmt.QUESTIONS_FILE, fmt.RESPONSES_FILE))
+    questions, responses = (
+        read_table(read_text(folder / name, table=True), str(folder / name))
+        for name in (fmt.QUESTIONS_FILE, fmt.RESPONSES_FILE)
+    )
     return _assemble(folder, metadata, questions, responses)
 
 
@@ -159,8 +167,10 @@ def write_dataset(
     try:
         meta_text = yaml.safe_dump(metadata, sort_keys=False, allow_unicode=True, default_flow_style=None, width=120)
     except yaml.representer.RepresenterError as exc:
-        raise MetricLearnError(f"{folder / fmt.METADATA_FILE}: metadata must hold plain YAML values "
-                               f"(str, int, float, bool, list, dict), not {exc.args[1]!r}") from None
+        raise MetricLearnError(
+            f"{folder / fmt.METADATA_FILE}: metadata must hold plain YAML values "
+            f"(str, int, float, bool, list, dict), not {exc.args[1]!r}"
+        ) from None
     texts = {
         fmt.QUESTIONS_FILE: questions.to_csv(index=False, lineterminator="\n"),
         fmt.RESPONSES_FILE: responses.to_csv(index=False, lineterminator="\n"),

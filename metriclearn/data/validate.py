@@ -107,8 +107,11 @@ def check_header(file: str, header: Sequence[str], expected: Sequence[str], cont
 
 def _integer_problem(v: str) -> str | None:
     if not _INTEGER.fullmatch(v):
-        return ("empty cell; expected an integer" if v == "" else
-                f"value {shown(v)} is not an integer written in ASCII digits (e.g. 2 or -1)")
+        return (
+            "empty cell; expected an integer"
+            if v == ""
+            else f"value {shown(v)} is not an integer written in ASCII digits (e.g. 2 or -1)"
+        )
     # more than 19 digits cannot be int64 (and int() of thousands of digits is refused by Python itself)
     if len(v.lstrip("-").lstrip("0")) > 19 or not _INT64[0] <= int(v) <= _INT64[1]:
         return f"value {shown(v)} is outside the 64-bit integer range {_INT64[0]}..{_INT64[1]}"
@@ -185,8 +188,16 @@ def _is_int(value: object) -> bool:
 
 def _kind(value: object) -> str:
     """What a YAML value is, in the words of the messages: 'text', 'an integer', 'a list', ..."""
-    kinds = ((bool, "a boolean"), (int, "an integer"), (float, "a decimal number"), (str, "text"), (list, "a list"),
-             (Mapping, "a mapping"), (datetime.date, "a date"), (type(None), "null"))
+    kinds = (
+        (bool, "a boolean"),
+        (int, "an integer"),
+        (float, "a decimal number"),
+        (str, "text"),
+        (list, "a list"),
+        (Mapping, "a mapping"),
+        (datetime.date, "a date"),
+        (type(None), "null"),
+    )
     return next((name for kind, name in kinds if isinstance(value, kind)), type(value).__name__)
 
 
@@ -210,8 +221,13 @@ def validate_metadata(file: str, metadata: object) -> robots.Robot:
     if name not in robots.ROBOTS:
         _key(file, "robot", f"unknown robot {shown(name)}; expected one of {sorted(robots.ROBOTS)}")
     options = metadata.get("robot_options", {})
-    _typed(file, "robot_options", options, isinstance(options, Mapping),
-           "a mapping of robots.load options, e.g. {link_lengths: [1.0, 0.9, 0.5]}")
+    _typed(
+        file,
+        "robot_options",
+        options,
+        isinstance(options, Mapping),
+        "a mapping of robots.load options, e.g. {link_lengths: [1.0, 0.9, 0.5]}",
+    )
     try:
         robot = robots.load(name, **options)
     except (MetricLearnError, TypeError) as exc:  # TypeError: an option name that is not text
@@ -226,15 +242,25 @@ def validate_metadata(file: str, metadata: object) -> robots.Robot:
     if dof != robot.dof:
         _key(file, "dof", f"dof {dof} does not match robot {name!r}, which has dof {robot.dof}")
     joints = list(robot.joint_names)
-    _typed(file, "joint_names", joint_names, isinstance(joint_names, list) and all(isinstance(j, str) for j in joint_names),
-           f"a list of joint names as text, {joints}")
+    _typed(
+        file,
+        "joint_names",
+        joint_names,
+        isinstance(joint_names, list) and all(isinstance(j, str) for j in joint_names),
+        f"a list of joint names as text, {joints}",
+    )
     if joint_names != joints:
         _key(file, "joint_names", f"{shown(joint_names)} does not match robot {name!r}'s joints {joints}")
     _typed(file, "m", m, _is_int(m), "an integer, the number of choices per question")
     if m < 2:
         _key(file, "m", f"{m}; expected the number of choices per question, an integer >= 2")
-    _typed(file, "criteria", criteria, isinstance(criteria, list) and all(isinstance(c, str) for c in criteria),
-           "a list of criterion names as text, e.g. [naturalness]")
+    _typed(
+        file,
+        "criteria",
+        criteria,
+        isinstance(criteria, list) and all(isinstance(c, str) for c in criteria),
+        "a list of criterion names as text, e.g. [naturalness]",
+    )
     if not criteria or not all(criteria) or len(set(criteria)) != len(criteria):
         _key(file, "criteria", f"{shown(criteria)}; expected a non-empty list of distinct names, e.g. [naturalness]")
     created = metadata["created"]
@@ -265,16 +291,16 @@ def _limit_checks(
     for k, column in enumerate(columns):
 
         def message(r: int, k: int = k) -> str:
-            return (f"{what} has {names[k]} = {values[r, k].item()!r}, outside the joint limits "
-                    f"[{lower[k].item():.6g}, {upper[k].item():.6g}] of the limited joint {names[k]!r}")
+            return (
+                f"{what} has {names[k]} = {values[r, k].item()!r}, outside the joint limits "
+                f"[{lower[k].item():.6g}, {upper[k].item():.6g}] of the limited joint {names[k]!r}"
+            )
 
         checks.append((column, position[column], outside[:, k].numpy(), message))
     return checks
 
 
-def _constraint_checks(
-    table: pd.DataFrame, robot: robots.Robot, m: int, position: Mapping[str, int]
-) -> list[Check]:
+def _constraint_checks(table: pd.DataFrame, robot: robots.Robot, m: int, position: Mapping[str, int]) -> list[Check]:
     """The task label agrees with the geometry; the start and every choice are within the limits; every choice
     reaches the target."""
     names = robot.joint_names
@@ -283,8 +309,10 @@ def _constraint_checks(
 
     def label_message(r: int) -> str:
         side = "farther from" if geometric[r] == "contraction" else "no farther from"
-        return (f"task {table['task'][r]!r} disagrees with the geometry: the start's end effector is {side} "
-                f"the base than the target, so the task is {geometric[r]!r}")
+        return (
+            f"task {table['task'][r]!r} disagrees with the geometry: the start's end effector is {side} "
+            f"the base than the target, so the task is {geometric[r]!r}"
+        )
 
     contradicted = (table["task"].isin(fmt.TASKS) & (table["task"] != geometric)).to_numpy()
     checks: list[Check] = [("task", position["task"], contradicted, label_message)]
@@ -296,9 +324,11 @@ def _constraint_checks(
         checks += _limit_checks(robot, columns, choices[:, j], f"choice {j}", position)
 
         def miss_message(r: int, j: int = j, columns: list[str] = columns) -> str:
-            return (f"choice {j} (columns {columns}) does not satisfy the question's constraint: its end effector "
-                    f"{reached[r, j].tolist()} is {miss[r, j].item():.3g} m from the target {targets[r].tolist()}; "
-                    f"the tolerance is {fmt.TARGET_TOLERANCE:g} m")
+            return (
+                f"choice {j} (columns {columns}) does not satisfy the question's constraint: its end effector "
+                f"{reached[r, j].tolist()} is {miss[r, j].item():.3g} m from the target {targets[r].tolist()}; "
+                f"the tolerance is {fmt.TARGET_TOLERANCE:g} m"
+            )
 
         checks.append((columns[0], position[columns[0]], (miss[:, j] > fmt.TARGET_TOLERANCE).numpy(), miss_message))
     return checks
@@ -312,19 +342,31 @@ def _check_choice_count(file: str, header: Sequence[str], robot: robots.Robot, m
     count = max(found) + 1 if found else 0
     if count != m:
         columns = f"choice<j>_<joint> columns for j = 0..{count - 1}" if count else "no choice<j>_<joint> columns"
-        _fail(file, -1, None, f"the header has {columns}, {count} choices per question, but metadata.yaml's m is "
-                              f"{shown(m)}; m must be the number of choices per question")
+        _fail(
+            file,
+            -1,
+            None,
+            f"the header has {columns}, {count} choices per question, but metadata.yaml's m is "
+            f"{shown(m)}; m must be the number of choices per question",
+        )
     if m * robot.dof > len(header):
-        _fail(file, -1, None, f"the header has {len(found)} choice<j>_<joint> columns, but m = {m} choices of "
-                              f"{robot.dof} joints need {m * robot.dof}")
+        _fail(
+            file,
+            -1,
+            None,
+            f"the header has {len(found)} choice<j>_<joint> columns, but m = {m} choices of "
+            f"{robot.dof} joints need {m * robot.dof}",
+        )
 
 
 def validate_questions(file: str, raw: pd.DataFrame, robot: robots.Robot, m: int) -> pd.DataFrame:
     """Check questions.csv (raw text, header as columns); return it typed, in the writer's column order."""
     _check_choice_count(file, list(raw.columns), robot, m)
     expected = fmt.question_columns(robot.joint_names, m, robot.workspace_dim)
-    context = (f"robot {robot.name!r} has dof={robot.dof} joints {list(robot.joint_names)}, "
-               f"workspace_dim={robot.workspace_dim}, m={m} choices")
+    context = (
+        f"robot {robot.name!r} has dof={robot.dof} joints {list(robot.joint_names)}, "
+        f"workspace_dim={robot.workspace_dim}, m={m} choices"
+    )
     check_header(file, list(raw.columns), expected, context)
     if len(raw) == 0:
         raise MetricLearnError(f"{file}: no data rows; a dataset needs at least one question")
@@ -334,12 +376,24 @@ def validate_questions(file: str, raw: pd.DataFrame, robot: robots.Robot, m: int
     ids = table["question_id"]
     first_use = ids.groupby(ids).transform(lambda s: s.index[0]).to_numpy()
     checks: list[Check] = [
-        ("question_id", position["question_id"], ids.duplicated().to_numpy(),
-         lambda r: f"question_id {ids[r]} is already used on line {first_use[r] + 2}; ids must be unique"),
-        ("robot", position["robot"], (table["robot"] != robot.name).to_numpy(),
-         lambda r: f"robot {shown(table['robot'][r])} does not match metadata.yaml's robot {robot.name!r}"),
-        ("task", position["task"], ~table["task"].isin(fmt.TASKS).to_numpy(),
-         lambda r: f"unknown task {shown(table['task'][r])}; expected one of {list(fmt.TASKS)}"),
+        (
+            "question_id",
+            position["question_id"],
+            ids.duplicated().to_numpy(),
+            lambda r: f"question_id {ids[r]} is already used on line {first_use[r] + 2}; ids must be unique",
+        ),
+        (
+            "robot",
+            position["robot"],
+            (table["robot"] != robot.name).to_numpy(),
+            lambda r: f"robot {shown(table['robot'][r])} does not match metadata.yaml's robot {robot.name!r}",
+        ),
+        (
+            "task",
+            position["task"],
+            ~table["task"].isin(fmt.TASKS).to_numpy(),
+            lambda r: f"unknown task {shown(table['task'][r])}; expected one of {list(fmt.TASKS)}",
+        ),
         *_constraint_checks(table, robot, m, position),
     ]
     first_failure(file, checks)
@@ -364,16 +418,32 @@ def validate_responses(
     def duplicate_message(r: int) -> str:
         same = (table[keys] == table.loc[r, keys]).all(axis=1).to_numpy() & (first == 0)
         earlier = int(np.flatnonzero(same)[0])
-        return (f"participant {shown(table['participant_id'][r])} answers question {table['question_id'][r]} for criterion "
-                f"{shown(table['criterion'][r])} a second time (first on line {earlier + 2}); each may answer once")
+        return (
+            f"participant {shown(table['participant_id'][r])} answers question {table['question_id'][r]} for criterion "
+            f"{shown(table['criterion'][r])} a second time (first on line {earlier + 2}); each may answer once"
+        )
 
     checks: list[Check] = [
-        ("question_id", position["question_id"], ~table["question_id"].isin(known_ids).to_numpy(),
-         lambda r: f"unknown question_id {table['question_id'][r]}; questions.csv has ids {listing(sorted(known_ids))}"),
-        ("criterion", position["criterion"], ~table["criterion"].isin(list(criteria)).to_numpy(),
-         lambda r: f"unknown criterion {shown(table['criterion'][r])}; metadata.yaml lists {listing(criteria)}"),
-        ("choice", position["choice"], ((table["choice"] < 0) | (table["choice"] >= m)).to_numpy(),
-         lambda r: f"choice {table['choice'][r]} is out of range; expected a 0-based index in 0..{m - 1}"),
+        (
+            "question_id",
+            position["question_id"],
+            ~table["question_id"].isin(known_ids).to_numpy(),
+            lambda r: (
+                f"unknown question_id {table['question_id'][r]}; questions.csv has ids {listing(sorted(known_ids))}"
+            ),
+        ),
+        (
+            "criterion",
+            position["criterion"],
+            ~table["criterion"].isin(list(criteria)).to_numpy(),
+            lambda r: f"unknown criterion {shown(table['criterion'][r])}; metadata.yaml lists {listing(criteria)}",
+        ),
+        (
+            "choice",
+            position["choice"],
+            ((table["choice"] < 0) | (table["choice"] >= m)).to_numpy(),
+            lambda r: f"choice {table['choice'][r]} is out of range; expected a 0-based index in 0..{m - 1}",
+        ),
         ("criterion", max(position[k] for k in keys), repeated, duplicate_message),
     ]
     first_failure(file, checks)

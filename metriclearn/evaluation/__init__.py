@@ -16,8 +16,14 @@ command line is ``metriclearn-evaluate`` (`metriclearn.cli.evaluate`).
 True
 """
 
-from metriclearn.evaluation.bootstrap import (bootstrap_rows, claim_probabilities, percentile_intervals, quantity_rows,
-                                              replicate_generator, resample_participants)
+from metriclearn.evaluation.bootstrap import (
+    bootstrap_rows,
+    claim_probabilities,
+    percentile_intervals,
+    quantity_rows,
+    replicate_generator,
+    resample_participants,
+)
 from metriclearn.evaluation.fit_claims import PAPER_CLAIMS, Claim, paper_claims
 from metriclearn.evaluation.heldout import CrossValidation, Model, cross_validate, fold_masks, parse_folds
 from metriclearn.evaluation.quantities import matrix_quantities

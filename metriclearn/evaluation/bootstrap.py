@@ -30,8 +30,15 @@ from metriclearn.evaluation.fit_claims import Claim
 from metriclearn.evaluation.heldout import CrossValidation, Model, cross_validate
 from metriclearn.evaluation.quantities import matrix_quantities
 
-__all__ = ["CONFIDENCE", "bootstrap_rows", "claim_probabilities", "percentile_intervals", "quantity_rows",
-           "replicate_generator", "resample_participants"]
+__all__ = [
+    "CONFIDENCE",
+    "bootstrap_rows",
+    "claim_probabilities",
+    "percentile_intervals",
+    "quantity_rows",
+    "replicate_generator",
+    "resample_participants",
+]
 
 CONFIDENCE = 0.95
 
@@ -85,14 +92,19 @@ def bootstrap_rows(
     """
     weights = resample_participants(len(participant_ids), replicates, seed)
     counts = torch.einsum("bp,pnm->bnm", weights, participant_counts)
-    drawn = [";".join(f"{p}*{int(w)}" if w > 1 else p for p, w in zip(participant_ids, row.tolist()) if w > 0) for row in weights]
+    drawn = [
+        ";".join(f"{p}*{int(w)}" if w > 1 else p for p, w in zip(participant_ids, row.tolist()) if w > 0)
+        for row in weights
+    ]
     rows = quantity_rows(cross_validate(model, start, choices, counts, masks), joint_names, model.diagonal)
     rows.insert(0, "participants", drawn)
     rows.insert(0, "replicate", list(replicates))
     return rows
 
 
-def percentile_intervals(estimates: dict[str, float], replicates: pd.DataFrame, confidence: float = CONFIDENCE) -> pd.DataFrame:
+def percentile_intervals(
+    estimates: dict[str, float], replicates: pd.DataFrame, confidence: float = CONFIDENCE
+) -> pd.DataFrame:
     """`intervals.csv`: quantity, estimate (on the data as collected), lower, upper (the replicates' percentiles)."""
     tail = (1 - confidence) / 2 * 100
     rows = []
@@ -105,7 +117,12 @@ def percentile_intervals(estimates: dict[str, float], replicates: pd.DataFrame, 
 
 def claim_probabilities(claims: Sequence[Claim], replicates: pd.DataFrame) -> pd.DataFrame:
     """`claims.csv`: claim, probability (the share of replicates in which it holds)."""
-    values = {name: torch.tensor(replicates[name].to_numpy(dtype=np.float64))
-              for name in replicates.columns if pd.api.types.is_numeric_dtype(replicates[name])}
-    return pd.DataFrame([{"claim": c.text, "probability": c.holds(values).double().mean().item()} for c in claims],
-                        columns=["claim", "probability"])
+    values = {
+        name: torch.tensor(replicates[name].to_numpy(dtype=np.float64))
+        for name in replicates.columns
+        if pd.api.types.is_numeric_dtype(replicates[name])
+    }
+    return pd.DataFrame(
+        [{"claim": c.text, "probability": c.holds(values).double().mean().item()} for c in claims],
+        columns=["claim", "probability"],
+    )

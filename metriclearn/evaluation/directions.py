@@ -20,15 +20,16 @@ from collections.abc import Sequence
 
 import torch
 
-from metriclearn.model.choice_model import wrapped_difference
 from metriclearn.errors import MetricLearnError
+from metriclearn.model.choice_model import wrapped_difference
 from metriclearn.model.metrics import METRICS
 
 __all__ = ["constrained_directions"]
 
 
-def constrained_directions(start: torch.Tensor, choices: torch.Tensor, family: str,
-                           continuous: Sequence[bool] | torch.Tensor | None = None) -> tuple[int, int]:
+def constrained_directions(
+    start: torch.Tensor, choices: torch.Tensor, family: str, continuous: Sequence[bool] | torch.Tensor | None = None
+) -> tuple[int, int]:
     """(rank, entries) for questions start (n, d), choices (n, m, d) and a family's M; `continuous` (d,) wraps joints."""
     if family not in METRICS:
         raise MetricLearnError(f"unknown metric family {family!r}; expected one of {sorted(METRICS)}")

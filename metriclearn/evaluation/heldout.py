@@ -32,10 +32,10 @@ from dataclasses import dataclass, field
 
 import torch
 
-from metriclearn.model import choice_model
-from metriclearn.learning.batched_fit import BatchedFit, fit_batched
 from metriclearn.data import split_questions
 from metriclearn.errors import MetricLearnError
+from metriclearn.learning.batched_fit import BatchedFit, fit_batched
+from metriclearn.model import choice_model
 from metriclearn.model.metrics import Euclidean
 
 __all__ = ["CrossValidation", "Model", "cross_validate", "fold_masks", "parse_folds"]
@@ -56,27 +56,49 @@ class Model:
         """Whether the family holds M's off-diagonal entries at zero (no correlations to report)."""
         return self.family in ("diagonal", "euclidean")
 
-    def fit(self, start: torch.Tensor, choices: torch.Tensor, probs: torch.Tensor, weights: torch.Tensor | None = None,
-            family: str | None = None, normalization: str | None = None) -> BatchedFit:
+    def fit(
+        self,
+        start: torch.Tensor,
+        choices: torch.Tensor,
+        probs: torch.Tensor,
+        weights: torch.Tensor | None = None,
+        family: str | None = None,
+        normalization: str | None = None,
+    ) -> BatchedFit:
         """`fit_batched` of this model (or of another `family`/`normalization`, e.g. the fair Euclidean's)."""
         options = self.options if family is None else {}
-        return fit_batched(family or self.family, self.dof, start, choices, probs, weights, self.continuous,
-                           normalization or self.normalization, options)
+        return fit_batched(
+            family or self.family,
+            self.dof,
+            start,
+            choices,
+            probs,
+            weights,
+            self.continuous,
+            normalization or self.normalization,
+            options,
+        )
 
 
 def parse_folds(folds: int | str, n: int) -> int:
     """The number of folds of `folds` (an int >= 2, or "loqo": n) for n questions; MetricLearnError otherwise."""
     if n < 2:
-        raise MetricLearnError(f"evaluation.folds={folds!r}: held-out evaluation needs at least 2 questions, and the "
-                               f"selection has {n}; select more questions (task, criterion or dataset)")
+        raise MetricLearnError(
+            f"evaluation.folds={folds!r}: held-out evaluation needs at least 2 questions, and the "
+            f"selection has {n}; select more questions (task, criterion or dataset)"
+        )
     if folds == "loqo":
         k = n
     elif isinstance(folds, int) and not isinstance(folds, bool):
         k = folds
     else:
-        raise MetricLearnError(f"evaluation.folds={folds!r}; expected an integer in 2..{n} or 'loqo' (leave one question out)")
+        raise MetricLearnError(
+            f"evaluation.folds={folds!r}; expected an integer in 2..{n} or 'loqo' (leave one question out)"
+        )
     if not 2 <= k <= n:
-        raise MetricLearnError(f"evaluation.folds={folds!r}; expected an integer in 2..{n} (the number of questions) or 'loqo'")
+        raise MetricLearnError(
+            f"evaluation.folds={folds!r}; expected an integer in 2..{n} (the number of questions) or 'loqo'"
+        )
     return k
 
 
@@ -127,22 +149,32 @@ def cross_validate(
     b, n, m = counts.shape
     k = masks.shape[0]
     if masks.shape != (k, n) or not bool((masks.sum(0) == 1).all()):
-        raise MetricLearnError(f"fold masks {tuple(masks.shape)} must hold out every one of the {n} questions exactly once")
+        raise MetricLearnError(
+            f"fold masks {tuple(masks.shape)} must hold out every one of the {n} questions exactly once"
+        )
     totals = counts.sum(-1)
     answered = totals > 0
     probs = torch.where(answered[..., None], counts / totals.clamp(min=1)[..., None], torch.full_like(counts, 1.0 / m))
     # problem (b, 0) fits every question, (b, 1 + f) every question but fold f's; unanswered questions weigh 0
     weights = torch.cat([torch.ones(1, n, dtype=torch.float64), (~masks).double()])[None] * answered[:, None].double()
     repeated = probs[:, None].expand(b, k + 1, n, m).reshape(-1, n, m)
-    fits = {"learned": model.fit(start, choices, repeated, weights.reshape(-1, n)),
-            "fair_euclidean": model.fit(start, choices, repeated, weights.reshape(-1, n), family="euclidean", normalization="free")}
+    fits = {
+        "learned": model.fit(start, choices, repeated, weights.reshape(-1, n)),
+        "fair_euclidean": model.fit(
+            start, choices, repeated, weights.reshape(-1, n), family="euclidean", normalization="free"
+        ),
+    }
     heldout, train = {}, {}
     for name, fit in fits.items():
-        kl = _per_question_kl(fit.matrices.reshape(b, k + 1, model.dof, model.dof), start, choices, probs, model.continuous)
+        kl = _per_question_kl(
+            fit.matrices.reshape(b, k + 1, model.dof, model.dof), start, choices, probs, model.continuous
+        )
         train[name] = kl[:, 0]
         heldout[name] = (kl[:, 1:] * masks[None].double()).sum(1)  # each question scored by the fold that held it out
     paper = Euclidean(model.dof, model.continuous).matrix().detach()
-    fixed = {"euclidean": paper, "chance": None} | ({"truth": torch.as_tensor(truth, dtype=torch.float64)} if truth is not None else {})
+    fixed = {"euclidean": paper, "chance": None} | (
+        {"truth": torch.as_tensor(truth, dtype=torch.float64)} if truth is not None else {}
+    )
     for name, matrix in fixed.items():
         if matrix is None:
             log_sigma = torch.full_like(probs, -math.log(m))
@@ -154,5 +186,11 @@ def cross_validate(
             table[name] = table[name] * answered.double()
     converged = torch.stack([fit.converged.reshape(b, k + 1).all(-1) for fit in fits.values()]).all(0)
     fair_scale = torch.linalg.matrix_norm(fits["fair_euclidean"].matrices.reshape(b, k + 1, model.dof, model.dof)[:, 0])
-    return CrossValidation(heldout, train, fits["learned"].matrices.reshape(b, k + 1, model.dof, model.dof)[:, 0],
-                           fair_scale, converged, answered)
+    return CrossValidation(
+        heldout,
+        train,
+        fits["learned"].matrices.reshape(b, k + 1, model.dof, model.dof)[:, 0],
+        fair_scale,
+        converged,
+        answered,
+    )

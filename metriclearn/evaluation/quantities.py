@@ -32,7 +32,9 @@ def normalised(matrices: torch.Tensor) -> torch.Tensor:
     return matrices / torch.linalg.matrix_norm(matrices)[..., None, None]
 
 
-def matrix_quantities(matrices: torch.Tensor, joint_names: Sequence[str], diagonal: bool = False) -> dict[str, torch.Tensor]:
+def matrix_quantities(
+    matrices: torch.Tensor, joint_names: Sequence[str], diagonal: bool = False
+) -> dict[str, torch.Tensor]:
     """The named quantities of B metrics (B, d, d) with d `joint_names`: name -> (B,), in a fixed order.
 
     `diagonal` leaves out what a diagonal family has zero by construction (the off-diagonal
@@ -41,7 +43,9 @@ def matrix_quantities(matrices: torch.Tensor, joint_names: Sequence[str], diagon
     matrices = torch.as_tensor(matrices, dtype=torch.float64)
     names = [str(n) for n in joint_names]
     if matrices.ndim != 3 or matrices.shape[-2:] != (len(names), len(names)):
-        raise MetricLearnError(f"expected metrics (B, {len(names)}, {len(names)}) for joints {names}, got shape {tuple(matrices.shape)}")
+        raise MetricLearnError(
+            f"expected metrics (B, {len(names)}, {len(names)}) for joints {names}, got shape {tuple(matrices.shape)}"
+        )
     m = normalised(matrices)
     d = len(names)
     costs = m.diagonal(dim1=-2, dim2=-1)

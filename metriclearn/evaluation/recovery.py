@@ -39,18 +39,24 @@ import torch
 from tqdm.auto import tqdm
 
 from metriclearn import questions, robots
-from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.data.format import question_tensors
 from metriclearn.errors import MetricLearnError
-from metriclearn.model.metrics import METRICS
-from metriclearn.model.metrics import NORMALIZATIONS
-from metriclearn.evaluation.fit_claims import Claim, paper_claims
 from metriclearn.evaluation.directions import constrained_directions
+from metriclearn.evaluation.fit_claims import Claim, paper_claims
 from metriclearn.evaluation.quantities import matrix_quantities, normalised
-from metriclearn.simulation.simulate import ParticipantVariation, per_cell, study_frequencies
+from metriclearn.learning.batched_fit import fit_batched
+from metriclearn.model.metrics import METRICS, NORMALIZATIONS
 from metriclearn.projection.threads import torch_threads
+from metriclearn.simulation.simulate import ParticipantVariation, per_cell, study_frequencies
 
-__all__ = ["alignment", "participants_needed", "planted_claims", "recorded_simulation", "recovery_table", "scaled_error"]
+__all__ = [
+    "alignment",
+    "participants_needed",
+    "planted_claims",
+    "recorded_simulation",
+    "recovery_table",
+    "scaled_error",
+]
 
 _CHUNK = 2_000_000  # answers simulated per chunk of replicates: bounds memory whatever N and Q
 
@@ -65,8 +71,13 @@ def scaled_error(planted: torch.Tensor, fitted: torch.Tensor) -> torch.Tensor:
     return torch.linalg.matrix_norm(normalised(fitted) - normalised(planted))
 
 
-def planted_claims(planted: torch.Tensor, robot: str | robots.Robot, task: str | None = None,
-                   criterion: str | None = None, claims: Sequence[str] = ()) -> list[str]:
+def planted_claims(
+    planted: torch.Tensor,
+    robot: str | robots.Robot,
+    task: str | None = None,
+    criterion: str | None = None,
+    claims: Sequence[str] = (),
+) -> list[str]:
     """The claims to recover: the paper's for (robot, task, criterion) that are about M and true of the
     planted M (d, d), then `claims`, each of which must be true of it (else MetricLearnError)."""
     robot = _robot(robot)
@@ -80,8 +91,10 @@ def planted_claims(planted: torch.Tensor, robot: str | robots.Robot, task: str |
                 chosen.append(text)
     for text in claims:
         if not bool(Claim.parse(text).holds(values)[0]):
-            raise MetricLearnError(f"claim {text!r} is false for the planted metric {planted.tolist()}; "
-                                   "expected claims that hold for it (a recovery rate of a false claim means nothing)")
+            raise MetricLearnError(
+                f"claim {text!r} is false for the planted metric {planted.tolist()}; "
+                "expected claims that hold for it (a recovery rate of a false claim means nothing)"
+            )
         if text not in chosen:
             chosen.append(text)
     return chosen
@@ -134,32 +147,85 @@ def recovery_table(
     _check_settings(robot.dof, replicates, seed, beta, lapse, cost_log_sd, correlation_df, normalization, threads)
     texts = planted_claims(planted, robot, task, criterion, claims)
     with torch_threads(threads):
-        return _grid(robot, planted, families, participants, questions, replicates, seed, texts,
-                     _pool(robot, pool, max(questions), task, m, seed), ParticipantVariation(cost_log_sd, correlation_df, euclidean_share),
-                     beta, lapse, normalization, progress, on_cell)
+        return _grid(
+            robot,
+            planted,
+            families,
+            participants,
+            questions,
+            replicates,
+            seed,
+            texts,
+            _pool(robot, pool, max(questions), task, m, seed),
+            ParticipantVariation(cost_log_sd, correlation_df, euclidean_share),
+            beta,
+            lapse,
+            normalization,
+            progress,
+            on_cell,
+        )
 
 
-def _grid(robot, planted, families, participants, questions, replicates, seed, texts, pool, variation, beta, lapse,
-          normalization, progress, on_cell) -> pd.DataFrame:
+def _grid(
+    robot,
+    planted,
+    families,
+    participants,
+    questions,
+    replicates,
+    seed,
+    texts,
+    pool,
+    variation,
+    beta,
+    lapse,
+    normalization,
+    progress,
+    on_cell,
+) -> pd.DataFrame:
     """The table of `recovery_table`, its inputs checked."""
     d, continuous = robot.dof, robot.continuous
     start, choices = pool
     _check_memory(max(participants), *choices.shape)
-    directions = {(f, q): constrained_directions(start[:q], choices[:q], f, continuous) for f in families for q in questions}
+    directions = {
+        (f, q): constrained_directions(start[:q], choices[:q], f, continuous) for f in families for q in questions
+    }
 
     cells = [(n, q) for n in participants for q in questions]
     bar = tqdm(total=len(cells) * len(families), desc=f"{robot.name} recovery", disable=not progress, unit="fit")
     rows = []
     for n in participants:
-        generator = torch.Generator().manual_seed(int(np.random.SeedSequence((seed, n)).generate_state(1, np.uint64)[0]))
-        frequencies = _frequencies(planted, variation, start, choices, continuous, n, replicates, beta, lapse, generator)
+        generator = torch.Generator().manual_seed(
+            int(np.random.SeedSequence((seed, n)).generate_state(1, np.uint64)[0])
+        )
+        frequencies = _frequencies(
+            planted, variation, start, choices, continuous, n, replicates, beta, lapse, generator
+        )
         for q in questions:
             cell = []
             for family in families:
-                fit = fit_batched(family, d, start[:q], choices[:q], frequencies[:, :q], continuous=continuous,
-                                  normalization=normalization)
-                cell.append(_row(family, n, q, planted, fit.matrices, fit.converged, directions[family, q], texts,
-                                 robot.joint_names))
+                fit = fit_batched(
+                    family,
+                    d,
+                    start[:q],
+                    choices[:q],
+                    frequencies[:, :q],
+                    continuous=continuous,
+                    normalization=normalization,
+                )
+                cell.append(
+                    _row(
+                        family,
+                        n,
+                        q,
+                        planted,
+                        fit.matrices,
+                        fit.converged,
+                        directions[family, q],
+                        texts,
+                        robot.joint_names,
+                    )
+                )
                 bar.update()
             cell = pd.DataFrame(cell)
             if on_cell is not None:
@@ -175,11 +241,15 @@ def recorded_simulation(metadata: Mapping[str, Any], criterion: str, task: str, 
     replaced by a given override that is not None (``correlation_df="none"``: no correlation variation)."""
     recorded = metadata.get("ground_truth") or {}
     variation = recorded.get("variation") or {}
-    settings = {"beta": per_cell(recorded.get("beta", 1.0), criterion, task, "ground_truth.beta"),
-                "lapse": recorded.get("lapse", 0.05),
-                "cost_log_sd": variation.get("cost_log_sd", 0.25), "correlation_df": variation.get("correlation_df"),
-                "euclidean_share": per_cell(variation.get("euclidean_share", 0.0), criterion, task,
-                                            "ground_truth.variation.euclidean_share")}
+    settings = {
+        "beta": per_cell(recorded.get("beta", 1.0), criterion, task, "ground_truth.beta"),
+        "lapse": recorded.get("lapse", 0.05),
+        "cost_log_sd": variation.get("cost_log_sd", 0.25),
+        "correlation_df": variation.get("correlation_df"),
+        "euclidean_share": per_cell(
+            variation.get("euclidean_share", 0.0), criterion, task, "ground_truth.variation.euclidean_share"
+        ),
+    }
     unknown = sorted(set(overrides) - set(settings))
     if unknown:
         raise MetricLearnError(f"unknown simulation settings {unknown}; expected {sorted(settings)}")
@@ -189,8 +259,9 @@ def recorded_simulation(metadata: Mapping[str, Any], criterion: str, task: str, 
     return settings
 
 
-def participants_needed(table: pd.DataFrame, questions: int, thresholds: Sequence[float] = (0.95, 0.99),
-                        statistic: str = "low") -> pd.DataFrame:
+def participants_needed(
+    table: pd.DataFrame, questions: int, thresholds: Sequence[float] = (0.95, 0.99), statistic: str = "low"
+) -> pd.DataFrame:
     """The smallest N of the grid whose alignment reaches each threshold at `questions`, per family.
 
     statistic "low" (the default) reads the 2.5% percentile over the replicates: 97.5% of the
@@ -213,8 +284,15 @@ def participants_needed(table: pd.DataFrame, questions: int, thresholds: Sequenc
             # reached from index k on: the suffix of the grid that stays at or above the threshold
             reached = np.flip(np.logical_and.accumulate(np.flip(values >= threshold)))
             first = int(counts[reached.argmax()]) if reached.any() else None
-            found.append({"family": family, "threshold": threshold, "statistic": statistic, "participants": first,
-                          "largest_in_grid": int(counts.max())})
+            found.append(
+                {
+                    "family": family,
+                    "threshold": threshold,
+                    "statistic": statistic,
+                    "participants": first,
+                    "largest_in_grid": int(counts.max()),
+                }
+            )
     frame = pd.DataFrame(found)
     frame["participants"] = pd.Series([f["participants"] for f in found], dtype=object)  # None stays None, not NaN
     return frame
@@ -261,13 +339,19 @@ def _check_planted(planted: torch.Tensor, d: int) -> torch.Tensor:
     """The planted metric as float64 (d, d), exactly symmetric, ||.||_F = 1; MetricLearnError unless SPD."""
     m = torch.as_tensor(planted, dtype=torch.float64)
     if m.shape != (d, d):
-        raise MetricLearnError(f"planted metric has shape {tuple(m.shape)}; expected ({d}, {d}) for the robot's {d} joints")
+        raise MetricLearnError(
+            f"planted metric has shape {tuple(m.shape)}; expected ({d}, {d}) for the robot's {d} joints"
+        )
     if not torch.isfinite(m).all() or not torch.allclose(m, m.T, rtol=0.0, atol=1e-9 * float(m.abs().max())):
-        raise MetricLearnError(f"planted metric {m.tolist()} is not a finite symmetric matrix; expected an SPD (d, d) matrix")
+        raise MetricLearnError(
+            f"planted metric {m.tolist()} is not a finite symmetric matrix; expected an SPD (d, d) matrix"
+        )
     m = (m + m.T) / 2
     if torch.linalg.eigvalsh(m).min() <= 0:
-        raise MetricLearnError(f"planted metric {m.tolist()} is not positive definite (smallest eigenvalue "
-                               f"{torch.linalg.eigvalsh(m).min().item():.3g}); expected an SPD (d, d) matrix")
+        raise MetricLearnError(
+            f"planted metric {m.tolist()} is not positive definite (smallest eigenvalue "
+            f"{torch.linalg.eigvalsh(m).min().item():.3g}); expected an SPD (d, d) matrix"
+        )
     return m / torch.linalg.matrix_norm(m)
 
 
@@ -276,16 +360,30 @@ def _pool(robot: robots.Robot, pool, needed: int, task: str, m: int, seed: int) 
     if pool is None:
         if task not in ("contraction", "expansion"):
             raise MetricLearnError(f"task={task!r}; expected 'contraction' or 'expansion'")
-        counts = {"n_contraction": needed, "n_expansion": 0} if task == "contraction" else {"n_contraction": 0, "n_expansion": needed}
+        counts = (
+            {"n_contraction": needed, "n_expansion": 0}
+            if task == "contraction"
+            else {"n_contraction": 0, "n_expansion": needed}
+        )
         table = questions.generate(robot, m=m, seed=seed, progress=False, **counts)
         _, start, choices = question_tensors(table, robot.joint_names, m, robot.workspace_dim)
         return start, choices
     start, choices = (torch.as_tensor(x, dtype=torch.float64) for x in pool)
     d = robot.dof
-    if start.ndim != 2 or start.shape[1] != d or choices.ndim != 3 or choices.shape[0] != start.shape[0] or choices.shape[2] != d:
-        raise MetricLearnError(f"pool start {tuple(start.shape)}, choices {tuple(choices.shape)}; expected (n, {d}) and (n, m, {d})")
+    if (
+        start.ndim != 2
+        or start.shape[1] != d
+        or choices.ndim != 3
+        or choices.shape[0] != start.shape[0]
+        or choices.shape[2] != d
+    ):
+        raise MetricLearnError(
+            f"pool start {tuple(start.shape)}, choices {tuple(choices.shape)}; expected (n, {d}) and (n, m, {d})"
+        )
     if needed > start.shape[0]:
-        raise MetricLearnError(f"questions={needed} but the pool holds {start.shape[0]} questions; expected at most that many")
+        raise MetricLearnError(
+            f"questions={needed} but the pool holds {start.shape[0]} questions; expected at most that many"
+        )
     return start[:needed], choices[:needed]  # no answers simulated to questions no cell asks
 
 
@@ -314,9 +412,11 @@ def _check_memory(n: int, questions: int, m: int, d: int) -> None:
     answers = max(1, _CHUNK // (n * questions)) * n * questions  # one chunk of studies, as `_frequencies` draws them
     need, available = answers * m * _answer_bytes(d), available_memory()
     if available is not None and need > available:
-        raise MetricLearnError(f"participants={n}: simulating one study needs about {need / 1e9:.1f} GB of memory ({n:,} "
-                               f"participants x {questions} questions x {m} choices), and {available / 1e9:.1f} GB is "
-                               "available; use fewer participants")
+        raise MetricLearnError(
+            f"participants={n}: simulating one study needs about {need / 1e9:.1f} GB of memory ({n:,} "
+            f"participants x {questions} questions x {m} choices), and {available / 1e9:.1f} GB is "
+            "available; use fewer participants"
+        )
 
 
 def _frequencies(planted, variation, start, choices, continuous, n, replicates, beta, lapse, generator) -> torch.Tensor:
@@ -329,7 +429,9 @@ def _frequencies(planted, variation, start, choices, continuous, n, replicates, 
     for first in range(0, replicates, chunk):
         r = min(chunk, replicates - first)
         # each of the r studies its own Euclidean-minded count, as in a dataset's simulation
-        out.append(study_frequencies(costs, correlations, variation, start, choices, continuous, n, r, beta, lapse, generator))
+        out.append(
+            study_frequencies(costs, correlations, variation, start, choices, continuous, n, r, beta, lapse, generator)
+        )
     return torch.cat(out)
 
 
@@ -340,7 +442,11 @@ def _row(family, n, q, planted, fitted, converged, directions, texts, joint_name
     for name, values in (("alignment", a), ("error", e)):
         low, high = torch.quantile(values, percentiles).tolist()
         row |= {f"{name}_mean": values.mean().item(), f"{name}_low": low, f"{name}_high": high}
-    row |= {"converged": converged.to(torch.float64).mean().item(), "directions": directions[0], "entries": directions[1]}
+    row |= {
+        "converged": converged.to(torch.float64).mean().item(),
+        "directions": directions[0],
+        "entries": directions[1],
+    }
     values = matrix_quantities(fitted, joint_names)
     for text in texts:
         row[f"claim:{text}"] = Claim.parse(text).holds(values).to(torch.float64).mean().item()

@@ -38,13 +38,17 @@ def ground_truth_metrics(metadata: Mapping, criterion: str, tasks: list[str], fi
     for task in sorted(set(tasks)):
         entry = populations.get(criterion, {}).get(task, {}) if isinstance(populations.get(criterion), Mapping) else {}
         if not isinstance(entry, Mapping) or "metric" not in entry:
-            raise MetricLearnError(f"{file}: ground_truth.populations.{criterion}.{task}.metric is missing; a simulated "
-                                   "dataset records each population's metric (d x d) there")
+            raise MetricLearnError(
+                f"{file}: ground_truth.populations.{criterion}.{task}.metric is missing; a simulated "
+                "dataset records each population's metric (d x d) there"
+            )
         try:
             found[task] = torch.tensor(entry["metric"], dtype=torch.float64)
         except (TypeError, ValueError):
-            raise MetricLearnError(f"{file}: ground_truth.populations.{criterion}.{task}.metric is not a d x d matrix of "
-                                   f"numbers: {entry['metric']!r}") from None
+            raise MetricLearnError(
+                f"{file}: ground_truth.populations.{criterion}.{task}.metric is not a d x d matrix of "
+                f"numbers: {entry['metric']!r}"
+            ) from None
     return torch.stack([found[task] for task in tasks])
 
 
@@ -68,22 +72,46 @@ class EvaluationData:
     metadata: dict
 
     @classmethod
-    def load(cls, path: str | Path, criterion: str, task: str | None, family: str, normalization: str = "frobenius",
-             options: Mapping[str, object] | None = None) -> EvaluationData:
+    def load(
+        cls,
+        path: str | Path,
+        criterion: str,
+        task: str | None,
+        family: str,
+        normalization: str = "frobenius",
+        options: Mapping[str, object] | None = None,
+    ) -> EvaluationData:
         data = load_dataset(path)
         selection = PreferenceDataset(data, criterion, task)
         if not len(selection):
-            raise MetricLearnError(f"{data.path} has no {task} questions; expected task in {sorted(set(data.questions['task']))}")
+            raise MetricLearnError(
+                f"{data.path} has no {task} questions; expected task in {sorted(set(data.questions['task']))}"
+            )
         robot = robots.load(data.robot)
         model = Model(family, robot.dof, robot.continuous.tolist(), normalization, dict(options or {}))
         tasks = data.questions.set_index("question_id").loc[selection.question_ids, "task"].tolist()
         truth = ground_truth_metrics(data.metadata, criterion, tasks, str(data.path / "metadata.yaml"))
         # the answers and questions evaluated: a resumed bootstrap must find the same ones
-        digest = hashlib.sha256("".join(file_sha256(data.path / name) for name in ("questions.csv", "responses.csv")).encode()).hexdigest()
+        digest = hashlib.sha256(
+            "".join(file_sha256(data.path / name) for name in ("questions.csv", "responses.csv")).encode()
+        ).hexdigest()
         batch = selection.batch()
-        return cls(data.path, criterion, task, robot, model, selection.question_ids, selection.participant_ids,
-                   batch["start"], batch["choices"], batch["counts"], selection.participant_counts, truth, digest,
-                   data.metadata)
+        return cls(
+            data.path,
+            criterion,
+            task,
+            robot,
+            model,
+            selection.question_ids,
+            selection.participant_ids,
+            batch["start"],
+            batch["choices"],
+            batch["counts"],
+            selection.participant_counts,
+            truth,
+            digest,
+            data.metadata,
+        )
 
     @property
     def joint_names(self) -> list[str]:

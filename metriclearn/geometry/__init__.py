@@ -16,5 +16,17 @@ from metriclearn.geometry.capsules import capsule_clearances, capsules_collide, 
 from metriclearn.geometry.scene import ROBOT_SCENES, SCENES, Box, Scene, Sphere, dataset_scene, robot_scene
 from metriclearn.geometry.shapes import broadcast_shapes
 
-__all__ = ["ROBOT_SCENES", "SCENES", "Box", "Scene", "Sphere", "broadcast_shapes", "capsule_clearances", "capsules_collide",
-           "dataset_scene", "robot_scene", "segment_closest", "segment_distance"]
+__all__ = [
+    "ROBOT_SCENES",
+    "SCENES",
+    "Box",
+    "Scene",
+    "Sphere",
+    "broadcast_shapes",
+    "capsule_clearances",
+    "capsules_collide",
+    "dataset_scene",
+    "robot_scene",
+    "segment_closest",
+    "segment_distance",
+]

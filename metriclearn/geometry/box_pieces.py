@@ -59,7 +59,9 @@ class PieceRows:
         distance, _, _, s, _ = boxes_segment_clearance(a, b, box, centers, half, rotation)
         depth = torch.stack([boxes_point_clearance(p, box, centers, half, rotation)[0] for p in (a, b)], -1)
         apart = distance > GRAZING
-        tie = torch.where(apart[:, None], torch.stack([s == 0, s == 1], -1), (depth - distance[:, None]).abs() <= END_TIE)
+        tie = torch.where(
+            apart[:, None], torch.stack([s == 0, s == 1], -1), (depth - distance[:, None]).abs() <= END_TIE
+        )
         ends = self.ends.to(index.device)[index]
         out = torch.where(tie.any(-1), torch.where(tie[:, 0], ends[:, 0], ends[:, 1]), index)
         local = ((a + s[:, None] * (b - a) - centers[box]).unsqueeze(-2) @ rotation[box]).squeeze(-2)
@@ -68,7 +70,9 @@ class PieceRows:
         return torch.where(on_edge, self.edge_base.to(index.device)[index] + edge_index(local, clamped), out)
 
 
-def piece_rows(table: list[tuple[int, int, int]], names: list[str], capsules, boxes, dim: int, box_kind: int) -> PieceRows:
+def piece_rows(
+    table: list[tuple[int, int, int]], names: list[str], capsules, boxes, dim: int, box_kind: int
+) -> PieceRows:
     """The piece rows of the capsule-box rows (kind `box_kind`) of `table`, named after `names`."""
     box_rows = [row for row, (kind, _, _) in enumerate(table) if kind == box_kind]
     edges = box_edges(boxes, dim)
@@ -123,4 +127,6 @@ def edge_index(local: torch.Tensor, clamped: torch.Tensor) -> torch.Tensor:
         return positive[:, 0] * 2 + positive[:, 1]
     free = (~clamped).long().argmax(-1)
     others = torch.tensor([[1, 2], [0, 2], [0, 1]], device=local.device)[free]
-    return free * 4 + positive.gather(-1, others[:, :1]).squeeze(-1) * 2 + positive.gather(-1, others[:, 1:]).squeeze(-1)
+    return (
+        free * 4 + positive.gather(-1, others[:, :1]).squeeze(-1) * 2 + positive.gather(-1, others[:, 1:]).squeeze(-1)
+    )

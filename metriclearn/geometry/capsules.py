@@ -14,7 +14,9 @@ import torch
 __all__ = ["segment_closest", "segment_distance", "capsule_clearances", "capsules_collide"]
 
 
-def segment_closest(p1: torch.Tensor, q1: torch.Tensor, p2: torch.Tensor, q2: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def segment_closest(
+    p1: torch.Tensor, q1: torch.Tensor, p2: torch.Tensor, q2: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """The closest points of segments [p1, q1] and [p2, q2]: (..., k) x 4 -> distance, s, t (...).
 
     The closest points are p1 + s (q1 - p1) and p2 + t (q2 - p2), s, t in [0, 1]. Ericson,

@@ -26,7 +26,23 @@ import torch
 
 from metriclearn.errors import MetricLearnError
 
-__all__ = ["Sphere", "Box", "Scene", "pack_boxes", "boxes_segment_clearance", "boxes_point_clearance", "spheres_segment_clearance", "SCENES", "ROBOT_SCENES", "robot_scene", "dataset_scene", "bookshelf", "table", "BOOKSHELF_BOOKS"]
+__all__ = [
+    "Sphere",
+    "Box",
+    "Scene",
+    "pack_boxes",
+    "boxes_segment_clearance",
+    "boxes_point_clearance",
+    "spheres_segment_clearance",
+    "SCENES",
+    "ROBOT_SCENES",
+    "robot_scene",
+    "dataset_scene",
+    "bookshelf",
+    "table",
+    "BOOKSHELF_BOOKS",
+]
+
 
 @dataclass(frozen=True)
 class Sphere:
@@ -109,12 +125,15 @@ def _box_local(local: torch.Tensor, half: torch.Tensor) -> tuple[torch.Tensor, t
     inside = excess.amax(-1).clamp_max(0)
     sign = torch.where(local >= 0, 1.0, -1.0).to(local.dtype)
     face = torch.nn.functional.one_hot(excess.argmax(-1), excess.shape[-1]).to(local.dtype)
-    gradient = torch.where((out_norm > 0).unsqueeze(-1), outside * sign / out_norm.clamp_min(1e-300).unsqueeze(-1), face * sign)
+    gradient = torch.where(
+        (out_norm > 0).unsqueeze(-1), outside * sign / out_norm.clamp_min(1e-300).unsqueeze(-1), face * sign
+    )
     return out_norm + inside, gradient
 
 
-def boxes_point_clearance(p: torch.Tensor, index: torch.Tensor, centers: torch.Tensor, half: torch.Tensor, rotation: torch.Tensor
-                          ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def boxes_point_clearance(
+    p: torch.Tensor, index: torch.Tensor, centers: torch.Tensor, half: torch.Tensor, rotation: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Signed distance from points p (M, k) to boxes `index` (M,) of the packed boxes, its unit
     gradient (M, k) and Hessian (M, k, k), base frame: (C - n n^T) / distance outside (C the
     clamped coordinates: zero off a face, where the normal does not turn), zero inside.
@@ -143,7 +162,12 @@ GRAZING = 1e-9
 
 
 def boxes_segment_clearance(
-    a: torch.Tensor, b: torch.Tensor, index: torch.Tensor, centers: torch.Tensor, half: torch.Tensor, rotation: torch.Tensor
+    a: torch.Tensor,
+    b: torch.Tensor,
+    index: torch.Tensor,
+    centers: torch.Tensor,
+    half: torch.Tensor,
+    rotation: torch.Tensor,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """Signed distance between segments [a, b] (M, k) and boxes `index` (M,) of the packed boxes,
     its gradients with respect to a and to b (M, k) each, base frame, exact; and for the
@@ -194,11 +218,18 @@ def boxes_segment_clearance(
         distance[inside], grad_a[inside], grad_b[inside] = -depth[pierced], depth_a[pierced], depth_b[pierced]
     turning = _turning(nearest, e, distance, normal)  # pierced or touching: no turning
     to_base = rot.transpose(-1, -2)
-    return (distance, (grad_a.unsqueeze(-2) @ to_base).squeeze(-2), (grad_b.unsqueeze(-2) @ to_base).squeeze(-2),
-            s.squeeze(-1), rot @ turning @ to_base)
+    return (
+        distance,
+        (grad_a.unsqueeze(-2) @ to_base).squeeze(-2),
+        (grad_b.unsqueeze(-2) @ to_base).squeeze(-2),
+        s.squeeze(-1),
+        rot @ turning @ to_base,
+    )
 
 
-def _penetration(la: torch.Tensor, lu: torch.Tensor, e: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def _penetration(
+    la: torch.Tensor, lu: torch.Tensor, e: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """The least overlap of segments and boxes (box coordinates) over the separating axes (M,),
     positive where they intersect, and the gradients of minus it with respect to a and b (M, k).
 
@@ -213,7 +244,13 @@ def _penetration(la: torch.Tensor, lu: torch.Tensor, e: torch.Tensor) -> tuple[t
         extra = torch.stack([-lu[:, 1], lu[:, 0]], -1).unsqueeze(1)
     length = extra.norm(dim=-1, keepdim=True)
     # An axis parallel to u adds nothing (the box's own axes cover it).
-    usable = torch.cat([torch.ones(m, k, dtype=torch.bool, device=la.device), length.squeeze(-1) > 1e-12 * lu.norm(dim=-1, keepdim=True)], -1)
+    usable = torch.cat(
+        [
+            torch.ones(m, k, dtype=torch.bool, device=la.device),
+            length.squeeze(-1) > 1e-12 * lu.norm(dim=-1, keepdim=True),
+        ],
+        -1,
+    )
     axes = torch.cat([eye, extra / length.clamp_min(1e-300)], 1)  # (M, A, k)
     reach = (axes.abs() * e.unsqueeze(1)).sum(-1)
     pa = (axes * la.unsqueeze(1)).sum(-1)
@@ -286,9 +323,13 @@ class Scene:
             label = f"{where}: obstacles[{i}] ({obstacle.name!r})"
             sizes = (obstacle.radius,) if isinstance(obstacle, Sphere) else obstacle.half_extents
             if len(obstacle.center) != dim or (isinstance(obstacle, Box) and len(obstacle.half_extents) != dim):
-                raise MetricLearnError(f"{label} is {len(obstacle.center)}-D; expected {dim}-D for this robot's workspace")
+                raise MetricLearnError(
+                    f"{label} is {len(obstacle.center)}-D; expected {dim}-D for this robot's workspace"
+                )
             if not all(math.isfinite(x) for x in (*obstacle.center, *sizes)) or min(sizes) <= 0:
-                raise MetricLearnError(f"{label} has center {obstacle.center} and sizes {sizes}; expected finite values, sizes > 0")
+                raise MetricLearnError(
+                    f"{label} has center {obstacle.center} and sizes {sizes}; expected finite values, sizes > 0"
+                )
 
     def to_dict(self) -> dict:
         """The YAML form (metadata.yaml's `scene:`)."""
@@ -311,7 +352,9 @@ class Scene:
         """A scene from its YAML form, or a registered name (`SCENES`); MetricLearnError names the bad key."""
         if isinstance(value, str):
             if value not in SCENES:
-                raise MetricLearnError(f"{where}: unknown scene {value!r}; expected one of {sorted(SCENES)} or a mapping")
+                raise MetricLearnError(
+                    f"{where}: unknown scene {value!r}; expected one of {sorted(SCENES)} or a mapping"
+                )
             return SCENES[value]()
         if not isinstance(value, Mapping):
             raise MetricLearnError(f"{where} = {value!r}; expected a scene name or a mapping with floor and obstacles")
@@ -327,14 +370,18 @@ class Scene:
 
 
 def _numbers(value, where: str) -> list[float]:
-    if not isinstance(value, (list, tuple)) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value):
+    if not isinstance(value, (list, tuple)) or not all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) for x in value
+    ):
         raise MetricLearnError(f"{where} = {value!r}; expected a list of numbers")
     return [float(x) for x in value]
 
 
 def _obstacle(entry, where: str) -> Obstacle:
     if not isinstance(entry, Mapping) or len(entry) != 1 or next(iter(entry)) not in ("sphere", "box"):
-        raise MetricLearnError(f"{where} = {entry!r}; expected {{sphere: {{center, radius}}}} or {{box: {{center, half_extents[, rotation]}}}}")
+        raise MetricLearnError(
+            f"{where} = {entry!r}; expected {{sphere: {{center, radius}}}} or {{box: {{center, half_extents[, rotation]}}}}"
+        )
     kind, spec = next(iter(entry.items()))
     allowed = {"sphere": {"name", "center", "radius"}, "box": {"name", "center", "half_extents", "rotation"}}[kind]
     if not isinstance(spec, Mapping) or set(spec) - allowed or "center" not in spec:
@@ -351,8 +398,12 @@ def _obstacle(entry, where: str) -> Obstacle:
     if rotation is not None:
         rows = [tuple(_numbers(row, f"{where}.box.rotation[{i}]")) for i, row in enumerate(rotation)]
         matrix = torch.tensor(rows, dtype=torch.float64)
-        if matrix.shape != (len(center), len(center)) or not torch.allclose(matrix @ matrix.T, torch.eye(len(center), dtype=torch.float64), atol=1e-9):
-            raise MetricLearnError(f"{where}.box.rotation = {rotation!r}; expected a {len(center)}x{len(center)} rotation matrix (orthonormal rows)")
+        if matrix.shape != (len(center), len(center)) or not torch.allclose(
+            matrix @ matrix.T, torch.eye(len(center), dtype=torch.float64), atol=1e-9
+        ):
+            raise MetricLearnError(
+                f"{where}.box.rotation = {rotation!r}; expected a {len(center)}x{len(center)} rotation matrix (orthonormal rows)"
+            )
         rotation = tuple(rows)
     return Box(center, half, rotation, name)
 

@@ -24,6 +24,8 @@ def broadcast_shapes(*shapes: Sequence[int]) -> torch.Size:
     for axis, sizes in enumerate(zip(*[(1,) * (ndim - len(shape)) + tuple(shape) for shape in shapes])):
         distinct = {size for size in sizes if size != 1}
         if len(distinct) > 1:
-            raise RuntimeError(f"shapes {[tuple(s) for s in shapes]} do not broadcast: sizes {sorted(distinct)} at dimension {axis}")
+            raise RuntimeError(
+                f"shapes {[tuple(s) for s in shapes]} do not broadcast: sizes {sorted(distinct)} at dimension {axis}"
+            )
         result.append(distinct.pop() if distinct else 1)
     return torch.Size(result)

@@ -42,9 +42,9 @@ import torch
 from torch import nn
 from torch.func import functional_call, vmap
 
-from metriclearn.model import choice_model
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.fit_checks import GRADIENT_TOLERANCE, family_basis
+from metriclearn.model import choice_model
 from metriclearn.model.metrics import Metric, build_metric
 
 __all__ = ["ACCEPT_RATIO", "BatchedFit", "GRADIENT_TOLERANCE", "fit_batched"]
@@ -87,14 +87,27 @@ def _check(start, choices, probs, weights, dof) -> tuple[torch.Tensor, ...]:
     if probs.ndim != 3:
         raise MetricLearnError(f"probs must be (B, n, m) answer frequencies, got shape {tuple(probs.shape)}")
     b, n, m = probs.shape
-    if start.shape[-2:] != (n, dof) or choices.shape[-3:] != (n, m, dof) or start.ndim not in (2, 3) or choices.ndim != start.ndim + 1:
-        raise MetricLearnError(f"start {tuple(start.shape)} and choices {tuple(choices.shape)} do not match probs {(b, n, m)}: "
-                               f"expected start (n, {dof}) or (B, n, {dof}) and choices (n, m, {dof}) or (B, n, m, {dof})")
+    if (
+        start.shape[-2:] != (n, dof)
+        or choices.shape[-3:] != (n, m, dof)
+        or start.ndim not in (2, 3)
+        or choices.ndim != start.ndim + 1
+    ):
+        raise MetricLearnError(
+            f"start {tuple(start.shape)} and choices {tuple(choices.shape)} do not match probs {(b, n, m)}: "
+            f"expected start (n, {dof}) or (B, n, {dof}) and choices (n, m, {dof}) or (B, n, m, {dof})"
+        )
     if start.ndim == 3 and (start.shape[0] != b or choices.shape[0] != b):
-        raise MetricLearnError(f"per-problem start {tuple(start.shape)} / choices {tuple(choices.shape)} need B = {b} rows")
-    weights = torch.ones(b, n, dtype=torch.float64) if weights is None else torch.as_tensor(weights, dtype=torch.float64)
+        raise MetricLearnError(
+            f"per-problem start {tuple(start.shape)} / choices {tuple(choices.shape)} need B = {b} rows"
+        )
+    weights = (
+        torch.ones(b, n, dtype=torch.float64) if weights is None else torch.as_tensor(weights, dtype=torch.float64)
+    )
     if weights.shape != (b, n) or not bool((weights >= 0).all()):
-        raise MetricLearnError(f"weights must be (B, n) = {(b, n)} non-negative question weights, got shape {tuple(weights.shape)}")
+        raise MetricLearnError(
+            f"weights must be (B, n) = {(b, n)} non-negative question weights, got shape {tuple(weights.shape)}"
+        )
     return start, choices, probs, weights
 
 
@@ -164,10 +177,16 @@ def fit_batched(
         # the KL to second order in M at the current M, through the parameterisation: at theta its gradient and
         # Hessian in theta are the loss's own, and its graph is the parameterisation's alone, not the questions'
         shift = torch.einsum("kab,rab->rk", basis, matrices - at)  # zero, but it carries M's derivatives in theta
-        model = (kl_gradient * matrices).sum() + 0.5 * (shift[:, None, :] @ kl_hessian @ shift[..., None]).sum() - log_prior.sum()
+        model = (
+            (kl_gradient * matrices).sum()
+            + 0.5 * (shift[:, None, :] @ kl_hessian @ shift[..., None]).sum()
+            - log_prior.sum()
+        )
         [gradient] = torch.autograd.grad(model, theta, create_graph=True)
-        hessian = torch.stack([torch.autograd.grad(gradient[:, k].sum(), theta, retain_graph=True)[0]
-                               for k in range(theta.shape[1])], dim=1)
+        hessian = torch.stack(
+            [torch.autograd.grad(gradient[:, k].sum(), theta, retain_graph=True)[0] for k in range(theta.shape[1])],
+            dim=1,
+        )
         return (kl - log_prior).detach(), gradient.detach(), (hessian + hessian.mT) / 2
 
     iterations = torch.zeros(b, dtype=torch.long)
@@ -192,7 +211,9 @@ def fit_batched(
         mu = torch.where(damping[active].isnan(), scale, damping[active])
         along = (vectors.mT @ gradient[..., None])[..., 0]  # the gradient in the Hessian's eigenbasis
         accepted = torch.zeros(len(active), dtype=torch.bool)
-        negligible = torch.zeros(len(active), dtype=torch.bool)  # steps too short to show a decrease: the problem is flat
+        negligible = torch.zeros(
+            len(active), dtype=torch.bool
+        )  # steps too short to show a decrease: the problem is flat
         new_loss = loss.clone()
         with torch.no_grad():
             for _ in range(_RETRIES):
@@ -202,8 +223,10 @@ def fit_batched(
                 # the Levenberg-Marquardt step of the (|eigenvalue|-modified) Newton model, its largest entry capped
                 step = -(vectors[trying] @ (along[trying] / (curvature[trying] + mu[trying, None]))[..., None])[..., 0]
                 step = step * (_MAX_STEP / step.abs().amax(-1, keepdim=True).clamp(min=_MAX_STEP))
-                predicted = -((gradient[trying] * step).sum(-1)
-                              + 0.5 * (step[:, None, :] @ hessian[trying] @ step[..., None])[:, 0, 0])
+                predicted = -(
+                    (gradient[trying] * step).sum(-1)
+                    + 0.5 * (step[:, None, :] @ hessian[trying] @ step[..., None])[:, 0, 0]
+                )
                 trial = theta[active[trying]] + step
                 value = terms(trial, active[trying])[0]
                 ratio = (loss[trying] - value) / predicted.clamp(min=torch.finfo(torch.float64).tiny)
@@ -226,10 +249,17 @@ def fit_batched(
     # the fits' values and gradient norms: one pass with a gradient, no Hessian
     final = theta.detach().requires_grad_(bool(sizes))
     loss, kl, matrices = terms(final, torch.arange(b))
-    gradient_norm = (torch.autograd.grad(loss.sum(), final)[0].norm(dim=-1) if sizes
-                     else torch.zeros(b, dtype=torch.float64))
+    gradient_norm = (
+        torch.autograd.grad(loss.sum(), final)[0].norm(dim=-1) if sizes else torch.zeros(b, dtype=torch.float64)
+    )
     return BatchedFit(
-        parameters=theta, parameter_names=names, matrices=matrices.detach().clone(), kl=kl.detach(), loss=loss.detach(),
-        gradient_norm=gradient_norm, iterations=iterations, stopped=stopped,
+        parameters=theta,
+        parameter_names=names,
+        matrices=matrices.detach().clone(),
+        kl=kl.detach(),
+        loss=loss.detach(),
+        gradient_norm=gradient_norm,
+        iterations=iterations,
+        stopped=stopped,
         converged=stopped & (gradient_norm <= gradient_tolerance),
     )

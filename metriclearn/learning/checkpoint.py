@@ -57,8 +57,16 @@ import torch
 from metriclearn.errors import MetricLearnError
 from metriclearn.model.metrics import Metric, build_metric
 
-__all__ = ["CHECKSUM_KEY", "DAMAGED", "add_checksum", "checksum", "load_metric", "read_checkpoint",
-           "reading_checkpoint", "verify_checkpoint"]
+__all__ = [
+    "CHECKSUM_KEY",
+    "DAMAGED",
+    "add_checksum",
+    "checksum",
+    "load_metric",
+    "read_checkpoint",
+    "reading_checkpoint",
+    "verify_checkpoint",
+]
 
 CHECKSUM_KEY = "metriclearn_checksum"
 #: The words every refusal of a checkpoint's content contains.
@@ -66,9 +74,11 @@ DAMAGED = "damaged or not a metriclearn checkpoint"
 # Lightning's keys (LightningModule.CHECKPOINT_HYPER_PARAMS_KEY and the module's state dict), and
 # the learner's attribute that holds the metric.
 _HYPER_PARAMETERS, _STATE_DICT, _PREFIX = "hyper_parameters", "state_dict", "metric."
-_EXPECTED = (f"a metric.ckpt written by metriclearn-train: a torch file with '{_HYPER_PARAMETERS}' "
-             f"(metric, dof, continuous, normalization, metric_options), '{_STATE_DICT}' ('{_PREFIX}*' entries) "
-             f"and '{CHECKSUM_KEY}'")
+_EXPECTED = (
+    f"a metric.ckpt written by metriclearn-train: a torch file with '{_HYPER_PARAMETERS}' "
+    f"(metric, dof, continuous, normalization, metric_options), '{_STATE_DICT}' ('{_PREFIX}*' entries) "
+    f"and '{CHECKSUM_KEY}'"
+)
 _REASON_LIMIT = 200  # characters of an exception's text quoted in a refusal
 
 
@@ -141,8 +151,11 @@ def verify_checkpoint(checkpoint: object, file: str | Path) -> None:
         raise _damaged(file, f"no {missing} in it")
     stored = checkpoint.get(CHECKSUM_KEY)
     if stored is None:
-        raise _damaged(file, f"it carries no '{CHECKSUM_KEY}': written before metriclearn recorded one, "
-                             "or not by metriclearn; retrain it with metriclearn-train")
+        raise _damaged(
+            file,
+            f"it carries no '{CHECKSUM_KEY}': written before metriclearn recorded one, "
+            "or not by metriclearn; retrain it with metriclearn-train",
+        )
     with reading_checkpoint(file):
         actual = checksum(checkpoint[_HYPER_PARAMETERS], checkpoint[_STATE_DICT])
     if actual != stored:
@@ -155,8 +168,9 @@ def read_checkpoint(path: str | Path) -> dict:
         raise MetricLearnError(f"expected the path of a checkpoint file, got a {type(path).__name__}")
     file = Path(path)
     if file.is_dir():
-        raise MetricLearnError(f"checkpoint {str(file)!r} is a folder; expected {_EXPECTED} (a run folder holds it as "
-                               "metric.ckpt)")
+        raise MetricLearnError(
+            f"checkpoint {str(file)!r} is a folder; expected {_EXPECTED} (a run folder holds it as metric.ckpt)"
+        )
     if not file.is_file():
         raise MetricLearnError(f"checkpoint {str(file)!r} does not exist; expected {_EXPECTED}")
     try:
@@ -181,5 +195,7 @@ def load_metric(path: str | Path) -> Metric:
     # intact (the checksum holds) but not a metric's: a checkpoint of something else
     with reading_checkpoint(path):
         metric = build_metric(hp["metric"], hp["dof"], hp["continuous"], hp["normalization"], **hp["metric_options"])
-        metric.load_state_dict({key.removeprefix(_PREFIX): value for key, value in state.items() if key.startswith(_PREFIX)})
+        metric.load_state_dict(
+            {key.removeprefix(_PREFIX): value for key, value in state.items() if key.startswith(_PREFIX)}
+        )
     return metric.requires_grad_(False).eval()

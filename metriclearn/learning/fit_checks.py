@@ -68,7 +68,11 @@ def family_basis(family: str, dof: int) -> torch.Tensor:
     if family == "diagonal":
         return torch.stack(diagonal)
     if family == "full":
-        off = [(torch.outer(eye[i], eye[j]) + torch.outer(eye[j], eye[i])) / 2**0.5 for i in range(dof) for j in range(i + 1, dof)]
+        off = [
+            (torch.outer(eye[i], eye[j]) + torch.outer(eye[j], eye[i])) / 2**0.5
+            for i in range(dof)
+            for j in range(i + 1, dof)
+        ]
         return torch.stack(diagonal + off)
     raise MetricLearnError(f"unknown metric family {family!r}; expected one of ['diagonal', 'euclidean', 'full']")
 
@@ -117,14 +121,18 @@ def identifiability_warnings(batch: Mapping[str, torch.Tensor], condition_number
     n, m = batch["probs"].shape
     found = []
     if condition_number is not None and condition_number > WARN_CONDITION_NUMBER:
-        found.append(f"the data do not identify M: the Hessian of the KL with respect to M's free entries has condition "
-                     f"number {condition_number:.3g} (> {WARN_CONDITION_NUMBER:.3g}); {n} question(s) of {m} choices "
-                     f"give at most {n * (m - 1)} independent answer frequencies")
+        found.append(
+            f"the data do not identify M: the Hessian of the KL with respect to M's free entries has condition "
+            f"number {condition_number:.3g} (> {WARN_CONDITION_NUMBER:.3g}); {n} question(s) of {m} choices "
+            f"give at most {n * (m - 1)} independent answer frequencies"
+        )
     if unanimous(batch):
         cond = "none" if condition_number is None else f"{condition_number:.3g}"
-        found.append(f"the data do not identify M: every one of the {n} question(s) was answered unanimously, which says "
-                     f"which choice is nearest but not by how much (Hessian condition number {cond}); "
-                     "the fitted M follows from the normalisation, not from the answers")
+        found.append(
+            f"the data do not identify M: every one of the {n} question(s) was answered unanimously, which says "
+            f"which choice is nearest but not by how much (Hessian condition number {cond}); "
+            "the fitted M follows from the normalisation, not from the answers"
+        )
     return found
 
 
@@ -167,4 +175,7 @@ def stationarity_residual(
     if normalization == "frobenius":
         gradient = gradient - (gradient * matrix).sum() * matrix / (matrix * matrix).sum()
     step = STATIONARITY_STEP
-    return torch.linalg.matrix_norm(matrix - _project_feasible(matrix - step * gradient, family, normalization)).item() / step
+    return (
+        torch.linalg.matrix_norm(matrix - _project_feasible(matrix - step * gradient, family, normalization)).item()
+        / step
+    )

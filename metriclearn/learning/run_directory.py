@@ -63,8 +63,16 @@ METRICS_FILE = "metrics.json"
 CHECKPOINT_FILE = "metric.ckpt"
 LOCK_FILE = ".metriclearn.lock"
 # what a metriclearn-evaluate run leaves besides metrics.json (metriclearn/cli/evaluate.py)
-EVALUATION_FILES = ("cv.json", "bootstrap.json", "replicates.csv", "intervals.csv", "claims.csv", "intervals.png",
-                    "recovery.csv", "recovery.png")
+EVALUATION_FILES = (
+    "cv.json",
+    "bootstrap.json",
+    "replicates.csv",
+    "intervals.csv",
+    "claims.csv",
+    "intervals.png",
+    "recovery.csv",
+    "recovery.png",
+)
 # what a run leaves in its folder (the TensorBoard logger's folder is conf/logger/tensorboard.yaml's name)
 RUN_FILES = (METRICS_FILE, CHECKPOINT_FILE, "tensorboard", *EVALUATION_FILES)
 _TEMPORARY = ".{}.tmp"  # write_atomic's temporary of a file, in the same folder
@@ -191,11 +199,17 @@ def claim(folder: str | Path, overwrite: bool = False, resume: bool = False) -> 
         if resume and METRICS_FILE not in present:
             present = []  # an unfinished run's files stay: the resumed run goes on from them
         elif (killed is not None or present) and not overwrite:
-            held = (f"an incomplete run: its process (pid {killed}) ended without writing {METRICS_FILE} "
-                    f"(stale lock file {LOCK_FILE})" if killed is not None else f"a run ({', '.join(present)})")
+            held = (
+                f"an incomplete run: its process (pid {killed}) ended without writing {METRICS_FILE} "
+                f"(stale lock file {LOCK_FILE})"
+                if killed is not None
+                else f"a run ({', '.join(present)})"
+            )
             resumable = ", resume=true to go on from it (metriclearn-evaluate)" if METRICS_FILE not in present else ""
-            raise MetricLearnError(f"run directory {str(folder)!r} already holds {held}; pass overwrite=true to replace it"
-                                   f"{resumable}, or choose another output directory (hydra.run.dir)")
+            raise MetricLearnError(
+                f"run directory {str(folder)!r} already holds {held}; pass overwrite=true to replace it"
+                f"{resumable}, or choose another output directory (hydra.run.dir)"
+            )
         for name in present:  # metrics.json first: a run killed while this removes never looks finished
             path = folder / name
             shutil.rmtree(path) if path.is_dir() else path.unlink()

@@ -13,5 +13,15 @@ observed answer frequencies from the model's, summed over questions.
 from metriclearn.model.choice_model import choice_probabilities, squared_distance, wrapped_difference
 from metriclearn.model.metrics import METRICS, NORMALIZATIONS, Diagonal, Euclidean, Full, Metric, build_metric
 
-__all__ = ["METRICS", "NORMALIZATIONS", "Diagonal", "Euclidean", "Full", "Metric", "build_metric", "choice_probabilities",
-           "squared_distance", "wrapped_difference"]
+__all__ = [
+    "METRICS",
+    "NORMALIZATIONS",
+    "Diagonal",
+    "Euclidean",
+    "Full",
+    "Metric",
+    "build_metric",
+    "choice_probabilities",
+    "squared_distance",
+    "wrapped_difference",
+]

@@ -48,7 +48,9 @@ def _mask(continuous: Sequence[bool] | torch.Tensor | None, like: torch.Tensor) 
     return torch.as_tensor(continuous, dtype=torch.bool, device=like.device)
 
 
-def wrapped_difference(a: torch.Tensor, b: torch.Tensor, continuous: Sequence[bool] | torch.Tensor | None = None) -> torch.Tensor:
+def wrapped_difference(
+    a: torch.Tensor, b: torch.Tensor, continuous: Sequence[bool] | torch.Tensor | None = None
+) -> torch.Tensor:
     """a - b with the continuous joints' entries wrapped to (-pi, pi]: broadcast shape (..., d).
 
     `continuous` (d,) marks the wrapped joints (None: none).

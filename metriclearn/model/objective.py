@@ -23,8 +23,8 @@ from collections.abc import Mapping, Sequence
 
 import torch
 
-from metriclearn.model import choice_model
 from metriclearn.errors import MetricLearnError
+from metriclearn.model import choice_model
 from metriclearn.model.metrics.metric import Metric
 
 __all__ = ["kl_divergence"]
@@ -33,16 +33,26 @@ __all__ = ["kl_divergence"]
 def _check_batch(batch: Mapping[str, torch.Tensor], dof: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     missing = [key for key in ("start", "choices", "probs") if key not in batch]
     if missing:
-        raise MetricLearnError(f"batch is missing {missing}; expected keys 'start' (n, d), 'choices' (n, m, d), 'probs' (n, m)")
+        raise MetricLearnError(
+            f"batch is missing {missing}; expected keys 'start' (n, d), 'choices' (n, m, d), 'probs' (n, m)"
+        )
     start, choices, probs = batch["start"], batch["choices"], batch["probs"]
     n = start.shape[0] if start.ndim == 2 else -1
-    if start.ndim != 2 or start.shape[1] != dof or choices.ndim != 3 or choices.shape[0] != n or choices.shape[2] != dof:
+    if (
+        start.ndim != 2
+        or start.shape[1] != dof
+        or choices.ndim != 3
+        or choices.shape[0] != n
+        or choices.shape[2] != dof
+    ):
         raise MetricLearnError(
             f"batch shapes start {tuple(start.shape)}, choices {tuple(choices.shape)} do not match "
             f"start (n, {dof}), choices (n, m, {dof}) for a {dof}-joint metric"
         )
     if probs.shape != choices.shape[:2]:
-        raise MetricLearnError(f"batch 'probs' has shape {tuple(probs.shape)}, expected (n, m) = {tuple(choices.shape[:2])}")
+        raise MetricLearnError(
+            f"batch 'probs' has shape {tuple(probs.shape)}, expected (n, m) = {tuple(choices.shape[:2])}"
+        )
     return start, choices, probs
 
 

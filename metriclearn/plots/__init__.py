@@ -29,6 +29,20 @@ from metriclearn.plots.power_curve import recovery_figure
 from metriclearn.plots.scene_drawing import draw_scene, scene_figure
 from metriclearn.plots.solution_curve import solution_curve_figure
 
-__all__ = ["ArmPanel", "arm_figure", "examples_figure", "interval_figure", "kl_bars_figure", "metric_grid", "metric_heatmap",
-           "png_bytes", "recovery_figure", "save_figure", "save_png", "scene_figure", "draw_scene", "solution_curve_figure",
-           "with_paper_bars"]
+__all__ = [
+    "ArmPanel",
+    "arm_figure",
+    "examples_figure",
+    "interval_figure",
+    "kl_bars_figure",
+    "metric_grid",
+    "metric_heatmap",
+    "png_bytes",
+    "recovery_figure",
+    "save_figure",
+    "save_png",
+    "scene_figure",
+    "draw_scene",
+    "solution_curve_figure",
+    "with_paper_bars",
+]

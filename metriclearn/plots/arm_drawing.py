@@ -28,12 +28,12 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from metriclearn.analysis.solution_examples import QuestionSolutions
 from metriclearn.errors import MetricLearnError
+from metriclearn.geometry.scene import Scene
 from metriclearn.plots.metric_heatmap import metric_heatmap
 from metriclearn.plots.scene_drawing import draw_scene
 from metriclearn.robots import Robot
-from metriclearn.geometry.scene import Scene
-from metriclearn.analysis.solution_examples import QuestionSolutions
 
 __all__ = ["ARM_STYLES", "ArmPanel", "VIEWS", "arm_figure", "draw_arm", "examples_figure"]
 
@@ -69,8 +69,14 @@ class ArmPanel:
 def draw_arm(ax: Axes, robot: Robot, q: torch.Tensor, view: tuple[int, int] = (0, 1), **style) -> np.ndarray:
     """Draw configuration q (d,) as its link points' polyline on `ax`, joints as dots; returns the points (P, 2) drawn."""
     points = robot.points(torch.as_tensor(q, dtype=torch.float64)).detach().numpy()[:, list(view)]
-    ax.plot(points[:, 0], points[:, 1], solid_capstyle="round", marker="o", markersize=style.get("linewidth", 2.0) + 1.5,
-            **style)
+    ax.plot(
+        points[:, 0],
+        points[:, 1],
+        solid_capstyle="round",
+        marker="o",
+        markersize=style.get("linewidth", 2.0) + 1.5,
+        **style,
+    )
     return points
 
 
@@ -90,8 +96,14 @@ def _draw_panel(ax: Axes, robot: Robot, panel: ArmPanel, view: tuple[int, int], 
     ax.set_yticks([])
 
 
-def arm_figure(robot: Robot, panels: Sequence[ArmPanel], title: str | None = None, matrix: torch.Tensor | None = None,
-               panel_size: float = 2.4, scene: Scene | None = None) -> Figure:
+def arm_figure(
+    robot: Robot,
+    panels: Sequence[ArmPanel],
+    title: str | None = None,
+    matrix: torch.Tensor | None = None,
+    panel_size: float = 2.4,
+    scene: Scene | None = None,
+) -> Figure:
     """Panels side by side (two views each for a 3-D arm), the tiles of the panels that have a matrix below them and,
     with `matrix` (d, d), the tiles of the metric all panels share at the row's right end; `scene` drawn behind
     every panel (`scene_drawing.draw_scene`)."""
@@ -103,15 +115,24 @@ def arm_figure(robot: Robot, panels: Sequence[ArmPanel], title: str | None = Non
     side = 0.0 if matrix is None else max(panel_size, 0.5 * robot.dof + 0.8)  # room for d x d numbered tiles
     height = panel_size * (1.9 if below else 1.0) + 0.5
     figure = Figure(figsize=(panel_size * columns + side, max(height, side if side else 0.0)), layout="constrained")
-    grid = figure.add_gridspec(2 if below else 1, columns + (matrix is not None), height_ratios=[1.0, 0.9] if below else None,
-                               width_ratios=[panel_size] * columns + ([side] if side else []))
+    grid = figure.add_gridspec(
+        2 if below else 1,
+        columns + (matrix is not None),
+        height_ratios=[1.0, 0.9] if below else None,
+        width_ratios=[panel_size] * columns + ([side] if side else []),
+    )
     for p, panel in enumerate(panels):
         for v, (name, view) in enumerate(views):
             ax = figure.add_subplot(grid[0, p * len(views) + v])
             _draw_panel(ax, robot, panel, view, scene)
             ax.set_title("\n".join(x for x in (panel.title if v == 0 else "", name) if x), fontsize=8)
         if panel.matrix is not None:
-            metric_heatmap(panel.matrix, robot.joint_names, title="", ax=figure.add_subplot(grid[1, p * len(views):(p + 1) * len(views)]))
+            metric_heatmap(
+                panel.matrix,
+                robot.joint_names,
+                title="",
+                ax=figure.add_subplot(grid[1, p * len(views) : (p + 1) * len(views)]),
+            )
     if matrix is not None:
         metric_heatmap(matrix, robot.joint_names, title="the metric", ax=figure.add_subplot(grid[:, -1]))
     used = [key for key in ARM_STYLES if any(key in p.configurations() for p in panels)]
@@ -122,10 +143,19 @@ def arm_figure(robot: Robot, panels: Sequence[ArmPanel], title: str | None = Non
     return figure
 
 
-def examples_figure(robot: Robot, solutions: QuestionSolutions, matrix: torch.Tensor | None = None,
-                    title: str | None = None) -> Figure:
+def examples_figure(
+    robot: Robot, solutions: QuestionSolutions, matrix: torch.Tensor | None = None, title: str | None = None
+) -> Figure:
     """One panel per question of `solutions`: start, Euclidean, favourite and learned solution; M's tiles at the end."""
-    panels = [ArmPanel(solutions.starts[i], solutions.targets[i], solutions.euclidean[i], solutions.learned[i],
-                       solutions.favourite[i], title=f"question {qid} (favourite {solutions.favourite_share[i].item():.0%})")
-              for i, qid in enumerate(solutions.question_ids)]
+    panels = [
+        ArmPanel(
+            solutions.starts[i],
+            solutions.targets[i],
+            solutions.euclidean[i],
+            solutions.learned[i],
+            solutions.favourite[i],
+            title=f"question {qid} (favourite {solutions.favourite_share[i].item():.0%})",
+        )
+        for i, qid in enumerate(solutions.question_ids)
+    ]
     return arm_figure(robot, panels, title, matrix, panel_size=2.4 if robot.workspace_dim == 2 else 2.0)

@@ -20,8 +20,12 @@ from metriclearn.errors import MetricLearnError
 
 __all__ = ["interval_figure"]
 
-_PANELS = (("M[", "entries of M off the diagonal (||M||_F = 1)"), ("cost[", "joint costs (M's diagonal)"),
-           ("corr[", "correlations"), ("kl_", "held-out KL gaps (baseline - learned)"))
+_PANELS = (
+    ("M[", "entries of M off the diagonal (||M||_F = 1)"),
+    ("cost[", "joint costs (M's diagonal)"),
+    ("corr[", "correlations"),
+    ("kl_", "held-out KL gaps (baseline - learned)"),
+)
 
 
 def _diagonal_entry(name: str) -> bool:
@@ -36,12 +40,16 @@ def interval_figure(table: pd.DataFrame, title: str | None = None) -> Figure:
     """The figure of an intervals table (columns quantity, estimate, lower, upper), one panel per kind present."""
     missing = [c for c in ("quantity", "estimate", "lower", "upper") if c not in table.columns]
     if missing:
-        raise MetricLearnError(f"an intervals table needs the columns quantity, estimate, lower, upper; {missing} missing")
+        raise MetricLearnError(
+            f"an intervals table needs the columns quantity, estimate, lower, upper; {missing} missing"
+        )
     shown = table[~table["quantity"].map(_diagonal_entry)]
     panels = [(label, shown[shown["quantity"].str.startswith(prefix)]) for prefix, label in _PANELS]
     panels = [(label, rows) for label, rows in panels if len(rows)]
     if not panels:
-        raise MetricLearnError(f"no quantity of a known kind in {table['quantity'].tolist()}; expected M[..], cost[..], corr[..], kl_..")
+        raise MetricLearnError(
+            f"no quantity of a known kind in {table['quantity'].tolist()}; expected M[..], cost[..], corr[..], kl_.."
+        )
     heights = [max(1.2, 0.32 * len(rows) + 0.6) for _, rows in panels]
     figure = Figure(figsize=(6.4, sum(heights) + 0.6), layout="constrained")
     axes_list = figure.subplots(len(panels), 1, gridspec_kw={"height_ratios": heights}, squeeze=False)[:, 0]

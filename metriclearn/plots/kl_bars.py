@@ -35,20 +35,31 @@ BAR_COLUMNS = ("robot", "criterion", "task", "bar", "kl", "lower", "upper")
 def with_paper_bars(bars: pd.DataFrame) -> pd.DataFrame:
     """`bars` with the paper's Euclidean and learned KL appended for each of its cells that the paper has."""
     cells = bars[["robot", "criterion", "task"]].drop_duplicates().itertuples(index=False)
-    paper = [{"robot": r, "criterion": c, "task": t, "bar": label, "kl": value, "lower": np.nan, "upper": np.nan}
-             for r, c, t in cells if t in PAPER_KL.get(r, {}).get(c, {})
-             for label, value in zip(("paper Euclidean", f"paper {PAPER_FAMILY[r]}"), PAPER_KL[r][c][t])]
+    paper = [
+        {"robot": r, "criterion": c, "task": t, "bar": label, "kl": value, "lower": np.nan, "upper": np.nan}
+        for r, c, t in cells
+        if t in PAPER_KL.get(r, {}).get(c, {})
+        for label, value in zip(("paper Euclidean", f"paper {PAPER_FAMILY[r]}"), PAPER_KL[r][c][t])
+    ]
     return pd.concat([bars, pd.DataFrame(paper, columns=list(BAR_COLUMNS))], ignore_index=True) if paper else bars
 
 
 def _style(label: str) -> dict:
     """Gray for a Euclidean bar, orange for a learned one (darker for diagonal), paler held out, hatched the paper's."""
     family = label.removeprefix("paper ").removeprefix("held-out ")
-    colour = np.asarray(to_rgb("#999999" if "euclidean" in family.lower() else "#b35900" if family.startswith("diagonal")
-                               else "#ff7f0e"))
+    colour = np.asarray(
+        to_rgb(
+            "#999999" if "euclidean" in family.lower() else "#b35900" if family.startswith("diagonal") else "#ff7f0e"
+        )
+    )
     if label.startswith("held-out"):
         colour = (colour + 1.0) / 2
-    return {"color": tuple(colour), "hatch": "///" if label.startswith("paper") else None, "edgecolor": "black", "linewidth": 0.5}
+    return {
+        "color": tuple(colour),
+        "hatch": "///" if label.startswith("paper") else None,
+        "edgecolor": "black",
+        "linewidth": 0.5,
+    }
 
 
 def kl_bars_figure(bars: pd.DataFrame, paper: bool = True, title: str | None = None) -> Figure:
@@ -76,15 +87,29 @@ def kl_bars_figure(bars: pd.DataFrame, paper: bool = True, title: str | None = N
             interval = part["lower"].notna() & part["upper"].notna()
             if interval.any():
                 value = part["kl"].to_numpy(float)[interval]
-                spread = np.stack([value - part["lower"].to_numpy(float)[interval], part["upper"].to_numpy(float)[interval] - value])
-                ax.errorbar(x[interval.to_numpy()], value, yerr=np.clip(spread, 0.0, None), fmt="none", ecolor="black",
-                            elinewidth=0.9, capsize=2)
+                spread = np.stack(
+                    [value - part["lower"].to_numpy(float)[interval], part["upper"].to_numpy(float)[interval] - value]
+                )
+                ax.errorbar(
+                    x[interval.to_numpy()],
+                    value,
+                    yerr=np.clip(spread, 0.0, None),
+                    fmt="none",
+                    ecolor="black",
+                    elinewidth=0.9,
+                    capsize=2,
+                )
         ax.set_xticks(np.arange(len(cells)), [f"{c}\n{t}" for c, t in cells], fontsize=7)
         ax.set_ylabel("summed KL")
         ax.set_title(robot, fontsize=9)
         ax.grid(True, axis="y", linewidth=0.3, alpha=0.5)
-    handles = [Patch(facecolor=s["color"], hatch=s["hatch"], edgecolor="black", label=label) for label, s in labels_drawn.items()]
+    handles = [
+        Patch(facecolor=s["color"], hatch=s["hatch"], edgecolor="black", label=label)
+        for label, s in labels_drawn.items()
+    ]
     figure.legend(handles=handles, loc="outside lower center", ncols=min(6, len(handles)), fontsize=7, frameon=False)
-    figure.suptitle(title if title is not None else "KL divergence, Euclidean vs learned (bars: 95% intervals where known)",
-                    fontsize=10)
+    figure.suptitle(
+        title if title is not None else "KL divergence, Euclidean vs learned (bars: 95% intervals where known)",
+        fontsize=10,
+    )
     return figure

@@ -39,7 +39,9 @@ def tile_colors(matrix: np.ndarray) -> np.ndarray:
     costs = np.diag(matrix)
     r = matrix / np.sqrt(np.outer(costs, costs))
     strength = np.where(np.eye(len(costs), dtype=bool), costs[:, None] / costs.max(), np.abs(r))
-    hue = np.where(np.eye(len(costs), dtype=bool)[..., None], _COST, np.where((r >= 0)[..., None], _POSITIVE, _NEGATIVE))
+    hue = np.where(
+        np.eye(len(costs), dtype=bool)[..., None], _COST, np.where((r >= 0)[..., None], _POSITIVE, _NEGATIVE)
+    )
     return _WHITE + np.clip(strength, 0.0, 1.0)[..., None] * (hue - _WHITE)
 
 
@@ -52,7 +54,9 @@ def metric_heatmap(
     """Draw M (d, d) as the paper's cost/correlation tiles; returns the figure (a new one unless `ax` is given)."""
     m = np.asarray(torch.as_tensor(matrix, dtype=torch.float64).detach().cpu())
     if m.ndim != 2 or m.shape[0] != m.shape[1] or not np.all(np.isfinite(m)) or np.any(np.diag(m) <= 0):
-        raise MetricLearnError(f"metric_heatmap expects a finite square matrix with a positive diagonal, got {m.tolist()}")
+        raise MetricLearnError(
+            f"metric_heatmap expects a finite square matrix with a positive diagonal, got {m.tolist()}"
+        )
     d = m.shape[0]
     names = list(joint_names) if joint_names is not None else [f"q{i + 1}" for i in range(d)]
     if len(names) != d:
@@ -71,8 +75,16 @@ def metric_heatmap(
         for j in range(d):
             value = costs[i] if i == j else r[i, j]
             dark = colors[i, j].mean() < 0.5  # white numbers on dark tiles
-            ax.text(j, i, f"{value:.2f}", ha="center", va="center", fontsize=text_size,
-                    color="white" if dark else "black", weight="bold" if i == j else None)
+            ax.text(
+                j,
+                i,
+                f"{value:.2f}",
+                ha="center",
+                va="center",
+                fontsize=text_size,
+                color="white" if dark else "black",
+                weight="bold" if i == j else None,
+            )
     ax.set_xticks(range(d), names, rotation=45 if d > 4 else 0, ha="right" if d > 4 else "center")
     ax.set_yticks(range(d), names)
     ax.set_xticks(np.arange(-0.5, d), minor=True)
@@ -98,7 +110,7 @@ def metric_grid(
     axes = figure.subplots(rows, columns, squeeze=False).flatten()
     for ax, (title, matrix) in zip(axes, matrices):
         metric_heatmap(matrix, joint_names, title=title, ax=ax)
-    for ax in axes[len(matrices):]:
+    for ax in axes[len(matrices) :]:
         ax.set_axis_off()
     return figure
 
@@ -114,7 +126,9 @@ def main(argv: Sequence[str] | None = None) -> None:
         matrix, names = record["matrix"], record.get("joint_names")
     except (OSError, ValueError, KeyError) as exc:
         raise MetricLearnError(f"{args.metrics_json}: expected a metrics.json with a 'matrix' key ({exc})") from None
-    title = " ".join(str(record[k]) for k in ("robot", "criterion", "task", "metric") if record.get(k) is not None) or None
+    title = (
+        " ".join(str(record[k]) for k in ("robot", "criterion", "task", "metric") if record.get(k) is not None) or None
+    )
     metric_heatmap(matrix, names, title=title).savefig(args.output, dpi=150)
     print(f"wrote {args.output}")
 

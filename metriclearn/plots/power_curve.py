@@ -29,11 +29,15 @@ _STYLES = ("-", "--", ":", "-.")
 _COLUMNS = ("family", "questions", "participants", "alignment_mean", "alignment_low", "alignment_high")
 
 
-def recovery_figure(table: pd.DataFrame, thresholds: Sequence[float] = (0.95, 0.99), title: str | None = None) -> Figure:
+def recovery_figure(
+    table: pd.DataFrame, thresholds: Sequence[float] = (0.95, 0.99), title: str | None = None
+) -> Figure:
     """Alignment (mean and 2.5-97.5% band) against participants (log x), a line per (family, questions)."""
     missing = [c for c in _COLUMNS if c not in table.columns]
     if missing:
-        raise MetricLearnError(f"recovery_figure needs a recovery table with columns {list(_COLUMNS)}; missing {missing}")
+        raise MetricLearnError(
+            f"recovery_figure needs a recovery table with columns {list(_COLUMNS)}; missing {missing}"
+        )
     figure = Figure(figsize=(6.4, 4.2), layout="constrained")
     ax = figure.add_subplot()
     families = list(dict.fromkeys(table["family"]))
@@ -47,12 +51,26 @@ def recovery_figure(table: pd.DataFrame, thresholds: Sequence[float] = (0.95, 0.
             colour = palette(k / max(1, len(counts) - 1) * 0.8)  # stop short of viridis' pale yellow end
             x = rows["participants"].to_numpy()
             ax.fill_between(x, rows["alignment_low"], rows["alignment_high"], color=colour, alpha=0.15, linewidth=0)
-            ax.plot(x, rows["alignment_mean"], _STYLES[f % len(_STYLES)], color=colour, marker="o", markersize=3,
-                    label=f"{family}, {q} questions")
+            ax.plot(
+                x,
+                rows["alignment_mean"],
+                _STYLES[f % len(_STYLES)],
+                color=colour,
+                marker="o",
+                markersize=3,
+                label=f"{family}, {q} questions",
+            )
     for threshold in thresholds:
         ax.axhline(threshold, color="0.4", linestyle=":", linewidth=0.8)
-        ax.annotate(f"{threshold:g}", (1.0, threshold), xycoords=("axes fraction", "data"), fontsize=7, color="0.3",
-                    ha="right", va="bottom")
+        ax.annotate(
+            f"{threshold:g}",
+            (1.0, threshold),
+            xycoords=("axes fraction", "data"),
+            fontsize=7,
+            color="0.3",
+            ha="right",
+            va="bottom",
+        )
     ax.set_xscale("log")
     ax.set_xlabel("participants")
     ax.set_ylabel("alignment tr(M M̂) / (‖M‖ ‖M̂‖)")

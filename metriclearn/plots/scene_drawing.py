@@ -27,8 +27,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon, Rectangle
 
-from metriclearn.robots import Robot
 from metriclearn.geometry.scene import Box, Scene, Sphere
+from metriclearn.robots import Robot
 
 __all__ = ["OBSTACLE_STYLE", "draw_scene", "projection", "scene_figure"]
 
@@ -100,8 +100,15 @@ def draw_scene(ax: Axes, scene: Scene, view: tuple[int, int] | np.ndarray = (0, 
     return np.array(drawn).reshape(-1, 2)
 
 
-def scene_figure(robot: Robot, scene: Scene, start: torch.Tensor, target: torch.Tensor, euclidean: torch.Tensor | None = None,
-                 metric: torch.Tensor | None = None, title: str | None = None) -> Figure:
+def scene_figure(
+    robot: Robot,
+    scene: Scene,
+    start: torch.Tensor,
+    target: torch.Tensor,
+    euclidean: torch.Tensor | None = None,
+    metric: torch.Tensor | None = None,
+    title: str | None = None,
+) -> Figure:
     """One problem in its scene: the start, the target, the Euclidean and the metric's goals (jaco7: front and side)."""
     from metriclearn.plots.arm_drawing import ArmPanel, arm_figure
 

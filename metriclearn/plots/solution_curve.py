@@ -59,15 +59,23 @@ def curve_points(arm: PlanarArm, target: torch.Tensor, samples: int = 2000) -> t
     order_valid = torch.cat([valid[:, 0], valid.flip(0)[:, 1]])
     points = order_q[order_valid]
     if len(points) < 2:
-        raise MetricLearnError(f"target {torch.as_tensor(target).tolist()} has no solution curve within {arm.name}'s limits")
+        raise MetricLearnError(
+            f"target {torch.as_tensor(target).tolist()} has no solution curve within {arm.name}'s limits"
+        )
     step = arm.wrap(points[1:] - points[:-1])
     length = step.norm(dim=-1)
     length = torch.where(step.abs().amax(-1) <= _GAP, length, 0.0)
     return torch.cat([torch.zeros(1, dtype=torch.float64), length.cumsum(0)]), points
 
 
-def solution_curve_figure(arm: PlanarArm, target: torch.Tensor, M: torch.Tensor, starts: torch.Tensor,
-                          title: str | None = None, view: tuple[float, float] = (22.0, -58.0)) -> Figure:
+def solution_curve_figure(
+    arm: PlanarArm,
+    target: torch.Tensor,
+    M: torch.Tensor,
+    starts: torch.Tensor,
+    title: str | None = None,
+    view: tuple[float, float] = (22.0, -58.0),
+) -> Figure:
     """The solution curve of `target` (2,) and the M-projections (M (3, 3)) of `starts` (n, 3), in 3-D C-space axes."""
     target = torch.as_tensor(target, dtype=torch.float64)
     s, points = curve_points(arm, target)
@@ -88,8 +96,17 @@ def solution_curve_figure(arm: PlanarArm, target: torch.Tensor, M: torch.Tensor,
     ax.add_collection3d(Line3DCollection(seam_segments(arm, starts, solved.q), colors="0.55", linewidths=0.6))
     start_xyz = starts.numpy()
     ax.scatter(start_xyz[:, 0], start_xyz[:, 1], start_xyz[:, 2], color="black", s=6, depthshade=False, label="starts")
-    ax.scatter(ends[:, 0], ends[:, 1], ends[:, 2], c=colours(position), s=22, edgecolors="black", linewidths=0.4,
-               depthshade=False, label="solutions")
+    ax.scatter(
+        ends[:, 0],
+        ends[:, 1],
+        ends[:, 2],
+        c=colours(position),
+        s=22,
+        edgecolors="black",
+        linewidths=0.4,
+        depthshade=False,
+        label="solutions",
+    )
     ax.set_xlim(-math.pi, math.pi)  # the shoulder is continuous: its seam at +-pi is the box's side
     ax.set_ylim(float(arm.lower[1]), float(arm.upper[1]))
     ax.set_zlim(float(arm.lower[2]), float(arm.upper[2]))

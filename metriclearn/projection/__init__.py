@@ -22,21 +22,21 @@ difference z = q - q_start) and `box` (its bounds); `methods` (the global strate
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 from tqdm.auto import tqdm
-
-from collections.abc import Sequence
 
 from metriclearn.constraints.clearance import Clearance
 from metriclearn.constraints.constraint import Constraint
 from metriclearn.errors import MetricLearnError
+from metriclearn.geometry.scene import SCENES, Box, Scene, Sphere, robot_scene
 from metriclearn.projection.inputs import batch_shape, check_constraint, check_metric, check_options, check_start
 from metriclearn.projection.methods import METHODS, choose_method
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.result import FEASIBILITY_TOL, STATUS, Projection, select
-from metriclearn.robots import Robot
-from metriclearn.geometry.scene import SCENES, Box, Scene, Sphere, robot_scene
 from metriclearn.projection.threads import torch_threads
+from metriclearn.robots import Robot
 
 __all__ = ["project", "Projection", "METHODS", "DEFAULTS", "FEASIBILITY_TOL", "STATUS", "goal_set", "collision_rule"]
 
@@ -61,7 +61,9 @@ DEFAULTS = {
 }
 
 
-def project(robot: Robot, M: torch.Tensor, q_start: torch.Tensor, constraint: Constraint | Sequence[Constraint], **options) -> Projection:
+def project(
+    robot: Robot, M: torch.Tensor, q_start: torch.Tensor, constraint: Constraint | Sequence[Constraint], **options
+) -> Projection:
     """The global M-nearest configurations to q_start satisfying `constraint`, batched.
 
     Args:
@@ -106,7 +108,9 @@ def project(robot: Robot, M: torch.Tensor, q_start: torch.Tensor, constraint: Co
     return _project(robot, metric, start, constraint, clearance, options)
 
 
-def _project(robot: Robot, metric: torch.Tensor, start: torch.Tensor, constraint: Constraint, clearance, options: dict) -> Projection:
+def _project(
+    robot: Robot, metric: torch.Tensor, start: torch.Tensor, constraint: Constraint, clearance, options: dict
+) -> Projection:
     shape = batch_shape(metric, start, constraint)
     if shape.numel() == 0:
         raise MetricLearnError(f"the batch shape {tuple(shape)} holds no problems; expected at least one")
@@ -123,7 +127,9 @@ def _project(robot: Robot, metric: torch.Tensor, start: torch.Tensor, constraint
         return Projection.cat(parts).reshape(shape)
 
 
-def goal_set(robot: Robot, metric: torch.Tensor, start: torch.Tensor, constraints: list[Constraint], clearance, options: dict) -> Projection:
+def goal_set(
+    robot: Robot, metric: torch.Tensor, start: torch.Tensor, constraints: list[Constraint], clearance, options: dict
+) -> Projection:
     """Each problem's M-nearest goal over alternative constraints; `goal` says which was chosen.
 
     Every constraint is solved as its own projection (the same options); a problem takes the
@@ -134,7 +140,9 @@ def goal_set(robot: Robot, metric: torch.Tensor, start: torch.Tensor, constraint
     sizes = {c.size(robot) for c in constraints}
     if len(sizes) > 1:
         names = [f"{c.name} ({c.size(robot)})" for c in constraints]
-        raise MetricLearnError(f"goal set of constraints with residuals of different sizes {names}; expected one size, e.g. several EndEffectorPosition")
+        raise MetricLearnError(
+            f"goal set of constraints with residuals of different sizes {names}; expected one size, e.g. several EndEffectorPosition"
+        )
     answers = [_project(robot, metric, start, c, clearance, options) for c in constraints]
     shape = torch.broadcast_shapes(*(a.cost.shape for a in answers))
     answers = [a.expand(shape) for a in answers]
@@ -159,11 +167,15 @@ def collision_rule(robot: Robot, options: dict) -> Clearance | None:
     if isinstance(scene, str) or isinstance(scene, dict):
         scene = Scene.from_dict(scene, "project(): scene")
     if scene is not None and not isinstance(scene, Scene):
-        raise MetricLearnError(f"project(): scene = {scene!r}; expected a metriclearn.geometry.scene.Scene, a name in {sorted(SCENES)} or None")
+        raise MetricLearnError(
+            f"project(): scene = {scene!r}; expected a metriclearn.geometry.scene.Scene, a name in {sorted(SCENES)} or None"
+        )
     obstacles = tuple(options["obstacles"])
     for i, o in enumerate(obstacles):
         if not isinstance(o, (Sphere, Box)):
-            raise MetricLearnError(f"project(): obstacles[{i}] = {o!r}; expected a metriclearn.geometry.scene.Sphere or Box")
+            raise MetricLearnError(
+                f"project(): obstacles[{i}] = {o!r}; expected a metriclearn.geometry.scene.Sphere or Box"
+            )
     if not options["collision_free"] and scene is None and not obstacles:
         return None
     default = robot_scene(robot) if options["collision_free"] else Scene()

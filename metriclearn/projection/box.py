@@ -42,7 +42,11 @@ class Box:
         With `keep_branch` the elbow's bounds are those of the start's branch (`branch_bounds`).
         """
         periodic = robot.continuous.to(q_start.device)
-        limits = branch_bounds(robot, q_start) if keep_branch else (robot.lower.to(q_start.device), robot.upper.to(q_start.device))
+        limits = (
+            branch_bounds(robot, q_start)
+            if keep_branch
+            else (robot.lower.to(q_start.device), robot.upper.to(q_start.device))
+        )
         # -pi itself wraps to +pi, the other sheet: the lower bound stays a hair inside.
         lower = torch.where(periodic, -math.pi + PERIODIC_MARGIN, limits[0] - q_start)
         upper = torch.where(periodic, math.pi, limits[1] - q_start)
@@ -72,7 +76,9 @@ class Box:
         """Entries on a bound that the descent direction (N, d) points out of the box: held there, bool (N, d)."""
         return self.at_bound(z) & torch.where(self.at_upper(z), descent > 0, descent < 0)
 
-    def step_to_boundary(self, z: torch.Tensor, dz: torch.Tensor, free: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def step_to_boundary(
+        self, z: torch.Tensor, dz: torch.Tensor, free: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """The largest alpha <= 1 keeping z + alpha dz in the box along the free entries.
 
         Returns alpha (N,) and the blocking entry (bool (N, d), empty where alpha = 1).

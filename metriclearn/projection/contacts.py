@@ -127,7 +127,9 @@ class Contacts(Constraint):
 
         return [free_rows(p) for p in self.task.placements(robot)]
 
-    def linearize(self, robot: Robot, q: torch.Tensor, second_order: bool = False, kinematics: EndEffectorState | None = None) -> Linearization:
+    def linearize(
+        self, robot: Robot, q: torch.Tensor, second_order: bool = False, kinematics: EndEffectorState | None = None
+    ) -> Linearization:
         # The clearances' link points include the end effector's: the task takes its state from them.
         links = link_points(robot, q)
         point = robot.end_effector_point
@@ -145,7 +147,10 @@ class Contacts(Constraint):
         if selector is not None:
             selector = torch.cat([selector, selector.new_zeros(self.slots.shape[-1], selector.shape[-1])])
         return ContactLinearization(
-            torch.cat([lin.residual, values], -1), torch.cat([lin.jacobian, rows], -2), lin.state, selector,
+            torch.cat([lin.residual, values], -1),
+            torch.cat([lin.jacobian, rows], -2),
+            lin.state,
+            selector,
             *((q, index, self.clearance) if second_order else ()),
         )
 
@@ -165,17 +170,23 @@ class ContactLinearization(Linearization):
         if self.q is None:
             return task
         curvature = self.clearance.selected(self.q, self.contacts, second_order=True)[2]
-        bend = (weights[..., -self.contacts.shape[-1]:, None, None] * curvature).sum(-3)
+        bend = (weights[..., -self.contacts.shape[-1] :, None, None] * curvature).sum(-3)
         return bend if task is None else task + bend
 
     def _task(self, part: Linearization, q: torch.Tensor | None, contacts: torch.Tensor | None) -> ContactLinearization:
-        return ContactLinearization(part.residual, part.jacobian, part.state, part.selector, q, contacts, self.clearance)
+        return ContactLinearization(
+            part.residual, part.jacobian, part.state, part.selector, q, contacts, self.clearance
+        )
 
     def take(self, index: torch.Tensor) -> ContactLinearization:
-        return self._task(super().take(index), *((None, None) if self.q is None else (self.q[index], self.contacts[index])))
+        return self._task(
+            super().take(index), *((None, None) if self.q is None else (self.q[index], self.contacts[index]))
+        )
 
     def owned(self) -> ContactLinearization:
-        return self._task(super().owned(), *((None, None) if self.q is None else (self.q.clone(), self.contacts.clone())))
+        return self._task(
+            super().owned(), *((None, None) if self.q is None else (self.q.clone(), self.contacts.clone()))
+        )
 
     def put_(self, index: torch.Tensor, part: ContactLinearization) -> None:
         super().put_(index, part)
@@ -198,7 +209,9 @@ def _multipliers(problem: Problem, z: torch.Tensor, lin: Linearization, free: to
     return -torch.linalg.solve(gram, (a @ gradient.unsqueeze(-1))).squeeze(-1)
 
 
-def refine_clear(problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: float, owners: torch.Tensor | None = None) -> Refinement:
+def refine_clear(
+    problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: float, owners: torch.Tensor | None = None
+) -> Refinement:
     """Collision-free local minima from configurations q0 (N, d), one per row of `problem`.
 
     A collision-free q0 follows the SQP's path with every trial point required to stay clear
@@ -215,7 +228,13 @@ def refine_clear(problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: floa
     clearance = problem.clearance
     n, d = q0.shape
     r = problem.constraint.size(problem.robot)
-    held = clearance.pieces(q0, _hold_worst(torch.full((n, slots(problem.robot, problem.constraint)), -1, dtype=torch.long, device=q0.device), clearance.values(q0)))
+    held = clearance.pieces(
+        q0,
+        _hold_worst(
+            torch.full((n, slots(problem.robot, problem.constraint)), -1, dtype=torch.long, device=q0.device),
+            clearance.values(q0),
+        ),
+    )
     sub = _with_contacts(problem, held)
     held, fresh = sub.constraint.slots, sub.constraint.fresh  # revised in place as rows finish
     runs = torch.ones(n, dtype=torch.long, device=q0.device)
@@ -225,7 +244,9 @@ def refine_clear(problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: floa
     def clear(part: Problem, z: torch.Tensor) -> torch.Tensor:
         return (clearance.values(part.q_start + z) >= 0).all(-1)
 
-    def revise(rows: torch.Tensor, z: torch.Tensor, converged: torch.Tensor, refused: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def revise(
+        rows: torch.Tensor, z: torch.Tensor, converged: torch.Tensor, refused: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         part = sub.take(rows)
         q = part.q_start + z
         h = clearance.values(q)
@@ -245,7 +266,9 @@ def refine_clear(problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: floa
         beyond[hit] = clearance.values(part.q_start[hit] + refused[hit])
         # Twins where the step ran into them: there a held end's distance equals its capsule's.
         twin = torch.zeros_like(in_slot)
-        twin[hit] = clearance.twins(beyond[hit], held[rows][hit], clearance.values_of(part.q_start[hit] + refused[hit], held[rows][hit]))
+        twin[hit] = clearance.twins(
+            beyond[hit], held[rows][hit], clearance.values_of(part.q_start[hit] + refused[hit], held[rows][hit])
+        )
         beyond = torch.where((beyond < 0) & ~in_slot & ~twin, beyond, torch.inf)
         stopped = (beyond <= beyond.amin(-1, keepdim=True)) & torch.isfinite(beyond)
         again = (collides | release | stuck) & (runs[rows] < ROUNDS)
@@ -266,15 +289,31 @@ def refine_clear(problem: Problem, q0: torch.Tensor, *, max_iter: int, tol: floa
         new = added.any(-1).nonzero().squeeze(-1)
         if len(new):  # held as the smooth piece met where it was measured (`Clearance.pieces`)
             at = torch.where(collides[new, None], q[new], part.q_start[new] + refused[new])
-            slots_now[new] = _distinct(torch.where(added[new], clearance.pieces(at, torch.where(added[new], slots_now[new], -1)), slots_now[new]))
+            slots_now[new] = _distinct(
+                torch.where(
+                    added[new], clearance.pieces(at, torch.where(added[new], slots_now[new], -1)), slots_now[new]
+                )
+            )
         held[rows[again]], fresh[rows[again]] = slots_now[again], (slots_now != kept)[again]
         runs[rows[again]] += 1
         return again, ~collides
 
-    found = refine(sub, q0, max_iter=max_iter, tol=tol, group=owners, weighted=True, guard=clear, restore_iter=PUSH_ITER, revise=revise)
+    found = refine(
+        sub,
+        q0,
+        max_iter=max_iter,
+        tol=tol,
+        group=owners,
+        weighted=True,
+        guard=clear,
+        restore_iter=PUSH_ITER,
+        revise=revise,
+    )
     lost = torch.isfinite(fallback) & (~found.feasible | (fallback < found.cost))
     q = torch.where(lost[:, None], sub.configuration(fallback_z), found.q)
-    return Refinement(q, torch.where(lost, fallback, found.cost), found.feasible | lost, found.converged & found.feasible & ~lost)
+    return Refinement(
+        q, torch.where(lost, fallback, found.cost), found.feasible | lost, found.converged & found.feasible & ~lost
+    )
 
 
 def _distinct(held: torch.Tensor) -> torch.Tensor:

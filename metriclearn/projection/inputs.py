@@ -13,7 +13,15 @@ from metriclearn.geometry.shapes import broadcast_shapes
 from metriclearn.robots import Robot
 from metriclearn.robots.robot import LIMIT_TOLERANCE
 
-__all__ = ["check_metric", "check_start", "check_constraint", "check_options", "batch_shape", "INTEGER_OPTIONS", "POSITIVE_OPTIONS"]
+__all__ = [
+    "check_metric",
+    "check_start",
+    "check_constraint",
+    "check_options",
+    "batch_shape",
+    "INTEGER_OPTIONS",
+    "POSITIVE_OPTIONS",
+]
 
 #: Relative asymmetry |M - M^T| / |M| above which a metric is rejected (round-off is far below).
 SYMMETRY_TOL = 1e-10
@@ -22,7 +30,9 @@ SYMMETRY_TOL = 1e-10
 def check_metric(robot: Robot, metric) -> torch.Tensor:
     """A (..., d, d) symmetric positive-definite float64 metric, or MetricLearnError."""
     d = robot.dof
-    expected = f"a symmetric positive-definite (..., {d}, {d}) float64 tensor for {robot.name}'s joints {robot.joint_names}"
+    expected = (
+        f"a symmetric positive-definite (..., {d}, {d}) float64 tensor for {robot.name}'s joints {robot.joint_names}"
+    )
     metric = as_parameter(metric, "M", expected)
     if metric.ndim < 2 or metric.shape[-2:] != (d, d):
         raise MetricLearnError(f"M has shape {tuple(metric.shape)}; expected {expected}")
@@ -31,12 +41,16 @@ def check_metric(robot: Robot, metric) -> torch.Tensor:
     bad = asymmetry > SYMMETRY_TOL * scale
     if bad.any():
         where = _first(bad)
-        raise MetricLearnError(f"{_label(where)} is not symmetric (max |M - M^T| = {float(asymmetry[where]):.3g}); expected {expected}")
+        raise MetricLearnError(
+            f"{_label(where)} is not symmetric (max |M - M^T| = {float(asymmetry[where]):.3g}); expected {expected}"
+        )
     _, info = torch.linalg.cholesky_ex(metric)
     if (info != 0).any():
         where = _first(info != 0)
         smallest = float(torch.linalg.eigvalsh(metric[where]).min())
-        raise MetricLearnError(f"{_label(where)} is not positive definite (smallest eigenvalue {smallest:.3g}); expected {expected}")
+        raise MetricLearnError(
+            f"{_label(where)} is not positive definite (smallest eigenvalue {smallest:.3g}); expected {expected}"
+        )
     return metric
 
 
@@ -45,7 +59,9 @@ def check_start(robot: Robot, q_start) -> torch.Tensor:
     d = robot.dof
     q_start = as_parameter(q_start, "q_start", f"a (..., {d}) tensor with joints {robot.joint_names}")
     if q_start.ndim == 0 or q_start.shape[-1] != d:
-        raise MetricLearnError(f"q_start has shape {tuple(q_start.shape)}; expected (..., {d}) with joints {robot.joint_names}")
+        raise MetricLearnError(
+            f"q_start has shape {tuple(q_start.shape)}; expected (..., {d}) with joints {robot.joint_names}"
+        )
     # A limited joint outside its limits is no configuration of the robot (its distances would be measured from an
     # angle the robot cannot hold); a continuous joint may take any angle (its differences are wrapped).
     low, high = robot.lower - LIMIT_TOLERANCE, robot.upper + LIMIT_TOLERANCE  # the tolerance load_dataset checks with
@@ -54,9 +70,11 @@ def check_start(robot: Robot, q_start) -> torch.Tensor:
         index = tuple(int(i) for i in outside.nonzero()[0])
         j = index[-1]
         where = f"q_start[{', '.join(map(str, index))}]"
-        raise MetricLearnError(f"{where} = {float(q_start[index]):.6g} ({robot.joint_names[j]}) is outside its limits "
-                               f"[{float(robot.lower[j]):.6g}, {float(robot.upper[j]):.6g}]; expected a start the robot "
-                               "can hold (continuous joints may take any angle)")
+        raise MetricLearnError(
+            f"{where} = {float(q_start[index]):.6g} ({robot.joint_names[j]}) is outside its limits "
+            f"[{float(robot.lower[j]):.6g}, {float(robot.upper[j]):.6g}]; expected a start the robot "
+            "can hold (continuous joints may take any angle)"
+        )
     return q_start
 
 
@@ -112,14 +130,21 @@ def check_options(options: dict, defaults: dict) -> dict:
         if name in checked and not isinstance(checked[name], bool):
             raise MetricLearnError(f"project(): {name} = {checked[name]!r}; expected True or False")
     if "obstacles" in checked and not isinstance(checked["obstacles"], (list, tuple)):
-        raise MetricLearnError(f"project(): obstacles = {checked['obstacles']!r}; expected a list of metriclearn.geometry.scene.Sphere / Box")
+        raise MetricLearnError(
+            f"project(): obstacles = {checked['obstacles']!r}; expected a list of metriclearn.geometry.scene.Sphere / Box"
+        )
     if checked.get("threads") is not None:
         checked["threads"] = _integer("threads", checked["threads"], 1, None, "None (leave torch's setting) or ")
     return checked
 
 
 def _integer(name: str, value, lowest: int, highest: int | None, alternative: str = "") -> int:
-    within = isinstance(value, numbers.Integral) and not isinstance(value, bool) and value >= lowest and (highest is None or value <= highest)
+    within = (
+        isinstance(value, numbers.Integral)
+        and not isinstance(value, bool)
+        and value >= lowest
+        and (highest is None or value <= highest)
+    )
     if not within:
         expected = f"an integer >= {lowest}" if highest is None else f"an integer in [{lowest}, {highest}]"
         raise MetricLearnError(f"project(): {name} = {value!r}; expected {alternative}{expected}")
@@ -137,7 +162,9 @@ def batch_shape(metric: torch.Tensor, q_start: torch.Tensor, constraint: Constra
         return broadcast_shapes(*shapes.values())
     except RuntimeError:
         listed = ", ".join(f"{k} {tuple(v)}" for k, v in shapes.items())
-        raise MetricLearnError(f"batch shapes do not broadcast: {listed}; expected shapes that broadcast (e.g. M (B, d, d) with q_start (B, d))") from None
+        raise MetricLearnError(
+            f"batch shapes do not broadcast: {listed}; expected shapes that broadcast (e.g. M (B, d, d) with q_start (B, d))"
+        ) from None
 
 
 def _first(mask: torch.Tensor) -> tuple[int, ...]:

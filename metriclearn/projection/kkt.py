@@ -29,7 +29,9 @@ __all__ = ["KKT_REGULARISATION", "kkt_step", "newton_step", "matvec", "on_free"]
 KKT_REGULARISATION = 1e-13
 
 
-def kkt_step(hessian: torch.Tensor, gradient: torch.Tensor, jacobian: torch.Tensor, free: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def kkt_step(
+    hessian: torch.Tensor, gradient: torch.Tensor, jacobian: torch.Tensor, free: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Solve the tangential equality-QP (c = 0 already) with the non-free joints held: (dq (N, d), lam (N, r), ok (N,))."""
     n, d = gradient.shape
     r = jacobian.shape[-2]
@@ -51,7 +53,9 @@ def kkt_step(hessian: torch.Tensor, gradient: torch.Tensor, jacobian: torch.Tens
     return solution[:, :d], solution[:, d:], ok
 
 
-def newton_step(hessian: torch.Tensor, metric2: torch.Tensor, gradient: torch.Tensor, jacobian: torch.Tensor, free: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def newton_step(
+    hessian: torch.Tensor, metric2: torch.Tensor, gradient: torch.Tensor, jacobian: torch.Tensor, free: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
     """The Newton step where its model curves upwards along it, else a step of a positive model.
 
     Where the Newton model is not convex along its step (a saddle of the Lagrangian, typically

@@ -20,14 +20,25 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.projection import planar_curve
 from metriclearn.projection.contacts import refine_clear
 from metriclearn.projection.problem import Problem
+from metriclearn.projection.restoration import closest, restore
 from metriclearn.projection.result import FEASIBILITY_TOL
 from metriclearn.projection.seeds import ellipsoid_seeds, has_table_seeds, table_seeds, uniform_seeds
-from metriclearn.projection.restoration import closest, restore
 from metriclearn.projection.sqp import RESIDUAL_TOL, Refinement, refine
 
 __all__ = [
-    "METHODS", "curve", "multistart", "collision_free", "search", "choose_method", "refine_starts", "retry_nearly_reached", "beyond_reach", "closest_starts",
-    "FIRST_ITER", "CLOSEST_STARTS", "TOUCHED_STARTS",
+    "METHODS",
+    "curve",
+    "multistart",
+    "collision_free",
+    "search",
+    "choose_method",
+    "refine_starts",
+    "retry_nearly_reached",
+    "beyond_reach",
+    "closest_starts",
+    "FIRST_ITER",
+    "CLOSEST_STARTS",
+    "TOUCHED_STARTS",
 ]
 
 #: SQP iterations q_start runs alone before the other starts join it.
@@ -54,7 +65,9 @@ CLOSEST_ITER = 20
 Method = Callable[[Problem, dict, torch.Generator], tuple[Refinement, torch.Tensor]]
 
 
-def refine_starts(problem: Problem, starts: torch.Tensor, present: torch.Tensor, options: dict, merge: bool = False) -> Refinement:
+def refine_starts(
+    problem: Problem, starts: torch.Tensor, present: torch.Tensor, options: dict, merge: bool = False
+) -> Refinement:
     """Refine starts (N, K, d) where present (N, K); absent ones come back infeasible at +inf.
 
     With `merge` (every start present), starts of a problem heading for the same minimum are
@@ -65,14 +78,26 @@ def refine_starts(problem: Problem, starts: torch.Tensor, present: torch.Tensor,
     rows = present.flatten().nonzero().squeeze(-1)
     owners = torch.arange(n, device=starts.device).repeat_interleave(k)[rows]
     group = k if merge and len(rows) == n * k else None
-    found = refine(problem.take(owners), starts.reshape(n * k, d)[rows], max_iter=options["max_iter"], tol=options["tol"], group=group, weighted=not merge)
+    found = refine(
+        problem.take(owners),
+        starts.reshape(n * k, d)[rows],
+        max_iter=options["max_iter"],
+        tol=options["tol"],
+        group=group,
+        weighted=not merge,
+    )
 
     def spread(x: torch.Tensor, fill) -> torch.Tensor:
         out = torch.full((n * k, *x.shape[1:]), fill, dtype=x.dtype, device=x.device)
         out[rows] = x
         return out
 
-    return Refinement(spread(found.q, 0.0), spread(found.cost, torch.inf), spread(found.feasible, False), spread(found.converged, False))
+    return Refinement(
+        spread(found.q, 0.0),
+        spread(found.cost, torch.inf),
+        spread(found.feasible, False),
+        spread(found.converged, False),
+    )
 
 
 def beyond_reach(problem: Problem) -> torch.Tensor:
@@ -101,7 +126,9 @@ def curve(problem: Problem, options: dict, generator: torch.Generator) -> tuple[
     candidates = planar_curve.curve_candidates(arcs, options["samples"], options["keep"])
     minima = planar_curve.refine_on_curve(arcs, candidates)
     n, k = candidates.present.shape
-    present = candidates.present & torch.isfinite(minima.cost)  # dropped: an arc end that another arc continues downhill
+    present = candidates.present & torch.isfinite(
+        minima.cost
+    )  # dropped: an arc end that another arc continues downhill
     beyond = beyond_reach(problem)
     empty = ~present.any(-1) & ~beyond
     fallback = refine_starts(problem, problem.q_start.unsqueeze(1), empty.unsqueeze(-1), options)
@@ -138,7 +165,9 @@ def closest_starts(problem: Problem, count: int, generator: torch.Generator) -> 
     for kind in (True, False):
         rows = (weighted.flatten() == kind).nonzero().squeeze(-1)
         if len(rows):
-            z[rows], feasible[rows], _ = restore(flat.take(rows), z[rows], weighted=kind, max_iter=CLOSEST_RESTORE_ITER, damping=1e-3, tol=RESIDUAL_TOL)
+            z[rows], feasible[rows], _ = restore(
+                flat.take(rows), z[rows], weighted=kind, max_iter=CLOSEST_RESTORE_ITER, damping=1e-3, tol=RESIDUAL_TOL
+            )
     z = closest(flat, z, max_iter=CLOSEST_ITER)
     found = Refinement(flat.configuration(z), flat.cost(z), feasible, torch.zeros_like(feasible))
     return found, torch.ones(n, count, dtype=torch.bool, device=z.device)
@@ -180,7 +209,12 @@ def search(problem: Problem, options: dict, generator: torch.Generator) -> tuple
     present = torch.ones(n, 1, dtype=torch.bool, device=problem.q_start.device)
     if more == 0:
         return refine_starts(problem, problem.q_start.unsqueeze(1), present, options), present
-    first = refine_starts(problem, problem.q_start.unsqueeze(1), present, {**options, "max_iter": min(FIRST_ITER, int(options["max_iter"]))})
+    first = refine_starts(
+        problem,
+        problem.q_start.unsqueeze(1),
+        present,
+        {**options, "max_iter": min(FIRST_ITER, int(options["max_iter"]))},
+    )
     # Where q_start reached no feasible point, the ellipsoid of the cheapest radius seen elsewhere stands in.
     radius2 = torch.where(first.feasible, first.cost, torch.nan)
     fallback = radius2.nanmedian() if torch.isfinite(radius2).any() else torch.tensor(1.0, dtype=radius2.dtype)
@@ -219,7 +253,9 @@ def retry_nearly_reached(problem: Problem, found: Refinement, options: dict, gen
     if not missed.any():
         return found
     rows = missed.nonzero().squeeze(-1)
-    closest = problem.take(rows.repeat_interleave(k)).constraint.linearize(problem.robot, found.q.view(n, k, d)[rows].flatten(0, 1))
+    closest = problem.take(rows.repeat_interleave(k)).constraint.linearize(
+        problem.robot, found.q.view(n, k, d)[rows].flatten(0, 1)
+    )
     rows = rows[closest.residual.norm(dim=-1).view(-1, k).amin(-1) <= RETRY_RESIDUAL]
     if len(rows) == 0:
         return found
@@ -236,7 +272,9 @@ def retry_nearly_reached(problem: Problem, found: Refinement, options: dict, gen
         out[rows, : cheapest.shape[1]] = theirs.view(-1, RETRY_STARTS, *theirs.shape[1:])[solved][picked, cheapest]
         return out.flatten(0, 1)
 
-    return Refinement(*(substitute(getattr(found, f.name), getattr(again, f.name)) for f in dataclasses.fields(Refinement)))
+    return Refinement(
+        *(substitute(getattr(found, f.name), getattr(again, f.name)) for f in dataclasses.fields(Refinement))
+    )
 
 
 def collision_free(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
@@ -257,7 +295,9 @@ def collision_free(problem: Problem, options: dict, generator: torch.Generator) 
     found, present = _search_touched(problem, *multistart(problem, options, generator), options, generator)
     n, k = present.shape
     owners = torch.arange(n, device=present.device).repeat_interleave(k)
-    on = present.flatten() & (problem.take(owners).constraint.linearize(problem.robot, found.q).residual.abs().amax(-1) <= FEASIBILITY_TOL)
+    on = present.flatten() & (
+        problem.take(owners).constraint.linearize(problem.robot, found.q).residual.abs().amax(-1) <= FEASIBILITY_TOL
+    )
     rows = (on & found.feasible).nonzero().squeeze(-1)  # the minima (the stopped starts are pushed out if they collide)
     colliding = torch.zeros_like(on)
     colliding[rows] = problem.clearance.collides(found.q[rows])
@@ -279,8 +319,11 @@ def collision_free(problem: Problem, options: dict, generator: torch.Generator) 
     # One refinement for all: those points, and q_start of every touched problem (an extra start).
     rows_of = torch.cat([owners[again_rows], problems])
     again = refine_clear(
-        problem.take(rows_of), torch.cat([found.q[again_rows], problem.q_start[problems]]),
-        max_iter=options["max_iter"], tol=options["tol"], owners=rows_of,
+        problem.take(rows_of),
+        torch.cat([found.q[again_rows], problem.q_start[problems]]),
+        max_iter=options["max_iter"],
+        tol=options["tol"],
+        owners=rows_of,
     )
     fields = {}
     for name in ("q", "cost", "feasible", "converged"):
@@ -289,14 +332,23 @@ def collision_free(problem: Problem, options: dict, generator: torch.Generator) 
         fields[name] = value
     redone = torch.zeros_like(hits)
     redone[again_rows] = True
-    fields["feasible"] = fields["feasible"] & (~hits | redone)  # a point that collides and was not refined again is no goal
-    tail = Refinement(*(getattr(again, name)[len(again_rows):] for name in ("q", "cost", "feasible", "converged")))
-    joined, present = _widened(Refinement(**fields), present, problems, tail, torch.ones(len(problems), 1, dtype=torch.bool, device=present.device))
+    fields["feasible"] = fields["feasible"] & (
+        ~hits | redone
+    )  # a point that collides and was not refined again is no goal
+    tail = Refinement(*(getattr(again, name)[len(again_rows) :] for name in ("q", "cost", "feasible", "converged")))
+    joined, present = _widened(
+        Refinement(**fields),
+        present,
+        problems,
+        tail,
+        torch.ones(len(problems), 1, dtype=torch.bool, device=present.device),
+    )
     return _retry_without_goal(problem, joined, present, options, generator)
 
 
-def _search_touched(problem: Problem, found: Refinement, present: torch.Tensor, options: dict, generator: torch.Generator
-                    ) -> tuple[Refinement, torch.Tensor]:
+def _search_touched(
+    problem: Problem, found: Refinement, present: torch.Tensor, options: dict, generator: torch.Generator
+) -> tuple[Refinement, torch.Tensor]:
     """`found` (N * K refinements) with the problems whose cheapest minimum collides searched
     from E = min(TOUCHED_STARTS, n_starts - 1) more starts (3/4 in the metric ellipsoid of
     q_start's minimum, or of the cheapest one where q_start found none, the rest uniform):
@@ -309,7 +361,9 @@ def _search_touched(problem: Problem, found: Refinement, present: torch.Tensor, 
     n, k = present.shape
     minima = torch.where(found.feasible, found.cost, torch.inf).view(n, k)
     cheapest = minima.argmin(-1)
-    touched = torch.isfinite(minima.amin(-1)) & problem.clearance.collides(found.q.view(n, k, -1)[torch.arange(n), cheapest])
+    touched = torch.isfinite(minima.amin(-1)) & problem.clearance.collides(
+        found.q.view(n, k, -1)[torch.arange(n), cheapest]
+    )
     rows = touched.nonzero().squeeze(-1)
     count = min(TOUCHED_STARTS, int(options["n_starts"]) - 1)
     if len(rows) == 0 or count <= 0:
@@ -317,13 +371,16 @@ def _search_touched(problem: Problem, found: Refinement, present: torch.Tensor, 
     sub = problem.take(rows)
     radius2 = torch.where(torch.isfinite(minima[rows, 0]), minima[rows, 0], minima[rows].amin(-1))
     n_uniform = count // 4
-    seeds = torch.cat([ellipsoid_seeds(sub, radius2, count - n_uniform, generator), uniform_seeds(sub, n_uniform, generator)], 1)
+    seeds = torch.cat(
+        [ellipsoid_seeds(sub, radius2, count - n_uniform, generator), uniform_seeds(sub, n_uniform, generator)], 1
+    )
     every = torch.ones(len(rows), count, dtype=torch.bool, device=seeds.device)
     return _widened(found, present, rows, refine_starts(sub, seeds, every, options, merge=True), every)
 
 
-def _widened(found: Refinement, present: torch.Tensor, rows: torch.Tensor, extra: Refinement, extra_present: torch.Tensor
-             ) -> tuple[Refinement, torch.Tensor]:
+def _widened(
+    found: Refinement, present: torch.Tensor, rows: torch.Tensor, extra: Refinement, extra_present: torch.Tensor
+) -> tuple[Refinement, torch.Tensor]:
     """`found` (N * K) and `present` (N, K) with the refinements `extra` (R * E) of problems `rows`
     (R,) as E more places each, absent (+inf, infeasible) in the other problems."""
     n, k = present.shape
@@ -339,15 +396,20 @@ def _widened(found: Refinement, present: torch.Tensor, rows: torch.Tensor, extra
     return Refinement(*fields), torch.cat([present, more], 1)
 
 
-def _retry_without_goal(problem: Problem, found: Refinement, present: torch.Tensor, options: dict, generator: torch.Generator
-                        ) -> tuple[Refinement, torch.Tensor]:
+def _retry_without_goal(
+    problem: Problem, found: Refinement, present: torch.Tensor, options: dict, generator: torch.Generator
+) -> tuple[Refinement, torch.Tensor]:
     """Problems on whose constraint no collision-free KKT point was found (every point found
     collides, or only a clear point a refinement stopped at), searched once more from
     RETRY_CLEAR_STARTS starts: their K places go to the retry's K cheapest refinements."""
     n, k = present.shape
     owners = torch.arange(n, device=present.device).repeat_interleave(k)
     none = ~(found.feasible & found.converged & present.flatten()).view(n, k).any(-1)
-    reached = (problem.take(owners).constraint.linearize(problem.robot, found.q).residual.abs().amax(-1) <= FEASIBILITY_TOL).view(n, k).any(-1)
+    reached = (
+        (problem.take(owners).constraint.linearize(problem.robot, found.q).residual.abs().amax(-1) <= FEASIBILITY_TOL)
+        .view(n, k)
+        .any(-1)
+    )
     rows = (none & reached).nonzero().squeeze(-1)
     if len(rows) == 0 or options["n_starts"] >= RETRY_CLEAR_STARTS:
         return found, present
@@ -379,7 +441,9 @@ def choose_method(method: str, problem: Problem, keep_branch: bool = False) -> M
         raise MetricLearnError(f"unknown projection method {method!r}; expected 'auto' or one of {sorted(METHODS)}")
     constrained = problem.clearance is not None or keep_branch
     if method == "curve" and constrained:
-        raise MetricLearnError("method 'curve' takes no collision constraints or keep_branch; use method='multistart' or 'auto'")
+        raise MetricLearnError(
+            "method 'curve' takes no collision constraints or keep_branch; use method='multistart' or 'auto'"
+        )
     if method == "auto":
         method = "curve" if planar_curve.applies(problem) and not constrained else "multistart"
     if method == "multistart" and problem.clearance is not None:

@@ -90,7 +90,9 @@ class Curve:
         q, valid = self.problem.robot.ik_curve(target, self.phi(s, side))
         return q, valid & self.reachable.view(shape).unsqueeze(-1)
 
-    def configurations(self, s: torch.Tensor, side: torch.Tensor, branch: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def configurations(
+        self, s: torch.Tensor, side: torch.Tensor, branch: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """q (N, ..., 3) and valid (N, ...) at arc points (s, side, branch) of equal shapes."""
         q, valid = self.branches(s, side)
         q = q.gather(-2, branch[..., None, None].expand(*branch.shape, 1, 3)).squeeze(-2)
@@ -101,7 +103,9 @@ class Curve:
         q, valid = self.branches(s, side)
         return torch.where(valid, lifted_cost(self.problem, q)[0], torch.inf)
 
-    def sheet_cost(self, s: torch.Tensor, side: torch.Tensor, branch: torch.Tensor, anchor: torch.Tensor) -> torch.Tensor:
+    def sheet_cost(
+        self, s: torch.Tensor, side: torch.Tensor, branch: torch.Tensor, anchor: torch.Tensor
+    ) -> torch.Tensor:
         """The cost at arc points (N, P) in the sheet around `anchor` (N, 3); +inf where invalid.
 
         In a sheet (see `lifted_cost`) the continuous joints' differences are lifted around the
@@ -127,7 +131,9 @@ class Curve:
         return torch.minimum(limits, (math.pi - z[..., periodic].abs()).amin(-1))
 
 
-def lifted_cost(problem: Problem, q: torch.Tensor, anchor: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+def lifted_cost(
+    problem: Problem, q: torch.Tensor, anchor: torch.Tensor | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
     """The cost z^T M z of configurations q (N, ..., 3), and z.
 
     z = wrap(q - q_start), or, with `anchor` (broadcasting against z), anchor + wrap(z - anchor)
@@ -183,7 +189,14 @@ def curve_candidates(curve: Curve, samples: int, keep: int) -> Candidates:
     k, branch = rest // 2, rest % 2
     step = 1.0 / (samples - 1)
     centre = k.to(dtype) * step
-    return Candidates(torch.isfinite(best), sides[side_index], branch, centre, (centre - step).clamp_min(0.0), (centre + step).clamp_max(1.0))
+    return Candidates(
+        torch.isfinite(best),
+        sides[side_index],
+        branch,
+        centre,
+        (centre - step).clamp_min(0.0),
+        (centre + step).clamp_max(1.0),
+    )
 
 
 def refine_on_curve(curve: Curve, candidates: Candidates, max_iter: int = 60) -> CurveMinima:
@@ -202,12 +215,18 @@ def refine_on_curve(curve: Curve, candidates: Candidates, max_iter: int = 60) ->
     n, k = candidates.present.shape
     rows = candidates.present.flatten().nonzero().squeeze(-1)
     arcs = curve.take(rows // k)
-    side, branch, x, a, b = (t.flatten()[rows] for t in (candidates.side, candidates.branch, candidates.s, candidates.lo, candidates.hi))
+    side, branch, x, a, b = (
+        t.flatten()[rows] for t in (candidates.side, candidates.branch, candidates.s, candidates.lo, candidates.hi)
+    )
     start = x.clone()
     anchor = lifted_cost(arcs.problem, arcs.configurations(x, side, branch)[0])[1]
 
-    def cost(at: torch.Tensor, rows: torch.Tensor | None = None, flip_side: bool = False, flip_branch: bool = False) -> torch.Tensor:
-        c, sd, br, an = (arcs, side, branch, anchor) if rows is None else (arcs.take(rows), side[rows], branch[rows], anchor[rows])
+    def cost(
+        at: torch.Tensor, rows: torch.Tensor | None = None, flip_side: bool = False, flip_branch: bool = False
+    ) -> torch.Tensor:
+        c, sd, br, an = (
+            (arcs, side, branch, anchor) if rows is None else (arcs.take(rows), side[rows], branch[rows], anchor[rows])
+        )
         sd, br = -sd if flip_side else sd, 1 - br if flip_branch else br
         at2 = at if at.ndim == 2 else at[:, None]
         out = c.sheet_cost(at2, sd[:, None].expand_as(at2), br[:, None].expand_as(at2), an)
@@ -227,7 +246,9 @@ def refine_on_curve(curve: Curve, candidates: Candidates, max_iter: int = 60) ->
         # the other side at a continuation (both leave the end in the same direction of s).
         arc_end = (end == 0.0) | (end == 1.0)
         junction, continuation = arc_end & (end_type == JUNCTION), arc_end & (end_type == CONTINUATION)
-        falls = (junction & (cost(inward, flip_branch=True) <= f_end)) | (continuation & (cost(inward, flip_side=True) <= f_end))
+        falls = (junction & (cost(inward, flip_branch=True) <= f_end)) | (
+            continuation & (cost(inward, flip_side=True) <= f_end)
+        )
         x = torch.where(rises, end, x)
         dropped = dropped | (rises & falls)
         done = done | rises

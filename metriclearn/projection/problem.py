@@ -6,9 +6,9 @@ from functools import cached_property
 
 import torch
 
-from metriclearn.model.choice_model import squared_norm
 from metriclearn.constraints.clearance import Clearance
 from metriclearn.constraints.constraint import Constraint, Linearization
+from metriclearn.model.choice_model import squared_norm
 from metriclearn.projection.box import Box
 from metriclearn.robots import Robot
 
@@ -42,8 +42,13 @@ class Problem:
 
     @staticmethod
     def build(
-        robot: Robot, metric: torch.Tensor, q_start: torch.Tensor, constraint: Constraint, shape: torch.Size,
-        clearance: Clearance | None = None, keep_branch: bool = False,
+        robot: Robot,
+        metric: torch.Tensor,
+        q_start: torch.Tensor,
+        constraint: Constraint,
+        shape: torch.Size,
+        clearance: Clearance | None = None,
+        keep_branch: bool = False,
     ) -> Problem:
         """Broadcast validated inputs to batch `shape` and flatten them.
 

@@ -38,7 +38,11 @@ def place(problem: Problem, z: torch.Tensor, held: torch.Tensor) -> torch.Tensor
         q = part.q_start + z[todo]
         moved, found = placement.place(q, part.constraint)
         placed = z[todo] + (moved - q)
-        ok = found & ~held[todo][:, list(placement.joints)].any(-1) & ((placed >= part.box.lower) & (placed <= part.box.upper)).all(-1)
+        ok = (
+            found
+            & ~held[todo][:, list(placement.joints)].any(-1)
+            & ((placed >= part.box.lower) & (placed <= part.box.upper)).all(-1)
+        )
         z[todo[ok]] = placed[ok]
         todo = todo[~ok]
     return z
@@ -72,8 +76,9 @@ class _Restoration:
         return self.problem.metric_inverse * (free.unsqueeze(-1) & free.unsqueeze(-2))
 
 
-def restore(problem: Problem, z: torch.Tensor, *, weighted: bool, max_iter: int, damping: float, tol: float, wrap: bool = True
-            ) -> tuple[torch.Tensor, torch.Tensor, Linearization]:
+def restore(
+    problem: Problem, z: torch.Tensor, *, weighted: bool, max_iter: int, damping: float, tol: float, wrap: bool = True
+) -> tuple[torch.Tensor, torch.Tensor, Linearization]:
     """Drive the residual to `tol` from starts z (N, d): a start onto the constraint.
 
     Levenberg-Marquardt (`robots.least_squares`) with the damping relative to the trace of
@@ -94,12 +99,19 @@ def restore(problem: Problem, z: torch.Tensor, *, weighted: bool, max_iter: int,
         # Samples land anywhere nearby: the closed form, where it applies, is exact in one step.
         z = place(problem, z, torch.zeros_like(z, dtype=torch.bool))
     z, lin, feasible = levenberg_marquardt(
-        _Restoration(problem, weighted, wrap), z, problem.linearize(z).owned(), max_iter=max_iter, damping=damping, tol=tol
+        _Restoration(problem, weighted, wrap),
+        z,
+        problem.linearize(z).owned(),
+        max_iter=max_iter,
+        damping=damping,
+        tol=tol,
     )
     return z, feasible, lin
 
 
-def retract(problem: Problem, z: torch.Tensor, active: torch.Tensor, *, max_iter: int, tol: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, Linearization]:
+def retract(
+    problem: Problem, z: torch.Tensor, active: torch.Tensor, *, max_iter: int, tol: float
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, Linearization]:
     """Newton's method back onto c = 0 from a point near it (a trial step of the SQP).
 
     Rows the subchain IK can place (`place`; jaco7 position tasks: 75% of trial points) are

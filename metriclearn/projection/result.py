@@ -160,7 +160,9 @@ def select(problem: Problem, found: Refinement, present: torch.Tensor, distinct_
     else:
         clearance = torch.full((n,), math.nan, dtype=best_q.dtype, device=best_q.device)
     reached = residual.abs().amax(-1) <= FEASIBILITY_TOL
-    status = torch.where(chosen, FEASIBLE, torch.where(reached & (problem.clearance is not None), COLLIDING, UNREACHABLE))
+    status = torch.where(
+        chosen, FEASIBLE, torch.where(reached & (problem.clearance is not None), COLLIDING, UNREACHABLE)
+    )
     return Projection(
         q=best_q,
         cost=pick(cost, winner),

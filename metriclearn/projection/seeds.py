@@ -37,7 +37,9 @@ def table_seeds(problem: Problem, count: int, generator: torch.Generator) -> tor
     table = reach_table(problem.robot)
     index, valid = table.near(problem.constraint.position_target().cpu())
     candidates = table.q[index].to(device)  # (N, C, d)
-    cost = squared_distance(candidates, problem.q_start.unsqueeze(1), problem.metric.unsqueeze(1), problem.robot.continuous)
+    cost = squared_distance(
+        candidates, problem.q_start.unsqueeze(1), problem.metric.unsqueeze(1), problem.robot.continuous
+    )
     cost = torch.where(valid.to(device), cost, torch.inf)
     cheapest, chosen = cost.topk(min(count, cost.shape[-1]), dim=-1, largest=False)
     seeds = candidates.gather(1, chosen.unsqueeze(-1).expand(-1, -1, d))

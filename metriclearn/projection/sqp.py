@@ -118,8 +118,15 @@ class _WorkingSet:
 
 
 def refine(
-    problem: Problem, q0: torch.Tensor, *, max_iter: int = 60, tol: float = 1e-11, group: int | torch.Tensor | None = None, weighted: bool = True,
-    guard: Callable[[Problem, torch.Tensor], torch.Tensor] | None = None, restore_iter: int = RESTORE_ITER,
+    problem: Problem,
+    q0: torch.Tensor,
+    *,
+    max_iter: int = 60,
+    tol: float = 1e-11,
+    group: int | torch.Tensor | None = None,
+    weighted: bool = True,
+    guard: Callable[[Problem, torch.Tensor], torch.Tensor] | None = None,
+    restore_iter: int = RESTORE_ITER,
     revise: Revise | None = None,
 ) -> Refinement:
     """Local minima from starts q0 (N, d), one per row of `problem`.
@@ -153,7 +160,13 @@ def refine(
     z, feasible, lin = _restore(problem, problem.box.clamp(problem.lift(q0))[0], weighted, restore_iter)
     n, r = len(problem), problem.constraint.size(problem.robot)
     starts = _Starts(
-        z, problem.box.at_bound(z), z.new_zeros(n, r), torch.zeros_like(feasible), feasible, torch.zeros_like(feasible), torch.full_like(z, torch.nan)
+        z,
+        problem.box.at_bound(z),
+        z.new_zeros(n, r),
+        torch.zeros_like(feasible),
+        feasible,
+        torch.zeros_like(feasible),
+        torch.full_like(z, torch.nan),
     )
     rows = feasible.nonzero().squeeze(-1)
     work = _WorkingSet(rows, torch.ones_like(rows, dtype=torch.bool), problem.take(rows), lin.take(rows))
@@ -174,7 +187,9 @@ def refine(
     return Refinement(problem.configuration(starts.z), problem.cost(starts.z), starts.feasible, starts.converged)
 
 
-def _iterate(starts: _Starts, work: _WorkingSet, tol: float, guard: Callable[[Problem, torch.Tensor], torch.Tensor] | None = None) -> None:
+def _iterate(
+    starts: _Starts, work: _WorkingSet, tol: float, guard: Callable[[Problem, torch.Tensor], torch.Tensor] | None = None
+) -> None:
     """One SQP iteration of the working set's rows, written into `starts` and `work` in place."""
     sub, lin = work.problem, work.lin
     x, act = starts.z[work.rows], starts.active[work.rows]
@@ -182,7 +197,9 @@ def _iterate(starts: _Starts, work: _WorkingSet, tol: float, guard: Callable[[Pr
     gradient = matvec(metric2, x)
     hessian = metric2
     if lin.state is not None:
-        hessian = metric2 + torch.where(starts.curved[work.rows][:, None, None], lin.hessian(starts.multiplier[work.rows]), 0.0)
+        hessian = metric2 + torch.where(
+            starts.curved[work.rows][:, None, None], lin.hessian(starts.multiplier[work.rows]), 0.0
+        )
     # Iterates are feasible: the tangential step alone decides convergence (restoration keeps c ~ 0).
     dz, lam = newton_step(hessian, metric2, gradient, lin.jacobian, ~act)
     _release_bound(sub.box, x, act, dz, lam, hessian, metric2, gradient, lin.jacobian)
@@ -195,7 +212,9 @@ def _iterate(starts: _Starts, work: _WorkingSet, tol: float, guard: Callable[[Pr
     # Steps longer than MAX_STEP radians rarely survive the manifold's curvature: shorten them.
     dz = dz * (MAX_STEP / dz.abs().amax(-1).clamp_min(MAX_STEP)).unsqueeze(-1)
     pending = (~(done | ~work.alive)).nonzero().squeeze(-1)
-    new_x, new_act, alpha, passed, refused, refused_at = _line_search(sub, lin, x, act, dz, slope, base_cost, pending, guard)
+    new_x, new_act, alpha, passed, refused, refused_at = _line_search(
+        sub, lin, x, act, dz, slope, base_cost, pending, guard
+    )
     starts.refused[work.rows[refused]] = refused_at
     accepted = done | passed
     starts.z[work.rows], starts.active[work.rows] = new_x, new_act
@@ -209,8 +228,14 @@ def _iterate(starts: _Starts, work: _WorkingSet, tol: float, guard: Callable[[Pr
 
 
 def _revised(
-    problem: Problem, starts: _Starts, work: _WorkingSet, finished: torch.Tensor, revise: Revise,
-    restore_iter: int, begun: torch.Tensor, iteration: int,
+    problem: Problem,
+    starts: _Starts,
+    work: _WorkingSet,
+    finished: torch.Tensor,
+    revise: Revise,
+    restore_iter: int,
+    begun: torch.Tensor,
+    iteration: int,
 ) -> _WorkingSet:
     """The working set after `revise` has seen the rows that finished (W,): those it starts again
     are restored onto their new constraint and join the rows still iterating, with the
@@ -239,19 +264,30 @@ def _revised(
     return _WorkingSet(rows, torch.ones_like(rows, dtype=torch.bool), problem.take(rows), merged)
 
 
-def _restore(problem: Problem, z: torch.Tensor, weighted: bool, max_iter: int) -> tuple[torch.Tensor, torch.Tensor, Linearization]:
+def _restore(
+    problem: Problem, z: torch.Tensor, weighted: bool, max_iter: int
+) -> tuple[torch.Tensor, torch.Tensor, Linearization]:
     """`restoration.restore` onto the constraint's `restoring()` form; the linearization returned
     is the constraint's own (the one the iterations use). A push onto that relaxation (the
     collision-free refinement's contacts) keeps the periodic entries on their sheet."""
     relaxed = problem.constraint.restoring()
     onto = problem if relaxed is problem.constraint else problem.replace_constraint(relaxed)
-    z, feasible, lin = restore(onto, z, weighted=weighted, max_iter=max_iter, damping=1e-3, tol=RESIDUAL_TOL, wrap=onto is problem)
+    z, feasible, lin = restore(
+        onto, z, weighted=weighted, max_iter=max_iter, damping=1e-3, tol=RESIDUAL_TOL, wrap=onto is problem
+    )
     return z, feasible, (lin if onto is problem else problem.linearize(z).owned())
 
 
 def _release_bound(
-    box: Box, x: torch.Tensor, act: torch.Tensor, dz: torch.Tensor, lam: torch.Tensor,
-    hessian: torch.Tensor, metric2: torch.Tensor, gradient: torch.Tensor, jacobian: torch.Tensor,
+    box: Box,
+    x: torch.Tensor,
+    act: torch.Tensor,
+    dz: torch.Tensor,
+    lam: torch.Tensor,
+    hessian: torch.Tensor,
+    metric2: torch.Tensor,
+    gradient: torch.Tensor,
+    jacobian: torch.Tensor,
 ) -> None:
     """Once the current face is nearly solved, release the bound whose multiplier has the wrong sign
     the most, unless the new step would push that entry straight back out; act, dz and lam in place."""
@@ -274,8 +310,14 @@ def _release_bound(
 
 
 def _line_search(
-    sub: Problem, lin: Linearization, x: torch.Tensor, act: torch.Tensor, dz: torch.Tensor,
-    slope: torch.Tensor, base_cost: torch.Tensor, pending: torch.Tensor,
+    sub: Problem,
+    lin: Linearization,
+    x: torch.Tensor,
+    act: torch.Tensor,
+    dz: torch.Tensor,
+    slope: torch.Tensor,
+    base_cost: torch.Tensor,
+    pending: torch.Tensor,
     guard: Callable[[Problem, torch.Tensor], torch.Tensor] | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """Batched Armijo backtracking along dz for the `pending` rows, each trial retracted onto c = 0.
@@ -299,7 +341,9 @@ def _line_search(
         reach = blocking[rows] & (f == 1.0).repeat(len(pending)).unsqueeze(-1)  # the full step hits the limit
         part = sub.take(rows)
         trial = part.box.clamp(part.box.snap(x[rows] + a.unsqueeze(-1) * dz[rows], reach))[0]
-        trial, trial_act, restored, trial_lin = retract(part, trial, act[rows] | reach, max_iter=RETRACT_ITER, tol=RESIDUAL_TOL)
+        trial, trial_act, restored, trial_lin = retract(
+            part, trial, act[rows] | reach, max_iter=RETRACT_ITER, tol=RESIDUAL_TOL
+        )
         f0 = base_cost[rows]
         good = restored & (part.cost(trial) <= f0 + ARMIJO * a * slope[rows] + COST_ROUNDOFF * f0)
         refused = torch.zeros(len(pending), dtype=torch.bool, device=x.device)
@@ -326,7 +370,9 @@ def _line_search(
     return new_x, new_act, alpha, passed_rows, torch.cat(refused_rows), torch.cat(refused_at)
 
 
-def _flip_half_turns(starts: _Starts, work: _WorkingSet, new_x: torch.Tensor, new_act: torch.Tensor, finished: torch.Tensor) -> torch.Tensor:
+def _flip_half_turns(
+    starts: _Starts, work: _WorkingSet, new_x: torch.Tensor, new_act: torch.Tensor, finished: torch.Tensor
+) -> torch.Tensor:
     """Finished rows with a periodic entry on +-pi that is cheaper from the other side: flipped there, to go on.
 
     The same configuration seen from the other side of the half-turn may cost less (a
@@ -378,11 +424,15 @@ def _merge_duplicates(problem: Problem, starts: _Starts, work: _WorkingSet, bloc
 def _polish(problem: Problem, starts: _Starts) -> None:
     """A last Newton retraction of every feasible start to POLISH_TOL, where it converges."""
     rows = starts.feasible.nonzero().squeeze(-1)
-    polished, _, ok, _ = retract(problem.take(rows), starts.z[rows], starts.active[rows], max_iter=RETRACT_ITER, tol=POLISH_TOL)
+    polished, _, ok, _ = retract(
+        problem.take(rows), starts.z[rows], starts.active[rows], max_iter=RETRACT_ITER, tol=POLISH_TOL
+    )
     starts.z[rows[ok]] = polished[ok]
 
 
-def _merged(problem: Problem, z: torch.Tensor, feasible: torch.Tensor, live: torch.Tensor, blocks: _Blocks) -> torch.Tensor:
+def _merged(
+    problem: Problem, z: torch.Tensor, feasible: torch.Tensor, live: torch.Tensor, blocks: _Blocks
+) -> torch.Tensor:
     """Which running starts lie within MERGE_TOL of a cheaper feasible start of the same problem: bool (len(live),).
 
     Only the problems with running starts are costed (late on, a few of them).
@@ -397,7 +447,9 @@ def _merged(problem: Problem, z: torch.Tensor, feasible: torch.Tensor, live: tor
     own_cost = cost[owner, mine]
     gap = (z[rows].view(-1, width, d)[owner] - z[live].unsqueeze(1)).abs().amax(-1)  # (live, width)
     others = score[owner]
-    cheaper = (others < own_cost.unsqueeze(-1)) | ((others == own_cost.unsqueeze(-1)) & (torch.arange(width, device=z.device) < mine.unsqueeze(-1)))
+    cheaper = (others < own_cost.unsqueeze(-1)) | (
+        (others == own_cost.unsqueeze(-1)) & (torch.arange(width, device=z.device) < mine.unsqueeze(-1))
+    )
     return ((gap <= MERGE_TOL) & cheaper & torch.isfinite(others)).any(-1)
 
 

@@ -7,9 +7,34 @@ The generator and its filters live in `metriclearn.questions.generator`; this pa
 ['contraction']
 """
 
-from metriclearn.questions.generator import (QUERY_SETTINGS, SAMPLERS, Question, QuerySettings, admissible, collision_rule,
-                                             feasible_set, fits_task, generate, make_question, spread_choices,
-                                             target_distances, valid_pose)
+from metriclearn.questions.generator import (
+    QUERY_SETTINGS,
+    SAMPLERS,
+    QuerySettings,
+    Question,
+    admissible,
+    collision_rule,
+    feasible_set,
+    fits_task,
+    generate,
+    make_question,
+    spread_choices,
+    target_distances,
+    valid_pose,
+)
 
-__all__ = ["QUERY_SETTINGS", "SAMPLERS", "Question", "QuerySettings", "admissible", "collision_rule", "feasible_set",
-           "fits_task", "generate", "make_question", "spread_choices", "target_distances", "valid_pose"]
+__all__ = [
+    "QUERY_SETTINGS",
+    "SAMPLERS",
+    "Question",
+    "QuerySettings",
+    "admissible",
+    "collision_rule",
+    "feasible_set",
+    "fits_task",
+    "generate",
+    "make_question",
+    "spread_choices",
+    "target_distances",
+    "valid_pose",
+]

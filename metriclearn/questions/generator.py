@@ -31,12 +31,12 @@ import pandas as pd
 import torch
 from tqdm.auto import tqdm
 
+from metriclearn.constraints.clearance import Clearance
 from metriclearn.data.format import questions_frame
 from metriclearn.errors import MetricLearnError
-from metriclearn.constraints.clearance import Clearance
+from metriclearn.geometry.scene import Scene, robot_scene
 from metriclearn.robots import Robot
 from metriclearn.robots.branch import same_branch
-from metriclearn.geometry.scene import Scene, robot_scene
 
 __all__ = [
     "QuerySettings",
@@ -85,12 +85,20 @@ class QuerySettings:
 
 QUERY_SETTINGS = {
     "planar3": QuerySettings(
-        wrist=2, sampler="curve", samples=3600,
-        start_band=(0.4, 0.95), contraction_within=0.6, expansion_beyond=0.75,
+        wrist=2,
+        sampler="curve",
+        samples=3600,
+        start_band=(0.4, 0.95),
+        contraction_within=0.6,
+        expansion_beyond=0.75,
     ),
     "jaco7": QuerySettings(
-        wrist=5, sampler="ik", samples=256,
-        start_band=(0.3, 0.9), contraction_within=0.5, expansion_beyond=0.65,
+        wrist=5,
+        sampler="ik",
+        samples=256,
+        start_band=(0.3, 0.9),
+        contraction_within=0.5,
+        expansion_beyond=0.65,
     ),
 }
 
@@ -160,7 +168,11 @@ def spread_choices(candidates: torch.Tensor, m: int, wrist: int) -> torch.Tensor
 
 
 def make_question(
-    robot: Robot, q_start: torch.Tensor, target: torch.Tensor, m: int = 4, generator: torch.Generator | None = None,
+    robot: Robot,
+    q_start: torch.Tensor,
+    target: torch.Tensor,
+    m: int = 4,
+    generator: torch.Generator | None = None,
     scene: Scene | None = None,
 ) -> Question:
     """The question for a given start (d,) and target (workspace_dim,).
@@ -216,12 +228,16 @@ def fits_task(robot: Robot, task: str, q_start: torch.Tensor, target: torch.Tens
     return (low_start <= r_start) & (r_start <= high_start) & (low <= r_target) & (r_target <= high)
 
 
-def _sample_question(robot: Robot, task: str, m: int, generator: torch.Generator, max_attempts: int, scene: Scene | None) -> Question:
+def _sample_question(
+    robot: Robot, task: str, m: int, generator: torch.Generator, max_attempts: int, scene: Scene | None
+) -> Question:
     """Rejection-sample a start and a target (the end effector of another valid pose) for `task`."""
     for _ in range(max_attempts):
         start, goal = robot.sample(2, generator)
         target = robot.end_effector(goal)
-        if not bool(valid_pose(robot, start, scene) & valid_pose(robot, goal, scene) & fits_task(robot, task, start, target)):
+        if not bool(
+            valid_pose(robot, start, scene) & valid_pose(robot, goal, scene) & fits_task(robot, task, start, target)
+        ):
             continue
         try:
             return make_question(robot, start, target, m, generator, scene)

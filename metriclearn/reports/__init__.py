@@ -14,4 +14,13 @@ from metriclearn.reports.html_report import HtmlReport
 from metriclearn.reports.kl_intervals import sweep_bars
 from metriclearn.reports.sweep_summary import PAPER_CRITERIA, PAPER_TASKS, Job, kl_tables, load_jobs, records_frame
 
-__all__ = ["PAPER_CRITERIA", "PAPER_TASKS", "HtmlReport", "Job", "kl_tables", "load_jobs", "records_frame", "sweep_bars"]
+__all__ = [
+    "PAPER_CRITERIA",
+    "PAPER_TASKS",
+    "HtmlReport",
+    "Job",
+    "kl_tables",
+    "load_jobs",
+    "records_frame",
+    "sweep_bars",
+]

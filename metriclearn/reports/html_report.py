@@ -77,11 +77,16 @@ class HtmlReport:
     def image(self, png: bytes, caption: str) -> None:
         """A PNG embedded as a data URI, with its caption."""
         data = base64.b64encode(png).decode("ascii")
-        self._parts.append(f'<figure><img alt="{html.escape(caption)}" src="data:image/png;base64,{data}">'
-                           f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+        self._parts.append(
+            f'<figure><img alt="{html.escape(caption)}" src="data:image/png;base64,{data}">'
+            f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+        )
 
     def render(self) -> str:
         contents = "".join(f'<li><a href="#{a}">{html.escape(t)}</a></li>' for a, t in self._sections)
-        return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(self.title)}</title>'
-                f"<style>{_STYLE}</style></head>\n<body><h1>{html.escape(self.title)}</h1><nav><ul>{contents}</ul></nav>\n"
-                + "\n".join(self._parts) + "\n</body></html>\n")
+        return (
+            f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(self.title)}</title>'
+            f"<style>{_STYLE}</style></head>\n<body><h1>{html.escape(self.title)}</h1><nav><ul>{contents}</ul></nav>\n"
+            + "\n".join(self._parts)
+            + "\n</body></html>\n"
+        )

@@ -52,8 +52,18 @@ def sweep_bars(jobs: Sequence[Job]) -> tuple[pd.DataFrame, list[str]]:
     notes = []
 
     def put(cell, label, kl, lower=math.nan, upper=math.nan):
-        bars.setdefault((*cell, label), {"robot": cell[0], "criterion": cell[1], "task": cell[2], "bar": label, "kl": kl,
-                                         "lower": lower, "upper": upper})
+        bars.setdefault(
+            (*cell, label),
+            {
+                "robot": cell[0],
+                "criterion": cell[1],
+                "task": cell[2],
+                "bar": label,
+                "kl": kl,
+                "lower": lower,
+                "upper": upper,
+            },
+        )
 
     for job in jobs:
         if not job.tabled:
@@ -65,12 +75,19 @@ def sweep_bars(jobs: Sequence[Job]) -> tuple[pd.DataFrame, list[str]]:
         if not job.tabled or job.record.get("evaluation") != "cv":
             continue
         r, cell = job.record, _cell(job.record)
-        per_question = _read(job, "cv.json", "the cv.json of metriclearn-evaluate evaluation=cv")["heldout_kl_per_question"]
-        for method, label in (("learned", f"held-out {column_label(r)}"), ("fair_euclidean", "held-out fair Euclidean")):
+        per_question = _read(job, "cv.json", "the cv.json of metriclearn-evaluate evaluation=cv")[
+            "heldout_kl_per_question"
+        ]
+        for method, label in (
+            ("learned", f"held-out {column_label(r)}"),
+            ("fair_euclidean", "held-out fair Euclidean"),
+        ):
             kl = np.asarray(per_question[method], dtype=np.float64)
             se = kl.std(ddof=1) * math.sqrt(len(kl)) if len(kl) > 1 else math.nan
             put(cell, label, float(kl.sum()), kl.sum() - NORMAL_95 * se, kl.sum() + NORMAL_95 * se)
-        notes.append(f"{job.folder}: held-out bars of {' '.join(cell)} {column_label(r)}, +-1.96 standard errors over questions")
+        notes.append(
+            f"{job.folder}: held-out bars of {' '.join(cell)} {column_label(r)}, +-1.96 standard errors over questions"
+        )
     for job in jobs:
         r = job.record
         if r is None or r.get("evaluation") != "bootstrap" or job.problems:
@@ -80,7 +97,9 @@ def sweep_bars(jobs: Sequence[Job]) -> tuple[pd.DataFrame, list[str]]:
         keys = {"kl_train_euclidean": "Euclidean", "kl_train_learned": column_label(r)}
         missing = [key for key in keys if key not in replicates]
         if missing:
-            raise MetricLearnError(f"{job.folder / 'replicates.csv'} has no columns {missing}; expected a bootstrap's replicates")
+            raise MetricLearnError(
+                f"{job.folder / 'replicates.csv'} has no columns {missing}; expected a bootstrap's replicates"
+            )
         # the estimates are the training jobs' (below); percentile_intervals is asked for the bounds only
         intervals = percentile_intervals(dict.fromkeys(keys, math.nan), replicates, confidence).set_index("quantity")
         for key, label in keys.items():
@@ -88,12 +107,18 @@ def sweep_bars(jobs: Sequence[Job]) -> tuple[pd.DataFrame, list[str]]:
             bar = bars.get((*cell, label))
             if bar is None:
                 put(cell, label, float(replicates[key].median()), lower, upper)
-                notes.append(f"{job.folder}: no training job of {' '.join(cell)} {label}; its bar is the bootstrap replicates' median")
+                notes.append(
+                    f"{job.folder}: no training job of {' '.join(cell)} {label}; its bar is the bootstrap replicates' median"
+                )
             else:
                 bar.update(lower=lower, upper=upper)
-        notes.append(f"{job.folder}: {confidence:.0%} bootstrap intervals ({len(replicates)} replicates) on the training bars "
-                     f"of {' '.join(cell)} {column_label(r)}")
-    return pd.DataFrame(list(bars.values()), columns=["robot", "criterion", "task", "bar", "kl", "lower", "upper"]), notes
+        notes.append(
+            f"{job.folder}: {confidence:.0%} bootstrap intervals ({len(replicates)} replicates) on the training bars "
+            f"of {' '.join(cell)} {column_label(r)}"
+        )
+    return pd.DataFrame(
+        list(bars.values()), columns=["robot", "criterion", "task", "bar", "kl", "lower", "upper"]
+    ), notes
 
 
 def learned_matrices(jobs: Sequence[Job]) -> dict[str, list[tuple[str, list[list[float]], list[str]]]]:
@@ -104,6 +129,8 @@ def learned_matrices(jobs: Sequence[Job]) -> dict[str, list[tuple[str, list[list
         if not job.tabled or r["metric"] == "euclidean":
             continue
         matrix = r.get("matrix") or _read(job, "cv.json", "the cv.json of metriclearn-evaluate evaluation=cv")["matrix"]
-        title = f"{r['criterion']} {r['task'] or 'both'}\n{column_label(r)}" + (" (cv)" if r.get("evaluation") == "cv" else "")
+        title = f"{r['criterion']} {r['task'] or 'both'}\n{column_label(r)}" + (
+            " (cv)" if r.get("evaluation") == "cv" else ""
+        )
         found.setdefault(r["robot"], []).append((title, matrix, r["joint_names"]))
     return found

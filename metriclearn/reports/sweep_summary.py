@@ -27,7 +27,6 @@ a KL table (bootstrap, recovery) are inspected, not tabled.
 | naturalness | contraction | 18 | 8.5000 | 3.0000 | 2.1000* |
 """
 
-
 from __future__ import annotations
 
 import json
@@ -42,18 +41,42 @@ import yaml
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.run_directory import CHECKPOINT_FILE, METRICS_FILE, file_sha256, lock_state
 
-__all__ = ["PAPER_CRITERIA", "PAPER_TASKS", "Job", "column_label", "find_jobs", "formatted_cells", "inspect_job", "kl_tables", "load_jobs", "records_frame",
-           "to_markdown"]
+__all__ = [
+    "PAPER_CRITERIA",
+    "PAPER_TASKS",
+    "Job",
+    "column_label",
+    "find_jobs",
+    "formatted_cells",
+    "inspect_job",
+    "kl_tables",
+    "load_jobs",
+    "records_frame",
+    "to_markdown",
+]
 
 PAPER_CRITERIA = ("naturalness", "similarity", "closeness", "predictability")
 PAPER_TASKS = ("contraction", "expansion")
 _REQUIRED = ("robot", "criterion", "task", "metric", "normalization", "kl_euclidean", "kl_learned", "n_questions")
 # a metriclearn-evaluate evaluation=cv job: the training KL and the held-out KL of every method
-_REQUIRED_CV = ("robot", "criterion", "task", "metric", "normalization", "n_questions", "kl_train_euclidean", "kl_train_learned",
-                *(f"kl_heldout_{m}" for m in ("learned", "euclidean", "fair_euclidean", "chance")))
+_REQUIRED_CV = (
+    "robot",
+    "criterion",
+    "task",
+    "metric",
+    "normalization",
+    "n_questions",
+    "kl_train_euclidean",
+    "kl_train_learned",
+    *(f"kl_heldout_{m}" for m in ("learned", "euclidean", "fair_euclidean", "chance")),
+)
 # held-out columns of the table: the record's key -> the column
-_HELDOUT = {"kl_heldout_euclidean": "held-out Euclidean", "kl_heldout_fair_euclidean": "held-out fair Euclidean",
-            "kl_heldout_chance": "held-out chance", "kl_heldout_truth": "held-out truth"}
+_HELDOUT = {
+    "kl_heldout_euclidean": "held-out Euclidean",
+    "kl_heldout_fair_euclidean": "held-out fair Euclidean",
+    "kl_heldout_chance": "held-out chance",
+    "kl_heldout_truth": "held-out truth",
+}
 
 
 class Job(NamedTuple):
@@ -113,13 +136,19 @@ def _value_problem(record: dict, required: Sequence[str]) -> str | None:
             return f"{key!r} is {str(value)[:40]!r}; expected a number"
         if not math.isfinite(value):
             return f"{key!r} is {value}; a KL divergence is a finite number (the fit failed)"
-    if isinstance(record["n_questions"], bool) or not isinstance(record["n_questions"], int) or record["n_questions"] < 1:
+    if (
+        isinstance(record["n_questions"], bool)
+        or not isinstance(record["n_questions"], int)
+        or record["n_questions"] < 1
+    ):
         return f"'n_questions' is {record['n_questions']!r}; expected an integer >= 1"
     if "converged" in record and not isinstance(record["converged"], bool):
         return f"'converged' is {record['converged']!r}; expected true or false"
     matrix = record.get("matrix")
-    if matrix is not None and not (isinstance(matrix, list) and all(isinstance(row, list) and len(row) == len(matrix)
-                                                                    and all(_is_number(v) for v in row) for row in matrix)):
+    if matrix is not None and not (
+        isinstance(matrix, list)
+        and all(isinstance(row, list) and len(row) == len(matrix) and all(_is_number(v) for v in row) for row in matrix)
+    ):
         return f"'matrix' is not a square list of lists of numbers ({str(matrix)[:60]})"
     return None
 
@@ -138,7 +167,12 @@ def inspect_job(folder: Path) -> Job:
     missing = [key for key in required if key not in record] if isinstance(record, dict) else list(_REQUIRED)
     if missing:
         writer = f"metriclearn-evaluate evaluation={evaluation}" if evaluation else "metriclearn-train"
-        return Job(folder, None, [f"{METRICS_FILE} lacks the keys {missing}; expected a metrics.json written by {writer}"], False)
+        return Job(
+            folder,
+            None,
+            [f"{METRICS_FILE} lacks the keys {missing}; expected a metrics.json written by {writer}"],
+            False,
+        )
     wrong = _value_problem(record, required)
     if wrong:
         return Job(folder, None, [f"{METRICS_FILE}: {wrong}"], False)
@@ -147,8 +181,10 @@ def inspect_job(folder: Path) -> Job:
     if overrides.is_file():
         expected = yaml.safe_load(overrides.read_text()) or []
         if record.get("overrides") != expected:
-            problems.append(f"stale: {METRICS_FILE} is of a run with overrides {record.get('overrides')}, "
-                            f".hydra/overrides.yaml of one with {expected}")
+            problems.append(
+                f"stale: {METRICS_FILE} is of a run with overrides {record.get('overrides')}, "
+                f".hydra/overrides.yaml of one with {expected}"
+            )
     if evaluation is not None:  # no checkpoint: an evaluation's fits are batched, its record is its result
         if record.get("converged") is False:
             problems.append("not every fit converged")
@@ -157,9 +193,13 @@ def inspect_job(folder: Path) -> Job:
     if not checkpoint.is_file():
         problems.append(f"checkpoint {checkpoint.name} is missing")
     elif "checkpoint_sha256" not in record:
-        problems.append(f"{METRICS_FILE} records no checkpoint_sha256, so checkpoint {checkpoint.name} cannot be verified")
+        problems.append(
+            f"{METRICS_FILE} records no checkpoint_sha256, so checkpoint {checkpoint.name} cannot be verified"
+        )
     elif file_sha256(checkpoint) != record["checkpoint_sha256"]:
-        problems.append(f"checkpoint {checkpoint.name}'s SHA-256 is not the one {METRICS_FILE} records (replaced or damaged)")
+        problems.append(
+            f"checkpoint {checkpoint.name}'s SHA-256 is not the one {METRICS_FILE} records (replaced or damaged)"
+        )
     tabled = not problems
     if record.get("converged") is False:
         problems.append(f"not converged (gradient norm {record.get('gradient_norm')})")
@@ -173,22 +213,50 @@ def load_jobs(sweep_dir: str | Path) -> list[Job]:
         raise MetricLearnError(f"sweep directory {str(root)!r} does not exist")
     folders = find_jobs(root)
     if not folders:
-        raise MetricLearnError(f"no jobs (folders with .hydra/ or {METRICS_FILE}) under {str(root)!r}; "
-                               "expected the output of metriclearn-train -m")
+        raise MetricLearnError(
+            f"no jobs (folders with .hydra/ or {METRICS_FILE}) under {str(root)!r}; "
+            "expected the output of metriclearn-train -m"
+        )
     return [inspect_job(folder) for folder in folders]
 
 
 def records_frame(jobs: Sequence[Job]) -> pd.DataFrame:
     """One row per tabled job: robot, criterion, task, column, KLs (training; held-out from cv jobs, else NaN),
     n_questions, converged, file."""
-    rows = [{"robot": r["robot"], "criterion": r["criterion"], "task": r["task"] or "both", "column": column_label(r),
-             "kl_euclidean": r.get("kl_euclidean", r.get("kl_train_euclidean")),
-             "kl_learned": r.get("kl_learned", r.get("kl_train_learned")),
-             "kl_heldout_learned": r.get("kl_heldout_learned"), **{key: r.get(key) for key in _HELDOUT},
-             "n_questions": r["n_questions"], "converged": r.get("converged", True), "file": str(job.folder / METRICS_FILE)}
-            for job in jobs if job.tabled for r in [job.record]]
-    return pd.DataFrame(rows, columns=["robot", "criterion", "task", "column", "kl_euclidean", "kl_learned", "kl_heldout_learned",
-                                       *_HELDOUT, "n_questions", "converged", "file"]).astype({"kl_heldout_learned": float, **{k: float for k in _HELDOUT}})
+    rows = [
+        {
+            "robot": r["robot"],
+            "criterion": r["criterion"],
+            "task": r["task"] or "both",
+            "column": column_label(r),
+            "kl_euclidean": r.get("kl_euclidean", r.get("kl_train_euclidean")),
+            "kl_learned": r.get("kl_learned", r.get("kl_train_learned")),
+            "kl_heldout_learned": r.get("kl_heldout_learned"),
+            **{key: r.get(key) for key in _HELDOUT},
+            "n_questions": r["n_questions"],
+            "converged": r.get("converged", True),
+            "file": str(job.folder / METRICS_FILE),
+        }
+        for job in jobs
+        if job.tabled
+        for r in [job.record]
+    ]
+    return pd.DataFrame(
+        rows,
+        columns=[
+            "robot",
+            "criterion",
+            "task",
+            "column",
+            "kl_euclidean",
+            "kl_learned",
+            "kl_heldout_learned",
+            *_HELDOUT,
+            "n_questions",
+            "converged",
+            "file",
+        ],
+    ).astype({"kl_heldout_learned": float, **{k: float for k in _HELDOUT}})
 
 
 def _order(values: Sequence[str], preferred: Sequence[str]) -> list[str]:
@@ -201,31 +269,51 @@ def kl_tables(records: pd.DataFrame) -> dict[str, pd.DataFrame]:
     duplicated = records[records.duplicated(["robot", "criterion", "task", "column"], keep=False)]
     if len(duplicated):
         first = duplicated.iloc[0]
-        files = duplicated[(duplicated[["robot", "criterion", "task", "column"]] == first[["robot", "criterion", "task", "column"]])
-                           .all(axis=1)]["file"].tolist()
-        raise MetricLearnError(f"runs {files} all fit {first['column']} to {first['robot']} {first['criterion']} {first['task']}; "
-                               "summarise sweeps that differ in other keys separately")
+        files = duplicated[
+            (
+                duplicated[["robot", "criterion", "task", "column"]] == first[["robot", "criterion", "task", "column"]]
+            ).all(axis=1)
+        ]["file"].tolist()
+        raise MetricLearnError(
+            f"runs {files} all fit {first['column']} to {first['robot']} {first['criterion']} {first['task']}; "
+            "summarise sweeps that differ in other keys separately"
+        )
     tables = {}
     for robot, group in records.groupby("robot", sort=True):
         keys = ["criterion", "task"]
-        baseline = group.groupby(keys).agg(euclidean_min=("kl_euclidean", "min"), euclidean_max=("kl_euclidean", "max"),
-                                           questions=("n_questions", "first"))
+        baseline = group.groupby(keys).agg(
+            euclidean_min=("kl_euclidean", "min"),
+            euclidean_max=("kl_euclidean", "max"),
+            questions=("n_questions", "first"),
+        )
         spread = baseline["euclidean_max"] - baseline["euclidean_min"]
         if (spread > 1e-9 * baseline["euclidean_max"].abs()).any():
             criterion, task = spread.idxmax()
             files = group[(group.criterion == criterion) & (group.task == task)]["file"].tolist()
-            raise MetricLearnError(f"runs {files} disagree on the Euclidean KL of {robot} {criterion} {task}, so they used "
-                                   "different questions (another dataset or split); summarise them separately")
+            raise MetricLearnError(
+                f"runs {files} disagree on the Euclidean KL of {robot} {criterion} {task}, so they used "
+                "different questions (another dataset or split); summarise them separately"
+            )
         learned = group.pivot(index=keys, columns="column", values="kl_learned")
         families = _order(learned.columns, ("euclidean", "diagonal", "full"))
-        parts = [baseline[["questions"]], baseline[["euclidean_max"]].rename(columns={"euclidean_max": "Euclidean"}), learned[families]]
-        if "kl_heldout_learned" in group and group["kl_heldout_learned"].notna().any():  # cv jobs: the held-out KL beside the training KL
+        parts = [
+            baseline[["questions"]],
+            baseline[["euclidean_max"]].rename(columns={"euclidean_max": "Euclidean"}),
+            learned[families],
+        ]
+        if (
+            "kl_heldout_learned" in group and group["kl_heldout_learned"].notna().any()
+        ):  # cv jobs: the held-out KL beside the training KL
             heldout = group.pivot(index=keys, columns="column", values="kl_heldout_learned")[families]
             present = [key for key in _HELDOUT if key in group and group[key].notna().any()]
             parts += [group.groupby(keys)[present].first().rename(columns=_HELDOUT), heldout.add_prefix("held-out ")]
         table = pd.concat(parts, axis=1)
-        index = [(c, t) for c in _order(group.criterion, PAPER_CRITERIA) for t in _order(group.task, PAPER_TASKS)
-                 if (c, t) in table.index]
+        index = [
+            (c, t)
+            for c in _order(group.criterion, PAPER_CRITERIA)
+            for t in _order(group.task, PAPER_TASKS)
+            if (c, t) in table.index
+        ]
         tables[robot] = table.loc[index]
     return tables
 
@@ -233,10 +321,19 @@ def kl_tables(records: pd.DataFrame) -> dict[str, pd.DataFrame]:
 def formatted_cells(table: pd.DataFrame, marked: Collection[tuple[str, str, str]] = ()) -> pd.DataFrame:
     """A (criterion, task)-indexed table as text: criterion and task columns, questions as an integer, KLs to 4
     decimals, missing ones n/a, `marked` (criterion, task, column) cells with a ``*`` (not converged)."""
-    rows = [{"criterion": criterion, "task": task,
-             **{c: str(int(row[c])) if c == "questions" else ("n/a" if pd.isna(row[c]) else
-                f"{row[c]:.4f}" + ("*" if (criterion, task, c) in marked else "")) for c in table.columns}}
-            for (criterion, task), row in table.iterrows()]
+    rows = [
+        {
+            "criterion": criterion,
+            "task": task,
+            **{
+                c: str(int(row[c]))
+                if c == "questions"
+                else ("n/a" if pd.isna(row[c]) else f"{row[c]:.4f}" + ("*" if (criterion, task, c) in marked else ""))
+                for c in table.columns
+            },
+        }
+        for (criterion, task), row in table.iterrows()
+    ]
     return pd.DataFrame(rows, columns=["criterion", "task", *table.columns])
 
 

@@ -39,8 +39,14 @@ def serial_chain(
     parent = root
     for spec in joints:
         name = f"{spec.name}_link"
-        joint = pk.Joint(spec.name, offset=_offset(spec.xyz, spec.rpy), joint_type="revolute", axis=(0.0, 0.0, 1.0),
-                         dtype=torch.float64, limits=(spec.lower, spec.upper))
+        joint = pk.Joint(
+            spec.name,
+            offset=_offset(spec.xyz, spec.rpy),
+            joint_type="revolute",
+            axis=(0.0, 0.0, 1.0),
+            dtype=torch.float64,
+            limits=(spec.lower, spec.upper),
+        )
         frame = pk.Frame(name, link=pk.Link(name), joint=joint)
         parent.children = [frame]
         parent = frame

@@ -23,8 +23,8 @@ from typing import TYPE_CHECKING
 
 import torch
 
-from metriclearn.robots.least_squares import levenberg_marquardt
 from metriclearn.geometry.shapes import broadcast_shapes
+from metriclearn.robots.least_squares import levenberg_marquardt
 
 if TYPE_CHECKING:
     from metriclearn.robots.robot import Robot
@@ -88,6 +88,14 @@ def damped_least_squares(
     problem = _PositionIK(robot, target.expand(*shape, target.shape[-1]).reshape(-1, target.shape[-1]))
     q = problem.project(q0.expand(*shape, robot.dof).reshape(-1, robot.dof).clone())
     q, _, converged = levenberg_marquardt(
-        problem, q, problem.linearize(q), max_iter=max_iter, damping=1e-2, tol=tol, norm=2, relative=False, max_damping=1e6
+        problem,
+        q,
+        problem.linearize(q),
+        max_iter=max_iter,
+        damping=1e-2,
+        tol=tol,
+        norm=2,
+        relative=False,
+        max_damping=1e6,
     )
     return q.reshape(*shape, robot.dof), converged.reshape(shape)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-from metriclearn.robots.robot import Robot
 from metriclearn.robots.joints import JointSpec
+from metriclearn.robots.robot import Robot
 
 __all__ = ["jaco7", "JACO7_JOINTS", "JACO7_END_EFFECTOR"]
 

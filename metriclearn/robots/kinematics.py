@@ -24,7 +24,15 @@ from metriclearn.robots.joints import origin_matrix
 if TYPE_CHECKING:
     from metriclearn.robots.robot import Robot
 
-__all__ = ["EndEffectorState", "ChainKinematics", "PlanarKinematics", "kinematics", "serial_joints", "coefficients", "combine"]
+__all__ = [
+    "EndEffectorState",
+    "ChainKinematics",
+    "PlanarKinematics",
+    "kinematics",
+    "serial_joints",
+    "coefficients",
+    "combine",
+]
 
 
 @dataclass(frozen=True)
@@ -102,7 +110,9 @@ class ChainKinematics:
 
     def __init__(self, robot: Robot):
         if robot.workspace_dim != 3:
-            raise MetricLearnError(f"{robot.name}: ChainKinematics is 3-D; this workspace has {robot.workspace_dim} dimensions")
+            raise MetricLearnError(
+                f"{robot.name}: ChainKinematics is 3-D; this workspace has {robot.workspace_dim} dimensions"
+            )
         moving, tip = serial_joints(robot)
         # Per joint: each new column and the offset as coefficients of the parent frame's columns.
         self.rotations = [[coefficients(m[:3, k]) for k in range(3)] for m in moving]
@@ -205,7 +215,10 @@ class PlanarKinematics:
 
 
 def _is_planar(origin: torch.Tensor) -> bool:
-    return bool(origin[2, 3] == 0 and torch.allclose(origin[2, :3], torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64), atol=1e-15))
+    return bool(
+        origin[2, 3] == 0
+        and torch.allclose(origin[2, :3], torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64), atol=1e-15)
+    )
 
 
 def _build(robot: Robot) -> ChainKinematics | PlanarKinematics:

@@ -8,10 +8,20 @@ from collections.abc import Sequence
 import torch
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.robots.robot import Robot, wrap_angle
 from metriclearn.robots.joints import JointSpec
+from metriclearn.robots.robot import Robot, wrap_angle
 
-__all__ = ["PlanarArm", "planar3", "DEFAULT_LINK_LENGTHS", "ELBOW_LIMITS", "WRIST_LIMITS", "LIMIT", "JUNCTION", "CONTINUATION", "COS_ROUNDOFF"]
+__all__ = [
+    "PlanarArm",
+    "planar3",
+    "DEFAULT_LINK_LENGTHS",
+    "ELBOW_LIMITS",
+    "WRIST_LIMITS",
+    "LIMIT",
+    "JUNCTION",
+    "CONTINUATION",
+    "COS_ROUNDOFF",
+]
 
 DEFAULT_LINK_LENGTHS = (1.0, 0.9, 0.5)
 #: The elbow may fold to within 10 degrees of either side; the wrist bends at most 120 degrees.
@@ -44,7 +54,9 @@ class PlanarArm(Robot):
     tensor([2.4000, 0.0000], dtype=torch.float64)
     """
 
-    def __init__(self, link_lengths: Sequence[float] = DEFAULT_LINK_LENGTHS, shoulder_limits: Sequence[float] | None = None):
+    def __init__(
+        self, link_lengths: Sequence[float] = DEFAULT_LINK_LENGTHS, shoulder_limits: Sequence[float] | None = None
+    ):
         lengths = tuple(float(x) for x in link_lengths)
         if len(lengths) != 3 or not all(math.isfinite(x) and x > 0 for x in lengths):
             raise MetricLearnError(f"planar3: link_lengths={tuple(link_lengths)!r}; expected three positive lengths")
@@ -105,7 +117,9 @@ class PlanarArm(Robot):
         sign = torch.tensor([-1.0, 1.0], dtype=bend.dtype, device=bend.device)  # elbow = pi + sign * bend
         shoulder = toward.unsqueeze(-1) - sign * offset.unsqueeze(-1)
         beta = sign * bend.unsqueeze(-1)
-        q = torch.stack([wrap_angle(shoulder), math.pi + beta, math.pi + wrap_angle(phi.unsqueeze(-1) - shoulder - beta)], dim=-1)
+        q = torch.stack(
+            [wrap_angle(shoulder), math.pi + beta, math.pi + wrap_angle(phi.unsqueeze(-1) - shoulder - beta)], dim=-1
+        )
         return q, reachable.unsqueeze(-1) & self.within_limits(q)
 
     def hand_angle_arcs(self, target: torch.Tensor) -> tuple[torch.Tensor, ...]:
@@ -165,12 +179,15 @@ def _shoulder_limits(limits: Sequence[float]) -> tuple[float, float]:
     except (TypeError, ValueError):
         lower = upper = math.nan
     if not -math.pi <= lower < upper <= math.pi:
-        raise MetricLearnError(f"planar3: shoulder_limits={limits!r}; expected [lower, upper] with "
-                               f"-pi <= lower < upper <= pi (radians)")
+        raise MetricLearnError(
+            f"planar3: shoulder_limits={limits!r}; expected [lower, upper] with -pi <= lower < upper <= pi (radians)"
+        )
     return lower, upper
 
 
-def planar3(link_lengths: Sequence[float] = DEFAULT_LINK_LENGTHS, shoulder_limits: Sequence[float] | None = None) -> PlanarArm:
+def planar3(
+    link_lengths: Sequence[float] = DEFAULT_LINK_LENGTHS, shoulder_limits: Sequence[float] | None = None
+) -> PlanarArm:
     """The planar 3-DOF arm (see `PlanarArm`); `shoulder_limits` makes its shoulder a limited joint.
 
     >>> arm = planar3(shoulder_limits=(-math.pi / 2, math.pi / 2))

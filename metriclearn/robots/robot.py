@@ -11,8 +11,8 @@ from typing import TYPE_CHECKING
 import torch
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.robots.chain import serial_chain
 from metriclearn.geometry.capsules import capsules_collide
+from metriclearn.robots.chain import serial_chain
 from metriclearn.robots.inverse_kinematics import damped_least_squares
 from metriclearn.robots.joints import JointSpec
 from metriclearn.robots.kinematics import ChainKinematics, PlanarKinematics, kinematics
@@ -127,7 +127,9 @@ class Robot:
 
     def _chain_on(self, device: torch.device) -> pk.SerialChain:
         if device not in self._chains:
-            self._chains[device] = self.chain if device == torch.device("cpu") else copy.deepcopy(self.chain).to(device=device)
+            self._chains[device] = (
+                self.chain if device == torch.device("cpu") else copy.deepcopy(self.chain).to(device=device)
+            )
         return self._chains[device]
 
     def _frame_positions(self, q: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
@@ -140,8 +142,12 @@ class Robot:
         flat = q.reshape(-1, self.dof)
         chain, index = self._chain_on(q.device), frames.to(q.device)
         # Plain autograd (not pk's analytic backward) so higher derivatives and our checks are exact.
-        parts = [chain.forward_kinematics_tensor(part, analytical_grad=False)[index, :, : self.workspace_dim, 3].transpose(0, 1)
-                 for part in flat.split(FK_CHUNK)]
+        parts = [
+            chain.forward_kinematics_tensor(part, analytical_grad=False)[index, :, : self.workspace_dim, 3].transpose(
+                0, 1
+            )
+            for part in flat.split(FK_CHUNK)
+        ]
         positions = torch.cat(parts) if parts else flat.new_zeros(0, len(index), self.workspace_dim)
         return positions.reshape(*q.shape[:-1], len(index), self.workspace_dim)
 
@@ -190,7 +196,7 @@ class Robot:
         return self.kinematics(self._check(q_start)).position.norm(dim=-1) > target.norm(dim=-1)
 
     def task(self, q_start: torch.Tensor, target: torch.Tensor) -> str | list[str]:
-        """"contraction" or "expansion" (a list of them for batched input)."""
+        """ "contraction" or "expansion" (a list of them for batched input)."""
         contraction = self.is_contraction(q_start, target)
         labels = ["contraction" if c else "expansion" for c in contraction.reshape(-1).tolist()]
         return labels[0] if contraction.ndim == 0 else labels

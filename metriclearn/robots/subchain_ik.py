@@ -69,14 +69,18 @@ class SubchainIK:
         # In joint a's frame: joint a + 1's axis k must be perpendicular to e_z and meet it at
         # P = mu e_z; joint a + 1's origin then lies at mu e_z + lam k.
         if abs(float(k[2])) > GEOMETRY_TOL or abs(float(offset[0] * k[1] - offset[1] * k[0])) > GEOMETRY_TOL:
-            raise MetricLearnError(f"{robot.name}: joint {a + 1}'s axis does not meet joint {a}'s axis at a right angle")
+            raise MetricLearnError(
+                f"{robot.name}: joint {a + 1}'s axis does not meet joint {a}'s axis at a right angle"
+            )
         e_z = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64)
         self.mu = float(offset[2])
         # w = h + R_outer Rz(q_{a+2}) s: the end effector from P in joint a + 1's rotated frame.
         h = outer[:3, 3] + float(offset @ k) * e_z
         g = outer[:3, :3].T @ h
         if float(g[:2].norm()) <= GEOMETRY_TOL:
-            raise MetricLearnError(f"{robot.name}: joint {a + 2} does not change the end effector's distance from joint {a}'s axis")
+            raise MetricLearnError(
+                f"{robot.name}: joint {a + 2} does not change the end effector's distance from joint {a}'s axis"
+            )
         self.robot, self.joints = robot, (a, a + 1, a + 2)
         self.kinematics = kinematics(robot)
         self.k, self.m = coefficients(k), coefficients(torch.linalg.cross(e_z, k))
@@ -123,7 +127,9 @@ class SubchainIK:
         s = self._suffix(q)
         gx, gy, gz = self.g
         cos_part, sin_part = gx * s[0] + gy * s[1], gy * s[0] - gx * s[1]
-        rhs = ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) - self.h2 - (s[0] * s[0] + s[1] * s[1] + s[2] * s[2])) / 2 - gz * s[2]
+        rhs = (
+            (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) - self.h2 - (s[0] * s[0] + s[1] * s[1] + s[2] * s[2])
+        ) / 2 - gz * s[2]
         ratio = rhs / torch.hypot(cos_part, sin_part)
         return d, s, torch.atan2(sin_part, cos_part), torch.acos(ratio), ratio.abs() <= 1.0
 

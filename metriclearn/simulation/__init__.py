@@ -15,5 +15,12 @@ from metriclearn.simulation.ground_truth import PAPER_METRICS, populations
 from metriclearn.simulation.paper_tables import PAPER_KL
 from metriclearn.simulation.simulate import ParticipantVariation, Simulation, participant_metrics, simulate_responses
 
-__all__ = ["PAPER_KL", "PAPER_METRICS", "ParticipantVariation", "Simulation", "participant_metrics", "populations",
-           "simulate_responses"]
+__all__ = [
+    "PAPER_KL",
+    "PAPER_METRICS",
+    "ParticipantVariation",
+    "Simulation",
+    "participant_metrics",
+    "populations",
+    "simulate_responses",
+]

@@ -43,10 +43,10 @@ import pandas as pd
 import torch
 from tqdm.auto import tqdm
 
-from metriclearn.learning.batched_fit import fit_batched
-from metriclearn.model.choice_model import choice_probabilities, kl_divergence
 from metriclearn.data.format import choice_count, question_tensors
 from metriclearn.errors import MetricLearnError
+from metriclearn.learning.batched_fit import fit_batched
+from metriclearn.model.choice_model import choice_probabilities, kl_divergence
 from metriclearn.robots import Robot
 from metriclearn.simulation.simulate import ParticipantVariation, study_frequencies
 
@@ -116,8 +116,10 @@ def calibrate(
         variation: the participants' cost and correlation variation; its euclidean_share is the grid's.
     """
     if not (betas and shares and all(b > 0 for b in betas) and all(0 <= s <= 1 for s in shares)):
-        raise MetricLearnError(f"calibration grid betas={list(betas)}, shares={list(shares)}; expected positive "
-                               "betas and shares in [0, 1], at least one of each")
+        raise MetricLearnError(
+            f"calibration grid betas={list(betas)}, shares={list(shares)}; expected positive "
+            "betas and shares in [0, 1], at least one of each"
+        )
     if studies < 1 or participants < 1:
         raise MetricLearnError(f"studies={studies}, participants={participants}; expected at least 1 of each")
     m = choice_count(list(questions.columns), robot.joint_names)
@@ -142,9 +144,20 @@ def calibrate(
             if criterion not in populations or task not in populations[criterion]:
                 raise MetricLearnError(f"no population metric for criterion {criterion!r}, task {task!r} to calibrate")
             for beta, share in grid:
-                frequencies.append(study_frequencies(*populations[criterion][task], replace(variation, euclidean_share=share),
-                                                     start, choice, robot.continuous, participants, studies, beta, lapse,
-                                                     generator))
+                frequencies.append(
+                    study_frequencies(
+                        *populations[criterion][task],
+                        replace(variation, euclidean_share=share),
+                        start,
+                        choice,
+                        robot.continuous,
+                        participants,
+                        studies,
+                        beta,
+                        lapse,
+                        generator,
+                    )
+                )
                 bar.update()
         probs = torch.cat(frequencies)  # (criteria * grid * studies, n, m)
         learned = fit_batched(family, robot.dof, start, choice, probs, continuous=robot.continuous.tolist()).kl
@@ -153,12 +166,22 @@ def calibrate(
         euclid = euclidean_kl(probs, start, choice, robot.continuous).reshape(shape)
         for k, criterion in enumerate(criteria):
             target_e, target_l = targets[criterion][task]
-            e, l = euclid[k].mean(-1), learned[k].mean(-1)
-            miss = (e / target_e).log() ** 2 + (l / target_l).log() ** 2 + PRIOR_WEIGHT * prior
+            e, learned_mean = euclid[k].mean(-1), learned[k].mean(-1)
+            miss = (e / target_e).log() ** 2 + (learned_mean / target_l).log() ** 2 + PRIOR_WEIGHT * prior
             best = int(miss.argmin())
-            se = lambda x: float(x[best].std() / math.sqrt(studies)) if studies > 1 else float("nan")  # noqa: E731
+
+            def se(x: torch.Tensor, best: int = best) -> float:
+                return float(x[best].std() / math.sqrt(studies)) if studies > 1 else float("nan")
+
             cells[criterion, task] = CellCalibration(
-                grid[best][0], grid[best][1], float(target_e), float(target_l), float(e[best]), float(l[best]),
-                se(euclid[k]), se(learned[k]))
+                grid[best][0],
+                grid[best][1],
+                float(target_e),
+                float(target_l),
+                float(e[best]),
+                float(learned_mean[best]),
+                se(euclid[k]),
+                se(learned[k]),
+            )
     bar.close()
     return cells

@@ -25,8 +25,8 @@ from typing import Any
 
 import torch
 
-from metriclearn.simulation.correlation import nearest_correlation
 from metriclearn.errors import MetricLearnError
+from metriclearn.simulation.correlation import nearest_correlation
 from metriclearn.simulation.simulate import metric_from
 
 __all__ = [

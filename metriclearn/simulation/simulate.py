@@ -26,11 +26,11 @@ from dataclasses import dataclass
 import pandas as pd
 import torch
 
-from metriclearn.model.choice_model import choice_probabilities
-from metriclearn.simulation.correlation import check_correlation
 from metriclearn.data.format import choice_count, question_tensors
 from metriclearn.errors import MetricLearnError
+from metriclearn.model.choice_model import choice_probabilities
 from metriclearn.robots import Robot
+from metriclearn.simulation.correlation import check_correlation
 
 __all__ = [
     "check_settings",
@@ -74,7 +74,11 @@ class ParticipantVariation:
 
 
 def participant_metrics(
-    costs: torch.Tensor, correlations: torch.Tensor, variation: ParticipantVariation, n: int, generator: torch.Generator,
+    costs: torch.Tensor,
+    correlations: torch.Tensor,
+    variation: ParticipantVariation,
+    n: int,
+    generator: torch.Generator,
     studies: int = 1,
 ) -> torch.Tensor:
     """n participants' metrics around a population (costs (d,), correlations (d, d)): (n, d, d), each ||.||_F = 1.
@@ -113,10 +117,17 @@ def participant_metrics(
     return metrics
 
 
-
 def study_frequencies(
-    costs: torch.Tensor, correlations: torch.Tensor, variation: ParticipantVariation, start: torch.Tensor,
-    choices: torch.Tensor, continuous, participants: int, studies: int, beta: float, lapse: float,
+    costs: torch.Tensor,
+    correlations: torch.Tensor,
+    variation: ParticipantVariation,
+    start: torch.Tensor,
+    choices: torch.Tensor,
+    continuous,
+    participants: int,
+    studies: int,
+    beta: float,
+    lapse: float,
     generator: torch.Generator,
 ) -> torch.Tensor:
     """Answer frequencies (studies, n, m) of `studies` studies of `participants` new people each, answering the
@@ -127,6 +138,7 @@ def study_frequencies(
     picks = torch.multinomial(probs.reshape(-1, m), 1, generator=generator).reshape(studies, participants, -1)
     return torch.nn.functional.one_hot(picks, m).sum(1).to(torch.float64) / participants
 
+
 def per_cell(value, criterion: str, task: str, name: str):
     """A setting that is one value for every (criterion, task) or a mapping criterion -> task -> value."""
     if not isinstance(value, Mapping):
@@ -134,8 +146,10 @@ def per_cell(value, criterion: str, task: str, name: str):
     try:
         return value[criterion][task]
     except (KeyError, TypeError):
-        raise MetricLearnError(f"{name} has no value for criterion {criterion!r}, task {task!r}; expected one value "
-                               f"or a mapping criterion -> task -> value covering every cell") from None
+        raise MetricLearnError(
+            f"{name} has no value for criterion {criterion!r}, task {task!r}; expected one value "
+            f"or a mapping criterion -> task -> value covering every cell"
+        ) from None
 
 
 def check_settings(n_participants: int, beta, lapse: float) -> None:
@@ -190,10 +204,13 @@ def simulate_responses(
     for criterion, per_task in populations.items():
         for task in sorted(set(tasks)):
             if task not in per_task:
-                raise MetricLearnError(f"no population metric for criterion {criterion!r}, task {task!r}; "
-                                       f"populations[{criterion!r}] has {sorted(per_task)}")
+                raise MetricLearnError(
+                    f"no population metric for criterion {criterion!r}, task {task!r}; "
+                    f"populations[{criterion!r}] has {sorted(per_task)}"
+                )
             metrics[criterion, task] = participant_metrics(
-                *per_task[task], per_cell(variation, criterion, task, "variation"), n_participants, generator)
+                *per_task[task], per_cell(variation, criterion, task, "variation"), n_participants, generator
+            )
     for criterion in populations:
         for task in sorted(set(tasks)):
             rows = torch.tensor([i for i, t in enumerate(tasks) if t == task])

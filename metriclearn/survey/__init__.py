@@ -25,6 +25,19 @@ from metriclearn.survey.site import build_site, site_files
 from metriclearn.survey.stimuli import read_manifest, render_stimuli
 from metriclearn.survey.store import AnswerStore
 
-__all__ = ["Answer", "AnswerStore", "AttentionResult", "PAPER_PROMPTS", "SubmissionError", "SurveyKey", "build_site",
-           "load_config", "make_server", "read_answers_file", "read_manifest", "render_stimuli", "site_files",
-           "write_collected"]
+__all__ = [
+    "Answer",
+    "AnswerStore",
+    "AttentionResult",
+    "PAPER_PROMPTS",
+    "SubmissionError",
+    "SurveyKey",
+    "build_site",
+    "load_config",
+    "make_server",
+    "read_answers_file",
+    "read_manifest",
+    "render_stimuli",
+    "site_files",
+    "write_collected",
+]

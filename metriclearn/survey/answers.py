@@ -31,8 +31,18 @@ from typing import Any
 from metriclearn.errors import MetricLearnError
 from metriclearn.survey.json_file import read_json_file
 
-__all__ = ["ANSWERS_FORMAT", "Answer", "AttentionResult", "ParticipantFile", "SubmissionError", "SurveyKey",
-           "answers_record", "check_participant_id", "parse_entries", "read_answers_file"]
+__all__ = [
+    "ANSWERS_FORMAT",
+    "Answer",
+    "AttentionResult",
+    "ParticipantFile",
+    "SubmissionError",
+    "SurveyKey",
+    "answers_record",
+    "check_participant_id",
+    "parse_entries",
+    "read_answers_file",
+]
 
 ANSWERS_FORMAT = "metriclearn-survey-answers"
 #: Marks the start picture in an attention check's choice_order.
@@ -40,8 +50,17 @@ START_PICTURE = -1
 MAX_ID_LENGTH = 200
 ANSWER_KEYS = ("question_id", "criterion", "position", "choice_order", "question_position", "rt_ms")
 CHECK_KEYS = ("check_index", "question_id", "position", "choice_order", "rt_ms")
-FILE_KEYS = ("format", "version", "questions_sha256", "participant_id", "started", "finished", "user_agent", "answers",
-             "attention")
+FILE_KEYS = (
+    "format",
+    "version",
+    "questions_sha256",
+    "participant_id",
+    "started",
+    "finished",
+    "user_agent",
+    "answers",
+    "attention",
+)
 
 
 class SubmissionError(MetricLearnError):
@@ -122,16 +141,21 @@ def _keys(where: str, entry: Any, keys: Sequence[str]) -> None:
 def check_participant_id(where: str, value: Any) -> str:
     """A participant id: non-empty printable text of at most 200 characters."""
     if not isinstance(value, str) or not value.strip() or len(value) > MAX_ID_LENGTH or not value.isprintable():
-        raise SubmissionError(f"{where}: participant id {str(value)[:60]!r} is not valid; expected non-empty printable "
-                              f"text of at most {MAX_ID_LENGTH} characters")
+        raise SubmissionError(
+            f"{where}: participant id {str(value)[:60]!r} is not valid; expected non-empty printable "
+            f"text of at most {MAX_ID_LENGTH} characters"
+        )
     return value
 
 
 def _question(where: str, value: Any, key: SurveyKey) -> int:
     question_id = _integer(where, value)
     if question_id not in key.question_ids:
-        raise SubmissionError(f"{where}: question {question_id} is not a question of this survey; expected one of "
-                              f"{sorted(key.question_ids)[:10]}{' ...' if len(key.question_ids) > 10 else ''}", 422)
+        raise SubmissionError(
+            f"{where}: question {question_id} is not a question of this survey; expected one of "
+            f"{sorted(key.question_ids)[:10]}{' ...' if len(key.question_ids) > 10 else ''}",
+            422,
+        )
     return question_id
 
 
@@ -153,16 +177,29 @@ def _answer(where: str, entry: Any, key: SurveyKey, participant_id: str) -> Answ
     question_id = _question(f"{where}.question_id", entry["question_id"], key)
     criterion = entry["criterion"]
     if criterion not in key.criteria:
-        raise SubmissionError(f"{where}.criterion: {str(criterion)[:60]!r} is not a criterion of this survey; expected one "
-                              f"of {list(key.criteria)}", 422)
+        raise SubmissionError(
+            f"{where}.criterion: {str(criterion)[:60]!r} is not a criterion of this survey; expected one "
+            f"of {list(key.criteria)}",
+            422,
+        )
     order = _order(f"{where}.choice_order", entry["choice_order"], list(range(key.m)))
     if sorted(order) != list(range(key.m)):
-        raise SubmissionError(f"{where}.choice_order: {list(order)} is not an order of the {key.m} choices; expected each "
-                              f"of 0..{key.m - 1} once", 422)
+        raise SubmissionError(
+            f"{where}.choice_order: {list(order)} is not an order of the {key.m} choices; expected each "
+            f"of 0..{key.m - 1} once",
+            422,
+        )
     position = _integer(f"{where}.position", entry["position"], 0, key.m - 1)
-    return Answer(participant_id, question_id, criterion, order[position], position, order,
-                  _integer(f"{where}.question_position", entry["question_position"], 0, len(key.question_ids) - 1),
-                  _rt(f"{where}.rt_ms", entry["rt_ms"]))
+    return Answer(
+        participant_id,
+        question_id,
+        criterion,
+        order[position],
+        position,
+        order,
+        _integer(f"{where}.question_position", entry["question_position"], 0, len(key.question_ids) - 1),
+        _rt(f"{where}.rt_ms", entry["rt_ms"]),
+    )
 
 
 def _check(where: str, entry: Any, key: SurveyKey, participant_id: str, attention_checks: int) -> AttentionResult:
@@ -174,11 +211,21 @@ def _check(where: str, entry: Any, key: SurveyKey, participant_id: str, attentio
     order = _order(f"{where}.choice_order", entry["choice_order"], [START_PICTURE, *range(key.m)])
     shown = [j for j in order if j != START_PICTURE]
     if len(order) != key.m or order.count(START_PICTURE) != 1 or len(set(shown)) != len(shown):
-        raise SubmissionError(f"{where}.choice_order: {list(order)} is not an attention check's order; expected {key.m} "
-                              f"entries: {START_PICTURE} (the start picture) once and distinct choices of 0..{key.m - 1}", 422)
+        raise SubmissionError(
+            f"{where}.choice_order: {list(order)} is not an attention check's order; expected {key.m} "
+            f"entries: {START_PICTURE} (the start picture) once and distinct choices of 0..{key.m - 1}",
+            422,
+        )
     position = _integer(f"{where}.position", entry["position"], 0, key.m - 1)
-    return AttentionResult(participant_id, index, question_id, position, order, order[position] == START_PICTURE,
-                           _rt(f"{where}.rt_ms", entry["rt_ms"]))
+    return AttentionResult(
+        participant_id,
+        index,
+        question_id,
+        position,
+        order,
+        order[position] == START_PICTURE,
+        _rt(f"{where}.rt_ms", entry["rt_ms"]),
+    )
 
 
 def _distinct(where: str, items: list, identity, name: str) -> None:
@@ -189,8 +236,9 @@ def _distinct(where: str, items: list, identity, name: str) -> None:
         seen.add(identity(item))
 
 
-def parse_entries(payload: Mapping[str, Any], key: SurveyKey, participant_id: str, where: str,
-                  attention_checks: int) -> tuple[list[Answer], list[AttentionResult]]:
+def parse_entries(
+    payload: Mapping[str, Any], key: SurveyKey, participant_id: str, where: str, attention_checks: int
+) -> tuple[list[Answer], list[AttentionResult]]:
     """The ``answers`` and ``attention`` lists of a submission, checked entry by entry (no repeats within it); a
     check's index is one of the survey config's `attention_checks`."""
     lists = {}
@@ -199,8 +247,10 @@ def parse_entries(payload: Mapping[str, Any], key: SurveyKey, participant_id: st
             raise SubmissionError(f"{where}: {name!r} is {payload.get(name)!r}; expected a list (possibly empty)")
         lists[name] = payload[name]
     answers = [_answer(f"{where}: answers[{k}]", e, key, participant_id) for k, e in enumerate(lists["answers"])]
-    checks = [_check(f"{where}: attention[{k}]", e, key, participant_id, attention_checks)
-              for k, e in enumerate(lists["attention"])]
+    checks = [
+        _check(f"{where}: attention[{k}]", e, key, participant_id, attention_checks)
+        for k, e in enumerate(lists["attention"])
+    ]
     _distinct(f"{where}: answers", answers, lambda a: (a.question_id, a.criterion), "answer to (question, criterion)")
     _distinct(f"{where}: attention", checks, lambda c: c.check_index, "attention check")
     return answers, checks
@@ -212,18 +262,23 @@ def answers_record(payload: Any, where: str, source: Path, key: SurveyKey, atten
     _keys(where, payload, FILE_KEYS)
     # `type(...) is int`: JSON's true and 1.0 equal 1 in Python, and neither is this format's version
     if payload["format"] != ANSWERS_FORMAT or type(payload["version"]) is not int or payload["version"] != 1:
-        raise MetricLearnError(f"{where}: format {str(payload['format'])[:60]!r} version {str(payload['version'])[:20]!r}; "
-                               f"expected {ANSWERS_FORMAT!r} version 1")
+        raise MetricLearnError(
+            f"{where}: format {str(payload['format'])[:60]!r} version {str(payload['version'])[:20]!r}; "
+            f"expected {ANSWERS_FORMAT!r} version 1"
+        )
     if payload["questions_sha256"] != key.questions_sha256:
-        raise MetricLearnError(f"{where}: answers to another questions.csv (SHA-256 {str(payload['questions_sha256'])[:16]}..., "
-                               f"the dataset's is {key.questions_sha256[:16]}...); import it with the dataset it was built from")
+        raise MetricLearnError(
+            f"{where}: answers to another questions.csv (SHA-256 {str(payload['questions_sha256'])[:16]}..., "
+            f"the dataset's is {key.questions_sha256[:16]}...); import it with the dataset it was built from"
+        )
     participant_id = check_participant_id(f"{where}: participant_id", payload["participant_id"])
     for name in ("started", "finished", "user_agent"):
         if not isinstance(payload[name], str):
             raise MetricLearnError(f"{where}: {name!r} is {str(payload[name])[:60]!r}; expected text")
     answers, checks = parse_entries(payload, key, participant_id, where, attention_checks)
-    return ParticipantFile(source, participant_id, payload["started"], payload["finished"], payload["user_agent"], answers,
-                           checks)
+    return ParticipantFile(
+        source, participant_id, payload["started"], payload["finished"], payload["user_agent"], answers, checks
+    )
 
 
 def read_answers_file(path: str | Path, key: SurveyKey, attention_checks: int) -> ParticipantFile:

@@ -36,12 +36,27 @@ from metriclearn.survey.store import AnswerStore
 __all__ = ["MAX_BODY", "SurveyApp"]
 
 MAX_BODY = 64 * 1024
-CONTENT_TYPES = {".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8",
-                 ".css": "text/css; charset=utf-8", ".png": "image/png", ".json": "application/json",
-                 ".md": "text/markdown; charset=utf-8"}
-REASONS = {200: "OK", 400: "Bad Request", 403: "Forbidden", 404: "Not Found", 405: "Method Not Allowed",
-           409: "Conflict", 411: "Length Required", 413: "Content Too Large", 422: "Unprocessable Content",
-           500: "Internal Server Error", 503: "Service Unavailable"}
+CONTENT_TYPES = {
+    ".html": "text/html; charset=utf-8",
+    ".js": "text/javascript; charset=utf-8",
+    ".css": "text/css; charset=utf-8",
+    ".png": "image/png",
+    ".json": "application/json",
+    ".md": "text/markdown; charset=utf-8",
+}
+REASONS = {
+    200: "OK",
+    400: "Bad Request",
+    403: "Forbidden",
+    404: "Not Found",
+    405: "Method Not Allowed",
+    409: "Conflict",
+    411: "Length Required",
+    413: "Content Too Large",
+    422: "Unprocessable Content",
+    500: "Internal Server Error",
+    503: "Service Unavailable",
+}
 Reply = tuple[int, dict[str, Any]]
 
 
@@ -49,11 +64,15 @@ class SurveyApp:
     """The WSGI callable: `files` by URL path, `store` for the answers, the plan's number of attention checks, and the
     invited ids (None: anyone may start a session)."""
 
-    def __init__(self, files: dict[str, bytes], store: AnswerStore, attention_checks: int,
-                 invited: frozenset[str] | None = None):
+    def __init__(
+        self, files: dict[str, bytes], store: AnswerStore, attention_checks: int, invited: frozenset[str] | None = None
+    ):
         self.files, self.store, self.attention_checks, self.invited = files, store, attention_checks, invited
         self.posts: dict[str, Callable[[dict[str, Any], str, dict[str, Any]], Reply]] = {
-            "/api/session": self._session, "/api/answers": self._answers, "/api/finish": self._finish}
+            "/api/session": self._session,
+            "/api/answers": self._answers,
+            "/api/finish": self._finish,
+        }
 
     def __call__(self, environ: dict[str, Any], start_response: Callable) -> Iterable[bytes]:
         try:
@@ -62,16 +81,32 @@ class SurveyApp:
             status, body, content_type = exc.status, _json({"error": str(exc)}), "application/json"
         except sqlite3.Error as exc:  # a full disk, a file made read-only while serving
             print(f"metriclearn-survey: the answer store cannot write: {exc}", file=sys.stderr, flush=True)
-            status, body = 503, _json({"error": f"the answers could not be stored ({exc}); nothing of this request was "
-                                                "stored, try again later"})
+            status, body = (
+                503,
+                _json(
+                    {
+                        "error": f"the answers could not be stored ({exc}); nothing of this request was "
+                        "stored, try again later"
+                    }
+                ),
+            )
             content_type = "application/json"
         except Exception:  # a defect: the operator sees the traceback, the client a JSON 500 without it
             traceback.print_exc()
-            status, body, content_type = 500, _json({"error": "internal error; nothing of this request was stored"}), \
-                "application/json"
-        start_response(f"{status} {REASONS.get(status, '')}", [
-            ("Content-Type", content_type), ("Content-Length", str(len(body))), ("Cache-Control", "no-store"),
-            ("X-Content-Type-Options", "nosniff")])
+            status, body, content_type = (
+                500,
+                _json({"error": "internal error; nothing of this request was stored"}),
+                "application/json",
+            )
+        start_response(
+            f"{status} {REASONS.get(status, '')}",
+            [
+                ("Content-Type", content_type),
+                ("Content-Length", str(len(body))),
+                ("Cache-Control", "no-store"),
+                ("X-Content-Type-Options", "nosniff"),
+            ],
+        )
         return [body]
 
     def _respond(self, environ: dict[str, Any]) -> tuple[int, bytes, str]:
@@ -99,12 +134,19 @@ class SurveyApp:
         _only(payload, ("participant_id", "token"))
         token = _token(payload)
         if self.invited is not None and participant_id not in self.invited:
-            raise SubmissionError(f"participant id {participant_id[:60]!r} is not invited to this survey; use the link "
-                                  "you were given", 403)
+            raise SubmissionError(
+                f"participant id {participant_id[:60]!r} is not invited to this survey; use the link you were given",
+                403,
+            )
         plan = deal_plan(self.store.key, self.attention_checks)
         session = self.store.start_session(participant_id, token, environ.get("HTTP_USER_AGENT", ""), plan)
-        return 200, {"participant_id": participant_id, "token": session.token, "answered": session.answered,
-                     "attention": session.attention, "plan": session.plan}
+        return 200, {
+            "participant_id": participant_id,
+            "token": session.token,
+            "answered": session.answered,
+            "attention": session.attention,
+            "plan": session.plan,
+        }
 
     def _answers(self, payload: dict[str, Any], participant_id: str, environ: dict[str, Any]) -> Reply:
         _only(payload, ("participant_id", "token", "answers", "attention"))

@@ -45,8 +45,11 @@ def _questions_frame(questions_text: str) -> pd.DataFrame:
 
 def _metadata(source: dict[str, Any], command: str, survey: dict[str, Any]) -> dict[str, Any]:
     head = {key: source[key] for key in ("robot", "dof", "m", "criteria", "joint_names")}
-    rest = {key: value for key, value in source.items()
-            if key not in (*head, "created", "simulated", "survey", *SIMULATION_KEYS)}
+    rest = {
+        key: value
+        for key, value in source.items()
+        if key not in (*head, "created", "simulated", "survey", *SIMULATION_KEYS)
+    }
     created = {"command": command, "seed": None, "date": datetime.date.today().isoformat()}
     return {**head, "created": created, "simulated": False, **rest, "survey": survey}
 
@@ -55,9 +58,18 @@ def _frame(rows: list[dict[str, Any]], columns: Sequence[str]) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=list(columns))
 
 
-def write_collected(out: str | Path, questions_text: str, metadata_text: str, participants: Sequence[Participant],
-                    answers: Sequence[Answer], checks: Sequence[AttentionResult], source: str | list[str], command: str,
-                    exclude_inattentive: bool = False, overwrite: bool = False) -> PreferenceData:
+def write_collected(
+    out: str | Path,
+    questions_text: str,
+    metadata_text: str,
+    participants: Sequence[Participant],
+    answers: Sequence[Answer],
+    checks: Sequence[AttentionResult],
+    source: str | list[str],
+    command: str,
+    exclude_inattentive: bool = False,
+    overwrite: bool = False,
+) -> PreferenceData:
     """Write the collected answers of one survey as a dataset folder; returns what `load_dataset(out)` returns."""
     out = Path(out)
     failed = sorted({c.participant_id for c in checks if not c.passed})
@@ -85,19 +97,56 @@ def write_collected(out: str | Path, questions_text: str, metadata_text: str, pa
 
     taken = {p.participant_id: [c for c in checks if c.participant_id == p.participant_id] for p in participants}
     answered = pd.Series([a.participant_id for a in answers]).value_counts()
-    _frame([{"participant_id": p.participant_id, "started": p.started, "finished": p.finished or "",
-             "answers": int(answered.get(p.participant_id, 0)),
-             "attention_passed": sum(c.passed for c in taken[p.participant_id]),
-             "attention_checks": len(taken[p.participant_id]), "excluded": p.participant_id in excluded,
-             "user_agent": p.user_agent} for p in participants],
-           ["participant_id", "started", "finished", "answers", "attention_passed", "attention_checks", "excluded",
-            "user_agent"]).to_csv(out / "participants.csv", index=False, lineterminator="\n")
-    check_rows = [{**asdict(c), "choice_order": " ".join(map(str, c.choice_order)),
-                   "clicked": "start" if c.choice_order[c.position] == START_PICTURE else f"choice{c.choice_order[c.position]}"}
-                  for c in checks]
-    _frame(check_rows, ["participant_id", "check_index", "question_id", "choice_order", "position", "clicked", "passed",
-                        "rt_ms"]).to_csv(out / "attention.csv", index=False, lineterminator="\n")
-    _frame([{**asdict(a), "choice_order": " ".join(map(str, a.choice_order))} for a in answers],
-           ["participant_id", "question_id", "criterion", "choice", "position", "choice_order", "question_position",
-            "rt_ms"]).to_csv(out / "answer_times.csv", index=False, lineterminator="\n")
+    _frame(
+        [
+            {
+                "participant_id": p.participant_id,
+                "started": p.started,
+                "finished": p.finished or "",
+                "answers": int(answered.get(p.participant_id, 0)),
+                "attention_passed": sum(c.passed for c in taken[p.participant_id]),
+                "attention_checks": len(taken[p.participant_id]),
+                "excluded": p.participant_id in excluded,
+                "user_agent": p.user_agent,
+            }
+            for p in participants
+        ],
+        [
+            "participant_id",
+            "started",
+            "finished",
+            "answers",
+            "attention_passed",
+            "attention_checks",
+            "excluded",
+            "user_agent",
+        ],
+    ).to_csv(out / "participants.csv", index=False, lineterminator="\n")
+    check_rows = [
+        {
+            **asdict(c),
+            "choice_order": " ".join(map(str, c.choice_order)),
+            "clicked": "start"
+            if c.choice_order[c.position] == START_PICTURE
+            else f"choice{c.choice_order[c.position]}",
+        }
+        for c in checks
+    ]
+    _frame(
+        check_rows,
+        ["participant_id", "check_index", "question_id", "choice_order", "position", "clicked", "passed", "rt_ms"],
+    ).to_csv(out / "attention.csv", index=False, lineterminator="\n")
+    _frame(
+        [{**asdict(a), "choice_order": " ".join(map(str, a.choice_order))} for a in answers],
+        [
+            "participant_id",
+            "question_id",
+            "criterion",
+            "choice",
+            "position",
+            "choice_order",
+            "question_position",
+            "rt_ms",
+        ],
+    ).to_csv(out / "answer_times.csv", index=False, lineterminator="\n")
     return data

@@ -27,10 +27,9 @@ import sys
 from pathlib import Path
 from urllib.parse import urlencode
 
-from metriclearn.errors import command_line_errors
 from metriclearn.data import load_dataset
 from metriclearn.data.format import METADATA_FILE, QUESTIONS_FILE
-from metriclearn.errors import MetricLearnError
+from metriclearn.errors import MetricLearnError, command_line_errors
 from metriclearn.survey.answers import ParticipantFile, SurveyKey, answers_record, read_answers_file
 from metriclearn.survey.collected import write_collected
 from metriclearn.survey.config import load_config
@@ -59,25 +58,41 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     serve.add_argument("--host", default="127.0.0.1", help="address to listen on (0.0.0.0: every network interface)")
     serve.add_argument("--port", type=int, default=8000, help="0 picks a free port")
     serve.add_argument("--quiet", action="store_true", help="no warnings from the server stack on stderr")
-    serve.add_argument("--invited", type=Path, help="text file of the participant ids that may take the survey, one per line")
+    serve.add_argument(
+        "--invited", type=Path, help="text file of the participant ids that may take the survey, one per line"
+    )
     defaults = ServerLimits()
     serve.add_argument("--max-connections", type=int, default=defaults.connections, help="open connections at most")
-    serve.add_argument("--idle-timeout", type=int, default=defaults.idle_timeout,
-                       help="seconds before an idle connection is closed")
-    serve.add_argument("--request-timeout", type=int, default=defaults.request_timeout,
-                       help="seconds a client has to send a whole request")
+    serve.add_argument(
+        "--idle-timeout", type=int, default=defaults.idle_timeout, help="seconds before an idle connection is closed"
+    )
+    serve.add_argument(
+        "--request-timeout",
+        type=int,
+        default=defaults.request_timeout,
+        help="seconds a client has to send a whole request",
+    )
     imported = commands.add_parser("import", help="answers files of a static survey -> a dataset folder")
     for sub in (build, serve, imported):
-        sub.add_argument("--config", type=Path, help="survey config (YAML): consent, instructions, prompts, attention checks")
-    imported.add_argument("files", type=Path, nargs="+",
-                          help="answers files (.json) of a static build, or JATOS exports (.zip, .jrzip, .txt)")
+        sub.add_argument(
+            "--config", type=Path, help="survey config (YAML): consent, instructions, prompts, attention checks"
+        )
+    imported.add_argument(
+        "files",
+        type=Path,
+        nargs="+",
+        help="answers files (.json) of a static build, or JATOS exports (.zip, .jrzip, .txt)",
+    )
     imported.add_argument("--dataset", type=Path, required=True, help="the dataset the survey was built from")
     export = commands.add_parser("export", help="a served survey's answers -> a dataset folder")
     export.add_argument("--db", type=Path, required=True)
     for sub in (imported, export):
         sub.add_argument("--out", type=Path, required=True)
-        sub.add_argument("--exclude-inattentive", action="store_true",
-                         help="leave out of responses.csv every participant who failed an attention check")
+        sub.add_argument(
+            "--exclude-inattentive",
+            action="store_true",
+            help="leave out of responses.csv every participant who failed an attention check",
+        )
     for sub in (build, imported, export):
         sub.add_argument("--overwrite", action="store_true", help="replace what --out holds")
     status = commands.add_parser("status", help="answers per question and criterion, participants, attention checks")
@@ -96,21 +111,31 @@ def _import(args: argparse.Namespace, argv: list[str]) -> str:
     data = load_dataset(args.dataset)
     attention_checks = load_config(args.config, data.criteria)["attention_checks"]
     questions = (args.dataset / QUESTIONS_FILE).read_bytes()
-    key = SurveyKey(hashlib.sha256(questions).hexdigest(), data.m, data.criteria,
-                    frozenset(data.questions["question_id"].tolist()))
+    key = SurveyKey(
+        hashlib.sha256(questions).hexdigest(), data.m, data.criteria, frozenset(data.questions["question_id"].tolist())
+    )
     files, owners = [], {}
     for path in args.files:
         for where, record in _records(path, key, attention_checks):
             if record.participant_id in owners:
-                raise MetricLearnError(f"{where}: participant {record.participant_id!r} is also the participant of "
-                                       f"{owners[record.participant_id]}; each participant's answers are imported once")
+                raise MetricLearnError(
+                    f"{where}: participant {record.participant_id!r} is also the participant of "
+                    f"{owners[record.participant_id]}; each participant's answers are imported once"
+                )
             owners[record.participant_id] = where
             files.append(record)
     written = write_collected(
-        args.out, questions.decode("utf-8-sig"), (args.dataset / METADATA_FILE).read_bytes().decode("utf-8-sig"),
+        args.out,
+        questions.decode("utf-8-sig"),
+        (args.dataset / METADATA_FILE).read_bytes().decode("utf-8-sig"),
         [Participant(f.participant_id, f.started, f.finished, f.user_agent) for f in files],
-        [a for f in files for a in f.answers], [c for f in files for c in f.attention],
-        [str(path) for path in args.files], _command(argv), args.exclude_inattentive, args.overwrite)
+        [a for f in files for a in f.answers],
+        [c for f in files for c in f.attention],
+        [str(path) for path in args.files],
+        _command(argv),
+        args.exclude_inattentive,
+        args.overwrite,
+    )
     return f"imported {len(written.responses)} answers of {len(files)} participants into {args.out}"
 
 
@@ -119,16 +144,27 @@ def _records(path: Path, key: SurveyKey, attention_checks: int) -> list[tuple[st
     if path.suffix not in (*ARCHIVES, *TEXT_EXPORTS):
         return [(str(path), read_answers_file(path, key, attention_checks))]
     hint = "expected the answers the survey page submitted to JATOS"
-    return [(where, answers_record(parse_json(text, where, hint), where, path, key, attention_checks))
-            for where, text in jatos_results(path)]
+    return [
+        (where, answers_record(parse_json(text, where, hint), where, path, key, attention_checks))
+        for where, text in jatos_results(path)
+    ]
 
 
 def _export(args: argparse.Namespace, argv: list[str]) -> str:
     store = AnswerStore.open(args.db)
     try:
-        written = write_collected(args.out, store.questions_text, store.metadata_text, store.participants(),
-                                  store.answers(), store.attention(), str(args.db), _command(argv),
-                                  args.exclude_inattentive, args.overwrite)
+        written = write_collected(
+            args.out,
+            store.questions_text,
+            store.metadata_text,
+            store.participants(),
+            store.answers(),
+            store.attention(),
+            str(args.db),
+            _command(argv),
+            args.exclude_inattentive,
+            args.overwrite,
+        )
     finally:
         store.close()
     participants = written.responses["participant_id"].nunique()
@@ -143,12 +179,14 @@ def _status(args: argparse.Namespace) -> str:
         store.close()
     finished = sum(p.finished is not None for p in participants)
     passed = sum(c.passed for c in checks)
-    return "\n".join([
-        f"{args.db}: survey of {store.dataset}",
-        f"participants: {len(participants)} started, {finished} finished; attention checks: {passed} of {len(checks)} passed",
-        f"answers per question and criterion ({int(counts['answers'].sum())} in all):",
-        counts.to_string(),
-    ])
+    return "\n".join(
+        [
+            f"{args.db}: survey of {store.dataset}",
+            f"participants: {len(participants)} started, {finished} finished; attention checks: {passed} of {len(checks)} passed",
+            f"answers per question and criterion ({int(counts['answers'].sum())} in all):",
+            counts.to_string(),
+        ]
+    )
 
 
 def _reissue(args: argparse.Namespace) -> str:
@@ -158,17 +196,25 @@ def _reissue(args: argparse.Namespace) -> str:
     finally:
         store.close()
     link = urlencode({"participant": args.participant, "token": token})
-    return (f"new token for participant {args.participant!r} (the old one no longer works); send them the survey's "
-            f"address with ?{link} (the page keeps the token and drops it from the address)")
+    return (
+        f"new token for participant {args.participant!r} (the old one no longer works); send them the survey's "
+        f"address with ?{link} (the page keeps the token and drops it from the address)"
+    )
 
 
 def _serve(args: argparse.Namespace) -> None:
-    limits = ServerLimits(connections=args.max_connections, idle_timeout=args.idle_timeout,
-                          request_timeout=args.request_timeout)
+    limits = ServerLimits(
+        connections=args.max_connections, idle_timeout=args.idle_timeout, request_timeout=args.request_timeout
+    )
     server = make_server(args.dataset, args.db, args.host, args.port, args.config, args.quiet, limits, args.invited)
-    serve_until_stopped(server, lambda: print(
-        f"metriclearn-survey: serving the survey of {args.dataset} at http://{server.effective_host}:"
-        f"{server.effective_port}/?participant=ID; answers in {args.db} (Ctrl-C stops)", flush=True))
+    serve_until_stopped(
+        server,
+        lambda: print(
+            f"metriclearn-survey: serving the survey of {args.dataset} at http://{server.effective_host}:"
+            f"{server.effective_port}/?participant=ID; answers in {args.db} (Ctrl-C stops)",
+            flush=True,
+        ),
+    )
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -179,8 +225,10 @@ def main(argv: list[str] | None = None) -> None:
             ensure_stimuli(args.dataset)  # a dataset without pictures gets them drawn first
         if args.command == "render":
             manifest = render_stimuli(args.dataset, progress=True)
-            print(f"rendered {len(manifest['sha256'])} pictures of {len(manifest['questions'])} questions into "
-                  f"{args.dataset / 'stimuli'}")
+            print(
+                f"rendered {len(manifest['sha256'])} pictures of {len(manifest['questions'])} questions into "
+                f"{args.dataset / 'stimuli'}"
+            )
         elif args.command == "build" and args.jatos:
             archive = build_jatos(args.dataset, args.out, args.config, args.overwrite)
             print(f"wrote the JATOS study archive {archive}; import it in JATOS (Study > Import study)")

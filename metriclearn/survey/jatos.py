@@ -51,29 +51,51 @@ ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 
 
 def _component(digest: str) -> dict[str, Any]:
-    return {"uuid": str(uuid.uuid5(NAMESPACE, f"{digest}/survey")), "title": "metriclearn survey",
-            "htmlFilePath": "index.html", "reloadable": True, "active": True, "comments": "", "jsonData": None}
+    return {
+        "uuid": str(uuid.uuid5(NAMESPACE, f"{digest}/survey")),
+        "title": "metriclearn survey",
+        "htmlFilePath": "index.html",
+        "reloadable": True,
+        "active": True,
+        "comments": "",
+        "jsonData": None,
+    }
 
 
 def study_record(config: dict[str, Any], digest: str, folder: str, dataset: str) -> dict[str, Any]:
     """The .jas file's content: the study (title from the config, no HTML, as JATOS requires) and its component."""
     title = config["title"]
     if "<" in title or ">" in title or len(title) > 255:
-        raise MetricLearnError(f"survey config: 'title' {title[:60]!r} cannot be a JATOS study's title; expected plain "
-                               "text of at most 255 characters (JATOS refuses HTML there)")
-    study = {"uuid": str(uuid.uuid5(NAMESPACE, digest)), "title": title,
-             "description": f"metriclearn survey of {dataset} (questions.csv SHA-256 {digest})",
-             "groupStudy": False, "linearStudy": False, "allowPreview": False, "dirName": folder, "comments": "",
-             "jsonData": None, "endRedirectUrl": None, "componentList": [_component(digest)], "batchList": []}
+        raise MetricLearnError(
+            f"survey config: 'title' {title[:60]!r} cannot be a JATOS study's title; expected plain "
+            "text of at most 255 characters (JATOS refuses HTML there)"
+        )
+    study = {
+        "uuid": str(uuid.uuid5(NAMESPACE, digest)),
+        "title": title,
+        "description": f"metriclearn survey of {dataset} (questions.csv SHA-256 {digest})",
+        "groupStudy": False,
+        "linearStudy": False,
+        "allowPreview": False,
+        "dirName": folder,
+        "comments": "",
+        "jsonData": None,
+        "endRedirectUrl": None,
+        "componentList": [_component(digest)],
+        "batchList": [],
+    }
     return {"version": JAS_VERSION, "data": study}
 
 
-def build_jatos(dataset_dir: str | Path, out: str | Path, config_path: str | Path | None = None,
-                overwrite: bool = False) -> Path:
+def build_jatos(
+    dataset_dir: str | Path, out: str | Path, config_path: str | Path | None = None, overwrite: bool = False
+) -> Path:
     """Write the JATOS study archive of a dataset's survey to `out` (a ``.jzip`` path); returns it."""
     out = Path(out)
     if out.suffix != ".jzip":
-        raise MetricLearnError(f"--out {str(out)!r}: a JATOS study archive is a .jzip file; expected e.g. --out study.jzip")
+        raise MetricLearnError(
+            f"--out {str(out)!r}: a JATOS study archive is a .jzip file; expected e.g. --out study.jzip"
+        )
     if out.exists() and not overwrite:
         raise MetricLearnError(f"{out}: already exists; choose a new file or pass --overwrite")
     if out.is_dir():
@@ -85,26 +107,37 @@ def build_jatos(dataset_dir: str | Path, out: str | Path, config_path: str | Pat
     files = site_files(dataset_dir, config, "jatos")
     out.parent.mkdir(parents=True, exist_ok=True)
     with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as archive:
-        archive.writestr(zipfile.ZipInfo(f"{folder}.jas", ZIP_TIME), json.dumps(record, indent=1).encode("utf-8"),
-                         compress_type=zipfile.ZIP_DEFLATED)
+        archive.writestr(
+            zipfile.ZipInfo(f"{folder}.jas", ZIP_TIME),
+            json.dumps(record, indent=1).encode("utf-8"),
+            compress_type=zipfile.ZIP_DEFLATED,
+        )
         for name in sorted(files):  # file entries only, no folders: as JATOS writes its own archives
-            archive.writestr(zipfile.ZipInfo(f"{folder}/{name}", ZIP_TIME), files[name], compress_type=zipfile.ZIP_DEFLATED)
+            archive.writestr(
+                zipfile.ZipInfo(f"{folder}/{name}", ZIP_TIME), files[name], compress_type=zipfile.ZIP_DEFLATED
+            )
     return out
 
 
 def _archive_results(path: Path) -> list[tuple[str, str]]:
     with zipfile.ZipFile(path) as archive:
-        entries = sorted((info for info in archive.infolist() if DATA_ENTRY.fullmatch(info.filename)),
-                         key=lambda info: tuple(int(x) for x in DATA_ENTRY.fullmatch(info.filename).groups()))
+        entries = sorted(
+            (info for info in archive.infolist() if DATA_ENTRY.fullmatch(info.filename)),
+            key=lambda info: tuple(int(x) for x in DATA_ENTRY.fullmatch(info.filename).groups()),
+        )
         if not entries:
-            raise MetricLearnError(f"{path}: no study_result_<id>/comp-result_<id>/data.txt in it; expected a JATOS "
-                                   "results archive (Export Results: JATOS Results Archive, or Data only as ZIP)")
+            raise MetricLearnError(
+                f"{path}: no study_result_<id>/comp-result_<id>/data.txt in it; expected a JATOS "
+                "results archive (Export Results: JATOS Results Archive, or Data only as ZIP)"
+            )
         results = []
         for info in entries:
             where = f"{path}: {info.filename.lstrip('/')}"
             if info.file_size > MAX_RESULT_BYTES:
-                raise MetricLearnError(f"{where}: {info.file_size} bytes, more than a JATOS result holds "
-                                       f"({MAX_RESULT_BYTES}); expected the answers of one participant")
+                raise MetricLearnError(
+                    f"{where}: {info.file_size} bytes, more than a JATOS result holds "
+                    f"({MAX_RESULT_BYTES}); expected the answers of one participant"
+                )
             results.append((where, _text(where, archive.read(info))))
     return results
 
@@ -113,15 +146,19 @@ def _text(where: str, raw: bytes) -> str:
     try:
         return raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise MetricLearnError(f"{where}: not UTF-8 text ({exc}); expected the answers the survey page submitted") from None
+        raise MetricLearnError(
+            f"{where}: not UTF-8 text ({exc}); expected the answers the survey page submitted"
+        ) from None
 
 
 def jatos_results(path: str | Path) -> list[tuple[str, str]]:
     """Every result in a JATOS export, as (where: the file and entry or line, text), in JATOS's result order."""
     path = Path(path)
     if not path.is_file():
-        raise MetricLearnError(f"JATOS export {str(path)!r} does not exist; expected a results archive (.zip, .jrzip) "
-                               "or a plain-text data export (.txt)")
+        raise MetricLearnError(
+            f"JATOS export {str(path)!r} does not exist; expected a results archive (.zip, .jrzip) "
+            "or a plain-text data export (.txt)"
+        )
     if path.suffix in ARCHIVES:
         if not zipfile.is_zipfile(path):
             raise MetricLearnError(f"{path}: not a zip file; expected a JATOS results archive")

@@ -29,8 +29,9 @@ def parse_json(text: str, where: str, hint: str) -> Any:
     except RecursionError:
         raise MetricLearnError(f"{where}: JSON nested too deeply; {hint}") from None
     except UnicodeEncodeError:
-        raise MetricLearnError(f"{where}: the JSON holds a lone surrogate (a '\\ud800'-style escape that is no "
-                               f"character); {hint}") from None
+        raise MetricLearnError(
+            f"{where}: the JSON holds a lone surrogate (a '\\ud800'-style escape that is no character); {hint}"
+        ) from None
     except ValueError as exc:  # JSONDecodeError, and the integer-digit limit of int()
         raise MetricLearnError(f"{where}: not valid JSON ({str(exc)[:200]}); {hint}") from None
     return value

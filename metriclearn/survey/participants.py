@@ -27,8 +27,9 @@ def load_invited(path: str | Path) -> frozenset[str]:
     """The invited participant ids of a text file, one per line; a bad, repeated or missing id names its line."""
     path = Path(path)
     if not path.is_file():
-        raise MetricLearnError(f"invited ids {str(path)!r} is not a file; expected a text file with one participant id "
-                               "per line")
+        raise MetricLearnError(
+            f"invited ids {str(path)!r} is not a file; expected a text file with one participant id per line"
+        )
     try:
         lines = path.read_text(encoding="utf-8").splitlines()
     except UnicodeDecodeError as exc:
@@ -43,8 +44,9 @@ def load_invited(path: str | Path) -> frozenset[str]:
         except SubmissionError as exc:
             raise MetricLearnError(str(exc)) from None
         if text in seen:
-            raise MetricLearnError(f"{path}:{number}: participant id {text!r} is listed again (first on line "
-                                   f"{seen[text]}); each id once")
+            raise MetricLearnError(
+                f"{path}:{number}: participant id {text!r} is listed again (first on line {seen[text]}); each id once"
+            )
         seen[text] = number
     if not seen:
         raise MetricLearnError(f"{path}: lists no participant id; expected one id per line")

@@ -37,8 +37,10 @@ def deal_plan(key: SurveyKey, attention_checks: int, rng: random.Random | None =
     rng = rng or random.SystemRandom()
     question_ids = sorted(key.question_ids)
     rng.shuffle(question_ids)
-    questions = [{"kind": "question", "question_id": q, "question_position": k,
-                  "choice_order": rng.sample(range(key.m), key.m)} for k, q in enumerate(question_ids)]
+    questions = [
+        {"kind": "question", "question_id": q, "question_position": k, "choice_order": rng.sample(range(key.m), key.m)}
+        for k, q in enumerate(question_ids)
+    ]
     pages = list(questions)
     for index in range(attention_checks):
         shown = [START_PICTURE, *rng.sample(range(key.m), key.m - 1)]
@@ -49,22 +51,32 @@ def deal_plan(key: SurveyKey, attention_checks: int, rng: random.Random | None =
     return pages
 
 
-def check_against_plan(plan: Sequence[dict[str, Any]], answers: Sequence[Answer], checks: Sequence[AttentionResult],
-                       where: str) -> None:
+def check_against_plan(
+    plan: Sequence[dict[str, Any]], answers: Sequence[Answer], checks: Sequence[AttentionResult], where: str
+) -> None:
     """Refuse (422) an answer or check that is not what the plan showed: its order, question position or check."""
     questions = {page["question_id"]: page for page in plan if page["kind"] == "question"}
     dealt_checks = {page["check_index"]: page for page in plan if page["kind"] == "check"}
     for k, answer in enumerate(answers):
         page = questions[answer.question_id]
         if list(answer.choice_order) != page["choice_order"] or answer.question_position != page["question_position"]:
-            raise SubmissionError(f"{where}: answers[{k}]: question {answer.question_id} shown at position "
-                                  f"{answer.question_position} in order {list(answer.choice_order)}; this participant was "
-                                  f"shown it at position {page['question_position']} in the order the server dealt", 422)
+            raise SubmissionError(
+                f"{where}: answers[{k}]: question {answer.question_id} shown at position "
+                f"{answer.question_position} in order {list(answer.choice_order)}; this participant was "
+                f"shown it at position {page['question_position']} in the order the server dealt",
+                422,
+            )
     for k, check in enumerate(checks):
         page = dealt_checks.get(check.check_index)
         if page is None:
-            raise SubmissionError(f"{where}: attention[{k}].check_index: {check.check_index} is not a check of this "
-                                  f"participant; expected one of {sorted(dealt_checks)}", 422)
+            raise SubmissionError(
+                f"{where}: attention[{k}].check_index: {check.check_index} is not a check of this "
+                f"participant; expected one of {sorted(dealt_checks)}",
+                422,
+            )
         if check.question_id != page["question_id"] or list(check.choice_order) != page["choice_order"]:
-            raise SubmissionError(f"{where}: attention[{k}]: check {check.check_index} of question {check.question_id} in "
-                                  f"order {list(check.choice_order)} is not the check the server dealt", 422)
+            raise SubmissionError(
+                f"{where}: attention[{k}]: check {check.check_index} of question {check.question_id} in "
+                f"order {list(check.choice_order)} is not the check the server dealt",
+                422,
+            )

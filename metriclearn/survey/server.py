@@ -95,10 +95,22 @@ class SurveyServer(TcpWSGIServer):
 
     def __init__(self, app: SurveyApp, host: str, port: int, limits: ServerLimits, quiet: bool):
         self.app, self.limits = app, limits
-        super().__init__(app, map={}, host=host, port=port, threads=limits.threads, connection_limit=limits.connections,
-                         channel_timeout=limits.idle_timeout, cleanup_interval=1, max_request_header_size=MAX_HEADERS,
-                         max_request_body_size=MAX_BODY, asyncore_use_poll=True, ident="metriclearn-survey",
-                         clear_untrusted_proxy_headers=True, log_socket_errors=not quiet)
+        super().__init__(
+            app,
+            map={},
+            host=host,
+            port=port,
+            threads=limits.threads,
+            connection_limit=limits.connections,
+            channel_timeout=limits.idle_timeout,
+            cleanup_interval=1,
+            max_request_header_size=MAX_HEADERS,
+            max_request_body_size=MAX_BODY,
+            asyncore_use_poll=True,
+            ident="metriclearn-survey",
+            clear_untrusted_proxy_headers=True,
+            log_socket_errors=not quiet,
+        )
 
     @property
     def store(self) -> AnswerStore:
@@ -117,9 +129,16 @@ class SurveyServer(TcpWSGIServer):
         self.store.close()
 
 
-def make_server(dataset_dir: str | Path, db: str | Path, host: str = "127.0.0.1", port: int = 8000,
-                config_path: str | Path | None = None, quiet: bool = False, limits: ServerLimits = ServerLimits(),
-                invited: str | Path | None = None) -> SurveyServer:
+def make_server(
+    dataset_dir: str | Path,
+    db: str | Path,
+    host: str = "127.0.0.1",
+    port: int = 8000,
+    config_path: str | Path | None = None,
+    quiet: bool = False,
+    limits: ServerLimits = ServerLimits(),
+    invited: str | Path | None = None,
+) -> SurveyServer:
     """The survey server of a dataset (its stimuli rendered), storing into `db`; port 0 picks a free port.
 
     Everything a wrong argument can break (the dataset, the config, the database, the address) fails here, with a

@@ -46,8 +46,12 @@ MODES = ("static", "server", "jatos")
 #: JATOS serves its own jatos.js beside every component's page; the survey's script needs it loaded first.
 JATOS_SCRIPT = "jatos.js"
 #: The page's scripts in load order: jsPsych, its two plugins, then the survey.
-SCRIPTS = ("static/jspsych/jspsych.js", "static/jspsych/plugin-html-button-response.js",
-           "static/jspsych/plugin-instructions.js", "static/metriclearn/survey.js")
+SCRIPTS = (
+    "static/jspsych/jspsych.js",
+    "static/jspsych/plugin-html-button-response.js",
+    "static/jspsych/plugin-instructions.js",
+    "static/metriclearn/survey.js",
+)
 STYLES = ("static/jspsych/jspsych.css", "static/metriclearn/survey.css")
 PAGE = """<!DOCTYPE html>
 <html lang="en">
@@ -75,14 +79,30 @@ def survey_definition(dataset_dir: str | Path, config: dict[str, Any], mode: str
     for question_id, task in zip(data.questions["question_id"].tolist(), data.questions["task"].tolist()):
         pictures = manifest["questions"].get(str(question_id))
         if pictures is None or len(pictures["choices"]) != data.m:
-            raise MetricLearnError(f"{Path(dataset_dir) / STIMULI}: no pictures of question {question_id} with {data.m} "
-                                   f"choices; run `metriclearn-survey render {dataset_dir}`")
-        questions.append({"question_id": question_id, "task": task, "start": f"{STIMULI}/{pictures['start']}",
-                          "choices": [f"{STIMULI}/{name}" for name in pictures["choices"]]})
+            raise MetricLearnError(
+                f"{Path(dataset_dir) / STIMULI}: no pictures of question {question_id} with {data.m} "
+                f"choices; run `metriclearn-survey render {dataset_dir}`"
+            )
+        questions.append(
+            {
+                "question_id": question_id,
+                "task": task,
+                "start": f"{STIMULI}/{pictures['start']}",
+                "choices": [f"{STIMULI}/{name}" for name in pictures["choices"]],
+            }
+        )
     texts = {key: value for key, value in config.items() if key != "prompts"}
-    return {"format": DEFINITION_FORMAT, "version": 1, "mode": mode, "questions_sha256": manifest["questions_sha256"],
-            "robot": data.robot, "m": data.m, "questions": questions,
-            "criteria": [{"criterion": c, "prompt": config["prompts"][c]} for c in data.criteria], "config": texts}
+    return {
+        "format": DEFINITION_FORMAT,
+        "version": 1,
+        "mode": mode,
+        "questions_sha256": manifest["questions_sha256"],
+        "robot": data.robot,
+        "m": data.m,
+        "questions": questions,
+        "criteria": [{"criterion": c, "prompt": config["prompts"][c]} for c in data.criteria],
+        "config": texts,
+    }
 
 
 def _static_file(name: str) -> bytes:
@@ -92,8 +112,13 @@ def _static_file(name: str) -> bytes:
 def static_names() -> list[str]:
     """The URL paths of the package's static files (jsPsych, the survey's script and style)."""
     root = resources.files("metriclearn.survey").joinpath("static")
-    return [f"static/{folder.name}/{item.name}" for folder in root.iterdir() if folder.is_dir()
-            for item in folder.iterdir() if item.is_file()]
+    return [
+        f"static/{folder.name}/{item.name}"
+        for folder in root.iterdir()
+        if folder.is_dir()
+        for item in folder.iterdir()
+        if item.is_file()
+    ]
 
 
 def site_files(dataset_dir: str | Path, config: dict[str, Any], mode: str) -> dict[str, bytes]:
@@ -104,10 +129,14 @@ def site_files(dataset_dir: str | Path, config: dict[str, Any], mode: str) -> di
     embedded = json.dumps(definition, ensure_ascii=False)
     for character, escape in (("&", "\\u0026"), ("<", "\\u003c"), (">", "\\u003e")):
         embedded = embedded.replace(character, escape)
-    page = PAGE.format(title=html.escape(config["title"]), definition=embedded,
-                       styles="\n".join(f'<link rel="stylesheet" href="{name}">' for name in STYLES),
-                       scripts="\n".join(f'<script src="{name}"></script>'
-                                         for name in ((JATOS_SCRIPT,) if mode == "jatos" else ()) + SCRIPTS))
+    page = PAGE.format(
+        title=html.escape(config["title"]),
+        definition=embedded,
+        styles="\n".join(f'<link rel="stylesheet" href="{name}">' for name in STYLES),
+        scripts="\n".join(
+            f'<script src="{name}"></script>' for name in ((JATOS_SCRIPT,) if mode == "jatos" else ()) + SCRIPTS
+        ),
+    )
     files = {"index.html": page.encode()}
     files.update({name: _static_file(name) for name in static_names()})
     folder = Path(dataset_dir)
@@ -117,8 +146,9 @@ def site_files(dataset_dir: str | Path, config: dict[str, Any], mode: str) -> di
     return files
 
 
-def build_site(dataset_dir: str | Path, out: str | Path, config_path: str | Path | None = None,
-               overwrite: bool = False) -> list[Path]:
+def build_site(
+    dataset_dir: str | Path, out: str | Path, config_path: str | Path | None = None, overwrite: bool = False
+) -> list[Path]:
     """Write the static survey of a dataset into `out` (a new or empty folder, or any with overwrite); returns the files."""
     out = Path(out)
     if out.exists() and any(out.iterdir()) and not overwrite:

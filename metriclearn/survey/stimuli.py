@@ -35,23 +35,32 @@ from typing import Any
 
 import numpy as np
 import torch
-from tqdm.auto import tqdm
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from tqdm.auto import tqdm
 
 from metriclearn import robots
 from metriclearn.data import load_dataset
 from metriclearn.data.format import QUESTIONS_FILE
 from metriclearn.errors import MetricLearnError
-from metriclearn.survey.json_file import read_json_file
+from metriclearn.geometry.scene import dataset_scene
 from metriclearn.plots.arm_drawing import ARM_STYLES, TARGET_STYLE
 from metriclearn.plots.files import png_bytes
 from metriclearn.plots.scene_drawing import draw_scene
 from metriclearn.robots import Robot
-from metriclearn.geometry.scene import dataset_scene
+from metriclearn.survey.json_file import read_json_file
 
-__all__ = ["CAMERA", "Camera", "MANIFEST", "STIMULI", "draw_background", "ensure_stimuli", "file_sha256", "read_manifest",
-           "render_stimuli"]
+__all__ = [
+    "CAMERA",
+    "Camera",
+    "MANIFEST",
+    "STIMULI",
+    "draw_background",
+    "ensure_stimuli",
+    "file_sha256",
+    "read_manifest",
+    "render_stimuli",
+]
 
 STIMULI = "stimuli"
 MANIFEST = "manifest.json"
@@ -102,8 +111,14 @@ def _shadow_points(robot: Robot, q: torch.Tensor, camera: Camera) -> np.ndarray:
     return np.column_stack([points[:, :2], np.zeros(len(points))]) @ camera.axes()
 
 
-def _draw(robot: Robot, metadata: dict[str, Any], camera: Camera | None, q: torch.Tensor, target: np.ndarray,
-          limits: tuple[np.ndarray, float]) -> Figure:
+def _draw(
+    robot: Robot,
+    metadata: dict[str, Any],
+    camera: Camera | None,
+    q: torch.Tensor,
+    target: np.ndarray,
+    limits: tuple[np.ndarray, float],
+) -> Figure:
     figure = Figure(figsize=(SIZE, SIZE))
     ax = figure.add_axes((0.0, 0.0, 1.0, 1.0))
     draw_background(ax, robot, metadata, camera)
@@ -112,7 +127,9 @@ def _draw(robot: Robot, metadata: dict[str, Any], camera: Camera | None, q: torc
         ax.plot(shadow[:, 0], shadow[:, 1], **SHADOW_STYLE)
     points = _picture_points(robot, q, camera)
     style = {key: value for key, value in ARM_STYLES["start"].items() if key != "label"}
-    ax.plot(points[:, 0], points[:, 1], solid_capstyle="round", marker="o", markersize=style["linewidth"] + 1.5, **style)
+    ax.plot(
+        points[:, 0], points[:, 1], solid_capstyle="round", marker="o", markersize=style["linewidth"] + 1.5, **style
+    )
     target_style = {key: value for key, value in TARGET_STYLE.items() if key != "label"}
     ax.plot(target[0], target[1], **target_style)
     ax.plot(0.0, 0.0, marker="s", color="black", markersize=6, linestyle="none")  # the base
@@ -141,7 +158,9 @@ def render_stimuli(dataset_dir: str | Path, progress: bool = False) -> dict[str,
     # The scene is the same behind every picture: its extent joins each question's.
     background = draw_background(Figure().add_subplot(), robot, data.metadata, camera)
     ids = data.questions["question_id"].tolist()
-    for i, question_id in enumerate(tqdm(ids, desc="rendering question pictures", unit="question", disable=not progress)):
+    for i, question_id in enumerate(
+        tqdm(ids, desc="rendering question pictures", unit="question", disable=not progress)
+    ):
         configurations = [starts[i], *choices[i]]
         target = targets[i].numpy() if camera is None else targets[i].numpy() @ camera.axes()
         drawn = [_picture_points(robot, q, camera) for q in configurations]
@@ -180,8 +199,10 @@ def _picture(path: Path, folder: Path, name: Any, hashes: dict[str, Any], render
     """`name` checked as one of the manifest's pictures: a plain PNG file name in `folder`, listed in ``sha256``, a
     regular file (not a link) whose bytes have that digest."""
     if not isinstance(name, str) or not PICTURE_NAME.fullmatch(name):
-        raise MetricLearnError(f"{path}: picture name {str(name)[:80]!r} is not a plain file name; expected a name like "
-                               f"'q0_start.png' (letters, digits, '_' and '-', ending .png) inside {folder}")
+        raise MetricLearnError(
+            f"{path}: picture name {str(name)[:80]!r} is not a plain file name; expected a name like "
+            f"'q0_start.png' (letters, digits, '_' and '-', ending .png) inside {folder}"
+        )
     if name not in hashes:
         raise MetricLearnError(f"{path}: picture {name!r} is not listed under 'sha256'; every picture needs its digest")
     picture = folder / name
@@ -194,17 +215,25 @@ def _checked_questions(path: Path, manifest: dict[str, Any], render: str) -> dic
     """The manifest's ``questions``, every picture name checked (`_picture`)."""
     hashes, questions = manifest.get("sha256"), manifest.get("questions")
     if not isinstance(hashes, dict) or not all(isinstance(d, str) and SHA256.fullmatch(d) for d in hashes.values()):
-        raise MetricLearnError(f"{path}: 'sha256' must map each picture's name to its SHA-256 (64 hex digits); {render}")
+        raise MetricLearnError(
+            f"{path}: 'sha256' must map each picture's name to its SHA-256 (64 hex digits); {render}"
+        )
     if not isinstance(questions, dict):
         raise MetricLearnError(f"{path}: 'questions' must map each question id to its pictures; {render}")
     folder = path.parent
     checked = {}
     for question_id, pictures in questions.items():
         where = f"{path}: questions[{str(question_id)[:40]!r}]"
-        if not isinstance(pictures, dict) or set(pictures) != {"start", "choices"} or not isinstance(pictures["choices"], list):
+        if (
+            not isinstance(pictures, dict)
+            or set(pictures) != {"start", "choices"}
+            or not isinstance(pictures["choices"], list)
+        ):
             raise MetricLearnError(f"{where}: expected {{'start': NAME, 'choices': [NAME, ...]}}; {render}")
-        checked[question_id] = {"start": _picture(path, folder, pictures["start"], hashes, render),
-                                "choices": [_picture(path, folder, name, hashes, render) for name in pictures["choices"]]}
+        checked[question_id] = {
+            "start": _picture(path, folder, pictures["start"], hashes, render),
+            "choices": [_picture(path, folder, name, hashes, render) for name in pictures["choices"]],
+        }
     return checked
 
 
@@ -228,5 +257,7 @@ def read_manifest(dataset_dir: str | Path) -> dict[str, Any]:
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
         raise MetricLearnError(f"{path}: not a stimuli manifest (expected 'format': {FORMAT!r}); {render}")
     if manifest.get("questions_sha256") != file_sha256(folder / QUESTIONS_FILE):
-        raise MetricLearnError(f"{path}: the pictures were drawn from another {QUESTIONS_FILE} (its SHA-256 differs); {render}")
+        raise MetricLearnError(
+            f"{path}: the pictures were drawn from another {QUESTIONS_FILE} (its SHA-256 differs); {render}"
+        )
     return {**manifest, "questions": _checked_questions(path, manifest, render)}

@@ -124,8 +124,10 @@ def _read_record(path: Path, connection: sqlite3.Connection) -> dict[str, str]:
     try:
         tables = {row[0] for row in connection.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
     except sqlite3.OperationalError as exc:  # a WAL database in a read-only folder cannot even be read
-        raise MetricLearnError(f"{path}: cannot open it ({exc}); the file and its folder must be writable (a read-only "
-                               "folder or file system?)") from None
+        raise MetricLearnError(
+            f"{path}: cannot open it ({exc}); the file and its folder must be writable (a read-only "
+            "folder or file system?)"
+        ) from None
     except sqlite3.DatabaseError as exc:
         raise MetricLearnError(f"{path}: not a readable SQLite database ({exc})") from None
     try:
@@ -133,11 +135,15 @@ def _read_record(path: Path, connection: sqlite3.Connection) -> dict[str, str]:
     except sqlite3.DatabaseError:  # a "survey" table of another program's making
         record = {}
     if not TABLES <= tables or record.get("format") != STORE_FORMAT:
-        raise MetricLearnError(f"{path}: not a metriclearn survey store (tables {sorted(tables)[:8]}); it is left as it "
-                               "is: choose a new --db file")
+        raise MetricLearnError(
+            f"{path}: not a metriclearn survey store (tables {sorted(tables)[:8]}); it is left as it "
+            "is: choose a new --db file"
+        )
     if record.get("version") != STORE_VERSION:
-        raise MetricLearnError(f"{path}: a metriclearn survey store of version {record.get('version')!r}; this metriclearn "
-                               f"reads version {STORE_VERSION}: export it with the metriclearn that made it")
+        raise MetricLearnError(
+            f"{path}: a metriclearn survey store of version {record.get('version')!r}; this metriclearn "
+            f"reads version {STORE_VERSION}: export it with the metriclearn that made it"
+        )
     return record
 
 
@@ -152,8 +158,12 @@ class AnswerStore:
         self.questions_text, self.metadata_text = values["questions.csv"], values["metadata.yaml"]
         self.dataset = values["dataset"]
         metadata = yaml.safe_load(self.metadata_text)
-        self.key = SurveyKey(values["questions_sha256"], metadata["m"], tuple(metadata["criteria"]),
-                             frozenset(json.loads(values["question_ids"])))
+        self.key = SurveyKey(
+            values["questions_sha256"],
+            metadata["m"],
+            tuple(metadata["criteria"]),
+            frozenset(json.loads(values["question_ids"])),
+        )
 
     @staticmethod
     def _connect(path: Path) -> sqlite3.Connection:
@@ -161,8 +171,10 @@ class AnswerStore:
         try:
             return sqlite3.connect(path, isolation_level=None, check_same_thread=False, timeout=30.0)
         except sqlite3.Error as exc:
-            raise MetricLearnError(f"--db {str(path)!r}: cannot open or make it ({exc}); its folder must be writable (a "
-                                   "read-only folder or file system?)") from None
+            raise MetricLearnError(
+                f"--db {str(path)!r}: cannot open or make it ({exc}); its folder must be writable (a "
+                "read-only folder or file system?)"
+            ) from None
 
     @classmethod
     def _ready(cls, path: Path, connection: sqlite3.Connection, serving: bool) -> AnswerStore:
@@ -179,8 +191,9 @@ class AnswerStore:
             connection.execute("COMMIT")
         except sqlite3.Error as exc:
             connection.close()
-            raise MetricLearnError(f"{path}: cannot write to it ({exc}); the file and its folder must be writable, with "
-                                   "free space") from None
+            raise MetricLearnError(
+                f"{path}: cannot write to it ({exc}); the file and its folder must be writable, with free space"
+            ) from None
         return cls(path, connection)
 
     @classmethod
@@ -188,12 +201,15 @@ class AnswerStore:
         """The answers file of `dataset_dir`'s survey: made if missing, reopened if it was made for the same questions."""
         path, folder = Path(path), Path(dataset_dir)
         data = load_dataset(folder)
-        record = {"format": STORE_FORMAT, "version": STORE_VERSION,
-                  "questions.csv": (folder / QUESTIONS_FILE).read_bytes().decode("utf-8-sig"),
-                  "metadata.yaml": (folder / METADATA_FILE).read_bytes().decode("utf-8-sig"),
-                  "dataset": str(folder.resolve()),
-                  "questions_sha256": hashlib.sha256((folder / QUESTIONS_FILE).read_bytes()).hexdigest(),
-                  "question_ids": json.dumps(data.questions["question_id"].tolist())}
+        record = {
+            "format": STORE_FORMAT,
+            "version": STORE_VERSION,
+            "questions.csv": (folder / QUESTIONS_FILE).read_bytes().decode("utf-8-sig"),
+            "metadata.yaml": (folder / METADATA_FILE).read_bytes().decode("utf-8-sig"),
+            "dataset": str(folder.resolve()),
+            "questions_sha256": hashlib.sha256((folder / QUESTIONS_FILE).read_bytes()).hexdigest(),
+            "question_ids": json.dumps(data.questions["question_id"].tolist()),
+        }
         new = _is_new(path)
         connection = cls._connect(path)
         if new:
@@ -205,14 +221,17 @@ class AnswerStore:
                 connection.execute("COMMIT")
             except sqlite3.Error as exc:
                 connection.close()
-                raise MetricLearnError(f"{path}: cannot make the answers database ({exc}); the folder must be writable, "
-                                       "with free space") from None
+                raise MetricLearnError(
+                    f"{path}: cannot make the answers database ({exc}); the folder must be writable, with free space"
+                ) from None
             return cls._ready(path, connection, serving=True)
         stored = _stored_record(path, connection)
         if stored["questions_sha256"] != record["questions_sha256"]:
             connection.close()
-            raise MetricLearnError(f"{path}: holds the answers of another survey (questions.csv from {stored['dataset']}, "
-                                   f"SHA-256 {stored['questions_sha256'][:16]}...); use a new --db for {folder}")
+            raise MetricLearnError(
+                f"{path}: holds the answers of another survey (questions.csv from {stored['dataset']}, "
+                f"SHA-256 {stored['questions_sha256'][:16]}...); use a new --db for {folder}"
+            )
         return cls._ready(path, connection, serving=True)
 
     @classmethod
@@ -220,8 +239,9 @@ class AnswerStore:
         """An existing answers file (for export, status and reissue)."""
         path = Path(path)
         if not path.is_file():
-            raise MetricLearnError(f"answers database {str(path)!r} does not exist; expected the --db file of "
-                                   "`metriclearn-survey serve`")
+            raise MetricLearnError(
+                f"answers database {str(path)!r} does not exist; expected the --db file of `metriclearn-survey serve`"
+            )
         connection = cls._connect(path)
         _stored_record(path, connection)
         return cls._ready(path, connection, serving=False)
@@ -244,51 +264,71 @@ class AnswerStore:
         with self._lock:
             return self._connection.execute(sql, parameters).fetchall()
 
-    def start_session(self, participant_id: str, token: str | None, user_agent: str,
-                      plan: list[dict[str, Any]]) -> Session:
+    def start_session(
+        self, participant_id: str, token: str | None, user_agent: str, plan: list[dict[str, Any]]
+    ) -> Session:
         """A new participant's token and `plan` (stored), or a returning one's session (with the token they were given:
         the plan dealt at their first visit and what they already answered)."""
         with self._transaction() as db:
-            row = db.execute("SELECT token_sha256, plan FROM participants WHERE participant_id = ?",
-                             (participant_id,)).fetchone()
+            row = db.execute(
+                "SELECT token_sha256, plan FROM participants WHERE participant_id = ?", (participant_id,)
+            ).fetchone()
             if row is None:
                 token = secrets.token_urlsafe(24)
-                db.execute("INSERT INTO participants VALUES (?, ?, ?, NULL, ?, ?)",
-                           (participant_id, _digest(token), now(), user_agent[:500], json.dumps(plan)))
+                db.execute(
+                    "INSERT INTO participants VALUES (?, ?, ?, NULL, ?, ?)",
+                    (participant_id, _digest(token), now(), user_agent[:500], json.dumps(plan)),
+                )
             elif token is None or not secrets.compare_digest(row[0], _digest(token)):
-                raise SubmissionError(f"participant {participant_id!r} already has a session; it continues only in the "
-                                      "browser that started it (with its token), or with the new token the researcher "
-                                      "gives (`metriclearn-survey reissue`). A new participant needs a new id", 409)
+                raise SubmissionError(
+                    f"participant {participant_id!r} already has a session; it continues only in the "
+                    "browser that started it (with its token), or with the new token the researcher "
+                    "gives (`metriclearn-survey reissue`). A new participant needs a new id",
+                    409,
+                )
             else:
                 plan = json.loads(row[1])
-            answered = db.execute("SELECT question_id, criterion FROM answers WHERE participant_id = ?",
-                                  (participant_id,)).fetchall()
-            checks = db.execute("SELECT check_index FROM attention WHERE participant_id = ?", (participant_id,)).fetchall()
+            answered = db.execute(
+                "SELECT question_id, criterion FROM answers WHERE participant_id = ?", (participant_id,)
+            ).fetchall()
+            checks = db.execute(
+                "SELECT check_index FROM attention WHERE participant_id = ?", (participant_id,)
+            ).fetchall()
         return Session(token, plan, [tuple(r) for r in answered], [r[0] for r in checks])
 
     def reissue(self, participant_id: str) -> str:
         """A new token for a participant whose browser lost theirs (the old one stops working); returns it."""
         token = secrets.token_urlsafe(24)
         with self._transaction() as db:
-            updated = db.execute("UPDATE participants SET token_sha256 = ? WHERE participant_id = ?",
-                                 (_digest(token), participant_id)).rowcount
+            updated = db.execute(
+                "UPDATE participants SET token_sha256 = ? WHERE participant_id = ?", (_digest(token), participant_id)
+            ).rowcount
             if not updated:
-                raise MetricLearnError(f"{self.path}: participant {participant_id!r} has no session; a new participant "
-                                       "needs no token (the page gets one)")
+                raise MetricLearnError(
+                    f"{self.path}: participant {participant_id!r} has no session; a new participant "
+                    "needs no token (the page gets one)"
+                )
         return token
 
     def _authorise(self, db: sqlite3.Connection, participant_id: str, token: str | None) -> list[dict[str, Any]]:
         """The participant's plan, once their token is checked and they have not finished."""
-        row = db.execute("SELECT token_sha256, finished, plan FROM participants WHERE participant_id = ?",
-                         (participant_id,)).fetchone()
+        row = db.execute(
+            "SELECT token_sha256, finished, plan FROM participants WHERE participant_id = ?", (participant_id,)
+        ).fetchone()
         if row is None:
-            raise SubmissionError(f"participant {participant_id!r} has no session; start one at /api/session first", 403)
+            raise SubmissionError(
+                f"participant {participant_id!r} has no session; start one at /api/session first", 403
+            )
         if not isinstance(token, str) or not secrets.compare_digest(row[0], _digest(token)):
-            raise SubmissionError(f"the token is not participant {participant_id!r}'s; answers are accepted only with "
-                                  "the token their session was given", 403)
+            raise SubmissionError(
+                f"the token is not participant {participant_id!r}'s; answers are accepted only with "
+                "the token their session was given",
+                403,
+            )
         if row[1] is not None:
-            raise SubmissionError(f"participant {participant_id!r} finished the survey at {row[1]}; nothing is accepted "
-                                  "after that", 409)
+            raise SubmissionError(
+                f"participant {participant_id!r} finished the survey at {row[1]}; nothing is accepted after that", 409
+            )
         return json.loads(row[2])
 
     def add(self, participant_id: str, token: str | None, answers: list[Answer], checks: list[AttentionResult]) -> None:
@@ -298,15 +338,45 @@ class AnswerStore:
         with self._transaction() as db:
             check_against_plan(self._authorise(db, participant_id, token), answers, checks, "body")
             try:
-                db.executemany("INSERT INTO answers VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)", [
-                    (a.participant_id, a.question_id, a.criterion, a.choice, a.position, json.dumps(a.choice_order),
-                     a.question_position, a.rt_ms, received) for a in answers])
-                db.executemany("INSERT INTO attention VALUES (?, ?, ?, ?, ?, ?, ?, ?)", [
-                    (c.participant_id, c.check_index, c.question_id, c.position, json.dumps(c.choice_order), int(c.passed),
-                     c.rt_ms, received) for c in checks])
+                db.executemany(
+                    "INSERT INTO answers VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                    [
+                        (
+                            a.participant_id,
+                            a.question_id,
+                            a.criterion,
+                            a.choice,
+                            a.position,
+                            json.dumps(a.choice_order),
+                            a.question_position,
+                            a.rt_ms,
+                            received,
+                        )
+                        for a in answers
+                    ],
+                )
+                db.executemany(
+                    "INSERT INTO attention VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                    [
+                        (
+                            c.participant_id,
+                            c.check_index,
+                            c.question_id,
+                            c.position,
+                            json.dumps(c.choice_order),
+                            int(c.passed),
+                            c.rt_ms,
+                            received,
+                        )
+                        for c in checks
+                    ],
+                )
             except sqlite3.IntegrityError:
-                raise SubmissionError(f"participant {participant_id!r} has already answered a question, criterion or "
-                                      "attention check of this submission; answers cannot be changed", 409) from None
+                raise SubmissionError(
+                    f"participant {participant_id!r} has already answered a question, criterion or "
+                    "attention check of this submission; answers cannot be changed",
+                    409,
+                ) from None
 
     def finish(self, participant_id: str, token: str | None) -> None:
         """Record that the participant reached the end of the survey (a second finish is refused, 409)."""
@@ -315,18 +385,29 @@ class AnswerStore:
             db.execute("UPDATE participants SET finished = ? WHERE participant_id = ?", (now(), participant_id))
 
     def participants(self) -> list[Participant]:
-        return [Participant(*row) for row in self._read(
-            "SELECT participant_id, started, finished, user_agent FROM participants ORDER BY started, participant_id")]
+        return [
+            Participant(*row)
+            for row in self._read(
+                "SELECT participant_id, started, finished, user_agent FROM participants ORDER BY started, participant_id"
+            )
+        ]
 
     def answers(self) -> list[Answer]:
-        rows = self._read("SELECT participant_id, question_id, criterion, choice, position, choice_order, question_position, "
-                          "rt_ms FROM answers ORDER BY participant_id, question_id, criterion")
+        rows = self._read(
+            "SELECT participant_id, question_id, criterion, choice, position, choice_order, question_position, "
+            "rt_ms FROM answers ORDER BY participant_id, question_id, criterion"
+        )
         return [Answer(p, q, c, j, pos, tuple(json.loads(order)), qp, rt) for p, q, c, j, pos, order, qp, rt in rows]
 
     def attention(self) -> list[AttentionResult]:
-        rows = self._read("SELECT participant_id, check_index, question_id, position, choice_order, passed, rt_ms "
-                          "FROM attention ORDER BY participant_id, check_index")
-        return [AttentionResult(p, k, q, pos, tuple(json.loads(order)), bool(ok), rt) for p, k, q, pos, order, ok, rt in rows]
+        rows = self._read(
+            "SELECT participant_id, check_index, question_id, position, choice_order, passed, rt_ms "
+            "FROM attention ORDER BY participant_id, check_index"
+        )
+        return [
+            AttentionResult(p, k, q, pos, tuple(json.loads(order)), bool(ok), rt)
+            for p, k, q, pos, order, ok, rt in rows
+        ]
 
     def counts(self) -> pd.DataFrame:
         """Answers per question (rows, every question of the survey) and criterion (columns), with an `answers` total."""

@@ -55,5 +55,12 @@ def iterate_scalars(iterates: Sequence[Iterate], euclidean_kl: torch.Tensor) -> 
         **{f"metric/eigenvalue_{j}": eigenvalues[:, j].tolist() for j in range(eigenvalues.shape[-1])},
         "metric/condition_number": (eigenvalues[:, -1] / eigenvalues[:, 0]).tolist(),
     }
-    return [{"train/kl": sums[i], "train/kl_mean": means[i], **baseline, **{key: column[i] for key, column in columns.items()}}
-            for i in range(len(iterates))]
+    return [
+        {
+            "train/kl": sums[i],
+            "train/kl_mean": means[i],
+            **baseline,
+            **{key: column[i] for key, column in columns.items()},
+        }
+        for i in range(len(iterates))
+    ]

@@ -35,13 +35,18 @@ from pathlib import Path
 import lightning as L
 import torch
 
-from metriclearn.learning.checkpoint import add_checksum, read_checkpoint, reading_checkpoint, verify_checkpoint
 from metriclearn.errors import MetricLearnError
-from metriclearn.learning.fit_checks import GRADIENT_TOLERANCE, hessian_condition_number, identifiability_warnings, stationarity_residual
+from metriclearn.learning.checkpoint import add_checksum, read_checkpoint, reading_checkpoint, verify_checkpoint
+from metriclearn.learning.fit_checks import (
+    GRADIENT_TOLERANCE,
+    hessian_condition_number,
+    identifiability_warnings,
+    stationarity_residual,
+)
 from metriclearn.learning.lightning.iterate_scalars import Iterate, iterate_scalars
+from metriclearn.learning.lightning.optimizer_iterations import MemoisedClosure, lbfgs_iterations
 from metriclearn.model.metrics import Euclidean, build_metric
 from metriclearn.model.objective import kl_divergence
-from metriclearn.learning.lightning.optimizer_iterations import MemoisedClosure, lbfgs_iterations
 
 __all__ = ["GRADIENT_TOLERANCE", "OPTIMIZERS", "MetricLearner"]
 
@@ -109,7 +114,11 @@ class MetricLearner(L.LightningModule):
             raise MetricLearnError(f"unknown optimizer {optimizer!r}; expected one of {list(OPTIMIZERS)}")
         if not isinstance(max_iter, int) or max_iter < 1:
             raise MetricLearnError(f"max_iter must be a positive int, got {max_iter!r}")
-        if not isinstance(gradient_tolerance, (int, float)) or not gradient_tolerance > 0 or not math.isfinite(gradient_tolerance):
+        if (
+            not isinstance(gradient_tolerance, (int, float))
+            or not gradient_tolerance > 0
+            or not math.isfinite(gradient_tolerance)
+        ):
             raise MetricLearnError(f"gradient_tolerance must be a finite number > 0, got {gradient_tolerance!r}")
         continuous = None if continuous is None else [bool(c) for c in continuous]
         joint_names = None if joint_names is None else [str(n) for n in joint_names]
@@ -144,8 +153,12 @@ class MetricLearner(L.LightningModule):
     def evaluate(self, batch: Mapping[str, torch.Tensor]) -> dict[str, float]:
         """KL of the learned and the Euclidean metric on a batch, summed and per-question mean."""
         learned, euclidean = kl_divergence(self.metric, batch), kl_divergence(self.euclidean, batch)
-        return {"kl": learned.sum().item(), "kl_mean": learned.mean().item(),
-                "kl_euclidean": euclidean.sum().item(), "kl_euclidean_mean": euclidean.mean().item()}
+        return {
+            "kl": learned.sum().item(),
+            "kl_mean": learned.mean().item(),
+            "kl_euclidean": euclidean.sum().item(),
+            "kl_euclidean_mean": euclidean.mean().item(),
+        }
 
     def _trainable(self) -> list[torch.nn.Parameter]:
         return [p for p in self.metric.parameters() if p.requires_grad]
@@ -175,13 +188,20 @@ class MetricLearner(L.LightningModule):
             return None
         if h.optimizer == "lbfgs":
             # one iteration per call; lbfgs_iterations makes max_iter of them one LBFGS.step(max_iter)
-            return torch.optim.LBFGS(params, lr=h.lr, max_iter=1, tolerance_grad=h.tolerance_grad,
-                                     tolerance_change=h.tolerance_change, history_size=h.history_size,
-                                     line_search_fn="strong_wolfe")
+            return torch.optim.LBFGS(
+                params,
+                lr=h.lr,
+                max_iter=1,
+                tolerance_grad=h.tolerance_grad,
+                tolerance_change=h.tolerance_change,
+                history_size=h.history_size,
+                line_search_fn="strong_wolfe",
+            )
         return torch.optim.Adam(params, lr=h.lr)
 
     def _closure(self, optimizer, batch: Mapping[str, torch.Tensor]) -> MemoisedClosure:
         """The closure of `optimizer` (None: nothing to fit, the loss alone); extras: (KL (n,), M (d, d))."""
+
         def objective() -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
             if optimizer is None:
                 with torch.no_grad():
@@ -224,7 +244,9 @@ class MetricLearner(L.LightningModule):
         if optimizer is None:
             self._stopped = True
         elif self.hparams.optimizer == "lbfgs":
-            self._stopped = lbfgs_iterations(optimizer, closure, self.hparams.max_iter, 2 * self.hparams.max_iter, on_iteration)
+            self._stopped = lbfgs_iterations(
+                optimizer, closure, self.hparams.max_iter, 2 * self.hparams.max_iter, on_iteration
+            )
         else:
             self._stopped = self._adam_epoch(optimizer, closure, on_iteration)
         with torch.no_grad():
@@ -250,20 +272,30 @@ class MetricLearner(L.LightningModule):
         self.gradient_norm = gradient_norm
         self.stationarity_residual = None
         if not self._map:
-            self.stationarity_residual = stationarity_residual(matrix, batch, self.metric.continuous, h.metric, h.normalization)
-        self.hessian_condition_number = hessian_condition_number(matrix, batch, self.metric.continuous, h.metric, h.normalization)
-        stationary = gradient_norm <= h.gradient_tolerance and (self.stationarity_residual or 0.0) <= h.gradient_tolerance
+            self.stationarity_residual = stationarity_residual(
+                matrix, batch, self.metric.continuous, h.metric, h.normalization
+            )
+        self.hessian_condition_number = hessian_condition_number(
+            matrix, batch, self.metric.continuous, h.metric, h.normalization
+        )
+        stationary = (
+            gradient_norm <= h.gradient_tolerance and (self.stationarity_residual or 0.0) <= h.gradient_tolerance
+        )
         self.converged = self._stopped and stationary
         self.fit_warnings = []
         if not self._stopped:
             budget = f"{self.trainer.max_epochs} epochs x {h.max_iter} iterations"
-            self.fit_warnings.append(f"{h.optimizer} did not converge within {budget}; the KL may be above the optimum "
-                                     "(raise trainer.max_epochs or optimizer.max_iter)")
+            self.fit_warnings.append(
+                f"{h.optimizer} did not converge within {budget}; the KL may be above the optimum "
+                "(raise trainer.max_epochs or optimizer.max_iter)"
+            )
         elif not stationary:
             residual = "n/a" if self.stationarity_residual is None else f"{self.stationarity_residual:.3g}"
-            self.fit_warnings.append(f"{h.optimizer} stopped away from a stationary point: gradient norm {gradient_norm:.3g}, "
-                                     f"projected gradient in M {residual}, above gradient_tolerance {h.gradient_tolerance:g}; "
-                                     f"the KL may be far above the optimum (lower optimizer.lr={h.lr:g}, or use lbfgs)")
+            self.fit_warnings.append(
+                f"{h.optimizer} stopped away from a stationary point: gradient norm {gradient_norm:.3g}, "
+                f"projected gradient in M {residual}, above gradient_tolerance {h.gradient_tolerance:g}; "
+                f"the KL may be far above the optimum (lower optimizer.lr={h.lr:g}, or use lbfgs)"
+            )
         # at a point that is not a minimum the Hessian says nothing about the data
         self.fit_warnings += identifiability_warnings(batch, self.hessian_condition_number if self.converged else None)
 

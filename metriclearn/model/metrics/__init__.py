@@ -21,10 +21,10 @@ from collections.abc import Sequence
 import torch
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.model.metrics.metric import NORMALIZATIONS, Metric
 from metriclearn.model.metrics.diagonal import Diagonal
 from metriclearn.model.metrics.euclidean import Euclidean
 from metriclearn.model.metrics.full import Full
+from metriclearn.model.metrics.metric import NORMALIZATIONS, Metric
 
 __all__ = ["METRICS", "NORMALIZATIONS", "Diagonal", "Euclidean", "Full", "Metric", "build_metric"]
 

@@ -28,7 +28,9 @@ class Diagonal(Metric):
     Parameters: ``raw_costs`` (d,), zero at initialisation (the Euclidean metric).
     """
 
-    def __init__(self, dof: int, continuous: Sequence[bool] | torch.Tensor | None = None, normalization: str = "frobenius"):
+    def __init__(
+        self, dof: int, continuous: Sequence[bool] | torch.Tensor | None = None, normalization: str = "frobenius"
+    ):
         super().__init__(dof, continuous, normalization)
         self.raw_costs = nn.Parameter(torch.zeros(dof, dtype=torch.float64))
 

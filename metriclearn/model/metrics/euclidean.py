@@ -23,7 +23,9 @@ class Euclidean(Metric):
         dof, continuous, normalization: see `Metric`.
     """
 
-    def __init__(self, dof: int, continuous: Sequence[bool] | torch.Tensor | None = None, normalization: str = "frobenius"):
+    def __init__(
+        self, dof: int, continuous: Sequence[bool] | torch.Tensor | None = None, normalization: str = "frobenius"
+    ):
         super().__init__(dof, continuous, normalization)
 
     def shape(self) -> torch.Tensor:
@@ -32,4 +34,6 @@ class Euclidean(Metric):
     def _set_shape_(self, shape: torch.Tensor) -> None:
         identity = torch.eye(self.dof, dtype=torch.float64) / self.dof**0.5
         if not torch.allclose(shape, identity, rtol=0.0, atol=1e-12):
-            raise MetricLearnError(f"Euclidean.from_matrix expects a multiple of the identity, got {shape.tolist()} (scaled)")
+            raise MetricLearnError(
+                f"Euclidean.from_matrix expects a multiple of the identity, got {shape.tolist()} (scaled)"
+            )

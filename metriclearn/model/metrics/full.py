@@ -51,8 +51,12 @@ class Full(Metric):
     ):
         super().__init__(dof, continuous, normalization)
         if dof < 2:
-            raise MetricLearnError(f"Full needs dof >= 2 (a 1-joint metric has no correlations; use 'diagonal'), got {dof}")
-        if lkj_eta is not None and not (isinstance(lkj_eta, (int, float)) and not isinstance(lkj_eta, bool) and lkj_eta > 0):
+            raise MetricLearnError(
+                f"Full needs dof >= 2 (a 1-joint metric has no correlations; use 'diagonal'), got {dof}"
+            )
+        if lkj_eta is not None and not (
+            isinstance(lkj_eta, (int, float)) and not isinstance(lkj_eta, bool) and lkj_eta > 0
+        ):
             raise MetricLearnError(f"lkj_eta must be a positive number or None, got {lkj_eta!r}")
         self.lkj_eta = None if lkj_eta is None else float(lkj_eta)
         self.raw_costs = nn.Parameter(torch.zeros(dof, dtype=torch.float64))

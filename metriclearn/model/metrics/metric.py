@@ -27,8 +27,8 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-from metriclearn.model.choice_model import squared_distance
 from metriclearn.errors import MetricLearnError
+from metriclearn.model.choice_model import squared_distance
 
 __all__ = [
     "COST_FLOOR",
@@ -81,7 +81,9 @@ def raw_from_costs(costs: torch.Tensor) -> torch.Tensor:
     """Raw values whose `relative_costs` are proportional to `costs` (d,): the inverse used by `from_matrix`."""
     shares = costs * ((1 + len(costs) * COST_FLOOR) / costs.sum()) - COST_FLOOR  # = softmax(raw), sums to 1
     if not bool((shares > 0).all()):
-        raise MetricLearnError(f"joint costs {costs.tolist()} differ by more than the representable ratio {MAX_COST_RATIO:g}")
+        raise MetricLearnError(
+            f"joint costs {costs.tolist()} differ by more than the representable ratio {MAX_COST_RATIO:g}"
+        )
     return torch.log(shares)
 
 
@@ -110,7 +112,9 @@ class Metric(nn.Module):
     Subclasses implement `shape()` -> (d, d) SPD, any positive scale.
     """
 
-    def __init__(self, dof: int, continuous: Sequence[bool] | torch.Tensor | None = None, normalization: str = "frobenius"):
+    def __init__(
+        self, dof: int, continuous: Sequence[bool] | torch.Tensor | None = None, normalization: str = "frobenius"
+    ):
         super().__init__()
         if isinstance(dof, bool) or not isinstance(dof, int) or dof < 1:
             raise MetricLearnError(f"dof must be a positive int, got {dof!r}")
@@ -152,7 +156,9 @@ class Metric(nn.Module):
         """
         m = torch.as_tensor(matrix, dtype=torch.float64)
         if m.ndim != 2 or m.shape[0] != m.shape[1] or not bool(torch.isfinite(m).all()):
-            raise MetricLearnError(f"{cls.__name__}.from_matrix expects a finite square (d, d) matrix, got {m.tolist()}")
+            raise MetricLearnError(
+                f"{cls.__name__}.from_matrix expects a finite square (d, d) matrix, got {m.tolist()}"
+            )
         if not torch.allclose(m, m.T, rtol=0.0, atol=1e-12 * float(m.abs().max())):
             raise MetricLearnError(f"{cls.__name__}.from_matrix expects a symmetric matrix, got {m.tolist()}")
         if float(torch.linalg.eigvalsh(m).min()) <= 0:
