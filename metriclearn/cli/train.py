@@ -147,7 +147,7 @@ def run(cfg: DictConfig, output_dir: str | Path, overrides: Sequence[str] = ()) 
 
 
 def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str]) -> dict[str, Any]:
-    # Lightning (3 s to import) only once a run starts: a bad config key or folder is reported without it
+    # Lightning (slow to import) only once a run starts: a bad config key or folder is reported without it
     import lightning as L
 
     from metriclearn.cli.tensorboard_summary import TensorBoardSummary

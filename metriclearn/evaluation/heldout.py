@@ -8,7 +8,8 @@ questions:
 
 - ``euclidean``: the paper's Euclidean I/sqrt(d), nothing fitted (its held-out KL is its training KL);
 - ``fair_euclidean``: s I with the one scale s fitted on the training folds (the paper's
-  Euclidean has its scale fixed by ||M||_F = 1, which alone changes the KL about 2x);
+  Euclidean has its scale fixed by ||M||_F = 1, so part of a learned metric's gain over it is
+  only the scale);
 - ``chance``: uniform choices, KL(f || 1/m);
 - ``truth``: a given ground-truth metric (simulated data), nothing fitted.
 

@@ -388,7 +388,7 @@ def _pool(robot: robots.Robot, pool, needed: int, task: str, m: int, seed: int) 
 
 
 #: Bytes a simulated answer takes at its peak per (participant, question, choice): the choice's difference to the
-#: start (d float64s), its cost and probability; measured 36-42 B for planar3 (d = 3) at 50,000-200,000 participants.
+#: start (d float64s), its cost and probability.
 def _answer_bytes(d: int) -> int:
     return 8 * (d + 2)
 

@@ -1,8 +1,8 @@
 """Broadcasting of batch shapes, the NumPy rule, in plain Python.
 
 `torch.broadcast_shapes` would do, but its first call imports torch's symbolic-shape machinery
-and with it SymPy (about 0.6 s here), which a first `project` or `inverse_kinematics` call
-should not pay.
+and with it SymPy, an import a first `project` or `inverse_kinematics` call should not
+pay.
 
 >>> broadcast_shapes((4, 1), (3,), ())
 torch.Size([4, 3])

@@ -242,8 +242,8 @@ def retry_nearly_reached(problem: Problem, found: Refinement, options: dict, gen
     but one came within RETRY_RESIDUAL of it, searched again from RETRY_STARTS uniform starts.
 
     Such a target lies at the edge of the workspace (an arm all but straight): restoration
-    from most starts stalls at the straight-arm singularity ~1e-5 m away, from 8-25% of uniform
-    starts it converges. Where the retry finds feasible minima, its K cheapest refinements
+    from most starts stalls at the straight-arm singularity ~1e-5 m away, from a minority of
+    uniform starts it converges. Where the retry finds feasible minima, its K cheapest refinements
     take the problem's K places (winner and runner-up are among them). A target farther than
     RETRY_RESIDUAL from every start's closest point is taken as unreachable and not retried.
     """
@@ -355,8 +355,8 @@ def _search_touched(
     K + E places each (a single start stays a local solve).
 
     There the goal is the cheapest clear minimum, or a colliding one pushed out to contact:
-    often in a basin other than the global one, which 24 starts find less often (for four
-    goals they missed in the bookshelf, 3-12% of the ellipsoid's starts descend into the goal's basin).
+    often in a basin other than the global one, which 24 starts find less often (few of the
+    ellipsoid's starts descend into such a basin).
     """
     n, k = present.shape
     minima = torch.where(found.feasible, found.cost, torch.inf).view(n, k)

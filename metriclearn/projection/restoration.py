@@ -114,7 +114,7 @@ def retract(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, Linearization]:
     """Newton's method back onto c = 0 from a point near it (a trial step of the SQP).
 
-    Rows the subchain IK can place (`place`; jaco7 position tasks: 75% of trial points) are
+    Rows the subchain IK can place (`place`; most trial points of jaco7 position tasks) are
     exact at once. For the others, plain minimum-norm Newton corrections dz = -A^T (A A^T)^-1 c
     on the free entries (a trace-relative 1e-12 regularises a singular A), quadratically
     convergent near the constraint; entries a correction pushes out of the box are clamped and

@@ -33,8 +33,8 @@ __all__ = ["Refinement", "refine", "Revise", "RESIDUAL_TOL"]
 RESIDUAL_TOL = 1e-10
 #: ... and the minima found are polished to this by a last Newton retraction.
 POLISH_TOL = 1e-12
-#: LM iterations allowed to bring a start onto the constraint (98% of jaco7's sampled starts
-#: need at most 40; near a straight arm, convergence is linear and some need all 200).
+#: LM iterations allowed to bring a start onto the constraint (most sampled starts need a small
+#: fraction of them; near a straight arm convergence is linear and a start may need all of them).
 RESTORE_ITER = 200
 #: Newton corrections allowed to bring a trial step back onto the constraint.
 RETRACT_ITER = 6
@@ -44,10 +44,10 @@ FACE_TOL = 1e-6
 COST_ROUNDOFF = 1e-14
 #: The longest SQP step, radians (the largest entry).
 MAX_STEP = 1.0
-#: Step-length fractions tried together in each backtracking round. 89% of jaco7's steps pass
-#: at full length and 70% of the others at one half: one length per round first (trying four
-#: at once cost four trial retractions for every rejected step, a fifth of all of them), then
-#: several at once, so that stragglers cost a few batched calls, not one call per halving.
+#: Step-length fractions tried together in each backtracking round. Most steps pass at full
+#: length and most of the others at one half: one length per round first (trying several at
+#: once costs a trial retraction per length for every rejected step), then several at once, so
+#: that stragglers cost a few batched calls, not one call per halving.
 BACKTRACKING = ((1.0,), (0.5,), (0.25,), (0.125, 0.0625), (2.0**-5, 2.0**-7, 2.0**-9, 2.0**-11))
 #: Running starts closer than this (radians, largest entry of z) to a cheaper start of the same
 #: problem are merged into it, every MERGE_EVERY iterations.

@@ -40,8 +40,8 @@ GEOMETRY_TOL = 1e-12
 #: `subchain_iks` keeps the triples whose joint a + 2 moves the end effector's distance from P
 #: with a lever at least this fraction of the best triple's. jaco7's joints (1, 2, 3) have a
 #: lever of 0.41 m and (3, 4, 5) of 0.31 m; (2, 3, 4) and (0, 1, 2) have 0.011 m and 0.0016 m,
-#: and from uniform configurations their distance equation has a root 0.9% and 0.25% of the
-#: time (against 59% and 17%): not worth an evaluation.
+#: and from uniform configurations their distance equation rarely has a root: not worth an
+#: evaluation.
 LEVER_FRACTION = 0.1
 
 
