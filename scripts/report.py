@@ -2,214 +2,26 @@
 
     python scripts/report.py SWEEP_DIR [--effects DIR] [--out report.html] [--examples N]
 
-The page (`metriclearn.reports.html_report`: images as data URIs, inline style, no script, no link
-outside itself) holds, from the sweep's job folders (`metriclearn.reports.sweep_summary`):
-
-- per robot, the sweep's KL table (Tables I/II; training and, from cv jobs, held-out columns)
-  with the paper's Euclidean and learned KL (`metriclearn.simulation.paper_tables`) as the last columns;
-- the tiles of every learned metric in the sweep (`metric_grid`);
-- example solutions: for the first N learned metrics, the first 3 questions of their (criterion,
-  task) in their dataset, learned vs Euclidean vs the participants' favourite (`examples_figure`);
-- the KL bars with their intervals (`metriclearn.reports.kl_intervals`: bootstrap and cv jobs), or a
-  line saying the sweep has none;
-- with ``--effects DIR``: ``DIR/effects.csv`` (robot, metric, task, then quantities, with
-  ``<name>_lo``/``<name>_hi`` interval columns) and ``DIR/claims.csv`` (claim, paper,
-  measurement, verdict), every column;
-- every job with a problem (stale, damaged, not converged), with the problem.
+What the page holds: `metriclearn.reports.sweep_report` (the KL tables beside the paper's, the
+learned metrics' tiles, example solutions of the first N learned metrics, the KL bars with their
+intervals, with ``--effects DIR`` that folder's effects.csv and claims.csv, and every job with a
+problem).
 
 A missing SWEEP_DIR, one with no jobs, a job without a readable metrics.json, a missing or
 malformed effects.csv or claims.csv: one line on stderr naming the path and the expected form,
 exit code 2.
-
->>> cells = pd.DataFrame({"criterion": ["closeness"], "task": ["contraction"], "full": ["1.2613"]})
->>> with_paper_columns("planar3", cells).iloc[0].tolist()
-['closeness', 'contraction', '1.2613', '13.2242', '2.1411']
 """
 
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
 from pathlib import Path
 
-import pandas as pd
-import torch
-
-from metriclearn import robots
-from metriclearn.analysis.solution_examples import question_solutions
-from metriclearn.cli.train import command_line_errors
-from metriclearn.data import PreferenceDataset, load_dataset
-from metriclearn.errors import MetricLearnError
-from metriclearn.plots import examples_figure, kl_bars_figure, metric_grid, png_bytes
-from metriclearn.reports.html_report import HtmlReport
-from metriclearn.reports.kl_intervals import learned_matrices, sweep_bars
-from metriclearn.reports.sweep_summary import Job, column_label, formatted_cells, kl_tables, load_jobs, records_frame
-from metriclearn.simulation.paper_tables import PAPER_FAMILY, PAPER_KL
-
-__all__ = ["CLAIMS_COLUMNS", "EFFECTS_KEYS", "build_report", "effects_tables", "main", "with_paper_columns"]
-
-EFFECTS_KEYS = ("robot", "metric", "task")
-CLAIMS_COLUMNS = ("claim", "paper", "measurement", "verdict")
-EXAMPLE_QUESTIONS = 3
+from metriclearn.errors import MetricLearnError, command_line_errors
+from metriclearn.reports.sweep_report import write_report
 
 
-def _read_csv(path: Path, expected: str) -> pd.DataFrame:
-    try:
-        frame = pd.read_csv(path)
-    except (OSError, ValueError) as exc:
-        raise MetricLearnError(f"{path}: expected {expected} ({exc})") from None
-    if frame.empty:
-        raise MetricLearnError(f"{path} has no rows; expected {expected}")
-    return frame
-
-
-def effects_tables(folder: str | Path) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """`folder`/effects.csv and `folder`/claims.csv, checked: the Section III table and its claims."""
-    folder = Path(folder)
-    expected = (
-        "a CSV with the columns robot, metric, task (and descriptors such as family, draws), then quantities "
-        "(with <name>_lo, <name>_hi intervals), as scripts/metric_effects.py writes it"
-    )
-    effects = _read_csv(folder / "effects.csv", expected)
-    if any(key not in effects.columns for key in EFFECTS_KEYS) or len(effects.columns) <= len(EFFECTS_KEYS):
-        raise MetricLearnError(f"{folder / 'effects.csv'} has the columns {list(effects.columns)}; expected {expected}")
-    orphans = [c for c in effects.columns if c.endswith(("_lo", "_hi")) and c[:-3] not in effects.columns]
-    if orphans:
-        raise MetricLearnError(
-            f"{folder / 'effects.csv'}: interval columns {orphans} without their quantity; expected {expected}"
-        )
-    claims = _read_csv(folder / "claims.csv", f"a CSV with the columns {', '.join(CLAIMS_COLUMNS)}")
-    missing = [c for c in CLAIMS_COLUMNS if c not in claims.columns]
-    if missing:
-        raise MetricLearnError(
-            f"{folder / 'claims.csv'} lacks the columns {missing}; expected a CSV with the columns "
-            f"{', '.join(CLAIMS_COLUMNS)}"
-        )
-    return effects, claims
-
-
-def with_paper_columns(robot: str, cells: pd.DataFrame) -> pd.DataFrame:
-    """`formatted_cells` of a robot's table with the paper's Euclidean and learned KL appended (n/a where it has none)."""
-    paper = PAPER_KL.get(robot, {})
-    values = [paper.get(c, {}).get(t) for c, t in zip(cells["criterion"], cells["task"])]
-    family = PAPER_FAMILY.get(robot, "learned")
-    return cells.assign(
-        **{
-            "paper Euclidean": [f"{v[0]:.4f}" if v else "n/a" for v in values],
-            f"paper {family}": [f"{v[1]:.4f}" if v else "n/a" for v in values],
-        }
-    )
-
-
-def _examples(page: HtmlReport, jobs: Sequence[Job], count: int) -> None:
-    candidates = [job for job in jobs if job.tabled and job.record["metric"] != "euclidean"]
-    learned = candidates[:count]
-    if not candidates:
-        page.paragraph("No learned metric in the sweep, so no example solutions.", note=True)
-    datasets = {}
-    for job in learned:
-        r = job.record
-        path = Path(r["dataset"])
-        if path not in datasets:
-            datasets[path] = load_dataset(path) if path.is_dir() else None
-        if datasets[path] is None:
-            page.paragraph(
-                f"{job.folder}: its dataset {str(path)!r} is not on this machine; no example solutions.", note=True
-            )
-            continue
-        robot = robots.load(r["robot"])
-        [(_, matrix, _)] = learned_matrices([job])[r["robot"]]  # metrics.json's, or a cv job's cv.json's
-        M = torch.tensor(matrix, dtype=torch.float64)
-        solutions = question_solutions(
-            robot, PreferenceDataset(datasets[path], r["criterion"], r["task"]), M, EXAMPLE_QUESTIONS
-        )
-        name = f"{r['robot']} {r['criterion']} {r['task'] or 'both'} {column_label(r)}"
-        page.image(
-            png_bytes(examples_figure(robot, solutions, M, title=name), dpi=90),
-            f"{name} ({job.folder.name}): start black, learned orange, Euclidean gray, favourite dashed blue, target red",
-        )
-    if len(candidates) > count:
-        page.paragraph(
-            f"The first {count} of the sweep's {len(candidates)} learned metrics are shown (--examples N for more).",
-            note=True,
-        )
-
-
-def build_report(sweep_dir: str | Path, effects_dir: str | Path | None = None, examples: int = 4) -> str:
-    """The report's HTML text (see the module docstring)."""
-    sweep_dir = Path(sweep_dir)
-    jobs = load_jobs(sweep_dir)
-    unreadable = [job for job in jobs if job.record is None]
-    if unreadable:
-        job = unreadable[0]
-        raise MetricLearnError(
-            f"job {str(job.folder)!r} has no readable metrics.json ({'; '.join(job.problems)}); expected "
-            "every job of the sweep finished, with the metrics.json that metriclearn-train or metriclearn-evaluate writes"
-        )
-    effects = effects_tables(effects_dir) if effects_dir is not None else None
-    page = HtmlReport(f"metriclearn report: {sweep_dir}")
-    records = records_frame(jobs)
-    page.section("KL tables beside the paper's")
-    page.paragraph(
-        "Summed KL divergence over the questions of each (criterion, task): the sweep's Euclidean metric and "
-        "learned families (training; held-out columns from cv jobs), then the paper's Tables I/II "
-        "(23 and 20 participants; learned full for planar3, diagonal for jaco7). * not converged."
-    )
-    tables = kl_tables(records) if len(records) else {}
-    for robot, table in tables.items():
-        unconverged = records[(records.robot == robot) & ~records.converged.astype(bool)]
-        marked = set(zip(unconverged.criterion, unconverged.task, unconverged.column))
-        page.table(with_paper_columns(robot, formatted_cells(table, marked)), caption=robot)
-    if not tables:
-        page.paragraph("No job of the sweep has a KL table (bootstrap or recovery evaluations only).", note=True)
-
-    page.section("Learned metrics")
-    page.paragraph(
-        "Joint costs on the diagonal (blue, darker = more expensive), correlations off it (green positive, "
-        "red negative); Euclidean runs have nothing learned and are left out.",
-        note=True,
-    )
-    matrices = learned_matrices(jobs)
-    for robot, found in matrices.items():
-        page.image(
-            png_bytes(metric_grid([(title, m) for title, m, _ in found], found[0][2]), dpi=80),
-            f"{robot}: learned metrics",
-        )
-    if not matrices:
-        page.paragraph("No learned metric in the sweep.", note=True)
-
-    page.section("Example solutions")
-    _examples(page, jobs, examples)
-
-    page.section("KL bars")
-    bars, notes = sweep_bars(jobs)
-    if bars.empty:
-        page.paragraph("No KL to draw (no training or cv job).", note=True)
-    else:
-        page.image(
-            png_bytes(kl_bars_figure(bars), dpi=100), "summed KL per cell; hatched: the paper's; bars: 95% intervals"
-        )
-        intervals = bars["lower"].notna().any()
-        page.paragraph(
-            "Intervals:" if intervals else "Intervals: none (the sweep has no cv or bootstrap jobs).", note=True
-        )
-        page.items(notes)
-
-    if effects is not None:
-        page.section("Section III effects")
-        page.table(effects[0], caption=f"{effects_dir}/effects.csv")
-        page.table(effects[1], caption=f"{effects_dir}/claims.csv")
-
-    page.section("Jobs")
-    flagged = [job for job in jobs if job.problems]
-    page.paragraph(f"{len(jobs)} jobs found, {len(records)} in the tables, {len(flagged)} with problems.")
-    page.items(
-        f"{job.folder}: {'; '.join(job.problems)}{'' if job.tabled else ' (not in the tables)'}" for job in flagged
-    )
-    return page.render()
-
-
-def main(argv: Sequence[str] | None = None) -> Path:
+def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "sweep_dir", type=Path, help="a metriclearn-train -m or metriclearn-evaluate -m output directory"
@@ -219,15 +31,12 @@ def main(argv: Sequence[str] | None = None) -> Path:
     )
     parser.add_argument("--out", type=Path, default=Path("report.html"), help="the HTML file to write")
     parser.add_argument("--examples", type=int, default=4, help="learned metrics whose example solutions are drawn")
-    args = parser.parse_args(argv)
+    args = parser.parse_args()
     with command_line_errors():
         if args.examples < 0:
             raise MetricLearnError(f"--examples {args.examples}; expected a number of learned metrics >= 0")
-        text = build_report(args.sweep_dir, args.effects, args.examples)
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text, encoding="utf-8")
+        text = write_report(args.sweep_dir, args.out, args.effects, args.examples)
     print(f"wrote {args.out} ({len(text) / 1e6:.1f} MB)")
-    return args.out
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ from metriclearn import MetricLearnError
 from metriclearn.cli.evaluate import run
 from metriclearn.cli.train import CONFIG_PACKAGE
 from metriclearn.data import load_dataset
+from metriclearn.reports.sweep_tables import summarize_sweep
 
 from checks import job_folder
 
@@ -197,9 +198,7 @@ def test_resuming_with_other_settings_is_refused(tmp_path):
         )
 
 
-def test_a_cv_sweep_is_summarised_with_training_and_held_out_columns_side_by_side(tmp_path, capsys):
-    import importlib.util
-
+def test_a_cv_sweep_is_summarised_with_training_and_held_out_columns_side_by_side(tmp_path):
     sweep = tmp_path / "sweep"
     subprocess.run(
         [
@@ -218,12 +217,9 @@ def test_a_cv_sweep_is_summarised_with_training_and_held_out_columns_side_by_sid
         capture_output=True,
         timeout=300,
     )
-    spec = importlib.util.spec_from_file_location(
-        "summarize_sweep", Path(__file__).resolve().parents[1] / "scripts" / "summarize_sweep.py"
-    )
-    summarize = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(summarize)
-    table = summarize.main([str(sweep), "--strict"])["planar3"]
+    summary = summarize_sweep(sweep)
+    assert summary.flagged == []  # what --strict requires
+    table = summary.tables["planar3"]
     assert list(table.columns) == [
         "questions",
         "Euclidean",
@@ -242,7 +238,7 @@ def test_a_cv_sweep_is_summarised_with_training_and_held_out_columns_side_by_sid
             row["held-out fair Euclidean"] == cv["kl_heldout_fair_euclidean"]
             and row["Euclidean"] == cv["kl_train_euclidean"]
         )
-    assert "## jobs: 2 found, 2 in the tables, 0 with problems" in capsys.readouterr().out
+    assert "## jobs: 2 found, 2 in the tables, 0 with problems" in summary.text
 
 
 def test_recovery_writes_its_table_and_figure_and_names_the_participants_needed(tmp_path):

@@ -7,7 +7,6 @@ naming the folder and the dead pid, until overwrite=true replaces it.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import re
@@ -25,6 +24,7 @@ from hydra import compose, initialize_config_module
 from metriclearn.cli.train import CONFIG_PACKAGE, run
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.run_directory import LOCK_FILE, file_sha256, lock_state
+from metriclearn.reports.sweep_tables import summarize_sweep
 
 REPO = Path(__file__).resolve().parents[1]
 _SCRIPT = shutil.which("metriclearn-train")
@@ -37,10 +37,6 @@ ENDLESS = [
     "trainer.enable_progress_bar=false",
 ]
 
-_SPEC = importlib.util.spec_from_file_location("summarize_sweep", REPO / "scripts" / "summarize_sweep.py")
-summarize = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(summarize)
-
 
 def _wait_for(condition, process: subprocess.Popen, timeout: float = 120.0) -> None:
     deadline = time.monotonic() + timeout
@@ -51,7 +47,7 @@ def _wait_for(condition, process: subprocess.Popen, timeout: float = 120.0) -> N
 
 
 def test_a_run_killed_mid_training_leaves_no_result_and_its_folder_is_refused_until_overwrite(
-    planar3_dataset, tmp_path, capsys
+    planar3_dataset, tmp_path
 ):
     sweep = tmp_path / "sweep"
     folder = sweep / "0"
@@ -81,13 +77,16 @@ def test_a_run_killed_mid_training_leaves_no_result_and_its_folder_is_refused_un
     assert lock_state(folder) == ("stale", str(process.pid))
 
     # the summary reports the job as killed, tables nothing, and --strict fails
-    assert summarize.main([str(sweep)]) == {}
-    assert (
-        f"- {folder}: killed: no metrics.json, and the lock of its run (pid {process.pid}) is stale"
-        in capsys.readouterr().out
+    summary = summarize_sweep(sweep)
+    assert summary.tables == {}
+    assert f"- {folder}: killed: no metrics.json, and the lock of its run (pid {process.pid}) is stale" in summary.text
+    strict = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "summarize_sweep.py"), str(sweep), "--strict"],
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
-    with pytest.raises(SystemExit, match="1"):
-        summarize.main([str(sweep), "--strict"])
+    assert strict.returncode == 1, strict.stderr
 
     with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
         cfg = compose(

@@ -6,7 +6,6 @@ plugin's SLURM code path as on a cluster, with the batch script it writes, but n
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import re
@@ -20,11 +19,11 @@ from hydra import compose, initialize_config_module
 
 from metriclearn.cli.train import CONFIG_PACKAGE, RunDirectoryCallback
 from metriclearn.learning.run_directory import runs_under
+from metriclearn.reports.sweep_tables import summarize_sweep
 
 from checks import job_folder
 from fake_slurm import install as install_fake_slurm
 
-REPO = Path(__file__).resolve().parents[1]
 # a corner of the paper's grid (Tables I/II) on the shipped planar3 data: two jobs, so each launcher runs several
 GRID = ("criterion=naturalness,similarity",)
 #: its jobs' folders: the job number, then what the job overrides
@@ -74,13 +73,6 @@ def _sweep(launcher: str, sweep: Path, cwd: Path, path: str) -> list[dict]:
     return [json.loads((sweep / job / "metrics.json").read_text()) for job in JOBS]
 
 
-def _summarize():
-    spec = importlib.util.spec_from_file_location("summarize_sweep", REPO / "scripts" / "summarize_sweep.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_the_grid_runs_unchanged_through_the_basic_joblib_submitit_and_cluster_launchers(tmp_path, capsys):
     slurm = install_fake_slurm(tmp_path / "slurm")
     sweeps = {launcher: tmp_path / launcher for launcher in LAUNCHERS}
@@ -124,8 +116,8 @@ def test_the_grid_runs_unchanged_through_the_basic_joblib_submitit_and_cluster_l
         assert len(logs) == 2 and "KL Euclidean" in "".join(p.read_text() for p in logs), launcher
 
         # ... which the summary does not take for jobs: two jobs, both tabled, with the KLs of their metrics.json
-        tables = _summarize().main([str(sweep)])
-        printed = capsys.readouterr().out
+        summary = summarize_sweep(sweep)
+        tables, printed = summary.tables, summary.text
         assert "## jobs: 2 found, 2 in the tables, 0 with problems" in printed, launcher
         table = tables["planar3"]
         assert list(table.columns) == ["questions", "Euclidean", "full"]

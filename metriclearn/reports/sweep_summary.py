@@ -1,5 +1,5 @@
 """Reading a `metriclearn-train -m` or `metriclearn-evaluate -m` sweep: its jobs, checked, and the KL tables of
-the paper's Tables I and II (used by `scripts/summarize_sweep.py` and `scripts/report.py`).
+the paper's Tables I and II (used by `metriclearn.reports.sweep_tables` and `metriclearn.reports.sweep_report`).
 
 A job is a folder under the sweep directory with ``.hydra/`` (Hydra's record of it) or a
 ``metrics.json``. Each is checked, from its files only (never the logs):

@@ -1,9 +1,9 @@
-"""scripts/report.py on real sweeps: every table, the paper's numbers, self-contained HTML, intervals, errors."""
+"""metriclearn.reports.sweep_report and scripts/report.py on real sweeps: every table, the paper's numbers,
+self-contained HTML, intervals, errors."""
 
 from __future__ import annotations
 
 import base64
-import importlib.util
 import json
 import shutil
 import subprocess
@@ -15,16 +15,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from metriclearn.errors import command_line_errors
 from metriclearn.reports.kl_intervals import NORMAL_95, sweep_bars
+from metriclearn.reports.sweep_report import write_report
 from metriclearn.reports.sweep_summary import load_jobs
 from metriclearn.simulation.paper_tables import PAPER_KL
 
 from checks import job_folder
 
 REPO = Path(__file__).resolve().parents[1]
-_SPEC = importlib.util.spec_from_file_location("report", REPO / "scripts" / "report.py")
-report = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(report)
 DATASET = REPO / "datasets" / "planar3_sim"
 
 
@@ -169,11 +168,25 @@ def _self_contained(page: _Page) -> list[str]:
     return pngs
 
 
-def test_report_of_a_training_sweep_with_a_bootstrap_and_the_effects(sweeps, tmp_path, capsys):
-    out = report.main(
-        [str(sweeps["train"]), "--effects", str(sweeps["effects"]), "--out", str(tmp_path / "r" / "report.html")]
+def test_report_of_a_training_sweep_with_a_bootstrap_and_the_effects(sweeps, tmp_path):
+    out = tmp_path / "r" / "report.html"
+    result = subprocess.run(
+        [
+            sys.executable,
+            "scripts/report.py",
+            str(sweeps["train"]),
+            "--effects",
+            str(sweeps["effects"]),
+            "--out",
+            str(out),
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
-    assert "wrote" in capsys.readouterr().out
+    assert result.returncode == 0, result.stderr
+    assert "wrote" in result.stdout
     page = _parse(out)
     pngs = _self_contained(page)
     assert len(pngs) == 1 + 4 + 1  # the tiles, four learned metrics' examples, the bars
@@ -234,7 +247,8 @@ def test_bootstrap_intervals_are_the_replicates_percentiles_on_the_training_bars
 
 
 def test_report_of_a_cv_sweep_has_held_out_bars_with_standard_error_intervals(sweeps, tmp_path):
-    out = report.main([str(sweeps["cv"]), "--out", str(tmp_path / "cv.html")])
+    out = tmp_path / "cv.html"
+    write_report(sweeps["cv"], out)
     page = _parse(out)
     _self_contained(page)
     [table] = page.tables
@@ -253,15 +267,17 @@ def test_report_of_a_cv_sweep_has_held_out_bars_with_standard_error_intervals(sw
 def test_a_sweep_without_cv_or_bootstrap_says_it_has_no_intervals(sweeps, tmp_path):
     sweep = tmp_path / "sweep"
     shutil.copytree(sweeps["train"], sweep, ignore=shutil.ignore_patterns("bootstrap"))
-    text = report.main([str(sweep), "--out", str(tmp_path / "plain.html"), "--examples", "1"]).read_text()
+    write_report(sweep, tmp_path / "plain.html", examples=1)
+    text = (tmp_path / "plain.html").read_text()
     assert "Intervals: none (the sweep has no cv or bootstrap jobs)." in text
     assert "The first 1 of the sweep&#x27;s 4 learned metrics are shown" in text
     assert len(_self_contained(_parse(tmp_path / "plain.html"))) == 1 + 1 + 1
 
 
-def _fails(capsys, *argv: str) -> str:
-    with pytest.raises(SystemExit) as exit_info:
-        report.main(list(argv))
+def _fails(capsys, sweep: Path | str, out: Path | str, effects: Path | None = None) -> str:
+    """The report of `sweep` as the command line makes it, failing: exit code 2, one stderr line."""
+    with pytest.raises(SystemExit) as exit_info, command_line_errors():
+        write_report(sweep, out, effects)
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1
@@ -270,15 +286,13 @@ def _fails(capsys, *argv: str) -> str:
 
 def test_errors_are_one_line_naming_the_path_and_the_expected_form(sweeps, tmp_path, capsys):
     out = str(tmp_path / "never.html")
-    assert f"sweep directory '{tmp_path / 'missing'}' does not exist" in _fails(
-        capsys, str(tmp_path / "missing"), "--out", out
-    )
+    assert f"sweep directory '{tmp_path / 'missing'}' does not exist" in _fails(capsys, tmp_path / "missing", out)
     (tmp_path / "empty" / "notes").mkdir(parents=True)
-    assert "no jobs (folders with .hydra/ or metrics.json)" in _fails(capsys, str(tmp_path / "empty"), "--out", out)
+    assert "no jobs (folders with .hydra/ or metrics.json)" in _fails(capsys, tmp_path / "empty", out)
     broken = tmp_path / "broken"
     shutil.copytree(sweeps["train"], broken)
     (job_folder(broken, 2) / "metrics.json").unlink()
-    err = _fails(capsys, str(broken), "--out", out)
+    err = _fails(capsys, broken, out)
     assert (
         f"job '{job_folder(broken, 2)}' has no readable metrics.json" in err
         and "expected every job of the sweep finished" in err
@@ -287,34 +301,34 @@ def test_errors_are_one_line_naming_the_path_and_the_expected_form(sweeps, tmp_p
     shutil.copytree(sweeps["effects"], bad)
     effects = pd.read_csv(bad / "effects.csv")
     effects.rename(columns={"metric": "family"}).to_csv(bad / "effects.csv", index=False)
-    err = _fails(capsys, str(sweeps["train"]), "--effects", str(bad), "--out", out)
+    err = _fails(capsys, sweeps["train"], out, bad)
     assert (
         f"{bad / 'effects.csv'} has the columns ['robot', 'family'," in err
         and "expected a CSV with the columns robot, metric, task" in err
     )
     effects.drop(columns="shoulder_wrist").to_csv(bad / "effects.csv", index=False)
     assert "interval columns ['shoulder_wrist_lo', 'shoulder_wrist_hi'] without their quantity" in _fails(
-        capsys, str(sweeps["train"]), "--effects", str(bad), "--out", out
+        capsys, sweeps["train"], out, bad
     )
     effects.to_csv(bad / "effects.csv", index=False)
     (bad / "claims.csv").write_text("claim,verdict\nx,holds\n")
     assert f"{bad / 'claims.csv'} lacks the columns ['paper', 'measurement']" in _fails(
-        capsys, str(sweeps["train"]), "--effects", str(bad), "--out", out
+        capsys, sweeps["train"], out, bad
     )
     (bad / "claims.csv").unlink()
     assert f"{bad / 'claims.csv'}: expected a CSV with the columns claim, paper" in _fails(
-        capsys, str(sweeps["train"]), "--effects", str(bad), "--out", out
+        capsys, sweeps["train"], out, bad
     )
     assert not Path(out).exists()
     # an output that cannot be written; a metrics.json value of the wrong type
     assert "/etc/hostname: a file stands where a folder is needed" in _fails(
-        capsys, str(sweeps["train"]), "--out", "/etc/hostname/report.html"
+        capsys, sweeps["train"], "/etc/hostname/report.html"
     )
     typed = tmp_path / "typed"
     shutil.copytree(sweeps["train"], typed)
     record = json.loads((job_folder(typed, 2) / "metrics.json").read_text())
     (job_folder(typed, 2) / "metrics.json").write_text(json.dumps({**record, "robot": 5}))
-    assert "metrics.json: 'robot' is 5; expected text" in _fails(capsys, str(typed), "--out", out)
+    assert "metrics.json: 'robot' is 5; expected text" in _fails(capsys, typed, out)
 
 
 def test_the_report_takes_what_metric_effects_writes(sweeps, tmp_path):
@@ -343,7 +357,7 @@ def test_the_report_takes_what_metric_effects_writes(sweeps, tmp_path):
         timeout=300,
     )
     out = tmp_path / "report.html"
-    report.main([str(sweeps["train"]), "--effects", str(effects), "--out", str(out)])
+    write_report(sweeps["train"], out, effects)
     page = _parse(out)
     _self_contained(page)
     written = pd.read_csv(effects / "effects.csv")

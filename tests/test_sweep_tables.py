@@ -1,9 +1,9 @@
-"""scripts/summarize_sweep.py on hand-written job folders: layout, order, CSV, conflicts, and every job reported."""
+"""metriclearn.reports.sweep_tables (scripts/summarize_sweep.py) on hand-written job folders: layout, order, CSV,
+conflicts, and every job reported."""
 
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import json
 import subprocess
 import sys
@@ -14,12 +14,10 @@ import pytest
 
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.run_directory import LOCK_FILE, claim
+from metriclearn.reports.sweep_summary import kl_tables, load_jobs, records_frame
+from metriclearn.reports.sweep_tables import summarize_sweep
 
-_SPEC = importlib.util.spec_from_file_location(
-    "summarize_sweep", Path(__file__).resolve().parents[1] / "scripts" / "summarize_sweep.py"
-)
-summarize = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(summarize)
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "summarize_sweep.py"
 
 
 def _write(root: Path, name: str, overrides: list[str] | None = None, checkpoint: bytes = b"weights", **fields) -> Path:
@@ -51,14 +49,16 @@ def _write(root: Path, name: str, overrides: list[str] | None = None, checkpoint
     return folder
 
 
-def test_tables_follow_the_papers_layout_per_robot(tmp_path, capsys):
+def test_tables_follow_the_papers_layout_per_robot(tmp_path):
     _write(tmp_path, "0", criterion="closeness", task="expansion", metric="diagonal", kl_euclidean=2.7, kl_learned=1.9)
     _write(tmp_path, "1", criterion="naturalness", task="expansion", kl_euclidean=3.8, kl_learned=1.9)
     _write(tmp_path, "2", kl_learned=2.1)
     _write(tmp_path, "3", metric="diagonal", kl_learned=3.0)
     _write(tmp_path, "4", normalization="free", kl_learned=1.5)
     _write(tmp_path, "5", robot="jaco7", metric="diagonal", metric_options={}, kl_euclidean=5.1, kl_learned=3.5)
-    tables = summarize.main([str(tmp_path), "--out", str(tmp_path / "out"), "--strict"])
+    summary = summarize_sweep(tmp_path, tmp_path / "out")
+    assert summary.flagged == []  # what --strict requires
+    tables = summary.tables
     planar = tables["planar3"]
     assert list(planar.index) == [
         ("naturalness", "contraction"),
@@ -68,7 +68,7 @@ def test_tables_follow_the_papers_layout_per_robot(tmp_path, capsys):
     assert list(planar.columns) == ["questions", "Euclidean", "diagonal", "full", "full (free)"]
     assert planar.loc[("naturalness", "contraction")].tolist() == [18, 8.5, 3.0, 2.1, 1.5]
     assert pd.isna(planar.loc[("closeness", "expansion"), "full"])
-    printed = capsys.readouterr().out
+    printed = summary.text
     assert "| closeness | expansion | 18 | 2.7000 | 1.9000 | n/a | n/a |" in printed
     assert "## jobs: 6 found, 6 in the tables, 0 with problems" in printed and "*" not in printed
     assert tables["jaco7"].loc[("naturalness", "contraction"), "diagonal"] == 3.5
@@ -80,19 +80,19 @@ def test_conflicting_runs_are_errors(tmp_path):
     _write(tmp_path / "dup", "a")
     _write(tmp_path / "dup", "b")
     with pytest.raises(MetricLearnError, match=r"all fit full to planar3 naturalness contraction"):
-        summarize.kl_tables(summarize.records_frame(summarize.load_jobs(tmp_path / "dup")))
+        kl_tables(records_frame(load_jobs(tmp_path / "dup")))
     _write(tmp_path / "split", "a")
     _write(tmp_path / "split", "b", metric="diagonal", kl_euclidean=7.0)
     with pytest.raises(MetricLearnError, match="disagree on the Euclidean KL"):
-        summarize.kl_tables(summarize.records_frame(summarize.load_jobs(tmp_path / "split")))
+        kl_tables(records_frame(load_jobs(tmp_path / "split")))
     (tmp_path / "empty" / "notes").mkdir(parents=True)
     with pytest.raises(MetricLearnError, match=r"no jobs \(folders with .hydra/ or metrics.json\)"):
-        summarize.load_jobs(tmp_path / "empty")
+        load_jobs(tmp_path / "empty")
     with pytest.raises(MetricLearnError, match="does not exist"):
-        summarize.load_jobs(tmp_path / "missing")
+        load_jobs(tmp_path / "missing")
 
 
-def test_every_job_is_reported_and_only_trustworthy_ones_are_tabled(tmp_path, capsys):
+def test_every_job_is_reported_and_only_trustworthy_ones_are_tabled(tmp_path):
     sweep = tmp_path / "sweep"
     _write(sweep, "ok", metric="diagonal", kl_learned=3.0)
     _write(sweep, "unconverged", kl_learned=2.5, converged=False, gradient_norm=12.5)
@@ -108,10 +108,12 @@ def test_every_job_is_reported_and_only_trustworthy_ones_are_tabled(tmp_path, ca
     (sweep / "torn" / "metrics.json").write_text('{"robot": "planar3", "crit')
     (sweep / "running" / ".hydra").mkdir(parents=True)
     with claim(sweep / "running"):
-        tables = summarize.main([str(sweep)])
-        printed = capsys.readouterr().out
-        with pytest.raises(SystemExit, match="1"):
-            summarize.main([str(sweep), "--strict"])
+        summary = summarize_sweep(sweep)
+        tables, printed = summary.tables, summary.text
+        strict = subprocess.run(
+            [sys.executable, str(SCRIPT), str(sweep), "--strict"], capture_output=True, text=True, timeout=120
+        )
+        assert strict.returncode == 1, strict.stderr
     table = tables["planar3"]
     assert list(table.index) == [("naturalness", "contraction")]  # the stale, replaced and unverifiable ones are out
     assert table.loc[("naturalness", "contraction")].tolist() == [18, 8.5, 3.0, 2.5]
@@ -139,7 +141,7 @@ def test_every_job_is_reported_and_only_trustworthy_ones_are_tabled(tmp_path, ca
     assert all(lines[job].startswith(text) for job, text in expected.items()), lines
 
 
-def test_metrics_json_values_of_the_wrong_type_or_nan_are_flagged_not_tabled(tmp_path, capsys):
+def test_metrics_json_values_of_the_wrong_type_or_nan_are_flagged_not_tabled(tmp_path):
     sweep = tmp_path / "sweep"
     _write(sweep, "ok", metric="diagonal", kl_learned=3.0)
     cases = {
@@ -157,24 +159,24 @@ def test_metrics_json_values_of_the_wrong_type_or_nan_are_flagged_not_tabled(tmp
     }
     for name, (fields, _) in cases.items():
         _write(sweep, name, **fields)
-    jobs = {job.folder.name: job for job in summarize.load_jobs(sweep)}
+    jobs = {job.folder.name: job for job in load_jobs(sweep)}
     for name, (_, message) in cases.items():
         assert not jobs[name].tabled and message in jobs[name].problems[0], (name, jobs[name].problems)
-    tables = summarize.main([str(sweep)])
+    summary = summarize_sweep(sweep)
+    tables = summary.tables
     assert list(tables) == ["planar3"] and list(tables["planar3"].index) == [("naturalness", "contraction")]
-    printed = capsys.readouterr().out
+    printed = summary.text
     assert "n/a" not in printed and "'kl_learned' is nan" in printed
 
 
 def test_the_command_line_is_one_line_and_exit_2_for_a_missing_sweep_or_an_unwritable_out(tmp_path):
     _write(tmp_path / "sweep", "ok")
-    script = Path(__file__).resolve().parents[1] / "scripts" / "summarize_sweep.py"
     for args, message in [
         ([str(tmp_path / "missing")], "does not exist"),
         ([str(tmp_path / "sweep"), "--out", "/proc/x"], "/proc/x: No such file or directory"),
         ([str(tmp_path / "sweep"), "--out", "/etc/hostname/x"], "a file stands where a folder is needed"),
     ]:
-        result = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=120)
+        result = subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True, timeout=120)
         assert result.returncode == 2 and len(result.stderr.splitlines()) == 1 and message in result.stderr, (
             result.stderr
         )
