@@ -1,9 +1,8 @@
-"""metriclearn.analysis and scripts/metric_effects.py: the measured effects of a metric, against constructed cases and
-independent computations."""
+"""metriclearn.analysis (with its tables, `effect_tables`, and their command line scripts/metric_effects.py): the
+measured effects of a metric, against constructed cases and independent computations."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import subprocess
@@ -28,6 +27,7 @@ from metriclearn.analysis import (
     summarize,
 )
 from metriclearn.analysis.draws import draw_pairs
+from metriclearn.analysis.effect_tables import effect_settings, write_effect_tables
 from metriclearn.analysis.effects import KEYS, draw_seeds
 from metriclearn.analysis.measures import distinct_count, jumped, near_tie
 from metriclearn.analysis.paper_claims import COLUMNS, judge_claims
@@ -39,9 +39,6 @@ from metriclearn.model.metrics import Diagonal
 from metriclearn.questions.generator import fits_task, valid_pose
 
 REPO = Path(__file__).resolve().parents[1]
-_SPEC = importlib.util.spec_from_file_location("metric_effects", REPO / "scripts" / "metric_effects.py")
-metric_effects = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(metric_effects)
 
 SMALL = EffectSettings(n_starts=12, n_targets=2, draws=2, seed=3)
 
@@ -314,31 +311,17 @@ def test_claim_verdicts_follow_their_rules():
     ] == ("does not hold")
 
 
-# -- the script -----------------------------------------------------------------------------------------------------
-def test_script_writes_the_tables_end_to_end(planar3, tmp_path):
+# -- the tables written to a folder (effect_tables) and their command line -------------------------------------------
+def test_the_tables_are_written_end_to_end(planar3, tmp_path):
     checkpoint, _ = write_checkpoint(tmp_path, 3, [True, False, False])
     out = tmp_path / "out"
-    effects, claims = metric_effects.main(
-        [
-            "--robot",
-            "planar3",
-            "--out",
-            str(out),
-            "--metrics",
-            "cheap_wrist",
-            "expensive_shoulder:50",
-            "--checkpoint",
-            str(checkpoint),
-            "--starts",
-            "10",
-            "--targets",
-            "2",
-            "--draws",
-            "2",
-            "--seed",
-            "1",
-            "--no-progress",
-        ]
+    write_effect_tables(
+        "planar3",
+        effect_settings("planar3", starts=10, targets=2, draws=2, seed=1),
+        out,
+        ["cheap_wrist", "expensive_shoulder:50"],
+        [checkpoint],
+        progress=False,
     )
     table = pd.read_csv(out / "effects.csv")
     quantities = quantity_names(planar3)
@@ -364,15 +347,17 @@ def test_script_writes_the_tables_end_to_end(planar3, tmp_path):
 @pytest.mark.parametrize(
     "arguments, words",
     [
-        (["--metrics", "cheap_knee"], "unknown family 'cheap_knee'"),
-        (["--metrics", "cheap_wrist:0"], "factor 0 is out"),
-        (["--checkpoint", "missing.ckpt"], "'missing.ckpt' does not exist"),
-        (["--draws", "1"], "draws=1"),
+        ({"metrics": ["cheap_knee"]}, "unknown family 'cheap_knee'"),
+        ({"metrics": ["cheap_wrist:0"]}, "factor 0 is out"),
+        ({"checkpoints": ["missing.ckpt"]}, "'missing.ckpt' does not exist"),
+        ({"draws": 1}, "draws=1"),
     ],
 )
-def test_script_refuses_bad_input_with_one_error(tmp_path, arguments, words):
+def test_bad_input_is_refused_with_one_error_before_anything_is_written(tmp_path, arguments, words):
+    settings = effect_settings("planar3", draws=arguments.get("draws"))
+    given = {key: value for key, value in arguments.items() if key != "draws"}
     with pytest.raises(MetricLearnError, match=words):
-        metric_effects.main(["--robot", "planar3", "--out", str(tmp_path), "--no-progress", *arguments])
+        write_effect_tables("planar3", settings, tmp_path, progress=False, **given)
     assert not (tmp_path / "effects.csv").exists()
 
 
