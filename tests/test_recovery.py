@@ -6,8 +6,10 @@ planar3's population metrics come from `metriclearn.simulation.ground_truth`.
 
 from __future__ import annotations
 
-import importlib.util
+import json
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,15 +20,14 @@ import torch
 from metriclearn.data import load_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.directions import constrained_directions
+from metriclearn.evaluation.power_study import CellWriter, PowerOptions, read_matrix
 from metriclearn.evaluation.recovery import alignment, participants_needed, planted_claims, recovery_table, scaled_error
 from metriclearn.plots import recovery_figure, save_png
+from metriclearn.reports.power_report import write_power_study
 from metriclearn.simulation.ground_truth import populations
 from metriclearn.simulation.simulate import metric_from
 
 REPO = Path(__file__).resolve().parents[1]
-_SPEC = importlib.util.spec_from_file_location("power", REPO / "scripts" / "power.py")
-power = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(power)
 
 DIAGONAL = torch.diag(torch.tensor([1.0, 2.0, 1.0], dtype=torch.float64))
 TRUTH = metric_from(*populations("planar3")["naturalness"]["contraction"])  # correlations 0.99 and 0.5
@@ -260,38 +261,63 @@ def test_figure_has_a_line_per_family_and_questions_and_a_deterministic_png(tmp_
         recovery_figure(table.drop(columns="alignment_high"))
 
 
-def test_power_script_appends_each_cell_and_writes_table_figure_and_answer(tmp_path, capsys):
+def test_power_study_appends_each_cell_and_writes_table_figure_and_answer(tmp_path):
     np.save(tmp_path / "planted.npy", DIAGONAL.numpy())
     out = tmp_path / "run"
-    argv = [
-        "--planted",
-        str(tmp_path / "planted.npy"),
-        "--families",
-        "diagonal",
-        "--participants",
-        "20,40",
-        "--questions",
-        "3",
-        "--replicates",
-        "2",
-        "--out",
-        str(out),
-        "--no-progress",
-        "--at-questions",
-        "36",
-    ]
-    table = power.main(argv)
+    options = PowerOptions(
+        planted=str(tmp_path / "planted.npy"),
+        families=("diagonal",),
+        participants=(20, 40),
+        questions=(3,),
+        replicates=2,
+    )
+    study = write_power_study(options, out, progress=False)
+    table = study.table
     pd.testing.assert_frame_equal(pd.read_csv(out / "power.csv"), table, check_dtype=False)
     assert (out / "power.png").read_bytes().startswith(b"\x89PNG") and (out / "settings.json").exists()
-    printed = capsys.readouterr().out
+    printed = study.text(at_questions=36)
     assert "participants needed for alignment 0.95 and 0.99 at 3 questions (nearest in the grid to 36)" in printed
     assert "'lapse': 0.05" in printed  # the shipped dataset's simulation settings
     with pytest.raises(MetricLearnError, match=r"power.csv exists; expected a new folder, or --overwrite"):
-        power.main(argv)
+        write_power_study(options, out, progress=False)
+
+
+def test_the_power_command_line_writes_what_the_study_of_its_options_writes(tmp_path):
+    """scripts/power.py's arguments become the options: its folder and printout are those of `write_power_study`."""
+    np.save(tmp_path / "planted.npy", DIAGONAL.numpy())
+    argv = ["--planted", str(tmp_path / "planted.npy"), "--families", " diagonal,", "--participants", "20,40"]
+    argv += ["--questions", "3", "--replicates", "2", "--seed", "4", "--lapse", "0.1", "--correlation-df", "none"]
+    result = subprocess.run(
+        [sys.executable, "scripts/power.py", *argv, "--out", str(tmp_path / "cli"), "--no-progress"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    options = PowerOptions(
+        planted=str(tmp_path / "planted.npy"),
+        families=("diagonal",),
+        participants=(20, 40),
+        questions=(3,),
+        replicates=2,
+        seed=4,
+        simulation={"lapse": 0.1, "correlation_df": "none"},
+    )
+    study = write_power_study(options, tmp_path / "package", progress=False)
+    assert (tmp_path / "cli" / "power.csv").read_text() == (tmp_path / "package" / "power.csv").read_text()
+    settings = json.loads((tmp_path / "cli" / "settings.json").read_text())
+    assert settings["simulation"]["lapse"] == 0.1 and settings["simulation"]["correlation_df"] is None
+    assert settings["command"].startswith("python scripts/power.py --planted")
+    assert {**settings, "command": ""} == {
+        **json.loads((tmp_path / "package" / "settings.json").read_text()),
+        "command": "",
+    }
+    assert study.text(36) in result.stdout and result.stdout.rstrip().endswith("settings.json")
 
 
 def test_power_cell_writer_keeps_every_finished_cell(tmp_path):
-    writer = power.CellWriter(tmp_path / "power.csv")
+    writer = CellWriter(tmp_path / "power.csv")
     cells = [pd.DataFrame({"family": ["full"], "participants": [n], "alignment_mean": [0.5]}) for n in (5, 10)]
     writer(cells[0])
     pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "power.csv"), cells[0])  # readable after the first cell alone
@@ -299,16 +325,16 @@ def test_power_cell_writer_keeps_every_finished_cell(tmp_path):
     pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "power.csv"), pd.concat(cells, ignore_index=True))
 
 
-def test_power_script_reads_planted_matrices_and_names_a_bad_file(tmp_path):
+def test_power_study_reads_planted_matrices_and_names_a_bad_file(tmp_path):
     (tmp_path / "metrics.json").write_text('{"matrix": [[1.0, 0.0], [0.0, 2.0]]}')
     (tmp_path / "m.csv").write_text("1,0\n0,2\n")
     for name in ("metrics.json", "m.csv"):
         torch.testing.assert_close(
-            power.read_matrix(tmp_path / name), torch.tensor([[1.0, 0.0], [0.0, 2.0]], dtype=torch.float64)
+            read_matrix(tmp_path / name), torch.tensor([[1.0, 0.0], [0.0, 2.0]], dtype=torch.float64)
         )
     (tmp_path / "bad.json").write_text("{}")
     with pytest.raises(MetricLearnError, match=r"--planted '.*bad.json': expected 'ground_truth', a metrics.json"):
-        power.read_matrix(tmp_path / "bad.json")
+        read_matrix(tmp_path / "bad.json")
 
 
 def test_a_study_too_large_for_memory_is_refused_naming_what_it_needs(pool):
