@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 
 from metriclearn import MetricLearnError, robots
 from metriclearn.analysis.start_dependence import REGIONS, region_questions, start_dependence, visual_probabilities
 from metriclearn.questions.generator import admissible
+from metriclearn.reports.start_dependence_report import StartDependenceRun, write_start_dependence
 
 from checks import gen
 
@@ -59,18 +64,9 @@ def test_start_dependence_tables_are_complete_and_deterministic():
         start_dependence(questions=1)
 
 
-def test_the_script_writes_its_tables_and_figures(tmp_path, capsys):
-    import importlib.util
-    from pathlib import Path
-
-    import pandas as pd
-
-    path = Path(__file__).resolve().parents[1] / "scripts" / "start_dependence.py"
-    spec = importlib.util.spec_from_file_location("start_dependence_script", path)
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+def test_the_tables_and_figures_are_written_and_the_command_line_refuses_bad_settings(tmp_path):
     out = tmp_path / "sd"
-    table = script.main(["--out", str(out), "--questions", "8", "--draws", "2", "--family", "diagonal"])
+    table = write_start_dependence(StartDependenceRun(questions=8, draws=2, family="diagonal"), out)
     assert {
         "heldout.csv",
         "summary.csv",
@@ -82,6 +78,11 @@ def test_the_script_writes_its_tables_and_figures(tmp_path, capsys):
     summary = pd.read_csv(out / "summary.csv")
     assert list(summary.columns) == ["quantity", "mean", "lower", "upper"] and summary.equals(table)
     assert (summary["lower"] <= summary["mean"]).all() and (summary["mean"] <= summary["upper"]).all()
-    with pytest.raises(SystemExit) as stop:
-        script.main(["--out", str(out), "--questions", "1"])
-    assert stop.value.code == 2 and "questions >= 2" in capsys.readouterr().err
+    script = Path(__file__).resolve().parents[1] / "scripts" / "start_dependence.py"
+    stop = subprocess.run(
+        [sys.executable, str(script), "--out", str(out), "--questions", "1"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert stop.returncode == 2 and "questions >= 2" in stop.stderr

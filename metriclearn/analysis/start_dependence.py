@@ -22,7 +22,8 @@ For each region (a band of joint_3 values) half of its questions train a full me
 free: `normalization="free"`, since beta is arbitrary) and half are held out; one metric is
 also fitted to the training questions of all regions (the constant metric used everywhere).
 `StartDependence.heldout` is the held-out KL of every fit on every region, `lost` the
-held-out KL a region loses with the pooled metric (or another region's) instead of its own.
+held-out KL a region loses with the pooled metric (or another region's) instead of its own;
+`summary_table` gives each quantity's mean over the draws with its 95% Student-t interval.
 
 >>> result = start_dependence(questions=8, draws=1, seed=0, family="diagonal")
 >>> list(result.heldout.columns), len(result.heldout)              # 4 fits (3 bands, pooled) x 3 bands
@@ -35,10 +36,12 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+import numpy as np
 import pandas as pd
 import torch
 
 from metriclearn import robots
+from metriclearn.analysis.t_intervals import mean_interval
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.recovery import alignment
 from metriclearn.learning.batched_fit import fit_batched
@@ -46,7 +49,14 @@ from metriclearn.model.choice_model import choice_log_probabilities, kl_divergen
 from metriclearn.questions.generator import admissible
 from metriclearn.robots import Robot
 
-__all__ = ["REGIONS", "StartDependence", "region_questions", "start_dependence", "visual_probabilities"]
+__all__ = [
+    "REGIONS",
+    "StartDependence",
+    "region_questions",
+    "start_dependence",
+    "summary_table",
+    "visual_probabilities",
+]
 
 #: name -> (joint index, centre, half width): the paper's three shoulder-yaw (joint_3) starts.
 REGIONS: dict[str, tuple[int, float, float]] = {
@@ -185,3 +195,13 @@ def start_dependence(
         all_metrics.append(metrics)
         summaries.append({"draw": draw} | summarize(table, metrics))
     return StartDependence(pd.concat(rows, ignore_index=True), all_metrics, pd.DataFrame(summaries))
+
+
+def summary_table(summary: pd.DataFrame) -> pd.DataFrame:
+    """Per quantity of `StartDependence.summary` (every column but ``draw``): quantity, mean, lower, upper, the mean
+    over the draws and its 95% Student-t interval (`t_intervals.mean_interval`)."""
+    rows = []
+    for column in summary.columns.drop("draw"):
+        mean, low, high = mean_interval(summary[column].to_numpy(dtype=np.float64))
+        rows.append({"quantity": column, "mean": mean, "lower": low, "upper": high})
+    return pd.DataFrame(rows)

@@ -9,11 +9,12 @@ goals in its scene: the bookshelf, the table, obstacles), `solution_curve_figure
 C-space solution curve of a target, with projections from many starts), `kl_bars_figure`
 (Tables I/II as bars with intervals, the paper's numbers beside them), `interval_figure` (a
 bootstrap's 95% intervals per quantity, `metriclearn-evaluate evaluation=bootstrap`),
-`recovery_figure` (alignment of a recovered metric against participants, `scripts/power.py`),
-`save_figure` (PNG and PDF with the same bytes on every run), `png_bytes` and `save_png`.
+`recovery_figure` (alignment of a recovered metric against participants, a power study's figure),
+`heldout_bars_figure` (the start-dependence experiment's held-out KL per band), `save_figure` (PNG and PDF with the same bytes on every run), `png_bytes` and `save_png`.
 `metriclearn.plots` is imported on first use, so ``import metriclearn`` needs no matplotlib; a
 `metriclearn-train` run logs the tiles and example solutions to TensorBoard at its end
-(`metriclearn.cli.tensorboard_summary.TensorBoardSummary`); `scripts/report.py` puts them all in one HTML file.
+(`metriclearn.cli.tensorboard_summary.TensorBoardSummary`); `metriclearn.reports.sweep_report` puts them all in one
+HTML file.
 
 >>> from metriclearn.plots import metric_heatmap
 >>> metric_heatmap([[1.0, 0.5], [0.5, 2.0]]).axes[0].get_title() != ""
@@ -28,11 +29,13 @@ from metriclearn.plots.metric_heatmap import metric_grid, metric_heatmap
 from metriclearn.plots.power_curve import recovery_figure
 from metriclearn.plots.scene_drawing import draw_scene, scene_figure
 from metriclearn.plots.solution_curve import solution_curve_figure
+from metriclearn.plots.start_dependence_chart import heldout_bars_figure
 
 __all__ = [
     "ArmPanel",
     "arm_figure",
     "examples_figure",
+    "heldout_bars_figure",
     "interval_figure",
     "kl_bars_figure",
     "metric_grid",
