@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-import importlib.util
 import shlex
+import subprocess
+import sys
 from pathlib import Path
 
 import pandas as pd
@@ -14,18 +15,12 @@ from metriclearn import robots
 from metriclearn.data import load_dataset
 from metriclearn.evaluation.recovery import recorded_simulation
 from metriclearn.simulation import ground_truth
+from metriclearn.simulation.dataset_build import kl_table
 from metriclearn.simulation.paper_tables import PAPER_KL
 from metriclearn.simulation.simulate import ParticipantVariation, simulate_responses
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = {"planar3": (ROOT / "datasets/planar3_sim", 23), "jaco7": (ROOT / "datasets/jaco7_sim", 20)}
-
-
-def make_dataset_script():
-    spec = importlib.util.spec_from_file_location("make_dataset", ROOT / "scripts/make_dataset.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def recorded_args(data) -> list[str]:
@@ -106,7 +101,7 @@ def test_calibrated_datasets_reproduce_their_readme_table_within_the_target(robo
     folder = SHIPPED[robot_name][0]
     data = load_dataset(folder)
     beta, lapse, variation = recorded_settings(data)
-    table = make_dataset_script().kl_table(data, robots.load(robot_name), beta, lapse, variation)
+    table = kl_table(data, robots.load(robot_name), beta, lapse, variation)
     shown = readme_table(folder)
     assert set(shown) == set(table) and len(shown) == 8
     tolerance = data.metadata["ground_truth"]["calibration"]["tolerance"]
@@ -131,7 +126,7 @@ def test_shipped_dataset_regenerates_from_its_recorded_command(robot_name, tmp_p
     data = load_dataset(SHIPPED[robot_name][0])
     args = recorded_args(data)
     args[args.index("--out") + 1] = str(tmp_path / "again")
-    make_dataset_script().main(args)
+    subprocess.run([sys.executable, "scripts/make_dataset.py", *args], cwd=ROOT, check=True, capture_output=True)
     again = load_dataset(tmp_path / "again")
     pd.testing.assert_frame_equal(again.questions, data.questions, check_exact=False, rtol=0, atol=1e-12)
     pd.testing.assert_frame_equal(again.responses, data.responses, check_exact=True)
@@ -146,9 +141,6 @@ def test_shipped_dataset_regenerates_from_its_recorded_command(robot_name, tmp_p
     ],
 )
 def test_make_dataset_refuses_settings_out_of_range_in_one_line(tmp_path, args, message):
-    import subprocess
-    import sys
-
     result = subprocess.run(
         [
             sys.executable,
