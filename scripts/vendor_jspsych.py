@@ -1,112 +1,18 @@
 """Fetch jsPsych from the npm registry and vendor its built browser files into metriclearn/survey/static/jspsych/.
 
-    python scripts/vendor_jspsych.py            # the pinned versions below
+    python scripts/vendor_jspsych.py            # the pinned versions (metriclearn.survey.jspsych_files.PACKAGES)
     python scripts/vendor_jspsych.py --check    # only verify the vendored files against VERSIONS.json (no network)
 
-Needs `npm` (only here: the survey's users need no Node). Each package is fetched with
-``npm pack NAME@VERSION`` into a temporary folder; its minified browser build (and jsPsych's
-stylesheet) is copied, and VERSIONS.json records per file the package, its version, npm's
-integrity hash of the tarball and the file's SHA-256. The npm tarballs hold no license file, so
-LICENSE.md (written here) states the MIT license their package.json files declare.
+Needs `npm` (only here: the survey's users need no Node); what is fetched and recorded:
+`metriclearn.survey.jspsych_files`. --check exits with code 1 when a file differs.
 """
 
 from __future__ import annotations
 
 import argparse
-import hashlib
-import json
-import subprocess
 import sys
-import tarfile
-import tempfile
-from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-TARGET = REPO / "metriclearn" / "survey" / "static" / "jspsych"
-VERSIONS = "VERSIONS.json"
-#: package -> (version, {file in the tarball: vendored name})
-PACKAGES = {
-    "jspsych": ("8.3.0", {"package/dist/index.browser.min.js": "jspsych.js", "package/css/jspsych.css": "jspsych.css"}),
-    "@jspsych/plugin-html-button-response": (
-        "2.1.0",
-        {"package/dist/index.browser.min.js": "plugin-html-button-response.js"},
-    ),
-    "@jspsych/plugin-instructions": ("2.1.0", {"package/dist/index.browser.min.js": "plugin-instructions.js"}),
-}
-LICENSE = """# Vendored third-party files
-
-The files in this folder are unmodified builds from the npm registry (versions and hashes in
-VERSIONS.json; `python scripts/vendor_jspsych.py` re-fetches them):
-
-- `jspsych.js`, `jspsych.css`: jsPsych (https://www.jspsych.org), npm package `jspsych`;
-- `plugin-html-button-response.js`, `plugin-instructions.js`: the npm packages
-  `@jspsych/plugin-html-button-response` and `@jspsych/plugin-instructions`.
-
-All three are by Josh de Leeuw and the jsPsych contributors and declare the MIT license in their
-package.json (the tarballs ship no license file; the text below is the MIT license). `jspsych.js`
-bundles seedrandom (David Bau, MIT) and `jspsych.css` embeds the Open Sans font from
-@fontsource/open-sans (SIL Open Font License 1.1).
-
-MIT License
-
-Copyright (c) Josh de Leeuw and the jsPsych contributors
-
-Permission is hereby granted, free of charge, to any person obtaining a copy of this software and
-associated documentation files (the "Software"), to deal in the Software without restriction,
-including without limitation the rights to use, copy, modify, merge, publish, distribute,
-sublicense, and/or sell copies of the Software, and to permit persons to whom the Software is
-furnished to do so, subject to the following conditions:
-
-The above copyright notice and this permission notice shall be included in all copies or
-substantial portions of the Software.
-
-THE SOFTWARE IS PROVIDED "AS IS", WITHOUT WARRANTY OF ANY KIND, EXPRESS OR IMPLIED, INCLUDING BUT
-NOT LIMITED TO THE WARRANTIES OF MERCHANTABILITY, FITNESS FOR A PARTICULAR PURPOSE AND
-NONINFRINGEMENT. IN NO EVENT SHALL THE AUTHORS OR COPYRIGHT HOLDERS BE LIABLE FOR ANY CLAIM,
-DAMAGES OR OTHER LIABILITY, WHETHER IN AN ACTION OF CONTRACT, TORT OR OTHERWISE, ARISING FROM, OUT
-OF OR IN CONNECTION WITH THE SOFTWARE OR THE USE OR OTHER DEALINGS IN THE SOFTWARE.
-"""
-
-
-def sha256(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()
-
-
-def fetch(target: Path) -> dict:
-    """npm pack each pinned package and copy its files into `target`; returns the VERSIONS.json record."""
-    record = {}
-    with tempfile.TemporaryDirectory() as folder:
-        for package, (version, files) in PACKAGES.items():
-            result = subprocess.run(
-                ["npm", "pack", "--json", f"{package}@{version}"],
-                cwd=folder,
-                capture_output=True,
-                text=True,
-                check=True,
-            )
-            [packed] = json.loads(result.stdout)
-            with tarfile.open(Path(folder) / packed["filename"]) as tar:
-                for member, name in files.items():
-                    data = tar.extractfile(member).read()
-                    (target / name).write_bytes(data)
-                    record[name] = {
-                        "package": package,
-                        "version": version,
-                        "integrity": packed["integrity"],
-                        "source": member,
-                        "sha256": sha256(data),
-                    }
-    return record
-
-
-def check(target: Path) -> list[str]:
-    """The vendored files whose bytes differ from VERSIONS.json (or are missing)."""
-    record = json.loads((target / VERSIONS).read_text())
-    return [
-        name
-        for name, entry in record.items()
-        if not (target / name).is_file() or sha256((target / name).read_bytes()) != entry["sha256"]
-    ]
+from metriclearn.survey.jspsych_files import JSPSYCH_FOLDER, check, vendor
 
 
 def main(argv: list[str]) -> int:
@@ -114,14 +20,11 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--check", action="store_true", help="verify the vendored files, fetch nothing")
     args = parser.parse_args(argv)
     if args.check:
-        bad = check(TARGET)
+        bad = check(JSPSYCH_FOLDER)
         print("vendored jsPsych files match VERSIONS.json" if not bad else f"differ from VERSIONS.json: {bad}")
         return 1 if bad else 0
-    TARGET.mkdir(parents=True, exist_ok=True)
-    record = fetch(TARGET)
-    (TARGET / VERSIONS).write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
-    (TARGET / "LICENSE.md").write_text(LICENSE)
-    print(f"vendored {len(record)} files into {TARGET}")
+    record = vendor(JSPSYCH_FOLDER)
+    print(f"vendored {len(record)} files into {JSPSYCH_FOLDER}")
     return 0
 
 

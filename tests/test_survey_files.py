@@ -13,6 +13,7 @@ from metriclearn.data import load_dataset, write_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.survey import load_config, render_stimuli, site_files
 from metriclearn.survey.answers import ANSWERS_FORMAT
+from metriclearn.survey.jspsych_files import JSPSYCH_FOLDER, VERSIONS, check
 from metriclearn.survey.stimuli import file_sha256
 
 from survey_helpers import REPO, small_dataset, survey_command
@@ -171,13 +172,8 @@ def test_import_refuses_answers_of_another_survey_and_a_participant_twice(datase
 
 
 def test_the_vendored_jspsych_files_are_the_recorded_versions():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("vendor_jspsych", REPO / "scripts" / "vendor_jspsych.py")
-    vendor = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(vendor)
-    assert vendor.check(vendor.TARGET) == []
-    record = json.loads((vendor.TARGET / vendor.VERSIONS).read_text())
+    assert check(JSPSYCH_FOLDER) == []
+    record = json.loads((JSPSYCH_FOLDER / VERSIONS).read_text())
     assert {entry["version"] for entry in record.values()} == {"8.3.0", "2.1.0"}
 
 
