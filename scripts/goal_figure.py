@@ -4,28 +4,21 @@
     python scripts/goal_figure.py --checkpoint outputs/.../metric.ckpt --out goal   # a trained metric
 
 The metric is a trained checkpoint's (`--checkpoint`) or the paper's population metric of
-`--criterion` and `--task` (`metriclearn.simulation.ground_truth`, as the shipped jaco7 data simulate it).
-Both goals are `project(..., collision_free=True, scene=bookshelf)` from the same start; of
-`--candidates` seeded starts clear of the scene, the figure shows the one whose two goals lie
-farthest apart (largest joint difference), so that the metric's effect is visible. Writes
+`--criterion` and `--task`. Of `--candidates` seeded starts clear of the scene, the figure shows
+the one whose two goals lie farthest apart (`metriclearn.analysis.bookshelf_goals`). Writes
 <out>.png and <out>.pdf (the same bytes on every run) and prints both goals' costs and
-clearances.
+clearances. Bad arguments are one stderr line and exit code 2.
 """
 
 from __future__ import annotations
 
 import argparse
 
-import torch
-
-import metriclearn
-from metriclearn.constraints import EndEffectorPosition
+from metriclearn import robots
+from metriclearn.analysis.bookshelf_goals import bookshelf_goals
 from metriclearn.errors import command_line_errors
 from metriclearn.geometry.scene import SCENES
 from metriclearn.plots import save_figure, scene_figure
-from metriclearn.questions.generator import valid_pose
-from metriclearn.simulation import ground_truth
-from metriclearn.simulation.simulate import metric_from
 
 
 def main() -> None:
@@ -38,53 +31,17 @@ def main() -> None:
     parser.add_argument("--candidates", type=int, default=64, help="seeded starts to choose the shown one from")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    robot, shelf = metriclearn.robots.load("jaco7"), SCENES["bookshelf"]()
-    if not 0 <= args.book < len(shelf.targets):
-        raise metriclearn.MetricLearnError(f"--book {args.book}: expected 0..{len(shelf.targets) - 1}")
-    if args.checkpoint:
-        metric = metriclearn.load_metric(args.checkpoint).matrix().detach().double()
-        label = args.checkpoint
-    else:
-        per_task = ground_truth.populations("jaco7").get(args.criterion)
-        if per_task is None:
-            raise metriclearn.MetricLearnError(
-                f"--criterion {args.criterion!r}: expected one of {sorted(ground_truth.populations('jaco7'))}"
-            )
-        metric, label = metric_from(*per_task[args.task]), f"the paper's {args.criterion} {args.task} metric"
-    if metric.shape != (robot.dof, robot.dof):
-        raise metriclearn.MetricLearnError(
-            f"{label}: a {tuple(metric.shape)} metric; expected jaco7's ({robot.dof}, {robot.dof})"
-        )
-    q = robot.sample(8 * args.candidates, torch.Generator().manual_seed(args.seed))
-    starts = q[valid_pose(robot, q, shelf)][: args.candidates]
-    target = torch.tensor(shelf.targets[args.book], dtype=torch.float64)
-    task = EndEffectorPosition(target)
-    euclidean_metric = torch.eye(robot.dof, dtype=torch.float64) / robot.dof**0.5
-    goals = [
-        metriclearn.project(robot, m, starts, task, collision_free=True, scene=shelf)
-        for m in (euclidean_metric, metric)
-    ]
-    both = goals[0].feasible & goals[1].feasible
-    if not both.any():
-        raise metriclearn.MetricLearnError(
-            f"no start of {len(starts)} has collision-free goals for book {args.book}; try more --candidates"
-        )
-    apart = torch.where(both, robot.wrap(goals[0].q - goals[1].q).abs().amax(-1), -1.0)
-    i = int(apart.argmax())
-    figure = scene_figure(
-        robot,
-        shelf,
-        starts[i],
-        target,
-        goals[0].q[i],
-        goals[1].q[i],
-        title=f"reach for the book: Euclidean (gray) and {label} (orange)",
+    robot, shelf = robots.load("jaco7"), SCENES["bookshelf"]()
+    goals = bookshelf_goals(
+        robot, shelf, args.book, args.checkpoint, args.criterion, args.task, args.candidates, args.seed
     )
+    title = f"reach for the book: Euclidean (gray) and {goals.label} (orange)"
+    figure = scene_figure(robot, shelf, goals.start, goals.target, goals.euclidean, goals.metric, title=title)
     png, pdf = save_figure(figure, args.out)
-    for name, goal in zip(("Euclidean", "metric"), goals):
-        print(
-            f"{name}: goal {[round(x, 3) for x in goal.q[i].tolist()]}, cost {float(goal.cost[i]):.4f}, clearance {float(goal.clearance[i]):.4f} m"
-        )
+    for name, q, cost, clearance in zip(
+        ("Euclidean", "metric"), (goals.euclidean, goals.metric), goals.costs, goals.clearances
+    ):
+        print(f"{name}: goal {[round(x, 3) for x in q.tolist()]}, cost {cost:.4f}, clearance {clearance:.4f} m")
     print(f"wrote {png} and {pdf}")
 
 

@@ -15,10 +15,13 @@ Inside:
 - `claims`: the paper's claims next to the measurement, judged by stated rules (`judge_claims`);
 - `start_dependence`: the 7-DOF experiment behind the paper's Fig. "constantproblems": the best
   constant metric of one band of shoulder-yaw starts against another's, and the held-out KL a
-  band loses with another's or one pooled metric (`start_dependence`, `scripts/start_dependence.py`).
+  band loses with another's or one pooled metric (`start_dependence`, `summary_table`);
+- `effect_tables`: the Section III tables written to a folder (`write_effect_tables`, the
+  command line ``scripts/metric_effects.py``; docs/analysis.md);
+- `bookshelf_goals`: the Euclidean and a metric's collision-free goals for a book of the
+  bookshelf, from the start where they differ most (``scripts/goal_figure.py``).
 
-`scripts/metric_effects.py` writes the tables (docs/analysis.md). Importing this package loads
-neither matplotlib, Lightning nor Hydra (link points come from the robot's pytorch-kinematics
+Importing this package loads neither matplotlib, Lightning nor Hydra (link points come from the robot's pytorch-kinematics
 chain, which loads matplotlib on first use, as everywhere in metriclearn); `import metriclearn`
 does not import it.
 
