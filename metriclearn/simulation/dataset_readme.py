@@ -76,6 +76,23 @@ seed + 1, seed + 2, ... whose study lies within ±{calibration["tolerance"]:.0%}
 paper's table: {calibration["answer_seeds_tried"]} seed(s) tried, seed {metadata["ground_truth"]["seed"]} kept."""
 
 
+def _repaired_text(data: PreferenceData) -> str:
+    """Which stated correlation matrices were not positive definite and replaced by the nearest valid one."""
+    repaired = [
+        f"{c} {t}"
+        for c, per_task in data.metadata["ground_truth"]["populations"].items()
+        for t, entry in per_task.items()
+        if entry["repaired"]
+    ]
+    if not repaired:
+        return "Every stated correlation matrix is positive definite and used as stated."
+    return (
+        f"The paper's stated correlations are not positive definite for {', '.join(repaired)}; the "
+        "nearest valid correlation matrix is used, and `metadata.yaml` records both (`stated_correlations`, "
+        "`correlations`, `stated_min_eigenvalue`)."
+    )
+
+
 def readme(options: DatasetOptions, command: str, data: PreferenceData, table: KLTable) -> str:
     """The dataset folder's README.md: what the data are, how to regenerate them, the KL table beside the paper's
     and, for a calibrated dataset, the calibration."""
@@ -88,19 +105,6 @@ def readme(options: DatasetOptions, command: str, data: PreferenceData, table: K
     ratios = [r for (c, t), (e, learned, _) in table.items() for r in (e / paper[c][t][0], learned / paper[c][t][1])]
     worst = max(abs(r - 1) for r in ratios)
     n_people = data.responses["participant_id"].nunique()
-    repaired = [
-        f"{c} {t}"
-        for c, per_task in data.metadata["ground_truth"]["populations"].items()
-        for t, entry in per_task.items()
-        if entry["repaired"]
-    ]
-    repaired_text = (
-        f"The paper's stated correlations are not positive definite for {', '.join(repaired)}; the "
-        "nearest valid correlation matrix is used, and `metadata.yaml` records both (`stated_correlations`, "
-        "`correlations`, `stated_min_eigenvalue`)."
-        if repaired
-        else "Every stated correlation matrix is positive definite and used as stated."
-    )
     return f"""# {options.out.name}: simulated preference data for {options.robot}
 
 **The answers in this folder are simulated, not the paper's human data.** {n_people} simulated
@@ -115,7 +119,7 @@ questions come from the paper's generator (`metriclearn.questions.generator`). T
 
 Robot: {CONVENTIONS[options.robot]}
 
-{repaired_text}
+{_repaired_text(data)}
 
 Regenerate (deterministic; the files come out identical apart from `created.date`):
 
