@@ -39,7 +39,7 @@ import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 PROJECTION_SIZES = {"planar3": 20000, "jaco7": 2000}
-#: The evaluations compared (their first word names the run folder).
+#: The evaluations compared (the value of their first override names the run folder).
 EVALUATIONS = (["evaluation=cv"], ["evaluation=bootstrap", "evaluation.replicates=20", "evaluation.chunk=20"])
 GRID = [
     "dataset=planar3_sim,jaco7_sim",
@@ -129,7 +129,7 @@ def run_evaluations(tree: Path, folder: Path) -> dict[str, torch.Tensor]:
                 f"--config-path={tree / 'conf'}",
                 *evaluation,
                 "progress=false",
-                f"hydra.run.dir={folder / evaluation[0]}",
+                f"hydra.run.dir={folder / evaluation[0].split('=')[1]}",
             ],
             check=True,
             env=environment,
