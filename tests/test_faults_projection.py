@@ -6,6 +6,7 @@ References are independent of the solver: the straight arm toward the target in 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -15,7 +16,7 @@ from scipy.optimize import minimize
 
 from metriclearn import MetricLearnError, project
 from metriclearn.constraints import EndEffectorPosition, JointValue
-from metriclearn.projection import DEFAULTS
+from metriclearn.projection import ProjectOptions
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.result import select
 from metriclearn.projection.sqp import Refinement
@@ -247,12 +248,28 @@ def test_options_that_break_the_solver_are_refused(planar3, option, value, expec
 
 def test_every_numeric_option_is_checked():
     """Each numeric default has a range check (a new option without one would pass anything)."""
-    from metriclearn.projection.inputs import INTEGER_OPTIONS, POSITIVE_OPTIONS
+    from metriclearn.projection.options import FLAG_OPTIONS, INTEGER_OPTIONS, POSITIVE_OPTIONS
 
+    defaults = {field.name: field.default for field in dataclasses.fields(ProjectOptions)}
     numeric = {
-        name for name, value in DEFAULTS.items() if isinstance(value, (int, float)) and not isinstance(value, bool)
+        name for name, value in defaults.items() if isinstance(value, (int, float)) and not isinstance(value, bool)
     }
     assert numeric == set(INTEGER_OPTIONS) | set(POSITIVE_OPTIONS) | {"threads"}
+    assert {name for name, value in defaults.items() if isinstance(value, bool)} == set(FLAG_OPTIONS)
+
+
+def test_options_are_frozen_and_keep_their_checked_values():
+    """A NumPy integer becomes an int, a real tolerance a float, obstacles a tuple, a scene's name
+    its Scene; the options cannot be changed in place, and a `replace` is checked again."""
+    from metriclearn.geometry.scene import SCENES, Sphere
+
+    options = ProjectOptions(keep=np.int64(4), tol=1, obstacles=[Sphere((0.0, 1.0), 0.1)], scene="bookshelf")
+    assert type(options.keep) is int and options.keep == 4 and type(options.tol) is float and options.tol == 1.0
+    assert options.obstacles == (Sphere((0.0, 1.0), 0.1),) and options.scene == SCENES["bookshelf"]()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        options.keep = 5
+    with pytest.raises(MetricLearnError, match=r"project\(\): keep = 0; expected an integer >= 1"):
+        options.replace(keep=0)
 
 
 def test_threads_apply_during_the_call_and_are_restored(planar3, monkeypatch):

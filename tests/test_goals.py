@@ -19,7 +19,7 @@ from metriclearn import MetricLearnError, questions
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.data import load_dataset
 from metriclearn.geometry.scene import SCENES, Box, Scene, Sphere, dataset_scene
-from metriclearn.projection import DEFAULTS, collision_rule, methods
+from metriclearn.projection import ProjectOptions, methods
 from metriclearn.projection.contacts import CONTACT_MARGIN
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.result import COLLIDING, FEASIBLE
@@ -130,7 +130,7 @@ def test_unconstrained_optimum_collides_and_the_goal_is_a_kkt_point(planar3, blo
     exact = float(sphere_clearance(planar3, goal.q, ball.center, ball.radius))
     assert 0 <= exact < 1e-6 and abs(float(goal.clearance) - exact) < 1e-12  # on the ball, outside it
     assert float(goal.cost) > float(free.cost)
-    rule = collision_rule(planar3, {**DEFAULTS, "obstacles": [ball]})
+    rule = ProjectOptions(obstacles=[ball]).clearance(planar3)
     residual, mu, n_active = kkt_residual(planar3, M, start, goal.q, target, rule)
     assert n_active == 1 and residual < 1e-6 and float(mu.min()) > 0  # stationary, the contact pushes back
     # The global collision-free optimum: the dense curve, the ball's distance computed here (with the
@@ -149,7 +149,7 @@ def bookshelf_problems(jaco7, count: int, seed: int):
     """The bookshelf, its collision rule (collision_free=True), up to `count` starts clear of it
     (of 400 sampled) and a book for each to reach."""
     shelf = SCENES["bookshelf"]()
-    rule = collision_rule(jaco7, {**DEFAULTS, "collision_free": True, "scene": shelf})
+    rule = ProjectOptions(collision_free=True, scene=shelf).clearance(jaco7)
     starts = jaco7.sample(400, gen(seed))
     starts = starts[~rule.collides(starts)][:count]
     books = torch.tensor(shelf.targets, dtype=torch.float64)
@@ -297,7 +297,7 @@ def test_queries_and_projection_agree_on_every_shipped_choice(name):
         1,
     )
     by_queries = ~questions.admissible(robot, starts[:, None], choices, scene)
-    by_projection = collision_rule(robot, {**DEFAULTS, "collision_free": True, "scene": scene}).collides(choices)
+    by_projection = ProjectOptions(collision_free=True, scene=scene).clearance(robot).collides(choices)
     assert torch.equal(by_projection, ~questions.valid_pose(robot, choices, scene))
     assert not by_queries.any() and not by_projection.any()  # every shipped choice passed the filters
     targets = torch.tensor(
@@ -340,7 +340,7 @@ def test_problems_whose_cheapest_minimum_collides_get_more_starts(jaco7):
     problem = Problem.build(
         jaco7, random_metrics(len(starts), 7, 32), starts, EndEffectorPosition(target), torch.Size([len(starts)]), rule
     )
-    options = dict(DEFAULTS)
+    options = ProjectOptions()
     found, present = methods.multistart(problem, options, gen(33))
     n, k = present.shape
     cost = torch.where(found.feasible, found.cost, torch.inf).view(n, k)

@@ -1,9 +1,6 @@
-"""Validation of `project`'s inputs: the metric, the start, the constraint and the options."""
+"""Validation of `project`'s inputs: the metric, the start and the constraint (the options: `options`)."""
 
 from __future__ import annotations
-
-import math
-import numbers
 
 import torch
 
@@ -17,10 +14,7 @@ __all__ = [
     "check_metric",
     "check_start",
     "check_constraint",
-    "check_options",
     "batch_shape",
-    "INTEGER_OPTIONS",
-    "POSITIVE_OPTIONS",
 ]
 
 #: Relative asymmetry |M - M^T| / |M| above which a metric is rejected (round-off is far below).
@@ -87,72 +81,6 @@ def check_constraint(robot: Robot, constraint) -> Constraint:
         )
     constraint.check(robot)
     return constraint
-
-
-#: project()'s integer options and their smallest valid value: fewer than 3 samples per arc
-#: cannot bracket a minimum, keep = 0 or n_starts = 0 refine nothing (every answer infeasible).
-INTEGER_OPTIONS = {"samples": 3, "keep": 1, "n_starts": 1, "table_starts": 0, "max_iter": 1, "seed": 0, "chunk_size": 1}
-#: The largest seed torch.Generator.manual_seed takes.
-MAX_SEED = 2**64 - 1
-#: project()'s real options that must be finite and positive (radians; NaN would stop nothing).
-POSITIVE_OPTIONS = ("tol", "distinct_tol")
-
-
-def check_options(options: dict, defaults: dict) -> dict:
-    """`defaults` updated with the user's `options`, each checked; MetricLearnError names the first bad one.
-
-    Integers (`INTEGER_OPTIONS`, Python or NumPy integers, not bools) at least their smallest
-    valid value; `tol` and `distinct_tol` finite and positive; `progress` a bool; `threads`
-    None or a positive integer. `method` is checked against the methods (`choose_method`).
-
-    >>> check_options({"keep": 5}, {"keep": 3, "tol": 1e-11})
-    {'keep': 5, 'tol': 1e-11}
-    >>> check_options({"keep": 0}, {"keep": 3})
-    Traceback (most recent call last):
-    ...
-    metriclearn.errors.MetricLearnError: project(): keep = 0; expected an integer >= 1
-    """
-    unknown = sorted(set(options) - set(defaults))
-    if unknown:
-        raise MetricLearnError(f"unknown project() options {unknown}; expected some of {sorted(defaults)}")
-    checked = {**defaults, **options}
-    for name, lowest in INTEGER_OPTIONS.items():
-        if name in checked:
-            highest = MAX_SEED if name == "seed" else None
-            checked[name] = _integer(name, checked[name], lowest, highest)
-    for name in POSITIVE_OPTIONS:
-        if name in checked:
-            value = checked[name]
-            if not _real(value) or not math.isfinite(value) or value <= 0:
-                raise MetricLearnError(f"project(): {name} = {value!r}; expected a finite number > 0")
-            checked[name] = float(value)
-    for name in ("progress", "collision_free", "keep_branch"):
-        if name in checked and not isinstance(checked[name], bool):
-            raise MetricLearnError(f"project(): {name} = {checked[name]!r}; expected True or False")
-    if "obstacles" in checked and not isinstance(checked["obstacles"], (list, tuple)):
-        raise MetricLearnError(
-            f"project(): obstacles = {checked['obstacles']!r}; expected a list of metriclearn.geometry.scene.Sphere / Box"
-        )
-    if checked.get("threads") is not None:
-        checked["threads"] = _integer("threads", checked["threads"], 1, None, "None (leave torch's setting) or ")
-    return checked
-
-
-def _integer(name: str, value, lowest: int, highest: int | None, alternative: str = "") -> int:
-    within = (
-        isinstance(value, numbers.Integral)
-        and not isinstance(value, bool)
-        and value >= lowest
-        and (highest is None or value <= highest)
-    )
-    if not within:
-        expected = f"an integer >= {lowest}" if highest is None else f"an integer in [{lowest}, {highest}]"
-        raise MetricLearnError(f"project(): {name} = {value!r}; expected {alternative}{expected}")
-    return int(value)
-
-
-def _real(value) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
 def batch_shape(metric: torch.Tensor, q_start: torch.Tensor, constraint: Constraint) -> torch.Size:

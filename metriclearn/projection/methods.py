@@ -19,6 +19,7 @@ import torch
 from metriclearn.errors import MetricLearnError
 from metriclearn.projection import planar_curve
 from metriclearn.projection.contacts import refine_clear
+from metriclearn.projection.options import ProjectOptions
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.restoration import closest, restore
 from metriclearn.projection.result import FEASIBILITY_TOL
@@ -62,11 +63,11 @@ CLOSEST_STARTS = 4
 CLOSEST_RESTORE_ITER = 30
 CLOSEST_ITER = 20
 
-Method = Callable[[Problem, dict, torch.Generator], tuple[Refinement, torch.Tensor]]
+Method = Callable[[Problem, ProjectOptions, torch.Generator], tuple[Refinement, torch.Tensor]]
 
 
 def refine_starts(
-    problem: Problem, starts: torch.Tensor, present: torch.Tensor, options: dict, merge: bool = False
+    problem: Problem, starts: torch.Tensor, present: torch.Tensor, options: ProjectOptions, merge: bool = False
 ) -> Refinement:
     """Refine starts (N, K, d) where present (N, K); absent ones come back infeasible at +inf.
 
@@ -81,8 +82,8 @@ def refine_starts(
     found = refine(
         problem.take(owners),
         starts.reshape(n * k, d)[rows],
-        max_iter=options["max_iter"],
-        tol=options["tol"],
+        max_iter=options.max_iter,
+        tol=options.tol,
         group=group,
         weighted=not merge,
     )
@@ -109,7 +110,7 @@ def beyond_reach(problem: Problem) -> torch.Tensor:
     return target.norm(dim=-1) > problem.robot.reach_bound
 
 
-def curve(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
+def curve(problem: Problem, options: ProjectOptions, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
     """The lowest sampled local minima on the solution curve, refined along it (Brent).
 
     A target beyond the arm's reach gets the arm stretched toward it (`PlanarArm.stretched`),
@@ -123,7 +124,7 @@ def curve(problem: Problem, options: dict, generator: torch.Generator) -> tuple[
             f"{problem.constraint.name} (use method='multistart' or 'auto')"
         )
     arcs = planar_curve.Curve.of(problem)
-    candidates = planar_curve.curve_candidates(arcs, options["samples"], options["keep"])
+    candidates = planar_curve.curve_candidates(arcs, options.samples, options.keep)
     minima = planar_curve.refine_on_curve(arcs, candidates)
     n, k = candidates.present.shape
     present = candidates.present & torch.isfinite(
@@ -173,16 +174,18 @@ def closest_starts(problem: Problem, count: int, generator: torch.Generator) -> 
     return found, torch.ones(n, count, dtype=torch.bool, device=z.device)
 
 
-def multistart(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
+def multistart(
+    problem: Problem, options: ProjectOptions, generator: torch.Generator
+) -> tuple[Refinement, torch.Tensor]:
     """`search` for the problems within reach, `closest_starts` for those beyond it (`beyond_reach`)."""
     beyond = beyond_reach(problem)
     if not beyond.any():
         return search(problem, options, generator)
-    parts = [(beyond.nonzero().squeeze(-1), min(options["n_starts"], CLOSEST_STARTS), closest_starts)]
+    parts = [(beyond.nonzero().squeeze(-1), min(options.n_starts, CLOSEST_STARTS), closest_starts)]
     within = (~beyond).nonzero().squeeze(-1)
     if len(within):
-        parts.append((within, options["n_starts"], lambda sub, _, g: search(sub, options, g)))
-    n, d, k = len(problem), problem.robot.dof, options["n_starts"]
+        parts.append((within, options.n_starts, lambda sub, _, g: search(sub, options, g)))
+    n, d, k = len(problem), problem.robot.dof, options.n_starts
     q, cost = problem.q_start.new_zeros(n, k, d), problem.q_start.new_full((n, k), torch.inf)
     feasible, converged, present = (torch.zeros(n, k, dtype=torch.bool, device=beyond.device) for _ in range(3))
     for rows, width, method in parts:
@@ -195,7 +198,7 @@ def multistart(problem: Problem, options: dict, generator: torch.Generator) -> t
     return Refinement(q.flatten(0, 1), cost.flatten(), feasible.flatten(), converged.flatten()), present
 
 
-def search(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
+def search(problem: Problem, options: ProjectOptions, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
     """q_start's local minimum, then n_starts - 1 more.
 
     q_start is refined alone for FIRST_ITER iterations (its cost so far bounds the ellipsoid
@@ -205,7 +208,7 @@ def search(problem: Problem, options: dict, generator: torch.Generator) -> tuple
     did (a target at the edge of the workspace) is searched again (`retry_nearly_reached`).
     """
     n, d = problem.q_start.shape
-    more = options["n_starts"] - 1
+    more = options.n_starts - 1
     present = torch.ones(n, 1, dtype=torch.bool, device=problem.q_start.device)
     if more == 0:
         return refine_starts(problem, problem.q_start.unsqueeze(1), present, options), present
@@ -213,13 +216,13 @@ def search(problem: Problem, options: dict, generator: torch.Generator) -> tuple
         problem,
         problem.q_start.unsqueeze(1),
         present,
-        {**options, "max_iter": min(FIRST_ITER, int(options["max_iter"]))},
+        options.replace(max_iter=min(FIRST_ITER, options.max_iter)),
     )
     # Where q_start reached no feasible point, the ellipsoid of the cheapest radius seen elsewhere stands in.
     radius2 = torch.where(first.feasible, first.cost, torch.nan)
     fallback = radius2.nanmedian() if torch.isfinite(radius2).any() else torch.tensor(1.0, dtype=radius2.dtype)
     radius2 = torch.where(first.feasible, first.cost, fallback)
-    n_table = min(int(options["table_starts"]), more) if has_table_seeds(problem) else 0
+    n_table = min(options.table_starts, more) if has_table_seeds(problem) else 0
     n_uniform = (more - n_table) // 4
     # q_start's iterate goes first: it keeps its place if it is already converged, and the
     # M-weighted restoration it needed has been done (the others are restored Euclidean).
@@ -237,7 +240,9 @@ def search(problem: Problem, options: dict, generator: torch.Generator) -> tuple
     return retry_nearly_reached(problem, found, options, generator), every
 
 
-def retry_nearly_reached(problem: Problem, found: Refinement, options: dict, generator: torch.Generator) -> Refinement:
+def retry_nearly_reached(
+    problem: Problem, found: Refinement, options: ProjectOptions, generator: torch.Generator
+) -> Refinement:
     """`found` (N * K refinements) with the problems none of whose starts reached the constraint,
     but one came within RETRY_RESIDUAL of it, searched again from RETRY_STARTS uniform starts.
 
@@ -277,7 +282,9 @@ def retry_nearly_reached(problem: Problem, found: Refinement, options: dict, gen
     )
 
 
-def collision_free(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
+def collision_free(
+    problem: Problem, options: ProjectOptions, generator: torch.Generator
+) -> tuple[Refinement, torch.Tensor]:
     """`multistart`, then the collision-free refinement (`contacts.refine_clear`) of q_start, of
     every minimum that collides and of the CLEAR_RESTARTS cheapest starts that stopped short of
     a minimum (merged into another), in place of the start's refinement.
@@ -321,8 +328,8 @@ def collision_free(problem: Problem, options: dict, generator: torch.Generator) 
     again = refine_clear(
         problem.take(rows_of),
         torch.cat([found.q[again_rows], problem.q_start[problems]]),
-        max_iter=options["max_iter"],
-        tol=options["tol"],
+        max_iter=options.max_iter,
+        tol=options.tol,
         owners=rows_of,
     )
     fields = {}
@@ -347,7 +354,7 @@ def collision_free(problem: Problem, options: dict, generator: torch.Generator) 
 
 
 def _search_touched(
-    problem: Problem, found: Refinement, present: torch.Tensor, options: dict, generator: torch.Generator
+    problem: Problem, found: Refinement, present: torch.Tensor, options: ProjectOptions, generator: torch.Generator
 ) -> tuple[Refinement, torch.Tensor]:
     """`found` (N * K refinements) with the problems whose cheapest minimum collides searched
     from E = min(TOUCHED_STARTS, n_starts - 1) more starts (3/4 in the metric ellipsoid of
@@ -365,7 +372,7 @@ def _search_touched(
         found.q.view(n, k, -1)[torch.arange(n), cheapest]
     )
     rows = touched.nonzero().squeeze(-1)
-    count = min(TOUCHED_STARTS, int(options["n_starts"]) - 1)
+    count = min(TOUCHED_STARTS, options.n_starts - 1)
     if len(rows) == 0 or count <= 0:
         return found, present
     sub = problem.take(rows)
@@ -397,7 +404,7 @@ def _widened(
 
 
 def _retry_without_goal(
-    problem: Problem, found: Refinement, present: torch.Tensor, options: dict, generator: torch.Generator
+    problem: Problem, found: Refinement, present: torch.Tensor, options: ProjectOptions, generator: torch.Generator
 ) -> tuple[Refinement, torch.Tensor]:
     """Problems on whose constraint no collision-free KKT point was found (every point found
     collides, or only a clear point a refinement stopped at), searched once more from
@@ -411,9 +418,9 @@ def _retry_without_goal(
         .any(-1)
     )
     rows = (none & reached).nonzero().squeeze(-1)
-    if len(rows) == 0 or options["n_starts"] >= RETRY_CLEAR_STARTS:
+    if len(rows) == 0 or options.n_starts >= RETRY_CLEAR_STARTS:
         return found, present
-    again, again_present = collision_free(problem.take(rows), {**options, "n_starts": RETRY_CLEAR_STARTS}, generator)
+    again, again_present = collision_free(problem.take(rows), options.replace(n_starts=RETRY_CLEAR_STARTS), generator)
     width = again_present.shape[1]
     cost = torch.where(again.feasible & again_present.flatten(), again.cost, torch.inf).view(len(rows), width)
     order = cost.argsort(-1)[:, :k]

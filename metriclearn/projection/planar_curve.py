@@ -173,7 +173,7 @@ class CurveMinima:
 
 def curve_candidates(curve: Curve, samples: int, keep: int) -> Candidates:
     """The `keep` (>= 1) lowest local minima of the cost sampled at `samples` (>= 3, both checked
-    by `inputs.check_options`) points along each of a problem's four arcs."""
+    by `ProjectOptions`) points along each of a problem's four arcs."""
     problem = curve.problem
     dtype, device = problem.q_start.dtype, problem.q_start.device
     s = torch.linspace(0.0, 1.0, samples, dtype=dtype, device=device)
