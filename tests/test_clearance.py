@@ -13,7 +13,7 @@ import torch
 
 from metriclearn import MetricLearnError
 from metriclearn.constraints.clearance import Clearance
-from metriclearn.geometry.box_pieces import BOX_EDGE, BOX_END
+from metriclearn.geometry.inequality import Inequality
 from metriclearn.geometry.scene import SCENES, Box, Scene, Sphere, boxes_segment_clearance, pack_boxes
 from metriclearn.robots.link_points import link_points
 
@@ -172,7 +172,9 @@ def test_pieces_hold_the_end_or_edge_where_the_capsules_distance_is_met(name, pl
     hm, dhm = rule.selected(q, mapped)
     changed = mapped != rows
     kind = rule._table[:, 0]
-    assert (kind[mapped[changed]] == BOX_END).sum() > 100 and (kind[mapped[changed]] == BOX_EDGE).sum() > 20
+    assert (kind[mapped[changed]] == Inequality.BOX_END).sum() > 100 and (
+        kind[mapped[changed]] == Inequality.BOX_EDGE
+    ).sum() > 20
     assert_close(hm[changed], h[changed], atol=1e-12)
     assert_close(dhm[changed], dh[changed], atol=1e-9)
     boxes = {b.name: b for b in scene.obstacles if isinstance(b, Box)}
@@ -190,7 +192,7 @@ def test_pieces_hold_the_end_or_edge_where_the_capsules_distance_is_met(name, pl
             & (nearest < len(grid) - 21)
             & (along[:, [0, -1]].amin(-1) > along.amin(-1) + 1e-6)
         )
-        assert (kind[mapped[interior, row]] != BOX_END).all()
+        assert (kind[mapped[interior, row]] != Inequality.BOX_END).all()
         inside += int(interior.sum())
     assert inside > 20
 

@@ -43,8 +43,9 @@ from collections.abc import Callable
 
 import torch
 
-from metriclearn.geometry.box_pieces import BOX_EDGE, BOX_END, piece_rows
+from metriclearn.geometry.box_pieces import piece_rows
 from metriclearn.geometry.capsules import segment_closest
+from metriclearn.geometry.inequality import Inequality
 from metriclearn.geometry.scene import (
     Box,
     Scene,
@@ -57,12 +58,10 @@ from metriclearn.geometry.scene import (
 from metriclearn.robots import Robot
 from metriclearn.robots.link_points import LinkPoints, link_points
 
-__all__ = ["Clearance", "NEAR", "SELF", "FLOOR", "SPHERE", "BOX"]
+__all__ = ["Clearance", "NEAR"]
 
 #: Box pairs whose bounding boxes lie farther apart than this (metres) are not measured exactly.
 NEAR = 0.05
-#: The kinds of inequality (and of the contacts' pieces, `box_pieces.BOX_END` and `BOX_EDGE`).
-SELF, FLOOR, SPHERE, BOX = 0, 1, 2, 3
 
 
 class Clearance:
@@ -82,23 +81,23 @@ class Clearance:
         floor = range(1, len(robot.point_frames)) if scene.floor else ()
         spheres = [o for o in scene.obstacles if isinstance(o, Sphere)]
         boxes = [o for o in scene.obstacles if isinstance(o, Box)]
-        # Each inequality: (kind, first, second): capsule pair, (point, -), (sphere or box, capsule).
+        # Each inequality: (`Inequality`, first, second): capsule pair, (point, 0), (sphere or box, capsule).
         table, names = [], []
         for i, j in pairs:
-            table.append((SELF, i, j))
+            table.append((Inequality.SELF, i, j))
             names.append(f"self: capsules {i}-{j}")
         for p in floor:
-            table.append((FLOOR, p, 0))
+            table.append((Inequality.FLOOR, p, 0))
             names.append(f"floor: point {p}")
-        count = {SPHERE: 0, BOX: 0}
+        count = {Inequality.SPHERE: 0, Inequality.BOX: 0}
         for o in scene.obstacles:
-            kind = SPHERE if isinstance(o, Sphere) else BOX
+            kind = Inequality.SPHERE if isinstance(o, Sphere) else Inequality.BOX
             number, count[kind] = count[kind], count[kind] + 1
             for c in range(len(caps)):
                 table.append((kind, number, c))
                 names.append(f"{o.name}: capsule {c}")
         self.names = tuple(names)
-        self._pieces = piece_rows(table, names, caps, boxes, robot.workspace_dim, BOX)
+        self._pieces = piece_rows(table, names, caps, boxes, robot.workspace_dim)
         #: Every inequality a contact can hold: `names`, then the end and edge rows (`box_pieces`).
         self.contact_names = self.names + tuple(self._pieces.names)
         table = table + self._pieces.rows
@@ -151,7 +150,7 @@ class Clearance:
         q (N, d): an end's or an edge's row, with the same value and gradient there
         (`box_pieces.PieceRows.pieces`); other rows kept."""
         kind, box, capsule = self._table.to(q.device)[index.clamp_min(0)].unbind(-1)
-        r, slot = ((kind == BOX) & (index >= 0)).nonzero().unbind(-1)
+        r, slot = ((kind == Inequality.BOX) & (index >= 0)).nonzero().unbind(-1)
         if len(r) == 0:
             return index
         points = link_points(self.robot, q, jacobian=False).points
@@ -185,9 +184,11 @@ class Clearance:
         capsules at their shared end gives two equal clearances with equal gradients; holding both
         would make the contacts' Jacobian singular."""
         kind, first, _ = self._table.to(h.device).unbind(-1)
-        box = (kind == BOX) | (kind == BOX_END) | (kind == BOX_EDGE)
+        box = (kind == Inequality.BOX) | (kind == Inequality.BOX_END) | (kind == Inequality.BOX_EDGE)
         obstacle = torch.where(
-            box, BOX * len(self._table) + first, torch.where(kind == SPHERE, SPHERE * len(self._table) + first, -1)
+            box,
+            Inequality.BOX * len(self._table) + first,
+            torch.where(kind == Inequality.SPHERE, Inequality.SPHERE * len(self._table) + first, -1),
         )
         index = held.clamp_min(0)
         k = h.shape[-1]
@@ -284,7 +285,7 @@ class Clearance:
             eye = torch.eye(normal.shape[-1], dtype=normal.dtype, device=normal.device)
             return (eye - normal.unsqueeze(-1) * normal.unsqueeze(-2)) / distance.clamp_min(1e-9)[:, None, None]
 
-        m = kind == SELF
+        m = kind == Inequality.SELF
         if m.any():
             r, a, b = row[m], first[m], second[m]
             (pa0, pa1), (pb0, pb1) = segment(r, a), segment(r, b)
@@ -306,7 +307,7 @@ class Clearance:
                 ],
                 lambda: (relative(), between_points(normal, distance)),
             )
-        m = kind == FLOOR
+        m = kind == Inequality.FLOOR
         if m.any():
             up = self.robot.workspace_dim - 1
             r, p = row[m], first[m]
@@ -314,7 +315,7 @@ class Clearance:
             axis = torch.zeros_like(points[r, p])
             axis[:, up] = 1.0
             bend(m, [(torch.ones_like(axis[:, 0]), p, axis)])
-        m = kind == SPHERE
+        m = kind == Inequality.SPHERE
         if m.any():
             r, o, c = row[m], first[m], second[m]
             centers, sphere_radii = (x.to(q.device) for x in self._spheres)
@@ -327,10 +328,10 @@ class Clearance:
                 lambda: (along(r, c, s), between_points(normal, surface + sphere_radii[o])),
                 (c, s, normal),
             )
-        m = kind == BOX
+        m = kind == Inequality.BOX
         if m.any():
             self._boxes_into(m, row, first, second, segment, along, by_ends, put, bend, near, q)
-        m = kind == BOX_END
+        m = kind == Inequality.BOX_END
         if m.any():
             r, o, c = row[m], first[m], second[m] // 2
             p = ends[c, second[m] % 2]
@@ -338,7 +339,7 @@ class Clearance:
             distance, normal, turning = boxes_point_clearance(points[r, p], o, centers, half, rotation)
             put(m, distance - radii[c], lambda: (normal.unsqueeze(-1) * point_jac[r, p]).sum(-2))
             bend(m, [(torch.ones_like(distance), p, normal)], lambda: (point_jac[r, p], turning))
-        m = kind == BOX_EDGE
+        m = kind == Inequality.BOX_EDGE
         if m.any():
             per = self._pieces.edges.shape[1]
             r, o, c, f = row[m], first[m], second[m] // per, second[m] % per

@@ -3,7 +3,8 @@
 `Scene` (a base plane, spheres and boxes) with its named builders in `SCENES` and the robots'
 defaults (`ROBOT_SCENES`, `robot_scene`, `dataset_scene`), the segment and capsule distances
 (`metriclearn.geometry.capsules`), the pieces of a box a segment meets
-(`metriclearn.geometry.box_pieces`) and `broadcast_shapes`. Nothing here knows a robot:
+(`metriclearn.geometry.box_pieces`), the kinds of collision inequality
+(`metriclearn.geometry.inequality.Inequality`) and `broadcast_shapes`. Nothing here knows a robot:
 `metriclearn.robots` builds on it, and the robot-in-scene rule is
 `metriclearn.constraints.clearance.Clearance`.
 

@@ -27,24 +27,23 @@ from dataclasses import dataclass
 
 import torch
 
+from metriclearn.geometry.inequality import Inequality
 from metriclearn.geometry.scene import GRAZING, boxes_point_clearance, boxes_segment_clearance
 
-__all__ = ["PieceRows", "piece_rows", "box_edges", "edge_index", "END_TIE", "BOX_END", "BOX_EDGE"]
+__all__ = ["PieceRows", "piece_rows", "box_edges", "edge_index", "END_TIE"]
 
 #: Where a segment meets a box, an end this close (metres) to its depth is where it is met.
 END_TIE = 1e-12
-#: The kinds of the piece rows (after `clearance.BOX`, 3).
-BOX_END, BOX_EDGE = 4, 5
 
 
 @dataclass(frozen=True)
 class PieceRows:
-    """The piece rows of a table of K inequalities: rows (kind, box, code) to append (BOX_END:
-    2 * capsule + end; BOX_EDGE: capsule * F + edge), their names, and for every row of the
+    """The piece rows of a table of K inequalities: rows (kind, box, code) to append (`Inequality.BOX_END`:
+    2 * capsule + end; `Inequality.BOX_EDGE`: capsule * F + edge), their names, and for every row of the
     extended table its two end rows (R, 2) and its first edge row (R,) (-1: none); the boxes'
     edges (B, F, 2, k)."""
 
-    rows: list[tuple[int, int, int]]
+    rows: list[tuple[Inequality, int, int]]
     names: list[str]
     ends: torch.Tensor
     edge_base: torch.Tensor
@@ -70,11 +69,9 @@ class PieceRows:
         return torch.where(on_edge, self.edge_base.to(index.device)[index] + edge_index(local, clamped), out)
 
 
-def piece_rows(
-    table: list[tuple[int, int, int]], names: list[str], capsules, boxes, dim: int, box_kind: int
-) -> PieceRows:
-    """The piece rows of the capsule-box rows (kind `box_kind`) of `table`, named after `names`."""
-    box_rows = [row for row, (kind, _, _) in enumerate(table) if kind == box_kind]
+def piece_rows(table: list[tuple[Inequality, int, int]], names: list[str], capsules, boxes, dim: int) -> PieceRows:
+    """The piece rows of the capsule-box rows (`Inequality.BOX`) of `table`, named after `names`."""
+    box_rows = [row for row, (kind, _, _) in enumerate(table) if kind == Inequality.BOX]
     edges = box_edges(boxes, dim)
     per_box = edges.shape[1]
     total = len(table) + (2 + per_box) * len(box_rows)
@@ -85,12 +82,12 @@ def piece_rows(
         for e in (0, 1):
             # Two capsules of one radius sharing an end measure it with one row (the first).
             end_of[row, e] = first.setdefault((box, capsules[c][e], capsules[c][2]), len(table) + len(rows))
-            rows.append((BOX_END, box, 2 * c + e))
+            rows.append((Inequality.BOX_END, box, 2 * c + e))
             row_names.append(f"{names[row]} end {e}")
     for row in box_rows:
         _, box, c = table[row]
         edge_base[row] = len(table) + len(rows)
-        rows += [(BOX_EDGE, box, c * per_box + f) for f in range(per_box)]
+        rows += [(Inequality.BOX_EDGE, box, c * per_box + f) for f in range(per_box)]
         row_names += [f"{names[row]} edge {f}" for f in range(per_box)]
     return PieceRows(rows, row_names, end_of, edge_base, edges)
 
