@@ -139,10 +139,4 @@ def goal_set(
     answers = [a.expand(shape) for a in answers]
     score = torch.stack([torch.where(a.feasible, a.cost, torch.inf) for a in answers])
     chosen = torch.where(torch.isfinite(score).any(0), score.argmin(0), 0)
-    fields = {}
-    for name in answers[0].__dict__:
-        stacked = torch.stack([getattr(a, name) for a in answers])
-        index = chosen.reshape(1, *shape, *([1] * (stacked.ndim - 1 - len(shape)))).expand(1, *stacked.shape[1:])
-        fields[name] = stacked.gather(0, index).squeeze(0)
-    fields["goal"] = chosen
-    return Projection(**fields)
+    return Projection.choose(answers, chosen)

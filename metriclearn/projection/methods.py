@@ -87,18 +87,7 @@ def refine_starts(
         group=group,
         weighted=not merge,
     )
-
-    def spread(x: torch.Tensor, fill) -> torch.Tensor:
-        out = torch.full((n * k, *x.shape[1:]), fill, dtype=x.dtype, device=x.device)
-        out[rows] = x
-        return out
-
-    return Refinement(
-        spread(found.q, 0.0),
-        spread(found.cost, torch.inf),
-        spread(found.feasible, False),
-        spread(found.converged, False),
-    )
+    return found.spread(rows, n * k)
 
 
 def beyond_reach(problem: Problem) -> torch.Tensor:
@@ -136,18 +125,9 @@ def curve(problem: Problem, options: ProjectOptions, generator: torch.Generator)
     stretched = problem.robot.stretched(problem.constraint.position_target())
     stretched_cost = problem.cost(problem.lift(stretched))
     reached = problem.constraint.linearize(problem.robot, stretched).residual.abs().amax(-1) <= FEASIBILITY_TOL
-    last = Refinement(
-        torch.where(beyond.unsqueeze(-1), stretched, fallback.q),
-        torch.where(beyond, stretched_cost, fallback.cost),
-        torch.where(beyond, reached, fallback.feasible),
-        beyond | fallback.converged,
-    )
-    found = Refinement(
-        torch.cat([minima.q, last.q.view(n, 1, -1)], 1).flatten(0, 1),
-        torch.cat([torch.where(present, minima.cost, torch.inf), last.cost.view(n, 1)], 1).flatten(),
-        torch.cat([present, last.feasible.view(n, 1)], 1).flatten(),
-        torch.cat([minima.converged & present, last.converged.view(n, 1)], 1).flatten(),
-    )
+    last = fallback.where(beyond, Refinement(stretched, stretched_cost, reached, torch.ones_like(beyond)))
+    sampled = Refinement(minima.q, torch.where(present, minima.cost, torch.inf), present, minima.converged & present)
+    found = Refinement.cat([sampled, last.view(n, 1)], 1).flatten()
     return found, torch.cat([present, (empty | beyond).unsqueeze(-1)], 1)
 
 
@@ -186,16 +166,13 @@ def multistart(
     if len(within):
         parts.append((within, options.n_starts, lambda sub, _, g: search(sub, options, g)))
     n, d, k = len(problem), problem.robot.dof, options.n_starts
-    q, cost = problem.q_start.new_zeros(n, k, d), problem.q_start.new_full((n, k), torch.inf)
-    feasible, converged, present = (torch.zeros(n, k, dtype=torch.bool, device=beyond.device) for _ in range(3))
+    found = Refinement.absent((n, k), d, problem.q_start)
+    present = torch.zeros(n, k, dtype=torch.bool, device=beyond.device)
     for rows, width, method in parts:
         part, part_present = method(problem.take(rows), width, generator)
-        q[rows, :width] = part.q.view(len(rows), width, d)
-        cost[rows, :width] = part.cost.view(len(rows), width)
-        feasible[rows, :width] = part.feasible.view(len(rows), width)
-        converged[rows, :width] = part.converged.view(len(rows), width)
+        found = found.put((rows, slice(None, width)), part.view(len(rows), width))
         present[rows, :width] = part_present
-    return Refinement(q.flatten(0, 1), cost.flatten(), feasible.flatten(), converged.flatten()), present
+    return found.flatten(), present
 
 
 def search(problem: Problem, options: ProjectOptions, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
@@ -271,15 +248,8 @@ def retry_nearly_reached(
     solved = torch.isfinite(cost).any(-1)
     cheapest = cost.argsort(-1)[solved, : min(k, RETRY_STARTS)]
     rows, picked = rows[solved], torch.arange(len(cheapest), device=rows.device).unsqueeze(-1)
-
-    def substitute(mine: torch.Tensor, theirs: torch.Tensor) -> torch.Tensor:
-        out = mine.clone().view(n, k, *mine.shape[1:])
-        out[rows, : cheapest.shape[1]] = theirs.view(-1, RETRY_STARTS, *theirs.shape[1:])[solved][picked, cheapest]
-        return out.flatten(0, 1)
-
-    return Refinement(
-        *(substitute(getattr(found, f.name), getattr(again, f.name)) for f in dataclasses.fields(Refinement))
-    )
+    best = again.view(-1, RETRY_STARTS).take(solved).take((picked, cheapest))
+    return found.view(n, k).put((rows, slice(None, cheapest.shape[1])), best).flatten()
 
 
 def collision_free(
@@ -332,24 +302,14 @@ def collision_free(
         tol=options.tol,
         owners=rows_of,
     )
-    fields = {}
-    for name in ("q", "cost", "feasible", "converged"):
-        value = getattr(found, name).clone()
-        value[again_rows] = getattr(again, name)[: len(again_rows)]
-        fields[name] = value
+    count = len(again_rows)
+    merged = found.put(again_rows, again.take(slice(None, count)))
     redone = torch.zeros_like(hits)
     redone[again_rows] = True
-    fields["feasible"] = fields["feasible"] & (
-        ~hits | redone
-    )  # a point that collides and was not refined again is no goal
-    tail = Refinement(*(getattr(again, name)[len(again_rows) :] for name in ("q", "cost", "feasible", "converged")))
-    joined, present = _widened(
-        Refinement(**fields),
-        present,
-        problems,
-        tail,
-        torch.ones(len(problems), 1, dtype=torch.bool, device=present.device),
-    )
+    # A point that collides and was not refined again is no goal.
+    merged = dataclasses.replace(merged, feasible=merged.feasible & (~hits | redone))
+    starts = torch.ones(len(problems), 1, dtype=torch.bool, device=present.device)
+    joined, present = _widened(merged, present, problems, again.take(slice(count, None)), starts)
     return _retry_without_goal(problem, joined, present, options, generator)
 
 
@@ -392,15 +352,10 @@ def _widened(
     (R,) as E more places each, absent (+inf, infeasible) in the other problems."""
     n, k = present.shape
     width = extra_present.shape[1]
-    fields = []
-    for name, fill in (("q", 0.0), ("cost", torch.inf), ("feasible", False), ("converged", False)):
-        value, new = getattr(found, name), getattr(extra, name)
-        tail = torch.full((n, width, *new.shape[1:]), fill, dtype=new.dtype, device=new.device)
-        tail[rows] = new.view(len(rows), width, *new.shape[1:])
-        fields.append(torch.cat([value.view(n, k, *value.shape[1:]), tail], 1).flatten(0, 1))
+    tail = Refinement.absent((n, width), extra.q.shape[-1], extra.q).put(rows, extra.view(len(rows), width))
     more = torch.zeros(n, width, dtype=torch.bool, device=present.device)
     more[rows] = extra_present
-    return Refinement(*fields), torch.cat([present, more], 1)
+    return Refinement.cat([found.view(n, k), tail], 1).flatten(), torch.cat([present, more], 1)
 
 
 def _retry_without_goal(
@@ -425,14 +380,10 @@ def _retry_without_goal(
     cost = torch.where(again.feasible & again_present.flatten(), again.cost, torch.inf).view(len(rows), width)
     order = cost.argsort(-1)[:, :k]
     picked = (torch.arange(len(rows), device=rows.device)[:, None] * width + order).flatten()
-    out = []
-    for name in ("q", "cost", "feasible", "converged"):
-        value = getattr(found, name).clone().view(n, k, *getattr(found, name).shape[1:])
-        value[rows] = getattr(again, name)[picked].view(len(rows), k, *value.shape[2:])
-        out.append(value.flatten(0, 1))
+    found = found.view(n, k).put(rows, again.take(picked).view(len(rows), k)).flatten()
     present = present.clone()
     present[rows] = again_present.flatten()[picked].view(len(rows), k)
-    return Refinement(*out), present
+    return found, present
 
 
 METHODS: dict[str, Method] = {"curve": curve, "multistart": multistart}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -102,6 +103,18 @@ class Projection:
             event = value.shape[self.cost.ndim :]
             fields[name] = value.expand(torch.Size(shape) + event)
         return Projection(**fields)
+
+    @staticmethod
+    def choose(answers: list[Projection], chosen: torch.Tensor) -> Projection:
+        """Each problem's answer from answers[chosen] (answers of one batch shape (...), chosen (...)
+        long), with goal = chosen."""
+        shape = chosen.shape
+        fields = {}
+        for name in answers[0].__dict__:
+            stacked = torch.stack([getattr(a, name) for a in answers])
+            index = chosen.reshape(1, *shape, *([1] * (stacked.ndim - 1 - len(shape)))).expand(1, *stacked.shape[1:])
+            fields[name] = stacked.gather(0, index).squeeze(0)
+        return dataclasses.replace(Projection(**fields), goal=chosen)
 
     @staticmethod
     def cat(parts: list[Projection]) -> Projection:

@@ -16,7 +16,7 @@ quadratically: minima to ~1e-11.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import torch
@@ -61,16 +61,77 @@ ARMIJO = 1e-4
 
 @dataclass(frozen=True)
 class Refinement:
-    """Local solutions from N starts.
+    """Local solutions from N starts, or from a grid of starts (N, K) (`view`).
 
-    q (N, d); cost (N,); feasible (N,): the restoration reached the constraint; converged (N,):
-    the last step was shorter than `tol`.
+    q (..., d); cost (...); feasible (...): the restoration reached the constraint; converged
+    (...): the last step was shorter than `tol`. An absent start (`absent`) is q = 0 at +inf,
+    infeasible and unconverged. The methods return new refinements; none writes in place.
+
+    >>> found = Refinement(torch.ones(2, 3), torch.tensor([1.0, 2.0]), torch.ones(2, dtype=torch.bool),
+    ...                    torch.ones(2, dtype=torch.bool))
+    >>> wide = found.spread(torch.tensor([0, 2]), 3)
+    >>> wide.cost, wide.view(3, 1).q.shape
+    (tensor([1., inf, 2.]), torch.Size([3, 1, 3]))
     """
 
     q: torch.Tensor
     cost: torch.Tensor
     feasible: torch.Tensor
     converged: torch.Tensor
+
+    @staticmethod
+    def absent(shape: tuple[int, ...], d: int, like: torch.Tensor) -> Refinement:
+        """Absent starts of batch `shape`, q of `like`'s dtype and device."""
+        flags = torch.zeros(shape, dtype=torch.bool, device=like.device)
+        return Refinement(like.new_zeros(*shape, d), like.new_full(shape, torch.inf), flags, flags.clone())
+
+    @staticmethod
+    def cat(parts: Sequence[Refinement], dim: int = 0) -> Refinement:
+        """Refinements joined along batch dimension `dim`."""
+        return Refinement(*(torch.cat([getattr(p, name) for p in parts], dim) for name in _FIELDS))
+
+    def map(self, fn: Callable[[torch.Tensor], torch.Tensor]) -> Refinement:
+        """fn applied to every field."""
+        return Refinement(*(fn(getattr(self, name)) for name in _FIELDS))
+
+    def take(self, index) -> Refinement:
+        """The starts `index` (any index of the batch dimensions)."""
+        return self.map(lambda x: x[index])
+
+    def put(self, index, part: Refinement) -> Refinement:
+        """A copy with the starts `index` replaced by `part`'s."""
+
+        def written(mine: torch.Tensor, theirs: torch.Tensor) -> torch.Tensor:
+            out = mine.clone()
+            out[index] = theirs
+            return out
+
+        return Refinement(*(written(getattr(self, name), getattr(part, name)) for name in _FIELDS))
+
+    def spread(self, rows: torch.Tensor, n: int) -> Refinement:
+        """These starts as rows `rows` of n, absent in the others."""
+        return Refinement.absent((n,), self.q.shape[-1], self.q).put(rows, self)
+
+    def where(self, mask: torch.Tensor, other: Refinement) -> Refinement:
+        """`other`'s starts where `mask` (the batch shape), these elsewhere."""
+
+        def chosen(mine: torch.Tensor, theirs: torch.Tensor) -> torch.Tensor:
+            return torch.where(mask.view(*mask.shape, *([1] * (mine.ndim - mask.ndim))), theirs, mine)
+
+        return Refinement(*(chosen(getattr(self, name), getattr(other, name)) for name in _FIELDS))
+
+    def view(self, *shape: int) -> Refinement:
+        """The same starts with batch shape `shape` (e.g. N * K -> (N, K))."""
+        batch = self.cost.ndim
+        return self.map(lambda x: x.view(*shape, *x.shape[batch:]))
+
+    def flatten(self) -> Refinement:
+        """The starts of a grid (N, K) as one batch dimension N * K."""
+        batch = self.cost.ndim
+        return self.map(lambda x: x.flatten(0, batch - 1))
+
+
+_FIELDS = ("q", "cost", "feasible", "converged")
 
 
 #: `refine`'s `revise(rows, z, converged, refused) -> (start again, valid)`.
