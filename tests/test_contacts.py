@@ -15,7 +15,7 @@ from metriclearn.geometry.scene import Scene, Sphere
 from metriclearn.projection.contacts import CONTACT_MARGIN, LIFT_OFF, Contacts
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.restoration import restore
-from metriclearn.projection.sqp import RESIDUAL_TOL, refine
+from metriclearn.projection.sqp import RESIDUAL_TOL, Revision, refine
 
 from checks import assert_close, gen
 
@@ -87,7 +87,7 @@ def test_refine_hands_revise_the_trial_point_its_guard_refused(planar3):
 
     def revise(rows, z, converged, refused):
         seen.append((rows.clone(), z.clone(), converged.clone(), refused.clone()))
-        return torch.zeros_like(converged), torch.ones_like(converged)
+        return Revision(torch.zeros_like(converged), torch.ones_like(converged), problem)
 
     refine(problem, starts, max_iter=60, guard=guard, revise=revise)
     rows, z, converged, refused = (torch.cat(x) for x in zip(*seen))

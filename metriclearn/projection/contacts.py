@@ -50,7 +50,7 @@ import torch
 from metriclearn.constraints.clearance import Clearance
 from metriclearn.constraints.constraint import Constraint, Linearization, Placement
 from metriclearn.projection.problem import Problem
-from metriclearn.projection.sqp import Refinement, refine
+from metriclearn.projection.sqp import Refinement, Revision, refine
 from metriclearn.robots import Robot
 from metriclearn.robots.kinematics import EndEffectorState
 from metriclearn.robots.link_points import link_points
@@ -218,102 +218,184 @@ def refine_clear(
     (its `guard`): where the path meets an obstacle the start stops short of it and goes on
     holding that contact (the clearance its refused step violated most). A colliding q0 is
     first pushed out to contact with its deepest collision. The changes of the active set are
-    made as rows finish, inside one SQP loop (`refine`'s `revise`), up to ROUNDS runs per row
-    of up to `max_iter` iterations each. Returns a Refinement whose `feasible` means on the
-    constraint and collision-free (every h_k >= 0), `converged` a KKT point. A row whose last
-    run fails (its push finds no contact) keeps the cheapest clear point it stopped at,
-    unconverged. With `owners` (N,) long, the rows of one problem that head for the same point
-    are merged (`refine`'s `group`): several starts often end on one contact.
+    made as rows finish, inside one SQP loop (`refine`'s `revise`: `_ContactSearch.revise`), up
+    to ROUNDS runs per row of up to `max_iter` iterations each. Returns a Refinement whose
+    `feasible` means on the constraint and collision-free (every h_k >= 0), `converged` a KKT
+    point. A row whose last run fails (its push finds no contact) keeps the cheapest clear
+    point it stopped at, unconverged. With `owners` (N,) long, the rows of one problem that
+    head for the same point are merged (`refine`'s `group`): several starts often end on one
+    contact.
     """
-    clearance = problem.clearance
-    n, d = q0.shape
-    r = problem.constraint.size(problem.robot)
-    held = clearance.pieces(
-        q0,
-        _hold_worst(
-            torch.full((n, slots(problem.robot, problem.constraint)), -1, dtype=torch.long, device=q0.device),
-            clearance.values(q0),
-        ),
-    )
-    sub = _with_contacts(problem, held)
-    held, fresh = sub.constraint.slots, sub.constraint.fresh  # revised in place as rows finish
-    runs = torch.ones(n, dtype=torch.long, device=q0.device)
-    fallback = torch.full((n,), torch.inf, dtype=q0.dtype, device=q0.device)
-    fallback_z = q0.new_zeros(n, d)
-
-    def clear(part: Problem, z: torch.Tensor) -> torch.Tensor:
-        return (clearance.values(part.q_start + z) >= 0).all(-1)
-
-    def revise(
-        rows: torch.Tensor, z: torch.Tensor, converged: torch.Tensor, refused: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        part = sub.take(rows)
-        q = part.q_start + z
-        h = clearance.values(q)
-        held_h = clearance.values_of(q, held[rows])
-        in_slot = (torch.arange(h.shape[-1], device=h.device)[None, :, None] == held[rows][:, None, :]).any(-1)
-        violated = (h < 0) & ~in_slot
-        collides = violated.any(-1)
-        lam = _multipliers(part, z, part.constraint.linearize(part.robot, q), ~part.box.at_bound(z))[:, r:]
-        scale = 2 * (part.metric @ z.unsqueeze(-1)).squeeze(-1).abs().amax(-1, keepdim=True).clamp_min(1e-300)
-        wrong = (held[rows] >= 0) & (lam > RELEASE_TOL * scale)
-        release = ~collides & converged & wrong.any(-1)
-        stuck = ~collides & ~converged
-        # Where the guard refused a step: hold the clearance it would have violated most, not
-        # one held already (nor a twin of a held one, the same contact measured twice).
-        beyond = torch.full_like(h, torch.inf)
-        hit = (stuck & torch.isfinite(refused).all(-1)).nonzero().squeeze(-1)
-        beyond[hit] = clearance.values(part.q_start[hit] + refused[hit])
-        # Twins where the step ran into them: there a held end's distance equals its capsule's.
-        twin = torch.zeros_like(in_slot)
-        twin[hit] = clearance.twins(
-            beyond[hit], held[rows][hit], clearance.values_of(part.q_start[hit] + refused[hit], held[rows][hit])
-        )
-        beyond = torch.where((beyond < 0) & ~in_slot & ~twin, beyond, torch.inf)
-        stopped = (beyond <= beyond.amin(-1, keepdim=True)) & torch.isfinite(beyond)
-        again = (collides | release | stuck) & (runs[rows] < ROUNDS)
-        cost = part.cost(z)
-        keep = ~collides & (cost < fallback[rows])
-        fallback[rows[keep]], fallback_z[rows[keep]] = cost[keep], z[keep]
-        slots_now = held[rows]
-        lifted = (slots_now >= 0) & (held_h - CONTACT_MARGIN > LIFT_OFF)
-        slots_now[lifted] = -1
-        mine = release.nonzero().squeeze(-1)
-        if len(mine):  # release the most wrongly signed contact
-            worst = torch.where(wrong[mine], lam[mine], -torch.inf).argmax(-1)
-            slots_now[mine, worst] = -1
-        # Hold the deepest new collision, or the clearance the refused step ran into.
-        kept = slots_now.clone()
-        slots_now = _hold_worst(slots_now, torch.where(violated, h, torch.where(stopped, -1.0, torch.inf)))
-        added = slots_now != kept
-        new = added.any(-1).nonzero().squeeze(-1)
-        if len(new):  # held as the smooth piece met where it was measured (`Clearance.pieces`)
-            at = torch.where(collides[new, None], q[new], part.q_start[new] + refused[new])
-            slots_now[new] = _distinct(
-                torch.where(
-                    added[new], clearance.pieces(at, torch.where(added[new], slots_now[new], -1)), slots_now[new]
-                )
-            )
-        held[rows[again]], fresh[rows[again]] = slots_now[again], (slots_now != kept)[again]
-        runs[rows[again]] += 1
-        return again, ~collides
-
+    search = _ContactSearch.start(problem, q0)
     found = refine(
-        sub,
+        search.problem,
         q0,
         max_iter=max_iter,
         tol=tol,
         group=owners,
         weighted=True,
-        guard=clear,
+        guard=search.clear,
         restore_iter=PUSH_ITER,
-        revise=revise,
+        revise=search.revise,
     )
-    lost = torch.isfinite(fallback) & (~found.feasible | (fallback < found.cost))
-    q = torch.where(lost[:, None], sub.configuration(fallback_z), found.q)
-    return Refinement(
-        q, torch.where(lost, fallback, found.cost), found.feasible | lost, found.converged & found.feasible & ~lost
-    )
+    return search.answer(found)
+
+
+@dataclass(frozen=True)
+class _Finished:
+    """R rows that have just stopped, as the contact search sees them: rows (R,) of the problem,
+    part (their problems, with the contacts they ran on), z and q (R, d), the contacts held
+    (R, S), every clearance h (R, K) and which of them are held (in_slot, (R, K)), whether the
+    run converged (R,) and the trial point the guard refused (R, d), NaN where none."""
+
+    rows: torch.Tensor
+    part: Problem
+    z: torch.Tensor
+    q: torch.Tensor
+    held: torch.Tensor
+    h: torch.Tensor
+    in_slot: torch.Tensor
+    converged: torch.Tensor
+    refused: torch.Tensor
+
+    @property
+    def violated(self) -> torch.Tensor:
+        """(R, K): the clearances below zero that no contact holds."""
+        return (self.h < 0) & ~self.in_slot
+
+    @property
+    def collides(self) -> torch.Tensor:
+        """(R,): the rows that stopped in collision."""
+        return self.violated.any(-1)
+
+
+class _ContactSearch:
+    """The collision-free refinement's state across its runs, row by row: the contacts held
+    (held (N, S), fresh (N, S): those just added), the runs so far, and the cheapest clear point
+    each stopped at (fallback, its cost (N,); fallback_z (N, d)). `problem` is the rows' problem
+    with their current contacts (`Contacts`); each `revise` makes a new one."""
+
+    def __init__(self, problem: Problem, held: torch.Tensor, fresh: torch.Tensor, runs, fallback, fallback_z):
+        self.problem, self.held, self.fresh = problem, held, fresh
+        self.runs, self.fallback, self.fallback_z = runs, fallback, fallback_z
+        self.clearance = problem.clearance
+        self.r = problem.constraint.task.size(problem.robot)
+
+    @staticmethod
+    def start(problem: Problem, q0: torch.Tensor) -> _ContactSearch:
+        """The first run's state: each row holding its deepest collision at q0 (none where clear)."""
+        clearance = problem.clearance
+        n, d = q0.shape
+        empty = torch.full((n, slots(problem.robot, problem.constraint)), -1, dtype=torch.long, device=q0.device)
+        held = clearance.pieces(q0, _hold_worst(empty, clearance.values(q0)))
+        sub = _with_contacts(problem, held)
+        return _ContactSearch(
+            sub,
+            sub.constraint.slots,
+            sub.constraint.fresh,
+            torch.ones(n, dtype=torch.long, device=q0.device),
+            torch.full((n,), torch.inf, dtype=q0.dtype, device=q0.device),
+            q0.new_zeros(n, d),
+        )
+
+    def clear(self, part: Problem, z: torch.Tensor) -> torch.Tensor:
+        """The SQP's guard: whether q_start + z (len(part), d) is collision-free, bool (len(part),)."""
+        return (self.clearance.values(part.q_start + z) >= 0).all(-1)
+
+    def revise(self, rows: torch.Tensor, z: torch.Tensor, converged: torch.Tensor, refused: torch.Tensor) -> Revision:
+        """`refine`'s revision of the rows that have just stopped: which run again (a collision, a
+        contact to release, a run stopped short, while runs are left) on which contacts, and
+        which are answers (the clear ones)."""
+        part = self.problem.take(rows)
+        held = self.held[rows]
+        q = part.q_start + z
+        h = self.clearance.values(q)
+        in_slot = (torch.arange(h.shape[-1], device=h.device)[None, :, None] == held[:, None, :]).any(-1)
+        done = _Finished(rows, part, z, q, held, h, in_slot, converged, refused)
+        wrong, lam = self._wrongly_signed(done)
+        collides = done.collides
+        release = ~collides & converged & wrong.any(-1)
+        stuck = ~collides & ~converged
+        again = (collides | release | stuck) & (self.runs[rows] < ROUNDS)
+        self._keep_cheapest_clear(done)
+        contacts, fresh = self._next_contacts(done, release, wrong, lam, self._ran_into(done, stuck))
+        self._restart(rows[again], contacts[again], fresh[again])
+        return Revision(again, ~collides, self.problem)
+
+    def answer(self, found: Refinement) -> Refinement:
+        """`refine`'s answers, with the cheapest clear point a row stopped at where its answer is
+        infeasible or costlier (unconverged)."""
+        lost = torch.isfinite(self.fallback) & (~found.feasible | (self.fallback < found.cost))
+        kept = Refinement(found.q, found.cost, found.feasible, found.converged & found.feasible)
+        fallback = Refinement(
+            self.problem.configuration(self.fallback_z), self.fallback, torch.ones_like(lost), torch.zeros_like(lost)
+        )
+        return kept.where(lost, fallback)
+
+    def _wrongly_signed(self, done: _Finished) -> tuple[torch.Tensor, torch.Tensor]:
+        """Which held contacts' multipliers have the wrong sign (the obstacle holds the arm back
+        from no descent), and the multipliers: (R, S) each."""
+        part, z = done.part, done.z
+        lin = part.constraint.linearize(part.robot, done.q)
+        lam = _multipliers(part, z, lin, ~part.box.at_bound(z))[:, self.r :]
+        scale = 2 * (part.metric @ z.unsqueeze(-1)).squeeze(-1).abs().amax(-1, keepdim=True).clamp_min(1e-300)
+        return (done.held >= 0) & (lam > RELEASE_TOL * scale), lam
+
+    def _ran_into(self, done: _Finished, stuck: torch.Tensor) -> torch.Tensor:
+        """(R, K): where the guard refused a stuck row's step, the clearance it would have violated
+        most, not one held already (nor a twin of a held one, the same contact measured twice)."""
+        clearance, part, refused = self.clearance, done.part, done.refused
+        beyond = torch.full_like(done.h, torch.inf)
+        hit = (stuck & torch.isfinite(refused).all(-1)).nonzero().squeeze(-1)
+        beyond[hit] = clearance.values(part.q_start[hit] + refused[hit])
+        # Twins where the step ran into them: there a held end's distance equals its capsule's.
+        twin = torch.zeros_like(done.in_slot)
+        twin[hit] = clearance.twins(
+            beyond[hit], done.held[hit], clearance.values_of(part.q_start[hit] + refused[hit], done.held[hit])
+        )
+        beyond = torch.where((beyond < 0) & ~done.in_slot & ~twin, beyond, torch.inf)
+        return (beyond <= beyond.amin(-1, keepdim=True)) & torch.isfinite(beyond)
+
+    def _keep_cheapest_clear(self, done: _Finished) -> None:
+        """The fallback: each clear row's point where it is the cheapest it has stopped at."""
+        cost = done.part.cost(done.z)
+        keep = ~done.collides & (cost < self.fallback[done.rows])
+        self.fallback[done.rows[keep]], self.fallback_z[done.rows[keep]] = cost[keep], done.z[keep]
+
+    def _next_contacts(
+        self, done: _Finished, release: torch.Tensor, wrong: torch.Tensor, lam: torch.Tensor, stopped: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Each row's contacts for its next run and which of them are new, (R, S) each: without
+        those lifted off by more than LIFT_OFF and, where `release`, the most wrongly signed one;
+        with the deepest new collision, or the clearance the refused step ran into (`stopped`),
+        as the smooth piece met where it was measured (`Clearance.pieces`)."""
+        clearance, q = self.clearance, done.q
+        contacts = done.held.clone()
+        lifted = (contacts >= 0) & (clearance.values_of(q, done.held) - CONTACT_MARGIN > LIFT_OFF)
+        contacts[lifted] = -1
+        mine = release.nonzero().squeeze(-1)
+        if len(mine):
+            worst = torch.where(wrong[mine], lam[mine], -torch.inf).argmax(-1)
+            contacts[mine, worst] = -1
+        kept = contacts.clone()
+        contacts = _hold_worst(contacts, torch.where(done.violated, done.h, torch.where(stopped, -1.0, torch.inf)))
+        added = contacts != kept
+        new = added.any(-1).nonzero().squeeze(-1)
+        if len(new):
+            at = torch.where(done.collides[new, None], q[new], done.part.q_start[new] + done.refused[new])
+            pieces = clearance.pieces(at, torch.where(added[new], contacts[new], -1))
+            contacts[new] = _distinct(torch.where(added[new], pieces, contacts[new]))
+        return contacts, contacts != kept
+
+    def _restart(self, rows: torch.Tensor, contacts: torch.Tensor, fresh: torch.Tensor) -> None:
+        """Rows `rows` run again on `contacts` (fresh where just added): a new problem for them."""
+        if len(rows) == 0:
+            return
+        self.held, self.fresh = self.held.clone(), self.fresh.clone()
+        self.held[rows], self.fresh[rows] = contacts, fresh
+        self.runs[rows] += 1
+        task = self.problem.constraint.task
+        self.problem = self.problem.replace_constraint(Contacts(task, self.held, self.clearance, self.fresh))
 
 
 def _distinct(held: torch.Tensor) -> torch.Tensor:

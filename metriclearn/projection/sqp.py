@@ -27,7 +27,7 @@ from metriclearn.projection.kkt import matvec, newton_step
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.restoration import restore, retract
 
-__all__ = ["Refinement", "refine", "Revise", "RESIDUAL_TOL"]
+__all__ = ["Refinement", "refine", "Revise", "Revision", "RESIDUAL_TOL"]
 
 #: Restoration and retraction keep iterates within this of c = 0 (metres / radians)...
 RESIDUAL_TOL = 1e-10
@@ -134,8 +134,23 @@ class Refinement:
 _FIELDS = ("q", "cost", "feasible", "converged")
 
 
-#: `refine`'s `revise(rows, z, converged, refused) -> (start again, valid)`.
-Revise = Callable[[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
+@dataclass(frozen=True)
+class Revision:
+    """What `refine`'s `revise` decides for the R starts that have just finished.
+
+    again (R,) bool: which start again, on `problem`; valid (R,) bool: which of the others are
+    answers (the rest are reported infeasible); problem: every row's problem from now on, the
+    same rows, metrics and starts, with the restarted rows' constraint revised (a new
+    `Problem`; the one `refine` was given is not changed).
+    """
+
+    again: torch.Tensor
+    valid: torch.Tensor
+    problem: Problem
+
+
+#: `refine`'s `revise(rows, z, converged, refused) -> Revision`.
+Revise = Callable[[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor], Revision]
 
 
 @dataclass
@@ -211,12 +226,13 @@ def refine(
 
     `revise(rows, z, converged, refused)`, where given, is shown the starts that have just
     finished (rows of `problem`, their z, whether they converged and the trial point the guard
-    refused them, NaN where it refused none) and returns two bools (len(rows),):
-    which to start again, after it has changed their rows of `problem`'s constraint in place
-    (the collision-free refinement's active contacts), and which of the others are valid
-    answers (the rest are reported infeasible). A start begun again is restored onto its new
-    constraint (`restore_iter` LM iterations) and iterates up to `max_iter` more times, in the
-    same batch as the others: one loop, not one refinement per change of the constraint.
+    refused them, NaN where it refused none) and returns a `Revision`: which to start again,
+    which of the others are valid answers (the rest are reported infeasible), and the problem
+    from then on, with the restarted rows' constraint revised (the collision-free refinement's
+    active contacts). A start begun again is restored onto its new constraint (`restore_iter`
+    LM iterations) and iterates up to `max_iter` more times, in the same batch as the others:
+    one loop, not one refinement per change of the constraint. The minima are polished on the
+    last revision's constraint.
     """
     z, feasible, lin = _restore(problem, problem.box.clamp(problem.lift(q0))[0], weighted, restore_iter)
     n, r = len(problem), problem.constraint.size(problem.robot)
@@ -243,7 +259,9 @@ def refine(
         _iterate(starts, work, tol, guard)
         work.alive = work.alive & (iteration + 1 - begun[work.rows] < max_iter)
         if revise is not None:
-            work = _revised(problem, starts, work, running & ~work.alive, revise, restore_iter, begun, iteration + 1)
+            work, problem = _revised(
+                problem, starts, work, running & ~work.alive, revise, restore_iter, begun, iteration + 1
+            )
     _polish(problem, starts)
     return Refinement(problem.configuration(starts.z), problem.cost(starts.z), starts.feasible, starts.converged)
 
@@ -297,19 +315,20 @@ def _revised(
     restore_iter: int,
     begun: torch.Tensor,
     iteration: int,
-) -> _WorkingSet:
-    """The working set after `revise` has seen the rows that finished (W,): those it starts again
-    are restored onto their new constraint and join the rows still iterating, with the
-    restoration's linearization in place of their old one (the others keep theirs)."""
+) -> tuple[_WorkingSet, Problem]:
+    """The working set and the problem after `revise` has seen the rows that finished (W,): those
+    it starts again are restored onto their new constraint and join the rows still iterating,
+    with the restoration's linearization in place of their old one (the others keep theirs)."""
     positions = finished.nonzero().squeeze(-1)
     if len(positions) == 0:
-        return work
+        return work, problem
     done = work.rows[positions]
-    again, valid = revise(done, starts.z[done], starts.converged[done], starts.refused[done])
-    starts.feasible[done[~again & ~valid]] = False
+    revision = revise(done, starts.z[done], starts.converged[done], starts.refused[done])
+    again, problem = revision.again, revision.problem
+    starts.feasible[done[~again & ~revision.valid]] = False
     rows = done[again]
     if len(rows) == 0:
-        return work
+        return work, problem
     sub = problem.take(rows)
     z, feasible, lin = _restore(sub, starts.z[rows], True, restore_iter)
     starts.z[rows], starts.feasible[rows], starts.converged[rows] = z, feasible, False
@@ -322,7 +341,7 @@ def _revised(
     merged.put_(torch.arange(len(alive), len(order), device=order.device), lin.take(back))
     rows = work.rows[order]
     # A fresh take: the restarted rows' constraint (their contacts) has changed.
-    return _WorkingSet(rows, torch.ones_like(rows, dtype=torch.bool), problem.take(rows), merged)
+    return _WorkingSet(rows, torch.ones_like(rows, dtype=torch.bool), problem.take(rows), merged), problem
 
 
 def _restore(
