@@ -61,7 +61,7 @@ from metriclearn.learning.batched_fit import fit_batched  # noqa: E402
 from metriclearn.learning.fit_checks import stationarity_residual  # noqa: E402
 from metriclearn.model.choice_model import choice_probabilities  # noqa: E402
 from metriclearn.model.metrics import build_metric  # noqa: E402
-from metriclearn.model.objective import kl_divergence  # noqa: E402
+from metriclearn.model.objective import per_question_kl  # noqa: E402
 from metriclearn.simulation import ground_truth
 from metriclearn.simulation.simulate import metric_from  # noqa: E402
 
@@ -105,7 +105,7 @@ class ScipyObjective:
 
     def __call__(self, x: np.ndarray, batch: dict[str, torch.Tensor]) -> tuple[float, np.ndarray]:
         self.set(x)
-        loss = kl_divergence(self.metric, batch).sum() - self.metric.log_prior()
+        loss = per_question_kl(self.metric, batch).sum() - self.metric.log_prior()
         gradient = torch.autograd.grad(loss, self.parameters)
         return loss.item(), torch.cat(gradient).numpy()
 
@@ -131,7 +131,7 @@ def optima(
     with torch.no_grad():
         for result, batch in zip(results, batches):
             objective.set(result.x)
-            kl.append(kl_divergence(objective.metric, batch).sum())
+            kl.append(per_question_kl(objective.metric, batch).sum())
             matrices.append(objective.metric.matrix())
     return torch.stack(kl), torch.stack(matrices)
 

@@ -34,7 +34,7 @@ from metriclearn import robots
 from metriclearn.cli.train import CONFIG_PACKAGE, DATASETS_PACKAGE, run
 from metriclearn.learning.lightning import PreferenceDataModule
 from metriclearn.model.metrics import build_metric
-from metriclearn.model.objective import kl_divergence
+from metriclearn.model.objective import per_question_kl
 
 DATASETS = ("planar3_sim", "jaco7_sim")
 FAMILIES = ("euclidean", "diagonal", "full")
@@ -70,7 +70,7 @@ def bare_lbfgs_fit(dataset: str, family: str, cfg) -> float:
 
         def closure():
             lbfgs.zero_grad()
-            loss = kl_divergence(metric, batch).sum()
+            loss = per_question_kl(metric, batch).sum()
             loss.backward()
             return loss
 

@@ -10,7 +10,7 @@ from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.learning.lightning import PreferenceDataModule
 from metriclearn.model.metrics import Euclidean
-from metriclearn.model.objective import kl_divergence
+from metriclearn.model.objective import per_question_kl as kl_divergence
 from tests.checks import gen
 
 

@@ -21,7 +21,7 @@ from metriclearn.evaluation import (
 )
 from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.model.metrics import Full
-from metriclearn.model.objective import kl_divergence
+from metriclearn.model.objective import per_question_kl
 from tests.checks import gen
 
 
@@ -58,7 +58,7 @@ def test_a_folds_fit_never_sees_its_held_out_questions(planar3_contraction):
         (~masks[2]).double()[None],
         data.model.continuous,
     )
-    expected = kl_divergence(
+    expected = per_question_kl(
         same_fit.matrices[0],
         {
             "start": data.start[masks[2]],
@@ -75,10 +75,10 @@ def test_baselines_on_the_same_questions(planar3_contraction):
     data = planar3_contraction
     result = cross_validate(data.model, data.start, data.choices, data.counts[None], fold_masks(18, 6), data.truth)
     batch = {"start": data.start, "choices": data.choices, "probs": data.counts / data.counts.sum(-1, keepdim=True)}
-    euclidean = kl_divergence(torch.eye(3, dtype=torch.float64) / 3**0.5, batch, data.model.continuous)
+    euclidean = per_question_kl(torch.eye(3, dtype=torch.float64) / 3**0.5, batch, data.model.continuous)
     torch.testing.assert_close(result.heldout["euclidean"][0], euclidean, rtol=1e-12, atol=0.0)
     torch.testing.assert_close(
-        result.heldout["truth"][0], kl_divergence(data.truth, batch, data.model.continuous), rtol=1e-12, atol=0.0
+        result.heldout["truth"][0], per_question_kl(data.truth, batch, data.model.continuous), rtol=1e-12, atol=0.0
     )
     # chance: KL(f || 1/m) = sum f log f + log m
     f = batch["probs"]

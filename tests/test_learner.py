@@ -16,7 +16,7 @@ from metriclearn.learning.fit_checks import MAX_CONDITION_NUMBER, WARN_CONDITION
 from metriclearn.learning.lightning import PreferenceDataModule
 from metriclearn.learning.lightning.learner import MetricLearner
 from metriclearn.model.metrics import Full
-from metriclearn.model.objective import kl_divergence
+from metriclearn.model.objective import per_question_kl as kl_divergence
 
 from simulated_datasets import single_thread
 

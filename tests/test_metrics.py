@@ -12,7 +12,7 @@ import metriclearn.model.metrics as metrics
 from metriclearn.errors import MetricLearnError
 from metriclearn.model.metrics import METRICS, Diagonal, Euclidean, Full, build_metric
 from metriclearn.model.metrics.metric import MAX_COST_RATIO
-from metriclearn.model.objective import kl_divergence
+from metriclearn.model.objective import per_question_kl
 
 from checks import assert_close, autograd_jacobian, finite_difference_jacobian
 
@@ -197,7 +197,7 @@ def test_extreme_parameters_stay_spd_and_finite(family, normalization, scale, do
         assert torch.equal(m, m.T)
         assert torch.linalg.cholesky_ex(m.detach()).info.item() == 0
         assert torch.linalg.eigvalsh(m.detach()).min() > 0
-        loss = kl_divergence(metric, _random_batch(dof)).sum() - metric.log_prior()
+        loss = per_question_kl(metric, _random_batch(dof)).sum() - metric.log_prior()
         grads = torch.autograd.grad(loss, list(metric.parameters()))
         assert torch.isfinite(loss) and all(torch.isfinite(gr).all() for gr in grads)
         assert torch.isfinite(metric.correlations()).all() and torch.isfinite(metric.costs()).all()
@@ -219,7 +219,7 @@ def test_gradients_match_finite_differences(family, normalization):
     batch = _random_batch(4)
     outputs = {
         "matrix": lambda mt: mt.matrix().reshape(-1),
-        "loss": lambda mt: (kl_divergence(mt, batch).sum() - mt.log_prior()).reshape(1),
+        "loss": lambda mt: (per_question_kl(mt, batch).sum() - mt.log_prior()).reshape(1),
     }
     for output in outputs.values():
         f = _as_function(metric, output)

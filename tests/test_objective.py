@@ -11,7 +11,7 @@ from scipy.special import rel_entr, softmax
 
 from metriclearn.errors import MetricLearnError
 from metriclearn.model.metrics import Full
-from metriclearn.model.objective import kl_divergence
+from metriclearn.model.objective import per_question_kl
 
 
 def _batch(seed: int = 0, n: int = 7, m: int = 4, d: int = 3) -> dict[str, torch.Tensor]:
@@ -37,9 +37,9 @@ def test_kl_matches_scipy_for_a_metric_and_a_bare_matrix():
     m = np.array([[1.0, 0.4, -0.3], [0.4, 2.0, 0.2], [-0.3, 0.2, 0.7]])
     metric = Full.from_matrix(torch.tensor(m), continuous=continuous.tolist(), normalization="free")
     expected = _reference(m, batch, continuous)
-    np.testing.assert_allclose(kl_divergence(metric, batch).detach().numpy(), expected, rtol=1e-11, atol=1e-13)
+    np.testing.assert_allclose(per_question_kl(metric, batch).detach().numpy(), expected, rtol=1e-11, atol=1e-13)
     np.testing.assert_allclose(
-        kl_divergence(torch.tensor(m), batch, continuous=continuous).numpy(), expected, rtol=1e-11, atol=1e-13
+        per_question_kl(torch.tensor(m), batch, continuous=continuous).numpy(), expected, rtol=1e-11, atol=1e-13
     )
 
 
@@ -48,15 +48,15 @@ def test_kl_is_zero_when_the_answers_follow_the_model_and_positive_otherwise():
     m = torch.eye(3, dtype=torch.float64)
     diff = batch["start"][:, None, :] - batch["choices"]
     batch["probs"] = torch.softmax(-(diff**2).sum(-1), dim=-1)
-    assert kl_divergence(m, batch).abs().max().item() < 1e-14
-    assert (kl_divergence(2 * m, batch) > 0).all()
+    assert per_question_kl(m, batch).abs().max().item() < 1e-14
+    assert (per_question_kl(2 * m, batch) > 0).all()
 
 
 def test_bad_batches_are_named():
     batch = _batch()
     with pytest.raises(MetricLearnError, match="missing \\['probs'\\]"):
-        kl_divergence(torch.eye(3, dtype=torch.float64), {k: batch[k] for k in ("start", "choices")})
+        per_question_kl(torch.eye(3, dtype=torch.float64), {k: batch[k] for k in ("start", "choices")})
     with pytest.raises(MetricLearnError, match="for a 2-joint metric"):
-        kl_divergence(torch.eye(2, dtype=torch.float64), batch)
+        per_question_kl(torch.eye(2, dtype=torch.float64), batch)
     with pytest.raises(MetricLearnError, match="'probs' has shape \\(7, 3\\)"):
-        kl_divergence(torch.eye(3, dtype=torch.float64), {**batch, "probs": batch["probs"][:, :3]})
+        per_question_kl(torch.eye(3, dtype=torch.float64), {**batch, "probs": batch["probs"][:, :3]})

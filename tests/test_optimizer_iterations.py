@@ -9,7 +9,7 @@ from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.lightning.optimizer_iterations import MemoisedClosure, lbfgs_iterations
 from metriclearn.model.metrics import build_metric
-from metriclearn.model.objective import kl_divergence
+from metriclearn.model.objective import per_question_kl as kl_divergence
 
 CONTINUOUS = [True, False, False]
 

@@ -35,7 +35,7 @@ from metriclearn.learning.checkpoint import load_metric
 from metriclearn.learning.lightning import PreferenceDataModule
 from metriclearn.learning.lightning.learner import MetricLearner
 from metriclearn.learning.run_directory import LOCK_FILE, claim, file_sha256, write_atomic
-from metriclearn.model.objective import kl_divergence
+from metriclearn.model.objective import per_question_kl as kl_divergence
 
 from checks import job_folder
 

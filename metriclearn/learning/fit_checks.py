@@ -33,7 +33,7 @@ from collections.abc import Mapping, Sequence
 import torch
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.model.objective import kl_divergence
+from metriclearn.model.objective import per_question_kl as kl_divergence
 
 __all__ = [
     "GRADIENT_TOLERANCE",

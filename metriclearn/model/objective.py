@@ -12,7 +12,7 @@ report that sum).
 >>> batch = {"start": torch.zeros(1, 2, dtype=torch.float64),
 ...          "choices": torch.tensor([[[1.0, 0.0], [2.0, 0.0]]], dtype=torch.float64),
 ...          "probs": torch.tensor([[1.0, 0.0]], dtype=torch.float64)}
->>> kl = kl_divergence(torch.eye(2, dtype=torch.float64), batch)   # -log softmax(-[1, 4])_0
+>>> kl = per_question_kl(torch.eye(2, dtype=torch.float64), batch)   # -log softmax(-[1, 4])_0
 >>> round(kl.item(), 6)
 0.048587
 """
@@ -27,7 +27,7 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.model import choice_model
 from metriclearn.model.metrics.metric import Metric
 
-__all__ = ["kl_divergence"]
+__all__ = ["per_question_kl"]
 
 
 def _check_batch(batch: Mapping[str, torch.Tensor], dof: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -56,7 +56,7 @@ def _check_batch(batch: Mapping[str, torch.Tensor], dof: int) -> tuple[torch.Ten
     return start, choices, probs
 
 
-def kl_divergence(
+def per_question_kl(
     metric_or_matrix: Metric | torch.Tensor,
     batch: Mapping[str, torch.Tensor],
     continuous: Sequence[bool] | torch.Tensor | None = None,

@@ -46,7 +46,7 @@ from metriclearn.learning.fit_checks import (
 from metriclearn.learning.lightning.iterate_scalars import Iterate, iterate_scalars
 from metriclearn.learning.lightning.optimizer_iterations import MemoisedClosure, lbfgs_iterations
 from metriclearn.model.metrics import Euclidean, build_metric
-from metriclearn.model.objective import kl_divergence
+from metriclearn.model.objective import per_question_kl as kl_divergence
 
 __all__ = ["GRADIENT_TOLERANCE", "OPTIMIZERS", "MetricLearner"]
 
