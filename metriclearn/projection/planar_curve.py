@@ -72,7 +72,10 @@ class Curve:
     def phi(self, s: torch.Tensor, side: torch.Tensor) -> torch.Tensor:
         """The hand angle at arc parameter s on `side`: (N, ...)."""
         shape = (-1,) + (1,) * (s.ndim - 1)
-        junction_lo, junction_hi = (self.lo_end == JUNCTION).view(shape), (self.hi_end == JUNCTION).view(shape)
+        junction_lo, junction_hi = (
+            (self.lo_end == JUNCTION).view(shape),
+            (self.hi_end == JUNCTION).view(shape),
+        )
         # Quadratic at a junction end (q ~ sqrt(psi) there), linear at the others.
         fraction = torch.where(
             junction_lo,
@@ -202,15 +205,15 @@ def curve_candidates(curve: Curve, samples: int, keep: int) -> Candidates:
 def refine_on_curve(curve: Curve, candidates: Candidates, max_iter: int = 60) -> CurveMinima:
     """The local minimum of the cost along each candidate's arc inside its bracket [lo, hi].
 
-    The search runs in the sheet of the candidate's sample. A neighbour beyond a joint limit or the sheet is first replaced by
-    the exact crossing (`_crossing`); an end of the bracket with the lowest cost is the answer
-    if the cost rises into the bracket (and, at an arc end, along the arc that continues it;
-    where it falls there the candidate is dropped, the other arc's candidate covering it);
-    otherwise a safeguarded Newton iteration on the cost's derivative runs inside the bracket
-    (central differences; bisection where Newton leaves the bracket or sees no positive
-    curvature) until the step is below S_TOL. Values alone would locate a minimum to ~sqrt(eps);
-    the derivative's root locates it to ~1e-10.
-
+    The search runs in the sheet of the candidate's sample (`_SheetCost`). A neighbour beyond a
+    joint limit or the sheet is first replaced by the exact crossing (`_crossing`); an end of
+    the bracket with the lowest cost is the answer if the cost rises into the bracket (and, at
+    an arc end, along the arc that continues it; where it falls there the candidate is
+    dropped, the other arc's candidate covering it: `_minima_at_ends`); otherwise a
+    safeguarded Newton iteration on the cost's derivative runs inside the bracket (`_newton`)
+    until the step is below S_TOL. Values alone would locate a minimum to ~sqrt(eps); the
+    derivative's root locates it to ~1e-10. A refinement that ends above its own sample keeps
+    the sample, unconverged.
     """
     n, k = candidates.present.shape
     rows = candidates.present.flatten().nonzero().squeeze(-1)
@@ -219,26 +222,68 @@ def refine_on_curve(curve: Curve, candidates: Candidates, max_iter: int = 60) ->
         t.flatten()[rows] for t in (candidates.side, candidates.branch, candidates.s, candidates.lo, candidates.hi)
     )
     start = x.clone()
-    anchor = lifted_cost(arcs.problem, arcs.configurations(x, side, branch)[0])[1]
+    cost = _SheetCost(arcs, side, branch, lifted_cost(arcs.problem, arcs.configurations(x, side, branch)[0])[1])
+    fx, fa, fb = cost(x), cost(a), cost(b)
+    f_start = fx.clone()
+    a, fa = _crossing(cost, x, a, fa)
+    b, fb = _crossing(cost, x, b, fb)
+    x, done, dropped = _minima_at_ends(cost, x, a, b, fx, fa, fb)
+    x, done = _newton(cost, x, a, b, done, max_iter)
+    # Safeguard: a refinement that ends above its own sample keeps the sample (not converged).
+    f_final = cost(x)
+    worse = ~(f_final <= f_start)
+    x = torch.where(worse, start, x)
+    done = done & ~worse
+    q, _ = arcs.configurations(x, side, branch)
+    final = torch.where(dropped, torch.inf, cost(x))
+    final = torch.where(torch.isfinite(final), lifted_cost(arcs.problem, q, cost.anchor)[0], torch.inf)
+    converged = done & torch.isfinite(final)
+    return CurveMinima(
+        _spread(q, rows, n, k, 0.0), _spread(final, rows, n, k, torch.inf), _spread(converged, rows, n, k, False)
+    )
 
-    def cost(
-        at: torch.Tensor, rows: torch.Tensor | None = None, flip_side: bool = False, flip_branch: bool = False
+
+@dataclass(frozen=True)
+class _SheetCost:
+    """The cost along M candidates' arcs, each in the sheet of its sample: the arcs (M rows),
+    each candidate's side, branch and anchor (M,) (`Curve.sheet_cost`)."""
+
+    arcs: Curve
+    side: torch.Tensor
+    branch: torch.Tensor
+    anchor: torch.Tensor
+
+    def __call__(
+        self, at: torch.Tensor, rows: torch.Tensor | None = None, flip_side: bool = False, flip_branch: bool = False
     ) -> torch.Tensor:
+        """The cost at arc parameters `at`, (M,) or (M, J), of the candidates `rows` (every one
+        where None), on the other side or branch where flipped: the shape of `at`."""
         c, sd, br, an = (
-            (arcs, side, branch, anchor) if rows is None else (arcs.take(rows), side[rows], branch[rows], anchor[rows])
+            (self.arcs, self.side, self.branch, self.anchor)
+            if rows is None
+            else (self.arcs.take(rows), self.side[rows], self.branch[rows], self.anchor[rows])
         )
         sd, br = -sd if flip_side else sd, 1 - br if flip_branch else br
         at2 = at if at.ndim == 2 else at[:, None]
         out = c.sheet_cost(at2, sd[:, None].expand_as(at2), br[:, None].expand_as(at2), an)
         return out if at.ndim == 2 else out[:, 0]
 
-    fx, fa, fb = cost(x), cost(a), cost(b)
-    f_start = fx.clone()
-    a, fa = _crossing(arcs, side, branch, anchor, x, a, fa, cost)
-    b, fb = _crossing(arcs, side, branch, anchor, x, b, fb, cost)
+
+def _minima_at_ends(
+    cost: _SheetCost,
+    x: torch.Tensor,
+    a: torch.Tensor,
+    b: torch.Tensor,
+    fx: torch.Tensor,
+    fa: torch.Tensor,
+    fb: torch.Tensor,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The candidates (M,) whose minimum is an end of the bracket [a, b]: that end no costlier
+    than x, the cost rising from it into the bracket. Returns x moved there, which are done, and
+    which of those are dropped (at an arc's end the curve goes on along another arc, downhill)."""
     done = torch.zeros_like(x, dtype=torch.bool)
     dropped = torch.zeros_like(done)
-    for end, f_end, end_type in ((a, fa, arcs.lo_end), (b, fb, arcs.hi_end)):
+    for end, f_end, end_type in ((a, fa, cost.arcs.lo_end), (b, fb, cost.arcs.hi_end)):
         inward = end + torch.copysign(torch.full_like(end, FD_STEP), (a + b) / 2 - end)
         lowest = ~done & (f_end <= fx)
         rises = lowest & (cost(inward) > f_end)
@@ -252,6 +297,16 @@ def refine_on_curve(curve: Curve, candidates: Candidates, max_iter: int = 60) ->
         x = torch.where(rises, end, x)
         dropped = dropped | (rises & falls)
         done = done | rises
+    return x, done, dropped
+
+
+def _newton(
+    cost: _SheetCost, x: torch.Tensor, a: torch.Tensor, b: torch.Tensor, done: torch.Tensor, max_iter: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The safeguarded Newton iteration on the cost's derivative (central differences) for the
+    candidates not done, inside their brackets [a, b] (M,): bisection where Newton leaves the
+    bracket or sees no positive curvature, until the step is below S_TOL. Returns x and done."""
+    x, a, b, done = x.clone(), a.clone(), b.clone(), done.clone()
     offsets = torch.tensor([-FD_STEP, 0.0, FD_STEP], dtype=x.dtype, device=x.device)
     todo = (~done).nonzero().squeeze(-1)
     for _ in range(max_iter):
@@ -270,24 +325,19 @@ def refine_on_curve(curve: Curve, candidates: Candidates, max_iter: int = 60) ->
         finished = (step.abs() <= S_TOL) | (bt - at <= S_TOL) | (slope == 0)
         done[todo] = finished
         todo = todo[~finished]
-    # Safeguard: a refinement that ends above its own sample keeps the sample (not converged).
-    f_final = cost(x)
-    worse = ~(f_final <= f_start)
-    x = torch.where(worse, start, x)
-    done = done & ~worse
-    q, _ = arcs.configurations(x, side, branch)
-    final = torch.where(dropped, torch.inf, cost(x))
-    final = torch.where(torch.isfinite(final), lifted_cost(arcs.problem, q, anchor)[0], torch.inf)
-
-    def spread(values: torch.Tensor, fill) -> torch.Tensor:
-        out = torch.full((n * k, *values.shape[1:]), fill, dtype=values.dtype, device=values.device)
-        out[rows] = values
-        return out.view(n, k, *values.shape[1:])
-
-    return CurveMinima(spread(q, 0.0), spread(final, torch.inf), spread(done & torch.isfinite(final), False))
+    return x, done
 
 
-def _crossing(curve: Curve, side, branch, anchor, inside, outside, f_outside, cost, max_iter: int = 60):
+def _spread(values: torch.Tensor, rows: torch.Tensor, n: int, k: int, fill) -> torch.Tensor:
+    """values (R, ...) as rows `rows` of an (N, K, ...) grid, `fill` elsewhere."""
+    out = torch.full((n * k, *values.shape[1:]), fill, dtype=values.dtype, device=values.device)
+    out[rows] = values
+    return out.view(n, k, *values.shape[1:])
+
+
+def _crossing(
+    cost: _SheetCost, inside: torch.Tensor, outside: torch.Tensor, f_outside: torch.Tensor, max_iter: int = 60
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Where the arc leaves the valid set (a joint limit, the sheet's +-pi) between `inside` and `outside`.
 
     All (M,). Illinois (regula falsi) on `Curve.margin`, keeping the end strictly inside;
@@ -297,7 +347,7 @@ def _crossing(curve: Curve, side, branch, anchor, inside, outside, f_outside, co
     crossed = (~torch.isfinite(f_outside)).nonzero().squeeze(-1)
     if len(crossed) == 0:
         return outside, f_outside
-    arcs, sd, br, an = curve.take(crossed), side[crossed], branch[crossed], anchor[crossed]
+    arcs, sd, br, an = cost.arcs.take(crossed), cost.side[crossed], cost.branch[crossed], cost.anchor[crossed]
     good, bad = inside[crossed].clone(), outside[crossed].clone()
     m_good, m_bad = arcs.margin(good, sd, br, an), arcs.margin(bad, sd, br, an)
     kept = torch.zeros_like(good, dtype=torch.long)  # which end the last step kept: -1 good, +1 bad

@@ -12,7 +12,6 @@ from metriclearn.projection.problem import Problem
 from metriclearn.projection.sqp import Refinement
 
 __all__ = ["Projection", "select", "FEASIBILITY_TOL", "STATUS", "FEASIBLE", "UNREACHABLE", "COLLIDING"]
-
 #: Projection.status codes and their reasons.
 FEASIBLE, UNREACHABLE, COLLIDING = 0, 1, 2
 STATUS = (
@@ -138,56 +137,88 @@ def select(problem: Problem, found: Refinement, present: torch.Tensor, distinct_
     res = flat.constraint.linearize(problem.robot, q.reshape(n * k, d)).residual.reshape(n, k, -1)
     # Refinements reported infeasible include starts merged into a cheaper one: not minima.
     feasible = present & found.feasible.reshape(n, k) & (res.abs().amax(-1) <= FEASIBILITY_TOL)
-    # Feasible minima rank by cost; with none, the closest point stands in: least residual,
-    # then least cost among those as close (to round-off).
+    winner = _winner(cost, res, present, feasible)
+    rows = torch.arange(n, device=q.device)
+    best_q = q[rows, winner]
+    runner_q, runner_cost = _runner_up(problem, q, cost, best_q, feasible, distinct_tol)
+    residual = res[rows, winner]
+    clearance, chosen = _clearance(problem, best_q, feasible[rows, winner])
+    return Projection(
+        q=best_q,
+        cost=cost[rows, winner],
+        residual=residual,
+        feasible=chosen,
+        runner_up_q=runner_q,
+        runner_up_cost=runner_cost,
+        n_candidates=_distinct_minima(problem, q, cost, feasible, distinct_tol),
+        converged=found.converged.reshape(n, k)[rows, winner],
+        clearance=clearance,
+        status=_status(problem, chosen, residual),
+        goal=torch.zeros(n, dtype=torch.long, device=best_q.device),
+    )
+
+
+def _winner(cost: torch.Tensor, res: torch.Tensor, present: torch.Tensor, feasible: torch.Tensor) -> torch.Tensor:
+    """Each problem's winning start (N,): the cheapest feasible minimum (costs (N, K)); with none,
+    the closest point stands in: least residual |c|_2 (res (N, K, r)), then least cost among
+    those as close (to round-off)."""
     score = torch.where(feasible, cost, torch.inf)
     distance = torch.where(present, res.norm(dim=-1), torch.inf)
     closest = distance <= distance.amin(-1, keepdim=True) * (1 + CLOSEST_RTOL) + CLOSEST_ATOL
     fallback = torch.where(closest, cost, torch.inf).argmin(-1)
-    winner = torch.where(feasible.any(-1), score.argmin(-1), fallback)
-    rows = torch.arange(n, device=q.device)
+    return torch.where(feasible.any(-1), score.argmin(-1), fallback)
 
-    def pick(x: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
-        return x[rows, index]
 
-    best_q = pick(q, winner)
+def _runner_up(
+    problem: Problem,
+    q: torch.Tensor,
+    cost: torch.Tensor,
+    best_q: torch.Tensor,
+    feasible: torch.Tensor,
+    distinct_tol: float,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The cheapest feasible minimum farther than distinct_tol from the winner best_q (N, d):
+    its q (N, d) and cost (N,); the winner at +inf where there is none."""
     distance = problem.robot.wrap(q - best_q.unsqueeze(1)).abs().amax(-1)
     distinct = feasible & (distance > distinct_tol)
     runner = torch.where(distinct, cost, torch.inf).argmin(-1)
     has_runner = distinct.any(-1)
-    runner_q = torch.where(has_runner.unsqueeze(-1), pick(q, runner), best_q)
-    runner_cost = torch.where(has_runner, pick(cost, runner), math.inf)
-    # Distinct minima: a feasible start counts unless a cheaper (or equal, earlier) one lies within tol.
+    rows = torch.arange(len(q), device=q.device)
+    runner_q = torch.where(has_runner.unsqueeze(-1), q[rows, runner], best_q)
+    return runner_q, torch.where(has_runner, cost[rows, runner], math.inf)
+
+
+def _distinct_minima(
+    problem: Problem, q: torch.Tensor, cost: torch.Tensor, feasible: torch.Tensor, distinct_tol: float
+) -> torch.Tensor:
+    """How many distinct feasible minima each problem has (N,): a feasible start counts unless a
+    cheaper (or equal, earlier) one lies within distinct_tol."""
+    score = torch.where(feasible, cost, torch.inf)
     order = score.argsort(dim=-1, stable=True)
     rank = order.argsort(-1)
     pairwise = problem.robot.wrap(q.unsqueeze(2) - q.unsqueeze(1)).abs().amax(-1)
     earlier = rank.unsqueeze(2) > rank.unsqueeze(1)
     duplicate = (earlier & (pairwise <= distinct_tol) & feasible.unsqueeze(1)).any(-1)
-    converged = pick(found.converged.reshape(n, k), winner)
-    residual = pick(res, winner)
-    chosen = pick(feasible, winner)
-    if problem.clearance is not None:
-        clearance = problem.clearance(best_q)
-        # The collision-free refinement marks colliding minima infeasible; this holds it for the answer.
-        chosen = chosen & (clearance >= 0)
-    else:
-        clearance = torch.full((n,), math.nan, dtype=best_q.dtype, device=best_q.device)
+    return (feasible & ~duplicate).sum(-1)
+
+
+def _clearance(problem: Problem, best_q: torch.Tensor, chosen: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The winners' clearance (N,) (NaN without collision constraints) and whether each is a
+    feasible answer: a colliding winner is not."""
+    if problem.clearance is None:
+        return torch.full((len(best_q),), math.nan, dtype=best_q.dtype, device=best_q.device), chosen
+    clearance = problem.clearance(best_q)
+    # The collision-free refinement marks colliding minima infeasible; this holds it for the answer.
+    return clearance, chosen & (clearance >= 0)
+
+
+def _status(problem: Problem, chosen: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:
+    """Each answer's STATUS index (N,): feasible, or why not (the constraint missed, or met only in collision)."""
     reached = residual.abs().amax(-1) <= FEASIBILITY_TOL
-    status = torch.where(
-        chosen, FEASIBLE, torch.where(reached & (problem.clearance is not None), COLLIDING, UNREACHABLE)
-    )
-    return Projection(
-        q=best_q,
-        cost=pick(cost, winner),
-        residual=residual,
-        feasible=chosen,
-        runner_up_q=runner_q,
-        runner_up_cost=runner_cost,
-        n_candidates=(feasible & ~duplicate).sum(-1),
-        converged=converged,
-        clearance=clearance,
-        status=status,
-        goal=torch.zeros(n, dtype=torch.long, device=best_q.device),
+    return torch.where(
+        chosen,
+        FEASIBLE,
+        torch.where(reached & (problem.clearance is not None), COLLIDING, UNREACHABLE),
     )
 
 
