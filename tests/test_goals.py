@@ -22,7 +22,7 @@ from metriclearn.geometry.scene import SCENES, Box, Scene, Sphere, dataset_scene
 from metriclearn.projection import ProjectOptions, methods
 from metriclearn.projection.contacts import CONTACT_MARGIN
 from metriclearn.projection.problem import Problem
-from metriclearn.projection.result import COLLIDING, FEASIBLE
+from metriclearn.projection.result import Status
 from metriclearn.robots.branch import BRANCH_GAP, elbow_index, same_branch
 
 from checks import gen, random_metrics
@@ -125,7 +125,7 @@ def test_unconstrained_optimum_collides_and_the_goal_is_a_kkt_point(planar3, blo
     M, start, target, free, ball = blocked
     assert float(sphere_clearance(planar3, free.q, ball.center, ball.radius)) < -0.1
     goal = metriclearn.project(planar3, M, start, EndEffectorPosition(target), obstacles=[ball])
-    assert bool(goal.feasible) and int(goal.status) == FEASIBLE and goal.reasons == "feasible"
+    assert bool(goal.feasible) and int(goal.status) == Status.FEASIBLE and goal.reasons == "feasible"
     assert float((planar3.end_effector(goal.q) - target).norm()) < 1e-9
     exact = float(sphere_clearance(planar3, goal.q, ball.center, ball.radius))
     assert 0 <= exact < 1e-6 and abs(float(goal.clearance) - exact) < 1e-12  # on the ball, outside it
@@ -261,7 +261,7 @@ def test_an_obstacle_enclosing_the_workspace_gives_infeasible_goals(planar3, jac
         goal = metriclearn.project(
             robot, torch.eye(robot.dof, dtype=torch.float64), starts, EndEffectorPosition(targets), obstacles=[cage]
         )
-        assert not goal.feasible.any() and (goal.status == COLLIDING).all()
+        assert not goal.feasible.any() and (goal.status == Status.COLLIDING).all()
         assert (goal.clearance < 0).all() and all("collides" in text for text in goal.reasons)
 
 

@@ -26,7 +26,7 @@ import torch
 from metriclearn.model.choice_model import squared_norm
 from metriclearn.projection.problem import Problem
 from metriclearn.robots import PlanarArm, wrap_angle
-from metriclearn.robots.planar3 import CONTINUATION, JUNCTION
+from metriclearn.robots.planar3 import ArcEnd
 
 __all__ = ["applies", "Curve", "Candidates", "CurveMinima", "lifted_cost", "curve_candidates", "refine_on_curve"]
 #: The arcs stop this fraction of their length short of their ends, where round-off could
@@ -73,8 +73,8 @@ class Curve:
         """The hand angle at arc parameter s on `side`: (N, ...)."""
         shape = (-1,) + (1,) * (s.ndim - 1)
         junction_lo, junction_hi = (
-            (self.lo_end == JUNCTION).view(shape),
-            (self.hi_end == JUNCTION).view(shape),
+            (self.lo_end == ArcEnd.JUNCTION).view(shape),
+            (self.hi_end == ArcEnd.JUNCTION).view(shape),
         )
         # Quadratic at a junction end (q ~ sqrt(psi) there), linear at the others.
         fraction = torch.where(
@@ -290,7 +290,7 @@ def _minima_at_ends(
         # At an arc's end the curve goes on along another arc: the other branch at a junction,
         # the other side at a continuation (both leave the end in the same direction of s).
         arc_end = (end == 0.0) | (end == 1.0)
-        junction, continuation = arc_end & (end_type == JUNCTION), arc_end & (end_type == CONTINUATION)
+        junction, continuation = arc_end & (end_type == ArcEnd.JUNCTION), arc_end & (end_type == ArcEnd.CONTINUATION)
         falls = (junction & (cost(inward, flip_branch=True) <= f_end)) | (
             continuation & (cost(inward, flip_side=True) <= f_end)
         )

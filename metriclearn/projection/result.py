@@ -5,15 +5,25 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from enum import IntEnum
 
 import torch
 
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.sqp import Refinement
 
-__all__ = ["Projection", "select", "FEASIBILITY_TOL", "STATUS", "FEASIBLE", "UNREACHABLE", "COLLIDING"]
-#: Projection.status codes and their reasons.
-FEASIBLE, UNREACHABLE, COLLIDING = 0, 1, 2
+__all__ = ["Projection", "select", "FEASIBILITY_TOL", "STATUS", "Status"]
+
+
+class Status(IntEnum):
+    """Why a problem is (in)feasible: `Projection.status`, with its text in STATUS."""
+
+    FEASIBLE = 0
+    UNREACHABLE = 1
+    COLLIDING = 2
+
+
+#: Each Status's reason (`Projection.reasons`).
 STATUS = (
     "feasible",
     "no configuration within the joint limits meets the task constraint; q is the closest found",
@@ -49,7 +59,7 @@ class Projection:
         converged: (...) bool, whether q's last SQP step was below tolerance (a KKT point).
         clearance: (...) metres, the signed distance to the nearest collision at q (negative:
             in collision) under the collision constraints asked for; NaN where none were.
-        status: (...) int, why the problem is (in)feasible: an index of STATUS (`reasons`).
+        status: (...) int, why the problem is (in)feasible: a `Status`, an index of STATUS (`reasons`).
         goal: (...) int, the index of the chosen constraint of a goal set (0 for one constraint).
 
     >>> import metriclearn
@@ -217,8 +227,8 @@ def _status(problem: Problem, chosen: torch.Tensor, residual: torch.Tensor) -> t
     reached = residual.abs().amax(-1) <= FEASIBILITY_TOL
     return torch.where(
         chosen,
-        FEASIBLE,
-        torch.where(reached & (problem.clearance is not None), COLLIDING, UNREACHABLE),
+        Status.FEASIBLE,
+        torch.where(reached & (problem.clearance is not None), Status.COLLIDING, Status.UNREACHABLE),
     )
 
 

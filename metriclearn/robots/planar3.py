@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from enum import IntEnum
 
 import torch
 
@@ -17,9 +18,7 @@ __all__ = [
     "DEFAULT_LINK_LENGTHS",
     "ELBOW_LIMITS",
     "WRIST_LIMITS",
-    "LIMIT",
-    "JUNCTION",
-    "CONTINUATION",
+    "ArcEnd",
     "COS_ROUNDOFF",
 ]
 
@@ -29,8 +28,19 @@ ELBOW_LIMITS = (math.pi / 18, 2 * math.pi - math.pi / 18)
 WRIST_LIMITS = (math.pi / 3, 5 * math.pi / 3)
 #: Half the clearance kept between the upper arm and the hand.
 LINK_RADIUS = 0.025
-#: How an arc of the solution curve ends (`PlanarArm.hand_angle_arcs`).
-LIMIT, JUNCTION, CONTINUATION = 0, 1, 2
+
+
+class ArcEnd(IntEnum):
+    """How an arc of the solution curve ends (`PlanarArm.hand_angle_arcs`)."""
+
+    #: at an elbow limit
+    LIMIT = 0
+    #: where the two elbow branches meet (the elbow straight)
+    JUNCTION = 1
+    #: where psi reaches 0 or pi and the arc goes on as the other side's
+    CONTINUATION = 2
+
+
 #: How far past +-1 a cosine of the reachability tests may lie from round-off alone. A target
 #: at full reach (the arm straight) computes cosines of 1 + a few 1e-16; read as out of reach,
 #: it had no solution curve at all. Clamping such a cosine moves the wrist by at most
@@ -128,17 +138,17 @@ class PlanarArm(Robot):
         |target - l3 u(phi)|^2 = r^2 + l3^2 - 2 l3 r cos(psi), psi = phi - atan2(target), must lie
         between the squared wrist distances that the elbow's limits allow, so the hand angle
         reaches atan2(target) +- psi for psi in [psi_lo, psi_hi]: four arcs, two sides times two
-        elbow branches. An arc ends where the branches meet (the elbow straight, JUNCTION), at an
-        elbow limit (LIMIT), or where psi reaches 0 or pi and the arc goes on as the other
-        side's (CONTINUATION).
+        elbow branches. An arc ends (`ArcEnd`) where the branches meet (the elbow straight,
+        JUNCTION), at an elbow limit (LIMIT), or where psi reaches 0 or pi and the arc goes on as
+        the other side's (CONTINUATION).
 
         Args:
             target: (N, 2).
         Returns:
-            psi_lo, psi_hi, reachable and the end types lo_end, hi_end, each (N,).
+            psi_lo, psi_hi, reachable and the end types lo_end, hi_end (`ArcEnd` values), each (N,).
 
         >>> psi_lo, psi_hi, reachable, lo_end, hi_end = planar3().hand_angle_arcs(torch.tensor([[1.9, 0.0]], dtype=torch.float64))
-        >>> bool(reachable), lo_end.item() == CONTINUATION, hi_end.item() == JUNCTION
+        >>> bool(reachable), lo_end.item() == ArcEnd.CONTINUATION, hi_end.item() == ArcEnd.JUNCTION
         (True, True, True)
         """
         l1, l2, l3 = self.link_lengths
@@ -153,8 +163,9 @@ class PlanarArm(Robot):
         cos_min = (r * r + l3 * l3 - wrist_far2) / denominator
         cos_max = (r * r + l3 * l3 - wrist_near2) / denominator
         reachable = (cos_min <= 1.0 + COS_ROUNDOFF) & (cos_max >= -1.0 - COS_ROUNDOFF)
-        lo_end = torch.where(cos_max >= 1.0, CONTINUATION, JUNCTION if bend_max == math.pi else LIMIT)
-        hi_end = torch.where(cos_min <= -1.0, CONTINUATION, JUNCTION if bend_min == 0.0 else LIMIT)
+        continuation, junction, limit = ArcEnd.CONTINUATION, ArcEnd.JUNCTION, ArcEnd.LIMIT
+        lo_end = torch.where(cos_max >= 1.0, continuation, junction if bend_max == math.pi else limit)
+        hi_end = torch.where(cos_min <= -1.0, continuation, junction if bend_min == 0.0 else limit)
         return torch.acos(cos_max.clamp(-1.0, 1.0)), torch.acos(cos_min.clamp(-1.0, 1.0)), reachable, lo_end, hi_end
 
     def stretched(self, target: torch.Tensor) -> torch.Tensor:
