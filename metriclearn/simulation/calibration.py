@@ -115,25 +115,17 @@ def calibrate(
         family: the learned metric's family (Frobenius-normalised, as in the paper).
         variation: the participants' cost and correlation variation; its euclidean_share is the grid's.
     """
-    if not (betas and shares and all(b > 0 for b in betas) and all(0 <= s <= 1 for s in shares)):
-        raise MetricLearnError(
-            f"calibration grid betas={list(betas)}, shares={list(shares)}; expected positive "
-            "betas and shares in [0, 1], at least one of each"
-        )
-    if studies < 1 or participants < 1:
-        raise MetricLearnError(f"studies={studies}, participants={participants}; expected at least 1 of each")
+    _check_grid(betas, shares, studies, participants)
     m = choice_count(list(questions.columns), robot.joint_names)
     _, starts, choices = question_tensors(questions, robot.joint_names, m, robot.workspace_dim)
     tasks = questions["task"].tolist()
     generator = torch.Generator().manual_seed(seed)
     grid = [(b, s) for b in betas for s in shares]
     prior = torch.tensor([math.log(b) ** 2 + s**2 for b, s in grid], dtype=torch.float64)
-    cells: dict[tuple[str, str], CellCalibration] = {}
-    by_task: dict[str, list[str]] = {}
-    for criterion, per_task in targets.items():
-        for task in per_task:
-            by_task.setdefault(task, []).append(criterion)
+    simulated = _Studies(variation, robot.continuous, participants, studies, lapse)
+    by_task = _criteria_by_task(targets)
     bar = tqdm(total=len(grid) * sum(map(len, by_task.values())), disable=not progress, desc="calibrate", unit="point")
+    cells: dict[tuple[str, str], CellCalibration] = {}
     for task, criteria in by_task.items():
         rows = torch.tensor([i for i, t in enumerate(tasks) if t == task], dtype=torch.long)
         if len(rows) == 0:
@@ -145,18 +137,7 @@ def calibrate(
                 raise MetricLearnError(f"no population metric for criterion {criterion!r}, task {task!r} to calibrate")
             for beta, share in grid:
                 frequencies.append(
-                    study_frequencies(
-                        *populations[criterion][task],
-                        replace(variation, euclidean_share=share),
-                        start,
-                        choice,
-                        robot.continuous,
-                        participants,
-                        studies,
-                        beta,
-                        lapse,
-                        generator,
-                    )
+                    simulated.frequencies(populations[criterion][task], beta, share, start, choice, generator)
                 )
                 bar.update()
         probs = torch.cat(frequencies)  # (criteria * grid * studies, n, m)
@@ -165,23 +146,90 @@ def calibrate(
         learned = learned.reshape(shape)
         euclid = euclidean_kl(probs, start, choice, robot.continuous).reshape(shape)
         for k, criterion in enumerate(criteria):
-            target_e, target_l = targets[criterion][task]
-            e, learned_mean = euclid[k].mean(-1), learned[k].mean(-1)
-            miss = (e / target_e).log() ** 2 + (learned_mean / target_l).log() ** 2 + PRIOR_WEIGHT * prior
-            best = int(miss.argmin())
-
-            def se(x: torch.Tensor, best: int = best) -> float:
-                return float(x[best].std() / math.sqrt(studies)) if studies > 1 else float("nan")
-
-            cells[criterion, task] = CellCalibration(
-                grid[best][0],
-                grid[best][1],
-                float(target_e),
-                float(target_l),
-                float(e[best]),
-                float(learned_mean[best]),
-                se(euclid[k]),
-                se(learned[k]),
-            )
+            cells[criterion, task] = _nearest_point(grid, prior, targets[criterion][task], euclid[k], learned[k])
     bar.close()
     return cells
+
+
+def _check_grid(betas: Sequence[float], shares: Sequence[float], studies: int, participants: int) -> None:
+    if not (betas and shares and all(b > 0 for b in betas) and all(0 <= s <= 1 for s in shares)):
+        raise MetricLearnError(
+            f"calibration grid betas={list(betas)}, shares={list(shares)}; expected positive "
+            "betas and shares in [0, 1], at least one of each"
+        )
+    if studies < 1 or participants < 1:
+        raise MetricLearnError(f"studies={studies}, participants={participants}; expected at least 1 of each")
+
+
+def _criteria_by_task(targets: Mapping[str, Mapping[str, tuple[float, float]]]) -> dict[str, list[str]]:
+    """task -> the criteria with targets for it, in the targets' order."""
+    by_task: dict[str, list[str]] = {}
+    for criterion, per_task in targets.items():
+        for task in per_task:
+            by_task.setdefault(task, []).append(criterion)
+    return by_task
+
+
+@dataclass(frozen=True)
+class _Studies:
+    """How a grid point is simulated: `studies` studies of `participants` participants with
+    `lapse`, judging with `variation` (its Euclidean-minded share the point's)."""
+
+    variation: ParticipantVariation
+    continuous: torch.Tensor
+    participants: int
+    studies: int
+    lapse: float
+
+    def frequencies(
+        self,
+        population: tuple[torch.Tensor, torch.Tensor],
+        beta: float,
+        share: float,
+        start: torch.Tensor,
+        choices: torch.Tensor,
+        generator: torch.Generator,
+    ) -> torch.Tensor:
+        """The studies' answer frequencies (studies, n, m) on questions start (n, d), choices (n, m, d)."""
+        return study_frequencies(
+            *population,
+            replace(self.variation, euclidean_share=share),
+            start,
+            choices,
+            self.continuous,
+            self.participants,
+            self.studies,
+            beta,
+            self.lapse,
+            generator,
+        )
+
+
+def _nearest_point(
+    grid: list[tuple[float, float]],
+    prior: torch.Tensor,
+    target: tuple[float, float],
+    euclid: torch.Tensor,
+    learned: torch.Tensor,
+) -> CellCalibration:
+    """The grid point whose mean KLs (euclid, learned: (points, studies)) come nearest `target`,
+    the prior breaking near-ties toward the paper's model; standard errors over the studies."""
+    target_e, target_l = target
+    studies = euclid.shape[-1]
+    e, learned_mean = euclid.mean(-1), learned.mean(-1)
+    miss = (e / target_e).log() ** 2 + (learned_mean / target_l).log() ** 2 + PRIOR_WEIGHT * prior
+    best = int(miss.argmin())
+
+    def se(x: torch.Tensor) -> float:
+        return float(x[best].std() / math.sqrt(studies)) if studies > 1 else float("nan")
+
+    return CellCalibration(
+        grid[best][0],
+        grid[best][1],
+        float(target_e),
+        float(target_l),
+        float(e[best]),
+        float(learned_mean[best]),
+        se(euclid),
+        se(learned),
+    )
