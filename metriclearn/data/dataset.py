@@ -27,6 +27,33 @@ from metriclearn.errors import MetricLearnError
 __all__ = ["PreferenceDataset", "collate_questions"]
 
 
+def _selected_rows(
+    data: PreferenceData, row_of: dict[int, int], task: str | None, questions: Sequence[int] | None
+) -> list[int]:
+    """The rows of data.questions that `questions` (ids, in their order) select, or with None
+    every row of `task` (every row where None); MetricLearnError for an empty selection, an
+    unknown id, an id listed twice or a question of another task."""
+    tasks = data.questions["task"].tolist()
+    if questions is None:
+        return [row for row in range(len(tasks)) if task is None or tasks[row] == task]
+    if len(questions) == 0:
+        raise MetricLearnError(
+            "questions=[] selects no question; expected question ids, or None for every question of the task"
+        )
+    rows = []
+    for qid in questions:
+        key = _question_id(qid)
+        if key not in row_of:
+            raise MetricLearnError(f"unknown question id {shown(qid)}; {data.path} has ids {listing(sorted(row_of))}")
+        row = row_of[key]
+        if row in rows:
+            raise MetricLearnError(f"questions: id {key} is listed twice; each question is selected once")
+        if task is not None and tasks[row] != task:
+            raise MetricLearnError(f"question {qid} has task {tasks[row]!r}, but task={task!r} was asked for")
+        rows.append(row)
+    return rows
+
+
 def _question_id(qid: object) -> int:
     """A question id as an int: ints and integer scalars (numpy, 0-d tensors) only, so 2.7 is refused, not truncated."""
     try:
@@ -78,27 +105,7 @@ class PreferenceDataset(Dataset):
         self.data, self.criterion, self.task = data, criterion, task
         table = data.questions
         row_of = {qid: row for row, qid in enumerate(table["question_id"].tolist())}
-        tasks = table["task"].tolist()
-        if questions is None:
-            rows = [row for row in range(len(table)) if task is None or tasks[row] == task]
-        else:
-            if len(questions) == 0:
-                raise MetricLearnError(
-                    "questions=[] selects no question; expected question ids, or None for every question of the task"
-                )
-            rows = []
-            for qid in questions:
-                key = _question_id(qid)
-                if key not in row_of:
-                    raise MetricLearnError(
-                        f"unknown question id {shown(qid)}; {data.path} has ids {listing(sorted(row_of))}"
-                    )
-                row = row_of[key]
-                if row in rows:
-                    raise MetricLearnError(f"questions: id {key} is listed twice; each question is selected once")
-                if task is not None and tasks[row] != task:
-                    raise MetricLearnError(f"question {qid} has task {tasks[row]!r}, but task={task!r} was asked for")
-                rows.append(row)
+        rows = _selected_rows(data, row_of, task, questions)
         self.question_ids = [int(table["question_id"][row]) for row in rows]
         self.participants = None if participants is None else tuple(str(p) for p in participants)
         index = torch.tensor(rows, dtype=torch.long)

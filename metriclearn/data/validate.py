@@ -208,7 +208,11 @@ def _typed(file: str, key: str, value: object, ok: bool, expected: str) -> None:
 
 
 def validate_metadata(file: str, metadata: object) -> robots.Robot:
-    """Check metadata.yaml's content and return the robot it names; every key's type is checked before its value."""
+    """Check metadata.yaml's content and return the robot it names; every key's type is checked before its value.
+
+    In order: the mapping and its keys, the robot (`_robot_keys`), the study's shape (`_shape_keys`),
+    how it was made (`_created_keys`) and whether it is simulated (`_simulated_keys`).
+    """
     if not isinstance(metadata, Mapping):
         raise MetricLearnError(
             f"{file}: expected a mapping with keys {list(fmt.METADATA_KEYS)}, got {_kind(metadata)} ({shown(metadata)})"
@@ -216,6 +220,15 @@ def validate_metadata(file: str, metadata: object) -> robots.Robot:
     for key in fmt.METADATA_KEYS:
         if key not in metadata:
             _key(file, key, f"missing; metadata needs the keys {list(fmt.METADATA_KEYS)}")
+    robot = _robot_keys(file, metadata)
+    _shape_keys(file, metadata, robot)
+    _created_keys(file, metadata["created"])
+    _simulated_keys(file, metadata)
+    return robot
+
+
+def _robot_keys(file: str, metadata: Mapping) -> robots.Robot:
+    """The robot that `robot` and `robot_options` build, its `scene` (if any) checked against it."""
     name = metadata["robot"]
     _typed(file, "robot", name, isinstance(name, str), f"a robot's name as text, one of {sorted(robots.ROBOTS)}")
     if name not in robots.ROBOTS:
@@ -237,6 +250,12 @@ def validate_metadata(file: str, metadata: object) -> robots.Robot:
             Scene.from_dict(metadata["scene"], "scene").check(robot.workspace_dim, "scene")
         except MetricLearnError as exc:
             _key(file, "scene", f"{exc} (a name in {sorted(SCENES)} or a mapping: see datasets/README.md)")
+    return robot
+
+
+def _shape_keys(file: str, metadata: Mapping, robot: robots.Robot) -> None:
+    """dof and joint_names match the robot; m (choices per question) >= 2; criteria distinct names."""
+    name = metadata["robot"]
     dof, joint_names, m, criteria = (metadata[key] for key in ("dof", "joint_names", "m", "criteria"))
     _typed(file, "dof", dof, _is_int(dof), "an integer")
     if dof != robot.dof:
@@ -263,7 +282,10 @@ def validate_metadata(file: str, metadata: object) -> robots.Robot:
     )
     if not criteria or not all(criteria) or len(set(criteria)) != len(criteria):
         _key(file, "criteria", f"{shown(criteria)}; expected a non-empty list of distinct names, e.g. [naturalness]")
-    created = metadata["created"]
+
+
+def _created_keys(file: str, created: object) -> None:
+    """created: a mapping of the command line, the seed (or null) and the date."""
     _typed(file, "created", created, isinstance(created, Mapping), f"a mapping with keys {list(fmt.CREATED_KEYS)}")
     for key in fmt.CREATED_KEYS:
         if key not in created:
@@ -272,13 +294,16 @@ def validate_metadata(file: str, metadata: object) -> robots.Robot:
     _typed(file, "created.command", command, isinstance(command, str), "the command line as text")
     _typed(file, "created.seed", seed, seed is None or _is_int(seed), "an integer or null")
     _typed(file, "created.date", date, isinstance(date, (str, datetime.date)), "an ISO date, e.g. 2024-01-01")
+
+
+def _simulated_keys(file: str, metadata: Mapping) -> None:
+    """simulated: true or false; simulated data records its ground truth, human data has none."""
     simulated = metadata["simulated"]
     _typed(file, "simulated", simulated, isinstance(simulated, bool), "true or false")
     if simulated and not isinstance(metadata.get("ground_truth"), Mapping):
         _key(file, "ground_truth", "simulated data must record its ground truth (metrics, beta, lapse) as a mapping")
     if not simulated and "ground_truth" in metadata:
         _key(file, "ground_truth", "present, but simulated is false; human data has no ground truth")
-    return robot
 
 
 def _limit_checks(
