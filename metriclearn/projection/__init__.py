@@ -34,11 +34,11 @@ from metriclearn.projection.inputs import batch_shape, check_constraint, check_m
 from metriclearn.projection.methods import METHODS, choose_method
 from metriclearn.projection.options import ProjectOptions
 from metriclearn.projection.problem import Problem
-from metriclearn.projection.result import FEASIBILITY_TOL, STATUS, Projection, select
+from metriclearn.projection.result import FEASIBILITY_TOL, STATUS, Projection, Status, select
 from metriclearn.projection.threads import torch_threads
 from metriclearn.robots import Robot
 
-__all__ = ["project", "Projection", "ProjectOptions", "METHODS", "FEASIBILITY_TOL", "STATUS", "goal_set"]
+__all__ = ["project", "Projection", "ProjectOptions", "METHODS", "FEASIBILITY_TOL", "STATUS", "Status", "goal_set"]
 
 
 def project(
