@@ -19,6 +19,7 @@ import torch
 from metriclearn.errors import MetricLearnError
 from metriclearn.projection import planar_curve
 from metriclearn.projection.contacts import refine_clear
+from metriclearn.projection.options import ProjectOptions
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.restoration import closest, restore
 from metriclearn.projection.result import FEASIBILITY_TOL
@@ -62,11 +63,11 @@ CLOSEST_STARTS = 4
 CLOSEST_RESTORE_ITER = 30
 CLOSEST_ITER = 20
 
-Method = Callable[[Problem, dict, torch.Generator], tuple[Refinement, torch.Tensor]]
+Method = Callable[[Problem, ProjectOptions, torch.Generator], tuple[Refinement, torch.Tensor]]
 
 
 def refine_starts(
-    problem: Problem, starts: torch.Tensor, present: torch.Tensor, options: dict, merge: bool = False
+    problem: Problem, starts: torch.Tensor, present: torch.Tensor, options: ProjectOptions, merge: bool = False
 ) -> Refinement:
     """Refine starts (N, K, d) where present (N, K); absent ones come back infeasible at +inf.
 
@@ -81,23 +82,12 @@ def refine_starts(
     found = refine(
         problem.take(owners),
         starts.reshape(n * k, d)[rows],
-        max_iter=options["max_iter"],
-        tol=options["tol"],
+        max_iter=options.max_iter,
+        tol=options.tol,
         group=group,
         weighted=not merge,
     )
-
-    def spread(x: torch.Tensor, fill) -> torch.Tensor:
-        out = torch.full((n * k, *x.shape[1:]), fill, dtype=x.dtype, device=x.device)
-        out[rows] = x
-        return out
-
-    return Refinement(
-        spread(found.q, 0.0),
-        spread(found.cost, torch.inf),
-        spread(found.feasible, False),
-        spread(found.converged, False),
-    )
+    return found.spread(rows, n * k)
 
 
 def beyond_reach(problem: Problem) -> torch.Tensor:
@@ -109,7 +99,7 @@ def beyond_reach(problem: Problem) -> torch.Tensor:
     return target.norm(dim=-1) > problem.robot.reach_bound
 
 
-def curve(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
+def curve(problem: Problem, options: ProjectOptions, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
     """The lowest sampled local minima on the solution curve, refined along it (Brent).
 
     A target beyond the arm's reach gets the arm stretched toward it (`PlanarArm.stretched`),
@@ -123,7 +113,7 @@ def curve(problem: Problem, options: dict, generator: torch.Generator) -> tuple[
             f"{problem.constraint.name} (use method='multistart' or 'auto')"
         )
     arcs = planar_curve.Curve.of(problem)
-    candidates = planar_curve.curve_candidates(arcs, options["samples"], options["keep"])
+    candidates = planar_curve.curve_candidates(arcs, options.samples, options.keep)
     minima = planar_curve.refine_on_curve(arcs, candidates)
     n, k = candidates.present.shape
     present = candidates.present & torch.isfinite(
@@ -135,18 +125,9 @@ def curve(problem: Problem, options: dict, generator: torch.Generator) -> tuple[
     stretched = problem.robot.stretched(problem.constraint.position_target())
     stretched_cost = problem.cost(problem.lift(stretched))
     reached = problem.constraint.linearize(problem.robot, stretched).residual.abs().amax(-1) <= FEASIBILITY_TOL
-    last = Refinement(
-        torch.where(beyond.unsqueeze(-1), stretched, fallback.q),
-        torch.where(beyond, stretched_cost, fallback.cost),
-        torch.where(beyond, reached, fallback.feasible),
-        beyond | fallback.converged,
-    )
-    found = Refinement(
-        torch.cat([minima.q, last.q.view(n, 1, -1)], 1).flatten(0, 1),
-        torch.cat([torch.where(present, minima.cost, torch.inf), last.cost.view(n, 1)], 1).flatten(),
-        torch.cat([present, last.feasible.view(n, 1)], 1).flatten(),
-        torch.cat([minima.converged & present, last.converged.view(n, 1)], 1).flatten(),
-    )
+    last = fallback.where(beyond, Refinement(stretched, stretched_cost, reached, torch.ones_like(beyond)))
+    sampled = Refinement(minima.q, torch.where(present, minima.cost, torch.inf), present, minima.converged & present)
+    found = Refinement.cat([sampled, last.view(n, 1)], 1).flatten()
     return found, torch.cat([present, (empty | beyond).unsqueeze(-1)], 1)
 
 
@@ -173,29 +154,28 @@ def closest_starts(problem: Problem, count: int, generator: torch.Generator) -> 
     return found, torch.ones(n, count, dtype=torch.bool, device=z.device)
 
 
-def multistart(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
+def multistart(
+    problem: Problem, options: ProjectOptions, generator: torch.Generator
+) -> tuple[Refinement, torch.Tensor]:
     """`search` for the problems within reach, `closest_starts` for those beyond it (`beyond_reach`)."""
     beyond = beyond_reach(problem)
     if not beyond.any():
         return search(problem, options, generator)
-    parts = [(beyond.nonzero().squeeze(-1), min(options["n_starts"], CLOSEST_STARTS), closest_starts)]
+    parts = [(beyond.nonzero().squeeze(-1), min(options.n_starts, CLOSEST_STARTS), closest_starts)]
     within = (~beyond).nonzero().squeeze(-1)
     if len(within):
-        parts.append((within, options["n_starts"], lambda sub, _, g: search(sub, options, g)))
-    n, d, k = len(problem), problem.robot.dof, options["n_starts"]
-    q, cost = problem.q_start.new_zeros(n, k, d), problem.q_start.new_full((n, k), torch.inf)
-    feasible, converged, present = (torch.zeros(n, k, dtype=torch.bool, device=beyond.device) for _ in range(3))
+        parts.append((within, options.n_starts, lambda sub, _, g: search(sub, options, g)))
+    n, d, k = len(problem), problem.robot.dof, options.n_starts
+    found = Refinement.absent((n, k), d, problem.q_start)
+    present = torch.zeros(n, k, dtype=torch.bool, device=beyond.device)
     for rows, width, method in parts:
         part, part_present = method(problem.take(rows), width, generator)
-        q[rows, :width] = part.q.view(len(rows), width, d)
-        cost[rows, :width] = part.cost.view(len(rows), width)
-        feasible[rows, :width] = part.feasible.view(len(rows), width)
-        converged[rows, :width] = part.converged.view(len(rows), width)
+        found = found.put((rows, slice(None, width)), part.view(len(rows), width))
         present[rows, :width] = part_present
-    return Refinement(q.flatten(0, 1), cost.flatten(), feasible.flatten(), converged.flatten()), present
+    return found.flatten(), present
 
 
-def search(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
+def search(problem: Problem, options: ProjectOptions, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
     """q_start's local minimum, then n_starts - 1 more.
 
     q_start is refined alone for FIRST_ITER iterations (its cost so far bounds the ellipsoid
@@ -205,7 +185,7 @@ def search(problem: Problem, options: dict, generator: torch.Generator) -> tuple
     did (a target at the edge of the workspace) is searched again (`retry_nearly_reached`).
     """
     n, d = problem.q_start.shape
-    more = options["n_starts"] - 1
+    more = options.n_starts - 1
     present = torch.ones(n, 1, dtype=torch.bool, device=problem.q_start.device)
     if more == 0:
         return refine_starts(problem, problem.q_start.unsqueeze(1), present, options), present
@@ -213,13 +193,13 @@ def search(problem: Problem, options: dict, generator: torch.Generator) -> tuple
         problem,
         problem.q_start.unsqueeze(1),
         present,
-        {**options, "max_iter": min(FIRST_ITER, int(options["max_iter"]))},
+        options.replace(max_iter=min(FIRST_ITER, options.max_iter)),
     )
     # Where q_start reached no feasible point, the ellipsoid of the cheapest radius seen elsewhere stands in.
     radius2 = torch.where(first.feasible, first.cost, torch.nan)
     fallback = radius2.nanmedian() if torch.isfinite(radius2).any() else torch.tensor(1.0, dtype=radius2.dtype)
     radius2 = torch.where(first.feasible, first.cost, fallback)
-    n_table = min(int(options["table_starts"]), more) if has_table_seeds(problem) else 0
+    n_table = min(options.table_starts, more) if has_table_seeds(problem) else 0
     n_uniform = (more - n_table) // 4
     # q_start's iterate goes first: it keeps its place if it is already converged, and the
     # M-weighted restoration it needed has been done (the others are restored Euclidean).
@@ -237,7 +217,9 @@ def search(problem: Problem, options: dict, generator: torch.Generator) -> tuple
     return retry_nearly_reached(problem, found, options, generator), every
 
 
-def retry_nearly_reached(problem: Problem, found: Refinement, options: dict, generator: torch.Generator) -> Refinement:
+def retry_nearly_reached(
+    problem: Problem, found: Refinement, options: ProjectOptions, generator: torch.Generator
+) -> Refinement:
     """`found` (N * K refinements) with the problems none of whose starts reached the constraint,
     but one came within RETRY_RESIDUAL of it, searched again from RETRY_STARTS uniform starts.
 
@@ -266,18 +248,13 @@ def retry_nearly_reached(problem: Problem, found: Refinement, options: dict, gen
     solved = torch.isfinite(cost).any(-1)
     cheapest = cost.argsort(-1)[solved, : min(k, RETRY_STARTS)]
     rows, picked = rows[solved], torch.arange(len(cheapest), device=rows.device).unsqueeze(-1)
-
-    def substitute(mine: torch.Tensor, theirs: torch.Tensor) -> torch.Tensor:
-        out = mine.clone().view(n, k, *mine.shape[1:])
-        out[rows, : cheapest.shape[1]] = theirs.view(-1, RETRY_STARTS, *theirs.shape[1:])[solved][picked, cheapest]
-        return out.flatten(0, 1)
-
-    return Refinement(
-        *(substitute(getattr(found, f.name), getattr(again, f.name)) for f in dataclasses.fields(Refinement))
-    )
+    best = again.view(-1, RETRY_STARTS).take(solved).take((picked, cheapest))
+    return found.view(n, k).put((rows, slice(None, cheapest.shape[1])), best).flatten()
 
 
-def collision_free(problem: Problem, options: dict, generator: torch.Generator) -> tuple[Refinement, torch.Tensor]:
+def collision_free(
+    problem: Problem, options: ProjectOptions, generator: torch.Generator
+) -> tuple[Refinement, torch.Tensor]:
     """`multistart`, then the collision-free refinement (`contacts.refine_clear`) of q_start, of
     every minimum that collides and of the CLEAR_RESTARTS cheapest starts that stopped short of
     a minimum (merged into another), in place of the start's refinement.
@@ -321,33 +298,23 @@ def collision_free(problem: Problem, options: dict, generator: torch.Generator) 
     again = refine_clear(
         problem.take(rows_of),
         torch.cat([found.q[again_rows], problem.q_start[problems]]),
-        max_iter=options["max_iter"],
-        tol=options["tol"],
+        max_iter=options.max_iter,
+        tol=options.tol,
         owners=rows_of,
     )
-    fields = {}
-    for name in ("q", "cost", "feasible", "converged"):
-        value = getattr(found, name).clone()
-        value[again_rows] = getattr(again, name)[: len(again_rows)]
-        fields[name] = value
+    count = len(again_rows)
+    merged = found.put(again_rows, again.take(slice(None, count)))
     redone = torch.zeros_like(hits)
     redone[again_rows] = True
-    fields["feasible"] = fields["feasible"] & (
-        ~hits | redone
-    )  # a point that collides and was not refined again is no goal
-    tail = Refinement(*(getattr(again, name)[len(again_rows) :] for name in ("q", "cost", "feasible", "converged")))
-    joined, present = _widened(
-        Refinement(**fields),
-        present,
-        problems,
-        tail,
-        torch.ones(len(problems), 1, dtype=torch.bool, device=present.device),
-    )
+    # A point that collides and was not refined again is no goal.
+    merged = dataclasses.replace(merged, feasible=merged.feasible & (~hits | redone))
+    starts = torch.ones(len(problems), 1, dtype=torch.bool, device=present.device)
+    joined, present = _widened(merged, present, problems, again.take(slice(count, None)), starts)
     return _retry_without_goal(problem, joined, present, options, generator)
 
 
 def _search_touched(
-    problem: Problem, found: Refinement, present: torch.Tensor, options: dict, generator: torch.Generator
+    problem: Problem, found: Refinement, present: torch.Tensor, options: ProjectOptions, generator: torch.Generator
 ) -> tuple[Refinement, torch.Tensor]:
     """`found` (N * K refinements) with the problems whose cheapest minimum collides searched
     from E = min(TOUCHED_STARTS, n_starts - 1) more starts (3/4 in the metric ellipsoid of
@@ -365,7 +332,7 @@ def _search_touched(
         found.q.view(n, k, -1)[torch.arange(n), cheapest]
     )
     rows = touched.nonzero().squeeze(-1)
-    count = min(TOUCHED_STARTS, int(options["n_starts"]) - 1)
+    count = min(TOUCHED_STARTS, options.n_starts - 1)
     if len(rows) == 0 or count <= 0:
         return found, present
     sub = problem.take(rows)
@@ -385,19 +352,14 @@ def _widened(
     (R,) as E more places each, absent (+inf, infeasible) in the other problems."""
     n, k = present.shape
     width = extra_present.shape[1]
-    fields = []
-    for name, fill in (("q", 0.0), ("cost", torch.inf), ("feasible", False), ("converged", False)):
-        value, new = getattr(found, name), getattr(extra, name)
-        tail = torch.full((n, width, *new.shape[1:]), fill, dtype=new.dtype, device=new.device)
-        tail[rows] = new.view(len(rows), width, *new.shape[1:])
-        fields.append(torch.cat([value.view(n, k, *value.shape[1:]), tail], 1).flatten(0, 1))
+    tail = Refinement.absent((n, width), extra.q.shape[-1], extra.q).put(rows, extra.view(len(rows), width))
     more = torch.zeros(n, width, dtype=torch.bool, device=present.device)
     more[rows] = extra_present
-    return Refinement(*fields), torch.cat([present, more], 1)
+    return Refinement.cat([found.view(n, k), tail], 1).flatten(), torch.cat([present, more], 1)
 
 
 def _retry_without_goal(
-    problem: Problem, found: Refinement, present: torch.Tensor, options: dict, generator: torch.Generator
+    problem: Problem, found: Refinement, present: torch.Tensor, options: ProjectOptions, generator: torch.Generator
 ) -> tuple[Refinement, torch.Tensor]:
     """Problems on whose constraint no collision-free KKT point was found (every point found
     collides, or only a clear point a refinement stopped at), searched once more from
@@ -411,21 +373,17 @@ def _retry_without_goal(
         .any(-1)
     )
     rows = (none & reached).nonzero().squeeze(-1)
-    if len(rows) == 0 or options["n_starts"] >= RETRY_CLEAR_STARTS:
+    if len(rows) == 0 or options.n_starts >= RETRY_CLEAR_STARTS:
         return found, present
-    again, again_present = collision_free(problem.take(rows), {**options, "n_starts": RETRY_CLEAR_STARTS}, generator)
+    again, again_present = collision_free(problem.take(rows), options.replace(n_starts=RETRY_CLEAR_STARTS), generator)
     width = again_present.shape[1]
     cost = torch.where(again.feasible & again_present.flatten(), again.cost, torch.inf).view(len(rows), width)
     order = cost.argsort(-1)[:, :k]
     picked = (torch.arange(len(rows), device=rows.device)[:, None] * width + order).flatten()
-    out = []
-    for name in ("q", "cost", "feasible", "converged"):
-        value = getattr(found, name).clone().view(n, k, *getattr(found, name).shape[1:])
-        value[rows] = getattr(again, name)[picked].view(len(rows), k, *value.shape[2:])
-        out.append(value.flatten(0, 1))
+    found = found.view(n, k).put(rows, again.take(picked).view(len(rows), k)).flatten()
     present = present.clone()
     present[rows] = again_present.flatten()[picked].view(len(rows), k)
-    return Refinement(*out), present
+    return found, present
 
 
 METHODS: dict[str, Method] = {"curve": curve, "multistart": multistart}
