@@ -1,4 +1,4 @@
-"""The package's layout rules (docs/design.md): a root of `__init__` and `errors`, unique module names, imports one way.
+"""The package's layout rules (the README's package map): a root of `__init__` and `errors`, unique module names, imports one way.
 
 Each module's imports are read from its source (`ast`), including those inside functions: an
 import in a function body is still a dependency, only a later one.
