@@ -1,8 +1,9 @@
 """Fitting a metric to answers, and what a fit leaves behind: checks, checkpoints, run folders.
 
 `fit_batched` (`metriclearn.learning.batched_fit`) fits B independent problems at once to the
-stationarity tolerance; `metriclearn.learning.fit_checks` judges a fit (stationarity,
-identifiability, conditioning); `load_metric` (`metriclearn.learning.checkpoint`) reads a trained
+stationarity tolerance with the solver of every fit (`metriclearn.learning.levenberg_marquardt`,
+on `metriclearn.learning.batched_objective`); `metriclearn.learning.fit_checks` judges a fit
+(stationarity, identifiability, conditioning); `load_metric` (`metriclearn.learning.checkpoint`) reads a trained
 metric back from a checksummed checkpoint; `metriclearn.learning.run_directory` claims, locks and
 writes a run's folder. The Lightning edge (`MetricLearner`, `PreferenceDataModule`, the
 TensorBoard logger) is `metriclearn.learning.lightning`: nothing here imports Lightning.
