@@ -29,13 +29,12 @@ threads: 1                # torch intra-op threads per run (torch.set_num_thread
 overwrite: false          # a run folder that already holds a run (metrics.json, metric.ckpt, tensorboard/ or the
                           # stale lock of a killed run) is refused; true replaces that run. A running one is always refused.
 
-optimizer:
-  name: lbfgs             # lbfgs (full batch, strong-Wolfe line search) | adam
-  lr: 1.0                 # > 0
-  max_iter: 20            # L-BFGS iterations (Adam steps) per epoch, each logged, >= 1; see trainer.max_epochs
-  tolerance_grad: 1.0e-9  # >= 0
-  tolerance_change: 1.0e-10
-  history_size: 20         # L-BFGS memory (the problems have 3 to 28 parameters), >= 1
+# The fit: Levenberg-Marquardt with its convergence rule, the solver of every fit (metriclearn-evaluate's fit_batched
+# takes the same iterations; metriclearn/learning/levenberg_marquardt.py): one iteration per training step (epoch),
+# each logged; trainer.max_epochs bounds them. (The optimizer.* keys of earlier versions are refused by name.)
+solver:
+  tolerance_grad: 1.0e-9      # >= 0: the fit stops once max |gradient| in the parameters is at most this,
+  tolerance_change: 1.0e-14   # >= 0: or once a step changes the loss by at most this x max(1, |loss|), or none lowers it
   gradient_tolerance: 1.0e-2  # > 0: a fit that stops further from stationary (gradient norm, projected gradient in M) is not converged
 
 hydra:

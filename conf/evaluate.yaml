@@ -6,7 +6,8 @@
 #   metriclearn-evaluate -m evaluation=cv criterion=naturalness,similarity,closeness,predictability task=contraction,expansion
 # Each run writes its files (cv.json; bootstrap.json, replicates.csv, intervals.csv, claims.csv, intervals.png;
 # recovery.csv, recovery.png) and last metrics.json into its run directory (metriclearn/cli/evaluate.py); the fits
-# are batched (metriclearn/learning/batched_fit.py), not Lightning runs. The optimizer and trainer keys are not used.
+# are batched (metriclearn/learning/batched_fit.py), not Lightning runs, with the solver's default tolerances;
+# the solver and trainer keys are not read.
 defaults:
   - config
   - evaluation: cv

@@ -3,8 +3,8 @@
 Targets (CPU): one fit <= 2 s wall after import; the grid (2 robots x 4 criteria x 2 tasks x
 3 metric families) <= 3 minutes on 2 cores. Baselines measured in the same run:
 
-- fit: the same L-BFGS optimisation as a bare PyTorch loop (no Lightning, logging, figure or
-  checkpoint), so the ratio is the cost of the framework around the optimiser;
+- fit: the same Levenberg-Marquardt fit as one `fit_batched` call (B = 1: no Lightning, logging,
+  figure or checkpoint; the same iterations), so the ratio is the cost of the framework around the solver;
 - grid: the ideal time, 48 in-process fits (median fit time of each family and robot) spread
   over the jobs with no process start-up, so the ratio is the sweep's overhead.
 
@@ -32,9 +32,8 @@ from tqdm.auto import tqdm
 
 from metriclearn import robots
 from metriclearn.cli.train import CONFIG_PACKAGE, DATASETS_PACKAGE, run
+from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.learning.lightning import PreferenceDataModule
-from metriclearn.model.metrics import build_metric
-from metriclearn.model.objective import kl_divergence
 
 DATASETS = ("planar3_sim", "jaco7_sim")
 FAMILIES = ("euclidean", "diagonal", "full")
@@ -47,43 +46,30 @@ def _config(*overrides: str):
         return compose("config", overrides=["trainer.enable_progress_bar=false", *overrides])
 
 
-def bare_lbfgs_fit(dataset: str, family: str, cfg) -> float:
-    """Seconds for the same optimisation without Lightning: load, L-BFGS steps until a step ends early."""
+def bare_fit(dataset: str, family: str, cfg) -> float:
+    """Seconds for the same fit without Lightning: load, then one `fit_batched` call (B = 1) with the run's
+    solver tolerances and iteration budget (trainer.max_epochs: one iteration per epoch)."""
     start = time.perf_counter()
     datamodule = PreferenceDataModule(cfg.dataset.path, cfg.criterion, cfg.task)
     robot = robots.load(datamodule.robot_name)
-    metric = build_metric(family, robot.dof, robot.continuous.tolist())
     batch = datamodule.train_dataset.batch()
-    params = list(metric.parameters())
-    if params:
-        opt = cfg.optimizer
-        lbfgs = torch.optim.LBFGS(
-            params,
-            lr=opt.lr,
-            max_iter=opt.max_iter,
-            max_eval=2 * opt.max_iter,
-            tolerance_grad=opt.tolerance_grad,
-            tolerance_change=opt.tolerance_change,
-            history_size=opt.history_size,
-            line_search_fn="strong_wolfe",
-        )
-
-        def closure():
-            lbfgs.zero_grad()
-            loss = kl_divergence(metric, batch).sum()
-            loss.backward()
-            return loss
-
-        for _ in range(cfg.trainer.max_epochs):
-            before = lbfgs.state[params[0]].get("n_iter", 0)
-            lbfgs.step(closure)
-            if lbfgs.state[params[0]]["n_iter"] - before < opt.max_iter:
-                break
+    fit_batched(
+        family,
+        robot.dof,
+        batch["start"],
+        batch["choices"],
+        batch["probs"][None],
+        continuous=robot.continuous.tolist(),
+        max_iter=cfg.trainer.max_epochs,
+        tolerance_grad=cfg.solver.tolerance_grad,
+        tolerance_change=cfg.solver.tolerance_change,
+        gradient_tolerance=cfg.solver.gradient_tolerance,
+    )
     return time.perf_counter() - start
 
 
 def time_fits(repeats: int, work: Path) -> dict[tuple[str, str], tuple[float, float]]:
-    """Median wall seconds of `metriclearn.cli.train.run` (TensorBoard, figure, checkpoint included) and of the bare loop."""
+    """Median wall seconds of `metriclearn.cli.train.run` (TensorBoard, figure, checkpoint included) and of the bare fit."""
     results = {}
     cases = [(d, f) for d in DATASETS for f in FAMILIES]
     for dataset, family in tqdm(cases, desc="single fits"):
@@ -95,7 +81,7 @@ def time_fits(repeats: int, work: Path) -> dict[tuple[str, str], tuple[float, fl
                 start = time.perf_counter()
                 run(cfg, work / f"{dataset}-{family}-{k}")
                 fit.append(time.perf_counter() - start)
-        bare = [bare_lbfgs_fit(dataset, family, cfg) for _ in range(repeats)]
+        bare = [bare_fit(dataset, family, cfg) for _ in range(repeats)]
         results[(dataset, family)] = (statistics.median(fit), statistics.median(bare))
     return results
 
@@ -131,10 +117,10 @@ def main() -> None:
     print(
         f"torch {torch.__version__}, {os.cpu_count()} CPUs, one torch thread per fit, datasets in {resources.files(DATASETS_PACKAGE)}"
     )
-    torch.set_num_threads(1)  # as metriclearn-train runs (conf: threads=1), for the bare loop too
+    torch.set_num_threads(1)  # as metriclearn-train runs (conf: threads=1), for the bare fit too
     with tempfile.TemporaryDirectory() as tmp:
         fits = time_fits(args.repeats, Path(tmp))
-    print("\none fit (median wall s; target <= 2 s)  run()   bare L-BFGS   ratio")
+    print("\none fit (median wall s; target <= 2 s)  run()   fit_batched   ratio")
     for (dataset, family), (fit, bare) in fits.items():
         print(f"  {dataset:12s} {family:10s}            {fit:6.3f}   {bare:8.4f}    {fit / bare:6.1f}x")
     worst = max(fit for fit, _ in fits.values())

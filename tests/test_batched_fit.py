@@ -1,4 +1,7 @@
-"""`fit_batched` reaches the single Lightning fit's optimum, and B problems at once are B problems alone."""
+"""`fit_batched`: B problems at once are B problems alone, per-problem questions, nothing to fit, bad shapes.
+
+That metriclearn-train's Lightning fit reaches the same optima is tests/test_solver_agreement.py's.
+"""
 
 from __future__ import annotations
 
@@ -8,49 +11,9 @@ import torch
 from metriclearn import MetricLearnError, robots
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.learning.batched_fit import fit_batched
-from metriclearn.learning.lightning import PreferenceDataModule
 from metriclearn.model.metrics import Euclidean
 from metriclearn.model.objective import kl_divergence
 from tests.checks import gen
-
-
-def _lightning_fit(path: str, family: str, criterion: str, task: str):
-    import lightning as L
-
-    from metriclearn import MetricLearner
-
-    datamodule = PreferenceDataModule(path, criterion, task)
-    robot = robots.load(datamodule.robot_name)
-    learner = MetricLearner(metric=family, dof=robot.dof, continuous=robot.continuous.tolist())
-    trainer = L.Trainer(
-        max_epochs=250,
-        logger=False,
-        enable_progress_bar=False,
-        enable_checkpointing=False,
-        enable_model_summary=False,
-        limit_val_batches=0,
-    )
-    trainer.fit(learner, datamodule=datamodule)
-    batch = datamodule.train_dataset.batch()
-    return robot, batch, learner.evaluate(batch)["kl"], learner.metric.matrix().detach()
-
-
-@pytest.mark.parametrize(
-    "dataset, family, criterion, task",
-    [
-        ("planar3_sim", "full", "naturalness", "contraction"),  # the paper's 3-DOF model; a 0.99 correlation
-        ("planar3_sim", "full", "similarity", "expansion"),
-        ("jaco7_sim", "diagonal", "naturalness", "expansion"),  # the paper's 7-DOF model
-    ],
-)
-def test_batched_fit_reaches_the_lightning_optimum(dataset, family, criterion, task):
-    robot, batch, kl, matrix = _lightning_fit(f"datasets/{dataset}", family, criterion, task)
-    fit = fit_batched(
-        family, robot.dof, batch["start"], batch["choices"], batch["probs"][None], continuous=robot.continuous.tolist()
-    )
-    assert bool(fit.converged.all())
-    assert abs(fit.kl.item() - kl) <= 1e-6 * kl
-    assert (fit.matrices[0] - matrix).abs().max().item() <= 1e-5
 
 
 def test_problems_fitted_together_are_the_problems_fitted_alone():

@@ -60,7 +60,7 @@ def _learned_optimum(dataset, criterion, task, family, normalization):
     learner = MetricLearner(metric=family, dof=3, continuous=CONTINUOUS.tolist(), normalization=normalization)
     trainer = L.Trainer(
         accelerator="cpu",
-        max_epochs=50,
+        max_epochs=1000,  # the shipped trainer's: one solver iteration per epoch
         logger=False,
         enable_checkpointing=False,
         enable_progress_bar=False,

@@ -150,9 +150,9 @@ def test_the_saved_checkpoint_carries_a_plain_checksum_and_loads_both_ways(saved
         assert _same_metric(load(path), learner.metric)
     assert torch.equal(load_metric(path).matrix(), learner.metric.matrix().detach())
     overridden = MetricLearner.load_from_checkpoint(
-        path, weights_only=True, lr=0.5
+        path, weights_only=True, tolerance_change=1e-12
     )  # verified before Lightning's override
-    assert overridden.hparams.lr == 0.5 and _same_metric(overridden.metric, learner.metric)
+    assert overridden.hparams.tolerance_change == 1e-12 and _same_metric(overridden.metric, learner.metric)
 
 
 @pytest.mark.parametrize("change", ["a parameter's last bit", "continuous", "lkj_eta", "a descriptive label"])

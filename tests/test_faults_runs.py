@@ -29,13 +29,9 @@ from metriclearn.learning.run_directory import LOCK_FILE, file_sha256, lock_stat
 REPO = Path(__file__).resolve().parents[1]
 _SCRIPT = shutil.which("metriclearn-train")
 COMMAND = [_SCRIPT] if _SCRIPT else [sys.executable, "-m", "metriclearn.cli.train"]
-# Adam that never meets its loss-change test: the run trains until it is killed or reaches max_epochs
-ENDLESS = [
-    "optimizer.name=adam",
-    "optimizer.lr=0.01",
-    "optimizer.tolerance_change=0",
-    "trainer.enable_progress_bar=false",
-]
+# a run that goes on after its fit has ended, until it is killed or reaches max_epochs: Lightning's min_epochs holds
+# the Trainer to its epochs when the learner asks it to stop
+ENDLESS = ["+trainer.min_epochs=1000000", "trainer.enable_progress_bar=false"]
 
 _SPEC = importlib.util.spec_from_file_location("summarize_sweep", REPO / "scripts" / "summarize_sweep.py")
 summarize = importlib.util.module_from_spec(_SPEC)

@@ -1,4 +1,4 @@
-"""MetricLearner under Lightning: L-BFGS convergence, Adam, MAP prior, the Euclidean baseline, checkpoints."""
+"""MetricLearner under Lightning: the solver's iterations, convergence, MAP prior, the Euclidean baseline, checkpoints."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from torch.utils.data import DataLoader
 
 import metriclearn
 from metriclearn.errors import MetricLearnError
+from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.learning.checkpoint import add_checksum, load_metric
 from metriclearn.learning.fit_checks import MAX_CONDITION_NUMBER, WARN_CONDITION_NUMBER
 from metriclearn.learning.lightning import PreferenceDataModule
@@ -39,7 +40,6 @@ def _fit(learner: MetricLearner, data, max_epochs: int = 50, **trainer_args) -> 
     )
     with warnings.catch_warnings(), single_thread():
         warnings.filterwarnings("ignore", message=".*LeafSpec.*")
-        warnings.filterwarnings("ignore", message=".*configure_optimizers. returned .None.")
         trainer.fit(
             learner,
             **({"datamodule": data} if isinstance(data, L.LightningDataModule) else {"train_dataloaders": data}),
@@ -67,12 +67,12 @@ def test_public_names():
 
 
 @pytest.mark.parametrize("family", ["diagonal", "full"])
-def test_lbfgs_converges_to_a_stationary_point_below_euclidean(family, datamodule, batch):
+def test_the_fit_converges_to_a_stationary_point_below_euclidean(family, datamodule, batch):
     learner = MetricLearner(metric=family, dof=3, continuous=CONTINUOUS)
     trainer = _fit(learner, datamodule)
     assert learner.converged
-    # several L-BFGS iterations (closure calls) inside each Lightning step, and it stopped early
-    assert learner.iterations > trainer.current_epoch and trainer.current_epoch < 50
+    # one solver iteration per Lightning step, and it stopped before the Trainer's last epoch
+    assert learner.iterations == trainer.current_epoch < 50
     assert _max_abs_grad(learner, batch) < 1e-4
     values = learner.evaluate(batch)
     assert values["kl"] < values["kl_euclidean"]
@@ -85,35 +85,41 @@ def test_lbfgs_converges_to_a_stationary_point_below_euclidean(family, datamodul
     assert abs(torch.linalg.matrix_norm(learner.metric.matrix()).item() - 1.0) < 1e-14
 
 
+@pytest.mark.parametrize("family", ["diagonal", "full"])
+def test_the_fit_takes_fit_batcheds_iterations_bit_for_bit(family, datamodule, batch):
+    learner = MetricLearner(metric=family, dof=3, continuous=CONTINUOUS)
+    _fit(learner, datamodule)
+    with single_thread():
+        fit = fit_batched(family, 3, batch["start"], batch["choices"], batch["probs"][None], continuous=CONTINUOUS)
+    parameters = torch.cat([p.detach().reshape(-1) for p in learner.metric.parameters() if p.requires_grad])
+    assert torch.equal(parameters, fit.parameters[0]) and learner.iterations == fit.iterations.item()
+    assert learner.gradient_norm == fit.gradient_norm.item() and learner.converged == fit.converged.item()
+
+
 def test_exhausted_budget_warns_and_reports_not_converged(datamodule):
-    learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS, max_iter=2)
-    with pytest.warns(RuntimeWarning, match="lbfgs did not converge within 1 epochs x 2 iterations"):
-        _fit(learner, datamodule, max_epochs=1)
+    learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS)
+    with pytest.warns(
+        RuntimeWarning,
+        match=r"did not stop within 2 iteration\(s\) \(trainer.max_epochs=2, one iteration per epoch\)",
+    ):
+        _fit(learner, datamodule, max_epochs=2)
     assert not learner.converged and learner.iterations == 2
 
 
-def test_adam_option_improves_on_euclidean(datamodule, batch):
-    learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS, optimizer="adam", lr=0.05, max_iter=200)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # Adam does not reach tolerance_change in 400 steps
-        _fit(learner, datamodule, max_epochs=2)
-    assert isinstance(learner.optimizers().optimizer, torch.optim.Adam) and learner.iterations == 400
-    # the same 400 steps as a plain loop, bit for bit
-    metric = Full(3, CONTINUOUS)
-    adam = torch.optim.Adam(metric.parameters(), lr=0.05)
-    for _ in range(400):
-        adam.zero_grad()
-        (kl_divergence(metric, batch).sum() - metric.log_prior()).backward()
-        adam.step()
-    assert torch.equal(learner.metric.matrix(), metric.matrix())
-    lbfgs = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS)
-    _fit(lbfgs, datamodule)
-    adam_kl, best_kl, euclidean_kl = (
-        learner.evaluate(batch)["kl"],
-        lbfgs.evaluate(batch)["kl"],
-        lbfgs.evaluate(batch)["kl_euclidean"],
-    )
-    assert best_kl <= adam_kl < best_kl + 0.1 * (euclidean_kl - best_kl)
+def test_a_second_fit_starts_where_the_first_ended(datamodule, batch):
+    learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS)
+    _fit(learner, datamodule)
+    first, iterations = learner.evaluate(batch)["kl"], learner.iterations
+    _fit(learner, datamodule)  # from the optimum: at most one step, too small to count
+    assert learner.converged and learner.iterations <= 1 < iterations
+    assert learner.evaluate(batch)["kl"] == pytest.approx(first, rel=1e-13)
+
+
+def test_a_second_training_batch_is_an_error(batch):
+    with pytest.raises(MetricLearnError, match=r"the training loader gave a second batch \(batch_idx 1\)"):
+        _fit(
+            MetricLearner(metric="diagonal", dof=3, continuous=CONTINUOUS), DataLoader([batch, batch], batch_size=None)
+        )
 
 
 def test_frobenius_euclidean_has_nothing_to_fit(datamodule, batch):
@@ -150,12 +156,16 @@ def test_lkj_prior_is_a_map_term_that_shrinks_correlations(datamodule, batch):
 
 
 def test_bad_arguments_are_errors():
-    with pytest.raises(MetricLearnError, match=r"unknown optimizer 'sgd'.*\['lbfgs', 'adam'\]"):
-        MetricLearner(optimizer="sgd")
     with pytest.raises(MetricLearnError, match="unknown metric family 'cholesky'"):
         MetricLearner(metric="cholesky")
     with pytest.raises(MetricLearnError, match="metric_options must hold primitives"):
         MetricLearner(metric_options={"lkj_eta": [1.0]})
+    with pytest.raises(MetricLearnError, match=r"^tolerance_grad=-1; expected a finite number >= 0$"):
+        MetricLearner(tolerance_grad=-1)
+    with pytest.raises(MetricLearnError, match=r"^tolerance_change=nan; expected a finite number >= 0$"):
+        MetricLearner(tolerance_change=float("nan"))
+    with pytest.raises(MetricLearnError, match=r"^gradient_tolerance=0.0; expected a finite number > 0$"):
+        MetricLearner(gradient_tolerance=0.0)
 
 
 def test_checkpoint_round_trip_gives_the_same_metric(datamodule, tmp_path):
@@ -193,32 +203,52 @@ def test_checkpoint_round_trip_gives_the_same_metric(datamodule, tmp_path):
         load_metric(tmp_path / "other.ckpt")
 
 
+def test_a_checkpoint_with_the_earlier_optimiser_keys_still_loads(datamodule, tmp_path):
+    """Checkpoints written when the learner had an L-BFGS/Adam optimiser carry its keys (optimizer, lr, max_iter,
+    history_size) among the hyper-parameters: both loaders give their metric, the learner without those keys."""
+    learner = MetricLearner(metric="diagonal", dof=3, continuous=CONTINUOUS)
+    trainer = _fit(learner, datamodule)
+    path = tmp_path / "metric.ckpt"
+    trainer.save_checkpoint(path, weights_only=True)
+    checkpoint = torch.load(path, weights_only=True)
+    earlier = {"optimizer": "lbfgs", "lr": 1.0, "max_iter": 20, "history_size": 20, "tolerance_change": 1e-10}
+    checkpoint["hyper_parameters"] = {**checkpoint["hyper_parameters"], **earlier}
+    add_checksum(checkpoint)
+    torch.save(checkpoint, path)
+    loaded = MetricLearner.load_from_checkpoint(path, weights_only=True)
+    assert torch.equal(loaded.metric.matrix(), learner.metric.matrix()) and loaded.hparams.tolerance_change == 1e-10
+    assert not {"optimizer", "lr", "max_iter", "history_size"} & set(loaded.hparams)
+    assert torch.equal(load_metric(path).matrix(), learner.metric.matrix().detach())
+
+
 # ----------------------------------------------------------------- convergence at a stationary point, identifiability
 
 
 def test_a_fit_that_stops_far_from_a_stationary_point_is_not_converged(datamodule, batch):
-    learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS, optimizer="adam", lr=1e6)
+    learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS)
+    with torch.no_grad():
+        learner.metric.raw_correlations.fill_(30.0)  # every correlation 1 (tanh(30) = 1 in float64): a plateau
     with pytest.warns(
         RuntimeWarning,
-        match=r"adam stopped away from a stationary point: gradient norm 0, projected gradient "
-        r"in M \S+, above gradient_tolerance 0.01; the KL may be far above the optimum",
+        match=r"the Levenberg-Marquardt fit stopped away from a stationary point: gradient norm \S+, projected "
+        r"gradient in M \S+, above gradient_tolerance 0.01; the KL may be far above the optimum",
     ):
         _fit(learner, datamodule)
-    # the huge steps saturate the parameterisation: its gradient vanishes, the KL's gradient in M does not
+    # the saturated parameterisation: its gradient (nearly) vanishes, the KL's gradient in M does not
     grads = torch.autograd.grad(learner.loss(batch), [p for p in learner.metric.parameters() if p.requires_grad])
-    assert learner.gradient_norm == torch.cat([g.reshape(-1) for g in grads]).norm().item() == 0.0
-    assert not learner.converged and learner.stationarity_residual > 1.0
+    assert learner.gradient_norm == pytest.approx(torch.cat([g.reshape(-1) for g in grads]).norm().item(), rel=1e-6)
+    assert learner.gradient_norm < 1e-6 and learner.stationarity_residual > 1.0 and not learner.converged
     assert learner.hessian_condition_number is not None and not any("identify" in w for w in learner.fit_warnings)
-    lbfgs = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS)
-    _fit(lbfgs, datamodule)
-    assert lbfgs.converged and lbfgs.stationarity_residual < 1e-3 and lbfgs.fit_warnings == []
-    assert learner.evaluate(batch)["kl"] > 5 * lbfgs.evaluate(batch)["kl"]  # far from the optimum indeed
+    fitted = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS)
+    _fit(fitted, datamodule)
+    assert fitted.converged and fitted.stationarity_residual < 1e-3 and fitted.fit_warnings == []
+    assert learner.evaluate(batch)["kl"] > 1.5 * fitted.evaluate(batch)["kl"]  # far from the optimum indeed
 
 
 def test_stationarity_residual_of_an_interior_point_is_the_kl_gradient_in_m(datamodule, batch):
-    learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS, normalization="free", max_iter=3)
-    with pytest.warns(RuntimeWarning, match="did not converge"):
-        _fit(learner, datamodule, max_epochs=1)
+    learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS, normalization="free")
+    with pytest.warns(RuntimeWarning, match="did not stop"):
+        _fit(learner, datamodule, max_epochs=3)
     matrix = learner.metric.matrix().detach().requires_grad_(True)
     [gradient] = torch.autograd.grad(kl_divergence(matrix, batch, CONTINUOUS).sum(), matrix)
     # M well inside the PSD cone: the projection does nothing, the residual is the whole gradient

@@ -19,6 +19,7 @@ from hydra.errors import MissingConfigException
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 from tensorboard.plugins.hparams import plugin_data_pb2
 
+from metriclearn.cli.config_overrides import RETIRED_KEYS, check_overrides
 from metriclearn.cli.run_config import MAX_SEED
 from metriclearn.cli.tensorboard_summary import RUN_CHOICES
 from metriclearn.cli.train import (
@@ -96,9 +97,8 @@ def test_model_and_data_groups_take_the_documented_keys(tmp_path):
         "metric.options.lkj_eta=2.0",
         "criterion=closeness",
         "task=expansion",
-        "optimizer.name=adam",
-        "optimizer.lr=0.05",
-        "optimizer.max_iter=7",
+        "solver.tolerance_grad=1e-8",
+        "solver.tolerance_change=1e-12",
         "seed=3",
         "folds=6",
         "fold=1",
@@ -114,12 +114,8 @@ def test_model_and_data_groups_take_the_documented_keys(tmp_path):
         "continuous": [True] * 7,
         "normalization": "free",
         "metric_options": {"lkj_eta": 2.0},
-        "optimizer": "adam",
-        "lr": 0.05,
-        "max_iter": 7,
-        "tolerance_grad": 1e-9,
-        "tolerance_change": 1e-10,
-        "history_size": 20,
+        "tolerance_grad": 1e-8,
+        "tolerance_change": 1e-12,
         "gradient_tolerance": 1e-2,
         "joint_names": [f"j{i}" for i in range(7)],
         "robot": "jaco7",
@@ -138,9 +134,9 @@ def test_model_and_data_groups_take_the_documented_keys(tmp_path):
         "seed": 3,
     }
     with pytest.raises(
-        MetricLearnError, match="unknown optimizer 'sgd'"
+        MetricLearnError, match=r"^tolerance_change=-1; expected a finite number >= 0$"
     ):  # the target's own error, not Hydra's wrapper
-        _instantiate(_compose("optimizer.name=sgd").model)
+        _instantiate(_compose("solver.tolerance_change=-1").model)
 
 
 def test_unknown_choices_list_the_options(planar3_dataset, tmp_path):
@@ -216,10 +212,10 @@ def test_a_run_writes_metrics_checkpoint_and_tensorboard(planar3_dataset, tmp_pa
         "hp/converged",
     } <= scalars
 
-    # every L-BFGS iteration once, from the initial (Euclidean) metric at step 0 down to the optimum
+    # every solver iteration once, one per epoch, from the initial (Euclidean) metric at step 0 down to the optimum
     iterations, epochs = record["iterations"], record["epochs"]
     kl = ea.Scalars("train/kl")
-    assert [e.step for e in kl] == list(range(iterations + 1)) and iterations > 3 * epochs
+    assert [e.step for e in kl] == list(range(iterations + 1)) and iterations == epochs > 3
     assert kl[0].value == pytest.approx(record["kl_euclidean"], rel=1e-6)
     assert kl[-1].value == pytest.approx(record["kl_learned"], rel=1e-6) and min(e.value for e in kl) == kl[-1].value
     for tag in ("train/kl_euclidean", "train/loss", "train/max_abs_grad", "metric/condition_number", "epoch"):
@@ -245,7 +241,7 @@ def test_a_run_writes_metrics_checkpoint_and_tensorboard(planar3_dataset, tmp_pa
     assert "hp/train_kl" in {m.name.tag for m in experiment.metric_infos}
     names = [h.name for h in experiment.hparam_infos]
     assert names[: len(RUN_CHOICES)] == list(RUN_CHOICES) == ["robot", "criterion", "task", "metric", "normalization"]
-    assert {"optimizer", "lr", "max_iter", "tolerance_grad", "history_size"} <= set(names[len(RUN_CHOICES) :])
+    assert {"tolerance_grad", "tolerance_change", "gradient_tolerance"} <= set(names[len(RUN_CHOICES) :])
 
 
 def _val_ids(record, dataset) -> list[int]:
@@ -279,16 +275,12 @@ def test_same_config_and_seed_give_the_same_metric_bit_for_bit(planar3_dataset, 
         ("seed=abc", r"seed='abc'; expected an integer in 0\.\.4294967295"),
         ("seed=1.5", r"seed=1\.5; expected an integer"),
         ("seed=true", r"seed=True; expected an integer"),
-        ("optimizer.lr=-0.5", r"optimizer\.lr=-0\.5; expected a finite number > 0"),
-        ("optimizer.lr=0", r"optimizer\.lr=0; expected a finite number > 0"),
-        ("optimizer.lr=nan", r"optimizer\.lr=nan; expected a finite number > 0"),
         ("threads=0", r"threads=0; expected an integer >= 1 \(torch threads\), or null"),
         ("threads=-2", r"threads=-2; expected an integer >= 1"),
-        ("optimizer.max_iter=0", r"optimizer\.max_iter=0; expected an integer >= 1"),
-        ("optimizer.tolerance_grad=-1e-9", r"optimizer\.tolerance_grad=-1e-09; expected a finite number >= 0"),
-        ("optimizer.tolerance_change=inf", r"optimizer\.tolerance_change=inf; expected a finite number >= 0"),
-        ("optimizer.history_size=0", r"optimizer\.history_size=0; expected an integer >= 1"),
-        ("optimizer.gradient_tolerance=0", r"optimizer\.gradient_tolerance=0; expected a finite number > 0"),
+        ("solver.tolerance_grad=-1e-9", r"solver\.tolerance_grad=-1e-09; expected a finite number >= 0"),
+        ("solver.tolerance_grad=nan", r"solver\.tolerance_grad=nan; expected a finite number >= 0"),
+        ("solver.tolerance_change=inf", r"solver\.tolerance_change=inf; expected a finite number >= 0"),
+        ("solver.gradient_tolerance=0", r"solver\.gradient_tolerance=0; expected a finite number > 0"),
         ("val_fraction=1.0", r"val_fraction=1\.0; expected a number in \[0, 1\)"),
         ("folds=1", r"folds=1; expected an integer >= 2, or null"),
         ("fold=-1", r"fold=-1; expected an integer in 0\.\.folds-1, or null"),
@@ -502,6 +494,13 @@ def test_docs_list_every_metrics_json_key(planar3_dataset, tmp_path):
             "metric=cholesky: group 'metric' has no choice 'cholesky'; expected one of diagonal, euclidean, full",
         ),
         ("metriclearn-train", ["nosuchkey=1"], "nosuchkey=1: Could not override 'nosuchkey'"),
+        (
+            "metriclearn-train",
+            ["optimizer.lr=0.05"],
+            "optimizer.lr=0.05: metriclearn fits with Levenberg-Marquardt now, and the solver damps its own steps: "
+            "no learning rate; expected solver.tolerance_grad, solver.tolerance_change, solver.gradient_tolerance, "
+            "trainer.max_epochs (conf/config.yaml)",
+        ),
         ("metriclearn-train", ["criterion=["], "cannot parse the overrides 'criterion=['"),
         (
             "metriclearn-evaluate",
@@ -525,6 +524,18 @@ def test_a_wrong_override_is_one_line_and_exit_2(tmp_path, command, overrides, m
     assert result.returncode == 2 and result.stderr.strip().splitlines() == [result.stderr.strip()], result.stderr
     assert message in result.stderr, result.stderr
     assert not (tmp_path / "outputs").exists() and not (tmp_path / "multirun").exists()
+
+
+@pytest.mark.parametrize("key", sorted(RETIRED_KEYS))
+@pytest.mark.parametrize("prefix", ["", "+", "~"])
+def test_the_optimizer_keys_of_earlier_versions_are_refused_by_name(key, prefix):
+    with pytest.raises(
+        MetricLearnError, match=rf"^{re.escape(prefix + key)}=1: metriclearn fits with Levenberg-Marquardt now, "
+    ):
+        check_overrides("config", ["-m", f"{prefix}{key}=1", "criterion=closeness"])
+    if key.startswith("optimizer."):
+        with pytest.raises(MetricLearnError, match=rf"{re.escape(RETIRED_KEYS[key])}; expected solver\.tolerance_grad"):
+            check_overrides("evaluate", [f"{key}=1"])
 
 
 def test_a_run_directory_that_cannot_be_made_is_one_line_and_exit_2(tmp_path):

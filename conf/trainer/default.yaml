@@ -6,7 +6,7 @@ accelerator: cpu          # Lightning's accelerator: cpu | gpu | cuda | mps | au
 devices: 1                # devices one run uses; one is enough: a fit is one full batch of a few dozen questions
 strategy: auto            # Lightning's strategy: auto (one device as here, DDP for devices > 1) | ddp | ...
 deterministic: true
-max_epochs: 250           # each epoch runs what one L-BFGS step of optimizer.max_iter iterations runs; stops when converged
+max_epochs: 1000          # one solver iteration per epoch (the full batch), fit_batched's max_iter; the fit ends when the solver stops
 num_sanity_val_steps: 0
 enable_checkpointing: false
 enable_model_summary: false

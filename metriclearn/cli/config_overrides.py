@@ -4,7 +4,9 @@ Hydra reports a bad override (``metric=nosuch``, ``nosuchkey=1``, ``criterion=[`
 lines with exit code 1, after its job machinery has started. `check_overrides` composes the config
 with the overrides first, every value of a sweep (``criterion=a,b``) in turn, and turns the first
 failure into one `MetricLearnError` naming the override, and for a config group its choices.
-Command lines that use Hydra's own flags (``--cfg``, ``--help``, ``-cd``, ...) are left to Hydra.
+A key of an earlier version (`RETIRED_KEYS`: the ``optimizer`` keys of the L-BFGS and Adam fits)
+is refused by name with what replaced it, added (``+optimizer.lr=1``) or not. Command lines that
+use Hydra's own flags (``--cfg``, ``--help``, ``-cd``, ...) are left to Hydra.
 
 >>> check_overrides("config", ["metric=nosuch"])  # doctest: +ELLIPSIS
 Traceback (most recent call last):
@@ -23,11 +25,23 @@ from omegaconf.errors import OmegaConfBaseException
 
 from metriclearn.errors import MetricLearnError
 
-__all__ = ["check_overrides"]
+__all__ = ["RETIRED_KEYS", "check_overrides"]
 
 CONFIG_PACKAGE = "metriclearn.conf"
 #: Hydra's flags that need no config check (a multirun composes the same config as a run).
 MULTIRUN_FLAGS = ("-m", "--multirun")
+#: Keys of earlier versions and why each is gone: the fits are Levenberg-Marquardt's, its keys under ``solver``.
+RETIRED_KEYS = {
+    "optimizer": "the optimizer group is gone",
+    "optimizer.name": "there is one solver, no optimiser to choose",
+    "optimizer.lr": "the solver damps its own steps: no learning rate",
+    "optimizer.history_size": "the solver keeps no L-BFGS memory",
+    "optimizer.max_iter": "each training step is one solver iteration: trainer.max_epochs bounds them",
+    "optimizer.tolerance_grad": "it is solver.tolerance_grad now",
+    "optimizer.tolerance_change": "it is solver.tolerance_change now, relative to max(1, |loss|)",
+    "optimizer.gradient_tolerance": "it is solver.gradient_tolerance now",
+}
+SOLVER_KEYS = ("solver.tolerance_grad", "solver.tolerance_change", "solver.gradient_tolerance", "trainer.max_epochs")
 
 
 def _first_line(exc: Exception) -> str:
@@ -56,6 +70,7 @@ def check_overrides(config_name: str, argv: Sequence[str]) -> None:
     if any(a.startswith("-") and a not in MULTIRUN_FLAGS for a in argv):
         return
     overrides = [a for a in argv if a not in MULTIRUN_FLAGS]
+    _refuse_retired(overrides)
     try:
         variants = _variants(overrides)
     except OverrideParseException as exc:
@@ -79,6 +94,18 @@ def check_overrides(config_name: str, argv: Sequence[str]) -> None:
                 raise MetricLearnError(
                     f"{' '.join(variant)}: {_first_line(exc)} (check the spelling; a new key takes a leading +)"
                 ) from None
+
+
+def _refuse_retired(overrides: Sequence[str]) -> None:
+    """MetricLearnError for the first override of a key in `RETIRED_KEYS` (or under one), however it is prefixed."""
+    for override in overrides:
+        key = override.split("=", 1)[0].lstrip("+~")
+        retired = next((k for k in (key, key.partition(".")[0]) if k in RETIRED_KEYS), None)
+        if retired is not None:
+            raise MetricLearnError(
+                f"{override}: metriclearn fits with Levenberg-Marquardt now, and {RETIRED_KEYS[retired]}; expected "
+                f"{', '.join(SOLVER_KEYS)} (conf/config.yaml)"
+            )
 
 
 def _override_of(variant: Sequence[str], group: str) -> str | None:

@@ -1,7 +1,7 @@
 """`check_run_config`: the numeric and flag keys of a `metriclearn-train` / `metriclearn-evaluate` config, each against its valid range.
 
 Hydra passes a command line's values through as typed (``seed=abc`` is text, ``seed=1.5`` a
-float, ``optimizer.lr=nan`` a NaN), so a run checks them all before it writes or fits anything,
+float, ``solver.tolerance_grad=nan`` a NaN), so a run checks them all before it writes or fits anything,
 and a bad one is one `MetricLearnError` naming the key, the value and the range.
 
 >>> check_run_config({"seed": -1})
@@ -48,12 +48,9 @@ RUN_CONFIG_RANGES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "val_fraction": (lambda v: _number(v) and 0 <= v < 1, "a number in [0, 1)"),
     "folds": (lambda v: v is None or (_integer(v) and v >= 2), "an integer >= 2, or null for no cross-validation"),
     "fold": (lambda v: v is None or (_integer(v) and v >= 0), "an integer in 0..folds-1, or null"),
-    "optimizer.lr": (lambda v: _number(v) and v > 0, "a finite number > 0"),
-    "optimizer.max_iter": (lambda v: _integer(v) and v >= 1, "an integer >= 1"),
-    "optimizer.tolerance_grad": (lambda v: _number(v) and v >= 0, "a finite number >= 0"),
-    "optimizer.tolerance_change": (lambda v: _number(v) and v >= 0, "a finite number >= 0"),
-    "optimizer.history_size": (lambda v: _integer(v) and v >= 1, "an integer >= 1"),
-    "optimizer.gradient_tolerance": (lambda v: _number(v) and v > 0, "a finite number > 0"),
+    "solver.tolerance_grad": (lambda v: _number(v) and v >= 0, "a finite number >= 0"),
+    "solver.tolerance_change": (lambda v: _number(v) and v >= 0, "a finite number >= 0"),
+    "solver.gradient_tolerance": (lambda v: _number(v) and v > 0, "a finite number > 0"),
     "trainer.max_epochs": (lambda v: _integer(v) and (v >= 1 or v == -1), "an integer >= 1, or -1 for no limit"),
     # metriclearn-evaluate (conf/evaluate.yaml, conf/evaluation/); evaluation.folds is checked against the questions
     "resume": (lambda v: isinstance(v, bool), "true or false"),

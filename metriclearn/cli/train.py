@@ -112,17 +112,14 @@ def check_dataset_robot(cfg: DictConfig, robot_name: str) -> None:
 
 @contextlib.contextmanager
 def _quiet_lightning() -> Iterator[None]:
-    """Hide Lightning's per-run banner (accelerator lines, tips), a deprecation raised inside Lightning
-    itself (torch 2.13's pytree LeafSpec) and its no-optimiser notice for parameter-free metrics,
-    so a 48-run sweep prints results, not boilerplate."""
+    """Hide Lightning's per-run banner (accelerator lines, tips) and a deprecation raised inside Lightning
+    itself (torch 2.13's pytree LeafSpec), so a 48-run sweep prints results, not boilerplate."""
     banner = logging.getLogger("lightning.pytorch.utilities.rank_zero")
     level = banner.level
     banner.setLevel(logging.WARNING)
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=r"`isinstance\(treespec, LeafSpec\)` is deprecated")
-            # by design for a parameter-free metric (the Frobenius-normalised Euclidean): nothing to optimise
-            warnings.filterwarnings("ignore", message=r"`LightningModule.configure_optimizers` returned `None`")
             yield
     finally:
         banner.setLevel(level)

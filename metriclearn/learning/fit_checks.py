@@ -49,8 +49,8 @@ __all__ = [
 
 # Beyond 1/eps the smallest eigenvalue is rounding noise: the Hessian is singular in float64.
 MAX_CONDITION_NUMBER = 1.0 / torch.finfo(torch.float64).eps
-# the default gradient_tolerance of the fits: an order of magnitude above what the L-BFGS fits of the
-# paper's grid reach, orders below a fit stalled far from the optimum (docs/training.md, "Convergence")
+# the default gradient_tolerance of the fits: orders of magnitude above what the fits of the paper's
+# grid reach, orders below a fit stalled far from the optimum (docs/training.md, "Convergence")
 GRADIENT_TOLERANCE = 1e-2
 # The projected gradient's step: small against ||M||_F = 1, so the sphere's curvature does not
 # matter, large against the parameterisation's floors (1e-6), which it sees as the boundary.

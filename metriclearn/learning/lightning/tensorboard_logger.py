@@ -1,6 +1,6 @@
 """`TensorBoardLogger`: Lightning's TensorBoard logger, writing the scalars of one `log_metrics` call as one event.
 
-`MetricLearner` logs about 15 scalars at every optimiser iteration. Lightning's logger writes
+`MetricLearner` logs about 15 scalars at every solver iteration. Lightning's logger writes
 each scalar as an event of its own, which tensorboard's writer frames and checksums in pure
 Python, one by one; one event per call holding all of them does that work once. TensorBoard
 reads both forms alike: the same tags, steps and float32 values. Everything else (hparams,
