@@ -76,7 +76,7 @@ def time_fits(repeats: int, work: Path) -> dict[tuple[str, str], tuple[float, fl
         cfg = _config(f"dataset={dataset}", f"metric={family}")
         fit = []
         with contextlib.redirect_stdout(io.StringIO()):  # each run prints its metric
-            run(cfg, work / "warm-up")  # first-call costs (lazy imports, matplotlib fonts) are not per fit
+            run(cfg, work / f"{dataset}-{family}-warm-up")  # first-call costs (lazy imports, fonts) are not per fit
             for k in range(repeats):
                 start = time.perf_counter()
                 run(cfg, work / f"{dataset}-{family}-{k}")
