@@ -1,4 +1,7 @@
-"""`fit_batched` reaches the single Lightning fit's optimum, and B problems at once are B problems alone."""
+"""`fit_batched`: B problems at once are B problems alone, per-problem questions, nothing to fit, bad shapes.
+
+That metriclearn-train's Lightning fit reaches the same optima is tests/test_solver_agreement.py's.
+"""
 
 from __future__ import annotations
 
@@ -8,49 +11,9 @@ import torch
 from metriclearn import MetricLearnError, robots
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.learning.batched_fit import fit_batched
-from metriclearn.learning.lightning import PreferenceDataModule
 from metriclearn.model.metrics import Euclidean
-from metriclearn.model.objective import per_question_kl as kl_divergence
+from metriclearn.model.objective import per_question_kl
 from tests.checks import gen
-
-
-def _lightning_fit(path: str, family: str, criterion: str, task: str):
-    import lightning as L
-
-    from metriclearn import MetricLearner
-
-    datamodule = PreferenceDataModule(path, criterion, task)
-    robot = robots.load(datamodule.robot_name)
-    learner = MetricLearner(metric=family, dof=robot.dof, continuous=robot.continuous.tolist())
-    trainer = L.Trainer(
-        max_epochs=250,
-        logger=False,
-        enable_progress_bar=False,
-        enable_checkpointing=False,
-        enable_model_summary=False,
-        limit_val_batches=0,
-    )
-    trainer.fit(learner, datamodule=datamodule)
-    batch = datamodule.train_dataset.batch()
-    return robot, batch, learner.evaluate(batch)["kl"], learner.metric.matrix().detach()
-
-
-@pytest.mark.parametrize(
-    "dataset, family, criterion, task",
-    [
-        ("planar3_sim", "full", "naturalness", "contraction"),  # the paper's 3-DOF model; a 0.99 correlation
-        ("planar3_sim", "full", "similarity", "expansion"),
-        ("jaco7_sim", "diagonal", "naturalness", "expansion"),  # the paper's 7-DOF model
-    ],
-)
-def test_batched_fit_reaches_the_lightning_optimum(dataset, family, criterion, task):
-    robot, batch, kl, matrix = _lightning_fit(f"datasets/{dataset}", family, criterion, task)
-    fit = fit_batched(
-        family, robot.dof, batch["start"], batch["choices"], batch["probs"][None], continuous=robot.continuous.tolist()
-    )
-    assert bool(fit.converged.all())
-    assert abs(fit.kl.item() - kl) <= 1e-6 * kl
-    assert (fit.matrices[0] - matrix).abs().max().item() <= 1e-5
 
 
 def test_problems_fitted_together_are_the_problems_fitted_alone():
@@ -74,7 +37,7 @@ def test_problems_fitted_together_are_the_problems_fitted_alone():
         assert abs(together.kl[b].item() - alone.kl.item()) <= 1e-9 * alone.kl.item()
         assert (together.matrices[b] - alone.matrices[0]).abs().max().item() <= 1e-6
         # the reported KL is the objective's own, on the kept questions
-        direct = kl_divergence(
+        direct = per_question_kl(
             together.matrices[b],
             {k: batch[k][keep] for k in ("start", "choices")} | {"probs": probs[b, keep]},
             [True, False, False],
@@ -96,14 +59,14 @@ def test_per_problem_questions_and_the_fair_euclidean():
         continuous=robot.continuous.tolist(),
         normalization="free",
     )
-    paper = torch.stack([kl_divergence(Euclidean(7, robot.continuous), b).sum() for b in batches])
+    paper = torch.stack([per_question_kl(Euclidean(7, robot.continuous), b).sum() for b in batches])
     assert bool(fair.converged.all()) and fair.parameters.shape == (2, 1)
     assert bool((fair.kl <= paper + 1e-12).all())  # I/sqrt(d) is one of the fair Euclidean's metrics
     # its optimum: the derivative of the KL in the scale vanishes (central difference around it)
     for b, batch in enumerate(batches):
         eye = fair.matrices[b]
         h = 1e-5
-        up, down = (kl_divergence(eye * (1 + s), batch, robot.continuous).sum() for s in (h, -h))
+        up, down = (per_question_kl(eye * (1 + s), batch, robot.continuous).sum() for s in (h, -h))
         assert abs((up - down).item() / (2 * h)) <= 1e-6
 
 
@@ -113,7 +76,7 @@ def test_nothing_to_fit_and_bad_shapes():
         "euclidean", 3, batch["start"], batch["choices"], batch["probs"][None], continuous=[True, False, False]
     )
     assert fixed.parameters.shape == (1, 0) and bool(fixed.converged.all())
-    assert abs(fixed.kl.item() - kl_divergence(Euclidean(3, [True, False, False]), batch).sum().item()) <= 1e-12
+    assert abs(fixed.kl.item() - per_question_kl(Euclidean(3, [True, False, False]), batch).sum().item()) <= 1e-12
     with pytest.raises(MetricLearnError, match=r"probs must be \(B, n, m\)"):
         fit_batched("full", 3, batch["start"], batch["choices"], batch["probs"])
     with pytest.raises(MetricLearnError, match=r"expected start \(n, 3\)"):

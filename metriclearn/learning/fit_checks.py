@@ -33,7 +33,7 @@ from collections.abc import Mapping, Sequence
 import torch
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.model.objective import per_question_kl as kl_divergence
+from metriclearn.model.objective import per_question_kl
 
 __all__ = [
     "GRADIENT_TOLERANCE",
@@ -49,8 +49,8 @@ __all__ = [
 
 # Beyond 1/eps the smallest eigenvalue is rounding noise: the Hessian is singular in float64.
 MAX_CONDITION_NUMBER = 1.0 / torch.finfo(torch.float64).eps
-# the default gradient_tolerance of the fits: an order of magnitude above what the L-BFGS fits of the
-# paper's grid reach, orders below a fit stalled far from the optimum (docs/training.md, "Convergence")
+# the default gradient_tolerance of the fits: orders of magnitude above what the fits of the paper's
+# grid reach, orders below a fit stalled far from the optimum (docs/training.md, "Convergence")
 GRADIENT_TOLERANCE = 1e-2
 # The projected gradient's step: small against ||M||_F = 1, so the sphere's curvature does not
 # matter, large against the parameterisation's floors (1e-6), which it sees as the boundary.
@@ -100,7 +100,7 @@ def hessian_condition_number(
         return None
 
     def loss(x: torch.Tensor) -> torch.Tensor:
-        return kl_divergence(matrix + torch.einsum("a,aij->ij", x, basis), batch, continuous).sum()
+        return per_question_kl(matrix + torch.einsum("a,aij->ij", x, basis), batch, continuous).sum()
 
     hessian = torch.autograd.functional.hessian(loss, torch.zeros(len(basis), dtype=torch.float64))
     eigenvalues = torch.linalg.eigvalsh((hessian + hessian.T) / 2)
@@ -170,7 +170,7 @@ def stationarity_residual(
     pushing outwards) it does.
     """
     at = matrix.detach().to(torch.float64).clone().requires_grad_(True)
-    [gradient] = torch.autograd.grad(kl_divergence(at, batch, continuous).sum(), at)
+    [gradient] = torch.autograd.grad(per_question_kl(at, batch, continuous).sum(), at)
     matrix = at.detach()
     if normalization == "frobenius":
         gradient = gradient - (gradient * matrix).sum() * matrix / (matrix * matrix).sum()
