@@ -8,7 +8,15 @@ from pathlib import Path
 
 import torch
 
-__all__ = ["assert_close", "autograd_jacobian", "finite_difference_jacobian", "gen", "job_folder", "random_metrics"]
+__all__ = [
+    "assert_close",
+    "autograd_jacobian",
+    "compose_config",
+    "finite_difference_jacobian",
+    "gen",
+    "job_folder",
+    "random_metrics",
+]
 
 
 def gen(seed: int = 0) -> torch.Generator:
@@ -51,3 +59,15 @@ def job_folder(sweep: Path, number: int) -> Path:
     """A sweep's job folder by its number (named by the number, then the job's overrides: ``1-criterion=closeness``)."""
     [folder] = [path for path in sweep.iterdir() if path.name == str(number) or path.name.startswith(f"{number}-")]
     return folder
+
+
+def compose_config(name: str, *overrides: str, return_hydra_config: bool = False):
+    """The command lines' config `name` ("config": metriclearn-train, "evaluate": metriclearn-evaluate) composed
+    in-process with `overrides`, as the command line composes it: what `metriclearn.cli.train.run` and
+    `metriclearn.cli.evaluate.run` take, without an interpreter start-up per case."""
+    from hydra import compose, initialize_config_module
+
+    from metriclearn.cli.train import CONFIG_PACKAGE
+
+    with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
+        return compose(name, overrides=list(overrides), return_hydra_config=return_hydra_config)

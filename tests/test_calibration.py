@@ -23,30 +23,27 @@ def questions(planar3):
 
 
 def studied_table(planar3, questions) -> dict[str, tuple[float, float]]:
-    """Mean Euclidean and learned KL of STUDIES studies simulated by `simulate_responses` at the planted settings."""
+    """Mean Euclidean and learned KL of STUDIES studies simulated by `simulate_responses` at the planted settings
+    (each study's metric fitted on its own: one problem of a batched fit per study)."""
     pops = {"closeness": ground_truth.populations("planar3")["closeness"]}
     beta = {"closeness": {t: b for t, (b, _) in PLANTED.items()}}
     variation = {"closeness": {t: ParticipantVariation(0.25, 50, s) for t, (_, s) in PLANTED.items()}}
-    sums = {t: torch.zeros(2, dtype=torch.float64) for t in PLANTED}
+    batches = {t: [] for t in PLANTED}
     for study in range(STUDIES):
         responses = simulate_responses(
             planar3, questions, pops, PARTICIPANTS, beta, 0.05, variation, seed=100 + study
         ).responses
         data = PreferenceData(None, "planar3", 3, 4, ("closeness",), planar3.joint_names, 2, questions, responses, {})
         for task in PLANTED:
-            batch = PreferenceDataset(data, "closeness", task).batch()
-            learned = fit_batched(
-                "full",
-                3,
-                batch["start"],
-                batch["choices"],
-                batch["probs"][None],
-                continuous=planar3.continuous.tolist(),
-            ).kl[0]
-            sums[task] += torch.stack(
-                [euclidean_kl(batch["probs"], batch["start"], batch["choices"], planar3.continuous), learned]
-            )
-    return {t: tuple((v / STUDIES).tolist()) for t, v in sums.items()}
+            batches[task].append(PreferenceDataset(data, "closeness", task).batch())
+    table = {}
+    for task, studies in batches.items():
+        start, choices = studies[0]["start"], studies[0]["choices"]
+        probs = torch.stack([batch["probs"] for batch in studies])
+        learned = fit_batched("full", 3, start, choices, probs, continuous=planar3.continuous.tolist()).kl
+        euclidean = euclidean_kl(probs, start, choices, planar3.continuous)
+        table[task] = (euclidean.mean().item(), learned.mean().item())
+    return table
 
 
 def test_calibration_recovers_the_settings_that_produced_a_table(planar3, questions):

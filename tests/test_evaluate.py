@@ -13,23 +13,20 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from hydra import compose, initialize_config_module
 
 from metriclearn import MetricLearnError
 from metriclearn.cli.evaluate import run
-from metriclearn.cli.train import CONFIG_PACKAGE
 from metriclearn.data import load_dataset
 from metriclearn.reports.sweep_tables import summarize_sweep
 
-from checks import job_folder
+from checks import compose_config, job_folder
 
 _SCRIPT = shutil.which("metriclearn-evaluate")
 COMMAND = [_SCRIPT] if _SCRIPT else [sys.executable, "-m", "metriclearn.cli.evaluate"]
 
 
 def _compose(*overrides: str):
-    with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
-        return compose("evaluate", overrides=["logger=none", "progress=false", *overrides])
+    return compose_config("evaluate", "logger=none", "progress=false", *overrides)
 
 
 def test_cv_writes_cv_json_and_metrics_json(tmp_path):
@@ -134,29 +131,19 @@ def test_the_command_line_reports_a_bad_key_in_one_line(tmp_path):
     assert (result.returncode, result.stderr) == (2, "evaluation.replicates=0; expected an integer >= 1\n")
 
 
-def _bootstrap_command(folder: Path, *extra: str) -> list[str]:
-    return [
-        *COMMAND,
-        "evaluation=bootstrap",
-        "evaluation.replicates=30",
-        "evaluation.chunk=3",
-        "evaluation.folds=3",
-        "logger=none",
-        "progress=false",
-        f"hydra.run.dir={folder}",
-        *extra,
-    ]
+#: a bootstrap that appends its replicates in chunks of 3
+BOOTSTRAP = ("evaluation=bootstrap", "evaluation.replicates=12", "evaluation.chunk=3", "evaluation.folds=3")
 
 
 def test_an_interrupted_bootstrap_loses_no_finished_replicate_and_resumes_to_the_same_result(tmp_path):
     whole = tmp_path / "whole"
-    subprocess.run(_bootstrap_command(whole), cwd=tmp_path, check=True, capture_output=True, timeout=300)
+    run(_compose(*BOOTSTRAP), whole)
     expected = pd.read_csv(whole / "replicates.csv")
 
+    # the kill is the point here: a real process, killed between chunks
     folder = tmp_path / "interrupted"
-    process = subprocess.Popen(
-        _bootstrap_command(folder), cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
-    )
+    command = [*COMMAND, *BOOTSTRAP, "logger=none", "progress=false", f"hydra.run.dir={folder}"]
+    process = subprocess.Popen(command, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rows = folder / "replicates.csv"
     deadline = time.monotonic() + 240
     try:
@@ -169,22 +156,18 @@ def test_an_interrupted_bootstrap_loses_no_finished_replicate_and_resumes_to_the
         process.send_signal(signal.SIGKILL)
         process.wait()
     kept = pd.read_csv(rows)
-    assert 6 <= len(kept) < 30 and not (folder / "metrics.json").exists()
+    assert 6 <= len(kept) < 12 and not (folder / "metrics.json").exists()
     pd.testing.assert_frame_equal(kept, expected.iloc[: len(kept)])  # what was appended is the finished replicates
 
-    refused = subprocess.run(_bootstrap_command(folder), cwd=tmp_path, capture_output=True, text=True, timeout=120)
-    assert refused.returncode == 2 and "resume=true to go on from it" in refused.stderr
-    subprocess.run(
-        _bootstrap_command(folder, "resume=true"), cwd=tmp_path, check=True, capture_output=True, timeout=300
-    )
+    with pytest.raises(MetricLearnError, match="resume=true to go on from it"):
+        run(_compose(*BOOTSTRAP), folder)
+    run(_compose(*BOOTSTRAP, "resume=true"), folder)
     pd.testing.assert_frame_equal(pd.read_csv(rows), expected)
     for name in ("intervals.csv", "claims.csv"):
         assert (folder / name).read_text() == (whole / name).read_text()
     # a finished evaluation is not resumed
-    again = subprocess.run(
-        _bootstrap_command(folder, "resume=true"), cwd=tmp_path, capture_output=True, text=True, timeout=120
-    )
-    assert again.returncode == 2 and "already holds a run (metrics.json" in again.stderr
+    with pytest.raises(MetricLearnError, match=r"already holds a run \(metrics.json"):
+        run(_compose(*BOOTSTRAP, "resume=true"), folder)
 
 
 def test_resuming_with_other_settings_is_refused(tmp_path):

@@ -19,12 +19,13 @@ from pathlib import Path
 
 import pytest
 import yaml
-from hydra import compose, initialize_config_module
 
-from metriclearn.cli.train import CONFIG_PACKAGE, run
+from metriclearn.cli.train import run
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.run_directory import LOCK_FILE, file_sha256, lock_state
 from metriclearn.reports.sweep_tables import summarize_sweep
+
+from checks import compose_config
 
 REPO = Path(__file__).resolve().parents[1]
 _SCRIPT = shutil.which("metriclearn-train")
@@ -84,10 +85,9 @@ def test_a_run_killed_mid_training_leaves_no_result_and_its_folder_is_refused_un
     )
     assert strict.returncode == 1, strict.stderr
 
-    with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
-        cfg = compose(
-            "config", overrides=[f"dataset.path={planar3_dataset}", "logger=none", "trainer.enable_progress_bar=false"]
-        )
+    cfg = compose_config(
+        "config", f"dataset.path={planar3_dataset}", "logger=none", "trainer.enable_progress_bar=false"
+    )
     refusal = (
         rf"run directory '{re.escape(str(folder))}' already holds an incomplete run: its process \(pid {process.pid}\) "
         r"ended without writing metrics.json \(stale lock file .metriclearn.lock\); pass overwrite=true"

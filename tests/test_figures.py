@@ -10,13 +10,12 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from hydra import compose, initialize_config_module
 from matplotlib.image import imread
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from metriclearn.analysis.solution_examples import question_solutions
 from metriclearn.cli.tensorboard_summary import EXAMPLE_QUESTIONS
-from metriclearn.cli.train import CONFIG_PACKAGE, run
+from metriclearn.cli.train import run
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
@@ -33,6 +32,8 @@ from metriclearn.plots import (
 from metriclearn.plots.solution_curve import curve_points, seam_segments
 from metriclearn.projection import project
 from metriclearn.simulation.paper_tables import PAPER_KL
+
+from checks import compose_config
 
 ORANGE, GRAY, RED, BLUE, BLACK = (
     (1.0, 0.498, 0.055),
@@ -253,9 +254,7 @@ def test_a_training_run_logs_the_solution_drawing(robot, planar3_dataset, tmp_pa
         "jaco7": ["dataset=jaco7_sim", "metric=diagonal", "criterion=closeness", "task=expansion"],
     }[robot]
     overrides = [*choices, "trainer.enable_progress_bar=false"]
-    with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
-        cfg = compose("config", overrides=overrides)
-    record = run(cfg, tmp_path, overrides)
+    record = run(compose_config("config", *overrides), tmp_path, overrides)
     [events] = glob.glob(str(tmp_path / "tensorboard" / "events.out.tfevents.*"))
     accumulator = EventAccumulator(events, size_guidance={"images": 0})
     accumulator.Reload()

@@ -12,16 +12,16 @@ import re
 import shutil
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_module
 
-from metriclearn.cli.train import CONFIG_PACKAGE, RunDirectoryCallback
+from metriclearn.cli.train import RunDirectoryCallback
 from metriclearn.learning.run_directory import runs_under
 from metriclearn.reports.sweep_tables import summarize_sweep
 
-from checks import job_folder
+from checks import compose_config, job_folder
 from fake_slurm import install as install_fake_slurm
 
 # a corner of the paper's grid (Tables I/II) on the shipped planar3 data: two jobs, so each launcher runs several
@@ -39,8 +39,7 @@ LAUNCHERS = {
 
 def _config(*overrides: str):
     """The composed config with its hydra node, as the command line's callbacks get it."""
-    with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
-        return compose("config", overrides=list(overrides), return_hydra_config=True)
+    return compose_config("config", *overrides, return_hydra_config=True)
 
 
 def _command() -> list[str]:
@@ -76,10 +75,11 @@ def _sweep(launcher: str, sweep: Path, cwd: Path, path: str) -> list[dict]:
 def test_the_grid_runs_unchanged_through_the_basic_joblib_submitit_and_cluster_launchers(tmp_path, capsys):
     slurm = install_fake_slurm(tmp_path / "slurm")
     sweeps = {launcher: tmp_path / launcher for launcher in LAUNCHERS}
-    records = {
-        launcher: _sweep(launcher, sweep, cwd=tmp_path, path=f"{slurm}{os.pathsep}{os.environ['PATH']}")
-        for launcher, sweep in sweeps.items()
-    }
+    path = f"{slurm}{os.pathsep}{os.environ['PATH']}"
+    # the four sweeps at once: each is separate processes, much of their time spent waiting on submitit's polls
+    with ThreadPoolExecutor(len(LAUNCHERS)) as pool:
+        running = {launcher: pool.submit(_sweep, launcher, sweep, tmp_path, path) for launcher, sweep in sweeps.items()}
+    records = {launcher: job.result() for launcher, job in running.items()}
 
     # the same jobs in the same folders, and the same fits bit for bit: each job is one deterministic single-thread run
     basic = records["basic"]
@@ -221,11 +221,9 @@ def test_an_evaluation_sweeps_through_submitit_local_as_a_training_does(tmp_path
     assert [r["criterion"] for r in records] == ["naturalness", "similarity"] and all(
         (job / "cv.json").exists() for job in jobs
     )
-    with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
-        cfg = compose(
-            "evaluate",
-            overrides=["evaluation=cv", "evaluation.folds=3", "criterion=similarity", "logger=none", "progress=false"],
-        )
+    cfg = compose_config(
+        "evaluate", "evaluation=cv", "evaluation.folds=3", "criterion=similarity", "logger=none", "progress=false"
+    )
     direct = run(cfg, tmp_path / "direct")
     assert {k: v for k, v in direct.items() if k.startswith("kl_")} == {
         k: v for k, v in records[1].items() if k.startswith("kl_")

@@ -15,13 +15,13 @@ import io
 
 import pytest
 import torch
-from hydra import compose, initialize_config_module
 
 from metriclearn import robots
-from metriclearn.cli.train import CONFIG_PACKAGE, run
+from metriclearn.cli.train import run
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.learning.batched_fit import fit_batched
 
+from checks import compose_config
 from simulated_datasets import single_thread
 
 DATASETS = ("planar3_sim", "jaco7_sim")
@@ -48,8 +48,7 @@ def _side_by_side(batches: list[dict[str, torch.Tensor]]) -> tuple[torch.Tensor,
 def _config(dataset: str, family: str):
     """The shipped config of the dataset and family, but for the logger and progress bar."""
     overrides = [f"dataset={dataset}", f"metric={family}", "logger=none", "trainer.enable_progress_bar=false"]
-    with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
-        return compose("config", overrides=overrides)
+    return compose_config("config", *overrides)
 
 
 @pytest.mark.parametrize("family", FAMILIES)

@@ -1,6 +1,6 @@
 """A real headless Chromium completes the survey as a participant would: against `metriclearn-survey serve` (answers
 exported from SQLite) and as a static build opened from disk (the answers file imported); both folders load and train
-with `metriclearn-train dataset.path=...`.
+with `metriclearn-train dataset.path=...` (its config composed in-process).
 
 Needs Debian's `chromium` and `chromium-driver` (.ci/run installs them); skipped only where they are missing.
 """
@@ -10,13 +10,14 @@ from __future__ import annotations
 import csv
 import json
 import shutil
-import subprocess
 
 import pytest
 
+from metriclearn.cli.train import run as train
 from metriclearn.data import PreferenceDataset, load_dataset
 
-from survey_helpers import SURVEY, TRAIN, Server, small_dataset
+from checks import compose_config
+from survey_helpers import Server, small_dataset, survey_command
 
 CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
 pytestmark = pytest.mark.skipif(
@@ -121,55 +122,30 @@ def test_a_participant_completes_the_served_and_the_static_survey_and_both_train
     finally:
         server.stop()
     served_out = tmp_path / "served"
-    result = subprocess.run(
-        [*SURVEY, "export", "--db", str(db), "--out", str(served_out), "--exclude-inattentive"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert result.returncode == 0, result.stderr
+    code, _, stderr = survey_command("export", "--db", db, "--out", served_out, "--exclude-inattentive")
+    assert code == 0, stderr
     check_collected(served_out, served, "alice")
     assert "finished" in (served_out / "participants.csv").read_text().splitlines()[0]
     assert (served_out / "participants.csv").read_text().splitlines()[1].split(",")[2] != ""  # reached the end
 
     site = tmp_path / "site"
-    result = subprocess.run(
-        [*SURVEY, "build", str(dataset), "--out", str(site)], capture_output=True, text=True, timeout=120
-    )
-    assert result.returncode == 0, result.stderr
+    code, _, stderr = survey_command("build", dataset, "--out", site)
+    assert code == 0, stderr
     static = complete_survey(browser, f"{(site / 'index.html').as_uri()}?participant=bob")
     assert {a["question_position"] for a in static["answers"]} == {0, 1, 2, 3}
     answers_file = tmp_path / "answers-bob.json"
     answers_file.write_text(json.dumps(static))
     imported = tmp_path / "imported"
-    result = subprocess.run(
-        [*SURVEY, "import", str(answers_file), "--dataset", str(dataset), "--out", str(imported)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert result.returncode == 0, result.stderr
+    code, _, stderr = survey_command("import", answers_file, "--dataset", dataset, "--out", imported)
+    assert code == 0, stderr
     check_collected(imported, static, "bob")
 
-    runs = tmp_path / "runs"
-    result = subprocess.run(
-        [
-            *TRAIN,
-            "-m",
-            f"dataset.path={served_out},{imported}",
-            "logger=none",
-            "task=contraction",
-            "trainer.enable_progress_bar=false",
-            f"hydra.sweep.dir={runs}",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        cwd=tmp_path,
-    )
-    assert result.returncode == 0, result.stderr[-3000:]
-    fits = [json.loads(path.read_text()) for path in sorted(runs.glob("*/metrics.json"))]
-    assert len(fits) == 2 and all(fit["n_questions"] == 2 for fit in fits), fits
+    # both folders train as `metriclearn-train dataset.path=FOLDER task=contraction` does (the config composed in-process)
+    fits = [
+        train(compose_config("config", f"dataset.path={folder}", "logger=none", "task=contraction"), tmp_path / name)
+        for name, folder in (("served_fit", served_out), ("imported_fit", imported))
+    ]
+    assert all(fit["n_questions"] == 2 for fit in fits), fits
 
 
 def test_html_comment_and_script_openers_in_the_survey_texts_leave_the_page_working(browser, tmp_path):
@@ -185,13 +161,8 @@ def test_html_comment_and_script_openers_in_the_survey_texts_leave_the_page_work
         "prompts: {closeness: 'Which is <!--<script> closest? </script><script>window.hacked=1</script>'}\n"
     )
     site = tmp_path / "site"
-    result = subprocess.run(
-        [*SURVEY, "build", str(dataset), "--out", str(site), "--config", str(config)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert result.returncode == 0, result.stderr
+    code, _, stderr = survey_command("build", dataset, "--out", site, "--config", config)
+    assert code == 0, stderr
     browser.get(f"{(site / 'index.html').as_uri()}?participant=carol")
     button = WebDriverWait(browser, 20).until(
         lambda d: next((b for b in d.find_elements(By.TAG_NAME, "button") if b.text.startswith("I agree")), False)
@@ -217,10 +188,8 @@ def test_the_jatos_study_submits_the_answers_file_that_import_reads(browser, tmp
 
     dataset = small_dataset(tmp_path / "small")
     archive = tmp_path / "study.jzip"
-    result = subprocess.run(
-        [*SURVEY, "build", str(dataset), "--jatos", "--out", str(archive)], capture_output=True, text=True, timeout=120
-    )
-    assert result.returncode == 0, result.stderr
+    code, _, stderr = survey_command("build", dataset, "--jatos", "--out", archive)
+    assert code == 0, stderr
     with zipfile.ZipFile(archive) as jzip:
         jzip.extractall(tmp_path / "jatos")
     [assets] = [path for path in (tmp_path / "jatos").iterdir() if path.is_dir()]
@@ -234,11 +203,6 @@ def test_the_jatos_study_submits_the_answers_file_that_import_reads(browser, tmp
     with zipfile.ZipFile(results, "w") as out:
         out.writestr("study_result_1/comp-result_1/data.txt", submitted)
     imported = tmp_path / "imported"
-    result = subprocess.run(
-        [*SURVEY, "import", str(results), "--dataset", str(dataset), "--out", str(imported)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert result.returncode == 0, result.stderr
+    code, _, stderr = survey_command("import", results, "--dataset", dataset, "--out", imported)
+    assert code == 0, stderr
     check_collected(imported, recorded, "erin")

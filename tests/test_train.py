@@ -14,7 +14,6 @@ from pathlib import Path
 
 import pytest
 import torch
-from hydra import compose, initialize_config_module
 from hydra.errors import MissingConfigException
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 from tensorboard.plugins.hparams import plugin_data_pb2
@@ -38,7 +37,7 @@ from metriclearn.learning.lightning.learner import MetricLearner
 from metriclearn.learning.run_directory import LOCK_FILE, claim, file_sha256, write_atomic
 from metriclearn.model.objective import per_question_kl
 
-from checks import job_folder
+from checks import compose_config, job_folder
 
 REPO = Path(__file__).resolve().parents[1]
 GROUPS = {
@@ -53,8 +52,7 @@ GROUPS = {
 
 
 def _compose(*overrides: str, return_hydra_config: bool = False):
-    with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
-        return compose("config", overrides=list(overrides), return_hydra_config=return_hydra_config)
+    return compose_config("config", *overrides, return_hydra_config=return_hydra_config)
 
 
 def _run(dataset: Path, output: Path, *overrides: str):
