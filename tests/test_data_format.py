@@ -111,6 +111,16 @@ def edit_metadata(change: Callable[[dict], None]) -> Callable[[Path], None]:
     return apply
 
 
+def groups(**cells: list) -> dict:
+    """A ground_truth.euclidean_minded record of the small dataset: nobody, apart from the given cells
+    (criterion_task=[ids])."""
+    record = {c: {"contraction": [], "expansion": []} for c in ("naturalness", "closeness")}
+    for cell, ids in cells.items():
+        criterion, task = cell.split("_")
+        record[criterion][task] = ids
+    return record
+
+
 def shift_choice(row: int, j: int, joint: str, delta: float) -> Callable[[Path], None]:
     def change(table: pd.DataFrame) -> pd.DataFrame:
         column = f"choice{j}_{joint}"
@@ -332,6 +342,38 @@ BAD_INPUTS = {
     "robot options as a list": (
         edit_metadata(lambda m: m.update(robot_options=[1.0, 0.9, 0.5])),
         ["metadata.yaml, key 'robot_options'", "must be a mapping", "not a list"],
+    ),
+    "group record as a list": (
+        edit_metadata(lambda m: m["ground_truth"].update(euclidean_minded=["p01"])),
+        [
+            "metadata.yaml, key 'ground_truth.euclidean_minded'",
+            "criterion -> task -> list",
+            "['naturalness', 'closeness']",
+        ],
+    ),
+    "group record without a task": (
+        edit_metadata(
+            lambda m: m["ground_truth"].update(
+                euclidean_minded={"naturalness": {"contraction": [], "expansion": []}, "closeness": {"contraction": []}}
+            )
+        ),
+        ["metadata.yaml, key 'ground_truth.euclidean_minded.closeness'", "with the tasks ['contraction', 'expansion']"],
+    ),
+    "group record of an unknown participant": (
+        edit_metadata(lambda m: m["ground_truth"].update(euclidean_minded=groups(closeness_expansion=["p02", "p09"]))),
+        [
+            "metadata.yaml, key 'ground_truth.euclidean_minded.closeness.expansion'",
+            "participant 'p09' did not answer this cell",
+            "['p01', 'p02', 'p03']",
+        ],
+    ),
+    "group record naming a participant twice": (
+        edit_metadata(lambda m: m["ground_truth"].update(euclidean_minded=groups(naturalness_contraction=["p01"] * 2))),
+        ["metadata.yaml, key 'ground_truth.euclidean_minded.naturalness.contraction'", "'p01' is listed twice"],
+    ),
+    "group record of numbers": (
+        edit_metadata(lambda m: m["ground_truth"].update(euclidean_minded=groups(naturalness_expansion=[1, 2]))),
+        ["key 'ground_truth.euclidean_minded.naturalness.expansion'", "[1, 2]; expected a list of participant ids"],
     ),
     "start outside the joint limits": (
         start_outside_limit,

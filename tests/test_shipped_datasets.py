@@ -13,6 +13,7 @@ import torch
 
 from metriclearn import robots
 from metriclearn.data import load_dataset
+from metriclearn.data.simulated_groups import cell_participants, euclidean_minded
 from metriclearn.evaluation.recovery import recorded_simulation
 from metriclearn.simulation import ground_truth
 from metriclearn.simulation.dataset_build import kl_table
@@ -84,6 +85,23 @@ def test_shipped_answers_regenerate_from_the_recorded_seed(robot_name):
         seed=truth["seed"],
     )
     pd.testing.assert_frame_equal(sim.responses, data.responses, check_dtype=False)
+    # who was Euclidean-minded is recorded as the simulation drew it
+    assert data.metadata["ground_truth"]["euclidean_minded"] == sim.euclidean_minded_record()
+
+
+@pytest.mark.parametrize("robot_name", list(SHIPPED))
+def test_shipped_record_of_the_euclidean_minded_covers_every_cell_in_the_recorded_share(robot_name):
+    data = load_dataset(SHIPPED[robot_name][0])
+    everyone = set(data.responses["participant_id"])
+    answered = cell_participants(data.questions, data.responses)
+    assert set(answered) == {(c, t) for c in data.criteria for t in ("contraction", "expansion")}
+    for (criterion, task), people in answered.items():
+        minded = euclidean_minded(data, criterion, task)
+        # every participant answered every cell; the Euclidean-minded are distinct ones of them, round(share * n)
+        assert people == everyone
+        assert len(set(minded)) == len(minded) and set(minded) <= people
+        share = recorded_simulation(data.metadata, criterion, task)["euclidean_share"]
+        assert len(minded) == round(share * len(people))
 
 
 def readme_table(folder: Path) -> dict[tuple[str, str], list[float]]:

@@ -10,7 +10,9 @@ import pytest
 import scipy.stats
 import torch
 
+from metriclearn.data import load_dataset, write_dataset
 from metriclearn.data.format import question_tensors
+from metriclearn.data.simulated_groups import euclidean_minded
 from metriclearn.errors import MetricLearnError
 from metriclearn.model.choice_model import choice_probabilities
 from metriclearn.questions.generator import generate
@@ -155,3 +157,38 @@ def test_beta_and_variation_per_cell(planar3, questions):
         simulate_responses(
             planar3, questions, pops, 5, {"closeness": {"contraction": 1.0}}, 0.0, ParticipantVariation()
         )
+
+
+def test_the_simulation_records_who_judged_by_the_euclidean_metric(planar3, questions, tmp_path):
+    """The recorded ids are the participants whose metric is I/sqrt(d), round(share * n) per cell; metadata.yaml keeps
+    them and `euclidean_minded` reads them back."""
+    pops = {c: ground_truth.populations("planar3")[c] for c in ("naturalness", "closeness")}
+    shares = {
+        "naturalness": {"contraction": 0.3, "expansion": 0.6},
+        "closeness": {"contraction": 0.0, "expansion": 1.0},
+    }
+    variation = {c: {t: ParticipantVariation(0.2, 30, s) for t, s in per.items()} for c, per in shares.items()}
+    sim = simulate_responses(planar3, questions, pops, 10, 1.0, 0.05, variation, seed=2)
+    euclidean = torch.eye(3, dtype=torch.float64) / 3**0.5
+    for (criterion, task), metrics in sim.metrics.items():
+        judged = tuple(p for p, m in zip(sim.participants, metrics) if torch.equal(m, euclidean))
+        assert sim.euclidean_minded[criterion, task] == judged and len(judged) == round(shares[criterion][task] * 10)
+    metadata = {
+        "robot": "planar3",
+        "dof": 3,
+        "m": 4,
+        "criteria": list(pops),
+        "joint_names": list(planar3.joint_names),
+        "created": {"command": "pytest", "seed": 4, "date": "2024-01-01"},
+        "simulated": True,
+        "ground_truth": {"seed": 2, "euclidean_minded": sim.euclidean_minded_record()},
+    }
+    data = load_dataset(write_dataset(tmp_path / "ds", questions, sim.responses, metadata).path)
+    for cell, ids in sim.euclidean_minded.items():
+        assert euclidean_minded(data, *cell) == ids
+    with pytest.raises(MetricLearnError, match="has no cell criterion 'similarity', task 'contraction'"):
+        euclidean_minded(data, "similarity", "contraction")
+    del metadata["ground_truth"]["euclidean_minded"]
+    bare = write_dataset(tmp_path / "bare", questions, sim.responses, metadata)
+    with pytest.raises(MetricLearnError, match=r"no ground_truth.euclidean_minded; .*regenerate it with .*'pytest'"):
+        euclidean_minded(bare, "naturalness", "contraction")

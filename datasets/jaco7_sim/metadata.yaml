@@ -4,7 +4,7 @@ m: 4
 criteria: [naturalness, similarity, closeness, predictability]
 joint_names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7]
 created: {command: python scripts/make_dataset.py --robot jaco7 --out datasets/jaco7_sim --seed 0 --calibrate --overwrite,
-  seed: 0, date: '2026-12-17'}
+  seed: 0, date: '2026-12-21'}
 simulated: true
 questions:
   generator: metriclearn.questions.generator.generate
@@ -12,7 +12,6 @@ questions:
   n_contraction: 18
   n_expansion: 18
   settings:
-    elbow: 3
     wrist: 5
     sampler: ik
     samples: 256
@@ -23,7 +22,6 @@ questions:
     start_band: [0.3, 0.9]
     contraction_within: 0.5
     expansion_beyond: 0.65
-    floor: true
 ground_truth:
   simulator: metriclearn.simulation.simulate.simulate_responses
   seed: 4
@@ -43,6 +41,19 @@ ground_truth:
       similarity: {contraction: 0.4, expansion: 0.1}
       closeness: {contraction: 0.1, expansion: 0.1}
       predictability: {contraction: 0.4, expansion: 0.1}
+  euclidean_minded:
+    naturalness:
+      contraction: [p01, p03, p05, p06, p07, p10, p13, p14, p18, p20]
+      expansion: [p04, p05, p07, p08, p09, p16, p18, p19]
+    similarity:
+      contraction: [p02, p05, p12, p13, p14, p15, p16, p19]
+      expansion: [p11, p16]
+    closeness:
+      contraction: [p09, p15]
+      expansion: [p12, p15]
+    predictability:
+      contraction: [p01, p03, p07, p13, p14, p15, p16, p17]
+      expansion: [p08, p10]
   cost_levels: {neutral: 1.0, expensive: 2.0, cheap: 0.5, very_cheap: 0.1}
   eigenvalue_floor: 0.005
   populations:
@@ -299,22 +310,22 @@ ground_truth:
     cells:
       naturalness:
         contraction: {beta: 0.5, euclidean_share: 0.5, target_euclidean: 5.0758441747, target_learned: 3.5453962573, euclidean: 4.953325925198536,
-          learned: 3.185625051102811, euclidean_se: 0.20137633739223199, learned_se: 0.09938207567504494}
+          learned: 3.185625051102811, euclidean_se: 0.20137633739223199, learned_se: 0.09938207567504498}
         expansion: {beta: 0.35, euclidean_share: 0.4, target_euclidean: 11.26325615, target_learned: 2.2152094803, euclidean: 11.825494142745132,
-          learned: 2.1891670429984007, euclidean_se: 0.3716208054703548, learned_se: 0.09577853315535259}
+          learned: 2.1891670429984003, euclidean_se: 0.3716208054703548, learned_se: 0.09577853315535263}
       similarity:
         contraction: {beta: 4.0, euclidean_share: 0.4, target_euclidean: 4.7339982443, target_learned: 2.6521939985, euclidean: 4.596720029618572,
-          learned: 2.6469418671661273, euclidean_se: 0.15908012808469532, learned_se: 0.12139523835937055}
+          learned: 2.6469418671661273, euclidean_se: 0.15908012808469532, learned_se: 0.12139523835937045}
         expansion: {beta: 5.0, euclidean_share: 0.1, target_euclidean: 12.05742235, target_learned: 2.7618380878, euclidean: 11.561724685248187,
-          learned: 2.807855150544488, euclidean_se: 0.2790516375973824, learned_se: 0.1208231335393052}
+          learned: 2.8078551505444875, euclidean_se: 0.2790516375973824, learned_se: 0.12082313353930517}
       closeness:
         contraction: {beta: 0.5, euclidean_share: 0.1, target_euclidean: 5.6072539842, target_learned: 2.790643385, euclidean: 5.80973338161434,
-          learned: 2.938520085760185, euclidean_se: 0.29312697181450537, learned_se: 0.12013917677699731}
+          learned: 2.938520085760185, euclidean_se: 0.29312697181450537, learned_se: 0.1201391767769973}
         expansion: {beta: 4.0, euclidean_share: 0.1, target_euclidean: 11.556934461, target_learned: 2.4291169369, euclidean: 11.336137901784594,
-          learned: 2.446763197765251, euclidean_se: 0.19145466340215458, learned_se: 0.10108652010333954}
+          learned: 2.4467631977652515, euclidean_se: 0.19145466340215458, learned_se: 0.10108652010333961}
       predictability:
         contraction: {beta: 0.5, euclidean_share: 0.4, target_euclidean: 4.8851149143, target_learned: 2.92711599519, euclidean: 4.817398968329936,
-          learned: 2.900614966819596, euclidean_se: 0.14862067951156288, learned_se: 0.10380479335855072}
+          learned: 2.900614966819595, euclidean_se: 0.14862067951156288, learned_se: 0.1038047933585507}
         expansion: {beta: 6.0, euclidean_share: 0.1, target_euclidean: 11.49834256, target_learned: 3.2229499891, euclidean: 11.719253580467683,
-          learned: 2.981704930636954, euclidean_se: 0.17351435217592856, learned_se: 0.06890533325642233}
+          learned: 2.981704930636954, euclidean_se: 0.17351435217592856, learned_se: 0.06890533325642219}
     answer_seeds_tried: 4

@@ -4,7 +4,7 @@ m: 4
 criteria: [naturalness, similarity, closeness, predictability]
 joint_names: [shoulder, elbow, wrist]
 created: {command: python scripts/make_dataset.py --robot planar3 --out datasets/planar3_sim --seed 0 --calibrate --overwrite,
-  seed: 0, date: '2026-12-17'}
+  seed: 0, date: '2026-12-21'}
 simulated: true
 questions:
   generator: metriclearn.questions.generator.generate
@@ -12,7 +12,6 @@ questions:
   n_contraction: 18
   n_expansion: 18
   settings:
-    elbow: 1
     wrist: 2
     sampler: curve
     samples: 3600
@@ -23,7 +22,6 @@ questions:
     start_band: [0.4, 0.95]
     contraction_within: 0.6
     expansion_beyond: 0.75
-    floor: false
 ground_truth:
   simulator: metriclearn.simulation.simulate.simulate_responses
   seed: 9
@@ -43,6 +41,19 @@ ground_truth:
       similarity: {contraction: 0.5, expansion: 0.4}
       closeness: {contraction: 0.5, expansion: 0.5}
       predictability: {contraction: 0.7, expansion: 0.8}
+  euclidean_minded:
+    naturalness:
+      contraction: [p04, p06, p09, p11, p12, p13, p14, p15, p16, p17, p18, p20, p21, p22]
+      expansion: [p01, p02, p04, p05, p06, p09, p11, p12, p13, p14, p16, p21]
+    similarity:
+      contraction: [p02, p03, p05, p10, p11, p15, p16, p17, p19, p20, p22, p23]
+      expansion: [p04, p06, p10, p11, p15, p16, p18, p19, p21]
+    closeness:
+      contraction: [p01, p04, p05, p08, p10, p11, p13, p15, p16, p18, p19, p22]
+      expansion: [p02, p03, p05, p08, p09, p10, p11, p14, p17, p18, p20, p23]
+    predictability:
+      contraction: [p01, p02, p04, p06, p07, p08, p09, p11, p12, p13, p15, p16, p17, p18, p19, p23]
+      expansion: [p01, p02, p03, p04, p05, p06, p07, p08, p09, p10, p13, p14, p16, p18, p19, p21, p22, p23]
   cost_levels: {neutral: 1.0, expensive: 2.0, cheap: 0.5, very_cheap: 0.1}
   eigenvalue_floor: 0.005
   populations:

@@ -22,6 +22,7 @@ import torch
 import yaml
 
 from metriclearn.data import format as fmt
+from metriclearn.data.simulated_groups import validate_groups
 from metriclearn.data.validate import location, validate_metadata, validate_questions, validate_responses
 from metriclearn.errors import MetricLearnError
 
@@ -94,6 +95,7 @@ def _assemble(folder: Path, metadata: Any, questions_raw: pd.DataFrame, response
     questions_label = str(folder / fmt.QUESTIONS_FILE)
     questions = validate_questions(questions_label, questions_raw, robot, m)
     responses = validate_responses(str(folder / fmt.RESPONSES_FILE), responses_raw, questions, metadata["criteria"], m)
+    validate_groups(meta_label, metadata, questions, responses)
     return PreferenceData(
         path=folder,
         robot=robot.name,

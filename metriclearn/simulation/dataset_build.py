@@ -42,6 +42,7 @@ from metriclearn.simulation.dataset_readme import readme
 from metriclearn.simulation.paper_tables import PAPER_FAMILY, PAPER_KL
 from metriclearn.simulation.simulate import (
     ParticipantVariation,
+    Simulation,
     check_settings,
     metric_from,
     per_cell,
@@ -208,7 +209,8 @@ class _Plan:
             seeds, shares = range(options.seed + 1, options.seed + 2), 0.0
         return cls(options, command, robot, scene, questions, populations, beta, variation, calibration, seeds, shares)
 
-    def answers(self, answer_seed: int) -> pd.DataFrame:
+    def answers(self, answer_seed: int) -> Simulation:
+        """The simulated study of `answer_seed`: its answers and who was Euclidean-minded in each cell."""
         o = self.options
         return simulate_responses(
             self.robot,
@@ -219,9 +221,9 @@ class _Plan:
             o.lapse,
             self.variation,
             answer_seed,
-        ).responses
+        )
 
-    def _ground_truth(self, answer_seed: int, tried: int) -> dict[str, Any]:
+    def _ground_truth(self, study: Simulation, answer_seed: int, tried: int) -> dict[str, Any]:
         o = self.options
         return {
             "simulator": "metriclearn.simulation.simulate.simulate_responses",
@@ -235,6 +237,7 @@ class _Plan:
                 "correlation_df": o.correlation_df,
                 "euclidean_share": self.shares,
             },
+            "euclidean_minded": study.euclidean_minded_record(),
             "cost_levels": {
                 "neutral": 1.0,
                 "expensive": ground_truth.EXPENSIVE,
@@ -245,8 +248,8 @@ class _Plan:
             "populations": ground_truth.describe(self.robot.name),
         } | ({"calibration": self.calibration | {"answer_seeds_tried": tried}} if self.calibration else {})
 
-    def metadata(self, answer_seed: int, tried: int) -> dict[str, Any]:
-        """metadata.yaml's content for the answers of `answer_seed`, the `tried`-th seed tried."""
+    def metadata(self, study: Simulation, answer_seed: int, tried: int) -> dict[str, Any]:
+        """metadata.yaml's content for the `study` of `answer_seed`, the `tried`-th seed tried."""
         o, robot = self.options, self.robot
         return ({"scene": self.scene.to_dict()} if self.scene is not None else {}) | {
             "robot": robot.name,
@@ -266,20 +269,25 @@ class _Plan:
                     for k, v in dataclasses.asdict(QUERY_SETTINGS[robot.name]).items()
                 },
             },
-            "ground_truth": self._ground_truth(answer_seed, tried),
+            "ground_truth": self._ground_truth(study, answer_seed, tried),
         }
 
 
-def _first_within(plan: _Plan, data: PreferenceData) -> tuple[PreferenceData, int, int, KLTable]:
+def _first_within(
+    plan: _Plan, data: PreferenceData, study: Simulation
+) -> tuple[PreferenceData, Simulation, int, int, KLTable]:
     """The answers of the first seed whose study is within the tolerance of the paper's table (the first seed, without
-    calibration): those data, the seed, how many were tried and their KL table."""
+    calibration; `data` and `study` are the first seed's): those data, their study, the seed, how many were tried and
+    their KL table."""
     options = plan.options
     seeds = plan.seeds
     for tried, answer_seed in enumerate(tqdm(seeds, desc="answer seeds", disable=len(seeds) == 1), start=1):
-        candidate = data if tried == 1 else dataclasses.replace(data, responses=plan.answers(answer_seed))
+        if tried > 1:
+            study = plan.answers(answer_seed)
+        candidate = data if tried == 1 else dataclasses.replace(data, responses=study.responses)
         table = kl_table(candidate, plan.robot, plan.beta, options.lapse, plan.variation)
         if plan.calibration is None or _answers_within(table, options.robot, options.tolerance):
-            return candidate, answer_seed, tried, table
+            return candidate, study, answer_seed, tried, table
     raise MetricLearnError(
         f"no answer seed in {seeds.start}..{seeds.stop - 1} gives a study within "
         f"±{options.tolerance:.0%} of every cell of the paper's table; raise --answer-seeds or --tolerance"
@@ -295,11 +303,13 @@ def make_dataset(options: DatasetOptions, command: str) -> tuple[PreferenceData,
     options = options.with_robot_defaults()
     plan = _Plan.prepare(options, command)
     first = plan.seeds[0]
+    study = plan.answers(first)
     # The first seed's files are written (and validated); later seeds are scored in memory on the same questions.
-    data = write_dataset(options.out, plan.questions, plan.answers(first), plan.metadata(first, 1), options.overwrite)
-    candidate, answer_seed, tried, table = _first_within(plan, data)
+    metadata = plan.metadata(study, first, 1)
+    data = write_dataset(options.out, plan.questions, study.responses, metadata, options.overwrite)
+    candidate, study, answer_seed, tried, table = _first_within(plan, data, study)
     if plan.calibration is not None:
-        metadata = plan.metadata(answer_seed, tried)
+        metadata = plan.metadata(study, answer_seed, tried)
         data = write_dataset(options.out, plan.questions, candidate.responses, metadata, overwrite=True)
     (options.out / "README.md").write_text(readme(options, command, data, table))
     return data, table

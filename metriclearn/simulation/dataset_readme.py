@@ -113,7 +113,8 @@ participants answered {len(data.questions)} questions ({options.contraction} con
 Each is a Boltzmann-rational chooser (lapse = {options.lapse}) with their own metric around a
 population metric that follows the paper's findings (`metriclearn.simulation.ground_truth`), or, in a share
 of participants per cell, the Euclidean metric; the exact population metrics, beta, the
-per-participant variation and the seeds are in `metadata.yaml` under `ground_truth`. The
+per-participant variation, the seeds and who judged each cell by the Euclidean metric
+(`euclidean_minded`) are in `metadata.yaml` under `ground_truth`. The
 questions come from the paper's generator (`metriclearn.questions.generator`). The format is described in
 `datasets/README.md`.
 

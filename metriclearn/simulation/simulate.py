@@ -34,8 +34,10 @@ from metriclearn.simulation.correlation import check_correlation
 
 __all__ = [
     "check_settings",
+    "draw_participants",
     "metric_from",
     "ParticipantVariation",
+    "Participants",
     "participant_metrics",
     "Simulation",
     "simulate_responses",
@@ -73,15 +75,23 @@ class ParticipantVariation:
     euclidean_share: float = 0.0
 
 
-def participant_metrics(
+@dataclass(frozen=True)
+class Participants:
+    """Drawn participants: metrics (n, d, d), each ||.||_F = 1, and euclidean (n,) bool, who judge by I/sqrt(d)."""
+
+    metrics: torch.Tensor
+    euclidean: torch.Tensor
+
+
+def draw_participants(
     costs: torch.Tensor,
     correlations: torch.Tensor,
     variation: ParticipantVariation,
     n: int,
     generator: torch.Generator,
     studies: int = 1,
-) -> torch.Tensor:
-    """n participants' metrics around a population (costs (d,), correlations (d, d)): (n, d, d), each ||.||_F = 1.
+) -> Participants:
+    """n participants around a population (costs (d,), correlations (d, d)) and who of them is Euclidean-minded.
 
     The n participants are `studies` consecutive studies of n // studies people, each with its own
     round(euclidean_share * n // studies) Euclidean-minded participants.
@@ -106,6 +116,7 @@ def participant_metrics(
         scale = w.diagonal(dim1=-2, dim2=-1).rsqrt()
         personal = w * scale[..., :, None] * scale[..., None, :]
     metrics = metric_from(jittered, personal)
+    euclidean = torch.zeros(n, dtype=torch.bool)
     if variation.euclidean_share > 0:  # no draw otherwise: data simulated without a share regenerate unchanged
         if studies < 1 or n % studies:
             raise MetricLearnError(f"{n} participants do not split into studies={studies} equal studies")
@@ -114,7 +125,19 @@ def participant_metrics(
         ranks = torch.rand(studies, size, generator=generator, dtype=torch.float64).argsort(-1).argsort(-1)
         euclidean = (ranks < round(variation.euclidean_share * size)).reshape(n)
         metrics = torch.where(euclidean[:, None, None], torch.eye(d, dtype=torch.float64) / d**0.5, metrics)
-    return metrics
+    return Participants(metrics, euclidean)
+
+
+def participant_metrics(
+    costs: torch.Tensor,
+    correlations: torch.Tensor,
+    variation: ParticipantVariation,
+    n: int,
+    generator: torch.Generator,
+    studies: int = 1,
+) -> torch.Tensor:
+    """The metrics (n, d, d) of `draw_participants`, each ||.||_F = 1."""
+    return draw_participants(costs, correlations, variation, n, generator, studies).metrics
 
 
 def study_frequencies(
@@ -166,11 +189,21 @@ def check_settings(n_participants: int, beta, lapse: float) -> None:
 
 @dataclass(frozen=True)
 class Simulation:
-    """The answers and the metrics that produced them: metrics[(criterion, task)] is (P, d, d)."""
+    """The answers and who produced them: metrics[(criterion, task)] is (P, d, d), euclidean_minded[(criterion, task)]
+    the ids (in `participants` order) of those who judged that cell by the Euclidean metric I/sqrt(d)."""
 
     responses: pd.DataFrame
     participants: tuple[str, ...]
     metrics: dict[tuple[str, str], torch.Tensor]
+    euclidean_minded: dict[tuple[str, str], tuple[str, ...]]
+
+    def euclidean_minded_record(self) -> dict[str, dict[str, list[str]]]:
+        """criterion -> task -> the Euclidean-minded ids, as metadata.yaml's ``ground_truth.euclidean_minded``
+        records them (`metriclearn.data.simulated_groups`)."""
+        record: dict[str, dict[str, list[str]]] = {}
+        for (criterion, task), ids in self.euclidean_minded.items():
+            record.setdefault(criterion, {})[task] = list(ids)
+        return record
 
 
 def simulate_responses(
@@ -200,7 +233,7 @@ def simulate_responses(
     generator = torch.Generator().manual_seed(seed)
     width = max(2, len(str(n_participants)))
     people = tuple(f"p{i + 1:0{width}d}" for i in range(n_participants))
-    metrics, picks = {}, {}
+    metrics, euclidean_minded, picks = {}, {}, {}
     for criterion, per_task in populations.items():
         for task in sorted(set(tasks)):
             if task not in per_task:
@@ -208,9 +241,11 @@ def simulate_responses(
                     f"no population metric for criterion {criterion!r}, task {task!r}; "
                     f"populations[{criterion!r}] has {sorted(per_task)}"
                 )
-            metrics[criterion, task] = participant_metrics(
+            drawn = draw_participants(
                 *per_task[task], per_cell(variation, criterion, task, "variation"), n_participants, generator
             )
+            metrics[criterion, task] = drawn.metrics
+            euclidean_minded[criterion, task] = tuple(p for p, e in zip(people, drawn.euclidean.tolist()) if e)
     for criterion in populations:
         for task in sorted(set(tasks)):
             rows = torch.tensor([i for i, t in enumerate(tasks) if t == task])
@@ -228,4 +263,4 @@ def simulate_responses(
         for criterion in populations
     ]
     responses = pd.DataFrame(records, columns=["participant_id", "question_id", "criterion", "choice"])
-    return Simulation(responses, people, metrics)
+    return Simulation(responses, people, metrics, euclidean_minded)
