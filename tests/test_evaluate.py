@@ -37,7 +37,8 @@ def test_cv_writes_cv_json_and_metrics_json(tmp_path):
     cv = json.loads((tmp_path / "cv.json").read_text())
     assert cv["n_folds"] == 18 and sorted(q for fold in cv["fold_questions"] for q in fold) == cv["question_ids"]
     assert all(len(fold) == 1 for fold in cv["fold_questions"])
-    assert set(cv["heldout_kl_per_question"]) == {"learned", "fair_euclidean", "euclidean", "chance", "truth"}
+    methods = {"learned", "fair_euclidean", "euclidean", "chance", "truth", "population_metric"}
+    assert set(cv["heldout_kl_per_question"]) == methods
     for method, per_question in cv["heldout_kl_per_question"].items():
         assert abs(sum(per_question) - cv[f"kl_heldout_{method}"]) <= 1e-9 * max(1.0, cv[f"kl_heldout_{method}"])
     assert json.loads((tmp_path / "metrics.json").read_text()) == record

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+import scipy.special
 import torch
 
 from metriclearn import MetricLearnError
@@ -73,13 +74,16 @@ def test_a_folds_fit_never_sees_its_held_out_questions(planar3_contraction):
 
 def test_baselines_on_the_same_questions(planar3_contraction):
     data = planar3_contraction
-    result = cross_validate(data.model, data.start, data.choices, data.counts[None], fold_masks(18, 6), data.truth)
+    references = {"truth": data.truth, "uniform": torch.full((18, 4), 0.25, dtype=torch.float64)}
+    result = cross_validate(data.model, data.start, data.choices, data.counts[None], fold_masks(18, 6), references)
     batch = {"start": data.start, "choices": data.choices, "probs": data.counts / data.counts.sum(-1, keepdim=True)}
     euclidean = per_question_kl(torch.eye(3, dtype=torch.float64) / 3**0.5, batch, data.model.continuous)
     torch.testing.assert_close(result.heldout["euclidean"][0], euclidean, rtol=1e-12, atol=0.0)
-    torch.testing.assert_close(
-        result.heldout["truth"][0], per_question_kl(data.truth, batch, data.model.continuous), rtol=1e-12, atol=0.0
-    )
+    # a reference is scored as given, nothing fitted: KL(f || p) per question (SciPy's relative entropy)
+    truth = torch.from_numpy(scipy.special.rel_entr(batch["probs"].numpy(), data.truth.numpy()).sum(-1))
+    torch.testing.assert_close(result.heldout["truth"][0], truth, rtol=1e-12, atol=0.0)
+    torch.testing.assert_close(result.train["truth"][0], truth, rtol=1e-12, atol=0.0)
+    torch.testing.assert_close(result.heldout["uniform"][0], result.heldout["chance"][0], rtol=1e-12, atol=0)
     # chance: KL(f || 1/m) = sum f log f + log m
     f = batch["probs"]
     chance = torch.special.xlogy(f, f).sum(-1) + torch.log(torch.tensor(4.0, dtype=torch.float64))

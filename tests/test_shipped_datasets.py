@@ -12,9 +12,11 @@ import pytest
 import torch
 
 from metriclearn import robots
-from metriclearn.data import load_dataset
+from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.data.simulated_groups import cell_participants, euclidean_minded
 from metriclearn.evaluation.recovery import recorded_simulation
+from metriclearn.evaluation.setup import truth_probabilities
+from metriclearn.model.choice_model import kl_divergence
 from metriclearn.simulation import ground_truth
 from metriclearn.simulation.dataset_build import kl_table
 from metriclearn.simulation.paper_tables import PAPER_KL
@@ -119,12 +121,19 @@ def test_calibrated_datasets_reproduce_their_readme_table_within_the_target(robo
     folder = SHIPPED[robot_name][0]
     data = load_dataset(folder)
     beta, lapse, variation = recorded_settings(data)
-    table = kl_table(data, robots.load(robot_name), beta, lapse, variation)
+    robot = robots.load(robot_name)
+    table = kl_table(data, robot, beta, lapse, variation)
+    continuous = robot.continuous.tolist()
     shown = readme_table(folder)
     assert set(shown) == set(table) and len(shown) == 8
     tolerance = data.metadata["ground_truth"]["calibration"]["tolerance"]
     assert tolerance == 0.3
     for (criterion, task), (euclidean, learned, truth) in table.items():
+        # the evaluation's truth is the README's: one quantity under one name
+        batch = PreferenceDataset(data, criterion, task).batch()
+        tasks = [task] * len(batch["probs"])
+        probs = truth_probabilities(data.metadata, criterion, tasks, batch["start"], batch["choices"], continuous, "m")
+        assert kl_divergence(batch["probs"], probs.log()).sum().item() == pytest.approx(truth, rel=1e-12)
         paper_e, e, ratio_e, paper_l, shown_learned, ratio_l, shown_truth = shown[criterion, task]
         assert (paper_e, paper_l) == tuple(round(x, 2) for x in PAPER_KL[robot_name][criterion][task])
         assert (e, shown_learned, shown_truth) == (round(euclidean, 2), round(learned, 2), round(truth, 2))

@@ -18,6 +18,7 @@ from metriclearn.model.choice_model import choice_probabilities
 from metriclearn.questions.generator import generate
 from metriclearn.simulation import ground_truth
 from metriclearn.simulation.correlation import nearest_correlation
+from metriclearn.simulation.expected_answers import expected_answer_probabilities
 from metriclearn.simulation.simulate import ParticipantVariation, metric_from, participant_metrics, simulate_responses
 
 
@@ -192,3 +193,27 @@ def test_the_simulation_records_who_judged_by_the_euclidean_metric(planar3, ques
     bare = write_dataset(tmp_path / "bare", questions, sim.responses, metadata)
     with pytest.raises(MetricLearnError, match=r"no ground_truth.euclidean_minded; .*regenerate it with .*'pytest'"):
         euclidean_minded(bare, "naturalness", "contraction")
+
+
+def test_the_expected_answers_mix_the_groups_and_average_the_variation(planar3, questions):
+    """Without variation: the two groups' choice probabilities mixed in the share, exactly; with it, the mean over
+    independently drawn participants (another seed) to Monte Carlo precision."""
+    costs, correlations = ground_truth.populations("planar3")["naturalness"]["contraction"]
+    _, starts, choices = question_tensors(questions, planar3.joint_names, 4, 2)
+    exact = expected_answer_probabilities(
+        costs, correlations, starts, choices, planar3.continuous, 1.5, 0.05, ParticipantVariation(euclidean_share=0.6)
+    )
+    own = choice_probabilities(metric_from(costs, correlations), starts, choices, planar3.continuous, 1.5, 0.05)
+    euclidean = choice_probabilities(
+        torch.eye(3, dtype=torch.float64) / 3**0.5, starts, choices, planar3.continuous, 1.5, 0.05
+    )
+    torch.testing.assert_close(exact, 0.4 * own + 0.6 * euclidean, rtol=1e-12, atol=0)
+    varied = ParticipantVariation(0.25, 50, 0.6)
+    averaged = expected_answer_probabilities(
+        costs, correlations, starts, choices, planar3.continuous, 1.5, 0.05, varied
+    )
+    people = participant_metrics(costs, correlations, varied, 20_000, torch.Generator().manual_seed(7))
+    reference = choice_probabilities(people[:, None], starts, choices, planar3.continuous, 1.5, 0.05).mean(0)
+    torch.testing.assert_close(averaged, reference, rtol=0, atol=0.01)  # ~5 standard errors of either mean
+    assert (averaged - exact).abs().max() > 0.01  # the variation changes the answers
+    torch.testing.assert_close(averaged.sum(-1), torch.ones(len(questions), dtype=torch.float64), rtol=0, atol=1e-12)

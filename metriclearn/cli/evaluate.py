@@ -113,11 +113,13 @@ def _report(record: dict[str, Any]) -> None:
     head = f"{record['robot']} {record['criterion']} {record['task']} {record['metric']} {record['evaluation']}"
     if record["evaluation"] == "cv":
         methods = [
-            m for m in ("learned", "fair_euclidean", "euclidean", "chance", "truth") if f"kl_heldout_{m}" in record
+            m
+            for m in ("learned", "fair_euclidean", "euclidean", "chance", "truth", "population_metric")
+            if f"kl_heldout_{m}" in record
         ]
         print(f"{head} ({record['n_folds']} folds, {record['n_questions']} questions): summed KL train / held-out")
         for m in methods:
-            print(f"  {m:>15}  {record[f'kl_train_{m}']:9.4f} / {record[f'kl_heldout_{m}']:9.4f}")
+            print(f"  {m:>17}  {record[f'kl_train_{m}']:9.4f} / {record[f'kl_heldout_{m}']:9.4f}")
         print(
             f"  held-out gap Euclidean - learned {record['kl_gap_heldout']:.4f} (se {record['kl_gap_heldout_se']:.4f}), "
             f"fair Euclidean - learned {record['kl_gap_heldout_fair']:.4f} (se {record['kl_gap_heldout_fair_se']:.4f})"

@@ -34,6 +34,7 @@ from metriclearn.evaluation.quantities import matrix_quantities
 from metriclearn.evaluation.recovery import participants_needed, recorded_simulation, recovery_table
 from metriclearn.evaluation.setup import EvaluationData
 from metriclearn.learning.run_directory import append_text, complete_lines, write_atomic
+from metriclearn.model.choice_model import choice_probabilities
 
 if TYPE_CHECKING:
     from torch.utils.tensorboard import SummaryWriter
@@ -62,6 +63,15 @@ def _kl_summary(result: CrossValidation, b: int = 0) -> dict[str, Any]:
     return summary
 
 
+def _references(data: EvaluationData) -> dict[str, torch.Tensor]:
+    """The fixed models cv scores beside the fits, for simulated data: the truth (the simulation's own answer
+    probabilities) and the population metric in the paper's model (beta 1, no lapse, no Euclidean-minded group)."""
+    if data.truth is None:
+        return {}
+    population = choice_probabilities(data.population_metric, data.start, data.choices, data.model.continuous)
+    return {"truth": data.truth, "population_metric": population}
+
+
 def run_cv(
     data: EvaluationData,
     settings: Mapping[str, Any],
@@ -74,7 +84,7 @@ def run_cv(
     n = len(data.question_ids)
     k = parse_folds(settings["folds"], n)
     masks = fold_masks(n, k, seed)
-    result = cross_validate(data.model, data.start, data.choices, data.counts[None], masks, data.truth)
+    result = cross_validate(data.model, data.start, data.choices, data.counts[None], masks, _references(data))
     summary = {
         "folds": settings["folds"],
         "n_folds": k,
@@ -312,12 +322,12 @@ def run_bootstrap(
 
 def _planted(data: EvaluationData, planted: Any) -> torch.Tensor:
     if planted == "ground_truth":
-        if data.truth is None:
+        if data.population_metric is None:
             raise MetricLearnError(
                 f"evaluation.planted=ground_truth, but {data.path} is not simulated (no ground truth); "
                 f"give a {data.robot.dof} x {data.robot.dof} matrix, e.g. a run's metrics.json 'matrix'"
             )
-        return data.truth[0]
+        return data.population_metric[0]
     try:
         return torch.tensor(planted, dtype=torch.float64)
     except (TypeError, ValueError):

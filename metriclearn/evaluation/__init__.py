@@ -1,8 +1,8 @@
 """Honest evaluation of a metric model: held-out KL with fair baselines, participant bootstrap, claims.
 
 Inside: `cross_validate` (folds of questions that never share one, `fold_masks`; the learned
-metric against the paper's Euclidean, a fair Euclidean with a fitted scale, chance and a ground
-truth, all on the same held-out questions), `bootstrap_rows` / `percentile_intervals` /
+metric against the paper's Euclidean, a fair Euclidean with a fitted scale, chance and given
+references such as the simulation's truth, all on the same held-out questions), `bootstrap_rows` / `percentile_intervals` /
 `claim_probabilities` (participants resampled with replacement), `Claim` and `paper_claims`
 (qualitative claims, the paper's per robot, task and criterion), `matrix_quantities` (the
 named entries, costs and correlations of M) and `EvaluationData` (one criterion and task of a

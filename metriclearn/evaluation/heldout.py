@@ -11,7 +11,8 @@ questions:
   Euclidean has its scale fixed by ||M||_F = 1, so part of a learned metric's gain over it is
   only the scale);
 - ``chance``: uniform choices, KL(f || 1/m);
-- ``truth``: a given ground-truth metric (simulated data), nothing fitted.
+- given references (simulated data: ``truth``, the simulation's own answer probabilities, and
+  ``population_metric``, the population metric in the paper's model), nothing fitted.
 
 Folds never share a question: they cut one seeded permutation of the questions
 (`metriclearn.data.split_questions`); ``loqo`` leaves one question out at a time.
@@ -139,12 +140,12 @@ def cross_validate(
     choices: torch.Tensor,
     counts: torch.Tensor,
     masks: torch.Tensor,
-    truth: torch.Tensor | None = None,
+    references: Mapping[str, torch.Tensor] | None = None,
 ) -> CrossValidation:
     """Held-out and training KL of B replicates of answer counts (B, n, m) on questions start (n, d), choices (n, m, d).
 
-    `masks` (k, n) are the folds' held-out questions (`fold_masks`); `truth` (d, d) or (n, d, d),
-    a ground-truth metric (per question, e.g. by task), adds the ``truth`` method.
+    `masks` (k, n) are the folds' held-out questions (`fold_masks`); each of `references` (name -> answer
+    probabilities (n, m), nothing fitted: e.g. the simulation's truth) adds a method of that name.
     """
     counts = torch.as_tensor(counts, dtype=torch.float64)
     b, n, m = counts.shape
@@ -173,14 +174,11 @@ def cross_validate(
         train[name] = kl[:, 0]
         heldout[name] = (kl[:, 1:] * masks[None].double()).sum(1)  # each question scored by the fold that held it out
     paper = Euclidean(model.dof, model.continuous).matrix().detach()
-    fixed = {"euclidean": paper, "chance": None} | (
-        {"truth": torch.as_tensor(truth, dtype=torch.float64)} if truth is not None else {}
-    )
-    for name, matrix in fixed.items():
-        if matrix is None:
-            log_sigma = torch.full_like(probs, -math.log(m))
-        else:
-            log_sigma = choice_model.choice_log_probabilities(matrix, start, choices, model.continuous)
+    fixed = {
+        "euclidean": choice_model.choice_log_probabilities(paper, start, choices, model.continuous),
+        "chance": torch.full((n, m), -math.log(m), dtype=torch.float64),
+    } | {name: torch.as_tensor(p, dtype=torch.float64).log() for name, p in (references or {}).items()}
+    for name, log_sigma in fixed.items():
         train[name] = heldout[name] = choice_model.kl_divergence(probs, log_sigma.expand_as(probs))
     for table in (heldout, train):
         for name in table:

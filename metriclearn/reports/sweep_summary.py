@@ -15,7 +15,8 @@ A job is a folder under the sweep directory with ``.hydra/`` (Hydra's record of 
 divergence of the Euclidean metric and of each learned metric family, from the complete,
 current and intact jobs. Jobs of ``metriclearn-evaluate evaluation=cv`` add, beside those
 training columns, the held-out KL of each family and of the baselines on the same held-out
-questions (``held-out Euclidean``, ``fair Euclidean``, ``chance``, ``truth``). Evaluations without
+questions (``held-out Euclidean``, ``fair Euclidean``, ``chance``, ``truth``: the simulation's own answer
+model). Evaluations without
 a KL table (bootstrap, recovery) are inspected, not tabled.
 
 >>> records = pd.DataFrame({"robot": ["planar3"] * 2, "criterion": ["naturalness"] * 2, "task": ["contraction"] * 2,

@@ -34,17 +34,17 @@ from metriclearn.data import TASKS, PreferenceData, PreferenceDataset, write_dat
 from metriclearn.errors import MetricLearnError
 from metriclearn.geometry.scene import SCENES
 from metriclearn.learning.batched_fit import fit_batched
-from metriclearn.model.choice_model import choice_probabilities, kl_divergence
+from metriclearn.model.choice_model import kl_divergence
 from metriclearn.questions.generator import QUERY_SETTINGS, generate
 from metriclearn.simulation import ground_truth
 from metriclearn.simulation.calibration import BETAS, PRIOR_WEIGHT, SHARES, calibrate, euclidean_kl, within
 from metriclearn.simulation.dataset_readme import readme
+from metriclearn.simulation.expected_answers import expected_answer_probabilities
 from metriclearn.simulation.paper_tables import PAPER_FAMILY, PAPER_KL
 from metriclearn.simulation.simulate import (
     ParticipantVariation,
     Simulation,
     check_settings,
-    metric_from,
     per_cell,
     simulate_responses,
 )
@@ -96,11 +96,10 @@ class DatasetOptions:
 def kl_table(data: PreferenceData, robot: robots.Robot, beta, lapse: float, variation) -> KLTable:
     """Per (criterion, task), KL(answer frequencies || model) summed over the questions: the paper's
     Euclidean model (I/sqrt(d), beta = 1, no lapse), the learned metric of the paper's model
-    (Frobenius-normalised, `PAPER_FAMILY`, fitted by `fit_batched`) and the truth: the population
-    metric with the cell's beta and lapse, mixed with the Euclidean metric in the share of
-    Euclidean-minded participants."""
-    truth = ground_truth.populations(data.robot)
-    euclidean = torch.eye(data.dof, dtype=torch.float64) / data.dof**0.5
+    (Frobenius-normalised, `PAPER_FAMILY`, fitted by `fit_batched`) and the truth: the simulation's own
+    answer model (`expected_answer_probabilities`: the Euclidean-minded and own-metric groups in the
+    cell's share, its beta and lapse, the participants' variation averaged)."""
+    populations = ground_truth.populations(data.robot)
     table = {}
     for task in TASKS:
         batches = {c: PreferenceDataset(data, c, task).batch() for c in data.criteria}
@@ -115,17 +114,19 @@ def kl_table(data: PreferenceData, robot: robots.Robot, beta, lapse: float, vari
             continuous=robot.continuous.tolist(),
         ).kl
         for k, (criterion, batch) in enumerate(batches.items()):
-            b = per_cell(beta, criterion, task, "beta")
-            share = per_cell(variation, criterion, task, "variation").euclidean_share
-            own, euclidean_minded = (
-                choice_probabilities(metric, batch["start"], batch["choices"], robot.continuous, b, lapse)
-                for metric in (metric_from(*truth[criterion][task]), euclidean)
+            truth = expected_answer_probabilities(
+                *populations[criterion][task],
+                batch["start"],
+                batch["choices"],
+                robot.continuous,
+                per_cell(beta, criterion, task, "beta"),
+                lapse,
+                per_cell(variation, criterion, task, "variation"),
             )
-            mixture = (1 - share) * own + share * euclidean_minded
             table[criterion, task] = (
                 euclidean_kl(batch["probs"], batch["start"], batch["choices"], robot.continuous).item(),
                 learned[k].item(),
-                kl_divergence(batch["probs"], mixture.log()).sum().item(),
+                kl_divergence(batch["probs"], truth.log()).sum().item(),
             )
     return table
 

@@ -132,7 +132,8 @@ KL(answer frequencies || model), summed over a task's questions. "Euclidean" is 
 with M = I / sqrt(d), beta = 1; "learned" is the paper's learned model (Frobenius-normalised,
 {PAPER_FAMILY[options.robot]}), fitted by `metriclearn.learning.batched_fit.fit_batched` (the optimum of
 `metriclearn-train metric={PAPER_FAMILY[options.robot]}`); "truth" is the simulation's own answer
-probabilities at the population metric (the participants' own metrics vary around it, and the
+model (`metriclearn.simulation.expected_answers`: the Euclidean-minded and the other participants
+in the cell's share, with its beta and the lapse, the participants' own variation averaged; the
 answer frequencies of {n_people} people are noisy, so it is not 0). "ratio" is this dataset's
 number over the paper's.
 
