@@ -12,8 +12,11 @@ import pytest
 import torch
 
 from metriclearn import robots
-from metriclearn.data import load_dataset
+from metriclearn.data import PreferenceDataset, load_dataset
+from metriclearn.data.simulated_groups import cell_participants, euclidean_minded
 from metriclearn.evaluation.recovery import recorded_simulation
+from metriclearn.evaluation.setup import truth_probabilities
+from metriclearn.model.choice_model import kl_divergence
 from metriclearn.simulation import ground_truth
 from metriclearn.simulation.dataset_build import kl_table
 from metriclearn.simulation.paper_tables import PAPER_KL
@@ -84,6 +87,23 @@ def test_shipped_answers_regenerate_from_the_recorded_seed(robot_name):
         seed=truth["seed"],
     )
     pd.testing.assert_frame_equal(sim.responses, data.responses, check_dtype=False)
+    # who was Euclidean-minded is recorded as the simulation drew it
+    assert data.metadata["ground_truth"]["euclidean_minded"] == sim.euclidean_minded_record()
+
+
+@pytest.mark.parametrize("robot_name", list(SHIPPED))
+def test_shipped_record_of_the_euclidean_minded_covers_every_cell_in_the_recorded_share(robot_name):
+    data = load_dataset(SHIPPED[robot_name][0])
+    everyone = set(data.responses["participant_id"])
+    answered = cell_participants(data.questions, data.responses)
+    assert set(answered) == {(c, t) for c in data.criteria for t in ("contraction", "expansion")}
+    for (criterion, task), people in answered.items():
+        minded = euclidean_minded(data, criterion, task)
+        # every participant answered every cell; the Euclidean-minded are distinct ones of them, round(share * n)
+        assert people == everyone
+        assert len(set(minded)) == len(minded) and set(minded) <= people
+        share = recorded_simulation(data.metadata, criterion, task)["euclidean_share"]
+        assert len(minded) == round(share * len(people))
 
 
 def readme_table(folder: Path) -> dict[tuple[str, str], list[float]]:
@@ -101,12 +121,19 @@ def test_calibrated_datasets_reproduce_their_readme_table_within_the_target(robo
     folder = SHIPPED[robot_name][0]
     data = load_dataset(folder)
     beta, lapse, variation = recorded_settings(data)
-    table = kl_table(data, robots.load(robot_name), beta, lapse, variation)
+    robot = robots.load(robot_name)
+    table = kl_table(data, robot, beta, lapse, variation)
+    continuous = robot.continuous.tolist()
     shown = readme_table(folder)
     assert set(shown) == set(table) and len(shown) == 8
     tolerance = data.metadata["ground_truth"]["calibration"]["tolerance"]
     assert tolerance == 0.3
     for (criterion, task), (euclidean, learned, truth) in table.items():
+        # the evaluation's truth is the README's: one quantity under one name
+        batch = PreferenceDataset(data, criterion, task).batch()
+        tasks = [task] * len(batch["probs"])
+        probs = truth_probabilities(data.metadata, criterion, tasks, batch["start"], batch["choices"], continuous, "m")
+        assert kl_divergence(batch["probs"], probs.log()).sum().item() == pytest.approx(truth, rel=1e-12)
         paper_e, e, ratio_e, paper_l, shown_learned, ratio_l, shown_truth = shown[criterion, task]
         assert (paper_e, paper_l) == tuple(round(x, 2) for x in PAPER_KL[robot_name][criterion][task])
         assert (e, shown_learned, shown_truth) == (round(euclidean, 2), round(learned, 2), round(truth, 2))

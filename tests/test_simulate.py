@@ -10,12 +10,15 @@ import pytest
 import scipy.stats
 import torch
 
+from metriclearn.data import load_dataset, write_dataset
 from metriclearn.data.format import question_tensors
+from metriclearn.data.simulated_groups import euclidean_minded
 from metriclearn.errors import MetricLearnError
 from metriclearn.model.choice_model import choice_probabilities
 from metriclearn.questions.generator import generate
 from metriclearn.simulation import ground_truth
 from metriclearn.simulation.correlation import nearest_correlation
+from metriclearn.simulation.expected_answers import expected_answer_probabilities
 from metriclearn.simulation.simulate import ParticipantVariation, metric_from, participant_metrics, simulate_responses
 
 
@@ -155,3 +158,62 @@ def test_beta_and_variation_per_cell(planar3, questions):
         simulate_responses(
             planar3, questions, pops, 5, {"closeness": {"contraction": 1.0}}, 0.0, ParticipantVariation()
         )
+
+
+def test_the_simulation_records_who_judged_by_the_euclidean_metric(planar3, questions, tmp_path):
+    """The recorded ids are the participants whose metric is I/sqrt(d), round(share * n) per cell; metadata.yaml keeps
+    them and `euclidean_minded` reads them back."""
+    pops = {c: ground_truth.populations("planar3")[c] for c in ("naturalness", "closeness")}
+    shares = {
+        "naturalness": {"contraction": 0.3, "expansion": 0.6},
+        "closeness": {"contraction": 0.0, "expansion": 1.0},
+    }
+    variation = {c: {t: ParticipantVariation(0.2, 30, s) for t, s in per.items()} for c, per in shares.items()}
+    sim = simulate_responses(planar3, questions, pops, 10, 1.0, 0.05, variation, seed=2)
+    euclidean = torch.eye(3, dtype=torch.float64) / 3**0.5
+    for (criterion, task), metrics in sim.metrics.items():
+        judged = tuple(p for p, m in zip(sim.participants, metrics) if torch.equal(m, euclidean))
+        assert sim.euclidean_minded[criterion, task] == judged and len(judged) == round(shares[criterion][task] * 10)
+    metadata = {
+        "robot": "planar3",
+        "dof": 3,
+        "m": 4,
+        "criteria": list(pops),
+        "joint_names": list(planar3.joint_names),
+        "created": {"command": "pytest", "seed": 4, "date": "2024-01-01"},
+        "simulated": True,
+        "ground_truth": {"seed": 2, "euclidean_minded": sim.euclidean_minded_record()},
+    }
+    data = load_dataset(write_dataset(tmp_path / "ds", questions, sim.responses, metadata).path)
+    for cell, ids in sim.euclidean_minded.items():
+        assert euclidean_minded(data, *cell) == ids
+    with pytest.raises(MetricLearnError, match="has no cell criterion 'similarity', task 'contraction'"):
+        euclidean_minded(data, "similarity", "contraction")
+    del metadata["ground_truth"]["euclidean_minded"]
+    bare = write_dataset(tmp_path / "bare", questions, sim.responses, metadata)
+    with pytest.raises(MetricLearnError, match=r"no ground_truth.euclidean_minded; .*regenerate it with .*'pytest'"):
+        euclidean_minded(bare, "naturalness", "contraction")
+
+
+def test_the_expected_answers_mix_the_groups_and_average_the_variation(planar3, questions):
+    """Without variation: the two groups' choice probabilities mixed in the share, exactly; with it, the mean over
+    independently drawn participants (another seed) to Monte Carlo precision."""
+    costs, correlations = ground_truth.populations("planar3")["naturalness"]["contraction"]
+    _, starts, choices = question_tensors(questions, planar3.joint_names, 4, 2)
+    exact = expected_answer_probabilities(
+        costs, correlations, starts, choices, planar3.continuous, 1.5, 0.05, ParticipantVariation(euclidean_share=0.6)
+    )
+    own = choice_probabilities(metric_from(costs, correlations), starts, choices, planar3.continuous, 1.5, 0.05)
+    euclidean = choice_probabilities(
+        torch.eye(3, dtype=torch.float64) / 3**0.5, starts, choices, planar3.continuous, 1.5, 0.05
+    )
+    torch.testing.assert_close(exact, 0.4 * own + 0.6 * euclidean, rtol=1e-12, atol=0)
+    varied = ParticipantVariation(0.25, 50, 0.6)
+    averaged = expected_answer_probabilities(
+        costs, correlations, starts, choices, planar3.continuous, 1.5, 0.05, varied
+    )
+    people = participant_metrics(costs, correlations, varied, 20_000, torch.Generator().manual_seed(7))
+    reference = choice_probabilities(people[:, None], starts, choices, planar3.continuous, 1.5, 0.05).mean(0)
+    torch.testing.assert_close(averaged, reference, rtol=0, atol=0.01)  # ~5 standard errors of either mean
+    assert (averaged - exact).abs().max() > 0.01  # the variation changes the answers
+    torch.testing.assert_close(averaged.sum(-1), torch.ones(len(questions), dtype=torch.float64), rtol=0, atol=1e-12)

@@ -113,7 +113,8 @@ participants answered {len(data.questions)} questions ({options.contraction} con
 Each is a Boltzmann-rational chooser (lapse = {options.lapse}) with their own metric around a
 population metric that follows the paper's findings (`metriclearn.simulation.ground_truth`), or, in a share
 of participants per cell, the Euclidean metric; the exact population metrics, beta, the
-per-participant variation and the seeds are in `metadata.yaml` under `ground_truth`. The
+per-participant variation, the seeds and who judged each cell by the Euclidean metric
+(`euclidean_minded`) are in `metadata.yaml` under `ground_truth`. The
 questions come from the paper's generator (`metriclearn.questions.generator`). The format is described in
 `datasets/README.md`.
 
@@ -131,7 +132,8 @@ KL(answer frequencies || model), summed over a task's questions. "Euclidean" is 
 with M = I / sqrt(d), beta = 1; "learned" is the paper's learned model (Frobenius-normalised,
 {PAPER_FAMILY[options.robot]}), fitted by `metriclearn.learning.batched_fit.fit_batched` (the optimum of
 `metriclearn-train metric={PAPER_FAMILY[options.robot]}`); "truth" is the simulation's own answer
-probabilities at the population metric (the participants' own metrics vary around it, and the
+model (`metriclearn.simulation.expected_answers`: the Euclidean-minded and the other participants
+in the cell's share, with its beta and the lapse, the participants' own variation averaged; the
 answer frequencies of {n_people} people are noisy, so it is not 0). "ratio" is this dataset's
 number over the paper's.
 
