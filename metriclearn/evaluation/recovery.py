@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -140,99 +141,115 @@ def recovery_table(
     small operations, and one thread is the fastest on a busy machine.
     """
     robot = _robot(robot)
-    planted = _check_planted(planted, robot.dof)
-    families = [_family(f) for f in families]
-    participants = _counts(participants, "participants")
-    questions = _counts(questions, "questions")
+    grid = _Grid(
+        robot,
+        _check_planted(planted, robot.dof),
+        [_family(f) for f in families],
+        _counts(participants, "participants"),
+        _counts(questions, "questions"),
+    )
     _check_settings(robot.dof, replicates, seed, beta, lapse, cost_log_sd, correlation_df, normalization, threads)
-    texts = planted_claims(planted, robot, task, criterion, claims)
+    texts = planted_claims(grid.planted, robot, task, criterion, claims)
     with torch_threads(threads):
-        return _grid(
-            robot,
-            planted,
-            families,
-            participants,
-            questions,
-            replicates,
-            seed,
-            texts,
-            _pool(robot, pool, max(questions), task, m, seed),
-            ParticipantVariation(cost_log_sd, correlation_df, euclidean_share),
-            beta,
-            lapse,
-            normalization,
-            progress,
-            on_cell,
+        start, choices = _pool(robot, pool, max(grid.questions), task, m, seed)
+        variation = ParticipantVariation(cost_log_sd, correlation_df, euclidean_share)
+        cells = _Cells(
+            grid, _Simulation(replicates, seed, variation, beta, lapse), start, choices, texts, normalization
         )
+        return cells.table(progress, on_cell)
 
 
-def _grid(
-    robot,
-    planted,
-    families,
-    participants,
-    questions,
-    replicates,
-    seed,
-    texts,
-    pool,
-    variation,
-    beta,
-    lapse,
-    normalization,
-    progress,
-    on_cell,
-) -> pd.DataFrame:
-    """The table of `recovery_table`, its inputs checked."""
-    d, continuous = robot.dof, robot.continuous
-    start, choices = pool
-    _check_memory(max(participants), *choices.shape)
-    directions = {
-        (f, q): constrained_directions(start[:q], choices[:q], f, continuous) for f in families for q in questions
-    }
+@dataclass(frozen=True)
+class _Grid:
+    """What a recovery table covers, checked: the robot, the planted metric (d, d) at unit Frobenius norm, the
+    families fitted and the participant and question counts (sorted, distinct)."""
 
-    cells = [(n, q) for n in participants for q in questions]
-    bar = tqdm(total=len(cells) * len(families), desc=f"{robot.name} recovery", disable=not progress, unit="fit")
-    rows = []
-    for n in participants:
+    robot: robots.Robot
+    planted: torch.Tensor
+    families: list[str]
+    participants: list[int]
+    questions: list[int]
+
+
+@dataclass(frozen=True)
+class _Simulation:
+    """How a cell's studies are simulated: `replicates` studies of new participants (`variation` around the planted
+    metric, answering by `beta` and `lapse`), those of N participants from a generator seeded by (seed, N)."""
+
+    replicates: int
+    seed: int
+    variation: ParticipantVariation
+    beta: float
+    lapse: float
+
+    def frequencies(
+        self, planted: torch.Tensor, start: torch.Tensor, choices: torch.Tensor, continuous: torch.Tensor, n: int
+    ) -> torch.Tensor:
+        """Answer frequencies (replicates, Q, m) of the studies of n participants to the questions (Q, ...)."""
         generator = torch.Generator().manual_seed(
-            int(np.random.SeedSequence((seed, n)).generate_state(1, np.uint64)[0])
+            int(np.random.SeedSequence((self.seed, n)).generate_state(1, np.uint64)[0])
         )
-        frequencies = _frequencies(
-            planted, variation, start, choices, continuous, n, replicates, beta, lapse, generator
+        return _frequencies(
+            planted, self.variation, start, choices, continuous, n, self.replicates, self.beta, self.lapse, generator
         )
-        for q in questions:
-            cell = []
-            for family in families:
-                fit = fit_batched(
-                    family,
-                    d,
-                    start[:q],
-                    choices[:q],
-                    frequencies[:, :q],
-                    continuous=continuous,
-                    normalization=normalization,
-                )
-                cell.append(
-                    _row(
-                        family,
-                        n,
-                        q,
-                        planted,
-                        fit.matrices,
-                        fit.converged,
-                        directions[family, q],
-                        texts,
-                        robot.joint_names,
-                    )
-                )
-                bar.update()
-            cell = pd.DataFrame(cell)
-            if on_cell is not None:
-                on_cell(cell)
-            rows.append(cell)
-    bar.close()
-    return pd.concat(rows, ignore_index=True)
+
+
+@dataclass(frozen=True)
+class _Cells:
+    """The cells of a recovery table: the grid, how its studies are simulated, the question pool (start (Q, d),
+    choices (Q, m, d), Q the largest count), the claims scored and the fits' normalization."""
+
+    grid: _Grid
+    simulation: _Simulation
+    start: torch.Tensor
+    choices: torch.Tensor
+    texts: list[str]
+    normalization: str
+
+    def table(self, progress: bool, on_cell: Callable[[pd.DataFrame], None] | None) -> pd.DataFrame:
+        """The table of `recovery_table`: each N's studies simulated once, then each (N, Q) cell fitted and passed to
+        `on_cell` as it is done."""
+        grid, continuous = self.grid, self.grid.robot.continuous
+        _check_memory(max(grid.participants), *self.choices.shape)
+        directions = {
+            (f, q): constrained_directions(self.start[:q], self.choices[:q], f, continuous)
+            for f in grid.families
+            for q in grid.questions
+        }
+        total = len(grid.participants) * len(grid.questions) * len(grid.families)
+        bar = tqdm(total=total, desc=f"{grid.robot.name} recovery", disable=not progress, unit="fit")
+        rows = []
+        for n in grid.participants:
+            frequencies = self.simulation.frequencies(grid.planted, self.start, self.choices, continuous, n)
+            for q in grid.questions:
+                cell = []
+                for family in grid.families:
+                    cell.append(self._fitted(family, n, q, frequencies, directions[family, q]))
+                    bar.update()
+                cell = pd.DataFrame(cell)
+                if on_cell is not None:
+                    on_cell(cell)
+                rows.append(cell)
+        bar.close()
+        return pd.concat(rows, ignore_index=True)
+
+    def _fitted(
+        self, family: str, n: int, q: int, frequencies: torch.Tensor, directions: tuple[int, int]
+    ) -> dict[str, object]:
+        """The row of one family's fits to the first q questions' answer frequencies (replicates, Q, m)."""
+        robot = self.grid.robot
+        fit = fit_batched(
+            family,
+            robot.dof,
+            self.start[:q],
+            self.choices[:q],
+            frequencies[:, :q],
+            continuous=robot.continuous,
+            normalization=self.normalization,
+        )
+        return _row(
+            family, n, q, self.grid.planted, fit.matrices, fit.converged, directions, self.texts, robot.joint_names
+        )
 
 
 def recorded_simulation(metadata: Mapping[str, Any], criterion: str, task: str, **overrides: Any) -> dict[str, Any]:
