@@ -19,6 +19,7 @@ import json
 import math
 import warnings
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -30,6 +31,7 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.bootstrap import bootstrap_rows, claim_probabilities, percentile_intervals, quantity_rows
 from metriclearn.evaluation.fit_claims import Claim, paper_claims
 from metriclearn.evaluation.heldout import CrossValidation, cross_validate, fold_masks, parse_folds
+from metriclearn.evaluation.power_study import CellWriter
 from metriclearn.evaluation.quantities import matrix_quantities
 from metriclearn.evaluation.recovery import participants_needed, recorded_simulation, recovery_table
 from metriclearn.evaluation.setup import EvaluationData
@@ -249,15 +251,51 @@ def run_bootstrap(
     claims = claims_of(data, settings)
     n = len(data.question_ids)
     k = parse_folds(settings["folds"], n)
-    masks = fold_masks(n, k, seed)
-    total, chunk = settings["replicates"], settings["chunk"]
-    identity = _bootstrap_identity(data, settings, seed, k)
-    done = _finished_replicates(folder, identity)
-    finished = set() if done is None else set(done["replicate"].tolist())
-    _write_json(folder / "bootstrap.json", identity)
-    todo = [r for r in range(total) if r not in finished]
+    fits = _ReplicateFits(data, seed, fold_masks(n, k, seed), folder / "replicates.csv")
+    total = settings["replicates"]
+    replicates = fits.appended(_bootstrap_identity(data, settings, seed, k), total, settings["chunk"], progress)
+    intervals = percentile_intervals(fits.estimates(), replicates, settings["confidence"])
+    probabilities = claim_probabilities(claims, replicates)
+    _write_bootstrap_results(data, folder, total, intervals, probabilities, writer)
+    return {
+        "replicates": total,
+        "n_folds": k,
+        "confidence": settings["confidence"],
+        "converged_share": float(replicates["converged"].mean()),
+        "intervals": intervals.to_dict(orient="records"),
+        "claims": probabilities.to_dict(orient="records"),
+    }
 
-    def fit(replicates: list[int]) -> pd.DataFrame:
+
+@dataclass(frozen=True)
+class _ReplicateFits:
+    """A bootstrap's fits: the data, the seed and the fold masks (k, Q) of its cross-validation, and the
+    replicates.csv that each chunk of replicates is appended to as it ends."""
+
+    data: EvaluationData
+    seed: int
+    masks: torch.Tensor
+    path: Path
+
+    def appended(self, identity: dict[str, Any], total: int, chunk: int, progress: bool) -> pd.DataFrame:
+        """Replicates 0..total-1 by number: those an interrupted bootstrap of the same `identity` appended (checked),
+        the others fitted `chunk` at a time and appended; bootstrap.json records the identity first."""
+        folder = self.path.parent
+        done = _finished_replicates(folder, identity)
+        finished = set() if done is None else set(done["replicate"].tolist())
+        _write_json(folder / "bootstrap.json", identity)
+        todo = [r for r in range(total) if r not in finished]
+        with tqdm(total=total, initial=total - len(todo), desc="bootstrap replicates", disable=not progress) as bar:
+            for start in range(0, len(todo), chunk):
+                rows = self._fitted(todo[start : start + chunk])
+                header = not self.path.exists() or self.path.stat().st_size == 0
+                append_text(self.path, rows.to_csv(index=False, header=header))
+                bar.update(len(rows))
+        replicates = pd.read_csv(self.path)
+        return replicates[replicates["replicate"] < total].sort_values("replicate")
+
+    def _fitted(self, replicates: list[int]) -> pd.DataFrame:
+        data = self.data
         return bootstrap_rows(
             data.model,
             data.start,
@@ -266,29 +304,30 @@ def run_bootstrap(
             data.participant_ids,
             data.joint_names,
             replicates,
-            seed,
-            masks,
+            self.seed,
+            self.masks,
         )
 
-    with tqdm(total=total, initial=total - len(todo), desc="bootstrap replicates", disable=not progress) as bar:
-        for start in range(0, len(todo), chunk):
-            rows = fit(todo[start : start + chunk])
-            header = not (folder / "replicates.csv").exists() or (folder / "replicates.csv").stat().st_size == 0
-            append_text(folder / "replicates.csv", rows.to_csv(index=False, header=header))
-            bar.update(len(rows))
-    replicates = pd.read_csv(folder / "replicates.csv")
-    replicates = replicates[replicates["replicate"] < total].sort_values("replicate")
-    # the estimates: the same fits on the data as collected
-    observed = quantity_rows(
-        cross_validate(data.model, data.start, data.choices, data.counts[None], masks),
-        data.joint_names,
-        data.model.diagonal,
-    )
-    names = quantity_names(data)
-    intervals = percentile_intervals(
-        {name: float(observed[name].iloc[0]) for name in names}, replicates, settings["confidence"]
-    )
-    probabilities = claim_probabilities(claims, replicates)
+    def estimates(self) -> dict[str, float]:
+        """Each bootstrapped quantity's estimate: the same fits on the data as collected."""
+        data = self.data
+        observed = quantity_rows(
+            cross_validate(data.model, data.start, data.choices, data.counts[None], self.masks),
+            data.joint_names,
+            data.model.diagonal,
+        )
+        return {name: float(observed[name].iloc[0]) for name in quantity_names(data)}
+
+
+def _write_bootstrap_results(
+    data: EvaluationData,
+    folder: Path,
+    total: int,
+    intervals: pd.DataFrame,
+    probabilities: pd.DataFrame,
+    writer: SummaryWriter | None,
+) -> None:
+    """intervals.csv, claims.csv and intervals.png; the figure and the claim probabilities to TensorBoard."""
     write_atomic(folder / "intervals.csv", lambda p: intervals.to_csv(p, index=False))
     write_atomic(folder / "claims.csv", lambda p: probabilities.to_csv(p, index=False))
     from metriclearn.plots import interval_figure, save_png
@@ -300,14 +339,6 @@ def run_bootstrap(
         writer.add_figure("bootstrap/intervals", figure, 0)
         for row in probabilities.itertuples():
             writer.add_scalar(f"claims/{row.claim}", row.probability, 0)
-    return {
-        "replicates": total,
-        "n_folds": k,
-        "confidence": settings["confidence"],
-        "converged_share": float(replicates["converged"].mean()),
-        "intervals": intervals.to_dict(orient="records"),
-        "claims": probabilities.to_dict(orient="records"),
-    }
 
 
 def _planted(data: EvaluationData, planted: Any) -> torch.Tensor:
@@ -336,7 +367,7 @@ def run_recovery(
     writer: SummaryWriter | None,
 ) -> dict[str, Any]:
     """Recovery of a planted metric over a grid of participants and questions; writes recovery.csv (a cell appended as
-    it is fitted), recovery.png. The model's family, or `settings["families"]`, is fitted."""
+    it is fitted, `CellWriter`), recovery.png. The model's family, or `settings["families"]`, is fitted."""
     if data.task is None:
         raise MetricLearnError("evaluation=recovery plants one task's metric; set task=contraction or task=expansion")
     table_file = folder / "recovery.csv"
@@ -352,11 +383,6 @@ def run_recovery(
         raise MetricLearnError(
             f"evaluation.at_questions={at!r}; expected one of evaluation.questions={settings['questions']}"
         )
-
-    def append(rows: pd.DataFrame) -> None:
-        header = not table_file.exists()
-        append_text(table_file, rows.to_csv(index=False, header=header))
-
     table = recovery_table(
         data.robot,
         _planted(data, settings["planted"]),
@@ -372,9 +398,24 @@ def run_recovery(
         normalization=data.model.normalization,
         threads=None,
         progress=progress,
-        on_cell=append,
+        on_cell=CellWriter(table_file),
         **simulation,
     )
+    _write_recovery_figure(data, table, folder, writer)
+    return {
+        "simulation": simulation,
+        "families": list(families),
+        "at_questions": at,
+        "participants_needed": participants_needed(table, at).to_dict(orient="records"),
+        "converged_share": float(table["converged"].mean()),
+        "cells": len(table),
+    }
+
+
+def _write_recovery_figure(
+    data: EvaluationData, table: pd.DataFrame, folder: Path, writer: SummaryWriter | None
+) -> None:
+    """recovery.png, and the figure to TensorBoard."""
     from metriclearn.plots import recovery_figure, save_png
 
     title = f"{data.robot.name} {data.criterion} {data.task}: recovery of the planted metric"
@@ -382,15 +423,6 @@ def run_recovery(
     write_atomic(folder / "recovery.png", lambda p: save_png(figure, p, dpi=120))
     if writer is not None:
         writer.add_figure("recovery/alignment", figure, 0)
-    needed = participants_needed(table, at)
-    return {
-        "simulation": simulation,
-        "families": list(families),
-        "at_questions": at,
-        "participants_needed": needed.to_dict(orient="records"),
-        "converged_share": float(table["converged"].mean()),
-        "cells": len(table),
-    }
 
 
 EVALUATIONS: dict[str, Callable[..., dict[str, Any]]] = {

@@ -25,7 +25,6 @@ fits each family (`metriclearn.evaluation.recovery.recovery_table`) and writes, 
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -40,6 +39,7 @@ from metriclearn.data import load_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.fit_claims import paper_claims
 from metriclearn.evaluation.recovery import participants_needed, planted_claims, recorded_simulation, recovery_table
+from metriclearn.learning.run_directory import append_text
 
 __all__ = [
     "SETTINGS",
@@ -164,17 +164,14 @@ def _ground_truth(metadata: dict[str, Any], dataset: Path, criterion: str, task:
 
 
 class CellWriter:
-    """Appends each finished cell's rows to power.csv, flushed and fsynced, the header with the first."""
+    """Appends each finished cell's rows to a table file (power.csv, a recovery's recovery.csv), flushed and fsynced
+    (`append_text`), the header with the first; the first cell creates the file where it does not exist."""
 
     def __init__(self, path: Path):
         self.path, self.first = path, True
-        path.write_text("")
 
     def __call__(self, rows: pd.DataFrame) -> None:
-        with self.path.open("a", newline="") as file:
-            rows.to_csv(file, header=self.first, index=False)
-            file.flush()
-            os.fsync(file.fileno())
+        append_text(self.path, rows.to_csv(index=False, header=self.first))
         self.first = False
 
 
@@ -237,6 +234,7 @@ def run_power_study(
     unchecked = [c for c in paper_claims(inputs.robot.name, options.task, options.criterion) if c not in claims]
     record = _settings_record(options, inputs, claims, unchecked, command)
     (out / SETTINGS).write_text(json.dumps(record, indent=2) + "\n")
+    (out / TABLE).write_text("")  # an overwritten study's table goes before its first cell is fitted
     table = recovery_table(
         inputs.robot,
         inputs.planted,
