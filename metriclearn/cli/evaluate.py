@@ -17,6 +17,7 @@ command with its message on one line, exit code 2.
         task=contraction,expansion hydra/launcher=joblib
 
 >>> from hydra import compose, initialize_config_module
+>>> from metriclearn.cli.config_overrides import CONFIG_PACKAGE
 >>> with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
 ...     cfg = compose("evaluate", overrides=["evaluation=bootstrap"])
 >>> cfg.evaluation.name, cfg.evaluation.replicates, cfg.metric.family
@@ -26,19 +27,16 @@ command with its message on one line, exit code 2.
 from __future__ import annotations
 
 import json
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import hydra
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from metriclearn.cli.config_overrides import check_overrides
 from metriclearn.cli.evaluation_runs import EVALUATIONS
+from metriclearn.cli.hydra_job import hydra_command, run_job
 from metriclearn.cli.run_config import check_run_config
-from metriclearn.cli.train import CONFIG_PACKAGE, check_dataset_robot, command_line_errors
+from metriclearn.cli.train import check_dataset_robot
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.setup import EvaluationData
 from metriclearn.learning.run_directory import METRICS_FILE, claim, take_held, write_atomic
@@ -145,16 +143,13 @@ def _report(record: dict[str, Any]) -> None:
 
 
 def _task(cfg: DictConfig) -> None:
-    with command_line_errors():
-        hydra_cfg = HydraConfig.get()
-        run(cfg, hydra_cfg.runtime.output_dir, list(hydra_cfg.overrides.task))
+    # here, not in hydra_job: Hydra names the job (and its log, evaluate.log) after this function's module
+    run_job(run, cfg)
 
 
 def main() -> None:
     """Console script ``metriclearn-evaluate``: Hydra's command line over the installed configs (metriclearn.conf)."""
-    with command_line_errors():  # a wrong override: one line and exit 2, before Hydra starts
-        check_overrides("evaluate", sys.argv[1:])
-    hydra.main(version_base="1.3", config_path=f"pkg://{CONFIG_PACKAGE}", config_name="evaluate")(_task)()
+    hydra_command("evaluate", _task)
 
 
 if __name__ == "__main__":

@@ -35,23 +35,21 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
-import sys
 import warnings
 from collections.abc import Iterator, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import hydra
 import torch
-from hydra.core.hydra_config import HydraConfig
 from hydra.errors import InstantiationException
 from hydra.experimental.callback import Callback
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from metriclearn import robots
-from metriclearn.cli.config_overrides import CONFIG_PACKAGE, check_overrides
+from metriclearn.cli.config_overrides import CONFIG_PACKAGE
+from metriclearn.cli.hydra_job import hydra_command, run_job
 from metriclearn.cli.run_config import check_run_config
 from metriclearn.errors import MetricLearnError, command_line_errors
 from metriclearn.learning.run_directory import (
@@ -147,8 +145,6 @@ def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str])
     # Lightning (slow to import) only once a run starts: a bad config key or folder is reported without it
     import lightning as L
 
-    from metriclearn.cli.tensorboard_summary import TensorBoardSummary
-
     L.seed_everything(cfg.seed, workers=True, verbose=False)
     # The data module validates criterion and task against the dataset before any work.
     datamodule: PreferenceDataModule = _instantiate(cfg.data)
@@ -161,6 +157,19 @@ def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str])
         joint_names=list(robot.joint_names),
         robot=robot.name,
     )
+    trainer = _fit(L, cfg, learner, datamodule, output_dir)
+    record = _record(cfg, robot, learner, datamodule, trainer.current_epoch, output_dir, overrides)
+    # last: a folder with metrics.json holds a finished run, its checkpoint complete (and checksummed)
+    write_atomic(output_dir / METRICS_FILE, lambda path: path.write_text(json.dumps(record, indent=2) + "\n"))
+    _report(record)
+    return record
+
+
+def _fit(L: Any, cfg: DictConfig, learner: Any, datamodule: PreferenceDataModule, output_dir: Path) -> Any:
+    """The Lightning fit of `learner` to the data, with the configured logger and trainer; writes the checkpoint
+    (atomically) and returns the trainer."""
+    from metriclearn.cli.tensorboard_summary import TensorBoardSummary
+
     logger = instantiate(cfg.logger, save_dir=str(output_dir)) if cfg.get("logger") else False
     trainer_args = OmegaConf.to_container(cfg.trainer, resolve=True)
     if datamodule.val_dataset is None:
@@ -171,13 +180,24 @@ def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str])
         )
         trainer.fit(learner, datamodule=datamodule)
         write_atomic(output_dir / CHECKPOINT_FILE, lambda path: trainer.save_checkpoint(path, weights_only=True))
+    return trainer
 
+
+def _record(
+    cfg: DictConfig,
+    robot: robots.Robot,
+    learner: Any,
+    datamodule: PreferenceDataModule,
+    epochs: int,
+    output_dir: Path,
+    overrides: Sequence[str],
+) -> dict[str, Any]:
+    """metrics.json's record of a fitted run: what was fitted, the KLs, the learned metric, the fit's diagnostics,
+    the overrides and the checkpoint's SHA-256."""
     train = learner.evaluate(datamodule.train_dataset.batch())
     val = learner.evaluate(datamodule.val_dataset.batch()) if datamodule.val_dataset is not None else None
     with torch.no_grad():
-        matrix = learner.metric.matrix()
-        eigenvalues = torch.linalg.eigvalsh(matrix)
-        record: dict[str, Any] = {
+        return {
             "robot": robot.name,
             "criterion": cfg.criterion,
             "task": cfg.task,
@@ -189,35 +209,48 @@ def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str])
             "n_questions": len(datamodule.train_questions) + len(datamodule.val_questions),
             "n_train": len(datamodule.train_questions),
             "n_val": len(datamodule.val_questions),
-            "kl_learned": train["kl"],
-            "kl_euclidean": train["kl_euclidean"],
-            "kl_learned_mean": train["kl_mean"],
-            "kl_euclidean_mean": train["kl_euclidean_mean"],
-            "val_kl_learned": val and val["kl"],
-            "val_kl_euclidean": val and val["kl_euclidean"],
-            "val_kl_learned_mean": val and val["kl_mean"],
-            "val_kl_euclidean_mean": val and val["kl_euclidean_mean"],
+            **_kl_entries(train, val),
             "joint_names": list(robot.joint_names),
-            "matrix": matrix.tolist(),
-            "costs": learner.metric.costs().tolist(),
-            "correlations": learner.metric.correlations().tolist(),
-            "eigenvalues": eigenvalues.tolist(),
-            "condition_number": (eigenvalues[-1] / eigenvalues[0]).item(),
+            **_metric_entries(learner.metric),
             "converged": learner.converged,
             "gradient_norm": learner.gradient_norm,
             "stationarity_residual": learner.stationarity_residual,
             "iterations": learner.iterations,
-            "epochs": trainer.current_epoch,
+            "epochs": epochs,
             "hessian_condition_number": learner.hessian_condition_number,
             "warnings": list(learner.fit_warnings),
             "overrides": list(overrides),
             "checkpoint": CHECKPOINT_FILE,
             "checkpoint_sha256": file_sha256(output_dir / CHECKPOINT_FILE),
         }
-    # last: a folder with metrics.json holds a finished run, its checkpoint complete (and checksummed)
-    write_atomic(output_dir / METRICS_FILE, lambda path: path.write_text(json.dumps(record, indent=2) + "\n"))
-    _report(record)
-    return record
+
+
+def _kl_entries(train: dict[str, float], val: dict[str, float] | None) -> dict[str, float | None]:
+    """The summed and mean KL of the learned and the Euclidean metric on the training questions, then on the
+    validation questions (None without them)."""
+    return {
+        "kl_learned": train["kl"],
+        "kl_euclidean": train["kl_euclidean"],
+        "kl_learned_mean": train["kl_mean"],
+        "kl_euclidean_mean": train["kl_euclidean_mean"],
+        "val_kl_learned": val and val["kl"],
+        "val_kl_euclidean": val and val["kl_euclidean"],
+        "val_kl_learned_mean": val and val["kl_mean"],
+        "val_kl_euclidean_mean": val and val["kl_euclidean_mean"],
+    }
+
+
+def _metric_entries(metric: Any) -> dict[str, Any]:
+    """The learned metric's M (d, d), costs, correlations, eigenvalues (ascending) and condition number."""
+    matrix = metric.matrix()
+    eigenvalues = torch.linalg.eigvalsh(matrix)
+    return {
+        "matrix": matrix.tolist(),
+        "costs": metric.costs().tolist(),
+        "correlations": metric.correlations().tolist(),
+        "eigenvalues": eigenvalues.tolist(),
+        "condition_number": (eigenvalues[-1] / eigenvalues[0]).item(),
+    }
 
 
 # the trainer keys that choose the hardware: named when Lightning's refusal names no key
@@ -308,16 +341,13 @@ class RunDirectoryCallback(Callback):
 
 
 def _task(cfg: DictConfig) -> None:
-    with command_line_errors():
-        hydra_cfg = HydraConfig.get()
-        run(cfg, hydra_cfg.runtime.output_dir, list(hydra_cfg.overrides.task))
+    # here, not in hydra_job: Hydra names the job (and its log, train.log) after this function's module
+    run_job(run, cfg)
 
 
 def main() -> None:
     """Console script ``metriclearn-train``: Hydra's command line over the installed configs (metriclearn.conf)."""
-    with command_line_errors():  # a wrong override: one line and exit 2, before Hydra starts
-        check_overrides("config", sys.argv[1:])
-    hydra.main(version_base="1.3", config_path=f"pkg://{CONFIG_PACKAGE}", config_name="config")(_task)()
+    hydra_command("config", _task)
 
 
 if __name__ == "__main__":
