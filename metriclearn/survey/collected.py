@@ -81,9 +81,7 @@ def write_collected(
     questions = _questions_frame(questions_text)
     question_rank = {int(q): k for k, q in enumerate(questions["question_id"])}
     source_metadata = yaml.safe_load(metadata_text)
-    criterion_rank = {c: k for k, c in enumerate(source_metadata["criteria"])}
-    kept = sorted(kept, key=lambda a: (a.participant_id, question_rank[a.question_id], criterion_rank[a.criterion]))
-    responses = _frame([{name: getattr(a, name) for name in RESPONSE_COLUMNS} for a in kept], RESPONSE_COLUMNS)
+    responses = _responses(kept, question_rank, source_metadata["criteria"])
     survey = {
         "source": source,
         "participants": len(participants),
@@ -94,10 +92,34 @@ def write_collected(
         "exclusion": "participants who failed any attention check" if exclude_inattentive else "none",
     }
     data = write_dataset(out, questions, responses, _metadata(source_metadata, command, survey), overwrite=overwrite)
+    _write_csv(_participants_frame(participants, answers, checks, excluded), out / "participants.csv")
+    _write_csv(_attention_frame(checks), out / "attention.csv")
+    _write_csv(_answer_times_frame(answers), out / "answer_times.csv")
+    return data
 
+
+def _responses(kept: Sequence[Answer], question_rank: dict[int, int], criteria: Sequence[str]) -> pd.DataFrame:
+    """responses.csv's rows: by participant, then the question's rank (its row in questions.csv), then the
+    criterion's place in `criteria`."""
+    criterion_rank = {c: k for k, c in enumerate(criteria)}
+    kept = sorted(kept, key=lambda a: (a.participant_id, question_rank[a.question_id], criterion_rank[a.criterion]))
+    return _frame([{name: getattr(a, name) for name in RESPONSE_COLUMNS} for a in kept], RESPONSE_COLUMNS)
+
+
+def _write_csv(frame: pd.DataFrame, path: Path) -> None:
+    frame.to_csv(path, index=False, lineterminator="\n")
+
+
+def _participants_frame(
+    participants: Sequence[Participant],
+    answers: Sequence[Answer],
+    checks: Sequence[AttentionResult],
+    excluded: Sequence[str],
+) -> pd.DataFrame:
+    """participants.csv: per participant, started, finished, answers, attention checks passed and taken, excluded."""
     taken = {p.participant_id: [c for c in checks if c.participant_id == p.participant_id] for p in participants}
     answered = pd.Series([a.participant_id for a in answers]).value_counts()
-    _frame(
+    return _frame(
         [
             {
                 "participant_id": p.participant_id,
@@ -121,7 +143,11 @@ def write_collected(
             "excluded",
             "user_agent",
         ],
-    ).to_csv(out / "participants.csv", index=False, lineterminator="\n")
+    )
+
+
+def _attention_frame(checks: Sequence[AttentionResult]) -> pd.DataFrame:
+    """attention.csv: every check, with the order shown and the picture clicked (start or choiceK)."""
     check_rows = [
         {
             **asdict(c),
@@ -132,11 +158,15 @@ def write_collected(
         }
         for c in checks
     ]
-    _frame(
+    return _frame(
         check_rows,
         ["participant_id", "check_index", "question_id", "choice_order", "position", "clicked", "passed", "rt_ms"],
-    ).to_csv(out / "attention.csv", index=False, lineterminator="\n")
-    _frame(
+    )
+
+
+def _answer_times_frame(answers: Sequence[Answer]) -> pd.DataFrame:
+    """answer_times.csv: every answer, with its display position, the order shown, its place and response time."""
+    return _frame(
         [{**asdict(a), "choice_order": " ".join(map(str, a.choice_order))} for a in answers],
         [
             "participant_id",
@@ -148,5 +178,4 @@ def write_collected(
             "question_position",
             "rt_ms",
         ],
-    ).to_csv(out / "answer_times.csv", index=False, lineterminator="\n")
-    return data
+    )
