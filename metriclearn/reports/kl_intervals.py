@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -48,11 +49,29 @@ def _read(job: Job, name: str, expected: str):
 
 def sweep_bars(jobs: Sequence[Job]) -> tuple[pd.DataFrame, list[str]]:
     """The bars (columns of `metriclearn.plots.kl_bars.BAR_COLUMNS`) and notes on where their intervals come from."""
-    bars: dict[tuple[str, str, str, str], dict] = {}
-    notes = []
+    bars = _Bars()
+    for job in jobs:
+        if job.tabled:
+            bars.add_training(job)
+    for job in jobs:
+        if job.tabled and job.record.get("evaluation") == "cv":
+            bars.add_heldout(job)
+    for job in jobs:
+        r = job.record
+        if r is not None and r.get("evaluation") == "bootstrap" and not job.problems:
+            bars.add_bootstrap(job)
+    return bars.frame(), bars.notes
 
-    def put(cell, label, kl, lower=math.nan, upper=math.nan):
-        bars.setdefault(
+
+@dataclass
+class _Bars:
+    """The bars found so far, by (robot, criterion, task, bar label), the first found of each kept; the notes."""
+
+    bars: dict[tuple[str, str, str, str], dict] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    def put(self, cell: tuple[str, str, str], label: str, kl, lower=math.nan, upper=math.nan) -> None:
+        self.bars.setdefault(
             (*cell, label),
             {
                 "robot": cell[0],
@@ -65,15 +84,14 @@ def sweep_bars(jobs: Sequence[Job]) -> tuple[pd.DataFrame, list[str]]:
             },
         )
 
-    for job in jobs:
-        if not job.tabled:
-            continue
+    def add_training(self, job: Job) -> None:
+        """A tabled job's training KL of the Euclidean and the learned metric."""
         r, cell = job.record, _cell(job.record)
-        put(cell, "Euclidean", r.get("kl_euclidean", r.get("kl_train_euclidean")))
-        put(cell, column_label(r), r.get("kl_learned", r.get("kl_train_learned")))
-    for job in jobs:
-        if not job.tabled or job.record.get("evaluation") != "cv":
-            continue
+        self.put(cell, "Euclidean", r.get("kl_euclidean", r.get("kl_train_euclidean")))
+        self.put(cell, column_label(r), r.get("kl_learned", r.get("kl_train_learned")))
+
+    def add_heldout(self, job: Job) -> None:
+        """A cv job's held-out KL of the learned and the fair Euclidean metric, +-1.96 standard errors."""
         r, cell = job.record, _cell(job.record)
         per_question = _read(job, "cv.json", "the cv.json of metriclearn-evaluate evaluation=cv")[
             "heldout_kl_per_question"
@@ -84,14 +102,15 @@ def sweep_bars(jobs: Sequence[Job]) -> tuple[pd.DataFrame, list[str]]:
         ):
             kl = np.asarray(per_question[method], dtype=np.float64)
             se = kl.std(ddof=1) * math.sqrt(len(kl)) if len(kl) > 1 else math.nan
-            put(cell, label, float(kl.sum()), kl.sum() - NORMAL_95 * se, kl.sum() + NORMAL_95 * se)
-        notes.append(
+            self.put(cell, label, float(kl.sum()), kl.sum() - NORMAL_95 * se, kl.sum() + NORMAL_95 * se)
+        self.notes.append(
             f"{job.folder}: held-out bars of {' '.join(cell)} {column_label(r)}, +-1.96 standard errors over questions"
         )
-    for job in jobs:
+
+    def add_bootstrap(self, job: Job) -> None:
+        """A bootstrap job's percentile intervals on the training bars of its cell (the bars themselves, at the
+        replicates' median, where no training job gave them)."""
         r = job.record
-        if r is None or r.get("evaluation") != "bootstrap" or job.problems:
-            continue
         cell, confidence = _cell(r), float(r.get("confidence", 0.95))
         replicates = _read(job, "replicates.csv", "the replicates.csv of metriclearn-evaluate evaluation=bootstrap")
         keys = {"kl_train_euclidean": "Euclidean", "kl_train_learned": column_label(r)}
@@ -104,21 +123,23 @@ def sweep_bars(jobs: Sequence[Job]) -> tuple[pd.DataFrame, list[str]]:
         intervals = percentile_intervals(dict.fromkeys(keys, math.nan), replicates, confidence).set_index("quantity")
         for key, label in keys.items():
             lower, upper = intervals.loc[key, "lower"], intervals.loc[key, "upper"]
-            bar = bars.get((*cell, label))
+            bar = self.bars.get((*cell, label))
             if bar is None:
-                put(cell, label, float(replicates[key].median()), lower, upper)
-                notes.append(
+                self.put(cell, label, float(replicates[key].median()), lower, upper)
+                self.notes.append(
                     f"{job.folder}: no training job of {' '.join(cell)} {label}; its bar is the bootstrap replicates' median"
                 )
             else:
                 bar.update(lower=lower, upper=upper)
-        notes.append(
+        self.notes.append(
             f"{job.folder}: {confidence:.0%} bootstrap intervals ({len(replicates)} replicates) on the training bars "
             f"of {' '.join(cell)} {column_label(r)}"
         )
-    return pd.DataFrame(
-        list(bars.values()), columns=["robot", "criterion", "task", "bar", "kl", "lower", "upper"]
-    ), notes
+
+    def frame(self) -> pd.DataFrame:
+        return pd.DataFrame(
+            list(self.bars.values()), columns=["robot", "criterion", "task", "bar", "kl", "lower", "upper"]
+        )
 
 
 def learned_matrices(jobs: Sequence[Job]) -> dict[str, list[tuple[str, list[list[float]], list[str]]]]:
