@@ -234,21 +234,10 @@ def refine(
     one loop, not one refinement per change of the constraint. The minima are polished on the
     last revision's constraint.
     """
-    z, feasible, lin = _restore(problem, problem.box.clamp(problem.lift(q0))[0], weighted, restore_iter)
-    n, r = len(problem), problem.constraint.size(problem.robot)
-    starts = _Starts(
-        z,
-        problem.box.at_bound(z),
-        z.new_zeros(n, r),
-        torch.zeros_like(feasible),
-        feasible,
-        torch.zeros_like(feasible),
-        torch.full_like(z, torch.nan),
-    )
-    rows = feasible.nonzero().squeeze(-1)
-    work = _WorkingSet(rows, torch.ones_like(rows, dtype=torch.bool), problem.take(rows), lin.take(rows))
-    begun = torch.zeros(n, dtype=torch.long, device=z.device)  # the iteration each start's current run began
-    blocks = None if group is None else _Blocks.of(group, n, z.device)
+    starts, work = _restored(problem, q0, weighted, restore_iter)
+    n, device = len(problem), starts.z.device
+    begun = torch.zeros(n, dtype=torch.long, device=device)  # the iteration each start's current run began
+    blocks = None if group is None else _Blocks.of(group, n, device)
     for iteration in itertools.count():
         if blocks is not None and iteration % MERGE_EVERY == MERGE_EVERY - 1 and work.alive.any():
             _merge_duplicates(problem, starts, work, blocks)
@@ -264,6 +253,24 @@ def refine(
             )
     _polish(problem, starts)
     return Refinement(problem.configuration(starts.z), problem.cost(starts.z), starts.feasible, starts.converged)
+
+
+def _restored(problem: Problem, q0: torch.Tensor, weighted: bool, restore_iter: int) -> tuple[_Starts, _WorkingSet]:
+    """The starts q0 (N, d) restored onto the constraint (`_restore`, at most `restore_iter` LM iterations), none
+    converged, and the working set of those restored (the others are infeasible)."""
+    z, feasible, lin = _restore(problem, problem.box.clamp(problem.lift(q0))[0], weighted, restore_iter)
+    n, r = len(problem), problem.constraint.size(problem.robot)
+    starts = _Starts(
+        z,
+        problem.box.at_bound(z),
+        z.new_zeros(n, r),
+        torch.zeros_like(feasible),
+        feasible,
+        torch.zeros_like(feasible),
+        torch.full_like(z, torch.nan),
+    )
+    rows = feasible.nonzero().squeeze(-1)
+    return starts, _WorkingSet(rows, torch.ones_like(rows, dtype=torch.bool), problem.take(rows), lin.take(rows))
 
 
 def _iterate(
