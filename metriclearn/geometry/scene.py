@@ -208,14 +208,7 @@ def boxes_segment_clearance(
     nearest = la + s * lu
     distance, normal = _box_local(nearest, e)
     grad_a, grad_b = (1 - s) * normal, s * normal
-    # Only a segment that meets its box can overlap it (elsewhere an axis separates them; the
-    # margin covers round-off of a segment grazing it).
-    meets = (distance <= GRAZING).nonzero().squeeze(-1)
-    if len(meets):
-        depth, depth_a, depth_b = _penetration(la[meets], lu[meets], e[meets])
-        pierced = depth > 0
-        inside = meets[pierced]
-        distance[inside], grad_a[inside], grad_b[inside] = -depth[pierced], depth_a[pierced], depth_b[pierced]
+    _put_penetration(la, lu, e, distance, grad_a, grad_b)
     turning = _turning(nearest, e, distance, normal)  # pierced or touching: no turning
     to_base = rot.transpose(-1, -2)
     return (
@@ -225,6 +218,26 @@ def boxes_segment_clearance(
         s.squeeze(-1),
         rot @ turning @ to_base,
     )
+
+
+def _put_penetration(
+    la: torch.Tensor,
+    lu: torch.Tensor,
+    e: torch.Tensor,
+    distance: torch.Tensor,
+    grad_a: torch.Tensor,
+    grad_b: torch.Tensor,
+) -> None:
+    """Where a segment (la, lu: box coordinates, (M, k)) pierces its box (half extents e), minus the penetration depth
+    and its gradients in place of the distance (M,) and the gradients (M, k), written into them."""
+    # Only a segment that meets its box can overlap it (elsewhere an axis separates them; the
+    # margin covers round-off of a segment grazing it).
+    meets = (distance <= GRAZING).nonzero().squeeze(-1)
+    if len(meets):
+        depth, depth_a, depth_b = _penetration(la[meets], lu[meets], e[meets])
+        pierced = depth > 0
+        inside = meets[pierced]
+        distance[inside], grad_a[inside], grad_b[inside] = -depth[pierced], depth_a[pierced], depth_b[pierced]
 
 
 def _penetration(
