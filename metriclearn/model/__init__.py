@@ -3,7 +3,8 @@
 `metriclearn.model.choice_model`: P(choice j | start) = softmax_j(-beta ||q_s - q_j||^2_M), with
 continuous joints' differences wrapped; `metriclearn.model.metrics`: the learnable SPD metric
 families by name (`METRICS`, `build_metric`); `metriclearn.model.objective`: the KL of the
-observed answer frequencies from the model's, summed over questions.
+observed answer frequencies from the model's, summed over questions; `metriclearn.model.likelihood`:
+the log-likelihood of answer counts, in total and per answer, for any family and scale.
 
 >>> from metriclearn.model import METRICS
 >>> sorted(METRICS)
@@ -11,6 +12,7 @@ observed answer frequencies from the model's, summed over questions.
 """
 
 from metriclearn.model.choice_model import choice_probabilities, squared_distance, wrapped_difference
+from metriclearn.model.likelihood import answer_log_likelihood, log_likelihood_per_answer
 from metriclearn.model.metrics import METRICS, NORMALIZATIONS, Diagonal, Euclidean, Full, Metric, build_metric
 
 __all__ = [
@@ -20,8 +22,10 @@ __all__ = [
     "Euclidean",
     "Full",
     "Metric",
+    "answer_log_likelihood",
     "build_metric",
     "choice_probabilities",
+    "log_likelihood_per_answer",
     "squared_distance",
     "wrapped_difference",
 ]
