@@ -83,3 +83,17 @@ def test_nothing_to_fit_and_bad_shapes():
         fit_batched("full", 3, batch["start"][:, :2], batch["choices"], batch["probs"][None])
     with pytest.raises(MetricLearnError, match=r"weights must be \(B, n\)"):
         fit_batched("full", 3, batch["start"], batch["choices"], batch["probs"][None], weights=torch.ones(2, 18))
+
+
+def test_a_fit_started_from_given_parameters_ends_no_higher_and_at_the_same_optimum():
+    batch = PreferenceDataset(load_dataset("datasets/planar3_sim"), "closeness", "contraction").batch()
+    args = ("full", 3, batch["start"], batch["choices"], batch["probs"][None].expand(2, -1, -1))
+    options = {"continuous": [True, False, False], "normalization": "free"}
+    cold = fit_batched(*args, **options)
+    start = cold.parameters + 0.5 * torch.randn(cold.parameters.shape, generator=gen(8), dtype=torch.float64)
+    at_start = fit_batched(*args, **options, initial=start, max_iter=0)
+    warm = fit_batched(*args, **options, initial=start)
+    assert (warm.loss <= at_start.loss).all() and warm.converged.all()
+    assert (warm.matrices - cold.matrices).abs().max().item() <= 1e-6
+    again = fit_batched(*args, **options, initial=cold.parameters)
+    assert (again.loss <= cold.loss).all() and (again.iterations <= 2).all()
