@@ -5,7 +5,8 @@ stationarity tolerance with the solver of every fit (`metriclearn.learning.leven
 on `metriclearn.learning.batched_objective`); `metriclearn.learning.fit_checks` judges a fit
 (stationarity, identifiability, conditioning); `load_metric` (`metriclearn.learning.checkpoint`) reads a trained
 metric back from a checksummed checkpoint; `metriclearn.learning.run_directory` claims, locks and
-writes a run's folder. The Lightning edge (`MetricLearner`, `PreferenceDataModule`, the
+writes a run's folder; `fit_mixture` (`metriclearn.learning.mixture`) fits a mixture of metrics
+by EM over participants. The Lightning edge (`MetricLearner`, `PreferenceDataModule`, the
 TensorBoard logger) is `metriclearn.learning.lightning`: nothing here imports Lightning.
 
 >>> from metriclearn.learning import fit_batched, load_metric
@@ -15,5 +16,6 @@ True
 
 from metriclearn.learning.batched_fit import BatchedFit, fit_batched
 from metriclearn.learning.checkpoint import load_metric
+from metriclearn.learning.mixture import MixtureData, MixtureFit, fit_mixture
 
-__all__ = ["BatchedFit", "fit_batched", "load_metric"]
+__all__ = ["BatchedFit", "MixtureData", "MixtureFit", "fit_batched", "fit_mixture", "load_metric"]

@@ -1,0 +1,152 @@
+"""`ExpectationMaximization`: one EM run of a mixture of metrics over participants, its state explicit.
+
+Participant p's answers c_p (n, m) all come from one component k, chosen with probability
+pi_k; under component k they have log-likelihood L_pk = sum c_p log sigma(M_k)
+(`metriclearn.model.likelihood`). The marginal log-likelihood is
+
+    LL = sum_p w_p logsumexp_k (log pi_k + L_pk),        w_p: how many times p counts.
+
+- E-step: the posterior r_pk = softmax_k(log pi_k + L_pk) of every participant (float64, log-sum-exp).
+- M-step: pi_k = sum_p w_p r_pk / sum_p w_p; for each free component, the responsibility-weighted
+  pooled counts C_k = sum_p w_p r_pk c_p (n, m) make its objective sum_ij C_kij log sigma_ij(M_k),
+  which is minus a weighted KL, sum_i q_ki KL(C_ki / q_ki || sigma_i), q_ki = sum_j C_kij, up to a
+  constant: a `fit_batched` problem with frequencies C_k / q_k and question weights q_k (scaled to
+  mean 1, which moves no optimum). All free components of one family are one `fit_batched` call.
+
+Each M-step starts from the previous parameters and its solver takes only steps that lower its
+loss, so no M-step lowers the expected complete-data log-likelihood, and LL never falls from one
+iteration to the next (`trace`). The run stops once the relative change of LL is within
+`tolerance` (converged, if the last M-step's fits converged too) or after `max_iter` M-steps.
+
+>>> import torch
+>>> from metriclearn.data import PreferenceDataset, load_dataset
+>>> from metriclearn.learning.mixture.components import parse_components
+>>> from metriclearn.learning.mixture.mixture_data import MixtureData
+>>> data = MixtureData.of(PreferenceDataset(load_dataset("datasets/planar3_sim"), "naturalness", "contraction"))
+>>> components = parse_components(["euclidean", {"family": "euclidean", "beta": 0.0}], dof=3)
+>>> em = ExpectationMaximization(data, components, {"euclidean": torch.zeros(1, 1, dtype=torch.float64)})
+>>> em.run(max_iter=200, tolerance=1e-10)
+>>> em.converged, all(b >= a for a, b in zip(em.trace, em.trace[1:]))
+(True, True)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import torch
+
+from metriclearn.errors import MetricLearnError
+from metriclearn.learning.batched_objective import BatchedObjective
+from metriclearn.learning.levenberg_marquardt import ConvergenceRule, LevenbergMarquardt
+from metriclearn.learning.mixture.components import Component
+from metriclearn.learning.mixture.mixture_data import MixtureData
+from metriclearn.model.likelihood import answer_log_likelihood
+
+__all__ = ["ExpectationMaximization", "free_groups"]
+
+
+def free_groups(components: Sequence[Component]) -> dict[str, list[int]]:
+    """The free components' indices by family, each list in component order: one `fit_batched` call each."""
+    groups: dict[str, list[int]] = {}
+    for k, component in enumerate(components):
+        if component.free:
+            groups.setdefault(component.family, []).append(k)
+    return groups
+
+
+class ExpectationMaximization:
+    """EM from `parameters` (family -> (B_f, P_f), the free components' of that family in component
+    order, as `fit_batched` orders them) and `log_weights` (K,; None: equal weights).
+
+    State: `parameters`, `matrices` (K, d, d), `log_weights` (K,), `responsibilities` (P, K) of the
+    last E-step, `trace` (the LL of every E-step), `iterations` (M-steps taken), `converged`.
+    """
+
+    def __init__(
+        self,
+        data: MixtureData,
+        components: Sequence[Component],
+        parameters: Mapping[str, torch.Tensor],
+        log_weights: torch.Tensor | None = None,
+    ):
+        self.data, self.components = data, tuple(components)
+        self.groups = free_groups(self.components)
+        if set(parameters) != set(self.groups):
+            raise MetricLearnError(f"parameters for {sorted(parameters)}; the free families are {sorted(self.groups)}")
+        k = len(self.components)
+        self.log_weights = torch.full((k,), -torch.log(torch.tensor(float(k))).item(), dtype=torch.float64)
+        if log_weights is not None:
+            self.log_weights = log_weights.detach().to(torch.float64).clone()
+        self.matrices = torch.zeros(k, data.dof, data.dof, dtype=torch.float64)
+        for index, component in enumerate(self.components):
+            if not component.free:
+                self.matrices[index] = component.matrix()
+        self.parameters: dict[str, torch.Tensor] = {}
+        self.names: dict[str, tuple[str, ...]] = {}
+        self.damping: dict[str, torch.Tensor] = {}
+        self.fits_stopped = self.fits_converged = True
+        pooled = torch.einsum("p,pnm->nm", data.multiplicity, data.counts)
+        for family, rows in self.groups.items():  # the matrices at the given parameters: a fit of no iterations
+            self._fit(family, pooled.expand(len(rows), -1, -1), parameters[family], max_iter=0)
+        self.responsibilities = torch.full((len(data.participant_ids), k), float("nan"), dtype=torch.float64)
+        self.trace: list[float] = []
+        self.iterations, self.converged = 0, False
+
+    def _fit(self, family: str, counts: torch.Tensor, initial: torch.Tensor, max_iter: int = 1000) -> None:
+        """Fit the free components of `family` to their pooled counts (B, n, m) from `initial` (B, P), the
+        solver's damping carried over from the family's previous fit (a warm start of its step lengths too)."""
+        totals = counts.sum(-1)
+        probs = torch.where(totals[..., None] > 0, counts / totals.clamp(min=1e-300)[..., None], 1 / counts.shape[-1])
+        mean = totals.mean(-1, keepdim=True)
+        weights = torch.where(mean > 0, totals / mean.clamp(min=1e-300), 0.0)
+        d = self.data
+        objective = BatchedObjective(family, d.dof, d.start, d.choices, probs, weights, d.continuous, "free")
+        solver = LevenbergMarquardt(objective, ConvergenceRule(), initial)
+        if family in self.damping:
+            solver.damping = self.damping[family].clone()
+        for _ in range(max_iter):
+            if solver.done:
+                break
+            solver.step()
+        fit = solver.finish()
+        self.damping[family] = solver.damping
+        self.parameters[family], self.names[family] = fit.parameters, fit.parameter_names
+        self.matrices[self.groups[family]] = fit.matrices
+        self.fits_stopped = self.fits_stopped and bool(fit.stopped.all())
+        self.fits_converged = self.fits_converged and bool(fit.converged.all())
+
+    def component_log_likelihoods(self) -> torch.Tensor:
+        """L_pk: every participant's answers under every component, (P, K)."""
+        d = self.data
+        return answer_log_likelihood(d.counts[:, None], self.matrices, d.start, d.choices, d.continuous)
+
+    def expectation(self) -> None:
+        """The posterior classes at the current parameters; their LL joins `trace`."""
+        joint = self.log_weights + self.component_log_likelihoods()
+        marginal = torch.logsumexp(joint, dim=-1)
+        self.responsibilities = torch.exp(joint - marginal[:, None])
+        self.trace.append(float((self.data.multiplicity * marginal).sum()))
+
+    def maximization(self, max_iter: int = 1000) -> None:
+        """New weights and, family by family, new free components from the current responsibilities (at most
+        `max_iter` solver iterations each: fewer make a generalised EM step, which still lowers no likelihood)."""
+        weighted = self.data.multiplicity[:, None] * self.responsibilities
+        shares = weighted.sum(0)
+        self.log_weights = torch.log(shares / shares.sum())
+        pooled = torch.einsum("pk,pnm->knm", weighted, self.data.counts)
+        self.fits_stopped = self.fits_converged = True
+        for family, rows in self.groups.items():
+            self._fit(family, pooled[rows], self.parameters[family], max_iter)
+        self.iterations += 1
+
+    def run(self, max_iter: int, tolerance: float, fit_iterations: int = 1000) -> None:
+        """E-steps and M-steps (each fit at most `fit_iterations` solver iterations) until the LL's relative
+        change is within `tolerance` after an M-step whose fits stopped by their own rule, or `max_iter` M-steps."""
+        self.expectation()
+        while self.iterations < max_iter:
+            self.maximization(fit_iterations)
+            self.expectation()
+            if self.fits_stopped and abs(self.trace[-1] - self.trace[-2]) <= tolerance * abs(self.trace[-1]):
+                self.converged = self.fits_converged
+                return

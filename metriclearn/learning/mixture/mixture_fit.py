@@ -1,0 +1,181 @@
+"""`fit_mixture`: a mixture of metrics fitted by EM over participants, from seeded restarts, labels in canonical order.
+
+The restarts start from data-driven candidate metrics: each free family's free-scale fit to
+everyone's pooled answers, perturbed by seeded noise (standard deviation `spread` in the
+family's raw parameters). Restart 0 keeps the first component of each family at the pooled fit
+(the others perturbed, so that components of one family differ); every later restart perturbs
+all. The weights start equal and the first E-step assigns every participant by the likelihood of
+their own answers, so the start, and every later step, treats participants alike: relabelling
+them (a permutation of who is who) permutes the responsibilities and changes nothing else. The
+noise is drawn from a generator seeded with `seed`: a fit is deterministic for a seed.
+
+The run with the largest log-likelihood is kept (the first of equals). Its components are then
+put in canonical order: in the order the specification lists them, components of the same
+specification by decreasing weight (then by their order in the run).
+
+>>> from metriclearn.data import PreferenceDataset, load_dataset
+>>> dataset = PreferenceDataset(load_dataset("datasets/planar3_sim"), "naturalness", "contraction")
+>>> fit = fit_mixture(dataset, components=["full", "euclidean"], seed=0, restarts=2)
+>>> [c.label for c in fit.components], fit.responsibilities.shape, fit.parameters
+(['full', 'euclidean'], torch.Size([23, 2]), 8)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import torch
+
+from metriclearn.data import PreferenceDataset
+from metriclearn.errors import MetricLearnError
+from metriclearn.learning.batched_fit import fit_batched
+from metriclearn.learning.mixture.components import Component, parse_components
+from metriclearn.learning.mixture.expectation_maximization import ExpectationMaximization, free_groups
+from metriclearn.learning.mixture.mixture_data import MixtureData
+from metriclearn.learning.mixture.mixture_result import MixtureComponent, MixtureFit, component_metric
+
+__all__ = ["MixtureOptions", "canonical_order", "fit_mixture"]
+
+
+@dataclass(frozen=True)
+class MixtureOptions:
+    """`restarts` (>= 1), at most `max_iter` EM iterations (>= 1) each, `tolerance` (> 0) on the
+    log-likelihood's relative change, `spread` (>= 0) of the restarts' perturbations, `seed` (an int)."""
+
+    restarts: int = 4
+    max_iter: int = 500
+    tolerance: float = 1e-9
+    spread: float = 1.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name, least in (("restarts", 1), ("max_iter", 1)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < least:
+                raise MetricLearnError(f"{name}={value!r}; expected an int >= {least}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
+            raise MetricLearnError(f"seed={self.seed!r}; expected an int")
+        for name, positive in (("tolerance", True), ("spread", False)):
+            value = getattr(self, name)
+            number = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+            if not number or value < 0 or (positive and value == 0):
+                raise MetricLearnError(f"{name}={value!r}; expected a finite number {'>' if positive else '>='} 0")
+
+
+def canonical_order(components: Sequence[Component], weights: torch.Tensor) -> list[int]:
+    """order[k]: the run's component that goes to position k. Each position keeps its specification;
+    positions of one specification take its components by decreasing weight (stable)."""
+    order = list(range(len(components)))
+    for spec in dict.fromkeys(components):
+        positions = [k for k, component in enumerate(components) if component == spec]
+        ranked = sorted(positions, key=lambda k: -float(weights[k]))
+        for position, source in zip(positions, ranked):
+            order[position] = source
+    return order
+
+
+def _pooled_starts(data: MixtureData, groups: dict[str, list[int]]) -> dict[str, torch.Tensor]:
+    """Each free family's free-scale fit to everyone's pooled answers: family -> (1, P) parameters."""
+    pooled = torch.einsum("p,pnm->nm", data.multiplicity, data.counts)
+    totals = pooled.sum(-1)
+    starts = {}
+    for family in groups:
+        fit = fit_batched(
+            family,
+            data.dof,
+            data.start,
+            data.choices,
+            (pooled / totals[:, None])[None],
+            (totals / totals.mean())[None],
+            data.continuous,
+            "free",
+        )
+        starts[family] = fit.parameters
+    return starts
+
+
+def _restart(
+    starts: dict[str, torch.Tensor], groups: dict[str, list[int]], restart: int, generator, spread: float
+) -> dict[str, torch.Tensor]:
+    """Restart `restart`'s parameters: the pooled fits, perturbed (restart 0: all but each family's first)."""
+    parameters = {}
+    for family, rows in groups.items():
+        start = starts[family].expand(len(rows), -1)
+        noise = torch.randn(start.shape, generator=generator, dtype=torch.float64)
+        if restart == 0:
+            noise[0] = 0.0
+        parameters[family] = start + spread * noise
+    return parameters
+
+
+def _result(em: ExpectationMaximization, order: list[int], restarts: list[float]) -> MixtureFit:
+    """The kept run as a `MixtureFit`, its components in `order`."""
+    data, components = em.data, em.components
+    weights = em.log_weights.exp()[order]
+    fitted = []
+    for position, k in enumerate(order):
+        component = components[k]
+        names, theta = (), torch.zeros(0, dtype=torch.float64)
+        if component.free:
+            rows = em.groups[component.family]
+            names, theta = em.names[component.family], em.parameters[component.family][rows.index(k)]
+        metric = component_metric(component, data.dof, data.continuous, names, theta)
+        fitted.append(MixtureComponent.of(component, metric, em.matrices[k].clone(), float(weights[position])))
+    parameters = sum(c.free_parameters(data.dof) for c in components) + len(components) - 1
+    log_likelihood = em.trace[-1]
+    return MixtureFit(
+        components=tuple(fitted),
+        weights=weights,
+        participant_ids=data.participant_ids,
+        responsibilities=em.responsibilities[:, order].clone(),
+        log_likelihood=log_likelihood,
+        log_likelihood_per_answer=log_likelihood / data.answers,
+        answers=data.answers,
+        participants=data.participants,
+        parameters=parameters,
+        bic=MixtureFit.information_criterion(log_likelihood, parameters, data.participants),
+        iterations=em.iterations,
+        converged=em.converged,
+        trace=tuple(em.trace),
+        restart_log_likelihoods=tuple(restarts),
+    )
+
+
+def fit_mixture(
+    dataset: PreferenceDataset | MixtureData,
+    components: int | Sequence = 2,
+    family: str = "full",
+    seed: int = 0,
+    restarts: int = 4,
+    max_iter: int = 500,
+    tolerance: float = 1e-9,
+    spread: float = 1.0,
+) -> MixtureFit:
+    """Fit a mixture of metrics to the answers of `dataset`'s participants (those with answers in it).
+
+    `components`: an int K (K free components of `family`) or a list (`parse_components`), e.g.
+    ["full", "euclidean"] or ["full", {"family": "euclidean", "beta": 0.0}]. The other arguments are
+    `MixtureOptions`' fields. MetricLearnError, quoting the input, for a bad specification or option,
+    or more components than participants.
+    """
+    options = MixtureOptions(restarts, max_iter, tolerance, spread, seed)
+    data = dataset if isinstance(dataset, MixtureData) else MixtureData.of(dataset)
+    specs = parse_components(components, data.dof, family)
+    if len(specs) > len(data.participant_ids):
+        raise MetricLearnError(
+            f"components={components!r}: {len(specs)} components for {len(data.participant_ids)} participants "
+            "with answers; expected at most one component per participant"
+        )
+    groups = free_groups(specs)
+    starts = _pooled_starts(data, groups)
+    generator = torch.Generator().manual_seed(options.seed)
+    runs = []
+    for restart in range(options.restarts):
+        em = ExpectationMaximization(data, specs, _restart(starts, groups, restart, generator, options.spread))
+        em.run(options.max_iter, options.tolerance)
+        runs.append(em)
+    scores = [run.trace[-1] for run in runs]
+    best = runs[scores.index(max(scores))]
+    return _result(best, canonical_order(specs, best.log_weights.exp()), scores)

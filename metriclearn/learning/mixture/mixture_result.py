@@ -1,0 +1,154 @@
+"""`MixtureFit`: a fitted mixture of metrics, its JSON record and its participants table.
+
+Each component reports M (d, d) with its scale, beta = ||M||_F (the decisiveness the paper's
+normalisation fixes at 1), the unit-norm matrix M / beta, the joint costs (M's diagonal) and the
+correlations, as a single model's metrics.json does (`Metric.costs`, `Metric.correlations`). A
+pinned beta = 0 component (answers at random) has M = 0 and its family's unit matrix.
+`record()` is JSON-ready; `write_participants(path)` writes participants.csv: participant_id,
+then the posterior probability of each component (columns ``posterior_<k>_<family>``, k from 1).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from metriclearn.learning.mixture.components import Component
+from metriclearn.model.metrics import METRICS, Metric, build_metric
+
+__all__ = ["MixtureComponent", "MixtureFit", "component_metric"]
+
+
+def component_metric(
+    component: Component, dof: int, continuous: tuple[bool, ...], names: tuple[str, ...], parameters: torch.Tensor
+) -> Metric:
+    """The component as a free-scale metric of its family: a free one at its fitted `parameters` (P,) named
+    `names` (`BatchedFit.parameter_names`), a pinned one from its matrix (beta = 0: the family's unit matrix)."""
+    if component.free:
+        metric = build_metric(component.family, dof, continuous, "free")
+        with torch.no_grad():
+            sizes = [metric.get_parameter(name.removeprefix("metric.")).numel() for name in names]
+            for name, value in zip(names, torch.split(parameters, sizes)):
+                target = metric.get_parameter(name.removeprefix("metric."))
+                target.copy_(value.view_as(target))
+        return metric
+    matrix = component.matrix()
+    if float(matrix.norm()) == 0.0:
+        return build_metric(component.family, dof, continuous, "free")
+    return METRICS[component.family].from_matrix(matrix, continuous, "free")
+
+
+@dataclass(frozen=True)
+class MixtureComponent:
+    """One fitted component: its spec `label`, `family`, `pinned`, `weight`, `matrix` M (d, d), `beta` = ||M||_F,
+    `unit_matrix` (d, d), `costs` (d,) and `correlations` (d, d)."""
+
+    label: str
+    family: str
+    pinned: bool
+    weight: float
+    matrix: torch.Tensor
+    beta: float
+    unit_matrix: torch.Tensor
+    costs: torch.Tensor
+    correlations: torch.Tensor
+
+    @classmethod
+    def of(cls, component: Component, metric: Metric, matrix: torch.Tensor, weight: float) -> MixtureComponent:
+        """The summary of `component`, fitted at `matrix` (d, d), `metric` its `component_metric`."""
+        with torch.no_grad():
+            beta = float(matrix.norm())
+            unit = matrix / beta if beta > 0 else metric.matrix() / metric.scale()
+            correlations = metric.correlations().detach().clone()
+        return cls(
+            component.label,
+            component.family,
+            not component.free,
+            weight,
+            matrix,
+            beta,
+            unit,
+            matrix.diagonal(),
+            correlations,
+        )
+
+    def record(self) -> dict[str, Any]:
+        return {
+            "label": self.label,
+            "family": self.family,
+            "pinned": self.pinned,
+            "weight": self.weight,
+            "beta": self.beta,
+            "matrix": self.matrix.tolist(),
+            "unit_matrix": self.unit_matrix.tolist(),
+            "costs": self.costs.tolist(),
+            "correlations": self.correlations.tolist(),
+        }
+
+
+@dataclass(frozen=True)
+class MixtureFit:
+    """A mixture fitted by EM (`fit_mixture`), components in canonical order.
+
+    `components` (K,), `weights` (K,), `responsibilities` (P, K) (participant p's posterior class
+    probabilities; rows in the order of `participant_ids`), `log_likelihood` (the marginal LL of the
+    answers), `log_likelihood_per_answer` (nats), `answers` and `participants` (repeats counted),
+    `parameters` (free parameters: the free components' matrix entries and K - 1 weights), `bic` =
+    -2 LL + parameters log(participants), `iterations`, `converged`, `trace` (the LL at every E-step
+    of the kept run, never decreasing), `restart_log_likelihoods` (every restart's final LL, in order).
+    """
+
+    components: tuple[MixtureComponent, ...]
+    weights: torch.Tensor
+    participant_ids: tuple[str, ...]
+    responsibilities: torch.Tensor
+    log_likelihood: float
+    log_likelihood_per_answer: float
+    answers: float
+    participants: float
+    parameters: int
+    bic: float
+    iterations: int
+    converged: bool
+    trace: tuple[float, ...]
+    restart_log_likelihoods: tuple[float, ...]
+
+    @staticmethod
+    def information_criterion(log_likelihood: float, parameters: int, participants: float) -> float:
+        """BIC = -2 LL + parameters log(participants): the participants are the independent units."""
+        return -2.0 * log_likelihood + parameters * math.log(participants)
+
+    @property
+    def columns(self) -> list[str]:
+        """participants.csv's posterior columns: ``posterior_<k>_<family>``, k = 1..K."""
+        return [f"posterior_{k}_{c.family}" for k, c in enumerate(self.components, start=1)]
+
+    def record(self) -> dict[str, Any]:
+        """Everything but the responsibilities, JSON-ready (floats, lists, bools)."""
+        return {
+            "components": [component.record() for component in self.components],
+            "weights": self.weights.tolist(),
+            "log_likelihood": self.log_likelihood,
+            "log_likelihood_per_answer": self.log_likelihood_per_answer,
+            "answers": self.answers,
+            "participants": self.participants,
+            "parameters": self.parameters,
+            "bic": self.bic,
+            "iterations": self.iterations,
+            "converged": self.converged,
+            "trace": list(self.trace),
+            "restart_log_likelihoods": list(self.restart_log_likelihoods),
+        }
+
+    def write_participants(self, path: str | Path) -> None:
+        """participants.csv: participant_id, then each component's posterior probability (full float precision)."""
+        with Path(path).open("w", newline="", encoding="utf-8") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(["participant_id", *self.columns])
+            for who, row in zip(self.participant_ids, self.responsibilities.tolist()):
+                writer.writerow([who, *(repr(value) for value in row)])
