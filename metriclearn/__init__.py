@@ -8,7 +8,8 @@ a constraint), `data` (preference datasets), `questions` (the paper's question g
 `learning` (the fit, checkpoints; its Lightning edge in `learning.lightning`), `simulation`
 (simulated participants), `evaluation` (held-out KL, bootstrap, power), `analysis` (the paper's
 Section III effects), `plots`, `reports`, `survey` (the browser study) and `cli` (the Hydra
-entry points). `MetricLearnError` is the one exception type.
+entry points). `MetricLearnError` is the one exception type; `fit_mixture` fits a mixture of
+metrics to a dataset's participants (`metriclearn.learning.mixture`).
 
 `import metriclearn` loads neither Lightning, Hydra nor matplotlib; `MetricLearner` and `plots`
 are imported on first use.
@@ -25,6 +26,7 @@ from metriclearn import constraints, data, geometry, model, questions, robots
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.checkpoint import load_metric
+from metriclearn.learning.mixture import fit_mixture
 from metriclearn.projection import Projection, project
 
 __all__ = [
@@ -34,6 +36,7 @@ __all__ = [
     "Projection",
     "constraints",
     "data",
+    "fit_mixture",
     "geometry",
     "load_dataset",
     "load_metric",
