@@ -357,14 +357,20 @@ BAD_INPUTS = {
                 euclidean_minded={"naturalness": {"contraction": [], "expansion": []}, "closeness": {"contraction": []}}
             )
         ),
-        ["metadata.yaml, key 'ground_truth.euclidean_minded.closeness'", "with the tasks ['contraction', 'expansion']"],
-    ),
-    "group record of an unknown participant": (
-        edit_metadata(lambda m: m["ground_truth"].update(euclidean_minded=groups(closeness_expansion=["p02", "p09"]))),
         [
-            "metadata.yaml, key 'ground_truth.euclidean_minded.closeness.expansion'",
-            "participant 'p09' did not answer this cell",
-            "['p01', 'p02', 'p03']",
+            "metadata.yaml, key 'ground_truth.euclidean_minded.closeness'",
+            "at least those of questions.csv ['contraction', 'expansion']",
+        ],
+    ),
+    "group record of an unknown task": (
+        edit_metadata(
+            lambda m: m["ground_truth"].update(
+                euclidean_minded=groups() | {"closeness": {"contraction": [], "expansion": [], "sideways": ["p01"]}}
+            )
+        ),
+        [
+            "metadata.yaml, key 'ground_truth.euclidean_minded.closeness'",
+            "with tasks among ['contraction', 'expansion'] and at least those of questions.csv",
         ],
     ),
     "group record naming a participant twice": (

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import json
 import os
 import shutil
@@ -265,11 +264,7 @@ def _first_participants(tmp_path: Path, count: int) -> Path:
     data = load_dataset(Path(__file__).resolve().parents[1] / "datasets" / "planar3_sim")
     kept = sorted(data.responses["participant_id"].unique())[:count]
     folder = tmp_path / f"first_{count}"
-    metadata = copy.deepcopy(data.metadata)
-    for per_task in metadata["ground_truth"]["euclidean_minded"].values():  # the group record names only those kept
-        for task, ids in per_task.items():
-            per_task[task] = [p for p in ids if p in kept]
-    write_dataset(folder, data.questions, data.responses[data.responses["participant_id"].isin(kept)], metadata)
+    write_dataset(folder, data.questions, data.responses[data.responses["participant_id"].isin(kept)], data.metadata)
     return folder
 
 

@@ -189,6 +189,12 @@ def test_the_simulation_records_who_judged_by_the_euclidean_metric(planar3, ques
         assert euclidean_minded(data, *cell) == ids
     with pytest.raises(MetricLearnError, match="has no cell criterion 'similarity', task 'contraction'"):
         euclidean_minded(data, "similarity", "contraction")
+    # a copy with the first five participants keeps the whole record; the reader gives those of its own participants
+    first = sim.responses[sim.responses["participant_id"].isin(sim.participants[:5])]
+    part = load_dataset(write_dataset(tmp_path / "part", questions, first, metadata).path)
+    for cell, ids in sim.euclidean_minded.items():
+        assert euclidean_minded(part, *cell) == tuple(p for p in ids if p in sim.participants[:5])
+    assert any(len(euclidean_minded(part, *cell)) < len(ids) for cell, ids in sim.euclidean_minded.items())
     del metadata["ground_truth"]["euclidean_minded"]
     bare = write_dataset(tmp_path / "bare", questions, sim.responses, metadata)
     with pytest.raises(MetricLearnError, match=r"no ground_truth.euclidean_minded; .*regenerate it with .*'pytest'"):

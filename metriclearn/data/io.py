@@ -95,7 +95,7 @@ def _assemble(folder: Path, metadata: Any, questions_raw: pd.DataFrame, response
     questions_label = str(folder / fmt.QUESTIONS_FILE)
     questions = validate_questions(questions_label, questions_raw, robot, m)
     responses = validate_responses(str(folder / fmt.RESPONSES_FILE), responses_raw, questions, metadata["criteria"], m)
-    validate_groups(meta_label, metadata, questions, responses)
+    validate_groups(meta_label, metadata, questions)
     return PreferenceData(
         path=folder,
         robot=robot.name,

@@ -4,9 +4,11 @@ A simulated study mixes, per (criterion, task), participants who judge by their 
 participants who judge by the Euclidean metric I/sqrt(d)
 (`metriclearn.simulation.simulate.ParticipantVariation`'s ``euclidean_share``). The record holds,
 per criterion and task, the ids of the Euclidean-minded participants of that cell; every other
-participant who answered the cell judged it by their own metric. It is optional (human data and
-datasets simulated before it have none); when present, `validate_groups` checks it against
-responses.csv, and `euclidean_minded` reads one cell of it.
+participant of the cell judged it by their own metric. It is optional (human data and datasets
+simulated before it have none); when present, `validate_groups` checks its form, and
+`euclidean_minded` reads one cell of it. A dataset derived from a simulated one (fewer
+participants or questions, as a survey's or a test's small copy) keeps the record of the whole
+simulation: the reader gives the recorded participants among those who answered the cell.
 
 >>> from metriclearn.data import load_dataset
 >>> data = load_dataset("datasets/planar3_sim")
@@ -22,6 +24,7 @@ from typing import TYPE_CHECKING, NoReturn
 
 import pandas as pd
 
+from metriclearn.data.format import TASKS
 from metriclearn.data.validate import listing, shown
 from metriclearn.errors import MetricLearnError
 
@@ -51,7 +54,7 @@ def cell_participants(questions: pd.DataFrame, responses: pd.DataFrame) -> dict[
     return cells
 
 
-def _check_cell(file: str, key: str, ids: object, answered: set[str]) -> None:
+def _check_cell(file: str, key: str, ids: object) -> None:
     if not isinstance(ids, list) or not all(isinstance(p, str) for p in ids):
         _fail(file, key, f"{shown(ids)}; expected a list of participant ids as text, e.g. [p02, p07]")
     seen: set[str] = set()
@@ -59,39 +62,36 @@ def _check_cell(file: str, key: str, ids: object, answered: set[str]) -> None:
         if person in seen:
             _fail(file, key, f"participant {shown(person)} is listed twice; each participant is in one group")
         seen.add(person)
-        if person not in answered:
-            _fail(
-                file,
-                key,
-                f"participant {shown(person)} did not answer this cell in responses.csv; expected ids of "
-                f"{listing(sorted(answered))}",
-            )
 
 
-def validate_groups(file: str, metadata: Mapping, questions: pd.DataFrame, responses: pd.DataFrame) -> None:
-    """Check ``ground_truth.euclidean_minded``, when present, against the validated questions and responses: every
-    criterion of the metadata and every task of the questions, each a list of distinct ids who answered that cell."""
+def validate_groups(file: str, metadata: Mapping, questions: pd.DataFrame) -> None:
+    """Check ``ground_truth.euclidean_minded``, when present: every criterion of the metadata, per criterion tasks
+    among contraction and expansion covering those of the questions, each a list of distinct ids as text."""
     truth = metadata.get("ground_truth")
     if not isinstance(truth, Mapping) or GROUPS_KEY not in truth:
         return
     base = f"ground_truth.{GROUPS_KEY}"
     record = truth[GROUPS_KEY]
     criteria: Sequence[str] = metadata["criteria"]
-    tasks = sorted(set(questions["task"]))
+    needed = set(questions["task"])
     if not isinstance(record, Mapping) or set(record) != set(criteria):
         _fail(file, base, f"{shown(record)}; expected {_FORM}, with the criteria {list(criteria)}")
-    answered = cell_participants(questions, responses)
     for criterion in criteria:
         per_task = record[criterion]
-        if not isinstance(per_task, Mapping) or set(per_task) != set(tasks):
-            _fail(file, f"{base}.{criterion}", f"{shown(per_task)}; expected {_FORM}, with the tasks {tasks}")
-        for task in tasks:
-            key = f"{base}.{criterion}.{task}"
-            _check_cell(file, key, per_task[task], answered.get((criterion, task), set()))
+        if not isinstance(per_task, Mapping) or not needed <= set(per_task) <= set(TASKS):
+            _fail(
+                file,
+                f"{base}.{criterion}",
+                f"{shown(per_task)}; expected {_FORM}, with tasks among {list(TASKS)} and at least those of "
+                f"questions.csv {sorted(needed)}",
+            )
+        for task, ids in per_task.items():
+            _check_cell(file, f"{base}.{criterion}.{task}", ids)
 
 
 def euclidean_minded(data: PreferenceData, criterion: str, task: str) -> tuple[str, ...]:
-    """The ids of the participants who judged (criterion, task) by the Euclidean metric, as the dataset records them.
+    """The ids of the participants of (criterion, task) who judged it by the Euclidean metric, as the dataset records
+    them: the recorded ids among those who answered the cell in responses.csv, in the record's order.
 
     MetricLearnError for a dataset without the record (human data, or simulated before it was kept: regenerate it
     with its recorded command) or a cell it does not have.
@@ -109,4 +109,5 @@ def euclidean_minded(data: PreferenceData, criterion: str, task: str) -> tuple[s
             f"{file}: ground_truth.{GROUPS_KEY} has no cell criterion {criterion!r}, task {task!r}; "
             f"it has {listing(cells)}"
         )
-    return tuple(record[criterion][task])
+    answered = cell_participants(data.questions, data.responses).get((criterion, task), set())
+    return tuple(p for p in record[criterion][task] if p in answered)
