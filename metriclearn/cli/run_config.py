@@ -2,7 +2,10 @@
 
 Hydra passes a command line's values through as typed (``seed=abc`` is text, ``seed=1.5`` a
 float, ``solver.tolerance_grad=nan`` a NaN), so a run checks them all before it writes or fits anything,
-and a bad one is one `MetricLearnError` naming the key, the value and the range.
+and a bad one is one `MetricLearnError` naming the key, the value and the range. With
+``metric=mixture`` the metric's own keys (`MIXTURE_KEYS`, conf/metric/mixture.yaml) are checked too:
+an unknown or missing one by name, each option's range, the form of ``metric.components`` (its
+entries, which need the robot's dof, when the run has loaded the dataset), and no held-out questions.
 
 >>> check_run_config({"seed": -1})
 Traceback (most recent call last):
@@ -13,14 +16,14 @@ metriclearn.errors.MetricLearnError: seed=-1; expected an integer in 0..42949672
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from metriclearn.errors import MetricLearnError
 
-__all__ = ["MAX_SEED", "RUN_CONFIG_RANGES", "check_run_config"]
+__all__ = ["MAX_SEED", "MIXTURE_KEYS", "RUN_CONFIG_RANGES", "check_run_config"]
 
 # Lightning's seed_everything takes numpy's uint32 seeds (lightning.fabric.utilities.seed.max_seed_value)
 MAX_SEED = int(np.iinfo(np.uint32).max)
@@ -62,6 +65,67 @@ RUN_CONFIG_RANGES: dict[str, tuple[Callable[[Any], bool], str]] = {
 }
 
 
+#: conf/metric/mixture.yaml's keys (``metric=mixture``), each checked when the metric's family is ``mixture``
+MIXTURE_KEYS = ("family", "components", "restarts", "max_iter", "tolerance", "spread")
+_MIXTURE_RANGES: dict[str, tuple[Callable[[Any], bool], str]] = {
+    "restarts": (lambda v: _integer(v) and v >= 1, "an integer >= 1 (seeded EM restarts)"),
+    "max_iter": (lambda v: _integer(v) and v >= 1, "an integer >= 1 (EM iterations per restart)"),
+    "tolerance": (lambda v: _number(v) and v > 0, "a finite number > 0 (on the log-likelihood's relative change)"),
+    "spread": (lambda v: _number(v) and v >= 0, "a finite number >= 0 (the restarts' perturbation)"),
+}
+
+
+def _components_form(value: Any) -> bool:
+    """An int K >= 1, or a non-empty list of family names and mappings (each entry's content is parse_components')."""
+    if _integer(value):
+        return value >= 1
+    return (
+        isinstance(value, Sequence)
+        and not isinstance(value, str)
+        and len(value) > 0
+        and all(isinstance(entry, (str, Mapping)) for entry in value)
+    )
+
+
+def _check_mixture(cfg: Mapping[str, Any]) -> None:
+    """The keys of ``metric=mixture``: none unknown, each option in range, and the run's keys it cannot use."""
+    metric = cfg["metric"]
+    unknown = [key for key in metric if key not in MIXTURE_KEYS]
+    if unknown:
+        raise MetricLearnError(
+            f"metric.{unknown[0]}={metric[unknown[0]]!r}: metric=mixture has no key {unknown[0]!r}; expected only "
+            f"{', '.join(f'metric.{k}' for k in MIXTURE_KEYS)} (conf/metric/mixture.yaml)"
+        )
+    missing = [key for key in MIXTURE_KEYS if key not in metric]
+    if missing:
+        raise MetricLearnError(
+            f"metric=mixture lacks metric.{missing[0]}; expected every key of conf/metric/mixture.yaml"
+        )
+    for key, (valid, expected) in _MIXTURE_RANGES.items():
+        if not valid(metric[key]):
+            raise MetricLearnError(f"metric.{key}={metric[key]!r}; expected {expected}")
+    if not _components_form(metric["components"]):
+        raise MetricLearnError(
+            f"metric.components={_plain(metric['components'])!r}; expected an int K >= 1 or a non-empty list of "
+            "family names (full, diagonal, euclidean) and pinned components such as {family: euclidean, beta: 0.0}"
+        )
+    held_out = [key for key in ("val_fraction", "folds") if cfg.get(key)]  # val_fraction > 0 or folds=k
+    if held_out:
+        raise MetricLearnError(
+            f"{held_out[0]}={cfg[held_out[0]]!r} with metric=mixture; a mixture is fitted to every question of the "
+            "cell (its held-out likelihood: metriclearn-evaluate evaluation=cv); expected val_fraction=0, folds=null"
+        )
+
+
+def _plain(value: Any) -> Any:
+    """A config node as plain lists and dicts (for quoting), anything else as itself."""
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, Sequence) and not isinstance(value, str):
+        return [_plain(v) for v in value]
+    return value
+
+
 def _lookup(cfg: Mapping[str, Any], key: str) -> tuple[bool, Any]:
     node: Any = cfg
     for part in key.split("."):
@@ -77,3 +141,6 @@ def check_run_config(cfg: Mapping[str, Any]) -> None:
         present, value = _lookup(cfg, key)
         if present and not valid(value):
             raise MetricLearnError(f"{key}={value!r}; expected {expected}")
+    present, family = _lookup(cfg, "metric.family")
+    if present and family == "mixture":
+        _check_mixture(cfg)

@@ -11,13 +11,19 @@ whether the fit converged) for TensorBoard's hparams view. There the run's choic
 criterion, task, metric, normalization) come first, then the metric's options and the solver's
 settings. `metriclearn-train` adds it to its Trainer; with any other logger it does nothing.
 
+A mixture run (``metric=mixture``: no Trainer, EM) writes its entries with `mixture_summary`:
+the components' tiles (``mixture/components``), the participants' posterior classes
+(``mixture/responsibilities``), the log-likelihood at every EM iteration of the kept restart
+(``mixture/log_likelihood``) and its hparams with ``hp/`` metrics (the log-likelihood per answer,
+BIC, whether EM converged).
+
 >>> hparams_order({"lr": 1.0, "task": "expansion", "robot": "planar3", "metric": "full"})
 ['robot', 'task', 'metric', 'lr']
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import lightning as L
@@ -27,10 +33,12 @@ from lightning.pytorch.loggers import TensorBoardLogger
 from metriclearn import robots
 from metriclearn.analysis.solution_examples import question_solutions
 from metriclearn.data import PreferenceDataset
+from metriclearn.learning.mixture import MixtureFit
 from metriclearn.plots.arm_drawing import examples_figure
 from metriclearn.plots.metric_heatmap import metric_heatmap
+from metriclearn.plots.responsibilities import component_grid, responsibilities_figure
 
-__all__ = ["EXAMPLE_QUESTIONS", "RUN_CHOICES", "TensorBoardSummary", "hparams_order"]
+__all__ = ["EXAMPLE_QUESTIONS", "RUN_CHOICES", "TensorBoardSummary", "hparams_order", "mixture_summary"]
 
 RUN_CHOICES = ("robot", "criterion", "task", "metric", "normalization")
 # callback_metrics logged by MetricLearner, reported as hp/<name with _ for />
@@ -78,3 +86,28 @@ class TensorBoardSummary(L.Callback):
         hp = {f"hp/{key.replace('/', '_')}": float(logged[key]) for key in _HP_METRICS if key in logged}
         hp["hp/converged"] = float(pl_module.converged)
         logger.log_hyperparams({k: h[k] for k in hparams_order(h)}, metrics=hp, step=step)
+
+
+def mixture_summary(
+    logger: TensorBoardLogger,
+    fit: MixtureFit,
+    record: Mapping[str, Any],
+    recorded: Sequence[str] | None = None,
+) -> None:
+    """A mixture run's TensorBoard entries (module doc); `record` is its metrics.json (the run's choices, the
+    components), `recorded` the dataset's Euclidean-minded ids of the cell (marked in the responsibilities)."""
+    title = " ".join(str(record[k]) for k in ("robot", "criterion", "task", "metric") if record.get(k) is not None)
+    step = len(fit.trace) - 1
+    experiment = logger.experiment
+    for iteration, value in enumerate(fit.trace):
+        experiment.add_scalar("mixture/log_likelihood", value, global_step=iteration)
+    experiment.add_figure("mixture/components", component_grid(record["components"], record["joint_names"]), step)
+    labels = [f"{k} {c.label}" for k, c in enumerate(fit.components, start=1)]
+    figure = responsibilities_figure(fit.responsibilities, fit.participant_ids, labels, title, recorded)
+    experiment.add_figure("mixture/responsibilities", figure, global_step=step)
+    choices = {k: record[k] for k in RUN_CHOICES if k in record}
+    choices["components"] = ", ".join(c.label for c in fit.components)
+    hp = {"hp/log_likelihood_per_answer": fit.log_likelihood_per_answer, "hp/bic": fit.bic}
+    hp["hp/converged"] = float(fit.converged)
+    logger.log_hyperparams(choices, metrics=hp, step=step)
+    logger.finalize("success")

@@ -4,12 +4,16 @@ Each run loads the configured dataset (its robot comes from metadata.yaml), fits
 `MetricLearner` to one (criterion, task) and writes into its Hydra output directory:
 ``metric.ckpt`` (load with `metriclearn.load_metric`), with the TensorBoard logger
 ``tensorboard/``, and last ``metrics.json`` (learned and Euclidean KL, M, costs, correlations,
-overrides, the checkpoint's SHA-256, ...). The learner and the data module are built from their config groups
+overrides, the checkpoint's SHA-256, the training answers' log-likelihood per answer, ...). The learner and the data module are built from their config groups
 (``model``, ``data``: Hydra's ``instantiate`` of a ``_target_``), the robot's dof, joints and
 name added from the dataset. The configs (the repository's top-level ``conf/``) and the shipped
 datasets (``datasets/``) are installed as the packages ``metriclearn.conf`` and
 ``metriclearn.datasets`` and found through importlib.resources, so the command works from any
 working directory, in an editable install or not.
+
+``metric=mixture`` (conf/metric/mixture.yaml) fits a mixture of metrics by EM instead, with no
+Lightning loop (`metriclearn.cli.mixture_run`): ``participants.csv``, TensorBoard's component
+tiles and responsibilities, and ``metrics.json``; no checkpoint.
 
 Runs cannot mix (`metriclearn.learning.run_directory`): a run claims its folder before it writes into it
 and refuses one that holds a finished, killed or running run unless ``overwrite=true``; for
@@ -50,7 +54,9 @@ from omegaconf import DictConfig, OmegaConf
 from metriclearn import robots
 from metriclearn.cli.config_overrides import CONFIG_PACKAGE
 from metriclearn.cli.hydra_job import hydra_command, run_job
+from metriclearn.cli.mixture_run import fit_and_write
 from metriclearn.cli.run_config import check_run_config
+from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError, command_line_errors
 from metriclearn.learning.run_directory import (
     CHECKPOINT_FILE,
@@ -63,6 +69,7 @@ from metriclearn.learning.run_directory import (
     take_held,
     write_atomic,
 )
+from metriclearn.model.likelihood import answer_log_likelihood
 from metriclearn.projection.threads import torch_threads
 
 if TYPE_CHECKING:
@@ -142,6 +149,8 @@ def run(cfg: DictConfig, output_dir: str | Path, overrides: Sequence[str] = ()) 
 
 
 def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str]) -> dict[str, Any]:
+    if cfg.metric.family == "mixture":
+        return _fit_and_record_mixture(cfg, output_dir, overrides)
     # Lightning (slow to import) only once a run starts: a bad config key or folder is reported without it
     import lightning as L
 
@@ -162,6 +171,15 @@ def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str])
     # last: a folder with metrics.json holds a finished run, its checkpoint complete (and checksummed)
     write_atomic(output_dir / METRICS_FILE, lambda path: path.write_text(json.dumps(record, indent=2) + "\n"))
     _report(record)
+    return record
+
+
+def _fit_and_record_mixture(cfg: DictConfig, output_dir: Path, overrides: Sequence[str]) -> dict[str, Any]:
+    """metric=mixture: EM over the cell's participants (`metriclearn.cli.mixture_run`), no Lightning loop."""
+    dataset = PreferenceDataset(load_dataset(cfg.dataset.path), cfg.criterion, cfg.task)
+    check_dataset_robot(cfg, dataset.robot_name)
+    record = fit_and_write(cfg, dataset, output_dir, overrides)
+    _report_mixture(record)
     return record
 
 
@@ -210,6 +228,7 @@ def _record(
             "n_train": len(datamodule.train_questions),
             "n_val": len(datamodule.val_questions),
             **_kl_entries(train, val),
+            **_likelihood_entries(learner.metric, datamodule),
             "joint_names": list(robot.joint_names),
             **_metric_entries(learner.metric),
             "converged": learner.converged,
@@ -237,6 +256,28 @@ def _kl_entries(train: dict[str, float], val: dict[str, float] | None) -> dict[s
         "val_kl_euclidean": val and val["kl_euclidean"],
         "val_kl_learned_mean": val and val["kl_mean"],
         "val_kl_euclidean_mean": val and val["kl_euclidean_mean"],
+    }
+
+
+def _likelihood_entries(metric: Any, datamodule: PreferenceDataModule) -> dict[str, float | None]:
+    """The log-likelihood of the training answers under the fitted metric with its own scale (`matrix()`: beta = 1
+    with the paper's normalization, the fitted beta with ``free``), in all and in nats per answer, the number of
+    answers, and the per-answer log-likelihood of the held-out answers (None without them)."""
+    continuous = metric.continuous
+
+    def score(dataset: Any) -> tuple[float, float, float]:
+        batch = dataset.batch()
+        total = answer_log_likelihood(batch["counts"], metric.matrix(), batch["start"], batch["choices"], continuous)
+        answers = float(batch["counts"].sum())
+        return total.item(), total.item() / answers, answers
+
+    total, per_answer, answers = score(datamodule.train_dataset)
+    val = datamodule.val_dataset
+    return {
+        "log_likelihood": total,
+        "log_likelihood_per_answer": per_answer,
+        "answers": answers,
+        "val_log_likelihood_per_answer": score(val)[1] if val is not None else None,
     }
 
 
@@ -283,23 +324,53 @@ def _trainer(L: Any, trainer_args: dict[str, Any], **fixed: Any) -> Any:
         ) from exc
 
 
+def _rows(names: Sequence[str], matrix: list[list[float]]) -> str:
+    """A d x d matrix printed one joint per row, each row named."""
+    width = max(len(n) for n in names)
+    return "\n".join(f"  {name:>{width}}  " + " ".join(f"{x:8.4f}" for x in row) for name, row in zip(names, matrix))
+
+
 def _report(record: dict[str, Any]) -> None:
     names = record["joint_names"]
-    width = max(len(n) for n in names)
-
-    def rows(matrix: list[list[float]]) -> str:
-        return "\n".join(
-            f"  {name:>{width}}  " + " ".join(f"{x:8.4f}" for x in row) for name, row in zip(names, matrix)
-        )
-
     print(
         f"{record['robot']} {record['criterion']} {record['task']} {record['metric']}: "
         f"KL Euclidean {record['kl_euclidean']:.4f} -> learned {record['kl_learned']:.4f} "
         f"({record['n_train']} questions{'' if record['converged'] else ', NOT converged'})"
     )
-    print(f"M =\n{rows(record['matrix'])}")
+    print(f"M =\n{_rows(names, record['matrix'])}")
     print("costs = " + " ".join(f"{n}={c:.4f}" for n, c in zip(names, record["costs"])))
-    print(f"correlations =\n{rows(record['correlations'])}")
+    print(f"correlations =\n{_rows(names, record['correlations'])}")
+    for message in record["warnings"]:
+        print(f"WARNING: {message}")
+
+
+def _report_mixture(record: dict[str, Any]) -> None:
+    """A mixture run's summary: the single model's first line, the likelihood, each component's weight and beta,
+    the free components' M / beta and correlations, the agreement with the recorded groups."""
+    names, labels = record["joint_names"], [c["label"] for c in record["components"]]
+    print(
+        f"{record['robot']} {record['criterion']} {record['task']} mixture ({', '.join(labels)}): "
+        f"KL Euclidean {record['kl_euclidean']:.4f} -> learned {record['kl_learned']:.4f} "
+        f"({record['n_train']} questions, {record['participants']:g} participants"
+        f"{'' if record['converged'] else ', NOT converged'})"
+    )
+    print(
+        f"log-likelihood per answer {record['log_likelihood_per_answer']:.4f} ({record['answers']:g} answers), "
+        f"BIC {record['bic']:.2f}, {record['iterations']} EM iterations"
+    )
+    for k, component in enumerate(record["components"], start=1):
+        print(f"component {k} {component['label']}: weight {component['weight']:.4f}, beta {component['beta']:.4f}")
+    for k, component in enumerate(record["components"], start=1):
+        if not component["pinned"] and component["family"] != "euclidean":
+            print(f"component {k} M / beta =\n{_rows(names, component['unit_matrix'])}")
+            print(f"component {k} correlations =\n{_rows(names, component['correlations'])}")
+    groups = record["groups"]
+    if groups is not None:
+        print(
+            f"recorded groups: {groups['agreement']:.3f} of {groups['participants']} participants classed as recorded; "
+            f"Euclidean share {groups['euclidean_share_estimated']:.3f} estimated, "
+            f"{groups['euclidean_share_recorded']:.3f} recorded"
+        )
     for message in record["warnings"]:
         print(f"WARNING: {message}")
 

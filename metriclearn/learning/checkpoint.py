@@ -22,6 +22,10 @@ Lightning's own bookkeeping in the file (epoch, loop state, its version, which L
 rewrites on loading) is not covered: `load_metric` does not read it, and a damaged version
 string fails Lightning's loading, which `load_from_checkpoint` reports the same way.
 
+A mixture run's folder (``metric=mixture``) has no checkpoint: `load_metric` on it, or on the
+``metric.ckpt`` it lacks, is a MetricLearnError saying to read the components from its
+``metrics.json``.
+
 Checkpoints without a checksum (written before metriclearn recorded one; none were released)
 are refused with that reason: retrain with ``metriclearn-train``.
 
@@ -55,6 +59,7 @@ from pathlib import Path
 import torch
 
 from metriclearn.errors import MetricLearnError
+from metriclearn.learning.run_directory import CHECKPOINT_FILE, METRICS_FILE, PARTICIPANTS_FILE
 from metriclearn.model.metrics import Metric, build_metric
 
 __all__ = [
@@ -162,11 +167,30 @@ def verify_checkpoint(checkpoint: object, file: str | Path) -> None:
         raise _damaged(file, f"its content does not match the '{CHECKSUM_KEY}' it carries")
 
 
+def _refuse_mixture_run(file: Path) -> None:
+    """MetricLearnError when `file` is a mixture run's folder, or the metric.ckpt it does not have: a mixture has no
+    single metric to load (metriclearn-train metric=mixture writes its components into metrics.json)."""
+    folder = file if file.is_dir() else file.parent
+    if file.is_file() or not (folder / METRICS_FILE).is_file():
+        return
+    try:
+        record = json.loads((folder / METRICS_FILE).read_text())
+    except (OSError, ValueError):
+        return  # not a readable run record: the usual refusal below
+    if isinstance(record, dict) and record.get("metric") == "mixture":
+        raise MetricLearnError(
+            f"{str(file)!r}: {str(folder)!r} holds a mixture run (metriclearn-train metric=mixture), which has no "
+            f"single metric and no {CHECKPOINT_FILE}; read each component's M, beta and weight from {str(folder / METRICS_FILE)!r} "
+            f"('components', 'weights') and the participants' classes from its {PARTICIPANTS_FILE}"
+        )
+
+
 def read_checkpoint(path: str | Path) -> dict:
     """The verified checkpoint dict at `path`, as ``torch.load(weights_only=True)`` reads it, on the CPU."""
     if not isinstance(path, (str, os.PathLike)):
         raise MetricLearnError(f"expected the path of a checkpoint file, got a {type(path).__name__}")
     file = Path(path)
+    _refuse_mixture_run(file)
     if file.is_dir():
         raise MetricLearnError(
             f"checkpoint {str(file)!r} is a folder; expected {_EXPECTED} (a run folder holds it as metric.ckpt)"

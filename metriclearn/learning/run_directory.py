@@ -1,7 +1,7 @@
 """Run directories that cannot mix: one `metriclearn-train` run per folder, its results written atomically.
 
-A folder *holds a run* when it has a run's result (``metrics.json``, ``metric.ckpt``,
-``tensorboard/``) or a lock file, ``.metriclearn.lock``. A run `claim`s its folder before it
+A folder *holds a run* when it has a run's result (``metrics.json``, ``metric.ckpt``, a mixture
+run's ``participants.csv``, ``tensorboard/``) or a lock file, ``.metriclearn.lock``. A run `claim`s its folder before it
 writes anything and keeps the claim until it has written ``metrics.json``:
 
 - the lock file holds the run's pid and an ``fcntl.flock`` that the kernel drops when the
@@ -48,6 +48,7 @@ __all__ = [
     "job_folder_name",
     "LOCK_FILE",
     "METRICS_FILE",
+    "PARTICIPANTS_FILE",
     "RUN_FILES",
     "RunClaim",
     "claim",
@@ -61,6 +62,7 @@ __all__ = [
 
 METRICS_FILE = "metrics.json"
 CHECKPOINT_FILE = "metric.ckpt"
+PARTICIPANTS_FILE = "participants.csv"  # a mixture run's posterior classes (metriclearn-train metric=mixture)
 LOCK_FILE = ".metriclearn.lock"
 # what a metriclearn-evaluate run leaves besides metrics.json (metriclearn/cli/evaluate.py)
 EVALUATION_FILES = (
@@ -74,7 +76,7 @@ EVALUATION_FILES = (
     "recovery.png",
 )
 # what a run leaves in its folder (the TensorBoard logger's folder is conf/logger/tensorboard.yaml's name)
-RUN_FILES = (METRICS_FILE, CHECKPOINT_FILE, "tensorboard", *EVALUATION_FILES)
+RUN_FILES = (METRICS_FILE, CHECKPOINT_FILE, PARTICIPANTS_FILE, "tensorboard", *EVALUATION_FILES)
 _TEMPORARY = ".{}.tmp"  # write_atomic's temporary of a file, in the same folder
 
 

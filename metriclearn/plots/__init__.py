@@ -10,7 +10,8 @@ C-space solution curve of a target, with projections from many starts), `kl_bars
 (Tables I/II as bars with intervals, the paper's numbers beside them), `interval_figure` (a
 bootstrap's 95% intervals per quantity, `metriclearn-evaluate evaluation=bootstrap`),
 `recovery_figure` (alignment of a recovered metric against participants, a power study's figure),
-`heldout_bars_figure` (the start-dependence experiment's held-out KL per band), `save_figure` (PNG and PDF with the same bytes on every run), `png_bytes` and `save_png`.
+`heldout_bars_figure` (the start-dependence experiment's held-out KL per band),
+`responsibilities_figure` and `component_grid` (a fitted mixture's posterior classes and its components' tiles), `save_figure` (PNG and PDF with the same bytes on every run), `png_bytes` and `save_png`.
 `metriclearn.plots` is imported on first use, so ``import metriclearn`` needs no matplotlib; a
 `metriclearn-train` run logs the tiles and example solutions to TensorBoard at its end
 (`metriclearn.cli.tensorboard_summary.TensorBoardSummary`); `metriclearn.reports.sweep_report` puts them all in one
@@ -27,6 +28,7 @@ from metriclearn.plots.interval_chart import interval_figure
 from metriclearn.plots.kl_bars import kl_bars_figure, with_paper_bars
 from metriclearn.plots.metric_heatmap import metric_grid, metric_heatmap
 from metriclearn.plots.power_curve import recovery_figure
+from metriclearn.plots.responsibilities import component_grid, responsibilities_figure
 from metriclearn.plots.scene_drawing import draw_scene, scene_figure
 from metriclearn.plots.solution_curve import solution_curve_figure
 from metriclearn.plots.start_dependence_chart import heldout_bars_figure
@@ -34,6 +36,7 @@ from metriclearn.plots.start_dependence_chart import heldout_bars_figure
 __all__ = [
     "ArmPanel",
     "arm_figure",
+    "component_grid",
     "examples_figure",
     "heldout_bars_figure",
     "interval_figure",
@@ -42,6 +45,7 @@ __all__ = [
     "metric_heatmap",
     "png_bytes",
     "recovery_figure",
+    "responsibilities_figure",
     "save_figure",
     "save_png",
     "scene_figure",

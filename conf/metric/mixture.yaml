@@ -1,0 +1,12 @@
+# A mixture of metrics: participants in groups, every answer of one participant from one group
+# (metriclearn.learning.mixture, docs/mixture.md). Fitted by EM over the participants of the
+# (criterion, task), not by Lightning; each component has its own free scale beta (its decisiveness).
+# Every key is checked before the run writes anything; a key not listed here is refused by name.
+family: mixture
+components: [full, euclidean]   # K components: a list of family names (full | diagonal | euclidean: free) or
+                                # pinned ones, {family: euclidean, beta: 0.0} (answers at random; beta >= 0) or
+                                # {family: full, matrix: [[...], ...]} (a known d x d M); or an int K (K free full)
+restarts: 4                     # seeded EM restarts (>= 1); the one with the largest log-likelihood is kept
+max_iter: 500                   # EM iterations per restart (>= 1); the run warns when EM stops there unconverged
+tolerance: 1.0e-9               # > 0: EM stops once the log-likelihood's relative change is at most this
+spread: 1.0                     # >= 0: the restarts' perturbation of the pooled fit's raw parameters (normal sd)

@@ -1,0 +1,149 @@
+"""`metriclearn-train metric=mixture`: a mixture of metrics fitted by EM to one (criterion, task), and its run folder.
+
+`fit_and_write` fits `metriclearn.learning.mixture.fit_mixture` with conf/metric/mixture.yaml's
+keys and the run's ``seed`` to every participant's answers on the cell's questions (no Lightning
+loop: EM is not gradient steps), then writes into the claimed run folder ``participants.csv``
+(`MixtureFit.write_participants`), with ``logger=tensorboard`` the TensorBoard entries
+(`metriclearn.cli.tensorboard_summary.mixture_summary`), and last ``metrics.json``: the keys that
+identify a run as a single run writes them (robot, criterion, task, metric, normalization,
+dataset, seed, n_questions, ..., overrides), the KL of the Euclidean metric and of the mixture's
+predicted answer frequencies (sum_k pi_k sigma_k, the population it predicts) on the pooled
+frequencies, `MixtureFit.record()` (per component M, beta, costs, correlations; the weights;
+log-likelihood, per answer, BIC, convergence), and, where the dataset records who judged the
+cell by the Euclidean metric, ``groups`` (`metriclearn.analysis.group_agreement`).
+
+A mixture run has no ``metric.ckpt``: it has no single metric (``metrics.json``'s ``checkpoint``
+is null, and `metriclearn.load_metric` refuses its folder, naming metrics.json's ``components``).
+``participants_sha256`` lets a summary tell that participants.csv is this run's and whole.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import torch
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from metriclearn import robots
+from metriclearn.analysis.group_agreement import group_agreement
+from metriclearn.data import PreferenceDataset
+from metriclearn.data.simulated_groups import GROUPS_KEY, euclidean_minded
+from metriclearn.errors import MetricLearnError
+from metriclearn.learning.mixture import MixtureFit, fit_mixture, parse_components
+from metriclearn.learning.run_directory import METRICS_FILE, PARTICIPANTS_FILE, file_sha256, write_atomic
+from metriclearn.model.choice_model import choice_log_probabilities, kl_divergence
+from metriclearn.model.metrics import Euclidean
+from metriclearn.model.objective import per_question_kl
+
+__all__ = ["fit_and_write", "mixture_kl"]
+
+
+def _components(cfg: DictConfig, dof: int) -> int | list:
+    """metric.components as plain values, checked against the robot's dof; an error names the key."""
+    node = cfg.metric.components
+    components = OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
+    try:
+        parse_components(components, dof)
+    except MetricLearnError as exc:
+        raise MetricLearnError(f"metric.{exc}") from None
+    return components
+
+
+def _recorded(dataset: PreferenceDataset) -> tuple[str, ...] | None:
+    """The cell's Euclidean-minded ids, when the dataset records them (simulated data) and the run has one task."""
+    truth = dataset.data.metadata.get("ground_truth") or {}
+    if dataset.task is None or not isinstance(truth, dict) or GROUPS_KEY not in truth:
+        return None
+    return euclidean_minded(dataset.data, dataset.criterion, dataset.task)
+
+
+def mixture_kl(fit: MixtureFit, batch: dict[str, torch.Tensor], continuous: Sequence[bool]) -> torch.Tensor:
+    """Per-question KL (n,) of the pooled frequencies from the mixture's predicted ones, sum_k pi_k sigma_k(M_k)."""
+    matrices = torch.stack([c.matrix for c in fit.components])
+    log_sigma = choice_log_probabilities(matrices.unsqueeze(-3), batch["start"], batch["choices"], continuous)
+    log_mixed = torch.logsumexp(fit.weights.log()[:, None, None] + log_sigma, dim=0)
+    return kl_divergence(batch["probs"], log_mixed)
+
+
+def _kl_entries(fit: MixtureFit, dataset: PreferenceDataset, robot: robots.Robot) -> dict[str, float]:
+    batch = dataset.batch()
+    continuous = robot.continuous.tolist()
+    learned = mixture_kl(fit, batch, continuous)
+    with torch.no_grad():
+        euclidean = per_question_kl(Euclidean(robot.dof, continuous), batch)
+    return {
+        "kl_learned": learned.sum().item(),
+        "kl_euclidean": euclidean.sum().item(),
+        "kl_learned_mean": learned.mean().item(),
+        "kl_euclidean_mean": euclidean.mean().item(),
+    }
+
+
+def _warnings(cfg: DictConfig, fit: MixtureFit) -> list[str]:
+    if fit.converged:
+        return []
+    return [
+        f"EM stopped after metric.max_iter={cfg.metric.max_iter} iterations with the log-likelihood's relative change "
+        f"above metric.tolerance={cfg.metric.tolerance}: not converged; raise metric.max_iter"
+    ]
+
+
+def _record(
+    cfg: DictConfig,
+    robot: robots.Robot,
+    dataset: PreferenceDataset,
+    fit: MixtureFit,
+    components: int | list,
+    overrides: Sequence[str],
+    output_dir: Path,
+) -> dict[str, Any]:
+    """metrics.json's record of a mixture run, participants.csv already written (module doc)."""
+    recorded = _recorded(dataset)
+    return {
+        "robot": robot.name,
+        "criterion": cfg.criterion,
+        "task": cfg.task,
+        "metric": "mixture",
+        "normalization": "free",  # every component's scale, its beta, is fitted
+        "components_spec": components,
+        "mixture_options": {key: cfg.metric[key] for key in ("restarts", "max_iter", "tolerance", "spread")},
+        "dataset": str(cfg.dataset.path),
+        "seed": cfg.seed,
+        "n_questions": len(dataset),
+        "n_train": len(dataset),
+        "n_val": 0,
+        **_kl_entries(fit, dataset, robot),
+        "joint_names": list(robot.joint_names),
+        **fit.record(),
+        "groups": None if recorded is None else group_agreement(fit, recorded),
+        "warnings": _warnings(cfg, fit),
+        "overrides": list(overrides),
+        "checkpoint": None,
+        "participants_file": PARTICIPANTS_FILE,
+        "participants_sha256": file_sha256(output_dir / PARTICIPANTS_FILE),
+    }
+
+
+def fit_and_write(
+    cfg: DictConfig, dataset: PreferenceDataset, output_dir: Path, overrides: Sequence[str]
+) -> dict[str, Any]:
+    """Fit the configured mixture to `dataset` and write the run folder `output_dir` (module doc); the record."""
+    robot = robots.load(dataset.robot_name)
+    components = _components(cfg, robot.dof)
+    options = {key: cfg.metric[key] for key in ("restarts", "max_iter", "tolerance", "spread")}
+    try:
+        fit = fit_mixture(dataset, components=components, seed=cfg.seed, **options)
+    except MetricLearnError as exc:  # too many components for the cell's participants
+        raise MetricLearnError(f"metric.{exc}" if str(exc).startswith("components") else str(exc)) from None
+    write_atomic(output_dir / PARTICIPANTS_FILE, fit.write_participants)
+    record = _record(cfg, robot, dataset, fit, components, overrides, output_dir)
+    if cfg.get("logger"):
+        from metriclearn.cli.tensorboard_summary import mixture_summary  # Lightning's logger: only when asked for
+
+        mixture_summary(instantiate(cfg.logger, save_dir=str(output_dir)), fit, record, _recorded(dataset))
+    write_atomic(output_dir / METRICS_FILE, lambda path: path.write_text(json.dumps(record, indent=2) + "\n"))
+    return record
