@@ -3,6 +3,7 @@
     python scripts/report.py SWEEP_DIR [--effects DIR] [--out report.html] [--examples N]
 
 What the page holds: `metriclearn.reports.sweep_report` (the KL tables beside the paper's, the
+runs' log-likelihood per answer with the mixtures' BIC, weights, betas and component tiles, the
 learned metrics' tiles, example solutions of the first N learned metrics, the KL bars with their
 intervals, with ``--effects DIR`` that folder's effects.csv and claims.csv, and every job with a
 problem).

@@ -2,8 +2,10 @@
 Tables I and II, reporting every job.
 
 Prints, per robot, the markdown KL table of `metriclearn.reports.sweep_tables.summarize_sweep`
-(saved as ``kl_table_<robot>.csv`` in --out, default SWEEP_DIR), then every job that has a
-problem, with the problem. ``--strict`` exits with code 1 when any job has a problem; a missing
+(saved as ``kl_table_<robot>.csv`` in --out, default SWEEP_DIR; a mixture run, ``metric=mixture``,
+is a column of its own), per robot the runs' log-likelihood per answer with the mixtures' BIC,
+weights and betas (``likelihood_table_<robot>.csv``), then every job that has a problem, with the
+problem. ``--strict`` exits with code 1 when any job has a problem; a missing
 sweep or an unwritable --out is one stderr line and exit code 2.
 
     python scripts/summarize_sweep.py multirun/2024-01-01/12-00-00 [--out DIR] [--strict]

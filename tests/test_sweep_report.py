@@ -190,7 +190,8 @@ def test_report_of_a_training_sweep_with_a_bootstrap_and_the_effects(sweeps, tmp
     page = _parse(out)
     pngs = _self_contained(page)
     assert len(pngs) == 1 + 4 + 1  # the tiles, four learned metrics' examples, the bars
-    sweep, effects, claims = page.tables
+    sweep, likelihood, effects, claims = page.tables
+    assert likelihood["caption"] == "planar3: log-likelihood per answer" and len(likelihood["rows"]) == 4
     assert sweep["caption"] == "planar3"
     assert sweep["header"] == [
         "criterion",
@@ -361,8 +362,8 @@ def test_the_report_takes_what_metric_effects_writes(sweeps, tmp_path):
     page = _parse(out)
     _self_contained(page)
     written = pd.read_csv(effects / "effects.csv")
-    table = page.tables[1]
+    table = page.tables[2]  # after the KL and the likelihood tables
     assert table["header"] == list(written.columns) and len(table["rows"]) == len(written)
     assert {"family", "draws"} <= set(written.columns)
     assert [row[written.columns.get_loc("metric")] for row in table["rows"]] == written["metric"].tolist()
-    assert len(page.tables[2]["rows"]) == len(pd.read_csv(effects / "claims.csv"))
+    assert len(page.tables[3]["rows"]) == len(pd.read_csv(effects / "claims.csv"))

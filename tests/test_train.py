@@ -42,7 +42,7 @@ from checks import compose_config, job_folder
 REPO = Path(__file__).resolve().parents[1]
 GROUPS = {
     "dataset": ["jaco7_sim", "planar3_sim"],
-    "metric": ["diagonal", "euclidean", "full"],
+    "metric": ["diagonal", "euclidean", "full", "mixture"],
     "model": ["default"],
     "data": ["default"],
     "trainer": ["default"],
@@ -69,7 +69,9 @@ def test_configs_and_datasets_are_the_top_level_folders_and_every_group_option_c
             cfg = _compose(f"{group}={option}")
             if group == "dataset":
                 assert cfg.dataset.path == str(REPO / "datasets" / option) and cfg.dataset.robot == option.split("_")[0]
-            if group == "metric":
+            if group == "metric" and option == "mixture":  # no normalization: each component's scale is free
+                assert cfg.metric.family == option and list(cfg.metric.components) == ["full", "euclidean"]
+            elif group == "metric":
                 assert cfg.metric.family == option and cfg.metric.normalization == "frobenius"
             if group == "logger":
                 assert (cfg.logger or {}).get("default_hp_metric", False) is False
@@ -484,12 +486,12 @@ def test_docs_list_every_metrics_json_key(planar3_dataset, tmp_path):
         (
             "metriclearn-train",
             ["metric=nosuch"],
-            "metric=nosuch: group 'metric' has no choice 'nosuch'; expected one of diagonal, euclidean, full",
+            "metric=nosuch: group 'metric' has no choice 'nosuch'; expected one of diagonal, euclidean, full, mixture",
         ),
         (
             "metriclearn-train",
             ["-m", "criterion=naturalness", "metric=full,cholesky"],
-            "metric=cholesky: group 'metric' has no choice 'cholesky'; expected one of diagonal, euclidean, full",
+            "metric=cholesky: group 'metric' has no choice 'cholesky'; expected one of diagonal, euclidean, full, mixture",
         ),
         ("metriclearn-train", ["nosuchkey=1"], "nosuchkey=1: Could not override 'nosuchkey'"),
         (

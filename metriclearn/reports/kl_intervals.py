@@ -143,11 +143,12 @@ class _Bars:
 
 
 def learned_matrices(jobs: Sequence[Job]) -> dict[str, list[tuple[str, list[list[float]], list[str]]]]:
-    """Per robot, (title, M, joint names) of every tabled job's learned metric (cv jobs' from cv.json), Euclidean left out."""
+    """Per robot, (title, M, joint names) of every tabled job's learned metric (cv jobs' from cv.json), Euclidean left
+    out, and mixture runs too (no single metric: the report draws their components apart)."""
     found: dict[str, list] = {}
     for job in jobs:
         r = job.record
-        if not job.tabled or r["metric"] == "euclidean":
+        if not job.tabled or r["metric"] in ("euclidean", "mixture"):
             continue
         matrix = r.get("matrix") or _read(job, "cv.json", "the cv.json of metriclearn-evaluate evaluation=cv")["matrix"]
         title = f"{r['criterion']} {r['task'] or 'both'}\n{column_label(r)}" + (

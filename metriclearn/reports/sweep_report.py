@@ -5,8 +5,11 @@ outside itself) holds, from the sweep's job folders (`metriclearn.reports.sweep_
 
 - per robot, the sweep's KL table (Tables I/II; training and, from cv jobs, held-out columns)
   with the paper's Euclidean and learned KL (`metriclearn.simulation.paper_tables`) as the last columns;
-- the tiles of every learned metric in the sweep (`metric_grid`);
-- example solutions: for the first N learned metrics, the first 3 questions of their (criterion,
+- per robot, every run's log-likelihood per answer, with the mixtures' BIC, weights, betas and
+  agreement with the recorded groups (`metriclearn.reports.likelihood_table`), and each mixture
+  run's component tiles (`component_grid`);
+- the tiles of every learned single metric in the sweep (`metric_grid`);
+- example solutions: for the first N learned single metrics, the first 3 questions of their (criterion,
   task) in their dataset, learned vs Euclidean vs the participants' favourite (`examples_figure`);
 - the KL bars with their intervals (`metriclearn.reports.kl_intervals`: bootstrap and cv jobs), or a
   line saying the sweep has none;
@@ -36,9 +39,10 @@ from metriclearn import robots
 from metriclearn.analysis.solution_examples import question_solutions
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
-from metriclearn.plots import examples_figure, kl_bars_figure, metric_grid, png_bytes
+from metriclearn.plots import component_grid, examples_figure, kl_bars_figure, metric_grid, png_bytes
 from metriclearn.reports.html_report import HtmlReport
 from metriclearn.reports.kl_intervals import learned_matrices, sweep_bars
+from metriclearn.reports.likelihood_table import likelihood_tables
 from metriclearn.reports.sweep_summary import Job, column_label, formatted_cells, kl_tables, load_jobs, records_frame
 from metriclearn.simulation.paper_tables import PAPER_FAMILY, PAPER_KL
 
@@ -113,6 +117,29 @@ def _kl_section(page: HtmlReport, records: pd.DataFrame) -> None:
         page.paragraph("No job of the sweep has a KL table (bootstrap or recovery evaluations only).", note=True)
 
 
+def _likelihood_section(page: HtmlReport, jobs: Sequence[Job]) -> None:
+    page.section("Log-likelihood per answer and mixtures")
+    page.paragraph(
+        "The log-likelihood of each run's training answers per answer, in nats (higher fits better; chance is "
+        "-log m): a single model with its own scale (beta = 1 for the paper's normalization), a mixture's marginal "
+        "likelihood, with its BIC, weights and betas (a single model: weight 1, beta = ||M||_F) and, where the "
+        "dataset records the groups, how its classes agree with them."
+    )
+    tables = likelihood_tables(jobs)
+    for robot, table in tables.items():
+        page.table(table, caption=f"{robot}: log-likelihood per answer", digits=4)
+    if not tables:
+        page.paragraph("No run of the sweep records a log-likelihood per answer.", note=True)
+    for job in jobs:
+        r = job.record
+        if job.tabled and r["metric"] == "mixture":
+            name = f"{r['robot']} {r['criterion']} {r['task'] or 'both'} {column_label(r)}"
+            page.image(
+                png_bytes(component_grid(r["components"], r["joint_names"]), dpi=80),
+                f"{name} ({job.folder.name}): each component's tiles, weight and beta",
+            )
+
+
 def _metrics_section(page: HtmlReport, jobs: Sequence[Job]) -> None:
     page.section("Learned metrics")
     page.paragraph(
@@ -146,7 +173,7 @@ def _example(page: HtmlReport, job: Job, data) -> None:
 
 def _examples_section(page: HtmlReport, jobs: Sequence[Job], count: int) -> None:
     page.section("Example solutions")
-    candidates = [job for job in jobs if job.tabled and job.record["metric"] != "euclidean"]
+    candidates = [job for job in jobs if job.tabled and job.record["metric"] not in ("euclidean", "mixture")]
     if not candidates:
         page.paragraph("No learned metric in the sweep, so no example solutions.", note=True)
     datasets = {}
@@ -211,6 +238,7 @@ def build_report(sweep_dir: str | Path, effects_dir: str | Path | None = None, e
     page = HtmlReport(f"metriclearn report: {sweep_dir}")
     records = records_frame(jobs)
     _kl_section(page, records)
+    _likelihood_section(page, jobs)
     _metrics_section(page, jobs)
     _examples_section(page, jobs, examples)
     _bars_section(page, jobs)

@@ -8,7 +8,8 @@ A job is a folder under the sweep directory with ``.hydra/`` (Hydra's record of 
   lock is held), killed (a stale lock) or ended without a result;
 - current: the overrides recorded in ``metrics.json`` are those of ``.hydra/overrides.yaml``
   (otherwise the file is stale, from an earlier run in that folder);
-- intact: the checkpoint is there with the SHA-256 that ``metrics.json`` records (training jobs);
+- intact: the checkpoint is there with the SHA-256 that ``metrics.json`` records (training jobs;
+  a mixture run, ``metric=mixture``, has no checkpoint: its ``participants.csv`` instead);
 - converged (``converged: false`` runs are marked ``*`` in the tables).
 
 `kl_tables` makes per robot a table with one row per (criterion, task) and the summed KL
@@ -40,7 +41,13 @@ import pandas as pd
 import yaml
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.learning.run_directory import CHECKPOINT_FILE, METRICS_FILE, file_sha256, lock_state
+from metriclearn.learning.run_directory import (
+    CHECKPOINT_FILE,
+    METRICS_FILE,
+    PARTICIPANTS_FILE,
+    file_sha256,
+    lock_state,
+)
 
 __all__ = [
     "PAPER_CRITERIA",
@@ -90,7 +97,10 @@ class Job(NamedTuple):
 
 
 def column_label(record: dict) -> str:
-    """The table column of a run: its metric family, plus its normalisation and options when not the defaults."""
+    """The table column of a run: its metric family, plus its normalisation and options when not the defaults; a
+    mixture run (``metric=mixture``) by its components, ``mixture (full, euclidean)``."""
+    if record["metric"] == "mixture":
+        return f"mixture ({', '.join(c['label'] for c in record['components'])})"
     extras = [f"{k}={v}" for k, v in sorted((record.get("metric_options") or {}).items()) if v is not None]
     if record["normalization"] != "frobenius":
         extras.insert(0, record["normalization"])
@@ -190,6 +200,8 @@ def inspect_job(folder: Path) -> Job:
         if record.get("converged") is False:
             problems.append("not every fit converged")
         return Job(folder, record, problems, evaluation == "cv" and not problems)
+    if record["metric"] == "mixture":
+        return _mixture_job(folder, record, problems)
     checkpoint = folder / record.get("checkpoint", CHECKPOINT_FILE)
     if not checkpoint.is_file():
         problems.append(f"checkpoint {checkpoint.name} is missing")
@@ -204,6 +216,21 @@ def inspect_job(folder: Path) -> Job:
     tabled = not problems
     if record.get("converged") is False:
         problems.append(f"not converged (gradient norm {record.get('gradient_norm')})")
+    return Job(folder, record, problems, tabled)
+
+
+def _mixture_job(folder: Path, record: dict, problems: list[str]) -> Job:
+    """A mixture run has no checkpoint: intact when its participants.csv has the SHA-256 metrics.json records."""
+    participants = folder / str(record.get("participants_file", PARTICIPANTS_FILE))
+    if not isinstance(record.get("components"), list) or not record["components"]:
+        problems.append(f"{METRICS_FILE} of a mixture run has no 'components' list")
+    elif not participants.is_file():
+        problems.append(f"{participants.name} is missing")
+    elif file_sha256(participants) != record.get("participants_sha256"):
+        problems.append(f"{participants.name}'s SHA-256 is not the one {METRICS_FILE} records (replaced or damaged)")
+    tabled = not problems
+    if record.get("converged") is False:
+        problems.append(f"not converged (EM stopped after {record.get('iterations')} iterations)")
     return Job(folder, record, problems, tabled)
 
 
