@@ -17,7 +17,7 @@ import torch
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 import metriclearn
-from metriclearn.cli.train import run
+from metriclearn.cli.train import _report_mixture, run
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.data.simulated_groups import euclidean_minded
 from metriclearn.errors import MetricLearnError
@@ -209,3 +209,15 @@ def test_the_summary_and_the_report_read_a_sweep_with_a_mixture_and_a_full_run(s
     [job] = [job for job in load_jobs(damaged) if job.problems]
     assert job.problems == ["participants.csv's SHA-256 is not the one metrics.json records (replaced or damaged)"]
     assert not job.tabled
+
+
+def test_the_readme_shows_what_a_mixture_run_of_the_quickstart_cell_prints(sweep, capsys):
+    """The README's block after ``<!-- mixture-command -->``. The fixture runs one restart, the README's command four:
+    restart 0 (from the pooled fit, unperturbed) is the one kept, so both print the same."""
+    text = (REPO / "README.md").read_text(encoding="utf-8").split("<!-- mixture-command -->", 1)[1]
+    command, printed = re.findall(r"```[a-z]*\n(.*?)```", text, flags=re.S)[:2]
+    assert command.strip() == "metriclearn-train metric=mixture"
+    record = _records(sweep)[1]
+    assert record["restart_log_likelihoods"] == [record["log_likelihood"]]
+    _report_mixture(record)
+    assert capsys.readouterr().out.splitlines() == printed.rstrip("\n").splitlines()
