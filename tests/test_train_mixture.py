@@ -17,7 +17,8 @@ import torch
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 import metriclearn
-from metriclearn.cli.train import _report_mixture, run
+from metriclearn.cli.mixture_run import print_mixture_summary
+from metriclearn.cli.train import run
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.data.simulated_groups import euclidean_minded
 from metriclearn.errors import MetricLearnError
@@ -219,5 +220,5 @@ def test_the_readme_shows_what_a_mixture_run_of_the_quickstart_cell_prints(sweep
     assert command.strip() == "metriclearn-train metric=mixture"
     record = _records(sweep)[1]
     assert record["restart_log_likelihoods"] == [record["log_likelihood"]]
-    _report_mixture(record)
+    print_mixture_summary(record)
     assert capsys.readouterr().out.splitlines() == printed.rstrip("\n").splitlines()

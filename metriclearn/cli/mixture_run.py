@@ -15,6 +15,7 @@ cell by the Euclidean metric, ``groups`` (`metriclearn.analysis.group_agreement`
 A mixture run has no ``metric.ckpt``: it has no single metric (``metrics.json``'s ``checkpoint``
 is null, and `metriclearn.load_metric` refuses its folder, naming metrics.json's ``components``).
 ``participants_sha256`` lets a summary tell that participants.csv is this run's and whole.
+`print_mixture_summary` prints the run's summary, in the style of a single run's (`matrix_rows`).
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ from metriclearn.model.choice_model import choice_log_probabilities, kl_divergen
 from metriclearn.model.metrics import Euclidean
 from metriclearn.model.objective import per_question_kl
 
-__all__ = ["fit_and_write", "mixture_kl"]
+__all__ = ["fit_and_write", "matrix_rows", "mixture_kl", "print_mixture_summary"]
 
 
 def _components(cfg: DictConfig, dof: int) -> int | list:
@@ -147,3 +148,40 @@ def fit_and_write(
         mixture_summary(instantiate(cfg.logger, save_dir=str(output_dir)), fit, record, _recorded(dataset))
     write_atomic(output_dir / METRICS_FILE, lambda path: path.write_text(json.dumps(record, indent=2) + "\n"))
     return record
+
+
+def matrix_rows(names: Sequence[str], matrix: list[list[float]]) -> str:
+    """A d x d matrix printed one joint per row, each row named."""
+    width = max(len(n) for n in names)
+    return "\n".join(f"  {name:>{width}}  " + " ".join(f"{x:8.4f}" for x in row) for name, row in zip(names, matrix))
+
+
+def print_mixture_summary(record: dict[str, Any]) -> None:
+    """A mixture run's summary: the single model's first line, the likelihood, each component's weight and beta,
+    the free components' M / beta and correlations, the agreement with the recorded groups."""
+    names, labels = record["joint_names"], [c["label"] for c in record["components"]]
+    print(
+        f"{record['robot']} {record['criterion']} {record['task']} mixture ({', '.join(labels)}): "
+        f"KL Euclidean {record['kl_euclidean']:.4f} -> learned {record['kl_learned']:.4f} "
+        f"({record['n_train']} questions, {record['participants']:g} participants"
+        f"{'' if record['converged'] else ', NOT converged'})"
+    )
+    print(
+        f"log-likelihood per answer {record['log_likelihood_per_answer']:.4f} ({record['answers']:g} answers), "
+        f"BIC {record['bic']:.2f}, {record['iterations']} EM iterations"
+    )
+    for k, component in enumerate(record["components"], start=1):
+        print(f"component {k} {component['label']}: weight {component['weight']:.4f}, beta {component['beta']:.4f}")
+    for k, component in enumerate(record["components"], start=1):
+        if not component["pinned"] and component["family"] != "euclidean":
+            print(f"component {k} M / beta =\n{matrix_rows(names, component['unit_matrix'])}")
+            print(f"component {k} correlations =\n{matrix_rows(names, component['correlations'])}")
+    groups = record["groups"]
+    if groups is not None:
+        print(
+            f"recorded groups: {groups['agreement']:.3f} of {groups['participants']} participants classed as recorded; "
+            f"Euclidean share {groups['euclidean_share_estimated']:.3f} estimated, "
+            f"{groups['euclidean_share_recorded']:.3f} recorded"
+        )
+    for message in record["warnings"]:
+        print(f"WARNING: {message}")

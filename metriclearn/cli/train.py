@@ -54,7 +54,7 @@ from omegaconf import DictConfig, OmegaConf
 from metriclearn import robots
 from metriclearn.cli.config_overrides import CONFIG_PACKAGE
 from metriclearn.cli.hydra_job import hydra_command, run_job
-from metriclearn.cli.mixture_run import fit_and_write
+from metriclearn.cli.mixture_run import fit_and_write, matrix_rows, print_mixture_summary
 from metriclearn.cli.run_config import check_run_config
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError, command_line_errors
@@ -179,7 +179,7 @@ def _fit_and_record_mixture(cfg: DictConfig, output_dir: Path, overrides: Sequen
     dataset = PreferenceDataset(load_dataset(cfg.dataset.path), cfg.criterion, cfg.task)
     check_dataset_robot(cfg, dataset.robot_name)
     record = fit_and_write(cfg, dataset, output_dir, overrides)
-    _report_mixture(record)
+    print_mixture_summary(record)
     return record
 
 
@@ -324,12 +324,6 @@ def _trainer(L: Any, trainer_args: dict[str, Any], **fixed: Any) -> Any:
         ) from exc
 
 
-def _rows(names: Sequence[str], matrix: list[list[float]]) -> str:
-    """A d x d matrix printed one joint per row, each row named."""
-    width = max(len(n) for n in names)
-    return "\n".join(f"  {name:>{width}}  " + " ".join(f"{x:8.4f}" for x in row) for name, row in zip(names, matrix))
-
-
 def _report(record: dict[str, Any]) -> None:
     names = record["joint_names"]
     print(
@@ -337,40 +331,9 @@ def _report(record: dict[str, Any]) -> None:
         f"KL Euclidean {record['kl_euclidean']:.4f} -> learned {record['kl_learned']:.4f} "
         f"({record['n_train']} questions{'' if record['converged'] else ', NOT converged'})"
     )
-    print(f"M =\n{_rows(names, record['matrix'])}")
+    print(f"M =\n{matrix_rows(names, record['matrix'])}")
     print("costs = " + " ".join(f"{n}={c:.4f}" for n, c in zip(names, record["costs"])))
-    print(f"correlations =\n{_rows(names, record['correlations'])}")
-    for message in record["warnings"]:
-        print(f"WARNING: {message}")
-
-
-def _report_mixture(record: dict[str, Any]) -> None:
-    """A mixture run's summary: the single model's first line, the likelihood, each component's weight and beta,
-    the free components' M / beta and correlations, the agreement with the recorded groups."""
-    names, labels = record["joint_names"], [c["label"] for c in record["components"]]
-    print(
-        f"{record['robot']} {record['criterion']} {record['task']} mixture ({', '.join(labels)}): "
-        f"KL Euclidean {record['kl_euclidean']:.4f} -> learned {record['kl_learned']:.4f} "
-        f"({record['n_train']} questions, {record['participants']:g} participants"
-        f"{'' if record['converged'] else ', NOT converged'})"
-    )
-    print(
-        f"log-likelihood per answer {record['log_likelihood_per_answer']:.4f} ({record['answers']:g} answers), "
-        f"BIC {record['bic']:.2f}, {record['iterations']} EM iterations"
-    )
-    for k, component in enumerate(record["components"], start=1):
-        print(f"component {k} {component['label']}: weight {component['weight']:.4f}, beta {component['beta']:.4f}")
-    for k, component in enumerate(record["components"], start=1):
-        if not component["pinned"] and component["family"] != "euclidean":
-            print(f"component {k} M / beta =\n{_rows(names, component['unit_matrix'])}")
-            print(f"component {k} correlations =\n{_rows(names, component['correlations'])}")
-    groups = record["groups"]
-    if groups is not None:
-        print(
-            f"recorded groups: {groups['agreement']:.3f} of {groups['participants']} participants classed as recorded; "
-            f"Euclidean share {groups['euclidean_share_estimated']:.3f} estimated, "
-            f"{groups['euclidean_share_recorded']:.3f} recorded"
-        )
+    print(f"correlations =\n{matrix_rows(names, record['correlations'])}")
     for message in record["warnings"]:
         print(f"WARNING: {message}")
 
