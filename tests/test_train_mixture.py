@@ -42,7 +42,7 @@ def sweep(tmp_path_factory) -> Path:
     """A sweep folder with a full run (no logger) and a mixture run (TensorBoard) of the shipped cell."""
     root = tmp_path_factory.mktemp("sweep")
     _run(root / "0-metric=full", "logger=none")
-    _run(root / "1-metric=mixture", "metric=mixture", "metric.restarts=1")
+    _run(root / "1-metric=mixture", "metric=mixture")  # the README's command: the default restarts
     return root
 
 
@@ -213,12 +213,10 @@ def test_the_summary_and_the_report_read_a_sweep_with_a_mixture_and_a_full_run(s
 
 
 def test_the_readme_shows_what_a_mixture_run_of_the_quickstart_cell_prints(sweep, capsys):
-    """The README's block after ``<!-- mixture-command -->``. The fixture runs one restart, the README's command four:
-    restart 0 (from the pooled fit, unperturbed) is the one kept, so both print the same."""
+    """The README's block after ``<!-- mixture-command -->``, printed by the fixture's run of the same command."""
     text = (REPO / "README.md").read_text(encoding="utf-8").split("<!-- mixture-command -->", 1)[1]
     command, printed = re.findall(r"```[a-z]*\n(.*?)```", text, flags=re.S)[:2]
     assert command.strip() == "metriclearn-train metric=mixture"
     record = _records(sweep)[1]
-    assert record["restart_log_likelihoods"] == [record["log_likelihood"]]
     print_mixture_summary(record)
     assert capsys.readouterr().out.splitlines() == printed.rstrip("\n").splitlines()
