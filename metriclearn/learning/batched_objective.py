@@ -12,8 +12,8 @@ in M's coordinates in an orthonormal basis of the family's matrices (`fit_checks
 so the KL's Hessian in them is that of the log-sum-exp in the distances, diag(sigma_i) -
 sigma_i sigma_i^T per question (the Fisher information, `fit_checks`), in closed form; the
 KL's second-order model in M, taken through the parameterisation, has the loss's gradient and
-Hessian in theta, and its double-backward passes (one per parameter) run through the
-parameterisation's small graph alone. The questions' graph runs once forward and once backward
+Hessian in theta, and its double-backward pass (the P Hessian rows vmapped into one,
+``is_grads_batched``) runs through the parameterisation's small graph alone. The questions' graph runs once forward and once backward
 per evaluation, not once per parameter.
 
 >>> import torch
@@ -178,10 +178,11 @@ class BatchedObjective:
             - log_prior.sum()
         )
         [gradient] = torch.autograd.grad(model, theta, create_graph=True)
-        hessian = torch.stack(
-            [torch.autograd.grad(gradient[:, k].sum(), theta, retain_graph=True)[0] for k in range(theta.shape[1])],
-            dim=1,
-        )
+        # the Hessian's P rows, one unit vector each, as one vmapped double-backward pass (not P passes)
+        size = theta.shape[1]
+        units = torch.eye(size, dtype=theta.dtype, device=theta.device)[:, None, :].expand(size, *gradient.shape)
+        [per_unit] = torch.autograd.grad(gradient, theta, units, is_grads_batched=True)  # (P, len(rows), P)
+        hessian = per_unit.transpose(0, 1)
         return (kl - log_prior).detach(), gradient.detach(), (hessian + hessian.mT) / 2
 
     def gradients(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
