@@ -85,7 +85,7 @@ def test_alignment_is_its_closed_form_for_a_rotated_diagonal_metric():
     # tr(R D R^T D) = (a^2 + b^2) cos^2 + 2 a b sin^2, both norms sqrt(a^2 + b^2); scale-free in the fit
     expected = math.cos(angle) ** 2 + 2 * a * b * math.sin(angle) ** 2 / (a**2 + b**2)
     value = alignment(diagonal, torch.stack([5.0 * rotated, rotated]))
-    torch.testing.assert_close(value, torch.full((2,), expected, dtype=torch.float64), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(value.numpy(), [expected, expected], rtol=0, atol=1e-15)
 
 
 def test_a_two_group_study_compared_with_the_oracle():
