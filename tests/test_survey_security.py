@@ -39,13 +39,20 @@ def copy_of(dataset: Path, folder: Path) -> Path:
 
 
 def serve_fails(*args) -> str:
-    """`metriclearn-survey serve ARGS` as a process that must exit 2 before serving, with one line on stderr."""
-    done = subprocess.run(
-        [*SURVEY, "serve", *map(str, args), "--port", "0", "--quiet"], capture_output=True, text=True, timeout=60
+    """`metriclearn-survey serve ARGS --port 0 --quiet` (later ARGS override those), which must exit 2 before serving
+    with one line on stderr; returns it. Run in this process, in a thread: every refusal comes before serving, and a
+    serve that did not refuse stops at once there (signal handlers belong to the main thread) instead of serving."""
+    outcome: list[tuple[int, str, str]] = []
+    worker = threading.Thread(
+        target=lambda: outcome.append(survey_command("serve", "--port", "0", "--quiet", *args)), daemon=True
     )
-    assert done.returncode == 2 and "serving" not in done.stdout, (done.stdout, done.stderr)
-    assert len(done.stderr.splitlines()) == 1, done.stderr
-    return done.stderr
+    worker.start()
+    worker.join(timeout=60)
+    assert outcome, "serve did not refuse before serving"
+    code, stdout, stderr = outcome[0]
+    assert code == 2 and "serving" not in stdout, (stdout, stderr)
+    assert len(stderr.splitlines()) == 1, stderr
+    return stderr
 
 
 def raw_request(url: str, data: bytes) -> tuple[int, dict]:
@@ -351,13 +358,7 @@ def test_operator_mistakes_are_one_line_and_exit_2_before_serving(dataset, tmp_p
         (["--host", "999.1.1.1"], "cannot listen on 999.1.1.1"),
         (["--max-connections", "0"], "connections=0; expected an integer >= 1"),
     ]:
-        done = subprocess.run(
-            [*SURVEY, "serve", str(dataset), "--db", str(tmp_path / "b.sqlite"), *args],
-            capture_output=True,
-            text=True,
-            timeout=60,
-        )
-        assert done.returncode == 2 and len(done.stderr.splitlines()) == 1 and message in done.stderr, done.stderr
+        assert message in serve_fails(dataset, "--db", tmp_path / "b.sqlite", *args)
     for db, message in [
         (tmp_path / "folder.sqlite", "is a folder"),
         (tmp_path / "missing" / "a.sqlite", "does not exist; create it first"),
