@@ -27,12 +27,7 @@ import torch
 
 from metriclearn.learning.mixture import MixtureFit
 
-__all__ = ["euclidean_components", "group_agreement"]
-
-
-def euclidean_components(fit: MixtureFit) -> list[int]:
-    """The positions of the fit's Euclidean-minded components: family euclidean with beta > 0."""
-    return [k for k, c in enumerate(fit.components) if c.family == "euclidean" and c.beta > 0]
+__all__ = ["group_agreement"]
 
 
 def group_agreement(fit: MixtureFit, recorded: Sequence[str]) -> dict[str, Any] | None:
@@ -42,11 +37,10 @@ def group_agreement(fit: MixtureFit, recorded: Sequence[str]) -> dict[str, Any] 
     Keys: ``participants`` (fitted), ``agreement`` (share classed as recorded), ``misclassified`` (their ids),
     ``euclidean_share_estimated`` and ``euclidean_share_recorded``.
     """
-    positions = euclidean_components(fit)
+    positions = fit.euclidean_positions
     if not positions:
         return None
-    posterior = fit.responsibilities[:, positions].sum(-1)
-    classed = (posterior > 0.5).tolist()
+    classed = fit.euclidean_classes().tolist()
     minded = set(recorded)
     truth = [who in minded for who in fit.participant_ids]
     wrong = [who for who, c, t in zip(fit.participant_ids, classed, truth) if c != t]

@@ -200,7 +200,7 @@ def compare_groups(data: MixtureData, truth: RecordedGroups, mixture: MixtureFit
     single = _pooled_fit(data, torch.ones_like(truth.euclidean), "full", "frobenius", weighted=False)
     fitted = torch.stack([oracle, mixture.components[free].matrix, single])
     aligned = alignment(truth.metric, fitted).tolist()
-    classified = mixture.responsibilities[:, euclidean] > 0.5
+    classified = mixture.euclidean_classes()
     return GroupRecovery(
         participants=len(truth.euclidean),
         euclidean_participants=minded,

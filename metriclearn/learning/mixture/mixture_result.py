@@ -124,6 +124,16 @@ class MixtureFit:
         return -2.0 * log_likelihood + parameters * math.log(participants)
 
     @property
+    def euclidean_positions(self) -> list[int]:
+        """The Euclidean-minded components: family euclidean with beta > 0, free or pinned (a pinned beta = 0
+        component answers at random and is not one of them)."""
+        return [k for k, c in enumerate(self.components) if c.family == "euclidean" and c.beta > 0]
+
+    def euclidean_classes(self) -> torch.Tensor:
+        """(P,) bool: the participants whose posterior of the Euclidean-minded components is above 0.5."""
+        return self.responsibilities[:, self.euclidean_positions].sum(-1) > 0.5
+
+    @property
     def columns(self) -> list[str]:
         """participants.csv's posterior columns: ``posterior_<k>_<family>``, k = 1..K."""
         return [f"posterior_{k}_{c.family}" for k, c in enumerate(self.components, start=1)]
