@@ -8,3 +8,6 @@ chunk: 50                 # replicates fitted as one batch; each chunk's rows ar
 confidence: 0.95          # of the percentile intervals, in (0, 1)
 paper_claims: true        # check the paper's claims of this robot, task and criterion (metriclearn/evaluation/fit_claims.py)
 claims: []                # more claims, e.g. ["cost[elbow] is largest", "corr[shoulder,wrist] > 0.5", "kl_gap_heldout > 0"]
+components: null          # null: the metric group's single model; a mixture, as fit_mixture's components (an int K of the
+                          # metric family, or a list such as [full, euclidean]): its components' entries, betas and weights
+restarts: 4               # with components: seeded EM restarts of the fit to the data as collected (replicates start from it)

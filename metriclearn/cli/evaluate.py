@@ -35,6 +35,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from metriclearn.cli.evaluation_runs import EVALUATIONS
 from metriclearn.cli.hydra_job import hydra_command, run_job
+from metriclearn.cli.mixture_runs import runner
 from metriclearn.cli.run_config import check_run_config
 from metriclearn.cli.train import check_dataset_robot
 from metriclearn.errors import MetricLearnError
@@ -80,7 +81,7 @@ def _evaluate(cfg: DictConfig, settings: dict[str, Any], folder: Path, overrides
 
         writer = SummaryWriter(str(folder / "tensorboard"))
     try:
-        summary = EVALUATIONS[settings["name"]](data, settings, folder, cfg.seed, cfg.progress, writer)
+        summary = runner(settings)(data, settings, folder, cfg.seed, cfg.progress, writer)
     finally:
         if writer is not None:
             writer.close()
@@ -109,7 +110,9 @@ def _evaluate(cfg: DictConfig, settings: dict[str, Any], folder: Path, overrides
 
 def _report(record: dict[str, Any]) -> None:
     head = f"{record['robot']} {record['criterion']} {record['task']} {record['metric']} {record['evaluation']}"
-    if record["evaluation"] == "cv":
+    if record["evaluation"] == "cv" and record["folds"] == "participants":
+        _report_participant_cv(head, record)
+    elif record["evaluation"] == "cv":
         methods = [
             m
             for m in ("learned", "fair_euclidean", "euclidean", "chance", "truth", "population_metric")
@@ -134,6 +137,11 @@ def _report(record: dict[str, Any]) -> None:
                 f"  {row['family']:>8}: alignment {row['threshold']:g} at {record['at_questions']} questions "
                 f"in 97.5% of studies: {reached}"
             )
+    elif record["evaluation"] == "bootstrap" and "components" in record:
+        components = ", ".join(record["components"])
+        print(f"{head} mixture [{components}]: {record['replicates']} participant bootstrap replicates, labels matched")
+        for row in record["intervals"]:
+            print(f"  {row['quantity']:>28}  {row['estimate']:9.4f}  [{row['lower']:9.4f}, {row['upper']:9.4f}]")
     elif record["evaluation"] == "bootstrap":
         print(f"{head}: {record['replicates']} participant bootstrap replicates, {record['confidence']:.0%} intervals")
         for row in record["intervals"]:
@@ -142,6 +150,22 @@ def _report(record: dict[str, Any]) -> None:
             print(f"  P({row['claim']}) = {row['probability']:.3f}")
     if record.get("converged") is False or record.get("converged_share", 1.0) < 1.0:
         print("WARNING: not every fit converged (metrics.json: converged / converged_share)")
+
+
+def _report_participant_cv(head: str, record: dict[str, Any]) -> None:
+    print(
+        f"{head} ({record['n_folds']} folds of {record['n_participants']} participants): held-out log-likelihood "
+        "per answer (nats), BIC of the fit on every participant"
+    )
+    for name in record["models"]:
+        mark = "  <- chosen" if name == record["chosen_model"] else ""
+        print(
+            f"  {name:>17}  {record[f'll_heldout_per_answer_{name}']:9.4f}  BIC {record[f'bic_{name}']:10.2f}  "
+            f"({record[f'parameters_{name}']} parameters){mark}"
+        )
+    if "ll_heldout_per_answer_truth" in record:
+        print(f"  {'truth':>17}  {record['ll_heldout_per_answer_truth']:9.4f}  (the simulation's own answer model)")
+    print(f"  chosen by held-out likelihood: {record['chosen_model']}; by BIC: {record['chosen_by_bic']}")
 
 
 def _task(cfg: DictConfig) -> None:

@@ -41,12 +41,23 @@ from metriclearn.model.choice_model import choice_probabilities
 if TYPE_CHECKING:
     from torch.utils.tensorboard import SummaryWriter
 
-__all__ = ["EVALUATIONS", "GAPS", "claims_of", "quantity_names", "run_bootstrap", "run_cv", "run_recovery"]
+__all__ = [
+    "EVALUATIONS",
+    "GAPS",
+    "append_replicates",
+    "check_participants",
+    "claims_of",
+    "write_json",
+    "quantity_names",
+    "run_bootstrap",
+    "run_cv",
+    "run_recovery",
+]
 
 GAPS = ("kl_gap_heldout", "kl_gap_heldout_fair")  # the evaluation's own quantities, beside the metric's
 
 
-def _write_json(path: Path, record: Mapping[str, Any]) -> None:
+def write_json(path: Path, record: Mapping[str, Any]) -> None:
     write_atomic(path, lambda p: p.write_text(json.dumps(record, indent=2) + "\n"))
 
 
@@ -102,7 +113,7 @@ def run_cv(
         "heldout_kl_per_question": per_question,
         "matrix": result.matrices[0].tolist(),
     }
-    _write_json(folder / "cv.json", record)
+    write_json(folder / "cv.json", record)
     if writer is not None:
         for split in ("train", "heldout"):
             writer.add_scalars(f"cv/kl_{split}", {name: summary[f"kl_{split}_{name}"] for name in result.heldout}, 0)
@@ -227,7 +238,7 @@ def _parse_cell(column: str, cell: str) -> Any:
 FEW_PARTICIPANTS = 10
 
 
-def _check_participants(data: EvaluationData) -> None:
+def check_participants(data: EvaluationData) -> None:
     count = len(data.participant_ids)
     if count < 2:
         raise MetricLearnError(
@@ -257,7 +268,7 @@ def run_bootstrap(
 
     Refuses fewer than 2 participants (every replicate would redraw the same answers: zero-width intervals and P = 1
     for every claim) and warns under `FEW_PARTICIPANTS`, where the replicates take few distinct values."""
-    _check_participants(data)
+    check_participants(data)
     claims = claims_of(data, settings)
     n = len(data.question_ids)
     k = parse_folds(settings["folds"], n)
@@ -277,6 +288,32 @@ def run_bootstrap(
     }
 
 
+def append_replicates(
+    path: Path,
+    identity: dict[str, Any],
+    total: int,
+    chunk: int,
+    progress: bool,
+    fitted: Callable[[list[int]], pd.DataFrame],
+) -> pd.DataFrame:
+    """Replicates 0..total-1 by number: those an interrupted bootstrap of the same `identity` appended to `path`
+    (checked), the others fitted `chunk` at a time by `fitted(replicates)` and appended; bootstrap.json records the
+    identity first."""
+    folder = path.parent
+    done = _finished_replicates(folder, identity)
+    finished = set() if done is None else set(done["replicate"].tolist())
+    write_json(folder / "bootstrap.json", identity)
+    todo = [r for r in range(total) if r not in finished]
+    with tqdm(total=total, initial=total - len(todo), desc="bootstrap replicates", disable=not progress) as bar:
+        for start in range(0, len(todo), chunk):
+            rows = fitted(todo[start : start + chunk])
+            header = not path.exists() or path.stat().st_size == 0
+            append_text(path, rows.to_csv(index=False, header=header))
+            bar.update(len(rows))
+    replicates = pd.read_csv(path)
+    return replicates[replicates["replicate"] < total].sort_values("replicate")
+
+
 @dataclass(frozen=True)
 class _ReplicateFits:
     """A bootstrap's fits: the data, the seed and the fold masks (k, Q) of its cross-validation, and the
@@ -288,21 +325,8 @@ class _ReplicateFits:
     path: Path
 
     def appended(self, identity: dict[str, Any], total: int, chunk: int, progress: bool) -> pd.DataFrame:
-        """Replicates 0..total-1 by number: those an interrupted bootstrap of the same `identity` appended (checked),
-        the others fitted `chunk` at a time and appended; bootstrap.json records the identity first."""
-        folder = self.path.parent
-        done = _finished_replicates(folder, identity)
-        finished = set() if done is None else set(done["replicate"].tolist())
-        _write_json(folder / "bootstrap.json", identity)
-        todo = [r for r in range(total) if r not in finished]
-        with tqdm(total=total, initial=total - len(todo), desc="bootstrap replicates", disable=not progress) as bar:
-            for start in range(0, len(todo), chunk):
-                rows = self._fitted(todo[start : start + chunk])
-                header = not self.path.exists() or self.path.stat().st_size == 0
-                append_text(self.path, rows.to_csv(index=False, header=header))
-                bar.update(len(rows))
-        replicates = pd.read_csv(self.path)
-        return replicates[replicates["replicate"] < total].sort_values("replicate")
+        """Replicates 0..total-1 by number (`append_replicates`), fitted by `bootstrap_rows`."""
+        return append_replicates(self.path, identity, total, chunk, progress, self._fitted)
 
     def _fitted(self, replicates: list[int]) -> pd.DataFrame:
         data = self.data

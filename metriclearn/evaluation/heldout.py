@@ -95,7 +95,8 @@ def parse_folds(folds: int | str, n: int) -> int:
         k = folds
     else:
         raise MetricLearnError(
-            f"evaluation.folds={folds!r}; expected an integer in 2..{n} or 'loqo' (leave one question out)"
+            f"evaluation.folds={folds!r}; expected an integer in 2..{n}, 'loqo' (leave one question out) or, "
+            "for evaluation=cv, 'participants' (leave-participants-out, evaluation.participant_folds)"
         )
     if not 2 <= k <= n:
         raise MetricLearnError(

@@ -1,0 +1,179 @@
+"""The evaluations of `metriclearn-evaluate` that model participants in groups, and which runner a config picks.
+
+- ``evaluation=cv evaluation.folds=participants`` (`run_participant_cv`): leave-participants-out
+  folds, every candidate model (`metriclearn.evaluation.participant_cv.candidates`, or
+  ``evaluation.models``) scored by the held-out participants' log-likelihood per answer; the
+  chosen model, BIC beside it; writes ``cv.json``.
+- ``evaluation=bootstrap evaluation.components=[...]`` (`run_mixture_bootstrap`): the participant
+  bootstrap of a mixture (`metriclearn.evaluation.mixture_bootstrap`); writes ``bootstrap.json``,
+  ``replicates.csv`` (appended, resumable as the single model's), ``intervals.csv``.
+
+`runner(settings)` is the runner of a config: these, or `EVALUATIONS[settings["name"]]`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from functools import partial
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import torch
+
+from metriclearn.cli.evaluation_runs import EVALUATIONS, append_replicates, check_participants, write_json
+from metriclearn.errors import MetricLearnError
+from metriclearn.evaluation.bootstrap import percentile_intervals
+from metriclearn.evaluation.mixture_bootstrap import MixtureBootstrap
+from metriclearn.evaluation.participant_cv import candidates, participant_cross_validate
+from metriclearn.evaluation.setup import EvaluationData
+from metriclearn.learning.mixture import MixtureData, fit_mixture, parse_components
+from metriclearn.learning.run_directory import write_atomic
+
+if TYPE_CHECKING:
+    from torch.utils.tensorboard import SummaryWriter
+
+__all__ = ["mixture_data", "run_mixture_bootstrap", "run_participant_cv", "runner"]
+
+
+def mixture_data(data: EvaluationData) -> MixtureData:
+    """The participants of `data` with answers on its questions, each once."""
+    keep = (data.participant_counts.sum((1, 2)) > 0).nonzero().flatten().tolist()
+    return MixtureData(
+        data.start,
+        data.choices,
+        data.participant_counts[keep],
+        torch.ones(len(keep), dtype=torch.float64),
+        tuple(data.participant_ids[p] for p in keep),
+        tuple(bool(c) for c in data.model.continuous),
+    )
+
+
+def _restarts(settings: Mapping[str, Any]) -> int:
+    restarts = settings.get("restarts", 4)
+    if isinstance(restarts, bool) or not isinstance(restarts, int) or restarts < 1:
+        raise MetricLearnError(f"evaluation.restarts={restarts!r}; expected an integer >= 1 (EM restarts per fit)")
+    return restarts
+
+
+def _chosen_models(data: EvaluationData, settings: Mapping[str, Any]) -> list:
+    offered = {c.name: c for c in candidates(data.model.family)}
+    names = settings.get("models") or list(offered)
+    if not isinstance(names, (list, tuple)) or any(name not in offered for name in names):
+        raise MetricLearnError(f"evaluation.models={names!r}; expected a list of some of {list(offered)}")
+    return [offered[name] for name in dict.fromkeys(names)]
+
+
+def run_participant_cv(
+    data: EvaluationData,
+    settings: Mapping[str, Any],
+    folder: Path,
+    seed: int,
+    progress: bool,
+    writer: SummaryWriter | None,
+) -> dict[str, Any]:
+    """Leave-participants-out held-out log-likelihood per answer of every model; writes cv.json."""
+    models = _chosen_models(data, settings)
+    participants = mixture_data(data)
+    result = participant_cross_validate(
+        participants, models, data.model.family, settings.get("participant_folds", 5), seed, _restarts(settings)
+    )
+    names = [c.name for c in models]
+    summary: dict[str, Any] = {"folds": "participants", "n_folds": int(result.fold.max()) + 1, "models": names}
+    summary |= {f"ll_heldout_per_answer_{name}": result.per_answer(name) for name in names}
+    if data.truth is not None:  # the simulation's own answer model, nothing fitted: a reference, not a candidate
+        truth = (participants.counts.sum(0) * data.truth.log()).sum() / result.answers.sum()
+        summary["ll_heldout_per_answer_truth"] = float(truth)
+    summary |= {f"bic_{name}": result.bic(name) for name in names}
+    summary |= {f"parameters_{name}": result.full[name].parameters for name in names}
+    summary |= {
+        "chosen_model": result.chosen,
+        "chosen_by_bic": result.chosen_by_bic,
+        "converged": all(result.converged.values()),
+    }
+    record = {
+        **summary,
+        "participant_ids": list(participants.participant_ids),
+        "fold_participants": [
+            [participants.participant_ids[p] for p in (result.fold == k).nonzero().flatten().tolist()]
+            for k in range(summary["n_folds"])
+        ],
+        "heldout_ll_per_participant": {name: result.heldout[name].tolist() for name in names},
+        "fits_on_all": {
+            name: {"weights": fit.log_weights.exp().tolist(), "matrices": fit.matrices.tolist()}
+            for name, fit in result.full.items()
+        },
+    }
+    write_json(folder / "cv.json", record)
+    if writer is not None:
+        writer.add_scalars(
+            "cv/ll_heldout_per_answer", {name: summary[f"ll_heldout_per_answer_{name}"] for name in names}, 0
+        )
+    return summary
+
+
+def _components(settings: Mapping[str, Any]) -> list | int:
+    components = settings["components"]
+    if settings.get("claims"):
+        raise MetricLearnError(
+            f"evaluation.claims={settings['claims']!r} with evaluation.components={components!r}: claims are checked "
+            "for a single model only; drop the claims or the components"
+        )
+    return components
+
+
+def run_mixture_bootstrap(
+    data: EvaluationData,
+    settings: Mapping[str, Any],
+    folder: Path,
+    seed: int,
+    progress: bool,
+    writer: SummaryWriter | None,
+) -> dict[str, Any]:
+    """The participant bootstrap of the mixture `evaluation.components`; writes bootstrap.json, replicates.csv
+    (appended as chunks end), intervals.csv."""
+    components = _components(settings)
+    check_participants(data)
+    participants = mixture_data(data)
+    specs = parse_components(components, data.robot.dof, data.model.family)
+    restarts = _restarts(settings)
+    fit = fit_mixture(participants, components, data.model.family, seed=seed, restarts=restarts)
+    bootstrap = MixtureBootstrap(participants, specs, fit, data.joint_names)
+    identity = {
+        "dataset": str(data.path),
+        "dataset_sha256": data.dataset_sha256,
+        "criterion": data.criterion,
+        "task": data.task,
+        "metric": data.model.family,
+        "components": [c.label for c in specs],
+        "restarts": restarts,
+        "seed": seed,
+    }
+    total = settings["replicates"]
+    replicates = append_replicates(
+        folder / "replicates.csv",
+        identity,
+        total,
+        settings["chunk"],
+        progress,
+        partial(bootstrap.rows, seed=seed),
+    )
+    intervals = percentile_intervals(bootstrap.estimates(), replicates, settings["confidence"])
+    write_atomic(folder / "intervals.csv", lambda p: intervals.to_csv(p, index=False))
+    return {
+        "replicates": total,
+        "components": [c.label for c in specs],
+        "confidence": settings["confidence"],
+        "mixture": fit.record(),
+        "converged_share": float(replicates["converged"].mean()),
+        "intervals": intervals.to_dict(orient="records"),
+        "claims": [],
+    }
+
+
+def runner(settings: Mapping[str, Any]) -> Callable[..., dict[str, Any]]:
+    """The runner of an evaluation config: the participant folds' and the mixture bootstrap's, or `EVALUATIONS`'."""
+    if settings["name"] == "cv" and settings.get("folds") == "participants":
+        return run_participant_cv
+    if settings["name"] == "bootstrap" and settings.get("components") is not None:
+        return run_mixture_bootstrap
+    return EVALUATIONS[settings["name"]]

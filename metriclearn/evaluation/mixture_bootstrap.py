@@ -1,0 +1,162 @@
+"""Participant bootstrap of a mixture: resampled participants refitted from the full fit, labels matched to it.
+
+A replicate draws as many participants as the data have, with replacement
+(`resample_participants`, seeded by (seed, replicate)), and refits the mixture to them, each
+drawn participant counted as often as drawn (`MixtureData.multiplicity`). Every replicate's EM
+starts from the fit to the data as collected (its components' parameters and weights: a warm
+start, one run, no restarts), so it climbs to the nearby optimum of the resampled likelihood.
+
+A mixture's labels are arbitrary up to a permutation of components of the same specification,
+so each replicate's components are matched to the full fit's (`match_labels`): of the
+permutations that keep every position's specification, the one of least
+sum_k ||M_k - M'_k||_F^2 + (pi_k - pi'_k)^2 (all K! are tried; K is small). The replicate's
+quantities (`mixture_quantities`) are then those of the matched components:
+
+- ``c<k>.weight``: component k's weight (K > 1);
+- ``c<k>.beta``: its decisiveness ||M_k||_F (free components);
+- ``c<k>.M[a,b]``, ``c<k>.cost[a]``, ``c<k>.corr[a,b]``: the entries, costs and correlations of
+  its unit matrix M_k / beta_k (free components of a family with more than one entry, as
+  `matrix_quantities` names them).
+
+>>> import torch
+>>> from metriclearn.learning.mixture import parse_components
+>>> specs = parse_components(["full", "full"], dof=2)
+>>> reference = torch.stack([torch.eye(2), 2 * torch.eye(2)]).double()
+>>> match_labels(specs, reference, torch.tensor([0.6, 0.4]), reference.flip(0), torch.tensor([0.4, 0.6]))
+[1, 0]
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+
+import pandas as pd
+import torch
+
+from metriclearn.evaluation.bootstrap import resample_participants
+from metriclearn.evaluation.quantities import matrix_quantities
+from metriclearn.learning.mixture import Component, MixtureData, MixtureFit
+from metriclearn.learning.mixture.expectation_maximization import ExpectationMaximization, free_groups
+from metriclearn.model.metrics import METRICS
+
+__all__ = ["MixtureBootstrap", "match_labels", "mixture_quantities"]
+
+
+def match_labels(
+    specs: Sequence[Component],
+    reference: torch.Tensor,
+    reference_weights: torch.Tensor,
+    matrices: torch.Tensor,
+    weights: torch.Tensor,
+) -> list[int]:
+    """order[k]: the replicate's component matched to the reference's component k (module doc). matrices (K, d, d),
+    weights (K,) for both; the first of equally good permutations (in itertools order)."""
+    k = len(specs)
+    distance = torch.linalg.matrix_norm(reference[:, None] - matrices[None]) ** 2
+    distance = distance + (reference_weights.double()[:, None] - weights.double()[None]) ** 2
+    best, best_cost = list(range(k)), float("inf")
+    for order in itertools.permutations(range(k)):
+        if any(specs[position] != specs[source] for position, source in enumerate(order)):
+            continue
+        cost = float(sum(distance[position, source] for position, source in enumerate(order)))
+        if cost < best_cost:
+            best, best_cost = list(order), cost
+    return best
+
+
+def mixture_quantities(
+    specs: Sequence[Component], matrices: torch.Tensor, weights: torch.Tensor, joint_names: Sequence[str]
+) -> dict[str, torch.Tensor]:
+    """The named quantities (module doc) of B mixtures: matrices (B, K, d, d), weights (B, K) -> name -> (B,)."""
+    values: dict[str, torch.Tensor] = {}
+    for k, spec in enumerate(specs):
+        prefix = f"c{k + 1}."
+        if len(specs) > 1:
+            values[f"{prefix}weight"] = weights[:, k]
+        if not spec.free:
+            continue
+        values[f"{prefix}beta"] = torch.linalg.matrix_norm(matrices[:, k])
+        if spec.family != "euclidean":
+            entries = matrix_quantities(matrices[:, k], joint_names, spec.family == "diagonal")
+            values.update({prefix + name: value for name, value in entries.items()})
+    return values
+
+
+def _warm_parameters(fit: MixtureFit, specs: Sequence[Component], continuous) -> dict[str, torch.Tensor]:
+    """The full fit's free parameters by family (B_f, P) in `fit_batched`'s order: each free component's metric
+    rebuilt from its matrix."""
+    parameters = {}
+    for family, rows in free_groups(specs).items():
+        flat = []
+        for k in rows:
+            metric = METRICS[family].from_matrix(fit.components[k].matrix, continuous, "free")
+            flat.append(torch.cat([p.detach().flatten() for p in metric.parameters() if p.requires_grad]))
+        parameters[family] = torch.stack(flat)
+    return parameters
+
+
+class MixtureBootstrap:
+    """The bootstrap of the mixture `fit` (specification `specs`, fitted to `data`): `rows(replicates, seed)` refits
+    resampled participants from it (EM at most `max_iter` iterations, `tolerance` as `fit_mixture`'s)."""
+
+    def __init__(
+        self,
+        data: MixtureData,
+        specs: Sequence[Component],
+        fit: MixtureFit,
+        joint_names: Sequence[str],
+        max_iter: int = 500,
+        tolerance: float = 1e-9,
+    ):
+        self.data, self.specs, self.fit, self.joint_names = data, tuple(specs), fit, list(joint_names)
+        self.max_iter, self.tolerance = max_iter, tolerance
+        self.reference = torch.stack([component.matrix for component in fit.components])
+        self.parameters = _warm_parameters(fit, self.specs, data.continuous)
+
+    def estimates(self) -> dict[str, float]:
+        """Every quantity of the fit to the data as collected."""
+        values = mixture_quantities(self.specs, self.reference[None], self.fit.weights[None], self.joint_names)
+        return {name: float(value[0]) for name, value in values.items()}
+
+    def replicate(self, multiplicity: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, float, bool]:
+        """The refit to participants drawn `multiplicity` (P,) times, labels matched: (matrices (K, d, d), weights (K,),
+        its log-likelihood, converged)."""
+        data, keep = self.data, (multiplicity > 0).nonzero().flatten().tolist()
+        drawn = MixtureData(
+            data.start,
+            data.choices,
+            data.counts[keep],
+            multiplicity[keep],
+            tuple(data.participant_ids[p] for p in keep),
+            data.continuous,
+        )
+        parameters = {family: theta.clone() for family, theta in self.parameters.items()}
+        em = ExpectationMaximization(drawn, self.specs, parameters, self.fit.weights.log())
+        em.run(self.max_iter, self.tolerance)
+        weights = em.log_weights.exp()
+        order = match_labels(self.specs, self.reference, self.fit.weights, em.matrices, weights)
+        return em.matrices[order], weights[order], em.trace[-1], em.converged
+
+    def rows(self, replicates: Sequence[int], seed: int) -> pd.DataFrame:
+        """One row per replicate: replicate, participants (``p07*2``: drawn twice), converged, log_likelihood, the
+        quantities."""
+        draws = resample_participants(len(self.data.participant_ids), replicates, seed)
+        fitted = [self.replicate(row) for row in draws]
+        values = mixture_quantities(
+            self.specs,
+            torch.stack([f[0] for f in fitted]),
+            torch.stack([f[1] for f in fitted]),
+            self.joint_names,
+        )
+        ids = self.data.participant_ids
+        rows = pd.DataFrame({name: value.numpy() for name, value in values.items()})
+        rows.insert(0, "log_likelihood", [f[2] for f in fitted])
+        rows.insert(0, "converged", [f[3] for f in fitted])
+        rows.insert(
+            0,
+            "participants",
+            [";".join(f"{p}*{int(w)}" if w > 1 else p for p, w in zip(ids, row.tolist()) if w > 0) for row in draws],
+        )
+        rows.insert(0, "replicate", list(replicates))
+        return rows

@@ -1,0 +1,201 @@
+"""Leave-participants-out cross-validation: models with any number of groups scored by held-out likelihood per answer.
+
+The participants with answers (`MixtureData`) are cut into k folds from one seeded permutation
+(`fold_masks` over participants, the same cut as question folds use). Every candidate model is
+fitted on the other folds' participants and scores the held-out participants' own answers by
+their log-likelihood (`metriclearn.model.likelihood`). For a mixture, a held-out participant's
+likelihood is the marginal over its components, log sum_k pi_k exp(L_pk): who they are is not
+known, only how the fitted groups would have answered. Every held-out answer counts once, so
+the held-out log-likelihood per answer of models with 1 to K groups is comparable; the model
+with the largest is chosen. Beside it, each candidate is fitted on every participant and its
+BIC = -2 LL + p log P reported.
+
+The candidates (`candidates(family)`): ``paper`` (the paper's model: normalization frobenius,
+beta = 1), ``free`` (the free-scale single model, the mixture with K = 1), ``mixture_2`` ..
+``mixture_4`` (K free components of the family) and ``<family>+euclidean`` (one free metric and
+a Euclidean-minded group with its own beta).
+
+>>> import torch
+>>> from metriclearn.data import PreferenceDataset, load_dataset
+>>> data = MixtureData.of(PreferenceDataset(load_dataset("datasets/planar3_sim"), "naturalness", "contraction"))
+>>> singles = [c for c in candidates("full") if c.name in ("paper", "free")]
+>>> result = participant_cross_validate(data, singles, "full", folds=3, seed=0, restarts=1)
+>>> result.chosen, result.fold.shape, bool(result.per_answer("free") > -1.39)    # chance: -log 4
+('free', torch.Size([23]), True)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import torch
+
+from metriclearn.errors import MetricLearnError
+from metriclearn.evaluation.heldout import fold_masks
+from metriclearn.learning.batched_fit import fit_batched
+from metriclearn.learning.fit_checks import family_basis
+from metriclearn.learning.mixture import MixtureData, MixtureFit, fit_mixture
+from metriclearn.model.likelihood import answer_log_likelihood
+
+__all__ = [
+    "Candidate",
+    "FittedModel",
+    "ParticipantCrossValidation",
+    "candidates",
+    "marginal_log_likelihood",
+    "participant_cross_validate",
+    "subset",
+]
+
+LARGEST_K = 4  # the mixtures of free components compared: K = 2 .. LARGEST_K (K = 1 is the free single model)
+
+
+def marginal_log_likelihood(
+    counts: torch.Tensor,
+    matrices: torch.Tensor,
+    log_weights: torch.Tensor,
+    start: torch.Tensor,
+    choices: torch.Tensor,
+    continuous: Sequence[bool],
+) -> torch.Tensor:
+    """Each participant's log sum_k pi_k exp(L_pk): counts (P, n, m), matrices (K, d, d), log_weights (K,) -> (P,)."""
+    per_component = answer_log_likelihood(counts[:, None], matrices, start, choices, continuous)
+    return torch.logsumexp(log_weights + per_component, dim=-1)
+
+
+@dataclass(frozen=True)
+class FittedModel:
+    """A candidate fitted to some participants: `matrices` (K, d, d), `log_weights` (K,), the training `log_likelihood`
+    (marginal, repeats counted), its free `parameters`, `converged`."""
+
+    matrices: torch.Tensor
+    log_weights: torch.Tensor
+    log_likelihood: float
+    parameters: int
+    converged: bool
+
+    @classmethod
+    def of_mixture(cls, fit: MixtureFit) -> FittedModel:
+        matrices = torch.stack([component.matrix for component in fit.components])
+        return cls(matrices, fit.weights.log(), fit.log_likelihood, fit.parameters, fit.converged)
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A model compared by held-out likelihood: `name`; `components` a `fit_mixture` specification, or None for a
+    single model of the family with `normalization` ("frobenius": the paper's, beta = 1; "free")."""
+
+    name: str
+    components: int | tuple | None = None
+    normalization: str = "free"
+
+    def fit(self, data: MixtureData, family: str, seed: int, restarts: int) -> FittedModel:
+        """This candidate fitted by maximum likelihood to `data`'s participants (repeats counted)."""
+        if self.components is not None:
+            spec = self.components if isinstance(self.components, int) else list(self.components)
+            return FittedModel.of_mixture(fit_mixture(data, spec, family, seed=seed, restarts=restarts))
+        pooled = torch.einsum("p,pnm->nm", data.multiplicity, data.counts)
+        totals = pooled.sum(-1)
+        answered = totals > 0
+        probs = torch.where(answered[:, None], pooled / totals.clamp(min=1)[:, None], 1.0 / pooled.shape[-1])
+        fit = fit_batched(
+            family,
+            data.dof,
+            data.start,
+            data.choices,
+            probs[None],
+            (totals / totals.mean())[None],
+            data.continuous,
+            self.normalization,
+        )
+        matrices = fit.matrices.detach()
+        log_likelihood = float(answer_log_likelihood(pooled, matrices[0], data.start, data.choices, data.continuous))
+        parameters = family_basis(family, data.dof).shape[0] - (self.normalization == "frobenius")
+        return FittedModel(
+            matrices, torch.zeros(1, dtype=torch.float64), log_likelihood, parameters, bool(fit.converged.all())
+        )
+
+
+def candidates(family: str) -> list[Candidate]:
+    """The compared models for a metric family: paper, free, mixture_2..mixture_4, <family>+euclidean."""
+    return [
+        Candidate("paper", normalization="frobenius"),
+        Candidate("free"),
+        *[Candidate(f"mixture_{k}", k) for k in range(2, LARGEST_K + 1)],
+        Candidate(f"{family}+euclidean", (family, "euclidean")),
+    ]
+
+
+def subset(data: MixtureData, keep: torch.Tensor) -> MixtureData:
+    """The participants `keep` (P,) bool of `data`."""
+    rows = keep.nonzero().flatten().tolist()
+    return MixtureData(
+        data.start,
+        data.choices,
+        data.counts[rows],
+        data.multiplicity[rows],
+        tuple(data.participant_ids[p] for p in rows),
+        data.continuous,
+    )
+
+
+@dataclass(frozen=True)
+class ParticipantCrossValidation:
+    """`fold` (P,) each participant's fold; `heldout[name]` (P,) each participant's log-likelihood under the fit that
+    did not see them; `answers` (P,); `full[name]` the fit on every participant (its BIC: `bic`); `converged[name]`
+    every fit of the candidate converged."""
+
+    fold: torch.Tensor
+    heldout: dict[str, torch.Tensor]
+    answers: torch.Tensor
+    full: dict[str, FittedModel]
+    converged: dict[str, bool]
+    participants: float
+
+    def per_answer(self, name: str) -> float:
+        """The held-out log-likelihood per answer of candidate `name`, in nats."""
+        return float(self.heldout[name].sum() / self.answers.sum())
+
+    def bic(self, name: str) -> float:
+        fit = self.full[name]
+        return MixtureFit.information_criterion(fit.log_likelihood, fit.parameters, self.participants)
+
+    @property
+    def chosen(self) -> str:
+        """The candidate with the largest held-out log-likelihood per answer (the first of equals)."""
+        return max(self.heldout, key=self.per_answer)
+
+    @property
+    def chosen_by_bic(self) -> str:
+        return min(self.full, key=self.bic)
+
+
+def participant_cross_validate(
+    data: MixtureData, models: Sequence[Candidate], family: str, folds: int, seed: int, restarts: int
+) -> ParticipantCrossValidation:
+    """Leave-participants-out held-out log-likelihood of every candidate in `models` (module doc), `folds` folds of
+    participants from a permutation seeded by `seed`; mixtures fitted with `restarts` restarts seeded by `seed`."""
+    count = len(data.participant_ids)
+    if isinstance(folds, bool) or not isinstance(folds, int) or not 2 <= folds <= count:
+        raise MetricLearnError(
+            f"evaluation.participant_folds={folds!r}; expected an integer in 2..{count} (the participants with answers)"
+        )
+    if not bool((data.multiplicity == 1).all()):
+        raise MetricLearnError("participant folds need each participant once (multiplicity 1), not a resample")
+    masks = fold_masks(count, folds, seed)
+    heldout = {c.name: torch.zeros(count, dtype=torch.float64) for c in models}
+    converged = dict.fromkeys(heldout, True)
+    for mask in masks:
+        training, held = subset(data, ~mask), subset(data, mask)
+        for candidate in models:
+            fit = candidate.fit(training, family, seed, restarts)
+            heldout[candidate.name][mask] = marginal_log_likelihood(
+                held.counts, fit.matrices, fit.log_weights, data.start, data.choices, data.continuous
+            )
+            converged[candidate.name] = converged[candidate.name] and fit.converged
+    full = {c.name: c.fit(data, family, seed, restarts) for c in models}
+    for name, fit in full.items():
+        converged[name] = converged[name] and fit.converged
+    fold = masks.double().argmax(0)
+    return ParticipantCrossValidation(fold, heldout, data.counts.sum((1, 2)), full, converged, data.participants)
