@@ -165,7 +165,10 @@ def _report_participant_cv(head: str, record: dict[str, Any]) -> None:
         )
     if "ll_heldout_per_answer_truth" in record:
         print(f"  {'truth':>17}  {record['ll_heldout_per_answer_truth']:9.4f}  (the simulation's own answer model)")
-    print(f"  chosen by held-out likelihood: {record['chosen_model']}; by BIC: {record['chosen_by_bic']}")
+    print(
+        f"  chosen by held-out likelihood (the simplest within one standard error of the best, "
+        f"{record['best_heldout_model']}): {record['chosen_model']}; by BIC: {record['chosen_by_bic']}"
+    )
 
 
 def _task(cfg: DictConfig) -> None:

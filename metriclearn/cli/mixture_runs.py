@@ -83,10 +83,12 @@ def run_participant_cv(
     if data.truth is not None:  # the simulation's own answer model, nothing fitted: a reference, not a candidate
         truth = (participants.counts.sum(0) * data.truth.log()).sum() / result.answers.sum()
         summary["ll_heldout_per_answer_truth"] = float(truth)
+    summary |= {f"ll_heldout_se_{name}": result.standard_error(name) for name in names}
     summary |= {f"bic_{name}": result.bic(name) for name in names}
     summary |= {f"parameters_{name}": result.full[name].parameters for name in names}
     summary |= {
         "chosen_model": result.chosen,
+        "best_heldout_model": result.best,
         "chosen_by_bic": result.chosen_by_bic,
         "converged": all(result.converged.values()),
     }

@@ -8,7 +8,10 @@ likelihood is the marginal over its components, log sum_k pi_k exp(L_pk): who th
 known, only how the fitted groups would have answered. Every held-out answer counts once, so
 the held-out log-likelihood per answer of models with 1 to K groups is comparable; the model
 with the largest is chosen. Beside it, each candidate is fitted on every participant and its
-BIC = -2 LL + p log P reported.
+BIC = -2 LL + p log P reported. A richer model's held-out gain can be noise (a mixture whose
+second group is empty scores as the single model, give or take 1e-6 nats), so the chosen model
+is the simplest within one standard error of the best (the one-standard-error rule of
+cross-validation; the standard error paired by participant), and the best itself is named too.
 
 The candidates (`candidates(family)`): ``paper`` (the paper's model: normalization frobenius,
 beta = 1), ``free`` (the free-scale single model, the mixture with K = 1), ``mixture_2`` ..
@@ -20,7 +23,7 @@ a Euclidean-minded group with its own beta).
 >>> data = MixtureData.of(PreferenceDataset(load_dataset("datasets/planar3_sim"), "naturalness", "contraction"))
 >>> singles = [c for c in candidates("full") if c.name in ("paper", "free")]
 >>> result = participant_cross_validate(data, singles, "full", folds=3, seed=0, restarts=1)
->>> result.chosen, result.fold.shape, bool(result.per_answer("free") > -1.39)    # chance: -log 4
+>>> result.best, result.fold.shape, bool(result.per_answer("free") > -1.39)    # chance: -log 4
 ('free', torch.Size([23]), True)
 """
 
@@ -162,9 +165,24 @@ class ParticipantCrossValidation:
         return MixtureFit.information_criterion(fit.log_likelihood, fit.parameters, self.participants)
 
     @property
-    def chosen(self) -> str:
+    def best(self) -> str:
         """The candidate with the largest held-out log-likelihood per answer (the first of equals)."""
         return max(self.heldout, key=self.per_answer)
+
+    def standard_error(self, name: str) -> float:
+        """The standard error of the best candidate's held-out log-likelihood per answer minus `name`'s, paired by
+        participant: std of the participants' differences times sqrt(P), over the answers."""
+        difference = self.heldout[self.best] - self.heldout[name]
+        count = difference.numel()
+        return float(difference.std() * count**0.5 / self.answers.sum()) if count > 1 else 0.0
+
+    @property
+    def chosen(self) -> str:
+        """The one-standard-error rule: of the candidates whose held-out log-likelihood per answer is within one
+        `standard_error` of the best's, the one with the fewest free parameters (the first of equals)."""
+        best = self.per_answer(self.best)
+        close = [name for name in self.heldout if self.per_answer(name) >= best - self.standard_error(name)]
+        return min(close, key=lambda name: self.full[name].parameters)
 
     @property
     def chosen_by_bic(self) -> str:

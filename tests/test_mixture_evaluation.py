@@ -1,0 +1,161 @@
+"""The mixture's evaluation: leave-participants-out folds, the marginal held-out likelihood against a direct
+computation, selection on two constructed groups, label matching in the bootstrap, and the config errors."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+
+import pytest
+import torch
+
+from metriclearn import MetricLearnError
+from metriclearn.cli.evaluate import run
+from metriclearn.evaluation.heldout import fold_masks
+from metriclearn.evaluation.mixture_bootstrap import MixtureBootstrap, match_labels
+from metriclearn.evaluation.participant_cv import Candidate, candidates, participant_cross_validate, subset
+from metriclearn.learning.mixture import MixtureData, fit_mixture, parse_components
+from metriclearn.model.choice_model import choice_probabilities
+from tests.test_mixture import PLANTED_2D, _euclidean, _study
+
+from checks import compose_config
+
+
+@dataclass(frozen=True)
+class _Recording(Candidate):
+    """The free single model, recording whom every fit saw."""
+
+    seen: list = field(default_factory=list)
+
+    def fit(self, data: MixtureData, family: str, seed: int, restarts: int):
+        self.seen.append(set(data.participant_ids))
+        return super().fit(data, family, seed, restarts)
+
+
+def test_participant_folds_never_fit_a_held_out_participants_answers():
+    data = _study([(PLANTED_2D, 7), (_euclidean(2.0, 2), 6)], questions=5, m=3, seed=1)
+    recording = _Recording("free")
+    result = participant_cross_validate(data, [recording], "full", folds=4, seed=3, restarts=1)
+    ids = data.participant_ids
+    held = [{ids[p] for p in (result.fold == k).nonzero().flatten().tolist()} for k in range(4)]
+    assert sorted(len(h) for h in held) == [3, 3, 3, 4] and set().union(*held) == set(ids)
+    assert len(recording.seen) == 5 and recording.seen[-1] == set(ids)  # the folds' fits, then the fit on everyone
+    for fold, seen in zip(held, recording.seen):
+        assert seen == set(ids) - fold
+    assert result.fold.tolist() == fold_masks(len(ids), 4, 3).double().argmax(0).tolist()
+
+
+def _direct_marginal(counts: torch.Tensor, matrices: torch.Tensor, weights: torch.Tensor, data: MixtureData) -> float:
+    """log sum_k pi_k prod_ij sigma_kij^c_ij, by products of probabilities (no log-sum-exp)."""
+    total = 0.0
+    for k in range(len(weights)):
+        sigma = choice_probabilities(matrices[k], data.start, data.choices)
+        total += float(weights[k]) * math.prod(
+            s**c for s, c in zip(sigma.flatten().tolist(), counts.flatten().tolist())
+        )
+    return math.log(total)
+
+
+def test_the_held_out_marginal_likelihood_is_the_direct_one():
+    data = _study([(PLANTED_2D, 6), (_euclidean(2.0, 2), 6)], questions=4, m=3, seed=2)
+    components = ({"family": "full", "matrix": PLANTED_2D.tolist()}, {"family": "euclidean", "beta": 2.0})
+    spec = Candidate("pinned+euclidean", components)
+    result = participant_cross_validate(data, [spec], "full", folds=3, seed=0, restarts=1)
+    masks = fold_masks(12, 3, 0)
+    for mask in masks:
+        fit = fit_mixture(subset(data, ~mask), list(components), seed=0, restarts=1)
+        matrices = torch.stack([c.matrix for c in fit.components])
+        for p in mask.nonzero().flatten().tolist():
+            direct = _direct_marginal(data.counts[p], matrices, fit.weights, data)
+            assert result.heldout["pinned+euclidean"][p].item() == pytest.approx(direct, rel=1e-9)
+    per_answer = sum(result.heldout["pinned+euclidean"].tolist()) / float(data.counts.sum())
+    assert result.per_answer("pinned+euclidean") == pytest.approx(per_answer, rel=1e-12)
+
+
+def test_selection_picks_the_mixture_on_two_groups_and_reports_bic():
+    data = _study([(3 * PLANTED_2D, 10), (_euclidean(3.0, 2), 10)], questions=8, m=3, seed=8)
+    two = Candidate("two groups", ({"family": "full", "matrix": (3 * PLANTED_2D).tolist()}, "euclidean"))
+    models = [*(c for c in candidates("full") if c.name in ("paper", "free")), two]
+    result = participant_cross_validate(data, models, "full", folds=4, seed=0, restarts=1)
+    scores = {c.name: result.per_answer(c.name) for c in models}
+    assert result.best == max(scores, key=scores.get) == "two groups"
+    assert result.chosen == "two groups" and result.standard_error("two groups") == 0.0
+    assert scores["two groups"] - scores["free"] > result.standard_error("free") > 0
+    assert result.chosen_by_bic == "two groups" and result.full["paper"].parameters == 2
+
+
+def test_bootstrap_label_matching_ignores_the_replicates_component_order():
+    specs = parse_components(["full", "full", "full", "euclidean"], dof=2)
+    reference = torch.stack([PLANTED_2D, 3 * torch.eye(2), torch.diag(torch.tensor([1.0, 4.0])), torch.eye(2)])
+    weights = torch.tensor([0.4, 0.3, 0.2, 0.1])
+    replicate = reference + 0.05 * torch.randn(4, 2, 2, generator=torch.Generator().manual_seed(0))
+    replicate_weights = weights + torch.tensor([0.02, -0.01, 0.0, -0.01])
+    for order in ([0, 1, 2, 3], [2, 0, 1, 3], [1, 2, 0, 3]):
+        matched = match_labels(specs, reference, weights, replicate[order], replicate_weights[order])
+        assert torch.equal(replicate[order][matched], replicate) and matched[3] == 3  # the Euclidean one stays
+
+
+def test_a_replicate_of_every_participant_once_is_the_full_fit():
+    data = _study([(_euclidean(3.0, 2), 6), (_euclidean(0.0, 2), 6)], questions=5, m=3, seed=4)
+    components = ["euclidean", {"family": "euclidean", "beta": 0.0}]
+    fit = fit_mixture(data, components, seed=0, restarts=1)
+    bootstrap = MixtureBootstrap(data, parse_components(components, 2), fit, ["a", "b"])
+    matrices, weights, log_likelihood, _ = bootstrap.replicate(torch.ones(12, dtype=torch.float64))
+    assert log_likelihood == pytest.approx(fit.log_likelihood, rel=1e-9)
+    torch.testing.assert_close(weights, fit.weights, atol=1e-3, rtol=0)  # EM goes on from the converged fit
+    torch.testing.assert_close(matrices[0], fit.components[0].matrix, atol=1e-3, rtol=0)
+    assert list(bootstrap.estimates()) == ["c1.weight", "c1.beta", "c2.weight"]
+    rows = bootstrap.rows([0, 1], seed=0)
+    assert rows["replicate"].tolist() == [0, 1] and rows["converged"].all()
+
+
+def _compose(*overrides: str):
+    return compose_config("evaluate", "logger=none", "progress=false", *overrides)
+
+
+def test_participant_cv_writes_the_chosen_model_into_cv_json_and_metrics_json(tmp_path, capsys):
+    overrides = ["evaluation.folds=participants", "evaluation.participant_folds=3", "evaluation.models=[paper,free]"]
+    record = run(_compose("evaluation=cv", *overrides), tmp_path, overrides)
+    cv = json.loads((tmp_path / "cv.json").read_text())
+    assert (
+        record["chosen_model"]
+        == cv["chosen_model"]
+        == max(("paper", "free"), key=lambda name: record[f"ll_heldout_per_answer_{name}"])
+    )
+    assert sorted(p for fold in cv["fold_participants"] for p in fold) == sorted(cv["participant_ids"])
+    for name in ("paper", "free"):
+        total = sum(cv["heldout_ll_per_participant"][name])
+        assert record[f"ll_heldout_per_answer_{name}"] == pytest.approx(total / 414, rel=1e-12)  # 23 x 18 answers
+    assert f"{record['chosen_model']}; by BIC" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (
+            ["evaluation=cv", "evaluation.folds=participants", "evaluation.participant_folds=1"],
+            r"^evaluation.participant_folds=1; expected an integer in 2..23",
+        ),
+        (
+            ["evaluation=cv", "evaluation.folds=participants", "evaluation.models=[paper,mixture_9]"],
+            r"^evaluation.models=\['paper', 'mixture_9'\]; expected a list of some of \['paper', 'free', ",
+        ),
+        (
+            ["evaluation=cv", "evaluation.folds=participants", "evaluation.restarts=0"],
+            r"^evaluation.restarts=0; expected an integer >= 1",
+        ),
+        (
+            ["evaluation=bootstrap", "evaluation.components=[full,fancy]", "evaluation.paper_claims=false"],
+            r"^components\[1\]: unknown component family 'fancy'",
+        ),
+        (
+            ["evaluation=bootstrap", "evaluation.components=[full,euclidean]", "evaluation.claims=['cost[wrist] < 1']"],
+            r"^evaluation.claims=\['cost\[wrist\] < 1'\] with evaluation.components=\['full', 'euclidean'\]: claims",
+        ),
+    ],
+)
+def test_bad_mixture_evaluation_keys_are_one_clear_error(tmp_path, overrides, message):
+    with pytest.raises(MetricLearnError, match=message):
+        run(_compose(*overrides), tmp_path / "run")
+    assert not (tmp_path / "run" / "metrics.json").exists()
