@@ -94,7 +94,7 @@ def test_bootstrap_writes_intervals_claims_and_a_figure(tmp_path):
         (["evaluation=cv", "evaluation.folds=1"], r"^evaluation.folds=1; expected an integer in 2..18"),
         (
             ["evaluation=cv", "evaluation.folds=half"],
-            r"^evaluation.folds='half'; expected an integer in 2..18 or 'loqo'",
+            r"^evaluation.folds='half'; expected an integer in 2..18, 'loqo' \(leave one question out\) or, for evaluation=cv, 'participants'",
         ),
         (
             ["evaluation=bootstrap", "+evaluation.claims=['cost[elbw] is largest']"],
