@@ -13,7 +13,8 @@ from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.model.metrics import Euclidean
 from metriclearn.model.objective import per_question_kl
-from tests.checks import gen
+
+from checks import gen
 
 
 def test_problems_fitted_together_are_the_problems_fitted_alone():

@@ -23,7 +23,8 @@ from metriclearn.evaluation import (
 from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.model.metrics import Full
 from metriclearn.model.objective import per_question_kl
-from tests.checks import gen
+
+from checks import gen
 
 
 @pytest.fixture(scope="module")

@@ -19,7 +19,8 @@ from metriclearn.evaluation.group_recovery import (
 from metriclearn.evaluation.recovery import alignment
 from metriclearn.learning import MixtureData, fit_mixture
 from metriclearn.model.choice_model import choice_probabilities
-from tests.checks import gen
+
+from checks import gen
 
 POPULATION = torch.tensor([[0.6, -0.45, 0.3], [-0.45, 0.4, -0.1], [0.3, -0.1, 0.35]], dtype=torch.float64)
 POPULATION = POPULATION / POPULATION.norm()

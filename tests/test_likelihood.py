@@ -10,7 +10,8 @@ import torch
 from metriclearn import MetricLearnError
 from metriclearn.model import build_metric
 from metriclearn.model.likelihood import answer_log_likelihood, log_likelihood_per_answer
-from tests.checks import gen, random_metrics
+
+from checks import gen, random_metrics
 
 
 def _direct(counts, M, start, choices, continuous) -> float:

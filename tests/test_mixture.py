@@ -10,49 +10,15 @@ import math
 import numpy as np
 import pytest
 import torch
+from mixture_studies import PLANTED_2D, euclidean_metric, mixture_study
 from scipy.optimize import minimize
 
 from metriclearn import MetricLearnError
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.learning import MixtureData, fit_batched, fit_mixture
-from metriclearn.model.choice_model import choice_probabilities
 from metriclearn.model.likelihood import answer_log_likelihood
-from tests.checks import gen
 
-
-def _study(groups: list[tuple[torch.Tensor, int]], questions: int, m: int, seed: int, answers: int = 1) -> MixtureData:
-    """Participants in groups (M_g with its scale, how many), each answering every question `answers` times,
-    drawn from the choice model with a seeded generator; random questions, no continuous joint."""
-    g = gen(seed)
-    d = groups[0][0].shape[0]
-    start = 2 * torch.rand(questions, d, generator=g, dtype=torch.float64) - 1
-    choices = start[:, None] + torch.randn(questions, m, d, generator=g, dtype=torch.float64)
-    counts = []
-    for matrix, size in groups:
-        sigma = choice_probabilities(matrix, start, choices)
-        for _ in range(size):
-            drawn = torch.multinomial(sigma, answers, replacement=True, generator=g)
-            counts.append(
-                torch.zeros(questions, m, dtype=torch.float64).scatter_add_(
-                    1, drawn, torch.ones_like(drawn, dtype=torch.float64)
-                )
-            )
-    p = len(counts)
-    return MixtureData(
-        start,
-        choices,
-        torch.stack(counts),
-        torch.ones(p, dtype=torch.float64),
-        tuple(f"p{i:02d}" for i in range(p)),
-        (False,) * d,
-    )
-
-
-def _euclidean(beta: float, d: int) -> torch.Tensor:
-    return beta * torch.eye(d, dtype=torch.float64) / d**0.5
-
-
-PLANTED_2D = torch.tensor([[3.0, 1.2], [1.2, 1.0]], dtype=torch.float64)
+from checks import gen
 
 
 def _marginal(theta: torch.Tensor, data: MixtureData) -> torch.Tensor:
@@ -61,14 +27,14 @@ def _marginal(theta: torch.Tensor, data: MixtureData) -> torch.Tensor:
     lower = torch.zeros(2, 2, dtype=torch.float64).index_put(
         (torch.tensor([0, 1, 1]), torch.tensor([0, 0, 1])), theta[:3]
     )
-    matrices = torch.stack([lower @ lower.T, _euclidean(1.0, 2) * torch.exp(theta[3])])
+    matrices = torch.stack([lower @ lower.T, euclidean_metric(1.0, 2) * torch.exp(theta[3])])
     log_weights = torch.stack([torch.nn.functional.logsigmoid(theta[4]), torch.nn.functional.logsigmoid(-theta[4])])
     per = answer_log_likelihood(data.counts[:, None], matrices, data.start, data.choices)
     return torch.logsumexp(per + log_weights, dim=-1).sum()
 
 
 def test_the_em_optimum_is_the_maximum_of_the_marginal_likelihood_found_by_scipy():
-    data = _study([(PLANTED_2D, 8), (_euclidean(1.5, 2), 8)], questions=10, m=3, seed=1, answers=2)
+    data = mixture_study([(PLANTED_2D, 8), (euclidean_metric(1.5, 2), 8)], questions=10, m=3, seed=1, answers=2)
     fit = fit_mixture(data, ["full", "euclidean"], seed=0, restarts=1, tolerance=1e-13)
 
     def objective(x: np.ndarray) -> tuple[float, np.ndarray]:
@@ -92,7 +58,7 @@ def test_the_em_optimum_is_the_maximum_of_the_marginal_likelihood_found_by_scipy
 
 
 def test_em_never_lowers_the_likelihood_and_records_its_trace():
-    data = _study([(PLANTED_2D, 6), (_euclidean(0.3, 2), 6)], questions=10, m=3, seed=2, answers=3)
+    data = mixture_study([(PLANTED_2D, 6), (euclidean_metric(0.3, 2), 6)], questions=10, m=3, seed=2, answers=3)
     fit = fit_mixture(data, ["euclidean", "full"], seed=3, restarts=1, tolerance=1e-12)
     assert [c.family for c in fit.components] == ["euclidean", "full"]  # the specification's order
     steps = np.diff(fit.trace)
@@ -102,7 +68,7 @@ def test_em_never_lowers_the_likelihood_and_records_its_trace():
 
 
 def test_permuted_participants_give_the_same_fit_with_labels_in_canonical_order():
-    data = _study([(PLANTED_2D, 5), (_euclidean(0.3, 2), 7)], questions=10, m=3, seed=4, answers=3)
+    data = mixture_study([(PLANTED_2D, 5), (euclidean_metric(0.3, 2), 7)], questions=10, m=3, seed=4, answers=3)
     permutation = torch.randperm(len(data.participant_ids), generator=gen(5))
     shuffled = MixtureData(
         data.start,
@@ -168,14 +134,14 @@ BAD = [
 
 @pytest.mark.parametrize(("components", "message"), BAD, ids=[message[:30] for _, message in BAD])
 def test_bad_configurations_give_one_clear_error(components, message):
-    data = _study([(PLANTED_2D, 4)], questions=3, m=3, seed=6)
+    data = mixture_study([(PLANTED_2D, 4)], questions=3, m=3, seed=6)
     with pytest.raises(MetricLearnError, match=message):
         fit_mixture(data, components)
 
 
 def test_two_constructed_groups_are_recovered():
     planted = torch.tensor([[3.0, -1.0, 1.5], [-1.0, 0.6, -0.4], [1.5, -0.4, 1.2]], dtype=torch.float64)
-    data = _study([(planted, 15), (_euclidean(3.0, 3), 15)], questions=18, m=4, seed=8)
+    data = mixture_study([(planted, 15), (euclidean_metric(3.0, 3), 15)], questions=18, m=4, seed=8)
     fit = fit_mixture(data, ["full", {"family": "euclidean"}], seed=0, restarts=1)
     truth = torch.arange(30) >= 15
     assert ((fit.responsibilities[:, 1] > 0.5) == truth).double().mean() >= 0.9
@@ -185,11 +151,11 @@ def test_two_constructed_groups_are_recovered():
 
 
 def test_pinned_components_and_the_written_record_and_participants_table(tmp_path):
-    data = _study([(PLANTED_2D, 4), (_euclidean(0.0, 2), 4)], questions=6, m=3, seed=9, answers=2)
+    data = mixture_study([(PLANTED_2D, 4), (euclidean_metric(0.0, 2), 4)], questions=6, m=3, seed=9, answers=2)
     fit = fit_mixture(data, [{"family": "euclidean", "beta": 0.0}, {"family": "full", "matrix": PLANTED_2D.tolist()}])
     random, planted = fit.components
     assert random.pinned and random.beta == 0.0 and random.matrix.abs().max() == 0
-    torch.testing.assert_close(random.unit_matrix, _euclidean(1.0, 2), rtol=0, atol=1e-15)
+    torch.testing.assert_close(random.unit_matrix, euclidean_metric(1.0, 2), rtol=0, atol=1e-15)
     torch.testing.assert_close(planted.matrix, PLANTED_2D, rtol=0, atol=0)
     torch.testing.assert_close(planted.correlations[0, 1], torch.tensor(1.2 / 3**0.5, dtype=torch.float64))
     assert fit.parameters == 1 and fit.converged  # only the weight is free

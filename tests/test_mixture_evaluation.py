@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 import pytest
 import torch
+from mixture_studies import PLANTED_2D, euclidean_metric, mixture_study
 
 from metriclearn import MetricLearnError
 from metriclearn.cli.evaluate import run
@@ -17,7 +18,6 @@ from metriclearn.evaluation.mixture_bootstrap import MixtureBootstrap, match_lab
 from metriclearn.evaluation.participant_cv import Candidate, candidates, participant_cross_validate, subset
 from metriclearn.learning.mixture import MixtureData, fit_mixture, parse_components
 from metriclearn.model.choice_model import choice_probabilities
-from tests.test_mixture import PLANTED_2D, _euclidean, _study
 
 from checks import compose_config
 
@@ -34,7 +34,7 @@ class _Recording(Candidate):
 
 
 def test_participant_folds_never_fit_a_held_out_participants_answers():
-    data = _study([(PLANTED_2D, 7), (_euclidean(2.0, 2), 6)], questions=5, m=3, seed=1)
+    data = mixture_study([(PLANTED_2D, 7), (euclidean_metric(2.0, 2), 6)], questions=5, m=3, seed=1)
     recording = _Recording("free")
     result = participant_cross_validate(data, [recording], "full", folds=4, seed=3, restarts=1)
     ids = data.participant_ids
@@ -58,7 +58,7 @@ def _direct_marginal(counts: torch.Tensor, matrices: torch.Tensor, weights: torc
 
 
 def test_the_held_out_marginal_likelihood_is_the_direct_one():
-    data = _study([(PLANTED_2D, 6), (_euclidean(2.0, 2), 6)], questions=4, m=3, seed=2)
+    data = mixture_study([(PLANTED_2D, 6), (euclidean_metric(2.0, 2), 6)], questions=4, m=3, seed=2)
     components = ({"family": "full", "matrix": PLANTED_2D.tolist()}, {"family": "euclidean", "beta": 2.0})
     spec = Candidate("pinned+euclidean", components)
     result = participant_cross_validate(data, [spec], "full", folds=3, seed=0, restarts=1)
@@ -74,7 +74,7 @@ def test_the_held_out_marginal_likelihood_is_the_direct_one():
 
 
 def test_selection_picks_the_mixture_on_two_groups_and_reports_bic():
-    data = _study([(3 * PLANTED_2D, 10), (_euclidean(3.0, 2), 10)], questions=8, m=3, seed=8)
+    data = mixture_study([(3 * PLANTED_2D, 10), (euclidean_metric(3.0, 2), 10)], questions=8, m=3, seed=8)
     two = Candidate("two groups", ({"family": "full", "matrix": (3 * PLANTED_2D).tolist()}, "euclidean"))
     models = [*(c for c in candidates("full") if c.name in ("paper", "free")), two]
     result = participant_cross_validate(data, models, "full", folds=4, seed=0, restarts=1)
@@ -97,7 +97,7 @@ def test_bootstrap_label_matching_ignores_the_replicates_component_order():
 
 
 def test_a_replicate_of_every_participant_once_is_the_full_fit():
-    data = _study([(_euclidean(3.0, 2), 6), (_euclidean(0.0, 2), 6)], questions=5, m=3, seed=4)
+    data = mixture_study([(euclidean_metric(3.0, 2), 6), (euclidean_metric(0.0, 2), 6)], questions=5, m=3, seed=4)
     components = ["euclidean", {"family": "euclidean", "beta": 0.0}]
     fit = fit_mixture(data, components, seed=0, restarts=1)
     bootstrap = MixtureBootstrap(data, parse_components(components, 2), fit, ["a", "b"])
@@ -148,6 +148,14 @@ def test_participant_cv_writes_the_chosen_model_into_cv_json_and_metrics_json(tm
         (
             ["evaluation=bootstrap", "evaluation.components=[full,fancy]", "evaluation.paper_claims=false"],
             r"^components\[1\]: unknown component family 'fancy'",
+        ),
+        (
+            ["metric=mixture", "evaluation=cv"],
+            r"^metric=mixture with evaluation=cv evaluation.folds=6: .*expected evaluation.folds=participants",
+        ),
+        (
+            ["metric=mixture", "evaluation=recovery"],
+            r"^metric=mixture with evaluation=recovery: not available for mixtures; expected evaluation=cv",
         ),
         (
             ["evaluation=bootstrap", "evaluation.components=[full,euclidean]", "evaluation.claims=['cost[wrist] < 1']"],

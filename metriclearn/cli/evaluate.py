@@ -35,7 +35,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from metriclearn.cli.evaluation_runs import EVALUATIONS
 from metriclearn.cli.hydra_job import hydra_command, run_job
-from metriclearn.cli.mixture_runs import runner
+from metriclearn.cli.mixture_runs import evaluated_family, runner
 from metriclearn.cli.run_config import check_run_config
 from metriclearn.cli.train import check_dataset_robot
 from metriclearn.errors import MetricLearnError
@@ -70,10 +70,8 @@ def run(cfg: DictConfig, output_dir: str | Path, overrides: Sequence[str] = ()) 
 
 
 def _evaluate(cfg: DictConfig, settings: dict[str, Any], folder: Path, overrides: Sequence[str]) -> dict[str, Any]:
-    options = OmegaConf.to_container(cfg.metric.options, resolve=True) or {}
-    data = EvaluationData.load(
-        cfg.dataset.path, cfg.criterion, cfg.task, cfg.metric.family, cfg.metric.normalization, options
-    )
+    family, normalization, options = evaluated_family(cfg, settings)
+    data = EvaluationData.load(cfg.dataset.path, cfg.criterion, cfg.task, family, normalization, options)
     check_dataset_robot(cfg, data.robot.name)
     writer = None
     if cfg.get("logger"):
@@ -90,7 +88,7 @@ def _evaluate(cfg: DictConfig, settings: dict[str, Any], folder: Path, overrides
         "robot": data.robot.name,
         "criterion": data.criterion,
         "task": data.task,
-        "metric": data.model.family,
+        "metric": cfg.metric.family,
         "normalization": data.model.normalization,
         "metric_options": options,
         "dataset": str(cfg.dataset.path),

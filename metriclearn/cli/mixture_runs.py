@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import torch
+from omegaconf import DictConfig, OmegaConf
 
 from metriclearn.cli.evaluation_runs import EVALUATIONS, append_replicates, check_participants, write_json
 from metriclearn.errors import MetricLearnError
@@ -32,7 +33,7 @@ from metriclearn.learning.run_directory import write_atomic
 if TYPE_CHECKING:
     from torch.utils.tensorboard import SummaryWriter
 
-__all__ = ["mixture_data", "run_mixture_bootstrap", "run_participant_cv", "runner"]
+__all__ = ["evaluated_family", "mixture_data", "run_mixture_bootstrap", "run_participant_cv", "runner"]
 
 
 def mixture_data(data: EvaluationData) -> MixtureData:
@@ -170,6 +171,36 @@ def run_mixture_bootstrap(
         "intervals": intervals.to_dict(orient="records"),
         "claims": [],
     }
+
+
+def evaluated_family(cfg: DictConfig, settings: dict[str, Any]) -> tuple[str, str, dict[str, Any]]:
+    """The run's single-model family, normalization and options; with ``metric=mixture``, the evaluation of its
+    components (which `settings` then names, for the bootstrap) and its free family, in the paper's normalization.
+
+    ``metric=mixture`` evaluates by participants: ``evaluation=cv`` needs ``evaluation.folds=participants`` and
+    ``evaluation=bootstrap`` resamples the mixture (``metric.components``, ``metric.restarts``, unless the
+    evaluation names its own ``components``); ``evaluation=recovery`` does not fit mixtures.
+    """
+    metric = cfg.metric
+    if metric.family != "mixture":
+        return metric.family, metric.normalization, OmegaConf.to_container(metric.options, resolve=True) or {}
+    name = settings["name"]
+    if name == "cv" and settings.get("folds") != "participants":
+        raise MetricLearnError(
+            f"metric=mixture with evaluation=cv evaluation.folds={settings.get('folds')!r}: a mixture is scored on "
+            "held-out participants; expected evaluation.folds=participants"
+        )
+    if name not in ("cv", "bootstrap"):
+        raise MetricLearnError(
+            f"metric=mixture with evaluation={name}: not available for mixtures; expected evaluation=cv "
+            "evaluation.folds=participants or evaluation=bootstrap"
+        )
+    node = metric.components
+    components = OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
+    if name == "bootstrap" and settings.get("components") is None:
+        settings["components"], settings["restarts"] = components, metric.restarts
+    free = [c for c in (components if isinstance(components, list) else ["full"]) if isinstance(c, str)]
+    return next((c for c in free if c != "euclidean"), "full"), "frobenius", {}
 
 
 def runner(settings: Mapping[str, Any]) -> Callable[..., dict[str, Any]]:
