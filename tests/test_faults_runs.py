@@ -73,17 +73,12 @@ def test_a_run_killed_mid_training_leaves_no_result_and_its_folder_is_refused_un
     assert not (folder / "metrics.json").exists() and not list(folder.glob(".*.tmp"))
     assert lock_state(folder) == ("stale", str(process.pid))
 
-    # the summary reports the job as killed, tables nothing, and --strict fails
+    # the summary reports the job as killed, tables nothing, and flags it (what makes --strict exit 1:
+    # tests/test_sweep_tables.py runs the command line)
     summary = summarize_sweep(sweep)
     assert summary.tables == {}
     assert f"- {folder}: killed: no metrics.json, and the lock of its run (pid {process.pid}) is stale" in summary.text
-    strict = subprocess.run(
-        [sys.executable, str(REPO / "scripts" / "summarize_sweep.py"), str(sweep), "--strict"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert strict.returncode == 1, strict.stderr
+    assert [job.folder for job in summary.flagged] == [folder]
 
     cfg = compose_config(
         "config", f"dataset.path={planar3_dataset}", "logger=none", "trainer.enable_progress_bar=false"
