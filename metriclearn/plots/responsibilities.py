@@ -42,7 +42,8 @@ def responsibilities_figure(
             f"and {len(labels)} components; expected (participants, components)"
         )
     p, k = r.shape
-    figure = Figure(figsize=(1.6 + 1.1 * k, 0.8 + 0.22 * p), layout="constrained")
+    # wide enough for the two-line title, which constrained layout does not shrink
+    figure = Figure(figsize=(max(3.6, 1.6 + 1.1 * k), 1.0 + 0.22 * p), layout="constrained")
     ax = figure.add_subplot()
     ax.imshow(r, cmap="Greys", vmin=0.0, vmax=1.0, aspect="auto", interpolation="nearest")
     for i in range(p):
@@ -60,7 +61,7 @@ def responsibilities_figure(
     names = [f"{who} (E)" if who in minded else who for who in participant_ids]
     ax.set_yticks(range(p), names, fontsize=7)
     ax.set_xticks(range(k), labels, fontsize=8)
-    subtitle = "posterior class per participant" + ("; (E): recorded Euclidean-minded" if recorded is not None else "")
+    subtitle = "posterior class per participant" + ("\n(E): recorded Euclidean-minded" if recorded is not None else "")
     ax.set_title(f"{title}\n{subtitle}" if title else subtitle, fontsize=9)
     return figure
 
