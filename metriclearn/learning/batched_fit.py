@@ -57,8 +57,4 @@ def fit_batched(
     solver = LevenbergMarquardt(
         objective, ConvergenceRule(tolerance_grad, tolerance_change, gradient_tolerance), initial
     )
-    for _ in range(max_iter):
-        if solver.done:
-            break
-        solver.step()
-    return solver.finish()
+    return solver.run(max_iter)

@@ -183,6 +183,14 @@ class LevenbergMarquardt:
         self.damping[active] = mu.clamp(min=1e-12 * scale)
         return accepted, new_loss
 
+    def run(self, max_iter: int) -> BatchedFit:
+        """Step until every problem has stopped or `max_iter` iterations are done; the fits reached (`finish`)."""
+        for _ in range(max_iter):
+            if self.done:
+                break
+            self.step()
+        return self.finish()
+
     def finish(self) -> BatchedFit:
         """The fits at the parameters reached: their values and gradients from one pass (no Hessian)."""
         loss, kl, matrices, gradient = self.objective.gradients(self.theta)

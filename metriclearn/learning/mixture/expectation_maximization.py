@@ -105,11 +105,7 @@ class ExpectationMaximization:
         solver = LevenbergMarquardt(objective, ConvergenceRule(), initial)
         if family in self.damping:
             solver.damping = self.damping[family].clone()
-        for _ in range(max_iter):
-            if solver.done:
-                break
-            solver.step()
-        fit = solver.finish()
+        fit = solver.run(max_iter)
         self.damping[family] = solver.damping
         self.parameters[family], self.names[family] = fit.parameters, fit.parameter_names
         self.matrices[self.groups[family]] = fit.matrices
