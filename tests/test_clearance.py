@@ -203,8 +203,37 @@ def test_self_collision_and_floor_are_the_robots_rules(jaco7):
     h = rule.values(q)
     pairs = len(jaco7.collision_pairs)
     assert torch.equal((h[:, :pairs] < 0).any(-1), jaco7.self_collision(q))
-    assert torch.equal((h[:, pairs:] < 0).any(-1), (jaco7.points(q)[..., 1:, 2] < 0).any(-1))
+    # The table holds every capsule's surface above z = 0: its segment's points, each lowered by
+    # the radius, sampled along it (the base column stands on the table: its upper half only).
+    points, s = jaco7.points(q), torch.linspace(0, 1, 41, dtype=torch.float64)
+    lowest = []
+    for c, (i, j, radius) in enumerate(jaco7.capsules):
+        along = s[s >= 0.5] if c == 0 else s
+        z = points[:, i, None, 2] + along * (points[:, j, None, 2] - points[:, i, None, 2])
+        lowest.append(z.amin(-1) - radius)
+    below = torch.stack(lowest, -1) < 0
+    assert torch.equal((h[:, pairs:] < 0).any(-1), below.any(-1))
+    # The old rule (link points above z = 0) misses capsules that dip into the table.
+    assert (below.any(-1) & ~(points[..., 1:, 2] < 0).any(-1)).sum() > 50
     assert 0.05 < float(rule.collides(q).double().mean()) < 0.95  # both outcomes occur
+
+
+def test_the_margin_is_kept_by_every_inequality(jaco7):
+    """margin= lowers every h_k (the end and edge rows too) by the margin, Jacobians unchanged;
+    a negative or non-finite margin is refused by name."""
+    scene = scene_with_everything(3)
+    plain, kept = Clearance(jaco7, scene), Clearance(jaco7, scene, margin=0.02)
+    q = jaco7.sample(200, gen(5))
+    index = torch.arange(len(plain.contact_names)).expand(len(q), -1)
+    (h0, j0), (h1, j1) = plain.selected(q, index), kept.selected(q, index)
+    torch.testing.assert_close(h1, h0 - 0.02, rtol=0, atol=1e-15)
+    torch.testing.assert_close(j1, j0, rtol=0, atol=0)
+    # The pruned evaluation keeps the margin too: it agrees with the exact one near contact.
+    near = h1[:, : len(kept)] < 0.05
+    torch.testing.assert_close(kept.values(q)[near], h1[:, : len(kept)][near], rtol=0, atol=1e-15)
+    for bad in (-0.01, float("nan"), True):
+        with pytest.raises(MetricLearnError, match=r"margin = .*expected a finite clearance in metres >= 0"):
+            Clearance(jaco7, scene, margin=bad)
 
 
 def test_exact_clearance_and_the_pruned_one_agree_near_contact(jaco7):

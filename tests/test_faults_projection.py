@@ -238,6 +238,8 @@ def test_the_closest_then_cheapest_candidate_wins(planar3):
         ("progress", "yes", r"progress = 'yes'; expected True or False"),
         ("threads", 0, r"threads = 0; expected None \(leave torch's setting\) or an integer >= 1"),
         ("threads", 1.5, r"threads = 1\.5; expected None"),
+        ("margin", -0.01, r"margin = -0\.01; expected a finite clearance in metres >= 0"),
+        ("margin", math.inf, r"margin = inf; expected a finite clearance in metres >= 0"),
     ],
 )
 def test_options_that_break_the_solver_are_refused(planar3, option, value, expected):
@@ -254,7 +256,7 @@ def test_every_numeric_option_is_checked():
     numeric = {
         name for name, value in defaults.items() if isinstance(value, (int, float)) and not isinstance(value, bool)
     }
-    assert numeric == set(INTEGER_OPTIONS) | set(POSITIVE_OPTIONS) | {"threads"}
+    assert numeric == set(INTEGER_OPTIONS) | set(POSITIVE_OPTIONS) | {"threads", "margin"}
     assert {name for name, value in defaults.items() if isinstance(value, bool)} == set(FLAG_OPTIONS)
 
 

@@ -24,6 +24,7 @@ from metriclearn.projection.contacts import CONTACT_MARGIN
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.result import Status
 from metriclearn.robots.branch import BRANCH_GAP, elbow_index, same_branch
+from metriclearn.robots.jaco7 import JACO7_END_EFFECTOR, JACO7_JOINTS
 
 from checks import gen, random_metrics
 
@@ -87,7 +88,9 @@ def sphere_clearance(robot, q, center, radius):
 
 
 def kkt_residual(robot, M, q_start, q, target, rule, active_tol=1e-6):
-    """min over multipliers (lambda free, mu >= 0 checked after) of |2Mz + A^T lambda - G^T mu| / |2Mz|, and mu."""
+    """min over multipliers (lambda free, mu >= 0 checked after) of |2Mz + A^T lambda - G^T mu| / |2Mz|, and mu.
+
+    G: the active clearances' gradients, then the joint limits q reaches (q - lower >= 0, upper - q >= 0)."""
     z = robot.wrap(q - q_start)
     gradient = 2 * M @ z
     A = torch.autograd.functional.jacobian(robot.end_effector, q)
@@ -101,6 +104,10 @@ def kkt_residual(robot, M, q_start, q, target, rule, active_tol=1e-6):
         ],
         -1,
     )[active]
+    eye = torch.eye(robot.dof, dtype=torch.float64)
+    limited = ~robot.continuous
+    at_lower, at_upper = limited & (q - robot.lower < active_tol), limited & (robot.upper - q < active_tol)
+    G = torch.cat([G, eye[at_lower], -eye[at_upper]])
     basis = torch.cat([A.T, -G.T], 1)
     # Minimum-norm multipliers: two capsules touching an obstacle at their shared end are one contact
     # twice (equal gradients), and only the sum of their multipliers is determined.
@@ -143,6 +150,60 @@ def test_unconstrained_optimum_collides_and_the_goal_is_a_kkt_point(planar3, blo
         keep=lambda q: sphere_clearance(planar3, q, ball.center, ball.radius) >= CONTACT_MARGIN,
     )
     assert float(goal.cost) <= reference + 1e-9 and reference - float(goal.cost) < 1e-4
+
+
+def capsules_lowest(robot, q):
+    """The lowest point of every moving capsule's surface (the base column stands on the table):
+    its segment sampled at 41 points, each lowered by the radius, least over the capsules: (...)."""
+    points, s = robot.points(q), torch.linspace(0, 1, 41, dtype=torch.float64)
+    heights = [
+        points[..., i, None, 2] + s * (points[..., j, None, 2] - points[..., i, None, 2]) - radius
+        for i, j, radius in robot.capsules[1:]
+    ]
+    return torch.cat(heights, -1).amin(-1)
+
+
+def test_a_goal_whose_link_points_rule_answer_dips_a_capsule_into_the_table_gets_a_clear_kkt_goal(jaco7):
+    """The table rule holds the capsules' surfaces above z = 0, not the link points: the old rule's
+    answer (a jaco7 whose capsules are bare segments) holds the elbow on the table with the upper
+    arm's capsule 45 mm into it; the new goal is clear of it, a KKT point, and costs more."""
+    generator = gen(1)
+    start = jaco7.sample(40, generator)[14]
+    t = torch.rand(40, 3, generator=generator, dtype=torch.float64)[14]
+    target = torch.stack([0.3 + 0.4 * t[0], -0.3 + 0.6 * t[1], 0.1 + 0.15 * t[2]])
+    points_only = metriclearn.robots.Robot(
+        "jaco7", JACO7_JOINTS, JACO7_END_EFFECTOR, 3, [(i, j, 0.0) for i, j, _ in jaco7.capsules], (), range(9)
+    )
+    M = torch.eye(7, dtype=torch.float64)
+    old = metriclearn.project(points_only, M, start, EndEffectorPosition(target), scene="table")
+    assert bool(old.feasible) and float(jaco7.points(old.q)[1:, 2].amin()) < 1e-6  # a link point on the table
+    assert float(capsules_lowest(jaco7, old.q)) < -0.04  # and a capsule below it
+    goal = metriclearn.project(jaco7, M, start, EndEffectorPosition(target), scene="table")
+    assert bool(goal.feasible) and bool(goal.converged)
+    assert float((jaco7.end_effector(goal.q) - target).norm()) < 1e-9
+    assert 0 <= float(capsules_lowest(jaco7, goal.q)) < 1e-6  # resting on the table, not in it
+    assert float(goal.cost) > float(old.cost)
+    rule = ProjectOptions(scene="table").clearance(jaco7)
+    residual, mu, n_active = kkt_residual(jaco7, M, start, goal.q, target, rule)
+    assert n_active >= 1 and residual < 1e-6 and float(mu.min()) > 0  # the table pushes back
+
+
+def test_a_margin_is_kept_by_the_held_contact(planar3, blocked):
+    """margin=: the goal rests `margin` off the ball (its clearance, computed here, is the margin), a
+    KKT point of the rule with the margin; the question filters refuse what is nearer than it."""
+    M, start, target, _, ball = blocked
+    goal = metriclearn.project(planar3, M, start, EndEffectorPosition(target), obstacles=[ball], margin=0.05)
+    assert bool(goal.feasible) and float(goal.clearance) >= 0
+    exact = float(sphere_clearance(planar3, goal.q, ball.center, ball.radius))
+    assert 0.05 <= exact < 0.05 + 1e-6
+    rule = ProjectOptions(obstacles=[ball], margin=0.05).clearance(planar3)
+    residual, mu, n_active = kkt_residual(planar3, M, start, goal.q, target, rule)
+    assert n_active == 1 and residual < 1e-6 and float(mu.min()) > 0
+    scene = Scene((ball,))
+    assert bool(questions.valid_pose(planar3, goal.q, scene, margin=0.05))
+    assert not bool(questions.valid_pose(planar3, goal.q, scene, margin=0.06))
+    with pytest.raises(MetricLearnError, match=r"project\(\): margin = -0.1; expected a finite clearance"):
+        metriclearn.project(planar3, M, start, EndEffectorPosition(target), obstacles=[ball], margin=-0.1)
 
 
 def bookshelf_problems(jaco7, count: int, seed: int):

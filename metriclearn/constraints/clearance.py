@@ -6,15 +6,20 @@ Each inequality is a signed distance in metres (negative: collision):
 
 - self-collision: for each non-adjacent capsule pair of the robot (`Robot.collision_pairs`),
   the distance between their segments minus the radii;
-- the base plane (`Scene.floor`): each link point's height (z for jaco7, y for planar3), the
-  points after the base (`Robot.points`);
+- the base plane (`Scene.floor`): the height (z for jaco7, y for planar3) of the capsules'
+  lowest surface points. A capsule's height is least at one of its segment's ends, so there is
+  one row per capsule end: the end's height minus the largest radius of the capsules that end
+  there (`floor_radii`). An end that no joint moves (the base column's foot on the table,
+  planar3's shoulder) is the robot's mount and has no row;
 - obstacles: for each obstacle and capsule, the signed distance between the capsule's segment
   and the obstacle minus the radius: their distance where they are apart; where the segment
   meets a box, minus the penetration depth (the shortest translation that separates them,
   `scene.boxes_segment_clearance`), which tells a push out of collision which way to go.
 
-A configuration collides when any h_k < 0; its clearance is min_k h_k. Beyond those K, the
-end and edge rows (`contact_names`): each capsule end's signed distance to each box, and each
+Every h_k is that distance minus the clearance `margin` (metres, >= 0, default DEFAULT_MARGIN)
+that each contact keeps: h_k >= 0 is "at least `margin` apart". A configuration collides when
+any h_k < 0; its clearance is min_k h_k (the distance to the nearest collision beyond the
+margin). Beyond those K, the end and edge rows (`contact_names`): each capsule end's signed distance to each box, and each
 capsule's distance to each box edge (a corner in 2-D), minus the capsule's radius. Never below
 their capsule's own, they decide nothing; a contact holds one in place of its capsule's where
 that distance is met at the end or the edge (`pieces`), smooth where the capsule's is not
@@ -33,17 +38,20 @@ nearest point sliding along the segment.
 >>> arm = robots.load("jaco7")
 >>> rule = Clearance(arm, scene.SCENES["table"]())
 >>> q = torch.tensor([0.0, 3.14159, 0.0, 3.14159, 0.0, 3.14159, 0.0], dtype=torch.float64)  # straight up
->>> bool(rule.collides(q)), len(rule.names)
-(False, 11)
+>>> bool(rule.collides(q)), len(rule.names)   # 3 capsule pairs, 4 capsule ends over the table
+(False, 7)
 """
 
 from __future__ import annotations
 
+import math
+import numbers
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
 
+from metriclearn.errors import MetricLearnError
 from metriclearn.geometry.box_pieces import piece_rows
 from metriclearn.geometry.capsules import segment_closest
 from metriclearn.geometry.inequality import Inequality
@@ -59,10 +67,39 @@ from metriclearn.geometry.scene import (
 from metriclearn.robots import Robot
 from metriclearn.robots.link_points import LinkPoints, link_points
 
-__all__ = ["Clearance", "NEAR"]
+__all__ = ["Clearance", "NEAR", "DEFAULT_MARGIN", "check_margin", "floor_radii"]
 
-#: Box pairs whose bounding boxes lie farther apart than this (metres) are not measured exactly.
+#: Box pairs whose bounding boxes lie farther apart than this beyond the margin (metres) are not measured exactly.
 NEAR = 0.05
+#: The clearance (metres) every contact keeps unless told otherwise: none. What makes a goal
+#: clear of the robot's geometry is a proxy that contains it (docs/collision.md), not a margin;
+#: a margin is a tolerance of the user's own robot (calibration, deflection), asked for by `margin=`.
+DEFAULT_MARGIN = 0.0
+
+
+def check_margin(margin, where: str) -> float:
+    """`margin` as a float, checked: a finite number >= 0 (MetricLearnError naming `where` otherwise)."""
+    if not isinstance(margin, numbers.Real) or isinstance(margin, bool) or not math.isfinite(margin) or margin < 0:
+        raise MetricLearnError(f"{where}: margin = {margin!r}; expected a finite clearance in metres >= 0")
+    return float(margin)
+
+
+def floor_radii(robot: Robot) -> dict[int, float]:
+    """The base plane's rows: each capsule end that a joint moves (a point index of `Robot.points`)
+    with the largest radius of the capsules ending there, in point order.
+
+    >>> from metriclearn import robots
+    >>> floor_radii(robots.load("jaco7"))   # the base column's foot (point 0) is the mount
+    {2: 0.05, 4: 0.045, 6: 0.04, 8: 0.04}
+    """
+    frames = robot.point_frames.tolist()
+    radii: dict[int, float] = {}
+    for *ends, radius in robot.capsules:
+        for p in ends:
+            # Frame f's point moves with joints 1 .. f - 1 (every joint for the end effector, frame dof + 1).
+            if frames[p] >= 2:
+                radii[p] = max(radius, radii.get(p, 0.0))
+    return dict(sorted(radii.items()))
 
 
 class Clearance:
@@ -72,14 +109,16 @@ class Clearance:
         robot: the robot, its capsules and collision pairs.
         scene: the base plane and obstacles (checked against the robot's workspace).
         self_collision: whether the robot's own capsule pairs count.
+        margin: the clearance every inequality keeps (metres, >= 0), subtracted from each.
     """
 
-    def __init__(self, robot: Robot, scene: Scene, self_collision: bool = True):
+    def __init__(self, robot: Robot, scene: Scene, self_collision: bool = True, margin: float = DEFAULT_MARGIN):
         scene.check(robot.workspace_dim)
         self.robot, self.scene, self.self_collision = robot, scene, self_collision
+        self.margin = check_margin(margin, "Clearance")
         caps = robot.capsules
         pairs = robot.collision_pairs if self_collision else ()
-        floor = range(1, len(robot.point_frames)) if scene.floor else ()
+        floor = floor_radii(robot) if scene.floor else {}
         spheres = [o for o in scene.obstacles if isinstance(o, Sphere)]
         boxes = [o for o in scene.obstacles if isinstance(o, Box)]
         # Each inequality: (`Inequality`, first, second): capsule pair, (point, 0), (sphere or box, capsule).
@@ -105,6 +144,8 @@ class Clearance:
         self._table = torch.tensor(table, dtype=torch.long).reshape(-1, 3)
         self._ends = torch.tensor([(i0, i1) for i0, i1, _ in caps], dtype=torch.long)
         self._radii = torch.tensor([r for _, _, r in caps], dtype=torch.float64)
+        self._floor_radii = torch.zeros(len(robot.point_frames), dtype=torch.float64)
+        self._floor_radii[list(floor)] = torch.tensor(list(floor.values()), dtype=torch.float64)
         self._spheres = (
             torch.tensor([o.center for o in spheres], dtype=torch.float64).reshape(-1, robot.workspace_dim),
             torch.tensor([o.radius for o in spheres], dtype=torch.float64),
@@ -117,9 +158,10 @@ class Clearance:
     def linearize(self, q: torch.Tensor, jacobian: bool = True) -> tuple[torch.Tensor, torch.Tensor | None]:
         """h(q) (..., K) and dh/dq (..., K, dof) (None unless `jacobian`).
 
-        A box pair whose bounding boxes lie more than NEAR apart gets that separation (a lower
-        bound of its clearance, above NEAR) and a zero Jacobian instead of the exact distance: it
-        is not near contact, and the exact distance costs most of the evaluation.
+        A box pair whose bounding boxes lie more than NEAR beyond the margin apart gets that
+        separation less the margin (a lower bound of its h, above NEAR) and a zero Jacobian
+        instead of the exact distance: it is not near contact, and the exact distance costs most
+        of the evaluation.
         """
         batch, k = q.shape[:-1], len(self.names)
         flat = q.reshape(-1, self.robot.dof)
@@ -255,6 +297,7 @@ class _Rows:
         self.row, self.slot = (index >= 0).nonzero().unbind(-1)
         self.kind, self.first, self.second = clearance._table.to(q.device)[index[self.row, self.slot]].unbind(-1)
         self.ends, self.radii = clearance._ends.to(q.device), clearance._radii.to(q.device)
+        self.margin = clearance.margin
 
     def evaluate(self, near: float | None) -> None:
         """Every kind's entries; a box pair farther than `near` apart gets its bound (`_boxes`)."""
@@ -287,8 +330,9 @@ class _Rows:
         ).sum(-2)
 
     def _put(self, mask: torch.Tensor, h: torch.Tensor, gradient: Callable[[], torch.Tensor]) -> None:
-        """The entries' values h (M,), and gradient() (M, d), built only where the Jacobian is asked for."""
-        self.out.values[self.row[mask], self.slot[mask]] = h
+        """The entries' distances h (M,) less the margin, and gradient() (M, d), built only where the
+        Jacobian is asked for."""
+        self.out.values[self.row[mask], self.slot[mask]] = h - self.margin
         if self.out.gradients is not None:
             self.out.gradients[self.row[mask], self.slot[mask]] = gradient()
 
@@ -356,10 +400,11 @@ class _Rows:
         )
 
     def _floor(self, m: torch.Tensor) -> None:
-        """The base plane: a link point's height."""
+        """The base plane: a capsule end's height less the largest radius there (`floor_radii`)."""
         up = self.clearance.robot.workspace_dim - 1
         r, p = self.row[m], self.first[m]
-        self._put(m, self.points[r, p, up], lambda: self.point_jac[r, p, up])
+        radius = self.clearance._floor_radii.to(self.q.device)[p]
+        self._put(m, self.points[r, p, up] - radius, lambda: self.point_jac[r, p, up])
         axis = torch.zeros_like(self.points[r, p])
         axis[:, up] = 1.0
         self._bend(m, [(torch.ones_like(axis[:, 0]), p, axis)])
@@ -400,7 +445,7 @@ class _Rows:
             extent = (rotation[o].abs() @ half[o].unsqueeze(-1)).squeeze(-1)  # the box's own bounding box
             low, high = torch.minimum(a, b) - radius[:, None], torch.maximum(a, b) + radius[:, None]
             gap = torch.maximum(centers[o] - extent - high, low - centers[o] - extent).clamp_min(0).norm(dim=-1)
-            exact = gap <= near
+            exact = gap <= near + self.margin
             h[~exact] = gap[~exact]
         e = exact.nonzero().squeeze(-1)
         distance, grad_a[e], grad_b[e], s[e], turning[e] = boxes_segment_clearance(

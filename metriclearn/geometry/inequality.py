@@ -20,7 +20,7 @@ class Inequality(IntEnum):
 
     #: a non-adjacent capsule pair of the robot: (capsule, capsule)
     SELF = 0
-    #: a link point's height above the base plane: (point, 0)
+    #: a capsule end's surface height above the base plane: (point, 0)
     FLOOR = 1
     #: a capsule and a sphere: (sphere, capsule)
     SPHERE = 2

@@ -2,7 +2,7 @@
 
 A scene holds spheres and boxes (axis-aligned or oriented) in the robot's base frame, 3-D for
 jaco7 and 2-D (circles, rectangles) for planar3, and whether the base plane bounds the
-workspace (`floor`: every link point at or above it, z >= 0 for the table-mounted jaco7; the
+workspace (`floor`: every capsule surface at or above it, z >= 0 for the table-mounted jaco7; the
 "up" axis y for planar3). The robot is its capsules (`Robot.capsules`); `metriclearn.constraints.clearance`
 turns a robot and a scene into the inequality constraints that the question filters and the
 projection share. A scene is stored with a dataset under `scene:` in metadata.yaml

@@ -20,7 +20,7 @@ import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from metriclearn.constraints.clearance import Clearance
+from metriclearn.constraints.clearance import DEFAULT_MARGIN, Clearance, check_margin
 from metriclearn.errors import MetricLearnError
 from metriclearn.geometry.scene import SCENES, Box, Scene, Sphere, robot_scene
 from metriclearn.robots import Robot
@@ -57,12 +57,15 @@ class ProjectOptions:
         chunk_size: problems solved together (memory ~ chunk_size * starts), at least 1.
         progress: a tqdm bar over chunks.
         threads: torch intra-op threads during the call (restored after); None: torch's own setting.
-        collision_free: no self-collision, and the robot's default scene (jaco7: above the table, z >= 0).
+        collision_free: no self-collision, and the robot's default scene (jaco7: its capsules above the table, z >= 0).
         obstacles: metriclearn.geometry.scene.Sphere / Box obstacles in the base frame (a list
             or tuple; kept as a tuple).
         scene: a metriclearn.geometry.scene.Scene (its base plane and obstacles), a name in
             SCENES or its mapping form (kept as the Scene), or None.
         keep_branch: the elbow stays on the start's side of pi (metriclearn.robots.branch).
+        margin: the clearance (metres, >= 0) every collision constraint keeps, held contacts
+            included: a goal is feasible when it is at least this far from every collision
+            (`metriclearn.constraints.clearance.Clearance`; default DEFAULT_MARGIN, none).
 
     Integers are Python or NumPy integers, not bools (kept as int); `tol` and `distinct_tol`
     are kept as float.
@@ -84,6 +87,7 @@ class ProjectOptions:
     obstacles: Sequence[Sphere | Box] = ()
     scene: Scene | str | Mapping | None = None
     keep_branch: bool = False
+    margin: float = DEFAULT_MARGIN
 
     def __post_init__(self) -> None:
         for name, lowest in INTEGER_OPTIONS.items():
@@ -100,6 +104,7 @@ class ProjectOptions:
         if self.threads is not None:
             self._set("threads", _integer("threads", self.threads, 1, None, "None (leave torch's setting) or "))
         self._set("scene", _scene(self.scene))
+        self._set("margin", check_margin(self.margin, "project()"))
 
     @classmethod
     def of(cls, options: Mapping) -> ProjectOptions:
@@ -133,7 +138,7 @@ class ProjectOptions:
         floor = default.floor or (scene is not None and scene.floor)
         combined = Scene(default.obstacles + (scene.obstacles if scene else ()) + obstacles, floor)
         try:
-            return Clearance(robot, combined, self_collision=self.collision_free)
+            return Clearance(robot, combined, self_collision=self.collision_free, margin=self.margin)
         except MetricLearnError as exc:
             raise MetricLearnError(f"project(): {exc}") from None
 

@@ -57,8 +57,9 @@ class Projection:
         runner_up_cost: (...) its cost; +inf where there is none.
         n_candidates: (...) int, the number of distinct feasible local minima found.
         converged: (...) bool, whether q's last SQP step was below tolerance (a KKT point).
-        clearance: (...) metres, the signed distance to the nearest collision at q (negative:
-            in collision) under the collision constraints asked for; NaN where none were.
+        clearance: (...) metres, the signed distance to the nearest collision at q less the
+            `margin` (negative: closer than the margin) under the collision constraints asked
+            for; NaN where none were.
         status: (...) int, why the problem is (in)feasible: a `Status`, an index of STATUS (`reasons`).
         goal: (...) int, the index of the chosen constraint of a goal set (0 for one constraint).
 

@@ -10,11 +10,12 @@ random seeds, deduplicated. The jaco7 sort key is joint_6 (index 5), the wrist p
 is the limited bending joint nearest the hand, the counterpart of the planar wrist (the wrist
 rolls are continuous, so their order would depend on the wrap point).
 
-The scene is the robot's default (`scene.ROBOT_SCENES`: jaco7 table-mounted, every link point
+The scene is the robot's default (`scene.ROBOT_SCENES`: jaco7 table-mounted, its capsules
 above the base plane z = 0; planar3 in free space) unless one is given (`scene=`, e.g. the
 bookshelf, stored with a dataset in metadata.yaml). The projection's collision-free goals
 (`project(..., collision_free=True, scene=...)`) are judged by the same `Clearance` and
-`same_branch`: a question's choices and a robot's goal pass or fail by one rule.
+`same_branch`, with the same `margin=` (metres kept clear; default none): a question's choices and a
+robot's goal pass or fail by one rule.
 
 >>> from metriclearn import robots
 >>> table = generate(robots.load("planar3"), n_contraction=1, n_expansion=1, m=4, seed=0, progress=False)
@@ -31,7 +32,7 @@ import pandas as pd
 import torch
 from tqdm.auto import tqdm
 
-from metriclearn.constraints.clearance import Clearance
+from metriclearn.constraints.clearance import DEFAULT_MARGIN, Clearance
 from metriclearn.data.format import questions_frame
 from metriclearn.errors import MetricLearnError
 from metriclearn.geometry.scene import Scene, robot_scene
@@ -145,19 +146,23 @@ def feasible_set(robot: Robot, target: torch.Tensor, generator: torch.Generator 
     return SAMPLERS[settings.sampler](robot, target, settings, generator or torch.Generator())
 
 
-def collision_rule(robot: Robot, scene: Scene | None = None) -> Clearance:
-    """The robot's collision constraints in `scene` (default: the robot's own, `robot_scene`)."""
-    return Clearance(robot, robot_scene(robot) if scene is None else scene)
+def collision_rule(robot: Robot, scene: Scene | None = None, margin: float = DEFAULT_MARGIN) -> Clearance:
+    """The robot's collision constraints in `scene` (default: the robot's own, `robot_scene`),
+    each keeping `margin` metres (`project`'s `margin=`)."""
+    return Clearance(robot, robot_scene(robot) if scene is None else scene, margin=margin)
 
 
-def admissible(robot: Robot, q_start: torch.Tensor, q: torch.Tensor, scene: Scene | None = None) -> torch.Tensor:
+def admissible(
+    robot: Robot, q_start: torch.Tensor, q: torch.Tensor, scene: Scene | None = None, margin: float = DEFAULT_MARGIN
+) -> torch.Tensor:
     """The paper's filters on candidate goals q (..., d) for a start (d,): bool (...).
 
     The elbow stays on the start's side of pi (`same_branch`), every limited joint is within its
     limits, and q does not collide (`collision_rule`: self-collision, the scene's base plane
-    and obstacles).
+    and obstacles, kept `margin` metres away).
     """
-    return same_branch(robot, q_start, q) & robot.within_limits(q) & ~collision_rule(robot, scene).collides(q)
+    clear = ~collision_rule(robot, scene, margin).collides(q)
+    return same_branch(robot, q_start, q) & robot.within_limits(q) & clear
 
 
 def spread_choices(candidates: torch.Tensor, m: int, wrist: int) -> torch.Tensor:
@@ -174,6 +179,7 @@ def make_question(
     m: int = 4,
     generator: torch.Generator | None = None,
     scene: Scene | None = None,
+    margin: float = DEFAULT_MARGIN,
 ) -> Question:
     """The question for a given start (d,) and target (workspace_dim,).
 
@@ -182,7 +188,7 @@ def make_question(
     if m < 2:
         raise MetricLearnError(f"m={m!r}; a question needs at least 2 choices")
     candidates = feasible_set(robot, target, generator)
-    candidates = candidates[admissible(robot, q_start, candidates, scene)]
+    candidates = candidates[admissible(robot, q_start, candidates, scene, margin)]
     if candidates.shape[0] < m:
         raise MetricLearnError(
             f"target {target.tolist()} from start {q_start.tolist()} leaves {candidates.shape[0]} admissible "
@@ -192,10 +198,12 @@ def make_question(
     return Question(q_start, target, robot.task(q_start, target), choices)
 
 
-def valid_pose(robot: Robot, q: torch.Tensor, scene: Scene | None = None) -> torch.Tensor:
+def valid_pose(
+    robot: Robot, q: torch.Tensor, scene: Scene | None = None, margin: float = DEFAULT_MARGIN
+) -> torch.Tensor:
     """Whether configurations q (..., d) may be a start or give a target: no collision
-    (`collision_rule`): bool (...)."""
-    return ~collision_rule(robot, scene).collides(q)
+    (`collision_rule`, `margin` metres kept): bool (...)."""
+    return ~collision_rule(robot, scene, margin).collides(q)
 
 
 def target_distances(
@@ -229,18 +237,20 @@ def fits_task(robot: Robot, task: str, q_start: torch.Tensor, target: torch.Tens
 
 
 def _sample_question(
-    robot: Robot, task: str, m: int, generator: torch.Generator, max_attempts: int, scene: Scene | None
+    robot: Robot, task: str, m: int, generator: torch.Generator, max_attempts: int, scene: Scene | None, margin: float
 ) -> Question:
     """Rejection-sample a start and a target (the end effector of another valid pose) for `task`."""
     for _ in range(max_attempts):
         start, goal = robot.sample(2, generator)
         target = robot.end_effector(goal)
         if not bool(
-            valid_pose(robot, start, scene) & valid_pose(robot, goal, scene) & fits_task(robot, task, start, target)
+            valid_pose(robot, start, scene, margin)
+            & valid_pose(robot, goal, scene, margin)
+            & fits_task(robot, task, start, target)
         ):
             continue
         try:
-            return make_question(robot, start, target, m, generator, scene)
+            return make_question(robot, start, target, m, generator, scene, margin)
         except MetricLearnError:
             continue  # too few admissible choices for this target: draw another
     raise MetricLearnError(f"{robot.name}: no {task} question with m={m} choices found in {max_attempts} attempts")
@@ -255,11 +265,13 @@ def generate(
     max_attempts: int = 1000,
     progress: bool = True,
     scene: Scene | None = None,
+    margin: float = DEFAULT_MARGIN,
 ) -> pd.DataFrame:
     """Questions in the questions.csv schema: ids 0.. with the contraction questions first.
 
     Deterministic for a seed (one torch.Generator drives every draw). `scene`: what starts,
-    targets and choices must stay clear of (default: the robot's own, `robot_scene`).
+    targets and choices must stay clear of (default: the robot's own, `robot_scene`), by at
+    least `margin` metres.
     """
     if n_contraction < 0 or n_expansion < 0 or n_contraction + n_expansion == 0:
         raise MetricLearnError(
@@ -270,7 +282,7 @@ def generate(
     generator = torch.Generator().manual_seed(seed)
     tasks = ["contraction"] * n_contraction + ["expansion"] * n_expansion
     questions = [
-        _sample_question(robot, task, m, generator, max_attempts, scene)
+        _sample_question(robot, task, m, generator, max_attempts, scene, margin)
         for task in tqdm(tasks, desc=f"{robot.name} questions", disable=not progress)
     ]
     targets, starts, choices = (torch.stack([getattr(q, k) for q in questions]) for k in ("target", "start", "choices"))
