@@ -24,36 +24,36 @@ questions:
     expansion_beyond: 0.65
 ground_truth:
   simulator: metriclearn.simulation.simulate.simulate_responses
-  seed: 4
+  seed: 15
   participants: 20
   beta:
-    naturalness: {contraction: 0.5, expansion: 0.35}
-    similarity: {contraction: 4.0, expansion: 5.0}
-    closeness: {contraction: 0.5, expansion: 4.0}
-    predictability: {contraction: 0.5, expansion: 6.0}
+    naturalness: {contraction: 6.0, expansion: 0.35}
+    similarity: {contraction: 6.0, expansion: 0.25}
+    closeness: {contraction: 0.5, expansion: 0.35}
+    predictability: {contraction: 0.5, expansion: 0.25}
   lapse: 0.05
   normalisation: every metric scaled to unit Frobenius norm
   variation:
     cost_log_sd: 0.25
     correlation_df: null
     euclidean_share:
-      naturalness: {contraction: 0.5, expansion: 0.4}
-      similarity: {contraction: 0.4, expansion: 0.1}
-      closeness: {contraction: 0.1, expansion: 0.1}
-      predictability: {contraction: 0.4, expansion: 0.1}
+      naturalness: {contraction: 0.9, expansion: 0.6}
+      similarity: {contraction: 0.4, expansion: 0.7}
+      closeness: {contraction: 0.8, expansion: 0.4}
+      predictability: {contraction: 0.8, expansion: 0.8}
   euclidean_minded:
     naturalness:
-      contraction: [p01, p03, p05, p06, p07, p10, p13, p14, p18, p20]
-      expansion: [p04, p05, p07, p08, p09, p16, p18, p19]
+      contraction: [p01, p02, p04, p05, p06, p07, p08, p09, p10, p11, p12, p13, p15, p16, p17, p18, p19, p20]
+      expansion: [p01, p02, p06, p07, p09, p11, p12, p14, p15, p17, p19, p20]
     similarity:
-      contraction: [p02, p05, p12, p13, p14, p15, p16, p19]
-      expansion: [p11, p16]
+      contraction: [p01, p02, p03, p04, p07, p14, p17, p18]
+      expansion: [p01, p03, p04, p06, p07, p08, p09, p11, p12, p15, p16, p17, p19, p20]
     closeness:
-      contraction: [p09, p15]
-      expansion: [p12, p15]
+      contraction: [p02, p03, p04, p05, p06, p07, p09, p10, p11, p12, p14, p15, p16, p17, p19, p20]
+      expansion: [p01, p05, p06, p07, p09, p13, p16, p20]
     predictability:
-      contraction: [p01, p03, p07, p13, p14, p15, p16, p17]
-      expansion: [p08, p10]
+      contraction: [p01, p02, p03, p04, p06, p08, p09, p10, p11, p13, p14, p16, p17, p18, p19, p20]
+      expansion: [p01, p02, p04, p05, p06, p07, p08, p10, p11, p12, p13, p15, p16, p17, p19, p20]
   cost_levels: {neutral: 1.0, expensive: 2.0, cheap: 0.5, very_cheap: 0.1}
   eigenvalue_floor: 0.005
   populations:
@@ -309,23 +309,23 @@ ground_truth:
       shares: [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
     cells:
       naturalness:
-        contraction: {beta: 0.5, euclidean_share: 0.5, target_euclidean: 5.0758441747, target_learned: 3.5453962573, euclidean: 4.953325925198536,
-          learned: 3.185625051102811, euclidean_se: 0.20137633739223199, learned_se: 0.09938207567504498}
-        expansion: {beta: 0.35, euclidean_share: 0.4, target_euclidean: 11.26325615, target_learned: 2.2152094803, euclidean: 11.825494142745132,
-          learned: 2.1891670429984003, euclidean_se: 0.3716208054703548, learned_se: 0.09577853315535263}
+        contraction: {beta: 6.0, euclidean_share: 0.9, target_euclidean: 5.0758441747, target_learned: 3.5453962573, euclidean: 4.198355271907989,
+          learned: 3.5024820151739275, euclidean_se: 0.11246956822797931, learned_se: 0.11723865445888805}
+        expansion: {beta: 0.35, euclidean_share: 0.6, target_euclidean: 11.26325615, target_learned: 2.2152094803, euclidean: 10.579839209617933,
+          learned: 2.141310250747289, euclidean_se: 0.2652665094509564, learned_se: 0.09400188300562287}
       similarity:
-        contraction: {beta: 4.0, euclidean_share: 0.4, target_euclidean: 4.7339982443, target_learned: 2.6521939985, euclidean: 4.596720029618572,
-          learned: 2.6469418671661273, euclidean_se: 0.15908012808469532, learned_se: 0.12139523835937045}
-        expansion: {beta: 5.0, euclidean_share: 0.1, target_euclidean: 12.05742235, target_learned: 2.7618380878, euclidean: 11.561724685248187,
-          learned: 2.8078551505444875, euclidean_se: 0.2790516375973824, learned_se: 0.12082313353930517}
+        contraction: {beta: 6.0, euclidean_share: 0.4, target_euclidean: 4.7339982443, target_learned: 2.6521939985, euclidean: 4.494551107852302,
+          learned: 2.635591002762704, euclidean_se: 0.18188641885772638, learned_se: 0.17601112963332555}
+        expansion: {beta: 0.25, euclidean_share: 0.7, target_euclidean: 12.05742235, target_learned: 2.7618380878, euclidean: 12.394324389256813,
+          learned: 2.7815305993872785, euclidean_se: 0.34237080523441726, learned_se: 0.1539666991487659}
       closeness:
-        contraction: {beta: 0.5, euclidean_share: 0.1, target_euclidean: 5.6072539842, target_learned: 2.790643385, euclidean: 5.80973338161434,
-          learned: 2.938520085760185, euclidean_se: 0.29312697181450537, learned_se: 0.1201391767769973}
-        expansion: {beta: 4.0, euclidean_share: 0.1, target_euclidean: 11.556934461, target_learned: 2.4291169369, euclidean: 11.336137901784594,
-          learned: 2.4467631977652515, euclidean_se: 0.19145466340215458, learned_se: 0.10108652010333961}
+        contraction: {beta: 0.5, euclidean_share: 0.8, target_euclidean: 5.6072539842, target_learned: 2.790643385, euclidean: 5.613313627464363,
+          learned: 2.7798876062189843, euclidean_se: 0.18044157239156727, learned_se: 0.09376034747996126}
+        expansion: {beta: 0.35, euclidean_share: 0.4, target_euclidean: 11.556934461, target_learned: 2.4291169369, euclidean: 12.078331648358164,
+          learned: 2.4436111421872244, euclidean_se: 0.35234051998287075, learned_se: 0.11370334356661185}
       predictability:
-        contraction: {beta: 0.5, euclidean_share: 0.4, target_euclidean: 4.8851149143, target_learned: 2.92711599519, euclidean: 4.817398968329936,
-          learned: 2.900614966819595, euclidean_se: 0.14862067951156288, learned_se: 0.1038047933585507}
-        expansion: {beta: 6.0, euclidean_share: 0.1, target_euclidean: 11.49834256, target_learned: 3.2229499891, euclidean: 11.719253580467683,
-          learned: 2.981704930636954, euclidean_se: 0.17351435217592856, learned_se: 0.06890533325642219}
-    answer_seeds_tried: 4
+        contraction: {beta: 0.5, euclidean_share: 0.8, target_euclidean: 4.8851149143, target_learned: 2.92711599519, euclidean: 5.642098486644386,
+          learned: 2.716047554780963, euclidean_se: 0.3021772393934422, learned_se: 0.11319750116044328}
+        expansion: {beta: 0.25, euclidean_share: 0.8, target_euclidean: 11.49834256, target_learned: 3.2229499891, euclidean: 12.271604473741627,
+          learned: 2.8774171087876415, euclidean_se: 0.34346309932871977, learned_se: 0.08900226694123273}
+    answer_seeds_tried: 15
