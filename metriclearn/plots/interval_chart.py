@@ -2,16 +2,25 @@
 
 Panels group the quantities of `intervals.csv` by kind (M's off-diagonal entries, the joint costs,
 which are its diagonal, the correlations, the held-out KL gaps), each with a zero line, so "which entries are surely not
-zero" reads at a glance.
+zero" reads at a glance. A mixture's quantities (``c<k>.<quantity>``,
+`metriclearn.evaluation.mixture_bootstrap.mixture_quantities`) get a panel of every component's
+weight, one of the free components' betas, then each component's panels of its kinds.
 
 >>> import pandas as pd
 >>> table = pd.DataFrame({"quantity": ["cost[a]", "cost[b]", "corr[a,b]"], "estimate": [0.6, 0.8, 0.3],
 ...                       "lower": [0.5, 0.7, -0.1], "upper": [0.7, 0.9, 0.6]})
 >>> [axes.get_title() for axes in interval_figure(table).axes]
 ["joint costs (M's diagonal)", 'correlations']
+>>> mixture = pd.DataFrame({"quantity": ["c1.weight", "c2.weight", "c1.beta", "c2.beta", "c1.corr[a,b]"],
+...                         "estimate": [0.4, 0.6, 2.0, 1.0, 0.9], "lower": [0.3, 0.5, 1.5, 0.8, 0.8],
+...                         "upper": [0.5, 0.7, 2.5, 1.2, 0.95]})
+>>> [axes.get_title() for axes in interval_figure(mixture).axes]
+['mixing weights', 'decisiveness beta (||M_k||_F)', 'component 1: correlations']
 """
 
 from __future__ import annotations
+
+import re
 
 import pandas as pd
 from matplotlib.figure import Figure
@@ -36,6 +45,34 @@ def _diagonal_entry(name: str) -> bool:
     return first == second
 
 
+_COMPONENT = re.compile(r"c(\d+)\.(.+)")
+_MIXTURE_PANELS = (("weight", "mixing weights"), ("beta", "decisiveness beta (||M_k||_F)"))
+
+
+def _panel(name: str) -> tuple[int, int, str] | None:
+    """Where a quantity goes: (group, kind, the panel's title), sorted in the figure's order, or None (no known
+    kind). Group 0: a mixture's weights and betas; 1: a single model's kinds; 1 + k: component k's kinds."""
+    component = _COMPONENT.fullmatch(name)
+    if component is not None:
+        k, rest = int(component.group(1)), component.group(2)
+        for kind, (key, label) in enumerate(_MIXTURE_PANELS):
+            if rest == key:
+                return (0, kind, label)
+        inner = _panel(rest)
+        return None if inner is None or inner[0] != 1 else (1 + k, inner[1], f"component {k}: {inner[2]}")
+    for kind, (prefix, label) in enumerate(_PANELS):
+        if name.startswith(prefix):
+            return (1, kind, label)
+    return None
+
+
+def _panels(table: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    """The panels (title, rows) of an intervals table in order; M[a,a] (the same number as cost[a]) left out."""
+    shown = table[~table["quantity"].map(lambda name: _diagonal_entry(_COMPONENT.sub(r"\2", name)))]
+    where = shown["quantity"].map(_panel)
+    return [(key[2], shown[where.map(key.__eq__)]) for key in sorted(set(where.dropna()))]
+
+
 def interval_figure(table: pd.DataFrame, title: str | None = None) -> Figure:
     """The figure of an intervals table (columns quantity, estimate, lower, upper), one panel per kind present."""
     missing = [c for c in ("quantity", "estimate", "lower", "upper") if c not in table.columns]
@@ -43,9 +80,7 @@ def interval_figure(table: pd.DataFrame, title: str | None = None) -> Figure:
         raise MetricLearnError(
             f"an intervals table needs the columns quantity, estimate, lower, upper; {missing} missing"
         )
-    shown = table[~table["quantity"].map(_diagonal_entry)]
-    panels = [(label, shown[shown["quantity"].str.startswith(prefix)]) for prefix, label in _PANELS]
-    panels = [(label, rows) for label, rows in panels if len(rows)]
+    panels = _panels(table)
     if not panels:
         raise MetricLearnError(
             f"no quantity of a known kind in {table['quantity'].tolist()}; expected M[..], cost[..], corr[..], kl_.."
