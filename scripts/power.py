@@ -8,7 +8,9 @@ plants a metric (``ground_truth``: the population metric recorded in the dataset
 metadata.yaml for the criterion and task; or a file: a run's metrics.json, a JSON matrix, a
 .npy or a text matrix), simulates `replicates` studies per grid cell with the dataset's recorded
 simulation settings (beta, lapse, participant variation; each can be overridden), fits each
-family and writes DIR/power.csv (each cell appended as soon as it is fitted), DIR/power.png and
+family (``mixture``: each study's participants by a mixture of ``--components``, default
+full,euclidean, scored by its free metric; the other families fit the pooled answers) and
+writes DIR/power.csv (each cell appended as soon as it is fitted), DIR/power.png and
 DIR/settings.json (`metriclearn.evaluation.power_study`, `metriclearn.reports.power_report`);
 prints the table and the participants needed for alignment 0.95 and 0.99 per family at
 ``--at-questions`` (default 36), read from the 2.5% percentile (97.5% of studies reach it) and
@@ -39,6 +41,10 @@ def _ints(text: str) -> list[int]:
         raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated integers, e.g. 5,10,20") from None
 
 
+def _names(text: str) -> list[str]:
+    return [name.strip() for name in text.split(",") if name.strip()]
+
+
 def _df(text: str) -> int | str:
     """An integer, or 'none' (everyone the population correlations); not given: the dataset's."""
     if text.lower() in ("none", "null"):
@@ -65,7 +71,16 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         help="dataset whose metadata.yaml gives the ground truth and the simulation "
         "settings (default: the shipped <robot>_sim)",
     )
-    parser.add_argument("--families", default="full,diagonal", help="comma-separated metric families")
+    parser.add_argument(
+        "--families",
+        default="full,diagonal",
+        help="comma-separated metric families; 'mixture' fits each study's participants by a mixture (--components)",
+    )
+    parser.add_argument(
+        "--components",
+        help="the mixture's comma-separated component families (with --families ...,mixture); default: full,euclidean",
+    )
+    parser.add_argument("--restarts", type=int, default=2, help="the mixture's EM restarts per study")
     parser.add_argument("--participants", type=_ints, default=[5, 10, 20, 50, 100, 200, 500, 1000])
     parser.add_argument("--questions", type=_ints, default=[18, 36, 72, 200])
     parser.add_argument(
@@ -99,7 +114,7 @@ def main() -> None:
         task=args.task,
         planted=args.planted,
         dataset=args.dataset,
-        families=tuple(f.strip() for f in args.families.split(",") if f.strip()),
+        families=tuple(_names(args.families)),
         participants=tuple(args.participants),
         questions=tuple(args.questions),
         replicates=args.replicates,
@@ -113,6 +128,8 @@ def main() -> None:
         },
         claims=tuple(args.claim),
         threads=args.threads,
+        components=None if args.components is None else tuple(_names(args.components)),
+        restarts=args.restarts,
     )
     command = shlex.join(["python", "scripts/power.py", *argv])
     study = write_power_study(options, args.out, args.overwrite, command, progress=not args.no_progress)

@@ -7,8 +7,10 @@ import json
 import math
 from dataclasses import dataclass, field
 
+import pandas as pd
 import pytest
 import torch
+from matplotlib.image import imread
 from mixture_studies import PLANTED_2D, euclidean_metric, mixture_study
 
 from metriclearn import MetricLearnError
@@ -18,6 +20,7 @@ from metriclearn.evaluation.mixture_bootstrap import MixtureBootstrap, match_lab
 from metriclearn.evaluation.participant_cv import Candidate, candidates, participant_cross_validate, subset
 from metriclearn.learning.mixture import MixtureData, fit_mixture, parse_components
 from metriclearn.model.choice_model import choice_probabilities
+from metriclearn.plots import interval_figure
 
 from checks import compose_config
 
@@ -154,8 +157,16 @@ def test_participant_cv_writes_the_chosen_model_into_cv_json_and_metrics_json(tm
             r"^metric=mixture with evaluation=cv evaluation.folds=6: .*expected evaluation.folds=participants",
         ),
         (
-            ["metric=mixture", "evaluation=recovery"],
-            r"^metric=mixture with evaluation=recovery: not available for mixtures; expected evaluation=cv",
+            ["metric=mixture", "evaluation=recovery", "evaluation.components=[euclidean]"],
+            r"^components=\['euclidean'\]: a recovery scores the mixture's free metric; expected a free full or",
+        ),
+        (
+            ["evaluation=recovery", "evaluation.components=[full,euclidean]", "evaluation.families=[full]"],
+            r"^components=\['full', 'euclidean'\] but families=\['full'\]: the components are the mixture's",
+        ),
+        (
+            ["metric=mixture", "evaluation=recovery", "evaluation.restarts=0"],
+            r"^restarts=0; expected an integer >= 1 \(EM restarts per study's fit\)",
         ),
         (
             ["evaluation=bootstrap", "evaluation.components=[full,euclidean]", "evaluation.claims=['cost[wrist] < 1']"],
@@ -167,3 +178,51 @@ def test_bad_mixture_evaluation_keys_are_one_clear_error(tmp_path, overrides, me
     with pytest.raises(MetricLearnError, match=message):
         run(_compose(*overrides), tmp_path / "run")
     assert not (tmp_path / "run" / "metrics.json").exists()
+
+
+def test_recovery_with_metric_mixture_fits_the_mixture_first_and_the_single_model_beside_it(tmp_path, capsys):
+    record = run(
+        _compose(
+            "metric=mixture",
+            "evaluation=recovery",
+            "evaluation.participants=[16]",
+            "evaluation.questions=[10]",
+            "evaluation.at_questions=10",
+            "evaluation.replicates=1",
+            "evaluation.restarts=1",
+            "evaluation.families=[]",
+        ),
+        tmp_path,
+    )
+    assert record["families"] == ["mixture", "full"] and record["components"] == ["full", "euclidean"]
+    table = pd.read_csv(tmp_path / "recovery.csv")
+    assert table["family"].tolist() == ["mixture", "full"]
+    # the mixture's row has its Euclidean weight (a single model has none) and its own alignments
+    assert 0.0 < table["euclidean_weight_mean"][0] < 1.0 and math.isnan(table["euclidean_weight_mean"][1])
+    assert table["alignment_mean"][0] != table["alignment_mean"][1]
+    assert [r["family"] for r in record["reached"]] == ["mixture", "full"]
+    assert json.loads((tmp_path / "metrics.json").read_text())["settings"]["families"] == ["mixture", "full"]
+    assert (tmp_path / "recovery.png").read_bytes().startswith(b"\x89PNG")
+    assert "mixture ['full', 'euclidean']: its free metric scored, beside ['full']" in capsys.readouterr().out
+
+
+def test_the_mixture_bootstrap_draws_each_components_intervals_into_intervals_png(tmp_path):
+    overrides = ["evaluation.replicates=3", "evaluation.chunk=3", "evaluation.paper_claims=false", "metric.restarts=1"]
+    run(_compose("metric=mixture", "evaluation=bootstrap", *overrides), tmp_path)
+    intervals = pd.read_csv(tmp_path / "intervals.csv")
+    figure = interval_figure(intervals)
+    titles = [axes.get_title() for axes in figure.axes]
+    assert titles == [
+        "mixing weights",
+        "decisiveness beta (||M_k||_F)",
+        "component 1: entries of M off the diagonal (||M||_F = 1)",
+        "component 1: joint costs (M's diagonal)",
+        "component 1: correlations",
+    ]
+    rows = [[tick.get_text() for tick in axes.get_yticklabels()] for axes in figure.axes]
+    assert rows[0] == ["c1.weight", "c2.weight"] and rows[1] == ["c1.beta", "c2.beta"]  # every weight and beta
+    assert sum(len(r) for r in rows) == len(intervals) - 3  # all but M[a,a], the same numbers as cost[a]
+    image = imread(tmp_path / "intervals.png")  # the run's figure, drawn headless (no display, Agg)
+    assert image.shape[0] == round(figure.get_figheight() * 120) and image.shape[1] == round(
+        figure.get_figwidth() * 120
+    )

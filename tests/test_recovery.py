@@ -187,6 +187,17 @@ def test_questions_beyond_the_largest_q_do_not_change_the_table(pool):
             r"pool start \(4, 3\), choices \(4, 2\); expected \(n, 3\) and \(n, m, 3\)",
         ),
         ({"pool": None, "task": "reach"}, r"task='reach'; expected 'contraction' or 'expansion'"),
+        (
+            {"components": ["full", "euclidean"]},
+            r"components=\['full', 'euclidean'\] but families=\['diagonal'\]: the components are the mixture's; "
+            r"expected 'mixture' among the families",
+        ),
+        (
+            {"families": ["mixture"], "components": ["euclidean", {"family": "euclidean", "beta": 0.0}]},
+            r"components=.*: a recovery scores the mixture's free metric; expected a free full or diagonal component",
+        ),
+        ({"families": ["mixture"], "restarts": 0}, r"restarts=0; expected an integer >= 1 \(EM restarts per study"),
+        ({"families": ["mixture"], "components": ["full", "cholesky"]}, r"unknown component family 'cholesky'"),
     ],
 )
 def test_every_bad_input_is_one_clear_error(pool, change, message):
@@ -204,6 +215,24 @@ def test_every_bad_input_is_one_clear_error(pool, change, message):
     )
     with pytest.raises(MetricLearnError, match=message):
         recovery_table(**kwargs)
+
+
+MIXED = {"euclidean_share": 0.5, "lapse": 0.0, "beta": 3.0, "cost_log_sd": 0.0}  # two clear-cut groups
+
+
+def test_the_mixtures_free_metric_recovers_what_the_single_model_bends_toward_the_euclidean_group(pool):
+    settings = dict(robot="planar3", planted=TRUTH, participants=[16], questions=[10], replicates=2, seed=0, pool=pool)
+    both = recovery_table(families=["mixture", "full"], restarts=1, **settings, **MIXED)
+    mixture, single = both.iloc[0], both.iloc[1]
+    # half the participants judge by I / sqrt(3): the pooled fit is pulled toward it, the mixture's free metric is not
+    assert single["alignment_high"] < 0.9 < 0.98 < mixture["alignment_low"]
+    assert mixture["reached_0.95"] == 1.0 and single["reached_0.95"] == 0.0
+    assert mixture["euclidean_weight_mean"] == pytest.approx(0.5, abs=0.05)  # 8 of each study's 16
+    assert math.isnan(single["euclidean_weight_mean"]) and mixture["converged"] == 1.0
+    assert (mixture["directions"], mixture["entries"]) == (6, 6)  # its free component's family, full
+    # the same simulated studies: the single model's row as in a table without the mixture
+    alone = recovery_table(families=["full"], **settings, **MIXED)
+    pd.testing.assert_frame_equal(both.iloc[[1]].reset_index(drop=True), alone)
 
 
 def _table(family: str, low: list[float], mean: list[float]) -> pd.DataFrame:

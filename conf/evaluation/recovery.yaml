@@ -4,7 +4,11 @@
 # 0.99 at at_questions. Needs task=contraction or task=expansion. Also: python scripts/power.py.
 name: recovery
 planted: ground_truth     # the dataset's population metric for criterion and task, or a d x d matrix [[...], ...]
-families: [full, diagonal]  # fitted to every simulated study; [] fits the metric group's family
+families: [full, diagonal]  # fitted to every simulated study; [] fits the metric group's family; mixture: each
+                          # study's participants fitted by a mixture of components, its free metric scored
+                          # (metric=mixture puts mixture first, these single models beside it)
+components: null          # the mixture's (with mixture among families): null: [full, euclidean], or metric=mixture's
+restarts: 2               # the mixture's seeded EM restarts per simulated study (not metric.restarts: many studies)
 participants: [5, 10, 20, 50, 100, 200, 500, 1000]
 questions: [18, 36, 72, 200]
 replicates: 20            # simulated studies per cell (docs/evaluation.md's numbers: 50)

@@ -125,6 +125,8 @@ def _report(record: dict[str, Any]) -> None:
         )
     elif record["evaluation"] == "recovery":
         print(f"{head}: recovery of the planted metric, {record['cells']} cells (recovery.csv, recovery.png)")
+        if record.get("components") is not None:
+            print(f"  mixture {record['components']}: its free metric scored, beside {record['families'][1:]}")
         for row in record["participants_needed"] or []:
             reached = (
                 f"{row['participants']} participants"
@@ -134,6 +136,11 @@ def _report(record: dict[str, Any]) -> None:
             print(
                 f"  {row['family']:>8}: alignment {row['threshold']:g} at {record['at_questions']} questions "
                 f"in 97.5% of studies: {reached}"
+            )
+        for row in record.get("reached") or []:
+            print(
+                f"  {row['family']:>8}, {row['participants']:>5} participants: share of studies at alignment >= 0.95 "
+                f"{row['reached_0.95']:.2f}, >= 0.99 {row['reached_0.99']:.2f}"
             )
     elif record["evaluation"] == "bootstrap" and "components" in record:
         components = ", ".join(record["components"])

@@ -31,9 +31,10 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.bootstrap import bootstrap_rows, claim_probabilities, percentile_intervals, quantity_rows
 from metriclearn.evaluation.fit_claims import Claim, paper_claims
 from metriclearn.evaluation.heldout import CrossValidation, cross_validate, fold_masks, parse_folds
+from metriclearn.evaluation.mixture_recovery import MIXTURE
 from metriclearn.evaluation.power_study import CellWriter
 from metriclearn.evaluation.quantities import matrix_quantities
-from metriclearn.evaluation.recovery import participants_needed, recorded_simulation, recovery_table
+from metriclearn.evaluation.recovery import THRESHOLDS, participants_needed, recorded_simulation, recovery_table
 from metriclearn.evaluation.setup import EvaluationData
 from metriclearn.learning.run_directory import append_text, complete_lines, write_atomic
 from metriclearn.model.choice_model import choice_probabilities
@@ -47,6 +48,7 @@ __all__ = [
     "append_replicates",
     "check_participants",
     "claims_of",
+    "write_interval_figure",
     "write_json",
     "quantity_names",
     "run_bootstrap",
@@ -364,15 +366,21 @@ def _write_bootstrap_results(
     """intervals.csv, claims.csv and intervals.png; the figure and the claim probabilities to TensorBoard."""
     write_atomic(folder / "intervals.csv", lambda p: intervals.to_csv(p, index=False))
     write_atomic(folder / "claims.csv", lambda p: probabilities.to_csv(p, index=False))
+    title = f"{data.robot.name} {data.criterion} {data.task or 'both tasks'} {data.model.family}: {total} participant bootstrap replicates"
+    write_interval_figure(folder, intervals, title, writer)
+    if writer is not None:
+        for row in probabilities.itertuples():
+            writer.add_scalar(f"claims/{row.claim}", row.probability, 0)
+
+
+def write_interval_figure(folder: Path, intervals: pd.DataFrame, title: str, writer: SummaryWriter | None) -> None:
+    """intervals.png of a bootstrap's intervals (`metriclearn.plots.interval_figure`), and the figure to TensorBoard."""
     from metriclearn.plots import interval_figure, save_png
 
-    title = f"{data.robot.name} {data.criterion} {data.task or 'both tasks'} {data.model.family}: {total} participant bootstrap replicates"
     figure = interval_figure(intervals, title)
     write_atomic(folder / "intervals.png", lambda p: save_png(figure, p, dpi=120))
     if writer is not None:
         writer.add_figure("bootstrap/intervals", figure, 0)
-        for row in probabilities.itertuples():
-            writer.add_scalar(f"claims/{row.claim}", row.probability, 0)
 
 
 def _planted(data: EvaluationData, planted: Any) -> torch.Tensor:
@@ -401,7 +409,8 @@ def run_recovery(
     writer: SummaryWriter | None,
 ) -> dict[str, Any]:
     """Recovery of a planted metric over a grid of participants and questions; writes recovery.csv (a cell appended as
-    it is fitted, `CellWriter`), recovery.png. The model's family, or `settings["families"]`, is fitted."""
+    it is fitted, `CellWriter`), recovery.png. The model's family, or `settings["families"]`, is fitted; the family
+    ``mixture`` by a mixture of `settings["components"]` from `settings["restarts"]` EM restarts per study."""
     if data.task is None:
         raise MetricLearnError("evaluation=recovery plants one task's metric; set task=contraction or task=expansion")
     table_file = folder / "recovery.csv"
@@ -433,14 +442,19 @@ def run_recovery(
         threads=None,
         progress=progress,
         on_cell=CellWriter(table_file),
+        components=settings.get("components"),
+        restarts=settings.get("restarts", 2),
         **simulation,
     )
     _write_recovery_figure(data, table, folder, writer)
+    reached = table[table["questions"] == at][["family", "participants", *(f"reached_{t:g}" for t in THRESHOLDS)]]
     return {
         "simulation": simulation,
         "families": list(families),
+        "components": settings.get("components") if MIXTURE in families else None,
         "at_questions": at,
         "participants_needed": participants_needed(table, at).to_dict(orient="records"),
+        "reached": reached.to_dict(orient="records"),
         "converged_share": float(table["converged"].mean()),
         "cells": len(table),
     }

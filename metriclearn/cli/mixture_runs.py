@@ -6,7 +6,8 @@
   chosen model, BIC beside it; writes ``cv.json``.
 - ``evaluation=bootstrap evaluation.components=[...]`` (`run_mixture_bootstrap`): the participant
   bootstrap of a mixture (`metriclearn.evaluation.mixture_bootstrap`); writes ``bootstrap.json``,
-  ``replicates.csv`` (appended, resumable as the single model's), ``intervals.csv``.
+  ``replicates.csv`` (appended, resumable as the single model's), ``intervals.csv``, ``intervals.png``
+  (each component's weight, beta, entries, costs and correlations with their intervals).
 
 `runner(settings)` is the runner of a config: these, or `EVALUATIONS[settings["name"]]`.
 """
@@ -21,10 +22,17 @@ from typing import TYPE_CHECKING, Any
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from metriclearn.cli.evaluation_runs import EVALUATIONS, append_replicates, check_participants, write_json
+from metriclearn.cli.evaluation_runs import (
+    EVALUATIONS,
+    append_replicates,
+    check_participants,
+    write_interval_figure,
+    write_json,
+)
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.bootstrap import percentile_intervals
 from metriclearn.evaluation.mixture_bootstrap import MixtureBootstrap
+from metriclearn.evaluation.mixture_recovery import MIXTURE
 from metriclearn.evaluation.participant_cv import candidates, participant_cross_validate
 from metriclearn.evaluation.setup import EvaluationData
 from metriclearn.learning.mixture import MixtureData, fit_mixture, parse_components
@@ -133,7 +141,7 @@ def run_mixture_bootstrap(
     writer: SummaryWriter | None,
 ) -> dict[str, Any]:
     """The participant bootstrap of the mixture `evaluation.components`; writes bootstrap.json, replicates.csv
-    (appended as chunks end), intervals.csv."""
+    (appended as chunks end), intervals.csv, intervals.png."""
     components = _components(settings)
     check_participants(data)
     participants = mixture_data(data)
@@ -162,6 +170,11 @@ def run_mixture_bootstrap(
     )
     intervals = percentile_intervals(bootstrap.estimates(), replicates, settings["confidence"])
     write_atomic(folder / "intervals.csv", lambda p: intervals.to_csv(p, index=False))
+    title = (
+        f"{data.robot.name} {data.criterion} {data.task or 'both tasks'} mixture [{', '.join(c.label for c in specs)}]\n"
+        f"{total} participant bootstrap replicates, labels matched"
+    )
+    write_interval_figure(folder, intervals, title, writer)
     return {
         "replicates": total,
         "components": [c.label for c in specs],
@@ -179,7 +192,10 @@ def evaluated_family(cfg: DictConfig, settings: dict[str, Any]) -> tuple[str, st
 
     ``metric=mixture`` evaluates by participants: ``evaluation=cv`` needs ``evaluation.folds=participants`` and
     ``evaluation=bootstrap`` resamples the mixture (``metric.components``, ``metric.restarts``, unless the
-    evaluation names its own ``components``); ``evaluation=recovery`` does not fit mixtures.
+    evaluation names its own ``components``); ``evaluation=recovery`` fits every simulated study by the
+    mixture (``metric.components`` unless ``evaluation.components`` names others; the evaluation's
+    ``restarts``), first among the evaluation's families, whose single models are shown beside it
+    (none given: the mixture's free family).
     """
     metric = cfg.metric
     if metric.family != "mixture":
@@ -190,17 +206,18 @@ def evaluated_family(cfg: DictConfig, settings: dict[str, Any]) -> tuple[str, st
             f"metric=mixture with evaluation=cv evaluation.folds={settings.get('folds')!r}: a mixture is scored on "
             "held-out participants; expected evaluation.folds=participants"
         )
-    if name not in ("cv", "bootstrap"):
-        raise MetricLearnError(
-            f"metric=mixture with evaluation={name}: not available for mixtures; expected evaluation=cv "
-            "evaluation.folds=participants or evaluation=bootstrap"
-        )
     node = metric.components
     components = OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
     if name == "bootstrap" and settings.get("components") is None:
         settings["components"], settings["restarts"] = components, metric.restarts
     free = [c for c in (components if isinstance(components, list) else ["full"]) if isinstance(c, str)]
-    return next((c for c in free if c != "euclidean"), "full"), "frobenius", {}
+    family = next((c for c in free if c != "euclidean"), "full")
+    if name == "recovery":
+        if settings.get("components") is None:
+            settings["components"] = components
+        singles = [f for f in settings.get("families") or [family] if f != MIXTURE]
+        settings["families"] = [MIXTURE, *singles]
+    return family, "frobenius", {}
 
 
 def runner(settings: Mapping[str, Any]) -> Callable[..., dict[str, Any]]:

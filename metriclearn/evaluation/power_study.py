@@ -60,7 +60,9 @@ TABLE, SETTINGS = "power.csv", "settings.json"
 class PowerOptions:
     """What a power study plants, simulates and fits. dataset None: the shipped ``<robot>_sim``; simulation:
     overrides of the dataset's recorded settings (beta, lapse, cost_log_sd, correlation_df, euclidean_share; None or
-    absent: the dataset's; ``correlation_df="none"``: no correlation variation); claims: further claims to check."""
+    absent: the dataset's; ``correlation_df="none"``: no correlation variation); claims: further claims to check;
+    components and restarts: the mixture's, when the families name ``"mixture"``
+    (`metriclearn.evaluation.mixture_recovery`; components None: [full, euclidean])."""
 
     robot: str = "planar3"
     criterion: str = "naturalness"
@@ -75,6 +77,8 @@ class PowerOptions:
     simulation: dict[str, Any] = field(default_factory=dict)
     claims: tuple[str, ...] = ()
     threads: int = 1
+    components: tuple[str, ...] | None = None
+    restarts: int = 2
 
     def dataset_path(self) -> Path:
         return self.dataset or Path(str(resources.files("metriclearn.datasets") / f"{self.robot}_sim"))
@@ -209,6 +213,8 @@ def _settings_record(
         "dataset": str(inputs.dataset),
         "planted": inputs.planted.tolist(),
         "families": list(options.families),
+        "components": None if options.components is None else list(options.components),
+        "restarts": options.restarts,
         "participants": list(options.participants),
         "questions": list(options.questions),
         "replicates": options.replicates,
@@ -249,6 +255,8 @@ def run_power_study(
         threads=options.threads,
         progress=progress,
         on_cell=CellWriter(out / TABLE),
+        components=options.components,
+        restarts=options.restarts,
         **inputs.simulation,
     )
     return PowerStudy(table, inputs, claims, unchecked)

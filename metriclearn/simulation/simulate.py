@@ -33,6 +33,7 @@ from metriclearn.robots import Robot
 from metriclearn.simulation.correlation import check_correlation
 
 __all__ = [
+    "answer_frequencies",
     "check_settings",
     "draw_participants",
     "metric_from",
@@ -41,6 +42,7 @@ __all__ = [
     "participant_metrics",
     "Simulation",
     "simulate_responses",
+    "study_choices",
     "study_frequencies",
     "per_cell",
 ]
@@ -155,11 +157,36 @@ def study_frequencies(
 ) -> torch.Tensor:
     """Answer frequencies (studies, n, m) of `studies` studies of `participants` new people each, answering the
     questions start (n, d), choices (n, m, d); each study has its own Euclidean-minded count (`participant_metrics`)."""
+    picks = study_choices(
+        costs, correlations, variation, start, choices, continuous, participants, studies, beta, lapse, generator
+    )
+    return answer_frequencies(picks, choices.shape[-2])
+
+
+def study_choices(
+    costs: torch.Tensor,
+    correlations: torch.Tensor,
+    variation: ParticipantVariation,
+    start: torch.Tensor,
+    choices: torch.Tensor,
+    continuous,
+    participants: int,
+    studies: int,
+    beta: float,
+    lapse: float,
+    generator: torch.Generator,
+) -> torch.Tensor:
+    """The choices (studies, participants, n) int64 each participant of `study_frequencies`' studies picked (the same
+    draws: `answer_frequencies` of them are its frequencies)."""
     metrics = participant_metrics(costs, correlations, variation, participants * studies, generator, studies=studies)
     probs = choice_probabilities(metrics[:, None], start, choices, continuous, beta, lapse)  # (S P, n, m)
     m = choices.shape[-2]
-    picks = torch.multinomial(probs.reshape(-1, m), 1, generator=generator).reshape(studies, participants, -1)
-    return torch.nn.functional.one_hot(picks, m).sum(1).to(torch.float64) / participants
+    return torch.multinomial(probs.reshape(-1, m), 1, generator=generator).reshape(studies, participants, -1)
+
+
+def answer_frequencies(picks: torch.Tensor, m: int) -> torch.Tensor:
+    """The answer frequencies (studies, n, m) of the choices picks (studies, participants, n) among m."""
+    return torch.nn.functional.one_hot(picks, m).sum(1).to(torch.float64) / picks.shape[1]
 
 
 def per_cell(value, criterion: str, task: str, name: str):
