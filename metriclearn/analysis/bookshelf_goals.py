@@ -30,7 +30,7 @@ from metriclearn.robots import Robot
 from metriclearn.simulation import ground_truth
 from metriclearn.simulation.simulate import metric_from
 
-__all__ = ["ShelfGoals", "bookshelf_goals", "goal_metric"]
+__all__ = ["ShelfGoals", "bookshelf_goals", "goal_metric", "shelf_goals"]
 
 
 def goal_metric(
@@ -85,9 +85,16 @@ def bookshelf_goals(
 
     MetricLearnError for a book out of range, a bad metric (`goal_metric`) or no start with both goals.
     """
+    metric, label = goal_metric(robot, checkpoint, criterion, task)
+    return shelf_goals(robot, shelf, book, metric, label, candidates, seed)
+
+
+def shelf_goals(
+    robot: Robot, shelf: Scene, book: int, metric: torch.Tensor, label: str, candidates: int = 64, seed: int = 0
+) -> ShelfGoals:
+    """`bookshelf_goals` for a given (d, d) metric, named `label` (e.g. one fitted to a dataset)."""
     if not 0 <= book < len(shelf.targets):
         raise MetricLearnError(f"--book {book}: expected 0..{len(shelf.targets) - 1}")
-    metric, label = goal_metric(robot, checkpoint, criterion, task)
     q = robot.sample(8 * candidates, torch.Generator().manual_seed(seed))
     starts = q[valid_pose(robot, q, shelf)][:candidates]
     target = torch.tensor(shelf.targets[book], dtype=torch.float64)

@@ -51,10 +51,11 @@ VIEWS = {2: (("", (0, 1)),), 3: (("front (x-z)", (0, 2)), ("side (y-z)", (1, 2))
 
 @dataclass(frozen=True)
 class ArmPanel:
-    """One problem: start (d,), target (workspace_dim,), the solutions (d,) that are known, the metric (d, d) to tile."""
+    """One problem: start (d,), target (workspace_dim,; None for a task without a point, e.g. a joint value), the
+    solutions (d,) that are known, the metric (d, d) to tile."""
 
     start: torch.Tensor
-    target: torch.Tensor
+    target: torch.Tensor | None
     euclidean: torch.Tensor | None = None
     metric: torch.Tensor | None = None
     favourite: torch.Tensor | None = None
@@ -83,10 +84,12 @@ def draw_arm(ax: Axes, robot: Robot, q: torch.Tensor, view: tuple[int, int] = (0
 def _draw_panel(ax: Axes, robot: Robot, panel: ArmPanel, view: tuple[int, int], scene: Scene | None = None) -> None:
     drawn = [draw_scene(ax, scene, view, robot.workspace_dim - 1)] if scene is not None else []
     drawn += [draw_arm(ax, robot, q, view, **ARM_STYLES[key]) for key, q in panel.configurations().items()]
-    target = np.asarray(torch.as_tensor(panel.target, dtype=torch.float64))[list(view)]
-    ax.plot(target[0], target[1], **TARGET_STYLE)
+    if panel.target is not None:
+        target = np.asarray(torch.as_tensor(panel.target, dtype=torch.float64))[list(view)]
+        ax.plot(target[0], target[1], **TARGET_STYLE)
+        drawn.append(target[None])
     ax.plot(0.0, 0.0, marker="s", color="black", markersize=6, linestyle="none")  # the base
-    extent = np.vstack([*drawn, target[None], np.zeros((1, 2))])
+    extent = np.vstack([*drawn, np.zeros((1, 2))])
     low, high = extent.min(0), extent.max(0)
     middle, half = (low + high) / 2, (high - low).max() / 2 * 1.15 + 0.05
     ax.set_xlim(middle[0] - half, middle[0] + half)
@@ -136,7 +139,8 @@ def arm_figure(
     if matrix is not None:
         metric_heatmap(matrix, robot.joint_names, title="the metric", ax=figure.add_subplot(grid[:, -1]))
     used = [key for key in ARM_STYLES if any(key in p.configurations() for p in panels)]
-    handles = [Line2D([], [], **ARM_STYLES[key]) for key in used] + [Line2D([], [], **TARGET_STYLE)]
+    handles = [Line2D([], [], **ARM_STYLES[key]) for key in used]
+    handles += [Line2D([], [], **TARGET_STYLE)] if any(p.target is not None for p in panels) else []
     figure.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=7, frameon=False)
     if title:
         figure.suptitle(title, fontsize=9)

@@ -38,7 +38,7 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.projection import project
 from metriclearn.robots import PlanarArm
 
-__all__ = ["curve_points", "seam_segments", "solution_curve_figure"]
+__all__ = ["curve_pieces", "curve_points", "seam_segments", "solution_curve_figure"]
 
 #: Consecutive samples farther apart than this (rad, largest joint difference) are not joined:
 #: the curve leaves the joint limits, or the shoulder wraps, in between.
@@ -88,10 +88,7 @@ def solution_curve_figure(
     colours = colormaps["viridis"]
     figure = Figure(figsize=(6.4, 5.2), layout="constrained")
     ax = figure.add_subplot(projection="3d")
-    xyz = points.numpy()
-    joined = np.abs(arm.wrap(points[1:] - points[:-1]).numpy()).max(-1) <= _GAP
-    pieces = np.stack([xyz[:-1], xyz[1:]], axis=1)[joined]
-    middle = ((s[:-1] + s[1:]) / 2 / s[-1]).numpy()[joined]
+    pieces, middle = curve_pieces(arm, s, points)
     ax.add_collection3d(Line3DCollection(pieces, colors=colours(middle), linewidths=2.5))
     ax.add_collection3d(Line3DCollection(seam_segments(arm, starts, solved.q), colors="0.55", linewidths=0.6))
     start_xyz = starts.numpy()
@@ -120,6 +117,15 @@ def solution_curve_figure(
     ax.legend(loc="upper left", fontsize=7)
     ax.set_title(title if title is not None else f"solutions of target ({target[0]:.2f}, {target[1]:.2f})", fontsize=9)
     return figure
+
+
+def curve_pieces(arm: PlanarArm, s: torch.Tensor, points: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
+    """The curve's drawn pieces (k, 2, 3) between neighbouring samples of `curve_points` (no piece across a gap)
+    and each piece's middle as a share of the arc length (k,)."""
+    xyz = points.numpy()
+    joined = np.abs(arm.wrap(points[1:] - points[:-1]).numpy()).max(-1) <= _GAP
+    middle = ((s[:-1] + s[1:]) / 2 / s[-1]).numpy()[joined]
+    return np.stack([xyz[:-1], xyz[1:]], axis=1)[joined], middle
 
 
 def seam_segments(arm: PlanarArm, starts: torch.Tensor, ends: torch.Tensor) -> list[np.ndarray]:
