@@ -25,6 +25,7 @@ ORDER = (
     "questions",
     "learning",
     "simulation",
+    "design",
     "evaluation",
     "analysis",
     "plots",

@@ -41,6 +41,7 @@ __all__ = [
     "STATIONARITY_STEP",
     "WARN_CONDITION_NUMBER",
     "family_basis",
+    "free_basis",
     "hessian_condition_number",
     "identifiability_warnings",
     "stationarity_residual",
@@ -77,6 +78,21 @@ def family_basis(family: str, dof: int) -> torch.Tensor:
     raise MetricLearnError(f"unknown metric family {family!r}; expected one of ['diagonal', 'euclidean', 'full']")
 
 
+def free_basis(matrix: torch.Tensor, family: str, normalization: str = "frobenius") -> torch.Tensor:
+    """A Frobenius-orthonormal basis of M's free directions at `matrix` (d, d): (k, d, d).
+
+    The family's matrices (`family_basis`); with ||M||_F = 1 ("frobenius") those of them tangent to
+    the unit sphere at `matrix`, the normalisation fixing the radial one (k one fewer).
+    """
+    basis = family_basis(family, matrix.shape[-1])
+    if normalization != "frobenius":
+        return basis
+    along = torch.einsum("kij,ij->k", basis, matrix.to(torch.float64))
+    along = along / along.norm()
+    _, vectors = torch.linalg.eigh(torch.eye(len(along), dtype=torch.float64) - torch.outer(along, along))
+    return torch.einsum("ka,kij->aij", vectors[:, 1:], basis)  # eigenvalue 0 first: M's own direction
+
+
 def hessian_condition_number(
     matrix: torch.Tensor,
     batch: Mapping[str, torch.Tensor],
@@ -90,12 +106,7 @@ def hessian_condition_number(
     (the Euclidean family with ||M||_F = 1).
     """
     matrix = matrix.detach().to(torch.float64)
-    basis = family_basis(family, matrix.shape[-1])
-    if normalization == "frobenius":
-        along = torch.einsum("kij,ij->k", basis, matrix)
-        along = along / along.norm()
-        _, vectors = torch.linalg.eigh(torch.eye(len(along), dtype=torch.float64) - torch.outer(along, along))
-        basis = torch.einsum("ka,kij->aij", vectors[:, 1:], basis)  # eigenvalue 0 first: M's own direction
+    basis = free_basis(matrix, family, normalization)
     if not len(basis):
         return None
 
