@@ -14,6 +14,13 @@ cell. The shipped datasets:
     python scripts/make_dataset.py --robot planar3 --out datasets/planar3_sim --seed 0 --calibrate
     python scripts/make_dataset.py --robot jaco7 --out datasets/jaco7_sim --seed 0 --calibrate
 
+`--design d_optimal --pilot DATASET` (or `--prior FAMILY`; criteria `metriclearn.design.CRITERIA`) draws a pool
+of --pool-size candidates by the same generator (half of each task, seed --pool-seed) and chooses --contraction and
+--expansion questions from it (`metriclearn.design.static_design.design_questions`); metadata.yaml's
+`questions.design` records the criterion, the pool's size and seed, the prior and the chosen pool rows:
+
+    python scripts/make_dataset.py --robot planar3 --out designed --design d_optimal --prior euclidean
+
 `--scene bookshelf` generates questions whose starts, targets and choices are clear of the
 paper's bookshelf (`metriclearn.geometry.scene`) and stores the scene in metadata.yaml. Settings
 out of range are one stderr line and exit code 2.
@@ -26,9 +33,14 @@ import shlex
 import sys
 from pathlib import Path
 
-from metriclearn.errors import command_line_errors
+from metriclearn import robots
+from metriclearn.data import load_dataset
+from metriclearn.design import CRITERIA, draw_pool
+from metriclearn.design.static_design import design_questions
+from metriclearn.errors import MetricLearnError, command_line_errors
 from metriclearn.geometry.scene import SCENES
-from metriclearn.simulation.dataset_build import ROBOT_DEFAULTS, DatasetOptions, make_dataset
+from metriclearn.model.metrics import METRICS
+from metriclearn.simulation.dataset_build import ROBOT_DEFAULTS, DatasetOptions, Designed, make_dataset
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -61,15 +73,42 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         choices=sorted(SCENES),
         help="what starts, targets and choices stay clear of, stored in metadata.yaml (default: the robot's own)",
     )
+    parser.add_argument("--design", choices=sorted(CRITERIA), help="choose the questions from a pool by this criterion")
+    prior = parser.add_mutually_exclusive_group()
+    prior.add_argument("--pilot", type=Path, help="--design: a pilot dataset whose fit (Laplace) is the prior")
+    prior.add_argument("--prior", choices=sorted(METRICS), help="--design: a metric family prior (default euclidean)")
+    parser.add_argument("--pool-size", type=int, default=400, help="--design: candidates, half of each task")
+    parser.add_argument("--pool-seed", type=int, help="--design: the pool's generator seed (default: --seed)")
     parser.add_argument("--overwrite", action="store_true")
     return parser.parse_args(argv)
 
 
+DESIGN_ARGS = ("design", "pilot", "prior", "pool_size", "pool_seed")
+
+
+def designed(args: argparse.Namespace, options: DatasetOptions) -> Designed | None:
+    """The designed questions and their record, or None without --design."""
+    if args.design is None:
+        if args.pilot or args.prior:
+            raise MetricLearnError("--pilot and --prior choose a design's prior; they need --design CRITERION")
+        return None
+    robot = robots.load(options.robot)
+    scene = SCENES[options.scene]() if options.scene else None
+    half = args.pool_size // 2
+    seed = options.seed if args.pool_seed is None else args.pool_seed
+    pool = draw_pool(robot, args.pool_size - half, half, m=options.m, seed=seed, scene=scene, progress=True)
+    prior = load_dataset(args.pilot) if args.pilot else (args.prior or "euclidean")
+    counts = {"contraction": options.contraction, "expansion": options.expansion}
+    return design_questions(pool, args.design, counts, prior, seed=options.seed)
+
+
 def main() -> None:
     argv = sys.argv[1:]
-    options = DatasetOptions(**vars(parse_args(argv)))
+    args = parse_args(argv)
+    options = DatasetOptions(**{k: v for k, v in vars(args).items() if k not in DESIGN_ARGS})
     with command_line_errors():
-        _, table = make_dataset(options, shlex.join(["python", "scripts/make_dataset.py", *argv]))
+        design = designed(args, options)
+        _, table = make_dataset(options, shlex.join(["python", "scripts/make_dataset.py", *argv]), design)
     for (criterion, task), (euclid, learned, truth) in table.items():
         print(f"{criterion:15s} {task:12s} KL Euclidean {euclid:7.2f}  learned {learned:6.2f}  truth {truth:6.2f}")
     print(f"wrote {options.out}")

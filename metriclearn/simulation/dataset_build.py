@@ -49,13 +49,15 @@ from metriclearn.simulation.simulate import (
     simulate_responses,
 )
 
-__all__ = ["ROBOT_DEFAULTS", "DatasetOptions", "KLTable", "kl_table", "make_dataset"]
+__all__ = ["ROBOT_DEFAULTS", "DatasetOptions", "Designed", "KLTable", "kl_table", "make_dataset"]
 
 #: Per-robot defaults: the paper's participant counts; jaco7's metrics stay diagonal, as in the paper.
 ROBOT_DEFAULTS: dict[str, dict[str, Any]] = {
     "planar3": {"participants": 23, "cost_log_sd": 0.25, "correlation_df": 50},
     "jaco7": {"participants": 20, "cost_log_sd": 0.25, "correlation_df": None},
 }
+#: Designed questions (the questions.csv schema) and the design's record for metadata.yaml.
+Designed = tuple[pd.DataFrame, dict[str, Any]]
 #: (criterion, task) -> (Euclidean KL, learned KL, truth KL), each summed over the task's questions.
 KLTable = dict[tuple[str, str], tuple[float, float, float]]
 
@@ -191,14 +193,21 @@ class _Plan:
     calibration: dict | None
     seeds: range
     shares: Any
+    design: dict | None
 
     @classmethod
-    def prepare(cls, options: DatasetOptions, command: str) -> _Plan:
-        """Check the settings, generate the questions and, with calibrate, calibrate the participants."""
+    def prepare(cls, options: DatasetOptions, command: str, design: Designed | None = None) -> _Plan:
+        """Check the settings, generate the questions (or take the designed ones) and, with calibrate, calibrate the
+        participants."""
         check_settings(options.participants, options.beta, options.lapse)  # before the questions are generated
         robot = robots.load(options.robot)
         scene = SCENES[options.scene]() if options.scene else None
-        questions = generate(robot, options.contraction, options.expansion, m=options.m, seed=options.seed, scene=scene)
+        if design is None:
+            questions = generate(
+                robot, options.contraction, options.expansion, m=options.m, seed=options.seed, scene=scene
+            )
+        else:
+            questions = design[0]
         populations = ground_truth.populations(options.robot)
         if options.calibrate:
             beta, variation, calibration = _calibrated(options, robot, questions, populations)
@@ -208,7 +217,10 @@ class _Plan:
             beta, calibration = options.beta, None
             variation = ParticipantVariation(options.cost_log_sd, options.correlation_df)
             seeds, shares = range(options.seed + 1, options.seed + 2), 0.0
-        return cls(options, command, robot, scene, questions, populations, beta, variation, calibration, seeds, shares)
+        record = None if design is None else design[1]
+        return cls(
+            options, command, robot, scene, questions, populations, beta, variation, calibration, seeds, shares, record
+        )
 
     def answers(self, answer_seed: int) -> Simulation:
         """The simulated study of `answer_seed`: its answers and who was Euclidean-minded in each cell."""
@@ -269,7 +281,8 @@ class _Plan:
                     k: list(v) if isinstance(v, tuple) else v
                     for k, v in dataclasses.asdict(QUERY_SETTINGS[robot.name]).items()
                 },
-            },
+            }
+            | ({} if self.design is None else {"design": self.design}),
             "ground_truth": self._ground_truth(study, answer_seed, tried),
         }
 
@@ -295,14 +308,17 @@ def _first_within(
     )
 
 
-def make_dataset(options: DatasetOptions, command: str) -> tuple[PreferenceData, KLTable]:
+def make_dataset(
+    options: DatasetOptions, command: str, design: Designed | None = None
+) -> tuple[PreferenceData, KLTable]:
     """Generate the questions, simulate (and with calibrate, calibrate) the answers, write the folder and README.
 
-    `command` is recorded in metadata.yaml and the README as how to regenerate the folder. Returns the data as
-    written and their KL table.
+    `command` is recorded in metadata.yaml and the README as how to regenerate the folder. `design`: designed
+    questions and their record (`metriclearn.design.static_design.design_questions`) in place of the generator's
+    draw; metadata.yaml's ``questions.design`` holds the record. Returns the data as written and their KL table.
     """
     options = options.with_robot_defaults()
-    plan = _Plan.prepare(options, command)
+    plan = _Plan.prepare(options, command, design)
     first = plan.seeds[0]
     study = plan.answers(first)
     # The first seed's files are written (and validated); later seeds are scored in memory on the same questions.
