@@ -1,4 +1,5 @@
-"""The rendered pictures: headless, the same pixels twice, a mesh's pixels where its triangles project.
+"""The rendered pictures: headless, the same pixels twice, a mesh's (and jaco7's) pixels where its triangles project,
+the survey's jaco7 stimuli rendered with a progress bar.
 
 The projection is computed here from the camera's definition (a pinhole at `eye` looking at
 `look_at`, `fovy` vertically), not by the renderer's code, and the triangles are sampled
@@ -7,15 +8,24 @@ densely enough that every pixel a triangle covers holds a sample."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
+from matplotlib.image import imread
 
+from metriclearn.data import load_dataset, write_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.geometry.scene import Scene
+from metriclearn.plots.arm_render import VIEWS, render_configurations
 from metriclearn.plots.cameras import CAMERAS, Camera
 from metriclearn.plots.mesh_render import TARGET_RGBA, MeshScene
+from metriclearn.robots.link_meshes import posed_vertices, robot_meshes
+from metriclearn.survey import render_stimuli
+
+REPO = Path(__file__).resolve().parents[1]
 
 SIZE = 96
 HIDDEN = (0.0, 0.0, 0.0, 0.0)
@@ -53,26 +63,41 @@ def pixels(camera: Camera, points: np.ndarray, size: int) -> np.ndarray:
 def triangle_samples(camera: Camera, vertices: np.ndarray, faces: np.ndarray, size: int) -> np.ndarray:
     """Pixel positions (n, 2) of points spread over every triangle, under a third of a pixel apart."""
     corners = pixels(camera, vertices, size)[faces]  # (F, 3, 2)
+    edges = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=-1).max(-1)
+    steps = np.maximum(1, np.ceil(3 * edges)).astype(int)
     samples = []
-    for triangle in corners:
-        edge = max(np.linalg.norm(triangle[i] - triangle[j]) for i, j in ((0, 1), (1, 2), (0, 2)))
-        n = max(1, math.ceil(3 * edge))
+    for n in np.unique(steps):
         a, b = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
         keep = a + b <= n
-        weights = np.column_stack([a[keep], b[keep], n - a[keep] - b[keep]]) / n
-        samples.append(weights @ triangle)
+        weights = np.column_stack([a[keep], b[keep], n - a[keep] - b[keep]]) / n  # (S, 3) barycentric
+        samples.append(np.einsum("sk,fkd->fsd", weights, corners[steps == n]).reshape(-1, 2))
     return np.vstack(samples)
 
 
-def near(inside: np.ndarray, size: int, reach: int) -> np.ndarray:
-    """(size, size) (row, column): the pixels within `reach` pixels (each way) of a pixel in `inside` (n, 2)."""
-    marked = np.zeros((size + 2 * reach, size + 2 * reach), dtype=bool)
-    marked[inside[:, 1] + reach, inside[:, 0] + reach] = True
-    out = np.zeros((size, size), dtype=bool)
+def dilate(mask: np.ndarray, reach: int) -> np.ndarray:
+    """(H, W): the pixels within `reach` pixels (each way) of a pixel of `mask` (H, W)."""
+    height, width = mask.shape
+    padded = np.pad(mask, reach)
+    out = np.zeros_like(mask)
     for dr in range(2 * reach + 1):
         for dc in range(2 * reach + 1):
-            out |= marked[dr : dr + size, dc : dc + size]
+            out |= padded[dr : dr + height, dc : dc + width]
     return out
+
+
+def check_coverage(picture: np.ndarray, empty: np.ndarray, samples: np.ndarray) -> None:
+    """Where the triangles' samples (n, 2) cover a pixel of the frame and its 8 neighbours, the picture differs from
+    the empty one; more than 3 pixels from every covered pixel it equals it (the edges blur by less)."""
+    size = picture.shape[0]
+    pixel = np.floor(samples).astype(int)
+    pixel = pixel[((pixel >= 0) & (pixel < size)).all(-1)]  # the frame's part of the mesh
+    covered = np.zeros((size, size), dtype=bool)
+    covered[pixel[:, 1], pixel[:, 0]] = True
+    interior = ~dilate(~covered, 1)
+    changed = (picture != empty).any(-1)
+    assert interior.sum() > 20 and changed[interior].all()
+    far = ~dilate(covered, 3)
+    assert far.mean() > 0.5 and not changed[far].any()
 
 
 def pose(rotation: np.ndarray, translation) -> np.ndarray:
@@ -108,12 +133,7 @@ def test_the_pixels_are_the_same_twice_and_the_mesh_is_where_it_projects(boxes):
     samples = np.vstack(
         [triangle_samples(camera, m.vertices @ p[:3, :3].T + p[:3, 3], m.faces, SIZE) for m, p in zip(meshes, POSES[0])]
     )
-    inside = np.unique(np.floor(samples).astype(int), axis=0)
-    assert ((inside >= 0) & (inside < SIZE)).all()
-    changed = (picture != empty).any(-1)  # (row, column)
-    assert changed[inside[:, 1], inside[:, 0]].mean() > 0.97  # the rest: edge pixels the mesh barely covers
-    far = ~near(inside, SIZE, reach=3)
-    assert far.mean() > 0.5 and not changed[far].any()
+    check_coverage(picture, empty, samples)
 
 
 def test_the_target_is_a_red_ball_where_it_projects(boxes):
@@ -135,3 +155,25 @@ def test_wrong_shapes_and_cameras_are_refused(boxes):
         Camera(eye=(0.0, 0.0, 2.0), look_at=(0.0, 0.0, 0.0))
     with pytest.raises(MetricLearnError, match="0 < fovy < 180"):
         Camera(eye=(1.0, 0.0, 0.0), look_at=(0.0, 0.0, 0.0), fovy=0.0)
+
+
+def test_jaco7s_pixels_are_where_its_posed_meshes_project(jaco7):
+    q = torch.tensor([0.3, 3.8, 0.2, 1.5, 1.0, 3.5, 2.0], dtype=torch.float64)
+    camera = CAMERAS["front"]
+    picture = render_configurations(jaco7, q[None], Scene(), None, "front", SIZE)
+    assert np.array_equal(picture, render_configurations(jaco7, q[None], Scene(), None, camera, SIZE))
+    empty = render_configurations(jaco7, q[None], Scene(), None, camera, SIZE, colors=[HIDDEN])
+    posed = posed_vertices(jaco7, q)
+    samples = np.vstack([triangle_samples(camera, posed[mesh.link], mesh.faces, SIZE) for mesh in robot_meshes(jaco7)])
+    check_coverage(picture, empty, samples)
+
+
+def test_stimuli_are_rendered_with_a_progress_bar(tmp_path, capsys):
+    data = load_dataset(REPO / "datasets" / "jaco7_sim")
+    write_dataset(tmp_path / "jaco7", data.questions.iloc[:2], data.responses.head(0), data.metadata)
+    manifest = render_stimuli(tmp_path / "jaco7", progress=True, pixels=32)
+    err = capsys.readouterr().err
+    assert "rendering question pictures" in err and "2/2" in err
+    assert manifest["view"]["cameras"] == {name: asdict(CAMERAS[name]) for name in VIEWS}
+    picture = imread(tmp_path / "jaco7" / "stimuli" / "q0_start.png")
+    assert picture.shape[:2] == (32, 32 * len(VIEWS))

@@ -73,12 +73,15 @@ def test_survey_pictures_show_the_datasets_scene(tmp_path):
     plain, shelf = tmp_path / "plain", tmp_path / "shelf"
     write_dataset(plain, data.questions.iloc[:1], data.responses.head(0), data.metadata)
     write_dataset(shelf, data.questions.iloc[:1], data.responses.head(0), {**data.metadata, "scene": "bookshelf"})
-    render_stimuli(plain)
-    render_stimuli(shelf)
+    render_stimuli(plain, pixels=64)
+    render_stimuli(shelf, pixels=64)
     first = (shelf / "stimuli" / "q0_start.png").read_bytes()
     assert first != (plain / "stimuli" / "q0_start.png").read_bytes()
-    render_stimuli(shelf)
+    render_stimuli(shelf, pixels=64)
     assert (shelf / "stimuli" / "q0_start.png").read_bytes() == first  # deterministic
-    pixels = imread(io.BytesIO(first))
-    brown = (np.abs(pixels[..., :3] - np.array([0x8C, 0x56, 0x4B]) / 255).max(-1) < 0.03).sum()
-    assert brown > 20  # the books
+
+    def blue(path):  # the books' shaded blue: nothing else in the scene is blue
+        pixels = imread(path)[..., :3]
+        return (pixels[..., 2] - pixels[..., 0] > 0.25).sum()
+
+    assert blue(shelf / "stimuli" / "q0_start.png") > 10 and blue(plain / "stimuli" / "q0_start.png") == 0

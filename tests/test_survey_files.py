@@ -46,14 +46,6 @@ def test_pictures_are_deterministic_and_stale_ones_are_refused(dataset, tmp_path
         site_files(copy, load_config(None, CRITERIA), "static")
 
 
-def test_jaco7_pictures_from_the_fixed_camera(tmp_path):
-    data = load_dataset(REPO / "datasets" / "jaco7_sim")
-    write_dataset(tmp_path / "jaco7", data.questions.iloc[:1], data.responses.head(0), data.metadata)
-    manifest = render_stimuli(tmp_path / "jaco7")
-    assert manifest["view"] == {"camera": {"azimuth": 30.0, "elevation": 20.0}, "projection": "orthographic"}
-    assert file_sha256(tmp_path / "jaco7" / "stimuli" / "q0_start.png") == manifest["sha256"]["q0_start.png"]
-
-
 def test_the_config_is_checked_key_by_key(tmp_path):
     config = tmp_path / "survey.yaml"
     config.write_text("attention_checks: 1\nconsent: <p>Agree?</p>\nprompts: {closeness: 'Which is nearest?'}\n")

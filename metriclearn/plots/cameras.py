@@ -16,7 +16,7 @@ the table and the boards); ``right`` stands behind its right shoulder, lower, so
 arm hides from one side shows from the other.
 
 >>> CAMERAS["front"].frame().round(3)[:, 0]  # the picture's right, in the base frame
-array([ 0.637, -0.771,  0.   ])
+array([ 0.734, -0.679,  0.   ])
 >>> camera("top")
 Traceback (most recent call last):
 ...
@@ -67,8 +67,8 @@ class Camera:
 
 #: The presets for jaco7 (module docstring); `DEFAULT_CAMERA` is the survey's and the figures' first view.
 CAMERAS: dict[str, Camera] = {
-    "front": Camera(eye=(-0.75, -0.95, 1.15), look_at=(0.4, 0.0, 0.32), fovy=40.0),
-    "right": Camera(eye=(-0.85, 0.9, 0.75), look_at=(0.4, 0.0, 0.35), fovy=40.0),
+    "front": Camera(eye=(-0.95, -1.35, 1.3), look_at=(0.3, 0.0, 0.38), fovy=45.0),
+    "right": Camera(eye=(-1.1, 1.25, 0.85), look_at=(0.3, 0.0, 0.38), fovy=45.0),
 }
 DEFAULT_CAMERA = "front"
 

@@ -1,8 +1,8 @@
 """Figures as files and bytes that depend only on what is drawn: no software name, no creation date.
 
 `save_figure(figure, stem)` writes ``stem.png`` and ``stem.pdf``; `png_bytes` gives the PNG in
-memory (TensorBoard images, the HTML report's data URIs). matplotlib writes no date into a PNG,
-but its name under ``Software``; a PDF gets ``CreationDate``, ``Producer`` and ``Creator`` unless
+memory (TensorBoard images, the HTML report's data URIs), `image_png_bytes` a rendered picture's pixels.
+matplotlib writes no date into a PNG, but its name under ``Software``; a PDF gets ``CreationDate``, ``Producer`` and ``Creator`` unless
 they are set to None, and then two runs give the same bytes.
 
 >>> import tempfile
@@ -21,9 +21,11 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
+import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.image import imsave
 
-__all__ = ["PDF_METADATA", "PNG_METADATA", "png_bytes", "save_figure", "save_png"]
+__all__ = ["PDF_METADATA", "PNG_METADATA", "image_png_bytes", "png_bytes", "save_figure", "save_png"]
 
 PNG_METADATA = {"Software": None}
 PDF_METADATA = {"CreationDate": None, "Producer": None, "Creator": None}
@@ -33,6 +35,13 @@ def png_bytes(figure: Figure, dpi: int = 150) -> bytes:
     """The figure as PNG bytes (figsize * dpi pixels), without the Software entry."""
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=dpi, metadata=PNG_METADATA)
+    return buffer.getvalue()
+
+
+def image_png_bytes(pixels: np.ndarray) -> bytes:
+    """An image (H, W, 3) uint8 as PNG bytes, pixel for pixel, without the Software entry."""
+    buffer = io.BytesIO()
+    imsave(buffer, pixels, format="png", metadata=PNG_METADATA)
     return buffer.getvalue()
 
 

@@ -12,11 +12,11 @@ seen through a `metriclearn.plots.cameras.Camera`. `render_configurations` does 
 robot's configurations, a compiled scene kept per robot, scene, copies and size
 (`scene_renderer`).
 
-Headless: MuJoCo opens an EGL context without a display (``MUJOCO_GL=egl``, set here unless the
-environment sets it); on a machine without a GPU, Mesa's software rasteriser draws (Debian's
-libegl1, libegl-mesa0, libgl1-mesa-dri and libopengl0, which `.ci/run` installs). The same
-inputs give the same pixels on one platform; another GPU or Mesa version may differ in the
-last bits of the shading.
+Headless: MuJoCo draws into an offscreen EGL context (`gl_context`; ``MUJOCO_GL=osmesa`` picks
+OSMesa instead), which needs no display; on a machine without a GPU Mesa's software rasteriser
+(llvmpipe) draws (Debian's libegl1, libegl-mesa0, libgl1-mesa-dri and libopengl0, which
+`.ci/run` installs). The same inputs give the same pixels on one platform; another GPU or Mesa
+version may shade the last bits differently.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.geometry.scene import Box, Scene, Sphere
 from metriclearn.plots.cameras import Camera
 
-__all__ = ["ARM_RGBA", "BOOK", "TABLE", "MeshScene", "RenderMesh", "mujoco_module"]
+__all__ = ["ARM_RGBA", "BOOK", "TABLE", "MeshScene", "RenderMesh", "gl_context", "mujoco_module"]
 
 #: The arm's colour (Kinova's dark carbon), RGBA in [0, 1].
 ARM_RGBA = (0.42, 0.45, 0.52, 1.0)
@@ -67,11 +67,32 @@ class RenderMesh(Protocol):
 
 
 def mujoco_module() -> Any:
-    """MuJoCo, imported on first use with ``MUJOCO_GL=egl`` unless the environment chose another backend."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
+    """MuJoCo (imported on first use: ``import metriclearn.plots`` needs no GL)."""
     import mujoco
 
     return mujoco
+
+
+def gl_context(width: int, height: int) -> Any:
+    """A current offscreen GL context from MuJoCo's headless backends: ``MUJOCO_GL=osmesa`` where the environment
+    says so, else EGL. Chosen here, not by MuJoCo's import (which reads MUJOCO_GL once, whoever imports it first:
+    pytorch-kinematics does, for its MJCF parser)."""
+    backend = os.environ.get("MUJOCO_GL", "egl").lower()
+    try:
+        if backend == "osmesa":
+            from mujoco.osmesa import GLContext
+        elif backend == "egl":
+            from mujoco.egl import GLContext
+        else:
+            raise MetricLearnError(f"MUJOCO_GL={backend!r}; expected egl (the default) or osmesa for headless pictures")
+        context = GLContext(width, height)
+        context.make_current()
+    except (ImportError, OSError, RuntimeError) as error:  # MuJoCo's and PyOpenGL's errors name no Debian package
+        raise MetricLearnError(
+            f"MuJoCo could not open an offscreen GL context ({backend}): {error}; a headless Debian machine needs "
+            "libegl1, libegl-mesa0, libgl1-mesa-dri and libopengl0 (osmesa: libosmesa6)"
+        ) from error
+    return context
 
 
 def _add_static(spec: Any, mujoco: Any, scene: Scene) -> None:
@@ -139,13 +160,12 @@ class MeshScene:
         body = lambda name: mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)  # noqa: E731
         self.bodies = [[body(f"copy{c}_link{i}") for i in range(self.links)] for c in range(copies)]
         self.target = body("target")
-        try:
-            self.renderer = mujoco.Renderer(self.model, height, width)
-        except Exception as error:  # MuJoCo's own errors name no package: say what a headless machine needs
-            raise MetricLearnError(
-                f"MuJoCo could not open an offscreen GL context (MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}): {error}; "
-                "a headless Debian machine needs libegl1, libegl-mesa0, libgl1-mesa-dri and libopengl0"
-            ) from error
+        self.context = gl_context(width, height)
+        self.gpu = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_100)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.gpu)
+        self.view = mujoco.MjvScene(self.model, maxgeom=self.model.ngeom + 16)
+        self.camera = mujoco.MjvCamera()
+        self.camera.type, self.camera.fixedcamid = mujoco.mjtCamera.mjCAMERA_FIXED, 0
 
     def render(self, poses: np.ndarray, colors: np.ndarray, target: np.ndarray | None, camera: Camera) -> np.ndarray:
         """The picture (H, W, 3) uint8: copy c's link i at pose `poses[c, i]` (copies, L, 4, 4) in colour
@@ -170,9 +190,18 @@ class MeshScene:
         model.cam_fovy[0] = camera.fovy
         mujoco.mj_kinematics(model, data)
         mujoco.mj_camlight(model, data)
-        self.renderer.update_scene(data, camera="view")
-        return self.renderer.render().copy()
+        self.context.make_current()
+        mujoco.mjv_updateScene(
+            model, data, mujoco.MjvOption(), None, self.camera, mujoco.mjtCatBit.mjCAT_ALL, self.view
+        )
+        viewport = mujoco.MjrRect(0, 0, self.size[1], self.size[0])
+        mujoco.mjr_render(viewport, self.view, self.gpu)
+        pixels = np.empty((*self.size, 3), dtype=np.uint8)
+        mujoco.mjr_readPixels(pixels, None, viewport, self.gpu)
+        return np.flipud(pixels).copy()  # GL's rows run bottom to top
 
     def close(self) -> None:
-        """Free the GL context."""
-        self.renderer.close()
+        """Free the scene's GL resources and context (its own context current while they are freed)."""
+        self.context.make_current()
+        self.gpu.free()
+        self.context.free()

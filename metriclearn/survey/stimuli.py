@@ -1,16 +1,17 @@
-"""The survey's pictures: each question's start and its m choices, with the target as a red dot, as PNG files.
+"""The survey's pictures: each question's start and its m choices, with the target, as PNG files.
 
 `render_stimuli(dataset_dir)` writes ``DATASET_DIR/stimuli/q<id>_start.png`` and
 ``q<id>_choice<j>.png`` (j the dataset's 0-based choice index) and ``manifest.json`` (the
 SHA-256 of questions.csv they were drawn from, the view, and each file's SHA-256, so that a
-survey built from stale pictures is refused). Every arm is drawn in the paper's style (black
-links and joints, `metriclearn.plots.arm_drawing`); all pictures of one question share their
-axis limits, so that the choices compare with the start at one scale. planar3 is drawn in its
-plane; a 3-D arm from the fixed camera `CAMERA` (an orthographic view from azimuth and elevation,
-computed here, so that no 3-D renderer enters the bytes), with its shadow on the base plane as a
-depth cue. `draw_background` draws a dataset's scene (metadata.yaml's `scene`: the bookshelf and its books) behind
-the arm, through the same camera.
-The bytes depend only on the dataset (`metriclearn.plots.files.save_png`).
+survey built from stale pictures is refused). planar3 is drawn in its plane in the paper's style
+(black links and joints, `metriclearn.plots.arm_drawing`, the target a red dot), all pictures
+of one question at one scale, with the dataset's scene behind (`draw_background`). A 3-D arm
+(jaco7) is rendered from its meshes (`metriclearn.plots.arm_render.render_views`): shaded, in the
+dataset's scene (metadata.yaml's `scene`, else the robot's: the table; the bookshelf with its
+books), the target a red ball, through the two cameras of `metriclearn.plots.arm_render.VIEWS`
+side by side, so that a wrist one view hides shows in the other; every picture of a dataset
+shares the cameras, so the choices compare with the start at one scale. The bytes depend only on
+the dataset and, for rendered pictures, the platform's GL (`metriclearn.plots.mesh_render`).
 
 >>> import shutil, tempfile
 >>> from metriclearn.data import load_dataset, write_dataset
@@ -27,9 +28,8 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import re
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -45,15 +45,16 @@ from metriclearn.data.format import QUESTIONS_FILE
 from metriclearn.errors import MetricLearnError
 from metriclearn.geometry.scene import dataset_scene
 from metriclearn.plots.arm_drawing import ARM_STYLES, TARGET_STYLE
-from metriclearn.plots.files import png_bytes
+from metriclearn.plots.arm_render import VIEWS, render_views
+from metriclearn.plots.cameras import camera
+from metriclearn.plots.files import image_png_bytes, png_bytes
 from metriclearn.plots.scene_drawing import draw_scene
 from metriclearn.robots import Robot
 from metriclearn.survey.json_file import read_json_file
 
 __all__ = [
-    "CAMERA",
-    "Camera",
     "MANIFEST",
+    "PIXELS",
     "STIMULI",
     "draw_background",
     "ensure_stimuli",
@@ -65,67 +66,28 @@ __all__ = [
 STIMULI = "stimuli"
 MANIFEST = "manifest.json"
 FORMAT = "metriclearn-stimuli"
-#: Picture size (inches) and resolution: 300 x 300 pixels, four choices side by side fit a laptop screen.
-SIZE, DPI = 3.0, 100
-SHADOW_STYLE = {"color": "#bbbbbb", "linewidth": 2.0}
+#: A picture's height in pixels: planar3's are square, a 3-D arm's hold its two views side by side (twice as wide).
+PIXELS = 300
+#: planar3's line drawings, inches on a side (PIXELS / SIZE dots per inch).
+SIZE = 3.0
 
 
-@dataclass(frozen=True)
-class Camera:
-    """An orthographic view of 3-D points: from `azimuth` (about z, from the x axis) and `elevation` (degrees)."""
-
-    azimuth: float
-    elevation: float
-
-    def axes(self) -> np.ndarray:
-        """(3, 2): a 3-D point's coordinates on the picture's horizontal and vertical axes."""
-        a, e = math.radians(self.azimuth), math.radians(self.elevation)
-        right = [-math.sin(a), math.cos(a), 0.0]
-        up = [-math.cos(a) * math.sin(e), -math.sin(a) * math.sin(e), math.cos(e)]
-        return np.array([right, up], dtype=np.float64).T
-
-
-#: jaco7's camera: in front of the table-mounted arm, to its right and a little above, so that the shoulder's
-#: yaw and the elbow's bend are both visible.
-CAMERA = Camera(azimuth=30.0, elevation=20.0)
-
-
-def draw_background(ax: Axes, robot: Robot, metadata: dict[str, Any], camera: Camera | None) -> np.ndarray:
-    """Draw what stands behind the arm: the dataset's scene (metadata's ``scene`` key: a bookshelf, obstacles),
-    by `plots.scene_drawing.draw_scene` through the camera; returns the drawn points (n, 2) for the axis limits.
-    A dataset without a scene key (the robot's default scene) gets nothing drawn."""
+def draw_background(ax: Axes, robot: Robot, metadata: dict[str, Any]) -> np.ndarray:
+    """Draw what stands behind a planar arm: the dataset's scene (metadata's ``scene`` key: obstacles), by
+    `plots.scene_drawing.draw_scene`; returns the drawn points (n, 2) for the axis limits. A dataset without a
+    scene key (the robot's default scene) gets nothing drawn."""
     if "scene" not in metadata:
         return np.zeros((0, 2))
-    view = (0, 1) if camera is None else camera.axes()
-    return draw_scene(ax, dataset_scene(metadata, robot), view, robot.workspace_dim - 1)
+    return draw_scene(ax, dataset_scene(metadata, robot), (0, 1), robot.workspace_dim - 1)
 
 
-def _picture_points(robot: Robot, q: torch.Tensor, camera: Camera | None) -> np.ndarray:
-    points = robot.points(q).detach().numpy()
-    return points if camera is None else points @ camera.axes()
-
-
-def _shadow_points(robot: Robot, q: torch.Tensor, camera: Camera) -> np.ndarray:
-    """The arm's shadow on the base plane z = 0 (straight down), in picture coordinates."""
-    points = robot.points(q).detach().numpy()
-    return np.column_stack([points[:, :2], np.zeros(len(points))]) @ camera.axes()
-
-
-def _draw(
-    robot: Robot,
-    metadata: dict[str, Any],
-    camera: Camera | None,
-    q: torch.Tensor,
-    target: np.ndarray,
-    limits: tuple[np.ndarray, float],
+def _line_drawing(
+    robot: Robot, metadata: dict[str, Any], q: torch.Tensor, target: np.ndarray, limits: tuple[np.ndarray, float]
 ) -> Figure:
     figure = Figure(figsize=(SIZE, SIZE))
     ax = figure.add_axes((0.0, 0.0, 1.0, 1.0))
-    draw_background(ax, robot, metadata, camera)
-    if camera is not None:
-        shadow = _shadow_points(robot, q, camera)
-        ax.plot(shadow[:, 0], shadow[:, 1], **SHADOW_STYLE)
-    points = _picture_points(robot, q, camera)
+    draw_background(ax, robot, metadata)
+    points = robot.points(q).detach().numpy()
     style = {key: value for key, value in ARM_STYLES["start"].items() if key != "label"}
     ax.plot(
         points[:, 0], points[:, 1], solid_capstyle="round", marker="o", markersize=style["linewidth"] + 1.5, **style
@@ -141,48 +103,57 @@ def _draw(
     return figure
 
 
+def _plane_pictures(
+    robot: Robot, metadata: dict[str, Any], configurations: list[torch.Tensor], target: np.ndarray, pixels: int
+) -> list[bytes]:
+    """A planar question's pictures, at the scale that holds all of its arms, the target and the scene."""
+    background = draw_background(Figure().add_subplot(), robot, metadata)
+    drawn = [robot.points(q).detach().numpy() for q in configurations]
+    extent = np.vstack([*drawn, background, target[None], np.zeros((1, 2))])
+    low, high = extent.min(0), extent.max(0)
+    limits = ((low + high) / 2, (high - low).max() / 2 * 1.1 + 0.05)
+    return [png_bytes(_line_drawing(robot, metadata, q, target, limits), dpi=pixels / SIZE) for q in configurations]
+
+
 def file_sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def render_stimuli(dataset_dir: str | Path, progress: bool = False) -> dict[str, Any]:
+def render_stimuli(dataset_dir: str | Path, progress: bool = False, pixels: int = PIXELS) -> dict[str, Any]:
     """Draw every question of the dataset into DATASET_DIR/stimuli/ and write its manifest; returns the manifest.
-    `progress`: a bar counting the questions drawn (on stderr)."""
+    `progress`: a bar counting the questions drawn (on stderr); `pixels`: each picture's height."""
     data = load_dataset(dataset_dir)
     robot = robots.load(data.robot, **data.metadata.get("robot_options", {}))
-    camera = None if robot.workspace_dim == 2 else CAMERA
+    scene = dataset_scene(data.metadata, robot)
     folder = Path(dataset_dir) / STIMULI
     folder.mkdir(exist_ok=True)
     targets, starts, choices = data.tensors()
     images, hashes = {}, {}
-    # The scene is the same behind every picture: its extent joins each question's.
-    background = draw_background(Figure().add_subplot(), robot, data.metadata, camera)
     ids = data.questions["question_id"].tolist()
     for i, question_id in enumerate(
         tqdm(ids, desc="rendering question pictures", unit="question", disable=not progress)
     ):
         configurations = [starts[i], *choices[i]]
-        target = targets[i].numpy() if camera is None else targets[i].numpy() @ camera.axes()
-        drawn = [_picture_points(robot, q, camera) for q in configurations]
-        if camera is not None:
-            drawn += [_shadow_points(robot, q, camera) for q in configurations]
-        extent = np.vstack([*drawn, background, target[None], np.zeros((1, 2))])
-        low, high = extent.min(0), extent.max(0)
-        limits = ((low + high) / 2, (high - low).max() / 2 * 1.1 + 0.05)
+        if robot.workspace_dim == 2:
+            payloads = _plane_pictures(robot, data.metadata, configurations, targets[i].numpy(), pixels)
+        else:
+            payloads = [
+                image_png_bytes(render_views(robot, q[None], scene, targets[i], size=pixels)) for q in configurations
+            ]
         names = [f"q{question_id}_start.png", *(f"q{question_id}_choice{j}.png" for j in range(data.m))]
-        for name, q in zip(names, configurations):
-            payload = png_bytes(_draw(robot, data.metadata, camera, q, target, limits), dpi=DPI)
+        for name, payload in zip(names, payloads):
             (folder / name).write_bytes(payload)
             hashes[name] = hashlib.sha256(payload).hexdigest()
         images[str(question_id)] = {"start": names[0], "choices": names[1:]}
+    rendered = {"renderer": "mujoco", "projection": "perspective", "cameras": {v: asdict(camera(v)) for v in VIEWS}}
     manifest = {
         "format": FORMAT,
         "version": 1,
         "questions_sha256": file_sha256(Path(dataset_dir) / QUESTIONS_FILE),
         "robot": data.robot,
         "m": data.m,
-        "view": "plane" if camera is None else {"camera": asdict(camera), "projection": "orthographic"},
-        "pixels": int(SIZE * DPI),
+        "view": "plane" if robot.workspace_dim == 2 else rendered,
+        "pixels": pixels,
         "questions": images,
         "sha256": hashes,
     }
