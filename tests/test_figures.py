@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
+from matplotlib.colors import to_rgba
 from matplotlib.image import imread
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
@@ -19,6 +20,7 @@ from metriclearn.cli.train import run
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
+from metriclearn.geometry.scene import robot_scene
 from metriclearn.plots import (
     ArmPanel,
     arm_figure,
@@ -29,6 +31,8 @@ from metriclearn.plots import (
     save_figure,
     solution_curve_figure,
 )
+from metriclearn.plots.arm_drawing import ARM_STYLES, RENDER_ALPHA, RENDER_PIXELS
+from metriclearn.plots.arm_render import render_configurations
 from metriclearn.plots.solution_curve import curve_points, seam_segments
 from metriclearn.projection import project
 from metriclearn.simulation.paper_tables import PAPER_KL
@@ -127,21 +131,22 @@ def test_planar_arm_drawing_draws_the_robots_link_points_in_the_papers_colours()
         assert _count(pixels, colour) > 50, colour
 
 
-def test_jaco7_is_drawn_from_the_front_and_the_side():
+def test_jaco7_is_rendered_from_two_cameras_with_its_solutions_overlaid():
     robot, _, examples = _examples("jaco7", "closeness", "expansion", JACO_M, 2)
     figure = examples_figure(robot, examples, JACO_M)
     assert len(figure.axes) == 2 * 2 + 1
-    points = robot.points(examples.learned[0]).numpy()
-    front, side = figure.axes[0], figure.axes[1]
-    assert "front" in front.get_title() and "side" in side.get_title()
-
-    def orange(ax):
-        return next(line for line in ax.get_lines() if line.get_color() == "#ff7f0e").get_xydata()
-
-    np.testing.assert_allclose(orange(front), points[:, [0, 2]], atol=1e-12)
-    np.testing.assert_allclose(orange(side), points[:, [1, 2]], atol=1e-12)
-    pixels = _pixels(png_bytes(figure, dpi=80))
-    assert _count(pixels, ORANGE) > 50 and _count(pixels, GRAY) > 50 and _count(pixels, RED) > 20
+    front, right = figure.axes[0], figure.axes[1]
+    assert "front view" in front.get_title() and "right view" in right.get_title()
+    panel = [examples.starts[0], examples.euclidean[0], examples.favourite[0], examples.learned[0]]
+    colors = [to_rgba(ARM_STYLES[key]["color"], RENDER_ALPHA) for key in ("start", "euclidean", "favourite", "metric")]
+    for ax, camera in ((front, "front"), (right, "right")):
+        drawn = ax.get_images()[0].get_array()
+        expected = render_configurations(
+            robot, torch.stack(panel), robot_scene(robot), examples.targets[0], camera, RENDER_PIXELS, colors
+        )
+        assert np.array_equal(np.asarray(drawn), expected)
+    reds = expected[..., 0].astype(int) - expected[..., 1:].max(-1)
+    assert (reds > 120).sum() > 5  # the target
     with pytest.raises(MetricLearnError, match="no panels"):
         arm_figure(robot, [])
 

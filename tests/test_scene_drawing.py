@@ -1,4 +1,5 @@
-"""Scenes in the figures and the survey's pictures: the shelf where its boxes project, the books, fixed bytes."""
+"""Scenes in the figures and the survey's pictures: the shelf where its boxes project, the books, rendered jaco7 goals,
+fixed bytes."""
 
 from __future__ import annotations
 
@@ -10,22 +11,23 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from matplotlib.figure import Figure
 from matplotlib.image import imread
 from matplotlib.patches import Polygon, Rectangle
 
 from metriclearn.data import load_dataset, write_dataset
 from metriclearn.geometry.scene import SCENES
-from metriclearn.plots import png_bytes, scene_figure
+from metriclearn.plots import draw_scene, png_bytes, scene_figure
 from metriclearn.survey import render_stimuli
 
 REPO = Path(__file__).resolve().parents[1]
 
 
-def test_the_shelf_is_drawn_where_its_boxes_project(jaco7):
+def test_the_shelf_is_drawn_where_its_boxes_project():
     shelf = SCENES["bookshelf"]()
-    start = torch.tensor([0.0, 3.6, 0.0, 2.0, 0.0, 3.0, 0.0], dtype=torch.float64)
-    figure = scene_figure(jaco7, shelf, start, torch.tensor(shelf.targets[0], dtype=torch.float64))
-    for ax, axes in zip(figure.axes, ((0, 2), (1, 2))):
+    for axes in ((0, 2), (1, 2)):
+        ax = Figure().add_subplot()
+        draw_scene(ax, shelf, axes)
         polygons = [p for p in ax.patches if isinstance(p, Polygon)]
         assert len(polygons) == len(shelf.obstacles)
         for patch, box in zip(polygons, shelf.obstacles):
@@ -37,6 +39,14 @@ def test_the_shelf_is_drawn_where_its_boxes_project(jaco7):
             np.testing.assert_allclose(drawn.max(0), projected.max(0), atol=1e-12)
         books = [p for p in ax.patches if isinstance(p, Rectangle) and p.get_facecolor()[:3] != (1.0, 1.0, 1.0)]
         assert len(books) == len(shelf.targets)
+
+
+def test_jaco7s_goals_figure_is_rendered_in_the_shelf_with_fixed_bytes(jaco7):
+    shelf = SCENES["bookshelf"]()
+    start = torch.tensor([0.0, 3.6, 0.0, 2.0, 0.0, 3.0, 0.0], dtype=torch.float64)
+    figure = scene_figure(jaco7, shelf, start, torch.tensor(shelf.targets[0], dtype=torch.float64))
+    assert [ax.get_title() for ax in figure.axes] == ["front view", "right view"]
+    assert all(len(ax.get_images()) == 1 for ax in figure.axes)
     assert png_bytes(figure, dpi=60) == png_bytes(
         scene_figure(jaco7, shelf, start, torch.tensor(shelf.targets[0], dtype=torch.float64)), dpi=60
     )
@@ -57,8 +67,9 @@ def test_goal_figure_script_draws_both_goals_in_the_shelf(tmp_path):
     clearance = [float(line.split("clearance ")[1].split()[0]) for line in lines[:2]]
     assert min(clearance) >= 0
     pixels = imread(io.BytesIO(out.with_suffix(".png").read_bytes()))
-    orange = (np.abs(pixels[..., :3] - np.array([1.0, 0.498, 0.055])).max(-1) < 0.03).sum()
-    assert orange > 100 and out.with_suffix(".pdf").stat().st_size > 1000
+    red, green, blue = pixels[..., 0], pixels[..., 1], pixels[..., 2]
+    orange = ((red > 0.6) & (green > 0.25) & (green < 0.6) & (blue < 0.2) & (red - green > 0.3)).sum()  # shaded
+    assert orange > 300 and out.with_suffix(".pdf").stat().st_size > 1000
     bad = subprocess.run(
         [sys.executable, str(REPO / "scripts" / "goal_figure.py"), "--book", "9"],
         capture_output=True,

@@ -4,7 +4,7 @@ Inside: `metric_heatmap` (M as the paper's tiles: joint costs on the diagonal, c
 off it; also a command line, ``python -m metriclearn.plots.metric_heatmap RUN/metrics.json``)
 and `metric_grid` (several metrics' tiles), `arm_figure` / `examples_figure` (arms drawn as in
 the paper: start black, Euclidean's solution gray, the metric's orange, the target red;
-planar3 in its plane, jaco7 from the front and the side), `scene_figure` / `draw_scene` (an arm's
+planar3 in its plane, jaco7 rendered from its meshes through two cameras: `arm_render`, `cameras`), `scene_figure` / `draw_scene` (an arm's
 goals in its scene: the bookshelf, the table, obstacles), `solution_curve_figure` (planar3's
 C-space solution curve of a target, with projections from many starts), `kl_bars_figure`
 (Tables I/II as bars with intervals, the paper's numbers beside them), `interval_figure` (a

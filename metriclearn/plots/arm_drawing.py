@@ -3,10 +3,11 @@
 A figure is a row of panels, as in the paper's Fig. "Intuitive"; each panel shows one problem
 (`ArmPanel`: a start, a target and the solutions), optionally with its metric's tiles
 (`metric_heatmap`) below it, and the participants' favourite choice dashed blue where known.
-The link points are the robot's own (`Robot.points`). A planar arm is drawn in its plane; a
-3-D arm (jaco7) from two fixed viewpoints, orthographic projections of its link points onto
-the x-z plane (front) and the y-z plane (side), so that no 3-D renderer or view angle enters
-the bytes. `examples_figure` draws `metriclearn.analysis.solution_examples.QuestionSolutions`.
+A planar arm is drawn in its plane as its link points' polyline (`Robot.points`); a 3-D arm
+(jaco7) is rendered from its meshes through the cameras of `metriclearn.plots.arm_render.VIEWS`
+(`render_configurations`), the panel's configurations overlaid in their colours, in the scene
+(the robot's own, the table, unless one is given). `examples_figure` draws
+`metriclearn.analysis.solution_examples.QuestionSolutions`.
 
 >>> import torch
 >>> from metriclearn import robots
@@ -25,12 +26,15 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 from matplotlib.axes import Axes
+from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from metriclearn.analysis.solution_examples import QuestionSolutions
 from metriclearn.errors import MetricLearnError
-from metriclearn.geometry.scene import Scene
+from metriclearn.geometry.scene import Scene, robot_scene
+from metriclearn.plots.arm_render import VIEWS as RENDERED_VIEWS
+from metriclearn.plots.arm_render import render_configurations
 from metriclearn.plots.metric_heatmap import metric_heatmap
 from metriclearn.plots.scene_drawing import draw_scene
 from metriclearn.robots import Robot
@@ -45,8 +49,10 @@ ARM_STYLES = {
     "metric": {"color": "#ff7f0e", "linewidth": 2.5, "label": "metric's solution"},
 }
 TARGET_STYLE = {"color": "red", "marker": "o", "markersize": 7, "linestyle": "none", "label": "target"}
-#: Per workspace dimension, the views: (name, the two workspace axes drawn as x and y).
-VIEWS = {2: (("", (0, 1)),), 3: (("front (x-z)", (0, 2)), ("side (y-z)", (1, 2)))}
+#: Per workspace dimension, the views: (name, the two workspace axes drawn as x and y, or the camera rendered through).
+VIEWS = {2: (("", (0, 1)),), 3: tuple((f"{name} view", name) for name in RENDERED_VIEWS)}
+#: A rendered panel's pixels on a side, and the opacity of its arms (overlaid arms show through each other).
+RENDER_PIXELS, RENDER_ALPHA = 320, 0.8
 
 
 @dataclass(frozen=True)
@@ -80,7 +86,22 @@ def draw_arm(ax: Axes, robot: Robot, q: torch.Tensor, view: tuple[int, int] = (0
     return points
 
 
-def _draw_panel(ax: Axes, robot: Robot, panel: ArmPanel, view: tuple[int, int], scene: Scene | None = None) -> None:
+def _render_panel(ax: Axes, robot: Robot, panel: ArmPanel, camera: str, scene: Scene | None) -> None:
+    """The panel's configurations rendered together through `camera`, each in its style's colour."""
+    drawn = panel.configurations()
+    colors = [to_rgba(ARM_STYLES[key]["color"], RENDER_ALPHA) for key in drawn]
+    qs = torch.stack([torch.as_tensor(q, dtype=torch.float64) for q in drawn.values()])
+    scene = robot_scene(robot) if scene is None else scene
+    ax.imshow(render_configurations(robot, qs, scene, panel.target, camera, RENDER_PIXELS, colors))
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def _draw_panel(
+    ax: Axes, robot: Robot, panel: ArmPanel, view: tuple[int, int] | str, scene: Scene | None = None
+) -> None:
+    if isinstance(view, str):
+        return _render_panel(ax, robot, panel, view, scene)
     drawn = [draw_scene(ax, scene, view, robot.workspace_dim - 1)] if scene is not None else []
     drawn += [draw_arm(ax, robot, q, view, **ARM_STYLES[key]) for key, q in panel.configurations().items()]
     target = np.asarray(torch.as_tensor(panel.target, dtype=torch.float64))[list(view)]

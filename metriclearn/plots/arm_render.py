@@ -7,8 +7,8 @@ in its colour (`ARM_RGBA` unless told), in `scene` with the target as a red ball
 `render_views` puts the views of `VIEWS` (the default camera and the one that shows what it
 hides) side by side. Each link's pose is the rigid motion that takes its link-frame mesh to its
 posed vertices (`posed_vertices`), so the picture shows the same mesh the collision checks use.
-The compiled scene is kept for the next picture of the same robot meshes, scene, number of
-configurations and size (`SceneCache`), so a set of stimuli compiles it once.
+The compiled scenes are kept for the next pictures of the same robot meshes, scene, number of
+configurations and size (`SceneCache`), so a set of stimuli compiles its scene once.
 
 >>> import torch
 >>> from metriclearn import robots
@@ -21,6 +21,7 @@ configurations and size (`SceneCache`), so a set of stimuli compiles it once.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Sequence
 
 import numpy as np
@@ -65,24 +66,25 @@ def link_poses(robot: Robot, q: torch.Tensor) -> np.ndarray:
 
 
 class SceneCache:
-    """The last compiled scene, kept for the next picture of the same robot meshes, scene, copies and size.
+    """The last few compiled scenes (`capacity`), kept for the next picture of the same robot meshes, scene, copies
+    and size.
 
-    One at a time, and the one it replaces is closed first: a GL context freed by the garbage collector would free
-    its textures and buffers in whichever context is current then (another scene's)."""
+    A scene it drops is closed first: a GL context freed by the garbage collector would free its textures and
+    buffers in whichever context is current then (another scene's)."""
 
-    def __init__(self) -> None:
-        self.key: tuple | None = None
-        self.scene: MeshScene | None = None
+    def __init__(self, capacity: int = 4) -> None:
+        self.capacity = capacity
+        self.scenes: OrderedDict[tuple, MeshScene] = OrderedDict()
 
     def get(self, robot: Robot, scene: Scene, copies: int, height: int, width: int) -> MeshScene:
         meshes = robot_meshes(robot)
         key = (robot.key, tuple(mesh.link for mesh in meshes), scene, copies, height, width)
-        if key != self.key:
-            if self.scene is not None:
-                self.scene.close()
-            self.key, self.scene = None, None
-            self.scene, self.key = MeshScene(meshes, scene, copies, width, height), key
-        return self.scene
+        if key not in self.scenes:
+            while len(self.scenes) >= self.capacity:
+                self.scenes.popitem(last=False)[1].close()
+            self.scenes[key] = MeshScene(meshes, scene, copies, width, height)
+        self.scenes.move_to_end(key)
+        return self.scenes[key]
 
 
 #: The compiled scene `render_configurations` draws with.

@@ -1,11 +1,11 @@
 """Scenes drawn behind the arms: obstacles as the shapes they project to, the base plane, the books.
 
-`draw_scene(ax, scene, view)` draws a `metriclearn.geometry.scene.Scene` in one of `arm_drawing.VIEWS`'
-orthographic projections: a box as the convex outline of its projected corners, a sphere as a
+`draw_scene(ax, scene, view)` draws a `metriclearn.geometry.scene.Scene` in an orthographic
+projection (two workspace axes, planar3's plane): a box as the convex outline of its projected corners, a sphere as a
 disc, the base plane as the table's edge (a hatched band below z = 0) and the scene's targets
 (the bookshelf's books) as small rectangles. `arm_figure(..., scene=...)` and `scene_figure`
-put it behind the arms, translucent gray (overlapping boards show darker) so that the paper's colours stay readable; the survey's
-stimuli reuse it.
+put it behind a planar arm, translucent gray (overlapping boards show darker) so that the paper's colours stay readable, and
+the survey's planar3 stimuli reuse it; a 3-D arm's scene is rendered with it (`metriclearn.plots.arm_render`).
 
 >>> import torch
 >>> from metriclearn import robots
@@ -14,7 +14,7 @@ stimuli reuse it.
 >>> start = torch.tensor([0.0, 3.6, 0.0, 2.0, 0.0, 3.0, 0.0], dtype=torch.float64)
 >>> figure = scene_figure(arm, SCENES["bookshelf"](), start, torch.tensor([0.68, 0.0, 0.58], dtype=torch.float64))
 >>> [axes.get_title() for axes in figure.axes]
-['front (x-z)', 'side (y-z)']
+['front view', 'right view']
 """
 
 from __future__ import annotations
@@ -109,7 +109,7 @@ def scene_figure(
     metric: torch.Tensor | None = None,
     title: str | None = None,
 ) -> Figure:
-    """One problem in its scene: the start, the target, the Euclidean and the metric's goals (jaco7: front and side)."""
+    """One problem in its scene: the start, the target, the Euclidean and the metric's goals (jaco7: rendered, two views)."""
     from metriclearn.plots.arm_drawing import ArmPanel, arm_figure
 
     panel = ArmPanel(start=start, target=target, euclidean=euclidean, metric=metric)
