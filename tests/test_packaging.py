@@ -54,6 +54,8 @@ def test_wheel_holds_every_module_the_configs_and_the_datasets(tmp_path):
         "metriclearn/survey/static/jspsych/LICENSE.md",
         "metriclearn/survey/static/metriclearn/survey.js",
     } <= survey_static
+    meshes = {f"metriclearn/robots/meshes/{name}" for name in _files(REPO / "metriclearn" / "robots" / "meshes", "*")}
+    assert {"metriclearn/robots/meshes/jaco7/base.stl", "metriclearn/robots/meshes/jaco7/SOURCE.json"} <= meshes
     configs = {f"metriclearn/conf/{name}" for name in _files(REPO / "conf", "*") if name.endswith((".yaml", ".py"))}
     datasets = {f"metriclearn/datasets/{name}" for name in _files(REPO / "datasets", "*")}
     assert {
@@ -62,7 +64,7 @@ def test_wheel_holds_every_module_the_configs_and_the_datasets(tmp_path):
         "metriclearn/datasets/planar3_sim/responses.csv",
         "metriclearn/datasets/jaco7_sim/metadata.yaml",
     } <= configs | datasets
-    assert modules | urdfs | survey_static | configs | datasets == {
+    assert modules | urdfs | meshes | survey_static | configs | datasets == {
         n for n in names if not n.startswith("metriclearn-")
     }
     entry_points = next(n for n in names if n.endswith(".dist-info/entry_points.txt"))

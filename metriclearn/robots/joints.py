@@ -15,7 +15,10 @@ from dataclasses import dataclass
 
 import torch
 
-__all__ = ["JointSpec", "origin_matrix"]
+__all__ = ["JointSpec", "Origin", "origin_matrix", "matrix_origin"]
+
+#: A URDF origin: (xyz, rpy).
+Origin = tuple[tuple[float, float, float], tuple[float, float, float]]
 
 
 @dataclass(frozen=True)
@@ -47,3 +50,17 @@ def origin_matrix(xyz: tuple[float, float, float], rpy: tuple[float, float, floa
         ],
         dtype=torch.float64,
     )
+
+
+def matrix_origin(transform: torch.Tensor) -> Origin:
+    """The URDF origin (xyz, rpy) of a (4, 4) rigid transform, the inverse of `origin_matrix` (pitch in (-pi/2, pi/2)).
+
+    >>> xyz, rpy = matrix_origin(origin_matrix((0.1, 0.2, 0.3), (0.4, -0.5, 0.6)))
+    >>> [round(v, 12) for v in xyz + rpy]
+    [0.1, 0.2, 0.3, 0.4, -0.5, 0.6]
+    """
+    m = transform.tolist()
+    roll = math.atan2(m[2][1], m[2][2])
+    pitch = math.atan2(-m[2][0], math.hypot(m[2][1], m[2][2]))
+    yaw = math.atan2(m[1][0], m[0][0])
+    return (m[0][3], m[1][3], m[2][3]), (roll, pitch, yaw)

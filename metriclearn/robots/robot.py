@@ -16,6 +16,7 @@ from metriclearn.robots.chain import serial_chain
 from metriclearn.robots.inverse_kinematics import damped_least_squares
 from metriclearn.robots.joints import JointSpec
 from metriclearn.robots.kinematics import ChainKinematics, PlanarKinematics, kinematics
+from metriclearn.robots.link_meshes import Fingers, MeshedLink
 from metriclearn.robots.urdf_writer import serial_chain_urdf
 
 if TYPE_CHECKING:
@@ -51,6 +52,9 @@ class Robot:
         capsules: (start point, end point, radius) in `points` indices, for `self_collision`.
         collision_pairs: pairs of capsule indices that must stay apart.
         point_frames: chain frame indices returned by `points` (drops duplicates).
+        mesh_links: the links that carry meshes (`link_meshes`), the chain's and fixed ones; none for a robot
+            without meshes.
+        fingers: the gripper state the fixed finger links are at (None for a robot without fingers).
 
     >>> from metriclearn import robots
     >>> robot = robots.load("planar3")
@@ -67,11 +71,15 @@ class Robot:
         capsules: Sequence[tuple[int, int, float]],
         collision_pairs: Sequence[tuple[int, int]],
         point_frames: Sequence[int],
+        mesh_links: Sequence[MeshedLink] = (),
+        fingers: Fingers | None = None,
     ):
         self.name = name
         self.joints = tuple(joints)
         self.end_effector_origin = (tuple(map(float, end_effector[0])), tuple(map(float, end_effector[1])))
-        self.urdf = serial_chain_urdf(name, self.joints, self.end_effector_origin)
+        self.mesh_links = tuple(mesh_links)
+        self.fingers = fingers
+        self.urdf = serial_chain_urdf(name, self.joints, self.end_effector_origin, self.mesh_links)
         self.dof = len(joints)
         self.workspace_dim = workspace_dim
         self.joint_names = tuple(spec.name for spec in joints)
@@ -132,24 +140,35 @@ class Robot:
             )
         return self._chains[device]
 
-    def _frame_positions(self, q: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
-        """The origins of chain frames `frames` (F,): (..., dof) -> (..., F, workspace_dim).
+    @property
+    def frame_names(self) -> tuple[str, ...]:
+        """The chain's frames in order: base_link, one `<joint>_link` per joint, end_effector."""
+        return ("base_link", *(f"{name}_link" for name in self.joint_names), "end_effector")
+
+    def _frame_matrices(self, q: torch.Tensor, frames: torch.Tensor, rows: slice, columns: slice) -> torch.Tensor:
+        """Entries [rows, columns] of the 4 x 4 transforms of chain frames `frames` (F,): (..., dof) -> (..., F, r, c).
 
         pytorch-kinematics builds every frame's 4 x 4 transform of every configuration it is given, so the
-        configurations go through it `FK_CHUNK` at a time and only the positions asked for are kept: the memory
+        configurations go through it `FK_CHUNK` at a time and only the entries asked for are kept: the memory
         beyond the result is bounded whatever the batch."""
         q = self._check(q)
         flat = q.reshape(-1, self.dof)
         chain, index = self._chain_on(q.device), frames.to(q.device)
         # Plain autograd (not pk's analytic backward) so higher derivatives and our checks are exact.
         parts = [
-            chain.forward_kinematics_tensor(part, analytical_grad=False)[index, :, : self.workspace_dim, 3].transpose(
-                0, 1
-            )
+            chain.forward_kinematics_tensor(part, analytical_grad=False)[index, :, rows, columns].transpose(0, 1)
             for part in flat.split(FK_CHUNK)
         ]
-        positions = torch.cat(parts) if parts else flat.new_zeros(0, len(index), self.workspace_dim)
-        return positions.reshape(*q.shape[:-1], len(index), self.workspace_dim)
+        entries = torch.cat(parts) if parts else flat.new_zeros(0, len(index), 4, 4)[:, :, rows, columns]
+        return entries.reshape(*q.shape[:-1], *entries.shape[1:])
+
+    def _frame_positions(self, q: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
+        """The origins of chain frames `frames` (F,): (..., dof) -> (..., F, workspace_dim)."""
+        return self._frame_matrices(q, frames, slice(0, self.workspace_dim), 3)
+
+    def frame_transforms(self, q: torch.Tensor) -> torch.Tensor:
+        """Every chain frame's transform in the base frame (`frame_names` order): (..., dof) -> (..., dof + 2, 4, 4)."""
+        return self._frame_matrices(q, torch.arange(self.dof + 2), slice(None), slice(None))
 
     # -- kinematics -----------------------------------------------------------------------
     def end_effector(self, q: torch.Tensor) -> torch.Tensor:
