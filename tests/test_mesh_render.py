@@ -164,7 +164,9 @@ def test_jaco7s_pixels_are_where_its_posed_meshes_project(jaco7):
     assert np.array_equal(picture, render_configurations(jaco7, q[None], Scene(), None, camera, SIZE))
     empty = render_configurations(jaco7, q[None], Scene(), None, camera, SIZE, colors=[HIDDEN])
     posed = posed_vertices(jaco7, q)
-    samples = np.vstack([triangle_samples(camera, posed[mesh.link], mesh.faces, SIZE) for mesh in robot_meshes(jaco7)])
+    samples = np.vstack(
+        [triangle_samples(camera, posed[mesh.link].numpy(), mesh.faces.numpy(), SIZE) for mesh in robot_meshes(jaco7)]
+    )
     check_coverage(picture, empty, samples)
 
 

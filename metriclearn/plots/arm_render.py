@@ -5,8 +5,8 @@ of a robot with meshes (`metriclearn.robots.link_meshes`, jaco7) overlaid in one
 in its colour (`ARM_RGBA` unless told), in `scene` with the target as a red ball, through a
 `metriclearn.plots.cameras.Camera` or a preset's name, and returns uint8 (H, W, 3).
 `render_views` puts the views of `VIEWS` (the default camera and the one that shows what it
-hides) side by side. Each link's pose is the rigid motion that takes its link-frame mesh to its
-posed vertices (`posed_vertices`), so the picture shows the same mesh the collision checks use.
+hides) side by side. Each link is posed by `metriclearn.robots.link_meshes.link_transforms` (the fingers in the
+robot's gripper state), so the picture shows the meshes the collision checks use.
 The compiled scenes are kept for the next pictures of the same robot meshes, scene, number of
 configurations and size (`SceneCache`), so a set of stimuli compiles its scene once.
 
@@ -32,7 +32,7 @@ from metriclearn.geometry.scene import Scene
 from metriclearn.plots.cameras import DEFAULT_CAMERA, Camera, camera
 from metriclearn.plots.mesh_render import ARM_RGBA, MeshScene
 from metriclearn.robots import Robot
-from metriclearn.robots.link_meshes import posed_vertices, robot_meshes
+from metriclearn.robots.link_meshes import link_transforms, robot_meshes
 
 __all__ = [
     "SCENE_CACHE",
@@ -48,21 +48,10 @@ __all__ = [
 VIEWS = (DEFAULT_CAMERA, "right")
 
 
-def rigid_motion(local: np.ndarray, world: np.ndarray) -> np.ndarray:
-    """The 4 x 4 rigid motion T with world = local @ R^T + t, from points (V, 3) in both frames (Kabsch's SVD)."""
-    a, b = local.mean(0), world.mean(0)
-    u, _, vt = np.linalg.svd((local - a).T @ (world - b))
-    flip = np.diag([1.0, 1.0, np.sign(np.linalg.det(vt.T @ u.T))])
-    pose = np.eye(4)
-    pose[:3, :3] = vt.T @ flip @ u.T
-    pose[:3, 3] = b - pose[:3, :3] @ a
-    return pose
-
-
 def link_poses(robot: Robot, q: torch.Tensor) -> np.ndarray:
-    """(L, 4, 4): each link mesh's pose at configuration q (dof,), link frame to base frame."""
-    posed = posed_vertices(robot, q)
-    return np.stack([rigid_motion(mesh.vertices, posed[mesh.link]) for mesh in robot_meshes(robot)])
+    """(L, 4, 4): each link mesh's pose at configuration q (dof,), link frame to base frame (`link_transforms`)."""
+    transforms = link_transforms(robot, q)
+    return np.stack([transforms[mesh.link].numpy() for mesh in robot_meshes(robot)])
 
 
 class SceneCache:

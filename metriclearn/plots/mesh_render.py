@@ -60,7 +60,8 @@ BOOK = Slab(center=(0.09, 0.0, -0.06), half_extents=(0.07, 0.02, 0.1))
 
 
 class RenderMesh(Protocol):
-    """A link's triangle mesh in its link frame: vertices (V, 3) metres, faces (F, 3) vertex indices."""
+    """A link's triangle mesh in its link frame: vertices (V, 3) metres, faces (F, 3) vertex indices (arrays or
+    tensors, as `metriclearn.robots.link_meshes.LinkMesh`)."""
 
     vertices: np.ndarray
     faces: np.ndarray
@@ -127,7 +128,9 @@ def _spec(meshes: Sequence[RenderMesh], scene: Scene, copies: int, width: int, h
         rgb1=SKY[0], rgb2=SKY[1], width=64, height=64,
     )  # fmt: skip
     for i, mesh in enumerate(meshes):
-        spec.add_mesh(name=f"link{i}", uservert=np.ravel(mesh.vertices), userface=np.ravel(mesh.faces))
+        spec.add_mesh(
+            name=f"link{i}", uservert=np.ravel(np.asarray(mesh.vertices)), userface=np.ravel(np.asarray(mesh.faces))
+        )
     for c in range(copies):
         for i in range(len(meshes)):
             body = spec.worldbody.add_body(name=f"copy{c}_link{i}", mocap=True)
