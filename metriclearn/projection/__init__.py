@@ -22,6 +22,7 @@ difference z = q - q_start) and `box` (its bounds); `methods` (the global strate
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 
 import torch
@@ -30,6 +31,7 @@ from tqdm.auto import tqdm
 from metriclearn.constraints.clearance import Clearance
 from metriclearn.constraints.constraint import Constraint
 from metriclearn.errors import MetricLearnError
+from metriclearn.geometry.scene import robot_scene
 from metriclearn.projection.inputs import batch_shape, check_constraint, check_metric, check_start
 from metriclearn.projection.methods import METHODS, choose_method
 from metriclearn.projection.options import ProjectOptions
@@ -37,6 +39,7 @@ from metriclearn.projection.problem import Problem
 from metriclearn.projection.result import FEASIBILITY_TOL, STATUS, Projection, Status, select
 from metriclearn.projection.threads import torch_threads
 from metriclearn.robots import Robot
+from metriclearn.robots.mesh_clearance import mesh_clearance
 
 __all__ = ["project", "Projection", "ProjectOptions", "METHODS", "FEASIBILITY_TOL", "STATUS", "Status", "goal_set"]
 
@@ -84,9 +87,22 @@ def project(
     start = check_start(robot, q_start)
     clearance = options.clearance(robot)
     if isinstance(constraint, (list, tuple)):
-        return goal_set(robot, metric, start, [check_constraint(robot, c) for c in constraint], clearance, options)
-    constraint = check_constraint(robot, constraint)
-    return _project(robot, metric, start, constraint, clearance, options)
+        result = goal_set(robot, metric, start, [check_constraint(robot, c) for c in constraint], clearance, options)
+    else:
+        result = _project(robot, metric, start, check_constraint(robot, constraint), clearance, options)
+    return _verified(robot, result, options)
+
+
+def _verified(robot: Robot, result: Projection, options: ProjectOptions) -> Projection:
+    """The answers with their exact mesh clearance where options.verify asks for it."""
+    if options.verify is None:
+        return result
+    scene = options.constrained_scene(robot) or robot_scene(robot)
+    try:
+        checked = mesh_clearance(robot, result.q, scene)
+    except MetricLearnError as exc:
+        raise MetricLearnError(f"project(): verify={options.verify!r}: {exc}") from None
+    return dataclasses.replace(result, mesh_clearance=checked.distance.to(result.q.device))
 
 
 def _project(

@@ -25,7 +25,7 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.geometry.scene import SCENES, Box, Scene, Sphere, robot_scene
 from metriclearn.robots import Robot
 
-__all__ = ["ProjectOptions", "INTEGER_OPTIONS", "POSITIVE_OPTIONS", "FLAG_OPTIONS", "MAX_SEED"]
+__all__ = ["ProjectOptions", "INTEGER_OPTIONS", "POSITIVE_OPTIONS", "FLAG_OPTIONS", "MAX_SEED", "VERIFY"]
 
 #: The integer options and their smallest valid value: fewer than 3 samples per arc cannot
 #: bracket a minimum, keep = 0 or n_starts = 0 refine nothing (every answer infeasible).
@@ -34,6 +34,8 @@ INTEGER_OPTIONS = {"samples": 3, "keep": 1, "n_starts": 1, "table_starts": 0, "m
 MAX_SEED = 2**64 - 1
 #: The real options that must be finite and positive (radians; NaN would stop nothing).
 POSITIVE_OPTIONS = ("tol", "distinct_tol")
+#: `verify`'s values: None (no check) or "mesh" (`metriclearn.robots.mesh_clearance`).
+VERIFY = (None, "mesh")
 #: The options that are True or False.
 FLAG_OPTIONS = ("progress", "collision_free", "keep_branch")
 
@@ -63,6 +65,9 @@ class ProjectOptions:
         scene: a metriclearn.geometry.scene.Scene (its base plane and obstacles), a name in
             SCENES or its mapping form (kept as the Scene), or None.
         keep_branch: the elbow stays on the start's side of pi (metriclearn.robots.branch).
+        verify: None, or "mesh": each answer's exact clearance between the robot's link meshes and the scene of
+            the collision constraints asked for (the robot's default scene where none were), and within the
+            robot (`metriclearn.robots.mesh_clearance`), reported as `Projection.mesh_clearance`.
 
     Integers are Python or NumPy integers, not bools (kept as int); `tol` and `distinct_tol`
     are kept as float.
@@ -84,6 +89,7 @@ class ProjectOptions:
     obstacles: Sequence[Sphere | Box] = ()
     scene: Scene | str | Mapping | None = None
     keep_branch: bool = False
+    verify: str | None = None
 
     def __post_init__(self) -> None:
         for name, lowest in INTEGER_OPTIONS.items():
@@ -100,6 +106,8 @@ class ProjectOptions:
         if self.threads is not None:
             self._set("threads", _integer("threads", self.threads, 1, None, "None (leave torch's setting) or "))
         self._set("scene", _scene(self.scene))
+        if self.verify not in VERIFY:
+            raise MetricLearnError(f"project(): verify = {self.verify!r}; expected one of {list(VERIFY)}")
 
     @classmethod
     def of(cls, options: Mapping) -> ProjectOptions:
@@ -120,18 +128,25 @@ class ProjectOptions:
         """These options with `changes` (checked again)."""
         return dataclasses.replace(self, **changes)
 
+    def constrained_scene(self, robot: Robot) -> Scene | None:
+        """The scene the collision constraints keep clear of: the robot's default scene where `collision_free`, with
+        `scene`'s and `obstacles`' (None where no collision constraint is asked for)."""
+        scene, obstacles = self.scene, self.obstacles
+        if not self.collision_free and scene is None and not obstacles:
+            return None
+        default = robot_scene(robot) if self.collision_free else Scene()
+        floor = default.floor or (scene is not None and scene.floor)
+        return Scene(default.obstacles + (scene.obstacles if scene else ()) + obstacles, floor)
+
     def clearance(self, robot: Robot) -> Clearance | None:
         """The collision constraints these options ask for on `robot` (None: none).
 
         collision_free: the robot's own capsules and its default scene (`scene.ROBOT_SCENES`:
         jaco7 above its table); `scene` and `obstacles` add their base plane and obstacles.
         """
-        scene, obstacles = self.scene, self.obstacles
-        if not self.collision_free and scene is None and not obstacles:
+        combined = self.constrained_scene(robot)
+        if combined is None:
             return None
-        default = robot_scene(robot) if self.collision_free else Scene()
-        floor = default.floor or (scene is not None and scene.floor)
-        combined = Scene(default.obstacles + (scene.obstacles if scene else ()) + obstacles, floor)
         try:
             return Clearance(robot, combined, self_collision=self.collision_free)
         except MetricLearnError as exc:

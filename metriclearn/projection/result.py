@@ -61,6 +61,8 @@ class Projection:
             in collision) under the collision constraints asked for; NaN where none were.
         status: (...) int, why the problem is (in)feasible: a `Status`, an index of STATUS (`reasons`).
         goal: (...) int, the index of the chosen constraint of a goal set (0 for one constraint).
+        mesh_clearance: (...) metres, with verify="mesh" the exact signed distance between the robot's link
+            meshes and the scene, and within the robot, at q (`metriclearn.robots.mesh_clearance`); NaN otherwise.
 
     >>> import metriclearn
     >>> arm = metriclearn.robots.load("planar3")
@@ -83,6 +85,7 @@ class Projection:
     clearance: torch.Tensor
     status: torch.Tensor
     goal: torch.Tensor
+    mesh_clearance: torch.Tensor
 
     @property
     def reasons(self) -> list[str] | str:
@@ -165,6 +168,7 @@ def select(problem: Problem, found: Refinement, present: torch.Tensor, distinct_
         clearance=clearance,
         status=_status(problem, chosen, residual),
         goal=torch.zeros(n, dtype=torch.long, device=best_q.device),
+        mesh_clearance=torch.full((n,), math.nan, dtype=torch.float64, device=best_q.device),
     )
 
 

@@ -13,7 +13,10 @@ from which come:
 Solvers of the robot's geometry live here too: the damped least-squares solver
 (`least_squares`) behind `Robot.inverse_kinematics` and the projection's restoration,
 planar3's analytic solution curve (`PlanarArm.ik_curve`, `PlanarArm.hand_angle_arcs`), the
-jaco7 closed-form subchain IK (`subchain_ik`) and capsule self-collision (`collision`). What is
+jaco7 closed-form subchain IK (`subchain_ik`) and capsule self-collision (`collision`). jaco7's
+links carry Kinova's meshes (`link_meshes`, vendored by `kinova_files`; the gripper state
+`load("jaco7", fingers="closed" | "open" | "none")`), and `mesh_clearance` is the exact check of
+them against a scene with FCL. What is
 built per robot is cached by the robot's definition (`Robot.key`, `cache.RobotCache`).
 
 >>> import torch
