@@ -210,14 +210,14 @@ def test_the_mixture_bootstrap_draws_each_components_intervals_into_intervals_pn
     overrides = ["evaluation.replicates=3", "evaluation.chunk=3", "evaluation.paper_claims=false", "metric.restarts=1"]
     run(_compose("metric=mixture", "evaluation=bootstrap", *overrides), tmp_path)
     intervals = pd.read_csv(tmp_path / "intervals.csv")
-    figure = interval_figure(intervals)
+    figure = interval_figure(intervals, families=["full", "euclidean"])  # as the run draws intervals.png
     titles = [axes.get_title() for axes in figure.axes]
     assert titles == [
         "mixing weights",
         "decisiveness beta (||M_k||_F)",
-        "component 1: entries of M off the diagonal (||M||_F = 1)",
-        "component 1: joint costs (M's diagonal)",
-        "component 1: correlations",
+        "component 1 (full): entries of M off the diagonal (||M||_F = 1)",
+        "component 1 (full): joint costs (M's diagonal)",
+        "component 1 (full): correlations",
     ]
     rows = [[tick.get_text() for tick in axes.get_yticklabels()] for axes in figure.axes]
     assert rows[0] == ["c1.weight", "c2.weight"] and rows[1] == ["c1.beta", "c2.beta"]  # every weight and beta

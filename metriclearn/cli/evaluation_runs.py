@@ -18,7 +18,7 @@ import io
 import json
 import math
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -373,11 +373,14 @@ def _write_bootstrap_results(
             writer.add_scalar(f"claims/{row.claim}", row.probability, 0)
 
 
-def write_interval_figure(folder: Path, intervals: pd.DataFrame, title: str, writer: SummaryWriter | None) -> None:
-    """intervals.png of a bootstrap's intervals (`metriclearn.plots.interval_figure`), and the figure to TensorBoard."""
+def write_interval_figure(
+    folder: Path, intervals: pd.DataFrame, title: str, writer: SummaryWriter | None, families: Sequence[str] = ()
+) -> None:
+    """intervals.png of a bootstrap's intervals (`metriclearn.plots.interval_figure`; `families`: a mixture's
+    component families, named in its panels' titles), and the figure to TensorBoard."""
     from metriclearn.plots import interval_figure, save_png
 
-    figure = interval_figure(intervals, title)
+    figure = interval_figure(intervals, title, families)
     write_atomic(folder / "intervals.png", lambda p: save_png(figure, p, dpi=120))
     if writer is not None:
         writer.add_figure("bootstrap/intervals", figure, 0)

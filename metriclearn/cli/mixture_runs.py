@@ -174,7 +174,7 @@ def run_mixture_bootstrap(
         f"{data.robot.name} {data.criterion} {data.task or 'both tasks'} mixture [{', '.join(c.label for c in specs)}]\n"
         f"{total} participant bootstrap replicates, labels matched"
     )
-    write_interval_figure(folder, intervals, title, writer)
+    write_interval_figure(folder, intervals, title, writer, [c.family for c in specs])
     return {
         "replicates": total,
         "components": [c.label for c in specs],
