@@ -13,8 +13,10 @@ last, the slowest cell's seconds.
 comparison with the oracle (`metriclearn.evaluation.group_recovery.compare_groups` of the same
 fits): the share of participants classified as recorded by the oracle classifier and by the
 mixture, the recorded, set and estimated Euclidean shares, the alignments of the oracle fit, the
-mixture's free component and the single model, and whether each target holds; last, how many
-cells meet each.
+mixture's free component and the single model, and whether each target holds; then the fit's
+log-likelihood beside that of its EM started from the recorded groups
+(`metriclearn.evaluation.group_recovery.recorded_start`) and the share that start classifies as
+recorded; last, how many cells meet each target.
 """
 
 from __future__ import annotations
@@ -38,13 +40,14 @@ def print_targets(rows: list[tuple[str, str, GroupRecovery]]) -> None:
     """The per-cell comparison with the oracle, and how many cells meet each target."""
     print(
         "cell | correct oracle, mixture, holds | share recorded, set, estimated, holds | "
-        "alignment oracle, mixture, single, holds"
+        "alignment oracle, mixture, single, holds | LL fit, recorded start, its correct"
     )
     for criterion, task, r in rows:
         print(
             f"{criterion:>14} {task:<11} | {r.oracle_correct:.3f} {r.mixture_correct:.3f} {_yes(r.classification_holds):>3} | "
             f"{r.recorded_share:.3f} {r.share_setting:.2f} {r.estimated_share:.3f} {_yes(r.share_holds):>3} | "
-            f"{r.oracle_alignment:.4f} {r.mixture_alignment:.4f} {r.single_alignment:.4f} {_yes(r.alignment_holds):>3}"
+            f"{r.oracle_alignment:.4f} {r.mixture_alignment:.4f} {r.single_alignment:.4f} {_yes(r.alignment_holds):>3} | "
+            f"{r.log_likelihood:.4f} {r.recorded_start_log_likelihood:.4f} {r.recorded_start_correct:.3f}"
         )
     for name in ("classification_holds", "share_holds", "alignment_holds"):
         print(f"{name}: {sum(getattr(r, name) for _, _, r in rows)} of {len(rows)} cells")

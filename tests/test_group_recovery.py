@@ -15,9 +15,13 @@ from metriclearn.evaluation.group_recovery import (
     compare_groups,
     log_likelihood_ratio,
     oracle_classification,
+    recorded_start,
 )
 from metriclearn.evaluation.recovery import alignment
 from metriclearn.learning import MixtureData, fit_mixture
+from metriclearn.learning.mixture import parse_components
+from metriclearn.learning.mixture.expectation_maximization import ExpectationMaximization, free_groups
+from metriclearn.learning.mixture.mixture_fit import pooled_starts
 from metriclearn.model.choice_model import choice_probabilities
 
 from checks import gen
@@ -112,6 +116,17 @@ def test_a_two_group_study_compared_with_the_oracle():
     # well separated groups: both classify everyone as recorded, and the mixture meets the targets
     assert result.oracle_correct == result.mixture_correct == 1.0
     assert result.classification_holds and result.share_holds and result.alignment_holds
+    # EM from the recorded groups: its first M-step fits the oracle's group alone; it ends at the mixture's maximum
+    specs = parse_components(["diagonal", "euclidean"], dof=3)
+    first = ExpectationMaximization(data, specs, pooled_starts(data, free_groups(specs)))
+    first.start_from(torch.stack([(~truth.euclidean).double(), truth.euclidean.double()], 1))
+    assert torch.allclose(first.matrices[0], oracle_matrix, atol=1e-6) and first.iterations == 1
+    with pytest.raises(MetricLearnError, match=r"shape \(12, 3\); expected \(12, 2\) probabilities"):
+        first.start_from(torch.full((12, 3), 1 / 3, dtype=torch.float64))
+    started = recorded_start(data, truth, mixture)
+    assert result.recorded_start_log_likelihood == pytest.approx(mixture.log_likelihood, rel=1e-8)
+    assert result.recorded_start_correct == 1.0 and result.log_likelihood == mixture.log_likelihood
+    assert all(b >= a - 1e-9 * abs(a) for a, b in zip(started.trace, started.trace[1:]))
 
 
 def test_the_comparison_needs_both_groups_and_the_same_participants():

@@ -12,7 +12,12 @@ compared with:
 - the oracle fit: the mixture's free family with a free scale, fitted to the recorded
   non-Euclidean group alone (its pooled answers, each question weighted by its answers, as the
   mixture's M-step weighs them);
-- the single model: the paper's model (full, Frobenius, beta = 1) fitted to everyone's pooled answers.
+- the single model: the paper's model (full, Frobenius, beta = 1) fitted to everyone's pooled answers;
+- the recorded start: the mixture's EM started from the recorded groups (their one-hot classes, then
+  an M-step: the oracle fit and a Euclidean fit to the Euclidean-minded group) and run to
+  convergence (`recorded_start`). Its log-likelihood against the mixture's tells a restart that
+  stopped in a worse optimum (recorded start higher) from a likelihood maximum that itself
+  classifies otherwise than the recorded groups (both at the same maximum).
 
 Alignment is tr(M M_hat) / (||M||_F ||M_hat||_F) (`metriclearn.evaluation.recovery.alignment`).
 The targets (`GroupRecovery`): the mixture's share of participants classified as recorded
@@ -45,7 +50,9 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.recovery import alignment, recorded_simulation
 from metriclearn.evaluation.setup import ground_truth_metrics
 from metriclearn.learning.batched_fit import fit_batched
-from metriclearn.learning.mixture import MixtureData, MixtureFit
+from metriclearn.learning.mixture import Component, MixtureData, MixtureFit, MixtureOptions
+from metriclearn.learning.mixture.expectation_maximization import ExpectationMaximization, free_groups
+from metriclearn.learning.mixture.mixture_fit import pooled_starts
 from metriclearn.model.choice_model import choice_probabilities
 
 __all__ = [
@@ -57,6 +64,7 @@ __all__ = [
     "compare_groups",
     "log_likelihood_ratio",
     "oracle_classification",
+    "recorded_start",
 ]
 
 CLASSIFICATION_POINTS = 0.05
@@ -133,7 +141,9 @@ def _pooled_fit(data: MixtureData, rows: torch.Tensor, family: str, normalizatio
 class GroupRecovery:
     """A cell's comparison (`compare_groups`): participants and the recorded Euclidean-minded ones (distinct ids);
     the share of participants (repeats counted) classified as recorded by the oracle and by the mixture; the recorded, set and estimated
-    Euclidean shares; the alignments of the oracle fit, the mixture's free component and the single model."""
+    Euclidean shares; the alignments of the oracle fit, the mixture's free component and the single model; the
+    mixture's log-likelihood, and that of its EM started from the recorded groups with the share it classifies
+    as recorded (`recorded_start`)."""
 
     participants: int
     euclidean_participants: int
@@ -145,6 +155,9 @@ class GroupRecovery:
     oracle_alignment: float
     mixture_alignment: float
     single_alignment: float
+    log_likelihood: float
+    recorded_start_log_likelihood: float
+    recorded_start_correct: float
 
     @property
     def classification_holds(self) -> bool:
@@ -177,6 +190,25 @@ def _components(mixture: MixtureFit) -> tuple[int, int]:
     return free[0], euclidean[0]
 
 
+def recorded_start(data: MixtureData, truth: RecordedGroups, mixture: MixtureFit) -> ExpectationMaximization:
+    """The EM of `mixture`'s components (a two-component [free, euclidean] fit to `data`) started from the recorded
+    groups (`ExpectationMaximization.start_from` their one-hot classes) and run to convergence with
+    `fit_mixture`'s default iterations and tolerance; its components in the mixture's order."""
+    free, euclidean = _components(mixture)
+    specs = [
+        Component(c.family, tuple(tuple(row) for row in c.matrix.tolist()) if c.pinned else None)
+        for c in mixture.components
+    ]
+    classes = torch.zeros(len(truth.euclidean), 2, dtype=torch.float64)
+    classes[:, free], classes[:, euclidean] = (~truth.euclidean).double(), truth.euclidean.double()
+    groups = free_groups(specs)
+    em = ExpectationMaximization(data, specs, pooled_starts(data, groups))
+    em.start_from(classes)
+    options = MixtureOptions()
+    em.run(options.max_iter, options.tolerance)
+    return em
+
+
 def compare_groups(data: MixtureData, truth: RecordedGroups, mixture: MixtureFit) -> GroupRecovery:
     """Compare `mixture` (a two-component [free, euclidean] fit to `data`) with the oracle that knows `truth`.
 
@@ -201,6 +233,8 @@ def compare_groups(data: MixtureData, truth: RecordedGroups, mixture: MixtureFit
     fitted = torch.stack([oracle, mixture.components[free].matrix, single])
     aligned = alignment(truth.metric, fitted).tolist()
     classified = mixture.euclidean_classes()
+    started = recorded_start(data, truth, mixture)
+    started_classes = started.responsibilities[:, euclidean] > 0.5
     return GroupRecovery(
         participants=len(truth.euclidean),
         euclidean_participants=minded,
@@ -212,4 +246,7 @@ def compare_groups(data: MixtureData, truth: RecordedGroups, mixture: MixtureFit
         oracle_alignment=aligned[0],
         mixture_alignment=aligned[1],
         single_alignment=aligned[2],
+        log_likelihood=mixture.log_likelihood,
+        recorded_start_log_likelihood=started.trace[-1],
+        recorded_start_correct=_share(started_classes == truth.euclidean, data.multiplicity),
     )

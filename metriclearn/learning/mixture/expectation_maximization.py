@@ -112,6 +112,19 @@ class ExpectationMaximization:
         self.fits_stopped = self.fits_stopped and bool(fit.stopped.all())
         self.fits_converged = self.fits_converged and bool(fit.converged.all())
 
+    def start_from(self, responsibilities: torch.Tensor) -> None:
+        """Start from given classes instead of the parameters: the responsibilities (P, K) (rows summing to 1, e.g.
+        a simulation's recorded groups, one-hot) and an M-step from them; `run` goes on with an E-step."""
+        shape = (len(self.data.participant_ids), len(self.components))
+        rows = responsibilities.sum(-1) if responsibilities.shape == shape else None
+        if rows is None or not bool((responsibilities >= 0).all()) or not torch.allclose(rows, torch.ones_like(rows)):
+            raise MetricLearnError(
+                f"responsibilities of shape {tuple(responsibilities.shape)}; expected {shape} probabilities, "
+                "each row summing to 1"
+            )
+        self.responsibilities = responsibilities.to(torch.float64).clone()
+        self.maximization()
+
     def component_log_likelihoods(self) -> torch.Tensor:
         """L_pk: every participant's answers under every component, (P, K)."""
         d = self.data

@@ -36,7 +36,7 @@ from metriclearn.learning.mixture.expectation_maximization import ExpectationMax
 from metriclearn.learning.mixture.mixture_data import MixtureData
 from metriclearn.learning.mixture.mixture_result import MixtureComponent, MixtureFit, component_metric
 
-__all__ = ["MixtureOptions", "canonical_order", "fit_mixture"]
+__all__ = ["MixtureOptions", "canonical_order", "fit_mixture", "pooled_starts"]
 
 
 @dataclass(frozen=True)
@@ -76,7 +76,7 @@ def canonical_order(components: Sequence[Component], weights: torch.Tensor) -> l
     return order
 
 
-def _pooled_starts(data: MixtureData, groups: dict[str, list[int]]) -> dict[str, torch.Tensor]:
+def pooled_starts(data: MixtureData, groups: dict[str, list[int]]) -> dict[str, torch.Tensor]:
     """Each free family's free-scale fit to everyone's pooled answers: family -> (1, P) parameters."""
     pooled = torch.einsum("p,pnm->nm", data.multiplicity, data.counts)
     totals = pooled.sum(-1)
@@ -169,7 +169,7 @@ def fit_mixture(
             "with answers; expected at most one component per participant"
         )
     groups = free_groups(specs)
-    starts = _pooled_starts(data, groups)
+    starts = pooled_starts(data, groups)
     generator = torch.Generator().manual_seed(options.seed)
     runs = []
     for restart in range(options.restarts):
