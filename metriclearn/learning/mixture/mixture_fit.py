@@ -36,7 +36,7 @@ from metriclearn.learning.mixture.expectation_maximization import ExpectationMax
 from metriclearn.learning.mixture.mixture_data import MixtureData
 from metriclearn.learning.mixture.mixture_result import MixtureComponent, MixtureFit, component_metric
 
-__all__ = ["MixtureOptions", "canonical_order", "fit_mixture", "pooled_starts"]
+__all__ = ["MixtureOptions", "canonical_order", "fit_mixture", "pooled_starts", "restart_parameters"]
 
 
 @dataclass(frozen=True)
@@ -96,7 +96,7 @@ def pooled_starts(data: MixtureData, groups: dict[str, list[int]]) -> dict[str, 
     return starts
 
 
-def _restart(
+def restart_parameters(
     starts: dict[str, torch.Tensor], groups: dict[str, list[int]], restart: int, generator, spread: float
 ) -> dict[str, torch.Tensor]:
     """Restart `restart`'s parameters: the pooled fits, perturbed (restart 0: all but each family's first)."""
@@ -173,7 +173,9 @@ def fit_mixture(
     generator = torch.Generator().manual_seed(options.seed)
     runs = []
     for restart in range(options.restarts):
-        em = ExpectationMaximization(data, specs, _restart(starts, groups, restart, generator, options.spread))
+        em = ExpectationMaximization(
+            data, specs, restart_parameters(starts, groups, restart, generator, options.spread)
+        )
         em.run(options.max_iter, options.tolerance)
         runs.append(em)
     scores = [run.trace[-1] for run in runs]
