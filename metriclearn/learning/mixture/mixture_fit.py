@@ -36,7 +36,7 @@ from metriclearn.learning.mixture.expectation_maximization import ExpectationMax
 from metriclearn.learning.mixture.mixture_data import MixtureData
 from metriclearn.learning.mixture.mixture_result import MixtureComponent, MixtureFit, component_metric
 
-__all__ = ["MixtureOptions", "canonical_order", "fit_mixture"]
+__all__ = ["MixtureOptions", "canonical_order", "fit_mixture", "pooled_starts", "restart_parameters"]
 
 
 @dataclass(frozen=True)
@@ -76,7 +76,7 @@ def canonical_order(components: Sequence[Component], weights: torch.Tensor) -> l
     return order
 
 
-def _pooled_starts(data: MixtureData, groups: dict[str, list[int]]) -> dict[str, torch.Tensor]:
+def pooled_starts(data: MixtureData, groups: dict[str, list[int]]) -> dict[str, torch.Tensor]:
     """Each free family's free-scale fit to everyone's pooled answers: family -> (1, P) parameters."""
     pooled = torch.einsum("p,pnm->nm", data.multiplicity, data.counts)
     totals = pooled.sum(-1)
@@ -96,7 +96,7 @@ def _pooled_starts(data: MixtureData, groups: dict[str, list[int]]) -> dict[str,
     return starts
 
 
-def _restart(
+def restart_parameters(
     starts: dict[str, torch.Tensor], groups: dict[str, list[int]], restart: int, generator, spread: float
 ) -> dict[str, torch.Tensor]:
     """Restart `restart`'s parameters: the pooled fits, perturbed (restart 0: all but each family's first)."""
@@ -169,11 +169,13 @@ def fit_mixture(
             "with answers; expected at most one component per participant"
         )
     groups = free_groups(specs)
-    starts = _pooled_starts(data, groups)
+    starts = pooled_starts(data, groups)
     generator = torch.Generator().manual_seed(options.seed)
     runs = []
     for restart in range(options.restarts):
-        em = ExpectationMaximization(data, specs, _restart(starts, groups, restart, generator, options.spread))
+        em = ExpectationMaximization(
+            data, specs, restart_parameters(starts, groups, restart, generator, options.spread)
+        )
         em.run(options.max_iter, options.tolerance)
         runs.append(em)
     scores = [run.trace[-1] for run in runs]
