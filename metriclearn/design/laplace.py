@@ -8,6 +8,10 @@ Hessian of its objective (`BatchedObjective.derivatives`) is the Hessian of the 
 log-posterior in theta. Directions the parameters do not move M along (the softmax's common
 shift of the raw costs) have zero curvature; the Gaussian lives on the others (eigenvalues above
 `CURVATURE_FLOOR` times the largest), so a sample is the fit plus a move the data bound.
+With `prior_sd` the Gaussian is instead N(theta_hat, (H + I / prior_sd^2)^-1) on every direction: the
+answers' curvature added to a N(0, prior_sd^2) prior's, so directions few answers bind keep the
+prior's spread (the sequential design's estimate, `metriclearn.design.sequential`). `initial` (P,)
+warm-starts the fit from earlier parameters.
 
 >>> from metriclearn.data import load_dataset
 >>> posterior = pilot_posteriors(load_dataset("datasets/planar3_sim"), "diagonal")["contraction"]
@@ -41,19 +45,29 @@ def laplace_posterior(
     counts: torch.Tensor,
     continuous: Sequence[bool] | None = None,
     normalization: str = "frobenius",
+    initial: torch.Tensor | None = None,
+    prior_sd: float | None = None,
 ) -> ParameterGaussian:
     """The Laplace approximation of the posterior of `family`'s parameters given answer counts (n, m) on questions
-    start (n, d), choices (n, m, d): N(theta_hat, H^+) on the Hessian's range."""
+    start (n, d), choices (n, m, d): N(theta_hat, H^+) on the Hessian's range, or with `prior_sd`
+    N(theta_hat, (H + I / prior_sd^2)^-1); the fit starts from `initial` (P,) (None: the Euclidean metric)."""
     counts = torch.as_tensor(counts, dtype=torch.float64)
     answers = counts.sum(-1)
     if not bool((answers > 0).all()):
         raise MetricLearnError(f"answer counts per question {answers.tolist()}: every pilot question needs answers")
     probs, weights = (counts / answers[:, None])[None], answers[None]
     dof = start.shape[-1]
-    fit = fit_batched(family, dof, start, choices, probs, weights, continuous, normalization)
+    start_at = None if initial is None else initial[None]
+    fit = fit_batched(family, dof, start, choices, probs, weights, continuous, normalization, initial=start_at)
     objective = BatchedObjective(family, dof, start, choices, probs, weights, continuous, normalization)
     _, _, hessian = objective.derivatives(fit.parameters, torch.arange(1))
     eigenvalues, vectors = torch.linalg.eigh(hessian[0])
+    if prior_sd is not None:
+        # negative curvature (rounding, or a fit short of its minimum) counts as none: the prior alone binds there
+        eigenvalues = eigenvalues.clamp(min=0.0) + prior_sd**-2
+        return ParameterGaussian(
+            family, dof, fit.parameters[0], vectors / eigenvalues.sqrt(), continuous, normalization
+        )
     bound = eigenvalues > CURVATURE_FLOOR * eigenvalues.abs().max()
     factor = vectors[:, bound] / eigenvalues[bound].sqrt()
     return ParameterGaussian(family, dof, fit.parameters[0], factor, continuous, normalization)

@@ -1,0 +1,102 @@
+"""`SequentialDesign`: information_gain one question at a time, the estimate updated from every answer so far.
+
+The pool passes the generator's filters once, when the design is made (`check_pool`); after that
+each step only scores. Per task the design holds the answer counts of the pool's rows (N, m) and
+an estimate, version 0 the family prior around the Euclidean metric
+(`ParameterGaussian.around_euclidean`). `update()` refits every task with answers from all of them
+(the per-answer likelihood: the counts weight each question, so rows asked unequally often are
+fitted as they were answered), warm-started from the previous fit's parameters, and takes the
+Laplace approximation there with the prior's precision added (`laplace_posterior(prior_sd=...)`):
+directions the answers do not bind yet keep the prior's spread. `next_question(task, generator)`
+is the pool row of that task of largest I(Y; M) under `options.samples` draws of the current
+estimate (ties to the lower row). A row can be chosen again: several answers to one question
+are what the paper's design collects too.
+
+>>> import torch
+>>> from metriclearn import robots
+>>> from metriclearn.design.pool import draw_pool
+>>> design = SequentialDesign(draw_pool(robots.load("planar3"), n_contraction=4, n_expansion=0, seed=0), "diagonal")
+>>> row = design.next_question("contraction", torch.Generator().manual_seed(0))
+>>> design.add(row, 0); design.update(); design.version
+1
+"""
+
+from __future__ import annotations
+
+import torch
+
+from metriclearn.design.design_problem import DesignOptions
+from metriclearn.design.information_gain import answer_information
+from metriclearn.design.laplace import laplace_posterior
+from metriclearn.design.pool import Pool, check_pool
+from metriclearn.design.posterior import ParameterGaussian
+from metriclearn.design.selection import DEFAULT_OPTIONS
+from metriclearn.errors import MetricLearnError
+from metriclearn.simulation.paper_tables import PAPER_FAMILY
+
+__all__ = ["SequentialDesign"]
+
+
+class SequentialDesign:
+    """The sequential information_gain design over a fixed `pool` for metric `family` (None: the paper's)."""
+
+    def __init__(self, pool: Pool, family: str | None = None, options: DesignOptions = DEFAULT_OPTIONS):
+        check_pool(pool)
+        self.pool, self.options = pool, options
+        self.family = family or PAPER_FAMILY[pool.robot.name]
+        _, self.start, self.choices = pool.tensors()
+        self.continuous = pool.robot.continuous.tolist()
+        self.counts = torch.zeros(len(pool), pool.m, dtype=torch.float64)
+        self.version = 0
+        prior = ParameterGaussian.around_euclidean(self.family, pool.robot.dof, options.prior_sd, options.normalization)
+        self.estimates: dict[str, ParameterGaussian] = {task: prior for task in dict.fromkeys(pool.tasks)}
+        self._rows = {task: torch.tensor([i for i, t in enumerate(pool.tasks) if t == task]) for task in self.estimates}
+
+    def add(self, row: int, choice: int) -> None:
+        """Record one answer: choice `choice` (0..m-1) to pool row `row`."""
+        if not (0 <= row < len(self.pool) and 0 <= choice < self.pool.m):
+            raise MetricLearnError(
+                f"answer (pool row {row!r}, choice {choice!r}); expected a row in 0..{len(self.pool) - 1} and a "
+                f"choice in 0..{self.pool.m - 1}"
+            )
+        self.counts[row, choice] += 1.0
+
+    def set_counts(self, counts: torch.Tensor) -> None:
+        """Replace every answer count at once: (N, m), e.g. all the answers a survey has stored."""
+        if counts.shape != self.counts.shape or bool((counts < 0).any()):
+            raise MetricLearnError(
+                f"answer counts of shape {tuple(counts.shape)}; expected non-negative counts {tuple(self.counts.shape)}"
+            )
+        self.counts = counts.to(torch.float64).clone()
+
+    def update(self) -> None:
+        """Refit each task with answers, warm-started, and take its Laplace estimate; the version goes up by one."""
+        for task, rows in self._rows.items():
+            asked = rows[self.counts[rows].sum(-1) > 0]
+            if len(asked) == 0:
+                continue
+            previous = self.estimates[task]
+            self.estimates[task] = laplace_posterior(
+                self.family,
+                self.start[asked],
+                self.choices[asked],
+                self.counts[asked],
+                self.continuous,
+                self.options.normalization,
+                initial=previous.mean,
+                prior_sd=self.options.prior_sd,
+            )
+        self.version += 1
+
+    def gains(self, task: str, generator: torch.Generator) -> torch.Tensor:
+        """I(Y; M) of each pool row of `task` under the current estimate: (N_task,), in row order."""
+        if task not in self._rows:
+            raise MetricLearnError(f"task {task!r} has no candidates in the pool; it has {sorted(self._rows)}")
+        rows = self._rows[task]
+        samples = self.estimates[task].draw(self.options.samples, generator)
+        return answer_information(samples, self.start[rows], self.choices[rows], self.continuous)
+
+    def next_question(self, task: str, generator: torch.Generator) -> int:
+        """The pool row of `task` whose answer is expected to tell the most about its metric."""
+        scores = self.gains(task, generator)
+        return int(self._rows[task][int(torch.argmax(scores))])  # argmax: the first of equal maxima
