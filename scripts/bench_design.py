@@ -4,8 +4,12 @@ For each criterion, `choose(pool, criterion, 1)` (the pool's filter check, the s
 candidate at the prior, the best one) is timed --repeats times: median and p95 in ms. The pool
 is drawn by the paper's generator (half of each task, --seed), or read from --pool, a
 questions.csv a previous run wrote with --save-pool (drawing 2,000 planar3 candidates takes minutes).
+With --sequential N it times instead N steps of the sequential design (`SequentialDesign`: the
+estimate updated from every answer so far, then the next question of the task in turn; each
+answer drawn from the Euclidean metric's choice probabilities): median and p95 per question.
 
     OMP_NUM_THREADS=1 python scripts/bench_design.py --robot planar3 --size 2000 --save-pool /tmp/pool.csv
+    OMP_NUM_THREADS=1 python scripts/bench_design.py --robot planar3 --pool /tmp/pool.csv --sequential 100
 """
 
 from __future__ import annotations
@@ -20,8 +24,26 @@ import torch
 
 from metriclearn import robots
 from metriclearn.design import Pool, choose, draw_pool
+from metriclearn.design.sequential import SequentialDesign
+from metriclearn.model.choice_model import choice_probabilities
 
 CRITERIA = ("random", "d_optimal", "information_gain")
+
+
+def _sequential_times(pool: Pool, family: str, steps: int) -> list[float]:
+    """Seconds per step of the sequential design: update from the answers so far, choose, answer."""
+    design = SequentialDesign(pool, family)
+    generator = torch.Generator().manual_seed(0)
+    tasks, times = list(dict.fromkeys(pool.tasks)), []
+    euclidean = torch.eye(pool.robot.dof, dtype=torch.float64) / pool.robot.dof**0.5
+    for step in range(steps):
+        begin = time.perf_counter()
+        design.update()
+        row = design.next_question(tasks[step % len(tasks)], generator)
+        times.append(time.perf_counter() - begin)
+        probs = choice_probabilities(euclidean, design.start[row], design.choices[row], design.continuous)
+        design.add(row, int(torch.multinomial(probs, 1, generator=generator)))
+    return times
 
 
 def main() -> None:
@@ -33,6 +55,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=20)
     parser.add_argument("--pool", type=Path, help="read the pool from this questions.csv instead of drawing it")
     parser.add_argument("--save-pool", type=Path, help="write the drawn pool here")
+    parser.add_argument("--sequential", type=int, help="time this many sequential information_gain steps instead")
     args = parser.parse_args()
     robot = robots.load(args.robot)
     if args.pool:
@@ -43,6 +66,10 @@ def main() -> None:
         if args.save_pool:
             pool.questions.to_csv(args.save_pool, index=False)
     print(f"{args.robot}: pool of {len(pool)}, prior {args.prior!r}, torch threads {torch.get_num_threads()}")
+    if args.sequential:
+        ms = 1e3 * np.array(_sequential_times(pool, args.prior, args.sequential))
+        print(f"sequential information_gain median {np.median(ms):8.1f} ms  p95 {np.percentile(ms, 95):8.1f} ms")
+        return
     for criterion in CRITERIA:
         times = []
         for repeat in range(args.repeats):

@@ -1,0 +1,173 @@
+"""Simulated studies under a question design: how many answers reach a planted metric's alignment target.
+
+A study has `participants` simulated people (`draw_participants` around the planted metric, with a
+scenario's variation, beta and lapse), who answer in rounds: in round r every participant answers
+one question. The designs:
+
+- ``random``: the paper's, the same `questions` random pool rows for everyone, row r in round r;
+- ``d_optimal``: the same protocol with the rows `d_optimal` chooses at the family prior;
+- ``information_gain``: sequential (`metriclearn.design.sequential.SequentialDesign`): before each
+  answer the row of largest gain under the current estimate, the estimate refitted (warm-started)
+  after every answer from all answers so far.
+
+Every `every` rounds the study is fitted with the scenario's model: the paper's model (one metric
+of `family`, the per-answer likelihood over the answered rows) or the mixture (`fit_mixture`,
+components [family, euclidean]) whose free component is scored. The score is the alignment with
+the planted metric (`metriclearn.evaluation.recovery.alignment`). `answers_to_target` reads the
+first checkpoint at or above the target; a study that never gets there is censored at the budget
+(recorded as NaN). The sequential design's time per question (update and choice) is kept.
+
+>>> import torch
+>>> from metriclearn import robots
+>>> from metriclearn.design.pool import draw_pool
+>>> pool = draw_pool(robots.load("planar3"), n_contraction=6, n_expansion=0, seed=0)
+>>> planted = torch.diag(torch.tensor([1.0, 2.0, 1.0], dtype=torch.float64))
+>>> scenario = Scenario("control", beta=2.0, lapse=0.0, variation=ParticipantVariation(), mixture=False)
+>>> trace = run_study(pool, planted, scenario, "random", StudyShape(participants=3, questions=4), "diagonal", seed=0)
+>>> trace.answers.tolist(), bool(trace.alignment.min() > 0.5)
+([3, 6, 9, 12], True)
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from metriclearn.design.design_problem import DesignOptions
+from metriclearn.design.pool import Pool
+from metriclearn.design.selection import choose
+from metriclearn.design.sequential import SequentialDesign
+from metriclearn.evaluation.recovery import alignment
+from metriclearn.learning.batched_fit import fit_batched
+from metriclearn.learning.mixture.mixture_data import MixtureData
+from metriclearn.learning.mixture.mixture_fit import fit_mixture
+from metriclearn.model.choice_model import choice_probabilities
+from metriclearn.simulation.simulate import ParticipantVariation, draw_participants
+
+__all__ = ["Scenario", "StudyShape", "StudyTrace", "answers_to_target", "run_study"]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """How answers are simulated (beta, lapse, participant `variation`) and whether the mixture fits them."""
+
+    name: str
+    beta: float
+    lapse: float
+    variation: ParticipantVariation
+    mixture: bool
+
+
+@dataclass(frozen=True)
+class StudyShape:
+    """participants x questions answers; a fit every `every` rounds; mixture `restarts`; design `options`."""
+
+    participants: int
+    questions: int
+    every: int = 1
+    restarts: int = 1
+    options: DesignOptions = DesignOptions()
+
+
+@dataclass(frozen=True)
+class StudyTrace:
+    """answers (C,) at each checkpoint, the fit's alignment (C,) there, seconds per sequential question (A,)."""
+
+    answers: np.ndarray
+    alignment: np.ndarray
+    selection_seconds: np.ndarray
+
+
+class _Study:
+    """The answers so far: counts (P, N, m) per participant and pool row."""
+
+    def __init__(self, pool: Pool, planted: torch.Tensor, scenario: Scenario, participants: int, seed: int):
+        self.pool, self.scenario = pool, scenario
+        self.generator = torch.Generator().manual_seed(seed)
+        costs = planted.diagonal()
+        correlations = planted / (costs[:, None] * costs[None, :]).sqrt()
+        correlations.fill_diagonal_(1.0)
+        self.metrics = draw_participants(costs, correlations, scenario.variation, participants, self.generator).metrics
+        _, self.start, self.choices = pool.tensors()
+        self.continuous = pool.robot.continuous.tolist()
+        self.counts = torch.zeros(participants, len(pool), pool.m, dtype=torch.float64)
+
+    def answer(self, person: int, row: int) -> int:
+        """Simulate participant `person`'s answer to pool row `row` and record it."""
+        probs = choice_probabilities(
+            self.metrics[person],
+            self.start[row],
+            self.choices[row],
+            self.continuous,
+            self.scenario.beta,
+            self.scenario.lapse,
+        )
+        choice = int(torch.multinomial(probs, 1, generator=self.generator))
+        self.counts[person, row, choice] += 1.0
+        return choice
+
+    def fitted(self, family: str, restarts: int) -> torch.Tensor:
+        """The scenario model's estimate of the planted metric from the answers so far: (d, d)."""
+        asked = self.counts.sum((0, 2)) > 0
+        start, choices = self.start[asked], self.choices[asked]
+        if self.scenario.mixture:
+            counts = self.counts[:, asked]
+            ids = tuple(f"p{p:02d}" for p in range(len(counts)))
+            data = MixtureData(
+                start, choices, counts, torch.ones(len(counts), dtype=torch.float64), ids, tuple(self.continuous)
+            )
+            return fit_mixture(data, [family, "euclidean"], restarts=restarts).components[0].unit_matrix
+        total = self.counts[:, asked].sum(0)
+        answers = total.sum(-1)
+        fit = fit_batched(
+            family,
+            self.start.shape[-1],
+            start,
+            choices,
+            (total / answers[:, None])[None],
+            answers[None],
+            self.continuous,
+        )
+        return fit.matrices[0]
+
+
+def _static_rows(
+    pool: Pool, criterion: str, questions: int, family: str, options: DesignOptions, seed: int
+) -> list[int]:
+    return choose(pool, criterion, questions, prior=family, seed=seed, options=options)
+
+
+def run_study(
+    pool: Pool, planted: torch.Tensor, scenario: Scenario, criterion: str, shape: StudyShape, family: str, seed: int
+) -> StudyTrace:
+    """One simulated study of `criterion` (random, d_optimal or sequential information_gain) on one task's pool."""
+    study = _Study(pool, planted, scenario, shape.participants, seed)
+    sequential = SequentialDesign(pool, family, shape.options) if criterion == "information_gain" else None
+    rows = None if sequential else _static_rows(pool, criterion, shape.questions, family, shape.options, seed)
+    task = pool.tasks[0]
+    answers, scores, seconds = [], [], []
+    for round_ in range(shape.questions):
+        for person in range(shape.participants):
+            if sequential is None:
+                study.answer(person, rows[round_])
+                continue
+            begin = time.perf_counter()
+            row = sequential.next_question(task, study.generator)
+            seconds.append(time.perf_counter() - begin)
+            sequential.add(row, study.answer(person, row))
+            begin = time.perf_counter()
+            sequential.update()
+            seconds[-1] += time.perf_counter() - begin
+        if (round_ + 1) % shape.every == 0 or round_ + 1 == shape.questions:
+            answers.append((round_ + 1) * shape.participants)
+            scores.append(float(alignment(planted, study.fitted(family, shape.restarts)[None])[0]))
+    return StudyTrace(np.array(answers), np.array(scores), np.array(seconds))
+
+
+def answers_to_target(trace: StudyTrace, target: float) -> float:
+    """The answers at the first checkpoint whose alignment is >= target; NaN where none is (censored)."""
+    reached = np.nonzero(trace.alignment >= target)[0]
+    return float(trace.answers[reached[0]]) if len(reached) else float("nan")

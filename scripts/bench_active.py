@@ -1,0 +1,114 @@
+"""Answers needed to reach a planted metric under random, d_optimal and sequential information_gain designs.
+
+For each shipped dataset (planar3: family full, target alignment 0.95; jaco7: diagonal, 0.90) the
+planted metric is its naturalness contraction population metric; each scenario
+(`metriclearn.evaluation.active_summary.recorded_scenarios`: the recorded, mixed simulation fitted
+with the mixture, and the paper's model as a control fitted with it) simulates --studies studies
+per design (`metriclearn.evaluation.active_study.run_study`) of --participants x --questions
+answers (the paper's budget 23 x 36) from a contraction pool of --pool candidates of the
+generator's (drawn once per robot and seed, kept in --pool-dir: a 2,000-candidate jaco7 pool takes
+long to draw). It prints, per (robot, scenario, design), the mean answers to the target and the
+alignment at the budget with 95% intervals over the studies, the sequential design's time per
+question (estimate update and choice, median and p95), and last the ratio of random's answers to
+information_gain's, pooled over the cells:
+
+    OMP_NUM_THREADS=1 python scripts/bench_active.py --studies 20 --pool 2000
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+from metriclearn import robots
+from metriclearn.data import load_dataset
+from metriclearn.design import Pool, draw_pool
+from metriclearn.design.design_problem import DesignOptions
+from metriclearn.evaluation.active_study import StudyShape, answers_to_target, run_study
+from metriclearn.evaluation.active_summary import ratio, recorded_scenarios, summarize
+
+CELLS = {"planar3": ("full", 0.95), "jaco7": ("diagonal", 0.90)}
+DESIGNS = ("random", "d_optimal", "information_gain")
+
+
+def _pool(robot: robots.Robot, size: int, seed: int, folder: Path) -> Pool:
+    path = folder / f"{robot.name}_contraction_{size}_seed{seed}.csv"
+    if path.exists():
+        return Pool(robot, pd.read_csv(path), seed=seed)
+    pool = draw_pool(robot, size, 0, seed=seed, progress=True)
+    folder.mkdir(parents=True, exist_ok=True)
+    pool.questions.to_csv(path, index=False)
+    return pool
+
+
+def _cell(args, name: str, pool: Pool, shape: StudyShape) -> tuple[np.ndarray, np.ndarray]:
+    family, target = CELLS[name]
+    metadata = load_dataset(Path("datasets") / f"{name}_sim").metadata
+    planted = torch.tensor(
+        metadata["ground_truth"]["populations"]["naturalness"]["contraction"]["metric"], dtype=torch.float64
+    )
+    budget = shape.participants * shape.questions
+    needed = {}
+    for scenario in recorded_scenarios(metadata, "naturalness", "contraction"):
+        for design in DESIGNS:
+            traces = [
+                run_study(pool, planted, scenario, design, shape, family, seed=args.seed + s)
+                for s in range(args.studies)
+            ]
+            reached = np.array([answers_to_target(t, target) for t in traces])
+            needed[scenario.name, design] = reached
+            s = summarize(reached, np.array([t.alignment[-1] for t in traces]), budget)
+            timing = ""
+            if design == "information_gain":
+                ms = 1e3 * np.concatenate([t.selection_seconds for t in traces])
+                timing = f"  per question median {np.median(ms):.1f} ms p95 {np.percentile(ms, 95):.1f} ms"
+            print(
+                f"{name} {family} {scenario.name:8s} {design:16s} answers to {target}: {s['answers_mean']:.0f} "
+                f"[{s['answers_low']:.0f}, {s['answers_high']:.0f}] ({s['censored']}/{args.studies} not reached "
+                f"by {budget}); alignment at {budget}: {s['alignment_mean']:.4f} "
+                f"[{s['alignment_low']:.4f}, {s['alignment_high']:.4f}]{timing}",
+                flush=True,
+            )
+    keys = [k for k in needed if k[1] == "random"]
+    random = np.concatenate([needed[k] for k in keys])
+    active = np.concatenate([needed[k[0], "information_gain"] for k in keys])
+    optimal = np.concatenate([needed[k[0], "d_optimal"] for k in keys])
+    return (random, active, optimal), budget
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robots", default="planar3,jaco7")
+    parser.add_argument("--studies", type=int, default=20)
+    parser.add_argument("--participants", type=int, default=23)
+    parser.add_argument("--questions", type=int, default=36, help="questions per participant (the budget's 36)")
+    parser.add_argument("--pool", type=int, default=2000, help="contraction candidates in the pool")
+    parser.add_argument("--every", type=int, default=1, help="rounds between the fits scored")
+    parser.add_argument("--samples", type=int, default=128, help="posterior samples per information gain")
+    parser.add_argument("--restarts", type=int, default=1, help="mixture restarts per fit")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--pool-dir", type=Path, default=Path("outputs/pools"))
+    args = parser.parse_args()
+    print(f"torch threads {torch.get_num_threads()}; {vars(args)}", flush=True)
+    shape = StudyShape(
+        args.participants, args.questions, args.every, args.restarts, DesignOptions(samples=args.samples)
+    )
+    pooled = [[], [], []]
+    for name in args.robots.split(","):
+        pool = _pool(robots.load(name), args.pool, args.seed, args.pool_dir)
+        (random, active, optimal), budget = _cell(args, name, pool, shape)
+        for part, values in zip(pooled, (random, active, optimal)):
+            part.append(values)
+    random, active, optimal = (np.concatenate(p) for p in pooled)
+    value, low, high = ratio(random, optimal, budget)
+    print(f"d_optimal vs random answers to alignment: {value:.2f}x [{low:.2f}, {high:.2f}]")
+    value, low, high = ratio(random, active, budget)
+    print(f"active vs random answers to alignment: {value:.2f}x [{low:.2f}, {high:.2f}]")
+
+
+if __name__ == "__main__":
+    main()
