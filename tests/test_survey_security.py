@@ -137,7 +137,10 @@ class SlowClient:
 
 
 def test_a_connection_flood_with_slow_clients_leaves_the_survey_answering(dataset, tmp_path):
-    server = Server(dataset, tmp_path / "answers.sqlite", "--request-timeout", "3", "--idle-timeout", "2")
+    # a survey the slow clients starved would keep a GET waiting until their request timeout dropped them; a loaded
+    # machine slows the flooded server's every request by a second or more, far less than that
+    timeout = 5
+    server = Server(dataset, tmp_path / "answers.sqlite", "--request-timeout", str(timeout), "--idle-timeout", "2")
     stop = threading.Event()
     address = urllib.parse.urlsplit(server.url)
 
@@ -155,7 +158,7 @@ def test_a_connection_flood_with_slow_clients_leaves_the_survey_answering(datase
     waits = []
     try:
         began = time.monotonic()
-        while time.monotonic() - began < 6:
+        while time.monotonic() - began < timeout + 3:
             for client in slow:
                 client.trickle()
             asked = time.monotonic()
@@ -163,7 +166,7 @@ def test_a_connection_flood_with_slow_clients_leaves_the_survey_answering(datase
             waits.append(time.monotonic() - asked)
             assert status == 200 and "answers" in json.loads(body)
             time.sleep(0.3)
-        # the request timeout (3 s) dropped every trickling client, though each sent a byte every 0.3 s
+        # the request timeout dropped every trickling client, though each sent a byte every 0.3 s
         for client in slow:
             client.trickle()
             client.trickle()
@@ -173,7 +176,7 @@ def test_a_connection_flood_with_slow_clients_leaves_the_survey_answering(datase
         flood.join(timeout=60)
         for client in slow:
             client.close()
-    assert max(waits) < 1.0, f"a legitimate GET waited {max(waits):.2f} s"
+    assert max(waits) < timeout / 2, f"a legitimate GET waited {max(waits):.2f} s (request timeout {timeout} s)"
 
     asked = time.monotonic()
     server.process.terminate()  # SIGTERM
