@@ -86,6 +86,24 @@ def _check(start, choices, probs, weights, dof) -> tuple[torch.Tensor, ...]:
     return start, choices, probs, weights
 
 
+#: above this many entries of the (P, B, d, d) intermediates, one backward pass per parameter costs less than one
+#: vmapped pass: vmap's batching rules then move more memory than the P passes' per-call overhead costs
+_VMAPPED_ENTRIES = 200_000
+
+
+def _hessian_rows(gradient: torch.Tensor, theta: torch.Tensor, dof: int) -> torch.Tensor:
+    """d gradient / d theta, row p the derivative of gradient[:, p]: (P, B, P) from gradient (B, P) with its graph.
+
+    One vmapped double-backward pass (a unit vector per row) for few problems, one pass per row for many; the two
+    give the same numbers, bit for bit (each row is the same backward pass)."""
+    size = theta.shape[1]
+    if size * len(theta) * dof * dof > _VMAPPED_ENTRIES:
+        rows = [torch.autograd.grad(gradient[:, p].sum(), theta, retain_graph=p < size - 1)[0] for p in range(size)]
+        return torch.stack(rows)
+    units = torch.eye(size, dtype=theta.dtype, device=theta.device)[:, None, :].expand(size, *gradient.shape)
+    return torch.autograd.grad(gradient, theta, units, is_grads_batched=True)[0]
+
+
 class BatchedObjective:
     """The B problems of fitting a metric of `family`: start (n, d) or (B, n, d), choices (n, m, d) or
     (B, n, m, d), probs (B, n, m), weights (B, n) (0 leaves a question out of a problem; None: all 1).
@@ -178,11 +196,7 @@ class BatchedObjective:
             - log_prior.sum()
         )
         [gradient] = torch.autograd.grad(model, theta, create_graph=True)
-        # the Hessian's P rows, one unit vector each, as one vmapped double-backward pass (not P passes)
-        size = theta.shape[1]
-        units = torch.eye(size, dtype=theta.dtype, device=theta.device)[:, None, :].expand(size, *gradient.shape)
-        [per_unit] = torch.autograd.grad(gradient, theta, units, is_grads_batched=True)  # (P, len(rows), P)
-        hessian = per_unit.transpose(0, 1)
+        hessian = _hessian_rows(gradient, theta, matrices.shape[-1]).transpose(0, 1)
         return (kl - log_prior).detach(), gradient.detach(), (hessian + hessian.mT) / 2
 
     def gradients(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
