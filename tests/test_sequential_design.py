@@ -74,6 +74,13 @@ def test_next_question_is_the_largest_gain_under_the_estimate(pool):
     samples = design.estimates["contraction"].draw(design.options.samples, torch.Generator().manual_seed(7))
     reference = answer_information(samples, design.start, design.choices, design.continuous)
     assert row == int(np.argmax(reference.numpy()))
+    # excluding it (a participant who was already asked it) gives the next largest gain, under a published estimate
+    published = design.estimates["contraction"]
+    design.update()
+    second = design.next_question("contraction", torch.Generator().manual_seed(7), exclude={row}, estimate=published)
+    assert second == int(np.argsort(-reference.numpy(), kind="stable")[1])
+    with pytest.raises(MetricLearnError, match="every pool row of task 'contraction' is excluded"):
+        design.next_question("contraction", torch.Generator(), exclude=range(len(pool)))
 
 
 def test_bad_answers_and_tasks_are_refused(pool):

@@ -23,6 +23,8 @@ are what the paper's design collects too.
 
 from __future__ import annotations
 
+from collections.abc import Collection
+
 import torch
 
 from metriclearn.design.design_problem import DesignOptions
@@ -71,32 +73,44 @@ class SequentialDesign:
 
     def update(self) -> None:
         """Refit each task with answers, warm-started, and take its Laplace estimate; the version goes up by one."""
+        estimates = dict(self.estimates)
         for task, rows in self._rows.items():
             asked = rows[self.counts[rows].sum(-1) > 0]
             if len(asked) == 0:
                 continue
-            previous = self.estimates[task]
-            self.estimates[task] = laplace_posterior(
+            estimates[task] = laplace_posterior(
                 self.family,
                 self.start[asked],
                 self.choices[asked],
                 self.counts[asked],
                 self.continuous,
                 self.options.normalization,
-                initial=previous.mean,
+                initial=self.estimates[task].mean,
                 prior_sd=self.options.prior_sd,
             )
-        self.version += 1
+        self.estimates, self.version = estimates, self.version + 1  # a new mapping: one published earlier stays whole
 
-    def gains(self, task: str, generator: torch.Generator) -> torch.Tensor:
-        """I(Y; M) of each pool row of `task` under the current estimate: (N_task,), in row order."""
+    def gains(self, task: str, generator: torch.Generator, estimate: ParameterGaussian | None = None) -> torch.Tensor:
+        """I(Y; M) of each pool row of `task` under `estimate` (None: the current one): (N_task,), in row order."""
         if task not in self._rows:
             raise MetricLearnError(f"task {task!r} has no candidates in the pool; it has {sorted(self._rows)}")
         rows = self._rows[task]
-        samples = self.estimates[task].draw(self.options.samples, generator)
+        samples = (estimate or self.estimates[task]).draw(self.options.samples, generator)
         return answer_information(samples, self.start[rows], self.choices[rows], self.continuous)
 
-    def next_question(self, task: str, generator: torch.Generator) -> int:
-        """The pool row of `task` whose answer is expected to tell the most about its metric."""
-        scores = self.gains(task, generator)
-        return int(self._rows[task][int(torch.argmax(scores))])  # argmax: the first of equal maxima
+    def next_question(
+        self,
+        task: str,
+        generator: torch.Generator,
+        exclude: Collection[int] = (),
+        estimate: ParameterGaussian | None = None,
+    ) -> int:
+        """The pool row of `task`, not one of `exclude`, whose answer is expected to tell the most about its metric
+        (under `estimate`, None: the current one; a survey passes the estimate it published while `update` runs)."""
+        scores, rows, excluded = self.gains(task, generator, estimate), self._rows[task].tolist(), set(exclude)
+        left = [k for k, row in enumerate(rows) if row not in excluded]
+        if not left:
+            raise MetricLearnError(
+                f"every pool row of task {task!r} is excluded; the pool has {len(rows)} of that task"
+            )
+        return rows[left[int(torch.argmax(scores[left]))]]  # argmax: the first of equal maxima
