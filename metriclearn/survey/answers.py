@@ -83,7 +83,9 @@ class SurveyKey:
 
 @dataclass(frozen=True)
 class Answer:
-    """One answer: `choice` is the dataset's 0-based index; `position` where it was shown, `choice_order` the display order."""
+    """One answer: `choice` is the dataset's 0-based index; `position` where it was shown, `choice_order` the display order.
+    `policy` chose the question ("plan": dealt up front; an adaptive policy: served one at a time, at `pool_index` of
+    the pool under the estimate's `estimate_version`)."""
 
     participant_id: str
     question_id: int
@@ -93,6 +95,9 @@ class Answer:
     choice_order: tuple[int, ...]
     question_position: int
     rt_ms: float
+    policy: str = "plan"
+    pool_index: int | None = None
+    estimate_version: int | None = None
 
 
 @dataclass(frozen=True)

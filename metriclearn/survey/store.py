@@ -47,14 +47,16 @@ from metriclearn.data.format import METADATA_FILE, QUESTIONS_FILE
 from metriclearn.errors import MetricLearnError
 from metriclearn.survey.answers import Answer, AttentionResult, SubmissionError, SurveyKey
 from metriclearn.survey.plan import check_against_plan
+from metriclearn.survey.served import SERVED_SCHEMA, Pending, pending_page, record_served, served_plan
 
 __all__ = ["AnswerStore", "Participant", "Session", "now"]
 
 #: The survey table's record of what the file is: a store of this format and version, nothing else.
-STORE_FORMAT, STORE_VERSION = "metriclearn-survey-store", "2"
-TABLES = {"survey", "participants", "answers", "attention"}
+STORE_FORMAT, STORE_VERSION = "metriclearn-survey-store", "3"
+TABLES = {"survey", "participants", "answers", "attention", "served"}
 SQLITE_HEADER = b"SQLite format 3\x00"
-SCHEMA = """
+SCHEMA = (
+    """
 CREATE TABLE survey (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE participants (
     participant_id TEXT PRIMARY KEY, token_sha256 TEXT NOT NULL, started TEXT NOT NULL, finished TEXT,
@@ -62,12 +64,15 @@ CREATE TABLE participants (
 CREATE TABLE answers (
     participant_id TEXT NOT NULL REFERENCES participants, question_id INTEGER NOT NULL, criterion TEXT NOT NULL,
     choice INTEGER NOT NULL, position INTEGER NOT NULL, choice_order TEXT NOT NULL, question_position INTEGER NOT NULL,
-    rt_ms REAL NOT NULL, received TEXT NOT NULL, PRIMARY KEY (participant_id, question_id, criterion));
+    rt_ms REAL NOT NULL, received TEXT NOT NULL, policy TEXT NOT NULL, pool_index INTEGER, estimate_version INTEGER,
+    PRIMARY KEY (participant_id, question_id, criterion));
 CREATE TABLE attention (
     participant_id TEXT NOT NULL REFERENCES participants, check_index INTEGER NOT NULL, question_id INTEGER NOT NULL,
     position INTEGER NOT NULL, choice_order TEXT NOT NULL, passed INTEGER NOT NULL, rt_ms REAL NOT NULL,
     received TEXT NOT NULL, PRIMARY KEY (participant_id, check_index));
 """
+    + SERVED_SCHEMA
+)
 
 
 def now() -> str:
@@ -156,7 +161,7 @@ class AnswerStore:
         self._lock = threading.Lock()
         values = dict(connection.execute("SELECT key, value FROM survey"))
         self.questions_text, self.metadata_text = values["questions.csv"], values["metadata.yaml"]
-        self.dataset = values["dataset"]
+        self.dataset, self.policy = values["dataset"], values["policy"]
         metadata = yaml.safe_load(self.metadata_text)
         self.key = SurveyKey(
             values["questions_sha256"],
@@ -197,8 +202,9 @@ class AnswerStore:
         return cls(path, connection)
 
     @classmethod
-    def create(cls, path: str | Path, dataset_dir: str | Path) -> AnswerStore:
-        """The answers file of `dataset_dir`'s survey: made if missing, reopened if it was made for the same questions."""
+    def create(cls, path: str | Path, dataset_dir: str | Path, policy: str = "plan") -> AnswerStore:
+        """The answers file of `dataset_dir`'s survey: made if missing, reopened if it was made for the same questions
+        and `policy` ("plan": each participant's questions dealt up front; else the adaptive policy choosing them)."""
         path, folder = Path(path), Path(dataset_dir)
         data = load_dataset(folder)
         record = {
@@ -209,6 +215,7 @@ class AnswerStore:
             "dataset": str(folder.resolve()),
             "questions_sha256": hashlib.sha256((folder / QUESTIONS_FILE).read_bytes()).hexdigest(),
             "question_ids": json.dumps(data.questions["question_id"].tolist()),
+            "policy": policy,
         }
         new = _is_new(path)
         connection = cls._connect(path)
@@ -231,6 +238,12 @@ class AnswerStore:
             raise MetricLearnError(
                 f"{path}: holds the answers of another survey (questions.csv from {stored['dataset']}, "
                 f"SHA-256 {stored['questions_sha256'][:16]}...); use a new --db for {folder}"
+            )
+        if stored["policy"] != policy:
+            connection.close()
+            raise MetricLearnError(
+                f"{path}: holds the answers of a survey whose questions were chosen by {stored['policy']!r}; serving "
+                f"it with {policy!r} would mix two designs: use a new --db, or serve with its policy"
             )
         return cls._ready(path, connection, serving=True)
 
@@ -287,7 +300,7 @@ class AnswerStore:
                     409,
                 )
             else:
-                plan = json.loads(row[1])
+                plan = served_plan(db, participant_id, json.loads(row[1]))
             answered = db.execute(
                 "SELECT question_id, criterion FROM answers WHERE participant_id = ?", (participant_id,)
             ).fetchall()
@@ -329,17 +342,19 @@ class AnswerStore:
             raise SubmissionError(
                 f"participant {participant_id!r} finished the survey at {row[1]}; nothing is accepted after that", 409
             )
-        return json.loads(row[2])
+        return served_plan(db, participant_id, json.loads(row[2]))
 
     def add(self, participant_id: str, token: str | None, answers: list[Answer], checks: list[AttentionResult]) -> None:
         """Store one page's answers and checks in one transaction: all of them, or none (422 for what the plan did not
         show, 409 for a repeat)."""
         received = now()
         with self._transaction() as db:
-            check_against_plan(self._authorise(db, participant_id, token), answers, checks, "body")
+            plan = self._authorise(db, participant_id, token)
+            check_against_plan(plan, answers, checks, "body")
+            pages = {page["question_id"]: page for page in plan if page["kind"] == "question" and "question_id" in page}
             try:
                 db.executemany(
-                    "INSERT INTO answers VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                    "INSERT INTO answers VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                     [
                         (
                             a.participant_id,
@@ -351,6 +366,9 @@ class AnswerStore:
                             a.question_position,
                             a.rt_ms,
                             received,
+                            pages[a.question_id].get("policy", self.policy),
+                            pages[a.question_id].get("pool_index"),
+                            pages[a.question_id].get("estimate_version"),
                         )
                         for a in answers
                     ],
@@ -384,6 +402,38 @@ class AnswerStore:
             self._authorise(db, participant_id, token)
             db.execute("UPDATE participants SET finished = ? WHERE participant_id = ?", (now(), participant_id))
 
+    def pending(self, participant_id: str, token: str | None) -> Pending:
+        """An adaptive survey's next question page for the participant (`metriclearn.survey.served.pending_page`)."""
+        with self._transaction() as db:
+            plan = self._authorise(db, participant_id, token)
+            return pending_page(db, participant_id, plan, len(self.key.criteria))
+
+    def serve(self, participant_id: str, token: str | None, page: dict[str, Any]) -> dict[str, Any]:
+        """Record the question chosen for the participant's open position `page["question_position"]`; returns the
+        page they are to be shown: this one, or the one a simultaneous request of theirs recorded first."""
+        with self._transaction() as db:
+            pending = pending_page(
+                db, participant_id, self._authorise(db, participant_id, token), len(self.key.criteria)
+            )
+            if pending.page is not None:
+                return pending.page
+            if pending.position != page["question_position"]:
+                raise SubmissionError(
+                    f"participant {participant_id!r}: position {page['question_position']} is no longer the open "
+                    "one; ask for the next question again",
+                    409,
+                )
+            record_served(db, participant_id, page, now())
+        return page
+
+    def design_counts(self, criterion: str) -> list[tuple[int, int, int]]:
+        """(pool_index, choice, answers) of every adaptively chosen question answered for `criterion`."""
+        return self._read(
+            "SELECT pool_index, choice, COUNT(*) FROM answers WHERE criterion = ? AND pool_index IS NOT NULL "
+            "GROUP BY pool_index, choice",
+            (criterion,),
+        )
+
     def participants(self) -> list[Participant]:
         return [
             Participant(*row)
@@ -395,9 +445,9 @@ class AnswerStore:
     def answers(self) -> list[Answer]:
         rows = self._read(
             "SELECT participant_id, question_id, criterion, choice, position, choice_order, question_position, "
-            "rt_ms FROM answers ORDER BY participant_id, question_id, criterion"
+            "rt_ms, policy, pool_index, estimate_version FROM answers ORDER BY participant_id, question_id, criterion"
         )
-        return [Answer(p, q, c, j, pos, tuple(json.loads(order)), qp, rt) for p, q, c, j, pos, order, qp, rt in rows]
+        return [Answer(*row[:5], tuple(json.loads(row[5])), *row[6:]) for row in rows]
 
     def attention(self) -> list[AttentionResult]:
         rows = self._read(
