@@ -27,12 +27,14 @@ _TRAIN = shutil.which("metriclearn-train")
 TRAIN = [_TRAIN] if _TRAIN else [sys.executable, "-m", "metriclearn.cli.train"]
 #: Two contraction and two expansion questions of the shipped planar3 dataset.
 QUESTION_ROWS = [0, 1, 18, 19]
+#: An adaptive survey's tiny pool: four questions of each task.
+POOL_ROWS = [0, 1, 2, 3, 18, 19, 20, 21]
 
 
-def small_dataset(folder: Path) -> Path:
-    """planar3_sim's questions QUESTION_ROWS (ids 0, 1, 18, 19), no answers, pictures rendered."""
+def small_dataset(folder: Path, rows: list[int] = QUESTION_ROWS) -> Path:
+    """planar3_sim's questions `rows` (QUESTION_ROWS: ids 0, 1, 18, 19), no answers, pictures rendered."""
     data = load_dataset(REPO / "datasets" / "planar3_sim")
-    write_dataset(folder, data.questions.iloc[QUESTION_ROWS], data.responses.head(0), data.metadata)
+    write_dataset(folder, data.questions.iloc[rows], data.responses.head(0), data.metadata)
     render_stimuli(folder)
     return folder
 

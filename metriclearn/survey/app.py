@@ -9,8 +9,13 @@
   stored in one transaction and committed before the 200.
 - ``POST /api/finish`` ``{participant_id, token}``: the participant reached the end; nothing is
   accepted from them after it (409).
+- ``POST /api/next`` ``{participant_id, token}``, in an adaptive survey only
+  (`metriclearn.survey.adaptive`): the participant's next question page, chosen by the server and
+  recorded before it is sent (a served page not yet answered is sent again; ``{"page": null}``
+  once every question was served). Answers are accepted only to questions served this way.
 
-``GET /api/status`` gives the answers per question and criterion. Every refusal is JSON
+``GET /api/status`` gives the answers per question and criterion (and, adaptive, the estimate's
+version). Every refusal is JSON
 ``{"error": "..."}`` naming the entry and key: a malformed body 400, a question, criterion,
 choice, position, order or check the survey (or the plan) does not have 422, a wrong token or
 an id not invited 403, a repeat or an answer after finishing 409, a body over 64 KiB 413, and a
@@ -28,9 +33,10 @@ from pathlib import Path
 from typing import Any
 
 from metriclearn.errors import MetricLearnError
+from metriclearn.survey.adaptive import AdaptiveSurvey
 from metriclearn.survey.answers import SubmissionError, check_participant_id, parse_entries
 from metriclearn.survey.json_file import parse_json
-from metriclearn.survey.plan import deal_plan
+from metriclearn.survey.plan import deal_adaptive_plan, deal_plan
 from metriclearn.survey.store import AnswerStore
 
 __all__ = ["MAX_BODY", "SurveyApp"]
@@ -61,18 +67,26 @@ Reply = tuple[int, dict[str, Any]]
 
 
 class SurveyApp:
-    """The WSGI callable: `files` by URL path, `store` for the answers, the plan's number of attention checks, and the
-    invited ids (None: anyone may start a session)."""
+    """The WSGI callable: `files` by URL path, `store` for the answers, the plan's number of attention checks, the
+    invited ids (None: anyone may start a session) and the adaptive design (None: every question dealt up front)."""
 
     def __init__(
-        self, files: dict[str, bytes], store: AnswerStore, attention_checks: int, invited: frozenset[str] | None = None
+        self,
+        files: dict[str, bytes],
+        store: AnswerStore,
+        attention_checks: int,
+        invited: frozenset[str] | None = None,
+        adaptive: AdaptiveSurvey | None = None,
     ):
         self.files, self.store, self.attention_checks, self.invited = files, store, attention_checks, invited
+        self.adaptive = adaptive
         self.posts: dict[str, Callable[[dict[str, Any], str, dict[str, Any]], Reply]] = {
             "/api/session": self._session,
             "/api/answers": self._answers,
             "/api/finish": self._finish,
         }
+        if adaptive is not None:
+            self.posts["/api/next"] = self._next
 
     def __call__(self, environ: dict[str, Any], start_response: Callable) -> Iterable[bytes]:
         try:
@@ -114,7 +128,7 @@ class SurveyApp:
         if method in ("GET", "HEAD"):
             name = path.lstrip("/") or "index.html"
             if name == "api/status":
-                return 200, _json({"answers": self._counts()}), "application/json"
+                return 200, _json(self._status()), "application/json"
             if name not in self.files:
                 raise SubmissionError(f"no such page: /{name[:200]}", 404)
             return 200, self.files[name], CONTENT_TYPES.get(Path(name).suffix, "application/octet-stream")
@@ -127,8 +141,22 @@ class SurveyApp:
         status, reply = self.posts[path](payload, participant_id, environ)
         return status, _json(reply), "application/json"
 
-    def _counts(self) -> dict[str, dict[str, int]]:
-        return {str(q): {c: int(n) for c, n in row.items()} for q, row in self.store.counts().iterrows()}
+    def _status(self) -> dict[str, Any]:
+        counts = {str(q): {c: int(n) for c, n in row.items()} for q, row in self.store.counts().iterrows()}
+        if self.adaptive is None:
+            return {"answers": counts}
+        return {
+            "answers": counts,
+            "policy": self.adaptive.options.policy,
+            "estimate_version": self.adaptive.published()[0],
+        }
+
+    def _plan(self) -> list[dict[str, Any]]:
+        if self.adaptive is None:
+            return deal_plan(self.store.key, self.attention_checks)
+        return deal_adaptive_plan(
+            self.store.key, self.adaptive.tasks, self.adaptive.options.questions, self.attention_checks
+        )
 
     def _session(self, payload: dict[str, Any], participant_id: str, environ: dict[str, Any]) -> Reply:
         _only(payload, ("participant_id", "token"))
@@ -138,8 +166,7 @@ class SurveyApp:
                 f"participant id {participant_id[:60]!r} is not invited to this survey; use the link you were given",
                 403,
             )
-        plan = deal_plan(self.store.key, self.attention_checks)
-        session = self.store.start_session(participant_id, token, environ.get("HTTP_USER_AGENT", ""), plan)
+        session = self.store.start_session(participant_id, token, environ.get("HTTP_USER_AGENT", ""), self._plan())
         return 200, {
             "participant_id": participant_id,
             "token": session.token,
@@ -152,7 +179,17 @@ class SurveyApp:
         _only(payload, ("participant_id", "token", "answers", "attention"))
         answers, checks = parse_entries(payload, self.store.key, participant_id, "body", self.attention_checks)
         self.store.add(participant_id, _token(payload), answers, checks)
+        if self.adaptive is not None and answers:
+            self.adaptive.answered()
         return 200, {"stored": {"answers": len(answers), "attention": len(checks)}}
+
+    def _next(self, payload: dict[str, Any], participant_id: str, environ: dict[str, Any]) -> Reply:
+        _only(payload, ("participant_id", "token"))
+        token = _token(payload)
+        pending = self.store.pending(participant_id, token)
+        if pending.page is None and pending.position is not None:  # chosen outside the store's lock, then recorded
+            return 200, {"page": self.store.serve(participant_id, token, self.adaptive.choose(participant_id, pending))}
+        return 200, {"page": pending.page}
 
     def _finish(self, payload: dict[str, Any], participant_id: str, environ: dict[str, Any]) -> Reply:
         _only(payload, ("participant_id", "token"))

@@ -5,6 +5,8 @@
     metriclearn-survey build DATASET_DIR --jatos --out study.jzip   # a JATOS study archive
     metriclearn-survey import answers-*.json --dataset DATASET_DIR --out collected/   # or JATOS's .zip / .txt export
     metriclearn-survey serve DATASET_DIR --db answers.sqlite --port 8000 [--invited ids.txt]
+    metriclearn-survey serve POOL_DIR --db answers.sqlite --adaptive information_gain --questions 12 \
+        [--pool 2000 --pool-seed 0 --robot planar3]   # each next question chosen by the server from the pool
     metriclearn-survey status --db answers.sqlite               # answers per question and criterion, live
     metriclearn-survey reissue --db answers.sqlite --participant ID   # a new token for a lost browser
     metriclearn-survey export --db answers.sqlite --out collected/ [--exclude-inattentive]
@@ -30,11 +32,13 @@ from urllib.parse import urlencode
 from metriclearn.data import load_dataset
 from metriclearn.data.format import METADATA_FILE, QUESTIONS_FILE
 from metriclearn.errors import MetricLearnError, command_line_errors
+from metriclearn.survey.adaptive import POLICIES, AdaptiveOptions
 from metriclearn.survey.answers import ParticipantFile, SurveyKey, answers_record, read_answers_file
 from metriclearn.survey.collected import write_collected
 from metriclearn.survey.config import load_config
 from metriclearn.survey.jatos import ARCHIVES, TEXT_EXPORTS, build_jatos, jatos_results
 from metriclearn.survey.json_file import parse_json
+from metriclearn.survey.pool_folder import draw_pool_folder
 from metriclearn.survey.server import ServerLimits, make_server, serve_until_stopped
 from metriclearn.survey.site import build_site
 from metriclearn.survey.stimuli import ensure_stimuli, render_stimuli
@@ -61,6 +65,15 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     serve.add_argument(
         "--invited", type=Path, help="text file of the participant ids that may take the survey, one per line"
     )
+    serve.add_argument(
+        "--adaptive",
+        choices=POLICIES,
+        help="choose each participant's next question from the pool (DATASET_DIR's questions) as they answer",
+    )
+    serve.add_argument("--questions", type=int, default=AdaptiveOptions().questions, help="questions per participant")
+    serve.add_argument("--pool", type=int, help="draw a pool of this many candidates into the new folder DATASET_DIR")
+    serve.add_argument("--pool-seed", type=int, default=0, help="the generator's seed for --pool")
+    serve.add_argument("--robot", default="planar3", help="the robot of a --pool")
     defaults = ServerLimits()
     serve.add_argument("--max-connections", type=int, default=defaults.connections, help="open connections at most")
     serve.add_argument(
@@ -206,7 +219,10 @@ def _serve(args: argparse.Namespace) -> None:
     limits = ServerLimits(
         connections=args.max_connections, idle_timeout=args.idle_timeout, request_timeout=args.request_timeout
     )
-    server = make_server(args.dataset, args.db, args.host, args.port, args.config, args.quiet, limits, args.invited)
+    adaptive = None if args.adaptive is None else AdaptiveOptions(args.adaptive, args.questions)
+    server = make_server(
+        args.dataset, args.db, args.host, args.port, args.config, args.quiet, limits, args.invited, adaptive
+    )
     serve_until_stopped(
         server,
         lambda: print(
@@ -221,6 +237,10 @@ def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     args = parse_args(argv)
     with command_line_errors():
+        if args.command == "serve" and args.pool is not None:
+            if args.adaptive is None:
+                raise MetricLearnError("--pool draws the pool of an adaptive survey; give --adaptive POLICY too")
+            draw_pool_folder(args.dataset, args.robot, args.pool, args.pool_seed, progress=True)
         if args.command in ("build", "serve"):
             ensure_stimuli(args.dataset)  # a dataset without pictures gets them drawn first
         if args.command == "render":

@@ -35,6 +35,7 @@ from waitress.task import ErrorTask
 
 from metriclearn.data import load_dataset
 from metriclearn.errors import MetricLearnError
+from metriclearn.survey.adaptive import AdaptiveOptions, AdaptiveSurvey
 from metriclearn.survey.app import MAX_BODY, SurveyApp
 from metriclearn.survey.config import load_config
 from metriclearn.survey.participants import load_invited
@@ -126,6 +127,8 @@ class SurveyServer(TcpWSGIServer):
 
     def close(self) -> None:
         super().close()
+        if self.app.adaptive is not None:
+            self.app.adaptive.close()
         self.store.close()
 
 
@@ -138,21 +141,34 @@ def make_server(
     quiet: bool = False,
     limits: ServerLimits = ServerLimits(),
     invited: str | Path | None = None,
+    adaptive: AdaptiveOptions | None = None,
 ) -> SurveyServer:
-    """The survey server of a dataset (its stimuli rendered), storing into `db`; port 0 picks a free port.
+    """The survey server of a dataset (its stimuli rendered), storing into `db`; port 0 picks a free port. With
+    `adaptive`, the dataset's questions are the pool and the server chooses each participant's next question
+    (`metriclearn.survey.adaptive`).
 
     Everything a wrong argument can break (the dataset, the config, the database, the address) fails here, with a
     `MetricLearnError`, before anything is served."""
-    config = load_config(config_path, load_dataset(dataset_dir).criteria)
+    data = load_dataset(dataset_dir)
+    config = load_config(config_path, data.criteria)
     files = site_files(dataset_dir, config, "server")
     allowed = None if invited is None else load_invited(invited)
     if not 0 <= port <= 65535:
         raise MetricLearnError(f"--port {port}: expected a port number in 0..65535 (0 picks a free one)")
-    store = AnswerStore.create(db, dataset_dir)
+    store = AnswerStore.create(db, dataset_dir, "plan" if adaptive is None else adaptive.policy)
     logging.getLogger("waitress").setLevel(logging.ERROR if quiet else logging.INFO)
     try:
-        return SurveyServer(SurveyApp(files, store, config["attention_checks"], allowed), host, port, limits, quiet)
+        design = None if adaptive is None else AdaptiveSurvey(data, store, adaptive)
+    except BaseException:  # a pool the generator would not have drawn, too few questions for --questions
+        store.close()
+        raise
+    try:
+        return SurveyServer(
+            SurveyApp(files, store, config["attention_checks"], allowed, design), host, port, limits, quiet
+        )
     except (OSError, ValueError) as exc:  # waitress raises ValueError for a host it cannot resolve
+        if design is not None:
+            design.close()
         store.close()
         reason = getattr(exc, "strerror", None) or str(exc)
         raise MetricLearnError(f"cannot listen on {host}:{port} ({reason}); choose another --port or --host") from None
