@@ -17,7 +17,7 @@ from metriclearn.cli.train import run as train
 from metriclearn.data import PreferenceDataset, load_dataset
 
 from checks import compose_config
-from survey_helpers import Server, small_dataset, survey_command
+from survey_helpers import POOL_ROWS, Server, small_dataset, survey_command
 
 CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
 pytestmark = pytest.mark.skipif(
@@ -47,9 +47,10 @@ def browser():
     driver.quit()
 
 
-def complete_survey(driver, url: str) -> dict:
+def complete_survey(driver, url: str, expected_pages: int = 6) -> dict:
     """Agree, read the instructions, answer every prompt of every page (the attention checks by the start picture, the
-    questions by the letter of the page's number), as a participant clicks; returns what the page recorded."""
+    questions by the letter of the page's number), as a participant clicks; returns what the page recorded. The
+    default 6 pages: 4 questions and the 2 default attention checks."""
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import WebDriverWait
 
@@ -83,7 +84,7 @@ def complete_survey(driver, url: str) -> dict:
         if page.get_attribute("data-kind") is None:
             break
         label = page.find_element(By.CSS_SELECTOR, ".ml-label").text
-        assert label == f"Question {pages + 1} of 6", label  # 4 questions and the 2 default attention checks
+        assert label == f"Question {pages + 1} of {expected_pages}", label
         assert driver.find_element(By.ID, "jspsych-progressbar-inner").value_of_css_property("width") != "0px"
         if page.get_attribute("data-kind") == "check":
             start = page.find_element(By.CSS_SELECTOR, ".ml-start img").get_attribute("src")
@@ -95,7 +96,7 @@ def complete_survey(driver, url: str) -> dict:
         page.find_element(By.CSS_SELECTOR, ".ml-next").click()
         wait.until(lambda d, shown=page: shown not in d.find_elements(By.CSS_SELECTOR, ".ml-page"))
         pages += 1
-    assert pages == 6
+    assert pages == expected_pages
     return driver.execute_script("return window.metriclearnAnswers")
 
 
@@ -206,3 +207,29 @@ def test_the_jatos_study_submits_the_answers_file_that_import_reads(browser, tmp
     code, _, stderr = survey_command("import", results, "--dataset", dataset, "--out", imported)
     assert code == 0, stderr
     check_collected(imported, recorded, "erin")
+
+
+def test_a_participant_completes_an_adaptive_survey_and_the_export_trains(browser, tmp_path):
+    pool = small_dataset(tmp_path / "pool", POOL_ROWS)
+    db = tmp_path / "answers.sqlite"
+    server = Server(pool, db, "--adaptive", "information_gain", "--questions", "3")
+    try:
+        recorded = complete_survey(browser, f"{server.url}/?participant=carol", expected_pages=5)
+    finally:
+        server.stop()
+    out = tmp_path / "collected"
+    code, _, stderr = survey_command("export", "--db", db, "--out", out)
+    assert code == 0, stderr
+    data = load_dataset(out)
+    asked = sorted({a["question_id"] for a in recorded["answers"]})
+    assert len(asked) == 3 and sorted(set(data.responses["question_id"])) == asked and len(data.responses) == 12
+    with open(out / "answer_times.csv", newline="") as file:
+        times = list(csv.DictReader(file))
+    assert {row["policy"] for row in times} == {"information_gain"}
+    versions = {int(row["question_position"]): int(row["estimate_version"]) for row in times}
+    assert versions[0] == 0 and versions[0] <= versions[1] <= versions[2], versions  # the prior, then refits
+    assert {int(row["pool_index"]) for row in times} == {POOL_ROWS.index(q) for q in asked}
+    # the unequal counts (most pool questions unanswered) train as any dataset does
+    task = data.questions.set_index("question_id").loc[asked[0], "task"]
+    fit = train(compose_config("config", f"dataset.path={out}", "logger=none", f"task={task}"), tmp_path / "fit")
+    assert fit["n_questions"] == sum(data.questions.set_index("question_id").loc[asked, "task"] == task)

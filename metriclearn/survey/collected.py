@@ -8,7 +8,9 @@ where the answers came from, the participants, the exclusions). Beside them, fil
 ignores: participants.csv (per participant: started, finished, answers, attention checks passed
 and taken, excluded), attention.csv (every check: the order shown, the picture clicked,
 passed) and answer_times.csv (every answer with its display position, the order shown, the
-question's place in the participant's order and the response time), all participants included.
+question's place in the participant's order, the response time and the policy that chose the
+question: ``plan``, or an adaptive survey's policy with the pool index and the estimate's version
+it was chosen under), all participants included.
 With ``exclude_inattentive`` a participant who failed any attention check is left out of
 responses.csv (and marked excluded in participants.csv).
 """
@@ -69,8 +71,12 @@ def write_collected(
     command: str,
     exclude_inattentive: bool = False,
     overwrite: bool = False,
+    policy: str = "plan",
 ) -> PreferenceData:
-    """Write the collected answers of one survey as a dataset folder; returns what `load_dataset(out)` returns."""
+    """Write the collected answers of one survey as a dataset folder; returns what `load_dataset(out)` returns.
+    An adaptive survey's (`policy` not "plan") questions.csv keeps only the pool's questions that were answered (a
+    fit needs answers to every question it is given), with their ids; metadata's ``survey`` records the policy and
+    the pool's size."""
     out = Path(out)
     failed = sorted({c.participant_id for c in checks if not c.passed})
     excluded = failed if exclude_inattentive else []
@@ -78,7 +84,10 @@ def write_collected(
     if not kept:
         reason = f" after excluding {len(excluded)} participants who failed an attention check" if excluded else ""
         raise MetricLearnError(f"{source}: no answers to write{reason}; a dataset needs at least one answer")
-    questions = _questions_frame(questions_text)
+    questions = pool = _questions_frame(questions_text)
+    if policy != "plan":
+        asked = {str(a.question_id) for a in kept}
+        questions = pool[pool["question_id"].isin(asked)].reset_index(drop=True)
     question_rank = {int(q): k for k, q in enumerate(questions["question_id"])}
     source_metadata = yaml.safe_load(metadata_text)
     responses = _responses(kept, question_rank, source_metadata["criteria"])
@@ -90,6 +99,8 @@ def write_collected(
         "failed_attention": failed,
         "excluded": excluded,
         "exclusion": "participants who failed any attention check" if exclude_inattentive else "none",
+        "policy": policy,
+        **({} if policy == "plan" else {"pool_size": len(pool), "questions_answered": len(questions)}),
     }
     data = write_dataset(out, questions, responses, _metadata(source_metadata, command, survey), overwrite=overwrite)
     _write_csv(_participants_frame(participants, answers, checks, excluded), out / "participants.csv")
@@ -165,7 +176,8 @@ def _attention_frame(checks: Sequence[AttentionResult]) -> pd.DataFrame:
 
 
 def _answer_times_frame(answers: Sequence[Answer]) -> pd.DataFrame:
-    """answer_times.csv: every answer, with its display position, the order shown, its place and response time."""
+    """answer_times.csv: every answer, with its display position, the order shown, its place and response time, and
+    the policy that chose its question (an adaptive survey's: with the pool index and the estimate's version)."""
     return _frame(
         [{**asdict(a), "choice_order": " ".join(map(str, a.choice_order))} for a in answers],
         [
@@ -177,5 +189,8 @@ def _answer_times_frame(answers: Sequence[Answer]) -> pd.DataFrame:
             "choice_order",
             "question_position",
             "rt_ms",
+            "policy",
+            "pool_index",
+            "estimate_version",
         ],
     )

@@ -177,6 +177,7 @@ def _export(args: argparse.Namespace, argv: list[str]) -> str:
             _command(argv),
             args.exclude_inattentive,
             args.overwrite,
+            store.policy,
         )
     finally:
         store.close()

@@ -1,7 +1,8 @@
 /* metriclearn survey: consent, instructions, then each question (start picture, m choices in a random order, one
  * row of letter buttons per prompt) with attention checks among them, on jsPsych 8. A served survey shows the plan the
  * server dealt (question order, choice orders, checks) and the server refuses answers that do not match it; a static
- * one deals its own. The page records what it showed (choice_order) and what was clicked (position); the server or
+ * one deals its own; an adaptive served survey's plan names only each question's position, and the page asks the server
+ * for the question (api/next) when it gets there. The page records what it showed (choice_order) and what was clicked (position); the server or
  * `metriclearn-survey import` maps them back to the dataset's choice index, so nothing here decides which choice was
  * meant. */
 (function () {
@@ -53,6 +54,31 @@
     constructor(jsPsych) { this.jsPsych = jsPsych; }
 
     trial(display, trial) {
+      if (trial.page.kind === "question" && trial.page.question_id === undefined) this.serve(display, trial);
+      else this.show(display, trial);
+    }
+
+    /* An adaptive survey's question: the server chooses it when the participant reaches it. */
+    async serve(display, trial) {
+      const status = element("p", { class: "ml-status", role: "status" }, ["Loading the next question..."]);
+      display.replaceChildren(status);
+      let reply;
+      try {
+        reply = await post("api/next", { participant_id: trial.participant_id, token: trial.token });
+      } catch (error) {
+        status.textContent = `The next question could not be loaded (${error.message}); reload the page to go on.`;
+        return;
+      }
+      if (!reply.page) {  // every question was served already (answered in another tab)
+        this.jsPsych.finishTrial({ metriclearn_kind: "question", answers: [], attention: [] });
+        return;
+      }
+      const { question_id, question_position, choice_order, start, pictures } = questionPage(reply.page);
+      Object.assign(trial.page, { question_id, question_position, choice_order, start, pictures });
+      this.show(display, trial);
+    }
+
+    show(display, trial) {
       const page = trial.page;
       const onset = performance.now();
       const chosen = {};
@@ -149,11 +175,21 @@
     return plan;
   }
 
-  /* The pages of one participant: the plan's pages in its order, less what was answered already. */
+  const byId = new Map(definition.questions.map((q) => [q.question_id, q]));
+
+  /* A dealt or served question step with its pictures in the order dealt. */
+  function questionPage(step) {
+    const question = byId.get(step.question_id);
+    return { ...step, start: question.start, pictures: step.choice_order.map((j) => question.choices[j]) };
+  }
+
+  /* The pages of one participant: the plan's pages in its order, less what was answered already (an adaptive
+   * survey's question not yet served gets every prompt and its question when it is shown). */
   function pages(plan, answered, checksDone) {
-    const byId = new Map(definition.questions.map((q) => [q.question_id, q]));
     const done = new Set(answered.map(([q, c]) => `${q}/${c}`));
+    const allPrompts = definition.criteria.map((c) => ({ criterion: c.criterion, text: c.prompt }));
     const open = plan.map((step) => {
+      if (step.kind === "question" && step.question_id === undefined) return { ...step, prompts: allPrompts };
       const question = byId.get(step.question_id);
       if (step.kind === "check") {
         if (checksDone.includes(step.check_index)) return null;
@@ -163,7 +199,7 @@
       const prompts = definition.criteria.filter((c) => !done.has(`${step.question_id}/${c.criterion}`))
         .map((c) => ({ criterion: c.criterion, text: c.prompt }));
       if (prompts.length === 0) return null;
-      return { ...step, start: question.start, prompts: prompts, pictures: step.choice_order.map((j) => question.choices[j]) };
+      return { ...questionPage(step), prompts: prompts };
     }).filter((page) => page !== null);
     open.forEach((page, k) => { page.label = `Question ${k + 1} of ${open.length}`; });
     return open;
