@@ -2,27 +2,30 @@
 
 from __future__ import annotations
 
-import io
-
-import matplotlib
 import numpy as np
 import pytest
-from matplotlib.image import imread
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.plots import png_bytes
 from metriclearn.plots.figure_settings import FAST
 from metriclearn.plots.paper_registry import FIGURES, draw_figure
 
 DPI = 30  # small pictures: the size and the ink are what is checked
 
 
+def _pixels(name: str) -> np.ndarray:
+    """Figure `name` (FAST) drawn once by Agg, no display, at DPI: (height, width, 3) in [0, 1]."""
+    figure = draw_figure(name, FAST)
+    figure.set_dpi(DPI)
+    canvas = FigureCanvasAgg(figure)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3] / 255.0
+
+
 @pytest.mark.parametrize("name", list(FIGURES))
 def test_every_paper_figure_is_drawn_headless_not_blank_and_of_its_size(name, monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
-    matplotlib.use("Agg")  # no display: the figures are drawn by Agg alone
-    figure = draw_figure(name, FAST)
-    pixels = imread(io.BytesIO(png_bytes(figure, dpi=DPI)), format="png")[..., :3]
+    pixels = _pixels(name)
     width, height = FIGURES[name].size
     assert abs(pixels.shape[0] - height * DPI) <= 1 and abs(pixels.shape[1] - width * DPI) <= 1, pixels.shape
     ink = (pixels < 0.9).any(-1).mean()  # share of pixels that are not (near) white

@@ -100,22 +100,20 @@ def shelf_goals(
     target = torch.tensor(shelf.targets[book], dtype=torch.float64)
     constraint = EndEffectorPosition(target)
     euclidean_metric = torch.eye(robot.dof, dtype=torch.float64) / robot.dof**0.5
-    goals = [
-        project(robot, m, starts, constraint, collision_free=True, scene=shelf) for m in (euclidean_metric, metric)
-    ]
-    both = goals[0].feasible & goals[1].feasible
+    n = len(starts)
+    metrics = torch.stack([euclidean_metric.expand(n, -1, -1), metric.expand(n, -1, -1)])  # both in one batch
+    goals = project(robot, metrics, starts.expand(2, -1, -1), constraint, collision_free=True, scene=shelf)
+    both = goals.feasible[0] & goals.feasible[1]
     if not both.any():
-        raise MetricLearnError(
-            f"no start of {len(starts)} has collision-free goals for book {book}; try more --candidates"
-        )
-    apart = torch.where(both, robot.wrap(goals[0].q - goals[1].q).abs().amax(-1), -1.0)
+        raise MetricLearnError(f"no start of {n} has collision-free goals for book {book}; try more --candidates")
+    apart = torch.where(both, robot.wrap(goals.q[0] - goals.q[1]).abs().amax(-1), -1.0)
     i = int(apart.argmax())
     return ShelfGoals(
         label,
         starts[i],
         target,
-        goals[0].q[i],
-        goals[1].q[i],
-        (float(goals[0].cost[i]), float(goals[1].cost[i])),
-        (float(goals[0].clearance[i]), float(goals[1].clearance[i])),
+        goals.q[0, i],
+        goals.q[1, i],
+        (float(goals.cost[0, i]), float(goals.cost[1, i])),
+        (float(goals.clearance[0, i]), float(goals.clearance[1, i])),
     )

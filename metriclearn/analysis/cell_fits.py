@@ -9,7 +9,13 @@ I/sqrt(d) and of the learned metric get the replicates' percentile intervals. Th
 long table `metriclearn.plots.kl_bars_figure` draws (Tables I/II); the matrices are the learned
 metrics the figures show.
 
->>> fits = fit_cells(shipped_dataset("planar3"), "full", criteria=["naturalness"], tasks=["contraction"])
+`shipped_data` and `shipped_fits` load and fit the shipped datasets (the paper's family per
+robot, every cell) once per process: the paper's figures share them. A fit's learned metrics
+are the fits to all answers, whatever the replicates beside them in the batch (each problem
+of `fit_batched` steps on its own), so the figures that show a learned metric take the tables'
+fit.
+
+>>> fits = fit_cells(shipped_data("planar3"), "full", criteria=["naturalness"], tasks=["contraction"])
 >>> fits.bars[["bar", "kl"]].round(2).values.tolist()
 [['Euclidean', 10.12], ['full', 2.0]]
 >>> tuple(fits.matrices["naturalness", "contraction"].shape)
@@ -18,6 +24,7 @@ metrics the figures show.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -29,18 +36,26 @@ import pandas as pd
 import torch
 
 from metriclearn import robots
-from metriclearn.data import PreferenceDataset, load_dataset
+from metriclearn.data import PreferenceData, PreferenceDataset, load_dataset
 from metriclearn.data.format import TASKS
+from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.bootstrap import CONFIDENCE, resample_participants
 from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.model.choice_model import choice_log_probabilities, kl_divergence
+from metriclearn.simulation.paper_tables import PAPER_FAMILY
 
-__all__ = ["CellFits", "fit_cells", "shipped_dataset"]
+__all__ = ["CellFits", "fit_cells", "shipped_data", "shipped_dataset", "shipped_fits"]
 
 
 def shipped_dataset(robot: str) -> Path:
     """The folder of the simulated dataset shipped for `robot` (``metriclearn.datasets/<robot>_sim``)."""
     return Path(str(resources.files("metriclearn.datasets") / f"{robot}_sim"))
+
+
+@functools.cache
+def shipped_data(robot: str) -> PreferenceData:
+    """The shipped dataset of `robot` (`shipped_dataset`), loaded once per process."""
+    return load_dataset(shipped_dataset(robot))
 
 
 @dataclass(frozen=True)
@@ -64,7 +79,7 @@ def _bounds(values: torch.Tensor, confidence: float) -> tuple[float, float]:
 
 
 def fit_cells(
-    path: str | Path,
+    data: PreferenceData,
     family: str,
     criteria: Sequence[str] | None = None,
     tasks: Sequence[str] = TASKS,
@@ -72,8 +87,7 @@ def fit_cells(
     seed: int = 0,
     confidence: float = CONFIDENCE,
 ) -> CellFits:
-    """Fit `family` to every (criterion, task) of the dataset at `path` (criteria: all of the dataset's by default)."""
-    data = load_dataset(path)
+    """Fit `family` to every (criterion, task) of `data` (criteria: all of the dataset's by default)."""
     robot = robots.load(data.robot)
     continuous = robot.continuous.tolist()
     euclidean = torch.eye(robot.dof, dtype=torch.float64) / math.sqrt(robot.dof)
@@ -109,3 +123,12 @@ def fit_cells(
                     }
                 )
     return CellFits(data.robot, family, matrices, pd.DataFrame(rows))
+
+
+@functools.cache
+def shipped_fits(robot: str, replicates: int = 0, seed: int = 0) -> CellFits:
+    """`fit_cells` of every cell of `robot`'s shipped dataset with the paper's family (`PAPER_FAMILY`), once per
+    process for each (robot, replicates, seed)."""
+    if robot not in PAPER_FAMILY:
+        raise MetricLearnError(f"shipped_fits: robot {robot!r}; expected one of {', '.join(PAPER_FAMILY)}")
+    return fit_cells(shipped_data(robot), PAPER_FAMILY[robot], replicates=replicates, seed=seed)

@@ -2,7 +2,8 @@
 
 The paper shows hand-picked examples. The figures here pick by a stated rule instead:
 `compare_solutions` projects every start onto its constraint with the paper's Euclidean
-I/sqrt(d) and with a metric M (`metriclearn.project`, one batched call), and `pick` takes the
+I/sqrt(d) and with a metric M (`metriclearn.project`, one batched call; `compare_metrics` with
+several metrics in one call), and `pick` takes the
 problem at a quantile of the distance between the two solutions (the largest wrapped joint
 difference, radians) among the problems where both are feasible: the median shows a typical
 problem, a high quantile one where the metric's effect is plain without being the extreme case.
@@ -32,10 +33,10 @@ import torch
 
 from metriclearn.constraints.constraint import Constraint
 from metriclearn.errors import MetricLearnError
-from metriclearn.projection import project
+from metriclearn.projection import Projection, project
 from metriclearn.robots import Robot
 
-__all__ = ["SolutionPair", "compare_solutions", "pick", "visual_metric"]
+__all__ = ["SolutionPair", "compare_metrics", "compare_solutions", "pick", "visual_metric"]
 
 
 @dataclass(frozen=True)
@@ -55,12 +56,32 @@ def compare_solutions(
 ) -> SolutionPair:
     """The Euclidean and M's solutions of the problems (starts (n, d), a constraint batched over n, M (d, d) or one
     per problem (n, d, d)); `options` go to `project` (e.g. collision_free=True, scene=...)."""
-    euclidean = torch.eye(robot.dof, dtype=torch.float64) / math.sqrt(robot.dof)
     n = len(starts)
-    metrics = torch.stack([euclidean.expand(n, -1, -1), torch.as_tensor(M, dtype=torch.float64).expand(n, -1, -1)])
+    metrics = torch.stack(
+        [_euclidean(robot).expand(n, -1, -1), torch.as_tensor(M, dtype=torch.float64).expand(n, -1, -1)]
+    )
     solved = project(robot, metrics, starts.expand(2, -1, -1), constraint, **options)
-    distance = robot.wrap(solved.q[0] - solved.q[1]).abs().amax(-1)
-    return SolutionPair(starts, solved.q[0], solved.q[1], distance, solved.feasible[0] & solved.feasible[1])
+    return _pair(robot, starts, solved, 1)
+
+
+def compare_metrics(
+    robot: Robot, metrics: torch.Tensor, starts: torch.Tensor, constraint: Constraint, **options
+) -> list[SolutionPair]:
+    """`compare_solutions` of the same problems for each of k metrics (k, d, d), in one batched `project` that solves
+    the Euclidean problems once: k pairs sharing their Euclidean solutions."""
+    stacked = torch.cat([_euclidean(robot)[None], torch.as_tensor(metrics, dtype=torch.float64)])[:, None]
+    solved = project(robot, stacked, starts, constraint, **options)  # (1 + k, n): Euclidean first
+    return [_pair(robot, starts, solved, k) for k in range(1, len(stacked))]
+
+
+def _euclidean(robot: Robot) -> torch.Tensor:
+    return torch.eye(robot.dof, dtype=torch.float64) / math.sqrt(robot.dof)
+
+
+def _pair(robot: Robot, starts: torch.Tensor, solved: Projection, k: int) -> SolutionPair:
+    """The pair of the Euclidean solutions (solved's first row) and those of its row k."""
+    distance = robot.wrap(solved.q[0] - solved.q[k]).abs().amax(-1)
+    return SolutionPair(starts, solved.q[0], solved.q[k], distance, solved.feasible[0] & solved.feasible[k])
 
 
 def pick(pair: SolutionPair, quantile: float) -> int:

@@ -34,4 +34,4 @@ class FigureSettings:
         return torch.Generator().manual_seed(self.seed + offset)
 
 
-FAST = FigureSettings(problems=6, curve_starts=6, shelf_candidates=2, replicates=4)
+FAST = FigureSettings(problems=4, curve_starts=4, shelf_candidates=1, replicates=2)

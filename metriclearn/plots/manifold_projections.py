@@ -29,7 +29,7 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection
 from metriclearn import robots
 from metriclearn.analysis.draws import draw_pairs, draw_starts_for
 from metriclearn.analysis.families import named_metric
-from metriclearn.analysis.figure_problems import SolutionPair, compare_solutions
+from metriclearn.analysis.figure_problems import SolutionPair, compare_metrics
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.plots.arm_drawing import ARM_STYLES
 from metriclearn.plots.figure_settings import FigureSettings
@@ -130,28 +130,41 @@ def manifold_figure(panels: Sequence[ManifoldPanel], rows: int, title: str, pane
     return figure
 
 
-def _panel(task: str, spec: str, settings: FigureSettings, offset: int, arrows: bool) -> ManifoldPanel:
-    """`settings.curve_starts` seeded starts of `task` for one seeded target, projected with Euclidean and `spec`."""
+def _panels(
+    task: str, specs: Sequence[str], settings: FigureSettings, offset: int, arrows: bool
+) -> list[ManifoldPanel]:
+    """`settings.curve_starts` seeded starts of `task` for one seeded target, projected with Euclidean and each metric
+    of `specs` (one panel each, in one batched projection)."""
     arm = robots.load("planar3")
     generator = settings.generator(offset)
     _, targets = draw_pairs(arm, task, 1, generator)
     starts = draw_starts_for(arm, task, targets[0], settings.curve_starts, generator)
-    metric = named_metric(arm, spec)
-    pair = compare_solutions(arm, metric.matrix, starts, EndEffectorPosition(targets[0]))
-    title = f"{task} target ({targets[0, 0]:.2f}, {targets[0, 1]:.2f}), {metric.name}"
-    return ManifoldPanel(targets[0], pair, metric.matrix, metric.name, title, arrows)
+    metrics = [named_metric(arm, spec) for spec in specs]
+    pairs = compare_metrics(arm, torch.stack([m.matrix for m in metrics]), starts, EndEffectorPosition(targets[0]))
+    return [
+        ManifoldPanel(
+            targets[0],
+            pair,
+            m.matrix,
+            m.name,
+            f"{task} target ({targets[0, 0]:.2f}, {targets[0, 1]:.2f}), {m.name}",
+            arrows,
+        )
+        for m, pair in zip(metrics, pairs)
+    ]
 
 
 def cheap_shoulder_manifolds(settings: FigureSettings) -> Figure:
     """Fig. "CheapShoulder": a contraction target (top) and an expansion target (bottom), cheap shoulder vs Euclidean."""
     panels = [
-        _panel(task, "cheap_shoulder:10", settings, 30 + k, False)
+        panel
         for k, task in enumerate(("contraction", "expansion"))
+        for panel in _panels(task, ["cheap_shoulder:10"], settings, 30 + k, False)
     ]
     return manifold_figure(panels, rows=2, title="a cheap shoulder (orange) against Euclidean (gray)", panel_size=4.6)
 
 
 def correlation_manifolds(settings: FigureSettings) -> Figure:
     """Fig. "Correlation": one contraction target, each correlated metric of `CORRELATIONS` with its cheap direction."""
-    panels = [_panel("contraction", spec, settings, 40, True) for spec in CORRELATIONS]
+    panels = _panels("contraction", CORRELATIONS, settings, 40, True)
     return manifold_figure(panels, rows=1, title="correlated metrics (orange) against Euclidean (gray)")

@@ -5,7 +5,7 @@ link points' stick figure from the front and the side, `metriclearn.plots.arm_dr
 renderer replaces that one function. The problems are fixed configurations (`COVER_START`,
 the constant-correlation starts), except the bookshelf's, picked by
 `metriclearn.analysis.bookshelf_goals.shelf_goals` with the diagonal naturalness-expansion metric
-fitted to the shipped jaco7 answers (`metriclearn.analysis.cell_fits`).
+fitted to the shipped jaco7 answers (`metriclearn.analysis.cell_fits.shipped_fits`).
 
 >>> COVER_START[3] < PI   # the elbow bent to one side of straight (pi)
 True
@@ -21,7 +21,7 @@ from matplotlib.figure import Figure
 
 from metriclearn import robots
 from metriclearn.analysis.bookshelf_goals import shelf_goals
-from metriclearn.analysis.cell_fits import fit_cells, shipped_dataset
+from metriclearn.analysis.cell_fits import shipped_fits
 from metriclearn.analysis.families import named_metric
 from metriclearn.analysis.figure_problems import compare_solutions, visual_metric
 from metriclearn.constraints import EndEffectorHeight, JointValue
@@ -129,8 +129,7 @@ def wrist_roll(settings: FigureSettings) -> Figure:
     """Fig. "Learned7DOF": reaching for a book of the bookshelf with the diagonal naturalness-expansion metric fitted to
     the shipped jaco7 answers (orange) and Euclidean (gray), from the start where their goals differ most."""
     robot, shelf = robots.load("jaco7"), SCENES["bookshelf"]()
-    fits = fit_cells(shipped_dataset("jaco7"), "diagonal", criteria=["naturalness"], tasks=["expansion"])
-    M = fits.matrices["naturalness", "expansion"]
+    M = shipped_fits("jaco7", settings.replicates, settings.seed).matrices["naturalness", "expansion"]
     goals = shelf_goals(robot, shelf, 4, M, "learned", settings.shelf_candidates, settings.seed)
     roll = [float(robot.wrap(q - goals.start)[WRIST_ROLL]) for q in (goals.euclidean, goals.metric)]
     panel = ArmPanel(goals.start, goals.target, goals.euclidean, goals.metric, title="reach for the book")

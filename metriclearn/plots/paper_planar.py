@@ -3,7 +3,8 @@
 Each example is picked by a rule (`metriclearn.analysis.figure_problems.pick`) among seeded
 problems drawn as the question generator draws them (`metriclearn.analysis.draws.draw_pairs`):
 the problem at a quantile of the distance between the Euclidean and the metric's solutions.
-The learned metrics are fitted to the shipped planar3 answers (`metriclearn.analysis.cell_fits`),
+The learned metrics are fitted to the shipped planar3 answers (`metriclearn.analysis.cell_fits.shipped_fits`,
+the fit Tables I/II's bars show),
 and their examples are the dataset's own questions, with the participants' favourite.
 
 >>> len(EFFECT_METRICS), EFFECT_METRICS[0]
@@ -16,13 +17,13 @@ import torch
 from matplotlib.figure import Figure
 
 from metriclearn import robots
-from metriclearn.analysis.cell_fits import fit_cells, shipped_dataset
+from metriclearn.analysis.cell_fits import shipped_data, shipped_fits
 from metriclearn.analysis.draws import draw_pairs
 from metriclearn.analysis.families import named_metric
-from metriclearn.analysis.figure_problems import SolutionPair, compare_solutions, pick
+from metriclearn.analysis.figure_problems import SolutionPair, compare_metrics, compare_solutions, pick
 from metriclearn.analysis.solution_examples import question_solutions
 from metriclearn.constraints import EndEffectorPosition
-from metriclearn.data import PreferenceDataset, load_dataset
+from metriclearn.data import PreferenceDataset
 from metriclearn.plots.arm_drawing import ArmPanel, arm_figure
 from metriclearn.plots.figure_settings import FigureSettings
 from metriclearn.plots.metric_heatmap import metric_grid
@@ -77,11 +78,9 @@ def intuitive_effects(settings: FigureSettings) -> Figure:
     at the 90th percentile of its solutions' distance from Euclidean's, its tiles below."""
     arm = robots.load("planar3")
     starts, targets = draw_pairs(arm, "contraction", settings.problems, settings.generator(10))
-    panels = []
-    for spec in EFFECT_METRICS:
-        metric = named_metric(arm, spec)
-        pair = compare_solutions(arm, metric.matrix, starts, EndEffectorPosition(targets))
-        panels.append(_panel(pair, targets, pick(pair, 0.9), metric.name, metric.matrix))
+    metrics = [named_metric(arm, spec) for spec in EFFECT_METRICS]
+    pairs = compare_metrics(arm, torch.stack([m.matrix for m in metrics]), starts, EndEffectorPosition(targets))
+    panels = [_panel(pair, targets, pick(pair, 0.9), m.name, m.matrix) for m, pair in zip(metrics, pairs)]
     return arm_figure(arm, panels, title="the intuitive effects of nine metrics (contraction problems)")
 
 
@@ -89,12 +88,11 @@ def learned_planar3(settings: FigureSettings) -> Figure:
     """Fig. "LearnResults": naturalness metrics fitted to the shipped planar3 answers, on the dataset's contraction and
     expansion questions at the median and the largest distance of learned from Euclidean, tiles below."""
     arm = robots.load("planar3")
-    data = load_dataset(shipped_dataset("planar3"))
-    fits = fit_cells(shipped_dataset("planar3"), "full", criteria=["naturalness"])
+    fits = shipped_fits("planar3", settings.replicates, settings.seed)
     panels = []
     for task in ("contraction", "expansion"):
         M = fits.matrices["naturalness", task]
-        dataset = PreferenceDataset(data, "naturalness", task)
+        dataset = PreferenceDataset(shipped_data("planar3"), "naturalness", task)
         shown = question_solutions(arm, dataset, M, count=len(dataset))
         pair = SolutionPair(
             shown.starts,
@@ -122,7 +120,7 @@ def learned_planar3(settings: FigureSettings) -> Figure:
 
 def learned_tiles(settings: FigureSettings) -> Figure:
     """The learned full metric of every (criterion, task) of the shipped planar3 answers as tiles."""
-    fits = fit_cells(shipped_dataset("planar3"), "full")
+    fits = shipped_fits("planar3", settings.replicates, settings.seed)
     names = robots.load("planar3").joint_names
     matrices = [(f"{criterion} {task}", M) for (criterion, task), M in fits.matrices.items()]  # a row per task
     return metric_grid(matrices, names, columns=4)
