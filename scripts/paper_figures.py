@@ -5,7 +5,8 @@
     python scripts/paper_figures.py --out figures/ --fast            # fewer problems, starts and replicates
 
 Writes DIR/<name>.png and DIR/<name>.pdf (the same bytes on every run) and prints each figure's
-time. Learned metrics are fitted to the shipped datasets here. docs/figures.md puts each beside
+time (wall and this process's CPU). Learned metrics are fitted to the shipped datasets here, once
+per dataset: the first figure that shows one pays the fit (`cell_fits.shipped_fits`). docs/figures.md puts each beside
 the paper's caption. Bad arguments (an unknown figure) are one stderr line and exit code 2.
 """
 
@@ -40,9 +41,9 @@ def main() -> None:
     progress = tqdm(names, desc="paper figures", unit="figure")
     for name in progress:
         progress.set_postfix_str(name)
-        began = time.perf_counter()
+        began, cpu = time.perf_counter(), time.process_time()
         png, _ = save_figure(draw_figure(name, settings), args.out / name, dpi=args.dpi)
-        tqdm.write(f"{name}: {png} ({time.perf_counter() - began:.1f} s)")
+        tqdm.write(f"{name}: {png} ({time.perf_counter() - began:.1f} s, CPU {time.process_time() - cpu:.1f} s)")
 
 
 if __name__ == "__main__":

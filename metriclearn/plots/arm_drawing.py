@@ -130,12 +130,9 @@ def arm_figure(
             _draw_panel(ax, robot, panel, view, scene)
             ax.set_title("\n".join(x for x in (panel.title if v == 0 else "", name) if x), fontsize=8)
         if panel.matrix is not None:
-            metric_heatmap(
-                panel.matrix,
-                robot.joint_names,
-                title="",
-                ax=figure.add_subplot(grid[1, p * len(views) : (p + 1) * len(views)]),
-            )
+            tiles = figure.add_subplot(grid[1, p * len(views) : (p + 1) * len(views)])
+            metric_heatmap(panel.matrix, robot.joint_names, title="", ax=tiles)
+            tiles.tick_params(labelsize=7)  # a panel's width holds the joint names side by side
     if matrix is not None:
         metric_heatmap(matrix, robot.joint_names, title="the metric", ax=figure.add_subplot(grid[:, -1]))
     used = [key for key in ARM_STYLES if any(key in p.configurations() for p in panels)]

@@ -102,6 +102,7 @@ def _draw(ax: Axes, arm: PlanarArm, panel: ManifoldPanel) -> None:
         getattr(ax, f"set_{axis}label")(name, fontsize=8, labelpad=-4)
     ax.tick_params(labelsize=6, pad=-2)
     ax.view_init(elev=22.0, azim=-58.0)
+    ax.set_box_aspect(None, zoom=0.9)  # room inside the axes for the z label, which the layout does not see
     subtitle = (
         f"mean |change|, Euclidean: {_mean_change(panel.pair, panel.pair.euclidean, arm)}\n"
         f"{panel.name}: {_mean_change(panel.pair, panel.pair.metric, arm)}"

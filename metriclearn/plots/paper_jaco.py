@@ -86,7 +86,7 @@ def seven_dof_differences(settings: FigureSettings) -> Figure:
     pair = compare_solutions(robot, stacked, start.expand(len(metrics), -1), EndEffectorHeight(HEIGHT))
     moved = robot.wrap(pair.metric - start)
     titles = [
-        f"{name}\nΔ pitch {moved[k, PITCH]:+.2f} yaw {moved[k, YAW]:+.2f} elbow {moved[k, ELBOW]:+.2f}"
+        f"{name}\nΔ pitch {moved[k, PITCH]:+.2f} yaw {moved[k, YAW]:+.2f}\nelbow {moved[k, ELBOW]:+.2f}"  # a view wide
         for k, (name, _) in enumerate(metrics)
     ]
     panels = [ArmPanel(start, None, pair.metric[0], title=titles[0])]  # the Euclidean metric's own solution
