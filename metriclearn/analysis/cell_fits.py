@@ -20,6 +20,9 @@ fit.
 [['Euclidean', 10.12], ['full', 2.0]]
 >>> tuple(fits.matrices["naturalness", "contraction"].shape)
 (3, 3)
+>>> shipped_fits("kuka")
+Traceback (most recent call last):
+metriclearn.errors.MetricLearnError: shipped_fits: robot 'kuka'; expected one of planar3, jaco7
 """
 
 from __future__ import annotations

@@ -22,6 +22,9 @@ unit Frobenius norm. It is the cover figure's "visually similar" metric.
 >>> pair = compare_solutions(arm, torch.eye(3, dtype=torch.float64), starts, EndEffectorPosition(targets))
 >>> [round(d, 6) for d in pair.distance.tolist()]
 [0.0, 0.0]
+>>> scaled = torch.stack([2 * torch.eye(3), torch.diag(torch.tensor([10.0, 1.0, 1.0]))]).double()
+>>> [bool(p.distance.max() < 1e-6) for p in compare_metrics(arm, scaled, starts, EndEffectorPosition(targets))]
+[True, False]
 """
 
 from __future__ import annotations
