@@ -87,10 +87,9 @@ def metric_heatmap(
             )
     ax.set_xticks(range(d), names, rotation=45 if d > 4 else 0, ha="right" if d > 4 else "center")
     ax.set_yticks(range(d), names)
-    ax.set_xticks(np.arange(-0.5, d), minor=True)
-    ax.set_yticks(np.arange(-0.5, d), minor=True)
-    ax.grid(which="minor", color="white", linewidth=2)
-    ax.tick_params(which="minor", length=0)
+    edges = np.arange(-0.5, d)  # white lines around the tiles (lines, not a minor-tick grid: no tick objects)
+    ax.hlines(edges, -0.5, d - 0.5, colors="white", linewidth=2)
+    ax.vlines(edges, -0.5, d - 0.5, colors="white", linewidth=2)
     ax.set_title(title if title is not None else "costs (diagonal), correlations (green +, red -)", fontsize=9)
     return figure
 
