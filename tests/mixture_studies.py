@@ -14,17 +14,17 @@ __all__ = ["PLANTED_2D", "euclidean_metric", "mixture_study"]
 
 
 def mixture_study(
-    groups: list[tuple[torch.Tensor, int]], questions: int, m: int, seed: int, answers: int = 1
+    groups: list[tuple[torch.Tensor, int]], questions: int, m: int, seed: int, answers: int = 1, lapse: float = 0.0
 ) -> MixtureData:
     """Participants in groups (M_g with its scale, how many), each answering every question `answers` times,
-    drawn from the choice model with a seeded generator; random questions, no continuous joint."""
+    drawn from the choice model (with `lapse`) with a seeded generator; random questions, no continuous joint."""
     g = gen(seed)
     d = groups[0][0].shape[0]
     start = 2 * torch.rand(questions, d, generator=g, dtype=torch.float64) - 1
     choices = start[:, None] + torch.randn(questions, m, d, generator=g, dtype=torch.float64)
     counts = []
     for matrix, size in groups:
-        sigma = choice_probabilities(matrix, start, choices)
+        sigma = choice_probabilities(matrix, start, choices, lapse=lapse)
         for _ in range(size):
             drawn = torch.multinomial(sigma, answers, replacement=True, generator=g)
             counts.append(

@@ -24,6 +24,7 @@ tensor([0.9526, 0.0474], dtype=torch.float64)
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import torch
@@ -38,6 +39,7 @@ __all__ = [
     "squared_distance",
     "choice_log_probabilities",
     "choice_probabilities",
+    "lapsed_log_probabilities",
     "kl_divergence",
 ]
 
@@ -108,6 +110,24 @@ def choice_probabilities(
         raise MetricLearnError(f"lapse={lapse!r}; expected a probability in [0, 1]")
     softmax = torch.softmax(-beta * _choice_distances(M, start, choices, continuous), dim=-1)
     return (1 - lapse) * softmax + lapse / choices.shape[-2]
+
+
+def lapsed_log_probabilities(log_probabilities: torch.Tensor, lapse: torch.Tensor | float) -> torch.Tensor:
+    """log((1 - lapse) sigma_j + lapse / m) from log sigma_j: log_probabilities (..., m), lapse broadcasting against (...).
+
+    By log-sum-exp in the tensor's dtype; a lapse of 0 gives the log-probabilities back unchanged.
+    MetricLearnError for a lapse outside [0, 1].
+
+    >>> log_sigma = torch.tensor([0.9, 0.1], dtype=torch.float64).log()
+    >>> lapsed_log_probabilities(log_sigma, 0.2).exp()    # 0.8 * [0.9, 0.1] + 0.2 / 2
+    tensor([0.8200, 0.1800], dtype=torch.float64)
+    """
+    lapse = torch.as_tensor(lapse, dtype=log_probabilities.dtype, device=log_probabilities.device)
+    if not bool(((lapse >= 0) & (lapse <= 1)).all()):
+        raise MetricLearnError(f"lapse={lapse.tolist()!r}; expected probabilities of a random answer in [0, 1]")
+    lapse = lapse[..., None]
+    chance = torch.log(lapse) - math.log(log_probabilities.shape[-1])
+    return torch.logaddexp(torch.log1p(-lapse) + log_probabilities, chance)
 
 
 def kl_divergence(frequencies: torch.Tensor, log_probabilities: torch.Tensor) -> torch.Tensor:

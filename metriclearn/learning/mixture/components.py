@@ -13,6 +13,8 @@ M with no free parameter. `parse_components` reads a specification:
 ['full', 'euclidean (pinned, beta=0)']
 >>> parse_components(2, dof=3, family="diagonal")[1].free_parameters(3)
 3
+>>> [c.free_parameters(3, lapse=True) for c in parse_components(["full", {"family": "euclidean", "beta": 0.0}], dof=3)]
+[7, 0]
 """
 
 from __future__ import annotations
@@ -54,9 +56,16 @@ class Component:
             raise MetricLearnError(f"a free {self.family!r} component has no pinned matrix")
         return torch.tensor(self.pinned, dtype=torch.float64)
 
-    def free_parameters(self, dof: int) -> int:
-        """The number of free parameters: the family's matrix entries (scale included), 0 when pinned."""
-        return family_basis(self.family, dof).shape[0] if self.free else 0
+    @property
+    def random(self) -> bool:
+        """Pinned at M = 0: every answer at random, a lapse makes no difference."""
+        return not self.free and not any(any(row) for row in self.pinned)
+
+    def free_parameters(self, dof: int, lapse: bool = False) -> int:
+        """The number of free parameters: the family's matrix entries (scale included), 0 when pinned; with `lapse`
+        one more, the component's lapse, unless it answers at random."""
+        entries = family_basis(self.family, dof).shape[0] if self.free else 0
+        return entries + int(lapse and not self.random)
 
 
 def _family(value: object, where: str) -> str:

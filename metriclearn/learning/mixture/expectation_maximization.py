@@ -13,6 +13,12 @@ pi_k; under component k they have log-likelihood L_pk = sum c_p log sigma(M_k)
   constant: a `fit_batched` problem with frequencies C_k / q_k and question weights q_k (scaled to
   mean 1, which moves no optimum). All free components of one family are one `fit_batched` call.
 
+With `lapse` every component answers by (1 - eps_k) sigma(M_k) + eps_k / m, its own lapse eps_k
+(`lapses`, starting at 0; `metriclearn.learning.mixture.lapse`): L_pk includes it, and the M-step
+fits each free metric to its counts C_k weighted by each answer's posterior of coming from the
+metric, then sets eps_k to the maximum of sum_ij C_kij log((1 - eps) sigma_ij(M_k) + eps / m) over
+[0, LAPSE_MAX] (0 for a pinned beta = 0 component, whose answers are random whatever eps).
+
 Each M-step starts from the previous parameters and its solver takes only steps that lower its
 loss, so no M-step lowers the expected complete-data log-likelihood, and LL never falls from one
 iteration to the next (`trace`). The run stops once the relative change of LL is within
@@ -40,7 +46,9 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.learning.batched_objective import BatchedObjective
 from metriclearn.learning.levenberg_marquardt import ConvergenceRule, LevenbergMarquardt
 from metriclearn.learning.mixture.components import Component
+from metriclearn.learning.mixture.lapse import maximize_lapse, metric_counts
 from metriclearn.learning.mixture.mixture_data import MixtureData
+from metriclearn.model.choice_model import choice_log_probabilities
 from metriclearn.model.likelihood import answer_log_likelihood
 
 __all__ = ["ExpectationMaximization", "free_groups"]
@@ -57,10 +65,12 @@ def free_groups(components: Sequence[Component]) -> dict[str, list[int]]:
 
 class ExpectationMaximization:
     """EM from `parameters` (family -> (B_f, P_f), the free components' of that family in component
-    order, as `fit_batched` orders them) and `log_weights` (K,; None: equal weights).
+    order, as `fit_batched` orders them) and `log_weights` (K,; None: equal weights); `lapse`: whether the
+    components answer with a lapse of their own (module doc).
 
-    State: `parameters`, `matrices` (K, d, d), `log_weights` (K,), `responsibilities` (P, K) of the
-    last E-step, `trace` (the LL of every E-step), `iterations` (M-steps taken), `converged`.
+    State: `parameters`, `matrices` (K, d, d), `log_weights` (K,), `lapses` (K,; zeros without `lapse`),
+    `responsibilities` (P, K) of the last E-step, `trace` (the LL of every E-step), `iterations` (M-steps
+    taken), `converged`.
     """
 
     def __init__(
@@ -69,8 +79,9 @@ class ExpectationMaximization:
         components: Sequence[Component],
         parameters: Mapping[str, torch.Tensor],
         log_weights: torch.Tensor | None = None,
+        lapse: bool = False,
     ):
-        self.data, self.components = data, tuple(components)
+        self.data, self.components, self.lapse = data, tuple(components), lapse
         self.groups = free_groups(self.components)
         if set(parameters) != set(self.groups):
             raise MetricLearnError(f"parameters for {sorted(parameters)}; the free families are {sorted(self.groups)}")
@@ -79,6 +90,8 @@ class ExpectationMaximization:
         if log_weights is not None:
             self.log_weights = log_weights.detach().to(torch.float64).clone()
         self.matrices = torch.zeros(k, data.dof, data.dof, dtype=torch.float64)
+        self.lapses = torch.zeros(k, dtype=torch.float64)
+        self.lapsing = torch.tensor([lapse and not c.random for c in self.components])  # which lapses are estimated
         for index, component in enumerate(self.components):
             if not component.free:
                 self.matrices[index] = component.matrix()
@@ -128,7 +141,13 @@ class ExpectationMaximization:
     def component_log_likelihoods(self) -> torch.Tensor:
         """L_pk: every participant's answers under every component, (P, K)."""
         d = self.data
-        return answer_log_likelihood(d.counts[:, None], self.matrices, d.start, d.choices, d.continuous)
+        lapse = self.lapses if self.lapse else None
+        return answer_log_likelihood(d.counts[:, None], self.matrices, d.start, d.choices, d.continuous, lapse)
+
+    def _log_sigma(self) -> torch.Tensor:
+        """log sigma(M_k) without the lapse, every component's: (K, n, m)."""
+        d = self.data
+        return choice_log_probabilities(self.matrices[:, None], d.start, d.choices, d.continuous)
 
     def expectation(self) -> None:
         """The posterior classes at the current parameters; their LL joins `trace`."""
@@ -138,15 +157,19 @@ class ExpectationMaximization:
         self.trace.append(float((self.data.multiplicity * marginal).sum()))
 
     def maximization(self, max_iter: int = 1000) -> None:
-        """New weights and, family by family, new free components from the current responsibilities (at most
-        `max_iter` solver iterations each: fewer make a generalised EM step, which still lowers no likelihood)."""
+        """New weights, family by family new free components, then (with `lapse`) new lapses, from the current
+        responsibilities (at most `max_iter` solver iterations each: fewer make a generalised EM step, which still
+        lowers no likelihood)."""
         weighted = self.data.multiplicity[:, None] * self.responsibilities
         shares = weighted.sum(0)
         self.log_weights = torch.log(shares / shares.sum())
         pooled = torch.einsum("pk,pnm->knm", weighted, self.data.counts)
+        metric = metric_counts(pooled, self._log_sigma(), self.lapses) if self.lapse else pooled
         self.fits_stopped = self.fits_converged = True
         for family, rows in self.groups.items():
-            self._fit(family, pooled[rows], self.parameters[family], max_iter)
+            self._fit(family, metric[rows], self.parameters[family], max_iter)
+        if self.lapse:
+            self.lapses = torch.where(self.lapsing, maximize_lapse(pooled, self._log_sigma()), 0.0)
         self.iterations += 1
 
     def run(self, max_iter: int, tolerance: float, fit_iterations: int = 1000) -> None:

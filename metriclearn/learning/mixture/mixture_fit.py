@@ -42,13 +42,15 @@ __all__ = ["MixtureOptions", "canonical_order", "fit_mixture", "pooled_starts", 
 @dataclass(frozen=True)
 class MixtureOptions:
     """`restarts` (>= 1), at most `max_iter` EM iterations (>= 1) each, `tolerance` (> 0) on the
-    log-likelihood's relative change, `spread` (>= 0) of the restarts' perturbations, `seed` (an int)."""
+    log-likelihood's relative change, `spread` (>= 0) of the restarts' perturbations, `seed` (an int),
+    `lapse` (a bool: each component answers with a lapse of its own, estimated)."""
 
     restarts: int = 4
     max_iter: int = 500
     tolerance: float = 1e-9
     spread: float = 1.0
     seed: int = 0
+    lapse: bool = False
 
     def __post_init__(self) -> None:
         for name, least in (("restarts", 1), ("max_iter", 1)):
@@ -57,6 +59,10 @@ class MixtureOptions:
                 raise MetricLearnError(f"{name}={value!r}; expected an int >= {least}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
             raise MetricLearnError(f"seed={self.seed!r}; expected an int")
+        if not isinstance(self.lapse, bool):
+            raise MetricLearnError(
+                f"lapse={self.lapse!r}; expected true or false (whether each component's lapse is estimated)"
+            )
         for name, positive in (("tolerance", True), ("spread", False)):
             value = getattr(self, name)
             number = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
@@ -122,8 +128,11 @@ def _result(em: ExpectationMaximization, order: list[int], restarts: list[float]
             rows = em.groups[component.family]
             names, theta = em.names[component.family], em.parameters[component.family][rows.index(k)]
         metric = component_metric(component, data.dof, data.continuous, names, theta)
-        fitted.append(MixtureComponent.of(component, metric, em.matrices[k].clone(), float(weights[position])))
-    parameters = sum(c.free_parameters(data.dof) for c in components) + len(components) - 1
+        summary = MixtureComponent.of(
+            component, metric, em.matrices[k].clone(), float(weights[position]), float(em.lapses[k])
+        )
+        fitted.append(summary)
+    parameters = sum(c.free_parameters(data.dof, em.lapse) for c in components) + len(components) - 1
     log_likelihood = em.trace[-1]
     return MixtureFit(
         components=tuple(fitted),
@@ -140,6 +149,7 @@ def _result(em: ExpectationMaximization, order: list[int], restarts: list[float]
         converged=em.converged,
         trace=tuple(em.trace),
         restart_log_likelihoods=tuple(restarts),
+        lapse=em.lapse,
     )
 
 
@@ -152,15 +162,17 @@ def fit_mixture(
     max_iter: int = 500,
     tolerance: float = 1e-9,
     spread: float = 1.0,
+    lapse: bool = False,
 ) -> MixtureFit:
     """Fit a mixture of metrics to the answers of `dataset`'s participants (those with answers in it).
 
     `components`: an int K (K free components of `family`) or a list (`parse_components`), e.g.
-    ["full", "euclidean"] or ["full", {"family": "euclidean", "beta": 0.0}]. The other arguments are
-    `MixtureOptions`' fields. MetricLearnError, quoting the input, for a bad specification or option,
+    ["full", "euclidean"] or ["full", {"family": "euclidean", "beta": 0.0}]. `lapse`: each component
+    answers by (1 - eps_k) sigma(M_k) + eps_k / m, eps_k in [0, 0.5] estimated (docs/mixture.md); off, the
+    model without lapses. The other arguments are `MixtureOptions`' fields. MetricLearnError, quoting the input, for a bad specification or option,
     or more components than participants.
     """
-    options = MixtureOptions(restarts, max_iter, tolerance, spread, seed)
+    options = MixtureOptions(restarts, max_iter, tolerance, spread, seed, lapse)
     data = dataset if isinstance(dataset, MixtureData) else MixtureData.of(dataset)
     specs = parse_components(components, data.dof, family)
     if len(specs) > len(data.participant_ids):
@@ -173,9 +185,8 @@ def fit_mixture(
     generator = torch.Generator().manual_seed(options.seed)
     runs = []
     for restart in range(options.restarts):
-        em = ExpectationMaximization(
-            data, specs, restart_parameters(starts, groups, restart, generator, options.spread)
-        )
+        parameters = restart_parameters(starts, groups, restart, generator, options.spread)
+        em = ExpectationMaximization(data, specs, parameters, lapse=options.lapse)
         em.run(options.max_iter, options.tolerance)
         runs.append(em)
     scores = [run.trace[-1] for run in runs]

@@ -1,7 +1,7 @@
 """`MixtureFit`: a fitted mixture of metrics, its JSON record and its participants table.
 
 Each component reports M (d, d) with its scale, beta = ||M||_F (the decisiveness the paper's
-normalisation fixes at 1), the unit-norm matrix M / beta, the joint costs (M's diagonal) and the
+normalisation fixes at 1), its lapse (the share of its answers at random; 0 in a mixture without lapses), the unit-norm matrix M / beta, the joint costs (M's diagonal) and the
 correlations, as a single model's metrics.json does (`Metric.costs`, `Metric.correlations`). A
 pinned beta = 0 component (answers at random) has M = 0 and its family's unit matrix.
 `record()` is JSON-ready; `write_participants(path)` writes participants.csv: participant_id,
@@ -46,7 +46,7 @@ def component_metric(
 @dataclass(frozen=True)
 class MixtureComponent:
     """One fitted component: its spec `label`, `family`, `pinned`, `weight`, `matrix` M (d, d), `beta` = ||M||_F,
-    `unit_matrix` (d, d), `costs` (d,) and `correlations` (d, d)."""
+    `unit_matrix` (d, d), `costs` (d,), `correlations` (d, d) and `lapse` (0 without one)."""
 
     label: str
     family: str
@@ -57,10 +57,13 @@ class MixtureComponent:
     unit_matrix: torch.Tensor
     costs: torch.Tensor
     correlations: torch.Tensor
+    lapse: float = 0.0
 
     @classmethod
-    def of(cls, component: Component, metric: Metric, matrix: torch.Tensor, weight: float) -> MixtureComponent:
-        """The summary of `component`, fitted at `matrix` (d, d), `metric` its `component_metric`."""
+    def of(
+        cls, component: Component, metric: Metric, matrix: torch.Tensor, weight: float, lapse: float = 0.0
+    ) -> MixtureComponent:
+        """The summary of `component`, fitted at `matrix` (d, d) and `lapse`, `metric` its `component_metric`."""
         with torch.no_grad():
             beta = float(matrix.norm())
             unit = matrix / beta if beta > 0 else metric.matrix() / metric.scale()
@@ -75,6 +78,7 @@ class MixtureComponent:
             unit,
             matrix.diagonal(),
             correlations,
+            lapse,
         )
 
     def record(self) -> dict[str, Any]:
@@ -84,6 +88,7 @@ class MixtureComponent:
             "pinned": self.pinned,
             "weight": self.weight,
             "beta": self.beta,
+            "lapse": self.lapse,
             "matrix": self.matrix.tolist(),
             "unit_matrix": self.unit_matrix.tolist(),
             "costs": self.costs.tolist(),
@@ -98,9 +103,10 @@ class MixtureFit:
     `components` (K,), `weights` (K,), `responsibilities` (P, K) (participant p's posterior class
     probabilities; rows in the order of `participant_ids`), `log_likelihood` (the marginal LL of the
     answers), `log_likelihood_per_answer` (nats), `answers` and `participants` (repeats counted),
-    `parameters` (free parameters: the free components' matrix entries and K - 1 weights), `bic` =
+    `parameters` (free parameters: the free components' matrix entries, the lapses and K - 1 weights), `bic` =
     -2 LL + parameters log(participants), `iterations`, `converged`, `trace` (the LL at every E-step
-    of the kept run, never decreasing), `restart_log_likelihoods` (every restart's final LL, in order).
+    of the kept run, never decreasing), `restart_log_likelihoods` (every restart's final LL, in order),
+    `lapse` (whether the components have lapses, each counted as a parameter).
     """
 
     components: tuple[MixtureComponent, ...]
@@ -117,6 +123,7 @@ class MixtureFit:
     converged: bool
     trace: tuple[float, ...]
     restart_log_likelihoods: tuple[float, ...]
+    lapse: bool = False
 
     @staticmethod
     def information_criterion(log_likelihood: float, parameters: int, participants: float) -> float:
@@ -153,6 +160,7 @@ class MixtureFit:
             "converged": self.converged,
             "trace": list(self.trace),
             "restart_log_likelihoods": list(self.restart_log_likelihoods),
+            "lapse": self.lapse,
         }
 
     def write_participants(self, path: str | Path) -> None:
