@@ -1,13 +1,14 @@
 """Benchmark `fit_mixture`: the time of a K = 2 [full, euclidean] fit of each (criterion, task) cell of a dataset.
 
     python scripts/bench_mixture.py [--dataset datasets/planar3_sim] [--restarts 4] [--seed 0] [--threads 1]
-                                    [--targets]
+                                    [--targets] [--lapse]
 
 Each cell's fit is `metriclearn.learning.fit_mixture(PreferenceDataset(data, criterion, task),
-["full", "euclidean"], seed, restarts)`, timed from the dataset selection to the result. Printed
-per cell: the seconds, the weights (full, euclidean), the Euclidean component's beta, EM's
-iterations and convergence, the log-likelihood per answer and every restart's log-likelihood;
-last, the slowest cell's seconds.
+["full", "euclidean"], seed, restarts, lapse)`, timed from the dataset selection to the result. Printed
+per cell: the seconds, the weights (full, euclidean), the components' betas, EM's
+iterations and convergence, the log-likelihood per answer and every restart's log-likelihood
+(with --lapse, each component answering with a lapse of its own: also the lapses); last, the
+slowest cell's seconds.
 
 --targets (a simulated dataset that records its groups): then a second table, per cell the
 comparison with the oracle (`metriclearn.evaluation.group_recovery.compare_groups` of the same
@@ -60,25 +61,30 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--targets", action="store_true", help="compare each fit with the oracle (simulated data)")
+    parser.add_argument("--lapse", action="store_true", help="each component with a lapse of its own (fit_mixture)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     data = load_dataset(args.dataset)
-    print(f"{args.dataset}: [full, euclidean], {args.restarts} restarts, seed {args.seed}, {args.threads} thread(s)")
+    lapses = ", lapses" if args.lapse else ""
+    print(
+        f"{args.dataset}: [full, euclidean]{lapses}, {args.restarts} restarts, seed {args.seed}, {args.threads} thread(s)"
+    )
     slowest, targets = 0.0, []
     for task in TASKS:
         for criterion in data.criteria:
             began = time.perf_counter()
             dataset = PreferenceDataset(data, criterion, task)
-            fit = fit_mixture(dataset, ["full", "euclidean"], seed=args.seed, restarts=args.restarts)
+            fit = fit_mixture(dataset, ["full", "euclidean"], seed=args.seed, restarts=args.restarts, lapse=args.lapse)
             seconds = time.perf_counter() - began
             if args.targets:
                 truth = RecordedGroups.of(data, criterion, task, fit.participant_ids)
                 targets.append((criterion, task, compare_groups(MixtureData.of(dataset), truth, fit)))
             slowest = max(slowest, seconds)
             restarts = ", ".join(f"{value:.4f}" for value in fit.restart_log_likelihoods)
+            lapsed = f"  lapses {fit.components[0].lapse:.4f} {fit.components[1].lapse:.4f}" if args.lapse else ""
             print(
                 f"{criterion:>14} {task:<11} {seconds:6.2f} s  weights {fit.weights[0]:.3f} {fit.weights[1]:.3f}  "
-                f"euclidean beta {fit.components[1].beta:.3f}  iterations {fit.iterations:3d}  "
+                f"betas {fit.components[0].beta:.3f} {fit.components[1].beta:.3f}{lapsed}  iterations {fit.iterations:3d}  "
                 f"converged {fit.converged}  LL/answer {fit.log_likelihood_per_answer:.4f}  restarts [{restarts}]"
             )
     print(f"slowest cell: {slowest:.2f} s")

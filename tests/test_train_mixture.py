@@ -141,6 +141,7 @@ def test_a_mixture_run_writes_the_documented_metrics_participants_and_tensorboar
         ("metric.max_iter=2.5", "metric.max_iter=2.5; expected an integer >= 1"),
         ("metric.tolerance=0", "metric.tolerance=0; expected a finite number > 0"),
         ("metric.spread=-1", "metric.spread=-1; expected a finite number >= 0"),
+        ("metric.lapse=0.05", "metric.lapse=0.05; expected true or false"),
         ("+metric.restart=3", "metric.restart=3: metric=mixture has no key 'restart'; expected only metric.family, "),
         ("metric.components=0", "metric.components=0; expected an int K >= 1 or a non-empty list"),
         ("metric.components=[full,cholesky]", "metric.components[1]: unknown component family 'cholesky'"),

@@ -10,3 +10,5 @@ restarts: 4                     # seeded EM restarts (>= 1); the one with the la
 max_iter: 500                   # EM iterations per restart (>= 1); the run warns when EM stops there unconverged
 tolerance: 1.0e-9               # > 0: EM stops once the log-likelihood's relative change is at most this
 spread: 1.0                     # >= 0: the restarts' perturbation of the pooled fit's raw parameters (normal sd)
+lapse: false                    # true: each component answers (1 - eps_k) sigma(M_k) + eps_k / m, its own lapse eps_k
+                                # in [0, 0.5] estimated (docs/mixture.md); false: no lapse (the model's earlier results)

@@ -36,11 +36,14 @@ from metriclearn.data.simulated_groups import GROUPS_KEY, euclidean_minded
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.mixture import MixtureFit, fit_mixture, parse_components
 from metriclearn.learning.run_directory import METRICS_FILE, PARTICIPANTS_FILE, file_sha256, write_atomic
-from metriclearn.model.choice_model import choice_log_probabilities, kl_divergence
+from metriclearn.model.choice_model import choice_log_probabilities, kl_divergence, lapsed_log_probabilities
 from metriclearn.model.metrics import Euclidean
 from metriclearn.model.objective import per_question_kl
 
-__all__ = ["fit_and_write", "matrix_rows", "mixture_kl", "print_mixture_summary"]
+__all__ = ["OPTION_KEYS", "fit_and_write", "matrix_rows", "mixture_kl", "print_mixture_summary"]
+
+#: conf/metric/mixture.yaml's keys that are `fit_mixture`'s options
+OPTION_KEYS = ("restarts", "max_iter", "tolerance", "spread", "lapse")
 
 
 def _components(cfg: DictConfig, dof: int) -> int | list:
@@ -63,9 +66,13 @@ def _recorded(dataset: PreferenceDataset) -> tuple[str, ...] | None:
 
 
 def mixture_kl(fit: MixtureFit, batch: dict[str, torch.Tensor], continuous: Sequence[bool]) -> torch.Tensor:
-    """Per-question KL (n,) of the pooled frequencies from the mixture's predicted ones, sum_k pi_k sigma_k(M_k)."""
+    """Per-question KL (n,) of the pooled frequencies from the mixture's predicted ones, sum_k pi_k sigma_k(M_k), each
+    sigma_k with its component's lapse (0: none)."""
     matrices = torch.stack([c.matrix for c in fit.components])
     log_sigma = choice_log_probabilities(matrices.unsqueeze(-3), batch["start"], batch["choices"], continuous)
+    log_sigma = lapsed_log_probabilities(
+        log_sigma, torch.tensor([[c.lapse] for c in fit.components], dtype=torch.float64)
+    )
     log_mixed = torch.logsumexp(fit.weights.log()[:, None, None] + log_sigma, dim=0)
     return kl_divergence(batch["probs"], log_mixed)
 
@@ -111,7 +118,7 @@ def _record(
         "metric": "mixture",
         "normalization": "free",  # every component's scale, its beta, is fitted
         "components_spec": components,
-        "mixture_options": {key: cfg.metric[key] for key in ("restarts", "max_iter", "tolerance", "spread")},
+        "mixture_options": {key: cfg.metric[key] for key in OPTION_KEYS},
         "dataset": str(cfg.dataset.path),
         "seed": cfg.seed,
         "n_questions": len(dataset),
@@ -135,7 +142,7 @@ def fit_and_write(
     """Fit the configured mixture to `dataset` and write the run folder `output_dir` (module doc); the record."""
     robot = robots.load(dataset.robot_name)
     components = _components(cfg, robot.dof)
-    options = {key: cfg.metric[key] for key in ("restarts", "max_iter", "tolerance", "spread")}
+    options = {key: cfg.metric[key] for key in OPTION_KEYS}
     try:
         fit = fit_mixture(dataset, components=components, seed=cfg.seed, **options)
     except MetricLearnError as exc:  # too many components for the cell's participants
@@ -171,7 +178,10 @@ def print_mixture_summary(record: dict[str, Any]) -> None:
         f"BIC {record['bic']:.2f}, {record['iterations']} EM iterations"
     )
     for k, component in enumerate(record["components"], start=1):
-        print(f"component {k} {component['label']}: weight {component['weight']:.4f}, beta {component['beta']:.4f}")
+        lapse = f", lapse {component['lapse']:.4f}" if record["lapse"] else ""
+        print(
+            f"component {k} {component['label']}: weight {component['weight']:.4f}, beta {component['beta']:.4f}{lapse}"
+        )
     for k, component in enumerate(record["components"], start=1):
         if not component["pinned"] and component["family"] != "euclidean":
             print(f"component {k} M / beta =\n{matrix_rows(names, component['unit_matrix'])}")

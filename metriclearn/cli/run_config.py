@@ -66,12 +66,13 @@ RUN_CONFIG_RANGES: dict[str, tuple[Callable[[Any], bool], str]] = {
 
 
 #: conf/metric/mixture.yaml's keys (``metric=mixture``), each checked when the metric's family is ``mixture``
-MIXTURE_KEYS = ("family", "components", "restarts", "max_iter", "tolerance", "spread")
+MIXTURE_KEYS = ("family", "components", "restarts", "max_iter", "tolerance", "spread", "lapse")
 _MIXTURE_RANGES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "restarts": (lambda v: _integer(v) and v >= 1, "an integer >= 1 (seeded EM restarts)"),
     "max_iter": (lambda v: _integer(v) and v >= 1, "an integer >= 1 (EM iterations per restart)"),
     "tolerance": (lambda v: _number(v) and v > 0, "a finite number > 0 (on the log-likelihood's relative change)"),
     "spread": (lambda v: _number(v) and v >= 0, "a finite number >= 0 (the restarts' perturbation)"),
+    "lapse": (lambda v: isinstance(v, bool), "true or false (whether each component's lapse is estimated)"),
 }
 
 

@@ -193,7 +193,8 @@ def _components(mixture: MixtureFit) -> tuple[int, int]:
 def recorded_start(data: MixtureData, truth: RecordedGroups, mixture: MixtureFit) -> ExpectationMaximization:
     """The EM of `mixture`'s components (a two-component [free, euclidean] fit to `data`) started from the recorded
     groups (`ExpectationMaximization.start_from` their one-hot classes) and run to convergence with
-    `fit_mixture`'s default iterations and tolerance; its components in the mixture's order."""
+    `fit_mixture`'s default iterations and tolerance, with lapses where the mixture has them; its components in
+    the mixture's order."""
     free, euclidean = _components(mixture)
     specs = [
         Component(c.family, tuple(tuple(row) for row in c.matrix.tolist()) if c.pinned else None)
@@ -202,7 +203,7 @@ def recorded_start(data: MixtureData, truth: RecordedGroups, mixture: MixtureFit
     classes = torch.zeros(len(truth.euclidean), 2, dtype=torch.float64)
     classes[:, free], classes[:, euclidean] = (~truth.euclidean).double(), truth.euclidean.double()
     groups = free_groups(specs)
-    em = ExpectationMaximization(data, specs, pooled_starts(data, groups))
+    em = ExpectationMaximization(data, specs, pooled_starts(data, groups), lapse=mixture.lapse)
     em.start_from(classes)
     options = MixtureOptions()
     em.run(options.max_iter, options.tolerance)
