@@ -16,6 +16,7 @@ __all__ = [
     "gen",
     "job_folder",
     "random_metrics",
+    "proxy_points",
 ]
 
 
@@ -71,3 +72,12 @@ def compose_config(name: str, *overrides: str, return_hydra_config: bool = False
 
     with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
         return compose(name, overrides=list(overrides), return_hydra_config=return_hydra_config)
+
+
+def proxy_points(robot, q: torch.Tensor) -> torch.Tensor:
+    """The collision proxy's points (`Robot.proxy`) from the pytorch-kinematics chain's frames,
+    each offset carried by its frame's transform: (..., P, workspace_dim)."""
+    proxy, k = robot.proxy, robot.workspace_dim
+    transforms = robot.frame_transforms(q)[..., proxy.frame_tensor, :, :]
+    offsets = torch.nn.functional.pad(proxy.offset_tensor, (0, 3 - k))
+    return ((transforms[..., :3, :3] @ offsets.unsqueeze(-1)).squeeze(-1) + transforms[..., :3, 3])[..., :k]

@@ -13,11 +13,12 @@ import torch
 
 from metriclearn import MetricLearnError
 from metriclearn.constraints.clearance import Clearance
+from metriclearn.geometry.capsules import capsules_collide
 from metriclearn.geometry.inequality import Inequality
 from metriclearn.geometry.scene import SCENES, Box, Scene, Sphere, boxes_segment_clearance, pack_boxes
 from metriclearn.robots.link_points import link_points
 
-from checks import assert_close, autograd_jacobian, gen
+from checks import assert_close, autograd_jacobian, gen, proxy_points
 
 
 @pytest.mark.parametrize("name", ["planar3", "jaco7"])
@@ -106,12 +107,12 @@ def test_end_rows_are_the_capsule_ends_distances_to_each_box(name, planar3, jaco
     boxes = [o for o in scene.obstacles if isinstance(o, Box)]
     is_box = [n.split(": capsule ")[0] in {b.name for b in boxes} for n in rule.names]
     assert ((ends[0] >= 0).all(-1) == torch.tensor(is_box)).all() and (ends[0] >= k).all(-1).sum() == sum(is_box)
-    points = robot.points(q)
+    points = proxy_points(robot, q)
     h, dh = rule.selected(q, ends.flatten(1))
     h, dh = h.view(len(q), k, 2), dh.view(len(q), k, 2, robot.dof)
     for row in torch.tensor(is_box).nonzero().flatten().tolist():
         box = boxes[[b.name for b in boxes].index(rule.names[row].split(": capsule ")[0])]
-        start, end, radius = robot.capsules[int(rule.names[row].rsplit(" ", 1)[1])]
+        start, end, radius = robot.proxy.capsules[int(rule.names[row].rsplit(" ", 1)[1])]
         for e, p in enumerate((start, end)):
             assert_close(h[:, row, e], box.signed_distance(points[:, p]) - radius, atol=1e-14)
     values = rule.values(q)
@@ -126,9 +127,9 @@ def test_end_rows_are_the_capsule_ends_distances_to_each_box(name, planar3, jaco
         )
         smooth = (h > 1e-4)[:, box_rows]  # outside the box, where its distance is smooth
         assert_close(dh[..., i][:, box_rows][smooth], fd[:, box_rows][smooth], atol=1e-7)
-    if name == "jaco7":  # the forearm and the hand (radius 0.04 both) share the wrist
-        forearm, hand = rule.names.index("shelf bottom: capsule 2"), rule.names.index("shelf bottom: capsule 3")
-        assert ends[0, forearm, 1] == ends[0, hand, 0] and ends[0, forearm, 0] != ends[0, hand, 1]
+    if name == "jaco7":  # the proxy's capsules each have their own two ends: no end row is shared
+        shelf = [row for row, n in enumerate(rule.names) if n.startswith("shelf bottom: capsule")]
+        assert len(torch.unique(ends[0, shelf])) == 2 * len(shelf)
 
 
 @pytest.mark.parametrize("name", ["planar3", "jaco7"])
@@ -178,11 +179,11 @@ def test_pieces_hold_the_end_or_edge_where_the_capsules_distance_is_met(name, pl
     assert_close(hm[changed], h[changed], atol=1e-12)
     assert_close(dhm[changed], dh[changed], atol=1e-9)
     boxes = {b.name: b for b in scene.obstacles if isinstance(b, Box)}
-    points, grid, inside = robot.points(q), torch.linspace(0, 1, 2001, dtype=torch.float64), 0
+    points, grid, inside = proxy_points(robot, q), torch.linspace(0, 1, 2001, dtype=torch.float64), 0
     for row, name_ in enumerate(rule.names):
         if name_.split(": capsule ")[0] not in boxes:
             continue
-        start, end, _ = robot.capsules[int(name_.rsplit(" ", 1)[1])]
+        start, end, _ = robot.proxy.capsules[int(name_.rsplit(" ", 1)[1])]
         a, b = points[:, start], points[:, end]
         along = boxes[name_.split(": capsule ")[0]].signed_distance(a[:, None] + grid[None, :, None] * (b - a)[:, None])
         nearest = along.argmin(-1)
@@ -201,20 +202,23 @@ def test_self_collision_and_floor_are_the_robots_rules(jaco7):
     rule = Clearance(jaco7, SCENES["table"]())
     q = jaco7.sample(3000, gen(3))
     h = rule.values(q)
-    pairs = len(jaco7.collision_pairs)
-    assert torch.equal((h[:, :pairs] < 0).any(-1), jaco7.self_collision(q))
+    proxy = jaco7.proxy
+    pairs = len(proxy.pairs)
+    points = proxy_points(jaco7, q)
+    assert torch.equal((h[:, :pairs] < 0).any(-1), capsules_collide(points, proxy.capsules, proxy.pairs))
     # The table holds every capsule's surface above z = 0: its segment's points, each lowered by
-    # the radius, sampled along it (the base column stands on the table: its upper half only).
-    points, s = jaco7.points(q), torch.linspace(0, 1, 41, dtype=torch.float64)
+    # the radius, sampled along it (the base link's capsule stands on the table: the mount, no rows).
+    s = torch.linspace(0, 1, 41, dtype=torch.float64)
     lowest = []
-    for c, (i, j, radius) in enumerate(jaco7.capsules):
-        along = s[s >= 0.5] if c == 0 else s
-        z = points[:, i, None, 2] + along * (points[:, j, None, 2] - points[:, i, None, 2])
+    for (i, j, radius), link in zip(proxy.capsules, proxy.links):
+        if link == 0:
+            continue
+        z = points[:, i, None, 2] + s * (points[:, j, None, 2] - points[:, i, None, 2])
         lowest.append(z.amin(-1) - radius)
     below = torch.stack(lowest, -1) < 0
     assert torch.equal((h[:, pairs:] < 0).any(-1), below.any(-1))
     # The old rule (link points above z = 0) misses capsules that dip into the table.
-    assert (below.any(-1) & ~(points[..., 1:, 2] < 0).any(-1)).sum() > 50
+    assert (below.any(-1) & ~(jaco7.points(q)[..., 1:, 2] < 0).any(-1)).sum() > 50
     assert 0.05 < float(rule.collides(q).double().mean()) < 0.95  # both outcomes occur
 
 

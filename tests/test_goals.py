@@ -26,7 +26,7 @@ from metriclearn.projection.result import Status
 from metriclearn.robots.branch import BRANCH_GAP, elbow_index, same_branch
 from metriclearn.robots.jaco7 import JACO7_END_EFFECTOR, JACO7_JOINTS
 
-from checks import gen, random_metrics
+from checks import gen, proxy_points, random_metrics
 
 DATASETS = Path(__file__).resolve().parents[1] / "datasets"
 
@@ -153,12 +153,13 @@ def test_unconstrained_optimum_collides_and_the_goal_is_a_kkt_point(planar3, blo
 
 
 def capsules_lowest(robot, q):
-    """The lowest point of every moving capsule's surface (the base column stands on the table):
-    its segment sampled at 41 points, each lowered by the radius, least over the capsules: (...)."""
-    points, s = robot.points(q), torch.linspace(0, 1, 41, dtype=torch.float64)
+    """The lowest point of every moving capsule of the collision proxy (the base link's stands on
+    the table): its segment sampled at 41 points, each lowered by the radius, least over the capsules: (...)."""
+    points, s = proxy_points(robot, q), torch.linspace(0, 1, 41, dtype=torch.float64)
     heights = [
         points[..., i, None, 2] + s * (points[..., j, None, 2] - points[..., i, None, 2]) - radius
-        for i, j, radius in robot.capsules[1:]
+        for (i, j, radius), link in zip(robot.proxy.capsules, robot.proxy.links)
+        if link > 0
     ]
     return torch.cat(heights, -1).amin(-1)
 
@@ -347,7 +348,20 @@ def test_project_rejects_bad_collision_options(planar3):
         metriclearn.project(*args, keep_branch=True, method="curve")
 
 
-@pytest.mark.parametrize("name", ["planar3_sim", "jaco7_sim"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "planar3_sim",
+        pytest.param(
+            "jaco7_sim",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="datasets/jaco7_sim was drawn with the four link-point capsules; issue 32 item 4 regenerates "
+                "it in the bookshelf scene under the proxy fitted to the meshes",
+            ),
+        ),
+    ],
+)
 def test_queries_and_projection_agree_on_every_shipped_choice(name):
     data = load_dataset(DATASETS / name)
     robot = metriclearn.robots.load(data.robot)

@@ -15,7 +15,7 @@ from metriclearn import MetricLearnError, robots
 from metriclearn.geometry.capsules import segment_distance
 from metriclearn.robots.jaco7 import JACO7_END_EFFECTOR, JACO7_JOINTS
 
-from checks import assert_close, autograd_jacobian, finite_difference_jacobian, gen
+from checks import assert_close, autograd_jacobian, finite_difference_jacobian, gen, proxy_points
 
 PI = math.pi
 
@@ -278,13 +278,13 @@ def test_jaco_self_collision(jaco7):
 
 def test_jaco_collision_matches_dense_capsule_reference(jaco7):
     q = jaco7.sample(300, gen(15))
-    points = jaco7.points(q)
+    points = proxy_points(jaco7, q)
     s = torch.linspace(0, 1, 201, dtype=torch.float64)[:, None]
     expected = []
     for p in points:
         hit = False
-        for i, j in jaco7.collision_pairs:
-            (a0, a1, ra), (b0, b1, rb) = jaco7.capsules[i], jaco7.capsules[j]
+        for i, j in jaco7.proxy.pairs:
+            (a0, a1, ra), (b0, b1, rb) = jaco7.proxy.capsules[i], jaco7.proxy.capsules[j]
             pa = p[a0] + s * (p[a1] - p[a0])
             pb = p[b0] + s * (p[b1] - p[b0])
             hit |= bool(torch.cdist(pa, pb).min() < ra + rb - 3e-3)  # margin for the sampling error

@@ -4,13 +4,17 @@ One definition of "in collision", shared by the question filters (`metriclearn.q
 the projection's collision-free goals (`project(..., collision_free=True, obstacles=[...])`).
 Each inequality is a signed distance in metres (negative: collision):
 
-- self-collision: for each non-adjacent capsule pair of the robot (`Robot.collision_pairs`),
-  the distance between their segments minus the radii;
+The robot is its collision proxy (`Robot.proxy`, `metriclearn.robots.collision_proxy`):
+capsules between points fixed in the chain's link frames (jaco7's fitted to Kinova's meshes,
+planar3's its own capsules over its link points).
+
+- self-collision: for each self pair of the proxy (`CollisionProxy.pairs`: capsules on links
+  at least two apart), the distance between their segments minus the radii;
 - the base plane (`Scene.floor`): the height (z for jaco7, y for planar3) of the capsules'
   lowest surface points. A capsule's height is least at one of its segment's ends, so there is
   one row per capsule end: the end's height minus the largest radius of the capsules that end
-  there (`floor_radii`). An end that no joint moves (the base column's foot on the table,
-  planar3's shoulder) is the robot's mount and has no row;
+  there (`floor_radii`). An end that no joint moves (on the base link, or at joint 1's origin:
+  jaco7's base column on the table, planar3's shoulder) is the robot's mount and has no row;
 - obstacles: for each obstacle and capsule, the signed distance between the capsule's segment
   and the obstacle minus the radius: their distance where they are apart; where the segment
   meets a box, minus the penetration depth (the shortest translation that separates them,
@@ -38,8 +42,8 @@ nearest point sliding along the segment.
 >>> arm = robots.load("jaco7")
 >>> rule = Clearance(arm, scene.SCENES["table"]())
 >>> q = torch.tensor([0.0, 3.14159, 0.0, 3.14159, 0.0, 3.14159, 0.0], dtype=torch.float64)  # straight up
->>> bool(rule.collides(q)), len(rule.names)   # 3 capsule pairs, 4 capsule ends over the table
-(False, 7)
+>>> bool(rule.collides(q)), len(rule.names) == len(arm.proxy.pairs) + len(floor_radii(arm))
+(False, True)
 """
 
 from __future__ import annotations
@@ -65,7 +69,7 @@ from metriclearn.geometry.scene import (
     spheres_segment_clearance,
 )
 from metriclearn.robots import Robot
-from metriclearn.robots.link_points import LinkPoints, link_points
+from metriclearn.robots.link_points import LinkPoints, frame_points
 
 __all__ = ["Clearance", "NEAR", "DEFAULT_MARGIN", "check_margin", "floor_radii"]
 
@@ -85,19 +89,19 @@ def check_margin(margin, where: str) -> float:
 
 
 def floor_radii(robot: Robot) -> dict[int, float]:
-    """The base plane's rows: each capsule end that a joint moves (a point index of `Robot.points`)
-    with the largest radius of the capsules ending there, in point order.
+    """The base plane's rows: each capsule end of the proxy that a joint moves (a point index of
+    `Robot.proxy`) with the largest radius of the capsules ending there, in point order.
 
     >>> from metriclearn import robots
-    >>> floor_radii(robots.load("jaco7"))   # the base column's foot (point 0) is the mount
-    {2: 0.05, 4: 0.045, 6: 0.04, 8: 0.04}
+    >>> floor_radii(robots.load("planar3"))   # the upper arm's start (point 0, the shoulder) is the mount
+    {1: 0.1, 2: 0.1, 3: 0.1}
     """
-    frames = robot.point_frames.tolist()
+    proxy = robot.proxy
     radii: dict[int, float] = {}
-    for *ends, radius in robot.capsules:
+    for *ends, radius in proxy.capsules:
         for p in ends:
-            # Frame f's point moves with joints 1 .. f - 1 (every joint for the end effector, frame dof + 1).
-            if frames[p] >= 2:
+            # A point of frame f moves with joints 1 .. f, its frame's origin with 1 .. f - 1 (`frame_points`).
+            if proxy.frames[p] >= 2 or (proxy.frames[p] == 1 and any(proxy.offsets[p])):
                 radii[p] = max(radius, radii.get(p, 0.0))
     return dict(sorted(radii.items()))
 
@@ -106,7 +110,7 @@ class Clearance:
     """The inequality constraints h(q) >= 0 of `robot` in `scene`, in `names`' order.
 
     Args:
-        robot: the robot, its capsules and collision pairs.
+        robot: the robot, its collision proxy (`Robot.proxy`: capsules and self pairs).
         scene: the base plane and obstacles (checked against the robot's workspace).
         self_collision: whether the robot's own capsule pairs count.
         margin: the clearance every inequality keeps (metres, >= 0), subtracted from each.
@@ -116,8 +120,9 @@ class Clearance:
         scene.check(robot.workspace_dim)
         self.robot, self.scene, self.self_collision = robot, scene, self_collision
         self.margin = check_margin(margin, "Clearance")
-        caps = robot.capsules
-        pairs = robot.collision_pairs if self_collision else ()
+        proxy = robot.proxy
+        caps = proxy.capsules
+        pairs = proxy.pairs if self_collision else ()
         floor = floor_radii(robot) if scene.floor else {}
         spheres = [o for o in scene.obstacles if isinstance(o, Sphere)]
         boxes = [o for o in scene.obstacles if isinstance(o, Box)]
@@ -144,7 +149,10 @@ class Clearance:
         self._table = torch.tensor(table, dtype=torch.long).reshape(-1, 3)
         self._ends = torch.tensor([(i0, i1) for i0, i1, _ in caps], dtype=torch.long)
         self._radii = torch.tensor([r for _, _, r in caps], dtype=torch.float64)
-        self._floor_radii = torch.zeros(len(robot.point_frames), dtype=torch.float64)
+        self._frames = proxy.frame_tensor
+        offsets = proxy.offset_tensor
+        self._offsets = offsets if bool(offsets.any()) else None
+        self._floor_radii = torch.zeros(len(proxy.frames), dtype=torch.float64)
         self._floor_radii[list(floor)] = torch.tensor(list(floor.values()), dtype=torch.float64)
         self._spheres = (
             torch.tensor([o.center for o in spheres], dtype=torch.float64).reshape(-1, robot.workspace_dim),
@@ -154,6 +162,11 @@ class Clearance:
 
     def __len__(self) -> int:
         return len(self.names)
+
+    def points(self, q: torch.Tensor, jacobian: bool = True) -> LinkPoints:
+        """The proxy's points at q (N, d) (`link_points.frame_points`), the end effector's among them
+        (`CollisionProxy.end_effector_point`)."""
+        return frame_points(self.robot, q, self._frames, self._offsets, jacobian)
 
     def linearize(self, q: torch.Tensor, jacobian: bool = True) -> tuple[torch.Tensor, torch.Tensor | None]:
         """h(q) (..., K) and dh/dq (..., K, dof) (None unless `jacobian`).
@@ -177,7 +190,7 @@ class Clearance:
         with `second_order` also d2h/dq2 (N, S, d, d): exact for the obstacles and the floor where
         h is twice differentiable; for a capsule pair the closest points are held on their links
         (the normal's turning included, their sliding along the segments not). `links`: q's
-        `link_points`, where the caller has them."""
+        `points`, where the caller has them."""
         return self._evaluate(q, index, True, near=None, second_order=second_order, links=links)
 
     def values(self, q: torch.Tensor) -> torch.Tensor:
@@ -196,7 +209,7 @@ class Clearance:
         r, slot = ((kind == Inequality.BOX) & (index >= 0)).nonzero().unbind(-1)
         if len(r) == 0:
             return index
-        points = link_points(self.robot, q, jacobian=False).points
+        points = self.points(q, jacobian=False).points
         tips = self._ends.to(q.device)[capsule[r, slot]]
         out = index.clone()
         out[r, slot] = self._pieces.pieces(
@@ -268,7 +281,7 @@ class Clearance:
             q.new_zeros(n, width, d, d) if second_order else None,
         )
         if width and n:
-            links = link_points(self.robot, q, jacobian=jacobian) if links is None else links
+            links = self.points(q, jacobian=jacobian) if links is None else links
             _Rows(self, q, index, links, out).evaluate(near)
         return (out.values, out.gradients, out.curvature) if second_order else (out.values, out.gradients)
 

@@ -53,7 +53,6 @@ from metriclearn.projection.problem import Problem
 from metriclearn.projection.sqp import Refinement, Revision, refine
 from metriclearn.robots import Robot
 from metriclearn.robots.kinematics import EndEffectorState
-from metriclearn.robots.link_points import link_points
 
 __all__ = ["Contacts", "ContactLinearization", "refine_clear", "CONTACT_MARGIN", "LIFT_OFF", "ROUNDS", "slots"]
 
@@ -130,9 +129,9 @@ class Contacts(Constraint):
     def linearize(
         self, robot: Robot, q: torch.Tensor, second_order: bool = False, kinematics: EndEffectorState | None = None
     ) -> Linearization:
-        # The clearances' link points include the end effector's: the task takes its state from them.
-        links = link_points(robot, q)
-        point = robot.end_effector_point
+        # The proxy's points include the end effector's: the task takes its state from them.
+        links = self.clearance.points(q)
+        point = robot.proxy.end_effector_point
         lin = self.task.linearize(robot, q, second_order, kinematics=None if point is None else links.state(point))
         index = self.slots.expand(*q.shape[:-1], -1)
         h, rows = self.clearance.selected(q, index, links=links)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 from metriclearn.errors import MetricLearnError
+from metriclearn.robots.collision_proxy import load_proxy
 from metriclearn.robots.joints import JointSpec
 from metriclearn.robots.link_meshes import Fingers, MeshedLink
 from metriclearn.robots.robot import Robot
@@ -61,6 +62,7 @@ FINGER_ANGLES = {Fingers.OPEN: (0.0, 0.0), Fingers.CLOSED: (math.radians(80.0), 
 # shoulder, the upper arm, the forearm and the hand; radii from the Jaco2's link diameters.
 _CAPSULES = [(0, 2, 0.05), (2, 4, 0.045), (4, 6, 0.04), (6, 8, 0.04)]
 _NON_ADJACENT = [(0, 2), (0, 3), (1, 3)]
+_FRAME_NAMES = ("base_link", *(f"{spec.name}_link" for spec in JACO7_JOINTS), "end_effector")
 
 
 def _finger_links(fingers: Fingers) -> list[MeshedLink]:
@@ -92,7 +94,8 @@ def jaco7(fingers: str = "closed") -> Robot:
     """The Jaco2 7-DOF arm: joints 1, 3, 5, 7 continuous; end effector 0.16 m past joint 7.
 
     `fingers` ("closed", "open" or "none") sets the 3-finger hand's state in the meshes and the URDF
-    (`link_meshes`); the kinematics and the capsule model are the same in every state.
+    (`link_meshes`) and the collision proxy fitted to the meshes in that state (`Robot.proxy`,
+    `collision_proxy`); the kinematics and the drawings' capsules are the same in every state.
 
     >>> import torch
     >>> arm = jaco7()
@@ -110,4 +113,5 @@ def jaco7(fingers: str = "closed") -> Robot:
         point_frames=range(9),
         mesh_links=[MeshedLink(link, meshes) for link, meshes in JACO7_LINK_MESHES.items()] + _finger_links(state),
         fingers=state,
+        proxy=load_proxy("jaco7", state.value, _FRAME_NAMES),
     )

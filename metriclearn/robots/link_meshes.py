@@ -5,8 +5,9 @@ seven joint links, each Kinova's link mesh with its actuator's ring) and, per th
 `Fingers`, the three fingers' proximal and distal links, fixed to the hand at the state's joint
 angles. `robot_meshes` reads them as `LinkMesh`es (vertices in the link's own frame); `posed_vertices`
 places them with the robot's own forward kinematics (`Robot.frame_transforms`). The fingers add
-links to `Robot.urdf` and to these meshes only: the chain, its degrees of freedom and the capsule
-model (`Robot.points`, `Robot.capsules`) are the same in every state.
+links to `Robot.urdf`, to these meshes and to the hand's capsules of the collision proxy
+(`Robot.proxy`, fitted per state): the chain, its degrees of freedom and the drawings' capsules
+(`Robot.points`, `Robot.capsules`) are the same in every state.
 
 >>> import torch
 >>> from metriclearn import robots

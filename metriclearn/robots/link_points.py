@@ -26,12 +26,13 @@ from typing import TYPE_CHECKING
 
 import torch
 
+from metriclearn.errors import MetricLearnError
 from metriclearn.robots.kinematics import ChainKinematics, EndEffectorState, _cross
 
 if TYPE_CHECKING:
     from metriclearn.robots.robot import Robot
 
-__all__ = ["LinkPoints", "link_points"]
+__all__ = ["LinkPoints", "link_points", "frame_points"]
 
 
 @dataclass(frozen=True)
@@ -66,29 +67,58 @@ class LinkPoints:
 def link_points(robot: Robot, q: torch.Tensor, jacobian: bool = True) -> LinkPoints:
     """Link points in `Robot.points`' order, their Jacobians and what their curvature needs
     (without `jacobian`: the points only, the other fields None)."""
+    return frame_points(robot, q, robot.point_frames, None, jacobian)
+
+
+def frame_points(
+    robot: Robot, q: torch.Tensor, frames: torch.Tensor, offsets: torch.Tensor | None, jacobian: bool = True
+) -> LinkPoints:
+    """Points fixed in chain frames `frames` (P,) (`Robot.frame_names` indices) at `offsets` (P, k)
+    in those frames (None: their origins), as `link_points` gives `Robot.points`.
+
+    A point of link f (1 <= f <= dof) moves with joints 1 .. f (its frame turns with joint f; the
+    frame's origin, on joint f's axis, does not move with it); the base's (f = 0) with none; the
+    end effector's frame (f = dof + 1) takes its origin only.
+    """
     kin, dof, batch = robot.kinematics, robot.dof, q.shape[:-1]
+    frames = frames.to(q.device)
     if isinstance(kin, ChainKinematics):
         *joints, (tip, _) = kin.frames(q)
         origins = torch.stack([o.expand(*batch, 3) for o, _ in joints], dim=-2)  # (..., dof, 3)
         axes = torch.stack([z.expand(*batch, 3) for _, (_, _, z) in joints], dim=-2)
+        cos, sin = torch.cos(q).unsqueeze(-1), torch.sin(q).unsqueeze(-1)
+        columns = [
+            torch.stack([x * c + y * s, y * c - x * s, z.expand_as(x * c)], dim=-2)
+            for (_, (x, y, z)), c, s in zip(joints, cos.unbind(-2), sin.unbind(-2))
+        ]
         tip = tip.expand(*batch, 3)
     else:
         lx, ly = kin.link_vectors(q)
         chain = torch.stack([lx.cumsum(-1), ly.cumsum(-1)], dim=-1)  # o_1 .. o_dof, tip
         origins, tip, axes = chain[..., :dof, :], chain[..., dof, :], None
+        theta = torch.cumsum(q + kin.yaw.to(q.device), dim=-1)
+        c, s = torch.cos(theta), torch.sin(theta)
+        columns = list(torch.stack([torch.stack([c, s], -1), torch.stack([-s, c], -1)], dim=-2).unbind(-3))
     base = torch.zeros_like(tip)
     every = torch.cat([base.unsqueeze(-2), origins, tip.unsqueeze(-2)], dim=-2)  # frame f -> row f
-    frames = robot.point_frames.to(q.device)
     points = every[..., frames, :]
+    if offsets is not None:
+        offsets = offsets.to(device=q.device, dtype=q.dtype)
+        if bool((offsets[frames == dof + 1] != 0).any()):
+            raise MetricLearnError(f"{robot.name}: a point in the end effector's frame has an offset; expected none")
+        eye = torch.eye(tip.shape[-1], dtype=q.dtype, device=q.device).expand(*batch, -1, -1)
+        rotations = torch.stack([eye, *columns, eye], dim=-3)  # (..., dof + 2, k, k): rows are the frame's axes
+        points = points + (offsets.unsqueeze(-1) * rotations[..., frames, :, :]).sum(-2)
     if not jacobian:
         return LinkPoints(points, None, None, None)
     lever = points.unsqueeze(-2) - origins.unsqueeze(-3)  # (..., P, dof, k)
     if axes is None:
-        columns = torch.stack([-lever[..., 1], lever[..., 0]], dim=-1)  # z x v in the plane
+        turned = torch.stack([-lever[..., 1], lever[..., 0]], dim=-1)  # z x v in the plane
     else:
-        columns = _cross(axes.unsqueeze(-3).expand_as(lever), lever)
-    # Joint i (0-based) moves frame f when i < f - 1 for a joint origin, every joint for the tip.
-    moved_by = torch.where(frames == dof + 1, dof, (frames - 1).clamp_min(0))
-    mask = (torch.arange(dof, device=q.device) < moved_by.unsqueeze(-1)).unsqueeze(-1).to(columns.dtype)  # (P, dof, 1)
-    jacobian = (columns * mask).transpose(-1, -2)
+        turned = _cross(axes.unsqueeze(-3).expand_as(lever), lever)
+    # Joint i (0-based) moves a point of frame f when i < f (every joint for the tip); at the
+    # origin of frame f, joint f's column is z x 0 = 0.
+    moved_by = frames.clamp_max(dof)
+    mask = (torch.arange(dof, device=q.device) < moved_by.unsqueeze(-1)).unsqueeze(-1).to(turned.dtype)  # (P, dof, 1)
+    jacobian = (turned * mask).transpose(-1, -2)
     return LinkPoints(points, jacobian, axes, lever * mask if axes is None else None)

@@ -13,10 +13,12 @@ import torch
 from metriclearn.errors import MetricLearnError
 from metriclearn.geometry.capsules import capsules_collide
 from metriclearn.robots.chain import serial_chain
+from metriclearn.robots.collision_proxy import CollisionProxy
 from metriclearn.robots.inverse_kinematics import damped_least_squares
 from metriclearn.robots.joints import JointSpec
 from metriclearn.robots.kinematics import ChainKinematics, PlanarKinematics, kinematics
 from metriclearn.robots.link_meshes import Fingers, MeshedLink
+from metriclearn.robots.link_points import frame_points
 from metriclearn.robots.urdf_writer import serial_chain_urdf
 
 if TYPE_CHECKING:
@@ -49,12 +51,15 @@ class Robot:
         joints: the joint table (origins, limits, continuity).
         end_effector: (xyz, rpy) of the fixed end-effector frame in the last joint's frame.
         workspace_dim: 2 for a planar arm (x, y), 3 otherwise.
-        capsules: (start point, end point, radius) in `points` indices, for `self_collision`.
-        collision_pairs: pairs of capsule indices that must stay apart.
+        capsules: (start point, end point, radius) in `points` indices: the drawings' capsules, and
+            the collision proxy where `proxy` is None.
+        collision_pairs: pairs of capsule indices that must stay apart (where `proxy` is None).
         point_frames: chain frame indices returned by `points` (drops duplicates).
         mesh_links: the links that carry meshes (`link_meshes`), the chain's and fixed ones; none for a robot
             without meshes.
         fingers: the gripper state the fixed finger links are at (None for a robot without fingers).
+        proxy: the capsules the collision rule measures (`collision_proxy`); None: `capsules` over
+            `points` with `collision_pairs`.
 
     >>> from metriclearn import robots
     >>> robot = robots.load("planar3")
@@ -73,6 +78,7 @@ class Robot:
         point_frames: Sequence[int],
         mesh_links: Sequence[MeshedLink] = (),
         fingers: Fingers | None = None,
+        proxy: CollisionProxy | None = None,
     ):
         self.name = name
         self.joints = tuple(joints)
@@ -91,6 +97,9 @@ class Robot:
         self.point_frames = torch.tensor(point_frames)
         #: Which of `points` is the end effector (frame dof + 1), None where it is not one of them.
         self.end_effector_point = next((i for i, f in enumerate(point_frames) if f == self.dof + 1), None)
+        self.proxy = proxy or CollisionProxy.from_capsules(
+            point_frames, self.capsules, self.collision_pairs, workspace_dim, self.end_effector_point
+        )
         self._chains: dict[torch.device, pk.SerialChain] = {}
         straight = torch.where(self.continuous, 0.0, (self.lower + self.upper) / 2)
         self.reach = float(self.kinematics(straight).position.norm())
@@ -204,8 +213,11 @@ class Robot:
 
     # -- task-space queries ---------------------------------------------------------------
     def self_collision(self, q: torch.Tensor) -> torch.Tensor:
-        """Whether any pair of non-adjacent link capsules overlaps: bool (...)."""
-        return capsules_collide(self.points(q), self.capsules, self.collision_pairs)
+        """Whether any self pair of the collision proxy overlaps (`proxy`, `CollisionProxy.pairs`): bool (...)."""
+        q = self._check(q)
+        proxy = self.proxy
+        points = frame_points(self, q, proxy.frame_tensor, proxy.offset_tensor, jacobian=False).points
+        return capsules_collide(points, proxy.capsules, proxy.pairs)
 
     def is_contraction(self, q_start: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
         """Whether the start's end effector is farther from the base than the target: bool (...). The closed-form
