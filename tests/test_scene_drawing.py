@@ -9,11 +9,14 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 from matplotlib.image import imread
 from matplotlib.patches import Polygon, Rectangle
 
+from metriclearn.analysis.bookshelf_goals import bookshelf_goals
 from metriclearn.data import load_dataset, write_dataset
+from metriclearn.errors import command_line_errors
 from metriclearn.geometry.scene import SCENES
 from metriclearn.plots import png_bytes, scene_figure
 from metriclearn.survey import render_stimuli
@@ -44,8 +47,9 @@ def test_the_shelf_is_drawn_where_its_boxes_project(jaco7):
 
 def test_goal_figure_script_draws_both_goals_in_the_shelf(tmp_path):
     out = tmp_path / "shelf"
+    # the script's smallest run that draws (two candidate starts): the command line itself is what this covers
     run = subprocess.run(
-        [sys.executable, str(REPO / "scripts" / "goal_figure.py"), "--out", str(out), "--candidates", "4"],
+        [sys.executable, str(REPO / "scripts" / "goal_figure.py"), "--out", str(out), "--candidates", "2"],
         capture_output=True,
         text=True,
         cwd=REPO,
@@ -59,13 +63,15 @@ def test_goal_figure_script_draws_both_goals_in_the_shelf(tmp_path):
     pixels = imread(io.BytesIO(out.with_suffix(".png").read_bytes()))
     orange = (np.abs(pixels[..., :3] - np.array([1.0, 0.498, 0.055])).max(-1) < 0.03).sum()
     assert orange > 100 and out.with_suffix(".pdf").stat().st_size > 1000
-    bad = subprocess.run(
-        [sys.executable, str(REPO / "scripts" / "goal_figure.py"), "--book", "9"],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-    )
-    assert bad.returncode != 0 and "--book 9: expected 0..5" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_a_book_off_the_shelf_is_one_line_naming_the_option_and_exit_2(jaco7, capsys):
+    """What `scripts/goal_figure.py --book 9` prints: the script's body under `command_line_errors`, in-process."""
+    with pytest.raises(SystemExit) as exit_info, command_line_errors():
+        bookshelf_goals(jaco7, SCENES["bookshelf"](), 9)
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and err.count("\n") == 1
+    assert "--book 9: expected 0..5" in err and "Traceback" not in err
 
 
 def test_survey_pictures_show_the_datasets_scene(tmp_path):
