@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import logging
 import math
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -14,6 +16,7 @@ __all__ = [
     "compose_config",
     "finite_difference_jacobian",
     "gen",
+    "hydra_in_process",
     "job_folder",
     "random_metrics",
 ]
@@ -71,3 +74,22 @@ def compose_config(name: str, *overrides: str, return_hydra_config: bool = False
 
     with initialize_config_module(config_module=CONFIG_PACKAGE, version_base="1.3"):
         return compose(name, overrides=list(overrides), return_hydra_config=return_hydra_config)
+
+
+def hydra_in_process(main: Callable[[], None], *arguments: str) -> None:
+    """A console script's `main` (`metriclearn.cli.train.main`, `metriclearn.cli.evaluate.main`) with `arguments` as
+    its command line, in this process: Hydra's parsing, callbacks, output folders and (with ``-m``) its basic
+    launcher as on the command line, without an interpreter and its imports per run. A failing run raises
+    SystemExit. The root logger's handlers that Hydra's job logging adds are closed and removed after."""
+    root = logging.getLogger()
+    handlers, level, argv = list(root.handlers), root.level, sys.argv
+    sys.argv = ["metriclearn", *arguments]
+    try:
+        main()
+    finally:
+        sys.argv = argv
+        for handler in root.handlers:
+            if handler not in handlers:
+                handler.close()
+        root.handlers = handlers
+        root.setLevel(level)

@@ -8,6 +8,7 @@ import json
 import shutil
 import subprocess
 import sys
+from collections.abc import Callable
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -15,34 +16,24 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from metriclearn.analysis.effect_tables import effect_settings, write_effect_tables
+from metriclearn.cli.evaluate import main as evaluate
+from metriclearn.cli.train import main as train
 from metriclearn.errors import command_line_errors
 from metriclearn.reports.kl_intervals import NORMAL_95, sweep_bars
 from metriclearn.reports.sweep_report import write_report
 from metriclearn.reports.sweep_summary import load_jobs
 from metriclearn.simulation.paper_tables import PAPER_KL
 
-from checks import job_folder
+from checks import hydra_in_process, job_folder
 
 REPO = Path(__file__).resolve().parents[1]
 DATASET = REPO / "datasets" / "planar3_sim"
 
 
-def _hydra(module: str, *overrides: str, cwd: Path, multirun: bool = False) -> None:
-    subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            module,
-            *(["-m"] if multirun else []),
-            f"dataset.path={DATASET}",
-            "logger=none",
-            *overrides,
-        ],
-        cwd=cwd,
-        check=True,
-        capture_output=True,
-        timeout=300,
-    )
+def _hydra(main: Callable[[], None], *overrides: str, multirun: bool = False) -> None:
+    """The command line's run (or sweep, `multirun`) of `main` on the shipped planar3 data, in-process."""
+    hydra_in_process(main, *(["-m"] if multirun else []), f"dataset.path={DATASET}", "logger=none", *overrides)
 
 
 @pytest.fixture(scope="module")
@@ -50,17 +41,16 @@ def sweeps(tmp_path_factory) -> dict[str, Path]:
     """A training sweep (diagonal, full x contraction, expansion) with a bootstrap job inside, and a cv sweep."""
     root = tmp_path_factory.mktemp("sweeps")
     _hydra(
-        "metriclearn.cli.train",
+        train,
         "metric=diagonal,full",
         "criterion=closeness",
         "task=contraction,expansion",
         "trainer.enable_progress_bar=false",
         f"hydra.sweep.dir={root / 'train'}",
-        cwd=root,
         multirun=True,
     )
     _hydra(
-        "metriclearn.cli.evaluate",
+        evaluate,
         "evaluation=bootstrap",
         "evaluation.replicates=20",
         "evaluation.folds=3",
@@ -69,10 +59,9 @@ def sweeps(tmp_path_factory) -> dict[str, Path]:
         "task=contraction",
         "progress=false",
         f"hydra.run.dir={root / 'train' / 'bootstrap'}",
-        cwd=root,
     )
     _hydra(
-        "metriclearn.cli.evaluate",
+        evaluate,
         "evaluation=cv",
         "evaluation.folds=3",
         "metric=full",
@@ -80,7 +69,6 @@ def sweeps(tmp_path_factory) -> dict[str, Path]:
         "task=contraction",
         "progress=false",
         f"hydra.sweep.dir={root / 'cv'}",
-        cwd=root,
         multirun=True,
     )
     effects = root / "effects"
@@ -333,30 +321,11 @@ def test_errors_are_one_line_naming_the_path_and_the_expected_form(sweeps, tmp_p
 
 
 def test_the_report_takes_what_metric_effects_writes(sweeps, tmp_path):
-    """The Section III table as scripts/metric_effects.py writes it (descriptor columns family and draws included)."""
+    """The Section III table as scripts/metric_effects.py writes it (descriptor columns family and draws included):
+    its package function, in-process (tests/test_analysis.py runs the script)."""
     effects = tmp_path / "effects"
-    subprocess.run(
-        [
-            sys.executable,
-            str(REPO / "scripts" / "metric_effects.py"),
-            "--robot",
-            "planar3",
-            "--out",
-            str(effects),
-            "--metrics",
-            "cheap_wrist:10",
-            "--starts",
-            "8",
-            "--targets",
-            "1",
-            "--draws",
-            "2",
-            "--no-progress",
-        ],
-        check=True,
-        capture_output=True,
-        timeout=300,
-    )
+    settings = effect_settings("planar3", starts=8, targets=1, draws=2)
+    write_effect_tables("planar3", settings, effects, ["cheap_wrist:10"], progress=False)
     out = tmp_path / "report.html"
     write_report(sweeps["train"], out, effects)
     page = _parse(out)
