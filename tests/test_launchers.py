@@ -1,7 +1,12 @@
-"""Sweeps through Hydra's launchers: one grid, the same fits through basic, joblib, submitit_local and cluster (SLURM).
+"""Sweeps through Hydra's launchers: one grid, the same fits through basic, joblib and cluster (SLURM); an evaluation
+through submitit_local.
 
-The cluster launcher runs against tests/fake_slurm.py's sbatch, srun and sacct: the submitit
-plugin's SLURM code path as on a cluster, with the batch script it writes, but no scheduler.
+The basic launcher's sweep runs in this process (`checks.hydra_in_process`: the command line's
+Hydra without an interpreter of its own); the joblib and cluster sweeps are the console script
+as a user runs it, each job a process of its own. The cluster launcher runs against
+tests/fake_slurm.py's sbatch, srun and sacct: the submitit plugin's SLURM code path as on a
+cluster, with the batch script it writes, but no scheduler. submitit_local, the same plugin's
+local launcher, runs the evaluation's sweep (the last test), its results those of a direct run.
 """
 
 from __future__ import annotations
@@ -18,23 +23,25 @@ from pathlib import Path
 import pytest
 
 from metriclearn.cli.train import RunDirectoryCallback
+from metriclearn.cli.train import main as train_main
 from metriclearn.learning.run_directory import runs_under
 from metriclearn.reports.sweep_tables import summarize_sweep
 
-from checks import compose_config, job_folder
+from checks import compose_config, hydra_in_process, job_folder
 from fake_slurm import install as install_fake_slurm
 
 # a corner of the paper's grid (Tables I/II) on the shipped planar3 data: two jobs, so each launcher runs several
 GRID = ("criterion=naturalness,similarity",)
 #: its jobs' folders: the job number, then what the job overrides
 JOBS = ("0-criterion=naturalness", "1-criterion=similarity")
-# each launcher's own keys; submitit_local kills a stuck job (the subprocess timeout bounds the rest)
+# each launcher's own keys (the subprocess timeout bounds a stuck job)
 LAUNCHERS = {
     "basic": (),
     "joblib": ("hydra.launcher.n_jobs=2",),
-    "submitit_local": ("hydra.launcher.timeout_min=5",),
     "cluster": ("hydra.launcher.partition=cpu", "hydra.launcher.account=my_lab"),
 }
+# the evaluation's launcher, which kills a stuck job
+SUBMITIT_LOCAL = ("hydra/launcher=submitit_local", "hydra.launcher.timeout_min=5")
 
 
 def _config(*overrides: str):
@@ -47,19 +54,26 @@ def _command() -> list[str]:
     return [script] if script else [sys.executable, "-m", "metriclearn.cli.train"]
 
 
+def _arguments(launcher: str, sweep: Path) -> list[str]:
+    return [
+        "-m",
+        *GRID,
+        f"hydra/launcher={launcher}",
+        *LAUNCHERS[launcher],
+        f"hydra.sweep.dir={sweep}",
+        "logger=none",
+        "trainer.enable_progress_bar=false",
+    ]
+
+
+def _records(sweep: Path) -> list[dict]:
+    return [json.loads((sweep / job / "metrics.json").read_text()) for job in JOBS]
+
+
 def _sweep(launcher: str, sweep: Path, cwd: Path, path: str) -> list[dict]:
     """The grid through `launcher` into `sweep` (the console script, as a user runs it); the jobs' metrics.json records."""
     result = subprocess.run(
-        [
-            *_command(),
-            "-m",
-            *GRID,
-            f"hydra/launcher={launcher}",
-            *LAUNCHERS[launcher],
-            f"hydra.sweep.dir={sweep}",
-            "logger=none",
-            "trainer.enable_progress_bar=false",
-        ],
+        [*_command(), *_arguments(launcher, sweep)],
         cwd=cwd,
         env={**os.environ, "HYDRA_FULL_ERROR": "1", "PATH": path},
         capture_output=True,
@@ -69,17 +83,23 @@ def _sweep(launcher: str, sweep: Path, cwd: Path, path: str) -> list[dict]:
     # submitit's jobs write their output and errors to .submitit/<job id>/ logs, not to the sweep's stderr
     job_errors = "".join(p.read_text()[-2000:] for p in sorted(sweep.glob(".submitit/*/*.err")))
     assert result.returncode == 0, f"{launcher}: {result.stderr[-3000:]}\n{job_errors}"
-    return [json.loads((sweep / job / "metrics.json").read_text()) for job in JOBS]
+    return _records(sweep)
 
 
-def test_the_grid_runs_unchanged_through_the_basic_joblib_submitit_and_cluster_launchers(tmp_path, capsys):
+def test_the_grid_runs_unchanged_through_the_basic_joblib_and_cluster_launchers(tmp_path, capsys, monkeypatch):
     slurm = install_fake_slurm(tmp_path / "slurm")
     sweeps = {launcher: tmp_path / launcher for launcher in LAUNCHERS}
     path = f"{slurm}{os.pathsep}{os.environ['PATH']}"
-    # the four sweeps at once: each is separate processes, much of their time spent waiting on submitit's polls
-    with ThreadPoolExecutor(len(LAUNCHERS)) as pool:
-        running = {launcher: pool.submit(_sweep, launcher, sweep, tmp_path, path) for launcher, sweep in sweeps.items()}
-    records = {launcher: job.result() for launcher, job in running.items()}
+    monkeypatch.chdir(tmp_path)  # the in-process sweep's working directory, as the console scripts' below
+    # the console scripts' sweeps run while this process runs the basic one: their time is much waiting on polls
+    with ThreadPoolExecutor(len(LAUNCHERS) - 1) as pool:
+        running = {
+            launcher: pool.submit(_sweep, launcher, sweep, tmp_path, path)
+            for launcher, sweep in sweeps.items()
+            if launcher != "basic"
+        }
+        hydra_in_process(train_main, *_arguments("basic", sweeps["basic"]))
+    records = {"basic": _records(sweeps["basic"])} | {launcher: job.result() for launcher, job in running.items()}
 
     # the same jobs in the same folders, and the same fits bit for bit: each job is one deterministic single-thread run
     basic = records["basic"]
@@ -109,37 +129,36 @@ def test_the_grid_runs_unchanged_through_the_basic_joblib_submitit_and_cluster_l
     } <= requests and not any("gpu" in r for r in requests)
 
     # submitit keeps its pickles, batch scripts and job logs in the sweep folder, beside the job folders ...
-    for launcher in ("submitit_local", "cluster"):
-        sweep = sweeps[launcher]
-        assert sorted(os.listdir(sweep)) == [".submitit", *JOBS, "multirun.yaml"], launcher
-        logs = sorted(sweep.glob(".submitit/*/*_log.out"))
-        assert len(logs) == 2 and "KL Euclidean" in "".join(p.read_text() for p in logs), launcher
+    sweep = sweeps["cluster"]
+    assert sorted(os.listdir(sweep)) == [".submitit", *JOBS, "multirun.yaml"]
+    logs = sorted(sweep.glob(".submitit/*/*_log.out"))
+    assert len(logs) == 2 and "KL Euclidean" in "".join(p.read_text() for p in logs)
 
-        # ... which the summary does not take for jobs: two jobs, both tabled, with the KLs of their metrics.json
-        summary = summarize_sweep(sweep)
-        tables, printed = summary.tables, summary.text
-        assert "## jobs: 2 found, 2 in the tables, 0 with problems" in printed, launcher
-        table = tables["planar3"]
-        assert list(table.columns) == ["questions", "Euclidean", "full"]
-        assert list(table.index) == [("naturalness", "contraction"), ("similarity", "contraction")]
-        assert list(table["full"]) == [r["kl_learned"] for r in basic]
-        assert list(table["Euclidean"]) == [r["kl_euclidean"] for r in basic]
-        for (criterion, task), row in table.iterrows():
-            assert f"| {criterion} | {task} | 18 | {row['Euclidean']:.4f} | {row['full']:.4f} |" in printed
-        assert (sweep / "kl_table_planar3.csv").read_text().startswith("criterion,task,questions,Euclidean,full")
+    # ... which the summary does not take for jobs: two jobs, both tabled, with the KLs of their metrics.json
+    summary = summarize_sweep(sweep)
+    tables, printed = summary.tables, summary.text
+    assert "## jobs: 2 found, 2 in the tables, 0 with problems" in printed
+    table = tables["planar3"]
+    assert list(table.columns) == ["questions", "Euclidean", "full"]
+    assert list(table.index) == [("naturalness", "contraction"), ("similarity", "contraction")]
+    assert list(table["full"]) == [r["kl_learned"] for r in basic]
+    assert list(table["Euclidean"]) == [r["kl_euclidean"] for r in basic]
+    for (criterion, task), row in table.iterrows():
+        assert f"| {criterion} | {task} | 18 | {row['Euclidean']:.4f} | {row['full']:.4f} |" in printed
+    assert (sweep / "kl_table_planar3.csv").read_text().startswith("criterion,task,questions,Euclidean,full")
 
-        # ... nor the run folders' rules for runs: the two jobs hold runs, .submitit/ none
-        assert runs_under(sweep) == [sweep / job for job in JOBS], launcher
-        cfg = _config(f"hydra.sweep.dir={sweep}")
-        with pytest.raises(SystemExit, match="2"):
-            RunDirectoryCallback().on_multirun_start(config=cfg)
-        assert capsys.readouterr().err.startswith(
-            f"sweep directory '{sweep}' already holds 2 run(s) (e.g. '{sweep / JOBS[0]}')"
-        )
-        for job in JOBS:
-            shutil.rmtree(sweep / job)
-        assert runs_under(sweep) == []  # submitit's files alone do not refuse the next sweep into the folder
+    # ... nor the run folders' rules for runs: the two jobs hold runs, .submitit/ none
+    assert runs_under(sweep) == [sweep / job for job in JOBS]
+    cfg = _config(f"hydra.sweep.dir={sweep}")
+    with pytest.raises(SystemExit, match="2"):
         RunDirectoryCallback().on_multirun_start(config=cfg)
+    assert capsys.readouterr().err.startswith(
+        f"sweep directory '{sweep}' already holds 2 run(s) (e.g. '{sweep / JOBS[0]}')"
+    )
+    for job in JOBS:
+        shutil.rmtree(sweep / job)
+    assert runs_under(sweep) == []  # submitit's files alone do not refuse the next sweep into the folder
+    RunDirectoryCallback().on_multirun_start(config=cfg)
 
 
 def test_the_cluster_launcher_is_the_plugins_slurm_launcher_with_the_keys_a_cluster_user_sets():
@@ -188,7 +207,7 @@ def test_the_cluster_launcher_is_the_plugins_slurm_launcher_with_the_keys_a_clus
     assert _config("hydra/launcher=submitit_local").hydra.launcher._target_.endswith(".LocalLauncher")
 
 
-def test_an_evaluation_sweeps_through_submitit_local_as_a_training_does(tmp_path):
+def test_an_evaluation_sweeps_through_submitit_local_with_the_results_of_a_direct_run(tmp_path):
     from metriclearn.cli.evaluate import run
 
     sweep = tmp_path / "sweep"
@@ -201,8 +220,7 @@ def test_an_evaluation_sweeps_through_submitit_local_as_a_training_does(tmp_path
             "evaluation=cv",
             "evaluation.folds=3",
             *GRID,
-            "hydra/launcher=submitit_local",
-            *LAUNCHERS["submitit_local"],
+            *SUBMITIT_LOCAL,
             f"hydra.sweep.dir={sweep}",
             "logger=none",
             "progress=false",
@@ -217,6 +235,7 @@ def test_an_evaluation_sweeps_through_submitit_local_as_a_training_does(tmp_path
     assert [job.name for job in jobs] == [
         f"{n}-criterion={c},evaluation.folds=3,evaluation=cv" for n, c in enumerate(["naturalness", "similarity"])
     ]
+    assert sorted(os.listdir(sweep)) == [".submitit", *(job.name for job in jobs), "multirun.yaml"]
     records = [json.loads((job / "metrics.json").read_text()) for job in jobs]
     assert [r["criterion"] for r in records] == ["naturalness", "similarity"] and all(
         (job / "cv.json").exists() for job in jobs
