@@ -207,30 +207,23 @@ def test_the_cluster_launcher_is_the_plugins_slurm_launcher_with_the_keys_a_clus
     assert _config("hydra/launcher=submitit_local").hydra.launcher._target_.endswith(".LocalLauncher")
 
 
-def test_an_evaluation_sweeps_through_submitit_local_with_the_results_of_a_direct_run(tmp_path):
-    from metriclearn.cli.evaluate import run
+def test_an_evaluation_sweeps_through_submitit_local_with_the_results_of_a_direct_run(tmp_path, monkeypatch):
+    from metriclearn.cli.evaluate import main, run
 
     sweep = tmp_path / "sweep"
-    script = shutil.which("metriclearn-evaluate")
-    command = [script] if script else [sys.executable, "-m", "metriclearn.cli.evaluate"]
-    result = subprocess.run(
-        [
-            *command,
-            "-m",
-            "evaluation=cv",
-            "evaluation.folds=3",
-            *GRID,
-            *SUBMITIT_LOCAL,
-            f"hydra.sweep.dir={sweep}",
-            "logger=none",
-            "progress=false",
-        ],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=240,
+    monkeypatch.chdir(tmp_path)
+    # the command line's Hydra in this process, submitit's jobs each a process of its own
+    hydra_in_process(
+        main,
+        "-m",
+        "evaluation=cv",
+        "evaluation.folds=3",
+        *GRID,
+        *SUBMITIT_LOCAL,
+        f"hydra.sweep.dir={sweep}",
+        "logger=none",
+        "progress=false",
     )
-    assert result.returncode == 0, result.stderr[-3000:]
     jobs = [job_folder(sweep, n) for n in (0, 1)]
     assert [job.name for job in jobs] == [
         f"{n}-criterion={c},evaluation.folds=3,evaluation=cv" for n, c in enumerate(["naturalness", "similarity"])
