@@ -15,11 +15,11 @@ import pandas as pd
 import pytest
 
 from metriclearn import MetricLearnError
-from metriclearn.cli.evaluate import run
+from metriclearn.cli.evaluate import main, run
 from metriclearn.data import load_dataset
 from metriclearn.reports.sweep_tables import summarize_sweep
 
-from checks import compose_config, job_folder
+from checks import compose_config, hydra_in_process, job_folder
 
 _SCRIPT = shutil.which("metriclearn-evaluate")
 COMMAND = [_SCRIPT] if _SCRIPT else [sys.executable, "-m", "metriclearn.cli.evaluate"]
@@ -182,24 +182,19 @@ def test_resuming_with_other_settings_is_refused(tmp_path):
         )
 
 
-def test_a_cv_sweep_is_summarised_with_training_and_held_out_columns_side_by_side(tmp_path):
+def test_a_cv_sweep_is_summarised_with_training_and_held_out_columns_side_by_side(tmp_path, monkeypatch):
     sweep = tmp_path / "sweep"
-    subprocess.run(
-        [
-            *COMMAND,
-            "-m",
-            "evaluation=cv",
-            "evaluation.folds=3",
-            "criterion=naturalness,closeness",
-            "task=contraction",
-            "logger=none",
-            "progress=false",
-            f"hydra.sweep.dir={sweep}",
-        ],
-        cwd=tmp_path,
-        check=True,
-        capture_output=True,
-        timeout=300,
+    monkeypatch.chdir(tmp_path)
+    hydra_in_process(  # the command line's sweep, in this process
+        main,
+        "-m",
+        "evaluation=cv",
+        "evaluation.folds=3",
+        "criterion=naturalness,closeness",
+        "task=contraction",
+        "logger=none",
+        "progress=false",
+        f"hydra.sweep.dir={sweep}",
     )
     summary = summarize_sweep(sweep)
     assert summary.flagged == []  # what --strict requires

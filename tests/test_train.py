@@ -19,6 +19,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from tensorboard.plugins.hparams import plugin_data_pb2
 
 from metriclearn.cli.config_overrides import RETIRED_KEYS, check_overrides
+from metriclearn.cli.evaluate import main as evaluate_main
 from metriclearn.cli.run_config import MAX_SEED
 from metriclearn.cli.tensorboard_summary import RUN_CHOICES
 from metriclearn.cli.train import (
@@ -29,6 +30,7 @@ from metriclearn.cli.train import (
     command_line_errors,
     run,
 )
+from metriclearn.cli.train import main as train_main
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.checkpoint import load_metric
@@ -37,7 +39,7 @@ from metriclearn.learning.lightning.learner import MetricLearner
 from metriclearn.learning.run_directory import LOCK_FILE, claim, file_sha256, write_atomic
 from metriclearn.model.objective import per_question_kl
 
-from checks import compose_config, job_folder
+from checks import compose_config, hydra_in_process, job_folder
 
 REPO = Path(__file__).resolve().parents[1]
 GROUPS = {
@@ -510,19 +512,17 @@ def test_docs_list_every_metrics_json_key(planar3_dataset, tmp_path):
         ("metriclearn-evaluate", ["hydra/launcher=nosuch"], "group 'hydra/launcher' has no choice 'nosuch'"),
     ],
 )
-def test_a_wrong_override_is_one_line_and_exit_2(tmp_path, command, overrides, message):
-    script = shutil.which(command)
-    args = [script] if script else [sys.executable, "-m", command.replace("metriclearn-", "metriclearn.")]
-    result = subprocess.run(
-        [*args, *overrides],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        cwd=tmp_path,
-        env={k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"},
-    )
-    assert result.returncode == 2 and result.stderr.strip().splitlines() == [result.stderr.strip()], result.stderr
-    assert message in result.stderr, result.stderr
+def test_a_wrong_override_is_one_line_and_exit_2(tmp_path, monkeypatch, capsys, command, overrides, message):
+    """The console script's `main` on the command line, in-process (`checks.hydra_in_process`; the process's own
+    exit code and stderr: `test_command_line_errors_are_their_message_alone_on_one_line_with_exit_code_2`)."""
+    main = {"metriclearn-train": train_main, "metriclearn-evaluate": evaluate_main}[command]
+    monkeypatch.delenv("HYDRA_FULL_ERROR", raising=False)
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_info:
+        hydra_in_process(main, *overrides)
+    stderr = capsys.readouterr().err
+    assert exit_info.value.code == 2 and stderr.strip().splitlines() == [stderr.strip()], stderr
+    assert message in stderr, stderr
     assert not (tmp_path / "outputs").exists() and not (tmp_path / "multirun").exists()
 
 
