@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import logging
 import math
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -14,6 +16,7 @@ __all__ = [
     "compose_config",
     "finite_difference_jacobian",
     "gen",
+    "hydra_in_process",
     "job_folder",
     "random_metrics",
     "proxy_points",
@@ -81,3 +84,22 @@ def proxy_points(robot, q: torch.Tensor) -> torch.Tensor:
     transforms = robot.frame_transforms(q)[..., proxy.frame_tensor, :, :]
     offsets = torch.nn.functional.pad(proxy.offset_tensor, (0, 3 - k))
     return ((transforms[..., :3, :3] @ offsets.unsqueeze(-1)).squeeze(-1) + transforms[..., :3, 3])[..., :k]
+
+
+def hydra_in_process(main: Callable[[], None], *arguments: str) -> None:
+    """A console script's `main` (`metriclearn.cli.train.main`, `metriclearn.cli.evaluate.main`) with `arguments` as
+    its command line, in this process: Hydra's parsing, callbacks, output folders and (with ``-m``) its basic
+    launcher as on the command line, without an interpreter and its imports per run. A failing run raises
+    SystemExit. The root logger's handlers that Hydra's job logging adds are closed and removed after."""
+    root = logging.getLogger()
+    handlers, level, argv = list(root.handlers), root.level, sys.argv
+    sys.argv = ["metriclearn", *arguments]
+    try:
+        main()
+    finally:
+        sys.argv = argv
+        for handler in root.handlers:
+            if handler not in handlers:
+                handler.close()
+        root.handlers = handlers
+        root.setLevel(level)
