@@ -21,8 +21,14 @@ metric, then sets eps_k to the maximum of sum_ij C_kij log((1 - eps) sigma_ij(M_
 
 Each M-step starts from the previous parameters and its solver takes only steps that lower its
 loss, so no M-step lowers the expected complete-data log-likelihood, and LL never falls from one
-iteration to the next (`trace`). The run stops once the relative change of LL is within
-`tolerance` (converged, if the last M-step's fits converged too) or after `max_iter` M-steps.
+iteration to the next (`trace`). The run stops once the relative change of LL over an M-step from
+an EM state (not from an extrapolated one) is within `tolerance` (converged, if that M-step's fits
+converged too) or after `max_iter` M-steps.
+
+The lapse's own missing information (which answers were random) makes EM with lapses converge
+slowly, so `run` accelerates it by default (`metriclearn.learning.mixture.acceleration`: every two
+M-steps a SQUAREM extrapolation of `state`, kept only where its LL is at least the current one's,
+so the trace still never falls and the fixed points are EM's own); without lapses, plain EM.
 
 >>> import torch
 >>> from metriclearn.data import PreferenceDataset, load_dataset
@@ -45,8 +51,9 @@ import torch
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.batched_objective import BatchedObjective
 from metriclearn.learning.levenberg_marquardt import ConvergenceRule, LevenbergMarquardt
+from metriclearn.learning.mixture.acceleration import extrapolate, trial_lengths
 from metriclearn.learning.mixture.components import Component
-from metriclearn.learning.mixture.lapse import maximize_lapse, metric_counts
+from metriclearn.learning.mixture.lapse import LAPSE_MAX, maximize_lapse, metric_counts
 from metriclearn.learning.mixture.mixture_data import MixtureData
 from metriclearn.model.choice_model import choice_log_probabilities
 from metriclearn.model.likelihood import answer_log_likelihood
@@ -98,6 +105,7 @@ class ExpectationMaximization:
         self.parameters: dict[str, torch.Tensor] = {}
         self.names: dict[str, tuple[str, ...]] = {}
         self.damping: dict[str, torch.Tensor] = {}
+        self.objectives: dict[str, BatchedObjective] = {}
         self.fits_stopped = self.fits_converged = True
         pooled = torch.einsum("p,pnm->nm", data.multiplicity, data.counts)
         for family, rows in self.groups.items():  # the matrices at the given parameters: a fit of no iterations
@@ -119,7 +127,7 @@ class ExpectationMaximization:
         if family in self.damping:
             solver.damping = self.damping[family].clone()
         fit = solver.run(max_iter)
-        self.damping[family] = solver.damping
+        self.objectives[family], self.damping[family] = objective, solver.damping
         self.parameters[family], self.names[family] = fit.parameters, fit.parameter_names
         self.matrices[self.groups[family]] = fit.matrices
         self.fits_stopped = self.fits_stopped and bool(fit.stopped.all())
@@ -149,12 +157,36 @@ class ExpectationMaximization:
         d = self.data
         return choice_log_probabilities(self.matrices[:, None], d.start, d.choices, d.continuous)
 
-    def expectation(self) -> None:
-        """The posterior classes at the current parameters; their LL joins `trace`."""
+    def _posterior(self) -> tuple[torch.Tensor, float]:
+        """(responsibilities (P, K), LL) at the current parameters."""
         joint = self.log_weights + self.component_log_likelihoods()
         marginal = torch.logsumexp(joint, dim=-1)
-        self.responsibilities = torch.exp(joint - marginal[:, None])
-        self.trace.append(float((self.data.multiplicity * marginal).sum()))
+        return torch.exp(joint - marginal[:, None]), float((self.data.multiplicity * marginal).sum())
+
+    def expectation(self) -> None:
+        """The posterior classes at the current parameters; their LL joins `trace`."""
+        self.responsibilities, log_likelihood = self._posterior()
+        self.trace.append(log_likelihood)
+
+    def state(self) -> torch.Tensor:
+        """The parameters as one vector: the log weights (K,), the lapses (K,), each family's parameters (flat)."""
+        return torch.cat([self.log_weights, self.lapses, *(self.parameters[f].flatten() for f in self.groups)])
+
+    def restore(self, state: torch.Tensor) -> None:
+        """Set the parameters from a `state` vector: the log weights normalised, the lapses clipped to
+        [0, LAPSE_MAX] (0 where not estimated), the free components' matrices from their parameters."""
+        k = len(self.components)
+        self.log_weights = state[:k] - torch.logsumexp(state[:k], dim=0)
+        self.lapses = torch.where(self.lapsing, state[k : 2 * k].clamp(0.0, LAPSE_MAX), 0.0)
+        offset = 2 * k
+        for family, rows in self.groups.items():
+            shape = self.parameters[family].shape
+            theta = state[offset : offset + shape.numel()].reshape(shape)
+            offset += shape.numel()
+            objective = self.objectives[family]
+            with torch.no_grad():
+                self.matrices[rows] = objective.terms(theta, torch.arange(len(rows)))[2]
+            self.parameters[family] = theta.clone()
 
     def maximization(self, max_iter: int = 1000) -> None:
         """New weights, family by family new free components, then (with `lapse`) new lapses, from the current
@@ -172,13 +204,38 @@ class ExpectationMaximization:
             self.lapses = torch.where(self.lapsing, maximize_lapse(pooled, self._log_sigma()), 0.0)
         self.iterations += 1
 
-    def run(self, max_iter: int, tolerance: float, fit_iterations: int = 1000) -> None:
+    def _accelerate(self, states: list[torch.Tensor]) -> None:
+        """From the last three EM states (`states`, the current one last, its E-step done), the first SQUAREM
+        extrapolation (`metriclearn.learning.mixture.acceleration`) whose LL is at least the current one's; the
+        current state kept where none is."""
+        current, responsibilities = states[-1], self.responsibilities
+        for alpha in trial_lengths(*states):
+            self.restore(extrapolate(*states, alpha))
+            trial, log_likelihood = self._posterior()
+            if log_likelihood >= self.trace[-1]:
+                self.responsibilities = trial
+                self.trace.append(log_likelihood)
+                return
+        self.restore(current)
+        self.responsibilities = responsibilities
+
+    def run(self, max_iter: int, tolerance: float, fit_iterations: int = 1000, accelerate: bool | None = None) -> None:
         """E-steps and M-steps (each fit at most `fit_iterations` solver iterations) until the LL's relative
-        change is within `tolerance` after an M-step whose fits stopped by their own rule, or `max_iter` M-steps."""
+        change is within `tolerance` after an M-step whose fits stopped by their own rule, or `max_iter` M-steps.
+
+        With `accelerate` (None: with `lapse`), after every two M-steps a SQUAREM extrapolation where it does not
+        lower the LL, then an M-step from it before the next test (module doc)."""
+        accelerate = self.lapse if accelerate is None else accelerate
         self.expectation()
+        states = [self.state()]
         while self.iterations < max_iter:
             self.maximization(fit_iterations)
             self.expectation()
-            if self.fits_stopped and abs(self.trace[-1] - self.trace[-2]) <= tolerance * abs(self.trace[-1]):
+            settled = abs(self.trace[-1] - self.trace[-2]) <= tolerance * abs(self.trace[-1])
+            if self.fits_stopped and settled and len(states) > 0:
                 self.converged = self.fits_converged
                 return
+            states.append(self.state())
+            if accelerate and len(states) == 3:
+                self._accelerate(states)
+                states = []
