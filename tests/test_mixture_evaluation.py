@@ -31,9 +31,9 @@ class _Recording(Candidate):
 
     seen: list = field(default_factory=list)
 
-    def fit(self, data: MixtureData, family: str, seed: int, restarts: int):
+    def fit(self, data: MixtureData, family: str, seed: int, restarts: int, lapse: bool = False):
         self.seen.append(set(data.participant_ids))
-        return super().fit(data, family, seed, restarts)
+        return super().fit(data, family, seed, restarts, lapse)
 
 
 def test_participant_folds_never_fit_a_held_out_participants_answers():
@@ -49,11 +49,14 @@ def test_participant_folds_never_fit_a_held_out_participants_answers():
     assert result.fold.tolist() == fold_masks(len(ids), 4, 3).double().argmax(0).tolist()
 
 
-def _direct_marginal(counts: torch.Tensor, matrices: torch.Tensor, weights: torch.Tensor, data: MixtureData) -> float:
-    """log sum_k pi_k prod_ij sigma_kij^c_ij, by products of probabilities (no log-sum-exp)."""
+def _direct_marginal(
+    counts: torch.Tensor, matrices: torch.Tensor, weights: torch.Tensor, data: MixtureData, lapses=None
+) -> float:
+    """log sum_k pi_k prod_ij sigma_kij^c_ij, by products of probabilities (no log-sum-exp); sigma with the lapses."""
     total = 0.0
     for k in range(len(weights)):
-        sigma = choice_probabilities(matrices[k], data.start, data.choices)
+        lapse = 0.0 if lapses is None else float(lapses[k])
+        sigma = choice_probabilities(matrices[k], data.start, data.choices, lapse=lapse)
         total += float(weights[k]) * math.prod(
             s**c for s, c in zip(sigma.flatten().tolist(), counts.flatten().tolist())
         )
@@ -74,6 +77,25 @@ def test_the_held_out_marginal_likelihood_is_the_direct_one():
             assert result.heldout["pinned+euclidean"][p].item() == pytest.approx(direct, rel=1e-9)
     per_answer = sum(result.heldout["pinned+euclidean"].tolist()) / float(data.counts.sum())
     assert result.per_answer("pinned+euclidean") == pytest.approx(per_answer, rel=1e-12)
+
+
+def test_held_out_participants_are_scored_with_the_fitted_lapses():
+    data = mixture_study([(PLANTED_2D, 6), (euclidean_metric(2.0, 2), 6)], questions=4, m=3, seed=2, lapse=0.2)
+    components = ({"family": "full", "matrix": PLANTED_2D.tolist()}, {"family": "euclidean", "beta": 2.0})
+    models = [Candidate("pinned+euclidean", components)]
+    result = participant_cross_validate(data, models, "full", folds=3, seed=0, restarts=1, lapse=True)
+    for mask in fold_masks(12, 3, 0):
+        fit = fit_mixture(subset(data, ~mask), list(components), seed=0, restarts=1, lapse=True)
+        matrices = torch.stack([c.matrix for c in fit.components])
+        lapses = [c.lapse for c in fit.components]
+        assert max(lapses) > 0
+        for p in mask.nonzero().flatten().tolist():
+            direct = _direct_marginal(data.counts[p], matrices, fit.weights, data, lapses)
+            assert result.heldout["pinned+euclidean"][p].item() == pytest.approx(direct, rel=1e-9)
+    # free is then the mixture of one with a lapse: one parameter more than without
+    lapsed, plain = (Candidate("free").fit(data, "full", 0, 1, lapse) for lapse in (True, False))
+    assert lapsed.lapses.shape == (1,) and lapsed.lapses[0] > 0 and plain.lapses is None
+    assert lapsed.parameters == plain.parameters + 1 and lapsed.log_likelihood > plain.log_likelihood
 
 
 def test_selection_picks_the_mixture_on_two_groups_and_reports_bic():
@@ -104,13 +126,29 @@ def test_a_replicate_of_every_participant_once_is_the_full_fit():
     components = ["euclidean", {"family": "euclidean", "beta": 0.0}]
     fit = fit_mixture(data, components, seed=0, restarts=1)
     bootstrap = MixtureBootstrap(data, parse_components(components, 2), fit, ["a", "b"])
-    matrices, weights, log_likelihood, _ = bootstrap.replicate(torch.ones(12, dtype=torch.float64))
+    matrices, weights, log_likelihood, _, lapses = bootstrap.replicate(torch.ones(12, dtype=torch.float64))
     assert log_likelihood == pytest.approx(fit.log_likelihood, rel=1e-9)
     torch.testing.assert_close(weights, fit.weights, atol=1e-3, rtol=0)  # EM goes on from the converged fit
     torch.testing.assert_close(matrices[0], fit.components[0].matrix, atol=1e-3, rtol=0)
-    assert list(bootstrap.estimates()) == ["c1.weight", "c1.beta", "c2.weight"]
+    assert list(bootstrap.estimates()) == ["c1.weight", "c1.beta", "c2.weight"] and (lapses == 0).all()
     rows = bootstrap.rows([0, 1], seed=0)
     assert rows["replicate"].tolist() == [0, 1] and rows["converged"].all()
+
+
+def test_the_bootstrap_of_a_mixture_with_lapses_refits_its_lapses():
+    data = mixture_study(
+        [(euclidean_metric(3.0, 2), 6), (euclidean_metric(0.0, 2), 6)], questions=5, m=3, seed=4, lapse=0.2
+    )
+    components = ["euclidean", {"family": "euclidean", "beta": 0.0}]
+    fit = fit_mixture(data, components, seed=0, restarts=1, lapse=True)
+    assert fit.components[0].lapse > 0
+    bootstrap = MixtureBootstrap(data, parse_components(components, 2), fit, ["a", "b"])
+    _, _, log_likelihood, _, lapses = bootstrap.replicate(torch.ones(12, dtype=torch.float64))
+    assert log_likelihood == pytest.approx(fit.log_likelihood, rel=1e-9)  # scored with the lapses, as the fit is
+    assert lapses[0].item() == pytest.approx(fit.components[0].lapse, abs=1e-3) and lapses[1] == 0.0
+    assert list(bootstrap.estimates()) == ["c1.weight", "c1.lapse", "c1.beta", "c2.weight"]  # at random: no lapse
+    rows = bootstrap.rows([0, 1], seed=0)
+    assert rows["c1.lapse"].between(0, 0.5).all()
 
 
 def _compose(*overrides: str):
@@ -131,6 +169,7 @@ def test_participant_cv_writes_the_chosen_model_into_cv_json_and_metrics_json(tm
         total = sum(cv["heldout_ll_per_participant"][name])
         assert record[f"ll_heldout_per_answer_{name}"] == pytest.approx(total / 414, rel=1e-12)  # 23 x 18 answers
     assert f"{record['chosen_model']}; by BIC" in capsys.readouterr().out
+    assert record["lapse"] is False and json.loads((tmp_path / "metrics.json").read_text())["lapse"] is False
 
 
 @pytest.mark.parametrize(
@@ -147,6 +186,14 @@ def test_participant_cv_writes_the_chosen_model_into_cv_json_and_metrics_json(tm
         (
             ["evaluation=cv", "evaluation.folds=participants", "evaluation.restarts=0"],
             r"^evaluation.restarts=0; expected an integer >= 1",
+        ),
+        (
+            ["evaluation=cv", "evaluation.folds=participants", "evaluation.lapse=0.05"],
+            r"^evaluation.lapse=0.05; expected true or false \(each mixture component with a lapse of its own\)",
+        ),
+        (
+            ["evaluation=recovery", "evaluation.families=[full]", "evaluation.lapse=true"],
+            r"^mixture_lapse=True but families=\['full'\]: the lapses are the mixture's",
         ),
         (
             ["evaluation=bootstrap", "evaluation.components=[full,fancy]", "evaluation.paper_claims=false"],

@@ -11,3 +11,4 @@ claims: []                # more claims, e.g. ["cost[elbow] is largest", "corr[s
 components: null          # null: the metric group's single model; a mixture, as fit_mixture's components (an int K of the
                           # metric family, or a list such as [full, euclidean]): its components' entries, betas and weights
 restarts: 4               # with components: seeded EM restarts of the fit to the data as collected (replicates start from it)
+lapse: null               # with components: true: a lapse per component (c<k>.lapse intervals); null: metric.lapse with metric=mixture, else false

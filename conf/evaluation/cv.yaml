@@ -9,3 +9,5 @@ participant_folds: 5      # with folds=participants: folds of participants (an i
 models: null              # with folds=participants: the models compared, null for all of
                           # [paper, free, mixture_2, mixture_3, mixture_4, <metric family>+euclidean]
 restarts: 4               # with folds=participants: seeded EM restarts of every mixture fit
+lapse: null               # with folds=participants: true: every mixture (and free, a mixture of one) with a lapse per component;
+                          # null: metric.lapse with metric=mixture, else false

@@ -9,6 +9,7 @@ families: [full, diagonal]  # fitted to every simulated study; [] fits the metri
                           # (metric=mixture puts mixture first, these single models beside it)
 components: null          # the mixture's (with mixture among families): null: [full, euclidean], or metric=mixture's
 restarts: 2               # the mixture's seeded EM restarts per simulated study (not metric.restarts: many studies)
+lapse: null               # the mixture's lapse per component (true/false; not the simulation's, below); null: metric.lapse with metric=mixture, else false
 participants: [5, 10, 20, 50, 100, 200, 500, 1000]
 questions: [18, 36, 72, 200]
 replicates: 20            # simulated studies per cell (docs/evaluation.md's numbers: 50)

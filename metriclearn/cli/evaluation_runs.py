@@ -48,6 +48,7 @@ __all__ = [
     "append_replicates",
     "check_participants",
     "claims_of",
+    "mixture_lapse",
     "write_interval_figure",
     "write_json",
     "quantity_names",
@@ -403,6 +404,20 @@ def _planted(data: EvaluationData, planted: Any) -> torch.Tensor:
         ) from None
 
 
+def mixture_lapse(settings: Mapping[str, Any]) -> bool:
+    """`evaluation.lapse`: whether the evaluation's mixtures have a lapse per component (null: false; with
+    ``metric=mixture``, `evaluated_family` has set it to ``metric.lapse``)."""
+    lapse = settings.get("lapse")
+    if lapse is None:
+        return False
+    if not isinstance(lapse, bool):
+        raise MetricLearnError(
+            f"evaluation.lapse={lapse!r}; expected true or false (each mixture component with a lapse of its own), "
+            "or null (metric.lapse with metric=mixture, else false)"
+        )
+    return lapse
+
+
 def run_recovery(
     data: EvaluationData,
     settings: Mapping[str, Any],
@@ -447,6 +462,7 @@ def run_recovery(
         on_cell=CellWriter(table_file),
         components=settings.get("components"),
         restarts=settings.get("restarts", 2),
+        mixture_lapse=mixture_lapse(settings),
         **simulation,
     )
     _write_recovery_figure(data, table, folder, writer)
@@ -455,6 +471,7 @@ def run_recovery(
         "simulation": simulation,
         "families": list(families),
         "components": settings.get("components") if MIXTURE in families else None,
+        "lapse": mixture_lapse(settings) if MIXTURE in families else None,
         "at_questions": at,
         "participants_needed": participants_needed(table, at).to_dict(orient="records"),
         "reached": reached.to_dict(orient="records"),

@@ -26,6 +26,7 @@ from metriclearn.cli.evaluation_runs import (
     EVALUATIONS,
     append_replicates,
     check_participants,
+    mixture_lapse,
     write_interval_figure,
     write_json,
 )
@@ -83,11 +84,17 @@ def run_participant_cv(
     """Leave-participants-out held-out log-likelihood per answer of every model; writes cv.json."""
     models = _chosen_models(data, settings)
     participants = mixture_data(data)
+    lapse = mixture_lapse(settings)
     result = participant_cross_validate(
-        participants, models, data.model.family, settings.get("participant_folds", 5), seed, _restarts(settings)
+        participants, models, data.model.family, settings.get("participant_folds", 5), seed, _restarts(settings), lapse
     )
     names = [c.name for c in models]
-    summary: dict[str, Any] = {"folds": "participants", "n_folds": int(result.fold.max()) + 1, "models": names}
+    summary: dict[str, Any] = {
+        "folds": "participants",
+        "n_folds": int(result.fold.max()) + 1,
+        "models": names,
+        "lapse": lapse,
+    }
     summary |= {f"ll_heldout_per_answer_{name}": result.per_answer(name) for name in names}
     if data.truth is not None:  # the simulation's own answer model, nothing fitted: a reference, not a candidate
         truth = (participants.counts.sum(0) * data.truth.log()).sum() / result.answers.sum()
@@ -146,8 +153,8 @@ def run_mixture_bootstrap(
     check_participants(data)
     participants = mixture_data(data)
     specs = parse_components(components, data.robot.dof, data.model.family)
-    restarts = _restarts(settings)
-    fit = fit_mixture(participants, components, data.model.family, seed=seed, restarts=restarts)
+    restarts, lapse = _restarts(settings), mixture_lapse(settings)
+    fit = fit_mixture(participants, components, data.model.family, seed=seed, restarts=restarts, lapse=lapse)
     bootstrap = MixtureBootstrap(participants, specs, fit, data.joint_names)
     identity = {
         "dataset": str(data.path),
@@ -157,6 +164,7 @@ def run_mixture_bootstrap(
         "metric": data.model.family,
         "components": [c.label for c in specs],
         "restarts": restarts,
+        "lapse": lapse,
         "seed": seed,
     }
     total = settings["replicates"]
@@ -178,6 +186,7 @@ def run_mixture_bootstrap(
     return {
         "replicates": total,
         "components": [c.label for c in specs],
+        "lapse": lapse,
         "confidence": settings["confidence"],
         "mixture": fit.record(),
         "converged_share": float(replicates["converged"].mean()),
@@ -195,7 +204,7 @@ def evaluated_family(cfg: DictConfig, settings: dict[str, Any]) -> tuple[str, st
     evaluation names its own ``components``); ``evaluation=recovery`` fits every simulated study by the
     mixture (``metric.components`` unless ``evaluation.components`` names others; the evaluation's
     ``restarts``), first among the evaluation's families, whose single models are shown beside it
-    (none given: the mixture's free family).
+    (none given: the mixture's free family). In each, ``evaluation.lapse: null`` takes ``metric.lapse``.
     """
     metric = cfg.metric
     if metric.family != "mixture":
@@ -206,6 +215,8 @@ def evaluated_family(cfg: DictConfig, settings: dict[str, Any]) -> tuple[str, st
             f"metric=mixture with evaluation=cv evaluation.folds={settings.get('folds')!r}: a mixture is scored on "
             "held-out participants; expected evaluation.folds=participants"
         )
+    if settings.get("lapse") is None:
+        settings["lapse"] = metric.get("lapse", False)
     node = metric.components
     components = OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
     if name == "bootstrap" and settings.get("components") is None:

@@ -14,6 +14,8 @@ quantities (`mixture_quantities`) are then those of the matched components:
 
 - ``c<k>.weight``: component k's weight (K > 1);
 - ``c<k>.beta``: its decisiveness ||M_k||_F (free components);
+- ``c<k>.lapse``: its lapse (a fit with lapses, `MixtureFit.lapse`: each replicate's EM estimates them
+  too, starting from the full fit's; not for a component that answers at random);
 - ``c<k>.M[a,b]``, ``c<k>.cost[a]``, ``c<k>.corr[a,b]``: the entries, costs and correlations of
   its unit matrix M_k / beta_k (free components of a family with more than one entry, as
   `matrix_quantities` names them).
@@ -66,14 +68,21 @@ def match_labels(
 
 
 def mixture_quantities(
-    specs: Sequence[Component], matrices: torch.Tensor, weights: torch.Tensor, joint_names: Sequence[str]
+    specs: Sequence[Component],
+    matrices: torch.Tensor,
+    weights: torch.Tensor,
+    joint_names: Sequence[str],
+    lapses: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
-    """The named quantities (module doc) of B mixtures: matrices (B, K, d, d), weights (B, K) -> name -> (B,)."""
+    """The named quantities (module doc) of B mixtures: matrices (B, K, d, d), weights (B, K), lapses (B, K; None: a
+    fit without lapses) -> name -> (B,)."""
     values: dict[str, torch.Tensor] = {}
     for k, spec in enumerate(specs):
         prefix = f"c{k + 1}."
         if len(specs) > 1:
             values[f"{prefix}weight"] = weights[:, k]
+        if lapses is not None and not spec.random:
+            values[f"{prefix}lapse"] = lapses[:, k]
         if not spec.free:
             continue
         values[f"{prefix}beta"] = torch.linalg.matrix_norm(matrices[:, k])
@@ -112,16 +121,18 @@ class MixtureBootstrap:
         self.data, self.specs, self.fit, self.joint_names = data, tuple(specs), fit, list(joint_names)
         self.max_iter, self.tolerance = max_iter, tolerance
         self.reference = torch.stack([component.matrix for component in fit.components])
+        self.lapses = torch.tensor([component.lapse for component in fit.components], dtype=torch.float64)
         self.parameters = _warm_parameters(fit, self.specs, data.continuous)
 
     def estimates(self) -> dict[str, float]:
         """Every quantity of the fit to the data as collected."""
-        values = mixture_quantities(self.specs, self.reference[None], self.fit.weights[None], self.joint_names)
+        lapses = self.lapses[None] if self.fit.lapse else None
+        values = mixture_quantities(self.specs, self.reference[None], self.fit.weights[None], self.joint_names, lapses)
         return {name: float(value[0]) for name, value in values.items()}
 
-    def replicate(self, multiplicity: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, float, bool]:
+    def replicate(self, multiplicity: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, float, bool, torch.Tensor]:
         """The refit to participants drawn `multiplicity` (P,) times, labels matched: (matrices (K, d, d), weights (K,),
-        its log-likelihood, converged)."""
+        its log-likelihood, converged, lapses (K,), zeros for a fit without lapses)."""
         data, keep = self.data, (multiplicity > 0).nonzero().flatten().tolist()
         drawn = MixtureData(
             data.start,
@@ -132,11 +143,13 @@ class MixtureBootstrap:
             data.continuous,
         )
         parameters = {family: theta.clone() for family, theta in self.parameters.items()}
-        em = ExpectationMaximization(drawn, self.specs, parameters, self.fit.weights.log())
+        em = ExpectationMaximization(
+            drawn, self.specs, parameters, self.fit.weights.log(), lapse=self.fit.lapse, lapses=self.lapses
+        )
         em.run(self.max_iter, self.tolerance)
         weights = em.log_weights.exp()
         order = match_labels(self.specs, self.reference, self.fit.weights, em.matrices, weights)
-        return em.matrices[order], weights[order], em.trace[-1], em.converged
+        return em.matrices[order], weights[order], em.trace[-1], em.converged, em.lapses[order]
 
     def rows(self, replicates: Sequence[int], seed: int) -> pd.DataFrame:
         """One row per replicate: replicate, participants (``p07*2``: drawn twice), converged, log_likelihood, the
@@ -148,6 +161,7 @@ class MixtureBootstrap:
             torch.stack([f[0] for f in fitted]),
             torch.stack([f[1] for f in fitted]),
             self.joint_names,
+            torch.stack([f[4] for f in fitted]) if self.fit.lapse else None,
         )
         ids = self.data.participant_ids
         rows = pd.DataFrame({name: value.numpy() for name, value in values.items()})

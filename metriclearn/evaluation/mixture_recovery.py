@@ -4,7 +4,8 @@ A recovery table (`metriclearn.evaluation.recovery.recovery_table`) with the fam
 fits every simulated study of N participants, each participant's own answers to the first Q
 questions, by `fit_mixture` with the study's `RecoveryMixture` components (by default
 ``[full, euclidean]``: one free metric and one Euclidean-minded group with its own beta) from
-`restarts` seeded restarts (the recovery's seed, every study alike). The scored component is the
+`restarts` seeded restarts (the recovery's seed, every study alike), with `lapse` each component
+answering with a lapse of its own (`fit_mixture(..., lapse=True)`). The scored component is the
 first free component of a family other than euclidean (the one that can be the planted metric);
 its matrix is what the recovery's alignment compares with the planted metric. Beside it each
 study's Euclidean weight: the summed weight of its Euclidean-minded components
@@ -43,21 +44,26 @@ class MixtureStudies:
 
 @dataclass(frozen=True)
 class RecoveryMixture:
-    """The mixture a recovery fits: `specification` as `fit_mixture` takes it, its parsed `components`, `restarts`
-    and the position `scored` of the component compared with the planted metric."""
+    """The mixture a recovery fits: `specification` as `fit_mixture` takes it, its parsed `components`, `restarts`,
+    the position `scored` of the component compared with the planted metric, and `lapse` (its components with
+    lapses of their own)."""
 
     specification: tuple
     components: tuple[Component, ...]
     restarts: int
     scored: int
+    lapse: bool = False
 
     @classmethod
-    def of(cls, components: int | Sequence | None, dof: int, restarts: int = 2) -> RecoveryMixture:
-        """components None: `DEFAULT_COMPONENTS`. MetricLearnError for a bad specification, restarts < 1, or no free
-        component of a family other than euclidean (nothing that could be the planted metric)."""
+    def of(cls, components: int | Sequence | None, dof: int, restarts: int = 2, lapse: bool = False) -> RecoveryMixture:
+        """components None: `DEFAULT_COMPONENTS`. MetricLearnError for a bad specification, restarts < 1, a lapse
+        that is not a bool, or no free component of a family other than euclidean (nothing that could be the
+        planted metric)."""
         specification = DEFAULT_COMPONENTS if components is None else components
         if isinstance(restarts, bool) or not isinstance(restarts, int) or restarts < 1:
             raise MetricLearnError(f"restarts={restarts!r}; expected an integer >= 1 (EM restarts per study's fit)")
+        if not isinstance(lapse, bool):
+            raise MetricLearnError(f"lapse={lapse!r}; expected true or false (the mixture's components with lapses)")
         parsed = parse_components(specification, dof)
         scored = [k for k, c in enumerate(parsed) if c.free and c.family != "euclidean"]
         if not scored:
@@ -67,7 +73,7 @@ class RecoveryMixture:
                 "e.g. [full, euclidean]"
             )
         frozen = specification if isinstance(specification, int) else tuple(specification)
-        return cls(frozen, parsed, restarts, scored[0])
+        return cls(frozen, parsed, restarts, scored[0], lapse)
 
     @property
     def labels(self) -> list[str]:
@@ -90,7 +96,7 @@ class RecoveryMixture:
             counts = torch.nn.functional.one_hot(study, m).to(torch.float64)  # (N, Q, m)
             ids = tuple(f"p{i + 1}" for i in range(len(study)))
             data = MixtureData(start, choices, counts, torch.ones(len(study), dtype=torch.float64), ids, flags)
-            fit = fit_mixture(data, specification, seed=seed, restarts=self.restarts)
+            fit = fit_mixture(data, specification, seed=seed, restarts=self.restarts, lapse=self.lapse)
             matrices.append(fit.components[self.scored].matrix)
             weights.append(fit.weights[fit.euclidean_positions].sum())
             converged.append(fit.converged)

@@ -7,7 +7,10 @@ their log-likelihood (`metriclearn.model.likelihood`). For a mixture, a held-out
 likelihood is the marginal over its components, log sum_k pi_k exp(L_pk): who they are is not
 known, only how the fitted groups would have answered. Every held-out answer counts once, so
 the held-out log-likelihood per answer of models with 1 to K groups is comparable; the model
-with the largest is chosen. Beside it, each candidate is fitted on every participant and its
+with the largest is chosen. With `lapse` every mixture's components answer with lapses of their
+own (`fit_mixture(..., lapse=True)`) and the held-out answers are scored with them; ``free`` is then
+the one-component mixture with a lapse, so that the candidates differ only in their groups;
+``paper`` stays the paper's model (no lapse). Beside it, each candidate is fitted on every participant and its
 BIC = -2 LL + p log P reported. A richer model's held-out gain can be noise (a mixture whose
 second group is empty scores as the single model, give or take 1e-6 nats), so the chosen model
 is the simplest within one standard error of the best (the one-standard-error rule of
@@ -61,27 +64,31 @@ def marginal_log_likelihood(
     start: torch.Tensor,
     choices: torch.Tensor,
     continuous: Sequence[bool],
+    lapses: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """Each participant's log sum_k pi_k exp(L_pk): counts (P, n, m), matrices (K, d, d), log_weights (K,) -> (P,)."""
-    per_component = answer_log_likelihood(counts[:, None], matrices, start, choices, continuous)
+    """Each participant's log sum_k pi_k exp(L_pk): counts (P, n, m), matrices (K, d, d), log_weights (K,), lapses
+    (K,; None: none) -> (P,)."""
+    per_component = answer_log_likelihood(counts[:, None], matrices, start, choices, continuous, lapses)
     return torch.logsumexp(log_weights + per_component, dim=-1)
 
 
 @dataclass(frozen=True)
 class FittedModel:
     """A candidate fitted to some participants: `matrices` (K, d, d), `log_weights` (K,), the training `log_likelihood`
-    (marginal, repeats counted), its free `parameters`, `converged`."""
+    (marginal, repeats counted), its free `parameters`, `converged`, `lapses` (K,; None: a model without lapses)."""
 
     matrices: torch.Tensor
     log_weights: torch.Tensor
     log_likelihood: float
     parameters: int
     converged: bool
+    lapses: torch.Tensor | None = None
 
     @classmethod
     def of_mixture(cls, fit: MixtureFit) -> FittedModel:
         matrices = torch.stack([component.matrix for component in fit.components])
-        return cls(matrices, fit.weights.log(), fit.log_likelihood, fit.parameters, fit.converged)
+        lapses = torch.tensor([c.lapse for c in fit.components], dtype=torch.float64) if fit.lapse else None
+        return cls(matrices, fit.weights.log(), fit.log_likelihood, fit.parameters, fit.converged, lapses)
 
 
 @dataclass(frozen=True)
@@ -93,11 +100,15 @@ class Candidate:
     components: int | tuple | None = None
     normalization: str = "free"
 
-    def fit(self, data: MixtureData, family: str, seed: int, restarts: int) -> FittedModel:
-        """This candidate fitted by maximum likelihood to `data`'s participants (repeats counted)."""
-        if self.components is not None:
-            spec = self.components if isinstance(self.components, int) else list(self.components)
-            return FittedModel.of_mixture(fit_mixture(data, spec, family, seed=seed, restarts=restarts))
+    def fit(self, data: MixtureData, family: str, seed: int, restarts: int, lapse: bool = False) -> FittedModel:
+        """This candidate fitted by maximum likelihood to `data`'s participants (repeats counted); with `lapse` a
+        mixture's components, and the free single model (a mixture of one), with lapses of their own."""
+        free_single = self.components is None and self.normalization == "free"
+        if self.components is not None or (lapse and free_single):
+            spec = 1 if self.components is None else self.components
+            spec = spec if isinstance(spec, int) else list(spec)
+            fit = fit_mixture(data, spec, family, seed=seed, restarts=restarts, lapse=lapse)
+            return FittedModel.of_mixture(fit)
         pooled = torch.einsum("p,pnm->nm", data.multiplicity, data.counts)
         totals = pooled.sum(-1)
         answered = totals > 0
@@ -190,10 +201,17 @@ class ParticipantCrossValidation:
 
 
 def participant_cross_validate(
-    data: MixtureData, models: Sequence[Candidate], family: str, folds: int, seed: int, restarts: int
+    data: MixtureData,
+    models: Sequence[Candidate],
+    family: str,
+    folds: int,
+    seed: int,
+    restarts: int,
+    lapse: bool = False,
 ) -> ParticipantCrossValidation:
     """Leave-participants-out held-out log-likelihood of every candidate in `models` (module doc), `folds` folds of
-    participants from a permutation seeded by `seed`; mixtures fitted with `restarts` restarts seeded by `seed`."""
+    participants from a permutation seeded by `seed`; mixtures fitted with `restarts` restarts seeded by `seed`,
+    with `lapse` their components with lapses of their own (module doc)."""
     count = len(data.participant_ids)
     if isinstance(folds, bool) or not isinstance(folds, int) or not 2 <= folds <= count:
         raise MetricLearnError(
@@ -207,12 +225,12 @@ def participant_cross_validate(
     for mask in masks:
         training, held = subset(data, ~mask), subset(data, mask)
         for candidate in models:
-            fit = candidate.fit(training, family, seed, restarts)
+            fit = candidate.fit(training, family, seed, restarts, lapse)
             heldout[candidate.name][mask] = marginal_log_likelihood(
-                held.counts, fit.matrices, fit.log_weights, data.start, data.choices, data.continuous
+                held.counts, fit.matrices, fit.log_weights, data.start, data.choices, data.continuous, fit.lapses
             )
             converged[candidate.name] = converged[candidate.name] and fit.converged
-    full = {c.name: c.fit(data, family, seed, restarts) for c in models}
+    full = {c.name: c.fit(data, family, seed, restarts, lapse) for c in models}
     for name, fit in full.items():
         converged[name] = converged[name] and fit.converged
     fold = masks.double().argmax(0)

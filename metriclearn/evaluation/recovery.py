@@ -130,6 +130,7 @@ def recovery_table(
     on_cell: Callable[[pd.DataFrame], None] | None = None,
     components: int | Sequence | None = None,
     restarts: int = 2,
+    mixture_lapse: bool = False,
 ) -> pd.DataFrame:
     """One row per (participants, questions, family): the recovery of `planted` (d, d) over `replicates` studies.
 
@@ -141,7 +142,8 @@ def recovery_table(
     ``claim:<text>`` (share of fits where the claim holds) for each of `planted_claims`.
 
     The family ``"mixture"`` fits each study's participants, each with their own answers, by a
-    mixture of `components` (None: ``[full, euclidean]``) from `restarts` EM restarts and scores its
+    mixture of `components` (None: ``[full, euclidean]``) from `restarts` EM restarts (with
+    `mixture_lapse`, its components with lapses of their own: the mixture's, not the simulation's `lapse`) and scores its
     free metric (`metriclearn.evaluation.mixture_recovery`); the other families fit the studies'
     pooled answer frequencies in `normalization`. `components` without the mixture family is a
     MetricLearnError.
@@ -162,13 +164,18 @@ def recovery_table(
             f"components={components!r} but families={families}: the components are the mixture's; "
             f"expected {MIXTURE!r} among the families, or no components"
         )
+    if mixture_lapse and MIXTURE not in families:
+        raise MetricLearnError(
+            f"mixture_lapse=True but families={families}: the lapses are the mixture's; expected {MIXTURE!r} among "
+            "the families, or no lapse"
+        )
     grid = _Grid(
         robot,
         _check_planted(planted, robot.dof),
         families,
         _counts(participants, "participants"),
         _counts(questions, "questions"),
-        RecoveryMixture.of(components, robot.dof, restarts) if MIXTURE in families else None,
+        RecoveryMixture.of(components, robot.dof, restarts, mixture_lapse) if MIXTURE in families else None,
     )
     _check_settings(robot.dof, replicates, seed, beta, lapse, cost_log_sd, correlation_df, normalization, threads)
     texts = planted_claims(grid.planted, robot, task, criterion, claims)

@@ -73,7 +73,7 @@ def free_groups(components: Sequence[Component]) -> dict[str, list[int]]:
 class ExpectationMaximization:
     """EM from `parameters` (family -> (B_f, P_f), the free components' of that family in component
     order, as `fit_batched` orders them) and `log_weights` (K,; None: equal weights); `lapse`: whether the
-    components answer with a lapse of their own (module doc).
+    components answer with a lapse of their own (module doc), starting from `lapses` (K,; None: zeros).
 
     State: `parameters`, `matrices` (K, d, d), `log_weights` (K,), `lapses` (K,; zeros without `lapse`),
     `responsibilities` (P, K) of the last E-step, `trace` (the LL of every E-step), `iterations` (M-steps
@@ -87,6 +87,7 @@ class ExpectationMaximization:
         parameters: Mapping[str, torch.Tensor],
         log_weights: torch.Tensor | None = None,
         lapse: bool = False,
+        lapses: torch.Tensor | None = None,
     ):
         self.data, self.components, self.lapse = data, tuple(components), lapse
         self.groups = free_groups(self.components)
@@ -99,6 +100,8 @@ class ExpectationMaximization:
         self.matrices = torch.zeros(k, data.dof, data.dof, dtype=torch.float64)
         self.lapses = torch.zeros(k, dtype=torch.float64)
         self.lapsing = torch.tensor([lapse and not c.random for c in self.components])  # which lapses are estimated
+        if lapses is not None:
+            self.lapses = torch.where(self.lapsing, lapses.detach().to(torch.float64), 0.0)
         for index, component in enumerate(self.components):
             if not component.free:
                 self.matrices[index] = component.matrix()
