@@ -38,7 +38,9 @@ many unconstrained optima collide; the collision-free projection's rate against 
 unconstrained one in the same run, its answers judged afresh (colliding answers marked
 feasible: the target is 0); its agreement with a 512-start collision-free reference on
 --reference problems; and SLSQP from q_start with the same constraints (the target, the
-limits, every clearance >= 0 with its Jacobian) on --slsqp problems, raw and quality-matched.
+limits, every clearance >= 0 with its Jacobian) on --slsqp problems, raw and quality-matched;
+and Kinova's meshes (`mesh_clearance`, FCL, fingers closed) at every feasible answer of the fitted
+proxy and of the four link-point capsules it replaced, with the share of targets each cannot serve.
 """
 
 from __future__ import annotations
@@ -64,6 +66,7 @@ from metriclearn.geometry.scene import SCENES
 from metriclearn.model.choice_model import squared_distance
 from metriclearn.projection.quality_matched import quality_matched_ratio, starts_to_match
 from metriclearn.robots.kinematics import serial_joints
+from metriclearn.robots.mesh_clearance import mesh_clearance
 
 FEASIBLE_TOL = 1e-8
 OPTIMUM_RTOL = 1e-6
@@ -502,12 +505,8 @@ def collision_bench(n: int, n_reference: int, n_slsqp: int, seed: int) -> list[s
     k = starts_to_match(sq_rate, ours_rate, n_slsqp)
     per_ours, per_sq = t_clear / n, t_sq / n_slsqp
     matched = "inf" if math.isinf(k) else f"{quality_matched_ratio(k, per_ours, per_sq):,.1f}x"
-    reasons = {
-        text: int(count)
-        for text, count in zip(
-            metriclearn.projection.STATUS, torch.bincount(clear.status.flatten(), minlength=3).tolist()
-        )
-    }
+    reasons = status_counts(clear)
+    meshes = mesh_lines(robot, shelf, clear, metric, q_start, task)
     return [
         f"jaco7 in the bookshelf: {n:,} problems (targets inside the compartments), {n_reference} with the 512-start reference, {n_slsqp} with SLSQP\n",
         "| | problems per s | feasible | colliding answers marked feasible | at best known optimum |",
@@ -521,8 +520,44 @@ def collision_bench(n: int, n_reference: int, n_slsqp: int, seed: int) -> list[s
         f"({int((~agree).sum())} of {len(agree)} worse)",
         f"vs SLSQP from q_start: {per_sq / per_ours:,.1f}x faster; SLSQP starts to match our rate: k = {k}, vs k x SLSQP: {matched}",
         f"status of the collision-free answers: {reasons}",
+        *meshes,
         "",
     ]
+
+
+def status_counts(result) -> dict[str, int]:
+    """How many answers have each `projection.STATUS`."""
+    counts = torch.bincount(result.status.flatten(), minlength=len(metriclearn.projection.STATUS)).tolist()
+    return {text: int(count) for text, count in zip(metriclearn.projection.STATUS, counts)}
+
+
+def mesh_lines(robot, shelf, clear, metric, q_start, task) -> list[str]:
+    """Kinova's meshes (`mesh_clearance`, FCL) at the feasible answers of the fitted proxy and of
+    the four link-point capsules (`Robot.capsules`, the model before the proxy), and the share of
+    targets each cannot serve."""
+    capsules = metriclearn.robots.Robot(
+        "jaco7",
+        robot.joints,
+        robot.end_effector_origin,
+        3,
+        robot.capsules,
+        robot.collision_pairs,
+        range(robot.dof + 2),
+        robot.mesh_links,
+        robot.fingers,
+    )
+    old = metriclearn.project(capsules, metric, q_start, task, collision_free=True, scene=shelf, progress=True)
+    lines = []
+    for label, result in (("fitted proxy", clear), ("four link-point capsules", old)):
+        ok = result.feasible
+        depth = -mesh_clearance(robot, result.q[ok], shelf).distance
+        deep = depth > 1e-3
+        lines.append(
+            f"{label} (fingers {robot.fingers}): feasible {ok.double().mean():.2%}, cannot serve {(~ok).double().mean():.2%}"
+            f" ({status_counts(result)}); mesh collisions deeper than 1 mm among the feasible answers: {int(deep.sum())}"
+            f" of {int(ok.sum())} (deepest {max(float(depth.max()) if len(depth) else 0.0, 0.0) * 1000:.1f} mm)"
+        )
+    return lines
 
 
 def main() -> None:
