@@ -75,8 +75,12 @@ def test_table_depth_is_the_lowest_vertex_and_the_base_may_stand_on_it():
 
 def test_sphere_and_self_collision_pairs(jaco7):
     pairs = self_collision_pairs(jaco7)
-    assert ("base_link", "joint_4_link") in pairs and ("joint_2_link", "finger_tip_3_link") in pairs
-    assert ("joint_2_link", "joint_3_link") not in pairs and len(pairs) == 2 * 2 + 2 * 8 + 2 * 8
+    # the proxy's rule: chain links 0..7 at least two apart, the hand (7) with its six finger links
+    chain = [(i, j) for i in range(8) for j in range(i + 2, 8)]
+    assert len(pairs) == len(set(pairs)) == sum(7 if j == 7 else 1 for _, j in chain)
+    assert ("base_link", "joint_2_link") in pairs and ("joint_2_link", "joint_4_link") in pairs
+    assert ("joint_5_link", "finger_tip_3_link") in pairs and ("joint_6_link", "finger_1_link") not in pairs
+    assert ("joint_2_link", "joint_3_link") not in pairs
     q = jaco7.sample(1, gen(23))
     hand = posed_vertices(jaco7, q)["joint_7_link"][0]
     point = hand[hand[:, 0].argmax()]

@@ -4,8 +4,8 @@ The robot is its link meshes (`link_meshes.robot_meshes`, the fingers per its st
 is its obstacles (boxes and spheres, `metriclearn.geometry.scene`) and, where `Scene.floor`,
 the table under the base: the half-space z <= 0, against every link but the base, which stands
 on it; a mesh's signed distance to it is its lowest vertex's height, exactly. Self-collision is checked between the
-links of the capsule pairs `Robot.collision_pairs`: capsule (a, b) over points a..b holds the
-chain links a..b-1 and the links fixed to them (the fingers go with the hand's capsule).
+links of the collision proxy's self pairs (`Robot.proxy`: chain links at least two apart), each chain link with the
+links fixed to it (the fingers go with the hand), so the exact check and the proxy count the same self-collisions.
 
 Distances come from FCL (python-fcl): between separate shapes, the exact distance between the
 meshes' triangles and the obstacle; in contact, the negative penetration depth: for a mesh and a
@@ -21,8 +21,8 @@ distance found is not computed: the answer is the minimum over every pair all th
 >>> arm = robots.load("jaco7")
 >>> up = torch.tensor([0.0, 3.14159265358979, 0.0, 3.14159265358979, 0.0, 3.14159265358979, 0.0], dtype=torch.float64)
 >>> result = mesh_clearance(arm, up, SCENES["bookshelf"]())
->>> result.distance.shape, round(result.distance.item(), 3), result.pairs   # the shoulder's ring over the table
-(torch.Size([]), 0.145, (('joint_1_link', 'table'),))
+>>> result.distance.shape, round(result.distance.item(), 3), result.pairs   # wrist 1 and the hand, two links apart
+(torch.Size([]), 0.063, (('joint_5_link', 'joint_7_link'),))
 """
 
 from __future__ import annotations
@@ -53,16 +53,17 @@ class MeshClearance:
 
 
 def self_collision_pairs(robot: Robot) -> list[tuple[str, str]]:
-    """The link pairs that must stay apart: the links of each capsule pair of `robot.collision_pairs`."""
+    """The link pairs that must stay apart: the links of the proxy's self pairs (`robot.proxy.pairs`, chain
+    links at least two apart), each chain link with the links fixed to it (the fingers go with the hand)."""
     roots = {link.link: link.link if link.parent is None else None for link in robot.mesh_links}
     for link in robot.mesh_links:  # fixed links belong where their chain link does
         if link.parent is not None:
             roots[link.link] = roots[link.parent]
     frames = robot.frame_names
-    groups = [
-        [name for name, root in roots.items() if start <= frames.index(root) < end] for start, end, _ in robot.capsules
-    ]
-    return [(a, b) for i, j in robot.collision_pairs for a in groups[i] for b in groups[j]]
+    proxy = robot.proxy
+    chain_pairs = sorted({tuple(sorted((proxy.links[a], proxy.links[b]))) for a, b in proxy.pairs})
+    groups = {f: [name for name, root in roots.items() if frames.index(root) == f] for f in set(proxy.links)}
+    return [(a, b) for i, j in chain_pairs for a in groups[i] for b in groups[j]]
 
 
 def _mesh_object(mesh: LinkMesh):
