@@ -10,6 +10,7 @@ import torch
 
 from metriclearn.data.format import question_tensors
 from metriclearn.errors import MetricLearnError
+from metriclearn.geometry.scene import SCENES
 from metriclearn.questions.generator import (
     QUERY_SETTINGS,
     admissible,
@@ -18,6 +19,7 @@ from metriclearn.questions.generator import (
     make_question,
     spread_choices,
     target_distances,
+    valid_pose,
 )
 
 
@@ -67,6 +69,21 @@ def test_jaco7_questions_satisfy_every_rule(jaco7, jaco7_questions):
     assert (jaco7.points(torch.cat([starts[:, None], choices], 1))[..., 1:, 2] >= 0).all()  # above the table
     continuous = jaco7.continuous
     assert (choices[..., continuous].abs() <= math.pi).all()  # continuous joints stored wrapped
+
+
+def test_bookshelf_questions_reach_for_a_book_or_bring_one_closer(jaco7):
+    shelf = SCENES["bookshelf"]()
+    table = generate(jaco7, 1, 1, m=4, seed=3, progress=False, scene=shelf)
+    check_invariants(jaco7, table, 4, 1e-10)
+    targets, starts, choices = question_tensors(table, jaco7.joint_names, 4, 3)
+    books = torch.tensor(shelf.targets, dtype=torch.float64)
+    ends = jaco7.end_effector(starts)
+    held, contraction_target, expansion_target, expansion_start = torch.cdist(
+        torch.stack([ends[0], targets[0], targets[1], ends[1]]), books
+    ).amin(-1)
+    assert held <= 1e-10 and contraction_target > 0.05  # contraction: the start holds a book, the target is elsewhere
+    assert expansion_target == 0 and expansion_start > 0.05  # expansion: the target is a book
+    assert admissible(jaco7, starts[:, None], choices, shelf).all() and valid_pose(jaco7, starts, shelf).all()
 
 
 def test_choices_are_evenly_spaced_ranks_of_the_admissible_set(planar3, planar3_questions):

@@ -12,7 +12,11 @@ rolls are continuous, so their order would depend on the wrap point).
 
 The scene is the robot's default (`scene.ROBOT_SCENES`: jaco7 table-mounted, its capsules
 above the base plane z = 0; planar3 in free space) unless one is given (`scene=`, e.g. the
-bookshelf, stored with a dataset in metadata.yaml). The projection's collision-free goals
+bookshelf, stored with a dataset in metadata.yaml). A scene with targets (the bookshelf's books)
+sets the paper's 7-DOF tasks: an expansion question reaches for one of them (the target is a book
+drawn at random), a contraction question brings one closer to the base (the start holds a random
+book: IK to it from a random pose; the target is the end effector of another valid pose); the
+start band and the target distances (`fits_task`) apply as without. The projection's collision-free goals
 (`project(..., collision_free=True, scene=...)`) are judged by the same `Clearance` and
 `same_branch`, with the same `margin=` (metres kept clear; default none): a question's choices and a
 robot's goal pass or fail by one rule.
@@ -236,18 +240,41 @@ def fits_task(robot: Robot, task: str, q_start: torch.Tensor, target: torch.Tens
     return (low_start <= r_start) & (r_start <= high_start) & (low <= r_target) & (r_target <= high)
 
 
+def _books(robot: Robot, scene: Scene | None) -> torch.Tensor | None:
+    """The scene's targets (the bookshelf's books) as (B, workspace_dim), or None where it has none."""
+    if scene is None or not scene.targets:
+        return None
+    return torch.tensor(scene.targets, dtype=torch.float64).reshape(len(scene.targets), robot.workspace_dim)
+
+
+def _draw(
+    robot: Robot, task: str, generator: torch.Generator, books: torch.Tensor | None
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None] | None:
+    """One draw of (start, target, the pose that gives the target or None): without books, the end effector of another
+    random pose; with books, an expansion reaches for a random book (it is the target) and a contraction brings one
+    closer (the start holds it: IK to the book from a random pose; None where that does not converge)."""
+    start, goal = robot.sample(2, generator)
+    if books is None:
+        return start, robot.end_effector(goal), goal
+    book = books[torch.randint(len(books), (), generator=generator)]
+    if task == "expansion":
+        return start, book, None
+    start, converged = robot.inverse_kinematics(book, start, max_iter=_settings(robot).ik_iterations)
+    return (robot.wrap(start), robot.end_effector(goal), goal) if bool(converged) else None
+
+
 def _sample_question(
     robot: Robot, task: str, m: int, generator: torch.Generator, max_attempts: int, scene: Scene | None, margin: float
 ) -> Question:
-    """Rejection-sample a start and a target (the end effector of another valid pose) for `task`."""
+    """Rejection-sample a start and a target for `task` (`_draw`) and make its question."""
+    books = _books(robot, scene)
     for _ in range(max_attempts):
-        start, goal = robot.sample(2, generator)
-        target = robot.end_effector(goal)
-        if not bool(
-            valid_pose(robot, start, scene, margin)
-            & valid_pose(robot, goal, scene, margin)
-            & fits_task(robot, task, start, target)
-        ):
+        drawn = _draw(robot, task, generator, books)
+        if drawn is None:
+            continue
+        start, target, goal = drawn
+        poses = start if goal is None else torch.stack([start, goal])
+        if not bool(valid_pose(robot, poses, scene, margin).all() & fits_task(robot, task, start, target)):
             continue
         try:
             return make_question(robot, start, target, m, generator, scene, margin)

@@ -93,6 +93,27 @@ def _repaired_text(data: PreferenceData) -> str:
     )
 
 
+def _scene_text(options: DatasetOptions, metadata: dict) -> str:
+    """A paragraph on the scene the questions stay clear of, with its targets (the bookshelf's books) the tasks they
+    set; none for the robot's own scene."""
+    if options.scene is None:
+        return ""
+    scene = metadata["scene"]
+    text = (
+        f"Scene: `{options.scene}` (`metriclearn.geometry.scene.SCENES`, stored under `scene` in `metadata.yaml`): "
+        f"every start and choice is clear of its {len(scene['obstacles'])} obstacles"
+        + (" and keeps the collision proxy above the table" if scene.get("floor") else "")
+        + "."
+    )
+    if scene.get("targets"):
+        text += (
+            f" Its {len(scene['targets'])} targets (the books) are what the questions are about: an expansion question "
+            "reaches for one far enough for the task (the target is the book), a contraction question brings one "
+            "closer to the base (the start holds it)."
+        )
+    return text + "\n\n"
+
+
 def readme(options: DatasetOptions, command: str, data: PreferenceData, table: KLTable) -> str:
     """The dataset folder's README.md: what the data are, how to regenerate them, the KL table beside the paper's
     and, for a calibrated dataset, the calibration."""
@@ -120,7 +141,7 @@ questions come from the paper's generator (`metriclearn.questions.generator`). T
 
 Robot: {CONVENTIONS[options.robot]}
 
-{_repaired_text(data)}
+{_scene_text(options, data.metadata)}{_repaired_text(data)}
 
 Regenerate (deterministic; the files come out identical apart from `created.date`):
 
