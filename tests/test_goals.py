@@ -348,20 +348,7 @@ def test_project_rejects_bad_collision_options(planar3):
         metriclearn.project(*args, keep_branch=True, method="curve")
 
 
-@pytest.mark.parametrize(
-    "name",
-    [
-        "planar3_sim",
-        pytest.param(
-            "jaco7_sim",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="datasets/jaco7_sim was drawn with the four link-point capsules; issue 32 item 4 regenerates "
-                "it in the bookshelf scene under the proxy fitted to the meshes",
-            ),
-        ),
-    ],
-)
+@pytest.mark.parametrize("name", ["planar3_sim", "jaco7_sim"])
 def test_queries_and_projection_agree_on_every_shipped_choice(name):
     data = load_dataset(DATASETS / name)
     robot = metriclearn.robots.load(data.robot)

@@ -1,10 +1,45 @@
+scene:
+  name: bookshelf
+  floor: true
+  obstacles:
+  - box:
+      name: shelf bottom
+      center: [0.7749999999999999, 0.0, 0.03]
+      half_extents: [0.175, 0.3, 0.03]
+  - box:
+      name: shelf board 1
+      center: [0.7749999999999999, 0.0, 0.4]
+      half_extents: [0.175, 0.3, 0.01]
+  - box:
+      name: shelf board 2
+      center: [0.7749999999999999, 0.0, 0.76]
+      half_extents: [0.175, 0.3, 0.01]
+  - box:
+      name: shelf side left
+      center: [0.7749999999999999, -0.31, 0.45]
+      half_extents: [0.175, 0.01, 0.45]
+  - box:
+      name: shelf side right
+      center: [0.7749999999999999, 0.31, 0.45]
+      half_extents: [0.175, 0.01, 0.45]
+  - box:
+      name: shelf back
+      center: [0.96, 0.0, 0.45]
+      half_extents: [0.01, 0.32, 0.45]
+  targets:
+  - [0.68, -0.2, 0.22]
+  - [0.68, 0.0, 0.22]
+  - [0.68, 0.2, 0.22]
+  - [0.68, -0.2, 0.58]
+  - [0.68, 0.0, 0.58]
+  - [0.68, 0.2, 0.58]
 robot: jaco7
 dof: 7
 m: 4
 criteria: [naturalness, similarity, closeness, predictability]
 joint_names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7]
-created: {command: python scripts/make_dataset.py --robot jaco7 --out datasets/jaco7_sim --seed 0 --calibrate --overwrite,
-  seed: 0, date: '2026-12-21'}
+created: {command: python scripts/make_dataset.py --robot jaco7 --out datasets/jaco7_sim --seed 0 --calibrate --scene bookshelf
+    --overwrite, seed: 0, date: '2026-12-21'}
 simulated: true
 questions:
   generator: metriclearn.questions.generator.generate
@@ -24,36 +59,36 @@ questions:
     expansion_beyond: 0.65
 ground_truth:
   simulator: metriclearn.simulation.simulate.simulate_responses
-  seed: 15
+  seed: 9
   participants: 20
   beta:
-    naturalness: {contraction: 6.0, expansion: 0.35}
-    similarity: {contraction: 6.0, expansion: 0.25}
-    closeness: {contraction: 0.5, expansion: 0.35}
-    predictability: {contraction: 0.5, expansion: 0.25}
+    naturalness: {contraction: 6.0, expansion: 2.5}
+    similarity: {contraction: 4.0, expansion: 0.35}
+    closeness: {contraction: 4.0, expansion: 0.35}
+    predictability: {contraction: 5.0, expansion: 0.35}
   lapse: 0.05
   normalisation: every metric scaled to unit Frobenius norm
   variation:
     cost_log_sd: 0.25
     correlation_df: null
     euclidean_share:
-      naturalness: {contraction: 0.9, expansion: 0.6}
-      similarity: {contraction: 0.4, expansion: 0.7}
-      closeness: {contraction: 0.8, expansion: 0.4}
-      predictability: {contraction: 0.8, expansion: 0.8}
+      naturalness: {contraction: 0.4, expansion: 0.0}
+      similarity: {contraction: 0.2, expansion: 0.8}
+      closeness: {contraction: 0.1, expansion: 0.6}
+      predictability: {contraction: 0.2, expansion: 0.8}
   euclidean_minded:
     naturalness:
-      contraction: [p01, p02, p04, p05, p06, p07, p08, p09, p10, p11, p12, p13, p15, p16, p17, p18, p19, p20]
-      expansion: [p01, p02, p06, p07, p09, p11, p12, p14, p15, p17, p19, p20]
+      contraction: [p01, p04, p07, p09, p13, p14, p16, p17]
+      expansion: []
     similarity:
-      contraction: [p01, p02, p03, p04, p07, p14, p17, p18]
-      expansion: [p01, p03, p04, p06, p07, p08, p09, p11, p12, p15, p16, p17, p19, p20]
+      contraction: [p03, p07, p17, p19]
+      expansion: [p01, p02, p03, p04, p06, p07, p09, p10, p11, p12, p13, p15, p17, p18, p19, p20]
     closeness:
-      contraction: [p02, p03, p04, p05, p06, p07, p09, p10, p11, p12, p14, p15, p16, p17, p19, p20]
-      expansion: [p01, p05, p06, p07, p09, p13, p16, p20]
+      contraction: [p06, p09]
+      expansion: [p01, p06, p07, p08, p10, p12, p13, p14, p15, p16, p17, p19]
     predictability:
-      contraction: [p01, p02, p03, p04, p06, p08, p09, p10, p11, p13, p14, p16, p17, p18, p19, p20]
-      expansion: [p01, p02, p04, p05, p06, p07, p08, p10, p11, p12, p13, p15, p16, p17, p19, p20]
+      contraction: [p03, p04, p05, p19]
+      expansion: [p01, p02, p03, p04, p05, p06, p08, p09, p10, p12, p13, p14, p16, p17, p18, p20]
   cost_levels: {neutral: 1.0, expensive: 2.0, cheap: 0.5, very_cheap: 0.1}
   eigenvalue_floor: 0.005
   populations:
@@ -309,23 +344,23 @@ ground_truth:
       shares: [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
     cells:
       naturalness:
-        contraction: {beta: 6.0, euclidean_share: 0.9, target_euclidean: 5.0758441747, target_learned: 3.5453962573, euclidean: 4.198355271907989,
-          learned: 3.5024820151739275, euclidean_se: 0.11246956822797931, learned_se: 0.11723865445888805}
-        expansion: {beta: 0.35, euclidean_share: 0.6, target_euclidean: 11.26325615, target_learned: 2.2152094803, euclidean: 10.579839209617933,
-          learned: 2.141310250747289, euclidean_se: 0.2652665094509564, learned_se: 0.09400188300562287}
+        contraction: {beta: 6.0, euclidean_share: 0.4, target_euclidean: 5.0758441747, target_learned: 3.5453962573, euclidean: 4.637142748669289,
+          learned: 3.3951310393414964, euclidean_se: 0.18064844092028529, learned_se: 0.12256773440759547}
+        expansion: {beta: 2.5, euclidean_share: 0.0, target_euclidean: 11.26325615, target_learned: 2.2152094803, euclidean: 11.75056095084846,
+          learned: 2.240508798388958, euclidean_se: 0.20435037656316588, learned_se: 0.08036081739840192}
       similarity:
-        contraction: {beta: 6.0, euclidean_share: 0.4, target_euclidean: 4.7339982443, target_learned: 2.6521939985, euclidean: 4.494551107852302,
-          learned: 2.635591002762704, euclidean_se: 0.18188641885772638, learned_se: 0.17601112963332555}
-        expansion: {beta: 0.25, euclidean_share: 0.7, target_euclidean: 12.05742235, target_learned: 2.7618380878, euclidean: 12.394324389256813,
-          learned: 2.7815305993872785, euclidean_se: 0.34237080523441726, learned_se: 0.1539666991487659}
+        contraction: {beta: 4.0, euclidean_share: 0.2, target_euclidean: 4.7339982443, target_learned: 2.6521939985, euclidean: 4.8766345511733675,
+          learned: 2.6086619468305123, euclidean_se: 0.15602251610834597, learned_se: 0.10466809706235082}
+        expansion: {beta: 0.35, euclidean_share: 0.8, target_euclidean: 12.05742235, target_learned: 2.7618380878, euclidean: 11.285218521282275,
+          learned: 2.721868144951497, euclidean_se: 0.36425084459834123, learned_se: 0.1289258983298502}
       closeness:
-        contraction: {beta: 0.5, euclidean_share: 0.8, target_euclidean: 5.6072539842, target_learned: 2.790643385, euclidean: 5.613313627464363,
-          learned: 2.7798876062189843, euclidean_se: 0.18044157239156727, learned_se: 0.09376034747996126}
-        expansion: {beta: 0.35, euclidean_share: 0.4, target_euclidean: 11.556934461, target_learned: 2.4291169369, euclidean: 12.078331648358164,
-          learned: 2.4436111421872244, euclidean_se: 0.35234051998287075, learned_se: 0.11370334356661185}
+        contraction: {beta: 4.0, euclidean_share: 0.1, target_euclidean: 5.6072539842, target_learned: 2.790643385, euclidean: 5.726817750132394,
+          learned: 2.7441217133215803, euclidean_se: 0.2391790949372511, learned_se: 0.15773467812786393}
+        expansion: {beta: 0.35, euclidean_share: 0.6, target_euclidean: 11.556934461, target_learned: 2.4291169369, euclidean: 11.8708960601791,
+          learned: 2.431290495690555, euclidean_se: 0.35247802422741253, learned_se: 0.11961219289900347}
       predictability:
-        contraction: {beta: 0.5, euclidean_share: 0.8, target_euclidean: 4.8851149143, target_learned: 2.92711599519, euclidean: 5.642098486644386,
-          learned: 2.716047554780963, euclidean_se: 0.3021772393934422, learned_se: 0.11319750116044328}
-        expansion: {beta: 0.25, euclidean_share: 0.8, target_euclidean: 11.49834256, target_learned: 3.2229499891, euclidean: 12.271604473741627,
-          learned: 2.8774171087876415, euclidean_se: 0.34346309932871977, learned_se: 0.08900226694123273}
-    answer_seeds_tried: 15
+        contraction: {beta: 5.0, euclidean_share: 0.2, target_euclidean: 4.8851149143, target_learned: 2.92711599519, euclidean: 5.041467075106976,
+          learned: 2.9123094381481396, euclidean_se: 0.22053010727902486, learned_se: 0.14488526618377842}
+        expansion: {beta: 0.35, euclidean_share: 0.8, target_euclidean: 11.49834256, target_learned: 3.2229499891, euclidean: 10.920980164450164,
+          learned: 2.781253838269716, euclidean_se: 0.3935202112453549, learned_se: 0.16968782293328544}
+    answer_seeds_tried: 9
