@@ -94,7 +94,7 @@ def floor_radii(robot: Robot) -> dict[int, float]:
 
     >>> from metriclearn import robots
     >>> floor_radii(robots.load("planar3"))   # the upper arm's start (point 0, the shoulder) is the mount
-    {1: 0.1, 2: 0.1, 3: 0.1}
+    {1: 0.025, 2: 0.025, 3: 0.025}
     """
     proxy = robot.proxy
     radii: dict[int, float] = {}
