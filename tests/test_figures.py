@@ -132,7 +132,8 @@ def test_planar_arm_drawing_draws_the_robots_link_points_in_the_papers_colours()
 
 
 def test_jaco7_is_rendered_from_two_cameras_with_its_solutions_overlaid():
-    robot, _, examples = _examples("jaco7", "closeness", "expansion", JACO_M, 2)
+    # contraction: an expansion's target is a book in the shelf, which the four hands overlaid there hide
+    robot, _, examples = _examples("jaco7", "closeness", "contraction", JACO_M, 2)
     figure = examples_figure(robot, examples, JACO_M)
     assert len(figure.axes) == 2 * 2 + 1
     front, right = figure.axes[0], figure.axes[1]

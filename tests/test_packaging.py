@@ -56,6 +56,10 @@ def test_wheel_holds_every_module_the_configs_and_the_datasets(tmp_path):
     } <= survey_static
     meshes = {f"metriclearn/robots/meshes/{name}" for name in _files(REPO / "metriclearn" / "robots" / "meshes", "*")}
     assert {"metriclearn/robots/meshes/jaco7/base.stl", "metriclearn/robots/meshes/jaco7/SOURCE.json"} <= meshes
+    proxies = {
+        f"metriclearn/robots/proxies/{name}" for name in _files(REPO / "metriclearn" / "robots" / "proxies", "*")
+    }
+    assert "metriclearn/robots/proxies/jaco7_closed.json" in proxies
     configs = {f"metriclearn/conf/{name}" for name in _files(REPO / "conf", "*") if name.endswith((".yaml", ".py"))}
     datasets = {f"metriclearn/datasets/{name}" for name in _files(REPO / "datasets", "*")}
     assert {
@@ -64,7 +68,7 @@ def test_wheel_holds_every_module_the_configs_and_the_datasets(tmp_path):
         "metriclearn/datasets/planar3_sim/responses.csv",
         "metriclearn/datasets/jaco7_sim/metadata.yaml",
     } <= configs | datasets
-    assert modules | urdfs | meshes | survey_static | configs | datasets == {
+    assert modules | urdfs | meshes | proxies | survey_static | configs | datasets == {
         n for n in names if not n.startswith("metriclearn-")
     }
     entry_points = next(n for n in names if n.endswith(".dist-info/entry_points.txt"))

@@ -82,8 +82,10 @@ def test_goal_figure_script_draws_both_goals_in_the_shelf(tmp_path):
 def test_survey_pictures_show_the_datasets_scene(tmp_path):
     data = load_dataset(REPO / "datasets" / "jaco7_sim")
     plain, shelf = tmp_path / "plain", tmp_path / "shelf"
-    write_dataset(plain, data.questions.iloc[:1], data.responses.head(0), data.metadata)
-    write_dataset(shelf, data.questions.iloc[:1], data.responses.head(0), {**data.metadata, "scene": "bookshelf"})
+    assert data.metadata["scene"]["name"] == "bookshelf"  # the shipped set-up; without it, the robot's table
+    table_only = {key: value for key, value in data.metadata.items() if key != "scene"}
+    write_dataset(plain, data.questions.iloc[:1], data.responses.head(0), table_only)
+    write_dataset(shelf, data.questions.iloc[:1], data.responses.head(0), data.metadata)
     render_stimuli(plain, pixels=64)
     render_stimuli(shelf, pixels=64)
     first = (shelf / "stimuli" / "q0_start.png").read_bytes()
