@@ -20,7 +20,7 @@ from metriclearn.cli.train import run
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
-from metriclearn.geometry.scene import robot_scene
+from metriclearn.geometry.scene import SCENES
 from metriclearn.plots import (
     ArmPanel,
     arm_figure,
@@ -35,6 +35,7 @@ from metriclearn.plots.arm_drawing import ARM_STYLES, RENDER_ALPHA, RENDER_PIXEL
 from metriclearn.plots.arm_render import render_configurations
 from metriclearn.plots.solution_curve import curve_points, seam_segments
 from metriclearn.projection import project
+from metriclearn.robots.mesh_clearance import mesh_clearance
 from metriclearn.simulation.paper_tables import PAPER_KL
 
 from checks import compose_config
@@ -133,7 +134,11 @@ def test_planar_arm_drawing_draws_the_robots_link_points_in_the_papers_colours()
 
 def test_jaco7_is_rendered_from_two_cameras_with_its_solutions_overlaid():
     # contraction: an expansion's target is a book in the shelf, which the four hands overlaid there hide
-    robot, _, examples = _examples("jaco7", "closeness", "contraction", JACO_M, 2)
+    robot, dataset, examples = _examples("jaco7", "closeness", "contraction", JACO_M, 2)
+    # solved and drawn in the dataset's bookshelf, clear of it by Kinova's meshes (FCL), not only by the proxy
+    assert examples.scene == SCENES[dataset.data.metadata["scene"]["name"]]()
+    clearance = mesh_clearance(robot, torch.cat([examples.learned, examples.euclidean]), examples.scene).distance
+    assert (clearance > -1e-6).all(), clearance
     figure = examples_figure(robot, examples, JACO_M)
     assert len(figure.axes) == 2 * 2 + 1
     front, right = figure.axes[0], figure.axes[1]
@@ -143,7 +148,7 @@ def test_jaco7_is_rendered_from_two_cameras_with_its_solutions_overlaid():
     for ax, camera in ((front, "front"), (right, "right")):
         drawn = ax.get_images()[0].get_array()
         expected = render_configurations(
-            robot, torch.stack(panel), robot_scene(robot), examples.targets[0], camera, RENDER_PIXELS, colors
+            robot, torch.stack(panel), examples.scene, examples.targets[0], camera, RENDER_PIXELS, colors
         )
         assert np.array_equal(np.asarray(drawn), expected)
     reds = expected[..., 0].astype(int) - expected[..., 1:].max(-1)

@@ -3,7 +3,8 @@
 For the first `count` questions of a `PreferenceDataset` (in its order, so the choice is
 deterministic) it projects each question's start onto its end-effector target twice in one
 batched `metriclearn.project` call, with the learned M and with the paper's Euclidean I/sqrt(d),
-and takes the choice most participants picked (the lowest choice index among ties). The arm
+both collision-free in the dataset's scene (`metriclearn.geometry.scene.dataset_scene`: the rule its
+questions' choices obey), and takes the choice most participants picked (the lowest choice index among ties). The arm
 drawings of TensorBoard and of the HTML report are made from these
 (`metriclearn.plots.arm_drawing.examples_figure`).
 
@@ -26,6 +27,7 @@ import torch
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.data import PreferenceDataset
 from metriclearn.errors import MetricLearnError
+from metriclearn.geometry.scene import Scene, dataset_scene
 from metriclearn.projection import project
 from metriclearn.robots import Robot
 
@@ -35,7 +37,7 @@ __all__ = ["QuestionSolutions", "question_solutions"]
 @dataclass(frozen=True)
 class QuestionSolutions:
     """n questions: ids, targets (n, workspace_dim), starts, learned, euclidean and favourite (n, d) float64,
-    and the share of the answers that went to the favourite (n,)."""
+    and the share of the answers that went to the favourite (n,); the dataset's scene they were solved in."""
 
     question_ids: list[int]
     targets: torch.Tensor
@@ -44,6 +46,7 @@ class QuestionSolutions:
     euclidean: torch.Tensor
     favourite: torch.Tensor
     favourite_share: torch.Tensor
+    scene: Scene
 
 
 def question_solutions(robot: Robot, dataset: PreferenceDataset, M: torch.Tensor, count: int = 4) -> QuestionSolutions:
@@ -63,7 +66,15 @@ def question_solutions(robot: Robot, dataset: PreferenceDataset, M: torch.Tensor
     starts, choices, counts = batch["start"][:n], batch["choices"][:n], batch["counts"][:n]
     euclidean = torch.eye(robot.dof, dtype=torch.float64) / math.sqrt(robot.dof)
     metrics = torch.stack([M.expand(n, -1, -1), euclidean.expand(n, -1, -1)])  # (2, n, d, d): one call for both
-    solved = project(robot, metrics, starts.expand(2, -1, -1), EndEffectorPosition(targets.expand(2, -1, -1)))
+    scene = dataset_scene(dataset.data.metadata, robot)
+    solved = project(
+        robot,
+        metrics,
+        starts.expand(2, -1, -1),
+        EndEffectorPosition(targets.expand(2, -1, -1)),
+        collision_free=True,
+        scene=scene,
+    )
     best = counts.argmax(-1)  # argmax returns the first of equal maxima
     return QuestionSolutions(
         ids,
@@ -73,4 +84,5 @@ def question_solutions(robot: Robot, dataset: PreferenceDataset, M: torch.Tensor
         solved.q[1],
         choices[torch.arange(n), best],
         counts[torch.arange(n), best] / counts.sum(-1),
+        scene,
     )

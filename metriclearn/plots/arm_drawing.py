@@ -168,7 +168,8 @@ def arm_figure(
 def examples_figure(
     robot: Robot, solutions: QuestionSolutions, matrix: torch.Tensor | None = None, title: str | None = None
 ) -> Figure:
-    """One panel per question of `solutions`: start, Euclidean, favourite and learned solution; M's tiles at the end."""
+    """One panel per question of `solutions`: start, Euclidean, favourite and learned solution, in the scene they were
+    solved in; M's tiles at the end."""
     panels = [
         ArmPanel(
             solutions.starts[i],
@@ -180,4 +181,6 @@ def examples_figure(
         )
         for i, qid in enumerate(solutions.question_ids)
     ]
-    return arm_figure(robot, panels, title, matrix, panel_size=2.4 if robot.workspace_dim == 2 else 2.0)
+    return arm_figure(
+        robot, panels, title, matrix, panel_size=2.4 if robot.workspace_dim == 2 else 2.0, scene=solutions.scene
+    )
