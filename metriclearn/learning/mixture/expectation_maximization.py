@@ -50,15 +50,15 @@ import torch
 
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.batched_objective import BatchedObjective
-from metriclearn.learning.levenberg_marquardt import ConvergenceRule, LevenbergMarquardt
 from metriclearn.learning.mixture.acceleration import extrapolate, trial_lengths
 from metriclearn.learning.mixture.components import Component
+from metriclearn.learning.mixture.joint_fit import FitShare, fit_jointly
 from metriclearn.learning.mixture.lapse import LAPSE_MAX, maximize_lapse, metric_counts
 from metriclearn.learning.mixture.mixture_data import MixtureData
 from metriclearn.model.choice_model import choice_log_probabilities
 from metriclearn.model.likelihood import answer_log_likelihood
 
-__all__ = ["ExpectationMaximization", "free_groups"]
+__all__ = ["ExpectationMaximization", "free_groups", "maximize_together", "run_together"]
 
 
 def free_groups(components: Sequence[Component]) -> dict[str, list[int]]:
@@ -76,8 +76,10 @@ class ExpectationMaximization:
     components answer with a lapse of their own (module doc), starting from `lapses` (K,; None: zeros).
 
     State: `parameters`, `matrices` (K, d, d), `log_weights` (K,), `lapses` (K,; zeros without `lapse`),
-    `responsibilities` (P, K) of the last E-step, `trace` (the LL of every E-step), `iterations` (M-steps
-    taken), `converged`.
+    `responsibilities` (P, K) of the last E-step, `pooled` (K, n, m) their weighted counts, `trace` (the LL of
+    every E-step), `iterations` (M-steps taken), `converged`; in a run, `accelerate` and `states` (the EM states
+    since the last extrapolation). The M-step's fits share one solver with those of other runs when the runs go
+    in lockstep (`run_together`).
     """
 
     def __init__(
@@ -107,34 +109,28 @@ class ExpectationMaximization:
                 self.matrices[index] = component.matrix()
         self.parameters: dict[str, torch.Tensor] = {}
         self.names: dict[str, tuple[str, ...]] = {}
-        self.damping: dict[str, torch.Tensor] = {}
-        self.objectives: dict[str, BatchedObjective] = {}
+        self.objectives: dict[str, tuple[BatchedObjective, torch.Tensor]] = {}  # family -> (objective, its rows)
+        self.damping = {
+            family: torch.full((len(rows),), float("nan"), dtype=torch.float64) for family, rows in self.groups.items()
+        }
         self.fits_stopped = self.fits_converged = True
         pooled = torch.einsum("p,pnm->nm", data.multiplicity, data.counts)
         for family, rows in self.groups.items():  # the matrices at the given parameters: a fit of no iterations
-            self._fit(family, pooled.expand(len(rows), -1, -1), parameters[family], max_iter=0)
+            counts = pooled.expand(len(rows), -1, -1)
+            self.absorb(family, fit_jointly(data, family, [counts], [parameters[family]], [self.damping[family]], 0)[0])
         self.responsibilities = torch.full((len(data.participant_ids), k), float("nan"), dtype=torch.float64)
         self.trace: list[float] = []
         self.iterations, self.converged = 0, False
+        self.accelerate, self.states = lapse, []
+        self.pooled = torch.zeros(k, *data.counts.shape[1:], dtype=torch.float64)
 
-    def _fit(self, family: str, counts: torch.Tensor, initial: torch.Tensor, max_iter: int = 1000) -> None:
-        """Fit the free components of `family` to their pooled counts (B, n, m) from `initial` (B, P), the
-        solver's damping carried over from the family's previous fit (a warm start of its step lengths too)."""
-        totals = counts.sum(-1)
-        probs = torch.where(totals[..., None] > 0, counts / totals.clamp(min=1e-300)[..., None], 1 / counts.shape[-1])
-        mean = totals.mean(-1, keepdim=True)
-        weights = torch.where(mean > 0, totals / mean.clamp(min=1e-300), 0.0)
-        d = self.data
-        objective = BatchedObjective(family, d.dof, d.start, d.choices, probs, weights, d.continuous, "free")
-        solver = LevenbergMarquardt(objective, ConvergenceRule(), initial)
-        if family in self.damping:
-            solver.damping = self.damping[family].clone()
-        fit = solver.run(max_iter)
-        self.objectives[family], self.damping[family] = objective, solver.damping
-        self.parameters[family], self.names[family] = fit.parameters, fit.parameter_names
-        self.matrices[self.groups[family]] = fit.matrices
-        self.fits_stopped = self.fits_stopped and bool(fit.stopped.all())
-        self.fits_converged = self.fits_converged and bool(fit.converged.all())
+    def absorb(self, family: str, share: FitShare) -> None:
+        """Take the fits of the free components of `family` (`fit_jointly`'s share of this run)."""
+        self.objectives[family], self.damping[family] = (share.objective, share.rows), share.damping
+        self.parameters[family], self.names[family] = share.parameters, share.parameter_names
+        self.matrices[self.groups[family]] = share.matrices
+        self.fits_stopped = self.fits_stopped and bool(share.stopped.all())
+        self.fits_converged = self.fits_converged and bool(share.converged.all())
 
     def start_from(self, responsibilities: torch.Tensor) -> None:
         """Start from given classes instead of the parameters: the responsibilities (P, K) (rows summing to 1, e.g.
@@ -186,25 +182,31 @@ class ExpectationMaximization:
             shape = self.parameters[family].shape
             theta = state[offset : offset + shape.numel()].reshape(shape)
             offset += shape.numel()
-            objective = self.objectives[family]
+            objective, objective_rows = self.objectives[family]
             with torch.no_grad():
-                self.matrices[rows] = objective.terms(theta, torch.arange(len(rows)))[2]
+                self.matrices[rows] = objective.terms(theta, objective_rows)[2]
             self.parameters[family] = theta.clone()
 
     def maximization(self, max_iter: int = 1000) -> None:
         """New weights, family by family new free components, then (with `lapse`) new lapses, from the current
         responsibilities (at most `max_iter` solver iterations each: fewer make a generalised EM step, which still
         lowers no likelihood)."""
+        maximize_together([self], max_iter)
+
+    def weigh(self) -> torch.Tensor:
+        """The M-step's first part: new weights from the current responsibilities; the counts (K, n, m) each
+        component's metric is fitted to (`maximize_together` fits them, `finish_maximization` ends the M-step)."""
         weighted = self.data.multiplicity[:, None] * self.responsibilities
         shares = weighted.sum(0)
         self.log_weights = torch.log(shares / shares.sum())
-        pooled = torch.einsum("pk,pnm->knm", weighted, self.data.counts)
-        metric = metric_counts(pooled, self._log_sigma(), self.lapses) if self.lapse else pooled
+        self.pooled = torch.einsum("pk,pnm->knm", weighted, self.data.counts)
         self.fits_stopped = self.fits_converged = True
-        for family, rows in self.groups.items():
-            self._fit(family, metric[rows], self.parameters[family], max_iter)
+        return metric_counts(self.pooled, self._log_sigma(), self.lapses) if self.lapse else self.pooled
+
+    def finish_maximization(self) -> None:
+        """The M-step's last part, after the fits: (with `lapse`) new lapses."""
         if self.lapse:
-            self.lapses = torch.where(self.lapsing, maximize_lapse(pooled, self._log_sigma()), 0.0)
+            self.lapses = torch.where(self.lapsing, maximize_lapse(self.pooled, self._log_sigma()), 0.0)
         self.iterations += 1
 
     def _accelerate(self, states: list[torch.Tensor]) -> None:
@@ -222,23 +224,65 @@ class ExpectationMaximization:
         self.restore(current)
         self.responsibilities = responsibilities
 
+    def begin(self, accelerate: bool | None = None) -> None:
+        """Start a run (`run`): an E-step, the state it starts from; `accelerate` None: with `lapse`."""
+        self.accelerate = self.lapse if accelerate is None else accelerate
+        self.expectation()
+        self.states = [self.state()]
+
+    def proceed(self, tolerance: float) -> bool:
+        """After an M-step of a run: an E-step and the convergence test (True: the run has ended), else, every
+        two M-steps with `accelerate`, an extrapolation (`run`)."""
+        self.expectation()
+        settled = abs(self.trace[-1] - self.trace[-2]) <= tolerance * abs(self.trace[-1])
+        if self.fits_stopped and settled and len(self.states) > 0:
+            self.converged = self.fits_converged
+            return True
+        self.states.append(self.state())
+        if self.accelerate and len(self.states) == 3:
+            self._accelerate(self.states)
+            self.states = []
+        return False
+
     def run(self, max_iter: int, tolerance: float, fit_iterations: int = 1000, accelerate: bool | None = None) -> None:
         """E-steps and M-steps (each fit at most `fit_iterations` solver iterations) until the LL's relative
         change is within `tolerance` after an M-step whose fits stopped by their own rule, or `max_iter` M-steps.
 
         With `accelerate` (None: with `lapse`), after every two M-steps a SQUAREM extrapolation where it does not
         lower the LL, then an M-step from it before the next test (module doc)."""
-        accelerate = self.lapse if accelerate is None else accelerate
-        self.expectation()
-        states = [self.state()]
-        while self.iterations < max_iter:
-            self.maximization(fit_iterations)
-            self.expectation()
-            settled = abs(self.trace[-1] - self.trace[-2]) <= tolerance * abs(self.trace[-1])
-            if self.fits_stopped and settled and len(states) > 0:
-                self.converged = self.fits_converged
-                return
-            states.append(self.state())
-            if accelerate and len(states) == 3:
-                self._accelerate(states)
-                states = []
+        run_together([self], max_iter, tolerance, fit_iterations, accelerate)
+
+
+def maximize_together(runs: Sequence[ExpectationMaximization], max_iter: int = 1000) -> None:
+    """An M-step of every run (of one data set and one specification), each family's fits of all of them one
+    `fit_jointly` call (each run's fits its own problems, at most `max_iter` solver iterations each)."""
+    first = runs[0]
+    if any(run.data is not first.data or run.components != first.components for run in runs):
+        raise MetricLearnError("runs fitted together must share one MixtureData and one component specification")
+    counts = [run.weigh() for run in runs]
+    for family, rows in first.groups.items():
+        blocks = [c[rows] for c in counts]
+        initial, damping = [run.parameters[family] for run in runs], [run.damping[family] for run in runs]
+        for run, share in zip(runs, fit_jointly(first.data, family, blocks, initial, damping, max_iter)):
+            run.absorb(family, share)
+    for run in runs:
+        run.finish_maximization()
+
+
+def run_together(
+    runs: Sequence[ExpectationMaximization],
+    max_iter: int,
+    tolerance: float,
+    fit_iterations: int = 1000,
+    accelerate: bool | None = None,
+) -> None:
+    """Every run's `ExpectationMaximization.run` in lockstep: each M-step of the runs still going one
+    `maximize_together`, the E-steps, tests and extrapolations each run's own; a run leaves once it has converged
+    or taken `max_iter` M-steps. Each run ends where it would alone (its fits are its own problems), up to the
+    batch's rounding (`metriclearn.learning.mixture.joint_fit`)."""
+    for run in runs:
+        run.begin(accelerate)
+    going = [run for run in runs if run.iterations < max_iter]
+    while going:
+        maximize_together(going, fit_iterations)
+        going = [run for run in going if not run.proceed(tolerance) and run.iterations < max_iter]

@@ -9,7 +9,10 @@ their own answers, so the start, and every later step, treats participants alike
 them (a permutation of who is who) permutes the responsibilities and changes nothing else. The
 noise is drawn from a generator seeded with `seed`: a fit is deterministic for a seed.
 
-The run with the largest log-likelihood is kept (the first of equals). Its components are then
+The restarts run in lockstep (`run_together`: each M-step of the restarts still going one batched fit,
+each restart with its own E-steps, extrapolations and stopping rule), so that a fit takes about the
+longest restart's M-steps rather than their sum; each restart ends where it would alone (to rounding). The run
+with the largest log-likelihood is kept (the first of equals). Its components are then
 put in canonical order: in the order the specification lists them, components of the same
 specification by decreasing weight (then by their order in the run).
 
@@ -32,7 +35,11 @@ from metriclearn.data import PreferenceDataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.learning.mixture.components import Component, parse_components
-from metriclearn.learning.mixture.expectation_maximization import ExpectationMaximization, free_groups
+from metriclearn.learning.mixture.expectation_maximization import (
+    ExpectationMaximization,
+    free_groups,
+    run_together,
+)
 from metriclearn.learning.mixture.mixture_data import MixtureData
 from metriclearn.learning.mixture.mixture_result import MixtureComponent, MixtureFit, component_metric
 
@@ -183,12 +190,13 @@ def fit_mixture(
     groups = free_groups(specs)
     starts = pooled_starts(data, groups)
     generator = torch.Generator().manual_seed(options.seed)
-    runs = []
-    for restart in range(options.restarts):
-        parameters = restart_parameters(starts, groups, restart, generator, options.spread)
-        em = ExpectationMaximization(data, specs, parameters, lapse=options.lapse)
-        em.run(options.max_iter, options.tolerance)
-        runs.append(em)
+    runs = [
+        ExpectationMaximization(
+            data, specs, restart_parameters(starts, groups, r, generator, options.spread), lapse=options.lapse
+        )
+        for r in range(options.restarts)
+    ]
+    run_together(runs, options.max_iter, options.tolerance)
     scores = [run.trace[-1] for run in runs]
     best = runs[scores.index(max(scores))]
     return _result(best, canonical_order(specs, best.log_weights.exp()), scores)
