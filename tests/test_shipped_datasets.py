@@ -14,11 +14,12 @@ import torch
 from metriclearn import robots
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.data.simulated_groups import cell_participants, euclidean_minded
+from metriclearn.errors import command_line_errors
 from metriclearn.evaluation.recovery import recorded_simulation
 from metriclearn.evaluation.setup import truth_probabilities
 from metriclearn.model.choice_model import kl_divergence
 from metriclearn.simulation import ground_truth
-from metriclearn.simulation.dataset_build import kl_table
+from metriclearn.simulation.dataset_build import DatasetOptions, kl_table, make_dataset
 from metriclearn.simulation.paper_tables import PAPER_KL
 from metriclearn.simulation.simulate import ParticipantVariation, simulate_responses
 
@@ -159,15 +160,9 @@ def test_shipped_dataset_regenerates_from_its_recorded_command(robot_name, tmp_p
     pd.testing.assert_frame_equal(again.responses, data.responses, check_exact=True)
 
 
-@pytest.mark.parametrize(
-    "args, message",
-    [
-        (["--beta", "nan"], "beta=nan; expected a finite rationality > 0"),
-        (["--lapse", "1.5"], "lapse=1.5; expected a probability of a random answer in [0, 1]"),
-        (["--participants", "0"], "participants=0; expected an integer >= 1"),
-    ],
-)
-def test_make_dataset_refuses_settings_out_of_range_in_one_line(tmp_path, args, message):
+def test_make_dataset_refuses_a_setting_out_of_range_in_one_stderr_line(tmp_path):
+    """The script's own process: exit code 2, one stderr line, no folder written."""
+    out = tmp_path / "out"
     result = subprocess.run(
         [
             sys.executable,
@@ -175,12 +170,32 @@ def test_make_dataset_refuses_settings_out_of_range_in_one_line(tmp_path, args, 
             "--robot",
             "planar3",
             "--out",
-            str(tmp_path / "out"),
-            *args,
+            str(out),
+            "--beta",
+            "nan",
         ],
         capture_output=True,
         text=True,
         timeout=120,
     )
     assert result.returncode == 2, result.stderr
-    assert len(result.stderr.splitlines()) == 1 and message in result.stderr and not (tmp_path / "out").exists()
+    assert len(result.stderr.splitlines()) == 1 and "beta=nan; expected a finite rationality > 0" in result.stderr
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "setting, message",
+    [
+        ({"lapse": 1.5}, "lapse=1.5; expected a probability of a random answer in [0, 1]"),
+        ({"participants": 0}, "participants=0; expected an integer >= 1"),
+    ],
+)
+def test_make_dataset_refuses_settings_out_of_range_in_one_line(tmp_path, capsys, setting, message):
+    """What `scripts/make_dataset.py --lapse 1.5` (--participants 0) prints: its body under `command_line_errors`,
+    in-process."""
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as exit_info, command_line_errors():
+        make_dataset(DatasetOptions(robot="planar3", out=out, **setting), "python scripts/make_dataset.py")
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and len(err.splitlines()) == 1 and message in err and "Traceback" not in err
+    assert not out.exists()
