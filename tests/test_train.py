@@ -374,7 +374,9 @@ def _command() -> list[str]:
     return [script] if script else [sys.executable, "-m", "metriclearn.cli.train"]
 
 
-def test_command_line_errors_are_their_message_alone_on_one_line_with_exit_code_2(planar3_dataset, tmp_path, capsys):
+def test_command_line_errors_are_their_message_alone_on_one_line_with_exit_code_2(
+    planar3_dataset, tmp_path, monkeypatch, capsys
+):
     env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
     result = subprocess.run(
         [*_command(), "seed=-1", f"hydra.run.dir={tmp_path / 'run'}"],
@@ -390,25 +392,23 @@ def test_command_line_errors_are_their_message_alone_on_one_line_with_exit_code_
     )
     assert not (tmp_path / "run").exists()  # refused before Hydra made the folder
     # a sweep's bad job, refused by the dataset after its folder was claimed: the same one line; the job before it ran
+    # (the console script's main in-process: the process's exit code and stderr are the case above)
+    monkeypatch.delenv("HYDRA_FULL_ERROR", raising=False)
+    monkeypatch.chdir(tmp_path)
     sweep = tmp_path / "sweep"
-    result = subprocess.run(
-        [
-            *_command(),
+    with pytest.raises(SystemExit) as exit_info:
+        hydra_in_process(
+            train_main,
             "-m",
             "criterion=closeness,beauty",
             f"dataset.path={planar3_dataset}",
             "logger=none",
             "trainer.enable_progress_bar=false",
             f"hydra.sweep.dir={sweep}",
-        ],
-        cwd=tmp_path,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
-    assert result.stderr.startswith("unknown criterion 'beauty'") and "naturalness" in result.stderr
+        )
+    stderr = capsys.readouterr().err
+    assert exit_info.value.code == 2 and stderr.count("\n") == 1, stderr
+    assert stderr.startswith("unknown criterion 'beauty'") and "naturalness" in stderr
     assert (job_folder(sweep, 0) / "metrics.json").exists() and sorted(os.listdir(job_folder(sweep, 1))) == [
         ".hydra",
         "train.log",
@@ -538,15 +538,12 @@ def test_the_optimizer_keys_of_earlier_versions_are_refused_by_name(key, prefix)
             check_overrides("evaluate", [f"{key}=1"])
 
 
-def test_a_run_directory_that_cannot_be_made_is_one_line_and_exit_2(tmp_path):
-    script = shutil.which("metriclearn-train")
-    args = [script] if script else [sys.executable, "-m", "metriclearn.cli.train"]
-    result = subprocess.run(
-        [*args, "hydra.run.dir=/proc/x", "trainer.enable_progress_bar=false"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        cwd=tmp_path,
-        env={k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"},
-    )
-    assert result.returncode == 2 and len(result.stderr.splitlines()) == 1 and "/proc/x" in result.stderr, result.stderr
+def test_a_run_directory_that_cannot_be_made_is_one_line_and_exit_2(tmp_path, monkeypatch, capsys):
+    """The console script's `main` in-process (the process's own exit code and stderr:
+    `test_command_line_errors_are_their_message_alone_on_one_line_with_exit_code_2`)."""
+    monkeypatch.delenv("HYDRA_FULL_ERROR", raising=False)
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_info:
+        hydra_in_process(train_main, "hydra.run.dir=/proc/x", "trainer.enable_progress_bar=false")
+    stderr = capsys.readouterr().err
+    assert exit_info.value.code == 2 and len(stderr.splitlines()) == 1 and "/proc/x" in stderr, stderr
