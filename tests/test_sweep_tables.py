@@ -12,7 +12,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from metriclearn.errors import MetricLearnError
+from metriclearn.errors import MetricLearnError, command_line_errors
 from metriclearn.learning.run_directory import LOCK_FILE, claim
 from metriclearn.reports.sweep_summary import kl_tables, load_jobs, records_frame
 from metriclearn.reports.sweep_tables import summarize_sweep
@@ -169,14 +169,24 @@ def test_metrics_json_values_of_the_wrong_type_or_nan_are_flagged_not_tabled(tmp
     assert "n/a" not in printed and "'kl_learned' is nan" in printed
 
 
-def test_the_command_line_is_one_line_and_exit_2_for_a_missing_sweep_or_an_unwritable_out(tmp_path):
+def test_the_command_line_is_one_line_and_exit_2_for_a_missing_sweep(tmp_path):
+    """The script's own process: exit code 2 and one stderr line."""
+    result = subprocess.run(
+        [sys.executable, str(SCRIPT), str(tmp_path / "missing")], capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 2 and len(result.stderr.splitlines()) == 1 and "does not exist" in result.stderr, (
+        result.stderr
+    )
+
+
+@pytest.mark.parametrize(
+    "out, message",
+    [("/proc/x", "/proc/x: No such file or directory"), ("/etc/hostname/x", "a file stands where a folder is needed")],
+)
+def test_an_unwritable_out_is_one_line_and_exit_2(tmp_path, capsys, out, message):
+    """What `scripts/summarize_sweep.py SWEEP --out OUT` prints: its body under `command_line_errors`, in-process."""
     _write(tmp_path / "sweep", "ok")
-    for args, message in [
-        ([str(tmp_path / "missing")], "does not exist"),
-        ([str(tmp_path / "sweep"), "--out", "/proc/x"], "/proc/x: No such file or directory"),
-        ([str(tmp_path / "sweep"), "--out", "/etc/hostname/x"], "a file stands where a folder is needed"),
-    ]:
-        result = subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True, timeout=120)
-        assert result.returncode == 2 and len(result.stderr.splitlines()) == 1 and message in result.stderr, (
-            result.stderr
-        )
+    with pytest.raises(SystemExit) as exit_info, command_line_errors():
+        summarize_sweep(tmp_path / "sweep", Path(out))
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and len(err.splitlines()) == 1 and message in err and "Traceback" not in err, err
