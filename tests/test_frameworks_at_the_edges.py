@@ -6,9 +6,11 @@ import json
 import subprocess
 import sys
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
 import lightning as L
+import pytest
 import torch
 
 import metriclearn
@@ -41,7 +43,6 @@ population = (torch.ones(3, dtype=torch.float64), torch.eye(3, dtype=torch.float
 simulation = simulate.simulate_responses(robot, table, {"naturalness": {"contraction": population, "expansion": population}},
                                          n_participants=2, beta=1.0, lapse=0.0, variation=simulate.ParticipantVariation())
 assert len(simulation.responses) == 4
-print(json.dumps(sorted(sys.modules)))
 """
 
 
@@ -54,7 +55,6 @@ for name, target in (("planar3", [0.6, 0.9]), ("jaco7", [0.3, 0.2, 0.5])):
     start = robot.sample(2, torch.Generator().manual_seed(0))
     for constraint in (EndEffectorPosition(torch.tensor(target, dtype=torch.float64)), EndEffectorHeight(0.4)):
         assert bool(metriclearn.project(robot, metric, start, constraint).feasible.all())
-print(json.dumps(sorted(sys.modules)))
 """
 
 
@@ -64,20 +64,75 @@ def _modules_after(code: str) -> set[str]:
     return set(json.loads(result.stdout.splitlines()[-1]))
 
 
+def _modules_after_each(stages: dict[str, str]) -> dict[str, set[str]]:
+    """One fresh interpreter running each stage's code in turn: the modules loaded by the end of each stage (that
+    stage's and every earlier one's, a superset of what the stage alone loads)."""
+    program = "".join(f"{code}\nprint(json.dumps([{name!r}, sorted(sys.modules)]))\n" for name, code in stages.items())
+    result = subprocess.run([sys.executable, "-c", program], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    printed = [json.loads(line) for line in result.stdout.splitlines() if line.startswith('["')]
+    assert [name for name, _ in printed] == list(stages)
+    return {name: set(modules) for name, modules in printed}
+
+
+@dataclass(frozen=True)
+class Stages:
+    """What one interpreter loaded by the end of each stage, and the checkpoint and matrix of its load_metric stage."""
+
+    loaded: dict[str, set[str]]
+    checkpoint: Path
+    matrix_file: Path
+
+
+@pytest.fixture(scope="module")
+def stages(planar3_dataset, tmp_path_factory) -> Stages:
+    """The core's stages first (projection, then data, questions and simulation), then load_metric on a Lightning
+    route's checkpoint, then the command-line module last: every stage's check holds for all the stages before it
+    too."""
+    learner = MetricLearner(metric="full", dof=3, continuous=[True, False, False], metric_options={"lkj_eta": 2.0})
+    trainer = L.Trainer(
+        accelerator="cpu",
+        max_epochs=3,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        limit_val_batches=0,
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter(
+            "ignore"
+        )  # Lightning's notices; not converged within 3 epochs on purpose (any fit will do)
+        trainer.fit(learner, datamodule=PreferenceDataModule(planar3_dataset, "naturalness", "contraction"))
+    folder = tmp_path_factory.mktemp("stages")
+    checkpoint, matrix_file = folder / "metric.ckpt", folder / "matrix.pt"
+    trainer.save_checkpoint(checkpoint, weights_only=True)
+    load_metric = f"torch.save(metriclearn.load_metric({str(checkpoint)!r}).matrix(), {str(matrix_file)!r})"
+    loaded = _modules_after_each(
+        {
+            "projection": IMPORT_AND_PROJECT,
+            "core": USE_THE_CORE,
+            "load_metric": load_metric,
+            "command_line": "import metriclearn.cli.train",
+        }
+    )
+    return Stages(loaded, checkpoint, matrix_file)
+
+
 def _under(modules: set[str], package: str) -> set[str]:
     return {m for m in modules if m == package or m.startswith(package + ".")}
 
 
-def test_import_and_projection_load_neither_frameworks_nor_matplotlib_nor_the_kinematics_chain():
+def test_import_and_projection_load_neither_frameworks_nor_matplotlib_nor_the_kinematics_chain(stages):
     """Goals come from the closed-form kinematics: pytorch-kinematics (which imports pyplot) stays unloaded, and
     so does SymPy (torch's symbolic shapes, behind torch.broadcast_shapes: 0.6 s on a first call)."""
-    loaded = _modules_after(IMPORT_AND_PROJECT)
+    loaded = stages.loaded["projection"]
     assert "metriclearn.projection.sqp" in loaded and "metriclearn.projection.planar_curve" in loaded
     assert not set().union(*(_under(loaded, f) for f in (*FRAMEWORKS, "matplotlib", "pytorch_kinematics", "sympy")))
 
 
-def test_robots_projection_data_queries_and_simulation_import_no_framework():
-    loaded = _modules_after(USE_THE_CORE)
+def test_robots_projection_data_queries_and_simulation_import_no_framework(stages):
+    loaded = stages.loaded["core"]
     assert {
         "metriclearn.projection",
         "metriclearn.questions.generator",
@@ -96,35 +151,14 @@ def test_the_lightning_parts_load_on_first_use():
     assert metriclearn.plots.metric_heatmap.__module__ == "metriclearn.plots.metric_heatmap"
 
 
-def test_load_metric_needs_no_lightning_and_gives_the_lightning_routes_matrix(planar3_dataset, tmp_path):
-    learner = MetricLearner(metric="full", dof=3, continuous=[True, False, False], metric_options={"lkj_eta": 2.0})
-    trainer = L.Trainer(
-        accelerator="cpu",
-        max_epochs=3,
-        logger=False,
-        enable_checkpointing=False,
-        enable_progress_bar=False,
-        enable_model_summary=False,
-        limit_val_batches=0,
-    )
-    with warnings.catch_warnings():
-        warnings.simplefilter(
-            "ignore"
-        )  # Lightning's notices; not converged within 3 epochs on purpose (any fit will do)
-        trainer.fit(learner, datamodule=PreferenceDataModule(planar3_dataset, "naturalness", "contraction"))
-    checkpoint, matrix_file = tmp_path / "metric.ckpt", tmp_path / "matrix.pt"
-    trainer.save_checkpoint(checkpoint, weights_only=True)
-    loaded = _modules_after(
-        f"import json, sys, torch, metriclearn\n"
-        f"torch.save(metriclearn.load_metric({str(checkpoint)!r}).matrix(), {str(matrix_file)!r})\n"
-        f"print(json.dumps(sorted(sys.modules)))"
-    )
+def test_load_metric_needs_no_lightning_and_gives_the_lightning_routes_matrix(stages):
+    loaded = stages.loaded["load_metric"]
     assert not _under(loaded, "lightning") and "metriclearn.learning.checkpoint" in loaded
-    expected = MetricLearner.load_from_checkpoint(checkpoint, weights_only=True).metric.matrix()
-    assert torch.equal(torch.load(matrix_file, weights_only=True), expected)
+    expected = MetricLearner.load_from_checkpoint(stages.checkpoint, weights_only=True).metric.matrix()
+    assert torch.equal(torch.load(stages.matrix_file, weights_only=True), expected)
 
 
-def test_the_command_line_module_reports_config_errors_before_importing_lightning():
+def test_the_command_line_module_reports_config_errors_before_importing_lightning(stages):
     """metriclearn.cli.train (Hydra's app and its run-folder callback) imports Lightning only once a run starts."""
-    loaded = _modules_after("import json, sys, metriclearn.cli.train; print(json.dumps(sorted(sys.modules)))")
+    loaded = stages.loaded["command_line"]
     assert "hydra" in loaded and not _under(loaded, "lightning")
