@@ -380,30 +380,3 @@ def test_script_reports_a_checkpoint_for_another_robot_on_one_line_with_exit_cod
     )
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1 and "expected jaco7's 7 joints" in result.stderr
-
-
-def test_importing_the_analysis_loads_no_framework_nor_matplotlib():
-    code = "import json, sys, metriclearn.analysis; print(json.dumps(sorted(sys.modules)))"
-    result = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=120)
-    loaded = set(json.loads(result.stdout.splitlines()[-1]))
-    heavy = (
-        "lightning",
-        "pytorch_lightning",
-        "hydra",
-        "omegaconf",
-        "matplotlib",
-        "metriclearn.plots",
-        "metriclearn.learning.lightning.learner",
-    )
-    assert not {m for m in loaded if m.split(".")[0] in heavy or m.startswith(heavy)}
-    assert "metriclearn.analysis" not in set(
-        json.loads(
-            subprocess.run(
-                [sys.executable, "-c", "import json, sys, metriclearn; print(json.dumps(sorted(sys.modules)))"],
-                cwd=REPO,
-                capture_output=True,
-                text=True,
-                timeout=120,
-            ).stdout.splitlines()[-1]
-        )
-    )

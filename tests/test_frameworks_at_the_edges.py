@@ -1,4 +1,5 @@
-"""The core loads without Lightning, Hydra or metriclearn's figures, and load_metric without Lightning."""
+"""The core loads without Lightning, Hydra or metriclearn's figures, the data layer and the analysis without matplotlib
+or pytorch-kinematics either, and load_metric without Lightning."""
 
 from __future__ import annotations
 
@@ -58,6 +59,21 @@ for name, target in (("planar3", [0.6, 0.9]), ("jaco7", [0.3, 0.2, 0.5])):
 """
 
 
+LOAD_AND_SIMULATE = """
+import pandas as pd
+from metriclearn import robots
+from metriclearn.simulation import ground_truth
+from metriclearn.data import PreferenceDataset, load_dataset
+from metriclearn.simulation.simulate import ParticipantVariation, simulate_responses
+for name in ("planar3_sim", "jaco7_sim"):
+    data = load_dataset(f"datasets/{name}")
+    PreferenceDataset(data, data.criteria[0], "contraction").batch()
+robot = robots.load("planar3")
+questions = pd.read_csv("datasets/planar3_sim/questions.csv")
+simulate_responses(robot, questions, ground_truth.populations("planar3"), 3, 1.0, 0.05, ParticipantVariation(0.1, 10), seed=0)
+"""
+
+
 def _modules_after(code: str) -> set[str]:
     result = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-3000:]
@@ -86,7 +102,8 @@ class Stages:
 
 @pytest.fixture(scope="module")
 def stages(planar3_dataset, tmp_path_factory) -> Stages:
-    """The core's stages first (projection, then data, questions and simulation), then load_metric on a Lightning
+    """The core's stages first (the package's import; projection; reading datasets and simulating answers; the
+    analysis; then data, questions and simulation with the generator), then load_metric on a Lightning
     route's checkpoint, then the command-line module last: every stage's check holds for all the stages before it
     too."""
     learner = MetricLearner(metric="full", dof=3, continuous=[True, False, False], metric_options={"lkj_eta": 2.0})
@@ -110,7 +127,10 @@ def stages(planar3_dataset, tmp_path_factory) -> Stages:
     load_metric = f"torch.save(metriclearn.load_metric({str(checkpoint)!r}).matrix(), {str(matrix_file)!r})"
     loaded = _modules_after_each(
         {
+            "metriclearn": "import json, sys, metriclearn",
             "projection": IMPORT_AND_PROJECT,
+            "load_and_simulate": LOAD_AND_SIMULATE,
+            "analysis": "import metriclearn.analysis",
             "core": USE_THE_CORE,
             "load_metric": load_metric,
             "command_line": "import metriclearn.cli.train",
@@ -129,6 +149,29 @@ def test_import_and_projection_load_neither_frameworks_nor_matplotlib_nor_the_ki
     loaded = stages.loaded["projection"]
     assert "metriclearn.projection.sqp" in loaded and "metriclearn.projection.planar_curve" in loaded
     assert not set().union(*(_under(loaded, f) for f in (*FRAMEWORKS, "matplotlib", "pytorch_kinematics", "sympy")))
+
+
+def test_loading_and_simulating_answers_import_no_training_or_plotting_stack(stages):
+    """Reading both shipped datasets and simulating answers: no Lightning, Hydra, matplotlib or pytorch-kinematics
+    (which imports matplotlib's pyplot)."""
+    heavy = ("lightning", "hydra", "matplotlib", "pytorch_kinematics")
+    assert sorted(m for m in heavy if m in stages.loaded["load_and_simulate"]) == []
+
+
+def test_importing_the_analysis_loads_no_framework_nor_matplotlib(stages):
+    heavy = (
+        "lightning",
+        "pytorch_lightning",
+        "hydra",
+        "omegaconf",
+        "matplotlib",
+        "metriclearn.plots",
+        "metriclearn.learning.lightning.learner",
+    )
+    loaded = stages.loaded["analysis"]
+    assert "metriclearn.analysis" in loaded
+    assert not {m for m in loaded if m.split(".")[0] in heavy or m.startswith(heavy)}
+    assert "metriclearn.analysis" not in stages.loaded["metriclearn"]
 
 
 def test_robots_projection_data_queries_and_simulation_import_no_framework(stages):
