@@ -18,7 +18,7 @@ from matplotlib.image import imread
 
 from metriclearn.data import load_dataset, write_dataset
 from metriclearn.errors import MetricLearnError
-from metriclearn.geometry.scene import Scene
+from metriclearn.geometry.scene import SCENES, Scene
 from metriclearn.plots.arm_render import VIEWS, render_configurations
 from metriclearn.plots.cameras import CAMERAS, Camera
 from metriclearn.plots.mesh_render import TARGET_RGBA, MeshScene
@@ -179,3 +179,12 @@ def test_stimuli_are_rendered_with_a_progress_bar(tmp_path, capsys):
     assert manifest["view"]["cameras"] == {name: asdict(CAMERAS[name]) for name in VIEWS}
     picture = imread(tmp_path / "jaco7" / "stimuli" / "q0_start.png")
     assert picture.shape[:2] == (32, 32 * len(VIEWS))
+
+
+def test_a_scene_is_a_scene_or_a_registered_name(jaco7):
+    q = torch.tensor([[0.3, 3.8, 0.2, 1.5, 1.0, 3.5, 2.0]], dtype=torch.float64)
+    by_name = render_configurations(jaco7, q, "bookshelf", None, "front", 48)
+    assert np.array_equal(by_name, render_configurations(jaco7, q, SCENES["bookshelf"](), None, "front", 48))
+    assert not np.array_equal(by_name, render_configurations(jaco7, q, Scene(), None, "front", 48))
+    with pytest.raises(MetricLearnError, match=r"scene = 'shelf'; expected a Scene or one of \['bookshelf', 'table'\]"):
+        render_configurations(jaco7, q, "shelf", None, "front", 48)

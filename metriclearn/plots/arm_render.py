@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.geometry.scene import Scene
+from metriclearn.geometry.scene import SCENES, Scene
 from metriclearn.plots.cameras import DEFAULT_CAMERA, Camera, camera
 from metriclearn.plots.mesh_render import ARM_RGBA, MeshScene
 from metriclearn.robots import Robot
@@ -92,17 +92,28 @@ def _pixels(size: int | tuple[int, int]) -> tuple[int, int]:
     return int(height), int(width)
 
 
+def _scene(scene: Scene | str) -> Scene:
+    """`scene` itself, or the registered scene of that name; MetricLearnError naming the expected forms otherwise."""
+    if isinstance(scene, Scene):
+        return scene
+    if isinstance(scene, str) and scene in SCENES:
+        return SCENES[scene]()
+    raise MetricLearnError(f"render: scene = {scene!r}; expected a Scene or one of {sorted(SCENES)}")
+
+
 def render_configurations(
     robot: Robot,
     qs: torch.Tensor,
-    scene: Scene,
+    scene: Scene | str,
     target: torch.Tensor | np.ndarray | None = None,
     view: Camera | str = DEFAULT_CAMERA,
     size: int | tuple[int, int] = 300,
     colors: Sequence[Sequence[float]] | None = None,
 ) -> np.ndarray:
     """Configurations qs (k, dof) overlaid, each in `colors[i]` (RGBA; all `ARM_RGBA` by default), in `scene` with
-    `target` (3,) as a red ball, through camera `view` (a `Camera` or a `CAMERAS` name): uint8 (H, W, 3)."""
+    `target` (3,) as a red ball, through camera `view` (a `Camera` or a `CAMERAS` name): uint8 (H, W, 3).
+    `scene` is a `Scene` or a name in `metriclearn.geometry.scene.SCENES`."""
+    scene = _scene(scene)
     qs = torch.as_tensor(qs, dtype=torch.float64)
     if qs.ndim != 2 or qs.shape[1] != robot.dof or len(qs) == 0:
         raise MetricLearnError(f"{robot.name}: qs has shape {tuple(qs.shape)}; expected (k, {robot.dof}), k >= 1")
@@ -117,7 +128,7 @@ def render_configurations(
 def render_views(
     robot: Robot,
     qs: torch.Tensor,
-    scene: Scene,
+    scene: Scene | str,
     target: torch.Tensor | np.ndarray | None = None,
     views: Sequence[Camera | str] = VIEWS,
     size: int | tuple[int, int] = 300,
