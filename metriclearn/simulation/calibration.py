@@ -48,7 +48,7 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.model.choice_model import choice_probabilities, kl_divergence
 from metriclearn.robots import Robot
-from metriclearn.simulation.simulate import ParticipantVariation, study_frequencies
+from metriclearn.simulation.simulate import ParticipantVariation, answer_frequencies, study_choices
 
 __all__ = ["BETAS", "SHARES", "PRIOR_WEIGHT", "CellCalibration", "calibrate", "euclidean_kl", "within"]
 
@@ -191,7 +191,7 @@ class _Studies:
         generator: torch.Generator,
     ) -> torch.Tensor:
         """The studies' answer frequencies (studies, n, m) on questions start (n, d), choices (n, m, d)."""
-        return study_frequencies(
+        picks = study_choices(
             *population,
             replace(self.variation, euclidean_share=share),
             start,
@@ -203,6 +203,7 @@ class _Studies:
             self.lapse,
             generator,
         )
+        return answer_frequencies(picks, choices.shape[-2])
 
 
 def _nearest_point(

@@ -43,7 +43,6 @@ __all__ = [
     "Simulation",
     "simulate_responses",
     "study_choices",
-    "study_frequencies",
     "per_cell",
 ]
 
@@ -142,27 +141,6 @@ def participant_metrics(
     return draw_participants(costs, correlations, variation, n, generator, studies).metrics
 
 
-def study_frequencies(
-    costs: torch.Tensor,
-    correlations: torch.Tensor,
-    variation: ParticipantVariation,
-    start: torch.Tensor,
-    choices: torch.Tensor,
-    continuous,
-    participants: int,
-    studies: int,
-    beta: float,
-    lapse: float,
-    generator: torch.Generator,
-) -> torch.Tensor:
-    """Answer frequencies (studies, n, m) of `studies` studies of `participants` new people each, answering the
-    questions start (n, d), choices (n, m, d); each study has its own Euclidean-minded count (`participant_metrics`)."""
-    picks = study_choices(
-        costs, correlations, variation, start, choices, continuous, participants, studies, beta, lapse, generator
-    )
-    return answer_frequencies(picks, choices.shape[-2])
-
-
 def study_choices(
     costs: torch.Tensor,
     correlations: torch.Tensor,
@@ -176,8 +154,9 @@ def study_choices(
     lapse: float,
     generator: torch.Generator,
 ) -> torch.Tensor:
-    """The choices (studies, participants, n) int64 each participant of `study_frequencies`' studies picked (the same
-    draws: `answer_frequencies` of them are its frequencies)."""
+    """The choices (studies, participants, n) int64 each participant of `studies` studies of `participants` new people
+    picked, answering the questions start (n, d), choices (n, m, d); each study has its own Euclidean-minded count
+    (`participant_metrics`); `answer_frequencies` of them are the studies' frequencies (studies, n, m)."""
     metrics = participant_metrics(costs, correlations, variation, participants * studies, generator, studies=studies)
     probs = choice_probabilities(metrics[:, None], start, choices, continuous, beta, lapse)  # (S P, n, m)
     m = choices.shape[-2]
