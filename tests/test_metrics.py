@@ -10,13 +10,13 @@ import torch
 
 import metriclearn.model.metrics as metrics
 from metriclearn.errors import MetricLearnError
-from metriclearn.model.metrics import METRICS, Diagonal, Euclidean, Full, build_metric
+from metriclearn.model.metrics import METRICS, Conditional, Diagonal, Euclidean, Full, build_metric
 from metriclearn.model.metrics.metric import MAX_COST_RATIO
 from metriclearn.model.objective import per_question_kl
 
 from checks import assert_close, autograd_jacobian, finite_difference_jacobian
 
-FAMILIES = sorted(METRICS)
+FAMILIES = sorted(name for name, family in METRICS.items() if not family.conditional)  # one M each
 NORMALIZATIONS = ["frobenius", "free"]
 
 
@@ -58,10 +58,10 @@ def _random_batch(dof: int, n: int = 5, m: int = 4, seed: int = 0) -> dict[str, 
 
 
 def test_registry_and_public_names():
-    assert METRICS == {"euclidean": Euclidean, "diagonal": Diagonal, "full": Full}
+    assert METRICS == {"euclidean": Euclidean, "diagonal": Diagonal, "full": Full, "conditional": Conditional}
     assert (metrics.Euclidean, metrics.Diagonal, metrics.Full) == (Euclidean, Diagonal, Full)
     with pytest.raises(
-        MetricLearnError, match=r"unknown metric family 'cholesky'.*\['diagonal', 'euclidean', 'full'\]"
+        MetricLearnError, match=r"unknown metric family 'cholesky'.*\['conditional', 'diagonal', 'euclidean', 'full'\]"
     ):
         build_metric("cholesky", 3)
     with pytest.raises(MetricLearnError, match="bad options"):

@@ -169,7 +169,7 @@ def test_questions_beyond_the_largest_q_do_not_change_the_table(pool):
         ({"questions": [19]}, r"questions=19 but the pool holds 18 questions; expected at most"),
         (
             {"families": ["cholesky"]},
-            r"unknown metric family 'cholesky'; expected one of \['diagonal', 'euclidean', 'full'\]",
+            r"unknown metric family 'cholesky'; expected one of \['conditional', 'diagonal', 'euclidean', 'full'\]",
         ),
         ({"planted": -DIAGONAL}, r"planted metric .* is not positive definite .*expected an SPD \(d, d\) matrix"),
         ({"planted": DIAGONAL + torch.triu(torch.ones(3, 3), 1)}, r"is not a finite symmetric matrix; expected an SPD"),

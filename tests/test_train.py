@@ -151,7 +151,7 @@ def test_unknown_choices_list_the_options(planar3_dataset, tmp_path):
     with pytest.raises(MetricLearnError, match=r"unknown task 'sideways'.*\['contraction', 'expansion'\]"):
         _run(planar3_dataset, tmp_path, "task=sideways")
     with pytest.raises(
-        MetricLearnError, match=r"unknown metric family 'cholesky'.*\['diagonal', 'euclidean', 'full'\]"
+        MetricLearnError, match=r"unknown metric family 'cholesky'.*\['conditional', 'diagonal', 'euclidean', 'full'\]"
     ):
         _run(planar3_dataset, tmp_path, "metric.family=cholesky")
     with pytest.raises(MetricLearnError, match=r"dataset.robot='jaco7'.*says robot 'planar3'"):

@@ -8,16 +8,26 @@ the log-likelihood of answer counts, in total and per answer, for any family and
 
 >>> from metriclearn.model import METRICS
 >>> sorted(METRICS)
-['diagonal', 'euclidean', 'full']
+['conditional', 'diagonal', 'euclidean', 'full']
 """
 
 from metriclearn.model.choice_model import choice_probabilities, squared_distance, wrapped_difference
 from metriclearn.model.likelihood import answer_log_likelihood, log_likelihood_per_answer
-from metriclearn.model.metrics import METRICS, NORMALIZATIONS, Diagonal, Euclidean, Full, Metric, build_metric
+from metriclearn.model.metrics import (
+    METRICS,
+    NORMALIZATIONS,
+    Conditional,
+    Diagonal,
+    Euclidean,
+    Full,
+    Metric,
+    build_metric,
+)
 
 __all__ = [
     "METRICS",
     "NORMALIZATIONS",
+    "Conditional",
     "Diagonal",
     "Euclidean",
     "Full",

@@ -22,11 +22,71 @@ from torch.distributions.transforms import CorrCholeskyTransform
 from metriclearn.errors import MetricLearnError
 from metriclearn.model.metrics.metric import Metric, raw_from_costs, relative_costs
 
-__all__ = ["CORRELATION_FLOOR", "Full"]
+__all__ = [
+    "CORRELATION_FLOOR",
+    "Full",
+    "correlation_cholesky",
+    "correlation_from_raw",
+    "raw_from_shape",
+    "shape_from_raw",
+]
 
 # R = (1 - floor) L L^T + floor I: a correlation matrix with eigenvalues >= floor even when the
 # transform's partial correlations saturate at +-1 (extreme raw values).
 CORRELATION_FLOOR = 1e-6
+
+
+_TRANSFORM = CorrCholeskyTransform()
+
+
+def correlation_cholesky(raw: torch.Tensor, dof: int) -> torch.Tensor:
+    """`CorrCholeskyTransform`'s forward map, the same operations: raw (..., d(d-1)/2) -> its factor (..., d, d).
+
+    The strictly lower triangle is filled by a product with a constant 0/1 tensor rather than by masked
+    assignment, so `torch.func` transforms (vmap of per-question Hessians) batch it without a slow fallback.
+    """
+    x = torch.tanh(raw)
+    eps = torch.finfo(x.dtype).eps
+    x = x.clamp(min=-1 + eps, max=1 - eps)
+    rows, cols = torch.tril_indices(dof, dof, offset=-1, device=raw.device)
+    place = torch.zeros(len(rows), dof, dof, dtype=raw.dtype, device=raw.device)
+    place[torch.arange(len(rows)), rows, cols] = 1.0
+    r = torch.einsum("...k,kab->...ab", x, place)
+    z1m_cumprod_sqrt = (1 - r**2).sqrt().cumprod(-1)
+    r = r + torch.eye(dof, dtype=r.dtype, device=r.device)
+    return r * torch.nn.functional.pad(z1m_cumprod_sqrt[..., :-1], [1, 0], value=1)
+
+
+def correlation_from_raw(raw: torch.Tensor, dof: int) -> torch.Tensor:
+    """R from raw partial correlations (..., d(d-1)/2): (..., d, d), unit diagonal, eigenvalues >= CORRELATION_FLOOR."""
+    factor = correlation_cholesky(raw, dof)
+    eye = torch.eye(dof, dtype=factor.dtype, device=factor.device)
+    r = (1 - CORRELATION_FLOOR) * (factor @ factor.mT) + CORRELATION_FLOOR * eye
+    return torch.where(eye.bool(), torch.ones_like(r), (r + r.mT) / 2)
+
+
+def shape_from_raw(raw_costs: torch.Tensor, raw_correlations: torch.Tensor) -> torch.Tensor:
+    """diag(s) R diag(s), s^2 = `relative_costs`(raw_costs): raw_costs (..., d), raw_correlations (..., d(d-1)/2)
+    -> (..., d, d), an SPD matrix up to scale."""
+    s = relative_costs(raw_costs).sqrt()
+    return s[..., :, None] * correlation_from_raw(raw_correlations, raw_costs.shape[-1]) * s[..., None, :]
+
+
+def raw_from_shape(shape: torch.Tensor, caller: str) -> tuple[torch.Tensor, torch.Tensor]:
+    """The raw costs (d,) and raw partial correlations (d(d-1)/2,) whose `shape_from_raw` is proportional to
+    `shape` (d, d); MetricLearnError (naming `caller`) when its correlations are beyond CORRELATION_FLOOR."""
+    sd = shape.diagonal().sqrt()
+    r = shape / (sd[:, None] * sd[None, :])
+    eye = torch.eye(len(sd), dtype=r.dtype)
+    if float(torch.linalg.eigvalsh(r).min()) <= CORRELATION_FLOOR:
+        raise MetricLearnError(
+            f"{caller}: the correlations {r.tolist()} have an eigenvalue <= {CORRELATION_FLOOR:g}, "
+            "the smallest this parameterisation represents"
+        )
+    factor = torch.linalg.cholesky((r - CORRELATION_FLOOR * eye) / (1 - CORRELATION_FLOOR))
+    # the factor's rows have unit norm only up to rounding; renormalise before inverting the transform
+    factor = factor / factor.norm(dim=-1, keepdim=True)
+    return raw_from_costs(shape.diagonal()), _TRANSFORM.inv(factor)
 
 
 class Full(Metric):
@@ -61,18 +121,13 @@ class Full(Metric):
         self.lkj_eta = None if lkj_eta is None else float(lkj_eta)
         self.raw_costs = nn.Parameter(torch.zeros(dof, dtype=torch.float64))
         self.raw_correlations = nn.Parameter(torch.zeros(dof * (dof - 1) // 2, dtype=torch.float64))
-        self._transform = CorrCholeskyTransform()
 
     def correlation_matrix(self) -> torch.Tensor:
         """R: (d, d), unit diagonal, eigenvalues >= CORRELATION_FLOOR."""
-        factor = self._transform(self.raw_correlations)
-        r = (1 - CORRELATION_FLOOR) * (factor @ factor.T) + CORRELATION_FLOOR * torch.eye(self.dof, dtype=factor.dtype)
-        eye = torch.eye(self.dof, dtype=torch.bool, device=r.device)
-        return torch.where(eye, torch.ones_like(r), (r + r.T) / 2)
+        return correlation_from_raw(self.raw_correlations, self.dof)
 
     def shape(self) -> torch.Tensor:
-        s = relative_costs(self.raw_costs).sqrt()
-        return s[:, None] * self.correlation_matrix() * s[None, :]
+        return shape_from_raw(self.raw_costs, self.raw_correlations)
 
     def log_prior(self) -> torch.Tensor:
         """LKJ(eta) log density (torch's `LKJCholesky`, of R's Cholesky factor); 0 without a prior."""
@@ -82,19 +137,9 @@ class Full(Metric):
         return LKJCholesky(self.dof, concentration=self.lkj_eta, validate_args=False).log_prob(factor)
 
     def _set_shape_(self, shape: torch.Tensor) -> None:
-        sd = shape.diagonal().sqrt()
-        r = shape / (sd[:, None] * sd[None, :])
-        eye = torch.eye(self.dof, dtype=r.dtype)
-        if float(torch.linalg.eigvalsh(r).min()) <= CORRELATION_FLOOR:
-            raise MetricLearnError(
-                f"Full.from_matrix: the correlations {r.tolist()} have an eigenvalue <= {CORRELATION_FLOOR:g}, "
-                "the smallest this parameterisation represents"
-            )
-        factor = torch.linalg.cholesky((r - CORRELATION_FLOOR * eye) / (1 - CORRELATION_FLOOR))
-        # the factor's rows have unit norm only up to rounding; renormalise before inverting the transform
-        factor = factor / factor.norm(dim=-1, keepdim=True)
-        self.raw_costs.copy_(raw_from_costs(shape.diagonal()))
-        self.raw_correlations.copy_(self._transform.inv(factor))
+        raw_costs, raw_correlations = raw_from_shape(shape, "Full.from_matrix")
+        self.raw_costs.copy_(raw_costs)
+        self.raw_correlations.copy_(raw_correlations)
 
     def extra_repr(self) -> str:
         return f"{super().extra_repr()}, lkj_eta={self.lkj_eta}"

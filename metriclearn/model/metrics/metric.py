@@ -109,8 +109,12 @@ class Metric(nn.Module):
             wrapped to (-pi, pi]); None means no continuous joints.
         normalization: ``"frobenius"`` (||M||_F = 1) or ``"free"`` (learned positive scale).
 
-    Subclasses implement `shape()` -> (d, d) SPD, any positive scale.
+    Subclasses implement `shape()` -> (d, d) SPD, any positive scale. `conditional` is True for a
+    family whose M depends on the start (`matrix(q_start)` then needs the start); the constant
+    families' `matrix()` is one M, and `matrix(q_start)` broadcasts it to every start.
     """
+
+    conditional: bool = False
 
     def __init__(
         self, dof: int, continuous: Sequence[bool] | torch.Tensor | None = None, normalization: str = "frobenius"
@@ -182,15 +186,33 @@ class Metric(nn.Module):
             return torch.exp(bounded(self.log_scale, LOG_SCALE_LIMIT))
         return torch.ones((), dtype=torch.float64, device=self.continuous.device)
 
-    def matrix(self) -> torch.Tensor:
-        """M: (d, d) float64, symmetric positive definite."""
+    def matrix(self, q_start: torch.Tensor | None = None) -> torch.Tensor:
+        """M: (d, d) float64, symmetric positive definite; with a start q_start (..., d) the same M for every
+        start, broadcast to (..., d, d), the form a start-dependent (`conditional`) family gives."""
         s = self.shape()
         s = (s + s.T) / 2  # exact symmetry despite rounding in the products
-        return s * (self.scale() / torch.linalg.matrix_norm(s))
+        matrix = s * (self.scale() / torch.linalg.matrix_norm(s))
+        if q_start is None:
+            return matrix
+        starts = self.check_start(q_start)
+        return matrix.expand(*starts.shape[:-1], self.dof, self.dof)
 
-    def sq_dist(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-        """Squared distances (a - b)^T M (a - b), continuous joints wrapped: broadcast (..., d) -> (...)."""
-        matrix = self.matrix()
+    def check_start(self, q_start: torch.Tensor) -> torch.Tensor:
+        """q_start as a float64 tensor (..., d); MetricLearnError naming its shape when its last dimension is not d."""
+        starts = torch.as_tensor(q_start, dtype=torch.float64, device=self.continuous.device)
+        if starts.ndim == 0 or starts.shape[-1] != self.dof:
+            raise MetricLearnError(
+                f"q_start of shape {tuple(starts.shape)} does not fit a {self.dof}-joint metric: "
+                f"expected starts of shape (..., {self.dof})"
+            )
+        return starts
+
+    def sq_dist(self, a: torch.Tensor, b: torch.Tensor, q_start: torch.Tensor | None = None) -> torch.Tensor:
+        """Squared distances (a - b)^T M (a - b), continuous joints wrapped: broadcast (..., d) -> (...).
+
+        `q_start` (..., d): the starts whose M measures each pair (a conditional family needs it; a
+        constant one checks its shape and uses its one M)."""
+        matrix = self.matrix(q_start)
         a, b = torch.as_tensor(a, dtype=matrix.dtype), torch.as_tensor(b, dtype=matrix.dtype)
         if a.shape[-1:] != (self.dof,) or b.shape[-1:] != (self.dof,):
             raise MetricLearnError(
@@ -199,15 +221,15 @@ class Metric(nn.Module):
             )
         return squared_distance(a, b, matrix, self.continuous)
 
-    def costs(self) -> torch.Tensor:
-        """Joint costs, the diagonal of M: (d,)."""
-        return self.matrix().diagonal()
+    def costs(self, q_start: torch.Tensor | None = None) -> torch.Tensor:
+        """Joint costs, the diagonal of M: (d,), or (..., d) at starts q_start (..., d)."""
+        return self.matrix(q_start).diagonal(dim1=-2, dim2=-1)
 
-    def correlations(self) -> torch.Tensor:
-        """Joint correlations R = diag(M)^-1/2 M diag(M)^-1/2: (d, d), unit diagonal."""
-        matrix = self.matrix()
-        inv_sd = matrix.diagonal().rsqrt()
-        r = matrix * inv_sd[:, None] * inv_sd[None, :]
+    def correlations(self, q_start: torch.Tensor | None = None) -> torch.Tensor:
+        """Joint correlations R = diag(M)^-1/2 M diag(M)^-1/2: (d, d), unit diagonal; (..., d, d) at starts (..., d)."""
+        matrix = self.matrix(q_start)
+        inv_sd = matrix.diagonal(dim1=-2, dim2=-1).rsqrt()
+        r = matrix * inv_sd[..., :, None] * inv_sd[..., None, :]
         eye = torch.eye(self.dof, dtype=torch.bool, device=r.device)
         return torch.where(eye, torch.ones_like(r), r)  # exactly 1, not 1 +- an ulp
 
