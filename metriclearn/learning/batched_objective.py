@@ -41,7 +41,7 @@ from metriclearn.learning.fit_checks import family_basis
 from metriclearn.model import choice_model
 from metriclearn.model.metrics import Metric, build_metric
 
-__all__ = ["BatchedObjective"]
+__all__ = ["BatchedObjective", "check_problems"]
 
 
 class _Parameterisation(nn.Module):
@@ -55,7 +55,8 @@ class _Parameterisation(nn.Module):
         return self.metric.matrix(), self.metric.log_prior()
 
 
-def _check(start, choices, probs, weights, dof) -> tuple[torch.Tensor, ...]:
+def check_problems(start, choices, probs, weights, dof) -> tuple[torch.Tensor, ...]:
+    """start, choices, probs (B, n, m) and weights (B, n) (None: all 1) as float64, checked against each other."""
     start, choices, probs = (torch.as_tensor(x, dtype=torch.float64) for x in (start, choices, probs))
     if probs.ndim != 3:
         raise MetricLearnError(f"probs must be (B, n, m) answer frequencies, got shape {tuple(probs.shape)}")
@@ -128,7 +129,7 @@ class BatchedObjective:
         options: Mapping[str, object] | None = None,
     ):
         metric = build_metric(family, dof, continuous, normalization, **dict(options or {}))
-        self.start, self.choices, self.probs, self.weights = _check(start, choices, probs, weights, dof)
+        self.start, self.choices, self.probs, self.weights = check_problems(start, choices, probs, weights, dof)
         self.dof, self.continuous = dof, metric.continuous.to(self.probs.device)
         self._parameterisation = _Parameterisation(metric).to(self.probs.device)
         free = [(name, p.numel()) for name, p in self._parameterisation.named_parameters() if p.requires_grad]

@@ -1,0 +1,196 @@
+"""`ConditionalObjective`: B problems of fitting a start-dependent (`Conditional`) metric, values and derivatives.
+
+Problem b minimises sum_i w_bi KL(f_bi || softmax(-d_i(M_b(q_s,i)))) - log_prior(theta_b), each
+question measured by the metric at its own start. It offers `BatchedObjective`'s interface
+(`problems`, `size`, `names`, `parameters_of`, `terms`, `derivatives`, `gradients`), so the solver of
+every fit (`metriclearn.learning.levenberg_marquardt`) runs on it unchanged; `BatchedFit.matrices`
+are then (B, n, d, d), one M per question.
+
+The exact Hessian is assembled in two splits, each a second-order model whose gradient and
+Hessian at the current point are the loss's own:
+
+1. at M: the distances are linear in M's coordinates in the full family's orthonormal basis, so
+   each question's KL Hessian in them is closed form (diag(sigma) - sigma sigma^T in the
+   distances), as in `BatchedObjective`;
+2. at the raw vector theta(q_s) (`Conditional.raw`, d(d+1)/2 [+ 1] values per question): the
+   model of step 1 through `matrix_from_raw` gives every question's own Hessian in its raw vector
+   in d(d+1)/2 [+ 1] backward rows (the questions are independent there);
+3. the model of step 2 through `raw` (theta_0 + W phi(q_s)) and the log prior gives the P x P
+   Hessian in the parameters, through the basis' small graph alone.
+
+>>> import torch
+>>> from metriclearn.data import PreferenceDataset, load_dataset
+>>> batch = PreferenceDataset(load_dataset("datasets/planar3_sim"), "naturalness", "contraction").batch()
+>>> objective = ConditionalObjective(3, batch["start"], batch["choices"], batch["probs"][None],
+...                                  continuous=[True, False, False], options={"joints": [0]})
+>>> objective.names, objective.size
+(('metric.raw_costs', 'metric.raw_correlations', 'metric.coefficients'), 18)
+>>> loss, gradient, hessian = objective.derivatives(objective.initial()[None], torch.arange(1))
+>>> loss.shape, gradient.shape, hessian.shape
+(torch.Size([1]), torch.Size([1, 18]), torch.Size([1, 18, 18]))
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import torch
+from torch import nn
+from torch.func import functional_call, grad, hessian, jacfwd, vmap
+
+from metriclearn.learning.batched_objective import check_problems
+from metriclearn.learning.fit_checks import family_basis
+from metriclearn.model import choice_model
+from metriclearn.model.metrics import Conditional
+
+__all__ = ["ConditionalObjective"]
+
+
+class _Raw(nn.Module):
+    """The metric's raw vectors at the starts and its log prior as one call, for `functional_call`."""
+
+    def __init__(self, metric: Conditional):
+        super().__init__()
+        self.metric = metric
+
+    def forward(self, start: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.metric.raw(start), self.metric.log_prior()
+
+
+def _rows(gradient: torch.Tensor, at: torch.Tensor) -> torch.Tensor:
+    """d gradient / d at, one vmapped double-backward pass: gradient (..., K) with its graph -> (K, *at.shape)."""
+    size = gradient.shape[-1]
+    units = torch.eye(size, dtype=gradient.dtype, device=gradient.device)
+    units = units.reshape(size, *([1] * (gradient.ndim - 1)), size).expand(size, *gradient.shape)
+    return torch.autograd.grad(gradient, at, units, is_grads_batched=True)[0]
+
+
+class ConditionalObjective:
+    """The B problems of fitting a `Conditional` metric: start (n, d) or (B, n, d), choices (n, m, d) or
+    (B, n, m, d), probs (B, n, m), weights (B, n) (0 leaves a question out of a problem; None: all 1).
+
+    `options` are the family's own (basis, frequencies, joints, hidden, strength, lkj_eta, seed). The
+    parameters theta (B, P) are the metric's, flattened in the order of `names` (their names in a
+    module holding the metric as its ``metric``, as `MetricLearner` does); `initial()` is the
+    metric's initial point (W = 0, the Euclidean metric, and the MLP's seeded first layer).
+    """
+
+    def __init__(
+        self,
+        dof: int,
+        start: torch.Tensor,
+        choices: torch.Tensor,
+        probs: torch.Tensor,
+        weights: torch.Tensor | None = None,
+        continuous: Sequence[bool] | None = None,
+        normalization: str = "frobenius",
+        options: Mapping[str, object] | None = None,
+    ):
+        metric = Conditional(dof, continuous, normalization, **dict(options or {}))
+        self.start, self.choices, self.probs, self.weights = check_problems(start, choices, probs, weights, dof)
+        self.dof, self.continuous = dof, metric.continuous.to(self.probs.device)
+        self.metric = metric.to(self.probs.device)
+        self._raw = _Raw(self.metric)
+        free = [(name, p.numel()) for name, p in self._raw.named_parameters()]
+        self.names: tuple[str, ...] = tuple(name for name, _ in free)
+        self.sizes: list[int] = [size for _, size in free]
+        self.shared = self.start.ndim == 2
+        self.basis = family_basis("full", dof).to(self.probs.device)
+        difference = choice_model.wrapped_difference(self.start.unsqueeze(-2), self.choices, self.continuous)
+        self.features = (difference[..., :, None] * difference[..., None, :]).flatten(-2) @ self.basis.flatten(1).mT
+
+    @property
+    def problems(self) -> int:
+        """B."""
+        return self.probs.shape[0]
+
+    @property
+    def size(self) -> int:
+        """P, the number of free parameters of one problem."""
+        return sum(self.sizes)
+
+    def initial(self) -> torch.Tensor:
+        """The metric's parameters as built, flattened: (P,)."""
+        return torch.cat([p.detach().reshape(-1) for _, p in self._raw.named_parameters()])
+
+    def parameters_of(self, theta: torch.Tensor) -> dict[str, torch.Tensor]:
+        """One problem's parameters (P,) by name, in their shapes."""
+        shapes = [p.shape for _, p in self._raw.named_parameters()]
+        return {n: v.reshape(s) for n, v, s in zip(self.names, torch.split(theta, self.sizes), shapes)}
+
+    def _questions(self, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return (self.start, self.choices) if self.shared else (self.start[rows], self.choices[rows])
+
+    def _raw_of(self, theta: torch.Tensor, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(raw vectors (len(rows), n, R), log prior (len(rows),)) at parameters theta (len(rows), P)."""
+        start = self._questions(rows)[0]
+
+        def one(t: torch.Tensor, s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+            return functional_call(self._raw, self.parameters_of(t), (s,))
+
+        return vmap(one, in_dims=(0, None if self.shared else 0))(theta, start)
+
+    def _kl(self, matrices: torch.Tensor, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(KL (len(rows),), log sigma (len(rows), n, m)) at one M per question (len(rows), n, d, d)."""
+        s, c = self._questions(rows)
+        log_sigma = choice_model.choice_log_probabilities(matrices, s, c, self.continuous)
+        return (choice_model.kl_divergence(self.probs[rows], log_sigma) * self.weights[rows]).sum(-1), log_sigma
+
+    def terms(self, theta: torch.Tensor, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(loss, KL, M) of the problems `rows` at theta: (len(rows),), (len(rows),), (len(rows), n, d, d)."""
+        raw, log_prior = self._raw_of(theta, rows)
+        matrices = self.metric.matrix_from_raw(raw)
+        kl = self._kl(matrices, rows)[0]
+        return kl - log_prior, kl, matrices
+
+    def _question_kl(
+        self, raw: torch.Tensor, start: torch.Tensor, choices: torch.Tensor, probs: torch.Tensor, weight: torch.Tensor
+    ) -> torch.Tensor:
+        """One question's weighted KL from its raw vector: raw (R,), start (d,), choices (m, d), probs (m,) -> ()."""
+        log_sigma = choice_model.choice_log_probabilities(
+            self.metric.matrix_from_raw(raw), start, choices, self.continuous
+        )
+        return weight * choice_model.kl_divergence(probs, log_sigma)
+
+    def _one(
+        self,
+        theta: torch.Tensor,
+        start: torch.Tensor,
+        choices: torch.Tensor,
+        probs: torch.Tensor,
+        weights: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """One problem's (loss (), gradient (P,), Hessian (P, P)) at theta (P,)."""
+
+        def raw_of(t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+            return functional_call(self._raw, self.parameters_of(t), (start,))
+
+        raw, log_prior = raw_of(theta)
+        questions = (raw, start, choices, probs, weights)
+        kl = vmap(self._question_kl)(*questions).sum()
+        raw_gradient = vmap(grad(self._question_kl))(*questions)  # (n, R)
+        raw_hessian = vmap(hessian(self._question_kl))(*questions)  # (n, R, R)
+        jacobian = jacfwd(lambda t: raw_of(t)[0])(theta)  # (n, R, P)
+
+        def linear(t: torch.Tensor) -> torch.Tensor:  # the KL to first order in raw, and the prior, exact in theta
+            r, prior = raw_of(t)
+            return (raw_gradient * r).sum() - prior
+
+        curvature = torch.einsum("nrp,nrs,nsq->pq", jacobian, raw_hessian, jacobian) + hessian(linear)(theta)
+        return kl - log_prior, grad(linear)(theta), (curvature + curvature.mT) / 2
+
+    def derivatives(self, theta: torch.Tensor, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(loss (len(rows),), gradient (len(rows), P), Hessian (len(rows), P, P)) of the problems `rows` at theta."""
+        start, choices = self._questions(rows)
+        shared = None if self.shared else 0
+        with torch.no_grad():
+            return vmap(self._one, in_dims=(0, shared, shared, 0, 0))(
+                theta.detach(), start, choices, self.probs[rows], self.weights[rows]
+            )
+
+    def gradients(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(loss (B,), KL (B,), M (B, n, d, d), gradient (B, P)) of every problem at theta (B, P), detached."""
+        theta = theta.detach().requires_grad_(True)
+        loss, kl, matrices = self.terms(theta, torch.arange(self.problems, device=theta.device))
+        [gradient] = torch.autograd.grad(loss.sum(), theta)
+        return loss.detach(), kl.detach(), matrices.detach().clone(), gradient
