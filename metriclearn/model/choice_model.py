@@ -28,7 +28,6 @@ import math
 from collections.abc import Sequence
 
 import torch
-import torch.nn.functional as F
 
 from metriclearn.errors import MetricLearnError
 from metriclearn.robots.robot import wrap_angle
@@ -133,6 +132,8 @@ def lapsed_log_probabilities(log_probabilities: torch.Tensor, lapse: torch.Tenso
 def kl_divergence(frequencies: torch.Tensor, log_probabilities: torch.Tensor) -> torch.Tensor:
     """KL(f || sigma) = sum_j f_j (log f_j - log sigma_j), 0 log 0 = 0: (..., m), (..., m) -> (...).
 
-    torch's `kl_div` on finite log-probabilities; an unchosen answer contributes nothing.
+    xlogy(f, f) - f log sigma, the terms torch's `kl_div` forms (the same numbers), written out so that
+    `torch.func.vmap` batches it (it has no batching rule for `kl_div`); an unchosen answer contributes nothing.
     """
-    return F.kl_div(log_probabilities, frequencies.to(log_probabilities.dtype), reduction="none").sum(-1)
+    frequencies = frequencies.to(log_probabilities.dtype)
+    return (torch.xlogy(frequencies, frequencies) - frequencies * log_probabilities).sum(-1)

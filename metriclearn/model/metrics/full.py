@@ -43,7 +43,8 @@ def correlation_cholesky(raw: torch.Tensor, dof: int) -> torch.Tensor:
     """`CorrCholeskyTransform`'s forward map, the same operations: raw (..., d(d-1)/2) -> its factor (..., d, d).
 
     The strictly lower triangle is filled by a product with a constant 0/1 tensor rather than by masked
-    assignment, so `torch.func` transforms (vmap of per-question Hessians) batch it without a slow fallback.
+    assignment, so `torch.func` transforms (vmap of per-question Hessians) batch it without a slow fallback;
+    it equals the transform's output bit for bit.
     """
     x = torch.tanh(raw)
     eps = torch.finfo(x.dtype).eps
@@ -52,9 +53,13 @@ def correlation_cholesky(raw: torch.Tensor, dof: int) -> torch.Tensor:
     place = torch.zeros(len(rows), dof, dof, dtype=raw.dtype, device=raw.device)
     place[torch.arange(len(rows)), rows, cols] = 1.0
     r = torch.einsum("...k,kab->...ab", x, place)
-    z1m_cumprod_sqrt = (1 - r**2).sqrt().cumprod(-1)
-    r = r + torch.eye(dof, dtype=r.dtype, device=r.device)
-    return r * torch.nn.functional.pad(z1m_cumprod_sqrt[..., :-1], [1, 0], value=1)
+    # the stick-breaking factors sqrt(prod_{k < j} (1 - r_ik^2)), running products as cumprod forms them (the same
+    # roundings) but with a plain product's derivatives: cumprod's second derivatives cost far more
+    remaining = (1 - r**2).sqrt()
+    running = [torch.ones_like(remaining[..., 0])]
+    for j in range(dof - 1):
+        running.append(running[-1] * remaining[..., j])
+    return (r + torch.eye(dof, dtype=r.dtype, device=r.device)) * torch.stack(running, dim=-1)
 
 
 def correlation_from_raw(raw: torch.Tensor, dof: int) -> torch.Tensor:
