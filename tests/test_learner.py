@@ -158,8 +158,10 @@ def test_lkj_prior_is_a_map_term_that_shrinks_correlations(datamodule, batch):
 def test_bad_arguments_are_errors():
     with pytest.raises(MetricLearnError, match="unknown metric family 'cholesky'"):
         MetricLearner(metric="cholesky")
-    with pytest.raises(MetricLearnError, match="metric_options must hold primitives"):
-        MetricLearner(metric_options={"lkj_eta": [1.0]})
+    with pytest.raises(MetricLearnError, match="metric_options must hold primitives .* or lists of them"):
+        MetricLearner(metric_options={"lkj_eta": {"nested": 1.0}})
+    with pytest.raises(MetricLearnError, match="metric_options must hold primitives .* or lists of them"):
+        MetricLearner(metric="conditional", metric_options={"joints": [[0]]})
     with pytest.raises(MetricLearnError, match=r"^tolerance_grad=-1; expected a finite number >= 0$"):
         MetricLearner(tolerance_grad=-1)
     with pytest.raises(MetricLearnError, match=r"^tolerance_change=nan; expected a finite number >= 0$"):

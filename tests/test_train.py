@@ -44,7 +44,7 @@ from checks import compose_config, hydra_in_process, job_folder
 REPO = Path(__file__).resolve().parents[1]
 GROUPS = {
     "dataset": ["jaco7_sim", "planar3_sim"],
-    "metric": ["diagonal", "euclidean", "full", "mixture"],
+    "metric": ["conditional", "diagonal", "euclidean", "full", "mixture"],
     "model": ["default"],
     "data": ["default"],
     "trainer": ["default"],
@@ -488,12 +488,12 @@ def test_docs_list_every_metrics_json_key(planar3_dataset, tmp_path):
         (
             "metriclearn-train",
             ["metric=nosuch"],
-            "metric=nosuch: group 'metric' has no choice 'nosuch'; expected one of diagonal, euclidean, full, mixture",
+            "metric=nosuch: group 'metric' has no choice 'nosuch'; expected one of conditional, diagonal, euclidean, full, mixture",
         ),
         (
             "metriclearn-train",
             ["-m", "criterion=naturalness", "metric=full,cholesky"],
-            "metric=cholesky: group 'metric' has no choice 'cholesky'; expected one of diagonal, euclidean, full, mixture",
+            "metric=cholesky: group 'metric' has no choice 'cholesky'; expected one of conditional, diagonal, euclidean, full, mixture",
         ),
         ("metriclearn-train", ["nosuchkey=1"], "nosuchkey=1: Could not override 'nosuchkey'"),
         (

@@ -1,7 +1,8 @@
 """`TensorBoardSummary`: the end-of-fit TensorBoard entries of a `MetricLearner` run, as a Lightning Callback.
 
 At the end of training, with a `TensorBoardLogger`, it writes the learned metric as a heat-map
-image in the paper's style (``metric/heatmap``), the arm drawing of the first `EXAMPLE_QUESTIONS`
+image in the paper's style (``metric/heatmap``; a conditional metric's at the first training
+start, and no example drawing, whose projection takes one M), the arm drawing of the first `EXAMPLE_QUESTIONS`
 questions of the fitted (criterion, task) (``examples/solutions``: the start black, the
 learned metric's solution orange, Euclidean's gray, the participants' favourite dashed blue,
 the target red; `metriclearn.analysis.solution_examples`; drawn when the Trainer's datamodule is a
@@ -69,12 +70,16 @@ class TensorBoardSummary(L.Callback):
             return
         h = pl_module.hparams
         title = " ".join(str(x) for x in (h.robot, h.criterion, h.task, h.metric) if x is not None)
-        with torch.no_grad():
-            figure = metric_heatmap(pl_module.metric.matrix(), h.joint_names, title=title or None)
-        step = pl_module.iterations  # the last iteration, on the training scalars' axis
-        logger.experiment.add_figure("metric/heatmap", figure, global_step=step)
         fitted = getattr(trainer.datamodule, "train_dataset", None)
-        if isinstance(fitted, PreferenceDataset):
+        conditional = pl_module.metric.conditional
+        step = pl_module.iterations  # the last iteration, on the training scalars' axis
+        if not conditional or isinstance(fitted, PreferenceDataset):  # a conditional M needs a start
+            start = fitted.batch()["start"][0] if conditional else None  # the first training start's M
+            with torch.no_grad():
+                figure = metric_heatmap(pl_module.metric.matrix(start), h.joint_names, title=title or None)
+            logger.experiment.add_figure("metric/heatmap", figure, global_step=step)
+        # the example solutions project with one M (not yet with one per start)
+        if isinstance(fitted, PreferenceDataset) and not conditional:
             # every question of the (criterion, task), the held-out ones too, in the dataset's order
             questions = PreferenceDataset(fitted.data, fitted.criterion, fitted.task, participants=fitted.participants)
             robot = robots.load(fitted.robot_name)

@@ -230,7 +230,7 @@ def _record(
             **_kl_entries(train, val),
             **_likelihood_entries(learner.metric, datamodule),
             "joint_names": list(robot.joint_names),
-            **_metric_entries(learner.metric),
+            **_metric_entries(learner.metric, datamodule.train_dataset.batch()["start"]),
             "converged": learner.converged,
             "gradient_norm": learner.gradient_norm,
             "stationarity_residual": learner.stationarity_residual,
@@ -267,7 +267,13 @@ def _likelihood_entries(metric: Any, datamodule: PreferenceDataModule) -> dict[s
 
     def score(dataset: Any) -> tuple[float, float, float]:
         batch = dataset.batch()
-        total = answer_log_likelihood(batch["counts"], metric.matrix(), batch["start"], batch["choices"], continuous)
+        if metric.conditional:  # one M per question: each question's answers as a batch of one question
+            counts, start, choices = batch["counts"][:, None], batch["start"][:, None], batch["choices"][:, None]
+            total = answer_log_likelihood(counts, metric.matrix(batch["start"]), start, choices, continuous).sum()
+        else:
+            total = answer_log_likelihood(
+                batch["counts"], metric.matrix(), batch["start"], batch["choices"], continuous
+            )
         answers = float(batch["counts"].sum())
         return total.item(), total.item() / answers, answers
 
@@ -281,16 +287,20 @@ def _likelihood_entries(metric: Any, datamodule: PreferenceDataModule) -> dict[s
     }
 
 
-def _metric_entries(metric: Any) -> dict[str, Any]:
-    """The learned metric's M (d, d), costs, correlations, eigenvalues (ascending) and condition number."""
-    matrix = metric.matrix()
+def _metric_entries(metric: Any, starts: torch.Tensor) -> dict[str, Any]:
+    """The learned metric's M (d, d), costs, correlations, eigenvalues (ascending) and condition number; for a
+    conditional metric (one M per start) those at the first training start, `starts` (n, d)[0], recorded as
+    ``matrix_start``."""
+    start = starts[0] if metric.conditional else None
+    matrix = metric.matrix(start)
     eigenvalues = torch.linalg.eigvalsh(matrix)
     return {
         "matrix": matrix.tolist(),
-        "costs": metric.costs().tolist(),
-        "correlations": metric.correlations().tolist(),
+        "costs": metric.costs(start).tolist(),
+        "correlations": metric.correlations(start).tolist(),
         "eigenvalues": eigenvalues.tolist(),
         "condition_number": (eigenvalues[-1] / eigenvalues[0]).item(),
+        **({"matrix_start": start.tolist()} if metric.conditional else {}),
     }
 
 
@@ -331,7 +341,8 @@ def _report(record: dict[str, Any]) -> None:
         f"KL Euclidean {record['kl_euclidean']:.4f} -> learned {record['kl_learned']:.4f} "
         f"({record['n_train']} questions{'' if record['converged'] else ', NOT converged'})"
     )
-    print(f"M =\n{matrix_rows(names, record['matrix'])}")
+    at = " at the first training start" if "matrix_start" in record else ""
+    print(f"M{at} =\n{matrix_rows(names, record['matrix'])}")
     print("costs = " + " ".join(f"{n}={c:.4f}" for n, c in zip(names, record["costs"])))
     print(f"correlations =\n{matrix_rows(names, record['correlations'])}")
     for message in record["warnings"]:

@@ -63,11 +63,14 @@ def per_question_kl(
 ) -> torch.Tensor:
     """Per-question KL(f || softmax(-d)) for a batch {"start" (n, d), "choices" (n, m, d), "probs" (n, m)}: (n,).
 
-    `metric_or_matrix` is a `Metric` or an M (d, d); for a bare matrix `continuous` (d,)
-    marks the joints whose differences wrap to (-pi, pi].
+    `metric_or_matrix` is a `Metric` (a conditional one measures each question at its start), an M (d, d)
+    or one M per question (n, d, d); for a bare matrix `continuous` (d,) marks the joints whose
+    differences wrap to (-pi, pi].
     """
     if isinstance(metric_or_matrix, Metric):
-        matrix, continuous = metric_or_matrix.matrix(), metric_or_matrix.continuous
+        metric = metric_or_matrix
+        matrix = metric.matrix(batch["start"]) if metric.conditional and "start" in batch else metric.matrix()
+        continuous = metric.continuous
     else:
         matrix = torch.as_tensor(metric_or_matrix)
     start, choices, probs = _check_batch(batch, matrix.shape[-1])

@@ -1,9 +1,11 @@
 """The scalars a `MetricLearner` fit logs for each solver iterate.
 
 An iterate is the point a fit has reached after some iterations: its loss, its per-question KL
-(n,), its M (d, d) and the largest |gradient| of the loss in the parameters. `iterate_scalars`
-turns it into the logged dict: train KL summed and mean, the Euclidean baseline's on the same
-questions, the loss, the largest |gradient|, M's eigenvalues and condition number.
+(n,), its M (d, d) (or one per question's start, (n, d, d), for a conditional metric) and the
+largest |gradient| of the loss in the parameters. `iterate_scalars` turns it into the logged dict:
+train KL summed and mean, the Euclidean baseline's on the same questions, the loss, the largest
+|gradient|, M's eigenvalues and condition number (per-start matrices: each eigenvalue's mean over
+the starts and the largest condition number).
 
 >>> import torch
 >>> values = iterate_scalars(torch.tensor(3.0), torch.tensor([1.0, 2.0]), torch.eye(2), 0.5,
@@ -22,8 +24,10 @@ __all__ = ["iterate_scalars"]
 def iterate_scalars(
     loss: torch.Tensor, kl: torch.Tensor, matrix: torch.Tensor, max_abs_grad: float, euclidean_kl: torch.Tensor
 ) -> dict[str, float]:
-    """The logged scalars of one iterate: loss (), KL (n,), M (d, d); `euclidean_kl` (n,) is the baseline's KL."""
-    eigenvalues = torch.linalg.eigvalsh(matrix)  # (d,), ascending
+    """The logged scalars of one iterate: loss (), KL (n,), M (d, d) or (n, d, d); `euclidean_kl` (n,) is the
+    baseline's KL."""
+    spectra = torch.linalg.eigvalsh(matrix).reshape(-1, matrix.shape[-1])  # (starts, d), ascending
+    eigenvalues = spectra.mean(0)
     return {
         "train/kl": kl.sum().item(),
         "train/kl_mean": kl.mean().item(),
@@ -32,5 +36,5 @@ def iterate_scalars(
         "train/loss": loss.item(),
         "train/max_abs_grad": max_abs_grad,
         **{f"metric/eigenvalue_{j}": value for j, value in enumerate(eigenvalues.tolist())},
-        "metric/condition_number": (eigenvalues[-1] / eigenvalues[0]).item(),
+        "metric/condition_number": (spectra[:, -1] / spectra[:, 0]).max().item(),
     }

@@ -11,6 +11,13 @@ is not enough to be converged: the gradient norm at the final parameters, and th
 gradient in M, must be within `gradient_tolerance` too. After the fit, whether the training
 answers identify M at all is checked (`metriclearn.learning.fit_checks`); every doubt is a warning.
 
+A conditional metric (``metric="conditional"``, one M per start, `metriclearn.model.metrics.Conditional`)
+is fitted the same way on `ConditionalObjective` (each question measured at its own start). The
+checks that assume one M are skipped for it: `stationarity_residual` and `hessian_condition_number`
+are None (its convergence is the solver's gradient test in the parameters alone), and the
+identifiability warnings say only whether every answer was unanimous. Its logged eigenvalues and
+condition number are over the training starts (`iterate_scalars`).
+
 Logged for every iterate, from the initial metric (step 0), with the iteration as the step
 (`metriclearn.learning.lightning.iterate_scalars`): train KL, summed and per-question mean, for
 the learned metric and the fixed Euclidean baseline I/sqrt(d) on the same questions, the loss,
@@ -37,6 +44,7 @@ import torch
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.batched_objective import BatchedObjective
 from metriclearn.learning.checkpoint import add_checksum, read_checkpoint, reading_checkpoint, verify_checkpoint
+from metriclearn.learning.conditional_objective import ConditionalObjective
 from metriclearn.learning.fit_checks import (
     GRADIENT_TOLERANCE,
     hessian_condition_number,
@@ -53,6 +61,13 @@ __all__ = ["GRADIENT_TOLERANCE", "MetricLearner"]
 _PRIMITIVES = (str, int, float, bool, type(None))
 
 
+def _primitive(value: object) -> bool:
+    """Whether `value` is a primitive or a list of primitives (what hyper-parameters of weights_only checkpoints hold)."""
+    return isinstance(value, _PRIMITIVES) or (
+        isinstance(value, list) and all(isinstance(v, _PRIMITIVES) for v in value)
+    )
+
+
 class MetricLearner(L.LightningModule):
     """Learn an SPD metric from full batches {"start", "choices", "probs"} (see `metriclearn.data`).
 
@@ -61,7 +76,8 @@ class MetricLearner(L.LightningModule):
         dof: number of joints d.
         continuous: (d,) booleans marking continuous (wrapped) joints; None for none.
         normalization: "frobenius" (||M||_F = 1, the paper's model) or "free" (learned scale).
-        metric_options: the family's own options (e.g. {"lkj_eta": 2.0} for "full"), primitives.
+        metric_options: the family's own options (e.g. {"lkj_eta": 2.0} for "full"), primitives or lists of
+            them (the conditional family's ``joints``).
         tolerance_grad, tolerance_change: the solver's stopping tests (max |gradient|; the loss's
             change relative to max(1, |loss|)), `ConvergenceRule`'s.
         gradient_tolerance: how far from stationary the point reached may be and still count as
@@ -97,9 +113,14 @@ class MetricLearner(L.LightningModule):
     ):
         super().__init__()
         metric_options = dict(metric_options or {})
-        bad = {k: v for k, v in metric_options.items() if not isinstance(v, _PRIMITIVES)}
+        metric_options = {
+            k: list(v) if isinstance(v, Sequence) and not isinstance(v, str) else v for k, v in metric_options.items()
+        }
+        bad = {k: v for k, v in metric_options.items() if not _primitive(v)}
         if bad:
-            raise MetricLearnError(f"metric_options must hold primitives (str, int, float, bool, None), got {bad!r}")
+            raise MetricLearnError(
+                f"metric_options must hold primitives (str, int, float, bool, None) or lists of them, got {bad!r}"
+            )
         self.rule = ConvergenceRule(tolerance_grad, tolerance_change, gradient_tolerance)  # checks them
         continuous = None if continuous is None else [bool(c) for c in continuous]
         joint_names = None if joint_names is None else [str(n) for n in joint_names]
@@ -121,9 +142,10 @@ class MetricLearner(L.LightningModule):
 
     # ----------------------------------------------------------------- objective
     def _objective_terms(self, batch: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """The loss (), the per-question KL (n,) and M (d, d): per_question_kl(self.metric, batch)'s own
-        computation, with the matrix kept for the logged spectrum."""
-        matrix = self.metric.matrix()
+        """The loss (), the per-question KL (n,) and M (d, d), or (n, d, d) at the questions' starts for a
+        conditional metric: per_question_kl(self.metric, batch)'s own computation, with the matrix kept for the
+        logged spectrum."""
+        matrix = self.metric.matrix(batch["start"]) if self.metric.conditional else self.metric.matrix()
         kl = per_question_kl(matrix, batch, self.metric.continuous)
         return kl.sum() - self.metric.log_prior(), kl, matrix
 
@@ -200,16 +222,12 @@ class MetricLearner(L.LightningModule):
     def _start(self, batch: Mapping[str, torch.Tensor]) -> LevenbergMarquardt:
         """The solver of this fit (B = 1) from the metric's current parameters; iteration 0 logged."""
         h = self.hparams
-        objective = BatchedObjective(
-            h.metric,
-            h.dof,
-            batch["start"],
-            batch["choices"],
-            batch["probs"][None],
-            continuous=h.continuous,
-            normalization=h.normalization,
-            options=h.metric_options,
-        )
+        problem = (batch["start"], batch["choices"], batch["probs"][None])
+        options = {"continuous": h.continuous, "normalization": h.normalization, "options": h.metric_options}
+        if self.metric.conditional:
+            objective = ConditionalObjective(h.dof, *problem, **options)
+        else:
+            objective = BatchedObjective(h.metric, h.dof, *problem, **options)
         current = [self.get_parameter(name).detach().reshape(-1) for name in objective.names]
         solver = LevenbergMarquardt(objective, self.rule, torch.cat(current)[None] if current else None)
         if self.logger is not None:
@@ -241,16 +259,17 @@ class MetricLearner(L.LightningModule):
         runs before the module's)."""
         h, fit = self.hparams, self._fit
         with torch.no_grad():
-            matrix = self.metric.matrix()
+            matrix = None if self.metric.conditional else self.metric.matrix()
         self.gradient_norm = fit.gradient_norm[0].item()
-        self.stationarity_residual = None
-        if not self._map:
+        self.stationarity_residual = self.hessian_condition_number = None
+        if not self._map and not self.metric.conditional:
             self.stationarity_residual = stationarity_residual(
                 matrix, batch, self.metric.continuous, h.metric, h.normalization
             )
-        self.hessian_condition_number = hessian_condition_number(
-            matrix, batch, self.metric.continuous, h.metric, h.normalization
-        )
+        if not self.metric.conditional:  # one M: its Hessian in M's free entries (a conditional has one per start)
+            self.hessian_condition_number = hessian_condition_number(
+                matrix, batch, self.metric.continuous, h.metric, h.normalization
+            )
         self.converged = bool(fit.converged[0]) and (self.stationarity_residual or 0.0) <= h.gradient_tolerance
         self.fit_warnings = []
         if not bool(fit.stopped[0]):
