@@ -29,16 +29,41 @@ from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.learning.conditional_objective import ConditionalObjective
 from metriclearn.learning.fit_checks import GRADIENT_TOLERANCE
 from metriclearn.learning.levenberg_marquardt import BatchedFit, ConvergenceRule, LevenbergMarquardt
+from metriclearn.model.choice_model import choice_log_probabilities, kl_divergence
 from metriclearn.model.metrics import Conditional
 
-__all__ = ["ConditionalFit", "constant_start", "fit_conditional", "fit_conditional_batched"]
+__all__ = [
+    "STRENGTHS",
+    "ConditionalFit",
+    "StrengthChoice",
+    "choose_strength",
+    "constant_start",
+    "fit_conditional",
+    "fit_conditional_batched",
+    "question_folds",
+]
+
+#: the default grid of prior strengths `choose_strength` tries: log-spaced, weak to strong
+STRENGTHS = (0.1, 1.0, 10.0, 100.0, 1000.0)
+
+
+@dataclass(frozen=True)
+class StrengthChoice:
+    """`choose_strength`'s result: `strengths` (S,), `heldout` (S, K) each fold's held-out weighted KL at each
+    strength, `converged` (S, K), and `best`, the strength of the least total held-out KL."""
+
+    strengths: tuple[float, ...]
+    heldout: torch.Tensor
+    converged: torch.Tensor
+    best: float
 
 
 @dataclass(frozen=True)
 class ConditionalFit:
     """One conditional fit: `metric` (a frozen `Conditional` at the fitted parameters), `loss` (the objective),
     `kl` (the summed weighted KL), `gradient_norm`, `iterations`, `converged` (stopped within
-    gradient_tolerance), `strength` (the prior's precision on W it was fitted with)."""
+    gradient_tolerance), `strength` (the prior's precision on W it was fitted with), `selection` (how
+    ``strength="auto"`` chose it; None for a given strength)."""
 
     metric: Conditional
     loss: float
@@ -47,6 +72,7 @@ class ConditionalFit:
     iterations: int
     converged: bool
     strength: float
+    selection: StrengthChoice | None = None
 
 
 def constant_start(objective: ConditionalObjective, constant: BatchedFit) -> torch.Tensor:
@@ -108,23 +134,36 @@ def fit_conditional(
     tolerance_grad: float = 1e-9,
     tolerance_change: float = 1e-14,
     gradient_tolerance: float = GRADIENT_TOLERANCE,
+    folds: int = 5,
+    strengths: Sequence[float] = STRENGTHS,
+    fold_seed: int = 0,
     **options,
 ) -> ConditionalFit:
     """Fit one `Conditional` metric: start (n, d), choices (n, m, d), probs (n, m), weights (n,) (None: all 1).
 
-    `options` are the family's (basis, frequencies, joints, hidden, strength, lkj_eta, seed). `initial` (P,):
-    the parameters to start from (`ConditionalObjective.names` order); else the constant full fit
-    (`warm_start`) or the metric's initial point (W = 0, the Euclidean metric). The tolerances are
-    `ConvergenceRule`'s.
+    `options` are the family's (basis, frequencies, joints, hidden, strength, lkj_eta, seed).
+    ``strength="auto"`` picks the prior's strength among `strengths` by the held-out KL of `folds`
+    question folds dealt by `fold_seed` (`choose_strength`), then fits all the
+    questions at it; the choice is the fit's `selection`. `initial` (P,): the parameters to start
+    from (`ConditionalObjective.names` order); else the constant full fit (`warm_start`) or the
+    metric's initial point (W = 0, the Euclidean metric). The tolerances are `ConvergenceRule`'s.
     """
     probs = torch.as_tensor(probs, dtype=torch.float64)
     if probs.ndim != 2:
         raise MetricLearnError(f"probs must be (n, m) answer frequencies, got shape {tuple(probs.shape)}")
+    rule = ConvergenceRule(tolerance_grad, tolerance_change, gradient_tolerance)
+    selection = None
+    if options.get("strength") == "auto":
+        train, test = question_folds(probs.shape[0], folds, fold_seed, weights)
+        selection = choose_strength(
+            dof, start, choices, probs.expand(folds, -1, -1), train, probs.expand(folds, -1, -1), test,
+            continuous=continuous, normalization=normalization, strengths=strengths, options=options, rule=rule,
+        )  # fmt: skip
+        options["strength"] = selection.best
     weights = None if weights is None else torch.as_tensor(weights, dtype=torch.float64)[None]
     fit, objective = fit_conditional_batched(
         dof, start, choices, probs[None], weights, continuous, normalization, options,
-        None if initial is None else torch.as_tensor(initial, dtype=torch.float64)[None], warm_start, max_iter,
-        ConvergenceRule(tolerance_grad, tolerance_change, gradient_tolerance),
+        None if initial is None else torch.as_tensor(initial, dtype=torch.float64)[None], warm_start, max_iter, rule,
     )  # fmt: skip
     metric = copy.deepcopy(objective.metric)
     with torch.no_grad():
@@ -139,4 +178,59 @@ def fit_conditional(
         iterations=int(fit.iterations[0]),
         converged=bool(fit.converged[0]),
         strength=metric.strength,
+        selection=selection,
     )
+
+
+def question_folds(
+    n: int, folds: int, seed: int, weights: torch.Tensor | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """(train, test) question weights, each (folds, n): a seeded permutation dealt into `folds` folds, fold k's
+    questions held out of problem k (test its weights, train the others'); `weights` (n,) (None: all 1)."""
+    if isinstance(folds, bool) or not isinstance(folds, int) or not 2 <= folds <= n:
+        raise MetricLearnError(f"folds={folds!r}; expected an int from 2 to the {n} questions")
+    w = torch.ones(n, dtype=torch.float64) if weights is None else torch.as_tensor(weights, dtype=torch.float64)
+    order = torch.randperm(n, generator=torch.Generator().manual_seed(seed))
+    held = torch.zeros(folds, n, dtype=torch.bool)
+    held[torch.arange(n) % folds, order] = True
+    return torch.where(held, 0.0, w), torch.where(held, w, 0.0)
+
+
+def choose_strength(
+    dof: int,
+    start: torch.Tensor,
+    choices: torch.Tensor,
+    train_probs: torch.Tensor,
+    train_weights: torch.Tensor,
+    test_probs: torch.Tensor,
+    test_weights: torch.Tensor,
+    *,
+    continuous: Sequence[bool] | None = None,
+    normalization: str = "frobenius",
+    strengths: Sequence[float] = STRENGTHS,
+    options: Mapping[str, object] | None = None,
+    rule: ConvergenceRule | None = None,
+) -> StrengthChoice:
+    """The prior strength of least held-out KL over K folds: fold k fits train_probs[k] (K, n, m) with question
+    weights train_weights[k] (K, n) and scores test_probs[k] with test_weights[k] (question folds: the same
+    frequencies, complementary weights, `question_folds`; participant folds: each fold's own participants'
+    frequencies). The K folds are fitted as one batch per strength, strongest first, each strength warm-started
+    from the previous one's fits (the first from the constant fits). Ties go to the stronger prior."""
+    grid = sorted({float(x) for x in strengths}, reverse=True)
+    if not grid or any(not x >= 0 for x in grid):
+        raise MetricLearnError(f"strengths={list(strengths)!r}; expected a non-empty list of numbers >= 0")
+    options = dict(options or {})
+    heldout, converged, initial = [], [], None
+    for strength in grid:
+        fit, objective = fit_conditional_batched(
+            dof, start, choices, train_probs, train_weights, continuous, normalization,
+            options | {"strength": strength}, initial, rule=rule,
+        )  # fmt: skip
+        initial = fit.parameters
+        log_sigma = choice_log_probabilities(fit.matrices, objective.start, objective.choices, objective.continuous)
+        test = torch.as_tensor(test_probs, dtype=torch.float64)
+        heldout.append((kl_divergence(test, log_sigma) * torch.as_tensor(test_weights, dtype=torch.float64)).sum(-1))
+        converged.append(fit.converged)
+    heldout_kl = torch.stack(heldout)
+    best = int(torch.argmin(heldout_kl.sum(-1)))  # the first minimum: the strongest prior among ties
+    return StrengthChoice(tuple(grid), heldout_kl, torch.stack(converged), grid[best])
