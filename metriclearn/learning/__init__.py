@@ -2,7 +2,8 @@
 
 `fit_batched` (`metriclearn.learning.batched_fit`) fits B independent problems at once to the
 stationarity tolerance with the solver of every fit (`metriclearn.learning.levenberg_marquardt`,
-on `metriclearn.learning.batched_objective`); `metriclearn.learning.fit_checks` judges a fit
+on `metriclearn.learning.batched_objective`); `fit_conditional` (`metriclearn.learning.conditional_fit`)
+fits a start-dependent metric M(q_s) with it; `metriclearn.learning.fit_checks` judges a fit
 (stationarity, identifiability, conditioning); `load_metric` (`metriclearn.learning.checkpoint`) reads a trained
 metric back from a checksummed checkpoint; `metriclearn.learning.run_directory` claims, locks and
 writes a run's folder; `fit_mixture` (`metriclearn.learning.mixture`) fits a mixture of metrics
@@ -16,6 +17,16 @@ True
 
 from metriclearn.learning.batched_fit import BatchedFit, fit_batched
 from metriclearn.learning.checkpoint import load_metric
+from metriclearn.learning.conditional_fit import ConditionalFit, fit_conditional
 from metriclearn.learning.mixture import MixtureData, MixtureFit, fit_mixture
 
-__all__ = ["BatchedFit", "MixtureData", "MixtureFit", "fit_batched", "fit_mixture", "load_metric"]
+__all__ = [
+    "BatchedFit",
+    "ConditionalFit",
+    "MixtureData",
+    "MixtureFit",
+    "fit_batched",
+    "fit_conditional",
+    "fit_mixture",
+    "load_metric",
+]
