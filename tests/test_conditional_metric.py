@@ -195,3 +195,15 @@ def test_auto_strength_chooses_by_held_out_kl_and_refits_at_it():
     assert torch.equal(train + test, torch.ones(2, 80, dtype=torch.float64)) and torch.equal(test.sum(0), train.sum(0))
     with pytest.raises(MetricLearnError, match=r"folds=1; expected an int from 2 to the 80 questions"):
         question_folds(80, 1, 0)
+
+
+def test_from_matrix_is_that_metric_at_every_start_and_extreme_parameters_stay_spd():
+    m = torch.tensor([[2.0, 0.5, 0.0], [0.5, 1.0, 0.3], [0.0, 0.3, 1.0]], dtype=torch.float64)
+    start = _questions(6)[0]
+    metric = Conditional.from_matrix(m, CONTINUOUS, "free", joints=[0], frequencies=2)
+    assert_close(metric.matrix(start), m.expand(6, 3, 3), atol=1e-12)
+    for scale in (50.0, 1e8):
+        extreme = Conditional(3, CONTINUOUS, "free", basis="mlp", hidden=4)
+        _randomise(extreme, 11, scale)
+        matrices = extreme.matrix(start).detach()
+        assert bool(torch.isfinite(matrices).all()) and bool((torch.linalg.eigvalsh(matrices) > 0).all())
