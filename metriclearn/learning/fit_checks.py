@@ -15,6 +15,10 @@ the Hessian is singular. Answers that are unanimous in every question say which 
 nearest but not by how much; with a learned scale they have no finite optimum (the KL falls as
 M grows), and with ||M||_F = 1 the fit is set by the normalisation rather than the data.
 
+Everything here measures one M. A conditional metric (one M per start, `Conditional`) has no
+single M whose Hessian or projected gradient these would be, so `MetricLearner` computes neither
+for it (both recorded as None) and keeps only the unanimity warning, which is about the answers.
+
 >>> import torch
 >>> batch = {"start": torch.zeros(1, 2, dtype=torch.float64),
 ...          "choices": torch.tensor([[[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]]], dtype=torch.float64),
