@@ -6,17 +6,14 @@ question measured by the metric at its own start. It offers `BatchedObjective`'s
 every fit (`metriclearn.learning.levenberg_marquardt`) runs on it unchanged; `BatchedFit.matrices`
 are then (B, n, d, d), one M per question.
 
-The exact Hessian is assembled in two splits, each a second-order model whose gradient and
-Hessian at the current point are the loss's own:
+The exact Hessian is assembled in two steps:
 
-1. at M: the distances are linear in M's coordinates in the full family's orthonormal basis, so
-   each question's KL Hessian in them is closed form (diag(sigma) - sigma sigma^T in the
-   distances), as in `BatchedObjective`;
-2. at the raw vector theta(q_s) (`Conditional.raw`, d(d+1)/2 [+ 1] values per question): the
-   model of step 1 through `matrix_from_raw` gives every question's own Hessian in its raw vector
-   in d(d+1)/2 [+ 1] backward rows (the questions are independent there);
-3. the model of step 2 through `raw` (theta_0 + W phi(q_s)) and the log prior gives the P x P
-   Hessian in the parameters, through the basis' small graph alone.
+1. each question's KL is a function of its own raw vector theta(q_s) (`Conditional.raw`,
+   d(d+1)/2 [+ 1] values; `matrix_from_raw` takes it to M), so its gradient and R x R Hessian
+   in it come from `torch.func` (`grad`, `hessian`), vmapped over the questions;
+2. through raw = theta_0 + W phi(q_s): sum_i J_i^T H_i J_i (J_i the raw vector's Jacobian in the
+   parameters, by forward mode) plus the Hessian of sum_i g_i . raw_i(theta) - log_prior, which
+   holds the basis' own second derivatives (the MLP's) and the prior's.
 
 >>> import torch
 >>> from metriclearn.data import PreferenceDataset, load_dataset
@@ -39,7 +36,6 @@ from torch import nn
 from torch.func import functional_call, grad, hessian, jacfwd, vmap
 
 from metriclearn.learning.batched_objective import check_problems
-from metriclearn.learning.fit_checks import family_basis
 from metriclearn.model import choice_model
 from metriclearn.model.metrics import Conditional
 
@@ -55,14 +51,6 @@ class _Raw(nn.Module):
 
     def forward(self, start: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         return self.metric.raw(start), self.metric.log_prior()
-
-
-def _rows(gradient: torch.Tensor, at: torch.Tensor) -> torch.Tensor:
-    """d gradient / d at, one vmapped double-backward pass: gradient (..., K) with its graph -> (K, *at.shape)."""
-    size = gradient.shape[-1]
-    units = torch.eye(size, dtype=gradient.dtype, device=gradient.device)
-    units = units.reshape(size, *([1] * (gradient.ndim - 1)), size).expand(size, *gradient.shape)
-    return torch.autograd.grad(gradient, at, units, is_grads_batched=True)[0]
 
 
 class ConditionalObjective:
@@ -95,9 +83,6 @@ class ConditionalObjective:
         self.names: tuple[str, ...] = tuple(name for name, _ in free)
         self.sizes: list[int] = [size for _, size in free]
         self.shared = self.start.ndim == 2
-        self.basis = family_basis("full", dof).to(self.probs.device)
-        difference = choice_model.wrapped_difference(self.start.unsqueeze(-2), self.choices, self.continuous)
-        self.features = (difference[..., :, None] * difference[..., None, :]).flatten(-2) @ self.basis.flatten(1).mT
 
     @property
     def problems(self) -> int:
