@@ -32,6 +32,7 @@ from metriclearn.constraints.clearance import Clearance
 from metriclearn.constraints.constraint import Constraint
 from metriclearn.errors import MetricLearnError
 from metriclearn.geometry.scene import robot_scene
+from metriclearn.model.metrics import Metric
 from metriclearn.projection.inputs import batch_shape, check_constraint, check_metric, check_start
 from metriclearn.projection.methods import METHODS, choose_method
 from metriclearn.projection.options import ProjectOptions
@@ -45,13 +46,19 @@ __all__ = ["project", "Projection", "ProjectOptions", "METHODS", "FEASIBILITY_TO
 
 
 def project(
-    robot: Robot, M: torch.Tensor, q_start: torch.Tensor, constraint: Constraint | Sequence[Constraint], **options
+    robot: Robot,
+    M: torch.Tensor | Metric,
+    q_start: torch.Tensor,
+    constraint: Constraint | Sequence[Constraint],
+    **options,
 ) -> Projection:
     """The global M-nearest configurations to q_start satisfying `constraint`, batched.
 
     Args:
         robot: a `metriclearn.robots.Robot`.
-        M: (..., d, d) symmetric positive-definite metrics.
+        M: (..., d, d) symmetric positive-definite metrics, or a `metriclearn.model.metrics.Metric` module (e.g.
+            `metriclearn.load_metric`'s): a conditional metric gives each problem the M at its start,
+            `M.matrix(q_start)` (..., d, d); a constant one its `matrix()`.
         q_start: (..., d) start configurations.
         constraint: a `metriclearn.constraints.Constraint` whose parameters may be batched, or
             a goal set: a sequence of such constraints (alternative tasks, e.g. grasp points),
@@ -83,8 +90,8 @@ def project(
     The solve runs on `threads` torch threads (default 1, see `metriclearn.projection.threads`).
     """
     options = ProjectOptions.of(options)
-    metric = check_metric(robot, M)
     start = check_start(robot, q_start)
+    metric = check_metric(robot, M, start)
     clearance = options.clearance(robot)
     if isinstance(constraint, (list, tuple)):
         result = goal_set(robot, metric, start, [check_constraint(robot, c) for c in constraint], clearance, options)

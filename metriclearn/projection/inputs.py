@@ -7,11 +7,14 @@ import torch
 from metriclearn.constraints.constraint import Constraint, as_parameter
 from metriclearn.errors import MetricLearnError
 from metriclearn.geometry.shapes import broadcast_shapes
+from metriclearn.model.metrics import Metric
 from metriclearn.robots import Robot
 from metriclearn.robots.robot import LIMIT_TOLERANCE
 
 __all__ = [
     "check_metric",
+    "matrices_at",
+    "module_matrices",
     "check_start",
     "check_constraint",
     "batch_shape",
@@ -21,12 +24,44 @@ __all__ = [
 SYMMETRY_TOL = 1e-10
 
 
-def check_metric(robot: Robot, metric) -> torch.Tensor:
-    """A (..., d, d) symmetric positive-definite float64 metric, or MetricLearnError."""
+def module_matrices(robot: Robot, metric: Metric, q_start: torch.Tensor) -> torch.Tensor:
+    """The matrices of a metric module for the checked starts q_start (..., d): a conditional metric's M(q_start)
+    (..., d, d), one per problem; a constant one's `matrix()` (d, d). Detached, float64, on q_start's device.
+
+    MetricLearnError when the module is for another number of joints or other continuous joints than the robot's.
+    """
+    continuous = [bool(c) for c in robot.continuous.tolist()]
+    own = [bool(c) for c in metric.continuous.tolist()]
+    if metric.dof != robot.dof or own != continuous:
+        raise MetricLearnError(
+            f"M is a {type(metric).__name__} metric of {metric.dof} joints with continuous joints {own}; expected "
+            f"{robot.name}'s {robot.dof} joints {robot.joint_names} with continuous {continuous}"
+        )
+    with torch.no_grad():
+        matrices = metric.matrix(q_start.to(metric.continuous.device)) if metric.conditional else metric.matrix()
+    return matrices.detach().to(device=q_start.device, dtype=torch.float64)
+
+
+def matrices_at(robot: Robot, metric: torch.Tensor | Metric, q_start: torch.Tensor) -> torch.Tensor:
+    """One M per start (..., d): (..., d, d), from a (d, d) tensor or a metric module (`module_matrices`)."""
+    if isinstance(metric, Metric):
+        metric = module_matrices(robot, metric, q_start)
+    return torch.as_tensor(metric, dtype=torch.float64).expand(*q_start.shape[:-1], robot.dof, robot.dof)
+
+
+def check_metric(robot: Robot, metric, q_start: torch.Tensor) -> torch.Tensor:
+    """A (..., d, d) symmetric positive-definite float64 metric, or MetricLearnError.
+
+    `metric` is a tensor, or a `metriclearn.model.metrics.Metric` module (e.g. `metriclearn.load_metric`'s), whose
+    matrices at the checked starts `q_start` (..., d) it checks (`module_matrices`).
+    """
     d = robot.dof
     expected = (
-        f"a symmetric positive-definite (..., {d}, {d}) float64 tensor for {robot.name}'s joints {robot.joint_names}"
+        f"a symmetric positive-definite (..., {d}, {d}) float64 tensor for {robot.name}'s joints {robot.joint_names}, "
+        "or a metriclearn Metric module"
     )
+    if isinstance(metric, Metric):
+        metric = module_matrices(robot, metric, q_start)
     metric = as_parameter(metric, "M", expected)
     if metric.ndim < 2 or metric.shape[-2:] != (d, d):
         raise MetricLearnError(f"M has shape {tuple(metric.shape)}; expected {expected}")
