@@ -10,7 +10,9 @@ value), each ``--checkpoint``'s learned metric and always the Euclidean one over
 draws of ``--starts`` contraction and expansion problems each (and ``--targets`` collapse targets
 with ``--starts`` starts each), and writes DIR/effects.csv, DIR/effects_draws.csv, DIR/claims.csv
 and DIR/effects.json (`metriclearn.analysis.effect_tables`, which describes their columns); prints
-each claim's verdict.
+each claim's verdict. A conditional checkpoint (``metric=conditional``, M(q_s)) projects every
+problem with the M of its own start, and DIR/conditional_tiles.png shows its M at a few starts
+(`metriclearn.analysis.conditional_tiles`: jaco7's shoulder yaw at 0, pi/2, pi).
 
 Bad input (an unknown metric, a bad factor, a missing checkpoint or one for another robot, a
 count out of range) is one line on stderr and exit code 2.
@@ -23,9 +25,19 @@ import shlex
 import sys
 from pathlib import Path
 
-from metriclearn.analysis.effect_tables import CLAIMS, DRAWS, EFFECTS, RECORD, effect_settings, write_effect_tables
+from metriclearn import robots
+from metriclearn.analysis.conditional_tiles import start_tiles
+from metriclearn.analysis.effect_tables import (
+    CLAIMS,
+    DRAWS,
+    EFFECTS,
+    RECORD,
+    TILES,
+    effect_settings,
+    write_effect_tables,
+)
 from metriclearn.analysis.effects import EffectSettings
-from metriclearn.analysis.families import JOINT_ROLES, family_names
+from metriclearn.analysis.families import JOINT_ROLES, family_names, from_checkpoint
 from metriclearn.errors import command_line_errors
 
 
@@ -88,6 +100,21 @@ def main() -> None:
         print(f"{row['claim']}: {row['verdict']}")
     out = args.out
     print(f"wrote {out / EFFECTS}, {out / DRAWS}, {out / CLAIMS}, {out / RECORD} ({result.seconds:.0f} s)")
+    if write_tiles(args.robot, args.checkpoint, out / TILES):
+        print(f"wrote {out / TILES}")
+
+
+def write_tiles(robot_name: str, checkpoints: list[Path], path: Path) -> bool:
+    """The conditional checkpoints' M at a few starts, one row each, as a PNG at `path`; False when there is none."""
+    robot = robots.load(robot_name)
+    conditional = [m for m in (from_checkpoint(robot, c) for c in checkpoints) if m.conditional is not None]
+    if not conditional:
+        return False
+    from metriclearn.plots import metric_grid, save_png
+
+    tiles = [tile for metric in conditional for tile in start_tiles(robot, metric)]
+    save_png(metric_grid(tiles, robot.joint_names, columns=len(tiles) // len(conditional)), path, dpi=100)
+    return True
 
 
 if __name__ == "__main__":

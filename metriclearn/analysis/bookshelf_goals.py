@@ -22,9 +22,12 @@ import torch
 
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.errors import MetricLearnError
+from metriclearn.evaluation.reference_starts import reference_start
 from metriclearn.geometry.scene import Scene
 from metriclearn.learning.checkpoint import load_metric
+from metriclearn.model.metrics import Metric
 from metriclearn.projection import project
+from metriclearn.projection.inputs import matrices_at
 from metriclearn.questions.generator import valid_pose
 from metriclearn.robots import Robot
 from metriclearn.simulation import ground_truth
@@ -35,13 +38,18 @@ __all__ = ["ShelfGoals", "bookshelf_goals", "goal_metric", "shelf_goals"]
 
 def goal_metric(
     robot: Robot, checkpoint: str | Path | None = None, criterion: str = "naturalness", task: str = "expansion"
-) -> tuple[torch.Tensor, str]:
-    """The (d, d) metric and its label: the checkpoint's, or else the paper's population metric of (criterion, task).
+) -> tuple[torch.Tensor | Metric, str]:
+    """The (d, d) metric and its label: the checkpoint's (a conditional checkpoint's module, M per start), or else
+    the paper's population metric of (criterion, task).
 
     MetricLearnError for an unknown criterion or a metric of another size than the robot's.
     """
     if checkpoint:
-        metric, label = load_metric(checkpoint).matrix().detach().double(), str(checkpoint)
+        loaded, label = load_metric(checkpoint), str(checkpoint)
+        if loaded.conditional:
+            matrices_at(robot, loaded, reference_start(robot))  # refuses a module of another robot
+            return loaded, label
+        metric = loaded.matrix().detach().double()
     else:
         per_task = ground_truth.populations(robot.name).get(criterion)
         if per_task is None:
@@ -90,9 +98,16 @@ def bookshelf_goals(
 
 
 def shelf_goals(
-    robot: Robot, shelf: Scene, book: int, metric: torch.Tensor, label: str, candidates: int = 64, seed: int = 0
+    robot: Robot,
+    shelf: Scene,
+    book: int,
+    metric: torch.Tensor | Metric,
+    label: str,
+    candidates: int = 64,
+    seed: int = 0,
 ) -> ShelfGoals:
-    """`bookshelf_goals` for a given (d, d) metric, named `label` (e.g. one fitted to a dataset)."""
+    """`bookshelf_goals` for a given (d, d) metric or metric module (a conditional one: M at each start), named
+    `label` (e.g. one fitted to a dataset)."""
     if not 0 <= book < len(shelf.targets):
         raise MetricLearnError(f"--book {book}: expected 0..{len(shelf.targets) - 1}")
     q = robot.sample(8 * candidates, torch.Generator().manual_seed(seed))
@@ -101,7 +116,7 @@ def shelf_goals(
     constraint = EndEffectorPosition(target)
     euclidean_metric = torch.eye(robot.dof, dtype=torch.float64) / robot.dof**0.5
     n = len(starts)
-    metrics = torch.stack([euclidean_metric.expand(n, -1, -1), metric.expand(n, -1, -1)])  # both in one batch
+    metrics = torch.stack([euclidean_metric.expand(n, -1, -1), matrices_at(robot, metric, starts)])  # one batch
     goals = project(robot, metrics, starts.expand(2, -1, -1), constraint, collision_free=True, scene=shelf)
     both = goals.feasible[0] & goals.feasible[1]
     if not both.any():

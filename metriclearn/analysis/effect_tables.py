@@ -22,7 +22,9 @@ and writes
   (the numbers), ``rule`` and ``verdict`` (holds / partly: ... / does not hold / not measured),
   computed by `metriclearn.analysis.paper_claims`;
 - ``effects.json``: the command, the settings (counts, seeds of every draw, tolerances, the
-  projection options), the metric matrices, the joint roles and the running time.
+  projection options), the metric matrices (a conditional checkpoint's: ``matrix`` null,
+  ``conditional`` true and ``at_starts``, its M at the starts of
+  `metriclearn.evaluation.reference_starts`), the joint roles and the running time.
 
 `effect_settings` fills the counts a robot needs by default (`ROBOT_DEFAULTS`: jaco7's multistart
 projection costs far more per problem than planar3's). Bad input (an unknown metric, a bad factor,
@@ -45,15 +47,18 @@ from typing import Any
 import pandas as pd
 
 from metriclearn import robots
+from metriclearn.analysis.conditional_tiles import start_tiles
 from metriclearn.analysis.effects import EffectSettings, measure_effects, summarize
 from metriclearn.analysis.families import JOINT_ROLES, NamedMetric, family_names, from_checkpoint, named_metric
 from metriclearn.analysis.paper_claims import BARELY, COLLAPSE_RATIO, judge_claims
+from metriclearn.evaluation.reference_starts import reference_starts
 
 __all__ = [
     "CLAIMS",
     "DRAWS",
     "EFFECTS",
     "RECORD",
+    "TILES",
     "ROBOT_DEFAULTS",
     "EffectTables",
     "effect_settings",
@@ -61,6 +66,8 @@ __all__ = [
 ]
 
 EFFECTS, DRAWS, CLAIMS, RECORD = "effects.csv", "effects_draws.csv", "claims.csv", "effects.json"
+#: The figure of the conditional checkpoints' M at a few starts (``scripts/metric_effects.py`` draws it, the report shows it).
+TILES = "conditional_tiles.png"
 #: Per robot: starts, targets, draws and the projection's own starts (None: `metriclearn.project`'s default).
 ROBOT_DEFAULTS: dict[str, dict[str, int | None]] = {
     "planar3": {"starts": 200, "targets": 5, "draws": 5, "projection_starts": None},
@@ -100,6 +107,18 @@ class EffectTables:
     seconds: float
 
 
+def _metric_record(robot: robots.Robot, metric: NamedMetric) -> dict[str, Any]:
+    """A metric's family and matrix; a conditional one's matrix is null and its M at the reference starts listed."""
+    if metric.conditional is None:
+        return {"family": metric.family, "matrix": metric.matrix.tolist()}
+    starts = reference_starts(robot)
+    tiles = [
+        {"label": label, "start": start.tolist(), "matrix": m.tolist()}
+        for (label, start), (_, m) in zip(starts.items(), start_tiles(robot, metric))
+    ]
+    return {"family": metric.family, "conditional": True, "matrix": None, "at_starts": tiles}
+
+
 def _record(
     robot: robots.Robot, settings: EffectSettings, metrics: Sequence[NamedMetric], command: str, seconds: float
 ) -> dict[str, Any]:
@@ -112,7 +131,7 @@ def _record(
         "joint_roles": JOINT_ROLES[robot.name],
         "settings": settings.record(),
         "claim_rules": {"barely": BARELY, "collapse_ratio": COLLAPSE_RATIO},
-        "metrics": {name: {"family": m.family, "matrix": m.matrix.tolist()} for name, m in measured.items()},
+        "metrics": {name: _metric_record(robot, m) for name, m in measured.items()},
         "seconds": round(seconds, 1),
     }
 

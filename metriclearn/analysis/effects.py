@@ -3,7 +3,8 @@
 For each of R draws (independent seeds from `numpy.random.SeedSequence(seed).spawn(R)`) and each
 task, `draw_task` gives N start-target problems, their perturbed starts and T collapse targets
 with N starts each; every metric and the Euclidean one project them all
-(`metriclearn.project` onto `EndEffectorPosition`). Per (metric, task, draw), the quantities
+(`metriclearn.project` onto `EndEffectorPosition`; a start-dependent metric, a conditional checkpoint's, with
+the M of each problem's start, `NamedMetric.at`). Per (metric, task, draw), the quantities
 (`quantity_names`; radians, metres, shares in [0, 1]):
 
 - ``displacement_<joint>`` / ``euclidean_displacement_<joint>``: the mean |wrap(q* - q_start)|
@@ -151,13 +152,14 @@ class _Solved:
     collapse_q: torch.Tensor
 
 
-def _solve(robot: Robot, metric: torch.Tensor, draw: TaskDraw, settings: EffectSettings) -> _Solved:
+def _solve(robot: Robot, metric: NamedMetric, draw: TaskDraw, settings: EffectSettings) -> _Solved:
+    """Every problem of the draw projected with `metric` (a start-dependent one at each problem's own start)."""
     n, d = draw.starts.shape
     t = draw.collapse_targets.shape[0]
     starts = torch.cat([draw.starts, draw.perturbed, draw.collapse_starts.reshape(-1, d)])
     targets = torch.cat([draw.targets, draw.targets, draw.collapse_targets.repeat_interleave(n, 0)])
     result = project(
-        robot, metric, starts, EndEffectorPosition(targets), threads=settings.threads, **settings.projection
+        robot, metric.at(starts), starts, EndEffectorPosition(targets), threads=settings.threads, **settings.projection
     )
     first = Projection(**{k: v[:n] for k, v in result.__dict__.items()})
     return _Solved(first, result.q[n : 2 * n], result.q[2 * n :].reshape(t, n, d))
@@ -208,7 +210,7 @@ def measure_effects(
                 draw = draw_task(robot, task, settings.n_starts, settings.n_targets, settings.perturbation, generator)
                 baseline: _Solved | None = None
                 for metric in metrics:
-                    solved = _solve(robot, metric.matrix, draw, settings)
+                    solved = _solve(robot, metric, draw, settings)
                     if baseline is None:  # the first metric is Euclidean
                         baseline = solved
                     rows.append(

@@ -20,7 +20,8 @@ shoulder = joint_2 (index 1, the shoulder pitch), elbow = joint_4 (index 3), wri
 joint_5 and joint_7 keep cost 1 and no correlation.
 
 A learned metric comes from a checkpoint (`from_checkpoint`, through
-`metriclearn.learning.checkpoint.load_metric`), any other through `from_matrix`.
+`metriclearn.learning.checkpoint.load_metric`; a conditional one, M(q_s), gives each start its
+own M through `NamedMetric.at`), any other through `from_matrix`.
 
 >>> from metriclearn import robots
 >>> metric = named_metric(robots.load("planar3"), "cheap_elbow:10")
@@ -38,6 +39,7 @@ import torch
 
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.checkpoint import load_metric
+from metriclearn.model.metrics import Metric
 from metriclearn.robots import Robot
 from metriclearn.simulation.simulate import metric_from
 
@@ -62,11 +64,22 @@ _PAIRS = (("shoulder", "elbow"), ("shoulder", "wrist"), ("elbow", "wrist"))
 
 @dataclass(frozen=True)
 class NamedMetric:
-    """A metric to analyse: `name` as tables show it, `family` (its family or "given"), `matrix` (d, d), ||.||_F = 1."""
+    """A metric to analyse: `name` as tables show it, `family` (its family or "given"), `matrix` (d, d), ||.||_F = 1;
+    for a start-dependent metric (a conditional checkpoint) `matrix` is None and `conditional` its module."""
 
     name: str
     family: str
-    matrix: torch.Tensor
+    matrix: torch.Tensor | None
+    conditional: Metric | None = None
+
+    def at(self, starts: torch.Tensor) -> torch.Tensor:
+        """M for starts (..., d): the conditional metric's M(q_s) (..., d, d), each scaled to ||.||_F = 1, or the
+        constant `matrix` (d, d)."""
+        if self.conditional is None:
+            return self.matrix
+        with torch.no_grad():
+            matrices = self.conditional.matrix(torch.as_tensor(starts, dtype=torch.float64))
+        return matrices / torch.linalg.matrix_norm(matrices)[..., None, None]
 
 
 @dataclass(frozen=True)
@@ -192,7 +205,8 @@ def from_matrix(robot: Robot, matrix: torch.Tensor, name: str) -> NamedMetric:
 
 
 def from_checkpoint(robot: Robot, path: str | Path) -> NamedMetric:
-    """The learned metric of a metriclearn checkpoint, named ``learned:<path>``; MetricLearnError when it is for another robot."""
+    """The learned metric of a metriclearn checkpoint, named ``learned:<path>`` (a conditional one kept as its module,
+    `NamedMetric.at` its M per start); MetricLearnError when it is for another robot."""
     metric = load_metric(path)
     continuous = [bool(c) for c in robot.continuous.tolist()]
     if metric.dof != robot.dof or [bool(c) for c in metric.continuous.tolist()] != continuous:
@@ -201,4 +215,6 @@ def from_checkpoint(robot: Robot, path: str | Path) -> NamedMetric:
             f"{[bool(c) for c in metric.continuous.tolist()]}; expected {robot.name}'s {robot.dof} "
             f"joints {robot.joint_names} with continuous {continuous}"
         )
+    if metric.conditional:
+        return NamedMetric(f"learned:{path}", "given", None, metric)
     return from_matrix(robot, metric.matrix(), f"learned:{path}")

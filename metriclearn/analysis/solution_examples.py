@@ -28,7 +28,9 @@ from metriclearn.constraints import EndEffectorPosition
 from metriclearn.data import PreferenceDataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.geometry.scene import Scene, dataset_scene
+from metriclearn.model.metrics import Metric
 from metriclearn.projection import project
+from metriclearn.projection.inputs import matrices_at
 from metriclearn.robots import Robot
 
 __all__ = ["QuestionSolutions", "question_solutions"]
@@ -49,12 +51,17 @@ class QuestionSolutions:
     scene: Scene
 
 
-def question_solutions(robot: Robot, dataset: PreferenceDataset, M: torch.Tensor, count: int = 4) -> QuestionSolutions:
-    """The solutions of the first `count` questions of `dataset` (fewer if it has fewer) under M (d, d) and I/sqrt(d)."""
+def question_solutions(
+    robot: Robot, dataset: PreferenceDataset, M: torch.Tensor | Metric, count: int = 4
+) -> QuestionSolutions:
+    """The solutions of the first `count` questions of `dataset` (fewer if it has fewer) under M (d, d) and I/sqrt(d).
+
+    M may be a metric module (`metriclearn.load_metric`'s): a conditional one solves each question with the M of its
+    own start."""
     if count < 1:
         raise MetricLearnError(f"question_solutions: count={count!r}; expected at least 1")
-    M = torch.as_tensor(M, dtype=torch.float64).detach()
-    if M.shape != (robot.dof, robot.dof):
+    M = M if isinstance(M, Metric) else torch.as_tensor(M, dtype=torch.float64).detach()
+    if not isinstance(M, Metric) and M.shape != (robot.dof, robot.dof):
         raise MetricLearnError(
             f"question_solutions: M of shape {tuple(M.shape)} for {robot.name}; expected ({robot.dof}, {robot.dof})"
         )
@@ -65,7 +72,7 @@ def question_solutions(robot: Robot, dataset: PreferenceDataset, M: torch.Tensor
     targets = dataset.data.tensors()[0][[row_of[q] for q in ids]]
     starts, choices, counts = batch["start"][:n], batch["choices"][:n], batch["counts"][:n]
     euclidean = torch.eye(robot.dof, dtype=torch.float64) / math.sqrt(robot.dof)
-    metrics = torch.stack([M.expand(n, -1, -1), euclidean.expand(n, -1, -1)])  # (2, n, d, d): one call for both
+    metrics = torch.stack([matrices_at(robot, M, starts), euclidean.expand(n, -1, -1)])  # (2, n, d, d): one call
     scene = dataset_scene(dataset.data.metadata, robot)
     solved = project(
         robot,

@@ -15,7 +15,8 @@ outside itself) holds, from the sweep's job folders (`metriclearn.reports.sweep_
   line saying the sweep has none;
 - with an effects folder: its ``effects.csv`` (robot, metric, task, then quantities, with
   ``<name>_lo``/``<name>_hi`` interval columns) and ``claims.csv`` (claim, paper, measurement,
-  verdict), every column, as `metriclearn.analysis.effect_tables` writes them;
+  verdict), every column, as `metriclearn.analysis.effect_tables` writes them, and its
+  ``conditional_tiles.png`` where there is one (a conditional checkpoint's M at a few starts);
 - every job with a problem (stale, damaged, not converged), with the problem.
 
 A missing sweep directory, one with no jobs, a job without a readable metrics.json, a missing or
@@ -36,6 +37,7 @@ import pandas as pd
 import torch
 
 from metriclearn import robots
+from metriclearn.analysis.effect_tables import TILES
 from metriclearn.analysis.solution_examples import question_solutions
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
@@ -246,6 +248,9 @@ def build_report(sweep_dir: str | Path, effects_dir: str | Path | None = None, e
         page.section("Section III effects")
         page.table(effects[0], caption=f"{effects_dir}/effects.csv")
         page.table(effects[1], caption=f"{effects_dir}/claims.csv")
+        tiles = Path(effects_dir) / TILES
+        if tiles.is_file():
+            page.image(tiles.read_bytes(), f"{tiles}: each conditional checkpoint's M at a few starts")
     _jobs_section(page, jobs, len(records))
     return page.render()
 
