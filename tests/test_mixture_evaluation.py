@@ -31,9 +31,9 @@ class _Recording(Candidate):
 
     seen: list = field(default_factory=list)
 
-    def fit(self, data: MixtureData, family: str, seed: int, restarts: int, lapse: bool = False):
+    def fit(self, data: MixtureData, family: str, seed: int, restarts: int, lapse: bool = False, options=None):
         self.seen.append(set(data.participant_ids))
-        return super().fit(data, family, seed, restarts, lapse)
+        return super().fit(data, family, seed, restarts, lapse, options)
 
 
 def test_participant_folds_never_fit_a_held_out_participants_answers():

@@ -28,7 +28,13 @@ import torch
 from tqdm import tqdm
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.evaluation.bootstrap import bootstrap_rows, claim_probabilities, percentile_intervals, quantity_rows
+from metriclearn.evaluation.bootstrap import (
+    bootstrap_rows,
+    claim_probabilities,
+    percentile_intervals,
+    quantity_rows,
+    start_quantities,
+)
 from metriclearn.evaluation.fit_claims import Claim, paper_claims
 from metriclearn.evaluation.heldout import CrossValidation, cross_validate, fold_masks, parse_folds
 from metriclearn.evaluation.mixture_recovery import MIXTURE
@@ -116,6 +122,8 @@ def run_cv(
         "heldout_kl_per_question": per_question,
         "matrix": result.matrices[0].tolist(),
     }
+    if data.model.conditional:  # "matrix" is then the mean of M(q_s) over the questions' starts
+        record["matrices_at_starts"] = {label: m[0].tolist() for label, m in result.at_starts.items()}
     write_json(folder / "cv.json", record)
     if writer is not None:
         for split in ("train", "heldout"):
@@ -124,9 +132,16 @@ def run_cv(
 
 
 def quantity_names(data: EvaluationData) -> list[str]:
-    """The quantities a bootstrap reports (and claims may name): the model's entries, costs, correlations; the gaps."""
+    """The quantities a bootstrap reports (and claims may name): the model's entries, costs, correlations (a
+    conditional model's: of its mean M over the questions' starts, then its costs and correlations at each reference
+    start, which no claim can name); the gaps."""
     eye = torch.eye(data.robot.dof, dtype=torch.float64)[None]
-    return [*matrix_quantities(eye, data.joint_names, data.model.diagonal), *GAPS]
+    at_starts = dict.fromkeys(data.model.reference_starts, eye) if data.model.conditional else {}
+    return [
+        *matrix_quantities(eye, data.joint_names, data.model.diagonal),
+        *start_quantities(at_starts, data.joint_names),
+        *GAPS,
+    ]
 
 
 def claims_of(data: EvaluationData, settings: Mapping[str, Any]) -> list[Claim]:

@@ -86,7 +86,14 @@ def run_participant_cv(
     participants = mixture_data(data)
     lapse = mixture_lapse(settings)
     result = participant_cross_validate(
-        participants, models, data.model.family, settings.get("participant_folds", 5), seed, _restarts(settings), lapse
+        participants,
+        models,
+        data.model.family,
+        settings.get("participant_folds", 5),
+        seed,
+        _restarts(settings),
+        lapse,
+        data.model.options,
     )
     names = [c.name for c in models]
     summary: dict[str, Any] = {

@@ -20,7 +20,7 @@ the share of replicates in which each claim holds (`claims.csv`).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -38,6 +38,7 @@ __all__ = [
     "quantity_rows",
     "replicate_generator",
     "resample_participants",
+    "start_quantities",
 ]
 
 CONFIDENCE = 0.95
@@ -61,9 +62,12 @@ def resample_participants(n_participants: int, replicates: Sequence[int], seed: 
 
 
 def quantity_rows(result: CrossValidation, joint_names: Sequence[str], diagonal: bool = False) -> pd.DataFrame:
-    """One row per replicate of a `cross_validate` result: the quantities of its M (`matrix_quantities`), its summed
-    KLs, the gaps."""
-    quantities = matrix_quantities(result.matrices, joint_names, diagonal)
+    """One row per replicate of a `cross_validate` result: the quantities of its M (`matrix_quantities`; a
+    conditional fit's mean M over the questions' starts, then its costs and correlations at each reference start,
+    `start_quantities`), its summed KLs, the gaps."""
+    quantities = matrix_quantities(result.matrices, joint_names, diagonal) | start_quantities(
+        result.at_starts, joint_names
+    )
     rows = pd.DataFrame({name: values.numpy() for name, values in quantities.items()})
     for name in result.train:
         rows[f"kl_train_{name}"] = result.train[name].sum(-1).numpy()
@@ -73,6 +77,17 @@ def quantity_rows(result: CrossValidation, joint_names: Sequence[str], diagonal:
     rows["questions_answered"] = result.answered.sum(-1).numpy()
     rows["converged"] = result.converged.numpy()
     return rows
+
+
+def start_quantities(at_starts: Mapping[str, torch.Tensor], joint_names: Sequence[str]) -> dict[str, torch.Tensor]:
+    """The costs and correlations of conditional fits' M at reference starts (`CrossValidation.at_starts`: label ->
+    (B, d, d)), named ``corr[a,b]@<label>`` (label: ``joint_3=0``): name -> (B,); empty for a constant family."""
+    values = {}
+    for label, matrices in at_starts.items():
+        for name, value in matrix_quantities(matrices, joint_names).items():
+            if not name.startswith("M["):
+                values[f"{name}@{label}"] = value
+    return values
 
 
 def bootstrap_rows(

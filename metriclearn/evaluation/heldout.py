@@ -37,26 +37,50 @@ import torch
 from metriclearn.data import split_questions
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.batched_fit import BatchedFit, fit_batched
+from metriclearn.learning.conditional_fit import fit_conditional_batched
 from metriclearn.model import choice_model
-from metriclearn.model.metrics import Euclidean
+from metriclearn.model.metrics import METRICS, Euclidean, build_metric
 
-__all__ = ["CrossValidation", "Model", "cross_validate", "fold_masks", "parse_folds"]
+__all__ = ["CrossValidation", "Model", "cross_validate", "fold_masks", "is_conditional", "parse_folds"]
 
 
 @dataclass(frozen=True)
 class Model:
-    """The metric model being evaluated: a family of `metriclearn.model.metrics` with its options."""
+    """The metric model being evaluated: a family of `metriclearn.model.metrics` with its options.
+
+    `reference_starts` (label -> start (d,)): where a conditional family's fitted M(q_s) is reported
+    (`CrossValidation.at_starts`; `metriclearn.evaluation.reference_starts`); a constant family ignores them."""
 
     family: str
     dof: int
     continuous: Sequence[bool] | None = None
     normalization: str = "frobenius"
     options: Mapping[str, object] = field(default_factory=dict)
+    reference_starts: Mapping[str, torch.Tensor] = field(default_factory=dict)
 
     @property
     def diagonal(self) -> bool:
         """Whether the family holds M's off-diagonal entries at zero (no correlations to report)."""
         return self.family in ("diagonal", "euclidean")
+
+    @property
+    def conditional(self) -> bool:
+        """Whether the family's M depends on the start (its fits give one M per question)."""
+        return is_conditional(self.family)
+
+    def matrices_at(self, parameters: torch.Tensor, names: Sequence[str], starts: torch.Tensor) -> torch.Tensor:
+        """The M at starts (r, d) of B fits' `parameters` (B, P), named `names` (`BatchedFit.parameter_names`):
+        (B, r, d, d) (a constant family's one M at every start)."""
+        metric = build_metric(self.family, self.dof, self.continuous, self.normalization, **dict(self.options))
+        owned = dict(metric.named_parameters())
+        names = [name.removeprefix("metric.") for name in names]
+        matrices = []
+        with torch.no_grad():
+            for theta in parameters:
+                for name, value in zip(names, torch.split(theta, [owned[n].numel() for n in names])):
+                    owned[name].copy_(value.reshape(owned[name].shape))
+                matrices.append(metric.matrix(starts))
+        return torch.stack(matrices)
 
     def fit(
         self,
@@ -67,19 +91,22 @@ class Model:
         family: str | None = None,
         normalization: str | None = None,
     ) -> BatchedFit:
-        """`fit_batched` of this model (or of another `family`/`normalization`, e.g. the fair Euclidean's)."""
+        """`fit_batched` of this model (or of another `family`/`normalization`, e.g. the fair Euclidean's); a
+        conditional family's fit (`fit_conditional_batched`, warm-started from the constant full fit), whose `BatchedFit.matrices` are (B, n, d, d), M at each
+        question's start."""
         options = self.options if family is None else {}
-        return fit_batched(
-            family or self.family,
-            self.dof,
-            start,
-            choices,
-            probs,
-            weights,
-            self.continuous,
-            normalization or self.normalization,
-            options,
-        )
+        family, normalization = family or self.family, normalization or self.normalization
+        if is_conditional(family):
+            fit, _ = fit_conditional_batched(
+                self.dof, start, choices, probs, weights, self.continuous, normalization, options
+            )
+            return fit
+        return fit_batched(family, self.dof, start, choices, probs, weights, self.continuous, normalization, options)
+
+
+def is_conditional(family: str) -> bool:
+    """Whether the metric family `family` is start-dependent (False for an unknown name: `build_metric` refuses it)."""
+    return family in METRICS and METRICS[family].conditional
 
 
 def parse_folds(folds: int | str, n: int) -> int:
@@ -118,8 +145,10 @@ def fold_masks(n: int, folds: int, seed: int = 0) -> torch.Tensor:
 class CrossValidation:
     """Per replicate b and question i: `heldout[method]` (B, n) the KL of question i under the fit that did not see
     it, `train[method]` (B, n) under the fit on every question; `matrices` (B, d, d) the learned fit on every
-    question, `fair_scale` (B,) the fair Euclidean's ||M||_F on every question, `converged` (B,) every fit of the
-    replicate converged, `answered` (B, n) the questions with answers in the replicate."""
+    question (a conditional family's: the mean of its M(q_s) over the questions' starts), `fair_scale` (B,) the
+    fair Euclidean's ||M||_F on every question, `converged` (B,) every fit of the replicate converged, `answered`
+    (B, n) the questions with answers in the replicate; `at_starts` (label -> (B, d, d)) a conditional fit on every
+    question at the model's `reference_starts` (empty for a constant family)."""
 
     heldout: dict[str, torch.Tensor]
     train: dict[str, torch.Tensor]
@@ -127,11 +156,14 @@ class CrossValidation:
     fair_scale: torch.Tensor
     converged: torch.Tensor
     answered: torch.Tensor
+    at_starts: dict[str, torch.Tensor] = field(default_factory=dict)
 
 
 def _per_question_kl(matrices: torch.Tensor, start, choices, probs, continuous) -> torch.Tensor:
-    """KL of every question under every fit: matrices (B, k, d, d), probs (B, n, m) -> (B, k, n)."""
-    log_sigma = choice_model.choice_log_probabilities(matrices[:, :, None], start, choices, continuous)
+    """KL of every question under every fit: matrices (B, k, d, d), or (B, k, n, d, d) one per question (a
+    conditional family's), probs (B, n, m) -> (B, k, n)."""
+    per_question = matrices if matrices.ndim == 5 else matrices[:, :, None]
+    log_sigma = choice_model.choice_log_probabilities(per_question, start, choices, continuous)
     return choice_model.kl_divergence(probs[:, None], log_sigma)
 
 
@@ -170,7 +202,7 @@ def cross_validate(
     heldout, train = {}, {}
     for name, fit in fits.items():
         kl = _per_question_kl(
-            fit.matrices.reshape(b, k + 1, model.dof, model.dof), start, choices, probs, model.continuous
+            fit.matrices.reshape(b, k + 1, *fit.matrices.shape[1:]), start, choices, probs, model.continuous
         )
         train[name] = kl[:, 0]
         heldout[name] = (kl[:, 1:] * masks[None].double()).sum(1)  # each question scored by the fold that held it out
@@ -186,11 +218,14 @@ def cross_validate(
             table[name] = table[name] * answered.double()
     converged = torch.stack([fit.converged.reshape(b, k + 1).all(-1) for fit in fits.values()]).all(0)
     fair_scale = torch.linalg.matrix_norm(fits["fair_euclidean"].matrices.reshape(b, k + 1, model.dof, model.dof)[:, 0])
-    return CrossValidation(
-        heldout,
-        train,
-        fits["learned"].matrices.reshape(b, k + 1, model.dof, model.dof)[:, 0],
-        fair_scale,
-        converged,
-        answered,
-    )
+    learned = fits["learned"]
+    on_every = learned.matrices.reshape(b, k + 1, *learned.matrices.shape[1:])[:, 0]
+    at_starts = {}
+    if model.conditional:
+        on_every = on_every.mean(-3)  # the mean over the questions' starts
+        if model.reference_starts:
+            every = learned.parameters.reshape(b, k + 1, -1)[:, 0]
+            labels, starts = zip(*model.reference_starts.items())
+            matrices = model.matrices_at(every, learned.parameter_names, torch.stack(starts))
+            at_starts = {label: matrices[:, i] for i, label in enumerate(labels)}
+    return CrossValidation(heldout, train, on_every, fair_scale, converged, answered, at_starts)

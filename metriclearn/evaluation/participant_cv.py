@@ -19,7 +19,8 @@ cross-validation; the standard error paired by participant), and the best itself
 The candidates (`candidates(family)`): ``paper`` (the paper's model: normalization frobenius,
 beta = 1), ``free`` (the free-scale single model, the mixture with K = 1), ``mixture_2`` ..
 ``mixture_4`` (K free components of the family) and ``<family>+euclidean`` (one free metric and
-a Euclidean-minded group with its own beta).
+a Euclidean-minded group with its own beta). A conditional family (M(q_s), scored with M at each
+question's start) has the single models only, without a lapse: no mixture has conditional components.
 
 >>> import torch
 >>> from metriclearn.data import PreferenceDataset, load_dataset
@@ -32,17 +33,18 @@ a Euclidean-minded group with its own beta).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import torch
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.evaluation.heldout import fold_masks
-from metriclearn.learning.batched_fit import fit_batched
+from metriclearn.evaluation.heldout import Model, fold_masks, is_conditional
+from metriclearn.learning.batched_fit import BatchedFit
 from metriclearn.learning.fit_checks import family_basis
 from metriclearn.learning.mixture import MixtureData, MixtureFit, fit_mixture
 from metriclearn.model.likelihood import answer_log_likelihood
+from metriclearn.model.metrics import build_metric
 
 __all__ = [
     "Candidate",
@@ -66,16 +68,18 @@ def marginal_log_likelihood(
     continuous: Sequence[bool],
     lapses: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """Each participant's log sum_k pi_k exp(L_pk): counts (P, n, m), matrices (K, d, d), log_weights (K,), lapses
-    (K,; None: none) -> (P,)."""
-    per_component = answer_log_likelihood(counts[:, None], matrices, start, choices, continuous, lapses)
+    """Each participant's log sum_k pi_k exp(L_pk): counts (P, n, m), matrices (K, d, d) or (K, n, d, d) (one per
+    question: a conditional metric's M at each question's start), log_weights (K,), lapses (K,; None: none) -> (P,)."""
+    per_question = matrices.ndim == 4
+    per_component = answer_log_likelihood(counts[:, None], matrices, start, choices, continuous, lapses, per_question)
     return torch.logsumexp(log_weights + per_component, dim=-1)
 
 
 @dataclass(frozen=True)
 class FittedModel:
-    """A candidate fitted to some participants: `matrices` (K, d, d), `log_weights` (K,), the training `log_likelihood`
-    (marginal, repeats counted), its free `parameters`, `converged`, `lapses` (K,; None: a model without lapses)."""
+    """A candidate fitted to some participants: `matrices` (K, d, d) (a conditional family's (K, n, d, d), M at each
+    question's start), `log_weights` (K,), the training `log_likelihood` (marginal, repeats counted), its free
+    `parameters`, `converged`, `lapses` (K,; None: a model without lapses)."""
 
     matrices: torch.Tensor
     log_weights: torch.Tensor
@@ -100,11 +104,27 @@ class Candidate:
     components: int | tuple | None = None
     normalization: str = "free"
 
-    def fit(self, data: MixtureData, family: str, seed: int, restarts: int, lapse: bool = False) -> FittedModel:
+    def fit(
+        self,
+        data: MixtureData,
+        family: str,
+        seed: int,
+        restarts: int,
+        lapse: bool = False,
+        options: Mapping[str, object] | None = None,
+    ) -> FittedModel:
         """This candidate fitted by maximum likelihood to `data`'s participants (repeats counted); with `lapse` a
-        mixture's components, and the free single model (a mixture of one), with lapses of their own."""
+        mixture's components, and the free single model (a mixture of one), with lapses of their own. `options`
+        are a conditional family's own (its basis, strength, ...), which define it; a constant family is fitted
+        without options, as the mixtures are."""
         free_single = self.components is None and self.normalization == "free"
         if self.components is not None or (lapse and free_single):
+            if is_conditional(family):
+                raise MetricLearnError(
+                    f"candidate {self.name!r}{' with a lapse' if free_single else ''}: a mixture of {family!r} "
+                    "components is not available; compare the single models, evaluation.models=[paper, free], "
+                    "without evaluation.lapse"
+                )
             spec = 1 if self.components is None else self.components
             spec = spec if isinstance(spec, int) else list(spec)
             fit = fit_mixture(data, spec, family, seed=seed, restarts=restarts, lapse=lapse)
@@ -113,29 +133,40 @@ class Candidate:
         totals = pooled.sum(-1)
         answered = totals > 0
         probs = torch.where(answered[:, None], pooled / totals.clamp(min=1)[:, None], 1.0 / pooled.shape[-1])
-        fit = fit_batched(
-            family,
-            data.dof,
-            data.start,
-            data.choices,
-            probs[None],
-            (totals / totals.mean())[None],
-            data.continuous,
-            self.normalization,
+        model = Model(
+            family, data.dof, data.continuous, self.normalization, dict(options or {}) if is_conditional(family) else {}
         )
+        fit = model.fit(data.start, data.choices, probs[None], (totals / totals.mean())[None])
         matrices = fit.matrices.detach()
-        log_likelihood = float(answer_log_likelihood(pooled, matrices[0], data.start, data.choices, data.continuous))
-        parameters = family_basis(family, data.dof).shape[0] - (self.normalization == "frobenius")
+        log_likelihood = float(
+            answer_log_likelihood(
+                pooled, matrices[0], data.start, data.choices, data.continuous, per_question=model.conditional
+            )
+        )
+        parameters = _free_parameters(model, fit)
         return FittedModel(
             matrices, torch.zeros(1, dtype=torch.float64), log_likelihood, parameters, bool(fit.converged.all())
         )
 
 
+def _free_parameters(model: Model, fit: BatchedFit) -> int:
+    """The single model's identifiable parameters: the family's matrix entries less the scale that ||M||_F = 1 fixes;
+    a conditional family's raw parameters less one per basis function and one for the constant (the joint costs'
+    softmax is blind to a common shift of each)."""
+    if not model.conditional:
+        return family_basis(model.family, model.dof).shape[0] - (model.normalization == "frobenius")
+    metric = build_metric(model.family, model.dof, model.continuous, model.normalization, **dict(model.options))
+    return fit.parameters.shape[1] - 1 - metric.size
+
+
 def candidates(family: str) -> list[Candidate]:
-    """The compared models for a metric family: paper, free, mixture_2..mixture_4, <family>+euclidean."""
+    """The compared models for a metric family: paper, free, mixture_2..mixture_4, <family>+euclidean; for a
+    conditional family paper and free only (no mixture has conditional components)."""
+    singles = [Candidate("paper", normalization="frobenius"), Candidate("free")]
+    if is_conditional(family):
+        return singles
     return [
-        Candidate("paper", normalization="frobenius"),
-        Candidate("free"),
+        *singles,
         *[Candidate(f"mixture_{k}", k) for k in range(2, LARGEST_K + 1)],
         Candidate(f"{family}+euclidean", (family, "euclidean")),
     ]
@@ -208,10 +239,12 @@ def participant_cross_validate(
     seed: int,
     restarts: int,
     lapse: bool = False,
+    options: Mapping[str, object] | None = None,
 ) -> ParticipantCrossValidation:
     """Leave-participants-out held-out log-likelihood of every candidate in `models` (module doc), `folds` folds of
     participants from a permutation seeded by `seed`; mixtures fitted with `restarts` restarts seeded by `seed`,
-    with `lapse` their components with lapses of their own (module doc)."""
+    with `lapse` their components with lapses of their own (module doc); `options` a conditional family's own
+    (`Candidate.fit`)."""
     count = len(data.participant_ids)
     if isinstance(folds, bool) or not isinstance(folds, int) or not 2 <= folds <= count:
         raise MetricLearnError(
@@ -225,12 +258,12 @@ def participant_cross_validate(
     for mask in masks:
         training, held = subset(data, ~mask), subset(data, mask)
         for candidate in models:
-            fit = candidate.fit(training, family, seed, restarts, lapse)
+            fit = candidate.fit(training, family, seed, restarts, lapse, options)
             heldout[candidate.name][mask] = marginal_log_likelihood(
                 held.counts, fit.matrices, fit.log_weights, data.start, data.choices, data.continuous, fit.lapses
             )
             converged[candidate.name] = converged[candidate.name] and fit.converged
-    full = {c.name: c.fit(data, family, seed, restarts, lapse) for c in models}
+    full = {c.name: c.fit(data, family, seed, restarts, lapse, options) for c in models}
     for name, fit in full.items():
         converged[name] = converged[name] and fit.converged
     fold = masks.double().argmax(0)

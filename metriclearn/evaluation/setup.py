@@ -25,8 +25,9 @@ import torch
 from metriclearn import robots
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
-from metriclearn.evaluation.heldout import Model
+from metriclearn.evaluation.heldout import Model, is_conditional
 from metriclearn.evaluation.recovery import recorded_simulation
+from metriclearn.evaluation.reference_starts import reference_starts
 from metriclearn.learning.run_directory import file_sha256
 from metriclearn.simulation.expected_answers import expected_answer_probabilities
 from metriclearn.simulation.simulate import ParticipantVariation
@@ -127,7 +128,8 @@ class EvaluationData:
                 f"{data.path} has no {task} questions; expected task in {sorted(set(data.questions['task']))}"
             )
         robot = robots.load(data.robot)
-        model = Model(family, robot.dof, robot.continuous.tolist(), normalization, dict(options or {}))
+        starts = reference_starts(robot) if is_conditional(family) else {}
+        model = Model(family, robot.dof, robot.continuous.tolist(), normalization, dict(options or {}), starts)
         tasks = data.questions.set_index("question_id").loc[selection.question_ids, "task"].tolist()
         file = str(data.path / "metadata.yaml")
         population_metric = ground_truth_metrics(data.metadata, criterion, tasks, file)

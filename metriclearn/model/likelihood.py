@@ -45,13 +45,15 @@ def answer_log_likelihood(
     choices: torch.Tensor,
     continuous: Sequence[bool] | torch.Tensor | None = None,
     lapse: torch.Tensor | float | None = None,
+    per_question: bool = False,
 ) -> torch.Tensor:
     """sum_ij counts_ij log sigma_ij(M): counts (..., n, m), M (..., d, d), start (n, d), choices (n, m, d) -> (...).
 
     The batch shapes of counts and M broadcast, e.g. counts (P, 1, n, m) and M (K, d, d) give (P, K):
-    every participant's answers under every metric. `lapse`: None (none), or each metric's probability
-    of a random answer, broadcasting against M's batch shape (e.g. (K,)); sigma is then
-    (1 - lapse) sigma + lapse / m. An unchosen answer contributes nothing (0 log 0 = 0).
+    every participant's answers under every metric. With `per_question` M is (..., n, d, d), one per
+    question (a start-dependent metric's M at each question's start). `lapse`: None (none), or each
+    metric's probability of a random answer, broadcasting against M's batch shape (e.g. (K,)); sigma is
+    then (1 - lapse) sigma + lapse / m. An unchosen answer contributes nothing (0 log 0 = 0).
     """
     counts = torch.as_tensor(counts, dtype=torch.float64)
     if counts.shape[-2:] != choices.shape[-3:-1]:
@@ -59,7 +61,7 @@ def answer_log_likelihood(
             f"answer counts of shape {tuple(counts.shape)} do not match choices {tuple(choices.shape)}: "
             f"expected counts (..., n, m) = (..., {choices.shape[-3]}, {choices.shape[-2]})"
         )
-    log_sigma = choice_log_probabilities(M.unsqueeze(-3), start, choices, continuous)
+    log_sigma = choice_log_probabilities(M if per_question else M.unsqueeze(-3), start, choices, continuous)
     if lapse is not None:
         lapse = torch.as_tensor(lapse, dtype=torch.float64)
         log_sigma = lapsed_log_probabilities(log_sigma, lapse[..., None])  # one lapse per metric, every question

@@ -69,8 +69,14 @@ class Component:
 
 
 def _family(value: object, where: str) -> str:
+    constant = sorted(name for name, family in METRICS.items() if not family.conditional)
     if not isinstance(value, str) or value not in METRICS:
-        raise MetricLearnError(f"{where}: unknown component family {value!r}; expected one of {sorted(METRICS)}")
+        raise MetricLearnError(f"{where}: unknown component family {value!r}; expected one of {constant}")
+    if METRICS[value].conditional:
+        raise MetricLearnError(
+            f"{where}: a {value!r} component (M depending on the start) is not available in a mixture; "
+            f"expected one of {constant}"
+        )
     return value
 
 
