@@ -2,7 +2,7 @@
 
 `start_tiles` gives (title, M) pairs for `metriclearn.plots.metric_grid`: a conditional metric's M
 at each of `metriclearn.evaluation.reference_starts.reference_starts` (jaco7: the shoulder yaw
-joint_3 at 0, pi/2, pi), a constant one's matrix repeated. ``scripts/metric_effects.py`` draws them
+joint_3 at 0, pi/2, pi, unless the metric does not read it), a constant one's matrix repeated. ``scripts/metric_effects.py`` draws them
 for its conditional checkpoints (``conditional_tiles.png``), which the report shows.
 
 >>> from metriclearn import robots
@@ -25,7 +25,7 @@ __all__ = ["start_tiles"]
 
 def start_tiles(robot: Robot, metric: NamedMetric) -> list[tuple[str, torch.Tensor]]:
     """(title, M (d, d)) at each reference start, the title the metric's name over the start's label."""
-    starts = reference_starts(robot)
+    starts = reference_starts(robot, None if metric.conditional is None else metric.conditional.joints)
     matrices = metric.at(torch.stack(list(starts.values())))
     if matrices.ndim == 2:
         matrices = matrices.expand(len(starts), *matrices.shape)

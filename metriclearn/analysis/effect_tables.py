@@ -111,7 +111,7 @@ def _metric_record(robot: robots.Robot, metric: NamedMetric) -> dict[str, Any]:
     """A metric's family and matrix; a conditional one's matrix is null and its M at the reference starts listed."""
     if metric.conditional is None:
         return {"family": metric.family, "matrix": metric.matrix.tolist()}
-    starts = reference_starts(robot)
+    starts = reference_starts(robot, metric.conditional.joints)
     tiles = [
         {"label": label, "start": start.tolist(), "matrix": m.tolist()}
         for (label, start), (_, m) in zip(starts.items(), start_tiles(robot, metric))

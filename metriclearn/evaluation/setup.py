@@ -128,7 +128,7 @@ class EvaluationData:
                 f"{data.path} has no {task} questions; expected task in {sorted(set(data.questions['task']))}"
             )
         robot = robots.load(data.robot)
-        starts = reference_starts(robot) if is_conditional(family) else {}
+        starts = reference_starts(robot, (options or {}).get("joints")) if is_conditional(family) else {}
         model = Model(family, robot.dof, robot.continuous.tolist(), normalization, dict(options or {}), starts)
         tasks = data.questions.set_index("question_id").loc[selection.question_ids, "task"].tolist()
         file = str(data.path / "metadata.yaml")
