@@ -5,6 +5,7 @@ matrices passed explicitly, the constant full family when the basis is off, the 
 from __future__ import annotations
 
 import importlib.util
+import json
 import math
 from pathlib import Path
 
@@ -18,6 +19,7 @@ from metriclearn.analysis.conditional_tiles import start_tiles
 from metriclearn.analysis.families import NamedMetric, from_checkpoint
 from metriclearn.analysis.solution_examples import question_solutions
 from metriclearn.analysis.start_dependence import REGIONS
+from metriclearn.cli.evaluate import run
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
@@ -32,6 +34,9 @@ from metriclearn.learning.mixture import MixtureData, parse_components
 from metriclearn.model import choice_model
 from metriclearn.model.likelihood import answer_log_likelihood
 from metriclearn.model.metrics import Conditional, Full
+from metriclearn.reports.sweep_report import build_report
+
+from checks import compose_config
 
 PLANAR_CONTINUOUS = [True, False, False]
 
@@ -245,3 +250,29 @@ def test_a_mixture_refuses_conditional_components_by_name():
     for components in (["conditional", "euclidean"], 2):
         with pytest.raises(MetricLearnError, match=r"a 'conditional' component .* is not available in a mixture"):
             parse_components(components, dof=3, family="conditional")
+
+
+def test_evaluate_cv_of_a_conditional_and_its_report(cell, tmp_path):
+    options = ["metric.family=conditional", "+metric.options.joints=[0]", "+metric.options.strength=10.0"]
+    folder = tmp_path / "sweep" / "0"
+    record = run(
+        compose_config("evaluate", "logger=none", "progress=false", "evaluation=cv", "evaluation.folds=2", *options),
+        folder,
+    )
+    cv = json.loads((folder / "cv.json").read_text())
+    assert record["metric"] == "conditional" and list(cv["matrices_at_starts"]) == [
+        "shoulder=0",
+        "shoulder=1.571",
+        "shoulder=3.142",
+    ]
+    batch = cell.batch()
+    fit = fit_conditional(
+        3, batch["start"], batch["choices"], batch["probs"], continuous=PLANAR_CONTINUOUS, joints=[0], strength=10.0
+    )
+    starts = torch.stack(list(reference_starts(metriclearn.robots.load("planar3"), reads=[0]).values()))
+    at = torch.tensor(list(cv["matrices_at_starts"].values()), dtype=torch.float64)
+    torch.testing.assert_close(at, fit.metric.matrix(starts), rtol=0, atol=1e-7)
+    mean = fit.metric.matrix(batch["start"]).mean(0)
+    torch.testing.assert_close(torch.tensor(cv["matrix"], dtype=torch.float64), mean, rtol=0, atol=1e-7)
+    page = build_report(tmp_path / "sweep", examples=0)
+    assert "the conditional metric M(q_s) at the reference starts" in page

@@ -30,7 +30,7 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.bootstrap import percentile_intervals
 from metriclearn.reports.sweep_summary import Job, column_label
 
-__all__ = ["NORMAL_95", "learned_matrices", "sweep_bars"]
+__all__ = ["NORMAL_95", "learned_matrices", "start_matrices", "sweep_bars"]
 
 NORMAL_95 = 1.959963984540054  # the standard normal's 97.5% quantile
 
@@ -155,4 +155,20 @@ def learned_matrices(jobs: Sequence[Job]) -> dict[str, list[tuple[str, list[list
             " (cv)" if r.get("evaluation") == "cv" else ""
         )
         found.setdefault(r["robot"], []).append((title, matrix, r["joint_names"]))
+    return found
+
+
+def start_matrices(jobs: Sequence[Job]) -> list[tuple[str, list[tuple[str, list[list[float]]]], list[str]]]:
+    """(title, [(start label, M)], joint names) of every tabled conditional cv job: its fit's M at the reference
+    starts (cv.json's ``matrices_at_starts``; its learned metric in `learned_matrices` is their mean over the
+    questions' starts)."""
+    found = []
+    for job in jobs:
+        r = job.record
+        if not job.tabled or r["metric"] != "conditional" or r.get("evaluation") != "cv":
+            continue
+        at = _read(job, "cv.json", "the cv.json of metriclearn-evaluate evaluation=cv").get("matrices_at_starts") or {}
+        if at:
+            title = f"{r['robot']} {r['criterion']} {r['task'] or 'both'} {column_label(r)} ({job.folder.name})"
+            found.append((title, list(at.items()), r["joint_names"]))
     return found

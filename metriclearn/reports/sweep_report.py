@@ -8,7 +8,8 @@ outside itself) holds, from the sweep's job folders (`metriclearn.reports.sweep_
 - per robot, every run's log-likelihood per answer, with the mixtures' BIC, weights, betas and
   agreement with the recorded groups (`metriclearn.reports.likelihood_table`), and each mixture
   run's component tiles (`component_grid`);
-- the tiles of every learned single metric in the sweep (`metric_grid`);
+- the tiles of every learned single metric in the sweep (`metric_grid`; a conditional cv job's mean M
+  over the questions' starts, then its M at the reference starts);
 - example solutions: for the first N learned single metrics, the first 3 questions of their (criterion,
   task) in their dataset, learned vs Euclidean vs the participants' favourite (`examples_figure`);
 - the KL bars with their intervals (`metriclearn.reports.kl_intervals`: bootstrap and cv jobs), or a
@@ -43,7 +44,7 @@ from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.plots import component_grid, examples_figure, kl_bars_figure, metric_grid, png_bytes
 from metriclearn.reports.html_report import HtmlReport
-from metriclearn.reports.kl_intervals import learned_matrices, sweep_bars
+from metriclearn.reports.kl_intervals import learned_matrices, start_matrices, sweep_bars
 from metriclearn.reports.likelihood_table import likelihood_tables
 from metriclearn.reports.sweep_summary import Job, column_label, formatted_cells, kl_tables, load_jobs, records_frame
 from metriclearn.simulation.paper_tables import PAPER_FAMILY, PAPER_KL
@@ -157,6 +158,11 @@ def _metrics_section(page: HtmlReport, jobs: Sequence[Job]) -> None:
         )
     if not matrices:
         page.paragraph("No learned metric in the sweep.", note=True)
+    for title, tiles, joint_names in start_matrices(jobs):
+        page.image(
+            png_bytes(metric_grid(tiles, joint_names, columns=len(tiles)), dpi=80),
+            f"{title}: the conditional metric M(q_s) at the reference starts (above: its mean over the questions' starts)",
+        )
 
 
 def _example(page: HtmlReport, job: Job, data) -> None:
