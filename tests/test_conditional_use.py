@@ -276,3 +276,11 @@ def test_evaluate_cv_of_a_conditional_and_its_report(cell, tmp_path):
     torch.testing.assert_close(torch.tensor(cv["matrix"], dtype=torch.float64), mean, rtol=0, atol=1e-7)
     page = build_report(tmp_path / "sweep", examples=0)
     assert "the conditional metric M(q_s) at the reference starts" in page
+
+
+def test_a_recovery_of_a_conditional_metric_is_refused_by_name(tmp_path):
+    config = compose_config(
+        "evaluate", "logger=none", "progress=false", "evaluation=recovery", "evaluation.families=[conditional]"
+    )
+    with pytest.raises(MetricLearnError, match=r"a recovery plants one constant metric"):
+        run(config, tmp_path / "run")

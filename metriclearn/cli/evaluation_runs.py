@@ -36,7 +36,7 @@ from metriclearn.evaluation.bootstrap import (
     start_quantities,
 )
 from metriclearn.evaluation.fit_claims import Claim, paper_claims
-from metriclearn.evaluation.heldout import CrossValidation, cross_validate, fold_masks, parse_folds
+from metriclearn.evaluation.heldout import CrossValidation, cross_validate, fold_masks, is_conditional, parse_folds
 from metriclearn.evaluation.mixture_recovery import MIXTURE
 from metriclearn.evaluation.power_study import CellWriter
 from metriclearn.evaluation.quantities import matrix_quantities
@@ -454,6 +454,12 @@ def run_recovery(
         )
     simulation = recorded_simulation(data.metadata, data.criterion, data.task, **(settings.get("simulation") or {}))
     families = settings.get("families") or [data.model.family]
+    if any(is_conditional(family) for family in families):
+        raise MetricLearnError(
+            f"evaluation=recovery with the families {list(families)}: a recovery plants one constant metric and "
+            "fits constant families; a conditional metric (M depending on the start) is evaluated by evaluation=cv "
+            "or evaluation=bootstrap"
+        )
     at = settings["at_questions"]
     if at not in settings["questions"]:
         raise MetricLearnError(
