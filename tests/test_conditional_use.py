@@ -158,7 +158,7 @@ def test_a_conditional_checkpoint_gives_its_metric_per_start_and_its_tiles(jaco7
     expected = metric.matrix(starts)
     torch.testing.assert_close(learned.at(starts), expected / torch.linalg.matrix_norm(expected)[:, None, None])
     tiles = start_tiles(jaco7, learned)
-    assert [title.splitlines()[1] for title, _ in tiles] == ["joint_3=0", "joint_3=1.571", "joint_3=3.142"]
+    assert [title for title, _ in tiles] == ["joint_3=0", "joint_3=1.571", "joint_3=3.142"]
     assert all(torch.equal(m, e) for (_, m), e in zip(tiles, learned.at(starts)))
     spec = importlib.util.spec_from_file_location("metric_effects", "scripts/metric_effects.py")
     script = importlib.util.module_from_spec(spec)

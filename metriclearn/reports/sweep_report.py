@@ -256,7 +256,10 @@ def build_report(sweep_dir: str | Path, effects_dir: str | Path | None = None, e
         page.table(effects[1], caption=f"{effects_dir}/claims.csv")
         tiles = Path(effects_dir) / TILES
         if tiles.is_file():
-            page.image(tiles.read_bytes(), f"{tiles}: each conditional checkpoint's M at a few starts")
+            page.image(
+                tiles.read_bytes(),
+                f"{tiles}: each conditional checkpoint's M at a few starts, a row per checkpoint in effects.json's order",
+            )
     _jobs_section(page, jobs, len(records))
     return page.render()
 
