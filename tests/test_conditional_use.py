@@ -284,3 +284,15 @@ def test_a_recovery_of_a_conditional_metric_is_refused_by_name(tmp_path):
     )
     with pytest.raises(MetricLearnError, match=r"a recovery plants one constant metric"):
         run(config, tmp_path / "run")
+
+
+def test_a_conditional_fit_with_its_strength_chosen_inside_is_fit_conditionals(cell):
+    batch = {key: value[:8] for key, value in cell.batch().items() if key in ("start", "choices", "probs")}
+    options = {"joints": [0], "strength": "auto", "strengths": [1.0, 100.0], "folds": 2}
+    model = Model("conditional", 3, PLANAR_CONTINUOUS, options=options)
+    fits = model.fit(batch["start"], batch["choices"], batch["probs"][None])
+    fit = fit_conditional(3, batch["start"], batch["choices"], batch["probs"], continuous=PLANAR_CONTINUOUS, **options)
+    assert fit.selection is not None and fit.strength == fit.selection.best
+    torch.testing.assert_close(fits.matrices[0], fit.metric.matrix(batch["start"]), rtol=0, atol=1e-12)
+    at = model.matrices_at(fits.parameters, fits.parameter_names, batch["start"][:2])
+    torch.testing.assert_close(at[0], fit.metric.matrix(batch["start"][:2]), rtol=0, atol=1e-12)

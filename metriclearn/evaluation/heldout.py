@@ -36,10 +36,10 @@ import torch
 
 from metriclearn.data import split_questions
 from metriclearn.errors import MetricLearnError
-from metriclearn.learning.batched_fit import BatchedFit, fit_batched
-from metriclearn.learning.conditional_fit import fit_conditional_batched
+from metriclearn.evaluation.model_fits import AUTO, CHOICE_OPTIONS, ModelFits, conditional_fits
+from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.model import choice_model
-from metriclearn.model.metrics import METRICS, Euclidean, build_metric
+from metriclearn.model.metrics import METRICS, Euclidean, Metric, build_metric
 
 __all__ = ["CrossValidation", "Model", "cross_validate", "fold_masks", "is_conditional", "parse_folds"]
 
@@ -68,10 +68,18 @@ class Model:
         """Whether the family's M depends on the start (its fits give one M per question)."""
         return is_conditional(self.family)
 
+    def structure(self) -> Metric:
+        """A metric module of this model, for its parameters' names and shapes (a conditional ``strength="auto"``
+        built with strength 0 and without the choice's own options: the prior's strength does not enter M)."""
+        options = dict(self.options)
+        if options.get("strength") == AUTO:
+            options = {k: v for k, v in options.items() if k not in CHOICE_OPTIONS} | {"strength": 0.0}
+        return build_metric(self.family, self.dof, self.continuous, self.normalization, **options)
+
     def matrices_at(self, parameters: torch.Tensor, names: Sequence[str], starts: torch.Tensor) -> torch.Tensor:
         """The M at starts (r, d) of B fits' `parameters` (B, P), named `names` (`BatchedFit.parameter_names`):
         (B, r, d, d) (a constant family's one M at every start)."""
-        metric = build_metric(self.family, self.dof, self.continuous, self.normalization, **dict(self.options))
+        metric = self.structure()
         owned = dict(metric.named_parameters())
         names = [name.removeprefix("metric.") for name in names]
         matrices = []
@@ -90,18 +98,15 @@ class Model:
         weights: torch.Tensor | None = None,
         family: str | None = None,
         normalization: str | None = None,
-    ) -> BatchedFit:
+    ) -> ModelFits:
         """`fit_batched` of this model (or of another `family`/`normalization`, e.g. the fair Euclidean's); a
-        conditional family's fit (`fit_conditional_batched`, warm-started from the constant full fit), whose `BatchedFit.matrices` are (B, n, d, d), M at each
-        question's start."""
+        conditional family's fits (`conditional_fits`: M at each question's start, (B, n, d, d))."""
         options = self.options if family is None else {}
         family, normalization = family or self.family, normalization or self.normalization
         if is_conditional(family):
-            fit, _ = fit_conditional_batched(
-                self.dof, start, choices, probs, weights, self.continuous, normalization, options
-            )
-            return fit
-        return fit_batched(family, self.dof, start, choices, probs, weights, self.continuous, normalization, options)
+            return conditional_fits(self.dof, start, choices, probs, weights, self.continuous, normalization, options)
+        fit = fit_batched(family, self.dof, start, choices, probs, weights, self.continuous, normalization, options)
+        return ModelFits.of(fit)
 
 
 def is_conditional(family: str) -> bool:

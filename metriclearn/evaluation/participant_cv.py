@@ -40,11 +40,10 @@ import torch
 
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.heldout import Model, fold_masks, is_conditional
-from metriclearn.learning.batched_fit import BatchedFit
+from metriclearn.evaluation.model_fits import ModelFits
 from metriclearn.learning.fit_checks import family_basis
 from metriclearn.learning.mixture import MixtureData, MixtureFit, fit_mixture
 from metriclearn.model.likelihood import answer_log_likelihood
-from metriclearn.model.metrics import build_metric
 
 __all__ = [
     "Candidate",
@@ -149,14 +148,13 @@ class Candidate:
         )
 
 
-def _free_parameters(model: Model, fit: BatchedFit) -> int:
+def _free_parameters(model: Model, fit: ModelFits) -> int:
     """The single model's identifiable parameters: the family's matrix entries less the scale that ||M||_F = 1 fixes;
     a conditional family's raw parameters less one per basis function and one for the constant (the joint costs'
     softmax is blind to a common shift of each)."""
     if not model.conditional:
         return family_basis(model.family, model.dof).shape[0] - (model.normalization == "frobenius")
-    metric = build_metric(model.family, model.dof, model.continuous, model.normalization, **dict(model.options))
-    return fit.parameters.shape[1] - 1 - metric.size
+    return fit.parameters.shape[1] - 1 - model.structure().size
 
 
 def candidates(family: str) -> list[Candidate]:

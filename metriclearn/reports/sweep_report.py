@@ -11,7 +11,9 @@ outside itself) holds, from the sweep's job folders (`metriclearn.reports.sweep_
 - the tiles of every learned single metric in the sweep (`metric_grid`; a conditional cv job's mean M
   over the questions' starts, then its M at the reference starts);
 - example solutions: for the first N learned single metrics, the first 3 questions of their (criterion,
-  task) in their dataset, learned vs Euclidean vs the participants' favourite (`examples_figure`);
+  task) in their dataset, learned vs Euclidean vs the participants' favourite (`examples_figure`; a
+  conditional training run's checkpoint solves each question with the M of its start, its tiles at
+  the first question's start; a conditional cv job, which keeps only its mean M, is left out);
 - the KL bars with their intervals (`metriclearn.reports.kl_intervals`: bootstrap and cv jobs), or a
   line saying the sweep has none;
 - with an effects folder: its ``effects.csv`` (robot, metric, task, then quantities, with
@@ -42,6 +44,8 @@ from metriclearn.analysis.effect_tables import TILES
 from metriclearn.analysis.solution_examples import question_solutions
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
+from metriclearn.learning.checkpoint import load_metric
+from metriclearn.learning.run_directory import CHECKPOINT_FILE
 from metriclearn.plots import component_grid, examples_figure, kl_bars_figure, metric_grid, png_bytes
 from metriclearn.reports.html_report import HtmlReport
 from metriclearn.reports.kl_intervals import learned_matrices, start_matrices, sweep_bars
@@ -169,9 +173,16 @@ def _example(page: HtmlReport, job: Job, data) -> None:
     """The first questions of the job's (criterion, task), solved with its learned metric and the Euclidean one."""
     r = job.record
     robot = robots.load(r["robot"])
-    [(_, matrix, _)] = learned_matrices([job])[r["robot"]]  # metrics.json's, or a cv job's cv.json's
-    M = torch.tensor(matrix, dtype=torch.float64)
-    solutions = question_solutions(robot, PreferenceDataset(data, r["criterion"], r["task"]), M, EXAMPLE_QUESTIONS)
+    if r["metric"] == "conditional":  # a training run's checkpoint: each question solved with the M of its start
+        metric = load_metric(job.folder / r.get("checkpoint", CHECKPOINT_FILE))
+        solutions = question_solutions(
+            robot, PreferenceDataset(data, r["criterion"], r["task"]), metric, EXAMPLE_QUESTIONS
+        )
+        M = metric.matrix(solutions.starts[0]).detach()  # the tiles: M at the first question's start
+    else:
+        [(_, matrix, _)] = learned_matrices([job])[r["robot"]]  # metrics.json's, or a cv job's cv.json's
+        M = torch.tensor(matrix, dtype=torch.float64)
+        solutions = question_solutions(robot, PreferenceDataset(data, r["criterion"], r["task"]), M, EXAMPLE_QUESTIONS)
     name = f"{r['robot']} {r['criterion']} {r['task'] or 'both'} {column_label(r)}"
     page.image(
         png_bytes(examples_figure(robot, solutions, M, title=name), dpi=90),
@@ -182,6 +193,8 @@ def _example(page: HtmlReport, job: Job, data) -> None:
 def _examples_section(page: HtmlReport, jobs: Sequence[Job], count: int) -> None:
     page.section("Example solutions")
     candidates = [job for job in jobs if job.tabled and job.record["metric"] not in ("euclidean", "mixture")]
+    # a conditional cv job has no checkpoint, only its mean M: its examples would not be its metric's
+    candidates = [j for j in candidates if not (j.record["metric"] == "conditional" and j.record.get("evaluation"))]
     if not candidates:
         page.paragraph("No learned metric in the sweep, so no example solutions.", note=True)
     datasets = {}
