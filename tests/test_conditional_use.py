@@ -20,6 +20,7 @@ from metriclearn.analysis.families import NamedMetric, from_checkpoint
 from metriclearn.analysis.solution_examples import question_solutions
 from metriclearn.analysis.start_dependence import REGIONS
 from metriclearn.cli.evaluate import run
+from metriclearn.cli.train import run as train
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
@@ -296,3 +297,15 @@ def test_a_conditional_fit_with_its_strength_chosen_inside_is_fit_conditionals(c
     torch.testing.assert_close(fits.matrices[0], fit.metric.matrix(batch["start"]), rtol=0, atol=1e-12)
     at = model.matrices_at(fits.parameters, fits.parameter_names, batch["start"][:2])
     torch.testing.assert_close(at[0], fit.metric.matrix(batch["start"][:2]), rtol=0, atol=1e-12)
+
+
+def test_the_report_solves_a_conditional_training_runs_examples_with_its_checkpoint(tmp_path):
+    overrides = ["metric=conditional", "metric.options.joints=[0]", "metric.options.strength=10.0", "logger=none"]
+    folder = tmp_path / "sweep" / "0"
+    train(compose_config("config", *overrides), folder, overrides)
+    metric = metriclearn.load_metric(folder / "metric.ckpt")
+    page = build_report(tmp_path / "sweep", examples=1)
+    assert "Example solutions" in page and "no example solutions" not in page
+    cell = PreferenceDataset(load_dataset("datasets/planar3_sim"), "naturalness", "contraction")
+    shown = question_solutions(metriclearn.robots.load("planar3"), cell, metric, count=3)
+    assert not torch.equal(metric.matrix(shown.starts[0]), metric.matrix(shown.starts[1]))
