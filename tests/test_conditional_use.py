@@ -4,6 +4,7 @@ matrices passed explicitly, the constant full family when the basis is off, the 
 
 from __future__ import annotations
 
+import glob
 import importlib.util
 import json
 import math
@@ -12,6 +13,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import torch
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 import metriclearn
 from metriclearn.analysis import EffectSettings, measure_effects, named_metric
@@ -299,10 +301,14 @@ def test_a_conditional_fit_with_its_strength_chosen_inside_is_fit_conditionals(c
     torch.testing.assert_close(at[0], fit.metric.matrix(batch["start"][:2]), rtol=0, atol=1e-12)
 
 
-def test_the_report_solves_a_conditional_training_runs_examples_with_its_checkpoint(tmp_path):
-    overrides = ["metric=conditional", "metric.options.joints=[0]", "metric.options.strength=10.0", "logger=none"]
+def test_a_conditional_training_runs_example_solutions_in_tensorboard_and_the_report(tmp_path):
+    overrides = ["metric=conditional", "metric.options.joints=[0]", "metric.options.strength=10.0"]
     folder = tmp_path / "sweep" / "0"
-    train(compose_config("config", *overrides), folder, overrides)
+    train(compose_config("config", *overrides, "trainer.enable_progress_bar=false"), folder, overrides)
+    [events] = glob.glob(str(folder / "tensorboard" / "events.out.tfevents.*"))
+    accumulator = EventAccumulator(events, size_guidance={"images": 0})
+    accumulator.Reload()
+    assert {"metric/heatmap", "examples/solutions"} <= set(accumulator.Tags()["images"])
     metric = metriclearn.load_metric(folder / "metric.ckpt")
     page = build_report(tmp_path / "sweep", examples=1)
     assert "Example solutions" in page and "no example solutions" not in page

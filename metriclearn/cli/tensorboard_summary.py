@@ -2,10 +2,11 @@
 
 At the end of training, with a `TensorBoardLogger`, it writes the learned metric as a heat-map
 image in the paper's style (``metric/heatmap``; a conditional metric's at the first training
-start, and no example drawing, whose projection takes one M), the arm drawing of the first `EXAMPLE_QUESTIONS`
+start), the arm drawing of the first `EXAMPLE_QUESTIONS`
 questions of the fitted (criterion, task) (``examples/solutions``: the start black, the
 learned metric's solution orange, Euclidean's gray, the participants' favourite dashed blue,
-the target red; `metriclearn.analysis.solution_examples`; drawn when the Trainer's datamodule is a
+the target red; `metriclearn.analysis.solution_examples`, a conditional metric's each with the M of its
+start; drawn when the Trainer's datamodule is a
 `PreferenceDataModule`, as `metriclearn-train`'s is) and the run's hyper-parameters with ``hp/``
 metrics (the final train and validation KL, learned and Euclidean, the condition number and
 whether the fit converged) for TensorBoard's hparams view. There the run's choices (robot,
@@ -78,13 +79,15 @@ class TensorBoardSummary(L.Callback):
             with torch.no_grad():
                 figure = metric_heatmap(pl_module.metric.matrix(start), h.joint_names, title=title or None)
             logger.experiment.add_figure("metric/heatmap", figure, global_step=step)
-        # the example solutions project with one M (not yet with one per start)
-        if isinstance(fitted, PreferenceDataset) and not conditional:
+        if isinstance(fitted, PreferenceDataset):
             # every question of the (criterion, task), the held-out ones too, in the dataset's order
             questions = PreferenceDataset(fitted.data, fitted.criterion, fitted.task, participants=fitted.participants)
             robot = robots.load(fitted.robot_name)
-            matrix = pl_module.metric.matrix().detach()
-            examples = question_solutions(robot, questions, matrix, EXAMPLE_QUESTIONS)
+            # a conditional metric solves each question with the M of its start; its tiles: M at the first one's
+            metric = pl_module.metric if conditional else pl_module.metric.matrix().detach()
+            examples = question_solutions(robot, questions, metric, EXAMPLE_QUESTIONS)
+            with torch.no_grad():
+                matrix = pl_module.metric.matrix(examples.starts[0] if conditional else None).detach()
             drawing = examples_figure(robot, examples, matrix, title=f"{title}: learned (orange) vs Euclidean (gray)")
             logger.experiment.add_figure("examples/solutions", drawing, global_step=step)
         logged = trainer.callback_metrics
