@@ -8,14 +8,18 @@ outside itself) holds, from the sweep's job folders (`metriclearn.reports.sweep_
 - per robot, every run's log-likelihood per answer, with the mixtures' BIC, weights, betas and
   agreement with the recorded groups (`metriclearn.reports.likelihood_table`), and each mixture
   run's component tiles (`component_grid`);
-- the tiles of every learned single metric in the sweep (`metric_grid`);
+- the tiles of every learned single metric in the sweep (`metric_grid`; a conditional cv job's mean M
+  over the questions' starts, then its M at the reference starts);
 - example solutions: for the first N learned single metrics, the first 3 questions of their (criterion,
-  task) in their dataset, learned vs Euclidean vs the participants' favourite (`examples_figure`);
+  task) in their dataset, learned vs Euclidean vs the participants' favourite (`examples_figure`; a
+  conditional training run's checkpoint solves each question with the M of its start, its tiles at
+  the first question's start; a conditional cv job, which keeps only its mean M, is left out);
 - the KL bars with their intervals (`metriclearn.reports.kl_intervals`: bootstrap and cv jobs), or a
   line saying the sweep has none;
 - with an effects folder: its ``effects.csv`` (robot, metric, task, then quantities, with
   ``<name>_lo``/``<name>_hi`` interval columns) and ``claims.csv`` (claim, paper, measurement,
-  verdict), every column, as `metriclearn.analysis.effect_tables` writes them;
+  verdict), every column, as `metriclearn.analysis.effect_tables` writes them, and its
+  ``conditional_tiles.png`` where there is one (a conditional checkpoint's M at a few starts);
 - every job with a problem (stale, damaged, not converged), with the problem.
 
 A missing sweep directory, one with no jobs, a job without a readable metrics.json, a missing or
@@ -36,12 +40,15 @@ import pandas as pd
 import torch
 
 from metriclearn import robots
+from metriclearn.analysis.effect_tables import TILES
 from metriclearn.analysis.solution_examples import question_solutions
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
+from metriclearn.learning.checkpoint import load_metric
+from metriclearn.learning.run_directory import CHECKPOINT_FILE
 from metriclearn.plots import component_grid, examples_figure, kl_bars_figure, metric_grid, png_bytes
 from metriclearn.reports.html_report import HtmlReport
-from metriclearn.reports.kl_intervals import learned_matrices, sweep_bars
+from metriclearn.reports.kl_intervals import learned_matrices, start_matrices, sweep_bars
 from metriclearn.reports.likelihood_table import likelihood_tables
 from metriclearn.reports.sweep_summary import Job, column_label, formatted_cells, kl_tables, load_jobs, records_frame
 from metriclearn.simulation.paper_tables import PAPER_FAMILY, PAPER_KL
@@ -155,15 +162,27 @@ def _metrics_section(page: HtmlReport, jobs: Sequence[Job]) -> None:
         )
     if not matrices:
         page.paragraph("No learned metric in the sweep.", note=True)
+    for title, tiles, joint_names in start_matrices(jobs):
+        page.image(
+            png_bytes(metric_grid(tiles, joint_names, columns=len(tiles)), dpi=80),
+            f"{title}: the conditional metric M(q_s) at the reference starts (above: its mean over the questions' starts)",
+        )
 
 
 def _example(page: HtmlReport, job: Job, data) -> None:
     """The first questions of the job's (criterion, task), solved with its learned metric and the Euclidean one."""
     r = job.record
     robot = robots.load(r["robot"])
-    [(_, matrix, _)] = learned_matrices([job])[r["robot"]]  # metrics.json's, or a cv job's cv.json's
-    M = torch.tensor(matrix, dtype=torch.float64)
-    solutions = question_solutions(robot, PreferenceDataset(data, r["criterion"], r["task"]), M, EXAMPLE_QUESTIONS)
+    if r["metric"] == "conditional":  # a training run's checkpoint: each question solved with the M of its start
+        metric = load_metric(job.folder / r.get("checkpoint", CHECKPOINT_FILE))
+        solutions = question_solutions(
+            robot, PreferenceDataset(data, r["criterion"], r["task"]), metric, EXAMPLE_QUESTIONS
+        )
+        M = metric.matrix(solutions.starts[0]).detach()  # the tiles: M at the first question's start
+    else:
+        [(_, matrix, _)] = learned_matrices([job])[r["robot"]]  # metrics.json's, or a cv job's cv.json's
+        M = torch.tensor(matrix, dtype=torch.float64)
+        solutions = question_solutions(robot, PreferenceDataset(data, r["criterion"], r["task"]), M, EXAMPLE_QUESTIONS)
     name = f"{r['robot']} {r['criterion']} {r['task'] or 'both'} {column_label(r)}"
     page.image(
         png_bytes(examples_figure(robot, solutions, M, title=name), dpi=90),
@@ -174,6 +193,8 @@ def _example(page: HtmlReport, job: Job, data) -> None:
 def _examples_section(page: HtmlReport, jobs: Sequence[Job], count: int) -> None:
     page.section("Example solutions")
     candidates = [job for job in jobs if job.tabled and job.record["metric"] not in ("euclidean", "mixture")]
+    # a conditional cv job has no checkpoint, only its mean M: its examples would not be its metric's
+    candidates = [j for j in candidates if not (j.record["metric"] == "conditional" and j.record.get("evaluation"))]
     if not candidates:
         page.paragraph("No learned metric in the sweep, so no example solutions.", note=True)
     datasets = {}
@@ -246,6 +267,12 @@ def build_report(sweep_dir: str | Path, effects_dir: str | Path | None = None, e
         page.section("Section III effects")
         page.table(effects[0], caption=f"{effects_dir}/effects.csv")
         page.table(effects[1], caption=f"{effects_dir}/claims.csv")
+        tiles = Path(effects_dir) / TILES
+        if tiles.is_file():
+            page.image(
+                tiles.read_bytes(),
+                f"{tiles}: each conditional checkpoint's M at a few starts, a row per checkpoint in effects.json's order",
+            )
     _jobs_section(page, jobs, len(records))
     return page.render()
 
