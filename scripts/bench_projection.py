@@ -41,6 +41,8 @@ feasible: the target is 0); its agreement with a 512-start collision-free refere
 limits, every clearance >= 0 with its Jacobian) on --slsqp problems, raw and quality-matched;
 and Kinova's meshes (`mesh_clearance`, FCL, fingers closed) at every feasible answer of the fitted
 proxy and of the four link-point capsules it replaced, with the share of targets each cannot serve.
+The documented run is `--collision --slsqp 60` (10,000 problems); it prints its wall time and the
+machine's load averages. For development, `--collision 500 --reference 100 --slsqp 20`.
 """
 
 from __future__ import annotations
@@ -560,6 +562,13 @@ def mesh_lines(robot, shelf, clear, metric, q_start, task) -> list[str]:
     return lines
 
 
+def load_average() -> str:
+    """The machine's 1, 5 and 15 minute load averages, for the record (another user's jobs slow every timing)."""
+    if not hasattr(os, "getloadavg"):
+        return "load average unknown"
+    return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", nargs="+", default=["planar3", "jaco7"], choices=["planar3", "jaco7"])
@@ -609,15 +618,16 @@ def main() -> None:
         parser.error(f"--unreachable {args.unreachable}: expected a fraction in [0, 1)")
     torch.set_num_threads(args.threads)
     print(
-        f"torch {torch.__version__}, {torch.get_num_threads()} threads, seed {args.seed}, {os.cpu_count()} cores{', loaded: one busy' if args.load else ''}\n"
+        f"torch {torch.__version__}, {torch.get_num_threads()} threads, seed {args.seed}, {os.cpu_count()} cores{', loaded: one busy' if args.load else ''}; {load_average()}\n"
     )
     if args.collision:
+        lines, wall = timed(
+            lambda: collision_bench(
+                args.collision, min(args.reference, args.collision), min(args.slsqp, args.collision), args.seed
+            )
+        )
         print(
-            "\n".join(
-                collision_bench(
-                    args.collision, min(args.reference, args.collision), min(args.slsqp, args.collision), args.seed
-                )
-            ),
+            "\n".join(lines) + f"wall time of the whole collision benchmark: {wall:,.0f} s; {load_average()}",
             flush=True,
         )
         return
