@@ -1,4 +1,5 @@
-"""Fixtures shared by the test modules: the robots and a simulated planar3 dataset, built once per session.
+"""Fixtures shared by the test modules: the robots and a simulated planar3 dataset, built once per session; the
+order the modules run in.
 
 The suite runs one torch thread per process: pytest-xdist already starts one worker per core, and
 the command lines the tests start inherit the setting. More intra-op threads than idle cores make
@@ -19,6 +20,36 @@ import torch  # noqa: E402
 from metriclearn import robots  # noqa: E402
 
 torch.set_num_threads(int(os.environ["OMP_NUM_THREADS"]))
+
+#: The modules with the longest tests (dataset regenerations, launcher sweeps, servers, command lines), longest first.
+#: They run before the rest: pytest-xdist hands out one test at a time (pyproject's ``--maxschedchunk=1``), so the long
+#: tests run side by side from the start and the short ones even out the workers' ends. A module keeps its tests
+#: together and in their order (module fixtures are built once per worker); an entry out of date costs time only.
+LONGEST_FIRST = (
+    "test_shipped_datasets.py",
+    "test_survey_security.py",
+    "test_launchers.py",
+    "test_sweep_report.py",
+    "test_solver_agreement.py",
+    "test_survey_browser.py",
+    "test_survey_server.py",
+    "test_recovery.py",
+    "test_goals.py",
+    "test_quickstart.py",
+    "test_faults_runs.py",
+    "test_clearance.py",
+    "test_start_dependence.py",
+    "test_robots.py",
+    "test_projection.py",
+    "test_scene_drawing.py",
+)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """`LONGEST_FIRST`'s modules first, in its order; every other item after them in the order collected."""
+    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(LONGEST_FIRST)))
+
 
 from simulated_datasets import write_planar3_dataset  # noqa: E402
 
