@@ -168,7 +168,10 @@ def test_pieces_hold_the_end_or_edge_where_the_capsules_distance_is_met(name, pl
     """`pieces` replaces a capsule-box row by an end's or an edge's row only where that piece is
     where the capsule's distance is met: the same value and gradient. Where sampling along the
     segment finds the nearest point inside it (apart), never by an end's row."""
-    robot, scene, rule, q, rows = every_row_everywhere({"planar3": planar3, "jaco7": jaco7}[name], 400, 13)
+    # jaco7: 200 configurations, its 91 capsule-box rows each sampled at 2001 points along the segment (the cost); they
+    # still map about 17000 rows to an end, 600 to an edge and find about 800 nearest points inside (the bounds: 100, 20, 20)
+    count = 400 if name == "planar3" else 200
+    robot, scene, rule, q, rows = every_row_everywhere({"planar3": planar3, "jaco7": jaco7}[name], count, 13)
     mapped = rule.pieces(q, rows)
     h, dh = rule.selected(q, rows)
     hm, dhm = rule.selected(q, mapped)
