@@ -176,6 +176,19 @@ def _answers_within(table: KLTable, robot_name: str, tolerance: float) -> bool:
     )
 
 
+def _euclidean_within(data: PreferenceData, robot: robots.Robot, tolerance: float) -> bool:
+    """Whether every cell's Euclidean KL (as `kl_table` computes it) is within `tolerance` of the paper's: a study
+    that misses there misses `_answers_within` too, without the fits of its learned KLs."""
+    paper = PAPER_KL[data.robot]
+    for criterion in data.criteria:
+        for task in TASKS:
+            batch = PreferenceDataset(data, criterion, task).batch()
+            euclidean = euclidean_kl(batch["probs"], batch["start"], batch["choices"], robot.continuous).item()
+            if not within(euclidean, paper[criterion][task][0], tolerance):
+                return False
+    return True
+
+
 @dataclasses.dataclass(frozen=True)
 class _Plan:
     """A dataset in the making: its options and command, the robot and scene, the questions, the population metrics,
@@ -299,6 +312,8 @@ def _first_within(
         if tried > 1:
             study = plan.answers(answer_seed)
         candidate = data if tried == 1 else dataclasses.replace(data, responses=study.responses)
+        if plan.calibration is not None and not _euclidean_within(candidate, plan.robot, options.tolerance):
+            continue
         table = kl_table(candidate, plan.robot, plan.beta, options.lapse, plan.variation)
         if plan.calibration is None or _answers_within(table, options.robot, options.tolerance):
             return candidate, study, answer_seed, tried, table
