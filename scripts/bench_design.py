@@ -6,7 +6,9 @@ is drawn by the paper's generator (half of each task, --seed), or read from --po
 questions.csv a previous run wrote with --save-pool (drawing 2,000 planar3 candidates takes minutes).
 With --sequential N it times instead N steps of the sequential design (`SequentialDesign`: the
 estimate updated from every answer so far, then the next question of the task in turn; each
-answer drawn from the Euclidean metric's choice probabilities): median and p95 per question.
+answer drawn from the Euclidean metric's choice probabilities): median and p95 of the update, of
+the choice (what a served survey's request does: it scores with the estimate its worker thread
+last published) and of both together, per question.
 
     OMP_NUM_THREADS=1 python scripts/bench_design.py --robot planar3 --size 2000 --save-pool /tmp/pool.csv
     OMP_NUM_THREADS=1 python scripts/bench_design.py --robot planar3 --pool /tmp/pool.csv --sequential 100
@@ -30,8 +32,8 @@ from metriclearn.model.choice_model import choice_probabilities
 CRITERIA = ("random", "d_optimal", "information_gain")
 
 
-def _sequential_times(pool: Pool, family: str, steps: int) -> list[float]:
-    """Seconds per step of the sequential design: update from the answers so far, choose, answer."""
+def _sequential_times(pool: Pool, family: str, steps: int) -> np.ndarray:
+    """Seconds per step of the sequential design, (steps, 2): the update from the answers so far, the choice."""
     design = SequentialDesign(pool, family)
     generator = torch.Generator().manual_seed(0)
     tasks, times = list(dict.fromkeys(pool.tasks)), []
@@ -39,11 +41,12 @@ def _sequential_times(pool: Pool, family: str, steps: int) -> list[float]:
     for step in range(steps):
         begin = time.perf_counter()
         design.update()
+        updated = time.perf_counter()
         row = design.next_question(tasks[step % len(tasks)], generator)
-        times.append(time.perf_counter() - begin)
+        times.append((updated - begin, time.perf_counter() - updated))
         probs = choice_probabilities(euclidean, design.start[row], design.choices[row], design.continuous)
         design.add(row, int(torch.multinomial(probs, 1, generator=generator)))
-    return times
+    return np.array(times)
 
 
 def main() -> None:
@@ -67,8 +70,9 @@ def main() -> None:
             pool.questions.to_csv(args.save_pool, index=False)
     print(f"{args.robot}: pool of {len(pool)}, prior {args.prior!r}, torch threads {torch.get_num_threads()}")
     if args.sequential:
-        ms = 1e3 * np.array(_sequential_times(pool, args.prior, args.sequential))
-        print(f"sequential information_gain median {np.median(ms):8.1f} ms  p95 {np.percentile(ms, 95):8.1f} ms")
+        ms = 1e3 * _sequential_times(pool, args.prior, args.sequential)
+        for label, column in (("update", ms[:, 0]), ("choice", ms[:, 1]), ("update + choice", ms.sum(1))):
+            print(f"sequential {label:15s} median {np.median(column):8.1f} ms  p95 {np.percentile(column, 95):8.1f} ms")
         return
     for criterion in CRITERIA:
         times = []

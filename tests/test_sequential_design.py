@@ -44,14 +44,22 @@ def test_the_pool_is_checked_once_not_per_question(pool, monkeypatch):
 def test_warm_started_estimate_matches_a_cold_fit_and_the_laplace_formula(pool):
     design = _answered(pool)
     design.update()
-    design.update()  # the second fit starts where the first ended
-    asked = torch.tensor([0, 1, 2, 3, 4])
+    design.add(5, 0)
+    updates = 1
+    while not design.settled:  # each update goes on from where the last ended, at most 2 steps per update
+        design.update()
+        updates += 1
+    settled = design.estimates["contraction"]
+    design.update()
+    assert design.estimates["contraction"] is settled and updates > 1  # settled: nothing to refit
+    asked = torch.tensor([0, 1, 2, 3, 4, 5])
     sd = design.options.prior_sd
     cold = laplace_posterior(
         "diagonal", design.start[asked], design.choices[asked], design.counts[asked], design.continuous, prior_sd=sd
     )
     warm = design.estimates["contraction"]
-    assert torch.allclose(warm.mean, cold.mean, atol=1e-6)
+    # the update stops at max |gradient| <= 1e-4, within 1e-4 sd^2 per direction of the MAP the cold fit reaches
+    assert torch.allclose(warm.mean, cold.mean, atol=1e-4 * sd**2)
     counts = design.counts[asked]
     objective = BatchedObjective(
         "diagonal",
@@ -62,7 +70,8 @@ def test_warm_started_estimate_matches_a_cold_fit_and_the_laplace_formula(pool):
         counts.sum(-1)[None],
         design.continuous,
     )
-    _, _, hessian = objective.derivatives(warm.mean[None], torch.arange(1))
+    _, gradient, hessian = objective.derivatives(warm.mean[None], torch.arange(1))
+    assert torch.allclose(gradient[0], -warm.mean / sd**2, atol=1e-4)  # the MAP, to the update rule: the pulls meet
     precision = hessian[0] + torch.eye(len(warm.mean), dtype=torch.float64) / sd**2
     assert torch.allclose(warm.factor @ warm.factor.T, torch.linalg.inv(precision), atol=1e-8)
 

@@ -22,21 +22,26 @@ class DesignOptions:
     """family: the metric family whose free parameters the design is for (None: the paper's for the robot);
     normalization: its scale ("frobenius", the paper's model); ridge: the information every free direction
     starts with (d_optimal: log det is finite from the first question); samples: posterior samples drawn per
-    task (information_gain); prior_sd: the spread of a family prior's parameters around the Euclidean metric."""
+    task (information_gain); prior_sd: the spread of a family prior's parameters around the Euclidean metric;
+    update_iterations: the solver steps one sequential update takes at most per task (the next update goes on
+    from there)."""
 
     family: str | None = None
     normalization: str = "frobenius"
     ridge: float = 1e-6
     samples: int = 256
     prior_sd: float = 0.5
+    update_iterations: int = 2
 
     def __post_init__(self) -> None:
         for name in ("ridge", "prior_sd"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0):
                 raise MetricLearnError(f"design option {name}={value!r}; expected a positive number")
-        if isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 2:
-            raise MetricLearnError(f"design option samples={self.samples!r}; expected an integer >= 2")
+        for name, low in (("samples", 2), ("update_iterations", 1)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise MetricLearnError(f"design option {name}={value!r}; expected an integer >= {low}")
 
 
 @dataclass(frozen=True)

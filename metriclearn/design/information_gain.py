@@ -13,6 +13,12 @@ candidates of largest gain (ties to the lower row); the gains of different quest
 updated for one another here, so near-twins of a good question can all be chosen, unlike
 `d_optimal`'s diminishing returns.
 
+The distances are linear in M: d_j = <M, z_j z_j^T> with z_j = wrap(q_s - q_j), so with M's upper
+triangle as coordinates (`matrix_coordinates`, (S, K), K = d(d+1)/2) and each choice's
+`distance_features` (N, m, K, the off-diagonal products doubled), the distances of every sample
+to every choice are one (S, K) x (K, N m) product (`feature_information`); a design that scores
+one pool many times computes the features once.
+
 >>> import torch
 >>> start = torch.zeros(1, 2, dtype=torch.float64)
 >>> choices = torch.tensor([[[1.0, 0.0], [-1.0, 0.0]]], dtype=torch.float64)   # mirror images: always 50/50
@@ -28,13 +34,54 @@ from collections.abc import Sequence
 import torch
 
 from metriclearn.design.design_problem import DesignProblem
-from metriclearn.model.choice_model import choice_log_probabilities
+from metriclearn.model.choice_model import wrapped_difference
 
-__all__ = ["answer_information", "choose", "gains"]
+__all__ = ["answer_information", "choose", "distance_features", "feature_information", "gains", "matrix_coordinates"]
 
 
-def _entropy(log_p: torch.Tensor) -> torch.Tensor:
-    return -(log_p.exp() * log_p).sum(-1)
+#: choice probabilities per block of samples in `feature_information`
+_BLOCK = 131_072
+
+
+def matrix_coordinates(matrices: torch.Tensor) -> torch.Tensor:
+    """The upper triangles of symmetric matrices (S, d, d), row by row: (S, d(d+1)/2)."""
+    upper = torch.triu_indices(matrices.shape[-1], matrices.shape[-1])
+    return matrices[:, upper[0], upper[1]]
+
+
+def distance_features(
+    start: torch.Tensor, choices: torch.Tensor, continuous: Sequence[bool] | None = None
+) -> torch.Tensor:
+    """z z^T's upper triangle, off-diagonal entries doubled, z = wrap(start - choice): start (N, d), choices
+    (N, m, d) -> (N, m, d(d+1)/2), so that `features @ matrix_coordinates(M)` are the squared M-distances."""
+    z = wrapped_difference(start.unsqueeze(-2), choices, continuous)
+    upper = torch.triu_indices(z.shape[-1], z.shape[-1])
+    doubled = torch.where(upper[0] == upper[1], 1.0, 2.0).to(z.dtype)
+    return z[..., upper[0]] * z[..., upper[1]] * doubled
+
+
+def feature_information(coordinates: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
+    """I(Y; M) in nats for each question under equally weighted samples, from the samples' `matrix_coordinates`
+    (S, K) and the questions' `distance_features` (N, m, K): (N,).
+
+    The samples go in blocks of about `_BLOCK` choice probabilities, so each block's passes stay in cache; per
+    block and question, H(p_s) = log Z_s - sum_j p_sj x_sj with x = -d shifted by its largest entry, and the
+    blocks' probabilities and entropies are summed."""
+    n, m, k = features.shape
+    negative = -features.reshape(n * m, k).T
+    step = max(1, _BLOCK // (n * m))
+    conditional = torch.zeros(n, dtype=features.dtype)
+    mean = torch.zeros(n, m, dtype=features.dtype)
+    for first in range(0, len(coordinates), step):
+        x = (coordinates[first : first + step] @ negative).view(-1, n, m)
+        x = x - x.amax(-1, keepdim=True)
+        e = x.exp()
+        z = e.sum(-1)
+        p = e / z[..., None]
+        conditional += (z.log() - (p * x).sum(-1)).sum(0)
+        mean += p.sum(0)
+    mean /= len(coordinates)
+    return -torch.special.xlogy(mean, mean).sum(-1) - conditional / len(coordinates)
 
 
 def answer_information(
@@ -42,9 +89,7 @@ def answer_information(
 ) -> torch.Tensor:
     """I(Y; M) in nats for each question under equally weighted samples (S, d, d): start (N, d), choices (N, m, d)
     -> (N,)."""
-    log_p = choice_log_probabilities(samples[:, None], start, choices, continuous)  # (S, N, m)
-    log_mean = torch.logsumexp(log_p, dim=0) - torch.log(torch.tensor(float(samples.shape[0]), dtype=log_p.dtype))
-    return _entropy(log_mean) - _entropy(log_p).mean(0)
+    return feature_information(matrix_coordinates(samples), distance_features(start, choices, continuous))
 
 
 def gains(problem: DesignProblem, generator: torch.Generator) -> torch.Tensor:

@@ -1,15 +1,20 @@
 """`SequentialDesign`: information_gain one question at a time, the estimate updated from every answer so far.
 
-The pool passes the generator's filters once, when the design is made (`check_pool`); after that
-each step only scores. Per task the design holds the answer counts of the pool's rows (N, m) and
-an estimate, version 0 the family prior around the Euclidean metric
+The pool passes the generator's filters once, when the design is made (`check_pool`), and each
+candidate's `distance_features` are computed then too; after that each step only scores (one
+matrix product of the samples' coordinates with the features). Per task the design holds the
+answer counts of the pool's rows (N, m) and an estimate, version 0 the family prior around the Euclidean metric
 (`ParameterGaussian.around_euclidean`). `update()` refits every task with answers from all of them
 (the per-answer likelihood: the counts weight each question, so rows asked unequally often are
-fitted as they were answered), warm-started from the previous fit's parameters, and takes the
-Laplace approximation there with the prior's precision added (`laplace_posterior(prior_sd=...)`):
-directions the answers do not bind yet keep the prior's spread. `next_question(task, generator)`
-is the pool row of that task of largest I(Y; M) under `options.samples` draws of the current
-estimate (ties to the lower row). A row can be chosen again: several answers to one question
+fitted as they were answered) to the MAP estimate under the family prior, warm-started from the
+current estimate with at most `options.update_iterations` almost undamped Newton steps, and
+takes the Laplace approximation there (`metriclearn.design.laplace.laplace_fit`, prior_sd: the
+prior's precision added, so directions the answers do not bind yet keep the prior's spread). One
+more answer moves the MAP little, so a step or two from the last estimate reach it; a fit cut off
+at the limit is taken up again by the next update, and `settled` says whether every task's fit has
+stopped by `UPDATE_RULE` at its current answers (a task settled at its answers keeps its
+estimate). `next_question(task, generator)` is the pool row of that task of largest I(Y; M)
+under `options.samples` draws of the current estimate (ties to the lower row). A row can be chosen again: several answers to one question
 are what the paper's design collects too.
 
 >>> import torch
@@ -28,15 +33,21 @@ from collections.abc import Collection
 import torch
 
 from metriclearn.design.design_problem import DesignOptions
-from metriclearn.design.information_gain import answer_information
-from metriclearn.design.laplace import laplace_posterior
+from metriclearn.design.information_gain import distance_features, feature_information, matrix_coordinates
+from metriclearn.design.laplace import laplace_fit
 from metriclearn.design.pool import Pool, check_pool
 from metriclearn.design.posterior import ParameterGaussian
 from metriclearn.design.selection import DEFAULT_OPTIONS
 from metriclearn.errors import MetricLearnError
+from metriclearn.learning.levenberg_marquardt import ConvergenceRule
 from metriclearn.simulation.paper_tables import PAPER_FAMILY
 
-__all__ = ["SequentialDesign"]
+__all__ = ["UPDATE_RULE", "SequentialDesign"]
+
+#: When an update's fit has stopped: max |gradient| <= 1e-4 puts it within 1e-4 prior_sd^2 of the MAP in every
+#: direction (the curvature is at least the prior's 1 / prior_sd^2), far inside the posterior's spread; from the
+#: last estimate, one more answer's gradient (about 1) falls to about 1e-4 in two Newton steps, quadratically.
+UPDATE_RULE = ConvergenceRule(tolerance_grad=1e-4)
 
 
 class SequentialDesign:
@@ -53,6 +64,10 @@ class SequentialDesign:
         prior = ParameterGaussian.around_euclidean(self.family, pool.robot.dof, options.prior_sd, options.normalization)
         self.estimates: dict[str, ParameterGaussian] = {task: prior for task in dict.fromkeys(pool.tasks)}
         self._rows = {task: torch.tensor([i for i, t in enumerate(pool.tasks) if t == task]) for task in self.estimates}
+        features = distance_features(self.start, self.choices, self.continuous)
+        self._features = {task: features[rows] for task, rows in self._rows.items()}
+        # per task, the answer counts its estimate was fitted to, once that fit has stopped (None: not settled)
+        self._settled: dict[str, torch.Tensor | None] = {task: None for task in self._rows}
 
     def add(self, row: int, choice: int) -> None:
         """Record one answer: choice `choice` (0..m-1) to pool row `row`."""
@@ -71,32 +86,47 @@ class SequentialDesign:
             )
         self.counts = counts.to(torch.float64).clone()
 
+    @property
+    def settled(self) -> bool:
+        """Whether every task's estimate is a stopped fit of its current answers (or it has none): `update` would
+        change nothing."""
+        return all(self._is_settled(task) for task in self._rows)
+
+    def _is_settled(self, task: str) -> bool:
+        counts, fitted = self.counts[self._rows[task]], self._settled[task]
+        return not bool(counts.any()) if fitted is None else torch.equal(counts, fitted)
+
     def update(self) -> None:
-        """Refit each task with answers, warm-started, and take its Laplace estimate; the version goes up by one."""
+        """Take each task not `settled` at most `options.update_iterations` solver steps from its estimate towards the
+        MAP of its answers, with its Laplace estimate there; the version goes up by one."""
         estimates = dict(self.estimates)
         for task, rows in self._rows.items():
-            asked = rows[self.counts[rows].sum(-1) > 0]
-            if len(asked) == 0:
+            if self._is_settled(task):
                 continue
-            estimates[task] = laplace_posterior(
+            counts = self.counts[rows]
+            asked = counts.sum(-1) > 0
+            fit = laplace_fit(
                 self.family,
-                self.start[asked],
-                self.choices[asked],
-                self.counts[asked],
+                self.start[rows[asked]],
+                self.choices[rows[asked]],
+                counts[asked],
                 self.continuous,
                 self.options.normalization,
                 initial=self.estimates[task].mean,
                 prior_sd=self.options.prior_sd,
+                max_iterations=self.options.update_iterations,
+                rule=UPDATE_RULE,
             )
+            estimates[task] = fit.posterior
+            self._settled[task] = counts if fit.stopped else None
         self.estimates, self.version = estimates, self.version + 1  # a new mapping: one published earlier stays whole
 
     def gains(self, task: str, generator: torch.Generator, estimate: ParameterGaussian | None = None) -> torch.Tensor:
         """I(Y; M) of each pool row of `task` under `estimate` (None: the current one): (N_task,), in row order."""
         if task not in self._rows:
             raise MetricLearnError(f"task {task!r} has no candidates in the pool; it has {sorted(self._rows)}")
-        rows = self._rows[task]
         samples = (estimate or self.estimates[task]).draw(self.options.samples, generator)
-        return answer_information(samples, self.start[rows], self.choices[rows], self.continuous)
+        return feature_information(matrix_coordinates(samples), self._features[task])
 
     def next_question(
         self,

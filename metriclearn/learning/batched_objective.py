@@ -108,7 +108,8 @@ class BatchedObjective:
     """The B problems of fitting a metric of `family`: start (n, d) or (B, n, d), choices (n, m, d) or
     (B, n, m, d), probs (B, n, m), weights (B, n) (0 leaves a question out of a problem; None: all 1).
 
-    `options` are the family's own (e.g. {"lkj_eta": 2.0}). The parameters theta (B, P) are the
+    `options` are the family's own (e.g. {"lkj_eta": 2.0}); `parameter_sd` adds a N(0, parameter_sd^2) prior on
+    every parameter to the family's log prior (a MAP fit; None: none). The parameters theta (B, P) are the
     family's free parameters, flattened in the order of `names` (their names in a module that
     holds the metric as its ``metric``, as `MetricLearner` does), `sizes` entries each; theta = 0
     is the Euclidean metric. Methods take the problems' `rows` (a long tensor) and their theta
@@ -126,7 +127,11 @@ class BatchedObjective:
         continuous: Sequence[bool] | None = None,
         normalization: str = "frobenius",
         options: Mapping[str, object] | None = None,
+        parameter_sd: float | None = None,
     ):
+        if parameter_sd is not None and not (isinstance(parameter_sd, (int, float)) and parameter_sd > 0):
+            raise MetricLearnError(f"parameter_sd={parameter_sd!r}; expected a positive spread or None")
+        self.precision = 0.0 if parameter_sd is None else float(parameter_sd) ** -2
         metric = build_metric(family, dof, continuous, normalization, **dict(options or {}))
         self.start, self.choices, self.probs, self.weights = _check(start, choices, probs, weights, dof)
         self.dof, self.continuous = dof, metric.continuous.to(self.probs.device)
@@ -156,7 +161,8 @@ class BatchedObjective:
         return dict(zip(self.names, torch.split(theta, self.sizes)))
 
     def _one(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        return functional_call(self._parameterisation, self.parameters_of(theta), ())
+        matrix, log_prior = functional_call(self._parameterisation, self.parameters_of(theta), ())
+        return matrix, log_prior - 0.5 * self.precision * (theta * theta).sum() if self.precision else log_prior
 
     def _kl(self, matrices: torch.Tensor, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(KL (len(rows),), log sigma (len(rows), n, m)) of the problems `rows` at their M (len(rows), d, d)."""

@@ -15,8 +15,11 @@ gradient_tolerance. `metriclearn.learning.batched_fit.fit_batched` runs the iter
 `MetricLearner` (`metriclearn.learning.lightning`) runs one per Lightning training step, B = 1.
 
 State, after construction and after every `step`: `theta` (B, P), `damping` (B,) (NaN until a
-problem's first step sets it from its Hessian), `iterations` (B,), `stopped` (B,), and for every
-problem not stopped, `loss` (B,), `gradient` (B, P) and `hessian` (B, P, P) at its theta.
+problem's first step sets it from its Hessian: `start_damping` times its largest curvature, 1 unless
+a warm start near the minimum asks for Newton's full steps from the first), `iterations` (B,),
+`stopped` (B,), and for every problem not stopped, `loss` (B,), `gradient` (B, P) and `hessian`
+(B, P, P) at its theta; `current` (B,) says where those three are at theta (every problem not stopped,
+and those that stopped on the gradient test or without moving), so a caller can reuse the Hessian.
 
 >>> import torch
 >>> from metriclearn.data import PreferenceDataset, load_dataset
@@ -91,10 +94,19 @@ class BatchedFit:
 
 
 class LevenbergMarquardt:
-    """Levenberg-Marquardt iterations on the problems of `objective` from `theta` (B, P; None: zeros)."""
+    """Levenberg-Marquardt iterations on the problems of `objective` from `theta` (B, P; None: zeros), the first
+    step damped by `start_damping` times each problem's largest curvature."""
 
-    def __init__(self, objective: BatchedObjective, rule: ConvergenceRule, theta: torch.Tensor | None = None):
-        self.objective, self.rule = objective, rule
+    def __init__(
+        self,
+        objective: BatchedObjective,
+        rule: ConvergenceRule,
+        theta: torch.Tensor | None = None,
+        start_damping: float = 1.0,
+    ):
+        if not (isinstance(start_damping, (int, float)) and start_damping > 0):
+            raise MetricLearnError(f"start_damping={start_damping!r}; expected a positive share of the curvature")
+        self.objective, self.rule, self.start_damping = objective, rule, float(start_damping)
         b, p = objective.problems, objective.size
         options = {"dtype": torch.float64, "device": objective.probs.device}
         self.theta = torch.zeros(b, p, **options) if theta is None else theta.detach().to(**options).clone()
@@ -106,6 +118,7 @@ class LevenbergMarquardt:
         self.loss = torch.full((b,), float("nan"), **options)
         self.gradient = torch.zeros(b, p, **options)
         self.hessian = torch.zeros(b, p, p, **options)
+        self.current = torch.zeros(b, dtype=torch.bool, device=options["device"])
         if not p:  # nothing to fit (the Frobenius-normalised Euclidean metric)
             self.stopped[:] = True
         self._differentiate(self.active)
@@ -126,6 +139,7 @@ class LevenbergMarquardt:
             return
         loss, gradient, hessian = self.objective.derivatives(self.theta[rows], rows)
         self.loss[rows], self.gradient[rows], self.hessian[rows] = loss, gradient, hessian
+        self.current[rows] = True
         self.stopped[rows[gradient.abs().amax(-1) <= self.rule.tolerance_grad]] = True
 
     def step(self) -> None:
@@ -135,6 +149,7 @@ class LevenbergMarquardt:
             return
         loss = self.loss[active]
         accepted, new_loss = self._search(active)
+        self.current[active[accepted]] = False  # moved: the derivatives are again at theta once differentiated
         self.iterations[active] += 1
         self.loss[active] = new_loss
         # no decrease at any damping (or none the model expects above tolerance_change), or a change below
@@ -150,7 +165,7 @@ class LevenbergMarquardt:
         eigenvalues, vectors = torch.linalg.eigh(hessian)
         curvature = eigenvalues.abs()
         scale = curvature.amax(-1).clamp(min=1e-12)
-        mu = torch.where(self.damping[active].isnan(), scale, self.damping[active])
+        mu = torch.where(self.damping[active].isnan(), self.start_damping * scale, self.damping[active])
         along = (vectors.mT @ gradient[..., None])[..., 0]  # the gradient in the Hessian's eigenbasis
         accepted = torch.zeros(len(active), dtype=torch.bool, device=active.device)
         negligible = torch.zeros_like(accepted)  # steps too short to show a decrease: the problem is flat
@@ -183,12 +198,16 @@ class LevenbergMarquardt:
         self.damping[active] = mu.clamp(min=1e-12 * scale)
         return accepted, new_loss
 
-    def run(self, max_iter: int) -> BatchedFit:
-        """Step until every problem has stopped or `max_iter` iterations are done; the fits reached (`finish`)."""
+    def iterate(self, max_iter: int) -> None:
+        """Step until every problem has stopped or `max_iter` iterations are done."""
         for _ in range(max_iter):
             if self.done:
                 break
             self.step()
+
+    def run(self, max_iter: int) -> BatchedFit:
+        """Step until every problem has stopped or `max_iter` iterations are done; the fits reached (`finish`)."""
+        self.iterate(max_iter)
         return self.finish()
 
     def finish(self) -> BatchedFit:

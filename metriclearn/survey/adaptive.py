@@ -11,8 +11,10 @@ the pool index and that estimate's version on the page.
 The estimate is updated by one worker thread, never on a request's thread: `answered()` (called
 after an answer is committed) wakes it; it reads every stored answer of the survey's first
 criterion (`AnswerStore.design_counts`), refits warm-started (`SequentialDesign.update`) and
-publishes the new estimate and its version. Answers that arrive while it fits wake it again, so
-the next fit includes them: no answer is left out, and several answers can share one fit. A fit
+publishes the new estimate and its version; an update takes at most a few solver steps
+(`DesignOptions.update_iterations`), and the worker goes on updating until the fit has settled.
+Answers that arrive while it fits wake it again, so the next fit includes them: no answer is left
+out, and several answers can share one fit. A fit
 that fails is reported on stderr and the last estimate stays in use.
 """
 
@@ -134,3 +136,5 @@ class AdaptiveSurvey:
             self.design.update()
         with self._lock:
             self._published = (self.design.version, self.design.estimates)
+        if not self.design.settled:  # an update takes a few solver steps: the next goes on from there
+            self._wake.set()
