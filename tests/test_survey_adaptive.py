@@ -8,6 +8,8 @@ from __future__ import annotations
 import io
 import json
 import sqlite3
+import threading
+from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
@@ -97,3 +99,39 @@ def test_stores_of_another_version_or_policy_are_refused(pool, tmp_path):
         connection.execute("UPDATE survey SET value = '2' WHERE key = 'version'")
     with pytest.raises(MetricLearnError, match="of version '2'; this metriclearn reads version 3"):
         AnswerStore.open(db)
+
+
+def test_simultaneous_adaptive_participants_lose_no_answer(pool, tmp_path):
+    """Six participants at once, each asking for its next question and answering it three times over: every
+    acknowledged answer is stored, nobody is served a question twice, and the worker's estimate moved on."""
+    db = tmp_path / "answers.sqlite"
+    server = make_server(pool, db, port=0, quiet=True, adaptive=AdaptiveOptions("information_gain", questions=3))
+    app, clients = server.app, 6
+    barrier = threading.Barrier(clients)
+
+    def participant(name: str) -> list[tuple[str, int, str]]:
+        _, session = call(app, "/api/session", {"participant_id": name, "token": None})
+        who, acknowledged = {"participant_id": name, "token": session["token"]}, []
+        barrier.wait(timeout=30)
+        while (page := call(app, "/api/next", who)[1]["page"]) is not None:
+            entries = [
+                entry(page["question_id"], c, 2, page["choice_order"], page["question_position"]) for c in CRITERIA
+            ]
+            status, reply = call(app, "/api/answers", {**who, "answers": entries, "attention": []})
+            assert status == 200, reply
+            acknowledged += [(name, page["question_id"], c) for c in CRITERIA]
+        return acknowledged
+
+    try:
+        with ThreadPoolExecutor(max_workers=clients) as threads:
+            sent = [row for rows in threads.map(participant, [f"s{n}" for n in range(clients)]) for row in rows]
+        wait_until(lambda: call(app, "/api/status")[1]["estimate_version"] >= 1, 60, "the worker's refit")
+    finally:
+        server.close()
+    with sqlite3.connect(db) as connection:
+        stored = connection.execute("SELECT participant_id, question_id, criterion FROM answers").fetchall()
+        served = connection.execute(
+            "SELECT participant_id, COUNT(DISTINCT question_id) FROM served GROUP BY 1"
+        ).fetchall()
+    assert len(sent) == clients * 3 * len(CRITERIA) and sorted(stored) == sorted(sent)
+    assert sorted(served) == [(f"s{n}", 3) for n in range(clients)]
