@@ -137,7 +137,11 @@ class SequentialDesign:
     ) -> int:
         """The pool row of `task`, not one of `exclude`, whose answer is expected to tell the most about its metric
         (under `estimate`, None: the current one; a survey passes the estimate it published while `update` runs)."""
-        scores, rows, excluded = self.gains(task, generator, estimate), self._rows[task].tolist(), set(exclude)
+        return self.best_row(task, self.gains(task, generator, estimate), exclude)
+
+    def best_row(self, task: str, scores: torch.Tensor, exclude: Collection[int] = ()) -> int:
+        """The pool row of `task`, not one of `exclude`, of the largest score (`gains(task, ...)`, (N_task,))."""
+        rows, excluded = self._rows[task].tolist(), set(exclude)
         left = [k for k, row in enumerate(rows) if row not in excluded]
         if not left:
             raise MetricLearnError(

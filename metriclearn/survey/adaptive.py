@@ -6,7 +6,10 @@ checked against the generator's filters once, at start-up). `choose(pending)` pi
 for a participant's open position (`metriclearn.survey.served.Pending`): the pool row of the
 page's task, not yet served to them, of largest information gain under the estimate last
 published, with a choice order from the operating system's randomness; it records the policy,
-the pool index and that estimate's version on the page.
+the pool index and that estimate's version on the page. The gains are computed once per
+published estimate, by the worker thread when it publishes (every pool row of every task,
+posterior samples seeded by the options' seed and the version), so a request only picks the best
+row not yet served to its participant: simultaneous participants do not each score the pool.
 
 The estimate is updated by one worker thread, never on a request's thread: `answered()` (called
 after an answer is committed) wakes it; it reads every stored answer of the survey's first
@@ -37,7 +40,7 @@ from metriclearn.survey.pool_folder import dataset_pool
 from metriclearn.survey.served import Pending
 from metriclearn.survey.store import AnswerStore
 
-__all__ = ["POLICIES", "AdaptiveOptions", "AdaptiveSurvey"]
+__all__ = ["POLICIES", "AdaptiveOptions", "AdaptiveSurvey", "Published"]
 
 #: The adaptive policies `metriclearn-survey serve --adaptive` knows.
 POLICIES = ("information_gain",)
@@ -58,6 +61,16 @@ class AdaptiveOptions:
             raise MetricLearnError(f"--adaptive {self.policy!r} is unknown; expected one of {list(POLICIES)}")
         if isinstance(self.questions, bool) or not isinstance(self.questions, int) or self.questions < 1:
             raise MetricLearnError(f"--questions {self.questions!r}: expected a positive number of questions")
+
+
+@dataclass(frozen=True)
+class Published:
+    """An estimate the worker published: its version, per-task posterior and every pool row's information gain
+    under it, per task ((N_task,), in the task's row order)."""
+
+    version: int
+    estimates: dict[str, ParameterGaussian]
+    gains: dict[str, torch.Tensor]
 
 
 class AdaptiveSurvey:
@@ -83,18 +96,16 @@ class AdaptiveSurvey:
         self._thread = threading.Thread(target=self._work, name="metriclearn-design", daemon=True)
         self._thread.start()
 
-    def published(self) -> tuple[int, dict[str, ParameterGaussian]]:
-        """The estimate's version and its per-task posterior, as last published."""
+    def published(self) -> Published:
+        """The estimate as last published, with its gains."""
         with self._lock:
             return self._published
 
-    def choose(self, participant_id: str, pending: Pending) -> dict[str, Any]:
+    def choose(self, pending: Pending) -> dict[str, Any]:
         """The question page for `pending`'s open position: the most informative pool row of its task not yet served."""
-        version, estimates = self.published()
-        seed = hashlib.sha256(f"{self.options.seed}/{participant_id}/{pending.position}".encode()).digest()
-        generator = torch.Generator().manual_seed(int.from_bytes(seed[:7], "big"))
+        published = self.published()
         exclude = {self.row_of[q] for q in pending.served}
-        row = self.design.next_question(pending.task, generator, exclude, estimates[pending.task])
+        row = self.design.best_row(pending.task, published.gains[pending.task], exclude)
         return {
             "kind": "question",
             "question_position": pending.position,
@@ -103,7 +114,7 @@ class AdaptiveSurvey:
             "choice_order": random.SystemRandom().sample(range(self.m), self.m),
             "policy": self.options.policy,
             "pool_index": row,
-            "estimate_version": version,
+            "estimate_version": published.version,
         }
 
     def answered(self) -> None:
@@ -134,7 +145,13 @@ class AdaptiveSurvey:
         if counts.sum() > 0:
             self.design.set_counts(counts)
             self.design.update()
+        version, estimates = self.design.version, self.design.estimates
+        gains = {}
+        for task in self.tasks:
+            seed = hashlib.sha256(f"{self.options.seed}/{version}/{task}".encode()).digest()
+            generator = torch.Generator().manual_seed(int.from_bytes(seed[:7], "big"))
+            gains[task] = self.design.gains(task, generator, estimates[task])
         with self._lock:
-            self._published = (self.design.version, self.design.estimates)
+            self._published = Published(version, estimates, gains)
         if not self.design.settled:  # an update takes a few solver steps: the next goes on from there
             self._wake.set()

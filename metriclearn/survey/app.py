@@ -148,7 +148,7 @@ class SurveyApp:
         return {
             "answers": counts,
             "policy": self.adaptive.options.policy,
-            "estimate_version": self.adaptive.published()[0],
+            "estimate_version": self.adaptive.published().version,
         }
 
     def _plan(self) -> list[dict[str, Any]]:
@@ -188,7 +188,7 @@ class SurveyApp:
         token = _token(payload)
         pending = self.store.pending(participant_id, token)
         if pending.page is None and pending.position is not None:  # chosen outside the store's lock, then recorded
-            return 200, {"page": self.store.serve(participant_id, token, self.adaptive.choose(participant_id, pending))}
+            return 200, {"page": self.store.serve(participant_id, token, self.adaptive.choose(pending))}
         return 200, {"page": pending.page}
 
     def _finish(self, payload: dict[str, Any], participant_id: str, environ: dict[str, Any]) -> Reply:
