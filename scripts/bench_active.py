@@ -10,7 +10,7 @@ generator's (drawn once per robot and seed, kept in --pool-dir: a 2,000-candidat
 long to draw). It prints, per (robot, scenario, design), the mean answers to the target and the
 alignment at the budget with 95% intervals over the studies, the sequential design's time per
 question (estimate update and choice, median and p95), and last the ratio of random's answers to
-information_gain's, pooled over the cells:
+information_gain's, pooled over the cells (--scenarios picks recorded, control or both):
 
     OMP_NUM_THREADS=1 python scripts/bench_active.py --studies 20 --pool 2000
 """
@@ -54,6 +54,8 @@ def _cell(args, name: str, pool: Pool, shape: StudyShape) -> tuple[np.ndarray, n
     budget = shape.participants * shape.questions
     needed = {}
     for scenario in recorded_scenarios(metadata, "naturalness", "contraction"):
+        if scenario.name not in args.scenarios.split(","):
+            continue
         for design in DESIGNS:
             traces = [
                 run_study(pool, planted, scenario, design, shape, family, seed=args.seed + s)
@@ -91,6 +93,7 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=128, help="posterior samples per information gain")
     parser.add_argument("--restarts", type=int, default=1, help="mixture restarts per fit")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--scenarios", default="recorded,control", help="which of recorded,control to simulate")
     parser.add_argument("--pool-dir", type=Path, default=Path("outputs/pools"))
     args = parser.parse_args()
     print(f"torch threads {torch.get_num_threads()}; {vars(args)}", flush=True)
