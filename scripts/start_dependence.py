@@ -1,13 +1,22 @@
 """The start-dependence experiment (the paper's Fig. "constantproblems"): one constant metric for every start?
 
     python scripts/start_dependence.py --out start_dependence/ [--questions 150] [--draws 3] [--beta 2] [--seed 0] [--family full]
+    python scripts/start_dependence.py --out sizes/ --sizes 1,3,10,30 [--growth questions] [--draws 5] [--folds 2]
 
 For jaco7 starts in three bands of the shoulder yaw (joint_3 near 0, pi/2 and pi), participants
-who judge visual similarity by how far the arm's points move answer "elbow at 90 degrees"
-questions (`metriclearn.analysis.start_dependence`). A full metric is fitted per band and one to
-all bands; each is scored on every band's held-out questions. Writes heldout.csv, summary.csv,
-metrics.json and the figures (`metriclearn.reports.start_dependence_report`) and prints the
-summary.
+who judge visual similarity by how far the arm's points move answer questions of which nearby
+configuration looks most like the start (`metriclearn.analysis.start_dependence`).
+
+Without --sizes (infinitely many participants, exact probabilities): a full metric is fitted
+per band and one to all bands; each is scored on every band's held-out questions. Writes
+heldout.csv, summary.csv, metrics.json and the figures
+(`metriclearn.reports.start_dependence_report`) and prints the summary.
+
+With --sizes (finite studies: the paper's 36 questions x 20 participants times each factor,
+grown by participants or by questions, `metriclearn.analysis.finite_study`): the constant
+metric, per-band constants and the conditional metric are compared on held-out folds of the
+questions, paired by draw (`metriclearn.reports.study_size_report`); prints the paired gains
+over the constant metric and the verdict.
 
 Bad arguments are one stderr line and exit code 2.
 """
@@ -17,24 +26,63 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from metriclearn.errors import command_line_errors
+from metriclearn.analysis.finite_study import Growth
+from metriclearn.analysis.study_sizes import SizeSettings
+from metriclearn.errors import MetricLearnError, command_line_errors
 from metriclearn.reports.start_dependence_report import StartDependenceRun, write_start_dependence
+from metriclearn.reports.study_size_report import write_study_sizes
 
 
-def main() -> None:
+def _factors(text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(f) for f in text.split(","))
+    except ValueError:
+        raise MetricLearnError(
+            f"--sizes {text!r}; expected integer factors of the paper's study, e.g. 1,3,10,30"
+        ) from None
+
+
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", required=True, type=Path, help="folder to write (created)")
     parser.add_argument("--questions", type=int, default=150, help="questions per band (half train, half held out)")
-    parser.add_argument("--draws", type=int, default=3, help="independent draws of questions")
+    parser.add_argument("--draws", type=int, default=None, help="independent draws (3; with --sizes 5)")
     parser.add_argument("--beta", type=float, default=2.0, help="visual-similarity rationality, 1/m^2")
     parser.add_argument("--step", type=float, default=0.6, help="sd of the choices' joint steps, rad")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--family", default="full", help="metric family fitted per band (full, diagonal)")
-    args = parser.parse_args()
-    run = StartDependenceRun(args.questions, args.draws, args.beta, args.step, args.seed, args.family)
+    parser.add_argument(
+        "--sizes", default=None, help="finite studies of these multiples of the paper's, e.g. 1,3,10,30"
+    )
+    parser.add_argument("--growth", default="questions", help="with --sizes: grow by questions or participants")
+    parser.add_argument("--folds", type=int, default=2, help="with --sizes: folds of the questions")
+    return parser
+
+
+def _sizes(args: argparse.Namespace) -> None:
+    try:
+        growth = Growth(args.growth)
+    except ValueError:
+        raise MetricLearnError(f"--growth {args.growth!r}; expected one of {[g.value for g in Growth]}") from None
+    draws = 5 if args.draws is None else args.draws
+    settings = SizeSettings(
+        _factors(args.sizes), growth, draws, args.folds, args.family, beta=args.beta, step=args.step, seed=args.seed
+    )
+    gains, lines = write_study_sizes(settings, args.out)
+    print(gains.to_string(index=False))
+    print("\n".join(lines))
+
+
+def main() -> None:
+    args = _parser().parse_args()
     with command_line_errors():
+        if args.sizes is not None:
+            _sizes(args)
+            return
+        draws = 3 if args.draws is None else args.draws
+        run = StartDependenceRun(args.questions, draws, args.beta, args.step, args.seed, args.family)
         table = write_start_dependence(run, args.out)
-    print(table.to_string(index=False))
+        print(table.to_string(index=False))
 
 
 if __name__ == "__main__":

@@ -52,6 +52,7 @@ from metriclearn.robots import Robot
 __all__ = [
     "REGIONS",
     "StartDependence",
+    "pitch_elbow_correlation",
     "region_questions",
     "start_dependence",
     "summary_table",
@@ -106,6 +107,11 @@ def visual_probabilities(robot: Robot, start: torch.Tensor, choices: torch.Tenso
     return torch.softmax(-beta * moved, dim=-1)
 
 
+def pitch_elbow_correlation(M: torch.Tensor) -> torch.Tensor:
+    """corr[joint_2, joint_4] = M_pe / sqrt(M_pp M_ee) of metrics M (..., d, d): (...)."""
+    return M[..., PITCH, ELBOW] / (M[..., PITCH, PITCH] * M[..., ELBOW, ELBOW]).sqrt()
+
+
 @dataclass(frozen=True)
 class StartDependence:
     """heldout: one row per (draw, fit, eval_region) with the summed held-out KL (fit: a region's name or
@@ -127,7 +133,7 @@ def summarize(heldout: pd.DataFrame, metrics: Mapping[str, torch.Tensor]) -> dic
         row[f"kl_pooled[{name}]"] = float(kl["pooled", name])
         row[f"kl_worst_other[{name}]"] = max(float(kl[other, name]) for other in names if other != name)
     for name, m in metrics.items():
-        row[f"corr_pitch_elbow[{name}]"] = float(m[PITCH, ELBOW] / (m[PITCH, PITCH] * m[ELBOW, ELBOW]).sqrt())
+        row[f"corr_pitch_elbow[{name}]"] = float(pitch_elbow_correlation(m))
     for i, a in enumerate(names):
         for b in names[i + 1 :]:
             row[f"alignment[{a} | {b}]"] = float(alignment(metrics[a], metrics[b][None])[0])

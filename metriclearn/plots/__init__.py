@@ -10,7 +10,8 @@ C-space solution curve of a target, with projections from many starts), `kl_bars
 (Tables I/II as bars with intervals, the paper's numbers beside them), `interval_figure` (a
 bootstrap's 95% intervals per quantity, `metriclearn-evaluate evaluation=bootstrap`),
 `recovery_figure` (alignment of a recovered metric against participants, a power study's figure),
-`heldout_bars_figure` (the start-dependence experiment's held-out KL per band),
+`heldout_bars_figure` (the start-dependence experiment's held-out KL per band), `yaw_correlation_figure`
+(its fitted corr[joint_2, joint_4] over the shoulder yaw per study size),
 `responsibilities_figure` and `component_grid` (a fitted mixture's posterior classes and its components' tiles), `save_figure` (PNG and PDF with the same bytes on every run), `png_bytes` and `save_png`.
 `metriclearn.plots` is imported on first use, so ``import metriclearn`` needs no matplotlib; a
 `metriclearn-train` run logs the tiles and example solutions to TensorBoard at its end
@@ -32,6 +33,7 @@ from metriclearn.plots.responsibilities import component_grid, responsibilities_
 from metriclearn.plots.scene_drawing import draw_scene, scene_figure
 from metriclearn.plots.solution_curve import solution_curve_figure
 from metriclearn.plots.start_dependence_chart import heldout_bars_figure
+from metriclearn.plots.yaw_correlation import yaw_correlation_figure
 
 __all__ = [
     "ArmPanel",
@@ -52,4 +54,5 @@ __all__ = [
     "draw_scene",
     "solution_curve_figure",
     "with_paper_bars",
+    "yaw_correlation_figure",
 ]
