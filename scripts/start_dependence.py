@@ -2,6 +2,7 @@
 
     python scripts/start_dependence.py --out start_dependence/ [--questions 150] [--draws 3] [--beta 2] [--seed 0] [--family full]
     python scripts/start_dependence.py --out sizes/ --sizes 1,3,10,30 [--growth questions] [--draws 5] [--folds 2]
+        [--basis-joints yaw] [--frequencies 1] [--strengths 0.3,3,30] [--no-conditional]
 
 For jaco7 starts in three bands of the shoulder yaw (joint_3 near 0, pi/2 and pi), participants
 who judge visual similarity by how far the arm's points move answer questions of which nearby
@@ -16,7 +17,9 @@ With --sizes (finite studies: the paper's 36 questions x 20 participants times e
 grown by participants or by questions, `metriclearn.analysis.finite_study`): the constant
 metric, per-band constants and the conditional metric are compared on held-out folds of the
 questions, paired by draw (`metriclearn.reports.study_size_report`); prints the paired gains
-over the constant metric and the verdict.
+over the constant metric and the verdict. The conditional's Fourier basis reads the shoulder
+yaw (--basis-joints yaw) or every joint (all), its strength chosen from --strengths by held-out
+likelihood inside each training split (`metriclearn.analysis.conditional_fitter`).
 
 Bad arguments are one stderr line and exit code 2.
 """
@@ -26,20 +29,21 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from metriclearn import robots
+from metriclearn.analysis.conditional_fitter import ConditionalSettings, StrengthSelectedFit
 from metriclearn.analysis.finite_study import Growth
+from metriclearn.analysis.start_models import YAW
 from metriclearn.analysis.study_sizes import SizeSettings
 from metriclearn.errors import MetricLearnError, command_line_errors
 from metriclearn.reports.start_dependence_report import StartDependenceRun, write_start_dependence
 from metriclearn.reports.study_size_report import write_study_sizes
 
 
-def _factors(text: str) -> tuple[int, ...]:
+def _numbers(option: str, text: str, kind: type) -> tuple:
     try:
-        return tuple(int(f) for f in text.split(","))
+        return tuple(kind(f) for f in text.split(","))
     except ValueError:
-        raise MetricLearnError(
-            f"--sizes {text!r}; expected integer factors of the paper's study, e.g. 1,3,10,30"
-        ) from None
+        raise MetricLearnError(f"{option} {text!r}; expected comma-separated {kind.__name__}s, e.g. 1,3,10") from None
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -56,6 +60,10 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--growth", default="questions", help="with --sizes: grow by questions or participants")
     parser.add_argument("--folds", type=int, default=2, help="with --sizes: folds of the questions")
+    parser.add_argument("--basis-joints", default="yaw", help="with --sizes: the conditional's basis reads yaw or all")
+    parser.add_argument("--frequencies", type=int, default=1, help="with --sizes: the Fourier basis' frequencies")
+    parser.add_argument("--strengths", default="0.3,3,30", help="with --sizes: strengths to choose from")
+    parser.add_argument("--no-conditional", action="store_true", help="with --sizes: compare the constants only")
     return parser
 
 
@@ -64,11 +72,21 @@ def _sizes(args: argparse.Namespace) -> None:
         growth = Growth(args.growth)
     except ValueError:
         raise MetricLearnError(f"--growth {args.growth!r}; expected one of {[g.value for g in Growth]}") from None
+    joints = {"yaw": (YAW,), "all": None}
+    if args.basis_joints not in joints:
+        raise MetricLearnError(f"--basis-joints {args.basis_joints!r}; expected one of {list(joints)}")
     draws = 5 if args.draws is None else args.draws
+    factors = _numbers("--sizes", args.sizes, int)
     settings = SizeSettings(
-        _factors(args.sizes), growth, draws, args.folds, args.family, beta=args.beta, step=args.step, seed=args.seed
+        factors, growth, draws, args.folds, args.family, beta=args.beta, step=args.step, seed=args.seed
     )
-    gains, lines = write_study_sizes(settings, args.out)
+    basis = ConditionalSettings(
+        frequencies=args.frequencies,
+        joints=joints[args.basis_joints],
+        strengths=_numbers("--strengths", args.strengths, float),
+    )
+    conditional = None if args.no_conditional else StrengthSelectedFit(robots.load("jaco7").continuous, basis)
+    gains, lines = write_study_sizes(settings, args.out, conditional)
     print(gains.to_string(index=False))
     print("\n".join(lines))
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -14,9 +15,10 @@ from metriclearn import MetricLearnError
 from metriclearn.analysis.finite_study import Growth, StudySize, finite_study, sample_counts, study_size
 from metriclearn.analysis.size_verdict import correlation_intervals, no_worse, paired_gains, smallest_gain
 from metriclearn.analysis.start_models import FittedConditional, heldout_scores, question_folds
+from metriclearn.analysis.study_sizes import SizeSettings
 from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.model.choice_model import choice_log_probabilities, kl_divergence
-from metriclearn.reports.study_size_report import verdict_lines
+from metriclearn.reports.study_size_report import verdict_lines, write_study_sizes
 
 from checks import gen
 
@@ -126,3 +128,14 @@ def test_paired_gains_are_student_t_intervals_of_the_paired_differences():
     )
     interval = correlation_intervals(corr).iloc[0]
     assert interval["mean"] == pytest.approx(0.2) and math.isnan(interval["yaw"])
+
+
+def test_the_folder_holds_the_tables_and_the_figure(tmp_path):
+    settings = SizeSettings(factors=(1,), draws=2, family="diagonal")
+    gains, lines = write_study_sizes(settings, tmp_path / "sizes", progress=False)
+    written = {p.name for p in (tmp_path / "sizes").iterdir()}
+    assert {"scores.csv", "gains.csv", "correlations.csv", "metrics.json", "yaw_correlation.png"} <= written
+    record = json.loads((tmp_path / "sizes" / "metrics.json").read_text())
+    assert record["settings"]["growth"] == "questions" and record["verdict"] == lines == []
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "sizes" / "gains.csv"), gains)
+    assert set(gains["model"]) == {"per-band"}

@@ -9,7 +9,8 @@
 - ``correlations.csv``: corr[joint_2, joint_4] per (factor, model, where, yaw) over the draws
   (`size_verdict.correlation_intervals`), ``within.csv`` whether the conditional's curve lies
   within each band's per-band interval (`size_verdict.within_bands`);
-- ``metrics.json``: the settings, the verdict lines and the gains;
+- ``metrics.json``: the settings (the conditional's too), the verdict lines, the gains and the
+  strength the conditional chose in each fold;
 - ``yaw_correlation.png`` / ``.pdf`` (`metriclearn.plots.yaw_correlation_figure`).
 
 ``scripts/start_dependence.py --sizes`` is its command line.
@@ -23,6 +24,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from metriclearn.analysis.conditional_fitter import StrengthSelectedFit
 from metriclearn.analysis.size_verdict import (
     correlation_intervals,
     no_worse,
@@ -30,7 +32,6 @@ from metriclearn.analysis.size_verdict import (
     smallest_gain,
     within_bands,
 )
-from metriclearn.analysis.start_models import ConditionalFitter
 from metriclearn.analysis.study_sizes import SizeComparison, SizeSettings, compare_sizes
 from metriclearn.errors import MetricLearnError
 from metriclearn.plots import save_figure, yaw_correlation_figure
@@ -74,7 +75,7 @@ def _write_tables(result: SizeComparison, out: Path) -> tuple[pd.DataFrame, pd.D
 
 
 def write_study_sizes(
-    settings: SizeSettings, out: str | Path, conditional: ConditionalFitter | None = None, progress: bool = True
+    settings: SizeSettings, out: str | Path, conditional: StrengthSelectedFit | None = None, progress: bool = True
 ) -> tuple[pd.DataFrame, list[str]]:
     """Run the comparison and write the folder `out` (created); returns the paired gains and the verdict lines
     (none without a conditional fit). A folder that cannot be created is a MetricLearnError."""
@@ -88,8 +89,10 @@ def write_study_sizes(
     lines = verdict_lines(gains) if conditional is not None else []
     record = {
         "settings": {"out": str(out)} | asdict(settings) | {"growth": settings.growth.value},
+        "conditional": None if conditional is None else asdict(conditional.settings),
         "verdict": lines,
         "gains": gains.to_dict(orient="records"),
+        "chosen_strengths": None if conditional is None else conditional.chosen,
     }
     (out / "metrics.json").write_text(json.dumps(record, indent=1))
     save_figure(yaw_correlation_figure(intervals), out / "yaw_correlation")
