@@ -2,7 +2,7 @@
 
     python scripts/start_dependence.py --out start_dependence/ [--questions 150] [--draws 3] [--beta 2] [--seed 0] [--family full]
     python scripts/start_dependence.py --out sizes/ --sizes 1,3,10,30 [--growth questions] [--draws 5] [--folds 2]
-        [--basis-joints yaw] [--frequencies 1] [--strengths 0.3,3,30] [--no-conditional]
+        [--basis-joints yaw] [--frequencies 1] [--strengths 0.1,1,10,100] [--no-conditional]
 
 For jaco7 starts in three bands of the shoulder yaw (joint_3 near 0, pi/2 and pi), participants
 who judge visual similarity by how far the arm's points move answer questions of which nearby
@@ -62,7 +62,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--folds", type=int, default=2, help="with --sizes: folds of the questions")
     parser.add_argument("--basis-joints", default="yaw", help="with --sizes: the conditional's basis reads yaw or all")
     parser.add_argument("--frequencies", type=int, default=1, help="with --sizes: the Fourier basis' frequencies")
-    parser.add_argument("--strengths", default="0.3,3,30", help="with --sizes: strengths to choose from")
+    parser.add_argument("--strengths", default="0.1,1,10,100", help="with --sizes: strengths to choose from")
     parser.add_argument("--no-conditional", action="store_true", help="with --sizes: compare the constants only")
     return parser
 
