@@ -34,7 +34,7 @@ def _panel(ax, cell: pd.DataFrame, label: str) -> None:
     for _, row in cell[cell["model"] == "constant"].iterrows():
         ax.axhline(row["mean"], color="gray", linestyle="--", label="constant")
     ax.axhline(0.0, color="lightgray", linewidth=0.5)
-    ax.set_xlim(-math.pi, math.pi)
+    ax.set_xlim(-math.pi - 0.3, math.pi + 0.3)  # the band at pi keeps its error bar
     ax.set_ylim(-1.0, 1.0)
     ax.set_xticks([-math.pi, -math.pi / 2, 0, math.pi / 2, math.pi], ["-π", "-π/2", "0", "π/2", "π"])
     ax.set_title(label, fontsize=9)
