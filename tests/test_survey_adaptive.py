@@ -74,9 +74,11 @@ def test_the_server_chooses_each_question_and_refuses_one_it_did_not_serve(pool,
         assert status == 422 and "in the order the server dealt" in reply["error"]
         assert answer(page["question_id"], page["choice_order"], 0)[0] == 200
 
-        wait_until(lambda: call(app, "/api/status")[1]["estimate_version"] == 1, 60, "the worker's refit")
+        # an update takes at most DesignOptions.update_iterations solver steps, so the worker may publish
+        # versions 1, 2, ... before its fit settles: the next question comes from one of them, not from version 0
+        wait_until(lambda: call(app, "/api/status")[1]["estimate_version"] >= 1, 60, "the worker's refit")
         _, second = call(app, "/api/next", who)
-        assert second["page"]["question_id"] != page["question_id"] and second["page"]["estimate_version"] == 1
+        assert second["page"]["question_id"] != page["question_id"] and second["page"]["estimate_version"] >= 1
         assert second["page"]["question_position"] == 1
     finally:
         server.close()
