@@ -25,8 +25,7 @@ __all__ = ["start_tiles"]
 
 
 def start_tiles(robot: Robot, metric: NamedMetric) -> list[tuple[str, torch.Tensor]]:
-    """(title, M (d, d)) at each reference start, the title the start's label (one line: `metric_grid` has room for
-    one)."""
+    """(title, M (d, d)) at each reference start, the title the start's label."""
     starts = reference_starts(robot, None if metric.conditional is None else metric.conditional.joints)
     matrices = metric.at(torch.stack(list(starts.values())))
     if matrices.ndim == 2:

@@ -105,7 +105,8 @@ def metric_grid(
     d = len(matrices[0][1])
     columns = min(columns, len(matrices))
     rows = -(-len(matrices) // columns)
-    figure = Figure(figsize=(columns * (1.0 + 0.9 * d), rows * (1.0 + 0.9 * d)), layout="constrained")
+    # a row is taller than a column is wide by the title and the rotated joint names under the tiles
+    figure = Figure(figsize=(columns * (1.0 + 0.9 * d), rows * (1.6 + 0.9 * d)), layout="constrained")
     axes = figure.subplots(rows, columns, squeeze=False).flatten()
     for ax, (title, matrix) in zip(axes, matrices):
         metric_heatmap(matrix, joint_names, title=title, ax=ax)
