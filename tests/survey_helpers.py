@@ -1,4 +1,5 @@
-"""Shared by the survey tests: a small rendered dataset, a real `metriclearn-survey serve` process, JSON posts."""
+"""Shared by the survey tests: a small rendered dataset, a real `metriclearn-survey serve` process or the same server
+in a thread of the test process, JSON posts."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 import urllib.error
 import urllib.request
@@ -19,6 +21,7 @@ from pathlib import Path
 from metriclearn.data import load_dataset, write_dataset
 from metriclearn.survey import render_stimuli
 from metriclearn.survey.command_line import main
+from metriclearn.survey.server import make_server
 
 REPO = Path(__file__).resolve().parents[1]
 _SURVEY = shutil.which("metriclearn-survey")
@@ -66,7 +69,22 @@ def get(url: str) -> tuple[int, bytes]:
         return response.status, response.read()
 
 
-class Server:
+class Survey:
+    """A serving survey at `url`: its participants' sessions."""
+
+    url: str
+
+    def start(self, participant_id: str) -> dict:
+        """A new participant's session: the reply with its token and the plan the server dealt."""
+        status, reply = post(f"{self.url}/api/session", {"participant_id": participant_id, "token": None})
+        assert status == 200, reply
+        return reply
+
+    def session(self, participant_id: str) -> str:
+        return self.start(participant_id)["token"]
+
+
+class Server(Survey):
     """`metriclearn-survey serve DATASET --db DB --port 0 --quiet` in its own process; `url` once it listens."""
 
     def __init__(self, dataset: Path, db: Path, *extra: str, ignore_sigint: bool = False):
@@ -101,14 +119,38 @@ class Server:
         _, stderr = self.process.communicate(timeout=10)
         return stderr
 
-    def start(self, participant_id: str) -> dict:
-        """A new participant's session: the reply with its token and the plan the server dealt."""
-        status, reply = post(f"{self.url}/api/session", {"participant_id": participant_id, "token": None})
-        assert status == 200, reply
-        return reply
 
-    def session(self, participant_id: str) -> str:
-        return self.start(participant_id)["token"]
+class ThreadServer(Survey):
+    """The server `Server`'s process runs (`make_server(dataset, db, port=0, quiet=True, ...)`), served by a thread of
+    this process: for the tests that are about what it answers, not about its process (start-up, signals, a kill),
+    which saves an interpreter's start-up and imports per server. `stop` ends the loop, shuts waitress's worker threads
+    down and closes every connection and the answer store, as the process does on Ctrl-C before it exits."""
+
+    def __init__(self, dataset: Path, db: Path, **options):
+        self.server = make_server(dataset, db, port=0, quiet=True, **options)
+        self.url = f"http://{self.server.effective_host}:{self.server.effective_port}"
+        self.stopping = threading.Event()
+        self.thread = threading.Thread(target=self._serve, name="survey-server", daemon=True)
+        self.thread.start()
+
+    def _serve(self) -> None:
+        server = self.server
+        try:
+            while not self.stopping.is_set():  # waitress's own loop, one poll at a time so that `stop` is seen
+                server.asyncore.loop(timeout=0.05, use_poll=True, map=server._map, count=1)
+        finally:
+            server.task_dispatcher.shutdown()
+            server.asyncore.close_all(server._map)  # the connections, waitress's trigger, the server and its store
+
+    def alive(self) -> bool:
+        return self.thread.is_alive()
+
+    def stop(self) -> str:
+        """Stops serving and closes the store; returns "" (a thread has no stderr of its own)."""
+        self.stopping.set()
+        self.thread.join(timeout=10)
+        assert not self.thread.is_alive(), "the server's thread did not stop"
+        return ""
 
 
 def dealt(plan: list[dict], question_id: int) -> tuple[tuple[int, ...], int]:

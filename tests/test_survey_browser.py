@@ -1,5 +1,5 @@
-"""A real headless Chromium completes the survey as a participant would: against `metriclearn-survey serve` (answers
-exported from SQLite) and as a static build opened from disk (the answers file imported); both folders load and train
+"""A real headless Chromium completes the survey as a participant would: against the server `metriclearn-survey serve` runs,
+in a thread of the test process (answers exported from SQLite) and as a static build opened from disk (the answers file imported); both folders load and train
 with `metriclearn-train dataset.path=...` (its config composed in-process).
 
 Needs Debian's `chromium` and `chromium-driver` (.ci/run installs them); skipped only where they are missing.
@@ -15,9 +15,10 @@ import pytest
 
 from metriclearn.cli.train import run as train
 from metriclearn.data import PreferenceDataset, load_dataset
+from metriclearn.survey.adaptive import AdaptiveOptions
 
 from checks import compose_config
-from survey_helpers import POOL_ROWS, Server, small_dataset, survey_command
+from survey_helpers import POOL_ROWS, ThreadServer, small_dataset, survey_command
 
 CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
 pytestmark = pytest.mark.skipif(
@@ -117,7 +118,7 @@ def check_collected(folder, recorded: dict, participant: str) -> None:
 def test_a_participant_completes_the_served_and_the_static_survey_and_both_train(browser, tmp_path):
     dataset = small_dataset(tmp_path / "small")
     db = tmp_path / "answers.sqlite"
-    server = Server(dataset, db)
+    server = ThreadServer(dataset, db)  # the page's requests are the test, not the server's process
     try:
         served = complete_survey(browser, f"{server.url}/?participant=alice")
     finally:
@@ -212,7 +213,7 @@ def test_the_jatos_study_submits_the_answers_file_that_import_reads(browser, tmp
 def test_a_participant_completes_an_adaptive_survey_and_the_export_trains(browser, tmp_path):
     pool = small_dataset(tmp_path / "pool", POOL_ROWS)
     db = tmp_path / "answers.sqlite"
-    server = Server(pool, db, "--adaptive", "information_gain", "--questions", "3")
+    server = ThreadServer(pool, db, adaptive=AdaptiveOptions("information_gain", questions=3))
     try:
         recorded = complete_survey(browser, f"{server.url}/?participant=carol", expected_pages=5)
     finally:

@@ -1,5 +1,5 @@
-"""The served survey as a hostile client and a careless operator meet it, through the real server on localhost:
-crafted manifests, a connection flood with slow clients, forged answers, a foreign database, malformed posts and
+"""The served survey as a hostile client and a careless operator meet it, through the real server on localhost (its
+process where the test is about the process, else the same server in a thread of the test process): crafted manifests, a connection flood with slow clients, forged answers, a foreign database, malformed posts and
 wrong command-line arguments."""
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import pytest
 from metriclearn.data import load_dataset, write_dataset
 from metriclearn.survey import render_stimuli
 
-from survey_helpers import SURVEY, Server, dealt, entry, get, post, small_dataset, survey_command
+from survey_helpers import SURVEY, Server, ThreadServer, dealt, entry, get, post, small_dataset, survey_command
 
 CRITERIA = ("naturalness", "similarity", "closeness", "predictability")
 
@@ -106,7 +106,7 @@ def test_a_crafted_manifest_publishes_nothing_and_build_writes_only_under_out(da
     assert list(elsewhere.iterdir()) == []
 
     # the URL's own traversal, sent as it is (curl --path-as-is)
-    server = Server(dataset, tmp_path / "answers.sqlite")
+    server = ThreadServer(dataset, tmp_path / "answers.sqlite")  # the same waitress server, in a thread
     try:
         for path in ("/stimuli/../../../../../etc/passwd", "/stimuli/..%2f..%2fquestions.csv", "/../questions.csv"):
             status, reply = raw_request(
@@ -186,7 +186,7 @@ def test_a_connection_flood_with_slow_clients_leaves_the_survey_answering(datase
 
 
 def test_the_server_deals_orders_and_checks_and_refuses_what_it_did_not_deal(dataset, tmp_path):
-    server = Server(dataset, tmp_path / "answers.sqlite")
+    server = ThreadServer(dataset, tmp_path / "answers.sqlite")
     try:
         session = server.start("p01")
         token, plan = session["token"], session["plan"]
@@ -246,7 +246,7 @@ def test_invited_ids_and_a_reissued_token(dataset, tmp_path):
     invited = tmp_path / "invited.txt"
     invited.write_text("# the invited\np01\np02\n")
     db = tmp_path / "answers.sqlite"
-    server = Server(dataset, db, "--invited", invited)
+    server = ThreadServer(dataset, db, invited=invited)
     try:
         status, reply = post(f"{server.url}/api/session", {"participant_id": "intruder", "token": None})
         assert status == 403 and "not invited" in reply["error"]
@@ -289,7 +289,7 @@ def test_a_foreign_database_is_refused_and_left_byte_identical(dataset, tmp_path
 
 
 def test_malformed_posts_get_a_json_4xx_and_import_refuses_the_same(dataset, tmp_path):
-    server = Server(dataset, tmp_path / "answers.sqlite")
+    server = ThreadServer(dataset, tmp_path / "answers.sqlite")
     url = f"{server.url}/api/session"
     bodies = {
         "30,000-deep JSON": b'{"participant_id": ' + b"[" * 30000 + b"]" * 30000 + b"}",

@@ -1,5 +1,6 @@
-"""`metriclearn-survey serve` as a real process: bad posts refused while it stays up, 24 simultaneous participants,
-a SIGKILL mid-survey, export and status."""
+"""`metriclearn-survey serve`: bad posts refused while it stays up and 24 simultaneous participants (its server in a
+thread of the test process, `survey_helpers.ThreadServer`), a SIGKILL mid-survey and Ctrl-C (the real process), export
+and status."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ import pytest
 
 from metriclearn.data import PreferenceDataset, load_dataset
 
-from survey_helpers import Server, dealt, entry, get, post, small_dataset, survey_command, wait_until
+from survey_helpers import Server, ThreadServer, dealt, entry, get, post, small_dataset, survey_command, wait_until
 
 CRITERIA = ("naturalness", "similarity", "closeness", "predictability")
 QUESTIONS = (0, 1, 18, 19)
@@ -33,7 +34,7 @@ def export(db, out, *extra) -> tuple[int, str, str]:
 
 
 def test_bad_posts_are_refused_with_a_message_and_the_server_stays_up(dataset, tmp_path):
-    server = Server(dataset, tmp_path / "answers.sqlite")
+    server = ThreadServer(dataset, tmp_path / "answers.sqlite")
     try:
         started = server.start("p01")
         token, plan = started["token"], started["plan"]
@@ -124,7 +125,7 @@ def test_bad_posts_are_refused_with_a_message_and_the_server_stays_up(dataset, t
 
 
 def test_twenty_four_simultaneous_participants_lose_no_answer(dataset, tmp_path):
-    server = Server(dataset, tmp_path / "answers.sqlite")
+    server = ThreadServer(dataset, tmp_path / "answers.sqlite")
     clients = 24
     start = threading.Barrier(clients)
     tokens = {}
