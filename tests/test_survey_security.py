@@ -21,7 +21,7 @@ import pytest
 from metriclearn.data import load_dataset, write_dataset
 from metriclearn.survey import render_stimuli
 
-from survey_helpers import SURVEY, Server, ThreadServer, dealt, entry, get, post, small_dataset, survey_command
+from survey_helpers import Server, ThreadServer, dealt, entry, get, post, small_dataset, survey_command
 
 CRITERIA = ("naturalness", "similarity", "closeness", "predictability")
 
@@ -339,17 +339,10 @@ def test_operator_mistakes_are_one_line_and_exit_2_before_serving(dataset, tmp_p
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         port = taken.getsockname()[1]
-        done = subprocess.run(
-            [*SURVEY, "serve", str(dataset), "--db", str(tmp_path / "a.sqlite"), "--port", str(port)],
-            capture_output=True,
-            text=True,
-            timeout=60,
+        # serve_fails checks the exit code 2 and the one line; the later --port overrides its --port 0
+        assert f"cannot listen on 127.0.0.1:{port}" in serve_fails(
+            dataset, "--db", tmp_path / "a.sqlite", "--port", str(port)
         )
-        assert (
-            done.returncode == 2
-            and len(done.stderr.splitlines()) == 1
-            and f"cannot listen on 127.0.0.1:{port}" in done.stderr
-        ), done.stderr
     (tmp_path / "folder.sqlite").mkdir()
     schema = tmp_path / "schema.sqlite"
     with sqlite3.connect(schema) as connection:  # the store's tables, but not made by metriclearn
@@ -386,8 +379,7 @@ def small_filesystem(folder: Path, size: str):
 def test_a_read_only_database_is_refused_before_serving(dataset, tmp_path):
     with small_filesystem(tmp_path / "ro", "4m") as folder:
         db = folder / "answers.sqlite"
-        server = Server(dataset, db)
-        server.stop()
+        ThreadServer(dataset, db).stop()  # a store the server made, then the file system read-only
         subprocess.run(["mount", "-o", "remount,ro", str(folder)], check=True)
         assert "cannot open it (unable to open database file); the file and its folder must be writable" in serve_fails(
             dataset, "--db", db
