@@ -213,7 +213,7 @@ def test_a_server_killed_mid_survey_keeps_every_acknowledged_answer(dataset, tmp
         thread.join(timeout=30)
     assert len(acknowledged) < 4 * 16, "the kill came after the survey ended; nothing was in flight"
 
-    restarted = Server(dataset, db)
+    restarted = ThreadServer(dataset, db)  # the killed process's store, opened again: its own process is no subject
     try:
         status, session = post(f"{restarted.url}/api/session", {"participant_id": "k0", "token": tokens["k0"]})
         assert status == 200  # the participant's token survived too: they continue where they were
