@@ -48,6 +48,12 @@ def browser():
     driver.quit()
 
 
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    """The small rendered dataset, rendered once: the tests read it and write only under their own tmp_path."""
+    return small_dataset(tmp_path_factory.mktemp("survey") / "small")
+
+
 def complete_survey(driver, url: str, expected_pages: int = 6) -> dict:
     """Agree, read the instructions, answer every prompt of every page (the attention checks by the start picture, the
     questions by the letter of the page's number), as a participant clicks; returns what the page recorded. The
@@ -115,8 +121,7 @@ def check_collected(folder, recorded: dict, participant: str) -> None:
     assert len(checks) == 2 and all(c["clicked"] == "start" and c["passed"] == "True" for c in checks), checks
 
 
-def test_a_participant_completes_the_served_and_the_static_survey_and_both_train(browser, tmp_path):
-    dataset = small_dataset(tmp_path / "small")
+def test_a_participant_completes_the_served_and_the_static_survey_and_both_train(browser, dataset, tmp_path):
     db = tmp_path / "answers.sqlite"
     server = ThreadServer(dataset, db)  # the page's requests are the test, not the server's process
     try:
@@ -150,13 +155,12 @@ def test_a_participant_completes_the_served_and_the_static_survey_and_both_train
     assert all(fit["n_questions"] == 2 for fit in fits), fits
 
 
-def test_html_comment_and_script_openers_in_the_survey_texts_leave_the_page_working(browser, tmp_path):
+def test_html_comment_and_script_openers_in_the_survey_texts_leave_the_page_working(browser, dataset, tmp_path):
     # "<!--<script>" inside a script element's text puts HTML's parser in a state where the next "</script>" no longer
     # ends it: the page's own scripts would be swallowed and the page stay blank.
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import WebDriverWait
 
-    dataset = small_dataset(tmp_path / "small")
     config = tmp_path / "survey.yaml"
     config.write_text(
         "title: 'Arms <!--<script>'\nconsent_button: 'I agree <!--<script>'\n"
@@ -185,10 +189,9 @@ JATOS_STAND_IN = """window.jatos = {
 """
 
 
-def test_the_jatos_study_submits_the_answers_file_that_import_reads(browser, tmp_path):
+def test_the_jatos_study_submits_the_answers_file_that_import_reads(browser, dataset, tmp_path):
     import zipfile
 
-    dataset = small_dataset(tmp_path / "small")
     archive = tmp_path / "study.jzip"
     code, _, stderr = survey_command("build", dataset, "--jatos", "--out", archive)
     assert code == 0, stderr
