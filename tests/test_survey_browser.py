@@ -1,6 +1,7 @@
-"""A real headless Chromium completes the survey as a participant would: against the server `metriclearn-survey serve` runs,
-in a thread of the test process (answers exported from SQLite) and as a static build opened from disk (the answers file imported); both folders load and train
-with `metriclearn-train dataset.path=...` (its config composed in-process).
+"""A real headless Chromium completes the survey as a participant would: against the server `metriclearn-survey serve`
+runs, in a thread of the test process (answers exported from SQLite), and as a static build opened from disk (the
+answers file imported); both folders load and train with `metriclearn-train dataset.path=...` (its config composed
+in-process).
 
 Needs Debian's `chromium` and `chromium-driver` (.ci/run installs them); skipped only where they are missing.
 """

@@ -1,6 +1,7 @@
 """The served survey as a hostile client and a careless operator meet it, through the real server on localhost (its
-process where the test is about the process, else the same server in a thread of the test process): crafted manifests, a connection flood with slow clients, forged answers, a foreign database, malformed posts and
-wrong command-line arguments."""
+process where the test is about the process, else the same server in a thread of the test process): crafted
+manifests, a connection flood with slow clients, forged answers, a foreign database, malformed posts and wrong
+command-line arguments."""
 
 from __future__ import annotations
 
