@@ -1,6 +1,7 @@
-"""A real headless Chromium completes the survey as a participant would: against `metriclearn-survey serve` (answers
-exported from SQLite) and as a static build opened from disk (the answers file imported); both folders load and train
-with `metriclearn-train dataset.path=...` (its config composed in-process).
+"""A real headless Chromium completes the survey as a participant would: against the server `metriclearn-survey serve`
+runs, in a thread of the test process (answers exported from SQLite), and as a static build opened from disk (the
+answers file imported); both folders load and train with `metriclearn-train dataset.path=...` (its config composed
+in-process).
 
 Needs Debian's `chromium` and `chromium-driver` (.ci/run installs them); skipped only where they are missing.
 """
@@ -15,9 +16,10 @@ import pytest
 
 from metriclearn.cli.train import run as train
 from metriclearn.data import PreferenceDataset, load_dataset
+from metriclearn.survey.adaptive import AdaptiveOptions
 
 from checks import compose_config
-from survey_helpers import POOL_ROWS, Server, small_dataset, survey_command
+from survey_helpers import POOL_ROWS, ThreadServer, small_dataset, survey_command
 
 CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
 pytestmark = pytest.mark.skipif(
@@ -45,6 +47,12 @@ def browser():
     driver = webdriver.Chrome(service=Service(DRIVER), options=options)
     yield driver
     driver.quit()
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    """The small rendered dataset, rendered once: the tests read it and write only under their own tmp_path."""
+    return small_dataset(tmp_path_factory.mktemp("survey") / "small")
 
 
 def complete_survey(driver, url: str, expected_pages: int = 6) -> dict:
@@ -114,10 +122,9 @@ def check_collected(folder, recorded: dict, participant: str) -> None:
     assert len(checks) == 2 and all(c["clicked"] == "start" and c["passed"] == "True" for c in checks), checks
 
 
-def test_a_participant_completes_the_served_and_the_static_survey_and_both_train(browser, tmp_path):
-    dataset = small_dataset(tmp_path / "small")
+def test_a_participant_completes_the_served_and_the_static_survey_and_both_train(browser, dataset, tmp_path):
     db = tmp_path / "answers.sqlite"
-    server = Server(dataset, db)
+    server = ThreadServer(dataset, db)  # the page's requests are the test, not the server's process
     try:
         served = complete_survey(browser, f"{server.url}/?participant=alice")
     finally:
@@ -149,13 +156,12 @@ def test_a_participant_completes_the_served_and_the_static_survey_and_both_train
     assert all(fit["n_questions"] == 2 for fit in fits), fits
 
 
-def test_html_comment_and_script_openers_in_the_survey_texts_leave_the_page_working(browser, tmp_path):
+def test_html_comment_and_script_openers_in_the_survey_texts_leave_the_page_working(browser, dataset, tmp_path):
     # "<!--<script>" inside a script element's text puts HTML's parser in a state where the next "</script>" no longer
     # ends it: the page's own scripts would be swallowed and the page stay blank.
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import WebDriverWait
 
-    dataset = small_dataset(tmp_path / "small")
     config = tmp_path / "survey.yaml"
     config.write_text(
         "title: 'Arms <!--<script>'\nconsent_button: 'I agree <!--<script>'\n"
@@ -184,10 +190,9 @@ JATOS_STAND_IN = """window.jatos = {
 """
 
 
-def test_the_jatos_study_submits_the_answers_file_that_import_reads(browser, tmp_path):
+def test_the_jatos_study_submits_the_answers_file_that_import_reads(browser, dataset, tmp_path):
     import zipfile
 
-    dataset = small_dataset(tmp_path / "small")
     archive = tmp_path / "study.jzip"
     code, _, stderr = survey_command("build", dataset, "--jatos", "--out", archive)
     assert code == 0, stderr
@@ -212,7 +217,7 @@ def test_the_jatos_study_submits_the_answers_file_that_import_reads(browser, tmp
 def test_a_participant_completes_an_adaptive_survey_and_the_export_trains(browser, tmp_path):
     pool = small_dataset(tmp_path / "pool", POOL_ROWS)
     db = tmp_path / "answers.sqlite"
-    server = Server(pool, db, "--adaptive", "information_gain", "--questions", "3")
+    server = ThreadServer(pool, db, adaptive=AdaptiveOptions("information_gain", questions=3))
     try:
         recorded = complete_survey(browser, f"{server.url}/?participant=carol", expected_pages=5)
     finally:
