@@ -5,7 +5,8 @@ A component is either free, a metric of its family with a free scale beta (norma
 M with no free parameter. `parse_components` reads a specification:
 
 - an int K: K free components of `family`;
-- a list of entries, each a family name (``"full"``, ``"diagonal"``, ``"euclidean"``: free) or a
+- a list of entries, each a family name (``"full"``, ``"diagonal"``, ``"euclidean"``, ``"conditional"``:
+  free; a conditional component, M(q_s) depending on the start, takes the family options `options`) or a
   mapping ``{"family": ..., "beta": b}`` (a Euclidean component pinned at M = b I / sqrt(d);
   b = 0 answers at random) or ``{"family": ..., "matrix": M}`` (pinned at M, of the family).
 
@@ -15,6 +16,8 @@ M with no free parameter. `parse_components` reads a specification:
 3
 >>> [c.free_parameters(3, lapse=True) for c in parse_components(["full", {"family": "euclidean", "beta": 0.0}], dof=3)]
 [7, 0]
+>>> parse_components(["conditional"], dof=3, options={"joints": [0]})[0].free_parameters(3)   # 3 + 3 + scale + W (6 x 2) - 1 - 2
+16
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ import torch
 
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.fit_checks import family_basis
-from metriclearn.model.metrics import METRICS
+from metriclearn.model.metrics import METRICS, build_metric
 
 __all__ = ["Component", "parse_components"]
 
@@ -36,10 +39,22 @@ _KEYS = ("family", "beta", "matrix")
 
 @dataclass(frozen=True)
 class Component:
-    """One component: its metric `family` and, when pinned, its matrix `pinned` (d rows of d floats; None: free)."""
+    """One component: its metric `family`, when pinned its matrix `pinned` (d rows of d floats; None: free), and a
+    conditional family's `options` (its basis, frequencies, joints, hidden, strength, lkj_eta, seed as sorted
+    (name, value) pairs, lists as tuples; empty for a constant family)."""
 
     family: str
     pinned: tuple[tuple[float, ...], ...] | None = None
+    options: tuple[tuple[str, object], ...] = ()
+
+    @property
+    def conditional(self) -> bool:
+        """Whether M depends on the start (one M per question)."""
+        return METRICS[self.family].conditional
+
+    def metric_options(self) -> dict[str, object]:
+        """`options` as the family's keyword arguments."""
+        return {name: list(value) if isinstance(value, tuple) else value for name, value in self.options}
 
     @property
     def free(self) -> bool:
@@ -63,21 +78,37 @@ class Component:
 
     def free_parameters(self, dof: int, lapse: bool = False) -> int:
         """The number of free parameters: the family's matrix entries (scale included), 0 when pinned; with `lapse`
-        one more, the component's lapse, unless it answers at random."""
-        entries = family_basis(self.family, dof).shape[0] if self.free else 0
+        one more, the component's lapse, unless it answers at random.
+        A conditional component counts its raw parameters less one per basis function and one for the constant
+        (the joint costs' softmax is blind to a common shift of each), as the participant folds count it."""
+        if not self.free:
+            entries = 0
+        elif self.conditional:
+            metric = build_metric(self.family, dof, None, "free", **self.metric_options())
+            entries = sum(p.numel() for p in metric.parameters()) - 1 - metric.size
+        else:
+            entries = family_basis(self.family, dof).shape[0]
         return entries + int(lapse and not self.random)
 
 
 def _family(value: object, where: str) -> str:
-    constant = sorted(name for name, family in METRICS.items() if not family.conditional)
     if not isinstance(value, str) or value not in METRICS:
-        raise MetricLearnError(f"{where}: unknown component family {value!r}; expected one of {constant}")
-    if METRICS[value].conditional:
-        raise MetricLearnError(
-            f"{where}: a {value!r} component (M depending on the start) is not available in a mixture; "
-            f"expected one of {constant}"
-        )
+        raise MetricLearnError(f"{where}: unknown component family {value!r}; expected one of {sorted(METRICS)}")
     return value
+
+
+def _options(family: str, options: Mapping[str, object] | None, dof: int) -> tuple[tuple[str, object], ...]:
+    """A conditional family's options, checked by building the metric, as sorted pairs; () for a constant family."""
+    if not METRICS[family].conditional:
+        return ()
+    options = dict(options or {})
+    if options.get("strength") == "auto":
+        raise MetricLearnError(
+            f"options={options!r}: strength='auto' (chosen by held-out KL within one fit) is not available for a "
+            "mixture component; give a number, e.g. strength: 1.0"
+        )
+    build_metric(family, dof, None, "free", **options)
+    return tuple(sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in options.items()))
 
 
 def _pinned_beta(beta: object, dof: int, where: str) -> torch.Tensor:
@@ -101,15 +132,18 @@ def _pinned_matrix(family: str, matrix: object, dof: int, where: str) -> torch.T
     return m
 
 
-def _entry(entry: object, dof: int, where: str) -> Component:
+def _entry(entry: object, dof: int, where: str, options: Mapping[str, object] | None) -> Component:
     if isinstance(entry, str):
-        return Component(_family(entry, where))
+        family = _family(entry, where)
+        return Component(family, options=_options(family, options, dof))
     if not isinstance(entry, Mapping) or "family" not in entry or set(entry) - set(_KEYS):
         raise MetricLearnError(
             f"{where} = {entry!r}; expected a family name or a mapping with 'family' and at most one of "
             "'beta' (a pinned Euclidean scale) or 'matrix' (a pinned M)"
         )
     family = _family(entry["family"], where)
+    if METRICS[family].conditional and set(entry) != {"family"}:
+        raise MetricLearnError(f"{where} = {entry!r}: a conditional component cannot be pinned; give it as {family!r}")
     if "beta" in entry and "matrix" in entry:
         raise MetricLearnError(f"{where} = {entry!r}: pin a component by 'beta' or by 'matrix', not both")
     if "beta" in entry:
@@ -121,26 +155,30 @@ def _entry(entry: object, dof: int, where: str) -> Component:
     elif "matrix" in entry:
         matrix = _pinned_matrix(family, entry["matrix"], dof, where)
     else:
-        return Component(family)
+        return Component(family, options=_options(family, options, dof))
     return Component(family, tuple(tuple(row) for row in matrix.tolist()))
 
 
-def parse_components(components: int | Sequence, dof: int, family: str = "full") -> tuple[Component, ...]:
-    """The components that `components` specifies (an int K of `family`, or a list of entries; module doc).
+def parse_components(
+    components: int | Sequence, dof: int, family: str = "full", options: Mapping[str, object] | None = None
+) -> tuple[Component, ...]:
+    """The components that `components` specifies (an int K of `family`, or a list of entries; module doc);
+    `options` the conditional components' family options (`metriclearn.model.metrics.Conditional`'s).
 
     MetricLearnError, quoting the input, for K < 1, an unknown family, a malformed entry, a
-    negative or non-finite pinned beta, or two pinned components with the same matrix (no data
+    negative or non-finite pinned beta, a pinned conditional component, bad conditional options, or two pinned components with the same matrix (no data
     can tell them apart).
     """
     if isinstance(components, int) and not isinstance(components, bool):
         if components < 1:
             raise MetricLearnError(f"components={components!r}; expected K >= 1 components (an int or a list)")
-        return (Component(_family(family, f"components={components} of family")),) * components
+        name = _family(family, f"components={components} of family")
+        return (Component(name, options=_options(name, options, dof)),) * components
     if isinstance(components, (str, Mapping)) or not isinstance(components, Sequence):
         raise MetricLearnError(f"components={components!r}; expected an int K or a list such as ['full', 'euclidean']")
     if len(components) == 0:
         raise MetricLearnError("components=[] has no component; expected K >= 1 components (an int or a list)")
-    parsed = tuple(_entry(entry, dof, f"components[{i}]") for i, entry in enumerate(components))
+    parsed = tuple(_entry(entry, dof, f"components[{i}]", options) for i, entry in enumerate(components))
     for i, first in enumerate(parsed):
         for j in range(i + 1, len(parsed)):
             if not first.free and first == parsed[j]:

@@ -13,6 +13,12 @@ pi_k; under component k they have log-likelihood L_pk = sum c_p log sigma(M_k)
   constant: a `fit_batched` problem with frequencies C_k / q_k and question weights q_k (scaled to
   mean 1, which moves no optimum). All free components of one family are one `fit_batched` call.
 
+A conditional component (M(q_s), `metriclearn.model.metrics.Conditional`) is measured at each question's start:
+with one, `matrices` are (K, n, d, d), the constant components' M repeated over the n questions, and its M-step
+fit is a `ConditionalObjective` problem (`metriclearn.learning.mixture.joint_fit`). Its prior on W makes that
+fit a penalised one, so with a prior strength > 0 EM raises the penalised likelihood and LL itself may dip
+by about the prior's change.
+
 With `lapse` every component answers by (1 - eps_k) sigma(M_k) + eps_k / m, its own lapse eps_k
 (`lapses`, starting at 0; `metriclearn.learning.mixture.lapse`): L_pk includes it, and the M-step
 fits each free metric to its counts C_k weighted by each answer's posterior of coming from the
@@ -75,7 +81,7 @@ class ExpectationMaximization:
     order, as `fit_batched` orders them) and `log_weights` (K,; None: equal weights); `lapse`: whether the
     components answer with a lapse of their own (module doc), starting from `lapses` (K,; None: zeros).
 
-    State: `parameters`, `matrices` (K, d, d), `log_weights` (K,), `lapses` (K,; zeros without `lapse`),
+    State: `parameters`, `matrices` (K, d, d), or (K, n, d, d) with a conditional component (`per_question`), `log_weights` (K,), `lapses` (K,; zeros without `lapse`),
     `responsibilities` (P, K) of the last E-step, `pooled` (K, n, m) their weighted counts, `trace` (the LL of
     every E-step), `iterations` (M-steps taken), `converged`; in a run, `accelerate` and `states` (the EM states
     since the last extrapolation). The M-step's fits share one solver with those of other runs when the runs go
@@ -99,14 +105,16 @@ class ExpectationMaximization:
         self.log_weights = torch.full((k,), -torch.log(torch.tensor(float(k))).item(), dtype=torch.float64)
         if log_weights is not None:
             self.log_weights = log_weights.detach().to(torch.float64).clone()
-        self.matrices = torch.zeros(k, data.dof, data.dof, dtype=torch.float64)
+        self.per_question = any(c.conditional for c in self.components)
+        questions = (data.start.shape[0],) if self.per_question else ()
+        self.matrices = torch.zeros(k, *questions, data.dof, data.dof, dtype=torch.float64)
         self.lapses = torch.zeros(k, dtype=torch.float64)
         self.lapsing = torch.tensor([lapse and not c.random for c in self.components])  # which lapses are estimated
         if lapses is not None:
             self.lapses = torch.where(self.lapsing, lapses.detach().to(torch.float64), 0.0)
         for index, component in enumerate(self.components):
             if not component.free:
-                self.matrices[index] = component.matrix()
+                self._place([index], component.matrix()[None])
         self.parameters: dict[str, torch.Tensor] = {}
         self.names: dict[str, tuple[str, ...]] = {}
         self.objectives: dict[str, tuple[BatchedObjective, torch.Tensor]] = {}  # family -> (objective, its rows)
@@ -117,18 +125,29 @@ class ExpectationMaximization:
         pooled = torch.einsum("p,pnm->nm", data.multiplicity, data.counts)
         for family, rows in self.groups.items():  # the matrices at the given parameters: a fit of no iterations
             counts = pooled.expand(len(rows), -1, -1)
-            self.absorb(family, fit_jointly(data, family, [counts], [parameters[family]], [self.damping[family]], 0)[0])
+            initial, damping = [parameters[family]], [self.damping[family]]
+            self.absorb(family, fit_jointly(data, family, [counts], initial, damping, 0, self.options(family))[0])
         self.responsibilities = torch.full((len(data.participant_ids), k), float("nan"), dtype=torch.float64)
         self.trace: list[float] = []
         self.iterations, self.converged = 0, False
         self.accelerate, self.states = lapse, []
         self.pooled = torch.zeros(k, *data.counts.shape[1:], dtype=torch.float64)
 
+    def options(self, family: str) -> dict[str, object]:
+        """The family options of the free components of `family` (a conditional family's; {} for a constant one)."""
+        return self.components[self.groups[family][0]].metric_options()
+
+    def _place(self, rows: Sequence[int], matrices: torch.Tensor) -> None:
+        """Set the matrices of components `rows` from (len(rows), d, d), or (len(rows), n, d, d) per question."""
+        if self.per_question and matrices.ndim == 3:
+            matrices = matrices[:, None].expand(-1, self.matrices.shape[1], -1, -1)
+        self.matrices[list(rows)] = matrices
+
     def absorb(self, family: str, share: FitShare) -> None:
         """Take the fits of the free components of `family` (`fit_jointly`'s share of this run)."""
         self.objectives[family], self.damping[family] = (share.objective, share.rows), share.damping
         self.parameters[family], self.names[family] = share.parameters, share.parameter_names
-        self.matrices[self.groups[family]] = share.matrices
+        self._place(self.groups[family], share.matrices)
         self.fits_stopped = self.fits_stopped and bool(share.stopped.all())
         self.fits_converged = self.fits_converged and bool(share.converged.all())
 
@@ -149,12 +168,15 @@ class ExpectationMaximization:
         """L_pk: every participant's answers under every component, (P, K)."""
         d = self.data
         lapse = self.lapses if self.lapse else None
-        return answer_log_likelihood(d.counts[:, None], self.matrices, d.start, d.choices, d.continuous, lapse)
+        return answer_log_likelihood(
+            d.counts[:, None], self.matrices, d.start, d.choices, d.continuous, lapse, self.per_question
+        )
 
     def _log_sigma(self) -> torch.Tensor:
         """log sigma(M_k) without the lapse, every component's: (K, n, m)."""
         d = self.data
-        return choice_log_probabilities(self.matrices[:, None], d.start, d.choices, d.continuous)
+        matrices = self.matrices if self.per_question else self.matrices[:, None]
+        return choice_log_probabilities(matrices, d.start, d.choices, d.continuous)
 
     def _posterior(self) -> tuple[torch.Tensor, float]:
         """(responsibilities (P, K), LL) at the current parameters."""
@@ -184,7 +206,7 @@ class ExpectationMaximization:
             offset += shape.numel()
             objective, objective_rows = self.objectives[family]
             with torch.no_grad():
-                self.matrices[rows] = objective.terms(theta, objective_rows)[2]
+                self._place(rows, objective.terms(theta, objective_rows)[2])
             self.parameters[family] = theta.clone()
 
     def maximization(self, max_iter: int = 1000) -> None:
@@ -263,7 +285,8 @@ def maximize_together(runs: Sequence[ExpectationMaximization], max_iter: int = 1
     for family, rows in first.groups.items():
         blocks = [c[rows] for c in counts]
         initial, damping = [run.parameters[family] for run in runs], [run.damping[family] for run in runs]
-        for run, share in zip(runs, fit_jointly(first.data, family, blocks, initial, damping, max_iter)):
+        shares = fit_jointly(first.data, family, blocks, initial, damping, max_iter, first.options(family))
+        for run, share in zip(runs, shares):
             run.absorb(family, share)
     for run in runs:
         run.finish_maximization()

@@ -26,7 +26,7 @@ specification by decreasing weight (then by their order in the run).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import torch
@@ -34,6 +34,7 @@ import torch
 from metriclearn.data import PreferenceDataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.batched_fit import fit_batched
+from metriclearn.learning.conditional_fit import fit_conditional_batched
 from metriclearn.learning.mixture.components import Component, parse_components
 from metriclearn.learning.mixture.expectation_maximization import (
     ExpectationMaximization,
@@ -42,6 +43,7 @@ from metriclearn.learning.mixture.expectation_maximization import (
 )
 from metriclearn.learning.mixture.mixture_data import MixtureData
 from metriclearn.learning.mixture.mixture_result import MixtureComponent, MixtureFit, component_metric
+from metriclearn.model.metrics import METRICS
 
 __all__ = ["MixtureOptions", "canonical_order", "fit_mixture", "pooled_starts", "restart_parameters"]
 
@@ -89,22 +91,21 @@ def canonical_order(components: Sequence[Component], weights: torch.Tensor) -> l
     return order
 
 
-def pooled_starts(data: MixtureData, groups: dict[str, list[int]]) -> dict[str, torch.Tensor]:
-    """Each free family's free-scale fit to everyone's pooled answers: family -> (1, P) parameters."""
+def pooled_starts(
+    data: MixtureData, groups: dict[str, list[int]], options: Mapping[str, Mapping[str, object]] | None = None
+) -> dict[str, torch.Tensor]:
+    """Each free family's free-scale fit to everyone's pooled answers: family -> (1, P) parameters; a conditional
+    family's (`fit_conditional_batched`, warm-started from the constant full fit) with its `options[family]`."""
     pooled = torch.einsum("p,pnm->nm", data.multiplicity, data.counts)
     totals = pooled.sum(-1)
+    problem = (data.dof, data.start, data.choices, (pooled / totals[:, None])[None], (totals / totals.mean())[None])
     starts = {}
     for family in groups:
-        fit = fit_batched(
-            family,
-            data.dof,
-            data.start,
-            data.choices,
-            (pooled / totals[:, None])[None],
-            (totals / totals.mean())[None],
-            data.continuous,
-            "free",
-        )
+        if METRICS[family].conditional:
+            family_options = (options or {}).get(family)
+            fit, _ = fit_conditional_batched(*problem, data.continuous, "free", family_options)
+        else:
+            fit = fit_batched(family, *problem, data.continuous, "free")
         starts[family] = fit.parameters
     return starts
 
@@ -170,33 +171,35 @@ def fit_mixture(
     tolerance: float = 1e-9,
     spread: float = 1.0,
     lapse: bool = False,
+    options: Mapping[str, object] | None = None,
 ) -> MixtureFit:
     """Fit a mixture of metrics to the answers of `dataset`'s participants (those with answers in it).
 
     `components`: an int K (K free components of `family`) or a list (`parse_components`), e.g.
     ["full", "euclidean"] or ["full", {"family": "euclidean", "beta": 0.0}]. `lapse`: each component
     answers by (1 - eps_k) sigma(M_k) + eps_k / m, eps_k in [0, 0.5] estimated (docs/mixture.md); off, the
-    model without lapses. The other arguments are `MixtureOptions`' fields. MetricLearnError, quoting the input, for a bad specification or option,
+    model without lapses. `options`: the conditional components' family options (basis, frequencies, joints,
+    hidden, strength (a number), lkj_eta, seed; `metriclearn.model.metrics.Conditional`). The other arguments are `MixtureOptions`' fields. MetricLearnError, quoting the input, for a bad specification or option,
     or more components than participants.
     """
-    options = MixtureOptions(restarts, max_iter, tolerance, spread, seed, lapse)
+    settings = MixtureOptions(restarts, max_iter, tolerance, spread, seed, lapse)
     data = dataset if isinstance(dataset, MixtureData) else MixtureData.of(dataset)
-    specs = parse_components(components, data.dof, family)
+    specs = parse_components(components, data.dof, family, options)
     if len(specs) > len(data.participant_ids):
         raise MetricLearnError(
             f"components={components!r}: {len(specs)} components for {len(data.participant_ids)} participants "
             "with answers; expected at most one component per participant"
         )
     groups = free_groups(specs)
-    starts = pooled_starts(data, groups)
-    generator = torch.Generator().manual_seed(options.seed)
+    starts = pooled_starts(data, groups, {f: specs[rows[0]].metric_options() for f, rows in groups.items()})
+    generator = torch.Generator().manual_seed(settings.seed)
     runs = [
         ExpectationMaximization(
-            data, specs, restart_parameters(starts, groups, r, generator, options.spread), lapse=options.lapse
+            data, specs, restart_parameters(starts, groups, r, generator, settings.spread), lapse=settings.lapse
         )
-        for r in range(options.restarts)
+        for r in range(settings.restarts)
     ]
-    run_together(runs, options.max_iter, options.tolerance)
+    run_together(runs, settings.max_iter, settings.tolerance)
     scores = [run.trace[-1] for run in runs]
     best = runs[scores.index(max(scores))]
     return _result(best, canonical_order(specs, best.log_weights.exp()), scores)

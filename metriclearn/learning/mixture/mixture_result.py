@@ -6,6 +6,10 @@ correlations, as a single model's metrics.json does (`Metric.costs`, `Metric.cor
 pinned beta = 0 component (answers at random) has M = 0 and its family's unit matrix.
 `record()` is JSON-ready; `write_participants(path)` writes participants.csv: participant_id,
 then the posterior probability of each component (columns ``posterior_<k>_<family>``, k from 1).
+
+A conditional component (M(q_s)) reports as M the mean of its M(q_s) over the questions' starts (as
+cv.json's ``matrix`` of a conditional model), its costs and correlations those of that mean, beta the
+scale ||M(q_s)||_F that every start shares, and keeps M at each question's start (`question_matrices`).
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ def component_metric(
     """The component as a free-scale metric of its family: a free one at its fitted `parameters` (P,) named
     `names` (`BatchedFit.parameter_names`), a pinned one from its matrix (beta = 0: the family's unit matrix)."""
     if component.free:
-        metric = build_metric(component.family, dof, continuous, "free")
+        metric = build_metric(component.family, dof, continuous, "free", **component.metric_options())
         with torch.no_grad():
             sizes = [metric.get_parameter(name.removeprefix("metric.")).numel() for name in names]
             for name, value in zip(names, torch.split(parameters, sizes)):
@@ -46,7 +50,9 @@ def component_metric(
 @dataclass(frozen=True)
 class MixtureComponent:
     """One fitted component: its spec `label`, `family`, `pinned`, `weight`, `matrix` M (d, d), `beta` = ||M||_F,
-    `unit_matrix` (d, d), `costs` (d,), `correlations` (d, d) and `lapse` (0 without one)."""
+    `unit_matrix` (d, d), `costs` (d,), `correlations` (d, d), `lapse` (0 without one) and, for a conditional
+    component, `question_matrices` (n, d, d), M at each question's start (`matrix` their mean; module doc), and
+    `start_metric`, the fitted `Conditional` (free scale), whose `matrix(q_start)` gives M at any start."""
 
     label: str
     family: str
@@ -58,16 +64,26 @@ class MixtureComponent:
     costs: torch.Tensor
     correlations: torch.Tensor
     lapse: float = 0.0
+    question_matrices: torch.Tensor | None = None
+    start_metric: Metric | None = None
 
     @classmethod
     def of(
         cls, component: Component, metric: Metric, matrix: torch.Tensor, weight: float, lapse: float = 0.0
     ) -> MixtureComponent:
-        """The summary of `component`, fitted at `matrix` (d, d) and `lapse`, `metric` its `component_metric`."""
+        """The summary of `component`, fitted at `matrix` (d, d; (n, d, d) in a mixture with a conditional
+        component, the M at each question's start) and `lapse`, `metric` its `component_metric`."""
+        questions = matrix if component.conditional else None
         with torch.no_grad():
-            beta = float(matrix.norm())
+            if questions is not None:
+                matrix = questions.mean(0)
+                beta = float(torch.linalg.matrix_norm(questions).mean())
+                correlations = matrix / torch.outer(matrix.diagonal(), matrix.diagonal()).sqrt()
+            else:
+                matrix = matrix[0] if matrix.ndim == 3 else matrix
+                beta = float(matrix.norm())
+                correlations = metric.correlations().detach().clone()
             unit = matrix / beta if beta > 0 else metric.matrix() / metric.scale()
-            correlations = metric.correlations().detach().clone()
         return cls(
             component.label,
             component.family,
@@ -79,6 +95,8 @@ class MixtureComponent:
             matrix.diagonal(),
             correlations,
             lapse,
+            questions,
+            metric.requires_grad_(False) if questions is not None else None,
         )
 
     def record(self) -> dict[str, Any]:
@@ -93,6 +111,7 @@ class MixtureComponent:
             "unit_matrix": self.unit_matrix.tolist(),
             "costs": self.costs.tolist(),
             "correlations": self.correlations.tolist(),
+            **({} if self.question_matrices is None else {"question_matrices": self.question_matrices.tolist()}),
         }
 
 
