@@ -236,23 +236,22 @@ def test_bootstrap_of_a_conditional_with_its_basis_off_is_the_full_familys(cell)
 def test_participant_folds_of_a_conditional_with_its_basis_off_are_the_full_familys(cell):
     data = MixtureData.of(cell)
     singles = [c for c in candidates("full") if c.name in ("paper", "free")]
-    assert [c.name for c in candidates("conditional")] == ["paper", "free"]
+    assert [c.name for c in candidates("conditional")][-2:] == ["mixture_4", "conditional+euclidean"]
     full = participant_cross_validate(data, singles, "full", folds=2, seed=0, restarts=1)
     off = participant_cross_validate(
-        data, candidates("conditional"), "conditional", folds=2, seed=0, restarts=1, options={"basis": "none"}
+        data, singles, "conditional", folds=2, seed=0, restarts=1, options={"basis": "none"}
     )
     for name in ("paper", "free"):
         torch.testing.assert_close(off.heldout[name], full.heldout[name], rtol=0, atol=1e-9)
         assert off.full[name].parameters == full.full[name].parameters
         assert math.isclose(off.bic(name), full.bic(name), abs_tol=1e-8)
-    with pytest.raises(MetricLearnError, match="a mixture of 'conditional' components is not available"):
-        participant_cross_validate(data, singles[1:], "conditional", folds=2, seed=0, restarts=1, lapse=True)
 
 
-def test_a_mixture_refuses_conditional_components_by_name():
-    for components in (["conditional", "euclidean"], 2):
-        with pytest.raises(MetricLearnError, match=r"a 'conditional' component .* is not available in a mixture"):
-            parse_components(components, dof=3, family="conditional")
+def test_a_mixture_of_conditional_components_takes_the_familys_options():
+    specs = parse_components(2, dof=3, family="conditional", options={"joints": [0], "strength": 10.0})
+    assert [dict(c.options) for c in specs] == [{"joints": (0,), "strength": 10.0}] * 2
+    with pytest.raises(MetricLearnError, match="joints"):
+        parse_components(["conditional", "euclidean"], dof=3, options={"joints": [5]})
 
 
 def test_evaluate_cv_of_a_conditional_and_its_report(cell, tmp_path):

@@ -3,17 +3,22 @@ recovers a group judging by a start-dependent metric beside a Euclidean-minded o
 
 from __future__ import annotations
 
+import json
+
 import pytest
 import torch
 
+from metriclearn.cli.train import run as train
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
+from metriclearn.evaluation.mixture_bootstrap import MixtureBootstrap
+from metriclearn.evaluation.participant_cv import FittedModel, marginal_log_likelihood
 from metriclearn.evaluation.recovery import alignment
-from metriclearn.learning.mixture import MixtureData, fit_mixture
-from metriclearn.model.choice_model import choice_probabilities
+from metriclearn.learning.mixture import MixtureData, fit_mixture, parse_components
+from metriclearn.model.choice_model import choice_log_probabilities, choice_probabilities, kl_divergence
 from metriclearn.model.metrics import Conditional
 
-from checks import gen
+from checks import compose_config, gen
 from simulated_datasets import single_thread
 
 CONTINUOUS = (True, False, False)  # planar3: the shoulder is continuous
@@ -66,6 +71,20 @@ def test_a_start_dependent_group_beside_a_euclidean_one_is_recovered():
     truth, fitted = planted.matrix(held_out), fit.components[0].start_metric.matrix(held_out)
     agreement = torch.stack([alignment(t, f[None])[0] for t, f in zip(truth, fitted)])
     assert float(agreement.min()) >= 0.95
+    # the participant folds score a held-out participant by M at each question's start: here, the training LL
+    fitted = FittedModel.of_mixture(fit)
+    marginal = marginal_log_likelihood(counts, fitted.matrices, fitted.log_weights, start, choices, CONTINUOUS)
+    assert fitted.matrices.shape == (2, 60, 3, 3)
+    assert float(marginal.sum()) == pytest.approx(fit.log_likelihood, rel=1e-12)
+    # the bootstrap's replicate of every participant once starts from the fit's parameters and stays there
+    specs = parse_components(["conditional", "euclidean"], 3, options={"joints": [0], "strength": 1e-3})
+    with single_thread():
+        matrices, weights, log_likelihood, _, _ = MixtureBootstrap(data, specs, fit, "sew").replicate(
+            torch.ones(12, dtype=torch.float64)
+        )
+    assert log_likelihood == pytest.approx(fit.log_likelihood, rel=1e-9)
+    torch.testing.assert_close(matrices, fit.matrices, rtol=0, atol=1e-5)
+    torch.testing.assert_close(weights, fit.weights, rtol=0, atol=1e-6)
 
 
 def test_a_conditional_component_refuses_a_pin_and_a_strength_chosen_within_the_fit():
@@ -76,3 +95,27 @@ def test_a_conditional_component_refuses_a_pin_and_a_strength_chosen_within_the_
     with pytest.raises(MetricLearnError, match="strength='auto'"):
         fit_mixture(PreferenceDataset(load_dataset("datasets/planar3_sim"), "naturalness", "contraction"),
                     ["conditional"], options={"strength": "auto"})  # fmt: skip
+
+
+def test_metriclearn_train_fits_and_prints_a_mixture_with_a_conditional_component(tmp_path, capsys):
+    overrides = ["metric=mixture", "metric.components=[conditional,euclidean]", "+metric.options.joints=[0]",
+                 "+metric.options.strength=10.0", "metric.restarts=1", "logger=none"]  # fmt: skip
+    with single_thread():
+        record = train(compose_config("config", "trainer.enable_progress_bar=false", *overrides), tmp_path, overrides)
+    assert record == json.loads((tmp_path / "metrics.json").read_text())
+    conditional, euclidean = record["components"]
+    questions = torch.tensor(conditional["question_matrices"], dtype=torch.float64)
+    assert questions.shape == (18, 3, 3) and "question_matrices" not in euclidean
+    assert torch.allclose(torch.tensor(conditional["matrix"], dtype=torch.float64), questions.mean(0), atol=1e-12)
+    assert conditional["beta"] == pytest.approx(float(torch.linalg.matrix_norm(questions)[0]), rel=1e-9)
+    # the mixture's predicted frequencies measure each question at its own start
+    fit_matrices = torch.stack([questions, torch.tensor(euclidean["matrix"], dtype=torch.float64).expand(18, 3, 3)])
+    cell = PreferenceDataset(load_dataset("datasets/planar3_sim"), "naturalness", "contraction")
+    batch = cell.batch()
+    log_sigma = choice_log_probabilities(fit_matrices, batch["start"], batch["choices"], list(CONTINUOUS))
+    mixed = torch.logsumexp(
+        torch.tensor(record["weights"], dtype=torch.float64).log()[:, None, None] + log_sigma, dim=0
+    )
+    assert record["kl_learned"] == pytest.approx(float(kl_divergence(batch["probs"], mixed).sum()), rel=1e-9)
+    assert record["options"] == {"joints": [0], "strength": 10.0}
+    assert "M / ||M||_F (M the mean of M(q_s) over the questions' starts)" in capsys.readouterr().out

@@ -42,6 +42,7 @@ from metriclearn.evaluation.power_study import CellWriter
 from metriclearn.evaluation.quantities import matrix_quantities
 from metriclearn.evaluation.recovery import THRESHOLDS, participants_needed, recorded_simulation, recovery_table
 from metriclearn.evaluation.setup import EvaluationData
+from metriclearn.learning.mixture import parse_components
 from metriclearn.learning.run_directory import append_text, complete_lines, write_atomic
 from metriclearn.model.choice_model import choice_probabilities
 
@@ -454,9 +455,12 @@ def run_recovery(
         )
     simulation = recorded_simulation(data.metadata, data.criterion, data.task, **(settings.get("simulation") or {}))
     families = settings.get("families") or [data.model.family]
-    if any(is_conditional(family) for family in families):
+    components = settings.get("components")
+    mixed = components is not None and any(c.conditional for c in parse_components(components, data.robot.dof))
+    if mixed or any(is_conditional(family) for family in families):
         raise MetricLearnError(
-            f"evaluation=recovery with the families {list(families)}: a recovery plants one constant metric and "
+            f"evaluation=recovery with the families {list(families)}"
+            f"{f' and the components {components!r}' if mixed else ''}: a recovery plants one constant metric and "
             "fits constant families; a conditional metric (M depending on the start) is evaluated by evaluation=cv "
             "or evaluation=bootstrap"
         )

@@ -46,12 +46,16 @@ __all__ = ["OPTION_KEYS", "fit_and_write", "matrix_rows", "mixture_kl", "print_m
 OPTION_KEYS = ("restarts", "max_iter", "tolerance", "spread", "lapse")
 
 
+def _plain(node: Any) -> Any:
+    return OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
+
+
 def _components(cfg: DictConfig, dof: int) -> int | list:
-    """metric.components as plain values, checked against the robot's dof; an error names the key."""
-    node = cfg.metric.components
-    components = OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
+    """metric.components as plain values, checked against the robot's dof and metric.options; an error names the
+    key."""
+    components = _plain(cfg.metric.components)
     try:
-        parse_components(components, dof)
+        parse_components(components, dof, options=_plain(cfg.metric.options))
     except MetricLearnError as exc:
         raise MetricLearnError(f"metric.{exc}") from None
     return components
@@ -67,9 +71,9 @@ def _recorded(dataset: PreferenceDataset) -> tuple[str, ...] | None:
 
 def mixture_kl(fit: MixtureFit, batch: dict[str, torch.Tensor], continuous: Sequence[bool]) -> torch.Tensor:
     """Per-question KL (n,) of the pooled frequencies from the mixture's predicted ones, sum_k pi_k sigma_k(M_k), each
-    sigma_k with its component's lapse (0: none)."""
-    matrices = torch.stack([c.matrix for c in fit.components])
-    log_sigma = choice_log_probabilities(matrices.unsqueeze(-3), batch["start"], batch["choices"], continuous)
+    sigma_k with its component's lapse (0: none); a conditional component's at each question's start."""
+    matrices = fit.matrices if fit.matrices.ndim == 4 else fit.matrices.unsqueeze(-3)
+    log_sigma = choice_log_probabilities(matrices, batch["start"], batch["choices"], continuous)
     log_sigma = lapsed_log_probabilities(
         log_sigma, torch.tensor([[c.lapse] for c in fit.components], dtype=torch.float64)
     )
@@ -119,6 +123,7 @@ def _record(
         "normalization": "free",  # every component's scale, its beta, is fitted
         "components_spec": components,
         "mixture_options": {key: cfg.metric[key] for key in OPTION_KEYS},
+        "options": _plain(cfg.metric.options),
         "dataset": str(cfg.dataset.path),
         "seed": cfg.seed,
         "n_questions": len(dataset),
@@ -144,7 +149,7 @@ def fit_and_write(
     components = _components(cfg, robot.dof)
     options = {key: cfg.metric[key] for key in OPTION_KEYS}
     try:
-        fit = fit_mixture(dataset, components=components, seed=cfg.seed, **options)
+        fit = fit_mixture(dataset, components, seed=cfg.seed, options=_plain(cfg.metric.options), **options)
     except MetricLearnError as exc:  # too many components for the cell's participants
         raise MetricLearnError(f"metric.{exc}" if str(exc).startswith("components") else str(exc)) from None
     write_atomic(output_dir / PARTICIPANTS_FILE, fit.write_participants)
@@ -184,8 +189,12 @@ def print_mixture_summary(record: dict[str, Any]) -> None:
         )
     for k, component in enumerate(record["components"], start=1):
         if not component["pinned"] and component["family"] != "euclidean":
-            print(f"component {k} M / beta =\n{matrix_rows(names, component['unit_matrix'])}")
-            print(f"component {k} correlations =\n{matrix_rows(names, component['correlations'])}")
+            mean = " (M the mean of M(q_s) over the questions' starts)" if "question_matrices" in component else ""
+            unit = "M / ||M||_F" if mean else "M / beta"
+            print(f"component {k} {unit}{mean} =\n{matrix_rows(names, component['unit_matrix'])}")
+            print(
+                f"component {k} correlations{mean and ' (of that mean)'} =\n{matrix_rows(names, component['correlations'])}"
+            )
     groups = record["groups"]
     if groups is not None:
         print(

@@ -32,6 +32,7 @@ from metriclearn.cli.evaluation_runs import (
 )
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.bootstrap import percentile_intervals
+from metriclearn.evaluation.heldout import is_conditional
 from metriclearn.evaluation.mixture_bootstrap import MixtureBootstrap
 from metriclearn.evaluation.mixture_recovery import MIXTURE
 from metriclearn.evaluation.participant_cv import candidates, participant_cross_validate
@@ -159,9 +160,10 @@ def run_mixture_bootstrap(
     components = _components(settings)
     check_participants(data)
     participants = mixture_data(data)
-    specs = parse_components(components, data.robot.dof, data.model.family)
+    family, options = data.model.family, dict(data.model.options) if data.model.conditional else None
+    specs = parse_components(components, data.robot.dof, family, options)
     restarts, lapse = _restarts(settings), mixture_lapse(settings)
-    fit = fit_mixture(participants, components, data.model.family, seed=seed, restarts=restarts, lapse=lapse)
+    fit = fit_mixture(participants, components, family, seed=seed, restarts=restarts, lapse=lapse, options=options)
     bootstrap = MixtureBootstrap(participants, specs, fit, data.joint_names)
     identity = {
         "dataset": str(data.path),
@@ -211,7 +213,9 @@ def evaluated_family(cfg: DictConfig, settings: dict[str, Any]) -> tuple[str, st
     evaluation names its own ``components``); ``evaluation=recovery`` fits every simulated study by the
     mixture (``metric.components`` unless ``evaluation.components`` names others; the evaluation's
     ``restarts``), first among the evaluation's families, whose single models are shown beside it
-    (none given: the mixture's free family). In each, ``evaluation.lapse: null`` takes ``metric.lapse``.
+    (none given: the mixture's free family). In each, ``evaluation.lapse: null`` takes ``metric.lapse``. With a
+    conditional component the free family is ``conditional`` with ``metric.options`` (its mixtures' conditional
+    components take them too); a recovery, which plants a constant metric, refuses it.
     """
     metric = cfg.metric
     if metric.family != "mixture":
@@ -230,6 +234,14 @@ def evaluated_family(cfg: DictConfig, settings: dict[str, Any]) -> tuple[str, st
         settings["components"], settings["restarts"] = components, metric.restarts
     free = [c for c in (components if isinstance(components, list) else ["full"]) if isinstance(c, str)]
     family = next((c for c in free if c != "euclidean"), "full")
+    if is_conditional(family):
+        if name == "recovery":
+            raise MetricLearnError(
+                f"metric=mixture with metric.components={components!r} and evaluation=recovery: a recovery plants one "
+                "constant metric and fits constant families; evaluate a conditional component by evaluation=cv "
+                "evaluation.folds=participants or evaluation=bootstrap"
+            )
+        return family, "frobenius", OmegaConf.to_container(metric.options, resolve=True) or {}
     if name == "recovery":
         if settings.get("components") is None:
             settings["components"] = components

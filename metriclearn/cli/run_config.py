@@ -66,13 +66,14 @@ RUN_CONFIG_RANGES: dict[str, tuple[Callable[[Any], bool], str]] = {
 
 
 #: conf/metric/mixture.yaml's keys (``metric=mixture``), each checked when the metric's family is ``mixture``
-MIXTURE_KEYS = ("family", "components", "restarts", "max_iter", "tolerance", "spread", "lapse")
+MIXTURE_KEYS = ("family", "components", "restarts", "max_iter", "tolerance", "spread", "lapse", "options")
 _MIXTURE_RANGES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "restarts": (lambda v: _integer(v) and v >= 1, "an integer >= 1 (seeded EM restarts)"),
     "max_iter": (lambda v: _integer(v) and v >= 1, "an integer >= 1 (EM iterations per restart)"),
     "tolerance": (lambda v: _number(v) and v > 0, "a finite number > 0 (on the log-likelihood's relative change)"),
     "spread": (lambda v: _number(v) and v >= 0, "a finite number >= 0 (the restarts' perturbation)"),
     "lapse": (lambda v: isinstance(v, bool), "true or false (whether each component's lapse is estimated)"),
+    "options": (lambda v: isinstance(v, Mapping), "a mapping (the conditional components' family options)"),
 }
 
 
@@ -108,7 +109,7 @@ def _check_mixture(cfg: Mapping[str, Any]) -> None:
     if not _components_form(metric["components"]):
         raise MetricLearnError(
             f"metric.components={_plain(metric['components'])!r}; expected an int K >= 1 or a non-empty list of "
-            "family names (full, diagonal, euclidean) and pinned components such as {family: euclidean, beta: 0.0}"
+            "family names (full, diagonal, euclidean, conditional) and pinned components such as {family: euclidean, beta: 0.0}"
         )
     held_out = [key for key in ("val_fraction", "folds") if cfg.get(key)]  # val_fraction > 0 or folds=k
     if held_out:

@@ -9,7 +9,8 @@ start, one run, no restarts), so it climbs to the nearby optimum of the resample
 A mixture's labels are arbitrary up to a permutation of components of the same specification,
 so each replicate's components are matched to the full fit's (`match_labels`): of the
 permutations that keep every position's specification, the one of least
-sum_k ||M_k - M'_k||_F^2 + (pi_k - pi'_k)^2 (all K! are tried; K is small). The replicate's
+sum_k ||M_k - M'_k||_F^2 + (pi_k - pi'_k)^2 (all K! are tried; K is small; with a conditional component
+the M at every question's start, ||.||_F^2 averaged over the questions). The replicate's
 quantities (`mixture_quantities`) are then those of the matched components:
 
 - ``c<k>.weight``: component k's weight (K > 1);
@@ -19,6 +20,10 @@ quantities (`mixture_quantities`) are then those of the matched components:
 - ``c<k>.M[a,b]``, ``c<k>.cost[a]``, ``c<k>.corr[a,b]``: the entries, costs and correlations of
   its unit matrix M_k / beta_k (free components of a family with more than one entry, as
   `matrix_quantities` names them).
+
+A conditional component (M(q_s)) reports, as the fit does (`metriclearn.learning.mixture.mixture_result`), beta
+the scale its M(q_s) share and the entries, costs and correlations of its mean M over the questions' starts; its
+replicates start from the full fit's parameters.
 
 >>> import torch
 >>> from metriclearn.learning.mixture import parse_components
@@ -52,10 +57,12 @@ def match_labels(
     matrices: torch.Tensor,
     weights: torch.Tensor,
 ) -> list[int]:
-    """order[k]: the replicate's component matched to the reference's component k (module doc). matrices (K, d, d),
-    weights (K,) for both; the first of equally good permutations (in itertools order)."""
+    """order[k]: the replicate's component matched to the reference's component k (module doc). matrices (K, d, d)
+    (or (K, n, d, d), M at each question's start), weights (K,) for both; the first of equally good permutations
+    (in itertools order)."""
     k = len(specs)
-    distance = torch.linalg.matrix_norm(reference[:, None] - matrices[None]) ** 2
+    distance = ((reference[:, None] - matrices[None]) ** 2).sum((-2, -1))
+    distance = distance.mean(-1) if distance.ndim == 3 else distance
     distance = distance + (reference_weights.double()[:, None] - weights.double()[None]) ** 2
     best, best_cost = list(range(k)), float("inf")
     for order in itertools.permutations(range(k)):
@@ -74,9 +81,10 @@ def mixture_quantities(
     joint_names: Sequence[str],
     lapses: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
-    """The named quantities (module doc) of B mixtures: matrices (B, K, d, d), weights (B, K), lapses (B, K; None: a
-    fit without lapses) -> name -> (B,)."""
+    """The named quantities (module doc) of B mixtures: matrices (B, K, d, d) (or (B, K, n, d, d), M at each
+    question's start), weights (B, K), lapses (B, K; None: a fit without lapses) -> name -> (B,)."""
     values: dict[str, torch.Tensor] = {}
+    per_question = matrices.ndim == 5
     for k, spec in enumerate(specs):
         prefix = f"c{k + 1}."
         if len(specs) > 1:
@@ -85,20 +93,26 @@ def mixture_quantities(
             values[f"{prefix}lapse"] = lapses[:, k]
         if not spec.free:
             continue
-        values[f"{prefix}beta"] = torch.linalg.matrix_norm(matrices[:, k])
+        norms = torch.linalg.matrix_norm(matrices[:, k])
+        values[f"{prefix}beta"] = norms.mean(-1) if per_question else norms
         if spec.family != "euclidean":
-            entries = matrix_quantities(matrices[:, k], joint_names, spec.family == "diagonal")
+            mean = matrices[:, k].mean(-3) if per_question else matrices[:, k]
+            entries = matrix_quantities(mean, joint_names, spec.family == "diagonal")
             values.update({prefix + name: value for name, value in entries.items()})
     return values
 
 
 def _warm_parameters(fit: MixtureFit, specs: Sequence[Component], continuous) -> dict[str, torch.Tensor]:
     """The full fit's free parameters by family (B_f, P) in `fit_batched`'s order: each free component's metric
-    rebuilt from its matrix."""
+    rebuilt from its matrix (a conditional component's: its fitted metric's parameters)."""
     parameters = {}
     for family, rows in free_groups(specs).items():
         flat = []
         for k in rows:
+            fitted = fit.components[k].start_metric
+            if fitted is not None:
+                flat.append(torch.cat([p.detach().flatten() for p in fitted.parameters()]))
+                continue
             metric = METRICS[family].from_matrix(fit.components[k].matrix, continuous, "free")
             flat.append(torch.cat([p.detach().flatten() for p in metric.parameters() if p.requires_grad]))
         parameters[family] = torch.stack(flat)
@@ -120,7 +134,7 @@ class MixtureBootstrap:
     ):
         self.data, self.specs, self.fit, self.joint_names = data, tuple(specs), fit, list(joint_names)
         self.max_iter, self.tolerance = max_iter, tolerance
-        self.reference = torch.stack([component.matrix for component in fit.components])
+        self.reference = fit.matrices
         self.lapses = torch.tensor([component.lapse for component in fit.components], dtype=torch.float64)
         self.parameters = _warm_parameters(fit, self.specs, data.continuous)
 
@@ -131,7 +145,8 @@ class MixtureBootstrap:
         return {name: float(value[0]) for name, value in values.items()}
 
     def replicate(self, multiplicity: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, float, bool, torch.Tensor]:
-        """The refit to participants drawn `multiplicity` (P,) times, labels matched: (matrices (K, d, d), weights (K,),
+        """The refit to participants drawn `multiplicity` (P,) times, labels matched: (matrices (K, d, d) or
+        (K, n, d, d), weights (K,),
         its log-likelihood, converged, lapses (K,), zeros for a fit without lapses)."""
         data, keep = self.data, (multiplicity > 0).nonzero().flatten().tolist()
         drawn = MixtureData(

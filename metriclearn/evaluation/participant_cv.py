@@ -20,7 +20,7 @@ The candidates (`candidates(family)`): ``paper`` (the paper's model: normalizati
 beta = 1), ``free`` (the free-scale single model, the mixture with K = 1), ``mixture_2`` ..
 ``mixture_4`` (K free components of the family) and ``<family>+euclidean`` (one free metric and
 a Euclidean-minded group with its own beta). A conditional family (M(q_s), scored with M at each
-question's start) has the single models only, without a lapse: no mixture has conditional components.
+question's start) has the same candidates, its mixtures of conditional components fitted with its options.
 
 >>> import torch
 >>> from metriclearn.data import PreferenceDataset, load_dataset
@@ -89,7 +89,7 @@ class FittedModel:
 
     @classmethod
     def of_mixture(cls, fit: MixtureFit) -> FittedModel:
-        matrices = torch.stack([component.matrix for component in fit.components])
+        matrices = fit.matrices
         lapses = torch.tensor([c.lapse for c in fit.components], dtype=torch.float64) if fit.lapse else None
         return cls(matrices, fit.weights.log(), fit.log_likelihood, fit.parameters, fit.converged, lapses)
 
@@ -114,19 +114,14 @@ class Candidate:
     ) -> FittedModel:
         """This candidate fitted by maximum likelihood to `data`'s participants (repeats counted); with `lapse` a
         mixture's components, and the free single model (a mixture of one), with lapses of their own. `options`
-        are a conditional family's own (its basis, strength, ...), which define it; a constant family is fitted
-        without options, as the mixtures are."""
+        are a conditional family's own (its basis, strength, ...), which define it and its mixtures' conditional
+        components; a constant family is fitted without options, as the mixtures are."""
         free_single = self.components is None and self.normalization == "free"
         if self.components is not None or (lapse and free_single):
-            if is_conditional(family):
-                raise MetricLearnError(
-                    f"candidate {self.name!r}{' with a lapse' if free_single else ''}: a mixture of {family!r} "
-                    "components is not available; compare the single models, evaluation.models=[paper, free], "
-                    "without evaluation.lapse"
-                )
             spec = 1 if self.components is None else self.components
             spec = spec if isinstance(spec, int) else list(spec)
-            fit = fit_mixture(data, spec, family, seed=seed, restarts=restarts, lapse=lapse)
+            mixture_options = dict(options or {}) if is_conditional(family) else None
+            fit = fit_mixture(data, spec, family, seed=seed, restarts=restarts, lapse=lapse, options=mixture_options)
             return FittedModel.of_mixture(fit)
         pooled = torch.einsum("p,pnm->nm", data.multiplicity, data.counts)
         totals = pooled.sum(-1)
@@ -158,11 +153,8 @@ def _free_parameters(model: Model, fit: ModelFits) -> int:
 
 
 def candidates(family: str) -> list[Candidate]:
-    """The compared models for a metric family: paper, free, mixture_2..mixture_4, <family>+euclidean; for a
-    conditional family paper and free only (no mixture has conditional components)."""
+    """The compared models for a metric family: paper, free, mixture_2..mixture_4, <family>+euclidean."""
     singles = [Candidate("paper", normalization="frobenius"), Candidate("free")]
-    if is_conditional(family):
-        return singles
     return [
         *singles,
         *[Candidate(f"mixture_{k}", k) for k in range(2, LARGEST_K + 1)],

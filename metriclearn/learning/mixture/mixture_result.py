@@ -8,7 +8,7 @@ pinned beta = 0 component (answers at random) has M = 0 and its family's unit ma
 then the posterior probability of each component (columns ``posterior_<k>_<family>``, k from 1).
 
 A conditional component (M(q_s)) reports as M the mean of its M(q_s) over the questions' starts (as
-cv.json's ``matrix`` of a conditional model), its costs and correlations those of that mean, beta the
+cv.json's ``matrix`` of a conditional model), its unit matrix, costs and correlations those of that mean, beta the
 scale ||M(q_s)||_F that every start shares, and keeps M at each question's start (`question_matrices`).
 """
 
@@ -83,7 +83,8 @@ class MixtureComponent:
                 matrix = matrix[0] if matrix.ndim == 3 else matrix
                 beta = float(matrix.norm())
                 correlations = metric.correlations().detach().clone()
-            unit = matrix / beta if beta > 0 else metric.matrix() / metric.scale()
+            norm = float(matrix.norm())  # beta, or for a conditional component its mean M's norm
+            unit = matrix / norm if norm > 0 else metric.matrix() / metric.scale()
         return cls(
             component.label,
             component.family,
@@ -148,6 +149,16 @@ class MixtureFit:
     def information_criterion(log_likelihood: float, parameters: int, participants: float) -> float:
         """BIC = -2 LL + parameters log(participants): the participants are the independent units."""
         return -2.0 * log_likelihood + parameters * math.log(participants)
+
+    @property
+    def matrices(self) -> torch.Tensor:
+        """Every component's M: (K, d, d), or with a conditional component (K, n, d, d), M at each question's start
+        (the constant components' repeated over the questions)."""
+        questions = next((c.question_matrices for c in self.components if c.question_matrices is not None), None)
+        if questions is None:
+            return torch.stack([c.matrix for c in self.components])
+        return torch.stack([c.matrix.expand_as(questions) if c.question_matrices is None else c.question_matrices
+                            for c in self.components])  # fmt: skip
 
     @property
     def euclidean_positions(self) -> list[int]:
