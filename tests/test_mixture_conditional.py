@@ -8,6 +8,7 @@ import json
 import pytest
 import torch
 
+from metriclearn.cli.evaluate import run as evaluate
 from metriclearn.cli.train import run as train
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
@@ -119,3 +120,38 @@ def test_metriclearn_train_fits_and_prints_a_mixture_with_a_conditional_componen
     assert record["kl_learned"] == pytest.approx(float(kl_divergence(batch["probs"], mixed).sum()), rel=1e-9)
     assert record["options"] == {"joints": [0], "strength": 10.0}
     assert "M / ||M||_F (M the mean of M(q_s) over the questions' starts)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("command", "overrides", "message"),
+    [
+        (
+            "evaluate",
+            ["metric=mixture", "metric.components=[conditional,euclidean]", "evaluation=recovery"],
+            r"^metric=mixture with metric.components=\['conditional', 'euclidean'\] and evaluation=recovery: a "
+            "recovery plants one constant metric",
+        ),
+        (
+            "evaluate",
+            [
+                "metric=conditional",
+                "metric.options.strength=auto",
+                "evaluation=cv",
+                "evaluation.folds=participants",
+                "evaluation.models=[paper,conditional+euclidean]",
+            ],  # fmt: skip
+            r"^evaluation.models=\['paper', 'conditional\+euclidean'\] \(evaluation.lapse=False\) with "
+            r"metric.options.strength=auto: the mixtures \['conditional\+euclidean'\] need a numeric strength",
+        ),
+        (
+            "config",
+            ["metric=mixture", "metric.components=[conditional,euclidean]", "+metric.options.joints=[7]"],
+            r"^metric.options: joints=\[7\]; expected None \(every joint\) or distinct joint indices in \[0, 2\]",
+        ),
+    ],
+)
+def test_what_a_conditional_mixture_cannot_do_is_one_clear_error(command, overrides, message, tmp_path):
+    cfg = compose_config(command, "logger=none", *overrides)
+    with pytest.raises(MetricLearnError, match=message):
+        (evaluate if command == "evaluate" else train)(cfg, tmp_path / "run", overrides)
+    assert not (tmp_path / "run" / "metrics.json").exists()

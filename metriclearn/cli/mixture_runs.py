@@ -35,6 +35,7 @@ from metriclearn.evaluation.bootstrap import percentile_intervals
 from metriclearn.evaluation.heldout import is_conditional
 from metriclearn.evaluation.mixture_bootstrap import MixtureBootstrap
 from metriclearn.evaluation.mixture_recovery import MIXTURE
+from metriclearn.evaluation.model_fits import AUTO
 from metriclearn.evaluation.participant_cv import candidates, participant_cross_validate
 from metriclearn.evaluation.setup import EvaluationData
 from metriclearn.learning.mixture import MixtureData, fit_mixture, parse_components
@@ -67,10 +68,22 @@ def _restarts(settings: Mapping[str, Any]) -> int:
 
 
 def _chosen_models(data: EvaluationData, settings: Mapping[str, Any]) -> list:
+    """`evaluation.models` (none given: every candidate; a conditional family with ``strength=auto``, whose strength
+    no mixture component can choose, the single models, and a mixture named is refused before any fit)."""
     offered = {c.name: c for c in candidates(data.model.family)}
-    names = settings.get("models") or list(offered)
+    auto = data.model.conditional and data.model.options.get("strength") == AUTO
+    names = settings.get("models") or [c.name for c in offered.values() if not (auto and c.components is not None)]
     if not isinstance(names, (list, tuple)) or any(name not in offered for name in names):
         raise MetricLearnError(f"evaluation.models={names!r}; expected a list of some of {list(offered)}")
+    lapse = mixture_lapse(settings)  # the free single model with a lapse is a mixture of one
+    mixtures = [n for n in names if offered[n].components is not None or (lapse and offered[n].normalization == "free")]
+    if auto and mixtures:
+        raise MetricLearnError(
+            f"evaluation.models={list(names)!r} (evaluation.lapse={lapse}) with "
+            f"metric.options.strength=auto: the mixtures {mixtures} need a numeric strength (a mixture component "
+            "cannot choose its own); give metric.options.strength a number, or evaluation.models=[paper, free] "
+            "without evaluation.lapse"
+        )
     return [offered[name] for name in dict.fromkeys(names)]
 
 

@@ -107,7 +107,10 @@ def _options(family: str, options: Mapping[str, object] | None, dof: int) -> tup
             f"options={options!r}: strength='auto' (chosen by held-out KL within one fit) is not available for a "
             "mixture component; give a number, e.g. strength: 1.0"
         )
-    build_metric(family, dof, None, "free", **options)
+    try:
+        build_metric(family, dof, None, "free", **options)
+    except MetricLearnError as exc:
+        raise MetricLearnError(f"options: {exc}") from None
     return tuple(sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in options.items()))
 
 
