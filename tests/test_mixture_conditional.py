@@ -119,7 +119,15 @@ def test_metriclearn_train_fits_and_prints_a_mixture_with_a_conditional_componen
     )
     assert record["kl_learned"] == pytest.approx(float(kl_divergence(batch["probs"], mixed).sum()), rel=1e-9)
     assert record["options"] == {"joints": [0], "strength": 10.0}
-    assert "M / ||M||_F (M the mean of M(q_s) over the questions' starts)" in capsys.readouterr().out
+    at_starts = conditional["matrices_at_starts"]  # M at planar3's reference starts of a metric reading the shoulder
+    assert list(at_starts) == ["shoulder=0", "shoulder=1.571", "shoulder=3.142"]
+    for matrix in at_starts.values():
+        assert float(torch.linalg.matrix_norm(torch.tensor(matrix, dtype=torch.float64))) == pytest.approx(
+            conditional["beta"], rel=1e-9
+        )
+    printed = capsys.readouterr().out
+    assert "M / ||M||_F (M the mean of M(q_s) over the questions' starts)" in printed
+    assert "component 1 M at shoulder=1.571 =" in printed
 
 
 @pytest.mark.parametrize(

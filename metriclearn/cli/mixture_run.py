@@ -34,6 +34,7 @@ from metriclearn.analysis.group_agreement import group_agreement
 from metriclearn.data import PreferenceDataset
 from metriclearn.data.simulated_groups import GROUPS_KEY, euclidean_minded
 from metriclearn.errors import MetricLearnError
+from metriclearn.evaluation.reference_starts import reference_starts
 from metriclearn.learning.mixture import MixtureFit, fit_mixture, parse_components
 from metriclearn.learning.run_directory import METRICS_FILE, PARTICIPANTS_FILE, file_sha256, write_atomic
 from metriclearn.model.choice_model import choice_log_probabilities, kl_divergence, lapsed_log_probabilities
@@ -95,6 +96,19 @@ def _kl_entries(fit: MixtureFit, dataset: PreferenceDataset, robot: robots.Robot
     }
 
 
+def _at_starts(record: dict[str, Any], fit: MixtureFit, robot: robots.Robot) -> dict[str, Any]:
+    """`record` with each conditional component's ``matrices_at_starts``: its M at the reference starts by label
+    (`metriclearn.evaluation.reference_starts`, as cv.json reports a conditional model's)."""
+    for entry, component in zip(record["components"], fit.components):
+        if component.start_metric is not None:
+            starts = reference_starts(robot, component.start_metric.joints)
+            with torch.no_grad():
+                entry["matrices_at_starts"] = {
+                    label: component.start_metric.matrix(start).tolist() for label, start in starts.items()
+                }
+    return record
+
+
 def _warnings(cfg: DictConfig, fit: MixtureFit) -> list[str]:
     if fit.converged:
         return []
@@ -131,7 +145,7 @@ def _record(
         "n_val": 0,
         **_kl_entries(fit, dataset, robot),
         "joint_names": list(robot.joint_names),
-        **fit.record(),
+        **_at_starts(fit.record(), fit, robot),
         "groups": None if recorded is None else group_agreement(fit, recorded),
         "warnings": _warnings(cfg, fit),
         "overrides": list(overrides),
@@ -192,9 +206,10 @@ def print_mixture_summary(record: dict[str, Any]) -> None:
             mean = " (M the mean of M(q_s) over the questions' starts)" if "question_matrices" in component else ""
             unit = "M / ||M||_F" if mean else "M / beta"
             print(f"component {k} {unit}{mean} =\n{matrix_rows(names, component['unit_matrix'])}")
-            print(
-                f"component {k} correlations{mean and ' (of that mean)'} =\n{matrix_rows(names, component['correlations'])}"
-            )
+            correlations = matrix_rows(names, component["correlations"])
+            print(f"component {k} correlations{mean and ' (of that mean)'} =\n{correlations}")
+            for label, matrix in component.get("matrices_at_starts", {}).items():
+                print(f"component {k} M at {label} =\n{matrix_rows(names, matrix)}")
     groups = record["groups"]
     if groups is not None:
         print(
