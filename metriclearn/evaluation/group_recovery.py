@@ -180,12 +180,13 @@ def _share(mask: torch.Tensor, multiplicity: torch.Tensor) -> float:
 def _components(mixture: MixtureFit) -> tuple[int, int]:
     """The indices of the mixture's free component and of its Euclidean one: a two-component [free, euclidean]."""
     labels = [c.label for c in mixture.components]
-    free = [k for k, c in enumerate(mixture.components) if not c.pinned and c.family != "euclidean"]
+    free = [k for k, c in enumerate(mixture.components) if not c.pinned and c.family in ("full", "diagonal")]
     euclidean = [k for k, c in enumerate(mixture.components) if c.family == "euclidean"]
     if len(labels) != 2 or len(free) != 1 or len(euclidean) != 1:
         raise MetricLearnError(
             f"a mixture of components {labels}; the group comparison expects two: one free metric (full or "
-            "diagonal) and one Euclidean, e.g. ['full', 'euclidean']"
+            "diagonal, not conditional: the simulation records one constant metric) and one Euclidean, e.g. "
+            "['full', 'euclidean']"
         )
     return free[0], euclidean[0]
 
