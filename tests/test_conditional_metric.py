@@ -79,6 +79,8 @@ def test_the_objectives_derivatives_are_autograds(options, normalization, per_pr
     start, choices = _questions(10, seed=4)
     probs = torch.softmax(torch.randn(2, 10, 4, generator=gen(5), dtype=torch.float64), -1)
     weights = torch.rand(2, 10, generator=gen(6), dtype=torch.float64)
+    weights[:, ::4] = 0.0  # questions no problem counts: left out of the Hessian pass, kept in `terms`
+    weights[0, 1] = 0.0  # one that only one problem leaves out
     if per_problem:
         start, choices = torch.stack([start, start.flip(0)]), torch.stack([choices, choices.flip(0)])
     objective = ConditionalObjective(3, start, choices, probs, weights, CONTINUOUS, normalization, options)

@@ -9,8 +9,10 @@ are then (B, n, d, d), one M per question.
 The exact Hessian is assembled in two steps:
 
 1. each question's KL is a function of its own raw vector theta(q_s) (`Conditional.raw`,
-   d(d+1)/2 [+ 1] values; `matrix_from_raw` takes it to M), so its gradient and R x R Hessian
-   in it come from `torch.func` (`grad`, `hessian`), vmapped over the questions;
+   d(d+1)/2 [+ 1] values; `matrix_from_raw` takes it to M), so its value, gradient and R x R
+   Hessian in it come from one `torch.func` pass (reverse over reverse, the value and gradient
+   as its by-products), vmapped over the questions; questions that no problem counts (weight 0
+   in all of them, e.g. another fold's or split's) are left out of it, their terms being 0;
 2. through raw = theta_0 + W phi(q_s): sum_i J_i^T H_i J_i (J_i the raw vector's Jacobian in the
    parameters, by forward mode) plus the Hessian of sum_i g_i . raw_i(theta) - log_prior, which
    holds the basis' own second derivatives (the MLP's) and the prior's.
@@ -33,7 +35,7 @@ from collections.abc import Mapping, Sequence
 
 import torch
 from torch import nn
-from torch.func import functional_call, grad, hessian, jacfwd, vmap
+from torch.func import functional_call, grad, grad_and_value, hessian, jacfwd, jacrev, vmap
 
 from metriclearn.learning.batched_objective import check_problems
 from metriclearn.model import choice_model
@@ -51,6 +53,17 @@ class _Raw(nn.Module):
 
     def forward(self, start: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         return self.metric.raw(start), self.metric.log_prior()
+
+
+def _with_gradient(function):
+    """x -> (gradient, (gradient, value)) of a scalar `function`(x, *rest): `jacrev` of it with ``has_aux`` gives
+    the Hessian, the gradient and the value in one pass."""
+
+    def gradient(x: torch.Tensor, *rest: torch.Tensor) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+        g, value = grad_and_value(function)(x, *rest)
+        return g, (g, value)
+
+    return gradient
 
 
 class ConditionalObjective:
@@ -151,10 +164,10 @@ class ConditionalObjective:
             return functional_call(self._raw, self.parameters_of(t), (start,))
 
         raw, log_prior = raw_of(theta)
-        questions = (raw, start, choices, probs, weights)
-        kl = vmap(self._question_kl)(*questions).sum()
-        raw_gradient = vmap(grad(self._question_kl))(*questions)  # (n, R)
-        raw_hessian = vmap(hessian(self._question_kl))(*questions)  # (n, R, R)
+        raw_hessian, (raw_gradient, kl) = vmap(jacrev(_with_gradient(self._question_kl), has_aux=True))(
+            raw, start, choices, probs, weights
+        )  # (n, R, R), ((n, R), (n,))
+        kl = kl.sum()
         jacobian = jacfwd(lambda t: raw_of(t)[0])(theta)  # (n, R, P)
 
         def linear(t: torch.Tensor) -> torch.Tensor:  # the KL to first order in raw, and the prior, exact in theta
@@ -167,11 +180,14 @@ class ConditionalObjective:
     def derivatives(self, theta: torch.Tensor, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(loss (len(rows),), gradient (len(rows), P), Hessian (len(rows), P, P)) of the problems `rows` at theta."""
         start, choices = self._questions(rows)
+        probs, weights = self.probs[rows], self.weights[rows]
+        counted = (weights != 0).any(0)  # (n,): the questions some problem counts; the others' terms are 0
         shared = None if self.shared else 0
+        if not counted.all():
+            start, choices = (x[counted] if self.shared else x[:, counted] for x in (start, choices))
+            probs, weights = probs[:, counted], weights[:, counted]
         with torch.no_grad():
-            return vmap(self._one, in_dims=(0, shared, shared, 0, 0))(
-                theta.detach(), start, choices, self.probs[rows], self.weights[rows]
-            )
+            return vmap(self._one, in_dims=(0, shared, shared, 0, 0))(theta.detach(), start, choices, probs, weights)
 
     def gradients(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """(loss (B,), KL (B,), M (B, n, d, d), gradient (B, P)) of every problem at theta (B, P), detached."""
