@@ -11,8 +11,9 @@ The exact Hessian is assembled in two steps:
 1. each question's KL is a function of its own raw vector theta(q_s) (`Conditional.raw`,
    d(d+1)/2 [+ 1] values; `matrix_from_raw` takes it to M), so its value, gradient and R x R
    Hessian in it come from one `torch.func` pass (reverse over reverse, the value and gradient
-   as its by-products), vmapped over the questions; questions that no problem counts (weight 0
-   in all of them, e.g. another fold's or split's) are left out of it, their terms being 0;
+   as its by-products), vmapped over the questions; each problem's questions of weight 0 (another
+   fold's or split's) are left out of it, their terms being 0 (problems that count fewer than
+   others are padded with weight-0 questions);
 2. through raw = theta_0 + W phi(q_s): sum_i J_i^T H_i J_i (J_i the raw vector's Jacobian in the
    parameters, by forward mode) plus the Hessian of sum_i g_i . raw_i(theta) - log_prior, which
    holds the basis' own second derivatives (the MLP's) and the prior's.
@@ -181,11 +182,14 @@ class ConditionalObjective:
         """(loss (len(rows),), gradient (len(rows), P), Hessian (len(rows), P, P)) of the problems `rows` at theta."""
         start, choices = self._questions(rows)
         probs, weights = self.probs[rows], self.weights[rows]
-        counted = (weights != 0).any(0)  # (n,): the questions some problem counts; the others' terms are 0
+        counted = weights != 0  # (len(rows), n); the other questions' terms are 0
         shared = None if self.shared else 0
-        if not counted.all():
-            start, choices = (x[counted] if self.shared else x[:, counted] for x in (start, choices))
-            probs, weights = probs[:, counted], weights[:, counted]
+        k = int(counted.sum(-1).max())
+        if k < counted.shape[-1]:  # each problem's counted questions first, the first k of them (the rest weight 0)
+            order = torch.argsort((~counted).to(torch.int8), dim=-1, stable=True)[:, :k]
+            problem = torch.arange(len(order), device=order.device)[:, None]
+            start, choices = (x[order] if self.shared else x[problem, order] for x in (start, choices))
+            probs, weights, shared = probs[problem, order], weights[problem, order], 0
         with torch.no_grad():
             return vmap(self._one, in_dims=(0, shared, shared, 0, 0))(theta.detach(), start, choices, probs, weights)
 
