@@ -43,7 +43,7 @@ FIGURES: dict[str, PaperFigure] = {
     "cheap_shoulder": PaperFigure(cheap_shoulder_manifolds, "fig:CheapShoulder", (4.6, 9.7)),
     "correlations": PaperFigure(correlation_manifolds, "fig:Correlation", (12.6, 4.7)),
     "learned_planar3": PaperFigure(learned_planar3, "fig:LearnResults", (9.6, 5.06)),
-    "learned_tiles": PaperFigure(learned_tiles, "fig:LearnResults (the learned metrics)", (14.8, 7.4)),
+    "learned_tiles": PaperFigure(learned_tiles, "fig:LearnResults (the learned metrics)", (14.8, 8.6)),
     "wrist_roll": PaperFigure(wrist_roll, "fig:Learned7DOF", (8.3, 4.3)),
     "constant_problems": PaperFigure(constant_problems, "fig:constantproblems", (16.3, 4.3)),
     "tables": PaperFigure(tables_figure, "tab:kl, tab:kl_7dof", (7.5, 6.2)),
