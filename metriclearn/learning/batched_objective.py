@@ -41,7 +41,7 @@ from metriclearn.learning.fit_checks import family_basis
 from metriclearn.model import choice_model
 from metriclearn.model.metrics import Metric, build_metric
 
-__all__ = ["BatchedObjective", "check_problems"]
+__all__ = ["BatchedObjective", "BatchedProblems", "check_problems"]
 
 
 class _Parameterisation(nn.Module):
@@ -105,7 +105,27 @@ def _hessian_rows(gradient: torch.Tensor, theta: torch.Tensor, dof: int) -> torc
     return torch.autograd.grad(gradient, theta, units, is_grads_batched=True)[0]
 
 
-class BatchedObjective:
+class BatchedProblems:
+    """What the solver asks of any objective of B problems: B and each problem's parameter count P.
+
+    A subclass holds ``probs`` (B, n, m) and ``sizes``, the numel of each free parameter tensor.
+    """
+
+    probs: torch.Tensor
+    sizes: list[int]
+
+    @property
+    def problems(self) -> int:
+        """B."""
+        return self.probs.shape[0]
+
+    @property
+    def size(self) -> int:
+        """P, the number of free parameters of one problem."""
+        return sum(self.sizes)
+
+
+class BatchedObjective(BatchedProblems):
     """The B problems of fitting a metric of `family`: start (n, d) or (B, n, d), choices (n, m, d) or
     (B, n, m, d), probs (B, n, m), weights (B, n) (0 leaves a question out of a problem; None: all 1).
 
@@ -146,16 +166,6 @@ class BatchedObjective:
         self.basis = family_basis(family, dof).to(self.probs.device)
         difference = choice_model.wrapped_difference(self.start.unsqueeze(-2), self.choices, self.continuous)
         self.features = (difference[..., :, None] * difference[..., None, :]).flatten(-2) @ self.basis.flatten(1).mT
-
-    @property
-    def problems(self) -> int:
-        """B."""
-        return self.probs.shape[0]
-
-    @property
-    def size(self) -> int:
-        """P, the number of free parameters of one problem."""
-        return sum(self.sizes)
 
     def parameters_of(self, theta: torch.Tensor) -> dict[str, torch.Tensor]:
         """One problem's parameters (P,) by name, each flat."""

@@ -38,7 +38,7 @@ import torch
 from torch import nn
 from torch.func import functional_call, grad, grad_and_value, hessian, jacfwd, jacrev, vmap
 
-from metriclearn.learning.batched_objective import check_problems
+from metriclearn.learning.batched_objective import BatchedProblems, check_problems
 from metriclearn.model import choice_model
 from metriclearn.model.metrics import Conditional
 
@@ -67,7 +67,7 @@ def _with_gradient(function):
     return gradient
 
 
-class ConditionalObjective:
+class ConditionalObjective(BatchedProblems):
     """The B problems of fitting a `Conditional` metric: start (n, d) or (B, n, d), choices (n, m, d) or
     (B, n, m, d), probs (B, n, m), weights (B, n) (0 leaves a question out of a problem; None: all 1).
 
@@ -97,16 +97,6 @@ class ConditionalObjective:
         self.names: tuple[str, ...] = tuple(name for name, _ in free)
         self.sizes: list[int] = [size for _, size in free]
         self.shared = self.start.ndim == 2
-
-    @property
-    def problems(self) -> int:
-        """B."""
-        return self.probs.shape[0]
-
-    @property
-    def size(self) -> int:
-        """P, the number of free parameters of one problem."""
-        return sum(self.sizes)
 
     def initial(self) -> torch.Tensor:
         """The metric's parameters as built, flattened: (P,)."""
