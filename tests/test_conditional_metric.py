@@ -3,11 +3,9 @@ the errors, and training and checkpoints through MetricLearner and load_metric."
 
 from __future__ import annotations
 
-import warnings
-
-import lightning as L
 import pytest
 import torch
+from learner_fits import fit_learner
 
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.recovery import alignment
@@ -22,7 +20,6 @@ from metriclearn.model.metrics import Conditional, Full, build_metric
 from metriclearn.model.objective import per_question_kl
 
 from checks import assert_close, gen
-from simulated_datasets import single_thread
 
 CONTINUOUS = [True, False, False]  # planar3: the shoulder is continuous
 
@@ -145,28 +142,11 @@ def test_bad_input_is_one_clear_error():
         fit_conditional(3, start, choices, torch.full((1, 4, 4), 0.25, dtype=torch.float64))
 
 
-def _trainer() -> L.Trainer:
-    return L.Trainer(
-        accelerator="cpu",
-        max_epochs=200,
-        logger=False,
-        enable_checkpointing=False,
-        enable_progress_bar=False,
-        enable_model_summary=False,
-        num_sanity_val_steps=0,
-        limit_val_batches=0,
-        deterministic=True,
-    )
-
-
 def test_training_and_the_checkpoint_give_fit_conditionals_metric(planar3_dataset, tmp_path):
     datamodule = PreferenceDataModule(planar3_dataset, "naturalness", "contraction")
     options = {"joints": [0], "strength": 10.0, "frequencies": 1}
     learner = MetricLearner(metric="conditional", dof=3, continuous=CONTINUOUS, metric_options=options)
-    trainer = _trainer()
-    with warnings.catch_warnings(), single_thread():
-        warnings.filterwarnings("ignore", message=".*LeafSpec.*")
-        trainer.fit(learner, datamodule=datamodule)
+    trainer = fit_learner(learner, datamodule, max_epochs=200)
     batch = datamodule.train_dataset.batch()
     # the learner starts at the Euclidean metric; fit_conditional from there takes the same solver's steps
     fit = fit_conditional(3, batch["start"], batch["choices"], batch["probs"], continuous=CONTINUOUS,

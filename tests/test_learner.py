@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import warnings
-
-import lightning as L
 import pytest
 import torch
+from learner_fits import fit_learner
 from torch.utils.data import DataLoader
 
 import metriclearn
@@ -22,29 +20,6 @@ from metriclearn.model.objective import per_question_kl
 from simulated_datasets import single_thread
 
 CONTINUOUS = [True, False, False]  # planar3: the shoulder is continuous
-
-
-def _fit(learner: MetricLearner, data, max_epochs: int = 50, **trainer_args) -> L.Trainer:
-    """Fit on a data module or a DataLoader of training batches."""
-    trainer = L.Trainer(
-        accelerator="cpu",
-        max_epochs=max_epochs,
-        logger=False,
-        enable_checkpointing=False,
-        enable_progress_bar=False,
-        enable_model_summary=False,
-        num_sanity_val_steps=0,
-        limit_val_batches=0,
-        deterministic=True,
-        **trainer_args,
-    )
-    with warnings.catch_warnings(), single_thread():
-        warnings.filterwarnings("ignore", message=".*LeafSpec.*")
-        trainer.fit(
-            learner,
-            **({"datamodule": data} if isinstance(data, L.LightningDataModule) else {"train_dataloaders": data}),
-        )
-    return trainer
 
 
 def _max_abs_grad(learner: MetricLearner, batch) -> float:
@@ -69,7 +44,7 @@ def test_public_names():
 @pytest.mark.parametrize("family", ["diagonal", "full"])
 def test_the_fit_converges_to_a_stationary_point_below_euclidean(family, datamodule, batch):
     learner = MetricLearner(metric=family, dof=3, continuous=CONTINUOUS)
-    trainer = _fit(learner, datamodule)
+    trainer = fit_learner(learner, datamodule)
     assert learner.converged
     # one solver iteration per Lightning step, and it stopped before the Trainer's last epoch
     assert learner.iterations == trainer.current_epoch < 50
@@ -88,7 +63,7 @@ def test_the_fit_converges_to_a_stationary_point_below_euclidean(family, datamod
 @pytest.mark.parametrize("family", ["diagonal", "full"])
 def test_the_fit_takes_fit_batcheds_iterations_bit_for_bit(family, datamodule, batch):
     learner = MetricLearner(metric=family, dof=3, continuous=CONTINUOUS)
-    _fit(learner, datamodule)
+    fit_learner(learner, datamodule)
     with single_thread():
         fit = fit_batched(family, 3, batch["start"], batch["choices"], batch["probs"][None], continuous=CONTINUOUS)
     parameters = torch.cat([p.detach().reshape(-1) for p in learner.metric.parameters() if p.requires_grad])
@@ -102,36 +77,36 @@ def test_exhausted_budget_warns_and_reports_not_converged(datamodule):
         RuntimeWarning,
         match=r"did not stop within 2 iteration\(s\) \(trainer.max_epochs=2, one iteration per epoch\)",
     ):
-        _fit(learner, datamodule, max_epochs=2)
+        fit_learner(learner, datamodule, max_epochs=2)
     assert not learner.converged and learner.iterations == 2
 
 
 def test_a_second_fit_starts_where_the_first_ended(datamodule, batch):
     learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS)
-    _fit(learner, datamodule)
+    fit_learner(learner, datamodule)
     first, iterations = learner.evaluate(batch)["kl"], learner.iterations
-    _fit(learner, datamodule)  # from the optimum: at most one step, too small to count
+    fit_learner(learner, datamodule)  # from the optimum: at most one step, too small to count
     assert learner.converged and learner.iterations <= 1 < iterations
     assert learner.evaluate(batch)["kl"] == pytest.approx(first, rel=1e-13)
 
 
 def test_a_second_training_batch_is_an_error(batch):
     with pytest.raises(MetricLearnError, match=r"the training loader gave a second batch \(batch_idx 1\)"):
-        _fit(
+        fit_learner(
             MetricLearner(metric="diagonal", dof=3, continuous=CONTINUOUS), DataLoader([batch, batch], batch_size=None)
         )
 
 
 def test_frobenius_euclidean_has_nothing_to_fit(datamodule, batch):
     learner = MetricLearner(metric="euclidean", dof=3, continuous=CONTINUOUS)
-    _fit(learner, datamodule)
+    fit_learner(learner, datamodule)
     values = learner.evaluate(batch)
     assert learner.converged and learner.iterations == 0 and values["kl"] == values["kl_euclidean"]
 
 
 def test_free_euclidean_learns_only_a_scale(datamodule, batch):
     learner = MetricLearner(metric="euclidean", dof=3, continuous=CONTINUOUS, normalization="free")
-    _fit(learner, datamodule)
+    fit_learner(learner, datamodule)
     m = learner.metric.matrix().detach()
     assert torch.equal(m, torch.diag(m.diagonal())) and torch.allclose(m.diagonal(), m[0, 0].expand(3), rtol=0, atol=0)
     values = learner.evaluate(batch)
@@ -140,9 +115,9 @@ def test_free_euclidean_learns_only_a_scale(datamodule, batch):
 
 def test_lkj_prior_is_a_map_term_that_shrinks_correlations(datamodule, batch):
     ml = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS)
-    _fit(ml, datamodule)
+    fit_learner(ml, datamodule)
     map_ = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS, metric_options={"lkj_eta": 500.0})
-    _fit(map_, datamodule)
+    fit_learner(map_, datamodule)
     assert map_.loss(batch).item() == pytest.approx(
         per_question_kl(map_.metric, batch).sum().item() - map_.metric.log_prior().item(), rel=1e-14
     )
@@ -179,7 +154,7 @@ def test_checkpoint_round_trip_gives_the_same_metric(datamodule, tmp_path):
         joint_names=["shoulder", "elbow", "wrist"],
         robot="planar3",
     )
-    trainer = _fit(learner, datamodule)
+    trainer = fit_learner(learner, datamodule)
     path = tmp_path / "metric.ckpt"
     trainer.save_checkpoint(path, weights_only=True)
     loaded = MetricLearner.load_from_checkpoint(path, weights_only=True)
@@ -209,7 +184,7 @@ def test_a_checkpoint_with_the_earlier_optimiser_keys_still_loads(datamodule, tm
     """Checkpoints written when the learner had an L-BFGS/Adam optimiser carry its keys (optimizer, lr, max_iter,
     history_size) among the hyper-parameters: both loaders give their metric, the learner without those keys."""
     learner = MetricLearner(metric="diagonal", dof=3, continuous=CONTINUOUS)
-    trainer = _fit(learner, datamodule)
+    trainer = fit_learner(learner, datamodule)
     path = tmp_path / "metric.ckpt"
     trainer.save_checkpoint(path, weights_only=True)
     checkpoint = torch.load(path, weights_only=True)
@@ -235,14 +210,14 @@ def test_a_fit_that_stops_far_from_a_stationary_point_is_not_converged(datamodul
         match=r"the Levenberg-Marquardt fit stopped away from a stationary point: gradient norm \S+, projected "
         r"gradient in M \S+, above gradient_tolerance 0.01; the KL may be far above the optimum",
     ):
-        _fit(learner, datamodule)
+        fit_learner(learner, datamodule)
     # the saturated parameterisation: its gradient (nearly) vanishes, the KL's gradient in M does not
     grads = torch.autograd.grad(learner.loss(batch), [p for p in learner.metric.parameters() if p.requires_grad])
     assert learner.gradient_norm == pytest.approx(torch.cat([g.reshape(-1) for g in grads]).norm().item(), rel=1e-6)
     assert learner.gradient_norm < 1e-6 and learner.stationarity_residual > 1.0 and not learner.converged
     assert learner.hessian_condition_number is not None and not any("identify" in w for w in learner.fit_warnings)
     fitted = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS)
-    _fit(fitted, datamodule)
+    fit_learner(fitted, datamodule)
     assert fitted.converged and fitted.stationarity_residual < 1e-3 and fitted.fit_warnings == []
     assert learner.evaluate(batch)["kl"] > 1.5 * fitted.evaluate(batch)["kl"]  # far from the optimum indeed
 
@@ -250,7 +225,7 @@ def test_a_fit_that_stops_far_from_a_stationary_point_is_not_converged(datamodul
 def test_stationarity_residual_of_an_interior_point_is_the_kl_gradient_in_m(datamodule, batch):
     learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS, normalization="free")
     with pytest.warns(RuntimeWarning, match="did not stop"):
-        _fit(learner, datamodule, max_epochs=3)
+        fit_learner(learner, datamodule, max_epochs=3)
     matrix = learner.metric.matrix().detach().requires_grad_(True)
     [gradient] = torch.autograd.grad(per_question_kl(matrix, batch, CONTINUOUS).sum(), matrix)
     # M well inside the PSD cone: the projection does nothing, the residual is the whole gradient
@@ -296,7 +271,7 @@ def _fisher_condition_number(matrix: torch.Tensor, batch, frobenius: bool) -> fl
 @pytest.mark.parametrize("normalization", ["free", "frobenius"])
 def test_hessian_condition_number_matches_an_independent_reference(normalization, datamodule, batch):
     learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS, normalization=normalization)
-    _fit(learner, datamodule)
+    fit_learner(learner, datamodule)
     reference = _fisher_condition_number(learner.metric.matrix(), batch, frobenius=normalization == "frobenius")
     assert learner.hessian_condition_number == pytest.approx(reference, rel=1e-8 if normalization == "free" else 1e-4)
     assert learner.hessian_condition_number < WARN_CONDITION_NUMBER and learner.fit_warnings == []
@@ -311,7 +286,7 @@ def test_answers_that_cannot_identify_m_warn_with_the_condition_number(datamodul
         match=r"the data do not identify M: the Hessian of the KL .* condition number 4.5e\+15 "
         r"\(> 6.71e\+07\); 1 question\(s\) of 4 choices give at most 3",
     ):
-        _fit(learner, DataLoader([one], batch_size=None))
+        fit_learner(learner, DataLoader([one], batch_size=None))
     assert learner.hessian_condition_number == MAX_CONDITION_NUMBER and len(learner.fit_warnings) == 1
 
     unanimous = {**batch, "probs": torch.nn.functional.one_hot(batch["probs"].argmax(-1), 4).to(torch.float64)}
@@ -321,5 +296,5 @@ def test_answers_that_cannot_identify_m_warn_with_the_condition_number(datamodul
         match=r"every one of the 18 question\(s\) was answered unanimously.*"
         r"\(Hessian condition number \S+\)",
     ):
-        _fit(learner, DataLoader([unanimous], batch_size=None))
+        fit_learner(learner, DataLoader([unanimous], batch_size=None))
     assert any("unanimously" in w for w in learner.fit_warnings)
