@@ -13,6 +13,7 @@ from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.learning.checkpoint import add_checksum, load_metric
 from metriclearn.learning.fit_checks import MAX_CONDITION_NUMBER, WARN_CONDITION_NUMBER
 from metriclearn.learning.lightning import PreferenceDataModule
+from metriclearn.learning.lightning.iterate_scalars import CALLBACK_SCALARS
 from metriclearn.learning.lightning.learner import MetricLearner
 from metriclearn.model.metrics import Full
 from metriclearn.model.objective import per_question_kl
@@ -58,6 +59,11 @@ def test_the_fit_converges_to_a_stationary_point_below_euclidean(family, datamod
         per_question_kl(euclidean, batch, continuous=CONTINUOUS).sum().item(), rel=1e-14
     )
     assert abs(torch.linalg.matrix_norm(learner.metric.matrix()).item() - 1.0) < 1e-14
+    # callbacks see the few monitored scalars of the point reached (the logger gets them all)
+    logged = trainer.callback_metrics
+    assert set(logged) == set(CALLBACK_SCALARS)
+    assert logged["train/kl"].item() == pytest.approx(values["kl"], rel=1e-6)  # Lightning keeps them in float32
+    assert logged["train/kl_euclidean"].item() == pytest.approx(values["kl_euclidean"], rel=1e-6)
 
 
 @pytest.mark.parametrize("family", ["diagonal", "full"])

@@ -5,7 +5,8 @@ An iterate is the point a fit has reached after some iterations: its loss, its p
 largest |gradient| of the loss in the parameters. `iterate_scalars` turns it into the logged dict:
 train KL summed and mean, the Euclidean baseline's on the same questions, the loss, the largest
 |gradient|, M's eigenvalues and condition number (per-start matrices: each eigenvalue's mean over
-the starts and the largest condition number).
+the starts and the largest condition number). `CALLBACK_SCALARS` names the few of them a fit also
+puts in ``trainer.callback_metrics`` at each step.
 
 >>> import torch
 >>> values = iterate_scalars(torch.tensor(3.0), torch.tensor([1.0, 2.0]), torch.eye(2), 0.5,
@@ -18,7 +19,12 @@ from __future__ import annotations
 
 import torch
 
-__all__ = ["iterate_scalars"]
+__all__ = ["CALLBACK_SCALARS", "iterate_scalars"]
+
+#: The iterate's scalars a fit also logs to ``trainer.callback_metrics`` at each step, for the progress bar and
+#: callbacks (``TensorBoardSummary``'s hparams, a ``ModelCheckpoint`` monitor): the logger gets every scalar. Few on
+#: purpose: each ``LightningModule.log`` call walks every value logged so far, so its cost grows with their square.
+CALLBACK_SCALARS = ("train/kl", "train/kl_mean", "train/kl_euclidean", "train/loss", "metric/condition_number")
 
 
 def iterate_scalars(

@@ -22,8 +22,9 @@ Logged for every iterate, from the initial metric (step 0), with the iteration a
 (`metriclearn.learning.lightning.iterate_scalars`): train KL, summed and per-question mean, for
 the learned metric and the fixed Euclidean baseline I/sqrt(d) on the same questions, the loss,
 the largest |gradient|, M's eigenvalues and condition number, and the epoch. Validation KL is
-logged once per epoch at the iteration reached. The step's values also go to
-``trainer.callback_metrics`` (progress bar, callbacks such as
+logged once per epoch at the iteration reached. The step's training KLs, loss and condition number
+(`metriclearn.learning.lightning.iterate_scalars.CALLBACK_SCALARS`) and the validation KLs also
+go to ``trainer.callback_metrics`` (progress bar, callbacks such as
 `metriclearn.cli.tensorboard_summary.TensorBoardSummary`), not to the logger.
 
 >>> import torch
@@ -52,7 +53,7 @@ from metriclearn.learning.fit_checks import (
     stationarity_residual,
 )
 from metriclearn.learning.levenberg_marquardt import BatchedFit, ConvergenceRule, LevenbergMarquardt
-from metriclearn.learning.lightning.iterate_scalars import iterate_scalars
+from metriclearn.learning.lightning.iterate_scalars import CALLBACK_SCALARS, iterate_scalars
 from metriclearn.model.metrics import Euclidean, build_metric
 from metriclearn.model.objective import per_question_kl
 
@@ -214,7 +215,8 @@ class MetricLearner(L.LightningModule):
         values = self._iterate(batch, (solver if self._fit is None else self._fit).gradient[0])
         if stepped:
             self._log_iterate(values)
-        self.log_dict(values, on_step=False, on_epoch=True, batch_size=batch["probs"].shape[0], logger=False)
+        monitored = {key: values[key] for key in CALLBACK_SCALARS}
+        self.log_dict(monitored, on_step=False, on_epoch=True, batch_size=batch["probs"].shape[0], logger=False)
         if self._fit is not None:
             self._check_fit(batch)
             self.trainer.should_stop = True
