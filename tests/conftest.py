@@ -22,7 +22,7 @@ from metriclearn import robots  # noqa: E402
 torch.set_num_threads(int(os.environ["OMP_NUM_THREADS"]))
 
 #: The modules with the longest tests (dataset regenerations, launcher sweeps, servers, command lines), longest first.
-#: They run before the rest: pytest-xdist hands out one test at a time (pyproject's ``--maxschedchunk=1``), so the long
+#: They run before the rest: pytest-xdist hands out one test at a time (pyproject's ``--dist loadgroup``), so the long
 #: tests run side by side from the start and the short ones even out the workers' ends. A module keeps its tests
 #: together and in their order (module fixtures are built once per worker); an entry out of date costs time only.
 LONGEST_FIRST = (
@@ -49,10 +49,30 @@ LONGEST_FIRST = (
 )
 
 
+#: The modules whose module-scoped fixtures cost seconds (a training run, a sweep, a built survey, a browser, a
+#: subprocess that imports the stack): each runs on one worker (pytest-xdist's ``--dist loadgroup``), so its fixtures
+#: are built once, not once on every worker that gets one of its tests. Every other test goes to the first free worker.
+ONE_WORKER = (
+    "test_frameworks_at_the_edges.py",
+    "test_sweep_report.py",
+    "test_train_mixture.py",
+    "test_survey_browser.py",
+    "test_survey_server.py",
+    "test_survey_jatos.py",
+    "test_survey_files.py",
+    "test_queries.py",
+    "test_calibration.py",
+)
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """`LONGEST_FIRST`'s modules first, in its order; every other item after them in the order collected."""
+    """`LONGEST_FIRST`'s modules first, in its order; every other item after them in the order collected. The
+    items of `ONE_WORKER`'s modules grouped by module."""
     rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(LONGEST_FIRST)))
+    for item in items:
+        if item.path.name in ONE_WORKER:
+            item.add_marker(pytest.mark.xdist_group(item.path.stem))
 
 
 from simulated_datasets import write_planar3_dataset  # noqa: E402
