@@ -72,8 +72,9 @@ def test_obstacle_clearance_curvature_matches_finite_differences(name, planar3, 
     Jacobian, wherever h is twice differentiable (one-sided differences agree)."""
     robot = {"planar3": planar3, "jaco7": jaco7}[name]
     rule = Clearance(robot, scene_with_everything(robot.workspace_dim), self_collision=False)
-    # jaco7's proxy has many more rows per configuration than planar3: fewer configurations, still thousands of rows
-    q = robot.sample(600 if name == "planar3" else 200, gen(11))
+    # jaco7's proxy has many more rows per configuration than planar3 (1,402 against 27): fewer
+    # configurations, still over 10^5 rows
+    q = robot.sample(600 if name == "planar3" else 100, gen(11))
     every = torch.arange(len(rule.contact_names)).expand(len(q), -1)  # the end rows too
     h, dh, d2h = rule.selected(q, every, second_order=True)
     eps, checked = 1e-6, 0

@@ -97,15 +97,14 @@ def test_contact_rows_have_autograds_jacobian(jaco7):
         if rule.names[k].startswith("self")
     ]
     caps = jaco7.proxy.capsules
+    # each pair's two segments (their end points' indices) and summed radius, one row per self pair
+    a0, a1, b0, b1 = (torch.tensor([caps[pair[side]][end] for pair in pairs]) for side in (1, 2) for end in (0, 1))
+    radii = torch.tensor([caps[a][2] + caps[b][2] for _, a, b in pairs], dtype=torch.float64)
 
     def self_rows(x: torch.Tensor) -> torch.Tensor:
         p = rule.points(x[None], jacobian=False).points[0]
-        rows = []
-        for _, a, b in pairs:
-            (a0, a1, ra), (b0, b1, rb) = caps[a], caps[b]
-            distance, _, _ = segment_closest(p[a0][None], p[a1][None], p[b0][None], p[b1][None])
-            rows.append(distance[0] - ra - rb)
-        return torch.stack(rows)
+        distance, _, _ = segment_closest(p[a0], p[a1], p[b0], p[b1])  # every pair at once: one short graph
+        return distance - radii
 
     def all_rows(x: torch.Tensor) -> torch.Tensor:
         return rule.values_of(x[None], index[:1])[0]
