@@ -14,7 +14,7 @@ from scipy import stats
 from metriclearn import MetricLearnError
 from metriclearn.analysis.finite_study import Growth, StudySize, finite_study, sample_counts, study_size
 from metriclearn.analysis.size_verdict import correlation_intervals, no_worse, paired_gains, smallest_gain
-from metriclearn.analysis.start_models import FittedConditional, heldout_scores, question_folds
+from metriclearn.analysis.start_models import FittedConditional, folds_within_bands, heldout_scores
 from metriclearn.analysis.study_sizes import SizeSettings
 from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.model.choice_model import choice_log_probabilities, kl_divergence
@@ -46,11 +46,11 @@ def test_study_sizes_grow_the_paper_study_by_participants_or_questions():
 
 def test_folds_are_stratified_by_band():
     band = torch.tensor([0] * 5 + [1] * 4 + [2] * 3)
-    fold = question_folds(band, 3)
+    fold = folds_within_bands(band, 3)
     for b in range(3):
         assert sorted(fold[band == b].tolist()) == sorted((torch.arange(int((band == b).sum())) % 3).tolist())
     with pytest.raises(MetricLearnError, match="band 2 has 3 questions"):
-        question_folds(band, 4)
+        folds_within_bands(band, 4)
 
 
 class _PooledFit:
@@ -77,7 +77,7 @@ def test_a_conditional_that_is_the_pooled_fit_scores_as_the_constant():
     scores = heldout.scores.set_index("model")
     for column in ("kl", "loglik_per_answer"):
         assert scores.loc["conditional", column] == pytest.approx(scores.loc["constant", column], rel=1e-9)
-    fold = question_folds(study.band, 2)
+    fold = folds_within_bands(study.band, 2)
     logp = torch.empty_like(study.exact)
     for f, m in enumerate(pooled.matrices):
         logp[fold == f] = choice_log_probabilities(m, study.start, study.choices, cont)[fold == f]

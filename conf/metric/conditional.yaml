@@ -1,4 +1,4 @@
-# A full metric whose costs and correlations change with the start, M(q_s) (docs/metrics.md, "conditional").
+# A full metric whose costs and correlations change with the start, M(q_s) (docs/training.md, "A conditional metric").
 # Its raw costs and partial correlations are theta_0 + W phi(q_s); W is pulled towards 0 (a constant metric).
 family: conditional
 normalization: frobenius  # frobenius (||M(q_s)||_F = 1 at every start) | free (one learned scale)

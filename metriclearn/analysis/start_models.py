@@ -41,7 +41,7 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.model.choice_model import choice_log_probabilities, kl_divergence
 
-__all__ = ["ConditionalFitter", "FittedConditional", "HeldOut", "Model", "YAW", "heldout_scores", "question_folds"]
+__all__ = ["ConditionalFitter", "FittedConditional", "HeldOut", "Model", "YAW", "folds_within_bands", "heldout_scores"]
 
 
 @dataclass(frozen=True)
@@ -66,10 +66,10 @@ class Model(enum.Enum):
     CONDITIONAL = "conditional"
 
 
-def question_folds(band: torch.Tensor, folds: int) -> torch.Tensor:
+def folds_within_bands(band: torch.Tensor, folds: int) -> torch.Tensor:
     """The fold (n,) int64 of each question: the questions of each band (n,) take folds 0, 1, .., folds - 1 in turn.
 
-    >>> question_folds(torch.tensor([0, 0, 0, 1, 1]), 2).tolist()
+    >>> folds_within_bands(torch.tensor([0, 0, 0, 1, 1]), 2).tolist()
     [0, 1, 0, 0, 1]
     """
     fold = torch.empty_like(band)
@@ -155,7 +155,7 @@ def heldout_scores(
     """Fit and score the models on `folds` folds of the study's questions (see the module's text)."""
     if folds < 2:
         raise MetricLearnError(f"folds={folds}; expected at least 2 (each question is held out once)")
-    fold = question_folds(study.band, folds)
+    fold = folds_within_bands(study.band, folds)
     constants, converged = _constant_fits(study, fold, folds, family)
     predictions = _Predictions(study)
     predictions.converged[Model.CONSTANT] = bool(converged[:, 0].all())
