@@ -129,7 +129,7 @@ def test_bad_input_is_one_clear_error():
         metric.matrix(torch.zeros(4, 2, dtype=torch.float64))
     with pytest.raises(MetricLearnError, match=r"q_start of shape \(2,\) .*\(\.\.\., 3\)"):
         Full(3).matrix(torch.zeros(2, dtype=torch.float64))
-    with pytest.raises(MetricLearnError, match=r"unknown basis 'wavelet'; expected one of \['fourier', 'mlp'"):
+    with pytest.raises(MetricLearnError, match=r"basis='wavelet'; expected one of \['fourier', 'mlp'"):
         build_metric("conditional", 3, basis="wavelet")
     with pytest.raises(MetricLearnError, match=r"strength must be a finite number >= 0, got -1.0"):
         build_metric("conditional", 3, strength=-1.0)

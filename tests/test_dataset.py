@@ -89,8 +89,8 @@ def test_repeated_participants_count_again(data):
 @pytest.mark.parametrize(
     "kwargs, message",
     [
-        ({"criterion": "beauty"}, r"unknown criterion 'beauty'.*\['naturalness', 'closeness'\]"),
-        ({"criterion": "closeness", "task": "reach"}, r"unknown task 'reach'.*\['contraction', 'expansion'\]"),
+        ({"criterion": "beauty"}, r"^criterion='beauty'; expected one of \['naturalness', 'closeness'\]"),
+        ({"criterion": "closeness", "task": "reach"}, r"^task='reach'; expected one of \['contraction', 'expansion'\]"),
         ({"criterion": "closeness", "questions": [7]}, r"unknown question id 7.*\[0, 1, 2, 3\]"),
         (
             {"criterion": "closeness", "task": "contraction", "questions": [2]},

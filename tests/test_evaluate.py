@@ -119,6 +119,23 @@ def test_a_malformed_evaluation_config_is_one_clear_error(tmp_path, overrides, m
     assert not (tmp_path / "run" / "metrics.json").exists()
 
 
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (
+            ["metric=conditional", "metric.options.joints=[3]"],
+            r"metric\.options\.joints=\[3\]; expected .* in \[0, 2\]",
+        ),
+        (["metric=full", "metric.options.lkj_eta=-2"], r"metric\.options\.lkj_eta must be a positive number"),
+        (["metric=diagonal", "metric.normalization=unit"], r"metric\.normalization='unit'; expected one of"),
+    ],
+)
+def test_a_refused_metric_option_names_its_key(tmp_path, overrides, message):
+    with pytest.raises(MetricLearnError, match=f"^{message}"):
+        run(_compose("evaluation=cv", *overrides), tmp_path / "run")
+    assert not (tmp_path / "run" / "cv.json").exists()
+
+
 def test_the_command_line_reports_a_bad_key_in_one_line(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
     result = subprocess.run(

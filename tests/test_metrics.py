@@ -10,7 +10,7 @@ import torch
 
 import metriclearn.model.metrics as metrics
 from metriclearn.errors import MetricLearnError
-from metriclearn.model.metrics import METRICS, Conditional, Diagonal, Euclidean, Full, build_metric
+from metriclearn.model.metrics import METRICS, Conditional, Diagonal, Euclidean, Full, build_metric, family_options
 from metriclearn.model.metrics.metric import MAX_COST_RATIO
 from metriclearn.model.objective import per_question_kl
 
@@ -64,14 +64,41 @@ def test_registry_and_public_names():
         MetricLearnError, match=r"unknown metric family 'cholesky'.*\['conditional', 'diagonal', 'euclidean', 'full'\]"
     ):
         build_metric("cholesky", 3)
-    with pytest.raises(MetricLearnError, match="bad options"):
+    with pytest.raises(
+        MetricLearnError, match=r"^lkj_eta=2\.0: metric family 'diagonal' has no option 'lkj_eta'; expected none$"
+    ):
         build_metric("diagonal", 3, lkj_eta=2.0)
-    with pytest.raises(MetricLearnError, match=r"unknown normalization 'unit'.*frobenius"):
+    with pytest.raises(MetricLearnError, match=r"^joint=\[0\]: .* has no option 'joint'; expected one of basis, "):
+        build_metric("conditional", 3, joint=[0])
+    with pytest.raises(MetricLearnError, match=r"^normalization='unit'; expected one of \['frobenius', 'free'\]"):
         Full(3, normalization="unit")
     with pytest.raises(MetricLearnError, match="continuous must be 3 booleans"):
         Diagonal(3, continuous=[True, False])
     with pytest.raises(MetricLearnError, match="lkj_eta must be a positive number"):
         Full(3, lkj_eta=0.0)
+
+
+#: a refused value of every family's every option (a wrong type, then one out of range), with the basis that reads it
+BAD_OPTIONS = {
+    ("full", "lkj_eta"): ("strong", 0.0),
+    ("conditional", "basis"): (["fourier"], "wavelet"),
+    ("conditional", "frequencies"): (1.5, -1),
+    ("conditional", "joints"): (3, [0, 0]),
+    ("conditional", "hidden"): ("8", 0),
+    ("conditional", "strength"): ("auto", -1.0),
+    ("conditional", "lkj_eta"): (True, -2.0),
+    ("conditional", "seed"): ("abc", -1),
+}
+
+
+def test_every_refused_option_starts_with_its_name():
+    """The form a command line names its key by (`metriclearn.cli.metric_keys`): each option of each family."""
+    assert set(BAD_OPTIONS) == {(family, name) for family in METRICS for name in family_options(family)}
+    for (family, name), values in BAD_OPTIONS.items():
+        for value in values:
+            with pytest.raises(MetricLearnError, match=rf"^{name}(=| must )") as refusal:
+                build_metric(family, 3, **{name: value})
+            assert repr(value) in str(refusal.value)
 
 
 @pytest.mark.parametrize("family", FAMILIES)

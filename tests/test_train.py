@@ -146,9 +146,9 @@ def test_unknown_choices_list_the_options(planar3_dataset, tmp_path):
         MissingConfigException, match=r"(?s)metric/cholesky.*Available options in 'metric'.*diagonal.*euclidean.*full"
     ):
         _compose("metric=cholesky")
-    with pytest.raises(MetricLearnError, match=r"unknown criterion 'beauty'.*\['naturalness', 'closeness'\]"):
+    with pytest.raises(MetricLearnError, match=r"^criterion='beauty'; expected one of \['naturalness', 'closeness'\]"):
         _run(planar3_dataset, tmp_path, "criterion=beauty")
-    with pytest.raises(MetricLearnError, match=r"unknown task 'sideways'.*\['contraction', 'expansion'\]"):
+    with pytest.raises(MetricLearnError, match=r"^task='sideways'; expected one of \['contraction', 'expansion'\]"):
         _run(planar3_dataset, tmp_path, "task=sideways")
     with pytest.raises(
         MetricLearnError, match=r"unknown metric family 'cholesky'.*\['conditional', 'diagonal', 'euclidean', 'full'\]"
@@ -298,6 +298,36 @@ def test_bad_config_values_name_the_key_and_its_range_before_anything_is_written
     assert not (tmp_path / "run").exists()
 
 
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (
+            ["metric=conditional", "metric.options.strength=-1"],
+            r"metric\.options\.strength must be a finite number >= 0",
+        ),
+        (["metric=conditional", "metric.options.basis=wave"], r"metric\.options\.basis='wave'; expected one of"),
+        (
+            ["metric=conditional", "metric.options.joints=[3]"],
+            r"metric\.options\.joints=\[3\]; expected .* in \[0, 2\]",
+        ),
+        (["metric=full", "metric.options.lkj_eta=0"], r"metric\.options\.lkj_eta must be a positive number"),
+        (
+            ["metric=diagonal", "+metric.options.lkj_eta=2"],
+            r"metric\.options\.lkj_eta=2: metric family 'diagonal' has no",
+        ),
+        (["metric.normalization=unit"], r"metric\.normalization='unit'; expected one of \['frobenius', 'free'\]"),
+        (
+            ["metric=mixture", "metric.components=[conditional]", "+metric.options.hidden=0"],
+            r"metric\.options\.hidden must be an int >= 1, got 0",
+        ),
+    ],
+)
+def test_a_refused_metric_option_names_its_key(overrides, message, planar3_dataset, tmp_path):
+    with pytest.raises(MetricLearnError, match=f"^{message}"):
+        _run(planar3_dataset, tmp_path / "run", "logger=none", *overrides)
+    assert not (tmp_path / "run" / "metrics.json").exists()
+
+
 @pytest.mark.filterwarnings(
     "ignore:It is recommended to use `self.log:UserWarning"
 )  # DDP's hint for multi-device logging
@@ -408,7 +438,7 @@ def test_command_line_errors_are_their_message_alone_on_one_line_with_exit_code_
         )
     stderr = capsys.readouterr().err
     assert exit_info.value.code == 2 and stderr.count("\n") == 1, stderr
-    assert stderr.startswith("unknown criterion 'beauty'") and "naturalness" in stderr
+    assert stderr.startswith("criterion='beauty'; expected one of") and "naturalness" in stderr
     assert (job_folder(sweep, 0) / "metrics.json").exists() and sorted(os.listdir(job_folder(sweep, 1))) == [
         ".hydra",
         "train.log",

@@ -35,6 +35,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from metriclearn.cli.evaluation_runs import EVALUATIONS
 from metriclearn.cli.hydra_job import hydra_command, run_job
+from metriclearn.cli.metric_keys import metric_keys
 from metriclearn.cli.mixture_runs import evaluated_family, runner
 from metriclearn.cli.run_config import check_run_config
 from metriclearn.cli.train import check_dataset_robot
@@ -71,7 +72,8 @@ def run(cfg: DictConfig, output_dir: str | Path, overrides: Sequence[str] = ()) 
 
 def _evaluate(cfg: DictConfig, settings: dict[str, Any], folder: Path, overrides: Sequence[str]) -> dict[str, Any]:
     family, normalization, options = evaluated_family(cfg, settings)
-    data = EvaluationData.load(cfg.dataset.path, cfg.criterion, cfg.task, family, normalization, options)
+    with metric_keys(cfg.metric):  # the model's metric is built with the data: a refused option names its key
+        data = EvaluationData.load(cfg.dataset.path, cfg.criterion, cfg.task, family, normalization, options)
     check_dataset_robot(cfg, data.robot.name)
     writer = None
     if cfg.get("logger"):

@@ -31,6 +31,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from metriclearn import robots
 from metriclearn.analysis.group_agreement import group_agreement
+from metriclearn.cli.metric_keys import keyed_message
 from metriclearn.data import PreferenceDataset
 from metriclearn.data.simulated_groups import GROUPS_KEY, euclidean_minded
 from metriclearn.errors import MetricLearnError
@@ -53,12 +54,12 @@ def _plain(node: Any) -> Any:
 
 def _components(cfg: DictConfig, dof: int) -> int | list:
     """metric.components as plain values, checked against the robot's dof and metric.options; an error names the
-    key."""
-    components = _plain(cfg.metric.components)
+    key (metric.components..., metric.options.<name>)."""
+    components, options = _plain(cfg.metric.components), _plain(cfg.metric.options)
     try:
-        parse_components(components, dof, options=_plain(cfg.metric.options))
+        parse_components(components, dof, options=options)
     except MetricLearnError as exc:
-        raise MetricLearnError(f"metric.{exc}") from None
+        raise MetricLearnError(keyed_message(str(exc), options or {}) or f"metric.{exc}") from None
     return components
 
 

@@ -1,4 +1,4 @@
-"""`check_run_config`: the numeric and flag keys of a `metriclearn-train` / `metriclearn-evaluate` config, each against its valid range.
+"""`check_run_config`: the numeric and flag keys of a `metriclearn-train` / `metriclearn-evaluate` config, each against its valid range, and its dataset folder.
 
 Hydra passes a command line's values through as typed (``seed=abc`` is text, ``seed=1.5`` a
 float, ``solver.tolerance_grad=nan`` a NaN), so a run checks them all before it writes or fits anything,
@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -48,6 +49,10 @@ RUN_CONFIG_RANGES: dict[str, tuple[Callable[[Any], bool], str]] = {
         "an integer >= 1 (torch threads), or null for torch's default",
     ),
     "overwrite": (lambda v: isinstance(v, bool), "true or false"),
+    "dataset.path": (
+        lambda v: isinstance(v, (str, Path)) and Path(v).is_dir(),
+        "an existing dataset folder (questions.csv, responses.csv, metadata.yaml), e.g. dataset=planar3_sim",
+    ),
     "val_fraction": (lambda v: _number(v) and 0 <= v < 1, "a number in [0, 1)"),
     "folds": (lambda v: v is None or (_integer(v) and v >= 2), "an integer >= 2, or null for no cross-validation"),
     "fold": (lambda v: v is None or (_integer(v) and v >= 0), "an integer in 0..folds-1, or null"),

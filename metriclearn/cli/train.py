@@ -54,6 +54,7 @@ from omegaconf import DictConfig, OmegaConf
 from metriclearn import robots
 from metriclearn.cli.config_overrides import CONFIG_PACKAGE
 from metriclearn.cli.hydra_job import hydra_command, run_job
+from metriclearn.cli.metric_keys import metric_keys
 from metriclearn.cli.mixture_run import fit_and_write, matrix_rows, print_mixture_summary
 from metriclearn.cli.run_config import check_run_config
 from metriclearn.data import PreferenceDataset, load_dataset
@@ -159,13 +160,14 @@ def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str])
     datamodule: PreferenceDataModule = _instantiate(cfg.data)
     check_dataset_robot(cfg, datamodule.robot_name)
     robot = robots.load(datamodule.robot_name)
-    learner = _instantiate(
-        cfg.model,
-        dof=robot.dof,
-        continuous=robot.continuous.tolist(),
-        joint_names=list(robot.joint_names),
-        robot=robot.name,
-    )
+    with metric_keys(cfg.metric):  # the learner builds the metric: a refused option names metric.options.<name>
+        learner = _instantiate(
+            cfg.model,
+            dof=robot.dof,
+            continuous=robot.continuous.tolist(),
+            joint_names=list(robot.joint_names),
+            robot=robot.name,
+        )
     trainer = _fit(L, cfg, learner, datamodule, output_dir)
     record = _record(cfg, robot, learner, datamodule, trainer.current_epoch, output_dir, overrides)
     # last: a folder with metrics.json holds a finished run, its checkpoint complete (and checksummed)

@@ -98,10 +98,10 @@ class PreferenceDataset(Dataset):
             )
         if criterion not in data.criteria:
             raise MetricLearnError(
-                f"unknown criterion {shown(criterion)}; {data.path} has criteria {listing(data.criteria)}"
+                f"criterion={shown(criterion)}; expected one of {listing(data.criteria)} (the criteria of {data.path})"
             )
         if task is not None and task not in TASKS:
-            raise MetricLearnError(f"unknown task {shown(task)}; expected one of {list(TASKS)} or None")
+            raise MetricLearnError(f"task={shown(task)}; expected one of {list(TASKS)} or None (both)")
         self.data, self.criterion, self.task = data, criterion, task
         table = data.questions
         row_of = {qid: row for row, qid in enumerate(table["question_id"].tolist())}

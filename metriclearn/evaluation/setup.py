@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import torch
@@ -25,7 +25,7 @@ import torch
 from metriclearn import robots
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
-from metriclearn.evaluation.heldout import Model, is_conditional
+from metriclearn.evaluation.heldout import Model
 from metriclearn.evaluation.recovery import recorded_simulation
 from metriclearn.evaluation.reference_starts import reference_starts
 from metriclearn.learning.run_directory import file_sha256
@@ -128,8 +128,10 @@ class EvaluationData:
                 f"{data.path} has no {task} questions; expected task in {sorted(set(data.questions['task']))}"
             )
         robot = robots.load(data.robot)
-        starts = reference_starts(robot, (options or {}).get("joints")) if is_conditional(family) else {}
-        model = Model(family, robot.dof, robot.continuous.tolist(), normalization, dict(options or {}), starts)
+        model = Model(family, robot.dof, robot.continuous.tolist(), normalization, dict(options or {}))
+        model.structure()  # the family's options checked (their joints read below) before anything else
+        if model.conditional:
+            model = replace(model, reference_starts=reference_starts(robot, model.options.get("joints")))
         tasks = data.questions.set_index("question_id").loc[selection.question_ids, "task"].tolist()
         file = str(data.path / "metadata.yaml")
         population_metric = ground_truth_metrics(data.metadata, criterion, tasks, file)

@@ -7,7 +7,9 @@ offers `matrix(q_start=None)`, `sq_dist(a, b, q_start=None)`, `costs()`, `correl
 (..., d) are given); `Conditional` ("conditional", `conditional = True`) has one M per start and
 needs the starts.
 `build_metric(family, dof, ...)` builds one by name, as `MetricLearner` does from its arguments
-and `metriclearn.load_metric` from a checkpoint's stored hyper-parameters.
+and `metriclearn.load_metric` from a checkpoint's stored hyper-parameters. A refused option's
+MetricLearnError starts with the option's name (``strength must be ...``, ``joints=[9]; expected
+...``; `family_options` lists a family's), which lets a command line put its own key in the name's place.
 
 >>> import torch
 >>> from metriclearn.model.metrics import METRICS, build_metric
@@ -21,6 +23,7 @@ torch.Size([4, 3, 3])
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Sequence
 
 import torch
@@ -32,7 +35,17 @@ from metriclearn.model.metrics.euclidean import Euclidean
 from metriclearn.model.metrics.full import Full
 from metriclearn.model.metrics.metric import NORMALIZATIONS, Metric
 
-__all__ = ["METRICS", "NORMALIZATIONS", "Conditional", "Diagonal", "Euclidean", "Full", "Metric", "build_metric"]
+__all__ = [
+    "METRICS",
+    "NORMALIZATIONS",
+    "Conditional",
+    "Diagonal",
+    "Euclidean",
+    "Full",
+    "Metric",
+    "build_metric",
+    "family_options",
+]
 
 METRICS: dict[str, type[Metric]] = {
     "euclidean": Euclidean,
@@ -49,10 +62,26 @@ def build_metric(
     normalization: str = "frobenius",
     **options,
 ) -> Metric:
-    """The metric of the family registered as `family`; `options` go to its constructor."""
+    """The metric of the family registered as `family`; `options` go to its constructor (an option it does not
+    take: MetricLearnError naming it and the family's options)."""
     if family not in METRICS:
         raise MetricLearnError(f"unknown metric family {family!r}; expected one of {sorted(METRICS)}")
-    try:
-        return METRICS[family](dof, continuous, normalization, **options)
-    except TypeError as exc:
-        raise MetricLearnError(f"metric family {family!r}: bad options {options!r} ({exc})") from None
+    known = family_options(family)
+    for name, value in options.items():
+        if name not in known:
+            raise MetricLearnError(
+                f"{name}={value!r}: metric family {family!r} has no option {name!r}; expected "
+                f"{'one of ' + ', '.join(known) if known else 'none'}"
+            )
+    return METRICS[family](dof, continuous, normalization, **options)
+
+
+def family_options(family: str) -> tuple[str, ...]:
+    """The names of the options the family registered as `family` takes (its constructor's arguments after
+    dof, continuous and normalization).
+
+    >>> family_options("full"), family_options("diagonal")
+    (('lkj_eta',), ())
+    """
+    parameters = list(inspect.signature(METRICS[family].__init__).parameters)
+    return tuple(parameters[4:])  # self, dof, continuous, normalization

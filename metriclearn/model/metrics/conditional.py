@@ -58,7 +58,7 @@ def _integer(name: str, value: object, least: int) -> int:
 def _joints(joints: Sequence[int] | None, dof: int) -> list[int]:
     if joints is None:
         return list(range(dof))
-    chosen = list(joints)
+    chosen = list(joints) if isinstance(joints, Sequence) and not isinstance(joints, str) else []
     if (
         not chosen
         or any(isinstance(j, bool) or not isinstance(j, int) or not 0 <= j < dof for j in chosen)
@@ -107,8 +107,8 @@ class Conditional(Metric):
         super().__init__(dof, continuous, normalization)
         if dof < 2:
             raise MetricLearnError(f"Conditional needs dof >= 2 (it is a full metric per start), got {dof}")
-        if basis not in {b.value for b in Basis}:
-            raise MetricLearnError(f"unknown basis {basis!r}; expected one of {[b.value for b in Basis]}")
+        if not isinstance(basis, str) or basis not in {b.value for b in Basis}:
+            raise MetricLearnError(f"basis={basis!r}; expected one of {[b.value for b in Basis]}")
         number = isinstance(strength, (int, float)) and not isinstance(strength, bool)
         if not number or not math.isfinite(strength) or strength < 0:
             raise MetricLearnError(f"strength must be a finite number >= 0, got {strength!r}")
@@ -120,6 +120,7 @@ class Conditional(Metric):
         self.frequencies = _integer("frequencies", frequencies, 0)
         self.hidden = _integer("hidden", hidden, 1)
         self.joints = _joints(joints, dof)
+        seed = _integer("seed", seed, 0)  # read by "mlp" only, checked always
         self.strength, self.lkj_eta = float(strength), None if lkj_eta is None else float(lkj_eta)
         inputs = 2 * len(self.joints) * self.frequencies
         self.register_buffer("multiples", torch.arange(1, self.frequencies + 1, dtype=torch.float64))
@@ -129,7 +130,7 @@ class Conditional(Metric):
         self.raw_correlations = nn.Parameter(torch.zeros(dof * (dof - 1) // 2, dtype=torch.float64))
         self.coefficients = nn.Parameter(torch.zeros(dof * (dof + 1) // 2, size, dtype=torch.float64))
         if self.basis is Basis.MLP and not off:
-            generator = torch.Generator().manual_seed(_integer("seed", seed, 0))
+            generator = torch.Generator().manual_seed(seed)
             weight = torch.randn(self.hidden, inputs, generator=generator, dtype=torch.float64) / math.sqrt(inputs)
             self.hidden_weight = nn.Parameter(weight)
             self.hidden_bias = nn.Parameter(torch.randn(self.hidden, generator=generator, dtype=torch.float64))

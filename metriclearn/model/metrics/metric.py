@@ -123,7 +123,7 @@ class Metric(nn.Module):
         if isinstance(dof, bool) or not isinstance(dof, int) or dof < 1:
             raise MetricLearnError(f"dof must be a positive int, got {dof!r}")
         if normalization not in NORMALIZATIONS:
-            raise MetricLearnError(f"unknown normalization {normalization!r}; expected one of {list(NORMALIZATIONS)}")
+            raise MetricLearnError(f"normalization={normalization!r}; expected one of {list(NORMALIZATIONS)}")
         self.dof = dof
         self.normalization = normalization
         self.register_buffer("continuous", _continuous_mask(dof, continuous))
