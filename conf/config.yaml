@@ -50,4 +50,4 @@ hydra:
       OPENBLAS_NUM_THREADS: "1"
   callbacks:
     run_directory:        # claims the run folder before Hydra writes .hydra/ into it (metriclearn/learning/run_directory.py)
-      _target_: metriclearn.cli.train.RunDirectoryCallback
+      _target_: metriclearn.cli.run_directory_callback.RunDirectoryCallback

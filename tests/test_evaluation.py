@@ -7,7 +7,8 @@ import scipy.special
 import torch
 
 from metriclearn import MetricLearnError
-from metriclearn.cli.evaluation_runs import GAPS, claims_of
+from metriclearn.cli.bootstrap_run import claims_of
+from metriclearn.cli.cv_run import GAPS
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.evaluation import (
     Claim,

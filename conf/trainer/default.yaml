@@ -1,6 +1,6 @@
 # lightning.Trainer arguments: CPU, deterministic, full batch; one checkpoint saved by the run at the end.
 # accelerator, devices and strategy go to the Trainer as written; a value Lightning refuses on this machine ends
-# the run with one error naming the key (metriclearn/cli/train.py). The fits are tested on the CPU only.
+# the run with one error naming the key (metriclearn/cli/lightning_fit.py). The fits are tested on the CPU only.
 # A sweep runs in parallel through its launcher's jobs (hydra/launcher=...), one device each.
 accelerator: cpu          # Lightning's accelerator: cpu | gpu | cuda | mps | auto
 devices: 1                # devices one run uses; one is enough: a fit is one full batch of a few dozen questions

@@ -26,7 +26,6 @@ command with its message on one line, exit code 2.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -41,7 +40,7 @@ from metriclearn.cli.run_config import check_run_config
 from metriclearn.cli.train import check_dataset_robot
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.setup import EvaluationData
-from metriclearn.learning.run_directory import METRICS_FILE, claim, take_held, write_atomic
+from metriclearn.learning.run_directory import METRICS_FILE, claim, take_held, write_json
 from metriclearn.projection.threads import torch_threads
 
 __all__ = ["main", "run"]
@@ -103,7 +102,7 @@ def _evaluate(cfg: DictConfig, settings: dict[str, Any], folder: Path, overrides
         "overrides": list(overrides),
     }
     # last: a folder with metrics.json holds a finished evaluation
-    write_atomic(folder / METRICS_FILE, lambda path: path.write_text(json.dumps(record, indent=2) + "\n"))
+    write_json(folder / METRICS_FILE, record)
     _report(record)
     return record
 

@@ -20,7 +20,6 @@ is null, and `metriclearn.load_metric` refuses its folder, naming metrics.json's
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -37,7 +36,7 @@ from metriclearn.data.simulated_groups import GROUPS_KEY, euclidean_minded
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.reference_starts import reference_starts
 from metriclearn.learning.mixture import MixtureFit, fit_mixture, parse_components
-from metriclearn.learning.run_directory import METRICS_FILE, PARTICIPANTS_FILE, file_sha256, write_atomic
+from metriclearn.learning.run_directory import METRICS_FILE, PARTICIPANTS_FILE, file_sha256, write_atomic, write_json
 from metriclearn.model.choice_model import choice_log_probabilities, kl_divergence, lapsed_log_probabilities
 from metriclearn.model.metrics import Euclidean
 from metriclearn.model.objective import per_question_kl
@@ -173,7 +172,7 @@ def fit_and_write(
         from metriclearn.cli.tensorboard_summary import mixture_summary  # Lightning's logger: only when asked for
 
         mixture_summary(instantiate(cfg.logger, save_dir=str(output_dir)), fit, record, _recorded(dataset))
-    write_atomic(output_dir / METRICS_FILE, lambda path: path.write_text(json.dumps(record, indent=2) + "\n"))
+    write_json(output_dir / METRICS_FILE, record)
     return record
 
 

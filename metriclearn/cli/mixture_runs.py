@@ -22,14 +22,10 @@ from typing import TYPE_CHECKING, Any
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from metriclearn.cli.evaluation_runs import (
-    EVALUATIONS,
-    append_replicates,
-    check_participants,
-    mixture_lapse,
-    write_interval_figure,
-    write_json,
-)
+from metriclearn.cli.bootstrap_replicates import append_replicates
+from metriclearn.cli.bootstrap_run import check_participants, write_interval_figure
+from metriclearn.cli.evaluation_runs import EVALUATIONS
+from metriclearn.cli.recovery_run import mixture_lapse
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.bootstrap import percentile_intervals
 from metriclearn.evaluation.heldout import is_conditional
@@ -39,7 +35,7 @@ from metriclearn.evaluation.model_fits import AUTO
 from metriclearn.evaluation.participant_cv import candidates, participant_cross_validate
 from metriclearn.evaluation.setup import EvaluationData
 from metriclearn.learning.mixture import MixtureData, fit_mixture, parse_components
-from metriclearn.learning.run_directory import write_atomic
+from metriclearn.learning.run_directory import write_atomic, write_json
 
 if TYPE_CHECKING:
     from torch.utils.tensorboard import SummaryWriter

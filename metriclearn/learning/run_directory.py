@@ -31,12 +31,14 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import hashlib
+import json
 import os
 import re
 import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import Any
 
 from metriclearn.errors import MetricLearnError
 
@@ -58,6 +60,7 @@ __all__ = [
     "runs_under",
     "take_held",
     "write_atomic",
+    "write_json",
 ]
 
 METRICS_FILE = "metrics.json"
@@ -273,6 +276,11 @@ def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
             os.fsync(directory)
         finally:
             os.close(directory)
+
+
+def write_json(path: Path, record: Mapping[str, Any]) -> None:
+    """`record` as indented JSON in `path`, written atomically (`write_atomic`)."""
+    write_atomic(path, lambda temporary: temporary.write_text(json.dumps(record, indent=2) + "\n"))
 
 
 def file_sha256(path: str | Path) -> str:

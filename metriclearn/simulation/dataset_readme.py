@@ -2,7 +2,7 @@
 
 `readme` states that the answers are simulated, who the simulated participants are, the robot's
 conventions (`CONVENTIONS`), the command that regenerates the folder, the KL table of the paper's
-model on the data next to the paper's Tables I/II (`metriclearn.simulation.dataset_build.kl_table`)
+model on the data next to the paper's Tables I/II (`metriclearn.simulation.study_kl.kl_table`)
 and, for a calibrated dataset, the calibration's grid, cells and answer seeds.
 """
 
@@ -14,7 +14,8 @@ from metriclearn.data import PreferenceData
 from metriclearn.simulation.paper_tables import PAPER_FAMILY, PAPER_KL
 
 if TYPE_CHECKING:
-    from metriclearn.simulation.dataset_build import DatasetOptions, KLTable
+    from metriclearn.simulation.dataset_options import DatasetOptions
+    from metriclearn.simulation.study_kl import KLTable
 
 __all__ = ["CONVENTIONS", "readme"]
 
