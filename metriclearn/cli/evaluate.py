@@ -108,54 +108,74 @@ def _evaluate(cfg: DictConfig, settings: dict[str, Any], folder: Path, overrides
 
 
 def _report(record: dict[str, Any]) -> None:
+    """The evaluation's summary on stdout (`_REPORTS` by evaluation), then a warning when a fit did not converge."""
     head = f"{record['robot']} {record['criterion']} {record['task']} {record['metric']} {record['evaluation']}"
     if record["evaluation"] == "cv" and record["folds"] == "participants":
         _report_participant_cv(head, record)
-    elif record["evaluation"] == "cv":
-        methods = [
-            m
-            for m in ("learned", "fair_euclidean", "euclidean", "chance", "truth", "population_metric")
-            if f"kl_heldout_{m}" in record
-        ]
-        print(f"{head} ({record['n_folds']} folds, {record['n_questions']} questions): summed KL train / held-out")
-        for m in methods:
-            print(f"  {m:>17}  {record[f'kl_train_{m}']:9.4f} / {record[f'kl_heldout_{m}']:9.4f}")
-        print(
-            f"  held-out gap Euclidean - learned {record['kl_gap_heldout']:.4f} (se {record['kl_gap_heldout_se']:.4f}), "
-            f"fair Euclidean - learned {record['kl_gap_heldout_fair']:.4f} (se {record['kl_gap_heldout_fair_se']:.4f})"
-        )
-    elif record["evaluation"] == "recovery":
-        print(f"{head}: recovery of the planted metric, {record['cells']} cells (recovery.csv, recovery.png)")
-        if record.get("components") is not None:
-            print(f"  mixture {record['components']}: its free metric scored, beside {record['families'][1:]}")
-        for row in record["participants_needed"] or []:
-            reached = (
-                f"{row['participants']} participants"
-                if row["participants"] is not None
-                else f"not reached with up to {row['largest_in_grid']} participants"
-            )
-            print(
-                f"  {row['family']:>8}: alignment {row['threshold']:g} at {record['at_questions']} questions "
-                f"in 97.5% of studies: {reached}"
-            )
-        for row in record.get("reached") or []:
-            print(
-                f"  {row['family']:>8}, {row['participants']:>5} participants: share of studies at alignment >= 0.95 "
-                f"{row['reached_0.95']:.2f}, >= 0.99 {row['reached_0.99']:.2f}"
-            )
     elif record["evaluation"] == "bootstrap" and "components" in record:
-        components = ", ".join(record["components"])
-        print(f"{head} mixture [{components}]: {record['replicates']} participant bootstrap replicates, labels matched")
-        for row in record["intervals"]:
-            print(f"  {row['quantity']:>28}  {row['estimate']:9.4f}  [{row['lower']:9.4f}, {row['upper']:9.4f}]")
-    elif record["evaluation"] == "bootstrap":
-        print(f"{head}: {record['replicates']} participant bootstrap replicates, {record['confidence']:.0%} intervals")
-        for row in record["intervals"]:
-            print(f"  {row['quantity']:>28}  {row['estimate']:9.4f}  [{row['lower']:9.4f}, {row['upper']:9.4f}]")
-        for row in record["claims"]:
-            print(f"  P({row['claim']}) = {row['probability']:.3f}")
+        _report_mixture_bootstrap(head, record)
+    else:
+        _REPORTS[record["evaluation"]](head, record)
     if record.get("converged") is False or record.get("converged_share", 1.0) < 1.0:
         print("WARNING: not every fit converged (metrics.json: converged / converged_share)")
+
+
+def _report_cv(head: str, record: dict[str, Any]) -> None:
+    methods = [
+        m
+        for m in ("learned", "fair_euclidean", "euclidean", "chance", "truth", "population_metric")
+        if f"kl_heldout_{m}" in record
+    ]
+    print(f"{head} ({record['n_folds']} folds, {record['n_questions']} questions): summed KL train / held-out")
+    for m in methods:
+        print(f"  {m:>17}  {record[f'kl_train_{m}']:9.4f} / {record[f'kl_heldout_{m}']:9.4f}")
+    print(
+        f"  held-out gap Euclidean - learned {record['kl_gap_heldout']:.4f} (se {record['kl_gap_heldout_se']:.4f}), "
+        f"fair Euclidean - learned {record['kl_gap_heldout_fair']:.4f} (se {record['kl_gap_heldout_fair_se']:.4f})"
+    )
+
+
+def _report_recovery(head: str, record: dict[str, Any]) -> None:
+    print(f"{head}: recovery of the planted metric, {record['cells']} cells (recovery.csv, recovery.png)")
+    if record.get("components") is not None:
+        print(f"  mixture {record['components']}: its free metric scored, beside {record['families'][1:]}")
+    for row in record["participants_needed"] or []:
+        reached = (
+            f"{row['participants']} participants"
+            if row["participants"] is not None
+            else f"not reached with up to {row['largest_in_grid']} participants"
+        )
+        print(
+            f"  {row['family']:>8}: alignment {row['threshold']:g} at {record['at_questions']} questions "
+            f"in 97.5% of studies: {reached}"
+        )
+    for row in record.get("reached") or []:
+        print(
+            f"  {row['family']:>8}, {row['participants']:>5} participants: share of studies at alignment >= 0.95 "
+            f"{row['reached_0.95']:.2f}, >= 0.99 {row['reached_0.99']:.2f}"
+        )
+
+
+def _report_intervals(record: dict[str, Any]) -> None:
+    for row in record["intervals"]:
+        print(f"  {row['quantity']:>28}  {row['estimate']:9.4f}  [{row['lower']:9.4f}, {row['upper']:9.4f}]")
+
+
+def _report_mixture_bootstrap(head: str, record: dict[str, Any]) -> None:
+    components = ", ".join(record["components"])
+    print(f"{head} mixture [{components}]: {record['replicates']} participant bootstrap replicates, labels matched")
+    _report_intervals(record)
+
+
+def _report_bootstrap(head: str, record: dict[str, Any]) -> None:
+    print(f"{head}: {record['replicates']} participant bootstrap replicates, {record['confidence']:.0%} intervals")
+    _report_intervals(record)
+    for row in record["claims"]:
+        print(f"  P({row['claim']}) = {row['probability']:.3f}")
+
+
+#: the printed summary of each single-model evaluation (a mixture's and the participant cv's: `_report`)
+_REPORTS = {"cv": _report_cv, "recovery": _report_recovery, "bootstrap": _report_bootstrap}
 
 
 def _report_participant_cv(head: str, record: dict[str, Any]) -> None:

@@ -32,7 +32,7 @@ from metriclearn.evaluation.heldout import is_conditional
 from metriclearn.evaluation.mixture_bootstrap import MixtureBootstrap
 from metriclearn.evaluation.mixture_recovery import MIXTURE
 from metriclearn.evaluation.model_fits import AUTO
-from metriclearn.evaluation.participant_cv import candidates, participant_cross_validate
+from metriclearn.evaluation.participant_cv import ParticipantCrossValidation, candidates, participant_cross_validate
 from metriclearn.evaluation.setup import EvaluationData
 from metriclearn.learning.mixture import MixtureData, fit_mixture, parse_components
 from metriclearn.learning.run_directory import write_atomic, write_json
@@ -106,25 +106,7 @@ def run_participant_cv(
         data.model.options,
     )
     names = [c.name for c in models]
-    summary: dict[str, Any] = {
-        "folds": "participants",
-        "n_folds": int(result.fold.max()) + 1,
-        "models": names,
-        "lapse": lapse,
-    }
-    summary |= {f"ll_heldout_per_answer_{name}": result.per_answer(name) for name in names}
-    if data.truth is not None:  # the simulation's own answer model, nothing fitted: a reference, not a candidate
-        truth = (participants.counts.sum(0) * data.truth.log()).sum() / result.answers.sum()
-        summary["ll_heldout_per_answer_truth"] = float(truth)
-    summary |= {f"ll_heldout_se_{name}": result.standard_error(name) for name in names}
-    summary |= {f"bic_{name}": result.bic(name) for name in names}
-    summary |= {f"parameters_{name}": result.full[name].parameters for name in names}
-    summary |= {
-        "chosen_model": result.chosen,
-        "best_heldout_model": result.best,
-        "chosen_by_bic": result.chosen_by_bic,
-        "converged": all(result.converged.values()),
-    }
+    summary = _participant_cv_summary(result, names, lapse, participants, data.truth)
     record = {
         **summary,
         "participant_ids": list(participants.participant_ids),
@@ -144,6 +126,38 @@ def run_participant_cv(
             "cv/ll_heldout_per_answer", {name: summary[f"ll_heldout_per_answer_{name}"] for name in names}, 0
         )
     return summary
+
+
+def _participant_cv_summary(
+    result: ParticipantCrossValidation,
+    names: list[str],
+    lapse: bool,
+    participants: MixtureData,
+    truth: torch.Tensor | None,
+) -> dict[str, Any]:
+    """metrics.json's summary of a participant cv: per model its held-out log-likelihood per answer (and standard
+    error), BIC and parameter count; the simulation's own answer model's (`truth` (n, m), simulated data only); the
+    choices."""
+    summary: dict[str, Any] = {
+        "folds": "participants",
+        "n_folds": int(result.fold.max()) + 1,
+        "models": names,
+        "lapse": lapse,
+    }
+    summary |= {f"ll_heldout_per_answer_{name}": result.per_answer(name) for name in names}
+    if truth is not None:  # the simulation's own answer model, nothing fitted: a reference, not a candidate
+        summary["ll_heldout_per_answer_truth"] = float(
+            (participants.counts.sum(0) * truth.log()).sum() / result.answers.sum()
+        )
+    summary |= {f"ll_heldout_se_{name}": result.standard_error(name) for name in names}
+    summary |= {f"bic_{name}": result.bic(name) for name in names}
+    summary |= {f"parameters_{name}": result.full[name].parameters for name in names}
+    return summary | {
+        "chosen_model": result.chosen,
+        "best_heldout_model": result.best,
+        "chosen_by_bic": result.chosen_by_bic,
+        "converged": all(result.converged.values()),
+    }
 
 
 def _components(settings: Mapping[str, Any]) -> list | int:

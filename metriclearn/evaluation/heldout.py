@@ -211,26 +211,42 @@ def cross_validate(
         )
         train[name] = kl[:, 0]
         heldout[name] = (kl[:, 1:] * masks[None].double()).sum(1)  # each question scored by the fold that held it out
-    paper = Euclidean(model.dof, model.continuous).matrix().detach()
-    fixed = {
-        "euclidean": choice_model.choice_log_probabilities(paper, start, choices, model.continuous),
-        "chance": torch.full((n, m), -math.log(m), dtype=torch.float64),
-    } | {name: torch.as_tensor(p, dtype=torch.float64).log() for name, p in (references or {}).items()}
-    for name, log_sigma in fixed.items():
+    for name, log_sigma in _fixed_log_probabilities(model, start, choices, references).items():
         train[name] = heldout[name] = choice_model.kl_divergence(probs, log_sigma.expand_as(probs))
     for table in (heldout, train):
         for name in table:
             table[name] = table[name] * answered.double()
     converged = torch.stack([fit.converged.reshape(b, k + 1).all(-1) for fit in fits.values()]).all(0)
     fair_scale = torch.linalg.matrix_norm(fits["fair_euclidean"].matrices.reshape(b, k + 1, model.dof, model.dof)[:, 0])
-    learned = fits["learned"]
-    on_every = learned.matrices.reshape(b, k + 1, *learned.matrices.shape[1:])[:, 0]
-    at_starts = {}
-    if model.conditional:
-        on_every = on_every.mean(-3)  # the mean over the questions' starts
-        if model.reference_starts:
-            every = learned.parameters.reshape(b, k + 1, -1)[:, 0]
-            labels, starts = zip(*model.reference_starts.items())
-            matrices = model.matrices_at(every, learned.parameter_names, torch.stack(starts))
-            at_starts = {label: matrices[:, i] for i, label in enumerate(labels)}
+    on_every, at_starts = _fitted_on_every_question(model, fits["learned"], b, k)
     return CrossValidation(heldout, train, on_every, fair_scale, converged, answered, at_starts)
+
+
+def _fixed_log_probabilities(
+    model: Model, start: torch.Tensor, choices: torch.Tensor, references: Mapping[str, torch.Tensor] | None
+) -> dict[str, torch.Tensor]:
+    """The log answer probabilities (n, m) of the methods nothing is fitted for: the paper's Euclidean metric, chance,
+    then each of `references` (answer probabilities (n, m))."""
+    n, m = choices.shape[:2]
+    paper = Euclidean(model.dof, model.continuous).matrix().detach()
+    return {
+        "euclidean": choice_model.choice_log_probabilities(paper, start, choices, model.continuous),
+        "chance": torch.full((n, m), -math.log(m), dtype=torch.float64),
+    } | {name: torch.as_tensor(p, dtype=torch.float64).log() for name, p in (references or {}).items()}
+
+
+def _fitted_on_every_question(
+    model: Model, learned: ModelFits, b: int, k: int
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """Of the B x (k + 1) learned fits, those on every question: M (B, d, d) (a conditional family's: the mean of its
+    M(q_s) over the questions' starts) and, for a conditional family, M at its reference starts (label -> (B, d, d))."""
+    on_every = learned.matrices.reshape(b, k + 1, *learned.matrices.shape[1:])[:, 0]
+    if not model.conditional:
+        return on_every, {}
+    on_every = on_every.mean(-3)  # the mean over the questions' starts
+    if not model.reference_starts:
+        return on_every, {}
+    every = learned.parameters.reshape(b, k + 1, -1)[:, 0]
+    labels, starts = zip(*model.reference_starts.items())
+    matrices = model.matrices_at(every, learned.parameter_names, torch.stack(starts))
+    return on_every, {label: matrices[:, i] for i, label in enumerate(labels)}
