@@ -535,6 +535,12 @@ def test_docs_list_every_metrics_json_key(planar3_dataset, tmp_path):
         ),
         ("metriclearn-train", ["criterion=["], "cannot parse the overrides 'criterion=['"),
         (
+            "metriclearn-train",
+            ["logger=null"],
+            "logger=null: Config group override must be a string or a list. Got NoneType; expected a group's choice "
+            "by name, e.g. logger=none",
+        ),
+        (
             "metriclearn-evaluate",
             ["evaluation=nosuch"],
             "evaluation=nosuch: group 'evaluation' has no choice 'nosuch'; expected one of bootstrap, cv, recovery",

@@ -94,6 +94,10 @@ def check_overrides(config_name: str, argv: Sequence[str]) -> None:
                 raise MetricLearnError(
                     f"{' '.join(variant)}: {_first_line(exc)} (check the spelling; a new key takes a leading +)"
                 ) from None
+            except ValueError as exc:  # Hydra's refusal of a group's value that is no name (logger=null)
+                raise MetricLearnError(
+                    f"{' '.join(variant)}: {_first_line(exc)}; expected a group's choice by name, e.g. logger=none"
+                ) from None
 
 
 def _refuse_retired(overrides: Sequence[str]) -> None:
