@@ -166,57 +166,69 @@ def _value_problem(record: dict, required: Sequence[str]) -> str | None:
 
 def inspect_job(folder: Path) -> Job:
     """Check one job folder (see the module docstring)."""
-    file = folder / METRICS_FILE
-    if not file.is_file():
-        return Job(folder, None, [_incomplete(folder)], False)
-    try:
-        record = json.loads(file.read_text())
-    except ValueError as exc:
-        return Job(folder, None, [f"{METRICS_FILE} is not valid JSON ({exc})"], False)
-    evaluation = record.get("evaluation") if isinstance(record, dict) else None
-    required = _REQUIRED_CV if evaluation == "cv" else _REQUIRED if evaluation is None else ()
-    missing = [key for key in required if key not in record] if isinstance(record, dict) else list(_REQUIRED)
-    if missing:
-        writer = f"metriclearn-evaluate evaluation={evaluation}" if evaluation else "metriclearn-train"
-        return Job(
-            folder,
-            None,
-            [f"{METRICS_FILE} lacks the keys {missing}; expected a metrics.json written by {writer}"],
-            False,
-        )
-    wrong = _value_problem(record, required)
-    if wrong:
-        return Job(folder, None, [f"{METRICS_FILE}: {wrong}"], False)
-    problems = []
-    overrides = folder / ".hydra" / "overrides.yaml"
-    if overrides.is_file():
-        expected = yaml.safe_load(overrides.read_text()) or []
-        if record.get("overrides") != expected:
-            problems.append(
-                f"stale: {METRICS_FILE} is of a run with overrides {record.get('overrides')}, "
-                f".hydra/overrides.yaml of one with {expected}"
-            )
+    record, problem = _read_record(folder)
+    if record is None:
+        return Job(folder, None, [problem], False)
+    problems = _stale(folder, record)
+    evaluation = record.get("evaluation")
     if evaluation is not None:  # no checkpoint: an evaluation's fits are batched, its record is its result
         if record.get("converged") is False:
             problems.append("not every fit converged")
         return Job(folder, record, problems, evaluation == "cv" and not problems)
     if record["metric"] == "mixture":
         return _mixture_job(folder, record, problems)
-    checkpoint = folder / record.get("checkpoint", CHECKPOINT_FILE)
-    if not checkpoint.is_file():
-        problems.append(f"checkpoint {checkpoint.name} is missing")
-    elif "checkpoint_sha256" not in record:
-        problems.append(
-            f"{METRICS_FILE} records no checkpoint_sha256, so checkpoint {checkpoint.name} cannot be verified"
-        )
-    elif file_sha256(checkpoint) != record["checkpoint_sha256"]:
-        problems.append(
-            f"checkpoint {checkpoint.name}'s SHA-256 is not the one {METRICS_FILE} records (replaced or damaged)"
-        )
+    problems += _checkpoint_problems(folder, record)
     tabled = not problems
     if record.get("converged") is False:
         problems.append(f"not converged (gradient norm {record.get('gradient_norm')})")
     return Job(folder, record, problems, tabled)
+
+
+def _read_record(folder: Path) -> tuple[dict | None, str | None]:
+    """The job's metrics.json record with every key its writer gives, each of the right form; else (None, why)."""
+    file = folder / METRICS_FILE
+    if not file.is_file():
+        return None, _incomplete(folder)
+    try:
+        record = json.loads(file.read_text())
+    except ValueError as exc:
+        return None, f"{METRICS_FILE} is not valid JSON ({exc})"
+    evaluation = record.get("evaluation") if isinstance(record, dict) else None
+    required = _REQUIRED_CV if evaluation == "cv" else _REQUIRED if evaluation is None else ()
+    missing = [key for key in required if key not in record] if isinstance(record, dict) else list(_REQUIRED)
+    if missing:
+        writer = f"metriclearn-evaluate evaluation={evaluation}" if evaluation else "metriclearn-train"
+        return None, f"{METRICS_FILE} lacks the keys {missing}; expected a metrics.json written by {writer}"
+    wrong = _value_problem(record, required)
+    if wrong:
+        return None, f"{METRICS_FILE}: {wrong}"
+    return record, None
+
+
+def _stale(folder: Path, record: dict) -> list[str]:
+    """A problem when the record's overrides are not the ones Hydra wrote into the folder's .hydra/overrides.yaml."""
+    overrides = folder / ".hydra" / "overrides.yaml"
+    if not overrides.is_file():
+        return []
+    expected = yaml.safe_load(overrides.read_text()) or []
+    if record.get("overrides") == expected:
+        return []
+    return [
+        f"stale: {METRICS_FILE} is of a run with overrides {record.get('overrides')}, "
+        f".hydra/overrides.yaml of one with {expected}"
+    ]
+
+
+def _checkpoint_problems(folder: Path, record: dict) -> list[str]:
+    """A training run's checkpoint problem: missing, unverifiable (no checksum recorded) or not the recorded one."""
+    checkpoint = folder / record.get("checkpoint", CHECKPOINT_FILE)
+    if not checkpoint.is_file():
+        return [f"checkpoint {checkpoint.name} is missing"]
+    if "checkpoint_sha256" not in record:
+        return [f"{METRICS_FILE} records no checkpoint_sha256, so checkpoint {checkpoint.name} cannot be verified"]
+    if file_sha256(checkpoint) != record["checkpoint_sha256"]:
+        return [f"checkpoint {checkpoint.name}'s SHA-256 is not the one {METRICS_FILE} records (replaced or damaged)"]
+    return []
 
 
 def _mixture_job(folder: Path, record: dict, problems: list[str]) -> Job:
