@@ -343,6 +343,13 @@ BAD_INPUTS = {
         edit_metadata(lambda m: m.update(robot_options=[1.0, 0.9, 0.5])),
         ["metadata.yaml, key 'robot_options'", "must be a mapping", "not a list"],
     ),
+    "a robot option the robot lacks": (
+        edit_metadata(lambda m: m.update(robot_options={"link_count": 3})),
+        [
+            "metadata.yaml, key 'robot_options'",
+            "link_count=3: robot 'planar3' has no option 'link_count'; expected one of link_lengths, shoulder_limits",
+        ],
+    ),
     "group record as a list": (
         edit_metadata(lambda m: m["ground_truth"].update(euclidean_minded=["p01"])),
         [

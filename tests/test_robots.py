@@ -351,7 +351,11 @@ def test_wrong_dof_and_dtype(planar3):
         planar3.task(torch.zeros(3, dtype=torch.float64), torch.zeros(3, dtype=torch.float64))
     with pytest.raises(MetricLearnError, match="link_lengths"):
         robots.load("planar3", link_lengths=(1.0, -1.0, 1.0))
-    with pytest.raises(MetricLearnError, match="bad options"):
+    with pytest.raises(
+        MetricLearnError,
+        match=r"^link_lengths=\(1\.0, 1\.0, 1\.0\): robot 'jaco7' has no option 'link_lengths'; "
+        "expected one of fingers$",
+    ):
         robots.load("jaco7", link_lengths=(1.0, 1.0, 1.0))
 
 

@@ -244,7 +244,8 @@ def _robot_keys(file: str, metadata: Mapping) -> robots.Robot:
     try:
         robot = robots.load(name, **options)
     except (MetricLearnError, TypeError) as exc:  # TypeError: an option name that is not text
-        _key(file, "robot_options", f"{shown(dict(options))} cannot build robot {name!r}: {shown(str(exc), 300)}")
+        reason = " ".join(str(exc).split())  # robots.load's own message, whole (shown would cut it at 60 characters)
+        _key(file, "robot_options", f"{shown(dict(options))} cannot build robot {name!r}: {reason}")
     if "scene" in metadata:
         try:
             Scene.from_dict(metadata["scene"], "scene").check(robot.workspace_dim, "scene")

@@ -29,6 +29,7 @@ built per robot is cached by the robot's definition (`Robot.key`, `cache.RobotCa
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 
 from metriclearn.errors import MetricLearnError
@@ -42,9 +43,17 @@ ROBOTS: dict[str, Callable[..., Robot]] = {"planar3": planar3, "jaco7": jaco7}
 
 
 def load(name: str, **options) -> Robot:
-    """The robot registered under `name`; options go to its factory (planar3: link_lengths, shoulder_limits)."""
+    """The robot registered under `name`; options go to its factory (planar3: link_lengths, shoulder_limits; jaco7:
+    fingers); an option the factory does not take is a MetricLearnError naming it and the factory's options."""
     if name not in ROBOTS:
         raise MetricLearnError(f"unknown robot {name!r}; expected one of {sorted(ROBOTS)}")
+    known = list(inspect.signature(ROBOTS[name]).parameters)
+    unknown = [option for option in options if option not in known]
+    if unknown:
+        raise MetricLearnError(
+            f"{unknown[0]}={options[unknown[0]]!r}: robot {name!r} has no option {unknown[0]!r}; expected "
+            f"{'one of ' + ', '.join(known) if known else 'none'}"
+        )
     try:
         return ROBOTS[name](**options)
     except TypeError as exc:
