@@ -306,56 +306,63 @@ def _order(values: Sequence[str], preferred: Sequence[str]) -> list[str]:
 
 def kl_tables(records: pd.DataFrame) -> dict[str, pd.DataFrame]:
     """Per robot, a table indexed by (criterion, task) with columns questions, Euclidean and one per family."""
+    _refuse_duplicates(records)
+    return {robot: _robot_table(robot, group) for robot, group in records.groupby("robot", sort=True)}
+
+
+def _refuse_duplicates(records: pd.DataFrame) -> None:
+    """MetricLearnError naming the runs when two fit the same column to the same (robot, criterion, task)."""
     duplicated = records[records.duplicated(["robot", "criterion", "task", "column"], keep=False)]
-    if len(duplicated):
-        first = duplicated.iloc[0]
-        files = duplicated[
-            (
-                duplicated[["robot", "criterion", "task", "column"]] == first[["robot", "criterion", "task", "column"]]
-            ).all(axis=1)
-        ]["file"].tolist()
+    if not len(duplicated):
+        return
+    first = duplicated.iloc[0]
+    files = duplicated[
+        (duplicated[["robot", "criterion", "task", "column"]] == first[["robot", "criterion", "task", "column"]]).all(
+            axis=1
+        )
+    ]["file"].tolist()
+    raise MetricLearnError(
+        f"runs {files} all fit {first['column']} to {first['robot']} {first['criterion']} {first['task']}; "
+        "summarise sweeps that differ in other keys separately"
+    )
+
+
+def _robot_table(robot: str, group: pd.DataFrame) -> pd.DataFrame:
+    """One robot's table (`kl_tables`), in the paper's order of criteria and tasks; MetricLearnError when its runs
+    disagree on a cell's Euclidean KL (they saw other questions)."""
+    keys = ["criterion", "task"]
+    baseline = group.groupby(keys).agg(
+        euclidean_min=("kl_euclidean", "min"),
+        euclidean_max=("kl_euclidean", "max"),
+        questions=("n_questions", "first"),
+    )
+    spread = baseline["euclidean_max"] - baseline["euclidean_min"]
+    if (spread > 1e-9 * baseline["euclidean_max"].abs()).any():
+        criterion, task = spread.idxmax()
+        files = group[(group.criterion == criterion) & (group.task == task)]["file"].tolist()
         raise MetricLearnError(
-            f"runs {files} all fit {first['column']} to {first['robot']} {first['criterion']} {first['task']}; "
-            "summarise sweeps that differ in other keys separately"
+            f"runs {files} disagree on the Euclidean KL of {robot} {criterion} {task}, so they used "
+            "different questions (another dataset or split); summarise them separately"
         )
-    tables = {}
-    for robot, group in records.groupby("robot", sort=True):
-        keys = ["criterion", "task"]
-        baseline = group.groupby(keys).agg(
-            euclidean_min=("kl_euclidean", "min"),
-            euclidean_max=("kl_euclidean", "max"),
-            questions=("n_questions", "first"),
-        )
-        spread = baseline["euclidean_max"] - baseline["euclidean_min"]
-        if (spread > 1e-9 * baseline["euclidean_max"].abs()).any():
-            criterion, task = spread.idxmax()
-            files = group[(group.criterion == criterion) & (group.task == task)]["file"].tolist()
-            raise MetricLearnError(
-                f"runs {files} disagree on the Euclidean KL of {robot} {criterion} {task}, so they used "
-                "different questions (another dataset or split); summarise them separately"
-            )
-        learned = group.pivot(index=keys, columns="column", values="kl_learned")
-        families = _order(learned.columns, ("euclidean", "diagonal", "full"))
-        parts = [
-            baseline[["questions"]],
-            baseline[["euclidean_max"]].rename(columns={"euclidean_max": "Euclidean"}),
-            learned[families],
-        ]
-        if (
-            "kl_heldout_learned" in group and group["kl_heldout_learned"].notna().any()
-        ):  # cv jobs: the held-out KL beside the training KL
-            heldout = group.pivot(index=keys, columns="column", values="kl_heldout_learned")[families]
-            present = [key for key in _HELDOUT if key in group and group[key].notna().any()]
-            parts += [group.groupby(keys)[present].first().rename(columns=_HELDOUT), heldout.add_prefix("held-out ")]
-        table = pd.concat(parts, axis=1)
-        index = [
-            (c, t)
-            for c in _order(group.criterion, PAPER_CRITERIA)
-            for t in _order(group.task, PAPER_TASKS)
-            if (c, t) in table.index
-        ]
-        tables[robot] = table.loc[index]
-    return tables
+    learned = group.pivot(index=keys, columns="column", values="kl_learned")
+    families = _order(learned.columns, ("euclidean", "diagonal", "full"))
+    parts = [
+        baseline[["questions"]],
+        baseline[["euclidean_max"]].rename(columns={"euclidean_max": "Euclidean"}),
+        learned[families],
+    ]
+    if "kl_heldout_learned" in group and group["kl_heldout_learned"].notna().any():  # cv jobs: held-out beside training
+        heldout = group.pivot(index=keys, columns="column", values="kl_heldout_learned")[families]
+        present = [key for key in _HELDOUT if key in group and group[key].notna().any()]
+        parts += [group.groupby(keys)[present].first().rename(columns=_HELDOUT), heldout.add_prefix("held-out ")]
+    table = pd.concat(parts, axis=1)
+    index = [
+        (c, t)
+        for c in _order(group.criterion, PAPER_CRITERIA)
+        for t in _order(group.task, PAPER_TASKS)
+        if (c, t) in table.index
+    ]
+    return table.loc[index]
 
 
 def formatted_cells(table: pd.DataFrame, marked: Collection[tuple[str, str, str]] = ()) -> pd.DataFrame:
