@@ -20,7 +20,6 @@ is null, and `metriclearn.load_metric` refuses its folder, naming metrics.json's
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -31,12 +30,13 @@ from omegaconf import DictConfig, OmegaConf
 
 from metriclearn import robots
 from metriclearn.analysis.group_agreement import group_agreement
+from metriclearn.cli.metric_keys import keyed_message
 from metriclearn.data import PreferenceDataset
 from metriclearn.data.simulated_groups import GROUPS_KEY, euclidean_minded
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.reference_starts import reference_starts
 from metriclearn.learning.mixture import MixtureFit, fit_mixture, parse_components
-from metriclearn.learning.run_directory import METRICS_FILE, PARTICIPANTS_FILE, file_sha256, write_atomic
+from metriclearn.learning.run_directory import METRICS_FILE, PARTICIPANTS_FILE, file_sha256, write_atomic, write_json
 from metriclearn.model.choice_model import choice_log_probabilities, kl_divergence, lapsed_log_probabilities
 from metriclearn.model.metrics import Euclidean
 from metriclearn.model.objective import per_question_kl
@@ -53,12 +53,12 @@ def _plain(node: Any) -> Any:
 
 def _components(cfg: DictConfig, dof: int) -> int | list:
     """metric.components as plain values, checked against the robot's dof and metric.options; an error names the
-    key."""
-    components = _plain(cfg.metric.components)
+    key (metric.components..., metric.options.<name>)."""
+    components, options = _plain(cfg.metric.components), _plain(cfg.metric.options)
     try:
-        parse_components(components, dof, options=_plain(cfg.metric.options))
+        parse_components(components, dof, options=options)
     except MetricLearnError as exc:
-        raise MetricLearnError(f"metric.{exc}") from None
+        raise MetricLearnError(keyed_message(str(exc), options or {}) or f"metric.{exc}") from None
     return components
 
 
@@ -172,7 +172,7 @@ def fit_and_write(
         from metriclearn.cli.tensorboard_summary import mixture_summary  # Lightning's logger: only when asked for
 
         mixture_summary(instantiate(cfg.logger, save_dir=str(output_dir)), fit, record, _recorded(dataset))
-    write_atomic(output_dir / METRICS_FILE, lambda path: path.write_text(json.dumps(record, indent=2) + "\n"))
+    write_json(output_dir / METRICS_FILE, record)
     return record
 
 

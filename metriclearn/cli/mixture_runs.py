@@ -22,24 +22,20 @@ from typing import TYPE_CHECKING, Any
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from metriclearn.cli.evaluation_runs import (
-    EVALUATIONS,
-    append_replicates,
-    check_participants,
-    mixture_lapse,
-    write_interval_figure,
-    write_json,
-)
+from metriclearn.cli.bootstrap_replicates import append_replicates
+from metriclearn.cli.bootstrap_run import check_participants, write_interval_figure
+from metriclearn.cli.evaluation_runs import EVALUATIONS
+from metriclearn.cli.recovery_run import mixture_lapse
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.bootstrap import percentile_intervals
 from metriclearn.evaluation.heldout import is_conditional
 from metriclearn.evaluation.mixture_bootstrap import MixtureBootstrap
 from metriclearn.evaluation.mixture_recovery import MIXTURE
 from metriclearn.evaluation.model_fits import AUTO
-from metriclearn.evaluation.participant_cv import candidates, participant_cross_validate
+from metriclearn.evaluation.participant_cv import ParticipantCrossValidation, candidates, participant_cross_validate
 from metriclearn.evaluation.setup import EvaluationData
 from metriclearn.learning.mixture import MixtureData, fit_mixture, parse_components
-from metriclearn.learning.run_directory import write_atomic
+from metriclearn.learning.run_directory import write_atomic, write_json
 
 if TYPE_CHECKING:
     from torch.utils.tensorboard import SummaryWriter
@@ -110,25 +106,7 @@ def run_participant_cv(
         data.model.options,
     )
     names = [c.name for c in models]
-    summary: dict[str, Any] = {
-        "folds": "participants",
-        "n_folds": int(result.fold.max()) + 1,
-        "models": names,
-        "lapse": lapse,
-    }
-    summary |= {f"ll_heldout_per_answer_{name}": result.per_answer(name) for name in names}
-    if data.truth is not None:  # the simulation's own answer model, nothing fitted: a reference, not a candidate
-        truth = (participants.counts.sum(0) * data.truth.log()).sum() / result.answers.sum()
-        summary["ll_heldout_per_answer_truth"] = float(truth)
-    summary |= {f"ll_heldout_se_{name}": result.standard_error(name) for name in names}
-    summary |= {f"bic_{name}": result.bic(name) for name in names}
-    summary |= {f"parameters_{name}": result.full[name].parameters for name in names}
-    summary |= {
-        "chosen_model": result.chosen,
-        "best_heldout_model": result.best,
-        "chosen_by_bic": result.chosen_by_bic,
-        "converged": all(result.converged.values()),
-    }
+    summary = _participant_cv_summary(result, names, lapse, participants, data.truth)
     record = {
         **summary,
         "participant_ids": list(participants.participant_ids),
@@ -148,6 +126,38 @@ def run_participant_cv(
             "cv/ll_heldout_per_answer", {name: summary[f"ll_heldout_per_answer_{name}"] for name in names}, 0
         )
     return summary
+
+
+def _participant_cv_summary(
+    result: ParticipantCrossValidation,
+    names: list[str],
+    lapse: bool,
+    participants: MixtureData,
+    truth: torch.Tensor | None,
+) -> dict[str, Any]:
+    """metrics.json's summary of a participant cv: per model its held-out log-likelihood per answer (and standard
+    error), BIC and parameter count; the simulation's own answer model's (`truth` (n, m), simulated data only); the
+    choices."""
+    summary: dict[str, Any] = {
+        "folds": "participants",
+        "n_folds": int(result.fold.max()) + 1,
+        "models": names,
+        "lapse": lapse,
+    }
+    summary |= {f"ll_heldout_per_answer_{name}": result.per_answer(name) for name in names}
+    if truth is not None:  # the simulation's own answer model, nothing fitted: a reference, not a candidate
+        summary["ll_heldout_per_answer_truth"] = float(
+            (participants.counts.sum(0) * truth.log()).sum() / result.answers.sum()
+        )
+    summary |= {f"ll_heldout_se_{name}": result.standard_error(name) for name in names}
+    summary |= {f"bic_{name}": result.bic(name) for name in names}
+    summary |= {f"parameters_{name}": result.full[name].parameters for name in names}
+    return summary | {
+        "chosen_model": result.chosen,
+        "best_heldout_model": result.best,
+        "chosen_by_bic": result.chosen_by_bic,
+        "converged": all(result.converged.values()),
+    }
 
 
 def _components(settings: Mapping[str, Any]) -> list | int:
