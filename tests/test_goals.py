@@ -37,18 +37,34 @@ def wrapped_cost(robot, M, q_start, q):
 
 
 def curve_reference(
-    robot, M, q_start, target, keep=lambda q: torch.ones(q.shape[:-1], dtype=torch.bool), samples=400_000
+    robot,
+    M,
+    q_start,
+    target,
+    keep=lambda q: torch.ones(q.shape[:-1], dtype=torch.bool),
+    samples=400_000,
+    costly_keep=False,
 ):
     """The least cost over planar3's solution curve sampled at `samples` hand angles, then again at
     `samples` angles within three steps of the best one (a minimum at the straight elbow, where
-    q(hand angle) has a square-root singularity, needs the finer step), of the points `keep` accepts."""
+    q(hand angle) has a square-root singularity, needs the finer step), of the points `keep` accepts.
+    A `costly_keep` (a clearance) is asked of the points in order of cost, a chunk at a time, until one passes."""
 
     def best(phi):
         q, valid = robot.ik_curve(target, phi)
         q, valid = q.reshape(-1, 3), valid.reshape(-1)
-        cost = torch.where(valid & keep(q), wrapped_cost(robot, M, q_start, q), torch.inf)
-        i = int(cost.argmin())
-        return float(cost[i]), q[i], float(phi[i // 2])
+        cost = torch.where(valid, wrapped_cost(robot, M, q_start, q), torch.inf)
+        if not costly_keep:
+            cost = torch.where(keep(q), cost, torch.inf)
+            i = int(cost.argmin())
+            return float(cost[i]), q[i], float(phi[i // 2])
+        order = cost.argsort()
+        for chunk in order[torch.isfinite(cost[order])].split(4096):
+            kept = chunk[keep(q[chunk])]
+            if len(kept):
+                i = int(kept[0])
+                return float(cost[i]), q[i], float(phi[i // 2])
+        return math.inf, q[0], float(phi[0])
 
     step = 2 * math.pi / samples
     cost, q, phi = best(torch.linspace(-math.pi, math.pi, samples, dtype=torch.float64))
@@ -148,6 +164,7 @@ def test_unconstrained_optimum_collides_and_the_goal_is_a_kkt_point(planar3, blo
         start,
         target,
         keep=lambda q: sphere_clearance(planar3, q, ball.center, ball.radius) >= CONTACT_MARGIN,
+        costly_keep=True,
     )
     assert float(goal.cost) <= reference + 1e-9 and reference - float(goal.cost) < 1e-4
 

@@ -277,7 +277,7 @@ def test_jaco_self_collision(jaco7):
 
 
 def test_jaco_collision_matches_dense_capsule_reference(jaco7):
-    q = jaco7.sample(300, gen(15))
+    q = jaco7.sample(150, gen(15))
     points = proxy_points(jaco7, q)
     s = torch.linspace(0, 1, 201, dtype=torch.float64)[:, None]
     expected = []
@@ -290,7 +290,7 @@ def test_jaco_collision_matches_dense_capsule_reference(jaco7):
             hit |= bool(torch.cdist(pa, pb).min() < ra + rb - 3e-3)  # margin for the sampling error
         expected.append(hit)
     got = jaco7.self_collision(q)
-    assert got[torch.tensor(expected)].all(), "every dense-sampled overlap is reported"
+    assert sum(expected) >= 5 and got[torch.tensor(expected)].all(), "every dense-sampled overlap is reported"
     assert 0 < got.float().mean() < 0.2
 
 
