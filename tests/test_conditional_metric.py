@@ -11,8 +11,9 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.recovery import alignment
 from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.learning.checkpoint import load_metric
-from metriclearn.learning.conditional_fit import fit_conditional, question_folds
+from metriclearn.learning.conditional_fit import SELECTION_CHANGE, fit_conditional, question_folds, selection_rule
 from metriclearn.learning.conditional_objective import ConditionalObjective
+from metriclearn.learning.levenberg_marquardt import ConvergenceRule
 from metriclearn.learning.lightning import PreferenceDataModule
 from metriclearn.learning.lightning.learner import MetricLearner
 from metriclearn.model.choice_model import choice_probabilities
@@ -173,6 +174,13 @@ def test_auto_strength_chooses_by_held_out_kl_and_refits_at_it():
     # the planted metric changes with the start: the weak prior predicts the held-out questions better
     assert bool((selection.heldout[1] < selection.heldout[0]).all()) and selection.best == 0.01
     assert fit.strength == 0.01 and fit.metric.strength == 0.01 and fit.converged
+    # the fold fits stop under the selection rule; the final fit starts from their mean at the chosen strength and
+    # meets the full rule: the fit at that strength from the constant full fit, to the rule's precision
+    assert selection.parameters.shape == (2, fit.metric.coefficients.numel() + 3 + 3 + 1)
+    direct = fit_conditional(3, start, choices, probs, continuous=CONTINUOUS, normalization="free", joints=[0],
+                             strength=0.01)  # fmt: skip
+    assert abs(fit.loss - direct.loss) < 1e-9 and fit.gradient_norm < 1e-6
+    assert selection_rule(ConvergenceRule()).tolerance_change == SELECTION_CHANGE > ConvergenceRule().tolerance_change
     train, test = question_folds(80, 2, 0)
     assert torch.equal(train + test, torch.ones(2, 80, dtype=torch.float64)) and torch.equal(test.sum(0), train.sum(0))
     with pytest.raises(MetricLearnError, match=r"folds=1; expected an int from 2 to the 80 questions"):

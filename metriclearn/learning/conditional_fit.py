@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import torch
 
@@ -33,6 +33,7 @@ from metriclearn.model.choice_model import choice_log_probabilities, kl_divergen
 from metriclearn.model.metrics import Conditional
 
 __all__ = [
+    "SELECTION_CHANGE",
     "STRENGTHS",
     "ConditionalFit",
     "StrengthChoice",
@@ -41,21 +42,26 @@ __all__ = [
     "fit_conditional",
     "fit_conditional_batched",
     "question_folds",
+    "selection_rule",
 ]
 
 #: the default grid of prior strengths `choose_strength` tries: log-spaced, weak to strong
 STRENGTHS = (0.1, 1.0, 10.0, 100.0, 1000.0)
+#: the least relative loss change of a step that keeps `choose_strength`'s fold fits going (`selection_rule`)
+SELECTION_CHANGE = 1e-6
 
 
 @dataclass(frozen=True)
 class StrengthChoice:
     """`choose_strength`'s result: `strengths` (S,), `heldout` (S, K) each fold's held-out weighted KL at each
-    strength, `converged` (S, K), and `best`, the strength of the least total held-out KL."""
+    strength, `converged` (S, K) (under the fold fits' rule), `best`, the strength of the least total held-out
+    KL, and `parameters` (K, P), the fold fits at `best`."""
 
     strengths: tuple[float, ...]
     heldout: torch.Tensor
     converged: torch.Tensor
     best: float
+    parameters: torch.Tensor
 
 
 @dataclass(frozen=True)
@@ -143,10 +149,11 @@ def fit_conditional(
 
     `options` are the family's (basis, frequencies, joints, hidden, strength, lkj_eta, seed).
     ``strength="auto"`` picks the prior's strength among `strengths` by the held-out KL of `folds`
-    question folds dealt by `fold_seed` (`choose_strength`), then fits all the
-    questions at it; the choice is the fit's `selection`. `initial` (P,): the parameters to start
-    from (`ConditionalObjective.names` order); else the constant full fit (`warm_start`) or the
-    metric's initial point (W = 0, the Euclidean metric). The tolerances are `ConvergenceRule`'s.
+    question folds dealt by `fold_seed` (`choose_strength`, the fold fits under `selection_rule`), then
+    fits all the questions at it; the choice is the fit's `selection`. `initial` (P,): the parameters to
+    start from (`ConditionalObjective.names` order); else, with `warm_start`, the mean of the chosen
+    strength's fold fits ("auto") or the constant full fit; else the metric's initial point (W = 0, the
+    Euclidean metric). The tolerances are `ConvergenceRule`'s, the final fit's in full.
     """
     probs = torch.as_tensor(probs, dtype=torch.float64)
     if probs.ndim != 2:
@@ -157,9 +164,12 @@ def fit_conditional(
         train, test = question_folds(probs.shape[0], folds, fold_seed, weights)
         selection = choose_strength(
             dof, start, choices, probs.expand(folds, -1, -1), train, probs.expand(folds, -1, -1), test,
-            continuous=continuous, normalization=normalization, strengths=strengths, options=options, rule=rule,
+            continuous=continuous, normalization=normalization, strengths=strengths, options=options,
+            rule=selection_rule(rule),
         )  # fmt: skip
         options["strength"] = selection.best
+        if initial is None and warm_start:
+            initial = selection.parameters.mean(0)
     weights = None if weights is None else torch.as_tensor(weights, dtype=torch.float64)[None]
     fit, objective = fit_conditional_batched(
         dof, start, choices, probs[None], weights, continuous, normalization, options,
@@ -196,6 +206,19 @@ def question_folds(
     return torch.where(held, 0.0, w), torch.where(held, w, 0.0)
 
 
+def selection_rule(rule: ConvergenceRule) -> ConvergenceRule:
+    """`rule` with its tolerance_change at least `SELECTION_CHANGE`: the rule of `fit_conditional`'s fold fits.
+
+    The choice needs only the argmin of the held-out KL over strengths; a fit's last steps, often a crawl
+    along a saturated partial correlation that changes the loss by about 1e-5 a step, change the held-out
+    KL by far less than neighbouring strengths differ. The final fit keeps `rule`.
+
+    >>> selection_rule(ConvergenceRule()).tolerance_change
+    1e-06
+    """
+    return replace(rule, tolerance_change=max(rule.tolerance_change, SELECTION_CHANGE))
+
+
 def choose_strength(
     dof: int,
     start: torch.Tensor,
@@ -215,22 +238,24 @@ def choose_strength(
     weights train_weights[k] (K, n) and scores test_probs[k] with test_weights[k] (question folds: the same
     frequencies, complementary weights, `question_folds`; participant folds: each fold's own participants'
     frequencies). The K folds are fitted as one batch per strength, strongest first, each strength warm-started
-    from the previous one's fits (the first from the constant fits). Ties go to the stronger prior."""
+    from the previous one's fits (the first from the constant fits), under `rule` (None: `ConvergenceRule()`).
+    Ties go to the stronger prior."""
     grid = sorted({float(x) for x in strengths}, reverse=True)
     if not grid or any(not x >= 0 for x in grid):
         raise MetricLearnError(f"strengths={list(strengths)!r}; expected a non-empty list of numbers >= 0")
     options = dict(options or {})
-    heldout, converged, initial = [], [], None
+    heldout, converged, fits, initial = [], [], [], None
     for strength in grid:
         fit, objective = fit_conditional_batched(
             dof, start, choices, train_probs, train_weights, continuous, normalization,
             options | {"strength": strength}, initial, rule=rule,
         )  # fmt: skip
         initial = fit.parameters
+        fits.append(fit.parameters)
         log_sigma = choice_log_probabilities(fit.matrices, objective.start, objective.choices, objective.continuous)
         test = torch.as_tensor(test_probs, dtype=torch.float64)
         heldout.append((kl_divergence(test, log_sigma) * torch.as_tensor(test_weights, dtype=torch.float64)).sum(-1))
         converged.append(fit.converged)
     heldout_kl = torch.stack(heldout)
     best = int(torch.argmin(heldout_kl.sum(-1)))  # the first minimum: the strongest prior among ties
-    return StrengthChoice(tuple(grid), heldout_kl, torch.stack(converged), grid[best])
+    return StrengthChoice(tuple(grid), heldout_kl, torch.stack(converged), grid[best], fits[best])
