@@ -35,6 +35,7 @@ from metriclearn.model.metrics import Conditional
 __all__ = [
     "SELECTION_CHANGE",
     "STRENGTHS",
+    "WARM_DAMPING",
     "ConditionalFit",
     "StrengthChoice",
     "choose_strength",
@@ -49,6 +50,8 @@ __all__ = [
 STRENGTHS = (0.1, 1.0, 10.0, 100.0, 1000.0)
 #: the least relative loss change of a step that keeps `choose_strength`'s fold fits going (`selection_rule`)
 SELECTION_CHANGE = 1e-6
+#: the first step's damping, as a share of the largest curvature, of a fit started from a nearby strength's fits
+WARM_DAMPING = 1e-3
 
 
 @dataclass(frozen=True)
@@ -106,10 +109,12 @@ def fit_conditional_batched(
     warm_start: bool = True,
     max_iter: int = 1000,
     rule: ConvergenceRule | None = None,
+    start_damping: float = 1.0,
 ) -> tuple[BatchedFit, ConditionalObjective]:
     """B conditional fits at once (shapes as `ConditionalObjective`'s): the fits (matrices (B, n, d, d)) and the
     objective. `initial` (B, P) the parameters to start from; else the constant full fits (`warm_start`) or the
-    metric's initial point; `rule` the solver's tests (None: the defaults)."""
+    metric's initial point; `rule` the solver's tests (None: the defaults); `start_damping` the first step's
+    damping as a share of each problem's largest curvature (`LevenbergMarquardt`'s)."""
     options = dict(options or {})
     rule = rule or ConvergenceRule()
     objective = ConditionalObjective(dof, start, choices, probs, weights, continuous, normalization, options)
@@ -122,7 +127,7 @@ def fit_conditional_batched(
         initial = constant_start(objective, constant)
     elif initial is None:
         initial = objective.initial().repeat(objective.problems, 1)
-    return LevenbergMarquardt(objective, rule, initial).run(max_iter), objective
+    return LevenbergMarquardt(objective, rule, initial, start_damping).run(max_iter), objective
 
 
 def fit_conditional(
@@ -152,14 +157,15 @@ def fit_conditional(
     question folds dealt by `fold_seed` (`choose_strength`, the fold fits under `selection_rule`), then
     fits all the questions at it; the choice is the fit's `selection`. `initial` (P,): the parameters to
     start from (`ConditionalObjective.names` order); else, with `warm_start`, the mean of the chosen
-    strength's fold fits ("auto") or the constant full fit; else the metric's initial point (W = 0, the
-    Euclidean metric). The tolerances are `ConvergenceRule`'s, the final fit's in full.
+    strength's fold fits ("auto", its first step damped by `WARM_DAMPING` only) or the constant full
+    fit; else the metric's initial point (W = 0, the Euclidean metric). The tolerances are
+    `ConvergenceRule`'s, the final fit's in full.
     """
     probs = torch.as_tensor(probs, dtype=torch.float64)
     if probs.ndim != 2:
         raise MetricLearnError(f"probs must be (n, m) answer frequencies, got shape {tuple(probs.shape)}")
     rule = ConvergenceRule(tolerance_grad, tolerance_change, gradient_tolerance)
-    selection = None
+    selection, damping = None, 1.0
     if options.get("strength") == "auto":
         train, test = question_folds(probs.shape[0], folds, fold_seed, weights)
         selection = choose_strength(
@@ -169,11 +175,12 @@ def fit_conditional(
         )  # fmt: skip
         options["strength"] = selection.best
         if initial is None and warm_start:
-            initial = selection.parameters.mean(0)
+            initial, damping = selection.parameters.mean(0), WARM_DAMPING
     weights = None if weights is None else torch.as_tensor(weights, dtype=torch.float64)[None]
     fit, objective = fit_conditional_batched(
         dof, start, choices, probs[None], weights, continuous, normalization, options,
         None if initial is None else torch.as_tensor(initial, dtype=torch.float64)[None], warm_start, max_iter, rule,
+        damping,
     )  # fmt: skip
     metric = copy.deepcopy(objective.metric)
     with torch.no_grad():
@@ -238,7 +245,8 @@ def choose_strength(
     weights train_weights[k] (K, n) and scores test_probs[k] with test_weights[k] (question folds: the same
     frequencies, complementary weights, `question_folds`; participant folds: each fold's own participants'
     frequencies). The K folds are fitted as one batch per strength, strongest first, each strength warm-started
-    from the previous one's fits (the first from the constant fits), under `rule` (None: `ConvergenceRule()`).
+    from the previous one's fits (the first from the constant fits, the limit of a strong prior) with a first
+    step damped by `WARM_DAMPING` only, under `rule` (None: `ConvergenceRule()`).
     Ties go to the stronger prior."""
     grid = sorted({float(x) for x in strengths}, reverse=True)
     if not grid or any(not x >= 0 for x in grid):
@@ -248,7 +256,7 @@ def choose_strength(
     for strength in grid:
         fit, objective = fit_conditional_batched(
             dof, start, choices, train_probs, train_weights, continuous, normalization,
-            options | {"strength": strength}, initial, rule=rule,
+            options | {"strength": strength}, initial, rule=rule, start_damping=WARM_DAMPING,
         )  # fmt: skip
         initial = fit.parameters
         fits.append(fit.parameters)
