@@ -216,9 +216,9 @@ def question_folds(
 def selection_rule(rule: ConvergenceRule) -> ConvergenceRule:
     """`rule` with its tolerance_change at least `SELECTION_CHANGE`: the rule of `fit_conditional`'s fold fits.
 
-    The choice needs only the argmin of the held-out KL over strengths; a fit's last steps, often a crawl
-    along a saturated partial correlation that changes the loss by about 1e-5 a step, change the held-out
-    KL by far less than neighbouring strengths differ. The final fit keeps `rule`.
+    The choice needs only the argmin of the held-out KL over strengths; a fit's last steps, often a slow
+    walk along a saturating partial correlation, move the held-out KL far less than neighbouring strengths
+    differ (docs/benchmarks.md compares both rules). The final fit keeps `rule`.
 
     >>> selection_rule(ConvergenceRule()).tolerance_change
     1e-06
