@@ -35,7 +35,7 @@ shared machine), and the table gives quiet and loaded rates and ratios side by s
 --collision N (10,000 by default) benchmarks goals clear of the jaco7 bookshelf scene instead:
 starts clear of it, targets inside its compartments, the same random metrics. It reports how
 many unconstrained optima collide; the collision-free projection's rate against the
-unconstrained one in the same run, its answers judged afresh (colliding answers marked
+unconstrained one in the same run (wall and CPU time), its answers judged afresh (colliding answers marked
 feasible: the target is 0); its agreement with a 512-start collision-free reference on
 --reference problems; and SLSQP from q_start with the same constraints (the target, the
 limits, every clearance >= 0 with its Jacobian) on --slsqp problems, raw and quality-matched;
@@ -188,6 +188,20 @@ def timed(fn):
     start = time.perf_counter()
     value = fn()
     return value, time.perf_counter() - start
+
+
+class CpuTimes:
+    """Wall times as `timed` gives them, and the process's CPU time of each call in `cpu` (name -> s):
+    on a loaded machine a one-thread solve's CPU time moves far less than its wall time."""
+
+    def __init__(self):
+        self.cpu: dict[str, float] = {}
+
+    def __call__(self, name: str, fn):
+        start = time.process_time()
+        value, wall = timed(fn)
+        self.cpu[name] = time.process_time() - start
+        return value, wall
 
 
 def spin() -> None:
@@ -473,12 +487,16 @@ def collision_bench(n: int, n_reference: int, n_slsqp: int, seed: int) -> list[s
     )
     # The unconstrained solve is timed before and after the collision-free one and the ratio taken
     # against their mean: the machine's speed drifts within a run.
-    free, t_before = timed(lambda: metriclearn.project(robot, metric, q_start, task, progress=True))
-    clear, t_clear = timed(
-        lambda: metriclearn.project(robot, metric, q_start, task, collision_free=True, scene=shelf, progress=True)
+    times = CpuTimes()
+    free, t_before = times("before", lambda: metriclearn.project(robot, metric, q_start, task, progress=True))
+    clear, t_clear = times(
+        "clear",
+        lambda: metriclearn.project(robot, metric, q_start, task, collision_free=True, scene=shelf, progress=True),
     )
-    _, t_after = timed(lambda: metriclearn.project(robot, metric, q_start, task, progress=True))
+    _, t_after = times("after", lambda: metriclearn.project(robot, metric, q_start, task, progress=True))
     t_free = (t_before + t_after) / 2
+    cpu = times.cpu
+    cpu_ratio = cpu["clear"] / ((cpu["before"] + cpu["after"]) / 2)
     hits = rule.collides(free.q) & free.feasible
     # Judged afresh: the target within FEASIBLE_TOL, the limits, and the scene's rule.
     wrong = clear.feasible & (~feasible(robot, clear.q, target) | rule.collides(clear.q))
@@ -518,7 +536,8 @@ def collision_bench(n: int, n_reference: int, n_slsqp: int, seed: int) -> list[s
         f"| SLSQP from q_start, same constraints | {1 / per_sq:,.1f} | {sq_ok.double().mean():.2%} | {int((~sq_ok).sum())} infeasible answers | {sq_rate:.2%} |",
         "",
         f"collision-free / unconstrained time: {t_clear / t_free:.2f}x (unconstrained {t_before:.1f} s before, {t_after:.1f} s after, "
-        f"collision-free {t_clear:.1f} s); agreement with the 512-start reference: {agree.double().mean():.2%} "
+        f"collision-free {t_clear:.1f} s); CPU time: {cpu_ratio:.2f}x (unconstrained {cpu['before']:.1f} s and "
+        f"{cpu['after']:.1f} s, collision-free {cpu['clear']:.1f} s); agreement with the 512-start reference: {agree.double().mean():.2%} "
         f"({int((~agree).sum())} of {len(agree)} worse)",
         f"vs SLSQP from q_start: {per_sq / per_ours:,.1f}x faster; SLSQP starts to match our rate: k = {k}, vs k x SLSQP: {matched}",
         f"status of the collision-free answers: {reasons}",
