@@ -54,7 +54,7 @@ def test_a_pool_that_fails_the_filters_is_refused(pool):
         select(tampered, "random", 3)
 
 
-def _problem(start, choices, center, samples=None, ridge=1e-2) -> DesignProblem:
+def _problem(start, choices, center, samples=None, ridge=1e-2, asked=None) -> DesignProblem:
     n = start.shape[0]
     posterior = FixedSamples(center, center[None] if samples is None else samples)
     return DesignProblem(
@@ -65,6 +65,7 @@ def _problem(start, choices, center, samples=None, ridge=1e-2) -> DesignProblem:
         "full",
         DesignOptions(ridge=ridge),
         {"contraction": posterior},
+        asked,
     )
 
 
@@ -89,13 +90,21 @@ def test_d_optimal_greedy_steps_match_a_brute_force_log_det():
     center = center / torch.linalg.matrix_norm(center)
     basis = free_basis(center, "full")
     fisher = torch.stack([_fisher_by_autograd(center, start[i], choices[i], basis) for i in range(50)])
-    total, picks = 1e-2 * torch.eye(len(basis), dtype=torch.float64), []
-    for _ in range(3):
-        scores = torch.linalg.slogdet(total + fisher)[1]
-        scores[picks] = -torch.inf
-        picks.append(int(scores.argmax()))
-        total = total + fisher[picks[-1]]
-    assert d_optimal.choose(_problem(start, choices, center), 3, torch.Generator()) == picks
+    asked = torch.zeros(50, dtype=torch.float64)
+    asked[[4, 9, 20]] = torch.tensor([2.0, 1.0, 0.5], dtype=torch.float64)  # a pilot's questions, asked before
+    for known in (None, asked):
+        total, picks = 1e-2 * torch.eye(len(basis), dtype=torch.float64), []
+        if known is not None:
+            total = total + torch.einsum("n,nrs->rs", known, fisher)
+        for _ in range(3):
+            scores = torch.linalg.slogdet(total + fisher)[1]
+            scores[picks] = -torch.inf
+            picks.append(int(scores.argmax()))
+            total = total + fisher[picks[-1]]
+        assert d_optimal.choose(_problem(start, choices, center, asked=known), 3, torch.Generator()) == picks
+    assert d_optimal.choose(_problem(start, choices, center, asked=asked), 3, torch.Generator()) != (
+        d_optimal.choose(_problem(start, choices, center), 3, torch.Generator())
+    )
 
 
 def test_information_gain_matches_a_monte_carlo_estimate():
@@ -169,3 +178,7 @@ def test_malformed_designs_raise_one_clear_error(pool):
         choose(pool, "information_gain", 3, prior="euclidean")
     with pytest.raises(MetricLearnError, match=r"prior 'spherical' is not a metric family"):
         choose(pool, "d_optimal", 3, prior="spherical")
+    with pytest.raises(
+        MetricLearnError, match=r"asked of shape \(3,\); expected non-negative counts per pool row, \(10,\)"
+    ):
+        choose(pool, "d_optimal", 3, asked=torch.ones(3))

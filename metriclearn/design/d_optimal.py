@@ -12,7 +12,9 @@ Woodbury identity, a rank m - 1 update. log det is concave and increasing on PSD
 question's gain only falls as others are added (diminishing returns): a question like those
 already chosen gains little, one along an unexplored direction much. Candidates of different
 tasks inform different metrics, so each task keeps its own A; the total is the sum of the
-tasks' log dets. The steps are deterministic (ties go to the lower row).
+tasks' log dets. Candidates already asked (`DesignProblem.asked`, e.g. a pilot's questions, n_q times) start
+A at ridge I + sum_q n_q G_q G_q^T, so the steps complement what is known rather than repeat it. The steps are
+deterministic (ties go to the lower row).
 
 >>> import torch
 >>> inverse = torch.eye(2, dtype=torch.float64)
@@ -39,10 +41,15 @@ def log_det_gains(inverse: torch.Tensor, factors: torch.Tensor) -> torch.Tensor:
 
 
 class InformationState:
-    """A^-1 per task as questions are added: starts at (ridge I)^-1 in each task's free directions."""
+    """A^-1 per task as questions are added: starts at (ridge I + known)^-1 in each task's free directions, known
+    (r, r) the information a task already has (default none)."""
 
-    def __init__(self, sizes: dict[str, int], ridge: float):
-        self.inverse = {task: torch.eye(r, dtype=torch.float64) / ridge for task, r in sizes.items()}
+    def __init__(self, sizes: dict[str, int], ridge: float, known: dict[str, torch.Tensor] | None = None):
+        known = known or {}
+        self.inverse = {}
+        for task, r in sizes.items():
+            start = ridge * torch.eye(r, dtype=torch.float64) + known.get(task, torch.zeros(r, r, dtype=torch.float64))
+            self.inverse[task] = torch.linalg.inv(start)
 
     def add(self, task: str, factor: torch.Tensor) -> None:
         """A <- A + G G^T for G (r, m), by Woodbury: A^-1 - A^-1 G (I + G^T A^-1 G)^-1 G^T A^-1."""
@@ -73,7 +80,10 @@ def choose(problem: DesignProblem, k: int, generator: torch.Generator) -> list[i
     """k candidate rows by greedy log det gain, in the order chosen (deterministic: `generator` is not drawn from)."""
     factors = _factors(problem)
     rows = {task: problem.rows_of(task) for task in factors}
-    state = InformationState({task: f.shape[1] for task, f in factors.items()}, problem.options.ridge)
+    known = None
+    if problem.asked is not None:
+        known = {task: torch.einsum("n,nra,nsa->rs", problem.asked[rows[task]], f, f) for task, f in factors.items()}
+    state = InformationState({task: f.shape[1] for task, f in factors.items()}, problem.options.ridge, known)
     taken = {task: torch.zeros(len(r), dtype=torch.bool) for task, r in rows.items()}
     chosen: list[int] = []
     for _ in range(k):

@@ -47,7 +47,9 @@ class DesignOptions:
 @dataclass(frozen=True)
 class DesignProblem:
     """start (N, d), choices (N, m, d), tasks (N,) of the candidates; continuous (d,) wrapped joints; the family,
-    normalization and options; posteriors: task -> `Posterior` for every task among the candidates."""
+    normalization and options; posteriors: task -> `Posterior` for every task among the candidates; asked (N,):
+    how often each candidate has been asked already, in units of one selected question (as many answers as a
+    selected question will get; None: none asked), whose information `d_optimal` starts from."""
 
     start: torch.Tensor
     choices: torch.Tensor
@@ -56,6 +58,7 @@ class DesignProblem:
     family: str
     options: DesignOptions
     posteriors: dict[str, Posterior]
+    asked: torch.Tensor | None = None
 
     def rows_of(self, task: str) -> torch.Tensor:
         """The candidate rows of `task`: (N_task,) long."""

@@ -119,9 +119,15 @@ def choose(
     prior: Prior = "euclidean",
     seed: int = 0,
     options: DesignOptions = DEFAULT_OPTIONS,
+    asked: torch.Tensor | None = None,
 ) -> list[int]:
-    """The pool rows of the k selected questions, in the order the criterion chose them."""
+    """The pool rows of the k selected questions, in the order the criterion chose them; `asked` (len(pool),): how
+    often each row has been asked already, in units of one selected question (`DesignProblem.asked`)."""
     _check_request(pool, criterion, k)
+    if asked is not None and (asked.shape != (len(pool),) or bool((asked < 0).any())):
+        raise MetricLearnError(
+            f"asked of shape {tuple(asked.shape)}; expected non-negative counts per pool row, ({len(pool)},)"
+        )
     check_pool(pool)
     family = options.family or PAPER_FAMILY[pool.robot.name]
     _, starts, choices = pool.tensors()
@@ -133,6 +139,7 @@ def choose(
         family,
         options,
         _posteriors(pool, prior, family, options, criterion),
+        None if asked is None else asked.to(torch.float64),
     )
     return CRITERIA[criterion](problem, k, torch.Generator().manual_seed(seed))
 
