@@ -60,13 +60,19 @@ def distance_features(
     return z[..., upper[0]] * z[..., upper[1]] * doubled
 
 
-def feature_information(coordinates: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
+def feature_information(
+    coordinates: torch.Tensor, features: torch.Tensor, share: float = 1.0, other: torch.Tensor | None = None
+) -> torch.Tensor:
     """I(Y; M) in nats for each question under equally weighted samples, from the samples' `matrix_coordinates`
     (S, K) and the questions' `distance_features` (N, m, K): (N,).
 
+    With `other` (N, m), the answer comes from M with probability `share` and otherwise from a fixed choice
+    model whose probabilities are `other` (a mixture's Euclidean-minded component): p_s = share softmax(-d_s) +
+    (1 - share) other, so a question's gain shrinks with the share (0 at share 0, where M does not act).
+
     The samples go in blocks of about `_BLOCK` choice probabilities, so each block's passes stay in cache; per
-    block and question, H(p_s) = log Z_s - sum_j p_sj x_sj with x = -d shifted by its largest entry, and the
-    blocks' probabilities and entropies are summed."""
+    block and question, H(p_s) = log Z_s - sum_j p_sj x_sj with x = -d shifted by its largest entry (a mixed
+    p_s: -sum_j p_sj log p_sj), and the blocks' probabilities and entropies are summed."""
     n, m, k = features.shape
     negative = -features.reshape(n * m, k).T
     step = max(1, _BLOCK // (n * m))
@@ -78,7 +84,11 @@ def feature_information(coordinates: torch.Tensor, features: torch.Tensor) -> to
         e = x.exp()
         z = e.sum(-1)
         p = e / z[..., None]
-        conditional += (z.log() - (p * x).sum(-1)).sum(0)
+        if other is None:
+            conditional += (z.log() - (p * x).sum(-1)).sum(0)
+        else:
+            p = share * p + (1.0 - share) * other
+            conditional -= torch.special.xlogy(p, p).sum((0, -1))
         mean += p.sum(0)
     mean /= len(coordinates)
     return -torch.special.xlogy(mean, mean).sum(-1) - conditional / len(coordinates)

@@ -121,12 +121,25 @@ class SequentialDesign:
             self._settled[task] = counts if fit.stopped else None
         self.estimates, self.version = estimates, self.version + 1  # a new mapping: one published earlier stays whole
 
-    def gains(self, task: str, generator: torch.Generator, estimate: ParameterGaussian | None = None) -> torch.Tensor:
-        """I(Y; M) of each pool row of `task` under `estimate` (None: the current one): (N_task,), in row order."""
+    def _check_task(self, task: str) -> None:
         if task not in self._rows:
             raise MetricLearnError(f"task {task!r} has no candidates in the pool; it has {sorted(self._rows)}")
+
+    def rows_of(self, task: str) -> torch.Tensor:
+        """The pool rows of `task`: (N_task,) long, in row order."""
+        self._check_task(task)
+        return self._rows[task]
+
+    def features_of(self, task: str) -> torch.Tensor:
+        """The `distance_features` of the pool rows of `task`: (N_task, m, d(d+1)/2)."""
+        self._check_task(task)
+        return self._features[task]
+
+    def gains(self, task: str, generator: torch.Generator, estimate: ParameterGaussian | None = None) -> torch.Tensor:
+        """I(Y; M) of each pool row of `task` under `estimate` (None: the current one): (N_task,), in row order."""
+        features = self.features_of(task)
         samples = (estimate or self.estimates[task]).draw(self.options.samples, generator)
-        return feature_information(matrix_coordinates(samples), self._features[task])
+        return feature_information(matrix_coordinates(samples), features)
 
     def next_question(
         self,
