@@ -9,8 +9,12 @@ answers (the paper's budget 23 x 36) from a contraction pool of --pool candidate
 generator's (drawn once per robot and seed, kept in --pool-dir: a 2,000-candidate jaco7 pool takes
 long to draw). It prints, per (robot, scenario, design), the mean answers to the target and the
 alignment at the budget with 95% intervals over the studies, the sequential design's time per
-question (estimate update and choice, median and p95), and last the ratio of random's answers to
-information_gain's, pooled over the cells (--scenarios picks recorded, control or both):
+question (estimate update and choice, median and p95), and last the ratios of random's answers to
+d_optimal's and to information_gain's, pooled over the cells (--scenarios picks recorded, control or
+both; --designs which designs besides random). d_optimal chooses --stage rounds at a time, the first
+at the Euclidean prior, each later stage at the fit of the answers so far (--stage equal to
+--questions: the static design at the prior); in a mixed scenario the sequential design's estimate
+is the mixture's (--single-estimate: one metric):
 
     OMP_NUM_THREADS=1 python scripts/bench_active.py --studies 20 --pool 2000
 """
@@ -33,6 +37,7 @@ from metriclearn.evaluation.active_summary import ratio, recorded_scenarios, sum
 
 CELLS = {"planar3": ("full", 0.95), "jaco7": ("diagonal", 0.90)}
 DESIGNS = ("random", "d_optimal", "information_gain")
+RATIO_NAMES = {"d_optimal": "d_optimal", "information_gain": "active"}
 
 
 def _pool(robot: robots.Robot, size: int, seed: int, folder: Path) -> Pool:
@@ -45,7 +50,8 @@ def _pool(robot: robots.Robot, size: int, seed: int, folder: Path) -> Pool:
     return pool
 
 
-def _cell(args, name: str, pool: Pool, shape: StudyShape) -> tuple[np.ndarray, np.ndarray]:
+def _cell(args, name: str, pool: Pool, shape: StudyShape) -> dict[str, np.ndarray]:
+    """Per design, the answers each study needed (NaN: not reached), the cells' scenarios concatenated."""
     family, target = CELLS[name]
     metadata = load_dataset(Path("datasets") / f"{name}_sim").metadata
     planted = torch.tensor(
@@ -56,7 +62,7 @@ def _cell(args, name: str, pool: Pool, shape: StudyShape) -> tuple[np.ndarray, n
     for scenario in recorded_scenarios(metadata, "naturalness", "contraction"):
         if scenario.name not in args.scenarios.split(","):
             continue
-        for design in DESIGNS:
+        for design in args.designs:
             traces = [
                 run_study(pool, planted, scenario, design, shape, family, seed=args.seed + s)
                 for s in range(args.studies)
@@ -75,11 +81,8 @@ def _cell(args, name: str, pool: Pool, shape: StudyShape) -> tuple[np.ndarray, n
                 f"[{s['alignment_low']:.4f}, {s['alignment_high']:.4f}]{timing}",
                 flush=True,
             )
-    keys = [k for k in needed if k[1] == "random"]
-    random = np.concatenate([needed[k] for k in keys])
-    active = np.concatenate([needed[k[0], "information_gain"] for k in keys])
-    optimal = np.concatenate([needed[k[0], "d_optimal"] for k in keys])
-    return (random, active, optimal), budget
+    scenarios = list(dict.fromkeys(k[0] for k in needed))
+    return {design: np.concatenate([needed[s, design] for s in scenarios]) for design in args.designs}
 
 
 def main() -> None:
@@ -94,23 +97,36 @@ def main() -> None:
     parser.add_argument("--restarts", type=int, default=1, help="mixture restarts per fit")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--scenarios", default="recorded,control", help="which of recorded,control to simulate")
+    parser.add_argument("--designs", default="d_optimal,information_gain", help="the designs compared with random")
+    parser.add_argument("--stage", type=int, default=1, help="d_optimal's rounds per estimate (--questions: static)")
+    parser.add_argument(
+        "--single-estimate", action="store_true", help="sequential design's estimate one metric even where mixed"
+    )
     parser.add_argument("--pool-dir", type=Path, default=Path("outputs/pools"))
     args = parser.parse_args()
+    requested = set(args.designs.split(","))
+    if requested - set(DESIGNS):
+        parser.error(f"--designs {sorted(requested - set(DESIGNS))}; expected names among {list(DESIGNS[1:])}")
+    args.designs = [d for d in DESIGNS if d == "random" or d in requested]
     print(f"torch threads {torch.get_num_threads()}; {vars(args)}", flush=True)
     shape = StudyShape(
-        args.participants, args.questions, args.every, args.restarts, DesignOptions(samples=args.samples)
+        args.participants,
+        args.questions,
+        args.every,
+        args.restarts,
+        DesignOptions(samples=args.samples),
+        args.stage,
+        not args.single_estimate,
     )
-    pooled = [[], [], []]
-    for name in args.robots.split(","):
-        pool = _pool(robots.load(name), args.pool, args.seed, args.pool_dir)
-        (random, active, optimal), budget = _cell(args, name, pool, shape)
-        for part, values in zip(pooled, (random, active, optimal)):
-            part.append(values)
-    random, active, optimal = (np.concatenate(p) for p in pooled)
-    value, low, high = ratio(random, optimal, budget)
-    print(f"d_optimal vs random answers to alignment: {value:.2f}x [{low:.2f}, {high:.2f}]")
-    value, low, high = ratio(random, active, budget)
-    print(f"active vs random answers to alignment: {value:.2f}x [{low:.2f}, {high:.2f}]")
+    cells = [
+        _cell(args, name, _pool(robots.load(name), args.pool, args.seed, args.pool_dir), shape)
+        for name in args.robots.split(",")
+    ]
+    pooled = {design: np.concatenate([cell[design] for cell in cells]) for design in args.designs}
+    budget = shape.participants * shape.questions
+    for design in args.designs[1:]:
+        value, low, high = ratio(pooled["random"], pooled[design], budget)
+        print(f"{RATIO_NAMES[design]} vs random answers to alignment: {value:.2f}x [{low:.2f}, {high:.2f}]")
 
 
 if __name__ == "__main__":

@@ -5,10 +5,16 @@ scenario's variation, beta and lapse), who answer in rounds: in round r every pa
 one question. The designs:
 
 - ``random``: the paper's, the same `questions` random pool rows for everyone, row r in round r;
-- ``d_optimal``: the same protocol with the rows `d_optimal` chooses at the family prior;
+- ``d_optimal``: the same protocol, its rows chosen by `d_optimal` in stages of `stage` rounds: the
+  first stage's at the family prior around the Euclidean metric, each later stage's at the
+  scenario model's fit of the answers so far (as a checkpoint fits them), starting from the
+  information of the rows already asked (`choose(..., asked=...)`); `stage` >= `questions` is the
+  static design, every row chosen once at the prior;
 - ``information_gain``: sequential (`metriclearn.design.sequential.SequentialDesign`): before each
   answer the row of largest gain under the current estimate, the estimate refitted (warm-started)
-  after every answer from all answers so far.
+  after every answer from all answers so far; where the scenario is mixed, the estimate is the
+  mixture's (`metriclearn.design.mixture_sequential.MixtureSequentialDesign`, the mixture refitted
+  every round, each participant's question scored under their own responsibility).
 
 Every `every` rounds the study is fitted with the scenario's model: the paper's model (one metric
 of `family`, the per-answer likelihood over the answered rows) or the mixture (`fit_mixture`,
@@ -37,9 +43,12 @@ import numpy as np
 import torch
 
 from metriclearn.design.design_problem import DesignOptions
+from metriclearn.design.mixture_sequential import MixtureSequentialDesign
 from metriclearn.design.pool import Pool
+from metriclearn.design.posterior import FixedSamples
 from metriclearn.design.selection import choose
 from metriclearn.design.sequential import SequentialDesign
+from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.recovery import alignment
 from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.learning.mixture.mixture_data import MixtureData
@@ -63,22 +72,35 @@ class Scenario:
 
 @dataclass(frozen=True)
 class StudyShape:
-    """participants x questions answers; a fit every `every` rounds; mixture `restarts`; design `options`."""
+    """participants x questions answers; a fit every `every` rounds; mixture `restarts`; design `options`;
+    d_optimal's `stage`: the rounds chosen at one estimate (`questions` or more: all at the family prior);
+    `mixture_design`: whether sequential information_gain's estimate is the mixture's where the scenario is mixed
+    (False: one metric)."""
 
     participants: int
     questions: int
     every: int = 1
     restarts: int = 1
     options: DesignOptions = DesignOptions()
+    stage: int = 1
+    mixture_design: bool = True
+
+    def __post_init__(self) -> None:
+        if isinstance(self.stage, bool) or not isinstance(self.stage, int) or self.stage < 1:
+            raise MetricLearnError(
+                f"stage={self.stage!r} rounds; expected an integer >= 1 (d_optimal's rounds per fit)"
+            )
 
 
 @dataclass(frozen=True)
 class StudyTrace:
-    """answers (C,) at each checkpoint, the fit's alignment (C,) there, seconds per sequential question (A,)."""
+    """answers (C,) at each checkpoint, the fit's alignment (C,) there, seconds per sequential question (A,) and
+    the pool row of every answer (A,), in the order asked (None: not recorded)."""
 
     answers: np.ndarray
     alignment: np.ndarray
     selection_seconds: np.ndarray
+    rows: np.ndarray | None = None
 
 
 class _Study:
@@ -134,10 +156,40 @@ class _Study:
         return fit.matrices[0]
 
 
-def _static_rows(
-    pool: Pool, criterion: str, questions: int, family: str, options: DesignOptions, seed: int
-) -> list[int]:
-    return choose(pool, criterion, questions, prior=family, seed=seed, options=options)
+def _d_optimal_stage(study: _Study, rows: list[int], shape: StudyShape, family: str) -> list[int]:
+    """`rows` and the next stage's: d_optimal's at the family prior (the first stage) or at the scenario model's fit
+    of the answers so far, starting from the information of the rows asked already."""
+    prior, asked = family, None
+    if rows:
+        center = study.fitted(family, shape.restarts)
+        prior = {task: FixedSamples(center, center[None]) for task in study.pool.tasks}
+        ones = torch.ones(len(rows), dtype=torch.float64)
+        asked = torch.zeros(len(study.pool), dtype=torch.float64).index_add_(0, torch.tensor(rows), ones)
+    count = min(shape.stage, shape.questions - len(rows))
+    return rows + choose(study.pool, "d_optimal", count, prior, options=shape.options, asked=asked)
+
+
+class _Everyone:
+    """A `SequentialDesign` behind `MixtureSequentialDesign`'s calls: one estimate for every participant."""
+
+    def __init__(self, design: SequentialDesign):
+        self.design = design
+
+    def next_question(self, person: int, task: str, generator: torch.Generator) -> int:
+        return self.design.next_question(task, generator)
+
+    def add(self, person: int, row: int, choice: int) -> None:
+        self.design.add(row, choice)
+
+    def update(self) -> None:
+        self.design.update()
+
+
+def _sequential(pool: Pool, scenario: Scenario, shape: StudyShape, family: str) -> _Everyone | MixtureSequentialDesign:
+    """The sequential design of the scenario's model: under the mixture, refitted every round, where it is mixed."""
+    if scenario.mixture and shape.mixture_design:
+        return MixtureSequentialDesign(pool, shape.participants, family, shape.options, shape.participants)
+    return _Everyone(SequentialDesign(pool, family, shape.options))
 
 
 def run_study(
@@ -145,26 +197,30 @@ def run_study(
 ) -> StudyTrace:
     """One simulated study of `criterion` (random, d_optimal or sequential information_gain) on one task's pool."""
     study = _Study(pool, planted, scenario, shape.participants, seed)
-    sequential = SequentialDesign(pool, family, shape.options) if criterion == "information_gain" else None
-    rows = None if sequential else _static_rows(pool, criterion, shape.questions, family, shape.options, seed)
+    sequential = _sequential(pool, scenario, shape, family) if criterion == "information_gain" else None
+    rows = choose(pool, "random", shape.questions, seed=seed) if criterion == "random" else []
     task = pool.tasks[0]
-    answers, scores, seconds = [], [], []
+    answers, scores, seconds, asked = [], [], [], []
     for round_ in range(shape.questions):
+        if criterion == "d_optimal" and round_ == len(rows):
+            rows = _d_optimal_stage(study, rows, shape, family)
         for person in range(shape.participants):
             if sequential is None:
                 study.answer(person, rows[round_])
+                asked.append(rows[round_])
                 continue
             begin = time.perf_counter()
-            row = sequential.next_question(task, study.generator)
+            row = sequential.next_question(person, task, study.generator)
             seconds.append(time.perf_counter() - begin)
-            sequential.add(row, study.answer(person, row))
+            sequential.add(person, row, study.answer(person, row))
+            asked.append(row)
             begin = time.perf_counter()
             sequential.update()
             seconds[-1] += time.perf_counter() - begin
         if (round_ + 1) % shape.every == 0 or round_ + 1 == shape.questions:
             answers.append((round_ + 1) * shape.participants)
             scores.append(float(alignment(planted, study.fitted(family, shape.restarts)[None])[0]))
-    return StudyTrace(np.array(answers), np.array(scores), np.array(seconds))
+    return StudyTrace(np.array(answers), np.array(scores), np.array(seconds), np.array(asked))
 
 
 def answers_to_target(trace: StudyTrace, target: float) -> float:
