@@ -53,6 +53,7 @@ def _pool(robot: robots.Robot, size: int, seed: int, folder: Path) -> Pool:
 def _cell(args, name: str, pool: Pool, shape: StudyShape) -> dict[str, np.ndarray]:
     """Per design, the answers each study needed (NaN: not reached), the cells' scenarios concatenated."""
     family, target = CELLS[name]
+    target = args.target or target
     metadata = load_dataset(Path("datasets") / f"{name}_sim").metadata
     planted = torch.tensor(
         metadata["ground_truth"]["populations"]["naturalness"]["contraction"]["metric"], dtype=torch.float64
@@ -73,7 +74,7 @@ def _cell(args, name: str, pool: Pool, shape: StudyShape) -> dict[str, np.ndarra
             timing = ""
             if design == "information_gain":
                 ms = 1e3 * np.concatenate([t.selection_seconds for t in traces])
-                timing = f"  per question median {np.median(ms):.1f} ms p95 {np.percentile(ms, 95):.1f} ms"
+                timing = f"  per question median {np.median(ms):.1f} ms p95 {np.percentile(ms, 95):.1f} ms max {ms.max():.1f} ms"
             print(
                 f"{name} {family} {scenario.name:8s} {design:16s} answers to {target}: {s['answers_mean']:.0f} "
                 f"[{s['answers_low']:.0f}, {s['answers_high']:.0f}] ({s['censored']}/{args.studies} not reached "
@@ -96,6 +97,7 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=128, help="posterior samples per information gain")
     parser.add_argument("--restarts", type=int, default=1, help="mixture restarts per fit")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--target", type=float, help="the alignment target for every robot (default: the cell's)")
     parser.add_argument("--scenarios", default="recorded,control", help="which of recorded,control to simulate")
     parser.add_argument("--designs", default="d_optimal,information_gain", help="the designs compared with random")
     parser.add_argument("--stage", type=int, default=1, help="d_optimal's rounds per estimate (--questions: static)")

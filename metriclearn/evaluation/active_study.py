@@ -104,7 +104,8 @@ class StudyTrace:
 
 
 class _Study:
-    """The answers so far: counts (P, N, m) per participant and pool row."""
+    """The answers so far: counts (P, N, m) per participant and pool row; the last fit, kept until an answer comes
+    (a d_optimal stage and the checkpoint before it fit the same answers)."""
 
     def __init__(self, pool: Pool, planted: torch.Tensor, scenario: Scenario, participants: int, seed: int):
         self.pool, self.scenario = pool, scenario
@@ -116,6 +117,7 @@ class _Study:
         _, self.start, self.choices = pool.tensors()
         self.continuous = pool.robot.continuous.tolist()
         self.counts = torch.zeros(participants, len(pool), pool.m, dtype=torch.float64)
+        self._fit: tuple[tuple[str, int], torch.Tensor] | None = None
 
     def answer(self, person: int, row: int) -> int:
         """Simulate participant `person`'s answer to pool row `row` and record it."""
@@ -129,10 +131,16 @@ class _Study:
         )
         choice = int(torch.multinomial(probs, 1, generator=self.generator))
         self.counts[person, row, choice] += 1.0
+        self._fit = None
         return choice
 
     def fitted(self, family: str, restarts: int) -> torch.Tensor:
         """The scenario model's estimate of the planted metric from the answers so far: (d, d)."""
+        if self._fit is None or self._fit[0] != (family, restarts):
+            self._fit = (family, restarts), self._estimate(family, restarts)
+        return self._fit[1]
+
+    def _estimate(self, family: str, restarts: int) -> torch.Tensor:
         asked = self.counts.sum((0, 2)) > 0
         start, choices = self.start[asked], self.choices[asked]
         if self.scenario.mixture:
