@@ -11,7 +11,7 @@ long to draw). It prints, per (robot, scenario, design), the mean answers to the
 alignment at the budget with 95% intervals over the studies, the sequential design's time per
 question (estimate update and choice, median and p95), and last the ratios of random's answers to
 d_optimal's and to information_gain's, pooled over the cells (--scenarios picks recorded, control or
-both; --designs which designs besides random). d_optimal chooses --stage rounds at a time, the first
+both; --designs which designs, random among them for the ratios). d_optimal chooses --stage rounds at a time, the first
 at the Euclidean prior, each later stage at the fit of the answers so far (--stage equal to
 --questions: the static design at the prior); in a mixed scenario the sequential design's estimate
 is the mixture's (--single-estimate: one metric):
@@ -79,7 +79,7 @@ def _cell(args, name: str, pool: Pool, shape: StudyShape) -> dict[str, np.ndarra
                 f"{name} {family} {scenario.name:8s} {design:16s} answers to {target}: {s['answers_mean']:.0f} "
                 f"[{s['answers_low']:.0f}, {s['answers_high']:.0f}] ({s['censored']}/{args.studies} not reached "
                 f"by {budget}); alignment at {budget}: {s['alignment_mean']:.4f} "
-                f"[{s['alignment_low']:.4f}, {s['alignment_high']:.4f}]{timing}",
+                f"[{s['alignment_low']:.4f}, {s['alignment_high']:.4f}]{timing}; per study {reached.tolist()}",
                 flush=True,
             )
     scenarios = list(dict.fromkeys(k[0] for k in needed))
@@ -99,7 +99,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--target", type=float, help="the alignment target for every robot (default: the cell's)")
     parser.add_argument("--scenarios", default="recorded,control", help="which of recorded,control to simulate")
-    parser.add_argument("--designs", default="d_optimal,information_gain", help="the designs compared with random")
+    parser.add_argument("--designs", default=",".join(DESIGNS), help="which designs (ratios: with random among them)")
     parser.add_argument("--stage", type=int, default=1, help="d_optimal's rounds per estimate (--questions: static)")
     parser.add_argument(
         "--single-estimate", action="store_true", help="sequential design's estimate one metric even where mixed"
@@ -108,8 +108,8 @@ def main() -> None:
     args = parser.parse_args()
     requested = set(args.designs.split(","))
     if requested - set(DESIGNS):
-        parser.error(f"--designs {sorted(requested - set(DESIGNS))}; expected names among {list(DESIGNS[1:])}")
-    args.designs = [d for d in DESIGNS if d == "random" or d in requested]
+        parser.error(f"--designs {sorted(requested - set(DESIGNS))}; expected names among {list(DESIGNS)}")
+    args.designs = [d for d in DESIGNS if d in requested]
     print(f"torch threads {torch.get_num_threads()}; {vars(args)}", flush=True)
     shape = StudyShape(
         args.participants,
@@ -126,7 +126,7 @@ def main() -> None:
     ]
     pooled = {design: np.concatenate([cell[design] for cell in cells]) for design in args.designs}
     budget = shape.participants * shape.questions
-    for design in args.designs[1:]:
+    for design in args.designs[1:] if "random" in args.designs else ():
         value, low, high = ratio(pooled["random"], pooled[design], budget)
         print(f"{RATIO_NAMES[design]} vs random answers to alignment: {value:.2f}x [{low:.2f}, {high:.2f}]")
 

@@ -43,6 +43,7 @@ from metriclearn.design.sequential import SequentialDesign
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.mixture.mixture_data import MixtureData
 from metriclearn.learning.mixture.mixture_fit import fit_mixture
+from metriclearn.learning.mixture.mixture_result import MixtureFit
 from metriclearn.model.choice_model import choice_probabilities
 
 __all__ = ["MixtureSequentialDesign"]
@@ -75,6 +76,8 @@ class MixtureSequentialDesign:
         euclidean = torch.eye(pool.robot.dof, dtype=torch.float64) / pool.robot.dof**0.5
         self.other = choice_probabilities(euclidean, single.start, single.choices, single.continuous)
         self.refits, self._since = 0, 0
+        self.fit: MixtureFit | None = None  # the last mixture fit, of the answers `fitted_counts` (P, N, m)
+        self.fitted_counts: torch.Tensor | None = None
 
     def add(self, person: int, row: int, choice: int) -> None:
         """Record participant `person`'s answer `choice` (0..m-1) to pool row `row`."""
@@ -107,6 +110,7 @@ class MixtureSequentialDesign:
             tuple(single.continuous),
         )
         fit = fit_mixture(data, [single.family, "euclidean"], restarts=self.restarts, max_iter=self.max_iter)
+        self.fit, self.fitted_counts = fit, self.counts.clone()
         self.shares = torch.full_like(self.shares, fit.components[0].weight)
         self.shares[answered] = fit.responsibilities[:, 0]
         self.refits, self._since = self.refits + 1, 0

@@ -140,6 +140,12 @@ class _Study:
             self._fit = (family, restarts), self._estimate(family, restarts)
         return self._fit[1]
 
+    def adopt(self, family: str, restarts: int, design: MixtureSequentialDesign) -> None:
+        """Keep the mixture design's last fit as the scenario's fit when it is of the answers so far (the same
+        `fit_mixture` call on the same answers: the design refits at the end of a round, the checkpoint fits then)."""
+        if design.fit is not None and torch.equal(design.fitted_counts, self.counts):
+            self._fit = (family, restarts), design.fit.components[0].unit_matrix
+
     def _estimate(self, family: str, restarts: int) -> torch.Tensor:
         asked = self.counts.sum((0, 2)) > 0
         start, choices = self.start[asked], self.choices[asked]
@@ -196,7 +202,9 @@ class _Everyone:
 def _sequential(pool: Pool, scenario: Scenario, shape: StudyShape, family: str) -> _Everyone | MixtureSequentialDesign:
     """The sequential design of the scenario's model: under the mixture, refitted every round, where it is mixed."""
     if scenario.mixture and shape.mixture_design:
-        return MixtureSequentialDesign(pool, shape.participants, family, shape.options, shape.participants)
+        return MixtureSequentialDesign(
+            pool, shape.participants, family, shape.options, refit_every=shape.participants, restarts=shape.restarts
+        )
     return _Everyone(SequentialDesign(pool, family, shape.options))
 
 
@@ -225,6 +233,8 @@ def run_study(
             begin = time.perf_counter()
             sequential.update()
             seconds[-1] += time.perf_counter() - begin
+            if isinstance(sequential, MixtureSequentialDesign):
+                study.adopt(family, shape.restarts, sequential)
         if (round_ + 1) % shape.every == 0 or round_ + 1 == shape.questions:
             answers.append((round_ + 1) * shape.participants)
             scores.append(float(alignment(planted, study.fitted(family, shape.restarts)[None])[0]))
