@@ -7,14 +7,15 @@ with the mixture, and the paper's model as a control fitted with it) simulates -
 per design (`metriclearn.evaluation.active_study.run_study`) of --participants x --questions
 answers (the paper's budget 23 x 36) from a contraction pool of --pool candidates of the
 generator's (drawn once per robot and seed, kept in --pool-dir: a 2,000-candidate jaco7 pool takes
-long to draw). It prints, per (robot, scenario, design), the mean answers to the target and the
-alignment at the budget with 95% intervals over the studies, the sequential design's time per
-question (estimate update and choice, median and p95), and last the ratios of random's answers to
-d_optimal's and to information_gain's, pooled over the cells (--scenarios picks recorded, control or
-both; --designs which designs, random among them for the ratios). d_optimal chooses --stage rounds at a time, the first
-at the Euclidean prior, each later stage at the fit of the answers so far (--stage equal to
---questions: the static design at the prior); in a mixed scenario the sequential design's estimate
-is the mixture's (--single-estimate: one metric):
+long to draw). It prints, per (robot, scenario, design), the mean answers to the target (--target:
+one for every robot) and the alignment at the budget with 95% intervals over the studies, each
+study's answers to the target, the sequential design's time per question (estimate update and
+choice, median, p95 and max), and last the ratios of random's answers to d_optimal's and to
+information_gain's, pooled over the cells (--scenarios picks recorded, control or both; --designs
+which designs, random among them for the ratios). d_optimal chooses --stage rounds at a time, the
+first at the Euclidean prior, each later stage at the fit of the answers so far (--stage equal to
+--questions: the static design at the prior); in a mixed scenario the sequential design's
+estimate is the mixture's (--single-estimate: one metric):
 
     OMP_NUM_THREADS=1 python scripts/bench_active.py --studies 20 --pool 2000
 """
