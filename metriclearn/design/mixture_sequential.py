@@ -4,10 +4,9 @@ Where some participants answer by the Euclidean metric (a mixture [family, eucli
 `metriclearn.learning.mixture.mixture_fit.fit_mixture`), one metric fitted to everyone's answers
 is pulled towards I/sqrt(d), and its samples ask what would tell such a metric apart. This design
 keeps the answers per participant and every `refit_every` answers refits the mixture to all of
-them (one restart, the participants who have answered). Between refits it reads from the last fit:
-
-- each participant's responsibility r_p for the free component (who has not answered yet: the
-  free component's weight; before the first fit: 1, the single-metric design).
+them (the participants who have answered). Between refits it reads each participant's
+responsibility r_p for the free component from the last fit (who has not answered yet: the free
+component's weight; before the first fit: 1, the single-metric design).
 
 The free component's estimate is a `SequentialDesign`'s (the MAP and Laplace approximation of the
 paper's unit metric), updated after every answer from the answer counts weighted by r_p (the EM's
@@ -23,7 +22,7 @@ rounds, are not steady enough to sharpen the samples by.
 >>> from metriclearn import robots
 >>> from metriclearn.design.pool import draw_pool
 >>> pool = draw_pool(robots.load("planar3"), n_contraction=4, n_expansion=0, seed=0)
->>> design = MixtureSequentialDesign(pool, participants=2, family="diagonal", refit_every=2)
+>>> design = MixtureSequentialDesign(pool, participants=2, family="diagonal", refit_every=2, max_iter=5)
 >>> generator = torch.Generator().manual_seed(0)
 >>> for person in (0, 1):
 ...     design.add(person, design.next_question(person, "contraction", generator), 0); design.update()
