@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -10,7 +11,16 @@ import torch
 
 import metriclearn.model.metrics as metrics
 from metriclearn.errors import MetricLearnError
-from metriclearn.model.metrics import METRICS, Conditional, Diagonal, Euclidean, Full, build_metric, family_options
+from metriclearn.model.metrics import (
+    METRICS,
+    Conditional,
+    Diagonal,
+    Euclidean,
+    Full,
+    MetricOptionError,
+    build_metric,
+    family_options,
+)
 from metriclearn.model.metrics.metric import MAX_COST_RATIO
 from metriclearn.model.objective import per_question_kl
 
@@ -92,13 +102,20 @@ BAD_OPTIONS = {
 
 
 def test_every_refused_option_starts_with_its_name():
-    """The form a command line names its key by (`metriclearn.cli.metric_keys`): each option of each family."""
+    """Each option of each family, and the normalization, is refused by a MetricOptionError that carries its name
+    (what `metriclearn.cli.metric_keys` names the key by) and reads it first, however it is keyed."""
     assert set(BAD_OPTIONS) == {(family, name) for family in METRICS for name in family_options(family)}
-    for (family, name), values in BAD_OPTIONS.items():
-        for value in values:
-            with pytest.raises(MetricLearnError, match=rf"^{name}(=| must )") as refusal:
-                build_metric(family, 3, **{name: value})
-            assert repr(value) in str(refusal.value)
+    refused = [(family, name, value) for (family, name), values in BAD_OPTIONS.items() for value in values]
+    refused += [(family, "lkj_eta", 2.0) for family in ("euclidean", "diagonal")]  # an option the family lacks
+    refused += [(family, "normalization", "unit") for family in METRICS]
+    for family, name, value in refused:
+        with pytest.raises(MetricOptionError, match=rf"^{name}(=| must )") as refusal:
+            build_metric(family, 3, **{name: value})
+        assert refusal.value.option == name and repr(value) in str(refusal.value)
+        keyed = refusal.value.keyed(f"metric.options.{name}")
+        assert isinstance(keyed, MetricOptionError) and keyed.option == name
+        assert str(keyed) == f"metric.options.{str(refusal.value)}"
+        assert str(pickle.loads(pickle.dumps(keyed))) == str(keyed)
 
 
 @pytest.mark.parametrize("family", FAMILIES)

@@ -320,6 +320,10 @@ def test_bad_config_values_name_the_key_and_its_range_before_anything_is_written
             ["metric=mixture", "metric.components=[conditional]", "+metric.options.hidden=0"],
             r"metric\.options\.hidden must be an int >= 1, got 0",
         ),
+        (
+            ["metric=mixture", "metric.components=[conditional]", "+metric.options.strength=auto"],
+            r"metric\.options\.strength='auto' \(chosen by held-out KL within one fit\) is not available",
+        ),
     ],
 )
 def test_a_refused_metric_option_names_its_key(overrides, message, planar3_dataset, tmp_path):

@@ -71,7 +71,7 @@ def run(cfg: DictConfig, output_dir: str | Path, overrides: Sequence[str] = ()) 
 
 def _evaluate(cfg: DictConfig, settings: dict[str, Any], folder: Path, overrides: Sequence[str]) -> dict[str, Any]:
     family, normalization, options = evaluated_family(cfg, settings)
-    with metric_keys(cfg.metric):  # the model's metric is built with the data: a refused option names its key
+    with metric_keys():  # the model's metric is built with the data: a refused option names its key
         data = EvaluationData.load(cfg.dataset.path, cfg.criterion, cfg.task, family, normalization, options)
     check_dataset_robot(cfg, data.robot.name)
     writer = None

@@ -30,7 +30,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from metriclearn import robots
 from metriclearn.analysis.group_agreement import group_agreement
-from metriclearn.cli.metric_keys import keyed_message
+from metriclearn.cli.metric_keys import metric_key
 from metriclearn.data import PreferenceDataset
 from metriclearn.data.simulated_groups import GROUPS_KEY, euclidean_minded
 from metriclearn.errors import MetricLearnError
@@ -38,7 +38,7 @@ from metriclearn.evaluation.reference_starts import reference_starts
 from metriclearn.learning.mixture import MixtureFit, fit_mixture, parse_components
 from metriclearn.learning.run_directory import METRICS_FILE, PARTICIPANTS_FILE, file_sha256, write_atomic, write_json
 from metriclearn.model.choice_model import choice_log_probabilities, kl_divergence, lapsed_log_probabilities
-from metriclearn.model.metrics import Euclidean
+from metriclearn.model.metrics import Euclidean, MetricOptionError
 from metriclearn.model.objective import per_question_kl
 
 __all__ = ["OPTION_KEYS", "fit_and_write", "matrix_rows", "mixture_kl", "print_mixture_summary"]
@@ -57,8 +57,10 @@ def _components(cfg: DictConfig, dof: int) -> int | list:
     components, options = _plain(cfg.metric.components), _plain(cfg.metric.options)
     try:
         parse_components(components, dof, options=options)
+    except MetricOptionError as exc:
+        raise exc.keyed(metric_key(exc.option)) from None
     except MetricLearnError as exc:
-        raise MetricLearnError(keyed_message(str(exc), options or {}) or f"metric.{exc}") from None
+        raise MetricLearnError(f"metric.{exc}") from None
     return components
 
 

@@ -139,7 +139,7 @@ def _fit_and_record(cfg: DictConfig, output_dir: Path, overrides: Sequence[str])
     datamodule: PreferenceDataModule = _instantiate(cfg.data)
     check_dataset_robot(cfg, datamodule.robot_name)
     robot = robots.load(datamodule.robot_name)
-    with metric_keys(cfg.metric):  # the learner builds the metric: a refused option names metric.options.<name>
+    with metric_keys():  # the learner builds the metric: a refused option names metric.options.<name>
         learner = _instantiate(
             cfg.model,
             dof=robot.dof,

@@ -30,7 +30,7 @@ import torch
 
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.fit_checks import family_basis
-from metriclearn.model.metrics import METRICS, build_metric
+from metriclearn.model.metrics import METRICS, MetricOptionError, build_metric
 
 __all__ = ["Component", "parse_components"]
 
@@ -103,14 +103,12 @@ def _options(family: str, options: Mapping[str, object] | None, dof: int) -> tup
         return ()
     options = dict(options or {})
     if options.get("strength") == "auto":
-        raise MetricLearnError(
-            f"options={options!r}: strength='auto' (chosen by held-out KL within one fit) is not available for a "
-            "mixture component; give a number, e.g. strength: 1.0"
+        raise MetricOptionError(
+            "strength",
+            "='auto' (chosen by held-out KL within one fit) is not available for a mixture component; give a "
+            "number, e.g. strength: 1.0",
         )
-    try:
-        build_metric(family, dof, None, "free", **options)
-    except MetricLearnError as exc:
-        raise MetricLearnError(f"options: {exc}") from None
+    build_metric(family, dof, None, "free", **options)  # a refused option: MetricOptionError naming it
     return tuple(sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in options.items()))
 
 
@@ -169,8 +167,8 @@ def parse_components(
     `options` the conditional components' family options (`metriclearn.model.metrics.Conditional`'s).
 
     MetricLearnError, quoting the input, for K < 1, an unknown family, a malformed entry, a
-    negative or non-finite pinned beta, a pinned conditional component, bad conditional options, or two pinned components with the same matrix (no data
-    can tell them apart).
+    negative or non-finite pinned beta, a pinned conditional component, or two pinned components with the same
+    matrix (no data can tell them apart); MetricOptionError, naming the option, for bad conditional options.
     """
     if isinstance(components, int) and not isinstance(components, bool):
         if components < 1:

@@ -7,9 +7,10 @@ offers `matrix(q_start=None)`, `sq_dist(a, b, q_start=None)`, `costs()`, `correl
 (..., d) are given); `Conditional` ("conditional", `conditional = True`) has one M per start and
 needs the starts.
 `build_metric(family, dof, ...)` builds one by name, as `MetricLearner` does from its arguments
-and `metriclearn.load_metric` from a checkpoint's stored hyper-parameters. A refused option's
-MetricLearnError starts with the option's name (``strength must be ...``, ``joints=[9]; expected
-...``; `family_options` lists a family's), which lets a command line put its own key in the name's place.
+and `metriclearn.load_metric` from a checkpoint's stored hyper-parameters. A refused option
+(`family_options` lists a family's; or the normalization) raises `MetricOptionError`, which carries
+the option's name and reads ``strength must be ...`` or ``joints=[9]; expected ...``; its `keyed`
+lets a command line name the option by its own key.
 
 >>> import torch
 >>> from metriclearn.model.metrics import METRICS, build_metric
@@ -33,7 +34,7 @@ from metriclearn.model.metrics.conditional import Conditional
 from metriclearn.model.metrics.diagonal import Diagonal
 from metriclearn.model.metrics.euclidean import Euclidean
 from metriclearn.model.metrics.full import Full
-from metriclearn.model.metrics.metric import NORMALIZATIONS, Metric
+from metriclearn.model.metrics.metric import NORMALIZATIONS, Metric, MetricOptionError
 
 __all__ = [
     "METRICS",
@@ -43,6 +44,7 @@ __all__ = [
     "Euclidean",
     "Full",
     "Metric",
+    "MetricOptionError",
     "build_metric",
     "family_options",
 ]
@@ -63,15 +65,16 @@ def build_metric(
     **options,
 ) -> Metric:
     """The metric of the family registered as `family`; `options` go to its constructor (an option it does not
-    take: MetricLearnError naming it and the family's options)."""
+    take, or refuses: MetricOptionError naming it; for one it does not take, the family's options too)."""
     if family not in METRICS:
         raise MetricLearnError(f"unknown metric family {family!r}; expected one of {sorted(METRICS)}")
     known = family_options(family)
     for name, value in options.items():
         if name not in known:
-            raise MetricLearnError(
-                f"{name}={value!r}: metric family {family!r} has no option {name!r}; expected "
-                f"{'one of ' + ', '.join(known) if known else 'none'}"
+            raise MetricOptionError(
+                name,
+                f"={value!r}: metric family {family!r} has no option {name!r}; expected "
+                f"{'one of ' + ', '.join(known) if known else 'none'}",
             )
     return METRICS[family](dof, continuous, normalization, **options)
 

@@ -35,8 +35,8 @@ from torch import nn
 from torch.distributions import LKJCholesky
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.model.metrics.full import correlation_from_raw, raw_from_shape, shape_from_raw
-from metriclearn.model.metrics.metric import LOG_SCALE_LIMIT, Metric, bounded
+from metriclearn.model.metrics.full import correlation_from_raw, lkj_concentration, raw_from_shape, shape_from_raw
+from metriclearn.model.metrics.metric import LOG_SCALE_LIMIT, Metric, MetricOptionError, bounded
 
 __all__ = ["Basis", "Conditional"]
 
@@ -51,7 +51,7 @@ class Basis(str, Enum):
 
 def _integer(name: str, value: object, least: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < least:
-        raise MetricLearnError(f"{name} must be an int >= {least}, got {value!r}")
+        raise MetricOptionError(name, f" must be an int >= {least}, got {value!r}")
     return value
 
 
@@ -64,8 +64,8 @@ def _joints(joints: Sequence[int] | None, dof: int) -> list[int]:
         or any(isinstance(j, bool) or not isinstance(j, int) or not 0 <= j < dof for j in chosen)
         or len(set(chosen)) != len(chosen)
     ):
-        raise MetricLearnError(
-            f"joints={joints!r}; expected None (every joint) or distinct joint indices in [0, {dof - 1}]"
+        raise MetricOptionError(
+            "joints", f"={joints!r}; expected None (every joint) or distinct joint indices in [0, {dof - 1}]"
         )
     return chosen
 
@@ -108,20 +108,16 @@ class Conditional(Metric):
         if dof < 2:
             raise MetricLearnError(f"Conditional needs dof >= 2 (it is a full metric per start), got {dof}")
         if not isinstance(basis, str) or basis not in {b.value for b in Basis}:
-            raise MetricLearnError(f"basis={basis!r}; expected one of {[b.value for b in Basis]}")
+            raise MetricOptionError("basis", f"={basis!r}; expected one of {[b.value for b in Basis]}")
         number = isinstance(strength, (int, float)) and not isinstance(strength, bool)
         if not number or not math.isfinite(strength) or strength < 0:
-            raise MetricLearnError(f"strength must be a finite number >= 0, got {strength!r}")
-        if lkj_eta is not None and not (
-            isinstance(lkj_eta, (int, float)) and not isinstance(lkj_eta, bool) and lkj_eta > 0
-        ):
-            raise MetricLearnError(f"lkj_eta must be a positive number or None, got {lkj_eta!r}")
+            raise MetricOptionError("strength", f" must be a finite number >= 0, got {strength!r}")
         self.basis = Basis(basis)
         self.frequencies = _integer("frequencies", frequencies, 0)
         self.hidden = _integer("hidden", hidden, 1)
         self.joints = _joints(joints, dof)
         seed = _integer("seed", seed, 0)  # read by "mlp" only, checked always
-        self.strength, self.lkj_eta = float(strength), None if lkj_eta is None else float(lkj_eta)
+        self.strength, self.lkj_eta = float(strength), lkj_concentration(lkj_eta)
         inputs = 2 * len(self.joints) * self.frequencies
         self.register_buffer("multiples", torch.arange(1, self.frequencies + 1, dtype=torch.float64))
         off = self.basis is Basis.NONE or not inputs

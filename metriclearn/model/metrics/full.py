@@ -20,13 +20,14 @@ from torch.distributions import LKJCholesky
 from torch.distributions.transforms import CorrCholeskyTransform
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.model.metrics.metric import Metric, raw_from_costs, relative_costs
+from metriclearn.model.metrics.metric import Metric, MetricOptionError, raw_from_costs, relative_costs
 
 __all__ = [
     "CORRELATION_FLOOR",
     "Full",
     "correlation_cholesky",
     "correlation_from_raw",
+    "lkj_concentration",
     "raw_from_shape",
     "shape_from_raw",
 ]
@@ -94,6 +95,15 @@ def raw_from_shape(shape: torch.Tensor, caller: str) -> tuple[torch.Tensor, torc
     return raw_from_costs(shape.diagonal()), _TRANSFORM.inv(factor)
 
 
+def lkj_concentration(lkj_eta: object) -> float | None:
+    """The option `lkj_eta` as a float, None kept (no prior); MetricOptionError unless a positive number or None."""
+    if lkj_eta is None:
+        return None
+    if isinstance(lkj_eta, bool) or not isinstance(lkj_eta, (int, float)) or not lkj_eta > 0:
+        raise MetricOptionError("lkj_eta", f" must be a positive number or None, got {lkj_eta!r}")
+    return float(lkj_eta)
+
+
 class Full(Metric):
     """A full SPD metric M = diag(s) R diag(s) up to scale, s_i^2 the joint costs, R the correlations.
 
@@ -119,11 +129,7 @@ class Full(Metric):
             raise MetricLearnError(
                 f"Full needs dof >= 2 (a 1-joint metric has no correlations; use 'diagonal'), got {dof}"
             )
-        if lkj_eta is not None and not (
-            isinstance(lkj_eta, (int, float)) and not isinstance(lkj_eta, bool) and lkj_eta > 0
-        ):
-            raise MetricLearnError(f"lkj_eta must be a positive number or None, got {lkj_eta!r}")
-        self.lkj_eta = None if lkj_eta is None else float(lkj_eta)
+        self.lkj_eta = lkj_concentration(lkj_eta)
         self.raw_costs = nn.Parameter(torch.zeros(dof, dtype=torch.float64))
         self.raw_correlations = nn.Parameter(torch.zeros(dof * (dof - 1) // 2, dtype=torch.float64))
 

@@ -36,6 +36,7 @@ __all__ = [
     "MAX_COST_RATIO",
     "NORMALIZATIONS",
     "Metric",
+    "MetricOptionError",
     "bounded",
     "raw_from_costs",
     "relative_costs",
@@ -49,6 +50,31 @@ MAX_COST_RATIO = 1e6
 COST_FLOOR = 1.0 / (MAX_COST_RATIO - 1.0)
 # The free model's scale exp(tau) stays in [exp(-20), exp(20)].
 LOG_SCALE_LIMIT = 20.0
+
+
+class MetricOptionError(MetricLearnError):
+    """A metric refused one of its options: `option` names it (``normalization`` or a family option), and the
+    message is the option's name and then `detail`, ``strength must be a finite number >= 0, got -1``.
+
+    `keyed` is the same refusal naming the option as a caller knows it (a command line by its config key), so
+    that no caller reads the message to learn which option it was.
+
+    >>> error = MetricOptionError("strength", " must be a finite number >= 0, got -1")
+    >>> error.option, str(error), str(error.keyed("metric.options.strength"))
+    ('strength', 'strength must be a finite number >= 0, got -1', 'metric.options.strength must be a finite number >= 0, got -1')
+    """
+
+    def __init__(self, option: str, detail: str, key: str | None = None):
+        self.option, self.detail = option, detail
+        self.key = option if key is None else key
+        super().__init__(f"{self.key}{detail}")
+
+    def __reduce__(self) -> tuple[type, tuple[str, str, str]]:  # pickles (to a worker process) with its fields
+        return type(self), (self.option, self.detail, self.key)
+
+    def keyed(self, key: str) -> MetricOptionError:
+        """The same refusal, naming the option `key`."""
+        return MetricOptionError(self.option, self.detail, key)
 
 
 def bounded(x: torch.Tensor, limit: float) -> torch.Tensor:
@@ -123,7 +149,7 @@ class Metric(nn.Module):
         if isinstance(dof, bool) or not isinstance(dof, int) or dof < 1:
             raise MetricLearnError(f"dof must be a positive int, got {dof!r}")
         if normalization not in NORMALIZATIONS:
-            raise MetricLearnError(f"normalization={normalization!r}; expected one of {list(NORMALIZATIONS)}")
+            raise MetricOptionError("normalization", f"={normalization!r}; expected one of {list(NORMALIZATIONS)}")
         self.dof = dof
         self.normalization = normalization
         self.register_buffer("continuous", _continuous_mask(dof, continuous))
