@@ -15,7 +15,7 @@ from metriclearn.learning.fit_checks import MAX_CONDITION_NUMBER, WARN_CONDITION
 from metriclearn.learning.lightning import PreferenceDataModule
 from metriclearn.learning.lightning.iterate_scalars import CALLBACK_SCALARS
 from metriclearn.learning.lightning.learner import MetricLearner
-from metriclearn.model.metrics import Full
+from metriclearn.model.metrics import Full, MetricOptionError
 from metriclearn.model.objective import per_question_kl
 
 from simulated_datasets import single_thread
@@ -139,10 +139,18 @@ def test_lkj_prior_is_a_map_term_that_shrinks_correlations(datamodule, batch):
 def test_bad_arguments_are_errors():
     with pytest.raises(MetricLearnError, match="unknown metric family 'cholesky'"):
         MetricLearner(metric="cholesky")
-    with pytest.raises(MetricLearnError, match="metric_options must hold primitives .* or lists of them"):
+    expected = r"; expected a str, int, float, bool or None \(null in YAML\), or a list of them$"
+    with pytest.raises(
+        MetricOptionError, match=r"^metric_options\['lkj_eta'\]=\{'nested': 1\.0\} is a dict" + expected
+    ):
         MetricLearner(metric_options={"lkj_eta": {"nested": 1.0}})
-    with pytest.raises(MetricLearnError, match="metric_options must hold primitives .* or lists of them"):
+    with pytest.raises(MetricOptionError, match=r"^metric_options\['joints'\]=\[\[0\]\] is a list of list" + expected):
         MetricLearner(metric="conditional", metric_options={"joints": [[0]]})
+    with pytest.raises(
+        MetricOptionError, match=r"^metric_options\['joints'\]=\[0, \{1\}\] is a list of set"
+    ) as refusal:
+        MetricLearner(metric="conditional", metric_options={"strength": 1.0, "joints": (0, {1})})
+    assert refusal.value.option == "joints"
     with pytest.raises(MetricLearnError, match=r"^tolerance_grad=-1; expected a finite number >= 0$"):
         MetricLearner(tolerance_grad=-1)
     with pytest.raises(MetricLearnError, match=r"^tolerance_change=nan; expected a finite number >= 0$"):

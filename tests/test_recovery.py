@@ -175,11 +175,11 @@ def test_questions_beyond_the_largest_q_do_not_change_the_table(pool):
         ({"planted": DIAGONAL + torch.triu(torch.ones(3, 3), 1)}, r"is not a finite symmetric matrix; expected an SPD"),
         ({"planted": torch.eye(2)}, r"planted metric has shape \(2, 2\); expected \(3, 3\)"),
         ({"replicates": 0}, r"replicates=0; expected an integer >= 1"),
-        ({"normalization": "unit"}, r"unknown normalization 'unit'; expected one of \['frobenius', 'free'\]"),
+        ({"normalization": "unit"}, r"^normalization='unit'; expected one of \['frobenius', 'free'\]"),
         ({"seed": -1}, r"seed=-1; expected an integer >= 0"),
         ({"lapse": 1.5}, r"lapse=1.5; expected a probability in \[0, 1\]"),
         ({"beta": 0.0}, r"beta=0.0; expected a positive"),
-        ({"correlation_df": 2}, r"correlation_df=2; expected None or an integer >= d = 3"),
+        ({"correlation_df": 2}, r"correlation_df=2; expected None \(null in YAML\) or an integer >= d = 3"),
         ({"claims": ["cost[elbow] is smallest"]}, r"claim 'cost\[elbow\] is smallest' is false for the planted metric"),
         ({"claims": ["cost[knee] > 0"]}, r"unknown quantity 'cost\[knee\]'"),
         (

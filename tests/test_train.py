@@ -310,7 +310,14 @@ def test_bad_config_values_name_the_key_and_its_range_before_anything_is_written
             ["metric=conditional", "metric.options.joints=[3]"],
             r"metric\.options\.joints=\[3\]; expected .* in \[0, 2\]",
         ),
-        (["metric=full", "metric.options.lkj_eta=0"], r"metric\.options\.lkj_eta must be a positive number"),
+        (
+            ["metric=full", "metric.options.lkj_eta=0"],
+            r"metric\.options\.lkj_eta must be a positive number or None \(null in YAML\), got 0$",
+        ),
+        (
+            ["metric=full", "metric.options.lkj_eta={nested: 1.0}"],
+            r"metric\.options\.lkj_eta=\{'nested': 1\.0\} is a dict; expected a str, int, float, bool or None",
+        ),
         (
             ["metric=diagonal", "+metric.options.lkj_eta=2"],
             r"metric\.options\.lkj_eta=2: metric family 'diagonal' has no",

@@ -376,7 +376,7 @@ def _counts(values: Sequence[int], name: str) -> list[int]:
 def _check_settings(d, replicates, seed, beta, lapse, cost_log_sd, correlation_df, normalization, threads) -> None:
     """MetricLearnError naming the first setting out of its range."""
     if normalization not in NORMALIZATIONS:
-        raise MetricLearnError(f"unknown normalization {normalization!r}; expected one of {list(NORMALIZATIONS)}")
+        raise MetricLearnError(f"normalization={normalization!r}; expected one of {list(NORMALIZATIONS)}")
     if not (isinstance(replicates, int) and not isinstance(replicates, bool) and replicates >= 1):
         raise MetricLearnError(f"replicates={replicates!r}; expected an integer >= 1")
     if not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
@@ -388,7 +388,9 @@ def _check_settings(d, replicates, seed, beta, lapse, cost_log_sd, correlation_d
     if not cost_log_sd >= 0:
         raise MetricLearnError(f"cost_log_sd={cost_log_sd!r}; expected a standard deviation >= 0")
     if correlation_df is not None and not (isinstance(correlation_df, int) and correlation_df >= d):
-        raise MetricLearnError(f"correlation_df={correlation_df!r}; expected None or an integer >= d = {d}")
+        raise MetricLearnError(
+            f"correlation_df={correlation_df!r}; expected None (null in YAML) or an integer >= d = {d}"
+        )
     if threads is not None and not (isinstance(threads, int) and threads >= 1):
         raise MetricLearnError(f"threads={threads!r}; expected None or an integer >= 1")
 

@@ -54,7 +54,7 @@ from metriclearn.learning.fit_checks import (
 )
 from metriclearn.learning.levenberg_marquardt import BatchedFit, ConvergenceRule, LevenbergMarquardt
 from metriclearn.learning.lightning.iterate_scalars import CALLBACK_SCALARS, iterate_scalars
-from metriclearn.model.metrics import Euclidean, build_metric
+from metriclearn.model.metrics import Euclidean, MetricOptionError, build_metric
 from metriclearn.model.objective import per_question_kl
 
 __all__ = ["GRADIENT_TOLERANCE", "MetricLearner"]
@@ -62,11 +62,40 @@ __all__ = ["GRADIENT_TOLERANCE", "MetricLearner"]
 _PRIMITIVES = (str, int, float, bool, type(None))
 
 
-def _primitive(value: object) -> bool:
-    """Whether `value` is a primitive or a list of primitives (what hyper-parameters of weights_only checkpoints hold)."""
-    return isinstance(value, _PRIMITIVES) or (
-        isinstance(value, list) and all(isinstance(v, _PRIMITIVES) for v in value)
-    )
+def _non_primitive(value: object) -> str | None:
+    """What keeps `value` out of a weights_only checkpoint's hyper-parameters ('a dict', 'a list of list, dict'); None
+    for a primitive or a list of primitives."""
+    if isinstance(value, _PRIMITIVES):
+        return None
+    if not isinstance(value, list):
+        return f"a {type(value).__name__}"
+    inner = sorted({type(v).__name__ for v in value if not isinstance(v, _PRIMITIVES)})
+    return f"a list of {', '.join(inner)}" if inner else None
+
+
+def _primitive_options(options: Mapping[str, object] | None) -> dict[str, object]:
+    """`options` with every sequence but a str as a list; MetricOptionError naming the first option that is no
+    primitive or list of primitives, and its type.
+
+    >>> _primitive_options({"joints": (0, 1), "strength": 2.0})
+    {'joints': [0, 1], 'strength': 2.0}
+    >>> _primitive_options({"joints": [[0]]})
+    Traceback (most recent call last):
+        ...
+    metriclearn.model.metrics.metric.MetricOptionError: metric_options['joints']=[[0]] is a list of list; expected a str, int, float, bool or None (null in YAML), or a list of them
+    """
+    plain = {
+        k: list(v) if isinstance(v, Sequence) and not isinstance(v, str) else v for k, v in (options or {}).items()
+    }
+    for name, value in plain.items():
+        kind = _non_primitive(value)
+        if kind is not None:
+            raise MetricOptionError(
+                name,
+                f"={value!r} is {kind}; expected a str, int, float, bool or None (null in YAML), or a list of them",
+                key=f"metric_options[{name!r}]",
+            )
+    return plain
 
 
 class MetricLearner(L.LightningModule):
@@ -113,15 +142,7 @@ class MetricLearner(L.LightningModule):
         task: str | None = None,
     ):
         super().__init__()
-        metric_options = dict(metric_options or {})
-        metric_options = {
-            k: list(v) if isinstance(v, Sequence) and not isinstance(v, str) else v for k, v in metric_options.items()
-        }
-        bad = {k: v for k, v in metric_options.items() if not _primitive(v)}
-        if bad:
-            raise MetricLearnError(
-                f"metric_options must hold primitives (str, int, float, bool, None) or lists of them, got {bad!r}"
-            )
+        metric_options = _primitive_options(metric_options)
         self.rule = ConvergenceRule(tolerance_grad, tolerance_change, gradient_tolerance)  # checks them
         continuous = None if continuous is None else [bool(c) for c in continuous]
         joint_names = None if joint_names is None else [str(n) for n in joint_names]

@@ -65,7 +65,8 @@ def _joints(joints: Sequence[int] | None, dof: int) -> list[int]:
         or len(set(chosen)) != len(chosen)
     ):
         raise MetricOptionError(
-            "joints", f"={joints!r}; expected None (every joint) or distinct joint indices in [0, {dof - 1}]"
+            "joints",
+            f"={joints!r}; expected None (null in YAML: every joint) or distinct joint indices in [0, {dof - 1}]",
         )
     return chosen
 

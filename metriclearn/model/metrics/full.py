@@ -100,7 +100,7 @@ def lkj_concentration(lkj_eta: object) -> float | None:
     if lkj_eta is None:
         return None
     if isinstance(lkj_eta, bool) or not isinstance(lkj_eta, (int, float)) or not lkj_eta > 0:
-        raise MetricOptionError("lkj_eta", f" must be a positive number or None, got {lkj_eta!r}")
+        raise MetricOptionError("lkj_eta", f" must be a positive number or None (null in YAML), got {lkj_eta!r}")
     return float(lkj_eta)
 
 
