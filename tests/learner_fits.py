@@ -5,18 +5,22 @@ from __future__ import annotations
 import warnings
 
 import lightning as L
+from lightning.pytorch.loggers import Logger
 
 from metriclearn.learning.lightning.learner import MetricLearner
 
 from simulated_datasets import single_thread
 
 
-def fit_learner(learner: MetricLearner, data, max_epochs: int = 50, **trainer_args) -> L.Trainer:
-    """Fit on a data module or a DataLoader of training batches (one solver iteration per epoch), one thread."""
+def fit_learner(
+    learner: MetricLearner, data, max_epochs: int = 50, logger: Logger | bool = False, **trainer_args
+) -> L.Trainer:
+    """Fit on a data module or a DataLoader of training batches (one solver iteration per epoch), one thread; no
+    logger unless `logger` is given."""
     trainer = L.Trainer(
         accelerator="cpu",
         max_epochs=max_epochs,
-        logger=False,
+        logger=logger,
         enable_checkpointing=False,
         enable_progress_bar=False,
         enable_model_summary=False,

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 from learner_fits import fit_learner
+from lightning.pytorch.loggers import Logger
+from scipy.special import logsumexp
 from torch.utils.data import DataLoader
 
 import metriclearn
@@ -64,6 +67,54 @@ def test_the_fit_converges_to_a_stationary_point_below_euclidean(family, datamod
     assert set(logged) == set(CALLBACK_SCALARS)
     assert logged["train/kl"].item() == pytest.approx(values["kl"], rel=1e-6)  # Lightning keeps them in float32
     assert logged["train/kl_euclidean"].item() == pytest.approx(values["kl_euclidean"], rel=1e-6)
+
+
+class _Recorded(Logger):
+    """Every `log_metrics` call's step and scalars, in order."""
+
+    def __init__(self):
+        super().__init__()
+        self.calls: list[tuple[int, dict[str, float]]] = []
+
+    @property
+    def name(self) -> str:
+        return "recorded"
+
+    @property
+    def version(self) -> int:
+        return 0
+
+    def log_hyperparams(self, params, *args, **kwargs) -> None:
+        pass
+
+    def log_metrics(self, metrics, step=None) -> None:
+        self.calls.append((step, dict(metrics)))
+
+
+def _euclidean_kl(batch, continuous) -> np.ndarray:
+    """The per-question KL (n,) of the answer frequencies from the choice model of M = I / sqrt(d), in NumPy."""
+    start, choices, probs = (batch[key].numpy() for key in ("start", "choices", "probs"))
+    diff = start[:, None, :] - choices  # (n, m, d)
+    diff[..., continuous] = np.angle(np.exp(1j * diff[..., continuous]))  # wrapped to (-pi, pi]
+    log_p = -(diff**2).sum(-1) / np.sqrt(start.shape[-1])
+    log_p -= logsumexp(log_p, axis=-1, keepdims=True)
+    terms = np.where(probs > 0, probs * (np.log(np.where(probs > 0, probs, 1.0)) - log_p), 0.0)
+    return terms.sum(-1)
+
+
+def test_every_logged_iterate_carries_the_fixed_euclidean_baseline(datamodule, batch):
+    logger = _Recorded()
+    cell = {"criterion": "naturalness", "task": "contraction"}  # the data module's, as hparams must agree
+    learner = MetricLearner(metric="full", dof=3, continuous=CONTINUOUS, **cell)
+    fit_learner(learner, datamodule, logger=logger, log_every_n_steps=1)
+    train = [(step, values) for step, values in logger.calls if "train/kl_euclidean" in values]
+    assert [step for step, _ in train] == list(range(learner.iterations + 1)) and learner.iterations > 2
+    expected = _euclidean_kl(batch, CONTINUOUS)
+    for _, values in train:
+        assert values["train/kl_euclidean"] == pytest.approx(expected.sum(), rel=1e-12)
+        assert values["train/kl_euclidean_mean"] == pytest.approx(expected.mean(), rel=1e-12)
+    assert train[0][1]["train/kl"] == pytest.approx(expected.sum(), rel=1e-12)  # the fit starts Euclidean
+    assert train[-1][1]["train/kl"] < expected.sum()
 
 
 @pytest.mark.parametrize("family", ["diagonal", "full"])

@@ -159,6 +159,7 @@ class MetricLearner(L.LightningModule):
         self.stationarity_residual: float | None = None
         self._solver: LevenbergMarquardt | None = None  # built from the first training batch
         self._fit: BatchedFit | None = None  # the solver's result, once the fit has ended
+        self._baseline: torch.Tensor | None = None  # the Euclidean baseline's per-question KL (n,), once per fit
         # a MAP prior (lkj_eta) moves the optimum off the KL's stationary points in M
         self._map = bool(self.metric.log_prior().requires_grad)
 
@@ -211,7 +212,8 @@ class MetricLearner(L.LightningModule):
         return []
 
     def on_train_start(self) -> None:
-        self._solver, self._fit, self.iterations = None, None, 0  # each fit starts from the metric's parameters
+        # each fit starts from the metric's parameters, on the training batch its first step gives
+        self._solver, self._fit, self._baseline, self.iterations = None, None, None, 0
 
     def training_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> None:
         if batch_idx:
@@ -243,8 +245,11 @@ class MetricLearner(L.LightningModule):
             self.trainer.should_stop = True
 
     def _start(self, batch: Mapping[str, torch.Tensor]) -> LevenbergMarquardt:
-        """The solver of this fit (B = 1) from the metric's current parameters; iteration 0 logged."""
+        """The solver of this fit (B = 1) from the metric's current parameters; the fixed baseline's per-question KL;
+        iteration 0 logged."""
         h = self.hparams
+        with torch.no_grad():
+            self._baseline = per_question_kl(self.euclidean, batch)
         problem = (batch["start"], batch["choices"], batch["probs"][None])
         options = {"continuous": h.continuous, "normalization": h.normalization, "options": h.metric_options}
         if self.metric.conditional:
@@ -265,11 +270,12 @@ class MetricLearner(L.LightningModule):
                 parameter.copy_(value.reshape(parameter.shape))
 
     def _iterate(self, batch: Mapping[str, torch.Tensor], gradient: torch.Tensor) -> dict[str, float]:
-        """The logged scalars of the metric's current point, whose loss has `gradient` (P,) in the parameters."""
+        """The logged scalars of the metric's current point, whose loss has `gradient` (P,) in the parameters, with the
+        baseline's KL computed at the fit's start."""
         with torch.no_grad():
             loss, kl, matrix = self._objective_terms(batch)
-            euclidean = per_question_kl(self.euclidean, batch)  # the baseline's per-question KL, fixed
-        return iterate_scalars(loss, kl, matrix, gradient.abs().max().item() if gradient.numel() else 0.0, euclidean)
+        max_abs_grad = gradient.abs().max().item() if gradient.numel() else 0.0
+        return iterate_scalars(loss, kl, matrix, max_abs_grad, self._baseline)
 
     def _log_iterate(self, values: Mapping[str, float]) -> None:
         """The iterate's scalars and the epoch to the logger, at the iteration reached."""
