@@ -84,3 +84,5 @@ def test_bad_mixture_designs_are_refused(planar3):
         MixtureSequentialDesign(pool, 3, refit_every=0)
     with pytest.raises(MetricLearnError, match=r"participant 3; expected one of 0..2"):
         MixtureSequentialDesign(pool, 3).add(3, 0, 0)
+    with pytest.raises(MetricLearnError, match=r"answer \(pool row 5, choice 0\); expected a row in 0..4 and a choice"):
+        MixtureSequentialDesign(pool, 3).add(0, 5, 0)

@@ -79,10 +79,11 @@ class MixtureSequentialDesign:
         self.fitted_counts: torch.Tensor | None = None
 
     def add(self, person: int, row: int, choice: int) -> None:
-        """Record participant `person`'s answer `choice` (0..m-1) to pool row `row`."""
+        """Record participant `person`'s answer `choice` (0..m-1) to pool row `row` (the free component's estimate
+        reads it, weighted, at the next `update`)."""
         if not 0 <= person < len(self.counts):
             raise MetricLearnError(f"participant {person!r}; expected one of 0..{len(self.counts) - 1}")
-        self.single.add(row, choice)
+        self.single.check_answer(row, choice)
         self.counts[person, row, choice] += 1.0
         self._since += 1
 

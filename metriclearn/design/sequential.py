@@ -69,13 +69,17 @@ class SequentialDesign:
         # per task, the answer counts its estimate was fitted to, once that fit has stopped (None: not settled)
         self._settled: dict[str, torch.Tensor | None] = {task: None for task in self._rows}
 
-    def add(self, row: int, choice: int) -> None:
-        """Record one answer: choice `choice` (0..m-1) to pool row `row`."""
+    def check_answer(self, row: int, choice: int) -> None:
+        """MetricLearnError unless `row` is a pool row and `choice` one of its m candidates (0..m-1)."""
         if not (0 <= row < len(self.pool) and 0 <= choice < self.pool.m):
             raise MetricLearnError(
                 f"answer (pool row {row!r}, choice {choice!r}); expected a row in 0..{len(self.pool) - 1} and a "
                 f"choice in 0..{self.pool.m - 1}"
             )
+
+    def add(self, row: int, choice: int) -> None:
+        """Record one answer: choice `choice` (0..m-1) to pool row `row`."""
+        self.check_answer(row, choice)
         self.counts[row, choice] += 1.0
 
     def set_counts(self, counts: torch.Tensor) -> None:
