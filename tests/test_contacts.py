@@ -14,8 +14,9 @@ from metriclearn.constraints.clearance import Clearance
 from metriclearn.geometry.scene import Scene, Sphere
 from metriclearn.projection.contacts import CONTACT_MARGIN, LIFT_OFF, Contacts
 from metriclearn.projection.problem import Problem
-from metriclearn.projection.restoration import restore
-from metriclearn.projection.sqp import RESIDUAL_TOL, Revision, refine
+from metriclearn.projection.refinement import Revision
+from metriclearn.projection.restoration import RESIDUAL_TOL, restore
+from metriclearn.projection.sqp import refine
 
 from checks import assert_close, gen
 

@@ -18,8 +18,8 @@ from metriclearn import MetricLearnError, project
 from metriclearn.constraints import EndEffectorPosition, JointValue
 from metriclearn.projection import ProjectOptions
 from metriclearn.projection.problem import Problem
+from metriclearn.projection.refinement import Refinement
 from metriclearn.projection.result import select
-from metriclearn.projection.sqp import Refinement
 
 from checks import gen, random_metrics
 

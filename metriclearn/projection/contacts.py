@@ -50,7 +50,8 @@ import torch
 from metriclearn.constraints.clearance import Clearance
 from metriclearn.constraints.constraint import Constraint, Linearization, Placement
 from metriclearn.projection.problem import Problem
-from metriclearn.projection.sqp import Refinement, Revision, refine
+from metriclearn.projection.refinement import Refinement, Revision
+from metriclearn.projection.sqp import refine
 from metriclearn.robots import Robot
 from metriclearn.robots.kinematics import EndEffectorState
 

@@ -9,7 +9,9 @@ multipliers lam solve
 where the tiny d regularises a rank-deficient A (a straight arm) and one step of iterative
 refinement removes its bias. Where the Newton model does not curve upwards along dz, H's
 eigenvalues are made positive (`newton_step`); with H = 2M the step is the M-weighted
-minimum-norm step dz = -z + M^-1 A^T (A M^-1 A^T)^-1 A z, always a descent direction.
+minimum-norm step dz = -z + M^-1 A^T (A M^-1 A^T)^-1 A z, always a descent direction. Once a
+face is solved, the bound whose multiplier has the wrong sign the most is released
+(`release_bound`).
 
 >>> import torch
 >>> M2, z = 2 * torch.eye(2, dtype=torch.float64), torch.tensor([[1.0, 1.0]], dtype=torch.float64)
@@ -23,10 +25,14 @@ from __future__ import annotations
 
 import torch
 
-__all__ = ["KKT_REGULARISATION", "kkt_step", "newton_step", "matvec", "on_free"]
+from metriclearn.projection.box import Box
+
+__all__ = ["FACE_TOL", "KKT_REGULARISATION", "kkt_step", "newton_step", "matvec", "on_free", "release_bound"]
 
 #: Relative regularisation of the KKT matrix's constraint block.
 KKT_REGULARISATION = 1e-13
+#: A bound is released once the step on the current face is this short.
+FACE_TOL = 1e-6
 
 
 def kkt_step(
@@ -88,3 +94,34 @@ def on_free(hessian: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
 def matvec(matrix: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
     """matrix @ vector for batches: (..., a, b), (..., b) -> (..., a)."""
     return (matrix @ vector.unsqueeze(-1)).squeeze(-1)
+
+
+def release_bound(
+    box: Box,
+    x: torch.Tensor,
+    act: torch.Tensor,
+    dz: torch.Tensor,
+    lam: torch.Tensor,
+    hessian: torch.Tensor,
+    metric2: torch.Tensor,
+    gradient: torch.Tensor,
+    jacobian: torch.Tensor,
+) -> None:
+    """Once the current face is nearly solved, release the bound whose multiplier has the wrong sign
+    the most, unless the new step would push that entry straight back out; act, dz and lam in place."""
+    face_solved = dz.abs().amax(-1) <= FACE_TOL
+    stationarity = gradient + matvec(jacobian.transpose(-1, -2), lam)
+    wrong = torch.where(box.at_upper(x), stationarity, -stationarity).clamp_min(0.0) * act
+    release = face_solved & (wrong.amax(-1) > 1e-10 * gradient.abs().amax(-1).clamp_min(1e-300))
+    if not release.any():
+        return
+    rows = release.nonzero().squeeze(-1)
+    joint = wrong[rows].argmax(-1)
+    freed = act[rows].clone()
+    freed[torch.arange(len(rows)), joint] = False
+    dz_r, lam_r = newton_step(hessian[rows], metric2[rows], gradient[rows], jacobian[rows], ~freed)
+    upper = box.at_upper(x)[rows].gather(-1, joint[:, None]).squeeze(-1)
+    move = dz_r.gather(-1, joint[:, None]).squeeze(-1)
+    inward = torch.where(upper, move < 0, move > 0)
+    keep = rows[inward]
+    act[keep], dz[keep], lam[keep] = freed[inward], dz_r[inward], lam_r[inward]

@@ -21,10 +21,11 @@ from metriclearn.projection import planar_curve
 from metriclearn.projection.contacts import refine_clear
 from metriclearn.projection.options import ProjectOptions
 from metriclearn.projection.problem import Problem
-from metriclearn.projection.restoration import closest, restore
+from metriclearn.projection.refinement import Refinement
+from metriclearn.projection.restoration import RESIDUAL_TOL, closest, restore
 from metriclearn.projection.result import FEASIBILITY_TOL
 from metriclearn.projection.seeds import ellipsoid_seeds, has_table_seeds, table_seeds, uniform_seeds
-from metriclearn.projection.sqp import RESIDUAL_TOL, Refinement, refine
+from metriclearn.projection.sqp import refine
 
 __all__ = [
     "METHODS",

@@ -17,7 +17,12 @@ from metriclearn.projection.kkt import matvec, on_free
 from metriclearn.projection.problem import Problem
 from metriclearn.robots.least_squares import damped_step, levenberg_marquardt
 
-__all__ = ["restore", "retract", "place", "closest"]
+__all__ = ["RESIDUAL_TOL", "RETRACT_ITER", "restore", "retract", "place", "closest"]
+
+#: Restoration and retraction keep the SQP's iterates within this of c = 0 (metres / radians).
+RESIDUAL_TOL = 1e-10
+#: Newton corrections allowed to bring a trial step back onto the constraint.
+RETRACT_ITER = 6
 
 
 def place(problem: Problem, z: torch.Tensor, held: torch.Tensor) -> torch.Tensor:

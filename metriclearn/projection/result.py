@@ -10,7 +10,7 @@ from enum import IntEnum
 import torch
 
 from metriclearn.projection.problem import Problem
-from metriclearn.projection.sqp import Refinement
+from metriclearn.projection.refinement import Refinement
 
 __all__ = ["Projection", "select", "FEASIBILITY_TOL", "STATUS", "Status"]
 

@@ -16,141 +16,33 @@ quadratically: minima to ~1e-11.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
 
 from metriclearn.constraints.constraint import Linearization
-from metriclearn.projection.box import Box
-from metriclearn.projection.kkt import matvec, newton_step
+from metriclearn.projection.duplicate_starts import StartBlocks, cheaper_duplicates
+from metriclearn.projection.kkt import matvec, newton_step, release_bound
+from metriclearn.projection.line_search import COST_ROUNDOFF, line_search
 from metriclearn.projection.problem import Problem
-from metriclearn.projection.restoration import restore, retract
+from metriclearn.projection.refinement import Refinement, Revise
+from metriclearn.projection.restoration import RESIDUAL_TOL, RETRACT_ITER, restore, retract
 
-__all__ = ["Refinement", "refine", "Revise", "Revision", "RESIDUAL_TOL"]
+__all__ = ["refine"]
 
-#: Restoration and retraction keep iterates within this of c = 0 (metres / radians)...
-RESIDUAL_TOL = 1e-10
-#: ... and the minima found are polished to this by a last Newton retraction.
+#: The minima found are polished to this (metres / radians of c) by a last Newton retraction.
 POLISH_TOL = 1e-12
 #: LM iterations allowed to bring a start onto the constraint (most sampled starts need a small
 #: fraction of them; near a straight arm convergence is linear and a start may need all of them).
 RESTORE_ITER = 200
-#: Newton corrections allowed to bring a trial step back onto the constraint.
-RETRACT_ITER = 6
-#: A bound is released once the step on the current face is this short.
-FACE_TOL = 1e-6
-#: Relative round-off of the cost z^T M z (with a condition number up to ~1e3 and more).
-COST_ROUNDOFF = 1e-14
 #: The longest SQP step, radians (the largest entry).
 MAX_STEP = 1.0
-#: Step-length fractions tried together in each backtracking round. Most steps pass at full
-#: length and most of the others at one half: one length per round first (trying several at
-#: once costs a trial retraction per length for every rejected step), then several at once, so
-#: that stragglers cost a few batched calls, not one call per halving.
-BACKTRACKING = ((1.0,), (0.5,), (0.25,), (0.125, 0.0625), (2.0**-5, 2.0**-7, 2.0**-9, 2.0**-11))
-#: Running starts closer than this (radians, largest entry of z) to a cheaper start of the same
-#: problem are merged into it, every MERGE_EVERY iterations.
-MERGE_TOL = 1e-2
+#: Running starts are merged into cheaper duplicates (`metriclearn.projection.duplicate_starts`) every MERGE_EVERY
+#: iterations.
 MERGE_EVERY = 2
 #: The working set is compacted when fewer than this fraction of its rows still iterate.
 COMPACT = 2 / 3
-#: Armijo sufficient-decrease fraction.
-ARMIJO = 1e-4
-
-
-@dataclass(frozen=True)
-class Refinement:
-    """Local solutions from N starts, or from a grid of starts (N, K) (`view`).
-
-    q (..., d); cost (...); feasible (...): the restoration reached the constraint; converged
-    (...): the last step was shorter than `tol`. An absent start (`absent`) is q = 0 at +inf,
-    infeasible and unconverged. The methods return new refinements; none writes in place.
-
-    >>> found = Refinement(torch.ones(2, 3), torch.tensor([1.0, 2.0]), torch.ones(2, dtype=torch.bool),
-    ...                    torch.ones(2, dtype=torch.bool))
-    >>> wide = found.spread(torch.tensor([0, 2]), 3)
-    >>> wide.cost, wide.view(3, 1).q.shape
-    (tensor([1., inf, 2.]), torch.Size([3, 1, 3]))
-    """
-
-    q: torch.Tensor
-    cost: torch.Tensor
-    feasible: torch.Tensor
-    converged: torch.Tensor
-
-    @staticmethod
-    def absent(shape: tuple[int, ...], d: int, like: torch.Tensor) -> Refinement:
-        """Absent starts of batch `shape`, q of `like`'s dtype and device."""
-        flags = torch.zeros(shape, dtype=torch.bool, device=like.device)
-        return Refinement(like.new_zeros(*shape, d), like.new_full(shape, torch.inf), flags, flags.clone())
-
-    @staticmethod
-    def cat(parts: Sequence[Refinement], dim: int = 0) -> Refinement:
-        """Refinements joined along batch dimension `dim`."""
-        return Refinement(*(torch.cat([getattr(p, name) for p in parts], dim) for name in _FIELDS))
-
-    def map(self, fn: Callable[[torch.Tensor], torch.Tensor]) -> Refinement:
-        """fn applied to every field."""
-        return Refinement(*(fn(getattr(self, name)) for name in _FIELDS))
-
-    def take(self, index) -> Refinement:
-        """The starts `index` (any index of the batch dimensions)."""
-        return self.map(lambda x: x[index])
-
-    def put(self, index, part: Refinement) -> Refinement:
-        """A copy with the starts `index` replaced by `part`'s."""
-
-        def written(mine: torch.Tensor, theirs: torch.Tensor) -> torch.Tensor:
-            out = mine.clone()
-            out[index] = theirs
-            return out
-
-        return Refinement(*(written(getattr(self, name), getattr(part, name)) for name in _FIELDS))
-
-    def spread(self, rows: torch.Tensor, n: int) -> Refinement:
-        """These starts as rows `rows` of n, absent in the others."""
-        return Refinement.absent((n,), self.q.shape[-1], self.q).put(rows, self)
-
-    def where(self, mask: torch.Tensor, other: Refinement) -> Refinement:
-        """`other`'s starts where `mask` (the batch shape), these elsewhere."""
-
-        def chosen(mine: torch.Tensor, theirs: torch.Tensor) -> torch.Tensor:
-            return torch.where(mask.view(*mask.shape, *([1] * (mine.ndim - mask.ndim))), theirs, mine)
-
-        return Refinement(*(chosen(getattr(self, name), getattr(other, name)) for name in _FIELDS))
-
-    def view(self, *shape: int) -> Refinement:
-        """The same starts with batch shape `shape` (e.g. N * K -> (N, K))."""
-        batch = self.cost.ndim
-        return self.map(lambda x: x.view(*shape, *x.shape[batch:]))
-
-    def flatten(self) -> Refinement:
-        """The starts of a grid (N, K) as one batch dimension N * K."""
-        batch = self.cost.ndim
-        return self.map(lambda x: x.flatten(0, batch - 1))
-
-
-_FIELDS = ("q", "cost", "feasible", "converged")
-
-
-@dataclass(frozen=True)
-class Revision:
-    """What `refine`'s `revise` decides for the R starts that have just finished.
-
-    again (R,) bool: which start again, on `problem`; valid (R,) bool: which of the others are
-    answers (the rest are reported infeasible); problem: every row's problem from now on, the
-    same rows, metrics and starts, with the restarted rows' constraint revised (a new
-    `Problem`; the one `refine` was given is not changed).
-    """
-
-    again: torch.Tensor
-    valid: torch.Tensor
-    problem: Problem
-
-
-#: `refine`'s `revise(rows, z, converged, refused) -> Revision`.
-Revise = Callable[[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor], Revision]
 
 
 @dataclass
@@ -212,11 +104,11 @@ def refine(
     ill-conditioned M); those that cannot be are reported infeasible, their q the closest
     point reached. With `group`, rows are grouped into problems (an int: consecutive blocks of
     that many rows; a long tensor (N,): each row's problem): every MERGE_EVERY iterations a
-    running start within MERGE_TOL of a cheaper start of its problem is stopped (it is heading
+    running start within `duplicate_starts.MERGE_TOL` of a cheaper start of its problem is stopped (it is heading
     for the same minimum) and reported infeasible, so that it neither costs iterations nor
     counts twice. Each iteration: the Newton step on the active face (`kkt.newton_step`), a
-    bound released where its multiplier has the wrong sign (`_release_bound`), the
-    backtracking line search (`_line_search`) and the half-turn flip of finished starts
+    bound released where its multiplier has the wrong sign (`kkt.release_bound`), the
+    backtracking line search (`metriclearn.projection.line_search`) and the half-turn flip of finished starts
     (`_flip_half_turns`); at the end the minima are polished (`_polish`).
     `guard(sub, z)` (bool (len(sub),)), where given, must hold at every accepted trial point
     besides the decrease (the collision-free refinement's clearances: `contacts`); a start
@@ -237,7 +129,7 @@ def refine(
     starts, work = _restored(problem, q0, weighted, restore_iter)
     n, device = len(problem), starts.z.device
     begun = torch.zeros(n, dtype=torch.long, device=device)  # the iteration each start's current run began
-    blocks = None if group is None else _Blocks.of(group, n, device)
+    blocks = None if group is None else StartBlocks.of(group, n, device)
     for iteration in itertools.count():
         if blocks is not None and iteration % MERGE_EVERY == MERGE_EVERY - 1 and work.alive.any():
             _merge_duplicates(problem, starts, work, blocks)
@@ -288,7 +180,7 @@ def _iterate(
         )
     # Iterates are feasible: the tangential step alone decides convergence (restoration keeps c ~ 0).
     dz, lam = newton_step(hessian, metric2, gradient, lin.jacobian, ~act)
-    _release_bound(sub.box, x, act, dz, lam, hessian, metric2, gradient, lin.jacobian)
+    release_bound(sub.box, x, act, dz, lam, hessian, metric2, gradient, lin.jacobian)
 
     slope = (gradient * dz).sum(-1)
     base_cost = sub.cost(x)
@@ -298,7 +190,7 @@ def _iterate(
     # Steps longer than MAX_STEP radians rarely survive the manifold's curvature: shorten them.
     dz = dz * (MAX_STEP / dz.abs().amax(-1).clamp_min(MAX_STEP)).unsqueeze(-1)
     pending = (~(done | ~work.alive)).nonzero().squeeze(-1)
-    new_x, new_act, alpha, passed, refused, refused_at = _line_search(
+    new_x, new_act, alpha, passed, refused, refused_at = line_search(
         sub, lin, x, act, dz, slope, base_cost, pending, guard
     )
     starts.refused[work.rows[refused]] = refused_at
@@ -365,98 +257,6 @@ def _restore(
     return z, feasible, (lin if onto is problem else problem.linearize(z).owned())
 
 
-def _release_bound(
-    box: Box,
-    x: torch.Tensor,
-    act: torch.Tensor,
-    dz: torch.Tensor,
-    lam: torch.Tensor,
-    hessian: torch.Tensor,
-    metric2: torch.Tensor,
-    gradient: torch.Tensor,
-    jacobian: torch.Tensor,
-) -> None:
-    """Once the current face is nearly solved, release the bound whose multiplier has the wrong sign
-    the most, unless the new step would push that entry straight back out; act, dz and lam in place."""
-    face_solved = dz.abs().amax(-1) <= FACE_TOL
-    stationarity = gradient + matvec(jacobian.transpose(-1, -2), lam)
-    wrong = torch.where(box.at_upper(x), stationarity, -stationarity).clamp_min(0.0) * act
-    release = face_solved & (wrong.amax(-1) > 1e-10 * gradient.abs().amax(-1).clamp_min(1e-300))
-    if not release.any():
-        return
-    rows = release.nonzero().squeeze(-1)
-    joint = wrong[rows].argmax(-1)
-    freed = act[rows].clone()
-    freed[torch.arange(len(rows)), joint] = False
-    dz_r, lam_r = newton_step(hessian[rows], metric2[rows], gradient[rows], jacobian[rows], ~freed)
-    upper = box.at_upper(x)[rows].gather(-1, joint[:, None]).squeeze(-1)
-    move = dz_r.gather(-1, joint[:, None]).squeeze(-1)
-    inward = torch.where(upper, move < 0, move > 0)
-    keep = rows[inward]
-    act[keep], dz[keep], lam[keep] = freed[inward], dz_r[inward], lam_r[inward]
-
-
-def _line_search(
-    sub: Problem,
-    lin: Linearization,
-    x: torch.Tensor,
-    act: torch.Tensor,
-    dz: torch.Tensor,
-    slope: torch.Tensor,
-    base_cost: torch.Tensor,
-    pending: torch.Tensor,
-    guard: Callable[[Problem, torch.Tensor], torch.Tensor] | None = None,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Batched Armijo backtracking along dz for the `pending` rows, each trial retracted onto c = 0.
-
-    A step stops at the first bound it would cross, which becomes active. Accepted rows' `lin`
-    is updated in place. Returns the new x and active set, the step length alpha (0 where none
-    passed), which rows passed (W,), and the rows the guard refused with the longest of their
-    refused trial points, (R,) and (R, d).
-    """
-    alpha_max, blocking = sub.box.step_to_boundary(x, dz, ~act)
-    alpha = torch.zeros_like(alpha_max)
-    passed_rows = torch.zeros_like(alpha_max, dtype=torch.bool)
-    refused_rows, refused_at = [pending.new_zeros(0)], [x.new_zeros(0, x.shape[-1])]
-    new_x, new_act = x.clone(), act.clone()
-    for fractions in BACKTRACKING:
-        if len(pending) == 0:
-            break
-        f = torch.tensor(fractions, dtype=x.dtype, device=x.device)
-        rows = pending.repeat_interleave(len(f))  # pending-major, longest step first
-        a = alpha_max[rows] * f.repeat(len(pending))
-        reach = blocking[rows] & (f == 1.0).repeat(len(pending)).unsqueeze(-1)  # the full step hits the limit
-        part = sub.take(rows)
-        trial = part.box.clamp(part.box.snap(x[rows] + a.unsqueeze(-1) * dz[rows], reach))[0]
-        trial, trial_act, restored, trial_lin = retract(
-            part, trial, act[rows] | reach, max_iter=RETRACT_ITER, tol=RESIDUAL_TOL
-        )
-        f0 = base_cost[rows]
-        good = restored & (part.cost(trial) <= f0 + ARMIJO * a * slope[rows] + COST_ROUNDOFF * f0)
-        refused = torch.zeros(len(pending), dtype=torch.bool, device=x.device)
-        if guard is not None:
-            allowed = torch.ones_like(good)  # asked only where the step would pass otherwise
-            check = good.nonzero().squeeze(-1)
-            allowed[check] = guard(part.take(check), trial[check])
-            # A step the guard refuses (it would collide) stops the row: shorter ones would only
-            # creep toward the obstacle; the caller holds the contact instead.
-            collided = (good & ~allowed).view(len(pending), len(f))
-            refused = collided.any(-1)
-            good = good & allowed
-            longest = torch.arange(len(pending), device=x.device) * len(f) + collided.to(torch.int8).argmax(-1)
-            refused_rows.append(pending[refused])
-            refused_at.append(trial[longest[refused]])
-        good = good.view(len(pending), len(f))
-        passed = good.any(-1) & ~refused
-        pick = (torch.arange(len(pending), device=x.device) * len(f) + good.to(torch.int8).argmax(-1))[passed]
-        winners = pending[passed]
-        new_x[winners], new_act[winners], alpha[winners] = trial[pick], trial_act[pick], a[pick]
-        lin.put_(winners, trial_lin.take(pick))
-        passed_rows[winners] = True
-        pending = pending[~passed & ~refused]
-    return new_x, new_act, alpha, passed_rows, torch.cat(refused_rows), torch.cat(refused_at)
-
-
 def _flip_half_turns(
     starts: _Starts, work: _WorkingSet, new_x: torch.Tensor, new_act: torch.Tensor, finished: torch.Tensor
 ) -> torch.Tensor:
@@ -476,34 +276,10 @@ def _flip_half_turns(
     return flipped
 
 
-@dataclass(frozen=True)
-class _Blocks:
-    """Rows grouped by problem: table (B, W) of each problem's rows (-1 pads), and each row's
-    problem block (N,) and place in it, position (N,)."""
-
-    table: torch.Tensor
-    block: torch.Tensor
-    position: torch.Tensor
-
-    @staticmethod
-    def of(group: int | torch.Tensor, n: int, device: torch.device) -> _Blocks:
-        rows = torch.arange(n, device=device)
-        if isinstance(group, int):
-            return _Blocks(rows.view(-1, group), rows // group, rows % group)
-        block = torch.unique(group, return_inverse=True)[1]
-        ordered, order = block.sort(stable=True)
-        counts = torch.bincount(block)
-        place = torch.empty_like(order)
-        place[order] = rows - (counts.cumsum(0) - counts)[ordered]
-        table = torch.full((len(counts), int(counts.max())), -1, dtype=torch.long, device=device)
-        table[block, place] = rows
-        return _Blocks(table, block, place)
-
-
-def _merge_duplicates(problem: Problem, starts: _Starts, work: _WorkingSet, blocks: _Blocks) -> None:
+def _merge_duplicates(problem: Problem, starts: _Starts, work: _WorkingSet, blocks: StartBlocks) -> None:
     """Stop the running starts heading for a cheaper start's minimum (reported infeasible)."""
     running = work.alive.nonzero().squeeze(-1)
-    merged = _merged(problem, starts.z, starts.feasible, work.rows[running], blocks)
+    merged = cheaper_duplicates(problem, starts.z, starts.feasible, work.rows[running], blocks)
     starts.feasible[work.rows[running[merged]]] = False
     work.alive[running[merged]] = False
 
@@ -515,29 +291,6 @@ def _polish(problem: Problem, starts: _Starts) -> None:
         problem.take(rows), starts.z[rows], starts.active[rows], max_iter=RETRACT_ITER, tol=POLISH_TOL
     )
     starts.z[rows[ok]] = polished[ok]
-
-
-def _merged(
-    problem: Problem, z: torch.Tensor, feasible: torch.Tensor, live: torch.Tensor, blocks: _Blocks
-) -> torch.Tensor:
-    """Which running starts lie within MERGE_TOL of a cheaper feasible start of the same problem: bool (len(live),).
-
-    Only the problems with running starts are costed (late on, a few of them).
-    """
-    d, width = z.shape[-1], blocks.table.shape[-1]
-    used, owner = torch.unique(blocks.block[live], return_inverse=True)
-    table = blocks.table[used]
-    rows = table.clamp_min(0).flatten()
-    cost = problem.take(rows).cost(z[rows]).view(-1, width)
-    score = torch.where(feasible[rows].view(-1, width) & (table >= 0), cost, torch.inf)
-    mine = blocks.position[live]
-    own_cost = cost[owner, mine]
-    gap = (z[rows].view(-1, width, d)[owner] - z[live].unsqueeze(1)).abs().amax(-1)  # (live, width)
-    others = score[owner]
-    cheaper = (others < own_cost.unsqueeze(-1)) | (
-        (others == own_cost.unsqueeze(-1)) & (torch.arange(width, device=z.device) < mine.unsqueeze(-1))
-    )
-    return ((gap <= MERGE_TOL) & cheaper & torch.isfinite(others)).any(-1)
 
 
 def _cheaper_across(problem: Problem, z: torch.Tensor, active: torch.Tensor) -> torch.Tensor:
