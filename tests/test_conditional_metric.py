@@ -8,7 +8,7 @@ import torch
 from learner_fits import fit_learner
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.evaluation.recovery import alignment
+from metriclearn.evaluation.recovery_scores import alignment
 from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.learning.checkpoint import load_metric
 from metriclearn.learning.conditional_fit import SELECTION_CHANGE, fit_conditional, question_folds, selection_rule

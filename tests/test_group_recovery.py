@@ -17,7 +17,7 @@ from metriclearn.evaluation.group_recovery import (
     oracle_classification,
     recorded_start,
 )
-from metriclearn.evaluation.recovery import alignment
+from metriclearn.evaluation.recovery_scores import alignment
 from metriclearn.learning import MixtureData, fit_mixture
 from metriclearn.learning.mixture import parse_components
 from metriclearn.learning.mixture.expectation_maximization import ExpectationMaximization, free_groups

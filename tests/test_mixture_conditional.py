@@ -14,7 +14,7 @@ from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.mixture_bootstrap import MixtureBootstrap
 from metriclearn.evaluation.participant_cv import FittedModel, marginal_log_likelihood
-from metriclearn.evaluation.recovery import alignment
+from metriclearn.evaluation.recovery_scores import alignment
 from metriclearn.learning.mixture import MixtureData, fit_mixture, parse_components
 from metriclearn.model.choice_model import choice_log_probabilities, choice_probabilities, kl_divergence
 from metriclearn.model.metrics import Conditional

@@ -21,7 +21,8 @@ from metriclearn.data import load_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.directions import constrained_directions
 from metriclearn.evaluation.power_study import CellWriter, PowerOptions, read_matrix
-from metriclearn.evaluation.recovery import alignment, participants_needed, planted_claims, recovery_table, scaled_error
+from metriclearn.evaluation.recovery import planted_claims, recovery_table
+from metriclearn.evaluation.recovery_scores import alignment, participants_needed, scaled_error
 from metriclearn.plots import recovery_figure, save_png
 from metriclearn.reports.power_report import write_power_study
 from metriclearn.simulation.ground_truth import populations
@@ -367,7 +368,7 @@ def test_power_study_reads_planted_matrices_and_names_a_bad_file(tmp_path):
 
 
 def test_a_study_too_large_for_memory_is_refused_naming_what_it_needs(pool):
-    from metriclearn.evaluation.recovery import available_memory
+    from metriclearn.evaluation.recovery_studies import available_memory
 
     available = available_memory()
     assert available is not None and available > 0

@@ -15,7 +15,7 @@ from metriclearn import robots
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.data.simulated_groups import cell_participants, euclidean_minded
 from metriclearn.errors import command_line_errors
-from metriclearn.evaluation.recovery import recorded_simulation
+from metriclearn.evaluation.recovery_studies import recorded_simulation
 from metriclearn.evaluation.setup import truth_probabilities
 from metriclearn.model.choice_model import kl_divergence
 from metriclearn.simulation import ground_truth

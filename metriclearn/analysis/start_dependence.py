@@ -43,7 +43,7 @@ import torch
 from metriclearn import robots
 from metriclearn.analysis.t_intervals import mean_interval
 from metriclearn.errors import MetricLearnError
-from metriclearn.evaluation.recovery import alignment
+from metriclearn.evaluation.recovery_scores import alignment
 from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.model.choice_model import choice_log_probabilities, kl_divergence
 from metriclearn.questions.generator import admissible

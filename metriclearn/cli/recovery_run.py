@@ -18,7 +18,9 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.heldout import is_conditional
 from metriclearn.evaluation.mixture_recovery import MIXTURE
 from metriclearn.evaluation.power_study import CellWriter
-from metriclearn.evaluation.recovery import THRESHOLDS, participants_needed, recorded_simulation, recovery_table
+from metriclearn.evaluation.recovery import recovery_table
+from metriclearn.evaluation.recovery_scores import THRESHOLDS, participants_needed
+from metriclearn.evaluation.recovery_studies import recorded_simulation
 from metriclearn.evaluation.setup import EvaluationData
 from metriclearn.learning.mixture import parse_components
 from metriclearn.learning.run_directory import write_atomic

@@ -19,7 +19,7 @@ one question. The designs:
 Every `every` rounds the study is fitted with the scenario's model: the paper's model (one metric
 of `family`, the per-answer likelihood over the answered rows) or the mixture (`fit_mixture`,
 components [family, euclidean]) whose free component is scored. The score is the alignment with
-the planted metric (`metriclearn.evaluation.recovery.alignment`). `answers_to_target` reads the
+the planted metric (`metriclearn.evaluation.recovery_scores.alignment`). `answers_to_target` reads the
 first checkpoint at or above the target; a study that never gets there is censored at the budget
 (recorded as NaN). The sequential design's time per question (update and choice) is kept.
 
@@ -49,7 +49,7 @@ from metriclearn.design.posterior import FixedSamples
 from metriclearn.design.selection import choose
 from metriclearn.design.sequential import SequentialDesign
 from metriclearn.errors import MetricLearnError
-from metriclearn.evaluation.recovery import alignment
+from metriclearn.evaluation.recovery_scores import alignment
 from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.learning.mixture.mixture_data import MixtureData
 from metriclearn.learning.mixture.mixture_fit import fit_mixture

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from metriclearn.evaluation.active_study import Scenario
-from metriclearn.evaluation.recovery import recorded_simulation
+from metriclearn.evaluation.recovery_studies import recorded_simulation
 from metriclearn.simulation.simulate import ParticipantVariation
 
 __all__ = ["BOOTSTRAP", "ratio", "recorded_scenarios", "summarize"]

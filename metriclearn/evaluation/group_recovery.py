@@ -19,7 +19,7 @@ compared with:
   stopped in a worse optimum (recorded start higher) from a likelihood maximum that itself
   classifies otherwise than the recorded groups (both at the same maximum).
 
-Alignment is tr(M M_hat) / (||M||_F ||M_hat||_F) (`metriclearn.evaluation.recovery.alignment`).
+Alignment is tr(M M_hat) / (||M||_F ||M_hat||_F) (`metriclearn.evaluation.recovery_scores.alignment`).
 The targets (`GroupRecovery`): the mixture's share of participants classified as recorded
 (posterior of the Euclidean component > 0.5 for Euclidean-minded) at least the oracle
 classifier's less `CLASSIFICATION_POINTS`; its Euclidean weight within `SHARE_TOLERANCE` of the
@@ -47,7 +47,8 @@ import torch
 from metriclearn.data.io import PreferenceData
 from metriclearn.data.simulated_groups import euclidean_minded
 from metriclearn.errors import MetricLearnError
-from metriclearn.evaluation.recovery import alignment, recorded_simulation
+from metriclearn.evaluation.recovery_scores import alignment
+from metriclearn.evaluation.recovery_studies import recorded_simulation
 from metriclearn.evaluation.setup import ground_truth_metrics
 from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.learning.mixture import Component, MixtureData, MixtureFit, MixtureOptions

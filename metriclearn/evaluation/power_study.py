@@ -3,7 +3,7 @@
 `PowerOptions` names the study: the robot, criterion and task, the planted metric
 (``ground_truth``: the population metric recorded in the dataset's metadata.yaml for the criterion
 and task; or a file, `read_matrix`), the dataset whose recorded simulation settings (beta, lapse,
-participant variation; `metriclearn.evaluation.recovery.recorded_simulation`) the studies use, each
+participant variation; `metriclearn.evaluation.recovery_studies.recorded_simulation`) the studies use, each
 of them replaceable, and the grid. `run_power_study` simulates `replicates` studies per grid cell,
 fits each family (`metriclearn.evaluation.recovery.recovery_table`) and writes, into a new folder,
 
@@ -38,7 +38,9 @@ from metriclearn import robots
 from metriclearn.data import load_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.fit_claims import paper_claims
-from metriclearn.evaluation.recovery import participants_needed, planted_claims, recorded_simulation, recovery_table
+from metriclearn.evaluation.recovery import planted_claims, recovery_table
+from metriclearn.evaluation.recovery_scores import participants_needed
+from metriclearn.evaluation.recovery_studies import recorded_simulation
 from metriclearn.learning.run_directory import append_text
 
 __all__ = [

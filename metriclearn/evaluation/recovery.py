@@ -28,12 +28,8 @@ d(d+1)/2 (full) or d (diagonal) `entries` (`metriclearn.evaluation.directions`).
 
 from __future__ import annotations
 
-import math
-import os
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -46,35 +42,16 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.directions import constrained_directions
 from metriclearn.evaluation.fit_claims import Claim, paper_claims
 from metriclearn.evaluation.mixture_recovery import MIXTURE, RecoveryMixture
-from metriclearn.evaluation.quantities import matrix_quantities, normalised
+from metriclearn.evaluation.quantities import matrix_quantities
+from metriclearn.evaluation.recovery_scores import score_row
+from metriclearn.evaluation.recovery_studies import StudySimulation, check_memory, recorded_simulation
 from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.model.metrics import METRICS, NORMALIZATIONS
 from metriclearn.projection.threads import torch_threads
-from metriclearn.simulation.simulate import ParticipantVariation, answer_frequencies, per_cell, study_choices
+from metriclearn.simulation.simulate import ParticipantVariation, answer_frequencies
 
-__all__ = [
-    "alignment",
-    "participants_needed",
-    "planted_claims",
-    "recorded_simulation",
-    "recovery_table",
-    "scaled_error",
-    "THRESHOLDS",
-]
-
-THRESHOLDS = (0.95, 0.99)  #: the alignments a designer asks about: ``reached_<t>`` columns, `participants_needed`
-
-_CHUNK = 2_000_000  # answers simulated per chunk of replicates: bounds memory whatever N and Q
-
-
-def alignment(planted: torch.Tensor, fitted: torch.Tensor) -> torch.Tensor:
-    """tr(M M_hat) / (||M||_F ||M_hat||_F): planted (d, d), fitted (B, d, d) -> (B,)."""
-    return (normalised(planted) * normalised(fitted)).sum((-2, -1))
-
-
-def scaled_error(planted: torch.Tensor, fitted: torch.Tensor) -> torch.Tensor:
-    """||M_hat / ||M_hat||_F - M / ||M||_F||_F: planted (d, d), fitted (B, d, d) -> (B,)."""
-    return torch.linalg.matrix_norm(normalised(fitted) - normalised(planted))
+# recorded_simulation stays importable from here, where scripts/bench_mixture_selection.py reads it
+__all__ = ["planted_claims", "recorded_simulation", "recovery_table"]
 
 
 def planted_claims(
@@ -183,7 +160,7 @@ def recovery_table(
         start, choices = _pool(robot, pool, max(grid.questions), task, m, seed)
         variation = ParticipantVariation(cost_log_sd, correlation_df, euclidean_share)
         cells = _Cells(
-            grid, _Simulation(replicates, seed, variation, beta, lapse), start, choices, texts, normalization
+            grid, StudySimulation(replicates, seed, variation, beta, lapse), start, choices, texts, normalization
         )
         return cells.table(progress, on_cell)
 
@@ -206,35 +183,12 @@ class _Grid:
 
 
 @dataclass(frozen=True)
-class _Simulation:
-    """How a cell's studies are simulated: `replicates` studies of new participants (`variation` around the planted
-    metric, answering by `beta` and `lapse`), those of N participants from a generator seeded by (seed, N)."""
-
-    replicates: int
-    seed: int
-    variation: ParticipantVariation
-    beta: float
-    lapse: float
-
-    def picks(
-        self, planted: torch.Tensor, start: torch.Tensor, choices: torch.Tensor, continuous: torch.Tensor, n: int
-    ) -> torch.Tensor:
-        """Every participant's choice (replicates, n, Q) in the studies of n participants to the questions (Q, ...)."""
-        generator = torch.Generator().manual_seed(
-            int(np.random.SeedSequence((self.seed, n)).generate_state(1, np.uint64)[0])
-        )
-        return _picks(
-            planted, self.variation, start, choices, continuous, n, self.replicates, self.beta, self.lapse, generator
-        )
-
-
-@dataclass(frozen=True)
 class _Cells:
     """The cells of a recovery table: the grid, how its studies are simulated, the question pool (start (Q, d),
     choices (Q, m, d), Q the largest count), the claims scored and the fits' normalization."""
 
     grid: _Grid
-    simulation: _Simulation
+    simulation: StudySimulation
     start: torch.Tensor
     choices: torch.Tensor
     texts: list[str]
@@ -244,7 +198,7 @@ class _Cells:
         """The table of `recovery_table`: each N's studies simulated once, then each (N, Q) cell fitted and passed to
         `on_cell` as it is done."""
         grid, continuous = self.grid, self.grid.robot.continuous
-        _check_memory(max(grid.participants), *self.choices.shape)
+        check_memory(max(grid.participants), *self.choices.shape)
         directions = {
             (f, q): constrained_directions(self.start[:q], self.choices[:q], grid.scored_family(f), continuous)
             for f in grid.families
@@ -288,70 +242,9 @@ class _Cells:
                 normalization=self.normalization,
             )
             matrices, converged, weights = fit.matrices, fit.converged, None
-        return _row(family, n, q, grid.planted, matrices, converged, directions, self.texts, robot.joint_names, weights)
-
-
-def recorded_simulation(metadata: Mapping[str, Any], criterion: str, task: str, **overrides: Any) -> dict[str, Any]:
-    """The simulation settings a dataset's metadata.yaml records for (criterion, task) (``ground_truth``: beta,
-    lapse, variation; beta and the Euclidean-minded share may be per criterion and task, `simulate.per_cell`), each
-    replaced by a given override that is not None (``correlation_df="none"``: no correlation variation)."""
-    recorded = metadata.get("ground_truth") or {}
-    variation = recorded.get("variation") or {}
-    settings = {
-        "beta": per_cell(recorded.get("beta", 1.0), criterion, task, "ground_truth.beta"),
-        "lapse": recorded.get("lapse", 0.05),
-        "cost_log_sd": variation.get("cost_log_sd", 0.25),
-        "correlation_df": variation.get("correlation_df"),
-        "euclidean_share": per_cell(
-            variation.get("euclidean_share", 0.0), criterion, task, "ground_truth.variation.euclidean_share"
-        ),
-    }
-    unknown = sorted(set(overrides) - set(settings))
-    if unknown:
-        raise MetricLearnError(f"unknown simulation settings {unknown}; expected {sorted(settings)}")
-    for key, value in overrides.items():
-        if value is not None:
-            settings[key] = None if key == "correlation_df" and value == "none" else value
-    return settings
-
-
-def participants_needed(
-    table: pd.DataFrame, questions: int, thresholds: Sequence[float] = THRESHOLDS, statistic: str = "low"
-) -> pd.DataFrame:
-    """The smallest N of the grid whose alignment reaches each threshold at `questions`, per family.
-
-    statistic "low" (the default) reads the 2.5% percentile over the replicates: 97.5% of the
-    simulated studies of N participants reach the threshold, the assurance a designer who runs
-    one study needs; "mean" reads the average study, and a good share of studies of that N fall
-    short of it (half, for a symmetric spread). N counts only when every larger N of the grid
-    reaches it too (a noisy dip does not count as reached). Returns family, threshold,
-    participants (None: not reached within the grid) and largest_in_grid.
-    """
-    if statistic not in ("low", "mean"):
-        raise MetricLearnError(f"statistic={statistic!r}; expected 'low' (2.5% percentile) or 'mean'")
-    available = sorted(set(table["questions"]))
-    if questions not in available:
-        raise MetricLearnError(f"questions={questions!r} is not in the table; it has questions {available}")
-    found = []
-    for family, rows in table[table["questions"] == questions].groupby("family", sort=False):
-        rows = rows.sort_values("participants")
-        values, counts = rows[f"alignment_{statistic}"].to_numpy(), rows["participants"].to_numpy()
-        for threshold in thresholds:
-            # reached from index k on: the suffix of the grid that stays at or above the threshold
-            reached = np.flip(np.logical_and.accumulate(np.flip(values >= threshold)))
-            first = int(counts[reached.argmax()]) if reached.any() else None
-            found.append(
-                {
-                    "family": family,
-                    "threshold": threshold,
-                    "statistic": statistic,
-                    "participants": first,
-                    "largest_in_grid": int(counts.max()),
-                }
-            )
-    frame = pd.DataFrame(found)
-    frame["participants"] = pd.Series([f["participants"] for f in found], dtype=object)  # None stays None, not NaN
-    return frame
+        return score_row(
+            family, n, q, grid.planted, matrices, converged, directions, self.texts, robot.joint_names, weights
+        )
 
 
 def _robot(robot: str | robots.Robot) -> robots.Robot:
@@ -445,74 +338,3 @@ def _pool(robot: robots.Robot, pool, needed: int, task: str, m: int, seed: int) 
             f"questions={needed} but the pool holds {start.shape[0]} questions; expected at most that many"
         )
     return start[:needed], choices[:needed]  # no answers simulated to questions no cell asks
-
-
-#: Bytes a simulated answer takes at its peak per (participant, question, choice): the choice's difference to the
-#: start (d float64s), its cost and probability.
-def _answer_bytes(d: int) -> int:
-    return 8 * (d + 2)
-
-
-def available_memory() -> int | None:
-    """Bytes of memory the system can give now (Linux's MemAvailable), else its physical memory, else None."""
-    try:
-        for line in Path("/proc/meminfo").read_text().splitlines():
-            if line.startswith("MemAvailable:"):
-                return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    try:
-        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (AttributeError, OSError, ValueError):
-        return None
-
-
-def _check_memory(n: int, questions: int, m: int, d: int) -> None:
-    """Refuse a study size whose simulation (one chunk of replicates) cannot fit in memory, naming what it needs."""
-    answers = max(1, _CHUNK // (n * questions)) * n * questions  # one chunk of studies, as `_frequencies` draws them
-    need, available = answers * m * _answer_bytes(d), available_memory()
-    if available is not None and need > available:
-        raise MetricLearnError(
-            f"participants={n}: simulating one study needs about {need / 1e9:.1f} GB of memory ({n:,} "
-            f"participants x {questions} questions x {m} choices), and {available / 1e9:.1f} GB is "
-            "available; use fewer participants"
-        )
-
-
-def _picks(planted, variation, start, choices, continuous, n, replicates, beta, lapse, generator) -> torch.Tensor:
-    """Every participant's choice (replicates, n, Q) in `replicates` studies of n new participants each."""
-    costs = planted.diagonal()
-    correlations = planted / (costs[:, None] * costs[None, :]).sqrt()
-    correlations.fill_diagonal_(1.0)
-    chunk = max(1, _CHUNK // (n * choices.shape[0]))
-    out = []
-    for first in range(0, replicates, chunk):
-        r = min(chunk, replicates - first)
-        # each of the r studies its own Euclidean-minded count, as in a dataset's simulation
-        out.append(
-            study_choices(costs, correlations, variation, start, choices, continuous, n, r, beta, lapse, generator)
-        )
-    return torch.cat(out)
-
-
-def _row(family, n, q, planted, fitted, converged, directions, texts, joint_names, weights=None) -> dict[str, object]:
-    """A table row: fitted (B, d, d), converged (B,), weights (B,) the mixture's Euclidean weights (None: NaN)."""
-    a, e = alignment(planted, fitted), scaled_error(planted, fitted)
-    percentiles = torch.tensor([0.025, 0.975], dtype=torch.float64)
-    row: dict[str, object] = {"family": family, "participants": n, "questions": q, "replicates": len(fitted)}
-    for name, values in (("alignment", a), ("error", e)):
-        low, high = torch.quantile(values, percentiles).tolist()
-        row |= {f"{name}_mean": values.mean().item(), f"{name}_low": low, f"{name}_high": high}
-    row |= {f"reached_{t:g}": (a >= t).to(torch.float64).mean().item() for t in THRESHOLDS}
-    low, high = torch.quantile(weights, percentiles).tolist() if weights is not None else (math.nan, math.nan)
-    mean = weights.mean().item() if weights is not None else math.nan
-    row |= {"euclidean_weight_mean": mean, "euclidean_weight_low": low, "euclidean_weight_high": high}
-    row |= {
-        "converged": converged.to(torch.float64).mean().item(),
-        "directions": directions[0],
-        "entries": directions[1],
-    }
-    values = matrix_quantities(fitted, joint_names)
-    for text in texts:
-        row[f"claim:{text}"] = Claim.parse(text).holds(values).to(torch.float64).mean().item()
-    return row

@@ -26,7 +26,7 @@ from metriclearn import robots
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.heldout import Model
-from metriclearn.evaluation.recovery import recorded_simulation
+from metriclearn.evaluation.recovery_studies import recorded_simulation
 from metriclearn.evaluation.reference_starts import reference_starts
 from metriclearn.learning.run_directory import file_sha256
 from metriclearn.simulation.expected_answers import expected_answer_probabilities
