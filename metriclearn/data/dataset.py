@@ -21,7 +21,7 @@ from torch.utils.data import Dataset
 
 from metriclearn.data.format import TASKS
 from metriclearn.data.io import PreferenceData
-from metriclearn.data.validate import listing, shown
+from metriclearn.data.quoting import listing, shown
 from metriclearn.errors import MetricLearnError
 
 __all__ = ["PreferenceDataset", "collate_questions"]

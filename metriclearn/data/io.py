@@ -1,7 +1,7 @@
 """Reading and writing preference datasets: `load_dataset`, `write_dataset`, `PreferenceData`.
 
-Both directions go through the same validation (`metriclearn.data.validate`), so the writer
-cannot produce a folder the loader rejects. Files are UTF-8 both ways (a leading byte-order mark, as
+Both directions go through the same validation (`metriclearn.data.metadata_checks`,
+`metriclearn.data.validate`), so the writer cannot produce a folder the loader rejects. Files are UTF-8 both ways (a leading byte-order mark, as
 Excel's "CSV UTF-8" writes, is allowed).
 
 >>> data = load_dataset("datasets/planar3_sim")
@@ -22,8 +22,10 @@ import torch
 import yaml
 
 from metriclearn.data import format as fmt
+from metriclearn.data.metadata_checks import validate_metadata
+from metriclearn.data.quoting import location
 from metriclearn.data.simulated_groups import validate_groups
-from metriclearn.data.validate import location, validate_metadata, validate_questions, validate_responses
+from metriclearn.data.validate import validate_questions, validate_responses
 from metriclearn.errors import MetricLearnError
 
 __all__ = ["PreferenceData", "load_dataset", "write_dataset", "read_table", "read_text"]

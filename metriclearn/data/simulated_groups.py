@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, NoReturn
 import pandas as pd
 
 from metriclearn.data.format import TASKS
-from metriclearn.data.validate import listing, shown
+from metriclearn.data.quoting import listing, shown
 from metriclearn.errors import MetricLearnError
 
 if TYPE_CHECKING:
