@@ -15,7 +15,8 @@ from metriclearn import MetricLearnError
 from metriclearn.constraints.clearance import Clearance
 from metriclearn.geometry.capsules import capsules_collide
 from metriclearn.geometry.inequality import Inequality
-from metriclearn.geometry.scene import SCENES, Box, Scene, Sphere, boxes_segment_clearance, pack_boxes
+from metriclearn.geometry.obstacle_distances import boxes_segment_clearance, pack_boxes
+from metriclearn.geometry.scene import SCENES, Box, Scene, Sphere
 from metriclearn.robots.link_points import link_points
 
 from checks import assert_close, autograd_jacobian, gen, proxy_points

@@ -18,7 +18,7 @@ planar3's its own capsules over its link points).
 - obstacles: for each obstacle and capsule, the signed distance between the capsule's segment
   and the obstacle minus the radius: their distance where they are apart; where the segment
   meets a box, minus the penetration depth (the shortest translation that separates them,
-  `scene.boxes_segment_clearance`), which tells a push out of collision which way to go.
+  `obstacle_distances.boxes_segment_clearance`), which tells a push out of collision which way to go.
 
 Every h_k is that distance minus the clearance `margin` (metres, >= 0, default DEFAULT_MARGIN)
 that each contact keeps: h_k >= 0 is "at least `margin` apart". A configuration collides when
@@ -57,7 +57,8 @@ from metriclearn.constraints.clearance_rows import ClearanceOutputs, ClearanceRo
 from metriclearn.errors import MetricLearnError
 from metriclearn.geometry.box_pieces import piece_rows
 from metriclearn.geometry.inequality import Inequality
-from metriclearn.geometry.scene import Box, Scene, Sphere, pack_boxes
+from metriclearn.geometry.obstacle_distances import pack_boxes
+from metriclearn.geometry.scene import Box, Scene, Sphere
 from metriclearn.robots import Robot
 from metriclearn.robots.link_points import LinkPoints, frame_points
 

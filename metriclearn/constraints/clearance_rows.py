@@ -18,7 +18,11 @@ import torch
 
 from metriclearn.geometry.capsules import segment_closest
 from metriclearn.geometry.inequality import Inequality
-from metriclearn.geometry.scene import boxes_point_clearance, boxes_segment_clearance, spheres_segment_clearance
+from metriclearn.geometry.obstacle_distances import (
+    boxes_point_clearance,
+    boxes_segment_clearance,
+    spheres_segment_clearance,
+)
 from metriclearn.robots.link_points import LinkPoints
 
 if TYPE_CHECKING:

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import torch
 
 from metriclearn.geometry.inequality import Inequality
-from metriclearn.geometry.scene import GRAZING, boxes_point_clearance, boxes_segment_clearance
+from metriclearn.geometry.obstacle_distances import GRAZING, boxes_point_clearance, boxes_segment_clearance
 
 __all__ = ["PieceRows", "piece_rows", "box_edges", "edge_index", "END_TIE"]
 
