@@ -48,14 +48,44 @@ __all__ = ["main", "parse_args"]
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
+    """The command line's arguments: one subcommand (render, build, serve, import, export, status, reissue) and its
+    options."""
     parser = argparse.ArgumentParser(prog="metriclearn-survey", description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
     render = commands.add_parser("render", help="draw every question's start and choices into DATASET_DIR/stimuli/")
     render.add_argument("dataset", type=Path)
+    build = _build_parser(commands)
+    serve = _serve_parser(commands)
+    imported = commands.add_parser("import", help="answers files of a static survey -> a dataset folder")
+    for sub in (build, serve, imported):
+        sub.add_argument(
+            "--config", type=Path, help="survey config (YAML): consent, instructions, prompts, attention checks"
+        )
+    imported.add_argument(
+        "files",
+        type=Path,
+        nargs="+",
+        help="answers files (.json) of a static build, or JATOS exports (.zip, .jrzip, .txt)",
+    )
+    imported.add_argument("--dataset", type=Path, required=True, help="the dataset the survey was built from")
+    export = commands.add_parser("export", help="a served survey's answers -> a dataset folder")
+    export.add_argument("--db", type=Path, required=True)
+    _output_options(build, imported, export)
+    _store_parsers(commands)
+    return parser.parse_args(argv)
+
+
+def _build_parser(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """``build``: the static survey of a dataset."""
     build = commands.add_parser("build", help="write the static survey (answers come back as downloaded JSON files)")
     build.add_argument("dataset", type=Path)
     build.add_argument("--out", type=Path, required=True, help="the site's folder (with --jatos: the .jzip file)")
     build.add_argument("--jatos", action="store_true", help="write a JATOS study archive (.jzip) instead of a folder")
+    return build
+
+
+def _serve_parser(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """``serve``: the answers' store, who may take part, the adaptive policy and its pool, the server's limits."""
     serve = commands.add_parser("serve", help="serve the survey, storing each answer in SQLite as it arrives")
     serve.add_argument("dataset", type=Path)
     serve.add_argument("--db", type=Path, required=True)
@@ -85,20 +115,13 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         default=defaults.request_timeout,
         help="seconds a client has to send a whole request",
     )
-    imported = commands.add_parser("import", help="answers files of a static survey -> a dataset folder")
-    for sub in (build, serve, imported):
-        sub.add_argument(
-            "--config", type=Path, help="survey config (YAML): consent, instructions, prompts, attention checks"
-        )
-    imported.add_argument(
-        "files",
-        type=Path,
-        nargs="+",
-        help="answers files (.json) of a static build, or JATOS exports (.zip, .jrzip, .txt)",
-    )
-    imported.add_argument("--dataset", type=Path, required=True, help="the dataset the survey was built from")
-    export = commands.add_parser("export", help="a served survey's answers -> a dataset folder")
-    export.add_argument("--db", type=Path, required=True)
+    return serve
+
+
+def _output_options(
+    build: argparse.ArgumentParser, imported: argparse.ArgumentParser, export: argparse.ArgumentParser
+) -> None:
+    """The dataset folder that ``import`` and ``export`` write, and ``--overwrite`` for every command that writes."""
     for sub in (imported, export):
         sub.add_argument("--out", type=Path, required=True)
         sub.add_argument(
@@ -108,12 +131,15 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         )
     for sub in (build, imported, export):
         sub.add_argument("--overwrite", action="store_true", help="replace what --out holds")
+
+
+def _store_parsers(commands: argparse._SubParsersAction) -> None:
+    """``status`` and ``reissue``: reading a served survey's store, and a participant's new token."""
     status = commands.add_parser("status", help="answers per question and criterion, participants, attention checks")
     status.add_argument("--db", type=Path, required=True)
     reissue = commands.add_parser("reissue", help="a new session token for a participant whose browser lost theirs")
     reissue.add_argument("--db", type=Path, required=True)
     reissue.add_argument("--participant", required=True)
-    return parser.parse_args(argv)
 
 
 def _command(argv: list[str]) -> str:
