@@ -22,7 +22,8 @@ import yaml
 
 from metriclearn.cli.train import run
 from metriclearn.errors import MetricLearnError
-from metriclearn.learning.run_directory import LOCK_FILE, file_sha256, lock_state
+from metriclearn.learning.durable_files import file_sha256
+from metriclearn.learning.run_directory import LOCK_FILE, lock_state
 from metriclearn.reports.sweep_tables import summarize_sweep
 
 from checks import compose_config

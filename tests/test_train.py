@@ -34,9 +34,10 @@ from metriclearn.cli.train import main as train_main
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.checkpoint import load_metric
+from metriclearn.learning.durable_files import file_sha256, write_atomic
 from metriclearn.learning.lightning import PreferenceDataModule
 from metriclearn.learning.lightning.learner import MetricLearner
-from metriclearn.learning.run_directory import LOCK_FILE, claim, file_sha256, write_atomic
+from metriclearn.learning.run_directory import LOCK_FILE, claim
 from metriclearn.model.objective import per_question_kl
 
 from checks import compose_config, hydra_in_process, job_folder

@@ -18,7 +18,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.learning.run_directory import append_text, complete_lines, write_json
+from metriclearn.learning.durable_files import append_text, complete_lines, write_json
 
 __all__ = ["append_replicates"]
 

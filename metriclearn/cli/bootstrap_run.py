@@ -31,7 +31,7 @@ from metriclearn.evaluation.fit_claims import Claim, paper_claims
 from metriclearn.evaluation.heldout import cross_validate, fold_masks, parse_folds
 from metriclearn.evaluation.quantities import matrix_quantities
 from metriclearn.evaluation.setup import EvaluationData
-from metriclearn.learning.run_directory import write_atomic
+from metriclearn.learning.durable_files import write_atomic
 
 if TYPE_CHECKING:
     from torch.utils.tensorboard import SummaryWriter

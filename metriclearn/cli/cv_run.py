@@ -16,7 +16,7 @@ import torch
 
 from metriclearn.evaluation.heldout import CrossValidation, cross_validate, fold_masks, parse_folds
 from metriclearn.evaluation.setup import EvaluationData
-from metriclearn.learning.run_directory import write_json
+from metriclearn.learning.durable_files import write_json
 from metriclearn.model.choice_model import choice_probabilities
 
 if TYPE_CHECKING:

@@ -40,7 +40,8 @@ from metriclearn.cli.run_config import check_run_config
 from metriclearn.cli.train import check_dataset_robot
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.setup import EvaluationData
-from metriclearn.learning.run_directory import METRICS_FILE, claim, take_held, write_json
+from metriclearn.learning.durable_files import write_json
+from metriclearn.learning.run_directory import METRICS_FILE, claim, take_held
 from metriclearn.projection.threads import torch_threads
 
 __all__ = ["main", "run"]

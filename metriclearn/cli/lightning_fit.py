@@ -17,7 +17,8 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from metriclearn.errors import MetricLearnError
-from metriclearn.learning.run_directory import CHECKPOINT_FILE, write_atomic
+from metriclearn.learning.durable_files import write_atomic
+from metriclearn.learning.run_directory import CHECKPOINT_FILE
 
 if TYPE_CHECKING:
     from metriclearn.learning.lightning.datamodule import PreferenceDataModule

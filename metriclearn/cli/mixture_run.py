@@ -35,8 +35,9 @@ from metriclearn.data import PreferenceDataset
 from metriclearn.data.simulated_groups import GROUPS_KEY, euclidean_minded
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.reference_starts import reference_starts
+from metriclearn.learning.durable_files import file_sha256, write_atomic, write_json
 from metriclearn.learning.mixture import MixtureFit, fit_mixture, parse_components
-from metriclearn.learning.run_directory import METRICS_FILE, PARTICIPANTS_FILE, file_sha256, write_atomic, write_json
+from metriclearn.learning.run_directory import METRICS_FILE, PARTICIPANTS_FILE
 from metriclearn.model.choice_model import choice_log_probabilities, kl_divergence, lapsed_log_probabilities
 from metriclearn.model.metrics import Euclidean, MetricOptionError
 from metriclearn.model.objective import per_question_kl

@@ -34,8 +34,8 @@ from metriclearn.evaluation.mixture_recovery import MIXTURE
 from metriclearn.evaluation.model_fits import AUTO
 from metriclearn.evaluation.participant_cv import ParticipantCrossValidation, candidates, participant_cross_validate
 from metriclearn.evaluation.setup import EvaluationData
+from metriclearn.learning.durable_files import write_atomic, write_json
 from metriclearn.learning.mixture import MixtureData, fit_mixture, parse_components
-from metriclearn.learning.run_directory import write_atomic, write_json
 
 if TYPE_CHECKING:
     from torch.utils.tensorboard import SummaryWriter

@@ -22,8 +22,8 @@ from metriclearn.evaluation.recovery import recovery_table
 from metriclearn.evaluation.recovery_scores import THRESHOLDS, participants_needed
 from metriclearn.evaluation.recovery_studies import recorded_simulation
 from metriclearn.evaluation.setup import EvaluationData
+from metriclearn.learning.durable_files import write_atomic
 from metriclearn.learning.mixture import parse_components
-from metriclearn.learning.run_directory import write_atomic
 
 if TYPE_CHECKING:
     from torch.utils.tensorboard import SummaryWriter

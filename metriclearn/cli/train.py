@@ -57,13 +57,13 @@ from metriclearn.cli.run_directory_callback import RunDirectoryCallback
 from metriclearn.cli.train_record import print_run_summary, run_record
 from metriclearn.data import PreferenceDataset, load_dataset
 from metriclearn.errors import MetricLearnError, command_line_errors
+from metriclearn.learning.durable_files import write_json
 from metriclearn.learning.run_directory import (
     CHECKPOINT_FILE,
     METRICS_FILE,
     claim,
     job_folder_name,
     take_held,
-    write_json,
 )
 from metriclearn.projection.threads import torch_threads
 

@@ -17,7 +17,8 @@ from omegaconf import DictConfig
 
 from metriclearn import robots
 from metriclearn.cli.mixture_run import matrix_rows
-from metriclearn.learning.run_directory import CHECKPOINT_FILE, file_sha256
+from metriclearn.learning.durable_files import file_sha256
+from metriclearn.learning.run_directory import CHECKPOINT_FILE
 from metriclearn.model.likelihood import answer_log_likelihood
 
 if TYPE_CHECKING:

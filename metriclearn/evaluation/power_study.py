@@ -41,7 +41,7 @@ from metriclearn.evaluation.fit_claims import paper_claims
 from metriclearn.evaluation.recovery import planted_claims, recovery_table
 from metriclearn.evaluation.recovery_scores import participants_needed
 from metriclearn.evaluation.recovery_studies import recorded_simulation
-from metriclearn.learning.run_directory import append_text
+from metriclearn.learning.durable_files import append_text
 
 __all__ = [
     "SETTINGS",

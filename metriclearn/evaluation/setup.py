@@ -28,7 +28,7 @@ from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.heldout import Model
 from metriclearn.evaluation.recovery_studies import recorded_simulation
 from metriclearn.evaluation.reference_starts import reference_starts
-from metriclearn.learning.run_directory import file_sha256
+from metriclearn.learning.durable_files import file_sha256
 from metriclearn.simulation.expected_answers import expected_answer_probabilities
 from metriclearn.simulation.simulate import ParticipantVariation
 

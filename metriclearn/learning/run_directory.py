@@ -12,10 +12,11 @@ writes anything and keeps the claim until it has written ``metrics.json``:
 - a folder that holds a finished or a killed run is refused unless ``overwrite`` is true, which
   removes that run's results first (and never takes a live run's lock).
 
-`write_atomic` writes a file as a temporary in the same folder, fsyncs it and renames it over
-the target, so a reader (or a killed run) sees the old file or the whole new one, never a part.
+A run writes its results atomically (`metriclearn.learning.durable_files.write_atomic`), so a
+reader (or a killed run) sees the old file or the whole new one, never a part.
 
 >>> import tempfile
+>>> from metriclearn.learning.durable_files import write_atomic
 >>> with tempfile.TemporaryDirectory() as folder:
 ...     with claim(folder) as run:
 ...         write_atomic(Path(folder) / "metrics.json", lambda path: path.write_text("{}"))
@@ -28,24 +29,18 @@ run directory '<folder>' already holds a run (metrics.json)
 
 from __future__ import annotations
 
-import contextlib
 import fcntl
-import hashlib
-import json
 import os
 import re
 import shutil
 import tempfile
-from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
 
 from metriclearn.errors import MetricLearnError
+from metriclearn.learning.durable_files import TEMPORARY
 
 __all__ = [
     "CHECKPOINT_FILE",
-    "append_text",
-    "complete_lines",
     "EVALUATION_FILES",
     "job_folder_name",
     "LOCK_FILE",
@@ -54,13 +49,10 @@ __all__ = [
     "RUN_FILES",
     "RunClaim",
     "claim",
-    "file_sha256",
     "hold",
     "lock_state",
     "runs_under",
     "take_held",
-    "write_atomic",
-    "write_json",
 ]
 
 METRICS_FILE = "metrics.json"
@@ -80,7 +72,6 @@ EVALUATION_FILES = (
 )
 # what a run leaves in its folder (the TensorBoard logger's folder is conf/logger/tensorboard.yaml's name)
 RUN_FILES = (METRICS_FILE, CHECKPOINT_FILE, PARTICIPANTS_FILE, "tensorboard", *EVALUATION_FILES)
-_TEMPORARY = ".{}.tmp"  # write_atomic's temporary of a file, in the same folder
 
 
 def _read_pid(fd: int) -> str:
@@ -157,7 +148,7 @@ class RunClaim:
 
 
 # what makes a folder hold a run, besides its lock file
-_RUN_MARKS = (*RUN_FILES, *(_TEMPORARY.format(name) for name in (METRICS_FILE, CHECKPOINT_FILE)))
+_RUN_MARKS = (*RUN_FILES, *(TEMPORARY.format(name) for name in (METRICS_FILE, CHECKPOINT_FILE)))
 
 
 def _present(folder: Path) -> list[str]:
@@ -258,56 +249,3 @@ def hold(run: RunClaim) -> RunClaim:
 def take_held(folder: str | Path) -> RunClaim | None:
     """The claim on `folder` kept by `hold`, now the caller's; None without one."""
     return _held.pop(Path(os.path.abspath(folder)), None)
-
-
-def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
-    """Write `path` by `write(temporary)` into a temporary of the same folder, fsync it, then rename it to `path`."""
-    temporary = path.with_name(_TEMPORARY.format(path.name))
-    try:
-        write(temporary)
-        with open(temporary, "rb") as file:
-            os.fsync(file.fileno())
-        os.replace(temporary, path)
-    finally:
-        temporary.unlink(missing_ok=True)
-    with contextlib.suppress(OSError):  # the rename itself reaches the disk with the folder's entry
-        directory = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(directory)
-        finally:
-            os.close(directory)
-
-
-def write_json(path: Path, record: Mapping[str, Any]) -> None:
-    """`record` as indented JSON in `path`, written atomically (`write_atomic`)."""
-    write_atomic(path, lambda temporary: temporary.write_text(json.dumps(record, indent=2) + "\n"))
-
-
-def file_sha256(path: str | Path) -> str:
-    """Hex SHA-256 of a file's bytes."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as file:
-        for block in iter(lambda: file.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-def append_text(path: Path, text: str) -> None:
-    """Append `text` (whole lines) to `path` in one write and fsync it, so rows a run has appended survive its kill."""
-    with open(path, "a", encoding="utf-8") as file:
-        file.write(text)
-        file.flush()
-        os.fsync(file.fileno())
-
-
-def complete_lines(path: Path) -> tuple[str, bool]:
-    """The text of `path` up to its last newline, and whether anything after it (a row cut by a kill) was left out;
-    ("", False) for a missing file. The cut tail is also removed from the file, so appending goes on after it."""
-    if not path.exists():
-        return "", False
-    text = path.read_text(encoding="utf-8")
-    keep = text[: text.rfind("\n") + 1]
-    if keep != text:
-        with open(path, "r+", encoding="utf-8") as file:
-            file.truncate(len(keep.encode("utf-8")))
-    return keep, keep != text

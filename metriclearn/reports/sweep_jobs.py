@@ -25,11 +25,11 @@ from typing import NamedTuple
 import yaml
 
 from metriclearn.errors import MetricLearnError
+from metriclearn.learning.durable_files import file_sha256
 from metriclearn.learning.run_directory import (
     CHECKPOINT_FILE,
     METRICS_FILE,
     PARTICIPANTS_FILE,
-    file_sha256,
     lock_state,
 )
 
