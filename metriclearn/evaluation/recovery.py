@@ -31,22 +31,27 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-import numpy as np
 import pandas as pd
 import torch
 from tqdm.auto import tqdm
 
-from metriclearn import questions, robots
-from metriclearn.data.format import question_tensors
+from metriclearn import robots
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation.directions import constrained_directions
 from metriclearn.evaluation.fit_claims import Claim, paper_claims
 from metriclearn.evaluation.mixture_recovery import MIXTURE, RecoveryMixture
 from metriclearn.evaluation.quantities import matrix_quantities
+from metriclearn.evaluation.recovery_inputs import (
+    check_settings,
+    checked_counts,
+    checked_family,
+    checked_planted,
+    question_pool,
+    robot_of,
+)
 from metriclearn.evaluation.recovery_scores import score_row
 from metriclearn.evaluation.recovery_studies import StudySimulation, check_memory, recorded_simulation
 from metriclearn.learning.batched_fit import fit_batched
-from metriclearn.model.metrics import METRICS, NORMALIZATIONS
 from metriclearn.projection.threads import torch_threads
 from metriclearn.simulation.simulate import ParticipantVariation, answer_frequencies
 
@@ -63,7 +68,7 @@ def planted_claims(
 ) -> list[str]:
     """The claims to recover: the paper's for (robot, task, criterion) that are about M and true of the
     planted M (d, d), then `claims`, each of which must be true of it (else MetricLearnError)."""
-    robot = _robot(robot)
+    robot = robot_of(robot)
     planted = torch.as_tensor(planted, dtype=torch.float64)
     values = matrix_quantities(planted[None], robot.joint_names)
     chosen = []
@@ -134,8 +139,8 @@ def recovery_table(
     during the call (`metriclearn.projection.threads.torch_threads`, None: unchanged); the fits are many
     small operations, and one thread is the fastest on a busy machine.
     """
-    robot = _robot(robot)
-    families = [_family(f) for f in families]
+    robot = robot_of(robot)
+    families = [checked_family(f) for f in families]
     if components is not None and MIXTURE not in families:
         raise MetricLearnError(
             f"components={components!r} but families={families}: the components are the mixture's; "
@@ -148,16 +153,16 @@ def recovery_table(
         )
     grid = _Grid(
         robot,
-        _check_planted(planted, robot.dof),
+        checked_planted(planted, robot.dof),
         families,
-        _counts(participants, "participants"),
-        _counts(questions, "questions"),
+        checked_counts(participants, "participants"),
+        checked_counts(questions, "questions"),
         RecoveryMixture.of(components, robot.dof, restarts, mixture_lapse) if MIXTURE in families else None,
     )
-    _check_settings(robot.dof, replicates, seed, beta, lapse, cost_log_sd, correlation_df, normalization, threads)
+    check_settings(robot.dof, replicates, seed, beta, lapse, cost_log_sd, correlation_df, normalization, threads)
     texts = planted_claims(grid.planted, robot, task, criterion, claims)
     with torch_threads(threads):
-        start, choices = _pool(robot, pool, max(grid.questions), task, m, seed)
+        start, choices = question_pool(robot, pool, max(grid.questions), task, m, seed)
         variation = ParticipantVariation(cost_log_sd, correlation_df, euclidean_share)
         cells = _Cells(
             grid, StudySimulation(replicates, seed, variation, beta, lapse), start, choices, texts, normalization
@@ -245,96 +250,3 @@ class _Cells:
         return score_row(
             family, n, q, grid.planted, matrices, converged, directions, self.texts, robot.joint_names, weights
         )
-
-
-def _robot(robot: str | robots.Robot) -> robots.Robot:
-    return robots.load(robot) if isinstance(robot, str) else robot
-
-
-def _family(family: str) -> str:
-    if family not in METRICS and family != MIXTURE:
-        raise MetricLearnError(
-            f"unknown metric family {family!r}; expected one of {sorted(METRICS)} or {MIXTURE!r} (a mixture's free metric)"
-        )
-    return family
-
-
-def _counts(values: Sequence[int], name: str) -> list[int]:
-    values = list(values)
-    if not values or not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= 1 for v in values):
-        raise MetricLearnError(f"{name}={values!r}; expected a non-empty list of integers >= 1")
-    return sorted({int(v) for v in values})
-
-
-def _check_settings(d, replicates, seed, beta, lapse, cost_log_sd, correlation_df, normalization, threads) -> None:
-    """MetricLearnError naming the first setting out of its range."""
-    if normalization not in NORMALIZATIONS:
-        raise MetricLearnError(f"normalization={normalization!r}; expected one of {list(NORMALIZATIONS)}")
-    if not (isinstance(replicates, int) and not isinstance(replicates, bool) and replicates >= 1):
-        raise MetricLearnError(f"replicates={replicates!r}; expected an integer >= 1")
-    if not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
-        raise MetricLearnError(f"seed={seed!r}; expected an integer >= 0")
-    if not beta > 0:
-        raise MetricLearnError(f"beta={beta!r}; expected a positive rationality")
-    if not 0.0 <= lapse <= 1.0:
-        raise MetricLearnError(f"lapse={lapse!r}; expected a probability in [0, 1]")
-    if not cost_log_sd >= 0:
-        raise MetricLearnError(f"cost_log_sd={cost_log_sd!r}; expected a standard deviation >= 0")
-    if correlation_df is not None and not (isinstance(correlation_df, int) and correlation_df >= d):
-        raise MetricLearnError(
-            f"correlation_df={correlation_df!r}; expected None (null in YAML) or an integer >= d = {d}"
-        )
-    if threads is not None and not (isinstance(threads, int) and threads >= 1):
-        raise MetricLearnError(f"threads={threads!r}; expected None or an integer >= 1")
-
-
-def _check_planted(planted: torch.Tensor, d: int) -> torch.Tensor:
-    """The planted metric as float64 (d, d), exactly symmetric, ||.||_F = 1; MetricLearnError unless SPD."""
-    m = torch.as_tensor(planted, dtype=torch.float64)
-    if m.shape != (d, d):
-        raise MetricLearnError(
-            f"planted metric has shape {tuple(m.shape)}; expected ({d}, {d}) for the robot's {d} joints"
-        )
-    if not torch.isfinite(m).all() or not torch.allclose(m, m.T, rtol=0.0, atol=1e-9 * float(m.abs().max())):
-        raise MetricLearnError(
-            f"planted metric {m.tolist()} is not a finite symmetric matrix; expected an SPD (d, d) matrix"
-        )
-    m = (m + m.T) / 2
-    if torch.linalg.eigvalsh(m).min() <= 0:
-        raise MetricLearnError(
-            f"planted metric {m.tolist()} is not positive definite (smallest eigenvalue "
-            f"{torch.linalg.eigvalsh(m).min().item():.3g}); expected an SPD (d, d) matrix"
-        )
-    return m / torch.linalg.matrix_norm(m)
-
-
-def _pool(robot: robots.Robot, pool, needed: int, task: str, m: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """start (Q, d), choices (Q, m, d): the given pool, or `needed` generated questions of `task`."""
-    if pool is None:
-        if task not in ("contraction", "expansion"):
-            raise MetricLearnError(f"task={task!r}; expected 'contraction' or 'expansion'")
-        counts = (
-            {"n_contraction": needed, "n_expansion": 0}
-            if task == "contraction"
-            else {"n_contraction": 0, "n_expansion": needed}
-        )
-        table = questions.generate(robot, m=m, seed=seed, progress=False, **counts)
-        _, start, choices = question_tensors(table, robot.joint_names, m, robot.workspace_dim)
-        return start, choices
-    start, choices = (torch.as_tensor(x, dtype=torch.float64) for x in pool)
-    d = robot.dof
-    if (
-        start.ndim != 2
-        or start.shape[1] != d
-        or choices.ndim != 3
-        or choices.shape[0] != start.shape[0]
-        or choices.shape[2] != d
-    ):
-        raise MetricLearnError(
-            f"pool start {tuple(start.shape)}, choices {tuple(choices.shape)}; expected (n, {d}) and (n, m, {d})"
-        )
-    if needed > start.shape[0]:
-        raise MetricLearnError(
-            f"questions={needed} but the pool holds {start.shape[0]} questions; expected at most that many"
-        )
-    return start[:needed], choices[:needed]  # no answers simulated to questions no cell asks
