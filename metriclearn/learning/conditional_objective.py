@@ -10,10 +10,10 @@ The exact Hessian is assembled in two steps:
 
 1. each question's KL is a function of its own raw vector theta(q_s) (`Conditional.raw`,
    d(d+1)/2 [+ 1] values; `matrix_from_raw` takes it to M), so its value, gradient and R x R
-   Hessian in it come from one `torch.func` pass (reverse over reverse, the value and gradient
-   as its by-products), vmapped over the questions; each problem's questions of weight 0 (another
-   fold's or split's) are left out of it, their terms being 0 (problems that count fewer than
-   others are padded with weight-0 questions);
+   Hessian in it come in closed form (`metriclearn.learning.raw_derivatives`), for all the
+   problems' questions at once; each problem's questions of weight 0 (another fold's or split's)
+   are left out of it, their terms being 0 (problems that count fewer than others are padded
+   with weight-0 questions);
 2. through raw = theta_0 + W phi(q_s): sum_i J_i^T H_i J_i (J_i the raw vector's Jacobian in the
    parameters, by forward mode) plus the Hessian of sum_i g_i . raw_i(theta) - log_prior, which
    holds the basis' own second derivatives (the MLP's) and the prior's.
@@ -36,9 +36,10 @@ from collections.abc import Mapping, Sequence
 
 import torch
 from torch import nn
-from torch.func import functional_call, grad, grad_and_value, hessian, jacfwd, jacrev, vmap
+from torch.func import functional_call, grad, hessian, jacfwd, vmap
 
 from metriclearn.learning.batched_objective import BatchedProblems, check_problems
+from metriclearn.learning.raw_derivatives import question_derivatives
 from metriclearn.model import choice_model
 from metriclearn.model.metrics import Conditional
 
@@ -54,17 +55,6 @@ class _Raw(nn.Module):
 
     def forward(self, start: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         return self.metric.raw(start), self.metric.log_prior()
-
-
-def _with_gradient(function):
-    """x -> (gradient, (gradient, value)) of a scalar `function`(x, *rest): `jacrev` of it with ``has_aux`` gives
-    the Hessian, the gradient and the value in one pass."""
-
-    def gradient(x: torch.Tensor, *rest: torch.Tensor) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
-        g, value = grad_and_value(function)(x, *rest)
-        return g, (g, value)
-
-    return gradient
 
 
 class ConditionalObjective(BatchedProblems):
@@ -112,12 +102,11 @@ class ConditionalObjective(BatchedProblems):
 
     def _raw_of(self, theta: torch.Tensor, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(raw vectors (len(rows), n, R), log prior (len(rows),)) at parameters theta (len(rows), P)."""
-        start = self._questions(rows)[0]
+        return vmap(self._raw_at, in_dims=(0, None if self.shared else 0))(theta, self._questions(rows)[0])
 
-        def one(t: torch.Tensor, s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-            return functional_call(self._raw, self.parameters_of(t), (s,))
-
-        return vmap(one, in_dims=(0, None if self.shared else 0))(theta, start)
+    def _raw_at(self, theta: torch.Tensor, start: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """One problem's (raw vectors (n, R), log prior ()) at theta (P,) and starts (n, d)."""
+        return functional_call(self._raw, self.parameters_of(theta), (start,))
 
     def _kl(self, matrices: torch.Tensor, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(KL (len(rows),), log sigma (len(rows), n, m)) at one M per question (len(rows), n, d, d)."""
@@ -132,56 +121,44 @@ class ConditionalObjective(BatchedProblems):
         kl = self._kl(matrices, rows)[0]
         return kl - log_prior, kl, matrices
 
-    def _question_kl(
-        self, raw: torch.Tensor, start: torch.Tensor, choices: torch.Tensor, probs: torch.Tensor, weight: torch.Tensor
-    ) -> torch.Tensor:
-        """One question's weighted KL from its raw vector: raw (R,), start (d,), choices (m, d), probs (m,) -> ()."""
-        log_sigma = choice_model.choice_log_probabilities(
-            self.metric.matrix_from_raw(raw), start, choices, self.continuous
-        )
-        return weight * choice_model.kl_divergence(probs, log_sigma)
+    def _chain(
+        self, theta: torch.Tensor, start: torch.Tensor, raw_gradient: torch.Tensor, raw_hessian: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """One problem's (gradient (P,), Hessian (P, P)) of its KL minus its log prior at theta (P,), from its
+        questions' KL gradients (n, R) and Hessians (n, R, R) in their raw vectors at starts (n, d)."""
 
-    def _one(
-        self,
-        theta: torch.Tensor,
-        start: torch.Tensor,
-        choices: torch.Tensor,
-        probs: torch.Tensor,
-        weights: torch.Tensor,
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """One problem's (loss (), gradient (P,), Hessian (P, P)) at theta (P,)."""
-
-        def raw_of(t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-            return functional_call(self._raw, self.parameters_of(t), (start,))
-
-        raw, log_prior = raw_of(theta)
-        raw_hessian, (raw_gradient, kl) = vmap(jacrev(_with_gradient(self._question_kl), has_aux=True))(
-            raw, start, choices, probs, weights
-        )  # (n, R, R), ((n, R), (n,))
-        kl = kl.sum()
-        jacobian = jacfwd(lambda t: raw_of(t)[0])(theta)  # (n, R, P)
+        jacobian = jacfwd(lambda t: self._raw_at(t, start)[0])(theta)  # (n, R, P)
 
         def linear(t: torch.Tensor) -> torch.Tensor:  # the KL to first order in raw, and the prior, exact in theta
-            r, prior = raw_of(t)
+            r, prior = self._raw_at(t, start)
             return (raw_gradient * r).sum() - prior
 
         curvature = torch.einsum("nrp,nrs,nsq->pq", jacobian, raw_hessian, jacobian) + hessian(linear)(theta)
-        return kl - log_prior, grad(linear)(theta), (curvature + curvature.mT) / 2
+        return grad(linear)(theta), (curvature + curvature.mT) / 2
 
     def derivatives(self, theta: torch.Tensor, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(loss (len(rows),), gradient (len(rows), P), Hessian (len(rows), P, P)) of the problems `rows` at theta."""
         start, choices = self._questions(rows)
         probs, weights = self.probs[rows], self.weights[rows]
         counted = weights != 0  # (len(rows), n); the other questions' terms are 0
-        shared = None if self.shared else 0
         k = int(counted.sum(-1).max())
-        if k < counted.shape[-1]:  # each problem's counted questions first, the first k of them (the rest weight 0)
-            order = torch.argsort((~counted).to(torch.int8), dim=-1, stable=True)[:, :k]
-            problem = torch.arange(len(order), device=order.device)[:, None]
-            start, choices = (x[order] if self.shared else x[problem, order] for x in (start, choices))
-            probs, weights, shared = probs[problem, order], weights[problem, order], 0
+        # each problem's counted questions first, the first k of them (the rest weight 0)
+        order = torch.argsort((~counted).to(torch.int8), dim=-1, stable=True)[:, :k]
+        problem = torch.arange(len(order), device=order.device)[:, None]
+        start, choices = (x[order] if self.shared else x[problem, order] for x in (start, choices))
+        probs, weights = probs[problem, order], weights[problem, order]
         with torch.no_grad():
-            return vmap(self._one, in_dims=(0, shared, shared, 0, 0))(theta.detach(), start, choices, probs, weights)
+            theta = theta.detach()
+            raw, log_prior = vmap(self._raw_at)(theta, start)  # (len(rows), k, R), (len(rows),)
+            kl, raw_gradient, raw_hessian = question_derivatives(
+                self.metric, raw.flatten(0, 1), start.flatten(0, 1), choices.flatten(0, 1), probs.flatten(0, 1),
+                weights.flatten(0, 1),
+            )  # fmt: skip
+            shape = raw.shape
+            gradient, curvature = vmap(self._chain)(
+                theta, start, raw_gradient.reshape(shape), raw_hessian.reshape(*shape, shape[-1])
+            )
+        return kl.reshape(shape[:2]).sum(-1) - log_prior, gradient, curvature
 
     def gradients(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """(loss (B,), KL (B,), M (B, n, d, d), gradient (B, P)) of every problem at theta (B, P), detached."""
