@@ -15,8 +15,11 @@ The exact Hessian is assembled in two steps:
    are left out of it, their terms being 0 (problems that count fewer than others are padded
    with weight-0 questions);
 2. through raw = theta_0 + W phi(q_s): sum_i J_i^T H_i J_i (J_i the raw vector's Jacobian in the
-   parameters, by forward mode) plus the Hessian of sum_i g_i . raw_i(theta) - log_prior, which
-   holds the basis' own second derivatives (the MLP's) and the prior's.
+   parameters) plus the Hessian of sum_i g_i . raw_i(theta) - log_prior, which holds the basis'
+   own second derivatives (the MLP's) and the prior's. For the Fourier basis (or none) raw is
+   linear in the parameters, J_i = (1, phi(q_s,i)) on the grid of raw coordinates times features,
+   so both sums are products of the questions' H_i and g_i with their features; the MLP's J_i
+   comes from forward mode.
 
 >>> import torch
 >>> from metriclearn.data import PreferenceDataset, load_dataset
@@ -42,6 +45,7 @@ from metriclearn.learning.batched_objective import BatchedProblems, check_proble
 from metriclearn.learning.raw_derivatives import question_derivatives
 from metriclearn.model import choice_model
 from metriclearn.model.metrics import Conditional
+from metriclearn.model.metrics.conditional import Basis
 
 __all__ = ["ConditionalObjective"]
 
@@ -87,6 +91,19 @@ class ConditionalObjective(BatchedProblems):
         self.names: tuple[str, ...] = tuple(name for name, _ in free)
         self.sizes: list[int] = [size for _, size in free]
         self.shared = self.start.ndim == 2
+        self._slots = None if self.metric.basis is Basis.MLP else self._linear_slots()
+
+    def _linear_slots(self) -> torch.Tensor:
+        """Each parameter's place (P,) in the grid (R, F + 1) of raw coordinate r times feature f (f = 0 the
+        constant 1): raw = theta_0 + W phi(q_s) [+ the log-scale] is then grid . (1, phi(q_s))."""
+        d, width = self.dof, self.metric.size + 1
+        places = {
+            "metric.raw_costs": torch.arange(d) * width,
+            "metric.raw_correlations": torch.arange(d, d * (d + 1) // 2) * width,
+            "metric.coefficients": torch.arange(d * (d + 1) // 2 * width).reshape(-1, width)[:, 1:].flatten(),
+            "metric.log_scale": torch.tensor([d * (d + 1) // 2 * width]),
+        }
+        return torch.cat([places[name] for name in self.names]).to(self.probs.device)
 
     def initial(self) -> torch.Tensor:
         """The metric's parameters as built, flattened: (P,)."""
@@ -136,6 +153,27 @@ class ConditionalObjective(BatchedProblems):
         curvature = torch.einsum("nrp,nrs,nsq->pq", jacobian, raw_hessian, jacobian) + hessian(linear)(theta)
         return grad(linear)(theta), (curvature + curvature.mT) / 2
 
+    def _prior(self, theta: torch.Tensor) -> torch.Tensor:
+        """One problem's log prior () at theta (P,)."""
+        return self._raw_at(theta, self.start.new_zeros(0, self.dof))[1]
+
+    def _linear_chain(
+        self, theta: torch.Tensor, start: torch.Tensor, raw_gradient: torch.Tensor, raw_hessian: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """`_chain` of B problems at once where raw is linear in the parameters (the Fourier basis, or none): theta
+        (B, P), start (B, n, d), raw_gradient (B, n, R), raw_hessian (B, n, R, R). With Phi_i = (1, phi(q_s,i)),
+        the KL's gradient on the (r, f) grid is sum_i g_ir Phi_if and its Hessian sum_i H_irs Phi_if Phi_ig."""
+        b, _, r = raw_gradient.shape
+        features = torch.cat([torch.ones_like(start[..., :1]), self.metric.features(start)], dim=-1)  # (B, n, F+1)
+        width = features.shape[-1]
+        grid_gradient = (raw_gradient.mT @ features).flatten(1)
+        outer = (features[..., :, None] * features[..., None, :]).flatten(-2)  # (B, n, (F+1)^2)
+        grid = (raw_hessian.flatten(-2).mT @ outer).reshape(b, r, r, width, width)
+        grid = grid.permute(0, 1, 3, 2, 4).reshape(b, r * width, r * width)
+        prior_gradient, prior_hessian = vmap(lambda t: (grad(self._prior)(t), hessian(self._prior)(t)))(theta)
+        curvature = grid[:, self._slots][:, :, self._slots] - prior_hessian
+        return grid_gradient[:, self._slots] - prior_gradient, (curvature + curvature.mT) / 2
+
     def derivatives(self, theta: torch.Tensor, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(loss (len(rows),), gradient (len(rows), P), Hessian (len(rows), P, P)) of the problems `rows` at theta."""
         start, choices = self._questions(rows)
@@ -155,7 +193,8 @@ class ConditionalObjective(BatchedProblems):
                 weights.flatten(0, 1),
             )  # fmt: skip
             shape = raw.shape
-            gradient, curvature = vmap(self._chain)(
+            chain = vmap(self._chain) if self._slots is None else self._linear_chain
+            gradient, curvature = chain(
                 theta, start, raw_gradient.reshape(shape), raw_hessian.reshape(*shape, shape[-1])
             )
         return kl.reshape(shape[:2]).sum(-1) - log_prior, gradient, curvature
