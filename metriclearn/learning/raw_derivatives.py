@@ -58,7 +58,8 @@ def _cost_derivatives(a: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torc
 class _Factor:
     """R's stick-breaking factor L (n, d, d) from raw partial correlations x (n, X), X = d(d-1)/2, and its
     derivatives. x's entry i is row a_i's l_i-th value (row-major below the diagonal) and moves that row
-    alone: `jacobian` (n, X, d) holds dL[a_i, k] / dx_i."""
+    alone: `jacobian` (n, X, d) holds dL[a_i, k] / dx_i. The values are `correlation_cholesky`'s; where it clamps
+    tanh(x) to 1 - eps the derivatives here keep 1 - tanh^2 (about 4e-16) rather than the clamp's 0."""
 
     def __init__(self, x: torch.Tensor, dof: int):
         d, options = dof, {"dtype": x.dtype, "device": x.device}
