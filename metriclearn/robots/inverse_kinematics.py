@@ -1,9 +1,9 @@
 """Batched position inverse kinematics within the joint limits, by damped least squares.
 
-end_effector(q) = target is solved from seeds by `least_squares.levenberg_marquardt` on
-pytorch-kinematics' forward kinematics and Jacobian (the robot's reference kinematics), each
-iterate projected onto the limit box (continuous joints wrapped): a target reachable only
-outside the limits is reported as not converged.
+end_effector(q) = target is solved from seeds by `least_squares.levenberg_marquardt` on the
+robot's closed-form kinematics (`Robot.kinematics`: position and Jacobian in one pass, tested
+against pytorch-kinematics' chain), each iterate projected onto the limit box (continuous joints
+wrapped): a target reachable only outside the limits is reported as not converged.
 
 >>> import torch
 >>> from metriclearn import robots
@@ -57,7 +57,8 @@ class _PositionIK:
         return _PositionIK(self.robot, self.target[index])
 
     def linearize(self, q: torch.Tensor) -> _Evaluation:
-        return _Evaluation(self.robot.end_effector(q) - self.target, self.robot.jacobian(q))
+        state = self.robot.kinematics(q)
+        return _Evaluation(state.position - self.target, state.jacobian)
 
     def project(self, q: torch.Tensor) -> torch.Tensor:
         robot = self.robot
