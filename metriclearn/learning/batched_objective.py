@@ -13,8 +13,11 @@ so the KL's Hessian in them is that of the log-sum-exp in the distances, diag(si
 sigma_i sigma_i^T per question (the Fisher information, `fit_checks`), in closed form; the
 KL's second-order model in M, taken through the parameterisation, has the loss's gradient and
 Hessian in theta, and its double-backward pass (the P Hessian rows vmapped into one,
-``is_grads_batched``) runs through the parameterisation's small graph alone. The questions' graph runs once forward and once backward
-per evaluation, not once per parameter.
+``is_grads_batched``) runs through the parameterisation's small graph alone. The questions' graph
+runs once forward and once backward per evaluation, not once per parameter. For the full family
+that graph's P passes are the cost, so its chain from M to theta is written out instead
+(`shape_derivatives`: J^T K J plus the curvature of tr(G Sh) / ||Sh||_F, G = dKL/dM); a prior
+(LKJ, `parameter_sd`) keeps autograd's.
 
 >>> import torch
 >>> from metriclearn.data import PreferenceDataset, load_dataset
@@ -30,7 +33,7 @@ per evaluation, not once per parameter.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import torch
 from torch import nn
@@ -38,8 +41,9 @@ from torch.func import functional_call, vmap
 
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.fit_checks import family_basis
+from metriclearn.learning.shape_derivatives import FullShape, scale_derivatives, unit_contraction, unit_jacobian
 from metriclearn.model import choice_model
-from metriclearn.model.metrics import Metric, build_metric
+from metriclearn.model.metrics import Full, Metric, build_metric
 
 __all__ = ["BatchedObjective", "BatchedProblems", "check_problems"]
 
@@ -105,6 +109,19 @@ def _hessian_rows(gradient: torch.Tensor, theta: torch.Tensor, dof: int) -> torc
     return torch.autograd.grad(gradient, theta, units, is_grads_batched=True)[0]
 
 
+#: the closed form's parameter order (`BatchedObjective._closed_form`)
+_CLOSED_FORM_NAMES = ("metric.raw_costs", "metric.raw_correlations", "metric.log_scale")
+
+
+def _closed_form_shape(metric: Metric) -> Callable[[dict[str, torch.Tensor]], FullShape] | None:
+    """The shape of `metric`'s family from its parameters by name, when its derivatives are written out
+    (`shape_derivatives`): the full family, whose P parameters would otherwise take P autograd passes through
+    its parameterisation; None for the others (autograd, cheap for their few parameters)."""
+    if type(metric) is Full:
+        return lambda parts: FullShape.of(parts["metric.raw_costs"], parts["metric.raw_correlations"])
+    return None
+
+
 class BatchedProblems:
     """What the solver asks of any objective of B problems: B and each problem's parameter count P.
 
@@ -157,6 +174,7 @@ class BatchedObjective(BatchedProblems):
         self.start, self.choices, self.probs, self.weights = check_problems(start, choices, probs, weights, dof)
         self.dof, self.continuous = dof, metric.continuous.to(self.probs.device)
         self._parameterisation = _Parameterisation(metric).to(self.probs.device)
+        self._shape_of = _closed_form_shape(metric)
         free = [(name, p.numel()) for name, p in self._parameterisation.named_parameters() if p.requires_grad]
         self.names: tuple[str, ...] = tuple(name for name, _ in free)
         self.sizes: list[int] = [size for _, size in free]
@@ -204,6 +222,13 @@ class BatchedObjective(BatchedProblems):
         kl, log_sigma = self._kl(at, rows)
         [kl_gradient] = torch.autograd.grad(kl.sum(), at)  # dKL/dM (len(rows), d, d); the problems are independent
         kl_hessian = self._kl_hessian(log_sigma.detach().exp(), rows)
+        if self._shape_of is not None:
+            gradient, hessian = self._closed_form(theta.detach(), kl_gradient, kl_hessian)
+            if log_prior.requires_grad:  # the LKJ prior or parameter_sd: its derivatives through autograd
+                [prior_gradient] = torch.autograd.grad(log_prior.sum(), theta, create_graph=True)
+                prior_hessian = _hessian_rows(prior_gradient, theta, matrices.shape[-1]).transpose(0, 1)
+                gradient, hessian = gradient - prior_gradient.detach(), hessian - prior_hessian
+            return (kl - log_prior).detach(), gradient, (hessian + hessian.mT) / 2
         # the KL to second order in M at the current M, through the parameterisation: at theta its gradient and
         # Hessian in theta are the loss's own, and its graph is the parameterisation's alone, not the questions'
         shift = torch.einsum("kab,rab->rk", self.basis, matrices - at)  # zero, but it carries M's derivatives in theta
@@ -215,6 +240,46 @@ class BatchedObjective(BatchedProblems):
         [gradient] = torch.autograd.grad(model, theta, create_graph=True)
         hessian = _hessian_rows(gradient, theta, matrices.shape[-1]).transpose(0, 1)
         return (kl - log_prior).detach(), gradient.detach(), (hessian + hessian.mT) / 2
+
+    def _closed_form(
+        self, theta: torch.Tensor, kl_gradient: torch.Tensor, kl_hessian: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The KL's gradient (B, P) and Hessian (B, P, P) in theta from its gradient G (B, d, d) and Hessian K (B, k, k)
+        in M, for M = E Sh(w) / ||Sh||_F: J^T K J + E d2[tr(G Sh) / ||Sh||_F] (`shape_derivatives`), the scale's
+        row and column from E's derivatives. theta's order is `names`; w's is (raw_costs[, raw_correlations])."""
+        parts = self.parameters_of_batch(theta)
+        tau = parts.get("metric.log_scale")
+        shape = self._shape_of(parts)
+        e, de, d2e = scale_derivatives(None if tau is None else tau[:, 0], theta)
+        jacobian = e[:, None, None, None] * unit_jacobian(shape)  # dM/dw (B, d, d, W)
+        value, value_gradient, value_hessian = unit_contraction(shape, kl_gradient)
+        gradient, curvature = e[:, None] * value_gradient, e[:, None, None] * value_hessian
+        if tau is not None:  # the log-scale last: dM/dtau = dE Sh / ||Sh||_F
+            unit = shape.value / (shape.value**2).sum((-2, -1)).sqrt()[:, None, None]
+            jacobian = torch.cat([jacobian, (de[:, None, None] * unit)[..., None]], -1)
+            column = (de[:, None] * value_gradient)[..., None]
+            curvature = torch.cat(
+                [torch.cat([curvature, column], -1), torch.cat([column.mT, (d2e * value)[:, None, None]], -1)], -2
+            )
+            gradient = torch.cat([gradient, (de * value)[:, None]], -1)
+        coordinates = torch.einsum("kab,rabw->rkw", self.basis, jacobian)  # M's basis coordinates' Jacobian
+        hessian = coordinates.mT @ kl_hessian @ coordinates + curvature
+        order = self._closed_form_order
+        return gradient[:, order], hessian[:, order][:, :, order]
+
+    @property
+    def _closed_form_order(self) -> torch.Tensor:
+        """theta's columns (`names` order) in the closed form's order: raw_costs, raw_correlations, log_scale."""
+        position, start = {}, 0
+        for name, size in zip(self.names, self.sizes):
+            position[name] = torch.arange(start, start + size)
+            start += size
+        closed = torch.cat([position[n] for n in _CLOSED_FORM_NAMES if n in position])
+        return torch.argsort(closed)
+
+    def parameters_of_batch(self, theta: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The problems' parameters (B, P) by name, each (B, size)."""
+        return dict(zip(self.names, torch.split(theta, self.sizes, dim=-1)))
 
     def gradients(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """(loss (B,), KL (B,), M (B, d, d), gradient (B, P)) of every problem at theta (B, P), detached: one
