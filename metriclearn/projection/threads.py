@@ -2,9 +2,9 @@
 
 The solver's work is many small batched operations (rows of 3 to 10 doubles), each a few
 microseconds. With more intra-op threads than idle cores, OpenMP's workers wait for each other
-at every operation, so on a shared machine (another process busy on one of two cores) torch's
-default of one thread per core makes a solve several times slower than one thread, while on an
-idle machine more threads gain nothing (`scripts/bench_projection.py --load` measures both).
+at every operation: on a shared machine (another process busy on one of the cores) a solve with
+torch's default of one thread per core slows down, one with a single thread does not
+(`scripts/bench_projection.py --load` measures both; the rates are in docs/benchmarks.md).
 One thread is therefore `project`'s default; `threads=None` leaves torch's setting alone.
 
 >>> before = torch.get_num_threads()
