@@ -49,6 +49,9 @@ MAX_STEP = 1.0
 #: once costs a trial retraction per length for every rejected step), then several at once, so
 #: that stragglers cost a few batched calls, not one call per halving.
 BACKTRACKING = ((1.0,), (0.5,), (0.25,), (0.125, 0.0625), (2.0**-5, 2.0**-7, 2.0**-9, 2.0**-11))
+#: Trial points (pending rows times the remaining rounds' lengths) up to which the remaining
+#: rounds are retracted together in one call: for few rows a call costs its overhead, not its rows.
+TOGETHER = 256
 #: Running starts closer than this (radians, largest entry of z) to a cheaper start of the same
 #: problem are merged into it, every MERGE_EVERY iterations.
 MERGE_TOL = 1e-2
@@ -409,19 +412,25 @@ def _line_search(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """Batched Armijo backtracking along dz for the `pending` rows, each trial retracted onto c = 0.
 
-    A step stops at the first bound it would cross, which becomes active. Accepted rows' `lin`
-    is updated in place. Returns the new x and active set, the step length alpha (0 where none
-    passed), which rows passed (W,), and the rows the guard refused with the longest of their
-    refused trial points, (R,) and (R, d).
+    A step stops at the first bound it would cross, which becomes active. The rounds of
+    BACKTRACKING are tried in order; where few trial points remain (at most TOGETHER), the
+    remaining rounds are retracted in one call and judged round by round (`_judged`): the same
+    decisions, fewer calls. Accepted rows' `lin` is updated in place. Returns the new x and
+    active set, the step length alpha (0 where none passed), which rows passed (W,), and the rows
+    the guard refused with the longest of their refused trial points, (R,) and (R, d).
     """
     alpha_max, blocking = sub.box.step_to_boundary(x, dz, ~act)
     alpha = torch.zeros_like(alpha_max)
     passed_rows = torch.zeros_like(alpha_max, dtype=torch.bool)
     refused_rows, refused_at = [pending.new_zeros(0)], [x.new_zeros(0, x.shape[-1])]
     new_x, new_act = x.clone(), act.clone()
-    for fractions in BACKTRACKING:
-        if len(pending) == 0:
-            break
+    done = 0
+    while done < len(BACKTRACKING) and len(pending):
+        rounds = BACKTRACKING[done:]
+        if len(pending) * sum(map(len, rounds)) > TOGETHER:
+            rounds = rounds[:1]
+        done += len(rounds)
+        fractions = sum(rounds, ())
         f = torch.tensor(fractions, dtype=x.dtype, device=x.device)
         rows = pending.repeat_interleave(len(f))  # pending-major, longest step first
         a = alpha_max[rows] * f.repeat(len(pending))
@@ -433,28 +442,44 @@ def _line_search(
         )
         f0 = base_cost[rows]
         good = restored & (part.cost(trial) <= f0 + ARMIJO * a * slope[rows] + COST_ROUNDOFF * f0)
-        refused = torch.zeros(len(pending), dtype=torch.bool, device=x.device)
-        if guard is not None:
-            allowed = torch.ones_like(good)  # asked only where the step would pass otherwise
-            check = good.nonzero().squeeze(-1)
-            allowed[check] = guard(part.take(check), trial[check])
-            # A step the guard refuses (it would collide) stops the row: shorter ones would only
-            # creep toward the obstacle; the caller holds the contact instead.
-            collided = (good & ~allowed).view(len(pending), len(f))
-            refused = collided.any(-1)
-            good = good & allowed
-            longest = torch.arange(len(pending), device=x.device) * len(f) + collided.to(torch.int8).argmax(-1)
-            refused_rows.append(pending[refused])
-            refused_at.append(trial[longest[refused]])
-        good = good.view(len(pending), len(f))
-        passed = good.any(-1) & ~refused
-        pick = (torch.arange(len(pending), device=x.device) * len(f) + good.to(torch.int8).argmax(-1))[passed]
-        winners = pending[passed]
+        in_round = torch.tensor([i for i, r in enumerate(rounds) for _ in r], device=x.device)
+        decided, pick, refused, longest = _judged(part, trial, good.view(len(pending), len(f)), in_round, guard)
+        refused_rows.append(pending[refused])
+        refused_at.append(trial[longest[refused]])
+        passed = decided & ~refused
+        pick, winners = pick[passed], pending[passed]
         new_x[winners], new_act[winners], alpha[winners] = trial[pick], trial_act[pick], a[pick]
         lin.put_(winners, trial_lin.take(pick))
         passed_rows[winners] = True
-        pending = pending[~passed & ~refused]
+        pending = pending[~decided]
     return new_x, new_act, alpha, passed_rows, torch.cat(refused_rows), torch.cat(refused_at)
+
+
+def _judged(
+    part: Problem,
+    trial: torch.Tensor,
+    good: torch.Tensor,
+    in_round: torch.Tensor,
+    guard: Callable[[Problem, torch.Tensor], torch.Tensor] | None,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The line search's decisions on P rows' trial points (P * F, pending-major, longest step
+    first; `good` (P, F): restored with sufficient decrease; `in_round` (F,): each length's
+    round). A row is decided in the first round where a trial is good: the guard (where given)
+    is asked of that round's good trials, and one it refuses (it would collide) stops the row,
+    refused: shorter ones would only creep toward the obstacle, and the caller holds the
+    contact instead. Returns decided (P,), the flat index of each row's longest good trial
+    (P,), refused (P,) and the flat index of each row's longest refused trial (P,)."""
+    p, f = good.shape
+    base = torch.arange(p, device=good.device) * f
+    decided = good.any(-1)
+    first = good.to(torch.int8).argmax(-1)
+    ask = good & (in_round == in_round[first].unsqueeze(-1)) & decided.unsqueeze(-1)
+    collided = torch.zeros_like(good)
+    if guard is not None:
+        check = ask.flatten().nonzero().squeeze(-1)
+        collided.view(-1)[check] = ~guard(part.take(check), trial[check])
+    refused = collided.any(-1)
+    return decided, base + first, refused, base + collided.to(torch.int8).argmax(-1)
 
 
 def _flip_half_turns(
