@@ -115,12 +115,16 @@ class Contacts(Constraint):
         return self.task.position_target()
 
     def placements(self, robot: Robot) -> list[Placement]:
-        """The task's closed forms, for rows without contacts (a placement ignores them)."""
+        """The task's closed forms, for rows without contacts (a placement ignores them; it is
+        computed for those rows only)."""
 
         def free_rows(placement: Placement) -> Placement:
             def place(q: torch.Tensor, constraint: Contacts):
-                moved, found = placement.place(q, constraint.task)
-                return moved, found & (constraint.slots < 0).all(-1)
+                rows = (constraint.slots < 0).all(-1).expand(len(q)).nonzero().squeeze(-1)
+                moved, found = q.clone(), torch.zeros(len(q), dtype=torch.bool, device=q.device)
+                if len(rows):
+                    moved[rows], found[rows] = placement.place(q[rows], constraint.task.take(rows))
+                return moved, found
 
             return Placement(placement.joints, place)
 
