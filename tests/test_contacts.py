@@ -9,12 +9,14 @@ import math
 
 import torch
 
+from metriclearn import project
 from metriclearn.constraints import EndEffectorPosition
 from metriclearn.constraints.clearance import Clearance
 from metriclearn.geometry.scene import Scene, Sphere
+from metriclearn.projection import sqp
 from metriclearn.projection.contacts import CONTACT_MARGIN, LIFT_OFF, Contacts
 from metriclearn.projection.problem import Problem
-from metriclearn.projection.restoration import restore
+from metriclearn.projection.restoration import restore, retract
 from metriclearn.projection.sqp import RESIDUAL_TOL, Revision, refine
 
 from checks import assert_close, gen
@@ -67,14 +69,15 @@ def test_a_push_holds_the_fresh_contact_exactly_and_the_others_one_sided(planar3
     assert relaxed.pushing and relaxed.slots is slots
 
 
-def test_refine_hands_revise_the_trial_point_its_guard_refused(planar3):
+def guarded_problem(planar3):
+    """24 planar3 problems, a guard that keeps each row's cost above the midpoint between its
+    restored start's and its minimum's, and that floor (24,)."""
     starts = planar3.sample(24, gen(4))
     target = planar3.end_effector(planar3.sample(24, gen(5)))
     problem = Problem.build(
         planar3, torch.eye(3, dtype=torch.float64), starts, EndEffectorPosition(target), torch.Size([24])
     )
     free = refine(problem, starts, max_iter=60)
-    # The guard keeps each row's cost above the midpoint between its restored start's and its minimum's.
     restored = restore(problem, problem.lift(starts), weighted=True, max_iter=200, damping=1e-3, tol=RESIDUAL_TOL)[0]
     floor = free.cost + 0.5 * (problem.cost(restored) - free.cost)
 
@@ -83,6 +86,11 @@ def test_refine_hands_revise_the_trial_point_its_guard_refused(planar3):
         row = (part.q_start.unsqueeze(1) == starts.unsqueeze(0)).all(-1).to(torch.int8).argmax(-1)
         return part.cost(z) >= floor[row]
 
+    return problem, starts, guard, floor
+
+
+def test_refine_hands_revise_the_trial_point_its_guard_refused(planar3):
+    problem, starts, guard, floor = guarded_problem(planar3)
     seen = []
 
     def revise(rows, z, converged, refused):
@@ -96,6 +104,37 @@ def test_refine_hands_revise_the_trial_point_its_guard_refused(planar3):
     assert (problem.take(rows[hit]).cost(refused[hit]) < floor[rows[hit]]).all()  # what the guard refused ...
     assert (problem.take(rows).cost(z) >= floor[rows]).all()  # ... and where the rows stopped, allowed
     assert not converged[hit].any()
+
+
+def counted_projection(planar3, together, monkeypatch):
+    """planar3's collision-free goals around a ball by the elbow with TOGETHER = together: the
+    answers and the sizes of the line search's retractions."""
+    monkeypatch.setattr(sqp, "TOGETHER", together)
+    calls = []
+
+    def counted(*args, **kwargs):
+        calls.append(len(args[1]))
+        return retract(*args, **kwargs)
+
+    monkeypatch.setattr(sqp, "retract", counted)
+    starts = torch.tensor([[0.0, 2.0, 2.5]], dtype=torch.float64) + 0.3 * torch.rand(12, 3, generator=gen(8))
+    targets = torch.tensor([[1.2, 1.2]], dtype=torch.float64) + 0.1 * torch.rand(12, 2, generator=gen(9))
+    wall = Sphere((0.8, 0.9), 0.25)
+    found = project(planar3, torch.eye(3, dtype=torch.float64), starts, EndEffectorPosition(targets), obstacles=[wall])
+    return found, calls
+
+
+def test_the_line_search_decides_as_round_by_round_when_its_rounds_are_retracted_together(planar3, monkeypatch):
+    # TOGETHER = 0: every backtracking round in its own retraction (the schedule the batched
+    # rounds must reproduce), against the default, where few rows' rounds share calls.
+    default = sqp.TOGETHER
+    alone, alone_calls = counted_projection(planar3, 0, monkeypatch)
+    joint, joint_calls = counted_projection(planar3, default, monkeypatch)
+    assert len(joint_calls) < len(alone_calls)  # the rounds did share retractions
+    assert joint.feasible.all() and torch.equal(alone.feasible, joint.feasible)
+    assert (joint.clearance >= 0).all()
+    assert_close(joint.q, alone.q, atol=1e-12)
+    assert_close(joint.cost, alone.cost, atol=1e-12)
 
 
 def test_refine_merges_rows_of_one_problem_given_by_owners(planar3):
