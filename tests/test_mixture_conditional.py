@@ -154,7 +154,7 @@ def test_metriclearn_train_fits_and_prints_a_mixture_with_a_conditional_componen
         (
             "config",
             ["metric=mixture", "metric.components=[conditional,euclidean]", "+metric.options.joints=[7]"],
-            r"^metric\.options\.joints=\[7\]; expected None \(every joint\) or distinct joint indices in \[0, 2\]",
+            r"^metric\.options\.joints=\[7\]; expected None \(null in YAML: every joint\) or distinct joint indices in \[0, 2\]",
         ),
     ],
 )

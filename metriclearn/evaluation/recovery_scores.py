@@ -3,8 +3,9 @@ the participants a threshold needs.
 
 >>> import torch
 >>> planted = torch.eye(2, dtype=torch.float64)
->>> alignment(planted, torch.stack([2 * planted, torch.diag(torch.tensor([1.0, 0.0], dtype=torch.float64))])).tolist()
-[1.0000000000000002, 0.7071067811865475]
+>>> fitted = torch.stack([2 * planted, torch.diag(torch.tensor([1.0, 0.0], dtype=torch.float64))])
+>>> [round(a, 12) for a in alignment(planted, fitted).tolist()]   # the same direction; 1/sqrt(2)
+[1.0, 0.707106781187]
 """
 
 from __future__ import annotations
