@@ -10,12 +10,14 @@ generator's (drawn once per robot and seed, kept in --pool-dir: a 2,000-candidat
 long to draw). It prints, per (robot, scenario, design), the mean answers to the target (--target:
 one for every robot) and the alignment at the budget with 95% intervals over the studies, each
 study's answers to the target, the sequential design's time per question (estimate update and
-choice, median, p95 and max), and last the ratios of random's answers to d_optimal's and to
+choice, median, p95 and max; the mixture estimate's refits, once a round, apart: a survey runs them off the
+request path), and last the ratios of random's answers to d_optimal's and to
 information_gain's, pooled over the cells (--scenarios picks recorded, control or both; --designs
 which designs, random among them for the ratios). d_optimal chooses --stage rounds at a time, the
 first at the Euclidean prior, each later stage at the fit of the answers so far (--stage equal to
 --questions: the static design at the prior); in a mixed scenario the sequential design's
-estimate is the mixture's (--single-estimate: one metric):
+estimate is the mixture's (--single-estimate: one metric), scoring I(Y; M) or with --component-gain I(Y; M, z),
+the component each participant answers by included:
 
     OMP_NUM_THREADS=1 python scripts/bench_active.py --studies 20 --pool 2000
 """
@@ -76,6 +78,9 @@ def _cell(args, name: str, pool: Pool, shape: StudyShape) -> dict[str, np.ndarra
             if design == "information_gain":
                 ms = 1e3 * np.concatenate([t.selection_seconds for t in traces])
                 timing = f"  per question median {np.median(ms):.1f} ms p95 {np.percentile(ms, 95):.1f} ms max {ms.max():.1f} ms"
+                refits = np.concatenate([t.refit_seconds for t in traces])
+                if len(refits):
+                    timing += f"; mixture refit median {np.median(refits):.2f} s max {refits.max():.2f} s"
             print(
                 f"{name} {family} {scenario.name:8s} {design:16s} answers to {target}: {s['answers_mean']:.0f} "
                 f"[{s['answers_low']:.0f}, {s['answers_high']:.0f}] ({s['censored']}/{args.studies} not reached "
@@ -97,13 +102,17 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=1, help="rounds between the fits scored")
     parser.add_argument("--samples", type=int, default=128, help="posterior samples per information gain")
     parser.add_argument("--restarts", type=int, default=1, help="mixture restarts per fit")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0, help="study s's seed: --seed + s")
+    parser.add_argument("--pool-seed", type=int, help="the pool's generator seed (default: --seed)")
     parser.add_argument("--target", type=float, help="the alignment target for every robot (default: the cell's)")
     parser.add_argument("--scenarios", default="recorded,control", help="which of recorded,control to simulate")
     parser.add_argument("--designs", default=",".join(DESIGNS), help="which designs (ratios: with random among them)")
     parser.add_argument("--stage", type=int, default=1, help="d_optimal's rounds per estimate (--questions: static)")
     parser.add_argument(
         "--single-estimate", action="store_true", help="sequential design's estimate one metric even where mixed"
+    )
+    parser.add_argument(
+        "--component-gain", action="store_true", help="mixture estimate's gain I(Y; M, z): the component included"
     )
     parser.add_argument("--pool-dir", type=Path, default=Path("outputs/pools"))
     args = parser.parse_args()
@@ -120,9 +129,11 @@ def main() -> None:
         DesignOptions(samples=args.samples),
         args.stage,
         not args.single_estimate,
+        args.component_gain,
     )
+    pool_seed = args.seed if args.pool_seed is None else args.pool_seed
     cells = [
-        _cell(args, name, _pool(robots.load(name), args.pool, args.seed, args.pool_dir), shape)
+        _cell(args, name, _pool(robots.load(name), args.pool, pool_seed, args.pool_dir), shape)
         for name in args.robots.split(",")
     ]
     pooled = {design: np.concatenate([cell[design] for cell in cells]) for design in args.designs}

@@ -1,5 +1,5 @@
 """The simulated studies' d_optimal: chosen in stages, the first at the family prior, each later one at the fit of
-the answers so far and from the information of the rows already asked."""
+the answers so far and from the information of the rows already asked; the mixture design's refits, timed apart."""
 
 from __future__ import annotations
 
@@ -10,9 +10,11 @@ import torch
 
 from metriclearn.data import load_dataset
 from metriclearn.design import Pool
+from metriclearn.design.design_problem import DesignOptions
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation import active_study
 from metriclearn.evaluation.active_study import Scenario, StudyShape, run_study
+from metriclearn.evaluation.recovery import alignment
 from metriclearn.simulation.simulate import ParticipantVariation
 
 REPO = Path(__file__).resolve().parents[1]
@@ -53,3 +55,21 @@ def test_d_optimal_stages_start_at_the_prior_then_at_the_fit_with_the_rows_asked
 def test_a_stage_of_no_rounds_is_refused():
     with pytest.raises(MetricLearnError, match=r"stage=0 rounds; expected an integer >= 1"):
         StudyShape(3, 3, stage=0)
+
+
+def test_the_mixture_design_refits_once_a_round_timed_apart_and_its_fit_is_the_checkpoints(planar3, monkeypatch):
+    pool, refits = _pool(planar3), []
+    refit = active_study.MixtureSequentialDesign.refit
+
+    def recorded(design):
+        refit(design)
+        refits.append(design.fit.components[0].unit_matrix)
+
+    monkeypatch.setattr(active_study.MixtureSequentialDesign, "refit", recorded)
+    mixed = Scenario("recorded", 1.5, 0.05, ParticipantVariation(euclidean_share=0.5), mixture=True)
+    planted = torch.diag(torch.tensor([1.0, 3.0, 1.0], dtype=torch.float64))
+    shape = StudyShape(3, 2, options=DesignOptions(samples=16), component_gain=True)
+    trace = run_study(pool, planted, mixed, "information_gain", shape, "diagonal", seed=0)
+    assert len(trace.refit_seconds) == len(refits) == 2 and len(trace.selection_seconds) == 6  # a refit a round
+    expected = [float(alignment(planted, matrix[None])[0]) for matrix in refits]
+    assert trace.alignment.tolist() == expected  # each checkpoint scores the round's refit, not a second fit

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from scipy import stats
@@ -39,6 +40,30 @@ def test_mixed_information_gain_matches_a_direct_computation():
         atol=1e-12,
     )
     assert feature_information(matrix_coordinates(samples), features, 0.0, other).abs().max() < 1e-12
+
+
+def test_information_about_the_metric_and_the_component_matches_the_joint_table():
+    g = torch.Generator().manual_seed(5)
+    start, choices = torch.randn(4, 3, generator=g, dtype=torch.float64), torch.randn(4, 3, 3, generator=g).double()
+    factors = torch.randn(6, 3, 3, generator=g, dtype=torch.float64)
+    samples = factors @ factors.mT + 0.1 * torch.eye(3, dtype=torch.float64)
+    other = torch.softmax(torch.randn(4, 3, generator=g, dtype=torch.float64), -1)
+    coordinates, features, share = matrix_coordinates(samples), distance_features(start, choices), 0.3
+    gain = feature_information(coordinates, features, share, other, component=True)
+    # the unknown u = (M_s, z = 1) with probability share / S each, or z = 0 with 1 - share: I(Y; u) from its table
+    answer = torch.stack([choice_probabilities(s, start, choices) for s in samples]).numpy()  # (S, N, m)
+    prior = np.append(np.full(len(samples), share / len(samples)), 1 - share)
+    conditional = np.concatenate([answer, other.numpy()[None]])  # (S + 1, N, m)
+    joint = prior[:, None, None] * conditional
+    marginal = joint.sum(0)
+    expected = (joint * np.log(conditional / marginal[None])).sum((0, 2))
+    assert torch.allclose(gain, torch.tensor(expected), atol=1e-12)
+    assert bool((gain >= feature_information(coordinates, features, share, other) - 1e-12).all())
+    assert torch.allclose(
+        feature_information(coordinates, features, 1.0, other, component=True),
+        feature_information(coordinates, features),
+        atol=1e-12,
+    )
 
 
 def _pool(planar3) -> Pool:

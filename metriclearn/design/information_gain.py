@@ -61,7 +61,11 @@ def distance_features(
 
 
 def feature_information(
-    coordinates: torch.Tensor, features: torch.Tensor, share: float = 1.0, other: torch.Tensor | None = None
+    coordinates: torch.Tensor,
+    features: torch.Tensor,
+    share: float = 1.0,
+    other: torch.Tensor | None = None,
+    component: bool = False,
 ) -> torch.Tensor:
     """I(Y; M) in nats for each question under equally weighted samples, from the samples' `matrix_coordinates`
     (S, K) and the questions' `distance_features` (N, m, K): (N,).
@@ -69,6 +73,9 @@ def feature_information(
     With `other` (N, m), the answer comes from M with probability `share` and otherwise from a fixed choice
     model whose probabilities are `other` (a mixture's Euclidean-minded component): p_s = share softmax(-d_s) +
     (1 - share) other, so a question's gain shrinks with the share (0 at share 0, where M does not act).
+    With `component` as well, the information about M and which component answers together, I(Y; M, z) =
+    H(p_bar) - share mean_s H(softmax(-d_s)) - (1 - share) H(other): I(Y; M) plus what the answer tells
+    about z, so a question whose choices the two components rank apart scores even where M is known.
 
     The samples go in blocks of about `_BLOCK` choice probabilities, so each block's passes stay in cache; per
     block and question, H(p_s) = log Z_s - sum_j p_sj x_sj with x = -d shifted by its largest entry (a mixed
@@ -86,11 +93,16 @@ def feature_information(
         p = e / z[..., None]
         if other is None:
             conditional += (z.log() - (p * x).sum(-1)).sum(0)
+        elif component:
+            conditional += share * (z.log() - (p * x).sum(-1)).sum(0)
+            p = share * p + (1.0 - share) * other
         else:
             p = share * p + (1.0 - share) * other
             conditional -= torch.special.xlogy(p, p).sum((0, -1))
         mean += p.sum(0)
     mean /= len(coordinates)
+    if other is not None and component:
+        conditional -= len(coordinates) * (1.0 - share) * torch.special.xlogy(other, other).sum(-1)
     return -torch.special.xlogy(mean, mean).sum(-1) - conditional / len(coordinates)
 
 

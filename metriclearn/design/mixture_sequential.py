@@ -14,6 +14,10 @@ M-step for that component at the last responsibilities). The next question for p
 the pool row of largest I(Y; M) under the mixed choice model p_s = r_p softmax(-d_s) +
 (1 - r_p) softmax(-d_euclidean) (`feature_information` with `share` and `other`): a question
 teaches little about M when p is probably Euclidean-minded, and nothing where M does not act.
+With `component`, the score is I(Y; M, z) instead, z the component participant p answers by
+(`feature_information(..., component=True)`): it adds what the answer tells about z, so questions
+the two components answer apart, which settle the responsibilities that weight all of p's answers,
+score more while r_p is uncertain.
 Both components are taken at the paper's unit scale (M_s and I/sqrt(d), beta 1, no lapse), as the
 single-metric design takes its estimate: the fit's scales, from the few answers of a study's first
 rounds, are not steady enough to sharpen the samples by.
@@ -51,7 +55,8 @@ __all__ = ["MixtureSequentialDesign"]
 class MixtureSequentialDesign:
     """Sequential information_gain over `pool` for `participants` people, the estimate a mixture [family,
     euclidean] refitted every `refit_every` answers (>= 1) with `restarts` restarts of at most `max_iter` EM
-    iterations."""
+    iterations; `component`: score each question by I(Y; M, z), what the answer tells about M and about which
+    component the participant answers by together (False: I(Y; M))."""
 
     def __init__(
         self,
@@ -62,6 +67,7 @@ class MixtureSequentialDesign:
         refit_every: int = 1,
         restarts: int = 1,
         max_iter: int = 500,
+        component: bool = False,
     ):
         checked = (("participants", participants), ("refit_every", refit_every), ("restarts", restarts))
         for name, value in (*checked, ("max_iter", max_iter)):
@@ -69,6 +75,7 @@ class MixtureSequentialDesign:
                 raise MetricLearnError(f"mixture design {name}={value!r}; expected an integer >= 1")
         self.single = SequentialDesign(pool, family, options)
         self.refit_every, self.restarts, self.max_iter = refit_every, restarts, max_iter
+        self.component = component
         self.counts = torch.zeros(participants, len(pool), pool.m, dtype=torch.float64)
         self.shares = torch.ones(participants, dtype=torch.float64)
         single = self.single
@@ -89,12 +96,18 @@ class MixtureSequentialDesign:
     def update(self) -> None:
         """Refit the mixture when `refit_every` answers have come since the last, then update the free component's
         estimate from the answer counts weighted by the responsibilities."""
-        if self._since >= self.refit_every:
-            self._refit()
+        if self.refit_due:
+            self.refit()
         self.single.set_counts(torch.einsum("p,pnm->nm", self.shares, self.counts))
         self.single.update()
 
-    def _refit(self) -> None:
+    @property
+    def refit_due(self) -> bool:
+        """Whether `refit_every` answers have come since the last refit (the next `update` refits first)."""
+        return self._since >= self.refit_every
+
+    def refit(self) -> None:
+        """Refit the mixture to every answer so far and take each participant's responsibility from it."""
         answered = self.counts.sum((1, 2)) > 0
         asked = self.counts.sum((0, 2)) > 0
         counts = self.counts[answered][:, asked]
@@ -115,13 +128,14 @@ class MixtureSequentialDesign:
         self.refits, self._since = self.refits + 1, 0
 
     def gains(self, person: int, task: str, generator: torch.Generator) -> torch.Tensor:
-        """I(Y; M) of each pool row of `task` for participant `person`'s answer under the mixed choice model:
-        (N_task,), in row order."""
+        """I(Y; M) (with `component`: I(Y; M, z)) of each pool row of `task` for participant `person`'s answer
+        under the mixed choice model: (N_task,), in row order."""
         single = self.single
         rows = single.rows_of(task)
         samples = single.estimates[task].draw(single.options.samples, generator)
         coordinates = matrix_coordinates(samples)
-        return feature_information(coordinates, single.features_of(task), float(self.shares[person]), self.other[rows])
+        share = float(self.shares[person])
+        return feature_information(coordinates, single.features_of(task), share, self.other[rows], self.component)
 
     def next_question(self, person: int, task: str, generator: torch.Generator) -> int:
         """The pool row of `task` whose answer by participant `person` is expected to tell the most about M."""

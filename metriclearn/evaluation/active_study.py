@@ -37,7 +37,7 @@ first checkpoint at or above the target; a study that never gets there is censor
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -75,7 +75,8 @@ class StudyShape:
     """participants x questions answers; a fit every `every` rounds; mixture `restarts`; design `options`;
     d_optimal's `stage`: the rounds chosen at one estimate (`questions` or more: all at the family prior);
     `mixture_design`: whether sequential information_gain's estimate is the mixture's where the scenario is mixed
-    (False: one metric)."""
+    (False: one metric); `component_gain`: whether that mixture design scores I(Y; M, z), the component a
+    participant answers by included (`MixtureSequentialDesign(component=True)`)."""
 
     participants: int
     questions: int
@@ -84,6 +85,7 @@ class StudyShape:
     options: DesignOptions = DesignOptions()
     stage: int = 1
     mixture_design: bool = True
+    component_gain: bool = False
 
     def __post_init__(self) -> None:
         if isinstance(self.stage, bool) or not isinstance(self.stage, int) or self.stage < 1:
@@ -94,13 +96,15 @@ class StudyShape:
 
 @dataclass(frozen=True)
 class StudyTrace:
-    """answers (C,) at each checkpoint, the fit's alignment (C,) there, seconds per sequential question (A,) and
-    the pool row of every answer (A,), in the order asked (None: not recorded)."""
+    """answers (C,) at each checkpoint, the fit's alignment (C,) there, seconds per sequential question (A,: the
+    choice and the estimate's update), the pool row of every answer (A,), in the order asked (None: not recorded),
+    and the seconds of each of the mixture design's refits (R,), which a survey runs off the request path."""
 
     answers: np.ndarray
     alignment: np.ndarray
     selection_seconds: np.ndarray
     rows: np.ndarray | None = None
+    refit_seconds: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 class _Study:
@@ -203,7 +207,13 @@ def _sequential(pool: Pool, scenario: Scenario, shape: StudyShape, family: str) 
     """The sequential design of the scenario's model: under the mixture, refitted every round, where it is mixed."""
     if scenario.mixture and shape.mixture_design:
         return MixtureSequentialDesign(
-            pool, shape.participants, family, shape.options, refit_every=shape.participants, restarts=shape.restarts
+            pool,
+            shape.participants,
+            family,
+            shape.options,
+            refit_every=shape.participants,
+            restarts=shape.restarts,
+            component=shape.component_gain,
         )
     return _Everyone(SequentialDesign(pool, family, shape.options))
 
@@ -216,7 +226,7 @@ def run_study(
     sequential = _sequential(pool, scenario, shape, family) if criterion == "information_gain" else None
     rows = choose(pool, "random", shape.questions, seed=seed) if criterion == "random" else []
     task = pool.tasks[0]
-    answers, scores, seconds, asked = [], [], [], []
+    answers, scores, seconds, asked, refits = [], [], [], [], []
     for round_ in range(shape.questions):
         if criterion == "d_optimal" and round_ == len(rows):
             rows = _d_optimal_stage(study, rows, shape, family)
@@ -230,15 +240,18 @@ def run_study(
             seconds.append(time.perf_counter() - begin)
             sequential.add(person, row, study.answer(person, row))
             asked.append(row)
+            if isinstance(sequential, MixtureSequentialDesign) and sequential.refit_due:
+                begin = time.perf_counter()
+                sequential.refit()
+                refits.append(time.perf_counter() - begin)
+                study.adopt(family, shape.restarts, sequential)
             begin = time.perf_counter()
             sequential.update()
             seconds[-1] += time.perf_counter() - begin
-            if isinstance(sequential, MixtureSequentialDesign):
-                study.adopt(family, shape.restarts, sequential)
         if (round_ + 1) % shape.every == 0 or round_ + 1 == shape.questions:
             answers.append((round_ + 1) * shape.participants)
             scores.append(float(alignment(planted, study.fitted(family, shape.restarts)[None])[0]))
-    return StudyTrace(np.array(answers), np.array(scores), np.array(seconds), np.array(asked))
+    return StudyTrace(np.array(answers), np.array(scores), np.array(seconds), np.array(asked), np.array(refits))
 
 
 def answers_to_target(trace: StudyTrace, target: float) -> float:
