@@ -81,6 +81,8 @@ def _cell(args, name: str, pool: Pool, shape: StudyShape) -> dict[str, np.ndarra
             if design == "information_gain":
                 ms = 1e3 * np.concatenate([t.selection_seconds for t in traces])
                 timing = f"  per question median {np.median(ms):.1f} ms p95 {np.percentile(ms, 95):.1f} ms max {ms.max():.1f} ms"
+                cpu = 1e3 * np.concatenate([t.selection_cpu_seconds for t in traces])
+                timing += f" (CPU median {np.median(cpu):.1f} ms p95 {np.percentile(cpu, 95):.1f} ms)"
                 refits = np.concatenate([t.refit_seconds for t in traces])
                 if len(refits):
                     timing += f"; mixture refit median {np.median(refits):.2f} s max {refits.max():.2f} s"

@@ -71,5 +71,6 @@ def test_the_mixture_design_refits_once_a_round_timed_apart_and_its_fit_is_the_c
     shape = StudyShape(3, 2, options=DesignOptions(samples=16), component_gain=True)
     trace = run_study(pool, planted, mixed, "information_gain", shape, "diagonal", seed=0)
     assert len(trace.refit_seconds) == len(refits) == 2 and len(trace.selection_seconds) == 6  # a refit a round
+    assert len(trace.selection_cpu_seconds) == 6 and bool((trace.selection_cpu_seconds > 0).all())
     expected = [float(alignment(planted, matrix[None])[0]) for matrix in refits]
     assert trace.alignment.tolist() == expected  # each checkpoint scores the round's refit, not a second fit

@@ -98,13 +98,15 @@ class StudyShape:
 class StudyTrace:
     """answers (C,) at each checkpoint, the fit's alignment (C,) there, seconds per sequential question (A,: the
     choice and the estimate's update), the pool row of every answer (A,), in the order asked (None: not recorded),
-    and the seconds of each of the mixture design's refits (R,), which a survey runs off the request path."""
+    the seconds of each of the mixture design's refits (R,), which a survey runs off the request path, and the
+    process's CPU seconds per sequential question (A,), which a loaded machine moves less than the wall time."""
 
     answers: np.ndarray
     alignment: np.ndarray
     selection_seconds: np.ndarray
     rows: np.ndarray | None = None
     refit_seconds: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    selection_cpu_seconds: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 class _Study:
@@ -218,6 +220,11 @@ def _sequential(pool: Pool, scenario: Scenario, shape: StudyShape, family: str) 
     return _Everyone(SequentialDesign(pool, family, shape.options))
 
 
+def _clock() -> np.ndarray:
+    """[wall-clock, this process's CPU] seconds."""
+    return np.array([time.perf_counter(), time.process_time()])
+
+
 def run_study(
     pool: Pool, planted: torch.Tensor, scenario: Scenario, criterion: str, shape: StudyShape, family: str, seed: int
 ) -> StudyTrace:
@@ -235,23 +242,26 @@ def run_study(
                 study.answer(person, rows[round_])
                 asked.append(rows[round_])
                 continue
-            begin = time.perf_counter()
+            begin = _clock()
             row = sequential.next_question(person, task, study.generator)
-            seconds.append(time.perf_counter() - begin)
+            seconds.append(_clock() - begin)
             sequential.add(person, row, study.answer(person, row))
             asked.append(row)
             if isinstance(sequential, MixtureSequentialDesign) and sequential.refit_due:
-                begin = time.perf_counter()
+                begin = _clock()
                 sequential.refit()
-                refits.append(time.perf_counter() - begin)
+                refits.append((_clock() - begin)[0])
                 study.adopt(family, shape.restarts, sequential)
-            begin = time.perf_counter()
+            begin = _clock()
             sequential.update()
-            seconds[-1] += time.perf_counter() - begin
+            seconds[-1] += _clock() - begin
         if (round_ + 1) % shape.every == 0 or round_ + 1 == shape.questions:
             answers.append((round_ + 1) * shape.participants)
             scores.append(float(alignment(planted, study.fitted(family, shape.restarts)[None])[0]))
-    return StudyTrace(np.array(answers), np.array(scores), np.array(seconds), np.array(asked), np.array(refits))
+    seconds = np.array(seconds).reshape(-1, 2)
+    return StudyTrace(
+        np.array(answers), np.array(scores), seconds[:, 0], np.array(asked), np.array(refits), seconds[:, 1]
+    )
 
 
 def answers_to_target(trace: StudyTrace, target: float) -> float:
