@@ -9,7 +9,7 @@ answers (the paper's budget 23 x 36) from a contraction pool of --pool candidate
 generator's (drawn once per robot and seed, kept in --pool-dir: a 2,000-candidate jaco7 pool takes
 long to draw). It prints, per (robot, scenario, design), the mean answers to the target (--target:
 one for every robot) and the alignment at the budget with 95% intervals over the studies, each
-study's answers to the target (--curves: its alignment at every checkpoint), the sequential design's time per question (estimate update and
+study's answers to the target (and, as each study ends, its alignment at every checkpoint), the sequential design's time per question (estimate update and
 choice, median, p95 and max; the mixture estimate's refits, once a round, apart: a survey runs them off the
 request path), and last the ratios of random's answers to d_optimal's and to
 information_gain's, pooled over the cells (--scenarios picks recorded, control or both; --designs
@@ -67,15 +67,13 @@ def _cell(args, name: str, pool: Pool, shape: StudyShape) -> dict[str, np.ndarra
         if scenario.name not in args.scenarios.split(","):
             continue
         for design in args.designs:
-            traces = [
-                run_study(pool, planted, scenario, design, shape, family, seed=args.seed + s)
-                for s in range(args.studies)
-            ]
+            traces = []
+            for seed in range(args.seed, args.seed + args.studies):
+                traces.append(run_study(pool, planted, scenario, design, shape, family, seed=seed))
+                curve = " ".join(f"{a:.3f}" for a in traces[-1].alignment)
+                print(f"{name} {scenario.name} {design} study {seed} alignment by checkpoint: {curve}", flush=True)
             reached = np.array([answers_to_target(t, target) for t in traces])
             needed[scenario.name, design] = reached
-            for s, trace in enumerate(traces) if args.curves else ():
-                curve = " ".join(f"{a:.3f}" for a in trace.alignment)
-                print(f"{name} {scenario.name} {design} study {args.seed + s} alignment by checkpoint: {curve}")
             s = summarize(reached, np.array([t.alignment[-1] for t in traces]), budget)
             timing = ""
             if design == "information_gain":
@@ -119,7 +117,6 @@ def main() -> None:
     parser.add_argument(
         "--component-gain", action="store_true", help="mixture estimate's gain I(Y; M, z): the component included"
     )
-    parser.add_argument("--curves", action="store_true", help="print each study's alignment at every checkpoint")
     parser.add_argument("--pool-dir", type=Path, default=Path("outputs/pools"))
     args = parser.parse_args()
     requested = set(args.designs.split(","))
