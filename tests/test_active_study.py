@@ -14,7 +14,7 @@ from metriclearn.design.design_problem import DesignOptions
 from metriclearn.errors import MetricLearnError
 from metriclearn.evaluation import active_study
 from metriclearn.evaluation.active_study import Scenario, StudyShape, run_study
-from metriclearn.evaluation.recovery import alignment
+from metriclearn.evaluation.recovery_scores import alignment
 from metriclearn.simulation.simulate import ParticipantVariation
 
 REPO = Path(__file__).resolve().parents[1]
