@@ -178,6 +178,10 @@ class BatchedObjective(BatchedProblems):
         free = [(name, p.numel()) for name, p in self._parameterisation.named_parameters() if p.requires_grad]
         self.names: tuple[str, ...] = tuple(name for name, _ in free)
         self.sizes: list[int] = [size for _, size in free]
+        # theta's columns (`names` order) as the closed form orders them: raw_costs, raw_correlations, log_scale
+        columns = dict(zip(self.names, torch.arange(self.size).split(self.sizes)))
+        closed = [columns[name] for name in _CLOSED_FORM_NAMES if name in columns]
+        self._closed_form_order = torch.argsort(torch.cat(closed)) if closed else None
         self.shared = self.start.ndim == 2
         # M in coordinates of an orthonormal basis of the family's matrices (1, d or d(d+1)/2 of them): the distances
         # are linear in them, with derivatives wrap(q_s - q_j)^T basis_k wrap(q_s - q_j), (n, m, k) or (B, n, m, k)
@@ -266,16 +270,6 @@ class BatchedObjective(BatchedProblems):
         hessian = coordinates.mT @ kl_hessian @ coordinates + curvature
         order = self._closed_form_order
         return gradient[:, order], hessian[:, order][:, :, order]
-
-    @property
-    def _closed_form_order(self) -> torch.Tensor:
-        """theta's columns (`names` order) in the closed form's order: raw_costs, raw_correlations, log_scale."""
-        position, start = {}, 0
-        for name, size in zip(self.names, self.sizes):
-            position[name] = torch.arange(start, start + size)
-            start += size
-        closed = torch.cat([position[n] for n in _CLOSED_FORM_NAMES if n in position])
-        return torch.argsort(closed)
 
     def parameters_of_batch(self, theta: torch.Tensor) -> dict[str, torch.Tensor]:
         """The problems' parameters (B, P) by name, each (B, size)."""
