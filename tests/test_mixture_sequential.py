@@ -22,12 +22,19 @@ from metriclearn.model.choice_model import choice_probabilities
 REPO = Path(__file__).resolve().parents[1]
 
 
-def test_mixed_information_gain_matches_a_direct_computation():
-    g = torch.Generator().manual_seed(4)
-    start, choices = torch.randn(5, 3, generator=g, dtype=torch.float64), torch.randn(5, 4, 3, generator=g).double()
-    factors = torch.randn(7, 3, 3, generator=g, dtype=torch.float64)
+def _random_case(seed: int, n: int, m: int, draws: int) -> tuple[torch.Tensor, ...]:
+    """n questions of m choices in 3 joints (start, choices), `draws` SPD posterior samples and another
+    component's answer probabilities (n, m), seeded."""
+    g = torch.Generator().manual_seed(seed)
+    start, choices = torch.randn(n, 3, generator=g, dtype=torch.float64), torch.randn(n, m, 3, generator=g).double()
+    factors = torch.randn(draws, 3, 3, generator=g, dtype=torch.float64)
     samples = factors @ factors.mT + 0.1 * torch.eye(3, dtype=torch.float64)
-    other = torch.softmax(torch.randn(5, 4, generator=g, dtype=torch.float64), -1)
+    other = torch.softmax(torch.randn(n, m, generator=g, dtype=torch.float64), -1)
+    return start, choices, samples, other
+
+
+def test_mixed_information_gain_matches_a_direct_computation():
+    start, choices, samples, other = _random_case(4, n=5, m=4, draws=7)
     features = distance_features(start, choices)
     share = 0.3
     gain = feature_information(matrix_coordinates(samples), features, share, other)
@@ -43,11 +50,7 @@ def test_mixed_information_gain_matches_a_direct_computation():
 
 
 def test_information_about_the_metric_and_the_component_matches_the_joint_table():
-    g = torch.Generator().manual_seed(5)
-    start, choices = torch.randn(4, 3, generator=g, dtype=torch.float64), torch.randn(4, 3, 3, generator=g).double()
-    factors = torch.randn(6, 3, 3, generator=g, dtype=torch.float64)
-    samples = factors @ factors.mT + 0.1 * torch.eye(3, dtype=torch.float64)
-    other = torch.softmax(torch.randn(4, 3, generator=g, dtype=torch.float64), -1)
+    start, choices, samples, other = _random_case(5, n=4, m=3, draws=6)
     coordinates, features, share = matrix_coordinates(samples), distance_features(start, choices), 0.3
     gain = feature_information(coordinates, features, share, other, component=True)
     # the unknown u = (M_s, z = 1) with probability share / S each, or z = 0 with 1 - share: I(Y; u) from its table
