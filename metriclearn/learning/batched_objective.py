@@ -41,7 +41,7 @@ from torch.func import functional_call, vmap
 
 from metriclearn.errors import MetricLearnError
 from metriclearn.learning.fit_checks import family_basis
-from metriclearn.learning.shape_derivatives import FullShape, scale_derivatives, unit_contraction, unit_jacobian
+from metriclearn.learning.shape_derivatives import FullShape, scaled_contraction, scaled_jacobian
 from metriclearn.model import choice_model
 from metriclearn.model.metrics import Full, Metric, build_metric
 
@@ -190,8 +190,8 @@ class BatchedObjective(BatchedProblems):
         self.features = (difference[..., :, None] * difference[..., None, :]).flatten(-2) @ self.basis.flatten(1).mT
 
     def parameters_of(self, theta: torch.Tensor) -> dict[str, torch.Tensor]:
-        """One problem's parameters (P,) by name, each flat."""
-        return dict(zip(self.names, torch.split(theta, self.sizes)))
+        """Parameters (..., P) by name, each (..., size): one problem's (P,) or the problems' (B, P)."""
+        return dict(zip(self.names, torch.split(theta, self.sizes, dim=-1)))
 
     def _one(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         matrix, log_prior = functional_call(self._parameterisation, self.parameters_of(theta), ())
@@ -251,29 +251,16 @@ class BatchedObjective(BatchedProblems):
         """The KL's gradient (B, P) and Hessian (B, P, P) in theta from its gradient G (B, d, d) and Hessian K (B, k, k)
         in M, for M = E Sh(w) / ||Sh||_F: J^T K J + E d2[tr(G Sh) / ||Sh||_F] (`shape_derivatives`), the scale's
         row and column from E's derivatives. theta's order is `names`; w's is (raw_costs[, raw_correlations])."""
-        parts = self.parameters_of_batch(theta)
+        parts = self.parameters_of(theta)
         tau = parts.get("metric.log_scale")
+        tau = None if tau is None else tau[:, 0]
         shape = self._shape_of(parts)
-        e, de, d2e = scale_derivatives(None if tau is None else tau[:, 0], theta)
-        jacobian = e[:, None, None, None] * unit_jacobian(shape)  # dM/dw (B, d, d, W)
-        value, value_gradient, value_hessian = unit_contraction(shape, kl_gradient)
-        gradient, curvature = e[:, None] * value_gradient, e[:, None, None] * value_hessian
-        if tau is not None:  # the log-scale last: dM/dtau = dE Sh / ||Sh||_F
-            unit = shape.value / (shape.value**2).sum((-2, -1)).sqrt()[:, None, None]
-            jacobian = torch.cat([jacobian, (de[:, None, None] * unit)[..., None]], -1)
-            column = (de[:, None] * value_gradient)[..., None]
-            curvature = torch.cat(
-                [torch.cat([curvature, column], -1), torch.cat([column.mT, (d2e * value)[:, None, None]], -1)], -2
-            )
-            gradient = torch.cat([gradient, (de * value)[:, None]], -1)
+        jacobian = scaled_jacobian(shape, tau)  # dM/d(w, tau) (B, d, d, P)
+        _, gradient, curvature = scaled_contraction(shape, kl_gradient, tau)
         coordinates = torch.einsum("kab,rabw->rkw", self.basis, jacobian)  # M's basis coordinates' Jacobian
         hessian = coordinates.mT @ kl_hessian @ coordinates + curvature
         order = self._closed_form_order
         return gradient[:, order], hessian[:, order][:, :, order]
-
-    def parameters_of_batch(self, theta: torch.Tensor) -> dict[str, torch.Tensor]:
-        """The problems' parameters (B, P) by name, each (B, size)."""
-        return dict(zip(self.names, torch.split(theta, self.sizes, dim=-1)))
 
     def gradients(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """(loss (B,), KL (B,), M (B, d, d), gradient (B, P)) of every problem at theta (B, P), detached: one

@@ -12,7 +12,7 @@ through the m distances d_j = delta_j^T M delta_j alone, so
 with D (m, R) the distances' Jacobian, g = w (f - sum(f) sigma) and Lambda = w sum(f) (diag sigma -
 sigma sigma^T); sum_j g_j d_j = E tr(Sh G) / ||Sh||_F with G = sum_j g_j delta_j delta_j^T, whose
 Hessian needs only Sh's Jacobian and its second derivatives contracted with one symmetric
-matrix (`metriclearn.learning.shape_derivatives.unit_contraction`), so a question costs a few
+matrix (`metriclearn.learning.shape_derivatives.scaled_contraction`), so a question costs a few
 small tensor products instead of an autograd pass per raw coordinate. `ConditionalObjective.derivatives` uses it; its tests check
 it against `torch.func` on the same function.
 
@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import torch
 
-from metriclearn.learning.shape_derivatives import FullShape, scale_derivatives, unit_contraction
+from metriclearn.learning.shape_derivatives import FullShape, scale_derivatives, scaled_contraction
 from metriclearn.model import choice_model
 from metriclearn.model.metrics import Conditional
 
@@ -64,7 +64,7 @@ def question_derivatives(
     norm = (shape.value**2).sum((-2, -1)).sqrt()
     dnorm2 = 2 * torch.einsum("nab,nabw->nw", shape.value, shape.jacobian)
     free = raw.shape[-1] > x_end
-    e, de, d2e = scale_derivatives(raw[..., -1] if free else None, raw)
+    e, de, _ = scale_derivatives(raw[..., -1] if free else None, raw)
     h = quadratic / norm[..., None]  # d_j / E
     dh = dq / norm[..., None, None] - quadratic[..., None] * dnorm2[..., None, :] / (2 * norm**3)[..., None, None]
     jac = e[..., None, None] * dh  # the distances' Jacobian in raw
@@ -73,14 +73,7 @@ def question_derivatives(
     g = weights[..., None] * (probs - total[..., None] * sigma)  # dKL/dd_j
     lam = (weights * total)[..., None, None] * (torch.diag_embed(sigma) - sigma[..., :, None] * sigma[..., None, :])
     # sum_j g_j d_j = E tr(G Sh) / ||Sh||_F with G = sum_j g_j delta_j delta_j^T
-    contraction, contraction_gradient, contraction_hessian = unit_contraction(
-        shape, torch.einsum("nj,njab->nab", g, outer)
-    )
-    second = e[..., None, None] * contraction_hessian
-    if free:  # the log-scale's row and column
-        column = (de[..., None] * contraction_gradient)[..., None]
-        corner = (d2e * contraction)[..., None, None]
-        second = torch.cat([torch.cat([second, column], -1), torch.cat([column.mT, corner], -1)], -2)
+    second = scaled_contraction(shape, torch.einsum("nj,njab->nab", g, outer), raw[..., -1] if free else None)[2]
     gradient = torch.einsum("nj,njr->nr", g, jac)
     hessian = jac.mT @ lam @ jac + second
     return kl, gradient, (hessian + hessian.mT) / 2

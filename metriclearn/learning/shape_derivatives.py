@@ -11,7 +11,8 @@ stick-breaking products), so a batch costs a few small tensor products instead o
 pass per parameter. `unit_contraction` takes a shape to
 tr(W Sh) / ||Sh||_F, the part of any function of M that its second derivatives in w need:
 for a loss of M with gradient G = dloss/dM, the Hessian in w is J^T K J + E d2[tr(G Sh) / ||Sh||_F],
-J the Jacobian of M and K the loss's Hessian in M. `raw_derivatives` and `BatchedObjective` use them;
+J the Jacobian of M and K the loss's Hessian in M; `scaled_jacobian` and `scaled_contraction` add the
+scale E and, for ``"free"``, tau's row and column. `raw_derivatives` and `BatchedObjective` use them;
 their tests check them against autograd.
 
 >>> import torch
@@ -36,8 +37,9 @@ __all__ = [
     "FullShape",
     "cost_derivatives",
     "scale_derivatives",
+    "scaled_contraction",
+    "scaled_jacobian",
     "unit_contraction",
-    "unit_jacobian",
 ]
 
 
@@ -173,13 +175,18 @@ def scale_derivatives(tau: torch.Tensor | None, like: torch.Tensor) -> tuple[tor
     return e, e * slope, e * (slope**2 - 2 * t * slope / LOG_SCALE_LIMIT)
 
 
-def unit_jacobian(shape: FullShape) -> torch.Tensor:
-    """d(Sh / ||Sh||_F)/dw: (n, d, d, W)."""
+def scaled_jacobian(shape: FullShape, tau: torch.Tensor | None) -> torch.Tensor:
+    """dM/dw of M = E Sh / ||Sh||_F (E = exp(bounded(tau)), 1 for tau None), with dM/dtau last where tau (n,) is
+    given: (n, d, d, W [+ 1])."""
     value, jacobian = shape.value, shape.jacobian
-    norm2 = (value**2).sum((-2, -1))
+    e, de, _ = scale_derivatives(tau, value)
     dnorm2 = 2 * torch.einsum("nab,nabw->nw", value, jacobian)
-    norm = norm2.sqrt()[..., None, None, None]
-    return jacobian / norm - value[..., None] * dnorm2[..., None, None, :] / (2 * norm**3)
+    norm = (value**2).sum((-2, -1)).sqrt()[..., None, None, None]
+    unit = jacobian / norm - value[..., None] * dnorm2[..., None, None, :] / (2 * norm**3)
+    scaled = e[:, None, None, None] * unit
+    if tau is None:
+        return scaled
+    return torch.cat([scaled, (de[:, None, None, None] * value[..., None] / norm)], -1)
 
 
 def unit_contraction(shape: FullShape, weights: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -206,3 +213,23 @@ def unit_contraction(shape: FullShape, weights: torch.Tensor) -> tuple[torch.Ten
     )
     gradient = df / norm[..., None] - f[..., None] * dnorm2 / (2 * norm**3)[..., None]
     return f / norm, gradient, hessian
+
+
+def scaled_contraction(
+    shape: FullShape, weights: torch.Tensor, tau: torch.Tensor | None
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """E tr(weights Sh) / ||Sh||_F (E = exp(bounded(tau)), 1 for tau None), its gradient (n, W [+ 1]) and Hessian
+    (n, W [+ 1], W [+ 1]) in w and, where tau (n,) is given, tau last (`unit_contraction` times E, and E's
+    derivatives for tau's row and column)."""
+    e, de, d2e = scale_derivatives(tau, shape.value)
+    value, gradient, hessian = unit_contraction(shape, weights)
+    scaled_gradient, scaled_hessian = e[:, None] * gradient, e[:, None, None] * hessian
+    if tau is None:
+        return e * value, scaled_gradient, scaled_hessian
+    column = (de[:, None] * gradient)[..., None]
+    corner = (d2e * value)[:, None, None]
+    return (
+        e * value,
+        torch.cat([scaled_gradient, (de * value)[:, None]], -1),
+        torch.cat([torch.cat([scaled_hessian, column], -1), torch.cat([column.mT, corner], -1)], -2),
+    )
