@@ -48,6 +48,8 @@ def test_closed_form_kinematics_match_pytorch_kinematics(robot):
     state = kinematics(robot)(q, second_order=True)
     assert_close(state.position, robot.end_effector(q), atol=1e-12)
     assert_close(state.jacobian, robot.jacobian(q), atol=1e-12)
+    assert_close(kinematics(robot).position(q), robot.end_effector(q), atol=1e-12)
+    assert kinematics(robot).position(q[0]).shape == (robot.workspace_dim,)  # one configuration: no batch
 
 
 def test_residuals_are_what_they_say(robot):

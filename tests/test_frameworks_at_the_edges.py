@@ -1,5 +1,5 @@
-"""The core loads without Lightning, Hydra or metriclearn's figures, the data layer and the analysis without matplotlib
-or pytorch-kinematics either, and load_metric without Lightning."""
+"""The core loads without Lightning, Hydra or metriclearn's figures; the data layer, the question generator, the
+simulation and the analysis without matplotlib or pytorch-kinematics either; load_metric without Lightning."""
 
 from __future__ import annotations
 
@@ -40,6 +40,8 @@ goal = metriclearn.project(robot, metric, torch.tensor([0.3, 2.0, 3.5], dtype=to
 assert bool(goal.feasible)
 assert data.load_dataset("datasets/planar3_sim").robot == "planar3"
 table = questions.generate(robot, n_contraction=1, n_expansion=1, m=4, seed=0, progress=False)
+from metriclearn.geometry.scene import SCENES
+questions.generate(robots.load("jaco7"), 1, 1, m=4, seed=0, progress=False, scene=SCENES["bookshelf"]())
 population = (torch.ones(3, dtype=torch.float64), torch.eye(3, dtype=torch.float64))
 simulation = simulate.simulate_responses(robot, table, {"naturalness": {"contraction": population, "expansion": population}},
                                          n_participants=2, beta=1.0, lapse=0.0, variation=simulate.ParticipantVariation())
@@ -72,12 +74,6 @@ robot = robots.load("planar3")
 questions = pd.read_csv("datasets/planar3_sim/questions.csv")
 simulate_responses(robot, questions, ground_truth.populations("planar3"), 3, 1.0, 0.05, ParticipantVariation(0.1, 10), seed=0)
 """
-
-
-def _modules_after(code: str) -> set[str]:
-    result = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300)
-    assert result.returncode == 0, result.stderr[-3000:]
-    return set(json.loads(result.stdout.splitlines()[-1]))
 
 
 def _modules_after_each(stages: dict[str, str]) -> dict[str, set[str]]:
@@ -182,10 +178,8 @@ def test_robots_projection_data_queries_and_simulation_import_no_framework(stage
         "metriclearn.simulation.simulate",
         "metriclearn.data.io",
     } <= loaded
-    assert not set().union(*(_under(loaded, f) for f in FRAMEWORKS))
-    # matplotlib only as far as pytorch-kinematics itself imports it (its ik module imports pyplot)
-    kinematics = _modules_after("import json, sys, pytorch_kinematics; print(json.dumps(sorted(sys.modules)))")
-    assert _under(loaded, "matplotlib") <= _under(kinematics, "matplotlib")
+    # the generator checks its goals with the closed-form kinematics: pytorch-kinematics (which imports pyplot) unloaded
+    assert not set().union(*(_under(loaded, f) for f in (*FRAMEWORKS, "matplotlib", "pytorch_kinematics")))
 
 
 def test_the_lightning_parts_load_on_first_use():

@@ -344,23 +344,23 @@ ground_truth:
       shares: [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
     cells:
       naturalness:
-        contraction: {beta: 6.0, euclidean_share: 0.4, target_euclidean: 5.0758441747, target_learned: 3.5453962573, euclidean: 4.637142748669256,
-          learned: 3.3951310393414773, euclidean_se: 0.18064844092028348, learned_se: 0.12256773440759446}
+        contraction: {beta: 6.0, euclidean_share: 0.4, target_euclidean: 5.0758441747, target_learned: 3.5453962573, euclidean: 4.63714274866925,
+          learned: 3.3951310393414715, euclidean_se: 0.18064844092028348, learned_se: 0.12256773440759443}
         expansion: {beta: 2.5, euclidean_share: 0.0, target_euclidean: 11.26325615, target_learned: 2.2152094803, euclidean: 11.750560950848204,
           learned: 2.2405087983889462, euclidean_se: 0.2043503765631693, learned_se: 0.08036081739840521}
       similarity:
-        contraction: {beta: 4.0, euclidean_share: 0.2, target_euclidean: 4.7339982443, target_learned: 2.6521939985, euclidean: 4.876634551173345,
-          learned: 2.6086619468305035, euclidean_se: 0.15602251610834525, learned_se: 0.10466809706234903}
+        contraction: {beta: 4.0, euclidean_share: 0.2, target_euclidean: 4.7339982443, target_learned: 2.6521939985, euclidean: 4.876634551173341,
+          learned: 2.6086619468304995, euclidean_se: 0.1560225161083453, learned_se: 0.10466809706234895}
         expansion: {beta: 0.35, euclidean_share: 0.8, target_euclidean: 12.05742235, target_learned: 2.7618380878, euclidean: 11.285218521282037,
           learned: 2.7218681449515136, euclidean_se: 0.3642508445983345, learned_se: 0.12892589832985216}
       closeness:
-        contraction: {beta: 4.0, euclidean_share: 0.1, target_euclidean: 5.6072539842, target_learned: 2.790643385, euclidean: 5.72681775013237,
-          learned: 2.7441217133215705, euclidean_se: 0.23917909493725034, learned_se: 0.1577346781278638}
+        contraction: {beta: 4.0, euclidean_share: 0.1, target_euclidean: 5.6072539842, target_learned: 2.790643385, euclidean: 5.726817750132364,
+          learned: 2.7441217133215665, euclidean_se: 0.23917909493725037, learned_se: 0.15773467812786376}
         expansion: {beta: 0.35, euclidean_share: 0.6, target_euclidean: 11.556934461, target_learned: 2.4291169369, euclidean: 11.870896060178818,
           learned: 2.4312904956905648, euclidean_se: 0.3524780242273952, learned_se: 0.11961219289900371}
       predictability:
-        contraction: {beta: 5.0, euclidean_share: 0.2, target_euclidean: 4.8851149143, target_learned: 2.92711599519, euclidean: 5.041467075106949,
-          learned: 2.912309438148127, euclidean_se: 0.22053010727902372, learned_se: 0.14488526618377692}
+        contraction: {beta: 5.0, euclidean_share: 0.2, target_euclidean: 4.8851149143, target_learned: 2.92711599519, euclidean: 5.041467075106943,
+          learned: 2.9123094381481223, euclidean_se: 0.22053010727902364, learned_se: 0.14488526618377684}
         expansion: {beta: 0.35, euclidean_share: 0.8, target_euclidean: 11.49834256, target_learned: 3.2229499891, euclidean: 10.920980164449903,
           learned: 2.7812538382697305, euclidean_se: 0.3935202112453456, learned_se: 0.16968782293328766}
     answer_seeds_tried: 9

@@ -4,7 +4,7 @@ m: 4
 criteria: [naturalness, similarity, closeness, predictability]
 joint_names: [shoulder, elbow, wrist]
 created: {command: python scripts/make_dataset.py --robot planar3 --out datasets/planar3_sim --seed 0 --calibrate --overwrite,
-  seed: 0, date: '2026-12-21'}
+  seed: 0, date: '2026-12-22'}
 simulated: true
 questions:
   generator: metriclearn.questions.generator.generate
@@ -213,23 +213,23 @@ ground_truth:
       shares: [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
     cells:
       naturalness:
-        contraction: {beta: 1.5, euclidean_share: 0.6, target_euclidean: 8.531006144, target_learned: 2.090473224, euclidean: 8.886439664414668,
-          learned: 2.207788516034489, euclidean_se: 0.16445142129091433, learned_se: 0.10146451501016164}
-        expansion: {beta: 2.5, euclidean_share: 0.5, target_euclidean: 3.840278556, target_learned: 1.900694689, euclidean: 3.636421513793151,
-          learned: 1.7947302890293502, euclidean_se: 0.14223825235266, learned_se: 0.06524973828537964}
+        contraction: {beta: 1.5, euclidean_share: 0.6, target_euclidean: 8.531006144, target_learned: 2.090473224, euclidean: 8.886439664414667,
+          learned: 2.2077885160344906, euclidean_se: 0.1644514212909144, learned_se: 0.10146451501016165}
+        expansion: {beta: 2.5, euclidean_share: 0.5, target_euclidean: 3.840278556, target_learned: 1.900694689, euclidean: 3.6364215137931373,
+          learned: 1.794730289029372, euclidean_se: 0.14223825235266027, learned_se: 0.06524973828538058}
       similarity:
-        contraction: {beta: 2.0, euclidean_share: 0.5, target_euclidean: 12.0261777, target_learned: 2.520342637, euclidean: 11.846302859070144,
-          learned: 2.5080895455641583, euclidean_se: 0.2147015306829635, learned_se: 0.0869392625256895}
-        expansion: {beta: 2.0, euclidean_share: 0.4, target_euclidean: 2.666917419, target_learned: 1.664360558, euclidean: 2.774378220218513,
-          learned: 1.66967712226534, euclidean_se: 0.10714053579531824, learned_se: 0.08678772961695479}
+        contraction: {beta: 2.0, euclidean_share: 0.5, target_euclidean: 12.0261777, target_learned: 2.520342637, euclidean: 11.846302859070143,
+          learned: 2.50808954556416, euclidean_se: 0.21470153068296363, learned_se: 0.08693926252568945}
+        expansion: {beta: 2.0, euclidean_share: 0.4, target_euclidean: 2.666917419, target_learned: 1.664360558, euclidean: 2.7743782202184812,
+          learned: 1.6696771222653424, euclidean_se: 0.10714053579531745, learned_se: 0.08678772961695526}
       closeness:
-        contraction: {beta: 0.35, euclidean_share: 0.5, target_euclidean: 13.22421051, target_learned: 2.141058327, euclidean: 13.427893307794898,
-          learned: 2.057081087670885, euclidean_se: 0.45548902399665325, learned_se: 0.12064716058218425}
-        expansion: {beta: 2.5, euclidean_share: 0.5, target_euclidean: 2.699116968, target_learned: 1.968807375, euclidean: 2.9037676546081643,
-          learned: 2.0708048140408155, euclidean_se: 0.0986327452223908, learned_se: 0.1078079662226554}
+        contraction: {beta: 0.35, euclidean_share: 0.5, target_euclidean: 13.22421051, target_learned: 2.141058327, euclidean: 13.427893307794896,
+          learned: 2.0570810876708854, euclidean_se: 0.4554890239966533, learned_se: 0.12064716058218422}
+        expansion: {beta: 2.5, euclidean_share: 0.5, target_euclidean: 2.699116968, target_learned: 1.968807375, euclidean: 2.903767654608151,
+          learned: 2.0708048140408257, euclidean_se: 0.09863274522239235, learned_se: 0.10780796622265745}
       predictability:
-        contraction: {beta: 0.75, euclidean_share: 0.7, target_euclidean: 6.767907939, target_learned: 1.594664342, euclidean: 7.093147795418337,
-          learned: 1.8672602336445117, euclidean_se: 0.15628749548740103, learned_se: 0.05515364288088818}
-        expansion: {beta: 1.5, euclidean_share: 0.8, target_euclidean: 2.320071361, target_learned: 1.66843745, euclidean: 2.578604278430193,
-          learned: 1.5790292814443325, euclidean_se: 0.12561309823109687, learned_se: 0.0817545337072628}
+        contraction: {beta: 0.75, euclidean_share: 0.7, target_euclidean: 6.767907939, target_learned: 1.594664342, euclidean: 7.093147795418336,
+          learned: 1.867260233644513, euclidean_se: 0.15628749548740106, learned_se: 0.05515364288088817}
+        expansion: {beta: 1.5, euclidean_share: 0.8, target_euclidean: 2.320071361, target_learned: 1.66843745, euclidean: 2.578604278430184,
+          learned: 1.5790292814443538, euclidean_se: 0.12561309823109562, learned_se: 0.08175453370726268}
     answer_seeds_tried: 9

@@ -94,7 +94,7 @@ def check_pool(pool: Pool) -> None:
     if len(pool) == 0:
         raise MetricLearnError("the candidate pool is empty; expected questions drawn by draw_pool")
     targets, starts, choices = pool.tensors()
-    reach = (robot.end_effector(choices) - targets[:, None, :]).norm(dim=-1) <= TARGET_TOLERANCE
+    reach = (robot.kinematics.position(choices) - targets[:, None, :]).norm(dim=-1) <= TARGET_TOLERANCE
     choice_ok = admissible(robot, starts[:, None, :], choices, pool.scene) & reach
     tasks = pool.questions["task"].to_numpy()
     task_ok = valid_pose(robot, starts, pool.scene)

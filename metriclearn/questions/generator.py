@@ -234,7 +234,7 @@ def fits_task(robot: Robot, task: str, q_start: torch.Tensor, target: torch.Tens
     base in `target_distances` (pose validity is `valid_pose`'s).
     """
     settings = _settings(robot)
-    r_start, r_target = robot.end_effector(q_start).norm(dim=-1), target.norm(dim=-1)
+    r_start, r_target = robot.kinematics.position(q_start).norm(dim=-1), target.norm(dim=-1)
     low_start, high_start = (f * robot.reach for f in settings.start_band)
     low, high = target_distances(settings, task, r_start, robot.reach)
     return (low_start <= r_start) & (r_start <= high_start) & (low <= r_target) & (r_target <= high)
@@ -255,12 +255,12 @@ def _draw(
     closer (the start holds it: IK to the book from a random pose; None where that does not converge)."""
     start, goal = robot.sample(2, generator)
     if books is None:
-        return start, robot.end_effector(goal), goal
+        return start, robot.kinematics.position(goal), goal
     book = books[torch.randint(len(books), (), generator=generator)]
     if task == "expansion":
         return start, book, None
     start, converged = robot.inverse_kinematics(book, start, max_iter=_settings(robot).ik_iterations)
-    return (robot.wrap(start), robot.end_effector(goal), goal) if bool(converged) else None
+    return (robot.wrap(start), robot.kinematics.position(goal), goal) if bool(converged) else None
 
 
 def _sample_question(

@@ -129,6 +129,11 @@ class ChainKinematics:
         lever = tip.unsqueeze(-2) - origins
         return EndEffectorState(tip, _cross(axes, lever).transpose(-1, -2), axes if second_order else None, None)
 
+    def position(self, q: torch.Tensor) -> torch.Tensor:
+        """The end effector's position alone, without the Jacobian: q (..., dof) -> (..., 3)."""
+        *_, (tip, _) = self.frames(q)
+        return tip.expand(*q.shape[:-1], 3)
+
     def frames(self, q: torch.Tensor) -> Iterator[tuple[torch.Tensor, tuple[torch.Tensor, ...]]]:
         """Each joint's world origin and frame columns (x, y, z) before its rotation, then the tip's.
 
@@ -201,6 +206,11 @@ class PlanarKinematics:
         position = torch.stack([lx.sum(-1), ly.sum(-1)], dim=-1)
         jacobian = torch.stack([-lever_y, lever_x], dim=-2)
         return EndEffectorState(position, jacobian, None, torch.stack([lever_x, lever_y], dim=-1))
+
+    def position(self, q: torch.Tensor) -> torch.Tensor:
+        """The end effector's position alone, without the Jacobian: q (..., dof) -> (..., 2)."""
+        lx, ly = self.link_vectors(q)
+        return torch.stack([lx.sum(-1), ly.sum(-1)], dim=-1)
 
     def link_vectors(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The links in the world frame, base to joint 1's origin first, the last ending at the tip:
