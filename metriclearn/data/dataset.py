@@ -101,7 +101,9 @@ class PreferenceDataset(Dataset):
                 f"criterion={shown(criterion)}; expected one of {listing(data.criteria)} (the criteria of {data.path})"
             )
         if task is not None and task not in TASKS:
-            raise MetricLearnError(f"task={shown(task)}; expected one of {list(TASKS)} or None (both)")
+            raise MetricLearnError(
+                f"task={shown(task)}; expected one of {list(TASKS)} or None (null in YAML: both tasks)"
+            )
         self.data, self.criterion, self.task = data, criterion, task
         table = data.questions
         row_of = {qid: row for row, qid in enumerate(table["question_id"].tolist())}

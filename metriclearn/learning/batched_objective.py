@@ -168,7 +168,9 @@ class BatchedObjective(BatchedProblems):
         parameter_sd: float | None = None,
     ):
         if parameter_sd is not None and not (isinstance(parameter_sd, (int, float)) and parameter_sd > 0):
-            raise MetricLearnError(f"parameter_sd={parameter_sd!r}; expected a positive spread or None")
+            raise MetricLearnError(
+                f"parameter_sd={parameter_sd!r}; expected a positive spread or None (null in YAML: no prior)"
+            )
         self.precision = 0.0 if parameter_sd is None else float(parameter_sd) ** -2
         metric = build_metric(family, dof, continuous, normalization, **dict(options or {}))
         self.start, self.choices, self.probs, self.weights = check_problems(start, choices, probs, weights, dof)
