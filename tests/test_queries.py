@@ -8,12 +8,14 @@ import pandas as pd
 import pytest
 import torch
 
+from metriclearn.constraints.clearance import DEFAULT_MARGIN
 from metriclearn.data.format import question_tensors
 from metriclearn.errors import MetricLearnError
-from metriclearn.geometry.scene import SCENES
+from metriclearn.geometry.scene import SCENES, Box, Scene
 from metriclearn.questions.generator import (
     QUERY_SETTINGS,
     admissible,
+    collision_rule,
     feasible_set,
     generate,
     make_question,
@@ -139,3 +141,18 @@ def test_explicit_target_with_too_few_choices_raises(planar3):
 def test_generate_rejects_bad_counts(planar3, args, message):
     with pytest.raises(MetricLearnError, match=message):
         generate(planar3, *args, progress=False)
+
+
+def test_one_collision_rule_per_robot_scene_and_margin_and_an_unhashable_scene_still_checked(jaco7):
+    """The generator's checks share a rule per (robot object, scene, margin); a scene written with lists is checked
+    as the same scene with tuples is."""
+    shelf = SCENES["bookshelf"]()
+    assert collision_rule(jaco7, shelf) is collision_rule(jaco7, SCENES["bookshelf"]())
+    assert collision_rule(jaco7, shelf, margin=0.01) is not collision_rule(jaco7, shelf)
+    assert collision_rule(jaco7, shelf).margin == DEFAULT_MARGIN and collision_rule(jaco7, shelf, 0.01).margin == 0.01
+    listed = Scene([Box(list(box.center), list(box.half_extents), name=box.name) for box in shelf.obstacles], True)
+    q = jaco7.sample(64, torch.Generator().manual_seed(5))
+    assert collision_rule(jaco7, listed) is not collision_rule(jaco7, listed)
+    expected = collision_rule(jaco7, Scene(shelf.obstacles, True)).collides(q)
+    assert expected.any() and not expected.all()
+    assert torch.equal(collision_rule(jaco7, listed).collides(q), expected)

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import pandas as pd
 import torch
@@ -152,8 +153,22 @@ def feasible_set(robot: Robot, target: torch.Tensor, generator: torch.Generator 
 
 def collision_rule(robot: Robot, scene: Scene | None = None, margin: float = DEFAULT_MARGIN) -> Clearance:
     """The robot's collision constraints in `scene` (default: the robot's own, `robot_scene`),
-    each keeping `margin` metres (`project`'s `margin=`)."""
-    return Clearance(robot, robot_scene(robot) if scene is None else scene, margin=margin)
+    each keeping `margin` metres (`project`'s `margin=`).
+
+    A rule does not change once built, so one is built per robot object, scene and margin and shared by
+    the generator's many checks (a scene of unhashable parts, lists for tuples, gets its own each call).
+    """
+    scene = robot_scene(robot) if scene is None else scene
+    try:
+        hash((scene, margin))
+    except TypeError:
+        return Clearance(robot, scene, margin=margin)
+    return _shared_rule(robot, scene, margin)
+
+
+@lru_cache(maxsize=16)
+def _shared_rule(robot: Robot, scene: Scene, margin: float) -> Clearance:
+    return Clearance(robot, scene, margin=margin)
 
 
 def admissible(
