@@ -65,31 +65,41 @@ def _integer_problem(v: str) -> str | None:
     return None
 
 
-def _cell_problems(text: pd.Series, kind: str) -> tuple[np.ndarray, list[str | None], pd.Series]:
-    """Parse one column of raw text: (bad mask, reason per row, parsed values)."""
+#: An integer cell that is int64 whatever its digits: at most 18 of them (the rest go through `_integer_problem`).
+_SHORT_INTEGER = r"-?[0-9]{1,18}"
+
+
+def _float_problem(v: str, number: float) -> str:
+    """Why a cell that did not parse to a finite number `number` is bad."""
+    if v == "":
+        return "empty cell; expected a finite number"
+    if _NAN.fullmatch(v.strip()):
+        return f"value {shown(v)} is NaN; expected a finite number"
+    if np.isnan(number):
+        return f"value {shown(v)} is not a number"
+    return f"value {shown(v)} is infinite; expected a finite number"
+
+
+def _cell_problems(text: pd.Series, kind: str) -> tuple[np.ndarray, Callable[[int], str], pd.Series]:
+    """Parse one column of raw text: (bad mask, the reason of a bad row, parsed values). The cells are checked
+    column-wide; only a bad cell's reason is worded."""
     values = text.to_numpy(dtype=object)
-    reasons: list[str | None] = [None] * len(values)
     if kind == "str":
-        parsed = text.astype(str)
-        for i, v in enumerate(values):
-            if v == "":
-                reasons[i] = "empty cell; expected a non-empty text"
-    elif kind == "int":
-        reasons = [_integer_problem(v) for v in values]
-        parsed = pd.Series([int(v) if r is None else 0 for v, r in zip(values, reasons)], dtype="int64")
-    else:
-        parsed = pd.to_numeric(text, errors="coerce").astype("float64")
-        numbers = parsed.to_numpy()
-        for i, v in enumerate(values):
-            if v == "":
-                reasons[i] = "empty cell; expected a finite number"
-            elif _NAN.fullmatch(v.strip()):
-                reasons[i] = f"value {shown(v)} is NaN; expected a finite number"
-            elif np.isnan(numbers[i]):
-                reasons[i] = f"value {shown(v)} is not a number"
-            elif np.isinf(numbers[i]):
-                reasons[i] = f"value {shown(v)} is infinite; expected a finite number"
-    return np.array([r is not None for r in reasons]), reasons, parsed
+        return values == "", lambda i: "empty cell; expected a non-empty text", text.astype(str)
+    if kind == "int":
+        short = text.str.fullmatch(_SHORT_INTEGER).to_numpy(dtype=bool)
+        problems = {i: _integer_problem(values[i]) for i in np.flatnonzero(~short)}
+        bad = np.zeros(len(values), dtype=bool)
+        bad[[i for i, problem in problems.items() if problem is not None]] = True
+        parsed = np.zeros(len(values), dtype=np.int64)
+        parsed[short] = values[short].astype(np.int64)
+        for i, problem in problems.items():
+            if problem is None:  # 19 digits within the range
+                parsed[i] = int(values[i])
+        return bad, problems.__getitem__, pd.Series(parsed, dtype="int64")
+    parsed = pd.to_numeric(text, errors="coerce").astype("float64")
+    numbers = parsed.to_numpy()
+    return ~np.isfinite(numbers), lambda i: _float_problem(values[i], numbers[i]), parsed
 
 
 def parse_cells(file: str, raw: pd.DataFrame, kinds: Mapping[str, str]) -> pd.DataFrame:
@@ -108,7 +118,7 @@ def parse_cells(file: str, raw: pd.DataFrame, kinds: Mapping[str, str]) -> pd.Da
         grid = np.stack(bad, axis=1)
         if grid.any():
             row, col = np.argwhere(grid)[0]
-            fail(file, int(row), raw.columns[col], reasons[col][row])
+            fail(file, int(row), raw.columns[col], reasons[col](int(row)))
     return pd.DataFrame(parsed, columns=list(raw.columns))
 
 
