@@ -9,6 +9,15 @@ their own answers, so the start, and every later step, treats participants alike
 them (a permutation of who is who) permutes the responsibilities and changes nothing else. The
 noise is drawn from a generator seeded with `seed`: a fit is deterministic for a seed.
 
+With `initial` (an earlier fit of the same specification, e.g. of the answers before the last few came) one
+more run starts from that fit's EM state (`MixtureFit.state`: its free components' parameters, its weights and
+lapses; the first E-step reassigns every participant, so the participants need not be the same), after the
+seeded restarts, whose draws it leaves as they were. It competes with them on the same terms: the kept run is
+the one of largest final log-likelihood, EM's objective for constant components (a conditional component's
+prior aside, as for the restarts), a restart on ties. So a warm-started fit ends no lower than the restarts
+alone would, and where the earlier optimum is still the best one found it stays there instead of jumping
+to whichever optimum the restarts reach from the pooled fit.
+
 The restarts run in lockstep (`run_together`: each M-step of the restarts still going one batched fit,
 each restart with its own E-steps, extrapolations and stopping rule), so that a fit takes about the
 longest restart's M-steps rather than their sum; each restart ends where it would alone (to rounding). The run
@@ -42,10 +51,10 @@ from metriclearn.learning.mixture.expectation_maximization import (
     run_together,
 )
 from metriclearn.learning.mixture.mixture_data import MixtureData
-from metriclearn.learning.mixture.mixture_result import MixtureComponent, MixtureFit, component_metric
+from metriclearn.learning.mixture.mixture_result import MixtureComponent, MixtureFit, MixtureState, component_metric
 from metriclearn.model.metrics import METRICS
 
-__all__ = ["MixtureOptions", "canonical_order", "fit_mixture", "pooled_starts", "restart_parameters"]
+__all__ = ["MixtureOptions", "canonical_order", "fit_mixture", "pooled_starts", "restart_parameters", "warm_run"]
 
 
 @dataclass(frozen=True)
@@ -124,6 +133,35 @@ def restart_parameters(
     return parameters
 
 
+def warm_run(
+    data: MixtureData,
+    components: Sequence[Component],
+    starts: dict[str, torch.Tensor],
+    initial: MixtureFit,
+    lapse: bool = False,
+) -> ExpectationMaximization:
+    """The EM run from `initial`'s state on `data`; MetricLearnError unless `initial` is a fit of `components` (their
+    labels, each free family's parameter shape as `starts` (family -> (1, P)) has it) with the same `lapse`."""
+    state, groups = initial.state, free_groups(components)
+    labels = [c.label for c in components]
+    expected = {family: (len(rows), starts[family].shape[-1]) for family, rows in groups.items()}
+    shapes = {family: tuple(theta.shape) for family, theta in state.parameters.items()}
+    if [c.label for c in initial.components] != labels or shapes != expected or initial.lapse != lapse:
+        raise MetricLearnError(
+            f"initial fit of components {[c.label for c in initial.components]} with parameters {shapes}, "
+            f"lapse={initial.lapse}; expected a fit of {labels} with parameters {expected}, lapse={lapse}"
+        )
+    return ExpectationMaximization(data, components, state.parameters, state.log_weights, lapse, state.lapses)
+
+
+def _state(em: ExpectationMaximization, order: list[int]) -> MixtureState:
+    """The run's EM state, its components in `order`."""
+    parameters = {}
+    for family, rows in em.groups.items():
+        parameters[family] = em.parameters[family][[rows.index(order[k]) for k in rows]].clone()
+    return MixtureState(parameters, em.log_weights[order].clone(), em.lapses[order].clone())
+
+
 def _result(em: ExpectationMaximization, order: list[int], restarts: list[float]) -> MixtureFit:
     """The kept run as a `MixtureFit`, its components in `order`."""
     data, components = em.data, em.components
@@ -157,6 +195,7 @@ def _result(em: ExpectationMaximization, order: list[int], restarts: list[float]
         converged=em.converged,
         trace=tuple(em.trace),
         restart_log_likelihoods=tuple(restarts),
+        state=_state(em, order),
         lapse=em.lapse,
     )
 
@@ -172,6 +211,7 @@ def fit_mixture(
     spread: float = 1.0,
     lapse: bool = False,
     options: Mapping[str, object] | None = None,
+    initial: MixtureFit | None = None,
 ) -> MixtureFit:
     """Fit a mixture of metrics to the answers of `dataset`'s participants (those with answers in it).
 
@@ -179,8 +219,11 @@ def fit_mixture(
     ["full", "euclidean"] or ["full", {"family": "euclidean", "beta": 0.0}]. `lapse`: each component
     answers by (1 - eps_k) sigma(M_k) + eps_k / m, eps_k in [0, 0.5] estimated (docs/mixture.md); off, the
     model without lapses. `options`: the conditional components' family options (basis, frequencies, joints,
-    hidden, strength (a number), lkj_eta, seed; `metriclearn.model.metrics.Conditional`). The other arguments are `MixtureOptions`' fields. MetricLearnError, quoting the input, for a bad specification or option,
-    or more components than participants.
+    hidden, strength (a number), lkj_eta, seed; `metriclearn.model.metrics.Conditional`). `initial`: an earlier fit
+    of the same components and lapse setting, one more run's start (module doc; its final log-likelihood last in
+    `restart_log_likelihoods`). The other arguments are `MixtureOptions`' fields. MetricLearnError, quoting the
+    input, for a bad specification or option, an `initial` fit of other components, or more components than
+    participants.
     """
     settings = MixtureOptions(restarts, max_iter, tolerance, spread, seed, lapse)
     data = dataset if isinstance(dataset, MixtureData) else MixtureData.of(dataset)
@@ -199,6 +242,8 @@ def fit_mixture(
         )
         for r in range(settings.restarts)
     ]
+    if initial is not None:
+        runs.append(warm_run(data, specs, starts, initial, settings.lapse))
     run_together(runs, settings.max_iter, settings.tolerance)
     scores = [run.trace[-1] for run in runs]
     best = runs[scores.index(max(scores))]

@@ -4,7 +4,8 @@ Each component reports M (d, d) with its scale, beta = ||M||_F (the decisiveness
 normalisation fixes at 1), its lapse (the share of its answers at random; 0 in a mixture without lapses), the unit-norm matrix M / beta, the joint costs (M's diagonal) and the
 correlations, as a single model's metrics.json does (`Metric.costs`, `Metric.correlations`). A
 pinned beta = 0 component (answers at random) has M = 0 and its family's unit matrix.
-`record()` is JSON-ready; `write_participants(path)` writes participants.csv: participant_id,
+Its `state` is the kept run's EM state in canonical order, which `fit_mixture(..., initial=fit)` starts one more
+run from. `record()` is JSON-ready; `write_participants(path)` writes participants.csv: participant_id,
 then the posterior probability of each component (columns ``posterior_<k>_<family>``, k from 1).
 
 A conditional component (M(q_s)) reports as M the mean of its M(q_s) over the questions' starts (as
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,7 +27,7 @@ import torch
 from metriclearn.learning.mixture.components import Component
 from metriclearn.model.metrics import METRICS, Metric, build_metric
 
-__all__ = ["MixtureComponent", "MixtureFit", "component_metric"]
+__all__ = ["MixtureComponent", "MixtureFit", "MixtureState", "component_metric"]
 
 
 def component_metric(
@@ -117,6 +119,16 @@ class MixtureComponent:
 
 
 @dataclass(frozen=True)
+class MixtureState:
+    """An EM state a fit can start from: each free family's raw `parameters` (B_f, P_f), its free components' in
+    component order (as `fit_batched` orders them), the `log_weights` (K,) and the `lapses` (K,; zeros without)."""
+
+    parameters: Mapping[str, torch.Tensor]
+    log_weights: torch.Tensor
+    lapses: torch.Tensor
+
+
+@dataclass(frozen=True)
 class MixtureFit:
     """A mixture fitted by EM (`fit_mixture`), components in canonical order.
 
@@ -126,7 +138,8 @@ class MixtureFit:
     `parameters` (free parameters: the free components' matrix entries, the lapses and K - 1 weights), `bic` =
     -2 LL + parameters log(participants), `iterations`, `converged`, `trace` (the LL at every E-step
     of the kept run, never decreasing), `restart_log_likelihoods` (every restart's final LL, in order),
-    `lapse` (whether the components have lapses, each counted as a parameter).
+    `lapse` (whether the components have lapses, each counted as a parameter), `state` (the kept run's EM state,
+    components in canonical order: what `fit_mixture(..., initial=...)` starts a run from).
     """
 
     components: tuple[MixtureComponent, ...]
@@ -143,6 +156,7 @@ class MixtureFit:
     converged: bool
     trace: tuple[float, ...]
     restart_log_likelihoods: tuple[float, ...]
+    state: MixtureState
     lapse: bool = False
 
     @staticmethod
