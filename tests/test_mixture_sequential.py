@@ -77,10 +77,11 @@ def _pool(planar3) -> Pool:
 
 def test_the_design_weights_answers_by_the_mixture_fits_responsibilities(planar3, monkeypatch):
     pool = _pool(planar3)
-    fits = []
+    fits, starts = [], []
 
-    def recorded(data, components, restarts, max_iter):
-        fits.append((data, fit_mixture(data, components, restarts=restarts, max_iter=max_iter)))
+    def recorded(data, components, restarts, max_iter, initial):
+        fits.append((data, fit_mixture(data, components, restarts=restarts, max_iter=max_iter, initial=initial)))
+        starts.append(initial)
         return fits[-1][1]
 
     monkeypatch.setattr(mixture_sequential, "fit_mixture", recorded)
@@ -104,6 +105,8 @@ def test_the_design_weights_answers_by_the_mixture_fits_responsibilities(planar3
     assert design.next_question(0, "contraction", torch.Generator().manual_seed(1)) == int(gains.argmax())
     design.shares[1] = 0.0  # a participant surely Euclidean-minded: no question teaches about M
     assert design.gains(1, "contraction", torch.Generator().manual_seed(1)).abs().max() < 1e-12
+    design.refit()  # the next refit warm-starts from the last fit, one more start beside the seeded restart
+    assert starts == [None, fit] and len(fits[1][1].restart_log_likelihoods) == 2
 
 
 def test_bad_mixture_designs_are_refused(planar3):

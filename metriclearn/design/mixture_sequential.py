@@ -4,7 +4,10 @@ Where some participants answer by the Euclidean metric (a mixture [family, eucli
 `metriclearn.learning.mixture.mixture_fit.fit_mixture`), one metric fitted to everyone's answers
 is pulled towards I/sqrt(d), and its samples ask what would tell such a metric apart. This design
 keeps the answers per participant and every `refit_every` answers refits the mixture to all of
-them (the participants who have answered). Between refits it reads each participant's
+them (the participants who have answered), from its seeded restarts and from the last fit (`fit_mixture(...,
+initial=...)`, the run of largest likelihood kept: a few more answers move the optimum little, so the estimate
+stays in the best optimum found so far rather than jumping with whichever optimum the restarts reach
+this time). Between refits it reads each participant's
 responsibility r_p for the free component from the last fit (who has not answered yet: the free
 component's weight; before the first fit: 1, the single-metric design).
 
@@ -108,7 +111,8 @@ class MixtureSequentialDesign:
         return self._since >= self.refit_every
 
     def refit(self) -> None:
-        """Refit the mixture to every answer so far and take each participant's responsibility from it."""
+        """Refit the mixture to every answer so far, warm-started from the last fit as one more start, and take each
+        participant's responsibility from it."""
         answered = self.counts.sum((1, 2)) > 0
         asked = self.counts.sum((0, 2)) > 0
         counts = self.counts[answered][:, asked]
@@ -122,7 +126,8 @@ class MixtureSequentialDesign:
             ids,
             tuple(single.continuous),
         )
-        fit = fit_mixture(data, [single.family, "euclidean"], restarts=self.restarts, max_iter=self.max_iter)
+        components = [single.family, "euclidean"]
+        fit = fit_mixture(data, components, restarts=self.restarts, max_iter=self.max_iter, initial=self.fit)
         self.fit, self.fitted_counts = fit, self.counts.clone()
         self.shares = torch.full_like(self.shares, fit.components[0].weight)
         self.shares[answered] = fit.responsibilities[:, 0]

@@ -18,7 +18,8 @@ one question. The designs:
 
 Every `every` rounds the study is fitted with the scenario's model: the paper's model (one metric
 of `family`, the per-answer likelihood over the answered rows) or the mixture (`fit_mixture`,
-components [family, euclidean]) whose free component is scored. The score is the alignment with
+components [family, euclidean], warm-started from the study's last mixture fit as one more start, as the
+mixture design's refit is) whose free component is scored. The score is the alignment with
 the planted metric (`metriclearn.evaluation.recovery_scores.alignment`). `answers_to_target` reads the
 first checkpoint at or above the target; a study that never gets there is censored at the budget
 (recorded as NaN). The sequential design's time per question (update and choice) is kept.
@@ -53,6 +54,7 @@ from metriclearn.evaluation.recovery_scores import alignment
 from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.learning.mixture.mixture_data import MixtureData
 from metriclearn.learning.mixture.mixture_fit import fit_mixture
+from metriclearn.learning.mixture.mixture_result import MixtureFit
 from metriclearn.model.choice_model import choice_probabilities
 from metriclearn.simulation.simulate import ParticipantVariation, draw_participants
 
@@ -124,6 +126,7 @@ class _Study:
         self.continuous = pool.robot.continuous.tolist()
         self.counts = torch.zeros(participants, len(pool), pool.m, dtype=torch.float64)
         self._fit: tuple[tuple[str, int], torch.Tensor] | None = None
+        self._mixture: MixtureFit | None = None  # the last mixture fit, the next one's warm start
 
     def answer(self, person: int, row: int) -> int:
         """Simulate participant `person`'s answer to pool row `row` and record it."""
@@ -151,6 +154,7 @@ class _Study:
         `fit_mixture` call on the same answers: the design refits at the end of a round, the checkpoint fits then)."""
         if design.fit is not None and torch.equal(design.fitted_counts, self.counts):
             self._fit = (family, restarts), design.fit.components[0].unit_matrix
+            self._mixture = design.fit
 
     def _estimate(self, family: str, restarts: int) -> torch.Tensor:
         asked = self.counts.sum((0, 2)) > 0
@@ -161,7 +165,8 @@ class _Study:
             data = MixtureData(
                 start, choices, counts, torch.ones(len(counts), dtype=torch.float64), ids, tuple(self.continuous)
             )
-            return fit_mixture(data, [family, "euclidean"], restarts=restarts).components[0].unit_matrix
+            self._mixture = fit_mixture(data, [family, "euclidean"], restarts=restarts, initial=self._mixture)
+            return self._mixture.components[0].unit_matrix
         total = self.counts[:, asked].sum(0)
         answers = total.sum(-1)
         fit = fit_batched(
