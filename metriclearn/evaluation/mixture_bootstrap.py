@@ -3,8 +3,8 @@
 A replicate draws as many participants as the data have, with replacement
 (`resample_participants`, seeded by (seed, replicate)), and refits the mixture to them, each
 drawn participant counted as often as drawn (`MixtureData.multiplicity`). Every replicate's EM
-starts from the fit to the data as collected (its components' parameters and weights: a warm
-start, one run, no restarts), so it climbs to the nearby optimum of the resampled likelihood.
+starts from the fit to the data as collected (its EM state, `MixtureFit.state`: its components' parameters,
+weights and lapses; a warm start, one run, no restarts), so it climbs to the nearby optimum of the resampled likelihood.
 
 A mixture's labels are arbitrary up to a permutation of components of the same specification,
 so each replicate's components are matched to the full fit's (`match_labels`): of the
@@ -22,8 +22,7 @@ quantities (`mixture_quantities`) are then those of the matched components:
   `matrix_quantities` names them).
 
 A conditional component (M(q_s)) reports, as the fit does (`metriclearn.learning.mixture.mixture_result`), beta
-the scale its M(q_s) share and the entries, costs and correlations of its mean M over the questions' starts; its
-replicates start from the full fit's parameters.
+the scale its M(q_s) share and the entries, costs and correlations of its mean M over the questions' starts.
 
 >>> import torch
 >>> from metriclearn.learning.mixture import parse_components
@@ -44,8 +43,7 @@ import torch
 from metriclearn.evaluation.bootstrap import resample_participants
 from metriclearn.evaluation.quantities import matrix_quantities
 from metriclearn.learning.mixture import Component, MixtureData, MixtureFit
-from metriclearn.learning.mixture.expectation_maximization import ExpectationMaximization, free_groups
-from metriclearn.model.metrics import METRICS
+from metriclearn.learning.mixture.expectation_maximization import ExpectationMaximization
 
 __all__ = ["MixtureBootstrap", "match_labels", "mixture_quantities"]
 
@@ -102,23 +100,6 @@ def mixture_quantities(
     return values
 
 
-def _warm_parameters(fit: MixtureFit, specs: Sequence[Component], continuous) -> dict[str, torch.Tensor]:
-    """The full fit's free parameters by family (B_f, P) in `fit_batched`'s order: each free component's metric
-    rebuilt from its matrix (a conditional component's: its fitted metric's parameters)."""
-    parameters = {}
-    for family, rows in free_groups(specs).items():
-        flat = []
-        for k in rows:
-            fitted = fit.components[k].start_metric
-            if fitted is not None:
-                flat.append(torch.cat([p.detach().flatten() for p in fitted.parameters()]))
-                continue
-            metric = METRICS[family].from_matrix(fit.components[k].matrix, continuous, "free")
-            flat.append(torch.cat([p.detach().flatten() for p in metric.parameters() if p.requires_grad]))
-        parameters[family] = torch.stack(flat)
-    return parameters
-
-
 class MixtureBootstrap:
     """The bootstrap of the mixture `fit` (specification `specs`, fitted to `data`): `rows(replicates, seed)` refits
     resampled participants from it (EM at most `max_iter` iterations, `tolerance` as `fit_mixture`'s)."""
@@ -135,8 +116,7 @@ class MixtureBootstrap:
         self.data, self.specs, self.fit, self.joint_names = data, tuple(specs), fit, list(joint_names)
         self.max_iter, self.tolerance = max_iter, tolerance
         self.reference = fit.matrices
-        self.lapses = torch.tensor([component.lapse for component in fit.components], dtype=torch.float64)
-        self.parameters = _warm_parameters(fit, self.specs, data.continuous)
+        self.lapses = fit.state.lapses
 
     def estimates(self) -> dict[str, float]:
         """Every quantity of the fit to the data as collected."""
@@ -157,9 +137,10 @@ class MixtureBootstrap:
             tuple(data.participant_ids[p] for p in keep),
             data.continuous,
         )
-        parameters = {family: theta.clone() for family, theta in self.parameters.items()}
+        state = self.fit.state
+        parameters = {family: theta.clone() for family, theta in state.parameters.items()}
         em = ExpectationMaximization(
-            drawn, self.specs, parameters, self.fit.weights.log(), lapse=self.fit.lapse, lapses=self.lapses
+            drawn, self.specs, parameters, state.log_weights, lapse=self.fit.lapse, lapses=self.lapses
         )
         em.run(self.max_iter, self.tolerance)
         weights = em.log_weights.exp()

@@ -16,7 +16,7 @@ True
 from metriclearn.learning.mixture.components import Component, parse_components
 from metriclearn.learning.mixture.mixture_data import MixtureData
 from metriclearn.learning.mixture.mixture_fit import MixtureOptions, fit_mixture
-from metriclearn.learning.mixture.mixture_result import MixtureComponent, MixtureFit
+from metriclearn.learning.mixture.mixture_result import MixtureComponent, MixtureFit, MixtureState
 
 __all__ = [
     "Component",
@@ -24,6 +24,7 @@ __all__ = [
     "MixtureData",
     "MixtureFit",
     "MixtureOptions",
+    "MixtureState",
     "fit_mixture",
     "parse_components",
 ]
