@@ -12,7 +12,8 @@ one for every robot) and the alignment at the budget with 95% intervals over the
 study's answers to the target (and, as each study ends, its alignment at every checkpoint), the sequential design's time per question (estimate update and
 choice, median, p95 and max; the mixture estimate's refits, once a round, apart: a survey runs them off the
 request path), and last the ratios of random's answers to d_optimal's and to
-information_gain's, pooled over the cells (--scenarios picks recorded, control or both; --designs
+information_gain's, pooled over the cells, first to the sustained crossing (the first checkpoint from which
+the fit stays at the target), last, the headline, to the first crossing (--scenarios picks recorded, control or both; --designs
 which designs, random among them for the ratios). d_optimal chooses --stage rounds at a time, the
 first at the Euclidean prior, each later stage at the fit of the answers so far (--stage equal to
 --questions: the static design at the prior); in a mixed scenario the sequential design's
@@ -35,7 +36,7 @@ from metriclearn import robots
 from metriclearn.data import load_dataset
 from metriclearn.design import Pool, draw_pool
 from metriclearn.design.design_problem import DesignOptions
-from metriclearn.evaluation.active_study import StudyShape, answers_to_target, run_study
+from metriclearn.evaluation.active_study import StudyShape, answers_to_sustained_target, answers_to_target, run_study
 from metriclearn.evaluation.active_summary import ratio, recorded_scenarios, summarize
 
 CELLS = {"planar3": ("full", 0.95), "jaco7": ("diagonal", 0.90)}
@@ -53,8 +54,9 @@ def _pool(robot: robots.Robot, size: int, seed: int, folder: Path) -> Pool:
     return pool
 
 
-def _cell(args, name: str, pool: Pool, shape: StudyShape) -> dict[str, np.ndarray]:
-    """Per design, the answers each study needed (NaN: not reached), the cells' scenarios concatenated."""
+def _cell(args, name: str, pool: Pool, shape: StudyShape) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Per design, the answers each study needed (NaN: not reached), the cells' scenarios concatenated: to the
+    first crossing of the target, and to the crossing after which the fit stays at it."""
     family, target = CELLS[name]
     target = args.target or target
     metadata = load_dataset(Path("datasets") / f"{name}_sim").metadata
@@ -62,7 +64,7 @@ def _cell(args, name: str, pool: Pool, shape: StudyShape) -> dict[str, np.ndarra
         metadata["ground_truth"]["populations"]["naturalness"]["contraction"]["metric"], dtype=torch.float64
     )
     budget = shape.participants * shape.questions
-    needed = {}
+    needed, sustained = {}, {}
     for scenario in recorded_scenarios(metadata, "naturalness", "contraction"):
         if scenario.name not in args.scenarios.split(","):
             continue
@@ -74,6 +76,7 @@ def _cell(args, name: str, pool: Pool, shape: StudyShape) -> dict[str, np.ndarra
                 print(f"{name} {scenario.name} {design} study {seed} alignment by checkpoint: {curve}", flush=True)
             reached = np.array([answers_to_target(t, target) for t in traces])
             needed[scenario.name, design] = reached
+            sustained[scenario.name, design] = np.array([answers_to_sustained_target(t, target) for t in traces])
             s = summarize(reached, np.array([t.alignment[-1] for t in traces]), budget)
             timing = ""
             if design == "information_gain":
@@ -88,11 +91,15 @@ def _cell(args, name: str, pool: Pool, shape: StudyShape) -> dict[str, np.ndarra
                 f"{name} {family} {scenario.name:8s} {design:16s} answers to {target}: {s['answers_mean']:.0f} "
                 f"[{s['answers_low']:.0f}, {s['answers_high']:.0f}] ({s['censored']}/{args.studies} not reached "
                 f"by {budget}); alignment at {budget}: {s['alignment_mean']:.4f} "
-                f"[{s['alignment_low']:.4f}, {s['alignment_high']:.4f}]{timing}; per study {reached.tolist()}",
+                f"[{s['alignment_low']:.4f}, {s['alignment_high']:.4f}]{timing}; per study {reached.tolist()}; "
+                f"sustained from {sustained[scenario.name, design].tolist()}",
                 flush=True,
             )
     scenarios = list(dict.fromkeys(k[0] for k in needed))
-    return {design: np.concatenate([needed[s, design] for s in scenarios]) for design in args.designs}
+    return tuple(
+        {design: np.concatenate([found[s, design] for s in scenarios]) for design in args.designs}
+        for found in (needed, sustained)
+    )
 
 
 def main() -> None:
@@ -139,11 +146,13 @@ def main() -> None:
         _cell(args, name, _pool(robots.load(name), args.pool, pool_seed, args.pool_dir), shape)
         for name in args.robots.split(",")
     ]
-    pooled = {design: np.concatenate([cell[design] for cell in cells]) for design in args.designs}
     budget = shape.participants * shape.questions
-    for design in args.designs[1:] if "random" in args.designs else ():
-        value, low, high = ratio(pooled["random"], pooled[design], budget)
-        print(f"{RATIO_NAMES[design]} vs random answers to alignment: {value:.2f}x [{low:.2f}, {high:.2f}]")
+    compared = args.designs[1:] if "random" in args.designs else []
+    for which, label in ((1, " (sustained: the fit at the target from there on)"), (0, "")):
+        pooled = {design: np.concatenate([cell[which][design] for cell in cells]) for design in args.designs}
+        for design in compared:
+            value, low, high = ratio(pooled["random"], pooled[design], budget)
+            print(f"{RATIO_NAMES[design]} vs random answers to alignment{label}: {value:.2f}x [{low:.2f}, {high:.2f}]")
 
 
 if __name__ == "__main__":

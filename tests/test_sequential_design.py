@@ -13,7 +13,7 @@ from metriclearn.design.information_gain import answer_information
 from metriclearn.design.laplace import laplace_posterior
 from metriclearn.design.sequential import SequentialDesign
 from metriclearn.errors import MetricLearnError
-from metriclearn.evaluation.active_study import StudyTrace, answers_to_target
+from metriclearn.evaluation.active_study import StudyTrace, answers_to_sustained_target, answers_to_target
 from metriclearn.evaluation.active_summary import summarize
 from metriclearn.learning.batched_objective import BatchedObjective
 
@@ -106,3 +106,13 @@ def test_unreached_studies_are_censored_at_the_budget():
     summary = summarize(np.array([20.0, np.nan]), np.array([0.9, 0.8]), budget=30)
     assert summary["answers_mean"] == 25.0 and summary["censored"] == 1
     assert summary["answers_low"] == 20.0 and summary["answers_high"] == 30.0
+
+
+def test_a_sustained_crossing_is_the_first_checkpoint_from_which_the_fit_stays_at_the_target():
+    answers = np.array([10, 20, 30, 40, 50])
+    dipped = StudyTrace(answers, np.array([0.5, 0.96, 0.90, 0.97, 0.98]), np.array([]))
+    assert answers_to_target(dipped, 0.95) == 20.0 and answers_to_sustained_target(dipped, 0.95) == 40.0
+    always = StudyTrace(answers, np.full(5, 0.99), np.array([]))
+    assert answers_to_sustained_target(always, 0.95) == 10.0
+    fell = StudyTrace(answers, np.array([0.5, 0.96, 0.97, 0.98, 0.94]), np.array([]))
+    assert answers_to_target(fell, 0.95) == 20.0 and np.isnan(answers_to_sustained_target(fell, 0.95))

@@ -22,7 +22,9 @@ components [family, euclidean], warm-started from the study's last mixture fit a
 mixture design's refit is) whose free component is scored. The score is the alignment with
 the planted metric (`metriclearn.evaluation.recovery_scores.alignment`). `answers_to_target` reads the
 first checkpoint at or above the target; a study that never gets there is censored at the budget
-(recorded as NaN). The sequential design's time per question (update and choice) is kept.
+(recorded as NaN). `answers_to_sustained_target` reads instead the first checkpoint from which every later one is
+at or above the target too (NaN where the last is below): a fit that crosses the target once and falls back
+does not count there. The sequential design's time per question (update and choice) is kept.
 
 >>> import torch
 >>> from metriclearn import robots
@@ -58,7 +60,7 @@ from metriclearn.learning.mixture.mixture_result import MixtureFit
 from metriclearn.model.choice_model import choice_probabilities
 from metriclearn.simulation.simulate import ParticipantVariation, draw_participants
 
-__all__ = ["Scenario", "StudyShape", "StudyTrace", "answers_to_target", "run_study"]
+__all__ = ["Scenario", "StudyShape", "StudyTrace", "answers_to_sustained_target", "answers_to_target", "run_study"]
 
 
 @dataclass(frozen=True)
@@ -273,3 +275,11 @@ def answers_to_target(trace: StudyTrace, target: float) -> float:
     """The answers at the first checkpoint whose alignment is >= target; NaN where none is (censored)."""
     reached = np.nonzero(trace.alignment >= target)[0]
     return float(trace.answers[reached[0]]) if len(reached) else float("nan")
+
+
+def answers_to_sustained_target(trace: StudyTrace, target: float) -> float:
+    """The answers at the first checkpoint from which the alignment stays >= target through the last checkpoint;
+    NaN where the last is below (censored)."""
+    below = np.nonzero(trace.alignment < target)[0]
+    first = int(below[-1]) + 1 if len(below) else 0
+    return float(trace.answers[first]) if first < len(trace.answers) else float("nan")
