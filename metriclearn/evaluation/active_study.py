@@ -18,10 +18,13 @@ one question. The designs:
 
 Every `every` rounds the study is fitted with the scenario's model: the paper's model (one metric
 of `family`, the per-answer likelihood over the answered rows) or the mixture (`fit_mixture`,
-components [family, euclidean]) whose free component is scored. The score is the alignment with
+components [family, euclidean], warm-started from the study's last mixture fit as one more start, as the
+mixture design's refit is) whose free component is scored. The score is the alignment with
 the planted metric (`metriclearn.evaluation.recovery_scores.alignment`). `answers_to_target` reads the
 first checkpoint at or above the target; a study that never gets there is censored at the budget
-(recorded as NaN). The sequential design's time per question (update and choice) is kept.
+(recorded as NaN). `answers_to_sustained_target` reads instead the first checkpoint from which every later one is
+at or above the target too (NaN where the last is below): a fit that crosses the target once and falls back
+does not count there. The sequential design's time per question (update and choice) is kept.
 
 >>> import torch
 >>> from metriclearn import robots
@@ -53,10 +56,11 @@ from metriclearn.evaluation.recovery_scores import alignment
 from metriclearn.learning.batched_fit import fit_batched
 from metriclearn.learning.mixture.mixture_data import MixtureData
 from metriclearn.learning.mixture.mixture_fit import fit_mixture
+from metriclearn.learning.mixture.mixture_result import MixtureFit
 from metriclearn.model.choice_model import choice_probabilities
 from metriclearn.simulation.simulate import ParticipantVariation, draw_participants
 
-__all__ = ["Scenario", "StudyShape", "StudyTrace", "answers_to_target", "run_study"]
+__all__ = ["Scenario", "StudyShape", "StudyTrace", "answers_to_sustained_target", "answers_to_target", "run_study"]
 
 
 @dataclass(frozen=True)
@@ -124,6 +128,7 @@ class _Study:
         self.continuous = pool.robot.continuous.tolist()
         self.counts = torch.zeros(participants, len(pool), pool.m, dtype=torch.float64)
         self._fit: tuple[tuple[str, int], torch.Tensor] | None = None
+        self._mixture: MixtureFit | None = None  # the last mixture fit, the next one's warm start
 
     def answer(self, person: int, row: int) -> int:
         """Simulate participant `person`'s answer to pool row `row` and record it."""
@@ -151,6 +156,7 @@ class _Study:
         `fit_mixture` call on the same answers: the design refits at the end of a round, the checkpoint fits then)."""
         if design.fit is not None and torch.equal(design.fitted_counts, self.counts):
             self._fit = (family, restarts), design.fit.components[0].unit_matrix
+            self._mixture = design.fit
 
     def _estimate(self, family: str, restarts: int) -> torch.Tensor:
         asked = self.counts.sum((0, 2)) > 0
@@ -161,7 +167,8 @@ class _Study:
             data = MixtureData(
                 start, choices, counts, torch.ones(len(counts), dtype=torch.float64), ids, tuple(self.continuous)
             )
-            return fit_mixture(data, [family, "euclidean"], restarts=restarts).components[0].unit_matrix
+            self._mixture = fit_mixture(data, [family, "euclidean"], restarts=restarts, initial=self._mixture)
+            return self._mixture.components[0].unit_matrix
         total = self.counts[:, asked].sum(0)
         answers = total.sum(-1)
         fit = fit_batched(
@@ -268,3 +275,11 @@ def answers_to_target(trace: StudyTrace, target: float) -> float:
     """The answers at the first checkpoint whose alignment is >= target; NaN where none is (censored)."""
     reached = np.nonzero(trace.alignment >= target)[0]
     return float(trace.answers[reached[0]]) if len(reached) else float("nan")
+
+
+def answers_to_sustained_target(trace: StudyTrace, target: float) -> float:
+    """The answers at the first checkpoint from which the alignment stays >= target through the last checkpoint;
+    NaN where the last is below (censored)."""
+    below = np.nonzero(trace.alignment < target)[0]
+    first = int(below[-1]) + 1 if len(below) else 0
+    return float(trace.answers[first]) if first < len(trace.answers) else float("nan")
