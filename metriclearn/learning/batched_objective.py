@@ -199,6 +199,14 @@ class BatchedObjective(BatchedProblems):
         matrix, log_prior = functional_call(self._parameterisation, self.parameters_of(theta), ())
         return matrix, log_prior - 0.5 * self.precision * (theta * theta).sum() if self.precision else log_prior
 
+    def _batched(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(M (len(theta), d, d), log prior (len(theta),)) at parameters theta (len(theta), P): one problem without
+        vmap's batching (the same values; most of a one-problem fit's small calls are that overhead)."""
+        if len(theta) == 1:
+            matrix, log_prior = self._one(theta[0])
+            return matrix[None], log_prior[None]
+        return vmap(self._one)(theta)
+
     def _kl(self, matrices: torch.Tensor, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(KL (len(rows),), log sigma (len(rows), n, m)) of the problems `rows` at their M (len(rows), d, d)."""
         s, c = (self.start, self.choices) if self.shared else (self.start[rows], self.choices[rows])
@@ -207,7 +215,7 @@ class BatchedObjective(BatchedProblems):
 
     def terms(self, theta: torch.Tensor, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(loss, KL, M) of the problems `rows` at parameters theta: (len(rows),), (len(rows),), (len(rows), d, d)."""
-        matrices, log_prior = vmap(self._one)(theta) if self.sizes else self._parameterisation()
+        matrices, log_prior = self._batched(theta) if self.sizes else self._parameterisation()
         matrices = matrices.expand(len(rows), self.dof, self.dof)
         kl = self._kl(matrices, rows)[0]
         return kl - log_prior, kl, matrices
@@ -223,7 +231,7 @@ class BatchedObjective(BatchedProblems):
     def derivatives(self, theta: torch.Tensor, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(loss (len(rows),), gradient (len(rows), P), Hessian (len(rows), P, P)) of the problems `rows` at theta."""
         theta = theta.detach().requires_grad_(True)
-        matrices, log_prior = vmap(self._one)(theta)
+        matrices, log_prior = self._batched(theta)
         at = matrices.detach().requires_grad_(True)
         kl, log_sigma = self._kl(at, rows)
         [kl_gradient] = torch.autograd.grad(kl.sum(), at)  # dKL/dM (len(rows), d, d); the problems are independent
