@@ -249,6 +249,7 @@ def fits_task(robot: Robot, task: str, q_start: torch.Tensor, target: torch.Tens
     base in `target_distances` (pose validity is `valid_pose`'s).
     """
     settings = _settings(robot)
+    q_start, target = robot.validated(q_start, "q_start"), robot.validated(target, "target", robot.workspace_dim)
     r_start, r_target = robot.kinematics.position(q_start).norm(dim=-1), target.norm(dim=-1)
     low_start, high_start = (f * robot.reach for f in settings.start_band)
     low, high = target_distances(settings, task, r_start, robot.reach)

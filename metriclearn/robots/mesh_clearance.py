@@ -168,7 +168,7 @@ def mesh_clearance(robot: Robot, q: torch.Tensor, scene: Scene) -> MeshClearance
         raise MetricLearnError(f"mesh_clearance: robot {robot.name!r} has no meshes; expected a robot built with them")
     scene.check(3, "mesh_clearance: scene")
     checker = _Checker(robot, scene)
-    flat = robot._check(q).detach().reshape(-1, robot.dof).cpu()
+    flat = robot.validated(q).detach().reshape(-1, robot.dof).cpu()
     transforms = link_transforms(robot, flat)
     posed = posed_vertices(robot, flat)
     frames = torch.stack([transforms[link] for link in checker.links], dim=1)  # (N, L, 4, 4)

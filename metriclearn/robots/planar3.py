@@ -114,7 +114,7 @@ class PlanarArm(Robot):
         >>> bool((arm.end_effector(q) - target).norm(dim=-1).max() < 1e-12)
         True
         """
-        target = self._check(target, "target", 2)
+        target = self.validated(target, "target", 2)
         l1, l2, l3 = self.link_lengths
         wx = target[..., 0] - l3 * torch.cos(phi)
         wy = target[..., 1] - l3 * torch.sin(phi)
@@ -179,7 +179,7 @@ class PlanarArm(Robot):
         >>> q / math.pi
         tensor([0.2500, 1.0000, 1.0000], dtype=torch.float64)
         """
-        target = self._check(target, "target", 2)
+        target = self.validated(target, "target", 2)
         heading = torch.atan2(target[..., 1], target[..., 0])
         return torch.stack([heading, torch.full_like(heading, math.pi), torch.full_like(heading, math.pi)], dim=-1)
 

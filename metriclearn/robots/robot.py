@@ -121,7 +121,8 @@ class Robot:
         return kinematics(self)
 
     # -- input handling -------------------------------------------------------------------
-    def _check(self, q: torch.Tensor, what: str = "q", last: int | None = None) -> torch.Tensor:
+    def validated(self, q: torch.Tensor, what: str = "q", last: int | None = None) -> torch.Tensor:
+        """q as a float64 tensor (..., dof) (or (..., last)), or MetricLearnError naming `what`, its dtype or shape."""
         q = torch.as_tensor(q, dtype=torch.float64) if not torch.is_tensor(q) else q
         size = self.dof if last is None else last
         if q.dtype != torch.float64:
@@ -160,7 +161,7 @@ class Robot:
         pytorch-kinematics builds every frame's 4 x 4 transform of every configuration it is given, so the
         configurations go through it `FK_CHUNK` at a time and only the entries asked for are kept: the memory
         beyond the result is bounded whatever the batch."""
-        q = self._check(q)
+        q = self.validated(q)
         flat = q.reshape(-1, self.dof)
         chain, index = self._chain_on(q.device), frames.to(q.device)
         # Plain autograd (not pk's analytic backward) so higher derivatives and our checks are exact.
@@ -190,19 +191,19 @@ class Robot:
 
     def jacobian(self, q: torch.Tensor) -> torch.Tensor:
         """Position Jacobian d end_effector / d q: (..., workspace_dim, dof)."""
-        q = self._check(q)
+        q = self.validated(q)
         jac = self._chain_on(q.device).jacobian_tensor(q.reshape(-1, self.dof))
         return jac[:, : self.workspace_dim].reshape(*q.shape[:-1], self.workspace_dim, self.dof)
 
     # -- joint space ----------------------------------------------------------------------
     def wrap(self, dq: torch.Tensor) -> torch.Tensor:
         """Wrap the continuous joints' entries of a difference to (-pi, pi]."""
-        dq = self._check(dq, "dq")
+        dq = self.validated(dq, "dq")
         return torch.where(self.continuous.to(dq.device), wrap_angle(dq), dq)
 
     def within_limits(self, q: torch.Tensor, tol: float = 0.0) -> torch.Tensor:
         """Whether every limited joint lies in [lower - tol, upper + tol]: bool (...)."""
-        q = self._check(q)
+        q = self.validated(q)
         lower, upper, free = (x.to(q.device) for x in (self.lower, self.upper, self.continuous))
         return (free | ((q >= lower - tol) & (q <= upper + tol))).all(-1)
 
@@ -214,7 +215,7 @@ class Robot:
     # -- task-space queries ---------------------------------------------------------------
     def self_collision(self, q: torch.Tensor) -> torch.Tensor:
         """Whether any self pair of the collision proxy overlaps (`proxy`, `CollisionProxy.pairs`): bool (...)."""
-        q = self._check(q)
+        q = self.validated(q)
         proxy = self.proxy
         points = frame_points(self, q, proxy.frame_tensor, proxy.offset_tensor, jacobian=False).points
         return capsules_collide(points, proxy.capsules, proxy.pairs)
@@ -223,8 +224,8 @@ class Robot:
         """Whether the start's end effector is farther from the base than the target: bool (...). The closed-form
         kinematics (not the pytorch-kinematics chain, which imports matplotlib), so that validating a dataset does
         not load plotting."""
-        target = self._check(target, "target", self.workspace_dim)
-        return self.kinematics(self._check(q_start)).position.norm(dim=-1) > target.norm(dim=-1)
+        target = self.validated(target, "target", self.workspace_dim)
+        return self.kinematics(self.validated(q_start)).position.norm(dim=-1) > target.norm(dim=-1)
 
     def task(self, q_start: torch.Tensor, target: torch.Tensor) -> str | list[str]:
         """ "contraction" or "expansion" (a list of them for batched input)."""
@@ -243,6 +244,6 @@ class Robot:
         Returns:
             q (..., dof) and converged (...) — whether |end_effector(q) - target| <= tol.
         """
-        target = self._check(target, "target", self.workspace_dim)
-        q0 = self._check(q0, "q0")
+        target = self.validated(target, "target", self.workspace_dim)
+        q0 = self.validated(q0, "q0")
         return damped_least_squares(self, target, q0, max_iter, tol)
