@@ -129,8 +129,10 @@ class ChainKinematics:
         lever = tip.unsqueeze(-2) - origins
         return EndEffectorState(tip, _cross(axes, lever).transpose(-1, -2), axes if second_order else None, None)
 
-    def frames(self, q: torch.Tensor) -> Iterator[tuple[torch.Tensor, tuple[torch.Tensor, ...]]]:
-        """Each joint's world origin and frame columns (x, y, z) before its rotation, then the tip's.
+    def frames(self, q: torch.Tensor, turned: bool = False) -> Iterator[tuple]:
+        """Each joint's world origin and frame columns (x, y, z) before its rotation, then the tip's
+        (origin, columns); with `turned`, each joint's also with its columns after its rotation
+        (origin, before, after).
 
         Lazy: a caller that needs only the first joints' frames stops early. Tensors (..., 3),
         or (3,) where the frame does not depend on q yet (broadcasting batches them).
@@ -142,10 +144,19 @@ class ChainKinematics:
         for i, (rotation, offset) in enumerate(zip(self.rotations, self.offsets)):
             position = position + combine(columns, offset)
             x, y, z = (combine(columns, column) for column in rotation)
-            yield position, (x, y, z)
-            c, s = cos[..., i, :], sin[..., i, :]
-            columns = (x * c + y * s, y * c - x * s, z)
+            if turned:
+                columns = _turn((x, y, z), cos[..., i, :], sin[..., i, :])
+                yield position, (x, y, z), columns
+            else:
+                yield position, (x, y, z)
+                columns = _turn((x, y, z), cos[..., i, :], sin[..., i, :])
         yield position + combine(columns, self.tip), columns
+
+
+def _turn(columns: tuple[torch.Tensor, ...], c: torch.Tensor, s: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    """A frame's columns (x, y, z) turned about its z by the angle of cosine c and sine s."""
+    x, y, z = columns
+    return (x * c + y * s, y * c - x * s, z)
 
 
 def _cross(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:

@@ -83,14 +83,10 @@ def frame_points(
     kin, dof, batch = robot.kinematics, robot.dof, q.shape[:-1]
     frames = frames.to(q.device)
     if isinstance(kin, ChainKinematics):
-        *joints, (tip, _) = kin.frames(q)
-        origins = torch.stack([o.expand(*batch, 3) for o, _ in joints], dim=-2)  # (..., dof, 3)
-        axes = torch.stack([z.expand(*batch, 3) for _, (_, _, z) in joints], dim=-2)
-        cos, sin = torch.cos(q).unsqueeze(-1), torch.sin(q).unsqueeze(-1)
-        columns = [
-            torch.stack([x * c + y * s, y * c - x * s, z.expand_as(x * c)], dim=-2)
-            for (_, (x, y, z)), c, s in zip(joints, cos.unbind(-2), sin.unbind(-2))
-        ]
+        *joints, (tip, _) = kin.frames(q, turned=True)
+        origins = torch.stack([o.expand(*batch, 3) for o, _, _ in joints], dim=-2)  # (..., dof, 3)
+        axes = torch.stack([z.expand(*batch, 3) for _, (_, _, z), _ in joints], dim=-2)
+        columns = [torch.stack([x, y, z.expand_as(x)], dim=-2) for _, _, (x, y, z) in joints]
         tip = tip.expand(*batch, 3)
     else:
         lx, ly = kin.link_vectors(q)
