@@ -41,6 +41,9 @@ MAX_STEP = 1.0
 #: Running starts are merged into cheaper duplicates (`metriclearn.projection.duplicate_starts`) every MERGE_EVERY
 #: iterations.
 MERGE_EVERY = 2
+#: With `revise`, finished starts wait until they are at least this many times the starts still
+#: iterating (or none iterates), then are revised together: their restorations share the LM's calls.
+WAIT = 0.5
 #: The working set is compacted when fewer than this fraction of its rows still iterate.
 COMPACT = 2 / 3
 
@@ -116,9 +119,10 @@ def refine(
     first restoration. Restorations drive onto `Constraint.restoring()` (the constraint itself,
     or the relaxation the contacts are pushed onto), the iterations onto the constraint.
 
-    `revise(rows, z, converged, refused)`, where given, is shown the starts that have just
+    `revise(rows, z, converged, refused)`, where given, is shown the starts that have
     finished (rows of `problem`, their z, whether they converged and the trial point the guard
-    refused them, NaN where it refused none) and returns a `Revision`: which to start again,
+    refused them, NaN where it refused none; those finished wait until they are WAIT times the
+    starts still iterating, or none iterates, so that their restorations share calls) and returns a `Revision`: which to start again,
     which of the others are valid answers (the rest are reported infeasible), and the problem
     from then on, with the restarted rows' constraint revised (the collision-free refinement's
     active contacts). A start begun again is restored onto its new constraint (`restore_iter`
@@ -130,6 +134,7 @@ def refine(
     n, device = len(problem), starts.z.device
     begun = torch.zeros(n, dtype=torch.long, device=device)  # the iteration each start's current run began
     blocks = None if group is None else StartBlocks.of(group, n, device)
+    waiting = torch.zeros(0, dtype=torch.long, device=device)  # finished, not yet shown to `revise`
     for iteration in itertools.count():
         if blocks is not None and iteration % MERGE_EVERY == MERGE_EVERY - 1 and work.alive.any():
             _merge_duplicates(problem, starts, work, blocks)
@@ -140,9 +145,11 @@ def refine(
         _iterate(starts, work, tol, guard)
         work.alive = work.alive & (iteration + 1 - begun[work.rows] < max_iter)
         if revise is not None:
-            work, problem = _revised(
-                problem, starts, work, running & ~work.alive, revise, restore_iter, begun, iteration + 1
-            )
+            waiting = torch.cat([waiting, work.rows[running & ~work.alive]])
+            alive = int(work.alive.sum())
+            if len(waiting) and (alive == 0 or len(waiting) >= WAIT * alive):
+                work, problem = _revised(problem, starts, work, waiting, revise, restore_iter, begun, iteration + 1)
+                waiting = waiting[:0]
     _polish(problem, starts)
     return Refinement(problem.configuration(starts.z), problem.cost(starts.z), starts.feasible, starts.converged)
 
@@ -209,19 +216,15 @@ def _revised(
     problem: Problem,
     starts: _Starts,
     work: _WorkingSet,
-    finished: torch.Tensor,
+    done: torch.Tensor,
     revise: Revise,
     restore_iter: int,
     begun: torch.Tensor,
     iteration: int,
 ) -> tuple[_WorkingSet, Problem]:
-    """The working set and the problem after `revise` has seen the rows that finished (W,): those
-    it starts again are restored onto their new constraint and join the rows still iterating,
-    with the restoration's linearization in place of their old one (the others keep theirs)."""
-    positions = finished.nonzero().squeeze(-1)
-    if len(positions) == 0:
-        return work, problem
-    done = work.rows[positions]
+    """The working set and the problem after `revise` has seen the starts `done` (rows of `problem`
+    that finished, R >= 1): those it starts again are restored onto their new constraint and join
+    the rows still iterating, with the restoration's linearization (the others keep theirs)."""
     revision = revise(done, starts.z[done], starts.converged[done], starts.refused[done])
     again, problem = revision.again, revision.problem
     starts.feasible[done[~again & ~revision.valid]] = False
@@ -235,10 +238,11 @@ def _revised(
     starts.refused[rows] = torch.nan
     begun[rows] = iteration
     alive, back = work.alive.nonzero().squeeze(-1), feasible.nonzero().squeeze(-1)
-    order = torch.cat([alive, positions[again][back]])
+    # Room for the restarted rows' linearizations (any rows of the set; overwritten).
+    order = torch.cat([alive, torch.zeros_like(back)])
     merged = work.lin.take(order).owned()
     merged.put_(torch.arange(len(alive), len(order), device=order.device), lin.take(back))
-    rows = work.rows[order]
+    rows = torch.cat([work.rows[alive], rows[back]])
     # A fresh take: the restarted rows' constraint (their contacts) has changed.
     return _WorkingSet(rows, torch.ones_like(rows, dtype=torch.bool), problem.take(rows), merged), problem
 
