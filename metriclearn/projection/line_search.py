@@ -2,9 +2,9 @@
 
 A step stops at the first bound it would cross, which becomes active; the trial points of
 several step lengths are retracted together (`BACKTRACKING`), and for few pending rows all the
-remaining rounds at once (`TOGETHER`), so that the rejected steps of a batch cost a few batched
-calls. An optional guard (the collision-free refinement's clearances)
-must hold at an accepted point; a step it refuses stops its row.
+remaining rounds at once (`TOGETHER`; `TOGETHER_GUARDED` with a guard), so that the rejected
+steps of a batch cost a few batched calls. An optional guard (the collision-free refinement's
+clearances) must hold at an accepted point; a step it refuses stops its row.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from metriclearn.constraints.constraint import Linearization
 from metriclearn.projection.problem import Problem
 from metriclearn.projection.restoration import RESIDUAL_TOL, RETRACT_ITER, retract
 
-__all__ = ["ARMIJO", "BACKTRACKING", "COST_ROUNDOFF", "TOGETHER", "line_search"]
+__all__ = ["ARMIJO", "BACKTRACKING", "COST_ROUNDOFF", "TOGETHER", "TOGETHER_GUARDED", "line_search"]
 
 #: Relative round-off of the cost z^T M z (with a condition number up to ~1e3 and more).
 COST_ROUNDOFF = 1e-14
@@ -29,6 +29,9 @@ BACKTRACKING = ((1.0,), (0.5,), (0.25,), (0.125, 0.0625), (2.0**-5, 2.0**-7, 2.0
 #: Trial points (pending rows times the remaining rounds' lengths) up to which the remaining
 #: rounds are retracted together in one call: for few rows a call costs its overhead, not its rows.
 TOGETHER = 256
+#: ... and with a guard (the collision-free refinement): its linearizations (the contacts' link
+#: points and distances at every correction) cost several times more operations per call.
+TOGETHER_GUARDED = 4096
 #: Armijo sufficient-decrease fraction.
 ARMIJO = 1e-4
 
@@ -47,7 +50,7 @@ def line_search(
     """Batched Armijo backtracking along dz for the `pending` rows, each trial retracted onto c = 0.
 
     A step stops at the first bound it would cross, which becomes active. The rounds of
-    BACKTRACKING are tried in order; where few trial points remain (at most TOGETHER), the
+    BACKTRACKING are tried in order; where few trial points remain (at most TOGETHER; TOGETHER_GUARDED with a guard), the
     remaining rounds are retracted in one call and judged round by round (`_judged`): the same
     decisions, fewer calls. Accepted rows' `lin` is updated in place. Returns the new x and
     active set, the step length alpha (0 where none passed), which rows passed (W,), and the rows
@@ -58,10 +61,10 @@ def line_search(
     passed_rows = torch.zeros_like(alpha_max, dtype=torch.bool)
     refused_rows, refused_at = [pending.new_zeros(0)], [x.new_zeros(0, x.shape[-1])]
     new_x, new_act = x.clone(), act.clone()
-    done = 0
+    done, together = 0, TOGETHER if guard is None else TOGETHER_GUARDED
     while done < len(BACKTRACKING) and len(pending):
         rounds = BACKTRACKING[done:]
-        if len(pending) * sum(map(len, rounds)) > TOGETHER:
+        if len(pending) * sum(map(len, rounds)) > together:
             rounds = rounds[:1]
         done += len(rounds)
         fractions = sum(rounds, ())
