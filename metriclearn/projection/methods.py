@@ -52,7 +52,8 @@ RETRY_STARTS = 128
 #: Collision-free search: how many of a problem's starts merged on their way to a minimum are
 #: refined again with the clearances, the cheapest first.
 CLEAR_RESTARTS = 4
-#: ... where the cheapest minimum collides, the search goes on from this many more starts ...
+#: ... where the cheapest minimum collides, a search of fewer than RETRY_CLEAR_STARTS starts goes
+#: on from this many more ...
 TOUCHED_STARTS = 16
 #: ... and a problem without a collision-free KKT point found is searched once more from this many starts.
 RETRY_CLEAR_STARTS = 96
@@ -320,7 +321,8 @@ def _search_touched(
     """`found` (N * K refinements) with the problems whose cheapest minimum collides searched
     from E = min(TOUCHED_STARTS, n_starts - 1) more starts (3/4 in the metric ellipsoid of
     q_start's minimum, or of the cheapest one where q_start found none, the rest uniform):
-    K + E places each (a single start stays a local solve).
+    K + E places each (a single start stays a local solve; a search of RETRY_CLEAR_STARTS or more,
+    as wide as the retry's, draws none: a second search would cost its iterations again).
 
     There the goal is the cheapest clear minimum, or a colliding one pushed out to contact:
     often in a basin other than the global one, which 24 starts find less often (few of the
@@ -333,7 +335,7 @@ def _search_touched(
         found.q.view(n, k, -1)[torch.arange(n), cheapest]
     )
     rows = touched.nonzero().squeeze(-1)
-    count = min(TOUCHED_STARTS, options.n_starts - 1)
+    count = min(TOUCHED_STARTS, options.n_starts - 1) if options.n_starts < RETRY_CLEAR_STARTS else 0
     if len(rows) == 0 or count <= 0:
         return found, present
     sub = problem.take(rows)
