@@ -247,7 +247,7 @@ def refine_clear(
 
 @dataclass(frozen=True)
 class _Finished:
-    """R rows that have just stopped, as the contact search sees them: rows (R,) of the problem,
+    """R rows that have stopped, as the contact search sees them: rows (R,) of the problem,
     part (their problems, with the contacts they ran on), z and q (R, d), the contacts held
     (R, S), every clearance h (R, K) and which of them are held (in_slot, (R, K)), whether the
     run converged (R,) and the trial point the guard refused (R, d), NaN where none."""
@@ -307,7 +307,7 @@ class _ContactSearch:
         return (self.clearance.values(part.q_start + z) >= 0).all(-1)
 
     def revise(self, rows: torch.Tensor, z: torch.Tensor, converged: torch.Tensor, refused: torch.Tensor) -> Revision:
-        """`refine`'s revision of the rows that have just stopped: which run again (a collision, a
+        """`refine`'s revision of rows that have stopped: which run again (a collision, a
         contact to release, a run stopped short, while runs are left) on which contacts, and
         which are answers (the clear ones)."""
         part = self.problem.take(rows)

@@ -2,8 +2,8 @@
 
 `Refinement` holds local solutions from N starts, or from a grid of starts (N, K), with
 methods that select, join, spread and reshape them (none writes in place). `Revision` is a
-`Revise` callback's decision about the starts that have just finished: which begin again, on
-which constraint.
+`Revise` callback's decision about a batch of starts that have finished: which begin again,
+on which constraint.
 """
 
 from __future__ import annotations
@@ -95,7 +95,7 @@ _FIELDS = ("q", "cost", "feasible", "converged")
 
 @dataclass(frozen=True)
 class Revision:
-    """What `refine`'s `revise` decides for the R starts that have just finished.
+    """What `refine`'s `revise` decides for the R starts that have finished (shown in batches).
 
     again (R,) bool: which start again, on `problem`; valid (R,) bool: which of the others are
     answers (the rest are reported infeasible); problem: every row's problem from now on, the
