@@ -138,18 +138,20 @@ def refine(
     for iteration in itertools.count():
         if blocks is not None and iteration % MERGE_EVERY == MERGE_EVERY - 1 and work.alive.any():
             _merge_duplicates(problem, starts, work, blocks)
-        if not work.alive.any():
+        if work.alive.any():
+            work = work.compacted()
+            running = work.alive.clone()
+            _iterate(starts, work, tol, guard)
+            work.alive = work.alive & (iteration + 1 - begun[work.rows] < max_iter)
+            if revise is not None:
+                waiting = torch.cat([waiting, work.rows[running & ~work.alive]])
+        elif not len(waiting):
             break
-        work = work.compacted()
-        running = work.alive.clone()
-        _iterate(starts, work, tol, guard)
-        work.alive = work.alive & (iteration + 1 - begun[work.rows] < max_iter)
-        if revise is not None:
-            waiting = torch.cat([waiting, work.rows[running & ~work.alive]])
-            alive = int(work.alive.sum())
-            if len(waiting) and (alive == 0 or len(waiting) >= WAIT * alive):
-                work, problem = _revised(problem, starts, work, waiting, revise, restore_iter, begun, iteration + 1)
-                waiting = waiting[:0]
+        # the merge above may stop every running start: the waiting ones are then revised all the same
+        alive = int(work.alive.sum())
+        if len(waiting) and (alive == 0 or len(waiting) >= WAIT * alive):
+            work, problem = _revised(problem, starts, work, waiting, revise, restore_iter, begun, iteration + 1)
+            waiting = waiting[:0]
     _polish(problem, starts)
     return Refinement(problem.configuration(starts.z), problem.cost(starts.z), starts.feasible, starts.converged)
 
