@@ -633,6 +633,8 @@ def main() -> None:
         parser.error(f"--rounds {args.rounds}: expected at least 1")
     if args.threads < 1:
         parser.error(f"--threads {args.threads}: expected at least 1")
+    if args.slsqp < 1:
+        parser.error(f"--slsqp {args.slsqp}: expected at least 1 problem for the SLSQP comparison")
     if not 0 <= args.unreachable < 1:
         parser.error(f"--unreachable {args.unreachable}: expected a fraction in [0, 1)")
     torch.set_num_threads(args.threads)
